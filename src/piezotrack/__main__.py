@@ -1,0 +1,5 @@
+import sys
+
+from piezotrack.cli import main
+
+sys.exit(main())

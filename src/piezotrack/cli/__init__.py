@@ -1,0 +1,78 @@
+"""The ``piezotrack`` command line: a thin layer over the library.
+
+Each subcommand lives in its own module with ``register(subparsers)``, which
+adds its parser and sets ``func`` to a function taking the parsed arguments
+and returning an exit code. Library errors become a one-line message and
+exit code 2; nothing here is imported by the library.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+from piezotrack import __version__
+from piezotrack.errors import PiezotrackError
+
+#: Subcommand modules, in the order ``--help`` lists them.
+COMMAND_MODULES = [
+    "piezotrack.cli.plant_cmd",
+    "piezotrack.cli.simulate_cmd",
+    "piezotrack.cli.excite_cmd",
+    "piezotrack.cli.evaluate_cmd",
+    "piezotrack.cli.feasibility_cmd",
+]
+
+EPILOG = """\
+Units: positions in µm, voltages in V, time in s. Data files are CSV with a
+header row (time_s, desired_um, reference_um, actual_um, true_um, voltage_V,
+trajectory), MATLAB .mat or .npz. Run 'piezotrack COMMAND --help' for details.
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="piezotrack",
+        description="Learned trajectory tracking control (Closed-LSTM) for closed-loop "
+        "piezoelectric actuators, on a digital twin or on your rig's recordings.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"piezotrack {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:  # a command not built yet in this checkout
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s: %(message)s",
+    )
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 1
+    try:
+        return int(args.func(args) or 0)
+    except PiezotrackError as exc:
+        print(f"piezotrack {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as exc:
+        print(f"piezotrack {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,27 @@
+"""Exceptions raised by piezotrack.
+
+Every error subclasses a builtin so callers can catch it without importing
+piezotrack, and every message says what was wrong and what would be right.
+"""
+
+from __future__ import annotations
+
+
+class PiezotrackError(Exception):
+    """Base class of all piezotrack errors."""
+
+
+class ConfigError(PiezotrackError, ValueError):
+    """A configuration key is unknown or a value is impossible."""
+
+
+class DataError(PiezotrackError, ValueError):
+    """Input data (a file, an array, a trajectory) is malformed."""
+
+
+class ModelFileError(PiezotrackError, ValueError):
+    """A saved model file is corrupt, incomplete or incompatible."""
+
+
+class EnvelopeError(PiezotrackError, ValueError):
+    """A desired trajectory leaves the envelope a model was trained on."""
