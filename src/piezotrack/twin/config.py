@@ -1,0 +1,300 @@
+"""Configuration of the digital twin: typed, documented, validated.
+
+Every parameter of the simulated closed-loop PEA lives here with its unit.
+:func:`load_config` reads a TOML file that overrides any subset of the
+defaults; an unknown key or an impossible value raises
+:class:`~piezotrack.errors.ConfigError` naming the key.
+
+The defaults reproduce the seed paper's PID tracking errors (see the
+project README for the measured figures).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+from typing import Any
+
+from piezotrack.errors import ConfigError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+
+def _p(default: Any, unit: str, doc: str) -> Any:
+    return field(default=default, metadata={"unit": unit, "doc": doc})
+
+
+@dataclass(frozen=True)
+class Sampling:
+    rate_hz: float = _p(10_000.0, "Hz", "controller, sensor and logging rate")
+    substeps: int = _p(10, "", "RK4 substeps of the plant per controller sample")
+
+
+@dataclass(frozen=True)
+class Amplifier:
+    bandwidth_hz: float = _p(3_000.0, "Hz", "first-order lag corner of the amplifier")
+    v_min: float = _p(-30.0, "V", "lowest output voltage")
+    v_max: float = _p(150.0, "V", "highest output voltage")
+
+
+@dataclass(frozen=True)
+class Hysteresis:
+    d_p: float = _p(0.511, "um/V", "piezo gain: x_h = d_p*u - h")
+    alpha: float = _p(0.28, "", "Bouc-Wen alpha")
+    beta: float = _p(0.0125, "1/V", "Bouc-Wen beta (must exceed |gamma|)")
+    gamma: float = _p(0.0030, "1/V", "Bouc-Wen gamma")
+
+
+@dataclass(frozen=True)
+class Creep:
+    a1: float = _p(0.010, "", "fast creep fraction")
+    tau1_s: float = _p(0.10, "s", "fast creep time constant")
+    a2: float = _p(0.020, "", "slow creep fraction")
+    tau2_s: float = _p(3.0, "s", "slow creep time constant")
+
+
+@dataclass(frozen=True)
+class Mechanics:
+    stiffness_N_per_um: float = _p(35.0, "N/um", "actuator stiffness k")
+    resonance_hz: float = _p(2_000.0, "Hz", "first mechanical resonance")
+    damping_ratio: float = _p(0.05, "", "damping ratio of the first mode")
+
+    @property
+    def mass_kg(self) -> float:
+        w = 2 * math.pi * self.resonance_hz
+        return self.stiffness_N_per_um * 1e6 / w**2
+
+    @property
+    def damping_Ns_per_m(self) -> float:
+        return 2 * self.damping_ratio * math.sqrt(self.stiffness_N_per_um * 1e6 * self.mass_kg)
+
+
+@dataclass(frozen=True)
+class Friction:
+    sigma0_N_per_um: float = _p(20.0, "N/um", "LuGre bristle stiffness")
+    sigma1_Ns_per_um: float = _p(2e-3, "N*s/um", "LuGre bristle damping")
+    sigma2_Ns_per_um: float = _p(2e-4, "N*s/um", "viscous friction")
+    fc_N: float = _p(3.0, "N", "Coulomb friction force")
+    fs_N: float = _p(4.0, "N", "static (stiction) force")
+    vs_um_per_s: float = _p(200.0, "um/s", "Stribeck velocity")
+
+
+@dataclass(frozen=True)
+class Sensor:
+    noise_rms_um: float = _p(0.05, "um", "white measurement noise, rms per sample")
+    filter_corner_hz: float = _p(1_000.0, "Hz", "feedback low-pass corner")
+    filter_gain: float = _p(1.0, "", "feedback low-pass DC gain G0")
+
+
+@dataclass(frozen=True)
+class Controller:
+    kind: str = _p("pi", "", "feedback law: 'pi', 'pismc' (PI sliding mode) or 'open' (none)")
+    kp_V_per_um: float = _p(0.25, "V/um", "proportional gain")
+    ti_s: float = _p(0.37e-3, "s", "integral time (Ki = Kp/Ti)")
+    u_min: float = _p(-30.0, "V", "lowest controller output (anti-windup)")
+    u_max: float = _p(150.0, "V", "highest controller output (anti-windup)")
+    smc_lambda_per_s: float = _p(2_000.0, "1/s", "PISMC sliding surface s = e + lambda*int(e)")
+    smc_gain_V: float = _p(1.0, "V", "PISMC switching gain")
+    smc_boundary_um: float = _p(0.5, "um", "PISMC boundary layer width (sat(s/phi))")
+
+
+@dataclass(frozen=True)
+class Limits:
+    stroke_min_um: float = _p(0.0, "um", "lowest commandable position")
+    stroke_max_um: float = _p(60.0, "um", "highest commandable position")
+    velocity_max_um_per_s: float = _p(5_000.0, "um/s", "largest reference speed accepted")
+    acceleration_max_um_per_s2: float = _p(1e6, "um/s^2", "largest reference acceleration")
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """The whole twin configuration; sections mirror the signal chain."""
+
+    sampling: Sampling = field(default_factory=Sampling)
+    amplifier: Amplifier = field(default_factory=Amplifier)
+    hysteresis: Hysteresis = field(default_factory=Hysteresis)
+    creep: Creep = field(default_factory=Creep)
+    mechanics: Mechanics = field(default_factory=Mechanics)
+    friction: Friction = field(default_factory=Friction)
+    sensor: Sensor = field(default_factory=Sensor)
+    controller: Controller = field(default_factory=Controller)
+    limits: Limits = field(default_factory=Limits)
+
+    @property
+    def dt(self) -> float:
+        """Controller sample time, s."""
+        return 1.0 / self.sampling.rate_hz
+
+    def replace(self, **sections: Any) -> PlantConfig:
+        """A copy with some sections' fields replaced, validated.
+
+        >>> PlantConfig().replace(controller={"kind": "open"}).controller.kind
+        'open'
+        """
+        return from_dict(sections, base=self)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        return dataclasses.asdict(self)
+
+
+CONTROLLER_KINDS = ("pi", "pismc", "open")
+
+
+def from_dict(data: dict[str, Any], base: PlantConfig | None = None, source: str = "") -> PlantConfig:
+    """Override ``base`` (default: the default twin) with a nested mapping."""
+    base = base or PlantConfig()
+    where = f" in {source}" if source else ""
+    sections = {f.name: f for f in dataclasses.fields(PlantConfig)}
+    updated = {}
+    for sec_name, values in data.items():
+        if sec_name not in sections:
+            raise ConfigError(
+                f"unknown section [{sec_name}]{where}; known sections: {', '.join(sections)}"
+            )
+        if not isinstance(values, dict):
+            raise ConfigError(f"[{sec_name}]{where} must be a table of key = value pairs")
+        current = getattr(base, sec_name)
+        known = {f.name: f for f in dataclasses.fields(current)}
+        changes = {}
+        for key, value in values.items():
+            if key not in known:
+                raise ConfigError(
+                    f"unknown key {sec_name}.{key}{where}; known keys of [{sec_name}]: "
+                    f"{', '.join(known)}"
+                )
+            default = getattr(current, key)
+            changes[key] = _coerce(f"{sec_name}.{key}", value, default, where)
+        updated[sec_name] = dataclasses.replace(current, **changes)
+    config = dataclasses.replace(base, **updated)
+    validate(config)
+    return config
+
+
+def _coerce(key: str, value: Any, default: Any, where: str) -> Any:
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}{where} must be a string, got {value!r}")
+        return value
+    if isinstance(default, int) and not isinstance(default, bool):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key}{where} must be a whole number, got {value!r}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{key}{where} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ConfigError(f"{key}{where} must be finite, got {value!r}")
+    return float(value)
+
+
+def load_config(path: str | os.PathLike | None = None) -> PlantConfig:
+    """The default twin, overridden by the TOML file at ``path`` if given."""
+    if path is None:
+        return PlantConfig()
+    try:
+        with open(path, "rb") as handle:
+            data = tomllib.load(handle)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path} is not valid TOML: {exc}") from None
+    return from_dict(data, source=str(path))
+
+
+def validate(c: PlantConfig) -> None:
+    """Raise :class:`ConfigError` naming the first impossible value."""
+
+    def need(ok: bool, key: str, what: str) -> None:
+        if not ok:
+            raise ConfigError(f"{key}: {what}")
+
+    positive = {
+        "sampling.rate_hz": c.sampling.rate_hz,
+        "amplifier.bandwidth_hz": c.amplifier.bandwidth_hz,
+        "hysteresis.d_p": c.hysteresis.d_p,
+        "creep.tau1_s": c.creep.tau1_s,
+        "creep.tau2_s": c.creep.tau2_s,
+        "mechanics.stiffness_N_per_um": c.mechanics.stiffness_N_per_um,
+        "mechanics.resonance_hz": c.mechanics.resonance_hz,
+        "friction.fc_N": c.friction.fc_N,
+        "friction.vs_um_per_s": c.friction.vs_um_per_s,
+        "sensor.filter_corner_hz": c.sensor.filter_corner_hz,
+        "sensor.filter_gain": c.sensor.filter_gain,
+        "controller.ti_s": c.controller.ti_s,
+        "controller.smc_boundary_um": c.controller.smc_boundary_um,
+        "limits.velocity_max_um_per_s": c.limits.velocity_max_um_per_s,
+        "limits.acceleration_max_um_per_s2": c.limits.acceleration_max_um_per_s2,
+    }
+    for key, value in positive.items():
+        need(value > 0, key, f"must be > 0, got {value}")
+    non_negative = {
+        "hysteresis.alpha": c.hysteresis.alpha,
+        "creep.a1": c.creep.a1,
+        "creep.a2": c.creep.a2,
+        "mechanics.damping_ratio": c.mechanics.damping_ratio,
+        "friction.sigma0_N_per_um": c.friction.sigma0_N_per_um,
+        "friction.sigma1_Ns_per_um": c.friction.sigma1_Ns_per_um,
+        "friction.sigma2_Ns_per_um": c.friction.sigma2_Ns_per_um,
+        "sensor.noise_rms_um": c.sensor.noise_rms_um,
+        "controller.kp_V_per_um": c.controller.kp_V_per_um,
+        "controller.smc_lambda_per_s": c.controller.smc_lambda_per_s,
+        "controller.smc_gain_V": c.controller.smc_gain_V,
+    }
+    for key, value in non_negative.items():
+        need(value >= 0, key, f"must be >= 0, got {value}")
+    need(c.sampling.substeps >= 1, "sampling.substeps", f"must be >= 1, got {c.sampling.substeps}")
+    h = c.hysteresis
+    need(
+        h.beta > abs(h.gamma),
+        "hysteresis.beta",
+        f"Bouc-Wen needs beta > |gamma| for a bounded loop, got beta={h.beta}, gamma={h.gamma}",
+    )
+    need(h.alpha < 1, "hysteresis.alpha", f"must be < 1 (else the gain d_p*(1-alpha) vanishes), got {h.alpha}")
+    need(c.creep.a1 + c.creep.a2 < 1, "creep.a1", "a1 + a2 must be < 1 so that g_inf = 1 - a1 - a2 > 0")
+    need(c.friction.fs_N >= c.friction.fc_N, "friction.fs_N", "static force must be >= Coulomb force fc_N")
+    need(c.amplifier.v_max > c.amplifier.v_min, "amplifier.v_max", "must exceed amplifier.v_min")
+    need(c.controller.u_max > c.controller.u_min, "controller.u_max", "must exceed controller.u_min")
+    need(c.limits.stroke_max_um > c.limits.stroke_min_um, "limits.stroke_max_um", "must exceed stroke_min_um")
+    need(
+        c.controller.kind in CONTROLLER_KINDS,
+        "controller.kind",
+        f"must be one of {', '.join(CONTROLLER_KINDS)}, got {c.controller.kind!r}",
+    )
+    integration_hz = c.sampling.rate_hz * c.sampling.substeps
+    fastest = max(c.mechanics.resonance_hz, c.amplifier.bandwidth_hz, c.sensor.filter_corner_hz)
+    need(
+        integration_hz >= 10 * fastest,
+        "sampling.rate_hz",
+        f"rate_hz*substeps = {integration_hz:g} Hz is too slow for the plant's fastest mode "
+        f"({fastest:g} Hz); it must be at least {10 * fastest:g} Hz (raise rate_hz or substeps)",
+    )
+    need(
+        c.sampling.rate_hz >= 2 * c.sensor.filter_corner_hz,
+        "sampling.rate_hz",
+        f"the loop rate must be at least twice the feedback filter corner "
+        f"({2 * c.sensor.filter_corner_hz:g} Hz)",
+    )
+
+
+def show(config: PlantConfig) -> str:
+    """The configuration as commented TOML, every key with its unit."""
+    lines = ["# piezotrack twin configuration (units in comments)"]
+    for sec in dataclasses.fields(config):
+        section = getattr(config, sec.name)
+        lines.append(f"\n[{sec.name}]")
+        for f in dataclasses.fields(section):
+            value = getattr(section, f.name)
+            text = f'"{value}"' if isinstance(value, str) else repr(value)
+            unit = f.metadata.get("unit", "")
+            note = f.metadata.get("doc", "")
+            comment = f"[{unit}] {note}" if unit else note
+            lines.append(f"{f.name} = {text:<12} # {comment}")
+    m = config.mechanics
+    lines.append(
+        f"\n# derived: mass {m.mass_kg:.4g} kg, damping {m.damping_Ns_per_m:.4g} N*s/m, "
+        f"Ki = Kp/Ti = {config.controller.kp_V_per_um / config.controller.ti_s:.4g} V/(um*s)"
+    )
+    return "\n".join(lines) + "\n"

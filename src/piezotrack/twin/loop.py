@@ -1,0 +1,131 @@
+"""The compiled closed loop: controller, amplifier, piezo and sensor composed.
+
+:func:`run_loop` advances a batch of independent runs sample by sample at the
+controller rate; between samples the continuous plant is integrated with RK4
+substeps while the LuGre bristle state takes an exact exponential step.
+Rows of the batch are independent (numba ``prange``), so a batch gives the
+same result as the same runs one by one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from piezotrack.twin.components import (
+    amplifier_rate,
+    bouc_wen_rate,
+    clamp,
+    creep_output,
+    creep_rate,
+    lowpass_step,
+    lugre_force,
+    lugre_g,
+    lugre_z_rate,
+    lugre_z_step,
+    mode_acceleration,
+    pi_step,
+)
+
+# Indices into the parameter vector built by piezotrack.twin.plant.pack_params.
+(
+    P_TS, P_SUB, P_WA, P_VMIN, P_VMAX, P_DP, P_ALPHA, P_BETA, P_GAMMA,
+    P_A1, P_TAU1, P_A2, P_TAU2, P_K, P_C, P_M,
+    P_S0, P_S1, P_S2, P_FC, P_FS, P_VS,
+    P_DECAY, P_G0, P_CTRL, P_KP, P_KITS, P_UMIN, P_UMAX, P_LAM, P_KSW, P_PHI,
+) = range(32)
+N_PARAMS = 32
+
+# Indices into the state vector of one run.
+S_UA, S_H, S_Q1, S_Q2, S_X, S_V, S_Z, S_YF, S_I, S_SI = range(10)
+N_STATE = 10
+
+CTRL_PI, CTRL_OPEN, CTRL_PISMC = 0, 1, 2
+
+
+@njit(cache=True, inline="always")
+def _rates(ua, h, q1, q2, x, v, u_cmd, z, g, f_dist, p):
+    ua_r = amplifier_rate(ua, u_cmd, p[P_WA])
+    h_r = bouc_wen_rate(h, ua_r, p[P_DP], p[P_ALPHA], p[P_BETA], p[P_GAMMA])
+    x_h = p[P_DP] * ua - h
+    q1_r = creep_rate(x_h, q1, p[P_TAU1])
+    q2_r = creep_rate(x_h, q2, p[P_TAU2])
+    x_c = creep_output(x_h, q1, q2, p[P_A1], p[P_A2])
+    force = lugre_force(z, lugre_z_rate(z, v, p[P_S0], g), v, p[P_S0], p[P_S1], p[P_S2])
+    a = mode_acceleration(x, v, x_c, force + f_dist, p[P_K], p[P_C], p[P_M])
+    return ua_r, h_r, q1_r, q2_r, v, a
+
+
+@njit(cache=True)
+def _advance(s, u_cmd, f_dist, p):
+    """Integrate the plant state ``s`` over one controller period in place."""
+    n_sub = int(p[P_SUB])
+    dt = p[P_TS] / n_sub
+    ua, h, q1, q2, x, v, z = s[S_UA], s[S_H], s[S_Q1], s[S_Q2], s[S_X], s[S_V], s[S_Z]
+    for _ in range(n_sub):
+        g = lugre_g(v, p[P_FC], p[P_FS], p[P_VS])
+        k1 = _rates(ua, h, q1, q2, x, v, u_cmd, z, g, f_dist, p)
+        d = 0.5 * dt
+        k2 = _rates(ua + d * k1[0], h + d * k1[1], q1 + d * k1[2], q2 + d * k1[3],
+                    x + d * k1[4], v + d * k1[5], u_cmd, z, g, f_dist, p)
+        k3 = _rates(ua + d * k2[0], h + d * k2[1], q1 + d * k2[2], q2 + d * k2[3],
+                    x + d * k2[4], v + d * k2[5], u_cmd, z, g, f_dist, p)
+        k4 = _rates(ua + dt * k3[0], h + dt * k3[1], q1 + dt * k3[2], q2 + dt * k3[3],
+                    x + dt * k3[4], v + dt * k3[5], u_cmd, z, g, f_dist, p)
+        w = dt / 6.0
+        z = lugre_z_step(z, v, dt, p[P_S0], g)
+        ua += w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        h += w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        q1 += w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+        q2 += w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+        x += w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
+        v += w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+    s[S_UA], s[S_H], s[S_Q1], s[S_Q2], s[S_X], s[S_V], s[S_Z] = ua, h, q1, q2, x, v, z
+
+
+@njit(cache=True)
+def _control(s, r, p):
+    """The feedback law on the filtered measurement; updates integrator state."""
+    kind = int(p[P_CTRL])
+    if kind == CTRL_OPEN:
+        return 0.0
+    e = r - s[S_YF]
+    if kind == CTRL_PI:
+        u, s[S_I] = pi_step(e, s[S_I], p[P_KP], p[P_KITS], p[P_UMIN], p[P_UMAX])
+        return u
+    # PI sliding mode: s = e + lambda*int(e); u = PI(e) + K*sat(s/phi)
+    u_pi, s[S_I] = pi_step(e, s[S_I], p[P_KP], p[P_KITS], p[P_UMIN], p[P_UMAX])
+    s[S_SI] += e * p[P_TS]
+    sigma = e + p[P_LAM] * s[S_SI]
+    return clamp(u_pi + p[P_KSW] * clamp(sigma / p[P_PHI], -1.0, 1.0), p[P_UMIN], p[P_UMAX])
+
+
+@njit(cache=True, parallel=True)
+def run_loop(state, reference, feedforward, dist_v, dist_f, noise, p, actual, true, voltage):
+    """Run ``b`` independent closed loops for ``n`` controller samples.
+
+    Parameters
+    ----------
+    state : ndarray (b, N_STATE)
+        Initial state per run, updated in place to the final state.
+    reference, feedforward, dist_v, dist_f, noise : ndarray (b, n)
+        Reference (µm), feed-forward voltage (V), voltage disturbance (V),
+        force disturbance (N) and measurement noise (µm) per sample.
+    p : ndarray (N_PARAMS,)
+        Packed parameters.
+    actual, true, voltage : ndarray (b, n)
+        Outputs: measured position (µm), true position (µm) and the
+        commanded amplifier voltage (V) at each sample.
+    """
+    b, n = reference.shape
+    for i in prange(b):
+        s = state[i]
+        for k in range(n):
+            y = s[S_X] + noise[i, k]
+            s[S_YF] = lowpass_step(s[S_YF], y, p[P_DECAY], p[P_G0])
+            u = _control(s, reference[i, k], p)
+            u_cmd = clamp(u + feedforward[i, k] + dist_v[i, k], p[P_VMIN], p[P_VMAX])
+            actual[i, k] = y
+            true[i, k] = s[S_X]
+            voltage[i, k] = u_cmd
+            _advance(s, u_cmd, dist_f[i, k], p)
