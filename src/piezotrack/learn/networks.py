@@ -1,0 +1,130 @@
+"""The inverse-model networks: LSTM, GRU and NARX, chosen by name.
+
+All share one interface: ``forward(x, state)`` over a sequence and
+``step(x, state)`` for one sample, with raw (unnormalised) features in and
+the raw prediction (µm) out. The normalisation is a set of buffers inside
+the module, so it travels with the weights, the ONNX graph and generated C.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from piezotrack.errors import ConfigError
+
+
+class InverseNet(nn.Module):
+    """Base: normalisation buffers and the shared interface.
+
+    Buffers ``in_mean``, ``in_std`` (n_inputs,), ``out_mean``, ``out_std`` (1,).
+    """
+
+    kind = ""
+
+    def __init__(self, n_inputs: int) -> None:
+        super().__init__()
+        self.n_inputs = n_inputs
+        self.register_buffer("in_mean", torch.zeros(n_inputs))
+        self.register_buffer("in_std", torch.ones(n_inputs))
+        self.register_buffer("out_mean", torch.zeros(1))
+        self.register_buffer("out_std", torch.ones(1))
+
+    def set_normalisation(self, x: torch.Tensor, y: torch.Tensor) -> None:
+        """Set the buffers from training inputs (..., n_inputs) and targets (...)."""
+        flat = x.reshape(-1, self.n_inputs)
+        self.in_mean.copy_(flat.mean(0))
+        self.in_std.copy_(flat.std(0).clamp_min(1e-6 * flat.std(0).max().clamp_min(1e-12)))
+        self.out_mean.copy_(y.mean().reshape(1))
+        self.out_std.copy_(y.std().clamp_min(1e-9).reshape(1))
+
+    def initial_state(self, batch: int = 1) -> tuple[torch.Tensor, ...]:
+        return ()
+
+    def core(self, z: torch.Tensor, state: tuple[torch.Tensor, ...]) -> tuple[torch.Tensor, tuple]:
+        raise NotImplementedError
+
+    def forward(self, x: torch.Tensor, state: tuple[torch.Tensor, ...] | None = None):
+        """x: (B, T, n_inputs) raw features -> ((B, T) prediction in µm, new state)."""
+        if state is None:
+            state = self.initial_state(x.shape[0])
+        z = (x - self.in_mean) / self.in_std
+        out, state = self.core(z, state)
+        return out.squeeze(-1) * self.out_std + self.out_mean, state
+
+    def step(self, x: torch.Tensor, state: tuple[torch.Tensor, ...]):
+        """One sample: x (B, n_inputs) -> ((B,) prediction, new state)."""
+        out, state = self.forward(x.unsqueeze(1), state)
+        return out[:, 0], state
+
+
+class RecurrentInverse(InverseNet):
+    """Two recurrent layers with dropout and a fully connected output (the paper's Fig. 12)."""
+
+    cell: type[nn.Module] = nn.LSTM
+
+    def __init__(self, n_inputs: int, hidden: int = 64, layers: int = 2, dropout: float = 0.2) -> None:
+        super().__init__(n_inputs)
+        self.hidden, self.layers = hidden, layers
+        self.rnn = self.cell(n_inputs, hidden, num_layers=layers, batch_first=True,
+                             dropout=dropout if layers > 1 else 0.0)
+        self.drop = nn.Dropout(dropout)
+        self.head = nn.Linear(hidden, 1)
+
+    def core(self, z, state):
+        out, state = self.rnn(z, state if len(state) > 1 else state[0])
+        if not isinstance(state, tuple):
+            state = (state,)
+        return self.head(self.drop(out)), state
+
+
+class LSTMInverse(RecurrentInverse):
+    kind = "lstm"
+    cell = nn.LSTM
+
+    def initial_state(self, batch: int = 1):
+        zeros = torch.zeros(self.layers, batch, self.hidden, device=self.in_mean.device)
+        return (zeros, zeros.clone())
+
+
+class GRUInverse(RecurrentInverse):
+    kind = "gru"
+    cell = nn.GRU
+
+    def initial_state(self, batch: int = 1):
+        return (torch.zeros(self.layers, batch, self.hidden, device=self.in_mean.device),)
+
+
+class NARXInverse(InverseNet):
+    """A feed-forward network on the tapped-delay window (stateless)."""
+
+    kind = "narx"
+
+    def __init__(self, n_inputs: int, hidden_sizes: tuple[int, ...] = (30, 30, 30, 20)) -> None:
+        super().__init__(n_inputs)
+        self.hidden_sizes = tuple(hidden_sizes)
+        layers: list[nn.Module] = []
+        width = n_inputs
+        for size in self.hidden_sizes:
+            layers += [nn.Linear(width, size), nn.Tanh()]
+            width = size
+        layers.append(nn.Linear(width, 1))
+        self.mlp = nn.Sequential(*layers)
+
+    def core(self, z, state):
+        return self.mlp(z), state
+
+
+NETWORKS: dict[str, type[InverseNet]] = {"lstm": LSTMInverse, "gru": GRUInverse, "narx": NARXInverse}
+
+
+def build_network(kind: str, n_inputs: int, **hyper) -> InverseNet:
+    """Make a network by name (``lstm``, ``gru``, ``narx``)."""
+    try:
+        cls = NETWORKS[kind]
+    except KeyError:
+        raise ConfigError(f"unknown network {kind!r}; choose one of {', '.join(NETWORKS)}") from None
+    try:
+        return cls(n_inputs, **hyper)
+    except TypeError as exc:
+        raise ConfigError(f"bad hyper-parameters for network {kind!r}: {exc}") from None
