@@ -23,6 +23,13 @@ COMMAND_MODULES = [
     "piezotrack.cli.excite_cmd",
     "piezotrack.cli.evaluate_cmd",
     "piezotrack.cli.feasibility_cmd",
+    "piezotrack.cli.train_cmd",
+    "piezotrack.cli.compensate_cmd",
+    "piezotrack.cli.demo_cmd",
+    "piezotrack.cli.features_cmd",
+    "piezotrack.cli.export_cmd",
+    "piezotrack.cli.bench_cmd",
+    "piezotrack.cli.reproduce_cmd",
 ]
 
 EPILOG = """\

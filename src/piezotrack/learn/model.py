@@ -1,0 +1,193 @@
+"""A trained inverse model and its offline compensation.
+
+:class:`InverseModel` bundles the network with everything needed to use it
+safely: the feature spec, the loop sample time, the stroke and rate limits
+of the plant it was trained on, and the envelope of the training data.
+:meth:`InverseModel.compensate` turns a desired trajectory into the
+modified reference the unchanged closed loop should be given.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from typing import Any
+
+import numpy as np
+import torch
+
+from piezotrack.errors import DataError, EnvelopeError
+from piezotrack.learn.features import (
+    FeatureSpec,
+    correction_to_loop_rate,
+    decimate,
+    window_features,
+)
+from piezotrack.learn.networks import InverseNet
+
+log = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass(frozen=True)
+class Envelope:
+    """What the training data covered: position range, |velocity| and |acceleration| maxima.
+
+    Units µm, µm/s, µm/s²; computed at the model rate from the references.
+    """
+
+    position_um: tuple[float, float]
+    velocity_um_s: float
+    acceleration_um_s2: float
+
+    @staticmethod
+    def of(y_m: np.ndarray, dt_m: float) -> Envelope:
+        """The envelope of model-rate positions (any shape, time on the last axis)."""
+        v, a = _derivatives(np.asarray(y_m, float), dt_m)
+        return Envelope(
+            (float(np.min(y_m)), float(np.max(y_m))),
+            float(np.max(np.abs(v))),
+            float(np.max(np.abs(a))),
+        )
+
+    def check(self, y_m: np.ndarray, dt_m: float, *, tolerance: float = 0.05) -> list[str]:
+        """Where ``y_m`` leaves the envelope (by more than ``tolerance`` of its size)."""
+        problems = []
+        lo, hi = self.position_um
+        span = max(hi - lo, 1e-9)
+        y_m = np.asarray(y_m, float)
+        v, a = _derivatives(y_m, dt_m)
+        for label, values, low, high, unit in (
+            ("position", y_m, lo - tolerance * span, hi + tolerance * span, "um"),
+            ("|velocity|", np.abs(v), -np.inf, self.velocity_um_s * (1 + tolerance), "um/s"),
+            ("|acceleration|", np.abs(a), -np.inf, self.acceleration_um_s2 * (1 + tolerance), "um/s^2"),
+        ):
+            out = (values < low) | (values > high)
+            if out.any():
+                j = int(np.argmax(np.where(out, np.abs(values - np.clip(values, low, high)), -1)))
+                bound = high if values[j] > high else low
+                problems.append(
+                    f"{label} reaches {values[j]:.4g} {unit} at t = {j * dt_m:.4g} s, beyond the "
+                    f"trained envelope's {bound:.4g} {unit} by {abs(values[j] - bound):.3g} {unit} "
+                    f"({int(out.sum())} model steps outside)"
+                )
+        return problems
+
+
+def _derivatives(y_m: np.ndarray, dt_m: float) -> tuple[np.ndarray, np.ndarray]:
+    if y_m.shape[-1] < 3:
+        return np.zeros_like(y_m), np.zeros_like(y_m)
+    v = np.gradient(y_m, dt_m, axis=-1)
+    a = np.zeros_like(y_m)
+    a[..., 1:-1] = (y_m[..., 2:] - 2 * y_m[..., 1:-1] + y_m[..., :-2]) / dt_m**2
+    return v, a
+
+
+@dataclasses.dataclass(frozen=True)
+class InverseModel:
+    """A trained closed-loop inverse with its limits.
+
+    Attributes
+    ----------
+    network : InverseNet
+        In eval mode; raw features in, prediction (µm) out.
+    spec : FeatureSpec
+    loop_dt : float
+        Sample time of the servo loop the model was trained on, s.
+    stroke_um : (float, float)
+        The reference is clamped into this range.
+    rate_limit_um_s : float
+        The reference's slew rate is limited to this, µm/s.
+    envelope : Envelope
+    meta : dict
+        Anything descriptive (training history, data description, version).
+    """
+
+    network: InverseNet
+    spec: FeatureSpec
+    loop_dt: float
+    stroke_um: tuple[float, float]
+    rate_limit_um_s: float
+    envelope: Envelope
+    meta: dict[str, Any] = dataclasses.field(default_factory=dict, compare=False)
+
+    @property
+    def model_dt(self) -> float:
+        return self.loop_dt * self.spec.decimation
+
+    def features(self, y: np.ndarray) -> np.ndarray:
+        """Model-rate feature vectors (T, n_inputs) of a loop-rate position trajectory."""
+        return window_features(decimate(y, self.spec.decimation), self.spec, self.model_dt)
+
+    def predict_correction(self, y: np.ndarray) -> np.ndarray:
+        """Model-rate correction c_m = yr_m − y_m for loop-rate positions ``y`` (n,)."""
+        y_m = decimate(np.asarray(y, float), self.spec.decimation)
+        x = torch.as_tensor(window_features(y_m, self.spec, self.model_dt), dtype=torch.float32)
+        self.network.eval()
+        with torch.no_grad():
+            out, _ = self.network(x.unsqueeze(0).to(self.network.in_mean.device))
+        out = out[0].double().cpu().numpy()
+        return out if self.spec.target == "correction" else out - y_m
+
+    def compensate(self, desired: np.ndarray, *, dt: float | None = None,
+                   allow_extrapolation: bool = False) -> np.ndarray:
+        """The modified reference for a desired trajectory.
+
+        Parameters
+        ----------
+        desired : ndarray of shape (n,), µm
+            Desired positions at the loop rate.
+        dt : float, optional
+            The desired trajectory's sample time, s; must equal the model's loop rate.
+        allow_extrapolation : bool
+            Outside the trained envelope, warn instead of raising EnvelopeError.
+
+        Returns
+        -------
+        ndarray of shape (n,), µm
+            yd + correction, clamped to the stroke and slew-rate limited.
+        """
+        yd = self.check_desired(desired, dt=dt, allow_extrapolation=allow_extrapolation)
+        c = correction_to_loop_rate(self.predict_correction(yd), yd.shape[0], self.spec.decimation)
+        return limit_reference(yd + c, self.stroke_um, self.rate_limit_um_s * self.loop_dt)
+
+    def check_desired(self, desired: np.ndarray, *, dt: float | None = None,
+                      allow_extrapolation: bool = False) -> np.ndarray:
+        """Validate a desired trajectory for this model; returns it as floats."""
+        yd = np.asarray(desired, dtype=float)
+        if yd.ndim != 1 or yd.size < 2:
+            raise DataError(f"a desired trajectory must be a 1-D array of at least 2 samples, got shape {yd.shape}")
+        if dt is not None and not np.isclose(dt, self.loop_dt, rtol=1e-6):
+            raise DataError(
+                f"the desired trajectory is sampled at {1 / dt:g} Hz but the model was trained at "
+                f"{1 / self.loop_dt:g} Hz; resample it to {1 / self.loop_dt:g} Hz"
+            )
+        bad = ~np.isfinite(yd)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise DataError(f"desired sample {i} is {yd[i]}; every sample must be a finite number in um")
+        problems = self.envelope.check(decimate(yd, self.spec.decimation), self.model_dt)
+        if problems:
+            text = "; ".join(problems)
+            if not allow_extrapolation:
+                raise EnvelopeError(
+                    f"the desired trajectory leaves the model's training envelope: {text}. "
+                    "Retrain on data that covers it, or pass --allow-extrapolation to compensate anyway"
+                )
+            log.warning("extrapolating outside the training envelope: %s", text)
+        return yd
+
+
+def limit_reference(reference: np.ndarray, stroke_um: tuple[float, float], max_step_um: float) -> np.ndarray:
+    """Clamp to the stroke, then limit each sample-to-sample change to ``max_step_um``.
+
+    The slew limit is causal (each sample follows the previous output), as it
+    would run inside a servo loop.
+    """
+    r = np.clip(np.asarray(reference, dtype=float), *stroke_um)
+    step = np.diff(r)
+    if r.size < 2 or np.all(np.abs(step) <= max_step_um):
+        return r
+    out = r.copy()
+    for k in range(1, out.size):  # rare path: only when the limit binds
+        out[k] = min(max(r[k], out[k - 1] - max_step_um), out[k - 1] + max_step_um)
+    return out
