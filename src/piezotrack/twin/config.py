@@ -106,8 +106,8 @@ class Controller:
 
 @dataclass(frozen=True)
 class Limits:
-    stroke_min_um: float = _p(0.0, "um", "lowest commandable position")
-    stroke_max_um: float = _p(60.0, "um", "highest commandable position")
+    stroke_min_um: float = _p(-5.0, "um", "lowest commandable reference (nominal working range 0-60 um)")
+    stroke_max_um: float = _p(65.0, "um", "highest commandable reference (nominal working range 0-60 um)")
     velocity_max_um_per_s: float = _p(5_000.0, "um/s", "largest reference speed accepted")
     acceleration_max_um_per_s2: float = _p(1e6, "um/s^2", "largest reference acceleration")
 

@@ -1,0 +1,51 @@
+"""Training excitation: random NURBS references that cover a velocity range.
+
+The paper's control-point spacing (0.2–0.4 s) only reaches about 100 µm/s
+on a 60 µm stroke; test trajectories such as 30 + 30 sin(50 t) µm reach
+1500 µm/s. :func:`excitation_specs` therefore spreads a batch over several
+speeds, from the paper's spacing up to ``velocity_um_s`` (the 99th
+percentile of |v| of the fastest member), so a model trained on it covers
+everything in between.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from piezotrack.plant import Plant
+from piezotrack.trajectories.nurbs import NurbsSpec, TrajectoryLimits, random_nurbs, spec_for_velocity
+from piezotrack.trajectory import Trajectory
+
+
+def excitation_specs(duration_s: float, rate_hz: float, *, velocity_um_s: float = 1600.0,
+                     position_um: tuple[float, float] = (0.0, 60.0), levels: int = 4,
+                     mean_um: float | None = None, std_um: float | None = None) -> list[NurbsSpec]:
+    """NURBS specs from slow to ``velocity_um_s`` (p99 of |v|), geometric in between.
+
+    Control points follow Normal(mean, std) (default: the middle of the
+    position range and a quarter of its span), clipped into the range.
+    """
+    lo, hi = position_um
+    limits = TrajectoryLimits(position_um=(lo, hi), velocity_um_s=2.5 * velocity_um_s,
+                              acceleration_um_s2=max(4e5, 250.0 * velocity_um_s))
+    base = NurbsSpec(duration_s=duration_s, rate_hz=rate_hz,
+                     mean_um=(lo + hi) / 2 if mean_um is None else mean_um,
+                     std_um=(hi - lo) / 4 if std_um is None else std_um,
+                     limits=limits, margin_um=0.5)
+    targets = np.geomspace(velocity_um_s / 8, velocity_um_s, levels) if levels > 1 else [velocity_um_s]
+    return [dataclasses.replace(base)] + [spec_for_velocity(float(v), base) for v in targets]
+
+
+def excitation_references(count: int, duration_s: float, rate_hz: float, *, seed: int = 0,
+                          **spec_options) -> list[np.ndarray]:
+    """``count`` random references (µm) cycling through :func:`excitation_specs`."""
+    specs = excitation_specs(duration_s, rate_hz, **spec_options)
+    return random_nurbs(specs, seed=seed, count=count)
+
+
+def record(plant: Plant, references: list[np.ndarray], *, names: str = "excite") -> list[Trajectory]:
+    """Play references on a plant (all at once); recordings named ``excite<i>``."""
+    runs = plant.run_batch(np.stack(references))
+    return [dataclasses.replace(run, name=f"{names}{i}") for i, run in enumerate(runs)]

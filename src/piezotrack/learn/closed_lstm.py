@@ -1,0 +1,137 @@
+"""Closed-LSTM: learn the inverse of a stable closed loop, rewrite the reference.
+
+An estimator in scikit-learn manners: the constructor stores settings,
+:meth:`ClosedLSTM.fit` learns from recordings of the closed loop
+(``reference`` and measured ``actual``) and returns itself, with the trained
+:class:`~piezotrack.learn.model.InverseModel` in ``model_``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+
+from piezotrack import __version__
+from piezotrack.errors import DataError, PiezotrackError
+from piezotrack.learn.features import FeatureSpec, decimate
+from piezotrack.learn.model import Envelope, InverseModel
+from piezotrack.learn.networks import build_network
+from piezotrack.learn.training import TrainConfig, train_network, training_pairs
+from piezotrack.trajectory import Trajectory
+
+
+class NotFittedError(PiezotrackError, ValueError):
+    """A method was used before ``fit``."""
+
+
+class ClosedLSTM:
+    """The Closed-LSTM compensator (any of the registered networks inside).
+
+    Parameters
+    ----------
+    network : {"lstm", "gru", "narx"}
+    features : FeatureSpec
+        Feature set, window, model rate and target form.
+    hidden, layers, dropout : int, int, float
+        Recurrent network shape (the paper: 64, 2, 0.2).
+    input_filter_hz : float or None
+        Zero-phase low-pass on the measured training input, Hz.
+    train : TrainConfig
+    stroke_um : (float, float) or None
+        Reference clamp; None takes the recordings' reference range.
+    rate_limit_um_s : float or None
+        Reference slew limit; None takes 1.5 x the fastest training reference.
+    """
+
+    name = "closed-lstm"
+
+    def __init__(self, network: str = "lstm", features: FeatureSpec | None = None, hidden: int = 64,
+                 layers: int = 2, dropout: float = 0.2, input_filter_hz: float | None = 250.0,
+                 train: TrainConfig | None = None, stroke_um: tuple[float, float] | None = None,
+                 rate_limit_um_s: float | None = None) -> None:
+        self.network = network
+        self.features = features
+        self.hidden = hidden
+        self.layers = layers
+        self.dropout = dropout
+        self.input_filter_hz = input_filter_hz
+        self.train = train
+        self.stroke_um = stroke_um
+        self.rate_limit_um_s = rate_limit_um_s
+
+    def network_hyper(self) -> dict:
+        if self.network == "narx":
+            return {}
+        return {"hidden": self.hidden, "layers": self.layers, "dropout": self.dropout}
+
+    def fit(self, recordings: Sequence[Trajectory], *, progress: bool = True) -> ClosedLSTM:
+        """Learn the inverse from closed-loop recordings with ``reference`` and ``actual``."""
+        spec = (self.features or FeatureSpec()).validate()
+        train = self.train or TrainConfig()
+        recordings = list(recordings)
+        pairs = training_pairs(recordings, spec, self.input_filter_hz)
+        net = build_network(self.network, spec.n_inputs, **self.network_hyper())
+        history = train_network(net, pairs, train, progress=progress)
+        loop_dt = recordings[0].dt
+        dt_m = loop_dt * spec.decimation
+        refs_m = [decimate(r["reference"], spec.decimation) for r in recordings]
+        envs = [Envelope.of(r, dt_m) for r in refs_m]
+        envelope = Envelope(
+            (min(e.position_um[0] for e in envs), max(e.position_um[1] for e in envs)),
+            max(e.velocity_um_s for e in envs),
+            max(e.acceleration_um_s2 for e in envs),
+        )
+        stroke = self.stroke_um or (
+            float(min(r["reference"].min() for r in recordings)),
+            float(max(r["reference"].max() for r in recordings)),
+        )
+        fastest = max(float(np.max(np.abs(np.diff(r["reference"])))) for r in recordings) / loop_dt
+        self.model_ = InverseModel(
+            network=net.cpu().eval(),
+            spec=spec,
+            loop_dt=loop_dt,
+            stroke_um=tuple(float(s) for s in stroke),
+            rate_limit_um_s=float(self.rate_limit_um_s or 1.5 * fastest),
+            envelope=envelope,
+            meta={
+                "method": self.name,
+                "package_version": __version__,
+                "train": dataclasses.asdict(train),
+                "input_filter_hz": self.input_filter_hz,
+                "recordings": len(recordings),
+                "recorded_seconds": float(sum(r.duration for r in recordings)),
+                "history": history,
+            },
+        )
+        self.history_ = history
+        return self
+
+    @classmethod
+    def from_model(cls, model: InverseModel) -> ClosedLSTM:
+        """Wrap a loaded model as a fitted estimator."""
+        est = cls(network=model.network.kind, features=model.spec)
+        est.model_ = model
+        est.history_ = model.meta.get("history", {})
+        return est
+
+    def _model(self) -> InverseModel:
+        model = getattr(self, "model_", None)
+        if model is None:
+            raise NotFittedError("this ClosedLSTM is not fitted yet; call fit(recordings) or load a model")
+        return model
+
+    def compensate(self, desired: Trajectory, *, allow_extrapolation: bool = False) -> Trajectory:
+        """The desired trajectory with the modified ``reference`` added."""
+        model = self._model()
+        if "desired" not in desired:
+            raise DataError(f"trajectory {desired.name or '(unnamed)'} has no desired signal to compensate")
+        reference = model.compensate(desired["desired"], dt=desired.dt, allow_extrapolation=allow_extrapolation)
+        return desired.with_signals(reference=reference)
+
+    def track(self, plant, desired: Trajectory, *, allow_extrapolation: bool = False) -> Trajectory:
+        """Play the compensated reference on ``plant``; the recording with ``desired``."""
+        compensated = self.compensate(desired, allow_extrapolation=allow_extrapolation)
+        run = plant.run(compensated["reference"])
+        return run.with_signals(desired=desired["desired"])

@@ -1,0 +1,219 @@
+"""Training an inverse network on closed-loop recordings.
+
+Recordings (``reference`` and measured ``actual`` at the loop rate) become
+model-rate sequences of feature vectors and targets; the network is fitted
+with Adam on the squared error (the paper's Eq. 12) over sequence chunks,
+with a validation split by trajectory, early stopping and the best
+checkpoint kept.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import logging
+import os
+import time
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from scipy import signal
+from tqdm.auto import tqdm
+
+from piezotrack.errors import ConfigError, DataError
+from piezotrack.learn.features import FeatureSpec, decimate, window_features
+from piezotrack.learn.networks import InverseNet
+from piezotrack.trajectory import Trajectory
+
+log = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Optimiser settings.
+
+    Parameters
+    ----------
+    epochs : int
+        Upper bound on passes over the training chunks.
+    batch_size : int
+        Chunks per gradient step.
+    lr : float
+        Adam learning rate (decayed by cosine annealing to lr/20).
+    seq_len : int
+        Chunk length in model steps.
+    burn_in : int
+        Leading steps of each chunk left out of the loss (the state warms up).
+    val_fraction : float
+        Fraction of trajectories held out for validation (at least one).
+    patience : int
+        Epochs without validation improvement before stopping.
+    seed : int
+        Seeds weight initialisation, shuffling and dropout.
+    device : {"cpu", "cuda"}
+    threads : int or None
+        Torch intra-op threads; None uses every core (``os.cpu_count()``).
+    """
+
+    epochs: int = 40
+    batch_size: int = 32
+    lr: float = 3e-3
+    seq_len: int = 200
+    burn_in: int = 20
+    val_fraction: float = 0.2
+    patience: int = 10
+    seed: int = 0
+    device: str = "cpu"
+    threads: int | None = None
+
+
+def resolve_device(name: str) -> torch.device:
+    """``cpu`` or ``cuda``; asking for CUDA where there is none is an error."""
+    if name == "cpu":
+        return torch.device("cpu")
+    if name == "cuda":
+        if not torch.cuda.is_available():
+            raise ConfigError("--device cuda was asked for but no CUDA device is available; use --device cpu")
+        return torch.device("cuda")
+    raise ConfigError(f"device must be 'cpu' or 'cuda', got {name!r}")
+
+
+def model_rate_input(y: np.ndarray, loop_dt: float, spec: FeatureSpec, filter_hz: float | None) -> np.ndarray:
+    """Measured loop-rate positions → the model-rate positions the network sees.
+
+    A zero-phase Butterworth low-pass (order 2, corner ``filter_hz``) removes
+    sensor noise before decimation so training inputs look like the clean
+    desired trajectories seen at run time; ``None`` skips it.
+    """
+    y = np.asarray(y, dtype=float)
+    if filter_hz:
+        nyquist = 0.5 / loop_dt
+        if not 0 < filter_hz < nyquist:
+            raise ConfigError(f"input filter corner must be in (0, {nyquist:g}) Hz, got {filter_hz}")
+        sos = signal.butter(2, filter_hz, fs=1.0 / loop_dt, output="sos")
+        y = signal.sosfiltfilt(sos, y, axis=-1)
+    return decimate(y, spec.decimation)
+
+
+def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_hz: float | None):
+    """Feature sequences and targets, one pair per recording.
+
+    Returns
+    -------
+    list of (ndarray (T, n_inputs), ndarray (T,))
+    """
+    if not recordings:
+        raise DataError("no recordings to train on")
+    dt = recordings[0].dt
+    pairs = []
+    for rec in recordings:
+        if not np.isclose(rec.dt, dt, rtol=1e-6):
+            raise DataError(f"recording {rec.name} is sampled at {rec.rate_hz:g} Hz, the first at {1 / dt:g} Hz; "
+                            "all recordings must share one rate")
+        for name in ("reference", "actual"):
+            if not np.isfinite(rec[name]).all():
+                raise DataError(f"recording {rec.name}: {name} contains NaN or inf")
+        min_len = (spec.past + spec.future + 4) * spec.decimation
+        if rec.n < min_len:
+            raise DataError(f"recording {rec.name} has {rec.n} samples; at least {min_len} are needed")
+        y_m = model_rate_input(rec["actual"], dt, spec, filter_hz)
+        r_m = decimate(rec["reference"], spec.decimation)
+        x = window_features(y_m, spec, dt * spec.decimation)
+        target = r_m - y_m if spec.target == "correction" else r_m
+        pairs.append((x.astype(np.float32), target.astype(np.float32)))
+    return pairs
+
+
+def _chunks(pairs, seq_len: int) -> tuple[torch.Tensor, torch.Tensor]:
+    xs, ys = [], []
+    for x, y in pairs:
+        length = min(seq_len, x.shape[0])
+        starts = list(range(0, x.shape[0] - length + 1, max(length // 2, 1)))
+        if starts[-1] != x.shape[0] - length:
+            starts.append(x.shape[0] - length)
+        for s in starts:
+            xs.append(x[s:s + length])
+            ys.append(y[s:s + length])
+    length = min(len(y) for y in ys)
+    return (torch.from_numpy(np.stack([x[:length] for x in xs])),
+            torch.from_numpy(np.stack([y[:length] for y in ys])))
+
+
+def split_by_trajectory(n: int, fraction: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of training and validation trajectories (at least one each when n >= 2)."""
+    order = rng.permutation(n)
+    n_val = 0 if n < 2 else max(1, int(round(fraction * n)))
+    return np.sort(order[n_val:]), np.sort(order[:n_val])
+
+
+def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool = True) -> dict:
+    """Fit ``net`` in place on (features, target) pairs; returns the history.
+
+    The normalisation buffers are set from the training split. The weights
+    of the epoch with the lowest validation loss are restored at the end.
+    """
+    if config.threads is not None or torch.get_num_threads() != (os.cpu_count() or 1):
+        torch.set_num_threads(config.threads or os.cpu_count() or 1)
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    device = resolve_device(config.device)
+    train_idx, val_idx = split_by_trajectory(len(pairs), config.val_fraction, rng)
+    xt, yt = _chunks([pairs[i] for i in train_idx], config.seq_len)
+    xv, yv = _chunks([pairs[i] for i in (val_idx if len(val_idx) else train_idx)], config.seq_len)
+    burn = min(config.burn_in, xt.shape[1] // 2)
+    net.set_normalisation(xt, yt[:, burn:])
+    net.to(device)
+    xt, yt, xv, yv = xt.to(device), yt.to(device), xv.to(device), yv.to(device)
+    scale = net.out_std.detach()
+    optimiser = torch.optim.Adam(net.parameters(), lr=config.lr)
+    steps_per_epoch = max(1, int(np.ceil(xt.shape[0] / config.batch_size)))
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
+        optimiser, T_max=config.epochs * steps_per_epoch, eta_min=config.lr / 20)
+
+    def loss_of(x, y):
+        out, _ = net(x)
+        return torch.mean(((out[:, burn:] - y[:, burn:]) / scale) ** 2)
+
+    history = {"train_loss": [], "val_loss": [], "epoch_s": [], "train_trajectories": train_idx.tolist(),
+               "val_trajectories": val_idx.tolist(), "chunks": int(xt.shape[0])}
+    best, best_state, stale = np.inf, None, 0
+    bar = tqdm(range(config.epochs), desc="training", unit="epoch", disable=not progress, leave=False)
+    for epoch in bar:
+        start = time.perf_counter()
+        net.train()
+        perm = torch.from_numpy(rng.permutation(xt.shape[0])).to(device)
+        total = 0.0
+        for b in range(steps_per_epoch):
+            idx = perm[b * config.batch_size:(b + 1) * config.batch_size]
+            optimiser.zero_grad(set_to_none=True)
+            loss = loss_of(xt[idx], yt[idx])
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+            optimiser.step()
+            schedule.step()
+            total += float(loss.detach()) * len(idx)
+        net.eval()
+        with torch.no_grad():
+            val = float(loss_of(xv, yv))
+        train_loss = total / xt.shape[0]
+        history["train_loss"].append(train_loss)
+        history["val_loss"].append(val)
+        history["epoch_s"].append(time.perf_counter() - start)
+        bar.set_postfix(train=f"{train_loss:.2e}", val=f"{val:.2e}")
+        log.info("epoch %d: train %.3e val %.3e", epoch + 1, train_loss, val)
+        if val < best:
+            best, best_state, stale = val, copy.deepcopy(net.state_dict()), 0
+        else:
+            stale += 1
+            if stale >= config.patience:
+                log.info("early stop after epoch %d", epoch + 1)
+                break
+    bar.close()
+    if best_state is not None:
+        net.load_state_dict(best_state)
+    net.eval()
+    history["best_epoch"] = int(np.argmin(history["val_loss"])) + 1
+    history["best_val_loss"] = float(best)
+    history["output_std_um"] = float(scale)
+    return history
