@@ -1,0 +1,248 @@
+"""PI-PISMC: an inverse Prandtl-Ishlinskii feed-forward with PI sliding-mode feedback.
+
+The seed paper's second baseline (its Table 3). Two parts:
+
+* **feed-forward** — a :class:`PrandtlIshlinskii` model identified in open
+  loop; its analytic inverse turns the desired position into a voltage;
+* **feedback** — a PI controller plus a sliding-mode term,
+  ``u = PI(e) + K sat((e + lambda ∫e) / phi)``, in place of the plain PI.
+  The twin implements this law itself (``controller.kind = "pismc"``); this
+  module only chooses its gains (:func:`pismc_config`).
+
+The feed-forward is added to the controller output. A closed loop starts at
+rest with its integrator already holding the voltage for ``desired[0]``, so
+the feed-forward is taken relative to its first value,
+``ff = P^-1[yd] - P^-1[yd](0)``: the integrator keeps the DC part and the
+slow creep, the feed-forward supplies the dynamic part, which the feedback
+alone could only follow with the loop's ~3.5 ms lag.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+
+import numpy as np
+
+from piezotrack.baselines.base import (
+    UnsupportedPlantError,
+    check_fitted,
+    desired_signal,
+    register,
+)
+from piezotrack.baselines.prandtl_ishlinskii import DEFAULT_THRESHOLDS_V, PrandtlIshlinskii
+from piezotrack.errors import DataError
+from piezotrack.plant import Plant
+from piezotrack.trajectory import Trajectory
+from piezotrack.twin import PlantConfig, TwinPlant
+
+__all__ = ["PIPISMC", "identification_voltage", "pismc_config"]
+
+logger = logging.getLogger(__name__)
+
+
+def identification_voltage(
+    dt: float, *, frequency_hz: float = 1.0, cycles: int = 6, low_V: float = 0.0,
+    high_V: float = 150.0,
+) -> np.ndarray:
+    """A full-range sine from ``low_V`` to ``high_V`` and back, starting at ``low_V``.
+
+    Returns
+    -------
+    ndarray of shape (round(cycles / (frequency_hz * dt)),), V
+
+    Examples
+    --------
+    >>> v = identification_voltage(1e-3, cycles=2)
+    >>> v.shape, float(v[0]), float(v.max())
+    ((2000,), 0.0, 150.0)
+    """
+    n = int(round(cycles / (frequency_hz * dt)))
+    phase = 2 * np.pi * frequency_hz * dt * np.arange(n)
+    return low_V + 0.5 * (high_V - low_V) * (1.0 - np.cos(phase))
+
+
+def pismc_config(
+    config: PlantConfig, *, smc_lambda_per_s: float, smc_gain_V: float, smc_boundary_um: float,
+    kp_V_per_um: float | None = None, ti_s: float | None = None,
+) -> PlantConfig:
+    """``config`` with its feedback switched to the PI sliding-mode law and these gains.
+
+    ``kp_V_per_um`` and ``ti_s`` of None keep the config's PI gains.
+
+    >>> pismc_config(PlantConfig(), smc_lambda_per_s=3000.0, smc_gain_V=0.5,
+    ...              smc_boundary_um=2.0).controller.kind
+    'pismc'
+    """
+    controller = {
+        "kind": "pismc",
+        "smc_lambda_per_s": smc_lambda_per_s,
+        "smc_gain_V": smc_gain_V,
+        "smc_boundary_um": smc_boundary_um,
+    }
+    if kp_V_per_um is not None:
+        controller["kp_V_per_um"] = kp_V_per_um
+    if ti_s is not None:
+        controller["ti_s"] = ti_s
+    return config.replace(controller=controller)
+
+
+@register("pi_pismc")
+class PIPISMC:
+    """Inverse-PI feed-forward plus PI sliding-mode feedback.
+
+    Parameters
+    ----------
+    thresholds : sequence of float, V
+        Play-operator thresholds of the PI model.
+    smc_lambda_per_s, smc_gain_V, smc_boundary_um : float
+        Sliding surface ``s = e + lambda ∫e`` (1/s), switching gain ``K`` (V)
+        and boundary layer ``phi`` (µm) of ``K sat(s / phi)``. The defaults
+        were tuned on the default twin with the feed-forward on: they lower
+        erms by up to 10 % against the feed-forward on plain PI (the
+        feed-forward does the work). With ``phi`` = 20 µm the term is linear
+        for the small errors left (it adds ``K/phi`` to Kp and
+        ``K lambda/phi`` to Ki) and switches only on large ones.
+    kp_V_per_um, ti_s : float or None
+        PI gains of the feedback; None keeps the plant's.
+    identification_hz, identification_cycles : float, int
+        The open-loop identification drive, a 0-150 V sine
+        (:func:`identification_voltage`).
+    skip_s : float
+        Start of the identification record left out of the fit (virgin curve
+        and creep transient), s.
+    seed : int or None
+        Seeds the twins this method builds (open loop for :meth:`fit`, PISMC
+        for :meth:`track`); None draws fresh noise.
+
+    Attributes
+    ----------
+    model_ : PrandtlIshlinskii
+        The identified hysteresis model.
+    identification_ : Trajectory
+        The open-loop record it was fitted on (``voltage``, ``actual``).
+
+    Notes
+    -----
+    ``fit`` takes either a :class:`~piezotrack.twin.TwinPlant`, on whose
+    open-loop twin it plays the identification drive, or an open-loop
+    recording (a Trajectory with ``voltage`` and ``actual``) from any plant.
+
+    ``track`` needs the PI sliding-mode feedback inside the plant. A
+    TwinPlant running another controller is rebuilt with
+    :meth:`closed_loop` (seeded with ``seed``); a TwinPlant whose controller
+    is already ``"pismc"`` is used as given (its own gains and seed). Any
+    other plant must declare ``controller_kind == "pismc"``.
+
+    Examples
+    --------
+    >>> method = PIPISMC(identification_cycles=3, seed=0).fit(TwinPlant())
+    >>> t = np.arange(3000) * 1e-4
+    >>> desired = Trajectory(1e-4, {"desired": 30 + 10 * np.sin(20 * t)})
+    >>> run = method.track(TwinPlant(), desired)
+    >>> sorted(run.signals)
+    ['actual', 'desired', 'feedforward', 'reference', 'true', 'voltage']
+    """
+
+    name = "pi_pismc"
+
+    def __init__(
+        self,
+        thresholds: Sequence[float] = DEFAULT_THRESHOLDS_V,
+        *,
+        smc_lambda_per_s: float = 3000.0,
+        smc_gain_V: float = 5.0,
+        smc_boundary_um: float = 20.0,
+        kp_V_per_um: float | None = None,
+        ti_s: float | None = None,
+        identification_hz: float = 1.0,
+        identification_cycles: int = 6,
+        skip_s: float = 1.0,
+        seed: int | None = None,
+    ) -> None:
+        self.thresholds = thresholds
+        self.smc_lambda_per_s = smc_lambda_per_s
+        self.smc_gain_V = smc_gain_V
+        self.smc_boundary_um = smc_boundary_um
+        self.kp_V_per_um = kp_V_per_um
+        self.ti_s = ti_s
+        self.identification_hz = identification_hz
+        self.identification_cycles = identification_cycles
+        self.skip_s = skip_s
+        self.seed = seed
+
+    def _twin(self, config: PlantConfig) -> TwinPlant:
+        twin = TwinPlant(config)
+        if self.seed is not None:
+            twin.reset(seed=self.seed)
+        return twin
+
+    def fit(self, source: TwinPlant | Trajectory) -> PIPISMC:
+        """Identify the PI model on a twin in open loop, or on an open-loop recording."""
+        if isinstance(source, TwinPlant):
+            twin = self._twin(source.config.replace(controller={"kind": "open"}))
+            drive = identification_voltage(
+                twin.dt, frequency_hz=self.identification_hz, cycles=self.identification_cycles
+            )
+            record = twin.run(np.zeros_like(drive), feedforward_V=drive)
+        elif isinstance(source, Trajectory):
+            record = source
+        else:
+            raise UnsupportedPlantError(
+                "PIPISMC.fit takes a TwinPlant (identified in open loop here) or an open-loop "
+                f"recording (a Trajectory with 'voltage' and 'actual'), got {type(source).__name__}"
+            )
+        skip = int(round(self.skip_s / record.dt))
+        if skip >= record.n:
+            raise DataError(
+                f"skip_s={self.skip_s} s covers the whole {record.duration:g} s identification "
+                "record; lower skip_s or record longer"
+            )
+        self.model_ = PrandtlIshlinskii(self.thresholds).fit(
+            record["voltage"], record["actual"], skip=skip
+        )
+        self.identification_ = record
+        logger.info(
+            "PI model identified: weights %s um/V, residual %.3f um rms",
+            np.round(self.model_.weights_, 4), self.model_.rms_residual_,
+        )
+        return self
+
+    def closed_loop(self, plant: TwinPlant) -> TwinPlant:
+        """The twin ``plant`` with this method's PI sliding-mode feedback (seeded with ``seed``)."""
+        return self._twin(
+            pismc_config(
+                plant.config,
+                smc_lambda_per_s=self.smc_lambda_per_s,
+                smc_gain_V=self.smc_gain_V,
+                smc_boundary_um=self.smc_boundary_um,
+                kp_V_per_um=self.kp_V_per_um,
+                ti_s=self.ti_s,
+            )
+        )
+
+    def feedforward(self, desired_um: np.ndarray) -> np.ndarray:
+        """Feed-forward voltage (V, shape (n,)) for a desired position (µm, shape (n,)).
+
+        The inverse PI model's voltage relative to its first sample (see the
+        module notes).
+        """
+        check_fitted(self, "model_")
+        voltage = self.model_.inverse(desired_um)
+        return voltage - voltage[0]
+
+    def track(self, plant: Plant, desired: Trajectory) -> Trajectory:
+        """Play ``desired`` with the feed-forward on the plant's PISMC loop."""
+        check_fitted(self, "model_")
+        yd = desired_signal(desired, plant)
+        if isinstance(plant, TwinPlant):
+            if plant.config.controller.kind != "pismc":
+                plant = self.closed_loop(plant)
+        elif getattr(plant, "controller_kind", None) != "pismc":
+            raise UnsupportedPlantError(
+                f"PI-PISMC needs the PI sliding-mode feedback inside the plant; "
+                f"{type(plant).__name__} does not declare controller_kind = 'pismc'. Pass a "
+                "TwinPlant (its feedback is switched here) or a plant running that controller."
+            )
+        run = plant.run(yd, feedforward_V=self.feedforward(yd))
+        return run.with_signals(desired=yd)
