@@ -1,0 +1,236 @@
+"""``piezotrack excite``: random NURBS training excitation, recorded on the twin.
+
+The references come from :func:`piezotrack.excitation.excitation_references`
+(specs from slow up to ``--velocity``, see
+:func:`piezotrack.excitation.excitation_specs`) and are played on the twin in
+batches through :func:`piezotrack.excitation.record`. What the data set covers
+is :func:`piezotrack.trajectories.nurbs.coverage` of the references, the signal
+a trained model's envelope is taken from.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from piezotrack.cli.options import (
+    HelpFormatter,
+    add_plant_option,
+    add_seed_option,
+    load_plant,
+    positive_float,
+    positive_int,
+)
+from piezotrack.errors import ConfigError, DataError
+from piezotrack.excitation import excitation_references, record
+from piezotrack.io import atomic_write_text, write_trajectories
+from piezotrack.io.files import WRITE_SUFFIXES
+from piezotrack.plant import PlantLimits
+from piezotrack.trajectories.nurbs import Coverage, coverage
+from piezotrack.trajectory import Trajectory
+
+log = logging.getLogger(__name__)
+
+#: Trajectories played on the twin at a time.
+BATCH = 8
+#: The nominal working range of the actuator, µm; the references stay inside it
+#: (and inside the plant's declared stroke, if that is narrower).
+NOMINAL_RANGE_UM = (0.0, 60.0)
+#: Name of trajectory ``i`` in the file.
+NAME = "excite{}"
+
+DESCRIPTION = """\
+Generate random NURBS reference trajectories for training and, unless
+--references-only, record them on the digital twin.
+
+The references are spread over several speeds, from the paper's slow
+control-point spacing (0.2-0.4 s) up to --velocity, the 99th percentile of
+|velocity| of the fastest ones; they stay in the nominal 0-60 um range and are
+sampled at the plant's rate (10 kHz for the reference twin).
+
+Output (CSV or .npz, by the suffix of OUT), one row per sample:
+  recorded:         trajectory, time_s, reference_um, actual_um, true_um, voltage_V
+  --references-only: trajectory, time_s, reference_um
+trajectory is the id (excite0, excite1, ...; absent when --count is 1),
+actual_um the measured position (with sensor noise), true_um the noise-free
+one, voltage_V the amplifier command. The file is written atomically.
+
+Afterwards the range the references cover (position, |velocity|,
+|acceleration|) is printed, which is what a model trained on the data can be
+asked to track, and saved as JSON next to OUT (OUT.coverage.json).
+"""
+
+EXAMPLES = """\
+examples:
+  piezotrack excite --out excite.csv
+  piezotrack excite --out fast.npz --count 80 --duration 2 --velocity 2000 --seed 7
+  piezotrack excite --out rig_refs.csv --references-only   # to play on a real rig
+"""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "excite",
+        help="generate training excitation (random NURBS) and record it on the twin",
+        description=DESCRIPTION,
+        epilog=EXAMPLES,
+        formatter_class=HelpFormatter,
+    )
+    parser.add_argument(
+        "--out", required=True, metavar="OUT",
+        help=f"output file, {' or '.join(WRITE_SUFFIXES)}; overwritten if it exists",
+    )
+    parser.add_argument(
+        "--count", type=positive_int, default=40, metavar="N",
+        help="number of trajectories (default: 40)",
+    )
+    parser.add_argument(
+        "--duration", type=positive_float, default=4.0, metavar="S",
+        help="length of each trajectory, s (default: 4)",
+    )
+    parser.add_argument(
+        "--velocity", type=positive_float, default=1600.0, metavar="UM_S",
+        help="speed of the fastest references: the 99th percentile of their |velocity|, "
+        "um/s (default: 1600, above the paper's fastest test, 30 + 30 sin(50 t) um, "
+        "which peaks at 1500 um/s; these NURBS settings reach up to about 2000 um/s)",
+    )
+    add_seed_option(
+        parser,
+        help="random seed (whole number >= 0) of the references and of the twin's "
+        "sensor noise; the same seed gives the same file (default: 0)",
+    )
+    add_plant_option(parser)
+    parser.add_argument(
+        "--references-only", action="store_true",
+        help="write the references only (time_s, reference_um, trajectory), e.g. to play "
+        "them on a real rig, without running the twin",
+    )
+    parser.set_defaults(func=run)
+
+
+def _out_path(text: str) -> Path:
+    out = Path(text)
+    if out.suffix.lower() not in WRITE_SUFFIXES:
+        raise DataError(
+            f"--out {out}: unsupported file type {out.suffix or '(no suffix)'!r}; "
+            f"name it with one of {', '.join(WRITE_SUFFIXES)}"
+        )
+    if out.is_dir():
+        raise DataError(f"--out {out}: is a folder; give a file name such as excite.csv")
+    return out
+
+
+def sidecar_path(out: Path) -> Path:
+    """Where the coverage JSON of ``out`` goes: ``OUT.coverage.json``."""
+    return out.with_name(out.name + ".coverage.json")
+
+
+def _position_range(stroke_um: tuple[float, float]) -> tuple[float, float]:
+    lo = max(NOMINAL_RANGE_UM[0], float(stroke_um[0]))
+    hi = min(NOMINAL_RANGE_UM[1], float(stroke_um[1]))
+    if not hi > lo:
+        raise ConfigError(
+            f"the plant's stroke {stroke_um} um does not overlap the nominal range "
+            f"{NOMINAL_RANGE_UM} um the excitation is made for; check limits.stroke_min_um "
+            "and limits.stroke_max_um in the --plant file"
+        )
+    return lo, hi
+
+
+def _check_plant_limits(cov: Coverage, limits: PlantLimits) -> None:
+    """Refuse references faster than the plant declares it accepts."""
+    for what, reached, limit, key, unit in (
+        ("|velocity|", cov.velocity_max_um_s, limits.velocity_um_s,
+         "limits.velocity_max_um_per_s", "um/s"),
+        ("|acceleration|", cov.acceleration_max_um_s2, limits.acceleration_um_s2,
+         "limits.acceleration_max_um_per_s2", "um/s^2"),
+    ):
+        if reached > limit:
+            raise ConfigError(
+                f"the references reach a {what} of {reached:.4g} {unit}, above the plant's "
+                f"limit {limit:.4g} {unit} ({key}); lower --velocity or raise {key} in the "
+                "--plant file"
+            )
+
+
+def _describe(cov: Coverage) -> str:
+    return "\n".join(
+        [
+            "coverage of the references (what a model trained on this data can be asked for):",
+            f"  position        {cov.position_min_um:.2f} .. {cov.position_max_um:.2f} um",
+            f"  |velocity|      max {cov.velocity_max_um_s:.0f} um/s, "
+            f"99th percentile {cov.velocity_p99_um_s:.0f} um/s (over all samples)",
+            f"  |acceleration|  max {cov.acceleration_max_um_s2:.3g} um/s^2",
+        ]
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    out = _out_path(args.out)
+    plant = load_plant(args)
+    if plant.config.controller.kind == "open":
+        raise ConfigError(
+            "excite records the closed loop, but the --plant file sets controller.kind = "
+            "'open' (which ignores the reference); use 'pi' or 'pismc'"
+        )
+    rate_hz = 1.0 / plant.dt
+    # Independent streams for the references and the sensor noise: the twin's
+    # run j and random_nurbs' trajectory j would otherwise both draw from
+    # SeedSequence(seed, spawn_key=(j,)).
+    refs_seed, noise_seed = np.random.SeedSequence(args.seed).spawn(2)
+    log.info("generating %d references of %g s at %g Hz", args.count, args.duration, rate_hz)
+    try:
+        references = excitation_references(
+            args.count, args.duration, rate_hz, seed=refs_seed,
+            velocity_um_s=args.velocity, position_um=_position_range(plant.limits.stroke_um),
+        )
+    except ConfigError as exc:
+        raise ConfigError(
+            f"cannot make references reaching --velocity {args.velocity:g} um/s: {exc}. "
+            "From the command line: lower --velocity"
+        ) from None
+    cov = coverage(references, plant.dt)
+    _check_plant_limits(cov, plant.limits)
+    names = [NAME.format(i) for i in range(args.count)]
+    if args.references_only:
+        trajectories = [
+            Trajectory(plant.dt, {"reference": ref}, name=name)
+            for ref, name in zip(references, names, strict=True)
+        ]
+    else:
+        plant.reset(seed=int(noise_seed.generate_state(1)[0]))
+        trajectories = []
+        with tqdm(total=args.count, desc="recording", unit="traj", disable=None) as bar:
+            for start in range(0, args.count, BATCH):
+                runs = record(plant, references[start : start + BATCH])
+                trajectories += [
+                    dataclasses.replace(tr, name=name)
+                    for tr, name in zip(runs, names[start : start + BATCH], strict=True)
+                ]
+                bar.update(len(runs))
+    write_trajectories(out, trajectories)
+    sidecar = sidecar_path(out)
+    report = {
+        "data": out.name,
+        "signal": "reference_um",
+        "trajectories": args.count,
+        "duration_s": args.duration,
+        "rate_hz": rate_hz,
+        "seed": args.seed,
+        "velocity_um_s": args.velocity,
+        **cov.as_dict(),
+    }
+    atomic_write_text(sidecar, json.dumps(report, indent=2) + "\n")
+    what = "references" if args.references_only else "recordings"
+    print(
+        f"wrote {args.count} {what} of {args.duration:g} s at {rate_hz:g} Hz to {out}\n"
+        f"{_describe(cov)}\n"
+        f"coverage saved to {sidecar}"
+    )
+    return 0

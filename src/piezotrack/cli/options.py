@@ -1,0 +1,184 @@
+"""Argparse helpers shared by the subcommands, so the same flag reads the same everywhere.
+
+* :func:`add_plant_option` — ``--plant FILE``, TOML overrides of the digital twin;
+  :func:`load_plant` turns it into a :class:`~piezotrack.twin.TwinPlant`.
+* :func:`add_seed_option` — ``--seed N``.
+* :func:`add_map_option` — ``--map THEIRS=OURS,...``, a column mapping for data files
+  (:func:`piezotrack.io.parse_mapping`); ``args.map`` is a dict or None.
+* :func:`positive_int`, :func:`positive_float`, :func:`non_negative_float` — argparse
+  ``type=`` checks with messages that say what would be right.
+* :class:`HelpFormatter` — keeps the line breaks of a command's description and
+  examples.
+
+Examples
+--------
+>>> import argparse
+>>> parser = argparse.ArgumentParser()
+>>> add_plant_option(parser); add_seed_option(parser); add_map_option(parser)
+>>> args = parser.parse_args(["--seed", "3", "--map", "t=time_s,y=actual_um"])
+>>> args.seed, args.map, args.plant
+(3, {'t': 'time_s', 'y': 'actual_um'}, None)
+>>> load_plant(args).dt
+0.0001
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from piezotrack.errors import ConfigError
+from piezotrack.io import parse_mapping
+from piezotrack.twin import TwinPlant, load_config
+
+__all__ = [
+    "HelpFormatter",
+    "add_map_option",
+    "add_plant_option",
+    "add_seed_option",
+    "load_plant",
+    "non_negative_float",
+    "positive_float",
+    "positive_int",
+]
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keep the description's and epilog's own line breaks (for examples)."""
+
+
+def positive_int(text: str) -> int:
+    """``type=`` for a whole number >= 1.
+
+    >>> positive_int("8")
+    8
+    >>> positive_int("0")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: expected a whole number >= 1, got '0'
+    """
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if value != value or value in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """``type=`` for a finite number > 0.
+
+    >>> positive_float("1.5e3")
+    1500.0
+    """
+    value = _number(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    """``type=`` for a finite number >= 0.
+
+    >>> non_negative_float("0")
+    0.0
+    """
+    value = _number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return value
+
+
+def _mapping(text: str) -> dict[str, str]:
+    try:
+        return parse_mapping(text)
+    except ConfigError as exc:  # argparse would replace the message by a generic one
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_plant_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--plant FILE`` (``args.plant``: a path or None); see :func:`load_plant`."""
+    parser.add_argument(
+        "--plant",
+        metavar="FILE",
+        default=None,
+        help="TOML file overriding any subset of the digital twin's parameters, e.g. a "
+        "[sampling] table with rate_hz = 5000; unknown keys are errors. Run 'piezotrack "
+        "plant show' for every key with its unit and default. Default: the reference twin.",
+    )
+
+
+def add_seed_option(
+    parser: argparse.ArgumentParser, *, default: int = 0, help: str | None = None
+) -> None:
+    """Add ``--seed N`` (``args.seed``: an int >= 0)."""
+    parser.add_argument(
+        "--seed",
+        metavar="N",
+        type=_seed,
+        default=default,
+        help=help
+        or f"random seed (whole number >= 0); the same seed gives the same result "
+        f"(default: {default})",
+    )
+
+
+def add_map_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--map THEIRS=OURS,...`` (``args.map``: a dict, or None when not given)."""
+    parser.add_argument(
+        "--map",
+        metavar="THEIRS=OURS,...",
+        type=_mapping,
+        default=None,
+        help="read data files whose columns (variables) have other names, mapping "
+        "them to ours: e.g. --map 't=time_s,y_meas=actual_um'. Ours are time_s, "
+        "desired_um, reference_um, actual_um, true_um, voltage_V, trajectory.",
+    )
+
+
+def load_plant(args: argparse.Namespace) -> TwinPlant:
+    """The twin of ``args.plant`` (the reference twin when it is None or absent).
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be read, is not valid TOML, or has an unknown key
+        or impossible value.
+    """
+    path = getattr(args, "plant", None)
+    if path is not None:
+        if not os.path.isfile(path):
+            raise ConfigError(
+                f"--plant {path}: no such file; give a TOML file of twin overrides "
+                "(see 'piezotrack plant show')"
+            )
+        try:
+            config = load_config(path)
+        except OSError as exc:
+            raise ConfigError(f"--plant {path}: cannot be read ({exc})") from None
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"--plant {path}: is not UTF-8 TOML text ({exc})") from None
+    else:
+        config = load_config(None)
+    return TwinPlant(config)
