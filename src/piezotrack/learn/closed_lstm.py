@@ -43,6 +43,8 @@ class ClosedLSTM:
         Reference clamp; None takes the recordings' reference range.
     rate_limit_um_s : float or None
         Reference slew limit; None takes 1.5 x the fastest training reference.
+    skip : bool
+        Add a least-squares-initialised linear path beside the recurrent layers.
     """
 
     name = "closed-lstm"
@@ -50,7 +52,7 @@ class ClosedLSTM:
     def __init__(self, network: str = "lstm", features: FeatureSpec | None = None, hidden: int = 64,
                  layers: int = 2, dropout: float = 0.2, input_filter_hz: float | None = 250.0,
                  train: TrainConfig | None = None, stroke_um: tuple[float, float] | None = None,
-                 rate_limit_um_s: float | None = None) -> None:
+                 rate_limit_um_s: float | None = None, skip: bool = True) -> None:
         self.network = network
         self.features = features
         self.hidden = hidden
@@ -60,11 +62,12 @@ class ClosedLSTM:
         self.train = train
         self.stroke_um = stroke_um
         self.rate_limit_um_s = rate_limit_um_s
+        self.skip = skip
 
     def network_hyper(self) -> dict:
         if self.network == "narx":
             return {}
-        return {"hidden": self.hidden, "layers": self.layers, "dropout": self.dropout}
+        return {"hidden": self.hidden, "layers": self.layers, "dropout": self.dropout, "skip": self.skip}
 
     def fit(self, recordings: Sequence[Trajectory], *, progress: bool = True) -> ClosedLSTM:
         """Learn the inverse from closed-loop recordings with ``reference`` and ``actual``."""

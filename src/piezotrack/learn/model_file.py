@@ -71,7 +71,8 @@ def describe(model: InverseModel) -> dict:
 def network_hyper(net) -> dict:
     if net.kind == "narx":
         return {"hidden_sizes": list(net.hidden_sizes)}
-    return {"hidden": net.hidden, "layers": net.layers, "dropout": float(net.drop.p)}
+    return {"hidden": net.hidden, "layers": net.layers, "dropout": float(net.drop.p),
+            "skip": net.skip is not None}
 
 
 def save_model(path: str | os.PathLike, model: InverseModel) -> None:

@@ -59,23 +59,48 @@ class InverseNet(nn.Module):
 
 
 class RecurrentInverse(InverseNet):
-    """Two recurrent layers with dropout and a fully connected output (the paper's Fig. 12)."""
+    """Two recurrent layers with dropout and a fully connected output (the paper's Fig. 12).
+
+    With ``skip=True`` a linear path from the normalised input is added to the
+    output (``head(rnn(z)) + skip(z)``); :meth:`fit_skip` sets it by least
+    squares before training, so the recurrent layers learn only the
+    nonlinear, history-dependent residual.
+    """
 
     cell: type[nn.Module] = nn.LSTM
 
-    def __init__(self, n_inputs: int, hidden: int = 64, layers: int = 2, dropout: float = 0.2) -> None:
+    def __init__(self, n_inputs: int, hidden: int = 64, layers: int = 2, dropout: float = 0.2,
+                 skip: bool = False) -> None:
         super().__init__(n_inputs)
         self.hidden, self.layers = hidden, layers
         self.rnn = self.cell(n_inputs, hidden, num_layers=layers, batch_first=True,
                              dropout=dropout if layers > 1 else 0.0)
         self.drop = nn.Dropout(dropout)
         self.head = nn.Linear(hidden, 1)
+        self.skip = nn.Linear(n_inputs, 1) if skip else None
 
     def core(self, z, state):
         out, state = self.rnn(z, state if len(state) > 1 else state[0])
         if not isinstance(state, tuple):
             state = (state,)
-        return self.head(self.drop(out)), state
+        y = self.head(self.drop(out))
+        if self.skip is not None:
+            y = y + self.skip(z)
+        return y, state
+
+    @torch.no_grad()
+    def fit_skip(self, x: torch.Tensor, y: torch.Tensor) -> None:
+        """Least-squares fit of the skip path to raw inputs x (..., F) and targets y (...)."""
+        if self.skip is None:
+            return
+        z = ((x - self.in_mean) / self.in_std).reshape(-1, self.n_inputs).double()
+        t = ((y - self.out_mean) / self.out_std).reshape(-1, 1).double()
+        a = torch.cat([z, torch.ones_like(t)], dim=1)
+        coef = torch.linalg.lstsq(a, t).solution[:, 0]
+        self.skip.weight.copy_(coef[:-1].reshape(1, -1).float())
+        self.skip.bias.copy_(coef[-1:].float())
+        self.head.weight.zero_()
+        self.head.bias.zero_()
 
 
 class LSTMInverse(RecurrentInverse):

@@ -163,6 +163,8 @@ def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool
     xv, yv = _chunks([pairs[i] for i in (val_idx if len(val_idx) else train_idx)], config.seq_len)
     burn = min(config.burn_in, xt.shape[1] // 2)
     net.set_normalisation(xt, yt[:, burn:])
+    if hasattr(net, "fit_skip"):
+        net.fit_skip(xt[:, burn:], yt[:, burn:])
     net.to(device)
     xt, yt, xv, yv = xt.to(device), yt.to(device), xv.to(device), yv.to(device)
     scale = net.out_std.detach()

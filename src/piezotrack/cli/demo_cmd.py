@@ -1,0 +1,55 @@
+"""``piezotrack demo``: the main job on the twin, end to end."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+from piezotrack.experiments.demo import QUICK, DemoSettings, run_demo, table3_markdown, write_demo_report
+from piezotrack.twin import load_config
+
+HELP = """\
+Run Closed-LSTM end to end on the digital twin:
+
+  1. excite: random NURBS references over the stroke, slow to fast;
+  2. record them through the closed loop (PI at 10 kHz);
+  3. train the inverse LSTM (2x64, position+velocity features, 1 kHz);
+  4. compensate 30 + 30 sin(w t) um at w = 5, 15, 30, 50 rad/s and other
+     trajectory families, and run them through the same closed loop;
+  5. write OUT/report.md with the paper's Table 3 beside the measured one,
+     PNG figures (tracking errors, hysteresis loops, erms vs frequency,
+     training curves), OUT/config.json and OUT/model.ptk.
+
+The full run takes a few minutes on a 2-core CPU; --quick is smaller and faster.
+
+example:
+  piezotrack demo --out demo-report
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="train, compensate, compare and report on the twin", description=HELP,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for the report")
+    p.add_argument("--quick", action="store_true", help="smaller data set and fewer epochs")
+    p.add_argument("--plant", default=None, metavar="FILE", help="TOML overrides of the twin (see 'piezotrack plant show')")
+    p.add_argument("--seed", type=int, default=None, help="seed of excitation, noise and training (default 0)")
+    p.add_argument("--epochs", type=int, default=None, help="override the maximum training epochs")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    settings = QUICK if args.quick else DemoSettings()
+    if args.seed is not None:
+        settings = dataclasses.replace(settings, seed=args.seed)
+    if args.epochs is not None:
+        settings = dataclasses.replace(settings, epochs=args.epochs)
+    start = time.perf_counter()
+    result = run_demo(settings, load_config(args.plant), progress=not args.no_progress)
+    command = "piezotrack demo --out " + args.out + (" --quick" if args.quick else "")
+    report = write_demo_report(result, args.out, command=command)
+    print(table3_markdown(result))
+    print(f"\nreport: {report} ({time.perf_counter() - start:.0f} s in all)")
+    return 0

@@ -1,0 +1,283 @@
+"""The main job on the twin: excite, record, train Closed-LSTM, compensate, compare.
+
+:func:`run_demo` returns a :class:`DemoResult`; :func:`write_demo_report`
+writes the Markdown report, the PNG figures, the model and the resolved
+configuration. The sine tests follow the paper's Table 3: 30 + 30 sin(w t)
+µm at w = 5, 15, 30, 50 rad/s, four periods, the first skipped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from piezotrack import __version__
+from piezotrack.excitation import excitation_references, record
+from piezotrack.experiments.figures import label, new_figure, save_figure
+from piezotrack.io.atomic import atomic_write_text
+from piezotrack.learn.closed_lstm import ClosedLSTM
+from piezotrack.learn.features import FeatureSpec
+from piezotrack.learn.model_file import save_model
+from piezotrack.learn.training import TrainConfig
+from piezotrack.metrics import TrackingErrors, tracking_errors
+from piezotrack.trajectories import families
+from piezotrack.trajectory import Trajectory
+from piezotrack.twin import PlantConfig, TwinPlant
+
+log = logging.getLogger(__name__)
+
+OMEGAS = (5, 15, 30, 50)
+
+#: The paper's Table 3 (emax µm, erms µm, eaver %) for the two rows the demo reproduces.
+PAPER_TABLE3 = {
+    5: {"PID": (0.5664, 0.3764, 1.22), "Closed-LSTM": (0.1190, 0.0389, 0.14)},
+    15: {"PID": (1.6362, 1.1255, 3.62), "Closed-LSTM": (0.1233, 0.0458, 0.14)},
+    30: {"PID": (3.3138, 2.2575, 7.34), "Closed-LSTM": (0.1505, 0.0795, 0.26)},
+    50: {"PID": (5.6024, 3.7567, 12.17), "Closed-LSTM": (0.2226, 0.1255, 0.42)},
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class DemoSettings:
+    """Sizes of the demo: excitation, training and tests."""
+
+    count: int = 48
+    duration_s: float = 4.0
+    velocity_um_s: float = 1600.0
+    epochs: int = 60
+    seed: int = 0
+    network: str = "lstm"
+    features: FeatureSpec = FeatureSpec()
+    periods: int = 4
+    quick: bool = False
+
+
+QUICK = DemoSettings(count=24, duration_s=3.0, epochs=20, quick=True)
+
+
+def sine_desired(omega: float, rate_hz: float, periods: int) -> Trajectory:
+    """30 + 30 sin(w t) µm over ``periods`` periods."""
+    duration = periods * 2 * np.pi / omega
+    return Trajectory(1 / rate_hz, {"desired": families.sine(duration, rate_hz, omega_rad_s=omega)},
+                      name=f"sine {omega:g} rad/s")
+
+
+def family_desired(rate_hz: float, seed: int) -> list[Trajectory]:
+    """The other test families, at speeds like the 15–50 rad/s sines."""
+    cases = {
+        "triangle (raster, 0.2 s period)": families.triangle(2.0, rate_hz, amplitude_um=25, period_s=0.2,
+                                                              smoothing_s=0.005),
+        "multi-sine 0.5-8 Hz": families.multisine(2.0, rate_hz, frequencies_hz=(0.5, 1, 2, 4, 8),
+                                                  amplitude_um=25, seed=seed),
+        "chirp 0.5-8 Hz": families.chirp(2.0, rate_hz, amplitude_um=25, f0_hz=0.5, f1_hz=8),
+        "smoothed steps": families.steps(2.0, rate_hz, dwell_s=0.25, low_um=5, high_um=55,
+                                         smoothing_s=0.01, seed=seed),
+    }
+    return [Trajectory(1 / rate_hz, {"desired": y}, name=name) for name, y in cases.items()]
+
+
+@dataclasses.dataclass(frozen=True)
+class Comparison:
+    """PID and Closed-LSTM on one desired trajectory (measured and true position)."""
+
+    name: str
+    pid: Trajectory
+    lstm: Trajectory
+    skip_s: float
+    pid_errors: TrackingErrors
+    lstm_errors: TrackingErrors
+    pid_true: TrackingErrors
+    lstm_true: TrackingErrors
+
+
+@dataclasses.dataclass(frozen=True)
+class DemoResult:
+    settings: DemoSettings
+    plant_config: PlantConfig
+    estimator: ClosedLSTM
+    sines: dict[float, Comparison]
+    families: list[Comparison]
+    timings_s: dict[str, float]
+    coverage: dict[str, float]
+
+
+def compare(plant: TwinPlant, estimator: ClosedLSTM, desired: Trajectory, skip_s: float,
+            *, allow_extrapolation: bool = False) -> Comparison:
+    """Run a desired trajectory with plain PID and with Closed-LSTM on the same plant."""
+    yd = desired["desired"]
+    pid = plant.run(yd).with_signals(desired=yd)
+    lstm = estimator.track(plant, desired, allow_extrapolation=allow_extrapolation)
+
+    def err(run: Trajectory, signal: str) -> TrackingErrors:
+        return tracking_errors(yd, run[signal], dt=run.dt, skip_s=skip_s)
+
+    return Comparison(desired.name, pid, lstm, skip_s, err(pid, "actual"), err(lstm, "actual"),
+                      err(pid, "true"), err(lstm, "true"))
+
+
+def run_demo(settings: DemoSettings = DemoSettings(), plant_config: PlantConfig | None = None,
+             *, progress: bool = True) -> DemoResult:
+    """Excite and record the twin, train Closed-LSTM, compare it with PID."""
+    config = plant_config or PlantConfig()
+    plant = TwinPlant(config)
+    plant.reset(settings.seed)
+    rate = config.sampling.rate_hz
+    timings = {}
+    start = time.perf_counter()
+    refs = excitation_references(settings.count, settings.duration_s, rate, seed=settings.seed,
+                                 velocity_um_s=settings.velocity_um_s)
+    recordings = []
+    for i in tqdm(range(0, len(refs), 8), desc="recording excitation", unit="batch", disable=not progress,
+                  leave=False):
+        recordings += record(plant, refs[i:i + 8])
+    timings["excite_s"] = time.perf_counter() - start
+    from piezotrack.trajectories.nurbs import coverage
+
+    cov = coverage(refs, 1 / rate)
+    start = time.perf_counter()
+    estimator = ClosedLSTM(network=settings.network, features=settings.features,
+                           train=TrainConfig(epochs=settings.epochs, seed=settings.seed),
+                           stroke_um=plant.limits.stroke_um)
+    estimator.fit(recordings, progress=progress)
+    timings["train_s"] = time.perf_counter() - start
+    start = time.perf_counter()
+    sines = {}
+    for w in tqdm(OMEGAS, desc="sine tests", disable=not progress, leave=False):
+        sines[w] = compare(plant, estimator, sine_desired(w, rate, settings.periods), 2 * np.pi / w)
+    fams = [compare(plant, estimator, d, 0.1) for d in family_desired(rate, settings.seed)]
+    timings["tests_s"] = time.perf_counter() - start
+    return DemoResult(settings, config, estimator, sines, fams, timings,
+                      {k: float(v) for k, v in cov.as_dict().items()})
+
+
+def table3_markdown(result: DemoResult) -> str:
+    """The paper's Table 3 rows for PID and Closed-LSTM beside the measured ones."""
+    lines = [
+        "| w (rad/s) | method | emax (um) | erms (um) | eaver (%) | erms, true position (um) | paper emax | paper erms | paper eaver |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for w, comp in result.sines.items():
+        for method, errs, true in (("PID", comp.pid_errors, comp.pid_true),
+                                   ("Closed-LSTM", comp.lstm_errors, comp.lstm_true)):
+            p = PAPER_TABLE3[w][method]
+            lines.append(f"| {w} | {method} | {errs.emax_um:.4f} | {errs.erms_um:.4f} | "
+                         f"{errs.eaver_percent:.2f} | {true.erms_um:.4f} | {p[0]} | {p[1]} | {p[2]} |")
+    return "\n".join(lines)
+
+
+def families_markdown(result: DemoResult) -> str:
+    lines = ["| desired trajectory | PID erms (um) | Closed-LSTM erms (um) | ratio | Closed-LSTM erms, true (um) |",
+             "|---|---|---|---|---|"]
+    for c in result.families:
+        ratio = c.pid_errors.erms_um / c.lstm_errors.erms_um
+        lines.append(f"| {c.name} | {c.pid_errors.erms_um:.4f} | {c.lstm_errors.erms_um:.4f} | "
+                     f"{ratio:.1f}x | {c.lstm_true.erms_um:.4f} |")
+    return "\n".join(lines)
+
+
+def _figures(result: DemoResult, out: Path) -> dict[str, str]:
+    names = {}
+    fig, axes = new_figure(2, 2, height_in=6.0)
+    for ax, (w, c) in zip(axes.ravel(), result.sines.items()):
+        t = c.pid.time
+        ax.plot(t, c.pid["actual"] - c.pid["desired"], label="PID", alpha=0.8)
+        ax.plot(t, c.lstm["actual"] - c.lstm["desired"], label="Closed-LSTM", alpha=0.8)
+        ax.axvline(c.skip_s, color="k", lw=0.6, ls=":")
+        label(ax, "time (s)", "y - yd (um)", title=f"{w} rad/s")
+    save_figure(fig, out / "tracking_errors.png")
+    names["tracking_errors"] = "Tracking error over time (the paper's Fig. 15); the dotted line ends the skipped first period."
+    fig, axes = new_figure(2, 2, height_in=6.0)
+    for ax, (w, c) in zip(axes.ravel(), result.sines.items()):
+        k = int(round(c.skip_s / c.pid.dt))
+        ax.plot(c.pid["desired"][k:], c.pid["actual"][k:], label="PID", lw=0.8)
+        ax.plot(c.lstm["desired"][k:], c.lstm["actual"][k:], label="Closed-LSTM", lw=0.8)
+        label(ax, "desired (um)", "actual (um)", title=f"{w} rad/s")
+    save_figure(fig, out / "hysteresis_loops.png")
+    names["hysteresis_loops"] = "Actual against desired position before and after compensation (the paper's Fig. 14)."
+    fig, ax = new_figure()
+    ws = list(result.sines)
+    ax.plot(ws, [c.pid_errors.erms_um for c in result.sines.values()], "o-", label="PID (measured)")
+    ax.plot(ws, [c.lstm_errors.erms_um for c in result.sines.values()], "s-", label="Closed-LSTM (measured)")
+    ax.plot(ws, [c.lstm_true.erms_um for c in result.sines.values()], "s--", label="Closed-LSTM (true position)")
+    ax.plot(ws, [PAPER_TABLE3[w]["Closed-LSTM"][1] for w in ws], "x:", label="paper Closed-LSTM")
+    ax.set_yscale("log")
+    label(ax, "w (rad/s)", "erms (um)")
+    save_figure(fig, out / "erms_vs_frequency.png")
+    names["erms_vs_frequency"] = "erms against frequency (the paper's Fig. 16)."
+    fig, ax = new_figure()
+    h = result.estimator.history_
+    ax.plot(np.arange(1, len(h["train_loss"]) + 1), h["train_loss"], label="training")
+    ax.plot(np.arange(1, len(h["val_loss"]) + 1), h["val_loss"], label="validation")
+    ax.set_yscale("log")
+    label(ax, "epoch", "loss (normalised squared error, Eq. 12)")
+    save_figure(fig, out / "training_curves.png")
+    names["training_curves"] = "Training and validation loss per epoch."
+    return names
+
+
+def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command: str = "") -> Path:
+    """Write report.md, the figures, model.ptk and config.json into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    save_model(out / "model.ptk", result.estimator.model_)
+    figures = _figures(result, out)
+    s = result.settings
+    h = result.estimator.history_
+    env = result.estimator.model_.envelope
+    ratio = result.sines[50].lstm_errors.erms_um / result.sines[5].lstm_errors.erms_um
+    config = {
+        "package_version": __version__,
+        "demo": dataclasses.asdict(s),
+        "plant": result.plant_config.to_dict(),
+        "model": {k: v for k, v in result.estimator.model_.meta.items() if k != "history"},
+        "timings_s": result.timings_s,
+        "machine": {"platform": platform.platform(), "processor": platform.processor(),
+                    "cpus": os.cpu_count()},
+    }
+    atomic_write_text(out / "config.json", json.dumps(config, indent=1, default=str))
+    variant = "**quick variant** (smaller data set and fewer epochs)" if s.quick else "full variant"
+    parts = [
+        "# piezotrack demo: Closed-LSTM on the digital twin",
+        "",
+        f"Produced by `{command or 'piezotrack demo'}` ({variant}), piezotrack {__version__}, "
+        f"on {platform.processor() or platform.machine()} with {os.cpu_count()} CPUs.",
+        "",
+        f"Excitation: {s.count} random NURBS references of {s.duration_s:g} s, speeds up to "
+        f"{s.velocity_um_s:g} um/s (99th percentile of the fastest), recorded on the twin in "
+        f"{result.timings_s['excite_s']:.1f} s. Covered: position {result.coverage['position_min_um']:.1f}.."
+        f"{result.coverage['position_max_um']:.1f} um, max |v| {result.coverage['velocity_max_um_s']:.0f} um/s.",
+        f"Training: {s.network}, features {s.features.features}, window ({s.features.past}, {s.features.future}) "
+        f"model steps at {1 / result.estimator.model_.model_dt:g} Hz, target {s.features.target}; "
+        f"{len(h['val_loss'])} epochs (best {h['best_epoch']}) in {result.timings_s['train_s']:.0f} s. "
+        f"Envelope: |v| <= {env.velocity_um_s:.0f} um/s, |a| <= {env.acceleration_um_s2:.3g} um/s^2.",
+        "",
+        "## Table 3: tracking of 30 + 30 sin(w t) um",
+        "",
+        "Measured output (with the twin's 0.05 um rms sensor noise), after the first period, over "
+        f"{s.periods - 1} periods; the paper's numbers beside.",
+        "",
+        table3_markdown(result),
+        "",
+        f"Closed-LSTM erms at 50 rad/s is {ratio:.2f}x its erms at 5 rad/s (the paper: 3.2x).",
+        "",
+        "## Other trajectory families (no retraining)",
+        "",
+        families_markdown(result),
+        "",
+        "## Figures",
+        "",
+    ]
+    for name, caption in figures.items():
+        parts += [f"![{name}]({name}.png)", "", caption, ""]
+    parts += ["The resolved configuration (plant, features, training, timings) is in `config.json`; "
+              "the trained model in `model.ptk`.", ""]
+    atomic_write_text(out / "report.md", "\n".join(parts))
+    return out / "report.md"

@@ -1,0 +1,93 @@
+import numpy as np
+import pytest
+import torch
+
+from piezotrack.errors import DataError, EnvelopeError, ModelFileError
+from piezotrack.learn.closed_lstm import ClosedLSTM, NotFittedError
+from piezotrack.learn.model_file import load_model, save_model
+from piezotrack.learn.networks import build_network
+from piezotrack.trajectory import Trajectory
+from piezotrack.twin import TwinPlant
+
+
+def _erms(run, yd, skip=2000):
+    return float(np.sqrt(np.mean((run["true"][skip:] - yd[skip:]) ** 2)))
+
+
+def test_tiny_model_lowers_the_tracking_error(tiny_model, slow_sine):
+    plant = TwinPlant()
+    plant.reset(seed=3)
+    desired = Trajectory(1e-4, {"desired": slow_sine})
+    pid = _erms(plant.run(slow_sine), slow_sine)
+    lstm = _erms(tiny_model.track(plant, desired), slow_sine)
+    assert lstm < 0.6 * pid
+    h = tiny_model.history_
+    assert h["val_loss"][h["best_epoch"] - 1] == min(h["val_loss"])
+    assert h["train_loss"][-1] < h["train_loss"][0]
+
+
+def test_save_load_round_trip_gives_identical_output(tiny_model, slow_sine, tmp_path):
+    path = tmp_path / "m.ptk"
+    save_model(path, tiny_model.model_)
+    loaded = load_model(path)
+    np.testing.assert_array_equal(loaded.compensate(slow_sine), tiny_model.model_.compensate(slow_sine))
+    assert loaded.spec == tiny_model.model_.spec and loaded.envelope == tiny_model.model_.envelope
+
+
+def test_corrupt_truncated_and_foreign_files_are_refused(tiny_model, tmp_path):
+    path = tmp_path / "m.ptk"
+    save_model(path, tiny_model.model_)
+    data = path.read_bytes()
+    truncated = tmp_path / "t.ptk"
+    truncated.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ModelFileError, match="not a piezotrack model"):
+        load_model(truncated)
+    flipped = bytearray(data)
+    i = data.index(b"w/head.bias") + 200  # inside the weights, past the zip header
+    flipped[i] ^= 0xFF
+    bad = tmp_path / "b.ptk"
+    bad.write_bytes(bytes(flipped))
+    with pytest.raises(ModelFileError):
+        load_model(bad)
+    foreign = tmp_path / "f.ptk"
+    with open(foreign, "wb") as handle:
+        np.savez(handle, a=np.zeros(3))
+    with pytest.raises(ModelFileError, match="model.json"):
+        load_model(foreign)
+    with pytest.raises(ModelFileError, match="does not exist"):
+        load_model(tmp_path / "missing.ptk")
+
+
+def test_wrong_rate_nan_and_out_of_envelope_desired(tiny_model, slow_sine):
+    model = tiny_model.model_
+    with pytest.raises(DataError, match="resample it to 10000 Hz"):
+        model.compensate(slow_sine, dt=1e-3)
+    bad = slow_sine.copy()
+    bad[500] = np.nan
+    with pytest.raises(DataError, match="sample 500"):
+        model.compensate(bad)
+    fast = 30 + 20 * np.sin(2 * np.pi * 40 * np.arange(5000) * 1e-4)  # 5000 um/s
+    with pytest.raises(EnvelopeError, match="velocity"):
+        model.compensate(fast)
+    reference = model.compensate(fast, allow_extrapolation=True)  # warns, does not raise
+    assert np.isfinite(reference).all()
+
+
+def test_estimator_rules(twin_recordings):
+    est = ClosedLSTM(network="gru", hidden=8)
+    assert est.network == "gru" and not hasattr(est, "model_")
+    with pytest.raises(NotFittedError):
+        est.compensate(Trajectory(1e-4, {"desired": np.full(100, 30.0)}))
+
+
+def test_networks_step_equals_sequence():
+    for kind in ("lstm", "gru", "narx"):
+        net = build_network(kind, 6, **({} if kind == "narx" else {"skip": True})).eval()
+        x = torch.randn(2, 9, 6)
+        full, _ = net(x)
+        state = net.initial_state(2)
+        steps = []
+        for t in range(9):
+            out, state = net.step(x[:, t], state)
+            steps.append(out)
+        torch.testing.assert_close(torch.stack(steps, 1), full)
