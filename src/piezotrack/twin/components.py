@@ -61,6 +61,8 @@ def lugre_z_step(z: float, v: float, dt: float, sigma0: float, g: float) -> floa
     """
     if v == 0.0:
         return z
+    if sigma0 == 0.0:  # no bristle stiffness (friction off): dz/dt = v exactly
+        return z + v * dt
     a = sigma0 * abs(v) / g
     z_inf = v / a
     return z_inf + (z - z_inf) * math.exp(-a * dt)

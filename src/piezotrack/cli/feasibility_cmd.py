@@ -1,0 +1,123 @@
+"""``piezotrack feasibility``: the paper's closed-loop checks (Sec. 4.2) on the twin.
+
+Runs :func:`piezotrack.experiments.feasibility.run_feasibility` and writes its
+figures (PNG), a Markdown summary and the resolved plant configuration.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import shlex
+from pathlib import Path
+
+from tqdm.auto import tqdm
+
+from piezotrack.cli.options import (
+    HelpFormatter,
+    add_plant_option,
+    add_seed_option,
+    load_plant,
+    positive_int,
+)
+from piezotrack.errors import DataError
+from piezotrack.experiments import feasibility
+from piezotrack.experiments.figures import save_figure
+from piezotrack.io import atomic_write_text
+from piezotrack.twin.config import show
+
+log = logging.getLogger(__name__)
+
+SUMMARY = "feasibility.md"
+CONFIG = "plant.toml"
+
+DESCRIPTION = """\
+Check that the closed loop is fit for learned reference modification, as the
+paper does in its Sec. 4.2, on the digital twin:
+
+  (a) closed-loop hysteresis: PI tracking of 30 + 30 sin(w t) um at w = 5, 15,
+      30, 50 rad/s, actual against desired, RMS error (paper Fig. 5, Table 3)
+  (b) open-loop hysteresis width: controller off, 0-150 V sine voltage, the
+      widest vertical gap of the position-voltage loop in % of its span
+  (c) step settling: reference step 20 -> 40 um, 2 % settling time, ms
+      (datasheet: 15 ms step response)
+  (d) disturbance rejection: hold 30 um, a 1.5 V voltage step at t = 2 s,
+      recovery time, ms (paper Fig. 9: about 30 ms)
+  (e) repeatability: one random NURBS reference run 20 times; variance (Eq. 14,
+      um^2) and repetition error (Eq. 13, um) over time (paper Fig. 10)
+
+Writes into DIR (made if missing; files of the same name are replaced):
+  feasibility.md                        every figure measured beside the paper's
+                                        and the datasheet's, with definitions
+  fig5_closed_loop_hysteresis.png, open_loop_hysteresis.png, step_response.png,
+  fig9_disturbance_rejection.png, fig10_repeatability.png
+  plant.toml                            the plant configuration used
+
+Takes about 10 s on one core.
+"""
+
+EXAMPLES = """\
+examples:
+  piezotrack feasibility --out report/
+  piezotrack feasibility --out report/ --plant rig.toml --seed 1
+"""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "feasibility",
+        help="the paper's closed-loop checks (hysteresis, settling, disturbance, "
+        "repeatability) on the twin, as figures and a Markdown summary",
+        description=DESCRIPTION,
+        epilog=EXAMPLES,
+        formatter_class=HelpFormatter,
+    )
+    parser.add_argument("--out", required=True, metavar="DIR",
+                        help="folder for the figures and feasibility.md (made if missing)")
+    add_plant_option(parser)
+    add_seed_option(
+        parser,
+        help="seed of the sensor noise and of the random NURBS reference (whole number "
+        ">= 0); the same seed gives the same figures (default: 0)",
+    )
+    parser.add_argument(
+        "--repeats", type=positive_int, default=20, metavar="N",
+        help="runs of the repeatability check, at least 2 (default: 20, as in the paper)",
+    )
+    parser.set_defaults(func=run)
+
+
+def _command(args: argparse.Namespace) -> str:
+    words = ["piezotrack", "feasibility", "--out", str(args.out)]
+    if args.plant is not None:
+        words += ["--plant", str(args.plant)]
+    words += ["--seed", str(args.seed)]
+    if args.repeats != 20:
+        words += ["--repeats", str(args.repeats)]
+    return shlex.join(words)
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise DataError(f"--out {out}: is a file; give a folder for the report")
+    plant = load_plant(args)
+    with tqdm(total=len(feasibility.STAGES), desc="feasibility", unit="check",
+              disable=None) as bar:
+
+        def done(stage: str) -> None:
+            bar.set_postfix_str(stage)
+            bar.update()
+
+        result = feasibility.run_feasibility(plant.config, seed=args.seed,
+                                             n_repeats=args.repeats, on_stage=done)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, fig in feasibility.feasibility_figures(result).items():
+        save_figure(fig, out / name)
+    source = args.plant if args.plant is not None else "the reference twin"
+    atomic_write_text(out / CONFIG, show(result.config))
+    atomic_write_text(out / SUMMARY, feasibility.summary_markdown(
+        result, command=_command(args), plant_source=str(source)))
+    log.info("wrote the feasibility report to %s", out)
+    print(f"wrote {out / SUMMARY} and {len(feasibility.STAGES)} figures")
+    return 0

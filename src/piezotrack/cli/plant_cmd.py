@@ -1,0 +1,61 @@
+"""``piezotrack plant show``: the digital twin's complete configuration, with units.
+
+The output is TOML: saved to a file and edited, it is a valid ``--plant``
+file for every other subcommand (keep only the keys you change, if you like).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from piezotrack.cli.options import HelpFormatter, add_plant_option, load_plant
+from piezotrack.twin.config import show
+
+DESCRIPTION = """\
+Inspect the digital twin's configuration.
+
+  show   print every parameter of the twin as TOML, one key per line with its
+         unit and meaning in a comment ([V], [um], [N], [s], [Hz]); with --plant,
+         the defaults overridden by that file (which is validated first).
+
+The printed text is itself a valid --plant file.
+"""
+
+EXAMPLES = """\
+examples:
+  piezotrack plant show                      the reference twin
+  piezotrack plant show --plant rig.toml     the reference twin with rig.toml's overrides
+  piezotrack plant show > mine.toml          a starting point for your own overrides
+"""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "plant",
+        help="show the digital twin's configuration (every parameter with its unit)",
+        description=DESCRIPTION,
+        epilog=EXAMPLES,
+        formatter_class=HelpFormatter,
+    )
+    actions = parser.add_subparsers(dest="plant_action", metavar="ACTION")
+    show_parser = actions.add_parser(
+        "show",
+        help="print the complete configuration as TOML with units",
+        description="Print the twin's complete configuration as TOML, every key with its "
+        "unit and meaning in a comment. The output is a valid --plant file.",
+        epilog=EXAMPLES,
+        formatter_class=HelpFormatter,
+    )
+    add_plant_option(show_parser)
+    show_parser.set_defaults(func=run_show)
+    parser.set_defaults(func=lambda args: _usage(parser))
+
+
+def _usage(parser: argparse.ArgumentParser) -> int:
+    parser.print_help()
+    return 1
+
+
+def run_show(args: argparse.Namespace) -> int:
+    print(show(load_plant(args).config), end="")
+    return 0

@@ -1,0 +1,137 @@
+"""``piezotrack simulate``: play reference trajectories on the digital twin.
+
+Reads references with :func:`piezotrack.io.read_trajectories`, plays each
+(``--repeat`` times, with fresh sensor noise each run) on a
+:class:`~piezotrack.twin.TwinPlant` and writes what the twin measured with
+:func:`piezotrack.io.write_trajectories` (atomically).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+from tqdm.auto import tqdm
+
+from piezotrack.cli.options import (
+    HelpFormatter,
+    add_map_option,
+    add_plant_option,
+    add_seed_option,
+    load_plant,
+    positive_int,
+)
+from piezotrack.errors import DataError
+from piezotrack.io import read_trajectories, write_trajectories
+from piezotrack.io.files import READ_SUFFIXES, WRITE_SUFFIXES
+from piezotrack.trajectory import Trajectory
+
+log = logging.getLogger(__name__)
+
+#: The signals written, in this order (columns reference_um, actual_um, true_um, voltage_V).
+SIGNALS = ("reference", "actual", "true", "voltage")
+
+DESCRIPTION = """\
+Play reference trajectories on the digital twin (closed loop: PI controller,
+amplifier, hysteresis, creep, mechanics with friction, noisy sensor).
+
+Input (CSV, .mat or .npz, by the suffix of IN): columns
+  time_s        sample times, s, uniformly spaced at the plant's rate
+                (10 kHz = 0.0001 s for the reference twin; see --plant)
+  reference_um  the reference position yr, um, inside the plant's stroke
+  trajectory    optional id column when the file holds several trajectories
+                (rows of one trajectory contiguous)
+Other columns are ignored.
+
+Output (CSV or .npz, by the suffix of OUT), one row per sample:
+  trajectory    id, present when there are several trajectories or --repeat > 1;
+                with --repeat N the runs of trajectory NAME are NAME-r0 ... NAME-r<N-1>
+  time_s        as in the input, s
+  reference_um  the reference played, um
+  actual_um     the measured position (with sensor noise), um
+  true_um       the true (noise-free) position, um
+  voltage_V     the voltage commanded to the amplifier, V
+
+Each run starts at rest at its first reference sample. Run k (counting every
+run in file order) draws its noise from --seed and k, so the same seed and
+input give the same output file.
+"""
+
+EXAMPLES = """\
+examples:
+  piezotrack simulate --reference sine.csv --out run.csv
+  piezotrack simulate --reference tests.csv --out runs.npz --repeat 20 --seed 3
+  piezotrack simulate --reference ref.csv --out run.csv --plant rig.toml
+"""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "simulate",
+        help="play reference trajectories (time_s, reference_um) on the digital twin",
+        description=DESCRIPTION,
+        epilog=EXAMPLES,
+        formatter_class=HelpFormatter,
+    )
+    parser.add_argument(
+        "--reference", required=True, metavar="IN",
+        help=f"reference file ({', '.join(READ_SUFFIXES)}) with time_s and reference_um columns",
+    )
+    parser.add_argument(
+        "--out", required=True, metavar="OUT",
+        help=f"output file ({' or '.join(WRITE_SUFFIXES)}); overwritten if it exists",
+    )
+    add_plant_option(parser)
+    add_seed_option(
+        parser,
+        help="seed of the twin's sensor noise (whole number >= 0); the same seed gives "
+        "the same output (default: 0)",
+    )
+    parser.add_argument(
+        "--repeat", type=positive_int, default=1, metavar="N",
+        help="play each trajectory N times, each with its own sensor noise (default: 1)",
+    )
+    add_map_option(parser)
+    parser.set_defaults(func=run)
+
+
+def _out_path(text: str) -> Path:
+    out = Path(text)
+    if out.suffix.lower() not in WRITE_SUFFIXES:
+        raise DataError(
+            f"--out {out}: unsupported file type {out.suffix or '(no suffix)'!r}; "
+            f"name it with one of {', '.join(WRITE_SUFFIXES)}"
+        )
+    if out.is_dir():
+        raise DataError(f"--out {out}: is a folder; give a file name such as run.csv")
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    out = _out_path(args.out)
+    plant = load_plant(args)
+    references = read_trajectories(
+        args.reference,
+        mapping=args.map,
+        required=("reference",),
+        expected_rate_hz=plant.config.sampling.rate_hz,
+    )
+    plant.reset(seed=args.seed)
+    named = len(references) > 1 or args.repeat > 1
+    results: list[Trajectory] = []
+    with tqdm(total=len(references) * args.repeat, desc="simulate", unit="run",
+              disable=None) as bar:
+        for ref in references:
+            for i in range(args.repeat):
+                try:
+                    run_ = plant.run(ref)
+                except DataError as exc:
+                    raise DataError(f"{args.reference}: trajectory {ref.name!r}: {exc}") from None
+                name = f"{ref.name}-r{i}" if args.repeat > 1 else ref.name
+                results.append(Trajectory(ref.dt, {s: run_[s] for s in SIGNALS}, t0=ref.t0,
+                                          name=name if named else ref.name))
+                bar.update()
+    write_trajectories(out, results, signals=SIGNALS)
+    log.info("wrote %d run(s) to %s", len(results), out)
+    return 0

@@ -1,0 +1,807 @@
+"""The paper's closed-loop feasibility checks (its Sec. 4.2), run on the twin.
+
+Before a learned reference modifier can work offline, the closed loop it sits
+in must be worth modifying: hysteretic but stable, quick, disturbance
+rejecting and repeatable. :func:`run_feasibility` measures five things on a
+:class:`~piezotrack.twin.TwinPlant` and returns them as one frozen
+:class:`FeasibilityResult`; :func:`feasibility_figures` draws them and
+:func:`summary_markdown` writes them beside the paper's and the datasheet's
+figures. Nothing here writes files; ``piezotrack feasibility`` does.
+
+The checks
+----------
+(a) **Closed-loop hysteresis** (paper Fig. 5): plain PI tracking of
+    ``30 + 30 sin(w t)`` µm at 5, 15, 30 and 50 rad/s. The first period is
+    skipped and the next three are evaluated; the figure is the RMS tracking
+    error of the measured output (Eq. 19), compared with the paper's PID row of
+    Table 3.
+(b) **Open-loop hysteresis width**: the controller off, a 0–150 V raised
+    cosine voltage at 1 Hz (three cycles from rest, the last one evaluated).
+    The width is the largest vertical distance between the descending and the
+    ascending branch of the true (noise-free) position against the voltage,
+    as a percentage of the position span over that cycle (:func:`loop_width`).
+(c) **Step settling**: a reference step 20 -> 40 µm; the 2 % settling time is
+    the time from the step after which the true position stays within 2 % of
+    the step height of the target (:func:`settling_time`). The datasheet
+    quotes a 15 ms step response time.
+(d) **Disturbance rejection** (Fig. 9): holding 30 µm, a 1.5 V voltage step
+    is added to the controller output at t = 2 s. The measured deviation from
+    30 µm is smoothed by a centred 1 ms moving average; its noise level is the
+    RMS of that filtered deviation over the second before the step, and the
+    recovery time is the time from the step until the filtered deviation
+    re-enters a band of 3 times that noise level after its peak and then
+    stays inside for 5 ms (:func:`recovery_time`). The paper reports about
+    30 ms.
+(e) **Repeatability** (Fig. 10): one random NURBS reference (paper Eq. 11)
+    played 20 times with different sensor noise; the variance (Eq. 14) and
+    repetition error (Eq. 13) of the measured output over time
+    (:func:`piezotrack.metrics.repeatability`). The paper reports a variance
+    around 3e-3 µm² and repetition errors mostly below 0.3 µm.
+
+Seeding: one ``seed`` fixes everything; each check draws its own plant seed
+from it (``SeedSequence(seed).generate_state``), and the NURBS reference its
+own, so no two checks share a noise stream.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from piezotrack.errors import ConfigError, DataError
+from piezotrack.experiments.figures import COLORS, label, new_figure
+from piezotrack.metrics import Repeatability, TrackingErrors, repeatability, tracking_errors
+from piezotrack.trajectories import NurbsSpec, TrajectoryLimits, random_nurbs
+from piezotrack.twin import PlantConfig, TwinPlant
+
+__all__ = [
+    "DATASHEET",
+    "PAPER",
+    "TWIN_REFERENCE",
+    "DisturbanceRejection",
+    "FeasibilityResult",
+    "OpenLoopHysteresis",
+    "RepeatabilityTest",
+    "SineTracking",
+    "StepResponse",
+    "closed_loop_hysteresis",
+    "disturbance_rejection",
+    "feasibility_figures",
+    "loop_width",
+    "open_loop_hysteresis",
+    "recovery_time",
+    "repeatability_test",
+    "run_feasibility",
+    "settling_time",
+    "step_response",
+    "summary_markdown",
+]
+
+log = logging.getLogger(__name__)
+
+#: The seed paper's figures: PID erms of Table 3 (µm, by w in rad/s), the disturbance
+#: recovery time of Fig. 9 (s), the variance (µm²) and repetition error (µm) of Fig. 10.
+PAPER: Mapping[str, object] = {
+    "pid_erms_um": {5.0: 0.3764, 15.0: 1.1255, 30.0: 2.2575, 50.0: 3.7567},
+    "recovery_s": 0.030,
+    "variance_um2": 3e-3,
+    "repetition_error_um": 0.3,
+}
+#: The actuator's datasheet (paper Table 1): step response time, s.
+DATASHEET: Mapping[str, float] = {"step_response_s": 0.015, "stroke_um": 60.0}
+#: What the reference twin was checked to give (TWIN.md), for the summary.
+TWIN_REFERENCE: Mapping[str, object] = {
+    "pi_erms_um": {5.0: 0.379, 15.0: 1.139, 30.0: 2.284, 50.0: 3.792},
+    "open_loop_width_percent": 13.0,
+    "settling_s": 0.013,
+    "recovery_s": 0.010,
+    "variance_um2": 2.3e-3,
+    "repetition_error_um": 0.20,
+}
+
+OMEGAS_RAD_S: tuple[float, ...] = (5.0, 15.0, 30.0, 50.0)
+
+
+def _frozen(*arrays: np.ndarray) -> None:
+    for arr in arrays:
+        arr.setflags(write=False)
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def loop_width(u: np.ndarray, y: np.ndarray, *, grid: int = 400, trim: float = 0.02
+               ) -> tuple[float, float]:
+    """Largest vertical width of a hysteresis loop ``y(u)`` and where it is.
+
+    The samples where ``u`` rises form one branch, those where it falls the
+    other; both are interpolated onto a common grid of ``u`` (leaving out
+    ``trim`` of the range at each end, where the branches meet at the turning
+    points) and the largest ``|y_falling - y_rising|`` is returned.
+
+    Parameters
+    ----------
+    u : ndarray of shape (n,)
+        The loop's input over (at least) one cycle (V, or µm).
+    y : ndarray of shape (n,)
+        Its output, µm.
+    grid : int
+        Points of the common grid.
+    trim : float
+        Fraction of the input range left out at each end.
+
+    Returns
+    -------
+    width : float
+        Same unit as ``y``.
+    at : float
+        The input at which the width is largest.
+
+    Examples
+    --------
+    >>> t = np.linspace(0, 2 * np.pi, 2001)
+    >>> w, at = loop_width(np.sin(t), np.sin(t - 0.1))  # an ellipse
+    >>> round(w, 4), round(abs(at), 2)
+    (0.1997, 0.0)
+    """
+    u, y = np.asarray(u, dtype=float), np.asarray(y, dtype=float)
+    if u.shape != y.shape or u.ndim != 1 or u.size < 4:
+        raise DataError(f"u and y must be 1-D of the same length >= 4, got {u.shape}, {y.shape}")
+    du = np.gradient(u)
+    lo, hi = float(u.min()), float(u.max())
+    if not hi > lo:
+        raise DataError("the loop's input does not vary; a loop needs a rising and a falling part")
+    pad = trim * (hi - lo)
+    at = np.linspace(lo + pad, hi - pad, grid)
+    branches = []
+    for mask in (du > 0, du < 0):
+        if np.count_nonzero(mask) < 2:
+            raise DataError("the loop needs samples where its input rises and where it falls")
+        order = np.argsort(u[mask], kind="stable")
+        branches.append(np.interp(at, u[mask][order], y[mask][order]))
+    gap = np.abs(branches[1] - branches[0])
+    k = int(np.argmax(gap))
+    return float(gap[k]), float(at[k])
+
+
+def settling_time(time_s: np.ndarray, y: np.ndarray, *, t_step: float, target: float,
+                  band: float) -> float:
+    """Time from ``t_step`` after which ``y`` stays within ``target ± band``.
+
+    Returns 0 if ``y`` never leaves the band after the step, and ``inf`` if it
+    is still outside at the last sample.
+
+    Examples
+    --------
+    >>> t = np.arange(100) * 1e-3
+    >>> y = np.where(t < 0.01, 0.0, 1 - np.exp(-(t - 0.01) / 0.005))
+    >>> round(settling_time(t, y, t_step=0.01, target=1.0, band=0.02), 3)  # ~ 4 time constants
+    0.02
+    """
+    time_s, y = np.asarray(time_s, float), np.asarray(y, float)
+    after = time_s >= t_step
+    outside = np.nonzero(after & (np.abs(y - target) > band))[0]
+    if outside.size == 0:
+        return 0.0
+    last = int(outside[-1])
+    if last == y.size - 1:
+        return math.inf
+    return float(time_s[last + 1] - t_step)
+
+
+def recovery_time(time_s: np.ndarray, deviation: np.ndarray, *, t_onset: float, band: float,
+                  hold_s: float) -> float:
+    """Time from ``t_onset`` until ``|deviation|`` is back within ``band`` to stay.
+
+    After the largest ``|deviation|`` following the onset, the first sample
+    from which ``|deviation| <= band`` holds for at least ``hold_s`` marks the
+    recovery; ``inf`` if there is none.
+
+    Examples
+    --------
+    >>> t = np.arange(1000) * 1e-4
+    >>> d = np.where(t < 0.01, 0.0, np.exp(-(t - 0.01) / 0.002))
+    >>> round(recovery_time(t, d, t_onset=0.01, band=0.05, hold_s=0.005), 4)  # 2 ms * ln 20
+    0.006
+    """
+    time_s, dev = np.asarray(time_s, float), np.abs(np.asarray(deviation, float))
+    start = int(np.searchsorted(time_s, t_onset))
+    if start >= dev.size:
+        return math.inf
+    peak = start + int(np.argmax(dev[start:]))
+    dt = float(np.median(np.diff(time_s)))
+    hold = max(1, int(round(hold_s / dt)))
+    inside = (dev[peak:] <= band).astype(np.int64)
+    if inside.size < hold:
+        return math.inf
+    # windows[k]: in-band samples among the hold samples from peak + k on
+    windows = np.convolve(inside, np.ones(hold, dtype=np.int64), mode="valid")
+    ok = np.nonzero(windows == hold)[0]
+    if ok.size == 0:
+        return math.inf
+    return float(time_s[peak + int(ok[0])] - t_onset)
+
+
+def _moving_average(x: np.ndarray, n: int) -> np.ndarray:
+    """Centred moving average over ``n`` samples (shorter windows at the ends)."""
+    kernel = np.ones(n)
+    total = np.convolve(x, kernel, mode="same")
+    count = np.convolve(np.ones_like(x), kernel, mode="same")
+    return total / count
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SineTracking:
+    """PI tracking of ``30 + 30 sin(w t)`` µm over the evaluation window (check a).
+
+    Attributes
+    ----------
+    omega_rad_s : float
+    time_s, desired_um, actual_um : ndarray of shape (n,)
+        The evaluated three periods (the first period skipped); ``actual`` is
+        the measured output.
+    errors : TrackingErrors
+        Eqs. 18–20 of ``actual`` against ``desired``.
+    """
+
+    omega_rad_s: float
+    time_s: np.ndarray
+    desired_um: np.ndarray
+    actual_um: np.ndarray
+    errors: TrackingErrors
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class OpenLoopHysteresis:
+    """The open-loop voltage-to-position loop (check b).
+
+    Attributes
+    ----------
+    frequency_hz : float
+    voltage_V, position_um : ndarray of shape (n,)
+        The evaluated (last) cycle; the true position.
+    width_um : float
+        Largest vertical width of the loop, µm.
+    width_at_V : float
+        Voltage where it is largest, V.
+    span_um : float
+        Position span over the cycle, µm.
+    width_percent : float
+        ``100 * width_um / span_um``.
+    """
+
+    frequency_hz: float
+    voltage_V: np.ndarray
+    position_um: np.ndarray
+    width_um: float
+    width_at_V: float
+    span_um: float
+    width_percent: float
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class StepResponse:
+    """A closed-loop reference step (check c).
+
+    Attributes
+    ----------
+    time_s, reference_um, actual_um, true_um : ndarray of shape (n,)
+    start_um, end_um, t_step_s : float
+        The step.
+    band_fraction : float
+        Settling band as a fraction of the step height (0.02).
+    settling_time_s : float
+        On the true position, s (inf if it never settles).
+    settling_time_measured_s : float
+        The same on the measured (noisy) output, s.
+    """
+
+    time_s: np.ndarray
+    reference_um: np.ndarray
+    actual_um: np.ndarray
+    true_um: np.ndarray
+    start_um: float
+    end_um: float
+    t_step_s: float
+    band_fraction: float
+    settling_time_s: float
+    settling_time_measured_s: float
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class DisturbanceRejection:
+    """A voltage disturbance step while holding a position (check d).
+
+    Attributes
+    ----------
+    time_s, actual_um, true_um : ndarray of shape (n,)
+    hold_um, disturbance_V, t_onset_s : float
+        The set point, the disturbance step and when it starts.
+    deviation_um, filtered_um : ndarray of shape (n,)
+        Measured deviation from the set point and its centred moving average.
+    filter_s : float
+        Length of that moving average, s.
+    noise_rms_um : float
+        RMS of the filtered deviation over the second before the onset, µm.
+    band_um : float
+        ``band_factor * noise_rms_um``.
+    band_factor, hold_s : float
+        The recovery criterion (see :func:`recovery_time`).
+    peak_deviation_um : float
+        Largest ``|filtered deviation|`` after the onset, µm.
+    peak_deviation_true_um : float
+        Largest ``|true position - set point|`` after the onset, µm.
+    recovery_time_s : float
+        s (inf if it does not recover).
+    """
+
+    time_s: np.ndarray
+    actual_um: np.ndarray
+    true_um: np.ndarray
+    hold_um: float
+    disturbance_V: float
+    t_onset_s: float
+    deviation_um: np.ndarray
+    filtered_um: np.ndarray
+    filter_s: float
+    noise_rms_um: float
+    band_um: float
+    band_factor: float
+    hold_s: float
+    peak_deviation_um: float
+    peak_deviation_true_um: float
+    recovery_time_s: float
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RepeatabilityTest:
+    """Repeated runs of one random NURBS reference (check e).
+
+    Attributes
+    ----------
+    time_s, reference_um : ndarray of shape (n,)
+    actual_um : ndarray of shape (n_repeats, n)
+        The measured output of each run.
+    stats : Repeatability
+        Eqs. 13–14 over time and their summaries.
+    """
+
+    time_s: np.ndarray
+    reference_um: np.ndarray
+    actual_um: np.ndarray
+    stats: Repeatability
+
+    @property
+    def p99_repetition_error_um(self) -> float:
+        """99th percentile over time of the repetition error, µm."""
+        return float(np.percentile(self.stats.repetition_error_um, 99))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FeasibilityResult:
+    """Everything :func:`run_feasibility` measured.
+
+    Attributes
+    ----------
+    config : PlantConfig
+        The plant the checks ran on.
+    seed : int
+    sines : tuple of SineTracking
+        Check (a), one per frequency.
+    open_loop : OpenLoopHysteresis
+        Check (b).
+    step : StepResponse
+        Check (c).
+    disturbance : DisturbanceRejection
+        Check (d).
+    repeat : RepeatabilityTest
+        Check (e).
+    """
+
+    config: PlantConfig
+    seed: int
+    sines: tuple[SineTracking, ...]
+    open_loop: OpenLoopHysteresis
+    step: StepResponse
+    disturbance: DisturbanceRejection
+    repeat: RepeatabilityTest
+
+
+# --------------------------------------------------------------------------- checks
+
+
+def _plant(config: PlantConfig, seed: int, **sections: object) -> TwinPlant:
+    plant = TwinPlant(config.replace(**sections) if sections else config)
+    plant.reset(seed=seed)
+    return plant
+
+
+def closed_loop_hysteresis(config: PlantConfig, *, seed: int = 0,
+                           omegas_rad_s: Sequence[float] = OMEGAS_RAD_S,
+                           periods: int = 3) -> tuple[SineTracking, ...]:
+    """Check (a): PI tracking of ``30 + 30 sin(w t)`` µm, one run per ``w``.
+
+    Each run lasts ``periods + 1`` periods from rest at 30 µm; the first is
+    skipped and the tracking errors are of the measured output over the rest.
+    Every run starts from ``reset(seed)``, so a frequency's figure does not
+    depend on which others are run.
+    """
+    if not omegas_rad_s or any(not (math.isfinite(w) and w > 0) for w in omegas_rad_s):
+        raise ConfigError(
+            f"omegas_rad_s must be positive angular frequencies, rad/s, got {omegas_rad_s!r}"
+        )
+    plant = _plant(config, seed)
+    out = []
+    for w in omegas_rad_s:
+        plant.reset(seed=seed)
+        period = int(round(2 * math.pi / w / plant.dt))
+        t = np.arange((periods + 1) * period) * plant.dt
+        yd = 30.0 + 30.0 * np.sin(w * t)
+        run = plant.run(yd)
+        sl = slice(period, None)
+        errors = tracking_errors(yd[sl], run["actual"][sl])
+        arrays = (t[sl].copy(), yd[sl].copy(), run["actual"][sl].copy())
+        _frozen(*arrays)
+        out.append(SineTracking(float(w), *arrays, errors))
+    return tuple(out)
+
+
+def open_loop_hysteresis(config: PlantConfig, *, seed: int = 0, frequency_hz: float = 1.0,
+                         cycles: int = 3, v_low: float = 0.0, v_high: float = 150.0
+                         ) -> OpenLoopHysteresis:
+    """Check (b): the open-loop loop of a ``v_low``–``v_high`` raised cosine voltage.
+
+    The plant starts at rest at ``v_low`` (virgin); the last of ``cycles``
+    cycles is evaluated on the true position.
+    """
+    plant = _plant(config, seed, controller={"kind": "open"})
+    per = int(round(1.0 / frequency_hz / plant.dt))
+    t = np.arange(cycles * per) * plant.dt
+    u = v_low + (v_high - v_low) * 0.5 * (1 - np.cos(2 * math.pi * frequency_hz * t))
+    run = plant.run(np.zeros(t.size), feedforward_V=u)
+    sl = slice((cycles - 1) * per, None)
+    volt, pos = u[sl].copy(), run["true"][sl].copy()
+    width, at = loop_width(volt, pos)
+    span = float(pos.max() - pos.min())
+    _frozen(volt, pos)
+    return OpenLoopHysteresis(float(frequency_hz), volt, pos, width, at, span, 100 * width / span)
+
+
+def step_response(config: PlantConfig, *, seed: int = 0, start_um: float = 20.0,
+                  end_um: float = 40.0, t_step_s: float = 0.05, duration_s: float = 0.25,
+                  band_fraction: float = 0.02) -> StepResponse:
+    """Check (c): a reference step and its settling time (see the module notes)."""
+    plant = _plant(config, seed)
+    t = np.arange(int(round(duration_s / plant.dt))) * plant.dt
+    ref = np.where(t < t_step_s, start_um, end_um)
+    run = plant.run(ref)
+    band = band_fraction * abs(end_um - start_um)
+    true, actual = run["true"], run["actual"]
+    settle = settling_time(t, true, t_step=t_step_s, target=end_um, band=band)
+    settle_meas = settling_time(t, actual, t_step=t_step_s, target=end_um, band=band)
+    arrays = (t, ref, actual.copy(), true.copy())
+    _frozen(*arrays)
+    return StepResponse(*arrays, float(start_um), float(end_um), float(t_step_s),
+                        float(band_fraction), settle, settle_meas)
+
+
+def disturbance_rejection(config: PlantConfig, *, seed: int = 0, hold_um: float = 30.0,
+                          disturbance_V: float = 1.5, t_onset_s: float = 2.0,
+                          duration_s: float = 2.5, filter_s: float = 1e-3,
+                          band_factor: float = 3.0, hold_s: float = 5e-3
+                          ) -> DisturbanceRejection:
+    """Check (d): a voltage disturbance step while holding ``hold_um`` (module notes)."""
+    if not 1.0 <= t_onset_s < duration_s:
+        raise ConfigError(
+            f"t_onset_s must leave at least 1 s before it (noise level) and some time after it "
+            f"within duration_s={duration_s}, got {t_onset_s}"
+        )
+    plant = _plant(config, seed)
+    t = np.arange(int(round(duration_s / plant.dt))) * plant.dt
+    dist = np.where(t >= t_onset_s, disturbance_V, 0.0)
+    run = plant.run(np.full(t.size, hold_um), disturbance_V=dist)
+    actual, true = run["actual"].copy(), run["true"].copy()
+    deviation = actual - hold_um
+    filtered = _moving_average(deviation, max(1, int(round(filter_s / plant.dt))))
+    before = (t >= t_onset_s - 1.0) & (t < t_onset_s - filter_s)
+    noise = float(np.sqrt(np.mean(filtered[before] ** 2)))
+    band = band_factor * noise
+    after = t >= t_onset_s
+    recovery = recovery_time(t, filtered, t_onset=t_onset_s, band=band, hold_s=hold_s)
+    arrays = (t, actual, true, deviation, filtered)
+    _frozen(*arrays)
+    return DisturbanceRejection(
+        time_s=t, actual_um=actual, true_um=true, hold_um=float(hold_um),
+        disturbance_V=float(disturbance_V), t_onset_s=float(t_onset_s),
+        deviation_um=deviation, filtered_um=filtered, filter_s=float(filter_s),
+        noise_rms_um=noise, band_um=band, band_factor=float(band_factor), hold_s=float(hold_s),
+        peak_deviation_um=float(np.abs(filtered[after]).max()),
+        peak_deviation_true_um=float(np.abs(true[after] - hold_um).max()),
+        recovery_time_s=recovery,
+    )
+
+
+def repeatability_test(config: PlantConfig, *, seed: int = 0, reference_seed: int = 0,
+                       n_repeats: int = 20, duration_s: float = 2.0) -> RepeatabilityTest:
+    """Check (e): ``n_repeats`` runs of one random NURBS reference (paper Eq. 11).
+
+    The reference stays in the nominal 0–60 µm range (or the plant's stroke,
+    if narrower); the runs differ only in their sensor noise.
+    """
+    if int(n_repeats) != n_repeats or n_repeats < 2:
+        raise ConfigError(f"n_repeats must be a whole number >= 2, got {n_repeats!r}")
+    lim = config.limits
+    stroke = (max(0.0, lim.stroke_min_um), min(DATASHEET["stroke_um"], lim.stroke_max_um))
+    spec = NurbsSpec(duration_s=duration_s, rate_hz=config.sampling.rate_hz,
+                     limits=TrajectoryLimits(position_um=stroke))
+    reference = random_nurbs(spec, seed=reference_seed)[0]
+    plant = _plant(config, seed)
+    runs = plant.run_batch(np.tile(reference, (int(n_repeats), 1)))
+    actual = np.stack([r["actual"] for r in runs])
+    t = np.arange(reference.size) * plant.dt
+    _frozen(t, reference, actual)
+    return RepeatabilityTest(t, reference, actual, repeatability(actual))
+
+
+STAGES: tuple[str, ...] = (
+    "closed-loop hysteresis",
+    "open-loop hysteresis",
+    "step settling",
+    "disturbance rejection",
+    "repeatability",
+)
+
+
+def run_feasibility(config: PlantConfig | None = None, *, seed: int = 0, n_repeats: int = 20,
+                    omegas_rad_s: Sequence[float] = OMEGAS_RAD_S,
+                    repeat_duration_s: float = 2.0,
+                    on_stage: Callable[[str], None] | None = None) -> FeasibilityResult:
+    """Run the five checks of the module notes on the twin of ``config``.
+
+    Parameters
+    ----------
+    config : PlantConfig, optional
+        The twin (default: the reference twin). Its controller must be a
+        feedback law (``pi`` or ``pismc``); check (b) switches it off itself.
+    seed : int
+        Fixes every noise stream and the NURBS reference.
+    n_repeats : int
+        Runs in the repeatability check (the paper: 20).
+    omegas_rad_s : sequence of float
+        Frequencies of check (a), rad/s.
+    repeat_duration_s : float
+        Length of the repeatability reference, s.
+    on_stage : callable, optional
+        Called with each name of :data:`STAGES` when that check is done
+        (a progress bar's hook).
+
+    Returns
+    -------
+    FeasibilityResult
+    """
+    config = config or PlantConfig()
+    if config.controller.kind == "open":
+        raise ConfigError(
+            "controller.kind: the feasibility checks are of the closed loop; set it to 'pi' "
+            "(or 'pismc'), not 'open'"
+        )
+    if int(seed) != seed or seed < 0:
+        raise ConfigError(f"seed must be a whole number >= 0, got {seed!r}")
+    seeds = [int(s) for s in np.random.SeedSequence(int(seed)).generate_state(6, dtype=np.uint64)]
+    done = on_stage or (lambda name: None)
+
+    sines = closed_loop_hysteresis(config, seed=seeds[0], omegas_rad_s=omegas_rad_s)
+    done(STAGES[0])
+    open_loop = open_loop_hysteresis(config, seed=seeds[1])
+    done(STAGES[1])
+    step = step_response(config, seed=seeds[2])
+    done(STAGES[2])
+    disturbance = disturbance_rejection(config, seed=seeds[3])
+    done(STAGES[3])
+    repeat = repeatability_test(config, seed=seeds[4], reference_seed=seeds[5],
+                                n_repeats=n_repeats, duration_s=repeat_duration_s)
+    done(STAGES[4])
+    log.info("feasibility checks done (seed %d)", seed)
+    return FeasibilityResult(config, int(seed), sines, open_loop, step, disturbance, repeat)
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def feasibility_figures(result: FeasibilityResult) -> dict[str, Figure]:
+    """The checks' figures by file name (``*.png``), ready for ``save_figure``."""
+    return {
+        "fig5_closed_loop_hysteresis.png": _fig_sines(result.sines),
+        "open_loop_hysteresis.png": _fig_open_loop(result.open_loop),
+        "step_response.png": _fig_step(result.step),
+        "fig9_disturbance_rejection.png": _fig_disturbance(result.disturbance),
+        "fig10_repeatability.png": _fig_repeat(result.repeat),
+    }
+
+
+def _fig_sines(sines: Sequence[SineTracking]) -> Figure:
+    ncols = 2 if len(sines) > 1 else 1
+    nrows = math.ceil(len(sines) / ncols)
+    fig, axes = new_figure(nrows, ncols, height_in=2.8 * nrows + 0.4, squeeze=False)
+    paper = PAPER["pid_erms_um"]
+    for ax, s in zip(axes.ravel(), sines, strict=False):
+        ax.plot(s.desired_um, s.desired_um, color=COLORS[6], lw=0.8, ls="--", label="y = yd")
+        ax.plot(s.desired_um, s.actual_um, color=COLORS[0], lw=0.7, label="measured")
+        ref = paper.get(s.omega_rad_s)  # type: ignore[union-attr]
+        extra = f"\npaper PID: {ref:.4f} µm" if ref is not None else ""
+        label(ax, "desired yd (µm)", "actual y (µm)",
+              title=f"{s.omega_rad_s:g} rad/s: erms {s.errors.erms_um:.4f} µm{extra}")
+        ax.set_aspect("equal", adjustable="datalim")
+    for ax in axes.ravel()[len(sines):]:
+        ax.set_visible(False)
+    fig.suptitle("Closed-loop hysteresis, PI on the twin (cf. paper Fig. 5)")
+    return fig
+
+
+def _fig_open_loop(o: OpenLoopHysteresis) -> Figure:
+    fig, ax = new_figure()
+    ax.plot(o.voltage_V, o.position_um, label=f"true position, {o.frequency_hz:g} Hz")
+    ax.axvline(o.width_at_V, color=COLORS[1], lw=0.8, ls="--",
+               label=f"widest: {o.width_um:.2f} µm = {o.width_percent:.1f} % of {o.span_um:.1f} µm")
+    label(ax, "voltage (V)", "position (µm)", title="Open-loop hysteresis (controller off)")
+    return fig
+
+
+def _fig_step(s: StepResponse) -> Figure:
+    fig, ax = new_figure()
+    t_ms = (s.time_s - s.t_step_s) * 1e3
+    band = s.band_fraction * abs(s.end_um - s.start_um)
+    ax.plot(t_ms, s.reference_um, color=COLORS[6], lw=0.8, ls="--", label="reference")
+    ax.plot(t_ms, s.actual_um, color=COLORS[5], lw=0.6, label="measured")
+    ax.plot(t_ms, s.true_um, color=COLORS[0], label="true")
+    ax.axhspan(s.end_um - band, s.end_um + band, color=COLORS[2], alpha=0.15,
+               label=f"±{100 * s.band_fraction:g} % band")
+    if math.isfinite(s.settling_time_s):
+        ax.axvline(s.settling_time_s * 1e3, color=COLORS[1], lw=0.8,
+                   label=f"settled: {s.settling_time_s * 1e3:.1f} ms")
+    ax.set_xlim(-10, 60)
+    label(ax, "time from step (ms)", "position (µm)",
+          title=f"Reference step {s.start_um:g} → {s.end_um:g} µm")
+    return fig
+
+
+def _fig_disturbance(d: DisturbanceRejection) -> Figure:
+    fig, (top, bottom) = new_figure(2, 1)
+    top.plot(d.time_s, d.actual_um, lw=0.5, label="measured")
+    top.axvline(d.t_onset_s, color=COLORS[1], lw=0.8, ls="--",
+                label=f"{d.disturbance_V:g} V disturbance")
+    label(top, "time (s)", "position (µm)", title="(a) response with disturbance (cf. Fig. 9)")
+    t_ms = (d.time_s - d.t_onset_s) * 1e3
+    near = (t_ms > -10) & (t_ms < 60)
+    bottom.plot(t_ms[near], d.deviation_um[near], color=COLORS[5], lw=0.5, label="measured")
+    bottom.plot(t_ms[near], d.filtered_um[near], color=COLORS[0],
+                label=f"{d.filter_s * 1e3:g} ms moving average")
+    bottom.plot(t_ms[near], d.true_um[near] - d.hold_um, color=COLORS[3], lw=0.8, label="true")
+    bottom.axhspan(-d.band_um, d.band_um, color=COLORS[2], alpha=0.2,
+                   label=f"±{d.band_factor:g}× noise ({d.band_um:.3f} µm)")
+    if math.isfinite(d.recovery_time_s):
+        bottom.axvline(d.recovery_time_s * 1e3, color=COLORS[1], lw=0.8,
+                       label=f"recovered: {d.recovery_time_s * 1e3:.1f} ms")
+    label(bottom, "time from disturbance (ms)", "deviation (µm)", title="(b) enlargement")
+    return fig
+
+
+def _fig_repeat(r: RepeatabilityTest) -> Figure:
+    fig, (top, mid, bottom) = new_figure(3, 1, sharex=True, height_in=6.6)
+    top.plot(r.time_s, r.reference_um, color=COLORS[6], lw=0.8, label="reference")
+    top.plot(r.time_s, r.actual_um[0], color=COLORS[0], lw=0.5, label="run 1 (measured)")
+    label(top, "", "position (µm)", title=f"Random NURBS reference, {r.stats.n_repeats} runs")
+    mid.plot(r.time_s, r.stats.variance_um2, lw=0.4)
+    mid.axhline(r.stats.mean_variance_um2, color=COLORS[1], lw=1.0,
+                label=f"mean {r.stats.mean_variance_um2:.2e} µm²")
+    label(mid, "", "variance (µm²)", title="(a) variance of the actual trajectory (Eq. 14)")
+    bottom.plot(r.time_s, r.stats.repetition_error_um, lw=0.4)
+    bottom.axhline(PAPER["repetition_error_um"], color=COLORS[1], lw=1.0, ls="--",  # type: ignore[arg-type]
+                   label="paper: most below 0.3 µm")
+    label(bottom, "time (s)", "repetition error (µm)", title="(b) repetition error (Eq. 13)")
+    return fig
+
+
+# --------------------------------------------------------------------------- summary
+
+
+def _ms(seconds: float) -> str:
+    return f"{seconds * 1e3:.1f} ms" if math.isfinite(seconds) else "did not settle"
+
+
+def summary_markdown(result: FeasibilityResult, *, command: str = "",
+                     plant_source: str = "the reference twin") -> str:
+    """The figures measured, beside the paper's and the datasheet's, as Markdown.
+
+    Parameters
+    ----------
+    result : FeasibilityResult
+    command : str
+        The command line that produced the result, quoted in the summary.
+    plant_source : str
+        Where the plant configuration came from (a file name).
+    """
+    o, s, d, r = result.open_loop, result.step, result.disturbance, result.repeat
+    twin = TWIN_REFERENCE
+    lines = [
+        "# Closed-loop feasibility on the twin (paper Sec. 4.2)",
+        "",
+        f"Plant: {plant_source} (resolved configuration in `plant.toml`); seed {result.seed}.",
+    ]
+    if command:
+        lines += ["", "Produced by:", "", "```", command, "```"]
+    lines += [
+        "",
+        "## Summary",
+        "",
+        "| check | twin (measured) | paper / datasheet | TWIN.md reference | figure |",
+        "|---|---|---|---|---|",
+        f"| open-loop hysteresis width, 0–150 V at {o.frequency_hz:g} Hz | "
+        f"{o.width_percent:.1f} % of {o.span_um:.1f} µm ({o.width_um:.2f} µm) | — | "
+        f"~{twin['open_loop_width_percent']:g} % | `open_loop_hysteresis.png` |",
+        f"| 2 % settling, step {s.start_um:g} → {s.end_um:g} µm | {_ms(s.settling_time_s)} "
+        f"(measured output: {_ms(s.settling_time_measured_s)}) | "
+        f"{DATASHEET['step_response_s'] * 1e3:g} ms (datasheet step response) | "
+        f"~{twin['settling_s'] * 1e3:g} ms | `step_response.png` |",
+        f"| recovery after a {d.disturbance_V:g} V disturbance | {_ms(d.recovery_time_s)} "
+        f"(peak {d.peak_deviation_um:.2f} µm) | ~{PAPER['recovery_s'] * 1e3:g} ms (Fig. 9) | "
+        f"~{twin['recovery_s'] * 1e3:g} ms | `fig9_disturbance_rejection.png` |",
+        f"| mean variance, {r.stats.n_repeats} repeats (Eq. 14) | "
+        f"{r.stats.mean_variance_um2:.2e} µm² | ~{PAPER['variance_um2']:.0e} µm² (Fig. 10a) | "
+        f"~{twin['variance_um2']:.1e} µm² | `fig10_repeatability.png` |",
+        f"| repetition error (Eq. 13): max / 99th pct / mean | "
+        f"{r.stats.max_repetition_error_um:.2f} / {r.p99_repetition_error_um:.2f} / "
+        f"{r.stats.mean_repetition_error_um:.2f} µm | mostly < {PAPER['repetition_error_um']:g} µm "
+        f"(Fig. 10b) | ~{twin['repetition_error_um']:.2f} µm | `fig10_repeatability.png` |",
+    ]
+    for sine in result.sines:
+        w = sine.omega_rad_s
+        paper = PAPER["pid_erms_um"].get(w)  # type: ignore[union-attr]
+        ref = twin["pi_erms_um"].get(w)  # type: ignore[union-attr]
+        dev = f" ({100 * (sine.errors.erms_um / paper - 1):+.1f} %)" if paper else ""
+        lines.append(
+            f"| PI erms, 30 + 30 sin({w:g} t) µm | {sine.errors.erms_um:.4f} µm{dev} | "
+            f"{paper if paper is not None else '—'} µm (Table 3, PID) | "
+            f"{ref if ref is not None else '—'} µm | `fig5_closed_loop_hysteresis.png` |"
+        )
+    lines += [
+        "",
+        "## How each figure is measured",
+        "",
+        f"- **PI erms** (Eq. 19): measured output against `30 + 30 sin(w t)` µm at "
+        f"{result.config.sampling.rate_hz:g} Hz, the first period skipped, the next three "
+        "evaluated; the plot shows actual against desired (paper Fig. 5).",
+        f"- **Open-loop hysteresis width**: controller off, voltage "
+        f"`75 - 75 cos(2 pi {o.frequency_hz:g} t)` V from rest, last of three cycles; the "
+        "largest vertical distance between the descending and ascending branch of the true "
+        f"position against voltage (widest at {o.width_at_V:.0f} V), over the position span.",
+        f"- **Settling**: the time after the step from which the true position stays within "
+        f"±{100 * s.band_fraction:g} % of the step height "
+        f"(±{s.band_fraction * abs(s.end_um - s.start_um):.2f} µm) of the target.",
+        f"- **Disturbance recovery**: a {d.disturbance_V:g} V step added to the controller output "
+        f"at t = {d.t_onset_s:g} s while holding {d.hold_um:g} µm. The measured deviation is "
+        f"smoothed by a centred {d.filter_s * 1e3:g} ms moving average; its noise level "
+        f"({d.noise_rms_um:.4f} µm rms) is taken over the second before the step. Recovery is "
+        f"the time from the step until the filtered deviation, after its peak, is back within "
+        f"{d.band_factor:g}× that level (±{d.band_um:.3f} µm) and stays there for "
+        f"{d.hold_s * 1e3:g} ms. Peak deviation of the true position: "
+        f"{d.peak_deviation_true_um:.2f} µm.",
+        f"- **Repeatability**: one random NURBS reference (Eq. 11), "
+        f"{r.time_s.size * result.config.dt:g} s, played {r.stats.n_repeats} times with "
+        "different sensor noise; variance (Eq. 14, 1/n) and repetition error (Eq. 13, max − "
+        "min) of the measured output at each sample. The largest repetition error over a "
+        "trajectory is an extreme value of the sensor noise "
+        f"({result.config.sensor.noise_rms_um:g} µm rms per sample) and grows with the number "
+        "of samples; the paper's \"most repetition errors below 0.3 µm\" is better compared "
+        "with the 99th percentile.",
+        "",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,181 @@
+"""The feasibility checks (paper Sec. 4.2) on the twin, their helpers and the report."""
+
+import dataclasses
+import math
+import os
+
+import numpy as np
+import pytest
+
+from piezotrack.cli import main
+from piezotrack.errors import ConfigError, DataError
+from piezotrack.experiments import feasibility as fz
+from piezotrack.experiments.figures import new_figure, save_figure
+from piezotrack.twin import PlantConfig
+
+FIGURES = (
+    "fig5_closed_loop_hysteresis.png",
+    "open_loop_hysteresis.png",
+    "step_response.png",
+    "fig9_disturbance_rejection.png",
+    "fig10_repeatability.png",
+)
+
+
+@pytest.fixture(scope="module")
+def result():
+    return fz.run_feasibility(seed=0, n_repeats=8)
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("feasibility") / "report"
+    assert main(["feasibility", "--out", str(out), "--repeats", "6", "--seed", "2"]) == 0
+    return out
+
+
+# --------------------------------------------------------------------------- the figures
+
+
+def test_closed_loop_tracking_matches_the_paper(result):
+    assert [s.omega_rad_s for s in result.sines] == [5.0, 15.0, 30.0, 50.0]
+    for s in result.sines:
+        assert s.errors.erms_um == pytest.approx(fz.PAPER["pid_erms_um"][s.omega_rad_s], rel=0.05)
+        period = 2 * math.pi / s.omega_rad_s
+        assert s.time_s[0] == pytest.approx(period, abs=2e-4)  # first period skipped
+        assert s.time_s.size * 1e-4 == pytest.approx(3 * period, abs=2e-4)
+
+
+def test_open_loop_hysteresis_width(result):
+    o = result.open_loop
+    assert 10.0 <= o.width_percent <= 15.0
+    assert 55.0 < o.span_um < 65.0  # 0-150 V spans about the 60 µm stroke
+    assert o.voltage_V.min() == pytest.approx(0.0, abs=1e-6)
+    assert o.voltage_V.max() == pytest.approx(150.0, abs=1e-3)
+
+
+def test_step_settles_near_the_datasheet_time(result):
+    assert 0.008 <= result.step.settling_time_s <= 0.020
+    assert 0.008 <= result.step.settling_time_measured_s <= 0.020
+
+
+def test_disturbance_is_rejected(result):
+    d = result.disturbance
+    assert 0.003 < d.recovery_time_s < 0.040
+    assert d.peak_deviation_true_um > 0.3  # a real deviation, several times the band
+    assert d.band_um < 0.1 * d.peak_deviation_true_um
+    assert d.noise_rms_um == pytest.approx(0.05 / math.sqrt(10), rel=0.25)  # 1 ms average
+
+
+def test_repeatability(result):
+    r = result.repeat
+    assert r.actual_um.shape == (8, r.reference_um.size)
+    assert 1.5e-3 <= r.stats.mean_variance_um2 <= 6e-3  # paper: about 3e-3
+    assert r.stats.max_repetition_error_um < 0.5
+    assert r.stats.mean_repetition_error_um < 0.3
+    assert not np.array_equal(r.actual_um[0], r.actual_um[1])
+
+
+def test_same_seed_same_result(result):
+    again = fz.run_feasibility(seed=0, n_repeats=8, omegas_rad_s=(50.0,))
+    assert again.sines[0].errors.erms_um == result.sines[-1].errors.erms_um
+    assert again.step.settling_time_s == result.step.settling_time_s
+    np.testing.assert_array_equal(again.repeat.actual_um, result.repeat.actual_um)
+
+
+def test_result_is_frozen(result):
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        result.seed = 3
+    with pytest.raises(ValueError):
+        result.repeat.actual_um[0, 0] = 1.0
+
+
+def test_open_loop_plant_is_refused():
+    with pytest.raises(ConfigError, match="controller.kind"):
+        fz.run_feasibility(PlantConfig().replace(controller={"kind": "open"}))
+
+
+def test_stages_are_reported():
+    seen = []
+    fz.run_feasibility(seed=1, n_repeats=2, omegas_rad_s=(50.0,), repeat_duration_s=0.5,
+                       on_stage=seen.append)
+    assert tuple(seen) == fz.STAGES
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def test_loop_width_of_a_parallelogram():
+    # rising along y = u, falling along y = u + 2: width 2 everywhere
+    u = np.concatenate([np.linspace(0, 10, 101), np.linspace(10, 0, 101)[1:]])
+    y = np.concatenate([u[:101], u[101:] + 2.0])
+    width, _ = fz.loop_width(u, y)
+    assert width == pytest.approx(2.0, abs=1e-9)
+    with pytest.raises(DataError):
+        fz.loop_width(np.linspace(0, 1, 10), np.zeros(10))  # never falls
+
+
+def test_settling_time_edge_cases():
+    t = np.arange(10) * 0.1
+    assert fz.settling_time(t, np.ones(10), t_step=0.0, target=1.0, band=0.1) == 0.0
+    assert fz.settling_time(t, np.zeros(10), t_step=0.0, target=1.0, band=0.1) == math.inf
+    y = np.array([0, 0, 0.5, 1.5, 0.95, 1.0, 1.0, 1.0, 1.0, 1.0])
+    assert fz.settling_time(t, y, t_step=0.1, target=1.0, band=0.1) == pytest.approx(0.3)
+
+
+def test_recovery_time_needs_to_stay_in_the_band():
+    t = np.arange(200) * 1e-3
+    d = np.where(t >= 0.05, 1.0, 0.0)
+    d[100] = 0.0  # one sample back in the band is not a recovery
+    d[120:] = 0.0
+    assert fz.recovery_time(t, d, t_onset=0.05, band=0.1, hold_s=0.005) == pytest.approx(0.07)
+    assert fz.recovery_time(t, np.where(t >= 0.05, 1.0, 0.0), t_onset=0.05, band=0.1,
+                            hold_s=0.005) == math.inf
+
+
+# --------------------------------------------------------------------------- report and figures
+
+
+def test_cli_writes_figures_summary_and_config(report):
+    for name in (*FIGURES, "feasibility.md", "plant.toml"):
+        assert (report / name).is_file(), name
+    for name in FIGURES:
+        assert (report / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not [p for p in os.listdir(report) if p.endswith(".tmp")]
+
+
+def test_summary_states_figures_beside_the_paper(report):
+    text = (report / "feasibility.md").read_text(encoding="utf-8")
+    assert "piezotrack feasibility --out" in text and "--repeats 6" in text and "--seed 2" in text
+    for needle in ("hysteresis width", "settling", "disturbance", "variance", "repetition error",
+                   "0.3764", "3.7567", "15 ms", "30 ms", "3e-03", "| check |"):
+        assert needle in text, needle
+
+
+def test_feasibility_help_and_errors(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["feasibility", "--help"])
+    assert "feasibility.md" in capsys.readouterr().out
+    afile = tmp_path / "file"
+    afile.write_text("x")
+    assert main(["feasibility", "--out", str(afile)]) == 2
+    assert "is a file" in capsys.readouterr().err
+
+
+def test_save_figure_is_atomic(tmp_path, monkeypatch):
+    fig, ax = new_figure()
+    ax.plot([0, 1], [1, 0])
+    target = tmp_path / "a.png"
+    save_figure(fig, target)
+    before = target.read_bytes()
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(fig, "savefig", broken)
+    with pytest.raises(RuntimeError):
+        save_figure(fig, target)
+    assert target.read_bytes() == before  # the old file is untouched
+    assert sorted(os.listdir(tmp_path)) == ["a.png"]  # and no temporary file is left
+    with pytest.raises(DataError, match=r"\.png"):
+        save_figure(fig, tmp_path / "a.jpg")
