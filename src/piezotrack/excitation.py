@@ -20,19 +20,23 @@ from piezotrack.trajectory import Trajectory
 
 
 def excitation_specs(duration_s: float, rate_hz: float, *, velocity_um_s: float = 1600.0,
-                     position_um: tuple[float, float] = (0.0, 60.0), levels: int = 4,
+                     position_um: tuple[float, float] = (-2.0, 62.0), levels: int = 4,
                      mean_um: float | None = None, std_um: float | None = None) -> list[NurbsSpec]:
     """NURBS specs from slow to ``velocity_um_s`` (p99 of |v|), geometric in between.
 
     Control points follow Normal(mean, std) (default: the middle of the
-    position range and a quarter of its span), clipped into the range.
+    position range and 0.3 of its span), clipped into the range. The default
+    range reaches 2 µm past the nominal 0–60 µm working range, so desired
+    trajectories that touch 0 or 60 µm turn around inside the training data
+    (on the twin this, with the wider spread, lowered the 50 rad/s sine's
+    Closed-LSTM erms by about a quarter).
     """
     lo, hi = position_um
     limits = TrajectoryLimits(position_um=(lo, hi), velocity_um_s=2.5 * velocity_um_s,
                               acceleration_um_s2=max(4e5, 250.0 * velocity_um_s))
     base = NurbsSpec(duration_s=duration_s, rate_hz=rate_hz,
                      mean_um=(lo + hi) / 2 if mean_um is None else mean_um,
-                     std_um=(hi - lo) / 4 if std_um is None else std_um,
+                     std_um=0.3 * (hi - lo) if std_um is None else std_um,
                      limits=limits, margin_um=0.5)
     targets = np.geomspace(velocity_um_s / 8, velocity_um_s, levels) if levels > 1 else [velocity_um_s]
     return [dataclasses.replace(base)] + [spec_for_velocity(float(v), base) for v in targets]

@@ -63,9 +63,14 @@ class DemoSettings:
 QUICK = DemoSettings(count=24, duration_s=3.0, epochs=20, quick=True)
 
 
+#: The desired trajectories run this long past the evaluated interval, so the
+#: compensator's preview never sees a sine stop dead at full speed.
+TAIL_S = 0.05
+
+
 def sine_desired(omega: float, rate_hz: float, periods: int) -> Trajectory:
-    """30 + 30 sin(w t) µm over ``periods`` periods."""
-    duration = periods * 2 * np.pi / omega
+    """30 + 30 sin(w t) µm over ``periods`` periods plus :data:`TAIL_S`."""
+    duration = periods * 2 * np.pi / omega + TAIL_S
     return Trajectory(1 / rate_hz, {"desired": families.sine(duration, rate_hz, omega_rad_s=omega)},
                       name=f"sine {omega:g} rad/s")
 
@@ -116,8 +121,10 @@ def compare(plant: TwinPlant, estimator: ClosedLSTM, desired: Trajectory, skip_s
     pid = plant.run(yd).with_signals(desired=yd)
     lstm = estimator.track(plant, desired, allow_extrapolation=allow_extrapolation)
 
+    end = yd.shape[0] - int(round(TAIL_S / desired.dt))
+
     def err(run: Trajectory, signal: str) -> TrackingErrors:
-        return tracking_errors(yd, run[signal], dt=run.dt, skip_s=skip_s)
+        return tracking_errors(yd[:end], run[signal][:end], dt=run.dt, skip_s=skip_s)
 
     return Comparison(desired.name, pid, lstm, skip_s, err(pid, "actual"), err(lstm, "actual"),
                       err(pid, "true"), err(lstm, "true"))
@@ -262,7 +269,8 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         "## Table 3: tracking of 30 + 30 sin(w t) um",
         "",
         "Measured output (with the twin's 0.05 um rms sensor noise), after the first period, over "
-        f"{s.periods - 1} periods; the paper's numbers beside.",
+        f"{s.periods - 1} periods; the paper's numbers beside. The desired sine continues {TAIL_S * 1e3:g} ms "
+        "past the evaluated interval (so the preview does not see it stop at full speed).",
         "",
         table3_markdown(result),
         "",

@@ -120,7 +120,10 @@ class InverseModel:
 
     def predict_correction(self, y: np.ndarray) -> np.ndarray:
         """Model-rate correction c_m = yr_m − y_m for loop-rate positions ``y`` (n,)."""
-        y_m = decimate(np.asarray(y, float), self.spec.decimation)
+        return self.correction_at_model_rate(decimate(np.asarray(y, float), self.spec.decimation))
+
+    def correction_at_model_rate(self, y_m: np.ndarray) -> np.ndarray:
+        """Correction c_m = yr_m − y_m for model-rate positions ``y_m`` (T,)."""
         x = torch.as_tensor(window_features(y_m, self.spec, self.model_dt), dtype=torch.float32)
         self.network.eval()
         with torch.no_grad():

@@ -1,0 +1,41 @@
+"""``piezotrack features-compare``: the paper's Table 2 on the twin."""
+
+from __future__ import annotations
+
+import argparse
+
+from piezotrack.experiments.features_compare import compare_features, table2_markdown, write_features_report
+from piezotrack.twin import load_config
+
+HELP = """\
+Train one Closed-LSTM per feature set (positions; + velocities; + velocities
+and accelerations) on the same twin recordings and compare their modelling
+error (epsmax, epsrms in um, epsaver in %) on fresh random NURBS
+trajectories, beside the paper's Table 2. Writes DIR/features.md and
+DIR/modelling_error.png (the paper's Fig. 11).
+
+example:
+  piezotrack features-compare --out features-report
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("features-compare", help="modelling error of the three feature sets (Table 2)",
+                       description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for the report")
+    p.add_argument("--count", type=int, default=24, help="training trajectories (default 24)")
+    p.add_argument("--duration", type=float, default=3.0, help="seconds per trajectory (default 3)")
+    p.add_argument("--epochs", type=int, default=20, help="epochs per model (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    p.add_argument("--plant", default=None, metavar="FILE", help="TOML overrides of the twin")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    result = compare_features(count=args.count, duration_s=args.duration, epochs=args.epochs, seed=args.seed,
+                              plant_config=load_config(args.plant), progress=not args.no_progress)
+    report = write_features_report(result, args.out, command=f"piezotrack features-compare --out {args.out}")
+    print(table2_markdown(result))
+    print(f"report: {report}")
+    return 0
