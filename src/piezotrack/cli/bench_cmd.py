@@ -1,0 +1,63 @@
+"""``piezotrack bench``: latency of one compensator step (PyTorch, ONNX Runtime, C)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+
+from piezotrack.cli.options import HelpFormatter, positive_int
+from piezotrack.errors import ConfigError
+
+HELP = """\
+Time one step of the streaming compensator: PyTorch (StreamingCompensator.step,
+one thread), ONNX Runtime (the network step alone, one thread) and the
+generated C (float32 and float64, -O2 and -O2 -march=native), and print a
+Markdown table with the machine.
+
+The network runs only on every D-th loop cycle (D = the model's decimation):
+'network step' is the time of such a cycle (median and 99th percentile: the
+worst-case cycle a real-time budget must fit), 'other cycles' the time of a
+cycle that only interpolates, 'per loop cycle' the amortised average.
+
+examples:
+  piezotrack bench --model model.ptk
+  piezotrack bench --random-network lstm --steps 5000
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="latency of one compensator step", description=HELP,
+                       formatter_class=HelpFormatter)
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--model", help="model file from 'piezotrack train'")
+    src.add_argument("--random-network", choices=("lstm", "gru", "narx"),
+                     help="an untrained network of the default size and feature spec "
+                     "(2 x 64 for lstm/gru) on the reference twin's limits: the timing is the same")
+    p.add_argument("--steps", type=positive_int, default=5000,
+                   help="network steps per implementation (default 5000; C runs at least 20000)")
+    p.add_argument("--no-torch", action="store_true", help="skip the PyTorch timing")
+    p.add_argument("--no-onnx", action="store_true", help="skip the ONNX Runtime timing")
+    p.add_argument("--no-c", action="store_true", help="skip the generated C timing")
+    p.add_argument("--no-native", action="store_true", help="skip the -march=native C builds")
+    p.add_argument("--cflags", default="", metavar="FLAGS",
+                   help="extra compiler flags for every C build, e.g. "
+                   "--cflags='-mprefer-vector-width=512'")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from piezotrack.deploy.bench import bench, untrained_model
+
+    if args.steps < 10:
+        raise ConfigError(f"--steps must be at least 10, got {args.steps}")
+    if args.model:
+        from piezotrack.learn.model_file import load_model
+
+        model = load_model(args.model)
+    else:
+        model = untrained_model(args.random_network)
+    result = bench(model, steps=args.steps, torch_=not args.no_torch, onnx=not args.no_onnx,
+                   c=not args.no_c, native=not args.no_native,
+                   cflags=tuple(shlex.split(args.cflags)))
+    print(result.table())
+    return 0

@@ -1,0 +1,684 @@
+"""Generated C: the whole streaming compensator as one ``.h`` and one ``.c``.
+
+:func:`generate_c` writes C99 that needs nothing beyond ``<math.h>`` and
+``<string.h>``: no allocation, all memory in a caller-owned struct. It is
+:class:`piezotrack.deploy.streaming.StreamingCompensator` line by line —
+preview buffer, feature computation, normalisation, the network (LSTM, GRU
+or NARX), the correction form, interpolation to the loop rate, clamping and
+slew limiting — so a target needs nothing else::
+
+    PREFIX_state s;                       /* static or global: a few KB */
+    PREFIX_init(&s);
+    PREFIX_reset(&s, first_desired_um);
+    every loop cycle:  reference_um = PREFIX_step(&s, newest_desired_um);
+
+The reference returned at cycle t belongs to desired sample t − PREFIX_PREVIEW
+(see :func:`~piezotrack.deploy.streaming.preview_samples`). A non-finite desired
+sample is replaced by the previous one and counted in ``s.faults``.
+
+Layout for speed without ``-ffast-math``: every fully connected product
+y = b + W·x is an *axpy* over the inputs — for each input k, ``y[i] +=
+W[k][i] * x[k]`` over all rows i — with the weights stored transposed
+(input-major, ``W[k*ROWS + i]``, rows zero-padded to a multiple of 16). Each
+row's sum is accumulated in plain input order, so the inner loop is an
+element-wise multiply-add over independent rows that compilers vectorise at
+``-O2`` without re-associating anything; four inputs are taken per pass to
+cut the loads and stores of y. An LSTM's four gates are the rows of one
+product (PyTorch's i, f, g, o order) over [x; h]. ``fma`` is used where
+``<math.h>`` says it is fast (``FP_FAST_FMA[F]``, e.g. ``-march=native`` on
+x86-64; define ``PREFIX_NO_FMA`` to disable). Sigmoid and tanh use a
+branch-free, call-free exp (Cody–Waite reduction, Taylor polynomial, exponent
+bits; ~1 ulp) so the gate loops vectorise too. Sizes are macros or literals,
+arrays ``const``, pointers ``restrict``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from piezotrack import __version__
+from piezotrack.deploy.streaming import (
+    difference_margin,
+    position_buffer_length,
+    preview_samples,
+)
+from piezotrack.errors import ConfigError
+from piezotrack.io.atomic import atomic_write_text
+from piezotrack.learn.model import InverseModel
+
+log = logging.getLogger(__name__)
+
+DTYPES = {"float32": "float", "float64": "double"}
+#: Rows per product block, by dtype (4 SSE / 2 AVX registers of accumulators).
+#: Product rows are zero-padded to a multiple of this (16 floats = one AVX-512 register).
+ROW_ALIGN = 16
+#: Inputs per pass of a product's inner loop (the sums stay in input order).
+UNROLL = 4
+#: Flags the tests compile the generated code with.
+STRICT_FLAGS = ("-O2", "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror")
+
+
+@dataclasses.dataclass(frozen=True)
+class CSources:
+    """Generated code.
+
+    Attributes
+    ----------
+    prefix : str
+        Prefix of every public name (``<prefix>_step``, ``<PREFIX>_PREVIEW``).
+    header, source : str
+        Text of ``<prefix>.h`` and ``<prefix>.c``.
+    """
+
+    prefix: str
+    header: str
+    source: str
+
+
+# Vectorisable exp, sigmoid and tanh: no calls and no branches, so compilers
+# vectorise the gate loops at -O2 without -ffast-math. e^v for v <= 0 by
+# Cody-Waite reduction (v = k ln2 + r), a Taylor polynomial in r (degree 7 for
+# float, 12 for double: ~1 ulp) and 2^k built in the exponent bits. The clamp
+# bound is written as "c + 0 * x" so that compilers do not split the clamp
+# into a branch with a constant-folded tail (which stops vectorisation).
+_MATH = {
+    "float32": """\
+typedef char PFX_check_sizes[(sizeof(unsigned int) == 4 && sizeof(float) == 4) ? 1 : -1];
+
+#if defined(FP_FAST_FMAF) && !defined(PFXU_NO_FMA)
+#define PFXU_MADD(a, b, c) fmaf(a, b, c)
+#else
+#define PFXU_MADD(a, b, c) ((a) * (b) + (c))
+#endif
+
+/* e^v for -87.3 <= v <= 0 */
+static inline PFX_real PFX_exp_neg(PFX_real v)
+{
+    PFX_real t, k, r, p;
+    unsigned int bits;
+    t = v * 1.44269504f + 12582912.0f;  /* 1.5 * 2^23: k = round(v / ln 2) in the low bits */
+    k = t - 12582912.0f;
+    r = v - k * 0.693359375f;
+    r = r - k * -2.12194440e-4f;
+    p = 1.0f + r * (1.0f + r * (0.5f + r * (1.66666667e-1f + r * (4.16666667e-2f
+        + r * (8.33333333e-3f + r * (1.38888889e-3f + r * 1.98412698e-4f))))));
+    memcpy(&bits, &t, sizeof bits);
+    bits = (bits - 0x4B400000u + 127u) << 23;  /* 2^k */
+    memcpy(&t, &bits, sizeof bits);
+    return p * t;
+}
+
+static inline PFX_real PFX_sigmoid(PFX_real x)
+{
+    PFX_real a = fabsf(x), lim = 87.0f + 0.0f * x, e;
+    a = a > lim ? lim : a;
+    e = PFX_exp_neg(-a);
+    return 0.5f + copysignf((1 - e) / (2 * (1 + e)), x);
+}
+
+static inline PFX_real PFX_tanh(PFX_real x)
+{
+    PFX_real a = fabsf(x), lim = 43.0f + 0.0f * x, e;
+    a = a > lim ? lim : a;
+    e = PFX_exp_neg(-2 * a);
+    return copysignf((1 - e) / (1 + e), x);
+}
+""",
+    "float64": """\
+typedef char PFX_check_sizes[(sizeof(unsigned long long) == 8 && sizeof(double) == 8) ? 1 : -1];
+
+#if defined(FP_FAST_FMA) && !defined(PFXU_NO_FMA)
+#define PFXU_MADD(a, b, c) fma(a, b, c)
+#else
+#define PFXU_MADD(a, b, c) ((a) * (b) + (c))
+#endif
+
+/* e^v for -708 <= v <= 0 */
+static inline PFX_real PFX_exp_neg(PFX_real v)
+{
+    PFX_real t, k, r, p;
+    unsigned long long bits;
+    t = v * 1.4426950408889634 + 6755399441055744.0;  /* 1.5 * 2^52 */
+    k = t - 6755399441055744.0;
+    r = v - k * 6.93147180369123816490e-01;
+    r = r - k * 1.90821492927058770002e-10;
+    p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6 + r * (1.0 / 24 + r * (1.0 / 120
+        + r * (1.0 / 720 + r * (1.0 / 5040 + r * (1.0 / 40320 + r * (1.0 / 362880
+        + r * (1.0 / 3628800 + r * (1.0 / 39916800 + r * (1.0 / 479001600))))))))))));
+    memcpy(&bits, &t, sizeof bits);
+    bits = (bits - 0x4338000000000000ull + 1023ull) << 52;  /* 2^k */
+    memcpy(&t, &bits, sizeof bits);
+    return p * t;
+}
+
+static inline PFX_real PFX_sigmoid(PFX_real x)
+{
+    PFX_real a = fabs(x), lim = 708.0 + 0.0 * x, e;
+    a = a > lim ? lim : a;
+    e = PFX_exp_neg(-a);
+    return 0.5 + copysign((1 - e) / (2 * (1 + e)), x);
+}
+
+static inline PFX_real PFX_tanh(PFX_real x)
+{
+    PFX_real a = fabs(x), lim = 354.0 + 0.0 * x, e;
+    a = a > lim ? lim : a;
+    e = PFX_exp_neg(-2 * a);
+    return copysign((1 - e) / (1 + e), x);
+}
+""",
+}
+
+
+def _literals(values: np.ndarray, dtype: str) -> str:
+    values = np.asarray(values, dtype=np.float64).ravel()
+    if not np.isfinite(values).all():
+        raise ConfigError("the model holds NaN or inf weights or constants; it cannot be exported")
+    if dtype == "float32":
+        items = [str(v) + "f" for v in values.astype(np.float32)]
+    else:
+        items = [repr(float(v)) for v in values]
+    lines = [", ".join(items[i:i + 8]) for i in range(0, len(items), 8)]
+    return "    " + ",\n    ".join(lines)
+
+
+def _scalar(value: float, dtype: str) -> str:
+    return _literals(np.array([value]), dtype).strip()
+
+
+def _transposed(w: np.ndarray, rows: int) -> np.ndarray:
+    """(N, K) row-major weights -> (K, rows) input-major, zero-padded rows, flat."""
+    n, k = w.shape
+    out = np.zeros((k, rows))
+    out[:, :n] = w.T
+    return out.ravel()
+
+
+def _padded(n: int) -> int:
+    return -(-n // ROW_ALIGN) * ROW_ALIGN
+
+
+def _pad(b: np.ndarray, rows: int) -> np.ndarray:
+    out = np.zeros(rows)
+    out[: b.size] = b
+    return out
+
+
+def _check_prefix(prefix: str) -> str:
+    if not prefix.isidentifier() or not prefix.isascii() or prefix.startswith("_"):
+        raise ConfigError(f"prefix must be a C identifier (letters, digits, _), got {prefix!r}")
+    return prefix
+
+
+class _Emitter:
+    def __init__(self, prefix: str, dtype: str) -> None:
+        self.p, self.P, self.dtype = prefix, prefix.upper(), dtype
+        self.arrays: list[str] = []
+
+    def array(self, name: str, values: np.ndarray) -> str:
+        full = f"{self.p}_{name}"
+        values = np.asarray(values, dtype=np.float64).ravel()
+        self.arrays.append(f"static const {self.p}_real {full}[{values.size}] = {{\n"
+                           f"{_literals(values, self.dtype)}\n}};\n")
+        return full
+
+    def bias(self, y: str, b: str, rows: int) -> list[str]:
+        return [f"    for (i = 0; i < {rows}; i++) {y}[i] = {b}[i];"]
+
+    def accumulate(self, y: str, w: str, offset: int, x: str, k_len: int, rows: int) -> list[str]:
+        """``y[0..rows) += W[offset + k*rows + i] * x[k]`` over k, in order of k."""
+        p, P = self.p, self.P
+        full = k_len - k_len % UNROLL
+        lines = []
+        if full:
+            expr = f"{y}[i]"
+            for u in range(UNROLL):
+                expr = f"{P}_MADD(w{u}[i], x{u}, {expr})"
+            xs = ", ".join(f"x{u} = {x}[k + {u}]" for u in range(UNROLL))
+            lines += [f"    for (k = 0; k < {full}; k += {UNROLL}) {{",
+                      f"        const {p}_real {xs};",
+                      f"        const {p}_real *restrict w0 = {w} + {offset} + (long)k * {rows};"]
+            lines += [f"        const {p}_real *restrict w{u} = w{u - 1} + {rows};"
+                      for u in range(1, UNROLL)]
+            lines += [f"        for (i = 0; i < {rows}; i++)",
+                      f"            {y}[i] = {expr};",
+                      "    }"]
+        if k_len > full:
+            lines += [f"    for (k = {full}; k < {k_len}; k++) {{",
+                      f"        const {p}_real xk = {x}[k];",
+                      f"        const {p}_real *restrict wk = {w} + {offset} + (long)k * {rows};",
+                      f"        for (i = 0; i < {rows}; i++) {y}[i] = {P}_MADD(wk[i], xk, {y}[i]);",
+                      "    }"]
+        return lines
+
+    def dot(self, w: str, bias: float, x: str, n: int) -> list[str]:
+        """``acc = bias + w . x`` with four interleaved partial sums."""
+        p = self.p
+        lines = ["    {", f"        {p}_real a0 = 0, a1 = 0, a2 = 0, a3 = 0;"]
+        full = n - n % 4
+        if full:
+            lines += [f"        for (i = 0; i < {full}; i += 4) {{",
+                      f"            a0 += {w}[i] * {x}[i];",
+                      f"            a1 += {w}[i + 1] * {x}[i + 1];",
+                      f"            a2 += {w}[i + 2] * {x}[i + 2];",
+                      f"            a3 += {w}[i + 3] * {x}[i + 3];",
+                      "        }"]
+        for i in range(full, n):
+            lines.append(f"        a{i - full} += {w}[{i}] * {x}[{i}];")
+        lines += [f"        acc = {_scalar(bias, self.dtype)} + ((a0 + a1) + (a2 + a3));", "    }"]
+        return lines
+
+
+def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
+    """(state members, network function body, size macros) for the network."""
+    net = model.network
+    sd = {k: v.detach().cpu().double().numpy() for k, v in net.state_dict().items()}
+    p, P = em.p, em.P
+    n_in = net.n_inputs
+    macros = []
+    members = [f"    {p}_real z[{P}_N_INPUTS];        /* normalised features (scratch) */"]
+    body = [f"    for (i = 0; i < {P}_N_INPUTS; i++)",
+            f"        s->z[i] = (s->features[i] - {p}_in_mean[i]) / {p}_in_std[i];"]
+    if net.kind in ("lstm", "gru"):
+        H, L = net.hidden, net.layers
+        macros += [f"#define {P}_HIDDEN {H}", f"#define {P}_LAYERS {L}"]
+        members.append(f"    {p}_real h[{P}_LAYERS][{P}_HIDDEN];  /* hidden state */")
+        if net.kind == "lstm":
+            members.append(f"    {p}_real c[{P}_LAYERS][{P}_HIDDEN];  /* cell state */")
+        rows = _padded((4 if net.kind == "lstm" else 3) * H)
+        for layer in range(L):
+            w_ih, w_hh = sd[f"rnn.weight_ih_l{layer}"], sd[f"rnn.weight_hh_l{layer}"]
+            b_ih, b_hh = sd[f"rnn.bias_ih_l{layer}"], sd[f"rnn.bias_hh_l{layer}"]
+            k_in = n_in if layer == 0 else H
+            src = "s->z" if layer == 0 else f"s->h[{layer - 1}]"
+            if net.kind == "lstm":
+                wn = em.array(f"l{layer}_w", _transposed(np.hstack([w_ih, w_hh]), rows))
+                bn = em.array(f"l{layer}_b", _pad(b_ih + b_hh, rows))
+                body.append(f"    /* LSTM layer {layer}: gates = b + W_ih x + W_hh h, "
+                            "rows i, f, g, o */")
+                body += em.bias("s->gates", bn, rows)
+                body += em.accumulate("s->gates", wn, 0, src, k_in, rows)
+                body += em.accumulate("s->gates", wn, k_in * rows, f"s->h[{layer}]", H, rows)
+                body += [
+                    f"    for (i = 0; i < {P}_HIDDEN; i++) {{",
+                    f"        const {p}_real ig = {p}_sigmoid(s->gates[i]);",
+                    f"        const {p}_real fg = {p}_sigmoid(s->gates[{H} + i]);",
+                    f"        const {p}_real gg = {p}_tanh(s->gates[{2 * H} + i]);",
+                    f"        const {p}_real og = {p}_sigmoid(s->gates[{3 * H} + i]);",
+                    f"        s->c[{layer}][i] = fg * s->c[{layer}][i] + ig * gg;",
+                    f"        s->h[{layer}][i] = og * {p}_tanh(s->c[{layer}][i]);",
+                    "    }",
+                ]
+            else:
+                win = em.array(f"l{layer}_wi", _transposed(w_ih, rows))
+                whn = em.array(f"l{layer}_wh", _transposed(w_hh, rows))
+                bin_ = em.array(f"l{layer}_bi", _pad(b_ih, rows))
+                bhn = em.array(f"l{layer}_bh", _pad(b_hh, rows))
+                body.append(f"    /* GRU layer {layer}: gi = b_ih + W_ih x, "
+                            "gh = b_hh + W_hh h, rows r, z, n */")
+                body += em.bias("s->gates", bin_, rows)
+                body += em.accumulate("s->gates", win, 0, src, k_in, rows)
+                body += em.bias("s->gates2", bhn, rows)
+                body += em.accumulate("s->gates2", whn, 0, f"s->h[{layer}]", H, rows)
+                body += [
+                    f"    for (i = 0; i < {P}_HIDDEN; i++) {{",
+                    f"        const {p}_real rg = {p}_sigmoid(s->gates[i] + s->gates2[i]);",
+                    f"        const {p}_real zg = "
+                    f"{p}_sigmoid(s->gates[{H} + i] + s->gates2[{H} + i]);",
+                    f"        const {p}_real ng = "
+                    f"{p}_tanh(s->gates[{2 * H} + i] + rg * s->gates2[{2 * H} + i]);",
+                    f"        s->h[{layer}][i] = (1 - zg) * ng + zg * s->h[{layer}][i];",
+                    "    }",
+                ]
+        members.append(f"    {p}_real gates[{rows}];  /* gate pre-activations (scratch) */")
+        if net.kind == "gru":
+            members.append(f"    {p}_real gates2[{rows}];  /* recurrent part (scratch) */")
+        head_w = em.array("head_w", sd["head.weight"])
+        body += em.dot(head_w, float(sd["head.bias"][0]), f"s->h[{L - 1}]", H)
+    else:
+        sizes = net.hidden_sizes
+        macros.append(f"#define {P}_MLP_LAYERS {len(sizes)}")
+        width, src, max_rows = n_in, "s->z", 0
+        linears = [m for m in net.mlp if hasattr(m, "weight")]
+        for index, (size, lin) in enumerate(zip(sizes, linears, strict=False)):
+            rows = _padded(size)
+            weight = lin.weight.detach().cpu().double().numpy()
+            wn = em.array(f"mlp{index}_w", _transposed(weight, rows))
+            bn = em.array(f"mlp{index}_b", _pad(lin.bias.detach().cpu().double().numpy(), rows))
+            dst = f"s->act{index % 2}"
+            max_rows = max(max_rows, rows)
+            body.append(f"    /* NARX layer {index}: tanh(b + W x), {size} units "
+                        "(+ zero padding) */")
+            body += em.bias(dst, bn, rows)
+            body += em.accumulate(dst, wn, 0, src, width, rows)
+            body.append(f"    for (i = 0; i < {rows}; i++) {dst}[i] = {p}_tanh({dst}[i]);")
+            width, src = size, dst
+        last = linears[-1]
+        out_w = em.array("out_w", last.weight.detach().cpu().double().numpy())
+        members += [f"    {p}_real act0[{max_rows}];  /* activations (scratch) */",
+                    f"    {p}_real act1[{max_rows}];"]
+        body += em.dot(out_w, float(last.bias.detach()[0]), src, width)
+    return "\n".join(members), "\n".join(body), "\n".join(macros)
+
+
+def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "float32") -> CSources:
+    """C99 source of the streaming compensator for ``model``.
+
+    Parameters
+    ----------
+    model : InverseModel
+    prefix : str
+        C identifier prefixed to every public name and used as the file stem.
+    dtype : {"float32", "float64"}
+        Precision of every computation and of the stored weights.
+
+    Returns
+    -------
+    CSources
+    """
+    if dtype not in DTYPES:
+        raise ConfigError(f"dtype must be one of {', '.join(DTYPES)}, got {dtype!r}")
+    p = _check_prefix(prefix)
+    P = p.upper()
+    spec = model.spec.validate()
+    net = model.network
+    ctype = DTYPES[dtype]
+    em = _Emitter(p, dtype)
+    em.array("in_mean", net.in_mean.detach().cpu().double().numpy())
+    em.array("in_std", net.in_std.detach().cpu().double().numpy())
+    members, network_body, net_macros = _network_code(model, em)
+    e, w, n = difference_margin(spec), spec.window, spec.past
+    dt_m = model.model_dt
+    lo, hi = (float(v) for v in model.stroke_um)
+    lit = lambda v: _scalar(v, dtype)  # noqa: E731
+    features = [f"    for (i = 0; i < {P}_WINDOW; i++) s->features[i] = q[{e} + i];"]
+    if spec.channels >= 2:
+        features.append(f"    for (i = 0; i < {P}_WINDOW; i++)\n"
+                        f"        s->features[{w} + i] = (q[{e + 1} + i] - q[{e - 1} + i])"
+                        f" / {P}_TWO_DT_M;")
+    if spec.channels >= 3:
+        features.append(f"    for (i = 0; i < {P}_WINDOW; i++)\n"
+                        f"        s->features[{2 * w} + i] = "
+                        f"(q[{e + 1} + i] - 2 * q[{e} + i] + q[{e - 1} + i])"
+                        f" / {P}_DT_M_SQUARED;")
+    correction = ("    return o;" if spec.target == "correction"
+                  else f"    return o - q[{e + n}];  /* the network predicts the reference */")
+    math = _MATH[dtype].replace("PFX_", f"{p}_").replace("PFXU_", f"{P}_")
+    kind_name = {"lstm": "LSTM", "gru": "GRU", "narx": "NARX"}[net.kind]
+    shape = (f"{net.layers} x {net.hidden}" if net.kind != "narx"
+             else " x ".join(str(h) for h in net.hidden_sizes))
+    banner = (f"/* Generated by piezotrack {__version__}: streaming Closed-LSTM compensator.\n"
+              f" * Network {kind_name} {shape}, features {spec.features!r} (past {spec.past}, "
+              f"future {spec.future}), target {spec.target!r},\n"
+              f" * loop {1 / model.loop_dt:g} Hz, model {1 / dt_m:g} Hz, {ctype} precision. "
+              f"Do not edit; re-export instead. */\n")
+    header = f"""{banner}
+#ifndef {P}_H
+#define {P}_H
+
+#ifdef __cplusplus
+extern "C" {{
+#endif
+
+typedef {ctype} {p}_real;
+
+#define {P}_LOOP_RATE_HZ {1 / model.loop_dt!r}
+#define {P}_DECIMATION {spec.decimation}   /* loop cycles per network step */
+#define {P}_PREVIEW {preview_samples(spec)}   /* P: output at cycle t is for desired sample t - P */
+#define {P}_PAST {spec.past}
+#define {P}_FUTURE {spec.future}
+#define {P}_CHANNELS {spec.channels}   /* 1 pos, 2 pos+vel, 3 pos+vel+acc */
+#define {P}_WINDOW {w}
+#define {P}_N_INPUTS {spec.n_inputs}
+#define {P}_N_POSITIONS {position_buffer_length(spec)}
+{net_macros}
+
+/* All memory of the compensator. Caller-owned; no field needs touching. */
+typedef struct {{
+    {p}_real desired[{P}_PREVIEW];        /* ring of the last P desired samples, um */
+    {p}_real positions[{P}_N_POSITIONS];  /* model-rate positions, oldest first, um */
+    {p}_real features[{P}_N_INPUTS];      /* raw feature vector (scratch) */
+{members}
+    {p}_real c_prev, c_next;  /* corrections c_m(j), c_m(j+1) being interpolated, um */
+    {p}_real last;            /* previous output (slew limiter), um */
+    {p}_real hold;            /* output while the preview fills, um */
+    {p}_real newest;          /* last finite desired sample, um */
+    int head;                 /* ring position of desired sample t - P */
+    int phase;                /* loop cycles since the last model-rate sample */
+    int warm;                 /* cycles until the output is real (P at reset) */
+    int model_warm;           /* model-rate samples until the network runs */
+    unsigned long faults;     /* non-finite desired samples replaced by the previous one */
+}} {p}_state;
+
+/* Zero the state and reset it at 0 um (clamped into the stroke). */
+void {p}_init({p}_state *s);
+
+/* Start at rest at initial_desired (um); returns 0, or -1 if it was not finite
+ * (the state is then reset at the lower stroke limit). */
+int {p}_reset({p}_state *s, {p}_real initial_desired);
+
+/* One loop cycle: take the newest desired sample (um), return the reference (um) for
+ * desired sample t - {P}_PREVIEW. The network runs on every {P}_DECIMATION-th call. */
+{p}_real {p}_step({p}_state *s, {p}_real newest_desired);
+
+#ifdef __cplusplus
+}}
+#endif
+
+#endif /* {P}_H */
+"""
+    source = f"""{banner}
+#include <math.h>
+#include <string.h>
+
+#include "{p}.h"
+
+#define {P}_STROKE_MIN {lit(lo)}
+#define {P}_STROKE_MAX {lit(hi)}
+#define {P}_MAX_STEP {lit(model.rate_limit_um_s * model.loop_dt)}   /* um per loop cycle */
+#define {P}_TWO_DT_M {lit(2 * dt_m)}   /* s */
+#define {P}_DT_M_SQUARED {lit(dt_m**2)}   /* s^2 */
+#define {P}_OUT_MEAN {lit(float(net.out_mean))}
+#define {P}_OUT_STD {lit(float(net.out_std))}
+
+{"".join(em.arrays)}
+{math}
+static {p}_real {p}_clamp({p}_real x, {p}_real lo, {p}_real hi)
+{{
+    x = x < lo ? lo : x;
+    return x > hi ? hi : x;
+}}
+
+/* Features of the newest window, the network and the correction c_m(j'), um. */
+static {p}_real {p}_network({p}_state *s)
+{{
+    const {p}_real *q = s->positions;
+    {p}_real acc, o;
+    int i, k;
+{chr(10).join(features)}
+{network_body}
+    o = acc * {P}_OUT_STD + {P}_OUT_MEAN;
+{correction}
+}}
+
+void {p}_init({p}_state *s)
+{{
+    memset(s, 0, sizeof *s);
+    {p}_reset(s, 0);
+}}
+
+int {p}_reset({p}_state *s, {p}_real initial_desired)
+{{
+    int i, status = 0;
+    {p}_real y0 = initial_desired;
+    if (!isfinite(y0)) {{
+        y0 = {P}_STROKE_MIN;
+        status = -1;
+    }}
+    memset(s, 0, sizeof *s);
+    for (i = 0; i < {P}_PREVIEW; i++) s->desired[i] = y0;
+    for (i = 0; i < {P}_N_POSITIONS; i++) s->positions[i] = y0;
+    s->hold = s->last = {p}_clamp(y0, {P}_STROKE_MIN, {P}_STROKE_MAX);
+    s->newest = y0;
+    s->warm = {P}_PREVIEW;
+    s->model_warm = {P}_FUTURE + {e};
+    return status;
+}}
+
+{p}_real {p}_step({p}_state *s, {p}_real newest_desired)
+{{
+    {p}_real yd_old, value;
+    int r;
+    if (!isfinite(newest_desired)) {{  /* never let NaN into the network state */
+        newest_desired = s->newest;
+        s->faults++;
+    }}
+    s->newest = newest_desired;
+    if (s->phase == 0) {{  /* a new model-rate sample: shift it in, maybe run the network */
+        int i;
+        for (i = 0; i < {P}_N_POSITIONS - 1; i++) s->positions[i] = s->positions[i + 1];
+        s->positions[{P}_N_POSITIONS - 1] = newest_desired;
+        if (s->model_warm > 0) {{
+            s->model_warm--;
+        }} else {{
+            s->c_prev = s->c_next;
+            s->c_next = {p}_network(s);
+        }}
+    }}
+    r = s->phase;
+    s->phase = r + 1 < {P}_DECIMATION ? r + 1 : 0;
+    yd_old = s->desired[s->head];
+    s->desired[s->head] = newest_desired;
+    s->head = s->head + 1 < {P}_PREVIEW ? s->head + 1 : 0;
+    if (s->warm > 0) {{
+        s->warm--;
+        return s->hold;
+    }}
+    value = yd_old
+        + (s->c_prev + (({p}_real)r / ({p}_real){P}_DECIMATION) * (s->c_next - s->c_prev));
+    value = {p}_clamp(value, {P}_STROKE_MIN, {P}_STROKE_MAX);
+    if (s->warm == 0) {{  /* the first real output is not slew-limited (as offline) */
+        s->warm = -1;
+    }} else {{
+        value = {p}_clamp(value, s->last - {P}_MAX_STEP, s->last + {P}_MAX_STEP);
+    }}
+    s->last = value;
+    return value;
+}}
+"""
+    return CSources(p, header, source)
+
+
+def export_c(model: InverseModel, out_dir: str | os.PathLike, *, prefix: str = "pzcomp",
+             dtype: str = "float32") -> tuple[Path, Path]:
+    """Write ``<prefix>.h`` and ``<prefix>.c`` into ``out_dir`` (each atomically).
+
+    Returns
+    -------
+    (Path, Path)
+        The header and the source.
+    """
+    code = generate_c(model, prefix=prefix, dtype=dtype)
+    out = Path(out_dir)
+    header, source = out / f"{code.prefix}.h", out / f"{code.prefix}.c"
+    atomic_write_text(header, code.header)
+    atomic_write_text(source, code.source)
+    log.info("wrote %s and %s", header, source)
+    return header, source
+
+
+def find_c_compiler() -> str | None:
+    """The system C compiler (``$CC``, ``cc``, ``gcc`` or ``clang``), or None."""
+    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if name and shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def compile_c(sources: list[Path], output: Path, *, flags: tuple[str, ...] = STRICT_FLAGS,
+              shared: bool = False, extra: tuple[str, ...] = ()) -> Path:
+    """Compile C sources into an executable or shared library; raises on errors."""
+    cc = find_c_compiler()
+    if cc is None:
+        raise ConfigError("no C compiler found (set CC or install cc/gcc/clang)")
+    cmd = [cc, *flags, *extra, *(["-shared", "-fPIC"] if shared else []),
+           *map(str, sources), "-o", str(output), "-lm"]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise ConfigError(f"C compilation failed ({' '.join(cmd)}):\n{done.stderr.strip()}")
+    return output
+
+
+_SHIM = """\
+#include "{p}.h"
+
+long {p}_shim_state_size(void) {{ return (long)sizeof({p}_state); }}
+
+void {p}_shim_run(const double *desired, long n, long tail, double *out)
+{{
+    {p}_state s;
+    long t;
+    {p}_init(&s);
+    {p}_reset(&s, ({p}_real)desired[0]);
+    for (t = 0; t < n; t++) out[t] = (double){p}_step(&s, ({p}_real)desired[t]);
+    for (t = 0; t < tail; t++) out[n + t] = (double){p}_step(&s, ({p}_real)desired[n - 1]);
+}}
+"""
+
+
+class CCompensator:
+    """The generated C, compiled into a shared library and driven from Python.
+
+    For checking generated code against
+    :class:`~piezotrack.deploy.streaming.StreamingCompensator`.
+
+    Parameters
+    ----------
+    model : InverseModel
+    dtype : {"float32", "float64"}
+    workdir : path-like, optional
+        Where to write and compile (default: a new temporary folder).
+    flags : tuple of str
+        Compiler flags (default :data:`STRICT_FLAGS`).
+    """
+
+    def __init__(self, model: InverseModel, *, dtype: str = "float32",
+                 workdir: str | os.PathLike | None = None,
+                 flags: tuple[str, ...] = STRICT_FLAGS) -> None:
+        self.model, self.dtype = model, dtype
+        self.preview = preview_samples(model.spec)
+        self.workdir = Path(workdir or tempfile.mkdtemp(prefix="piezotrack-c-"))
+        prefix = "pzcomp"
+        _, source = export_c(model, self.workdir, prefix=prefix, dtype=dtype)
+        shim = self.workdir / "shim.c"
+        shim.write_text(_SHIM.format(p=prefix))
+        # a unique name: dlopen returns an already loaded library for a reused path
+        digest = hashlib.sha256((source.read_text() + " ".join(flags)).encode()).hexdigest()[:16]
+        lib = compile_c([source, shim], self.workdir / f"libpzcomp-{digest}.so", flags=flags,
+                        shared=True)
+        self._lib = ctypes.CDLL(str(lib))
+        self._run = getattr(self._lib, f"{prefix}_shim_run")
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._run.argtypes = [dp, ctypes.c_long, ctypes.c_long, dp]
+        self._run.restype = None
+        size = getattr(self._lib, f"{prefix}_shim_state_size")
+        size.restype = ctypes.c_long
+        self.state_bytes = int(size())
+
+    def run(self, desired: np.ndarray) -> np.ndarray:
+        """Like :meth:`StreamingCompensator.run`: the aligned reference (n,), µm."""
+        yd = np.ascontiguousarray(desired, dtype=np.float64)
+        out = np.empty(yd.size + self.preview)
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._run(yd.ctypes.data_as(dp), yd.size, self.preview, out.ctypes.data_as(dp))
+        return out[self.preview:]

@@ -1,0 +1,299 @@
+"""The streaming compensator: the offline algorithm, one loop cycle at a time.
+
+:class:`StreamingCompensator` is the real-time form of
+:meth:`piezotrack.learn.model.InverseModel.compensate`. A servo loop calls
+``reset(initial_desired)`` once, then ``step(newest_desired)`` every loop
+cycle and plays the returned reference. It is also the specification of the
+generated C (:mod:`piezotrack.deploy.c_export`), which follows it line by line.
+
+Timing
+------
+With D = ``spec.decimation``, m = ``spec.future`` and e = 1 when the
+features contain velocities or accelerations (central differences need one
+more sample on each side), else 0, the compensator has a fixed preview of
+
+    P = D · (m + 1 + e) loop samples
+
+(:func:`preview_samples`; 100 samples = 10 ms for the default spec at 10 kHz).
+The reference returned at cycle t is yr(t − P): the desired trajectory must be
+fed P samples ahead of time, or the output lags by P. Every D-th cycle (when a
+new model-rate position arrives) the network runs once; in between the
+correction is interpolated.
+
+* Cycles t < P (the preview filling) return the clamped ``initial_desired``.
+* At cycle t = D·i the newest model-rate position y_m(i) arrives and network
+  step j' = i − m − e runs, giving c_m(j').
+* Cycle t ≥ P returns yr(k), k = t − P = jD + r, from yd(k), c_m(j) and
+  c_m(j+1), clamped to the stroke and slew-limited against the previous
+  output (the first real output, k = 0, is not slew-limited, as offline).
+
+Equality with the offline algorithm
+-----------------------------------
+Fed ``desired`` (n samples, ``reset(desired[0])``) followed by P repeats of
+``desired[-1]``, outputs P … P + n − 1 equal ``model.compensate(desired)``
+(within float32 rounding of the network, ~1e-7 µm) when n − 1 is a multiple
+of D. Otherwise the last (m + 1 + e)·D samples can differ: offline, the end is
+padded with the last *model-rate* sample and the last correction is held,
+while a streaming compensator cannot know where the trajectory ends.
+
+The compensator does not check the training envelope; check a planned
+trajectory offline with :meth:`~piezotrack.learn.model.InverseModel.check_desired`.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+
+import numpy as np
+import torch
+
+from piezotrack.errors import ConfigError, DataError
+from piezotrack.learn.features import FeatureSpec
+from piezotrack.learn.model import InverseModel
+
+
+def difference_margin(spec: FeatureSpec) -> int:
+    """Extra model steps each side of the window the features need (0 or 1).
+
+    Velocities and accelerations are central differences, so they need one
+    position beyond each end of the window y(j−n … j+m).
+    """
+    return 1 if spec.channels >= 2 else 0
+
+
+def preview_samples(spec: FeatureSpec) -> int:
+    """The preview (latency) P of the streaming compensator, loop samples.
+
+    P = D · (m + 1 + e) with D = ``spec.decimation``, m = ``spec.future`` and
+    e = :func:`difference_margin`.
+
+    Examples
+    --------
+    >>> preview_samples(FeatureSpec())          # pos+vel, future 8, D 10
+    100
+    >>> preview_samples(FeatureSpec("pos", future=4, decimation=5))
+    25
+    """
+    return spec.decimation * (spec.future + 1 + difference_margin(spec))
+
+
+def position_buffer_length(spec: FeatureSpec) -> int:
+    """Model-rate positions held for one feature vector: n + m + 1 + 2e."""
+    return spec.past + spec.future + 1 + 2 * difference_margin(spec)
+
+
+@dataclasses.dataclass
+class StreamState:
+    """All memory of a streaming compensator, allocated once in ``reset``.
+
+    Attributes
+    ----------
+    desired : ndarray of shape (P,), µm
+        Ring buffer of the last P desired samples; ``desired[head]`` is yd(t − P).
+    head : int
+        Ring position of the oldest desired sample.
+    positions : ndarray of shape (L,), µm
+        Model-rate positions y_m(i − L + 1 … i), oldest first
+        (L = :func:`position_buffer_length`).
+    features : ndarray of shape (n_inputs,)
+        Scratch for the feature vector (float64).
+    x : torch.Tensor of shape (1, n_inputs)
+        The network input (the network's dtype).
+    net_state : tuple of torch.Tensor
+        The network's recurrent state ((h, c) for LSTM, (h,) for GRU, () for NARX).
+    c_prev, c_next : float
+        Corrections c_m(j) and c_m(j+1) being interpolated, µm.
+    phase : int
+        Loop cycles since the last model-rate sample, 0 … D − 1.
+    warm : int
+        Cycles left until the output is real (P at reset).
+    model_warm : int
+        Model-rate samples left until the network runs (m + e at reset).
+    last : float
+        The previous output (slew limiter memory), µm.
+    hold : float
+        The clamped initial desired, returned while ``warm > 0``, µm.
+    newest : float
+        The last finite desired sample, µm.
+    faults : int
+        Non-finite desired samples seen (each replaced by ``newest``).
+    """
+
+    desired: np.ndarray
+    head: int
+    positions: np.ndarray
+    features: np.ndarray
+    x: torch.Tensor
+    net_state: tuple
+    c_prev: float
+    c_next: float
+    phase: int
+    warm: int
+    model_warm: int
+    last: float
+    hold: float
+    newest: float
+    faults: int
+
+
+class StreamingCompensator:
+    """A trained inverse model as a real-time, per-cycle compensator.
+
+    Parameters
+    ----------
+    model : InverseModel
+        The trained model; its network is not modified.
+    dtype : torch.dtype
+        Precision of the network: ``torch.float32`` reproduces
+        :meth:`InverseModel.compensate`; ``torch.float64`` runs a double copy
+        (the reference for float64 generated C).
+
+    Examples
+    --------
+    >>> from piezotrack.learn.model import Envelope
+    >>> from piezotrack.learn.networks import build_network
+    >>> spec = FeatureSpec()
+    >>> net = build_network("gru", spec.n_inputs, hidden=8).eval()
+    >>> model = InverseModel(net, spec, 1e-4, (0, 60), 5000.0, Envelope((0, 60), 5e3, 1e6))
+    >>> comp = StreamingCompensator(model)
+    >>> comp.preview
+    100
+    >>> comp.reset(30.0)
+    >>> [comp.step(30.0) for _ in range(3)]
+    [30.0, 30.0, 30.0]
+    """
+
+    def __init__(self, model: InverseModel, *, dtype: torch.dtype = torch.float32) -> None:
+        if dtype not in (torch.float32, torch.float64):
+            raise ConfigError(f"dtype must be torch.float32 or torch.float64, got {dtype}")
+        self.model = model
+        self.dtype = dtype
+        self.spec = model.spec.validate()
+        net = model.network
+        if dtype != net.in_mean.dtype or net.in_mean.device.type != "cpu":
+            net = copy.deepcopy(net).to(device="cpu", dtype=dtype)
+        self.network = net.eval()
+        self.preview = preview_samples(self.spec)
+        self.margin = difference_margin(self.spec)
+        self.dt_m = model.model_dt
+        self.max_step = model.rate_limit_um_s * model.loop_dt
+        self.state: StreamState | None = None
+
+    @property
+    def latency_s(self) -> float:
+        """The preview P in seconds."""
+        return self.preview * self.model.loop_dt
+
+    def reset(self, initial_desired: float) -> None:
+        """Start at rest at ``initial_desired`` (µm): fill every buffer with it."""
+        y0 = float(initial_desired)
+        if not np.isfinite(y0):
+            raise DataError(
+                f"initial_desired must be a finite position in um, got {initial_desired!r}")
+        spec = self.spec
+        lo, hi = self.model.stroke_um
+        hold = min(max(y0, lo), hi)
+        self.state = StreamState(
+            desired=np.full(self.preview, y0),
+            head=0,
+            positions=np.full(position_buffer_length(spec), y0),
+            features=np.zeros(spec.n_inputs),
+            x=torch.zeros(1, spec.n_inputs, dtype=self.dtype),
+            net_state=tuple(t.to(self.dtype) for t in self.network.initial_state(1)),
+            c_prev=0.0,
+            c_next=0.0,
+            phase=0,
+            warm=self.preview,
+            model_warm=spec.future + self.margin,
+            last=hold,
+            hold=hold,
+            newest=y0,
+            faults=0,
+        )
+
+    def step(self, newest_desired: float) -> float:
+        """One loop cycle: take yd(t) (µm), return the reference yr(t − P) (µm).
+
+        A non-finite ``newest_desired`` is replaced by the previous sample and
+        counted in ``state.faults`` (a real-time loop must not raise).
+        """
+        s = self.state
+        if s is None:
+            raise DataError("call reset(initial_desired) before step()")
+        yd_new = float(newest_desired)
+        if not math.isfinite(yd_new):  # never let NaN into the network state
+            yd_new = s.newest
+            s.faults += 1
+        s.newest = yd_new
+        spec = self.spec
+        if s.phase == 0:  # a new model-rate sample: shift it in, maybe run the network
+            s.positions[:-1] = s.positions[1:]
+            s.positions[-1] = yd_new
+            if s.model_warm > 0:
+                s.model_warm -= 1
+            else:
+                s.c_prev = s.c_next
+                s.c_next = self._network_step(s)
+        r = s.phase
+        s.phase = r + 1 if r + 1 < spec.decimation else 0
+        yd_old = s.desired[s.head]  # yd(t − P)
+        s.desired[s.head] = yd_new
+        s.head = s.head + 1 if s.head + 1 < self.preview else 0
+        if s.warm > 0:
+            s.warm -= 1
+            return s.hold
+        frac = r / spec.decimation
+        value = yd_old + (s.c_prev + frac * (s.c_next - s.c_prev))
+        lo, hi = self.model.stroke_um
+        value = min(max(value, lo), hi)
+        if s.warm == 0:  # the first real output is not slew-limited (as offline)
+            s.warm = -1
+        else:
+            value = min(max(value, s.last - self.max_step), s.last + self.max_step)
+        s.last = value
+        return value
+
+    def _network_step(self, s: StreamState) -> float:
+        spec = self.spec
+        e, w, n = self.margin, spec.window, spec.past
+        p = s.positions
+        f = s.features
+        f[:w] = p[e:e + w]
+        if spec.channels >= 2:
+            f[w:2 * w] = (p[e + 1:e + 1 + w] - p[e - 1:e - 1 + w]) / (2 * self.dt_m)
+        if spec.channels >= 3:
+            f[2 * w:] = (p[e + 1:e + 1 + w] - 2 * p[e:e + w] + p[e - 1:e - 1 + w]) / self.dt_m**2
+        s.x[0].copy_(torch.from_numpy(f))
+        with torch.inference_mode():
+            out, s.net_state = self.network.step(s.x, s.net_state)
+        o = float(out[0])
+        return o if spec.target == "correction" else o - float(p[e + n])
+
+    def run(self, desired: np.ndarray) -> np.ndarray:
+        """Stream a whole trajectory and return the aligned reference.
+
+        Resets at ``desired[0]``, steps through ``desired`` and then P repeats
+        of its last sample, and drops the first P outputs.
+
+        Parameters
+        ----------
+        desired : ndarray of shape (n,), µm
+
+        Returns
+        -------
+        ndarray of shape (n,), µm
+            yr(0 … n − 1), comparable with ``model.compensate(desired)``.
+        """
+        yd = np.asarray(desired, dtype=float)
+        if yd.ndim != 1 or yd.size < 1:
+            raise DataError(f"desired must be a non-empty 1-D array, got shape {yd.shape}")
+        self.reset(yd[0])
+        out = np.empty(yd.size + self.preview)
+        for t, value in enumerate(yd):
+            out[t] = self.step(value)
+        last = yd[-1]
+        for t in range(yd.size, out.size):
+            out[t] = self.step(last)
+        return out[self.preview:]

@@ -1,0 +1,126 @@
+"""Generated C compiled with the system compiler, against the PyTorch streaming compensator."""
+
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+
+import numpy as np
+import pytest
+import torch
+
+from piezotrack.deploy.c_export import (
+    STRICT_FLAGS,
+    CCompensator,
+    compile_c,
+    export_c,
+    generate_c,
+)
+from piezotrack.deploy.streaming import StreamingCompensator
+from piezotrack.errors import ConfigError
+
+pytestmark = pytest.mark.cc
+
+N = 12_001  # loop cycles: >= 10,000 steps of the generated code
+
+
+def streamed(model, yd, dtype):
+    return StreamingCompensator(model, dtype=dtype).run(yd)
+
+
+@pytest.mark.parametrize(("kind", "features", "target"), [
+    ("lstm", "pos+vel", "correction"),
+    ("lstm", "pos", "reference"),
+    ("gru", "pos+vel+acc", "reference"),
+    ("gru", "pos+vel", "correction"),
+    ("narx", "pos+vel+acc", "correction"),
+    ("narx", "pos", "reference"),
+])
+def test_float64_matches_streaming_within_1e_9_relative(cc, make_model, desired, tmp_path,
+                                                         kind, features, target):
+    model = make_model(kind, features, target, seed=7)
+    yd = desired(N, seed=1)
+    ref = streamed(model, yd, torch.float64)
+    got = CCompensator(model, dtype="float64", workdir=tmp_path).run(yd)
+    rel = np.abs(got - ref).max() / np.abs(ref).max()
+    assert rel <= 1e-9, f"max relative difference {rel:.3g}"
+
+
+@pytest.mark.parametrize("kind", ["lstm", "gru", "narx"])
+@pytest.mark.parametrize("features", ["pos", "pos+vel+acc"])
+def test_float32_matches_streaming_within_1e_4_of_the_output_std(cc, make_model, desired,
+                                                                  tmp_path, kind, features):
+    model = make_model(kind, features, "correction", seed=8)
+    yd = desired(N, seed=2)
+    ref = streamed(model, yd, torch.float32)
+    got = CCompensator(model, dtype="float32", workdir=tmp_path).run(yd)
+    assert np.std(ref) > 1.0
+    err = np.abs(got - ref).max() / np.std(ref)
+    assert err <= 1e-4, f"max difference {err:.3g} of the output's standard deviation"
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_native_build_with_fma_still_matches(cc, make_model, desired, tmp_path, dtype):
+    model = make_model("lstm", "pos+vel", "correction", seed=9)
+    flags = (*STRICT_FLAGS, "-march=native")
+    try:
+        comp = CCompensator(model, dtype=dtype, workdir=tmp_path, flags=flags)
+    except ConfigError as exc:
+        pytest.skip(f"compiler does not take -march=native: {exc}")
+    yd = desired(N, seed=3)
+    ref = streamed(model, yd, torch.float64 if dtype == "float64" else torch.float32)
+    err = np.abs(comp.run(yd) - ref).max()
+    assert err <= (1e-9 * np.abs(ref).max() if dtype == "float64" else 1e-4 * np.std(ref))
+
+
+def test_clamp_slew_limit_and_non_finite_input_match(cc, make_model, desired, tmp_path):
+    model = make_model("gru", "pos+vel", "correction", stroke=(22.0, 38.0), rate_limit=800.0,
+                       out_std=5.0, seed=1)
+    yd = desired(N, seed=4)
+    yd[5000] = math.nan  # replaced by the previous sample on both sides
+    yd[7000] = math.inf
+    ref = streamed(model, yd, torch.float64)
+    got = CCompensator(model, dtype="float64", workdir=tmp_path).run(yd)
+    assert np.isfinite(got).all()
+    assert np.abs(got - ref).max() <= 1e-9 * np.abs(ref).max()
+    step = model.rate_limit_um_s * model.loop_dt
+    assert np.isclose(np.abs(np.diff(ref)), step).sum() > 50
+    assert (ref == 22.0).any() or (ref == 38.0).any()
+
+
+@pytest.mark.parametrize("kind", ["lstm", "gru", "narx"])
+def test_code_needs_only_math_and_string_and_never_allocates(make_model, kind):
+    code = generate_c(make_model(kind), prefix="ctl", dtype="float32")
+    includes = set(re.findall(r"#include\s+[<\"]([^>\"]+)", code.header + code.source))
+    assert includes == {"math.h", "string.h", "ctl.h"}
+    for word in ("malloc", "calloc", "realloc", "free(", "printf", "static ctl_real acc"):
+        assert word not in code.source
+    assert "ctl_step(ctl_state *s, ctl_real newest_desired)" in code.header
+    assert "#define CTL_PREVIEW 100" in code.header
+
+
+def test_export_writes_header_and_source_that_compile_cleanly(cc, make_model, tmp_path):
+    header, source = export_c(make_model("lstm"), tmp_path / "out", prefix="piezo", dtype="float64")
+    assert header.name == "piezo.h" and source.name == "piezo.c"
+    obj = compile_c([source], tmp_path / "piezo.o", extra=("-c",))
+    assert obj.exists()
+    done = subprocess.run([cc, "-std=c99", "-Wall", "-Werror", "-fsyntax-only", "-x", "c", "-"],
+                          input=f'#include "{header}"\nint main(void) {{ piezo_state s; '
+                          "piezo_init(&s); return (int)piezo_step(&s, 1.0); }\n",
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+
+
+@pytest.mark.parametrize("prefix", ["", "1abc", "my-ctl", "_x"])
+def test_bad_prefix_is_refused(make_model, prefix):
+    with pytest.raises(ConfigError, match="prefix"):
+        generate_c(make_model("narx"), prefix=prefix)
+
+
+def test_non_finite_weights_are_refused(make_model):
+    model = make_model("narx")
+    with torch.no_grad():
+        model.network.mlp[0].weight[0, 0] = float("nan")
+    with pytest.raises(ConfigError, match="NaN"):
+        generate_c(model)
