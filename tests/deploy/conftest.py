@@ -23,12 +23,16 @@ def one_torch_thread():
 
 def random_model(kind: str, features: str = "pos+vel", target: str = "correction", *,
                  seed: int = 0, stroke=(0.0, 60.0), rate_limit: float = 5000.0,
-                 out_std: float | None = None, **spec_kw) -> InverseModel:
-    """An untrained model with non-trivial normalisation buffers."""
+                 out_std: float | None = None, skip: bool = True, **spec_kw) -> InverseModel:
+    """An untrained model with non-trivial normalisation buffers.
+
+    Recurrent networks get the linear skip path by default, as ClosedLSTM trains them.
+    """
     spec = FeatureSpec(features, target=target, **spec_kw).validate()
     g = torch.Generator().manual_seed(seed)
     torch.manual_seed(seed)
-    net = build_network(kind, spec.n_inputs).eval()
+    hyper = {"skip": skip} if kind in ("lstm", "gru") else {}
+    net = build_network(kind, spec.n_inputs, **hyper).eval()
     w = spec.window
     scales = (10.0, 3000.0, 3e5)[: spec.channels]
     mean = torch.cat([torch.full((w,), 30.0)] + [torch.zeros(w)] * (spec.channels - 1))

@@ -136,7 +136,8 @@ def untrained_model(kind: str = "lstm", *, seed: int = 0) -> InverseModel:
     torch.manual_seed(seed)
     try:
         spec = FeatureSpec()
-        net = build_network(kind, spec.n_inputs).eval()
+        hyper = {"skip": True} if kind in ("lstm", "gru") else {}  # as ClosedLSTM trains them
+        net = build_network(kind, spec.n_inputs, **hyper).eval()
     finally:
         torch.random.set_rng_state(generator_state)
     return InverseModel(net, spec, 1e-4, (0.0, 60.0), 5000.0, Envelope((0.0, 60.0), 5000.0, 1e6),

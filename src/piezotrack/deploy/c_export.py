@@ -344,7 +344,14 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
         if net.kind == "gru":
             members.append(f"    {p}_real gates2[{rows}];  /* recurrent part (scratch) */")
         head_w = em.array("head_w", sd["head.weight"])
-        body += em.dot(head_w, float(sd["head.bias"][0]), f"s->h[{L - 1}]", H)
+        if "skip.weight" in sd:  # linear path from the normalised input, added to the head
+            skip_w = em.array("skip_w", sd["skip.weight"])
+            body += em.dot(skip_w, float(sd["skip.bias"][0]), "s->z", n_in)
+            body.append("    o = acc;")
+            body += em.dot(head_w, float(sd["head.bias"][0]), f"s->h[{L - 1}]", H)
+            body.append("    acc += o;")
+        else:
+            body += em.dot(head_w, float(sd["head.bias"][0]), f"s->h[{L - 1}]", H)
     else:
         sizes = net.hidden_sizes
         macros.append(f"#define {P}_MLP_LAYERS {len(sizes)}")
