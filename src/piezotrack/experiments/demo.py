@@ -20,6 +20,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from piezotrack import __version__
+from piezotrack.deploy.bench import machine_info
 from piezotrack.excitation import excitation_references, record
 from piezotrack.experiments.figures import label, new_figure, save_figure
 from piezotrack.io.atomic import atomic_write_text
@@ -56,11 +57,14 @@ class DemoSettings:
     seed: int = 0
     network: str = "lstm"
     features: FeatureSpec = FeatureSpec()
+    input_filter_hz: float | None = 250.0
+    skip: bool = True
     periods: int = 4
     quick: bool = False
+    allow_extrapolation: bool = False
 
 
-QUICK = DemoSettings(count=24, duration_s=3.0, epochs=20, quick=True)
+QUICK = DemoSettings(count=32, duration_s=3.0, epochs=40, quick=True)
 
 
 #: The desired trajectories run this long past the evaluated interval, so the
@@ -151,6 +155,7 @@ def run_demo(settings: DemoSettings = DemoSettings(), plant_config: PlantConfig 
     cov = coverage(refs, 1 / rate)
     start = time.perf_counter()
     estimator = ClosedLSTM(network=settings.network, features=settings.features,
+                           input_filter_hz=settings.input_filter_hz, skip=settings.skip,
                            train=TrainConfig(epochs=settings.epochs, seed=settings.seed),
                            stroke_um=plant.limits.stroke_um)
     estimator.fit(recordings, progress=progress)
@@ -158,8 +163,10 @@ def run_demo(settings: DemoSettings = DemoSettings(), plant_config: PlantConfig 
     start = time.perf_counter()
     sines = {}
     for w in tqdm(OMEGAS, desc="sine tests", disable=not progress, leave=False):
-        sines[w] = compare(plant, estimator, sine_desired(w, rate, settings.periods), 2 * np.pi / w)
-    fams = [compare(plant, estimator, d, 0.1) for d in family_desired(rate, settings.seed)]
+        sines[w] = compare(plant, estimator, sine_desired(w, rate, settings.periods), 2 * np.pi / w,
+                           allow_extrapolation=settings.allow_extrapolation)
+    fams = [compare(plant, estimator, d, 0.1, allow_extrapolation=settings.allow_extrapolation)
+            for d in family_desired(rate, settings.seed)]
     timings["tests_s"] = time.perf_counter() - start
     return DemoResult(settings, config, estimator, sines, fams, timings,
                       {k: float(v) for k, v in cov.as_dict().items()})
@@ -246,8 +253,7 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         "plant": result.plant_config.to_dict(),
         "model": {k: v for k, v in result.estimator.model_.meta.items() if k != "history"},
         "timings_s": result.timings_s,
-        "machine": {"platform": platform.platform(), "processor": platform.processor(),
-                    "cpus": os.cpu_count()},
+        "machine": {"platform": platform.platform(), **machine_info()},
     }
     atomic_write_text(out / "config.json", json.dumps(config, indent=1, default=str))
     variant = "**quick variant** (smaller data set and fewer epochs)" if s.quick else "full variant"
@@ -255,7 +261,7 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         "# piezotrack demo: Closed-LSTM on the digital twin",
         "",
         f"Produced by `{command or 'piezotrack demo'}` ({variant}), piezotrack {__version__}, "
-        f"on {platform.processor() or platform.machine()} with {os.cpu_count()} CPUs.",
+        f"on {machine_info()['cpu']} with {os.cpu_count()} CPUs.",
         "",
         f"Excitation: {s.count} random NURBS references of {s.duration_s:g} s, speeds up to "
         f"{s.velocity_um_s:g} um/s (99th percentile of the fastest), recorded on the twin in "

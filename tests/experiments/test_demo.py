@@ -1,0 +1,43 @@
+import dataclasses
+
+import pytest
+
+from piezotrack.cli import main
+from piezotrack.experiments.demo import DemoSettings, run_demo, table3_markdown, write_demo_report
+from piezotrack.learn.features import FeatureSpec
+from piezotrack.learn.model_file import load_model
+
+TINY = DemoSettings(count=4, duration_s=1.0, velocity_um_s=800.0, epochs=2, periods=2,
+                    features=FeatureSpec("pos+vel", 4, 4, 10), allow_extrapolation=True)
+
+
+def test_tiny_demo_writes_the_report(tmp_path):
+    result = run_demo(TINY, progress=False)
+    assert set(result.sines) == {5, 15, 30, 50}
+    # the PID row is the twin's, independent of training
+    assert result.sines[5].pid_errors.erms_um == pytest.approx(0.3764, rel=0.05)
+    report = write_demo_report(result, tmp_path, command="test")
+    text = report.read_text()
+    for heading in ("Table 3", "Other trajectory families", "Figures"):
+        assert heading in text
+    for name in ("tracking_errors", "hysteresis_loops", "erms_vs_frequency", "training_curves"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 1000
+    assert load_model(tmp_path / "model.ptk").spec == TINY.features
+    assert "| 50 | Closed-LSTM |" in table3_markdown(result)
+
+
+def test_settings_are_frozen():
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        TINY.count = 5
+
+
+@pytest.mark.slow
+def test_quick_demo_meets_the_issue_targets(tmp_path, capsys):
+    """`piezotrack demo --quick` end to end; the accuracy targets of the full demo, relaxed for quick."""
+    assert main(["demo", "--out", str(tmp_path), "--quick", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "| 50 | Closed-LSTM |" in out
+    rows = [line.split("|") for line in out.splitlines() if "| Closed-LSTM |" in line]
+    erms = {int(r[1]): float(r[4]) for r in rows}
+    assert all(erms[w] <= 0.12 for w in (5, 15, 30)) and erms[50] <= 0.15
+    assert (tmp_path / "report.md").exists()
