@@ -60,13 +60,13 @@ def test_equals_offline_when_clamp_and_slew_limit_bind(make_model, desired):
     assert (offline == 22.0).any() or (offline == 38.0).any()  # the stroke binds
 
 
-def test_other_lengths_agree_except_near_the_end(make_model, desired):
+def test_other_lengths_agree_to_the_end(make_model, desired):
     model = make_model("gru", "pos+vel", "correction")
-    yd = desired(2995)  # the offline end pads with the last model-rate sample
-    offline = model.compensate(yd, allow_extrapolation=True)
-    streamed = StreamingCompensator(model).run(yd)
-    safe = yd.size - preview_samples(model.spec) - model.spec.decimation
-    assert np.abs(streamed[:safe] - offline[:safe]).max() <= tolerance(model)
+    for n in (2995, 3003):  # n - 1 not a multiple of D: offline pads like the stream
+        yd = desired(n)
+        offline = model.compensate(yd, allow_extrapolation=True)
+        streamed = StreamingCompensator(model).run(yd)
+        assert np.abs(streamed - offline).max() <= tolerance(model)
 
 
 def test_holds_the_initial_position_while_the_preview_fills(make_model):

@@ -119,8 +119,15 @@ class InverseModel:
         return window_features(decimate(y, self.spec.decimation), self.spec, self.model_dt)
 
     def predict_correction(self, y: np.ndarray) -> np.ndarray:
-        """Model-rate correction c_m = yr_m − y_m for loop-rate positions ``y`` (n,)."""
-        return self.correction_at_model_rate(decimate(np.asarray(y, float), self.spec.decimation))
+        """Model-rate correction c_m = yr_m − y_m for loop-rate positions ``y`` (n,).
+
+        ``y`` is first padded with its last sample to a whole number of model
+        steps, as a streaming compensator fed the last sample repeatedly sees it.
+        """
+        y = np.asarray(y, float)
+        d = self.spec.decimation
+        y = np.pad(y, (0, (-(y.shape[0] - 1)) % d), mode="edge")
+        return self.correction_at_model_rate(decimate(y, d))
 
     def correction_at_model_rate(self, y_m: np.ndarray) -> np.ndarray:
         """Correction c_m = yr_m − y_m for model-rate positions ``y_m`` (T,)."""

@@ -108,7 +108,8 @@ class LSTMInverse(RecurrentInverse):
     cell = nn.LSTM
 
     def initial_state(self, batch: int = 1):
-        zeros = torch.zeros(self.layers, batch, self.hidden, device=self.in_mean.device)
+        zeros = torch.zeros(self.layers, batch, self.hidden, device=self.in_mean.device,
+                            dtype=self.in_mean.dtype)
         return (zeros, zeros.clone())
 
 
@@ -117,7 +118,8 @@ class GRUInverse(RecurrentInverse):
     cell = nn.GRU
 
     def initial_state(self, batch: int = 1):
-        return (torch.zeros(self.layers, batch, self.hidden, device=self.in_mean.device),)
+        return (torch.zeros(self.layers, batch, self.hidden, device=self.in_mean.device,
+                            dtype=self.in_mean.dtype),)
 
 
 class NARXInverse(InverseNet):
