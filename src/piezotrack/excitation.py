@@ -19,9 +19,16 @@ from piezotrack.trajectories.nurbs import NurbsSpec, TrajectoryLimits, random_nu
 from piezotrack.trajectory import Trajectory
 
 
-def excitation_specs(duration_s: float, rate_hz: float, *, velocity_um_s: float = 1600.0,
-                     position_um: tuple[float, float] = (-2.0, 62.0), levels: int = 4,
-                     mean_um: float | None = None, std_um: float | None = None) -> list[NurbsSpec]:
+def excitation_specs(
+    duration_s: float,
+    rate_hz: float,
+    *,
+    velocity_um_s: float = 1600.0,
+    position_um: tuple[float, float] = (-2.0, 62.0),
+    levels: int = 4,
+    mean_um: float | None = None,
+    std_um: float | None = None,
+) -> list[NurbsSpec]:
     """NURBS specs from slow to ``velocity_um_s`` (p99 of |v|), geometric in between.
 
     Control points follow Normal(mean, std) (default: the middle of the
@@ -32,18 +39,24 @@ def excitation_specs(duration_s: float, rate_hz: float, *, velocity_um_s: float 
     Closed-LSTM erms by about a quarter).
     """
     lo, hi = position_um
-    limits = TrajectoryLimits(position_um=(lo, hi), velocity_um_s=2.5 * velocity_um_s,
-                              acceleration_um_s2=max(4e5, 250.0 * velocity_um_s))
-    base = NurbsSpec(duration_s=duration_s, rate_hz=rate_hz,
-                     mean_um=(lo + hi) / 2 if mean_um is None else mean_um,
-                     std_um=0.3 * (hi - lo) if std_um is None else std_um,
-                     limits=limits, margin_um=0.5)
+    limits = TrajectoryLimits(
+        position_um=(lo, hi), velocity_um_s=2.5 * velocity_um_s, acceleration_um_s2=max(4e5, 250.0 * velocity_um_s)
+    )
+    base = NurbsSpec(
+        duration_s=duration_s,
+        rate_hz=rate_hz,
+        mean_um=(lo + hi) / 2 if mean_um is None else mean_um,
+        std_um=0.3 * (hi - lo) if std_um is None else std_um,
+        limits=limits,
+        margin_um=0.5,
+    )
     targets = np.geomspace(velocity_um_s / 8, velocity_um_s, levels) if levels > 1 else [velocity_um_s]
     return [dataclasses.replace(base)] + [spec_for_velocity(float(v), base) for v in targets]
 
 
-def excitation_references(count: int, duration_s: float, rate_hz: float, *, seed: int = 0,
-                          **spec_options) -> list[np.ndarray]:
+def excitation_references(
+    count: int, duration_s: float, rate_hz: float, *, seed: int = 0, **spec_options
+) -> list[np.ndarray]:
     """``count`` random references (µm) cycling through :func:`excitation_specs`."""
     specs = excitation_specs(duration_s, rate_hz, **spec_options)
     return random_nurbs(specs, seed=seed, count=count)

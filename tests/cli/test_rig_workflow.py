@@ -14,12 +14,46 @@ from piezotrack.trajectory import Trajectory
 def trained(tmp_path_factory):
     d = tmp_path_factory.mktemp("rig")
     refs, rec, model = d / "refs.csv", d / "recorded.csv", d / "model.ptk"
-    assert main(["excite", "--out", str(refs), "--references-only", "--count", "6", "--duration", "1.5",
-                 "--velocity", "600", "--seed", "2"]) == 0
+    assert (
+        main(
+            [
+                "excite",
+                "--out",
+                str(refs),
+                "--references-only",
+                "--count",
+                "6",
+                "--duration",
+                "1.5",
+                "--velocity",
+                "600",
+                "--seed",
+                "2",
+            ]
+        )
+        == 0
+    )
     # "the rig": play the references and record them (the twin, through files only)
     assert main(["simulate", "--reference", str(refs), "--out", str(rec), "--seed", "4"]) == 0
-    assert main(["train", "--data", str(rec), "--out", str(model), "--epochs", "4", "--window", "4,4",
-                 "--threads", "1", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--data",
+                str(rec),
+                "--out",
+                str(model),
+                "--epochs",
+                "4",
+                "--window",
+                "4,4",
+                "--threads",
+                "1",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     return d, model
 
 
@@ -28,8 +62,20 @@ def test_files_only_workflow_compensates_and_lowers_the_error(trained, capsys):
     t = np.arange(15000) * 1e-4
     yd = 30 + 15 * np.sin(2 * np.pi * 1.0 * t)
     write_trajectory(d / "desired.csv", Trajectory(1e-4, {"desired": yd}))
-    assert main(["compensate", "--model", str(model), "--desired", str(d / "desired.csv"),
-                 "--out", str(d / "compensated.csv")]) == 0
+    assert (
+        main(
+            [
+                "compensate",
+                "--model",
+                str(model),
+                "--desired",
+                str(d / "desired.csv"),
+                "--out",
+                str(d / "compensated.csv"),
+            ]
+        )
+        == 0
+    )
     comp = read_trajectory(d / "compensated.csv")
     assert set(comp.signals) == {"desired", "reference"}
     np.testing.assert_allclose(comp["desired"], yd)
@@ -43,8 +89,22 @@ def test_files_only_workflow_compensates_and_lowers_the_error(trained, capsys):
     capsys.readouterr()
     errs = {}
     for name in ("plain", "ref"):
-        assert main(["evaluate", "--desired", str(d / f"{name}_eval.csv"), "--actual", str(d / f"{name}_eval.csv"),
-                     "--skip", "0.2", "--true", "--json"]) == 0
+        assert (
+            main(
+                [
+                    "evaluate",
+                    "--desired",
+                    str(d / f"{name}_eval.csv"),
+                    "--actual",
+                    str(d / f"{name}_eval.csv"),
+                    "--skip",
+                    "0.2",
+                    "--true",
+                    "--json",
+                ]
+            )
+            == 0
+        )
         errs[name] = json.loads(capsys.readouterr().out)["erms_um"]
     assert errs["ref"] < 0.6 * errs["plain"]
 
@@ -57,8 +117,27 @@ def test_train_reads_mapped_columns(trained, tmp_path):
     theirs = tmp_path / "theirs.csv"
     rows = np.c_[rec.time, rec["reference"], rec["actual"]]
     np.savetxt(theirs, rows, delimiter=",", header="t,r,y", comments="")
-    assert main(["train", "--data", str(theirs), "--out", str(tmp_path / "m.ptk"), "--epochs", "1",
-                 "--window", "2,2", "--threads", "1", "--no-progress", "--map", "t=time_s,r=reference_um,y=actual_um"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--data",
+                str(theirs),
+                "--out",
+                str(tmp_path / "m.ptk"),
+                "--epochs",
+                "1",
+                "--window",
+                "2,2",
+                "--threads",
+                "1",
+                "--no-progress",
+                "--map",
+                "t=time_s,r=reference_um,y=actual_um",
+            ]
+        )
+        == 0
+    )
 
 
 def test_compensate_refuses_out_of_envelope_and_wrong_rate(trained, tmp_path, capsys):
@@ -70,11 +149,26 @@ def test_compensate_refuses_out_of_envelope_and_wrong_rate(trained, tmp_path, ca
     err = capsys.readouterr().err
     assert "envelope" in err and "--allow-extrapolation" in err
     assert not (tmp_path / "o.csv").exists()
-    assert main(["compensate", "--model", str(model), "--desired", str(fast), "--out", str(tmp_path / "o.csv"),
-                 "--allow-extrapolation"]) == 0
+    assert (
+        main(
+            [
+                "compensate",
+                "--model",
+                str(model),
+                "--desired",
+                str(fast),
+                "--out",
+                str(tmp_path / "o.csv"),
+                "--allow-extrapolation",
+            ]
+        )
+        == 0
+    )
     slow_rate = tmp_path / "slow_rate.csv"
     write_trajectory(slow_rate, Trajectory(1e-3, {"desired": 30 + 10 * np.sin(t[:2000])}))
-    assert main(["compensate", "--model", str(model), "--desired", str(slow_rate), "--out", str(tmp_path / "p.csv")]) == 2
+    assert (
+        main(["compensate", "--model", str(model), "--desired", str(slow_rate), "--out", str(tmp_path / "p.csv")]) == 2
+    )
     assert "Hz" in capsys.readouterr().err
 
 

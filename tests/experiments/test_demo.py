@@ -7,8 +7,15 @@ from piezotrack.experiments.demo import DemoSettings, run_demo, table3_markdown,
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.model_file import load_model
 
-TINY = DemoSettings(count=4, duration_s=1.0, velocity_um_s=800.0, epochs=2, periods=2,
-                    features=FeatureSpec("pos+vel", 4, 4, 10), allow_extrapolation=True)
+TINY = DemoSettings(
+    count=4,
+    duration_s=1.0,
+    velocity_um_s=800.0,
+    epochs=2,
+    periods=2,
+    features=FeatureSpec("pos+vel", 4, 4, 10),
+    allow_extrapolation=True,
+)
 
 
 def test_tiny_demo_writes_the_report(tmp_path):

@@ -21,7 +21,9 @@ def twin_recordings():
 def tiny_model(twin_recordings):
     """A small LSTM trained for a few epochs (seconds on a CPU)."""
     est = ClosedLSTM(
-        network="lstm", hidden=16, features=FeatureSpec("pos+vel", 4, 4, 10),
+        network="lstm",
+        hidden=16,
+        features=FeatureSpec("pos+vel", 4, 4, 10),
         train=TrainConfig(epochs=6, seq_len=100, burn_in=10, batch_size=16, seed=0, threads=1),
         stroke_um=(-5.0, 65.0),
     )

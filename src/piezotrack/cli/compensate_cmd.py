@@ -24,13 +24,18 @@ example:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("compensate", help="desired trajectory -> modified reference", description=HELP,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "compensate",
+        help="desired trajectory -> modified reference",
+        description=HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--model", required=True, help="model file from 'piezotrack train'")
     p.add_argument("--desired", required=True, metavar="IN", help="CSV/.mat/.npz with time_s, desired_um")
     p.add_argument("--out", required=True, metavar="OUT", help="CSV/.npz to write")
-    p.add_argument("--allow-extrapolation", action="store_true",
-                   help="compensate outside the training envelope (with a warning)")
+    p.add_argument(
+        "--allow-extrapolation", action="store_true", help="compensate outside the training envelope (with a warning)"
+    )
     p.add_argument("--map", default=None, metavar="THEIRS=OURS,...", help="rename columns on reading")
     p.set_defaults(func=run)
 
@@ -38,10 +43,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     model = load_model(args.model)
     estimator = ClosedLSTM.from_model(model)
-    desired = read_trajectories(args.desired, mapping=parse_mapping(args.map) if args.map else None,
-                                required=("desired",), expected_rate_hz=1.0 / model.loop_dt)
-    out = [estimator.compensate(d.without(*(set(d.signals) - {"desired"})),
-                                allow_extrapolation=args.allow_extrapolation) for d in desired]
+    desired = read_trajectories(
+        args.desired,
+        mapping=parse_mapping(args.map) if args.map else None,
+        required=("desired",),
+        expected_rate_hz=1.0 / model.loop_dt,
+    )
+    out = [
+        estimator.compensate(d.without(*(set(d.signals) - {"desired"})), allow_extrapolation=args.allow_extrapolation)
+        for d in desired
+    ]
     write_trajectories(args.out, out, signals=["desired", "reference"])
     print(f"wrote {len(out)} compensated trajectories to {args.out}")
     return 0

@@ -29,11 +29,17 @@ example:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="train, compensate, compare and report on the twin", description=HELP,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "demo",
+        help="train, compensate, compare and report on the twin",
+        description=HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--out", required=True, metavar="DIR", help="folder for the report")
     p.add_argument("--quick", action="store_true", help="smaller data set and fewer epochs")
-    p.add_argument("--plant", default=None, metavar="FILE", help="TOML overrides of the twin (see 'piezotrack plant show')")
+    p.add_argument(
+        "--plant", default=None, metavar="FILE", help="TOML overrides of the twin (see 'piezotrack plant show')"
+    )
     p.add_argument("--seed", type=int, default=None, help="seed of excitation, noise and training (default 0)")
     p.add_argument("--epochs", type=int, default=None, help="override the maximum training epochs")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")

@@ -20,8 +20,12 @@ example:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("features-compare", help="modelling error of the three feature sets (Table 2)",
-                       description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "features-compare",
+        help="modelling error of the three feature sets (Table 2)",
+        description=HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--out", required=True, metavar="DIR", help="folder for the report")
     p.add_argument("--count", type=int, default=24, help="training trajectories (default 24)")
     p.add_argument("--duration", type=float, default=3.0, help="seconds per trajectory (default 3)")
@@ -33,8 +37,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    result = compare_features(count=args.count, duration_s=args.duration, epochs=args.epochs, seed=args.seed,
-                              plant_config=load_config(args.plant), progress=not args.no_progress)
+    result = compare_features(
+        count=args.count,
+        duration_s=args.duration,
+        epochs=args.epochs,
+        seed=args.seed,
+        plant_config=load_config(args.plant),
+        progress=not args.no_progress,
+    )
     report = write_features_report(result, args.out, command=f"piezotrack features-compare --out {args.out}")
     print(table2_markdown(result))
     print(f"report: {report}")

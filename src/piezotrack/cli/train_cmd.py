@@ -43,23 +43,51 @@ def _pair(text: str, cast, name: str) -> tuple:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("train", help="train Closed-LSTM on recordings", description=HELP,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "train",
+        help="train Closed-LSTM on recordings",
+        description=HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="recordings (CSV, .mat, .npz)")
     p.add_argument("--out", required=True, metavar="MODEL", help="model file to write (e.g. model.ptk)")
-    p.add_argument("--network", choices=sorted(NETWORKS), default="lstm", help="network (default lstm: 2x64, dropout 0.2)")
-    p.add_argument("--features", choices=list(FEATURE_SETS), default="pos+vel",
-                   help="feature set: positions, + velocities, + accelerations (default pos+vel)")
-    p.add_argument("--window", default="8,8", metavar="N,M",
-                   help="past and future model steps y(k-N .. k+M) (default 8,8)")
-    p.add_argument("--decimation", type=int, default=10,
-                   help="loop samples per model step: 10 runs a 1 kHz model beside a 10 kHz loop (default 10)")
-    p.add_argument("--target", choices=["correction", "reference"], default="correction",
-                   help="predict the correction yr-y (default) or the reference yr itself")
-    p.add_argument("--input-filter", type=float, default=250.0, metavar="HZ",
-                   help="zero-phase low-pass on the measured input before decimation, Hz; 0 = none (default 250)")
-    p.add_argument("--stroke", default=None, metavar="LO,HI",
-                   help="clamp the reference into LO..HI um (default: the data's reference range +-10%%)")
+    p.add_argument(
+        "--network", choices=sorted(NETWORKS), default="lstm", help="network (default lstm: 2x64, dropout 0.2)"
+    )
+    p.add_argument(
+        "--features",
+        choices=list(FEATURE_SETS),
+        default="pos+vel",
+        help="feature set: positions, + velocities, + accelerations (default pos+vel)",
+    )
+    p.add_argument(
+        "--window", default="8,8", metavar="N,M", help="past and future model steps y(k-N .. k+M) (default 8,8)"
+    )
+    p.add_argument(
+        "--decimation",
+        type=int,
+        default=10,
+        help="loop samples per model step: 10 runs a 1 kHz model beside a 10 kHz loop (default 10)",
+    )
+    p.add_argument(
+        "--target",
+        choices=["correction", "reference"],
+        default="correction",
+        help="predict the correction yr-y (default) or the reference yr itself",
+    )
+    p.add_argument(
+        "--input-filter",
+        type=float,
+        default=250.0,
+        metavar="HZ",
+        help="zero-phase low-pass on the measured input before decimation, Hz; 0 = none (default 250)",
+    )
+    p.add_argument(
+        "--stroke",
+        default=None,
+        metavar="LO,HI",
+        help="clamp the reference into LO..HI um (default: the data's reference range +-10%%)",
+    )
     p.add_argument("--epochs", type=int, default=60, help="maximum epochs (default 60; early stopping on validation)")
     p.add_argument("--seq-len", type=int, default=200, help="training chunk length in model steps (default 200)")
     p.add_argument("--lr", type=float, default=3e-3, help="Adam learning rate (default 3e-3)")
@@ -89,17 +117,27 @@ def run(args: argparse.Namespace) -> int:
         network=args.network,
         features=FeatureSpec(args.features, past, future, args.decimation, args.target),
         input_filter_hz=args.input_filter or None,
-        train=TrainConfig(epochs=args.epochs, seq_len=args.seq_len, lr=args.lr, seed=args.seed,
-                          device=args.device, threads=args.threads),
+        train=TrainConfig(
+            epochs=args.epochs,
+            seq_len=args.seq_len,
+            lr=args.lr,
+            seed=args.seed,
+            device=args.device,
+            threads=args.threads,
+        ),
         stroke_um=stroke,
     )
     estimator.fit(recordings, progress=not args.no_progress)
     save_model(args.out, estimator.model_)
     h = estimator.history_
     env = estimator.model_.envelope
-    print(f"trained {args.network} on {len(recordings)} trajectories: best validation loss "
-          f"{h['best_val_loss']:.3e} at epoch {h['best_epoch']} of {len(h['val_loss'])}")
-    print(f"envelope: position {env.position_um[0]:.2f}..{env.position_um[1]:.2f} um, "
-          f"|v| <= {env.velocity_um_s:.0f} um/s, |a| <= {env.acceleration_um_s2:.3g} um/s^2")
+    print(
+        f"trained {args.network} on {len(recordings)} trajectories: best validation loss "
+        f"{h['best_val_loss']:.3e} at epoch {h['best_epoch']} of {len(h['val_loss'])}"
+    )
+    print(
+        f"envelope: position {env.position_um[0]:.2f}..{env.position_um[1]:.2f} um, "
+        f"|v| <= {env.velocity_um_s:.0f} um/s, |a| <= {env.acceleration_um_s2:.3g} um/s^2"
+    )
     print(f"wrote {args.out}")
     return 0

@@ -75,20 +75,22 @@ TAIL_S = 0.05
 def sine_desired(omega: float, rate_hz: float, periods: int) -> Trajectory:
     """30 + 30 sin(w t) µm over ``periods`` periods plus :data:`TAIL_S`."""
     duration = periods * 2 * np.pi / omega + TAIL_S
-    return Trajectory(1 / rate_hz, {"desired": families.sine(duration, rate_hz, omega_rad_s=omega)},
-                      name=f"sine {omega:g} rad/s")
+    return Trajectory(
+        1 / rate_hz, {"desired": families.sine(duration, rate_hz, omega_rad_s=omega)}, name=f"sine {omega:g} rad/s"
+    )
 
 
 def family_desired(rate_hz: float, seed: int) -> list[Trajectory]:
     """The other test families, at speeds like the 15–50 rad/s sines."""
     cases = {
-        "triangle (raster, 0.2 s period)": families.triangle(2.0, rate_hz, amplitude_um=25, period_s=0.2,
-                                                              smoothing_s=0.005),
-        "multi-sine 0.5-8 Hz": families.multisine(2.0, rate_hz, frequencies_hz=(0.5, 1, 2, 4, 8),
-                                                  amplitude_um=25, seed=seed),
+        "triangle (raster, 0.2 s period)": families.triangle(
+            2.0, rate_hz, amplitude_um=25, period_s=0.2, smoothing_s=0.005
+        ),
+        "multi-sine 0.5-8 Hz": families.multisine(
+            2.0, rate_hz, frequencies_hz=(0.5, 1, 2, 4, 8), amplitude_um=25, seed=seed
+        ),
         "chirp 0.5-8 Hz": families.chirp(2.0, rate_hz, amplitude_um=25, f0_hz=0.5, f1_hz=8),
-        "smoothed steps": families.steps(2.0, rate_hz, dwell_s=0.25, low_um=5, high_um=55,
-                                         smoothing_s=0.01, seed=seed),
+        "smoothed steps": families.steps(2.0, rate_hz, dwell_s=0.25, low_um=5, high_um=55, smoothing_s=0.01, seed=seed),
     }
     return [Trajectory(1 / rate_hz, {"desired": y}, name=name) for name, y in cases.items()]
 
@@ -118,8 +120,9 @@ class DemoResult:
     coverage: dict[str, float]
 
 
-def compare(plant: TwinPlant, estimator: ClosedLSTM, desired: Trajectory, skip_s: float,
-            *, allow_extrapolation: bool = False) -> Comparison:
+def compare(
+    plant: TwinPlant, estimator: ClosedLSTM, desired: Trajectory, skip_s: float, *, allow_extrapolation: bool = False
+) -> Comparison:
     """Run a desired trajectory with plain PID and with Closed-LSTM on the same plant."""
     yd = desired["desired"]
     pid = plant.run(yd).with_signals(desired=yd)
@@ -130,12 +133,14 @@ def compare(plant: TwinPlant, estimator: ClosedLSTM, desired: Trajectory, skip_s
     def err(run: Trajectory, signal: str) -> TrackingErrors:
         return tracking_errors(yd[:end], run[signal][:end], dt=run.dt, skip_s=skip_s)
 
-    return Comparison(desired.name, pid, lstm, skip_s, err(pid, "actual"), err(lstm, "actual"),
-                      err(pid, "true"), err(lstm, "true"))
+    return Comparison(
+        desired.name, pid, lstm, skip_s, err(pid, "actual"), err(lstm, "actual"), err(pid, "true"), err(lstm, "true")
+    )
 
 
-def run_demo(settings: DemoSettings = DemoSettings(), plant_config: PlantConfig | None = None,
-             *, progress: bool = True) -> DemoResult:
+def run_demo(
+    settings: DemoSettings = DemoSettings(), plant_config: PlantConfig | None = None, *, progress: bool = True
+) -> DemoResult:
     """Excite and record the twin, train Closed-LSTM, compare it with PID."""
     config = plant_config or PlantConfig()
     plant = TwinPlant(config)
@@ -143,73 +148,96 @@ def run_demo(settings: DemoSettings = DemoSettings(), plant_config: PlantConfig 
     rate = config.sampling.rate_hz
     timings = {}
     start = time.perf_counter()
-    refs = excitation_references(settings.count, settings.duration_s, rate, seed=settings.seed,
-                                 velocity_um_s=settings.velocity_um_s)
+    refs = excitation_references(
+        settings.count, settings.duration_s, rate, seed=settings.seed, velocity_um_s=settings.velocity_um_s
+    )
     recordings = []
-    for i in tqdm(range(0, len(refs), 8), desc="recording excitation", unit="batch", disable=not progress,
-                  leave=False):
-        recordings += record(plant, refs[i:i + 8])
+    for i in tqdm(range(0, len(refs), 8), desc="recording excitation", unit="batch", disable=not progress, leave=False):
+        recordings += record(plant, refs[i : i + 8])
     timings["excite_s"] = time.perf_counter() - start
     from piezotrack.trajectories.nurbs import coverage
 
     cov = coverage(refs, 1 / rate)
     start = time.perf_counter()
-    estimator = ClosedLSTM(network=settings.network, features=settings.features,
-                           input_filter_hz=settings.input_filter_hz, skip=settings.skip,
-                           train=TrainConfig(epochs=settings.epochs, seed=settings.seed),
-                           stroke_um=plant.limits.stroke_um)
+    estimator = ClosedLSTM(
+        network=settings.network,
+        features=settings.features,
+        input_filter_hz=settings.input_filter_hz,
+        skip=settings.skip,
+        train=TrainConfig(epochs=settings.epochs, seed=settings.seed),
+        stroke_um=plant.limits.stroke_um,
+    )
     estimator.fit(recordings, progress=progress)
     timings["train_s"] = time.perf_counter() - start
     start = time.perf_counter()
     sines = {}
     for w in tqdm(OMEGAS, desc="sine tests", disable=not progress, leave=False):
-        sines[w] = compare(plant, estimator, sine_desired(w, rate, settings.periods), 2 * np.pi / w,
-                           allow_extrapolation=settings.allow_extrapolation)
-    fams = [compare(plant, estimator, d, 0.1, allow_extrapolation=settings.allow_extrapolation)
-            for d in family_desired(rate, settings.seed)]
+        sines[w] = compare(
+            plant,
+            estimator,
+            sine_desired(w, rate, settings.periods),
+            2 * np.pi / w,
+            allow_extrapolation=settings.allow_extrapolation,
+        )
+    fams = [
+        compare(plant, estimator, d, 0.1, allow_extrapolation=settings.allow_extrapolation)
+        for d in family_desired(rate, settings.seed)
+    ]
     timings["tests_s"] = time.perf_counter() - start
-    return DemoResult(settings, config, estimator, sines, fams, timings,
-                      {k: float(v) for k, v in cov.as_dict().items()})
+    return DemoResult(
+        settings, config, estimator, sines, fams, timings, {k: float(v) for k, v in cov.as_dict().items()}
+    )
 
 
 def table3_markdown(result: DemoResult) -> str:
     """The paper's Table 3 rows for PID and Closed-LSTM beside the measured ones."""
     lines = [
-        "| w (rad/s) | method | emax (um) | erms (um) | eaver (%) | erms, true position (um) | paper emax | paper erms | paper eaver |",
+        "| w (rad/s) | method | emax (um) | erms (um) | eaver (%) | erms, true position (um) "
+        "| paper emax | paper erms | paper eaver |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for w, comp in result.sines.items():
-        for method, errs, true in (("PID", comp.pid_errors, comp.pid_true),
-                                   ("Closed-LSTM", comp.lstm_errors, comp.lstm_true)):
+        for method, errs, true in (
+            ("PID", comp.pid_errors, comp.pid_true),
+            ("Closed-LSTM", comp.lstm_errors, comp.lstm_true),
+        ):
             p = PAPER_TABLE3[w][method]
-            lines.append(f"| {w} | {method} | {errs.emax_um:.4f} | {errs.erms_um:.4f} | "
-                         f"{errs.eaver_percent:.2f} | {true.erms_um:.4f} | {p[0]} | {p[1]} | {p[2]} |")
+            lines.append(
+                f"| {w} | {method} | {errs.emax_um:.4f} | {errs.erms_um:.4f} | "
+                f"{errs.eaver_percent:.2f} | {true.erms_um:.4f} | {p[0]} | {p[1]} | {p[2]} |"
+            )
     return "\n".join(lines)
 
 
 def families_markdown(result: DemoResult) -> str:
-    lines = ["| desired trajectory | PID erms (um) | Closed-LSTM erms (um) | ratio | Closed-LSTM erms, true (um) |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "| desired trajectory | PID erms (um) | Closed-LSTM erms (um) | ratio | Closed-LSTM erms, true (um) |",
+        "|---|---|---|---|---|",
+    ]
     for c in result.families:
         ratio = c.pid_errors.erms_um / c.lstm_errors.erms_um
-        lines.append(f"| {c.name} | {c.pid_errors.erms_um:.4f} | {c.lstm_errors.erms_um:.4f} | "
-                     f"{ratio:.1f}x | {c.lstm_true.erms_um:.4f} |")
+        lines.append(
+            f"| {c.name} | {c.pid_errors.erms_um:.4f} | {c.lstm_errors.erms_um:.4f} | "
+            f"{ratio:.1f}x | {c.lstm_true.erms_um:.4f} |"
+        )
     return "\n".join(lines)
 
 
 def _figures(result: DemoResult, out: Path) -> dict[str, str]:
     names = {}
     fig, axes = new_figure(2, 2, height_in=6.0)
-    for ax, (w, c) in zip(axes.ravel(), result.sines.items()):
+    for ax, (w, c) in zip(axes.ravel(), result.sines.items(), strict=True):
         t = c.pid.time
         ax.plot(t, c.pid["actual"] - c.pid["desired"], label="PID", alpha=0.8)
         ax.plot(t, c.lstm["actual"] - c.lstm["desired"], label="Closed-LSTM", alpha=0.8)
         ax.axvline(c.skip_s, color="k", lw=0.6, ls=":")
         label(ax, "time (s)", "y - yd (um)", title=f"{w} rad/s")
     save_figure(fig, out / "tracking_errors.png")
-    names["tracking_errors"] = "Tracking error over time (the paper's Fig. 15); the dotted line ends the skipped first period."
+    names["tracking_errors"] = (
+        "Tracking error over time (the paper's Fig. 15); the dotted line ends the skipped first period."
+    )
     fig, axes = new_figure(2, 2, height_in=6.0)
-    for ax, (w, c) in zip(axes.ravel(), result.sines.items()):
+    for ax, (w, c) in zip(axes.ravel(), result.sines.items(), strict=True):
         k = int(round(c.skip_s / c.pid.dt))
         ax.plot(c.pid["desired"][k:], c.pid["actual"][k:], label="PID", lw=0.8)
         ax.plot(c.lstm["desired"][k:], c.lstm["actual"][k:], label="Closed-LSTM", lw=0.8)
@@ -291,7 +319,10 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
     ]
     for name, caption in figures.items():
         parts += [f"![{name}]({name}.png)", "", caption, ""]
-    parts += ["The resolved configuration (plant, features, training, timings) is in `config.json`; "
-              "the trained model in `model.ptk`.", ""]
+    parts += [
+        "The resolved configuration (plant, features, training, timings) is in `config.json`; "
+        "the trained model in `model.ptk`.",
+        "",
+    ]
     atomic_write_text(out / "report.md", "\n".join(parts))
     return out / "report.md"

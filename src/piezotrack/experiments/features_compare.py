@@ -28,8 +28,7 @@ from piezotrack.metrics import ModellingErrors, modelling_errors
 from piezotrack.twin import PlantConfig, TwinPlant
 
 #: The paper's Table 2: (εmax µm, εrms µm, εaver %) per feature set.
-PAPER_TABLE2 = {"pos": (0.3596, 0.078, 0.25), "pos+vel": (0.2557, 0.0565, 0.18),
-                "pos+vel+acc": (0.245, 0.0568, 0.18)}
+PAPER_TABLE2 = {"pos": (0.3596, 0.078, 0.25), "pos+vel": (0.2557, 0.0565, 0.18), "pos+vel+acc": (0.245, 0.0568, 0.18)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,9 +47,16 @@ def estimated_reference(estimator: ClosedLSTM, actual: np.ndarray) -> np.ndarray
     return y_m + model.correction_at_model_rate(y_m)
 
 
-def compare_features(*, count: int = 24, duration_s: float = 3.0, epochs: int = 20, tests: int = 4,
-                     seed: int = 0, plant_config: PlantConfig | None = None,
-                     progress: bool = True) -> FeatureComparison:
+def compare_features(
+    *,
+    count: int = 24,
+    duration_s: float = 3.0,
+    epochs: int = 20,
+    tests: int = 4,
+    seed: int = 0,
+    plant_config: PlantConfig | None = None,
+    progress: bool = True,
+) -> FeatureComparison:
     """Train one model per feature set on the same data; modelling errors on fresh NURBS."""
     plant = TwinPlant(plant_config)
     plant.reset(seed)
@@ -59,14 +65,18 @@ def compare_features(*, count: int = 24, duration_s: float = 3.0, epochs: int = 
     test = record(plant, excitation_references(tests, duration_s, rate, seed=seed + 1000), names="test")
     errors, traces = {}, {}
     for features in tqdm(FEATURE_SETS, desc="feature sets", disable=not progress):
-        est = ClosedLSTM(features=FeatureSpec(features), train=TrainConfig(epochs=epochs, seed=seed),
-                         stroke_um=plant.limits.stroke_um).fit(train, progress=progress)
+        est = ClosedLSTM(
+            features=FeatureSpec(features),
+            train=TrainConfig(epochs=epochs, seed=seed),
+            stroke_um=plant.limits.stroke_um,
+        ).fit(train, progress=progress)
         d = est.model_.spec.decimation
         skip = int(0.1 * rate / d)
         hats = [estimated_reference(est, rec["actual"]) for rec in test]
         refs = [decimate(rec["reference"], d) for rec in test]
-        errors[features] = modelling_errors(np.concatenate([h[skip:] for h in hats]),
-                                            np.concatenate([r[skip:] for r in refs]))
+        errors[features] = modelling_errors(
+            np.concatenate([h[skip:] for h in hats]), np.concatenate([r[skip:] for r in refs])
+        )
         traces[features] = hats[0]
     settings = {"count": count, "duration_s": duration_s, "epochs": epochs, "tests": tests, "seed": seed}
     return FeatureComparison(errors, traces, refs[0], plant.dt * d, settings)
@@ -82,29 +92,36 @@ def write_features_report(result: FeatureComparison, out_dir: str | os.PathLike,
         ax.plot(t, trace - result.reference, label=name, lw=0.8)
     label(ax, "time (s)", "estimated - actual reference (um)")
     save_figure(fig, out / "modelling_error.png")
-    rows = ["| feature set | epsmax (um) | epsrms (um) | epsaver (%) | paper epsmax | paper epsrms | paper epsaver |",
-            "|---|---|---|---|---|---|---|"]
+    rows = [
+        "| feature set | epsmax (um) | epsrms (um) | epsaver (%) | paper epsmax | paper epsrms | paper epsaver |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for name, e in result.errors.items():
         p = PAPER_TABLE2[name]
-        rows.append(f"| {name} | {e.epsmax_um:.4f} | {e.epsrms_um:.4f} | {e.epsaver_percent:.3f} | "
-                    f"{p[0]} | {p[1]} | {p[2]} |")
-    text = "\n".join([
-        "# Modelling error of the three feature sets (the paper's Table 2, Fig. 11)",
-        "",
-        f"Produced by `{command or 'piezotrack features-compare'}`, piezotrack {__version__}, "
-        f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs. Settings: {result.settings}.",
-        "Each model sees the measured output of fresh random NURBS references and estimates the reference "
-        "that was played; the first 0.1 s of each test is skipped.",
-        "",
-        *rows,
-        "",
-        "![modelling error](modelling_error.png)",
-        "",
-    ])
+        rows.append(
+            f"| {name} | {e.epsmax_um:.4f} | {e.epsrms_um:.4f} | {e.epsaver_percent:.3f} | {p[0]} | {p[1]} | {p[2]} |"
+        )
+    text = "\n".join(
+        [
+            "# Modelling error of the three feature sets (the paper's Table 2, Fig. 11)",
+            "",
+            f"Produced by `{command or 'piezotrack features-compare'}`, piezotrack {__version__}, "
+            f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs. Settings: {result.settings}.",
+            "Each model sees the measured output of fresh random NURBS references and estimates the reference "
+            "that was played; the first 0.1 s of each test is skipped.",
+            "",
+            *rows,
+            "",
+            "![modelling error](modelling_error.png)",
+            "",
+        ]
+    )
     atomic_write_text(out / "features.md", text)
     return out / "features.md"
 
 
 def table2_markdown(result: FeatureComparison) -> str:
-    return "\n".join(f"{k:12s} epsmax {e.epsmax_um:.4f} um  epsrms {e.epsrms_um:.4f} um  "
-                     f"epsaver {e.epsaver_percent:.3f} %" for k, e in result.errors.items())
+    return "\n".join(
+        f"{k:12s} epsmax {e.epsmax_um:.4f} um  epsrms {e.epsrms_um:.4f} um  epsaver {e.epsaver_percent:.3f} %"
+        for k, e in result.errors.items()
+    )

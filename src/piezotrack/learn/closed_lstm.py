@@ -49,10 +49,19 @@ class ClosedLSTM:
 
     name = "closed-lstm"
 
-    def __init__(self, network: str = "lstm", features: FeatureSpec | None = None, hidden: int = 64,
-                 layers: int = 2, dropout: float = 0.2, input_filter_hz: float | None = 250.0,
-                 train: TrainConfig | None = None, stroke_um: tuple[float, float] | None = None,
-                 rate_limit_um_s: float | None = None, skip: bool = True) -> None:
+    def __init__(
+        self,
+        network: str = "lstm",
+        features: FeatureSpec | None = None,
+        hidden: int = 64,
+        layers: int = 2,
+        dropout: float = 0.2,
+        input_filter_hz: float | None = 250.0,
+        train: TrainConfig | None = None,
+        stroke_um: tuple[float, float] | None = None,
+        rate_limit_um_s: float | None = None,
+        skip: bool = True,
+    ) -> None:
         self.network = network
         self.features = features
         self.hidden = hidden

@@ -138,8 +138,9 @@ class InverseModel:
         out = out[0].double().cpu().numpy()
         return out if self.spec.target == "correction" else out - y_m
 
-    def compensate(self, desired: np.ndarray, *, dt: float | None = None,
-                   allow_extrapolation: bool = False) -> np.ndarray:
+    def compensate(
+        self, desired: np.ndarray, *, dt: float | None = None, allow_extrapolation: bool = False
+    ) -> np.ndarray:
         """The modified reference for a desired trajectory.
 
         Parameters
@@ -160,8 +161,9 @@ class InverseModel:
         c = correction_to_loop_rate(self.predict_correction(yd), yd.shape[0], self.spec.decimation)
         return limit_reference(yd + c, self.stroke_um, self.rate_limit_um_s * self.loop_dt)
 
-    def check_desired(self, desired: np.ndarray, *, dt: float | None = None,
-                      allow_extrapolation: bool = False) -> np.ndarray:
+    def check_desired(
+        self, desired: np.ndarray, *, dt: float | None = None, allow_extrapolation: bool = False
+    ) -> np.ndarray:
         """Validate a desired trajectory for this model; returns it as floats."""
         yd = np.asarray(desired, dtype=float)
         if yd.ndim != 1 or yd.size < 2:

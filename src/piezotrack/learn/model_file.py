@@ -61,8 +61,10 @@ def describe(model: InverseModel) -> dict:
         "rate_limit_um_s": model.rate_limit_um_s,
         "envelope": dataclasses.asdict(model.envelope),
         "normalisation": {
-            "in_mean": net.in_mean.tolist(), "in_std": net.in_std.tolist(),
-            "out_mean": float(net.out_mean), "out_std": float(net.out_std),
+            "in_mean": net.in_mean.tolist(),
+            "in_std": net.in_std.tolist(),
+            "out_mean": float(net.out_mean),
+            "out_std": float(net.out_std),
         },
         "meta": model.meta,
     }
@@ -71,8 +73,7 @@ def describe(model: InverseModel) -> dict:
 def network_hyper(net) -> dict:
     if net.kind == "narx":
         return {"hidden_sizes": list(net.hidden_sizes)}
-    return {"hidden": net.hidden, "layers": net.layers, "dropout": float(net.drop.p),
-            "skip": net.skip is not None}
+    return {"hidden": net.hidden, "layers": net.layers, "dropout": float(net.drop.p), "skip": net.skip is not None}
 
 
 def save_model(path: str | os.PathLike, model: InverseModel) -> None:
@@ -81,8 +82,7 @@ def save_model(path: str | os.PathLike, model: InverseModel) -> None:
     desc = describe(model)
     desc["weights_sha256"] = _digest(arrays)
     buffer = io.BytesIO()
-    np.savez(buffer, **{"model.json": np.frombuffer(json.dumps(desc, indent=1).encode(), dtype=np.uint8)},
-             **arrays)
+    np.savez(buffer, **{"model.json": np.frombuffer(json.dumps(desc, indent=1).encode(), dtype=np.uint8)}, **arrays)
     atomic_write_bytes(path, buffer.getvalue())
 
 
@@ -95,8 +95,10 @@ def load_model(path: str | os.PathLike, *, device: str = "cpu") -> InverseModel:
         with np.load(path, allow_pickle=False) as archive:
             contents = {name: archive[name] for name in archive.files}
     except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
-        raise ModelFileError(f"{where} is not a piezotrack model (unreadable archive: {exc}); "
-                             "was it truncated or written by another program?") from None
+        raise ModelFileError(
+            f"{where} is not a piezotrack model (unreadable archive: {exc}); "
+            "was it truncated or written by another program?"
+        ) from None
     if "model.json" not in contents:
         raise ModelFileError(f"{where} has no model.json description; it is not a piezotrack model")
     try:
@@ -124,7 +126,9 @@ def load_model(path: str | os.PathLike, *, device: str = "cpu") -> InverseModel:
             raise ModelFileError(f"{where}: weights {sorted(missing)} missing or unexpected")
         for k, v in net.state_dict().items():
             if tuple(v.shape) != tuple(state[k].shape):
-                raise ModelFileError(f"{where}: weight {k} has shape {tuple(state[k].shape)}, expected {tuple(v.shape)}")
+                raise ModelFileError(
+                    f"{where}: weight {k} has shape {tuple(state[k].shape)}, expected {tuple(v.shape)}"
+                )
         net.load_state_dict(state)
         env = desc["envelope"]
         model = InverseModel(
@@ -133,8 +137,7 @@ def load_model(path: str | os.PathLike, *, device: str = "cpu") -> InverseModel:
             loop_dt=1.0 / float(desc["loop_rate_hz"]),
             stroke_um=tuple(desc["stroke_um"]),
             rate_limit_um_s=float(desc["rate_limit_um_s"]),
-            envelope=Envelope(tuple(env["position_um"]), float(env["velocity_um_s"]),
-                              float(env["acceleration_um_s2"])),
+            envelope=Envelope(tuple(env["position_um"]), float(env["velocity_um_s"]), float(env["acceleration_um_s2"])),
             meta=desc.get("meta", {}),
         )
     except (KeyError, TypeError, ConfigError) as exc:

@@ -69,12 +69,14 @@ class RecurrentInverse(InverseNet):
 
     cell: type[nn.Module] = nn.LSTM
 
-    def __init__(self, n_inputs: int, hidden: int = 64, layers: int = 2, dropout: float = 0.2,
-                 skip: bool = False) -> None:
+    def __init__(
+        self, n_inputs: int, hidden: int = 64, layers: int = 2, dropout: float = 0.2, skip: bool = False
+    ) -> None:
         super().__init__(n_inputs)
         self.hidden, self.layers = hidden, layers
-        self.rnn = self.cell(n_inputs, hidden, num_layers=layers, batch_first=True,
-                             dropout=dropout if layers > 1 else 0.0)
+        self.rnn = self.cell(
+            n_inputs, hidden, num_layers=layers, batch_first=True, dropout=dropout if layers > 1 else 0.0
+        )
         self.drop = nn.Dropout(dropout)
         self.head = nn.Linear(hidden, 1)
         self.skip = nn.Linear(n_inputs, 1) if skip else None
@@ -108,8 +110,7 @@ class LSTMInverse(RecurrentInverse):
     cell = nn.LSTM
 
     def initial_state(self, batch: int = 1):
-        zeros = torch.zeros(self.layers, batch, self.hidden, device=self.in_mean.device,
-                            dtype=self.in_mean.dtype)
+        zeros = torch.zeros(self.layers, batch, self.hidden, device=self.in_mean.device, dtype=self.in_mean.dtype)
         return (zeros, zeros.clone())
 
 
@@ -118,8 +119,7 @@ class GRUInverse(RecurrentInverse):
     cell = nn.GRU
 
     def initial_state(self, batch: int = 1):
-        return (torch.zeros(self.layers, batch, self.hidden, device=self.in_mean.device,
-                            dtype=self.in_mean.dtype),)
+        return (torch.zeros(self.layers, batch, self.hidden, device=self.in_mean.device, dtype=self.in_mean.dtype),)
 
 
 class NARXInverse(InverseNet):

@@ -109,8 +109,10 @@ def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_h
     pairs = []
     for rec in recordings:
         if not np.isclose(rec.dt, dt, rtol=1e-6):
-            raise DataError(f"recording {rec.name} is sampled at {rec.rate_hz:g} Hz, the first at {1 / dt:g} Hz; "
-                            "all recordings must share one rate")
+            raise DataError(
+                f"recording {rec.name} is sampled at {rec.rate_hz:g} Hz, the first at {1 / dt:g} Hz; "
+                "all recordings must share one rate"
+            )
         for name in ("reference", "actual"):
             if not np.isfinite(rec[name]).all():
                 raise DataError(f"recording {rec.name}: {name} contains NaN or inf")
@@ -133,11 +135,10 @@ def _chunks(pairs, seq_len: int) -> tuple[torch.Tensor, torch.Tensor]:
         if starts[-1] != x.shape[0] - length:
             starts.append(x.shape[0] - length)
         for s in starts:
-            xs.append(x[s:s + length])
-            ys.append(y[s:s + length])
+            xs.append(x[s : s + length])
+            ys.append(y[s : s + length])
     length = min(len(y) for y in ys)
-    return (torch.from_numpy(np.stack([x[:length] for x in xs])),
-            torch.from_numpy(np.stack([y[:length] for y in ys])))
+    return (torch.from_numpy(np.stack([x[:length] for x in xs])), torch.from_numpy(np.stack([y[:length] for y in ys])))
 
 
 def split_by_trajectory(n: int, fraction: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -171,14 +172,21 @@ def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool
     optimiser = torch.optim.Adam(net.parameters(), lr=config.lr)
     steps_per_epoch = max(1, int(np.ceil(xt.shape[0] / config.batch_size)))
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
-        optimiser, T_max=config.epochs * steps_per_epoch, eta_min=config.lr / 20)
+        optimiser, T_max=config.epochs * steps_per_epoch, eta_min=config.lr / 20
+    )
 
     def loss_of(x, y):
         out, _ = net(x)
         return torch.mean(((out[:, burn:] - y[:, burn:]) / scale) ** 2)
 
-    history = {"train_loss": [], "val_loss": [], "epoch_s": [], "train_trajectories": train_idx.tolist(),
-               "val_trajectories": val_idx.tolist(), "chunks": int(xt.shape[0])}
+    history = {
+        "train_loss": [],
+        "val_loss": [],
+        "epoch_s": [],
+        "train_trajectories": train_idx.tolist(),
+        "val_trajectories": val_idx.tolist(),
+        "chunks": int(xt.shape[0]),
+    }
     best, best_state, stale = np.inf, None, 0
     bar = tqdm(range(config.epochs), desc="training", unit="epoch", disable=not progress, leave=False)
     for epoch in bar:
@@ -187,7 +195,7 @@ def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool
         perm = torch.from_numpy(rng.permutation(xt.shape[0])).to(device)
         total = 0.0
         for b in range(steps_per_epoch):
-            idx = perm[b * config.batch_size:(b + 1) * config.batch_size]
+            idx = perm[b * config.batch_size : (b + 1) * config.batch_size]
             optimiser.zero_grad(set_to_none=True)
             loss = loss_of(xt[idx], yt[idx])
             loss.backward()
