@@ -9,6 +9,7 @@ modified reference the unchanged closed loop should be given.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 from typing import Any
@@ -133,7 +134,7 @@ class InverseModel:
         """Correction c_m = yr_m − y_m for model-rate positions ``y_m`` (T,)."""
         x = torch.as_tensor(window_features(y_m, self.spec, self.model_dt), dtype=torch.float32)
         self.network.eval()
-        with torch.no_grad():
+        with torch.no_grad(), single_thread():
             out, _ = self.network(x.unsqueeze(0).to(self.network.in_mean.device))
         out = out[0].double().cpu().numpy()
         return out if self.spec.target == "correction" else out - y_m
@@ -187,6 +188,21 @@ class InverseModel:
                 )
             log.warning("extrapolating outside the training envelope: %s", text)
         return yd
+
+
+@contextlib.contextmanager
+def single_thread():
+    """Run torch on one thread inside the block (a batch-1 sequence is sequential work).
+
+    Measured on 2 cores: one thread was as fast or faster for inference, and
+    never stalled when the other core was busy.
+    """
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
 
 
 def limit_reference(reference: np.ndarray, stroke_um: tuple[float, float], max_step_um: float) -> np.ndarray:
