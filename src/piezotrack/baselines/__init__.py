@@ -18,6 +18,7 @@ from piezotrack.baselines.base import (
     register,
 )
 from piezotrack.baselines.ilc import ILC, RBFILC
+from piezotrack.baselines.open_lstm import OpenLSTM  # noqa: F401  (registers "open_lstm")
 from piezotrack.baselines.pismc import PIPISMC, identification_voltage, pismc_config
 from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii, inverse_parameters, play
 

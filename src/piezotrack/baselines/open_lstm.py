@@ -1,0 +1,357 @@
+"""Open-LSTM: an LSTM inverse of the *open-loop* plant as feed-forward beside PID.
+
+The traditional framework of the seed paper's Fig. 1(a): a recurrent network
+learns the inverse of the open-loop actuator, from the position trajectory to
+the voltage that produced it, on open-loop recordings; at run time its
+voltage for the desired trajectory is added to the output of the unchanged PI
+feedback.
+
+* **Excitation** (:meth:`OpenLSTM.excitation`): the twin with its controller
+  off, driven by random smooth NURBS *voltages* (the same generator as the
+  closed-loop excitation, in V instead of µm) over ``voltage_V`` and slewing
+  up to ``slew_V_s`` (99th percentile of the fastest); ``voltage`` and the
+  measured ``actual`` are recorded.
+* **Features and training**: exactly those of Closed-LSTM
+  (:mod:`piezotrack.learn.features`) — a window of low-passed measured
+  positions and their velocities at the model rate — with the commanded
+  voltage at the model rate as the target, fitted by
+  :func:`~piezotrack.learn.training.train_network`.
+* **Feed-forward** (:meth:`OpenLSTM.feedforward`): the network's voltage for
+  the desired positions, interpolated back to the loop rate and clamped to
+  the voltage range. Beside a closed loop it is taken relative to its first
+  sample, ``ff = v - v(0)``, as for PI-PISMC: the loop starts at rest with its
+  integrator holding the voltage of ``desired[0]``, so the integrator keeps
+  the DC part and the feed-forward supplies the dynamic part. On an open-loop
+  twin the absolute voltage drives the amplifier (no feedback at all).
+
+The trained network is kept as an
+:class:`~piezotrack.learn.model.InverseModel` in ``model_`` (its spec's
+``target`` is ``"reference"``: the network predicts its output directly, here
+a voltage; ``meta["output"] == "voltage_V"``), so
+:func:`~piezotrack.learn.model_file.save_model` and
+:func:`~piezotrack.learn.model_file.load_model` store it and
+:meth:`OpenLSTM.from_model` wraps a loaded one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from piezotrack import __version__
+from piezotrack.baselines.base import UnsupportedPlantError, check_fitted, desired_signal, register
+from piezotrack.errors import ConfigError, DataError
+from piezotrack.excitation import excitation_references
+from piezotrack.learn.features import (
+    FeatureSpec,
+    correction_to_loop_rate,
+    decimate,
+    window_features,
+)
+from piezotrack.learn.model import Envelope, InverseModel, single_thread
+from piezotrack.learn.networks import build_network
+from piezotrack.learn.training import TrainConfig, model_rate_input, train_network
+from piezotrack.plant import Plant
+from piezotrack.trajectory import Trajectory
+from piezotrack.twin import TwinPlant
+
+__all__ = ["OpenLSTM", "open_loop_pairs"]
+
+logger = logging.getLogger(__name__)
+
+#: What ``model_.meta["method"]`` says for an Open-LSTM model.
+METHOD = "open-lstm"
+
+
+def open_loop_pairs(
+    recordings: Sequence[Trajectory], spec: FeatureSpec, filter_hz: float | None
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Feature sequences (positions in) and voltage targets, one pair per recording.
+
+    Parameters
+    ----------
+    recordings : sequence of Trajectory
+        Open-loop recordings with ``voltage`` (V) and measured ``actual`` (µm).
+    spec : FeatureSpec
+    filter_hz : float or None
+        Zero-phase low-pass on the measured positions before decimation.
+
+    Returns
+    -------
+    list of (ndarray (T, spec.n_inputs), ndarray (T,) in V)
+    """
+    if not recordings:
+        raise DataError("no open-loop recordings to train on")
+    dt = recordings[0].dt
+    min_len = (spec.past + spec.future + 4) * spec.decimation
+    pairs = []
+    for rec in recordings:
+        if not np.isclose(rec.dt, dt, rtol=1e-6):
+            raise DataError(
+                f"recording {rec.name} is sampled at {rec.rate_hz:g} Hz, the first at "
+                f"{1 / dt:g} Hz; all recordings must share one rate"
+            )
+        for name in ("voltage", "actual"):
+            if not np.isfinite(rec[name]).all():
+                raise DataError(f"recording {rec.name}: {name} contains NaN or inf")
+        if rec.n < min_len:
+            raise DataError(f"recording {rec.name} has {rec.n} samples; at least {min_len} are needed")
+        y_m = model_rate_input(rec["actual"], dt, spec, filter_hz)
+        x = window_features(y_m, spec, dt * spec.decimation)
+        pairs.append((x.astype(np.float32), decimate(rec["voltage"], spec.decimation).astype(np.float32)))
+    return pairs
+
+
+@register("open_lstm")
+class OpenLSTM:
+    """LSTM inverse of the open-loop plant, used as feed-forward beside the PI loop.
+
+    Parameters
+    ----------
+    network : {"lstm", "gru", "narx"}
+        The inverse network (the paper: an LSTM, 2 x 64 with dropout 0.2).
+    features : FeatureSpec, optional
+        Feature set, window and model rate (default: Closed-LSTM's,
+        positions and velocities, 8 past and 8 future steps at 1 kHz). Its
+        ``target`` is ignored: the target is the voltage.
+    hidden, layers, dropout, skip : int, int, float, bool
+        Recurrent network shape; ``skip`` adds a least-squares linear path.
+    input_filter_hz : float or None
+        Zero-phase low-pass on the measured training positions, Hz.
+    train : TrainConfig, optional
+    count, duration_s : int, float
+        Open-loop excitation recorded by :meth:`fit` on a twin: ``count``
+        voltage trajectories of ``duration_s`` s.
+    voltage_V : (float, float)
+        Range of the excitation voltages and clamp of the feed-forward, V.
+        The default reaches below 0 V because the PI loop needs about
+        -16 V to hold 0 µm on the twin's descending branch.
+    slew_V_s : float
+        99th percentile of |dV/dt| of the fastest excitation, V/s (4000 V/s
+        moves the twin at about 1600 µm/s, the 50 rad/s sine's speed).
+    levels : int
+        Speed levels of the excitation (slow to ``slew_V_s``).
+    seed : int
+        Seeds the excitation voltages and the open-loop twin's noise.
+
+    Attributes
+    ----------
+    model_ : InverseModel
+        The trained network with its spec, envelope (of the training
+        positions) and metadata.
+    history_ : dict
+        Training history (see :func:`~piezotrack.learn.training.train_network`).
+
+    Examples
+    --------
+    >>> method = OpenLSTM(hidden=8, count=4, duration_s=0.6, features=FeatureSpec("pos+vel", 2, 2, 10),
+    ...                   train=TrainConfig(epochs=1, seq_len=40, burn_in=5, threads=1))
+    >>> method = method.fit(TwinPlant(), progress=False)
+    >>> t = np.arange(3000) * 1e-4
+    >>> desired = Trajectory(1e-4, {"desired": 30 + 10 * np.sin(5 * t)})
+    >>> sorted(method.track(TwinPlant(), desired, allow_extrapolation=True).signals)
+    ['actual', 'desired', 'feedforward', 'reference', 'true', 'voltage']
+    """
+
+    name = "open_lstm"
+
+    def __init__(
+        self,
+        network: str = "lstm",
+        features: FeatureSpec | None = None,
+        hidden: int = 64,
+        layers: int = 2,
+        dropout: float = 0.2,
+        skip: bool = True,
+        input_filter_hz: float | None = 250.0,
+        train: TrainConfig | None = None,
+        count: int = 32,
+        duration_s: float = 4.0,
+        voltage_V: tuple[float, float] = (-20.0, 150.0),
+        slew_V_s: float = 4000.0,
+        levels: int = 4,
+        seed: int = 0,
+    ) -> None:
+        self.network = network
+        self.features = features
+        self.hidden = hidden
+        self.layers = layers
+        self.dropout = dropout
+        self.skip = skip
+        self.input_filter_hz = input_filter_hz
+        self.train = train
+        self.count = count
+        self.duration_s = duration_s
+        self.voltage_V = voltage_V
+        self.slew_V_s = slew_V_s
+        self.levels = levels
+        self.seed = seed
+
+    def network_hyper(self) -> dict:
+        if self.network == "narx":
+            return {}
+        return {"hidden": self.hidden, "layers": self.layers, "dropout": self.dropout, "skip": self.skip}
+
+    def _spec(self) -> FeatureSpec:
+        return dataclasses.replace(self.features or FeatureSpec(), target="reference").validate()
+
+    def _voltage_range(self) -> tuple[float, float]:
+        lo, hi = (float(v) for v in self.voltage_V)
+        if not hi > lo:
+            raise ConfigError(f"voltage_V must be (low, high) with high > low, got {self.voltage_V!r}")
+        return lo, hi
+
+    def excitation(self, plant: TwinPlant) -> list[Trajectory]:
+        """Open-loop recordings (``voltage``, ``actual``) of random NURBS voltages on ``plant``'s twin.
+
+        The twin is ``plant``'s configuration with the controller off,
+        seeded with ``seed``; the voltages come from
+        :func:`~piezotrack.excitation.excitation_references` in V.
+        """
+        if int(self.count) != self.count or self.count < 1:
+            raise ConfigError(f"count must be a whole number >= 1, got {self.count!r}")
+        lo, hi = self._voltage_range()
+        twin = TwinPlant(plant.config.replace(controller={"kind": "open"}))
+        twin.reset(seed=self.seed)
+        amp = twin.config.amplifier
+        lo, hi = max(lo, amp.v_min), min(hi, amp.v_max)
+        drives = excitation_references(
+            int(self.count),
+            self.duration_s,
+            1 / twin.dt,
+            seed=self.seed,
+            velocity_um_s=self.slew_V_s,
+            position_um=(lo, hi),
+            levels=self.levels,
+        )
+        recordings = []
+        for start in range(0, len(drives), 8):
+            batch = np.clip(np.stack(drives[start : start + 8]), lo, hi)
+            runs = twin.run_batch(np.zeros_like(batch), feedforward_V=batch)
+            recordings += [dataclasses.replace(r, name=f"open{start + i}") for i, r in enumerate(runs)]
+        return recordings
+
+    def fit(self, source: TwinPlant | Sequence[Trajectory], *, progress: bool = True) -> OpenLSTM:
+        """Learn the open-loop inverse.
+
+        Parameters
+        ----------
+        source : TwinPlant or sequence of Trajectory
+            A twin (its open-loop excitation is recorded here, see
+            :meth:`excitation`) or open-loop recordings with ``voltage`` and
+            ``actual`` from any plant.
+        progress : bool
+            Show the training progress bar.
+        """
+        spec = self._spec()
+        train = self.train or TrainConfig()
+        if isinstance(source, TwinPlant):
+            recordings = self.excitation(source)
+        elif isinstance(source, (list, tuple)) and all(isinstance(r, Trajectory) for r in source):
+            recordings = list(source)
+        else:
+            raise UnsupportedPlantError(
+                "OpenLSTM.fit takes a TwinPlant (excited in open loop here) or a list of open-loop "
+                f"recordings (Trajectories with 'voltage' and 'actual'), got {type(source).__name__}"
+            )
+        pairs = open_loop_pairs(recordings, spec, self.input_filter_hz)
+        net = build_network(self.network, spec.n_inputs, **self.network_hyper())
+        history = train_network(net, pairs, train, progress=progress)
+        loop_dt = recordings[0].dt
+        dt_m = loop_dt * spec.decimation
+        positions = [model_rate_input(r["actual"], loop_dt, spec, self.input_filter_hz) for r in recordings]
+        envs = [Envelope.of(y, dt_m) for y in positions]
+        envelope = Envelope(
+            (min(e.position_um[0] for e in envs), max(e.position_um[1] for e in envs)),
+            max(e.velocity_um_s for e in envs),
+            max(e.acceleration_um_s2 for e in envs),
+        )
+        voltages = np.concatenate([r["voltage"] for r in recordings])
+        clamp = self._voltage_range()
+        if isinstance(source, TwinPlant):
+            amp = source.config.amplifier
+            clamp = (max(clamp[0], amp.v_min), min(clamp[1], amp.v_max))
+        self.model_ = InverseModel(
+            network=net.cpu().eval(),
+            spec=spec,
+            loop_dt=loop_dt,
+            stroke_um=envelope.position_um,
+            rate_limit_um_s=envelope.velocity_um_s,
+            envelope=envelope,
+            meta={
+                "method": METHOD,
+                "output": "voltage_V",
+                "voltage_V": [float(clamp[0]), float(clamp[1])],
+                "trained_voltage_V": [float(voltages.min()), float(voltages.max())],
+                "package_version": __version__,
+                "train": dataclasses.asdict(train),
+                "input_filter_hz": self.input_filter_hz,
+                "recordings": len(recordings),
+                "recorded_seconds": float(sum(r.duration for r in recordings)),
+                "history": history,
+            },
+        )
+        self.history_ = history
+        return self
+
+    @classmethod
+    def from_model(cls, model: InverseModel) -> OpenLSTM:
+        """Wrap a loaded Open-LSTM model (``meta["method"] == "open-lstm"``) as a fitted method."""
+        if model.meta.get("method") != METHOD:
+            raise DataError(
+                f"this model was trained as {model.meta.get('method')!r}, not as an "
+                f"Open-LSTM ({METHOD!r}); it does not predict voltages"
+            )
+        lo, hi = model.meta.get("voltage_V", [-30.0, 150.0])
+        net = model.network
+        method = cls(
+            network=net.kind,
+            features=model.spec,
+            input_filter_hz=model.meta.get("input_filter_hz"),
+            voltage_V=(float(lo), float(hi)),
+        )
+        if net.kind != "narx":
+            method.hidden, method.layers, method.skip = net.hidden, net.layers, net.skip is not None
+        method.model_ = model
+        method.history_ = model.meta.get("history", {})
+        return method
+
+    def feedforward(self, desired_um: np.ndarray, *, allow_extrapolation: bool = False) -> np.ndarray:
+        """The network's voltage (V, shape (n,)) for desired positions (µm, shape (n,), loop rate).
+
+        Absolute, clamped to ``voltage_V`` (within the amplifier's range); :meth:`track` takes it
+        relative to its first sample beside a closed loop. Outside the
+        training envelope raises EnvelopeError unless ``allow_extrapolation``.
+        """
+        check_fitted(self, "model_")
+        model = self.model_
+        yd = model.check_desired(desired_um, allow_extrapolation=allow_extrapolation)
+        d = model.spec.decimation
+        # Pad with the last sample to whole model steps, as InverseModel.predict_correction does.
+        y_m = decimate(np.pad(yd, (0, (-(yd.size - 1)) % d), mode="edge"), d)
+        x = torch.as_tensor(window_features(y_m, model.spec, model.model_dt), dtype=torch.float32)
+        model.network.eval()
+        with torch.no_grad(), single_thread():
+            out, _ = model.network(x.unsqueeze(0))
+        v = correction_to_loop_rate(out[0].double().numpy(), yd.size, d)
+        lo, hi = model.meta.get("voltage_V", self._voltage_range())
+        return np.clip(v, lo, hi)
+
+    def track(self, plant: Plant, desired: Trajectory, *, allow_extrapolation: bool = False) -> Trajectory:
+        """Play ``desired`` with the network's feed-forward beside the plant's own feedback.
+
+        A closed-loop plant gets ``ff = v - v(0)`` (its reference is the
+        desired trajectory); an open-loop twin gets the absolute voltage.
+        Returns the recording with ``desired`` and ``feedforward`` added.
+        """
+        check_fitted(self, "model_")
+        yd = desired_signal(desired, plant)
+        voltage = self.feedforward(yd, allow_extrapolation=allow_extrapolation)
+        open_loop = isinstance(plant, TwinPlant) and plant.config.controller.kind == "open"
+        ff = voltage if open_loop else voltage - voltage[0]
+        run = plant.run(yd, feedforward_V=ff)
+        return run.with_signals(desired=yd)

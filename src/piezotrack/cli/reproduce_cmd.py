@@ -1,0 +1,95 @@
+"""``piezotrack reproduce``: every experiment of the seed paper's Section 4 on the twin."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import shlex
+import time
+
+from piezotrack.cli.options import HelpFormatter, add_plant_option, add_seed_option, load_plant, positive_int
+from piezotrack.experiments.reproduce import FULL, QUICK, reproduce, summary_text
+
+DESCRIPTION = """\
+Run every experiment of the seed paper's Section 4 on the digital twin and
+write one report, each table beside the paper's numbers:
+
+  feasibility   closed-loop hysteresis, settling, disturbance rejection,
+                repeatability (Figs. 5, 9, 10)
+  Table 2       modelling error of the three feature sets (Fig. 11)
+  Fig. 13       NARX, GRU and LSTM on the same recordings
+  Table 3       PID, PI-PISMC, Open-LSTM and Closed-LSTM on 30 + 30 sin(w t) um
+                at 5, 15, 30, 50 rad/s (Figs. 14-16), and whether the paper's
+                ordering holds
+  Table 4       RBF-ILC and a well-tuned ILC (five trials each), Closed-LSTM
+                (not retrained) and PID on a random NURBS trajectory (Fig. 17),
+                ILC erms per trial
+
+Writes into DIR: report.md, report.html (self-contained, images embedded),
+the PNG figures, plant.toml, config.json (settings, seeds, version, machine,
+timings) and cache/ with the trained networks, named by a hash of their
+settings and data; a rerun into the same DIR reuses them.
+
+The full run takes at most an hour on a 2-core CPU; --quick at most ten
+minutes, with smaller data and fewer epochs (the report says so).
+"""
+
+EXAMPLES = """\
+examples:
+  piezotrack reproduce --out repro --quick
+  piezotrack reproduce --out repro --seed 1
+"""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "reproduce",
+        help="every experiment of the paper's Section 4 on the twin, one report",
+        description=DESCRIPTION,
+        epilog=EXAMPLES,
+        formatter_class=HelpFormatter,
+    )
+    parser.add_argument(
+        "--out", required=True, metavar="DIR", help="folder for the report, figures and model cache (made if missing)"
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="the quick variant: smaller data, fewer epochs (at most ten minutes)"
+    )
+    add_seed_option(parser, help="seed every other seed is derived from (default: 0)")
+    add_plant_option(parser)
+    parser.add_argument(
+        "--threads",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="torch threads for training (default: every core)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.set_defaults(func=run)
+
+
+def _command(args: argparse.Namespace) -> str:
+    words = ["piezotrack", "reproduce", "--out", str(args.out)]
+    if args.quick:
+        words.append("--quick")
+    words += ["--seed", str(args.seed)]
+    if args.plant is not None:
+        words += ["--plant", str(args.plant)]
+    if args.threads is not None:
+        words += ["--threads", str(args.threads)]
+    return shlex.join(words)
+
+
+def run(args: argparse.Namespace) -> int:
+    settings = dataclasses.replace(QUICK if args.quick else FULL, seed=args.seed, threads=args.threads)
+    start = time.perf_counter()
+    result, report = reproduce(
+        args.out, settings, plant_config=load_plant(args).config, progress=not args.no_progress, command=_command(args)
+    )
+    print(summary_text(result))
+    reused = sum(c.status == "reused" for c in result.cache)
+    print(
+        f"\nreport: {report} and {report.with_suffix('.html')} ({time.perf_counter() - start:.0f} s; "
+        f"{reused} of {len(result.cache)} models reused from the cache)"
+    )
+    return 0
