@@ -56,7 +56,10 @@ def _rates(ua, h, q1, q2, x, v, u_cmd, z, g, f_dist, p):
     return ua_r, h_r, q1_r, q2_r, v, a
 
 
-@njit(cache=True)
+# "arcp" lets LLVM turn the divisions by constant parameters (time constants,
+# mass) into multiplications by reciprocals hoisted out of the substep loop;
+# "contract" allows fused multiply-adds. Both change results only in the last bits.
+@njit(cache=True, fastmath={"arcp", "contract"})
 def _advance(s, u_cmd, f_dist, p):
     """Integrate the plant state ``s`` over one controller period in place."""
     n_sub = int(p[P_SUB])
