@@ -25,3 +25,7 @@ class ModelFileError(PiezotrackError, ValueError):
 
 class EnvelopeError(PiezotrackError, ValueError):
     """A desired trajectory leaves the envelope a model was trained on."""
+
+
+class NotFittedError(PiezotrackError, ValueError):
+    """A learned method was used before ``fit``."""

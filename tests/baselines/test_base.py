@@ -1,4 +1,4 @@
-"""Every registered method keeps the estimator manners of piezotrack.baselines.base."""
+"""Every registered method keeps the estimator manners of piezotrack.methods."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import inspect
 import pytest
 
 from piezotrack.baselines import METHODS, NotFittedError, TrackingMethod
-from piezotrack.baselines.base import register
+from piezotrack.methods import register
 from piezotrack.errors import PiezotrackError
 
 BASELINES = ["ilc", "pi_pismc", "rbf_ilc"]

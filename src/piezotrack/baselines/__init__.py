@@ -10,7 +10,7 @@
 ['ilc', 'pi_pismc', 'rbf_ilc']
 """
 
-from piezotrack.baselines.base import (
+from piezotrack.methods import (
     METHODS,
     NotFittedError,
     TrackingMethod,

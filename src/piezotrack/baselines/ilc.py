@@ -30,7 +30,7 @@ from typing import TypeVar
 import numpy as np
 from scipy.signal import butter, filtfilt
 
-from piezotrack.baselines.base import check_fitted, desired_signal, register
+from piezotrack.methods import check_fitted, desired_signal, register
 from piezotrack.errors import DataError
 from piezotrack.metrics import tracking_errors
 from piezotrack.plant import Plant

@@ -43,7 +43,7 @@ import numpy as np
 import torch
 
 from piezotrack import __version__
-from piezotrack.baselines.base import UnsupportedPlantError, check_fitted, desired_signal, register
+from piezotrack.methods import UnsupportedPlantError, check_fitted, desired_signal, register
 from piezotrack.errors import ConfigError, DataError
 from piezotrack.excitation import excitation_references
 from piezotrack.learn.features import (

@@ -24,7 +24,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from piezotrack.baselines.base import (
+from piezotrack.methods import (
     UnsupportedPlantError,
     check_fitted,
     desired_signal,

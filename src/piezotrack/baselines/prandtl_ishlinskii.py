@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 from scipy.optimize import nnls
 
-from piezotrack.baselines.base import check_fitted
+from piezotrack.methods import check_fitted
 from piezotrack.errors import DataError
 
 __all__ = ["DEFAULT_THRESHOLDS_V", "PrandtlIshlinskii", "inverse_parameters", "play"]

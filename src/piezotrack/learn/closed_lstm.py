@@ -14,18 +14,16 @@ from collections.abc import Sequence
 import numpy as np
 
 from piezotrack import __version__
-from piezotrack.errors import DataError, PiezotrackError
+from piezotrack.errors import DataError, NotFittedError
 from piezotrack.learn.features import FeatureSpec, decimate
 from piezotrack.learn.model import Envelope, InverseModel
 from piezotrack.learn.networks import build_network
 from piezotrack.learn.training import TrainConfig, train_network, training_pairs
+from piezotrack.methods import register
 from piezotrack.trajectory import Trajectory
 
 
-class NotFittedError(PiezotrackError, ValueError):
-    """A method was used before ``fit``."""
-
-
+@register("closed_lstm")
 class ClosedLSTM:
     """The Closed-LSTM compensator (any of the registered networks inside).
 
@@ -46,8 +44,6 @@ class ClosedLSTM:
     skip : bool
         Add a least-squares-initialised linear path beside the recurrent layers.
     """
-
-    name = "closed-lstm"
 
     def __init__(
         self,

@@ -20,7 +20,7 @@ from typing import Any, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
-from piezotrack.errors import DataError, PiezotrackError
+from piezotrack.errors import DataError, NotFittedError, PiezotrackError
 from piezotrack.plant import Plant
 from piezotrack.trajectory import Trajectory
 
@@ -33,10 +33,6 @@ __all__ = [
     "desired_signal",
     "register",
 ]
-
-
-class NotFittedError(PiezotrackError, ValueError):
-    """A method was used before :meth:`fit` taught it anything."""
 
 
 class UnsupportedPlantError(PiezotrackError, TypeError):
@@ -67,7 +63,9 @@ def register(name: str) -> Callable[[_T], _T]:
     """
 
     def add(cls: _T) -> _T:
-        if name in METHODS and METHODS[name] is not cls:
+        known = METHODS.get(name)
+        same = known is not None and (known.__module__, known.__qualname__) == (cls.__module__, cls.__qualname__)
+        if known is not None and not same:  # re-imports of the same class (doctest collection) are fine
             raise ValueError(f"a tracking method is already registered as {name!r}: "
                              f"{METHODS[name]}")
         cls.name = name
