@@ -42,8 +42,6 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from piezotrack import __version__
-from piezotrack.methods import UnsupportedPlantError, check_fitted, desired_signal, register
 from piezotrack.errors import ConfigError, DataError
 from piezotrack.excitation import excitation_references
 from piezotrack.learn.features import (
@@ -54,7 +52,8 @@ from piezotrack.learn.features import (
 )
 from piezotrack.learn.model import Envelope, InverseModel, single_thread
 from piezotrack.learn.networks import build_network
-from piezotrack.learn.training import TrainConfig, model_rate_input, train_network
+from piezotrack.learn.training import TrainConfig, model_rate_input, train_network, training_meta
+from piezotrack.methods import UnsupportedPlantError, check_fitted, desired_signal, register
 from piezotrack.plant import Plant
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant
@@ -264,12 +263,7 @@ class OpenLSTM:
         loop_dt = recordings[0].dt
         dt_m = loop_dt * spec.decimation
         positions = [model_rate_input(r["actual"], loop_dt, spec, self.input_filter_hz) for r in recordings]
-        envs = [Envelope.of(y, dt_m) for y in positions]
-        envelope = Envelope(
-            (min(e.position_um[0] for e in envs), max(e.position_um[1] for e in envs)),
-            max(e.velocity_um_s for e in envs),
-            max(e.acceleration_um_s2 for e in envs),
-        )
+        envelope = Envelope.covering(positions, dt_m)
         voltages = np.concatenate([r["voltage"] for r in recordings])
         clamp = self._voltage_range()
         if isinstance(source, TwinPlant):
@@ -282,18 +276,12 @@ class OpenLSTM:
             stroke_um=envelope.position_um,
             rate_limit_um_s=envelope.velocity_um_s,
             envelope=envelope,
-            meta={
-                "method": METHOD,
-                "output": "voltage_V",
-                "voltage_V": [float(clamp[0]), float(clamp[1])],
-                "trained_voltage_V": [float(voltages.min()), float(voltages.max())],
-                "package_version": __version__,
-                "train": dataclasses.asdict(train),
-                "input_filter_hz": self.input_filter_hz,
-                "recordings": len(recordings),
-                "recorded_seconds": float(sum(r.duration for r in recordings)),
-                "history": history,
-            },
+            meta=training_meta(
+                METHOD, train, self.input_filter_hz, recordings, history,
+                output="voltage_V",
+                voltage_V=[float(clamp[0]), float(clamp[1])],
+                trained_voltage_V=[float(voltages.min()), float(voltages.max())],
+            ),
         )
         self.history_ = history
         return self

@@ -8,17 +8,15 @@ An estimator in scikit-learn manners: the constructor stores settings,
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
 
-from piezotrack import __version__
 from piezotrack.errors import DataError, NotFittedError
 from piezotrack.learn.features import FeatureSpec, decimate
 from piezotrack.learn.model import Envelope, InverseModel
 from piezotrack.learn.networks import build_network
-from piezotrack.learn.training import TrainConfig, train_network, training_pairs
+from piezotrack.learn.training import TrainConfig, train_network, training_meta, training_pairs
 from piezotrack.methods import register
 from piezotrack.trajectory import Trajectory
 
@@ -84,13 +82,7 @@ class ClosedLSTM:
         history = train_network(net, pairs, train, progress=progress)
         loop_dt = recordings[0].dt
         dt_m = loop_dt * spec.decimation
-        refs_m = [decimate(r["reference"], spec.decimation) for r in recordings]
-        envs = [Envelope.of(r, dt_m) for r in refs_m]
-        envelope = Envelope(
-            (min(e.position_um[0] for e in envs), max(e.position_um[1] for e in envs)),
-            max(e.velocity_um_s for e in envs),
-            max(e.acceleration_um_s2 for e in envs),
-        )
+        envelope = Envelope.covering([decimate(r["reference"], spec.decimation) for r in recordings], dt_m)
         stroke = self.stroke_um or (
             float(min(r["reference"].min() for r in recordings)),
             float(max(r["reference"].max() for r in recordings)),
@@ -103,15 +95,7 @@ class ClosedLSTM:
             stroke_um=tuple(float(s) for s in stroke),
             rate_limit_um_s=float(self.rate_limit_um_s or 1.5 * fastest),
             envelope=envelope,
-            meta={
-                "method": self.name,
-                "package_version": __version__,
-                "train": dataclasses.asdict(train),
-                "input_filter_hz": self.input_filter_hz,
-                "recordings": len(recordings),
-                "recorded_seconds": float(sum(r.duration for r in recordings)),
-                "history": history,
-            },
+            meta=training_meta(self.name, train, self.input_filter_hz, recordings, history),
         )
         self.history_ = history
         return self

@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import logging
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -48,6 +49,16 @@ class Envelope:
             (float(np.min(y_m)), float(np.max(y_m))),
             float(np.max(np.abs(v))),
             float(np.max(np.abs(a))),
+        )
+
+    @staticmethod
+    def covering(signals: Sequence[np.ndarray], dt_m: float) -> Envelope:
+        """The smallest envelope holding every model-rate signal of a list (each its own trajectory)."""
+        envs = [Envelope.of(y, dt_m) for y in signals]
+        return Envelope(
+            (min(e.position_um[0] for e in envs), max(e.position_um[1] for e in envs)),
+            max(e.velocity_um_s for e in envs),
+            max(e.acceleration_um_s2 for e in envs),
         )
 
     def check(self, y_m: np.ndarray, dt_m: float, *, tolerance: float = 0.05) -> list[str]:

@@ -227,3 +227,20 @@ def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool
     history["best_val_loss"] = float(best)
     history["output_std_um"] = float(scale)
     return history
+
+
+def training_meta(method: str, train: TrainConfig, input_filter_hz: float | None,
+                  recordings: Sequence[Trajectory], history: dict, **extra) -> dict:
+    """The ``meta`` a trained model carries: method, settings, data size, history."""
+    from piezotrack import __version__
+
+    return {
+        "method": method,
+        **extra,
+        "package_version": __version__,
+        "train": dataclasses.asdict(train),
+        "input_filter_hz": input_filter_hz,
+        "recordings": len(recordings),
+        "recorded_seconds": float(sum(r.duration for r in recordings)),
+        "history": history,
+    }
