@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from piezotrack.io import parse_mapping, read_trajectories, write_trajectories
+from piezotrack.cli.options import add_map_option
+from piezotrack.io import read_trajectories, write_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import load_model
 
@@ -36,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--allow-extrapolation", action="store_true", help="compensate outside the training envelope (with a warning)"
     )
-    p.add_argument("--map", default=None, metavar="THEIRS=OURS,...", help="rename columns on reading")
+    add_map_option(p)
     p.set_defaults(func=run)
 
 
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     estimator = ClosedLSTM.from_model(model)
     desired = read_trajectories(
         args.desired,
-        mapping=parse_mapping(args.map) if args.map else None,
+        mapping=args.map,
         required=("desired",),
         expected_rate_hz=1.0 / model.loop_dt,
     )

@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import logging
 
+from piezotrack.cli.options import add_map_option
 from piezotrack.errors import ConfigError, DataError
-from piezotrack.io import parse_mapping, read_trajectories
+from piezotrack.io import read_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec
 from piezotrack.learn.model_file import save_model
@@ -94,14 +95,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed for initialisation and shuffling (default 0)")
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu", help="training device (default cpu)")
     p.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
-    p.add_argument("--map", default=None, metavar="THEIRS=OURS,...", help="rename columns/variables on reading")
+    add_map_option(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     past, future = _pair(args.window, int, "--window")
-    mapping = parse_mapping(args.map) if args.map else None
+    mapping = args.map
     recordings = []
     for path in args.data:
         recordings += read_trajectories(path, mapping=mapping, required=("reference", "actual"))
