@@ -19,6 +19,7 @@ whole run without per-call timing (best of five passes) for the amortised figure
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import os
@@ -294,19 +295,21 @@ def bench_c(model: InverseModel, steps: int, *, dtype: str = "float32", native: 
     """The generated C, compiled with -O2 (and -march=native if asked, then ``cflags``)."""
     if find_c_compiler() is None:
         raise ConfigError("no C compiler found (set CC or install cc/gcc/clang)")
-    work = Path(workdir or tempfile.mkdtemp(prefix="piezotrack-bench-"))
-    _, source = export_c(model, work, prefix="pzbench", dtype=dtype)
-    lo, hi = model.stroke_um
-    harness = work / "harness.c"
-    defines = f"#define MID {0.5 * (lo + hi)!r}\n#define AMP {0.2 * (hi - lo)!r}\n"
-    harness.write_text(defines + _HARNESS)
-    flags = ("-O2", "-std=c99") + (("-march=native",) if native else ()) + tuple(cflags)
-    exe = compile_c([source, harness], work / "bench", flags=flags)
-    n = steps * model.spec.decimation
-    out = work / "durations.bin"
-    done = subprocess.run([str(exe), str(n), str(out)], capture_output=True, text=True, check=True)
-    total, overhead, _ = (float(v) for v in done.stdout.split())
-    durations = np.fromfile(out, dtype=np.float64)
+    with contextlib.ExitStack() as stack:  # a temporary folder is removed afterwards
+        work = Path(workdir) if workdir else Path(
+            stack.enter_context(tempfile.TemporaryDirectory(prefix="piezotrack-bench-")))
+        _, source = export_c(model, work, prefix="pzbench", dtype=dtype)
+        lo, hi = model.stroke_um
+        harness = work / "harness.c"
+        defines = f"#define MID {0.5 * (lo + hi)!r}\n#define AMP {0.2 * (hi - lo)!r}\n"
+        harness.write_text(defines + _HARNESS)
+        flags = ("-O2", "-std=c99") + (("-march=native",) if native else ()) + tuple(cflags)
+        exe = compile_c([source, harness], work / "bench", flags=flags)
+        n = steps * model.spec.decimation
+        out = work / "durations.bin"
+        done = subprocess.run([str(exe), str(n), str(out)], capture_output=True, text=True, check=True)
+        total, overhead, _ = (float(v) for v in done.stdout.split())
+        durations = np.fromfile(out, dtype=np.float64)
     note = (f"{' '.join(flags)}; {steps} network steps; "
             f"clock_gettime cost {overhead:.0f} ns subtracted")
     return _row(f"generated C ({dtype}{', native' if native else ''})", durations,

@@ -42,6 +42,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -665,6 +666,8 @@ class CCompensator:
         self.model, self.dtype = model, dtype
         self.preview = preview_samples(model.spec)
         self.workdir = Path(workdir or tempfile.mkdtemp(prefix="piezotrack-c-"))
+        if workdir is None:  # remove the temporary build folder with this object
+            weakref.finalize(self, shutil.rmtree, self.workdir, True)
         prefix = "pzcomp"
         _, source = export_c(model, self.workdir, prefix=prefix, dtype=dtype)
         shim = self.workdir / "shim.c"
