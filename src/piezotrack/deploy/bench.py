@@ -312,7 +312,8 @@ def bench_c(model: InverseModel, steps: int, *, dtype: str = "float32", native: 
         durations = np.fromfile(out, dtype=np.float64)
     note = (f"{' '.join(flags)}; {steps} network steps; "
             f"clock_gettime cost {overhead:.0f} ns subtracted")
-    return _row(f"generated C ({dtype}{', native' if native else ''})", durations,
+    label = dtype + (", native" if native else "") + (", 512-bit" if "-mprefer-vector-width=512" in cflags else "")
+    return _row(f"generated C ({label})", durations,
                 _network_cycles(model, n), total, note)
 
 
@@ -350,10 +351,16 @@ def bench(model: InverseModel, *, steps: int = 5000, torch_: bool = True, onnx: 
             log.warning("no C compiler found; skipping the C benchmark")
         else:
             c_steps = max(steps, 20_000)
+            # GCC keeps to 256-bit vectors on AVX-512 CPUs even with -march=native;
+            # asking for 512-bit ones is the usual build for such a target.
+            wide = native and "avx512f" in machine_info()["simd"] and not cflags
             for dtype in ("float32", "float64"):
                 rows.append(bench_c(model, c_steps, dtype=dtype, cflags=cflags))
                 if native:
                     rows.append(bench_c(model, c_steps, dtype=dtype, native=True, cflags=cflags))
+                if wide:
+                    rows.append(bench_c(model, c_steps, dtype=dtype, native=True,
+                                        cflags=("-mprefer-vector-width=512",)))
     net = model.network
     shape = (f"{net.kind.upper()} {net.layers}x{net.hidden}" if net.kind != "narx"
              else f"NARX {'x'.join(map(str, net.hidden_sizes))}")
