@@ -7,8 +7,8 @@ import inspect
 import pytest
 
 from piezotrack.baselines import METHODS, NotFittedError, TrackingMethod
-from piezotrack.methods import register
 from piezotrack.errors import PiezotrackError
+from piezotrack.methods import register
 
 BASELINES = ["ilc", "pi_pismc", "rbf_ilc"]
 

@@ -10,6 +10,10 @@
 ['ilc', 'pi_pismc', 'rbf_ilc']
 """
 
+from piezotrack.baselines.ilc import ILC, RBFILC
+from piezotrack.baselines.open_lstm import OpenLSTM  # noqa: F401  (registers "open_lstm")
+from piezotrack.baselines.pismc import PIPISMC, identification_voltage, pismc_config
+from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii, inverse_parameters, play
 from piezotrack.methods import (
     METHODS,
     NotFittedError,
@@ -17,10 +21,6 @@ from piezotrack.methods import (
     UnsupportedPlantError,
     register,
 )
-from piezotrack.baselines.ilc import ILC, RBFILC
-from piezotrack.baselines.open_lstm import OpenLSTM  # noqa: F401  (registers "open_lstm")
-from piezotrack.baselines.pismc import PIPISMC, identification_voltage, pismc_config
-from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii, inverse_parameters, play
 
 __all__ = [
     "ILC",

@@ -30,8 +30,8 @@ from typing import TypeVar
 import numpy as np
 from scipy.signal import butter, filtfilt
 
-from piezotrack.methods import check_fitted, desired_signal, register
 from piezotrack.errors import DataError
+from piezotrack.methods import check_fitted, desired_signal, register
 from piezotrack.metrics import tracking_errors
 from piezotrack.plant import Plant
 from piezotrack.trajectory import Trajectory

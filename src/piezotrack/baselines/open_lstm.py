@@ -51,7 +51,7 @@ from piezotrack.learn.features import (
     window_features,
 )
 from piezotrack.learn.model import Envelope, InverseModel, single_thread
-from piezotrack.learn.networks import build_network
+from piezotrack.learn.networks import build_network, network_hyper
 from piezotrack.learn.training import TrainConfig, model_rate_input, train_network, training_meta
 from piezotrack.methods import UnsupportedPlantError, check_fitted, desired_signal, register
 from piezotrack.plant import Plant
@@ -191,9 +191,8 @@ class OpenLSTM:
         self.seed = seed
 
     def network_hyper(self) -> dict:
-        if self.network == "narx":
-            return {}
-        return {"hidden": self.hidden, "layers": self.layers, "dropout": self.dropout, "skip": self.skip}
+        return network_hyper(self.network, hidden=self.hidden, layers=self.layers, dropout=self.dropout,
+                             skip=self.skip)
 
     def _spec(self) -> FeatureSpec:
         return dataclasses.replace(self.features or FeatureSpec(), target="reference").validate()

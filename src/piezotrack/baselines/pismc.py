@@ -24,14 +24,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from piezotrack.baselines.prandtl_ishlinskii import DEFAULT_THRESHOLDS_V, PrandtlIshlinskii
+from piezotrack.errors import DataError
 from piezotrack.methods import (
     UnsupportedPlantError,
     check_fitted,
     desired_signal,
     register,
 )
-from piezotrack.baselines.prandtl_ishlinskii import DEFAULT_THRESHOLDS_V, PrandtlIshlinskii
-from piezotrack.errors import DataError
 from piezotrack.plant import Plant
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant

@@ -28,8 +28,8 @@ import numpy as np
 from numba import njit
 from scipy.optimize import nnls
 
-from piezotrack.methods import check_fitted
 from piezotrack.errors import DataError
+from piezotrack.methods import check_fitted
 
 __all__ = ["DEFAULT_THRESHOLDS_V", "PrandtlIshlinskii", "inverse_parameters", "play"]
 

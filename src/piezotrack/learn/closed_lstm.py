@@ -15,7 +15,7 @@ import numpy as np
 from piezotrack.errors import DataError, NotFittedError
 from piezotrack.learn.features import FeatureSpec, decimate
 from piezotrack.learn.model import Envelope, InverseModel
-from piezotrack.learn.networks import build_network
+from piezotrack.learn.networks import build_network, network_hyper
 from piezotrack.learn.training import TrainConfig, train_network, training_meta, training_pairs
 from piezotrack.methods import register
 from piezotrack.trajectory import Trajectory
@@ -68,9 +68,8 @@ class ClosedLSTM:
         self.skip = skip
 
     def network_hyper(self) -> dict:
-        if self.network == "narx":
-            return {}
-        return {"hidden": self.hidden, "layers": self.layers, "dropout": self.dropout, "skip": self.skip}
+        return network_hyper(self.network, hidden=self.hidden, layers=self.layers, dropout=self.dropout,
+                             skip=self.skip)
 
     def fit(self, recordings: Sequence[Trajectory], *, progress: bool = True) -> ClosedLSTM:
         """Learn the inverse from closed-loop recordings with ``reference`` and ``actual``."""

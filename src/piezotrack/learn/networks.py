@@ -145,6 +145,13 @@ class NARXInverse(InverseNet):
 NETWORKS: dict[str, type[InverseNet]] = {"lstm": LSTMInverse, "gru": GRUInverse, "narx": NARXInverse}
 
 
+def network_hyper(kind: str, *, hidden: int, layers: int, dropout: float, skip: bool) -> dict:
+    """The :func:`build_network` arguments for an estimator's settings (NARX keeps its defaults)."""
+    if kind == "narx":
+        return {}
+    return {"hidden": hidden, "layers": layers, "dropout": dropout, "skip": skip}
+
+
 def build_network(kind: str, n_inputs: int, **hyper) -> InverseNet:
     """Make a network by name (``lstm``, ``gru``, ``narx``)."""
     try:

@@ -9,7 +9,6 @@ same result as the same runs one by one.
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit, prange
 
 from piezotrack.twin.components import (
