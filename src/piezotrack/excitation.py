@@ -18,13 +18,17 @@ from piezotrack.plant import Plant
 from piezotrack.trajectories.nurbs import NurbsSpec, TrajectoryLimits, random_nurbs, spec_for_velocity
 from piezotrack.trajectory import Trajectory
 
+#: Default position range of the excitation, µm: 2 µm past the nominal 0–60 µm
+#: working range on both sides, so trajectories touching 0 or 60 µm stay inside.
+DEFAULT_POSITION_UM = (-2.0, 62.0)
+
 
 def excitation_specs(
     duration_s: float,
     rate_hz: float,
     *,
     velocity_um_s: float = 1600.0,
-    position_um: tuple[float, float] = (-2.0, 62.0),
+    position_um: tuple[float, float] = DEFAULT_POSITION_UM,
     levels: int = 4,
     mean_um: float | None = None,
     std_um: float | None = None,

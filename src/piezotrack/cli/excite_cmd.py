@@ -28,7 +28,7 @@ from piezotrack.cli.options import (
     positive_int,
 )
 from piezotrack.errors import ConfigError, DataError
-from piezotrack.excitation import excitation_references, record
+from piezotrack.excitation import DEFAULT_POSITION_UM, excitation_references, record
 from piezotrack.io import atomic_write_text, write_trajectories
 from piezotrack.io.files import WRITE_SUFFIXES
 from piezotrack.plant import PlantLimits
@@ -39,9 +39,9 @@ log = logging.getLogger(__name__)
 
 #: Trajectories played on the twin at a time.
 BATCH = 8
-#: The nominal working range of the actuator, µm; the references stay inside it
-#: (and inside the plant's declared stroke, if that is narrower).
-NOMINAL_RANGE_UM = (0.0, 60.0)
+#: The position range of the references, µm (2 µm past the nominal 0–60 µm
+#: working range), narrowed to the plant's declared stroke where that is narrower.
+NOMINAL_RANGE_UM = DEFAULT_POSITION_UM
 #: Name of trajectory ``i`` in the file.
 NAME = "excite{}"
 
@@ -51,8 +51,10 @@ Generate random NURBS reference trajectories for training and, unless
 
 The references are spread over several speeds, from the paper's slow
 control-point spacing (0.2-0.4 s) up to --velocity, the 99th percentile of
-|velocity| of the fastest ones; they stay in the nominal 0-60 um range and are
-sampled at the plant's rate (10 kHz for the reference twin).
+|velocity| of the fastest ones; they span -2..62 um (2 um past the nominal
+0-60 um working range, so that desired trajectories touching 0 or 60 um turn
+around inside the training data; narrowed to the plant's declared stroke) and
+are sampled at the plant's rate (10 kHz for the reference twin).
 
 Output (CSV or .npz, by the suffix of OUT), one row per sample:
   recorded:         trajectory, time_s, reference_um, actual_um, true_um, voltage_V
