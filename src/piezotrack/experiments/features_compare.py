@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import platform
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,7 @@ from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, decimate
 from piezotrack.learn.training import TrainConfig, model_rate_input
 from piezotrack.metrics import ModellingErrors, modelling_errors
+from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant
 
 #: The paper's Table 2: (εmax µm, εrms µm, εaver %) per feature set.
@@ -45,6 +47,22 @@ def estimated_reference(estimator: ClosedLSTM, actual: np.ndarray) -> np.ndarray
     model = estimator.model_
     y_m = model_rate_input(actual, model.loop_dt, model.spec, estimator.input_filter_hz)
     return y_m + model.correction_at_model_rate(y_m)
+
+
+def modelling_on(estimator: ClosedLSTM, tests: Sequence[Trajectory], *, skip_s: float = 0.1
+                 ) -> tuple[ModellingErrors, np.ndarray]:
+    """Modelling errors of a fitted estimator on closed-loop test recordings.
+
+    The start of each test (``skip_s``, the state warming up) is left out.
+    Returns the errors over all tests and the first test's estimated
+    reference (model rate, µm).
+    """
+    d = estimator.model_.spec.decimation
+    skip = int(round(skip_s / (tests[0].dt * d)))
+    hats = [estimated_reference(estimator, rec["actual"]) for rec in tests]
+    refs = [decimate(rec["reference"], d) for rec in tests]
+    errors = modelling_errors(np.concatenate([h[skip:] for h in hats]), np.concatenate([r[skip:] for r in refs]))
+    return errors, hats[0]
 
 
 def compare_features(
@@ -70,16 +88,10 @@ def compare_features(
             train=TrainConfig(epochs=epochs, seed=seed),
             stroke_um=plant.limits.stroke_um,
         ).fit(train, progress=progress)
-        d = est.model_.spec.decimation
-        skip = int(0.1 * rate / d)
-        hats = [estimated_reference(est, rec["actual"]) for rec in test]
-        refs = [decimate(rec["reference"], d) for rec in test]
-        errors[features] = modelling_errors(
-            np.concatenate([h[skip:] for h in hats]), np.concatenate([r[skip:] for r in refs])
-        )
-        traces[features] = hats[0]
+        errors[features], traces[features] = modelling_on(est, test, skip_s=0.1)
     settings = {"count": count, "duration_s": duration_s, "epochs": epochs, "tests": tests, "seed": seed}
-    return FeatureComparison(errors, traces, refs[0], plant.dt * d, settings)
+    d = est.model_.spec.decimation
+    return FeatureComparison(errors, traces, decimate(test[0]["reference"], d), plant.dt * d, settings)
 
 
 def write_features_report(result: FeatureComparison, out_dir: str | os.PathLike, *, command: str = "") -> Path:

@@ -35,12 +35,12 @@ from matplotlib.figure import Figure
 from tqdm.auto import tqdm
 
 from piezotrack.excitation import excitation_references, record
-from piezotrack.experiments.features_compare import estimated_reference
+from piezotrack.experiments.features_compare import modelling_on
 from piezotrack.experiments.figures import label, new_figure
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.features import FeatureSpec, decimate
 from piezotrack.learn.training import TrainConfig
-from piezotrack.metrics import ModellingErrors, modelling_errors
+from piezotrack.metrics import ModellingErrors
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant
 
@@ -142,14 +142,7 @@ def evaluate_modelling(
         raise ValueError("evaluate_modelling needs at least one test recording")
     errors, traces = {}, {}
     for name, est in estimators.items():
-        d = est.model_.spec.decimation
-        skip = int(round(skip_s / (tests[0].dt * d)))
-        hats = [estimated_reference(est, rec["actual"]) for rec in tests]
-        refs = [decimate(rec["reference"], d) for rec in tests]
-        errors[name] = modelling_errors(
-            np.concatenate([h[skip:] for h in hats]), np.concatenate([r[skip:] for r in refs])
-        )
-        traces[name] = hats[0]
+        errors[name], traces[name] = modelling_on(est, tests, skip_s=skip_s)
     first = next(iter(estimators.values()))
     d = first.model_.spec.decimation
     return ModellingComparison(
