@@ -1,0 +1,531 @@
+"""The reproduction's report: figures, Markdown and HTML, ``config.json``.
+
+:func:`write_report` turns a :class:`~piezotrack.experiments.reproduce_setup.Reproduction`
+into ``report.md``, ``report.html``, the PNG figures, ``plant.toml`` and
+``config.json``; :func:`summary_text` gives the tables for the terminal.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from piezotrack import __version__
+from piezotrack.experiments import feasibility
+from piezotrack.experiments.demo import TAIL_S
+from piezotrack.experiments.features_compare import PAPER_TABLE2
+from piezotrack.experiments.figures import COLORS, label, new_figure, save_figure
+from piezotrack.experiments.html_report import write_html
+from piezotrack.experiments.model_cache import _jsonable
+from piezotrack.experiments.networks_compare import (
+    modelling_figure,
+    networks_markdown,
+)
+from piezotrack.experiments.reproduce_setup import (
+    FEATURE_LABELS,
+    METHODS_TABLE3,
+    OMEGAS,
+    PAPER_TABLE3,
+    PAPER_TABLE4,
+    IlcTest,
+    ReproduceSettings,
+    Reproduction,
+    SineTest,
+    TrainingSize,
+)
+from piezotrack.io.atomic import atomic_write_text
+from piezotrack.learn.features import FeatureSpec
+from piezotrack.twin.config import show
+
+# --------------------------------------------------------------------------- figures
+
+
+def _method_color(name: str) -> str:
+    """One colour per method across every figure."""
+    if name in METHODS_TABLE3:
+        return COLORS[METHODS_TABLE3.index(name)]
+    if name.startswith("RBF-ILC"):
+        return COLORS[4]
+    if name.startswith("ILC"):
+        return COLORS[5]
+    return COLORS[6]
+
+
+def _fig_loops(sines: Mapping[float, SineTest]) -> Figure:
+    fig, axes = new_figure(2, 2, height_in=6.4)
+    for j, (ax, (w, test)) in enumerate(zip(axes.ravel(), sines.items(), strict=False)):
+        for name, run in reversed(list(test.runs.items())):  # PID first, behind the others
+            k = int(round(test.skip_s / run.dt))
+            yd = run["desired"][k : test.end]
+            ax.plot(yd, run["actual"][k : test.end] - yd, lw=0.6, label=name, color=_method_color(name))
+        label(ax, "desired yd (µm)", "y - yd (µm)", title=f"{w:g} rad/s", legend=j == 0)
+    fig.suptitle("Tracking error against desired position (cf. paper Fig. 14, y = yd subtracted)")
+    return fig
+
+
+def _fig_errors(sines: Mapping[float, SineTest]) -> Figure:
+    fig, axes = new_figure(2, 2, height_in=6.4)
+    for j, (ax, (w, test)) in enumerate(zip(axes.ravel(), sines.items(), strict=False)):
+        for name, run in reversed(list(test.runs.items())):
+            ax.plot(
+                run.time[: test.end],
+                (run["actual"] - run["desired"])[: test.end],
+                lw=0.6,
+                label=name,
+                color=_method_color(name),
+            )
+        ax.axvline(test.skip_s, color="k", lw=0.6, ls=":")
+        label(ax, "time (s)", "y - yd (µm)", title=f"{w:g} rad/s", legend=j == 0)
+    fig.suptitle("Tracking error (cf. paper Fig. 15); the dotted line ends the skipped first period")
+    return fig
+
+
+def _fig_frequency(sines: Mapping[float, SineTest]) -> Figure:
+    fig, ax = new_figure(height_in=4.2)
+    ws = list(sines)
+    for name in METHODS_TABLE3:
+        c = _method_color(name)
+        ax.plot(ws, [sines[w].errors[name].erms_um for w in ws], "o-", color=c, label=f"{name} (twin)")
+        ax.plot(ws, [PAPER_TABLE3[w][name][1] for w in ws], "x:", color=c, label=f"{name} (paper)")
+    ax.set_yscale("log")
+    label(ax, "w (rad/s)", "erms (µm)", title="erms against frequency (cf. paper Fig. 16)", legend=False)
+    ax.legend(ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=7)
+    return fig
+
+
+def _fig_ilc(test: IlcTest) -> Figure:
+    fig, (top, bottom) = new_figure(2, 1, sharex=True, height_in=5.6)
+    d = test.desired
+    end = next(iter(test.runs.values())).n - int(round(TAIL_S / d.dt))
+    top.plot(d.time[:end], d["desired"][:end], color="k", lw=0.9, label="desired (random NURBS)")
+    label(top, "", "position (µm)", title="(a) desired trajectory")
+    for name, run in reversed(list(test.runs.items())):  # PID first, behind
+        bottom.plot(
+            run.time[:end], (run["actual"] - run["desired"])[:end], lw=0.6, label=name, color=_method_color(name)
+        )
+    bottom.axvline(test.skip_s, color="k", lw=0.6, ls=":")
+    label(bottom, "time (s)", "y - yd (µm)", title="(b) tracking error")
+    fig.suptitle("ILC, Closed-LSTM and PID on a random NURBS trajectory (cf. paper Fig. 17)")
+    return fig
+
+
+def _fig_trials(test: IlcTest) -> Figure:
+    fig, ax = new_figure()
+    for name, history in test.history.items():
+        ax.plot(np.arange(1, len(history) + 1), history, "o-", color=_method_color(name), label=name)
+    closed = test.errors["Closed-LSTM"].erms_um
+    ax.axhline(
+        closed,
+        color=_method_color("Closed-LSTM"),
+        ls="--",
+        label=f"Closed-LSTM, one run, not retrained ({closed:.3f} µm)",
+    )
+    ax.set_yscale("log")
+    label(ax, "trial", "erms (µm, whole trajectory)", title="ILC erms per trial")
+    return fig
+
+
+def _fig_training(result: Reproduction) -> Figure:
+    fig, ax = new_figure()
+    for i, (name, est) in enumerate((("Closed-LSTM", result.closed), ("Open-LSTM", result.open_lstm))):
+        h = est.history_ or {}
+        if h.get("val_loss"):
+            x = np.arange(1, len(h["val_loss"]) + 1)
+            ax.plot(x, h["train_loss"], color=COLORS[i], label=f"{name} training")
+            ax.plot(x, h["val_loss"], color=COLORS[i], ls="--", label=f"{name} validation")
+    ax.set_yscale("log")
+    label(ax, "epoch", "normalised squared error (Eq. 12)", title="Training curves")
+    return fig
+
+
+# --------------------------------------------------------------------------- report
+
+
+def _demote(markdown: str) -> str:
+    """Every heading one level down (a sub-report inside this one)."""
+    return "\n".join("#" + line if line.startswith("#") else line for line in markdown.splitlines())
+
+
+def _f(x: float, digits: int = 4) -> str:
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
+
+
+def ordering(sines: Mapping[float, SineTest]) -> dict[float, tuple[list[str], bool]]:
+    """Per frequency: methods sorted by measured erms, and whether the paper's order holds."""
+    out = {}
+    for w, test in sines.items():
+        order = sorted(test.errors, key=lambda m: test.errors[m].erms_um)
+        out[w] = (order, order == list(METHODS_TABLE3))
+    return out
+
+
+def _table3(result: Reproduction) -> str:
+    rows = [
+        "| w (rad/s) | method | emax (µm) | erms (µm) | eaver (%) | erms, true position (µm) | "
+        "paper emax | paper erms | paper eaver |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for w, test in result.sines.items():
+        for m in METHODS_TABLE3:
+            e, tr, p = test.errors[m], test.true_errors[m], PAPER_TABLE3[w][m]
+            rows.append(
+                f"| {w:g} | {m} | {_f(e.emax_um)} | {_f(e.erms_um)} | {_f(e.eaver_percent, 2)} | "
+                f"{_f(tr.erms_um)} | {p[0]:.4f} | {p[1]:.4f} | {p[2]:.2f} |"
+            )
+    return "\n".join(rows)
+
+
+def _ordering_text(result: Reproduction) -> list[str]:
+    orders = ordering(result.sines)
+    rows = [
+        "| w (rad/s) | measured order, lowest erms first | paper's order (Closed-LSTM < Open-LSTM < "
+        "PI-PISMC < PID) holds |",
+        "|---|---|---|",
+    ]
+    for w, (order, holds) in orders.items():
+        rows.append(f"| {w:g} | {' < '.join(order)} | {'yes' if holds else '**no**'} |")
+    held = [w for w, (_, ok) in orders.items() if ok]
+    if len(held) == len(orders):
+        verdict = "The paper's ordering holds at every frequency."
+    else:
+        failed = ", ".join(f"{w:g}" for w in orders if w not in held)
+        verdict = (
+            f"**The paper's ordering does not hold at every frequency** (it fails at {failed} rad/s); "
+            "the measured order is in the table. Nothing was tuned to force it."
+        )
+    growth = []
+    for m in METHODS_TABLE3:
+        lo, hi = result.sines[OMEGAS[0]].errors[m].erms_um, result.sines[OMEGAS[-1]].errors[m].erms_um
+        p = PAPER_TABLE3[OMEGAS[-1]][m][1] / PAPER_TABLE3[OMEGAS[0]][m][1]
+        growth.append(f"{m} {hi / lo:.1f}x (paper {p:.1f}x)")
+    return [
+        *rows,
+        "",
+        verdict,
+        "",
+        f"Growth of erms from {OMEGAS[0]:g} to {OMEGAS[-1]:g} rad/s: " + "; ".join(growth) + ".",
+    ]
+
+
+def _table4(test: IlcTest) -> str:
+    rows = [
+        "| method | runs of the plant on this trajectory | emax (µm) | erms (µm) | eaver (%) | "
+        "paper emax | paper erms | paper eaver |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, e in test.errors.items():
+        key = "RBF-ILC" if name.startswith("RBF-ILC") else name
+        p = PAPER_TABLE4.get(key)
+        paper = f"{p[0]:.4f} | {p[1]:.4f} | {p[2]:.4f}" if p else "— | — | —"
+        rows.append(
+            f"| {name} | {test.trials[name]} | {_f(e.emax_um)} | {_f(e.erms_um)} | {_f(e.eaver_percent, 3)} | {paper} |"
+        )
+    return "\n".join(rows)
+
+
+def _trials_table(test: IlcTest) -> str:
+    names = list(test.history)
+    n = max(len(h) for h in test.history.values())
+    rows = ["| trial | " + " | ".join(f"{m} erms (µm)" for m in names) + " |", "|---|" + "---|" * len(names)]
+    for j in range(n):
+        cells = [_f(float(test.history[m][j])) if j < len(test.history[m]) else "—" for m in names]
+        rows.append(f"| {j + 1} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def _table4_text(result: Reproduction) -> list[str]:
+    test = result.ilc
+    s = result.settings
+    ilc_name = f"ILC ({s.ilc_trials} trials)"
+    rbf_name = f"RBF-ILC ({s.rbf_trials} trials)"
+    e = test.errors
+    closed, ilc, pid, rbf = (e["Closed-LSTM"].erms_um, e[ilc_name].erms_um, e["PID"].erms_um, e[rbf_name].erms_um)
+    kind = "at or below" if ilc <= closed else "above"
+    lines = [
+        f"The well-tuned ILC after {s.ilc_trials} trials is {kind} Closed-LSTM ({ilc:.4f} vs "
+        f"{closed:.4f} µm erms); Closed-LSTM is {pid / closed:.1f}x below PID ({pid:.4f} µm) and the "
+        f"paper's RBF-ILC after {s.rbf_trials} trials reaches {rbf:.4f} µm.",
+        "",
+        f"Trials and trajectories: the RBF-ILC ran {s.rbf_trials} trials and the ILC {s.ilc_trials} trials "
+        f"on `{test.desired.name}` itself (each one's last-trial reference is replayed for the table); "
+        "Closed-LSTM ran once, with the model trained on the excitation recordings, **not retrained** "
+        f"for this trajectory; PID ran once. What an ILC learns belongs to its trajectory: asked to track "
+        f"a second random NURBS trajectory (`{test.second_name}`), the fitted ILC refuses"
+        + (f' ("{test.ilc_refusal.split(":")[0]}")' if test.ilc_refusal else "")
+        + f" and would need {s.ilc_trials} new trials, its first being plain PID. Closed-LSTM on that "
+        f"trajectory, without retraining: erms {test.second_errors['Closed-LSTM'].erms_um:.4f} µm "
+        f"(PID {test.second_errors['PID'].erms_um:.4f} µm).",
+    ]
+    return lines
+
+
+def _cache_table(result: Reproduction) -> str:
+    rows = [
+        "| model | cache key | status | training time in this run (s) | epochs run (best) | best validation loss |",
+        "|---|---|---|---|---|---|",
+    ]
+    for c in result.cache:
+        status = {
+            "trained": "trained in this run",
+            "reused": f"**reused** from `cache/{c.shared_with}` (trained in {c.train_s:.0f} s earlier)",
+            "shared": f"the same model as `{c.shared_with}` (same key, trained once)",
+        }[c.status]
+        seconds = c.train_s if c.status == "trained" else 0.0
+        rows.append(
+            f"| `{c.label}` | `{c.key}` | {status} | {seconds:.0f} | {c.epochs} ({c.best_epoch}) | "
+            f"{c.best_val_loss:.3g} |"
+        )
+    return "\n".join(rows)
+
+
+def _settings_table(s: ReproduceSettings) -> str:
+    rows = ["| setting | value |", "|---|---|"]
+    for f in dataclasses.fields(s):
+        value = getattr(s, f.name)
+        if isinstance(value, TrainingSize):
+            value = f"{value.count} recordings x {value.duration_s:g} s, up to {value.epochs} epochs"
+        elif isinstance(value, FeatureSpec):
+            value = (
+                f"{value.features}, window ({value.past}, {value.future}) model steps, decimation {value.decimation}"
+            )
+        rows.append(f"| `{f.name}` | {value} |")
+    return "\n".join(rows)
+
+
+FIGURES = {
+    "fig11_feature_sets.png": "Modelling error of the feature sets on a fresh random NURBS test (cf. paper Fig. 11).",
+    "fig13_networks.png": "NARX, GRU and LSTM: (a) the NURBS test trajectory, (b) modelling error (cf. paper Fig. 13).",
+    "fig14_hysteresis_loops.png": "Hysteresis loops after the first period, as the tracking error y - yd against "
+    "the desired position yd, every method (cf. paper Fig. 14).",
+    "fig15_tracking_errors.png": "Tracking error over time, every method (cf. paper Fig. 15).",
+    "fig16_erms_vs_frequency.png": "erms against frequency, twin (solid) and paper (dotted) (cf. paper Fig. 16).",
+    "fig17_ilc_comparison.png": "ILC, Closed-LSTM and PID on the Table 4 trajectory (cf. paper Fig. 17).",
+    "ilc_trials.png": "ILC erms per trial against Closed-LSTM's single run.",
+    "training_curves.png": "Training and validation loss of the Closed-LSTM and Open-LSTM.",
+}
+
+
+def _figures(result: Reproduction, out: Path) -> None:
+    for name, fig in feasibility.feasibility_figures(result.feasibility).items():
+        save_figure(fig, out / name)
+    save_figure(
+        modelling_figure(
+            result.table2, labels=FEATURE_LABELS, title="Modelling error of the feature sets (cf. paper Fig. 11)"
+        ),
+        out / "fig11_feature_sets.png",
+    )
+    save_figure(modelling_figure(result.fig13), out / "fig13_networks.png")
+    save_figure(_fig_loops(result.sines), out / "fig14_hysteresis_loops.png")
+    save_figure(_fig_errors(result.sines), out / "fig15_tracking_errors.png")
+    save_figure(_fig_frequency(result.sines), out / "fig16_erms_vs_frequency.png")
+    save_figure(_fig_ilc(result.ilc), out / "fig17_ilc_comparison.png")
+    save_figure(_fig_trials(result.ilc), out / "ilc_trials.png")
+    save_figure(_fig_training(result), out / "training_curves.png")
+
+
+def _img(name: str) -> list[str]:
+    return [f"![{name[:-4]}]({name})", "", FIGURES[name], ""]
+
+
+def report_markdown(result: Reproduction, *, command: str = "", total_s: float | None = None) -> str:
+    """The whole report as Markdown (figures referred to by file name)."""
+    s = result.settings
+    m = result.machine
+    reused = [c.label for c in result.cache if c.status == "reused"]
+    trained = [c.label for c in result.cache if c.status == "trained"]
+    variant = (
+        f"the **quick variant** (`{s.variant}`: smaller data sets and fewer epochs than the full "
+        "reproduction, so its learned models are weaker; run without `--quick` for the full one)"
+        if s.quick
+        else f"the `{s.variant}` variant"
+    )
+    closed = result.closed.model_
+    parts = [
+        "# The seed paper's Section 4, reproduced on the piezotrack twin",
+        "",
+        f"Produced by `{command or 'piezotrack reproduce'}`: {variant}. piezotrack {__version__}, "
+        f"started {result.started}, on {m['processor']} ({m['cpus']} CPUs, load average at the start "
+        f"{m['load_average_1_5_15min']}), {m['platform']}, Python {m['python']}, torch {m['torch']}."
+        + (f" Wall time: {total_s:.0f} s." if total_s is not None else ""),
+        "",
+        "Every experiment runs on the digital twin (PI loop at 10 kHz, sensor noise 0.05 µm rms), not on "
+        "the paper's rig; the paper's numbers stand beside the measured ones for comparison, not as "
+        "targets. Errors are of the measured (noisy) output unless a column says *true position*.",
+        "",
+    ]
+    if s.quick:
+        parts += [
+            "> **Quick variant.** The models here were trained on less data for fewer epochs "
+            "than the full reproduction; expect larger learned-model errors.",
+            "",
+        ]
+    if result.notes:
+        parts += ["**Notes from the run:**", ""] + [f"- {n}" for n in result.notes] + [""]
+    parts += [
+        "## Run: configuration, seeds, models",
+        "",
+        _settings_table(s),
+        "",
+        "Seeds: " + "; ".join(f"{k} {v}" for k, v in s.seeds().items()) + ".",
+        "",
+        f"Trained networks are cached in `cache/`, named by a hash of their settings, their data's sizes "
+        f"and seed, the twin configuration and the package version. This run trained "
+        f"{len(trained)} and reused {len(reused)} from the cache"
+        + (f" ({', '.join(f'`{r}`' for r in reused)})" if reused else "")
+        + ".",
+        "",
+        _cache_table(result),
+        "",
+        "Time per stage: " + "; ".join(f"{k} {v:.0f} s" for k, v in result.timings_s.items()) + ".",
+        "",
+        "The twin's configuration is in `plant.toml`; everything above, with the machine, in `config.json`.",
+        "",
+        _demote(feasibility.summary_markdown(result.feasibility, command=command or "piezotrack reproduce")),
+        "",
+        "![fig5](fig5_closed_loop_hysteresis.png)",
+        "",
+        "Closed-loop hysteresis under PI (cf. paper Fig. 5).",
+        "",
+        "![fig9](fig9_disturbance_rejection.png)",
+        "",
+        "Disturbance rejection (cf. paper Fig. 9).",
+        "",
+        "![fig10](fig10_repeatability.png)",
+        "",
+        "Repeatability (cf. paper Fig. 10).",
+        "",
+        "![open loop](open_loop_hysteresis.png)",
+        "",
+        "Open-loop hysteresis (controller off).",
+        "",
+        "![step](step_response.png)",
+        "",
+        "Closed-loop step response.",
+        "",
+        "## Table 2: modelling error of the feature sets (Sec. 4.3)",
+        "",
+        f"Three LSTMs (positions; + velocities; + velocities and accelerations) trained on the same "
+        f"{s.comparison.count} closed-loop recordings of {s.comparison.duration_s:g} s for up to "
+        f"{s.comparison.epochs} epochs; each sees the measured output of {s.modelling_tests} fresh random NURBS "
+        f"references and estimates the reference played; the first {result.table2.skip_s:g} s of each "
+        "test is left out.",
+        "",
+        networks_markdown(result.table2, paper={k: v for k, v in PAPER_TABLE2.items()}, labels=FEATURE_LABELS).replace(
+            "| network |", "| feature set |"
+        ),
+        "",
+        "The paper's εaver for Table 2: "
+        + ", ".join(f"{FEATURE_LABELS[k]} {v[2]} %" for k, v in PAPER_TABLE2.items())
+        + ".",
+        "",
+        *_img("fig11_feature_sets.png"),
+        "## Fig. 13: NARX, GRU and LSTM (Sec. 4.4)",
+        "",
+        "The paper's Fig. 12 networks (NARX 30-30-30-20 tanh; GRU and LSTM 2 x "
+        f"{s.hidden} with dropout 0.2) on the same recordings, features (positions and velocities), "
+        "targets and epochs as Table 2, on the same test references.",
+        "",
+        networks_markdown(result.fig13),
+        "",
+        *_img("fig13_networks.png"),
+        "## Table 3: tracking of 30 + 30 sin(w t) µm (Sec. 4.6.1)",
+        "",
+        f"PID: the twin's PI loop alone. PI-PISMC: inverse Prandtl-Ishlinskii feed-forward identified in "
+        f"open loop ({s.pismc_cycles} cycles of a 0–150 V sine), PI sliding-mode feedback. Open-LSTM: an LSTM "
+        f"inverse of the open-loop twin trained on {s.open_loop.count} open-loop recordings of random NURBS "
+        f"voltages ({s.open_loop.duration_s:g} s each, up to {s.open_slew_V_s:g} V/s, up to "
+        f"{s.open_loop.epochs} epochs), its voltage added as feed-forward to the unchanged PI loop. "
+        f"Closed-LSTM: the inverse of the closed loop trained on {s.closed.count} closed-loop recordings of "
+        f"{s.closed.duration_s:g} s (up to {s.closed.epochs} epochs; envelope |v| <= "
+        f"{closed.envelope.velocity_um_s:.0f} µm/s), rewriting the reference. Errors over periods 2..{s.periods} "
+        f"(the first is skipped), the desired sine running {TAIL_S * 1e3:g} ms past them.",
+        "",
+        _table3(result),
+        "",
+        *_ordering_text(result),
+        "",
+        *_img("fig14_hysteresis_loops.png"),
+        *_img("fig15_tracking_errors.png"),
+        *_img("fig16_erms_vs_frequency.png"),
+        "## Table 4: ILC, Closed-LSTM and PID on a random NURBS trajectory (Sec. 4.6.2)",
+        "",
+        f"Desired trajectory: one random NURBS trajectory of {s.nurbs_duration_s:g} s in 0–60 µm whose "
+        f"99th percentile of |v| is {s.nurbs_velocity_um_s:g} µm/s (a speed at which PID's erms is near the "
+        f"paper's Table 4 PID figure; {s.nurbs_duration_s:g} s also keeps the paper's RBF-ILC learning rate "
+        "1.1e-4 inside its stability bound). RBF-ILC: the paper's Eq. 21 (13 x 13 Gaussian centres over "
+        "position and velocity). ILC: a standard ILC with phase lead and a zero-phase low-pass, the strong "
+        f"reference. Errors after the first {result.ilc.skip_s:g} s, before the {TAIL_S * 1e3:g} ms tail. The "
+        "paper's ILC row is its RBF-ILC.",
+        "",
+        _table4(result.ilc),
+        "",
+        *_table4_text(result),
+        "",
+        "ILC erms per trial (measured output over the whole trajectory):",
+        "",
+        _trials_table(result.ilc),
+        "",
+        *_img("fig17_ilc_comparison.png"),
+        *_img("ilc_trials.png"),
+        "## Training",
+        "",
+        *_img("training_curves.png"),
+    ]
+    return "\n".join(parts)
+
+
+def write_report(
+    result: Reproduction, out_dir: str | os.PathLike, *, command: str = "", total_s: float | None = None
+) -> Path:
+    """Write report.md, report.html, the figures, plant.toml and config.json; returns report.md's path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    _figures(result, out)
+    atomic_write_text(out / "plant.toml", show(result.plant_config))
+    config = {
+        "package_version": __version__,
+        "command": command,
+        "started": result.started,
+        "settings": _jsonable(result.settings),
+        "seeds": result.settings.seeds(),
+        "plant": _jsonable(result.plant_config.to_dict()),
+        "machine": result.machine,
+        "timings_s": result.timings_s,
+        "total_s": total_s,
+        "models": [dataclasses.asdict(c) for c in result.cache],
+        "table3": {str(w): {m: e.as_dict() for m, e in t.errors.items()} for w, t in result.sines.items()},
+        "table4": {m: e.as_dict() for m, e in result.ilc.errors.items()},
+        "ilc_erms_per_trial": {m: [float(x) for x in h] for m, h in result.ilc.history.items()},
+        "table2": {k: e.as_dict() for k, e in result.table2.errors.items()},
+        "fig13": {k: e.as_dict() for k, e in result.fig13.errors.items()},
+        "notes": result.notes,
+    }
+    atomic_write_text(out / "config.json", json.dumps(config, indent=1, default=str))
+    atomic_write_text(out / "report.md", report_markdown(result, command=command, total_s=total_s))
+    write_html(out / "report.md")
+    return out / "report.md"
+
+
+def table3_text(result: Reproduction) -> str:
+    """Table 3 and the ordering verdict, for the terminal."""
+    return "\n".join([_table3(result), "", *_ordering_text(result)])
+
+
+def summary_text(result: Reproduction) -> str:
+    """Tables 2, Fig. 13, 3 and 4 as Markdown, for the terminal."""
+    return "\n\n".join(
+        [
+            networks_markdown(result.table2, paper=PAPER_TABLE2, labels=FEATURE_LABELS),
+            networks_markdown(result.fig13),
+            table3_text(result),
+            _table4(result.ilc),
+            _trials_table(result.ilc),
+        ]
+    )
