@@ -14,6 +14,10 @@ A column becomes a signal by losing its unit suffix (``actual_um`` ->
 :func:`piezotrack.trajectory.column_name`. Files with other names are read
 with a mapping from their names to these, e.g. ``{"t": "time_s"}``.
 
+The format readers live in :mod:`.csv_read` and :mod:`.arrays_read`, the
+names and the shared checks in :mod:`.columns`; this module reads (checks
+the values, splits a file into trajectories) and writes.
+
 Every problem found on reading raises :class:`~piezotrack.errors.DataError`
 naming the file, the column and the row: ``data row k`` counts data rows from
 1 (in a CSV file the line number, header included, follows in brackets).
@@ -22,116 +26,53 @@ naming the file, the column and the row: ``data row k`` counts data rows from
 from __future__ import annotations
 
 import csv
-import dataclasses
-import logging
 import math
-import os
-import zipfile
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from piezotrack.errors import ConfigError, DataError
+from piezotrack.io.arrays_read import read_mat, read_npz, table_from_arrays
 from piezotrack.io.atomic import atomic_write
-from piezotrack.trajectory import SIGNAL_UNITS, Trajectory, column_name
+from piezotrack.io.columns import (
+    ID_COLUMN,
+    KNOWN_COLUMNS,
+    READ_SUFFIXES,
+    SIGNAL_OF_COLUMN,
+    TIME_COLUMN,
+    WRITE_SUFFIXES,
+    PathLike,
+    Table,
+    check_mapping,
+    check_required,
+    is_real,
+    listing,
+    parse_mapping,
+)
+from piezotrack.io.csv_read import read_csv
+from piezotrack.trajectory import Trajectory, column_name
 
-logger = logging.getLogger(__name__)
+__all__ = [
+    "ID_COLUMN",
+    "KNOWN_COLUMNS",
+    "READ_SUFFIXES",
+    "TIME_COLUMN",
+    "WRITE_SUFFIXES",
+    "parse_mapping",
+    "read_trajectories",
+    "read_trajectory",
+    "write_trajectories",
+    "write_trajectory",
+]
 
-TIME_COLUMN = "time_s"
-ID_COLUMN = "trajectory"
+
 #: Signals whose columns come first when writing, in this order; others follow sorted.
 _FIRST_SIGNALS = ("desired", "reference", "actual", "true", "voltage")
-_SIGNAL_OF_COLUMN = {column_name(s): s for s in SIGNAL_UNITS}
-#: Column names with a meaning: time, the known signals, the trajectory id.
-KNOWN_COLUMNS: tuple[str, ...] = (TIME_COLUMN, *_SIGNAL_OF_COLUMN, ID_COLUMN)
-READ_SUFFIXES = (".csv", ".mat", ".npz")
-WRITE_SUFFIXES = (".csv", ".npz")
 _CHUNK = 65536  # rows formatted at a time when writing CSV
-
-PathLike = str | os.PathLike
-
-
-# --------------------------------------------------------------------------- mapping
-
-
-def parse_mapping(text: str) -> dict[str, str]:
-    """Parse a column mapping written as ``NAME=COLUMN`` pairs separated by commas.
-
-    Parameters
-    ----------
-    text : str
-        E.g. ``"t=time_s,y_meas=actual_um"``; an empty string gives ``{}``.
-
-    Returns
-    -------
-    dict of str to str
-        From the names in a file to the known columns (:data:`KNOWN_COLUMNS`).
-
-    Raises
-    ------
-    ConfigError
-        On bad syntax, a name given twice, or a target that is not a known column.
-
-    Examples
-    --------
-    >>> parse_mapping("t=time_s, y_meas=actual_um")
-    {'t': 'time_s', 'y_meas': 'actual_um'}
-    """
-    mapping: dict[str, str] = {}
-    if not text.strip():
-        return mapping
-    for item in text.split(","):
-        source, sep, target = (part.strip() for part in item.partition("="))
-        if not (sep and source and target) or "=" in target:
-            raise ConfigError(
-                f"bad column mapping item {item.strip()!r} in {text!r}: write NAME=COLUMN "
-                "pairs separated by commas, e.g. 't=time_s,y_meas=actual_um'"
-            )
-        if source in mapping:
-            raise ConfigError(f"column mapping {text!r} maps {source!r} twice; give it once")
-        mapping[source] = target
-    return _check_mapping(mapping)
-
-
-def _check_mapping(mapping: Mapping[str, str] | None) -> dict[str, str]:
-    if mapping is None:
-        return {}
-    if not isinstance(mapping, Mapping):
-        raise ConfigError(
-            f"mapping must be a dict from your column names to ours, got {type(mapping).__name__}"
-        )
-    targets: dict[str, str] = {}
-    for source, target in mapping.items():
-        if not isinstance(source, str) or not isinstance(target, str):
-            raise ConfigError(f"column mapping {source!r}: {target!r} must map a str to a str")
-        if target not in KNOWN_COLUMNS:
-            hint = ""
-            if target in SIGNAL_UNITS:
-                hint = f" (did you mean {column_name(target)!r}?)"
-            raise ConfigError(
-                f"column mapping {source}={target}: {target!r} is not a known column{hint}; "
-                f"known columns: {', '.join(KNOWN_COLUMNS)}"
-            )
-        if target in targets:
-            raise ConfigError(
-                f"column mapping sends both {targets[target]!r} and {source!r} to {target!r}; "
-                "map one name to each column"
-            )
-        targets[target] = source
-    return dict(mapping)
 
 
 # --------------------------------------------------------------------------- reading
-
-
-@dataclasses.dataclass
-class _Table:
-    """Columns read from a file, before the checks on their values."""
-
-    columns: dict[str, np.ndarray]  # by our column name, float64, time included
-    ids: tuple[np.ndarray, list[str]] | None  # codes per row and the name of each code
-    where: Callable[[int], str]  # 0-based data row -> "data row k (line l)"
 
 
 def read_trajectories(
@@ -183,11 +124,11 @@ def read_trajectories(
     ('run', 1000.0, [1.5, 2.5, 3.5])
     """
     path = Path(path)
-    mapping = _check_mapping(mapping)
-    required = _check_required(required)
-    if not (_is_real(rate_tol) and 0 <= rate_tol < 1):
+    mapping = check_mapping(mapping)
+    required = check_required(required)
+    if not (is_real(rate_tol) and 0 <= rate_tol < 1):
         raise ConfigError(f"rate_tol must be a relative tolerance in [0, 1), got {rate_tol!r}")
-    if expected_rate_hz is not None and not (_is_real(expected_rate_hz) and expected_rate_hz > 0):
+    if expected_rate_hz is not None and not (is_real(expected_rate_hz) and expected_rate_hz > 0):
         raise ConfigError(
             f"expected_rate_hz must be a positive sample rate in Hz, got {expected_rate_hz!r}"
         )
@@ -203,10 +144,10 @@ def read_trajectories(
             "'time_s,reference_um,actual_um' and one row per sample"
         )
     if suffix == ".csv":
-        table = _read_csv(path, mapping, required)
+        table = read_csv(path, mapping, required)
     else:
-        raw = _read_mat(path) if suffix == ".mat" else _read_npz(path)
-        table = _table_from_arrays(path, raw, mapping, required)
+        raw = read_mat(path) if suffix == ".mat" else read_npz(path)
+        table = table_from_arrays(path, raw, mapping, required)
     return _split(path, table, expected_rate_hz, rate_tol)
 
 
@@ -241,399 +182,9 @@ def read_trajectory(
     return found[0]
 
 
-def _check_required(required: Sequence[str]) -> tuple[str, ...]:
-    if isinstance(required, str) or not all(isinstance(r, str) for r in required):
-        raise ConfigError(
-            f"required must be a tuple of signal names such as ('reference', 'actual'), "
-            f"got {required!r}"
-        )
-    # Column names are accepted too ("actual_um" means the signal "actual").
-    return tuple(_SIGNAL_OF_COLUMN.get(r, r) for r in required if r != TIME_COLUMN)
-
-
-def _is_real(value: object) -> bool:
-    return isinstance(value, int | float | np.integer | np.floating) and math.isfinite(value)
-
-
-def _listing(names: Iterable[str]) -> str:
-    names = list(names)
-    shown = ", ".join(names[:20]) + (f", ... ({len(names)} in all)" if len(names) > 20 else "")
-    return shown or "none"
-
-
-def _check_columns(
-    path: Path, columns: Sequence[str], found: Sequence[str], required: tuple[str, ...]
-) -> None:
-    """Checks on column names: duplicates, bare signal names, time and required columns."""
-    seen: set[str] = set()
-    for name in columns:
-        if name in seen:
-            raise DataError(
-                f"{path}: column {name} appears twice (after mapping, if any); "
-                "each column must appear once"
-            )
-        seen.add(name)
-        _check_bare(path, name)
-    if TIME_COLUMN not in seen:
-        hint = ""
-        if found and all(_is_number(name) for name in found):
-            hint = " The first line looks like data: the file needs a header row."
-        elif len(found) == 1 and any(d in found[0] for d in ";\t"):
-            hint = " The header looks delimited by ';' or tabs: use commas."
-        raise DataError(
-            f"{path}: no {TIME_COLUMN} column (time in seconds); found columns: "
-            f"{_listing(found)}. Name the time column {TIME_COLUMN} or pass "
-            f"mapping={{'<your name>': '{TIME_COLUMN}'}}.{hint}"
-        )
-    missing = [column_name(s) for s in required if column_name(s) not in seen]
-    if missing:
-        raise DataError(
-            f"{path}: missing required column(s) {', '.join(missing)}; found columns: "
-            f"{_listing(found)}. Add them or map your names to them with mapping=..."
-        )
-
-
-def _check_bare(path: Path, name: str) -> None:
-    """A known signal's name without its unit suffix leaves the unit unsaid."""
-    if name in SIGNAL_UNITS:
-        raise DataError(
-            f"{path}: column {name!r} has no unit suffix; name it {column_name(name)!r} "
-            f"or pass mapping={{{name!r}: {column_name(name)!r}}} if it is in "
-            f"{SIGNAL_UNITS[name]}"
-        )
-
-
-def _check_sources(path: Path, mapping: Mapping[str, str], found: Sequence[str]) -> None:
-    absent = [name for name in mapping if name not in found]
-    if absent:
-        raise DataError(
-            f"{path}: the column mapping names {', '.join(map(repr, absent))}, which the file "
-            f"does not have; found columns: {_listing(found)}"
-        )
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
-def _nonblank(row: Sequence[str]) -> bool:
-    return any(field.strip() for field in row)
-
-
-def _open_text(path: Path):
-    return open(path, newline="", encoding="utf-8-sig")  # noqa: SIM115
-
-
-def _read_csv(path: Path, mapping: dict[str, str], required: tuple[str, ...]) -> _Table:
-    try:
-        return _read_csv_text(path, mapping, required)
-    except UnicodeDecodeError as exc:
-        raise DataError(f"{path}: is not UTF-8 text ({exc}); save the CSV as UTF-8") from None
-
-
-def _read_csv_text(path: Path, mapping: dict[str, str], required: tuple[str, ...]) -> _Table:
-    header: list[str] | None = None
-    with _open_text(path) as handle:
-        reader = csv.reader(handle)
-        for row in reader:
-            if _nonblank(row):
-                header = row
-                break
-        header_line = reader.line_num
-        has_data = any(_nonblank(row) for row in reader)
-    if header is None:
-        raise DataError(
-            f"{path}: the file is empty; expected a header row such as "
-            "'time_s,reference_um,actual_um' and one row per sample"
-        )
-    found = [name.strip() for name in header]
-    for k, name in enumerate(found, 1):
-        if not name:
-            raise DataError(
-                f"{path}: header (line {header_line}) column {k} has no name; "
-                "every column needs a name such as time_s"
-            )
-    _check_sources(path, mapping, found)
-    names = [mapping.get(name, name) for name in found]
-    _check_columns(path, names, found, required)
-    if not has_data:
-        raise DataError(
-            f"{path}: has a header row but no data rows; expected one row per sample "
-            f"under the header {','.join(found)}"
-        )
-    id_index = names.index(ID_COLUMN) if ID_COLUMN in names else None
-    parsed = _csv_fast(path, header_line, len(names), id_index)
-    if parsed is None:
-        parsed = _csv_slow(path, header_line, names)
-    matrix, id_names, where = parsed
-    if where is None:
-
-        def where(row: int) -> str:
-            return f"data row {row + 1} (line {_csv_line_of(path, header_line, row)})"
-
-    columns = {name: matrix[:, j] for j, name in enumerate(names) if j != id_index}
-    ids = None
-    if id_index is not None:
-        ids = (matrix[:, id_index].astype(np.int64), id_names)
-        for code, name in enumerate(id_names):
-            if not name:
-                row = int(np.argmax(ids[0] == code))
-                raise DataError(
-                    f"{path}: column {ID_COLUMN}, {where(row)}: the trajectory id is empty; "
-                    "give every row the id of its trajectory"
-                )
-    return _Table(columns, ids, where)
-
-
-def _csv_fast(path: Path, header_line: int, width: int, id_index: int | None):
-    """Parse with ``np.loadtxt``; None where anything is off (the slow path then explains)."""
-    codes: dict[str, int] = {}
-
-    def code_of(text: str) -> float:
-        return float(codes.setdefault(text.strip(), len(codes)))
-
-    try:
-        matrix = np.loadtxt(
-            path,
-            delimiter=",",
-            comments=None,
-            quotechar='"',
-            skiprows=header_line,
-            ndmin=2,
-            dtype=np.float64,
-            encoding="utf-8",
-            converters=None if id_index is None else {id_index: code_of},
-        )
-    except ValueError:
-        return None
-    if matrix.ndim != 2 or matrix.shape[1] != width or matrix.shape[0] == 0:
-        return None
-    return matrix, list(codes), None
-
-
-def _csv_slow(path: Path, header_line: int, names: list[str]):
-    """Parse with the csv module, raising a DataError at the first bad field."""
-    rows: list[list[str]] = []
-    lines: list[int] = []
-    with _open_text(path) as handle:
-        reader = csv.reader(handle)
-        for row in reader:
-            if reader.line_num > header_line and _nonblank(row):
-                rows.append(row)
-                lines.append(reader.line_num)
-
-    def where(row: int) -> str:
-        return f"data row {row + 1} (line {lines[row]})"
-
-    for k, row in enumerate(rows):
-        if len(row) != len(names):
-            raise DataError(
-                f"{path}: {where(k)} has {len(row)} fields but the header has {len(names)} "
-                f"columns ({','.join(names)}); every row needs one value per column"
-            )
-    matrix = np.empty((len(rows), len(names)))
-    codes: dict[str, int] = {}
-    failed = False
-    for j, name in enumerate(names):
-        if name == ID_COLUMN:
-            matrix[:, j] = [codes.setdefault(row[j].strip(), len(codes)) for row in rows]
-            continue
-        try:
-            matrix[:, j] = np.fromiter((float(row[j]) for row in rows), float, len(rows))
-        except ValueError:
-            failed = True
-    numeric = [j for j, name in enumerate(names) if name != ID_COLUMN]
-    for k, row in enumerate(rows if failed else ()):  # the first row with a non-number
-        for j in numeric:
-            if not _is_number(row[j]):
-                raise DataError(
-                    f"{path}: column {names[j]}, {where(k)}: {row[j]!r} is not a number; "
-                    "numeric columns need decimal numbers such as 1.5 or -2e-3"
-                )
-    return matrix, list(codes), where
-
-
-def _csv_line_of(path: Path, header_line: int, row: int) -> int:
-    """Line number (from 1, header included) of the 0-based data row ``row``."""
-    count = -1
-    with _open_text(path) as handle:
-        reader = csv.reader(handle)
-        for fields in reader:
-            if reader.line_num > header_line and _nonblank(fields):
-                count += 1
-                if count == row:
-                    return reader.line_num
-    return -1
-
-
-def _read_mat(path: Path) -> dict[str, np.ndarray]:
-    import h5py
-
-    if h5py.is_hdf5(str(path)):
-        return _read_mat73(path)
-    import scipy.io
-
-    try:
-        raw = scipy.io.loadmat(str(path), squeeze_me=False, chars_as_strings=True)
-    except NotImplementedError:  # scipy's answer to v7.3 files
-        return _read_mat73(path)
-    except Exception as exc:  # noqa: BLE001 - any failure means "not a MAT file we can read"
-        raise DataError(
-            f"{path}: cannot be read as a MATLAB file ({exc}); save it with MATLAB's "
-            "save (v5, v7 or v7.3) or export a CSV"
-        ) from None
-    return {key: value for key, value in raw.items() if not key.startswith("__")}
-
-
-def _read_mat73(path: Path) -> dict[str, np.ndarray]:
-    """Root datasets of a v7.3 (HDF5) MAT-file, transposed back to MATLAB's shapes."""
-    import h5py
-
-    def value(handle: h5py.File, dataset: h5py.Dataset) -> np.ndarray:
-        if dataset.attrs.get("MATLAB_empty", 0):
-            return np.zeros(0)
-        matlab_class = dataset.attrs.get("MATLAB_class", b"")
-        if isinstance(matlab_class, bytes):
-            matlab_class = matlab_class.decode("ascii", "replace")
-        data = np.asarray(dataset[()]).T
-        if h5py.check_dtype(ref=dataset.dtype) is not None:  # a cell array
-            cell = np.empty(data.shape, dtype=object)
-            for index in np.ndindex(data.shape):
-                cell[index] = value(handle, handle[data[index]])
-            return cell
-        if matlab_class == "char":
-            return np.array(["".join(map(chr, row)) for row in np.atleast_2d(data)])
-        return data
-
-    try:
-        with h5py.File(path, "r") as handle:
-            return {
-                key: value(handle, obj)
-                for key, obj in handle.items()
-                if isinstance(obj, h5py.Dataset) and not key.startswith("#")
-            }
-    except (OSError, KeyError, ValueError) as exc:
-        raise DataError(
-            f"{path}: cannot be read as a MATLAB v7.3 (HDF5) file ({exc}); "
-            "save it again with MATLAB's save or export a CSV"
-        ) from None
-
-
-def _read_npz(path: Path) -> dict[str, np.ndarray]:
-    try:
-        archive = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise DataError(f"{path}: cannot be read as an .npz archive ({exc})") from None
-    if not isinstance(archive, np.lib.npyio.NpzFile):
-        raise DataError(f"{path}: is a single .npy array, not an .npz archive of named arrays")
-    out = {}
-    with archive:
-        for key in archive.files:
-            try:
-                out[key] = archive[key]
-            except ValueError:
-                raise DataError(
-                    f"{path}: variable {key} holds Python objects, which are not loaded "
-                    "(unsafe); store numbers or strings"
-                ) from None
-    return out
-
-
-def _as_vector(value: object) -> np.ndarray | None:
-    """A 1-D view of a vector (1-D, row or column, or 1x1), else None."""
-    arr = np.asarray(value)
-    if arr.ndim <= 1:
-        return arr.reshape(-1)
-    if arr.ndim == 2 and min(arr.shape) <= 1:
-        return arr.reshape(-1)
-    return None
-
-
-def _table_from_arrays(
-    path: Path, raw: dict[str, np.ndarray], mapping: dict[str, str], required: tuple[str, ...]
-) -> _Table:
-    found = list(raw)
-    if not found:
-        raise DataError(
-            f"{path}: holds no variables; expected vectors named {TIME_COLUMN}, "
-            "reference_um, actual_um, ..."
-        )
-    _check_sources(path, mapping, found)
-    mapped = [mapping.get(name, name) for name in found]
-    # Known columns and required ones must be vectors; other variables (a scalar Ts, a
-    # matrix of gains) are left out, as are vectors of another length than time_s.
-    wanted = {*KNOWN_COLUMNS, *(column_name(s) for s in required)}
-    _check_columns(path, [name for name in mapped if name in wanted], found, required)
-    arrays = dict(zip(mapped, raw.values(), strict=True))
-    n = None
-    vectors: dict[str, np.ndarray] = {}
-    for name in [TIME_COLUMN, *(name for name in arrays if name != TIME_COLUMN)]:
-        shape = np.shape(arrays[name])
-        vec = _as_vector(arrays[name])
-        if vec is not None and name != ID_COLUMN and vec.dtype.kind not in "biuf":
-            if name in wanted:
-                raise DataError(
-                    f"{path}: variable {name} is not numeric (dtype {vec.dtype}); "
-                    "store real numbers"
-                )
-            vec = None
-        if vec is None and name in wanted:
-            raise DataError(
-                f"{path}: variable {name} has shape {shape}; expected a vector "
-                "(1-D, or a row or column) with one value per sample"
-            )
-        if n is None:
-            n = vec.shape[0]
-        if vec is None or vec.shape[0] != n:
-            if name in wanted:
-                raise DataError(
-                    f"{path}: variables have inconsistent lengths: {TIME_COLUMN} has {n} "
-                    f"samples but {name} has shape {shape}; every variable needs one value "
-                    "per sample time"
-                )
-            logger.debug("%s: ignoring variable %s, shape %s", path, name, shape)
-            continue
-        _check_bare(path, name)
-        vectors[name] = vec
-    if n == 0:
-        raise DataError(f"{path}: {TIME_COLUMN} is empty; the file holds no samples")
-    ids = _ids_of(path, vectors.pop(ID_COLUMN)) if ID_COLUMN in vectors else None
-    columns = {name: vec.astype(np.float64) for name, vec in vectors.items()}
-    return _Table(columns, ids, lambda row: f"data row {row + 1}")
-
-
-def _ids_of(path: Path, vec: np.ndarray) -> tuple[np.ndarray, list[str]]:
-    """Codes and names of the ids in a ``trajectory`` variable."""
-    if vec.dtype.kind == "O":  # a MATLAB cell array: each element a string or a number
-        items = [_as_vector(item) for item in vec]
-        vec = np.array([item[0] if item is not None and item.size == 1 else "" for item in items])
-    if vec.dtype.kind in "US":
-        names = np.char.strip(vec.astype(str))
-        if not np.char.str_len(names).all():
-            row = int(np.argmin(np.char.str_len(names)))
-            raise DataError(
-                f"{path}: variable {ID_COLUMN}, data row {row + 1}: the trajectory id is "
-                "empty; give every sample the id of its trajectory"
-            )
-        unique, codes = np.unique(names, return_inverse=True)
-        return codes, [str(u) for u in unique]
-    if vec.dtype.kind not in "biuf" or (vec.dtype.kind == "f" and not np.isfinite(vec).all()):
-        row = 0 if vec.dtype.kind != "f" else int(np.argmax(~np.isfinite(vec)))
-        raise DataError(
-            f"{path}: variable {ID_COLUMN}, data row {row + 1}: ids must be finite numbers "
-            f"or strings, got {vec[row]!r}"
-        )
-    unique, codes = np.unique(vec, return_inverse=True)
-    names = [str(int(u)) if float(u).is_integer() else repr(float(u)) for u in unique]
-    return codes, names
-
 
 def _split(
-    path: Path, table: _Table, expected_rate_hz: float | None, rate_tol: float
+    path: Path, table: Table, expected_rate_hz: float | None, rate_tol: float
 ) -> list[Trajectory]:
     """Value checks, then one Trajectory per run of ids."""
     columns, where = table.columns, table.where
@@ -712,7 +263,7 @@ def _split(
                 f"{expected_rate_hz:.9g} Hz, or pass the plant/model made for {1 / dt:.9g} Hz"
             )
         signals = {
-            _SIGNAL_OF_COLUMN.get(col, col): values[a:b]
+            SIGNAL_OF_COLUMN.get(col, col): values[a:b]
             for col, values in columns.items()
             if col != TIME_COLUMN
         }
@@ -838,13 +389,13 @@ def _signal_order(path: Path, trajs: list[Trajectory], signals: Sequence[str] | 
             if missing:
                 raise DataError(
                     f"cannot write {path}: trajectory {k} ({tr.name!r}) has no signal(s) "
-                    f"{', '.join(missing)}; it has: {_listing(tr.signals)}"
+                    f"{', '.join(missing)}; it has: {listing(tr.signals)}"
                 )
     columns = [TIME_COLUMN, ID_COLUMN]
     for signal in order:
         col = column_name(signal)
         bad = not signal or signal != signal.strip() or any(c in signal for c in ',"\r\n')
-        if bad or col in _SIGNAL_OF_COLUMN and _SIGNAL_OF_COLUMN[col] != signal:
+        if bad or col in SIGNAL_OF_COLUMN and SIGNAL_OF_COLUMN[col] != signal:
             raise DataError(
                 f"cannot write {path}: signal name {signal!r} would not read back as itself; "
                 "use a plain name (no commas, quotes, newlines, unit suffix or outer spaces)"
