@@ -22,6 +22,7 @@ from piezotrack.cli.options import (
 )
 from piezotrack.errors import DataError
 from piezotrack.experiments import feasibility
+from piezotrack.experiments.feasibility_report import feasibility_figures, summary_markdown
 from piezotrack.experiments.figures import save_figure
 from piezotrack.io import atomic_write_text
 from piezotrack.twin.config import show
@@ -112,11 +113,11 @@ def run(args: argparse.Namespace) -> int:
         result = feasibility.run_feasibility(plant.config, seed=args.seed,
                                              n_repeats=args.repeats, on_stage=done)
     out.mkdir(parents=True, exist_ok=True)
-    for name, fig in feasibility.feasibility_figures(result).items():
+    for name, fig in feasibility_figures(result).items():
         save_figure(fig, out / name)
     source = args.plant if args.plant is not None else "the reference twin"
     atomic_write_text(out / CONFIG, show(result.config))
-    atomic_write_text(out / SUMMARY, feasibility.summary_markdown(
+    atomic_write_text(out / SUMMARY, summary_markdown(
         result, command=_command(args), plant_source=str(source)))
     log.info("wrote the feasibility report to %s", out)
     print(f"wrote {out / SUMMARY} and {len(feasibility.STAGES)} figures")

@@ -18,8 +18,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from piezotrack import __version__
-from piezotrack.experiments import feasibility
 from piezotrack.experiments.demo import TAIL_S
+from piezotrack.experiments.feasibility_report import feasibility_figures, summary_markdown
 from piezotrack.experiments.features_compare import PAPER_TABLE2
 from piezotrack.experiments.figures import COLORS, label, new_figure, save_figure
 from piezotrack.experiments.html_report import write_html
@@ -313,7 +313,7 @@ FIGURES = {
 
 
 def _figures(result: Reproduction, out: Path) -> None:
-    for name, fig in feasibility.feasibility_figures(result.feasibility).items():
+    for name, fig in feasibility_figures(result.feasibility).items():
         save_figure(fig, out / name)
     save_figure(
         modelling_figure(
@@ -387,7 +387,7 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         "",
         "The twin's configuration is in `plant.toml`; everything above, with the machine, in `config.json`.",
         "",
-        _demote(feasibility.summary_markdown(result.feasibility, command=command or "piezotrack reproduce")),
+        _demote(summary_markdown(result.feasibility, command=command or "piezotrack reproduce")),
         "",
         "![fig5](fig5_closed_loop_hysteresis.png)",
         "",
