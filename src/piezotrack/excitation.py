@@ -15,7 +15,8 @@ import dataclasses
 import numpy as np
 
 from piezotrack.plant import Plant
-from piezotrack.trajectories.nurbs import NurbsSpec, TrajectoryLimits, random_nurbs, spec_for_velocity
+from piezotrack.trajectories.nurbs import NurbsSpec, TrajectoryLimits, random_nurbs
+from piezotrack.trajectories.speed import spec_for_velocity
 from piezotrack.trajectory import Trajectory
 
 #: Default position range of the excitation, µm: 2 µm past the nominal 0–60 µm

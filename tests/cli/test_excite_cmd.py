@@ -7,7 +7,7 @@ import pytest
 
 from piezotrack.cli import main
 from piezotrack.io import read_trajectories
-from piezotrack.trajectories.nurbs import coverage
+from piezotrack.trajectories.coverage import coverage
 
 DURATION = "0.05"  # s: 500 samples at the twin's 10 kHz
 

@@ -32,7 +32,7 @@ from piezotrack.excitation import DEFAULT_POSITION_UM, excitation_references, re
 from piezotrack.io import atomic_write_text, write_trajectories
 from piezotrack.io.files import WRITE_SUFFIXES
 from piezotrack.plant import PlantLimits
-from piezotrack.trajectories.nurbs import Coverage, coverage
+from piezotrack.trajectories.coverage import Coverage, coverage
 from piezotrack.trajectory import Trajectory
 
 log = logging.getLogger(__name__)

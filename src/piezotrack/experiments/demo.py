@@ -155,7 +155,7 @@ def run_demo(
     for i in tqdm(range(0, len(refs), 8), desc="recording excitation", unit="batch", disable=not progress, leave=False):
         recordings += record(plant, refs[i : i + 8])
     timings["excite_s"] = time.perf_counter() - start
-    from piezotrack.trajectories.nurbs import coverage
+    from piezotrack.trajectories.coverage import coverage
 
     cov = coverage(refs, 1 / rate)
     start = time.perf_counter()

@@ -79,7 +79,7 @@ from piezotrack.learn.features import FEATURE_SETS
 from piezotrack.learn.training import TrainConfig
 from piezotrack.metrics import TrackingErrors, tracking_errors
 from piezotrack.trajectories import NurbsSpec, TrajectoryLimits, random_nurbs
-from piezotrack.trajectories.nurbs import spec_for_velocity
+from piezotrack.trajectories.speed import spec_for_velocity
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant
 

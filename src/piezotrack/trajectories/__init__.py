@@ -24,6 +24,7 @@ from collections.abc import Callable
 import numpy as np
 
 from piezotrack.errors import ConfigError
+from piezotrack.trajectories.coverage import Coverage, coverage
 from piezotrack.trajectories.families import (
     chirp,
     from_file,
@@ -34,16 +35,13 @@ from piezotrack.trajectories.families import (
     triangle,
 )
 from piezotrack.trajectories.nurbs import (
-    Coverage,
     NurbsSpec,
     TrajectoryLimits,
-    coverage,
     nurbs_trajectory,
     random_nurbs,
     rational_bspline,
-    spec_for_velocity,
-    velocity_reached,
 )
+from piezotrack.trajectories.speed import spec_for_velocity, velocity_reached
 
 __all__ = [
     "FAMILIES",

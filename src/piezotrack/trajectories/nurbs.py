@@ -32,14 +32,10 @@ Covering a velocity range
 -------------------------
 With the paper's spacing the trajectories are slow: the 99th percentile of
 ``|v|`` is about 70 µm/s and the maximum about 110 µm/s with the default spec
-(:func:`velocity_reached`), while the paper's fastest test,
-``30 + 30 sin(50 t)``, moves at up to 1500 µm/s. Steps 1–4 commute with a
-change of time scale: dividing ``spacing_s`` by ``k`` and multiplying
-``filter_hz`` by ``k`` gives trajectories ``x(k t)`` with the same
-statistics, velocity times ``k`` and acceleration times ``k**2``.
-:func:`spec_for_velocity` uses this to return the spec whose 99th percentile
-of ``|v|`` (after the limit step) is a chosen target, or to say that the
-acceleration limit makes the target unreachable for that shape. A data set
+(:func:`~piezotrack.trajectories.speed.velocity_reached`), while the paper's
+fastest test, ``30 + 30 sin(50 t)``, moves at up to 1500 µm/s.
+:mod:`piezotrack.trajectories.speed` rescales time to choose a spec by the
+99th percentile of ``|v|`` it reaches. A data set
 that covers slow and fast motion mixes specs across a batch::
 
     specs = [spec_for_velocity(v, base) for v in (100.0, 400.0, 1000.0)]
@@ -56,19 +52,16 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import interpolate, signal
 
-from piezotrack.errors import ConfigError, DataError
+from piezotrack.errors import ConfigError
+from piezotrack.trajectories.coverage import derivatives
 from piezotrack.trajectories.families import sample_times
 
 __all__ = [
-    "Coverage",
     "NurbsSpec",
     "TrajectoryLimits",
-    "coverage",
     "nurbs_trajectory",
     "random_nurbs",
     "rational_bspline",
-    "spec_for_velocity",
-    "velocity_reached",
 ]
 
 SeedLike = int | np.random.Generator | np.random.SeedSequence | None
@@ -110,7 +103,8 @@ class NurbsSpec:
         Mean and standard deviation of the control-point values, µm.
     spacing_s : (float, float)
         Range of the uniform random time between control points, s. Shorter
-        spacing gives faster trajectories (:func:`spec_for_velocity`).
+        spacing gives faster trajectories
+        (:func:`~piezotrack.trajectories.speed.spec_for_velocity`).
     degree : int
         Degree of the B-spline (3: cubic).
     weight_range : (float, float)
@@ -206,110 +200,6 @@ def _check_range(name: str, value: Sequence[float], unit: str) -> None:
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
         unit = f", {unit}" if unit else ""
         raise ConfigError(f"{name} must be (low, high) with 0 < low <= high{unit}; got {value!r}")
-
-
-@dataclasses.dataclass(frozen=True)
-class Coverage:
-    """The range of motion a trajectory or a data set covers.
-
-    Attributes
-    ----------
-    position_min_um, position_max_um : float
-        Extremes of the position, µm.
-    velocity_max_um_s : float
-        Largest ``|v|``, µm/s.
-    acceleration_max_um_s2 : float
-        Largest ``|a|``, µm/s².
-    velocity_p01_um_s, velocity_p99_um_s : float
-        1st and 99th percentiles of ``|v|`` over all samples, µm/s.
-    n : int
-        Number of samples.
-    """
-
-    position_min_um: float
-    position_max_um: float
-    velocity_max_um_s: float
-    acceleration_max_um_s2: float
-    velocity_p01_um_s: float
-    velocity_p99_um_s: float
-    n: int
-
-    def covers(self, other: Coverage) -> bool:
-        """Whether ``other``'s positions, velocities and accelerations lie within these.
-
-        Examples
-        --------
-        >>> wide = Coverage(0.0, 60.0, 2000.0, 1e5, 1.0, 1500.0, 10)
-        >>> narrow = Coverage(5.0, 55.0, 1500.0, 8e4, 0.5, 1400.0, 10)
-        >>> wide.covers(narrow), narrow.covers(wide)
-        (True, False)
-        """
-        return (
-            self.position_min_um <= other.position_min_um
-            and other.position_max_um <= self.position_max_um
-            and other.velocity_max_um_s <= self.velocity_max_um_s
-            and other.acceleration_max_um_s2 <= self.acceleration_max_um_s2
-        )
-
-    def as_dict(self) -> dict[str, float | int]:
-        """The fields as a JSON-ready dict."""
-        return dataclasses.asdict(self)
-
-
-def _derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity and acceleration by central differences (:func:`numpy.gradient`)."""
-    v = np.gradient(x, dt, axis=-1)
-    return v, np.gradient(v, dt, axis=-1)
-
-
-def coverage(x: np.ndarray | Sequence[np.ndarray], dt: float) -> Coverage:
-    """What range of motion trajectories cover.
-
-    Parameters
-    ----------
-    x : ndarray of shape (n,), or a sequence of such arrays (or a 2-D array, one row each), µm
-        One trajectory or a data set of them; derivatives are taken per
-        trajectory and the figures pooled over all samples.
-    dt : float
-        Sample time, s.
-
-    Returns
-    -------
-    Coverage
-
-    Examples
-    --------
-    >>> from piezotrack.trajectories.families import sine
-    >>> c = coverage(sine(2 * np.pi / 5, 10000.0, omega_rad_s=50.0), 1e-4)
-    >>> round(c.position_min_um, 3), round(c.position_max_um, 3)
-    (0.0, 60.0)
-    >>> round(c.velocity_max_um_s), round(c.acceleration_max_um_s2, -2)
-    (1500, 75000.0)
-    """
-    if not (np.isfinite(dt) and dt > 0):
-        raise DataError(f"dt must be a positive number of seconds, got {dt!r}")
-    arrays = [np.asarray(x, dtype=float)] if np.ndim(x) == 1 else [np.asarray(r, float) for r in x]
-    if not arrays:
-        raise DataError("coverage needs at least one trajectory, got none")
-    for i, arr in enumerate(arrays):
-        if arr.ndim != 1 or arr.size < 3:
-            raise DataError(
-                f"trajectory {i} must be 1-D with at least 3 samples, got shape {arr.shape}"
-            )
-        if not np.all(np.isfinite(arr)):
-            raise DataError(f"trajectory {i} contains NaN or infinite positions")
-    speeds, accels = zip(*(_derivatives(a, dt) for a in arrays), strict=True)
-    speed = np.abs(np.concatenate(speeds))
-    p01, p99 = np.percentile(speed, [1.0, 99.0])
-    return Coverage(
-        position_min_um=float(min(a.min() for a in arrays)),
-        position_max_um=float(max(a.max() for a in arrays)),
-        velocity_max_um_s=float(speed.max()),
-        acceleration_max_um_s2=float(max(np.abs(a).max() for a in accels)),
-        velocity_p01_um_s=float(p01),
-        velocity_p99_um_s=float(p99),
-        n=int(speed.size),
-    )
 
 
 def rational_bspline(
@@ -408,7 +298,7 @@ def _raw(spec: NurbsSpec, rng: np.random.Generator) -> np.ndarray:
 
 def _extremes(x: np.ndarray, spec: NurbsSpec) -> tuple[float, float, float]:
     """Max |v| (µm/s), max |a| (µm/s²) and the deviation scale the position band allows."""
-    v, a = _derivatives(x, 1.0 / spec.rate_hz)
+    v, a = derivatives(x, 1.0 / spec.rate_hz)
     lo, hi = spec.band_um
     mean = float(x.mean())
     room = 1.0
@@ -477,7 +367,7 @@ def random_nurbs(
     spec : NurbsSpec or sequence of NurbsSpec
         The settings. With several specs, trajectory ``i`` uses
         ``spec[i % len(spec)]``: a batch that mixes speeds (see
-        :func:`spec_for_velocity`).
+        :func:`~piezotrack.trajectories.speed.spec_for_velocity`).
     seed : int, numpy Generator, SeedSequence or None
         Randomness. Trajectory ``i`` gets its own child of the seed's
         :class:`~numpy.random.SeedSequence`, so the same int gives the same
@@ -579,186 +469,3 @@ def nurbs_trajectory(
         clean[key] = tuple(value) if isinstance(value, list) else value
     spec = NurbsSpec(duration_s=duration_s, rate_hz=rate_hz, **clean)
     return random_nurbs(spec, seed=seed)[0]
-
-
-#: Calibration trajectories: this many mean spacings long, this many samples per spacing.
-_CAL_SPACINGS = 64
-_CAL_SAMPLES_PER_SPACING = 200
-
-
-class _Calibration:
-    """Raw trajectories of a spec, and the ``|v|`` quantile after the limit step
-    as a function of the time-scale factor ``k`` (velocity ``k v``, acceleration
-    ``k**2 a``; the position room does not change)."""
-
-    def __init__(self, spec: NurbsSpec, count: int, seed: int) -> None:
-        mean_spacing = 0.5 * (spec.spacing_s[0] + spec.spacing_s[1])
-        rate = _CAL_SAMPLES_PER_SPACING / mean_spacing
-        if spec.filter_hz is not None:
-            rate = max(rate, 20.0 * spec.filter_hz)
-        cal = dataclasses.replace(
-            spec, duration_s=_CAL_SPACINGS * mean_spacing, rate_hz=rate
-        ).validate()
-        speeds, extremes = [], []
-        for child in _seed_sequences(seed, count):
-            x = _raw(cal, np.random.default_rng(child))
-            speeds.append(np.abs(_derivatives(x, 1.0 / rate)[0]))
-            extremes.append(_extremes(x, cal))
-        self.limits = spec.limits
-        self.speeds = np.concatenate(speeds)
-        self.owner = np.repeat(np.arange(count), [s.size for s in speeds])
-        self.vmax, self.amax, self.room = (np.array(e) for e in zip(*extremes, strict=True))
-
-    def scales(self, k: float) -> np.ndarray:
-        """Each trajectory's limit-step factor at time scale ``k``."""
-        lim = self.limits
-        with np.errstate(divide="ignore"):  # a flat trajectory has no limit to meet
-            v_room = lim.velocity_um_s / (k * self.vmax)
-            a_room = lim.acceleration_um_s2 / (k**2 * self.amax)
-        return np.minimum.reduce([np.ones_like(self.vmax), v_room, a_room, self.room])
-
-    def reached(self, k: float, quantile: float) -> float:
-        """Pooled ``quantile`` of ``|v|`` after the limit step, µm/s."""
-        return float(np.quantile(k * self.scales(k)[self.owner] * self.speeds, quantile))
-
-
-def _check_quantile(quantile: float) -> None:
-    if not 0 < quantile <= 1:
-        raise ConfigError(f"quantile must be in (0, 1], got {quantile!r}")
-
-
-def velocity_reached(
-    spec: NurbsSpec, *, quantile: float = 0.99, count: int = 8, seed: int = 0
-) -> float:
-    """The ``quantile`` of ``|v|`` that a spec's trajectories reach, µm/s.
-
-    Measured on ``count`` trajectories of 64 mean spacings each, from a fixed
-    ``seed`` (so the answer is reproducible), sampled at 200 samples per mean
-    spacing, after the limit step.
-
-    Parameters
-    ----------
-    spec : NurbsSpec
-        The settings (its duration and rate are not used).
-    quantile : float
-        Which quantile of ``|v|`` over all samples, in (0, 1]; 1 gives the max.
-    count : int
-        Calibration trajectories.
-    seed : int
-        Calibration seed.
-
-    Returns
-    -------
-    float
-        µm/s.
-
-    Examples
-    --------
-    The paper's settings are slow:
-
-    >>> round(velocity_reached(NurbsSpec(duration_s=1.0), count=2), -1)
-    70.0
-    """
-    _check_quantile(quantile)
-    return _Calibration(spec.validate(), count, seed).reached(1.0, quantile)
-
-
-def spec_for_velocity(
-    target_um_s: float,
-    base: NurbsSpec | None = None,
-    *,
-    quantile: float = 0.99,
-    count: int = 8,
-    seed: int = 0,
-) -> NurbsSpec:
-    """A spec whose trajectories reach ``target_um_s`` at the given ``|v|`` quantile.
-
-    The time axis of ``base`` is rescaled by a factor ``k``: ``spacing_s`` is
-    divided by ``k`` and ``filter_hz`` multiplied by ``k``, which keeps the
-    trajectories' shape statistics and multiplies velocity by ``k`` and
-    acceleration by ``k**2`` (exactly, in continuous time). ``k`` is the
-    smallest factor at which calibration trajectories (see
-    :func:`velocity_reached`), after the limit step, reach the target; the
-    quantile itself is a statistical estimate, good to about 10 %. Everything
-    else in ``base`` is kept.
-
-    Because acceleration grows as ``k**2``, the acceleration limit caps what a
-    shape can reach: the paper's settings (std 10 µm, 20 Hz filter at 0.2–0.4 s
-    spacing) top out near a 99th percentile of 1300 µm/s under 3e5 µm/s²
-    (their maximum |v| then reaches about 2200 µm/s). Wider swings
-    (``std_um``), a lower ``filter_hz`` relative to the spacing, or a higher
-    acceleration limit reach further.
-
-    Parameters
-    ----------
-    target_um_s : float
-        Wanted ``quantile`` of ``|v|``, µm/s.
-    base : NurbsSpec, optional
-        The spec to rescale; the paper's settings with 10 s trajectories by default.
-    quantile : float
-        Which quantile of ``|v|`` (over all samples) to place at the target.
-    count, seed : int
-        Calibration, as in :func:`velocity_reached`.
-
-    Returns
-    -------
-    NurbsSpec
-
-    Raises
-    ------
-    ConfigError
-        If no time scale reaches the target within the limits; the message
-        says how far the base can go.
-
-    Examples
-    --------
-    >>> fast = spec_for_velocity(1000.0, NurbsSpec(duration_s=2.0), count=2)
-    >>> 0.01 < fast.spacing_s[0] < 0.02, 200 < fast.filter_hz < 400
-    (True, True)
-    """
-    base = (base or NurbsSpec(duration_s=10.0)).validate()
-    _check_quantile(quantile)
-    target = float(target_um_s)
-    if not (math.isfinite(target) and target > 0):
-        raise ConfigError(f"target_um_s must be a positive number, got {target_um_s!r}")
-    cal = _Calibration(base, count, seed)
-    if cal.reached(1.0, quantile) <= 0:
-        raise ConfigError("the base spec's trajectories do not move (std_um = 0?)")
-    k_free = target / cal.reached(1.0, quantile)  # the answer if no limit binds
-    grid = np.geomspace(k_free / 8, 2 * k_free, 65)
-    reached = np.array([cal.reached(k, quantile) for k in grid])
-    above = np.flatnonzero(reached >= target)
-    if above.size == 0 or above[0] == 0:
-        if above.size == 0:
-            best = int(np.argmax(reached))
-            raise ConfigError(
-                f"no time scale of this NURBS spec reaches a {quantile:g} quantile of "
-                f"{target:g} µm/s within its limits (velocity {base.limits.velocity_um_s:g} "
-                f"µm/s, acceleration {base.limits.acceleration_um_s2:g} µm/s²); the most it "
-                f"reaches is {reached[best]:.4g} µm/s. Raise std_um, lower filter_hz, raise "
-                "the limits, or ask for a lower target or quantile"
-            )
-        lo_k, hi_k = 0.0, grid[0]
-    else:
-        lo_k, hi_k = grid[above[0] - 1], grid[above[0]]
-    for _ in range(40):  # bisection for the smallest k that reaches the target
-        mid = 0.5 * (lo_k + hi_k)
-        lo_k, hi_k = (mid, hi_k) if cal.reached(mid, quantile) < target else (lo_k, mid)
-    k = hi_k
-    if cal.scales(k).min() < base.min_scale:
-        raise ConfigError(
-            f"reaching {target:g} µm/s makes some trajectories exceed their limits more than "
-            f"1/min_scale = {1 / base.min_scale:g} times; lower the target or relax the limits"
-        )
-    lo, hi = base.spacing_s
-    fast = dataclasses.replace(
-        base,
-        spacing_s=(float(lo / k), float(hi / k)),
-        filter_hz=None if base.filter_hz is None else float(base.filter_hz * k),
-    )
-    if fast.filter_hz is not None and fast.filter_hz >= base.rate_hz / 2:
-        raise ConfigError(
-            f"reaching {target:g} µm/s needs filter_hz {fast.filter_hz:.4g} Hz, beyond the "
-            f"Nyquist frequency of rate_hz {base.rate_hz:g}; lower the target or raise rate_hz"
-        )
-    return fast.validate()
