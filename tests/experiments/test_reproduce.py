@@ -72,6 +72,14 @@ def test_report_has_every_table_and_figure(two_runs):
     assert all(len(order) == 4 for order, _ in ordering(first.sines).values())
 
 
+def test_report_explains_where_pismc_beats_open_lstm(two_runs):
+    _, first, report, _, _ = two_runs
+    ahead = [w for w, t in first.sines.items() if t.errors["PI-PISMC"].erms_um < t.errors["Open-LSTM"].erms_um]
+    assert ("PI-PISMC is ahead of Open-LSTM" in report) == bool(ahead)
+    if ahead:
+        assert f"{first.pismc.model_.rms_residual_:.3f} µm rms" in report
+
+
 def test_html_is_self_contained(two_runs):
     out, _, report, _, _ = two_runs
     page = (out / "report.html").read_text(encoding="utf-8")

@@ -200,6 +200,16 @@ def _ordering_text(result: Reproduction) -> list[str]:
             f"**The paper's ordering does not hold at every frequency** (it fails at {failed} rad/s); "
             "the measured order is in the table. Nothing was tuned to force it."
         )
+    pismc_ahead = [w for w, t in result.sines.items() if t.errors["PI-PISMC"].erms_um < t.errors["Open-LSTM"].erms_um]
+    if pismc_ahead:
+        verdict += (
+            f" PI-PISMC is ahead of Open-LSTM at {', '.join(f'{w:g}' for w in pismc_ahead)} rad/s: the "
+            "Prandtl-Ishlinskii model fits this plant's open-loop hysteresis to "
+            f"{result.pismc.model_.rms_residual_:.3f} µm rms, and on a rate-independent loop (the "
+            "default twin's Bouc-Wen) its inverse is a better feed-forward than the trained LSTM's; "
+            "`benchmarks/open_loop_inverses.py` in the repository compares the two inverses alone "
+            "and beside the same PI loop."
+        )
     growth = []
     for m in METHODS_TABLE3:
         lo, hi = result.sines[OMEGAS[0]].errors[m].erms_um, result.sines[OMEGAS[-1]].errors[m].erms_um
