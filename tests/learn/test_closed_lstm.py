@@ -4,8 +4,10 @@ import torch
 
 from piezotrack.errors import DataError, EnvelopeError, ModelFileError
 from piezotrack.learn.closed_lstm import ClosedLSTM, NotFittedError
+from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.model_file import load_model, save_model
 from piezotrack.learn.networks import build_network
+from piezotrack.learn.training import TrainConfig
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant
 
@@ -91,3 +93,19 @@ def test_networks_step_equals_sequence():
             out, state = net.step(x[:, t], state)
             steps.append(out)
         torch.testing.assert_close(torch.stack(steps, 1), full)
+
+
+def test_same_seed_same_model_whatever_was_drawn_before(twin_recordings):
+    """The training seed fixes the initial weights too, not the process's torch generator."""
+
+    def fit() -> list[torch.Tensor]:
+        est = ClosedLSTM(
+            network="lstm", hidden=8, features=FeatureSpec("pos+vel", 2, 2, 10),
+            train=TrainConfig(epochs=1, seq_len=60, burn_in=5, seed=3, threads=1),
+        ).fit(twin_recordings[:3], progress=False)
+        return [p.detach().clone() for p in est.model_.network.parameters()]
+
+    first = fit()
+    torch.rand(1000)  # what another model, or anything else, might have drawn meanwhile
+    second = fit()
+    assert all(torch.equal(a, b) for a, b in zip(first, second, strict=True))

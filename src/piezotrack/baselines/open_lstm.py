@@ -257,7 +257,7 @@ class OpenLSTM:
                 f"recordings (Trajectories with 'voltage' and 'actual'), got {type(source).__name__}"
             )
         pairs = open_loop_pairs(recordings, spec, self.input_filter_hz)
-        net = build_network(self.network, spec.n_inputs, **self.network_hyper())
+        net = build_network(self.network, spec.n_inputs, seed=train.seed, **self.network_hyper())
         history = train_network(net, pairs, train, progress=progress)
         loop_dt = recordings[0].dt
         dt_m = loop_dt * spec.decimation

@@ -77,7 +77,7 @@ class ClosedLSTM:
         train = self.train or TrainConfig()
         recordings = list(recordings)
         pairs = training_pairs(recordings, spec, self.input_filter_hz)
-        net = build_network(self.network, spec.n_inputs, **self.network_hyper())
+        net = build_network(self.network, spec.n_inputs, seed=train.seed, **self.network_hyper())
         history = train_network(net, pairs, train, progress=progress)
         loop_dt = recordings[0].dt
         dt_m = loop_dt * spec.decimation

@@ -152,13 +152,22 @@ def network_hyper(kind: str, *, hidden: int, layers: int, dropout: float, skip: 
     return {"hidden": hidden, "layers": layers, "dropout": dropout, "skip": skip}
 
 
-def build_network(kind: str, n_inputs: int, **hyper) -> InverseNet:
-    """Make a network by name (``lstm``, ``gru``, ``narx``)."""
+def build_network(kind: str, n_inputs: int, *, seed: int | None = None, **hyper) -> InverseNet:
+    """Make a network by name (``lstm``, ``gru``, ``narx``).
+
+    With ``seed`` the initial weights come from a generator seeded with it
+    (the global torch generator is left as it was), so they do not depend on
+    what else the process drew before; without it, from the global generator.
+    """
     try:
         cls = NETWORKS[kind]
     except KeyError:
         raise ConfigError(f"unknown network {kind!r}; choose one of {', '.join(NETWORKS)}") from None
     try:
-        return cls(n_inputs, **hyper)
+        if seed is None:
+            return cls(n_inputs, **hyper)
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            return cls(n_inputs, **hyper)
     except TypeError as exc:
         raise ConfigError(f"bad hyper-parameters for network {kind!r}: {exc}") from None
