@@ -95,17 +95,36 @@ def test_networks_step_equals_sequence():
         torch.testing.assert_close(torch.stack(steps, 1), full)
 
 
+def test_seeded_build_ignores_and_keeps_the_global_generator():
+    torch.manual_seed(1)
+    first = build_network("lstm", 6, seed=3, hidden=8)
+    state = torch.random.get_rng_state()
+    torch.rand(1000)  # what another model, or anything else, might have drawn meanwhile
+    second = build_network("lstm", 6, seed=3, hidden=8)
+    other = build_network("lstm", 6, seed=4, hidden=8)
+    pairs = list(zip(first.parameters(), second.parameters(), other.parameters(), strict=True))
+    assert all(torch.equal(a, b) for a, b, _ in pairs)
+    assert not all(torch.equal(a, c) for a, _, c in pairs)
+    torch.manual_seed(1)
+    build_network("lstm", 6, seed=3, hidden=8)
+    assert torch.equal(torch.random.get_rng_state(), state)
+
+
 def test_same_seed_same_model_whatever_was_drawn_before(twin_recordings):
-    """The training seed fixes the initial weights too, not the process's torch generator."""
+    """The training seed fixes the initial weights too, not the process's torch generator.
+
+    Without the least-squares skip path: its float sums in MKL vary in the
+    last bits from call to call, which training then amplifies.
+    """
 
     def fit() -> list[torch.Tensor]:
         est = ClosedLSTM(
-            network="lstm", hidden=8, features=FeatureSpec("pos+vel", 2, 2, 10),
+            network="lstm", hidden=8, skip=False, features=FeatureSpec("pos+vel", 2, 2, 10),
             train=TrainConfig(epochs=1, seq_len=60, burn_in=5, seed=3, threads=1),
         ).fit(twin_recordings[:3], progress=False)
         return [p.detach().clone() for p in est.model_.network.parameters()]
 
     first = fit()
-    torch.rand(1000)  # what another model, or anything else, might have drawn meanwhile
+    torch.rand(1000)
     second = fit()
     assert all(torch.equal(a, b) for a, b in zip(first, second, strict=True))
