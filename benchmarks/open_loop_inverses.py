@@ -47,6 +47,11 @@ def twin(config: PlantConfig, seed: int) -> TwinPlant:
     return plant
 
 
+def erms(desired: np.ndarray, run: Trajectory, period: float) -> float:
+    """erms of the measured output against ``desired``, the first period skipped."""
+    return tracking_errors(desired, run["actual"], dt=DT, skip_s=period).erms_um
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--count", type=int, default=32, help="open-loop recordings of 4 s (default 32)")
@@ -74,20 +79,15 @@ def main() -> None:
         period = 2 * np.pi / w
         yd = sine(4 * period, 1 / DT, omega_rad_s=w)
         desired = Trajectory(DT, {"desired": yd})
-        v_pi = pismc.model_.inverse(yd)
-        v_lstm = lstm.feedforward(yd, allow_extrapolation=True)
-
-        def erms(run: Trajectory, _yd: np.ndarray = yd, _skip: float = period) -> float:
-            return tracking_errors(_yd, run["actual"], dt=DT, skip_s=_skip).erms_um
-
         zero = np.zeros_like(yd)
-        row = (
-            erms(twin(open_loop, args.seed).run(zero, feedforward_V=v_pi)),
-            erms(twin(open_loop, args.seed).run(zero, feedforward_V=v_lstm)),
-            erms(twin(closed, args.seed).run(yd, feedforward_V=v_pi - v_pi[0])),
-            erms(twin(closed, args.seed).run(yd, feedforward_V=v_lstm - v_lstm[0])),
-            erms(pismc.track(twin(closed, args.seed), desired)),
+        runs = (
+            twin(open_loop, args.seed).run(zero, feedforward_V=pismc.model_.inverse(yd)),
+            lstm.track(twin(open_loop, args.seed), desired, allow_extrapolation=True),
+            twin(closed, args.seed).run(yd, feedforward_V=pismc.feedforward(yd)),
+            lstm.track(twin(closed, args.seed), desired, allow_extrapolation=True),
+            pismc.track(twin(closed, args.seed), desired),
         )
+        row = [erms(yd, run, period) for run in runs]
         print(f"{w:>7} | {row[0]:12.4f} {row[1]:10.4f} | {row[2]:11.4f} {row[3]:9.4f} | {row[4]:8.4f}")
     print(f"\n({time.perf_counter() - start:.1f} s)")
 
