@@ -24,7 +24,15 @@ class ModelFileError(PiezotrackError, ValueError):
 
 
 class EnvelopeError(PiezotrackError, ValueError):
-    """A desired trajectory leaves the envelope a model was trained on."""
+    """A desired trajectory leaves the envelope a model was trained on.
+
+    ``problems`` lists the findings, one sentence each (which quantity, at
+    which sample, by how much).
+    """
+
+    def __init__(self, message: str, *, problems: list[str] | tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.problems = tuple(problems)
 
 
 class NotFittedError(PiezotrackError, ValueError):

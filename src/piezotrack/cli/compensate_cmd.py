@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from piezotrack.cli.options import add_map_option
+from piezotrack.errors import EnvelopeError
 from piezotrack.io import read_trajectories, write_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import load_model
@@ -50,10 +51,13 @@ def run(args: argparse.Namespace) -> int:
         required=("desired",),
         expected_rate_hz=1.0 / model.loop_dt,
     )
-    out = [
-        estimator.compensate(d.without(*(set(d.signals) - {"desired"})), allow_extrapolation=args.allow_extrapolation)
-        for d in desired
-    ]
+    try:
+        out = [
+            estimator.compensate(d.without(*(set(d.signals) - {"desired"})), allow_extrapolation=args.allow_extrapolation)
+            for d in desired
+        ]
+    except EnvelopeError as exc:
+        raise EnvelopeError(f"{args.desired}: {exc} (--allow-extrapolation)", problems=exc.problems) from None
     write_trajectories(args.out, out, signals=["desired", "reference"])
     print(f"wrote {len(out)} compensated trajectories to {args.out}")
     return 0

@@ -131,7 +131,7 @@ def _track(method: Any, plant: TwinPlant, desired: Trajectory, notes: list[str],
     try:
         return method.track(plant, desired)
     except EnvelopeError as exc:
-        where = str(exc).split("envelope: ", 1)[-1].split(". Retrain", 1)[0]
+        where = "; ".join(exc.problems)
         notes.append(f"{what}: outside its training envelope, compensated anyway (extrapolating): {where}.")
         return method.track(plant, desired, allow_extrapolation=True)
 

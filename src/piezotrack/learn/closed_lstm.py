@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from piezotrack.errors import DataError, NotFittedError
-from piezotrack.learn.features import FeatureSpec, decimate
+from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.model import Envelope, InverseModel
 from piezotrack.learn.networks import build_network, network_hyper
 from piezotrack.learn.training import TrainConfig, train_network, training_meta, training_pairs
@@ -80,8 +80,7 @@ class ClosedLSTM:
         net = build_network(self.network, spec.n_inputs, seed=train.seed, **self.network_hyper())
         history = train_network(net, pairs, train, progress=progress)
         loop_dt = recordings[0].dt
-        dt_m = loop_dt * spec.decimation
-        envelope = Envelope.covering([decimate(r["reference"], spec.decimation) for r in recordings], dt_m)
+        envelope = Envelope.covering([r["reference"] for r in recordings], loop_dt)
         stroke = self.stroke_um or (
             float(min(r["reference"].min() for r in recordings)),
             float(max(r["reference"].max() for r in recordings)),

@@ -26,6 +26,7 @@ from piezotrack.learn.features import (
     window_features,
 )
 from piezotrack.learn.networks import InverseNet
+from piezotrack.trajectories.coverage import derivatives
 
 log = logging.getLogger(__name__)
 
@@ -34,7 +35,10 @@ log = logging.getLogger(__name__)
 class Envelope:
     """What the training data covered: position range, |velocity| and |acceleration| maxima.
 
-    Units µm, µm/s, µm/s²; computed at the model rate from the references.
+    Units µm, µm/s, µm/s². Computed from the training references at the loop
+    rate with :func:`piezotrack.trajectories.coverage.derivatives`, the same
+    function every check uses, so a desired trajectory is held to the same
+    measure on every one of its samples.
     """
 
     position_um: tuple[float, float]
@@ -42,34 +46,39 @@ class Envelope:
     acceleration_um_s2: float
 
     @staticmethod
-    def of(y_m: np.ndarray, dt_m: float) -> Envelope:
-        """The envelope of model-rate positions (any shape, time on the last axis)."""
-        v, a = _derivatives(np.asarray(y_m, float), dt_m)
+    def of(y: np.ndarray, dt: float) -> Envelope:
+        """The envelope of positions sampled every ``dt`` s (time on the last axis)."""
+        y = np.asarray(y, float)
+        v, a = _derivatives(y, dt)
         return Envelope(
-            (float(np.min(y_m)), float(np.max(y_m))),
+            (float(np.min(y)), float(np.max(y))),
             float(np.max(np.abs(v))),
             float(np.max(np.abs(a))),
         )
 
     @staticmethod
-    def covering(signals: Sequence[np.ndarray], dt_m: float) -> Envelope:
-        """The smallest envelope holding every model-rate signal of a list (each its own trajectory)."""
-        envs = [Envelope.of(y, dt_m) for y in signals]
+    def covering(signals: Sequence[np.ndarray], dt: float) -> Envelope:
+        """The smallest envelope holding every signal of a list (each its own trajectory)."""
+        envs = [Envelope.of(y, dt) for y in signals]
         return Envelope(
             (min(e.position_um[0] for e in envs), max(e.position_um[1] for e in envs)),
             max(e.velocity_um_s for e in envs),
             max(e.acceleration_um_s2 for e in envs),
         )
 
-    def check(self, y_m: np.ndarray, dt_m: float, *, tolerance: float = 0.05) -> list[str]:
-        """Where ``y_m`` leaves the envelope (by more than ``tolerance`` of its size)."""
+    def check(self, y: np.ndarray, dt: float, *, tolerance: float = 0.05) -> list[str]:
+        """Where ``y`` (sampled every ``dt`` s) leaves the envelope by more than ``tolerance`` of its size.
+
+        Every sample is checked; each problem names the worst sample (index
+        and time), its value, the bound and how many samples are outside.
+        """
         problems = []
         lo, hi = self.position_um
         span = max(hi - lo, 1e-9)
-        y_m = np.asarray(y_m, float)
-        v, a = _derivatives(y_m, dt_m)
+        y = np.asarray(y, float)
+        v, a = _derivatives(y, dt)
         for label, values, low, high, unit in (
-            ("position", y_m, lo - tolerance * span, hi + tolerance * span, "um"),
+            ("position", y, lo - tolerance * span, hi + tolerance * span, "um"),
             ("|velocity|", np.abs(v), -np.inf, self.velocity_um_s * (1 + tolerance), "um/s"),
             ("|acceleration|", np.abs(a), -np.inf, self.acceleration_um_s2 * (1 + tolerance), "um/s^2"),
         ):
@@ -78,20 +87,17 @@ class Envelope:
                 j = int(np.argmax(np.where(out, np.abs(values - np.clip(values, low, high)), -1)))
                 bound = high if values[j] > high else low
                 problems.append(
-                    f"{label} reaches {values[j]:.4g} {unit} at t = {j * dt_m:.4g} s, beyond the "
-                    f"trained envelope's {bound:.4g} {unit} by {abs(values[j] - bound):.3g} {unit} "
-                    f"({int(out.sum())} model steps outside)"
+                    f"{label} reaches {values[j]:.4g} {unit} at sample {j} (t = {j * dt:.4g} s), beyond "
+                    f"the trained envelope's {bound:.4g} {unit} by {abs(values[j] - bound):.3g} {unit} "
+                    f"({int(out.sum())} samples outside)"
                 )
         return problems
 
 
-def _derivatives(y_m: np.ndarray, dt_m: float) -> tuple[np.ndarray, np.ndarray]:
-    if y_m.shape[-1] < 3:
-        return np.zeros_like(y_m), np.zeros_like(y_m)
-    v = np.gradient(y_m, dt_m, axis=-1)
-    a = np.zeros_like(y_m)
-    a[..., 1:-1] = (y_m[..., 2:] - 2 * y_m[..., 1:-1] + y_m[..., :-2]) / dt_m**2
-    return v, a
+def _derivatives(y: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    if y.shape[-1] < 3:
+        return np.zeros_like(y), np.zeros_like(y)
+    return derivatives(y, dt)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -171,6 +177,13 @@ class InverseModel:
         """
         yd = self.check_desired(desired, dt=dt, allow_extrapolation=allow_extrapolation)
         c = correction_to_loop_rate(self.predict_correction(yd), yd.shape[0], self.spec.decimation)
+        bad = ~np.isfinite(c)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise DataError(
+                f"the network's correction is {c[i]} at sample {i}; the model file may be corrupt "
+                "or the input far outside what it was trained on"
+            )
         return limit_reference(yd + c, self.stroke_um, self.rate_limit_um_s * self.loop_dt)
 
     def check_desired(
@@ -189,13 +202,24 @@ class InverseModel:
         if bad.any():
             i = int(np.argmax(bad))
             raise DataError(f"desired sample {i} is {yd[i]}; every sample must be a finite number in um")
-        problems = self.envelope.check(decimate(yd, self.spec.decimation), self.model_dt)
+        lo, hi = self.stroke_um
+        span = hi - lo
+        far = (yd < lo - span) | (yd > hi + span)
+        if far.any():  # not an extrapolation any more: a wrong unit, a glitch or garbage
+            i = int(np.argmax(far))
+            raise DataError(
+                f"desired sample {i} (t = {i * self.loop_dt:.4g} s) is {yd[i]:.6g} um, more than the stroke's "
+                f"span away from the model's stroke [{lo:g}, {hi:g}] um; check the units (positions in um) "
+                "and the data"
+            )
+        problems = self.envelope.check(yd, self.loop_dt)
         if problems:
             text = "; ".join(problems)
             if not allow_extrapolation:
                 raise EnvelopeError(
                     f"the desired trajectory leaves the model's training envelope: {text}. "
-                    "Retrain on data that covers it, or pass --allow-extrapolation to compensate anyway"
+                    "Retrain on data that covers it, or allow extrapolation to compensate anyway",
+                    problems=problems,
                 )
             log.warning("extrapolating outside the training envelope: %s", text)
         return yd
@@ -220,9 +244,12 @@ def limit_reference(reference: np.ndarray, stroke_um: tuple[float, float], max_s
     """Clamp to the stroke, then limit each sample-to-sample change to ``max_step_um``.
 
     The slew limit is causal (each sample follows the previous output), as it
-    would run inside a servo loop.
+    would run inside a servo loop. The clamp sends a non-finite value to a
+    bound, so the result is always finite and inside the stroke.
     """
-    r = np.clip(np.asarray(reference, dtype=float), *stroke_um)
+    r = np.asarray(reference, dtype=float)
+    lo, hi = stroke_um
+    r = np.where(r >= lo, np.where(r <= hi, r, hi), lo)  # NaN-proof: a NaN goes to the lower bound
     step = np.diff(r)
     if r.size < 2 or np.all(np.abs(step) <= max_step_um):
         return r
