@@ -45,7 +45,7 @@ class FeatureComparison:
 def estimated_reference(estimator: ClosedLSTM, actual: np.ndarray) -> np.ndarray:
     """The model's estimate (model rate) of the reference that produced a measured trajectory."""
     model = estimator.model_
-    y_m = model_rate_input(actual, model.loop_dt, model.spec, estimator.input_filter_hz)
+    y_m = model_rate_input(actual, model.loop_dt, model.spec, model.meta.get("input_filter_hz"))
     return y_m + model.correction_at_model_rate(y_m)
 
 

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from piezotrack.errors import DataError, NotFittedError
-from piezotrack.learn.features import FeatureSpec
+from piezotrack.learn.features import FeatureSpec, Timing, check_filter
 from piezotrack.learn.model import Envelope, InverseModel
 from piezotrack.learn.networks import build_network, network_hyper
 from piezotrack.learn.training import TrainConfig, train_network, training_meta, training_pairs
@@ -28,12 +28,18 @@ class ClosedLSTM:
     Parameters
     ----------
     network : {"lstm", "gru", "narx"}
-    features : FeatureSpec
-        Feature set, window, model rate and target form.
+    features : FeatureSpec or None
+        Feature set and target form; with ``timing`` None its window and
+        decimation (model steps) are used as given, else ``timing`` sets them.
+    timing : Timing or None
+        Model rate, windows (ms) and input filter in time, resolved against
+        the recordings' loop rate at fit; the default when ``features`` is None.
     hidden, layers, dropout : int, int, float
         Recurrent network shape (the paper: 64, 2, 0.2).
-    input_filter_hz : float or None
-        Zero-phase low-pass on the measured training input, Hz.
+    input_filter_hz : float, None or "auto"
+        Zero-phase low-pass on the measured training input, Hz; "auto" takes
+        ``timing.filter_fraction`` of the model rate (250 Hz beside a 1 kHz
+        model), None none.
     train : TrainConfig
     stroke_um : (float, float) or None
         Reference clamp; None takes the recordings' reference range.
@@ -41,6 +47,17 @@ class ClosedLSTM:
         Reference slew limit; None takes 1.5 x the fastest training reference.
     skip : bool
         Add a least-squares-initialised linear path beside the recurrent layers.
+
+    Attributes
+    ----------
+    model_ : InverseModel
+        The trained model (after fit).
+    features_ : FeatureSpec
+        The resolved features (model steps).
+    input_filter_hz_ : float or None
+        The resolved input-filter corner, Hz.
+    history_ : dict
+        The training history.
     """
 
     def __init__(
@@ -50,11 +67,12 @@ class ClosedLSTM:
         hidden: int = 64,
         layers: int = 2,
         dropout: float = 0.2,
-        input_filter_hz: float | None = 250.0,
+        input_filter_hz: float | None | str = "auto",
         train: TrainConfig | None = None,
         stroke_um: tuple[float, float] | None = None,
         rate_limit_um_s: float | None = None,
         skip: bool = True,
+        timing: Timing | None = None,
     ) -> None:
         self.network = network
         self.features = features
@@ -66,6 +84,20 @@ class ClosedLSTM:
         self.stroke_um = stroke_um
         self.rate_limit_um_s = rate_limit_um_s
         self.skip = skip
+        self.timing = timing
+
+    def resolve_features(self, loop_rate_hz: float) -> tuple[FeatureSpec, float | None]:
+        """The feature spec and input-filter corner (Hz) this estimator uses at a loop rate."""
+        timing = self.timing
+        if timing is None and self.features is not None:
+            spec = self.features.validate()
+            auto = (Timing().filter_fraction or 0) * loop_rate_hz / spec.decimation or None
+        else:
+            spec, auto = (timing or Timing()).resolve(loop_rate_hz, self.features)
+        filter_hz = auto if isinstance(self.input_filter_hz, str) and self.input_filter_hz == "auto" \
+            else self.input_filter_hz
+        check_filter(filter_hz, spec, loop_rate_hz)
+        return spec, filter_hz
 
     def network_hyper(self) -> dict:
         return network_hyper(self.network, hidden=self.hidden, layers=self.layers, dropout=self.dropout,
@@ -73,10 +105,12 @@ class ClosedLSTM:
 
     def fit(self, recordings: Sequence[Trajectory], *, progress: bool = True) -> ClosedLSTM:
         """Learn the inverse from closed-loop recordings with ``reference`` and ``actual``."""
-        spec = (self.features or FeatureSpec()).validate()
         train = self.train or TrainConfig()
         recordings = list(recordings)
-        pairs = training_pairs(recordings, spec, self.input_filter_hz)
+        if not recordings:
+            raise DataError("no recordings to train on")
+        spec, filter_hz = self.resolve_features(recordings[0].rate_hz)
+        pairs = training_pairs(recordings, spec, filter_hz)
         net = build_network(self.network, spec.n_inputs, seed=train.seed, **self.network_hyper())
         history = train_network(net, pairs, train, progress=progress)
         loop_dt = recordings[0].dt
@@ -93,16 +127,21 @@ class ClosedLSTM:
             stroke_um=tuple(float(s) for s in stroke),
             rate_limit_um_s=float(self.rate_limit_um_s or 1.5 * fastest),
             envelope=envelope,
-            meta=training_meta(self.name, train, self.input_filter_hz, recordings, history),
+            meta=training_meta(self.name, train, filter_hz, recordings, history),
         )
+        self.features_, self.input_filter_hz_ = spec, filter_hz
         self.history_ = history
         return self
 
     @classmethod
     def from_model(cls, model: InverseModel) -> ClosedLSTM:
         """Wrap a loaded model as a fitted estimator."""
-        est = cls(network=model.network.kind, features=model.spec)
+        net = model.network
+        shape = {} if net.kind == "narx" else {
+            "hidden": net.hidden, "layers": net.layers, "dropout": float(net.drop.p), "skip": net.skip is not None}
+        est = cls(network=net.kind, features=model.spec, input_filter_hz=model.meta.get("input_filter_hz"), **shape)
         est.model_ = model
+        est.features_, est.input_filter_hz_ = model.spec, model.meta.get("input_filter_hz")
         est.history_ = model.meta.get("history", {})
         return est
 

@@ -83,6 +83,124 @@ class FeatureSpec:
         return self.past + 1
 
 
+#: The model rate when none is asked for (the paper's 1 kHz), Hz; a slower loop runs the model at its own rate.
+DEFAULT_MODEL_RATE_HZ = 1000.0
+#: Fewest model steps a non-empty past or future window may hold.
+MIN_WINDOW_STEPS = 2
+#: Highest input-filter corner as a fraction of the model rate (just below its Nyquist frequency).
+MAX_FILTER_FRACTION = 0.45
+
+
+@dataclasses.dataclass(frozen=True)
+class Timing:
+    """The model rate, the windows and the input filter, defined in time.
+
+    :meth:`resolve` turns them into a :class:`FeatureSpec` (model steps) and
+    a filter corner (Hz) for a given loop rate, so a 1 kHz, 5 kHz or 20 kHz
+    loop gets the same windows in milliseconds without any flag.
+
+    Parameters
+    ----------
+    model_rate_hz : float or None
+        Rate of the inverse model, Hz; must divide the loop rate. None takes
+        :data:`DEFAULT_MODEL_RATE_HZ` (1 kHz) with the nearest whole decimation,
+        or the loop rate itself when the loop is slower.
+    past_ms, future_ms : float
+        Lengths of the past and future windows, ms (the paper's n and m in time).
+    filter_fraction : float or None
+        Corner of the zero-phase low-pass on the measured training input, as a
+        fraction of the model rate (0.25: 250 Hz beside a 1 kHz model); None
+        or 0 for none.
+
+    Examples
+    --------
+    >>> spec, filter_hz = Timing().resolve(5000.0)
+    >>> spec.decimation, spec.past, spec.future, filter_hz
+    (5, 8, 8, 250.0)
+    >>> Timing().resolve(750.0)[0].decimation
+    1
+    """
+
+    model_rate_hz: float | None = None
+    past_ms: float = 8.0
+    future_ms: float = 8.0
+    filter_fraction: float | None = 0.25
+
+    def resolve(self, loop_rate_hz: float, base: FeatureSpec | None = None) -> tuple[FeatureSpec, float | None]:
+        """The feature spec (``base``'s feature set and target) and filter corner for a loop rate.
+
+        Raises
+        ------
+        ConfigError
+            A setting that cannot work at this loop rate; the message names it
+            and a value that would work.
+        """
+        if not (np.isfinite(loop_rate_hz) and loop_rate_hz > 0):
+            raise ConfigError(f"the loop rate must be a positive number of Hz, got {loop_rate_hz!r}")
+        decimation = self._decimation(float(loop_rate_hz))
+        model_rate = loop_rate_hz / decimation
+        steps = {}
+        for name in ("past_ms", "future_ms"):
+            ms = getattr(self, name)
+            if not (np.isfinite(ms) and ms >= 0):
+                raise ConfigError(f"window {name} must be a number of ms >= 0, got {ms!r}")
+            k = int(round(ms * 1e-3 * model_rate))
+            if ms > 0 and k < MIN_WINDOW_STEPS:
+                need_ms = 1e3 * MIN_WINDOW_STEPS / model_rate
+                raise ConfigError(
+                    f"window {name} = {ms:g} ms holds {k} model step(s) at the model rate of {model_rate:g} Hz; "
+                    f"give at least {need_ms:.3g} ms, or a model rate of at least "
+                    f"{1e3 * MIN_WINDOW_STEPS / ms:.3g} Hz"
+                )
+            steps[name] = k
+        filter_hz = None
+        if self.filter_fraction:
+            f = self.filter_fraction
+            if not (np.isfinite(f) and 0 < f <= MAX_FILTER_FRACTION):
+                raise ConfigError(
+                    f"input filter fraction {f!r} of the model rate ({f * model_rate:g} Hz) must lie in "
+                    f"(0, {MAX_FILTER_FRACTION}], below the model rate's Nyquist frequency "
+                    f"{model_rate / 2:g} Hz; 0.25 is the default, 0 turns the filter off"
+                )
+            filter_hz = f * model_rate
+        spec = dataclasses.replace(
+            base or FeatureSpec(), past=steps["past_ms"], future=steps["future_ms"], decimation=decimation
+        )
+        return spec.validate(), filter_hz
+
+    def _decimation(self, loop_rate_hz: float) -> int:
+        if self.model_rate_hz is None:
+            return max(1, int(round(loop_rate_hz / DEFAULT_MODEL_RATE_HZ)))
+        rate = self.model_rate_hz
+        if not (np.isfinite(rate) and rate > 0):
+            raise ConfigError(f"the model rate must be a positive number of Hz, got {rate!r}")
+        if rate > loop_rate_hz * (1 + 1e-9):
+            raise ConfigError(
+                f"model rate {rate:g} Hz is above the loop rate {loop_rate_hz:g} Hz; give at most {loop_rate_hz:g} Hz"
+            )
+        d = loop_rate_hz / rate
+        if abs(d - round(d)) > 1e-6 * d:
+            options = sorted({loop_rate_hz / max(1, k) for k in (int(np.floor(d)), int(np.ceil(d)))}, reverse=True)
+            raise ConfigError(
+                f"model rate {rate:g} Hz does not divide the loop rate {loop_rate_hz:g} Hz into whole model "
+                f"steps; use {' or '.join(f'{o:g}' for o in options)} Hz"
+            )
+        return int(round(d))
+
+
+def check_filter(filter_hz: float | None, spec: FeatureSpec, loop_rate_hz: float) -> None:
+    """Refuse an input-filter corner (Hz) at or above the model rate's Nyquist frequency."""
+    if not filter_hz:
+        return
+    model_rate = loop_rate_hz / spec.decimation
+    if not (np.isfinite(filter_hz) and 0 < filter_hz <= MAX_FILTER_FRACTION * model_rate):
+        raise ConfigError(
+            f"input filter {filter_hz!r} Hz must lie in (0, {MAX_FILTER_FRACTION * model_rate:g}] Hz, below the "
+            f"Nyquist frequency {model_rate / 2:g} Hz of the {model_rate:g} Hz model rate; e.g. "
+            f"{0.25 * model_rate:g} Hz"
+        )
+
+
 def decimate(signal: np.ndarray, decimation: int) -> np.ndarray:
     """Every ``decimation``-th sample, starting with the first (axis -1)."""
     return np.asarray(signal)[..., ::decimation]

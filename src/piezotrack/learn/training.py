@@ -116,6 +116,7 @@ def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_h
         for name in ("reference", "actual"):
             if not np.isfinite(rec[name]).all():
                 raise DataError(f"recording {rec.name}: {name} contains NaN or inf")
+        check_same_unit(rec)
         min_len = (spec.past + spec.future + 4) * spec.decimation
         if rec.n < min_len:
             raise DataError(f"recording {rec.name} has {rec.n} samples; at least {min_len} are needed")
@@ -125,6 +126,36 @@ def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_h
         target = r_m - y_m if spec.target == "correction" else r_m
         pairs.append((x.astype(np.float32), target.astype(np.float32)))
     return pairs
+
+
+#: Smallest reference span that is a motion, µm (below it the data are at rest or not in µm).
+MIN_SPAN_UM = 1e-3
+#: Largest ratio of the measured to the reference span (either way) that a closed loop can give.
+MAX_SPAN_RATIO = 3.0
+
+
+def check_same_unit(rec: Trajectory) -> None:
+    """Refuse a closed-loop recording whose reference and measurement cannot be in the same unit.
+
+    In a stable closed loop the measured position follows the reference, so
+    their spans agree within :data:`MAX_SPAN_RATIO`; a ratio near 1000 is a
+    position in nm labelled µm, near 1e-3 one in mm.
+    """
+    ref_span = float(np.ptp(rec["reference"]))
+    act_span = float(np.ptp(rec["actual"]))
+    name = rec.name or "(unnamed)"
+    if ref_span < MIN_SPAN_UM:
+        raise DataError(
+            f"recording {name}: the reference spans {ref_span:.3g} um, so it does not move; training needs a "
+            f"reference that moves over the stroke (positions in um; declare the file's units if they are m or mm)"
+        )
+    ratio = act_span / ref_span
+    if not 1 / MAX_SPAN_RATIO <= ratio <= MAX_SPAN_RATIO:
+        raise DataError(
+            f"recording {name}: the measured position spans {act_span:.4g} um but the reference {ref_span:.4g} um "
+            f"(ratio {ratio:.3g}); in a closed loop the measurement follows the reference, so both must be in the "
+            "same unit (um): declare each column's unit when reading the file"
+        )
 
 
 def _chunks(pairs, seq_len: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -148,6 +179,54 @@ def split_by_trajectory(n: int, fraction: float, rng: np.random.Generator) -> tu
     return np.sort(order[n_val:]), np.sort(order[:n_val])
 
 
+#: Most time blocks one long recording is cut into for its validation split.
+MAX_BLOCKS = 10
+
+
+def split_for_validation(pairs, fraction: float, seq_len: int, rng: np.random.Generator):
+    """Training and validation pairs: by trajectory, or by time blocks of one long recording.
+
+    With two or more recordings whole recordings are held out (see
+    :func:`split_by_trajectory`). A single recording is cut into contiguous
+    time blocks of at least ``seq_len`` model steps (at most
+    :data:`MAX_BLOCKS`) and a ``fraction`` of the blocks, chosen by ``rng``,
+    is held out; never random samples, which would leak neighbours.
+
+    Returns
+    -------
+    train, val : list of (features, target)
+    split : dict
+        What was held out, for the training history.
+
+    Raises
+    ------
+    DataError
+        A single recording too short for at least three blocks.
+    """
+    if len(pairs) >= 2:
+        train_idx, val_idx = split_by_trajectory(len(pairs), fraction, rng)
+        return ([pairs[i] for i in train_idx], [pairs[i] for i in val_idx],
+                {"by": "trajectory", "train_trajectories": train_idx.tolist(), "val_trajectories": val_idx.tolist()})
+    (x, y), = pairs
+    n_blocks = min(MAX_BLOCKS, x.shape[0] // seq_len)
+    if n_blocks < 3:
+        raise DataError(
+            f"one recording of {x.shape[0]} model steps is too short to hold out validation data: it needs at "
+            f"least {3 * seq_len} model steps (three blocks of the {seq_len}-step training chunks); record a longer "
+            "trajectory, give a second recording, or shorten the chunks"
+        )
+    bounds = np.linspace(0, x.shape[0], n_blocks + 1).astype(int)
+    n_val = max(1, int(round(fraction * n_blocks)))
+    val_blocks = np.sort(rng.permutation(n_blocks)[:n_val])
+    train, val = [], []
+    for b in range(n_blocks):
+        part = (x[bounds[b]:bounds[b + 1]], y[bounds[b]:bounds[b + 1]])
+        (val if b in val_blocks else train).append(part)
+    return train, val, {"by": "time block", "blocks": n_blocks, "val_blocks": val_blocks.tolist(),
+                        "block_bounds_model_steps": bounds.tolist(), "train_trajectories": [0],
+                        "val_trajectories": [0]}
+
+
 def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool = True) -> dict:
     """Fit ``net`` in place on (features, target) pairs; returns the history.
 
@@ -159,9 +238,9 @@ def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     device = resolve_device(config.device)
-    train_idx, val_idx = split_by_trajectory(len(pairs), config.val_fraction, rng)
-    xt, yt = _chunks([pairs[i] for i in train_idx], config.seq_len)
-    xv, yv = _chunks([pairs[i] for i in (val_idx if len(val_idx) else train_idx)], config.seq_len)
+    train_pairs, val_pairs, split = split_for_validation(pairs, config.val_fraction, config.seq_len, rng)
+    xt, yt = _chunks(train_pairs, config.seq_len)
+    xv, yv = _chunks(val_pairs, config.seq_len)
     burn = min(config.burn_in, xt.shape[1] // 2)
     net.set_normalisation(xt, yt[:, burn:])
     if hasattr(net, "fit_skip"):
@@ -183,8 +262,7 @@ def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool
         "train_loss": [],
         "val_loss": [],
         "epoch_s": [],
-        "train_trajectories": train_idx.tolist(),
-        "val_trajectories": val_idx.tolist(),
+        **split,
         "chunks": int(xt.shape[0]),
     }
     best, best_state, stale = np.inf, None, 0
