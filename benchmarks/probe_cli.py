@@ -1,0 +1,524 @@
+"""Run a few hundred bad inputs through the ``piezotrack`` command line and count what happens.
+
+Every probe is a command line with a bad file, model, argument, plant or path
+(and a few good ones beside them), and what a careful tool must do with it:
+
+* ``refuse``: exit with a one-line error (code 2 from a library error, or
+  argparse's usage error) and write nothing in place of the output;
+* ``accept``: exit 0, and the output passes a check (finite, inside the
+  stroke, the right columns).
+
+It prints, per cause of issue 9 and overall, how many probes behaved well,
+how many ended in a **traceback** (an exception escaping ``main``) and how
+many gave a **silent wrong result** (exit 0 where a refusal was due, or an
+output that fails its check). The commands run in this process
+(``piezotrack.cli.main``), so a few hundred probes take about a minute.
+
+    python benchmarks/probe_cli.py            # all probes
+    python benchmarks/probe_cli.py --list     # names only
+    python benchmarks/probe_cli.py --verbose  # every probe's outcome and message
+
+Exit status 1 if any probe gave a traceback or a silent wrong result.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import io
+import json
+import logging
+import os
+import resource
+import signal
+import sys
+import tempfile
+import time
+import traceback
+import zipfile
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from piezotrack.cli import main as cli_main
+from piezotrack.io import read_trajectories, write_trajectories
+from piezotrack.trajectory import Trajectory
+
+DT = 1e-4
+#: A probe still running after this long counts as a hang, s.
+PROBE_TIMEOUT_S = 120
+#: Address-space cap of this process, so a probe that asks for tens of GiB fails instead of swapping, bytes.
+MEMORY_CAP = 16 * 2**30
+
+
+class ProbeTimeout(Exception):
+    pass
+
+
+def _alarm(signum, frame):
+    raise ProbeTimeout(f"still running after {PROBE_TIMEOUT_S} s")
+
+
+@dataclasses.dataclass
+class Probe:
+    cause: str
+    name: str
+    argv: list[str]
+    expect: str  # "refuse" or "accept"
+    check: Callable[[], str | None] | None = None  # for "accept": None if the output is right, else why not
+    must_not_change: list[Path] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class Outcome:
+    probe: Probe
+    verdict: str  # "ok", "traceback", "silent wrong"
+    code: int | None
+    message: str
+    seconds: float
+
+
+def run_probe(p: Probe) -> Outcome:
+    before = {f: f.read_bytes() for f in p.must_not_change if f.is_file()}
+    out, err = io.StringIO(), io.StringIO()
+    start = time.perf_counter()
+    code: int | None
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        signal.alarm(PROBE_TIMEOUT_S)
+        try:
+            code = cli_main(p.argv)
+        except SystemExit as exc:  # argparse
+            code = exc.code if isinstance(exc.code, int) else 2
+        except ProbeTimeout as exc:
+            return Outcome(p, "hang", None, str(exc), time.perf_counter() - start)
+        except BaseException:  # noqa: BLE001 - a traceback is what we count
+            return Outcome(p, "traceback", None, traceback.format_exc(limit=-3), time.perf_counter() - start)
+        finally:
+            signal.alarm(0)
+    seconds = time.perf_counter() - start
+    message = (err.getvalue().strip().splitlines() or [""])[-1]
+    changed = [str(f) for f, data in before.items() if not f.is_file() or f.read_bytes() != data]
+    if "Traceback (most recent call last)" in err.getvalue():
+        return Outcome(p, "traceback", code, err.getvalue()[-400:], seconds)
+    if changed:
+        return Outcome(p, "silent wrong", code, f"changed an input: {changed}", seconds)
+    if p.expect == "refuse":
+        if code == 0:
+            return Outcome(p, "silent wrong", code, "exit 0: " + out.getvalue().strip()[-200:], seconds)
+        if not message:
+            return Outcome(p, "silent wrong", code, "refused without a message", seconds)
+        return Outcome(p, "ok", code, message, seconds)
+    if code != 0:
+        return Outcome(p, "refused good input", code, message, seconds)
+    why = p.check() if p.check else None
+    return Outcome(p, "silent wrong" if why else "ok", code, why or out.getvalue().strip()[-160:], seconds)
+
+
+# --------------------------------------------------------------------------- fixtures
+
+
+class Lab:
+    """A temporary folder with a small trained model and good and bad files."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        self.n = 0
+
+    def path(self, suffix: str) -> Path:
+        self.n += 1
+        return self.root / f"f{self.n:04d}{suffix}"
+
+    def text(self, content: str, suffix: str = ".csv") -> Path:
+        p = self.path(suffix)
+        p.write_text(content)
+        return p
+
+    def setup(self) -> None:
+        quiet = ["--no-progress"]
+        self.train_csv = self.root / "train.csv"
+        assert cli_main(["excite", "--out", str(self.train_csv), "--count", "6", "--duration", "1.5",
+                         "--seed", "1"]) == 0
+        self.model = self.root / "model.ptk"
+        assert cli_main(["train", "--data", str(self.train_csv), "--out", str(self.model), "--epochs", "2",
+                         *quiet]) == 0
+        first = read_trajectories(self.train_csv)[0]
+        ref = first["reference"][2000:8000]  # inside the training envelope by construction
+        self.desired = self.root / "desired.csv"
+        write_trajectories(self.desired, [Trajectory(DT, {"desired": ref}, name="d")], signals=["desired"])
+        self.desired_values = ref
+        self.reference = self.root / "reference.csv"
+        write_trajectories(self.reference, [Trajectory(DT, {"reference": ref}, name="r")], signals=["reference"])
+        self.run_csv = self.root / "run.csv"
+        write_trajectories(self.run_csv, [Trajectory(DT, {"desired": ref, "actual": ref + 0.01}, name="x")])
+
+
+def _finite_in(path: Path, column: str, lo: float, hi: float) -> Callable[[], str | None]:
+    def check() -> str | None:
+        if not path.is_file():
+            return f"{path.name} was not written"
+        for tr in read_trajectories(path):
+            v = tr[column]
+            if not np.isfinite(v).all():
+                return f"{column} has non-finite values"
+            if v.min() < lo - 1e-9 or v.max() > hi + 1e-9:
+                return f"{column} spans {v.min():.4g}..{v.max():.4g}, outside {lo:g}..{hi:g}"
+        return None
+
+    return check
+
+
+# --------------------------------------------------------------------------- probes
+
+
+def csv_probes(lab: Lab) -> list[Probe]:
+    """Cause 12 and the readers: malformed data files through every reading command."""
+    good = "time_s,desired_um,reference_um,actual_um\n"
+    rows = "".join(f"{k * DT:.6f},{30 + k * 1e-3:.6f},{30 + k * 1e-3:.6f},{30 + k * 1e-3:.6f}\n" for k in range(400))
+    bad_files = {
+        "empty file": "",
+        "header only": good,
+        "NaN sample": good + rows.replace("30.100000,", "nan,", 1),
+        "inf sample": good + rows.replace("30.100000,", "inf,", 1),
+        "text in a number column": good + rows.replace("30.100000,", "abc,", 1),
+        "underscore number 3_0.5": good + rows.replace("30.100000,", "3_0.5,", 1),
+        "missing field": good + rows.replace("30.100000,", "", 1),
+        "extra field": good + rows.replace("30.100000,", "30.1,1,", 1),
+        "time not increasing": good + rows + "0.0001,30,30,30\n",
+        "duplicate time": good + rows + f"{399 * DT:.6f},30,30,30\n",
+        "irregular time step": good + rows.replace("0.010000,", "0.010050,", 1),
+        "wrong sample rate (1 kHz)": good + "".join(f"{k * 1e-3:.6f},30,30,30\n" for k in range(400)),
+        "no time column": "desired_um,reference_um,actual_um\n" + "30,30,30\n" * 50,
+        "duplicate column": "time_s,desired_um,desired_um\n0,1,1\n0.0001,1,1\n",
+        "binary garbage": "\x00\x01\x02PK\x03\x04garbage\xff",
+        "headerless, no --columns": rows,
+        "positions in metres": good + "".join(f"{k * DT:.6f},{3e-5:.3e},{3e-5:.3e},{3e-5:.3e}\n" for k in range(400)),
+        "huge value 1e300": good + rows.replace("30.100000,", "1e300,", 1),
+    }
+    probes = []
+    for label, content in bad_files.items():
+        path = lab.text(content)
+        for cmd, argv in (
+            ("train", ["train", "--data", str(path), "--out", str(lab.path(".ptk")), "--epochs", "1", "--no-progress"]),
+            ("compensate", ["compensate", "--model", str(lab.model), "--desired", str(path), "--out",
+                            str(lab.path(".csv"))]),
+            ("evaluate", ["evaluate", "--desired", str(path), "--actual", str(path)]),
+            ("simulate", ["simulate", "--reference", str(path), "--out", str(lab.path(".csv"))]),
+        ):
+            if label.startswith("wrong sample rate") and cmd in ("train", "evaluate"):
+                continue  # 1 kHz data are fine for these two
+            probes.append(Probe("12 readers", f"{cmd}: {label}", argv, "refuse", must_not_change=[path]))
+    # a folder and a missing file as input
+    folder = lab.root / "a_folder.csv"
+    folder.mkdir()
+    for label, path in (("input is a folder", folder), ("input does not exist", lab.root / "nope.csv")):
+        probes += [
+            Probe("10 paths", f"train: {label}", ["train", "--data", str(path), "--out", str(lab.path(".ptk"))],
+                  "refuse"),
+            Probe("10 paths", f"compensate: {label}", ["compensate", "--model", str(lab.model), "--desired",
+                                                       str(path), "--out", str(lab.path(".csv"))], "refuse"),
+            Probe("10 paths", f"simulate: {label}", ["simulate", "--reference", str(path), "--out",
+                                                     str(lab.path(".csv"))], "refuse"),
+            Probe("10 paths", f"evaluate: {label}", ["evaluate", "--desired", str(path), "--actual", str(path)],
+                  "refuse"),
+        ]
+    return probes
+
+
+def _model_with(lab: Lab, edit: Callable[[dict], None]) -> Path:
+    """A copy of the trained model with its model.json edited (digest left as it was)."""
+    with zipfile.ZipFile(lab.model) as z:
+        members = {i.filename: z.read(i.filename) for i in z.infolist()}
+    desc = json.loads(np.load(io.BytesIO(members["model.json.npy"]), allow_pickle=False).tobytes())
+    edit(desc)
+    buffer = io.BytesIO()
+    np.save(buffer, np.frombuffer(json.dumps(desc).encode(), dtype=np.uint8))
+    members["model.json.npy"] = buffer.getvalue()
+    out = lab.path(".ptk")
+    with zipfile.ZipFile(out, "w") as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+    return out
+
+
+def _set(*keys, value):
+    def edit(desc: dict) -> None:
+        d = desc
+        for k in keys[:-1]:
+            d = d[k]
+        d[keys[-1]] = value
+    return edit
+
+
+def model_probes(lab: Lab) -> list[Probe]:
+    """Causes 5, 7 and 8: corrupt, edited and incompatible model files."""
+    raw = lab.model.read_bytes()
+    files: dict[str, Path] = {}
+    files["truncated"] = lab.path(".ptk")
+    files["truncated"].write_bytes(raw[: len(raw) // 2])
+    files["random bytes"] = lab.path(".ptk")
+    files["random bytes"].write_bytes(os.urandom(4096))
+    files["empty"] = lab.path(".ptk")
+    files["empty"].write_bytes(b"")
+    files["an .npy renamed .ptk"] = lab.path(".ptk")
+    with open(files["an .npy renamed .ptk"], "wb") as f:
+        np.save(f, np.zeros(10))
+    files["a folder"] = lab.root / "model_folder.ptk"
+    files["a folder"].mkdir()
+    files["missing"] = lab.root / "no_model.ptk"
+    edits = {
+        "negative rate limit": _set("rate_limit_um_s", value=-100.0),
+        "NaN rate limit": _set("rate_limit_um_s", value=float("nan")),
+        "NaN envelope": _set("envelope", "velocity_um_s", value=float("nan")),
+        "loop rate edited": _set("loop_rate_hz", value=5000.0),
+        "list instead of object": lambda d: d.__setitem__("features", [1, 2, 3]),
+        "rate 0": _set("loop_rate_hz", value=0),
+        "rate a string": _set("loop_rate_hz", value="fast"),
+        "dropout 5": _set("network", "hyper", "dropout", value=5),
+        "hidden -1": _set("network", "hyper", "hidden", value=-1),
+        "layers 1e5": _set("network", "hyper", "layers", value=100000),
+        "3-element stroke": _set("stroke_um", value=[0, 30, 60]),
+        "decimation 10.5": _set("features", "decimation", value=10.5),
+        "stroke reversed": _set("stroke_um", value=[60, 0]),
+        "format version 99": _set("format_version", value=99),
+        "digest removed": lambda d: d.pop("weights_sha256", None),
+    }
+    for label, edit in edits.items():
+        try:
+            files[label] = _model_with(lab, edit)
+        except Exception as exc:  # noqa: BLE001 - a layout this script does not know
+            print(f"(cannot build model probe {label!r}: {exc})", file=sys.stderr)
+    probes = []
+    for label, path in files.items():
+        probes += [
+            Probe("5/7/8 model files", f"compensate: model {label}",
+                  ["compensate", "--model", str(path), "--desired", str(lab.desired), "--out", str(lab.path(".csv"))],
+                  "refuse"),
+            Probe("5/7/8 model files", f"export c: model {label}",
+                  ["export", "--model", str(path), "--format", "c", "--out", str(lab.path(""))], "refuse"),
+        ]
+    return probes
+
+
+def desired_probes(lab: Lab) -> list[Probe]:
+    """Causes 1, 2 and 3: desired trajectories a model must not compensate silently."""
+    t = np.arange(2000) * DT
+    base = lab.desired_values[:2000]
+    spike = base.copy()
+    spike[255] += 20.0
+    cases = {
+        "1 kHz 20 um sine": 30 + 20 * np.sin(2 * np.pi * 1000 * t),
+        "spike between model samples": spike,
+        "2 ms ramp 0 -> 60 um": np.clip((t - 0.05) / 0.002, 0, 1) * 60.0,
+        "jump 5 -> 60 um": np.where(t < 0.1, 5.0, 60.0),
+        "one sample 1e300": np.where(np.arange(t.size) == 500, 1e300, base),
+        "one sample 1e307": np.where(np.arange(t.size) == 500, 1e307, base),
+        "outside the stroke (100 um)": base + 70.0,
+    }
+    probes = []
+    for label, yd in cases.items():
+        path = lab.path(".csv")
+        write_trajectories(path, [Trajectory(DT, {"desired": yd}, name="d")], signals=["desired"])
+        probes.append(Probe("1/2 desired", f"compensate: {label}",
+                            ["compensate", "--model", str(lab.model), "--desired", str(path), "--out",
+                             str(lab.path(".csv"))], "refuse"))
+        if label.startswith("one sample") or label.startswith("outside"):
+            probes.append(Probe("1/2 desired", f"compensate --allow-extrapolation: {label}",
+                                ["compensate", "--model", str(lab.model), "--desired", str(path), "--out",
+                                 str(lab.path(".csv")), "--allow-extrapolation"], "refuse"))
+    # extrapolating a little: accepted, and the output must be finite and inside the model's stroke
+    out = lab.path(".csv")
+    path = lab.path(".csv")
+    write_trajectories(path, [Trajectory(DT, {"desired": 30 + 25 * np.sin(2 * np.pi * 40 * t)}, name="d")],
+                       signals=["desired"])
+    from piezotrack.learn.model_file import load_model
+    lo, hi = load_model(lab.model).stroke_um
+    probes.append(Probe("1/2 desired", "compensate --allow-extrapolation: 40 Hz sine (fast, inside stroke)",
+                        ["compensate", "--model", str(lab.model), "--desired", str(path), "--out", str(out),
+                         "--allow-extrapolation"], "accept", check=_finite_in(out, "reference", lo, hi)))
+    out2 = lab.path(".csv")
+    probes.append(Probe("1/2 desired", "compensate: a good desired trajectory",
+                        ["compensate", "--model", str(lab.model), "--desired", str(lab.desired), "--out", str(out2)],
+                        "accept", check=_finite_in(out2, "reference", lo, hi)))
+    # units: a desired trajectory in metres
+    path = lab.path(".csv")
+    write_trajectories(path, [Trajectory(DT, {"desired": base * 1e-6}, name="d")], signals=["desired"])
+    probes.append(Probe("3 units", "compensate: desired in metres", ["compensate", "--model", str(lab.model),
+                        "--desired", str(path), "--out", str(lab.path(".csv"))], "refuse"))
+    # units: training data with the measurement in nm, the reference in um
+    rec = read_trajectories(lab.train_csv)
+    nm = lab.path(".csv")
+    write_trajectories(nm, [r.with_signals(actual=r["actual"] * 1000) for r in rec])
+    probes.append(Probe("3 units", "train: actual in nm, reference in um", ["train", "--data", str(nm), "--out",
+                        str(lab.path(".ptk")), "--epochs", "1", "--no-progress"], "refuse"))
+    metres = lab.path(".csv")
+    write_trajectories(metres, [r.with_signals(actual=r["actual"] * 1e-6, reference=r["reference"] * 1e-6)
+                                for r in rec])
+    probes.append(Probe("3 units", "train: everything in metres", ["train", "--data", str(metres), "--out",
+                        str(lab.path(".ptk")), "--epochs", "1", "--no-progress"], "refuse"))
+    return probes
+
+
+def argument_probes(lab: Lab) -> list[Probe]:
+    """Causes 4, 9 and 10: numeric options out of range."""
+    train = ["train", "--data", str(lab.train_csv), "--no-progress"]
+    bad_train = {
+        "--stroke 60,0": ["--stroke", "60,0"], "--stroke nan,nan": ["--stroke", "nan,nan"],
+        "--stroke 1,2,3": ["--stroke", "1,2,3"], "--stroke abc": ["--stroke", "abc"],
+        "--epochs 0": ["--epochs", "0"], "--epochs -3": ["--epochs", "-3"], "--epochs 1.5": ["--epochs", "1.5"],
+        "--seq-len 0": ["--seq-len", "0"], "--lr nan": ["--lr", "nan"], "--lr -1": ["--lr", "-1"],
+        "--lr 0": ["--lr", "0"], "--lr inf": ["--lr", "inf"], "--threads 0": ["--threads", "0"],
+        "--seed -1": ["--seed", "-1"], "--window 0,0": ["--window", "0,0"], "--window a,b": ["--window", "a,b"],
+        "--window -8,8": ["--window", "-8,8"], "--input-filter -1": ["--input-filter", "-1"],
+        "--input-filter nan": ["--input-filter", "nan"], "--lr 1e6 (diverges)": ["--lr", "1e6", "--epochs", "3"],
+    }
+    probes = []
+    for label, extra in bad_train.items():
+        out = lab.path(".ptk")
+        probes.append(Probe("4/9 arguments", f"train {label}", [*train, "--out", str(out), *extra], "refuse",
+                            check=None))
+    excite = ["excite"]
+    bad_excite = {
+        "--duration 1e6 (74 GiB)": ["--duration", "1e6"], "--count 1e8": ["--count", "100000000"],
+        "--count 0": ["--count", "0"], "--duration 0": ["--duration", "0"], "--duration nan": ["--duration", "nan"],
+        "--duration -1": ["--duration", "-1"], "--velocity 0": ["--velocity", "0"],
+        "--velocity 1e9": ["--velocity", "1e9"], "--seed -5": ["--seed", "-5"],
+    }
+    for label, extra in bad_excite.items():
+        probes.append(Probe("9/10 arguments", f"excite {label}", [*excite, "--out", str(lab.path(".csv")), *extra],
+                            "refuse"))
+    bad_demo = {"--epochs 0": ["--epochs", "0"], "--epochs -1": ["--epochs", "-1"], "--seed -1": ["--seed", "-1"]}
+    for label, extra in bad_demo.items():
+        probes.append(Probe("9 arguments", f"demo {label}", ["demo", "--out", str(lab.path("")), "--no-progress",
+                                                             *extra], "refuse"))
+    bad_sim = {"--repeat 0": ["--repeat", "0"], "--repeat -2": ["--repeat", "-2"], "--seed x": ["--seed", "x"]}
+    for label, extra in bad_sim.items():
+        probes.append(Probe("9 arguments", f"simulate {label}", ["simulate", "--reference", str(lab.reference),
+                                                                 "--out", str(lab.path(".csv")), *extra], "refuse"))
+    probes.append(Probe("9 arguments", "evaluate --skip -1", ["evaluate", "--desired", str(lab.run_csv), "--actual",
+                                                              str(lab.run_csv), "--skip", "-1"], "refuse"))
+    probes.append(Probe("9 arguments", "evaluate --skip longer than the data",
+                        ["evaluate", "--desired", str(lab.run_csv), "--actual", str(lab.run_csv), "--skip", "100"],
+                        "refuse"))
+    return probes
+
+
+def plant_probes(lab: Lab) -> list[Probe]:
+    """Cause 6: plant TOML files that describe no real, stable stage."""
+    tomls = {
+        "unstable loop kp 50": "[controller]\nkp_V_per_um = 50.0\n",
+        "d_p 1e30": "[hysteresis]\nd_p = 1e30\n",
+        "substeps 1e8": "[sampling]\nsubsteps = 100000000\n",
+        "rate 0": "[sampling]\nrate_hz = 0\n",
+        "rate negative": "[sampling]\nrate_hz = -10000\n",
+        "noise negative": "[sensor]\nnoise_rms_um = -1\n",
+        "unknown key": "[sensor]\nnoise_typo = 1\n",
+        "unknown table": "[nonsense]\nx = 1\n",
+        "not TOML": "this is = = not toml\n",
+        "string for a number": "[controller]\nkp_V_per_um = \"fast\"\n",
+        "nan gain": "[controller]\nkp_V_per_um = nan\n",
+        "inf gain": "[controller]\nkp_V_per_um = inf\n",
+    }
+    probes = []
+    for label, content in tomls.items():
+        path = lab.text(content, ".toml")
+        probes += [
+            Probe("6 plants", f"plant show: {label}", ["plant", "show", "--plant", str(path)], "refuse"),
+            Probe("6 plants", f"simulate: {label}", ["simulate", "--reference", str(lab.reference), "--out",
+                                                     str(lab.path(".csv")), "--plant", str(path)], "refuse"),
+            Probe("6 plants", f"excite: {label}", ["excite", "--out", str(lab.path(".csv")), "--count", "2",
+                                                   "--duration", "0.5", "--plant", str(path)], "refuse"),
+        ]
+    folder = lab.root / "plant_dir.toml"
+    folder.mkdir()
+    probes.append(Probe("10 paths", "--plant is a folder", ["plant", "show", "--plant", str(folder)], "refuse"))
+    probes.append(Probe("10 paths", "--plant missing", ["plant", "show", "--plant", str(lab.root / "x.toml")],
+                        "refuse"))
+    return probes
+
+
+def path_probes(lab: Lab) -> list[Probe]:
+    """Causes 10 and 11: outputs that cannot be written, or that are inputs."""
+    a_file = lab.text("x")
+    under_file = a_file / "out.csv"
+    probes = [
+        Probe("10 paths", "compensate --out under a file", ["compensate", "--model", str(lab.model), "--desired",
+              str(lab.desired), "--out", str(under_file)], "refuse"),
+        Probe("10 paths", "simulate --out under a file", ["simulate", "--reference", str(lab.reference), "--out",
+              str(under_file)], "refuse"),
+        Probe("10 paths", "excite --out under a file", ["excite", "--out", str(under_file), "--count", "2",
+              "--duration", "0.5"], "refuse"),
+        Probe("10 paths", "train --out under a file", ["train", "--data", str(lab.train_csv), "--out",
+              str(a_file / "m.ptk"), "--epochs", "1", "--no-progress"], "refuse"),
+        Probe("10 paths", "demo --out is a file", ["demo", "--out", str(a_file), "--quick", "--no-progress"],
+              "refuse"),
+        Probe("10 paths", "compensate --out is a folder", ["compensate", "--model", str(lab.model), "--desired",
+              str(lab.desired), "--out", str(lab.root / "a_folder.csv")], "refuse"),
+        Probe("10 paths", "compensate --out unsupported suffix", ["compensate", "--model", str(lab.model),
+              "--desired", str(lab.desired), "--out", str(lab.path(".xlsx"))], "refuse"),
+    ]
+    same = lab.root / "same.csv"
+    same.write_bytes(lab.desired.read_bytes())
+    probes.append(Probe("11 output is an input", "compensate --out is --desired",
+                        ["compensate", "--model", str(lab.model), "--desired", str(same), "--out", str(same)],
+                        "refuse", must_not_change=[same]))
+    same_ref = lab.root / "same_ref.csv"
+    same_ref.write_bytes(lab.reference.read_bytes())
+    probes.append(Probe("11 output is an input", "simulate --out is --reference",
+                        ["simulate", "--reference", str(same_ref), "--out", str(same_ref)], "refuse",
+                        must_not_change=[same_ref]))
+    train_copy = lab.root / "train_copy.csv"
+    train_copy.write_bytes(lab.train_csv.read_bytes())
+    probes.append(Probe("11 output is an input", "train --out is --data",
+                        ["train", "--data", str(train_copy), "--out", str(train_copy), "--epochs", "1",
+                         "--no-progress"], "refuse", must_not_change=[train_copy]))
+    model_copy = lab.root / "model_copy.ptk"
+    model_copy.write_bytes(lab.model.read_bytes())
+    probes.append(Probe("11 output is an input", "compensate --out is --model",
+                        ["compensate", "--model", str(model_copy), "--desired", str(lab.desired), "--out",
+                         str(model_copy)], "refuse", must_not_change=[model_copy]))
+    return probes
+
+
+def all_probes(lab: Lab) -> list[Probe]:
+    return (csv_probes(lab) + model_probes(lab) + desired_probes(lab) + argument_probes(lab) + plant_probes(lab)
+            + path_probes(lab))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--list", action="store_true", help="list the probes and stop")
+    parser.add_argument("--verbose", action="store_true", help="print every probe's outcome")
+    args = parser.parse_args(argv)
+    logging.disable(logging.WARNING)  # the CLI's warnings are not what is counted here
+    signal.signal(signal.SIGALRM, _alarm)
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP, hard))
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="pzprobe-") as tmp:
+        lab = Lab(Path(tmp))
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            lab.setup()
+        probes = all_probes(lab)
+        if args.list:
+            for p in probes:
+                print(f"{p.cause:24s} {p.expect:7s} {p.name}")
+            return 0
+        outcomes = [run_probe(p) for p in probes]
+    causes = sorted({o.probe.cause for o in outcomes})
+    verdicts = ("ok", "traceback", "silent wrong", "hang", "refused good input")
+    print(f"{'cause':24s} {'probes':>6s} " + " ".join(f"{v:>{max(len(v), 5)}s}" for v in verdicts))
+    for cause in [*causes, "all"]:
+        mine = [o for o in outcomes if cause in ("all", o.probe.cause)]
+        print(f"{cause:24s} {len(mine):6d} "
+              + " ".join(f"{sum(o.verdict == v for o in mine):{max(len(v), 5)}d}" for v in verdicts))
+    bad = [o for o in outcomes if o.verdict != "ok"]
+    print(f"({time.perf_counter() - start:.0f} s)")
+    for o in outcomes if args.verbose else bad:
+        print(f"\n[{o.verdict}] {o.probe.name} (exit {o.code}, {o.seconds:.1f} s)\n    {o.message.strip()[-600:]}")
+    return 1 if any(o.verdict in ("traceback", "silent wrong", "hang") for o in outcomes) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
