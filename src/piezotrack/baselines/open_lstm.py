@@ -18,7 +18,8 @@ feedback.
   :func:`~piezotrack.learn.training.train_network`.
 * **Feed-forward** (:meth:`OpenLSTM.feedforward`): the network's voltage for
   the desired positions, interpolated back to the loop rate and clamped to
-  the voltage range. Beside a closed loop it is taken relative to its first
+  the voltage range it was trained on (by default the range of the training
+  voltages, stored in the model, so a bipolar actuator's data is not clipped). Beside a closed loop it is taken relative to its first
   sample, ``ff = v - v(0)``, as for PI-PISMC: the loop starts at rest with its
   integrator holding the voltage of ``desired[0]``, so the integrator keeps
   the DC part and the feed-forward supplies the dynamic part. On an open-loop
@@ -64,6 +65,8 @@ logger = logging.getLogger(__name__)
 
 #: What ``model_.meta["method"]`` says for an Open-LSTM model.
 METHOD = "open-lstm"
+#: The twin excitation's voltage range when ``voltage_V`` is None, V.
+DEFAULT_EXCITATION_V = (-20.0, 150.0)
 
 
 def open_loop_pairs(
@@ -125,10 +128,13 @@ class OpenLSTM:
     count, duration_s : int, float
         Open-loop excitation recorded by :meth:`fit` on a twin: ``count``
         voltage trajectories of ``duration_s`` s.
-    voltage_V : (float, float)
+    voltage_V : (float, float) or None
         Range of the excitation voltages and clamp of the feed-forward, V.
-        The default reaches below 0 V because the PI loop needs about
-        -16 V to hold 0 µm on the twin's descending branch.
+        None (default): a twin's excitation spans -20..150 V (below 0 V
+        because the PI loop needs about -16 V to hold 0 µm on the twin's
+        descending branch) and that is the clamp; a model fitted on
+        recordings is clamped to the range of their voltages (so a bipolar
+        actuator's data is not clipped).
     slew_V_s : float
         99th percentile of |dV/dt| of the fastest excitation, V/s (4000 V/s
         moves the twin at about 1600 µm/s, the 50 rad/s sine's speed).
@@ -170,7 +176,7 @@ class OpenLSTM:
         train: TrainConfig | None = None,
         count: int = 32,
         duration_s: float = 4.0,
-        voltage_V: tuple[float, float] = (-20.0, 150.0),
+        voltage_V: tuple[float, float] | None = None,
         slew_V_s: float = 4000.0,
         levels: int = 4,
         seed: int = 0,
@@ -198,6 +204,8 @@ class OpenLSTM:
         return dataclasses.replace(self.features or FeatureSpec(), target="reference").validate()
 
     def _voltage_range(self) -> tuple[float, float]:
+        if self.voltage_V is None:
+            return DEFAULT_EXCITATION_V
         lo, hi = (float(v) for v in self.voltage_V)
         if not hi > lo:
             raise ConfigError(f"voltage_V must be (low, high) with high > low, got {self.voltage_V!r}")
@@ -264,7 +272,12 @@ class OpenLSTM:
         positions = [model_rate_input(r["actual"], loop_dt, spec, self.input_filter_hz) for r in recordings]
         envelope = Envelope.covering(positions, dt_m)
         voltages = np.concatenate([r["voltage"] for r in recordings])
-        clamp = self._voltage_range()
+        trained = (float(voltages.min()), float(voltages.max()))
+        if not trained[1] > trained[0]:
+            raise DataError(f"the training voltages are all {trained[0]:g} V; an open-loop inverse needs them to vary")
+        # Recordings: the clamp is the range of their voltages unless voltage_V was given;
+        # the twin: the excitation's designed range (voltage_V or -20..150 V) within the amplifier's.
+        clamp = trained if self.voltage_V is None and not isinstance(source, TwinPlant) else self._voltage_range()
         if isinstance(source, TwinPlant):
             amp = source.config.amplifier
             clamp = (max(clamp[0], amp.v_min), min(clamp[1], amp.v_max))
@@ -279,7 +292,7 @@ class OpenLSTM:
                 METHOD, train, self.input_filter_hz, recordings, history,
                 output="voltage_V",
                 voltage_V=[float(clamp[0]), float(clamp[1])],
-                trained_voltage_V=[float(voltages.min()), float(voltages.max())],
+                trained_voltage_V=[trained[0], trained[1]],
             ),
         )
         self.history_ = history
@@ -293,7 +306,7 @@ class OpenLSTM:
                 f"this model was trained as {model.meta.get('method')!r}, not as an "
                 f"Open-LSTM ({METHOD!r}); it does not predict voltages"
             )
-        lo, hi = model.meta.get("voltage_V", [-30.0, 150.0])
+        lo, hi = model.meta.get("voltage_V") or model.meta["trained_voltage_V"]
         net = model.network
         method = cls(
             network=net.kind,
@@ -310,7 +323,8 @@ class OpenLSTM:
     def feedforward(self, desired_um: np.ndarray, *, allow_extrapolation: bool = False) -> np.ndarray:
         """The network's voltage (V, shape (n,)) for desired positions (µm, shape (n,), loop rate).
 
-        Absolute, clamped to ``voltage_V`` (within the amplifier's range); :meth:`track` takes it
+        Absolute, clamped to the model's ``meta["voltage_V"]`` (the training voltages' range
+        unless ``voltage_V`` was given; within the amplifier's range); :meth:`track` takes it
         relative to its first sample beside a closed loop. Outside the
         training envelope raises EnvelopeError unless ``allow_extrapolation``.
         """
@@ -325,7 +339,7 @@ class OpenLSTM:
         with torch.no_grad(), single_thread():
             out, _ = model.network(x.unsqueeze(0))
         v = correction_to_loop_rate(out[0].double().numpy(), yd.size, d)
-        lo, hi = model.meta.get("voltage_V", self._voltage_range())
+        lo, hi = model.meta["voltage_V"]
         return np.clip(v, lo, hi)
 
     def track(self, plant: Plant, desired: Trajectory, *, allow_extrapolation: bool = False) -> Trajectory:

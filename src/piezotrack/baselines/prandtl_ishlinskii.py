@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 from scipy.optimize import nnls
 
-from piezotrack.errors import DataError
+from piezotrack.errors import DataError, EnvelopeError
 from piezotrack.methods import check_fitted
 
 __all__ = ["DEFAULT_THRESHOLDS_V", "PrandtlIshlinskii", "inverse_parameters", "play"]
@@ -135,6 +135,11 @@ class PrandtlIshlinskii:
         Rms of ``position - predict(voltage)`` on the fitting data.
     inverse_weights_ : ndarray of shape (m,), V/µm
     inverse_thresholds_ : ndarray of shape (m,), µm
+    voltage_range_ : (float, float), V
+        The range of the fitting voltages: :meth:`feedforward` clamps to it.
+    position_range_ : (float, float), µm
+        The range of the fitting positions: :meth:`feedforward` refuses
+        desired positions beyond it (by more than 5 % of its span).
 
     Examples
     --------
@@ -201,6 +206,8 @@ class PrandtlIshlinskii:
         self.offset_ = float(coef[r.size] - coef[r.size + 1]) if self.fit_offset else 0.0
         self.rms_residual_ = float(np.sqrt(np.mean((regressors @ coef - y) ** 2)))
         self.thresholds_ = r
+        self.voltage_range_ = (float(u.min()), float(u.max()))
+        self.position_range_ = (float(y.min()), float(y.max()))
         if self.weights_[0] > 0:
             self.inverse_weights_, self.inverse_thresholds_ = inverse_parameters(self.weights_, r)
         return self
@@ -217,3 +224,33 @@ class PrandtlIshlinskii:
             inverse_parameters(self.weights_, self.thresholds_)  # raises the explanation
         y = np.asarray(position, dtype=float) - self.offset_
         return play(y, self.inverse_thresholds_) @ self.inverse_weights_
+
+    def feedforward(
+        self, desired_um: np.ndarray, *, allow_extrapolation: bool = False, tolerance: float = 0.05
+    ) -> np.ndarray:
+        """The feed-forward voltage (V, shape (n,)) for desired positions (µm, shape (n,)).
+
+        :meth:`inverse`, clamped to the voltage range the model was fitted on
+        (``voltage_range_``). Desired positions beyond the fitted position
+        range by more than ``tolerance`` of its span raise EnvelopeError
+        unless ``allow_extrapolation``.
+        """
+        check_fitted(self, "weights_")
+        yd = np.asarray(desired_um, dtype=float)
+        if yd.ndim != 1 or yd.size < 1:
+            raise DataError(f"desired positions must be a 1-D array of at least one sample, got shape {yd.shape}")
+        bad = ~np.isfinite(yd)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise DataError(f"desired sample {i} is {yd[i]}; every sample must be a finite number in um")
+        lo, hi = self.position_range_
+        margin = tolerance * max(hi - lo, 1e-9)
+        outside = (yd < lo - margin) | (yd > hi + margin)
+        if outside.any() and not allow_extrapolation:
+            i = int(np.argmax(outside))
+            raise EnvelopeError(
+                f"desired sample {i} is {yd[i]:.4g} um, outside the positions the PI model was fitted on "
+                f"({lo:.4g}..{hi:.4g} um, {int(outside.sum())} samples outside); identify it on data "
+                "that covers the range, or pass --allow-extrapolation"
+            )
+        return np.clip(self.inverse(yd), *self.voltage_range_)

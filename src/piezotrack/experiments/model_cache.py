@@ -24,7 +24,7 @@ import numpy as np
 
 from piezotrack import __version__
 from piezotrack.io.atomic import atomic_write_text
-from piezotrack.learn.model_file import load_model, save_model
+from piezotrack.learn.model_file import FORMAT_VERSION, load_model, save_model
 from piezotrack.twin import PlantConfig
 
 log = logging.getLogger(__name__)
@@ -89,6 +89,7 @@ class ModelCache:
             "data": _jsonable(data),
             "plant": _jsonable(self.plant_config.to_dict()),
             "package_version": __version__,
+            "model_format": FORMAT_VERSION,  # files of another format are not reused
         }
         text = json.dumps(description, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
