@@ -182,22 +182,46 @@ class PrandtlIshlinskii:
             out of the least squares (the virgin curve and the creep transient
             of a recording that starts at rest).
         """
+        return self.fit_many([voltage], [position], skip=skip)
+
+    def fit_many(
+        self, voltages: Sequence[np.ndarray], positions: Sequence[np.ndarray], *, skip: int = 0
+    ) -> PrandtlIshlinskii:
+        """Identify the weights (and offset) from several recordings at once, by NNLS.
+
+        Each recording's operators start from the state 0 (each starts at
+        rest); ``skip`` leading samples of each are left out of the least
+        squares. Otherwise as :meth:`fit`.
+        """
         r = self._thresholds()
-        u = np.asarray(voltage, dtype=float)
-        y = np.asarray(position, dtype=float)
-        if u.ndim != 1 or u.shape != y.shape:
+        if len(voltages) != len(positions) or not voltages:
             raise DataError(
-                f"voltage and position must be 1-D of the same length, got {u.shape} and {y.shape}"
+                f"fit_many needs as many voltage as position recordings (at least one), got "
+                f"{len(voltages)} and {len(positions)}"
             )
-        if not (np.isfinite(u).all() and np.isfinite(y).all()):
-            raise DataError("voltage and position must be finite (no NaN or inf)")
-        if not 0 <= skip < u.size - 2 * r.size:
-            raise DataError(
-                f"skip={skip} leaves {u.size - skip} samples; fitting {r.size} weights needs "
-                f"more than {2 * r.size} (0 <= skip < {u.size - 2 * r.size})"
-            )
-        regressors = play(u, r)[skip:]
-        y = y[skip:]
+        blocks, targets, all_u = [], [], []
+        for i, (voltage, position) in enumerate(zip(voltages, positions)):
+            u = np.asarray(voltage, dtype=float)
+            y = np.asarray(position, dtype=float)
+            label = "" if len(voltages) == 1 else f"recording {i}: "
+            if u.ndim != 1 or u.shape != y.shape:
+                raise DataError(
+                    f"{label}voltage and position must be 1-D of the same length, got {u.shape} and {y.shape}"
+                )
+            if not (np.isfinite(u).all() and np.isfinite(y).all()):
+                raise DataError(f"{label}voltage and position must be finite (no NaN or inf)")
+            if not 0 <= skip < u.size - (2 * r.size if len(voltages) == 1 else 0):
+                raise DataError(
+                    f"{label}skip={skip} leaves {u.size - skip} samples; fitting {r.size} weights needs "
+                    f"more than {2 * r.size} (0 <= skip < {u.size - 2 * r.size})"
+                )
+            blocks.append(play(u, r)[skip:])
+            targets.append(y[skip:])
+            all_u.append(u)
+        regressors = np.vstack(blocks)
+        y = np.concatenate(targets)
+        if y.size <= 2 * r.size:
+            raise DataError(f"{y.size} samples after skip={skip}; fitting {r.size} weights needs more than {2 * r.size}")
         if self.fit_offset:
             ones = np.ones((y.size, 1))
             regressors = np.hstack([regressors, ones, -ones])
@@ -206,6 +230,7 @@ class PrandtlIshlinskii:
         self.offset_ = float(coef[r.size] - coef[r.size + 1]) if self.fit_offset else 0.0
         self.rms_residual_ = float(np.sqrt(np.mean((regressors @ coef - y) ** 2)))
         self.thresholds_ = r
+        u = np.concatenate(all_u)
         self.voltage_range_ = (float(u.min()), float(u.max()))
         self.position_range_ = (float(y.min()), float(y.max()))
         if self.weights_[0] > 0:

@@ -25,6 +25,8 @@ COMMAND_MODULES = [
     "piezotrack.cli.feasibility_cmd",
     "piezotrack.cli.train_cmd",
     "piezotrack.cli.compensate_cmd",
+    "piezotrack.cli.identify_cmd",
+    "piezotrack.cli.feedforward_cmd",
     "piezotrack.cli.demo_cmd",
     "piezotrack.cli.features_cmd",
     "piezotrack.cli.export_cmd",

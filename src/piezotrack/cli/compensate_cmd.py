@@ -7,7 +7,7 @@ import argparse
 from piezotrack.cli.options import add_map_option
 from piezotrack.io import read_trajectories, write_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
-from piezotrack.learn.model_file import load_model
+from piezotrack.learn.model_file import MAPS_REFERENCE, load_model
 
 HELP = """\
 Give the unchanged closed loop a modified reference so that it tracks the
@@ -42,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    model = load_model(args.model)
+    model = load_model(args.model, expect=MAPS_REFERENCE)
     estimator = ClosedLSTM.from_model(model)
     desired = read_trajectories(
         args.desired,

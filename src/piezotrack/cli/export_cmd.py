@@ -8,7 +8,7 @@ from pathlib import Path
 from piezotrack.cli.options import HelpFormatter
 from piezotrack.deploy.streaming import preview_samples
 from piezotrack.errors import ConfigError
-from piezotrack.learn.model_file import load_model
+from piezotrack.learn.model_file import MAPS_REFERENCE, load_model
 
 HELP = """\
 Export a trained model for a real-time target.
@@ -50,7 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    model = load_model(args.model)
+    model = load_model(args.model, expect=MAPS_REFERENCE)
     preview = preview_samples(model.spec)
     if args.format == "c":
         from piezotrack.deploy.c_export import export_c

@@ -1,0 +1,60 @@
+"""``piezotrack feedforward``: a desired trajectory -> the amplifier voltage (open-loop feed-forward)."""
+
+from __future__ import annotations
+
+import argparse
+
+from piezotrack.baselines.identify import load_feedforward
+from piezotrack.cli.options import HelpFormatter, add_map_option
+from piezotrack.io import read_trajectories, write_trajectories
+
+HELP = """\
+The voltage that drives the actuator along a desired trajectory, from a
+feed-forward model of 'piezotrack identify' (PI or Open-LSTM).
+
+IN holds time_s and desired_um (µm); OUT gets time_s, desired_um, voltage_V.
+An Open-LSTM needs IN at the rate it was trained on; the PI model is
+rate-independent. The voltage is clamped to the range the model was fitted
+on. Desired positions outside the fitted range (Open-LSTM: its training
+envelope) are refused unless --allow-extrapolation (then a warning).
+A closed-loop inverse from 'piezotrack train' is refused: use it with
+'piezotrack compensate'.
+
+example:
+  piezotrack feedforward --model pi.ptk --desired path.csv --out path_volts.csv
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "feedforward", help="desired trajectory -> feed-forward voltage", description=HELP,
+        formatter_class=HelpFormatter,
+    )
+    p.add_argument("--model", required=True, help="model file from 'piezotrack identify'")
+    p.add_argument("--desired", required=True, metavar="IN", help="CSV/.mat/.npz with time_s, desired_um")
+    p.add_argument("--out", required=True, metavar="OUT", help="CSV/.npz to write")
+    p.add_argument(
+        "--allow-extrapolation", action="store_true", help="go outside the fitted range (with a warning)"
+    )
+    add_map_option(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    model = load_feedforward(args.model)
+    desired = read_trajectories(
+        args.desired,
+        mapping=args.map,
+        required=("desired",),
+        expected_rate_hz=None if model.kind == "pi" or model.loop_dt is None else 1.0 / model.loop_dt,
+    )
+    out = [
+        d.without(*(set(d.signals) - {"desired"})).with_signals(
+            voltage=model.feedforward(d["desired"], allow_extrapolation=args.allow_extrapolation)
+        )
+        for d in desired
+    ]
+    write_trajectories(args.out, out, signals=["desired", "voltage"])
+    lo, hi = model.voltage_range_V
+    print(f"wrote {len(out)} feed-forward voltage trajectories ({model.kind}, clamp {lo:.4g}..{hi:.4g} V) to {args.out}")
+    return 0

@@ -1,0 +1,104 @@
+"""``piezotrack identify``: fit a feed-forward model (PI or Open-LSTM) on open-loop recordings."""
+
+from __future__ import annotations
+
+import argparse
+
+from piezotrack.baselines.identify import METHODS, identify, save_feedforward
+from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii
+from piezotrack.cli.options import HelpFormatter, add_map_option, non_negative_float, positive_int
+from piezotrack.errors import ConfigError
+from piezotrack.io import read_trajectories
+from piezotrack.learn.features import FEATURE_SETS, FeatureSpec
+from piezotrack.learn.networks import NETWORKS
+from piezotrack.learn.training import TrainConfig
+
+HELP = """\
+Identify the open-loop actuator, voltage -> position, from recordings of
+it without feedback, as a feed-forward model (desired position -> voltage)
+for 'piezotrack feedforward'.
+
+Each data file holds one or more trajectories with columns time_s,
+voltage_V (the amplifier voltage) and actual_um (the measured position),
+sampled uniformly; CSV, MATLAB .mat or .npz. Use --map to rename columns.
+
+  --method pi        a Prandtl-Ishlinskii hysteresis model (NNLS, seconds),
+                     inverted analytically; rate-independent
+  --method open-lstm an LSTM trained on position -> voltage (minutes)
+
+The feed-forward is clamped to the voltage range of the recordings.
+
+example:
+  piezotrack identify --data open_loop.csv --method pi --out pi.ptk
+  piezotrack feedforward --model pi.ptk --desired path.csv --out path_volts.csv
+"""
+
+
+def _pair(text: str, name: str) -> tuple[int, int]:
+    try:
+        a, b = (int(x) for x in text.split(","))
+    except ValueError:
+        raise ConfigError(f"{name} takes two comma-separated whole numbers, e.g. 8,8; got {text!r}") from None
+    return a, b
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "identify", help="open-loop recordings -> feed-forward model", description=HELP, formatter_class=HelpFormatter
+    )
+    p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="open-loop recordings (CSV, .mat, .npz)")
+    p.add_argument("--method", required=True, choices=METHODS, help="pi or open-lstm")
+    p.add_argument("--out", required=True, metavar="MODEL", help="model file to write (e.g. pi.ptk)")
+    g = p.add_argument_group("pi")
+    g.add_argument("--operators", type=positive_int, default=10, help="play operators (default 10)")
+    g.add_argument(
+        "--skip", type=non_negative_float, default=0.0, metavar="S",
+        help="leading seconds of each recording left out of the fit (default 0)",
+    )
+    g = p.add_argument_group("open-lstm")
+    g.add_argument("--network", choices=sorted(NETWORKS), default="lstm", help="network (default lstm)")
+    g.add_argument("--hidden", type=positive_int, default=64, help="recurrent units per layer (default 64)")
+    g.add_argument("--features", choices=list(FEATURE_SETS), default="pos+vel", help="feature set (default pos+vel)")
+    g.add_argument("--window", default="8,8", metavar="N,M", help="past and future model steps (default 8,8)")
+    g.add_argument("--decimation", type=positive_int, default=10, help="loop samples per model step (default 10)")
+    g.add_argument(
+        "--input-filter", type=non_negative_float, default=250.0, metavar="HZ",
+        help="zero-phase low-pass on the measured positions, Hz; 0 = none (default 250)",
+    )
+    g.add_argument("--epochs", type=positive_int, default=60, help="maximum epochs (default 60)")
+    g.add_argument("--seq-len", type=positive_int, default=200, help="training chunk, model steps (default 200)")
+    g.add_argument("--seed", type=int, default=0, help="initialisation and shuffling seed (default 0)")
+    g.add_argument("--threads", type=positive_int, default=None, help="CPU threads (default: all cores)")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_map_option(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    recordings = []
+    for path in args.data:
+        recordings += read_trajectories(path, mapping=args.map, required=("voltage", "actual"))
+    past, future = _pair(args.window, "--window")
+    settings = dict(
+        network=args.network,
+        hidden=args.hidden,
+        features=FeatureSpec(args.features, past, future, args.decimation),
+        input_filter_hz=args.input_filter or None,
+        train=TrainConfig(epochs=args.epochs, seq_len=args.seq_len, seed=args.seed, threads=args.threads),
+    )
+    fitted = identify(
+        recordings, args.method, operators=args.operators, skip_s=args.skip, open_lstm=settings,
+        progress=not args.no_progress,
+    )
+    save_feedforward(args.out, fitted, meta={"data": [str(p) for p in args.data]})
+    if isinstance(fitted, PrandtlIshlinskii):
+        lo, hi = fitted.voltage_range_
+        print(f"identified a PI model ({fitted.weights_.size} operators) on {len(recordings)} recordings: "
+              f"residual {fitted.rms_residual_:.3g} um rms; voltages {lo:.4g}..{hi:.4g} V")
+    else:
+        h = fitted.history_
+        lo, hi = fitted.model_.meta["voltage_V"]
+        print(f"trained Open-LSTM on {len(recordings)} recordings: best validation loss "
+              f"{h['best_val_loss']:.3e} at epoch {h['best_epoch']}; voltages {lo:.4g}..{hi:.4g} V")
+    print(f"wrote {args.out}")
+    return 0
