@@ -95,7 +95,8 @@ def main() -> None:
             run = open_twin(args.seed).run(np.zeros_like(volts), feedforward_V=volts)
             rows.append((name, forward, rms(run["true"][skip:] - y_held[skip:]), rms(volts[skip:] - v_held[skip:]),
                          ff.voltage_range_V, time.perf_counter() - t0))
-    print(f"\n{'model':>10} | {'forward um rms':>14} | {'inverse: position um rms':>24} {'voltage V rms':>13} | clamp V")
+    print(f"\n{'model':>10} | {'forward um rms':>14} | {'inverse: position um rms':>24} "
+          f"{'voltage V rms':>13} | clamp V")
     print("-" * 86)
     for name, forward, pos, volt, (lo, hi), _ in rows:
         fwd = f"{forward:14.3f}" if np.isfinite(forward) else f"{'n/a':>14}"

@@ -85,7 +85,8 @@ def test_compensate_refuses_a_feedforward_model_naming_feedforward(files, pi_mod
         save_model(model, tiny_inverse(voltage=True))
     else:
         model = pi_model
-    code = main(["compensate", "--model", str(model), "--desired", str(d / "desired.csv"), "--out", str(tmp_path / "o.csv")])
+    desired, out = str(d / "desired.csv"), str(tmp_path / "o.csv")
+    code = main(["compensate", "--model", str(model), "--desired", desired, "--out", out])
     assert code == 2
     err = capsys.readouterr().err
     assert "position->voltage" in err and "piezotrack feedforward" in err and str(model) in err
@@ -96,7 +97,8 @@ def test_feedforward_refuses_a_closed_loop_inverse_naming_compensate(files, tmp_
     d, _ = files
     model = tmp_path / "closed.ptk"
     save_model(model, tiny_inverse())
-    code = main(["feedforward", "--model", str(model), "--desired", str(d / "desired.csv"), "--out", str(tmp_path / "o.csv")])
+    desired, out = str(d / "desired.csv"), str(tmp_path / "o.csv")
+    code = main(["feedforward", "--model", str(model), "--desired", desired, "--out", out])
     assert code == 2
     err = capsys.readouterr().err
     assert "position->reference" in err and "piezotrack compensate" in err and str(model) in err

@@ -113,7 +113,9 @@ def identify(
     raise ConfigError(f"unknown identification method {method!r}; choose one of {', '.join(METHODS)}")
 
 
-def save_feedforward(path: str | os.PathLike, fitted: PrandtlIshlinskii | OpenLSTM, *, meta: dict | None = None) -> None:
+def save_feedforward(
+    path: str | os.PathLike, fitted: PrandtlIshlinskii | OpenLSTM, *, meta: dict | None = None
+) -> None:
     """Write an identified PI model or a fitted Open-LSTM as a model file (atomically)."""
     if isinstance(fitted, PrandtlIshlinskii):
         save_pi_model(path, fitted, loop_dt=getattr(fitted, "loop_dt_", None), meta=meta)

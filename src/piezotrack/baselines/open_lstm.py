@@ -18,9 +18,11 @@ feedback.
   :func:`~piezotrack.learn.training.train_network`.
 * **Feed-forward** (:meth:`OpenLSTM.feedforward`): the network's voltage for
   the desired positions, interpolated back to the loop rate and clamped to
-  the voltage range it was trained on (by default the range of the training
-  voltages, stored in the model, so a bipolar actuator's data is not clipped). Beside a closed loop it is taken relative to its first
-  sample, ``ff = v - v(0)``, as for PI-PISMC: the loop starts at rest with its
+  the voltage range it was trained on, stored in the model (fitted on
+  recordings: by default the range of their voltages, so a bipolar
+  actuator's data is not clipped; on a twin: the excitation's range).
+  Beside a closed loop it is taken relative to its first sample,
+  ``ff = v - v(0)``, as for PI-PISMC: the loop starts at rest with its
   integrator holding the voltage of ``desired[0]``, so the integrator keeps
   the DC part and the feed-forward supplies the dynamic part. On an open-loop
   twin the absolute voltage drives the amplifier (no feedback at all).

@@ -221,7 +221,9 @@ class PrandtlIshlinskii:
         regressors = np.vstack(blocks)
         y = np.concatenate(targets)
         if y.size <= 2 * r.size:
-            raise DataError(f"{y.size} samples after skip={skip}; fitting {r.size} weights needs more than {2 * r.size}")
+            raise DataError(
+                f"{y.size} samples after skip={skip}; fitting {r.size} weights needs more than {2 * r.size}"
+            )
         if self.fit_offset:
             ones = np.ones((y.size, 1))
             regressors = np.hstack([regressors, ones, -ones])

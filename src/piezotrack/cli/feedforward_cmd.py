@@ -56,5 +56,6 @@ def run(args: argparse.Namespace) -> int:
     ]
     write_trajectories(args.out, out, signals=["desired", "voltage"])
     lo, hi = model.voltage_range_V
-    print(f"wrote {len(out)} feed-forward voltage trajectories ({model.kind}, clamp {lo:.4g}..{hi:.4g} V) to {args.out}")
+    print(f"wrote {len(out)} feed-forward voltage trajectories ({model.kind}, clamp {lo:.4g}..{hi:.4g} V) "
+          f"to {args.out}")
     return 0

@@ -175,7 +175,9 @@ def _read_array(zf: zipfile.ZipFile, info: zipfile.ZipInfo, where: str) -> np.nd
         with zf.open(info) as handle:
             return np.lib.format.read_array(handle, allow_pickle=False)
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, RuntimeError) as exc:
-        raise ModelFileError(f"{where}: member {info.filename!r} is not a readable array ({exc}); corrupt file?") from None
+        raise ModelFileError(
+            f"{where}: member {info.filename!r} is not a readable array ({exc}); corrupt file?"
+        ) from None
 
 
 def _read_json(zf, members, where) -> dict:
@@ -248,7 +250,9 @@ def read_model_file(
         desc = _read_json(zf, members, where)
         expected = validate(desc, where)
         present = {name[2:] for name in members if name.startswith("w/")}
-        unknown = sorted(name for name in members if name != _JSON and not (name.startswith("w/") and name[2:] in expected))
+        unknown = sorted(
+            name for name in members if name != _JSON and not (name.startswith("w/") and name[2:] in expected)
+        )
         if unknown:
             raise ModelFileError(
                 f"{where}: unexpected archive members {unknown}; the description calls for "
@@ -438,7 +442,9 @@ def _check_spec(desc, where) -> FeatureSpec:
             f"{where}: model.json field features.features is {f.get('features')!r}; one of {list(FEATURE_SETS)}"
         )
     if f.get("target") not in TARGETS:
-        raise ModelFileError(f"{where}: model.json field features.target is {f.get('target')!r}; one of {list(TARGETS)}")
+        raise ModelFileError(
+            f"{where}: model.json field features.target is {f.get('target')!r}; one of {list(TARGETS)}"
+        )
     return FeatureSpec(
         f["features"],
         field_int(f, "past", where, 0, MAX_WINDOW, "features."),
@@ -489,7 +495,9 @@ def _check_network(desc, where, spec: FeatureSpec) -> tuple[str, int, dict]:
             raise ModelFileError(f"{where}: model.json field network.hyper.skip is {checked['skip']!r}; true or false")
     extra = sorted(set(hyper) - allowed)
     if extra:
-        raise ModelFileError(f"{where}: model.json field network.hyper has unknown keys {extra}; allowed {sorted(allowed)}")
+        raise ModelFileError(
+            f"{where}: model.json field network.hyper has unknown keys {extra}; allowed {sorted(allowed)}"
+        )
     return kind, n_inputs, checked
 
 
@@ -570,7 +578,9 @@ def load_model(path: str | os.PathLike, *, device: str = "cpu", expect: str | No
     net.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in arrays.items()})
     norm = desc["normalisation"]
     if not (arrays["in_std"] > 0).all() or not float(arrays["out_std"][0]) > 0:
-        raise ModelFileError(f"{where}: weight in_std or out_std is not > 0; the normalisation must scale by a positive number")
+        raise ModelFileError(
+            f"{where}: weight in_std or out_std is not > 0; the normalisation must scale by a positive number"
+        )
     if not np.allclose(arrays["in_std"], norm["in_std"], rtol=1e-6) or not np.allclose(
         arrays["in_mean"], norm["in_mean"], rtol=1e-6, atol=1e-12
     ):
