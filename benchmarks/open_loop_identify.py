@@ -57,7 +57,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--count", type=int, default=8, help="NURBS voltage recordings (default 8)")
     parser.add_argument("--duration", type=float, default=2.0, help="seconds each (default 2)")
-    parser.add_argument("--epochs", type=int, default=12, help="Open-LSTM epochs (default 12)")
+    parser.add_argument("--epochs", type=int, default=8, help="Open-LSTM epochs (default 8)")
     parser.add_argument("--hidden", type=int, default=32, help="Open-LSTM units per layer (default 32)")
     parser.add_argument("--seed", type=int, default=1, help="noise seed of the held-out runs (default 1)")
     args = parser.parse_args()
