@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 from scipy.optimize import nnls
 
-from piezotrack.errors import DataError
+from piezotrack.errors import DataError, EnvelopeError
 from piezotrack.methods import check_fitted
 
 __all__ = ["DEFAULT_THRESHOLDS_V", "PrandtlIshlinskii", "inverse_parameters", "play"]
@@ -135,6 +135,11 @@ class PrandtlIshlinskii:
         Rms of ``position - predict(voltage)`` on the fitting data.
     inverse_weights_ : ndarray of shape (m,), V/µm
     inverse_thresholds_ : ndarray of shape (m,), µm
+    voltage_range_ : (float, float), V
+        The range of the fitting voltages: :meth:`feedforward` clamps to it.
+    position_range_ : (float, float), µm
+        The range of the fitting positions: :meth:`feedforward` refuses
+        desired positions beyond it (by more than 5 % of its span).
 
     Examples
     --------
@@ -177,22 +182,48 @@ class PrandtlIshlinskii:
             out of the least squares (the virgin curve and the creep transient
             of a recording that starts at rest).
         """
+        return self.fit_many([voltage], [position], skip=skip)
+
+    def fit_many(
+        self, voltages: Sequence[np.ndarray], positions: Sequence[np.ndarray], *, skip: int = 0
+    ) -> PrandtlIshlinskii:
+        """Identify the weights (and offset) from several recordings at once, by NNLS.
+
+        Each recording's operators start from the state 0 (each starts at
+        rest); ``skip`` leading samples of each are left out of the least
+        squares. Otherwise as :meth:`fit`.
+        """
         r = self._thresholds()
-        u = np.asarray(voltage, dtype=float)
-        y = np.asarray(position, dtype=float)
-        if u.ndim != 1 or u.shape != y.shape:
+        if len(voltages) != len(positions) or not voltages:
             raise DataError(
-                f"voltage and position must be 1-D of the same length, got {u.shape} and {y.shape}"
+                f"fit_many needs as many voltage as position recordings (at least one), got "
+                f"{len(voltages)} and {len(positions)}"
             )
-        if not (np.isfinite(u).all() and np.isfinite(y).all()):
-            raise DataError("voltage and position must be finite (no NaN or inf)")
-        if not 0 <= skip < u.size - 2 * r.size:
+        blocks, targets, all_u = [], [], []
+        for i, (voltage, position) in enumerate(zip(voltages, positions)):
+            u = np.asarray(voltage, dtype=float)
+            y = np.asarray(position, dtype=float)
+            label = "" if len(voltages) == 1 else f"recording {i}: "
+            if u.ndim != 1 or u.shape != y.shape:
+                raise DataError(
+                    f"{label}voltage and position must be 1-D of the same length, got {u.shape} and {y.shape}"
+                )
+            if not (np.isfinite(u).all() and np.isfinite(y).all()):
+                raise DataError(f"{label}voltage and position must be finite (no NaN or inf)")
+            if not 0 <= skip < u.size - (2 * r.size if len(voltages) == 1 else 0):
+                raise DataError(
+                    f"{label}skip={skip} leaves {u.size - skip} samples; fitting {r.size} weights needs "
+                    f"more than {2 * r.size} (0 <= skip < {u.size - 2 * r.size})"
+                )
+            blocks.append(play(u, r)[skip:])
+            targets.append(y[skip:])
+            all_u.append(u)
+        regressors = np.vstack(blocks)
+        y = np.concatenate(targets)
+        if y.size <= 2 * r.size:
             raise DataError(
-                f"skip={skip} leaves {u.size - skip} samples; fitting {r.size} weights needs "
-                f"more than {2 * r.size} (0 <= skip < {u.size - 2 * r.size})"
+                f"{y.size} samples after skip={skip}; fitting {r.size} weights needs more than {2 * r.size}"
             )
-        regressors = play(u, r)[skip:]
-        y = y[skip:]
         if self.fit_offset:
             ones = np.ones((y.size, 1))
             regressors = np.hstack([regressors, ones, -ones])
@@ -201,6 +232,9 @@ class PrandtlIshlinskii:
         self.offset_ = float(coef[r.size] - coef[r.size + 1]) if self.fit_offset else 0.0
         self.rms_residual_ = float(np.sqrt(np.mean((regressors @ coef - y) ** 2)))
         self.thresholds_ = r
+        u = np.concatenate(all_u)
+        self.voltage_range_ = (float(u.min()), float(u.max()))
+        self.position_range_ = (float(y.min()), float(y.max()))
         if self.weights_[0] > 0:
             self.inverse_weights_, self.inverse_thresholds_ = inverse_parameters(self.weights_, r)
         return self
@@ -217,3 +251,33 @@ class PrandtlIshlinskii:
             inverse_parameters(self.weights_, self.thresholds_)  # raises the explanation
         y = np.asarray(position, dtype=float) - self.offset_
         return play(y, self.inverse_thresholds_) @ self.inverse_weights_
+
+    def feedforward(
+        self, desired_um: np.ndarray, *, allow_extrapolation: bool = False, tolerance: float = 0.05
+    ) -> np.ndarray:
+        """The feed-forward voltage (V, shape (n,)) for desired positions (µm, shape (n,)).
+
+        :meth:`inverse`, clamped to the voltage range the model was fitted on
+        (``voltage_range_``). Desired positions beyond the fitted position
+        range by more than ``tolerance`` of its span raise EnvelopeError
+        unless ``allow_extrapolation``.
+        """
+        check_fitted(self, "weights_")
+        yd = np.asarray(desired_um, dtype=float)
+        if yd.ndim != 1 or yd.size < 1:
+            raise DataError(f"desired positions must be a 1-D array of at least one sample, got shape {yd.shape}")
+        bad = ~np.isfinite(yd)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise DataError(f"desired sample {i} is {yd[i]}; every sample must be a finite number in um")
+        lo, hi = self.position_range_
+        margin = tolerance * max(hi - lo, 1e-9)
+        outside = (yd < lo - margin) | (yd > hi + margin)
+        if outside.any() and not allow_extrapolation:
+            i = int(np.argmax(outside))
+            raise EnvelopeError(
+                f"desired sample {i} is {yd[i]:.4g} um, outside the positions the PI model was fitted on "
+                f"({lo:.4g}..{hi:.4g} um, {int(outside.sum())} samples outside); identify it on data "
+                "that covers the range, or pass --allow-extrapolation"
+            )
+        return np.clip(self.inverse(yd), *self.voltage_range_)
