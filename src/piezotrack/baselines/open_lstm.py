@@ -55,7 +55,7 @@ from piezotrack.learn.features import (
 )
 from piezotrack.learn.model import Envelope, InverseModel, single_thread
 from piezotrack.learn.networks import build_network, network_hyper
-from piezotrack.learn.training import TrainConfig, model_rate_input, train_network, training_meta
+from piezotrack.learn.training import TrainConfig, low_pass, model_rate_input, train_network, training_meta
 from piezotrack.methods import UnsupportedPlantError, check_fitted, desired_signal, register
 from piezotrack.plant import Plant
 from piezotrack.trajectory import Trajectory
@@ -270,9 +270,9 @@ class OpenLSTM:
         net = build_network(self.network, spec.n_inputs, seed=train.seed, **self.network_hyper())
         history = train_network(net, pairs, train, progress=progress)
         loop_dt = recordings[0].dt
-        dt_m = loop_dt * spec.decimation
-        positions = [model_rate_input(r["actual"], loop_dt, spec, self.input_filter_hz) for r in recordings]
-        envelope = Envelope.covering(positions, dt_m)
+        # the envelope of the measured positions, low-passed like the network's input, at the loop rate
+        positions = [low_pass(r["actual"], loop_dt, self.input_filter_hz) for r in recordings]
+        envelope = Envelope.covering(positions, loop_dt)
         voltages = np.concatenate([r["voltage"] for r in recordings])
         trained = (float(voltages.min()), float(voltages.max()))
         if not trained[1] > trained[0]:

@@ -82,18 +82,22 @@ def resolve_device(name: str) -> torch.device:
 def model_rate_input(y: np.ndarray, loop_dt: float, spec: FeatureSpec, filter_hz: float | None) -> np.ndarray:
     """Measured loop-rate positions → the model-rate positions the network sees.
 
-    A zero-phase Butterworth low-pass (order 2, corner ``filter_hz``) removes
-    sensor noise before decimation so training inputs look like the clean
-    desired trajectories seen at run time; ``None`` skips it.
+    The input is low-passed (:func:`low_pass`) so training inputs look like
+    the clean desired trajectories seen at run time, then decimated.
     """
+    return decimate(low_pass(y, loop_dt, filter_hz), spec.decimation)
+
+
+def low_pass(y: np.ndarray, dt: float, filter_hz: float | None) -> np.ndarray:
+    """Zero-phase Butterworth low-pass (order 2, corner ``filter_hz``) of a measured signal; ``None``: unchanged."""
     y = np.asarray(y, dtype=float)
     if filter_hz:
-        nyquist = 0.5 / loop_dt
+        nyquist = 0.5 / dt
         if not 0 < filter_hz < nyquist:
             raise ConfigError(f"input filter corner must be in (0, {nyquist:g}) Hz, got {filter_hz}")
-        sos = signal.butter(2, filter_hz, fs=1.0 / loop_dt, output="sos")
+        sos = signal.butter(2, filter_hz, fs=1.0 / dt, output="sos")
         y = signal.sosfiltfilt(sos, y, axis=-1)
-    return decimate(y, spec.decimation)
+    return y
 
 
 def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_hz: float | None):
