@@ -9,7 +9,7 @@ from piezotrack.cli.options import add_map_option
 from piezotrack.errors import ConfigError, DataError
 from piezotrack.io import read_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
-from piezotrack.learn.features import FEATURE_SETS, FeatureSpec
+from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, Timing
 from piezotrack.learn.model_file import save_model
 from piezotrack.learn.networks import NETWORKS
 from piezotrack.learn.training import TrainConfig
@@ -62,13 +62,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="feature set: positions, + velocities, + accelerations (default pos+vel)",
     )
     p.add_argument(
-        "--window", default="8,8", metavar="N,M", help="past and future model steps y(k-N .. k+M) (default 8,8)"
+        "--window",
+        default="8,8",
+        metavar="PAST_MS,FUTURE_MS",
+        help="past and future window y(t-PAST .. t+FUTURE), ms (default 8,8: 8 model steps each at 1 kHz)",
     )
     p.add_argument(
-        "--decimation",
-        type=int,
-        default=10,
-        help="loop samples per model step: 10 runs a 1 kHz model beside a 10 kHz loop (default 10)",
+        "--model-rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="rate of the inverse model, Hz; must divide the loop rate (default: 1000, with the nearest whole "
+        "number of loop samples per model step, or the loop rate if the loop is slower)",
     )
     p.add_argument(
         "--target",
@@ -79,9 +84,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--input-filter",
         type=float,
-        default=250.0,
-        metavar="HZ",
-        help="zero-phase low-pass on the measured input before decimation, Hz; 0 = none (default 250)",
+        default=0.25,
+        metavar="FRACTION",
+        help="zero-phase low-pass on the measured input before decimation, as a fraction of the model rate "
+        "(below 0.5, its Nyquist frequency); 0 = none (default 0.25: 250 Hz beside a 1 kHz model)",
     )
     p.add_argument(
         "--stroke",
@@ -101,7 +107,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    past, future = _pair(args.window, int, "--window")
+    past, future = _pair(args.window, float, "--window")
     mapping = args.map
     recordings = []
     for path in args.data:
@@ -116,8 +122,9 @@ def run(args: argparse.Namespace) -> int:
         stroke = (lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo))
     estimator = ClosedLSTM(
         network=args.network,
-        features=FeatureSpec(args.features, past, future, args.decimation, args.target),
-        input_filter_hz=args.input_filter or None,
+        features=FeatureSpec(args.features, target=args.target),
+        timing=Timing(model_rate_hz=args.model_rate, past_ms=past, future_ms=future,
+                      filter_fraction=args.input_filter or None),
         train=TrainConfig(
             epochs=args.epochs,
             seq_len=args.seq_len,
@@ -132,9 +139,15 @@ def run(args: argparse.Namespace) -> int:
     save_model(args.out, estimator.model_)
     h = estimator.history_
     env = estimator.model_.envelope
+    spec = estimator.features_
+    rate = 1.0 / estimator.model_.model_dt
+    filt = f"{estimator.input_filter_hz_:g} Hz input filter" if estimator.input_filter_hz_ else "no input filter"
+    print(f"model rate {rate:g} Hz ({spec.decimation} loop samples per step), window {spec.past},{spec.future} "
+          f"steps, {filt}")
     print(
         f"trained {args.network} on {len(recordings)} trajectories: best validation loss "
-        f"{h['best_val_loss']:.3e} at epoch {h['best_epoch']} of {len(h['val_loss'])}"
+        f"{h['best_val_loss']:.3e} at epoch {h['best_epoch']} of {len(h['val_loss'])} (validation by "
+        f"{h.get('by', 'trajectory')})"
     )
     print(
         f"envelope: position {env.position_um[0]:.2f}..{env.position_um[1]:.2f} um, "
