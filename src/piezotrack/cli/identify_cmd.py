@@ -9,7 +9,7 @@ from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii
 from piezotrack.cli.options import HelpFormatter, add_map_option, non_negative_float, positive_int
 from piezotrack.errors import ConfigError
 from piezotrack.io import read_trajectories
-from piezotrack.learn.features import FEATURE_SETS, FeatureSpec
+from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, Timing
 from piezotrack.learn.networks import NETWORKS
 from piezotrack.learn.training import TrainConfig
 
@@ -34,11 +34,11 @@ example:
 """
 
 
-def _pair(text: str, name: str) -> tuple[int, int]:
+def _pair(text: str, name: str) -> tuple[float, float]:
     try:
-        a, b = (int(x) for x in text.split(","))
+        a, b = (float(x) for x in text.split(","))
     except ValueError:
-        raise ConfigError(f"{name} takes two comma-separated whole numbers, e.g. 8,8; got {text!r}") from None
+        raise ConfigError(f"{name} takes two comma-separated numbers of ms, e.g. 8,8; got {text!r}") from None
     return a, b
 
 
@@ -59,11 +59,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--network", choices=sorted(NETWORKS), default="lstm", help="network (default lstm)")
     g.add_argument("--hidden", type=positive_int, default=64, help="recurrent units per layer (default 64)")
     g.add_argument("--features", choices=list(FEATURE_SETS), default="pos+vel", help="feature set (default pos+vel)")
-    g.add_argument("--window", default="8,8", metavar="N,M", help="past and future model steps (default 8,8)")
-    g.add_argument("--decimation", type=positive_int, default=10, help="loop samples per model step (default 10)")
+    g.add_argument("--window", default="8,8", metavar="PAST_MS,FUTURE_MS",
+                   help="past and future window, ms (default 8,8: 8 model steps each at 1 kHz)")
+    g.add_argument("--model-rate", type=float, default=None, metavar="HZ",
+                   help="rate of the network, Hz; must divide the loop rate (default 1000, or the loop rate if slower)")
     g.add_argument(
-        "--input-filter", type=non_negative_float, default=250.0, metavar="HZ",
-        help="zero-phase low-pass on the measured positions, Hz; 0 = none (default 250)",
+        "--input-filter", type=non_negative_float, default=0.25, metavar="FRACTION",
+        help="zero-phase low-pass on the measured positions as a fraction of the model rate; 0 = none "
+        "(default 0.25: 250 Hz beside a 1 kHz model)",
     )
     g.add_argument("--epochs", type=positive_int, default=60, help="maximum epochs (default 60)")
     g.add_argument("--seq-len", type=positive_int, default=200, help="training chunk, model steps (default 200)")
@@ -79,11 +82,14 @@ def run(args: argparse.Namespace) -> int:
     for path in args.data:
         recordings += read_trajectories(path, mapping=args.map, required=("voltage", "actual"))
     past, future = _pair(args.window, "--window")
+    spec, filter_hz = Timing(args.model_rate, past, future, args.input_filter or None).resolve(
+        recordings[0].rate_hz, FeatureSpec(args.features)
+    )
     settings = dict(
         network=args.network,
         hidden=args.hidden,
-        features=FeatureSpec(args.features, past, future, args.decimation),
-        input_filter_hz=args.input_filter or None,
+        features=spec,
+        input_filter_hz=filter_hz,
         train=TrainConfig(epochs=args.epochs, seq_len=args.seq_len, seed=args.seed, threads=args.threads),
     )
     fitted = identify(
