@@ -23,6 +23,7 @@ from tqdm.auto import tqdm
 
 from piezotrack.errors import ConfigError, DataError
 from piezotrack.learn.features import FeatureSpec, decimate, window_features
+from piezotrack.learn.measured import describe_glitches, repair_glitches
 from piezotrack.learn.networks import InverseNet
 from piezotrack.trajectory import Trajectory
 
@@ -124,7 +125,11 @@ def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_h
         min_len = (spec.past + spec.future + 4) * spec.decimation
         if rec.n < min_len:
             raise DataError(f"recording {rec.name} has {rec.n} samples; at least {min_len} are needed")
-        y_m = model_rate_input(rec["actual"], dt, spec, filter_hz)
+        actual, glitches = repair_glitches(rec["actual"])
+        if glitches.size:
+            log.warning("recording %s: measured position has %s; each replaced by its running median for training",
+                        rec.name or "(unnamed)", describe_glitches(rec["actual"], glitches, dt))
+        y_m = model_rate_input(actual, dt, spec, filter_hz)
         r_m = decimate(rec["reference"], spec.decimation)
         x = window_features(y_m, spec, dt * spec.decimation)
         target = r_m - y_m if spec.target == "correction" else r_m
