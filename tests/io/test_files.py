@@ -30,10 +30,16 @@ def rng():
 
 @pytest.fixture
 def traj(rng):
-    """One trajectory with awkward float64 values (full mantissas, tiny, huge, -0.0)."""
+    """One trajectory with awkward float64 values (full mantissas, tiny, huge, -0.0).
+
+    The tiny and huge ones go in a signal without a unit: a position of 1.8e308 um is
+    refused on reading as implausible (tests/hardening/test_units_io.py).
+    """
     n = 200
     actual = rng.standard_normal(n) * 10.0
-    actual[:4] = [-0.0, 5e-324, 1.7976931348623157e308, 1 / 3]
+    actual[:2] = [-0.0, 1 / 3]
+    extra = rng.standard_normal(n)
+    extra[:4] = [-0.0, 5e-324, 1.7976931348623157e308, 1 / 3]
     return Trajectory(
         DT,
         {
@@ -43,7 +49,7 @@ def traj(rng):
             "desired": np.sin(np.arange(n) * 0.1),
             "true": rng.standard_normal(n),
             "feedforward": rng.standard_normal(n),
-            "extra": rng.standard_normal(n),
+            "extra": extra,
         },
         t0=0.25,
         name="ignored-for-single",
@@ -362,7 +368,7 @@ def test_missing_time_column(tmp_path):
 
 def test_headerless_file_is_explained(tmp_path):
     path = write_text(tmp_path / "a.csv", "0,1\n1,2\n")
-    check_error(path, ["no time_s column", "needs a header row"])
+    check_error(path, ["line 1", "not a header row", "needs a header row", "--columns time_s,actual_um"])
 
 
 def test_required_column_missing(tmp_path):
@@ -533,8 +539,8 @@ def test_not_a_mat_file(tmp_path):
 
 
 def test_unsupported_suffix(tmp_path):
-    path = write_text(tmp_path / "a.txt", "time_s,actual_um\n0,1\n1,2\n")
-    check_error(path, ["'.txt'", ".csv, .mat, .npz"])
+    path = write_text(tmp_path / "a.xlsx", "time_s,actual_um\n0,1\n1,2\n")
+    check_error(path, ["'.xlsx'", ".csv, .txt", ".mat, .npz, .h5, .hdf5"])
 
 
 def test_read_trajectory_wants_exactly_one(tmp_path, trajs):

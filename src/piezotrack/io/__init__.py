@@ -1,4 +1,4 @@
-"""piezotrack.io: trajectory data files (CSV, ``.mat``, ``.npz``) and atomic writes."""
+"""piezotrack.io: trajectory data files (delimited text, ``.mat``, ``.npz``, HDF5) and atomic writes."""
 
 from piezotrack.io.atomic import atomic_write, atomic_write_bytes, atomic_write_text
 from piezotrack.io.files import (
@@ -9,9 +9,11 @@ from piezotrack.io.files import (
     write_trajectories,
     write_trajectory,
 )
+from piezotrack.io.layout import ReadOptions
 
 __all__ = [
     "KNOWN_COLUMNS",
+    "ReadOptions",
     "atomic_write",
     "atomic_write_bytes",
     "atomic_write_text",

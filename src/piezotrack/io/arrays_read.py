@@ -8,12 +8,23 @@ from __future__ import annotations
 
 import logging
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from piezotrack.errors import DataError
-from piezotrack.io.columns import ID_COLUMN, KNOWN_COLUMNS, TIME_COLUMN, Table, check_bare, check_columns, check_sources
+from piezotrack.io.columns import (
+    ID_COLUMN,
+    KNOWN_COLUMNS,
+    TIME_COLUMN,
+    Table,
+    check_bare,
+    check_sources,
+    column_label,
+)
+from piezotrack.io.layout import ReadOptions
+from piezotrack.io.names import resolve_names
 from piezotrack.trajectory import column_name
 
 logger = logging.getLogger(__name__)
@@ -103,8 +114,18 @@ def _as_vector(value: object) -> np.ndarray | None:
     return None
 
 
+def _is_numeric_vector(value: object) -> bool:
+    vec = _as_vector(value)
+    return vec is not None and vec.dtype.kind in "biuf"
+
+
 def table_from_arrays(
-    path: Path, raw: dict[str, np.ndarray], mapping: dict[str, str], required: tuple[str, ...]
+    path: Path,
+    raw: dict[str, np.ndarray],
+    options: ReadOptions,
+    required: tuple[str, ...],
+    *,
+    where: Callable[[int], str] | None = None,
 ) -> Table:
     found = list(raw)
     if not found:
@@ -112,48 +133,74 @@ def table_from_arrays(
             f"{path}: holds no variables; expected vectors named {TIME_COLUMN}, "
             "reference_um, actual_um, ..."
         )
-    check_sources(path, mapping, found)
-    mapped = [mapping.get(name, name) for name in found]
+    check_sources(path, options.mapping, found)
+    values = list(raw.values())
+    names = resolve_names(
+        path,
+        found,
+        options,
+        required,
+        numbers=False,
+        is_text=lambda j: not _is_numeric_vector(values[j]),
+        check_all=False,
+    )
     # Known columns and required ones must be vectors; other variables (a scalar Ts, a
     # matrix of gains) are left out, as are vectors of another length than time_s.
-    wanted = {*KNOWN_COLUMNS, *(column_name(s) for s in required)}
-    check_columns(path, [name for name in mapped if name in wanted], found, required)
-    arrays = dict(zip(mapped, raw.values(), strict=True))
+    wanted = {*KNOWN_COLUMNS, *(column_name(s) for s in required), *dict(names.declared)}
+    arrays = {
+        col: value for col, value in zip(names.columns, values, strict=True) if col is not None
+    }
+    sources = {
+        col: src for col, src in zip(names.columns, found, strict=True) if col is not None
+    }
+    ignored = list(names.ignored)
     n = None
     vectors: dict[str, np.ndarray] = {}
-    for name in [TIME_COLUMN, *(name for name in arrays if name != TIME_COLUMN)]:
+    order = [TIME_COLUMN] if TIME_COLUMN in arrays else []
+    for name in [*order, *(name for name in arrays if name != TIME_COLUMN)]:
         shape = np.shape(arrays[name])
+        label = column_label(sources[name], name)
         vec = _as_vector(arrays[name])
         if vec is not None and name != ID_COLUMN and vec.dtype.kind not in "biuf":
             if name in wanted:
                 raise DataError(
-                    f"{path}: variable {name} is not numeric (dtype {vec.dtype}); "
+                    f"{path}: variable {label} is not numeric (dtype {vec.dtype}); "
                     "store real numbers"
                 )
             vec = None
         if vec is None and name in wanted:
             raise DataError(
-                f"{path}: variable {name} has shape {shape}; expected a vector "
+                f"{path}: variable {label} has shape {shape}; expected a vector "
                 "(1-D, or a row or column) with one value per sample"
             )
-        if n is None:
+        if n is None and vec is not None:
             n = vec.shape[0]
+            first = name
         if vec is None or vec.shape[0] != n:
             if name in wanted:
                 raise DataError(
-                    f"{path}: variables have inconsistent lengths: {TIME_COLUMN} has {n} "
-                    f"samples but {name} has shape {shape}; every variable needs one value "
+                    f"{path}: variables have inconsistent lengths: {first} has {n} "
+                    f"samples but {label} has shape {shape}; every variable needs one value "
                     "per sample time"
                 )
             logger.debug("%s: ignoring variable %s, shape %s", path, name, shape)
+            ignored.append((sources[name], f"ignored (shape {shape}, not a signal vector)"))
             continue
         check_bare(path, name)
         vectors[name] = vec
-    if n == 0:
-        raise DataError(f"{path}: {TIME_COLUMN} is empty; the file holds no samples")
+    if n == 0 or n is None:
+        raise DataError(f"{path}: {TIME_COLUMN if order else 'every signal'} is empty; "
+                        "the file holds no samples")
     ids = _ids_of(path, vectors.pop(ID_COLUMN)) if ID_COLUMN in vectors else None
     columns = {name: vec.astype(np.float64) for name, vec in vectors.items()}
-    return Table(columns, ids, lambda row: f"data row {row + 1}")
+    return Table(
+        columns,
+        ids,
+        where or (lambda row: f"data row {row + 1}"),
+        sources={k: v for k, v in sources.items() if k in columns or k == ID_COLUMN},
+        declared=dict(names.declared),
+        ignored=ignored,
+    )
 
 
 def _ids_of(path: Path, vec: np.ndarray) -> tuple[np.ndarray, list[str]]:

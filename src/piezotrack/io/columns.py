@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from piezotrack.errors import ConfigError, DataError
+from piezotrack.io.units import split_unit_suffix
 from piezotrack.trajectory import SIGNAL_UNITS, column_name
 
 TIME_COLUMN = "time_s"
@@ -24,7 +25,10 @@ ID_COLUMN = "trajectory"
 SIGNAL_OF_COLUMN = {column_name(s): s for s in SIGNAL_UNITS}
 #: Column names with a meaning: time, the known signals, the trajectory id.
 KNOWN_COLUMNS: tuple[str, ...] = (TIME_COLUMN, *SIGNAL_OF_COLUMN, ID_COLUMN)
-READ_SUFFIXES = (".csv", ".mat", ".npz")
+#: Delimited text suffixes (the delimiter is detected or given, see ReadOptions).
+TEXT_SUFFIXES = (".csv", ".txt", ".tsv", ".dat")
+HDF5_SUFFIXES = (".h5", ".hdf5")
+READ_SUFFIXES = (*TEXT_SUFFIXES, ".mat", ".npz", *HDF5_SUFFIXES)
 WRITE_SUFFIXES = (".csv", ".npz")
 
 PathLike = str | os.PathLike
@@ -83,13 +87,14 @@ def check_mapping(mapping: Mapping[str, str] | None) -> dict[str, str]:
     for source, target in mapping.items():
         if not isinstance(source, str) or not isinstance(target, str):
             raise ConfigError(f"column mapping {source!r}: {target!r} must map a str to a str")
-        if target not in KNOWN_COLUMNS:
+        if target not in KNOWN_COLUMNS and split_unit_suffix(target) is None:
             hint = ""
             if target in SIGNAL_UNITS:
                 hint = f" (did you mean {column_name(target)!r}?)"
             raise ConfigError(
                 f"column mapping {source}={target}: {target!r} is not a known column{hint}; "
-                f"known columns: {', '.join(KNOWN_COLUMNS)}"
+                f"known columns: {', '.join(KNOWN_COLUMNS)} (or a signal with another unit "
+                "suffix, such as actual_mm, voltage_mV, time_ms)"
             )
         if target in targets:
             raise ConfigError(
@@ -110,6 +115,18 @@ class Table:
     columns: dict[str, np.ndarray]  # by our column name, float64, time included
     ids: tuple[np.ndarray, list[str]] | None  # codes per row and the name of each code
     where: Callable[[int], str]  # 0-based data row -> "data row k (line l)"
+    sources: dict[str, str] = dataclasses.field(default_factory=dict)  # ours -> file's name
+    declared: dict[str, str] = dataclasses.field(default_factory=dict)  # ours -> unit by suffix
+    ignored: list[tuple[str, str]] = dataclasses.field(default_factory=list)  # (name, why)
+    layout: str = ""  # how the file was read, in words
+    notes: list[str] = dataclasses.field(default_factory=list)  # conversions applied
+
+
+def column_label(source: str, ours: str | None) -> str:
+    """``actual_um``, or ``y (read as actual_um)`` when the file names it otherwise."""
+    if ours is None or source == ours:
+        return source
+    return f"{source} (read as {ours})"
 
 
 
@@ -134,7 +151,12 @@ def listing(names: Iterable[str]) -> str:
 
 
 def check_columns(
-    path: Path, columns: Sequence[str], found: Sequence[str], required: tuple[str, ...]
+    path: Path,
+    columns: Sequence[str],
+    found: Sequence[str],
+    required: tuple[str, ...],
+    *,
+    need_time: bool = True,
 ) -> None:
     """Checks on column names: duplicates, bare signal names, time and required columns."""
     seen: set[str] = set()
@@ -146,16 +168,15 @@ def check_columns(
             )
         seen.add(name)
         check_bare(path, name)
-    if TIME_COLUMN not in seen:
+    if TIME_COLUMN not in seen and need_time:
         hint = ""
         if found and all(is_number(name) for name in found):
             hint = " The first line looks like data: the file needs a header row."
-        elif len(found) == 1 and any(d in found[0] for d in ";\t"):
-            hint = " The header looks delimited by ';' or tabs: use commas."
         raise DataError(
             f"{path}: no {TIME_COLUMN} column (time in seconds); found columns: "
             f"{listing(found)}. Name the time column {TIME_COLUMN} or pass "
-            f"mapping={{'<your name>': '{TIME_COLUMN}'}}.{hint}"
+            f"mapping={{'<your name>': '{TIME_COLUMN}'}} (--map NAME={TIME_COLUMN}); a file "
+            f"without a time column needs its sample rate: --rate HZ (rate_hz=...).{hint}"
         )
     missing = [column_name(s) for s in required if column_name(s) not in seen]
     if missing:

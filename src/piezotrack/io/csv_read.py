@@ -1,77 +1,196 @@
-"""Reading the CSV exchange format into a :class:`~piezotrack.io.columns.Table`.
+"""Reading delimited text (CSV, ``;``, tab, whitespace) into a :class:`~piezotrack.io.columns.Table`.
 
-A fast path through ``np.loadtxt``; where anything is off, a slow row-by-row
-path that names the row, line and column at fault.
+The dialect (delimiter, decimal comma, header row or not) is detected from the
+first rows unless :class:`~piezotrack.io.layout.ReadOptions` gives it. The data
+are parsed in blocks of lines through ``np.loadtxt``; a block that does not
+parse is parsed again field by field, which names the row, line and column at
+fault. So a bad field costs one block of careful parsing, not the whole file,
+and memory stays near the size of the result.
 """
 
 from __future__ import annotations
 
 import csv
-from collections.abc import Sequence
+import logging
+import re
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
 from piezotrack.errors import DataError
-from piezotrack.io.columns import ID_COLUMN, Table, check_columns, check_sources, is_number
+from piezotrack.io.columns import ID_COLUMN, Table, check_sources, column_label, listing
+from piezotrack.io.layout import ReadOptions
+from piezotrack.io.names import resolve_names
+
+logger = logging.getLogger(__name__)
+
+_BLOCK = 65536  # lines parsed per np.loadtxt call
+_SNIFF = 50  # non-blank lines looked at to detect the dialect
+# A decimal number as np.loadtxt reads it. Python's float() also takes '3_0.5' (30.5)
+# and non-ASCII digits, which no lab export means: the careful path refuses them too.
+_NUMBER = re.compile(
+    r"\s*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)\s*", re.IGNORECASE
+)
+_DECIMAL_COMMA = re.compile(r"\s*[+-]?\d+,\d+(?:[eE][+-]?\d+)?\s*")
+_DELIMITER_NAMES = {",": "','", ";": "';'", "\t": "tab", " ": "whitespace"}
 
 
-def _nonblank(row: Sequence[str]) -> bool:
-    return any(field.strip() for field in row)
+def strict_float(text: str, decimal: str = ".") -> float:
+    """A decimal number, or ValueError; no underscores, no non-ASCII digits.
+
+    >>> strict_float("-2e-3"), strict_float("1,5", ",")
+    (-0.002, 1.5)
+    >>> strict_float("3_0.5")
+    Traceback (most recent call last):
+    ...
+    ValueError: '3_0.5' is not a decimal number
+    """
+    s = text.replace(",", ".") if decimal == "," else text
+    if not _NUMBER.fullmatch(s):
+        raise ValueError(f"{text!r} is not a decimal number")
+    return float(s)
+
+
+def is_strict_number(text: str, decimal: str = ".") -> bool:
+    try:
+        strict_float(text, decimal)
+    except ValueError:
+        return False
+    return True
 
 
 def _open_text(path: Path):
     return open(path, newline="", encoding="utf-8-sig")  # noqa: SIM115
 
 
-def read_csv(path: Path, mapping: dict[str, str], required: tuple[str, ...]) -> Table:
+def _lines(handle) -> Iterator[tuple[int, str]]:
+    """(line number from 1, text) of the non-blank lines."""
+    for number, line in enumerate(handle, 1):
+        if line.strip():
+            yield number, line.rstrip("\r\n")
+
+
+def _split(line: str, delimiter: str) -> list[str]:
+    if delimiter == " ":
+        return line.split()
+    return next(csv.reader([line], delimiter=delimiter))
+
+
+def _detect_delimiter(lines: list[str]) -> str:
+    """Tab, ';' or ',' if it splits the sampled lines into a constant number (> 1) of
+    fields, in that order; else whitespace if that does; else the one that splits the
+    first line into the most fields (the row checks then explain)."""
+    for cand in ("\t", ";", ","):
+        counts = {len(_split(line, cand)) for line in lines}
+        if len(counts) == 1 and counts.pop() > 1:
+            return cand
+    counts = {len(line.split()) for line in lines}
+    if len(counts) == 1 and counts.pop() > 1:
+        return " "
+    return max(("\t", ";", ","), key=lambda c: len(_split(lines[0], c)))
+
+
+def read_csv(path: Path, options: ReadOptions, required: tuple[str, ...]) -> Table:
     try:
-        return _read_csv_text(path, mapping, required)
+        return _read_csv_text(path, options, required)
     except UnicodeDecodeError as exc:
-        raise DataError(f"{path}: is not UTF-8 text ({exc}); save the CSV as UTF-8") from None
+        raise DataError(f"{path}: is not UTF-8 text ({exc}); save the file as UTF-8") from None
 
 
-def _read_csv_text(path: Path, mapping: dict[str, str], required: tuple[str, ...]) -> Table:
-    header: list[str] | None = None
+def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) -> Table:
     with _open_text(path) as handle:
-        reader = csv.reader(handle)
-        for row in reader:
-            if _nonblank(row):
-                header = row
+        sample = []
+        for item in _lines(handle):
+            sample.append(item)
+            if len(sample) == _SNIFF:
                 break
-        header_line = reader.line_num
-        has_data = any(_nonblank(row) for row in reader)
-    if header is None:
+    if not sample:
         raise DataError(
             f"{path}: the file is empty; expected a header row such as "
             "'time_s,reference_um,actual_um' and one row per sample"
         )
-    found = [name.strip() for name in header]
+    delimiter = options.delimiter or _detect_delimiter([line for _, line in sample])
+    first_line, first = sample[0]
+    first_fields = [f.strip() for f in _split(first, delimiter)]
+    data_sample = [_split(line, delimiter) for _, line in sample[1:]]
+    decimal = options.decimal
+    if decimal is None:
+        rows = data_sample + [first_fields]
+        looks = delimiter != "," and any(
+            _DECIMAL_COMMA.fullmatch(f) for row in rows for f in row
+        )
+        decimal = "," if looks else "."
+    headerless = all(is_strict_number(f, decimal) for f in first_fields)
+    if headerless and options.columns is None:
+        raise DataError(
+            f"{path}: line {first_line} ({first[:60]!r}) is data, not a header row; the "
+            f"file needs a header row naming its columns, such as time_s,actual_um, or pass "
+            f"the names of its {len(first_fields)} columns in order with --columns "
+            f"(columns=... in ReadOptions), e.g. --columns "
+            f"{','.join(_example_columns(len(first_fields)))}"
+        )
+    if options.columns is not None and len(options.columns) != len(first_fields):
+        raise DataError(
+            f"{path}: line {first_line} has {len(first_fields)} fields (delimiter "
+            f"{_DELIMITER_NAMES[delimiter]}) but --columns names {len(options.columns)} "
+            f"({','.join(options.columns)}); name every column, in order"
+        )
+    found = list(options.columns) if options.columns is not None else first_fields
+    ignored_numbers = {k for k in options.ignore if isinstance(k, int)}
+    for k in sorted(ignored_numbers):
+        if k > len(found):
+            raise DataError(
+                f"{path}: ignore names column {k} but the file has {len(found)} columns "
+                f"({listing(found)})"
+            )
     for k, name in enumerate(found, 1):
         if not name:
+            if k in ignored_numbers:
+                found[k - 1] = f"column {k}"
+                continue
             raise DataError(
-                f"{path}: header (line {header_line}) column {k} has no name; "
-                "every column needs a name such as time_s"
+                f"{path}: header (line {first_line}) column {k} has no name; every column "
+                f"needs a name such as time_s: skip it with --ignore {k}, or name all "
+                "columns with --columns"
             )
-    check_sources(path, mapping, found)
-    names = [mapping.get(name, name) for name in found]
-    check_columns(path, names, found, required)
-    if not has_data:
+    check_sources(path, options.mapping, found)
+    header_line = 0 if headerless else first_line
+    data_rows = sample[1:] if not headerless else sample
+    if not data_rows:
+        if len(sample) == _SNIFF:
+            data_rows = []  # cannot happen: the sample holds more than the header
         raise DataError(
             f"{path}: has a header row but no data rows; expected one row per sample "
             f"under the header {','.join(found)}"
         )
-    id_index = names.index(ID_COLUMN) if ID_COLUMN in names else None
-    parsed = _csv_fast(path, header_line, len(names), id_index)
-    if parsed is None:
-        parsed = _csv_slow(path, header_line, names)
-    matrix, id_names, where = parsed
-    if where is None:
-
-        def where(row: int) -> str:
-            return f"data row {row + 1} (line {_csv_line_of(path, header_line, row)})"
-
-    columns = {name: matrix[:, j] for j, name in enumerate(names) if j != id_index}
+    first_data = _split(data_rows[0][1], delimiter)
+    names = resolve_names(
+        path,
+        found,
+        options,
+        required,
+        numbers=True,
+        is_text=lambda j: j < len(first_data) and not is_strict_number(first_data[j], decimal),
+    )
+    layout = (
+        f"delimited text: delimiter {_DELIMITER_NAMES[delimiter]}, decimal "
+        f"{'comma' if decimal == ',' else 'point'}, "
+        + (f"header row at line {header_line}" if header_line else "no header row (--columns)")
+    )
+    matrix, id_names, lines = _parse(path, header_line, delimiter, decimal, names, found)
+    where = _where(lines)
+    sources = {}
+    columns = {}
+    id_index = None
+    for j, col in enumerate(names.columns):
+        if col is None:
+            continue
+        sources[col] = found[j]
+        if col == ID_COLUMN:
+            id_index = j
+        else:
+            columns[col] = np.ascontiguousarray(matrix[:, j])
     ids = None
     if id_index is not None:
         ids = (matrix[:, id_index].astype(np.int64), id_names)
@@ -82,85 +201,113 @@ def _read_csv_text(path: Path, mapping: dict[str, str], required: tuple[str, ...
                     f"{path}: column {ID_COLUMN}, {where(row)}: the trajectory id is empty; "
                     "give every row the id of its trajectory"
                 )
-    return Table(columns, ids, where)
+    return Table(
+        columns,
+        ids,
+        where,
+        sources=sources,
+        declared=dict(names.declared),
+        ignored=list(names.ignored),
+        layout=layout,
+    )
 
 
-def _csv_fast(path: Path, header_line: int, width: int, id_index: int | None):
-    """Parse with ``np.loadtxt``; None where anything is off (the slow path then explains)."""
+def _example_columns(width: int) -> list[str]:
+    known = {1: ["actual_um"], 2: ["time_s", "actual_um"], 3: ["time_s", "reference_um", "actual_um"],
+             4: ["time_s", "reference_um", "actual_um", "voltage_V"]}
+    if width in known:
+        return known[width]
+    return ["index", *known[4], *(f"col{k}" for k in range(6, width + 1))][:width]
+
+
+def _where(lines: np.ndarray):
+    def where(row: int) -> str:
+        return f"data row {row + 1} (line {int(lines[row])})"
+
+    return where
+
+
+def _parse(path: Path, header_line: int, delimiter: str, decimal: str, names, found):
+    """All data rows: (matrix of shape (rows, columns), id names, line of each row)."""
+    width = len(found)
     codes: dict[str, int] = {}
+    cols = names.columns
+    id_index = cols.index(ID_COLUMN) if ID_COLUMN in cols else None
+    dummy = [j for j, col in enumerate(cols) if col is None]
 
     def code_of(text: str) -> float:
-        return float(codes.setdefault(text.strip(), len(codes)))
+        key = text.strip()
+        if len(key) >= 2 and key[0] == key[-1] == '"':
+            key = key[1:-1]
+        return float(codes.setdefault(key, len(codes)))
 
-    try:
-        matrix = np.loadtxt(
-            path,
-            delimiter=",",
-            comments=None,
-            quotechar='"',
-            skiprows=header_line,
-            ndmin=2,
-            dtype=np.float64,
-            encoding="utf-8",
-            converters=None if id_index is None else {id_index: code_of},
-        )
-    except ValueError:
-        return None
-    if matrix.ndim != 2 or matrix.shape[1] != width or matrix.shape[0] == 0:
-        return None
-    return matrix, list(codes), None
-
-
-def _csv_slow(path: Path, header_line: int, names: list[str]):
-    """Parse with the csv module, raising a DataError at the first bad field."""
-    rows: list[list[str]] = []
-    lines: list[int] = []
+    converters: dict[int, object] = {j: (lambda s: 0.0) for j in dummy}
+    if id_index is not None:
+        converters[id_index] = code_of
+    replace = decimal == "," and id_index is None
+    if decimal == "," and id_index is not None:
+        for j in range(width):
+            if j not in converters:
+                converters[j] = lambda s: strict_float(s, ",")
+    blocks: list[np.ndarray] = []
+    line_blocks: list[np.ndarray] = []
     with _open_text(path) as handle:
-        reader = csv.reader(handle)
-        for row in reader:
-            if reader.line_num > header_line and _nonblank(row):
-                rows.append(row)
-                lines.append(reader.line_num)
-
-    def where(row: int) -> str:
-        return f"data row {row + 1} (line {lines[row]})"
-
-    for k, row in enumerate(rows):
-        if len(row) != len(names):
-            raise DataError(
-                f"{path}: {where(k)} has {len(row)} fields but the header has {len(names)} "
-                f"columns ({','.join(names)}); every row needs one value per column"
-            )
-    matrix = np.empty((len(rows), len(names)))
-    codes: dict[str, int] = {}
-    failed = False
-    for j, name in enumerate(names):
-        if name == ID_COLUMN:
-            matrix[:, j] = [codes.setdefault(row[j].strip(), len(codes)) for row in rows]
-            continue
-        try:
-            matrix[:, j] = np.fromiter((float(row[j]) for row in rows), float, len(rows))
-        except ValueError:
-            failed = True
-    numeric = [j for j, name in enumerate(names) if name != ID_COLUMN]
-    for k, row in enumerate(rows if failed else ()):  # the first row with a non-number
-        for j in numeric:
-            if not is_number(row[j]):
-                raise DataError(
-                    f"{path}: column {names[j]}, {where(k)}: {row[j]!r} is not a number; "
-                    "numeric columns need decimal numbers such as 1.5 or -2e-3"
+        rows = ((n, text) for n, text in _lines(handle) if n > header_line)
+        while True:
+            block = [item for _, item in zip(range(_BLOCK), rows, strict=False)]
+            if not block:
+                break
+            numbers = np.fromiter((n for n, _ in block), np.int64, len(block))
+            texts = [t.replace(",", ".") if replace else t for _, t in block]
+            try:
+                matrix = np.loadtxt(
+                    texts,
+                    delimiter=None if delimiter == " " else delimiter,
+                    comments=None,
+                    quotechar=None if delimiter == " " else '"',
+                    ndmin=2,
+                    dtype=np.float64,
+                    converters=converters or None,
                 )
-    return matrix, list(codes), where
+                if matrix.shape[1] != width:
+                    raise ValueError("width")
+            except ValueError:
+                offset = sum(len(b) for b in blocks)
+                matrix = _careful(path, block, offset, delimiter, decimal, cols, found, codes)
+            blocks.append(matrix)
+            line_blocks.append(numbers)
+    matrix = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
+    return matrix, list(codes), np.concatenate(line_blocks)
 
 
-def _csv_line_of(path: Path, header_line: int, row: int) -> int:
-    """Line number (from 1, header included) of the 0-based data row ``row``."""
-    count = -1
-    with _open_text(path) as handle:
-        reader = csv.reader(handle)
-        for fields in reader:
-            if reader.line_num > header_line and _nonblank(fields):
-                count += 1
-                if count == row:
-                    return reader.line_num
-    return -1
+def _careful(path, block, offset, delimiter, decimal, cols, found, codes) -> np.ndarray:
+    """Parse a block (data rows ``offset`` on) field by field; DataError at the first bad one."""
+    width = len(found)
+    matrix = np.zeros((len(block), width))
+    reader = (
+        (line.split() for _, line in block)
+        if delimiter == " "
+        else csv.reader((line for _, line in block), delimiter=delimiter)
+    )
+    numeric = [j for j, col in enumerate(cols) if col is not None and col != ID_COLUMN]
+    id_index = cols.index(ID_COLUMN) if ID_COLUMN in cols else None
+    for k, fields in enumerate(reader):
+        where = f"data row {offset + k + 1} (line {block[k][0]})"
+        if len(fields) != width:
+            raise DataError(
+                f"{path}: {where} has {len(fields)} fields but the header has {width} "
+                f"columns ({','.join(found)}); every row needs one value per column"
+            )
+        for j in numeric:
+            try:
+                matrix[k, j] = strict_float(fields[j], decimal)
+            except ValueError:
+                raise DataError(
+                    f"{path}: column {column_label(found[j], cols[j])}, {where}: "
+                    f"{fields[j]!r} is not a number; numeric "
+                    "columns need decimal numbers such as "
+                    + ("1,5 or -2e-3" if decimal == "," else "1.5 or -2e-3")
+                ) from None
+        if id_index is not None:
+            matrix[k, id_index] = codes.setdefault(fields[id_index].strip(), len(codes))
+    return matrix

@@ -36,24 +36,31 @@ from piezotrack.errors import ConfigError, DataError
 from piezotrack.io.arrays_read import read_mat, read_npz, table_from_arrays
 from piezotrack.io.atomic import atomic_write
 from piezotrack.io.columns import (
+    HDF5_SUFFIXES,
     ID_COLUMN,
     KNOWN_COLUMNS,
     READ_SUFFIXES,
     SIGNAL_OF_COLUMN,
+    TEXT_SUFFIXES,
     TIME_COLUMN,
     WRITE_SUFFIXES,
     PathLike,
     Table,
     check_mapping,
     check_required,
+    column_label,
     is_real,
     listing,
     parse_mapping,
 )
+from piezotrack.io.convert import convert
 from piezotrack.io.csv_read import read_csv
+from piezotrack.io.hdf5_read import read_hdf5
+from piezotrack.io.layout import ReadOptions
 from piezotrack.trajectory import Trajectory, column_name
 
 __all__ = [
+    "ReadOptions",
     "ID_COLUMN",
     "KNOWN_COLUMNS",
     "READ_SUFFIXES",
@@ -82,37 +89,45 @@ def read_trajectories(
     expected_rate_hz: float | None = None,
     rate_tol: float = 1e-3,
     required: Sequence[str] = (),
+    options: ReadOptions | None = None,
 ) -> list[Trajectory]:
-    """Read the trajectories in a ``.csv``, ``.mat`` or ``.npz`` file.
+    """Read the trajectories in a delimited text, ``.mat``, ``.npz`` or HDF5 file.
 
     Parameters
     ----------
     path : str or path-like
-        The file; its suffix picks the format.
+        The file; its suffix picks the format: ``.csv``, ``.txt``, ``.tsv``, ``.dat``
+        (delimited text), ``.mat``, ``.npz``, ``.h5``, ``.hdf5``.
     mapping : mapping of str to str, optional
         From the file's column (variable) names to the known columns, e.g.
-        ``{"t": "time_s", "y_meas": "actual_um"}``; see :func:`parse_mapping`.
+        ``{"t": "time_s", "y_meas": "actual_um"}``; see :func:`parse_mapping`. The same
+        as ``options.mapping`` (give one of them).
     expected_rate_hz : float, optional
         The sample rate the data must have, Hz (within ``rate_tol``, relative).
     rate_tol : float
         Relative tolerance on each time step against the median step, and on
-        the sample rate against ``expected_rate_hz``.
+        the sample rate against ``expected_rate_hz`` and ``options.rate_hz``.
     required : sequence of str
         Signals that must be present, e.g. ``("reference", "actual")``.
+    options : ReadOptions, optional
+        How to read a file in another layout: names of a headerless file's columns,
+        columns to ignore, delimiter, decimal comma, time unit or sample rate, units
+        (converted to µm and V on reading); see :class:`~piezotrack.io.ReadOptions`.
 
     Returns
     -------
     list of Trajectory
         In file order. Each has ``dt`` (s) from the time column (its mean step),
         ``t0`` (s) its first time, and ``name`` its id, or the file stem when the
-        file has no ``trajectory`` column.
+        file has no ``trajectory`` column (an HDF5 group names its trajectory).
 
     Raises
     ------
     DataError
-        The file is malformed, misses a required column, or has the wrong rate.
+        The file is missing or malformed, misses a required column, has the wrong
+        rate, or values in an implausible unit.
     ConfigError
-        A bad ``mapping``, ``rate_tol``, ``expected_rate_hz`` or ``required``.
+        A bad ``mapping``, ``rate_tol``, ``expected_rate_hz``, ``required`` or option.
 
     Examples
     --------
@@ -122,9 +137,17 @@ def read_trajectories(
     >>> tr, = read_trajectories(p, mapping={"t": "time_s", "y": "actual_um"})
     >>> tr.name, tr.rate_hz, tr["actual"].tolist()
     ('run', 1000.0, [1.5, 2.5, 3.5])
+
+    A headerless export with an index column, time in ms and positions in mm:
+
+    >>> _ = p.write_text("1;0;0,0015\\n2;0,2;0,0025\\n3;0,4;0,0035\\n")
+    >>> opts = ReadOptions(columns="index,time_s,actual_um", ignore="index",
+    ...                    time_unit="ms", units={"actual": "mm"})
+    >>> tr, = read_trajectories(p, options=opts)
+    >>> tr.rate_hz, tr["actual"].round(9).tolist()
+    (5000.0, [1.5, 2.5, 3.5])
     """
     path = Path(path)
-    mapping = check_mapping(mapping)
     required = check_required(required)
     if not (is_real(rate_tol) and 0 <= rate_tol < 1):
         raise ConfigError(f"rate_tol must be a relative tolerance in [0, 1), got {rate_tol!r}")
@@ -132,23 +155,49 @@ def read_trajectories(
         raise ConfigError(
             f"expected_rate_hz must be a positive sample rate in Hz, got {expected_rate_hz!r}"
         )
+    if options is not None and not isinstance(options, ReadOptions):
+        raise ConfigError(f"options must be a ReadOptions, got {type(options).__name__}")
+    options = (options or ReadOptions()).with_mapping(check_mapping(mapping))
+    table = read_table(path, options, required)
+    return split_table(path, table, expected_rate_hz, rate_tol, options.rate_hz)
+
+
+def read_table(path: Path, options: ReadOptions, required: tuple[str, ...]) -> Table:
+    """The columns of a file, named, converted to s, µm and V, before the value checks."""
     suffix = path.suffix.lower()
+    if path.is_dir():
+        raise DataError(
+            f"{path}: is a folder, not a data file; give a file "
+            f"({', '.join(READ_SUFFIXES)})"
+        )
     if suffix not in READ_SUFFIXES:
         raise DataError(
             f"{path}: unsupported file type {path.suffix or '(no suffix)'!r}; "
             f"accepted: {', '.join(READ_SUFFIXES)}"
         )
-    if path.stat().st_size == 0:
+    if not path.exists():
+        raise DataError(f"{path}: no such file")
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise DataError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    if size == 0:
         raise DataError(
             f"{path}: the file is empty; expected a header row such as "
             "'time_s,reference_um,actual_um' and one row per sample"
         )
-    if suffix == ".csv":
-        table = read_csv(path, mapping, required)
-    else:
-        raw = read_mat(path) if suffix == ".mat" else read_npz(path)
-        table = table_from_arrays(path, raw, mapping, required)
-    return _split(path, table, expected_rate_hz, rate_tol)
+    try:
+        if suffix in TEXT_SUFFIXES:
+            table = read_csv(path, options, required)
+        elif suffix in HDF5_SUFFIXES:
+            table = read_hdf5(path, options, required)
+        else:
+            raw = read_mat(path) if suffix == ".mat" else read_npz(path)
+            table = table_from_arrays(path, raw, options, required)
+            table.layout = "MATLAB file" if suffix == ".mat" else "NumPy .npz archive"
+    except PermissionError as exc:
+        raise DataError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    return convert(path, table, options)
 
 
 def read_trajectory(
@@ -158,6 +207,7 @@ def read_trajectory(
     expected_rate_hz: float | None = None,
     rate_tol: float = 1e-3,
     required: Sequence[str] = (),
+    options: ReadOptions | None = None,
 ) -> Trajectory:
     """Read a file that holds exactly one trajectory; see :func:`read_trajectories`.
 
@@ -172,6 +222,7 @@ def read_trajectory(
         expected_rate_hz=expected_rate_hz,
         rate_tol=rate_tol,
         required=required,
+        options=options,
     )
     if len(found) != 1:
         names = ", ".join(repr(tr.name) for tr in found[:5]) + (", ..." if len(found) > 5 else "")
@@ -182,11 +233,18 @@ def read_trajectory(
     return found[0]
 
 
-
-def _split(
-    path: Path, table: Table, expected_rate_hz: float | None, rate_tol: float
+def split_table(
+    path: Path,
+    table: Table,
+    expected_rate_hz: float | None,
+    rate_tol: float,
+    rate_hz: float | None = None,
 ) -> list[Trajectory]:
-    """Value checks, then one Trajectory per run of ids."""
+    """Value checks, then one Trajectory per run of ids.
+
+    ``rate_hz`` is the sample rate the reader was told (``--rate``); a time column
+    must agree with it.
+    """
     columns, where = table.columns, table.where
     if len(columns) == 1:
         raise DataError(
@@ -202,7 +260,8 @@ def _split(
     if first_bad is not None:
         name, row = first_bad
         raise DataError(
-            f"{path}: column {name}, {where(row)}: value {float(columns[name][row])!r} is not "
+            f"{path}: column {_label(table, name)}, {where(row)}: value "
+            f"{float(columns[name][row])!r} is not "
             "finite; every value must be a finite number (no NaN or inf)"
         )
     time = columns[TIME_COLUMN]
@@ -253,6 +312,18 @@ def _split(
                 "data onto a uniform grid"
             )
         dt = float(t[-1] - t[0]) / (b - a - 1)
+        if rate_hz is not None and abs(1 / dt - rate_hz) > rate_tol * rate_hz:
+            ratio = rate_hz * dt
+            hint = ""
+            for unit, factor in (("ms", 1e-3), ("us", 1e-6)):
+                if abs(ratio * factor - 1) < 0.01:
+                    hint = f", or read the time column in {unit} (--time-unit {unit})"
+            raise DataError(
+                f"{path}: column {_label(table, TIME_COLUMN)}{label}: the time column gives "
+                f"{1 / dt:.9g} Hz (dt = {dt:.6g} s) but the sample rate given (--rate) is "
+                f"{rate_hz:.9g} Hz (relative tolerance {rate_tol:g}); they must agree: drop "
+                f"--rate to use the time column{hint}"
+            )
         if expected_rate_hz is not None and abs(1 / dt - expected_rate_hz) > (
             rate_tol * expected_rate_hz
         ):
@@ -269,6 +340,10 @@ def _split(
         }
         out.append(Trajectory(dt, signals, t0=float(t[0]), name=name))
     return out
+
+
+def _label(table: Table, col: str) -> str:
+    return column_label(table.sources.get(col, col), col)
 
 
 # --------------------------------------------------------------------------- writing

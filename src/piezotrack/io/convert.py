@@ -1,0 +1,89 @@
+"""Units and time axis of a :class:`~piezotrack.io.columns.Table`, from its :class:`ReadOptions`.
+
+After a format reader has named the columns, :func:`convert` scales time to
+seconds (``time_unit``, or a ``time_ms`` name), builds the time axis from
+``rate_hz`` when the file has none, converts positions to µm and voltages to V
+(``units``, or names such as ``actual_mm``), and refuses values whose size no
+piezo stage produces (:func:`piezotrack.io.units.check_plausible`).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from piezotrack.errors import DataError
+from piezotrack.io.columns import SIGNAL_OF_COLUMN, TIME_COLUMN, Table
+from piezotrack.io.layout import ReadOptions
+from piezotrack.io.units import check_plausible, time_factor, unit_factor
+from piezotrack.trajectory import SIGNAL_UNITS, column_name
+
+logger = logging.getLogger(__name__)
+
+
+def convert(path: Path, table: Table, options: ReadOptions) -> Table:
+    """Scale ``table`` in place to s, µm and V, and check plausibility; returns it."""
+    columns = table.columns
+    if TIME_COLUMN in columns:
+        declared = table.declared.get(TIME_COLUMN)
+        explicit = options.time_unit
+        source = table.sources.get(TIME_COLUMN, TIME_COLUMN)
+        if explicit and declared and explicit != declared:
+            raise DataError(
+                f"{path}: column {source} says its time is in {declared} but the time unit "
+                f"given is {explicit} (--time-unit); drop one or make them agree"
+            )
+        unit = explicit or declared or "s"
+        if unit != "s":
+            columns[TIME_COLUMN] = columns[TIME_COLUMN] * time_factor(unit)
+            table.notes.append(f"time: column {source} in {unit}, converted to s")
+    else:
+        rate = options.rate_hz
+        if rate is None:  # resolve_names refuses this earlier; kept as a guard
+            raise DataError(f"{path}: no {TIME_COLUMN} column and no sample rate (--rate HZ)")
+        if options.time_unit is not None:
+            raise DataError(
+                f"{path}: a time unit ({options.time_unit}, --time-unit) is given but the "
+                "file has no time column; give --rate HZ alone"
+            )
+        n = next(iter(columns.values())).shape[0] if columns else 0
+        if table.ids is None:
+            index = np.arange(n, dtype=np.float64)
+        else:
+            codes = table.ids[0]
+            starts = np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]])
+            lengths = np.diff(np.r_[starts, n])
+            index = np.arange(n) - np.repeat(starts, lengths)
+            index = index.astype(np.float64)
+        columns[TIME_COLUMN] = index / float(rate)
+        table.notes.append(f"time: no time column; {rate:g} Hz from --rate, from 0 s")
+    for col in list(columns):
+        if col == TIME_COLUMN:
+            continue
+        signal = SIGNAL_OF_COLUMN.get(col, col)
+        native = SIGNAL_UNITS.get(signal)
+        explicit = options.units.get(signal)
+        declared = table.declared.get(col)
+        source = table.sources.get(col, col)
+        if explicit and declared and explicit != declared:
+            raise DataError(
+                f"{path}: column {source} says {signal} is in {declared} but the units "
+                f"give {signal}={explicit} (--units); drop one or make them agree"
+            )
+        unit = explicit or declared or native
+        if unit is None:
+            continue  # a signal piezotrack knows no unit of: read as it is
+        factor = unit_factor(signal, unit)
+        if factor != 1.0:
+            columns[col] = columns[col] * factor
+            table.notes.append(
+                f"{signal}: column {source} in {unit}, converted to {native} (x{factor:g})"
+            )
+        check_plausible(path, col, source, signal, unit, columns[col], table.where)
+    for signal in options.units:
+        if column_name(signal) not in columns:
+            logger.debug("%s: units given for %s, which the file does not have", path, signal)
+    return table
+

@@ -1,0 +1,163 @@
+"""Reading HDF5 files (``.h5``, ``.hdf5``) into a :class:`~piezotrack.io.columns.Table`.
+
+Three layouts:
+
+* datasets at the root, named like CSV columns (``time_s``, ``actual_um``, ...),
+  read like an ``.npz`` file;
+* top-level groups that each hold one trajectory's datasets, with the same names
+  in every group: one trajectory per group, named by the group;
+* datasets anywhere, addressed by their paths in the mapping
+  (``{"/run1/t": "time_s", "/run1/y": "actual_um"}``): only those are read.
+
+Datasets are vectors: 1-D, or of shape (n, 1) or (1, n).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from piezotrack.errors import DataError
+from piezotrack.io.arrays_read import table_from_arrays
+from piezotrack.io.columns import ID_COLUMN, Table, listing
+from piezotrack.io.layout import ReadOptions
+
+
+def _datasets(handle) -> list[str]:
+    import h5py
+
+    out: list[str] = []
+
+    def visit(name: str, obj: object) -> None:
+        if isinstance(obj, h5py.Dataset):
+            out.append("/" + name)
+
+    handle.visititems(visit)
+    return out
+
+
+def read_hdf5(path: Path, options: ReadOptions, required: tuple[str, ...]) -> Table:
+    import h5py
+
+    try:
+        handle = h5py.File(path, "r")
+    except OSError as exc:
+        raise DataError(
+            f"{path}: cannot be read as an HDF5 file ({exc}); write it with h5py, MATLAB's "
+            "h5write or HDFView, or export a CSV"
+        ) from None
+    with handle:
+        paths = [key for key in options.mapping if key.startswith("/")]
+        if paths:
+            return _by_paths(path, handle, options, required)
+        items = list(handle.items())
+        datasets = {k: v for k, v in items if isinstance(v, h5py.Dataset)}
+        groups = {k: v for k, v in items if isinstance(v, h5py.Group)}
+        if datasets:
+            table = table_from_arrays(
+                path, {k: v[()] for k, v in datasets.items()}, options, required
+            )
+            table.ignored.extend(
+                (f"/{g}", "ignored (a group; the root datasets are read)") for g in groups
+            )
+            table.layout = "HDF5: datasets at the root"
+            return table
+        if not groups:
+            raise DataError(
+                f"{path}: holds no datasets; expected vectors named time_s, reference_um, "
+                "actual_um, ... at the root or in one group per trajectory"
+            )
+        return _by_groups(path, groups, options, required)
+
+
+def _by_paths(path: Path, handle, options: ReadOptions, required: tuple[str, ...]) -> Table:
+    import h5py
+
+    plain = [key for key in options.mapping if not key.startswith("/")]
+    if plain:
+        raise DataError(
+            f"{path}: the mapping gives dataset paths and plain names "
+            f"({', '.join(plain)}); with paths, give every dataset by its path, e.g. "
+            "/run1/t=time_s,/run1/y=actual_um"
+        )
+    raw: dict[str, np.ndarray] = {}
+    for key in options.mapping:
+        obj = handle.get(key)
+        if obj is None:
+            raise DataError(
+                f"{path}: dataset {key} (named in the mapping) is not in the file; "
+                f"datasets found: {listing(_datasets(handle))}"
+            )
+        if not isinstance(obj, h5py.Dataset):
+            raise DataError(
+                f"{path}: {key} (named in the mapping) is a group, not a dataset; "
+                f"datasets found: {listing(_datasets(handle))}"
+            )
+        raw[key] = obj[()]
+    table = table_from_arrays(path, raw, options, required)
+    table.layout = "HDF5: datasets by path (--map)"
+    return table
+
+
+def _by_groups(path: Path, groups: dict, options: ReadOptions, required: tuple[str, ...]):
+    import h5py
+
+    tables: list[Table] = []
+    names: list[str] = []
+    first_names: list[str] | None = None
+    for name, group in groups.items():
+        inner = {k: v for k, v in group.items() if isinstance(v, h5py.Dataset)}
+        if not inner:
+            raise DataError(
+                f"{path}: group /{name} holds no datasets; with one group per trajectory "
+                "each group holds that trajectory's vectors (time_s, actual_um, ...); or "
+                "address datasets by path: --map /group/t=time_s,..."
+            )
+        keys = sorted(inner)
+        if first_names is None:
+            first_names, first_group = keys, name
+        elif keys != first_names:
+            only_here = sorted(set(keys) - set(first_names))
+            only_there = sorted(set(first_names) - set(keys))
+            raise DataError(
+                f"{path}: group /{name} holds datasets {listing(keys)} but group "
+                f"/{first_group} holds {listing(first_names)} (only in /{name}: "
+                f"{listing(only_here)}; only in /{first_group}: {listing(only_there)}); "
+                "every trajectory group needs the same datasets"
+            )
+
+        def where(row: int, group_name: str = name) -> str:
+            return f"group /{group_name}, data row {row + 1}"
+
+        table = table_from_arrays(
+            path, {k: v[()] for k, v in inner.items()}, options, required, where=where
+        )
+        if table.ids is not None:
+            raise DataError(
+                f"{path}: group /{name} has a {ID_COLUMN} dataset; with one group per "
+                "trajectory the group names the trajectory, so leave it out (or --ignore it)"
+            )
+        tables.append(table)
+        names.append(name)
+    lengths = [next(iter(t.columns.values())).shape[0] for t in tables]
+    starts = np.cumsum([0, *lengths])
+    columns = {
+        col: np.concatenate([t.columns[col] for t in tables]) for col in tables[0].columns
+    }
+    codes = np.repeat(np.arange(len(tables)), lengths)
+
+    def where_all(row: int) -> str:
+        k = int(np.searchsorted(starts, row, side="right")) - 1
+        return tables[k].where(row - int(starts[k]))
+
+    first = tables[0]
+    return Table(
+        columns,
+        (codes, names),
+        where_all,
+        sources=first.sources,
+        declared=first.declared,
+        ignored=first.ignored,
+        layout=f"HDF5: one trajectory per group ({len(tables)} groups)",
+    )
