@@ -22,6 +22,7 @@ COMMAND_MODULES = [
     "piezotrack.cli.simulate_cmd",
     "piezotrack.cli.excite_cmd",
     "piezotrack.cli.evaluate_cmd",
+    "piezotrack.cli.inspect_cmd",
     "piezotrack.cli.feasibility_cmd",
     "piezotrack.cli.train_cmd",
     "piezotrack.cli.compensate_cmd",
@@ -39,7 +40,16 @@ trajectory), MATLAB .mat or .npz. Run 'piezotrack COMMAND --help' for details.
 """
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _only_module(argv: list[str] | None) -> list[str] | None:
+    """The one command module ``argv`` runs, so only it is imported (``inspect`` then
+    starts without torch); None when the arguments name no known command."""
+    args = sys.argv[1:] if argv is None else argv
+    first = next((a for a in args if not a.startswith("-")), None)
+    name = f"piezotrack.cli.{first}_cmd" if first else None
+    return [name] if name in COMMAND_MODULES else None
+
+
+def build_parser(modules: list[str] | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="piezotrack",
         description="Learned trajectory tracking control (Closed-LSTM) for closed-loop "
@@ -50,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"piezotrack {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
+    for name in modules or COMMAND_MODULES:
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as exc:
@@ -62,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    parser = build_parser(_only_module(argv))
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,

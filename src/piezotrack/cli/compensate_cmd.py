@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from piezotrack.cli.options import add_map_option
+from piezotrack.cli.options import add_read_options, read_options
 from piezotrack.io import read_trajectories, write_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import load_model
@@ -37,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--allow-extrapolation", action="store_true", help="compensate outside the training envelope (with a warning)"
     )
-    add_map_option(p)
+    add_read_options(p)
     p.set_defaults(func=run)
 
 
@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     estimator = ClosedLSTM.from_model(model)
     desired = read_trajectories(
         args.desired,
-        mapping=args.map,
+        options=read_options(args),
         required=("desired",),
         expected_rate_hz=1.0 / model.loop_dt,
     )

@@ -14,9 +14,9 @@ import math
 import os
 from pathlib import Path
 
-from piezotrack.cli.options import HelpFormatter, non_negative_float
+from piezotrack.cli.options import HelpFormatter, add_read_options, non_negative_float, read_options
 from piezotrack.errors import DataError
-from piezotrack.io import read_trajectories
+from piezotrack.io import ReadOptions, read_trajectories
 from piezotrack.metrics import TrackingErrors, tracking_errors
 from piezotrack.trajectory import Trajectory, column_name
 
@@ -86,6 +86,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--json", action="store_true",
         help="print JSON only (one object, or one per line with several trajectories)",
     )
+    add_read_options(parser)
     parser.set_defaults(func=run)
 
 
@@ -97,14 +98,14 @@ def _same_file(a: str, b: str) -> bool:
 
 
 def _pairs(
-    desired_path: str, actual_path: str, signal: str
+    desired_path: str, actual_path: str, signal: str, options: ReadOptions | None = None
 ) -> list[tuple[Trajectory, Trajectory]]:
     """(desired, recording) trajectory pairs, read and matched by id."""
     if _same_file(desired_path, actual_path):
-        found = read_trajectories(desired_path, required=("desired", signal))
+        found = read_trajectories(desired_path, required=("desired", signal), options=options)
         return [(tr, tr) for tr in found]
-    desired = read_trajectories(desired_path, required=("desired",))
-    actual = read_trajectories(actual_path, required=(signal,))
+    desired = read_trajectories(desired_path, required=("desired",), options=options)
+    actual = read_trajectories(actual_path, required=(signal,), options=options)
     if len(desired) == 1:
         return [(desired[0], tr) for tr in actual]
     by_name = {tr.name: tr for tr in actual}
@@ -147,10 +148,15 @@ def _check_pair(
 
 
 def evaluate_files(
-    desired_path: str, actual_path: str, *, skip_s: float = 0.0, signal: str = "actual"
+    desired_path: str,
+    actual_path: str,
+    *,
+    skip_s: float = 0.0,
+    signal: str = "actual",
+    options: ReadOptions | None = None,
 ) -> list[tuple[str, TrackingErrors]]:
     """Tracking errors per trajectory id of ``signal`` in one file against ``desired``."""
-    pairs = _pairs(desired_path, actual_path, signal)
+    pairs = _pairs(desired_path, actual_path, signal, options)
     results = []
     for desired, actual in pairs:
         label = f"trajectory {actual.name!r}"
@@ -187,7 +193,9 @@ def run(args: argparse.Namespace) -> int:
     for flag, path in (("--desired", args.desired), ("--actual", args.actual)):
         if not Path(path).is_file():
             raise DataError(f"{flag} {path}: no such file")
-    results = evaluate_files(args.desired, args.actual, skip_s=args.skip, signal=signal)
+    results = evaluate_files(
+        args.desired, args.actual, skip_s=args.skip, signal=signal, options=read_options(args)
+    )
     if args.json:
         if len(results) == 1:
             print(json.dumps(results[0][1].as_dict(), allow_nan=False))

@@ -5,6 +5,10 @@
 * :func:`add_seed_option` — ``--seed N``.
 * :func:`add_map_option` — ``--map THEIRS=OURS,...``, a column mapping for data files
   (:func:`piezotrack.io.parse_mapping`); ``args.map`` is a dict or None.
+* :func:`add_read_options` — ``--map`` and the other read options (``--columns``,
+  ``--ignore``, ``--delimiter``, ``--decimal``, ``--time-unit``, ``--rate``,
+  ``--units``) of every command that reads data files; :func:`read_options` turns
+  them into a :class:`~piezotrack.io.ReadOptions`.
 * :func:`positive_int`, :func:`positive_float`, :func:`non_negative_float` — argparse
   ``type=`` checks with messages that say what would be right.
 * :class:`HelpFormatter` — keeps the line breaks of a command's description and
@@ -20,6 +24,12 @@ Examples
 (3, {'t': 'time_s', 'y': 'actual_um'}, None)
 >>> load_plant(args).dt
 0.0001
+>>> parser = argparse.ArgumentParser()
+>>> add_read_options(parser)
+>>> opts = read_options(parser.parse_args(["--columns", "i,time_s,actual_um", "--ignore", "i",
+...                                        "--units", "actual=mm", "--time-unit", "ms"]))
+>>> opts.columns, opts.ignore, dict(opts.units), opts.time_unit
+(('i', 'time_s', 'actual_um'), ('i',), {'actual': 'mm'}, 'ms')
 """
 
 from __future__ import annotations
@@ -28,18 +38,21 @@ import argparse
 import os
 
 from piezotrack.errors import ConfigError
-from piezotrack.io import parse_mapping
+from piezotrack.io import ReadOptions, parse_mapping
+from piezotrack.io.layout import parse_units
 from piezotrack.twin import TwinPlant, load_config
 
 __all__ = [
     "HelpFormatter",
     "add_map_option",
     "add_plant_option",
+    "add_read_options",
     "add_seed_option",
     "load_plant",
     "non_negative_float",
     "positive_float",
     "positive_int",
+    "read_options",
 ]
 
 
@@ -154,6 +167,119 @@ def add_map_option(parser: argparse.ArgumentParser) -> None:
         help="read data files whose columns (variables) have other names, mapping "
         "them to ours: e.g. --map 't=time_s,y_meas=actual_um'. Ours are time_s, "
         "desired_um, reference_um, actual_um, true_um, voltage_V, trajectory.",
+    )
+
+
+def _units(text: str) -> dict[str, str]:
+    try:
+        return dict(ReadOptions(units=parse_units(text)).units)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+READ_OPTIONS_HELP = """\
+reading files in other layouts (CSV/.txt/.tsv/.dat, .mat, .npz, .h5/.hdf5):
+  --columns index,time_s,reference_um,actual_um   a headerless file's columns
+  --ignore index           or --ignore 1: leave a column out (name or number)
+  --delimiter ';'          ',', ';', tab or whitespace (default: detected)
+  --decimal ,              decimal comma (detected with ';' or tab delimiters)
+  --time-unit ms           the time column is in ms (or us)
+  --rate 5000              no time column: samples at 5 kHz from 0 s
+  --units actual=mm,reference=mm,voltage=mV       converted to um and V
+  --map /run1/t=time_s,/run1/y=actual_um          HDF5 datasets by path
+Check what piezotrack reads with 'piezotrack inspect FILE [these options]';
+every layout is described in docs/file_formats.md."""
+
+
+def add_read_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--map`` and every other read option; :func:`read_options` reads them back."""
+    group = parser.add_argument_group("reading data files", READ_OPTIONS_HELP)
+    group.add_argument(
+        "--map",
+        metavar="THEIRS=OURS,...",
+        type=_mapping,
+        default=None,
+        help="read data files whose columns (variables) have other names, mapping "
+        "them to ours: e.g. --map 't=time_s,y_meas=actual_um'. Ours are time_s, "
+        "desired_um, reference_um, actual_um, true_um, voltage_V, trajectory, or a "
+        "signal with its unit (actual_mm, voltage_mV, time_ms). In HDF5 files name "
+        "datasets by path: --map /run1/t=time_s,/run1/y=actual_um.",
+    )
+    group.add_argument(
+        "--columns",
+        metavar="NAME,...",
+        default=None,
+        help="names of the columns of a file without a header row, in order, e.g. "
+        "--columns index,time_s,reference_um,actual_um (if the first row is all numbers "
+        "it is data; otherwise its names are replaced)",
+    )
+    group.add_argument(
+        "--ignore",
+        metavar="NAME|N,...",
+        default=None,
+        help="columns to leave out, by name or 1-based number, e.g. --ignore index or "
+        "--ignore 1. Text columns nothing maps are left out anyway.",
+    )
+    group.add_argument(
+        "--delimiter",
+        metavar="D",
+        default=None,
+        help="field delimiter of a text file: ',', ';', tab or whitespace (default: "
+        "detected from the first rows)",
+    )
+    group.add_argument(
+        "--decimal",
+        choices=[".", ","],
+        metavar="SEP",
+        default=None,
+        help="decimal separator: '.' or ',' (default: ',' where the delimiter is not a "
+        "comma and fields look like 1,5)",
+    )
+    group.add_argument(
+        "--time-unit",
+        choices=["s", "ms", "us"],
+        metavar="UNIT",
+        default=None,
+        help="unit of the time column: s, ms or us (default s, or what its name says: time_ms)",
+    )
+    group.add_argument(
+        "--rate",
+        metavar="HZ",
+        type=positive_float,
+        default=None,
+        help="sample rate, Hz: for a file without a time column (time then starts at "
+        "0 s); with a time column both must agree, e.g. --rate 10000",
+    )
+    group.add_argument(
+        "--units",
+        metavar="SIGNAL=UNIT,...",
+        type=_units,
+        default=None,
+        help="units in the file, converted to um and V on reading, e.g. --units "
+        "actual=mm,reference=mm,voltage=mV; positions m, mm, um, nm; voltages V, mV, kV. "
+        "Values no piezo stage produces (a position below 1 nm or above 100 mm, a "
+        "voltage above 10 kV) are refused with the unit they look like.",
+    )
+
+
+def read_options(args: argparse.Namespace) -> ReadOptions:
+    """The :class:`~piezotrack.io.ReadOptions` of :func:`add_read_options`'s flags.
+
+    Raises
+    ------
+    ConfigError
+        If the options contradict each other or name an unknown unit.
+    """
+    delimiter = getattr(args, "delimiter", None)
+    return ReadOptions(
+        mapping=getattr(args, "map", None) or {},
+        columns=getattr(args, "columns", None),
+        ignore=getattr(args, "ignore", None),
+        delimiter=delimiter,
+        decimal=getattr(args, "decimal", None),
+        time_unit=getattr(args, "time_unit", None),
+        rate_hz=getattr(args, "rate", None),
+        units=getattr(args, "units", None) or {},
     )
 
 

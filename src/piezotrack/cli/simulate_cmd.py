@@ -16,11 +16,12 @@ from tqdm.auto import tqdm
 
 from piezotrack.cli.options import (
     HelpFormatter,
-    add_map_option,
     add_plant_option,
+    add_read_options,
     add_seed_option,
     load_plant,
     positive_int,
+    read_options,
 )
 from piezotrack.errors import DataError
 from piezotrack.io import read_trajectories, write_trajectories
@@ -42,7 +43,9 @@ Input (CSV, .mat or .npz, by the suffix of IN): columns
   reference_um  the reference position yr, um, inside the plant's stroke
   trajectory    optional id column when the file holds several trajectories
                 (rows of one trajectory contiguous)
-Other columns are ignored.
+Other columns are read but not played; text columns are left out. Files in
+other layouts (no header, ';' and decimal commas, ms, mm, HDF5): see the read
+options below.
 
 Output (CSV or .npz, by the suffix of OUT), one row per sample:
   trajectory    id, present when there are several trajectories or --repeat > 1;
@@ -92,7 +95,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--repeat", type=positive_int, default=1, metavar="N",
         help="play each trajectory N times, each with its own sensor noise (default: 1)",
     )
-    add_map_option(parser)
+    add_read_options(parser)
     parser.set_defaults(func=run)
 
 
@@ -113,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
     plant = load_plant(args)
     references = read_trajectories(
         args.reference,
-        mapping=args.map,
+        options=read_options(args),
         required=("reference",),
         expected_rate_hz=plant.config.sampling.rate_hz,
     )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
-from piezotrack.cli.options import add_map_option
+from piezotrack.cli.options import add_read_options, read_options
 from piezotrack.errors import ConfigError, DataError
 from piezotrack.io import read_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
@@ -95,17 +95,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed for initialisation and shuffling (default 0)")
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu", help="training device (default cpu)")
     p.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
-    add_map_option(p)
+    add_read_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     past, future = _pair(args.window, int, "--window")
-    mapping = args.map
+    options = read_options(args)
     recordings = []
     for path in args.data:
-        recordings += read_trajectories(path, mapping=mapping, required=("reference", "actual"))
+        recordings += read_trajectories(path, options=options, required=("reference", "actual"))
     rates = {round(r.rate_hz, 6) for r in recordings}
     if len(rates) > 1:
         raise DataError(f"the data files have different sample rates {sorted(rates)} Hz; train on one rate")
