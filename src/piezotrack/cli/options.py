@@ -36,11 +36,14 @@ from __future__ import annotations
 
 import argparse
 import os
+from typing import TYPE_CHECKING
 
 from piezotrack.errors import ConfigError
 from piezotrack.io import ReadOptions, parse_mapping
 from piezotrack.io.layout import parse_units
-from piezotrack.twin import TwinPlant, load_config
+
+if TYPE_CHECKING:  # the twin (numba) is imported by load_plant, not by every command
+    from piezotrack.twin import TwinPlant
 
 __all__ = [
     "HelpFormatter",
@@ -292,6 +295,8 @@ def load_plant(args: argparse.Namespace) -> TwinPlant:
         If the file cannot be read, is not valid TOML, or has an unknown key
         or impossible value.
     """
+    from piezotrack.twin import TwinPlant, load_config
+
     path = getattr(args, "plant", None)
     if path is not None:
         if not os.path.isfile(path):
