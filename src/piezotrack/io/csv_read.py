@@ -11,6 +11,7 @@ and memory stays near the size of the result.
 from __future__ import annotations
 
 import csv
+import itertools
 import logging
 import re
 from collections.abc import Iterator
@@ -178,8 +179,7 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
         f"{'comma' if decimal == ',' else 'point'}, "
         + (f"header row at line {header_line}" if header_line else "no header row (--columns)")
     )
-    matrix, id_names, lines = _parse(path, header_line, delimiter, decimal, names, found)
-    where = _where(lines)
+    matrix, id_names, where = _parse(path, header_line, delimiter, decimal, names, found)
     sources = {}
     columns = {}
     id_index = None
@@ -220,15 +220,22 @@ def _example_columns(width: int) -> list[str]:
     return ["index", *known[4], *(f"col{k}" for k in range(6, width + 1))][:width]
 
 
-def _where(lines: np.ndarray):
+def _where(starts: list[int], maps: list[int | np.ndarray]):
+    """0-based data row -> "data row k (line l)"; ``maps[b]`` is the first line of block
+    ``b`` (rows on consecutive lines) or the line of each of its rows."""
+    first_rows = np.array(starts)
+
     def where(row: int) -> str:
-        return f"data row {row + 1} (line {int(lines[row])})"
+        b = int(np.searchsorted(first_rows, row, side="right")) - 1
+        m = maps[b]
+        line = m + (row - starts[b]) if isinstance(m, int) else int(m[row - starts[b]])
+        return f"data row {row + 1} (line {line})"
 
     return where
 
 
 def _parse(path: Path, header_line: int, delimiter: str, decimal: str, names, found):
-    """All data rows: (matrix of shape (rows, columns), id names, line of each row)."""
+    """All data rows: (matrix of shape (rows, columns), id names, row -> "data row k (line l)")."""
     width = len(found)
     codes: dict[str, int] = {}
     cols = names.columns
@@ -250,15 +257,29 @@ def _parse(path: Path, header_line: int, delimiter: str, decimal: str, names, fo
             if j not in converters:
                 converters[j] = lambda s: strict_float(s, ",")
     blocks: list[np.ndarray] = []
-    line_blocks: list[np.ndarray] = []
+    starts: list[int] = []
+    maps: list[int | np.ndarray] = []
+    rows = 0
     with _open_text(path) as handle:
-        rows = ((n, text) for n, text in _lines(handle) if n > header_line)
+        for _ in range(header_line):  # the header and the blank lines before it
+            next(handle)
+        consumed = header_line
         while True:
-            block = [item for _, item in zip(range(_BLOCK), rows, strict=False)]
-            if not block:
+            raw = list(itertools.islice(handle, _BLOCK))
+            if not raw:
                 break
-            numbers = np.fromiter((n for n, _ in block), np.int64, len(block))
-            texts = [t.replace(",", ".") if replace else t for _, t in block]
+            first = consumed + 1
+            consumed += len(raw)
+            blank = [k for k, text in enumerate(raw) if not text.strip()]
+            line_map: int | np.ndarray = first
+            if blank:
+                keep = np.ones(len(raw), bool)
+                keep[blank] = False
+                line_map = np.flatnonzero(keep) + first
+                raw = [text for text, k in zip(raw, keep, strict=True) if k]
+                if not raw:
+                    continue
+            texts = [t.replace(",", ".") for t in raw] if replace else raw
             try:
                 matrix = np.loadtxt(
                     texts,
@@ -272,12 +293,17 @@ def _parse(path: Path, header_line: int, delimiter: str, decimal: str, names, fo
                 if matrix.shape[1] != width:
                     raise ValueError("width")
             except ValueError:
-                offset = sum(len(b) for b in blocks)
-                matrix = _careful(path, block, offset, delimiter, decimal, cols, found, codes)
+                numbers = (
+                    range(line_map, line_map + len(raw)) if isinstance(line_map, int) else line_map
+                )
+                block = [(int(n), t.rstrip("\r\n")) for n, t in zip(numbers, raw, strict=True)]
+                matrix = _careful(path, block, rows, delimiter, decimal, cols, found, codes)
             blocks.append(matrix)
-            line_blocks.append(numbers)
+            starts.append(rows)
+            maps.append(line_map)
+            rows += matrix.shape[0]
     matrix = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
-    return matrix, list(codes), np.concatenate(line_blocks)
+    return matrix, list(codes), _where(starts, maps)
 
 
 def _careful(path, block, offset, delimiter, decimal, cols, found, codes) -> np.ndarray:
