@@ -36,7 +36,10 @@ COMMAND_MODULES = [
 EPILOG = """\
 Units: positions in µm, voltages in V, time in s. Data files are CSV with a
 header row (time_s, desired_um, reference_um, actual_um, true_um, voltage_V,
-trajectory), MATLAB .mat or .npz. Run 'piezotrack COMMAND --help' for details.
+trajectory), MATLAB .mat, .npz or HDF5; other layouts (no header, ';' and
+decimal commas, ms, mm, mV, no time column) are read with the read options
+(--columns, --units, --rate, ...): check with 'piezotrack inspect FILE'.
+Run 'piezotrack COMMAND --help' for details.
 """
 
 

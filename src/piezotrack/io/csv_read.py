@@ -138,6 +138,9 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
             f"({','.join(options.columns)}); name every column, in order"
         )
     found = list(options.columns) if options.columns is not None else first_fields
+    if options.columns is not None and not headerless:
+        logger.info("%s: header row %s replaced by the given columns %s", path,
+                    first_fields, list(options.columns))
     ignored_numbers = {k for k in options.ignore if isinstance(k, int)}
     for k in sorted(ignored_numbers):
         if k > len(found):

@@ -1,26 +1,31 @@
-"""Trajectory data files: CSV, MATLAB ``.mat`` (v5 to v7.3) and ``.npz``.
+"""Trajectory data files: delimited text, MATLAB ``.mat`` (v5 to v7.3), ``.npz`` and HDF5.
 
 The exchange format is CSV with one header row and one row per sample. The
 columns are ``time_s`` (required), ``desired_um``, ``reference_um``,
 ``actual_um`` and, where known, ``true_um``, ``voltage_V`` and ``trajectory``
 (an id, integer or string, when several trajectories share one file; the rows
 of one trajectory are contiguous). A file carries only the columns it has;
-other numeric columns are read as signals under their own name. In ``.mat``
-and ``.npz`` files the variables have the same names and are vectors (1-D,
-row or column).
+other numeric columns are read as signals under their own name, and text
+columns nothing maps are left out. In ``.mat``, ``.npz`` and HDF5 files the
+variables have the same names and are vectors (1-D, row or column).
 
 A column becomes a signal by losing its unit suffix (``actual_um`` ->
 ``actual``, ``voltage_V`` -> ``voltage``), see
-:func:`piezotrack.trajectory.column_name`. Files with other names are read
-with a mapping from their names to these, e.g. ``{"t": "time_s"}``.
+:func:`piezotrack.trajectory.column_name`. Files in other layouts are read
+with :class:`~piezotrack.io.layout.ReadOptions`: a mapping from their names to
+these (``{"t": "time_s"}``), the names of a headerless file's columns, columns
+to ignore, the delimiter and decimal comma, the time unit or the sample rate,
+and the units of the signals (converted to µm and V on reading). The layouts
+are described in ``docs/file_formats.md``.
 
-The format readers live in :mod:`.csv_read` and :mod:`.arrays_read`, the
-names and the shared checks in :mod:`.columns`; this module reads (checks
-the values, splits a file into trajectories) and writes.
+The format readers live in :mod:`.csv_read`, :mod:`.arrays_read` and
+:mod:`.hdf5_read`, the names and the shared checks in :mod:`.columns` and
+:mod:`.names`, units in :mod:`.units` and :mod:`.convert`; this module reads
+(checks the values, splits a file into trajectories) and writes.
 
 Every problem found on reading raises :class:`~piezotrack.errors.DataError`
 naming the file, the column and the row: ``data row k`` counts data rows from
-1 (in a CSV file the line number, header included, follows in brackets).
+1 (in a text file the line number, header included, follows in brackets).
 """
 
 from __future__ import annotations

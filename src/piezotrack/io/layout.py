@@ -11,7 +11,7 @@ Examples
 ...                    time_unit="ms", units={"actual": "mm", "reference": "mm"})
 >>> opts.columns, opts.ignore, opts.units["actual"]
 (('index', 'time_s', 'reference_um', 'actual_um'), ('index',), 'mm')
->>> ReadOptions.from_text(units="actual=mm,voltage=mV", ignore="1,temp").ignore
+>>> ReadOptions(units="actual=mm,voltage=mV", ignore="1,temp").ignore
 (1, 'temp')
 """
 
@@ -204,16 +204,6 @@ class ReadOptions:
                 raise ConfigError(f"units gives {signal} twice; give it once")
             clean[signal] = unit
         set_(self, "units", MappingProxyType(clean))
-
-    @classmethod
-    def from_text(cls, **fields: object) -> ReadOptions:
-        """Build from command-line text: ``mapping`` and ``units`` as ``A=B,...`` strings."""
-        return cls(**fields)  # type: ignore[arg-type]
-
-    @property
-    def is_default(self) -> bool:
-        """True when the options read piezotrack's own layout unchanged."""
-        return self == ReadOptions()
 
     def with_mapping(self, mapping: Mapping[str, str] | None) -> ReadOptions:
         """These options with ``mapping`` (from a ``mapping=`` keyword) added.
