@@ -209,3 +209,23 @@ def test_wrong_field_count_in_a_later_block(tmp_path):
     lines[66_000] += ",3"
     path = csv(tmp_path, "time_s,actual_um\n" + "\n".join(lines) + "\n", "w.csv")
     refused(path, ["data row 66001 (line 66002)", "3 fields", "2 columns"])
+
+
+@pytest.mark.slow
+def test_bad_last_row_costs_little_memory(tmp_path):
+    # 300k rows (7.2 MB as float64): the old row-by-row explanation held every field as a
+    # Python string (about 100 MB traced); block-wise parsing stays near the result's size
+    import tracemalloc
+
+    n = 300_000
+    lines = [f"{k * 1e-4!r},{k % 7}.25,{k % 11}.5" for k in range(n)]
+    lines[-1] = lines[-1].rsplit(",", 1)[0] + ",oops"
+    path = csv(tmp_path, "time_s,actual_um,reference_um\n" + "\n".join(lines) + "\n", "m.csv")
+    del lines
+    tracemalloc.start()
+    try:
+        refused(path, ["column reference_um", f"data row {n} (line {n + 1})", "'oops'"])
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 40e6, f"peak {peak / 1e6:.0f} MB"
