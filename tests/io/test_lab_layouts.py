@@ -292,3 +292,20 @@ def test_mapping_keyword_and_options_mapping(tmp_path, plain):
     assert a["actual"].tolist() == b["actual"].tolist() == [1.0, 2.0]
     with pytest.raises(ConfigError, match="given twice"):
         read_trajectory(path, mapping={"t": "time_s"}, options=ReadOptions(mapping={"y": "actual_um"}))
+
+
+def test_excel_sep_line_bom_and_crlf(tmp_path):
+    path = tmp_path / "excel.csv"
+    path.write_bytes("\ufeffsep=;\r\ntime_s;actual_um\r\n0;1,5\r\n0,001;2,5\r\n".encode())
+    tr = read_trajectory(path)
+    assert tr["actual"].tolist() == [1.5, 2.5] and tr.dt == pytest.approx(1e-3)
+    headerless = tmp_path / "h.csv"
+    headerless.write_text("sep=,\n0,1\n0.001,2\n")
+    tr = read_trajectory(headerless, options=ReadOptions(columns="time_s,actual_um"))
+    assert tr["actual"].tolist() == [1.0, 2.0]
+
+
+def test_trailing_delimiter_column_is_skipped_by_number(tmp_path):
+    path = tmp_path / "trail.csv"
+    path.write_text("time_s,actual_um,\n0,1,\n0.001,2,\n")
+    assert read_trajectory(path, options=ReadOptions(ignore=[3]))["actual"].tolist() == [1.0, 2.0]

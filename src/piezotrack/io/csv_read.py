@@ -11,6 +11,7 @@ and memory stays near the size of the result.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import itertools
 import logging
 import re
@@ -111,6 +112,15 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
             f"{path}: the file is empty; expected a header row such as "
             "'time_s,reference_um,actual_um' and one row per sample"
         )
+    skip = 0  # lines before the header (or the first data row)
+    sep = sample[0][1].strip()
+    if len(sep) == 5 and sep.lower().startswith("sep="):  # Excel's "sep=;" first line
+        skip = sample[0][0]
+        sample = sample[1:]
+        if not options.delimiter:
+            options = dataclasses.replace(options, delimiter=sep[4])
+        if not sample:
+            raise DataError(f"{path}: holds only the line {sep!r}; expected a header and data")
     delimiter = options.delimiter or _detect_delimiter([line for _, line in sample])
     first_line, first = sample[0]
     first_fields = [f.strip() for f in _split(first, delimiter)]
@@ -159,11 +169,9 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
                 "columns with --columns"
             )
     check_sources(path, options.mapping, found)
-    header_line = 0 if headerless else first_line
+    header_line = skip if headerless else first_line
     data_rows = sample[1:] if not headerless else sample
     if not data_rows:
-        if len(sample) == _SNIFF:
-            data_rows = []  # cannot happen: the sample holds more than the header
         raise DataError(
             f"{path}: has a header row but no data rows; expected one row per sample "
             f"under the header {','.join(found)}"
@@ -180,7 +188,7 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
     layout = (
         f"delimited text: delimiter {_DELIMITER_NAMES[delimiter]}, decimal "
         f"{'comma' if decimal == ',' else 'point'}, "
-        + (f"header row at line {header_line}" if header_line else "no header row (--columns)")
+        + ("no header row (--columns)" if headerless else f"header row at line {header_line}")
     )
     matrix, id_names, where = _parse(path, header_line, delimiter, decimal, names, found)
     sources = {}

@@ -221,6 +221,8 @@ def _columns(table, options: ReadOptions) -> tuple[ColumnReport, ...]:
             conv = "" if unit == native else f"to {native}"
             role = f"signal {signal}" if native else f"signal {signal} (no unit known)"
             out.append(ColumnReport(source, col, role, unit, conv))
+    if table.ids is not None and ID_COLUMN not in table.sources:
+        out.append(ColumnReport("(group names)", ID_COLUMN, "trajectory id", "", ""))
     if TIME_COLUMN not in table.sources and options.rate_hz is not None:
         out.append(ColumnReport("(none)", TIME_COLUMN, f"time from --rate {options.rate_hz:g} Hz",
                                 "s", ""))
