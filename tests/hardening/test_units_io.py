@@ -229,3 +229,11 @@ def test_bad_last_row_costs_little_memory(tmp_path):
     finally:
         tracemalloc.stop()
     assert peak < 40e6, f"peak {peak / 1e6:.0f} MB"
+
+
+def test_unnamed_column_and_ignored_mapped_column(tmp_path):
+    path = csv(tmp_path, "time_s,actual_um,\n0,1,\n0.001,2,\n")
+    refused(path, ["header (line 1) column 3 has no name", "--ignore 3"])
+    path = csv(tmp_path, "t,y\n0,1\n0.001,2\n", "b.csv")
+    refused(path, ["column y is both ignored and mapped"],
+            options=ReadOptions(mapping="t=time_s,y=actual_um", ignore="y"))

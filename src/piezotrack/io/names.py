@@ -81,6 +81,11 @@ def resolve_names(
     ignored: list[tuple[str, str]] = []
     for j, source in enumerate(found):
         if source in ignore_names or (j + 1) in ignore_numbers:
+            if source in options.mapping:
+                raise DataError(
+                    f"{path}: column {source} is both ignored and mapped (to "
+                    f"{options.mapping[source]}); give it in one of --ignore and --map"
+                )
             columns.append(None)
             ignored.append((source, "ignored (--ignore)"))
             continue
