@@ -309,3 +309,17 @@ def test_trailing_delimiter_column_is_skipped_by_number(tmp_path):
     path = tmp_path / "trail.csv"
     path.write_text("time_s,actual_um,\n0,1,\n0.001,2,\n")
     assert read_trajectory(path, options=ReadOptions(ignore=[3]))["actual"].tolist() == [1.0, 2.0]
+
+
+def test_npz_and_mat_without_time_column(tmp_path, data, plain):
+    import scipy.io
+
+    _, r, y, u = data
+    npz = tmp_path / "a.npz"
+    np.savez(npz, Ts=np.float64(DT), reference_um=r, actual_um=y, voltage_V=u)
+    assert_like(plain, read_trajectory(npz, options=ReadOptions(rate_hz=RATE)), exact=True,
+                t0=False)
+    mat = tmp_path / "a.mat"
+    scipy.io.savemat(mat, {"Ts": DT, "r": r / 1e3, "y": y / 1e3, "u": u})
+    opts = ReadOptions(mapping="r=reference_mm,y=actual_mm,u=voltage_V", rate_hz=RATE)
+    assert_like(plain, read_trajectory(mat, options=opts), t0=False)

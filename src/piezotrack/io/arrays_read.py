@@ -157,7 +157,9 @@ def table_from_arrays(
     n = None
     vectors: dict[str, np.ndarray] = {}
     order = [TIME_COLUMN] if TIME_COLUMN in arrays else []
-    for name in [*order, *(name for name in arrays if name != TIME_COLUMN)]:
+    # the time column sets the length; without one (rate_hz), the first known signal
+    order += [name for name in arrays if name in wanted and name != TIME_COLUMN]
+    for name in [*order, *(name for name in arrays if name not in order)]:
         shape = np.shape(arrays[name])
         label = column_label(sources[name], name)
         vec = _as_vector(arrays[name])
@@ -189,8 +191,8 @@ def table_from_arrays(
         check_bare(path, name)
         vectors[name] = vec
     if n == 0 or n is None:
-        raise DataError(f"{path}: {TIME_COLUMN if order else 'every signal'} is empty; "
-                        "the file holds no samples")
+        empty = first if n == 0 else "every signal"
+        raise DataError(f"{path}: {empty} is empty; the file holds no samples")
     ids = _ids_of(path, vectors.pop(ID_COLUMN)) if ID_COLUMN in vectors else None
     columns = {name: vec.astype(np.float64) for name, vec in vectors.items()}
     return Table(
