@@ -156,3 +156,12 @@ def test_evaluate_reads_a_lab_export(tmp_path, capsys):
                  "--units", "desired=mm,actual=mm"]) == 0
     got = json.loads(capsys.readouterr().out)
     assert got == pytest.approx(expect, rel=1e-9)
+
+
+def test_unused_options_are_shown(tmp_path, capsys):
+    path = tmp_path / "a.npz"
+    np.savez(path, time_s=np.arange(3) * 1e-3, actual_um=np.ones(3))
+    rc, out, _ = inspect(capsys, str(path), "--columns", "a,b", "--units", "voltage=mV")
+    assert rc == 0
+    assert "--columns: for delimited text files only; not used here" in out
+    assert "units: voltage=mV given, but the file has no voltage" in out

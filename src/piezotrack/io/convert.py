@@ -84,6 +84,8 @@ def convert(path: Path, table: Table, options: ReadOptions) -> Table:
         check_plausible(path, col, source, signal, unit, columns[col], table.where)
     for signal in options.units:
         if column_name(signal) not in columns:
-            logger.debug("%s: units given for %s, which the file does not have", path, signal)
+            note = f"units: {signal}={options.units[signal]} given, but the file has no {signal}"
+            logger.info("%s: %s", path, note)
+            table.notes.append(note)
     return table
 

@@ -31,6 +31,7 @@ naming the file, the column and the row: ``data row k`` counts data rows from
 from __future__ import annotations
 
 import csv
+import logging
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -78,6 +79,8 @@ __all__ = [
     "write_trajectory",
 ]
 
+
+logger = logging.getLogger(__name__)
 
 #: Signals whose columns come first when writing, in this order; others follow sorted.
 _FIRST_SIGNALS = ("desired", "reference", "actual", "true", "voltage")
@@ -202,6 +205,14 @@ def read_table(path: Path, options: ReadOptions, required: tuple[str, ...]) -> T
             table.layout = "MATLAB file" if suffix == ".mat" else "NumPy .npz archive"
     except PermissionError as exc:
         raise DataError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    if suffix not in TEXT_SUFFIXES:
+        unused = [flag for flag, value in (("--columns", options.columns),
+                                           ("--delimiter", options.delimiter),
+                                           ("--decimal", options.decimal)) if value]
+        if unused:
+            note = f"{', '.join(unused)}: for delimited text files only; not used here"
+            logger.info("%s: %s", path, note)
+            table.notes.append(note)
     return convert(path, table, options)
 
 
