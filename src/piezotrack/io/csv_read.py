@@ -190,7 +190,11 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
         f"{'comma' if decimal == ',' else 'point'}, "
         + ("no header row (--columns)" if headerless else f"header row at line {header_line}")
     )
-    matrix, id_names, where = _parse(path, header_line, delimiter, decimal, names, found)
+    blocks, id_names, where = _parse(path, header_line, delimiter, decimal, names, found)
+
+    def column(j: int) -> np.ndarray:  # one copy per column; the blocks are freed after
+        return np.concatenate([block[:, j] for block in blocks])
+
     sources = {}
     columns = {}
     id_index = None
@@ -201,10 +205,10 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
         if col == ID_COLUMN:
             id_index = j
         else:
-            columns[col] = np.ascontiguousarray(matrix[:, j])
+            columns[col] = column(j)
     ids = None
     if id_index is not None:
-        ids = (matrix[:, id_index].astype(np.int64), id_names)
+        ids = (column(id_index).astype(np.int64), id_names)
         for code, name in enumerate(id_names):
             if not name:
                 row = int(np.argmax(ids[0] == code))
@@ -246,7 +250,7 @@ def _where(starts: list[int], maps: list[int | np.ndarray]):
 
 
 def _parse(path: Path, header_line: int, delimiter: str, decimal: str, names, found):
-    """All data rows: (matrix of shape (rows, columns), id names, row -> "data row k (line l)")."""
+    """All data rows: (blocks of shape (rows, columns), id names, row -> "data row k (line l)")."""
     width = len(found)
     codes: dict[str, int] = {}
     cols = names.columns
@@ -281,7 +285,7 @@ def _parse(path: Path, header_line: int, delimiter: str, decimal: str, names, fo
                 break
             first = consumed + 1
             consumed += len(raw)
-            blank = [k for k, text in enumerate(raw) if not text.strip()]
+            blank = [k for k, t in enumerate(raw) if t.isspace()] if any(map(str.isspace, raw)) else []
             line_map: int | np.ndarray = first
             if blank:
                 keep = np.ones(len(raw), bool)
@@ -313,8 +317,7 @@ def _parse(path: Path, header_line: int, delimiter: str, decimal: str, names, fo
             starts.append(rows)
             maps.append(line_map)
             rows += matrix.shape[0]
-    matrix = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
-    return matrix, list(codes), _where(starts, maps)
+    return blocks, list(codes), _where(starts, maps)
 
 
 def _careful(path, block, offset, delimiter, decimal, cols, found, codes) -> np.ndarray:
