@@ -237,3 +237,52 @@ def test_unnamed_column_and_ignored_mapped_column(tmp_path):
     path = csv(tmp_path, "t,y\n0,1\n0.001,2\n", "b.csv")
     refused(path, ["column y is both ignored and mapped"],
             options=ReadOptions(mapping="t=time_s,y=actual_um", ignore="y"))
+
+
+# --------------------------------------------------------------------------- property
+
+
+def _layout_cases():
+    from hypothesis import strategies as st
+
+    values = st.floats(min_value=-500, max_value=500, allow_nan=False, allow_subnormal=False)
+    return st.fixed_dictionaries({
+        "actual": st.lists(values, min_size=2, max_size=30),
+        "delimiter": st.sampled_from([",", ";", "\t", " "]),
+        "comma": st.booleans(),
+        "unit": st.sampled_from(["um", "mm", "nm"]),
+        "header": st.booleans(),
+    })
+
+
+def test_any_layout_reads_back_what_was_written(tmp_path_factory):
+    from hypothesis import HealthCheck, given, settings
+
+    scale = {"um": 1.0, "mm": 1e-3, "nm": 1e3}
+
+    @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(_layout_cases())
+    def check(case):
+        y = np.array(case["actual"])
+        if 0 < np.abs(y).max() < 1e-2:  # below 1 nm in every unit tried: refused, rightly
+            return
+        n = y.size
+        t = np.arange(n) * 1e-3
+        comma = case["comma"] and case["delimiter"] != ","
+        d = case["delimiter"]
+
+        def fmt(v):
+            text = repr(float(v))
+            return text.replace(".", ",") if comma else text
+
+        lines = [d.join(["time_s", "actual_um"])] if case["header"] else []
+        lines += [d.join([fmt(a), fmt(b * scale[case["unit"]])]) for a, b in zip(t, y, strict=True)]
+        path = tmp_path_factory.mktemp("p") / "x.txt"
+        path.write_text("\n".join(lines) + "\n")
+        opts = ReadOptions(columns=None if case["header"] else "time_s,actual_um",
+                           units={"actual": case["unit"]})
+        tr = read_trajectory(path, options=opts)
+        np.testing.assert_allclose(tr["actual"], y, rtol=1e-12, atol=1e-12)
+        assert tr.dt == pytest.approx(1e-3, rel=1e-9)
+
+    check()

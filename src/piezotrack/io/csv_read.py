@@ -80,17 +80,31 @@ def _split(line: str, delimiter: str) -> list[str]:
 
 
 def _detect_delimiter(lines: list[str]) -> str:
-    """Tab, ';' or ',' if it splits the sampled lines into a constant number (> 1) of
-    fields, in that order; else whitespace if that does; else the one that splits the
-    first line into the most fields (the row checks then explain)."""
-    for cand in ("\t", ";", ","):
+    """The delimiter of the sampled lines.
+
+    The candidates (tab, ';', ',', whitespace) are those that split every line into the
+    same number (> 1) of fields. Of several, the one whose data fields (the lines after
+    the first, which may be a header) are most often numbers wins, ties in that order:
+    ``0,5 1,5`` is whitespace with decimal commas, not three comma fields. With none,
+    the one that splits the first line into the most fields (the row checks explain).
+    """
+    candidates = []
+    for cand in ("\t", ";", ",", " "):
         counts = {len(_split(line, cand)) for line in lines}
         if len(counts) == 1 and counts.pop() > 1:
-            return cand
-    counts = {len(line.split()) for line in lines}
-    if len(counts) == 1 and counts.pop() > 1:
-        return " "
-    return max(("\t", ";", ","), key=lambda c: len(_split(lines[0], c)))
+            candidates.append(cand)
+    if not candidates:
+        return max(("\t", ";", ","), key=lambda c: len(_split(lines[0], c)))
+    if len(candidates) == 1:
+        return candidates[0]
+    body = lines[1:] or lines
+
+    def numeric_share(cand: str) -> float:
+        fields = [f for line in body for f in _split(line, cand)]
+        decimals = (".",) if cand == "," else (".", ",")
+        return max(sum(is_strict_number(f, d) for f in fields) for d in decimals) / len(fields)
+
+    return max(candidates, key=numeric_share)
 
 
 def read_csv(path: Path, options: ReadOptions, required: tuple[str, ...]) -> Table:
