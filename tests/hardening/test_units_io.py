@@ -286,3 +286,16 @@ def test_any_layout_reads_back_what_was_written(tmp_path_factory):
         assert tr.dt == pytest.approx(1e-3, rel=1e-9)
 
     check()
+
+
+def test_hdf5_units_attributes_refused_when_unknown_or_contradicted(tmp_path):
+    path = tmp_path / "a.h5"
+    with h5py.File(path, "w") as f:
+        f["time_s"] = np.arange(3) * 1e-3
+        f["actual_um"] = np.array([1.0, 2.0, 3.0])
+        f["actual_um"].attrs["units"] = "micron"
+    refused(path, ["dataset actual_um", "'micron'", "--units actual=UNIT"])
+    assert read_trajectory(path, options=ReadOptions(units={"actual": "um"}))["actual"][2] == 3.0
+    with h5py.File(path, "a") as f:
+        f["actual_um"].attrs["units"] = "mm"
+    refused(path, ["actual_um", "mm", "actual=nm"], options=ReadOptions(units={"actual": "nm"}))

@@ -323,3 +323,14 @@ def test_npz_and_mat_without_time_column(tmp_path, data, plain):
     scipy.io.savemat(mat, {"Ts": DT, "r": r / 1e3, "y": y / 1e3, "u": u})
     opts = ReadOptions(mapping="r=reference_mm,y=actual_mm,u=voltage_V", rate_hz=RATE)
     assert_like(plain, read_trajectory(mat, options=opts), t0=False)
+
+
+def test_hdf5_units_attributes(tmp_path, data, plain):
+    t, r, y, u = data
+    h5 = tmp_path / "attrs.h5"
+    with h5py.File(h5, "w") as f:
+        for name, values, unit in (("time_s", t * 1e3, "ms"), ("reference_um", r / 1e3, b"mm"),
+                                   ("actual_um", y / 1e3, "mm"), ("voltage_V", u * 1e3, "mV")):
+            f[name] = values
+            f[name].attrs["units"] = unit
+    assert_like(plain, read_trajectory(h5))

@@ -9,7 +9,9 @@ Three layouts:
 * datasets anywhere, addressed by their paths in the mapping
   (``{"/run1/t": "time_s", "/run1/y": "actual_um"}``): only those are read.
 
-Datasets are vectors: 1-D, or of shape (n, 1) or (1, n).
+Datasets are vectors: 1-D, or of shape (n, 1) or (1, n). A dataset's ``units``
+(or ``unit``) attribute declares its unit, as a name suffix would (``"mm"``,
+``"mV"``, ``"ms"``); an attribute that contradicts the options is refused.
 """
 
 from __future__ import annotations
@@ -20,8 +22,9 @@ import numpy as np
 
 from piezotrack.errors import DataError
 from piezotrack.io.arrays_read import table_from_arrays
-from piezotrack.io.columns import ID_COLUMN, Table, listing
+from piezotrack.io.columns import ID_COLUMN, SIGNAL_OF_COLUMN, TIME_COLUMN, Table, listing
 from piezotrack.io.layout import ReadOptions
+from piezotrack.io.units import POSITION_UNITS, TIME_UNITS, VOLTAGE_UNITS, kind_of
 
 
 def _datasets(handle) -> list[str]:
@@ -58,6 +61,7 @@ def read_hdf5(path: Path, options: ReadOptions, required: tuple[str, ...]) -> Ta
             table = table_from_arrays(
                 path, {k: v[()] for k, v in datasets.items()}, options, required
             )
+            _declare_units(path, table, datasets, options)
             table.ignored.extend(
                 (f"/{g}", "ignored (a group; the root datasets are read)") for g in groups
             )
@@ -69,6 +73,56 @@ def read_hdf5(path: Path, options: ReadOptions, required: tuple[str, ...]) -> Ta
                 "actual_um, ... at the root or in one group per trajectory"
             )
         return _by_groups(path, groups, options, required)
+
+
+def _attr_unit(dataset) -> str | None:
+    for key in ("units", "unit"):
+        if key in dataset.attrs:
+            value = dataset.attrs[key]
+            if isinstance(value, np.ndarray) and value.size == 1:
+                value = value.reshape(-1)[0]
+            if isinstance(value, bytes | np.bytes_):
+                value = value.decode("utf-8", "replace")
+            return str(value).strip()
+    return None
+
+
+def _declare_units(path: Path, table: Table, datasets: dict, options: ReadOptions,
+                   where: str = "") -> None:
+    """Units from the datasets' ``units`` (or ``unit``) attributes, as a name suffix would.
+
+    An attribute piezotrack cannot read on a time or signal column is refused unless
+    the options give that column's unit.
+    """
+    for col, source in table.sources.items():
+        dataset = datasets.get(source)
+        unit = None if dataset is None else _attr_unit(dataset)
+        if not unit or col == ID_COLUMN:
+            continue
+        signal = SIGNAL_OF_COLUMN.get(col)
+        if col == TIME_COLUMN:
+            known, given = unit in TIME_UNITS, options.time_unit
+            hint = f"--time-unit UNIT (one of {', '.join(TIME_UNITS)})"
+        elif signal is not None and kind_of(signal) is not None:
+            known = unit in (POSITION_UNITS if kind_of(signal) == "position" else VOLTAGE_UNITS)
+            given = options.units.get(signal)
+            hint = f"--units {signal}=UNIT"
+        else:
+            continue  # a signal without a known unit: its attribute is only information
+        if not known:
+            if given:
+                continue  # the options say what the file's words mean
+            raise DataError(
+                f"{path}: dataset {source}{where} has units attribute {unit!r}, which "
+                f"piezotrack does not know; give the unit with {hint}"
+            )
+        suffix = table.declared.get(col)
+        if suffix and suffix != unit:
+            raise DataError(
+                f"{path}: dataset {source}{where} is named for {suffix} but its units "
+                f"attribute says {unit!r}; rename it or fix the attribute"
+            )
+        table.declared[col] = unit
 
 
 def _by_paths(path: Path, handle, options: ReadOptions, required: tuple[str, ...]) -> Table:
@@ -96,6 +150,7 @@ def _by_paths(path: Path, handle, options: ReadOptions, required: tuple[str, ...
             )
         raw[key] = obj[()]
     table = table_from_arrays(path, raw, options, required)
+    _declare_units(path, table, {key: handle[key] for key in raw}, options)
     table.layout = "HDF5: datasets by path (--map)"
     return table
 
@@ -133,6 +188,13 @@ def _by_groups(path: Path, groups: dict, options: ReadOptions, required: tuple[s
         table = table_from_arrays(
             path, {k: v[()] for k, v in inner.items()}, options, required, where=where
         )
+        _declare_units(path, table, inner, options, f" in group /{name}")
+        if tables and table.declared != tables[0].declared:
+            raise DataError(
+                f"{path}: the units attributes of group /{name} ({table.declared}) differ "
+                f"from those of group /{names[0]} ({tables[0].declared}); every trajectory "
+                "group needs the same units"
+            )
         if table.ids is not None:
             raise DataError(
                 f"{path}: group /{name} has a {ID_COLUMN} dataset; with one group per "
