@@ -26,7 +26,7 @@ def voltage(seed: int, n: int = 15000) -> np.ndarray:
     t = np.arange(n) * DT
     f = rng.uniform(0.5, 3.0, 3)
     phases = rng.uniform(0, 2 * np.pi, 3)
-    u = sum(np.sin(2 * np.pi * fi * t + p) for fi, p in zip(f, phases))
+    u = sum(np.sin(2 * np.pi * fi * t + p) for fi, p in zip(f, phases, strict=True))
     u = 148.0 * u / np.max(np.abs(u))
     return u * np.minimum(1.0, t / 0.05)  # from rest
 

@@ -200,7 +200,7 @@ class PrandtlIshlinskii:
                 f"{len(voltages)} and {len(positions)}"
             )
         blocks, targets, all_u = [], [], []
-        for i, (voltage, position) in enumerate(zip(voltages, positions)):
+        for i, (voltage, position) in enumerate(zip(voltages, positions, strict=True)):
             u = np.asarray(voltage, dtype=float)
             y = np.asarray(position, dtype=float)
             label = "" if len(voltages) == 1 else f"recording {i}: "

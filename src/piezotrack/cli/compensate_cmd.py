@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from piezotrack.cli.options import add_map_option
+from piezotrack.cli.options import add_read_options, read_options
 from piezotrack.errors import EnvelopeError
 from piezotrack.io import read_trajectories, write_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
@@ -38,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--allow-extrapolation", action="store_true", help="compensate outside the training envelope (with a warning)"
     )
-    add_map_option(p)
+    add_read_options(p)
     p.set_defaults(func=run)
 
 
@@ -47,15 +47,13 @@ def run(args: argparse.Namespace) -> int:
     estimator = ClosedLSTM.from_model(model)
     desired = read_trajectories(
         args.desired,
-        mapping=args.map,
+        options=read_options(args),
         required=("desired",),
         expected_rate_hz=1.0 / model.loop_dt,
     )
     try:
-        out = [
-            estimator.compensate(d.without(*(set(d.signals) - {"desired"})), allow_extrapolation=args.allow_extrapolation)
-            for d in desired
-        ]
+        out = [estimator.compensate(d.without(*(set(d.signals) - {"desired"})),
+                                    allow_extrapolation=args.allow_extrapolation) for d in desired]
     except EnvelopeError as exc:
         raise EnvelopeError(f"{args.desired}: {exc} (--allow-extrapolation)", problems=exc.problems) from None
     write_trajectories(args.out, out, signals=["desired", "reference"])

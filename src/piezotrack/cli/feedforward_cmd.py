@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from piezotrack.baselines.identify import load_feedforward
-from piezotrack.cli.options import HelpFormatter, add_map_option
+from piezotrack.cli.options import HelpFormatter, add_read_options, read_options
 from piezotrack.io import read_trajectories, write_trajectories
 
 HELP = """\
@@ -36,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--allow-extrapolation", action="store_true", help="go outside the fitted range (with a warning)"
     )
-    add_map_option(p)
+    add_read_options(p)
     p.set_defaults(func=run)
 
 
@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     model = load_feedforward(args.model)
     desired = read_trajectories(
         args.desired,
-        mapping=args.map,
+        options=read_options(args),
         required=("desired",),
         expected_rate_hz=None if model.kind == "pi" or model.loop_dt is None else 1.0 / model.loop_dt,
     )

@@ -6,7 +6,7 @@ import argparse
 
 from piezotrack.baselines.identify import METHODS, identify, save_feedforward
 from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii
-from piezotrack.cli.options import HelpFormatter, add_map_option, non_negative_float, positive_int
+from piezotrack.cli.options import HelpFormatter, add_read_options, non_negative_float, positive_int, read_options
 from piezotrack.errors import ConfigError
 from piezotrack.io import read_trajectories
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, Timing
@@ -73,14 +73,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--seed", type=int, default=0, help="initialisation and shuffling seed (default 0)")
     g.add_argument("--threads", type=positive_int, default=None, help="CPU threads (default: all cores)")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_map_option(p)
+    add_read_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     recordings = []
     for path in args.data:
-        recordings += read_trajectories(path, mapping=args.map, required=("voltage", "actual"))
+        recordings += read_trajectories(path, options=read_options(args), required=("voltage", "actual"))
     past, future = _pair(args.window, "--window")
     spec, filter_hz = Timing(args.model_rate, past, future, args.input_filter or None).resolve(
         recordings[0].rate_hz, FeatureSpec(args.features)
