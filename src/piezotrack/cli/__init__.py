@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import logging
 import sys
 
@@ -50,15 +51,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"piezotrack {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name == name:  # a command not built yet in this checkout
-                continue
-            raise
-        module.register(sub)
+    for name in available_commands():
+        importlib.import_module(name).register(sub)
     return parser
+
+
+def available_commands() -> list[str]:
+    """The entries of :data:`COMMAND_MODULES` that exist in this installation.
+
+    A module that is absent from the package (a command not built in this
+    checkout) is left out; one that exists but fails to import is an error
+    (raised when the parser is built), never silently dropped.
+    """
+    return [name for name in COMMAND_MODULES if importlib.util.find_spec(name) is not None]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -76,9 +81,20 @@ def main(argv: list[str] | None = None) -> int:
     except PiezotrackError as exc:
         print(f"piezotrack {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except FileNotFoundError as exc:
-        print(f"piezotrack {args.command}: error: {exc}", file=sys.stderr)
+    except OSError as exc:  # FileNotFoundError, PermissionError, IsADirectoryError, ...
+        print(f"piezotrack {args.command}: error: {_os_message(exc)}", file=sys.stderr)
         return 2
+
+
+def _os_message(exc: OSError) -> str:
+    """One line for an OSError: what failed, on which path."""
+    reason = exc.strerror or type(exc).__name__
+    if exc.filename is not None:
+        where = str(exc.filename)
+        if getattr(exc, "filename2", None):
+            where += f" -> {exc.filename2}"
+        return f"{where}: {reason}"
+    return str(exc) or reason
 
 
 if __name__ == "__main__":  # pragma: no cover

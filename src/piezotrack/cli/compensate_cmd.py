@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
+
 from piezotrack.cli.options import add_map_option
+from piezotrack.cli.paths import check_inputs, check_output
+from piezotrack.errors import DataError
 from piezotrack.io import read_trajectories, write_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import load_model
@@ -42,6 +46,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_inputs({"--model": args.model, "--desired": args.desired})
+    check_output(args.out, "--out", inputs=[args.desired, args.model])
     model = load_model(args.model)
     estimator = ClosedLSTM.from_model(model)
     desired = read_trajectories(
@@ -54,6 +60,14 @@ def run(args: argparse.Namespace) -> int:
         estimator.compensate(d.without(*(set(d.signals) - {"desired"})), allow_extrapolation=args.allow_extrapolation)
         for d in desired
     ]
+    for tr in out:
+        bad = ~np.isfinite(tr["reference"])
+        if bad.any():
+            raise DataError(
+                f"the model {args.model} returned {tr['reference'][int(np.argmax(bad))]} for trajectory "
+                f"{tr.name or '(unnamed)'} at sample {int(np.argmax(bad))}: the model is broken "
+                "(NaN/inf weights or normalisation); retrain it"
+            )
     write_trajectories(args.out, out, signals=["desired", "reference"])
     print(f"wrote {len(out)} compensated trajectories to {args.out}")
     return 0

@@ -6,6 +6,9 @@ import argparse
 import dataclasses
 import time
 
+from piezotrack.cli.checks import whole_number_at_least
+from piezotrack.cli.options import positive_int
+from piezotrack.cli.paths import check_inputs, check_output_dir
 from piezotrack.experiments.demo import QUICK, DemoSettings, run_demo, table3_markdown, write_demo_report
 from piezotrack.twin import load_config
 
@@ -40,13 +43,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--plant", default=None, metavar="FILE", help="TOML overrides of the twin (see 'piezotrack plant show')"
     )
-    p.add_argument("--seed", type=int, default=None, help="seed of excitation, noise and training (default 0)")
-    p.add_argument("--epochs", type=int, default=None, help="override the maximum training epochs")
+    p.add_argument("--seed", type=whole_number_at_least(0), default=None, help="seed of excitation, noise and training (default 0)")
+    p.add_argument("--epochs", type=positive_int, default=None, help="override the maximum training epochs")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_dir(args.out, "--out")
+    check_inputs({"--plant": args.plant})
     settings = QUICK if args.quick else DemoSettings()
     if args.seed is not None:
         settings = dataclasses.replace(settings, seed=args.seed)

@@ -27,6 +27,7 @@ from piezotrack.cli.options import (
     positive_float,
     positive_int,
 )
+from piezotrack.cli.paths import available_memory_bytes, check_inputs, check_memory, check_output
 from piezotrack.errors import ConfigError, DataError
 from piezotrack.excitation import DEFAULT_POSITION_UM, excitation_references, record
 from piezotrack.io import atomic_write_text, write_trajectories
@@ -117,15 +118,34 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _out_path(text: str) -> Path:
-    out = Path(text)
-    if out.suffix.lower() not in WRITE_SUFFIXES:
-        raise DataError(
-            f"--out {out}: unsupported file type {out.suffix or '(no suffix)'!r}; "
-            f"name it with one of {', '.join(WRITE_SUFFIXES)}"
-        )
-    if out.is_dir():
-        raise DataError(f"--out {out}: is a folder; give a file name such as excite.csv")
-    return out
+    return check_output(text, "--out", suffixes=WRITE_SUFFIXES)
+
+
+#: Estimated peak memory per sample of one trajectory, bytes: the reference,
+#: the four recorded signals, the stacked table and its text when written.
+BYTES_PER_SAMPLE = {"recorded": 200, "references": 64}
+
+
+def estimate_bytes(count: int, duration_s: float, rate_hz: float, *, references_only: bool) -> float:
+    """Rough peak memory of an excite request, bytes."""
+    per = BYTES_PER_SAMPLE["references" if references_only else "recorded"]
+    return float(count) * (duration_s * rate_hz + 1) * per
+
+
+def _check_size(args: argparse.Namespace, rate_hz: float) -> None:
+    need = estimate_bytes(args.count, args.duration, rate_hz, references_only=args.references_only)
+    per_traj = estimate_bytes(1, args.duration, rate_hz, references_only=args.references_only)
+    limit = available_memory_bytes()
+    fit_count = int(limit // per_traj)
+    fit_duration = limit / (args.count * rate_hz * BYTES_PER_SAMPLE[
+        "references" if args.references_only else "recorded"])
+    advice = (
+        f"at most --count {fit_count} of --duration {args.duration:g} s, or --duration "
+        f"{fit_duration:.3g} s with --count {args.count}, would fit"
+        if fit_count >= 1 else f"--duration {fit_duration:.3g} s with --count {args.count} would fit"
+    )
+    check_memory(need, f"--count {args.count} x --duration {args.duration:g} s at {rate_hz:g} Hz "
+                 f"({args.count * args.duration * rate_hz:.3g} samples)", advice, limit_bytes=limit)
 
 
 def sidecar_path(out: Path) -> Path:
@@ -175,6 +195,8 @@ def _describe(cov: Coverage) -> str:
 
 def run(args: argparse.Namespace) -> int:
     out = _out_path(args.out)
+    check_output(sidecar_path(out), "--out (its coverage file)")
+    check_inputs({"--plant": args.plant})
     plant = load_plant(args)
     if plant.config.controller.kind == "open":
         raise ConfigError(
@@ -182,6 +204,7 @@ def run(args: argparse.Namespace) -> int:
             "'open' (which ignores the reference); use 'pi' or 'pismc'"
         )
     rate_hz = 1.0 / plant.dt
+    _check_size(args, rate_hz)
     # Independent streams for the references and the sensor noise: the twin's
     # run j and random_nurbs' trajectory j would otherwise both draw from
     # SeedSequence(seed, spawn_key=(j,)).

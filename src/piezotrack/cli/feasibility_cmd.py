@@ -20,7 +20,8 @@ from piezotrack.cli.options import (
     load_plant,
     positive_int,
 )
-from piezotrack.errors import DataError
+from piezotrack.cli.checks import whole_number_at_least
+from piezotrack.cli.paths import check_inputs, check_output_dir
 from piezotrack.experiments import feasibility
 from piezotrack.experiments.feasibility_report import feasibility_figures, summary_markdown
 from piezotrack.experiments.figures import save_figure
@@ -82,7 +83,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ">= 0); the same seed gives the same figures (default: 0)",
     )
     parser.add_argument(
-        "--repeats", type=positive_int, default=20, metavar="N",
+        "--repeats", type=whole_number_at_least(2), default=20, metavar="N",
         help="runs of the repeatability check, at least 2 (default: 20, as in the paper)",
     )
     parser.set_defaults(func=run)
@@ -99,9 +100,8 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise DataError(f"--out {out}: is a file; give a folder for the report")
+    out = check_output_dir(args.out, "--out")
+    check_inputs({"--plant": args.plant})
     plant = load_plant(args)
     with tqdm(total=len(feasibility.STAGES), desc="feasibility", unit="check",
               disable=None) as bar:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 
 from piezotrack.cli.options import HelpFormatter, add_plant_option, load_plant
+from piezotrack.cli.paths import check_inputs
 from piezotrack.twin.config import show
 
 DESCRIPTION = """\
@@ -57,5 +58,6 @@ def _usage(parser: argparse.ArgumentParser) -> int:
 
 
 def run_show(args: argparse.Namespace) -> int:
+    check_inputs({"--plant": args.plant})
     print(show(load_plant(args).config), end="")
     return 0

@@ -22,6 +22,7 @@ from piezotrack.cli.options import (
     load_plant,
     positive_int,
 )
+from piezotrack.cli.paths import available_memory_bytes, check_inputs, check_memory, check_output
 from piezotrack.errors import DataError
 from piezotrack.io import read_trajectories, write_trajectories
 from piezotrack.io.files import READ_SUFFIXES, WRITE_SUFFIXES
@@ -96,26 +97,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def _out_path(text: str) -> Path:
-    out = Path(text)
-    if out.suffix.lower() not in WRITE_SUFFIXES:
-        raise DataError(
-            f"--out {out}: unsupported file type {out.suffix or '(no suffix)'!r}; "
-            f"name it with one of {', '.join(WRITE_SUFFIXES)}"
-        )
-    if out.is_dir():
-        raise DataError(f"--out {out}: is a folder; give a file name such as run.csv")
-    return out
+#: Estimated peak memory per output sample, bytes (four signals, the table and its text).
+BYTES_PER_SAMPLE = 200
+
+
+def _out_path(text: str, reference: str) -> Path:
+    return check_output(text, "--out", inputs=[reference], suffixes=WRITE_SUFFIXES)
 
 
 def run(args: argparse.Namespace) -> int:
-    out = _out_path(args.out)
+    check_inputs({"--reference": args.reference, "--plant": args.plant})
+    out = _out_path(args.out, args.reference)
     plant = load_plant(args)
     references = read_trajectories(
         args.reference,
         mapping=args.map,
         required=("reference",),
         expected_rate_hz=plant.config.sampling.rate_hz,
+    )
+    samples = sum(r.n for r in references)
+    check_memory(
+        float(samples) * args.repeat * BYTES_PER_SAMPLE,
+        f"--repeat {args.repeat} of {samples} reference samples",
+        f"at most --repeat {max(1, int(available_memory_bytes() // max(1, samples * BYTES_PER_SAMPLE)))} would fit; "
+        "or split the reference file",
     )
     plant.reset(seed=args.seed)
     named = len(references) > 1 or args.repeat > 1

@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import logging
 
-from piezotrack.cli.options import add_map_option
+from piezotrack.cli.checks import frequency_or_zero, int_pair, stroke_pair, whole_number_at_least
+from piezotrack.cli.options import add_map_option, positive_float, positive_int
+from piezotrack.cli.paths import check_inputs, check_output
 from piezotrack.errors import ConfigError, DataError
 from piezotrack.io import read_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
@@ -35,14 +37,6 @@ example:
 """
 
 
-def _pair(text: str, cast, name: str) -> tuple:
-    try:
-        a, b = (cast(x) for x in text.split(","))
-    except ValueError:
-        raise ConfigError(f"{name} takes two comma-separated numbers, e.g. 8,8; got {text!r}") from None
-    return a, b
-
-
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "train",
@@ -62,11 +56,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="feature set: positions, + velocities, + accelerations (default pos+vel)",
     )
     p.add_argument(
-        "--window", default="8,8", metavar="N,M", help="past and future model steps y(k-N .. k+M) (default 8,8)"
+        "--window", type=int_pair, default=(8, 8), metavar="N,M", help="past and future model steps y(k-N .. k+M) (default 8,8)"
     )
     p.add_argument(
         "--decimation",
-        type=int,
+        type=positive_int,
         default=10,
         help="loop samples per model step: 10 runs a 1 kHz model beside a 10 kHz loop (default 10)",
     )
@@ -78,38 +72,41 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--input-filter",
-        type=float,
+        type=frequency_or_zero,
         default=250.0,
         metavar="HZ",
         help="zero-phase low-pass on the measured input before decimation, Hz; 0 = none (default 250)",
     )
     p.add_argument(
         "--stroke",
+        type=stroke_pair,
         default=None,
         metavar="LO,HI",
         help="clamp the reference into LO..HI um (default: the data's reference range +-10%%)",
     )
-    p.add_argument("--epochs", type=int, default=60, help="maximum epochs (default 60; early stopping on validation)")
-    p.add_argument("--seq-len", type=int, default=200, help="training chunk length in model steps (default 200)")
-    p.add_argument("--lr", type=float, default=3e-3, help="Adam learning rate (default 3e-3)")
-    p.add_argument("--seed", type=int, default=0, help="seed for initialisation and shuffling (default 0)")
+    p.add_argument("--epochs", type=positive_int, default=60, help="maximum epochs (default 60; early stopping on validation)")
+    p.add_argument("--seq-len", type=positive_int, default=200, help="training chunk length in model steps (default 200)")
+    p.add_argument("--lr", type=positive_float, default=3e-3, help="Adam learning rate (default 3e-3)")
+    p.add_argument("--seed", type=whole_number_at_least(0), default=0, help="seed for initialisation and shuffling (default 0)")
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu", help="training device (default cpu)")
-    p.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
+    p.add_argument("--threads", type=positive_int, default=None, help="CPU threads (default: all cores)")
     add_map_option(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    past, future = _pair(args.window, int, "--window")
+    past, future = args.window
     mapping = args.map
+    check_inputs({"--data": args.data})
+    check_output(args.out, "--out", inputs=args.data)
     recordings = []
     for path in args.data:
         recordings += read_trajectories(path, mapping=mapping, required=("reference", "actual"))
     rates = {round(r.rate_hz, 6) for r in recordings}
     if len(rates) > 1:
         raise DataError(f"the data files have different sample rates {sorted(rates)} Hz; train on one rate")
-    stroke = _pair(args.stroke, float, "--stroke") if args.stroke else None
+    stroke = args.stroke
     if stroke is None:
         lo = min(float(r["reference"].min()) for r in recordings)
         hi = max(float(r["reference"].max()) for r in recordings)

@@ -480,7 +480,7 @@ def step_response(config: PlantConfig, *, seed: int = 0, start_um: float = 20.0,
     plant = _plant(config, seed)
     t = np.arange(int(round(duration_s / plant.dt))) * plant.dt
     ref = np.where(t < t_step_s, start_um, end_um)
-    run = plant.run(ref)
+    run = plant.run(ref, check_speed=False)  # a deliberate step, faster than the speed limit
     band = band_fraction * abs(end_um - start_um)
     true, actual = run["true"], run["actual"]
     settle = settling_time(t, true, t_step=t_step_s, target=end_um, band=band)

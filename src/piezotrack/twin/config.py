@@ -26,44 +26,61 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 
-def _p(default: Any, unit: str, doc: str) -> Any:
-    return field(default=default, metadata={"unit": unit, "doc": doc})
+def _p(default: Any, unit: str, doc: str, low: float, high: float, *, open_low: bool = False) -> Any:
+    """A parameter with its unit, meaning and physically meaningful range.
+
+    The range is [low, high], or (low, high] with ``open_low``; values outside
+    it are refused by :func:`validate` naming the key and the range.
+    """
+    return field(
+        default=default,
+        metadata={"unit": unit, "doc": doc, "range": (low, high), "open_low": open_low},
+    )
+
+
+# The ranges below are generous bounds on what a piezo stage, its amplifier,
+# sensor and servo can physically be; they exist to refuse typos and absurd
+# values (d_p = 1e30, substeps = 1e8) before the twin runs, not to tune.
 
 
 @dataclass(frozen=True)
 class Sampling:
-    rate_hz: float = _p(10_000.0, "Hz", "controller, sensor and logging rate")
-    substeps: int = _p(10, "", "RK4 substeps of the plant per controller sample")
+    # 100 Hz .. 1 MHz: slower servos cannot hold a kHz mode, faster ones do not exist here.
+    rate_hz: float = _p(10_000.0, "Hz", "controller, sensor and logging rate", 100.0, 1e6)
+    # 1 .. 1000: enough for any mode below 100 kHz; more only costs time (see MAX_SUBSTEPS).
+    substeps: int = _p(10, "", "RK4 substeps of the plant per controller sample", 1, 1000)
 
 
 @dataclass(frozen=True)
 class Amplifier:
-    bandwidth_hz: float = _p(3_000.0, "Hz", "first-order lag corner of the amplifier")
-    v_min: float = _p(-30.0, "V", "lowest output voltage")
-    v_max: float = _p(150.0, "V", "highest output voltage")
+    bandwidth_hz: float = _p(3_000.0, "Hz", "first-order lag corner of the amplifier", 1.0, 1e6)
+    # +-1 kV covers every piezo amplifier (stacks run up to about 1000 V).
+    v_min: float = _p(-30.0, "V", "lowest output voltage", -1000.0, 1000.0)
+    v_max: float = _p(150.0, "V", "highest output voltage", -1000.0, 1000.0)
 
 
 @dataclass(frozen=True)
 class Hysteresis:
-    d_p: float = _p(0.511, "um/V", "piezo gain: x_h = d_p*u - h")
-    alpha: float = _p(0.28, "", "Bouc-Wen alpha")
-    beta: float = _p(0.0125, "1/V", "Bouc-Wen beta (must exceed |gamma|)")
-    gamma: float = _p(0.0030, "1/V", "Bouc-Wen gamma")
+    # Piezo stacks and flexure stages: about 0.01 .. 2 um/V; 10 um/V is a generous cap.
+    d_p: float = _p(0.511, "um/V", "piezo gain: x_h = d_p*u - h", 0.0, 10.0, open_low=True)
+    alpha: float = _p(0.28, "", "Bouc-Wen alpha (< 1)", 0.0, 1.0)
+    beta: float = _p(0.0125, "1/V", "Bouc-Wen beta (must exceed |gamma|)", 0.0, 1.0)
+    gamma: float = _p(0.0030, "1/V", "Bouc-Wen gamma", -1.0, 1.0)
 
 
 @dataclass(frozen=True)
 class Creep:
-    a1: float = _p(0.010, "", "fast creep fraction")
-    tau1_s: float = _p(0.10, "s", "fast creep time constant")
-    a2: float = _p(0.020, "", "slow creep fraction")
-    tau2_s: float = _p(3.0, "s", "slow creep time constant")
+    a1: float = _p(0.010, "", "fast creep fraction", 0.0, 0.5)
+    tau1_s: float = _p(0.10, "s", "fast creep time constant", 1e-4, 1e4)
+    a2: float = _p(0.020, "", "slow creep fraction", 0.0, 0.5)
+    tau2_s: float = _p(3.0, "s", "slow creep time constant", 1e-4, 1e4)
 
 
 @dataclass(frozen=True)
 class Mechanics:
-    stiffness_N_per_um: float = _p(35.0, "N/um", "actuator stiffness k")
-    resonance_hz: float = _p(2_000.0, "Hz", "first mechanical resonance")
-    damping_ratio: float = _p(0.05, "", "damping ratio of the first mode")
+    stiffness_N_per_um: float = _p(35.0, "N/um", "actuator stiffness k", 1e-3, 1e4)
+    resonance_hz: float = _p(2_000.0, "Hz", "first mechanical resonance", 1.0, 1e5)
+    damping_ratio: float = _p(0.05, "", "damping ratio of the first mode", 0.0, 10.0)
 
     @property
     def mass_kg(self) -> float:
@@ -77,39 +94,46 @@ class Mechanics:
 
 @dataclass(frozen=True)
 class Friction:
-    sigma0_N_per_um: float = _p(20.0, "N/um", "LuGre bristle stiffness")
-    sigma1_Ns_per_um: float = _p(2e-3, "N*s/um", "LuGre bristle damping")
-    sigma2_Ns_per_um: float = _p(2e-4, "N*s/um", "viscous friction")
-    fc_N: float = _p(3.0, "N", "Coulomb friction force")
-    fs_N: float = _p(4.0, "N", "static (stiction) force")
-    vs_um_per_s: float = _p(200.0, "um/s", "Stribeck velocity")
+    sigma0_N_per_um: float = _p(20.0, "N/um", "LuGre bristle stiffness", 0.0, 1e4)
+    sigma1_Ns_per_um: float = _p(2e-3, "N*s/um", "LuGre bristle damping", 0.0, 1.0)
+    sigma2_Ns_per_um: float = _p(2e-4, "N*s/um", "viscous friction", 0.0, 1.0)
+    fc_N: float = _p(3.0, "N", "Coulomb friction force", 0.0, 1e4, open_low=True)
+    fs_N: float = _p(4.0, "N", "static (stiction) force", 0.0, 1e4, open_low=True)
+    vs_um_per_s: float = _p(200.0, "um/s", "Stribeck velocity", 1e-3, 1e6)
 
 
 @dataclass(frozen=True)
 class Sensor:
-    noise_rms_um: float = _p(0.05, "um", "white measurement noise, rms per sample")
-    filter_corner_hz: float = _p(1_000.0, "Hz", "feedback low-pass corner")
-    filter_gain: float = _p(1.0, "", "feedback low-pass DC gain G0")
+    noise_rms_um: float = _p(0.05, "um", "white measurement noise, rms per sample", 0.0, 10.0)
+    filter_corner_hz: float = _p(1_000.0, "Hz", "feedback low-pass corner", 0.0, 1e6, open_low=True)
+    filter_gain: float = _p(1.0, "", "feedback low-pass DC gain G0", 0.1, 10.0)
 
 
 @dataclass(frozen=True)
 class Controller:
-    kind: str = _p("pi", "", "feedback law: 'pi', 'pismc' (PI sliding mode) or 'open' (none)")
-    kp_V_per_um: float = _p(0.25, "V/um", "proportional gain")
-    ti_s: float = _p(0.37e-3, "s", "integral time (Ki = Kp/Ti)")
-    u_min: float = _p(-30.0, "V", "lowest controller output (anti-windup)")
-    u_max: float = _p(150.0, "V", "highest controller output (anti-windup)")
-    smc_lambda_per_s: float = _p(2_000.0, "1/s", "PISMC sliding surface s = e + lambda*int(e)")
-    smc_gain_V: float = _p(1.0, "V", "PISMC switching gain")
-    smc_boundary_um: float = _p(0.5, "um", "PISMC boundary layer width (sat(s/phi))")
+    kind: str = field(default="pi", metadata={
+        "unit": "", "doc": "feedback law: 'pi', 'pismc' (PI sliding mode) or 'open' (none)"})
+    # The loop must also be stable: validate() checks the linearised loop (see
+    # piezotrack.twin.stability); these ranges only refuse absurd numbers.
+    kp_V_per_um: float = _p(0.25, "V/um", "proportional gain", 0.0, 100.0)
+    ti_s: float = _p(0.37e-3, "s", "integral time (Ki = Kp/Ti)", 1e-6, 1e3)
+    u_min: float = _p(-30.0, "V", "lowest controller output (anti-windup)", -1000.0, 1000.0)
+    u_max: float = _p(150.0, "V", "highest controller output (anti-windup)", -1000.0, 1000.0)
+    smc_lambda_per_s: float = _p(2_000.0, "1/s", "PISMC sliding surface s = e + lambda*int(e)", 0.0, 1e6)
+    smc_gain_V: float = _p(1.0, "V", "PISMC switching gain", 0.0, 1000.0)
+    smc_boundary_um: float = _p(0.5, "um", "PISMC boundary layer width (sat(s/phi))", 1e-6, 1e3)
 
 
 @dataclass(frozen=True)
 class Limits:
-    stroke_min_um: float = _p(-5.0, "um", "lowest commandable reference (nominal working range 0-60 um)")
-    stroke_max_um: float = _p(65.0, "um", "highest commandable reference (nominal working range 0-60 um)")
-    velocity_max_um_per_s: float = _p(5_000.0, "um/s", "largest reference speed accepted")
-    acceleration_max_um_per_s2: float = _p(1e6, "um/s^2", "largest reference acceleration")
+    stroke_min_um: float = _p(-5.0, "um", "lowest commandable reference (nominal working range 0-60 um)",
+                              -1e4, 1e4)
+    stroke_max_um: float = _p(65.0, "um", "highest commandable reference (nominal working range 0-60 um)",
+                              -1e4, 1e4)
+    velocity_max_um_per_s: float = _p(5_000.0, "um/s", "largest reference speed accepted", 0.0, 1e7,
+                                      open_low=True)
+    acceleration_max_um_per_s2: float = _p(1e6, "um/s^2", "largest reference acceleration", 0.0, 1e12,
+                                           open_low=True)
 
 
 @dataclass(frozen=True)
@@ -246,6 +270,21 @@ def validate(c: PlantConfig) -> None:
     for key, value in non_negative.items():
         need(value >= 0, key, f"must be >= 0, got {value}")
     need(c.sampling.substeps >= 1, "sampling.substeps", f"must be >= 1, got {c.sampling.substeps}")
+    for sec in dataclasses.fields(c):
+        section = getattr(c, sec.name)
+        for f in dataclasses.fields(section):
+            if "range" not in f.metadata:
+                continue
+            low, high = f.metadata["range"]
+            value = getattr(section, f.name)
+            above_low = value > low if f.metadata["open_low"] else value >= low
+            if not (above_low and value <= high):
+                bracket = "(" if f.metadata["open_low"] else "["
+                unit = f" {f.metadata['unit']}" if f.metadata["unit"] else ""
+                raise ConfigError(
+                    f"{sec.name}.{f.name}: {value:g}{unit} is outside the physically meaningful "
+                    f"range {bracket}{low:g}, {high:g}]{unit}; give a value in that range"
+                )
     h = c.hysteresis
     need(
         h.beta > abs(h.gamma),
@@ -277,6 +316,22 @@ def validate(c: PlantConfig) -> None:
         f"the loop rate must be at least twice the feedback filter corner "
         f"({2 * c.sensor.filter_corner_hz:g} Hz)",
     )
+    _check_stability(c)
+
+
+def _check_stability(c: PlantConfig) -> None:
+    """Refuse a feedback loop whose linearisation is unstable (see :mod:`.stability`)."""
+    from piezotrack.twin import stability
+
+    radius = stability.spectral_radius(c)
+    if radius < stability.STABLE_RADIUS:
+        return
+    raise ConfigError(
+        f"controller: the linearised closed loop ({c.controller.kind} at {c.sampling.rate_hz:g} Hz, "
+        f"amplifier, piezo, first mode and feedback filter) is unstable: its largest pole has "
+        f"magnitude {radius:.4g} >= 1, so the twin would diverge; "
+        f"{stability.diagnose(c, PlantConfig())}"
+    )
 
 
 def show(config: PlantConfig) -> str:
@@ -290,6 +345,9 @@ def show(config: PlantConfig) -> str:
             text = f'"{value}"' if isinstance(value, str) else repr(value)
             unit = f.metadata.get("unit", "")
             note = f.metadata.get("doc", "")
+            if "range" in f.metadata:
+                low, high = f.metadata["range"]
+                note += f"; range {'(' if f.metadata['open_low'] else '['}{low:g}, {high:g}]"
             comment = f"[{unit}] {note}" if unit else note
             lines.append(f"{f.name} = {text:<12} # {comment}")
     m = config.mechanics

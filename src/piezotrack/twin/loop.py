@@ -32,8 +32,9 @@ from piezotrack.twin.components import (
     P_A1, P_TAU1, P_A2, P_TAU2, P_K, P_C, P_M,
     P_S0, P_S1, P_S2, P_FC, P_FS, P_VS,
     P_DECAY, P_G0, P_CTRL, P_KP, P_KITS, P_UMIN, P_UMAX, P_LAM, P_KSW, P_PHI,
-) = range(32)
-N_PARAMS = 32
+    P_XLO, P_XHI,
+) = range(34)
+N_PARAMS = 34
 
 # Indices into the state vector of one run.
 S_UA, S_H, S_Q1, S_Q2, S_X, S_V, S_Z, S_YF, S_I, S_SI = range(10)
@@ -103,7 +104,7 @@ def _control(s, r, p):
 
 
 @njit(cache=True, parallel=True)
-def run_loop(state, reference, feedforward, dist_v, dist_f, noise, p, actual, true, voltage):
+def run_loop(state, reference, feedforward, dist_v, dist_f, noise, p, actual, true, voltage, diverged):
     """Run ``b`` independent closed loops for ``n`` controller samples.
 
     Parameters
@@ -118,11 +119,20 @@ def run_loop(state, reference, feedforward, dist_v, dist_f, noise, p, actual, tr
     actual, true, voltage : ndarray (b, n)
         Outputs: measured position (µm), true position (µm) and the
         commanded amplifier voltage (V) at each sample.
+    diverged : ndarray (b,) of int64
+        Output: -1, or the first sample at which the true position left
+        [P_XLO, P_XHI] or stopped being finite; that run stops there (its
+        later outputs are left unset) so a diverging loop costs no more time.
     """
     b, n = reference.shape
     for i in prange(b):
         s = state[i]
+        diverged[i] = -1
         for k in range(n):
+            if not (p[P_XLO] <= s[S_X] <= p[P_XHI]):  # also catches NaN
+                diverged[i] = k
+                true[i, k] = s[S_X]
+                break
             y = s[S_X] + noise[i, k]
             s[S_YF] = lowpass_step(s[S_YF], y, p[P_DECAY], p[P_G0])
             u = _control(s, reference[i, k], p)

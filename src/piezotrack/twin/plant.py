@@ -40,7 +40,28 @@ def pack_params(c: PlantConfig) -> np.ndarray:
     p[loop.P_KITS] = k.kp_V_per_um / k.ti_s * ts
     p[loop.P_UMIN], p[loop.P_UMAX] = k.u_min, k.u_max
     p[loop.P_LAM], p[loop.P_KSW], p[loop.P_PHI] = k.smc_lambda_per_s, k.smc_gain_V, k.smc_boundary_um
+    p[loop.P_XLO], p[loop.P_XHI] = divergence_bounds(c)
     return p
+
+
+#: A run whose true position leaves this many times the plant's reach has diverged.
+DIVERGENCE_FACTOR = 10.0
+
+#: Most RK4 substeps (runs x samples x substeps) one call may integrate: about
+#: a few minutes of one core; more is refused up front rather than left to hang.
+MAX_WORK_SUBSTEPS = 20_000_000_000
+
+
+def divergence_bounds(c: PlantConfig) -> tuple[float, float]:
+    """The true positions beyond which a run counts as diverged, µm.
+
+    ``DIVERGENCE_FACTOR`` times the larger of the stroke and of the static
+    reach ``d_p * max(|v_min|, |v_max|)``, either side of zero.
+    """
+    lim = c.limits
+    reach = c.hysteresis.d_p * max(abs(c.amplifier.v_min), abs(c.amplifier.v_max))
+    bound = DIVERGENCE_FACTOR * max(abs(lim.stroke_min_um), abs(lim.stroke_max_um), reach)
+    return -bound, bound
 
 
 def virgin_hysteresis(u: float | np.ndarray, c: PlantConfig) -> np.ndarray:
@@ -145,11 +166,26 @@ class TwinPlant:
         self._seed = int(np.random.SeedSequence().entropy) if seed is None else int(seed)
         self._runs = 0
 
-    def run(self, reference: np.ndarray | Trajectory, **inputs: np.ndarray) -> Trajectory:
+    def run(self, reference: np.ndarray | Trajectory, *, check_speed: bool = True,
+            **inputs: np.ndarray) -> Trajectory:
         """Play one reference (µm, at the plant rate); see :meth:`run_batch`."""
         ref = as_reference_array(reference, self.limits, self.dt, check_stroke=self._closed)
         batch_inputs = {k: np.asarray(v, float)[None, :] for k, v in inputs.items()}
-        return self.run_batch(ref[None, :], **batch_inputs)[0]
+        return self.run_batch(ref[None, :], check_speed=check_speed, **batch_inputs)[0]
+
+    def _check_speed(self, row: np.ndarray, j: int) -> None:
+        limit = self.limits.velocity_um_s
+        if row.size < 2:
+            return
+        speed = np.abs(np.diff(row)) / self.dt
+        over = speed > limit * (1 + 1e-9)
+        if over.any():
+            k = int(np.argmax(over))
+            raise DataError(
+                f"reference {j}: the step from sample {k} to {k + 1} moves at {speed[k]:.4g} um/s, "
+                f"faster than the plant's limit {limit:.4g} um/s (limits.velocity_max_um_per_s); "
+                "slow the trajectory down or raise the limit in the --plant file"
+            )
 
     @property
     def _closed(self) -> bool:
@@ -162,6 +198,7 @@ class TwinPlant:
         feedforward_V: np.ndarray | None = None,
         disturbance_V: np.ndarray | None = None,
         disturbance_N: np.ndarray | None = None,
+        check_speed: bool = True,
     ) -> list[Trajectory]:
         """Play ``b`` references at once.
 
@@ -174,19 +211,42 @@ class TwinPlant:
             A voltage disturbance added to the controller output.
         disturbance_N : ndarray of shape (b, n), N, optional
             A force disturbance on the actuator.
+        check_speed : bool
+            Refuse a closed-loop reference faster than
+            ``limits.velocity_um_s`` (default). False lets a deliberate step
+            through (a step-response test).
 
         Returns
         -------
         list of Trajectory
             Each with ``reference``, ``actual`` (measured), ``true`` and
             ``voltage`` (commanded amplifier input).
+
+        Raises
+        ------
+        DataError
+            For a malformed reference or input, a reference faster than the
+            declared speed limit, a request that would take too long
+            (:data:`MAX_WORK_SUBSTEPS`), or a run that diverges (its true
+            position leaves :func:`divergence_bounds` or stops being finite),
+            naming the run and the time.
         """
         refs = np.asarray(references, dtype=float)
         if refs.ndim != 2:
             raise DataError(f"references must have shape (batch, samples), got {refs.shape}")
-        for row in refs:
+        for j, row in enumerate(refs):
             as_reference_array(row, self.limits, self.dt, check_stroke=self._closed)
+            if check_speed and self._closed:
+                self._check_speed(row, j)
         b, n = refs.shape
+        work = b * n * self.config.sampling.substeps
+        if work > MAX_WORK_SUBSTEPS:
+            raise DataError(
+                f"{b} run(s) of {n} samples at {self.config.sampling.substeps} substeps is "
+                f"{work:.3g} integration steps, more than the {MAX_WORK_SUBSTEPS:.3g} one call may "
+                "take (minutes of CPU); play fewer or shorter references per call, or lower "
+                "sampling.substeps"
+            )
         extra = {}
         for name, arr in (("feedforward_V", feedforward_V), ("disturbance_V", disturbance_V),
                           ("disturbance_N", disturbance_N)):
@@ -210,8 +270,19 @@ class TwinPlant:
                 state[i] = rest_state(self.config, voltage_V=extra["feedforward_V"][i, 0])
         self._runs += b
         actual, true, voltage = np.empty((b, n)), np.empty((b, n)), np.empty((b, n))
+        diverged = np.full(b, -1, dtype=np.int64)
         loop.run_loop(state, np.ascontiguousarray(refs), extra["feedforward_V"], extra["disturbance_V"],
-                      extra["disturbance_N"], noise, self._params, actual, true, voltage)
+                      extra["disturbance_N"], noise, self._params, actual, true, voltage, diverged)
+        if (diverged >= 0).any():
+            i = int(np.argmax(diverged >= 0))
+            k = int(diverged[i])
+            lo, hi = divergence_bounds(self.config)
+            raise DataError(
+                f"the twin diverged in run {self._runs - b + i} at t = {k * self.dt:.6g} s (sample {k}): "
+                f"its true position became {true[i, k]:.4g} um, outside {lo:g}..{hi:g} um "
+                f"({DIVERGENCE_FACTOR:g} x the plant's reach); the configuration or the inputs make "
+                "the loop unstable: lower the controller gains or the feed-forward/disturbance inputs"
+            )
         out = []
         for i in range(b):
             signals = {"reference": refs[i], "actual": actual[i], "true": true[i], "voltage": voltage[i]}

@@ -1,0 +1,113 @@
+"""More argparse ``type=`` checks, so a bad number is a usage error at parse time.
+
+Complements :mod:`piezotrack.cli.options` (``positive_int``, ``positive_float``,
+``non_negative_float``) with the checks some commands need on top:
+
+* :func:`whole_number_at_least` — a factory: ``type=whole_number_at_least(0)``;
+* :func:`fraction` — a finite number in (0, 1);
+* :func:`frequency_or_zero` — a finite number >= 0 where 0 means "off";
+* :func:`stroke_pair` — ``LO,HI`` with finite LO < HI;
+* :func:`int_pair` — ``N,M`` whole numbers >= 0.
+
+Examples
+--------
+>>> stroke_pair("0,60")
+(0.0, 60.0)
+>>> stroke_pair("60,0")
+Traceback (most recent call last):
+...
+argparse.ArgumentTypeError: expected LO,HI with LO < HI (um), got '60,0'
+>>> whole_number_at_least(0)("0")
+0
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+
+__all__ = ["fraction", "frequency_or_zero", "int_pair", "stroke_pair", "whole_number_at_least"]
+
+
+def _whole(text: str) -> int | None:
+    try:
+        return int(text)
+    except ValueError:
+        return None
+
+
+def whole_number_at_least(low: int) -> Callable[[str], int]:
+    """A ``type=`` accepting whole numbers >= ``low``."""
+
+    def check(text: str) -> int:
+        value = _whole(text)
+        if value is None or value < low:
+            raise argparse.ArgumentTypeError(f"expected a whole number >= {low}, got {text!r}")
+        return value
+
+    check.__name__ = f"whole_number_at_least_{low}"
+    return check
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def fraction(text: str) -> float:
+    """``type=`` for a finite number strictly between 0 and 1.
+
+    >>> fraction("0.2")
+    0.2
+    """
+    value = _finite(text)
+    if not 0 < value < 1:
+        raise argparse.ArgumentTypeError(f"expected a number between 0 and 1 (exclusive), got {text!r}")
+    return value
+
+
+def frequency_or_zero(text: str) -> float:
+    """``type=`` for a corner frequency in Hz, finite and >= 0 (0: no filter).
+
+    >>> frequency_or_zero("0")
+    0.0
+    """
+    value = _finite(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a frequency >= 0 Hz (0 = off), got {text!r}")
+    return value
+
+
+def stroke_pair(text: str) -> tuple[float, float]:
+    """``type=`` for ``LO,HI`` in µm: two finite numbers with LO < HI."""
+    parts = text.split(",")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"expected two comma-separated numbers LO,HI (um), e.g. 0,60; got {text!r}")
+    try:
+        lo, hi = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected two comma-separated numbers LO,HI (um), e.g. 0,60; got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise argparse.ArgumentTypeError(f"expected finite LO,HI (um), got {text!r}")
+    if not lo < hi:
+        raise argparse.ArgumentTypeError(f"expected LO,HI with LO < HI (um), got {text!r}")
+    return lo, hi
+
+
+def int_pair(text: str) -> tuple[int, int]:
+    """``type=`` for ``N,M``: two whole numbers >= 0.
+
+    >>> int_pair("8,8")
+    (8, 8)
+    """
+    parts = text.split(",")
+    values = [_whole(p) for p in parts]
+    if len(parts) != 2 or any(v is None or v < 0 for v in values):
+        raise argparse.ArgumentTypeError(f"expected two comma-separated whole numbers >= 0, e.g. 8,8; got {text!r}")
+    return values[0], values[1]
