@@ -29,3 +29,24 @@ class EnvelopeError(PiezotrackError, ValueError):
 
 class NotFittedError(PiezotrackError, ValueError):
     """A learned method was used before ``fit``."""
+
+
+class TrainingError(PiezotrackError, RuntimeError):
+    """Training failed (its loss diverged); nothing was learned worth keeping.
+
+    Attributes
+    ----------
+    epoch : int
+        The epoch (counted from 1) at which training stopped.
+    loss : float
+        The offending loss value (may be NaN or inf).
+    """
+
+    def __init__(self, message: str, *, epoch: int, loss: float) -> None:
+        super().__init__(message)
+        self.epoch = epoch
+        self.loss = loss
+
+
+class PathError(PiezotrackError, ValueError):
+    """A file or folder argument cannot be used (a folder for a file, an input as output, ...)."""

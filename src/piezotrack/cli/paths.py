@@ -18,7 +18,7 @@ import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-from piezotrack.errors import DataError
+from piezotrack.errors import DataError, PathError
 
 __all__ = [
     "available_memory_bytes",
@@ -31,16 +31,16 @@ __all__ = [
 
 
 def check_input(path: str | os.PathLike, flag: str) -> Path:
-    """``path`` as a Path if it is a readable file; else :class:`DataError` naming ``flag``."""
+    """``path`` as a Path if it is a readable file; else :class:`PathError` naming ``flag``."""
     p = Path(path)
     if p.is_dir():
-        raise DataError(f"{flag} {p}: is a folder, not a file; give the file inside it")
+        raise PathError(f"{flag} {p}: is a folder, not a file; give the file inside it")
     if not p.exists():
-        raise DataError(f"{flag} {p}: no such file")
+        raise PathError(f"{flag} {p}: no such file")
     if not p.is_file():
-        raise DataError(f"{flag} {p}: is not a regular file")
+        raise PathError(f"{flag} {p}: is not a regular file")
     if not os.access(p, os.R_OK):
-        raise DataError(f"{flag} {p}: cannot be read (permission denied)")
+        raise PathError(f"{flag} {p}: cannot be read (permission denied)")
     return p
 
 
@@ -73,7 +73,7 @@ def _same(a: Path, b: Path) -> bool:
 def check_output(path: str | os.PathLike, flag: str = "--out", *,
                  inputs: Iterable[str | os.PathLike | None] = (),
                  suffixes: Iterable[str] | None = None) -> Path:
-    """``path`` as a Path if a file can be written there, else :class:`DataError`.
+    """``path`` as a Path if a file can be written there, else :class:`PathError`.
 
     Refuses a folder, a parent that is a file (or cannot be made or written),
     an unsupported suffix (when ``suffixes`` is given) and a path that is one
@@ -83,20 +83,20 @@ def check_output(path: str | os.PathLike, flag: str = "--out", *,
     if suffixes is not None:
         allowed = tuple(suffixes)
         if p.suffix.lower() not in allowed:
-            raise DataError(
+            raise PathError(
                 f"{flag} {p}: unsupported file type {p.suffix or '(no suffix)'!r}; "
                 f"name it with one of {', '.join(allowed)}"
             )
     if p.is_dir():
-        raise DataError(f"{flag} {p}: is a folder; give a file name inside it")
+        raise PathError(f"{flag} {p}: is a folder; give a file name inside it")
     parent = _first_existing_parent(p)
     if not parent.is_dir():
-        raise DataError(f"{flag} {p}: {parent} is a file, not a folder; the output cannot be made there")
+        raise PathError(f"{flag} {p}: {parent} is a file, not a folder; the output cannot be made there")
     if not os.access(parent, os.W_OK | os.X_OK):
-        raise DataError(f"{flag} {p}: cannot write in {parent} (permission denied)")
+        raise PathError(f"{flag} {p}: cannot write in {parent} (permission denied)")
     for source in inputs:
         if source is not None and _same(p, Path(source)):
-            raise DataError(
+            raise PathError(
                 f"{flag} {p}: is also an input ({source}); writing it would destroy the input; "
                 "give another output name"
             )
@@ -104,15 +104,15 @@ def check_output(path: str | os.PathLike, flag: str = "--out", *,
 
 
 def check_output_dir(path: str | os.PathLike, flag: str = "--out") -> Path:
-    """``path`` as a Path if it is a folder or one can be made there, else :class:`DataError`."""
+    """``path`` as a Path if it is a folder or one can be made there, else :class:`PathError`."""
     p = Path(path)
     if p.exists() and not p.is_dir():
-        raise DataError(f"{flag} {p}: is a file; give a folder (made if missing)")
+        raise PathError(f"{flag} {p}: is a file; give a folder (made if missing)")
     parent = p if p.exists() else _first_existing_parent(p)
     if not parent.is_dir():
-        raise DataError(f"{flag} {p}: {parent} is a file, not a folder; the folder cannot be made there")
+        raise PathError(f"{flag} {p}: {parent} is a file, not a folder; the folder cannot be made there")
     if not os.access(parent, os.W_OK | os.X_OK):
-        raise DataError(f"{flag} {p}: cannot write in {parent} (permission denied)")
+        raise PathError(f"{flag} {p}: cannot write in {parent} (permission denied)")
     return p
 
 
@@ -132,7 +132,8 @@ def _gib(n: float) -> str:
 def check_memory(estimate_bytes: float, what: str, advice: str, *, limit_bytes: int | None = None) -> None:
     """Refuse a request whose estimated memory exceeds ``limit_bytes`` (default: half the RAM).
 
-    ``what`` describes the request, ``advice`` what would fit.
+    ``what`` describes the request, ``advice`` what would fit; raises
+    :class:`DataError`.
     """
     limit = available_memory_bytes() if limit_bytes is None else limit_bytes
     if estimate_bytes > limit:

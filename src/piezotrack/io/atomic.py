@@ -1,13 +1,59 @@
-"""Atomic file writing: a temporary file in the target folder, then a rename."""
+"""Atomic file writing: a temporary file in the target folder, then a rename.
+
+The temporary file of target ``NAME`` is ``.NAME.XXXXXXXX.tmp`` in the same
+folder (``XXXXXXXX``: :func:`tempfile.mkstemp`'s random part). It is removed
+when the body raises; a process killed mid-write (SIGKILL, power loss)
+leaves it behind, so each write also removes the stale temporary files of
+its own target: those matching that pattern and not modified for
+:data:`STALE_AFTER_S` seconds before the write began.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
+import re
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
+
+log = logging.getLogger(__name__)
+
+#: A temporary file of the same target untouched this long (s) is from a dead write.
+STALE_AFTER_S = 60.0
+
+
+def _temp_pattern(name: str) -> re.Pattern[str]:
+    return re.compile(r"\." + re.escape(name) + r"\.[A-Za-z0-9_]{8}\.tmp")
+
+
+def remove_stale_temp_files(path: str | os.PathLike, *, older_than: float | None = None) -> list[Path]:
+    """Remove the atomic writer's leftover temporary files of target ``path``.
+
+    Only files named like this module's temporary files for ``path`` and
+    last modified before ``older_than`` (a time stamp; default: now minus
+    :data:`STALE_AFTER_S`) are removed. Returns the removed paths.
+    """
+    path = Path(path)
+    cutoff = time.time() - STALE_AFTER_S if older_than is None else older_than
+    pattern = _temp_pattern(path.name)
+    removed = []
+    try:
+        entries = list(os.scandir(path.parent))
+    except OSError:
+        return removed
+    for entry in entries:
+        if not pattern.fullmatch(entry.name):
+            continue
+        with contextlib.suppress(OSError):
+            if entry.is_file(follow_symlinks=False) and entry.stat(follow_symlinks=False).st_mtime < cutoff:
+                os.unlink(entry.path)
+                removed.append(Path(entry.path))
+                log.info("removed %s, left by an interrupted write of %s", entry.path, path)
+    return removed
 
 
 @contextlib.contextmanager
@@ -28,9 +74,17 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temp_files(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, mode, **kwargs) as handle:
+        handle = os.fdopen(fd, mode, **kwargs)
+    except BaseException:
+        os.close(fd)
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    try:
+        with handle:
             yield handle
             handle.flush()
             os.fsync(handle.fileno())

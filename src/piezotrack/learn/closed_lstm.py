@@ -8,17 +8,37 @@ An estimator in scikit-learn manners: the constructor stores settings,
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
-from piezotrack.errors import DataError, NotFittedError
+from piezotrack.errors import ConfigError, DataError, NotFittedError
 from piezotrack.learn.features import FeatureSpec, decimate
 from piezotrack.learn.model import Envelope, InverseModel
 from piezotrack.learn.networks import build_network, network_hyper
 from piezotrack.learn.training import TrainConfig, train_network, training_meta, training_pairs
 from piezotrack.methods import register
 from piezotrack.trajectory import Trajectory
+
+
+def check_stroke(stroke: object, name: str) -> tuple[float, float]:
+    """``stroke`` as (lo, hi) floats if it is two finite numbers with lo < hi, µm.
+
+    >>> check_stroke((60, 0), "stroke_um")
+    Traceback (most recent call last):
+    ...
+    piezotrack.errors.ConfigError: stroke_um must be (lo, hi) in um with lo < hi, got (60, 0)
+    """
+    try:
+        lo, hi = (float(v) for v in stroke)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be two numbers (lo, hi) in um, got {stroke!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ConfigError(f"{name} must be finite (lo, hi) in um, got {stroke!r}")
+    if not lo < hi:
+        raise ConfigError(f"{name} must be (lo, hi) in um with lo < hi, got {stroke!r}")
+    return lo, hi
 
 
 @register("closed_lstm")
@@ -71,10 +91,20 @@ class ClosedLSTM:
         return network_hyper(self.network, hidden=self.hidden, layers=self.layers, dropout=self.dropout,
                              skip=self.skip)
 
+    def _check_settings(self) -> None:
+        """Refuse unusable settings (called by :meth:`fit`, sklearn manners)."""
+        if self.stroke_um is not None:
+            check_stroke(self.stroke_um, "ClosedLSTM.stroke_um")
+        r = self.rate_limit_um_s
+        if r is not None and (isinstance(r, bool) or not isinstance(r, (int, float, np.floating))
+                              or not (math.isfinite(r) and r > 0)):
+            raise ConfigError(f"ClosedLSTM.rate_limit_um_s must be a finite number > 0 um/s or None, got {r!r}")
+
     def fit(self, recordings: Sequence[Trajectory], *, progress: bool = True) -> ClosedLSTM:
         """Learn the inverse from closed-loop recordings with ``reference`` and ``actual``."""
+        self._check_settings()
         spec = (self.features or FeatureSpec()).validate()
-        train = self.train or TrainConfig()
+        train = (self.train or TrainConfig()).validate()
         recordings = list(recordings)
         pairs = training_pairs(recordings, spec, self.input_filter_hz)
         net = build_network(self.network, spec.n_inputs, seed=train.seed, **self.network_hyper())
@@ -86,6 +116,11 @@ class ClosedLSTM:
             float(min(r["reference"].min() for r in recordings)),
             float(max(r["reference"].max() for r in recordings)),
         )
+        if self.stroke_um is None and not stroke[1] > stroke[0]:
+            raise DataError(
+                f"the recordings' references never move (all {stroke[0]:g} um), so there is no stroke "
+                "to learn; record references that sweep the range, or give stroke_um"
+            )
         fastest = max(float(np.max(np.abs(np.diff(r["reference"])))) for r in recordings) / loop_dt
         self.model_ = InverseModel(
             network=net.cpu().eval(),

@@ -21,7 +21,7 @@ import torch
 from scipy import signal
 from tqdm.auto import tqdm
 
-from piezotrack.errors import ConfigError, DataError
+from piezotrack.errors import ConfigError, DataError, TrainingError
 from piezotrack.learn.features import FeatureSpec, decimate, window_features
 from piezotrack.learn.networks import InverseNet
 from piezotrack.trajectory import Trajectory
@@ -66,6 +66,38 @@ class TrainConfig:
     seed: int = 0
     device: str = "cpu"
     threads: int | None = None
+
+    def validate(self) -> TrainConfig:
+        """Return ``self`` if every field is usable, else raise :class:`ConfigError` naming it.
+
+        >>> TrainConfig(epochs=0).validate()
+        Traceback (most recent call last):
+        ...
+        piezotrack.errors.ConfigError: TrainConfig.epochs must be a whole number >= 1, got 0
+        """
+        def whole(name: str, low: int, optional: bool = False) -> None:
+            value = getattr(self, name)
+            if optional and value is None:
+                return
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+                raise ConfigError(f"TrainConfig.{name} must be a whole number >= {low}, got {value!r}")
+
+        whole("epochs", 1)
+        whole("batch_size", 1)
+        whole("seq_len", 1)
+        whole("burn_in", 0)
+        whole("patience", 1)
+        whole("seed", 0)
+        whole("threads", 1, optional=True)
+        lr = self.lr
+        if isinstance(lr, bool) or not isinstance(lr, (int, float, np.floating)) or not (np.isfinite(lr) and lr > 0):
+            raise ConfigError(f"TrainConfig.lr must be a finite number > 0 (e.g. 3e-3), got {lr!r}")
+        vf = self.val_fraction
+        if isinstance(vf, bool) or not isinstance(vf, (int, float, np.floating)) or not (0 < vf < 1):
+            raise ConfigError(f"TrainConfig.val_fraction must be a number between 0 and 1 (exclusive), got {vf!r}")
+        if self.device not in ("cpu", "cuda"):
+            raise ConfigError(f"TrainConfig.device must be 'cpu' or 'cuda', got {self.device!r}")
+        return self
 
 
 def resolve_device(name: str) -> torch.device:
@@ -148,12 +180,43 @@ def split_by_trajectory(n: int, fraction: float, rng: np.random.Generator) -> tu
     return np.sort(order[n_val:]), np.sort(order[:n_val])
 
 
+#: Training has diverged when a loss exceeds this many times the untrained
+#: network's validation loss (floored at 1, the loss of predicting the mean,
+#: since losses are scaled by the target's standard deviation).
+DIVERGENCE_FACTOR = 1e3
+
+
+def _diverged(loss: float, reference: float) -> bool:
+    return not np.isfinite(loss) or loss > DIVERGENCE_FACTOR * max(reference, 1.0)
+
+
+def _divergence_error(what: str, loss: float, epoch: int, reference: float, lr: float) -> TrainingError:
+    cause = "became NaN or inf" if not np.isfinite(loss) else (
+        f"reached {loss:.3g}, more than {DIVERGENCE_FACTOR:g} x the untrained network's "
+        f"{max(reference, 1.0):.3g}")
+    return TrainingError(
+        f"training diverged in epoch {epoch}: the {what} loss {cause}; no model is kept. "
+        f"Lower the learning rate (lr = {lr:g} now; --lr on the command line), e.g. to {lr / 10:g}",
+        epoch=epoch, loss=float(loss),
+    )
+
+
 def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool = True) -> dict:
     """Fit ``net`` in place on (features, target) pairs; returns the history.
 
     The normalisation buffers are set from the training split. The weights
     of the epoch with the lowest validation loss are restored at the end.
+
+    Raises
+    ------
+    ConfigError
+        If ``config`` has an unusable field (:meth:`TrainConfig.validate`).
+    TrainingError
+        If training diverges: a batch, training or validation loss is NaN or
+        inf, or exceeds :data:`DIVERGENCE_FACTOR` times the untrained
+        network's validation loss (at least 1). ``net`` is then unusable.
     """
+    config.validate()
     if config.threads is not None or torch.get_num_threads() != (os.cpu_count() or 1):
         torch.set_num_threads(config.threads or os.cpu_count() or 1)
     torch.manual_seed(config.seed)
@@ -188,6 +251,16 @@ def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool
         "chunks": int(xt.shape[0]),
     }
     best, best_state, stale = np.inf, None, 0
+    net.eval()
+    with torch.no_grad():
+        initial = float(loss_of(xv, yv))
+    history["initial_val_loss"] = initial
+    if not np.isfinite(initial):
+        raise TrainingError(
+            f"the untrained network's validation loss is {initial}: the data or the normalisation "
+            "contain NaN or inf, or the targets do not vary; check the recordings",
+            epoch=0, loss=initial,
+        )
     bar = tqdm(range(config.epochs), desc="training", unit="epoch", disable=not progress, leave=False)
     for epoch in bar:
         start = time.perf_counter()
@@ -198,6 +271,9 @@ def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool
             idx = perm[b * config.batch_size : (b + 1) * config.batch_size]
             optimiser.zero_grad(set_to_none=True)
             loss = loss_of(xt[idx], yt[idx])
+            if not torch.isfinite(loss):
+                bar.close()
+                raise _divergence_error("batch", float(loss), epoch + 1, initial, config.lr)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
             optimiser.step()
@@ -207,6 +283,10 @@ def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool
         with torch.no_grad():
             val = float(loss_of(xv, yv))
         train_loss = total / xt.shape[0]
+        for what, value in (("training", train_loss), ("validation", val)):
+            if _diverged(value, initial):
+                bar.close()
+                raise _divergence_error(what, value, epoch + 1, initial, config.lr)
         history["train_loss"].append(train_loss)
         history["val_loss"].append(val)
         history["epoch_s"].append(time.perf_counter() - start)
