@@ -326,11 +326,12 @@ def _check_stability(c: PlantConfig) -> None:
     radius = stability.spectral_radius(c)
     if radius < stability.STABLE_RADIUS:
         return
+    key, advice = stability.diagnose(c, PlantConfig())
     raise ConfigError(
-        f"controller: the linearised closed loop ({c.controller.kind} at {c.sampling.rate_hz:g} Hz, "
-        f"amplifier, piezo, first mode and feedback filter) is unstable: its largest pole has "
-        f"magnitude {radius:.4g} >= 1, so the twin would diverge; "
-        f"{stability.diagnose(c, PlantConfig())}"
+        f"{key or 'controller'}: the linearised closed loop ({c.controller.kind} at "
+        f"{c.sampling.rate_hz:g} Hz with amplifier, piezo, first mode and feedback filter) is "
+        f"unstable: its largest pole has magnitude {radius:.4g}, it must be < 1, so the twin "
+        f"would oscillate or diverge; {advice}"
     )
 
 

@@ -10,7 +10,7 @@ from piezotrack.errors import DataError
 from piezotrack.plant import PlantLimits, as_reference_array
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import loop
-from piezotrack.twin.config import PlantConfig
+from piezotrack.twin.config import PlantConfig, validate
 
 _CONTROLLER_CODES = {"pi": loop.CTRL_PI, "open": loop.CTRL_OPEN, "pismc": loop.CTRL_PISMC}
 
@@ -55,12 +55,13 @@ MAX_WORK_SUBSTEPS = 20_000_000_000
 def divergence_bounds(c: PlantConfig) -> tuple[float, float]:
     """The true positions beyond which a run counts as diverged, µm.
 
-    ``DIVERGENCE_FACTOR`` times the larger of the stroke and of the static
-    reach ``d_p * max(|v_min|, |v_max|)``, either side of zero.
+    ``DIVERGENCE_FACTOR`` times the largest of the stroke's ends, its span
+    and the static reach ``d_p * max(|v_min|, |v_max|)``, either side of zero.
     """
     lim = c.limits
     reach = c.hysteresis.d_p * max(abs(c.amplifier.v_min), abs(c.amplifier.v_max))
-    bound = DIVERGENCE_FACTOR * max(abs(lim.stroke_min_um), abs(lim.stroke_max_um), reach)
+    span = lim.stroke_max_um - lim.stroke_min_um
+    bound = DIVERGENCE_FACTOR * max(abs(lim.stroke_min_um), abs(lim.stroke_max_um), span, reach)
     return -bound, bound
 
 
@@ -118,7 +119,8 @@ class TwinPlant:
     Parameters
     ----------
     config : PlantConfig, optional
-        The twin's parameters (default: the reference twin).
+        The twin's parameters (default: the reference twin), validated
+        (:func:`piezotrack.twin.config.validate`: ranges and a stable loop).
 
     Notes
     -----
@@ -142,6 +144,7 @@ class TwinPlant:
 
     def __init__(self, config: PlantConfig | None = None) -> None:
         self.config = config or PlantConfig()
+        validate(self.config)  # a PlantConfig built directly has not been checked
         self._params = pack_params(self.config)
         self._seed: int | None = None
         self._runs = 0

@@ -7,9 +7,14 @@ The nonlinear twin is linearised around rest:
   slope ``d_p*(1 - alpha)`` and ``d_p`` (a saturated Bouc-Wen state); both
   ends are checked, so the loop is stable wherever the hysteresis is;
 * creep: its two first-order branches (DC gain 1);
-* mechanics: the first mode with friction either sliding (viscous
-  ``sigma2`` only) or stuck (the bristles add stiffness ``sigma0`` and
-  damping ``sigma1 + sigma2``); both are checked;
+* mechanics: the first mode with the viscous friction ``sigma2``. The LuGre
+  bristles are left out on purpose: at steady sliding their perturbation
+  decouples (only ``sigma2`` remains), and while stuck their damping
+  ``sigma1`` hides the resonance only until an oscillation makes them slip;
+  a loop that relies on it breaks into a voltage-limited oscillation (the
+  reference twin at ``kp_V_per_um = 5``, though its stuck linearisation is
+  stable up to about 6). ``loop_matrix(..., stuck=True)`` gives that
+  linearisation for inspection;
 * sensor: the zero-order-hold low-pass of the feedback;
 * controller: the discrete PI (and, for ``pismc``, the sliding-mode term
   inside its boundary layer, gain ``K/phi`` on ``e + lambda*int(e)``).
@@ -143,9 +148,8 @@ def spectral_radius(c: Any, *, sliding_mode: bool = False) -> float:
     h = c.hysteresis
     worst = 0.0
     for slope in (h.d_p * (1.0 - h.alpha), h.d_p):
-        for stuck in (False, True):
-            M = loop_matrix(c, slope=slope, stuck=stuck, sliding_mode=sliding_mode)
-            worst = max(worst, float(np.max(np.abs(np.linalg.eigvals(M)))))
+        M = loop_matrix(c, slope=slope, stuck=False, sliding_mode=sliding_mode)
+        worst = max(worst, float(np.max(np.abs(np.linalg.eigvals(M)))))
     if not math.isfinite(worst):
         return math.inf
     return worst
@@ -159,13 +163,13 @@ def _with(c: Any, section: str, key: str, value: float) -> Any:
     return dataclasses.replace(c, **{section: dataclasses.replace(getattr(c, section), **{key: value})})
 
 
-def diagnose(c: Any, default: Any) -> str:
+def diagnose(c: Any, default: Any) -> tuple[str | None, str]:
     """Which key most likely made ``c`` unstable, and where it becomes stable.
 
     A suspect is a key whose default value, with everything else as given,
     restores stability; among those the one furthest from its default (in
     ratio) is named, and the boundary between the default and the given
-    value is found by bisection.
+    value is found by bisection. Returns (the key or None, a sentence).
     """
     found = []
     for section, key in SUSPECTS:
@@ -180,7 +184,7 @@ def diagnose(c: Any, default: Any) -> str:
             continue
         found.append((abs(math.log(given / base)), section, key, given, base))
     if not found:
-        return "no single key restores stability; move the controller gains back towards the defaults"
+        return None, "no single key restores stability; move the controller gains back towards the defaults"
     _, section, key, given, base = max(found)
     lo, hi = base, given  # stable at lo, unstable at hi (geometric bisection)
     for _ in range(40):
@@ -190,7 +194,7 @@ def diagnose(c: Any, default: Any) -> str:
         else:
             hi = mid
     side = "below" if given > base else "above"
-    return (
+    return f"{section}.{key}", (
         f"most likely {section}.{key} = {given:g}; with the other values as given the loop is "
         f"stable for {section}.{key} {side} about {lo:.4g} (default {base:g})"
     )
