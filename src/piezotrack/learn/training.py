@@ -196,7 +196,8 @@ def _divergence_error(what: str, loss: float, epoch: int, reference: float, lr: 
         f"{max(reference, 1.0):.3g}")
     return TrainingError(
         f"training diverged in epoch {epoch}: the {what} loss {cause}; no model is kept. "
-        f"Lower the learning rate (lr = {lr:g} now; --lr on the command line), e.g. to {lr / 10:g}",
+        f"Lower the learning rate (lr = {lr:g} now; --lr on the command line), e.g. to "
+        f"{min(lr / 10, TrainConfig.lr):g}",
         epoch=epoch, loss=float(loss),
     )
 
