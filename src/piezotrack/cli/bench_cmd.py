@@ -6,6 +6,7 @@ import argparse
 import shlex
 
 from piezotrack.cli.options import HelpFormatter, positive_int
+from piezotrack.cli.paths import check_inputs
 from piezotrack.errors import ConfigError
 
 HELP = """\
@@ -53,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if args.model:
         from piezotrack.learn.model_file import load_model
 
+        check_inputs({"--model": args.model})
         model = load_model(args.model)
     else:
         model = untrained_model(args.random_network)

@@ -12,9 +12,9 @@ import json
 import logging
 import math
 import os
-from pathlib import Path
 
 from piezotrack.cli.options import HelpFormatter, non_negative_float
+from piezotrack.cli.paths import check_inputs
 from piezotrack.errors import DataError
 from piezotrack.io import read_trajectories
 from piezotrack.metrics import TrackingErrors, tracking_errors
@@ -184,9 +184,7 @@ def _table(results: list[tuple[str, TrackingErrors]], signal: str, skip_s: float
 
 def run(args: argparse.Namespace) -> int:
     signal = "true" if args.true else "actual"
-    for flag, path in (("--desired", args.desired), ("--actual", args.actual)):
-        if not Path(path).is_file():
-            raise DataError(f"{flag} {path}: no such file")
+    check_inputs({"--desired": args.desired, "--actual": args.actual})
     results = evaluate_files(args.desired, args.actual, skip_s=args.skip, signal=signal)
     if args.json:
         if len(results) == 1:

@@ -28,7 +28,7 @@ from piezotrack.cli.options import (
     positive_int,
 )
 from piezotrack.cli.paths import available_memory_bytes, check_inputs, check_memory, check_output
-from piezotrack.errors import ConfigError, DataError
+from piezotrack.errors import ConfigError
 from piezotrack.excitation import DEFAULT_POSITION_UM, excitation_references, record
 from piezotrack.io import atomic_write_text, write_trajectories
 from piezotrack.io.files import WRITE_SUFFIXES

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from piezotrack.cli.options import HelpFormatter
+from piezotrack.cli.paths import check_inputs
 from piezotrack.deploy.streaming import preview_samples
 from piezotrack.errors import ConfigError
 from piezotrack.learn.model_file import load_model
@@ -50,6 +51,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_inputs({"--model": args.model})
     model = load_model(args.model)
     preview = preview_samples(model.spec)
     if args.format == "c":

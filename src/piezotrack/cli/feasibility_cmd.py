@@ -9,18 +9,16 @@ from __future__ import annotations
 import argparse
 import logging
 import shlex
-from pathlib import Path
 
 from tqdm.auto import tqdm
 
+from piezotrack.cli.checks import whole_number_at_least
 from piezotrack.cli.options import (
     HelpFormatter,
     add_plant_option,
     add_seed_option,
     load_plant,
-    positive_int,
 )
-from piezotrack.cli.checks import whole_number_at_least
 from piezotrack.cli.paths import check_inputs, check_output_dir
 from piezotrack.experiments import feasibility
 from piezotrack.experiments.feasibility_report import feasibility_figures, summary_markdown

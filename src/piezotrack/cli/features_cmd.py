@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from piezotrack.cli.checks import whole_number_at_least
+from piezotrack.cli.options import positive_float, positive_int
+from piezotrack.cli.paths import check_inputs, check_output_dir
 from piezotrack.experiments.features_compare import compare_features, table2_markdown, write_features_report
 from piezotrack.twin import load_config
 
@@ -27,16 +30,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--out", required=True, metavar="DIR", help="folder for the report")
-    p.add_argument("--count", type=int, default=24, help="training trajectories (default 24)")
-    p.add_argument("--duration", type=float, default=3.0, help="seconds per trajectory (default 3)")
-    p.add_argument("--epochs", type=int, default=20, help="epochs per model (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    p.add_argument("--count", type=whole_number_at_least(2), default=24, help="training trajectories (default 24)")
+    p.add_argument("--duration", type=positive_float, default=3.0, help="seconds per trajectory (default 3)")
+    p.add_argument("--epochs", type=positive_int, default=20, help="epochs per model (default 20)")
+    p.add_argument("--seed", type=whole_number_at_least(0), default=0, help="seed (default 0)")
     p.add_argument("--plant", default=None, metavar="FILE", help="TOML overrides of the twin")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_dir(args.out, "--out")
+    check_inputs({"--plant": args.plant})
     result = compare_features(
         count=args.count,
         duration_s=args.duration,

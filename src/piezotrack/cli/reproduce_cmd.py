@@ -8,6 +8,7 @@ import shlex
 import time
 
 from piezotrack.cli.options import HelpFormatter, add_plant_option, add_seed_option, load_plant, positive_int
+from piezotrack.cli.paths import check_inputs, check_output_dir
 from piezotrack.experiments.reproduce import FULL, QUICK, reproduce, summary_text
 
 DESCRIPTION = """\
@@ -81,6 +82,8 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_dir(args.out, "--out")
+    check_inputs({"--plant": args.plant})
     settings = dataclasses.replace(QUICK if args.quick else FULL, seed=args.seed, threads=args.threads)
     start = time.perf_counter()
     result, report = reproduce(

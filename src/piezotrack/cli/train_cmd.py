@@ -8,7 +8,7 @@ import logging
 from piezotrack.cli.checks import frequency_or_zero, int_pair, stroke_pair, whole_number_at_least
 from piezotrack.cli.options import add_map_option, positive_float, positive_int
 from piezotrack.cli.paths import check_inputs, check_output
-from piezotrack.errors import ConfigError, DataError
+from piezotrack.errors import DataError
 from piezotrack.io import read_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec
