@@ -34,7 +34,8 @@ class PlantLimits:
     voltage_V : (float, float)
         Amplifier output range, V.
     velocity_um_s : float
-        Largest reference speed, µm/s.
+        Largest reference speed, µm/s. The twin refuses a closed-loop
+        reference faster than this (naming the sample), as a rig driver should.
     acceleration_um_s2 : float
         Largest reference acceleration, µm/s².
     """

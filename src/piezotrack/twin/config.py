@@ -3,7 +3,12 @@
 Every parameter of the simulated closed-loop PEA lives here with its unit.
 :func:`load_config` reads a TOML file that overrides any subset of the
 defaults; an unknown key or an impossible value raises
-:class:`~piezotrack.errors.ConfigError` naming the key.
+:class:`~piezotrack.errors.ConfigError` naming the key. Every number has a
+physically meaningful range (in the field's metadata, shown by :func:`show`
+and checked by :func:`validate`), and :func:`validate` also refuses a
+feedback loop whose linearisation is unstable
+(:mod:`piezotrack.twin.stability`), naming the key that most likely caused
+it and where the loop becomes stable.
 
 The defaults reproduce the seed paper's PID tracking errors (see the
 project README for the measured figures).

@@ -133,6 +133,13 @@ class TwinPlant:
     With ``controller.kind = "open"`` the reference is ignored and the
     feed-forward voltage drives the amplifier directly.
 
+    A closed-loop reference faster than ``limits.velocity_um_s`` is refused
+    (``check_speed=False`` lets a deliberate step through); a call that would
+    integrate more than :data:`MAX_WORK_SUBSTEPS` substeps is refused up
+    front; a run whose true position leaves :func:`divergence_bounds` (or
+    stops being finite) raises :class:`~piezotrack.errors.DataError` with the
+    time it happened instead of returning such data.
+
     Examples
     --------
     >>> plant = TwinPlant()
