@@ -330,3 +330,12 @@ def test_os_errors_are_one_line_and_exit_2(exc, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert exc.filename in err and exc.strerror in err
+
+
+def test_excite_refuses_a_request_that_would_run_for_hours(tmp_path, capsys):
+    # 6000 x 4 s at 10 kHz x 10 substeps = 2.4e9 substeps, many minutes of integration:
+    # refused before anything runs (checked before the machine-dependent memory estimate)
+    code = cli.main(["excite", "--out", str(tmp_path / "x.npz"), "--count", "6000", "--duration", "4"])
+    err = capsys.readouterr().err
+    assert code == 2 and "integration steps" in err and "--count" in err
+    assert not list(tmp_path.iterdir())

@@ -35,6 +35,7 @@ from piezotrack.io.files import WRITE_SUFFIXES
 from piezotrack.plant import PlantLimits
 from piezotrack.trajectories.coverage import Coverage, coverage
 from piezotrack.trajectory import Trajectory
+from piezotrack.twin.plant import MAX_WORK_SUBSTEPS
 
 log = logging.getLogger(__name__)
 
@@ -132,7 +133,16 @@ def estimate_bytes(count: int, duration_s: float, rate_hz: float, *, references_
     return float(count) * (duration_s * rate_hz + 1) * per
 
 
-def _check_size(args: argparse.Namespace, rate_hz: float) -> None:
+def _check_size(args: argparse.Namespace, rate_hz: float, substeps: int) -> None:
+    if not args.references_only:
+        work = args.count * (args.duration * rate_hz) * substeps
+        if work > MAX_WORK_SUBSTEPS:
+            fit = max(1, int(MAX_WORK_SUBSTEPS // (args.duration * rate_hz * substeps)))
+            raise ConfigError(
+                f"--count {args.count} x --duration {args.duration:g} s at {rate_hz:g} Hz with "
+                f"{substeps} substeps is {work:.3g} integration steps, more than the "
+                f"{MAX_WORK_SUBSTEPS:.3g} allowed (minutes of CPU); about --count {fit} would fit"
+            )
     need = estimate_bytes(args.count, args.duration, rate_hz, references_only=args.references_only)
     per_traj = estimate_bytes(1, args.duration, rate_hz, references_only=args.references_only)
     limit = available_memory_bytes()
@@ -204,7 +214,7 @@ def run(args: argparse.Namespace) -> int:
             "'open' (which ignores the reference); use 'pi' or 'pismc'"
         )
     rate_hz = 1.0 / plant.dt
-    _check_size(args, rate_hz)
+    _check_size(args, rate_hz, plant.config.sampling.substeps)
     # Independent streams for the references and the sensor noise: the twin's
     # run j and random_nurbs' trajectory j would otherwise both draw from
     # SeedSequence(seed, spawn_key=(j,)).

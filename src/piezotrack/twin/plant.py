@@ -48,8 +48,9 @@ def pack_params(c: PlantConfig) -> np.ndarray:
 DIVERGENCE_FACTOR = 10.0
 
 #: Most RK4 substeps (runs x samples x substeps) one call may integrate: about
-#: a few minutes of one core; more is refused up front rather than left to hang.
-MAX_WORK_SUBSTEPS = 20_000_000_000
+#: five minutes on a loaded 2-core machine (7.5 million substeps/s measured);
+#: more is refused up front rather than left to hang.
+MAX_WORK_SUBSTEPS = 2_000_000_000
 
 
 def divergence_bounds(c: PlantConfig) -> tuple[float, float]:
