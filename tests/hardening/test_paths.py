@@ -105,10 +105,18 @@ def test_missing_input_names_the_flag(tmp_path, capsys):
 
 @pytest.mark.parametrize(("flag", "value"), [("--duration", "1e6"), ("--count", "100000000")])
 def test_excite_estimates_memory_up_front(flag, value, tmp_path, capsys):
+    # --references-only: no twin run, so only the memory estimate stands in the way
     start = time.perf_counter()
-    err = _fails(["excite", "--out", tmp_path / "x.csv", flag, value], capsys, "GiB", "would fit", flag)
+    err = _fails(["excite", "--out", tmp_path / "x.csv", flag, value, "--references-only"], capsys,
+                 "GiB", "would fit", flag)
     assert "half of this machine's RAM" in err
     assert time.perf_counter() - start < 20  # refused before generating anything
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--duration", "1e6"), ("--count", "100000000")])
+def test_excite_recording_such_a_request_is_refused_too(flag, value, tmp_path, capsys):
+    _fails(["excite", "--out", tmp_path / "x.csv", flag, value], capsys, "would fit")
     assert not list(tmp_path.iterdir())
 
 

@@ -118,8 +118,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def _out_path(text: str) -> Path:
-    return check_output(text, "--out", suffixes=WRITE_SUFFIXES)
+def _out_path(text: str, plant: str | None = None) -> Path:
+    return check_output(text, "--out", suffixes=WRITE_SUFFIXES, inputs=[plant])
 
 
 #: Estimated peak memory per sample of one trajectory, bytes: the reference,
@@ -204,8 +204,8 @@ def _describe(cov: Coverage) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    out = _out_path(args.out)
-    check_output(sidecar_path(out), "--out (its coverage file)")
+    out = _out_path(args.out, args.plant)
+    check_output(sidecar_path(out), "--out (its coverage file)", inputs=[args.plant])
     check_inputs({"--plant": args.plant})
     plant = load_plant(args)
     if plant.config.controller.kind == "open":

@@ -101,13 +101,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 BYTES_PER_SAMPLE = 200
 
 
-def _out_path(text: str, reference: str) -> Path:
-    return check_output(text, "--out", inputs=[reference], suffixes=WRITE_SUFFIXES)
+def _out_path(text: str, *inputs: str | None) -> Path:
+    return check_output(text, "--out", inputs=inputs, suffixes=WRITE_SUFFIXES)
 
 
 def run(args: argparse.Namespace) -> int:
     check_inputs({"--reference": args.reference, "--plant": args.plant})
-    out = _out_path(args.out, args.reference)
+    out = _out_path(args.out, args.reference, args.plant)
     plant = load_plant(args)
     references = read_trajectories(
         args.reference,
