@@ -1,6 +1,6 @@
 """Is the twin's closed loop stable? Its linearisation, discrete-time at the loop rate.
 
-The nonlinear twin is linearised around rest:
+The nonlinear twin is linearised around an operating point (holding or tracking):
 
 * amplifier: first-order lag ``wa/(s + wa)``;
 * hysteresis: the local slope of ``x_h(u)``, which lies between the virgin
@@ -16,8 +16,9 @@ The nonlinear twin is linearised around rest:
   stable up to about 6). ``loop_matrix(..., stuck=True)`` gives that
   linearisation for inspection;
 * sensor: the zero-order-hold low-pass of the feedback;
-* controller: the discrete PI (and, for ``pismc``, the sliding-mode term
-  inside its boundary layer, gain ``K/phi`` on ``e + lambda*int(e)``).
+* controller: the discrete PI. For ``pismc`` the switching term
+  ``K*sat(s/phi)`` is bounded by ``smc_gain_V``: it can make the loop
+  chatter, not diverge, so only its PI part is checked.
 
 The continuous plant is discretised exactly under a zero-order hold at the
 controller period, the controller and filter are appended in the loop's own
@@ -94,13 +95,12 @@ def _zoh(A: np.ndarray, B: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarra
     return e[:n, :n], e[:n, n:]
 
 
-def loop_matrix(c: Any, *, slope: float, stuck: bool, sliding_mode: bool = False) -> np.ndarray:
-    """The discrete closed-loop state matrix at the controller rate (reference 0).
+def loop_matrix(c: Any, *, slope: float, stuck: bool = False) -> np.ndarray:
+    """The discrete closed-loop state matrix of the PI loop at the controller rate (reference 0).
 
-    ``sliding_mode`` adds the PISMC term inside its boundary layer; without
-    it the matrix is that of the PI loop alone (for ``pismc`` the switching
-    term is bounded by ``smc_gain_V`` outside the layer, so it cannot make
-    the loop diverge, only chatter).
+    ``slope`` is the local hysteresis gain dx_h/du (µm/V); ``stuck`` adds the
+    LuGre bristles as a spring-damper (for inspection; not used by
+    :func:`spectral_radius`).
     """
     ts = 1.0 / c.sampling.rate_hz
     A, B, C = _continuous(c, slope, stuck)
@@ -110,12 +110,9 @@ def loop_matrix(c: Any, *, slope: float, stuck: bool, sliding_mode: bool = False
     g0 = c.sensor.filter_gain
     k = c.controller
     kp, ki_ts = k.kp_V_per_um, k.kp_V_per_um / k.ti_s * ts
-    smc = sliding_mode and k.kind == "pismc"
-    ksw = k.smc_gain_V / k.smc_boundary_um if smc else 0.0
-    lam = k.smc_lambda_per_s if smc else 0.0
-    # X_k = [p_k (n), yf_{k-1}, I_{k-1}, SI_{k-1}]
-    size = n + 3
-    iyf, ii, isi = n, n + 1, n + 2
+    # X_k = [p_k (n), yf_{k-1}, I_{k-1}]
+    size = n + 2
+    iyf, ii = n, n + 1
     # yf_k = decay*yf_{k-1} + (1-decay)*g0*C p_k  -> row vector over X_k
     yf = np.zeros(size)
     yf[:n] = (1 - decay) * g0 * C[0]
@@ -124,31 +121,27 @@ def loop_matrix(c: Any, *, slope: float, stuck: bool, sliding_mode: bool = False
     integ = np.zeros(size)
     integ[ii] = 1.0
     integ += ki_ts * e
-    si = np.zeros(size)
-    si[isi] = 1.0
-    si += ts * e
-    u = kp * e + integ + ksw * (e + lam * si)
+    u = kp * e + integ
     M = np.zeros((size, size))
     M[:n, :n] = Ad
     M[:n, :] += np.outer(Bd[:, 0], u)
     M[iyf] = yf
     M[ii] = integ
-    M[isi] = si if smc else 0.0
     return M
 
 
-def spectral_radius(c: Any, *, sliding_mode: bool = False) -> float:
-    """Largest pole magnitude of the linearised loop over the checked operating points.
+def spectral_radius(c: Any) -> float:
+    """Largest pole magnitude of the linearised loop at both ends of the hysteresis slope.
 
     0.0 for an open-loop twin (``controller.kind = "open"``), whose plant
-    alone is passive. ``sliding_mode``: see :func:`loop_matrix`.
+    alone is passive.
     """
     if c.controller.kind == "open":
         return 0.0
     h = c.hysteresis
     worst = 0.0
     for slope in (h.d_p * (1.0 - h.alpha), h.d_p):
-        M = loop_matrix(c, slope=slope, stuck=False, sliding_mode=sliding_mode)
+        M = loop_matrix(c, slope=slope)
         worst = max(worst, float(np.max(np.abs(np.linalg.eigvals(M)))))
     if not math.isfinite(worst):
         return math.inf
