@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from piezotrack.cli.options import add_read_options, read_options
+from piezotrack.cli.paths import check_inputs, check_output
 from piezotrack.errors import EnvelopeError
 from piezotrack.io import read_trajectories, write_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
@@ -43,6 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_inputs({"--model": args.model, "--desired": args.desired})
+    check_output(args.out, "--out", inputs=[args.desired, args.model])
     model = load_model(args.model, expect=MAPS_REFERENCE)
     estimator = ClosedLSTM.from_model(model)
     desired = read_trajectories(

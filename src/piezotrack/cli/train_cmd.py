@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 import logging
 
-from piezotrack.cli.options import add_read_options, read_options
-from piezotrack.errors import ConfigError, DataError
+from piezotrack.cli.checks import filter_fraction, ms_pair, stroke_pair, whole_number_at_least
+from piezotrack.cli.options import add_read_options, positive_float, positive_int, read_options
+from piezotrack.cli.paths import check_inputs, check_output
+from piezotrack.errors import DataError
 from piezotrack.io import read_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, Timing
@@ -35,14 +37,6 @@ example:
 """
 
 
-def _pair(text: str, cast, name: str) -> tuple:
-    try:
-        a, b = (cast(x) for x in text.split(","))
-    except ValueError:
-        raise ConfigError(f"{name} takes two comma-separated numbers, e.g. 8,8; got {text!r}") from None
-    return a, b
-
-
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "train",
@@ -63,13 +57,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--window",
-        default="8,8",
+        type=ms_pair,
+        default=(8.0, 8.0),
         metavar="PAST_MS,FUTURE_MS",
         help="past and future window y(t-PAST .. t+FUTURE), ms (default 8,8: 8 model steps each at 1 kHz)",
     )
     p.add_argument(
         "--model-rate",
-        type=float,
+        type=positive_float,
         default=None,
         metavar="HZ",
         help="rate of the inverse model, Hz; must divide the loop rate (default: 1000, with the nearest whole "
@@ -83,7 +78,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--input-filter",
-        type=float,
+        type=filter_fraction,
         default=0.25,
         metavar="FRACTION",
         help="zero-phase low-pass on the measured input before decimation, as a fraction of the model rate "
@@ -91,31 +86,40 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--stroke",
+        type=stroke_pair,
         default=None,
         metavar="LO,HI",
         help="clamp the reference into LO..HI um (default: the data's reference range +-10%%)",
     )
-    p.add_argument("--epochs", type=int, default=60, help="maximum epochs (default 60; early stopping on validation)")
-    p.add_argument("--seq-len", type=int, default=200, help="training chunk length in model steps (default 200)")
-    p.add_argument("--lr", type=float, default=3e-3, help="Adam learning rate (default 3e-3)")
-    p.add_argument("--seed", type=int, default=0, help="seed for initialisation and shuffling (default 0)")
+    p.add_argument(
+        "--epochs", type=positive_int, default=60, help="maximum epochs (default 60; early stopping on validation)"
+    )
+    p.add_argument(
+        "--seq-len", type=positive_int, default=200, help="training chunk length in model steps (default 200)"
+    )
+    p.add_argument("--lr", type=positive_float, default=3e-3, help="Adam learning rate (default 3e-3)")
+    p.add_argument(
+        "--seed", type=whole_number_at_least(0), default=0, help="seed for initialisation and shuffling (default 0)"
+    )
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu", help="training device (default cpu)")
-    p.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
+    p.add_argument("--threads", type=positive_int, default=None, help="CPU threads (default: all cores)")
     add_read_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    past, future = _pair(args.window, float, "--window")
+    past, future = args.window
     options = read_options(args)
+    check_inputs({"--data": args.data})
+    check_output(args.out, "--out", inputs=args.data)
     recordings = []
     for path in args.data:
         recordings += read_trajectories(path, options=options, required=("reference", "actual"))
     rates = {round(r.rate_hz, 6) for r in recordings}
     if len(rates) > 1:
         raise DataError(f"the data files have different sample rates {sorted(rates)} Hz; train on one rate")
-    stroke = _pair(args.stroke, float, "--stroke") if args.stroke else None
+    stroke = args.stroke
     if stroke is None:
         lo = min(float(r["reference"].min()) for r in recordings)
         hi = max(float(r["reference"].max()) for r in recordings)
@@ -123,8 +127,9 @@ def run(args: argparse.Namespace) -> int:
     estimator = ClosedLSTM(
         network=args.network,
         features=FeatureSpec(args.features, target=args.target),
-        timing=Timing(model_rate_hz=args.model_rate, past_ms=past, future_ms=future,
-                      filter_fraction=args.input_filter or None),
+        timing=Timing(
+            model_rate_hz=args.model_rate, past_ms=past, future_ms=future, filter_fraction=args.input_filter or None
+        ),
         train=TrainConfig(
             epochs=args.epochs,
             seq_len=args.seq_len,
@@ -142,8 +147,10 @@ def run(args: argparse.Namespace) -> int:
     spec = estimator.features_
     rate = 1.0 / estimator.model_.model_dt
     filt = f"{estimator.input_filter_hz_:g} Hz input filter" if estimator.input_filter_hz_ else "no input filter"
-    print(f"model rate {rate:g} Hz ({spec.decimation} loop samples per step), window {spec.past},{spec.future} "
-          f"steps, {filt}")
+    print(
+        f"model rate {rate:g} Hz ({spec.decimation} loop samples per step), window {spec.past},{spec.future} "
+        f"steps, {filt}"
+    )
     print(
         f"trained {args.network} on {len(recordings)} trajectories: best validation loss "
         f"{h['best_val_loss']:.3e} at epoch {h['best_epoch']} of {len(h['val_loss'])} (validation by "

@@ -181,8 +181,8 @@ class InverseModel:
         if bad.any():
             i = int(np.argmax(bad))
             raise DataError(
-                f"the network's correction is {c[i]} at sample {i}; the model file may be corrupt "
-                "or the input far outside what it was trained on"
+                f"the network's correction is {c[i]} at sample {i}: the model is broken (non-finite weights or "
+                "normalisation) or the input far outside what it was trained on; retrain it"
             )
         return limit_reference(yd + c, self.stroke_um, self.rate_limit_um_s * self.loop_dt)
 
