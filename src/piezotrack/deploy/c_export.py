@@ -49,6 +49,7 @@ import numpy as np
 
 from piezotrack import __version__
 from piezotrack.deploy.streaming import (
+    accepted_range,
     difference_margin,
     position_buffer_length,
     preview_samples,
@@ -280,37 +281,92 @@ class _Emitter:
         return lines
 
 
+def rnn_schedule(layers: int, decimation: int) -> list[list[tuple[str, int]]]:
+    """Which parts of one recurrent network step run in which loop cycle of its period.
+
+    The reference at the cycle a network step starts (phase 0) uses the new
+    correction with weight r/D = 0, so the step only has to be complete before
+    the output of phase 1: layers ``("layer", l)`` run in phases 0 and 1 and
+    the correction (``("head", 0)``) ends phase 1; the recurrent products for
+    the next step, ``("recur", l)`` = W_hh · h_l, which need only this step's
+    h_l, go to phases 2 … D − 1, one per phase (several per phase if there are
+    more layers than phases). With D = 2 each follows its layer; with D = 1
+    everything runs in phase 0.
+
+    Returns
+    -------
+    list of lists of (str, int)
+        Per phase 0 … (at most) D − 1, the parts in order.
+
+    Examples
+    --------
+    >>> rnn_schedule(2, 10)
+    [[('layer', 0)], [('layer', 1), ('head', 0)], [('recur', 0)], [('recur', 1)]]
+    >>> rnn_schedule(2, 1)
+    [[('layer', 0), ('layer', 1), ('head', 0), ('recur', 0), ('recur', 1)]]
+    """
+    layer = [("layer", i) for i in range(layers)]
+    recur = [("recur", i) for i in range(layers)]
+    if decimation == 1:
+        return [layer + [("head", 0)] + recur]
+    first = (layers + 1) // 2
+    if decimation == 2:
+        return [[x for i in range(first) for x in (layer[i], recur[i])],
+                [layer[i] for i in range(first, layers)] + [("head", 0)]
+                + [recur[i] for i in range(first, layers)]]
+    phases = [layer[:first], layer[first:] + [("head", 0)]]
+    spare = decimation - 2
+    rest = [[] for _ in range(min(spare, layers))]
+    for i in range(layers):
+        rest[i * len(rest) // layers].append(recur[i])
+    return phases + rest
+
+
 def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
-    """(state members, network function body, size macros) for the network."""
+    """(state members, C functions, size macros) for the network.
+
+    Defines ``PREFIX_clear(s)`` (recurrent state to rest) and either
+    ``PREFIX_work(s, r)`` (recurrent networks: the part of the network step
+    scheduled in phase r, see :func:`rnn_schedule`; returns 1 when the
+    correction is in ``s->c_next``) or ``PREFIX_network(s)`` (NARX: the whole
+    step, returning the correction).
+    """
     net = model.network
+    spec = model.spec
     sd = {k: v.detach().cpu().double().numpy() for k, v in net.state_dict().items()}
     p, P = em.p, em.P
     n_in = net.n_inputs
+    e, n = difference_margin(spec), spec.past
     macros = []
-    members = [f"    {p}_real z[{P}_N_INPUTS];        /* normalised features (scratch) */"]
-    body = [f"    for (i = 0; i < {P}_N_INPUTS; i++)",
-            f"        s->z[i] = (s->features[i] - {p}_in_mean[i]) / {p}_in_std[i];"]
+    members = [f"    {p}_real z[{P}_N_INPUTS];        /* normalised features */"]
+    correction = ("    return o;" if spec.target == "correction"
+                  else f"    return o - s->positions[{e + n}];  /* the network predicts the reference */")
+    funcs = []
     if net.kind in ("lstm", "gru"):
         H, L = net.hidden, net.layers
+        lstm = net.kind == "lstm"
         macros += [f"#define {P}_HIDDEN {H}", f"#define {P}_LAYERS {L}"]
+        rows = _padded((4 if lstm else 3) * H)
         members.append(f"    {p}_real h[{P}_LAYERS][{P}_HIDDEN];  /* hidden state */")
-        if net.kind == "lstm":
+        if lstm:
             members.append(f"    {p}_real c[{P}_LAYERS][{P}_HIDDEN];  /* cell state */")
-        rows = _padded((4 if net.kind == "lstm" else 3) * H)
+        what = "W_hh h" if lstm else "b_hh + W_hh h"
+        members += [f"    {p}_real rec[{P}_LAYERS][{rows}];  /* {what} of the last step, per layer */",
+                    f"    {p}_real gates[{rows}];  /* gate pre-activations (scratch) */",
+                    "    int stage;                /* 1 while a network step is being worked off */"]
         for layer in range(L):
             w_ih, w_hh = sd[f"rnn.weight_ih_l{layer}"], sd[f"rnn.weight_hh_l{layer}"]
             b_ih, b_hh = sd[f"rnn.bias_ih_l{layer}"], sd[f"rnn.bias_hh_l{layer}"]
             k_in = n_in if layer == 0 else H
             src = "s->z" if layer == 0 else f"s->h[{layer - 1}]"
-            if net.kind == "lstm":
-                wn = em.array(f"l{layer}_w", _transposed(np.hstack([w_ih, w_hh]), rows))
-                bn = em.array(f"l{layer}_b", _pad(b_ih + b_hh, rows))
-                body.append(f"    /* LSTM layer {layer}: gates = b + W_ih x + W_hh h, "
-                            "rows i, f, g, o */")
-                body += em.bias("s->gates", bn, rows)
-                body += em.accumulate("s->gates", wn, 0, src, k_in, rows)
-                body += em.accumulate("s->gates", wn, k_in * rows, f"s->h[{layer}]", H, rows)
-                body += [
+            wx = em.array(f"l{layer}_wx", _transposed(w_ih, rows))
+            wh = em.array(f"l{layer}_wh", _transposed(w_hh, rows))
+            rec = f"s->rec[{layer}]"
+            if lstm:
+                bx = em.array(f"l{layer}_b", _pad(b_ih + b_hh, rows))
+                rec_init = [f"    for (i = 0; i < {rows}; i++) {rec}[i] = 0;"]
+                gate_body = [
+                    f"    for (i = 0; i < {rows}; i++) s->gates[i] += {rec}[i];",
                     f"    for (i = 0; i < {P}_HIDDEN; i++) {{",
                     f"        const {p}_real ig = {p}_sigmoid(s->gates[i]);",
                     f"        const {p}_real fg = {p}_sigmoid(s->gates[{H} + i]);",
@@ -318,46 +374,89 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
                     f"        const {p}_real og = {p}_sigmoid(s->gates[{3 * H} + i]);",
                     f"        s->c[{layer}][i] = fg * s->c[{layer}][i] + ig * gg;",
                     f"        s->h[{layer}][i] = og * {p}_tanh(s->c[{layer}][i]);",
-                    "    }",
-                ]
+                    "    }"]
+                title = f"LSTM layer {layer}: gates = (b + W_ih x) + W_hh h, rows i, f, g, o"
             else:
-                win = em.array(f"l{layer}_wi", _transposed(w_ih, rows))
-                whn = em.array(f"l{layer}_wh", _transposed(w_hh, rows))
-                bin_ = em.array(f"l{layer}_bi", _pad(b_ih, rows))
-                bhn = em.array(f"l{layer}_bh", _pad(b_hh, rows))
-                body.append(f"    /* GRU layer {layer}: gi = b_ih + W_ih x, "
-                            "gh = b_hh + W_hh h, rows r, z, n */")
-                body += em.bias("s->gates", bin_, rows)
-                body += em.accumulate("s->gates", win, 0, src, k_in, rows)
-                body += em.bias("s->gates2", bhn, rows)
-                body += em.accumulate("s->gates2", whn, 0, f"s->h[{layer}]", H, rows)
-                body += [
+                bx = em.array(f"l{layer}_bi", _pad(b_ih, rows))
+                bh = em.array(f"l{layer}_bh", _pad(b_hh, rows))
+                rec_init = em.bias(rec, bh, rows)
+                gate_body = [
                     f"    for (i = 0; i < {P}_HIDDEN; i++) {{",
-                    f"        const {p}_real rg = {p}_sigmoid(s->gates[i] + s->gates2[i]);",
-                    f"        const {p}_real zg = "
-                    f"{p}_sigmoid(s->gates[{H} + i] + s->gates2[{H} + i]);",
+                    f"        const {p}_real rg = {p}_sigmoid(s->gates[i] + {rec}[i]);",
+                    f"        const {p}_real zg = {p}_sigmoid(s->gates[{H} + i] + {rec}[{H} + i]);",
                     f"        const {p}_real ng = "
-                    f"{p}_tanh(s->gates[{2 * H} + i] + rg * s->gates2[{2 * H} + i]);",
+                    f"{p}_tanh(s->gates[{2 * H} + i] + rg * {rec}[{2 * H} + i]);",
                     f"        s->h[{layer}][i] = (1 - zg) * ng + zg * s->h[{layer}][i];",
-                    "    }",
-                ]
-        members.append(f"    {p}_real gates[{rows}];  /* gate pre-activations (scratch) */")
-        if net.kind == "gru":
-            members.append(f"    {p}_real gates2[{rows}];  /* recurrent part (scratch) */")
+                    "    }"]
+                title = (f"GRU layer {layer}: gi = b_ih + W_ih x, gh = b_hh + W_hh h, "
+                         "rows r, z, n")
+            funcs.append("\n".join([
+                f"/* {title} */",
+                f"static void {p}_layer{layer}({p}_state *restrict s)", "{", "    int i, k;",
+                *em.bias("s->gates", bx, rows),
+                *em.accumulate("s->gates", wx, 0, src, k_in, rows),
+                *gate_body, "}"]))
+            funcs.append("\n".join([
+                f"/* {what} for layer {layer}'s next step */",
+                f"static void {p}_recur{layer}({p}_state *restrict s)", "{", "    int i, k;",
+                *rec_init,
+                *em.accumulate(rec, wh, 0, f"s->h[{layer}]", H, rows), "}"]))
         head_w = em.array("head_w", sd["head.weight"])
+        head = [f"static {p}_real {p}_head({p}_state *restrict s)", "{",
+                f"    {p}_real acc, o;", "    int i;"]
         if "skip.weight" in sd:  # linear path from the normalised input, added to the head
             skip_w = em.array("skip_w", sd["skip.weight"])
-            body += em.dot(skip_w, float(sd["skip.bias"][0]), "s->z", n_in)
-            body.append("    o = acc;")
-            body += em.dot(head_w, float(sd["head.bias"][0]), f"s->h[{L - 1}]", H)
-            body.append("    acc += o;")
+            head += em.dot(skip_w, float(sd["skip.bias"][0]), "s->z", n_in)
+            head.append("    o = acc;")
+            head += em.dot(head_w, float(sd["head.bias"][0]), f"s->h[{L - 1}]", H)
+            head.append("    acc += o;")
         else:
-            body += em.dot(head_w, float(sd["head.bias"][0]), f"s->h[{L - 1}]", H)
+            head += em.dot(head_w, float(sd["head.bias"][0]), f"s->h[{L - 1}]", H)
+        head += [f"    o = acc * {P}_OUT_STD + {P}_OUT_MEAN;", correction, "}"]
+        funcs.append("\n".join(head))
+        clear = [f"static void {p}_clear({p}_state *s)", "{",
+                 "    memset(s->h, 0, sizeof s->h);"]
+        if lstm:
+            clear.append("    memset(s->c, 0, sizeof s->c);")
+        clear += [f"    {p}_recur{layer}(s);" for layer in range(L)] + ["}"]
+        funcs.append("\n".join(clear))
+        sched = rnn_schedule(L, spec.decimation)
+        work = [f"/* Phase r of a network step (see rnn_schedule); 1 when c_next is new. */",
+                f"static int {p}_work({p}_state *s, int r)", "{",
+                "    switch (r) {"]
+        for r, parts in enumerate(sched):
+            work.append(f"    case {r}:")
+            if r == 0:
+                work.append(f"        {p}_features(s);")
+            for kind, index in parts:
+                if kind == "layer":
+                    work.append(f"        {p}_layer{index}(s);")
+                elif kind == "recur":
+                    work.append(f"        {p}_recur{index}(s);")
+                else:
+                    work += [f"        {{",
+                             f"            {p}_real c = {p}_head(s);",
+                             "            if (!isfinite(c)) {  /* hold the correction, restart the state */",
+                             f"                {p}_clear(s);",
+                             "                s->internal_faults++;",
+                             "                s->last_internal_fault = 1;",
+                             "                c = s->c_prev;",
+                             "            }",
+                             "            s->c_next = c;",
+                             "        }"]
+            if r == len(sched) - 1:
+                work.append("        s->stage = 0;")
+            work.append("        break;")
+        done_phase = next(r for r, parts in enumerate(sched) if ("head", 0) in parts)
+        work += ["    default:", "        break;", "    }", f"    return r == {done_phase};", "}"]
+        funcs.append("\n".join(work))
     else:
         sizes = net.hidden_sizes
         macros.append(f"#define {P}_MLP_LAYERS {len(sizes)}")
         width, src, max_rows = n_in, "s->z", 0
         linears = [m for m in net.mlp if hasattr(m, "weight")]
+        body = [f"static {p}_real {p}_network({p}_state *restrict s)", "{",
+                f"    {p}_real acc, o;", "    int i, k;", f"    {p}_features(s);"]
         for index, (size, lin) in enumerate(zip(sizes, linears, strict=False)):
             rows = _padded(size)
             weight = lin.weight.detach().cpu().double().numpy()
@@ -376,7 +475,10 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
         members += [f"    {p}_real act0[{max_rows}];  /* activations (scratch) */",
                     f"    {p}_real act1[{max_rows}];"]
         body += em.dot(out_w, float(last.bias.detach()[0]), src, width)
-    return "\n".join(members), "\n".join(body), "\n".join(macros)
+        body += [f"    o = acc * {P}_OUT_STD + {P}_OUT_MEAN;", correction, "}"]
+        funcs.append("\n".join(body))
+        funcs.append(f"static void {p}_clear({p}_state *s)\n{{\n    (void)s;  /* stateless */\n}}")
+    return "\n".join(members), "\n\n".join(funcs) + "\n", "\n".join(macros)
 
 
 def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "float32") -> CSources:
@@ -404,11 +506,27 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
     em = _Emitter(p, dtype)
     em.array("in_mean", net.in_mean.detach().cpu().double().numpy())
     em.array("in_std", net.in_std.detach().cpu().double().numpy())
-    members, network_body, net_macros = _network_code(model, em)
+    members, network_funcs, net_macros = _network_code(model, em)
     e, w, n = difference_margin(spec), spec.window, spec.past
     dt_m = model.model_dt
     lo, hi = (float(v) for v in model.stroke_um)
+    a_lo, a_hi = accepted_range((lo, hi))
     lit = lambda v: _scalar(v, dtype)  # noqa: E731
+    if net.kind == "narx":  # the whole step in the cycle it starts
+        start_network = "\n".join([
+            f"            {{",
+            f"                {p}_real c = {p}_network(s);",
+            "                if (!isfinite(c)) {  /* hold the correction */",
+            "                    s->internal_faults++;",
+            "                    s->last_internal_fault = 1;",
+            "                    c = s->c_prev;",
+            "                }",
+            "                s->c_next = c;",
+            "            }"])
+        continue_network = ""
+    else:  # worked off over the first cycles of the period (rnn_schedule)
+        start_network = "            s->stage = 1;"
+        continue_network = f"    if (s->stage) {p}_work(s, r);\n"
     features = [f"    for (i = 0; i < {P}_WINDOW; i++) s->features[i] = q[{e} + i];"]
     if spec.channels >= 2:
         features.append(f"    for (i = 0; i < {P}_WINDOW; i++)\n"
@@ -419,8 +537,6 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
                         f"        s->features[{2 * w} + i] = "
                         f"(q[{e + 1} + i] - 2 * q[{e} + i] + q[{e - 1} + i])"
                         f" / {P}_DT_M_SQUARED;")
-    correction = ("    return o;" if spec.target == "correction"
-                  else f"    return o - q[{e + n}];  /* the network predicts the reference */")
     math = _MATH[dtype].replace("PFX_", f"{p}_").replace("PFXU_", f"{P}_")
     kind_name = {"lstm": "LSTM", "gru": "GRU", "narx": "NARX"}[net.kind]
     shape = (f"{net.layers} x {net.hidden}" if net.kind != "narx"
@@ -449,6 +565,10 @@ typedef {ctype} {p}_real;
 #define {P}_WINDOW {w}
 #define {P}_N_INPUTS {spec.n_inputs}
 #define {P}_N_POSITIONS {position_buffer_length(spec)}
+#define {P}_STROKE_MIN {lit(lo)}   /* the reference stays in STROKE_MIN .. STROKE_MAX, um */
+#define {P}_STROKE_MAX {lit(hi)}
+#define {P}_ACCEPT_MIN {lit(a_lo)}   /* desired samples outside ACCEPT_MIN .. ACCEPT_MAX */
+#define {P}_ACCEPT_MAX {lit(a_hi)}   /* (or not finite) are refused, um */
 {net_macros}
 
 /* All memory of the compensator. Caller-owned; no field needs touching. */
@@ -460,23 +580,32 @@ typedef struct {{
     {p}_real c_prev, c_next;  /* corrections c_m(j), c_m(j+1) being interpolated, um */
     {p}_real last;            /* previous output (slew limiter), um */
     {p}_real hold;            /* output while the preview fills, um */
-    {p}_real newest;          /* last finite desired sample, um */
+    {p}_real newest;          /* last accepted desired sample, um */
     int head;                 /* ring position of desired sample t - P */
     int phase;                /* loop cycles since the last model-rate sample */
     int warm;                 /* cycles until the output is real (P at reset) */
     int model_warm;           /* model-rate samples until the network runs */
-    unsigned long faults;     /* non-finite desired samples replaced by the previous one */
+    unsigned long faults;     /* refused desired samples (non-finite or outside
+                                 {P}_ACCEPT_MIN .. {P}_ACCEPT_MAX), each replaced by newest */
+    int last_fault;           /* 1 if the latest step refused its input, else 0 */
+    unsigned long internal_faults;  /* non-finite network outputs / references caught */
+    int last_internal_fault;  /* 1 if the latest step caught one, else 0 */
 }} {p}_state;
 
 /* Zero the state and reset it at 0 um (clamped into the stroke). */
 void {p}_init({p}_state *s);
 
-/* Start at rest at initial_desired (um); returns 0, or -1 if it was not finite
- * (the state is then reset at the lower stroke limit). */
+/* Start at rest at initial_desired (um); returns 0, or -1 if it was refused (not
+ * finite or outside ACCEPT_MIN .. ACCEPT_MAX: the state is then reset at it clamped
+ * into the stroke, NaN at STROKE_MIN). */
 int {p}_reset({p}_state *s, {p}_real initial_desired);
 
 /* One loop cycle: take the newest desired sample (um), return the reference (um) for
- * desired sample t - {P}_PREVIEW. The network runs on every {P}_DECIMATION-th call. */
+ * desired sample t - {P}_PREVIEW. The network runs on every {P}_DECIMATION-th call.
+ * A refused sample (not finite, or outside ACCEPT_MIN .. ACCEPT_MAX) is replaced by
+ * the last accepted one and counted (faults, last_fault). The result is always
+ * finite, inside the stroke and, except for the first real output, within
+ * MAX_STEP of the previous one. Do not compile with -ffast-math / -ffinite-math-only. */
 {p}_real {p}_step({p}_state *s, {p}_real newest_desired);
 
 #ifdef __cplusplus
@@ -491,8 +620,10 @@ int {p}_reset({p}_state *s, {p}_real initial_desired);
 
 #include "{p}.h"
 
-#define {P}_STROKE_MIN {lit(lo)}
-#define {P}_STROKE_MAX {lit(hi)}
+#if defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__
+#error "the fault checks need IEEE NaN/inf semantics: do not compile with -ffast-math or -ffinite-math-only"
+#endif
+
 #define {P}_MAX_STEP {lit(model.rate_limit_um_s * model.loop_dt)}   /* um per loop cycle */
 #define {P}_TWO_DT_M {lit(2 * dt_m)}   /* s */
 #define {P}_DT_M_SQUARED {lit(dt_m**2)}   /* s^2 */
@@ -501,24 +632,23 @@ int {p}_reset({p}_state *s, {p}_real initial_desired);
 
 {"".join(em.arrays)}
 {math}
+/* x limited to lo .. hi; NaN goes to lo, never through */
 static {p}_real {p}_clamp({p}_real x, {p}_real lo, {p}_real hi)
 {{
-    x = x < lo ? lo : x;
-    return x > hi ? hi : x;
+    return !(x >= lo) ? lo : (!(x <= hi) ? hi : x);
 }}
 
-/* Features of the newest window, the network and the correction c_m(j'), um. */
-static {p}_real {p}_network({p}_state *s)
+/* Features of the newest window, normalised into s->z. */
+static void {p}_features({p}_state *restrict s)
 {{
     const {p}_real *q = s->positions;
-    {p}_real acc, o;
-    int i, k;
+    int i;
 {chr(10).join(features)}
-{network_body}
-    o = acc * {P}_OUT_STD + {P}_OUT_MEAN;
-{correction}
+    for (i = 0; i < {P}_N_INPUTS; i++)
+        s->z[i] = (s->features[i] - {p}_in_mean[i]) / {p}_in_std[i];
 }}
 
+{network_funcs}
 void {p}_init({p}_state *s)
 {{
     memset(s, 0, sizeof *s);
@@ -529,11 +659,12 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
 {{
     int i, status = 0;
     {p}_real y0 = initial_desired;
-    if (!isfinite(y0)) {{
-        y0 = {P}_STROKE_MIN;
+    if (!(y0 >= {P}_ACCEPT_MIN && y0 <= {P}_ACCEPT_MAX)) {{
+        y0 = {p}_clamp(y0, {P}_STROKE_MIN, {P}_STROKE_MAX);
         status = -1;
     }}
     memset(s, 0, sizeof *s);
+    {p}_clear(s);
     for (i = 0; i < {P}_PREVIEW; i++) s->desired[i] = y0;
     for (i = 0; i < {P}_N_POSITIONS; i++) s->positions[i] = y0;
     s->hold = s->last = {p}_clamp(y0, {P}_STROKE_MIN, {P}_STROKE_MAX);
@@ -547,9 +678,13 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
 {{
     {p}_real yd_old, value;
     int r;
-    if (!isfinite(newest_desired)) {{  /* never let NaN into the network state */
+    s->last_internal_fault = 0;
+    if (newest_desired >= {P}_ACCEPT_MIN && newest_desired <= {P}_ACCEPT_MAX) {{
+        s->last_fault = 0;
+    }} else {{  /* NaN, inf or absurd: never let it into the buffers or the network */
         newest_desired = s->newest;
         s->faults++;
+        s->last_fault = 1;
     }}
     s->newest = newest_desired;
     if (s->phase == 0) {{  /* a new model-rate sample: shift it in, maybe run the network */
@@ -560,11 +695,11 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
             s->model_warm--;
         }} else {{
             s->c_prev = s->c_next;
-            s->c_next = {p}_network(s);
+{start_network}
         }}
     }}
     r = s->phase;
-    s->phase = r + 1 < {P}_DECIMATION ? r + 1 : 0;
+{continue_network}    s->phase = r + 1 < {P}_DECIMATION ? r + 1 : 0;
     yd_old = s->desired[s->head];
     s->desired[s->head] = newest_desired;
     s->head = s->head + 1 < {P}_PREVIEW ? s->head + 1 : 0;
@@ -574,6 +709,11 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
     }}
     value = yd_old
         + (s->c_prev + (({p}_real)r / ({p}_real){P}_DECIMATION) * (s->c_next - s->c_prev));
+    if (!isfinite(value)) {{  /* last line: cannot happen with finite corrections */
+        value = s->last;
+        s->internal_faults++;
+        s->last_internal_fault = 1;
+    }}
     value = {p}_clamp(value, {P}_STROKE_MIN, {P}_STROKE_MAX);
     if (s->warm == 0) {{  /* the first real output is not slew-limited (as offline) */
         s->warm = -1;

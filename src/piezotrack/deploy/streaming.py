@@ -36,6 +36,30 @@ of D. Otherwise the last (m + 1 + e)·D samples can differ: offline, the end is
 padded with the last *model-rate* sample and the last correction is held,
 while a streaming compensator cannot know where the trajectory ends.
 
+Faults: what the step refuses and what it guarantees
+----------------------------------------------------
+A desired sample is **accepted** when it is finite and inside the model's
+stroke widened by one stroke span on each side,
+
+    lo − (hi − lo) ≤ yd ≤ hi + (hi − lo)      ((lo, hi) = ``model.stroke_um``;
+                                               −60 … 120 µm for a 0–60 µm stroke)
+
+(:func:`accepted_range`). Any other sample — NaN, ±inf, 3e38, 1e300 — is
+**refused**: it is replaced by the last accepted sample (so the preview
+buffer, the features and the recurrent state only ever see accepted values),
+``faults`` is incremented and ``last_fault`` is True for that step (False after
+a step whose input was accepted). The step never raises for a bad sample.
+
+Whatever happens inside, the returned reference is finite, inside the stroke
+and within ``rate_limit_um_s · loop_dt`` of the previous output (the one
+exception, as offline, is the first real output yr(0) after the preview
+filled, which is not slew-limited). Clamps send NaN to a bound. As a last
+line of defence, a non-finite network output is replaced by the previous
+correction and the recurrent state is reset to zero, and a non-finite
+interpolated reference is replaced by the previous output; either is counted
+in ``internal_faults`` (``last_internal_fault`` for the step), separately from
+refused inputs. With finite weights and accepted inputs it does not happen.
+
 The compensator does not check the training envelope; check a planned
 trajectory offline with :meth:`~piezotrack.learn.model.InverseModel.check_desired`.
 """
@@ -79,6 +103,34 @@ def preview_samples(spec: FeatureSpec) -> int:
     return spec.decimation * (spec.future + 1 + difference_margin(spec))
 
 
+def accepted_range(stroke_um: tuple[float, float]) -> tuple[float, float]:
+    """Desired samples the step accepts: the stroke widened by one span each side, µm.
+
+    Examples
+    --------
+    >>> accepted_range((0.0, 60.0))
+    (-60.0, 120.0)
+    """
+    lo, hi = (float(v) for v in stroke_um)
+    span = hi - lo
+    return lo - span, hi + span
+
+
+def clamp(x: float, lo: float, hi: float) -> float:
+    """``x`` limited to ``lo … hi``; NaN goes to ``lo`` (never through).
+
+    Examples
+    --------
+    >>> clamp(float("nan"), 0.0, 1.0), clamp(2.0, 0.0, 1.0), clamp(-float("inf"), 0.0, 1.0)
+    (0.0, 1.0, 0.0)
+    """
+    if not x >= lo:
+        return lo
+    if not x <= hi:
+        return hi
+    return x
+
+
 def position_buffer_length(spec: FeatureSpec) -> int:
     """Model-rate positions held for one feature vector: n + m + 1 + 2e."""
     return spec.past + spec.future + 1 + 2 * difference_margin(spec)
@@ -116,9 +168,16 @@ class StreamState:
     hold : float
         The clamped initial desired, returned while ``warm > 0``, µm.
     newest : float
-        The last finite desired sample, µm.
+        The last accepted desired sample, µm.
     faults : int
-        Non-finite desired samples seen (each replaced by ``newest``).
+        Refused desired samples (non-finite or outside :func:`accepted_range`),
+        each replaced by ``newest``.
+    last_fault : bool
+        Whether the latest step refused its input.
+    internal_faults : int
+        Non-finite network outputs or references caught (see the module notes).
+    last_internal_fault : bool
+        Whether the latest step caught one.
     """
 
     desired: np.ndarray
@@ -136,6 +195,9 @@ class StreamState:
     hold: float
     newest: float
     faults: int
+    last_fault: bool = False
+    internal_faults: int = 0
+    last_internal_fault: bool = False
 
 
 class StreamingCompensator:
@@ -179,6 +241,8 @@ class StreamingCompensator:
         self.margin = difference_margin(self.spec)
         self.dt_m = model.model_dt
         self.max_step = model.rate_limit_um_s * model.loop_dt
+        self.stroke = tuple(float(v) for v in model.stroke_um)
+        self.accepted = accepted_range(self.stroke)
         self.state: StreamState | None = None
 
     @property
@@ -186,15 +250,39 @@ class StreamingCompensator:
         """The preview P in seconds."""
         return self.preview * self.model.loop_dt
 
+    @property
+    def faults(self) -> int:
+        """Desired samples refused since ``reset`` (0 before it)."""
+        return self.state.faults if self.state is not None else 0
+
+    @property
+    def last_fault(self) -> bool:
+        """Whether the latest ``step`` refused its input."""
+        return self.state.last_fault if self.state is not None else False
+
+    @property
+    def internal_faults(self) -> int:
+        """Non-finite network outputs or references caught since ``reset``."""
+        return self.state.internal_faults if self.state is not None else 0
+
     def reset(self, initial_desired: float) -> None:
-        """Start at rest at ``initial_desired`` (µm): fill every buffer with it."""
+        """Start at rest at ``initial_desired`` (µm): fill every buffer with it.
+
+        Raises
+        ------
+        DataError
+            If ``initial_desired`` is not finite or outside :func:`accepted_range`.
+        """
         y0 = float(initial_desired)
-        if not np.isfinite(y0):
+        a_lo, a_hi = self.accepted
+        if not a_lo <= y0 <= a_hi:
             raise DataError(
-                f"initial_desired must be a finite position in um, got {initial_desired!r}")
+                f"initial_desired must be a finite position in um within {a_lo:g} .. {a_hi:g} "
+                f"(the stroke {self.stroke[0]:g} .. {self.stroke[1]:g} um widened by one span), "
+                f"got {initial_desired!r}")
         spec = self.spec
-        lo, hi = self.model.stroke_um
-        hold = min(max(y0, lo), hi)
+        lo, hi = self.stroke
+        hold = clamp(y0, lo, hi)
         self.state = StreamState(
             desired=np.full(self.preview, y0),
             head=0,
@@ -216,16 +304,26 @@ class StreamingCompensator:
     def step(self, newest_desired: float) -> float:
         """One loop cycle: take yd(t) (µm), return the reference yr(t − P) (µm).
 
-        A non-finite ``newest_desired`` is replaced by the previous sample and
-        counted in ``state.faults`` (a real-time loop must not raise).
+        A refused ``newest_desired`` (non-finite, outside :func:`accepted_range`
+        or not a number) is replaced by the last accepted sample, counted in
+        :attr:`faults` and flagged in :attr:`last_fault`; a real-time loop must
+        not raise. The result is always finite and inside the stroke.
         """
         s = self.state
         if s is None:
             raise DataError("call reset(initial_desired) before step()")
-        yd_new = float(newest_desired)
-        if not math.isfinite(yd_new):  # never let NaN into the network state
+        try:
+            yd_new = float(newest_desired)
+        except (TypeError, ValueError, OverflowError):
+            yd_new = math.nan
+        a_lo, a_hi = self.accepted
+        s.last_internal_fault = False
+        if a_lo <= yd_new <= a_hi:  # False for NaN: never let it into the network state
+            s.last_fault = False
+        else:
             yd_new = s.newest
             s.faults += 1
+            s.last_fault = True
         s.newest = yd_new
         spec = self.spec
         if s.phase == 0:  # a new model-rate sample: shift it in, maybe run the network
@@ -246,12 +344,16 @@ class StreamingCompensator:
             return s.hold
         frac = r / spec.decimation
         value = yd_old + (s.c_prev + frac * (s.c_next - s.c_prev))
-        lo, hi = self.model.stroke_um
-        value = min(max(value, lo), hi)
+        if not math.isfinite(value):  # last line: cannot happen with finite corrections
+            value = s.last
+            s.internal_faults += 1
+            s.last_internal_fault = True
+        lo, hi = self.stroke
+        value = clamp(value, lo, hi)
         if s.warm == 0:  # the first real output is not slew-limited (as offline)
             s.warm = -1
         else:
-            value = min(max(value, s.last - self.max_step), s.last + self.max_step)
+            value = clamp(value, s.last - self.max_step, s.last + self.max_step)
         s.last = value
         return value
 
@@ -269,7 +371,13 @@ class StreamingCompensator:
         with torch.inference_mode():
             out, s.net_state = self.network.step(s.x, s.net_state)
         o = float(out[0])
-        return o if spec.target == "correction" else o - float(p[e + n])
+        c = o if spec.target == "correction" else o - float(p[e + n])
+        if not math.isfinite(c):  # hold the correction, restart the recurrent state
+            s.internal_faults += 1
+            s.last_internal_fault = True
+            s.net_state = tuple(t.to(self.dtype) for t in self.network.initial_state(1))
+            return s.c_next
+        return c
 
     def run(self, desired: np.ndarray) -> np.ndarray:
         """Stream a whole trajectory and return the aligned reference.
