@@ -4,9 +4,15 @@ What the numbers mean: the network runs on every D-th loop cycle only
 (D = ``spec.decimation``); the other cycles shift the preview buffer and
 interpolate. So each implementation reports
 
-* the **network step** — median and 99th percentile of the cycles that run
-  the network (the worst-case cycle a real-time budget must fit),
-* the **other cycles** — median of the cycles that only interpolate, and
+* the **network step** — median and 99th percentile, over the network
+  periods (the D cycles from one network start to the next), of the period's
+  *slowest* cycle: the worst-case cycle a real-time budget must fit. The
+  generated C works a recurrent network step off over the first cycles of
+  the period (:func:`~piezotrack.deploy.c_export.rnn_schedule`), so this is
+  not always the cycle that starts it;
+* the **phases** — the median time of the cycles at phase 0, 1, 2, 3 of the
+  period (phase 0 starts the network step), which shows how the work is spread;
+* the **other cycles** — median of the cycles that do not start a network step, and
 * the **per loop cycle** cost — total time over all cycles / cycles
   (amortised; roughly network step / D + other cycles).
 
@@ -48,12 +54,15 @@ class LatencyRow:
     ----------
     name : str
     network_median_us, network_p99_us : float
-        Cycles that run the network.
+        The slowest cycle of each network period (median, 99th percentile).
     other_median_us : float
-        Cycles that only interpolate (NaN where not timed).
+        Cycles that do not start a network step (NaN where not timed).
     per_cycle_us : float
         Amortised cost per loop cycle.
     note : str
+    phase_median_us : tuple of float
+        Median time of the cycles at phase 0, 1, ... (up to 4) of a network
+        period; empty where not timed per cycle.
     """
 
     name: str
@@ -62,6 +71,7 @@ class LatencyRow:
     other_median_us: float
     per_cycle_us: float
     note: str = ""
+    phase_median_us: tuple[float, ...] = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,13 +84,15 @@ class BenchResult:
 
     def table(self) -> str:
         """A Markdown table of the rows with the machine and model lines."""
-        head = ("| implementation | network step median (µs) | p99 (µs) | other cycles median (µs) "
-                "| per loop cycle (µs) | note |\n|---|---:|---:|---:|---:|---|")
+        head = ("| implementation | network step median (µs) | p99 (µs) | phases 0/1/2/3 median (µs) "
+                "| other cycles median (µs) | per loop cycle (µs) | note |\n"
+                "|---|---:|---:|---:|---:|---:|---|")
         lines = [head]
         for r in self.rows:
             other = "–" if np.isnan(r.other_median_us) else f"{r.other_median_us:.3f}"
+            phases = " / ".join(f"{v:.2f}" for v in r.phase_median_us) or "–"
             lines.append(f"| {r.name} | {r.network_median_us:.2f} | {r.network_p99_us:.2f} | "
-                         f"{other} | {r.per_cycle_us:.3f} | {r.note} |")
+                         f"{phases} | {other} | {r.per_cycle_us:.3f} | {r.note} |")
         m = self.machine
         lines.append("")
         lines.append(f"Machine: {m['cpu']}, {m['cores']} cores ({m['arch']}, {m['simd']}); "
@@ -161,11 +173,18 @@ def _network_cycles(model: InverseModel, n: int) -> np.ndarray:
     return (t % spec.decimation == 0) & (t // spec.decimation >= first)
 
 
-def _row(name: str, durations_ns: np.ndarray, is_net: np.ndarray, total_ns: float, note: str):
-    net, other = durations_ns[is_net], durations_ns[~is_net]
-    return LatencyRow(name, float(np.median(net)) / 1e3, float(np.percentile(net, 99)) / 1e3,
+def _row(name: str, durations_ns: np.ndarray, is_net: np.ndarray, total_ns: float, note: str,
+         decimation: int) -> LatencyRow:
+    starts = np.flatnonzero(is_net)
+    starts = starts[starts + decimation <= durations_ns.size]
+    periods = durations_ns[starts[:, None] + np.arange(decimation)]  # (periods, D)
+    slowest = periods.max(axis=1)
+    other = durations_ns[~is_net]
+    phases = tuple(float(np.median(periods[:, r])) / 1e3 for r in range(min(decimation, 4)))
+    return LatencyRow(name, float(np.median(slowest)) / 1e3,
+                      float(np.percentile(slowest, 99)) / 1e3,
                       float(np.median(other)) / 1e3 if other.size else float("nan"),
-                      total_ns / durations_ns.size / 1e3, note)
+                      total_ns / durations_ns.size / 1e3, note, phases)
 
 
 def bench_torch(model: InverseModel, steps: int) -> LatencyRow:
@@ -191,7 +210,7 @@ def bench_torch(model: InverseModel, steps: int) -> LatencyRow:
     finally:
         torch.set_num_threads(threads)
     return _row("PyTorch StreamingCompensator.step", durations, _network_cycles(model, n), total,
-                "float32, 1 thread, Python")
+                "float32, 1 thread, Python", model.spec.decimation)
 
 
 def bench_onnx(model: InverseModel, steps: int) -> LatencyRow:
@@ -314,7 +333,7 @@ def bench_c(model: InverseModel, steps: int, *, dtype: str = "float32", native: 
             f"clock_gettime cost {overhead:.0f} ns subtracted")
     label = dtype + (", native" if native else "") + (", 512-bit" if "-mprefer-vector-width=512" in cflags else "")
     return _row(f"generated C ({label})", durations,
-                _network_cycles(model, n), total, note)
+                _network_cycles(model, n), total, note, model.spec.decimation)
 
 
 def bench(model: InverseModel, *, steps: int = 5000, torch_: bool = True, onnx: bool = True,

@@ -87,12 +87,20 @@ class CSources:
     source: str
 
 
-# Vectorisable exp, sigmoid and tanh: no calls and no branches, so compilers
-# vectorise the gate loops at -O2 without -ffast-math. e^v for v <= 0 by
-# Cody-Waite reduction (v = k ln2 + r), a Taylor polynomial in r (degree 7 for
-# float, 12 for double: ~1 ulp) and 2^k built in the exponent bits. The clamp
-# bound is written as "c + 0 * x" so that compilers do not split the clamp
-# into a branch with a constant-folded tail (which stops vectorisation).
+#: Proven-by-test bounds on |approximation - exact| of the generated activations
+#: (tests/deploy/test_c_activations.py checks them over a dense grid).
+TANH_ERROR_BOUND = {"float32": 3e-7, "float64": 1e-15}
+SIGMOID_ERROR_BOUND = {"float32": 2e-7, "float64": 1e-15}
+
+# Vectorisable sigmoid and tanh: no calls and no branches, so compilers
+# vectorise the gate loops at -O2 without -ffast-math.
+# float: a rational tanh (cheaper than an exp and a division) and
+# sigmoid(x) = (1 + tanh(x/2)) / 2, |error| <= 3e-7 (about 2.5 ulp of 1).
+# double (kept near-exact): e^v for v <= 0 by Cody-Waite reduction
+# (v = k ln2 + r), a Taylor polynomial in r of degree 12 (~1 ulp) and 2^k built
+# in the exponent bits. The clamp bound is written as "c + 0 * x" so that
+# compilers do not split the clamp into a branch with a constant-folded tail
+# (which stops vectorisation).
 _MATH = {
     "float32": """\
 typedef char PFX_check_sizes[(sizeof(unsigned int) == 4 && sizeof(float) == 4) ? 1 : -1];
@@ -103,37 +111,33 @@ typedef char PFX_check_sizes[(sizeof(unsigned int) == 4 && sizeof(float) == 4) ?
 #define PFXU_MADD(a, b, c) ((a) * (b) + (c))
 #endif
 
-/* e^v for -87.3 <= v <= 0 */
-static inline PFX_real PFX_exp_neg(PFX_real v)
-{
-    PFX_real t, k, r, p;
-    unsigned int bits;
-    t = v * 1.44269504f + 12582912.0f;  /* 1.5 * 2^23: k = round(v / ln 2) in the low bits */
-    k = t - 12582912.0f;
-    r = v - k * 0.693359375f;
-    r = r - k * -2.12194440e-4f;
-    p = 1.0f + r * (1.0f + r * (0.5f + r * (1.66666667e-1f + r * (4.16666667e-2f
-        + r * (8.33333333e-3f + r * (1.38888889e-3f + r * 1.98412698e-4f))))));
-    memcpy(&bits, &t, sizeof bits);
-    bits = (bits - 0x4B400000u + 127u) << 23;  /* 2^k */
-    memcpy(&t, &bits, sizeof bits);
-    return p * t;
-}
-
-static inline PFX_real PFX_sigmoid(PFX_real x)
-{
-    PFX_real a = fabsf(x), lim = 87.0f + 0.0f * x, e;
-    a = a > lim ? lim : a;
-    e = PFX_exp_neg(-a);
-    return 0.5f + copysignf((1 - e) / (2 * (1 + e)), x);
-}
-
+/* tanh by a rational function (odd degree-13 over even degree-6 polynomial, the
+ * coefficients of Eigen's fast float tanh) on |x| <= 7.9053 (where float tanh is 1);
+ * no calls, no branches, so the gate loops vectorise. |error| <= 3e-7, checked over a
+ * dense grid by the tests (TANH_ERROR_BOUND in piezotrack.deploy.c_export). */
 static inline PFX_real PFX_tanh(PFX_real x)
 {
-    PFX_real a = fabsf(x), lim = 43.0f + 0.0f * x, e;
-    a = a > lim ? lim : a;
-    e = PFX_exp_neg(-2 * a);
-    return copysignf((1 - e) / (1 + e), x);
+    const PFX_real lim = 7.90531110763549805f;
+    PFX_real x2, p, q;
+    x = !(x >= -lim) ? -lim : (!(x <= lim) ? lim : x);
+    x2 = x * x;
+    p = x2 * -2.76076847742355e-16f + 2.00018790482477e-13f;
+    p = p * x2 + -8.60467152213735e-11f;
+    p = p * x2 + 5.12229709037114e-08f;
+    p = p * x2 + 1.48572235717979e-05f;
+    p = p * x2 + 6.37261928875436e-04f;
+    p = p * x2 + 4.89352455891786e-03f;
+    p = p * x;
+    q = x2 * 1.19825839466702e-06f + 1.18534705686654e-04f;
+    q = q * x2 + 2.26843463243900e-03f;
+    q = q * x2 + 4.89352518554385e-03f;
+    return p / q;
+}
+
+/* sigmoid(x) = (1 + tanh(x / 2)) / 2: |error| <= 2e-7 */
+static inline PFX_real PFX_sigmoid(PFX_real x)
+{
+    return 0.5f + 0.5f * PFX_tanh(0.5f * x);
 }
 """,
     "float64": """\
@@ -781,7 +785,48 @@ void {p}_shim_run(const double *desired, long n, long tail, double *out)
     for (t = 0; t < n; t++) out[t] = (double){p}_step(&s, ({p}_real)desired[t]);
     for (t = 0; t < tail; t++) out[n + t] = (double){p}_step(&s, ({p}_real)desired[n - 1]);
 }}
+
+int {p}_shim_stream(double initial, const double *desired, long n, double *out, int *fault,
+                    int *internal, unsigned long *counts)
+{{
+    {p}_state s;
+    long t;
+    int status;
+    {p}_init(&s);
+    status = {p}_reset(&s, ({p}_real)initial);
+    for (t = 0; t < n; t++) {{
+        out[t] = (double){p}_step(&s, ({p}_real)desired[t]);
+        fault[t] = s.last_fault;
+        internal[t] = s.last_internal_fault;
+    }}
+    counts[0] = s.faults;
+    counts[1] = s.internal_faults;
+    return status;
+}}
 """
+
+
+@dataclasses.dataclass(frozen=True)
+class CStream:
+    """What :meth:`CCompensator.stream` saw, step by step.
+
+    Attributes
+    ----------
+    reset_status : int
+        ``PREFIX_reset``'s return: 0, or −1 if the initial value was refused.
+    output : ndarray (n,), µm
+    last_fault, last_internal_fault : ndarray of bool (n,)
+        The state's flags after each step.
+    faults, internal_faults : int
+        The state's counters at the end.
+    """
+
+    reset_status: int
+    output: np.ndarray
+    last_fault: np.ndarray
+    last_internal_fault: np.ndarray
+    faults: int
+    internal_faults: int
 
 
 class CCompensator:
@@ -821,6 +866,11 @@ class CCompensator:
         dp = ctypes.POINTER(ctypes.c_double)
         self._run.argtypes = [dp, ctypes.c_long, ctypes.c_long, dp]
         self._run.restype = None
+        self._stream = getattr(self._lib, f"{prefix}_shim_stream")
+        ip = ctypes.POINTER(ctypes.c_int)
+        self._stream.argtypes = [ctypes.c_double, dp, ctypes.c_long, dp, ip, ip,
+                                 ctypes.POINTER(ctypes.c_ulong)]
+        self._stream.restype = ctypes.c_int
         size = getattr(self._lib, f"{prefix}_shim_state_size")
         size.restype = ctypes.c_long
         self.state_bytes = int(size())
@@ -832,3 +882,21 @@ class CCompensator:
         dp = ctypes.POINTER(ctypes.c_double)
         self._run(yd.ctypes.data_as(dp), yd.size, self.preview, out.ctypes.data_as(dp))
         return out[self.preview:]
+
+    def stream(self, initial: float, desired: np.ndarray) -> CStream:
+        """``init``, ``reset(initial)``, then one ``step`` per sample of ``desired`` (µm).
+
+        The samples are converted to the C precision first (a float64 value
+        beyond float32's range becomes ±inf in float32 C).
+        """
+        yd = np.ascontiguousarray(desired, dtype=np.float64)
+        n = yd.size
+        out = np.empty(n)
+        fault = np.zeros(n, dtype=np.intc)
+        internal = np.zeros(n, dtype=np.intc)
+        counts = (ctypes.c_ulong * 2)()
+        dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
+        status = self._stream(float(initial), yd.ctypes.data_as(dp), n, out.ctypes.data_as(dp),
+                              fault.ctypes.data_as(ip), internal.ctypes.data_as(ip), counts)
+        return CStream(int(status), out, fault.astype(bool), internal.astype(bool),
+                       int(counts[0]), int(counts[1]))
