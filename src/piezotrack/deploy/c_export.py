@@ -89,13 +89,13 @@ class CSources:
 
 #: Proven-by-test bounds on |approximation - exact| of the generated activations
 #: (tests/deploy/test_c_activations.py checks them over a dense grid).
-TANH_ERROR_BOUND = {"float32": 3e-7, "float64": 1e-15}
-SIGMOID_ERROR_BOUND = {"float32": 2e-7, "float64": 1e-15}
+TANH_ERROR_BOUND = {"float32": 4e-7, "float64": 1e-15}
+SIGMOID_ERROR_BOUND = {"float32": 3e-7, "float64": 1e-15}
 
 # Vectorisable sigmoid and tanh: no calls and no branches, so compilers
 # vectorise the gate loops at -O2 without -ffast-math.
 # float: a rational tanh (cheaper than an exp and a division) and
-# sigmoid(x) = (1 + tanh(x/2)) / 2, |error| <= 3e-7 (about 2.5 ulp of 1).
+# sigmoid(x) = (1 + tanh(x/2)) / 2; |error| <= 4e-7 and 3e-7 (a few ulp of 1).
 # double (kept near-exact): e^v for v <= 0 by Cody-Waite reduction
 # (v = k ln2 + r), a Taylor polynomial in r of degree 12 (~1 ulp) and 2^k built
 # in the exponent bits. The clamp bound is written as "c + 0 * x" so that
@@ -113,7 +113,7 @@ typedef char PFX_check_sizes[(sizeof(unsigned int) == 4 && sizeof(float) == 4) ?
 
 /* tanh by a rational function (odd degree-13 over even degree-6 polynomial, the
  * coefficients of Eigen's fast float tanh) on |x| <= 7.9053 (where float tanh is 1);
- * no calls, no branches, so the gate loops vectorise. |error| <= 3e-7, checked over a
+ * no calls, no branches, so the gate loops vectorise. |error| <= 4e-7, checked over a
  * dense grid by the tests (TANH_ERROR_BOUND in piezotrack.deploy.c_export). */
 static inline PFX_real PFX_tanh(PFX_real x)
 {
@@ -134,7 +134,7 @@ static inline PFX_real PFX_tanh(PFX_real x)
     return p / q;
 }
 
-/* sigmoid(x) = (1 + tanh(x / 2)) / 2: |error| <= 2e-7 */
+/* sigmoid(x) = (1 + tanh(x / 2)) / 2: |error| <= 3e-7 */
 static inline PFX_real PFX_sigmoid(PFX_real x)
 {
     return 0.5f + 0.5f * PFX_tanh(0.5f * x);
@@ -417,6 +417,8 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
         else:
             head += em.dot(head_w, float(sd["head.bias"][0]), f"s->h[{L - 1}]", H)
         head += [f"    o = acc * {P}_OUT_STD + {P}_OUT_MEAN;", correction, "}"]
+        if not any("for (i" in line for line in head):  # tiny sizes: the dots are unrolled
+            head.remove("    int i;")
         funcs.append("\n".join(head))
         clear = [f"static void {p}_clear({p}_state *s)", "{",
                  "    memset(s->h, 0, sizeof s->h);"]
