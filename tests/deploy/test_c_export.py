@@ -124,3 +124,42 @@ def test_non_finite_weights_are_refused(make_model):
         model.network.mlp[0].weight[0, 0] = float("nan")
     with pytest.raises(ConfigError, match="NaN"):
         generate_c(model)
+
+
+@pytest.mark.parametrize("kind", ["lstm", "gru"])
+@pytest.mark.parametrize("decimation", [1, 2, 3, 4])
+def test_every_schedule_of_the_network_step_matches(cc, make_model, desired, tmp_path, kind,
+                                                    decimation):
+    """The step is spread over the first cycles of its period differently for each D."""
+    model = make_model(kind, "pos+vel", "correction", seed=5, decimation=decimation, future=3)
+    yd = desired(2001, seed=6)
+    ref = streamed(model, yd, torch.float64)
+    got = CCompensator(model, dtype="float64", workdir=tmp_path).run(yd)
+    assert np.abs(got - ref).max() <= 1e-9 * np.abs(ref).max()
+    assert np.ptp(ref) > 1.0
+
+
+def test_rnn_schedule_finishes_by_phase_1_and_covers_every_part():
+    from piezotrack.deploy.c_export import rnn_schedule
+
+    for layers in (1, 2, 3, 5):
+        for d in (1, 2, 3, 4, 10):
+            phases = rnn_schedule(layers, d)
+            assert len(phases) <= d
+            flat = [part for phase in phases for part in phase]
+            assert sorted(flat) == sorted([("layer", i) for i in range(layers)]
+                                          + [("recur", i) for i in range(layers)] + [("head", 0)])
+            done = next(r for r, phase in enumerate(phases) if ("head", 0) in phase)
+            assert done <= 1
+            order = {part: i for i, part in enumerate(flat)}
+            for i in range(layers):  # a layer's h is new before its W_hh h is taken
+                assert order[("layer", i)] < order[("recur", i)]
+                assert i == 0 or order[("layer", i - 1)] < order[("layer", i)]
+            assert order[("head", 0)] > order[("layer", layers - 1)]
+
+
+def test_fast_math_builds_are_refused(cc, make_model, tmp_path):
+    _, source = export_c(make_model("narx"), tmp_path, prefix="fm")
+    with pytest.raises(ConfigError, match="ffast-math"):
+        compile_c([source], tmp_path / "fm.o", flags=("-O2", "-std=c99", "-ffast-math"),
+                  extra=("-c",))

@@ -13,8 +13,28 @@ slew limiting — so a target needs nothing else::
     every loop cycle:  reference_um = PREFIX_step(&s, newest_desired_um);
 
 The reference returned at cycle t belongs to desired sample t − PREFIX_PREVIEW
-(see :func:`~piezotrack.deploy.streaming.preview_samples`). A non-finite desired
-sample is replaced by the previous one and counted in ``s.faults``.
+(see :func:`~piezotrack.deploy.streaming.preview_samples`).
+
+Faults, as in the Python step (:mod:`piezotrack.deploy.streaming`): a desired
+sample that is not finite or lies outside ``PREFIX_ACCEPT_MIN …
+PREFIX_ACCEPT_MAX`` (the stroke widened by one span each side, compared in
+the code's precision: a double beyond float32's range arrives as ±inf) is
+refused — replaced by the last accepted sample, counted in ``s.faults``,
+flagged in ``s.last_fault`` for that step. Clamps send NaN to a bound; a
+non-finite network output holds the previous correction and restarts the
+recurrent state, a non-finite reference holds the previous output (counted in
+``s.internal_faults`` / ``s.last_internal_fault``). The returned reference is
+always finite, inside the stroke and, except for the first real output,
+within ``PREFIX_MAX_STEP`` of the previous one. The code refuses to compile
+with ``-ffinite-math-only`` (part of ``-ffast-math``), which would drop the checks.
+
+Schedule: the reference at the cycle a network step starts uses the new
+correction with weight 0, so a recurrent network's step is worked off over
+the first cycles of its period (:func:`rnn_schedule`): layer 0 in the cycle it
+starts, the upper layer(s) and the correction in the next, and the recurrent
+products W_hh·h for the next step in the cycles after that. The outputs are
+the same as running it all at once; the slowest cycle is about a third of a
+whole network step.
 
 Layout for speed without ``-ffast-math``: every fully connected product
 y = b + W·x is an *axpy* over the inputs — for each input k, ``y[i] +=
@@ -24,11 +44,14 @@ row's sum is accumulated in plain input order, so the inner loop is an
 element-wise multiply-add over independent rows that compilers vectorise at
 ``-O2`` without re-associating anything; four inputs are taken per pass to
 cut the loads and stores of y. An LSTM's four gates are the rows of one
-product (PyTorch's i, f, g, o order) over [x; h]. ``fma`` is used where
+product per layer (PyTorch's i, f, g, o order), the input part W_ih·x and the
+recurrent part W_hh·h stored as two such matrices. ``fma`` is used where
 ``<math.h>`` says it is fast (``FP_FAST_FMA[F]``, e.g. ``-march=native`` on
-x86-64; define ``PREFIX_NO_FMA`` to disable). Sigmoid and tanh use a
-branch-free, call-free exp (Cody–Waite reduction, Taylor polynomial, exponent
-bits; ~1 ulp) so the gate loops vectorise too. Sizes are macros or literals,
+x86-64; define ``PREFIX_NO_FMA`` to disable). Activations are call- and
+branch-free so the gate loops vectorise too: float32 uses a rational tanh and
+sigmoid(x) = (1 + tanh(x/2))/2 (|error| ≤ :data:`TANH_ERROR_BOUND` /
+:data:`SIGMOID_ERROR_BOUND`, 4e-7 / 3e-7), float64 an exp by Cody–Waite
+reduction and a degree-12 polynomial (~1 ulp). Sizes are macros or literals,
 arrays ``const``, pointers ``restrict``.
 """
 
