@@ -144,18 +144,26 @@ def test_rnn_schedule_finishes_by_phase_1_and_covers_every_part():
 
     for layers in (1, 2, 3, 5):
         for d in (1, 2, 3, 4, 10):
-            phases = rnn_schedule(layers, d)
-            assert len(phases) <= d
-            flat = [part for phase in phases for part in phase]
-            assert sorted(flat) == sorted([("layer", i) for i in range(layers)]
-                                          + [("recur", i) for i in range(layers)] + [("head", 0)])
-            done = next(r for r, phase in enumerate(phases) if ("head", 0) in phase)
-            assert done <= 1
-            order = {part: i for i, part in enumerate(flat)}
-            for i in range(layers):  # a layer's h is new before its W_hh h is taken
-                assert order[("layer", i)] < order[("recur", i)]
-                assert i == 0 or order[("layer", i - 1)] < order[("layer", i)]
-            assert order[("head", 0)] > order[("layer", layers - 1)]
+            for n_in, hidden, rows in ((34, 64, 256), (5, 8, 32), (100, 64, 256), (3, 2, 16)):
+                phases = rnn_schedule(layers, d, n_inputs=n_in, hidden=hidden, rows=rows)
+                assert len(phases) <= d
+                flat = [part for phase in phases for part in phase]
+                assert len(flat) == len(set(flat))
+                for kind in ("input", "recur"):  # every row of every product, once
+                    for i in range(layers):
+                        spans = sorted((lo, hi) for k, j, lo, hi in flat if k == kind and j == i)
+                        covered = [r for lo, hi in spans for r in range(lo, hi)]
+                        assert covered == list(range(rows)), (kind, i, spans)
+                done = next(r for r, phase in enumerate(phases) if ("head", -1, 0, 0) in phase)
+                assert done <= 1
+                order = {part: i for i, part in enumerate(flat)}
+                for i in range(layers):
+                    act = order[("act", i, 0, rows)]
+                    assert all(order[q] < act for q in flat if q[:2] == ("input", i))
+                    assert all(order[q] > act for q in flat if q[:2] == ("recur", i))
+                    assert i == 0 or all(order[q] > order[("act", i - 1, 0, rows)]
+                                         for q in flat if q[:2] == ("input", i))
+                assert order[("head", -1, 0, 0)] > order[("act", layers - 1, 0, rows)]
 
 
 def test_fast_math_builds_are_refused(cc, make_model, tmp_path):

@@ -144,16 +144,16 @@ static inline PFX_real PFX_tanh(PFX_real x)
     PFX_real x2, p, q;
     x = !(x >= -lim) ? -lim : (!(x <= lim) ? lim : x);
     x2 = x * x;
-    p = x2 * -2.76076847742355e-16f + 2.00018790482477e-13f;
-    p = p * x2 + -8.60467152213735e-11f;
-    p = p * x2 + 5.12229709037114e-08f;
-    p = p * x2 + 1.48572235717979e-05f;
-    p = p * x2 + 6.37261928875436e-04f;
-    p = p * x2 + 4.89352455891786e-03f;
+    p = PFXU_MADD(x2, -2.76076847742355e-16f, 2.00018790482477e-13f);
+    p = PFXU_MADD(p, x2, -8.60467152213735e-11f);
+    p = PFXU_MADD(p, x2, 5.12229709037114e-08f);
+    p = PFXU_MADD(p, x2, 1.48572235717979e-05f);
+    p = PFXU_MADD(p, x2, 6.37261928875436e-04f);
+    p = PFXU_MADD(p, x2, 4.89352455891786e-03f);
     p = p * x;
-    q = x2 * 1.19825839466702e-06f + 1.18534705686654e-04f;
-    q = q * x2 + 2.26843463243900e-03f;
-    q = q * x2 + 4.89352518554385e-03f;
+    q = PFXU_MADD(x2, 1.19825839466702e-06f, 1.18534705686654e-04f);
+    q = PFXU_MADD(q, x2, 2.26843463243900e-03f);
+    q = PFXU_MADD(q, x2, 4.89352518554385e-03f);
     return p / q;
 }
 
@@ -261,12 +261,15 @@ class _Emitter:
                            f"{_literals(values, self.dtype)}\n}};\n")
         return full
 
-    def bias(self, y: str, b: str, rows: int) -> list[str]:
-        return [f"    for (i = 0; i < {rows}; i++) {y}[i] = {b}[i];"]
+    def bias(self, y: str, b: str, rows: int, lo: int = 0, hi: int | None = None) -> list[str]:
+        hi = rows if hi is None else hi
+        return [f"    for (i = {lo}; i < {hi}; i++) {y}[i] = {b}[i];"]
 
-    def accumulate(self, y: str, w: str, offset: int, x: str, k_len: int, rows: int) -> list[str]:
-        """``y[0..rows) += W[offset + k*rows + i] * x[k]`` over k, in order of k."""
+    def accumulate(self, y: str, w: str, offset: int, x: str, k_len: int, rows: int,
+                   lo: int = 0, hi: int | None = None) -> list[str]:
+        """``y[lo..hi) += W[offset + k*rows + i] * x[k]`` over k, in order of k."""
         p, P = self.p, self.P
+        hi = rows if hi is None else hi
         full = k_len - k_len % UNROLL
         lines = []
         if full:
@@ -279,14 +282,14 @@ class _Emitter:
                       f"        const {p}_real *restrict w0 = {w} + {offset} + (long)k * {rows};"]
             lines += [f"        const {p}_real *restrict w{u} = w{u - 1} + {rows};"
                       for u in range(1, UNROLL)]
-            lines += [f"        for (i = 0; i < {rows}; i++)",
+            lines += [f"        for (i = {lo}; i < {hi}; i++)",
                       f"            {y}[i] = {expr};",
                       "    }"]
         if k_len > full:
             lines += [f"    for (k = {full}; k < {k_len}; k++) {{",
                       f"        const {p}_real xk = {x}[k];",
                       f"        const {p}_real *restrict wk = {w} + {offset} + (long)k * {rows};",
-                      f"        for (i = 0; i < {rows}; i++) {y}[i] = {P}_MADD(wk[i], xk, {y}[i]);",
+                      f"        for (i = {lo}; i < {hi}; i++) {y}[i] = {P}_MADD(wk[i], xk, {y}[i]);",
                       "    }"]
         return lines
 
@@ -308,44 +311,66 @@ class _Emitter:
         return lines
 
 
-def rnn_schedule(layers: int, decimation: int) -> list[list[tuple[str, int]]]:
+def rnn_schedule(layers: int, decimation: int, *, n_inputs: int = 0, hidden: int = 0,
+                 rows: int = 0) -> list[list[tuple[str, int, int, int]]]:
     """Which parts of one recurrent network step run in which loop cycle of its period.
 
     The reference at the cycle a network step starts (phase 0) uses the new
     correction with weight r/D = 0, so the step only has to be complete before
-    the output of phase 1: layers ``("layer", l)`` run in phases 0 and 1 and
-    the correction (``("head", 0)``) ends phase 1; the recurrent products for
-    the next step, ``("recur", l)`` = W_hh · h_l, which need only this step's
-    h_l, go to phases 2 … D − 1, one per phase (several per phase if there are
-    more layers than phases). With D = 2 each follows its layer; with D = 1
-    everything runs in phase 0.
+    the output of phase 1. Parts are ``("input", l, lo, hi)`` (gate rows
+    lo … hi − 1 of b + W_ih·x for layer l), ``("act", l, 0, rows)`` (layer l's
+    gates and new state), ``("head", -1, 0, 0)`` (the correction) and
+    ``("recur", l, lo, hi)`` (rows of W_hh·h_l for the next step, which needs
+    only this step's h_l).
+
+    With D ≥ 3 the layers and the head run in phases 0 and 1 — with two layers
+    and the sizes given, layer 1's input product is split between them so the
+    two phases carry about the same number of multiply-adds — and each
+    recurrent product, in two row halves, goes to phases 2 … D − 1 (several
+    per phase if there are fewer phases). With D = 2 each layer's recurrent
+    product follows it; with D = 1 everything runs in phase 0.
 
     Returns
     -------
-    list of lists of (str, int)
+    list of lists of (str, int, int, int)
         Per phase 0 … (at most) D − 1, the parts in order.
 
     Examples
     --------
-    >>> rnn_schedule(2, 10)
-    [[('layer', 0)], [('layer', 1), ('head', 0)], [('recur', 0)], [('recur', 1)]]
-    >>> rnn_schedule(2, 1)
-    [[('layer', 0), ('layer', 1), ('head', 0), ('recur', 0), ('recur', 1)]]
+    >>> [len(phase) for phase in rnn_schedule(2, 10, n_inputs=34, hidden=64, rows=256)]
+    [3, 3, 1, 1, 1, 1]
+    >>> rnn_schedule(2, 10, n_inputs=34, hidden=64, rows=256)[0]
+    [('input', 0, 0, 256), ('act', 0, 0, 256), ('input', 1, 0, 64)]
     """
-    layer = [("layer", i) for i in range(layers)]
-    recur = [("recur", i) for i in range(layers)]
+    rows = rows or ROW_ALIGN
+    layer = [[("input", i, 0, rows), ("act", i, 0, rows)] for i in range(layers)]
+    half = max(ROW_ALIGN, rows // 2 // ROW_ALIGN * ROW_ALIGN) if rows > ROW_ALIGN else rows
+    recur = [[("recur", i, 0, half)] + ([("recur", i, half, rows)] if half < rows else [])
+             for i in range(layers)]
+    head = [("head", -1, 0, 0)]
     if decimation == 1:
-        return [layer + [("head", 0)] + recur]
+        return [[x for part in layer for x in part] + head + [x for r in recur for x in r]]
     first = (layers + 1) // 2
     if decimation == 2:
-        return [[x for i in range(first) for x in (layer[i], recur[i])],
-                [layer[i] for i in range(first, layers)] + [("head", 0)]
-                + [recur[i] for i in range(first, layers)]]
-    phases = [layer[:first], layer[first:] + [("head", 0)]]
-    spare = decimation - 2
-    rest = [[] for _ in range(min(spare, layers))]
-    for i in range(layers):
-        rest[i * len(rest) // layers].append(recur[i])
+        return [[x for i in range(first) for x in layer[i] + recur[i]],
+                [x for i in range(first, layers) for x in layer[i]] + head
+                + [x for i in range(first, layers) for x in recur[i]]]
+    if layers == 2 and hidden and n_inputs < hidden:  # balance layer 1 over phases 0 and 1
+        split = round(rows * (hidden - n_inputs) / (2 * hidden) / ROW_ALIGN) * ROW_ALIGN
+        split = min(max(split, 0), rows)
+    else:
+        split = 0
+    if split:
+        phases = [layer[0] + [("input", 1, 0, split)],
+                  [("input", 1, split, rows), ("act", 1, 0, rows)] + head]
+    else:
+        phases = [[x for i in range(first) for x in layer[i]],
+                  [x for i in range(first, layers) for x in layer[i]] + head]
+    parts = [x for r in recur for x in r]
+    spare = min(decimation - 2, len(parts))
+    rest = [[] for _ in range(spare)]
+    for i, part in enumerate(parts):
+        rest[i * spare // len(parts)].append(part)
     return phases + rest
 
 
@@ -379,8 +404,10 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
             members.append(f"    {p}_real c[{P}_LAYERS][{P}_HIDDEN];  /* cell state */")
         what = "W_hh h" if lstm else "b_hh + W_hh h"
         members += [f"    {p}_real rec[{P}_LAYERS][{rows}];  /* {what} of the last step, per layer */",
-                    f"    {p}_real gates[{rows}];  /* gate pre-activations (scratch) */",
+                    f"    {p}_real gates[{P}_LAYERS][{rows}];  /* gate pre-activations (scratch) */",
                     "    int stage;                /* 1 while a network step is being worked off */"]
+        sched = rnn_schedule(L, spec.decimation, n_inputs=n_in, hidden=H, rows=rows)
+        names = {}
         for layer in range(L):
             w_ih, w_hh = sd[f"rnn.weight_ih_l{layer}"], sd[f"rnn.weight_hh_l{layer}"]
             b_ih, b_hh = sd[f"rnn.bias_ih_l{layer}"], sd[f"rnn.bias_hh_l{layer}"]
@@ -388,17 +415,17 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
             src = "s->z" if layer == 0 else f"s->h[{layer - 1}]"
             wx = em.array(f"l{layer}_wx", _transposed(w_ih, rows))
             wh = em.array(f"l{layer}_wh", _transposed(w_hh, rows))
-            rec = f"s->rec[{layer}]"
+            rec, g = f"s->rec[{layer}]", f"s->gates[{layer}]"
             if lstm:
                 bx = em.array(f"l{layer}_b", _pad(b_ih + b_hh, rows))
-                rec_init = [f"    for (i = 0; i < {rows}; i++) {rec}[i] = 0;"]
+                bh = None
                 gate_body = [
-                    f"    for (i = 0; i < {rows}; i++) s->gates[i] += {rec}[i];",
+                    f"    for (i = 0; i < {rows}; i++) {g}[i] += {rec}[i];",
                     f"    for (i = 0; i < {P}_HIDDEN; i++) {{",
-                    f"        const {p}_real ig = {p}_sigmoid(s->gates[i]);",
-                    f"        const {p}_real fg = {p}_sigmoid(s->gates[{H} + i]);",
-                    f"        const {p}_real gg = {p}_tanh(s->gates[{2 * H} + i]);",
-                    f"        const {p}_real og = {p}_sigmoid(s->gates[{3 * H} + i]);",
+                    f"        const {p}_real ig = {p}_sigmoid({g}[i]);",
+                    f"        const {p}_real fg = {p}_sigmoid({g}[{H} + i]);",
+                    f"        const {p}_real gg = {p}_tanh({g}[{2 * H} + i]);",
+                    f"        const {p}_real og = {p}_sigmoid({g}[{3 * H} + i]);",
                     f"        s->c[{layer}][i] = fg * s->c[{layer}][i] + ig * gg;",
                     f"        s->h[{layer}][i] = og * {p}_tanh(s->c[{layer}][i]);",
                     "    }"]
@@ -406,28 +433,41 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
             else:
                 bx = em.array(f"l{layer}_bi", _pad(b_ih, rows))
                 bh = em.array(f"l{layer}_bh", _pad(b_hh, rows))
-                rec_init = em.bias(rec, bh, rows)
                 gate_body = [
                     f"    for (i = 0; i < {P}_HIDDEN; i++) {{",
-                    f"        const {p}_real rg = {p}_sigmoid(s->gates[i] + {rec}[i]);",
-                    f"        const {p}_real zg = {p}_sigmoid(s->gates[{H} + i] + {rec}[{H} + i]);",
+                    f"        const {p}_real rg = {p}_sigmoid({g}[i] + {rec}[i]);",
+                    f"        const {p}_real zg = {p}_sigmoid({g}[{H} + i] + {rec}[{H} + i]);",
                     f"        const {p}_real ng = "
-                    f"{p}_tanh(s->gates[{2 * H} + i] + rg * {rec}[{2 * H} + i]);",
+                    f"{p}_tanh({g}[{2 * H} + i] + rg * {rec}[{2 * H} + i]);",
                     f"        s->h[{layer}][i] = (1 - zg) * ng + zg * s->h[{layer}][i];",
                     "    }"]
                 title = (f"GRU layer {layer}: gi = b_ih + W_ih x, gh = b_hh + W_hh h, "
                          "rows r, z, n")
-            funcs.append("\n".join([
-                f"/* {title} */",
-                f"static void {p}_layer{layer}({p}_state *restrict s)", "{", "    int i, k;",
-                *em.bias("s->gates", bx, rows),
-                *em.accumulate("s->gates", wx, 0, src, k_in, rows),
-                *gate_body, "}"]))
-            funcs.append("\n".join([
-                f"/* {what} for layer {layer}'s next step */",
-                f"static void {p}_recur{layer}({p}_state *restrict s)", "{", "    int i, k;",
-                *rec_init,
-                *em.accumulate(rec, wh, 0, f"s->h[{layer}]", H, rows), "}"]))
+            name = f"{p}_act{layer}"
+            names[("act", layer, 0, rows)] = name
+            funcs.append("\n".join([f"/* {title}: the gates and the new state */",
+                                    f"static void {name}({p}_state *restrict s)", "{",
+                                    "    int i;", *gate_body, "}"]))
+            ranges = sorted({(lo, hi) for phase in sched for kind, i, lo, hi in phase
+                             if i == layer and kind in ("input", "recur")})
+            for kind, lo, hi in sorted({(kind, lo, hi) for phase in sched
+                                        for kind, i, lo, hi in phase
+                                        if i == layer and kind in ("input", "recur")}):
+                name = f"{p}_{kind}{layer}_{lo}_{hi}"
+                names[(kind, layer, lo, hi)] = name
+                if kind == "input":
+                    body = [*em.bias(g, bx, rows, lo, hi),
+                            *em.accumulate(g, wx, 0, src, k_in, rows, lo, hi)]
+                    note = f"gate rows {lo}..{hi - 1} of layer {layer}: b + W_ih x"
+                else:
+                    init = (em.bias(rec, bh, rows, lo, hi) if bh is not None
+                            else [f"    for (i = {lo}; i < {hi}; i++) {rec}[i] = 0;"])
+                    body = [*init, *em.accumulate(rec, wh, 0, f"s->h[{layer}]", H, rows, lo, hi)]
+                    note = f"rows {lo}..{hi - 1} of {what} for layer {layer}'s next step"
+                funcs.append("\n".join([f"/* {note} */",
+                                        f"static void {name}({p}_state *restrict s)", "{",
+                                        "    int i, k;", *body, "}"]))
+            del ranges
         head_w = em.array("head_w", sd["head.weight"])
         head = [f"static {p}_real {p}_head({p}_state *restrict s)", "{",
                 f"    {p}_real acc, o;", "    int i;"]
@@ -447,9 +487,9 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
                  "    memset(s->h, 0, sizeof s->h);"]
         if lstm:
             clear.append("    memset(s->c, 0, sizeof s->c);")
-        clear += [f"    {p}_recur{layer}(s);" for layer in range(L)] + ["}"]
+        clear += [f"    {names[part]}(s);" for phase in sched for part in phase
+                  if part[0] == "recur"] + ["}"]
         funcs.append("\n".join(clear))
-        sched = rnn_schedule(L, spec.decimation)
         work = [f"/* Phase r of a network step (see rnn_schedule); 1 when c_next is new. */",
                 f"static int {p}_work({p}_state *s, int r)", "{",
                 "    switch (r) {"]
@@ -457,11 +497,9 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
             work.append(f"    case {r}:")
             if r == 0:
                 work.append(f"        {p}_features(s);")
-            for kind, index in parts:
-                if kind == "layer":
-                    work.append(f"        {p}_layer{index}(s);")
-                elif kind == "recur":
-                    work.append(f"        {p}_recur{index}(s);")
+            for part in parts:
+                if part[0] != "head":
+                    work.append(f"        {names[part]}(s);")
                 else:
                     work += [f"        {{",
                              f"            {p}_real c = {p}_head(s);",
@@ -476,7 +514,7 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
             if r == len(sched) - 1:
                 work.append("        s->stage = 0;")
             work.append("        break;")
-        done_phase = next(r for r, parts in enumerate(sched) if ("head", 0) in parts)
+        done_phase = next(r for r, parts in enumerate(sched) if ("head", -1, 0, 0) in parts)
         work += ["    default:", "        break;", "    }", f"    return r == {done_phase};", "}"]
         funcs.append("\n".join(work))
     else:
