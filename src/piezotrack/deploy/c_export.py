@@ -89,6 +89,9 @@ DTYPES = {"float32": "float", "float64": "double"}
 ROW_ALIGN = 16
 #: Inputs per pass of a product's inner loop (the sums stay in input order).
 UNROLL = 4
+#: The feature computation and normalisation of one input, in multiply-adds of a
+#: product (their divisions; measured on x86-64), for balancing the schedule.
+FEATURE_COST = 64
 #: Flags the tests compile the generated code with.
 STRICT_FLAGS = ("-O2", "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror")
 
@@ -340,7 +343,7 @@ def rnn_schedule(layers: int, decimation: int, *, n_inputs: int = 0, hidden: int
     >>> [len(phase) for phase in rnn_schedule(2, 10, n_inputs=34, hidden=64, rows=256)]
     [3, 3, 1, 1, 1, 1]
     >>> rnn_schedule(2, 10, n_inputs=34, hidden=64, rows=256)[0]
-    [('input', 0, 0, 256), ('act', 0, 0, 256), ('input', 1, 0, 64)]
+    [('input', 0, 0, 256), ('act', 0, 0, 256), ('input', 1, 0, 48)]
     """
     rows = rows or ROW_ALIGN
     layer = [[("input", i, 0, rows), ("act", i, 0, rows)] for i in range(layers)]
@@ -356,7 +359,10 @@ def rnn_schedule(layers: int, decimation: int, *, n_inputs: int = 0, hidden: int
                 [x for i in range(first, layers) for x in layer[i]] + head
                 + [x for i in range(first, layers) for x in recur[i]]]
     if layers == 2 and hidden and n_inputs < hidden:  # balance layer 1 over phases 0 and 1
-        split = round(rows * (hidden - n_inputs) / (2 * hidden) / ROW_ALIGN) * ROW_ALIGN
+        # phase 0: features (counted as FEATURE_COST multiply-adds per input; measured),
+        # layer 0 (n_inputs x rows) and layer-1 rows [0, split); phase 1: the rest of layer 1
+        work0 = n_inputs * (rows + FEATURE_COST)
+        split = round((hidden * rows - work0) / (2 * hidden) / ROW_ALIGN) * ROW_ALIGN
         split = min(max(split, 0), rows)
     else:
         split = 0
