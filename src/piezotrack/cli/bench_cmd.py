@@ -14,10 +14,13 @@ one thread), ONNX Runtime (the network step alone, one thread) and the
 generated C (float32 and float64, -O2 and -O2 -march=native), and print a
 Markdown table with the machine.
 
-The network runs only on every D-th loop cycle (D = the model's decimation):
-'network step' is the time of such a cycle (median and 99th percentile: the
-worst-case cycle a real-time budget must fit), 'other cycles' the time of a
-cycle that only interpolates, 'per loop cycle' the amortised average.
+The network runs once per D loop cycles (D = the model's decimation):
+'network step' is the slowest cycle of each such period (median and 99th
+percentile: the worst-case cycle a real-time budget must fit; the generated C
+spreads a recurrent network's step over the first cycles of the period),
+'phases' the median time of the period's cycles 0..3, 'other cycles' the time
+of a cycle that does not start a network step, 'per loop cycle' the amortised
+average.
 
 examples:
   piezotrack bench --model model.ptk
