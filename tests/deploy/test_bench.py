@@ -33,7 +33,12 @@ def test_torch_timing_separates_network_cycles(make_model):
 def test_c_timing_runs_inside_c(cc, make_model, tmp_path):
     row = bench_c(make_model("lstm"), steps=200, workdir=tmp_path)
     assert 0 < row.other_median_us < row.network_median_us <= row.network_p99_us
-    assert row.per_cycle_us < row.network_median_us
+    # the C spreads the step over phases 0-5 of the period: the slowest cycle is one of them
+    assert len(row.phase_median_us) == 4
+    assert max(row.phase_median_us) <= row.network_median_us * 1.05
+    assert min(row.phase_median_us[:2]) > 2 * row.other_median_us  # phases 0, 1 do work
+    # amortised: about one network step per D cycles, far below a whole period's work
+    assert 0 < row.per_cycle_us < sum(row.phase_median_us)
     assert "-O2" in row.note
 
 

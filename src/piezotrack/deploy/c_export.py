@@ -454,8 +454,6 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
             funcs.append("\n".join([f"/* {title}: the gates and the new state */",
                                     f"static void {name}({p}_state *restrict s)", "{",
                                     "    int i;", *gate_body, "}"]))
-            ranges = sorted({(lo, hi) for phase in sched for kind, i, lo, hi in phase
-                             if i == layer and kind in ("input", "recur")})
             for kind, lo, hi in sorted({(kind, lo, hi) for phase in sched
                                         for kind, i, lo, hi in phase
                                         if i == layer and kind in ("input", "recur")}):
@@ -473,7 +471,6 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
                 funcs.append("\n".join([f"/* {note} */",
                                         f"static void {name}({p}_state *restrict s)", "{",
                                         "    int i, k;", *body, "}"]))
-            del ranges
         head_w = em.array("head_w", sd["head.weight"])
         head = [f"static {p}_real {p}_head({p}_state *restrict s)", "{",
                 f"    {p}_real acc, o;", "    int i;"]
@@ -496,7 +493,7 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
         clear += [f"    {names[part]}(s);" for phase in sched for part in phase
                   if part[0] == "recur"] + ["}"]
         funcs.append("\n".join(clear))
-        work = [f"/* Phase r of a network step (see rnn_schedule); 1 when c_next is new. */",
+        work = ["/* Phase r of a network step (see rnn_schedule); 1 when c_next is new. */",
                 f"static int {p}_work({p}_state *s, int r)", "{",
                 "    switch (r) {"]
         for r, parts in enumerate(sched):
@@ -507,7 +504,7 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
                 if part[0] != "head":
                     work.append(f"        {names[part]}(s);")
                 else:
-                    work += [f"        {{",
+                    work += ["        {",
                              f"            {p}_real c = {p}_head(s);",
                              "            if (!isfinite(c)) {  /* hold the correction, restart the state */",
                              f"                {p}_clear(s);",
@@ -587,7 +584,7 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
     lit = lambda v: _scalar(v, dtype)  # noqa: E731
     if net.kind == "narx":  # the whole step in the cycle it starts
         start_network = "\n".join([
-            f"            {{",
+            "            {",
             f"                {p}_real c = {p}_network(s);",
             "                if (!isfinite(c)) {  /* hold the correction */",
             "                    s->internal_faults++;",
