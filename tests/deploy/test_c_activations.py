@@ -75,3 +75,31 @@ def test_activation_error_is_within_the_stated_bound(cc, tmp_path, dtype, flags)
     assert np.all(np.abs(th) <= 1) and np.all((sg >= 0) & (sg <= 1))
     # the bounds are tight enough to mean something: not 10x what is reached
     assert tanh_err > TANH_ERROR_BOUND[dtype] / 10 or dtype == "float64"
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+@pytest.mark.parametrize("native", [False, True], ids=["portable", "native"])
+def test_gcc_vectorises_every_product_and_gate_loop(cc, tmp_path, make_model, dtype, native):
+    """A regression guard for the speed: GCC's own report on the 2 x 64 LSTM's loops."""
+    import re
+    import subprocess
+
+    version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
+    if "gcc" not in version.lower() and "free software foundation" not in version.lower():
+        pytest.skip("the vectorisation report is GCC's")
+    _, source = export_c(make_model("lstm"), tmp_path, prefix="vec", dtype=dtype)
+    flags = ["-O2", "-std=c99", *(["-march=native"] if native else []), "-fopt-info-vec-all"]
+    done = subprocess.run([cc, *flags, "-c", str(source), "-o", str(tmp_path / "vec.o")],
+                          capture_output=True, text=True)
+    if done.returncode != 0 and native:
+        pytest.skip(f"compiler does not take -march=native: {done.stderr[-200:]}")
+    assert done.returncode == 0, done.stderr
+    lines = source.read_text().splitlines()
+    wanted = [i + 1 for i, line in enumerate(lines)
+              if "for (i = 0; i < VEC_HIDDEN; i++)" in line  # the gate loops
+              or re.match(r"\s+for \(i = \d+; i < \d+; i\+\+\)$", line)]  # the products
+    assert len(wanted) >= 8  # 2 gate loops, 6+ product loops
+    vectorised = {int(m.group(1)) for m in
+                  re.finditer(r"vec\.c:(\d+):\d+: optimized: loop vectorized", done.stderr)}
+    missed = [n for n in wanted if n not in vectorised]
+    assert not missed, f"not vectorised: {[lines[n - 1].strip() for n in missed]}"

@@ -143,21 +143,20 @@ typedef char PFX_check_sizes[(sizeof(unsigned int) == 4 && sizeof(float) == 4) ?
  * dense grid by the tests (TANH_ERROR_BOUND in piezotrack.deploy.c_export). */
 static inline PFX_real PFX_tanh(PFX_real x)
 {
-    const PFX_real lim = 7.90531110763549805f;
-    PFX_real x2, p, q;
-    x = !(x >= -lim) ? -lim : (!(x <= lim) ? lim : x);
-    x2 = x * x;
+    PFX_real a = fabsf(x), lim = 7.90531110763549805f + 0.0f * x, x2, p, q;
+    a = a > lim ? lim : a;  /* odd: work on |x|, clamped where float tanh is 1 */
+    x2 = a * a;
     p = PFXU_MADD(x2, -2.76076847742355e-16f, 2.00018790482477e-13f);
     p = PFXU_MADD(p, x2, -8.60467152213735e-11f);
     p = PFXU_MADD(p, x2, 5.12229709037114e-08f);
     p = PFXU_MADD(p, x2, 1.48572235717979e-05f);
     p = PFXU_MADD(p, x2, 6.37261928875436e-04f);
     p = PFXU_MADD(p, x2, 4.89352455891786e-03f);
-    p = p * x;
+    p = p * a;
     q = PFXU_MADD(x2, 1.19825839466702e-06f, 1.18534705686654e-04f);
     q = PFXU_MADD(q, x2, 2.26843463243900e-03f);
     q = PFXU_MADD(q, x2, 4.89352518554385e-03f);
-    return p / q;
+    return copysignf(p / q, x);
 }
 
 /* sigmoid(x) = (1 + tanh(x / 2)) / 2: |error| <= 3e-7 */
