@@ -19,8 +19,7 @@ The network runs once per D loop cycles (D = the model's decimation):
 percentile: the worst-case cycle a real-time budget must fit; the generated C
 spreads a recurrent network's step over the first cycles of the period),
 'phases' the median time of the period's cycles 0..3, 'other cycles' the time
-of a cycle that does not start a network step, 'per loop cycle' the amortised
-average.
+of a cycle that only interpolates, 'per loop cycle' the amortised average.
 
 examples:
   piezotrack bench --model model.ptk

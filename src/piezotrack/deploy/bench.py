@@ -12,7 +12,8 @@ interpolate. So each implementation reports
   not always the cycle that starts it;
 * the **phases** — the median time of the cycles at phase 0, 1, 2, 3 of the
   period (phase 0 starts the network step), which shows how the work is spread;
-* the **other cycles** — median of the cycles that do not start a network step, and
+* the **other cycles** — the median time of a cycle that only interpolates
+  (the cheapest phase of the period), and
 * the **per loop cycle** cost — total time over all cycles / cycles
   (amortised; roughly network step / D + other cycles).
 
@@ -56,7 +57,8 @@ class LatencyRow:
     network_median_us, network_p99_us : float
         The slowest cycle of each network period (median, 99th percentile).
     other_median_us : float
-        Cycles that do not start a network step (NaN where not timed).
+        A cycle that only interpolates: the smallest per-phase median (NaN
+        where not timed, or with D = 1).
     per_cycle_us : float
         Amortised cost per loop cycle.
     note : str
@@ -179,12 +181,14 @@ def _row(name: str, durations_ns: np.ndarray, is_net: np.ndarray, total_ns: floa
     starts = starts[starts + decimation <= durations_ns.size]
     periods = durations_ns[starts[:, None] + np.arange(decimation)]  # (periods, D)
     slowest = periods.max(axis=1)
-    other = durations_ns[~is_net]
-    phases = tuple(float(np.median(periods[:, r])) / 1e3 for r in range(min(decimation, 4)))
+    medians = np.median(periods, axis=0) / 1e3  # per phase, µs
+    # a cycle that only interpolates: the cheapest phase (the C works the network
+    # step off over several phases, so "every cycle but the first" would mislead)
+    other = float(medians[1:].min()) if decimation > 1 else float("nan")
     return LatencyRow(name, float(np.median(slowest)) / 1e3,
-                      float(np.percentile(slowest, 99)) / 1e3,
-                      float(np.median(other)) / 1e3 if other.size else float("nan"),
-                      total_ns / durations_ns.size / 1e3, note, phases)
+                      float(np.percentile(slowest, 99)) / 1e3, other,
+                      total_ns / durations_ns.size / 1e3, note,
+                      tuple(float(v) for v in medians[:4]))
 
 
 def bench_torch(model: InverseModel, steps: int) -> LatencyRow:
