@@ -77,6 +77,7 @@ def test_metadata_describes_the_streaming_algorithm(exported):
     assert meta["preview_samples"] == 100
     assert meta["n_inputs"] == model.spec.n_inputs
     assert meta["stroke_um"] == [0.0, 60.0]
+    assert meta["accepted_desired_um"] == [-60.0, 120.0]  # the streaming step's fault rule
 
 
 def test_float64_recurrent_export_is_refused(make_model, tmp_path):

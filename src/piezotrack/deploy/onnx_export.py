@@ -37,7 +37,7 @@ import torch
 from torch import nn
 
 from piezotrack import __version__
-from piezotrack.deploy.streaming import preview_samples
+from piezotrack.deploy.streaming import accepted_range, preview_samples
 from piezotrack.errors import ConfigError
 from piezotrack.io.atomic import atomic_write_bytes
 from piezotrack.learn.model import InverseModel
@@ -113,6 +113,11 @@ def metadata(model: InverseModel) -> dict:
         "model_rate_hz": 1.0 / model.model_dt,
         "preview_samples": preview_samples(model.spec),
         "stroke_um": list(model.stroke_um),
+        "accepted_desired_um": list(accepted_range(model.stroke_um)),
+        "fault_rule": "refuse a desired sample that is not finite or outside "
+                      "accepted_desired_um: use the last accepted one instead, count it; "
+                      "clamp NaN to a bound; hold the previous correction if the output "
+                      "is not finite (as piezotrack.deploy.streaming)",
         "rate_limit_um_s": model.rate_limit_um_s,
         "state_inputs": state_names(model),
         "output": "correction c_m(j), um",
