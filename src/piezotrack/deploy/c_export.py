@@ -13,8 +13,28 @@ slew limiting — so a target needs nothing else::
     every loop cycle:  reference_um = PREFIX_step(&s, newest_desired_um);
 
 The reference returned at cycle t belongs to desired sample t − PREFIX_PREVIEW
-(see :func:`~piezotrack.deploy.streaming.preview_samples`). A non-finite desired
-sample is replaced by the previous one and counted in ``s.faults``.
+(see :func:`~piezotrack.deploy.streaming.preview_samples`).
+
+Faults, as in the Python step (:mod:`piezotrack.deploy.streaming`): a desired
+sample that is not finite or lies outside ``PREFIX_ACCEPT_MIN …
+PREFIX_ACCEPT_MAX`` (the stroke widened by one span each side, compared in
+the code's precision: a double beyond float32's range arrives as ±inf) is
+refused — replaced by the last accepted sample, counted in ``s.faults``,
+flagged in ``s.last_fault`` for that step. Clamps send NaN to a bound; a
+non-finite network output holds the previous correction and restarts the
+recurrent state, a non-finite reference holds the previous output (counted in
+``s.internal_faults`` / ``s.last_internal_fault``). The returned reference is
+always finite, inside the stroke and, except for the first real output,
+within ``PREFIX_MAX_STEP`` of the previous one. The code refuses to compile
+with ``-ffinite-math-only`` (part of ``-ffast-math``), which would drop the checks.
+
+Schedule: the reference at the cycle a network step starts uses the new
+correction with weight 0, so a recurrent network's step is worked off over
+the first cycles of its period (:func:`rnn_schedule`): layer 0 in the cycle it
+starts, the upper layer(s) and the correction in the next, and the recurrent
+products W_hh·h for the next step in the cycles after that. The outputs are
+the same as running it all at once; the slowest cycle is about a third of a
+whole network step.
 
 Layout for speed without ``-ffast-math``: every fully connected product
 y = b + W·x is an *axpy* over the inputs — for each input k, ``y[i] +=
@@ -24,11 +44,14 @@ row's sum is accumulated in plain input order, so the inner loop is an
 element-wise multiply-add over independent rows that compilers vectorise at
 ``-O2`` without re-associating anything; four inputs are taken per pass to
 cut the loads and stores of y. An LSTM's four gates are the rows of one
-product (PyTorch's i, f, g, o order) over [x; h]. ``fma`` is used where
+product per layer (PyTorch's i, f, g, o order), the input part W_ih·x and the
+recurrent part W_hh·h stored as two such matrices. ``fma`` is used where
 ``<math.h>`` says it is fast (``FP_FAST_FMA[F]``, e.g. ``-march=native`` on
-x86-64; define ``PREFIX_NO_FMA`` to disable). Sigmoid and tanh use a
-branch-free, call-free exp (Cody–Waite reduction, Taylor polynomial, exponent
-bits; ~1 ulp) so the gate loops vectorise too. Sizes are macros or literals,
+x86-64; define ``PREFIX_NO_FMA`` to disable). Activations are call- and
+branch-free so the gate loops vectorise too: float32 uses a rational tanh and
+sigmoid(x) = (1 + tanh(x/2))/2 (|error| ≤ :data:`TANH_ERROR_BOUND` /
+:data:`SIGMOID_ERROR_BOUND`, 4e-7 / 3e-7), float64 an exp by Cody–Waite
+reduction and a degree-12 polynomial (~1 ulp). Sizes are macros or literals,
 arrays ``const``, pointers ``restrict``.
 """
 
@@ -49,6 +72,7 @@ import numpy as np
 
 from piezotrack import __version__
 from piezotrack.deploy.streaming import (
+    accepted_range,
     difference_margin,
     position_buffer_length,
     preview_samples,
@@ -65,6 +89,9 @@ DTYPES = {"float32": "float", "float64": "double"}
 ROW_ALIGN = 16
 #: Inputs per pass of a product's inner loop (the sums stay in input order).
 UNROLL = 4
+#: The feature computation and normalisation of one input, in multiply-adds of a
+#: product (their divisions; measured on x86-64), for balancing the schedule.
+FEATURE_COST = 64
 #: Flags the tests compile the generated code with.
 STRICT_FLAGS = ("-O2", "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror")
 
@@ -86,12 +113,20 @@ class CSources:
     source: str
 
 
-# Vectorisable exp, sigmoid and tanh: no calls and no branches, so compilers
-# vectorise the gate loops at -O2 without -ffast-math. e^v for v <= 0 by
-# Cody-Waite reduction (v = k ln2 + r), a Taylor polynomial in r (degree 7 for
-# float, 12 for double: ~1 ulp) and 2^k built in the exponent bits. The clamp
-# bound is written as "c + 0 * x" so that compilers do not split the clamp
-# into a branch with a constant-folded tail (which stops vectorisation).
+#: Proven-by-test bounds on |approximation - exact| of the generated activations
+#: (tests/deploy/test_c_activations.py checks them over a dense grid).
+TANH_ERROR_BOUND = {"float32": 4e-7, "float64": 1e-15}
+SIGMOID_ERROR_BOUND = {"float32": 3e-7, "float64": 1e-15}
+
+# Vectorisable sigmoid and tanh: no calls and no branches, so compilers
+# vectorise the gate loops at -O2 without -ffast-math.
+# float: a rational tanh (cheaper than an exp and a division) and
+# sigmoid(x) = (1 + tanh(x/2)) / 2; |error| <= 4e-7 and 3e-7 (a few ulp of 1).
+# double (kept near-exact): e^v for v <= 0 by Cody-Waite reduction
+# (v = k ln2 + r), a Taylor polynomial in r of degree 12 (~1 ulp) and 2^k built
+# in the exponent bits. The clamp bound is written as "c + 0 * x" so that
+# compilers do not split the clamp into a branch with a constant-folded tail
+# (which stops vectorisation).
 _MATH = {
     "float32": """\
 typedef char PFX_check_sizes[(sizeof(unsigned int) == 4 && sizeof(float) == 4) ? 1 : -1];
@@ -102,37 +137,32 @@ typedef char PFX_check_sizes[(sizeof(unsigned int) == 4 && sizeof(float) == 4) ?
 #define PFXU_MADD(a, b, c) ((a) * (b) + (c))
 #endif
 
-/* e^v for -87.3 <= v <= 0 */
-static inline PFX_real PFX_exp_neg(PFX_real v)
-{
-    PFX_real t, k, r, p;
-    unsigned int bits;
-    t = v * 1.44269504f + 12582912.0f;  /* 1.5 * 2^23: k = round(v / ln 2) in the low bits */
-    k = t - 12582912.0f;
-    r = v - k * 0.693359375f;
-    r = r - k * -2.12194440e-4f;
-    p = 1.0f + r * (1.0f + r * (0.5f + r * (1.66666667e-1f + r * (4.16666667e-2f
-        + r * (8.33333333e-3f + r * (1.38888889e-3f + r * 1.98412698e-4f))))));
-    memcpy(&bits, &t, sizeof bits);
-    bits = (bits - 0x4B400000u + 127u) << 23;  /* 2^k */
-    memcpy(&t, &bits, sizeof bits);
-    return p * t;
-}
-
-static inline PFX_real PFX_sigmoid(PFX_real x)
-{
-    PFX_real a = fabsf(x), lim = 87.0f + 0.0f * x, e;
-    a = a > lim ? lim : a;
-    e = PFX_exp_neg(-a);
-    return 0.5f + copysignf((1 - e) / (2 * (1 + e)), x);
-}
-
+/* tanh by a rational function (odd degree-13 over even degree-6 polynomial, the
+ * coefficients of Eigen's fast float tanh) on |x| <= 7.9053 (where float tanh is 1);
+ * no calls, no branches, so the gate loops vectorise. |error| <= 4e-7, checked over a
+ * dense grid by the tests (TANH_ERROR_BOUND in piezotrack.deploy.c_export). */
 static inline PFX_real PFX_tanh(PFX_real x)
 {
-    PFX_real a = fabsf(x), lim = 43.0f + 0.0f * x, e;
-    a = a > lim ? lim : a;
-    e = PFX_exp_neg(-2 * a);
-    return copysignf((1 - e) / (1 + e), x);
+    PFX_real a = fabsf(x), lim = 7.90531110763549805f + 0.0f * x, x2, p, q;
+    a = a > lim ? lim : a;  /* odd: work on |x|, clamped where float tanh is 1 */
+    x2 = a * a;
+    p = PFXU_MADD(x2, -2.76076847742355e-16f, 2.00018790482477e-13f);
+    p = PFXU_MADD(p, x2, -8.60467152213735e-11f);
+    p = PFXU_MADD(p, x2, 5.12229709037114e-08f);
+    p = PFXU_MADD(p, x2, 1.48572235717979e-05f);
+    p = PFXU_MADD(p, x2, 6.37261928875436e-04f);
+    p = PFXU_MADD(p, x2, 4.89352455891786e-03f);
+    p = p * a;
+    q = PFXU_MADD(x2, 1.19825839466702e-06f, 1.18534705686654e-04f);
+    q = PFXU_MADD(q, x2, 2.26843463243900e-03f);
+    q = PFXU_MADD(q, x2, 4.89352518554385e-03f);
+    return copysignf(p / q, x);
+}
+
+/* sigmoid(x) = (1 + tanh(x / 2)) / 2: |error| <= 3e-7 */
+static inline PFX_real PFX_sigmoid(PFX_real x)
+{
+    return 0.5f + 0.5f * PFX_tanh(0.5f * x);
 }
 """,
     "float64": """\
@@ -233,12 +263,15 @@ class _Emitter:
                            f"{_literals(values, self.dtype)}\n}};\n")
         return full
 
-    def bias(self, y: str, b: str, rows: int) -> list[str]:
-        return [f"    for (i = 0; i < {rows}; i++) {y}[i] = {b}[i];"]
+    def bias(self, y: str, b: str, rows: int, lo: int = 0, hi: int | None = None) -> list[str]:
+        hi = rows if hi is None else hi
+        return [f"    for (i = {lo}; i < {hi}; i++) {y}[i] = {b}[i];"]
 
-    def accumulate(self, y: str, w: str, offset: int, x: str, k_len: int, rows: int) -> list[str]:
-        """``y[0..rows) += W[offset + k*rows + i] * x[k]`` over k, in order of k."""
+    def accumulate(self, y: str, w: str, offset: int, x: str, k_len: int, rows: int,
+                   lo: int = 0, hi: int | None = None) -> list[str]:
+        """``y[lo..hi) += W[offset + k*rows + i] * x[k]`` over k, in order of k."""
         p, P = self.p, self.P
+        hi = rows if hi is None else hi
         full = k_len - k_len % UNROLL
         lines = []
         if full:
@@ -251,14 +284,14 @@ class _Emitter:
                       f"        const {p}_real *restrict w0 = {w} + {offset} + (long)k * {rows};"]
             lines += [f"        const {p}_real *restrict w{u} = w{u - 1} + {rows};"
                       for u in range(1, UNROLL)]
-            lines += [f"        for (i = 0; i < {rows}; i++)",
+            lines += [f"        for (i = {lo}; i < {hi}; i++)",
                       f"            {y}[i] = {expr};",
                       "    }"]
         if k_len > full:
             lines += [f"    for (k = {full}; k < {k_len}; k++) {{",
                       f"        const {p}_real xk = {x}[k];",
                       f"        const {p}_real *restrict wk = {w} + {offset} + (long)k * {rows};",
-                      f"        for (i = 0; i < {rows}; i++) {y}[i] = {P}_MADD(wk[i], xk, {y}[i]);",
+                      f"        for (i = {lo}; i < {hi}; i++) {y}[i] = {P}_MADD(wk[i], xk, {y}[i]);",
                       "    }"]
         return lines
 
@@ -280,84 +313,219 @@ class _Emitter:
         return lines
 
 
+def rnn_schedule(layers: int, decimation: int, *, n_inputs: int = 0, hidden: int = 0,
+                 rows: int = 0) -> list[list[tuple[str, int, int, int]]]:
+    """Which parts of one recurrent network step run in which loop cycle of its period.
+
+    The reference at the cycle a network step starts (phase 0) uses the new
+    correction with weight r/D = 0, so the step only has to be complete before
+    the output of phase 1. Parts are ``("input", l, lo, hi)`` (gate rows
+    lo … hi − 1 of b + W_ih·x for layer l), ``("act", l, 0, rows)`` (layer l's
+    gates and new state), ``("head", -1, 0, 0)`` (the correction) and
+    ``("recur", l, lo, hi)`` (rows of W_hh·h_l for the next step, which needs
+    only this step's h_l).
+
+    With D ≥ 3 the layers and the head run in phases 0 and 1 — with two layers
+    and the sizes given, layer 1's input product is split between them so the
+    two phases carry about the same number of multiply-adds — and each
+    recurrent product, in two row halves, goes to phases 2 … D − 1 (several
+    per phase if there are fewer phases). With D = 2 each layer's recurrent
+    product follows it; with D = 1 everything runs in phase 0.
+
+    Returns
+    -------
+    list of lists of (str, int, int, int)
+        Per phase 0 … (at most) D − 1, the parts in order.
+
+    Examples
+    --------
+    >>> [len(phase) for phase in rnn_schedule(2, 10, n_inputs=34, hidden=64, rows=256)]
+    [3, 3, 1, 1, 1, 1]
+    >>> rnn_schedule(2, 10, n_inputs=34, hidden=64, rows=256)[0]
+    [('input', 0, 0, 256), ('act', 0, 0, 256), ('input', 1, 0, 48)]
+    """
+    rows = rows or ROW_ALIGN
+    layer = [[("input", i, 0, rows), ("act", i, 0, rows)] for i in range(layers)]
+    half = max(ROW_ALIGN, rows // 2 // ROW_ALIGN * ROW_ALIGN) if rows > ROW_ALIGN else rows
+    recur = [[("recur", i, 0, half)] + ([("recur", i, half, rows)] if half < rows else [])
+             for i in range(layers)]
+    head = [("head", -1, 0, 0)]
+    if decimation == 1:
+        return [[x for part in layer for x in part] + head + [x for r in recur for x in r]]
+    first = (layers + 1) // 2
+    if decimation == 2:
+        return [[x for i in range(first) for x in layer[i] + recur[i]],
+                [x for i in range(first, layers) for x in layer[i]] + head
+                + [x for i in range(first, layers) for x in recur[i]]]
+    if layers == 2 and hidden and n_inputs < hidden:  # balance layer 1 over phases 0 and 1
+        # phase 0: features (counted as FEATURE_COST multiply-adds per input; measured),
+        # layer 0 (n_inputs x rows) and layer-1 rows [0, split); phase 1: the rest of layer 1
+        work0 = n_inputs * (rows + FEATURE_COST)
+        split = round((hidden * rows - work0) / (2 * hidden) / ROW_ALIGN) * ROW_ALIGN
+        split = min(max(split, 0), rows)
+    else:
+        split = 0
+    if split:
+        phases = [layer[0] + [("input", 1, 0, split)],
+                  [("input", 1, split, rows), ("act", 1, 0, rows)] + head]
+    else:
+        phases = [[x for i in range(first) for x in layer[i]],
+                  [x for i in range(first, layers) for x in layer[i]] + head]
+    parts = [x for r in recur for x in r]
+    spare = min(decimation - 2, len(parts))
+    rest = [[] for _ in range(spare)]
+    for i, part in enumerate(parts):
+        rest[i * spare // len(parts)].append(part)
+    return phases + rest
+
+
 def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
-    """(state members, network function body, size macros) for the network."""
+    """(state members, C functions, size macros) for the network.
+
+    Defines ``PREFIX_clear(s)`` (recurrent state to rest) and either
+    ``PREFIX_work(s, r)`` (recurrent networks: the part of the network step
+    scheduled in phase r, see :func:`rnn_schedule`; returns 1 when the
+    correction is in ``s->c_next``) or ``PREFIX_network(s)`` (NARX: the whole
+    step, returning the correction).
+    """
     net = model.network
+    spec = model.spec
     sd = {k: v.detach().cpu().double().numpy() for k, v in net.state_dict().items()}
     p, P = em.p, em.P
     n_in = net.n_inputs
+    e, n = difference_margin(spec), spec.past
     macros = []
-    members = [f"    {p}_real z[{P}_N_INPUTS];        /* normalised features (scratch) */"]
-    body = [f"    for (i = 0; i < {P}_N_INPUTS; i++)",
-            f"        s->z[i] = (s->features[i] - {p}_in_mean[i]) / {p}_in_std[i];"]
+    members = [f"    {p}_real z[{P}_N_INPUTS];        /* normalised features */"]
+    correction = ("    return o;" if spec.target == "correction"
+                  else f"    return o - s->positions[{e + n}];  /* the network predicts the reference */")
+    funcs = []
     if net.kind in ("lstm", "gru"):
         H, L = net.hidden, net.layers
+        lstm = net.kind == "lstm"
         macros += [f"#define {P}_HIDDEN {H}", f"#define {P}_LAYERS {L}"]
+        rows = _padded((4 if lstm else 3) * H)
         members.append(f"    {p}_real h[{P}_LAYERS][{P}_HIDDEN];  /* hidden state */")
-        if net.kind == "lstm":
+        if lstm:
             members.append(f"    {p}_real c[{P}_LAYERS][{P}_HIDDEN];  /* cell state */")
-        rows = _padded((4 if net.kind == "lstm" else 3) * H)
+        what = "W_hh h" if lstm else "b_hh + W_hh h"
+        members += [f"    {p}_real rec[{P}_LAYERS][{rows}];  /* {what} of the last step, per layer */",
+                    f"    {p}_real gates[{P}_LAYERS][{rows}];  /* gate pre-activations (scratch) */",
+                    "    int stage;                /* 1 while a network step is being worked off */"]
+        sched = rnn_schedule(L, spec.decimation, n_inputs=n_in, hidden=H, rows=rows)
+        names = {}
         for layer in range(L):
             w_ih, w_hh = sd[f"rnn.weight_ih_l{layer}"], sd[f"rnn.weight_hh_l{layer}"]
             b_ih, b_hh = sd[f"rnn.bias_ih_l{layer}"], sd[f"rnn.bias_hh_l{layer}"]
             k_in = n_in if layer == 0 else H
             src = "s->z" if layer == 0 else f"s->h[{layer - 1}]"
-            if net.kind == "lstm":
-                wn = em.array(f"l{layer}_w", _transposed(np.hstack([w_ih, w_hh]), rows))
-                bn = em.array(f"l{layer}_b", _pad(b_ih + b_hh, rows))
-                body.append(f"    /* LSTM layer {layer}: gates = b + W_ih x + W_hh h, "
-                            "rows i, f, g, o */")
-                body += em.bias("s->gates", bn, rows)
-                body += em.accumulate("s->gates", wn, 0, src, k_in, rows)
-                body += em.accumulate("s->gates", wn, k_in * rows, f"s->h[{layer}]", H, rows)
-                body += [
+            wx = em.array(f"l{layer}_wx", _transposed(w_ih, rows))
+            wh = em.array(f"l{layer}_wh", _transposed(w_hh, rows))
+            rec, g = f"s->rec[{layer}]", f"s->gates[{layer}]"
+            if lstm:
+                bx = em.array(f"l{layer}_b", _pad(b_ih + b_hh, rows))
+                bh = None
+                gate_body = [
+                    f"    for (i = 0; i < {rows}; i++) {g}[i] += {rec}[i];",
                     f"    for (i = 0; i < {P}_HIDDEN; i++) {{",
-                    f"        const {p}_real ig = {p}_sigmoid(s->gates[i]);",
-                    f"        const {p}_real fg = {p}_sigmoid(s->gates[{H} + i]);",
-                    f"        const {p}_real gg = {p}_tanh(s->gates[{2 * H} + i]);",
-                    f"        const {p}_real og = {p}_sigmoid(s->gates[{3 * H} + i]);",
+                    f"        const {p}_real ig = {p}_sigmoid({g}[i]);",
+                    f"        const {p}_real fg = {p}_sigmoid({g}[{H} + i]);",
+                    f"        const {p}_real gg = {p}_tanh({g}[{2 * H} + i]);",
+                    f"        const {p}_real og = {p}_sigmoid({g}[{3 * H} + i]);",
                     f"        s->c[{layer}][i] = fg * s->c[{layer}][i] + ig * gg;",
                     f"        s->h[{layer}][i] = og * {p}_tanh(s->c[{layer}][i]);",
-                    "    }",
-                ]
+                    "    }"]
+                title = f"LSTM layer {layer}: gates = (b + W_ih x) + W_hh h, rows i, f, g, o"
             else:
-                win = em.array(f"l{layer}_wi", _transposed(w_ih, rows))
-                whn = em.array(f"l{layer}_wh", _transposed(w_hh, rows))
-                bin_ = em.array(f"l{layer}_bi", _pad(b_ih, rows))
-                bhn = em.array(f"l{layer}_bh", _pad(b_hh, rows))
-                body.append(f"    /* GRU layer {layer}: gi = b_ih + W_ih x, "
-                            "gh = b_hh + W_hh h, rows r, z, n */")
-                body += em.bias("s->gates", bin_, rows)
-                body += em.accumulate("s->gates", win, 0, src, k_in, rows)
-                body += em.bias("s->gates2", bhn, rows)
-                body += em.accumulate("s->gates2", whn, 0, f"s->h[{layer}]", H, rows)
-                body += [
+                bx = em.array(f"l{layer}_bi", _pad(b_ih, rows))
+                bh = em.array(f"l{layer}_bh", _pad(b_hh, rows))
+                gate_body = [
                     f"    for (i = 0; i < {P}_HIDDEN; i++) {{",
-                    f"        const {p}_real rg = {p}_sigmoid(s->gates[i] + s->gates2[i]);",
-                    f"        const {p}_real zg = "
-                    f"{p}_sigmoid(s->gates[{H} + i] + s->gates2[{H} + i]);",
+                    f"        const {p}_real rg = {p}_sigmoid({g}[i] + {rec}[i]);",
+                    f"        const {p}_real zg = {p}_sigmoid({g}[{H} + i] + {rec}[{H} + i]);",
                     f"        const {p}_real ng = "
-                    f"{p}_tanh(s->gates[{2 * H} + i] + rg * s->gates2[{2 * H} + i]);",
+                    f"{p}_tanh({g}[{2 * H} + i] + rg * {rec}[{2 * H} + i]);",
                     f"        s->h[{layer}][i] = (1 - zg) * ng + zg * s->h[{layer}][i];",
-                    "    }",
-                ]
-        members.append(f"    {p}_real gates[{rows}];  /* gate pre-activations (scratch) */")
-        if net.kind == "gru":
-            members.append(f"    {p}_real gates2[{rows}];  /* recurrent part (scratch) */")
+                    "    }"]
+                title = (f"GRU layer {layer}: gi = b_ih + W_ih x, gh = b_hh + W_hh h, "
+                         "rows r, z, n")
+            name = f"{p}_act{layer}"
+            names[("act", layer, 0, rows)] = name
+            funcs.append("\n".join([f"/* {title}: the gates and the new state */",
+                                    f"static void {name}({p}_state *restrict s)", "{",
+                                    "    int i;", *gate_body, "}"]))
+            for kind, lo, hi in sorted({(kind, lo, hi) for phase in sched
+                                        for kind, i, lo, hi in phase
+                                        if i == layer and kind in ("input", "recur")}):
+                name = f"{p}_{kind}{layer}_{lo}_{hi}"
+                names[(kind, layer, lo, hi)] = name
+                if kind == "input":
+                    body = [*em.bias(g, bx, rows, lo, hi),
+                            *em.accumulate(g, wx, 0, src, k_in, rows, lo, hi)]
+                    note = f"gate rows {lo}..{hi - 1} of layer {layer}: b + W_ih x"
+                else:
+                    init = (em.bias(rec, bh, rows, lo, hi) if bh is not None
+                            else [f"    for (i = {lo}; i < {hi}; i++) {rec}[i] = 0;"])
+                    body = [*init, *em.accumulate(rec, wh, 0, f"s->h[{layer}]", H, rows, lo, hi)]
+                    note = f"rows {lo}..{hi - 1} of {what} for layer {layer}'s next step"
+                funcs.append("\n".join([f"/* {note} */",
+                                        f"static void {name}({p}_state *restrict s)", "{",
+                                        "    int i, k;", *body, "}"]))
         head_w = em.array("head_w", sd["head.weight"])
+        head = [f"static {p}_real {p}_head({p}_state *restrict s)", "{",
+                f"    {p}_real acc, o;", "    int i;"]
         if "skip.weight" in sd:  # linear path from the normalised input, added to the head
             skip_w = em.array("skip_w", sd["skip.weight"])
-            body += em.dot(skip_w, float(sd["skip.bias"][0]), "s->z", n_in)
-            body.append("    o = acc;")
-            body += em.dot(head_w, float(sd["head.bias"][0]), f"s->h[{L - 1}]", H)
-            body.append("    acc += o;")
+            head += em.dot(skip_w, float(sd["skip.bias"][0]), "s->z", n_in)
+            head.append("    o = acc;")
+            head += em.dot(head_w, float(sd["head.bias"][0]), f"s->h[{L - 1}]", H)
+            head.append("    acc += o;")
         else:
-            body += em.dot(head_w, float(sd["head.bias"][0]), f"s->h[{L - 1}]", H)
+            head += em.dot(head_w, float(sd["head.bias"][0]), f"s->h[{L - 1}]", H)
+        head += [f"    o = acc * {P}_OUT_STD + {P}_OUT_MEAN;", correction, "}"]
+        if not any("for (i" in line for line in head):  # tiny sizes: the dots are unrolled
+            head.remove("    int i;")
+        funcs.append("\n".join(head))
+        clear = [f"static void {p}_clear({p}_state *s)", "{",
+                 "    memset(s->h, 0, sizeof s->h);"]
+        if lstm:
+            clear.append("    memset(s->c, 0, sizeof s->c);")
+        clear += [f"    {names[part]}(s);" for phase in sched for part in phase
+                  if part[0] == "recur"] + ["}"]
+        funcs.append("\n".join(clear))
+        work = ["/* Phase r of a network step (see rnn_schedule); 1 when c_next is new. */",
+                f"static int {p}_work({p}_state *s, int r)", "{",
+                "    switch (r) {"]
+        for r, parts in enumerate(sched):
+            work.append(f"    case {r}:")
+            if r == 0:
+                work.append(f"        {p}_features(s);")
+            for part in parts:
+                if part[0] != "head":
+                    work.append(f"        {names[part]}(s);")
+                else:
+                    work += ["        {",
+                             f"            {p}_real c = {p}_head(s);",
+                             "            if (!isfinite(c)) {  /* hold the correction, restart the state */",
+                             f"                {p}_clear(s);",
+                             "                s->internal_faults++;",
+                             "                s->last_internal_fault = 1;",
+                             "                c = s->c_prev;",
+                             "            }",
+                             "            s->c_next = c;",
+                             "        }"]
+            if r == len(sched) - 1:
+                work.append("        s->stage = 0;")
+            work.append("        break;")
+        done_phase = next(r for r, parts in enumerate(sched) if ("head", -1, 0, 0) in parts)
+        work += ["    default:", "        break;", "    }", f"    return r == {done_phase};", "}"]
+        funcs.append("\n".join(work))
     else:
         sizes = net.hidden_sizes
         macros.append(f"#define {P}_MLP_LAYERS {len(sizes)}")
         width, src, max_rows = n_in, "s->z", 0
         linears = [m for m in net.mlp if hasattr(m, "weight")]
+        body = [f"static {p}_real {p}_network({p}_state *restrict s)", "{",
+                f"    {p}_real acc, o;", "    int i, k;", f"    {p}_features(s);"]
         for index, (size, lin) in enumerate(zip(sizes, linears, strict=False)):
             rows = _padded(size)
             weight = lin.weight.detach().cpu().double().numpy()
@@ -376,7 +544,10 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
         members += [f"    {p}_real act0[{max_rows}];  /* activations (scratch) */",
                     f"    {p}_real act1[{max_rows}];"]
         body += em.dot(out_w, float(last.bias.detach()[0]), src, width)
-    return "\n".join(members), "\n".join(body), "\n".join(macros)
+        body += [f"    o = acc * {P}_OUT_STD + {P}_OUT_MEAN;", correction, "}"]
+        funcs.append("\n".join(body))
+        funcs.append(f"static void {p}_clear({p}_state *s)\n{{\n    (void)s;  /* stateless */\n}}")
+    return "\n".join(members), "\n\n".join(funcs) + "\n", "\n".join(macros)
 
 
 def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "float32") -> CSources:
@@ -404,11 +575,27 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
     em = _Emitter(p, dtype)
     em.array("in_mean", net.in_mean.detach().cpu().double().numpy())
     em.array("in_std", net.in_std.detach().cpu().double().numpy())
-    members, network_body, net_macros = _network_code(model, em)
+    members, network_funcs, net_macros = _network_code(model, em)
     e, w, n = difference_margin(spec), spec.window, spec.past
     dt_m = model.model_dt
     lo, hi = (float(v) for v in model.stroke_um)
+    a_lo, a_hi = accepted_range((lo, hi))
     lit = lambda v: _scalar(v, dtype)  # noqa: E731
+    if net.kind == "narx":  # the whole step in the cycle it starts
+        start_network = "\n".join([
+            "            {",
+            f"                {p}_real c = {p}_network(s);",
+            "                if (!isfinite(c)) {  /* hold the correction */",
+            "                    s->internal_faults++;",
+            "                    s->last_internal_fault = 1;",
+            "                    c = s->c_prev;",
+            "                }",
+            "                s->c_next = c;",
+            "            }"])
+        continue_network = ""
+    else:  # worked off over the first cycles of the period (rnn_schedule)
+        start_network = "            s->stage = 1;"
+        continue_network = f"    if (s->stage) {p}_work(s, r);\n"
     features = [f"    for (i = 0; i < {P}_WINDOW; i++) s->features[i] = q[{e} + i];"]
     if spec.channels >= 2:
         features.append(f"    for (i = 0; i < {P}_WINDOW; i++)\n"
@@ -419,8 +606,6 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
                         f"        s->features[{2 * w} + i] = "
                         f"(q[{e + 1} + i] - 2 * q[{e} + i] + q[{e - 1} + i])"
                         f" / {P}_DT_M_SQUARED;")
-    correction = ("    return o;" if spec.target == "correction"
-                  else f"    return o - q[{e + n}];  /* the network predicts the reference */")
     math = _MATH[dtype].replace("PFX_", f"{p}_").replace("PFXU_", f"{P}_")
     kind_name = {"lstm": "LSTM", "gru": "GRU", "narx": "NARX"}[net.kind]
     shape = (f"{net.layers} x {net.hidden}" if net.kind != "narx"
@@ -449,6 +634,10 @@ typedef {ctype} {p}_real;
 #define {P}_WINDOW {w}
 #define {P}_N_INPUTS {spec.n_inputs}
 #define {P}_N_POSITIONS {position_buffer_length(spec)}
+#define {P}_STROKE_MIN {lit(lo)}   /* the reference stays in STROKE_MIN .. STROKE_MAX, um */
+#define {P}_STROKE_MAX {lit(hi)}
+#define {P}_ACCEPT_MIN {lit(a_lo)}   /* desired samples outside ACCEPT_MIN .. ACCEPT_MAX */
+#define {P}_ACCEPT_MAX {lit(a_hi)}   /* (or not finite) are refused, um */
 {net_macros}
 
 /* All memory of the compensator. Caller-owned; no field needs touching. */
@@ -460,23 +649,32 @@ typedef struct {{
     {p}_real c_prev, c_next;  /* corrections c_m(j), c_m(j+1) being interpolated, um */
     {p}_real last;            /* previous output (slew limiter), um */
     {p}_real hold;            /* output while the preview fills, um */
-    {p}_real newest;          /* last finite desired sample, um */
+    {p}_real newest;          /* last accepted desired sample, um */
     int head;                 /* ring position of desired sample t - P */
     int phase;                /* loop cycles since the last model-rate sample */
     int warm;                 /* cycles until the output is real (P at reset) */
     int model_warm;           /* model-rate samples until the network runs */
-    unsigned long faults;     /* non-finite desired samples replaced by the previous one */
+    unsigned long faults;     /* refused desired samples (non-finite or outside
+                                 {P}_ACCEPT_MIN .. {P}_ACCEPT_MAX), each replaced by newest */
+    int last_fault;           /* 1 if the latest step refused its input, else 0 */
+    unsigned long internal_faults;  /* non-finite network outputs / references caught */
+    int last_internal_fault;  /* 1 if the latest step caught one, else 0 */
 }} {p}_state;
 
 /* Zero the state and reset it at 0 um (clamped into the stroke). */
 void {p}_init({p}_state *s);
 
-/* Start at rest at initial_desired (um); returns 0, or -1 if it was not finite
- * (the state is then reset at the lower stroke limit). */
+/* Start at rest at initial_desired (um); returns 0, or -1 if it was refused (not
+ * finite or outside ACCEPT_MIN .. ACCEPT_MAX: the state is then reset at it clamped
+ * into the stroke, NaN at STROKE_MIN). */
 int {p}_reset({p}_state *s, {p}_real initial_desired);
 
 /* One loop cycle: take the newest desired sample (um), return the reference (um) for
- * desired sample t - {P}_PREVIEW. The network runs on every {P}_DECIMATION-th call. */
+ * desired sample t - {P}_PREVIEW. The network runs on every {P}_DECIMATION-th call.
+ * A refused sample (not finite, or outside ACCEPT_MIN .. ACCEPT_MAX) is replaced by
+ * the last accepted one and counted (faults, last_fault). The result is always
+ * finite, inside the stroke and, except for the first real output, within
+ * MAX_STEP of the previous one. Do not compile with -ffast-math / -ffinite-math-only. */
 {p}_real {p}_step({p}_state *s, {p}_real newest_desired);
 
 #ifdef __cplusplus
@@ -491,8 +689,10 @@ int {p}_reset({p}_state *s, {p}_real initial_desired);
 
 #include "{p}.h"
 
-#define {P}_STROKE_MIN {lit(lo)}
-#define {P}_STROKE_MAX {lit(hi)}
+#if defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__
+#error "the fault checks need IEEE NaN/inf semantics: do not compile with -ffast-math or -ffinite-math-only"
+#endif
+
 #define {P}_MAX_STEP {lit(model.rate_limit_um_s * model.loop_dt)}   /* um per loop cycle */
 #define {P}_TWO_DT_M {lit(2 * dt_m)}   /* s */
 #define {P}_DT_M_SQUARED {lit(dt_m**2)}   /* s^2 */
@@ -501,24 +701,23 @@ int {p}_reset({p}_state *s, {p}_real initial_desired);
 
 {"".join(em.arrays)}
 {math}
+/* x limited to lo .. hi; NaN goes to lo, never through */
 static {p}_real {p}_clamp({p}_real x, {p}_real lo, {p}_real hi)
 {{
-    x = x < lo ? lo : x;
-    return x > hi ? hi : x;
+    return !(x >= lo) ? lo : (!(x <= hi) ? hi : x);
 }}
 
-/* Features of the newest window, the network and the correction c_m(j'), um. */
-static {p}_real {p}_network({p}_state *s)
+/* Features of the newest window, normalised into s->z. */
+static void {p}_features({p}_state *restrict s)
 {{
     const {p}_real *q = s->positions;
-    {p}_real acc, o;
-    int i, k;
+    int i;
 {chr(10).join(features)}
-{network_body}
-    o = acc * {P}_OUT_STD + {P}_OUT_MEAN;
-{correction}
+    for (i = 0; i < {P}_N_INPUTS; i++)
+        s->z[i] = (s->features[i] - {p}_in_mean[i]) / {p}_in_std[i];
 }}
 
+{network_funcs}
 void {p}_init({p}_state *s)
 {{
     memset(s, 0, sizeof *s);
@@ -529,11 +728,12 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
 {{
     int i, status = 0;
     {p}_real y0 = initial_desired;
-    if (!isfinite(y0)) {{
-        y0 = {P}_STROKE_MIN;
+    if (!(y0 >= {P}_ACCEPT_MIN && y0 <= {P}_ACCEPT_MAX)) {{
+        y0 = {p}_clamp(y0, {P}_STROKE_MIN, {P}_STROKE_MAX);
         status = -1;
     }}
     memset(s, 0, sizeof *s);
+    {p}_clear(s);
     for (i = 0; i < {P}_PREVIEW; i++) s->desired[i] = y0;
     for (i = 0; i < {P}_N_POSITIONS; i++) s->positions[i] = y0;
     s->hold = s->last = {p}_clamp(y0, {P}_STROKE_MIN, {P}_STROKE_MAX);
@@ -547,9 +747,13 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
 {{
     {p}_real yd_old, value;
     int r;
-    if (!isfinite(newest_desired)) {{  /* never let NaN into the network state */
+    s->last_internal_fault = 0;
+    if (newest_desired >= {P}_ACCEPT_MIN && newest_desired <= {P}_ACCEPT_MAX) {{
+        s->last_fault = 0;
+    }} else {{  /* NaN, inf or absurd: never let it into the buffers or the network */
         newest_desired = s->newest;
         s->faults++;
+        s->last_fault = 1;
     }}
     s->newest = newest_desired;
     if (s->phase == 0) {{  /* a new model-rate sample: shift it in, maybe run the network */
@@ -560,11 +764,11 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
             s->model_warm--;
         }} else {{
             s->c_prev = s->c_next;
-            s->c_next = {p}_network(s);
+{start_network}
         }}
     }}
     r = s->phase;
-    s->phase = r + 1 < {P}_DECIMATION ? r + 1 : 0;
+{continue_network}    s->phase = r + 1 < {P}_DECIMATION ? r + 1 : 0;
     yd_old = s->desired[s->head];
     s->desired[s->head] = newest_desired;
     s->head = s->head + 1 < {P}_PREVIEW ? s->head + 1 : 0;
@@ -574,6 +778,11 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
     }}
     value = yd_old
         + (s->c_prev + (({p}_real)r / ({p}_real){P}_DECIMATION) * (s->c_next - s->c_prev));
+    if (!isfinite(value)) {{  /* last line: cannot happen with finite corrections */
+        value = s->last;
+        s->internal_faults++;
+        s->last_internal_fault = 1;
+    }}
     value = {p}_clamp(value, {P}_STROKE_MIN, {P}_STROKE_MAX);
     if (s->warm == 0) {{  /* the first real output is not slew-limited (as offline) */
         s->warm = -1;
@@ -641,7 +850,48 @@ void {p}_shim_run(const double *desired, long n, long tail, double *out)
     for (t = 0; t < n; t++) out[t] = (double){p}_step(&s, ({p}_real)desired[t]);
     for (t = 0; t < tail; t++) out[n + t] = (double){p}_step(&s, ({p}_real)desired[n - 1]);
 }}
+
+int {p}_shim_stream(double initial, const double *desired, long n, double *out, int *fault,
+                    int *internal, unsigned long *counts)
+{{
+    {p}_state s;
+    long t;
+    int status;
+    {p}_init(&s);
+    status = {p}_reset(&s, ({p}_real)initial);
+    for (t = 0; t < n; t++) {{
+        out[t] = (double){p}_step(&s, ({p}_real)desired[t]);
+        fault[t] = s.last_fault;
+        internal[t] = s.last_internal_fault;
+    }}
+    counts[0] = s.faults;
+    counts[1] = s.internal_faults;
+    return status;
+}}
 """
+
+
+@dataclasses.dataclass(frozen=True)
+class CStream:
+    """What :meth:`CCompensator.stream` saw, step by step.
+
+    Attributes
+    ----------
+    reset_status : int
+        ``PREFIX_reset``'s return: 0, or −1 if the initial value was refused.
+    output : ndarray (n,), µm
+    last_fault, last_internal_fault : ndarray of bool (n,)
+        The state's flags after each step.
+    faults, internal_faults : int
+        The state's counters at the end.
+    """
+
+    reset_status: int
+    output: np.ndarray
+    last_fault: np.ndarray
+    last_internal_fault: np.ndarray
+    faults: int
+    internal_faults: int
 
 
 class CCompensator:
@@ -681,6 +931,11 @@ class CCompensator:
         dp = ctypes.POINTER(ctypes.c_double)
         self._run.argtypes = [dp, ctypes.c_long, ctypes.c_long, dp]
         self._run.restype = None
+        self._stream = getattr(self._lib, f"{prefix}_shim_stream")
+        ip = ctypes.POINTER(ctypes.c_int)
+        self._stream.argtypes = [ctypes.c_double, dp, ctypes.c_long, dp, ip, ip,
+                                 ctypes.POINTER(ctypes.c_ulong)]
+        self._stream.restype = ctypes.c_int
         size = getattr(self._lib, f"{prefix}_shim_state_size")
         size.restype = ctypes.c_long
         self.state_bytes = int(size())
@@ -692,3 +947,21 @@ class CCompensator:
         dp = ctypes.POINTER(ctypes.c_double)
         self._run(yd.ctypes.data_as(dp), yd.size, self.preview, out.ctypes.data_as(dp))
         return out[self.preview:]
+
+    def stream(self, initial: float, desired: np.ndarray) -> CStream:
+        """``init``, ``reset(initial)``, then one ``step`` per sample of ``desired`` (µm).
+
+        The samples are converted to the C precision first (a float64 value
+        beyond float32's range becomes ±inf in float32 C).
+        """
+        yd = np.ascontiguousarray(desired, dtype=np.float64)
+        n = yd.size
+        out = np.empty(n)
+        fault = np.zeros(n, dtype=np.intc)
+        internal = np.zeros(n, dtype=np.intc)
+        counts = (ctypes.c_ulong * 2)()
+        dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
+        status = self._stream(float(initial), yd.ctypes.data_as(dp), n, out.ctypes.data_as(dp),
+                              fault.ctypes.data_as(ip), internal.ctypes.data_as(ip), counts)
+        return CStream(int(status), out, fault.astype(bool), internal.astype(bool),
+                       int(counts[0]), int(counts[1]))
