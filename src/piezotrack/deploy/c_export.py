@@ -79,7 +79,7 @@ from piezotrack.deploy.streaming import (
 )
 from piezotrack.errors import ConfigError
 from piezotrack.io.atomic import atomic_write_text
-from piezotrack.learn.model import InverseModel
+from piezotrack.learn.model import WARMUP_STEPS, InverseModel
 
 log = logging.getLogger(__name__)
 
@@ -596,6 +596,17 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
     else:  # worked off over the first cycles of the period (rnn_schedule)
         start_network = "            s->stage = 1;"
         continue_network = f"    if (s->stage) {p}_work(s, r);\n"
+    # the recurrent state warmed up at rest, as the offline model does (WARMUP_STEPS network steps)
+    warmup = "" if net.kind == "narx" else "\n".join([
+        f"    for (i = 0; i < {WARMUP_STEPS}; i++) {{",
+        "        int r;",
+        "        s->stage = 1;",
+        f"        for (r = 0; s->stage && r < {P}_DECIMATION; r++) {p}_work(s, r);",
+        "    }",
+        "    s->stage = 0;",
+        "    s->c_prev = s->c_next = 0;",
+        "    s->internal_faults = 0;",
+        "    s->last_internal_fault = 0;", ""])
     features = [f"    for (i = 0; i < {P}_WINDOW; i++) s->features[i] = q[{e} + i];"]
     if spec.channels >= 2:
         features.append(f"    for (i = 0; i < {P}_WINDOW; i++)\n"
@@ -740,7 +751,7 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
     s->newest = y0;
     s->warm = {P}_PREVIEW;
     s->model_warm = {P}_FUTURE + {e};
-    return status;
+{warmup}    return status;
 }}
 
 {p}_real {p}_step({p}_state *s, {p}_real newest_desired)

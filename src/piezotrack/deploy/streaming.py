@@ -75,7 +75,7 @@ import torch
 
 from piezotrack.errors import ConfigError, DataError
 from piezotrack.learn.features import FeatureSpec
-from piezotrack.learn.model import InverseModel
+from piezotrack.learn.model import WARMUP_STEPS, InverseModel
 
 
 def difference_margin(spec: FeatureSpec) -> int:
@@ -300,6 +300,12 @@ class StreamingCompensator:
             newest=y0,
             faults=0,
         )
+        if self.network.kind != "narx":  # warm the recurrent state up at rest, as the offline model does
+            for _ in range(WARMUP_STEPS):
+                self._network_step(self.state)
+            self.state.c_next = 0.0
+            self.state.internal_faults = 0
+            self.state.last_internal_fault = False
 
     def step(self, newest_desired: float) -> float:
         """One loop cycle: take yd(t) (µm), return the reference yr(t − P) (µm).

@@ -30,6 +30,9 @@ from piezotrack.trajectories.coverage import derivatives
 
 log = logging.getLogger(__name__)
 
+#: Model steps the recurrent state runs on the features of rest before a trajectory starts.
+WARMUP_STEPS = 50
+
 
 @dataclasses.dataclass(frozen=True)
 class Envelope:
@@ -148,12 +151,22 @@ class InverseModel:
         return self.correction_at_model_rate(decimate(y, d))
 
     def correction_at_model_rate(self, y_m: np.ndarray) -> np.ndarray:
-        """Correction c_m = yr_m − y_m for model-rate positions ``y_m`` (T,)."""
-        x = torch.as_tensor(window_features(y_m, self.spec, self.model_dt), dtype=torch.float32)
+        """Correction c_m = yr_m − y_m for model-rate positions ``y_m`` (T,).
+
+        The recurrent state is first warmed up for :data:`WARMUP_STEPS` model
+        steps on the features of rest at ``y_m[0]`` (the window padding's own
+        assumption), so the first samples are as good as the middle ones; the
+        streaming compensator and the generated C do the same in ``reset``.
+        """
+        y_m = np.asarray(y_m, dtype=float)
+        rest = window_features(np.full(2, y_m[0]), self.spec, self.model_dt)[:1]  # at rest at y_m[0]
+        features = window_features(y_m, self.spec, self.model_dt)
+        x = np.concatenate([np.repeat(rest, WARMUP_STEPS, axis=0), features])
+        x = torch.as_tensor(x, dtype=torch.float32)
         self.network.eval()
         with torch.no_grad(), single_thread():
             out, _ = self.network(x.unsqueeze(0).to(self.network.in_mean.device))
-        out = out[0].double().cpu().numpy()
+        out = out[0, WARMUP_STEPS:].double().cpu().numpy()
         return out if self.spec.target == "correction" else out - y_m
 
     def compensate(
