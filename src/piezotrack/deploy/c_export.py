@@ -576,7 +576,7 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
     em.array("in_mean", net.in_mean.detach().cpu().double().numpy())
     em.array("in_std", net.in_std.detach().cpu().double().numpy())
     members, network_funcs, net_macros = _network_code(model, em)
-    e, w, n = difference_margin(spec), spec.window, spec.past
+    e, w = difference_margin(spec), spec.window
     dt_m = model.model_dt
     lo, hi = (float(v) for v in model.stroke_um)
     a_lo, a_hi = accepted_range((lo, hi))
