@@ -27,7 +27,7 @@ import argparse
 import math
 from collections.abc import Callable
 
-__all__ = ["fraction", "filter_fraction", "ms_pair", "stroke_pair", "whole_number_at_least"]
+__all__ = ["finite_number", "fraction", "filter_fraction", "ms_pair", "stroke_pair", "whole_number_at_least"]
 
 
 def _whole(text: str) -> int | None:
@@ -50,7 +50,8 @@ def whole_number_at_least(low: int) -> Callable[[str], int]:
     return check
 
 
-def _finite(text: str) -> float:
+def finite_number(text: str) -> float:
+    """``type=`` for any finite number (not NaN or inf)."""
     try:
         value = float(text)
     except ValueError:
@@ -66,7 +67,7 @@ def fraction(text: str) -> float:
     >>> fraction("0.2")
     0.2
     """
-    value = _finite(text)
+    value = finite_number(text)
     if not 0 < value < 1:
         raise argparse.ArgumentTypeError(f"expected a number between 0 and 1 (exclusive), got {text!r}")
     return value
@@ -78,7 +79,7 @@ def filter_fraction(text: str) -> float:
     >>> filter_fraction("0.25")
     0.25
     """
-    value = _finite(text)
+    value = finite_number(text)
     if not (value == 0 or 0 < value <= 0.45):
         raise argparse.ArgumentTypeError(
             f"expected 0 (no filter) or a fraction of the model rate in (0, 0.45], below its Nyquist "

@@ -3,9 +3,8 @@
 * :func:`add_plant_option` — ``--plant FILE``, TOML overrides of the digital twin;
   :func:`load_plant` turns it into a :class:`~piezotrack.twin.TwinPlant`.
 * :func:`add_seed_option` — ``--seed N``.
-* :func:`add_map_option` — ``--map THEIRS=OURS,...``, a column mapping for data files
-  (:func:`piezotrack.io.parse_mapping`); ``args.map`` is a dict or None.
-* :func:`add_read_options` — ``--map`` and the other read options (``--columns``,
+* :func:`add_read_options` — ``--map THEIRS=OURS,...`` (a column mapping,
+  :func:`piezotrack.io.parse_mapping`; ``args.map`` is a dict or None) and the other read options (``--columns``,
   ``--ignore``, ``--delimiter``, ``--decimal``, ``--time-unit``, ``--rate``,
   ``--units``) of every command that reads data files; :func:`read_options` turns
   them into a :class:`~piezotrack.io.ReadOptions`.
@@ -18,7 +17,7 @@ Examples
 --------
 >>> import argparse
 >>> parser = argparse.ArgumentParser()
->>> add_plant_option(parser); add_seed_option(parser); add_map_option(parser)
+>>> add_plant_option(parser); add_seed_option(parser); add_read_options(parser)
 >>> args = parser.parse_args(["--seed", "3", "--map", "t=time_s,y=actual_um"])
 >>> args.seed, args.map, args.plant
 (3, {'t': 'time_s', 'y': 'actual_um'}, None)
@@ -38,6 +37,7 @@ import argparse
 import os
 from typing import TYPE_CHECKING
 
+from piezotrack.cli.checks import finite_number
 from piezotrack.errors import ConfigError
 from piezotrack.io import ReadOptions, parse_mapping
 from piezotrack.io.layout import parse_units
@@ -47,7 +47,6 @@ if TYPE_CHECKING:  # the twin (numba) is imported by load_plant, not by every co
 
 __all__ = [
     "HelpFormatter",
-    "add_map_option",
     "add_plant_option",
     "add_read_options",
     "add_seed_option",
@@ -82,23 +81,13 @@ def positive_int(text: str) -> int:
     return value
 
 
-def _number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if value != value or value in (float("inf"), float("-inf")):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
-
-
 def positive_float(text: str) -> float:
     """``type=`` for a finite number > 0.
 
     >>> positive_float("1.5e3")
     1500.0
     """
-    value = _number(text)
+    value = finite_number(text)
     if value <= 0:
         raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
     return value
@@ -110,7 +99,7 @@ def non_negative_float(text: str) -> float:
     >>> non_negative_float("0")
     0.0
     """
-    value = _number(text)
+    value = finite_number(text)
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
     return value
@@ -157,19 +146,6 @@ def add_seed_option(
         help=help
         or f"random seed (whole number >= 0); the same seed gives the same result "
         f"(default: {default})",
-    )
-
-
-def add_map_option(parser: argparse.ArgumentParser) -> None:
-    """Add ``--map THEIRS=OURS,...`` (``args.map``: a dict, or None when not given)."""
-    parser.add_argument(
-        "--map",
-        metavar="THEIRS=OURS,...",
-        type=_mapping,
-        default=None,
-        help="read data files whose columns (variables) have other names, mapping "
-        "them to ours: e.g. --map 't=time_s,y_meas=actual_um'. Ours are time_s, "
-        "desired_um, reference_um, actual_um, true_um, voltage_V, trajectory.",
     )
 
 
