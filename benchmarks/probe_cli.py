@@ -187,7 +187,8 @@ def csv_probes(lab: Lab) -> list[Probe]:
         "extra field": good + rows.replace("30.100000,", "30.1,1,", 1),
         "time not increasing": good + rows + "0.0001,30,30,30\n",
         "duplicate time": good + rows + f"{399 * DT:.6f},30,30,30\n",
-        "irregular time step": good + rows.replace("0.010000,", "0.010050,", 1),
+        "irregular time step": good + "".join(
+            f"{(k * DT + (5e-5 if k == 100 else 0.0)):.6f},30,30,30\n" for k in range(400)),
         "wrong sample rate (1 kHz)": good + "".join(f"{k * 1e-3:.6f},30,30,30\n" for k in range(400)),
         "no time column": "desired_um,reference_um,actual_um\n" + "30,30,30\n" * 50,
         "duplicate column": "time_s,desired_um,desired_um\n0,1,1\n0.0001,1,1\n",
@@ -282,7 +283,8 @@ def model_probes(lab: Lab) -> list[Probe]:
         "decimation 10.5": _set("features", "decimation", value=10.5),
         "stroke reversed": _set("stroke_um", value=[60, 0]),
         "format version 99": _set("format_version", value=99),
-        "digest removed": lambda d: d.pop("weights_sha256", None),
+        "digest removed": lambda d: d.pop("sha256"),
+        "digest of other content": _set("sha256", value="0" * 64),
     }
     for label, edit in edits.items():
         try:
@@ -299,6 +301,12 @@ def model_probes(lab: Lab) -> list[Probe]:
                   ["export", "--model", str(path), "--format", "c", "--out", str(lab.path(""))], "refuse"),
         ]
     return probes
+
+
+def _stroke(lab: Lab) -> tuple[float, float]:
+    from piezotrack.learn.model_file import load_model
+
+    return load_model(lab.model).stroke_um
 
 
 def desired_probes(lab: Lab) -> list[Probe]:
@@ -323,17 +331,22 @@ def desired_probes(lab: Lab) -> list[Probe]:
         probes.append(Probe("1/2 desired", f"compensate: {label}",
                             ["compensate", "--model", str(lab.model), "--desired", str(path), "--out",
                              str(lab.path(".csv"))], "refuse"))
-        if label.startswith("one sample") or label.startswith("outside"):
+        if label.startswith("one sample"):  # not an extrapolation: refused even when allowed
             probes.append(Probe("1/2 desired", f"compensate --allow-extrapolation: {label}",
                                 ["compensate", "--model", str(lab.model), "--desired", str(path), "--out",
                                  str(lab.path(".csv")), "--allow-extrapolation"], "refuse"))
+        if label.startswith("outside"):  # extrapolation asked for: done, with the output inside the stroke
+            out = lab.path(".csv")
+            probes.append(Probe("1/2 desired", f"compensate --allow-extrapolation: {label}",
+                                ["compensate", "--model", str(lab.model), "--desired", str(path), "--out",
+                                 str(out), "--allow-extrapolation"], "accept",
+                                check=_finite_in(out, "reference", *_stroke(lab))))
     # extrapolating a little: accepted, and the output must be finite and inside the model's stroke
     out = lab.path(".csv")
     path = lab.path(".csv")
     write_trajectories(path, [Trajectory(DT, {"desired": 30 + 25 * np.sin(2 * np.pi * 40 * t)}, name="d")],
                        signals=["desired"])
-    from piezotrack.learn.model_file import load_model
-    lo, hi = load_model(lab.model).stroke_um
+    lo, hi = _stroke(lab)
     probes.append(Probe("1/2 desired", "compensate --allow-extrapolation: 40 Hz sine (fast, inside stroke)",
                         ["compensate", "--model", str(lab.model), "--desired", str(path), "--out", str(out),
                          "--allow-extrapolation"], "accept", check=_finite_in(out, "reference", lo, hi)))
@@ -362,14 +375,17 @@ def desired_probes(lab: Lab) -> list[Probe]:
 
 def argument_probes(lab: Lab) -> list[Probe]:
     """Causes 4, 9 and 10: numeric options out of range."""
-    train = ["train", "--data", str(lab.train_csv), "--no-progress"]
+    train = ["train", "--data", str(lab.train_csv), "--no-progress", "--epochs", "1"]
     bad_train = {
         "--stroke 60,0": ["--stroke", "60,0"], "--stroke nan,nan": ["--stroke", "nan,nan"],
         "--stroke 1,2,3": ["--stroke", "1,2,3"], "--stroke abc": ["--stroke", "abc"],
         "--epochs 0": ["--epochs", "0"], "--epochs -3": ["--epochs", "-3"], "--epochs 1.5": ["--epochs", "1.5"],
         "--seq-len 0": ["--seq-len", "0"], "--lr nan": ["--lr", "nan"], "--lr -1": ["--lr", "-1"],
         "--lr 0": ["--lr", "0"], "--lr inf": ["--lr", "inf"], "--threads 0": ["--threads", "0"],
-        "--seed -1": ["--seed", "-1"], "--window 0,0": ["--window", "0,0"], "--window a,b": ["--window", "a,b"],
+        "--seed -1": ["--seed", "-1"], "--window 0.1,8 (0 model steps)": ["--window", "0.1,8"],
+        "--window a,b": ["--window", "a,b"], "--model-rate 3000 (does not divide 10 kHz)": ["--model-rate", "3000"],
+        "--model-rate 20000 (above the loop rate)": ["--model-rate", "20000"],
+        "--input-filter 0.5 (Nyquist)": ["--input-filter", "0.5"],
         "--window -8,8": ["--window", "-8,8"], "--input-filter -1": ["--input-filter", "-1"],
         "--input-filter nan": ["--input-filter", "nan"], "--lr 1e6 (diverges)": ["--lr", "1e6", "--epochs", "3"],
     }

@@ -22,13 +22,18 @@ from piezotrack.trajectory import Trajectory
 #: Default position range of the excitation, µm: 2 µm past the nominal 0–60 µm
 #: working range on both sides, so trajectories touching 0 or 60 µm stay inside.
 DEFAULT_POSITION_UM = (-2.0, 62.0)
+#: Default speed of the fastest excitation references (p99 of |v|), µm/s: a third above the
+#: 1500 µm/s of the paper's fastest test sine, so its turnarounds lie inside the training data
+#: (at 1600 µm/s the 50 rad/s sine was the worst tracked at 2, 5 and 20 kHz loops; see
+#: benchmarks/loop_rates.py).
+DEFAULT_VELOCITY_UM_S = 2000.0
 
 
 def excitation_specs(
     duration_s: float,
     rate_hz: float,
     *,
-    velocity_um_s: float = 1600.0,
+    velocity_um_s: float = DEFAULT_VELOCITY_UM_S,
     position_um: tuple[float, float] = DEFAULT_POSITION_UM,
     levels: int = 4,
     mean_um: float | None = None,

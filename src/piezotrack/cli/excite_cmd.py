@@ -29,7 +29,7 @@ from piezotrack.cli.options import (
 )
 from piezotrack.cli.paths import available_memory_bytes, check_inputs, check_memory, check_output
 from piezotrack.errors import ConfigError
-from piezotrack.excitation import DEFAULT_POSITION_UM, excitation_references, record
+from piezotrack.excitation import DEFAULT_POSITION_UM, DEFAULT_VELOCITY_UM_S, excitation_references, record
 from piezotrack.io import atomic_write_text, write_trajectories
 from piezotrack.io.files import WRITE_SUFFIXES
 from piezotrack.plant import PlantLimits
@@ -99,10 +99,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="length of each trajectory, s (default: 4)",
     )
     parser.add_argument(
-        "--velocity", type=positive_float, default=1600.0, metavar="UM_S",
+        "--velocity", type=positive_float, default=DEFAULT_VELOCITY_UM_S, metavar="UM_S",
         help="speed of the fastest references: the 99th percentile of their |velocity|, "
-        "um/s (default: 1600, above the paper's fastest test, 30 + 30 sin(50 t) um, "
-        "which peaks at 1500 um/s; these NURBS settings reach up to about 2000 um/s)",
+        "um/s (default: 2000, a third above the paper's fastest test, 30 + 30 sin(50 t) um, "
+        "which peaks at 1500 um/s, so the turnarounds of that sine lie inside the data; "
+        "these NURBS settings reach up to about 2800 um/s)",
     )
     add_seed_option(
         parser,
