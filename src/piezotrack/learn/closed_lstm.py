@@ -111,11 +111,10 @@ class ClosedLSTM:
         timing = self.timing
         if timing is None and self.features is not None:
             spec = self.features.validate()
-            auto = (Timing().filter_fraction or 0) * loop_rate_hz / spec.decimation or None
+            auto = Timing().filter_fraction * loop_rate_hz / spec.decimation
         else:
             spec, auto = (timing or Timing()).resolve(loop_rate_hz, self.features)
-        filter_hz = auto if isinstance(self.input_filter_hz, str) and self.input_filter_hz == "auto" \
-            else self.input_filter_hz
+        filter_hz = auto if self.input_filter_hz == "auto" else self.input_filter_hz
         check_filter(filter_hz, spec, loop_rate_hz)
         return spec, filter_hz
 
