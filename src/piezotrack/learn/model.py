@@ -155,7 +155,7 @@ class InverseModel:
 
         The recurrent state is first warmed up for :data:`WARMUP_STEPS` model
         steps on the features of rest at ``y_m[0]`` (the window padding's own
-        assumption), so the first samples are as good as the middle ones; the
+        assumption), so a trajectory does not start from a zero state; the
         streaming compensator and the generated C do the same in ``reset``.
         """
         y_m = np.asarray(y_m, dtype=float)
