@@ -1,13 +1,14 @@
-"""More argparse ``type=`` checks, so a bad number is a usage error at parse time.
+"""Argparse ``type=`` checks, so a bad number is a usage error at parse time.
 
-Complements :mod:`piezotrack.cli.options` (``positive_int``, ``positive_float``,
-``non_negative_float``) with the checks some commands need on top:
-
+* :func:`finite_number`, :func:`positive_float`, :func:`non_negative_float`,
+  :data:`positive_int` — numbers, finite and in range;
 * :func:`whole_number_at_least` — a factory: ``type=whole_number_at_least(0)``;
 * :func:`fraction` — a finite number in (0, 1);
-* :func:`frequency_or_zero` — a finite number >= 0 where 0 means "off";
+* :func:`filter_fraction` — 0 (off) or a fraction of the model rate in (0, 0.45];
 * :func:`stroke_pair` — ``LO,HI`` with finite LO < HI;
-* :func:`int_pair` — ``N,M`` whole numbers >= 0.
+* :func:`ms_pair` — ``PAST,FUTURE`` durations >= 0, ms.
+
+:mod:`piezotrack.cli.options` re-exports the number checks beside the shared options.
 
 Examples
 --------
@@ -27,7 +28,10 @@ import argparse
 import math
 from collections.abc import Callable
 
-__all__ = ["finite_number", "fraction", "filter_fraction", "ms_pair", "stroke_pair", "whole_number_at_least"]
+__all__ = [
+    "filter_fraction", "finite_number", "fraction", "ms_pair", "non_negative_float", "positive_float", "positive_int",
+    "stroke_pair", "whole_number_at_least",
+]
 
 
 def _whole(text: str) -> int | None:
@@ -58,6 +62,34 @@ def finite_number(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+#: ``type=`` for a whole number >= 1.
+positive_int = whole_number_at_least(1)
+
+
+def positive_float(text: str) -> float:
+    """``type=`` for a finite number > 0.
+
+    >>> positive_float("1.5e3")
+    1500.0
+    """
+    value = finite_number(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    """``type=`` for a finite number >= 0.
+
+    >>> non_negative_float("0")
+    0.0
+    """
+    value = finite_number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
     return value
 
 

@@ -9,7 +9,7 @@
   ``--units``) of every command that reads data files; :func:`read_options` turns
   them into a :class:`~piezotrack.io.ReadOptions`.
 * :func:`positive_int`, :func:`positive_float`, :func:`non_negative_float` — argparse
-  ``type=`` checks with messages that say what would be right.
+  ``type=`` checks with messages that say what would be right (from :mod:`.checks`).
 * :class:`HelpFormatter` — keeps the line breaks of a command's description and
   examples.
 
@@ -37,7 +37,7 @@ import argparse
 import os
 from typing import TYPE_CHECKING
 
-from piezotrack.cli.checks import finite_number
+from piezotrack.cli.checks import non_negative_float, positive_float, positive_int, whole_number_at_least
 from piezotrack.errors import ConfigError
 from piezotrack.io import ReadOptions, parse_mapping
 from piezotrack.io.layout import parse_units
@@ -60,59 +60,6 @@ __all__ = [
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
     """Keep the description's and epilog's own line breaks (for examples)."""
-
-
-def positive_int(text: str) -> int:
-    """``type=`` for a whole number >= 1.
-
-    >>> positive_int("8")
-    8
-    >>> positive_int("0")
-    Traceback (most recent call last):
-    ...
-    argparse.ArgumentTypeError: expected a whole number >= 1, got '0'
-    """
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    """``type=`` for a finite number > 0.
-
-    >>> positive_float("1.5e3")
-    1500.0
-    """
-    value = finite_number(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return value
-
-
-def non_negative_float(text: str) -> float:
-    """``type=`` for a finite number >= 0.
-
-    >>> non_negative_float("0")
-    0.0
-    """
-    value = finite_number(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
-    return value
 
 
 def _mapping(text: str) -> dict[str, str]:
@@ -141,7 +88,7 @@ def add_seed_option(
     parser.add_argument(
         "--seed",
         metavar="N",
-        type=_seed,
+        type=whole_number_at_least(0),
         default=default,
         help=help
         or f"random seed (whole number >= 0); the same seed gives the same result "

@@ -75,7 +75,7 @@ import torch
 
 from piezotrack.errors import ConfigError, DataError
 from piezotrack.learn.features import FeatureSpec
-from piezotrack.learn.model import WARMUP_STEPS, InverseModel
+from piezotrack.learn.model import WARMUP_STEPS, InverseModel, accepted_range
 
 
 def difference_margin(spec: FeatureSpec) -> int:
@@ -101,19 +101,6 @@ def preview_samples(spec: FeatureSpec) -> int:
     25
     """
     return spec.decimation * (spec.future + 1 + difference_margin(spec))
-
-
-def accepted_range(stroke_um: tuple[float, float]) -> tuple[float, float]:
-    """Desired samples the step accepts: the stroke widened by one span each side, µm.
-
-    Examples
-    --------
-    >>> accepted_range((0.0, 60.0))
-    (-60.0, 120.0)
-    """
-    lo, hi = (float(v) for v in stroke_um)
-    span = hi - lo
-    return lo - span, hi + span
 
 
 def clamp(x: float, lo: float, hi: float) -> float:

@@ -34,6 +34,23 @@ log = logging.getLogger(__name__)
 WARMUP_STEPS = 50
 
 
+def accepted_range(stroke_um: tuple[float, float]) -> tuple[float, float]:
+    """Desired positions a model takes at all: the stroke widened by one span each side, µm.
+
+    Beyond it a sample is not an extrapolation but a wrong unit, a glitch or
+    garbage: refused offline even when extrapolation is allowed, and refused
+    at the step by the streaming compensator and the generated C.
+
+    Examples
+    --------
+    >>> accepted_range((0.0, 60.0))
+    (-60.0, 120.0)
+    """
+    lo, hi = (float(v) for v in stroke_um)
+    span = hi - lo
+    return lo - span, hi + span
+
+
 @dataclasses.dataclass(frozen=True)
 class Envelope:
     """What the training data covered: position range, |velocity| and |acceleration| maxima.
@@ -215,11 +232,11 @@ class InverseModel:
         if bad.any():
             i = int(np.argmax(bad))
             raise DataError(f"desired sample {i} is {yd[i]}; every sample must be a finite number in um")
-        lo, hi = self.stroke_um
-        span = hi - lo
-        far = (yd < lo - span) | (yd > hi + span)
+        a_lo, a_hi = accepted_range(self.stroke_um)
+        far = (yd < a_lo) | (yd > a_hi)
         if far.any():  # not an extrapolation any more: a wrong unit, a glitch or garbage
             i = int(np.argmax(far))
+            lo, hi = self.stroke_um
             raise DataError(
                 f"desired sample {i} (t = {i * self.loop_dt:.4g} s) is {yd[i]:.6g} um, more than the stroke's "
                 f"span away from the model's stroke [{lo:g}, {hi:g}] um; check the units (positions in um) "
