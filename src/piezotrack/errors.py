@@ -58,3 +58,43 @@ class TrainingError(PiezotrackError, RuntimeError):
 
 class PathError(PiezotrackError, ValueError):
     """A file or folder argument cannot be used (a folder for a file, an input as output, ...)."""
+
+
+def _carry_findings(error: Exception, findings: list | tuple) -> None:
+    """Set ``findings`` and the first finding's ``quantity``, ``sample``, ``value``,
+    ``limit`` and ``unit`` on ``error`` (None when there are no findings)."""
+    error.findings = tuple(findings)
+    first = error.findings[0] if error.findings else None
+    for name in ("quantity", "sample", "value", "limit", "unit"):
+        setattr(error, name, getattr(first, name, None))
+
+
+class RangeError(DataError):
+    """A trajectory leaves a declared range of motion (stroke, velocity or acceleration).
+
+    Attributes
+    ----------
+    findings : tuple of piezotrack.motion.RangeFinding
+        Every quantity outside, each with its worst sample.
+    quantity, sample, value, limit, unit
+        The first finding's: ``"position"``, ``"velocity"`` or
+        ``"acceleration"``; the sample index; the value there and the bound it
+        passes, in ``unit``. None when the error has no findings.
+    """
+
+    def __init__(self, message: str, *, findings: list | tuple = ()) -> None:
+        super().__init__(message)
+        _carry_findings(self, findings)
+
+
+class EnvelopeRangeError(EnvelopeError):
+    """A desired trajectory leaves a model's training envelope, with the findings.
+
+    ``problems`` holds one sentence per finding (as :class:`EnvelopeError`);
+    ``findings``, ``quantity``, ``sample``, ``value``, ``limit`` and ``unit``
+    are as in :class:`RangeError`, so callers never parse the message.
+    """
+
+    def __init__(self, message: str, *, findings: list | tuple = ()) -> None:
+        super().__init__(message, problems=[str(f) for f in findings])
+        _carry_findings(self, findings)

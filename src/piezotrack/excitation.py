@@ -21,7 +21,7 @@ from piezotrack.trajectory import Trajectory
 
 #: Default position range of the excitation, µm: 2 µm past the nominal 0–60 µm
 #: working range on both sides, so trajectories touching 0 or 60 µm stay inside.
-DEFAULT_POSITION_UM = (-2.0, 62.0)
+DEFAULT_STROKE_UM = (-2.0, 62.0)
 #: Default speed of the fastest excitation references (p99 of |v|), µm/s: a third above the
 #: 1500 µm/s of the paper's fastest test sine, so its turnarounds lie inside the training data
 #: (at 1600 µm/s the 50 rad/s sine was the worst tracked at 2, 5 and 20 kHz loops; see
@@ -34,7 +34,7 @@ def excitation_specs(
     rate_hz: float,
     *,
     velocity_um_s: float = DEFAULT_VELOCITY_UM_S,
-    position_um: tuple[float, float] = DEFAULT_POSITION_UM,
+    stroke_um: tuple[float, float] = DEFAULT_STROKE_UM,
     levels: int = 4,
     mean_um: float | None = None,
     std_um: float | None = None,
@@ -48,9 +48,9 @@ def excitation_specs(
     (on the twin this, with the wider spread, lowered the 50 rad/s sine's
     Closed-LSTM erms by about a quarter).
     """
-    lo, hi = position_um
+    lo, hi = stroke_um
     limits = TrajectoryLimits(
-        position_um=(lo, hi), velocity_um_s=2.5 * velocity_um_s, acceleration_um_s2=max(4e5, 250.0 * velocity_um_s)
+        stroke_um=(lo, hi), velocity_um_s=2.5 * velocity_um_s, acceleration_um_s2=max(4e5, 250.0 * velocity_um_s)
     )
     base = NurbsSpec(
         duration_s=duration_s,

@@ -20,30 +20,38 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from piezotrack.errors import DataError
+from piezotrack.motion import MotionRange
 from piezotrack.trajectory import Trajectory
 
 
 @dataclasses.dataclass(frozen=True)
-class PlantLimits:
-    """What a plant declares it can take.
+class PlantLimits(MotionRange):
+    """What a plant declares it can take: a :class:`~piezotrack.motion.MotionRange`
+    plus the amplifier's voltage range.
 
     Attributes
     ----------
     stroke_um : (float, float)
         Lowest and highest commandable position, µm.
-    voltage_V : (float, float)
-        Amplifier output range, V.
     velocity_um_s : float
-        Largest reference speed, µm/s. The twin refuses a closed-loop
+        Largest reference speed, µm/s, measured with
+        :func:`piezotrack.motion.derivatives`. The twin refuses a closed-loop
         reference faster than this (naming the sample), as a rig driver should.
     acceleration_um_s2 : float
         Largest reference acceleration, µm/s².
+    voltage_V : (float, float)
+        Amplifier output range, V.
     """
 
     stroke_um: tuple[float, float] = (0.0, 60.0)
-    voltage_V: tuple[float, float] = (-30.0, 150.0)
     velocity_um_s: float = 5000.0
     acceleration_um_s2: float = 1e6
+    voltage_V: tuple[float, float] = (-30.0, 150.0)
+
+    @property
+    def motion(self) -> MotionRange:
+        """The range of motion alone (without the voltage range)."""
+        return MotionRange(self.stroke_um, self.velocity_um_s, self.acceleration_um_s2)
 
 
 @runtime_checkable

@@ -117,9 +117,9 @@ def test_runs_at_the_plant_files_rate(tmp_path):
         ("[sampling]\nrat = 1.0\n", ["--out", "{tmp}/ex.csv"], "sampling.rat"),
         ('[controller]\nkind = "open"\n', ["--out", "{tmp}/ex.csv"], "controller.kind"),
         (
-            "[limits]\nvelocity_max_um_per_s = 500.0\n",
+            "[limits]\nvelocity_um_s = 500.0\n",
             ["--out", "{tmp}/ex.csv"],
-            "limits.velocity_max_um_per_s",
+            "limits.velocity_um_s",
         ),
         (None, ["--out", "{tmp}/ex.csv", "--velocity", "9000"], "--velocity 9000"),
     ],

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from piezotrack import cli
-from piezotrack.errors import ConfigError, DataError, TrainingError
+from piezotrack.errors import ConfigError, DataError, RangeError, TrainingError
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.training import TrainConfig
 from piezotrack.twin import PlantConfig, TwinPlant, stability
@@ -137,12 +137,29 @@ def test_a_diverging_run_is_an_error_with_its_time_not_nan_data():
 def test_a_reference_faster_than_the_declared_limit_is_refused_with_its_sample():
     plant = TwinPlant()
     ref = np.full(1000, 30.0)
-    ref[400:] = 31.0  # 1 um in 0.1 ms = 1e4 um/s > 5000 um/s
-    with pytest.raises(DataError, match=r"sample 399 to 400 .*1e\+04 um/s.*limits\.velocity_max_um_per_s"):
+    ref[400:] = 32.0  # 2 um in one 0.1 ms sample: 1e4 um/s by central differences > 5000 um/s
+    with pytest.raises(RangeError, match=r"sample 399 .*1e\+04 um/s.*limits\.velocity_um_s") as caught:
         plant.run(ref)
-    with pytest.raises(DataError, match=r"reference 1: the step from sample 399"):
+    err = caught.value
+    assert isinstance(err, DataError)
+    assert (err.quantity, err.sample, err.unit) == ("velocity", 399, "um/s")
+    assert err.value == pytest.approx(1e4) and err.limit == pytest.approx(5000.0)
+    assert err.findings[0].count == 2  # samples 399 and 400 both see the jump
+    with pytest.raises(RangeError, match=r"reference 1 leaves the range of motion: \|velocity\|"):
         plant.run_batch(np.stack([np.full(1000, 30.0), ref]))
     plant.run(ref, check_speed=False)  # a deliberate step response
+
+
+def test_the_speed_limit_is_measured_as_every_range_check_measures_it():
+    """1 um in one sample is 1e4 um/s sample to sample but 5e3 um/s by central
+    differences: exactly at the limit, so accepted, as the envelope would see it."""
+    plant = TwinPlant()
+    ref = np.full(1000, 30.0)
+    ref[400:] = 31.0
+    plant.run(ref)
+    ref[400:] = 31.001  # just over
+    with pytest.raises(RangeError):
+        plant.run(ref)
 
 
 def test_a_run_that_would_take_too_long_is_refused_up_front(monkeypatch):

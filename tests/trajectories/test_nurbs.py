@@ -31,7 +31,7 @@ def spec():
 def _within(x, spec):
     v = np.gradient(x, DT)
     a = np.gradient(v, DT)
-    lo, hi = spec.limits.position_um
+    lo, hi = spec.limits.stroke_um
     return (
         x.min() >= lo + spec.margin_um - 1e-9
         and x.max() <= hi - spec.margin_um + 1e-9

@@ -233,7 +233,7 @@ class OpenLSTM:
             1 / twin.dt,
             seed=self.seed,
             velocity_um_s=self.slew_V_s,
-            position_um=(lo, hi),
+            stroke_um=(lo, hi),
             levels=self.levels,
         )
         recordings = []
@@ -287,7 +287,7 @@ class OpenLSTM:
             network=net.cpu().eval(),
             spec=spec,
             loop_dt=loop_dt,
-            stroke_um=envelope.position_um,
+            stroke_um=envelope.stroke_um,
             rate_limit_um_s=envelope.velocity_um_s,
             envelope=envelope,
             meta=training_meta(

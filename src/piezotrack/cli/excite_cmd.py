@@ -29,7 +29,7 @@ from piezotrack.cli.options import (
 )
 from piezotrack.cli.paths import available_memory_bytes, check_inputs, check_memory, check_output
 from piezotrack.errors import ConfigError
-from piezotrack.excitation import DEFAULT_POSITION_UM, DEFAULT_VELOCITY_UM_S, excitation_references, record
+from piezotrack.excitation import DEFAULT_STROKE_UM, DEFAULT_VELOCITY_UM_S, excitation_references, record
 from piezotrack.io import atomic_write_text, write_trajectories
 from piezotrack.io.files import WRITE_SUFFIXES
 from piezotrack.plant import PlantLimits
@@ -43,7 +43,7 @@ log = logging.getLogger(__name__)
 BATCH = 8
 #: The position range of the references, µm (2 µm past the nominal 0–60 µm
 #: working range), narrowed to the plant's declared stroke where that is narrower.
-NOMINAL_RANGE_UM = DEFAULT_POSITION_UM
+NOMINAL_RANGE_UM = DEFAULT_STROKE_UM
 #: Name of trajectory ``i`` in the file.
 NAME = "excite{}"
 
@@ -180,9 +180,9 @@ def _check_plant_limits(cov: Coverage, limits: PlantLimits) -> None:
     """Refuse references faster than the plant declares it accepts."""
     for what, reached, limit, key, unit in (
         ("|velocity|", cov.velocity_max_um_s, limits.velocity_um_s,
-         "limits.velocity_max_um_per_s", "um/s"),
+         "limits.velocity_um_s", "um/s"),
         ("|acceleration|", cov.acceleration_max_um_s2, limits.acceleration_um_s2,
-         "limits.acceleration_max_um_per_s2", "um/s^2"),
+         "limits.acceleration_um_s2", "um/s^2"),
     ):
         if reached > limit:
             raise ConfigError(
@@ -224,7 +224,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         references = excitation_references(
             args.count, args.duration, rate_hz, seed=refs_seed,
-            velocity_um_s=args.velocity, position_um=_position_range(plant.limits.stroke_um),
+            velocity_um_s=args.velocity, stroke_um=_position_range(plant.limits.stroke_um),
         )
     except ConfigError as exc:
         raise ConfigError(

@@ -157,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
         f"{h.get('by', 'trajectory')})"
     )
     print(
-        f"envelope: position {env.position_um[0]:.2f}..{env.position_um[1]:.2f} um, "
+        f"envelope: position {env.stroke_um[0]:.2f}..{env.stroke_um[1]:.2f} um, "
         f"|v| <= {env.velocity_um_s:.0f} um/s, |a| <= {env.acceleration_um_s2:.3g} um/s^2"
     )
     print(f"wrote {args.out}")

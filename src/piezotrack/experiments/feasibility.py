@@ -539,7 +539,7 @@ def repeatability_test(config: PlantConfig, *, seed: int = 0, reference_seed: in
     lim = config.limits
     stroke = (max(0.0, lim.stroke_min_um), min(DATASHEET["stroke_um"], lim.stroke_max_um))
     spec = NurbsSpec(duration_s=duration_s, rate_hz=config.sampling.rate_hz,
-                     limits=TrajectoryLimits(position_um=stroke))
+                     limits=TrajectoryLimits(stroke_um=stroke))
     reference = random_nurbs(spec, seed=reference_seed)[0]
     plant = _plant(config, seed)
     runs = plant.run_batch(np.tile(reference, (int(n_repeats), 1)))

@@ -212,7 +212,7 @@ def nurbs_desired(config: PlantConfig, s: ReproduceSettings, seed: int, name: st
         rate_hz=config.sampling.rate_hz,
         mean_um=30.0,
         std_um=12.0,
-        limits=TrajectoryLimits(position_um=(0.0, 60.0)),
+        limits=TrajectoryLimits(stroke_um=(0.0, 60.0)),
     )
     spec = spec_for_velocity(s.nurbs_velocity_um_s, base)
     return Trajectory(config.dt, {"desired": random_nurbs(spec, seed=seed)[0]}, name=name)

@@ -12,13 +12,12 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import logging
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 import torch
 
-from piezotrack.errors import DataError, EnvelopeError
+from piezotrack.errors import DataError, EnvelopeRangeError
 from piezotrack.learn.features import (
     FeatureSpec,
     correction_to_loop_rate,
@@ -26,7 +25,7 @@ from piezotrack.learn.features import (
     window_features,
 )
 from piezotrack.learn.networks import InverseNet
-from piezotrack.trajectories.coverage import derivatives
+from piezotrack.motion import MotionRange
 
 log = logging.getLogger(__name__)
 
@@ -51,73 +50,19 @@ def accepted_range(stroke_um: tuple[float, float]) -> tuple[float, float]:
     return lo - span, hi + span
 
 
-@dataclasses.dataclass(frozen=True)
-class Envelope:
-    """What the training data covered: position range, |velocity| and |acceleration| maxima.
+#: What the training data covered: the model's envelope is a
+#: :class:`~piezotrack.motion.MotionRange` (stroke µm, |velocity| µm/s,
+#: |acceleration| µm/s²), computed from the training references at the loop
+#: rate with :func:`piezotrack.motion.derivatives`, the same function every
+#: check uses, so a desired trajectory is held to the same measure on every one
+#: of its samples. ``Envelope.covering(references, dt)`` is exactly
+#: ``coverage(references, dt).motion``, what ``piezotrack excite`` reports.
+Envelope = MotionRange
 
-    Units µm, µm/s, µm/s². Computed from the training references at the loop
-    rate with :func:`piezotrack.trajectories.coverage.derivatives`, the same
-    function every check uses, so a desired trajectory is held to the same
-    measure on every one of its samples.
-    """
-
-    position_um: tuple[float, float]
-    velocity_um_s: float
-    acceleration_um_s2: float
-
-    @staticmethod
-    def of(y: np.ndarray, dt: float) -> Envelope:
-        """The envelope of positions sampled every ``dt`` s (time on the last axis)."""
-        y = np.asarray(y, float)
-        v, a = _derivatives(y, dt)
-        return Envelope(
-            (float(np.min(y)), float(np.max(y))),
-            float(np.max(np.abs(v))),
-            float(np.max(np.abs(a))),
-        )
-
-    @staticmethod
-    def covering(signals: Sequence[np.ndarray], dt: float) -> Envelope:
-        """The smallest envelope holding every signal of a list (each its own trajectory)."""
-        envs = [Envelope.of(y, dt) for y in signals]
-        return Envelope(
-            (min(e.position_um[0] for e in envs), max(e.position_um[1] for e in envs)),
-            max(e.velocity_um_s for e in envs),
-            max(e.acceleration_um_s2 for e in envs),
-        )
-
-    def check(self, y: np.ndarray, dt: float, *, tolerance: float = 0.05) -> list[str]:
-        """Where ``y`` (sampled every ``dt`` s) leaves the envelope by more than ``tolerance`` of its size.
-
-        Every sample is checked; each problem names the worst sample (index
-        and time), its value, the bound and how many samples are outside.
-        """
-        problems = []
-        lo, hi = self.position_um
-        span = max(hi - lo, 1e-9)
-        y = np.asarray(y, float)
-        v, a = _derivatives(y, dt)
-        for label, values, low, high, unit in (
-            ("position", y, lo - tolerance * span, hi + tolerance * span, "um"),
-            ("|velocity|", np.abs(v), -np.inf, self.velocity_um_s * (1 + tolerance), "um/s"),
-            ("|acceleration|", np.abs(a), -np.inf, self.acceleration_um_s2 * (1 + tolerance), "um/s^2"),
-        ):
-            out = (values < low) | (values > high)
-            if out.any():
-                j = int(np.argmax(np.where(out, np.abs(values - np.clip(values, low, high)), -1)))
-                bound = high if values[j] > high else low
-                problems.append(
-                    f"{label} reaches {values[j]:.4g} {unit} at sample {j} (t = {j * dt:.4g} s), beyond "
-                    f"the trained envelope's {bound:.4g} {unit} by {abs(values[j] - bound):.3g} {unit} "
-                    f"({int(out.sum())} samples outside)"
-                )
-        return problems
-
-
-def _derivatives(y: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    if y.shape[-1] < 3:
-        return np.zeros_like(y), np.zeros_like(y)
-    return derivatives(y, dt)
+#: Relative slack of the envelope check (see :meth:`MotionRange.widened`): a
+#: desired trajectory may pass the training stroke by this fraction of its span
+#: at each end and the velocity and acceleration maxima by this fraction.
+ENVELOPE_TOLERANCE = 0.05
 
 
 @dataclasses.dataclass(frozen=True)
@@ -242,14 +187,15 @@ class InverseModel:
                 f"span away from the model's stroke [{lo:g}, {hi:g}] um; check the units (positions in um) "
                 "and the data"
             )
-        problems = self.envelope.check(yd, self.loop_dt)
-        if problems:
-            text = "; ".join(problems)
+        findings = self.envelope.findings(yd, self.loop_dt, tolerance=ENVELOPE_TOLERANCE)
+        if findings:
+            text = "; ".join(str(f) for f in findings)
             if not allow_extrapolation:
-                raise EnvelopeError(
-                    f"the desired trajectory leaves the model's training envelope: {text}. "
+                raise EnvelopeRangeError(
+                    f"the desired trajectory leaves the model's training envelope (widened by "
+                    f"{ENVELOPE_TOLERANCE:.0%}): {text}. "
                     "Retrain on data that covers it, or allow extrapolation to compensate anyway",
-                    problems=problems,
+                    findings=findings,
                 )
             log.warning("extrapolating outside the training envelope: %s", text)
         return yd

@@ -412,7 +412,7 @@ def describe(model: InverseModel) -> dict:
         "model_rate_hz": 1.0 / model.model_dt,
         "stroke_um": list(model.stroke_um),
         "rate_limit_um_s": model.rate_limit_um_s,
-        "envelope": dataclasses.asdict(model.envelope),
+        "envelope": _envelope_dict(model.envelope),
         "normalisation": {
             "in_mean": net.in_mean.tolist(),
             "in_std": net.in_std.tolist(),
@@ -592,8 +592,17 @@ def load_model(path: str | os.PathLike, *, device: str = "cpu", expect: str | No
         loop_dt=1.0 / float(desc["loop_rate_hz"]),
         stroke_um=tuple(float(v) for v in desc["stroke_um"]),
         rate_limit_um_s=float(desc["rate_limit_um_s"]),
-        envelope=Envelope(
+        envelope=Envelope(  # the file keeps the key position_um for the stroke (format unchanged)
             tuple(float(v) for v in env["position_um"]), float(env["velocity_um_s"]), float(env["acceleration_um_s2"])
         ),
         meta=desc.get("meta", {}),
     )
+
+
+def _envelope_dict(envelope: Envelope) -> dict[str, object]:
+    """The envelope as model.json stores it: the stroke under its file key ``position_um``."""
+    return {
+        "position_um": [float(v) for v in envelope.stroke_um],
+        "velocity_um_s": float(envelope.velocity_um_s),
+        "acceleration_um_s2": float(envelope.acceleration_um_s2),
+    }

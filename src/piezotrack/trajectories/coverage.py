@@ -1,9 +1,12 @@
 """The range of motion a trajectory or a data set covers.
 
-:func:`coverage` measures position extremes, velocity and acceleration
-(central differences) of one or many trajectories; :meth:`Coverage.covers`
-says whether a data set's range holds another's, e.g. whether training data
-cover the trajectories a model will be asked to track.
+:func:`coverage` measures the :class:`~piezotrack.motion.MotionRange` of one
+or many trajectories (with :func:`piezotrack.motion.derivatives`, the one
+derivative every range check uses) plus the spread of their speed;
+:meth:`Coverage.covers` says whether a data set's range holds another's,
+e.g. whether training data cover the trajectories a model will be asked to
+track. A model trained on references enforces exactly ``coverage(...).motion``
+widened by its tolerance (:class:`piezotrack.learn.model.Envelope`).
 """
 
 from __future__ import annotations
@@ -14,62 +17,73 @@ from collections.abc import Sequence
 import numpy as np
 
 from piezotrack.errors import DataError
+from piezotrack.motion import MotionRange, derivatives
 
 __all__ = ["Coverage", "coverage", "derivatives"]
 
 
 @dataclasses.dataclass(frozen=True)
 class Coverage:
-    """The range of motion a trajectory or a data set covers.
+    """The range of motion a data set covers, and how its speed is spread.
 
     Attributes
     ----------
-    position_min_um, position_max_um : float
-        Extremes of the position, µm.
-    velocity_max_um_s : float
-        Largest ``|v|``, µm/s.
-    acceleration_max_um_s2 : float
-        Largest ``|a|``, µm/s².
+    motion : MotionRange
+        Stroke, largest ``|v|`` and largest ``|a|`` over all samples.
     velocity_p01_um_s, velocity_p99_um_s : float
         1st and 99th percentiles of ``|v|`` over all samples, µm/s.
     n : int
         Number of samples.
+
+    The flat names of the report (:meth:`as_dict`, the ``excite`` coverage
+    file) are read-only views of ``motion``: ``position_min_um``,
+    ``position_max_um``, ``velocity_max_um_s``, ``acceleration_max_um_s2``.
     """
 
-    position_min_um: float
-    position_max_um: float
-    velocity_max_um_s: float
-    acceleration_max_um_s2: float
+    motion: MotionRange
     velocity_p01_um_s: float
     velocity_p99_um_s: float
     n: int
 
-    def covers(self, other: Coverage) -> bool:
+    @property
+    def position_min_um(self) -> float:
+        return float(self.motion.stroke_um[0])
+
+    @property
+    def position_max_um(self) -> float:
+        return float(self.motion.stroke_um[1])
+
+    @property
+    def velocity_max_um_s(self) -> float:
+        return float(self.motion.velocity_um_s)
+
+    @property
+    def acceleration_max_um_s2(self) -> float:
+        return float(self.motion.acceleration_um_s2)
+
+    def covers(self, other: Coverage | MotionRange) -> bool:
         """Whether ``other``'s positions, velocities and accelerations lie within these.
 
         Examples
         --------
-        >>> wide = Coverage(0.0, 60.0, 2000.0, 1e5, 1.0, 1500.0, 10)
-        >>> narrow = Coverage(5.0, 55.0, 1500.0, 8e4, 0.5, 1400.0, 10)
+        >>> wide = Coverage(MotionRange((0.0, 60.0), 2000.0, 1e5), 1.0, 1500.0, 10)
+        >>> narrow = Coverage(MotionRange((5.0, 55.0), 1500.0, 8e4), 0.5, 1400.0, 10)
         >>> wide.covers(narrow), narrow.covers(wide)
         (True, False)
         """
-        return (
-            self.position_min_um <= other.position_min_um
-            and other.position_max_um <= self.position_max_um
-            and other.velocity_max_um_s <= self.velocity_max_um_s
-            and other.acceleration_max_um_s2 <= self.acceleration_max_um_s2
-        )
+        return self.motion.covers(other.motion if isinstance(other, Coverage) else other)
 
     def as_dict(self) -> dict[str, float | int]:
-        """The fields as a JSON-ready dict."""
-        return dataclasses.asdict(self)
-
-
-def derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity and acceleration by central differences (:func:`numpy.gradient`)."""
-    v = np.gradient(x, dt, axis=-1)
-    return v, np.gradient(v, dt, axis=-1)
+        """The figures as a flat JSON-ready dict (the ``excite`` coverage file's keys)."""
+        return {
+            "position_min_um": self.position_min_um,
+            "position_max_um": self.position_max_um,
+            "velocity_max_um_s": self.velocity_max_um_s,
+            "acceleration_max_um_s2": self.acceleration_max_um_s2,
+            "velocity_p01_um_s": float(self.velocity_p01_um_s),
+            "velocity_p99_um_s": float(self.velocity_p99_um_s),
+            "n": int(self.n),
+        }
 
 
 def coverage(x: np.ndarray | Sequence[np.ndarray], dt: float) -> Coverage:
@@ -108,14 +122,10 @@ def coverage(x: np.ndarray | Sequence[np.ndarray], dt: float) -> Coverage:
             )
         if not np.all(np.isfinite(arr)):
             raise DataError(f"trajectory {i} contains NaN or infinite positions")
-    speeds, accels = zip(*(derivatives(a, dt) for a in arrays), strict=True)
-    speed = np.abs(np.concatenate(speeds))
+    speed = np.abs(np.concatenate([derivatives(a, dt)[0] for a in arrays]))
     p01, p99 = np.percentile(speed, [1.0, 99.0])
     return Coverage(
-        position_min_um=float(min(a.min() for a in arrays)),
-        position_max_um=float(max(a.max() for a in arrays)),
-        velocity_max_um_s=float(speed.max()),
-        acceleration_max_um_s2=float(max(np.abs(a).max() for a in accels)),
+        motion=MotionRange.covering(arrays, dt),
         velocity_p01_um_s=float(p01),
         velocity_p99_um_s=float(p99),
         n=int(speed.size),

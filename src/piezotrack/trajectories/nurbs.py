@@ -21,7 +21,8 @@ A training trajectory is made in five steps:
 4. **Zero-phase low-pass**: a Butterworth filter of order ``filter_order`` and
    corner ``filter_hz``, run forwards and backwards
    (:func:`scipy.signal.sosfiltfilt`).
-5. **Limits.** Velocity and acceleration are computed with :func:`numpy.gradient`;
+5. **Limits.** Velocity and acceleration are computed with
+   :func:`piezotrack.motion.derivatives` (central differences);
    if they, or the filtered position, exceed ``limits``, the deviation about
    the trajectory's mean is scaled down by the single factor that makes all of
    them fit (velocity and acceleration scale with it exactly). A factor below
@@ -53,7 +54,7 @@ import numpy as np
 from scipy import interpolate, signal
 
 from piezotrack.errors import ConfigError
-from piezotrack.trajectories.coverage import derivatives
+from piezotrack.motion import MotionRange, derivatives
 from piezotrack.trajectories.families import sample_times
 
 __all__ = [
@@ -70,23 +71,29 @@ SeedLike = int | np.random.Generator | np.random.SeedSequence | None
 _RTOL = 1e-9
 
 
-@dataclasses.dataclass(frozen=True)
-class TrajectoryLimits:
-    """What the actuator can be asked to do.
+def TrajectoryLimits(  # noqa: N802 - kept as the name its users know; it builds the one type
+    stroke_um: tuple[float, float] = (0.0, 60.0),
+    velocity_um_s: float = 3000.0,
+    acceleration_um_s2: float = 3e5,
+) -> MotionRange:
+    """What the actuator can be asked to do: a :class:`~piezotrack.motion.MotionRange`
+    with the generator's defaults (the paper's 0–60 µm stage, 3000 µm/s, 3e5 µm/s²).
 
     Parameters
     ----------
-    position_um : (float, float)
+    stroke_um : (float, float)
         Stroke, µm.
     velocity_um_s : float
         Largest allowed ``|v|``, µm/s.
     acceleration_um_s2 : float
         Largest allowed ``|a|``, µm/s².
-    """
 
-    position_um: tuple[float, float] = (0.0, 60.0)
-    velocity_um_s: float = 3000.0
-    acceleration_um_s2: float = 3e5
+    Examples
+    --------
+    >>> TrajectoryLimits(velocity_um_s=40.0)
+    MotionRange(stroke_um=(0.0, 60.0), velocity_um_s=40.0, acceleration_um_s2=300000.0)
+    """
+    return MotionRange(stroke_um, velocity_um_s, acceleration_um_s2)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,8 +120,9 @@ class NurbsSpec:
         Corner of the zero-phase Butterworth low-pass, Hz; None: no filter.
     filter_order : int
         Order of that filter (the forward-backward pass doubles it).
-    limits : TrajectoryLimits
-        Stroke, velocity and acceleration limits to respect.
+    limits : MotionRange
+        Stroke, velocity and acceleration limits to respect (default
+        :func:`TrajectoryLimits` ``()``).
     margin_um : float
         Distance kept from each end of the stroke, µm.
     min_scale : float
@@ -131,7 +139,7 @@ class NurbsSpec:
     weight_range: tuple[float, float] = (0.5, 2.0)
     filter_hz: float | None = 20.0
     filter_order: int = 4
-    limits: TrajectoryLimits = dataclasses.field(default_factory=TrajectoryLimits)
+    limits: MotionRange = dataclasses.field(default_factory=TrajectoryLimits)
     margin_um: float = 1.0
     min_scale: float = 0.2
 
@@ -171,24 +179,25 @@ class NurbsSpec:
         if not 0 < self.min_scale <= 1:
             raise ConfigError(f"min_scale must be in (0, 1], got {self.min_scale!r}")
         lim = self.limits
-        if not isinstance(lim, TrajectoryLimits):
-            raise ConfigError(f"limits must be a TrajectoryLimits, got {type(lim).__name__}")
-        lo, hi = (float(v) for v in lim.position_um)
-        if not (math.isfinite(lo) and math.isfinite(hi) and hi - lo > 2 * self.margin_um):
-            raise ConfigError(
-                f"the stroke {lim.position_um} µm less a margin of {self.margin_um} µm at each "
-                "end leaves no room; widen limits.position_um or lower margin_um"
-            )
+        if not isinstance(lim, MotionRange):
+            raise ConfigError(f"limits must be a MotionRange, got {type(lim).__name__}")
+        lim.validate("limits")
         for name in ("velocity_um_s", "acceleration_um_s2"):
             value = getattr(lim, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ConfigError(f"limits.{name} must be a positive number, got {value!r}")
+            if not math.isfinite(value):
+                raise ConfigError(f"limits.{name} must be a finite positive number, got {value!r}")
+        lo, hi = (float(v) for v in lim.stroke_um)
+        if not hi - lo > 2 * self.margin_um:
+            raise ConfigError(
+                f"the stroke {lim.stroke_um} µm less a margin of {self.margin_um} µm at each "
+                "end leaves no room; widen limits.stroke_um or lower margin_um"
+            )
         return self
 
     @property
     def band_um(self) -> tuple[float, float]:
         """The stroke less the margin at each end, µm."""
-        lo, hi = self.limits.position_um
+        lo, hi = self.limits.stroke_um
         return (float(lo) + self.margin_um, float(hi) - self.margin_um)
 
 
@@ -310,7 +319,7 @@ def _extremes(x: np.ndarray, spec: NurbsSpec) -> tuple[float, float, float]:
     return float(np.abs(v).max()), float(np.abs(a).max()), room
 
 
-def _scale(vmax: float, amax: float, room: float, limits: TrajectoryLimits) -> float:
+def _scale(vmax: float, amax: float, room: float, limits: MotionRange) -> float:
     """The single deviation factor (<= 1) that brings all three within the limits."""
     v_room = limits.velocity_um_s / vmax if vmax > 0 else 1.0
     a_room = limits.acceleration_um_s2 / amax if amax > 0 else 1.0
@@ -431,7 +440,8 @@ def nurbs_trajectory(
         Randomness, as in :func:`random_nurbs`.
     **settings
         Any other :class:`NurbsSpec` field; ``limits`` may be a dict of
-        :class:`TrajectoryLimits` fields, and pairs may be lists (as read
+        :class:`~piezotrack.motion.MotionRange` fields (missing ones take
+        :func:`TrajectoryLimits`' defaults), and pairs may be lists (as read
         from a config file).
 
     Returns
@@ -457,7 +467,12 @@ def nurbs_trajectory(
     clean: dict[str, object] = {}
     for key, value in settings.items():
         if key == "limits" and isinstance(value, dict):
-            lim_known = {f.name for f in dataclasses.fields(TrajectoryLimits)}
+            lim_known = {f.name for f in dataclasses.fields(MotionRange)}
+            if "position_um" in value:
+                raise ConfigError(
+                    "limits.position_um was renamed limits.stroke_um (same meaning, µm); "
+                    "write stroke_um instead"
+                )
             if set(value) - lim_known:
                 raise ConfigError(
                     f"unknown limits key(s) {', '.join(sorted(set(value) - lim_known))}; "

@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from piezotrack.errors import ConfigError
-from piezotrack.trajectories.coverage import derivatives
+from piezotrack.motion import derivatives
 from piezotrack.trajectories.nurbs import NurbsSpec, _extremes, _raw, _seed_sequences
 
 __all__ = ["spec_for_velocity", "velocity_reached"]

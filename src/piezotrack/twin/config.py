@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from piezotrack.errors import ConfigError
+from piezotrack.motion import MotionRange
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -131,14 +132,34 @@ class Controller:
 
 @dataclass(frozen=True)
 class Limits:
+    """The range of motion the twin accepts (:attr:`motion` gives it as one
+    :class:`~piezotrack.motion.MotionRange`; the key names follow it)."""
+
     stroke_min_um: float = _p(-5.0, "um", "lowest commandable reference (nominal working range 0-60 um)",
                               -1e4, 1e4)
     stroke_max_um: float = _p(65.0, "um", "highest commandable reference (nominal working range 0-60 um)",
                               -1e4, 1e4)
-    velocity_max_um_per_s: float = _p(5_000.0, "um/s", "largest reference speed accepted", 0.0, 1e7,
-                                      open_low=True)
-    acceleration_max_um_per_s2: float = _p(1e6, "um/s^2", "largest reference acceleration", 0.0, 1e12,
-                                           open_low=True)
+    velocity_um_s: float = _p(5_000.0, "um/s", "largest reference speed accepted (central differences)",
+                              0.0, 1e7, open_low=True)
+    acceleration_um_s2: float = _p(1e6, "um/s^2", "largest reference acceleration declared", 0.0, 1e12,
+                                   open_low=True)
+
+    @property
+    def motion(self) -> MotionRange:
+        """These limits as a :class:`~piezotrack.motion.MotionRange`.
+
+        >>> Limits().motion
+        MotionRange(stroke_um=(-5.0, 65.0), velocity_um_s=5000.0, acceleration_um_s2=1000000.0)
+        """
+        return MotionRange((self.stroke_min_um, self.stroke_max_um), self.velocity_um_s,
+                           self.acceleration_um_s2)
+
+
+#: Keys renamed when the range-of-motion names were unified: old (section, key) -> new key.
+RENAMED_KEYS = {
+    ("limits", "velocity_max_um_per_s"): "velocity_um_s",
+    ("limits", "acceleration_max_um_per_s2"): "acceleration_um_s2",
+}
 
 
 @dataclass(frozen=True)
@@ -192,6 +213,12 @@ def from_dict(data: dict[str, Any], base: PlantConfig | None = None, source: str
         known = {f.name: f for f in dataclasses.fields(current)}
         changes = {}
         for key, value in values.items():
+            if (sec_name, key) in RENAMED_KEYS:
+                new = RENAMED_KEYS[sec_name, key]
+                raise ConfigError(
+                    f"{sec_name}.{key}{where} was renamed {sec_name}.{new} (same meaning and "
+                    f"unit); write {new} = {value!r} in [{sec_name}] instead"
+                )
             if key not in known:
                 raise ConfigError(
                     f"unknown key {sec_name}.{key}{where}; known keys of [{sec_name}]: "
@@ -254,8 +281,8 @@ def validate(c: PlantConfig) -> None:
         "sensor.filter_gain": c.sensor.filter_gain,
         "controller.ti_s": c.controller.ti_s,
         "controller.smc_boundary_um": c.controller.smc_boundary_um,
-        "limits.velocity_max_um_per_s": c.limits.velocity_max_um_per_s,
-        "limits.acceleration_max_um_per_s2": c.limits.acceleration_max_um_per_s2,
+        "limits.velocity_um_s": c.limits.velocity_um_s,
+        "limits.acceleration_um_s2": c.limits.acceleration_um_s2,
     }
     for key, value in positive.items():
         need(value > 0, key, f"must be > 0, got {value}")

@@ -164,12 +164,12 @@ class TwinPlant:
 
     @property
     def limits(self) -> PlantLimits:
-        lim, amp = self.config.limits, self.config.amplifier
+        motion, amp = self.config.limits.motion, self.config.amplifier
         return PlantLimits(
-            stroke_um=(lim.stroke_min_um, lim.stroke_max_um),
+            stroke_um=motion.stroke_um,
+            velocity_um_s=motion.velocity_um_s,
+            acceleration_um_s2=motion.acceleration_um_s2,
             voltage_V=(amp.v_min, amp.v_max),
-            velocity_um_s=lim.velocity_max_um_per_s,
-            acceleration_um_s2=lim.acceleration_max_um_per_s2,
         )
 
     def reset(self, seed: int | None = None) -> None:
@@ -185,18 +185,13 @@ class TwinPlant:
         return self.run_batch(ref[None, :], check_speed=check_speed, **batch_inputs)[0]
 
     def _check_speed(self, row: np.ndarray, j: int) -> None:
-        limit = self.limits.velocity_um_s
-        if row.size < 2:
-            return
-        speed = np.abs(np.diff(row)) / self.dt
-        over = speed > limit * (1 + 1e-9)
-        if over.any():
-            k = int(np.argmax(over))
-            raise DataError(
-                f"reference {j}: the step from sample {k} to {k + 1} moves at {speed[k]:.4g} um/s, "
-                f"faster than the plant's limit {limit:.4g} um/s (limits.velocity_max_um_per_s); "
-                "slow the trajectory down or raise the limit in the --plant file"
-            )
+        """Refuse reference ``j`` if it is faster than ``limits.velocity_um_s``
+        (speed by :func:`piezotrack.motion.derivatives`, as every range check);
+        the :class:`~piezotrack.errors.RangeError` names the worst sample."""
+        self.limits.widened(1e-9).require(
+            row, self.dt, quantities=("velocity",), what=f"reference {j}",
+            advice="slow the trajectory down or raise limits.velocity_um_s in the plant configuration",
+        )
 
     @property
     def _closed(self) -> bool:

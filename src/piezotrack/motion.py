@@ -1,0 +1,310 @@
+"""One range of motion, one derivative, one check.
+
+A range of motion says how far, how fast and how hard a position may move:
+the stroke (lowest and highest position, µm), the largest ``|velocity|``
+(µm/s) and the largest ``|acceleration|`` (µm/s²). The same
+:class:`MotionRange` is what a plant declares it accepts
+(:class:`piezotrack.plant.PlantLimits` adds the amplifier's voltage range),
+what a NURBS generator keeps its trajectories inside, what a data set covers
+(:func:`piezotrack.trajectories.coverage.coverage`) and the envelope a
+trained model holds a desired trajectory to
+(:class:`piezotrack.learn.model.Envelope`).
+
+Velocity and acceleration are always taken with :func:`derivatives` (central
+differences at the sample rate of the signal), so a range measured on
+training data and a range checked on a desired trajectory use the same
+measure, sample by sample.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from piezotrack.errors import ConfigError, RangeError
+
+__all__ = ["MotionRange", "RangeFinding", "derivatives", "QUANTITIES"]
+
+#: The three quantities a range bounds, in the order they are checked.
+QUANTITIES = ("position", "velocity", "acceleration")
+_UNITS = {"position": "um", "velocity": "um/s", "acceleration": "um/s^2"}
+
+
+def derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration by central differences (:func:`numpy.gradient`).
+
+    Parameters
+    ----------
+    x : ndarray of shape (..., n), µm
+        Positions, time on the last axis.
+    dt : float
+        Sample time, s.
+
+    Returns
+    -------
+    v : ndarray of shape (..., n), µm/s
+    a : ndarray of shape (..., n), µm/s²
+        Zeros where there are fewer than 2 samples (no motion to measure);
+        the first and last samples use one-sided differences.
+
+    Examples
+    --------
+    >>> v, a = derivatives(np.array([0.0, 1.0, 4.0, 9.0]), 1.0)
+    >>> v.tolist(), a.tolist()
+    ([1.0, 2.0, 4.0, 5.0], [1.0, 1.5, 1.5, 1.0])
+    """
+    x = np.asarray(x, dtype=float)
+    if x.shape[-1] < 2:
+        return np.zeros_like(x), np.zeros_like(x)
+    v = np.gradient(x, dt, axis=-1)
+    return v, np.gradient(v, dt, axis=-1)
+
+
+@dataclasses.dataclass(frozen=True)
+class RangeFinding:
+    """One way a trajectory leaves a range of motion.
+
+    Attributes
+    ----------
+    quantity : str
+        ``"position"``, ``"velocity"`` or ``"acceleration"`` (the last two as ``|.|``).
+    sample : int
+        Index of the worst sample (the one furthest outside).
+    time_s : float
+        Its time from the trajectory's first sample, s.
+    value : float
+        The quantity there (position, ``|v|`` or ``|a|``), in ``unit``.
+    limit : float
+        The bound it passes, in ``unit`` (tolerance included).
+    count : int
+        How many samples are outside for this quantity.
+    unit : str
+        ``"um"``, ``"um/s"`` or ``"um/s^2"``.
+    """
+
+    quantity: str
+    sample: int
+    time_s: float
+    value: float
+    limit: float
+    count: int
+    unit: str
+
+    @property
+    def excess(self) -> float:
+        """How far outside the worst sample is, in ``unit``."""
+        return abs(self.value - self.limit)
+
+    def __str__(self) -> str:
+        label = self.quantity if self.quantity == "position" else f"|{self.quantity}|"
+        return (
+            f"{label} reaches {self.value:.4g} {self.unit} at sample {self.sample} "
+            f"(t = {self.time_s:.4g} s), beyond the bound {self.limit:.4g} {self.unit} by "
+            f"{self.excess:.3g} {self.unit} ({self.count} samples outside)"
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class MotionRange:
+    """How far, how fast and how hard a position may move (or did move).
+
+    Attributes
+    ----------
+    stroke_um : (float, float)
+        Lowest and highest position, µm.
+    velocity_um_s : float
+        Largest ``|velocity|``, µm/s (``inf``: no bound).
+    acceleration_um_s2 : float
+        Largest ``|acceleration|``, µm/s² (``inf``: no bound).
+
+    Examples
+    --------
+    >>> r = MotionRange((0.0, 60.0), 2000.0, 1e5)
+    >>> t = np.arange(1000) * 1e-4
+    >>> r.findings(30 + 10 * np.sin(50 * t), 1e-4)
+    ()
+    >>> [f.quantity for f in r.findings(30 + 30 * np.sin(100 * t), 1e-4)]
+    ['velocity', 'acceleration']
+    """
+
+    stroke_um: tuple[float, float]
+    velocity_um_s: float
+    acceleration_um_s2: float
+
+    # --- building -----------------------------------------------------------------
+
+    @classmethod
+    def of(cls, x: np.ndarray, dt: float) -> MotionRange:
+        """The range positions sampled every ``dt`` s cover (time on the last axis).
+
+        Examples
+        --------
+        >>> MotionRange.of(np.array([0.0, 1.0, 4.0, 9.0]), 1.0)
+        MotionRange(stroke_um=(0.0, 9.0), velocity_um_s=5.0, acceleration_um_s2=1.5)
+        """
+        x = np.asarray(x, dtype=float)
+        if x.size == 0:
+            raise RangeError("a range of motion needs at least one sample, got an empty array")
+        v, a = derivatives(x, dt)
+        return cls(
+            (float(np.min(x)), float(np.max(x))),
+            float(np.max(np.abs(v))),
+            float(np.max(np.abs(a))),
+        )
+
+    @classmethod
+    def covering(cls, signals: Sequence[np.ndarray], dt: float) -> MotionRange:
+        """The smallest range holding every signal of a list (each its own trajectory)."""
+        ranges = [cls.of(x, dt) for x in signals]
+        if not ranges:
+            raise RangeError("a range of motion needs at least one trajectory, got none")
+        return cls(
+            (min(r.stroke_um[0] for r in ranges), max(r.stroke_um[1] for r in ranges)),
+            max(r.velocity_um_s for r in ranges),
+            max(r.acceleration_um_s2 for r in ranges),
+        )
+
+    def validate(self, where: str = "limits") -> MotionRange:
+        """Raise :class:`~piezotrack.errors.ConfigError` for an impossible range; returns ``self``.
+
+        ``where`` prefixes the field names in the message (``limits.stroke_um``).
+        """
+        try:
+            lo, hi = (float(v) for v in self.stroke_um)
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"{where}.stroke_um must be a pair (lowest, highest) in um, got {self.stroke_um!r}"
+            ) from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+            raise ConfigError(
+                f"{where}.stroke_um must be finite with lowest < highest, got {self.stroke_um!r}"
+            )
+        for name in ("velocity_um_s", "acceleration_um_s2"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+                raise ConfigError(
+                    f"{where}.{name} must be a positive number (inf for no bound), got {value!r}"
+                )
+        return self
+
+    def widened(self, tolerance: float) -> MotionRange:
+        """This range grown by ``tolerance`` of its size: the stroke by that fraction of its
+        span at each end, the velocity and acceleration bounds by that fraction.
+
+        Examples
+        --------
+        >>> MotionRange((0.0, 60.0), 1000.0, 1e5).widened(0.05)
+        MotionRange(stroke_um=(-3.0, 63.0), velocity_um_s=1050.0, acceleration_um_s2=105000.0)
+        """
+        lo, hi = (float(v) for v in self.stroke_um)
+        span = max(hi - lo, 1e-9)
+        return MotionRange(
+            (lo - tolerance * span, hi + tolerance * span),
+            self.velocity_um_s * (1 + tolerance),
+            self.acceleration_um_s2 * (1 + tolerance),
+        )
+
+    # --- comparing and checking ---------------------------------------------------
+
+    def covers(self, other: MotionRange) -> bool:
+        """Whether ``other`` lies within this range (stroke, velocity and acceleration).
+
+        Examples
+        --------
+        >>> wide, narrow = MotionRange((0, 60), 2000, 1e5), MotionRange((5, 55), 1500, 8e4)
+        >>> wide.covers(narrow), narrow.covers(wide)
+        (True, False)
+        """
+        return (
+            self.stroke_um[0] <= other.stroke_um[0]
+            and other.stroke_um[1] <= self.stroke_um[1]
+            and other.velocity_um_s <= self.velocity_um_s
+            and other.acceleration_um_s2 <= self.acceleration_um_s2
+        )
+
+    def findings(
+        self,
+        x: np.ndarray,
+        dt: float,
+        *,
+        tolerance: float = 0.0,
+        quantities: Sequence[str] = QUANTITIES,
+    ) -> tuple[RangeFinding, ...]:
+        """Where positions ``x`` (sampled every ``dt`` s) leave this range.
+
+        Every sample is checked against :meth:`widened` ``(tolerance)``; one
+        finding per quantity outside, naming its worst sample.
+
+        Parameters
+        ----------
+        x : ndarray of shape (n,), µm
+        dt : float
+            Sample time, s.
+        tolerance : float
+            Relative slack (see :meth:`widened`); 0 checks the range itself.
+        quantities : sequence of str
+            Which of :data:`QUANTITIES` to check.
+
+        Returns
+        -------
+        tuple of RangeFinding
+            Empty when ``x`` lies inside.
+        """
+        unknown = sorted(set(quantities) - set(QUANTITIES))
+        if unknown:
+            raise ConfigError(
+                f"unknown quantity {', '.join(map(repr, unknown))}; choose from {', '.join(QUANTITIES)}"
+            )
+        x = np.asarray(x, dtype=float)
+        bound = self.widened(tolerance) if tolerance else self
+        v, a = derivatives(x, dt)
+        lo, hi = bound.stroke_um
+        checks = {
+            "position": (x, lo, hi),
+            "velocity": (np.abs(v), -np.inf, bound.velocity_um_s),
+            "acceleration": (np.abs(a), -np.inf, bound.acceleration_um_s2),
+        }
+        found = []
+        for quantity in QUANTITIES:
+            if quantity not in quantities:
+                continue
+            values, low, high = checks[quantity]
+            out = (values < low) | (values > high)
+            if not out.any():
+                continue
+            j = int(np.argmax(np.where(out, np.abs(values - np.clip(values, low, high)), -1.0)))
+            found.append(RangeFinding(
+                quantity=quantity,
+                sample=j,
+                time_s=j * dt,
+                value=float(values[j]),
+                limit=float(high if values[j] > high else low),
+                count=int(out.sum()),
+                unit=_UNITS[quantity],
+            ))
+        return tuple(found)
+
+    def require(
+        self,
+        x: np.ndarray,
+        dt: float,
+        *,
+        tolerance: float = 0.0,
+        quantities: Sequence[str] = QUANTITIES,
+        what: str = "the trajectory",
+        advice: str = "",
+    ) -> None:
+        """Raise :class:`~piezotrack.errors.RangeError` if ``x`` leaves this range.
+
+        The error carries the findings (``.findings``, and the first one's
+        ``.quantity``, ``.sample``, ``.value``, ``.limit``); its message starts
+        with ``what`` and ends with ``advice``.
+        """
+        found = self.findings(x, dt, tolerance=tolerance, quantities=quantities)
+        if found:
+            text = "; ".join(str(f) for f in found)
+            tail = f"; {advice}" if advice else ""
+            raise RangeError(f"{what} leaves the range of motion: {text}{tail}", findings=found)
