@@ -13,7 +13,7 @@ import torch
 
 from piezotrack.errors import DataError, EnvelopeError
 from piezotrack.learn.features import FeatureSpec
-from piezotrack.learn.model import Envelope, InverseModel
+from piezotrack.learn.model import ENVELOPE_TOLERANCE, Envelope, InverseModel
 from piezotrack.learn.networks import build_network
 
 DT = 1e-4  # 10 kHz loop
@@ -54,20 +54,29 @@ def test_fast_or_sharp_desired_is_refused(model, name):
         model.compensate(yd, dt=DT)
     assert quantity in str(info.value)
     assert "at sample" in str(info.value)
-    assert info.value.problems, "the findings travel as an attribute"
+    err = info.value
+    assert err.problems, "the findings travel as an attribute"
+    assert err.problems == tuple(str(f) for f in err.findings)
+    assert quantity.strip("|") in [f.quantity for f in err.findings]
+    assert err.value > err.limit  # the first finding's worst sample is above its bound
 
 
 def test_spike_is_located_at_its_sample(model):
     yd, _ = _bad_trajectories()["spike between model samples"]
-    problems = ENVELOPE.check(yd, DT)
-    positions = [p for p in problems if p.startswith("|velocity|")]
-    assert positions and ("sample 254" in positions[0] or "sample 256" in positions[0])
+    findings = ENVELOPE.findings(yd, DT, tolerance=ENVELOPE_TOLERANCE)
+    speed = [f for f in findings if f.quantity == "velocity"]
+    assert len(speed) == 1 and speed[0].sample in (254, 256)
+    assert speed[0].value == pytest.approx(20.0 / (2 * DT))  # 20 um up and down, central differences
+    assert speed[0].limit == pytest.approx(2400.0 * (1 + ENVELOPE_TOLERANCE))
+    with pytest.raises(EnvelopeError) as info:
+        model.compensate(yd, dt=DT)
+    assert info.value.sample in (254, 256) and info.value.quantity == "velocity"
 
 
 def test_smooth_desired_inside_the_envelope_passes(model):
     t = _t(0.2)
     yd = 30.0 + 30.0 * np.sin(50.0 * t)  # the paper's fastest sine: 1500 um/s, 7.5e4 um/s^2
-    assert ENVELOPE.check(yd, DT) == []
+    assert ENVELOPE.findings(yd, DT, tolerance=ENVELOPE_TOLERANCE) == ()
     reference = model.compensate(yd, dt=DT)
     assert reference.shape == yd.shape and np.isfinite(reference).all()
 

@@ -138,7 +138,7 @@ def test_a_reference_faster_than_the_declared_limit_is_refused_with_its_sample()
     plant = TwinPlant()
     ref = np.full(1000, 30.0)
     ref[400:] = 32.0  # 2 um in one 0.1 ms sample: 1e4 um/s by central differences > 5000 um/s
-    with pytest.raises(RangeError, match=r"sample 399 .*1e\+04 um/s.*limits\.velocity_um_s") as caught:
+    with pytest.raises(RangeError, match=r"1e\+04 um/s at sample 399 .*limits\.velocity_um_s") as caught:
         plant.run(ref)
     err = caught.value
     assert isinstance(err, DataError)
