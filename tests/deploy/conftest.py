@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 import torch
 
-from piezotrack.deploy.c_export import find_c_compiler
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.model import Envelope, InverseModel
 from piezotrack.learn.networks import build_network
@@ -65,10 +64,4 @@ def make_model():
 def desired():
     return smooth_desired
 
-
-@pytest.fixture(scope="session")
-def cc():
-    compiler = find_c_compiler()
-    if compiler is None:
-        pytest.skip("no C compiler (cc/gcc/clang) found")
-    return compiler
+# ``cc`` (the C compiler, failing when missing) comes from tests/conftest.py.

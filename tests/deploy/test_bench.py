@@ -42,8 +42,7 @@ def test_c_timing_runs_inside_c(cc, make_model, tmp_path):
     assert "-O2" in row.note
 
 
-def test_table_lists_every_row_and_the_machine(make_model):
-    pytest.importorskip("onnxruntime")
+def test_table_lists_every_row_and_the_machine(make_model, onnxruntime):
     result = bench(make_model("narx"), steps=20, c=False)
     table = result.table()
     assert [r.name for r in result.rows] == ["PyTorch StreamingCompensator.step",

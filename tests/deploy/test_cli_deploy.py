@@ -26,8 +26,7 @@ def test_export_c_writes_header_and_source(model_file, tmp_path, capsys):
     assert "preview 100 loop samples" in capsys.readouterr().out
 
 
-def test_export_onnx_writes_one_file(model_file, tmp_path):
-    pytest.importorskip("onnxruntime")
+def test_export_onnx_writes_one_file(model_file, tmp_path, onnxruntime):
     out = tmp_path / "m.onnx"
     assert main(["export", "--model", str(model_file), "--format", "onnx", "--out", str(out)]) == 0
     assert out.stat().st_size > 10_000

@@ -23,7 +23,7 @@ import torch
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from piezotrack.deploy.c_export import CCompensator, find_c_compiler
+from piezotrack.deploy.c_export import CCompensator
 from piezotrack.deploy.streaming import StreamingCompensator, accepted_range
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.model import Envelope, InverseModel
@@ -113,9 +113,7 @@ def test_python_stream_is_safe_and_flags_exactly_the_refused(dtype, y0, values):
 
 
 @pytest.fixture(scope="module")
-def c_builds(tmp_path_factory):
-    if find_c_compiler() is None:
-        pytest.skip("no C compiler (cc/gcc/clang) found")
+def c_builds(tmp_path_factory, cc):
     return {dtype: CCompensator(MODEL, dtype=dtype, workdir=tmp_path_factory.mktemp(dtype))
             for dtype in ("float32", "float64")}
 

@@ -7,16 +7,16 @@ import json
 import numpy as np
 import pytest
 
-pytest.importorskip("onnxruntime")
-onnx = pytest.importorskip("onnx")
-
-from piezotrack.deploy.onnx_export import (  # noqa: E402
+from piezotrack.deploy.onnx_export import (
     compare_onnx,
     export_onnx,
     onnx_session,
     state_names,
 )
-from piezotrack.errors import ConfigError  # noqa: E402
+from piezotrack.errors import ConfigError
+
+#: ONNX and ONNX Runtime must be there (tests/conftest.py fails the tests, not skips them).
+pytestmark = pytest.mark.usefixtures("onnx")
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +44,7 @@ def test_onnx_runtime_matches_pytorch_over_10000_steps(exported, kind):
 
 
 @pytest.mark.parametrize("kind", ["lstm", "gru", "narx"])
-def test_one_self_contained_file_with_state_per_layer(exported, kind):
+def test_one_self_contained_file_with_state_per_layer(exported, kind, onnx):
     model, path = exported[kind]
     assert sorted(p.name for p in path.parent.iterdir()) == ["model.onnx"]
     proto = onnx.load(str(path), load_external_data=False)
@@ -69,7 +69,7 @@ def test_distinct_states_are_wired_to_distinct_inputs(exported):
         assert abs(session.run(None, changed)[0] - base).max() > 1e-6, name
 
 
-def test_metadata_describes_the_streaming_algorithm(exported):
+def test_metadata_describes_the_streaming_algorithm(exported, onnx):
     model, path = exported["gru"]
     props = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
     meta = json.loads(props["piezotrack"])

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import torch
 
-from piezotrack.deploy.c_export import CCompensator, find_c_compiler, generate_c
+from piezotrack.deploy.c_export import CCompensator, generate_c
 from piezotrack.deploy.streaming import StreamingCompensator, accepted_range, clamp
 from piezotrack.errors import DataError
 from piezotrack.learn.features import FeatureSpec
@@ -58,9 +58,7 @@ def python_run(model, dtype, y0, yd):
 
 
 @pytest.fixture(scope="module")
-def c_builds(tmp_path_factory):
-    if find_c_compiler() is None:
-        pytest.skip("no C compiler (cc/gcc/clang) found")
+def c_builds(tmp_path_factory, cc):
     model = small_model()
     return model, {d: CCompensator(model, dtype=d, workdir=tmp_path_factory.mktemp(d))
                    for d in ("float32", "float64")}
@@ -159,9 +157,7 @@ def test_python_non_finite_network_output_is_held_and_flagged(dtype):
 
 @pytest.mark.cc
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-def test_c_non_finite_network_output_is_held_and_flagged(tmp_path, dtype):
-    if find_c_compiler() is None:
-        pytest.skip("no C compiler")
+def test_c_non_finite_network_output_is_held_and_flagged(tmp_path, dtype, cc):
     model = small_model(overflow=dtype)
     yd = desired(1200)
     got = CCompensator(model, dtype=dtype, workdir=tmp_path).stream(yd[0], yd)

@@ -184,8 +184,6 @@ def test_from_file_delegates_to_the_reader(monkeypatch, tmp_path):
 
 
 def test_from_file_reads_a_csv(tmp_path):
-    if not hasattr(piezotrack.io, "read_trajectory"):
-        pytest.skip("piezotrack.io.read_trajectory is not built yet")
     t = np.arange(50) / RATE
     desired = 30 + 10 * np.sin(2 * np.pi * 5 * t)
     path = tmp_path / "d.csv"
