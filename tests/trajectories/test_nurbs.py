@@ -262,3 +262,24 @@ def test_public_names_exist():
     ):
         missing = [name for name in module.__all__ if not hasattr(module, name)]
         assert not missing, f"{module.__name__}.__all__ names missing objects: {missing}"
+
+
+def test_nurbs_limits_take_the_range_of_motion_names():
+    from piezotrack.trajectories import make
+
+    x = make("nurbs", duration_s=1.0, rate_hz=RATE, seed=0,
+             limits={"stroke_um": [10.0, 30.0], "velocity_um_s": 50.0}, min_scale=0.01)
+    assert 10.0 < x.min() and x.max() < 30.0  # inside the stroke less the 1 um margin
+    assert np.abs(np.gradient(x, DT)).max() <= 50.0 * (1 + 1e-9)
+    with pytest.raises(ConfigError, match=r"limits\.position_um was renamed limits\.stroke_um"):
+        make("nurbs", duration_s=1.0, rate_hz=RATE, limits={"position_um": [0.0, 60.0]})
+
+
+@pytest.mark.parametrize("limits, match", [
+    (TrajectoryLimits(acceleration_um_s2=0.0), r"limits\.acceleration_um_s2 must be a positive number"),
+    (TrajectoryLimits(velocity_um_s=float("inf")), r"limits\.velocity_um_s must be a finite"),
+    (TrajectoryLimits(stroke_um=(0.0, 1.5)), r"less a margin of 1.0 µm at each end leaves no room"),
+])
+def test_invalid_limits_name_the_field(spec, limits, match):
+    with pytest.raises(ConfigError, match=match):
+        dataclasses.replace(spec, limits=limits).validate()

@@ -172,3 +172,20 @@ def test_wrong_type_in_a_file_names_the_file(write_toml):
 def test_config_errors_are_value_errors():
     with pytest.raises(ValueError):
         from_dict({"nope": {}})
+
+
+@pytest.mark.parametrize("old, new", [("velocity_max_um_per_s", "velocity_um_s"),
+                                      ("acceleration_max_um_per_s2", "acceleration_um_s2")])
+def test_a_renamed_limits_key_names_its_new_name_and_the_file(write_toml, old, new):
+    path = write_toml(f"[limits]\n{old} = 800.0\n")
+    with pytest.raises(ConfigError, match=rf"limits\.{old} in .*\.toml was renamed limits\.{new}.*"
+                                          rf"write {new} = 800\.0 in \[limits\]"):
+        load_config(path)
+
+
+def test_the_limits_section_is_the_range_of_motion_under_its_names(write_toml):
+    config = load_config(write_toml("[limits]\nvelocity_um_s = 800.0\nacceleration_um_s2 = 2e5\n"))
+    assert config.limits.motion.velocity_um_s == 800.0
+    assert config.limits.motion.acceleration_um_s2 == 2e5
+    assert config.limits.motion.stroke_um == (-5.0, 65.0)
+    assert "velocity_um_s = 800.0" in show(config)
