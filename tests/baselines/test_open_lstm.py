@@ -57,7 +57,8 @@ def test_fit_sets_learned_state(fitted):
     lo, hi = fitted.model_.meta["trained_voltage_V"]
     assert -20.0 <= lo < 30.0 and 100.0 < hi <= 150.0
     h = fitted.history_
-    assert h["val_loss"][h["best_epoch"] - 1] == min(h["val_loss"])
+    # the tracked best is the minimum, and training beat the untrained network on held-out data
+    assert h["best_val_loss"] == min(h["val_loss"]) < h["initial_val_loss"]
 
 
 def test_track_before_fit_is_refused(twin, short_desired):

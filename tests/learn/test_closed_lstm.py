@@ -24,7 +24,8 @@ def test_tiny_model_lowers_the_tracking_error(tiny_model, slow_sine):
     lstm = _erms(tiny_model.track(plant, desired), slow_sine)
     assert lstm < 0.6 * pid
     h = tiny_model.history_
-    assert h["val_loss"][h["best_epoch"] - 1] == min(h["val_loss"])
+    # the tracked best is the minimum, and training beat the untrained network on held-out data
+    assert h["best_val_loss"] == min(h["val_loss"]) < h["initial_val_loss"]
     assert h["train_loss"][-1] < h["train_loss"][0]
 
 
