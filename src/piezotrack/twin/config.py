@@ -141,8 +141,8 @@ class Limits:
                               -1e4, 1e4)
     velocity_um_s: float = _p(5_000.0, "um/s", "largest reference speed accepted (central differences)",
                               0.0, 1e7, open_low=True)
-    acceleration_um_s2: float = _p(1e6, "um/s^2", "largest reference acceleration declared", 0.0, 1e12,
-                                   open_low=True)
+    acceleration_um_s2: float = _p(1e6, "um/s^2", "largest reference acceleration (declared; the twin checks "
+                                   "speed only)", 0.0, 1e12, open_low=True)
 
     @property
     def motion(self) -> MotionRange:
