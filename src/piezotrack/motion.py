@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Sequence
 
 import numpy as np
@@ -184,7 +185,7 @@ class MotionRange:
             )
         for name in ("velocity_um_s", "acceleration_um_s2"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not value > 0:
                 raise ConfigError(
                     f"{where}.{name} must be a positive number (inf for no bound), got {value!r}"
                 )
