@@ -9,13 +9,24 @@ real rig behind a driver all look the same to the rest of piezotrack:
 * ``run(reference, ...)`` — play one reference (µm) and return a
   :class:`~piezotrack.trajectory.Trajectory` with at least ``reference`` and
   ``actual`` (and, where known, ``true`` and ``voltage``);
-* ``run_batch(references, ...)`` — many at once, equal to one by one.
+* ``run_batch(references, ...)`` — many at once, equal to one by one;
+* ``inputs`` — the inputs it accepts (:data:`REFERENCE`, :data:`FEEDFORWARD`,
+  disturbances): the names ``run`` takes, ``reference`` for the position
+  reference of the loop and the keyword names of the others;
+* ``feedback`` — the feedback law that runs inside it (one of
+  :data:`FEEDBACK_LAWS`: ``"pi"``, ``"pismc"``, ``"open"`` for none,
+  ``"other"`` for a law piezotrack does not know).
+
+A tracking method reads ``inputs`` and ``feedback`` before it runs anything
+(:func:`piezotrack.methods.check_supports`). A plant that can rebuild itself
+with another feedback law (the twin) also implements
+:class:`ReconfigurablePlant`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -46,6 +57,14 @@ class PlantLimits:
     acceleration_um_s2: float = 1e6
 
 
+#: The input name of the loop's position reference, µm.
+REFERENCE = "reference"
+#: The input name of a feed-forward voltage added to the controller output, V.
+FEEDFORWARD = "feedforward_V"
+#: Feedback laws a plant may declare: PI, PI sliding-mode, none (open loop), one piezotrack does not know.
+FEEDBACK_LAWS = ("pi", "pismc", "open", "other")
+
+
 @runtime_checkable
 class Plant(Protocol):
     """Anything that plays a reference and returns the measurement."""
@@ -56,11 +75,38 @@ class Plant(Protocol):
     @property
     def limits(self) -> PlantLimits: ...
 
+    @property
+    def inputs(self) -> frozenset[str]: ...
+
+    @property
+    def feedback(self) -> str: ...
+
     def reset(self, seed: int | None = None) -> None: ...
 
     def run(self, reference: np.ndarray, **inputs: np.ndarray) -> Trajectory: ...
 
     def run_batch(self, references: np.ndarray, **inputs: np.ndarray) -> list[Trajectory]: ...
+
+
+@runtime_checkable
+class ReconfigurablePlant(Plant, Protocol):
+    """A plant that can make a copy of itself with another feedback law (the twin does).
+
+    ``with_feedback(law, **gains)`` returns a new plant, equal but for its
+    feedback law (one of :data:`FEEDBACK_LAWS` but ``"other"``) and the
+    given gains (e.g. ``smc_gain_V``); its noise is seeded anew.
+    """
+
+    def with_feedback(self, law: str, **gains: Any) -> Plant: ...
+
+
+def describe_plant(plant: object) -> str:
+    """What a plant declares, in words: its type, inputs and feedback law (for error messages)."""
+    inputs = getattr(plant, "inputs", None)
+    feedback = getattr(plant, "feedback", None)
+    listed = ", ".join(sorted(inputs)) if inputs is not None else "nothing (no 'inputs')"
+    law = repr(feedback) if feedback is not None else "nothing (no 'feedback')"
+    return f"{type(plant).__name__} declares inputs {listed} and feedback {law}"
 
 
 def as_reference_array(reference: np.ndarray | Trajectory, limits: PlantLimits, dt: float,

@@ -27,6 +27,14 @@ class LagPlant:
         self.reset(0)
 
     @property
+    def inputs(self):
+        return frozenset({"reference", "feedforward_V"} if self.broken == "claims-feedforward" else {"reference"})
+
+    @property
+    def feedback(self):
+        return "magic" if self.broken == "feedback" else "pi"
+
+    @property
     def dt(self):
         return -1e-4 if self.broken == "dt" else 1e-4
 
@@ -45,6 +53,10 @@ class LagPlant:
         return np.random.default_rng([self.seed or 0, self.runs])
 
     def run(self, reference, **inputs):
+        if inputs and self.broken not in ("ignores-feedforward", "claims-feedforward"):
+            raise DataError(f"LagPlant takes no {sorted(inputs)}")
+        if inputs and self.broken == "claims-feedforward":
+            raise DataError("declared, but refused")
         if self.broken == "validation":
             ref = np.asarray(reference["reference"] if isinstance(reference, Trajectory)
                              else reference, float).ravel()
@@ -86,6 +98,9 @@ def test_a_correct_simple_plant_passes():
     ("mutates", "run does not modify its input"),
     ("validation", "run rejects a NaN sample"),
     ("error-type", "run rejects a 2-D array: raised TypeError"),
+    ("feedback", "feedback is one of pi, pismc, open, other: got 'magic'"),
+    ("ignores-feedforward", "run rejects feedforward_V (not declared in inputs): it was accepted"),
+    ("claims-feedforward", "run(reference, feedforward_V=...) (declared in inputs): raised DataError"),
 ])
 def test_a_broken_plant_is_reported(broken, expected):
     with pytest.raises(PlantConformanceError) as info:
@@ -98,7 +113,7 @@ def test_a_broken_plant_is_reported(broken, expected):
 
 
 def test_an_object_that_is_no_plant_is_reported():
-    with pytest.raises(PlantConformanceError, match="missing run, run_batch"):
+    with pytest.raises(PlantConformanceError, match="missing inputs, feedback, run, run_batch"):
         check_plant(type("NoPlant", (), {"dt": 1e-4, "limits": PlantLimits(),
                                          "reset": lambda self, seed=None: None})())
 
@@ -133,9 +148,43 @@ def test_the_rig_refuses_before_playing():
         rig.run(np.r_[np.full(10, 10.0), np.full(10, 20.0)])
     with pytest.raises(DataError, match="outside the stroke"):
         rig.run(np.full(10, 70.0))
-    with pytest.raises(DataError, match="no extra inputs"):
+    with pytest.raises(DataError, match="takes no inputs beside the reference, got feedforward_V.*accepts_feedforward"):
         rig.run(np.full(10, 30.0), feedforward_V=np.zeros(10))
     assert rig.played == []
+
+
+class FeedforwardRig(MyRig):
+    """A rig whose driver adds a voltage to its controller output."""
+
+    accepts_feedforward = True
+
+    def play(self, reference, feedforward_V=None):
+        self.played.append((reference, feedforward_V))
+        ff = np.zeros_like(reference) if feedforward_V is None else feedforward_V
+        return {"actual": self.gain * reference + 0.01 * ff}
+
+
+def test_the_rig_declares_its_inputs_and_feedback():
+    assert MyRig().inputs == {"reference"} and MyRig().feedback == "pi"
+    rig = FeedforwardRig()
+    assert rig.inputs == {"reference", "feedforward_V"}
+    assert check_plant(rig, n=400).ok
+    run = rig.run(np.full(10, 30.0), feedforward_V=np.full(10, 2.0))
+    np.testing.assert_allclose(run["actual"], 30.02)
+    np.testing.assert_array_equal(run["feedforward"], 2.0)
+    batch = rig.run_batch(np.full((2, 10), 30.0), feedforward_V=np.stack([np.zeros(10), np.ones(10)]))
+    np.testing.assert_allclose([b["actual"][0] for b in batch], [30.0, 30.01])
+    with pytest.raises(DataError, match="feedforward_V must be 10 finite samples"):
+        rig.run(np.full(10, 30.0), feedforward_V=np.full(9, 2.0))
+    assert RigPlant(1e-4, PlantLimits(), feedback="open").feedback == "open"
+
+
+def test_the_twin_declares_its_inputs_and_feedback():
+    twin = TwinPlant()
+    assert twin.feedback == "pi" and {"reference", "feedforward_V"} <= twin.inputs
+    open_loop = twin.with_feedback("open")
+    assert open_loop.feedback == "open" and "reference" not in open_loop.inputs
+    assert check_plant(open_loop, n=300).ok
 
 
 def test_a_wrong_measurement_shape_is_an_error():

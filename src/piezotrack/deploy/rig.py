@@ -14,6 +14,13 @@ batched form come from the base class::
         def play(self, reference):
             return self.daq.play_and_record(reference)   # measured position, µm
 
+A rig declares, as every plant does, the inputs it accepts and the feedback
+law that runs inside it (``inputs``, ``feedback``): by default the reference
+only, under a PI loop (``feedback="pi"``). A rig whose driver can add a
+voltage to its controller's output sets ``accepts_feedforward = True`` and
+takes it in ``play(reference, feedforward_V=...)``; feed-forward methods
+(PI-PISMC, Open-LSTM) then run on it.
+
 The digital twin (:class:`piezotrack.twin.TwinPlant`) is the reference
 implementation of the contract. :func:`check_plant` runs the conformance
 checks (like Gymnasium's ``check_env``) on any plant.
@@ -28,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from piezotrack.errors import DataError, PiezotrackError
-from piezotrack.plant import Plant, PlantLimits, as_reference_array
+from piezotrack.plant import FEEDBACK_LAWS, FEEDFORWARD, REFERENCE, Plant, PlantLimits, as_reference_array
 from piezotrack.trajectory import Trajectory
 
 
@@ -48,6 +55,10 @@ class RigPlant:
         ``limits.velocity_um_s`` are refused before anything is played.
     name : str
         Prefix of the returned trajectories' names.
+    feedback : str
+        The feedback law running in the rig's controller, one of
+        :data:`piezotrack.plant.FEEDBACK_LAWS` (``"other"`` for one
+        piezotrack does not know).
 
     Notes
     -----
@@ -60,10 +71,13 @@ class RigPlant:
     reproducible = False
     #: Refuse references faster than ``limits.velocity_um_s`` (a hardware safety net).
     check_velocity = True
+    #: Whether :meth:`play` takes ``feedforward_V`` (V, added to the controller output); set in a subclass.
+    accepts_feedforward = False
 
-    def __init__(self, dt: float, limits: PlantLimits, *, name: str = "rig") -> None:
+    def __init__(self, dt: float, limits: PlantLimits, *, name: str = "rig", feedback: str = "pi") -> None:
         self._dt = dt
         self._limits = limits
+        self._feedback = feedback
         self.name = name
         self.seed: int | None = None
         self.runs = 0
@@ -76,12 +90,22 @@ class RigPlant:
     def limits(self) -> PlantLimits:
         return self._limits
 
-    def play(self, reference: np.ndarray) -> np.ndarray | Mapping[str, np.ndarray]:
+    @property
+    def inputs(self) -> frozenset[str]:
+        """``{"reference"}``, with ``"feedforward_V"`` where ``accepts_feedforward``."""
+        return frozenset({REFERENCE, FEEDFORWARD} if self.accepts_feedforward else {REFERENCE})
+
+    @property
+    def feedback(self) -> str:
+        return self._feedback
+
+    def play(self, reference: np.ndarray, **inputs: np.ndarray) -> np.ndarray | Mapping[str, np.ndarray]:
         """Play ``reference`` (n,) µm at ``dt`` and return what was measured.
 
         Return the measured position (n,) µm, or a mapping with at least
         ``"actual"`` and optionally ``"voltage"`` (V), ``"true"`` (µm) or other
-        recorded signals, each (n,). Implement this in a subclass.
+        recorded signals, each (n,). Implement this in a subclass. A rig with
+        ``accepts_feedforward = True`` is also given ``feedforward_V`` (n,), V.
         """
         raise NotImplementedError(f"{type(self).__name__} must implement play(reference)")
 
@@ -96,9 +120,21 @@ class RigPlant:
 
     def run(self, reference: np.ndarray | Trajectory, **inputs: np.ndarray) -> Trajectory:
         """Validate and play one reference; returns reference, actual and what ``play`` gave."""
-        if inputs:
-            raise DataError(f"{type(self).__name__} takes no extra inputs, got {sorted(inputs)}")
+        takes = sorted(self.inputs - {REFERENCE})
+        unknown = sorted(set(inputs) - set(takes))
+        if unknown:
+            hint = (" (a subclass whose play() takes feedforward_V sets accepts_feedforward = True)"
+                    if FEEDFORWARD in unknown else "")
+            raise DataError(f"{type(self).__name__} takes {', '.join(takes) or 'no inputs'} beside the "
+                            f"reference, got {', '.join(unknown)}{hint}")
         ref = as_reference_array(reference, self.limits, self.dt)
+        extra = {}
+        for key, value in inputs.items():
+            arr = np.asarray(value, dtype=float)
+            if arr.shape != ref.shape or not np.isfinite(arr).all():
+                raise DataError(f"{key} must be {ref.shape[0]} finite samples, one per reference sample, "
+                                f"got shape {arr.shape}" + ("" if arr.shape != ref.shape else " with NaN or inf"))
+            extra[key] = arr.copy()
         if self.check_velocity and ref.size > 1:
             speed = np.abs(np.diff(ref)) / self.dt
             limit = self.limits.velocity_um_s
@@ -109,7 +145,7 @@ class RigPlant:
                     f"rig's declared {limit:g} um/s; slow the trajectory down or raise "
                     "limits.velocity_um_s if the rig can take it"
                 )
-        measured = self.play(ref.copy())
+        measured = self.play(ref.copy(), **extra)
         signals: dict[str, Any]
         if isinstance(measured, Mapping):
             signals = dict(measured)
@@ -126,6 +162,8 @@ class RigPlant:
                                 "sample")
             signals[key] = arr
         signals["reference"] = ref
+        if FEEDFORWARD in extra:
+            signals.setdefault("feedforward", extra[FEEDFORWARD])
         self.runs += 1
         return Trajectory(self.dt, signals, name=f"{self.name}{self.runs - 1}")
 
@@ -134,7 +172,13 @@ class RigPlant:
         refs = np.asarray(references, dtype=float)
         if refs.ndim != 2:
             raise DataError(f"references must have shape (batch, samples), got {refs.shape}")
-        return [self.run(row, **inputs) for row in refs]
+        rows = {}
+        for key, value in inputs.items():
+            arr = np.asarray(value, dtype=float)
+            if arr.shape != refs.shape:
+                raise DataError(f"{key} must have the shape of the references {refs.shape}, got {arr.shape}")
+            rows[key] = arr
+        return [self.run(row, **{k: v[i] for k, v in rows.items()}) for i, row in enumerate(refs)]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,7 +233,9 @@ def check_plant(plant: Any, *, n: int = 2000, seed: int = 0, reproducible: bool 
     """Check that ``plant`` meets the plant contract of :mod:`piezotrack.plant`.
 
     Checks: the Plant protocol; ``dt`` finite and positive; limits declared
-    and sane; ``run`` returns a Trajectory at ``dt`` with ``reference`` (equal
+    and sane; ``inputs`` a set of names and ``feedback`` a known law, the
+    reference among the inputs of a closed loop; ``feedforward_V`` taken
+    where declared and refused where not; ``run`` returns a Trajectory at ``dt`` with ``reference`` (equal
     to the input) and finite ``actual`` of the input's length and does not
     modify its input; ``reset(seed)`` reproduces runs (where the plant
     claims it); ``run_batch`` equals ``run`` one by one (values where
@@ -244,9 +290,9 @@ def check_plant(plant: Any, *, n: int = 2000, seed: int = 0, reproducible: bool 
                 + "\n".join(f"- {f}" for f in failures))
         return result
 
-    if not check("implements the Plant protocol (dt, limits, reset, run, run_batch)",
+    if not check("implements the Plant protocol (dt, limits, inputs, feedback, reset, run, run_batch)",
                  isinstance(plant, Plant), "missing " + ", ".join(
-                     a for a in ("dt", "limits", "reset", "run", "run_batch")
+                     a for a in ("dt", "limits", "inputs", "feedback", "reset", "run", "run_batch")
                      if not hasattr(plant, a))):
         return report()
     ok, dt = attempt("dt", lambda: plant.dt)
@@ -270,6 +316,18 @@ def check_plant(plant: Any, *, n: int = 2000, seed: int = 0, reproducible: bool 
                   f"got {lim.velocity_um_s}, {lim.acceleration_um_s2}")]
     if not all(sane):
         return report()
+    ok, declared = attempt("inputs and feedback", lambda: (plant.inputs, plant.feedback))
+    if not ok:
+        return report()
+    inputs, feedback = declared
+    if not all([
+        check("inputs is a set of input names", isinstance(inputs, (set, frozenset))
+              and all(isinstance(k, str) for k in inputs), f"got {inputs!r}"),
+        check(f"feedback is one of {', '.join(FEEDBACK_LAWS)}", feedback in FEEDBACK_LAWS, f"got {feedback!r}"),
+    ]):
+        return report()
+    check("a closed-loop plant accepts the reference", REFERENCE in inputs or feedback == "open",
+          f"feedback {feedback!r} but inputs {sorted(inputs)} lack {REFERENCE!r}")
 
     ref = _probe_reference(plant, n)
     ref2 = ref[::-1].copy()
@@ -334,6 +392,25 @@ def check_plant(plant: Any, *, n: int = 2000, seed: int = 0, reproducible: bool 
                 check("run_batch gives the shapes of run one by one",
                       all(b.n == s.n for b, s in zip(batch, single, strict=True)))
 
+    plant.reset(seed)
+    if FEEDFORWARD in inputs:
+        ok, run_ff = attempt("run(reference, feedforward_V=...) (declared in inputs)",
+                             lambda: plant.run(ref, feedforward_V=np.zeros(n)))
+        if ok:
+            check("run with feedforward_V returns a Trajectory of the reference's length",
+                  isinstance(run_ff, Trajectory) and run_ff.n == n, f"got {type(run_ff).__name__}")
+    else:
+        try:
+            plant.run(ref, feedforward_V=np.zeros(n))
+        except ValueError:
+            passed.append("run rejects feedforward_V (not declared in inputs)")
+        except Exception as exc:  # noqa: BLE001
+            failures.append(f"run rejects feedforward_V (not declared in inputs): raised {type(exc).__name__} "
+                            f"({exc}), expected a ValueError")
+        else:
+            failures.append("run rejects feedforward_V (not declared in inputs): it was accepted; declare "
+                            f"{FEEDFORWARD!r} in inputs or refuse it")
+
     middle = np.arange(n) == n // 2
     bad_inputs = {
         "a NaN sample": np.where(middle, np.nan, ref),
@@ -343,6 +420,10 @@ def check_plant(plant: Any, *, n: int = 2000, seed: int = 0, reproducible: bool 
         "an empty array": np.zeros(0),
         "a Trajectory at another rate": Trajectory(2 * dt, {"reference": ref}),
     }
+    if REFERENCE not in inputs:  # an open loop ignores its reference's positions
+        for label in ("a sample above the stroke", "a sample below the stroke"):
+            del bad_inputs[label]
+            skipped.append(f"run rejects {label}: the plant does not take a reference (feedback 'open')")
     for label, bad in bad_inputs.items():
         plant.reset(seed)
         try:

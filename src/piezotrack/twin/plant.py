@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from piezotrack.errors import DataError
-from piezotrack.plant import PlantLimits, as_reference_array
+from piezotrack.plant import FEEDFORWARD, REFERENCE, PlantLimits, as_reference_array
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import loop
 from piezotrack.twin.config import PlantConfig, validate
@@ -171,6 +171,25 @@ class TwinPlant:
             velocity_um_s=lim.velocity_max_um_per_s,
             acceleration_um_s2=lim.acceleration_max_um_per_s2,
         )
+
+    @property
+    def inputs(self) -> frozenset[str]:
+        """The reference (closed loop only), the feed-forward voltage and the two disturbances."""
+        others = {FEEDFORWARD, "disturbance_V", "disturbance_N"}
+        return frozenset(others | {REFERENCE} if self._closed else others)
+
+    @property
+    def feedback(self) -> str:
+        """The controller that runs: ``"pi"``, ``"pismc"`` or ``"open"`` (``config.controller.kind``)."""
+        return self.config.controller.kind
+
+    def with_feedback(self, law: str, **gains: float) -> TwinPlant:
+        """A new twin of this configuration with controller ``law`` and these controller fields.
+
+        >>> TwinPlant().with_feedback("open").feedback
+        'open'
+        """
+        return TwinPlant(self.config.replace(controller={"kind": law, **gains}))
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new, reproducible sequence of runs."""
