@@ -8,7 +8,7 @@ import pytest
 
 from piezotrack.baselines import METHODS, NotFittedError, TrackingMethod
 from piezotrack.errors import PiezotrackError
-from piezotrack.methods import register
+from piezotrack.methods import Trials, register
 
 BASELINES = ["ilc", "pi_pismc", "rbf_ilc"]
 
@@ -52,7 +52,7 @@ def test_fit_returns_the_method_with_learned_attributes(name, twin, short_desire
         fitted = method.fit(twin)
     else:
         method = cls(trials=2)
-        fitted = method.fit(twin, short_desired)
+        fitted = method.fit(Trials(twin, short_desired))
     assert fitted is method
     assert [k for k in vars(method) if k.endswith("_")]
     run = method.track(twin, short_desired)

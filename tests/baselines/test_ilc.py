@@ -7,10 +7,11 @@ import pytest
 
 from piezotrack.baselines import ILC, RBFILC
 from piezotrack.errors import DataError
+from piezotrack.methods import Trials
 
 
 def test_ilc_converges_to_the_noise_level(twin, short_desired):
-    ilc = ILC(trials=4).fit(twin, short_desired)
+    ilc = ILC(trials=4).fit(Trials(twin, short_desired))
     h = ilc.history_
     assert h.shape == (4,)
     assert h[0] > 0.2  # plain PI on this trajectory
@@ -19,13 +20,13 @@ def test_ilc_converges_to_the_noise_level(twin, short_desired):
 
 
 def test_ilc_lead_matters(twin, short_desired):
-    with_lead = ILC(trials=2).fit(twin, short_desired).history_[-1]
-    without = ILC(trials=2, lead_samples=0).fit(twin, short_desired).history_[-1]
+    with_lead = ILC(trials=2).fit(Trials(twin, short_desired)).history_[-1]
+    without = ILC(trials=2, lead_samples=0).fit(Trials(twin, short_desired)).history_[-1]
     assert with_lead < 0.7 * without
 
 
 def test_rbf_ilc_error_decreases_over_trials(twin, short_desired):
-    rbf = RBFILC(trials=4).fit(twin, short_desired)
+    rbf = RBFILC(trials=4).fit(Trials(twin, short_desired))
     assert (np.diff(rbf.history_) < 0).all()
     assert rbf.history_[-1] < 0.8 * rbf.history_[0]
     assert 0 < rbf.stability_ < 2
@@ -34,12 +35,12 @@ def test_rbf_ilc_error_decreases_over_trials(twin, short_desired):
 
 def test_rbf_ilc_refuses_a_diverging_learning_rate(twin, short_desired):
     with pytest.raises(DataError, match="diverge"):
-        RBFILC(learning_rate=1e-2).fit(twin, short_desired)
+        RBFILC(learning_rate=1e-2).fit(Trials(twin, short_desired))
 
 
 @pytest.mark.parametrize("method", [ILC(trials=2), RBFILC(trials=2)], ids=["ilc", "rbf_ilc"])
 def test_track_replays_only_the_fitted_trajectory(method, twin, short_desired, other_desired):
-    method.fit(twin, short_desired)
+    method.fit(Trials(twin, short_desired))
     run = method.track(twin, short_desired)
     np.testing.assert_array_equal(run["reference"], method.reference_)
     np.testing.assert_array_equal(run["desired"], short_desired["desired"])
@@ -51,8 +52,8 @@ def test_track_replays_only_the_fitted_trajectory(method, twin, short_desired, o
 
 def test_bad_hyper_parameters_fail_at_fit(twin, short_desired):
     with pytest.raises(DataError, match="trials"):
-        ILC(trials=0).fit(twin, short_desired)
+        ILC(trials=0).fit(Trials(twin, short_desired))
     with pytest.raises(DataError, match="lead_samples"):
-        ILC(lead_samples=-1).fit(twin, short_desired)
+        ILC(lead_samples=-1).fit(Trials(twin, short_desired))
     with pytest.raises(DataError, match="q_cutoff_hz"):
-        ILC(q_cutoff_hz=9000.0).fit(twin, short_desired)
+        ILC(q_cutoff_hz=9000.0).fit(Trials(twin, short_desired))

@@ -17,7 +17,7 @@ given, trial after trial, on one desired trajectory ``yd``:
   basis values, i.e. the sample-by-sample update
   ``W <- W - alpha eps(k) S(Z(k))`` summed over the trial.
 
-``fit(plant, desired)`` runs the trials; ``track(plant, desired)`` replays the
+``fit(Trials(plant, desired))`` runs the trials; ``track(plant, desired)`` replays the
 learned reference and refuses any other desired trajectory: what an ILC
 learns belongs to one trajectory, and a new one needs new trials.
 """
@@ -31,9 +31,10 @@ import numpy as np
 from scipy.signal import butter, filtfilt
 
 from piezotrack.errors import DataError
-from piezotrack.methods import check_fitted, desired_signal, register
+from piezotrack.estimator import Estimator
+from piezotrack.methods import Trials, UnsupportedPlantError, check_fitted, check_supports, desired_signal, register
 from piezotrack.metrics import tracking_errors
-from piezotrack.plant import Plant
+from piezotrack.plant import REFERENCE, Plant
 from piezotrack.trajectory import Trajectory
 
 __all__ = ["ILC", "RBFILC"]
@@ -52,9 +53,11 @@ def _advance(x: np.ndarray, samples: int) -> np.ndarray:
     return out
 
 
-class _TrialLearner:
+class _TrialLearner(Estimator):
     """Shared fit/track bookkeeping of the ILCs (subclasses define ``_learn``)."""
 
+    commands = REFERENCE
+    needs_feedback = None
     trials: int
     lead_samples: int
 
@@ -71,13 +74,20 @@ class _TrialLearner:
         lo, hi = plant.limits.stroke_um
         return plant.run(np.clip(reference, lo, hi))
 
-    def fit(self: _L, plant: Plant, desired: Trajectory) -> _L:
-        """Run the learning trials of ``desired`` on ``plant``; returns ``self``.
+    def fit(self: _L, source: Trials) -> _L:
+        """Run the learning trials of ``source.desired`` on ``source.plant``; returns ``self``.
 
         Sets ``reference_`` (the reference of the last trial, µm),
         ``history_`` (erms of the measured position per trial, µm, shape
         (trials,)) and ``desired_``.
         """
+        if not isinstance(source, Trials):
+            raise UnsupportedPlantError(
+                f"{type(self).__name__}.fit takes Trials(plant, desired) (the plant it repeats the desired "
+                f"trajectory on), got {type(source).__name__}"
+            )
+        plant, desired = source.plant, source.desired
+        check_supports(self, plant)
         yd = desired_signal(desired, plant)
         self._check_common(yd.size)
         reference, history = self._learn(plant, yd)
@@ -94,6 +104,7 @@ class _TrialLearner:
     def track(self, plant: Plant, desired: Trajectory) -> Trajectory:
         """Replay the learned reference; ``desired`` must be the trajectory fitted on."""
         check_fitted(self, "reference_")
+        check_supports(self, plant)
         yd = desired_signal(desired, plant)
         same = (
             yd.shape == self.desired_.shape
@@ -104,7 +115,7 @@ class _TrialLearner:
             raise DataError(
                 f"{type(self).__name__} learned its reference for one desired trajectory "
                 f"({self.desired_.size} samples) and cannot track another: iterative learning "
-                "must be re-run (fit(plant, desired)) for each new trajectory"
+                "must be re-run (fit(Trials(plant, desired))) for each new trajectory"
             )
         return plant.run(self.reference_).with_signals(desired=yd)
 
@@ -143,7 +154,7 @@ class ILC(_TrialLearner):
     >>> plant.reset(seed=0)
     >>> t = np.arange(4000) * plant.dt
     >>> desired = Trajectory(plant.dt, {"desired": 30 + 10 * np.sin(30 * t)})
-    >>> ilc = ILC(trials=3).fit(plant, desired)
+    >>> ilc = ILC(trials=3).fit(Trials(plant, desired))
     >>> bool(ilc.history_[-1] < 0.2 * ilc.history_[0])
     True
     """

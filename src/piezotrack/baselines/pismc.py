@@ -26,15 +26,17 @@ import numpy as np
 
 from piezotrack.baselines.prandtl_ishlinskii import DEFAULT_THRESHOLDS_V, PrandtlIshlinskii
 from piezotrack.errors import DataError
+from piezotrack.estimator import Estimator
 from piezotrack.methods import (
     UnsupportedPlantError,
     check_fitted,
+    check_supports,
     desired_signal,
     register,
 )
-from piezotrack.plant import Plant
+from piezotrack.plant import FEEDFORWARD, Plant, ReconfigurablePlant, describe_plant
 from piezotrack.trajectory import Trajectory
-from piezotrack.twin import PlantConfig, TwinPlant
+from piezotrack.twin import PlantConfig
 
 __all__ = ["PIPISMC", "identification_voltage", "pismc_config"]
 
@@ -88,7 +90,7 @@ def pismc_config(
 
 
 @register("pi_pismc")
-class PIPISMC:
+class PIPISMC(Estimator):
     """Inverse-PI feed-forward plus PI sliding-mode feedback.
 
     Parameters
@@ -124,18 +126,22 @@ class PIPISMC:
 
     Notes
     -----
-    ``fit`` takes either a :class:`~piezotrack.twin.TwinPlant`, on whose
-    open-loop twin it plays the identification drive, or an open-loop
-    recording (a Trajectory with ``voltage`` and ``actual``) from any plant.
+    ``fit`` takes a plant that can be run in open loop (one declaring
+    ``feedback == "open"`` and a ``feedforward_V`` input, or a
+    :class:`~piezotrack.plant.ReconfigurablePlant` such as the twin, rebuilt
+    in open loop here), on which it plays the identification drive, or an
+    open-loop recording (a Trajectory with ``voltage`` and ``actual``) from
+    any plant.
 
-    ``track`` needs the PI sliding-mode feedback inside the plant. A
-    TwinPlant running another controller is rebuilt with
-    :meth:`closed_loop` (seeded with ``seed``); a TwinPlant whose controller
-    is already ``"pismc"`` is used as given (its own gains and seed). Any
-    other plant must declare ``controller_kind == "pismc"``.
+    ``track`` needs the PI sliding-mode feedback inside the plant and a
+    feed-forward input. A reconfigurable plant running another controller is
+    rebuilt with :meth:`closed_loop` (seeded with ``seed``); a plant that
+    declares ``feedback == "pismc"`` is used as given (its own gains and
+    seed); any other is refused before it runs.
 
     Examples
     --------
+    >>> from piezotrack.twin import TwinPlant
     >>> method = PIPISMC(identification_cycles=3, seed=0).fit(TwinPlant())
     >>> t = np.arange(3000) * 1e-4
     >>> desired = Trajectory(1e-4, {"desired": 30 + 10 * np.sin(20 * t)})
@@ -145,6 +151,8 @@ class PIPISMC:
     """
 
     name = "pi_pismc"
+    commands = FEEDFORWARD
+    needs_feedback = ("pismc",)
 
     def __init__(
         self,
@@ -171,26 +179,32 @@ class PIPISMC:
         self.skip_s = skip_s
         self.seed = seed
 
-    def _twin(self, config: PlantConfig) -> TwinPlant:
-        twin = TwinPlant(config)
+    def _seeded(self, plant: Plant) -> Plant:
         if self.seed is not None:
-            twin.reset(seed=self.seed)
-        return twin
+            plant.reset(seed=self.seed)
+        return plant
 
-    def fit(self, source: TwinPlant | Trajectory) -> PIPISMC:
-        """Identify the PI model on a twin in open loop, or on an open-loop recording."""
-        if isinstance(source, TwinPlant):
-            twin = self._twin(source.config.replace(controller={"kind": "open"}))
-            drive = identification_voltage(
-                twin.dt, frequency_hz=self.identification_hz, cycles=self.identification_cycles
-            )
-            record = twin.run(np.zeros_like(drive), feedforward_V=drive)
-        elif isinstance(source, Trajectory):
+    def fit(self, source: Plant | Trajectory) -> PIPISMC:
+        """Identify the PI model on a plant in open loop, or on an open-loop recording."""
+        if isinstance(source, Trajectory):
             record = source
+        elif isinstance(source, Plant) and (source.feedback == "open" or isinstance(source, ReconfigurablePlant)):
+            plant = source if source.feedback == "open" else source.with_feedback("open")
+            if FEEDFORWARD not in plant.inputs:
+                raise UnsupportedPlantError(
+                    f"PIPISMC identifies its model with a voltage drive ({FEEDFORWARD!r}) in open loop; "
+                    f"{describe_plant(plant)}"
+                )
+            plant = self._seeded(plant)
+            drive = identification_voltage(
+                plant.dt, frequency_hz=self.identification_hz, cycles=self.identification_cycles
+            )
+            record = plant.run(np.zeros_like(drive), feedforward_V=drive)
         else:
             raise UnsupportedPlantError(
-                "PIPISMC.fit takes a TwinPlant (identified in open loop here) or an open-loop "
-                f"recording (a Trajectory with 'voltage' and 'actual'), got {type(source).__name__}"
+                "PIPISMC.fit takes a plant it can run in open loop (feedback 'open', or one that can "
+                "switch its feedback, as the twin) or an open-loop recording (a Trajectory with 'voltage' "
+                f"and 'actual'), got {describe_plant(source) if isinstance(source, Plant) else type(source).__name__}"
             )
         skip = int(round(self.skip_s / record.dt))
         if skip >= record.n:
@@ -208,18 +222,19 @@ class PIPISMC:
         )
         return self
 
-    def closed_loop(self, plant: TwinPlant) -> TwinPlant:
-        """The twin ``plant`` with this method's PI sliding-mode feedback (seeded with ``seed``)."""
-        return self._twin(
-            pismc_config(
-                plant.config,
-                smc_lambda_per_s=self.smc_lambda_per_s,
-                smc_gain_V=self.smc_gain_V,
-                smc_boundary_um=self.smc_boundary_um,
-                kp_V_per_um=self.kp_V_per_um,
-                ti_s=self.ti_s,
-            )
-        )
+    def closed_loop(self, plant: ReconfigurablePlant) -> Plant:
+        """``plant`` rebuilt with this method's PI sliding-mode feedback (seeded with ``seed``)."""
+        gains = {
+            "smc_lambda_per_s": self.smc_lambda_per_s,
+            "smc_gain_V": self.smc_gain_V,
+            "smc_boundary_um": self.smc_boundary_um,
+            "kp_V_per_um": self.kp_V_per_um,
+            "ti_s": self.ti_s,
+        }
+        plant = plant.with_feedback("pismc", **{k: v for k, v in gains.items() if v is not None})
+        if self.seed is not None:
+            plant.reset(seed=self.seed)
+        return plant
 
     def feedforward(self, desired_um: np.ndarray) -> np.ndarray:
         """Feed-forward voltage (V, shape (n,)) for a desired position (µm, shape (n,)).
@@ -234,15 +249,9 @@ class PIPISMC:
     def track(self, plant: Plant, desired: Trajectory) -> Trajectory:
         """Play ``desired`` with the feed-forward on the plant's PISMC loop."""
         check_fitted(self, "model_")
+        if getattr(plant, "feedback", None) != "pismc" and isinstance(plant, ReconfigurablePlant):
+            plant = self.closed_loop(plant)
+        check_supports(self, plant)
         yd = desired_signal(desired, plant)
-        if isinstance(plant, TwinPlant):
-            if plant.config.controller.kind != "pismc":
-                plant = self.closed_loop(plant)
-        elif getattr(plant, "controller_kind", None) != "pismc":
-            raise UnsupportedPlantError(
-                f"PI-PISMC needs the PI sliding-mode feedback inside the plant; "
-                f"{type(plant).__name__} does not declare controller_kind = 'pismc'. Pass a "
-                "TwinPlant (its feedback is switched here) or a plant running that controller."
-            )
         run = plant.run(yd, feedforward_V=self.feedforward(yd))
         return run.with_signals(desired=yd)

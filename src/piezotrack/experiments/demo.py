@@ -20,6 +20,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from piezotrack import __version__
+from piezotrack.baselines.pid import PID
 from piezotrack.deploy.bench import machine_info
 from piezotrack.excitation import excitation_references, record
 from piezotrack.experiments.figures import label, new_figure, save_figure
@@ -125,7 +126,7 @@ def compare(
 ) -> Comparison:
     """Run a desired trajectory with plain PID and with Closed-LSTM on the same plant."""
     yd = desired["desired"]
-    pid = plant.run(yd).with_signals(desired=yd)
+    pid = PID().fit(plant).track(plant, desired)
     lstm = estimator.track(plant, desired, allow_extrapolation=allow_extrapolation)
 
     end = yd.shape[0] - int(round(TAIL_S / desired.dt))

@@ -54,9 +54,11 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
+from piezotrack.baselines.pid import PID
 from piezotrack.errors import ConfigError, DataError
 from piezotrack.metrics import Repeatability, TrackingErrors, repeatability, tracking_errors
 from piezotrack.trajectories import NurbsSpec, TrajectoryLimits, random_nurbs
+from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant
 
 __all__ = [
@@ -443,7 +445,7 @@ def closed_loop_hysteresis(config: PlantConfig, *, seed: int = 0,
         period = int(round(2 * math.pi / w / plant.dt))
         t = np.arange((periods + 1) * period) * plant.dt
         yd = 30.0 + 30.0 * np.sin(w * t)
-        run = plant.run(yd)
+        run = PID().fit(plant).track(plant, Trajectory(plant.dt, {"desired": yd}))
         sl = slice(period, None)
         errors = tracking_errors(yd[sl], run["actual"][sl])
         arrays = (t[sl].copy(), yd[sl].copy(), run["actual"][sl].copy())

@@ -50,6 +50,7 @@ from tqdm.auto import tqdm
 from piezotrack.baselines.ilc import ILC, RBFILC
 from piezotrack.baselines.open_lstm import OpenLSTM
 from piezotrack.baselines.pismc import PIPISMC
+from piezotrack.baselines.pid import PID
 from piezotrack.errors import ConfigError, DataError, EnvelopeError
 from piezotrack.excitation import excitation_references, record
 from piezotrack.experiments import feasibility
@@ -78,6 +79,7 @@ from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.features import FEATURE_SETS
 from piezotrack.learn.training import TrainConfig
 from piezotrack.metrics import TrackingErrors, tracking_errors
+from piezotrack.methods import Trials
 from piezotrack.trajectories import NurbsSpec, TrajectoryLimits, random_nurbs
 from piezotrack.trajectories.speed import spec_for_velocity
 from piezotrack.trajectory import Trajectory
@@ -191,7 +193,7 @@ def _sine_tests(
     for w in OMEGAS:
         desired = sine_desired(w, rate, s.periods)
         yd = desired["desired"]
-        runs = {"PID": plant.run(yd).with_signals(desired=yd)}
+        runs = {"PID": PID().fit(plant).track(plant, desired)}
         for name, method in methods.items():
             runs[name] = _track(method, plant, desired, notes, f"{name} at {w:g} rad/s")
         end = yd.size - int(round(TAIL_S / plant.dt))
@@ -231,13 +233,13 @@ def _ilc_test(config: PlantConfig, s: ReproduceSettings, closed: ClosedLSTM, not
     def err(run: Trajectory, target: np.ndarray) -> TrackingErrors:
         return tracking_errors(target[:end], run["actual"][:end], dt=plant.dt, skip_s=skip_s)
 
-    rbf = RBFILC(trials=s.rbf_trials).fit(plant, desired)
-    ilc = ILC(trials=s.ilc_trials).fit(plant, desired)
+    rbf = RBFILC(trials=s.rbf_trials).fit(Trials(plant, desired))
+    ilc = ILC(trials=s.ilc_trials).fit(Trials(plant, desired))
     runs = {
         f"RBF-ILC ({s.rbf_trials} trials)": rbf.track(plant, desired),
         f"ILC ({s.ilc_trials} trials)": ilc.track(plant, desired),
         "Closed-LSTM": _track(closed, plant, desired, notes, "Closed-LSTM on NURBS 1"),
-        "PID": plant.run(yd).with_signals(desired=yd),
+        "PID": PID().fit(plant).track(plant, desired),
     }
     trials = {
         f"RBF-ILC ({s.rbf_trials} trials)": s.rbf_trials,
@@ -254,7 +256,7 @@ def _ilc_test(config: PlantConfig, s: ReproduceSettings, closed: ClosedLSTM, not
     end2 = yd2.size - int(round(TAIL_S / plant.dt))
     second_runs = {
         "Closed-LSTM": _track(closed, plant, second, notes, "Closed-LSTM on NURBS 2"),
-        "PID": plant.run(yd2).with_signals(desired=yd2),
+        "PID": PID().fit(plant).track(plant, second),
     }
     second_errors = {
         m: tracking_errors(yd2[:end2], r["actual"][:end2], dt=plant.dt, skip_s=skip_s) for m, r in second_runs.items()
