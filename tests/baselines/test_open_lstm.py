@@ -66,7 +66,7 @@ def test_track_before_fit_is_refused(twin, short_desired):
 
 
 def test_fit_refuses_a_wrong_source():
-    with pytest.raises(UnsupportedPlantError, match="TwinPlant"):
+    with pytest.raises(UnsupportedPlantError, match="switch to open loop.*got ndarray"):
         _tiny().fit(np.zeros(10))
 
 

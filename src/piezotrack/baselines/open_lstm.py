@@ -43,23 +43,16 @@ import logging
 from collections.abc import Sequence
 
 import numpy as np
-import torch
 
 from piezotrack.errors import ConfigError, DataError
 from piezotrack.excitation import excitation_references
-from piezotrack.learn.features import (
-    FeatureSpec,
-    correction_to_loop_rate,
-    decimate,
-    window_features,
-)
-from piezotrack.learn.model import Envelope, InverseModel, single_thread
-from piezotrack.learn.networks import build_network, network_hyper
-from piezotrack.learn.training import TrainConfig, low_pass, model_rate_input, train_network, training_meta
-from piezotrack.methods import UnsupportedPlantError, check_fitted, desired_signal, register
-from piezotrack.plant import Plant
+from piezotrack.learn.features import FeatureSpec, correction_to_loop_rate
+from piezotrack.learn.model import Envelope, InverseModel
+from piezotrack.learn.network_method import NetworkMethod, network_shape
+from piezotrack.learn.training import TrainConfig, low_pass, training_meta, training_pairs
+from piezotrack.methods import UnsupportedPlantError, check_fitted, check_supports, desired_signal, register
+from piezotrack.plant import FEEDFORWARD, Plant, ReconfigurablePlant, describe_plant
 from piezotrack.trajectory import Trajectory
-from piezotrack.twin import TwinPlant
 
 __all__ = ["OpenLSTM", "open_loop_pairs"]
 
@@ -74,44 +67,15 @@ DEFAULT_EXCITATION_V = (-20.0, 150.0)
 def open_loop_pairs(
     recordings: Sequence[Trajectory], spec: FeatureSpec, filter_hz: float | None
 ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Feature sequences (positions in) and voltage targets, one pair per recording.
+    """Feature sequences (positions in) and voltage targets, one pair per open-loop recording.
 
-    Parameters
-    ----------
-    recordings : sequence of Trajectory
-        Open-loop recordings with ``voltage`` (V) and measured ``actual`` (µm).
-    spec : FeatureSpec
-    filter_hz : float or None
-        Zero-phase low-pass on the measured positions before decimation.
-
-    Returns
-    -------
-    list of (ndarray (T, spec.n_inputs), ndarray (T,) in V)
+    :func:`~piezotrack.learn.training.training_pairs` with the ``voltage`` (V) as the target.
     """
-    if not recordings:
-        raise DataError("no open-loop recordings to train on")
-    dt = recordings[0].dt
-    min_len = (spec.past + spec.future + 4) * spec.decimation
-    pairs = []
-    for rec in recordings:
-        if not np.isclose(rec.dt, dt, rtol=1e-6):
-            raise DataError(
-                f"recording {rec.name} is sampled at {rec.rate_hz:g} Hz, the first at "
-                f"{1 / dt:g} Hz; all recordings must share one rate"
-            )
-        for name in ("voltage", "actual"):
-            if not np.isfinite(rec[name]).all():
-                raise DataError(f"recording {rec.name}: {name} contains NaN or inf")
-        if rec.n < min_len:
-            raise DataError(f"recording {rec.name} has {rec.n} samples; at least {min_len} are needed")
-        y_m = model_rate_input(rec["actual"], dt, spec, filter_hz)
-        x = window_features(y_m, spec, dt * spec.decimation)
-        pairs.append((x.astype(np.float32), decimate(rec["voltage"], spec.decimation).astype(np.float32)))
-    return pairs
+    return training_pairs(recordings, spec, filter_hz, target_signal="voltage")
 
 
 @register("open_lstm")
-class OpenLSTM:
+class OpenLSTM(NetworkMethod):
     """LSTM inverse of the open-loop plant, used as feed-forward beside the PI loop.
 
     Parameters
@@ -157,6 +121,7 @@ class OpenLSTM:
     --------
     >>> method = OpenLSTM(hidden=8, count=4, duration_s=0.6, features=FeatureSpec("pos+vel", 2, 2, 10),
     ...                   train=TrainConfig(epochs=1, seq_len=40, burn_in=5, threads=1))
+    >>> from piezotrack.twin import TwinPlant
     >>> method = method.fit(TwinPlant(), progress=False)
     >>> t = np.arange(3000) * 1e-4
     >>> desired = Trajectory(1e-4, {"desired": 30 + 10 * np.sin(5 * t)})
@@ -165,6 +130,8 @@ class OpenLSTM:
     """
 
     name = "open_lstm"
+    commands = FEEDFORWARD
+    needs_feedback = None
 
     def __init__(
         self,
@@ -198,10 +165,6 @@ class OpenLSTM:
         self.levels = levels
         self.seed = seed
 
-    def network_hyper(self) -> dict:
-        return network_hyper(self.network, hidden=self.hidden, layers=self.layers, dropout=self.dropout,
-                             skip=self.skip)
-
     def _spec(self) -> FeatureSpec:
         return dataclasses.replace(self.features or FeatureSpec(), target="reference").validate()
 
@@ -213,20 +176,21 @@ class OpenLSTM:
             raise ConfigError(f"voltage_V must be (low, high) with high > low, got {self.voltage_V!r}")
         return lo, hi
 
-    def excitation(self, plant: TwinPlant) -> list[Trajectory]:
-        """Open-loop recordings (``voltage``, ``actual``) of random NURBS voltages on ``plant``'s twin.
+    def excitation(self, plant: ReconfigurablePlant) -> list[Trajectory]:
+        """Open-loop recordings (``voltage``, ``actual``) of random NURBS voltages on ``plant`` in open loop.
 
-        The twin is ``plant``'s configuration with the controller off,
+        The plant rebuilt with its feedback off (``plant.with_feedback("open")``),
         seeded with ``seed``; the voltages come from
-        :func:`~piezotrack.excitation.excitation_references` in V.
+        :func:`~piezotrack.excitation.excitation_references` in V, within the
+        plant's declared ``limits.voltage_V``.
         """
         if int(self.count) != self.count or self.count < 1:
             raise ConfigError(f"count must be a whole number >= 1, got {self.count!r}")
         lo, hi = self._voltage_range()
-        twin = TwinPlant(plant.config.replace(controller={"kind": "open"}))
+        twin = plant.with_feedback("open")
         twin.reset(seed=self.seed)
-        amp = twin.config.amplifier
-        lo, hi = max(lo, amp.v_min), min(hi, amp.v_max)
+        amp_lo, amp_hi = twin.limits.voltage_V
+        lo, hi = max(lo, amp_lo), min(hi, amp_hi)
         drives = excitation_references(
             int(self.count),
             self.duration_s,
@@ -243,32 +207,35 @@ class OpenLSTM:
             recordings += [dataclasses.replace(r, name=f"open{start + i}") for i, r in enumerate(runs)]
         return recordings
 
-    def fit(self, source: TwinPlant | Sequence[Trajectory], *, progress: bool = True) -> OpenLSTM:
+    def fit(self, source: ReconfigurablePlant | Sequence[Trajectory], *, progress: bool = True) -> OpenLSTM:
         """Learn the open-loop inverse.
 
         Parameters
         ----------
-        source : TwinPlant or sequence of Trajectory
-            A twin (its open-loop excitation is recorded here, see
-            :meth:`excitation`) or open-loop recordings with ``voltage`` and
-            ``actual`` from any plant.
+        source : ReconfigurablePlant or sequence of Trajectory
+            A plant that can be switched to open loop, such as the twin (its
+            open-loop excitation is recorded here, see :meth:`excitation`), or
+            open-loop recordings with ``voltage`` and ``actual`` from any plant.
         progress : bool
             Show the training progress bar.
         """
         spec = self._spec()
         train = self.train or TrainConfig()
-        if isinstance(source, TwinPlant):
+        from_plant = isinstance(source, ReconfigurablePlant)
+        if from_plant:
             recordings = self.excitation(source)
         elif isinstance(source, (list, tuple)) and all(isinstance(r, Trajectory) for r in source):
             recordings = list(source)
         else:
+            got = describe_plant(source) if isinstance(source, Plant) else type(source).__name__
             raise UnsupportedPlantError(
-                "OpenLSTM.fit takes a TwinPlant (excited in open loop here) or a list of open-loop "
-                f"recordings (Trajectories with 'voltage' and 'actual'), got {type(source).__name__}"
+                "OpenLSTM.fit takes a plant it can switch to open loop (as the twin; excited here) or a list of "
+                f"open-loop recordings (Trajectories with 'voltage' and 'actual'), got {got}"
             )
-        pairs = open_loop_pairs(recordings, spec, self.input_filter_hz)
-        net = build_network(self.network, spec.n_inputs, seed=train.seed, **self.network_hyper())
-        history = train_network(net, pairs, train, progress=progress)
+        if not recordings:
+            raise DataError("no open-loop recordings to train on")
+        net, history = self._train(recordings, spec, self.input_filter_hz, train, target_signal="voltage",
+                                   progress=progress)
         loop_dt = recordings[0].dt
         # the envelope of the measured positions, low-passed like the network's input, at the loop rate
         positions = [low_pass(r["actual"], loop_dt, self.input_filter_hz) for r in recordings]
@@ -278,13 +245,13 @@ class OpenLSTM:
         if not trained[1] > trained[0]:
             raise DataError(f"the training voltages are all {trained[0]:g} V; an open-loop inverse needs them to vary")
         # Recordings: the clamp is the range of their voltages unless voltage_V was given;
-        # the twin: the excitation's designed range (voltage_V or -20..150 V) within the amplifier's.
-        clamp = trained if self.voltage_V is None and not isinstance(source, TwinPlant) else self._voltage_range()
-        if isinstance(source, TwinPlant):
-            amp = source.config.amplifier
-            clamp = (max(clamp[0], amp.v_min), min(clamp[1], amp.v_max))
-        self.model_ = InverseModel(
-            network=net.cpu().eval(),
+        # a plant: the excitation's designed range (voltage_V or -20..150 V) within the amplifier's.
+        clamp = trained if self.voltage_V is None and not from_plant else self._voltage_range()
+        if from_plant:
+            amp_lo, amp_hi = source.limits.voltage_V
+            clamp = (max(clamp[0], amp_lo), min(clamp[1], amp_hi))
+        self._adopt(InverseModel(
+            network=net,
             spec=spec,
             loop_dt=loop_dt,
             stroke_um=envelope.position_um,
@@ -296,8 +263,7 @@ class OpenLSTM:
                 voltage_V=[float(clamp[0]), float(clamp[1])],
                 trained_voltage_V=[trained[0], trained[1]],
             ),
-        )
-        self.history_ = history
+        ))
         return self
 
     @classmethod
@@ -315,11 +281,9 @@ class OpenLSTM:
             features=model.spec,
             input_filter_hz=model.meta.get("input_filter_hz"),
             voltage_V=(float(lo), float(hi)),
+            **network_shape(net),
         )
-        if net.kind != "narx":
-            method.hidden, method.layers, method.skip = net.hidden, net.layers, net.skip is not None
-        method.model_ = model
-        method.history_ = model.meta.get("history", {})
+        method._adopt(model)
         return method
 
     def feedforward(self, desired_um: np.ndarray, *, allow_extrapolation: bool = False) -> np.ndarray:
@@ -333,14 +297,10 @@ class OpenLSTM:
         check_fitted(self, "model_")
         model = self.model_
         yd = model.check_desired(desired_um, allow_extrapolation=allow_extrapolation)
-        d = model.spec.decimation
-        # Pad with the last sample to whole model steps, as InverseModel.predict_correction does.
-        y_m = decimate(np.pad(yd, (0, (-(yd.size - 1)) % d), mode="edge"), d)
-        x = torch.as_tensor(window_features(y_m, model.spec, model.model_dt), dtype=torch.float32)
-        model.network.eval()
-        with torch.no_grad(), single_thread():
-            out, _ = model.network(x.unsqueeze(0))
-        v = correction_to_loop_rate(out[0].double().numpy(), yd.size, d)
+        # The same prediction as Closed-LSTM's (InverseModel.predict_output), without the warm-up at rest
+        # that Closed-LSTM uses, as Open-LSTM's published figures were measured.
+        out = model.predict_output(yd, warmup_steps=0)
+        v = correction_to_loop_rate(out, yd.size, model.spec.decimation)
         lo, hi = model.meta["voltage_V"]
         return np.clip(v, lo, hi)
 
@@ -352,9 +312,9 @@ class OpenLSTM:
         Returns the recording with ``desired`` and ``feedforward`` added.
         """
         check_fitted(self, "model_")
+        check_supports(self, plant)
         yd = desired_signal(desired, plant)
         voltage = self.feedforward(yd, allow_extrapolation=allow_extrapolation)
-        open_loop = isinstance(plant, TwinPlant) and plant.config.controller.kind == "open"
-        ff = voltage if open_loop else voltage - voltage[0]
+        ff = voltage if plant.feedback == "open" else voltage - voltage[0]
         run = plant.run(yd, feedforward_V=ff)
         return run.with_signals(desired=yd)

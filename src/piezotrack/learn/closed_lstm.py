@@ -16,9 +16,10 @@ import numpy as np
 from piezotrack.errors import ConfigError, DataError, NotFittedError
 from piezotrack.learn.features import FeatureSpec, Timing, check_filter
 from piezotrack.learn.model import Envelope, InverseModel
-from piezotrack.learn.networks import build_network, network_hyper
-from piezotrack.learn.training import TrainConfig, train_network, training_meta, training_pairs
-from piezotrack.methods import register
+from piezotrack.learn.network_method import NetworkMethod, network_shape
+from piezotrack.learn.training import TrainConfig, training_meta
+from piezotrack.methods import UnsupportedPlantError, check_supports, register
+from piezotrack.plant import REFERENCE, Plant
 from piezotrack.trajectory import Trajectory
 
 
@@ -42,7 +43,7 @@ def check_stroke(stroke: object, name: str) -> tuple[float, float]:
 
 
 @register("closed_lstm")
-class ClosedLSTM:
+class ClosedLSTM(NetworkMethod):
     """The Closed-LSTM compensator (any of the registered networks inside).
 
     Parameters
@@ -79,6 +80,9 @@ class ClosedLSTM:
     history_ : dict
         The training history.
     """
+
+    commands = REFERENCE
+    needs_feedback = None
 
     def __init__(
         self,
@@ -118,10 +122,6 @@ class ClosedLSTM:
         check_filter(filter_hz, spec, loop_rate_hz)
         return spec, filter_hz
 
-    def network_hyper(self) -> dict:
-        return network_hyper(self.network, hidden=self.hidden, layers=self.layers, dropout=self.dropout,
-                             skip=self.skip)
-
     def _check_settings(self) -> None:
         """Refuse unusable settings (called by :meth:`fit`, sklearn manners)."""
         if self.stroke_um is not None:
@@ -135,13 +135,16 @@ class ClosedLSTM:
         """Learn the inverse from closed-loop recordings with ``reference`` and ``actual``."""
         self._check_settings()
         train = (self.train or TrainConfig()).validate()
+        if isinstance(recordings, Trajectory) or not all(isinstance(r, Trajectory) for r in recordings):
+            raise UnsupportedPlantError(
+                "ClosedLSTM.fit takes a list of closed-loop recordings (Trajectories with 'reference' and "
+                f"'actual', e.g. from piezotrack.excitation.record), got {type(recordings).__name__}"
+            )
         recordings = list(recordings)
         if not recordings:
             raise DataError("no recordings to train on")
         spec, filter_hz = self.resolve_features(recordings[0].rate_hz)
-        pairs = training_pairs(recordings, spec, filter_hz)
-        net = build_network(self.network, spec.n_inputs, seed=train.seed, **self.network_hyper())
-        history = train_network(net, pairs, train, progress=progress)
+        net, history = self._train(recordings, spec, filter_hz, train, target_signal="reference", progress=progress)
         loop_dt = recordings[0].dt
         envelope = Envelope.covering([r["reference"] for r in recordings], loop_dt)
         stroke = self.stroke_um or (
@@ -154,29 +157,26 @@ class ClosedLSTM:
                 "to learn; record references that sweep the range, or give stroke_um"
             )
         fastest = max(float(np.max(np.abs(np.diff(r["reference"])))) for r in recordings) / loop_dt
-        self.model_ = InverseModel(
-            network=net.cpu().eval(),
+        self._adopt(InverseModel(
+            network=net,
             spec=spec,
             loop_dt=loop_dt,
             stroke_um=tuple(float(s) for s in stroke),
             rate_limit_um_s=float(self.rate_limit_um_s or 1.5 * fastest),
             envelope=envelope,
             meta=training_meta(self.name, train, filter_hz, recordings, history),
-        )
+        ))
         self.features_, self.input_filter_hz_ = spec, filter_hz
-        self.history_ = history
         return self
 
     @classmethod
     def from_model(cls, model: InverseModel) -> ClosedLSTM:
         """Wrap a loaded model as a fitted estimator."""
         net = model.network
-        shape = {} if net.kind == "narx" else {
-            "hidden": net.hidden, "layers": net.layers, "dropout": float(net.drop.p), "skip": net.skip is not None}
-        est = cls(network=net.kind, features=model.spec, input_filter_hz=model.meta.get("input_filter_hz"), **shape)
-        est.model_ = model
+        est = cls(network=net.kind, features=model.spec, input_filter_hz=model.meta.get("input_filter_hz"),
+                  **network_shape(net))
+        est._adopt(model)
         est.features_, est.input_filter_hz_ = model.spec, model.meta.get("input_filter_hz")
-        est.history_ = model.meta.get("history", {})
         return est
 
     def _model(self) -> InverseModel:
@@ -193,8 +193,10 @@ class ClosedLSTM:
         reference = model.compensate(desired["desired"], dt=desired.dt, allow_extrapolation=allow_extrapolation)
         return desired.with_signals(reference=reference)
 
-    def track(self, plant, desired: Trajectory, *, allow_extrapolation: bool = False) -> Trajectory:
+    def track(self, plant: Plant, desired: Trajectory, *, allow_extrapolation: bool = False) -> Trajectory:
         """Play the compensated reference on ``plant``; the recording with ``desired``."""
+        self._model()
+        check_supports(self, plant)
         compensated = self.compensate(desired, allow_extrapolation=allow_extrapolation)
         run = plant.run(compensated["reference"])
         return run.with_signals(desired=desired["desired"])

@@ -162,29 +162,48 @@ class InverseModel:
         ``y`` is first padded with its last sample to a whole number of model
         steps, as a streaming compensator fed the last sample repeatedly sees it.
         """
+        return self.correction_at_model_rate(self._at_model_rate(y))
+
+    def predict_output(self, y: np.ndarray, *, warmup_steps: int = WARMUP_STEPS) -> np.ndarray:
+        """The network's model-rate output (its target's unit) for loop-rate positions ``y`` (n,).
+
+        Padded as in :meth:`predict_correction`; ``warmup_steps`` as in
+        :meth:`output_at_model_rate`.
+        """
+        return self.output_at_model_rate(self._at_model_rate(y), warmup_steps=warmup_steps)
+
+    def _at_model_rate(self, y: np.ndarray) -> np.ndarray:
         y = np.asarray(y, float)
         d = self.spec.decimation
-        y = np.pad(y, (0, (-(y.shape[0] - 1)) % d), mode="edge")
-        return self.correction_at_model_rate(decimate(y, d))
+        return decimate(np.pad(y, (0, (-(y.shape[0] - 1)) % d), mode="edge"), d)
 
     def correction_at_model_rate(self, y_m: np.ndarray) -> np.ndarray:
         """Correction c_m = yr_m − y_m for model-rate positions ``y_m`` (T,).
 
-        The recurrent state is first warmed up for :data:`WARMUP_STEPS` model
-        steps on the features of rest at ``y_m[0]`` (the window padding's own
-        assumption), so a trajectory does not start from a zero state; the
-        streaming compensator and the generated C do the same in ``reset``.
+        The recurrent state is first warmed up (see :meth:`output_at_model_rate`).
+        """
+        y_m = np.asarray(y_m, dtype=float)
+        out = self.output_at_model_rate(y_m)
+        return out if self.spec.target == "correction" else out - y_m
+
+    def output_at_model_rate(self, y_m: np.ndarray, *, warmup_steps: int = WARMUP_STEPS) -> np.ndarray:
+        """The network's output for model-rate positions ``y_m`` (T,).
+
+        The recurrent state is first warmed up for ``warmup_steps`` (default
+        :data:`WARMUP_STEPS`) model steps on the features of rest at
+        ``y_m[0]`` (the window padding's own assumption), so a trajectory does
+        not start from a zero state; the streaming compensator and the
+        generated C do the same in ``reset``.
         """
         y_m = np.asarray(y_m, dtype=float)
         rest = window_features(np.full(2, y_m[0]), self.spec, self.model_dt)[:1]  # at rest at y_m[0]
         features = window_features(y_m, self.spec, self.model_dt)
-        x = np.concatenate([np.repeat(rest, WARMUP_STEPS, axis=0), features])
+        x = np.concatenate([np.repeat(rest, warmup_steps, axis=0), features])
         x = torch.as_tensor(x, dtype=torch.float32)
         self.network.eval()
         with torch.no_grad(), single_thread():
             out, _ = self.network(x.unsqueeze(0).to(self.network.in_mean.device))
-        out = out[0, WARMUP_STEPS:].double().cpu().numpy()
-        return out if self.spec.target == "correction" else out - y_m
+        return out[0, warmup_steps:].double().cpu().numpy()
 
     def compensate(
         self, desired: np.ndarray, *, dt: float | None = None, allow_extrapolation: bool = False

@@ -133,8 +133,13 @@ def low_pass(y: np.ndarray, dt: float, filter_hz: float | None) -> np.ndarray:
     return y
 
 
-def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_hz: float | None):
+def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_hz: float | None,
+                   *, target_signal: str = "reference"):
     """Feature sequences and targets, one pair per recording.
+
+    ``target_signal`` is what the network learns from the measured ``actual``:
+    the closed loop's ``reference`` (Closed-LSTM, in ``spec.target``'s form) or an
+    open loop's ``voltage`` (Open-LSTM, predicted directly).
 
     Returns
     -------
@@ -150,10 +155,11 @@ def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_h
                 f"recording {rec.name} is sampled at {rec.rate_hz:g} Hz, the first at {1 / dt:g} Hz; "
                 "all recordings must share one rate"
             )
-        for name in ("reference", "actual"):
+        for name in (target_signal, "actual"):
             if not np.isfinite(rec[name]).all():
                 raise DataError(f"recording {rec.name}: {name} contains NaN or inf")
-        check_same_unit(rec)
+        if target_signal == "reference":
+            check_same_unit(rec)
         min_len = (spec.past + spec.future + 4) * spec.decimation
         if rec.n < min_len:
             raise DataError(f"recording {rec.name} has {rec.n} samples; at least {min_len} are needed")
@@ -162,9 +168,9 @@ def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_h
             log.warning("recording %s: measured position has %s; each replaced by its running median for training",
                         rec.name or "(unnamed)", describe_glitches(rec["actual"], glitches, dt))
         y_m = model_rate_input(actual, dt, spec, filter_hz)
-        r_m = decimate(rec["reference"], spec.decimation)
+        r_m = decimate(rec[target_signal], spec.decimation)
         x = window_features(y_m, spec, dt * spec.decimation)
-        target = r_m - y_m if spec.target == "correction" else r_m
+        target = r_m - y_m if spec.target == "correction" and target_signal == "reference" else r_m
         pairs.append((x.astype(np.float32), target.astype(np.float32)))
     return pairs
 

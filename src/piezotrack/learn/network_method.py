@@ -1,0 +1,60 @@
+"""What the two network methods share: the network's shape, training on recordings, loading.
+
+Closed-LSTM (:mod:`piezotrack.learn.closed_lstm`) and Open-LSTM
+(:mod:`piezotrack.baselines.open_lstm`) learn the same kind of network from
+the same features of a measured position; they differ in the target (the
+closed loop's ``reference`` or the open loop's ``voltage``) and in what they
+command. :class:`NetworkMethod` holds the common part.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from piezotrack.estimator import Estimator
+from piezotrack.learn.features import FeatureSpec
+from piezotrack.learn.model import InverseModel
+from piezotrack.learn.networks import InverseNet, build_network, network_hyper
+from piezotrack.learn.training import TrainConfig, train_network, training_pairs
+from piezotrack.trajectory import Trajectory
+
+__all__ = ["NetworkMethod", "network_shape"]
+
+
+def network_shape(net: InverseNet) -> dict[str, Any]:
+    """The constructor arguments (hidden, layers, dropout, skip) a trained network was built with.
+
+    NARX keeps its defaults: an empty dict.
+    """
+    if net.kind == "narx":
+        return {}
+    return {"hidden": net.hidden, "layers": net.layers, "dropout": float(net.drop.p), "skip": net.skip is not None}
+
+
+class NetworkMethod(Estimator):
+    """Base of the network methods; subclasses store ``network``, ``hidden``, ``layers``, ``dropout``, ``skip``."""
+
+    network: str
+    hidden: int
+    layers: int
+    dropout: float
+    skip: bool
+
+    def network_hyper(self) -> dict[str, Any]:
+        """The :func:`~piezotrack.learn.networks.build_network` arguments of these settings."""
+        return network_hyper(self.network, hidden=self.hidden, layers=self.layers, dropout=self.dropout,
+                             skip=self.skip)
+
+    def _train(self, recordings: Sequence[Trajectory], spec: FeatureSpec, filter_hz: float | None,
+               train: TrainConfig, *, target_signal: str, progress: bool) -> tuple[InverseNet, dict]:
+        """Build the network and fit it to ``target_signal`` from the recordings' ``actual``."""
+        pairs = training_pairs(recordings, spec, filter_hz, target_signal=target_signal)
+        net = build_network(self.network, spec.n_inputs, seed=train.seed, **self.network_hyper())
+        history = train_network(net, pairs, train, progress=progress)
+        return net.cpu().eval(), history
+
+    def _adopt(self, model: InverseModel) -> None:
+        """Take a trained (or loaded) model as this method's learned state."""
+        self.model_ = model
+        self.history_ = model.meta.get("history", {})
