@@ -189,6 +189,7 @@ def make(name: str, **params: Any) -> TrackingMethod:
 def _load_builtin_methods() -> None:
     """Import the modules that register the built-in methods (they import this one, so not at import)."""
     import piezotrack.baselines  # noqa: F401
+    import piezotrack.baselines.open_lstm  # noqa: F401
     import piezotrack.learn.closed_lstm  # noqa: F401
 
 

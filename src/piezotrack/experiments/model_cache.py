@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import inspect
 import json
 import logging
 import math
@@ -20,32 +19,17 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from piezotrack import __version__
+from piezotrack.estimator import json_params, jsonable
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.model_file import FORMAT_VERSION, load_model, save_model
 from piezotrack.twin import PlantConfig
 
 log = logging.getLogger(__name__)
 
-
-def _jsonable(value: Any) -> Any:
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {k: _jsonable(v) for k, v in dataclasses.asdict(value).items()}
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    return value
-
-
-def estimator_params(estimator: object) -> dict[str, Any]:
-    """The constructor arguments an estimator stored (scikit-learn's ``get_params``), as JSON values."""
-    names = [p for p in inspect.signature(type(estimator).__init__).parameters if p != "self"]
-    return {name: _jsonable(getattr(estimator, name)) for name in names}
+#: The estimator's constructor arguments as JSON values (kept under its old name).
+estimator_params = json_params
+_jsonable = jsonable
 
 
 @dataclasses.dataclass(frozen=True)
