@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from piezotrack.baselines import ILC, PIPISMC, RBFILC
+from piezotrack.methods import Trials
 from piezotrack.metrics import tracking_errors
 from piezotrack.trajectories import NurbsSpec, random_nurbs, sine, spec_for_velocity
 from piezotrack.trajectory import Trajectory
@@ -87,8 +88,8 @@ def main() -> None:
     print(f"\nRandom NURBS, {yd.size / 1e4:g} s, {yd.min():.1f}..{yd.max():.1f} um, "
           f"|v| rms {np.sqrt(np.mean(v**2)):.0f} max {np.abs(v).max():.0f} um/s; "
           f"PID erms {pid.erms_um:.4f} emax {pid.emax_um:.4f} um (paper Table 4: 0.8045)")
-    ilc = ILC(trials=args.trials).fit(plant(args.seed), desired)
-    rbf = RBFILC(trials=args.trials).fit(plant(args.seed), desired)
+    ilc = ILC(trials=args.trials).fit(Trials(plant(args.seed), desired))
+    rbf = RBFILC(trials=args.trials).fit(Trials(plant(args.seed), desired))
     print(f"(RBF-ILC: alpha * lambda_max(S^T S) = {rbf.stability_:.2f}; paper Table 4 ILC "
           "erms after 5 trials: 0.0303 um)")
     print(f"{'trial':>5} | {'ILC erms':>8} | {'RBF-ILC erms':>12}")
