@@ -9,8 +9,9 @@ on a 30 rad/s sine. Run: ``python examples/toy_feedforward.py``.
 
 import numpy as np
 
+from piezotrack.catalog import make
 from piezotrack.estimator import Estimator
-from piezotrack.methods import check_fitted, check_supports, desired_signal, make, register, score
+from piezotrack.methods import check_fitted, check_supports, desired_signal, register, score
 from piezotrack.plant import FEEDFORWARD
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from piezotrack.catalog import load_methods, make
 from piezotrack.deploy.rig import RigPlant
 from piezotrack.errors import ConfigError, NotFittedError
 from piezotrack.estimator import Estimator
@@ -29,8 +30,6 @@ from piezotrack.methods import (
     TrackingMethod,
     Trials,
     UnsupportedPlantError,
-    _load_builtin_methods,
-    make,
     score,
 )
 from piezotrack.plant import FEEDFORWARD, REFERENCE, PlantLimits
@@ -38,7 +37,7 @@ from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant
 
 DT = 1e-4
-_load_builtin_methods()
+load_methods()
 
 
 def _desired() -> Trajectory:

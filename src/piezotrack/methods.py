@@ -23,20 +23,20 @@ A method states what it needs of a plant (``commands`` and
 plant declares (``plant.inputs``, ``plant.feedback``) and raises
 :class:`UnsupportedPlantError` before anything runs. Calling ``track`` before
 ``fit`` raises :class:`NotFittedError`. Methods are registered by name in
-:data:`METHODS` with :func:`register` and built by name with :func:`make`;
-:func:`score` runs one and measures its tracking errors.
+:data:`METHODS` with :func:`register` (:func:`piezotrack.catalog.make` builds
+the built-in ones by name); :func:`score` runs one and measures its tracking
+errors.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import inspect
 from collections.abc import Callable
 from typing import Any, ClassVar, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
-from piezotrack.errors import ConfigError, DataError, NotFittedError, PiezotrackError
+from piezotrack.errors import DataError, NotFittedError, PiezotrackError
 from piezotrack.metrics import TrackingErrors, tracking_errors
 from piezotrack.plant import FEEDFORWARD, REFERENCE, Plant, describe_plant
 from piezotrack.trajectory import Trajectory
@@ -52,7 +52,6 @@ __all__ = [
     "check_fitted",
     "check_supports",
     "desired_signal",
-    "make",
     "register",
     "score",
 ]
@@ -159,38 +158,6 @@ def register(name: str) -> Callable[[_T], _T]:
         return cls
 
     return add
-
-
-def make(name: str, **params: Any) -> TrackingMethod:
-    """A registered method by name, built with ``params`` (its constructor arguments).
-
-    >>> make("pid")
-    PID()
-    >>> make("ilc", trails=3)
-    Traceback (most recent call last):
-    ...
-    piezotrack.errors.ConfigError: ilc (ILC) takes no parameter 'trails'; its parameters are trials, gain, lead_samples, q_cutoff_hz, q_order
-    """
-    _load_builtin_methods()
-    try:
-        cls = METHODS[name]
-    except KeyError:
-        raise ConfigError(f"unknown tracking method {name!r}; choose one of {', '.join(sorted(METHODS))}") from None
-    names = [p for p in inspect.signature(cls).parameters]
-    unknown = [k for k in params if k not in names]
-    if unknown:
-        raise ConfigError(
-            f"{name} ({cls.__name__}) takes no parameter {', '.join(map(repr, unknown))}; "
-            f"its parameters are {', '.join(names) or '(none)'}"
-        )
-    return cls(**params)
-
-
-def _load_builtin_methods() -> None:
-    """Import the modules that register the built-in methods (they import this one, so not at import)."""
-    import piezotrack.baselines  # noqa: F401
-    import piezotrack.baselines.open_lstm  # noqa: F401
-    import piezotrack.learn.closed_lstm  # noqa: F401
 
 
 def score(method: TrackingMethod, plant: Plant, desired: Trajectory, *, skip_s: float = 0.0,

@@ -83,7 +83,8 @@ def test_a_plant_without_the_pismc_controller_is_refused(fitted, sine_30):
         def run(self, reference, **inputs):
             raise AssertionError("must not be run")
 
-    with pytest.raises(UnsupportedPlantError, match="needs the input 'feedforward_V' and feedback 'pismc'; Replay declares inputs nothing"):
+    needs = "needs the input 'feedforward_V' and feedback 'pismc'; Replay declares inputs nothing"
+    with pytest.raises(UnsupportedPlantError, match=needs):
         fitted.track(Replay(), sine_30)
 
 

@@ -7,6 +7,7 @@ only records that it was called, so it keeps the manners of the others
 
 Examples
 --------
+>>> import numpy as np
 >>> from piezotrack.twin import TwinPlant
 >>> plant = TwinPlant()
 >>> plant.reset(seed=0)
@@ -19,8 +20,6 @@ True
 from __future__ import annotations
 
 from typing import Any
-
-import numpy as np
 
 from piezotrack.estimator import Estimator
 from piezotrack.methods import check_fitted, check_supports, desired_signal, register

@@ -49,8 +49,8 @@ from tqdm.auto import tqdm
 
 from piezotrack.baselines.ilc import ILC, RBFILC
 from piezotrack.baselines.open_lstm import OpenLSTM
-from piezotrack.baselines.pismc import PIPISMC
 from piezotrack.baselines.pid import PID
+from piezotrack.baselines.pismc import PIPISMC
 from piezotrack.errors import ConfigError, DataError, EnvelopeError
 from piezotrack.excitation import excitation_references, record
 from piezotrack.experiments import feasibility
@@ -78,8 +78,8 @@ from piezotrack.experiments.reproduce_setup import (
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.features import FEATURE_SETS
 from piezotrack.learn.training import TrainConfig
-from piezotrack.metrics import TrackingErrors, tracking_errors
 from piezotrack.methods import Trials
+from piezotrack.metrics import TrackingErrors, tracking_errors
 from piezotrack.trajectories import NurbsSpec, TrajectoryLimits, random_nurbs
 from piezotrack.trajectories.speed import spec_for_velocity
 from piezotrack.trajectory import Trajectory
