@@ -180,3 +180,14 @@ def test_a_plant_lacking_what_the_method_needs_is_refused_before_it_runs(name, f
         method.track(plant, _desired(), **TINY[name].track_options)
     assert "CountingRig declares inputs" in str(info.value)
     assert plant.played == 0
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_rig_declaring_what_the_method_needs_runs_it(name, fitted):
+    method, _ = fitted[name]
+    cls = type(method)
+    laws = cls.needs_feedback or ("pi",)
+    rig = CountingRig(feedback=laws[0], feedforward=cls.commands == FEEDFORWARD)
+    run = method.track(rig, _desired(), **TINY[name].track_options)
+    assert rig.played == 1 and run.n == _desired().n
+    assert ("feedforward" in run) == (cls.commands == FEEDFORWARD)
