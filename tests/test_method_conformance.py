@@ -153,8 +153,9 @@ def test_clone_has_equal_params_and_is_independent(name, fitted):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_track_before_fit_is_refused(name):
-    with pytest.raises(NotFittedError, match="fit"):
+    with pytest.raises(NotFittedError, match="fit") as info:
         METHODS[name](**TINY[name].params).track(_twin(), _desired(), **TINY[name].track_options)
+    assert isinstance(info.value, ValueError)  # catchable without importing piezotrack
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -191,3 +192,12 @@ def test_a_rig_declaring_what_the_method_needs_runs_it(name, fitted):
     run = method.track(rig, _desired(), **TINY[name].track_options)
     assert rig.played == 1 and run.n == _desired().n
     assert ("feedforward" in run) == (cls.commands == FEEDFORWARD)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_constructor_only_stores_its_arguments(name):
+    cls = METHODS[name]
+    params = inspect.signature(cls).parameters
+    odd = cls(**{key: "nonsense" for key in params})  # no validation in the constructor: fit complains
+    assert all(getattr(odd, key) == "nonsense" for key in params)
+    assert not odd.is_fitted()
