@@ -38,7 +38,7 @@ from piezotrack.plant import FEEDFORWARD, Plant, ReconfigurablePlant, describe_p
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig
 
-__all__ = ["PIPISMC", "identification_voltage", "pismc_config"]
+__all__ = ["PIPISMC", "identification_voltage", "pismc_config", "pismc_gains"]
 
 logger = logging.getLogger(__name__)
 
@@ -64,11 +64,22 @@ def identification_voltage(
     return low_V + 0.5 * (high_V - low_V) * (1.0 - np.cos(phase))
 
 
-def pismc_config(
-    config: PlantConfig, *, smc_lambda_per_s: float, smc_gain_V: float, smc_boundary_um: float,
+def pismc_gains(
+    *, smc_lambda_per_s: float, smc_gain_V: float, smc_boundary_um: float,
     kp_V_per_um: float | None = None, ti_s: float | None = None,
-) -> PlantConfig:
-    """``config`` with its feedback switched to the PI sliding-mode law and these gains.
+) -> dict[str, float]:
+    """The controller fields of the PI sliding-mode law (``kind`` aside); None gains are left out.
+
+    >>> pismc_gains(smc_lambda_per_s=3000.0, smc_gain_V=0.5, smc_boundary_um=2.0, ti_s=None)
+    {'smc_lambda_per_s': 3000.0, 'smc_gain_V': 0.5, 'smc_boundary_um': 2.0}
+    """
+    gains = {"smc_lambda_per_s": smc_lambda_per_s, "smc_gain_V": smc_gain_V, "smc_boundary_um": smc_boundary_um,
+             "kp_V_per_um": kp_V_per_um, "ti_s": ti_s}
+    return {k: v for k, v in gains.items() if v is not None}
+
+
+def pismc_config(config: PlantConfig, **gains: float | None) -> PlantConfig:
+    """``config`` with its feedback switched to the PI sliding-mode law and these gains (:func:`pismc_gains`).
 
     ``kp_V_per_um`` and ``ti_s`` of None keep the config's PI gains.
 
@@ -76,17 +87,7 @@ def pismc_config(
     ...              smc_boundary_um=2.0).controller.kind
     'pismc'
     """
-    controller = {
-        "kind": "pismc",
-        "smc_lambda_per_s": smc_lambda_per_s,
-        "smc_gain_V": smc_gain_V,
-        "smc_boundary_um": smc_boundary_um,
-    }
-    if kp_V_per_um is not None:
-        controller["kp_V_per_um"] = kp_V_per_um
-    if ti_s is not None:
-        controller["ti_s"] = ti_s
-    return config.replace(controller=controller)
+    return config.replace(controller={"kind": "pismc", **pismc_gains(**gains)})
 
 
 @register("pi_pismc")
@@ -224,14 +225,9 @@ class PIPISMC(Estimator):
 
     def closed_loop(self, plant: ReconfigurablePlant) -> Plant:
         """``plant`` rebuilt with this method's PI sliding-mode feedback (seeded with ``seed``)."""
-        gains = {
-            "smc_lambda_per_s": self.smc_lambda_per_s,
-            "smc_gain_V": self.smc_gain_V,
-            "smc_boundary_um": self.smc_boundary_um,
-            "kp_V_per_um": self.kp_V_per_um,
-            "ti_s": self.ti_s,
-        }
-        plant = plant.with_feedback("pismc", **{k: v for k, v in gains.items() if v is not None})
+        gains = pismc_gains(smc_lambda_per_s=self.smc_lambda_per_s, smc_gain_V=self.smc_gain_V,
+                            smc_boundary_um=self.smc_boundary_um, kp_V_per_um=self.kp_V_per_um, ti_s=self.ti_s)
+        plant = plant.with_feedback("pismc", **gains)
         if self.seed is not None:
             plant.reset(seed=self.seed)
         return plant
