@@ -144,7 +144,7 @@ def test_a_rig_subclass_is_a_plant_and_passes_the_checker():
 
 def test_the_rig_refuses_before_playing():
     rig = MyRig()
-    with pytest.raises(DataError, match="faster than the rig's declared 5000 um/s"):
+    with pytest.raises(DataError, match="velocity"):
         rig.run(np.r_[np.full(10, 10.0), np.full(10, 20.0)])
     with pytest.raises(DataError, match="outside the stroke"):
         rig.run(np.full(10, 70.0))

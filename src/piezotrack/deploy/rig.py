@@ -136,15 +136,10 @@ class RigPlant:
                                 f"got shape {arr.shape}" + ("" if arr.shape != ref.shape else " with NaN or inf"))
             extra[key] = arr.copy()
         if self.check_velocity and ref.size > 1:
-            speed = np.abs(np.diff(ref)) / self.dt
-            limit = self.limits.velocity_um_s
-            if np.any(speed > limit * (1 + 1e-9)):
-                i = int(np.argmax(speed))
-                raise DataError(
-                    f"reference moves at {speed[i]:.4g} um/s at sample {i + 1}, faster than the "
-                    f"rig's declared {limit:g} um/s; slow the trajectory down or raise "
-                    "limits.velocity_um_s if the rig can take it"
-                )
+            self.limits.widened(1e-9).require(
+                ref, self.dt, quantities=("velocity",), what="the reference",
+                advice="slow the trajectory down, or raise limits.velocity_um_s if the rig can take it",
+            )
         measured = self.play(ref.copy(), **extra)
         signals: dict[str, Any]
         if isinstance(measured, Mapping):
