@@ -39,11 +39,11 @@ from typing import TYPE_CHECKING
 
 from piezotrack.cli.checks import non_negative_float, positive_float, positive_int, whole_number_at_least
 from piezotrack.errors import ConfigError
-from piezotrack.io import ReadOptions, parse_mapping
-from piezotrack.io.layout import parse_units
 
-if TYPE_CHECKING:  # the twin (numba) is imported by load_plant, not by every command
-    from piezotrack.twin import TwinPlant
+if TYPE_CHECKING:  # imported where used, so ``--help`` and ``plant show`` load neither numpy nor numba
+    from piezotrack.io import ReadOptions
+    from piezotrack.twin.config import PlantConfig
+    from piezotrack.twin.plant import TwinPlant
 
 __all__ = [
     "HelpFormatter",
@@ -51,6 +51,7 @@ __all__ = [
     "add_read_options",
     "add_seed_option",
     "load_plant",
+    "load_plant_config",
     "non_negative_float",
     "positive_float",
     "positive_int",
@@ -63,6 +64,8 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
 
 
 def _mapping(text: str) -> dict[str, str]:
+    from piezotrack.io import parse_mapping
+
     try:
         return parse_mapping(text)
     except ConfigError as exc:  # argparse would replace the message by a generic one
@@ -97,6 +100,9 @@ def add_seed_option(
 
 
 def _units(text: str) -> dict[str, str]:
+    from piezotrack.io import ReadOptions
+    from piezotrack.io.layout import parse_units
+
     try:
         return dict(ReadOptions(units=parse_units(text)).units)
     except ConfigError as exc:
@@ -196,6 +202,8 @@ def read_options(args: argparse.Namespace) -> ReadOptions:
     ConfigError
         If the options contradict each other or name an unknown unit.
     """
+    from piezotrack.io import ReadOptions
+
     delimiter = getattr(args, "delimiter", None)
     return ReadOptions(
         mapping=getattr(args, "map", None) or {},
@@ -209,8 +217,11 @@ def read_options(args: argparse.Namespace) -> ReadOptions:
     )
 
 
-def load_plant(args: argparse.Namespace) -> TwinPlant:
-    """The twin of ``args.plant`` (the reference twin when it is None or absent).
+def load_plant_config(args: argparse.Namespace) -> PlantConfig:
+    """The twin configuration of ``args.plant`` (the reference twin when it is None or absent).
+
+    Only the configuration is read (no numba): ``plant show`` prints it without
+    building the twin.
 
     Raises
     ------
@@ -218,21 +229,32 @@ def load_plant(args: argparse.Namespace) -> TwinPlant:
         If the file cannot be read, is not valid TOML, or has an unknown key
         or impossible value.
     """
-    from piezotrack.twin import TwinPlant, load_config
+    from piezotrack.twin.config import load_config
 
     path = getattr(args, "plant", None)
-    if path is not None:
-        if not os.path.isfile(path):
-            raise ConfigError(
-                f"--plant {path}: no such file; give a TOML file of twin overrides "
-                "(see 'piezotrack plant show')"
-            )
-        try:
-            config = load_config(path)
-        except OSError as exc:
-            raise ConfigError(f"--plant {path}: cannot be read ({exc})") from None
-        except UnicodeDecodeError as exc:
-            raise ConfigError(f"--plant {path}: is not UTF-8 TOML text ({exc})") from None
-    else:
-        config = load_config(None)
-    return TwinPlant(config)
+    if path is None:
+        return load_config(None)
+    if not os.path.isfile(path):
+        raise ConfigError(
+            f"--plant {path}: no such file; give a TOML file of twin overrides "
+            "(see 'piezotrack plant show')"
+        )
+    try:
+        return load_config(path)
+    except OSError as exc:
+        raise ConfigError(f"--plant {path}: cannot be read ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"--plant {path}: is not UTF-8 TOML text ({exc})") from None
+
+
+def load_plant(args: argparse.Namespace) -> TwinPlant:
+    """The twin of ``args.plant`` (see :func:`load_plant_config`).
+
+    Raises
+    ------
+    ConfigError
+        As :func:`load_plant_config`.
+    """
+    from piezotrack.twin.plant import TwinPlant
+
+    return TwinPlant(load_plant_config(args))

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from piezotrack.cli.options import HelpFormatter, add_plant_option, load_plant
+from piezotrack.cli.options import HelpFormatter, add_plant_option, load_plant_config
 from piezotrack.cli.paths import check_inputs
 from piezotrack.twin.config import show
 
@@ -59,5 +59,5 @@ def _usage(parser: argparse.ArgumentParser) -> int:
 
 def run_show(args: argparse.Namespace) -> int:
     check_inputs({"--plant": args.plant})
-    print(show(load_plant(args).config), end="")
+    print(show(load_plant_config(args)), end="")
     return 0
