@@ -8,7 +8,7 @@ import pytest
 
 from piezotrack.cli import main
 from piezotrack.errors import DataError
-from piezotrack.experiments.html_report import markdown_to_html, write_html
+from piezotrack.report_html import markdown_to_html, write_html
 from piezotrack.experiments.reproduce import (
     METHODS_TABLE3,
     ReproduceSettings,
@@ -102,8 +102,16 @@ def test_second_run_reuses_the_cache(two_runs):
 def test_markdown_subset():
     page = markdown_to_html("# T\n\n- a **b**\n- `c<d`\n\n```\nx < y\n```\n\ntext & more\nsame para")
     assert "<ul>" in page and "<strong>b</strong>" in page and "<code>c&lt;d</code>" in page
-    assert "<pre><code>x &lt; y</code></pre>" in page
-    assert "<p>text &amp; more same para</p>" in page
+    assert "<pre><code>x &lt; y\n</code></pre>" in page
+    assert "<p>text &amp; more\nsame para</p>" in page
+
+
+def test_images_are_embedded_and_urls_kept(tmp_path):
+    (tmp_path / "fig.png").write_bytes(b"\x89PNG fake")
+    page = markdown_to_html("# R\n\n![a](fig.png) and ![b](https://example.org/b.png)", base_dir=tmp_path)
+    sources = re.findall(r'<img [^>]*src="([^"]+)"', page)
+    assert sources == ["data:image/png;base64,iVBORyBmYWtl", "https://example.org/b.png"]
+    assert "<title>R</title>" in page
 
 
 def test_missing_image_is_an_error(tmp_path):

@@ -22,7 +22,7 @@ from piezotrack.experiments.demo import TAIL_S
 from piezotrack.experiments.feasibility_report import feasibility_figures, summary_markdown
 from piezotrack.experiments.features_compare import PAPER_TABLE2
 from piezotrack.experiments.figures import COLORS, label, new_figure, save_figure
-from piezotrack.experiments.html_report import write_html
+from piezotrack.report_html import write_html
 from piezotrack.experiments.model_cache import _jsonable
 from piezotrack.experiments.networks_compare import (
     modelling_figure,
