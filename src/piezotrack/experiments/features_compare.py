@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from piezotrack import __version__
+from piezotrack import __version__, paper
 from piezotrack.excitation import excitation_references, record
 from piezotrack.experiments.figures import label, new_figure, save_figure
 from piezotrack.io.atomic import atomic_write_text
@@ -30,7 +30,7 @@ from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant
 
 #: The paper's Table 2: (εmax µm, εrms µm, εaver %) per feature set.
-PAPER_TABLE2 = {"pos": (0.3596, 0.078, 0.25), "pos+vel": (0.2557, 0.0565, 0.18), "pos+vel+acc": (0.245, 0.0568, 0.18)}
+PAPER_TABLE2 = paper.TABLE2
 
 
 @dataclasses.dataclass(frozen=True)
