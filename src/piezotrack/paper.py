@@ -21,6 +21,7 @@ from types import MappingProxyType
 __all__ = [
     "DATASHEET",
     "FEASIBILITY",
+    "FIG13",
     "SINE_OMEGAS_RAD_S",
     "TABLE2",
     "TABLE3",
@@ -79,6 +80,11 @@ TABLE4: Mapping[str, Row] = MappingProxyType(
         "RBF-ILC": (0.0947, 0.0303, 0.0110),
         "PID": (2.8396, 0.8045, 2.7900),
     }
+)
+
+#: Sec. 4.4 / Fig. 13: modelling error of the three networks (εmax µm, εrms µm).
+FIG13: Mapping[str, tuple[float, float]] = MappingProxyType(
+    {"narx": (0.35, 0.071), "gru": (0.60, 0.093), "lstm": (0.24, 0.057)}
 )
 
 #: The closed-loop checks of Sec. 4.2: disturbance recovery time of Fig. 9 (s), the

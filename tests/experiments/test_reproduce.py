@@ -8,7 +8,6 @@ import pytest
 
 from piezotrack.cli import main
 from piezotrack.errors import DataError
-from piezotrack.report_html import markdown_to_html, write_html
 from piezotrack.experiments.reproduce import (
     METHODS_TABLE3,
     ReproduceSettings,
@@ -17,6 +16,7 @@ from piezotrack.experiments.reproduce import (
     reproduce,
 )
 from piezotrack.learn.features import FeatureSpec
+from piezotrack.report_html import markdown_to_html, write_html
 
 TINY = ReproduceSettings(
     closed=TrainingSize(3, 0.6, 1),

@@ -17,33 +17,45 @@ import time
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
 
-from piezotrack import __version__
+from piezotrack import __version__, paper
 from piezotrack.deploy.bench import machine_info
-from piezotrack.excitation import excitation_references, record
+from piezotrack.experiments import stages
 from piezotrack.experiments.figures import label, new_figure, save_figure
+from piezotrack.experiments.stages import TAIL_S, sine_desired
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.model_file import save_model
 from piezotrack.learn.training import TrainConfig
-from piezotrack.metrics import TrackingErrors, tracking_errors
+from piezotrack.metrics import TrackingErrors
 from piezotrack.trajectories import families
+from piezotrack.trajectories.coverage import coverage
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant
 
+__all__ = [
+    "OMEGAS",
+    "PAPER_TABLE3",
+    "QUICK",
+    "TAIL_S",
+    "Comparison",
+    "DemoResult",
+    "DemoSettings",
+    "compare",
+    "family_desired",
+    "run_demo",
+    "sine_desired",
+    "table3_markdown",
+    "write_demo_report",
+]
+
 log = logging.getLogger(__name__)
 
-OMEGAS = (5, 15, 30, 50)
+OMEGAS = paper.SINE_OMEGAS_RAD_S
 
-#: The paper's Table 3 (emax µm, erms µm, eaver %) for the two rows the demo reproduces.
-PAPER_TABLE3 = {
-    5: {"PID": (0.5664, 0.3764, 1.22), "Closed-LSTM": (0.1190, 0.0389, 0.14)},
-    15: {"PID": (1.6362, 1.1255, 3.62), "Closed-LSTM": (0.1233, 0.0458, 0.14)},
-    30: {"PID": (3.3138, 2.2575, 7.34), "Closed-LSTM": (0.1505, 0.0795, 0.26)},
-    50: {"PID": (5.6024, 3.7567, 12.17), "Closed-LSTM": (0.2226, 0.1255, 0.42)},
-}
+#: The paper's Table 3 (emax µm, erms µm, eaver %); the demo reproduces its PID and Closed-LSTM rows.
+PAPER_TABLE3 = paper.TABLE3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,19 +77,6 @@ class DemoSettings:
 
 
 QUICK = DemoSettings(count=32, duration_s=3.0, epochs=40, quick=True)
-
-
-#: The desired trajectories run this long past the evaluated interval, so the
-#: compensator's preview never sees a sine stop dead at full speed.
-TAIL_S = 0.05
-
-
-def sine_desired(omega: float, rate_hz: float, periods: int) -> Trajectory:
-    """30 + 30 sin(w t) µm over ``periods`` periods plus :data:`TAIL_S`."""
-    duration = periods * 2 * np.pi / omega + TAIL_S
-    return Trajectory(
-        1 / rate_hz, {"desired": families.sine(duration, rate_hz, omega_rad_s=omega)}, name=f"sine {omega:g} rad/s"
-    )
 
 
 def family_desired(rate_hz: float, seed: int) -> list[Trajectory]:
@@ -124,17 +123,18 @@ def compare(
     plant: TwinPlant, estimator: ClosedLSTM, desired: Trajectory, skip_s: float, *, allow_extrapolation: bool = False
 ) -> Comparison:
     """Run a desired trajectory with plain PID and with Closed-LSTM on the same plant."""
-    yd = desired["desired"]
-    pid = plant.run(yd).with_signals(desired=yd)
-    lstm = estimator.track(plant, desired, allow_extrapolation=allow_extrapolation)
-
-    end = yd.shape[0] - int(round(TAIL_S / desired.dt))
-
-    def err(run: Trajectory, signal: str) -> TrackingErrors:
-        return tracking_errors(yd[:end], run[signal][:end], dt=run.dt, skip_s=skip_s)
-
+    pid = stages.score(None, plant, desired, skip_s=skip_s)
+    lstm = stages.score(estimator, plant, desired, skip_s=skip_s, allow_extrapolation=allow_extrapolation)
     return Comparison(
-        desired.name, pid, lstm, skip_s, err(pid, "actual"), err(lstm, "actual"), err(pid, "true"), err(lstm, "true")
+        desired.name, pid.run, lstm.run, skip_s, pid.errors, lstm.errors, pid.true_errors, lstm.true_errors
+    )
+
+
+def _from_sine_test(test: stages.SineTest) -> Comparison:
+    pid, lstm = stages.PID, "Closed-LSTM"
+    return Comparison(
+        test.runs[pid].name, test.runs[pid], test.runs[lstm], test.skip_s, test.errors[pid], test.errors[lstm],
+        test.true_errors[pid], test.true_errors[lstm],
     )
 
 
@@ -143,21 +143,16 @@ def run_demo(
 ) -> DemoResult:
     """Excite and record the twin, train Closed-LSTM, compare it with PID."""
     config = plant_config or PlantConfig()
-    plant = TwinPlant(config)
-    plant.reset(settings.seed)
     rate = config.sampling.rate_hz
     timings = {}
     start = time.perf_counter()
-    refs = excitation_references(
-        settings.count, settings.duration_s, rate, seed=settings.seed, velocity_um_s=settings.velocity_um_s
+    plant = TwinPlant(config)
+    plant.reset(settings.seed)
+    recordings = stages.record_excitation(
+        plant, settings.count, settings.duration_s, seed=settings.seed, velocity_um_s=settings.velocity_um_s
     )
-    recordings = []
-    for i in tqdm(range(0, len(refs), 8), desc="recording excitation", unit="batch", disable=not progress, leave=False):
-        recordings += record(plant, refs[i : i + 8])
     timings["excite_s"] = time.perf_counter() - start
-    from piezotrack.trajectories.coverage import coverage
-
-    cov = coverage(refs, 1 / rate)
+    cov = coverage([r["reference"] for r in recordings], 1 / rate)
     start = time.perf_counter()
     estimator = ClosedLSTM(
         network=settings.network,
@@ -170,15 +165,10 @@ def run_demo(
     estimator.fit(recordings, progress=progress)
     timings["train_s"] = time.perf_counter() - start
     start = time.perf_counter()
-    sines = {}
-    for w in tqdm(OMEGAS, desc="sine tests", disable=not progress, leave=False):
-        sines[w] = compare(
-            plant,
-            estimator,
-            sine_desired(w, rate, settings.periods),
-            2 * np.pi / w,
-            allow_extrapolation=settings.allow_extrapolation,
-        )
+    tests = stages.sine_tests(
+        plant, {"Closed-LSTM": estimator}, periods=settings.periods, allow_extrapolation=settings.allow_extrapolation
+    )
+    sines = {w: _from_sine_test(test) for w, test in tests.items()}
     fams = [
         compare(plant, estimator, d, 0.1, allow_extrapolation=settings.allow_extrapolation)
         for d in family_desired(rate, settings.seed)
@@ -203,7 +193,7 @@ def table3_markdown(result: DemoResult) -> str:
         ):
             p = PAPER_TABLE3[w][method]
             lines.append(
-                f"| {w} | {method} | {errs.emax_um:.4f} | {errs.erms_um:.4f} | "
+                f"| {w:g} | {method} | {errs.emax_um:.4f} | {errs.erms_um:.4f} | "
                 f"{errs.eaver_percent:.2f} | {true.erms_um:.4f} | {p[0]} | {p[1]} | {p[2]} |"
             )
     return "\n".join(lines)
@@ -275,6 +265,7 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
     h = result.estimator.history_
     env = result.estimator.model_.envelope
     ratio = result.sines[50].lstm_errors.erms_um / result.sines[5].lstm_errors.erms_um
+    paper_ratio = PAPER_TABLE3[50]["Closed-LSTM"][1] / PAPER_TABLE3[5]["Closed-LSTM"][1]
     config = {
         "package_version": __version__,
         "demo": dataclasses.asdict(s),
@@ -308,7 +299,7 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         "",
         table3_markdown(result),
         "",
-        f"Closed-LSTM erms at 50 rad/s is {ratio:.2f}x its erms at 5 rad/s (the paper: 3.2x).",
+        f"Closed-LSTM erms at 50 rad/s is {ratio:.2f}x its erms at 5 rad/s (the paper: {paper_ratio:.1f}x).",
         "",
         "## Other trajectory families (no retraining)",
         "",

@@ -55,9 +55,9 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 
 from piezotrack import paper
-from piezotrack.errors import ConfigError, DataError
-from piezotrack.response_metrics import loop_width, recovery_time, settling_time
+from piezotrack.errors import ConfigError
 from piezotrack.metrics import Repeatability, TrackingErrors, repeatability, tracking_errors
+from piezotrack.response_metrics import loop_width, recovery_time, settling_time
 from piezotrack.trajectories import NurbsSpec, TrajectoryLimits, random_nurbs
 from piezotrack.twin import PlantConfig, TwinPlant
 

@@ -9,60 +9,37 @@ compared with the one actually played (εmax, εrms, εaver; Eqs. 15–17).
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import platform
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from piezotrack import __version__, paper
-from piezotrack.excitation import excitation_references, record
+from piezotrack.experiments import stages
 from piezotrack.experiments.figures import label, new_figure, save_figure
+from piezotrack.experiments.networks_compare import feature_set_estimators
 from piezotrack.io.atomic import atomic_write_text
-from piezotrack.learn.closed_lstm import ClosedLSTM
-from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, decimate
-from piezotrack.learn.training import TrainConfig, model_rate_input
-from piezotrack.metrics import ModellingErrors, modelling_errors
-from piezotrack.trajectory import Trajectory
+from piezotrack.learn.feature_evaluation import ModellingComparison, estimated_reference, modelling_on
+from piezotrack.learn.training import TrainConfig
 from piezotrack.twin import PlantConfig, TwinPlant
+
+__all__ = [
+    "PAPER_TABLE2",
+    "FeatureComparison",
+    "compare_features",
+    "estimated_reference",
+    "modelling_on",
+    "table2_markdown",
+    "write_features_report",
+]
 
 #: The paper's Table 2: (εmax µm, εrms µm, εaver %) per feature set.
 PAPER_TABLE2 = paper.TABLE2
 
 
-@dataclasses.dataclass(frozen=True)
-class FeatureComparison:
-    errors: dict[str, ModellingErrors]
-    traces: dict[str, np.ndarray]
-    reference: np.ndarray
-    dt: float
-    settings: dict
-
-
-def estimated_reference(estimator: ClosedLSTM, actual: np.ndarray) -> np.ndarray:
-    """The model's estimate (model rate) of the reference that produced a measured trajectory."""
-    model = estimator.model_
-    y_m = model_rate_input(actual, model.loop_dt, model.spec, model.meta.get("input_filter_hz"))
-    return y_m + model.correction_at_model_rate(y_m)
-
-
-def modelling_on(estimator: ClosedLSTM, tests: Sequence[Trajectory], *, skip_s: float = 0.1
-                 ) -> tuple[ModellingErrors, np.ndarray]:
-    """Modelling errors of a fitted estimator on closed-loop test recordings.
-
-    The start of each test (``skip_s``, the state warming up) is left out.
-    Returns the errors over all tests and the first test's estimated
-    reference (model rate, µm).
-    """
-    d = estimator.model_.spec.decimation
-    skip = int(round(skip_s / (tests[0].dt * d)))
-    hats = [estimated_reference(estimator, rec["actual"]) for rec in tests]
-    refs = [decimate(rec["reference"], d) for rec in tests]
-    errors = modelling_errors(np.concatenate([h[skip:] for h in hats]), np.concatenate([r[skip:] for r in refs]))
-    return errors, hats[0]
+#: What :func:`compare_features` returns (the modelling comparison of :mod:`piezotrack.learn.feature_evaluation`).
+FeatureComparison = ModellingComparison
 
 
 def compare_features(
@@ -75,23 +52,20 @@ def compare_features(
     plant_config: PlantConfig | None = None,
     progress: bool = True,
 ) -> FeatureComparison:
-    """Train one model per feature set on the same data; modelling errors on fresh NURBS."""
+    """Train one model per feature set on the same data; modelling errors on fresh NURBS.
+
+    A preset of the shared stages (:mod:`.stages`), as the reproduction's Table 2.
+    """
     plant = TwinPlant(plant_config)
     plant.reset(seed)
-    rate = 1 / plant.dt
-    train = record(plant, excitation_references(count, duration_s, rate, seed=seed))
-    test = record(plant, excitation_references(tests, duration_s, rate, seed=seed + 1000), names="test")
-    errors, traces = {}, {}
-    for features in tqdm(FEATURE_SETS, desc="feature sets", disable=not progress):
-        est = ClosedLSTM(
-            features=FeatureSpec(features),
-            train=TrainConfig(epochs=epochs, seed=seed),
-            stroke_um=plant.limits.stroke_um,
-        ).fit(train, progress=progress)
-        errors[features], traces[features] = modelling_on(est, test, skip_s=0.1)
+    train = stages.record_excitation(plant, count, duration_s, seed=seed, batch=None)
+    test = stages.record_excitation(plant, tests, duration_s, seed=seed + 1000, names="test", batch=None)
+    estimators = feature_set_estimators(train=TrainConfig(epochs=epochs, seed=seed), stroke_um=plant.limits.stroke_um)
     settings = {"count": count, "duration_s": duration_s, "epochs": epochs, "tests": tests, "seed": seed}
-    d = est.model_.spec.decimation
-    return FeatureComparison(errors, traces, decimate(test[0]["reference"], d), plant.dt * d, settings)
+    return stages.modelling_stage(
+        estimators, test, lambda _, est: est.fit(train, progress=progress), settings=settings,
+        progress=progress, desc="feature sets",
+    )
 
 
 def write_features_report(result: FeatureComparison, out_dir: str | os.PathLike, *, command: str = "") -> Path:

@@ -7,13 +7,14 @@ with ``network=...``) on the same closed-loop twin recordings, with the same
 features (positions and velocities) and the same target. Fresh random NURBS
 references are then played through the closed loop; each model sees the
 measured output and estimates the reference that was played
-(:func:`~piezotrack.experiments.features_compare.estimated_reference`), and
+(:func:`~piezotrack.learn.feature_evaluation.estimated_reference`), and
 the estimate is compared with the played reference (εmax, εrms, εaver;
 Eqs. 15–17) after the first ``skip_s`` of each test.
 
-:func:`evaluate_modelling` does the comparison for any fitted estimators
-(the reproduction uses it for Table 2 as well); :func:`compare_networks`
-records the data, trains the three and evaluates them.
+:func:`~piezotrack.learn.feature_evaluation.evaluate_modelling` does the
+comparison for any fitted estimators; :func:`compare_networks` is a preset of
+the shared stages (:mod:`.stages`): it records the data, trains the three and
+evaluates them, as the reproduction does for Table 2 and Fig. 13.
 
 Examples
 --------
@@ -27,21 +28,19 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
-from tqdm.auto import tqdm
 
-from piezotrack.excitation import excitation_references, record
-from piezotrack.experiments.features_compare import modelling_on
+from piezotrack import paper
+from piezotrack.experiments import stages
 from piezotrack.experiments.figures import label, new_figure
 from piezotrack.learn.closed_lstm import ClosedLSTM
-from piezotrack.learn.features import FeatureSpec, decimate
+from piezotrack.learn.feature_evaluation import ModellingComparison, evaluate_modelling
+from piezotrack.learn.features import FEATURE_SETS, FeatureSpec
 from piezotrack.learn.training import TrainConfig
-from piezotrack.metrics import ModellingErrors
-from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant
 
 __all__ = [
@@ -50,8 +49,10 @@ __all__ = [
     "ModellingComparison",
     "compare_networks",
     "evaluate_modelling",
+    "feature_set_estimators",
     "modelling_figure",
     "network_estimator",
+    "network_estimators",
     "networks_markdown",
 ]
 
@@ -59,45 +60,7 @@ __all__ = [
 NETWORK_LABELS: Mapping[str, str] = {"narx": "NARX", "gru": "GRU", "lstm": "LSTM"}
 
 #: The paper's Sec. 4.4 figures: (εmax µm, εrms µm) per network.
-PAPER_FIG13: Mapping[str, tuple[float, float]] = {
-    "narx": (0.35, 0.071),
-    "gru": (0.60, 0.093),
-    "lstm": (0.24, 0.057),
-}
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class ModellingComparison:
-    """Modelling errors of several inverse models on the same test recordings.
-
-    Attributes
-    ----------
-    errors : dict of str to ModellingErrors
-        Over all tests (each after its first ``skip_s``), by model name.
-    traces : dict of str to ndarray of shape (T,), µm
-        Each model's estimated reference of the first test, model rate.
-    reference : ndarray of shape (T,), µm
-        The reference played in the first test, model rate.
-    actual : ndarray of shape (T,), µm
-        The measured output of the first test, model rate.
-    dt : float
-        Model sample time, s.
-    skip_s : float
-        Start of each test left out, s.
-    settings : dict
-        Sizes and seeds.
-    train_s : dict of str to float
-        Training time per model, s (0 for one loaded from a cache).
-    """
-
-    errors: dict[str, ModellingErrors]
-    traces: dict[str, np.ndarray]
-    reference: np.ndarray
-    actual: np.ndarray
-    dt: float
-    skip_s: float
-    settings: dict
-    train_s: dict[str, float]
+PAPER_FIG13: Mapping[str, tuple[float, float]] = paper.FIG13
 
 
 def network_estimator(
@@ -118,43 +81,18 @@ def network_estimator(
     )
 
 
-def evaluate_modelling(
-    estimators: Mapping[str, ClosedLSTM],
-    tests: Sequence[Trajectory],
-    *,
-    skip_s: float = 0.1,
-    settings: dict | None = None,
-    train_s: Mapping[str, float] | None = None,
-) -> ModellingComparison:
-    """Modelling errors of fitted estimators on closed-loop test recordings.
+def network_estimators(networks: Iterable[str], **options: Any) -> dict[str, ClosedLSTM]:
+    """One unfitted estimator per network name (Fig. 13), each :func:`network_estimator` with ``options``."""
+    return {name: network_estimator(name, **options) for name in networks}
 
-    Parameters
-    ----------
-    estimators : mapping of str to fitted ClosedLSTM
-    tests : sequence of Trajectory
-        Closed-loop recordings with ``reference`` and measured ``actual``.
-    skip_s : float
-        Start of each test left out (the model's state warms up), s.
-    settings, train_s
-        Stored in the result as they are.
-    """
-    if not tests:
-        raise ValueError("evaluate_modelling needs at least one test recording")
-    errors, traces = {}, {}
-    for name, est in estimators.items():
-        errors[name], traces[name] = modelling_on(est, tests, skip_s=skip_s)
-    first = next(iter(estimators.values()))
-    d = first.model_.spec.decimation
-    return ModellingComparison(
-        errors=errors,
-        traces=traces,
-        reference=decimate(tests[0]["reference"], d),
-        actual=decimate(tests[0]["actual"], d),
-        dt=tests[0].dt * d,
-        skip_s=float(skip_s),
-        settings=dict(settings or {}),
-        train_s=dict(train_s or {}),
-    )
+
+def feature_set_estimators(features: FeatureSpec | None = None, **options: Any) -> dict[str, ClosedLSTM]:
+    """One unfitted LSTM estimator per feature set of Table 2, otherwise as ``features`` and ``options``."""
+    base = features or FeatureSpec()
+    return {
+        fs: network_estimator("lstm", features=dataclasses.replace(base, features=fs), **options)
+        for fs in FEATURE_SETS
+    }
 
 
 def compare_networks(
@@ -199,20 +137,15 @@ def compare_networks(
     """
     plant = TwinPlant(plant_config)
     plant.reset(seed)
-    rate = 1 / plant.dt
-    train = record(plant, excitation_references(count, duration_s, rate, seed=seed, velocity_um_s=velocity_um_s))
-    test = record(
-        plant,
-        excitation_references(tests, duration_s, rate, seed=seed + 1000, velocity_um_s=velocity_um_s),
-        names="test",
+    train = stages.record_excitation(plant, count, duration_s, seed=seed, velocity_um_s=velocity_um_s, batch=None)
+    test = stages.record_excitation(
+        plant, tests, duration_s, seed=seed + 1000, velocity_um_s=velocity_um_s, names="test", batch=None
     )
     config = TrainConfig(epochs=epochs, seed=seed, seq_len=seq_len, burn_in=min(20, seq_len // 4), threads=threads)
-    estimators, train_s = {}, {}
-    for name in tqdm(networks, desc="networks", disable=not progress, leave=False):
-        est = network_estimator(name, features=features, hidden=hidden, train=config, stroke_um=plant.limits.stroke_um)
-        start = time.perf_counter()
-        estimators[name] = est.fit(train, progress=progress)
-        train_s[name] = time.perf_counter() - start
+    estimators = network_estimators(
+        networks,
+        features=features, hidden=hidden, train=config, stroke_um=plant.limits.stroke_um,
+    )
     settings = {
         "count": count,
         "duration_s": duration_s,
@@ -222,7 +155,10 @@ def compare_networks(
         "velocity_um_s": velocity_um_s,
         "hidden": hidden,
     }
-    return evaluate_modelling(estimators, test, settings=settings, train_s=train_s)
+    return stages.modelling_stage(
+        estimators, test, lambda _, est: est.fit(train, progress=progress), settings=settings,
+        progress=progress, desc="networks",
+    )
 
 
 def networks_markdown(

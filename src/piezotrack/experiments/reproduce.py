@@ -39,7 +39,7 @@ import os
 import platform
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -50,15 +50,14 @@ from tqdm.auto import tqdm
 from piezotrack.baselines.ilc import ILC, RBFILC
 from piezotrack.baselines.open_lstm import OpenLSTM
 from piezotrack.baselines.pismc import PIPISMC
-from piezotrack.errors import ConfigError, DataError, EnvelopeError
-from piezotrack.excitation import excitation_references, record
-from piezotrack.experiments import feasibility
-from piezotrack.experiments.demo import TAIL_S, sine_desired
+from piezotrack.errors import ConfigError, DataError
+from piezotrack.experiments import feasibility, stages
 from piezotrack.experiments.model_cache import ModelCache
 from piezotrack.experiments.networks_compare import (
     NETWORK_LABELS,
-    evaluate_modelling,
+    feature_set_estimators,
     network_estimator,
+    network_estimators,
 )
 from piezotrack.experiments.reproduce_report import ordering, summary_text, table3_text, write_report
 from piezotrack.experiments.reproduce_setup import (
@@ -71,13 +70,11 @@ from piezotrack.experiments.reproduce_setup import (
     IlcTest,
     ReproduceSettings,
     Reproduction,
-    SineTest,
     TrainingSize,
 )
+from piezotrack.experiments.stages import TAIL_S
 from piezotrack.learn.closed_lstm import ClosedLSTM
-from piezotrack.learn.features import FEATURE_SETS
 from piezotrack.learn.training import TrainConfig
-from piezotrack.metrics import TrackingErrors, tracking_errors
 from piezotrack.trajectories import NurbsSpec, TrajectoryLimits, random_nurbs
 from piezotrack.trajectories.speed import spec_for_velocity
 from piezotrack.trajectory import Trajectory
@@ -126,16 +123,6 @@ def machine_info() -> dict[str, Any]:
     }
 
 
-def _track(method: Any, plant: TwinPlant, desired: Trajectory, notes: list[str], what: str) -> Trajectory:
-    """``method.track`` inside its training envelope, or extrapolating with a note in the report."""
-    try:
-        return method.track(plant, desired)
-    except EnvelopeError as exc:
-        where = "; ".join(exc.problems)
-        notes.append(f"{what}: outside its training envelope, compensated anyway (extrapolating): {where}.")
-        return method.track(plant, desired, allow_extrapolation=True)
-
-
 def _recorder(
     config: PlantConfig, size: TrainingSize, seed: int, velocity_um_s: float
 ) -> Callable[[], list[Trajectory]]:
@@ -146,13 +133,9 @@ def _recorder(
         if not memo:
             plant = TwinPlant(config)
             plant.reset(seed)
-            refs = excitation_references(
-                size.count, size.duration_s, 1 / plant.dt, seed=seed, velocity_um_s=velocity_um_s
+            memo.append(
+                stages.record_excitation(plant, size.count, size.duration_s, seed=seed, velocity_um_s=velocity_um_s)
             )
-            out: list[Trajectory] = []
-            for i in range(0, len(refs), 8):
-                out += record(plant, refs[i : i + 8])
-            memo.append([dataclasses.replace(r, name=f"excite{i}") for i, r in enumerate(out)])
         return memo[0]
 
     return recordings
@@ -169,40 +152,13 @@ def _data(kind: str, size: TrainingSize, seed: int, velocity: float) -> dict[str
 
 
 def _modelling_tests(config: PlantConfig, s: ReproduceSettings) -> list[Trajectory]:
+    seed = s.seeds()["modelling test references"]
     plant = TwinPlant(config)
-    plant.reset(s.seeds()["modelling test references"])
-    refs = excitation_references(
-        s.modelling_tests,
-        s.comparison.duration_s,
-        1 / plant.dt,
-        seed=s.seeds()["modelling test references"],
-        velocity_um_s=s.velocity_um_s,
+    plant.reset(seed)
+    return stages.record_excitation(
+        plant, s.modelling_tests, s.comparison.duration_s, seed=seed, velocity_um_s=s.velocity_um_s,
+        names="test", batch=None,
     )
-    return record(plant, refs, names="test")
-
-
-def _sine_tests(
-    config: PlantConfig, s: ReproduceSettings, methods: Mapping[str, Any], notes: list[str]
-) -> dict[float, SineTest]:
-    plant = TwinPlant(config)
-    plant.reset(s.seeds()["tracking tests' twin noise"])
-    rate = 1 / plant.dt
-    out = {}
-    for w in OMEGAS:
-        desired = sine_desired(w, rate, s.periods)
-        yd = desired["desired"]
-        runs = {"PID": plant.run(yd).with_signals(desired=yd)}
-        for name, method in methods.items():
-            runs[name] = _track(method, plant, desired, notes, f"{name} at {w:g} rad/s")
-        end = yd.size - int(round(TAIL_S / plant.dt))
-        skip = 2 * np.pi / w
-        runs = {m: runs[m] for m in METHODS_TABLE3 if m in runs}
-        errors = {
-            sig: {m: tracking_errors(yd[:end], r[sig][:end], dt=plant.dt, skip_s=skip) for m, r in runs.items()}
-            for sig in ("actual", "true")
-        }
-        out[w] = SineTest(w, runs, errors["actual"], errors["true"], skip, end)
-    return out
 
 
 def nurbs_desired(config: PlantConfig, s: ReproduceSettings, seed: int, name: str) -> Trajectory:
@@ -224,20 +180,14 @@ def _ilc_test(config: PlantConfig, s: ReproduceSettings, closed: ClosedLSTM, not
     second = nurbs_desired(config, s, seeds["second NURBS desired trajectory"], "NURBS 2")
     plant = TwinPlant(config)
     plant.reset(seeds["tracking tests' twin noise"] + 10)
-    yd = desired["desired"]
-    end = yd.size - int(round(TAIL_S / plant.dt))
     skip_s = 0.1
-
-    def err(run: Trajectory, target: np.ndarray) -> TrackingErrors:
-        return tracking_errors(target[:end], run["actual"][:end], dt=plant.dt, skip_s=skip_s)
-
     rbf = RBFILC(trials=s.rbf_trials).fit(plant, desired)
     ilc = ILC(trials=s.ilc_trials).fit(plant, desired)
-    runs = {
-        f"RBF-ILC ({s.rbf_trials} trials)": rbf.track(plant, desired),
-        f"ILC ({s.ilc_trials} trials)": ilc.track(plant, desired),
-        "Closed-LSTM": _track(closed, plant, desired, notes, "Closed-LSTM on NURBS 1"),
-        "PID": plant.run(yd).with_signals(desired=yd),
+    scores = {
+        f"RBF-ILC ({s.rbf_trials} trials)": stages.score(rbf, plant, desired, skip_s=skip_s),
+        f"ILC ({s.ilc_trials} trials)": stages.score(ilc, plant, desired, skip_s=skip_s),
+        "Closed-LSTM": stages.score(closed, plant, desired, skip_s=skip_s, notes=notes, what="Closed-LSTM on NURBS 1"),
+        stages.PID: stages.score(None, plant, desired, skip_s=skip_s),
     }
     trials = {
         f"RBF-ILC ({s.rbf_trials} trials)": s.rbf_trials,
@@ -250,19 +200,15 @@ def _ilc_test(config: PlantConfig, s: ReproduceSettings, closed: ClosedLSTM, not
         refusal = ""
     except DataError as exc:
         refusal = str(exc)
-    yd2 = second["desired"]
-    end2 = yd2.size - int(round(TAIL_S / plant.dt))
-    second_runs = {
-        "Closed-LSTM": _track(closed, plant, second, notes, "Closed-LSTM on NURBS 2"),
-        "PID": plant.run(yd2).with_signals(desired=yd2),
+    second_scores = {
+        "Closed-LSTM": stages.score(closed, plant, second, skip_s=skip_s, notes=notes, what="Closed-LSTM on NURBS 2"),
+        stages.PID: stages.score(None, plant, second, skip_s=skip_s),
     }
-    second_errors = {
-        m: tracking_errors(yd2[:end2], r["actual"][:end2], dt=plant.dt, skip_s=skip_s) for m, r in second_runs.items()
-    }
+    second_errors = {m: sc.errors for m, sc in second_scores.items()}
     return IlcTest(
         desired,
-        runs,
-        {m: err(r, yd) for m, r in runs.items()},
+        {m: sc.run for m, sc in scores.items()},
+        {m: sc.errors for m, sc in scores.items()},
         trials,
         {f"RBF-ILC ({s.rbf_trials} trials)": rbf.history_, f"ILC ({s.ilc_trials} trials)": ilc.history_},
         skip_s,
@@ -324,33 +270,22 @@ def run_reproduction(
     tests = _modelling_tests(config, s)
     train = _train_config(s, s.comparison.epochs)
     stroke = TwinPlant(config).limits.stroke_um
-    table2_models = {}
-    for fs in FEATURE_SETS:
-        est = network_estimator(
-            "lstm",
-            features=dataclasses.replace(s.features, features=fs),
-            hidden=s.hidden,
-            train=train,
-            stroke_um=stroke,
-        )
-        table2_models[fs] = cache.fit(
-            f"table2-lstm-{fs}", est, comparison_data, comparison_recordings, progress=progress
-        )
-    table2 = evaluate_modelling(table2_models, tests, settings=comparison_data)
+    table2 = stages.modelling_stage(
+        feature_set_estimators(s.features, hidden=s.hidden, train=train, stroke_um=stroke),
+        tests,
+        lambda fs, est: cache.fit(f"table2-lstm-{fs}", est, comparison_data, comparison_recordings, progress=progress),
+        settings=comparison_data,
+    )
     stage(STAGES[1], t)
 
     t = time.perf_counter()
-    fig13_models = {}
-    for name in NETWORK_LABELS:
-        est = network_estimator(
-            name,
-            features=dataclasses.replace(s.features, features="pos+vel"),
-            hidden=s.hidden,
-            train=train,
-            stroke_um=stroke,
-        )
-        fig13_models[name] = cache.fit(f"fig13-{name}", est, comparison_data, comparison_recordings, progress=progress)
-    fig13 = evaluate_modelling(fig13_models, tests, settings=comparison_data)
+    fig13 = stages.modelling_stage(
+        network_estimators(NETWORK_LABELS, features=dataclasses.replace(s.features, features="pos+vel"),
+                           hidden=s.hidden, train=train, stroke_um=stroke),
+        tests,
+        lambda name, est: cache.fit(f"fig13-{name}", est, comparison_data, comparison_recordings, progress=progress),
+        settings=comparison_data,
+    )
     stage(STAGES[2], t)
 
     t = time.perf_counter()
@@ -393,7 +328,11 @@ def run_reproduction(
     stage(STAGES[5], t)
 
     t = time.perf_counter()
-    sines = _sine_tests(config, s, {"PI-PISMC": pismc, "Open-LSTM": open_lstm, "Closed-LSTM": closed}, notes)
+    plant = TwinPlant(config)
+    plant.reset(seeds["tracking tests' twin noise"])
+    sines = stages.sine_tests(
+        plant, {"PI-PISMC": pismc, "Open-LSTM": open_lstm, "Closed-LSTM": closed}, periods=s.periods, notes=notes
+    )
     stage(STAGES[6], t)
 
     t = time.perf_counter()

@@ -17,12 +17,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from piezotrack import __version__
-from piezotrack.experiments.demo import TAIL_S
+from piezotrack import __version__, paper
 from piezotrack.experiments.feasibility_report import feasibility_figures, summary_markdown
-from piezotrack.experiments.features_compare import PAPER_TABLE2
 from piezotrack.experiments.figures import COLORS, label, new_figure, save_figure
-from piezotrack.report_html import write_html
 from piezotrack.experiments.model_cache import _jsonable
 from piezotrack.experiments.networks_compare import (
     modelling_figure,
@@ -40,8 +37,10 @@ from piezotrack.experiments.reproduce_setup import (
     SineTest,
     TrainingSize,
 )
+from piezotrack.experiments.stages import TAIL_S
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.features import FeatureSpec
+from piezotrack.report_html import write_html
 from piezotrack.twin.config import show
 
 # --------------------------------------------------------------------------- figures
@@ -427,12 +426,12 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         f"references and estimates the reference played; the first {result.table2.skip_s:g} s of each "
         "test is left out.",
         "",
-        networks_markdown(result.table2, paper={k: v for k, v in PAPER_TABLE2.items()}, labels=FEATURE_LABELS).replace(
+        networks_markdown(result.table2, paper={k: v for k, v in paper.TABLE2.items()}, labels=FEATURE_LABELS).replace(
             "| network |", "| feature set |"
         ),
         "",
         "The paper's εaver for Table 2: "
-        + ", ".join(f"{FEATURE_LABELS[k]} {v[2]} %" for k, v in PAPER_TABLE2.items())
+        + ", ".join(f"{FEATURE_LABELS[k]} {v[2]} %" for k, v in paper.TABLE2.items())
         + ".",
         "",
         *_img("fig11_feature_sets.png"),
@@ -532,7 +531,7 @@ def summary_text(result: Reproduction) -> str:
     """Tables 2, Fig. 13, 3 and 4 as Markdown, for the terminal."""
     return "\n\n".join(
         [
-            networks_markdown(result.table2, paper=PAPER_TABLE2, labels=FEATURE_LABELS),
+            networks_markdown(result.table2, paper=paper.TABLE2, labels=FEATURE_LABELS),
             networks_markdown(result.fig13),
             table3_text(result),
             _table4(result.ilc),

@@ -14,43 +14,30 @@ from typing import Any
 
 import numpy as np
 
+from piezotrack import paper
 from piezotrack.baselines.open_lstm import OpenLSTM
 from piezotrack.baselines.pismc import PIPISMC
 from piezotrack.errors import ConfigError
 from piezotrack.experiments import feasibility
-from piezotrack.experiments.demo import PAPER_TABLE3 as _DEMO_TABLE3
 from piezotrack.experiments.model_cache import CacheEntry
-from piezotrack.experiments.networks_compare import (
-    ModellingComparison,
-)
+from piezotrack.experiments.stages import SineTest
 from piezotrack.learn.closed_lstm import ClosedLSTM
+from piezotrack.learn.feature_evaluation import ModellingComparison
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.metrics import TrackingErrors
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig
 
-OMEGAS: tuple[float, ...] = (5.0, 15.0, 30.0, 50.0)
+OMEGAS: tuple[float, ...] = paper.SINE_OMEGAS_RAD_S
 
 #: Table 3's methods, best first as in the paper.
-METHODS_TABLE3: tuple[str, ...] = ("Closed-LSTM", "Open-LSTM", "PI-PISMC", "PID")
+METHODS_TABLE3: tuple[str, ...] = paper.TABLE3_METHODS
 
 #: The paper's full Table 3: (emax µm, erms µm, eaver %) by w (rad/s) and method.
-PAPER_TABLE3: Mapping[float, Mapping[str, tuple[float, float, float]]] = {
-    5.0: {"Open-LSTM": (0.2599, 0.0599, 0.18), "PI-PISMC": (0.2130, 0.0631, 0.19)},
-    15.0: {"Open-LSTM": (0.4066, 0.1766, 0.58), "PI-PISMC": (0.6680, 0.2911, 0.94)},
-    30.0: {"Open-LSTM": (0.8143, 0.3983, 1.39), "PI-PISMC": (1.5483, 0.7765, 2.49)},
-    50.0: {"Open-LSTM": (1.4239, 0.7599, 2.69), "PI-PISMC": (2.2705, 1.3307, 4.04)},
-}
-PAPER_TABLE3 = {
-    w: {**{m: tuple(v) for m, v in _DEMO_TABLE3[int(w)].items()}, **rows} for w, rows in PAPER_TABLE3.items()
-}
+PAPER_TABLE3: Mapping[float, Mapping[str, tuple[float, float, float]]] = paper.TABLE3
 
 #: The paper's Table 4 (emax µm, erms µm, eaver %); its ILC is the RBF-ILC of Eq. 21.
-PAPER_TABLE4: Mapping[str, tuple[float, float, float]] = {
-    "Closed-LSTM": (0.1582, 0.0539, 0.0220),
-    "RBF-ILC": (0.0947, 0.0303, 0.0110),
-    "PID": (2.8396, 0.8045, 2.7900),
-}
+PAPER_TABLE4: Mapping[str, tuple[float, float, float]] = paper.TABLE4
 
 FEATURE_LABELS: Mapping[str, str] = {"pos": "Pos", "pos+vel": "Pos+Vel", "pos+vel+acc": "Pos+Vel+Acc"}
 
@@ -181,23 +168,6 @@ QUICK = ReproduceSettings(
 
 
 # --------------------------------------------------------------------------- results
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class SineTest:
-    """Table 3 at one frequency: every method's run and errors.
-
-    ``errors`` are of the measured output, ``true_errors`` of the true
-    position, both against the desired sine after the first period (``skip_s``)
-    and before the tail (:data:`~piezotrack.experiments.demo.TAIL_S`).
-    """
-
-    omega_rad_s: float
-    runs: dict[str, Trajectory]
-    errors: dict[str, TrackingErrors]
-    true_errors: dict[str, TrackingErrors]
-    skip_s: float
-    end: int
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

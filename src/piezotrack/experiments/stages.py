@@ -1,0 +1,277 @@
+"""The stages every experiment is built from: record, train, score, tabulate.
+
+An experiment (``demo``, ``features-compare``, ``networks``, ``reproduce``)
+is a preset: it chooses sizes and seeds and calls these stages in order.
+
+* :func:`record_excitation` — random NURBS excitation played on a twin;
+* :func:`modelling_stage` — fit several inverse models (directly or through
+  a :class:`~piezotrack.experiments.model_cache.ModelCache`) and compare their
+  modelling errors on the same tests (Table 2, Fig. 13);
+* :func:`score` — one method (or plain PID) on a plant and a desired
+  trajectory: its run and its measured and true errors;
+* :func:`sine_tests` — Table 3: every method on the paper's sines.
+
+Reports are written with :func:`piezotrack.io.atomic.atomic_write_text` and
+:func:`piezotrack.report_html.write_html`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from piezotrack import paper
+from piezotrack.errors import EnvelopeError
+from piezotrack.excitation import excitation_references, record
+from piezotrack.learn.closed_lstm import ClosedLSTM
+from piezotrack.learn.feature_evaluation import ModellingComparison, evaluate_modelling
+from piezotrack.metrics import TrackingErrors, tracking_errors
+from piezotrack.trajectories import families
+from piezotrack.trajectory import Trajectory
+from piezotrack.twin import TwinPlant
+
+__all__ = [
+    "PID",
+    "TAIL_S",
+    "Score",
+    "SineTest",
+    "modelling_stage",
+    "record_excitation",
+    "run_reference",
+    "score",
+    "sine_desired",
+    "sine_tests",
+]
+
+log = logging.getLogger(__name__)
+
+#: The desired trajectories run this long past the evaluated interval, so a
+#: compensator's preview never sees a sine stop dead at full speed, s.
+TAIL_S = 0.05
+
+#: The name under which :func:`score` and :func:`sine_tests` run the reference unchanged.
+PID = "PID"
+
+#: Plays references in batches of this many on the twin.
+BATCH = 8
+
+
+def record_excitation(
+    plant: TwinPlant,
+    count: int,
+    duration_s: float,
+    *,
+    seed: int,
+    velocity_um_s: float | None = None,
+    names: str = "excite",
+    batch: int | None = BATCH,
+) -> list[Trajectory]:
+    """Closed-loop recordings of ``count`` random NURBS references on ``plant``.
+
+    Parameters
+    ----------
+    plant : TwinPlant
+        Used as the caller left it (reset it first for a reproducible noise stream);
+        its noise stream goes on from there.
+    count, duration_s : int, float
+        Recordings and their length, s.
+    seed : int
+        Seeds the references.
+    velocity_um_s : float, optional
+        Fastest speed (99th percentile of |v|), µm/s; default: the excitation's own.
+    names : str
+        Recording ``i`` is named ``f"{names}{i}"``.
+    batch : int or None
+        References played at once (None: all), which fixes how the noise is drawn.
+    """
+    options = {} if velocity_um_s is None else {"velocity_um_s": velocity_um_s}
+    refs = excitation_references(count, duration_s, 1 / plant.dt, seed=seed, **options)
+    out: list[Trajectory] = []
+    step = batch or len(refs)
+    for i in range(0, len(refs), step):
+        out += record(plant, refs[i : i + step])
+    return [dataclasses.replace(r, name=f"{names}{i}") for i, r in enumerate(out)]
+
+
+def modelling_stage(
+    estimators: Mapping[str, ClosedLSTM],
+    tests: list[Trajectory],
+    fit: Callable[[str, ClosedLSTM], ClosedLSTM],
+    *,
+    settings: Mapping[str, Any] | None = None,
+    progress: bool = False,
+    desc: str = "models",
+) -> ModellingComparison:
+    """Fit each estimator with ``fit(name, estimator)`` and compare their modelling errors.
+
+    ``fit`` trains (or loads from a cache) and returns the fitted estimator;
+    the time it took is kept per model in the result's ``train_s``. With
+    ``progress``, a progress bar named ``desc`` counts the models.
+    """
+    fitted, train_s = {}, {}
+    for name, est in tqdm(estimators.items(), desc=desc, disable=not progress, leave=False):
+        start = time.perf_counter()
+        fitted[name] = fit(name, est)
+        train_s[name] = time.perf_counter() - start
+    return evaluate_modelling(fitted, tests, settings=dict(settings or {}), train_s=train_s)
+
+
+def sine_desired(omega: float, rate_hz: float, periods: int) -> Trajectory:
+    """The paper's test sine 30 + 30 sin(w t) µm over ``periods`` periods plus :data:`TAIL_S`."""
+    duration = periods * 2 * np.pi / omega + TAIL_S
+    return Trajectory(
+        1 / rate_hz, {"desired": families.sine(duration, rate_hz, omega_rad_s=omega)}, name=f"sine {omega:g} rad/s"
+    )
+
+
+def run_reference(plant: Any, desired: Trajectory) -> Trajectory:
+    """Plain PID: the desired trajectory played as the reference, unchanged."""
+    yd = desired["desired"]
+    return plant.run(yd).with_signals(desired=yd)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Score:
+    """One method's run on one desired trajectory and its errors.
+
+    ``errors`` are of the measured output, ``true_errors`` of the true
+    position (None where the run has none), both against the desired
+    trajectory after ``skip_s`` and before the last :data:`TAIL_S`.
+    """
+
+    run: Trajectory
+    errors: TrackingErrors
+    true_errors: TrackingErrors | None
+    skip_s: float
+    end: int
+
+
+def score(
+    method: Any,
+    plant: Any,
+    desired: Trajectory,
+    *,
+    skip_s: float,
+    tail_s: float = TAIL_S,
+    allow_extrapolation: bool = False,
+    notes: list[str] | None = None,
+    what: str = "",
+) -> Score:
+    """Run ``method`` (None: plain PID) on ``plant`` along ``desired`` and score it.
+
+    Parameters
+    ----------
+    method : tracking method or None
+        A fitted method with ``track(plant, desired)``; None runs the reference unchanged.
+    plant : Plant
+    desired : Trajectory
+        With a ``desired`` signal, µm.
+    skip_s : float
+        Start left out of the errors (the first period of a sine), s.
+    tail_s : float
+        End left out (the tail past the evaluated interval), s.
+    allow_extrapolation : bool
+        Passed to a learned method's ``track``.
+    notes : list of str, optional
+        If given, a desired trajectory outside a learned method's training
+        envelope is tracked anyway (extrapolating) and a note naming ``what``
+        is appended; otherwise the :class:`~piezotrack.errors.EnvelopeError`
+        propagates.
+    """
+    if method is None:
+        run = run_reference(plant, desired)
+    elif allow_extrapolation:
+        run = method.track(plant, desired, allow_extrapolation=True)
+    else:
+        try:
+            run = method.track(plant, desired)
+        except EnvelopeError as exc:
+            if notes is None:
+                raise
+            where = "; ".join(exc.problems)
+            notes.append(f"{what or desired.name}: outside its training envelope, compensated anyway "
+                         f"(extrapolating): {where}.")
+            log.info("%s", notes[-1])
+            run = method.track(plant, desired, allow_extrapolation=True)
+    yd = desired["desired"]
+    end = yd.shape[0] - int(round(tail_s / desired.dt))
+
+    def errors(signal: str) -> TrackingErrors:
+        return tracking_errors(yd[:end], run[signal][:end], dt=run.dt, skip_s=skip_s)
+
+    true = errors("true") if "true" in run else None
+    return Score(run, errors("actual"), true, float(skip_s), end)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SineTest:
+    """Table 3 at one frequency: every method's run and errors.
+
+    ``errors`` are of the measured output, ``true_errors`` of the true
+    position, both against the desired sine after the first period (``skip_s``)
+    and before the tail (:data:`TAIL_S`).
+    """
+
+    omega_rad_s: float
+    runs: dict[str, Trajectory]
+    errors: dict[str, TrackingErrors]
+    true_errors: dict[str, TrackingErrors]
+    skip_s: float
+    end: int
+
+
+def sine_tests(
+    plant: Any,
+    methods: Mapping[str, Any],
+    *,
+    periods: int,
+    omegas: Iterable[float] = paper.SINE_OMEGAS_RAD_S,
+    allow_extrapolation: bool = False,
+    notes: list[str] | None = None,
+    order: Iterable[str] = paper.TABLE3_METHODS,
+) -> dict[float, SineTest]:
+    """Table 3: plain PID and each fitted method on the paper's sines, on one plant.
+
+    Parameters
+    ----------
+    plant : Plant
+        Reset by the caller; every run continues its noise stream (PID first).
+    methods : mapping of str to fitted method
+        By the name the table shows (e.g. ``"Closed-LSTM"``).
+    periods : int
+        Periods of each sine; the first is skipped.
+    omegas : iterable of float
+        Angular frequencies, rad/s (default: the paper's).
+    allow_extrapolation, notes
+        As :func:`score`.
+    order : iterable of str
+        Order of the methods in each result (others follow in the given order).
+    """
+    rate = 1 / plant.dt
+    ranked = [m for m in order if m == PID or m in methods]
+    ranked += [m for m in [PID, *methods] if m not in ranked]
+    out = {}
+    for w in omegas:
+        desired = sine_desired(w, rate, periods)
+        skip = 2 * np.pi / w
+        scores = {PID: score(None, plant, desired, skip_s=skip)}
+        for name, method in methods.items():
+            scores[name] = score(method, plant, desired, skip_s=skip, allow_extrapolation=allow_extrapolation,
+                                 notes=notes, what=f"{name} at {w:g} rad/s")
+        scores = {m: scores[m] for m in ranked}
+        end = scores[PID].end
+        out[w] = SineTest(
+            w,
+            {m: s.run for m, s in scores.items()},
+            {m: s.errors for m, s in scores.items()},
+            {m: s.true_errors for m, s in scores.items()},
+            skip,
+            end,
+        )
+    return out
