@@ -118,10 +118,10 @@ def test_summary_states_figures_beside_the_paper(report):
         assert needle in text, needle
 
 
-def test_feasibility_help_and_errors(tmp_path, capsys):
+def test_feasibility_refuses_bad_flags(tmp_path, capsys):
     with pytest.raises(SystemExit):
-        main(["feasibility", "--help"])
-    assert "feasibility.md" in capsys.readouterr().out
+        main(["feasibility", "--out", str(tmp_path), "--repeats", "1"])
+    assert "--repeats" in capsys.readouterr().err  # the repeatability check needs two runs
     afile = tmp_path / "file"
     afile.write_text("x")
     assert main(["feasibility", "--out", str(afile)]) == 2

@@ -1,3 +1,6 @@
+import numpy as np
+import pytest
+
 from piezotrack.cli import main
 from piezotrack.experiments.features_compare import compare_features, write_features_report
 
@@ -5,8 +8,12 @@ from piezotrack.experiments.features_compare import compare_features, write_feat
 def test_three_feature_sets_are_compared_and_reported(tmp_path):
     result = compare_features(count=3, duration_s=1.0, epochs=1, tests=1, progress=False)
     assert list(result.errors) == ["pos", "pos+vel", "pos+vel+acc"]
-    for e in result.errors.values():
-        assert 0 < e.epsrms_um <= e.epsmax_um
+    skip = int(round(0.1 / result.dt))  # one test: its errors are those of the first test's trace
+    for name, e in result.errors.items():
+        gap = result.traces[name][skip:] - result.reference[skip:]
+        assert e.epsrms_um == pytest.approx(np.sqrt(np.mean(gap**2)), rel=1e-9)
+        assert e.epsmax_um == pytest.approx(np.max(np.abs(gap)), rel=1e-9)
+    assert len({e.epsrms_um for e in result.errors.values()}) == 3  # three different models
     report = write_features_report(result, tmp_path)
     text = report.read_text()
     assert "| pos+vel |" in text and "0.0565" in text  # measured row and the paper's beside it

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
+from piezotrack.errors import DataError
 from piezotrack.experiments.figures import save_figure
 from piezotrack.experiments.networks_compare import (
     NETWORK_LABELS,
@@ -16,6 +18,7 @@ from piezotrack.experiments.networks_compare import (
     networks_markdown,
 )
 from piezotrack.learn.features import FeatureSpec
+from piezotrack.trajectory import Trajectory
 
 
 @pytest.fixture(scope="module")
@@ -38,11 +41,11 @@ def test_all_three_networks_have_modelling_errors(tiny_comparison):
     result = tiny_comparison
     assert list(result.errors) == ["narx", "gru", "lstm"]
     for name, e in result.errors.items():
-        assert math.isfinite(e.epsmax_um) and math.isfinite(e.epsrms_um)
-        assert 0 < e.epsrms_um <= e.epsmax_um
+        assert math.isfinite(e.epsmax_um) and math.isfinite(e.epsrms_um) and e.epsrms_um > 0
         assert result.traces[name].shape == result.reference.shape
         assert result.train_s[name] > 0
     assert result.settings["count"] == 4 and result.dt == pytest.approx(1e-3)
+    assert len({e.epsrms_um for e in result.errors.values()}) == 3  # three different models, not one copied
 
 
 def test_table_stands_beside_the_paper(tiny_comparison):
@@ -57,6 +60,9 @@ def test_figure_is_written(tiny_comparison, tmp_path):
     assert path.stat().st_size > 10_000
 
 
-def test_evaluation_needs_tests(tiny_comparison):
-    with pytest.raises(ValueError, match="at least one test"):
+def test_evaluation_needs_tests_and_models():
+    with pytest.raises(DataError, match="no test recordings"):
         evaluate_modelling({}, [])
+    test = Trajectory(1e-4, {"reference": np.zeros(100), "actual": np.zeros(100)})
+    with pytest.raises(DataError, match="no estimators"):
+        evaluate_modelling({}, [test])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import pytest
@@ -120,10 +121,28 @@ def test_missing_image_is_an_error(tmp_path):
         write_html(tmp_path / "r.md")
 
 
-def test_cli_lists_reproduce(capsys):
-    with pytest.raises(SystemExit):
-        main(["reproduce", "--help"])
-    assert "--quick" in capsys.readouterr().out
+def test_cli_flags_reach_the_settings(tmp_path, monkeypatch, capsys):
+    """``reproduce --quick --seed 3 --threads 2`` runs QUICK with that seed and thread count."""
+    from piezotrack.cli import reproduce_cmd
+    from piezotrack.experiments.reproduce import QUICK
+    from piezotrack.twin import PlantConfig
+
+    calls = []
+
+    def fake(out, settings, *, plant_config, progress, command):
+        calls.append((out, settings, plant_config, progress, command))
+        raise DataError("stop here")
+
+    monkeypatch.setattr(reproduce_cmd, "reproduce", fake)
+    plant = tmp_path / "p.toml"
+    plant.write_text("[controller]\nkp_V_per_um = 0.2\n")
+    argv = ["reproduce", "--out", str(tmp_path / "r"), "--quick", "--seed", "3", "--threads", "2",
+            "--plant", str(plant), "--no-progress"]
+    assert main(argv) == 2 and "stop here" in capsys.readouterr().err
+    ((out, settings, config, progress, command),) = calls
+    assert settings == dataclasses.replace(QUICK, seed=3, threads=2)
+    assert config.controller.kp_V_per_um == 0.2 and config.sensor == PlantConfig().sensor
+    assert progress is False and "--quick" in command and "--seed 3" in command
 
 
 @pytest.mark.slow

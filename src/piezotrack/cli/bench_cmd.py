@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import shlex
 
-from piezotrack.cli.options import HelpFormatter, positive_int
+from piezotrack.cli.options import add_command, positive_int
 from piezotrack.cli.paths import check_inputs
 from piezotrack.errors import ConfigError
 
@@ -28,9 +28,11 @@ examples:
 """
 
 
+ONE_LINE = "latency of one compensator step"
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="latency of one compensator step", description=HELP,
-                       formatter_class=HelpFormatter)
+    p = add_command(sub, "bench", ONE_LINE, HELP)
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--model", help="model file from 'piezotrack train'")
     src.add_argument("--random-network", choices=("lstm", "gru", "narx"),

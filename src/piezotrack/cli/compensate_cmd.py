@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from piezotrack.cli.options import add_read_options, read_options
+from piezotrack.cli.options import add_command, add_model_io_options, read_options
 from piezotrack.cli.paths import check_inputs, check_output
 from piezotrack.errors import EnvelopeError
 from piezotrack.io import read_trajectories, write_trajectories
@@ -26,20 +26,16 @@ example:
 """
 
 
+ONE_LINE = "desired trajectory -> modified reference"
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "compensate",
-        help="desired trajectory -> modified reference",
-        description=HELP,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = add_command(sub, "compensate", ONE_LINE, HELP)
+    add_model_io_options(
+        p,
+        model_help="model file from 'piezotrack train'",
+        extrapolation_help="compensate outside the training envelope (with a warning)",
     )
-    p.add_argument("--model", required=True, help="model file from 'piezotrack train'")
-    p.add_argument("--desired", required=True, metavar="IN", help="CSV/.mat/.npz with time_s, desired_um")
-    p.add_argument("--out", required=True, metavar="OUT", help="CSV/.npz to write")
-    p.add_argument(
-        "--allow-extrapolation", action="store_true", help="compensate outside the training envelope (with a warning)"
-    )
-    add_read_options(p)
     p.set_defaults(func=run)
 
 

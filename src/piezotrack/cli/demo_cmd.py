@@ -7,10 +7,16 @@ import dataclasses
 import time
 
 from piezotrack.cli.checks import whole_number_at_least
-from piezotrack.cli.options import positive_int
+from piezotrack.cli.options import (
+    add_command,
+    add_plant_option,
+    add_progress_option,
+    add_report_dir_option,
+    load_plant_config,
+    positive_int,
+)
 from piezotrack.cli.paths import check_inputs, check_output_dir
 from piezotrack.experiments.demo import QUICK, DemoSettings, run_demo, table3_markdown, write_demo_report
-from piezotrack.twin import load_config
 
 HELP = """\
 Run Closed-LSTM end to end on the digital twin:
@@ -31,23 +37,19 @@ example:
 """
 
 
+ONE_LINE = "train, compensate, compare and report on the twin"
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "demo",
-        help="train, compensate, compare and report on the twin",
-        description=HELP,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("--out", required=True, metavar="DIR", help="folder for the report")
+    p = add_command(sub, "demo", ONE_LINE, HELP)
+    add_report_dir_option(p)
     p.add_argument("--quick", action="store_true", help="smaller data set and fewer epochs")
-    p.add_argument(
-        "--plant", default=None, metavar="FILE", help="TOML overrides of the twin (see 'piezotrack plant show')"
-    )
+    add_plant_option(p)
     p.add_argument(
         "--seed", type=whole_number_at_least(0), default=None, help="seed of excitation, noise and training (default 0)"
     )
     p.add_argument("--epochs", type=positive_int, default=None, help="override the maximum training epochs")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_progress_option(p)
     p.set_defaults(func=run)
 
 
@@ -60,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     if args.epochs is not None:
         settings = dataclasses.replace(settings, epochs=args.epochs)
     start = time.perf_counter()
-    result = run_demo(settings, load_config(args.plant), progress=not args.no_progress)
+    result = run_demo(settings, load_plant_config(args), progress=not args.no_progress)
     command = "piezotrack demo --out " + args.out + (" --quick" if args.quick else "")
     report = write_demo_report(result, args.out, command=command)
     print(table3_markdown(result))

@@ -13,7 +13,7 @@ import logging
 import math
 import os
 
-from piezotrack.cli.options import HelpFormatter, add_read_options, non_negative_float, read_options
+from piezotrack.cli.options import add_command, add_read_options, non_negative_float, read_options
 from piezotrack.cli.paths import check_inputs
 from piezotrack.errors import DataError
 from piezotrack.io import ReadOptions, read_trajectories
@@ -56,14 +56,11 @@ examples:
 """
 
 
+ONE_LINE = "tracking errors (emax, erms, eaver) of a recording against the desired trajectory"
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "evaluate",
-        help="tracking errors (emax, erms, eaver) of a recording against the desired trajectory",
-        description=DESCRIPTION,
-        epilog=EXAMPLES,
-        formatter_class=HelpFormatter,
-    )
+    parser = add_command(subparsers, "evaluate", ONE_LINE, DESCRIPTION, EXAMPLES)
     parser.add_argument(
         "--desired", required=True, metavar="FILE",
         help="file with the desired trajectory: time_s, desired_um (.csv, .mat or .npz)",

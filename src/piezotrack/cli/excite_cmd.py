@@ -20,7 +20,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from piezotrack.cli.options import (
-    HelpFormatter,
+    add_command,
     add_plant_option,
     add_seed_option,
     load_plant,
@@ -78,14 +78,11 @@ examples:
 """
 
 
+ONE_LINE = "generate training excitation (random NURBS) and record it on the twin"
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "excite",
-        help="generate training excitation (random NURBS) and record it on the twin",
-        description=DESCRIPTION,
-        epilog=EXAMPLES,
-        formatter_class=HelpFormatter,
-    )
+    parser = add_command(subparsers, "excite", ONE_LINE, DESCRIPTION, EXAMPLES)
     parser.add_argument(
         "--out", required=True, metavar="OUT",
         help=f"output file, {' or '.join(WRITE_SUFFIXES)}; overwritten if it exists",

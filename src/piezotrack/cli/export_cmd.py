@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from piezotrack.cli.options import HelpFormatter
+from piezotrack.cli.options import add_command
 from piezotrack.cli.paths import check_inputs
 from piezotrack.deploy.streaming import preview_samples
 from piezotrack.errors import ConfigError
@@ -35,9 +35,11 @@ examples:
 """
 
 
+ONE_LINE = "trained model -> generated C or ONNX"
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("export", help="trained model -> generated C or ONNX", description=HELP,
-                       formatter_class=HelpFormatter)
+    p = add_command(sub, "export", ONE_LINE, HELP)
     p.add_argument("--model", required=True, help="model file from 'piezotrack train'")
     p.add_argument("--format", required=True, choices=("c", "onnx"), help="what to write")
     p.add_argument("--out", required=True, metavar="PATH",

@@ -14,8 +14,9 @@ from tqdm.auto import tqdm
 
 from piezotrack.cli.checks import whole_number_at_least
 from piezotrack.cli.options import (
-    HelpFormatter,
+    add_command,
     add_plant_option,
+    add_report_dir_option,
     add_seed_option,
     load_plant,
 )
@@ -63,17 +64,15 @@ examples:
 """
 
 
+ONE_LINE = (
+    "the paper's closed-loop checks (hysteresis, settling, disturbance, repeatability) on the twin, "
+    "as figures and a Markdown summary"
+)
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "feasibility",
-        help="the paper's closed-loop checks (hysteresis, settling, disturbance, "
-        "repeatability) on the twin, as figures and a Markdown summary",
-        description=DESCRIPTION,
-        epilog=EXAMPLES,
-        formatter_class=HelpFormatter,
-    )
-    parser.add_argument("--out", required=True, metavar="DIR",
-                        help="folder for the figures and feasibility.md (made if missing)")
+    parser = add_command(subparsers, "feasibility", ONE_LINE, DESCRIPTION, EXAMPLES)
+    add_report_dir_option(parser, help="folder for the figures and feasibility.md (made if missing)")
     add_plant_option(parser)
     add_seed_option(
         parser,

@@ -5,10 +5,18 @@ from __future__ import annotations
 import argparse
 
 from piezotrack.cli.checks import whole_number_at_least
-from piezotrack.cli.options import positive_float, positive_int
+from piezotrack.cli.options import (
+    add_command,
+    add_plant_option,
+    add_progress_option,
+    add_report_dir_option,
+    add_seed_option,
+    load_plant_config,
+    positive_float,
+    positive_int,
+)
 from piezotrack.cli.paths import check_inputs, check_output_dir
 from piezotrack.experiments.features_compare import compare_features, table2_markdown, write_features_report
-from piezotrack.twin import load_config
 
 HELP = """\
 Train one Closed-LSTM per feature set (positions; + velocities; + velocities
@@ -22,20 +30,18 @@ example:
 """
 
 
+ONE_LINE = "modelling error of the three feature sets (Table 2)"
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "features-compare",
-        help="modelling error of the three feature sets (Table 2)",
-        description=HELP,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("--out", required=True, metavar="DIR", help="folder for the report")
+    p = add_command(sub, "features-compare", ONE_LINE, HELP)
+    add_report_dir_option(p)
     p.add_argument("--count", type=whole_number_at_least(2), default=24, help="training trajectories (default 24)")
     p.add_argument("--duration", type=positive_float, default=3.0, help="seconds per trajectory (default 3)")
     p.add_argument("--epochs", type=positive_int, default=20, help="epochs per model (default 20)")
-    p.add_argument("--seed", type=whole_number_at_least(0), default=0, help="seed (default 0)")
-    p.add_argument("--plant", default=None, metavar="FILE", help="TOML overrides of the twin")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_seed_option(p)
+    add_plant_option(p)
+    add_progress_option(p)
     p.set_defaults(func=run)
 
 
@@ -47,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         duration_s=args.duration,
         epochs=args.epochs,
         seed=args.seed,
-        plant_config=load_config(args.plant),
+        plant_config=load_plant_config(args),
         progress=not args.no_progress,
     )
     report = write_features_report(result, args.out, command=f"piezotrack features-compare --out {args.out}")

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 
 from piezotrack.baselines.identify import load_feedforward
-from piezotrack.cli.options import HelpFormatter, add_read_options, read_options
+from piezotrack.cli.options import add_command, add_model_io_options, read_options
+from piezotrack.cli.paths import check_inputs, check_output
 from piezotrack.io import read_trajectories, write_trajectories
 
 HELP = """\
@@ -25,22 +26,22 @@ example:
 """
 
 
+ONE_LINE = "desired trajectory -> feed-forward voltage"
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "feedforward", help="desired trajectory -> feed-forward voltage", description=HELP,
-        formatter_class=HelpFormatter,
+    p = add_command(sub, "feedforward", ONE_LINE, HELP)
+    add_model_io_options(
+        p,
+        model_help="model file from 'piezotrack identify'",
+        extrapolation_help="go outside the fitted range (with a warning)",
     )
-    p.add_argument("--model", required=True, help="model file from 'piezotrack identify'")
-    p.add_argument("--desired", required=True, metavar="IN", help="CSV/.mat/.npz with time_s, desired_um")
-    p.add_argument("--out", required=True, metavar="OUT", help="CSV/.npz to write")
-    p.add_argument(
-        "--allow-extrapolation", action="store_true", help="go outside the fitted range (with a warning)"
-    )
-    add_read_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_inputs({"--model": args.model, "--desired": args.desired})
+    check_output(args.out, "--out", inputs=[args.desired, args.model])
     model = load_feedforward(args.model)
     desired = read_trajectories(
         args.desired,

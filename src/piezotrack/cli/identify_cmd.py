@@ -6,7 +6,13 @@ import argparse
 
 from piezotrack.baselines.identify import METHODS, identify, save_feedforward
 from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii
-from piezotrack.cli.options import HelpFormatter, add_read_options, non_negative_float, positive_int, read_options
+from piezotrack.cli.options import (
+    add_command,
+    add_read_options,
+    non_negative_float,
+    positive_int,
+    read_options,
+)
 from piezotrack.errors import ConfigError
 from piezotrack.io import read_trajectories
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, Timing
@@ -42,10 +48,11 @@ def _pair(text: str, name: str) -> tuple[float, float]:
     return a, b
 
 
+ONE_LINE = "open-loop recordings -> feed-forward model"
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "identify", help="open-loop recordings -> feed-forward model", description=HELP, formatter_class=HelpFormatter
-    )
+    p = add_command(sub, "identify", ONE_LINE, HELP)
     p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="open-loop recordings (CSV, .mat, .npz)")
     p.add_argument("--method", required=True, choices=METHODS, help="pi or open-lstm")
     p.add_argument("--out", required=True, metavar="MODEL", help="model file to write (e.g. pi.ptk)")

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from piezotrack.cli.options import HelpFormatter, add_read_options, read_options
+from piezotrack.cli.options import add_command, add_read_options, read_options
 from piezotrack.io.inspect import FileReport, inspect_file
 from piezotrack.trajectory import column_name
 
@@ -38,14 +38,11 @@ examples:
 """
 
 
+ONE_LINE = "show what piezotrack reads from a data file (columns, units, rate, ranges)"
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "inspect",
-        help="show what piezotrack reads from a data file (columns, units, rate, ranges)",
-        description=DESCRIPTION,
-        epilog=EXAMPLES,
-        formatter_class=HelpFormatter,
-    )
+    parser = add_command(subparsers, "inspect", ONE_LINE, DESCRIPTION, EXAMPLES)
     parser.add_argument("file", metavar="FILE", help="data file (.csv, .txt, .mat, .npz, .h5)")
     add_read_options(parser)
     parser.set_defaults(func=run)

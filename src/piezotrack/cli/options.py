@@ -47,8 +47,12 @@ if TYPE_CHECKING:  # imported where used, so ``--help`` and ``plant show`` load 
 
 __all__ = [
     "HelpFormatter",
+    "add_command",
+    "add_model_io_options",
     "add_plant_option",
+    "add_progress_option",
     "add_read_options",
+    "add_report_dir_option",
     "add_seed_option",
     "load_plant",
     "load_plant_config",
@@ -61,6 +65,40 @@ __all__ = [
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
     """Keep the description's and epilog's own line breaks (for examples)."""
+
+
+def add_command(
+    subparsers: argparse._SubParsersAction,
+    name: str,
+    help: str,
+    description: str,
+    epilog: str | None = None,
+) -> argparse.ArgumentParser:
+    """Add subcommand ``name``: its one-line ``help``, and its description and examples
+    (``epilog``) with their line breaks kept."""
+    return subparsers.add_parser(
+        name, help=help, description=description, epilog=epilog, formatter_class=HelpFormatter
+    )
+
+
+def add_progress_option(parser: argparse.ArgumentParser, *, help: str = "no progress bars") -> None:
+    """Add ``--no-progress`` (``args.no_progress``: bool)."""
+    parser.add_argument("--no-progress", action="store_true", help=help)
+
+
+def add_model_io_options(parser: argparse.ArgumentParser, *, model_help: str, extrapolation_help: str) -> None:
+    """Add ``--model``, ``--desired IN``, ``--out OUT``, ``--allow-extrapolation`` and the read options
+    of the commands that turn a desired trajectory into a model's output (``compensate``, ``feedforward``)."""
+    parser.add_argument("--model", required=True, help=model_help)
+    parser.add_argument("--desired", required=True, metavar="IN", help="CSV/.mat/.npz with time_s, desired_um")
+    parser.add_argument("--out", required=True, metavar="OUT", help="CSV/.npz to write")
+    parser.add_argument("--allow-extrapolation", action="store_true", help=extrapolation_help)
+    add_read_options(parser)
+
+
+def add_report_dir_option(parser: argparse.ArgumentParser, *, help: str = "folder for the report") -> None:
+    """Add the required ``--out DIR`` of the commands that write a report folder."""
+    parser.add_argument("--out", required=True, metavar="DIR", help=help)
 
 
 def _mapping(text: str) -> dict[str, str]:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from piezotrack.cli.options import HelpFormatter, add_plant_option, load_plant_config
+from piezotrack.cli.options import HelpFormatter, add_command, add_plant_option, load_plant_config
 from piezotrack.cli.paths import check_inputs
 from piezotrack.twin.config import show
 
@@ -30,14 +30,11 @@ examples:
 """
 
 
+ONE_LINE = "show the digital twin's configuration (every parameter with its unit)"
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "plant",
-        help="show the digital twin's configuration (every parameter with its unit)",
-        description=DESCRIPTION,
-        epilog=EXAMPLES,
-        formatter_class=HelpFormatter,
-    )
+    parser = add_command(subparsers, "plant", ONE_LINE, DESCRIPTION, EXAMPLES)
     actions = parser.add_subparsers(dest="plant_action", metavar="ACTION")
     show_parser = actions.add_parser(
         "show",

@@ -7,7 +7,14 @@ import dataclasses
 import shlex
 import time
 
-from piezotrack.cli.options import HelpFormatter, add_plant_option, add_seed_option, load_plant, positive_int
+from piezotrack.cli.options import (
+    add_command,
+    add_plant_option,
+    add_progress_option,
+    add_seed_option,
+    load_plant_config,
+    positive_int,
+)
 from piezotrack.cli.paths import check_inputs, check_output_dir
 from piezotrack.experiments.reproduce import FULL, QUICK, reproduce, summary_text
 
@@ -42,14 +49,11 @@ examples:
 """
 
 
+ONE_LINE = "every experiment of the paper's Section 4 on the twin, one report"
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "reproduce",
-        help="every experiment of the paper's Section 4 on the twin, one report",
-        description=DESCRIPTION,
-        epilog=EXAMPLES,
-        formatter_class=HelpFormatter,
-    )
+    parser = add_command(subparsers, "reproduce", ONE_LINE, DESCRIPTION, EXAMPLES)
     parser.add_argument(
         "--out", required=True, metavar="DIR", help="folder for the report, figures and model cache (made if missing)"
     )
@@ -65,7 +69,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="N",
         help="torch threads for training (default: every core)",
     )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_progress_option(parser)
     parser.set_defaults(func=run)
 
 
@@ -87,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     settings = dataclasses.replace(QUICK if args.quick else FULL, seed=args.seed, threads=args.threads)
     start = time.perf_counter()
     result, report = reproduce(
-        args.out, settings, plant_config=load_plant(args).config, progress=not args.no_progress, command=_command(args)
+        args.out, settings, plant_config=load_plant_config(args), progress=not args.no_progress, command=_command(args)
     )
     print(summary_text(result))
     reused = sum(c.status == "reused" for c in result.cache)

@@ -15,7 +15,7 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from piezotrack.cli.options import (
-    HelpFormatter,
+    add_command,
     add_plant_option,
     add_read_options,
     add_seed_option,
@@ -70,14 +70,11 @@ examples:
 """
 
 
+ONE_LINE = "play reference trajectories (time_s, reference_um) on the digital twin"
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "simulate",
-        help="play reference trajectories (time_s, reference_um) on the digital twin",
-        description=DESCRIPTION,
-        epilog=EXAMPLES,
-        formatter_class=HelpFormatter,
-    )
+    parser = add_command(subparsers, "simulate", ONE_LINE, DESCRIPTION, EXAMPLES)
     parser.add_argument(
         "--reference", required=True, metavar="IN",
         help=f"reference file ({', '.join(READ_SUFFIXES)}) with time_s and reference_um columns",

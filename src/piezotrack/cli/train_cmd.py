@@ -6,7 +6,7 @@ import argparse
 import logging
 
 from piezotrack.cli.checks import filter_fraction, ms_pair, stroke_pair, whole_number_at_least
-from piezotrack.cli.options import add_read_options, positive_float, positive_int, read_options
+from piezotrack.cli.options import add_command, add_read_options, positive_float, positive_int, read_options
 from piezotrack.cli.paths import check_inputs, check_output
 from piezotrack.errors import DataError
 from piezotrack.io import read_trajectories
@@ -37,13 +37,11 @@ example:
 """
 
 
+ONE_LINE = "train Closed-LSTM on recordings"
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "train",
-        help="train Closed-LSTM on recordings",
-        description=HELP,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    p = add_command(sub, "train", ONE_LINE, HELP)
     p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="recordings (CSV, .mat, .npz)")
     p.add_argument("--out", required=True, metavar="MODEL", help="model file to write (e.g. model.ptk)")
     p.add_argument(
