@@ -43,33 +43,19 @@ TABLE2: Mapping[str, Row] = MappingProxyType(
     {"pos": (0.3596, 0.078, 0.25), "pos+vel": (0.2557, 0.0565, 0.18), "pos+vel+acc": (0.245, 0.0568, 0.18)}
 )
 
+#: Table 3 as printed: per method, its row at each of :data:`SINE_OMEGAS_RAD_S` in turn.
+_TABLE3_ROWS: Mapping[str, tuple[Row, ...]] = {
+    "Closed-LSTM": ((0.1190, 0.0389, 0.14), (0.1233, 0.0458, 0.14), (0.1505, 0.0795, 0.26), (0.2226, 0.1255, 0.42)),
+    "Open-LSTM": ((0.2599, 0.0599, 0.18), (0.4066, 0.1766, 0.58), (0.8143, 0.3983, 1.39), (1.4239, 0.7599, 2.69)),
+    "PI-PISMC": ((0.2130, 0.0631, 0.19), (0.6680, 0.2911, 0.94), (1.5483, 0.7765, 2.49), (2.2705, 1.3307, 4.04)),
+    "PID": ((0.5664, 0.3764, 1.22), (1.6362, 1.1255, 3.62), (3.3138, 2.2575, 7.34), (5.6024, 3.7567, 12.17)),
+}
+
 #: Table 3: tracking of the sines, by w (rad/s) and method (emax µm, erms µm, eaver %).
 TABLE3: Mapping[float, Mapping[str, Row]] = MappingProxyType(
     {
-        5.0: MappingProxyType({
-            "Closed-LSTM": (0.1190, 0.0389, 0.14),
-            "Open-LSTM": (0.2599, 0.0599, 0.18),
-            "PI-PISMC": (0.2130, 0.0631, 0.19),
-            "PID": (0.5664, 0.3764, 1.22),
-        }),
-        15.0: MappingProxyType({
-            "Closed-LSTM": (0.1233, 0.0458, 0.14),
-            "Open-LSTM": (0.4066, 0.1766, 0.58),
-            "PI-PISMC": (0.6680, 0.2911, 0.94),
-            "PID": (1.6362, 1.1255, 3.62),
-        }),
-        30.0: MappingProxyType({
-            "Closed-LSTM": (0.1505, 0.0795, 0.26),
-            "Open-LSTM": (0.8143, 0.3983, 1.39),
-            "PI-PISMC": (1.5483, 0.7765, 2.49),
-            "PID": (3.3138, 2.2575, 7.34),
-        }),
-        50.0: MappingProxyType({
-            "Closed-LSTM": (0.2226, 0.1255, 0.42),
-            "Open-LSTM": (1.4239, 0.7599, 2.69),
-            "PI-PISMC": (2.2705, 1.3307, 4.04),
-            "PID": (5.6024, 3.7567, 12.17),
-        }),
+        w: MappingProxyType({method: rows[k] for method, rows in _TABLE3_ROWS.items()})
+        for k, w in enumerate(SINE_OMEGAS_RAD_S)
     }
 )
 

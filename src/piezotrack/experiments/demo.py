@@ -117,6 +117,7 @@ class DemoResult:
     families: list[Comparison]
     timings_s: dict[str, float]
     coverage: dict[str, float]
+    table3: dict[float, stages.SineTest]
 
 
 def compare(
@@ -175,28 +176,13 @@ def run_demo(
     ]
     timings["tests_s"] = time.perf_counter() - start
     return DemoResult(
-        settings, config, estimator, sines, fams, timings, {k: float(v) for k, v in cov.as_dict().items()}
+        settings, config, estimator, sines, fams, timings, {k: float(v) for k, v in cov.as_dict().items()}, tests
     )
 
 
 def table3_markdown(result: DemoResult) -> str:
     """The paper's Table 3 rows for PID and Closed-LSTM beside the measured ones."""
-    lines = [
-        "| w (rad/s) | method | emax (um) | erms (um) | eaver (%) | erms, true position (um) "
-        "| paper emax | paper erms | paper eaver |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for w, comp in result.sines.items():
-        for method, errs, true in (
-            ("PID", comp.pid_errors, comp.pid_true),
-            ("Closed-LSTM", comp.lstm_errors, comp.lstm_true),
-        ):
-            p = PAPER_TABLE3[w][method]
-            lines.append(
-                f"| {w:g} | {method} | {errs.emax_um:.4f} | {errs.erms_um:.4f} | "
-                f"{errs.eaver_percent:.2f} | {true.erms_um:.4f} | {p[0]} | {p[1]} | {p[2]} |"
-            )
-    return "\n".join(lines)
+    return stages.table3_markdown(result.table3, (stages.PID, "Closed-LSTM"), unit="um")
 
 
 def families_markdown(result: DemoResult) -> str:

@@ -18,6 +18,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from piezotrack import __version__, paper
+from piezotrack.experiments import stages
 from piezotrack.experiments.feasibility_report import feasibility_figures, summary_markdown
 from piezotrack.experiments.figures import COLORS, label, new_figure, save_figure
 from piezotrack.experiments.model_cache import _jsonable
@@ -166,19 +167,7 @@ def ordering(sines: Mapping[float, SineTest]) -> dict[float, tuple[list[str], bo
 
 
 def _table3(result: Reproduction) -> str:
-    rows = [
-        "| w (rad/s) | method | emax (µm) | erms (µm) | eaver (%) | erms, true position (µm) | "
-        "paper emax | paper erms | paper eaver |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for w, test in result.sines.items():
-        for m in METHODS_TABLE3:
-            e, tr, p = test.errors[m], test.true_errors[m], PAPER_TABLE3[w][m]
-            rows.append(
-                f"| {w:g} | {m} | {_f(e.emax_um)} | {_f(e.erms_um)} | {_f(e.eaver_percent, 2)} | "
-                f"{_f(tr.erms_um)} | {p[0]:.4f} | {p[1]:.4f} | {p[2]:.2f} |"
-            )
-    return "\n".join(rows)
+    return stages.table3_markdown(result.sines, METHODS_TABLE3)
 
 
 def _ordering_text(result: Reproduction) -> list[str]:

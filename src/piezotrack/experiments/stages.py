@@ -9,7 +9,8 @@ is a preset: it chooses sizes and seeds and calls these stages in order.
   modelling errors on the same tests (Table 2, Fig. 13);
 * :func:`score` — one method (or plain PID) on a plant and a desired
   trajectory: its run and its measured and true errors;
-* :func:`sine_tests` — Table 3: every method on the paper's sines.
+* :func:`sine_tests` — Table 3: every method on the paper's sines, and
+  :func:`table3_markdown` its table beside the paper's.
 
 Reports are written with :func:`piezotrack.io.atomic.atomic_write_text` and
 :func:`piezotrack.report_html.write_html`.
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import time
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
@@ -47,6 +49,7 @@ __all__ = [
     "score",
     "sine_desired",
     "sine_tests",
+    "table3_markdown",
 ]
 
 log = logging.getLogger(__name__)
@@ -275,3 +278,38 @@ def sine_tests(
             end,
         )
     return out
+
+
+def _number(x: float | None, digits: int = 4) -> str:
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
+
+
+def table3_markdown(
+    sines: Mapping[float, SineTest], methods: Iterable[str] = paper.TABLE3_METHODS, *, unit: str = "µm"
+) -> str:
+    """Table 3 as a pipe table: each method's measured errors at each w beside the paper's.
+
+    Parameters
+    ----------
+    sines : mapping of float to SineTest
+        From :func:`sine_tests`.
+    methods : iterable of str
+        The rows at each frequency, in order (each must be in the tests and in the paper's table).
+    unit : str
+        How the column heads write µm ("um" for plain-ASCII output).
+    """
+    rows = [
+        f"| w (rad/s) | method | emax ({unit}) | erms ({unit}) | eaver (%) | erms, true position ({unit}) | "
+        "paper emax | paper erms | paper eaver |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    names = list(methods)
+    for w, test in sines.items():
+        for m in names:
+            e, p = test.errors[m], paper.TABLE3[w][m]
+            true = test.true_errors[m]
+            rows.append(
+                f"| {w:g} | {m} | {_number(e.emax_um)} | {_number(e.erms_um)} | {_number(e.eaver_percent, 2)} | "
+                f"{_number(true.erms_um if true else None)} | {p[0]:.4f} | {p[1]:.4f} | {p[2]:.2f} |"
+            )
+    return "\n".join(rows)
