@@ -69,16 +69,21 @@ def finite_number(text: str) -> float:
 positive_int = whole_number_at_least(1)
 
 
+def _number_where(text: str, ok: Callable[[float], bool], expected: str) -> float:
+    """The finite number ``text``, if ``ok`` accepts it; else an argparse error saying ``expected``."""
+    value = finite_number(text)
+    if not ok(value):
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+    return value
+
+
 def positive_float(text: str) -> float:
     """``type=`` for a finite number > 0.
 
     >>> positive_float("1.5e3")
     1500.0
     """
-    value = finite_number(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return value
+    return _number_where(text, lambda v: v > 0, "a number > 0")
 
 
 def non_negative_float(text: str) -> float:
@@ -87,10 +92,7 @@ def non_negative_float(text: str) -> float:
     >>> non_negative_float("0")
     0.0
     """
-    value = finite_number(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return value
+    return _number_where(text, lambda v: v >= 0, "a number >= 0")
 
 
 def fraction(text: str) -> float:
@@ -99,10 +101,7 @@ def fraction(text: str) -> float:
     >>> fraction("0.2")
     0.2
     """
-    value = finite_number(text)
-    if not 0 < value < 1:
-        raise argparse.ArgumentTypeError(f"expected a number between 0 and 1 (exclusive), got {text!r}")
-    return value
+    return _number_where(text, lambda v: 0 < v < 1, "a number between 0 and 1 (exclusive)")
 
 
 def filter_fraction(text: str) -> float:
@@ -111,13 +110,11 @@ def filter_fraction(text: str) -> float:
     >>> filter_fraction("0.25")
     0.25
     """
-    value = finite_number(text)
-    if not (value == 0 or 0 < value <= 0.45):
-        raise argparse.ArgumentTypeError(
-            f"expected 0 (no filter) or a fraction of the model rate in (0, 0.45], below its Nyquist "
-            f"frequency at 0.5; got {text!r}"
-        )
-    return value
+    return _number_where(
+        text,
+        lambda v: v == 0 or 0 < v <= 0.45,
+        "0 (no filter) or a fraction of the model rate in (0, 0.45], below its Nyquist frequency at 0.5",
+    )
 
 
 def stroke_pair(text: str) -> tuple[float, float]:

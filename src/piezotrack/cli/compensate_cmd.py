@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from piezotrack.cli.options import add_command, add_model_io_options, read_options
-from piezotrack.cli.paths import check_inputs, check_output
+from piezotrack.cli.options import add_command, add_model_io_options, check_model_io, read_desired
 from piezotrack.errors import EnvelopeError
-from piezotrack.io import read_trajectories, write_trajectories
+from piezotrack.io import write_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import MAPS_REFERENCE, load_model
 
@@ -40,16 +39,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    check_inputs({"--model": args.model, "--desired": args.desired})
-    check_output(args.out, "--out", inputs=[args.desired, args.model])
+    check_model_io(args)
     model = load_model(args.model, expect=MAPS_REFERENCE)
     estimator = ClosedLSTM.from_model(model)
-    desired = read_trajectories(
-        args.desired,
-        options=read_options(args),
-        required=("desired",),
-        expected_rate_hz=1.0 / model.loop_dt,
-    )
+    desired = read_desired(args, 1.0 / model.loop_dt)
     try:
         out = [estimator.compensate(d.without(*(set(d.signals) - {"desired"})),
                                     allow_extrapolation=args.allow_extrapolation) for d in desired]

@@ -21,6 +21,7 @@ from tqdm.auto import tqdm
 
 from piezotrack.cli.options import (
     add_command,
+    add_output_file_option,
     add_plant_option,
     add_seed_option,
     load_plant,
@@ -83,10 +84,7 @@ ONE_LINE = "generate training excitation (random NURBS) and record it on the twi
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = add_command(subparsers, "excite", ONE_LINE, DESCRIPTION, EXAMPLES)
-    parser.add_argument(
-        "--out", required=True, metavar="OUT",
-        help=f"output file, {' or '.join(WRITE_SUFFIXES)}; overwritten if it exists",
-    )
+    add_output_file_option(parser, WRITE_SUFFIXES)
     parser.add_argument(
         "--count", type=positive_int, default=40, metavar="N",
         help="number of trajectories (default: 40)",

@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 
 from piezotrack.baselines.identify import load_feedforward
-from piezotrack.cli.options import add_command, add_model_io_options, read_options
-from piezotrack.cli.paths import check_inputs, check_output
-from piezotrack.io import read_trajectories, write_trajectories
+from piezotrack.cli.options import add_command, add_model_io_options, check_model_io, read_desired
+from piezotrack.io import write_trajectories
 
 HELP = """\
 The voltage that drives the actuator along a desired trajectory, from a
@@ -40,15 +39,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    check_inputs({"--model": args.model, "--desired": args.desired})
-    check_output(args.out, "--out", inputs=[args.desired, args.model])
+    check_model_io(args)
     model = load_feedforward(args.model)
-    desired = read_trajectories(
-        args.desired,
-        options=read_options(args),
-        required=("desired",),
-        expected_rate_hz=None if model.kind == "pi" or model.loop_dt is None else 1.0 / model.loop_dt,
-    )
+    desired = read_desired(args, None if model.kind == "pi" or model.loop_dt is None else 1.0 / model.loop_dt)
     out = [
         d.without(*(set(d.signals) - {"desired"})).with_signals(
             voltage=model.feedforward(d["desired"], allow_extrapolation=args.allow_extrapolation)

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import os
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from piezotrack.cli.checks import non_negative_float, positive_float, positive_int, whole_number_at_least
@@ -49,16 +50,19 @@ __all__ = [
     "HelpFormatter",
     "add_command",
     "add_model_io_options",
+    "add_output_file_option",
     "add_plant_option",
     "add_progress_option",
     "add_read_options",
     "add_report_dir_option",
     "add_seed_option",
+    "check_model_io",
     "load_plant",
     "load_plant_config",
     "non_negative_float",
     "positive_float",
     "positive_int",
+    "read_desired",
     "read_options",
 ]
 
@@ -94,6 +98,31 @@ def add_model_io_options(parser: argparse.ArgumentParser, *, model_help: str, ex
     parser.add_argument("--out", required=True, metavar="OUT", help="CSV/.npz to write")
     parser.add_argument("--allow-extrapolation", action="store_true", help=extrapolation_help)
     add_read_options(parser)
+
+
+def check_model_io(args: argparse.Namespace) -> None:
+    """Refuse a missing ``--model`` or ``--desired`` file, or an ``--out`` that would overwrite either."""
+    from piezotrack.cli.paths import check_inputs, check_output
+
+    check_inputs({"--model": args.model, "--desired": args.desired})
+    check_output(args.out, "--out", inputs=[args.desired, args.model])
+
+
+def read_desired(args: argparse.Namespace, expected_rate_hz: float | None) -> list:
+    """The trajectories of ``--desired`` (each with a ``desired`` signal), read with the read options."""
+    from piezotrack.io import read_trajectories
+
+    return read_trajectories(
+        args.desired, options=read_options(args), required=("desired",), expected_rate_hz=expected_rate_hz
+    )
+
+
+def add_output_file_option(parser: argparse.ArgumentParser, suffixes: Sequence[str]) -> None:
+    """Add the required ``--out OUT`` of the commands that write one data file."""
+    parser.add_argument(
+        "--out", required=True, metavar="OUT",
+        help=f"output file ({' or '.join(suffixes)}); overwritten if it exists",
+    )
 
 
 def add_report_dir_option(parser: argparse.ArgumentParser, *, help: str = "folder for the report") -> None:

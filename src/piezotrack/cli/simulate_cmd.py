@@ -16,6 +16,7 @@ from tqdm.auto import tqdm
 
 from piezotrack.cli.options import (
     add_command,
+    add_output_file_option,
     add_plant_option,
     add_read_options,
     add_seed_option,
@@ -79,10 +80,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--reference", required=True, metavar="IN",
         help=f"reference file ({', '.join(READ_SUFFIXES)}) with time_s and reference_um columns",
     )
-    parser.add_argument(
-        "--out", required=True, metavar="OUT",
-        help=f"output file ({' or '.join(WRITE_SUFFIXES)}); overwritten if it exists",
-    )
+    add_output_file_option(parser, WRITE_SUFFIXES)
     add_plant_option(parser)
     add_seed_option(
         parser,
