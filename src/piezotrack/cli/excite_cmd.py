@@ -17,7 +17,6 @@ import logging
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from piezotrack.cli.options import (
     add_command,
@@ -200,6 +199,8 @@ def _describe(cov: Coverage) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from tqdm.auto import tqdm  # here, not at the top: --help does not load it
+
     out = _out_path(args.out, args.plant)
     check_output(sidecar_path(out), "--out (its coverage file)", inputs=[args.plant])
     check_inputs({"--plant": args.plant})

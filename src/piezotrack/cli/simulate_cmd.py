@@ -12,8 +12,6 @@ import argparse
 import logging
 from pathlib import Path
 
-from tqdm.auto import tqdm
-
 from piezotrack.cli.options import (
     add_command,
     add_output_file_option,
@@ -104,6 +102,8 @@ def _out_path(text: str, *inputs: str | None) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    from tqdm.auto import tqdm  # here, not at the top: --help does not load it
+
     check_inputs({"--reference": args.reference, "--plant": args.plant})
     out = _out_path(args.out, args.reference, args.plant)
     plant = load_plant(args)
