@@ -6,14 +6,17 @@ import argparse
 
 from piezotrack.baselines.identify import METHODS, identify, save_feedforward
 from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii
+from piezotrack.cli.checks import ms_pair
 from piezotrack.cli.options import (
     add_command,
+    add_progress_option,
     add_read_options,
+    add_seed_option,
     non_negative_float,
+    positive_float,
     positive_int,
     read_options,
 )
-from piezotrack.errors import ConfigError
 from piezotrack.io import read_trajectories
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, Timing
 from piezotrack.learn.networks import NETWORKS
@@ -40,14 +43,6 @@ example:
 """
 
 
-def _pair(text: str, name: str) -> tuple[float, float]:
-    try:
-        a, b = (float(x) for x in text.split(","))
-    except ValueError:
-        raise ConfigError(f"{name} takes two comma-separated numbers of ms, e.g. 8,8; got {text!r}") from None
-    return a, b
-
-
 ONE_LINE = "open-loop recordings -> feed-forward model"
 
 
@@ -66,9 +61,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--network", choices=sorted(NETWORKS), default="lstm", help="network (default lstm)")
     g.add_argument("--hidden", type=positive_int, default=64, help="recurrent units per layer (default 64)")
     g.add_argument("--features", choices=list(FEATURE_SETS), default="pos+vel", help="feature set (default pos+vel)")
-    g.add_argument("--window", default="8,8", metavar="PAST_MS,FUTURE_MS",
+    g.add_argument("--window", type=ms_pair, default=(8.0, 8.0), metavar="PAST_MS,FUTURE_MS",
                    help="past and future window, ms (default 8,8: 8 model steps each at 1 kHz)")
-    g.add_argument("--model-rate", type=float, default=None, metavar="HZ",
+    g.add_argument("--model-rate", type=positive_float, default=None, metavar="HZ",
                    help="rate of the network, Hz; must divide the loop rate (default 1000, or the loop rate if slower)")
     g.add_argument(
         "--input-filter", type=non_negative_float, default=0.25, metavar="FRACTION",
@@ -77,9 +72,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     g.add_argument("--epochs", type=positive_int, default=60, help="maximum epochs (default 60)")
     g.add_argument("--seq-len", type=positive_int, default=200, help="training chunk, model steps (default 200)")
-    g.add_argument("--seed", type=int, default=0, help="initialisation and shuffling seed (default 0)")
+    add_seed_option(g, help="initialisation and shuffling seed (whole number >= 0; default 0)")
     g.add_argument("--threads", type=positive_int, default=None, help="CPU threads (default: all cores)")
-    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_progress_option(g, help="no progress bar")
     add_read_options(p)
     p.set_defaults(func=run)
 
@@ -88,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     recordings = []
     for path in args.data:
         recordings += read_trajectories(path, options=read_options(args), required=("voltage", "actual"))
-    past, future = _pair(args.window, "--window")
+    past, future = args.window
     spec, filter_hz = Timing(args.model_rate, past, future, args.input_filter or None).resolve(
         recordings[0].rate_hz, FeatureSpec(args.features)
     )
