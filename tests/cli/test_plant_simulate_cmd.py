@@ -144,13 +144,22 @@ def test_simulate_bad_output_name_exits_2(tmp_path, capsys, ref_file):
     assert _run("simulate", "--reference", tmp_path / "none.csv", "--out", tmp_path / "o.csv") == 2
 
 
-@pytest.mark.parametrize("command", [["simulate"], ["plant", "show"], ["plant"]])
-def test_help_explains_units_and_formats(capsys, command):
+def test_simulate_help_names_the_columns_it_writes_and_the_twin_rate(capsys, tmp_path, ref_file):
+    out_file = tmp_path / "o.csv"
+    assert _run("simulate", "--reference", ref_file, "--out", out_file) == 0
+    written = out_file.read_text().splitlines()[0].split(",")
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as done:
+        main(["simulate", "--help"])
+    assert done.value.code == 0
+    text = capsys.readouterr().out
+    assert [c for c in written if c not in text] == []
+    assert f"{PlantConfig().sampling.rate_hz / 1e3:g} kHz" in text
+
+
+@pytest.mark.parametrize("command", [["plant", "show"], ["plant"]])
+def test_plant_help_exits_0_and_names_the_file_format(capsys, command):
     with pytest.raises(SystemExit) as done:
         main([*command, "--help"])
     assert done.value.code == 0
-    out = capsys.readouterr().out
-    assert "TOML" in out
-    if command == ["simulate"]:
-        for word in ("time_s", "reference_um", "actual_um", "true_um", "voltage_V", "10 kHz"):
-            assert word in out
+    assert "TOML" in capsys.readouterr().out
