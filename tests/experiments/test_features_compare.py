@@ -16,7 +16,10 @@ def test_three_feature_sets_are_compared_and_reported(tmp_path):
     assert len({e.epsrms_um for e in result.errors.values()}) == 3  # three different models
     report = write_features_report(result, tmp_path)
     text = report.read_text()
-    assert "| pos+vel |" in text and "0.0565" in text  # measured row and the paper's beside it
+    row = next(line for line in text.splitlines() if line.startswith("| pos+vel |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert float(cells[2]) == pytest.approx(result.errors["pos+vel"].epsrms_um, abs=1e-4)
+    assert cells[4:] == ["0.2557", "0.0565", "0.18"]  # the paper's Table 2 row beside the measured one
     assert (tmp_path / "modelling_error.png").stat().st_size > 1000
 
 

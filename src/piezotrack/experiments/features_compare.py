@@ -18,7 +18,7 @@ import numpy as np
 from piezotrack import __version__, paper
 from piezotrack.experiments import stages
 from piezotrack.experiments.figures import label, new_figure, save_figure
-from piezotrack.experiments.networks_compare import feature_set_estimators
+from piezotrack.experiments.networks_compare import feature_set_estimators, networks_markdown
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.feature_evaluation import ModellingComparison, estimated_reference, modelling_on
 from piezotrack.learn.training import TrainConfig
@@ -78,15 +78,6 @@ def write_features_report(result: FeatureComparison, out_dir: str | os.PathLike,
         ax.plot(t, trace - result.reference, label=name, lw=0.8)
     label(ax, "time (s)", "estimated - actual reference (um)")
     save_figure(fig, out / "modelling_error.png")
-    rows = [
-        "| feature set | epsmax (um) | epsrms (um) | epsaver (%) | paper epsmax | paper epsrms | paper epsaver |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for name, e in result.errors.items():
-        p = PAPER_TABLE2[name]
-        rows.append(
-            f"| {name} | {e.epsmax_um:.4f} | {e.epsrms_um:.4f} | {e.epsaver_percent:.3f} | {p[0]} | {p[1]} | {p[2]} |"
-        )
     text = "\n".join(
         [
             "# Modelling error of the three feature sets (the paper's Table 2, Fig. 11)",
@@ -96,7 +87,7 @@ def write_features_report(result: FeatureComparison, out_dir: str | os.PathLike,
             "Each model sees the measured output of fresh random NURBS references and estimates the reference "
             "that was played; the first 0.1 s of each test is skipped.",
             "",
-            *rows,
+            networks_markdown(result, PAPER_TABLE2, labels={}, what="feature set"),
             "",
             "![modelling error](modelling_error.png)",
             "",

@@ -165,17 +165,23 @@ def networks_markdown(
     result: ModellingComparison,
     paper: Mapping[str, tuple[float, ...]] = PAPER_FIG13,
     labels: Mapping[str, str] = NETWORK_LABELS,
+    *,
+    what: str = "network",
 ) -> str:
-    """A pipe table of the measured errors beside the paper's (εmax, εrms)."""
-    rows = [
-        "| network | epsmax (um) | epsrms (um) | epsaver (%) | paper epsmax (um) | paper epsrms (um) |",
-        "|---|---|---|---|---|---|",
-    ]
+    """A pipe table of the measured modelling errors beside the paper's.
+
+    The paper's εmax and εrms stand beside every row, and its εaver too where
+    ``paper`` gives it for every model (Table 2 does, Fig. 13 does not). The
+    first column is headed ``what`` and names each model by ``labels``.
+    """
+    with_eaver = bool(paper) and all(len(p) > 2 for p in paper.values())
+    head = f"| {what} | epsmax (um) | epsrms (um) | epsaver (%) | paper epsmax (um) | paper epsrms (um) |"
+    rows = [head + (" paper epsaver (%) |" if with_eaver else ""), "|---" * (7 if with_eaver else 6) + "|"]
     for name, e in result.errors.items():
-        p = paper.get(name, (float("nan"), float("nan")))
+        p = paper.get(name, (float("nan"),) * 3)
         rows.append(
             f"| {labels.get(name, name)} | {e.epsmax_um:.4f} | {e.epsrms_um:.4f} | "
-            f"{e.epsaver_percent:.3f} | {p[0]:g} | {p[1]:g} |"
+            f"{e.epsaver_percent:.3f} | {p[0]:g} | {p[1]:g} |" + (f" {p[2]:g} |" if with_eaver else "")
         )
     return "\n".join(rows)
 

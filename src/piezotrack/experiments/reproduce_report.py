@@ -415,13 +415,7 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         f"references and estimates the reference played; the first {result.table2.skip_s:g} s of each "
         "test is left out.",
         "",
-        networks_markdown(result.table2, paper={k: v for k, v in paper.TABLE2.items()}, labels=FEATURE_LABELS).replace(
-            "| network |", "| feature set |"
-        ),
-        "",
-        "The paper's εaver for Table 2: "
-        + ", ".join(f"{FEATURE_LABELS[k]} {v[2]} %" for k, v in paper.TABLE2.items())
-        + ".",
+        networks_markdown(result.table2, paper=paper.TABLE2, labels=FEATURE_LABELS, what="feature set"),
         "",
         *_img("fig11_feature_sets.png"),
         "## Fig. 13: NARX, GRU and LSTM (Sec. 4.4)",
@@ -520,7 +514,7 @@ def summary_text(result: Reproduction) -> str:
     """Tables 2, Fig. 13, 3 and 4 as Markdown, for the terminal."""
     return "\n\n".join(
         [
-            networks_markdown(result.table2, paper=paper.TABLE2, labels=FEATURE_LABELS),
+            networks_markdown(result.table2, paper=paper.TABLE2, labels=FEATURE_LABELS, what="feature set"),
             networks_markdown(result.fig13),
             table3_text(result),
             _table4(result.ilc),
