@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import pytest
 
 from piezotrack.cli import main
 from piezotrack.errors import DataError
-from piezotrack.experiments.html_report import markdown_to_html, write_html
 from piezotrack.experiments.reproduce import (
     METHODS_TABLE3,
     ReproduceSettings,
@@ -17,6 +17,7 @@ from piezotrack.experiments.reproduce import (
     reproduce,
 )
 from piezotrack.learn.features import FeatureSpec
+from piezotrack.report_html import markdown_to_html, write_html
 
 TINY = ReproduceSettings(
     closed=TrainingSize(3, 0.6, 1),
@@ -102,8 +103,16 @@ def test_second_run_reuses_the_cache(two_runs):
 def test_markdown_subset():
     page = markdown_to_html("# T\n\n- a **b**\n- `c<d`\n\n```\nx < y\n```\n\ntext & more\nsame para")
     assert "<ul>" in page and "<strong>b</strong>" in page and "<code>c&lt;d</code>" in page
-    assert "<pre><code>x &lt; y</code></pre>" in page
-    assert "<p>text &amp; more same para</p>" in page
+    assert "<pre><code>x &lt; y\n</code></pre>" in page
+    assert "<p>text &amp; more\nsame para</p>" in page
+
+
+def test_images_are_embedded_and_urls_kept(tmp_path):
+    (tmp_path / "fig.png").write_bytes(b"\x89PNG fake")
+    page = markdown_to_html("# R\n\n![a](fig.png) and ![b](https://example.org/b.png)", base_dir=tmp_path)
+    sources = re.findall(r'<img [^>]*src="([^"]+)"', page)
+    assert sources == ["data:image/png;base64,iVBORyBmYWtl", "https://example.org/b.png"]
+    assert "<title>R</title>" in page
 
 
 def test_missing_image_is_an_error(tmp_path):
@@ -112,10 +121,28 @@ def test_missing_image_is_an_error(tmp_path):
         write_html(tmp_path / "r.md")
 
 
-def test_cli_lists_reproduce(capsys):
-    with pytest.raises(SystemExit):
-        main(["reproduce", "--help"])
-    assert "--quick" in capsys.readouterr().out
+def test_cli_flags_reach_the_settings(tmp_path, monkeypatch, capsys):
+    """``reproduce --quick --seed 3 --threads 2`` runs QUICK with that seed and thread count."""
+    from piezotrack.cli import reproduce_cmd
+    from piezotrack.experiments.reproduce import QUICK
+    from piezotrack.twin import PlantConfig
+
+    calls = []
+
+    def fake(out, settings, *, plant_config, progress, command):
+        calls.append((out, settings, plant_config, progress, command))
+        raise DataError("stop here")
+
+    monkeypatch.setattr(reproduce_cmd, "reproduce", fake)
+    plant = tmp_path / "p.toml"
+    plant.write_text("[controller]\nkp_V_per_um = 0.2\n")
+    argv = ["reproduce", "--out", str(tmp_path / "r"), "--quick", "--seed", "3", "--threads", "2",
+            "--plant", str(plant), "--no-progress"]
+    assert main(argv) == 2 and "stop here" in capsys.readouterr().err
+    ((out, settings, config, progress, command),) = calls
+    assert settings == dataclasses.replace(QUICK, seed=3, threads=2)
+    assert config.controller.kp_V_per_um == 0.2 and config.sensor == PlantConfig().sensor
+    assert progress is False and "--quick" in command and "--seed 3" in command
 
 
 @pytest.mark.slow

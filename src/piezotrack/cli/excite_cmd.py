@@ -17,10 +17,10 @@ import logging
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from piezotrack.cli.options import (
-    HelpFormatter,
+    add_command,
+    add_output_file_option,
     add_plant_option,
     add_seed_option,
     load_plant,
@@ -78,18 +78,12 @@ examples:
 """
 
 
+ONE_LINE = "generate training excitation (random NURBS) and record it on the twin"
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "excite",
-        help="generate training excitation (random NURBS) and record it on the twin",
-        description=DESCRIPTION,
-        epilog=EXAMPLES,
-        formatter_class=HelpFormatter,
-    )
-    parser.add_argument(
-        "--out", required=True, metavar="OUT",
-        help=f"output file, {' or '.join(WRITE_SUFFIXES)}; overwritten if it exists",
-    )
+    parser = add_command(subparsers, "excite", ONE_LINE, DESCRIPTION, EXAMPLES)
+    add_output_file_option(parser, WRITE_SUFFIXES)
     parser.add_argument(
         "--count", type=positive_int, default=40, metavar="N",
         help="number of trajectories (default: 40)",
@@ -205,6 +199,8 @@ def _describe(cov: Coverage) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from tqdm.auto import tqdm  # here, not at the top: --help does not load it
+
     out = _out_path(args.out, args.plant)
     check_output(sidecar_path(out), "--out (its coverage file)", inputs=[args.plant])
     check_inputs({"--plant": args.plant})

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 
 from piezotrack.baselines.identify import load_feedforward
-from piezotrack.cli.options import HelpFormatter, add_read_options, read_options
-from piezotrack.io import read_trajectories, write_trajectories
+from piezotrack.cli.options import add_command, add_model_io_options, check_model_io, read_desired
+from piezotrack.io import write_trajectories
 
 HELP = """\
 The voltage that drives the actuator along a desired trajectory, from a
@@ -25,29 +25,23 @@ example:
 """
 
 
+ONE_LINE = "desired trajectory -> feed-forward voltage"
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "feedforward", help="desired trajectory -> feed-forward voltage", description=HELP,
-        formatter_class=HelpFormatter,
+    p = add_command(sub, "feedforward", ONE_LINE, HELP)
+    add_model_io_options(
+        p,
+        model_help="model file from 'piezotrack identify'",
+        extrapolation_help="go outside the fitted range (with a warning)",
     )
-    p.add_argument("--model", required=True, help="model file from 'piezotrack identify'")
-    p.add_argument("--desired", required=True, metavar="IN", help="CSV/.mat/.npz with time_s, desired_um")
-    p.add_argument("--out", required=True, metavar="OUT", help="CSV/.npz to write")
-    p.add_argument(
-        "--allow-extrapolation", action="store_true", help="go outside the fitted range (with a warning)"
-    )
-    add_read_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_model_io(args)
     model = load_feedforward(args.model)
-    desired = read_trajectories(
-        args.desired,
-        options=read_options(args),
-        required=("desired",),
-        expected_rate_hz=None if model.kind == "pi" or model.loop_dt is None else 1.0 / model.loop_dt,
-    )
+    desired = read_desired(args, None if model.kind == "pi" or model.loop_dt is None else 1.0 / model.loop_dt)
     out = [
         d.without(*(set(d.signals) - {"desired"})).with_signals(
             voltage=model.feedforward(d["desired"], allow_extrapolation=args.allow_extrapolation)

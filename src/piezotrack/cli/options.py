@@ -35,25 +35,34 @@ from __future__ import annotations
 
 import argparse
 import os
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from piezotrack.cli.checks import non_negative_float, positive_float, positive_int, whole_number_at_least
 from piezotrack.errors import ConfigError
-from piezotrack.io import ReadOptions, parse_mapping
-from piezotrack.io.layout import parse_units
 
-if TYPE_CHECKING:  # the twin (numba) is imported by load_plant, not by every command
-    from piezotrack.twin import TwinPlant
+if TYPE_CHECKING:  # imported where used, so ``--help`` and ``plant show`` load neither numpy nor numba
+    from piezotrack.io import ReadOptions
+    from piezotrack.twin.config import PlantConfig
+    from piezotrack.twin.plant import TwinPlant
 
 __all__ = [
     "HelpFormatter",
+    "add_command",
+    "add_model_io_options",
+    "add_output_file_option",
     "add_plant_option",
+    "add_progress_option",
     "add_read_options",
+    "add_report_dir_option",
     "add_seed_option",
+    "check_model_io",
     "load_plant",
+    "load_plant_config",
     "non_negative_float",
     "positive_float",
     "positive_int",
+    "read_desired",
     "read_options",
 ]
 
@@ -62,7 +71,68 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
     """Keep the description's and epilog's own line breaks (for examples)."""
 
 
+def add_command(
+    subparsers: argparse._SubParsersAction,
+    name: str,
+    help: str,
+    description: str,
+    epilog: str | None = None,
+) -> argparse.ArgumentParser:
+    """Add subcommand ``name``: its one-line ``help``, and its description and examples
+    (``epilog``) with their line breaks kept."""
+    return subparsers.add_parser(
+        name, help=help, description=description, epilog=epilog, formatter_class=HelpFormatter
+    )
+
+
+def add_progress_option(parser: argparse.ArgumentParser, *, help: str = "no progress bars") -> None:
+    """Add ``--no-progress`` (``args.no_progress``: bool)."""
+    parser.add_argument("--no-progress", action="store_true", help=help)
+
+
+def add_model_io_options(parser: argparse.ArgumentParser, *, model_help: str, extrapolation_help: str) -> None:
+    """Add ``--model``, ``--desired IN``, ``--out OUT``, ``--allow-extrapolation`` and the read options
+    of the commands that turn a desired trajectory into a model's output (``compensate``, ``feedforward``)."""
+    parser.add_argument("--model", required=True, help=model_help)
+    parser.add_argument("--desired", required=True, metavar="IN", help="CSV/.mat/.npz with time_s, desired_um")
+    parser.add_argument("--out", required=True, metavar="OUT", help="CSV/.npz to write")
+    parser.add_argument("--allow-extrapolation", action="store_true", help=extrapolation_help)
+    add_read_options(parser)
+
+
+def check_model_io(args: argparse.Namespace) -> None:
+    """Refuse a missing ``--model`` or ``--desired`` file, or an ``--out`` that would overwrite either."""
+    from piezotrack.cli.paths import check_inputs, check_output
+
+    check_inputs({"--model": args.model, "--desired": args.desired})
+    check_output(args.out, "--out", inputs=[args.desired, args.model])
+
+
+def read_desired(args: argparse.Namespace, expected_rate_hz: float | None) -> list:
+    """The trajectories of ``--desired`` (each with a ``desired`` signal), read with the read options."""
+    from piezotrack.io import read_trajectories
+
+    return read_trajectories(
+        args.desired, options=read_options(args), required=("desired",), expected_rate_hz=expected_rate_hz
+    )
+
+
+def add_output_file_option(parser: argparse.ArgumentParser, suffixes: Sequence[str]) -> None:
+    """Add the required ``--out OUT`` of the commands that write one data file."""
+    parser.add_argument(
+        "--out", required=True, metavar="OUT",
+        help=f"output file ({' or '.join(suffixes)}); overwritten if it exists",
+    )
+
+
+def add_report_dir_option(parser: argparse.ArgumentParser, *, help: str = "folder for the report") -> None:
+    """Add the required ``--out DIR`` of the commands that write a report folder."""
+    parser.add_argument("--out", required=True, metavar="DIR", help=help)
+
+
 def _mapping(text: str) -> dict[str, str]:
+    from piezotrack.io import parse_mapping
+
     try:
         return parse_mapping(text)
     except ConfigError as exc:  # argparse would replace the message by a generic one
@@ -97,6 +167,9 @@ def add_seed_option(
 
 
 def _units(text: str) -> dict[str, str]:
+    from piezotrack.io import ReadOptions
+    from piezotrack.io.layout import parse_units
+
     try:
         return dict(ReadOptions(units=parse_units(text)).units)
     except ConfigError as exc:
@@ -196,6 +269,8 @@ def read_options(args: argparse.Namespace) -> ReadOptions:
     ConfigError
         If the options contradict each other or name an unknown unit.
     """
+    from piezotrack.io import ReadOptions
+
     delimiter = getattr(args, "delimiter", None)
     return ReadOptions(
         mapping=getattr(args, "map", None) or {},
@@ -209,8 +284,11 @@ def read_options(args: argparse.Namespace) -> ReadOptions:
     )
 
 
-def load_plant(args: argparse.Namespace) -> TwinPlant:
-    """The twin of ``args.plant`` (the reference twin when it is None or absent).
+def load_plant_config(args: argparse.Namespace) -> PlantConfig:
+    """The twin configuration of ``args.plant`` (the reference twin when it is None or absent).
+
+    Only the configuration is read (no numba): ``plant show`` prints it without
+    building the twin.
 
     Raises
     ------
@@ -218,21 +296,32 @@ def load_plant(args: argparse.Namespace) -> TwinPlant:
         If the file cannot be read, is not valid TOML, or has an unknown key
         or impossible value.
     """
-    from piezotrack.twin import TwinPlant, load_config
+    from piezotrack.twin.config import load_config
 
     path = getattr(args, "plant", None)
-    if path is not None:
-        if not os.path.isfile(path):
-            raise ConfigError(
-                f"--plant {path}: no such file; give a TOML file of twin overrides "
-                "(see 'piezotrack plant show')"
-            )
-        try:
-            config = load_config(path)
-        except OSError as exc:
-            raise ConfigError(f"--plant {path}: cannot be read ({exc})") from None
-        except UnicodeDecodeError as exc:
-            raise ConfigError(f"--plant {path}: is not UTF-8 TOML text ({exc})") from None
-    else:
-        config = load_config(None)
-    return TwinPlant(config)
+    if path is None:
+        return load_config(None)
+    if not os.path.isfile(path):
+        raise ConfigError(
+            f"--plant {path}: no such file; give a TOML file of twin overrides "
+            "(see 'piezotrack plant show')"
+        )
+    try:
+        return load_config(path)
+    except OSError as exc:
+        raise ConfigError(f"--plant {path}: cannot be read ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"--plant {path}: is not UTF-8 TOML text ({exc})") from None
+
+
+def load_plant(args: argparse.Namespace) -> TwinPlant:
+    """The twin of ``args.plant`` (see :func:`load_plant_config`).
+
+    Raises
+    ------
+    ConfigError
+        As :func:`load_plant_config`.
+    """
+    from piezotrack.twin.plant import TwinPlant
+
+    return TwinPlant(load_plant_config(args))

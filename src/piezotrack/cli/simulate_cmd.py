@@ -12,10 +12,9 @@ import argparse
 import logging
 from pathlib import Path
 
-from tqdm.auto import tqdm
-
 from piezotrack.cli.options import (
-    HelpFormatter,
+    add_command,
+    add_output_file_option,
     add_plant_option,
     add_read_options,
     add_seed_option,
@@ -70,22 +69,16 @@ examples:
 """
 
 
+ONE_LINE = "play reference trajectories (time_s, reference_um) on the digital twin"
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "simulate",
-        help="play reference trajectories (time_s, reference_um) on the digital twin",
-        description=DESCRIPTION,
-        epilog=EXAMPLES,
-        formatter_class=HelpFormatter,
-    )
+    parser = add_command(subparsers, "simulate", ONE_LINE, DESCRIPTION, EXAMPLES)
     parser.add_argument(
         "--reference", required=True, metavar="IN",
         help=f"reference file ({', '.join(READ_SUFFIXES)}) with time_s and reference_um columns",
     )
-    parser.add_argument(
-        "--out", required=True, metavar="OUT",
-        help=f"output file ({' or '.join(WRITE_SUFFIXES)}); overwritten if it exists",
-    )
+    add_output_file_option(parser, WRITE_SUFFIXES)
     add_plant_option(parser)
     add_seed_option(
         parser,
@@ -109,6 +102,8 @@ def _out_path(text: str, *inputs: str | None) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    from tqdm.auto import tqdm  # here, not at the top: --help does not load it
+
     check_inputs({"--reference": args.reference, "--plant": args.plant})
     out = _out_path(args.out, args.reference, args.plant)
     plant = load_plant(args)
