@@ -8,10 +8,13 @@ the module, so it travels with the weights, the ONNX graph and generated C.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
+import numpy as np
 import torch
 from torch import nn
 
-from piezotrack.errors import ConfigError
+from piezotrack.errors import ConfigError, DataError
 
 
 class InverseNet(nn.Module):
@@ -31,12 +34,20 @@ class InverseNet(nn.Module):
         self.register_buffer("out_std", torch.ones(1))
 
     def set_normalisation(self, x: torch.Tensor, y: torch.Tensor) -> None:
-        """Set the buffers from training inputs (..., n_inputs) and targets (...)."""
-        flat = x.reshape(-1, self.n_inputs)
-        self.in_mean.copy_(flat.mean(0))
-        self.in_std.copy_(flat.std(0).clamp_min(1e-6 * flat.std(0).max().clamp_min(1e-12)))
-        self.out_mean.copy_(y.mean().reshape(1))
-        self.out_std.copy_(y.std().clamp_min(1e-9).reshape(1))
+        """Set the buffers from training inputs (..., n_inputs) and targets (...).
+
+        Means and (sample) standard deviations are computed in float64 by
+        NumPy's pairwise summation, whose order does not depend on torch's
+        thread count, then rounded to the buffers' dtype.
+        """
+        flat = _float64(x).reshape(-1, self.n_inputs)
+        target = _float64(y).reshape(-1)
+        in_std = flat.std(0, ddof=1)
+        in_std = np.maximum(in_std, 1e-6 * max(float(in_std.max()), 1e-12))
+        self.in_mean.copy_(torch.from_numpy(flat.mean(0)))
+        self.in_std.copy_(torch.from_numpy(in_std))
+        self.out_mean.fill_(float(target.mean()))
+        self.out_std.fill_(max(float(target.std(ddof=1)), 1e-9))
 
     def initial_state(self, batch: int = 1) -> tuple[torch.Tensor, ...]:
         return ()
@@ -92,17 +103,80 @@ class RecurrentInverse(InverseNet):
 
     @torch.no_grad()
     def fit_skip(self, x: torch.Tensor, y: torch.Tensor) -> None:
-        """Least-squares fit of the skip path to raw inputs x (..., F) and targets y (...)."""
+        """Least-squares fit of the skip path to raw inputs x (..., F) and targets y (...).
+
+        Deterministic: the normal equations are accumulated in float64 over
+        fixed blocks of rows in a fixed order (:func:`least_squares`), so the
+        same data give the same bytes whatever torch's or the BLAS's thread
+        count. Afterwards the output head is zeroed, so the untrained
+        network's prediction is the linear fit.
+        """
         if self.skip is None:
             return
-        z = ((x - self.in_mean) / self.in_std).reshape(-1, self.n_inputs).double()
-        t = ((y - self.out_mean) / self.out_std).reshape(-1, 1).double()
-        a = torch.cat([z, torch.ones_like(t)], dim=1)
-        coef = torch.linalg.lstsq(a, t).solution[:, 0]
-        self.skip.weight.copy_(coef[:-1].reshape(1, -1).float())
-        self.skip.bias.copy_(coef[-1:].float())
+        mean, std = _float64(self.in_mean), _float64(self.in_std)
+        out_mean, out_std = float(self.out_mean), float(self.out_std)
+        flat_x = x.detach().cpu().reshape(-1, self.n_inputs).numpy()
+        flat_y = y.detach().cpu().reshape(-1).numpy()
+
+        def blocks():
+            for start in range(0, flat_x.shape[0], LSTSQ_BLOCK_ROWS):
+                z = (flat_x[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - mean) / std
+                t = (flat_y[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - out_mean) / out_std
+                yield np.concatenate([z, np.ones((z.shape[0], 1))], axis=1), t
+
+        coef = least_squares(blocks())
+        dtype = self.skip.weight.dtype
+        self.skip.weight.copy_(torch.from_numpy(coef[:-1].reshape(1, -1)).to(dtype))
+        self.skip.bias.copy_(torch.from_numpy(coef[-1:]).to(dtype))
         self.head.weight.zero_()
         self.head.bias.zero_()
+
+
+#: Rows per block of :func:`least_squares`' normal equations.
+LSTSQ_BLOCK_ROWS = 4096
+
+
+def least_squares(blocks: Iterable[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """Minimum-norm least-squares solution of ``a @ coef ≈ t``, bit-reproducible.
+
+    The rows of ``a`` and ``t`` come in blocks (at most
+    :data:`LSTSQ_BLOCK_ROWS` rows each is a good size); the Gram matrix
+    ``aᵀa`` and ``aᵀt`` are summed in float64 block by block in the given
+    order with ``np.einsum`` without BLAS, and the small (F, F) system is
+    solved by LAPACK's SVD least squares, so the result does not depend on
+    torch's or the BLAS's thread count. Normal equations square the
+    condition number; for normalised features (unit variance) float64 keeps
+    ample precision.
+
+    Parameters
+    ----------
+    blocks : iterable of (ndarray (N_i, F), ndarray (N_i,))
+
+    Returns
+    -------
+    ndarray of shape (F,), float64
+
+    Examples
+    --------
+    >>> a = np.stack([np.arange(5.0), np.ones(5)], axis=1)
+    >>> least_squares([(a[:2], 2 * a[:2, 0] + 1), (a[2:], 2 * a[2:, 0] + 1)]).round(12).tolist()
+    [2.0, 1.0]
+    """
+    gram: np.ndarray | None = None
+    rhs: np.ndarray | None = None
+    for a, t in blocks:
+        a = np.asarray(a, dtype=np.float64)
+        t = np.asarray(t, dtype=np.float64)
+        g = np.einsum("ni,nj->ij", a, a, optimize=False)
+        r = np.einsum("ni,n->i", a, t, optimize=False)
+        gram, rhs = (g, r) if gram is None else (gram + g, rhs + r)
+    if gram is None:
+        raise DataError("least_squares needs at least one block of rows, got none")
+    return np.linalg.lstsq(gram, rhs, rcond=None)[0]
+
+
+def _float64(t: torch.Tensor) -> np.ndarray:
+    return t.detach().cpu().numpy().astype(np.float64)
 
 
 class LSTMInverse(RecurrentInverse):

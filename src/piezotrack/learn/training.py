@@ -9,12 +9,13 @@ checkpoint kept.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
+import hashlib
 import logging
-import os
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 import torch
@@ -51,10 +52,22 @@ class TrainConfig:
     patience : int
         Epochs without validation improvement before stopping.
     seed : int
-        Seeds weight initialisation, shuffling and dropout.
+        Seeds the validation split, shuffling and dropout (from generators
+        private to the call: the process's global torch and NumPy generators
+        are left as they were).
     device : {"cpu", "cuda"}
     threads : int or None
-        Torch intra-op threads; None uses every core (``os.cpu_count()``).
+        Torch intra-op threads for the duration of the training, restored
+        afterwards; None takes :data:`DEFAULT_THREADS` (1). More threads are
+        rarely faster for these small recurrent networks and stall when
+        another process holds a core (see :func:`scoped_torch`).
+
+    Notes
+    -----
+    On the CPU, the same recordings, settings and seed give byte-identical
+    weights on the same machine and thread count (the history's
+    ``weights_sha256`` says which weights came out); on CUDA, cuDNN's
+    recurrent kernels are not bit-reproducible.
     """
 
     epochs: int = 40
@@ -99,6 +112,55 @@ class TrainConfig:
         if self.device not in ("cpu", "cuda"):
             raise ConfigError(f"TrainConfig.device must be 'cpu' or 'cuda', got {self.device!r}")
         return self
+
+
+#: Torch intra-op threads when :attr:`TrainConfig.threads` is None.
+#:
+#: One thread, because every gradient step of a batch-32 LSTM of width 64 is a
+#: long chain of small matrix products: a second thread gains little (measured
+#: on an idle 2-core machine, benchmarks/busy_training.py) and, when another
+#: process holds a core, every product waits for the descheduled thread, which
+#: slowed training 8-15x. With one thread it degrades to at most the share of
+#: the core it gets.
+DEFAULT_THREADS = 1
+
+
+@contextlib.contextmanager
+def scoped_torch(threads: int, seed: int, device: torch.device) -> Iterator[None]:
+    """Torch's thread count and global random state set for a block, then restored.
+
+    Inside the block torch runs on ``threads`` intra-op threads and its
+    global generator (which dropout draws from) is seeded with ``seed``; on
+    leaving, by return or exception, the previous thread count and generator
+    state (CPU, and the CUDA device's when ``device`` is CUDA) are back, so a
+    library call leaves the process as it found it.
+    """
+    before = torch.get_num_threads()
+    devices = [device.index or 0] if device.type == "cuda" else []
+    with torch.random.fork_rng(devices=devices):
+        torch.manual_seed(seed)
+        if threads != before:
+            torch.set_num_threads(threads)
+        try:
+            yield
+        finally:
+            if torch.get_num_threads() != before:
+                torch.set_num_threads(before)
+
+
+def weights_digest(net: torch.nn.Module) -> str:
+    """SHA-256 hex digest of a network's state (names, dtypes, shapes and bytes, sorted by name).
+
+    Two networks with the same digest have byte-identical weights and
+    normalisation buffers; training records it as ``history["weights_sha256"]``.
+    """
+    h = hashlib.sha256()
+    for name, tensor in sorted(net.state_dict().items()):
+        a = np.ascontiguousarray(tensor.detach().cpu().numpy())
+        h.update(name.encode())
+        h.update(str(a.dtype).encode() + str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 def resolve_device(name: str) -> torch.device:
@@ -304,13 +366,26 @@ def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool
         If training diverges: a batch, training or validation loss is NaN or
         inf, or exceeds :data:`DIVERGENCE_FACTOR` times the untrained
         network's validation loss (at least 1). ``net`` is then unusable.
+
+    Notes
+    -----
+    Torch's thread count and global random state are set only for the
+    duration of the call (:func:`scoped_torch`) and restored afterwards. The
+    history's ``weights_sha256`` (:func:`weights_digest`) identifies the
+    weights that came out: on the CPU the same pairs, config and initial
+    weights give the same digest on the same machine and thread count.
     """
     config.validate()
-    if config.threads is not None or torch.get_num_threads() != (os.cpu_count() or 1):
-        torch.set_num_threads(config.threads or os.cpu_count() or 1)
-    torch.manual_seed(config.seed)
-    rng = np.random.default_rng(config.seed)
     device = resolve_device(config.device)
+    with scoped_torch(config.threads or DEFAULT_THREADS, config.seed, device):
+        history = _train(net, pairs, config, device, progress=progress)
+    history["weights_sha256"] = weights_digest(net)
+    return history
+
+
+def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *, progress: bool) -> dict:
+    """The body of :func:`train_network`, run inside :func:`scoped_torch`."""
+    rng = np.random.default_rng(config.seed)
     train_pairs, val_pairs, split = split_for_validation(pairs, config.val_fraction, config.seq_len, rng)
     xt, yt = _chunks(train_pairs, config.seq_len)
     xv, yv = _chunks(val_pairs, config.seq_len)

@@ -1,0 +1,118 @@
+"""Bit-reproducible training and no process-global side effects (issue 10, issue 8)."""
+
+import numpy as np
+import pytest
+import torch
+
+from piezotrack.learn.closed_lstm import ClosedLSTM
+from piezotrack.learn.features import FeatureSpec
+from piezotrack.learn.model_file import load_model, read_description, save_model
+from piezotrack.learn.networks import build_network, least_squares
+from piezotrack.learn.training import (
+    DEFAULT_THREADS,
+    TrainConfig,
+    scoped_torch,
+    train_network,
+    training_pairs,
+    weights_digest,
+)
+
+
+def _estimator(seed: int, threads: int | None = 1) -> ClosedLSTM:
+    return ClosedLSTM(
+        network="lstm",
+        hidden=8,
+        features=FeatureSpec("pos+vel", 3, 3, 10),
+        train=TrainConfig(epochs=2, seq_len=60, burn_in=5, batch_size=8, seed=seed, threads=threads),
+        stroke_um=(-5.0, 65.0),
+        skip=True,
+    )
+
+
+@pytest.fixture(scope="module")
+def few_recordings(twin_recordings):
+    return twin_recordings[:4]
+
+
+def _stored_digest(path) -> str:
+    return read_description(path)["meta"]["history"]["weights_sha256"]
+
+
+def test_same_seed_gives_the_same_weight_digest_in_the_model_files(few_recordings, tmp_path):
+    paths = []
+    for i in range(2):
+        est = _estimator(seed=3).fit(few_recordings, progress=False)
+        paths.append(tmp_path / f"model{i}.ptk")
+        save_model(paths[-1], est.model_)
+    first, second = (_stored_digest(p) for p in paths)
+    assert first == second
+    # the stored digest is the digest of the weights in the file, not of something else
+    assert weights_digest(load_model(paths[0]).network) == first
+    a, b = (load_model(p).network.state_dict() for p in paths)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_another_seed_gives_other_weights(few_recordings):
+    one = _estimator(seed=3).fit(few_recordings, progress=False).history_["weights_sha256"]
+    other = _estimator(seed=4).fit(few_recordings, progress=False).history_["weights_sha256"]
+    assert one != other
+
+
+def test_training_leaves_threads_and_global_generators_as_they_were(few_recordings):
+    before_threads = torch.get_num_threads()
+    want = 2 if before_threads != 2 else 1
+    torch.set_num_threads(want)
+    try:
+        torch.manual_seed(1234)
+        np.random.seed(99)
+        torch_state = torch.get_rng_state()
+        np_state = np.random.get_state()[1].copy()
+        _estimator(seed=0, threads=None).fit(few_recordings, progress=False)
+        assert torch.get_num_threads() == want
+        assert torch.equal(torch.get_rng_state(), torch_state)
+        assert np.array_equal(np.random.get_state()[1], np_state)
+    finally:
+        torch.set_num_threads(before_threads)
+
+
+def test_scoped_torch_sets_and_restores_even_on_error():
+    before = torch.get_num_threads()
+    state = torch.get_rng_state()
+    inside = []
+    with pytest.raises(RuntimeError, match="boom"):
+        with scoped_torch(1 if before != 1 else 2, 5, torch.device("cpu")):
+            inside.append(torch.get_num_threads())
+            torch.rand(3)
+            raise RuntimeError("boom")
+    assert inside == [1 if before != 1 else 2]
+    assert torch.get_num_threads() == before
+    assert torch.equal(torch.get_rng_state(), state)
+
+
+def test_training_uses_the_default_thread_count_inside(few_recordings, monkeypatch):
+    seen = []
+    import piezotrack.learn.training as training
+
+    real = training._train
+
+    def spy(*args, **kwargs):
+        seen.append(torch.get_num_threads())
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(training, "_train", spy)
+    spec = FeatureSpec("pos+vel", 3, 3, 10)
+    pairs = training_pairs(few_recordings, spec, None)
+    net = build_network("gru", spec.n_inputs, seed=0, hidden=4, layers=1, dropout=0.0, skip=False)
+    train_network(net, pairs, TrainConfig(epochs=1, seq_len=60, burn_in=5, batch_size=8), progress=False)
+    assert seen == [DEFAULT_THREADS]
+
+
+def test_least_squares_matches_numpy_and_ignores_block_boundaries():
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(1000, 6))
+    t = a @ np.arange(1.0, 7.0) + 0.01 * rng.normal(size=1000)
+    want = np.linalg.lstsq(a, t, rcond=None)[0]
+    got = least_squares([(a[:300], t[:300]), (a[300:], t[300:])])
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12)
+    again = least_squares([(a[:300], t[:300]), (a[300:], t[300:])])
+    assert got.tobytes() == again.tobytes()
