@@ -176,3 +176,53 @@ def test_repeatability_validation():
         repeatability(np.ones(10))
     with pytest.raises(DataError, match="NaN"):
         repeatability(np.array([[1.0, np.nan], [1.0, 1.0]]))
+
+
+# ---------------------------------------------------------------- the paper's average relative error
+
+#: The paper's Table 3 as (w rad/s, method, erms um, eaver %).
+PAPER_TABLE3_ERMS_EAVER = [
+    (5, "Closed-LSTM", 0.0389, 0.14), (5, "Open-LSTM", 0.0599, 0.18),
+    (5, "PI-PISMC", 0.0631, 0.19), (5, "PID", 0.3764, 1.22),
+    (15, "Closed-LSTM", 0.0458, 0.14), (15, "Open-LSTM", 0.1766, 0.58),
+    (15, "PI-PISMC", 0.2911, 0.94), (15, "PID", 1.1255, 3.62),
+    (30, "Closed-LSTM", 0.0795, 0.26), (30, "Open-LSTM", 0.3983, 1.39),
+    (30, "PI-PISMC", 0.7765, 2.49), (30, "PID", 2.2575, 7.34),
+    (50, "Closed-LSTM", 0.1255, 0.42), (50, "Open-LSTM", 0.7599, 2.69),
+    (50, "PI-PISMC", 1.3307, 4.04), (50, "PID", 3.7567, 12.17),
+]
+
+
+def test_ratio_of_means_is_sum_of_errors_over_sum_of_desired():
+    desired = np.array([0.0, 10.0, 20.0, 50.0])
+    actual = desired + np.array([0.2, -0.3, 0.4, 0.1])
+    r = tracking_errors(desired, actual)
+    assert r.eaver_ratio_of_means_percent == pytest.approx(1.0 / 80.0 * 100)
+    assert r.eaver_percent == pytest.approx((0.3 / 10 + 0.4 / 20 + 0.1 / 50) / 3 * 100)  # literal, floor drops 0
+    m = modelling_errors(actual, desired)
+    assert m.epsaver_ratio_of_means_percent == pytest.approx(1.0 / 80.0 * 100)
+    assert math.isnan(tracking_errors(np.zeros(3), np.ones(3)).eaver_ratio_of_means_percent)
+    assert tracking_errors(desired, actual, skip_samples=1).eaver_ratio_of_means_percent == pytest.approx(
+        0.8 / 80.0 * 100)
+
+
+def test_as_dict_adds_the_ratio_of_means_only_when_asked():
+    r = tracking_errors(np.array([10.0, 20.0]), np.array([11.0, 20.0]))
+    assert "eaver_ratio_of_means_percent" not in r.as_dict()
+    assert r.as_dict(ratio_of_means=True)["eaver_ratio_of_means_percent"] == pytest.approx(100 / 30)
+    m = modelling_errors(np.array([11.0, 20.0]), np.array([10.0, 20.0]))
+    assert m.as_dict(ratio_of_means=True)["epsaver_ratio_of_means_percent"] == pytest.approx(100 / 30)
+
+
+@pytest.mark.parametrize("w, method, erms, eaver", PAPER_TABLE3_ERMS_EAVER)
+def test_the_ratio_of_means_matches_the_papers_table3_and_the_literal_mean_does_not(w, method, erms, eaver):
+    """A sinusoidal (phase-lag) error of the row's erms on 30 + 30 sin(w t), four periods at 10 kHz."""
+    t = np.arange(0.0, 4 * 2 * np.pi / w, 1e-4)
+    desired = 30 + 30 * np.sin(w * t)
+    actual = desired + np.sqrt(2) * erms * np.cos(w * t)
+    r = tracking_errors(desired, actual)
+    assert r.erms_um == pytest.approx(erms, rel=1e-3)
+    # the ratio of means: within 20 % of the paper's eaver on every row (0.83 .. 1.0 x)
+    assert 0.8 * eaver <= r.eaver_ratio_of_means_percent <= 1.05 * eaver, (w, method)
+    # Eq. 20 read literally: more than 2.5 x the paper's figure on every row
+    assert r.eaver_percent > 2.5 * eaver, (w, method)

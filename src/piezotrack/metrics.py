@@ -5,7 +5,8 @@
   predicted reference against the one that produced the data:
   :func:`modelling_errors`. Both are the same three figures: the largest
   ``|error|``, its root mean square, and the mean of ``|error| / |truth|`` in
-  percent, where the truth is ``yd`` or ``yr``.
+  percent, where the truth is ``yd`` or ``yr`` (and beside it the ratio of means
+  ``sum|error| / sum|truth|``, the form of the paper's Table 3).
 * Repeatability over repeated runs of one reference (Eqs. 13–14):
   :func:`repeatability`.
 
@@ -22,6 +23,22 @@ the figure of a trajectory does not change when it is cut into pieces.
 Positions within 0.1 µm of zero still divide by a small number: near the
 bottom of the stroke the relative figure is dominated by a few samples, as
 it is in the paper's definition.
+
+Which relative figure matches the paper
+---------------------------------------
+``eaver_percent`` (and ``epsaver_percent``) is Eq. 20 (Eq. 17) read
+literally, the mean of the per-sample ratios ``|e| / |yd|``. On the paper's
+sines ``30 + 30 sin(w t)`` it is dominated by the samples near 0 µm, and
+comes out about three times the paper's Table 3 at the same ``erms``.
+The paper's Table 3 matches the **ratio of means** instead,
+``sum|e| / sum|yd| * 100`` (``eaver_ratio_of_means_percent``;
+``epsaver_ratio_of_means_percent`` for the modelling error): for each of
+its 16 rows, a sinusoidal error of the row's ``erms`` gives 0.83–1.0 times
+the row's ``eaver`` by the ratio of means and 2.7–3.3 times by the literal
+mean (tests/test_metrics.py checks every row). Compare with the paper using
+the ratio of means; the literal figure is kept for continuity. The ratio of
+means needs no zero floor (it divides by the sum over all kept samples) and
+is NaN only when every ``|truth|`` is 0.
 """
 
 from __future__ import annotations
@@ -75,6 +92,10 @@ class TrackingErrors:
         Samples compared (after the skipped start).
     n_relative : int
         Samples in ``eaver_percent``.
+    eaver_ratio_of_means_percent : float
+        ``sum|y - yd| / sum|yd| * 100`` over all compared samples, %; the
+        figure that matches the paper's Table 3 (see the module notes); NaN
+        if every ``yd`` is 0.
     """
 
     emax_um: float
@@ -82,12 +103,17 @@ class TrackingErrors:
     eaver_percent: float
     n: int
     n_relative: int
+    eaver_ratio_of_means_percent: float = math.nan
 
-    def as_dict(self) -> dict[str, float | None]:
-        """``{"emax_um", "erms_um", "eaver_percent"}`` for a JSON report (NaN as None)."""
-        return _json_ready(
-            {"emax_um": self.emax_um, "erms_um": self.erms_um, "eaver_percent": self.eaver_percent}
-        )
+    def as_dict(self, *, ratio_of_means: bool = False) -> dict[str, float | None]:
+        """``{"emax_um", "erms_um", "eaver_percent"}`` for a JSON report (NaN as None).
+
+        With ``ratio_of_means`` also ``"eaver_ratio_of_means_percent"``.
+        """
+        fields = {"emax_um": self.emax_um, "erms_um": self.erms_um, "eaver_percent": self.eaver_percent}
+        if ratio_of_means:
+            fields["eaver_ratio_of_means_percent"] = self.eaver_ratio_of_means_percent
+        return _json_ready(fields)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,6 +133,10 @@ class ModellingErrors:
         Samples compared.
     n_relative : int
         Samples in ``epsaver_percent``.
+    epsaver_ratio_of_means_percent : float
+        ``sum|yr_hat - yr| / sum|yr| * 100`` over all compared samples, %
+        (the form that matches the paper's tables, see the module notes); NaN
+        if every ``yr`` is 0.
     """
 
     epsmax_um: float
@@ -114,16 +144,17 @@ class ModellingErrors:
     epsaver_percent: float
     n: int
     n_relative: int
+    epsaver_ratio_of_means_percent: float = math.nan
 
-    def as_dict(self) -> dict[str, float | None]:
-        """``{"epsmax_um", "epsrms_um", "epsaver_percent"}`` for a JSON report (NaN as None)."""
-        return _json_ready(
-            {
-                "epsmax_um": self.epsmax_um,
-                "epsrms_um": self.epsrms_um,
-                "epsaver_percent": self.epsaver_percent,
-            }
-        )
+    def as_dict(self, *, ratio_of_means: bool = False) -> dict[str, float | None]:
+        """``{"epsmax_um", "epsrms_um", "epsaver_percent"}`` for a JSON report (NaN as None).
+
+        With ``ratio_of_means`` also ``"epsaver_ratio_of_means_percent"``.
+        """
+        fields = {"epsmax_um": self.epsmax_um, "epsrms_um": self.epsrms_um, "epsaver_percent": self.epsaver_percent}
+        if ratio_of_means:
+            fields["epsaver_ratio_of_means_percent"] = self.epsaver_ratio_of_means_percent
+        return _json_ready(fields)
 
 
 def _signal(name: str, x: object, ndim: int = 1) -> np.ndarray:
@@ -166,8 +197,8 @@ def _figures(
     skip_s: float,
     skip_samples: int,
     zero_floor_um: float,
-) -> tuple[float, float, float, int, int]:
-    """Max, RMS and mean relative (%) error of ``estimate`` against ``truth``."""
+) -> tuple[float, float, float, int, int, float]:
+    """Max, RMS, mean relative (%) error, sample counts and ratio of means (%) of ``estimate`` against ``truth``."""
     truth_arr, est_arr = _signal(names[0], truth), _signal(names[1], estimate)
     if truth_arr.shape != est_arr.shape:
         raise DataError(
@@ -182,7 +213,9 @@ def _figures(
     used = np.abs(truth_arr) > zero_floor_um
     n_rel = int(np.count_nonzero(used))
     aver = float(np.mean(err[used] / np.abs(truth_arr[used])) * 100.0) if n_rel else math.nan
-    return float(err.max()), float(np.sqrt(np.mean(err**2))), aver, int(err.size), n_rel
+    total = float(np.sum(np.abs(truth_arr)))
+    of_means = float(np.sum(err) / total * 100.0) if total > 0 else math.nan
+    return float(err.max()), float(np.sqrt(np.mean(err**2))), aver, int(err.size), n_rel, of_means
 
 
 def tracking_errors(
@@ -210,7 +243,8 @@ def tracking_errors(
         Or the first ``skip_samples`` samples (not both).
     zero_floor_um : float
         Samples with ``|yd| <= zero_floor_um`` are left out of ``eaver_percent``
-        (see the module notes); 0 leaves out only exact zeros.
+        (see the module notes); 0 leaves out only exact zeros. The ratio of
+        means uses every sample.
 
     Returns
     -------
@@ -228,13 +262,15 @@ def tracking_errors(
     >>> r = tracking_errors(yd, yd + 0.5)
     >>> r.emax_um, r.erms_um, r.eaver_percent, r.n_relative
     (0.5, 0.5, 2.916666666666667, 3)
+    >>> r.eaver_ratio_of_means_percent  # 4 x 0.5 / (10 + 20 + 40 + 0)
+    2.857142857142857
     >>> r.as_dict()
     {'emax_um': 0.5, 'erms_um': 0.5, 'eaver_percent': 2.916666666666667}
     """
-    emax, erms, eaver, n, n_rel = _figures(
+    emax, erms, eaver, n, n_rel, of_means = _figures(
         desired, actual, ("desired", "actual"), dt, skip_s, skip_samples, zero_floor_um
     )
-    return TrackingErrors(emax, erms, eaver, n, n_rel)
+    return TrackingErrors(emax, erms, eaver, n, n_rel, of_means)
 
 
 def modelling_errors(
@@ -270,7 +306,7 @@ def modelling_errors(
     >>> r.epsmax_um, r.epsrms_um, round(r.epsaver_percent, 9)
     (1.0, 1.0, 7.5)
     """
-    emax, erms, eaver, n, n_rel = _figures(
+    emax, erms, eaver, n, n_rel, of_means = _figures(
         reference,
         reference_hat,
         ("reference", "reference_hat"),
@@ -279,7 +315,7 @@ def modelling_errors(
         skip_samples,
         zero_floor_um,
     )
-    return ModellingErrors(emax, erms, eaver, n, n_rel)
+    return ModellingErrors(emax, erms, eaver, n, n_rel, of_means)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
