@@ -76,6 +76,7 @@ from piezotrack.deploy.streaming import (
     difference_margin,
     position_buffer_length,
     preview_samples,
+    stream_end_tail,
 )
 from piezotrack.errors import ConfigError
 from piezotrack.io.atomic import atomic_write_text
@@ -952,11 +953,12 @@ class CCompensator:
         self.state_bytes = int(size())
 
     def run(self, desired: np.ndarray) -> np.ndarray:
-        """Like :meth:`StreamingCompensator.run`: the aligned reference (n,), µm."""
+        """Like :meth:`StreamingCompensator.run`: the aligned reference (n,), µm (ends with its tail)."""
         yd = np.ascontiguousarray(desired, dtype=np.float64)
-        out = np.empty(yd.size + self.preview)
+        yd = np.ascontiguousarray(np.concatenate([yd, stream_end_tail(self.model, yd)]))
+        out = np.empty(yd.size)
         dp = ctypes.POINTER(ctypes.c_double)
-        self._run(yd.ctypes.data_as(dp), yd.size, self.preview, out.ctypes.data_as(dp))
+        self._run(yd.ctypes.data_as(dp), yd.size, 0, out.ctypes.data_as(dp))
         return out[self.preview:]
 
     def stream(self, initial: float, desired: np.ndarray) -> CStream:

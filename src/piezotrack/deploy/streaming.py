@@ -27,14 +27,23 @@ correction is interpolated.
   c_m(j+1), clamped to the stroke and slew-limited against the previous
   output (the first real output, k = 0, is not slew-limited, as offline).
 
+The end of a trajectory
+-----------------------
+The step cannot know that a trajectory ends; the last P references need P
+more desired samples. :meth:`StreamingCompensator.finish` feeds them: the
+same continuation as offline (:func:`~piezotrack.learn.features.extend_end`:
+the last motion, from the last two accepted samples, decelerated to rest at
+half the trained |acceleration| within the trained position range), and
+returns the last P references. A loop that instead keeps feeding its last
+desired sample gets references compensated for a dead stop (as before this
+continuation existed), which can jump over the last preview.
+
 Equality with the offline algorithm
 -----------------------------------
-Fed ``desired`` (n samples, ``reset(desired[0])``) followed by P repeats of
-``desired[-1]``, outputs P … P + n − 1 equal ``model.compensate(desired)``
-(within float32 rounding of the network, ~1e-7 µm) when n − 1 is a multiple
-of D. Otherwise the last (m + 1 + e)·D samples can differ: offline, the end is
-padded with the last *model-rate* sample and the last correction is held,
-while a streaming compensator cannot know where the trajectory ends.
+Fed ``desired`` (n samples, ``reset(desired[0])``) and then :meth:`finish`
+(as :meth:`run` does), outputs P … P + n − 1 equal ``model.compensate(desired)``
+(within float32 rounding of the network, ~1e-7 µm), including the last
+samples.
 
 Faults: what the step refuses and what it guarantees
 ----------------------------------------------------
@@ -74,7 +83,7 @@ import numpy as np
 import torch
 
 from piezotrack.errors import ConfigError, DataError
-from piezotrack.learn.features import FeatureSpec
+from piezotrack.learn.features import END_DECELERATION_FRACTION, FeatureSpec, end_tail
 from piezotrack.learn.model import WARMUP_STEPS, InverseModel, accepted_range
 
 
@@ -156,6 +165,9 @@ class StreamState:
         The clamped initial desired, returned while ``warm > 0``, µm.
     newest : float
         The last accepted desired sample, µm.
+    previous : float
+        The one before it (the reset value at first), µm; with ``newest`` it
+        gives the velocity that :meth:`StreamingCompensator.end_tail` continues.
     faults : int
         Refused desired samples (non-finite or outside :func:`accepted_range`),
         each replaced by ``newest``.
@@ -182,9 +194,37 @@ class StreamState:
     hold: float
     newest: float
     faults: int
+    previous: float = 0.0
     last_fault: bool = False
     internal_faults: int = 0
     last_internal_fault: bool = False
+
+
+def stream_end_tail(model: InverseModel, desired: np.ndarray) -> np.ndarray:
+    """The P samples :meth:`StreamingCompensator.finish` feeds after streaming ``desired``, µm.
+
+    Computed without streaming: the last two samples the step would have
+    accepted (a refused sample counts as the accepted one before it; the
+    first sample is the reset value). For drivers of the same algorithm, e.g.
+    the generated C's test harness, which feed ``desired`` and then these.
+    """
+    yd = np.asarray(desired, dtype=float)
+    if yd.ndim != 1 or yd.size < 1:
+        raise DataError(f"desired must be a non-empty 1-D array, got shape {yd.shape}")
+    a_lo, a_hi = accepted_range(tuple(float(v) for v in model.stroke_um))
+    with np.errstate(invalid="ignore"):
+        ok = np.flatnonzero((yd >= a_lo) & (yd <= a_hi))
+
+    def last_accepted(n: int) -> float:
+        kept = ok[ok < n]
+        return float(yd[kept[-1]]) if kept.size else float(yd[0])
+
+    newest, previous = last_accepted(yd.size), last_accepted(yd.size - 1)
+    env = model.envelope
+    return end_tail(
+        newest, (newest - previous) / model.loop_dt, model.loop_dt, preview_samples(model.spec),
+        deceleration_um_s2=END_DECELERATION_FRACTION * env.acceleration_um_s2, position_um=env.position_um,
+    )
 
 
 class StreamingCompensator:
@@ -286,6 +326,7 @@ class StreamingCompensator:
             hold=hold,
             newest=y0,
             faults=0,
+            previous=y0,
         )
         if self.network.kind != "narx":  # warm the recurrent state up at rest, as the offline model does
             for _ in range(WARMUP_STEPS):
@@ -317,6 +358,7 @@ class StreamingCompensator:
             yd_new = s.newest
             s.faults += 1
             s.last_fault = True
+        s.previous = s.newest
         s.newest = yd_new
         spec = self.spec
         if s.phase == 0:  # a new model-rate sample: shift it in, maybe run the network
@@ -372,11 +414,39 @@ class StreamingCompensator:
             return s.c_next
         return c
 
+    def end_tail(self) -> np.ndarray:
+        """The P desired samples that continue the stream past its newest sample, µm.
+
+        The continuation of :func:`~piezotrack.learn.features.extend_end`
+        from the newest accepted sample at the velocity of the last two, as
+        :meth:`InverseModel.extend_end <piezotrack.learn.model.InverseModel.extend_end>`
+        does offline. Allocates; call it once, at the end.
+        """
+        s = self.state
+        if s is None:
+            raise DataError("call reset(initial_desired) before end_tail()")
+        env = self.model.envelope
+        return end_tail(
+            s.newest, (s.newest - s.previous) / self.model.loop_dt, self.model.loop_dt, self.preview,
+            deceleration_um_s2=END_DECELERATION_FRACTION * env.acceleration_um_s2,
+            position_um=env.position_um,
+        )
+
+    def finish(self) -> np.ndarray:
+        """End the trajectory: step through :meth:`end_tail`, return the last P references (P,), µm.
+
+        After the last desired sample has been stepped, these are the
+        references of the last P desired samples, compensated with the same
+        end as offline. The state is then past the end; ``reset`` before the
+        next trajectory.
+        """
+        return np.array([self.step(value) for value in self.end_tail()])
+
     def run(self, desired: np.ndarray) -> np.ndarray:
         """Stream a whole trajectory and return the aligned reference.
 
-        Resets at ``desired[0]``, steps through ``desired`` and then P repeats
-        of its last sample, and drops the first P outputs.
+        Resets at ``desired[0]``, steps through ``desired``, then
+        :meth:`finish`, and drops the first P outputs.
 
         Parameters
         ----------
@@ -394,7 +464,5 @@ class StreamingCompensator:
         out = np.empty(yd.size + self.preview)
         for t, value in enumerate(yd):
             out[t] = self.step(value)
-        last = yd[-1]
-        for t in range(yd.size, out.size):
-            out[t] = self.step(last)
+        out[yd.size:] = self.finish()
         return out[self.preview:]

@@ -6,6 +6,9 @@ the window y(j-n … j+m) and, by feature set, the central-difference
 velocities and accelerations at the same points (the paper's feature sets
 1, 2 and 3). The window is padded at both ends by repeating the first and
 last sample, i.e. the trajectory is taken to be at rest before and after.
+Before that, a compensator continues the end of a desired trajectory with
+:func:`extend_end` (the last motion, decelerated to rest), so that its last
+samples are not compensated for a dead stop.
 
 The model predicts, per step, either the reference itself or the
 correction yr − y (``target``). Either way its output becomes a correction
@@ -260,3 +263,115 @@ def correction_to_loop_rate(c_m: np.ndarray, n: int, decimation: int) -> np.ndar
     j1 = np.minimum(j + 1, c_m.shape[-1] - 1)
     frac = (k - (k // decimation) * decimation) / decimation
     return c_m[..., j] + frac * (c_m[..., j1] - c_m[..., j])
+
+
+# ---------------------------------------------------------------------------------------------
+# The end of a desired trajectory
+
+
+def end_samples(spec: FeatureSpec) -> int:
+    """Loop samples of desired trajectory the compensator needs past a sample: D · (m + 1 + e).
+
+    The preview of the streaming compensator (e = 1 when the features hold
+    central differences, else 0); :func:`extend_end` continues a trajectory
+    by this many samples so that its last sample has a full preview.
+
+    >>> end_samples(FeatureSpec())  # pos+vel, future 8, D 10
+    100
+    """
+    margin = 1 if spec.channels >= 2 else 0
+    return spec.decimation * (spec.future + 1 + margin)
+
+
+#: Deceleration of :func:`extend_end` as a fraction of the model's trained |acceleration|.
+END_DECELERATION_FRACTION = 0.5
+
+
+def end_tail(
+    last: float,
+    velocity_um_s: float,
+    dt: float,
+    samples: int,
+    *,
+    deceleration_um_s2: float,
+    position_um: tuple[float, float],
+) -> np.ndarray:
+    """Positions continuing a motion past its end and bringing it to rest, µm.
+
+    Sample i = 1 … ``samples`` after the end (at ``last`` µm moving at
+    ``velocity_um_s``) is where a stage decelerating uniformly at ``a`` from
+    that velocity would be i·dt later; once at rest it stays. ``a`` is
+    ``deceleration_um_s2``, or more if the rest point would otherwise lie
+    beyond ``position_um`` (then it stops exactly at the bound); starting at
+    or beyond the bound it rests at once at ``last``. Speeds never exceed
+    ``|velocity_um_s|``.
+
+    Returns
+    -------
+    ndarray of shape (samples,), µm
+    """
+    v0 = float(velocity_um_s)
+    lo, hi = position_um
+    room = (hi - last) if v0 > 0 else (last - lo)
+    if samples <= 0:
+        return np.empty(0)
+    if v0 == 0 or not np.isfinite(v0) or room <= 0:
+        return np.full(samples, float(last))
+    speed = abs(v0)
+    a = max(float(deceleration_um_s2), speed**2 / (2 * room))
+    t = np.arange(1, samples + 1) * dt
+    t_stop = speed / a
+    travel = np.where(t < t_stop, speed * t - 0.5 * a * t**2, 0.5 * speed * t_stop)
+    return last + np.sign(v0) * travel
+
+
+def extend_end(
+    desired: np.ndarray,
+    dt: float,
+    samples: int,
+    *,
+    deceleration_um_s2: float,
+    position_um: tuple[float, float],
+) -> np.ndarray:
+    """The desired trajectory continued past its end by ``samples`` samples (see :func:`end_tail`).
+
+    The end of a desired trajectory leaves the compensator without a preview
+    for its last samples. Instead of taking it to stop dead (the window's
+    own padding, an infinite deceleration the network never saw), the last
+    motion is continued: from the last sample at the last velocity
+    ``(yd[-1] - yd[-2]) / dt``, decelerating uniformly at
+    ``deceleration_um_s2`` (:data:`END_DECELERATION_FRACTION` of the trained
+    |acceleration| in :meth:`~piezotrack.learn.model.InverseModel.compensate`),
+    never beyond ``position_um``. A trajectory that ends at rest is continued
+    at rest, as before.
+
+    Parameters
+    ----------
+    desired : ndarray of shape (n,), µm
+    dt : float
+        Sample time, s.
+    samples : int
+        Samples to add (:func:`end_samples` gives a full preview).
+    deceleration_um_s2 : float
+        The deceleration to rest, µm/s² (> 0).
+    position_um : (float, float)
+        The range the continuation stays in, µm (the trained envelope's).
+
+    Returns
+    -------
+    ndarray of shape (n + samples,), µm
+        ``desired`` followed by the continuation.
+
+    Examples
+    --------
+    >>> extend_end(np.array([0.0, 1.0]), 1.0, 4, deceleration_um_s2=0.5, position_um=(0.0, 60.0)).tolist()
+    [0.0, 1.0, 1.75, 2.0, 2.0, 2.0]
+    """
+    yd = np.asarray(desired, dtype=float)
+    if yd.ndim != 1 or yd.size < 1:
+        raise DataError(f"desired must be a non-empty 1-D array, got shape {yd.shape}")
+    if not (np.isfinite(deceleration_um_s2) and deceleration_um_s2 > 0):
+        raise ConfigError(f"deceleration_um_s2 must be a finite number > 0 um/s^2, got {deceleration_um_s2!r}")
+    v0 = (yd[-1] - yd[-2]) / dt if yd.size >= 2 else 0.0
+    tail = end_tail(yd[-1], v0, dt, samples, deceleration_um_s2=deceleration_um_s2, position_um=position_um)
+    return np.concatenate([yd, tail])

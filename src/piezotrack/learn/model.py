@@ -20,9 +20,12 @@ import torch
 
 from piezotrack.errors import DataError, EnvelopeError
 from piezotrack.learn.features import (
+    END_DECELERATION_FRACTION,
     FeatureSpec,
     correction_to_loop_rate,
     decimate,
+    end_samples,
+    extend_end,
     window_features,
 )
 from piezotrack.learn.networks import InverseNet
@@ -204,9 +207,16 @@ class InverseModel:
         -------
         ndarray of shape (n,), µm
             yd + correction, clamped to the stroke and slew-rate limited.
+
+        Notes
+        -----
+        The last samples' preview is the continuation of :meth:`extend_end`
+        (the last motion, decelerated to rest within the envelope), not a
+        dead stop.
         """
         yd = self.check_desired(desired, dt=dt, allow_extrapolation=allow_extrapolation)
-        c = correction_to_loop_rate(self.predict_correction(yd), yd.shape[0], self.spec.decimation)
+        ext = self.extend_end(yd)  # a preview for the last samples (see extend_end)
+        c = correction_to_loop_rate(self.predict_correction(ext), ext.shape[0], self.spec.decimation)[: yd.shape[0]]
         bad = ~np.isfinite(c)
         if bad.any():
             i = int(np.argmax(bad))
@@ -215,6 +225,21 @@ class InverseModel:
                 "normalisation) or the input far outside what it was trained on; retrain it"
             )
         return limit_reference(yd + c, self.stroke_um, self.rate_limit_um_s * self.loop_dt)
+
+    def extend_end(self, yd: np.ndarray) -> np.ndarray:
+        """``yd`` (loop rate, µm) continued by :func:`~piezotrack.learn.features.end_samples` samples.
+
+        The last motion decelerates to rest at
+        :data:`~piezotrack.learn.features.END_DECELERATION_FRACTION` of the
+        envelope's |acceleration|, inside its position range
+        (:func:`~piezotrack.learn.features.extend_end`); the streaming
+        compensator's ``finish`` feeds the same samples.
+        """
+        return extend_end(
+            yd, self.loop_dt, end_samples(self.spec),
+            deceleration_um_s2=END_DECELERATION_FRACTION * self.envelope.acceleration_um_s2,
+            position_um=self.envelope.position_um,
+        )
 
     def check_desired(
         self, desired: np.ndarray, *, dt: float | None = None, allow_extrapolation: bool = False
