@@ -1,0 +1,88 @@
+"""The CLI's default flow in this process, for the benchmarks: excite, train, compensate, simulate.
+
+``piezotrack excite`` and ``piezotrack train`` run through the CLI's own
+``main`` (same defaults, same files); compensating and simulating use the
+library exactly as ``piezotrack compensate`` and ``piezotrack simulate``
+(default twin, noise seed 0) do, without writing the runs to files.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import time
+from pathlib import Path
+
+import numpy as np
+
+from piezotrack.cli import main as cli_main
+from piezotrack.excitation import excitation_references, record
+from piezotrack.learn.closed_lstm import ClosedLSTM
+from piezotrack.learn.features import FeatureSpec, Timing
+from piezotrack.learn.model_file import load_model
+from piezotrack.learn.training import TrainConfig
+from piezotrack.trajectory import Trajectory
+from piezotrack.twin import TwinPlant
+
+
+def cli(*argv: str) -> str:
+    """Run ``piezotrack ARGV`` in this process; its standard output, or SystemExit with its error."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = cli_main(list(argv))
+    if code:
+        raise SystemExit(f"piezotrack {' '.join(argv)} failed ({code}): {err.getvalue().strip()}")
+    return out.getvalue()
+
+
+def excite_and_train(workdir: Path, seed: int, *, excite: tuple[str, ...] = (),
+                     train: tuple[str, ...] = ()) -> tuple[Path, float]:
+    """``excite --out train.csv --seed S``, then ``train --data train.csv --out model.ptk --seed S``.
+
+    Returns the model path and the training command's wall time, s.
+    """
+    data, model = workdir / f"train-{seed}.csv", workdir / f"model-{seed}.ptk"
+    cli("excite", "--out", str(data), "--seed", str(seed), *excite)
+    start = time.perf_counter()
+    cli("train", "--data", str(data), "--out", str(model), "--seed", str(seed), "--no-progress", *train)
+    return model, time.perf_counter() - start
+
+
+def track(model_path: Path, desired: np.ndarray, dt: float, *, noise_seed: int = 0) -> Trajectory:
+    """Compensate ``desired`` with the model file and run the reference on the default twin."""
+    estimator = ClosedLSTM.from_model(load_model(model_path))
+    reference = estimator.compensate(Trajectory(dt, {"desired": desired}))["reference"]
+    plant = TwinPlant()
+    plant.reset(seed=noise_seed)
+    return plant.run(reference).with_signals(desired=desired)
+
+
+def recordings(count: int, duration_s: float, seed: int = 0) -> list[Trajectory]:
+    """Closed-loop recordings of ``count`` references as ``piezotrack excite`` makes them (not via files)."""
+    plant = TwinPlant()
+    refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
+    lo, hi = plant.limits.stroke_um
+    from piezotrack.cli.excite_cmd import _position_range  # the excite command's position range
+    from piezotrack.excitation import DEFAULT_VELOCITY_UM_S
+
+    refs = excitation_references(count, duration_s, 1 / plant.dt, seed=refs_seed,
+                                 velocity_um_s=DEFAULT_VELOCITY_UM_S, position_um=_position_range((lo, hi)))
+    plant.reset(seed=int(noise_seed.generate_state(1)[0]))
+    out: list[Trajectory] = []
+    for start in range(0, count, 8):
+        out += record(plant, refs[start:start + 8])
+    return out
+
+
+def cli_estimator(recs: list[Trajectory], *, seed: int = 0, epochs: int = 60,
+                  threads: int | None = None) -> ClosedLSTM:
+    """The estimator ``piezotrack train`` builds with its defaults (and these three settings)."""
+    lo = min(float(r["reference"].min()) for r in recs)
+    hi = max(float(r["reference"].max()) for r in recs)
+    return ClosedLSTM(
+        network="lstm",
+        features=FeatureSpec("pos+vel", target="correction"),
+        timing=Timing(model_rate_hz=None, past_ms=8.0, future_ms=8.0, filter_fraction=0.25),
+        train=TrainConfig(epochs=epochs, seq_len=200, lr=3e-3, seed=seed, device="cpu", threads=threads),
+        stroke_um=(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)),
+    )
