@@ -71,7 +71,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--epochs", type=positive_int, default=60, help="maximum epochs (default 60)")
     g.add_argument("--seq-len", type=positive_int, default=200, help="training chunk, model steps (default 200)")
     g.add_argument("--seed", type=int, default=0, help="initialisation and shuffling seed (default 0)")
-    g.add_argument("--threads", type=positive_int, default=None, help="CPU threads (default: all cores)")
+    g.add_argument("--threads", type=positive_int, default=None, help="CPU threads (default: 1)")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_read_options(p)
     p.set_defaults(func=run)

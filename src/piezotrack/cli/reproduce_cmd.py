@@ -63,7 +63,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=positive_int,
         default=None,
         metavar="N",
-        help="torch threads for training (default: every core)",
+        help="torch threads for training (default: 1, which degrades least beside other load)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.set_defaults(func=run)

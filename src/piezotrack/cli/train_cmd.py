@@ -102,7 +102,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--seed", type=whole_number_at_least(0), default=0, help="seed for initialisation and shuffling (default 0)"
     )
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu", help="training device (default cpu)")
-    p.add_argument("--threads", type=positive_int, default=None, help="CPU threads (default: all cores)")
+    p.add_argument("--threads", type=positive_int, default=None, help="CPU threads (default: 1)")
     add_read_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

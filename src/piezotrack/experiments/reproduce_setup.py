@@ -106,7 +106,7 @@ class ReproduceSettings:
     pismc_cycles : int
         Cycles of PI-PISMC's open-loop identification drive.
     threads : int or None
-        Torch threads for training (None: every core).
+        Torch threads for training (None: the library default, 1).
     variant : str
         Its name in the report ("full", "quick", ...).
     quick : bool
