@@ -117,11 +117,12 @@ class TrainConfig:
 #: Torch intra-op threads when :attr:`TrainConfig.threads` is None.
 #:
 #: One thread, because every gradient step of a batch-32 LSTM of width 64 is a
-#: long chain of small matrix products: a second thread gains little (measured
-#: on an idle 2-core machine, benchmarks/busy_training.py) and, when another
-#: process holds a core, every product waits for the descheduled thread, which
-#: slowed training 8-15x. With one thread it degrades to at most the share of
-#: the core it gets.
+#: long chain of small matrix products: when another process holds a core,
+#: each product waits for the descheduled thread. ``benchmarks/busy_training.py
+#: --quick`` on the shared 2-core VM under load (load average 4.6, 2026-12-16):
+#: 1 thread 0.68 s per epoch, 1.08 beside a busy loop (1.7 x the wall time);
+#: 2 threads 2.96 and 22.4 s per epoch (5.2 x). On an idle machine a second
+#: thread may gain a little; ask for it with ``threads=2``.
 DEFAULT_THREADS = 1
 
 
