@@ -29,8 +29,8 @@ import sys
 import time
 
 import torch
-
 from default_flow import cli_estimator, recordings
+
 from piezotrack.learn.training import DEFAULT_THREADS
 
 SIZES = {"quick": (4, 2.0, 1), "default": (12, 4.0, 3), "full": (40, 4.0, 60)}

@@ -31,8 +31,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from default_flow import excite_and_train
+
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import load_model
 from piezotrack.metrics import tracking_errors
