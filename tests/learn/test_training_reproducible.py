@@ -116,3 +116,44 @@ def test_least_squares_matches_numpy_and_ignores_block_boundaries():
     np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12)
     again = least_squares([(a[:300], t[:300]), (a[300:], t[300:])])
     assert got.tobytes() == again.tobytes()
+
+
+def test_the_best_checkpoint_is_the_one_restored(few_recordings, monkeypatch):
+    """Spoil the weights after the first epoch; the restored network must be epoch 1's, not the last."""
+    from piezotrack.learn import training
+
+    spec = FeatureSpec("pos+vel", 3, 3, 10)
+    pairs = training_pairs(few_recordings, spec, None)
+    config = TrainConfig(epochs=3, seq_len=60, burn_in=5, batch_size=8, seed=0, threads=1, patience=5)
+    steps_per_epoch = -(-len(training._chunks(
+        training.split_for_validation(pairs, config.val_fraction, config.seq_len,
+                                      np.random.default_rng(config.seed))[0], config.seq_len)[0]) // 8)
+    real_step = torch.optim.Adam.step
+    calls = []
+    noise = torch.Generator().manual_seed(1)
+
+    def spoiling_step(self, *args, **kwargs):
+        out = real_step(self, *args, **kwargs)
+        calls.append(1)
+        if len(calls) > steps_per_epoch:  # from epoch 2 on: large random kicks
+            with torch.no_grad():
+                for group in self.param_groups:
+                    for p in group["params"]:
+                        p.add_(0.3 * torch.randn(p.shape, generator=noise))
+        return out
+
+    monkeypatch.setattr(torch.optim.Adam, "step", spoiling_step)
+    net = build_network("lstm", spec.n_inputs, seed=0, hidden=8, layers=1, dropout=0.0, skip=True)
+    history = train_network(net, pairs, config, progress=False)
+    assert history["best_epoch"] == 1 and len(history["val_loss"]) == 3
+    assert min(history["val_loss"][1:]) > history["val_loss"][0]  # the spoiling worked
+    # the validation loss of the network as returned is the best epoch's
+    val = [pairs[i] for i in history["val_trajectories"]]
+    xv, yv = training._chunks(val, config.seq_len)
+    burn = config.burn_in
+    with torch.no_grad():
+        out, _ = net(xv)
+        loss = float(torch.mean(((out[:, burn:] - yv[:, burn:]) / net.out_std) ** 2))
+    assert loss == pytest.approx(history["val_loss"][0], rel=1e-5)
+    assert loss < 0.5 * history["val_loss"][-1]
+    assert history["weights_sha256"] == weights_digest(net)
