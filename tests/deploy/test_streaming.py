@@ -126,3 +126,26 @@ def test_the_package_exports_what_it_lists():
 
     assert all(hasattr(deploy, name) for name in deploy.__all__)
     assert deploy.preview_samples(FeatureSpec()) == 100
+
+
+def test_finish_feeds_the_offline_continuation_and_a_dead_stop_differs(make_model, desired):
+    model = make_model("lstm", "pos+vel", "correction", seed=5)
+    yd = desired(2001)
+    assert abs(yd[-1] - yd[-2]) > 1e-3  # it ends moving
+    comp = StreamingCompensator(model)
+    comp.reset(yd[0])
+    head = [comp.step(v) for v in yd]
+    tail = comp.finish()
+    assert tail.shape == (comp.preview,)
+    offline = model.compensate(yd, allow_extrapolation=True)
+    got = np.r_[head, tail][comp.preview:]
+    assert np.abs(got - offline).max() <= tolerance(model)
+    comp.reset(yd[0])  # the old way: keep feeding the last sample
+    dead = np.array([comp.step(v) for v in np.r_[yd, np.full(comp.preview, yd[-1])]])[comp.preview:]
+    assert np.array_equal(dead[:-comp.preview - 20], got[:-comp.preview - 20])  # same until the end nears
+    assert np.abs(dead[-comp.preview:] - got[-comp.preview:]).max() > 1e-4
+
+
+def test_end_tail_before_reset_is_an_error(make_model):
+    with pytest.raises(DataError, match="reset"):
+        StreamingCompensator(make_model("narx")).end_tail()
