@@ -58,16 +58,15 @@ class TrainConfig:
     device : {"cpu", "cuda"}
     threads : int or None
         Torch intra-op threads for the duration of the training, restored
-        afterwards; None takes :data:`DEFAULT_THREADS` (1). More threads are
-        rarely faster for these small recurrent networks and stall when
-        another process holds a core (see :func:`scoped_torch`).
+        afterwards; None takes :data:`DEFAULT_THREADS` (1): more threads
+        stall when another process holds a core (see :data:`DEFAULT_THREADS`).
 
     Notes
     -----
     On the CPU, the same recordings, settings and seed give byte-identical
     weights on the same machine and thread count (the history's
-    ``weights_sha256`` says which weights came out); on CUDA, cuDNN's
-    recurrent kernels are not bit-reproducible.
+    ``weights_sha256`` says which weights came out); on CUDA it is not
+    promised (cuDNN's recurrent kernels may be nondeterministic).
     """
 
     epochs: int = 40
