@@ -38,10 +38,11 @@ def _stored_digest(path) -> str:
     return read_description(path)["meta"]["history"]["weights_sha256"]
 
 
-def test_same_seed_gives_the_same_weight_digest_in_the_model_files(few_recordings, tmp_path):
+def test_same_seed_gives_the_same_weight_digest_in_the_model_files(twin_recordings, tmp_path):
+    # two threads: torch.linalg.lstsq in the skip fit used to differ in the last bits from call to call
     paths = []
     for i in range(2):
-        est = _estimator(seed=3).fit(few_recordings, progress=False)
+        est = _estimator(seed=3, threads=2).fit(twin_recordings, progress=False)
         paths.append(tmp_path / f"model{i}.ptk")
         save_model(paths[-1], est.model_)
     first, second = (_stored_digest(p) for p in paths)
@@ -157,3 +158,21 @@ def test_the_best_checkpoint_is_the_one_restored(few_recordings, monkeypatch):
     assert loss == pytest.approx(history["val_loss"][0], rel=1e-5)
     assert loss < 0.5 * history["val_loss"][-1]
     assert history["weights_sha256"] == weights_digest(net)
+
+
+def test_the_skip_fit_does_not_depend_on_where_the_data_lie_in_memory():
+    """torch.linalg.lstsq gave 7-8 different last bits for these 8 buffer offsets (SIMD alignment)."""
+    g = torch.Generator().manual_seed(0)
+    x = torch.randn(2000, 100, 14, generator=g) * 3 + 1
+    y = (x.reshape(-1, 14) @ torch.randn(14, generator=g)).reshape(2000, 100)
+    y = y + 0.1 * torch.randn(2000, 100, generator=g)
+    net = build_network("lstm", 14, seed=0, hidden=4, layers=1, dropout=0.0, skip=True)
+    net.set_normalisation(x, y)
+    results = set()
+    for offset in range(8):
+        buffer = torch.empty(x.numel() + offset)
+        shifted = buffer[offset:].view_as(x)
+        shifted.copy_(x)
+        net.fit_skip(shifted, y)
+        results.add(net.skip.weight.detach().numpy().tobytes() + net.skip.bias.detach().numpy().tobytes())
+    assert len(results) == 1
