@@ -107,3 +107,13 @@ def test_the_continuation_decelerates_within_the_envelope(tiny_model):
     acc = np.diff(tail, 2) / DT**2
     assert np.abs(acc).max() <= END_DECELERATION_FRACTION * model.envelope.acceleration_um_s2 * (1 + 1e-6)
     assert not model.envelope.check(model.extend_end(yd), DT)
+
+
+def test_an_envelope_without_acceleration_stops_at_once(tiny_model):
+    import dataclasses
+
+    model = tiny_model.model_
+    still = dataclasses.replace(model, envelope=dataclasses.replace(model.envelope, acceleration_um_s2=0.0))
+    yd = ramp_that_ends_moving(400.0)
+    assert np.all(still.extend_end(yd)[yd.size:] == yd[-1])
+    assert np.all(stream_end_tail(still, yd) == yd[-1])

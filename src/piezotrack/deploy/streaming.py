@@ -83,7 +83,7 @@ import numpy as np
 import torch
 
 from piezotrack.errors import ConfigError, DataError
-from piezotrack.learn.features import END_DECELERATION_FRACTION, FeatureSpec, end_tail
+from piezotrack.learn.features import FeatureSpec, end_deceleration, end_tail
 from piezotrack.learn.model import WARMUP_STEPS, InverseModel, accepted_range
 
 
@@ -223,7 +223,7 @@ def stream_end_tail(model: InverseModel, desired: np.ndarray) -> np.ndarray:
     env = model.envelope
     return end_tail(
         newest, (newest - previous) / model.loop_dt, model.loop_dt, preview_samples(model.spec),
-        deceleration_um_s2=END_DECELERATION_FRACTION * env.acceleration_um_s2, position_um=env.position_um,
+        deceleration_um_s2=end_deceleration(env.acceleration_um_s2), position_um=env.position_um,
     )
 
 
@@ -428,7 +428,7 @@ class StreamingCompensator:
         env = self.model.envelope
         return end_tail(
             s.newest, (s.newest - s.previous) / self.model.loop_dt, self.model.loop_dt, self.preview,
-            deceleration_um_s2=END_DECELERATION_FRACTION * env.acceleration_um_s2,
+            deceleration_um_s2=end_deceleration(env.acceleration_um_s2),
             position_um=env.position_um,
         )
 

@@ -287,6 +287,20 @@ def end_samples(spec: FeatureSpec) -> int:
 END_DECELERATION_FRACTION = 0.5
 
 
+def end_deceleration(trained_acceleration_um_s2: float) -> float:
+    """The deceleration a compensator continues a trajectory's end with, µm/s².
+
+    :data:`END_DECELERATION_FRACTION` of the largest |acceleration| the model
+    was trained on; ``inf`` (stop at once, as at rest) when that is not a
+    positive number.
+
+    >>> end_deceleration(2e5), end_deceleration(0.0)
+    (100000.0, inf)
+    """
+    a = END_DECELERATION_FRACTION * float(trained_acceleration_um_s2)
+    return a if np.isfinite(a) and a > 0 else float("inf")
+
+
 def end_tail(
     last: float,
     velocity_um_s: float,
@@ -353,7 +367,7 @@ def extend_end(
     samples : int
         Samples to add (:func:`end_samples` gives a full preview).
     deceleration_um_s2 : float
-        The deceleration to rest, µm/s² (> 0).
+        The deceleration to rest, µm/s² (> 0; ``inf`` stops at once).
     position_um : (float, float)
         The range the continuation stays in, µm (the trained envelope's).
 
@@ -370,8 +384,9 @@ def extend_end(
     yd = np.asarray(desired, dtype=float)
     if yd.ndim != 1 or yd.size < 1:
         raise DataError(f"desired must be a non-empty 1-D array, got shape {yd.shape}")
-    if not (np.isfinite(deceleration_um_s2) and deceleration_um_s2 > 0):
-        raise ConfigError(f"deceleration_um_s2 must be a finite number > 0 um/s^2, got {deceleration_um_s2!r}")
+    if not deceleration_um_s2 > 0:
+        raise ConfigError(
+            f"deceleration_um_s2 must be a number > 0 um/s^2 (inf: stop at once), got {deceleration_um_s2!r}")
     v0 = (yd[-1] - yd[-2]) / dt if yd.size >= 2 else 0.0
     tail = end_tail(yd[-1], v0, dt, samples, deceleration_um_s2=deceleration_um_s2, position_um=position_um)
     return np.concatenate([yd, tail])

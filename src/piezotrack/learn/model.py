@@ -20,10 +20,10 @@ import torch
 
 from piezotrack.errors import DataError, EnvelopeError
 from piezotrack.learn.features import (
-    END_DECELERATION_FRACTION,
     FeatureSpec,
     correction_to_loop_rate,
     decimate,
+    end_deceleration,
     end_samples,
     extend_end,
     window_features,
@@ -230,14 +230,14 @@ class InverseModel:
         """``yd`` (loop rate, µm) continued by :func:`~piezotrack.learn.features.end_samples` samples.
 
         The last motion decelerates to rest at
-        :data:`~piezotrack.learn.features.END_DECELERATION_FRACTION` of the
-        envelope's |acceleration|, inside its position range
+        :func:`~piezotrack.learn.features.end_deceleration` (half the
+        envelope's |acceleration|), inside its position range
         (:func:`~piezotrack.learn.features.extend_end`); the streaming
         compensator's ``finish`` feeds the same samples.
         """
         return extend_end(
             yd, self.loop_dt, end_samples(self.spec),
-            deceleration_um_s2=END_DECELERATION_FRACTION * self.envelope.acceleration_um_s2,
+            deceleration_um_s2=end_deceleration(self.envelope.acceleration_um_s2),
             position_um=self.envelope.position_um,
         )
 
