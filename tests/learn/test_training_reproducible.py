@@ -47,6 +47,10 @@ def test_same_seed_gives_the_same_weight_digest_in_the_model_files(twin_recordin
         save_model(paths[-1], est.model_)
     first, second = (_stored_digest(p) for p in paths)
     assert first == second
+    # and the model files' own digests (description and weights) agree too: no wall times inside
+    assert read_description(paths[0])["sha256"] == read_description(paths[1])["sha256"]
+    assert "epoch_s" not in read_description(paths[0])["meta"]["history"]
+    assert len(est.history_["epoch_s"]) == len(est.history_["val_loss"])  # kept in memory
     # the stored digest is the digest of the weights in the file, not of something else
     assert weights_digest(load_model(paths[0]).network) == first
     a, b = (load_model(p).network.state_dict() for p in paths)

@@ -472,10 +472,22 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
     return history
 
 
+#: History entries that differ between identical trainings (wall times), kept out of model files.
+RUN_DEPENDENT_HISTORY = ("epoch_s",)
+
+
 def training_meta(method: str, train: TrainConfig, input_filter_hz: float | None,
                   recordings: Sequence[Trajectory], history: dict, **extra) -> dict:
-    """The ``meta`` a trained model carries: method, settings, data size, history."""
+    """The ``meta`` a trained model carries: method, settings, data size, history.
+
+    The history's per-epoch wall times (``epoch_s``) are left out: they vary
+    from run to run, and without them two trainings with the same data,
+    settings and seed give model files with the same digest (``sha256``).
+    They stay in the estimator's ``history_``.
+    """
     from piezotrack import __version__
+
+    history = {k: v for k, v in history.items() if k not in RUN_DEPENDENT_HISTORY}
 
     return {
         "method": method,
