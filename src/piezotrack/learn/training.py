@@ -133,7 +133,9 @@ def scoped_torch(threads: int, seed: int, device: torch.device) -> Iterator[None
     global generator (which dropout draws from) is seeded with ``seed``; on
     leaving, by return or exception, the previous thread count and generator
     state (CPU, and the CUDA device's when ``device`` is CUDA) are back, so a
-    library call leaves the process as it found it.
+    library call leaves the process as it found it. Inter-op threads are
+    left alone: torch fixes their number at the first parallel work of the
+    process, and the training loop runs no inter-op parallel work.
     """
     before = torch.get_num_threads()
     devices = [device.index or 0] if device.type == "cuda" else []
