@@ -34,7 +34,7 @@ import numpy as np
 from default_flow import excite_and_train
 
 from piezotrack.learn.closed_lstm import ClosedLSTM
-from piezotrack.learn.model_file import load_model
+from piezotrack.learn.model_file import load_model, read_description
 from piezotrack.metrics import tracking_errors
 from piezotrack.trajectories import families
 from piezotrack.trajectory import Trajectory
@@ -104,7 +104,8 @@ def main() -> None:
         train_s[seed] = seconds
         results[seed] = score(model, cases, allow_extrapolation=args.quick)
         e = results[seed]
-        print(f"seed {seed}: trained in {seconds:.1f} s; erms measured / true (um): "
+        digest = read_description(model)["sha256"][:12]
+        print(f"seed {seed}: trained in {seconds:.1f} s (model sha256 {digest}...); erms measured / true (um): "
               + ", ".join(f"{name}: {e[name]['measured']['erms_um']:.4f} / {e[name]['true']['erms_um']:.4f}"
                           for name, *_ in cases))
     print()
