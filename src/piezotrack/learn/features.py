@@ -320,9 +320,29 @@ def end_tail(
     or beyond the bound it rests at once at ``last``. Speeds never exceed
     ``|velocity_um_s|``.
 
+    Parameters
+    ----------
+    last : float
+        The last position, µm.
+    velocity_um_s : float
+        The velocity there, µm/s.
+    dt : float
+        Sample time, s.
+    samples : int
+        Positions to return.
+    deceleration_um_s2 : float
+        The deceleration to rest, µm/s² (``inf``: rest at once).
+    position_um : (float, float)
+        The range the continuation stays in, µm.
+
     Returns
     -------
     ndarray of shape (samples,), µm
+
+    Examples
+    --------
+    >>> end_tail(10.0, -2.0, 1.0, 3, deceleration_um_s2=1.0, position_um=(0.0, 60.0)).tolist()
+    [8.5, 8.0, 8.0]
     """
     v0 = float(velocity_um_s)
     lo, hi = position_um
