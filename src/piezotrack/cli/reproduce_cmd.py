@@ -67,7 +67,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=positive_int,
         default=None,
         metavar="N",
-        help="torch threads for training (default: every core)",
+        help="torch threads for training (default: 1, which degrades least beside other load)",
     )
     add_progress_option(parser)
     parser.set_defaults(func=run)

@@ -9,12 +9,13 @@ checkpoint kept.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
+import hashlib
 import logging
-import os
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 import torch
@@ -51,10 +52,21 @@ class TrainConfig:
     patience : int
         Epochs without validation improvement before stopping.
     seed : int
-        Seeds weight initialisation, shuffling and dropout.
+        Seeds the validation split, shuffling and dropout (from generators
+        private to the call: the process's global torch and NumPy generators
+        are left as they were).
     device : {"cpu", "cuda"}
     threads : int or None
-        Torch intra-op threads; None uses every core (``os.cpu_count()``).
+        Torch intra-op threads for the duration of the training, restored
+        afterwards; None takes :data:`DEFAULT_THREADS` (1): more threads
+        stall when another process holds a core (see :data:`DEFAULT_THREADS`).
+
+    Notes
+    -----
+    On the CPU, the same recordings, settings and seed give byte-identical
+    weights on the same machine and thread count (the history's
+    ``weights_sha256`` says which weights came out); on CUDA it is not
+    promised (cuDNN's recurrent kernels may be nondeterministic).
     """
 
     epochs: int = 40
@@ -99,6 +111,58 @@ class TrainConfig:
         if self.device not in ("cpu", "cuda"):
             raise ConfigError(f"TrainConfig.device must be 'cpu' or 'cuda', got {self.device!r}")
         return self
+
+
+#: Torch intra-op threads when :attr:`TrainConfig.threads` is None.
+#:
+#: One thread, because every gradient step of a batch-32 LSTM of width 64 is a
+#: long chain of small matrix products: when another process holds a core,
+#: each product waits for the descheduled thread. ``benchmarks/busy_training.py
+#: --quick`` on the shared 2-core VM under load (load average 4.6, 2026-12-16):
+#: 1 thread 0.68 s per epoch, 1.08 beside a busy loop (1.7 x the wall time);
+#: 2 threads 2.96 and 22.4 s per epoch (5.2 x). On an idle machine a second
+#: thread may gain a little; ask for it with ``threads=2``.
+DEFAULT_THREADS = 1
+
+
+@contextlib.contextmanager
+def scoped_torch(threads: int, seed: int, device: torch.device) -> Iterator[None]:
+    """Torch's thread count and global random state set for a block, then restored.
+
+    Inside the block torch runs on ``threads`` intra-op threads and its
+    global generator (which dropout draws from) is seeded with ``seed``; on
+    leaving, by return or exception, the previous thread count and generator
+    state (CPU, and the CUDA device's when ``device`` is CUDA) are back, so a
+    library call leaves the process as it found it. Inter-op threads are
+    left alone: torch fixes their number at the first parallel work of the
+    process, and the training loop runs no inter-op parallel work.
+    """
+    before = torch.get_num_threads()
+    devices = [device.index or 0] if device.type == "cuda" else []
+    with torch.random.fork_rng(devices=devices):
+        torch.manual_seed(seed)
+        if threads != before:
+            torch.set_num_threads(threads)
+        try:
+            yield
+        finally:
+            if torch.get_num_threads() != before:
+                torch.set_num_threads(before)
+
+
+def weights_digest(net: torch.nn.Module) -> str:
+    """SHA-256 hex digest of a network's state (names, dtypes, shapes and bytes, sorted by name).
+
+    Two networks with the same digest have byte-identical weights and
+    normalisation buffers; training records it as ``history["weights_sha256"]``.
+    """
+    h = hashlib.sha256()
+    for name, tensor in sorted(net.state_dict().items()):
+        a = np.ascontiguousarray(tensor.detach().cpu().numpy())
+        h.update(name.encode())
+        h.update(str(a.dtype).encode() + str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 def resolve_device(name: str) -> torch.device:
@@ -310,13 +374,26 @@ def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool
         If training diverges: a batch, training or validation loss is NaN or
         inf, or exceeds :data:`DIVERGENCE_FACTOR` times the untrained
         network's validation loss (at least 1). ``net`` is then unusable.
+
+    Notes
+    -----
+    Torch's thread count and global random state are set only for the
+    duration of the call (:func:`scoped_torch`) and restored afterwards. The
+    history's ``weights_sha256`` (:func:`weights_digest`) identifies the
+    weights that came out: on the CPU the same pairs, config and initial
+    weights give the same digest on the same machine and thread count.
     """
     config.validate()
-    if config.threads is not None or torch.get_num_threads() != (os.cpu_count() or 1):
-        torch.set_num_threads(config.threads or os.cpu_count() or 1)
-    torch.manual_seed(config.seed)
-    rng = np.random.default_rng(config.seed)
     device = resolve_device(config.device)
+    with scoped_torch(config.threads or DEFAULT_THREADS, config.seed, device):
+        history = _train(net, pairs, config, device, progress=progress)
+    history["weights_sha256"] = weights_digest(net)
+    return history
+
+
+def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *, progress: bool) -> dict:
+    """The body of :func:`train_network`, run inside :func:`scoped_torch`."""
+    rng = np.random.default_rng(config.seed)
     train_pairs, val_pairs, split = split_for_validation(pairs, config.val_fraction, config.seq_len, rng)
     xt, yt = _chunks(train_pairs, config.seq_len)
     xv, yv = _chunks(val_pairs, config.seq_len)
@@ -403,10 +480,22 @@ def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool
     return history
 
 
+#: History entries that differ between identical trainings (wall times), kept out of model files.
+RUN_DEPENDENT_HISTORY = ("epoch_s",)
+
+
 def training_meta(method: str, train: TrainConfig, input_filter_hz: float | None,
                   recordings: Sequence[Trajectory], history: dict, **extra) -> dict:
-    """The ``meta`` a trained model carries: method, settings, data size, history."""
+    """The ``meta`` a trained model carries: method, settings, data size, history.
+
+    The history's per-epoch wall times (``epoch_s``) are left out: they vary
+    from run to run, and without them two trainings with the same data,
+    settings and seed give model files with the same digest (``sha256``).
+    They stay in the estimator's ``history_``.
+    """
     from piezotrack import __version__
+
+    history = {k: v for k, v in history.items() if k not in RUN_DEPENDENT_HISTORY}
 
     return {
         "method": method,
