@@ -62,6 +62,7 @@ import dataclasses
 import hashlib
 import logging
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -320,17 +321,25 @@ def rnn_schedule(layers: int, decimation: int, *, n_inputs: int = 0, hidden: int
     The reference at the cycle a network step starts (phase 0) uses the new
     correction with weight r/D = 0, so the step only has to be complete before
     the output of phase 1. Parts are ``("input", l, lo, hi)`` (gate rows
-    lo … hi − 1 of b + W_ih·x for layer l), ``("act", l, 0, rows)`` (layer l's
-    gates and new state), ``("head", -1, 0, 0)`` (the correction) and
-    ``("recur", l, lo, hi)`` (rows of W_hh·h_l for the next step, which needs
-    only this step's h_l).
+    lo … hi − 1 of b + W_ih·x for layer l; for layer 0 only the columns of
+    the features that need the newest sample, see below), ``("act", l, 0,
+    rows)`` (layer l's gates and new state), ``("head", -1, 0, 0)`` (the
+    correction), ``("recur", l, lo, hi)`` (rows of W_hh·h_l for the next step,
+    which needs only this step's h_l) and ``("pre", 0, lo, hi)`` (rows of
+    b + W_ih·x of layer 0 for the *next* step over the features that do not
+    need its newest sample — all but one or two — computed from the positions
+    already in the buffer; the part with lo = 0 computes those features).
+    The ``pre`` parts run in every period once the model is warm, whether or
+    not a network step is being worked off, so the period before the first
+    network step prepares it too.
 
     With D ≥ 3 the layers and the head run in phases 0 and 1 — with two layers
     and the sizes given, layer 1's input product is split between them so the
-    two phases carry about the same number of multiply-adds — and each
-    recurrent product, in two row halves, goes to phases 2 … D − 1 (several
-    per phase if there are fewer phases). With D = 2 each layer's recurrent
-    product follows it; with D = 1 everything runs in phase 0.
+    two phases carry about the same number of multiply-adds — and the ``pre``
+    and recurrent products, cut into row blocks, are spread in order over
+    phases 2 … D − 1 so that each phase carries about the same number of
+    multiply-adds. With D = 2 each layer's recurrent product follows it and
+    ``pre`` ends phase 1; with D = 1 everything runs in phase 0.
 
     Returns
     -------
@@ -340,28 +349,27 @@ def rnn_schedule(layers: int, decimation: int, *, n_inputs: int = 0, hidden: int
     Examples
     --------
     >>> [len(phase) for phase in rnn_schedule(2, 10, n_inputs=34, hidden=64, rows=256)]
-    [3, 3, 1, 1, 1, 1]
+    [3, 3, 2, 1, 2, 1, 2, 1, 1, 1]
     >>> rnn_schedule(2, 10, n_inputs=34, hidden=64, rows=256)[0]
-    [('input', 0, 0, 256), ('act', 0, 0, 256), ('input', 1, 0, 48)]
+    [('input', 0, 0, 256), ('act', 0, 0, 256), ('input', 1, 0, 128)]
     """
     rows = rows or ROW_ALIGN
     layer = [[("input", i, 0, rows), ("act", i, 0, rows)] for i in range(layers)]
-    half = max(ROW_ALIGN, rows // 2 // ROW_ALIGN * ROW_ALIGN) if rows > ROW_ALIGN else rows
-    recur = [[("recur", i, 0, half)] + ([("recur", i, half, rows)] if half < rows else [])
-             for i in range(layers)]
     head = [("head", -1, 0, 0)]
+    whole_pre = [("pre", 0, 0, rows)]
+    whole_recur = [("recur", i, 0, rows) for i in range(layers)]
     if decimation == 1:
-        return [[x for part in layer for x in part] + head + [x for r in recur for x in r]]
+        return [[x for part in layer for x in part] + head + whole_recur + whole_pre]
     first = (layers + 1) // 2
     if decimation == 2:
-        return [[x for i in range(first) for x in layer[i] + recur[i]],
+        return [[x for i in range(first) for x in layer[i] + [whole_recur[i]]],
                 [x for i in range(first, layers) for x in layer[i]] + head
-                + [x for i in range(first, layers) for x in recur[i]]]
-    if layers == 2 and hidden and n_inputs < hidden:  # balance layer 1 over phases 0 and 1
-        # phase 0: features (counted as FEATURE_COST multiply-adds per input; measured),
-        # layer 0 (n_inputs x rows) and layer-1 rows [0, split); phase 1: the rest of layer 1
-        work0 = n_inputs * (rows + FEATURE_COST)
-        split = round((hidden * rows - work0) / (2 * hidden) / ROW_ALIGN) * ROW_ALIGN
+                + whole_recur[first:] + whole_pre]
+    if layers == 2 and hidden:  # balance layer 1's input product over phases 0 and 1
+        # phase 0: layer 0's newest-sample columns (about 2 x rows); phase 1: the head
+        # (about 4 x (hidden + n_inputs), its dots are not vectorised)
+        work0, work1 = 2 * rows, 4 * (hidden + n_inputs)
+        split = round((hidden * rows + work1 - work0) / (2 * hidden) / ROW_ALIGN) * ROW_ALIGN
         split = min(max(split, 0), rows)
     else:
         split = 0
@@ -371,12 +379,85 @@ def rnn_schedule(layers: int, decimation: int, *, n_inputs: int = 0, hidden: int
     else:
         phases = [[x for i in range(first) for x in layer[i]],
                   [x for i in range(first, layers) for x in layer[i]] + head]
-    parts = [x for r in recur for x in r]
-    spare = min(decimation - 2, len(parts))
-    rest = [[] for _ in range(spare)]
-    for i, part in enumerate(parts):
-        rest[i * spare // len(parts)].append(part)
-    return phases + rest
+    # the rest, in row blocks of about equal size, spread in order over phases 2 .. D-1
+    spare = decimation - 2
+    pieces = max(1, min(rows // ROW_ALIGN, -(-spare // (layers + 1))))
+    cuts = sorted({round(j * rows / pieces / ROW_ALIGN) * ROW_ALIGN for j in range(pieces)}
+                  | {rows})
+    blocks = list(zip(cuts[:-1], cuts[1:]))
+    k_pre = n_inputs or hidden or 1
+    items = [(("pre", 0, lo, hi), (hi - lo) * k_pre + (FEATURE_COST * k_pre if lo == 0 else 0))
+             for lo, hi in blocks]
+    items += [(("recur", i, lo, hi), (hi - lo) * (hidden or k_pre))
+              for i in range(layers) for lo, hi in blocks]
+    rest: list[list[tuple[str, int, int, int]]] = [[] for _ in range(spare)]
+    left, phase, load = sum(c for _, c in items), 0, 0
+    for part, cost in items:  # a new phase once this one holds its share of what is left
+        if rest[phase] and phase < spare - 1 and load + cost / 2 > left / (spare - phase):
+            phase, left, load = phase + 1, left - load, 0
+        rest[phase].append(part)
+        load += cost
+    return phases + [p for p in rest if p]
+
+
+def _late_features(spec) -> list[int]:
+    """Indices of the features that need the newest position of the buffer.
+
+    Position j of the window is ``q[e + j]``; velocities and accelerations
+    also use ``q[e + j ± 1]``, so with e = 1 only the last velocity (and
+    acceleration) needs the newest sample ``q[N − 1]``, with e = 0 only the
+    last position.
+    """
+    e, w = difference_margin(spec), spec.window
+    newest = position_buffer_length(spec) - 1
+    return [c * w + j for c in range(spec.channels) for j in range(w)
+            if e + j + (1 if c else 0) == newest]
+
+
+def _runs(indices: list[int]) -> list[tuple[int, int]]:
+    """Sorted indices as contiguous [start, stop) runs."""
+    out: list[tuple[int, int]] = []
+    for i in indices:
+        if out and out[-1][1] == i:
+            out[-1] = (out[-1][0], i + 1)
+        else:
+            out.append((i, i + 1))
+    return out
+
+
+def _loop(lo: int, hi: int, body: str) -> str:
+    """``for (i = lo; i < hi; i++) body`` on one line, or body with i = lo if hi = lo + 1."""
+    if hi == lo + 1:
+        return "    " + re.sub(r"\bi\b", str(lo), body)
+    return f"    for (i = {lo}; i < {hi}; i++) {body}"
+
+
+def _feature_function(spec, p: str, P: str, name: str, offset: int, indices: list[int],
+                      note: str) -> str:
+    """C function computing the raw features ``indices`` from ``s->positions + offset``
+    and normalising them into ``s->z`` (same arithmetic as the whole feature vector)."""
+    e, w = difference_margin(spec), spec.window
+    lines = [f"/* {note} */", f"static void {p}_{name}({p}_state *restrict s)", "{",
+             f"    const {p}_real *q = s->positions + {offset};", "    int i;"]
+    for start, stop in _runs(indices):
+        for c in range(spec.channels):  # a run may cross channels
+            lo, hi = max(start, c * w), min(stop, (c + 1) * w)
+            if lo >= hi:
+                continue
+            j = lo - c * w
+            if c == 0:
+                expr = f"q[{e} + i]"
+            elif c == 1:
+                expr = f"(q[{e + 1} + i] - q[{e - 1} + i]) / {P}_TWO_DT_M"
+            else:
+                expr = f"(q[{e + 1} + i] - 2 * q[{e} + i] + q[{e - 1} + i]) / {P}_DT_M_SQUARED"
+            lines.append(_loop(j, j + hi - lo, f"s->features[{c * w} + i] = {expr};"))
+        lines.append(_loop(start, stop, f"s->z[i] = (s->features[i] - {p}_in_mean[i]) "
+                           f"/ {p}_in_std[i];"))
+    if not any("for (i" in line for line in lines):
+        lines.remove("    int i;")
+    lines.append("}")
+    return "\n".join(lines)
 
 
 def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
@@ -399,6 +480,7 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
     correction = ("    return o;" if spec.target == "correction"
                   else f"    return o - s->positions[{e + n}];  /* the network predicts the reference */")
     funcs = []
+    HALF = "0.5f" if em.dtype == "float32" else "0.5"
     if net.kind in ("lstm", "gru"):
         H, L = net.hidden, net.layers
         lstm = net.kind == "lstm"
@@ -409,32 +491,48 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
             members.append(f"    {p}_real c[{P}_LAYERS][{P}_HIDDEN];  /* cell state */")
         what = "W_hh h" if lstm else "b_hh + W_hh h"
         members += [f"    {p}_real rec[{P}_LAYERS][{rows}];  /* {what} of the last step, per layer */",
-                    f"    {p}_real gates[{P}_LAYERS][{rows}];  /* gate pre-activations (scratch) */",
+                    f"    {p}_real gates[{P}_LAYERS][{rows}];  /* gate pre-activations; layer 0's "
+                    "holds the prepared part of the next step between steps */",
                     "    int stage;                /* 1 while a network step is being worked off */"]
         sched = rnn_schedule(L, spec.decimation, n_inputs=n_in, hidden=H, rows=rows)
+        late = _late_features(spec)
+        early = [k for k in range(n_in) if k not in late]
+        funcs.append(_feature_function(
+            spec, p, P, "features_next", 1, early,
+            "Features of the next step that do not need its newest sample (all but "
+            f"{len(late)}), from the positions already in the buffer, normalised into s->z."))
+        funcs.append(_feature_function(
+            spec, p, P, "features_late", 0, late,
+            "The features of this step that need its newest sample, normalised into s->z."))
+        # LSTM: rows i, f, o (PyTorch order i, f, g, o) are stored halved (exact in binary),
+        # so the gate loop takes tanh of every row once and sigmoid(x) = (1 + tanh(x/2)) / 2
+        half = np.ones(rows)
+        if lstm:
+            half[: 2 * H] = half[3 * H: 4 * H] = 0.5
         names = {}
         for layer in range(L):
             w_ih, w_hh = sd[f"rnn.weight_ih_l{layer}"], sd[f"rnn.weight_hh_l{layer}"]
             b_ih, b_hh = sd[f"rnn.bias_ih_l{layer}"], sd[f"rnn.bias_hh_l{layer}"]
             k_in = n_in if layer == 0 else H
             src = "s->z" if layer == 0 else f"s->h[{layer - 1}]"
-            wx = em.array(f"l{layer}_wx", _transposed(w_ih, rows))
-            wh = em.array(f"l{layer}_wh", _transposed(w_hh, rows))
+            wx = em.array(f"l{layer}_wx", _transposed(w_ih * half[: w_ih.shape[0], None], rows))
+            wh = em.array(f"l{layer}_wh", _transposed(w_hh * half[: w_hh.shape[0], None], rows))
             rec, g = f"s->rec[{layer}]", f"s->gates[{layer}]"
             if lstm:
-                bx = em.array(f"l{layer}_b", _pad(b_ih + b_hh, rows))
+                bx = em.array(f"l{layer}_b", _pad(b_ih + b_hh, rows) * half)
                 bh = None
                 gate_body = [
-                    f"    for (i = 0; i < {rows}; i++) {g}[i] += {rec}[i];",
+                    f"    for (i = 0; i < {rows}; i++) {g}[i] = {p}_tanh({g}[i] + {rec}[i]);",
                     f"    for (i = 0; i < {P}_HIDDEN; i++) {{",
-                    f"        const {p}_real ig = {p}_sigmoid({g}[i]);",
-                    f"        const {p}_real fg = {p}_sigmoid({g}[{H} + i]);",
-                    f"        const {p}_real gg = {p}_tanh({g}[{2 * H} + i]);",
-                    f"        const {p}_real og = {p}_sigmoid({g}[{3 * H} + i]);",
+                    f"        const {p}_real ig = {HALF} + {HALF} * {g}[i];",
+                    f"        const {p}_real fg = {HALF} + {HALF} * {g}[{H} + i];",
+                    f"        const {p}_real gg = {g}[{2 * H} + i];",
+                    f"        const {p}_real og = {HALF} + {HALF} * {g}[{3 * H} + i];",
                     f"        s->c[{layer}][i] = fg * s->c[{layer}][i] + ig * gg;",
                     f"        s->h[{layer}][i] = og * {p}_tanh(s->c[{layer}][i]);",
                     "    }"]
-                title = f"LSTM layer {layer}: gates = (b + W_ih x) + W_hh h, rows i, f, g, o"
+                title = (f"LSTM layer {layer}: gates = (b + W_ih x) + W_hh h, rows i, f, g, o "
+                         "(i, f, o halved)")
             else:
                 bx = em.array(f"l{layer}_bi", _pad(b_ih, rows))
                 bh = em.array(f"l{layer}_bh", _pad(b_hh, rows))
@@ -455,21 +553,39 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
                                     "    int i;", *gate_body, "}"]))
             for kind, lo, hi in sorted({(kind, lo, hi) for phase in sched
                                         for kind, i, lo, hi in phase
-                                        if i == layer and kind in ("input", "recur")}):
+                                        if i == layer and kind in ("input", "recur", "pre")}):
                 name = f"{p}_{kind}{layer}_{lo}_{hi}"
                 names[(kind, layer, lo, hi)] = name
-                if kind == "input":
+                decl = "    int i, k;"
+                if kind == "input" and layer == 0:  # the prepared rows + the newest-sample columns
+                    body = [f"    {p}_features_late(s);"]
+                    for start, stop in _runs(late):
+                        body += em.accumulate(g, wx, start * rows, f"(s->z + {start})",
+                                              stop - start, rows, lo, hi)
+                    note = (f"gate rows {lo}..{hi - 1} of layer 0: the prepared b + W_ih x "
+                            "plus the columns of the newest sample's features")
+                elif kind == "input":
                     body = [*em.bias(g, bx, rows, lo, hi),
                             *em.accumulate(g, wx, 0, src, k_in, rows, lo, hi)]
                     note = f"gate rows {lo}..{hi - 1} of layer {layer}: b + W_ih x"
+                elif kind == "pre":
+                    body = [f"    {p}_features_next(s);"] if lo == 0 else []
+                    body += em.bias(g, bx, rows, lo, hi)
+                    for start, stop in _runs(early):
+                        body += em.accumulate(g, wx, start * rows, f"(s->z + {start})",
+                                              stop - start, rows, lo, hi)
+                    note = (f"gate rows {lo}..{hi - 1} of layer 0 for the next step: b + W_ih x "
+                            "over the features that do not need its newest sample")
                 else:
                     init = (em.bias(rec, bh, rows, lo, hi) if bh is not None
                             else [f"    for (i = {lo}; i < {hi}; i++) {rec}[i] = 0;"])
                     body = [*init, *em.accumulate(rec, wh, 0, f"s->h[{layer}]", H, rows, lo, hi)]
                     note = f"rows {lo}..{hi - 1} of {what} for layer {layer}'s next step"
+                if not any("for (k" in line for line in body):
+                    decl = "    int i;"
                 funcs.append("\n".join([f"/* {note} */",
                                         f"static void {name}({p}_state *restrict s)", "{",
-                                        "    int i, k;", *body, "}"]))
+                                        decl, *body, "}"]))
         head_w = em.array("head_w", sd["head.weight"])
         head = [f"static {p}_real {p}_head({p}_state *restrict s)", "{",
                 f"    {p}_real acc, o;", "    int i;"]
@@ -495,11 +611,18 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
         work = ["/* Phase r of a network step (see rnn_schedule); 1 when c_next is new. */",
                 f"static int {p}_work({p}_state *s, int r)", "{",
                 "    switch (r) {"]
+        prepare = ["/* Phase r's share of preparing layer 0 of the next network step (see\n"
+                   " * rnn_schedule); runs in every period once the model is warm. */",
+                   f"static void {p}_prepare({p}_state *s, int r)", "{", "    switch (r) {"]
         for r, parts in enumerate(sched):
             work.append(f"    case {r}:")
-            if r == 0:
-                work.append(f"        {p}_features(s);")
+            pre = [part for part in parts if part[0] == "pre"]
+            if pre:
+                prepare += [f"    case {r}:", *[f"        {names[part]}(s);" for part in pre],
+                            "        break;"]
             for part in parts:
+                if part[0] == "pre":
+                    continue
                 if part[0] != "head":
                     work.append(f"        {names[part]}(s);")
                 else:
@@ -518,9 +641,13 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
             work.append("        break;")
         done_phase = next(r for r, parts in enumerate(sched) if ("head", -1, 0, 0) in parts)
         work += ["    default:", "        break;", "    }", f"    return r == {done_phase};", "}"]
+        prepare += ["    default:", "        break;", "    }", "}"]
         funcs.append("\n".join(work))
+        funcs.append("\n".join(prepare))
     else:
         sizes = net.hidden_sizes
+        funcs.append(_feature_function(spec, p, P, "features", 0, list(range(n_in)),
+                                       "Features of the newest window, normalised into s->z."))
         macros.append(f"#define {P}_MLP_LAYERS {len(sizes)}")
         width, src, max_rows = n_in, "s->z", 0
         linears = [m for m in net.mlp if hasattr(m, "weight")]
@@ -595,28 +722,21 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
         continue_network = ""
     else:  # worked off over the first cycles of the period (rnn_schedule)
         start_network = "            s->stage = 1;"
-        continue_network = f"    if (s->stage) {p}_work(s, r);\n"
+        continue_network = (f"    if (s->stage) {p}_work(s, r);\n"
+                            f"    if (s->model_warm == 0) {p}_prepare(s, r);  /* the next step */\n")
     # the recurrent state warmed up at rest, as the offline model does (WARMUP_STEPS network steps)
     warmup = "" if net.kind == "narx" else "\n".join([
         f"    for (i = 0; i < {WARMUP_STEPS}; i++) {{",
         "        int r;",
+        f"        for (r = 0; r < {P}_DECIMATION; r++) {p}_prepare(s, r);",
         "        s->stage = 1;",
         f"        for (r = 0; s->stage && r < {P}_DECIMATION; r++) {p}_work(s, r);",
         "    }",
+        f"    for (i = 0; i < {P}_DECIMATION; i++) {p}_prepare(s, i);  /* the first real step */",
         "    s->stage = 0;",
         "    s->c_prev = s->c_next = 0;",
         "    s->internal_faults = 0;",
         "    s->last_internal_fault = 0;", ""])
-    features = [f"    for (i = 0; i < {P}_WINDOW; i++) s->features[i] = q[{e} + i];"]
-    if spec.channels >= 2:
-        features.append(f"    for (i = 0; i < {P}_WINDOW; i++)\n"
-                        f"        s->features[{w} + i] = (q[{e + 1} + i] - q[{e - 1} + i])"
-                        f" / {P}_TWO_DT_M;")
-    if spec.channels >= 3:
-        features.append(f"    for (i = 0; i < {P}_WINDOW; i++)\n"
-                        f"        s->features[{2 * w} + i] = "
-                        f"(q[{e + 1} + i] - 2 * q[{e} + i] + q[{e - 1} + i])"
-                        f" / {P}_DT_M_SQUARED;")
     math = _MATH[dtype].replace("PFX_", f"{p}_").replace("PFXU_", f"{P}_")
     kind_name = {"lstm": "LSTM", "gru": "GRU", "narx": "NARX"}[net.kind]
     shape = (f"{net.layers} x {net.hidden}" if net.kind != "narx"
@@ -716,16 +836,6 @@ int {p}_reset({p}_state *s, {p}_real initial_desired);
 static {p}_real {p}_clamp({p}_real x, {p}_real lo, {p}_real hi)
 {{
     return !(x >= lo) ? lo : (!(x <= hi) ? hi : x);
-}}
-
-/* Features of the newest window, normalised into s->z. */
-static void {p}_features({p}_state *restrict s)
-{{
-    const {p}_real *q = s->positions;
-    int i;
-{chr(10).join(features)}
-    for (i = 0; i < {P}_N_INPUTS; i++)
-        s->z[i] = (s->features[i] - {p}_in_mean[i]) / {p}_in_std[i];
 }}
 
 {network_funcs}
