@@ -824,6 +824,16 @@ int {p}_reset({p}_state *s, {p}_real initial_desired);
 #error "the fault checks need IEEE NaN/inf semantics: do not compile with -ffast-math or -ffinite-math-only"
 #endif
 
+/* GCC keeps to 256-bit vectors on AVX-512 targets (-march=native on such a CPU) unless
+ * told otherwise; the step's products and gate loops run markedly faster with 512-bit
+ * ones. Define {P}_NO_WIDE_VECTORS to keep GCC's default (e.g. where 512-bit code would
+ * lower the clock of the core for the code around the step). */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__AVX512F__)
+#if __GNUC__ >= 8 && !defined({P}_NO_WIDE_VECTORS)
+#pragma GCC target("prefer-vector-width=512")
+#endif
+#endif
+
 #define {P}_MAX_STEP {lit(model.rate_limit_um_s * model.loop_dt)}   /* um per loop cycle */
 #define {P}_TWO_DT_M {lit(2 * dt_m)}   /* s */
 #define {P}_DT_M_SQUARED {lit(dt_m**2)}   /* s^2 */
