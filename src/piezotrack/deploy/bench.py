@@ -12,8 +12,9 @@ interpolate. So each implementation reports
   not always the cycle that starts it;
 * the **phases** — the median time of the cycles at phase 0, 1, 2, 3 of the
   period (phase 0 starts the network step), which shows how the work is spread;
-* the **other cycles** — the median time of a cycle that only interpolates
-  (the cheapest phase of the period), and
+* the **other cycles** — the median time of the cheapest phase of the
+  period (a cycle that only interpolates, where the work leaves one free;
+  with D = 10 the generated C spreads its work over every phase), and
 * the **per loop cycle** cost — total time over all cycles / cycles
   (amortised; roughly network step / D + other cycles).
 
@@ -45,6 +46,10 @@ from piezotrack.errors import ConfigError
 from piezotrack.learn.model import InverseModel
 
 log = logging.getLogger(__name__)
+
+#: The define that keeps the benchmark's generated C (prefix ``pzbench``) to GCC's
+#: default vector width on AVX-512 CPUs.
+NO_WIDE_VECTORS = "-DPZBENCH_NO_WIDE_VECTORS"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -335,7 +340,9 @@ def bench_c(model: InverseModel, steps: int, *, dtype: str = "float32", native: 
         durations = np.fromfile(out, dtype=np.float64)
     note = (f"{' '.join(flags)}; {steps} network steps; "
             f"clock_gettime cost {overhead:.0f} ns subtracted")
-    label = dtype + (", native" if native else "") + (", 512-bit" if "-mprefer-vector-width=512" in cflags else "")
+    label = (dtype + (", native" if native else "")
+             + (", 512-bit" if "-mprefer-vector-width=512" in cflags else "")
+             + (", 256-bit" if NO_WIDE_VECTORS in cflags else ""))
     return _row(f"generated C ({label})", durations,
                 _network_cycles(model, n), total, note, model.spec.decimation)
 
@@ -374,8 +381,8 @@ def bench(model: InverseModel, *, steps: int = 5000, torch_: bool = True, onnx: 
             log.warning("no C compiler found; skipping the C benchmark")
         else:
             c_steps = max(steps, 20_000)
-            # GCC keeps to 256-bit vectors on AVX-512 CPUs even with -march=native;
-            # asking for 512-bit ones is the usual build for such a target.
+            # on AVX-512 CPUs the generated C asks GCC for 512-bit vectors; the row
+            # with PZBENCH_NO_WIDE_VECTORS shows GCC's default 256-bit ones beside it
             wide = native and "avx512f" in machine_info()["simd"] and not cflags
             for dtype in ("float32", "float64"):
                 rows.append(bench_c(model, c_steps, dtype=dtype, cflags=cflags))
@@ -383,7 +390,7 @@ def bench(model: InverseModel, *, steps: int = 5000, torch_: bool = True, onnx: 
                     rows.append(bench_c(model, c_steps, dtype=dtype, native=True, cflags=cflags))
                 if wide:
                     rows.append(bench_c(model, c_steps, dtype=dtype, native=True,
-                                        cflags=("-mprefer-vector-width=512",)))
+                                        cflags=(NO_WIDE_VECTORS,)))
     net = model.network
     shape = (f"{net.kind.upper()} {net.layers}x{net.hidden}" if net.kind != "narx"
              else f"NARX {'x'.join(map(str, net.hidden_sizes))}")
