@@ -103,3 +103,42 @@ def test_gcc_vectorises_every_product_and_gate_loop(cc, tmp_path, make_model, dt
                   re.finditer(r"vec\.c:(\d+):\d+: optimized: loop vectorized", done.stderr)}
     missed = [n for n in wanted if n not in vectorised]
     assert not missed, f"not vectorised: {[lines[n - 1].strip() for n in missed]}"
+
+
+_WRAP_LSTM = """\
+#include "act.c"
+void act_lstm_sigmoid(const double *x, long n, double *sg)
+{{
+    long i;
+    for (i = 0; i < n; i++) {{  /* as the LSTM gate loop: rows i, f, o hold x / 2 */
+        const act_real g = act_tanh((act_real)x[i] * (act_real)0.5);
+        sg[i] = (double)((act_real)0.5 + (act_real)0.5 * g);
+    }}
+}}
+"""
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_lstm_gate_sigmoid_through_halved_rows_is_within_the_stated_bound(cc, tmp_path, dtype):
+    """The LSTM stores rows i, f, o halved and takes 0.5 + 0.5 tanh of them: same bound."""
+    spec = FeatureSpec("pos", past=1, future=0, decimation=1)
+    net = build_network("gru", spec.n_inputs, hidden=2, layers=1, seed=0).eval()
+    model = InverseModel(net, spec, 1e-4, (0.0, 1.0), 1.0, Envelope((0.0, 1.0), 1.0, 1.0))
+    export_c(model, tmp_path, prefix="act", dtype=dtype)
+    (tmp_path / "wrap.c").write_text(_WRAP_LSTM)
+    lib = compile_c([tmp_path / "wrap.c"], tmp_path / f"liblstm_{dtype}.so",
+                    flags=(*STRICT_FLAGS, "-Wno-unused-function"), shared=True,
+                    extra=(f"-I{tmp_path}",))
+    fn = ctypes.CDLL(str(lib)).act_lstm_sigmoid
+    dp = ctypes.POINTER(ctypes.c_double)
+    fn.argtypes = [dp, ctypes.c_long, dp]
+    x = grid()
+    if dtype == "float32":
+        x = x.astype(np.float32).astype(np.float64)
+    sg = np.empty_like(x)
+    fn(x.ctypes.data_as(dp), x.size, sg.ctypes.data_as(dp))
+    e = np.exp(-np.abs(x))
+    exact = np.where(x >= 0, 1 / (1 + e), e / (1 + e))
+    err = np.abs(sg - exact).max()
+    assert err <= SIGMOID_ERROR_BOUND[dtype], f"sigmoid |error| {err:.3g}"
+    assert np.all((sg >= 0) & (sg <= 1))

@@ -171,3 +171,40 @@ def test_fast_math_builds_are_refused(cc, make_model, tmp_path):
     with pytest.raises(ConfigError, match="ffast-math"):
         compile_c([source], tmp_path / "fm.o", flags=("-O2", "-std=c99", "-ffast-math"),
                   extra=("-c",))
+
+
+@pytest.mark.parametrize(("kind", "features", "decimation", "future"), [
+    ("lstm", "pos", 1, 0),          # the network runs at the very first step after reset
+    ("lstm", "pos", 3, 0),
+    ("gru", "pos", 10, 0),
+    ("lstm", "pos+vel+acc", 10, 2),  # two newest-sample features, early columns in two runs
+    ("lstm", "pos+vel", 2, 1),
+])
+def test_prepared_layer_0_matches_from_the_first_step(cc, make_model, desired, tmp_path, kind,
+                                                      features, decimation, future):
+    """Layer 0's input product is prepared a period ahead: right from reset, every D."""
+    model = make_model(kind, features, "correction", seed=9, decimation=decimation,
+                       future=future)
+    yd = desired(3001, seed=3)
+    ref = streamed(model, yd, torch.float64)
+    got = CCompensator(model, dtype="float64", workdir=tmp_path).run(yd)
+    assert np.abs(got - ref).max() <= 1e-9 * np.abs(ref).max()
+    assert np.ptp(ref) > 1.0
+
+
+def test_schedule_leaves_phases_0_and_1_only_the_new_samples_work():
+    from piezotrack.deploy.c_export import rnn_schedule
+
+    for d in (3, 4, 10, 20):
+        for n_in, hidden, rows in ((34, 64, 256), (51, 64, 256), (5, 8, 32)):
+            phases = rnn_schedule(2, d, n_inputs=n_in, hidden=hidden, rows=rows)
+            early = [part[0] for phase in phases[:2] for part in phase]
+            assert "pre" not in early and "recur" not in early, (d, phases[:2])
+            pre = [part for phase in phases[2:] for part in phase if part[0] == "pre"]
+            assert pre[0][2] == 0  # the part that computes the features comes first
+            assert [r for _, _, lo, hi in pre for r in range(lo, hi)] == list(range(rows))
+    # 2 x 64 LSTM, D = 10: layer 1's input product split in half over phases 0 and 1,
+    # the rest spread over every other phase
+    phases = rnn_schedule(2, 10, n_inputs=34, hidden=64, rows=256)
+    assert ("input", 1, 0, 128) in phases[0] and ("input", 1, 128, 256) in phases[1]
+    assert len(phases) == 10 and all(phases[2:])

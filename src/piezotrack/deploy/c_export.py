@@ -384,7 +384,7 @@ def rnn_schedule(layers: int, decimation: int, *, n_inputs: int = 0, hidden: int
     pieces = max(1, min(rows // ROW_ALIGN, -(-spare // (layers + 1))))
     cuts = sorted({round(j * rows / pieces / ROW_ALIGN) * ROW_ALIGN for j in range(pieces)}
                   | {rows})
-    blocks = list(zip(cuts[:-1], cuts[1:]))
+    blocks = list(zip(cuts[:-1], cuts[1:], strict=True))
     k_pre = n_inputs or hidden or 1
     items = [(("pre", 0, lo, hi), (hi - lo) * k_pre + (FEATURE_COST * k_pre if lo == 0 else 0))
              for lo, hi in blocks]
