@@ -32,27 +32,41 @@ Schedule: the reference at the cycle a network step starts uses the new
 correction with weight 0, so a recurrent network's step is worked off over
 the first cycles of its period (:func:`rnn_schedule`): layer 0 in the cycle it
 starts, the upper layer(s) and the correction in the next, and the recurrent
-products W_hh·h for the next step in the cycles after that. The outputs are
-the same as running it all at once; the slowest cycle is about a third of a
-whole network step.
+products W_hh·h for the next step in the cycles after that. Layer 0's input
+product is prepared a period ahead: all features but the one or two that need
+the newest sample (the last velocity and acceleration; the last position
+without differences) are known from the positions already in the buffer, so
+b + W_ih·x over them runs in the spare cycles of the previous period (and at
+reset), and the cycle that starts the step only adds the newest sample's
+columns. With the 2 × 64 LSTM at D = 10 the two busy cycles carry one
+activation pass and half of layer 1's input product each; the other eight
+share the prepared product and the recurrent ones. The outputs are the same
+as running it all at once.
 
 Layout for speed without ``-ffast-math``: every fully connected product
 y = b + W·x is an *axpy* over the inputs — for each input k, ``y[i] +=
 W[k][i] * x[k]`` over all rows i — with the weights stored transposed
 (input-major, ``W[k*ROWS + i]``, rows zero-padded to a multiple of 16). Each
-row's sum is accumulated in plain input order, so the inner loop is an
-element-wise multiply-add over independent rows that compilers vectorise at
-``-O2`` without re-associating anything; four inputs are taken per pass to
-cut the loads and stores of y. An LSTM's four gates are the rows of one
-product per layer (PyTorch's i, f, g, o order), the input part W_ih·x and the
-recurrent part W_hh·h stored as two such matrices. ``fma`` is used where
+row's sum is accumulated in plain input order (layer 0: the prepared
+features, then the newest sample's), so the inner loop is an element-wise
+multiply-add over independent rows that compilers vectorise at ``-O2``
+without re-associating anything; four inputs are taken per pass to cut the
+loads and stores of y. An LSTM's four gates are the rows of one product per
+layer (PyTorch's i, f, g, o order), the input part W_ih·x and the recurrent
+part W_hh·h stored as two such matrices (they run in different cycles).
+The rows of the sigmoid gates i, f, o are stored halved (exact in binary), so
+the gate loop takes one tanh of every row — sigmoid(x) = (1 + tanh(x/2))/2 —
+in a single vectorised pass, then combines them. ``fma`` is used where
 ``<math.h>`` says it is fast (``FP_FAST_FMA[F]``, e.g. ``-march=native`` on
-x86-64; define ``PREFIX_NO_FMA`` to disable). Activations are call- and
-branch-free so the gate loops vectorise too: float32 uses a rational tanh and
-sigmoid(x) = (1 + tanh(x/2))/2 (|error| ≤ :data:`TANH_ERROR_BOUND` /
-:data:`SIGMOID_ERROR_BOUND`, 4e-7 / 3e-7), float64 an exp by Cody–Waite
-reduction and a degree-12 polynomial (~1 ulp). Sizes are macros or literals,
-arrays ``const``, pointers ``restrict``.
+x86-64; define ``PREFIX_NO_FMA`` to disable). On AVX-512 targets GCC is asked
+for 512-bit vectors (``#pragma GCC target``, GCC ≥ 8 only; define
+``PREFIX_NO_WIDE_VECTORS`` to keep GCC's default 256-bit ones, e.g. where
+512-bit code would lower the core's clock for the code around the step).
+Activations are call- and branch-free so the gate loops vectorise too:
+float32 uses a rational tanh (|error| ≤ :data:`TANH_ERROR_BOUND`, 4e-7; the
+sigmoid through it ≤ :data:`SIGMOID_ERROR_BOUND`, 3e-7), float64 an exp by
+Cody–Waite reduction and a degree-12 polynomial (~1 ulp; both ≤ 1e-15). Sizes
+are macros or literals, arrays ``const``, pointers ``restrict``.
 """
 
 from __future__ import annotations
