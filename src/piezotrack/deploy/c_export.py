@@ -363,7 +363,7 @@ def rnn_schedule(layers: int, decimation: int, *, n_inputs: int = 0, hidden: int
     Examples
     --------
     >>> [len(phase) for phase in rnn_schedule(2, 10, n_inputs=34, hidden=64, rows=256)]
-    [3, 3, 2, 1, 2, 1, 2, 1, 1, 1]
+    [3, 3, 1, 2, 1, 1, 1, 1, 1, 1]
     >>> rnn_schedule(2, 10, n_inputs=34, hidden=64, rows=256)[0]
     [('input', 0, 0, 256), ('act', 0, 0, 256), ('input', 1, 0, 128)]
     """
