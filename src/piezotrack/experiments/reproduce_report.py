@@ -214,16 +214,17 @@ def _ordering_text(result: Reproduction) -> list[str]:
 
 def _table4(test: IlcTest) -> str:
     rows = [
-        "| method | runs of the plant on this trajectory | emax (µm) | erms (µm) | eaver (%) | "
-        "paper emax | paper erms | paper eaver |",
-        "|---|---|---|---|---|---|---|---|",
+        "| method | runs of the plant on this trajectory | emax (µm) | erms (µm) | eaver (%), ratio of means | "
+        "eaver (%), Eq. 20 literal | paper emax | paper erms | paper eaver |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, e in test.errors.items():
         key = "RBF-ILC" if name.startswith("RBF-ILC") else name
         p = PAPER_TABLE4.get(key)
         paper = f"{p[0]:.4f} | {p[1]:.4f} | {p[2]:.4f}" if p else "— | — | —"
         rows.append(
-            f"| {name} | {test.trials[name]} | {_f(e.emax_um)} | {_f(e.erms_um)} | {_f(e.eaver_percent, 3)} | {paper} |"
+            f"| {name} | {test.trials[name]} | {_f(e.emax_um)} | {_f(e.erms_um)} | "
+            f"{_f(e.eaver_ratio_of_means_percent, 3)} | {_f(e.eaver_percent, 3)} | {paper} |"
         )
     return "\n".join(rows)
 
@@ -429,6 +430,10 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         *_img("fig13_networks.png"),
         "## Table 3: tracking of 30 + 30 sin(w t) µm (Sec. 4.6.1)",
         "",
+        "Two average relative errors: *ratio of means*, sum|e| / sum|yd|, is the one that agrees with the "
+        "paper's eaver column (its PID and baseline rows follow from its erms that way); *Eq. 20 literal*, "
+        "mean(|e| / |yd|), is the equation as printed, which the samples near 0 µm dominate.",
+        "",
         f"PID: the twin's PI loop alone. PI-PISMC: inverse Prandtl-Ishlinskii feed-forward identified in "
         f"open loop ({s.pismc_cycles} cycles of a 0–150 V sine), PI sliding-mode feedback. Open-LSTM: an LSTM "
         f"inverse of the open-loop twin trained on {s.open_loop.count} open-loop recordings of random NURBS "
@@ -492,11 +497,13 @@ def write_report(
         "timings_s": result.timings_s,
         "total_s": total_s,
         "models": [dataclasses.asdict(c) for c in result.cache],
-        "table3": {str(w): {m: e.as_dict() for m, e in t.errors.items()} for w, t in result.sines.items()},
-        "table4": {m: e.as_dict() for m, e in result.ilc.errors.items()},
+        "table3": {
+            str(w): {m: e.as_dict(ratio_of_means=True) for m, e in t.errors.items()} for w, t in result.sines.items()
+        },
+        "table4": {m: e.as_dict(ratio_of_means=True) for m, e in result.ilc.errors.items()},
         "ilc_erms_per_trial": {m: [float(x) for x in h] for m, h in result.ilc.history.items()},
-        "table2": {k: e.as_dict() for k, e in result.table2.errors.items()},
-        "fig13": {k: e.as_dict() for k, e in result.fig13.errors.items()},
+        "table2": {k: e.as_dict(ratio_of_means=True) for k, e in result.table2.errors.items()},
+        "fig13": {k: e.as_dict(ratio_of_means=True) for k, e in result.fig13.errors.items()},
         "notes": result.notes,
     }
     atomic_write_text(out / "config.json", json.dumps(config, indent=1, default=str))

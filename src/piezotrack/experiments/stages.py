@@ -297,11 +297,16 @@ def table3_markdown(
         The rows at each frequency, in order (each must be in the tests and in the paper's table).
     unit : str
         How the column heads write µm ("um" for plain-ASCII output).
+
+    Two average relative errors are shown: the ratio of means sum|e| / sum|yd|,
+    which is the figure comparable with the paper's eaver column, and Eq. 20
+    taken literally, mean(|e| / |yd|), which the samples near 0 µm dominate
+    (see :mod:`piezotrack.metrics`).
     """
     rows = [
-        f"| w (rad/s) | method | emax ({unit}) | erms ({unit}) | eaver (%) | erms, true position ({unit}) | "
-        "paper emax | paper erms | paper eaver |",
-        "|---|---|---|---|---|---|---|---|---|",
+        f"| w (rad/s) | method | emax ({unit}) | erms ({unit}) | eaver (%), ratio of means | eaver (%), Eq. 20 "
+        f"literal | erms, true position ({unit}) | paper emax | paper erms | paper eaver |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     names = list(methods)
     for w, test in sines.items():
@@ -309,7 +314,8 @@ def table3_markdown(
             e, p = test.errors[m], paper.TABLE3[w][m]
             true = test.true_errors[m]
             rows.append(
-                f"| {w:g} | {m} | {_number(e.emax_um)} | {_number(e.erms_um)} | {_number(e.eaver_percent, 2)} | "
+                f"| {w:g} | {m} | {_number(e.emax_um)} | {_number(e.erms_um)} | "
+                f"{_number(e.eaver_ratio_of_means_percent, 2)} | {_number(e.eaver_percent, 2)} | "
                 f"{_number(true.erms_um if true else None)} | {p[0]:.4f} | {p[1]:.4f} | {p[2]:.2f} |"
             )
     return "\n".join(rows)
