@@ -18,6 +18,7 @@ FIGURES = (
     "open_loop_hysteresis.png",
     "step_response.png",
     "fig9_disturbance_rejection.png",
+    "frequency_response.png",
     "fig10_repeatability.png",
 )
 
@@ -76,6 +77,14 @@ def test_repeatability(result):
     assert not np.array_equal(r.actual_um[0], r.actual_um[1])
 
 
+def test_frequency_response_gives_the_loop_bandwidth(result):
+    f = result.frequency
+    assert 30.0 <= f.bandwidth_hz <= 50.0  # the PI loop of the reference twin: about 39 Hz
+    assert abs(f.magnitude_db[0]) < 0.5 and f.magnitude_db[-1] < -3.0
+    assert f.phase_deg[0] > -10 and f.phase_deg[f.frequency_hz <= f.bandwidth_hz][-1] < -30  # lag at the bandwidth
+    assert result.in_bandwidths(f.bandwidth_hz) == pytest.approx(1.0)
+
+
 def test_same_seed_same_result(result):
     again = fz.run_feasibility(seed=0, n_repeats=8, omegas_rad_s=(50.0,))
     assert again.sines[0].errors.erms_um == result.sines[-1].errors.erms_um
@@ -113,6 +122,9 @@ def test_cli_writes_figures_summary_and_config(report):
 def test_summary_states_figures_beside_the_paper(report):
     text = (report / "feasibility.md").read_text(encoding="utf-8")
     assert "piezotrack feasibility --out" in text and "--repeats 6" in text and "--seed 2" in text
+    bw = float(text.split("dB bandwidth (multisine, reference to measured) | ")[1].split(" Hz")[0])
+    assert 30.0 <= bw <= 50.0
+    assert "x bandwidth)" in text and "## Frequency response" in text
     for needle in ("hysteresis width", "settling", "disturbance", "variance", "repetition error",
                    "0.3764", "3.7567", "15 ms", "30 ms", "3e-03", "| check |"):
         assert needle in text, needle

@@ -39,6 +39,10 @@ The checks
     repetition error (Eq. 13) of the measured output over time
     (:func:`piezotrack.metrics.repeatability`). The paper reports a variance
     around 3e-3 µm² and repetition errors mostly below 0.3 µm.
+(f) **Frequency response** (beyond the paper): a multisine around mid-stroke
+    (:func:`piezotrack.frequency_response.measure`) gives the closed loop's
+    magnitude and phase from reference to measured position and its -3 dB
+    bandwidth; the report states each test frequency as a multiple of it.
 
 Seeding: one ``seed`` fixes everything; each check draws its own plant seed
 from it (``SeedSequence(seed).generate_state``), and the NURBS reference its
@@ -54,9 +58,10 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from piezotrack import paper
+from piezotrack import frequency_response, paper
 from piezotrack.baselines.pid import PID
 from piezotrack.errors import ConfigError
+from piezotrack.frequency_response import FrequencyResponse
 from piezotrack.metrics import Repeatability, TrackingErrors, repeatability, tracking_errors
 from piezotrack.response_metrics import loop_width, recovery_time, settling_time
 from piezotrack.trajectories import NurbsSpec, TrajectoryLimits, random_nurbs
@@ -286,6 +291,9 @@ class FeasibilityResult:
         Check (d).
     repeat : RepeatabilityTest
         Check (e).
+    frequency : FrequencyResponse
+        Check (f): the closed loop's frequency response (reference to
+        measured position, a multisine) and its -3 dB bandwidth.
     """
 
     config: PlantConfig
@@ -295,6 +303,11 @@ class FeasibilityResult:
     step: StepResponse
     disturbance: DisturbanceRejection
     repeat: RepeatabilityTest
+    frequency: FrequencyResponse
+
+    def in_bandwidths(self, frequency_hz: float) -> float:
+        """``frequency_hz`` as a multiple of the measured closed-loop bandwidth (NaN if not reached)."""
+        return float(frequency_hz) / self.frequency.bandwidth_hz
 
 
 # --------------------------------------------------------------------------- checks
@@ -439,6 +452,7 @@ STAGES: tuple[str, ...] = (
     "step settling",
     "disturbance rejection",
     "repeatability",
+    "frequency response",
 )
 
 
@@ -446,7 +460,7 @@ def run_feasibility(config: PlantConfig | None = None, *, seed: int = 0, n_repea
                     omegas_rad_s: Sequence[float] = OMEGAS_RAD_S,
                     repeat_duration_s: float = 2.0,
                     on_stage: Callable[[str], None] | None = None) -> FeasibilityResult:
-    """Run the five checks of the module notes on the twin of ``config``.
+    """Run the six checks of the module notes on the twin of ``config``.
 
     Parameters
     ----------
@@ -491,5 +505,7 @@ def run_feasibility(config: PlantConfig | None = None, *, seed: int = 0, n_repea
     repeat = repeatability_test(config, seed=seeds[4], reference_seed=seeds[5],
                                 n_repeats=n_repeats, duration_s=repeat_duration_s)
     done(STAGES[4])
+    frequency = frequency_response.measure(_plant(config, seeds[0] + 1))
+    done(STAGES[5])
     log.info("feasibility checks done (seed %d)", seed)
-    return FeasibilityResult(config, int(seed), sines, open_loop, step, disturbance, repeat)
+    return FeasibilityResult(config, int(seed), sines, open_loop, step, disturbance, repeat, frequency)

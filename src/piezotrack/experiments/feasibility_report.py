@@ -25,6 +25,7 @@ from piezotrack.experiments.feasibility import (
     StepResponse,
 )
 from piezotrack.experiments.figures import COLORS, label, new_figure
+from piezotrack.frequency_response import BANDWIDTH_DROP_DB, FrequencyResponse
 
 __all__ = ["feasibility_figures", "summary_markdown"]
 
@@ -39,7 +40,22 @@ def feasibility_figures(result: FeasibilityResult) -> dict[str, Figure]:
         "step_response.png": _fig_step(result.step),
         "fig9_disturbance_rejection.png": _fig_disturbance(result.disturbance),
         "fig10_repeatability.png": _fig_repeat(result.repeat),
+        "frequency_response.png": _fig_frequency(result.frequency),
     }
+
+
+def _fig_frequency(f: FrequencyResponse) -> Figure:
+    fig, (mag, phase) = new_figure(2, 1, height_in=5.0, sharex=True)
+    mag.semilogx(f.frequency_hz, f.magnitude_db, "o-", color=COLORS[0], ms=3, lw=0.8)
+    mag.axhline(f.magnitude_db[0] - BANDWIDTH_DROP_DB, color=COLORS[6], ls="--", lw=0.7,
+                label=f"-{BANDWIDTH_DROP_DB:g} dB")
+    if math.isfinite(f.bandwidth_hz):
+        mag.axvline(f.bandwidth_hz, color=COLORS[3], ls=":", lw=0.8, label=f"bandwidth {f.bandwidth_hz:.1f} Hz")
+    label(mag, "", "magnitude (dB)", title="Closed loop, reference to measured position (multisine)")
+    mag.legend(fontsize=8)
+    phase.semilogx(f.frequency_hz, f.phase_deg, "o-", color=COLORS[1], ms=3, lw=0.8)
+    label(phase, "frequency (Hz)", "phase (deg)")
+    return fig
 
 
 def _fig_sines(sines: Sequence[SineTracking]) -> Figure:
@@ -177,13 +193,20 @@ def summary_markdown(result: FeasibilityResult, *, command: str = "",
         f"{r.stats.mean_repetition_error_um:.2f} µm | mostly < {PAPER['repetition_error_um']:g} µm "
         f"(Fig. 10b) | ~{twin['repetition_error_um']:.2f} µm | `fig10_repeatability.png` |",
     ]
+    bw = result.frequency.bandwidth_hz
+    lines.append(
+        f"| closed-loop -{BANDWIDTH_DROP_DB:g} dB bandwidth (multisine, reference to measured) | "
+        + (f"{bw:.1f} Hz" if math.isfinite(bw) else "not reached") + " | — | — | `frequency_response.png` |"
+    )
     for sine in result.sines:
         w = sine.omega_rad_s
         paper = PAPER["pid_erms_um"].get(w)  # type: ignore[union-attr]
         ref = twin["pi_erms_um"].get(w)  # type: ignore[union-attr]
         dev = f" ({100 * (sine.errors.erms_um / paper - 1):+.1f} %)" if paper else ""
+        f_hz = w / (2 * math.pi)
         lines.append(
-            f"| PI erms, 30 + 30 sin({w:g} t) µm | {sine.errors.erms_um:.4f} µm{dev} | "
+            f"| PI erms, 30 + 30 sin({w:g} t) µm ({f_hz:.2f} Hz, {result.in_bandwidths(f_hz):.3f} x bandwidth) | "
+            f"{sine.errors.erms_um:.4f} µm{dev} | "
             f"{paper if paper is not None else '—'} µm (Table 3, PID) | "
             f"{ref if ref is not None else '—'} µm | `fig5_closed_loop_hysteresis.png` |"
         )
@@ -217,6 +240,16 @@ def summary_markdown(result: FeasibilityResult, *, command: str = "",
         f"({result.config.sensor.noise_rms_um:g} µm rms per sample) and grows with the number "
         "of samples; the paper's \"most repetition errors below 0.3 µm\" is better compared "
         "with the 99th percentile.",
+        "- **Frequency response**: a multisine (Schroeder phases, "
+        f"{result.frequency.frequency_hz.size} lines from {result.frequency.frequency_hz[0]:g} to "
+        f"{result.frequency.frequency_hz[-1]:g} Hz, within half the declared speed and acceleration) "
+        "around mid-stroke; magnitude and phase of measured over reference at each line, "
+        "bandwidth where the magnitude first falls "
+        f"{BANDWIDTH_DROP_DB:g} dB below its value at the lowest line.",
+        "",
+        "## Frequency response",
+        "",
+        result.frequency.table(),
         "",
     ]
     return "\n".join(lines)
