@@ -82,8 +82,14 @@ class Estimator:
     """Base class owning parameter handling; subclasses only store their arguments in ``__init__``.
 
     A subclass's constructor must store every argument under its own name
-    and do nothing else (no validation: ``fit`` validates).
+    and do nothing else (no validation: ``fit`` validates); the one line
+    ``self.store_params(locals())`` does exactly that.
     """
+
+    def store_params(self, arguments: Mapping[str, Any]) -> None:
+        """Store each constructor argument found in ``arguments`` (the constructor's ``locals()``)."""
+        for name in param_names(type(self)):
+            setattr(self, name, arguments[name])
 
     def get_params(self) -> dict[str, Any]:
         """The constructor arguments, by name, as stored (not copied)."""

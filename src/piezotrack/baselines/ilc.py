@@ -165,11 +165,7 @@ class ILC(_TrialLearner):
         self, trials: int = 10, *, gain: float = 1.0, lead_samples: int = 25,
         q_cutoff_hz: float = 200.0, q_order: int = 2,
     ) -> None:
-        self.trials = trials
-        self.gain = gain
-        self.lead_samples = lead_samples
-        self.q_cutoff_hz = q_cutoff_hz
-        self.q_order = q_order
+        self.store_params(locals())
 
     def _learn(self, plant: Plant, yd: np.ndarray) -> tuple[np.ndarray, list[float]]:
         nyquist = 0.5 / plant.dt
@@ -228,11 +224,7 @@ class RBFILC(_TrialLearner):
         self, trials: int = 5, *, learning_rate: float = 1.1e-4, centres: int = 13,
         width: float = 1.0, lead_samples: int = 0,
     ) -> None:
-        self.trials = trials
-        self.learning_rate = learning_rate
-        self.centres = centres
-        self.width = width
-        self.lead_samples = lead_samples
+        self.store_params(locals())
 
     def _basis(self, yd: np.ndarray, dt: float) -> np.ndarray:
         """S(Z): Gaussian RBF values, shape (n, centres**2)."""

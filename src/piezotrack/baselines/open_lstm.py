@@ -150,20 +150,7 @@ class OpenLSTM(NetworkMethod):
         levels: int = 4,
         seed: int = 0,
     ) -> None:
-        self.network = network
-        self.features = features
-        self.hidden = hidden
-        self.layers = layers
-        self.dropout = dropout
-        self.skip = skip
-        self.input_filter_hz = input_filter_hz
-        self.train = train
-        self.count = count
-        self.duration_s = duration_s
-        self.voltage_V = voltage_V
-        self.slew_V_s = slew_V_s
-        self.levels = levels
-        self.seed = seed
+        self.store_params(locals())
 
     def _spec(self) -> FeatureSpec:
         return dataclasses.replace(self.features or FeatureSpec(), target="reference").validate()

@@ -169,16 +169,7 @@ class PIPISMC(Estimator):
         skip_s: float = 1.0,
         seed: int | None = None,
     ) -> None:
-        self.thresholds = thresholds
-        self.smc_lambda_per_s = smc_lambda_per_s
-        self.smc_gain_V = smc_gain_V
-        self.smc_boundary_um = smc_boundary_um
-        self.kp_V_per_um = kp_V_per_um
-        self.ti_s = ti_s
-        self.identification_hz = identification_hz
-        self.identification_cycles = identification_cycles
-        self.skip_s = skip_s
-        self.seed = seed
+        self.store_params(locals())
 
     def _seeded(self, plant: Plant) -> Plant:
         if self.seed is not None:

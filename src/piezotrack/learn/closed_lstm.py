@@ -98,17 +98,7 @@ class ClosedLSTM(NetworkMethod):
         skip: bool = True,
         timing: Timing | None = None,
     ) -> None:
-        self.network = network
-        self.features = features
-        self.hidden = hidden
-        self.layers = layers
-        self.dropout = dropout
-        self.input_filter_hz = input_filter_hz
-        self.train = train
-        self.stroke_um = stroke_um
-        self.rate_limit_um_s = rate_limit_um_s
-        self.skip = skip
-        self.timing = timing
+        self.store_params(locals())
 
     def resolve_features(self, loop_rate_hz: float) -> tuple[FeatureSpec, float | None]:
         """The feature spec and input-filter corner (Hz) this estimator uses at a loop rate."""
