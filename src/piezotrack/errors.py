@@ -6,9 +6,29 @@ piezotrack, and every message says what was wrong and what would be right.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 
 class PiezotrackError(Exception):
-    """Base class of all piezotrack errors."""
+    """Base class of all piezotrack errors.
+
+    Parameters
+    ----------
+    *args
+        The message (and any further arguments), as for :class:`Exception`.
+    suggest : mapping of str to str, optional
+        Settings that would fix the problem, by the keyword a Python caller
+        sets (of :class:`~piezotrack.io.ReadOptions` or of the function
+        raised from) -> an example value as a command line would give it,
+        e.g. ``{"units": "actual=mm"}`` or ``{"allow_extrapolation": ""}``
+        (a switch). Stored as the dict ``suggest``; the message itself names
+        the keywords, so it reads completely without a command line. The CLI
+        turns the keywords into its flags.
+    """
+
+    def __init__(self, *args: object, suggest: Mapping[str, str] | tuple = ()) -> None:
+        super().__init__(*args)
+        self.suggest: dict[str, str] = {str(k): str(v) for k, v in dict(suggest).items()}
 
 
 class ConfigError(PiezotrackError, ValueError):
@@ -30,8 +50,11 @@ class EnvelopeError(PiezotrackError, ValueError):
     which sample, by how much).
     """
 
-    def __init__(self, message: str, *, problems: list[str] | tuple[str, ...] = ()) -> None:
-        super().__init__(message)
+    def __init__(
+        self, message: str, *, problems: list[str] | tuple[str, ...] = (),
+        suggest: Mapping[str, str] | tuple = (),
+    ) -> None:
+        super().__init__(message, suggest=suggest)
         self.problems = tuple(problems)
 
 
@@ -50,8 +73,10 @@ class TrainingError(PiezotrackError, RuntimeError):
         The offending loss value (may be NaN or inf).
     """
 
-    def __init__(self, message: str, *, epoch: int, loss: float) -> None:
-        super().__init__(message)
+    def __init__(
+        self, message: str, *, epoch: int, loss: float, suggest: Mapping[str, str] | tuple = ()
+    ) -> None:
+        super().__init__(message, suggest=suggest)
         self.epoch = epoch
         self.loss = loss
 
@@ -82,8 +107,10 @@ class RangeError(DataError):
         passes, in ``unit``. None when the error has no findings.
     """
 
-    def __init__(self, message: str, *, findings: list | tuple = ()) -> None:
-        super().__init__(message)
+    def __init__(
+        self, message: str, *, findings: list | tuple = (), suggest: Mapping[str, str] | tuple = ()
+    ) -> None:
+        super().__init__(message, suggest=suggest)
         _carry_findings(self, findings)
 
 
@@ -95,6 +122,8 @@ class EnvelopeRangeError(EnvelopeError):
     are as in :class:`RangeError`, so callers never parse the message.
     """
 
-    def __init__(self, message: str, *, findings: list | tuple = ()) -> None:
-        super().__init__(message, problems=[str(f) for f in findings])
+    def __init__(
+        self, message: str, *, findings: list | tuple = (), suggest: Mapping[str, str] | tuple = ()
+    ) -> None:
+        super().__init__(message, problems=[str(f) for f in findings], suggest=suggest)
         _carry_findings(self, findings)

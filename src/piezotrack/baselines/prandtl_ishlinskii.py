@@ -278,6 +278,7 @@ class PrandtlIshlinskii:
             raise EnvelopeError(
                 f"desired sample {i} is {yd[i]:.4g} um, outside the positions the PI model was fitted on "
                 f"({lo:.4g}..{hi:.4g} um, {int(outside.sum())} samples outside); identify it on data "
-                "that covers the range, or pass --allow-extrapolation"
+                "that covers the range, or accept extrapolation with allow_extrapolation=True",
+                suggest={"allow_extrapolation": ""},
             )
         return np.clip(self.inverse(yd), *self.voltage_range_)

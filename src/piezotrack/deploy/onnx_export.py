@@ -129,7 +129,9 @@ def to_onnx_bytes(model: InverseModel, *, dtype: str = "float32") -> bytes:
     if dtype != "float32":
         raise ConfigError(
             f"ONNX export supports dtype float32 only (got {dtype!r}): ONNX Runtime has no "
-            "float64 LSTM/GRU kernel. Use --format c --dtype float64 for double precision"
+            "float64 LSTM/GRU kernel. For double precision generate C code instead: "
+            "export_c(model, ..., dtype='float64')",
+            suggest={"format": "c", "dtype": "float64"},
         )
     import onnx  # the 'export' extra
 

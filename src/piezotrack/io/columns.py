@@ -175,8 +175,9 @@ def check_columns(
         raise DataError(
             f"{path}: no {TIME_COLUMN} column (time in seconds); found columns: "
             f"{listing(found)}. Name the time column {TIME_COLUMN} or pass "
-            f"mapping={{'<your name>': '{TIME_COLUMN}'}} (--map NAME={TIME_COLUMN}); a file "
-            f"without a time column needs its sample rate: --rate HZ (rate_hz=...).{hint}"
+            f"mapping={{'<your name>': '{TIME_COLUMN}'}}; a file without a time column "
+            f"needs its sample rate in Hz: rate_hz=...{hint}",
+            suggest={"mapping": f"NAME={TIME_COLUMN}", "rate_hz": "HZ"},
         )
     missing = [column_name(s) for s in required if column_name(s) not in seen]
     if missing:

@@ -33,7 +33,7 @@ def convert(path: Path, table: Table, options: ReadOptions) -> Table:
         if explicit and declared and explicit != declared:
             raise DataError(
                 f"{path}: column {source} says its time is in {declared} but the time unit "
-                f"given is {explicit} (--time-unit); drop one or make them agree"
+                f"given is {explicit} (time_unit); drop one or make them agree"
             )
         unit = explicit or declared or "s"
         if unit != "s":
@@ -42,11 +42,15 @@ def convert(path: Path, table: Table, options: ReadOptions) -> Table:
     else:
         rate = options.rate_hz
         if rate is None:  # resolve_names refuses this earlier; kept as a guard
-            raise DataError(f"{path}: no {TIME_COLUMN} column and no sample rate (--rate HZ)")
+            raise DataError(
+                f"{path}: no {TIME_COLUMN} column and no sample rate; give the rate in Hz "
+                "(rate_hz=...)",
+                suggest={"rate_hz": "HZ"},
+            )
         if options.time_unit is not None:
             raise DataError(
-                f"{path}: a time unit ({options.time_unit}, --time-unit) is given but the "
-                "file has no time column; give --rate HZ alone"
+                f"{path}: a time unit (time_unit={options.time_unit!r}) is given but the "
+                "file has no time column; give the sample rate (rate_hz) alone"
             )
         n = next(iter(columns.values())).shape[0] if columns else 0
         if table.ids is None:
@@ -58,7 +62,7 @@ def convert(path: Path, table: Table, options: ReadOptions) -> Table:
             index = np.arange(n) - np.repeat(starts, lengths)
             index = index.astype(np.float64)
         columns[TIME_COLUMN] = index / float(rate)
-        table.notes.append(f"time: no time column; {rate:g} Hz from --rate, from 0 s")
+        table.notes.append(f"time: no time column; {rate:g} Hz from the sample rate given (rate_hz), from 0 s")
     for col in list(columns):
         if col == TIME_COLUMN:
             continue
@@ -70,7 +74,7 @@ def convert(path: Path, table: Table, options: ReadOptions) -> Table:
         if explicit and declared and explicit != declared:
             raise DataError(
                 f"{path}: column {source} says {signal} is in {declared} but the units "
-                f"give {signal}={explicit} (--units); drop one or make them agree"
+                f"give {signal}={explicit} (units); drop one or make them agree"
             )
         unit = explicit or declared or native
         if unit is None:

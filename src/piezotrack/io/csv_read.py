@@ -150,15 +150,15 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
     if headerless and options.columns is None:
         raise DataError(
             f"{path}: line {first_line} ({first[:60]!r}) is data, not a header row; the "
-            f"file needs a header row naming its columns, such as time_s,actual_um, or pass "
-            f"the names of its {len(first_fields)} columns in order with --columns "
-            f"(columns=... in ReadOptions), e.g. --columns "
-            f"{','.join(_example_columns(len(first_fields)))}"
+            f"file needs a header row naming its columns, such as time_s,actual_um, or the "
+            f"names of its {len(first_fields)} columns in order as the columns setting, e.g. "
+            f"columns={tuple(_example_columns(len(first_fields)))!r}",
+            suggest={"columns": ",".join(_example_columns(len(first_fields)))},
         )
     if options.columns is not None and len(options.columns) != len(first_fields):
         raise DataError(
             f"{path}: line {first_line} has {len(first_fields)} fields (delimiter "
-            f"{_DELIMITER_NAMES[delimiter]}) but --columns names {len(options.columns)} "
+            f"{_DELIMITER_NAMES[delimiter]}) but columns names {len(options.columns)} "
             f"({','.join(options.columns)}); name every column, in order"
         )
     found = list(options.columns) if options.columns is not None else first_fields
@@ -179,8 +179,9 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
                 continue
             raise DataError(
                 f"{path}: header (line {first_line}) column {k} has no name; every column "
-                f"needs a name such as time_s: skip it with --ignore {k}, or name all "
-                "columns with --columns"
+                f"needs a name such as time_s: leave it out with ignore=({k},), or name all "
+                "columns with columns=(...)",
+                suggest={"ignore": str(k), "columns": "NAME,..."},
             )
     check_sources(path, options.mapping, found)
     header_line = skip if headerless else first_line
@@ -202,7 +203,7 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
     layout = (
         f"delimited text: delimiter {_DELIMITER_NAMES[delimiter]}, decimal "
         f"{'comma' if decimal == ',' else 'point'}, "
-        + ("no header row (--columns)" if headerless else f"header row at line {header_line}")
+        + ("no header row (columns given)" if headerless else f"header row at line {header_line}")
     )
     blocks, id_names, where = _parse(path, header_line, delimiter, decimal, names, found)
 

@@ -206,9 +206,9 @@ def read_table(path: Path, options: ReadOptions, required: tuple[str, ...]) -> T
     except PermissionError as exc:
         raise DataError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     if suffix not in TEXT_SUFFIXES:
-        unused = [flag for flag, value in (("--columns", options.columns),
-                                           ("--delimiter", options.delimiter),
-                                           ("--decimal", options.decimal)) if value]
+        unused = [key for key, value in (("columns", options.columns),
+                                         ("delimiter", options.delimiter),
+                                         ("decimal", options.decimal)) if value]
         if unused:
             note = f"{', '.join(unused)}: for delimited text files only; not used here"
             logger.info("%s: %s", path, note)
@@ -330,15 +330,17 @@ def split_table(
         dt = float(t[-1] - t[0]) / (b - a - 1)
         if rate_hz is not None and abs(1 / dt - rate_hz) > rate_tol * rate_hz:
             ratio = rate_hz * dt
-            hint = ""
+            hint, suggest = "", {}
             for unit, factor in (("ms", 1e-3), ("us", 1e-6)):
                 if abs(ratio * factor - 1) < 0.01:
-                    hint = f", or read the time column in {unit} (--time-unit {unit})"
+                    hint = f", or read the time column in {unit} (time_unit={unit!r})"
+                    suggest = {"time_unit": unit}
             raise DataError(
                 f"{path}: column {_label(table, TIME_COLUMN)}{label}: the time column gives "
-                f"{1 / dt:.9g} Hz (dt = {dt:.6g} s) but the sample rate given (--rate) is "
-                f"{rate_hz:.9g} Hz (relative tolerance {rate_tol:g}); they must agree: drop "
-                f"--rate to use the time column{hint}"
+                f"{1 / dt:.9g} Hz (dt = {dt:.6g} s) but the sample rate given (rate_hz) is "
+                f"{rate_hz:.9g} Hz (relative tolerance {rate_tol:g}); they must agree: leave "
+                f"rate_hz out to use the time column{hint}",
+                suggest=suggest,
             )
         if expected_rate_hz is not None and abs(1 / dt - expected_rate_hz) > (
             rate_tol * expected_rate_hz

@@ -102,11 +102,13 @@ def _declare_units(path: Path, table: Table, datasets: dict, options: ReadOption
         signal = SIGNAL_OF_COLUMN.get(col)
         if col == TIME_COLUMN:
             known, given = unit in TIME_UNITS, options.time_unit
-            hint = f"--time-unit UNIT (one of {', '.join(TIME_UNITS)})"
+            hint = f"time_unit=UNIT (one of {', '.join(TIME_UNITS)})"
+            suggest = {"time_unit": "UNIT"}
         elif signal is not None and kind_of(signal) is not None:
             known = unit in (POSITION_UNITS if kind_of(signal) == "position" else VOLTAGE_UNITS)
             given = options.units.get(signal)
-            hint = f"--units {signal}=UNIT"
+            hint = f"units={{{signal!r}: UNIT}}"
+            suggest = {"units": f"{signal}=UNIT"}
         else:
             continue  # a signal without a known unit: its attribute is only information
         if not known:
@@ -114,7 +116,8 @@ def _declare_units(path: Path, table: Table, datasets: dict, options: ReadOption
                 continue  # the options say what the file's words mean
             raise DataError(
                 f"{path}: dataset {source}{where} has units attribute {unit!r}, which "
-                f"piezotrack does not know; give the unit with {hint}"
+                f"piezotrack does not know; give the unit with {hint}",
+                suggest=suggest,
             )
         suffix = table.declared.get(col)
         if suffix and suffix != unit:
@@ -151,7 +154,7 @@ def _by_paths(path: Path, handle, options: ReadOptions, required: tuple[str, ...
         raw[key] = obj[()]
     table = table_from_arrays(path, raw, options, required)
     _declare_units(path, table, {key: handle[key] for key in raw}, options)
-    table.layout = "HDF5: datasets by path (--map)"
+    table.layout = "HDF5: datasets by path (mapping)"
     return table
 
 
@@ -167,7 +170,9 @@ def _by_groups(path: Path, groups: dict, options: ReadOptions, required: tuple[s
             raise DataError(
                 f"{path}: group /{name} holds no datasets; with one group per trajectory "
                 "each group holds that trajectory's vectors (time_s, actual_um, ...); or "
-                "address datasets by path: --map /group/t=time_s,..."
+                "address datasets by path in the mapping, e.g. "
+                "mapping={'/group/t': 'time_s', ...}",
+                suggest={"mapping": "/group/t=time_s,..."},
             )
         keys = sorted(inner)
         if first_names is None:
@@ -198,7 +203,9 @@ def _by_groups(path: Path, groups: dict, options: ReadOptions, required: tuple[s
         if table.ids is not None:
             raise DataError(
                 f"{path}: group /{name} has a {ID_COLUMN} dataset; with one group per "
-                "trajectory the group names the trajectory, so leave it out (or --ignore it)"
+                "trajectory the group names the trajectory, so leave it out (or ignore it: "
+                f"ignore=({ID_COLUMN!r},))",
+                suggest={"ignore": ID_COLUMN},
             )
         tables.append(table)
         names.append(name)

@@ -224,7 +224,7 @@ def _columns(table, options: ReadOptions) -> tuple[ColumnReport, ...]:
     if table.ids is not None and ID_COLUMN not in table.sources:
         out.append(ColumnReport("(group names)", ID_COLUMN, "trajectory id", "", ""))
     if TIME_COLUMN not in table.sources and options.rate_hz is not None:
-        out.append(ColumnReport("(none)", TIME_COLUMN, f"time from --rate {options.rate_hz:g} Hz",
+        out.append(ColumnReport("(none)", TIME_COLUMN, f"time from rate_hz {options.rate_hz:g} Hz",
                                 "s", ""))
     for source, why in table.ignored:
         out.append(ColumnReport(source, None, why, "", ""))

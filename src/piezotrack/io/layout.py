@@ -172,7 +172,8 @@ class ReadOptions:
         if self.decimal == "," and self.delimiter == ",":
             raise ConfigError(
                 "decimal ',' needs another delimiter than ','; a comma cannot separate both "
-                "fields and decimals (use --delimiter ';' or tab)"
+                "fields and decimals (use delimiter=';' or delimiter='tab')",
+                suggest={"delimiter": "';'"},
             )
         if self.time_unit is not None:
             if self.time_unit not in TIME_UNITS:
@@ -195,8 +196,9 @@ class ReadOptions:
                 raise ConfigError(f"units {signal!r}: {unit!r} must map a str to a str")
             if signal in ("time", "time_s"):
                 raise ConfigError(
-                    f"units {signal}={unit}: give the unit of time with time_unit "
-                    f"(--time-unit {unit})"
+                    f"units {signal}={unit}: give the unit of time with "
+                    f"time_unit={unit!r}, not in units",
+                    suggest={"time_unit": unit},
                 )
             signal = SIGNAL_OF_COLUMN.get(signal, signal)
             unit_factor(signal, unit)  # raises on an unknown signal or unit

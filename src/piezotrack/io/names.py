@@ -84,10 +84,10 @@ def resolve_names(
             if source in options.mapping:
                 raise DataError(
                     f"{path}: column {source} is both ignored and mapped (to "
-                    f"{options.mapping[source]}); give it in one of --ignore and --map"
+                    f"{options.mapping[source]}); give it in only one of ignore and mapping"
                 )
             columns.append(None)
-            ignored.append((source, "ignored (--ignore)"))
+            ignored.append((source, "ignored (ignore)"))
             continue
         target = options.mapping.get(source, source)
         split = split_unit_suffix(target) if target not in KNOWN_COLUMNS else None

@@ -164,6 +164,7 @@ def check_plausible(path: Path, column: str, source: str, signal: str, unit: str
     raise DataError(
         f"{path}: column {name}: values range from {lo:.6g} to {hi:.6g} {unit} (largest "
         f"|value| at {where(row)}), which is not a plausible {kind} for a piezo stage "
-        f"({limits}); it looks like {best}: pass --units {signal}={best} "
-        f"(units={{{signal!r}: {best!r}}}) if the file is in {best}"
+        f"({limits}); it looks like {best}: declare the unit, "
+        f"units={{{signal!r}: {best!r}}}, if the file is in {best}",
+        suggest={"units": f"{signal}={best}"},
     )
