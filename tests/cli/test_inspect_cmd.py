@@ -46,7 +46,7 @@ def test_report_of_a_lab_export(capsys, lab_file):
     assert "delimiter ';', decimal comma" in out
     assert "t_ms" in out and "time  [ms, converted to s]" in out
     assert "pos_mm  -> actual_um" in out and "[mm, converted to um]" in out
-    assert "idx     -> -              ignored (--ignore)" in out
+    assert "idx     -> -              ignored (as asked)" in out
     assert "status  -> -              ignored (not numeric)" in out
     assert "5000 Hz" in out and "50 samples" in out
     line = next(x for x in out.splitlines() if x.strip().startswith("actual "))
@@ -93,7 +93,7 @@ def test_hdf5_groups_and_rate(tmp_path, capsys):
     assert rc == 0, err
     assert "one trajectory per group (2 groups)" in out
     assert "'sine': 30 samples" in out and "'step': 20 samples" in out
-    assert "time from --rate 10000 Hz" in out
+    assert "time from rate_hz 10000 Hz" in out
     assert "identify (open loop)  yes" in out
 
 
@@ -101,7 +101,8 @@ def test_errors_exit_2(tmp_path, capsys):
     path = tmp_path / "raw.csv"
     path.write_text("1,2\n3,4\n")
     rc, _, err = inspect(capsys, str(path))
-    assert rc == 2 and "--columns" in err and str(path) in err
+    assert rc == 2 and "columns=(" in err and str(path) in err
+    assert "on the command line: --columns time_s,actual_um" in err
     rc, _, err = inspect(capsys, str(tmp_path))
     assert rc == 2 and "is a folder" in err
 
@@ -163,5 +164,6 @@ def test_unused_options_are_shown(tmp_path, capsys):
     np.savez(path, time_s=np.arange(3) * 1e-3, actual_um=np.ones(3))
     rc, out, _ = inspect(capsys, str(path), "--columns", "a,b", "--units", "voltage=mV")
     assert rc == 0
-    assert "--columns: for delimited text files only; not used here" in out
+    assert "columns: for delimited text files only; not used here" in out
+    assert "--columns" not in out
     assert "units: voltage=mV given, but the file has no voltage" in out

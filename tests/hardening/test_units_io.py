@@ -12,13 +12,18 @@ from piezotrack.io import ReadOptions, read_trajectories, read_trajectory
 from piezotrack.io.units import POSITION_MAX_UM, POSITION_MIN_UM, VOLTAGE_MAX_V
 
 
-def refused(path, words, **kwargs):
+def refused(path, words, suggest=None, **kwargs):
+    """The DataError of reading ``path``: it names the file and every word, no CLI flag
+    (the library names settings by keyword), and carries ``suggest`` when given."""
     with pytest.raises(DataError) as info:
         read_trajectories(path, **kwargs)
     message = str(info.value)
     assert str(path) in message
     for word in words:
         assert word in message, f"{word!r} not in {message!r}"
+    assert " --" not in message and "(--" not in message, f"a CLI flag in {message!r}"
+    if suggest is not None:
+        assert info.value.suggest == suggest
     return message
 
 
@@ -30,7 +35,8 @@ def csv(tmp_path, text, name="a.csv"):
 
 def test_headerless_without_columns(tmp_path):
     path = csv(tmp_path, "1;0,0;1,5\n2;0,1;2,5\n")
-    refused(path, ["line 1", "not a header row", "--columns", "3 columns"])
+    refused(path, ["line 1", "not a header row", "columns=(", "3 columns"],
+            suggest={"columns": "time_s,reference_um,actual_um"})
 
 
 def test_columns_of_the_wrong_count(tmp_path):
@@ -41,10 +47,10 @@ def test_columns_of_the_wrong_count(tmp_path):
 
 def test_rate_disagrees_with_time_column(tmp_path):
     path = csv(tmp_path, "time_s,actual_um\n0,1\n0.2,2\n0.4,3\n")  # 5 Hz
-    refused(path, ["column time_s", "gives 5 Hz", "1000 Hz", "--rate", "agree"],
+    refused(path, ["column time_s", "gives 5 Hz", "1000 Hz", "rate_hz", "agree"],
             options=ReadOptions(rate_hz=1000))
     # the time column is in ms: 0.2 ms steps are 5 kHz, and the message says so
-    refused(path, ["--time-unit ms"], options=ReadOptions(rate_hz=5000))
+    refused(path, ["time_unit='ms'"], suggest={"time_unit": "ms"}, options=ReadOptions(rate_hz=5000))
 
 
 def test_time_unit_without_time_column(tmp_path):
@@ -54,7 +60,7 @@ def test_time_unit_without_time_column(tmp_path):
 
 def test_no_time_column_and_no_rate(tmp_path):
     path = csv(tmp_path, "actual_um,reference_um\n1,1\n2,2\n")
-    refused(path, ["no time_s column", "--rate HZ"])
+    refused(path, ["no time_s column", "rate_hz="], suggest={"mapping": "NAME=time_s", "rate_hz": "HZ"})
 
 
 def test_metres_read_as_micrometres(tmp_path):
@@ -62,7 +68,7 @@ def test_metres_read_as_micrometres(tmp_path):
     message = refused(
         path,
         ["column y (read as actual_um)", "1e-06 to 2.5e-05 um", "data row 2 (line 3)",
-         "looks like m", "--units actual=m"],
+         "looks like m", "units={'actual': 'm'}"], suggest={"units": "actual=m"},
         options=ReadOptions(mapping={"y": "actual_um"}),
     )
     assert "plausible position" in message
@@ -70,18 +76,20 @@ def test_metres_read_as_micrometres(tmp_path):
 
 def test_micrometres_declared_as_mm(tmp_path):
     path = csv(tmp_path, "time_s,actual_um\n0,0\n0.001,150\n0.002,120\n")
-    refused(path, ["column actual_um", "0 to 150 mm", "data row 2", "--units actual=um"],
+    refused(path, ["column actual_um", "0 to 150 mm", "data row 2", "units={'actual': 'um'}"], suggest={"units": "actual=um"},
             options=ReadOptions(units={"actual": "mm"}))
 
 
 def test_nanometres_read_as_micrometres(tmp_path):
     path = csv(tmp_path, "time_s,desired_um\n0,150000\n0.001,-160000\n")
-    refused(path, ["column desired_um", "--units desired=nm", "data row 2"])
+    refused(path, ["column desired_um", "units={'desired': 'nm'}", "data row 2"],
+            suggest={"units": "desired=nm"})
 
 
 def test_millivolts_read_as_volts(tmp_path):
     path = csv(tmp_path, "time_s,voltage_V,actual_um\n0,100000,1\n0.001,120000,2\n")
-    refused(path, ["column voltage_V", "plausible voltage", "--units voltage=mV", "data row 2"])
+    refused(path, ["column voltage_V", "plausible voltage", "units={'voltage': 'mV'}", "data row 2"],
+            suggest={"units": "voltage=mV"})
 
 
 def test_zero_and_threshold_edges_pass(tmp_path):
@@ -233,7 +241,8 @@ def test_bad_last_row_costs_little_memory(tmp_path):
 
 def test_unnamed_column_and_ignored_mapped_column(tmp_path):
     path = csv(tmp_path, "time_s,actual_um,\n0,1,\n0.001,2,\n")
-    refused(path, ["header (line 1) column 3 has no name", "--ignore 3"])
+    refused(path, ["header (line 1) column 3 has no name", "ignore=(3,)"],
+            suggest={"ignore": "3", "columns": "NAME,..."})
     path = csv(tmp_path, "t,y\n0,1\n0.001,2\n", "b.csv")
     refused(path, ["column y is both ignored and mapped"],
             options=ReadOptions(mapping="t=time_s,y=actual_um", ignore="y"))
@@ -294,7 +303,8 @@ def test_hdf5_units_attributes_refused_when_unknown_or_contradicted(tmp_path):
         f["time_s"] = np.arange(3) * 1e-3
         f["actual_um"] = np.array([1.0, 2.0, 3.0])
         f["actual_um"].attrs["units"] = "micron"
-    refused(path, ["dataset actual_um", "'micron'", "--units actual=UNIT"])
+    refused(path, ["dataset actual_um", "'micron'", "units={'actual': UNIT}"],
+            suggest={"units": "actual=UNIT"})
     assert read_trajectory(path, options=ReadOptions(units={"actual": "um"}))["actual"][2] == 3.0
     with h5py.File(path, "a") as f:
         f["actual_um"].attrs["units"] = "mm"

@@ -368,7 +368,7 @@ def test_missing_time_column(tmp_path):
 
 def test_headerless_file_is_explained(tmp_path):
     path = write_text(tmp_path / "a.csv", "0,1\n1,2\n")
-    check_error(path, ["line 1", "not a header row", "needs a header row", "--columns time_s,actual_um"])
+    check_error(path, ["line 1", "not a header row", "needs a header row", "columns=('time_s', 'actual_um')"])
 
 
 def test_required_column_missing(tmp_path):

@@ -95,10 +95,25 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except PiezotrackError as exc:
         print(f"piezotrack {args.command}: error: {exc}", file=sys.stderr)
+        hint = _flag_hint(parser, args.command, exc)
+        if hint:
+            print(f"piezotrack {args.command}: {hint}", file=sys.stderr)
         return 2
     except OSError as exc:  # FileNotFoundError, PermissionError, IsADirectoryError, ...
         print(f"piezotrack {args.command}: error: {_os_message(exc)}", file=sys.stderr)
         return 2
+
+
+def _flag_hint(parser: argparse.ArgumentParser, command: str, exc: PiezotrackError) -> str | None:
+    """The flags of ``command`` that set what ``exc.suggest`` names (None if none do)."""
+    suggest = getattr(exc, "suggest", None)
+    if not suggest:
+        return None
+    from piezotrack.cli.options import flag_hint
+
+    subparsers = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    command_parser = subparsers[0].choices.get(command) if subparsers else None
+    return flag_hint(suggest, command_parser) if command_parser is not None else None
 
 
 def _os_message(exc: OSError) -> str:

@@ -163,7 +163,7 @@ def evaluate_files(
                 desired["desired"], actual[signal], dt=desired.dt, skip_s=skip_s
             )
         except DataError as exc:
-            raise DataError(f"{label} of {actual_path}: {exc}") from None
+            raise DataError(f"{label} of {actual_path}: {exc}", suggest=exc.suggest) from None
         results.append((actual.name, errors))
     return results
 

@@ -57,6 +57,7 @@ __all__ = [
     "add_report_dir_option",
     "add_seed_option",
     "check_model_io",
+    "flag_hint",
     "load_plant",
     "load_plant_config",
     "non_negative_float",
@@ -166,6 +167,67 @@ def add_seed_option(
     )
 
 
+#: Library setting keywords whose flag's ``dest`` has another name (every other
+#: keyword is its flag's ``dest``, e.g. ``time_unit`` -> ``--time-unit``).
+DEST_OF_SETTING = {"rate_hz": "rate", "mapping": "map"}
+
+#: The read options' flags (:func:`add_read_options`), for messages given before a
+#: parser exists (argparse ``type=`` checks).
+READ_FLAGS = {
+    "mapping": "--map", "columns": "--columns", "ignore": "--ignore", "delimiter": "--delimiter",
+    "decimal": "--decimal", "time_unit": "--time-unit", "rate_hz": "--rate", "units": "--units",
+}
+
+
+def _flags_of(parser: argparse.ArgumentParser) -> dict[str, str]:
+    """``dest`` -> the long option string, for ``parser`` and its subcommands' parsers."""
+    flags: dict[str, str] = {}
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                for dest, flag in _flags_of(sub).items():
+                    flags.setdefault(dest, flag)
+        elif action.option_strings:
+            flags.setdefault(action.dest, max(action.option_strings, key=len))
+    return flags
+
+
+def flag_hint(suggest: dict[str, str], parser: argparse.ArgumentParser | None = None) -> str | None:
+    """The command-line form of an error's ``suggest`` (setting keyword -> example value).
+
+    Parameters
+    ----------
+    suggest : dict of str to str
+        :attr:`piezotrack.errors.PiezotrackError.suggest`; an empty value is a switch.
+    parser : argparse.ArgumentParser, optional
+        The running command's parser: a keyword is translated to the flag whose
+        ``dest`` is the keyword (or :data:`DEST_OF_SETTING`'s name for it), and a
+        keyword the command has no flag for is left out. None: the read options
+        only (:data:`READ_FLAGS`).
+
+    Returns
+    -------
+    str or None
+        e.g. ``"on the command line: --units actual=mm"``; None when nothing is left.
+
+    Examples
+    --------
+    >>> flag_hint({"units": "actual=mm", "no_such_setting": "1"})
+    'on the command line: --units actual=mm'
+    >>> parser = argparse.ArgumentParser(); _ = parser.add_argument("--allow-extrapolation")
+    >>> flag_hint({"allow_extrapolation": ""}, parser)
+    'on the command line: --allow-extrapolation'
+    """
+    if parser is None:
+        flags = {key: READ_FLAGS[key] for key in suggest if key in READ_FLAGS}
+    else:
+        known = _flags_of(parser)
+        flags = {key: known[DEST_OF_SETTING.get(key, key)] for key in suggest
+                 if DEST_OF_SETTING.get(key, key) in known}
+    parts = [f"{flag} {suggest[key]}".rstrip() for key, flag in flags.items()]
+    return f"on the command line: {', '.join(parts)}" if parts else None
+
+
 def _units(text: str) -> dict[str, str]:
     from piezotrack.io import ReadOptions
     from piezotrack.io.layout import parse_units
@@ -173,7 +235,8 @@ def _units(text: str) -> dict[str, str]:
     try:
         return dict(ReadOptions(units=parse_units(text)).units)
     except ConfigError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+        hint = flag_hint(exc.suggest)
+        raise argparse.ArgumentTypeError(f"{exc}; {hint}" if hint else str(exc)) from None
 
 
 READ_OPTIONS_HELP = """\

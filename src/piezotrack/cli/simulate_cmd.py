@@ -130,7 +130,8 @@ def run(args: argparse.Namespace) -> int:
                 try:
                     run_ = plant.run(ref)
                 except DataError as exc:
-                    raise DataError(f"{args.reference}: trajectory {ref.name!r}: {exc}") from None
+                    raise DataError(f"{args.reference}: trajectory {ref.name!r}: {exc}",
+                                    suggest=exc.suggest) from None
                 name = f"{ref.name}-r{i}" if args.repeat > 1 else ref.name
                 results.append(Trajectory(ref.dt, {s: run_[s] for s in SIGNALS}, t0=ref.t0,
                                           name=name if named else ref.name))

@@ -87,7 +87,7 @@ def resolve_names(
                     f"{options.mapping[source]}); give it in only one of ignore and mapping"
                 )
             columns.append(None)
-            ignored.append((source, "ignored (ignore)"))
+            ignored.append((source, "ignored (as asked)"))
             continue
         target = options.mapping.get(source, source)
         split = split_unit_suffix(target) if target not in KNOWN_COLUMNS else None
