@@ -330,7 +330,7 @@ def split_table(
         dt = float(t[-1] - t[0]) / (b - a - 1)
         if rate_hz is not None and abs(1 / dt - rate_hz) > rate_tol * rate_hz:
             ratio = rate_hz * dt
-            hint, suggest = "", {}
+            hint, suggest = f", or give rate_hz={1 / dt:.9g}", {"rate_hz": f"{1 / dt:.9g}"}
             for unit, factor in (("ms", 1e-3), ("us", 1e-6)):
                 if abs(ratio * factor - 1) < 0.01:
                     hint = f", or read the time column in {unit} (time_unit={unit!r})"
