@@ -98,7 +98,9 @@ def run_probe(p: Probe) -> Outcome:
         finally:
             signal.alarm(0)
     seconds = time.perf_counter() - start
-    message = (err.getvalue().strip().splitlines() or [""])[-1]
+    lines = err.getvalue().strip().splitlines()
+    errors = [line for line in lines if ": error: " in line]
+    message = (errors or lines or [""])[-1]  # the error line, not the flag hint after it
     changed = [str(f) for f, data in before.items() if not f.is_file() or f.read_bytes() != data]
     if "Traceback (most recent call last)" in err.getvalue():
         return Outcome(p, "traceback", code, err.getvalue()[-400:], seconds)

@@ -76,8 +76,8 @@ def test_metres_read_as_micrometres(tmp_path):
 
 def test_micrometres_declared_as_mm(tmp_path):
     path = csv(tmp_path, "time_s,actual_um\n0,0\n0.001,150\n0.002,120\n")
-    refused(path, ["column actual_um", "0 to 150 mm", "data row 2", "units={'actual': 'um'}"], suggest={"units": "actual=um"},
-            options=ReadOptions(units={"actual": "mm"}))
+    refused(path, ["column actual_um", "0 to 150 mm", "data row 2", "units={'actual': 'um'}"],
+            suggest={"units": "actual=um"}, options=ReadOptions(units={"actual": "mm"}))
 
 
 def test_nanometres_read_as_micrometres(tmp_path):

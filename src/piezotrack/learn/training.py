@@ -171,7 +171,8 @@ def resolve_device(name: str) -> torch.device:
         return torch.device("cpu")
     if name == "cuda":
         if not torch.cuda.is_available():
-            raise ConfigError("--device cuda was asked for but no CUDA device is available; use --device cpu")
+            raise ConfigError("device='cuda' was asked for but no CUDA device is available; use device='cpu'",
+                              suggest={"device": "cpu"})
         return torch.device("cuda")
     raise ConfigError(f"device must be 'cpu' or 'cuda', got {name!r}")
 
@@ -354,9 +355,8 @@ def _divergence_error(what: str, loss: float, epoch: int, reference: float, lr: 
         f"{max(reference, 1.0):.3g}")
     return TrainingError(
         f"training diverged in epoch {epoch}: the {what} loss {cause}; no model is kept. "
-        f"Lower the learning rate (lr = {lr:g} now; --lr on the command line), e.g. to "
-        f"{min(lr / 10, TrainConfig.lr):g}",
-        epoch=epoch, loss=float(loss),
+        f"Lower the learning rate (TrainConfig lr = {lr:g} now), e.g. to lr={min(lr / 10, TrainConfig.lr):g}",
+        epoch=epoch, loss=float(loss), suggest={"lr": f"{min(lr / 10, TrainConfig.lr):g}"},
     )
 
 
