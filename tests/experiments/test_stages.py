@@ -80,4 +80,8 @@ def test_table3_markdown_stands_the_paper_beside_the_measured(plant):
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells[:2] == ["5", "PID"]
     assert float(cells[3]) == pytest.approx(tests[5.0].errors["PID"].erms_um, abs=1e-4)
-    assert cells[6:] == ["0.5664", "0.3764", "1.22"]
+    e = tests[5.0].errors["PID"]
+    assert float(cells[4]) == pytest.approx(e.eaver_ratio_of_means_percent, abs=0.01)
+    assert float(cells[5]) == pytest.approx(e.eaver_percent, abs=0.01)
+    assert float(cells[4]) < float(cells[5])  # the literal mean is dominated by samples near 0 um
+    assert cells[7:] == ["0.5664", "0.3764", "1.22"]

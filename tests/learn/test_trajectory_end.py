@@ -20,7 +20,7 @@ def test_end_samples_is_the_streaming_preview(spec):
 def test_a_moving_end_continues_then_decelerates_uniformly_to_rest():
     v, a = 1000.0, 2e5  # stops after 5 ms = 50 samples, 2.5 um further
     yd = 20.0 + v * DT * np.arange(100)
-    ext = extend_end(yd, DT, 100, deceleration_um_s2=a, position_um=(0.0, 60.0))
+    ext = extend_end(yd, DT, 100, deceleration_um_s2=a, stroke_um=(0.0, 60.0))
     assert ext.shape == (200,) and np.array_equal(ext[:100], yd)
     step = np.diff(ext)
     assert step[99] == pytest.approx(v * DT - 0.5 * a * DT**2)  # the first new step: still moving
@@ -34,24 +34,24 @@ def test_a_moving_end_continues_then_decelerates_uniformly_to_rest():
 def test_the_continuation_stops_at_the_position_bound_when_room_is_short():
     v = 1000.0
     yd = 55.0 + v * DT * np.arange(50)  # ends at 59.9 um, 0.1 um below the bound
-    ext = extend_end(yd, DT, 100, deceleration_um_s2=1e5, position_um=(0.0, 60.0))
+    ext = extend_end(yd, DT, 100, deceleration_um_s2=1e5, stroke_um=(0.0, 60.0))
     assert ext.max() <= 60.0 + 1e-9 and ext[-1] == pytest.approx(60.0)
     assert np.all(np.diff(ext) >= -1e-12)  # no reversal
-    down = extend_end(yd[::-1] - 55.0, DT, 100, deceleration_um_s2=1e5, position_um=(0.0, 60.0))
+    down = extend_end(yd[::-1] - 55.0, DT, 100, deceleration_um_s2=1e5, stroke_um=(0.0, 60.0))
     assert down.min() >= 0.0 and down[-1] == pytest.approx(0.0)
 
 
 def test_an_end_at_rest_or_beyond_the_range_is_held():
     at_rest = np.r_[np.linspace(10, 20, 50), np.full(5, 20.0)]
-    assert np.all(extend_end(at_rest, DT, 30, deceleration_um_s2=1e5, position_um=(0, 60))[55:] == 20.0)
+    assert np.all(extend_end(at_rest, DT, 30, deceleration_um_s2=1e5, stroke_um=(0, 60))[55:] == 20.0)
     beyond = np.linspace(50, 70, 50)
-    assert np.all(extend_end(beyond, DT, 30, deceleration_um_s2=1e5, position_um=(0, 60))[50:] == 70.0)
-    assert np.all(end_tail(30.0, 500.0, DT, 0, deceleration_um_s2=1e5, position_um=(0, 60)).shape == (0,))
+    assert np.all(extend_end(beyond, DT, 30, deceleration_um_s2=1e5, stroke_um=(0, 60))[50:] == 70.0)
+    assert np.all(end_tail(30.0, 500.0, DT, 0, deceleration_um_s2=1e5, stroke_um=(0, 60)).shape == (0,))
 
 
 def test_a_bad_deceleration_is_refused_by_name():
     with pytest.raises(ConfigError, match="deceleration_um_s2"):
-        extend_end(np.arange(3.0), DT, 5, deceleration_um_s2=0.0, position_um=(0, 60))
+        extend_end(np.arange(3.0), DT, 5, deceleration_um_s2=0.0, stroke_um=(0, 60))
 
 
 def ramp_that_ends_moving(v_um_s: float, start_um: float = 10.0, end_um: float = 46.0) -> np.ndarray:
@@ -66,7 +66,7 @@ def test_a_ramp_that_ends_moving_is_compensated_without_a_jump_and_tracked_to_it
     model = tiny_model.model_
     v = 400.0
     yd = ramp_that_ends_moving(v)
-    assert not model.envelope.check(yd, DT)  # inside what the model was trained on
+    assert not model.envelope.findings(yd, DT)  # inside what the model was trained on
     r = model.compensate(yd)
     P = preview_samples(model.spec)
     mid = slice(yd.size // 2, yd.size - 2 * P)
@@ -106,7 +106,7 @@ def test_the_continuation_decelerates_within_the_envelope(tiny_model):
     tail = model.extend_end(yd)[yd.size - 1:]
     acc = np.diff(tail, 2) / DT**2
     assert np.abs(acc).max() <= END_DECELERATION_FRACTION * model.envelope.acceleration_um_s2 * (1 + 1e-6)
-    assert not model.envelope.check(model.extend_end(yd), DT)
+    assert not model.envelope.findings(model.extend_end(yd), DT)
 
 
 def test_an_envelope_without_acceleration_stops_at_once(tiny_model):

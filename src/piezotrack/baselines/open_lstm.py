@@ -250,7 +250,7 @@ class OpenLSTM(NetworkMethod):
                 voltage_V=[float(clamp[0]), float(clamp[1])],
                 trained_voltage_V=[trained[0], trained[1]],
             ),
-        ))
+        ), history)
         return self
 
     @classmethod

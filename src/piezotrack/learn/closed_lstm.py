@@ -155,7 +155,7 @@ class ClosedLSTM(NetworkMethod):
             rate_limit_um_s=float(self.rate_limit_um_s or 1.5 * fastest),
             envelope=envelope,
             meta=training_meta(self.name, train, filter_hz, recordings, history),
-        ))
+        ), history)
         self.features_, self.input_filter_hz_ = spec, filter_hz
         return self
 

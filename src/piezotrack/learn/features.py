@@ -308,7 +308,7 @@ def end_tail(
     samples: int,
     *,
     deceleration_um_s2: float,
-    position_um: tuple[float, float],
+    stroke_um: tuple[float, float],
 ) -> np.ndarray:
     """Positions continuing a motion past its end and bringing it to rest, µm.
 
@@ -316,7 +316,7 @@ def end_tail(
     ``velocity_um_s``) is where a stage decelerating uniformly at ``a`` from
     that velocity would be i·dt later; once at rest it stays. ``a`` is
     ``deceleration_um_s2``, or more if the rest point would otherwise lie
-    beyond ``position_um`` (then it stops exactly at the bound); starting at
+    beyond ``stroke_um`` (then it stops exactly at the bound); starting at
     or beyond the bound it rests at once at ``last``. Speeds never exceed
     ``|velocity_um_s|``.
 
@@ -332,7 +332,7 @@ def end_tail(
         Positions to return.
     deceleration_um_s2 : float
         The deceleration to rest, µm/s² (``inf``: rest at once).
-    position_um : (float, float)
+    stroke_um : (float, float)
         The range the continuation stays in, µm.
 
     Returns
@@ -341,11 +341,11 @@ def end_tail(
 
     Examples
     --------
-    >>> end_tail(10.0, -2.0, 1.0, 3, deceleration_um_s2=1.0, position_um=(0.0, 60.0)).tolist()
+    >>> end_tail(10.0, -2.0, 1.0, 3, deceleration_um_s2=1.0, stroke_um=(0.0, 60.0)).tolist()
     [8.5, 8.0, 8.0]
     """
     v0 = float(velocity_um_s)
-    lo, hi = position_um
+    lo, hi = stroke_um
     room = (hi - last) if v0 > 0 else (last - lo)
     if samples <= 0:
         return np.empty(0)
@@ -365,7 +365,7 @@ def extend_end(
     samples: int,
     *,
     deceleration_um_s2: float,
-    position_um: tuple[float, float],
+    stroke_um: tuple[float, float],
 ) -> np.ndarray:
     """The desired trajectory continued past its end by ``samples`` samples (see :func:`end_tail`).
 
@@ -376,7 +376,7 @@ def extend_end(
     ``(yd[-1] - yd[-2]) / dt``, decelerating uniformly at
     ``deceleration_um_s2`` (:data:`END_DECELERATION_FRACTION` of the trained
     |acceleration| in :meth:`~piezotrack.learn.model.InverseModel.compensate`),
-    never beyond ``position_um``. A trajectory that ends at rest is continued
+    never beyond ``stroke_um``. A trajectory that ends at rest is continued
     at rest, as before.
 
     Parameters
@@ -388,7 +388,7 @@ def extend_end(
         Samples to add (:func:`end_samples` gives a full preview).
     deceleration_um_s2 : float
         The deceleration to rest, µm/s² (> 0; ``inf`` stops at once).
-    position_um : (float, float)
+    stroke_um : (float, float)
         The range the continuation stays in, µm (the trained envelope's).
 
     Returns
@@ -398,7 +398,7 @@ def extend_end(
 
     Examples
     --------
-    >>> extend_end(np.array([0.0, 1.0]), 1.0, 4, deceleration_um_s2=0.5, position_um=(0.0, 60.0)).tolist()
+    >>> extend_end(np.array([0.0, 1.0]), 1.0, 4, deceleration_um_s2=0.5, stroke_um=(0.0, 60.0)).tolist()
     [0.0, 1.0, 1.75, 2.0, 2.0, 2.0]
     """
     yd = np.asarray(desired, dtype=float)
@@ -408,5 +408,5 @@ def extend_end(
         raise ConfigError(
             f"deceleration_um_s2 must be a number > 0 um/s^2 (inf: stop at once), got {deceleration_um_s2!r}")
     v0 = (yd[-1] - yd[-2]) / dt if yd.size >= 2 else 0.0
-    tail = end_tail(yd[-1], v0, dt, samples, deceleration_um_s2=deceleration_um_s2, position_um=position_um)
+    tail = end_tail(yd[-1], v0, dt, samples, deceleration_um_s2=deceleration_um_s2, stroke_um=stroke_um)
     return np.concatenate([yd, tail])

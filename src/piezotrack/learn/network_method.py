@@ -54,7 +54,11 @@ class NetworkMethod(Estimator):
         history = train_network(net, pairs, train, progress=progress)
         return net.cpu().eval(), history
 
-    def _adopt(self, model: InverseModel) -> None:
-        """Take a trained (or loaded) model as this method's learned state."""
+    def _adopt(self, model: InverseModel, history: dict | None = None) -> None:
+        """Take a trained (or loaded) model as this method's learned state.
+
+        ``history`` is the full training history of a fit (with the per-epoch
+        wall times the model file leaves out); a loaded model has the file's.
+        """
         self.model_ = model
-        self.history_ = model.meta.get("history", {})
+        self.history_ = model.meta.get("history", {}) if history is None else history
