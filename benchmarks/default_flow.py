@@ -36,12 +36,15 @@ def cli(*argv: str) -> str:
 
 
 def excite_and_train(workdir: Path, seed: int, *, excite: tuple[str, ...] = (),
-                     train: tuple[str, ...] = ()) -> tuple[Path, float]:
+                     train: tuple[str, ...] = (), reuse: bool = False) -> tuple[Path, float]:
     """``excite --out train.csv --seed S``, then ``train --data train.csv --out model.ptk --seed S``.
 
-    Returns the model path and the training command's wall time, s.
+    Returns the model path and the training command's wall time, s (NaN when
+    ``reuse`` found the model of an earlier run in ``workdir`` and kept it).
     """
     data, model = workdir / f"train-{seed}.csv", workdir / f"model-{seed}.ptk"
+    if reuse and model.is_file():
+        return model, float("nan")
     cli("excite", "--out", str(data), "--seed", str(seed), *excite)
     start = time.perf_counter()
     cli("train", "--data", str(data), "--out", str(model), "--seed", str(seed), "--no-progress", *train)
@@ -66,7 +69,7 @@ def recordings(count: int, duration_s: float, seed: int = 0) -> list[Trajectory]
     from piezotrack.excitation import DEFAULT_VELOCITY_UM_S
 
     refs = excitation_references(count, duration_s, 1 / plant.dt, seed=refs_seed,
-                                 velocity_um_s=DEFAULT_VELOCITY_UM_S, position_um=_position_range((lo, hi)))
+                                 velocity_um_s=DEFAULT_VELOCITY_UM_S, stroke_um=_position_range((lo, hi)))
     plant.reset(seed=int(noise_seed.generate_state(1)[0]))
     out: list[Trajectory] = []
     for start in range(0, count, 8):

@@ -87,6 +87,8 @@ def main() -> None:
     parser.add_argument("--seeds", default="0,1,2,3,4", help="comma-separated seeds (default 0,1,2,3,4)")
     parser.add_argument("--quick", action="store_true", help="tiny sizes: checks the script, figures mean nothing")
     parser.add_argument("--workdir", type=Path, default=None, help="keep the data and models here")
+    parser.add_argument("--reuse", action="store_true",
+                        help="with --workdir: keep models an earlier run left there (their training time is not known)")
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
     excite = ("--count", "4", "--duration", "2") if args.quick else ()
@@ -100,7 +102,7 @@ def main() -> None:
     results, train_s = {}, {}
     start = time.perf_counter()
     for seed in seeds:
-        model, seconds = excite_and_train(workdir, seed, excite=excite, train=train)
+        model, seconds = excite_and_train(workdir, seed, excite=excite, train=train, reuse=args.reuse)
         train_s[seed] = seconds
         results[seed] = score(model, cases, allow_extrapolation=args.quick)
         e = results[seed]
@@ -118,7 +120,7 @@ def main() -> None:
                 v = [results[s][name][which][f] for s in seeds]
                 cells.append(f"{np.mean(v):.4f} ({min(v):.4f}-{max(v):.4f})")
             print(f"| {name} | {which} | {' | '.join(cells)} |")
-    t = list(train_s.values())
+    t = [v for v in train_s.values() if np.isfinite(v)] or [float("nan")]
     print(f"\ntraining time: mean {np.mean(t):.1f} s (min {min(t):.1f}, max {max(t):.1f}); "
           f"whole run {time.perf_counter() - start:.0f} s")
     print("\nissue 10's checks over these seeds:")
