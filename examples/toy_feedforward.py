@@ -25,8 +25,7 @@ class ConstantGain(Estimator):
     needs_feedback = None  # any feedback law
 
     def __init__(self, ramp_V: float = 100.0, ramp_s: float = 0.5) -> None:
-        self.ramp_V = ramp_V
-        self.ramp_s = ramp_s
+        self.store_params(locals())  # the constructor only stores its arguments
 
     def fit(self, source):
         """``source``: a plant that can be switched to open loop (the twin)."""
