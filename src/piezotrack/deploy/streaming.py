@@ -223,7 +223,7 @@ def stream_end_tail(model: InverseModel, desired: np.ndarray) -> np.ndarray:
     env = model.envelope
     return end_tail(
         newest, (newest - previous) / model.loop_dt, model.loop_dt, preview_samples(model.spec),
-        deceleration_um_s2=end_deceleration(env.acceleration_um_s2), position_um=env.position_um,
+        deceleration_um_s2=end_deceleration(env.acceleration_um_s2), position_um=env.stroke_um,
     )
 
 
@@ -429,7 +429,7 @@ class StreamingCompensator:
         return end_tail(
             s.newest, (s.newest - s.previous) / self.model.loop_dt, self.model.loop_dt, self.preview,
             deceleration_um_s2=end_deceleration(env.acceleration_um_s2),
-            position_um=env.position_um,
+            position_um=env.stroke_um,
         )
 
     def finish(self) -> np.ndarray:

@@ -202,7 +202,7 @@ class InverseModel:
         return extend_end(
             yd, self.loop_dt, end_samples(self.spec),
             deceleration_um_s2=end_deceleration(self.envelope.acceleration_um_s2),
-            position_um=self.envelope.position_um,
+            position_um=self.envelope.stroke_um,
         )
 
     def check_desired(

@@ -1,0 +1,201 @@
+"""One sweep trial, without Ray: record training data, fit a method, score it on each trajectory.
+
+:func:`run_trial` takes a trial's parameters (:attr:`piezotrack.sweep.spec.Trial.params`)
+and returns its result as JSON-ready data: one row per trajectory with the
+measured and true errors, plain PID's on the same trajectory and the
+plant's sensor-noise floor. A trial that raises is returned as
+``status = "failed"`` with the error, so one bad grid point never stops a sweep.
+
+The training data follow ``piezotrack excite``: references and sensor noise
+from two independent streams spawned from the trial's seed, spread over
+speeds up to ``velocity_um_s``, inside the plant's stroke and the nominal
+range; a method with a ``stroke_um`` parameter left unset gets the data's
+reference range ±10 %, as ``piezotrack train`` gives it.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+import traceback
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+__all__ = ["COLUMNS", "failed_result", "run_trial"]
+
+log = logging.getLogger(__name__)
+
+#: The columns of a result row, in the order of the results table.
+COLUMNS: tuple[str, ...] = (
+    "key", "status", "plant", "seed", "method", "label", "settings", "trajectory", "omega_rad_s",
+    "erms_um", "emax_um", "eaver_percent", "true_erms_um", "true_emax_um", "true_eaver_percent",
+    "pid_erms_um", "pid_true_erms_um", "ratio_to_pid", "noise_rms_um", "erms_over_noise",
+    "extrapolated", "fit_s", "error",
+)
+
+#: Methods that fit on closed-loop recordings; ILC-type ones fit per trajectory; the rest on the plant.
+FIT_ON_RECORDINGS = ("closed_lstm",)
+FIT_PER_TRAJECTORY = ("ilc", "rbf_ilc")
+
+
+def _nan(x: float | None) -> float:
+    return float("nan") if x is None else float(x)
+
+
+def _training_data(plant: Any, excitation: Mapping[str, Any], seed: int) -> list:
+    from piezotrack.excitation import DEFAULT_STROKE_UM, excitation_references, record
+
+    lo = max(DEFAULT_STROKE_UM[0], plant.limits.stroke_um[0])
+    hi = min(DEFAULT_STROKE_UM[1], plant.limits.stroke_um[1])
+    refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
+    refs = excitation_references(int(excitation["count"]), float(excitation["duration_s"]), 1 / plant.dt,
+                                 seed=refs_seed, velocity_um_s=float(excitation["velocity_um_s"]),
+                                 stroke_um=(lo, hi))
+    plant.reset(seed=int(noise_seed.generate_state(1)[0]))
+    out = []
+    for i in range(0, len(refs), 8):
+        out += record(plant, refs[i : i + 8])
+    return out
+
+
+def _desired(entry: Mapping[str, Any], config: Any, rate_hz: float) -> tuple[Any, float]:
+    """A trajectory entry as a desired Trajectory on this plant, and its skip, s."""
+    from piezotrack import trajectories
+    from piezotrack.experiments.stages import TAIL_S
+    from piezotrack.sweep.plants import working_range
+    from piezotrack.trajectory import Trajectory
+
+    centre, half = working_range(config)
+    if entry["kind"] == "sine":
+        w = entry["omega_rad_s"]
+        duration = entry["periods"] * 2 * np.pi / w + TAIL_S
+        x = trajectories.make("sine", duration_s=duration, rate_hz=rate_hz, offset_um=centre, amplitude_um=half,
+                              omega_rad_s=w)
+        skip = 2 * np.pi / w
+    else:
+        x = trajectories.make(entry["family"], duration_s=entry["duration_s"] + TAIL_S, rate_hz=rate_hz,
+                              **entry["settings"])
+        if entry["scale"]:
+            x = centre + (x - 30.0) * (half / 30.0)
+        skip = entry["skip_s"]
+    return Trajectory(1 / rate_hz, {"desired": x}, name=entry["name"]), skip
+
+
+def _fit(method: Any, name: str, plant: Any, recordings: list | None) -> Any:
+    import inspect
+
+    progress = "progress" in inspect.signature(method.fit).parameters
+    options = {"progress": False} if progress else {}
+    if name in FIT_ON_RECORDINGS:
+        if getattr(method, "stroke_um", "absent") is None:
+            lo = min(float(r["reference"].min()) for r in recordings)
+            hi = max(float(r["reference"].max()) for r in recordings)
+            method.set_params(stroke_um=(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)))
+        return method.fit(recordings, **options)
+    return method.fit(plant, **options)
+
+
+def failed_result(params: Mapping[str, Any], key: str, error: str) -> dict[str, Any]:
+    """A trial's result when it raised (or its worker died): one failed row per trajectory."""
+    rows = [_row(params, key, t["name"], t.get("omega_rad_s"), status="failed", error=error)
+            for t in params["trajectories"]]
+    return {"key": key, "status": "failed", "error": error, "params": dict(params), "rows": rows}
+
+
+def _row(params: Mapping[str, Any], key: str, trajectory: str, omega: float | None, **values: Any) -> dict:
+    import json
+
+    row = {c: float("nan") for c in COLUMNS}
+    row.update(key=key, plant=params["plant"], seed=params["seed"], method=params["method"], label=params["label"],
+               settings=json.dumps(params["settings"], sort_keys=True), trajectory=trajectory,
+               omega_rad_s=_nan(omega), extrapolated=False, error="", status="ok")
+    row.update(values)
+    return row
+
+
+def run_trial(params: Mapping[str, Any], key: str) -> dict[str, Any]:
+    """Run one trial and return its result (never raises for a trial's own failure).
+
+    Parameters
+    ----------
+    params : mapping
+        A :class:`~piezotrack.sweep.spec.Trial`'s parameters.
+    key : str
+        Its cache key (carried into every row).
+
+    Returns
+    -------
+    dict
+        ``{"key", "status" ("ok" or "failed"), "error", "params", "rows", "fit_s"}``.
+    """
+    try:
+        return _run(params, key)
+    except Exception as exc:  # a trial's failure is data: recorded, the sweep goes on
+        log.warning("trial %s (%s on %s, seed %s) failed: %s", key, params.get("label"), params.get("plant"),
+                    params.get("seed"), exc)
+        error = f"{type(exc).__name__}: {exc}"
+        result = failed_result(params, key, error)
+        result["traceback"] = traceback.format_exc(limit=8)
+        return result
+
+
+def _run(params: Mapping[str, Any], key: str) -> dict[str, Any]:
+    from piezotrack.experiments.stages import score
+    from piezotrack.methods import Trials
+    from piezotrack.sweep.spec import build_method
+    from piezotrack.twin import TwinPlant
+    from piezotrack.twin.config import from_dict
+
+    config = from_dict(params["plant_config"], source=f"plant {params['plant']!r}")
+    plant = TwinPlant(config)
+    seed = int(params["seed"])
+    name = params["method"]
+    method_params = dict(params["params"])
+    if "train" in _param_names(name) and "train" not in method_params:
+        method_params.setdefault("train.seed", seed)
+    method = build_method(name, method_params)
+    start = time.perf_counter()
+    recordings = _training_data(plant, params["excitation"], seed) if name in FIT_ON_RECORDINGS else None
+    if name not in FIT_PER_TRAJECTORY:
+        method = _fit(method, name, plant, recordings)
+    fit_s = time.perf_counter() - start
+    noise = float(config.sensor.noise_rms_um)
+    rows = []
+    for j, entry in enumerate(params["trajectories"]):
+        desired, skip = _desired(entry, config, 1 / plant.dt)
+        test_seed = int(np.random.SeedSequence([seed, 1, j]).generate_state(1)[0])
+        plant.reset(seed=test_seed)
+        pid = score(None, plant, desired, skip_s=skip)
+        fitted = method
+        if name in FIT_PER_TRAJECTORY:
+            t0 = time.perf_counter()
+            fitted = method.clone().fit(Trials(plant, desired))
+            fit_s += time.perf_counter() - t0
+        plant.reset(seed=test_seed)
+        notes: list[str] = []
+        s = score(fitted, plant, desired, skip_s=skip, notes=notes)
+        true = s.true_errors
+        erms = s.errors.erms_um
+        rows.append(_row(
+            params, key, entry["name"], entry.get("omega_rad_s"),
+            erms_um=erms, emax_um=s.errors.emax_um, eaver_percent=s.errors.eaver_ratio_of_means_percent,
+            true_erms_um=_nan(true and true.erms_um), true_emax_um=_nan(true and true.emax_um),
+            true_eaver_percent=_nan(true and true.eaver_ratio_of_means_percent),
+            pid_erms_um=pid.errors.erms_um, pid_true_erms_um=_nan(pid.true_errors and pid.true_errors.erms_um),
+            ratio_to_pid=erms / pid.errors.erms_um if pid.errors.erms_um > 0 else math.nan,
+            noise_rms_um=noise, erms_over_noise=erms / noise if noise > 0 else math.nan,
+            extrapolated=bool(notes),
+        ))
+    for row in rows:
+        row["fit_s"] = fit_s
+    return {"key": key, "status": "ok", "error": "", "params": dict(params), "rows": rows, "fit_s": fit_s}
+
+
+def _param_names(name: str) -> list[str]:
+    from piezotrack.catalog import load_methods
+    from piezotrack.estimator import param_names
+
+    return param_names(load_methods()[name])
