@@ -34,6 +34,8 @@ COMMAND_MODULES = [
     "piezotrack.cli.export_cmd",
     "piezotrack.cli.bench_cmd",
     "piezotrack.cli.reproduce_cmd",
+    "piezotrack.cli.sweep_cmd",
+    "piezotrack.cli.tune_cmd",
 ]
 
 EPILOG = """\

@@ -5,7 +5,11 @@ extra to install; nothing else in :mod:`piezotrack` imports Ray.
 :func:`run_sweep` starts (or joins, with ``address``) a Ray instance, submits
 the trials not cached under ``DIR`` (:mod:`piezotrack.sweep.store`), writes
 each result to ``DIR/trials/<key>.json`` the moment it arrives, then the
-results table and plots. A worker process that dies is retried by Ray
+results table and plots.
+
+    Returns
+    -------
+    SweepResult A worker process that dies is retried by Ray
 (``retries`` times); after that its trial is recorded as failed (and runs
 again on the next start), the others finish.
 """
@@ -68,6 +72,7 @@ class SweepResult:
     cached: tuple[str, ...]
     failed: tuple[str, ...]
     results_csv: Path
+    summary: Path
     figures: tuple[Path, ...]
 
 
@@ -87,6 +92,10 @@ def run_sweep(
     on_result: Callable[[dict], None] | None = None,
 ) -> SweepResult:
     """Run every trial of ``spec`` not yet cached under ``out``; write the table and plots.
+
+    Returns
+    -------
+    SweepResult
 
     Parameters
     ----------
@@ -132,6 +141,7 @@ def run_sweep(
                 on_result(result)
     results = [done[t.key] for t in trials]
     csv_path = store.write_results(out, results)
+    summary = store.write_summary(out, results)
     figures = tuple(plot_erms(out, results))
     return SweepResult(tuple(ran), tuple(t.key for t in trials if t.key not in ran), tuple(failed),
-                       csv_path, figures)
+                       csv_path, summary, figures)

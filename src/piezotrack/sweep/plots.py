@@ -23,6 +23,7 @@ def plot_erms(out: str | os.PathLike, results: Sequence[Mapping[str, Any]]) -> l
     by_plant: dict[str, dict[str, dict[str, list[float]]]] = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
     noise: dict[str, float] = {}
     order: dict[str, list[str]] = defaultdict(list)
+    has_pid = any(result["params"]["method"] == "pid" for result in results)
     for result in results:
         for row in result["rows"]:
             if row.get("status") != "ok":
@@ -31,7 +32,8 @@ def plot_erms(out: str | os.PathLike, results: Sequence[Mapping[str, Any]]) -> l
             if traj not in order[plant]:
                 order[plant].append(traj)
             by_plant[plant][row["label"]][traj].append(row["erms_um"])
-            by_plant[plant]["PID"][traj].append(row["pid_erms_um"])
+            if not has_pid:  # plain PID on the same trajectory, unless the SPEC runs it as a method
+                by_plant[plant]["PID"][traj].append(row["pid_erms_um"])
             noise[plant] = row["noise_rms_um"]
     paths = []
     for plant, methods in by_plant.items():

@@ -22,7 +22,7 @@ from typing import Any
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.sweep.trial import COLUMNS
 
-__all__ = ["load_done", "read_trial", "trial_path", "write_results", "write_trial"]
+__all__ = ["load_done", "read_trial", "trial_path", "write_results", "write_summary", "write_trial"]
 
 log = logging.getLogger(__name__)
 
@@ -97,4 +97,38 @@ def write_results(out: str | os.PathLike, results: Sequence[Mapping[str, Any]]) 
             writer.writerow([_cell(row.get(c)) for c in COLUMNS])
     path = Path(out) / "results.csv"
     atomic_write_text(path, buffer.getvalue())
+    return path
+
+
+def write_summary(out: str | os.PathLike, results: Sequence[Mapping[str, Any]]) -> Path:
+    """``DIR/summary.md``: per plant, method label, settings and trajectory, the mean over seeds of
+    the measured erms, plain PID's erms, how many times below PID it is, and erms over the
+    sensor-noise rms (the noise floor)."""
+    groups: dict[tuple, list[Mapping[str, Any]]] = {}
+    failed: dict[tuple, int] = {}
+    for result in results:
+        for row in result["rows"]:
+            group = (row["plant"], row["label"], row["settings"], row["trajectory"])
+            if row.get("status") == "ok":
+                groups.setdefault(group, []).append(row)
+            else:
+                failed[group] = failed.get(group, 0) + 1
+                groups.setdefault(group, [])
+    lines = ["| plant | method | settings | trajectory | seeds ok | erms (µm) | PID erms (µm) | x below PID | "
+             "erms / noise rms |", "|---|---|---|---|---|---|---|---|---|"]
+
+    def mean(rows: list, key: str) -> float:
+        values = [float(r[key]) for r in rows if r.get(key) is not None and math.isfinite(float(r[key]))]
+        return sum(values) / len(values) if values else math.nan
+
+    for group, rows in groups.items():
+        erms, pid = mean(rows, "erms_um"), mean(rows, "pid_erms_um")
+        noise = mean(rows, "noise_rms_um")
+        below = pid / erms if erms > 0 else math.nan
+        settings = "" if group[2] == "{}" else group[2].replace("|", "/")
+        ok = f"{len(rows)}" + (f" ({failed[group]} failed)" if group in failed else "")
+        lines.append(f"| {group[0]} | {group[1]} | {settings} | {group[3]} | {ok} | {_cell(erms)} | {_cell(pid)} | "
+                     f"{_cell(below)} | {_cell(erms / noise if noise > 0 else math.nan)} |")
+    path = Path(out) / "summary.md"
+    atomic_write_text(path, "\n".join(lines) + "\n")
     return path

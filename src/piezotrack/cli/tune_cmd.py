@@ -1,0 +1,83 @@
+"""``piezotrack tune``: search Closed-LSTM settings on your recordings (Optuna on Ray)."""
+
+from __future__ import annotations
+
+import argparse
+
+from piezotrack.cli.checks import whole_number_at_least
+from piezotrack.cli.options import add_command, add_read_options, positive_int, read_options
+from piezotrack.cli.paths import check_inputs, check_output
+
+ONE_LINE = "search Closed-LSTM settings on recordings, keep the best model (Optuna on Ray)"
+
+DESCRIPTION = """\
+Search the Closed-LSTM settings (past and future window, model rate, hidden
+size, layers, epochs, learning rate) for your own closed-loop recordings
+(time_s, reference_um, actual_um, as for 'piezotrack train'). Each trial
+trains on the --data recordings and is scored on a held-out validation
+recording (--validation, or else the last trajectory of the --data files,
+which is then not trained on) by its modelling error (rms of the estimated
+minus the recorded reference, um). Trial 0 is 'piezotrack train''s default
+settings, so the kept model is at least as good as those on the validation
+data; Optuna's TPE sampler proposes the others, --trials in all, one per Ray
+CPU at a time.
+
+Writes the best model to MODEL (atomically; 'piezotrack compensate --model
+MODEL' reads it) and every trial's settings and score to MODEL.trials.csv.
+Needs the optional extra: pip install 'piezotrack[ray]'.
+"""
+
+EXAMPLES = """\
+examples:
+  piezotrack excite --out excite.csv
+  piezotrack tune --data excite.csv --trials 20 --out tuned.ptk --num-cpus 4
+  piezotrack tune --data a.csv b.csv --validation held_out.csv --trials 40 --out tuned.ptk --address auto
+"""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = add_command(subparsers, "tune", ONE_LINE, DESCRIPTION, EXAMPLES)
+    p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="recordings to train on")
+    p.add_argument("--validation", default=None, metavar="FILE",
+                   help="held-out recordings to score on (default: the last trajectory of --data)")
+    p.add_argument("--trials", type=positive_int, required=True, metavar="N",
+                   help="trials in all, trial 0 (the default settings) included")
+    p.add_argument("--out", required=True, metavar="MODEL", help="best model file to write (e.g. tuned.ptk)")
+    p.add_argument("--seed", type=whole_number_at_least(0), default=0,
+                   help="seed of the sampler and of every training (default 0)")
+    p.add_argument("--num-cpus", type=positive_int, default=None, metavar="N",
+                   help="CPUs of the local Ray instance, one trial each (default: all)")
+    p.add_argument("--address", default=None, metavar="ADDR",
+                   help="connect to an existing Ray cluster instead (e.g. auto)")
+    add_read_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from piezotrack.errors import DataError
+    from piezotrack.io import read_trajectories
+    from piezotrack.sweep.engine import require_ray
+    from piezotrack.sweep.tune import tune
+
+    check_inputs({"--data": args.data, "--validation": args.validation})
+    check_output(args.out, "--out", inputs=[*args.data, args.validation])
+    require_ray("piezotrack tune")
+    options = read_options(args)
+    recordings = []
+    for path in args.data:
+        recordings += read_trajectories(path, options=options, required=("reference", "actual"))
+    if args.validation:
+        validation = read_trajectories(args.validation, options=options, required=("reference", "actual"))
+    else:
+        if len(recordings) < 2:
+            raise DataError(f"--data {' '.join(args.data)} holds one trajectory; tune needs another to validate "
+                            "on: give more trajectories or --validation FILE")
+        recordings, validation = recordings[:-1], recordings[-1:]
+    result = tune(recordings, validation, args.out, trials=args.trials, seed=args.seed, num_cpus=args.num_cpus,
+                  address=args.address)
+    ok = sum(r["state"] == "ok" for r in result.rows)
+    best = ", ".join(f"{k}={v:g}" for k, v in result.best_settings.items())
+    print(f"{len(result.rows)} trials ({ok} ok): best validation erms {result.best_erms_um:.4f} um "
+          f"(defaults, trial 0: {result.default_erms_um:.4f} um) with {best}")
+    print(f"wrote {result.model} and {result.table}")
+    return 0

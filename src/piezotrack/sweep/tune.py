@@ -1,0 +1,262 @@
+"""Searching Closed-LSTM settings on a user's recordings: Optuna, with the trials on Ray workers.
+
+:func:`tune` trains one Closed-LSTM per trial on the training recordings and
+scores it on a held-out validation recording by its modelling error (the
+rms of the estimated minus the recorded reference, µm, at the model rate,
+after the first 0.1 s), the figure a user's own data gives without a plant.
+Trial 0 is the default settings (:data:`DEFAULTS`, those of ``piezotrack
+train``), enqueued before the search, so the best trial is never worse than
+the defaults on the validation recording. Optuna (its TPE sampler, seeded)
+proposes the others; up to one trial per Ray CPU runs at once and the search
+stops after ``trials`` trials.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import os
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from piezotrack.errors import ConfigError, DataError
+
+__all__ = ["DEFAULTS", "SPACE", "TuneResult", "TuneSpace", "fit_and_score", "tune"]
+
+log = logging.getLogger(__name__)
+
+#: The settings of trial 0: ``piezotrack train``'s defaults.
+DEFAULTS: Mapping[str, Any] = {
+    "past_ms": 8.0, "future_ms": 8.0, "model_rate_hz": 1000.0, "hidden": 64, "layers": 2, "epochs": 60,
+    "lr": 3e-3,
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class TuneSpace:
+    """The search space: choices of each setting (``lr`` is searched log-uniformly in ``lr_range``).
+
+    Model rates that do not divide the loop rate are left out at search time.
+    """
+
+    past_ms: tuple[float, ...] = (2.0, 4.0, 8.0, 12.0, 16.0)
+    future_ms: tuple[float, ...] = (2.0, 4.0, 8.0, 12.0, 16.0)
+    model_rate_hz: tuple[float, ...] = (500.0, 1000.0, 2000.0)
+    hidden: tuple[int, ...] = (16, 32, 64, 96)
+    layers: tuple[int, ...] = (1, 2, 3)
+    epochs: tuple[int, ...] = (20, 40, 60, 80)
+    lr_range: tuple[float, float] = (1e-3, 1e-2)
+
+
+#: The default search space.
+SPACE = TuneSpace()
+
+TABLE_COLUMNS = ("trial", "state", *DEFAULTS, "val_erms_um", "val_emax_um", "train_s", "best", "error")
+
+
+@dataclasses.dataclass(frozen=True)
+class TuneResult:
+    """The search's outcome: the best trial's settings and validation error, trial 0's, every trial's row."""
+
+    best_settings: Mapping[str, Any]
+    best_erms_um: float
+    default_erms_um: float
+    rows: tuple[Mapping[str, Any], ...]
+    model: Path
+    table: Path
+
+
+def _estimator(settings: Mapping[str, Any], seed: int, recordings: Sequence[Any]) -> Any:
+    from piezotrack.learn.closed_lstm import ClosedLSTM
+    from piezotrack.learn.features import Timing
+    from piezotrack.learn.training import TrainConfig
+
+    lo = min(float(r["reference"].min()) for r in recordings)
+    hi = max(float(r["reference"].max()) for r in recordings)
+    return ClosedLSTM(
+        hidden=int(settings["hidden"]), layers=int(settings["layers"]),
+        timing=Timing(model_rate_hz=float(settings["model_rate_hz"]), past_ms=float(settings["past_ms"]),
+                      future_ms=float(settings["future_ms"])),
+        train=TrainConfig(epochs=int(settings["epochs"]), lr=float(settings["lr"]), seed=seed),
+        stroke_um=(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)),
+    )
+
+
+def fit_and_score(settings: Mapping[str, Any], recordings: Sequence[Any], validation: Sequence[Any],
+                  seed: int = 0) -> dict[str, Any]:
+    """Train on ``recordings`` with ``settings``; the validation modelling error and the model file's bytes.
+
+    A setting that cannot be trained is returned as ``{"error": ...}`` (never raised).
+    """
+    from piezotrack.learn.feature_evaluation import modelling_on
+    from piezotrack.learn.model_file import save_model
+
+    start = time.perf_counter()
+    try:
+        est = _estimator(settings, seed, recordings).fit(list(recordings), progress=False)
+        errors, _ = modelling_on(est, list(validation))
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "model.ptk"
+            save_model(path, est.model_)
+            blob = path.read_bytes()
+    except Exception as exc:  # a bad setting is a failed trial, not a failed search
+        return {"error": f"{type(exc).__name__}: {exc}", "train_s": time.perf_counter() - start}
+    return {"val_erms_um": float(errors.epsrms_um), "val_emax_um": float(errors.epsmax_um), "model": blob,
+            "train_s": time.perf_counter() - start, "error": ""}
+
+
+def _suggest(trial: Any, space: TuneSpace, rates: Sequence[float]) -> dict[str, Any]:
+    return {
+        "past_ms": trial.suggest_categorical("past_ms", list(space.past_ms)),
+        "future_ms": trial.suggest_categorical("future_ms", list(space.future_ms)),
+        "model_rate_hz": trial.suggest_categorical("model_rate_hz", list(rates)),
+        "hidden": trial.suggest_categorical("hidden", list(space.hidden)),
+        "layers": trial.suggest_categorical("layers", list(space.layers)),
+        "epochs": trial.suggest_categorical("epochs", list(space.epochs)),
+        "lr": trial.suggest_float("lr", *space.lr_range, log=True),
+    }
+
+
+def _check(trials: int, defaults: Mapping[str, Any], space: TuneSpace, loop_rate_hz: float) -> list[float]:
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise ConfigError(f"trials must be a whole number >= 1 (trial 0 is the defaults), got {trials!r}",
+                          suggest={"trials": "1"})
+    unknown = sorted(set(defaults) - set(DEFAULTS))
+    if unknown:
+        raise ConfigError(f"unknown default setting {', '.join(unknown)}; the settings are {', '.join(DEFAULTS)}")
+    rates = [float(r) for r in space.model_rate_hz if r <= loop_rate_hz and abs(loop_rate_hz / r - round(loop_rate_hz / r))
+             < 1e-6]
+    if not rates:
+        raise ConfigError(f"no model rate of the search space {space.model_rate_hz} Hz divides the recordings' "
+                          f"loop rate {loop_rate_hz:g} Hz")
+    start = {**DEFAULTS, **defaults}
+    choices = {**{f.name: getattr(space, f.name) for f in dataclasses.fields(space)}, "model_rate_hz": rates}
+    for key, value in start.items():
+        if key == "lr":
+            lo, hi = space.lr_range
+            inside = lo <= value <= hi
+        else:
+            inside = value in choices[key]
+        if not inside:
+            raise ConfigError(f"trial 0's {key} = {value!r} (the defaults) is outside the search space "
+                              f"({choices[key] if key != 'lr' else space.lr_range}); widen the space or change "
+                              "the default, so that the search can start from it")
+    return rates
+
+
+def tune(
+    recordings: Sequence[Any],
+    validation: Sequence[Any],
+    out: str | os.PathLike,
+    *,
+    trials: int,
+    space: TuneSpace = SPACE,
+    defaults: Mapping[str, Any] | None = None,
+    seed: int = 0,
+    num_cpus: int | None = None,
+    address: str | None = None,
+) -> TuneResult:
+    """Search Closed-LSTM settings; write the best model to ``out`` and the trials table beside it.
+
+    Parameters
+    ----------
+    recordings, validation : sequence of Trajectory
+        Closed-loop recordings (``reference``, ``actual``) to train on, and the held-out ones to score on.
+    out : path-like
+        The best model's file (written atomically; ``piezotrack compensate`` reads it); the table
+        goes to ``OUT.trials.csv``.
+    trials : int
+        Trials in all, trial 0 (the defaults) included.
+    space : TuneSpace
+    defaults : mapping, optional
+        Trial 0's settings, over :data:`DEFAULTS`.
+    seed : int
+        Seeds the sampler and every training.
+    num_cpus, address
+        As :func:`piezotrack.sweep.engine.ensure_ray`.
+    """
+    from piezotrack.sweep.engine import ensure_ray, require_ray
+
+    require_ray("tune")
+    try:
+        import optuna
+    except ImportError:
+        from piezotrack.sweep.engine import INSTALL_HINT, RayMissingError
+
+        raise RayMissingError(f"tune searches with Optuna, which is not installed; install the extra: "
+                              f"{INSTALL_HINT}") from None
+    recordings, validation = list(recordings), list(validation)
+    if not recordings or not validation:
+        raise DataError("tune needs at least one training and one validation recording")
+    rates_hz = {round(r.rate_hz, 6) for r in recordings + validation}
+    if len(rates_hz) > 1:
+        raise DataError(f"the recordings have different sample rates {sorted(rates_hz)} Hz; tune on one rate")
+    start = {**DEFAULTS, **(defaults or {})}
+    rates = _check(trials, defaults or {}, space, recordings[0].rate_hz)
+    ray = ensure_ray(num_cpus=num_cpus, address=address)
+    workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
+    remote = ray.remote(num_cpus=1, max_retries=1)(fit_and_score)
+    data, held = ray.put(recordings), ray.put(validation)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=seed))
+    study.enqueue_trial(dict(start), skip_if_exists=False)
+    pending: dict[Any, tuple[Any, dict]] = {}
+    rows: list[dict[str, Any]] = []
+    best: tuple[float, bytes, dict, int] | None = None
+    asked = 0
+    while asked < trials or pending:
+        while asked < trials and len(pending) < workers:
+            trial = study.ask()
+            settings = _suggest(trial, space, rates)  # trial 0: the enqueued defaults
+            pending[remote.remote(settings, data, held, seed)] = (trial, settings)
+            asked += 1
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        trial, settings = pending.pop(ready[0])
+        try:
+            result = ray.get(ready[0])
+        except Exception as exc:  # the worker died past its retry
+            result = {"error": f"{type(exc).__name__}: {str(exc).splitlines()[0]}", "train_s": math.nan}
+        row = {"trial": trial.number, **settings, "train_s": result.get("train_s", math.nan),
+               "error": result.get("error", ""), "best": False}
+        if result.get("error"):
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
+            row.update(state="failed", val_erms_um=math.nan, val_emax_um=math.nan)
+            log.warning("tune trial %d failed: %s", trial.number, result["error"])
+        else:
+            study.tell(trial, result["val_erms_um"])
+            row.update(state="ok", val_erms_um=result["val_erms_um"], val_emax_um=result["val_emax_um"])
+            if best is None or result["val_erms_um"] < best[0]:
+                best = (result["val_erms_um"], result["model"], settings, trial.number)
+        rows.append(row)
+    rows.sort(key=lambda r: r["trial"])
+    if best is None:
+        raise DataError(f"every one of the {trials} tune trials failed; the first: {rows[0]['error']}")
+    from piezotrack.io.atomic import atomic_write_bytes
+
+    out = Path(out)
+    atomic_write_bytes(out, best[1])
+    for row in rows:
+        row["best"] = row["trial"] == best[3]
+    table = _write_table(out.with_name(out.name + ".trials.csv"), rows)
+    default_row = rows[0]
+    return TuneResult(dict(best[2]), float(best[0]), float(default_row["val_erms_um"]), tuple(rows), out, table)
+
+
+def _write_table(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:
+    import csv
+    import io
+
+    from piezotrack.io.atomic import atomic_write_text
+
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(TABLE_COLUMNS)
+    for row in rows:
+        writer.writerow(["" if isinstance(row.get(c), float) and not math.isfinite(row[c]) else
+                         (f"{row[c]:.6g}" if isinstance(row.get(c), float) else row.get(c, "")) for c in TABLE_COLUMNS])
+    atomic_write_text(path, buffer.getvalue())
+    return path
