@@ -24,7 +24,7 @@ A SPEC file looks like this (every key is checked; unknown ones are errors)::
     duration_s = 1.0
     skip_s = 0.1                     # start left out of the errors, s
     scale = true                     # map 0..60 um onto the plant's working range
-    settings = { frequency_hz = 2.0 }
+    settings = { period_s = 0.5 }
 
 Method parameters with a dot set a field of a nested settings object:
 ``timing.*`` (:class:`~piezotrack.learn.features.Timing`: ``past_ms``,
@@ -260,6 +260,13 @@ def _trajectories(data: Any, where: str) -> tuple[dict[str, Any], ...]:
         settings = fam.get("settings", {})
         if not isinstance(settings, Mapping):
             raise ConfigError(f"{here}: settings must be a table")
+        import inspect
+
+        try:
+            inspect.signature(FAMILIES[family]).bind(duration_s=1.0, rate_hz=1000.0, **settings)
+        except TypeError as exc:
+            takes = [p for p in inspect.signature(FAMILIES[family]).parameters if p not in ("duration_s", "rate_hz")]
+            raise ConfigError(f"{here}: settings of {family!r}: {exc}; it takes {', '.join(takes)}") from None
         out.append({"kind": "family", "name": str(fam.get("name", family)), "family": family,
                     "duration_s": float(duration), "skip_s": float(fam.get("skip_s", 0.0)),
                     "scale": bool(fam.get("scale", True)), "settings": dict(settings)})
