@@ -44,7 +44,8 @@ def test_the_library_never_imports_the_cli_or_the_experiments():
         (name, dep)
         for name, deps in graph().items()
         for dep in deps
-        if not name.startswith(("piezotrack.cli", "piezotrack.experiments", "piezotrack.__main__"))
+        # piezotrack.sweep runs experiment stages at scale: it sits with the experiments, above the library
+        if not name.startswith(("piezotrack.cli", "piezotrack.experiments", "piezotrack.sweep", "piezotrack.__main__"))
         and dep.startswith(("piezotrack.cli", "piezotrack.experiments"))
     }
     assert not bad, sorted(bad)

@@ -147,3 +147,14 @@ def test_bad_spec_fails_before_ray(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "ray", None)
     assert main(["sweep", str(spec), "--out", str(tmp_path / "out")]) == 2
     assert "unknown method 'nope'" in capsys.readouterr().err
+
+
+def test_sweep_help_imports_neither_ray_nor_torch():
+    import json
+    import subprocess
+
+    code = ("import json, sys\nfrom piezotrack.cli import main\ntry:\n    main(['sweep', '--help'])\n"
+            "except SystemExit:\n    pass\n"
+            "sys.stdout.write('\\n' + json.dumps([m for m in ('ray', 'optuna', 'torch') if m in sys.modules]))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert json.loads(out.splitlines()[-1]) == []

@@ -123,8 +123,7 @@ def _suggest(trial: Any, space: TuneSpace, rates: Sequence[float]) -> dict[str, 
 
 def _check(trials: int, defaults: Mapping[str, Any], space: TuneSpace, loop_rate_hz: float) -> list[float]:
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
-        raise ConfigError(f"trials must be a whole number >= 1 (trial 0 is the defaults), got {trials!r}",
-                          suggest={"trials": "1"})
+        raise ConfigError(f"trials must be a whole number >= 1 (trial 0 is the defaults), got {trials!r}")
     unknown = sorted(set(defaults) - set(DEFAULTS))
     if unknown:
         raise ConfigError(f"unknown default setting {', '.join(unknown)}; the settings are {', '.join(DEFAULTS)}")
