@@ -124,6 +124,26 @@ def test_resume_runs_only_the_missing_trials(swept):
     assert sorted(third.ran) == sorted(first.failed)
 
 
+class Interrupted(Exception):
+    pass
+
+
+def test_an_interrupted_driver_keeps_what_finished_and_resume_runs_the_rest(local_ray, tmp_path):
+    spec = sweep_spec(seeds=[0, 1, 2], methods=[{"name": "closed_lstm", "params": {**TINY_LSTM, "train.epochs": 1}}],
+                      trajectories={"sines": [50.0], "periods": 2})
+
+    def stop(result):
+        raise Interrupted  # the driver dies after storing its first result
+
+    with pytest.raises(Interrupted):
+        engine.run_sweep(spec, tmp_path, on_result=stop)
+    stored = sorted(p.stem for p in (tmp_path / "trials").glob("*.json"))
+    assert len(stored) == 1
+    again = engine.run_sweep(spec, tmp_path)
+    assert sorted(again.ran) == sorted(t.key for t in spec.trials() if t.key not in stored)
+    assert again.cached == tuple(stored) and not again.failed
+
+
 def _crashing_task(params, key):
     if params["seed"] == 1:
         os._exit(3)  # the worker process dies mid-trial

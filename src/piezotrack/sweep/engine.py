@@ -82,6 +82,28 @@ def _task(params: dict, key: str) -> dict:
     return run_trial(params, key)
 
 
+def _collect(ray: Any, pending: dict, out: Path, ran: list, failed: list, done: dict,
+             on_result: Callable[[dict], None] | None) -> None:
+    """Store each result as its task finishes (in the order they finish)."""
+    from piezotrack.sweep import store
+    from piezotrack.sweep.trial import failed_result
+
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        trial = pending.pop(ready[0])
+        try:
+            result = ray.get(ready[0])
+        except Exception as exc:  # the worker died past its retries, or Ray failed the task
+            result = failed_result(trial.params, trial.key, f"{type(exc).__name__}: {str(exc).splitlines()[0]}")
+        store.write_trial(out, result)
+        ran.append(trial.key)
+        if result["status"] != "ok":
+            failed.append(trial.key)
+        done[trial.key] = result
+        if on_result is not None:
+            on_result(result)
+
+
 def run_sweep(
     spec: SweepSpec,
     out: str | os.PathLike,
@@ -92,10 +114,6 @@ def run_sweep(
     on_result: Callable[[dict], None] | None = None,
 ) -> SweepResult:
     """Run every trial of ``spec`` not yet cached under ``out``; write the table and plots.
-
-    Returns
-    -------
-    SweepResult
 
     Parameters
     ----------
@@ -109,11 +127,16 @@ def run_sweep(
     retries : int
         Times Ray reruns a trial whose worker process died.
     on_result : callable, optional
-        Called with each new result as it is stored (progress).
+        Called with each new result as it is stored (progress). If it raises (or the
+        sweep is interrupted), the trials not yet stored are cancelled and the error propagates;
+        the stored ones stay cached.
+
+    Returns
+    -------
+    SweepResult
     """
     from piezotrack.sweep import store
     from piezotrack.sweep.plots import plot_erms
-    from piezotrack.sweep.trial import failed_result
 
     out = Path(out)
     trials = spec.trials()
@@ -125,20 +148,11 @@ def run_sweep(
         ray = ensure_ray(num_cpus=num_cpus, address=address)
         remote = ray.remote(num_cpus=1, max_retries=retries)(_task)
         pending: dict[Any, Trial] = {remote.remote(dict(t.params), t.key): t for t in todo}
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            trial = pending.pop(ready[0])
-            try:
-                result = ray.get(ready[0])
-            except Exception as exc:  # the worker died past its retries, or Ray failed the task
-                result = failed_result(trial.params, trial.key, f"{type(exc).__name__}: {str(exc).splitlines()[0]}")
-            store.write_trial(out, result)
-            ran.append(trial.key)
-            if result["status"] != "ok":
-                failed.append(trial.key)
-            done[trial.key] = result
-            if on_result is not None:
-                on_result(result)
+        try:
+            _collect(ray, pending, out, ran, failed, done, on_result)
+        finally:  # interrupted (Ctrl-C, a callback raising): the trials not stored are dropped, not left running
+            for ref in pending:
+                ray.cancel(ref)
     results = [done[t.key] for t in trials]
     csv_path = store.write_results(out, results)
     summary = store.write_summary(out, results)
