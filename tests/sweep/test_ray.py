@@ -200,3 +200,23 @@ def test_tiny_tune_keeps_a_model_at_least_as_good_as_the_defaults(local_ray, rec
     table = _rows(result.table)
     assert len(table) == 3 and sum(r["best"] == "True" for r in table) == 1
     assert np.isfinite(float(table[0]["val_erms_um"]))
+
+
+def test_tune_command_writes_the_model_and_the_table(local_ray, recordings, tmp_path, monkeypatch, capsys):
+    from piezotrack.cli import main
+    from piezotrack.io import write_trajectories
+    from piezotrack.learn.model_file import load_model
+    from piezotrack.sweep import tune as tune_module
+
+    monkeypatch.setattr(tune_module, "SPACE", tune_module.TuneSpace(
+        past_ms=(4.0,), future_ms=(4.0,), model_rate_hz=(1000.0,), hidden=(4, 6), layers=(1,), epochs=(1,)))
+    monkeypatch.setattr(tune_module, "DEFAULTS", {**tune_module.DEFAULTS, "past_ms": 4.0, "future_ms": 4.0,
+                                                  "hidden": 4, "layers": 1, "epochs": 1})
+    data = tmp_path / "rec.csv"
+    write_trajectories(data, recordings)
+    out = tmp_path / "tuned.ptk"
+    assert main(["tune", "--data", str(data), "--trials", "2", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "2 trials (2 ok)" in printed and "trial 0" in printed
+    assert load_model(out).network is not None
+    assert len(_rows(tmp_path / "tuned.ptk.trials.csv")) == 2

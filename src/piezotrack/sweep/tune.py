@@ -153,7 +153,7 @@ def tune(
     out: str | os.PathLike,
     *,
     trials: int,
-    space: TuneSpace = SPACE,
+    space: TuneSpace | None = None,
     defaults: Mapping[str, Any] | None = None,
     seed: int = 0,
     num_cpus: int | None = None,
@@ -170,7 +170,8 @@ def tune(
         goes to ``OUT.trials.csv``.
     trials : int
         Trials in all, trial 0 (the defaults) included.
-    space : TuneSpace
+    space : TuneSpace, optional
+        The search space (default :data:`SPACE`).
     defaults : mapping, optional
         Trial 0's settings, over :data:`DEFAULTS`.
     seed : int
@@ -188,6 +189,7 @@ def tune(
 
         raise RayMissingError(f"tune searches with Optuna, which is not installed; install the extra: "
                               f"{INSTALL_HINT}") from None
+    space = SPACE if space is None else space
     recordings, validation = list(recordings), list(validation)
     if not recordings or not validation:
         raise DataError("tune needs at least one training and one validation recording")
