@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
+from piezotrack.cli.checks import whole_number_at_least
 from piezotrack.cli.options import add_command, positive_int
 from piezotrack.cli.paths import check_inputs, check_output_dir
 
@@ -44,7 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="CPUs of the local Ray instance, one trial each (default: all)")
     p.add_argument("--address", default=None, metavar="ADDR",
                    help="connect to an existing Ray cluster instead (e.g. auto, ray://host:10001)")
-    p.add_argument("--retries", type=int, default=1, metavar="N",
+    p.add_argument("--retries", type=whole_number_at_least(0), default=1, metavar="N",
                    help="times a trial whose worker process died is rerun (default 1)")
     p.set_defaults(func=run)
 

@@ -12,9 +12,10 @@ import os
 from pathlib import Path
 
 from piezotrack.errors import ConfigError
+from piezotrack.excitation import DEFAULT_STROKE_UM
 from piezotrack.twin.config import PlantConfig, load_config
 
-__all__ = ["PRESETS", "plant_config", "working_range"]
+__all__ = ["PRESETS", "excitation_range", "plant_config", "working_range"]
 
 #: The plant names a SPEC may use besides TOML paths.
 PRESETS: tuple[str, ...] = ("reference",)
@@ -64,3 +65,21 @@ def working_range(config: PlantConfig) -> tuple[float, float]:
     """
     lo, hi = config.limits.stroke_min_um, config.limits.stroke_max_um
     return (lo + hi) / 2, round((hi - lo) / 2 * WORKING_FRACTION, 9)
+
+
+def excitation_range(config: PlantConfig) -> tuple[float, float]:
+    """The position range (µm) a trial's training references span on a plant.
+
+    The same rule as ``piezotrack excite``: the nominal -2..62 µm
+    (:data:`~piezotrack.excitation.DEFAULT_STROKE_UM`) narrowed to the plant's
+    declared stroke, so a trial trains on what the CLI's default flow trains on.
+
+    >>> excitation_range(plant_config("reference"))
+    (-2.0, 62.0)
+    """
+    lo = max(DEFAULT_STROKE_UM[0], config.limits.stroke_min_um)
+    hi = min(DEFAULT_STROKE_UM[1], config.limits.stroke_max_um)
+    if not hi > lo:
+        raise ConfigError(f"the plant's stroke {config.limits.stroke_min_um:g}..{config.limits.stroke_max_um:g} um "
+                          f"does not overlap the excitation's nominal range {DEFAULT_STROKE_UM} um")
+    return float(lo), float(hi)

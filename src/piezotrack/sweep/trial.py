@@ -8,8 +8,8 @@ plant's sensor-noise floor. A trial that raises is returned as
 
 The training data follow ``piezotrack excite``: references and sensor noise
 from two independent streams spawned from the trial's seed, spread over
-speeds up to ``velocity_um_s``, inside the plant's stroke and the nominal
-range; a method with a ``stroke_um`` parameter left unset gets the data's
+speeds up to ``velocity_um_s``, over
+:func:`~piezotrack.sweep.plants.excitation_range`; a method with a ``stroke_um`` parameter left unset gets the data's
 reference range ±10 %, as ``piezotrack train`` gives it.
 """
 
@@ -46,10 +46,10 @@ def _nan(x: float | None) -> float:
 
 
 def _training_data(plant: Any, excitation: Mapping[str, Any], seed: int) -> list:
-    from piezotrack.excitation import DEFAULT_STROKE_UM, excitation_references, record
+    from piezotrack.excitation import excitation_references, record
+    from piezotrack.sweep.plants import excitation_range
 
-    lo = max(DEFAULT_STROKE_UM[0], plant.limits.stroke_um[0])
-    hi = min(DEFAULT_STROKE_UM[1], plant.limits.stroke_um[1])
+    lo, hi = excitation_range(plant.config)
     refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
     refs = excitation_references(int(excitation["count"]), float(excitation["duration_s"]), 1 / plant.dt,
                                  seed=refs_seed, velocity_um_s=float(excitation["velocity_um_s"]),

@@ -127,8 +127,8 @@ def _check(trials: int, defaults: Mapping[str, Any], space: TuneSpace, loop_rate
     unknown = sorted(set(defaults) - set(DEFAULTS))
     if unknown:
         raise ConfigError(f"unknown default setting {', '.join(unknown)}; the settings are {', '.join(DEFAULTS)}")
-    rates = [float(r) for r in space.model_rate_hz if r <= loop_rate_hz and abs(loop_rate_hz / r - round(loop_rate_hz / r))
-             < 1e-6]
+    rates = [float(r) for r in space.model_rate_hz
+             if r <= loop_rate_hz and abs(loop_rate_hz / r - round(loop_rate_hz / r)) < 1e-6]
     if not rates:
         raise ConfigError(f"no model rate of the search space {space.model_rate_hz} Hz divides the recordings' "
                           f"loop rate {loop_rate_hz:g} Hz")
