@@ -19,6 +19,32 @@ def amplifier_rate(u_amp: float, u_cmd: float, omega: float) -> float:
 
 
 @njit(cache=True, inline="always")
+def slew_limited(rate: float, slew_max: float) -> float:
+    """An amplifier output rate limited to +-slew_max, V/s.
+
+    A current-limited amplifier driving the stack's capacitance C cannot
+    change its output faster than dV/dt = I_max / C; ``slew_max = inf``
+    leaves ``rate`` unchanged (exactly).
+    """
+    return min(max(rate, -slew_max), slew_max)
+
+
+@njit(cache=True, inline="always")
+def rate_alpha(alpha: float, u_rate: float, alpha_rate: float, alpha_cap: float) -> float:
+    """Bouc-Wen alpha growing with the input rate: alpha*(1 + alpha_rate*|du/dt|), capped.
+
+    A rate-dependent Bouc-Wen hysteresis in the spirit of the rate-dependent
+    Prandtl-Ishlinskii model of Ang, Khosla and Riviere (IEEE/ASME Trans.
+    Mechatronics 12(2), 134-142, 2007), whose operator weights grow linearly
+    with the input rate: here the hysteretic part of the loop (alpha) grows
+    linearly with |du/dt| (V/s; ``alpha_rate`` in s/V), so the loop widens
+    with the rate as measured on piezo stacks. ``alpha_rate = 0`` gives
+    ``alpha`` exactly; the result never exceeds ``alpha_cap`` (< 1).
+    """
+    return min(alpha * (1.0 + alpha_rate * abs(u_rate)), alpha_cap)
+
+
+@njit(cache=True, inline="always")
 def bouc_wen_rate(h: float, u_rate: float, d_p: float, alpha: float, beta: float, gamma: float) -> float:
     """Bouc-Wen hysteresis state rate (n = 1), µm/s.
 

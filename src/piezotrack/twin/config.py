@@ -63,6 +63,12 @@ class Amplifier:
     # +-1 kV covers every piezo amplifier (stacks run up to about 1000 V).
     v_min: float = _p(-30.0, "V", "lowest output voltage", -1000.0, 1000.0)
     v_max: float = _p(150.0, "V", "highest output voltage", -1000.0, 1000.0)
+    # Off (0) in the reference twin. Piezo amplifiers deliver about 1 mA .. 10 A.
+    current_max_mA: float = _p(0.0, "mA", "output current limit into the stack (0: unlimited); the "
+                               "output slews at most I_max/C", 0.0, 1e4)
+    # Stacks and stages: about 0.01 .. 100 uF (multilayer stacks, ~1.5 uF per 10 um of stroke).
+    capacitance_uF: float = _p(0.0, "uF", "the stack's capacitance the current limit charges (needed "
+                               "with current_max_mA)", 0.0, 1e3)
 
 
 @dataclass(frozen=True)
@@ -72,6 +78,9 @@ class Hysteresis:
     alpha: float = _p(0.28, "", "Bouc-Wen alpha (< 1)", 0.0, 1.0)
     beta: float = _p(0.0125, "1/V", "Bouc-Wen beta (must exceed |gamma|)", 0.0, 1.0)
     gamma: float = _p(0.0030, "1/V", "Bouc-Wen gamma", -1.0, 1.0)
+    # Off (0) in the reference twin: rate-independent hysteresis. See components.rate_alpha.
+    alpha_rate_s_per_V: float = _p(0.0, "s/V", "rate dependence: alpha*(1 + alpha_rate*|du/dt|), "
+                                   "capped at 0.95 (0: rate-independent)", 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -113,6 +122,9 @@ class Sensor:
     noise_rms_um: float = _p(0.05, "um", "white measurement noise, rms per sample", 0.0, 10.0)
     filter_corner_hz: float = _p(1_000.0, "Hz", "feedback low-pass corner", 0.0, 1e6, open_low=True)
     filter_gain: float = _p(1.0, "", "feedback low-pass DC gain G0", 0.1, 10.0)
+    # Off (0) in the reference twin; sensor conversion plus ADC and DSP latency, whole samples.
+    delay_samples: int = _p(0, "samples", "sensor and ADC delay: the loop reads the position this many "
+                            "samples late", 0, 64)
 
 
 @dataclass(frozen=True)
@@ -327,6 +339,13 @@ def validate(c: PlantConfig) -> None:
     need(c.creep.a1 + c.creep.a2 < 1, "creep.a1", "a1 + a2 must be < 1 so that g_inf = 1 - a1 - a2 > 0")
     need(c.friction.fs_N >= c.friction.fc_N, "friction.fs_N", "static force must be >= Coulomb force fc_N")
     need(c.amplifier.v_max > c.amplifier.v_min, "amplifier.v_max", "must exceed amplifier.v_min")
+    need(
+        c.amplifier.current_max_mA == 0.0 or c.amplifier.capacitance_uF > 0.0,
+        "amplifier.capacitance_uF",
+        f"a current limit (amplifier.current_max_mA = {c.amplifier.current_max_mA:g}) needs the "
+        "stack's capacitance to set the slew rate I_max/C; give capacitance_uF > 0 or set "
+        "current_max_mA = 0",
+    )
     need(c.controller.u_max > c.controller.u_min, "controller.u_max", "must exceed controller.u_min")
     need(c.limits.stroke_max_um > c.limits.stroke_min_um, "limits.stroke_max_um", "must exceed stroke_min_um")
     need(

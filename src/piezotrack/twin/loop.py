@@ -9,6 +9,7 @@ same result as the same runs one by one.
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit, prange
 
 from piezotrack.twin.components import (
@@ -24,6 +25,8 @@ from piezotrack.twin.components import (
     lugre_z_step,
     mode_acceleration,
     pi_step,
+    rate_alpha,
+    slew_limited,
 )
 
 # Indices into the parameter vector built by piezotrack.twin.plant.pack_params.
@@ -32,9 +35,9 @@ from piezotrack.twin.components import (
     P_A1, P_TAU1, P_A2, P_TAU2, P_K, P_C, P_M,
     P_S0, P_S1, P_S2, P_FC, P_FS, P_VS,
     P_DECAY, P_G0, P_CTRL, P_KP, P_KITS, P_UMIN, P_UMAX, P_LAM, P_KSW, P_PHI,
-    P_XLO, P_XHI,
-) = range(34)
-N_PARAMS = 34
+    P_XLO, P_XHI, P_SLEW, P_ARATE, P_ACAP, P_DELAY,
+) = range(38)
+N_PARAMS = 38
 
 # Indices into the state vector of one run.
 S_UA, S_H, S_Q1, S_Q2, S_X, S_V, S_Z, S_YF, S_I, S_SI = range(10)
@@ -45,8 +48,9 @@ CTRL_PI, CTRL_OPEN, CTRL_PISMC = 0, 1, 2
 
 @njit(cache=True, inline="always")
 def _rates(ua, h, q1, q2, x, v, u_cmd, z, g, f_dist, p):
-    ua_r = amplifier_rate(ua, u_cmd, p[P_WA])
-    h_r = bouc_wen_rate(h, ua_r, p[P_DP], p[P_ALPHA], p[P_BETA], p[P_GAMMA])
+    ua_r = slew_limited(amplifier_rate(ua, u_cmd, p[P_WA]), p[P_SLEW])
+    alpha = rate_alpha(p[P_ALPHA], ua_r, p[P_ARATE], p[P_ACAP])
+    h_r = bouc_wen_rate(h, ua_r, p[P_DP], alpha, p[P_BETA], p[P_GAMMA])
     x_h = p[P_DP] * ua - h
     q1_r = creep_rate(x_h, q1, p[P_TAU1])
     q2_r = creep_rate(x_h, q2, p[P_TAU2])
@@ -123,17 +127,25 @@ def run_loop(state, reference, feedforward, dist_v, dist_f, noise, p, actual, tr
         Output: -1, or the first sample at which the true position left
         [P_XLO, P_XHI] or stopped being finite; that run stops there (its
         later outputs are left unset) so a diverging loop costs no more time.
+
+    Notes
+    -----
+    The sensor reads the true position ``P_DELAY`` whole samples late
+    (sensor and ADC delay; before the run it reads the initial position).
     """
     b, n = reference.shape
+    delay = int(p[P_DELAY])
     for i in prange(b):
         s = state[i]
         diverged[i] = -1
+        past = np.full(delay + 1, s[S_X])  # ring buffer of the last delay+1 positions
         for k in range(n):
             if not (p[P_XLO] <= s[S_X] <= p[P_XHI]):  # also catches NaN
                 diverged[i] = k
                 true[i, k] = s[S_X]
                 break
-            y = s[S_X] + noise[i, k]
+            past[k % (delay + 1)] = s[S_X]
+            y = past[(k + 1) % (delay + 1)] + noise[i, k]
             s[S_YF] = lowpass_step(s[S_YF], y, p[P_DECAY], p[P_G0])
             u = _control(s, reference[i, k], p)
             u_cmd = clamp(u + feedforward[i, k] + dist_v[i, k], p[P_VMIN], p[P_VMAX])

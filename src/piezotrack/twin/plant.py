@@ -41,7 +41,30 @@ def pack_params(c: PlantConfig) -> np.ndarray:
     p[loop.P_UMIN], p[loop.P_UMAX] = k.u_min, k.u_max
     p[loop.P_LAM], p[loop.P_KSW], p[loop.P_PHI] = k.smc_lambda_per_s, k.smc_gain_V, k.smc_boundary_um
     p[loop.P_XLO], p[loop.P_XHI] = divergence_bounds(c)
+    p[loop.P_SLEW] = slew_limit_V_per_s(c)
+    p[loop.P_ARATE] = h.alpha_rate_s_per_V
+    p[loop.P_ACAP] = max(ALPHA_CAP, h.alpha)
+    p[loop.P_DELAY] = c.sensor.delay_samples
     return p
+
+
+#: Largest rate-dependent Bouc-Wen alpha (``hysteresis.alpha_rate_s_per_V``), below 1
+#: so that the hysteretic gain d_p*(1 - alpha) never vanishes.
+ALPHA_CAP = 0.95
+
+
+def slew_limit_V_per_s(c: PlantConfig) -> float:
+    """The amplifier's slew limit I_max / C, V/s (inf when no current limit is set).
+
+    >>> slew_limit_V_per_s(PlantConfig())
+    inf
+    >>> slew_limit_V_per_s(PlantConfig().replace(amplifier={"current_max_mA": 60.0, "capacitance_uF": 6.0}))
+    10000.0
+    """
+    a = c.amplifier
+    if a.current_max_mA <= 0.0:
+        return math.inf
+    return a.current_max_mA * 1e-3 / (a.capacitance_uF * 1e-6)
 
 
 #: A run whose true position leaves this many times the plant's reach has diverged.

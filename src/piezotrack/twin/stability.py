@@ -15,7 +15,12 @@ The nonlinear twin is linearised around an operating point (holding or tracking)
   reference twin at ``kp_V_per_um = 5``, though its stuck linearisation is
   stable up to about 6). ``loop_matrix(..., stuck=True)`` gives that
   linearisation for inspection;
-* sensor: the zero-order-hold low-pass of the feedback;
+* sensor: the zero-order-hold low-pass of the feedback, reading the position
+  ``sensor.delay_samples`` samples late (a delay line of that many states);
+* amplifier slew limit and rate-dependent hysteresis
+  (``amplifier.current_max_mA``, ``hysteresis.alpha_rate_s_per_V``) are left
+  out: the first only bounds the voltage's rate, the second only lowers the
+  hysteresis slope (towards ``d_p*(1 - 0.95)``), neither adds loop gain;
 * controller: the discrete PI. For ``pismc`` the switching term
   ``K*sat(s/phi)`` is bounded by ``smc_gain_V``: it can make the loop
   chatter, not diverge, so only its PI part is checked.
@@ -110,12 +115,18 @@ def loop_matrix(c: Any, *, slope: float, stuck: bool = False) -> np.ndarray:
     g0 = c.sensor.filter_gain
     k = c.controller
     kp, ki_ts = k.kp_V_per_um, k.kp_V_per_um / k.ti_s * ts
-    # X_k = [p_k (n), yf_{k-1}, I_{k-1}]
-    size = n + 2
-    iyf, ii = n, n + 1
-    # yf_k = decay*yf_{k-1} + (1-decay)*g0*C p_k  -> row vector over X_k
-    yf = np.zeros(size)
-    yf[:n] = (1 - decay) * g0 * C[0]
+    # X_k = [p_k (n), x_{k-1} .. x_{k-D} (D = sensor.delay_samples), yf_{k-1}, I_{k-1}]
+    delay = int(getattr(c.sensor, "delay_samples", 0))
+    size = n + delay + 2
+    iyf, ii = n + delay, n + delay + 1
+    # the position the sensor reads at sample k: x_k, or x_{k-D} with a delay
+    seen = np.zeros(size)
+    if delay:
+        seen[n + delay - 1] = 1.0
+    else:
+        seen[:n] = C[0]
+    # yf_k = decay*yf_{k-1} + (1-decay)*g0*seen_k  -> row vector over X_k
+    yf = (1 - decay) * g0 * seen
     yf[iyf] = decay
     e = -yf  # e = r - yf with r = 0
     integ = np.zeros(size)
@@ -125,6 +136,10 @@ def loop_matrix(c: Any, *, slope: float, stuck: bool = False) -> np.ndarray:
     M = np.zeros((size, size))
     M[:n, :n] = Ad
     M[:n, :] += np.outer(Bd[:, 0], u)
+    if delay:  # x_{k} enters the delay line; older samples shift by one
+        M[n, :n] = C[0]
+        for j in range(1, delay):
+            M[n + j, n + j - 1] = 1.0
     M[iyf] = yf
     M[ii] = integ
     return M
