@@ -140,15 +140,39 @@ def _mapping(text: str) -> dict[str, str]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _plant_argument(text: str) -> str:
+    """``--plant``'s value: an existing file as given, a preset name as its packaged file.
+
+    A path wins when a file of that name exists. A bare word (no folder, no
+    suffix) that is no preset is refused here, listing the preset names; any
+    other missing path is left to the command's file checks ("no such file").
+    """
+    from piezotrack.twin import presets
+
+    if os.path.exists(text):
+        return text
+    if text in presets.names():
+        return str(presets.path(text))
+    if presets.looks_like_name(text):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is neither a file nor a preset; give a TOML file of twin overrides or one of "
+            f"the presets {', '.join(presets.names())} (see 'piezotrack plant list')"
+        )
+    return text
+
+
 def add_plant_option(parser: argparse.ArgumentParser) -> None:
-    """Add ``--plant FILE`` (``args.plant``: a path or None); see :func:`load_plant`."""
+    """Add ``--plant FILE|NAME`` (``args.plant``: a path or None); see :func:`load_plant`."""
     parser.add_argument(
         "--plant",
-        metavar="FILE",
+        metavar="FILE|NAME",
         default=None,
-        help="TOML file overriding any subset of the digital twin's parameters, e.g. a "
-        "[sampling] table with rate_hz = 5000; unknown keys are errors. Run 'piezotrack "
-        "plant show' for every key with its unit and default. Default: the reference twin.",
+        type=_plant_argument,
+        help="the digital twin: a preset name (reference, paper, short_stroke, long_stroke, slow_creep; "
+        "'piezotrack plant list') or a TOML file overriding any subset of its parameters, e.g. a "
+        "[sampling] table with rate_hz = 5000; unknown keys are errors (a file wins over a preset of "
+        "the same name). Run 'piezotrack plant show' for every key with its unit and default. "
+        "Default: the reference twin.",
     )
 
 
@@ -348,26 +372,37 @@ def read_options(args: argparse.Namespace) -> ReadOptions:
 
 
 def load_plant_config(args: argparse.Namespace) -> PlantConfig:
-    """The twin configuration of ``args.plant`` (the reference twin when it is None or absent).
+    """The twin configuration of ``args.plant``: a TOML file or a preset name (the reference twin when None).
 
-    Only the configuration is read (no numba): ``plant show`` prints it without
-    building the twin.
+    A path wins when a file of that name exists (see
+    :func:`piezotrack.twin.presets.load`). Only the configuration is read (no
+    numba): ``plant show`` prints it without building the twin.
 
     Raises
     ------
     ConfigError
         If the file cannot be read, is not valid TOML, or has an unknown key
-        or impossible value.
+        or impossible value, or the name is neither a file nor a preset (the
+        message lists the presets).
     """
+    from piezotrack.twin import presets
     from piezotrack.twin.config import load_config
 
     path = getattr(args, "plant", None)
     if path is None:
         return load_config(None)
+    path = os.fspath(path)
     if not os.path.isfile(path):
+        if path in presets.names():
+            return presets.load(path)
+        if presets.looks_like_name(path):
+            raise ConfigError(
+                f"--plant {path}: neither a file nor a preset; give a TOML file of twin overrides or "
+                f"one of the presets {', '.join(presets.names())} (see 'piezotrack plant list')"
+            )
         raise ConfigError(
             f"--plant {path}: no such file; give a TOML file of twin overrides "
-            "(see 'piezotrack plant show')"
+            "(see 'piezotrack plant show') or a preset name ('piezotrack plant list')"
         )
     try:
         return load_config(path)

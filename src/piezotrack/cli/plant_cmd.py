@@ -1,4 +1,4 @@
-"""``piezotrack plant show``: the digital twin's complete configuration, with units.
+"""``piezotrack plant show`` and ``plant list``: the twin's configuration, with units, and its presets.
 
 The output is TOML: saved to a file and edited, it is a valid ``--plant``
 file for every other subcommand (keep only the keys you change, if you like).
@@ -17,7 +17,10 @@ Inspect the digital twin's configuration.
 
   show   print every parameter of the twin as TOML, one key per line with its
          unit and meaning in a comment ([V], [um], [N], [s], [Hz]); with --plant,
-         the defaults overridden by that file (which is validated first).
+         the defaults overridden by that file (which is validated first), or
+         the preset of that name.
+  list   the named presets, one line each: name, stage class and the source
+         of its parameters.
 
 The printed text is itself a valid --plant file.
 """
@@ -26,11 +29,13 @@ EXAMPLES = """\
 examples:
   piezotrack plant show                      the reference twin
   piezotrack plant show --plant rig.toml     the reference twin with rig.toml's overrides
+  piezotrack plant show --plant paper        the preset calibrated to the paper's rig
+  piezotrack plant list                      the presets, with their stage classes and sources
   piezotrack plant show > mine.toml          a starting point for your own overrides
 """
 
 
-ONE_LINE = "show the digital twin's configuration (every parameter with its unit)"
+ONE_LINE = "show the digital twin's configuration (every parameter with its unit) or list its presets"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -46,6 +51,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_plant_option(show_parser)
     show_parser.set_defaults(func=run_show)
+    list_parser = actions.add_parser(
+        "list",
+        help="list the named presets (name, stage class, source of its parameters)",
+        description="List the named twin presets that --plant accepts: one line each with the "
+        "name, the stage class and the source of its parameters.",
+        epilog=EXAMPLES,
+        formatter_class=HelpFormatter,
+    )
+    list_parser.set_defaults(func=run_list)
     parser.set_defaults(func=lambda args: _usage(parser))
 
 
@@ -57,4 +71,13 @@ def _usage(parser: argparse.ArgumentParser) -> int:
 def run_show(args: argparse.Namespace) -> int:
     check_inputs({"--plant": args.plant})
     print(show(load_plant_config(args)), end="")
+    return 0
+
+
+def run_list(args: argparse.Namespace) -> int:
+    from piezotrack.twin import presets
+
+    for name in presets.names():
+        entry = presets.info(name)
+        print(f"{name:<13} {entry.stage_class}; source: {entry.source}")
     return 0

@@ -260,15 +260,47 @@ def _coerce(key: str, value: Any, default: Any, where: str) -> Any:
     return float(value)
 
 
-def load_config(path: str | os.PathLike | None = None) -> PlantConfig:
-    """The default twin, overridden by the TOML file at ``path`` if given."""
-    if path is None:
-        return PlantConfig()
+#: Keys of the optional ``[preset]`` table that describes a file (not a twin parameter).
+PRESET_KEYS = ("stage_class", "source")
+
+
+def _read_toml(path: str | os.PathLike) -> dict[str, Any]:
     try:
         with open(path, "rb") as handle:
-            data = tomllib.load(handle)
+            return tomllib.load(handle)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path} is not valid TOML: {exc}") from None
+
+
+def _split_preset(data: dict[str, Any], path: str | os.PathLike) -> dict[str, str]:
+    """Remove and check the ``[preset]`` table of ``data`` (stage class and sources, text)."""
+    table = data.pop("preset", {})
+    if not isinstance(table, dict):
+        raise ConfigError(f"[preset] in {path} must be a table of key = value pairs")
+    for key, value in table.items():
+        if key not in PRESET_KEYS:
+            raise ConfigError(f"unknown key preset.{key} in {path}; known keys of [preset]: "
+                              f"{', '.join(PRESET_KEYS)}")
+        if not isinstance(value, str):
+            raise ConfigError(f"preset.{key} in {path} must be a string, got {value!r}")
+    return table
+
+
+def read_preset_table(path: str | os.PathLike) -> dict[str, str]:
+    """The ``[preset]`` table of the TOML file at ``path`` (empty if it has none)."""
+    return _split_preset(_read_toml(path), path)
+
+
+def load_config(path: str | os.PathLike | None = None) -> PlantConfig:
+    """The default twin, overridden by the TOML file at ``path`` if given.
+
+    An optional ``[preset]`` table (``stage_class``, ``source``: text)
+    describes the file and is not a twin parameter.
+    """
+    if path is None:
+        return PlantConfig()
+    data = _read_toml(path)
+    _split_preset(data, path)
     return from_dict(data, source=str(path))
 
 
