@@ -57,14 +57,14 @@ def config_of(theta: np.ndarray, delay: int) -> PlantConfig:
     )
 
 
-def loss(theta: np.ndarray, delay: int) -> float:
+def loss(theta: np.ndarray, delay: int, pid_weight: float = 4.0) -> float:
     try:
         rows = table_rows(config_of(theta, delay))
     except ValueError:  # unstable or diverged: ConfigError / DataError
         return 1e3
     total = 0.0
     for w, (pid, pis) in rows.items():
-        total += 4 * math.log(pid / paper.TABLE3[w]["PID"][1]) ** 2
+        total += pid_weight * math.log(pid / paper.TABLE3[w]["PID"][1]) ** 2
         total += math.log(pis / paper.TABLE3[w]["PI-PISMC"][1]) ** 2
     return total
 
@@ -72,15 +72,17 @@ def loss(theta: np.ndarray, delay: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--evals", type=int, default=120)
-    parser.add_argument("--delay", type=int, default=0)
-    parser.add_argument("--start", type=float, nargs=5, default=[1e-4, 0.2, 0.05, 0.3, 0.4e-3],
+    parser.add_argument("--delay", type=int, default=0, help="sensor.delay_samples (fixed)")
+    parser.add_argument("--pid-weight", type=float, default=20.0,
+                        help="weight of the PID row's squared log-ratios against PI-PISMC's (default 20)")
+    parser.add_argument("--start", type=float, nargs=5, default=[7.4e-5, 0.187, 0.29, 0.184, 0.217e-3],
                         metavar=("ALPHA_RATE", "A1", "TAU1", "KP", "TI"))
     args = parser.parse_args()
     x0 = np.log(args.start)
     best = [math.inf, x0]
 
     def f(theta):
-        value = loss(theta, args.delay)
+        value = loss(theta, args.delay, args.pid_weight)
         if value < best[0]:
             best[0], best[1] = value, theta.copy()
             print(f"loss {value:.4f} at {np.round(np.exp(theta), 6).tolist()}", flush=True)

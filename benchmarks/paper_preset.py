@@ -1,0 +1,115 @@
+"""The ``paper`` preset beside the paper: PID and PI-PISMC rows of Table 3, and PI-PISMC's tuned gains.
+
+Usage: python benchmarks/paper_preset.py [--tune] [--evals N] [--plant NAME|FILE]
+
+Prints, at each of the paper's sines (30 + 30 sin(w t) µm, four periods,
+the first skipped), the erms of the measured output of plain PI (the
+paper's PID row) and of PI-PISMC, beside the paper's Table 3 and their
+ratio. PI-PISMC runs with the sliding-mode gains stored in the preset's
+``[controller]`` table (smc_lambda_per_s, smc_gain_V, smc_boundary_um).
+
+``--tune`` first tunes those three gains with Nelder-Mead (scipy) on a
+multisine that is NOT one of the test sines (0.5-10 Hz, 0-60 µm, 3 s,
+seed 11) and prints them as TOML for the preset file; then the rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+from scipy.optimize import minimize
+
+from piezotrack import paper
+from piezotrack.baselines.pismc import PIPISMC
+from piezotrack.experiments.stages import TAIL_S, sine_desired
+from piezotrack.metrics import tracking_errors
+from piezotrack.trajectories import families
+from piezotrack.trajectory import Trajectory
+from piezotrack.twin import PlantConfig, TwinPlant, presets
+
+PERIODS = 4
+GAINS = ("smc_lambda_per_s", "smc_gain_V", "smc_boundary_um")
+
+
+def preset_gains(config: PlantConfig) -> dict[str, float]:
+    """The PI sliding-mode gains stored in ``config``'s controller table."""
+    return {g: getattr(config.controller, g) for g in GAINS}
+
+
+def tuning_trajectory(rate_hz: float) -> Trajectory:
+    """The trajectory the gains are tuned on: a 3 s multisine on 0-60 µm, none of the test sines."""
+    x = families.multisine(3.0, rate_hz, frequencies_hz=(0.5, 1.5, 3.0, 6.0, 10.0), seed=11)
+    return Trajectory(1 / rate_hz, {"desired": x}, name="tuning multisine")
+
+
+def erms(desired: np.ndarray, run: Trajectory, dt: float, skip_s: float, end: int) -> float:
+    return tracking_errors(desired[:end], run["actual"][:end], dt=dt, skip_s=skip_s).erms_um
+
+
+def tune(config: PlantConfig, *, evals: int = 40, seed: int = 0) -> tuple[dict[str, float], float]:
+    """PI-PISMC gains minimising erms on :func:`tuning_trajectory` (Nelder-Mead in log space)."""
+    method = PIPISMC(seed=seed, **preset_gains(config)).fit(TwinPlant(config))
+    desired = tuning_trajectory(config.sampling.rate_hz)
+
+    def loss(theta: np.ndarray) -> float:
+        for name, value in zip(GAINS, np.exp(theta)):
+            setattr(method, name, float(value))  # the model is fitted once; only the feedback changes
+        try:
+            run = method.track(TwinPlant(config), desired)
+        except ValueError:  # an unstable gain set diverges (DataError) or is refused (ConfigError)
+            return 1e3
+        return erms(desired["desired"], run, desired.dt, 0.5, desired.n)
+
+    x0 = np.log([preset_gains(config)[g] for g in GAINS])
+    result = minimize(loss, x0, method="Nelder-Mead", options={"maxfev": evals, "xatol": 1e-2, "fatol": 1e-4})
+    return dict(zip(GAINS, (float(v) for v in np.exp(result.x)))), float(result.fun)
+
+
+def rows(config: PlantConfig, gains: dict[str, float], *, seed: int = 0) -> dict[float, tuple[float, float]]:
+    """{w: (PID erms, PI-PISMC erms)} at the paper's sines, µm (measured output)."""
+    plant = TwinPlant(config)
+    plant.reset(seed=seed)
+    method = PIPISMC(seed=seed, **gains).fit(TwinPlant(config))
+    out = {}
+    for w in paper.SINE_OMEGAS_RAD_S:
+        desired = sine_desired(w, config.sampling.rate_hz, PERIODS)
+        end = desired.n - int(round(TAIL_S * config.sampling.rate_hz))
+        yd = desired["desired"]
+        skip = 2 * np.pi / w
+        out[w] = (erms(yd, plant.run(yd), desired.dt, skip, end),
+                  erms(yd, method.track(TwinPlant(config), desired), desired.dt, skip, end))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--plant", default="paper", help="preset name or TOML file (default: paper)")
+    parser.add_argument("--tune", action="store_true", help="tune the PI-PISMC gains first")
+    parser.add_argument("--evals", type=int, default=40, help="tuning evaluations (default 40)")
+    args = parser.parse_args()
+    config = presets.load(args.plant)
+    gains = preset_gains(config)
+    if args.tune:
+        gains, best = tune(config, evals=args.evals)
+        print(f"tuned on the multisine (erms {best:.4f} um); for the preset's [controller] table:")
+        for name, value in gains.items():
+            print(f"{name} = {value:.4g}")
+    else:
+        print("PI-PISMC gains (the preset's): " + ", ".join(f"{k} = {v:g}" for k, v in gains.items()))
+    print(f"\n{'w rad/s':>8} {'PID':>8} {'paper':>8} {'ratio':>6}   {'PI-PISMC':>8} {'paper':>8} {'ratio':>6}")
+    worst = [0.0, 0.0]
+    table = rows(config, gains)
+    for w, (pid, pis) in table.items():
+        p_pid, p_pis = paper.TABLE3[w]["PID"][1], paper.TABLE3[w]["PI-PISMC"][1]
+        worst = [max(worst[0], abs(pid / p_pid - 1)), max(worst[1], abs(pis / p_pis - 1))]
+        print(f"{w:8g} {pid:8.4f} {p_pid:8.4f} {pid / p_pid:6.3f}   {pis:8.4f} {p_pis:8.4f} {pis / p_pis:6.3f}")
+    print(f"\nworst deviation: PID {worst[0]:.1%} (target 5 %), PI-PISMC {worst[1]:.1%} (target 25 %)")
+    lo, hi = min(table), max(table)
+    paper_growth = paper.TABLE3[hi]["PI-PISMC"][1] / paper.TABLE3[lo]["PI-PISMC"][1]
+    print(f"PI-PISMC growth from {lo:g} to {hi:g} rad/s: {table[hi][1] / table[lo][1]:.1f}x "
+          f"(paper {paper_growth:.1f}x)")
+
+
+if __name__ == "__main__":
+    main()
