@@ -1,9 +1,10 @@
 """Measure the twin's throughput in controller samples per second.
 
-Usage: python benchmarks/twin_throughput.py [--threads N] [--batch B] [--seconds S]
+Usage: python benchmarks/twin_throughput.py [--threads N] [--batch B] [--seconds S] [--plant NAME|FILE]
 
-Runs the default plant (10 kHz, 10 RK4 substeps) on a batch of random
-references and prints samples/s. With --threads 1 (the default) it measures
+Runs the default plant (10 kHz, 10 RK4 substeps; or a preset or TOML file
+with --plant, e.g. ``paper`` with the rate-dependent options on) on a batch
+of random references and prints samples/s. With --threads 1 (the default) it measures
 one core.
 """
 
@@ -25,9 +26,15 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=8, help="trajectories per batch")
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per trajectory")
     parser.add_argument("--repeat", type=int, default=3, help="timed repetitions (best is reported)")
+    parser.add_argument("--plant", default=None, help="preset name or TOML file (default: the reference twin)")
     args = parser.parse_args()
     numba.set_num_threads(args.threads)
-    plant = TwinPlant()
+    if args.plant is None:
+        plant = TwinPlant()
+    else:
+        from piezotrack.twin import presets
+
+        plant = TwinPlant(presets.load(args.plant))
     plant.reset(seed=0)
     n = int(args.seconds / plant.dt)
     t = np.arange(n) * plant.dt

@@ -106,3 +106,16 @@ def test_scaled_sine_keeps_the_fractions_of_the_stroke():
     assert (lo, hi) == pytest.approx((0.0, 15.0))
     assert d.min() == pytest.approx(lo, abs=1e-6) and d.max() == pytest.approx(hi, abs=1e-6)
     assert d[0] == pytest.approx((lo + hi) / 2)
+
+
+def test_pyproject_ships_the_preset_files_as_package_data():
+    import sys
+    from pathlib import Path
+
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
+    pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
+    data = tomllib.loads(pyproject.read_text())
+    assert "twin/presets/*.toml" in data["tool"]["setuptools"]["package-data"]["piezotrack"]
