@@ -57,9 +57,9 @@ def config_of(theta: np.ndarray, delay: int) -> PlantConfig:
     )
 
 
-def loss(theta: np.ndarray, delay: int, pid_weight: float = 4.0) -> float:
+def loss(theta: np.ndarray, delay: int, pid_weight: float = 4.0, gains: dict | None = None) -> float:
     try:
-        rows = table_rows(config_of(theta, delay))
+        rows = table_rows(config_of(theta, delay), gains)
     except ValueError:  # unstable or diverged: ConfigError / DataError
         return 1e3
     total = 0.0
@@ -77,12 +77,16 @@ def main() -> None:
                         help="weight of the PID row's squared log-ratios against PI-PISMC's (default 20)")
     parser.add_argument("--start", type=float, nargs=5, default=[7.4e-5, 0.187, 0.29, 0.184, 0.217e-3],
                         metavar=("ALPHA_RATE", "A1", "TAU1", "KP", "TI"))
+    parser.add_argument("--gains", type=float, nargs=3, default=None, metavar=("LAMBDA", "K", "PHI"),
+                        help="PI-PISMC's smc_lambda_per_s, smc_gain_V, smc_boundary_um (default: its own)")
     args = parser.parse_args()
+    gains = None if args.gains is None else dict(zip(("smc_lambda_per_s", "smc_gain_V", "smc_boundary_um"),
+                                                      args.gains, strict=True))
     x0 = np.log(args.start)
     best = [math.inf, x0]
 
     def f(theta):
-        value = loss(theta, args.delay, args.pid_weight)
+        value = loss(theta, args.delay, args.pid_weight, gains)
         if value < best[0]:
             best[0], best[1] = value, theta.copy()
             print(f"loss {value:.4f} at {np.round(np.exp(theta), 6).tolist()}", flush=True)
@@ -91,7 +95,7 @@ def main() -> None:
     minimize(f, x0, method="Nelder-Mead", options={"maxfev": args.evals, "xatol": 1e-3, "fatol": 1e-4,
                                                     "initial_simplex": None})
     config = config_of(best[1], args.delay)
-    for w, (pid, pis) in table_rows(config).items():
+    for w, (pid, pis) in table_rows(config, gains).items():
         t = paper.TABLE3[w]
         print(f"w={w:g}: PID {pid:.4f} (paper {t['PID'][1]:.4f}) PI-PISMC {pis:.4f} (paper {t['PI-PISMC'][1]:.4f})")
     h, c, k = config.hysteresis, config.creep, config.controller

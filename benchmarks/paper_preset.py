@@ -48,12 +48,16 @@ def erms(desired: np.ndarray, run: Trajectory, dt: float, skip_s: float, end: in
 
 
 def tune(config: PlantConfig, *, evals: int = 40, seed: int = 0) -> tuple[dict[str, float], float]:
-    """PI-PISMC gains minimising erms on :func:`tuning_trajectory` (Nelder-Mead in log space)."""
-    method = PIPISMC(seed=seed, **preset_gains(config)).fit(TwinPlant(config))
+    """PI-PISMC gains minimising erms on :func:`tuning_trajectory` (Nelder-Mead in log space).
+
+    Starts from :class:`~piezotrack.baselines.pismc.PIPISMC`'s default gains.
+    """
+    method = PIPISMC(seed=seed).fit(TwinPlant(config))
+    start = {g: getattr(method, g) for g in GAINS}  # PIPISMC's own defaults
     desired = tuning_trajectory(config.sampling.rate_hz)
 
     def loss(theta: np.ndarray) -> float:
-        for name, value in zip(GAINS, np.exp(theta)):
+        for name, value in zip(GAINS, np.exp(theta), strict=True):
             setattr(method, name, float(value))  # the model is fitted once; only the feedback changes
         try:
             run = method.track(TwinPlant(config), desired)
@@ -61,9 +65,9 @@ def tune(config: PlantConfig, *, evals: int = 40, seed: int = 0) -> tuple[dict[s
             return 1e3
         return erms(desired["desired"], run, desired.dt, 0.5, desired.n)
 
-    x0 = np.log([preset_gains(config)[g] for g in GAINS])
+    x0 = np.log([start[g] for g in GAINS])
     result = minimize(loss, x0, method="Nelder-Mead", options={"maxfev": evals, "xatol": 1e-2, "fatol": 1e-4})
-    return dict(zip(GAINS, (float(v) for v in np.exp(result.x)))), float(result.fun)
+    return dict(zip(GAINS, (float(v) for v in np.exp(result.x)), strict=True)), float(result.fun)
 
 
 def rows(config: PlantConfig, gains: dict[str, float], *, seed: int = 0) -> dict[float, tuple[float, float]]:
