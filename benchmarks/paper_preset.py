@@ -101,14 +101,23 @@ def main() -> None:
             print(f"{name} = {value:.4g}")
     else:
         print("PI-PISMC gains (the preset's): " + ", ".join(f"{k} = {v:g}" for k, v in gains.items()))
-    print(f"\n{'w rad/s':>8} {'PID':>8} {'paper':>8} {'ratio':>6}   {'PI-PISMC':>8} {'paper':>8} {'ratio':>6}")
-    worst = [0.0, 0.0]
+    defaults = {g: getattr(PIPISMC(), g) for g in GAINS}
+    print("(PI-PISMC untuned: PIPISMC's defaults " + ", ".join(f"{k} = {v:g}" for k, v in defaults.items()) + ")")
+    print(f"\n| w rad/s | PID | paper PID | ratio | PI-PISMC tuned | PI-PISMC untuned | paper PI-PISMC "
+          "| ratio tuned | ratio untuned |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    worst = [0.0, 0.0, 0.0]
     table = rows(config, gains)
+    untuned = rows(config, defaults)
     for w, (pid, pis) in table.items():
+        raw = untuned[w][1]
         p_pid, p_pis = paper.TABLE3[w]["PID"][1], paper.TABLE3[w]["PI-PISMC"][1]
-        worst = [max(worst[0], abs(pid / p_pid - 1)), max(worst[1], abs(pis / p_pis - 1))]
-        print(f"{w:8g} {pid:8.4f} {p_pid:8.4f} {pid / p_pid:6.3f}   {pis:8.4f} {p_pis:8.4f} {pis / p_pis:6.3f}")
-    print(f"\nworst deviation: PID {worst[0]:.1%} (target 5 %), PI-PISMC {worst[1]:.1%} (target 25 %)")
+        worst = [max(worst[0], abs(pid / p_pid - 1)), max(worst[1], abs(pis / p_pis - 1)),
+                 max(worst[2], abs(raw / p_pis - 1))]
+        print(f"| {w:g} | {pid:.4f} | {p_pid:.4f} | {pid / p_pid:.3f} | {pis:.4f} | {raw:.4f} | {p_pis:.4f} "
+              f"| {pis / p_pis:.3f} | {raw / p_pis:.3f} |")
+    print(f"\nworst deviation: PID {worst[0]:.1%} (target 5 %), PI-PISMC tuned {worst[1]:.1%}, untuned "
+          f"{worst[2]:.1%} (target 25 %)")
     lo, hi = min(table), max(table)
     paper_growth = paper.TABLE3[hi]["PI-PISMC"][1] / paper.TABLE3[lo]["PI-PISMC"][1]
     print(f"PI-PISMC growth from {lo:g} to {hi:g} rad/s: {table[hi][1] / table[lo][1]:.1f}x "
