@@ -100,3 +100,36 @@ def test_a_delay_can_make_the_loop_unstable_and_is_refused_naming_the_key():
 def test_a_current_limit_without_a_capacitance_is_refused():
     with pytest.raises(ConfigError, match="amplifier.capacitance_uF"):
         from_dict({"amplifier": {"current_max_mA": 50.0}})
+
+
+#: sha256 of the runs in :func:`_reference_digest`, computed with the twin before the
+#: rate-dependent options existed (main at aa93700, numpy/numba of the shared venv).
+REFERENCE_DIGEST = "0c005b9a03aaf4244ce087bcaa3cd761e31f68c74d006a0bcc305e8c7f5a3399"
+
+
+def _reference_digest() -> str:
+    import hashlib
+
+    p = TwinPlant()
+    p.reset(seed=3)
+    t = np.arange(6000) * 1e-4
+    refs = np.stack([30 + 30 * np.sin(w * t) for w in (5, 30, 50)])
+    h = hashlib.sha256()
+    runs = list(p.run_batch(refs))
+    q = p.with_feedback("pismc", smc_gain_V=5.0, smc_boundary_um=20.0)
+    q.reset(seed=4)
+    runs.append(q.run(refs[2], feedforward_V=np.sin(50 * t)))
+    o = p.with_feedback("open")
+    o.reset(seed=5)
+    runs.append(o.run(np.zeros(6000), feedforward_V=75 + 75 * np.sin(30 * t)))
+    for run in runs:
+        for k in ("actual", "true", "voltage"):
+            h.update(np.ascontiguousarray(run[k]).tobytes())
+    return h.hexdigest()
+
+
+def test_the_reference_twin_is_bit_identical_to_before_the_options():
+    assert _reference_digest() == REFERENCE_DIGEST, (
+        "the reference twin's PI, PISMC and open-loop runs changed bit for bit; the options must be "
+        "exact no-ops when off (a different numpy/numba or CPU can also change the last bits)"
+    )
