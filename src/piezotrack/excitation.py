@@ -11,9 +11,11 @@ everything in between.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
+from piezotrack.errors import ConfigError
 from piezotrack.plant import Plant
 from piezotrack.trajectories.nurbs import NurbsSpec, TrajectoryLimits, random_nurbs
 from piezotrack.trajectories.speed import spec_for_velocity
@@ -27,6 +29,38 @@ DEFAULT_STROKE_UM = (-2.0, 62.0)
 #: (at 1600 µm/s the 50 rad/s sine was the worst tracked at 2, 5 and 20 kHz loops; see
 #: benchmarks/loop_rates.py).
 DEFAULT_VELOCITY_UM_S = 2000.0
+#: The reference twin's declared stroke, µm, on which the two defaults above are set.
+REFERENCE_STROKE_UM = (-5.0, 65.0)
+
+
+def training_range(stroke_um: tuple[float, float]) -> tuple[float, float]:
+    """The positions the default excitation spans on a plant of declared ``stroke_um``, µm.
+
+    The stroke less the same fraction of its span on each side as
+    :data:`DEFAULT_STROKE_UM` leaves of :data:`REFERENCE_STROKE_UM` (3/70), so
+    every stage's test trajectories, scaled to its stroke, lie inside.
+
+    >>> training_range((-5.0, 65.0))
+    (-2.0, 62.0)
+    >>> training_range((0.0, 140.0))
+    (6.0, 134.0)
+    """
+    lo, hi = (float(v) for v in stroke_um)
+    if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+        raise ConfigError(f"a stroke must be two finite positions, lowest first, got {stroke_um}")
+    ref_lo, ref_hi = REFERENCE_STROKE_UM
+    margin = (DEFAULT_STROKE_UM[0] - ref_lo) / (ref_hi - ref_lo) * (hi - lo)
+    return round(lo + margin, 9), round(hi - margin, 9)
+
+
+def default_velocity(stroke_um: tuple[float, float]) -> float:
+    """:data:`DEFAULT_VELOCITY_UM_S` scaled by the stroke's span over the reference twin's, µm/s.
+
+    >>> default_velocity((-5.0, 65.0)), default_velocity((0.0, 14.0))
+    (2000.0, 400.0)
+    """
+    ref_lo, ref_hi = REFERENCE_STROKE_UM
+    return round(DEFAULT_VELOCITY_UM_S * (float(stroke_um[1]) - float(stroke_um[0])) / (ref_hi - ref_lo), 9)
 
 
 def excitation_specs(

@@ -29,7 +29,14 @@ from piezotrack.cli.options import (
 )
 from piezotrack.cli.paths import available_memory_bytes, check_inputs, check_memory, check_output
 from piezotrack.errors import ConfigError
-from piezotrack.excitation import DEFAULT_STROKE_UM, DEFAULT_VELOCITY_UM_S, excitation_references, record
+from piezotrack.excitation import (
+    DEFAULT_STROKE_UM,
+    DEFAULT_VELOCITY_UM_S,
+    default_velocity,
+    excitation_references,
+    record,
+    training_range,
+)
 from piezotrack.io import atomic_write_text, write_trajectories
 from piezotrack.io.files import WRITE_SUFFIXES
 from piezotrack.plant import PlantLimits
@@ -93,11 +100,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="length of each trajectory, s (default: 4)",
     )
     parser.add_argument(
-        "--velocity", type=positive_float, default=DEFAULT_VELOCITY_UM_S, metavar="UM_S",
+        "--velocity", type=positive_float, default=None, metavar="UM_S",
         help="speed of the fastest references: the 99th percentile of their |velocity|, "
-        "um/s (default: 2000, a third above the paper's fastest test, 30 + 30 sin(50 t) um, "
-        "which peaks at 1500 um/s, so the turnarounds of that sine lie inside the data; "
-        "these NURBS settings reach up to about 2800 um/s)",
+        f"um/s (default: {DEFAULT_VELOCITY_UM_S:g} on the reference twin's 70 um stroke, a third above "
+        "the paper's fastest test, 30 + 30 sin(50 t) um, which peaks at 1500 um/s, so the "
+        "turnarounds of that sine lie inside the data; scaled by the stroke on other plants; "
+        "these NURBS settings reach up to about 2800 um/s on a 70 um stroke)",
     )
     add_seed_option(
         parser,
@@ -159,15 +167,7 @@ def sidecar_path(out: Path) -> Path:
 
 
 def _position_range(stroke_um: tuple[float, float]) -> tuple[float, float]:
-    lo = max(NOMINAL_RANGE_UM[0], float(stroke_um[0]))
-    hi = min(NOMINAL_RANGE_UM[1], float(stroke_um[1]))
-    if not hi > lo:
-        raise ConfigError(
-            f"the plant's stroke {stroke_um} um does not overlap the nominal range "
-            f"{NOMINAL_RANGE_UM} um the excitation is made for; check limits.stroke_min_um "
-            "and limits.stroke_max_um in the --plant file"
-        )
-    return lo, hi
+    return training_range(stroke_um)
 
 
 def _check_plant_limits(cov: Coverage, limits: PlantLimits) -> None:
@@ -211,6 +211,8 @@ def run(args: argparse.Namespace) -> int:
             "'open' (which ignores the reference); use 'pi' or 'pismc'"
         )
     rate_hz = 1.0 / plant.dt
+    if args.velocity is None:
+        args.velocity = default_velocity(plant.limits.stroke_um)
     _check_size(args, rate_hz, plant.config.sampling.substeps)
     # Independent streams for the references and the sensor noise: the twin's
     # run j and random_nurbs' trajectory j would otherwise both draw from

@@ -66,7 +66,7 @@ NESTED = {
 }
 
 TOP_KEYS = {"plants", "seeds", "excitation", "methods", "trajectories"}
-EXCITATION_KEYS = {"count": 40, "duration_s": 4.0, "velocity_um_s": 2000.0}
+EXCITATION_KEYS = {"count": 40, "duration_s": 4.0, "velocity_um_s": None}  # None: excite's default for the stroke
 METHOD_KEYS = {"name", "label", "params", "grid"}
 TRAJECTORY_KEYS = {"sines", "periods", "families"}
 FAMILY_KEYS = {"family", "name", "duration_s", "skip_s", "scale", "settings"}
@@ -295,6 +295,8 @@ def parse_spec(data: Mapping[str, Any], *, base: str | os.PathLike = ".", source
         raise ConfigError(f"{source}: [excitation] count must be a whole number >= 2, got {excitation['count']!r}")
     for key in ("duration_s", "velocity_um_s"):
         value = excitation[key]
+        if value is None:
+            continue
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
             raise ConfigError(f"{source}: [excitation] {key} must be a number > 0, got {value!r}")
         excitation[key] = float(value)

@@ -46,13 +46,16 @@ def _nan(x: float | None) -> float:
 
 
 def _training_data(plant: Any, excitation: Mapping[str, Any], seed: int) -> list:
-    from piezotrack.excitation import excitation_references, record
+    from piezotrack.excitation import default_velocity, excitation_references, record
     from piezotrack.sweep.plants import excitation_range
 
     lo, hi = excitation_range(plant.config)
+    velocity = excitation["velocity_um_s"]
+    if velocity is None:
+        velocity = default_velocity(plant.limits.stroke_um)
     refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
     refs = excitation_references(int(excitation["count"]), float(excitation["duration_s"]), 1 / plant.dt,
-                                 seed=refs_seed, velocity_um_s=float(excitation["velocity_um_s"]),
+                                 seed=refs_seed, velocity_um_s=float(velocity),
                                  stroke_um=(lo, hi))
     plant.reset(seed=int(noise_seed.generate_state(1)[0]))
     out = []
