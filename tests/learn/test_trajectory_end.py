@@ -66,7 +66,7 @@ def test_a_ramp_that_ends_moving_is_compensated_without_a_jump_and_tracked_to_it
     model = tiny_model.model_
     v = 400.0
     yd = ramp_that_ends_moving(v)
-    assert not model.envelope.check(yd, DT)  # inside what the model was trained on
+    assert not model.envelope.findings(yd, DT)  # inside what the model was trained on
     r = model.compensate(yd)
     P = preview_samples(model.spec)
     mid = slice(yd.size // 2, yd.size - 2 * P)
@@ -106,7 +106,7 @@ def test_the_continuation_decelerates_within_the_envelope(tiny_model):
     tail = model.extend_end(yd)[yd.size - 1:]
     acc = np.diff(tail, 2) / DT**2
     assert np.abs(acc).max() <= END_DECELERATION_FRACTION * model.envelope.acceleration_um_s2 * (1 + 1e-6)
-    assert not model.envelope.check(model.extend_end(yd), DT)
+    assert not model.envelope.findings(model.extend_end(yd), DT)
 
 
 def test_an_envelope_without_acceleration_stops_at_once(tiny_model):

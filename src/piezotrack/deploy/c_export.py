@@ -95,6 +95,7 @@ from piezotrack.deploy.streaming import (
 )
 from piezotrack.errors import ConfigError
 from piezotrack.io.atomic import atomic_write_text
+from piezotrack.learn.features import interpolation_weights
 from piezotrack.learn.model import WARMUP_STEPS, InverseModel
 
 log = logging.getLogger(__name__)
@@ -481,7 +482,7 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
     Defines ``PREFIX_clear(s)`` (recurrent state to rest) and either
     ``PREFIX_work(s, r)`` (recurrent networks: the part of the network step
     scheduled in phase r, see :func:`rnn_schedule`; returns 1 when the
-    correction is in ``s->c_next``) or ``PREFIX_network(s)`` (NARX: the whole
+    correction is stored, see ``PREFIX_store``) or ``PREFIX_network(s)`` (NARX: the whole
     step, returning the correction).
     """
     net = model.network
@@ -623,7 +624,7 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
         clear += [f"    {names[part]}(s);" for phase in sched for part in phase
                   if part[0] == "recur"] + ["}"]
         funcs.append("\n".join(clear))
-        work = ["/* Phase r of a network step (see rnn_schedule); 1 when c_next is new. */",
+        work = ["/* Phase r of a network step (see rnn_schedule); 1 when the newest correction is stored. */",
                 f"static int {p}_work({p}_state *s, int r)", "{",
                 "    switch (r) {"]
         prepare = ["/* Phase r's share of preparing layer 0 of the next network step (see\n"
@@ -647,9 +648,9 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
                              f"                {p}_clear(s);",
                              "                s->internal_faults++;",
                              "                s->last_internal_fault = 1;",
-                             "                c = s->c_prev;",
+                             f"                c = s->corr[{P}_TAPS - 2];",
                              "            }",
-                             "            s->c_next = c;",
+                             f"            {p}_store(s, c);",
                              "        }"]
             if r == len(sched) - 1:
                 work.append("        s->stage = 0;")
@@ -717,6 +718,9 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
     em = _Emitter(p, dtype)
     em.array("in_mean", net.in_mean.detach().cpu().double().numpy())
     em.array("in_std", net.in_std.detach().cpu().double().numpy())
+    weights = interpolation_weights(spec.interpolation, spec.decimation)  # (D, taps)
+    taps = weights.shape[1]
+    em.array("interp_w", weights)
     members, network_funcs, net_macros = _network_code(model, em)
     e, w = difference_margin(spec), spec.window
     dt_m = model.model_dt
@@ -730,9 +734,9 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
             "                if (!isfinite(c)) {  /* hold the correction */",
             "                    s->internal_faults++;",
             "                    s->last_internal_fault = 1;",
-            "                    c = s->c_prev;",
+            f"                    c = s->corr[{P}_TAPS - 2];",
             "                }",
-            "                s->c_next = c;",
+            f"                {p}_store(s, c);",
             "            }"])
         continue_network = ""
     else:  # worked off over the first cycles of the period (rnn_schedule)
@@ -749,7 +753,7 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
         "    }",
         f"    for (i = 0; i < {P}_DECIMATION; i++) {p}_prepare(s, i);  /* the first real step */",
         "    s->stage = 0;",
-        "    s->c_prev = s->c_next = 0;",
+        "    memset(s->corr, 0, sizeof s->corr);",
         "    s->internal_faults = 0;",
         "    s->last_internal_fault = 0;", ""])
     math = _MATH[dtype].replace("PFX_", f"{p}_").replace("PFXU_", f"{P}_")
@@ -780,6 +784,7 @@ typedef {ctype} {p}_real;
 #define {P}_WINDOW {w}
 #define {P}_N_INPUTS {spec.n_inputs}
 #define {P}_N_POSITIONS {position_buffer_length(spec)}
+#define {P}_TAPS {taps}   /* model-rate corrections per loop sample ({spec.interpolation} interpolation) */
 #define {P}_STROKE_MIN {lit(lo)}   /* the reference stays in STROKE_MIN .. STROKE_MAX, um */
 #define {P}_STROKE_MAX {lit(hi)}
 #define {P}_ACCEPT_MIN {lit(a_lo)}   /* desired samples outside ACCEPT_MIN .. ACCEPT_MAX */
@@ -792,7 +797,8 @@ typedef struct {{
     {p}_real positions[{P}_N_POSITIONS];  /* model-rate positions, oldest first, um */
     {p}_real features[{P}_N_INPUTS];      /* raw feature vector (scratch) */
 {members}
-    {p}_real c_prev, c_next;  /* corrections c_m(j), c_m(j+1) being interpolated, um */
+    {p}_real corr[{P}_TAPS];  /* corrections the interpolation weighs, oldest first, um */
+    int fill;                 /* 1 until the first network output fills every slot */
     {p}_real last;            /* previous output (slew limiter), um */
     {p}_real hold;            /* output while the preview fills, um */
     {p}_real newest;          /* last accepted desired sample, um */
@@ -863,6 +869,19 @@ static {p}_real {p}_clamp({p}_real x, {p}_real lo, {p}_real hi)
     return !(x >= lo) ? lo : (!(x <= hi) ? hi : x);
 }}
 
+/* Keep the newest network output c; the first one fills every slot
+ * (offline takes c_m(j < 0) = c_m(0)). */
+static void {p}_store({p}_state *s, {p}_real c)
+{{
+    int i;
+    if (s->fill) {{
+        for (i = 0; i < {P}_TAPS; i++) s->corr[i] = c;
+        s->fill = 0;
+    }} else {{
+        s->corr[{P}_TAPS - 1] = c;
+    }}
+}}
+
 {network_funcs}
 void {p}_init({p}_state *s)
 {{
@@ -886,7 +905,8 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
     s->newest = y0;
     s->warm = {P}_PREVIEW;
     s->model_warm = {P}_FUTURE + {e};
-{warmup}    return status;
+{warmup}    s->fill = 1;
+    return status;
 }}
 
 {p}_real {p}_step({p}_state *s, {p}_real newest_desired)
@@ -909,7 +929,7 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
         if (s->model_warm > 0) {{
             s->model_warm--;
         }} else {{
-            s->c_prev = s->c_next;
+            for (i = 0; i < {P}_TAPS - 1; i++) s->corr[i] = s->corr[i + 1];
 {start_network}
         }}
     }}
@@ -922,8 +942,13 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
         s->warm--;
         return s->hold;
     }}
-    value = yd_old
-        + (s->c_prev + (({p}_real)r / ({p}_real){P}_DECIMATION) * (s->c_next - s->c_prev));
+    {{  /* the interpolated correction: row r of the weights (row 0 passes corr[j] through) */
+        const {p}_real *w = {p}_interp_w + r * {P}_TAPS;
+        {p}_real c = 0;
+        int i;
+        for (i = 0; i < {P}_TAPS; i++) c += w[i] * s->corr[i];
+        value = yd_old + c;
+    }}
     if (!isfinite(value)) {{  /* last line: cannot happen with finite corrections */
         value = s->last;
         s->internal_faults++;

@@ -8,11 +8,13 @@ generated C (:mod:`piezotrack.deploy.c_export`), which follows it line by line.
 
 Timing
 ------
-With D = ``spec.decimation``, m = ``spec.future`` and e = 1 when the
+With D = ``spec.decimation``, m = ``spec.future``, e = 1 when the
 features contain velocities or accelerations (central differences need one
-more sample on each side), else 0, the compensator has a fixed preview of
+more sample on each side), else 0, and L = ``spec.lookahead_steps`` (the
+model steps past c_m(j+1) the interpolation weighs: 0 linear, 1 cubic,
+2 quintic), the compensator has a fixed preview of
 
-    P = D · (m + 1 + e) loop samples
+    P = D · (m + 1 + e + L) loop samples
 
 (:func:`preview_samples`; 100 samples = 10 ms for the default spec at 10 kHz).
 The reference returned at cycle t is yr(t − P): the desired trajectory must be
@@ -23,9 +25,12 @@ correction is interpolated.
 * Cycles t < P (the preview filling) return the clamped ``initial_desired``.
 * At cycle t = D·i the newest model-rate position y_m(i) arrives and network
   step j' = i − m − e runs, giving c_m(j').
-* Cycle t ≥ P returns yr(k), k = t − P = jD + r, from yd(k), c_m(j) and
-  c_m(j+1), clamped to the stroke and slew-limited against the previous
-  output (the first real output, k = 0, is not slew-limited, as offline).
+* Cycle t ≥ P returns yr(k), k = t − P = jD + r, from yd(k) and the
+  corrections the interpolation weighs (c_m(j), c_m(j+1) for linear;
+  c_m(j−1 … j+2) cubic; c_m(j−2 … j+3) quintic, the newest being c_m(j')),
+  clamped to the stroke and slew-limited against the previous output (the
+  first real output, k = 0, is not slew-limited, as offline). The first
+  network output fills every older slot, as offline takes c_m(j < 0) = c_m(0).
 
 The end of a trajectory
 -----------------------
@@ -83,7 +88,7 @@ import numpy as np
 import torch
 
 from piezotrack.errors import ConfigError, DataError
-from piezotrack.learn.features import FeatureSpec, end_deceleration, end_tail
+from piezotrack.learn.features import FeatureSpec, end_deceleration, end_tail, interpolation_weights
 from piezotrack.learn.model import WARMUP_STEPS, InverseModel, accepted_range
 
 
@@ -99,8 +104,8 @@ def difference_margin(spec: FeatureSpec) -> int:
 def preview_samples(spec: FeatureSpec) -> int:
     """The preview (latency) P of the streaming compensator, loop samples.
 
-    P = D · (m + 1 + e) with D = ``spec.decimation``, m = ``spec.future`` and
-    e = :func:`difference_margin`.
+    P = D · (m + 1 + e + L) with D = ``spec.decimation``, m = ``spec.future``,
+    e = :func:`difference_margin` and L = ``spec.lookahead_steps``.
 
     Examples
     --------
@@ -108,8 +113,10 @@ def preview_samples(spec: FeatureSpec) -> int:
     100
     >>> preview_samples(FeatureSpec("pos", future=4, decimation=5))
     25
+    >>> preview_samples(FeatureSpec(interpolation="quintic"))
+    120
     """
-    return spec.decimation * (spec.future + 1 + difference_margin(spec))
+    return spec.decimation * (spec.future + 1 + difference_margin(spec) + spec.lookahead_steps)
 
 
 def clamp(x: float, lo: float, hi: float) -> float:
@@ -151,8 +158,11 @@ class StreamState:
         The network input (the network's dtype).
     net_state : tuple of torch.Tensor
         The network's recurrent state ((h, c) for LSTM, (h,) for GRU, () for NARX).
-    c_prev, c_next : float
-        Corrections c_m(j) and c_m(j+1) being interpolated, µm.
+    corrections : ndarray of shape (taps,), µm
+        The model-rate corrections the interpolation weighs, oldest first
+        (c_m(j), c_m(j+1) for linear); the last is the newest network output.
+    fill : bool
+        True until the first network output, which then fills every slot.
     phase : int
         Loop cycles since the last model-rate sample, 0 … D − 1.
     warm : int
@@ -185,8 +195,7 @@ class StreamState:
     features: np.ndarray
     x: torch.Tensor
     net_state: tuple
-    c_prev: float
-    c_next: float
+    corrections: np.ndarray
     phase: int
     warm: int
     model_warm: int
@@ -195,6 +204,7 @@ class StreamState:
     newest: float
     faults: int
     previous: float = 0.0
+    fill: bool = True
     last_fault: bool = False
     internal_faults: int = 0
     last_internal_fault: bool = False
@@ -223,7 +233,7 @@ def stream_end_tail(model: InverseModel, desired: np.ndarray) -> np.ndarray:
     env = model.envelope
     return end_tail(
         newest, (newest - previous) / model.loop_dt, model.loop_dt, preview_samples(model.spec),
-        deceleration_um_s2=end_deceleration(env.acceleration_um_s2), position_um=env.position_um,
+        deceleration_um_s2=end_deceleration(env.acceleration_um_s2), position_um=env.stroke_um,
     )
 
 
@@ -267,6 +277,8 @@ class StreamingCompensator:
         self.preview = preview_samples(self.spec)
         self.margin = difference_margin(self.spec)
         self.dt_m = model.model_dt
+        self.weights = interpolation_weights(self.spec.interpolation, self.spec.decimation)
+        self.taps = self.weights.shape[1]
         self.max_step = model.rate_limit_um_s * model.loop_dt
         self.stroke = tuple(float(v) for v in model.stroke_um)
         self.accepted = accepted_range(self.stroke)
@@ -317,8 +329,7 @@ class StreamingCompensator:
             features=np.zeros(spec.n_inputs),
             x=torch.zeros(1, spec.n_inputs, dtype=self.dtype),
             net_state=tuple(t.to(self.dtype) for t in self.network.initial_state(1)),
-            c_prev=0.0,
-            c_next=0.0,
+            corrections=np.zeros(self.taps),
             phase=0,
             warm=self.preview,
             model_warm=spec.future + self.margin,
@@ -331,7 +342,8 @@ class StreamingCompensator:
         if self.network.kind != "narx":  # warm the recurrent state up at rest, as the offline model does
             for _ in range(WARMUP_STEPS):
                 self._network_step(self.state)
-            self.state.c_next = 0.0
+            self.state.corrections[:] = 0.0
+            self.state.fill = True
             self.state.internal_faults = 0
             self.state.last_internal_fault = False
 
@@ -367,8 +379,14 @@ class StreamingCompensator:
             if s.model_warm > 0:
                 s.model_warm -= 1
             else:
-                s.c_prev = s.c_next
-                s.c_next = self._network_step(s)
+                cs = s.corrections
+                cs[:-1] = cs[1:]
+                c = self._network_step(s)
+                if s.fill:  # the first output: offline takes c_m(j < 0) = c_m(0)
+                    cs[:] = c
+                    s.fill = False
+                else:
+                    cs[-1] = c
         r = s.phase
         s.phase = r + 1 if r + 1 < spec.decimation else 0
         yd_old = s.desired[s.head]  # yd(t − P)
@@ -377,8 +395,11 @@ class StreamingCompensator:
         if s.warm > 0:
             s.warm -= 1
             return s.hold
-        frac = r / spec.decimation
-        value = yd_old + (s.c_prev + frac * (s.c_next - s.c_prev))
+        w, cs = self.weights[r], s.corrections
+        c = 0.0
+        for i in range(self.taps):
+            c += w[i] * cs[i]
+        value = yd_old + c
         if not math.isfinite(value):  # last line: cannot happen with finite corrections
             value = s.last
             s.internal_faults += 1
@@ -411,7 +432,7 @@ class StreamingCompensator:
             s.internal_faults += 1
             s.last_internal_fault = True
             s.net_state = tuple(t.to(self.dtype) for t in self.network.initial_state(1))
-            return s.c_next
+            return float(s.corrections[-2]) if self.taps >= 2 else 0.0  # the previous newest
         return c
 
     def end_tail(self) -> np.ndarray:
@@ -429,7 +450,7 @@ class StreamingCompensator:
         return end_tail(
             s.newest, (s.newest - s.previous) / self.model.loop_dt, self.model.loop_dt, self.preview,
             deceleration_um_s2=end_deceleration(env.acceleration_um_s2),
-            position_um=env.position_um,
+            position_um=env.stroke_um,
         )
 
     def finish(self) -> np.ndarray:

@@ -12,8 +12,9 @@ samples are not compensated for a dead stop.
 
 The model predicts, per step, either the reference itself or the
 correction yr − y (``target``). Either way its output becomes a correction
-c_m(j) = yr_m(j) − y_m(j), linearly interpolated back to the loop rate and
-added to the desired trajectory: yr(k) = yd(k) + c(k).
+c_m(j) = yr_m(j) − y_m(j), interpolated back to the loop rate (``interpolation``:
+linear, cubic or quintic, see :func:`interpolation_weights`) and added to the
+desired trajectory: yr(k) = yd(k) + c(k).
 """
 
 from __future__ import annotations
@@ -26,6 +27,13 @@ from piezotrack.errors import ConfigError, DataError
 
 FEATURE_SETS = {"pos": 1, "pos+vel": 2, "pos+vel+acc": 3}
 TARGETS = ("correction", "reference")
+
+#: Interpolations of the model-rate correction to the loop rate: the model steps (relative to
+#: j, for loop sample k = jD + r) each one weighs. Linear loses amplitude at high frequency
+#: (7 % of a 150 Hz sine from a 1 kHz model, 1.8 % from 2 kHz); Catmull-Rom cubic 0.9 % and
+#: 0.06 %; the 6-point (quintic) Lagrange 0.19 % and < 0.01 %. Each model step past j + 1
+#: adds one model step to the preview (see :attr:`FeatureSpec.lookahead_steps`).
+INTERPOLATIONS = {"linear": (0, 1), "cubic": (-1, 0, 1, 2), "quintic": (-2, -1, 0, 1, 2, 3)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,6 +50,10 @@ class FeatureSpec:
         Loop samples per model step (10: a 1 kHz model beside a 10 kHz loop).
     target : {"correction", "reference"}
         What the network predicts at each step.
+    interpolation : {"linear", "cubic", "quintic"}
+        How the model-rate correction becomes loop-rate samples
+        (:data:`INTERPOLATIONS`, :func:`interpolation_weights`); "linear" is
+        what model files without the field were made with.
     """
 
     features: str = "pos+vel"
@@ -49,6 +61,7 @@ class FeatureSpec:
     future: int = 8
     decimation: int = 10
     target: str = "correction"
+    interpolation: str = "linear"
 
     def validate(self) -> FeatureSpec:
         if self.features not in FEATURE_SETS:
@@ -60,7 +73,15 @@ class FeatureSpec:
                 raise ConfigError(f"window {name} must be >= 0, got {getattr(self, name)}")
         if self.decimation < 1:
             raise ConfigError(f"decimation must be >= 1, got {self.decimation}")
+        if self.interpolation not in INTERPOLATIONS:
+            raise ConfigError(
+                f"interpolation must be one of {', '.join(INTERPOLATIONS)}, got {self.interpolation!r}")
         return self
+
+    @property
+    def lookahead_steps(self) -> int:
+        """Model steps past c_m(j + 1) the interpolation needs (0 linear, 1 cubic, 2 quintic)."""
+        return max(INTERPOLATIONS[self.interpolation]) - 1
 
     @property
     def channels(self) -> int:
@@ -114,6 +135,9 @@ class Timing:
         Corner of the zero-phase low-pass on the measured training input, as a
         fraction of the model rate (0.25: 250 Hz beside a 1 kHz model); None
         or 0 for none.
+    interpolation : {"linear", "cubic", "quintic"} or None
+        Interpolation of the correction to the loop rate; None keeps ``base``'s
+        (see :data:`INTERPOLATIONS`).
 
     Examples
     --------
@@ -128,6 +152,7 @@ class Timing:
     past_ms: float = 8.0
     future_ms: float = 8.0
     filter_fraction: float | None = 0.25
+    interpolation: str | None = None
 
     def resolve(self, loop_rate_hz: float, base: FeatureSpec | None = None) -> tuple[FeatureSpec, float | None]:
         """The feature spec (``base``'s feature set and target) and filter corner for a loop rate.
@@ -169,6 +194,8 @@ class Timing:
         spec = dataclasses.replace(
             base or FeatureSpec(), past=steps["past_ms"], future=steps["future_ms"], decimation=decimation
         )
+        if self.interpolation is not None:
+            spec = dataclasses.replace(spec, interpolation=self.interpolation)
         return spec.validate(), filter_hz
 
     def _decimation(self, loop_rate_hz: float) -> int:
@@ -251,18 +278,58 @@ def window_features(y_m: np.ndarray, spec: FeatureSpec, dt_m: float) -> np.ndarr
     return np.concatenate([ch[..., index] for ch in channels], axis=-1)
 
 
-def correction_to_loop_rate(c_m: np.ndarray, n: int, decimation: int) -> np.ndarray:
-    """Linear interpolation of a model-rate correction to ``n`` loop samples.
+def interpolation_weights(interpolation: str, decimation: int) -> np.ndarray:
+    """Weights of the model steps in each loop sample, shape (D, taps).
 
-    Loop sample k = j*D + r takes c_m(j) + r/D * (c_m(j+1) − c_m(j)); past the
-    last model step the last value is held.
+    Loop sample k = j·D + r is ``sum_i w[r, i] · c_m(j + o_i)`` with o the
+    offsets of :data:`INTERPOLATIONS`, u = r / D: linear (1 − u, u);
+    "cubic" the Catmull-Rom spline (exact for quadratics, continuous slope);
+    "quintic" the 6-point Lagrange polynomial. Row 0 is exactly
+    (0, …, 1, …, 0): a model-rate sample is passed through unchanged. Every
+    row sums to 1 (within rounding).
+
+    Examples
+    --------
+    >>> interpolation_weights("linear", 4)[1].tolist()
+    [0.75, 0.25]
+    >>> interpolation_weights("cubic", 2)[1].tolist()
+    [-0.0625, 0.5625, 0.5625, -0.0625]
+    """
+    if interpolation not in INTERPOLATIONS:
+        raise ConfigError(f"interpolation must be one of {', '.join(INTERPOLATIONS)}, got {interpolation!r}")
+    if int(decimation) < 1:
+        raise ConfigError(f"decimation must be >= 1, got {decimation}")
+    offsets = INTERPOLATIONS[interpolation]
+    u = np.arange(int(decimation)) / int(decimation)
+    if interpolation == "cubic":
+        u2, u3 = u * u, u * u * u
+        return np.stack([0.5 * (-u + 2 * u2 - u3), 0.5 * (2 - 5 * u2 + 3 * u3),
+                         0.5 * (u + 4 * u2 - 3 * u3), 0.5 * (u3 - u2)], axis=1)
+    w = np.ones((u.size, len(offsets)))
+    for i, a in enumerate(offsets):  # Lagrange basis polynomial of node a
+        for b in offsets:
+            if b != a:
+                w[:, i] *= (u - b) / (a - b)
+    return w
+
+
+def correction_to_loop_rate(
+    c_m: np.ndarray, n: int, decimation: int, interpolation: str = "linear"
+) -> np.ndarray:
+    """Interpolation of a model-rate correction to ``n`` loop samples.
+
+    Loop sample k = j·D + r takes ``sum_i w[r, i] · c_m(j + o_i)``
+    (:func:`interpolation_weights`); model steps before the first or past the
+    last take the first or last value (so past the last model step it is held).
+    Linear: c_m(j) + r/D · (c_m(j+1) − c_m(j)).
     """
     c_m = np.asarray(c_m, dtype=float)
+    w = interpolation_weights(interpolation, decimation)
+    offsets = np.asarray(INTERPOLATIONS[interpolation])
     k = np.arange(n)
-    j = np.minimum(k // decimation, c_m.shape[-1] - 1)
-    j1 = np.minimum(j + 1, c_m.shape[-1] - 1)
-    frac = (k - (k // decimation) * decimation) / decimation
-    return c_m[..., j] + frac * (c_m[..., j1] - c_m[..., j])
+    j, r = k // decimation, k % decimation
+    index = np.clip(j[:, None] + offsets[None, :], 0, c_m.shape[-1] - 1)  # (n, taps)
+    return np.sum(c_m[..., index] * w[r], axis=-1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -270,17 +337,18 @@ def correction_to_loop_rate(c_m: np.ndarray, n: int, decimation: int) -> np.ndar
 
 
 def end_samples(spec: FeatureSpec) -> int:
-    """Loop samples of desired trajectory the compensator needs past a sample: D · (m + 1 + e).
+    """Loop samples of desired trajectory the compensator needs past a sample: D · (m + 1 + e + L).
 
     The preview of the streaming compensator (e = 1 when the features hold
-    central differences, else 0); :func:`extend_end` continues a trajectory
-    by this many samples so that its last sample has a full preview.
+    central differences, else 0; L = :attr:`FeatureSpec.lookahead_steps` of
+    the interpolation); :func:`extend_end` continues a trajectory by this many
+    samples so that its last sample has a full preview.
 
     >>> end_samples(FeatureSpec())  # pos+vel, future 8, D 10
     100
     """
     margin = 1 if spec.channels >= 2 else 0
-    return spec.decimation * (spec.future + 1 + margin)
+    return spec.decimation * (spec.future + 1 + margin + spec.lookahead_steps)
 
 
 #: Deceleration of :func:`extend_end` as a fraction of the model's trained |acceleration|.

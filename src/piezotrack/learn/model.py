@@ -180,7 +180,9 @@ class InverseModel:
         """
         yd = self.check_desired(desired, dt=dt, allow_extrapolation=allow_extrapolation)
         ext = self.extend_end(yd)  # a preview for the last samples (see extend_end)
-        c = correction_to_loop_rate(self.predict_correction(ext), ext.shape[0], self.spec.decimation)[: yd.shape[0]]
+        c = correction_to_loop_rate(
+            self.predict_correction(ext), ext.shape[0], self.spec.decimation, self.spec.interpolation
+        )[: yd.shape[0]]
         bad = ~np.isfinite(c)
         if bad.any():
             i = int(np.argmax(bad))
@@ -202,7 +204,7 @@ class InverseModel:
         return extend_end(
             yd, self.loop_dt, end_samples(self.spec),
             deceleration_um_s2=end_deceleration(self.envelope.acceleration_um_s2),
-            position_um=self.envelope.position_um,
+            position_um=self.envelope.stroke_um,
         )
 
     def check_desired(

@@ -49,7 +49,7 @@ import torch
 from piezotrack import __version__
 from piezotrack.errors import ConfigError, ModelFileError
 from piezotrack.io.atomic import atomic_write_bytes
-from piezotrack.learn.features import FEATURE_SETS, TARGETS, FeatureSpec
+from piezotrack.learn.features import FEATURE_SETS, INTERPOLATIONS, TARGETS, FeatureSpec
 from piezotrack.learn.model import Envelope, InverseModel
 from piezotrack.learn.networks import NETWORKS, build_network
 
@@ -433,7 +433,7 @@ def _check_spec(desc, where) -> FeatureSpec:
     f = _get(desc, "features", where, "")
     if not isinstance(f, dict):
         raise ModelFileError(f"{where}: model.json field features must be an object, got {type(f).__name__}")
-    allowed = {"features", "past", "future", "decimation", "target"}
+    allowed = {"features", "past", "future", "decimation", "target", "interpolation"}
     extra = sorted(set(f) - allowed)
     if extra:
         raise ModelFileError(f"{where}: model.json field features has unknown keys {extra}; allowed {sorted(allowed)}")
@@ -445,12 +445,19 @@ def _check_spec(desc, where) -> FeatureSpec:
         raise ModelFileError(
             f"{where}: model.json field features.target is {f.get('target')!r}; one of {list(TARGETS)}"
         )
+    interpolation = f.get("interpolation", "linear")  # files made before the field: linear
+    if interpolation not in INTERPOLATIONS:
+        raise ModelFileError(
+            f"{where}: model.json field features.interpolation is {interpolation!r}; one of {list(INTERPOLATIONS)} "
+            "(leave it out for linear, as files made before the field)"
+        )
     return FeatureSpec(
         f["features"],
         field_int(f, "past", where, 0, MAX_WINDOW, "features."),
         field_int(f, "future", where, 0, MAX_WINDOW, "features."),
         field_int(f, "decimation", where, 1, MAX_DECIMATION, "features."),
         f["target"],
+        interpolation,
     )
 
 
