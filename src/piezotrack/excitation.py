@@ -6,6 +6,20 @@ on a 60 µm stroke; test trajectories such as 30 + 30 sin(50 t) µm reach
 speeds, from the paper's spacing up to ``velocity_um_s`` (the 99th
 percentile of |v| of the fastest member), so a model trained on it covers
 everything in between.
+
+What caps ``velocity_um_s``: the fast specs' acceleration limit, by default
+max(4e5, 250 · v) µm/s². The limit step scales a trajectory down by
+a_limit / (k² a) once a time scale k makes it accelerate too hard, so speeding
+the shape up beyond that lowers its velocity again: at 3000 µm/s the limit is
+7.5e5 µm/s² and the spec tops out at about 2850 µm/s. ``max_acceleration_um_s2``
+(the plant's declared limit, from ``piezotrack excite``) lifts it: when the
+default limit cannot reach the target, the plant's is used (1e6 µm/s² for the
+reference twin reaches about 3270 µm/s).
+
+:func:`bandwidth_references` specifies the excitation instead by the bandwidth
+and the amplitude range a user wants to track: half of it (``slow_fraction``)
+the NURBS excitation above, the rest band-limited random trajectories
+(:func:`~piezotrack.trajectories.bandlimited.bandlimited`) up to the bandwidth.
 """
 
 from __future__ import annotations
@@ -14,7 +28,9 @@ import dataclasses
 
 import numpy as np
 
+from piezotrack.errors import ConfigError
 from piezotrack.plant import Plant
+from piezotrack.trajectories.bandlimited import bandlimited, motion_bound
 from piezotrack.trajectories.nurbs import NurbsSpec, TrajectoryLimits, random_nurbs
 from piezotrack.trajectories.speed import spec_for_velocity
 from piezotrack.trajectory import Trajectory
@@ -38,6 +54,7 @@ def excitation_specs(
     levels: int = 4,
     mean_um: float | None = None,
     std_um: float | None = None,
+    max_acceleration_um_s2: float | None = None,
 ) -> list[NurbsSpec]:
     """NURBS specs from slow to ``velocity_um_s`` (p99 of |v|), geometric in between.
 
@@ -47,10 +64,26 @@ def excitation_specs(
     trajectories that touch 0 or 60 µm turn around inside the training data
     (on the twin this, with the wider spread, lowered the 50 rad/s sine's
     Closed-LSTM erms by about a quarter).
+
+    The fast specs accelerate at most max(4e5, 250 · ``velocity_um_s``)
+    µm/s²; when that cannot reach ``velocity_um_s`` and
+    ``max_acceleration_um_s2`` (the plant's limit) is higher, that is used
+    instead (see the module notes).
     """
+    default_acc = max(4e5, 250.0 * velocity_um_s)
+    try:
+        return _specs(duration_s, rate_hz, velocity_um_s, stroke_um, levels, mean_um, std_um, default_acc)
+    except ConfigError:
+        if max_acceleration_um_s2 is None or not max_acceleration_um_s2 > default_acc:
+            raise
+    return _specs(duration_s, rate_hz, velocity_um_s, stroke_um, levels, mean_um, std_um,
+                  float(max_acceleration_um_s2))
+
+
+def _specs(duration_s, rate_hz, velocity_um_s, stroke_um, levels, mean_um, std_um, acceleration_um_s2):
     lo, hi = stroke_um
     limits = TrajectoryLimits(
-        stroke_um=(lo, hi), velocity_um_s=2.5 * velocity_um_s, acceleration_um_s2=max(4e5, 250.0 * velocity_um_s)
+        stroke_um=(lo, hi), velocity_um_s=2.5 * velocity_um_s, acceleration_um_s2=acceleration_um_s2
     )
     base = NurbsSpec(
         duration_s=duration_s,
@@ -70,6 +103,107 @@ def excitation_references(
     """``count`` random references (µm) cycling through :func:`excitation_specs`."""
     specs = excitation_specs(duration_s, rate_hz, **spec_options)
     return random_nurbs(specs, seed=seed, count=count)
+
+
+#: Lowest band edge of the band-limited part, as a fraction of the bandwidth asked for.
+LOWEST_BAND_FRACTION = 0.25
+#: Low edge of a narrow band as a fraction of its high edge: every other band-limited
+#: trajectory is sine-like, of slowly varying amplitude, as the test sines are.
+NARROW_BAND_FRACTION = 0.7
+
+
+@dataclasses.dataclass(frozen=True)
+class BandwidthRequest:
+    """What a bandwidth excitation asks of the plant.
+
+    Attributes
+    ----------
+    bandwidth_hz : float
+        Highest frequency to track, Hz.
+    amplitude_um : (float, float)
+        Smallest and largest amplitude (largest |x − centre|) to track, µm.
+    velocity_um_s, acceleration_um_s2 : float
+        What a sine of the largest amplitude at the bandwidth needs
+        (:func:`~piezotrack.trajectories.bandlimited.motion_bound`), µm/s and µm/s².
+    """
+
+    bandwidth_hz: float
+    amplitude_um: tuple[float, float]
+    velocity_um_s: float
+    acceleration_um_s2: float
+
+    @classmethod
+    def of(cls, bandwidth_hz: float, amplitude_um: tuple[float, float]) -> BandwidthRequest:
+        lo, hi = (float(a) for a in amplitude_um)
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi):
+            raise ConfigError(f"amplitude_um must be (smallest, largest) with 0 < smallest <= largest um, "
+                              f"got {amplitude_um!r}")
+        if not (np.isfinite(bandwidth_hz) and bandwidth_hz > 0):
+            raise ConfigError(f"bandwidth_hz must be a positive number of Hz, got {bandwidth_hz!r}")
+        v, a = motion_bound(bandwidth_hz, hi)
+        return cls(float(bandwidth_hz), (lo, hi), v, a)
+
+
+def bandwidth_references(
+    count: int,
+    duration_s: float,
+    rate_hz: float,
+    *,
+    bandwidth_hz: float,
+    amplitude_um: tuple[float, float],
+    stroke_um: tuple[float, float] = DEFAULT_STROKE_UM,
+    slow_fraction: float = 0.5,
+    velocity_um_s: float = DEFAULT_VELOCITY_UM_S,
+    max_acceleration_um_s2: float | None = None,
+    seed: int | np.random.SeedSequence = 0,
+) -> list[np.ndarray]:
+    """Training references (µm) for tracking up to ``bandwidth_hz`` at amplitudes ``amplitude_um``.
+
+    The first ``round(slow_fraction · count)`` come from
+    :func:`excitation_references` (slow to ``velocity_um_s``: the large,
+    slow motions of the paper's tests); the others are band-limited random
+    trajectories, trajectory i with an amplitude geometric from the smallest
+    to the largest of ``amplitude_um`` and a high band edge geometric from
+    :data:`LOWEST_BAND_FRACTION` of the bandwidth to the bandwidth (one
+    sequence ascending, the other shuffled, but the largest amplitude at the
+    bandwidth itself), alternately wide (from 1 Hz) and narrow (from
+    :data:`NARROW_BAND_FRACTION` of the edge; the last one narrow too),
+    centred at random so that centre ± amplitude stays inside ``stroke_um``.
+
+    Raises
+    ------
+    ConfigError
+        If the largest amplitude does not fit the stroke, or a setting is invalid.
+    """
+    req = BandwidthRequest.of(bandwidth_hz, amplitude_um)
+    lo, hi = stroke_um
+    a_lo, a_hi = req.amplitude_um
+    if 2 * a_hi > hi - lo:
+        raise ConfigError(
+            f"the largest amplitude {a_hi:g} um does not fit the position range {lo:g} .. {hi:g} um twice "
+            f"(centre +- amplitude); give at most {(hi - lo) / 2:g} um")
+    if not 0 <= slow_fraction <= 1:
+        raise ConfigError(f"slow_fraction must lie in [0, 1], got {slow_fraction!r}")
+    slow_seed, fast_seed = np.random.SeedSequence(seed).spawn(2) if isinstance(seed, int) else seed.spawn(2)
+    n_slow = int(round(slow_fraction * count))
+    n_fast = count - n_slow
+    refs = []
+    if n_slow:
+        refs += excitation_references(n_slow, duration_s, rate_hz, seed=slow_seed, velocity_um_s=velocity_um_s,
+                                      stroke_um=stroke_um, max_acceleration_um_s2=max_acceleration_um_s2)
+    if n_fast:
+        rng = np.random.default_rng(fast_seed)
+        amps = np.geomspace(a_lo, a_hi, n_fast)
+        edges = rng.permutation(np.geomspace(LOWEST_BAND_FRACTION * req.bandwidth_hz, req.bandwidth_hz, n_fast))
+        edges[np.argmax(edges)] = edges[-1]  # the largest amplitude gets the bandwidth itself, narrow:
+        edges[-1] = req.bandwidth_hz        # the corner of what was asked is in the data
+        for i, (amp, edge) in enumerate(zip(amps, edges, strict=True)):
+            narrow = i % 2 == 1 or i == n_fast - 1
+            centre = rng.uniform(lo + amp, hi - amp)
+            refs.append(bandlimited(duration_s, rate_hz, bandwidth_hz=float(edge),
+                                    low_hz=NARROW_BAND_FRACTION * float(edge) if narrow else min(1.0, float(edge)),
+                                    offset_um=float(centre), amplitude_um=float(amp), seed=rng))
+    return refs
 
 
 def record(plant: Plant, references: list[np.ndarray], *, names: str = "excite") -> list[Trajectory]:

@@ -137,7 +137,7 @@ def test_steps_random_levels_are_seeded_and_in_range():
 
 
 def test_registry_names_and_make():
-    assert set(FAMILIES) == {"sine", "triangle", "multisine", "chirp", "steps", "nurbs"}
+    assert set(FAMILIES) == {"sine", "triangle", "multisine", "chirp", "steps", "nurbs", "bandlimited"}
     np.testing.assert_array_equal(
         make("sine", duration_s=1.0, rate_hz=RATE, omega_rad_s=15.0),
         sine(1.0, RATE, omega_rad_s=15.0),
@@ -146,7 +146,7 @@ def test_registry_names_and_make():
 
 
 def test_make_unknown_name_lists_the_known_ones():
-    with pytest.raises(ConfigError, match="known: chirp, multisine, nurbs, sine, steps, triangle"):
+    with pytest.raises(ConfigError, match="known: bandlimited, chirp, multisine, nurbs, sine, steps, triangle"):
         make("sawtooth", duration_s=1.0)
 
 

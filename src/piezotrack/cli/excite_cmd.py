@@ -29,7 +29,14 @@ from piezotrack.cli.options import (
 )
 from piezotrack.cli.paths import available_memory_bytes, check_inputs, check_memory, check_output
 from piezotrack.errors import ConfigError
-from piezotrack.excitation import DEFAULT_STROKE_UM, DEFAULT_VELOCITY_UM_S, excitation_references, record
+from piezotrack.excitation import (
+    DEFAULT_STROKE_UM,
+    DEFAULT_VELOCITY_UM_S,
+    BandwidthRequest,
+    bandwidth_references,
+    excitation_references,
+    record,
+)
 from piezotrack.io import atomic_write_text, write_trajectories
 from piezotrack.io.files import WRITE_SUFFIXES
 from piezotrack.plant import PlantLimits
@@ -65,6 +72,14 @@ trajectory is the id (excite0, excite1, ...; absent when --count is 1),
 actual_um the measured position (with sensor noise), true_um the noise-free
 one, voltage_V the amplifier command. The file is written atomically.
 
+With --bandwidth-hz F (and --amplitude-um), the excitation is specified by
+what is to be tracked instead: half of the references are the NURBS above,
+half band-limited random trajectories up to F Hz with amplitudes (largest
+|x - centre|) over the --amplitude-um range; the velocity and acceleration a
+sine of the largest amplitude at F needs (2 pi F A, (2 pi F)^2 A) are
+printed. The plant's declared limits must allow them (limits.velocity_um_s,
+limits.acceleration_um_s2 in the --plant file).
+
 Afterwards the range the references cover (position, |velocity|,
 |acceleration|) is printed, which is what a model trained on the data can be
 asked to track, and saved as JSON next to OUT (OUT.coverage.json).
@@ -75,6 +90,7 @@ examples:
   piezotrack excite --out excite.csv
   piezotrack excite --out fast.npz --count 80 --duration 2 --velocity 2000 --seed 7
   piezotrack excite --out rig_refs.csv --references-only   # to play on a real rig
+  piezotrack excite --out fast.npz --bandwidth-hz 150 --amplitude-um 2:10 --plant fast.toml
 """
 
 
@@ -97,7 +113,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="speed of the fastest references: the 99th percentile of their |velocity|, "
         "um/s (default: 2000, a third above the paper's fastest test, 30 + 30 sin(50 t) um, "
         "which peaks at 1500 um/s, so the turnarounds of that sine lie inside the data; "
-        "these NURBS settings reach up to about 2800 um/s)",
+        "these NURBS settings reach up to about 2850 um/s at 250 x the speed in um/s^2, and "
+        "up to about 3270 um/s at the reference twin's declared 1e6 um/s^2)",
+    )
+    parser.add_argument(
+        "--bandwidth-hz", type=positive_float, default=None, metavar="F",
+        help="specify the excitation by the bandwidth to track, Hz: half the references are "
+        "band-limited random trajectories up to F (see --amplitude-um), half the NURBS of --velocity",
+    )
+    parser.add_argument(
+        "--amplitude-um", type=_amplitude_range, default=None, metavar="A|LO:HI",
+        help="with --bandwidth-hz: the amplitude (largest |x - centre|, um) or range of amplitudes "
+        "to track (default: 2:10)",
     )
     add_seed_option(
         parser,
@@ -111,6 +138,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "them on a real rig, without running the twin",
     )
     parser.set_defaults(func=run)
+
+
+def _amplitude_range(text: str) -> tuple[float, float]:
+    """``A`` or ``LO:HI`` (um) as (LO, HI)."""
+    parts = text.split(":")
+    try:
+        values = [float(v) for v in parts]
+    except ValueError:
+        values = []
+    if len(values) == 1:
+        values = values * 2
+    if len(values) != 2 or not all(np.isfinite(v) and v > 0 for v in values) or values[0] > values[1]:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not an amplitude: give A or LO:HI in um, positive, LO <= HI (e.g. 5 or 2:10)")
+    return values[0], values[1]
+
+
+#: Amplitude range of --bandwidth-hz when --amplitude-um is not given, um.
+DEFAULT_AMPLITUDE_UM = (2.0, 10.0)
 
 
 def _out_path(text: str, plant: str | None = None) -> Path:
@@ -186,6 +232,28 @@ def _check_plant_limits(cov: Coverage, limits: PlantLimits) -> None:
             )
 
 
+def _check_request(request: BandwidthRequest, limits: PlantLimits) -> None:
+    """Refuse a bandwidth excitation that needs more than the plant declares."""
+    for what, need, limit, key, unit in (
+        ("|velocity|", request.velocity_um_s, limits.velocity_um_s, "limits.velocity_um_s", "um/s"),
+        ("|acceleration|", request.acceleration_um_s2, limits.acceleration_um_s2, "limits.acceleration_um_s2",
+         "um/s^2"),
+    ):
+        if need > limit:
+            raise ConfigError(
+                f"tracking {request.amplitude_um[1]:g} um at --bandwidth-hz {request.bandwidth_hz:g} needs a "
+                f"{what} of {need:.4g} {unit}, above the plant's declared limit {limit:.4g} {unit} ({key}); "
+                f"lower --bandwidth-hz or the largest --amplitude-um, or raise {key} in the --plant file "
+                "where the plant's physics allow it")
+
+
+def _describe_request(request: BandwidthRequest) -> str:
+    lo, hi = request.amplitude_um
+    return (f"asked for: tracking up to {request.bandwidth_hz:g} Hz at amplitudes {lo:g} .. {hi:g} um, "
+            f"which needs |velocity| up to {request.velocity_um_s:.0f} um/s and |acceleration| up to "
+            f"{request.acceleration_um_s2:.3g} um/s^2 (a {hi:g} um sine at {request.bandwidth_hz:g} Hz)")
+
+
 def _describe(cov: Coverage) -> str:
     return "\n".join(
         [
@@ -217,15 +285,33 @@ def run(args: argparse.Namespace) -> int:
     # SeedSequence(seed, spawn_key=(j,)).
     refs_seed, noise_seed = np.random.SeedSequence(args.seed).spawn(2)
     log.info("generating %d references of %g s at %g Hz", args.count, args.duration, rate_hz)
+    request = None
+    if args.amplitude_um is not None and args.bandwidth_hz is None:
+        raise ConfigError("--amplitude-um needs --bandwidth-hz (the bandwidth to track at those amplitudes)")
     try:
-        references = excitation_references(
-            args.count, args.duration, rate_hz, seed=refs_seed,
-            velocity_um_s=args.velocity, stroke_um=_position_range(plant.limits.stroke_um),
-        )
+        if args.bandwidth_hz is not None:
+            amplitude = args.amplitude_um or DEFAULT_AMPLITUDE_UM
+            request = BandwidthRequest.of(args.bandwidth_hz, amplitude)
+            _check_request(request, plant.limits)
+            references = bandwidth_references(
+                args.count, args.duration, rate_hz, bandwidth_hz=args.bandwidth_hz, amplitude_um=amplitude,
+                stroke_um=_position_range(plant.limits.stroke_um), velocity_um_s=args.velocity,
+                max_acceleration_um_s2=plant.limits.acceleration_um_s2, seed=refs_seed,
+            )
+        else:
+            references = excitation_references(
+                args.count, args.duration, rate_hz, seed=refs_seed,
+                velocity_um_s=args.velocity, stroke_um=_position_range(plant.limits.stroke_um),
+                max_acceleration_um_s2=plant.limits.acceleration_um_s2,
+            )
     except ConfigError as exc:
+        if request is not None:
+            raise ConfigError(
+                f"cannot make references for --bandwidth-hz {args.bandwidth_hz:g} --amplitude-um "
+                f"{request.amplitude_um[0]:g}:{request.amplitude_um[1]:g}: {exc}") from None
         raise ConfigError(
             f"cannot make references reaching --velocity {args.velocity:g} um/s: {exc}. "
-            "From the command line: lower --velocity"
+            "From the command line: lower --velocity, or raise limits.acceleration_um_s2 in the --plant file"
         ) from None
     cov = coverage(references, plant.dt)
     _check_plant_limits(cov, plant.limits)
@@ -256,13 +342,18 @@ def run(args: argparse.Namespace) -> int:
         "rate_hz": rate_hz,
         "seed": args.seed,
         "velocity_um_s": args.velocity,
+        **({} if request is None else {"bandwidth_hz": request.bandwidth_hz,
+                                       "amplitude_um": list(request.amplitude_um),
+                                       "needed_velocity_um_s": request.velocity_um_s,
+                                       "needed_acceleration_um_s2": request.acceleration_um_s2}),
         **cov.as_dict(),
     }
     atomic_write_text(sidecar, json.dumps(report, indent=2) + "\n")
     what = "references" if args.references_only else "recordings"
     print(
         f"wrote {args.count} {what} of {args.duration:g} s at {rate_hz:g} Hz to {out}\n"
-        f"{_describe(cov)}\n"
+        + ("" if request is None else _describe_request(request) + "\n")
+        + f"{_describe(cov)}\n"
         f"coverage saved to {sidecar}"
     )
     return 0

@@ -11,7 +11,7 @@ from piezotrack.cli.paths import check_inputs, check_output
 from piezotrack.errors import DataError
 from piezotrack.io import read_trajectories
 from piezotrack.learn.closed_lstm import ClosedLSTM
-from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, Timing
+from piezotrack.learn.features import FEATURE_SETS, INTERPOLATIONS, FeatureSpec, Timing
 from piezotrack.learn.model_file import save_model
 from piezotrack.learn.networks import NETWORKS
 from piezotrack.learn.training import TrainConfig
@@ -69,6 +69,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "number of loop samples per model step, or the loop rate if the loop is slower)",
     )
     p.add_argument(
+        "--interpolation",
+        choices=list(INTERPOLATIONS),
+        default="linear",
+        help="how the model-rate correction becomes loop-rate samples (default linear; linear loses about 7%% "
+        "of a 150 Hz sine's amplitude from a 1 kHz model, cubic 0.9%%, quintic 0.2%%; each order beyond "
+        "linear adds one model step to the preview)",
+    )
+    p.add_argument(
         "--target",
         choices=["correction", "reference"],
         default="correction",
@@ -124,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
         stroke = (lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo))
     estimator = ClosedLSTM(
         network=args.network,
-        features=FeatureSpec(args.features, target=args.target),
+        features=FeatureSpec(args.features, target=args.target, interpolation=args.interpolation),
         timing=Timing(
             model_rate_hz=args.model_rate, past_ms=past, future_ms=future, filter_fraction=args.input_filter or None
         ),
@@ -147,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
     filt = f"{estimator.input_filter_hz_:g} Hz input filter" if estimator.input_filter_hz_ else "no input filter"
     print(
         f"model rate {rate:g} Hz ({spec.decimation} loop samples per step), window {spec.past},{spec.future} "
-        f"steps, {filt}"
+        f"steps, {filt}, {spec.interpolation} interpolation"
     )
     print(
         f"trained {args.network} on {len(recordings)} trajectories: best validation loss "

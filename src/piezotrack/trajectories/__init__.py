@@ -13,7 +13,7 @@ Examples
 >>> make("square", duration_s=1.0)  # doctest: +ELLIPSIS
 Traceback (most recent call last):
 ...
-piezotrack.errors.ConfigError: unknown trajectory family 'square'; known: chirp, multisine, ...
+piezotrack.errors.ConfigError: unknown trajectory family 'square'; known: bandlimited, chirp, ...
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from collections.abc import Callable
 import numpy as np
 
 from piezotrack.errors import ConfigError
+from piezotrack.trajectories.bandlimited import bandlimited, motion_bound
 from piezotrack.trajectories.coverage import Coverage, coverage
 from piezotrack.trajectories.families import (
     chirp,
@@ -48,10 +49,12 @@ __all__ = [
     "Coverage",
     "NurbsSpec",
     "TrajectoryLimits",
+    "bandlimited",
     "chirp",
     "coverage",
     "from_file",
     "make",
+    "motion_bound",
     "multisine",
     "nurbs_trajectory",
     "random_nurbs",
@@ -72,6 +75,7 @@ FAMILIES: dict[str, Callable[..., np.ndarray]] = {
     "chirp": chirp,
     "steps": steps,
     "nurbs": nurbs_trajectory,
+    "bandlimited": bandlimited,
 }
 
 
