@@ -25,6 +25,7 @@ the NURBS excitation above, the rest band-limited random trajectories
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 
@@ -105,6 +106,8 @@ def excitation_references(
     return random_nurbs(specs, seed=seed, count=count)
 
 
+#: Largest emphasis (1 / |T(f)|) of a band-limited reference above the loop's bandwidth.
+MAX_EMPHASIS = 5.0
 #: Lowest band edge of the band-limited part, as a fraction of the bandwidth asked for.
 LOWEST_BAND_FRACTION = 0.25
 #: Low edge of a narrow band as a fraction of its high edge: every other band-limited
@@ -156,6 +159,7 @@ def bandwidth_references(
     velocity_um_s: float = DEFAULT_VELOCITY_UM_S,
     max_acceleration_um_s2: float | None = None,
     seed: int | np.random.SeedSequence = 0,
+    loop_magnitude: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> list[np.ndarray]:
     """Training references (µm) for tracking up to ``bandwidth_hz`` at amplitudes ``amplitude_um``.
 
@@ -168,7 +172,15 @@ def bandwidth_references(
     sequence ascending, the other shuffled, but the largest amplitude at the
     bandwidth itself), alternately wide (from 1 Hz) and narrow (from
     :data:`NARROW_BAND_FRACTION` of the edge; the last one narrow too),
-    centred at random so that centre ± amplitude stays inside ``stroke_um``.
+    centred at random so that the reference stays inside ``stroke_um``.
+
+    ``loop_magnitude`` (the closed loop's |T(f)|, e.g. from
+    :func:`piezotrack.frequency_response.measure`) makes the amplitudes those
+    the loop *outputs*: each band-limited reference is emphasised by
+    1 / |T(f)| (at most :data:`MAX_EMPHASIS`), so above the bandwidth the
+    measured positions, which the inverse model learns from, still cover
+    ``amplitude_um``; a reference that would then leave ``stroke_um`` is
+    scaled down to fit.
 
     Raises
     ------
@@ -197,12 +209,18 @@ def bandwidth_references(
         edges = rng.permutation(np.geomspace(LOWEST_BAND_FRACTION * req.bandwidth_hz, req.bandwidth_hz, n_fast))
         edges[np.argmax(edges)] = edges[-1]  # the largest amplitude gets the bandwidth itself, narrow:
         edges[-1] = req.bandwidth_hz        # the corner of what was asked is in the data
+        emphasis = None if loop_magnitude is None else (
+            lambda f: np.minimum(MAX_EMPHASIS, 1.0 / np.maximum(np.asarray(loop_magnitude(f), float), 1e-12)))
         for i, (amp, edge) in enumerate(zip(amps, edges, strict=True)):
             narrow = i % 2 == 1 or i == n_fast - 1
-            centre = rng.uniform(lo + amp, hi - amp)
-            refs.append(bandlimited(duration_s, rate_hz, bandwidth_hz=float(edge),
-                                    low_hz=NARROW_BAND_FRACTION * float(edge) if narrow else min(1.0, float(edge)),
-                                    offset_um=float(centre), amplitude_um=float(amp), seed=rng))
+            x = bandlimited(duration_s, rate_hz, bandwidth_hz=float(edge),
+                            low_hz=NARROW_BAND_FRACTION * float(edge) if narrow else min(1.0, float(edge)),
+                            offset_um=0.0, amplitude_um=float(amp), seed=rng, emphasis=emphasis)
+            peak = float(np.abs(x).max())
+            if 2 * peak > hi - lo:  # the emphasised reference does not fit: scale it down
+                x *= 0.5 * (hi - lo) / peak
+                peak = 0.5 * (hi - lo)
+            refs.append(x + rng.uniform(lo + peak, hi - peak))
     return refs
 
 

@@ -77,7 +77,10 @@ what is to be tracked instead: half of the references are the NURBS above,
 half band-limited random trajectories up to F Hz with amplitudes (largest
 |x - centre|) over the --amplitude-um range; the velocity and acceleration a
 sine of the largest amplitude at F needs (2 pi F A, (2 pi F)^2 A) are
-printed. The plant's declared limits must allow them (limits.velocity_um_s,
+printed. Recorded on the twin, the band-limited references are emphasised
+by the inverse of the loop's measured magnitude (at most 5x), so that the
+measured positions, which a model learns from, move by those amplitudes
+above the loop's bandwidth too. The plant's declared limits must allow them (limits.velocity_um_s,
 limits.acceleration_um_s2 in the --plant file).
 
 Afterwards the range the references cover (position, |velocity|,
@@ -232,6 +235,17 @@ def _check_plant_limits(cov: Coverage, limits: PlantLimits) -> None:
             )
 
 
+def _loop_magnitude(plant):
+    """|T(f)| of the plant's closed loop, measured (multisine), interpolated in log frequency."""
+    from piezotrack.frequency_response import measure
+
+    response = measure(plant)
+    f = np.asarray(response.frequency_hz, float)
+    mag = 10 ** (np.asarray(response.magnitude_db, float) / 20)
+    log.info("closed loop measured: -3 dB at %.1f Hz", response.bandwidth_hz)
+    return lambda x: np.interp(np.log(np.maximum(x, 1e-9)), np.log(f), mag)
+
+
 def _check_request(request: BandwidthRequest, limits: PlantLimits) -> None:
     """Refuse a bandwidth excitation that needs more than the plant declares."""
     for what, need, limit, key, unit in (
@@ -293,10 +307,12 @@ def run(args: argparse.Namespace) -> int:
             amplitude = args.amplitude_um or DEFAULT_AMPLITUDE_UM
             request = BandwidthRequest.of(args.bandwidth_hz, amplitude)
             _check_request(request, plant.limits)
+            magnitude = None if args.references_only else _loop_magnitude(plant)
             references = bandwidth_references(
                 args.count, args.duration, rate_hz, bandwidth_hz=args.bandwidth_hz, amplitude_um=amplitude,
                 stroke_um=_position_range(plant.limits.stroke_um), velocity_um_s=args.velocity,
                 max_acceleration_um_s2=plant.limits.acceleration_um_s2, seed=refs_seed,
+                loop_magnitude=magnitude,
             )
         else:
             references = excitation_references(

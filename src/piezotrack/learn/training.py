@@ -242,8 +242,9 @@ def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_h
 
 #: Smallest reference span that is a motion, µm (below it the data are at rest or not in µm).
 MIN_SPAN_UM = 1e-3
-#: Largest ratio of the measured to the reference span (either way) that a closed loop can give.
-MAX_SPAN_RATIO = 3.0
+#: Largest ratio of the measured to the reference span (either way) that a closed loop can give
+#: (10: a loop attenuates a reference at three to five times its bandwidth by 3-5x; a unit error is 1000x).
+MAX_SPAN_RATIO = 10.0
 
 
 def check_same_unit(rec: Trajectory) -> None:

@@ -12,6 +12,7 @@ everything up to B with amplitude A.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -44,6 +45,7 @@ def bandlimited(
     amplitude_um: float = 10.0,
     ramp_s: float | None = None,
     seed: int | np.random.Generator | np.random.SeedSequence | None = None,
+    emphasis: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> np.ndarray:
     """A random trajectory with a flat spectrum from ``low_hz`` to ``bandwidth_hz``.
 
@@ -74,6 +76,13 @@ def bandlimited(
         quarter of the duration).
     seed : int, Generator, SeedSequence or None
         Source of the phases; the same seed gives the same trajectory.
+    emphasis : callable, optional
+        Gain per frequency (ndarray of Hz -> ndarray of gains >= 0) applied to
+        the spectrum *after* the amplitude is set: ``amplitude_um`` is the
+        peak of the flat-spectrum trajectory, which a loop of magnitude
+        1 / emphasis(f) would output; the result, its reference, may peak
+        higher (e.g. a training excitation that makes a closed loop *move*
+        by ``amplitude_um`` above its bandwidth).
 
     Returns
     -------
@@ -114,13 +123,25 @@ def bandlimited(
     rng = np.random.default_rng(seed)
     spectrum = np.zeros(freqs.size, dtype=complex)
     spectrum[bins] = np.exp(1j * rng.uniform(0.0, 2 * np.pi, bins.size))
-    s = np.fft.irfft(spectrum, n)
-    if ramp > 0:
-        k = int(round(ramp * rate_hz))
-        fade = 0.5 - 0.5 * np.cos(np.pi * np.arange(k) / k)
-        s[:k] *= fade
-        s[n - k:] *= fade[::-1]
+    k = int(round(ramp * rate_hz))
+    fade = 0.5 - 0.5 * np.cos(np.pi * np.arange(k) / k) if k > 0 else np.empty(0)
+
+    def faded(spec: np.ndarray) -> np.ndarray:
+        x = np.fft.irfft(spec, n)
+        if k > 0:
+            x[:k] *= fade
+            x[n - k:] *= fade[::-1]
+        return x
+
+    s = faded(spectrum)
     peak = np.abs(s).max()
     if not peak > 0:
         raise ConfigError("the band-limited trajectory is constant; widen the band or lengthen it")
+    if emphasis is not None:
+        gain = np.asarray(emphasis(freqs[bins]), dtype=float)
+        if gain.shape != bins.shape or not np.all(np.isfinite(gain) & (gain >= 0)):
+            raise ConfigError(f"emphasis must map frequencies (Hz) to as many finite gains >= 0; got shape "
+                              f"{gain.shape} for {bins.size} frequencies")
+        spectrum[bins] *= gain
+        s = faded(spectrum)
     return offset + amplitude * s / peak
