@@ -81,3 +81,15 @@ def test_cli_amplitude_without_bandwidth_and_bad_amplitude_are_refused(tmp_path,
     with pytest.raises(SystemExit):
         main(["excite", "--out", str(tmp_path / "x.npz"), "--bandwidth-hz", "50", "--amplitude-um", "5:2"])
     assert "'5:2' is not an amplitude" in capsys.readouterr().err
+
+
+def test_a_loop_magnitude_emphasises_the_band_limited_references():
+    kw = dict(bandwidth_hz=100.0, amplitude_um=(3.0, 3.0), slow_fraction=0.0, seed=4)
+    flat = bandwidth_references(2, 1.0, RATE, **kw)
+    half = bandwidth_references(2, 1.0, RATE, loop_magnitude=lambda f: np.full(np.shape(f), 0.5), **kw)
+    tiny = bandwidth_references(2, 1.0, RATE, loop_magnitude=lambda f: np.full(np.shape(f), 1e-3), **kw)
+    for a, b, c in zip(flat, half, tiny, strict=True):
+        span = np.ptp(a)
+        assert np.ptp(b) == pytest.approx(2.0 * span, rel=1e-9)  # 1 / 0.5
+        assert np.ptp(c) == pytest.approx(5.0 * span, rel=1e-9)  # capped at MAX_EMPHASIS
+        assert (c >= -2.0).all() and (c <= 62.0).all()

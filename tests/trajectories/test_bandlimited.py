@@ -51,3 +51,18 @@ def test_starts_and_ends_at_rest_at_the_offset_and_is_reproducible():
 def test_bad_settings_are_refused_naming_them(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         bandlimited(1.0, RATE, **kwargs)
+
+
+def test_emphasis_scales_the_spectrum_after_the_amplitude_is_set():
+    flat = bandlimited(1.0, RATE, bandwidth_hz=80.0, offset_um=0.0, amplitude_um=4.0, ramp_s=0.0, seed=2)
+    loud = bandlimited(1.0, RATE, bandwidth_hz=80.0, offset_um=0.0, amplitude_um=4.0, ramp_s=0.0, seed=2,
+                       emphasis=lambda f: np.full(f.shape, 3.0))
+    np.testing.assert_allclose(loud, 3.0 * flat, atol=1e-12)
+    tilted = bandlimited(1.0, RATE, bandwidth_hz=80.0, offset_um=0.0, amplitude_um=4.0, ramp_s=0.0, seed=2,
+                         emphasis=lambda f: f / 80.0)
+    f = np.fft.rfftfreq(flat.size, 1 / RATE)
+    ratio = np.abs(np.fft.rfft(tilted)) / np.maximum(np.abs(np.fft.rfft(flat)), 1e-30)
+    inside = (f >= 10.0) & (f <= 80.0)
+    np.testing.assert_allclose(ratio[inside], f[inside] / 80.0, rtol=1e-9)
+    with pytest.raises(ConfigError, match="emphasis must map frequencies"):
+        bandlimited(1.0, RATE, bandwidth_hz=80.0, emphasis=lambda f: -np.ones_like(f))
