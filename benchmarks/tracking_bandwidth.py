@@ -138,10 +138,11 @@ def main() -> None:
     model = load_model(model_path)
     closed = ClosedLSTM.from_model(model)
     pismc = PIPISMC(seed=args.seed).fit(plant())
+    # Open-LSTM: its own open-loop excitation, with the Closed-LSTM's budget of data and epochs
     open_train = TrainConfig(epochs=1, seq_len=100, batch_size=8, seed=args.seed, threads=args.threads) \
-        if args.quick else TrainConfig(seed=args.seed, threads=args.threads)
-    open_lstm = OpenLSTM(train=open_train, count=4 if args.quick else 32, duration_s=0.5 if args.quick else 4.0,
-                         seed=args.seed).fit(plant(), progress=False)
+        if args.quick else TrainConfig(epochs=args.epochs, seed=args.seed, threads=args.threads)
+    open_lstm = OpenLSTM(train=open_train, count=4 if args.quick else args.count,
+                         duration_s=0.5 if args.quick else args.duration, seed=args.seed).fit(plant(), progress=False)
     print(f"Closed-LSTM: {model_path} (model rate {1 / model.model_dt:g} Hz, window {model.spec.past},"
           f"{model.spec.future} steps, {model.spec.interpolation} interpolation); envelope |v| <= "
           f"{model.envelope.velocity_um_s:.0f} um/s, |a| <= {model.envelope.acceleration_um_s2:.3g} um/s^2")
