@@ -9,6 +9,8 @@ For PID (the plain PI loop), PI-PISMC, Open-LSTM and Closed-LSTM on the twin:
   f = 100, 150 Hz, and the same frequencies at 2 um (a second amplitude);
 * band-limited random trajectories (flat spectrum to 20, 50, 100 Hz, 5 um peak; seeds the
   training never used);
+* the paper's sines 30 + 30 sin(w t) um, w = 5, 15, 30, 50 rad/s (erms also in um in the JSON,
+  to hold beside the default model's figures in the README);
 
 the true-position erms as a percentage of the desired motion's rms about its mean (first
 max(0.1 s, one period) not scored), with each frequency also in multiples of the loop's
@@ -63,6 +65,8 @@ BANDS_HZ = (20.0, 50.0, 100.0)
 BAND_AMPLITUDE_UM = 5.0
 #: Seeds of the band-limited tests: far from those excite draws (SeedSequence spawns).
 TEST_SEED = 9_000
+#: The paper's sines 30 + 30 sin(w t) um, rad/s (first period skipped, three scored, as baselines_sines.py).
+PAPER_OMEGAS = (5.0, 15.0, 30.0, 50.0)
 METHODS = ("PID", "PI-PISMC", "Open-LSTM", "Closed-LSTM")
 
 
@@ -78,6 +82,10 @@ def tests(rate_hz: float, quick: bool) -> list[tuple[str, float, np.ndarray, flo
             duration = skip + max(0.2, 3 * period)
             t = np.arange(int(round(duration * rate_hz))) / rate_hz
             out.append((f"sine {a:g} um", f, 30.0 + a * np.sin(2 * np.pi * f * t), skip))
+    for omega in (PAPER_OMEGAS if not quick else ()):  # the paper's sines 30 + 30 sin(w t) um
+        period = 2 * np.pi / omega
+        t = np.arange(int(round(4 * period * rate_hz))) / rate_hz
+        out.append(("paper sine 30 um", omega / (2 * np.pi), 30.0 + 30.0 * np.sin(omega * t), period))
     for i, band in enumerate(BANDS_HZ if not quick else BANDS_HZ[-1:]):
         x = bandlimited(0.6, rate_hz, bandwidth_hz=band, offset_um=30.0, amplitude_um=BAND_AMPLITUDE_UM,
                         seed=TEST_SEED + i)
@@ -164,8 +172,9 @@ def main() -> None:
             "Closed-LSTM": closed.track(plant(), desired, allow_extrapolation=True),
         }
         errs = {m: erms_percent(yd, runs[m]["true"], skip) for m in METHODS}
+        um = {m: float(np.sqrt(np.mean((runs[m]["true"][skip:] - yd[skip:]) ** 2))) for m in METHODS}
         rows.append({"test": name, "frequency_hz": f, "per_bandwidth": f / bw, "outside_envelope": outside,
-                     "erms_percent": errs})
+                     "erms_percent": errs, "erms_um": um})
         mark = "*" if outside else " "
         print(f"{name:<22} {f:6g} {f / bw:5.2f} | " + " | ".join(
             f"{errs[m]:10.2f}{mark if m == 'Closed-LSTM' else ' '}" for m in METHODS))
