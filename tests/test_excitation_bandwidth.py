@@ -93,3 +93,17 @@ def test_a_loop_magnitude_emphasises_the_band_limited_references():
         assert np.ptp(b) == pytest.approx(2.0 * span, rel=1e-9)  # 1 / 0.5
         assert np.ptp(c) == pytest.approx(5.0 * span, rel=1e-9)  # capped at MAX_EMPHASIS
         assert (c >= -2.0).all() and (c <= 62.0).all()
+
+
+def test_cli_bandwidth_same_seed_same_references(tmp_path):
+    plant = tmp_path / "fast.toml"
+    plant.write_text("[limits]\nvelocity_um_s = 50000.0\nacceleration_um_s2 = 1e8\n")
+    runs = []
+    for name in ("a.npz", "b.npz"):
+        out = tmp_path / name
+        assert main(["excite", "--out", str(out), "--count", "2", "--duration", "0.2", "--bandwidth-hz", "100",
+                     "--amplitude-um", "3", "--seed", "3", "--plant", str(plant)]) == 0
+        with np.load(out) as data:
+            runs.append({k: data[k].copy() for k in data.files})
+    assert runs[0].keys() == runs[1].keys()
+    assert all(np.array_equal(runs[0][k], runs[1][k]) for k in runs[0])

@@ -235,10 +235,11 @@ def _check_plant_limits(cov: Coverage, limits: PlantLimits) -> None:
             )
 
 
-def _loop_magnitude(plant):
-    """|T(f)| of the plant's closed loop, measured (multisine), interpolated in log frequency."""
+def _loop_magnitude(plant, seed: int):
+    """|T(f)| of the plant's closed loop, measured (multisine, noise seeded), interpolated in log frequency."""
     from piezotrack.frequency_response import measure
 
+    plant.reset(seed=seed)  # the same seed, the same measurement and so the same references
     response = measure(plant)
     f = np.asarray(response.frequency_hz, float)
     mag = 10 ** (np.asarray(response.magnitude_db, float) / 20)
@@ -307,7 +308,7 @@ def run(args: argparse.Namespace) -> int:
             amplitude = args.amplitude_um or DEFAULT_AMPLITUDE_UM
             request = BandwidthRequest.of(args.bandwidth_hz, amplitude)
             _check_request(request, plant.limits)
-            magnitude = None if args.references_only else _loop_magnitude(plant)
+            magnitude = None if args.references_only else _loop_magnitude(plant, args.seed)
             references = bandwidth_references(
                 args.count, args.duration, rate_hz, bandwidth_hz=args.bandwidth_hz, amplitude_um=amplitude,
                 stroke_um=_position_range(plant.limits.stroke_um), velocity_um_s=args.velocity,
