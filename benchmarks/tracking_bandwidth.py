@@ -176,7 +176,7 @@ def main() -> None:
         rows.append({"test": name, "frequency_hz": f, "per_bandwidth": f / bw, "outside_envelope": outside,
                      "erms_percent": errs, "erms_um": um})
         mark = "*" if outside else " "
-        print(f"{name:<22} {f:6g} {f / bw:5.2f} | " + " | ".join(
+        print(f"{name:<22} {f:6.3g} {f / bw:5.2f} | " + " | ".join(
             f"{errs[m]:10.2f}{mark if m == 'Closed-LSTM' else ' '}" for m in METHODS))
     report = {"bandwidth_hz": bw, "quick": args.quick, "model": str(model_path),
               "model_spec": dataclasses.asdict(model.spec), "rows": rows}
