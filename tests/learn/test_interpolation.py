@@ -129,5 +129,6 @@ def test_files_without_the_field_are_linear(tmp_path):
 def test_an_unknown_interpolation_in_a_file_is_refused_naming_the_field(tmp_path):
     path = tmp_path / "bad.ptk"
     _write_with_features(path, _model("linear"), lambda f: f.update(interpolation="sinc"))
-    with pytest.raises(ModelFileError, match=r"features\.interpolation is 'sinc'; one of \['linear', 'cubic', 'quintic'\]"):
+    match = r"features\.interpolation is 'sinc'; one of \['linear', 'cubic', 'quintic'\]"
+    with pytest.raises(ModelFileError, match=match):
         model_file.load_model(path)
