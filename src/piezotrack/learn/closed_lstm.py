@@ -157,6 +157,7 @@ class ClosedLSTM(NetworkMethod):
             meta=training_meta(self.name, train, filter_hz, recordings, history),
         ))
         self.features_, self.input_filter_hz_ = spec, filter_hz
+        self.history_ = history  # with the per-epoch wall times, which the model file leaves out
         return self
 
     @classmethod
