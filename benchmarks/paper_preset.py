@@ -103,7 +103,7 @@ def main() -> None:
         print("PI-PISMC gains (the preset's): " + ", ".join(f"{k} = {v:g}" for k, v in gains.items()))
     defaults = {g: getattr(PIPISMC(), g) for g in GAINS}
     print("(PI-PISMC untuned: PIPISMC's defaults " + ", ".join(f"{k} = {v:g}" for k, v in defaults.items()) + ")")
-    print(f"\n| w rad/s | PID | paper PID | ratio | PI-PISMC tuned | PI-PISMC untuned | paper PI-PISMC "
+    print("\n| w rad/s | PID | paper PID | ratio | PI-PISMC tuned | PI-PISMC untuned | paper PI-PISMC "
           "| ratio tuned | ratio untuned |")
     print("|---|---|---|---|---|---|---|---|---|")
     worst = [0.0, 0.0, 0.0]

@@ -180,7 +180,9 @@ class InverseModel:
         """
         yd = self.check_desired(desired, dt=dt, allow_extrapolation=allow_extrapolation)
         ext = self.extend_end(yd)  # a preview for the last samples (see extend_end)
-        c = correction_to_loop_rate(self.predict_correction(ext), ext.shape[0], self.spec.decimation)[: yd.shape[0]]
+        c = correction_to_loop_rate(
+            self.predict_correction(ext), ext.shape[0], self.spec.decimation, self.spec.interpolation
+        )[: yd.shape[0]]
         bad = ~np.isfinite(c)
         if bad.any():
             i = int(np.argmax(bad))
