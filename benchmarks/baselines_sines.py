@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from piezotrack import paper
 from piezotrack.baselines import ILC, PIPISMC, RBFILC
 from piezotrack.methods import Trials
 from piezotrack.metrics import tracking_errors
@@ -29,8 +30,8 @@ from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant
 
 TWIN_MD_WEIGHTS = (0.3284, 0.0564, 0.0355, 0.0336, 0.0309, 0.0252, 0, 0, 0, 0)
-PAPER_ERMS = {  # Table 3: w -> (PID, PI-PISMC), µm
-    5: (0.3764, 0.0631), 15: (1.1255, 0.2911), 30: (2.2575, 0.7765), 50: (3.7567, 1.3307),
+PAPER_ERMS = {  # Table 3: w -> (PID, PI-PISMC) erms, µm
+    int(w): (row["PID"][1], row["PI-PISMC"][1]) for w, row in paper.TABLE3.items()
 }
 OMEGAS = (5, 15, 30, 50)
 

@@ -5,11 +5,12 @@ import math
 import numpy as np
 import pytest
 
+from piezotrack import paper
 from piezotrack.metrics import tracking_errors
 from piezotrack.twin import TwinPlant
 
 #: The paper's PID row of Table 3: erms (µm) of 30 + 30 sin(w t) µm, by w (rad/s).
-PAPER_PID_ERMS_UM = {5.0: 0.3764, 15.0: 1.1255, 30.0: 2.2575, 50.0: 3.7567}
+PAPER_PID_ERMS_UM = {w: row["PID"][1] for w, row in paper.TABLE3.items()}
 
 
 @pytest.fixture(scope="module")

@@ -57,10 +57,8 @@ def bandlimited(
 
     Parameters
     ----------
-    duration_s : float
-        Length, s.
-    rate_hz : float
-        Sample rate, Hz.
+    duration_s, rate_hz : float
+        Length (s) and sample rate (Hz).
     bandwidth_hz : float
         Highest frequency, Hz (below ``rate_hz / 2``).
     low_hz : float, optional

@@ -95,10 +95,8 @@ def sine(
 
     Parameters
     ----------
-    duration_s : float
-        Length, s.
-    rate_hz : float
-        Sample rate, Hz.
+    duration_s, rate_hz : float
+        Length (s) and sample rate (Hz).
     offset_um : float
         Centre ``c``, µm.
     amplitude_um : float
@@ -163,10 +161,8 @@ def triangle(
 
     Parameters
     ----------
-    duration_s : float
-        Length, s.
-    rate_hz : float
-        Sample rate, Hz.
+    duration_s, rate_hz : float
+        Length (s) and sample rate (Hz).
     offset_um : float
         Centre of the sharp triangle, µm.
     amplitude_um : float
@@ -237,10 +233,8 @@ def multisine(
 
     Parameters
     ----------
-    duration_s : float
-        Length, s.
-    rate_hz : float
-        Sample rate, Hz.
+    duration_s, rate_hz : float
+        Length (s) and sample rate (Hz).
     frequencies_hz : sequence of float
         The component frequencies, Hz (> 0, below ``rate_hz / 2``).
     amplitudes : sequence of float, optional
@@ -308,10 +302,8 @@ def chirp(
 
     Parameters
     ----------
-    duration_s : float
-        Length, s.
-    rate_hz : float
-        Sample rate, Hz.
+    duration_s, rate_hz : float
+        Length (s) and sample rate (Hz).
     offset_um : float
         Centre, µm.
     amplitude_um : float
@@ -369,10 +361,8 @@ def steps(
 
     Parameters
     ----------
-    duration_s : float
-        Length, s.
-    rate_hz : float
-        Sample rate, Hz.
+    duration_s, rate_hz : float
+        Length (s) and sample rate (Hz).
     levels_um : sequence of float, optional
         The levels, µm, used in turn (cycled if the duration needs more).
         By default, random levels uniform in ``[low_um, high_um]`` (seeded).

@@ -432,10 +432,8 @@ def nurbs_trajectory(
 
     Parameters
     ----------
-    duration_s : float
-        Length, s.
-    rate_hz : float
-        Sample rate, Hz.
+    duration_s, rate_hz : float
+        Length (s) and sample rate (Hz).
     seed : int, numpy Generator, SeedSequence or None
         Randomness, as in :func:`random_nurbs`.
     **settings
