@@ -102,19 +102,11 @@ def test_a_current_limit_without_a_capacitance_is_refused():
         from_dict({"amplifier": {"current_max_mA": 50.0}})
 
 
-#: sha256 of the runs in :func:`_reference_digest`, computed with the twin before the
-#: rate-dependent options existed (main at aa93700, numpy/numba of the shared venv).
-REFERENCE_DIGEST = "0c005b9a03aaf4244ce087bcaa3cd761e31f68c74d006a0bcc305e8c7f5a3399"
-
-
-def _reference_digest() -> str:
-    import hashlib
-
+def _reference_runs() -> list:
     p = TwinPlant()
     p.reset(seed=3)
     t = np.arange(6000) * 1e-4
     refs = np.stack([30 + 30 * np.sin(w * t) for w in (5, 30, 50)])
-    h = hashlib.sha256()
     runs = list(p.run_batch(refs))
     q = p.with_feedback("pismc", smc_gain_V=5.0, smc_boundary_um=20.0)
     q.reset(seed=4)
@@ -122,14 +114,42 @@ def _reference_digest() -> str:
     o = p.with_feedback("open")
     o.reset(seed=5)
     runs.append(o.run(np.zeros(6000), feedforward_V=75 + 75 * np.sin(30 * t)))
+    return runs
+
+
+def _summary(runs: list) -> np.ndarray:
+    """Per run and signal: mean, rms and three samples (what any change in the physics moves)."""
+    rows = []
     for run in runs:
         for k in ("actual", "true", "voltage"):
-            h.update(np.ascontiguousarray(run[k]).tobytes())
-    return h.hexdigest()
+            x = np.asarray(run[k])
+            rows.append([x.mean(), np.sqrt(np.mean(x**2)), x[1000], x[3000], x[-1]])
+    return np.array(rows)
 
 
-def test_the_reference_twin_is_bit_identical_to_before_the_options():
-    assert _reference_digest() == REFERENCE_DIGEST, (
-        "the reference twin's PI, PISMC and open-loop runs changed bit for bit; the options must be "
-        "exact no-ops when off (a different numpy/numba or CPU can also change the last bits)"
-    )
+#: :func:`_summary` of the reference twin's runs, computed with the twin before the
+#: rate-dependent options existed (main at aa93700). Compared to 1e-9 relative, not bit for
+#: bit: another numpy/numba build may change the last bits, never the ninth digit.
+REFERENCE_SUMMARY = np.array(
+    [[49.92396741553146, 50.67788265102841, 43.93360983481831, 59.94121002880834, 34.71538457873444],
+    [49.92400513397481, 50.67801916785297, 43.99384614825123, 59.90262066443355, 34.76423649564264],
+    [108.91440262648452, 110.98903851353458, 101.33798414850503, 134.3252530198248, 61.088889959671405],
+    [30.73639373550433, 37.52137713264708, 37.54697780605831, 45.49322300028904, 5.182026149528403],
+    [30.73621489517455, 37.52073935879756, 37.48518756505507, 45.50338601105767, 5.155612762966662],
+    [60.377804466788355, 80.9111458459884, 67.98305725612293, 88.68787924852866, 1.1331051220359716],
+    [31.055908564408746, 37.56249012084471, 0.443551571544027, 53.54033669009733, 0.33708590928421484],
+    [31.05629929027239, 37.562821790844026, 0.5134641555997659, 53.47595535364029, 0.4112968074140454],
+    [61.24198504194091, 80.90244684869553, -14.961101122393348, 112.21758344962431, -15.763606920878626],
+    [31.041211947848016, 37.55839191607414, 0.5417781330984768, 53.43813371408313, 0.3290084166472832],
+    [31.040907859607046, 37.55770982711602, 0.5207591297387809, 53.43400658361301, 0.387917811335659],
+    [61.18804135148635, 80.93313547654016, -14.880127449244759, 112.06719184764223, -15.790262377138129],
+    [38.74287548779959, 44.313134152988475, 45.971839007061355, 54.03433597124975, 13.823677316071375],
+    [38.74312919012865, 44.31332448287103, 45.94150662818783, 54.02279549585224, 13.74310370834841],
+    [76.42003965776487, 93.42228894997119, 85.58400060449004, 105.90888639313175, 18.527638913631847]]
+)
+
+
+def test_the_reference_twin_is_unchanged_by_the_options():
+    np.testing.assert_allclose(_summary(_reference_runs()), REFERENCE_SUMMARY, rtol=1e-9, atol=1e-12,
+                               err_msg="the reference twin's PI, PISMC and open-loop runs changed; the "
+                                       "options must be exact no-ops when off")
