@@ -30,7 +30,6 @@ from piezotrack.cli.options import (
 from piezotrack.cli.paths import available_memory_bytes, check_inputs, check_memory, check_output
 from piezotrack.errors import ConfigError
 from piezotrack.excitation import (
-    DEFAULT_STROKE_UM,
     DEFAULT_VELOCITY_UM_S,
     BandwidthRequest,
     bandwidth_references,
@@ -50,9 +49,6 @@ log = logging.getLogger(__name__)
 
 #: Trajectories played on the twin at a time.
 BATCH = 8
-#: The position range of the references, µm (2 µm past the nominal 0–60 µm
-#: working range), narrowed to the plant's declared stroke where that is narrower.
-NOMINAL_RANGE_UM = DEFAULT_STROKE_UM
 #: Name of trajectory ``i`` in the file.
 NAME = "excite{}"
 
@@ -210,10 +206,6 @@ def sidecar_path(out: Path) -> Path:
     return out.with_name(out.name + ".coverage.json")
 
 
-def _position_range(stroke_um: tuple[float, float]) -> tuple[float, float]:
-    return training_range(stroke_um)
-
-
 def _check_plant_limits(cov: Coverage, limits: PlantLimits) -> None:
     """Refuse references faster than the plant declares it accepts."""
     for what, reached, limit, key, unit in (
@@ -291,6 +283,7 @@ def run(args: argparse.Namespace) -> int:
     rate_hz = 1.0 / plant.dt
     if args.velocity is None:
         args.velocity = default_velocity(plant.limits.stroke_um)
+    positions = training_range(plant.limits.stroke_um)
     _check_size(args, rate_hz, plant.config.sampling.substeps)
     # Independent streams for the references and the sensor noise: the twin's
     # run j and random_nurbs' trajectory j would otherwise both draw from
@@ -308,14 +301,14 @@ def run(args: argparse.Namespace) -> int:
             magnitude = None if args.references_only else _loop_magnitude(plant, args.seed)
             references = bandwidth_references(
                 args.count, args.duration, rate_hz, bandwidth_hz=args.bandwidth_hz, amplitude_um=amplitude,
-                stroke_um=_position_range(plant.limits.stroke_um), velocity_um_s=args.velocity,
+                stroke_um=positions, velocity_um_s=args.velocity,
                 max_acceleration_um_s2=plant.limits.acceleration_um_s2, seed=refs_seed,
                 loop_magnitude=magnitude,
             )
         else:
             references = excitation_references(
                 args.count, args.duration, rate_hz, seed=refs_seed,
-                velocity_um_s=args.velocity, stroke_um=_position_range(plant.limits.stroke_um),
+                velocity_um_s=args.velocity, stroke_um=positions,
                 max_acceleration_um_s2=plant.limits.acceleration_um_s2,
             )
     except ConfigError as exc:
