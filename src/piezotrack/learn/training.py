@@ -51,6 +51,12 @@ class TrainConfig:
         Fraction of trajectories held out for validation (at least one).
     patience : int
         Epochs without validation improvement before stopping.
+    average : float
+        Decay of the exponential moving average of the weights, per gradient
+        step (0: none). The averaged weights are the ones validated, kept
+        and returned: they follow the optimiser's noisy walk with a memory of
+        about ``1 / (1 - average)`` steps, which makes the result depend much
+        less on the seed and on the epoch early stopping picks.
     seed : int
         Seeds the validation split, shuffling and dropout (from generators
         private to the call: the process's global torch and NumPy generators
@@ -76,6 +82,7 @@ class TrainConfig:
     burn_in: int = 20
     val_fraction: float = 0.2
     patience: int = 10
+    average: float = 0.99
     seed: int = 0
     device: str = "cpu"
     threads: int | None = None
@@ -105,6 +112,9 @@ class TrainConfig:
         lr = self.lr
         if isinstance(lr, bool) or not isinstance(lr, (int, float, np.floating)) or not (np.isfinite(lr) and lr > 0):
             raise ConfigError(f"TrainConfig.lr must be a finite number > 0 (e.g. 3e-3), got {lr!r}")
+        avg = self.average
+        if isinstance(avg, bool) or not isinstance(avg, (int, float, np.floating)) or not 0 <= avg < 1:
+            raise ConfigError(f"TrainConfig.average must be a number in [0, 1) (e.g. 0.99; 0 for none), got {avg!r}")
         vf = self.val_fraction
         if isinstance(vf, bool) or not isinstance(vf, (int, float, np.floating)) or not (0 < vf < 1):
             raise ConfigError(f"TrainConfig.val_fraction must be a number between 0 and 1 (exclusive), got {vf!r}")
@@ -271,25 +281,62 @@ def check_same_unit(rec: Trajectory) -> None:
         )
 
 
-def _chunks(pairs, seq_len: int) -> tuple[torch.Tensor, torch.Tensor]:
+def _chunks(pairs, seq_len: int, rng: np.random.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Non-overlapping chunks of ``seq_len`` steps from every pair, stacked.
+
+    Without ``rng`` the chunks start at 0, ``seq_len``, ... (validation,
+    normalisation). With it, a pair of two or more chunk lengths gives one
+    chunk fewer, all shifted by a random offset of up to one chunk length,
+    so that each epoch cuts the recordings at other places with the same
+    number of chunks (the number of gradient steps per epoch is fixed).
+    A pair shorter than ``seq_len`` gives one chunk, and every chunk is
+    then cut to the shortest pair's length.
+    """
     xs, ys = [], []
     for x, y in pairs:
-        length = min(seq_len, x.shape[0])
-        starts = list(range(0, x.shape[0] - length + 1, max(length // 2, 1)))
-        if starts[-1] != x.shape[0] - length:
-            starts.append(x.shape[0] - length)
-        for s in starts:
+        n_steps = x.shape[0]
+        length = min(seq_len, n_steps)
+        count = n_steps // length
+        offset = 0
+        if rng is not None and count >= 2:
+            count -= 1
+            offset = int(rng.integers(0, n_steps - count * length + 1))
+        for s in range(offset, offset + count * length, length):
             xs.append(x[s : s + length])
             ys.append(y[s : s + length])
     length = min(len(y) for y in ys)
     return (torch.from_numpy(np.stack([x[:length] for x in xs])), torch.from_numpy(np.stack([y[:length] for y in ys])))
 
 
-def split_by_trajectory(n: int, fraction: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Indices of training and validation trajectories (at least one each when n >= 2)."""
-    order = rng.permutation(n)
+def split_by_trajectory(n: int, fraction: float, rng: np.random.Generator,
+                        demand: Sequence[float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of training and validation trajectories (at least one each when n >= 2).
+
+    With ``demand`` (one number per trajectory, e.g. how fast it moves) the
+    split is stratified: the trajectories, ordered by demand, are cut into
+    as many consecutive groups as there are validation trajectories and one
+    of each group, chosen by ``rng``, is held out. Slow and fast motion are
+    then both validated and both trained on, whatever the seed; a plain
+    random split may hold out most of the few fastest trajectories.
+    """
     n_val = 0 if n < 2 else max(1, int(round(fraction * n)))
-    return np.sort(order[n_val:]), np.sort(order[:n_val])
+    if demand is None or n_val == 0:
+        order = rng.permutation(n)
+        return np.sort(order[n_val:]), np.sort(order[:n_val])
+    ranked = np.argsort(np.asarray(demand, dtype=float), kind="stable")
+    groups = np.array_split(ranked, n_val)
+    val = np.sort([int(g[rng.integers(0, len(g))]) for g in groups])
+    return np.setdiff1d(np.arange(n), val), val
+
+
+def demand_of(pair) -> float:
+    """How hard a (features, target) pair is to fit: the standard deviation of its target.
+
+    The correction yr − y a closed loop needs grows with the speed of the
+    motion, and a reference target with its amplitude, so this ranks
+    recordings from slow or small to fast or large.
+    """
+    return float(np.std(pair[1]))
 
 
 #: Most time blocks one long recording is cut into for its validation split.
@@ -299,8 +346,8 @@ MAX_BLOCKS = 10
 def split_for_validation(pairs, fraction: float, seq_len: int, rng: np.random.Generator):
     """Training and validation pairs: by trajectory, or by time blocks of one long recording.
 
-    With two or more recordings whole recordings are held out (see
-    :func:`split_by_trajectory`). A single recording is cut into contiguous
+    With two or more recordings whole recordings are held out, stratified by
+    :func:`demand_of` (see :func:`split_by_trajectory`). A single recording is cut into contiguous
     time blocks of at least ``seq_len`` model steps (at most
     :data:`MAX_BLOCKS`) and a ``fraction`` of the blocks, chosen by ``rng``,
     is held out; never random samples, which would leak neighbours.
@@ -317,7 +364,7 @@ def split_for_validation(pairs, fraction: float, seq_len: int, rng: np.random.Ge
         A single recording too short for at least three blocks.
     """
     if len(pairs) >= 2:
-        train_idx, val_idx = split_by_trajectory(len(pairs), fraction, rng)
+        train_idx, val_idx = split_by_trajectory(len(pairs), fraction, rng, [demand_of(p) for p in pairs])
         return ([pairs[i] for i in train_idx], [pairs[i] for i in val_idx],
                 {"by": "trajectory", "train_trajectories": train_idx.tolist(), "val_trajectories": val_idx.tolist()})
     (x, y), = pairs
@@ -403,13 +450,16 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
     if hasattr(net, "fit_skip"):
         net.fit_skip(xt[:, burn:], yt[:, burn:])
     net.to(device)
-    xt, yt, xv, yv = xt.to(device), yt.to(device), xv.to(device), yv.to(device)
+    xv, yv = xv.to(device), yv.to(device)
     scale = net.out_std.detach()
-    optimiser = torch.optim.Adam(net.parameters(), lr=config.lr)
-    steps_per_epoch = max(1, int(np.ceil(xt.shape[0] / config.batch_size)))
+    params = [p for p in net.parameters() if p.requires_grad]
+    optimiser = torch.optim.Adam(params, lr=config.lr)
+    n_chunks = _chunks(train_pairs, config.seq_len, np.random.default_rng(0))[0].shape[0]
+    steps_per_epoch = max(1, int(np.ceil(n_chunks / config.batch_size)))
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
         optimiser, T_max=config.epochs * steps_per_epoch, eta_min=config.lr / 20
     )
+    average = WeightAverage(params, config.average)
 
     def loss_of(x, y):
         out, _ = net(x)
@@ -420,7 +470,7 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
         "val_loss": [],
         "epoch_s": [],
         **split,
-        "chunks": int(xt.shape[0]),
+        "chunks": int(n_chunks),
     }
     best, best_state, stale = np.inf, None, 0
     net.eval()
@@ -437,6 +487,7 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
     for epoch in bar:
         start = time.perf_counter()
         net.train()
+        xt, yt = (t.to(device) for t in _chunks(train_pairs, config.seq_len, rng))
         perm = torch.from_numpy(rng.permutation(xt.shape[0])).to(device)
         total = 0.0
         for b in range(steps_per_epoch):
@@ -447,13 +498,16 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
                 bar.close()
                 raise _divergence_error("batch", float(loss), epoch + 1, initial, config.lr)
             loss.backward()
-            torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+            torch.nn.utils.clip_grad_norm_(params, 1.0)
             optimiser.step()
             schedule.step()
+            average.update()
             total += float(loss.detach()) * len(idx)
         net.eval()
-        with torch.no_grad():
+        with torch.no_grad(), average.applied():
             val = float(loss_of(xv, yv))
+            if val < best:
+                best_state = copy.deepcopy(net.state_dict())
         train_loss = total / xt.shape[0]
         for what, value in (("training", train_loss), ("validation", val)):
             if _diverged(value, initial):
@@ -465,7 +519,7 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
         bar.set_postfix(train=f"{train_loss:.2e}", val=f"{val:.2e}")
         log.info("epoch %d: train %.3e val %.3e", epoch + 1, train_loss, val)
         if val < best:
-            best, best_state, stale = val, copy.deepcopy(net.state_dict()), 0
+            best, stale = val, 0
         else:
             stale += 1
             if stale >= config.patience:
@@ -479,6 +533,48 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
     history["best_val_loss"] = float(best)
     history["output_std_um"] = float(scale)
     return history
+
+
+class WeightAverage:
+    """Exponential moving average of parameters, updated after each optimiser step.
+
+    ``decay`` d gives the average a memory of about 1 / (1 - d) steps; the
+    first steps use the smaller decay (1 + n) / (10 + n) so the average is
+    not anchored to the random initial weights. d = 0 keeps no average
+    (:meth:`applied` then leaves the weights as they are).
+    """
+
+    def __init__(self, params: Sequence[torch.nn.Parameter], decay: float) -> None:
+        self.params = list(params)
+        self.decay = float(decay)
+        self.updates = 0
+        self.shadow = [p.detach().clone() for p in self.params] if self.decay > 0 else []
+
+    def update(self) -> None:
+        if not self.shadow:
+            return
+        self.updates += 1
+        d = min(self.decay, (1 + self.updates) / (10 + self.updates))
+        with torch.no_grad():
+            for s, p in zip(self.shadow, self.params):
+                s.mul_(d).add_(p.detach(), alpha=1 - d)
+
+    @contextlib.contextmanager
+    def applied(self) -> Iterator[None]:
+        """The averaged weights in the parameters for a block; the optimiser's weights back afterwards."""
+        if not self.shadow:
+            yield
+            return
+        with torch.no_grad():
+            live = [p.detach().clone() for p in self.params]
+            for p, s in zip(self.params, self.shadow):
+                p.copy_(s)
+        try:
+            yield
+        finally:
+            with torch.no_grad():
+                for p, v in zip(self.params, live):
+                    p.copy_(v)
 
 
 #: History entries that differ between identical trainings (wall times), kept out of model files.
