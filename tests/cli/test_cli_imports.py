@@ -1,6 +1,7 @@
 """Commands import only what they use: the light ones start without torch (and numba)."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -60,3 +61,128 @@ def test_the_probe_sees_torch_when_it_is_loaded():
     rc, loaded = loaded_after(["plant", "show"], preload="torch")
     assert rc == 0
     assert "torch" in loaded
+
+
+# --------------------------------------------------------------------------- --help of every command
+
+#: Modules that parsing and ``--help`` must not load (seconds of import, or numba compiling the twin).
+HELP_FORBIDDEN = ("torch", "onnx", "onnxruntime", "numba")
+
+#: Commands whose modules (owned elsewhere) still import torch at parse time: checked by
+#: the xfail test below, which starts passing (XPASS) once they are light; then drop them here.
+NOT_YET_LIGHT = {"demo", "reproduce"}
+
+#: Runs in a fresh interpreter: lists every registered command (nested ones such as
+#: ``plant show`` too) in a forked child, then runs ``ARGV --help`` for each in its own
+#: forked child, so every command starts from the same light state as a fresh process.
+HELP_PROBE = """\
+import io, json, os, sys, argparse
+from piezotrack.cli import build_parser, main
+
+FORBIDDEN = {forbidden!r}
+PRELOAD = {preload!r}
+
+
+def in_child(job):
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read)
+        try:
+            result = job()
+        except BaseException as exc:
+            result = {{"error": repr(exc)}}
+        with os.fdopen(write, "w") as pipe:
+            json.dump(result, pipe)
+        os._exit(0)
+    os.close(write)
+    with os.fdopen(read) as pipe:
+        text = pipe.read()
+    os.waitpid(pid, 0)
+    return json.loads(text)
+
+
+def commands():
+    found = []
+
+    def walk(parser, prefix):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    found.append([*prefix, name])
+                    walk(sub, [*prefix, name])
+
+    walk(build_parser(), [])
+    return found
+
+
+def help_of(argv):
+    def job():
+        exec(PRELOAD)
+        out = io.StringIO()
+        sys.stdout = out
+        try:
+            main([*argv, "--help"])
+            rc = 0
+        except SystemExit as exc:
+            rc = exc.code
+        finally:
+            sys.stdout = sys.__stdout__
+        return {{"rc": rc, "usage": out.getvalue().startswith("usage: piezotrack " + " ".join(argv)),
+                "loaded": [m for m in FORBIDDEN if m in sys.modules]}}
+    return job
+
+
+listed = in_child(commands) if {argvs!r} is None else {argvs!r}
+results = {{" ".join(argv): in_child(help_of(argv)) for argv in listed}}
+sys.stdout.write("\\n" + json.dumps(results))
+"""
+
+
+def help_imports(argvs=None, preload=""):
+    """``piezotrack ARGV --help`` for each ARGV (default: every registered command), each from
+    the state of a fresh interpreter; {"cmd": {"rc", "usage" (printed), "loaded": heavy modules}}."""
+    code = HELP_PROBE.format(forbidden=HELP_FORBIDDEN, preload=preload, argvs=argvs)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    return json.loads(out.splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def every_help():
+    if not hasattr(os, "fork"):
+        pytest.skip("the --help probe forks one child per command (POSIX only)")
+    return help_imports()
+
+
+def test_every_registered_command_is_probed(every_help):
+    """The probe found the commands (the nested ones too) and each printed its help."""
+    assert {"train", "compensate", "identify", "export", "features-compare", "plant show"} <= set(every_help)
+    assert len(every_help) >= 18, sorted(every_help)
+    for cmd, result in every_help.items():
+        assert result.get("rc") == 0 and result["usage"], (cmd, result)
+
+
+def test_help_of_every_command_loads_neither_torch_onnx_nor_numba(every_help):
+    heavy = {
+        cmd: result["loaded"]
+        for cmd, result in every_help.items()
+        if result["loaded"] and cmd.split()[0] not in NOT_YET_LIGHT
+    }
+    assert not heavy, f"'piezotrack CMD --help' imported {heavy}: import them inside run()"
+
+
+@pytest.mark.xfail(reason="demo_cmd and reproduce_cmd import the experiments (torch) at parse time", strict=False)
+def test_help_of_demo_and_reproduce_is_light(every_help):
+    heavy = {cmd: r["loaded"] for cmd, r in every_help.items() if r["loaded"] and cmd.split()[0] in NOT_YET_LIGHT}
+    assert not heavy, heavy
+
+
+def test_the_help_probe_sees_torch_when_it_is_loaded():
+    """The checks above can fail: a command's --help that loads torch is reported."""
+    if not hasattr(os, "fork"):
+        pytest.skip("the --help probe forks (POSIX only)")
+    results = help_imports([["plant", "show"]], preload="import torch" + chr(10) + "import numba")
+    assert set(results) == {"plant show"}
+    result = results["plant show"]
+    assert result["rc"] == 0 and result["usage"]
+    assert {"torch", "numba"} <= set(result["loaded"]), result

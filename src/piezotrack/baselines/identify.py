@@ -33,13 +33,15 @@ from piezotrack.baselines.pi_model_file import load_pi_model, save_pi_model
 from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii
 from piezotrack.errors import ConfigError, DataError
 from piezotrack.learn.model_file import MAPS_VOLTAGE, check_maps, load_model, read_description, save_model
+from piezotrack.names import IDENTIFY_METHODS
 from piezotrack.trajectory import Trajectory
 
 __all__ = ["METHODS", "FeedForwardModel", "identify", "load_feedforward", "pi_thresholds", "save_feedforward"]
 
 log = logging.getLogger(__name__)
 
-METHODS = ("pi", "open-lstm")
+#: The identification methods (named in :mod:`piezotrack.names`, which ``--help`` reads without this module).
+METHODS = IDENTIFY_METHODS
 
 
 def pi_thresholds(voltages: Sequence[np.ndarray], operators: int = 10) -> tuple[float, ...]:

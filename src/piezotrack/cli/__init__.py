@@ -30,7 +30,7 @@ COMMAND_MODULES = [
     "piezotrack.cli.identify_cmd",
     "piezotrack.cli.feedforward_cmd",
     "piezotrack.cli.demo_cmd",
-    "piezotrack.cli.features_cmd",
+    "piezotrack.cli.features_compare_cmd",
     "piezotrack.cli.export_cmd",
     "piezotrack.cli.bench_cmd",
     "piezotrack.cli.reproduce_cmd",
@@ -50,10 +50,14 @@ Run 'piezotrack COMMAND --help' for details.
 
 def _only_module(argv: list[str] | None) -> list[str] | None:
     """The one command module ``argv`` runs, so only it is imported (``inspect`` then
-    starts without torch); None when the arguments name no known command."""
+    starts without torch); None when the arguments name no known command.
+
+    Command ``NAME`` lives in module ``piezotrack.cli.NAME_cmd``, its dashes as
+    underscores (``features-compare``: ``features_compare_cmd``).
+    """
     args = sys.argv[1:] if argv is None else argv
     first = next((a for a in args if not a.startswith("-")), None)
-    name = f"piezotrack.cli.{first}_cmd" if first else None
+    name = f"piezotrack.cli.{first.replace('-', '_')}_cmd" if first else None
     return [name] if name in COMMAND_MODULES else None
 
 

@@ -6,9 +6,6 @@ import argparse
 
 from piezotrack.cli.options import add_command, add_model_io_options, check_model_io, read_desired
 from piezotrack.errors import EnvelopeError
-from piezotrack.io import write_trajectories
-from piezotrack.learn.closed_lstm import ClosedLSTM
-from piezotrack.learn.model_file import MAPS_REFERENCE, load_model
 
 HELP = """\
 Give the unchanged closed loop a modified reference so that it tracks the
@@ -39,6 +36,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # Here, not at the top: parsing and --help do not load torch.
+    from piezotrack.io import write_trajectories
+    from piezotrack.learn.closed_lstm import ClosedLSTM
+    from piezotrack.learn.model_file import MAPS_REFERENCE, load_model
+
     check_model_io(args)
     model = load_model(args.model, expect=MAPS_REFERENCE)
     estimator = ClosedLSTM.from_model(model)

@@ -43,7 +43,6 @@ from piezotrack.io.files import WRITE_SUFFIXES
 from piezotrack.plant import PlantLimits
 from piezotrack.trajectories.coverage import Coverage, coverage
 from piezotrack.trajectory import Trajectory
-from piezotrack.twin.plant import MAX_WORK_SUBSTEPS
 
 log = logging.getLogger(__name__)
 
@@ -177,6 +176,8 @@ def estimate_bytes(count: int, duration_s: float, rate_hz: float, *, references_
 
 
 def _check_size(args: argparse.Namespace, rate_hz: float, substeps: int) -> None:
+    from piezotrack.twin.plant import MAX_WORK_SUBSTEPS  # here: --help does not load numba
+
     if not args.references_only:
         work = args.count * (args.duration * rate_hz) * substeps
         if work > MAX_WORK_SUBSTEPS:

@@ -7,9 +7,7 @@ from pathlib import Path
 
 from piezotrack.cli.options import add_command
 from piezotrack.cli.paths import check_inputs
-from piezotrack.deploy.streaming import preview_samples
 from piezotrack.errors import ConfigError
-from piezotrack.learn.model_file import MAPS_REFERENCE, load_model
 
 HELP = """\
 Export a trained model for a real-time target.
@@ -53,6 +51,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # Here, not at the top: parsing and --help load neither torch nor onnx.
+    from piezotrack.deploy.streaming import preview_samples
+    from piezotrack.learn.model_file import MAPS_REFERENCE, load_model
+
     check_inputs({"--model": args.model})
     model = load_model(args.model, expect=MAPS_REFERENCE)
     preview = preview_samples(model.spec)

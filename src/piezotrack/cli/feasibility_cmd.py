@@ -10,8 +10,6 @@ import argparse
 import logging
 import shlex
 
-from tqdm.auto import tqdm
-
 from piezotrack.cli.checks import whole_number_at_least
 from piezotrack.cli.options import (
     add_command,
@@ -21,11 +19,6 @@ from piezotrack.cli.options import (
     load_plant,
 )
 from piezotrack.cli.paths import check_inputs, check_output_dir
-from piezotrack.experiments import feasibility
-from piezotrack.experiments.feasibility_report import feasibility_figures, summary_markdown
-from piezotrack.experiments.figures import save_figure
-from piezotrack.io import atomic_write_text
-from piezotrack.twin.config import show
 
 log = logging.getLogger(__name__)
 
@@ -97,6 +90,15 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    # Here, not at the top: parsing and --help load neither numba nor matplotlib.
+    from tqdm.auto import tqdm
+
+    from piezotrack.experiments import feasibility
+    from piezotrack.experiments.feasibility_report import feasibility_figures, summary_markdown
+    from piezotrack.experiments.figures import save_figure
+    from piezotrack.io import atomic_write_text
+    from piezotrack.twin.config import show
+
     out = check_output_dir(args.out, "--out")
     check_inputs({"--plant": args.plant})
     plant = load_plant(args)

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from piezotrack.baselines.identify import load_feedforward
 from piezotrack.cli.options import add_command, add_model_io_options, check_model_io, read_desired
-from piezotrack.io import write_trajectories
 
 HELP = """\
 The voltage that drives the actuator along a desired trajectory, from a
@@ -39,6 +37,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # Here, not at the top: parsing and --help load neither torch nor numba.
+    from piezotrack.baselines.identify import load_feedforward
+    from piezotrack.io import write_trajectories
+
     check_model_io(args)
     model = load_feedforward(args.model)
     desired = read_desired(args, None if model.kind == "pi" or model.loop_dt is None else 1.0 / model.loop_dt)

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-from piezotrack.baselines.identify import METHODS, identify, save_feedforward
-from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii
 from piezotrack.cli.checks import ms_pair
 from piezotrack.cli.options import (
     add_command,
@@ -17,10 +15,8 @@ from piezotrack.cli.options import (
     positive_int,
     read_options,
 )
-from piezotrack.io import read_trajectories
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, Timing
-from piezotrack.learn.networks import NETWORKS
-from piezotrack.learn.training import TrainConfig
+from piezotrack.names import IDENTIFY_METHODS, NETWORK_NAMES
 
 HELP = """\
 Identify the open-loop actuator, voltage -> position, from recordings of
@@ -49,7 +45,7 @@ ONE_LINE = "open-loop recordings -> feed-forward model"
 def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "identify", ONE_LINE, HELP)
     p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="open-loop recordings (CSV, .mat, .npz)")
-    p.add_argument("--method", required=True, choices=METHODS, help="pi or open-lstm")
+    p.add_argument("--method", required=True, choices=IDENTIFY_METHODS, help="pi or open-lstm")
     p.add_argument("--out", required=True, metavar="MODEL", help="model file to write (e.g. pi.ptk)")
     g = p.add_argument_group("pi")
     g.add_argument("--operators", type=positive_int, default=10, help="play operators (default 10)")
@@ -58,7 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="leading seconds of each recording left out of the fit (default 0)",
     )
     g = p.add_argument_group("open-lstm")
-    g.add_argument("--network", choices=sorted(NETWORKS), default="lstm", help="network (default lstm)")
+    g.add_argument("--network", choices=sorted(NETWORK_NAMES), default="lstm", help="network (default lstm)")
     g.add_argument("--hidden", type=positive_int, default=64, help="recurrent units per layer (default 64)")
     g.add_argument("--features", choices=list(FEATURE_SETS), default="pos+vel", help="feature set (default pos+vel)")
     g.add_argument("--window", type=ms_pair, default=(8.0, 8.0), metavar="PAST_MS,FUTURE_MS",
@@ -80,6 +76,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # Here, not at the top: parsing and --help load neither torch nor numba.
+    from piezotrack.baselines.identify import identify, save_feedforward
+    from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii
+    from piezotrack.io import read_trajectories
+    from piezotrack.learn.training import TrainConfig
+
     recordings = []
     for path in args.data:
         recordings += read_trajectories(path, options=read_options(args), required=("voltage", "actual"))

@@ -9,12 +9,8 @@ from piezotrack.cli.checks import filter_fraction, ms_pair, stroke_pair, whole_n
 from piezotrack.cli.options import add_command, add_read_options, positive_float, positive_int, read_options
 from piezotrack.cli.paths import check_inputs, check_output
 from piezotrack.errors import DataError
-from piezotrack.io import read_trajectories
-from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.features import FEATURE_SETS, INTERPOLATIONS, FeatureSpec, Timing
-from piezotrack.learn.model_file import save_model
-from piezotrack.learn.networks import NETWORKS
-from piezotrack.learn.training import TrainConfig
+from piezotrack.names import NETWORK_NAMES
 
 log = logging.getLogger(__name__)
 
@@ -45,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="recordings (CSV, .mat, .npz)")
     p.add_argument("--out", required=True, metavar="MODEL", help="model file to write (e.g. model.ptk)")
     p.add_argument(
-        "--network", choices=sorted(NETWORKS), default="lstm", help="network (default lstm: 2x64, dropout 0.2)"
+        "--network", choices=sorted(NETWORK_NAMES), default="lstm", help="network (default lstm: 2x64, dropout 0.2)"
     )
     p.add_argument(
         "--features",
@@ -115,6 +111,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # Here, not at the top: parsing and --help load neither torch nor scipy.
+    from piezotrack.io import read_trajectories
+    from piezotrack.learn.closed_lstm import ClosedLSTM
+    from piezotrack.learn.model_file import save_model
+    from piezotrack.learn.training import TrainConfig
+
     past, future = args.window
     options = read_options(args)
     check_inputs({"--data": args.data})

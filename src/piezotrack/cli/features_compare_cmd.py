@@ -16,7 +16,6 @@ from piezotrack.cli.options import (
     positive_int,
 )
 from piezotrack.cli.paths import check_inputs, check_output_dir
-from piezotrack.experiments.features_compare import compare_features, table2_markdown, write_features_report
 
 HELP = """\
 Train one Closed-LSTM per feature set (positions; + velocities; + velocities
@@ -46,6 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # Here, not at the top: parsing and --help load neither torch nor numba.
+    from piezotrack.experiments.features_compare import compare_features, table2_markdown, write_features_report
+
     check_output_dir(args.out, "--out")
     check_inputs({"--plant": args.plant})
     result = compare_features(
