@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import io
-import json
 import math
-import zipfile
 
 import numpy as np
 import pytest
@@ -30,40 +27,11 @@ def tiny_inverse(voltage: bool = False, kind: str = "lstm") -> InverseModel:
     return InverseModel(net.eval(), spec, DT, (-5.0, 65.0), 5000.0, Envelope((0.0, 60.0), 2000.0, 1e6), meta)
 
 
-def rewrite(src, dst, edit, *, resign: bool = True) -> None:
-    """Copy a model file with its model.json edited (``edit(desc)`` changes it or returns a new one)."""
-    with zipfile.ZipFile(src) as zf:
-        members = {i.filename: zf.read(i) for i in zf.infolist()}
-    desc = json.loads(np.load(io.BytesIO(members["model.json.npy"])).tobytes())
-    new = edit(desc)
-    desc = desc if new is None else new
-    if resign and isinstance(desc, dict):
-        arrays = {k[:-4]: np.load(io.BytesIO(v)) for k, v in members.items() if k.startswith("w/")}
-        desc["sha256"] = model_file._digest(desc, arrays)
-    buffer = io.BytesIO()
-    np.save(buffer, np.frombuffer(json.dumps(desc).encode(), dtype=np.uint8))
-    members["model.json.npy"] = buffer.getvalue()
-    with zipfile.ZipFile(dst, "w", zipfile.ZIP_STORED) as zf:
-        for name, data in members.items():
-            zf.writestr(name, data)
-
-
 @pytest.fixture
 def saved(tmp_path):
     path = tmp_path / "m.ptk"
     save_model(path, tiny_inverse())
     return path
-
-
-def _set(path: str, value):
-    def edit(desc):
-        *parents, last = path.split(".")
-        d = desc
-        for p in parents:
-            d = d[p]
-        d[last] = value
-
-    return edit
 
 
 SCHEMA_CASES = [
@@ -102,47 +70,49 @@ SCHEMA_CASES = [
 
 
 @pytest.mark.parametrize(("field", "value", "named"), SCHEMA_CASES, ids=[f"{f}={v!r}" for f, v, _ in SCHEMA_CASES])
-def test_a_malformed_field_is_refused_naming_it_even_with_a_valid_digest(saved, tmp_path, field, value, named):
+def test_a_malformed_field_is_refused_naming_it_even_with_a_valid_digest(
+    saved, tmp_path, field, value, named, model_files
+):
     bad = tmp_path / "bad.ptk"
-    rewrite(saved, bad, _set(field, value))
+    model_files.edited(saved, bad, model_files.set_field(field, value))
     with pytest.raises(ModelFileError) as info:
         load_model(bad)
     assert named in str(info.value) and str(bad) in str(info.value)
 
 
 @pytest.mark.parametrize("missing", ["loop_rate_hz", "envelope", "features", "network", "normalisation"])
-def test_a_missing_field_is_named(saved, tmp_path, missing):
+def test_a_missing_field_is_named(saved, tmp_path, missing, model_files):
     bad = tmp_path / "bad.ptk"
-    rewrite(saved, bad, lambda d: d.pop(missing) and None)
+    model_files.edited(saved, bad, lambda d: d.pop(missing) and None)
     with pytest.raises(ModelFileError, match=missing):
         load_model(bad)
 
 
-def test_the_digest_covers_the_description(saved, tmp_path):
+def test_the_digest_covers_the_description(saved, tmp_path, model_files):
     bad = tmp_path / "bad.ptk"
     def other_rate(desc):  # consistent, valid values, edited by hand: only the digest can tell
         desc["loop_rate_hz"], desc["model_rate_hz"] = 5000.0, 500.0
 
-    rewrite(saved, bad, other_rate, resign=False)
+    model_files.edited(saved, bad, other_rate, resign=False)
     with pytest.raises(ModelFileError, match="sha256"):
         load_model(bad)
-    rewrite(saved, bad, _set("meta", {"note": "edited"}), resign=False)
+    model_files.edited(saved, bad, model_files.set_field("meta", {"note": "edited"}), resign=False)
     with pytest.raises(ModelFileError, match="sha256"):
         load_model(bad)
-    rewrite(saved, bad, lambda d: None, resign=False)  # re-written unchanged: still fine
+    model_files.edited(saved, bad, lambda d: None, resign=False)  # re-written unchanged: still fine
     assert load_model(bad).loop_dt == pytest.approx(DT)
 
 
-def test_description_that_is_not_an_object(saved, tmp_path):
+def test_description_that_is_not_an_object(saved, tmp_path, model_files):
     bad = tmp_path / "bad.ptk"
-    rewrite(saved, bad, lambda d: [d])
+    model_files.edited(saved, bad, lambda d: [d])
     with pytest.raises(ModelFileError, match="must be an object"):
         load_model(bad)
 
 
-def test_format_version_1_is_refused_with_retrain(saved, tmp_path):
+def test_format_version_1_is_refused_with_retrain(saved, tmp_path, model_files):
     bad = tmp_path / "old.ptk"
-    rewrite(saved, bad, _set("format_version", 1))
+    model_files.edited(saved, bad, model_files.set_field("format_version", 1))
     with pytest.raises(ModelFileError, match="version 1.*re-train"):
         load_model(bad)
 
@@ -171,9 +141,10 @@ def test_maps_is_recorded_and_checked(tmp_path):
         load_model(tmp_path / "c.ptk", expect=MAPS_VOLTAGE)
 
 
-def test_a_feedforward_network_needs_its_voltage_range(tmp_path):
+def test_a_feedforward_network_needs_its_voltage_range(tmp_path, model_files):
     save_model(tmp_path / "o.ptk", tiny_inverse(voltage=True))
-    rewrite(tmp_path / "o.ptk", tmp_path / "bad.ptk", _set("meta.voltage_V", [150.0, -20.0]))
+    inverted = model_files.set_field("meta.voltage_V", [150.0, -20.0])
+    model_files.edited(tmp_path / "o.ptk", tmp_path / "bad.ptk", inverted)
     with pytest.raises(ModelFileError, match="meta.voltage_V"):
         load_model(tmp_path / "bad.ptk")
 
@@ -197,13 +168,13 @@ def test_pi_model_round_trip_is_identical(pi_fitted, tmp_path):
     assert loaded.meta_ == {"data": "synthetic"}
 
 
-def test_pi_model_file_is_checked(pi_fitted, tmp_path):
+def test_pi_model_file_is_checked(pi_fitted, tmp_path, model_files):
     path = tmp_path / "pi.ptk"
     save_pi_model(path, pi_fitted)
     with pytest.raises(ModelFileError, match="Prandtl-Ishlinskii"):
         load_model(path)  # not a network
     for field, value in [("operators", 5), ("operators", 0), ("voltage_V", [1.0]), ("offset_um", math.nan)]:
-        rewrite(path, tmp_path / "bad.ptk", _set(field, value))
+        model_files.edited(path, tmp_path / "bad.ptk", model_files.set_field(field, value))
         with pytest.raises(ModelFileError, match=field if (field, value) != ("operators", 5) else "thresholds_V"):
             load_pi_model(tmp_path / "bad.ptk")
     save_model(tmp_path / "c.ptk", tiny_inverse())
