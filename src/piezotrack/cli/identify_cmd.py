@@ -15,6 +15,7 @@ from piezotrack.cli.options import (
     positive_int,
     read_options,
 )
+from piezotrack.learn.defaults import DEFAULT_SEQ_LEN, DEFAULT_THREADS
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, Timing
 from piezotrack.names import IDENTIFY_METHODS, NETWORK_NAMES
 
@@ -67,9 +68,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(default 0.25: 250 Hz beside a 1 kHz model)",
     )
     g.add_argument("--epochs", type=positive_int, default=60, help="maximum epochs (default 60)")
-    g.add_argument("--seq-len", type=positive_int, default=200, help="training chunk, model steps (default 200)")
+    g.add_argument("--seq-len", type=positive_int, default=DEFAULT_SEQ_LEN,
+                   help=f"training chunk, model steps (default {DEFAULT_SEQ_LEN})")
     add_seed_option(g, help="initialisation and shuffling seed (whole number >= 0; default 0)")
-    g.add_argument("--threads", type=positive_int, default=None, help="CPU threads (default: 1)")
+    g.add_argument("--threads", type=positive_int, default=None, help=f"CPU threads (default: {DEFAULT_THREADS})")
     add_progress_option(g, help="no progress bar")
     add_read_options(p)
     p.set_defaults(func=run)

@@ -9,6 +9,7 @@ from piezotrack.cli.checks import filter_fraction, ms_pair, stroke_pair, whole_n
 from piezotrack.cli.options import add_command, add_read_options, positive_float, positive_int, read_options
 from piezotrack.cli.paths import check_inputs, check_output
 from piezotrack.errors import DataError
+from piezotrack.learn.defaults import DEFAULT_LR, DEFAULT_SEQ_LEN, DEFAULT_THREADS
 from piezotrack.learn.features import FEATURE_SETS, INTERPOLATIONS, FeatureSpec, Timing
 from piezotrack.names import NETWORK_NAMES
 
@@ -97,14 +98,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--epochs", type=positive_int, default=60, help="maximum epochs (default 60; early stopping on validation)"
     )
     p.add_argument(
-        "--seq-len", type=positive_int, default=200, help="training chunk length in model steps (default 200)"
+        "--seq-len", type=positive_int, default=DEFAULT_SEQ_LEN,
+        help=f"training chunk length in model steps (default {DEFAULT_SEQ_LEN})",
     )
-    p.add_argument("--lr", type=positive_float, default=3e-3, help="Adam learning rate (default 3e-3)")
+    p.add_argument("--lr", type=positive_float, default=DEFAULT_LR, help=f"Adam learning rate (default {DEFAULT_LR:g})")
     p.add_argument(
         "--seed", type=whole_number_at_least(0), default=0, help="seed for initialisation and shuffling (default 0)"
     )
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu", help="training device (default cpu)")
-    p.add_argument("--threads", type=positive_int, default=None, help="CPU threads (default: 1)")
+    p.add_argument(
+        "--threads", type=positive_int, default=None, help=f"CPU threads (default: {DEFAULT_THREADS})"
+    )
     add_read_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
