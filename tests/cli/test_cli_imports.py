@@ -44,12 +44,6 @@ def test_plant_show_imports_neither_torch_nor_numba():
     assert loaded.isdisjoint({"torch", "numba", "scipy"}), loaded
 
 
-def test_simulate_help_does_not_import_torch():
-    rc, loaded = loaded_after(["simulate", "--help"])
-    assert rc == 0
-    assert "torch" not in loaded and "numba" not in loaded, loaded
-
-
 def test_evaluate_does_not_import_torch(run_file):
     rc, loaded = loaded_after(["evaluate", "--desired", run_file, "--actual", run_file])
     assert rc == 0
@@ -68,19 +62,23 @@ def test_the_probe_sees_torch_when_it_is_loaded():
 #: Modules that parsing and ``--help`` must not load (seconds of import, or numba compiling the twin).
 HELP_FORBIDDEN = ("torch", "onnx", "onnxruntime", "numba")
 
-#: Commands whose modules (owned elsewhere) still import torch at parse time: checked by
-#: the xfail test below, which starts passing (XPASS) once they are light; then drop them here.
+#: Commands whose modules (owned elsewhere) still import torch at parse time, and so does
+#: ``piezotrack --help``, which imports every command: the xfail test below checks them and
+#: starts passing (XPASS) once they are light; then empty this set.
 NOT_YET_LIGHT = {"demo", "reproduce"}
 
-#: Runs in a fresh interpreter: lists every registered command (nested ones such as
-#: ``plant show`` too) in a forked child, then runs ``ARGV --help`` for each in its own
-#: forked child, so every command starts from the same light state as a fresh process.
+#: Runs in a fresh interpreter. Runs ``piezotrack ARGV --help`` in a forked child per ARGV,
+#: so that each starts from the light state of a fresh process, and prints
+#: [[ARGV, result], ...] as JSON. Without ARGVS, the child of ``piezotrack --help`` (which
+#: builds every command's parser) then lists the registered commands, nested ones such
+#: as ``plant show`` too, and those are run next.
 HELP_PROBE = """\
-import io, json, os, sys, argparse
+import argparse, io, json, os, sys
 from piezotrack.cli import build_parser, main
 
 FORBIDDEN = {forbidden!r}
 PRELOAD = {preload!r}
+ARGVS = {argvs!r}
 
 
 def in_child(job):
@@ -116,7 +114,7 @@ def commands():
     return found
 
 
-def help_of(argv):
+def help_of(argv, listing=False):
     def job():
         exec(PRELOAD)
         out = io.StringIO()
@@ -128,61 +126,68 @@ def help_of(argv):
             rc = exc.code
         finally:
             sys.stdout = sys.__stdout__
-        return {{"rc": rc, "usage": out.getvalue().startswith("usage: piezotrack " + " ".join(argv)),
-                "loaded": [m for m in FORBIDDEN if m in sys.modules]}}
+        usage = " ".join(["usage: piezotrack", *argv])
+        result = {{"rc": rc, "usage": out.getvalue().startswith(usage),
+                  "loaded": [m for m in FORBIDDEN if m in sys.modules]}}
+        return {{**result, "commands": commands()}} if listing else result
     return job
 
 
-listed = in_child(commands) if {argvs!r} is None else {argvs!r}
-results = {{" ".join(argv): in_child(help_of(argv)) for argv in listed}}
+if ARGVS is None:
+    top = in_child(help_of([], listing=True))
+    results = [[[], top]] + [[argv, in_child(help_of(argv))] for argv in top.pop("commands")]
+else:
+    results = [[argv, in_child(help_of(argv))] for argv in ARGVS]
 sys.stdout.write("\\n" + json.dumps(results))
 """
 
 
 def help_imports(argvs=None, preload=""):
-    """``piezotrack ARGV --help`` for each ARGV (default: every registered command), each from
-    the state of a fresh interpreter; {"cmd": {"rc", "usage" (printed), "loaded": heavy modules}}."""
+    """``piezotrack ARGV --help`` for each ARGV (default: every registered command, and none),
+    each from the state of a fresh interpreter: {"piezotrack ARGV --help": result}, where
+    result holds "rc", "usage" (whether the help was printed) and "loaded" (heavy modules)."""
+    if not hasattr(os, "fork"):
+        pytest.skip("the --help probe forks a child per command (POSIX only)")
     code = HELP_PROBE.format(forbidden=HELP_FORBIDDEN, preload=preload, argvs=argvs)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    return json.loads(out.splitlines()[-1])
+    return {" ".join(["piezotrack", *argv, "--help"]): result for argv, result in json.loads(out.splitlines()[-1])}
+
+
+def pending(command):
+    """Whether ``command`` (``piezotrack ARGV --help``) is one of :data:`NOT_YET_LIGHT` or the top-level help."""
+    words = command.split()[1:-1]
+    return not words or words[0] in NOT_YET_LIGHT
 
 
 @pytest.fixture(scope="module")
 def every_help():
-    if not hasattr(os, "fork"):
-        pytest.skip("the --help probe forks one child per command (POSIX only)")
     return help_imports()
 
 
 def test_every_registered_command_is_probed(every_help):
     """The probe found the commands (the nested ones too) and each printed its help."""
-    assert {"train", "compensate", "identify", "export", "features-compare", "plant show"} <= set(every_help)
-    assert len(every_help) >= 18, sorted(every_help)
-    for cmd, result in every_help.items():
-        assert result.get("rc") == 0 and result["usage"], (cmd, result)
+    names = {command.split(" ", 1)[1].removesuffix(" --help") for command in every_help}
+    assert {"train", "compensate", "identify", "export", "features-compare", "plant show"} <= names
+    assert "piezotrack --help" in every_help and len(every_help) >= 19, sorted(every_help)
+    for command, result in every_help.items():
+        assert result.get("rc") == 0 and result["usage"], (command, result)
 
 
 def test_help_of_every_command_loads_neither_torch_onnx_nor_numba(every_help):
-    heavy = {
-        cmd: result["loaded"]
-        for cmd, result in every_help.items()
-        if result["loaded"] and cmd.split()[0] not in NOT_YET_LIGHT
-    }
-    assert not heavy, f"'piezotrack CMD --help' imported {heavy}: import them inside run()"
+    heavy = {command: r["loaded"] for command, r in every_help.items() if r["loaded"] and not pending(command)}
+    assert not heavy, f"{heavy}: import these inside the command's run(), not at the top of its module"
 
 
 @pytest.mark.xfail(reason="demo_cmd and reproduce_cmd import the experiments (torch) at parse time", strict=False)
-def test_help_of_demo_and_reproduce_is_light(every_help):
-    heavy = {cmd: r["loaded"] for cmd, r in every_help.items() if r["loaded"] and cmd.split()[0] in NOT_YET_LIGHT}
+def test_help_of_demo_reproduce_and_the_top_level_is_light(every_help):
+    heavy = {command: r["loaded"] for command, r in every_help.items() if r["loaded"] and pending(command)}
     assert not heavy, heavy
 
 
-def test_the_help_probe_sees_torch_when_it_is_loaded():
-    """The checks above can fail: a command's --help that loads torch is reported."""
-    if not hasattr(os, "fork"):
-        pytest.skip("the --help probe forks (POSIX only)")
+def test_the_help_probe_sees_torch_and_numba_when_they_are_loaded():
+    """The checks above can fail: a command's --help that loads torch or numba is reported."""
     results = help_imports([["plant", "show"]], preload="import torch" + chr(10) + "import numba")
-    assert set(results) == {"plant show"}
-    result = results["plant show"]
+    assert set(results) == {"piezotrack plant show --help"}
+    result = results["piezotrack plant show --help"]
     assert result["rc"] == 0 and result["usage"]
     assert {"torch", "numba"} <= set(result["loaded"]), result
