@@ -1,4 +1,5 @@
-"""Commands import only what they use: the light ones start without torch (and numba)."""
+"""Commands import only what they use: the light ones start without torch (and numba),
+and parsing and ``--help`` of every command load neither torch, ONNX nor numba."""
 
 import json
 import os
@@ -11,72 +12,27 @@ import pytest
 from piezotrack.io import write_trajectories
 from piezotrack.trajectory import Trajectory
 
-
-def loaded_after(argv, preload=""):
-    """Run ``piezotrack ARGV`` in a fresh interpreter; (exit code, heavy modules it loaded)."""
-    code = (
-        f"import json, sys{', ' + preload if preload else ''}\n"
-        "from piezotrack.cli import main\n"
-        "try:\n"
-        f"    rc = main({argv!r})\n"
-        "except SystemExit as exc:\n"
-        "    rc = exc.code\n"
-        "heavy = ['torch', 'numba', 'scipy', 'onnx', 'onnxruntime', 'h5py', 'matplotlib']\n"
-        "sys.stdout.write('\\n' + json.dumps([rc, [m for m in heavy if m in sys.modules]]))\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    rc, loaded = json.loads(out.splitlines()[-1])
-    return rc, set(loaded)
-
-
-@pytest.fixture
-def run_file(tmp_path):
-    t = np.arange(200) * 1e-3
-    desired = 30 + 30 * np.sin(2 * np.pi * 5 * t)
-    path = tmp_path / "run.csv"
-    write_trajectories(path, [Trajectory(1e-3, {"desired": desired, "actual": desired + 0.1})])
-    return str(path)
-
-
-def test_plant_show_imports_neither_torch_nor_numba():
-    rc, loaded = loaded_after(["plant", "show"])
-    assert rc == 0
-    assert loaded.isdisjoint({"torch", "numba", "scipy"}), loaded
-
-
-def test_evaluate_does_not_import_torch(run_file):
-    rc, loaded = loaded_after(["evaluate", "--desired", run_file, "--actual", run_file])
-    assert rc == 0
-    assert "torch" not in loaded, loaded
-
-
-def test_the_probe_sees_torch_when_it_is_loaded():
-    """The checks above can fail: the probe reports torch once something imported it."""
-    rc, loaded = loaded_after(["plant", "show"], preload="torch")
-    assert rc == 0
-    assert "torch" in loaded
-
-
-# --------------------------------------------------------------------------- --help of every command
+#: The heavy modules the probe reports.
+HEAVY = ("torch", "numba", "scipy", "onnx", "onnxruntime", "h5py", "matplotlib")
 
 #: Modules that parsing and ``--help`` must not load (seconds of import, or numba compiling the twin).
-HELP_FORBIDDEN = ("torch", "onnx", "onnxruntime", "numba")
+HELP_FORBIDDEN = {"torch", "onnx", "onnxruntime", "numba"}
 
 #: Commands whose modules (owned elsewhere) still import torch at parse time, and so does
 #: ``piezotrack --help``, which imports every command: the xfail test below checks them and
 #: starts passing (XPASS) once they are light; then empty this set.
 NOT_YET_LIGHT = {"demo", "reproduce"}
 
-#: Runs in a fresh interpreter. Runs ``piezotrack ARGV --help`` in a forked child per ARGV,
-#: so that each starts from the light state of a fresh process, and prints
-#: [[ARGV, result], ...] as JSON. Without ARGVS, the child of ``piezotrack --help`` (which
-#: builds every command's parser) then lists the registered commands, nested ones such
-#: as ``plant show`` too, and those are run next.
-HELP_PROBE = """\
+#: Runs in a fresh interpreter. Runs ``piezotrack ARGV`` in a forked child per ARGV, so that
+#: each starts from the light state of a fresh process, and prints [[ARGV, result], ...] as
+#: JSON. With ARGVS None it runs ``piezotrack --help``, whose child (which has built every
+#: command's parser) then lists the registered commands, nested ones such as ``plant show``
+#: too, and runs ``piezotrack COMMAND --help`` for each.
+PROBE = """\
 import argparse, io, json, os, sys
 from piezotrack.cli import build_parser, main
 
-FORBIDDEN = {forbidden!r}
+HEAVY = {heavy!r}
 PRELOAD = {preload!r}
 ARGVS = {argvs!r}
 
@@ -107,50 +63,84 @@ def commands():
         for action in parser._actions:
             if isinstance(action, argparse._SubParsersAction):
                 for name, sub in action.choices.items():
-                    found.append([*prefix, name])
+                    found.append([*prefix, name, "--help"])
                     walk(sub, [*prefix, name])
 
     walk(build_parser(), [])
     return found
 
 
-def help_of(argv, listing=False):
+def run(argv, listing=False):
     def job():
         exec(PRELOAD)
         out = io.StringIO()
         sys.stdout = out
         try:
-            main([*argv, "--help"])
-            rc = 0
+            rc = main(argv)
         except SystemExit as exc:
             rc = exc.code
         finally:
             sys.stdout = sys.__stdout__
-        usage = " ".join(["usage: piezotrack", *argv])
-        result = {{"rc": rc, "usage": out.getvalue().startswith(usage),
-                  "loaded": [m for m in FORBIDDEN if m in sys.modules]}}
+        result = {{"rc": rc, "out": out.getvalue()[:200], "loaded": [m for m in HEAVY if m in sys.modules]}}
         return {{**result, "commands": commands()}} if listing else result
     return job
 
 
 if ARGVS is None:
-    top = in_child(help_of([], listing=True))
-    results = [[[], top]] + [[argv, in_child(help_of(argv))] for argv in top.pop("commands")]
+    top = in_child(run(["--help"], listing=True))
+    results = [[["--help"], top]] + [[argv, in_child(run(argv))] for argv in top.pop("commands")]
 else:
-    results = [[argv, in_child(help_of(argv))] for argv in ARGVS]
+    results = [[argv, in_child(run(argv))] for argv in ARGVS]
 sys.stdout.write("\\n" + json.dumps(results))
 """
 
 
-def help_imports(argvs=None, preload=""):
-    """``piezotrack ARGV --help`` for each ARGV (default: every registered command, and none),
-    each from the state of a fresh interpreter: {"piezotrack ARGV --help": result}, where
-    result holds "rc", "usage" (whether the help was printed) and "loaded" (heavy modules)."""
+def probe(argvs=None, preload=""):
+    """``piezotrack ARGV`` for each ARGV (default: ``--help`` of every registered command, and
+    of none), each from the state of a fresh interpreter: {"piezotrack ARGV": result}, where
+    result holds "rc", "out" (the start of stdout) and "loaded" (the :data:`HEAVY` modules)."""
     if not hasattr(os, "fork"):
-        pytest.skip("the --help probe forks a child per command (POSIX only)")
-    code = HELP_PROBE.format(forbidden=HELP_FORBIDDEN, preload=preload, argvs=argvs)
+        pytest.skip("the probe forks a child per command (POSIX only)")
+    code = PROBE.format(heavy=HEAVY, preload=preload, argvs=argvs)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    return {" ".join(["piezotrack", *argv, "--help"]): result for argv, result in json.loads(out.splitlines()[-1])}
+    return {" ".join(["piezotrack", *argv]): result for argv, result in json.loads(out.splitlines()[-1])}
+
+
+def one(argv, preload=""):
+    """(exit code, heavy modules loaded) of ``piezotrack ARGV`` in a fresh interpreter."""
+    result = probe([argv], preload)[" ".join(["piezotrack", *argv])]
+    return result["rc"], set(result["loaded"])
+
+
+@pytest.fixture
+def run_file(tmp_path):
+    t = np.arange(200) * 1e-3
+    desired = 30 + 30 * np.sin(2 * np.pi * 5 * t)
+    path = tmp_path / "run.csv"
+    write_trajectories(path, [Trajectory(1e-3, {"desired": desired, "actual": desired + 0.1})])
+    return str(path)
+
+
+def test_plant_show_imports_neither_torch_nor_numba():
+    rc, loaded = one(["plant", "show"])
+    assert rc == 0
+    assert loaded.isdisjoint({"torch", "numba", "scipy"}), loaded
+
+
+def test_evaluate_does_not_import_torch(run_file):
+    rc, loaded = one(["evaluate", "--desired", run_file, "--actual", run_file])
+    assert rc == 0
+    assert "torch" not in loaded, loaded
+
+
+def test_the_probe_sees_torch_and_numba_when_they_are_loaded():
+    """The checks here can fail: the probe reports torch and numba once something imported them."""
+    rc, loaded = one(["plant", "show", "--help"], preload="import torch" + chr(10) + "import numba")
+    assert rc == 0
+    assert {"torch", "numba"} <= loaded, loaded
+
+
+# --------------------------------------------------------------------------- --help of every command
 
 
 def pending(command):
@@ -161,33 +151,29 @@ def pending(command):
 
 @pytest.fixture(scope="module")
 def every_help():
-    return help_imports()
+    return probe()
 
 
 def test_every_registered_command_is_probed(every_help):
     """The probe found the commands (the nested ones too) and each printed its help."""
-    names = {command.split(" ", 1)[1].removesuffix(" --help") for command in every_help}
-    assert {"train", "compensate", "identify", "export", "features-compare", "plant show"} <= names
-    assert "piezotrack --help" in every_help and len(every_help) >= 19, sorted(every_help)
+    names = {command.removeprefix("piezotrack ").removesuffix("--help").strip() for command in every_help}
+    assert {"", "train", "compensate", "identify", "export", "features-compare", "plant show"} <= names
+    assert len(every_help) >= 19, sorted(every_help)
     for command, result in every_help.items():
-        assert result.get("rc") == 0 and result["usage"], (command, result)
+        usage = "usage: " + command.removesuffix(" --help")
+        assert result.get("rc") == 0 and result["out"].startswith(usage), (command, result)
 
 
 def test_help_of_every_command_loads_neither_torch_onnx_nor_numba(every_help):
-    heavy = {command: r["loaded"] for command, r in every_help.items() if r["loaded"] and not pending(command)}
+    heavy = {
+        command: sorted(HELP_FORBIDDEN & set(r["loaded"]))
+        for command, r in every_help.items()
+        if HELP_FORBIDDEN & set(r["loaded"]) and not pending(command)
+    }
     assert not heavy, f"{heavy}: import these inside the command's run(), not at the top of its module"
 
 
 @pytest.mark.xfail(reason="demo_cmd and reproduce_cmd import the experiments (torch) at parse time", strict=False)
 def test_help_of_demo_reproduce_and_the_top_level_is_light(every_help):
-    heavy = {command: r["loaded"] for command, r in every_help.items() if r["loaded"] and pending(command)}
+    heavy = {c: r["loaded"] for c, r in every_help.items() if HELP_FORBIDDEN & set(r["loaded"]) and pending(c)}
     assert not heavy, heavy
-
-
-def test_the_help_probe_sees_torch_and_numba_when_they_are_loaded():
-    """The checks above can fail: a command's --help that loads torch or numba is reported."""
-    results = help_imports([["plant", "show"]], preload="import torch" + chr(10) + "import numba")
-    assert set(results) == {"piezotrack plant show --help"}
-    result = results["piezotrack plant show --help"]
-    assert result["rc"] == 0 and result["usage"]
-    assert {"torch", "numba"} <= set(result["loaded"]), result
