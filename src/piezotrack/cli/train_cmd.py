@@ -9,12 +9,9 @@ from piezotrack.cli.checks import filter_fraction, ms_pair, stroke_pair, whole_n
 from piezotrack.cli.options import add_command, add_read_options, positive_float, positive_int, read_options
 from piezotrack.cli.paths import check_inputs, check_output
 from piezotrack.errors import DataError
-from piezotrack.io import read_trajectories
-from piezotrack.learn.closed_lstm import ClosedLSTM
+from piezotrack.learn.defaults import DEFAULT_LR, DEFAULT_SEQ_LEN, DEFAULT_THREADS
 from piezotrack.learn.features import FEATURE_SETS, INTERPOLATIONS, FeatureSpec, Timing
-from piezotrack.learn.model_file import save_model
-from piezotrack.learn.networks import NETWORKS
-from piezotrack.learn.training import TrainConfig
+from piezotrack.names import NETWORK_NAMES
 
 log = logging.getLogger(__name__)
 
@@ -45,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="recordings (CSV, .mat, .npz)")
     p.add_argument("--out", required=True, metavar="MODEL", help="model file to write (e.g. model.ptk)")
     p.add_argument(
-        "--network", choices=sorted(NETWORKS), default="lstm", help="network (default lstm: 2x64, dropout 0.2)"
+        "--network", choices=sorted(NETWORK_NAMES), default="lstm", help="network (default lstm: 2x64, dropout 0.2)"
     )
     p.add_argument(
         "--features",
@@ -101,20 +98,29 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--epochs", type=positive_int, default=60, help="maximum epochs (default 60; early stopping on validation)"
     )
     p.add_argument(
-        "--seq-len", type=positive_int, default=200, help="training chunk length in model steps (default 200)"
+        "--seq-len", type=positive_int, default=DEFAULT_SEQ_LEN,
+        help=f"training chunk length in model steps (default {DEFAULT_SEQ_LEN})",
     )
-    p.add_argument("--lr", type=positive_float, default=3e-3, help="Adam learning rate (default 3e-3)")
+    p.add_argument("--lr", type=positive_float, default=DEFAULT_LR, help=f"Adam learning rate (default {DEFAULT_LR:g})")
     p.add_argument(
         "--seed", type=whole_number_at_least(0), default=0, help="seed for initialisation and shuffling (default 0)"
     )
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu", help="training device (default cpu)")
-    p.add_argument("--threads", type=positive_int, default=None, help="CPU threads (default: 1)")
+    p.add_argument(
+        "--threads", type=positive_int, default=None, help=f"CPU threads (default: {DEFAULT_THREADS})"
+    )
     add_read_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    # Here, not at the top: parsing and --help load neither torch nor scipy.
+    from piezotrack.io import read_trajectories
+    from piezotrack.learn.closed_lstm import ClosedLSTM
+    from piezotrack.learn.model_file import save_model
+    from piezotrack.learn.training import TrainConfig
+
     past, future = args.window
     options = read_options(args)
     check_inputs({"--data": args.data})
