@@ -23,6 +23,7 @@ from scipy import signal
 from tqdm.auto import tqdm
 
 from piezotrack.errors import ConfigError, DataError, TrainingError
+from piezotrack.learn.defaults import DEFAULT_LR, DEFAULT_SEQ_LEN, DEFAULT_THREADS
 from piezotrack.learn.features import FeatureSpec, decimate, window_features
 from piezotrack.learn.measured import describe_glitches, repair_glitches
 from piezotrack.learn.networks import InverseNet
@@ -77,8 +78,8 @@ class TrainConfig:
 
     epochs: int = 40
     batch_size: int = 32
-    lr: float = 3e-3
-    seq_len: int = 200
+    lr: float = DEFAULT_LR
+    seq_len: int = DEFAULT_SEQ_LEN
     burn_in: int = 20
     val_fraction: float = 0.2
     patience: int = 10
@@ -123,16 +124,16 @@ class TrainConfig:
         return self
 
 
-#: Torch intra-op threads when :attr:`TrainConfig.threads` is None.
-#:
-#: One thread, because every gradient step of a batch-32 LSTM of width 64 is a
-#: long chain of small matrix products: when another process holds a core,
-#: each product waits for the descheduled thread. ``benchmarks/busy_training.py
-#: --quick`` on the shared 2-core VM under load (load average 4.6, 2026-12-16):
-#: 1 thread 0.68 s per epoch, 1.08 beside a busy loop (1.7 x the wall time);
-#: 2 threads 2.96 and 22.4 s per epoch (5.2 x). On an idle machine a second
-#: thread may gain a little; ask for it with ``threads=2``.
-DEFAULT_THREADS = 1
+# DEFAULT_THREADS (piezotrack.learn.defaults): torch intra-op threads when
+# TrainConfig.threads is None.
+#
+# One thread, because every gradient step of a batch-32 LSTM of width 64 is a
+# long chain of small matrix products: when another process holds a core,
+# each product waits for the descheduled thread. ``benchmarks/busy_training.py
+# --quick`` on the shared 2-core VM under load (load average 4.6, 2026-12-16):
+# 1 thread 0.68 s per epoch, 1.08 beside a busy loop (1.7 x the wall time);
+# 2 threads 2.96 and 22.4 s per epoch (5.2 x). On an idle machine a second
+# thread may gain a little; ask for it with ``threads=2``.
 
 
 @contextlib.contextmanager
@@ -556,7 +557,7 @@ class WeightAverage:
         self.updates += 1
         d = min(self.decay, (1 + self.updates) / (10 + self.updates))
         with torch.no_grad():
-            for s, p in zip(self.shadow, self.params):
+            for s, p in zip(self.shadow, self.params, strict=True):
                 s.mul_(d).add_(p.detach(), alpha=1 - d)
 
     @contextlib.contextmanager
@@ -567,13 +568,13 @@ class WeightAverage:
             return
         with torch.no_grad():
             live = [p.detach().clone() for p in self.params]
-            for p, s in zip(self.params, self.shadow):
+            for p, s in zip(self.params, self.shadow, strict=True):
                 p.copy_(s)
         try:
             yield
         finally:
             with torch.no_grad():
-                for p, v in zip(self.params, live):
+                for p, v in zip(self.params, live, strict=True):
                     p.copy_(v)
 
 
