@@ -59,18 +59,29 @@ from piezotrack.experiments.networks_compare import (
     network_estimator,
     network_estimators,
 )
+from piezotrack.experiments.plant_scale import StrokeScale, stroke_scale
 from piezotrack.experiments.reproduce_report import ordering, summary_text, table3_text, write_report
 from piezotrack.experiments.reproduce_setup import (
+    FIG13_TEST,
     FULL,
     METHODS_TABLE3,
     OMEGAS,
     PAPER_TABLE3,
     PAPER_TABLE4,
     QUICK,
+    TABLE4_SECOND,
+    TABLE4_TEST,
     IlcTest,
     ReproduceSettings,
     Reproduction,
     TrainingSize,
+)
+from piezotrack.experiments.seed_stats import (
+    SeedRow,
+    SeedTable,
+    error_rows,
+    modelling_rows,
+    sine_rows,
 )
 from piezotrack.experiments.stages import TAIL_S
 from piezotrack.learn.closed_lstm import ClosedLSTM
@@ -125,7 +136,7 @@ def machine_info() -> dict[str, Any]:
 
 
 def _recorder(
-    config: PlantConfig, size: TrainingSize, seed: int, velocity_um_s: float
+    config: PlantConfig, size: TrainingSize, seed: int, velocity_um_s: float, scale: StrokeScale
 ) -> Callable[[], list[Trajectory]]:
     """A function recording the closed-loop excitation once, when first called."""
     memo: list[list[Trajectory]] = []
@@ -134,17 +145,23 @@ def _recorder(
         if not memo:
             plant = TwinPlant(config)
             plant.reset(seed)
-            memo.append(
-                stages.record_excitation(plant, size.count, size.duration_s, seed=seed, velocity_um_s=velocity_um_s)
-            )
+            memo.append(stages.record_excitation(plant, size.count, size.duration_s, seed=seed,
+                                                 velocity_um_s=velocity_um_s, **_excitation_range(config, scale)))
         return memo[0]
 
     return recordings
 
 
-def _train_config(s: ReproduceSettings, epochs: int) -> TrainConfig:
+def _excitation_range(config: PlantConfig, scale: StrokeScale) -> dict[str, Any]:
+    """The excitation's position range and acceleration limit on a plant off the paper's 0–60 µm (else none)."""
+    if scale.identity:
+        return {}
+    return {"stroke_um": scale.training_range_um, "max_acceleration_um_s2": config.limits.acceleration_um_s2}
+
+
+def _train_config(s: ReproduceSettings, epochs: int, seed: int) -> TrainConfig:
     return TrainConfig(
-        epochs=epochs, seed=s.seed, seq_len=s.seq_len, burn_in=min(20, s.seq_len // 4), threads=s.threads
+        epochs=epochs, seed=seed, seq_len=s.seq_len, burn_in=min(20, s.seq_len // 4), threads=s.threads
     )
 
 
@@ -152,26 +169,31 @@ def _data(kind: str, size: TrainingSize, seed: int, velocity: float) -> dict[str
     return {"kind": kind, "count": size.count, "duration_s": size.duration_s, "seed": seed, "velocity": velocity}
 
 
-def _modelling_tests(config: PlantConfig, s: ReproduceSettings) -> list[Trajectory]:
+def _modelling_tests(config: PlantConfig, s: ReproduceSettings, scale: StrokeScale) -> list[Trajectory]:
     seed = s.seeds()["modelling test references"]
     plant = TwinPlant(config)
     plant.reset(seed)
     return stages.record_excitation(
-        plant, s.modelling_tests, s.comparison.duration_s, seed=seed, velocity_um_s=s.velocity_um_s,
-        names="test", batch=None,
+        plant, s.modelling_tests, s.comparison.duration_s, seed=seed,
+        velocity_um_s=s.velocity_um_s * scale.speed_factor, names="test", batch=None, **_excitation_range(config, scale),
     )
 
 
 def nurbs_desired(config: PlantConfig, s: ReproduceSettings, seed: int, name: str) -> Trajectory:
-    """A random NURBS desired trajectory in 0–60 µm at ``s.nurbs_velocity_um_s``, plus the tail."""
+    """A random NURBS desired trajectory in 0–60 µm at ``s.nurbs_velocity_um_s``, plus the tail.
+
+    On a plant of another stroke, its range, mean, spread and speed are scaled to the plant's
+    working range (:func:`~piezotrack.experiments.plant_scale.stroke_scale`).
+    """
+    scale = stroke_scale(config)
     base = NurbsSpec(
         duration_s=s.nurbs_duration_s + TAIL_S,
         rate_hz=config.sampling.rate_hz,
-        mean_um=30.0,
-        std_um=12.0,
-        limits=TrajectoryLimits(stroke_um=(0.0, 60.0)),
+        mean_um=float(scale.position(30.0, config)),
+        std_um=12.0 * scale.factor,
+        limits=TrajectoryLimits(stroke_um=scale.working_range_um),
     )
-    spec = spec_for_velocity(s.nurbs_velocity_um_s, base)
+    spec = spec_for_velocity(s.nurbs_velocity_um_s * scale.factor, base)
     return Trajectory(config.dt, {"desired": random_nurbs(spec, seed=seed)[0]}, name=name)
 
 
@@ -230,6 +252,14 @@ STAGES: tuple[str, ...] = (
     "Table 4 ILC",
 )
 
+#: Table 3's learned methods, whose figures are kept per seed.
+LEARNED_TABLE3: tuple[str, ...] = ("Open-LSTM", "Closed-LSTM")
+
+
+def _label(name: str, seed: int, first: int) -> str:
+    """A cache label: ``name`` for the first seed, ``name-seedK`` for the others."""
+    return name if seed == first else f"{name}-seed{seed}"
+
 
 def run_reproduction(
     settings: ReproduceSettings = FULL,
@@ -238,7 +268,13 @@ def run_reproduction(
     plant_config: PlantConfig | None = None,
     progress: bool = True,
 ) -> Reproduction:
-    """Run every experiment (see the module notes); trained networks go through ``cache_dir``."""
+    """Run every experiment (see the module notes); trained networks go through ``cache_dir``.
+
+    With ``settings.n_seeds`` > 1, every learned method (Fig. 13's networks, Closed-LSTM,
+    Open-LSTM) is trained once per seed of :meth:`ReproduceSettings.learned_seeds`, on
+    recordings of that seed, and tested on the same tests with the same twin noise; the
+    deterministic baselines' figures are the same for every seed and are reported once.
+    """
     s = settings.validate()
     config = plant_config or PlantConfig()
     if config.controller.kind != "pi":
@@ -250,8 +286,13 @@ def run_reproduction(
     machine = machine_info()
     cache = ModelCache(cache_dir, config)
     seeds = s.seeds()
+    learned = s.learned_seeds()
+    first = learned[0]
+    scale = stroke_scale(config)
+    velocity = s.velocity_um_s * scale.speed_factor
     timings: dict[str, float] = {}
     notes: list[str] = []
+    rows: list[SeedRow] = []
     bar = tqdm(total=len(STAGES), desc="reproduce", unit="stage", disable=not progress)
 
     def stage(name: str, started_at: float) -> None:
@@ -266,11 +307,15 @@ def run_reproduction(
     stage(STAGES[0], t)
 
     t = time.perf_counter()
-    comparison_data = _data("closed-loop NURBS excitation", s.comparison, s.seed, s.velocity_um_s)
-    comparison_recordings = _recorder(config, s.comparison, s.seed, s.velocity_um_s)
-    tests = _modelling_tests(config, s)
-    train = _train_config(s, s.comparison.epochs)
+    tests = _modelling_tests(config, s, scale)
     stroke = TwinPlant(config).limits.stroke_um
+    pos_vel = dataclasses.replace(s.features, features="pos+vel")
+
+    def comparison(k: int) -> tuple[dict[str, Any], Callable[[], list[Trajectory]], TrainConfig]:
+        return (_data("closed-loop NURBS excitation", s.comparison, k, velocity),
+                _recorder(config, s.comparison, k, velocity, scale), _train_config(s, s.comparison.epochs, k))
+
+    comparison_data, comparison_recordings, train = comparison(first)
     table2 = stages.modelling_stage(
         feature_set_estimators(s.features, hidden=s.hidden, train=train, stroke_um=stroke),
         tests,
@@ -280,46 +325,50 @@ def run_reproduction(
     stage(STAGES[1], t)
 
     t = time.perf_counter()
-    fig13 = stages.modelling_stage(
-        network_estimators(NETWORK_LABELS, features=dataclasses.replace(s.features, features="pos+vel"),
-                           hidden=s.hidden, train=train, stroke_um=stroke),
-        tests,
-        lambda name, est: cache.fit(f"fig13-{name}", est, comparison_data, comparison_recordings, progress=progress),
-        settings=comparison_data,
-    )
+    fig13s = {}
+    for k in learned:
+        data_k, recordings_k, train_k = comparison(k)
+        fig13s[k] = stages.modelling_stage(
+            network_estimators(NETWORK_LABELS, features=pos_vel, hidden=s.hidden, train=train_k, stroke_um=stroke),
+            tests,
+            lambda name, est, d=data_k, r=recordings_k, k=k: cache.fit(
+                _label(f"fig13-{name}", k, first), est, d, r, progress=progress
+            ),
+            settings=data_k,
+        )
+        rows += modelling_rows(k, FIG13_TEST, fig13s[k].errors)
+    fig13 = fig13s[first]
     stage(STAGES[2], t)
 
     t = time.perf_counter()
-    closed_data = _data("closed-loop NURBS excitation", s.closed, s.seed, s.velocity_um_s)
-    closed = cache.fit(
-        "closed-lstm",
-        network_estimator(
-            "lstm",
-            features=dataclasses.replace(s.features, features="pos+vel"),
-            hidden=s.hidden,
-            train=_train_config(s, s.closed.epochs),
-            stroke_um=stroke,
-        ),
-        closed_data,
-        _recorder(config, s.closed, s.seed, s.velocity_um_s),
-        progress=progress,
-    )
+    closed_models = {}
+    for k in learned:
+        closed_models[k] = cache.fit(
+            _label("closed-lstm", k, first),
+            network_estimator("lstm", features=pos_vel, hidden=s.hidden,
+                              train=_train_config(s, s.closed.epochs, k), stroke_um=stroke),
+            _data("closed-loop NURBS excitation", s.closed, k, velocity),
+            _recorder(config, s.closed, k, velocity, scale),
+            progress=progress,
+        )
     stage(STAGES[3], t)
 
     t = time.perf_counter()
-    open_seed = seeds["open-loop excitation and its twin noise"]
-    open_est = OpenLSTM(
-        features=dataclasses.replace(s.features, features="pos+vel"),
-        hidden=s.hidden,
-        train=_train_config(s, s.open_loop.epochs),
-        count=s.open_loop.count,
-        duration_s=s.open_loop.duration_s,
-        slew_V_s=s.open_slew_V_s,
-        seed=open_seed,
-    )
-    open_lstm = cache.fit(
-        "open-lstm", open_est, {"kind": "open-loop NURBS voltages"}, lambda: TwinPlant(config), progress=progress
-    )
+    open_models = {}
+    for k in learned:
+        open_est = OpenLSTM(
+            features=pos_vel,
+            hidden=s.hidden,
+            train=_train_config(s, s.open_loop.epochs, k),
+            count=s.open_loop.count,
+            duration_s=s.open_loop.duration_s,
+            slew_V_s=s.open_slew_V_s,
+            seed=dataclasses.replace(s, seed=k).seeds()["open-loop excitation and its twin noise"],
+        )
+        open_models[k] = cache.fit(
+            _label("open-lstm", k, first), open_est, {"kind": "open-loop NURBS voltages"}, lambda: TwinPlant(config),
+            progress=progress,
+        )
     stage(STAGES[4], t)
 
     t = time.perf_counter()
@@ -329,34 +378,47 @@ def run_reproduction(
     stage(STAGES[5], t)
 
     t = time.perf_counter()
-    plant = TwinPlant(config)
-    plant.reset(seeds["tracking tests' twin noise"])
-    sines = stages.sine_tests(
-        plant, {"PI-PISMC": pismc, "Open-LSTM": open_lstm, "Closed-LSTM": closed}, periods=s.periods, notes=notes
-    )
+    sines_by_seed = {}
+    extra_notes: dict[int, list[str]] = {k: [] for k in learned}
+    for k in learned:
+        plant = TwinPlant(config)
+        plant.reset(seeds["tracking tests' twin noise"])  # the same noise for every seed
+        sines_by_seed[k] = stages.sine_tests(
+            plant, {"PI-PISMC": pismc, "Open-LSTM": open_models[k], "Closed-LSTM": closed_models[k]},
+            periods=s.periods, notes=notes if k == first else extra_notes[k], config=config,
+        )
+        rows += sine_rows(k, sines_by_seed[k], LEARNED_TABLE3)
     stage(STAGES[6], t)
 
     t = time.perf_counter()
-    ilc = _ilc_test(config, s, closed, notes)
+    ilcs = {}
+    for k in learned:
+        ilcs[k] = _ilc_test(config, s, closed_models[k], notes if k == first else extra_notes[k])
+        rows += error_rows(k, TABLE4_TEST, "Closed-LSTM", ilcs[k].errors["Closed-LSTM"])
+        rows += error_rows(k, TABLE4_SECOND, "Closed-LSTM", ilcs[k].second_errors["Closed-LSTM"])
     stage(STAGES[7], t)
     bar.close()
+    notes += [f"seed {k}: {n}" for k in learned[1:] for n in extra_notes[k]]
     return Reproduction(
         s,
         config,
         feas,
         table2,
         fig13,
-        closed,
-        open_lstm,
+        closed_models[first],
+        open_models[first],
         pismc,
-        sines,
-        ilc,
+        sines_by_seed[first],
+        ilcs[first],
         list(cache.entries),
         timings,
         notes,
         started,
         machine,
+        SeedTable(learned, tuple(rows)),
+        scale,
     )
+
 
 def reproduce(
     out_dir: str | os.PathLike,

@@ -20,6 +20,8 @@ from piezotrack.baselines.pismc import PIPISMC
 from piezotrack.errors import ConfigError
 from piezotrack.experiments import feasibility
 from piezotrack.experiments.model_cache import CacheEntry
+from piezotrack.experiments.plant_scale import StrokeScale
+from piezotrack.experiments.seed_stats import SeedTable, learned_seeds
 from piezotrack.experiments.stages import SineTest
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.feature_evaluation import ModellingComparison
@@ -38,6 +40,11 @@ PAPER_TABLE3: Mapping[float, Mapping[str, tuple[float, float, float]]] = paper.T
 
 #: The paper's Table 4 (emax µm, erms µm, eaver %); its ILC is the RBF-ILC of Eq. 21.
 PAPER_TABLE4: Mapping[str, tuple[float, float, float]] = paper.TABLE4
+
+#: The test names of the per-seed figures of Fig. 13 and Table 4 (see :class:`~.seed_stats.SeedTable`).
+FIG13_TEST = "Fig. 13 modelling tests"
+TABLE4_TEST = "Table 4 NURBS 1"
+TABLE4_SECOND = "Table 4 NURBS 2 (not retrained)"
 
 FEATURE_LABELS: Mapping[str, str] = {"pos": "Pos", "pos+vel": "Pos+Vel", "pos+vel+acc": "Pos+Vel+Acc"}
 
@@ -98,6 +105,10 @@ class ReproduceSettings:
         Its name in the report ("full", "quick", ...).
     quick : bool
         The report says it is the quick variant.
+    n_seeds : int
+        The learned methods are trained from ``seed, seed + 1, ..., seed + n_seeds - 1``
+        (each its own training seed and the data seed of its recordings); the
+        deterministic baselines run once (see :meth:`learned_seeds`).
     """
 
     seed: int = 0
@@ -121,6 +132,7 @@ class ReproduceSettings:
     threads: int | None = None
     variant: str = "full"
     quick: bool = False
+    n_seeds: int = 1
 
     def validate(self) -> ReproduceSettings:
         for name in ("closed", "open_loop", "comparison"):
@@ -135,7 +147,12 @@ class ReproduceSettings:
         if int(self.seed) != self.seed or self.seed < 0:
             raise ConfigError(f"seed must be a whole number >= 0, got {self.seed!r}")
         self.features.validate()
+        self.learned_seeds()
         return self
+
+    def learned_seeds(self) -> tuple[int, ...]:
+        """The seeds the learned methods are trained from: ``seed .. seed + n_seeds - 1``."""
+        return learned_seeds(self.seed, self.n_seeds)
 
     def seeds(self) -> dict[str, int]:
         """Every seed of the run, derived from ``seed``."""
@@ -206,7 +223,14 @@ class IlcTest:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Reproduction:
-    """Everything :func:`run_reproduction` measured."""
+    """Everything :func:`run_reproduction` measured.
+
+    The learned models and the runs in ``sines``, ``ilc``, ``table2`` and
+    ``fig13`` are those of the first seed; ``spread`` holds the learned
+    methods' figures for every seed (Table 3's Open-LSTM and Closed-LSTM,
+    Table 4's Closed-LSTM, Fig. 13's networks); ``scale`` how the tests were
+    mapped to the plant's stroke.
+    """
 
     settings: ReproduceSettings
     plant_config: PlantConfig
@@ -223,3 +247,6 @@ class Reproduction:
     notes: list[str]
     started: str
     machine: dict[str, Any]
+    spread: SeedTable
+    scale: StrokeScale
+

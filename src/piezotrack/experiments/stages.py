@@ -32,12 +32,14 @@ from piezotrack import paper
 from piezotrack.baselines import pid
 from piezotrack.errors import EnvelopeError
 from piezotrack.excitation import excitation_references, record
+from piezotrack.experiments.plant_scale import on_paper_range
+from piezotrack.experiments.seed_stats import METRICS, SeedTable, sine_key
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.feature_evaluation import ModellingComparison, evaluate_modelling
 from piezotrack.metrics import TrackingErrors, tracking_errors
 from piezotrack.trajectories import families
 from piezotrack.trajectory import Trajectory
-from piezotrack.twin import TwinPlant
+from piezotrack.twin import PlantConfig, TwinPlant, presets
 
 __all__ = [
     "PID",
@@ -75,6 +77,8 @@ def record_excitation(
     velocity_um_s: float | None = None,
     names: str = "excite",
     batch: int | None = BATCH,
+    stroke_um: tuple[float, float] | None = None,
+    max_acceleration_um_s2: float | None = None,
 ) -> list[Trajectory]:
     """Closed-loop recordings of ``count`` random NURBS references on ``plant``.
 
@@ -93,8 +97,16 @@ def record_excitation(
         Recording ``i`` is named ``f"{names}{i}"``.
     batch : int or None
         References played at once (None: all), which fixes how the noise is drawn.
+    stroke_um : (float, float), optional
+        Position range of the references, µm (default: the excitation's own, for 0–60 µm).
+    max_acceleration_um_s2 : float, optional
+        The plant's acceleration limit, µm/s² (see :func:`~piezotrack.excitation.excitation_specs`).
     """
-    options = {} if velocity_um_s is None else {"velocity_um_s": velocity_um_s}
+    options: dict[str, Any] = {} if velocity_um_s is None else {"velocity_um_s": velocity_um_s}
+    if stroke_um is not None:
+        options["stroke_um"] = tuple(stroke_um)
+    if max_acceleration_um_s2 is not None:
+        options["max_acceleration_um_s2"] = float(max_acceleration_um_s2)
     refs = excitation_references(count, duration_s, 1 / plant.dt, seed=seed, **options)
     out: list[Trajectory] = []
     step = batch or len(refs)
@@ -126,8 +138,15 @@ def modelling_stage(
     return evaluate_modelling(fitted, tests, settings=dict(settings or {}), train_s=train_s)
 
 
-def sine_desired(omega: float, rate_hz: float, periods: int) -> Trajectory:
-    """The paper's test sine 30 + 30 sin(w t) µm over ``periods`` periods plus :data:`TAIL_S`."""
+def sine_desired(omega: float, rate_hz: float, periods: int, config: PlantConfig | None = None) -> Trajectory:
+    """The paper's test sine 30 + 30 sin(w t) µm over ``periods`` periods plus :data:`TAIL_S`.
+
+    With ``config``, the sine is mapped to that plant's stroke
+    (:func:`piezotrack.twin.presets.scaled_sine`); on a working range of
+    0–60 µm it is the paper's own, bit for bit.
+    """
+    if config is not None and not on_paper_range(config):
+        return presets.scaled_sine(config, omega, periods=periods, tail_s=TAIL_S, rate_hz=rate_hz)
     duration = periods * 2 * np.pi / omega + TAIL_S
     return Trajectory(
         1 / rate_hz, {"desired": families.sine(duration, rate_hz, omega_rad_s=omega)}, name=f"sine {omega:g} rad/s"
@@ -238,6 +257,7 @@ def sine_tests(
     allow_extrapolation: bool = False,
     notes: list[str] | None = None,
     order: Iterable[str] = paper.TABLE3_METHODS,
+    config: PlantConfig | None = None,
 ) -> dict[float, SineTest]:
     """Table 3: plain PID and each fitted method on the paper's sines, on one plant.
 
@@ -255,13 +275,15 @@ def sine_tests(
         As :func:`score`.
     order : iterable of str
         Order of the methods in each result (others follow in the given order).
+    config : PlantConfig, optional
+        The sines are mapped to this plant's stroke (see :func:`sine_desired`).
     """
     rate = 1 / plant.dt
     ranked = [m for m in order if m == PID or m in methods]
     ranked += [m for m in [PID, *methods] if m not in ranked]
     out = {}
     for w in omegas:
-        desired = sine_desired(w, rate, periods)
+        desired = sine_desired(w, rate, periods, config)
         skip = 2 * np.pi / w
         scores = {PID: score(None, plant, desired, skip_s=skip)}
         for name, method in methods.items():
@@ -285,7 +307,12 @@ def _number(x: float | None, digits: int = 4) -> str:
 
 
 def table3_markdown(
-    sines: Mapping[float, SineTest], methods: Iterable[str] = paper.TABLE3_METHODS, *, unit: str = "µm"
+    sines: Mapping[float, SineTest],
+    methods: Iterable[str] = paper.TABLE3_METHODS,
+    *,
+    unit: str = "µm",
+    spread: SeedTable | None = None,
+    paper_label: str = "paper",
 ) -> str:
     """Table 3 as a pipe table: each method's measured errors at each w beside the paper's.
 
@@ -297,25 +324,34 @@ def table3_markdown(
         The rows at each frequency, in order (each must be in the tests and in the paper's table).
     unit : str
         How the column heads write µm ("um" for plain-ASCII output).
+    spread : SeedTable, optional
+        Figures over several seeds: a method with rows in it is shown as
+        ``mean (min–max)`` over its seeds (:meth:`~.seed_stats.Spread.cell`)
+        instead of the single run in ``sines``.
+    paper_label : str
+        Prefix of the paper's columns (e.g. saying they are the paper's rig, for orientation).
 
     Two average relative errors are shown: the ratio of means sum|e| / sum|yd|,
     which is the figure comparable with the paper's eaver column, and Eq. 20
     taken literally, mean(|e| / |yd|), which the samples near 0 µm dominate
     (see :mod:`piezotrack.metrics`).
     """
+    p_ = paper_label
     rows = [
         f"| w (rad/s) | method | emax ({unit}) | erms ({unit}) | eaver (%), ratio of means | eaver (%), Eq. 20 "
-        f"literal | erms, true position ({unit}) | paper emax | paper erms | paper eaver |",
+        f"literal | erms, true position ({unit}) | {p_} emax | {p_} erms | {p_} eaver |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     names = list(methods)
     for w, test in sines.items():
         for m in names:
-            e, p = test.errors[m], paper.TABLE3[w][m]
-            true = test.true_errors[m]
-            rows.append(
-                f"| {w:g} | {m} | {_number(e.emax_um)} | {_number(e.erms_um)} | "
-                f"{_number(e.eaver_ratio_of_means_percent, 2)} | {_number(e.eaver_percent, 2)} | "
-                f"{_number(true.erms_um if true else None)} | {p[0]:.4f} | {p[1]:.4f} | {p[2]:.2f} |"
-            )
+            p = paper.TABLE3[w][m]
+            if spread is not None and spread.has(sine_key(w), m):
+                digits = (4, 4, 2, 2, 4)
+                cells = [spread.spread(sine_key(w), m, k).cell(d) for k, d in zip(METRICS, digits, strict=True)]
+            else:
+                e, true = test.errors[m], test.true_errors[m]
+                cells = [_number(e.emax_um), _number(e.erms_um), _number(e.eaver_ratio_of_means_percent, 2),
+                         _number(e.eaver_percent, 2), _number(true.erms_um if true else None)]
+            rows.append(f"| {w:g} | {m} | " + " | ".join(cells) + f" | {p[0]:.4f} | {p[1]:.4f} | {p[2]:.2f} |")
     return "\n".join(rows)
