@@ -61,6 +61,7 @@ import numpy as np
 from piezotrack import frequency_response, paper
 from piezotrack.baselines.pid import PID
 from piezotrack.errors import ConfigError
+from piezotrack.experiments.plant_scale import scale_position
 from piezotrack.frequency_response import FrequencyResponse
 from piezotrack.metrics import Repeatability, TrackingErrors, repeatability, tracking_errors
 from piezotrack.response_metrics import loop_width, recovery_time, settling_time
@@ -339,7 +340,7 @@ def closed_loop_hysteresis(config: PlantConfig, *, seed: int = 0,
         plant.reset(seed=seed)
         period = int(round(2 * math.pi / w / plant.dt))
         t = np.arange((periods + 1) * period) * plant.dt
-        yd = 30.0 + 30.0 * np.sin(w * t)
+        yd = scale_position(30.0 + 30.0 * np.sin(w * t), config)  # the paper's sine on the plant's stroke
         run = PID().fit(plant).track(plant, Trajectory(plant.dt, {"desired": yd}))
         sl = slice(period, None)
         errors = tracking_errors(yd[sl], run["actual"][sl])
@@ -498,9 +499,10 @@ def run_feasibility(config: PlantConfig | None = None, *, seed: int = 0, n_repea
     done(STAGES[0])
     open_loop = open_loop_hysteresis(config, seed=seeds[1])
     done(STAGES[1])
-    step = step_response(config, seed=seeds[2])
+    on_stroke = [float(scale_position(x, config)) for x in (20.0, 40.0, 30.0)]  # the paper's positions, scaled
+    step = step_response(config, seed=seeds[2], start_um=on_stroke[0], end_um=on_stroke[1])
     done(STAGES[2])
-    disturbance = disturbance_rejection(config, seed=seeds[3])
+    disturbance = disturbance_rejection(config, seed=seeds[3], hold_um=on_stroke[2])
     done(STAGES[3])
     repeat = repeatability_test(config, seed=seeds[4], reference_seed=seeds[5],
                                 n_repeats=n_repeats, duration_s=repeat_duration_s)

@@ -42,6 +42,7 @@ __all__ = [
     "on_paper_range",
     "preset_name",
     "rate_dependent_options",
+    "scale_position",
     "stroke_scale",
 ]
 
@@ -52,6 +53,14 @@ COMPARABLE_PRESETS: tuple[str, ...] = ("reference", "paper")
 def on_paper_range(config: PlantConfig) -> bool:
     """True when ``config``'s working range is the paper's 0–60 µm (tests are left unchanged)."""
     return presets.working_range(config) == tuple(presets.PAPER_RANGE_UM)
+
+
+def scale_position(position_um: np.ndarray | float, config: PlantConfig) -> np.ndarray:
+    """Positions on the paper's 0–60 µm mapped to ``config``'s working range, µm
+    (:func:`~piezotrack.twin.presets.scale_to_stroke`; unchanged, bit for bit, on 0–60 µm)."""
+    if on_paper_range(config):
+        return np.asarray(position_um, dtype=float)
+    return presets.scale_to_stroke(position_um, config)
 
 
 def preset_name(config: PlantConfig) -> str | None:
@@ -99,10 +108,8 @@ class StrokeScale:
         return self.working_range_um == tuple(presets.PAPER_RANGE_UM)
 
     def position(self, position_um: np.ndarray | float, config: PlantConfig) -> np.ndarray:
-        """Positions on the paper's 0–60 µm mapped to this plant's working range, µm."""
-        if self.identity:
-            return np.asarray(position_um, dtype=float)
-        return presets.scale_to_stroke(position_um, config)
+        """Positions on the paper's 0–60 µm mapped to this plant's working range, µm (:func:`scale_position`)."""
+        return scale_position(position_um, config)
 
     @property
     def sine_centre_um(self) -> float:

@@ -175,7 +175,8 @@ def _modelling_tests(config: PlantConfig, s: ReproduceSettings, scale: StrokeSca
     plant.reset(seed)
     return stages.record_excitation(
         plant, s.modelling_tests, s.comparison.duration_s, seed=seed,
-        velocity_um_s=s.velocity_um_s * scale.speed_factor, names="test", batch=None, **_excitation_range(config, scale),
+        velocity_um_s=s.velocity_um_s * scale.speed_factor, names="test", batch=None,
+        **_excitation_range(config, scale),
     )
 
 

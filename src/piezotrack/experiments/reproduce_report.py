@@ -23,21 +23,26 @@ from piezotrack.experiments.feasibility_report import feasibility_figures, summa
 from piezotrack.experiments.figures import COLORS, label, new_figure, save_figure
 from piezotrack.experiments.model_cache import _jsonable
 from piezotrack.experiments.networks_compare import (
+    NETWORK_LABELS,
     modelling_figure,
     networks_markdown,
 )
+from piezotrack.experiments.reproduce_ordering import ordering_text
 from piezotrack.experiments.reproduce_setup import (
     FEATURE_LABELS,
+    FIG13_TEST,
     METHODS_TABLE3,
-    OMEGAS,
     PAPER_TABLE3,
     PAPER_TABLE4,
+    TABLE4_SECOND,
+    TABLE4_TEST,
     IlcTest,
     ReproduceSettings,
     Reproduction,
     SineTest,
     TrainingSize,
 )
+from piezotrack.experiments.seed_stats import METRICS, MODELLING_METRICS
 from piezotrack.experiments.stages import TAIL_S
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.features import FeatureSpec
@@ -87,13 +92,14 @@ def _fig_errors(sines: Mapping[float, SineTest]) -> Figure:
     return fig
 
 
-def _fig_frequency(sines: Mapping[float, SineTest]) -> Figure:
+def _fig_frequency(sines: Mapping[float, SineTest], comparable: bool = True) -> Figure:
     fig, ax = new_figure(height_in=4.2)
     ws = list(sines)
     for name in METHODS_TABLE3:
         c = _method_color(name)
         ax.plot(ws, [sines[w].errors[name].erms_um for w in ws], "o-", color=c, label=f"{name} (twin)")
-        ax.plot(ws, [PAPER_TABLE3[w][name][1] for w in ws], "x:", color=c, label=f"{name} (paper)")
+        who = "paper" if comparable else "paper's rig"
+        ax.plot(ws, [PAPER_TABLE3[w][name][1] for w in ws], "x:", color=c, label=f"{name} ({who})")
     ax.set_yscale("log")
     label(ax, "w (rad/s)", "erms (µm)", title="erms against frequency (cf. paper Fig. 16)", legend=False)
     ax.legend(ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=7)
@@ -157,75 +163,51 @@ def _f(x: float, digits: int = 4) -> str:
     return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
 
 
-def ordering(sines: Mapping[float, SineTest]) -> dict[float, tuple[list[str], bool]]:
-    """Per frequency: methods sorted by measured erms, and whether the paper's order holds."""
-    out = {}
-    for w, test in sines.items():
-        order = sorted(test.errors, key=lambda m: test.errors[m].erms_um)
-        out[w] = (order, order == list(METHODS_TABLE3))
-    return out
+def _fig13_spread(result: Reproduction) -> list[str]:
+    """Fig. 13's networks over the seeds (nothing for one seed)."""
+    seeds = result.spread.seeds
+    if len(seeds) < 2:
+        return []
+    rows = [
+        f"Over the {len(seeds)} seeds ({', '.join(map(str, seeds))}), mean (min–max):",
+        "",
+        "| network | epsmax (um) | epsrms (um) | epsaver (%) |",
+        "|---|---|---|---|",
+    ]
+    for name in result.fig13.errors:
+        cells = [result.spread.spread(FIG13_TEST, name, m).cell(d)
+                 for m, d in zip(MODELLING_METRICS, (4, 4, 3), strict=True)]
+        rows.append(f"| {NETWORK_LABELS.get(name, name)} | " + " | ".join(cells) + " |")
+    return [*rows, ""]
 
 
 def _table3(result: Reproduction) -> str:
-    return stages.table3_markdown(result.sines, METHODS_TABLE3)
+    return stages.table3_markdown(result.sines, METHODS_TABLE3, spread=result.spread,
+                                  paper_label=result.scale.paper_label())
 
 
-def _ordering_text(result: Reproduction) -> list[str]:
-    orders = ordering(result.sines)
-    rows = [
-        "| w (rad/s) | measured order, lowest erms first | paper's order (Closed-LSTM < Open-LSTM < "
-        "PI-PISMC < PID) holds |",
-        "|---|---|---|",
-    ]
-    for w, (order, holds) in orders.items():
-        rows.append(f"| {w:g} | {' < '.join(order)} | {'yes' if holds else '**no**'} |")
-    held = [w for w, (_, ok) in orders.items() if ok]
-    if len(held) == len(orders):
-        verdict = "The paper's ordering holds at every frequency."
-    else:
-        failed = ", ".join(f"{w:g}" for w in orders if w not in held)
-        verdict = (
-            f"**The paper's ordering does not hold at every frequency** (it fails at {failed} rad/s); "
-            "the measured order is in the table. Nothing was tuned to force it."
-        )
-    pismc_ahead = [w for w, t in result.sines.items() if t.errors["PI-PISMC"].erms_um < t.errors["Open-LSTM"].erms_um]
-    if pismc_ahead:
-        verdict += (
-            f" PI-PISMC is ahead of Open-LSTM at {', '.join(f'{w:g}' for w in pismc_ahead)} rad/s: the "
-            "Prandtl-Ishlinskii model fits this plant's open-loop hysteresis to "
-            f"{result.pismc.model_.rms_residual_:.3f} µm rms, and on a rate-independent loop (the "
-            "default twin's Bouc-Wen) its inverse is a better feed-forward than the trained LSTM's; "
-            "`benchmarks/open_loop_inverses.py` in the repository compares the two inverses alone "
-            "and beside the same PI loop."
-        )
-    growth = []
-    for m in METHODS_TABLE3:
-        lo, hi = result.sines[OMEGAS[0]].errors[m].erms_um, result.sines[OMEGAS[-1]].errors[m].erms_um
-        p = PAPER_TABLE3[OMEGAS[-1]][m][1] / PAPER_TABLE3[OMEGAS[0]][m][1]
-        growth.append(f"{m} {hi / lo:.1f}x (paper {p:.1f}x)")
-    return [
-        *rows,
-        "",
-        verdict,
-        "",
-        f"Growth of erms from {OMEGAS[0]:g} to {OMEGAS[-1]:g} rad/s: " + "; ".join(growth) + ".",
-    ]
+def _learned_cells(result: Reproduction, test: str, method: str, digits: tuple[int, ...]) -> list[str]:
+    """``method``'s emax, erms and the two eaver on ``test``, each ``mean (min–max)`` over the seeds."""
+    return [result.spread.spread(test, method, k).cell(d) for k, d in zip(METRICS[:4], digits, strict=True)]
 
 
-def _table4(test: IlcTest) -> str:
+def _table4(result: Reproduction) -> str:
+    test = result.ilc
+    p_ = result.scale.paper_label()
     rows = [
         "| method | runs of the plant on this trajectory | emax (µm) | erms (µm) | eaver (%), ratio of means | "
-        "eaver (%), Eq. 20 literal | paper emax | paper erms | paper eaver |",
+        f"eaver (%), Eq. 20 literal | {p_} emax | {p_} erms | {p_} eaver |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, e in test.errors.items():
         key = "RBF-ILC" if name.startswith("RBF-ILC") else name
         p = PAPER_TABLE4.get(key)
         paper = f"{p[0]:.4f} | {p[1]:.4f} | {p[2]:.4f}" if p else "— | — | —"
-        rows.append(
-            f"| {name} | {test.trials[name]} | {_f(e.emax_um)} | {_f(e.erms_um)} | "
-            f"{_f(e.eaver_ratio_of_means_percent, 3)} | {_f(e.eaver_percent, 3)} | {paper} |"
-        )
+        if result.spread.has(TABLE4_TEST, name):
+            cells = _learned_cells(result, TABLE4_TEST, name, (4, 4, 3, 3))
+        else:
+            cells = [_f(e.emax_um), _f(e.erms_um), _f(e.eaver_ratio_of_means_percent, 3), _f(e.eaver_percent, 3)]
+        rows.append(f"| {name} | {test.trials[name]} | " + " | ".join(cells) + f" | {paper} |")
     return "\n".join(rows)
 
 
@@ -245,11 +227,15 @@ def _table4_text(result: Reproduction) -> list[str]:
     ilc_name = f"ILC ({s.ilc_trials} trials)"
     rbf_name = f"RBF-ILC ({s.rbf_trials} trials)"
     e = test.errors
-    closed, ilc, pid, rbf = (e["Closed-LSTM"].erms_um, e[ilc_name].erms_um, e["PID"].erms_um, e[rbf_name].erms_um)
+    closed = result.spread.spread(TABLE4_TEST, "Closed-LSTM", "erms_um").mean
+    ilc, pid, rbf = (e[ilc_name].erms_um, e["PID"].erms_um, e[rbf_name].erms_um)
     kind = "at or below" if ilc <= closed else "above"
+    many = len(result.spread.seeds) > 1
+    mean = f" mean over the {len(result.spread.seeds)} seeds" if many else ""
+    second = result.spread.spread(TABLE4_SECOND, "Closed-LSTM", "erms_um").cell()
     lines = [
         f"The well-tuned ILC after {s.ilc_trials} trials is {kind} Closed-LSTM ({ilc:.4f} vs "
-        f"{closed:.4f} µm erms); Closed-LSTM is {pid / closed:.1f}x below PID ({pid:.4f} µm) and the "
+        f"{closed:.4f} µm erms{mean}); Closed-LSTM is {pid / closed:.1f}x below PID ({pid:.4f} µm) and the "
         f"paper's RBF-ILC after {s.rbf_trials} trials reaches {rbf:.4f} µm.",
         "",
         f"Trials and trajectories: the RBF-ILC ran {s.rbf_trials} trials and the ILC {s.ilc_trials} trials "
@@ -259,7 +245,7 @@ def _table4_text(result: Reproduction) -> list[str]:
         f"a second random NURBS trajectory (`{test.second_name}`), the fitted ILC refuses"
         + (f' ("{test.ilc_refusal.split(":")[0]}")' if test.ilc_refusal else "")
         + f" and would need {s.ilc_trials} new trials, its first being plain PID. Closed-LSTM on that "
-        f"trajectory, without retraining: erms {test.second_errors['Closed-LSTM'].erms_um:.4f} µm "
+        f"trajectory, without retraining: erms {second} µm{' (mean (min–max) over the seeds)' if many else ''} "
         f"(PID {test.second_errors['PID'].erms_um:.4f} µm).",
     ]
     return lines
@@ -288,6 +274,8 @@ def _settings_table(s: ReproduceSettings) -> str:
     rows = ["| setting | value |", "|---|---|"]
     for f in dataclasses.fields(s):
         value = getattr(s, f.name)
+        if f.name == "n_seeds" and value == 1:
+            continue  # one seed: the layout of a run before --seeds
         if isinstance(value, TrainingSize):
             value = f"{value.count} recordings x {value.duration_s:g} s, up to {value.epochs} epochs"
         elif isinstance(value, FeatureSpec):
@@ -323,7 +311,7 @@ def _figures(result: Reproduction, out: Path) -> None:
     save_figure(modelling_figure(result.fig13), out / "fig13_networks.png")
     save_figure(_fig_loops(result.sines), out / "fig14_hysteresis_loops.png")
     save_figure(_fig_errors(result.sines), out / "fig15_tracking_errors.png")
-    save_figure(_fig_frequency(result.sines), out / "fig16_erms_vs_frequency.png")
+    save_figure(_fig_frequency(result.sines, result.scale.comparable), out / "fig16_erms_vs_frequency.png")
     save_figure(_fig_ilc(result.ilc), out / "fig17_ilc_comparison.png")
     save_figure(_fig_trials(result.ilc), out / "ilc_trials.png")
     save_figure(_fig_training(result), out / "training_curves.png")
@@ -346,6 +334,13 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         else f"the `{s.variant}` variant"
     )
     closed = result.closed.model_
+    seeds = result.spread.seeds
+    many = len(seeds) > 1
+    seed_list = ", ".join(map(str, seeds))
+    rate_khz = result.plant_config.sampling.rate_hz / 1e3
+    scale = result.scale
+    sine = "30 + 30 sin(w t) µm" if scale.identity else f"{scale.sine_text()}, the paper's 30 + 30 sin(w t) µm scaled"
+    lo, hi = scale.working_range_um
     parts = [
         "# The seed paper's Section 4, reproduced on the piezotrack twin",
         "",
@@ -354,11 +349,23 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         f"{m['load_average_1_5_15min']}), {m['platform']}, Python {m['python']}, torch {m['torch']}."
         + (f" Wall time: {total_s:.0f} s." if total_s is not None else ""),
         "",
-        "Every experiment runs on the digital twin (PI loop at 10 kHz, sensor noise 0.05 µm rms), not on "
+        f"Every experiment runs on the digital twin (PI loop at {rate_khz:g} kHz, sensor noise "
+        f"{result.plant_config.sensor.noise_rms_um:g} µm rms), not on "
         "the paper's rig; the paper's numbers stand beside the measured ones for comparison, not as "
         "targets. Errors are of the measured (noisy) output unless a column says *true position*.",
         "",
+        result.scale.describe(),
+        "",
     ]
+    if many:
+        parts += [
+            f"> **{len(seeds)} seeds.** Every learned method (Fig. 13's networks, Open-LSTM, Closed-LSTM) was "
+            f"trained {len(seeds)} times, from seeds {seed_list} (each seed the training seed and the seed of "
+            "its own recordings); the tables show its figures as **mean (min–max) over the seeds**. The "
+            "deterministic baselines (PID, PI-PISMC, ILC) ran once. Table 2 and the figures show the first "
+            f"seed's ({seeds[0]}) models and runs.",
+            "",
+        ]
     if s.quick:
         parts += [
             "> **Quick variant.** The models here were trained on less data for fewer epochs "
@@ -372,7 +379,9 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         "",
         _settings_table(s),
         "",
-        "Seeds: " + "; ".join(f"{k} {v}" for k, v in s.seeds().items()) + ".",
+        "Seeds: " + "; ".join(f"{k} {v}" for k, v in s.seeds().items()) + "."
+        + (f" The learned methods are trained from seeds {seed_list} (data seeds the same, the open-loop "
+           "recordings' seed + 500)." if many else ""),
         "",
         f"Trained networks are cached in `cache/`, named by a hash of their settings, their data's sizes "
         f"and seed, the twin configuration and the package version. This run trained "
@@ -427,8 +436,9 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         "",
         networks_markdown(result.fig13),
         "",
+        *_fig13_spread(result),
         *_img("fig13_networks.png"),
-        "## Table 3: tracking of 30 + 30 sin(w t) µm (Sec. 4.6.1)",
+        f"## Table 3: tracking of {sine} (Sec. 4.6.1)",
         "",
         "Two average relative errors: *ratio of means*, sum|e| / sum|yd|, is the one that agrees with the "
         "paper's eaver column (its PID and baseline rows follow from its erms that way); *Eq. 20 literal*, "
@@ -442,26 +452,29 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         f"Closed-LSTM: the inverse of the closed loop trained on {s.closed.count} closed-loop recordings of "
         f"{s.closed.duration_s:g} s (up to {s.closed.epochs} epochs; envelope |v| <= "
         f"{closed.envelope.velocity_um_s:.0f} µm/s), rewriting the reference. Errors over periods 2..{s.periods} "
-        f"(the first is skipped), the desired sine running {TAIL_S * 1e3:g} ms past them.",
+        f"(the first is skipped), the desired sine running {TAIL_S * 1e3:g} ms past them."
+        + (f" Open-LSTM and Closed-LSTM: mean (min–max) over {len(seeds)} seeds ({seed_list}), all tested "
+           "with the same twin noise; the figures below show the first seed's runs." if many else ""),
         "",
         _table3(result),
         "",
-        *_ordering_text(result),
+        *ordering_text(result),
         "",
         *_img("fig14_hysteresis_loops.png"),
         *_img("fig15_tracking_errors.png"),
         *_img("fig16_erms_vs_frequency.png"),
         "## Table 4: ILC, Closed-LSTM and PID on a random NURBS trajectory (Sec. 4.6.2)",
         "",
-        f"Desired trajectory: one random NURBS trajectory of {s.nurbs_duration_s:g} s in 0–60 µm whose "
-        f"99th percentile of |v| is {s.nurbs_velocity_um_s:g} µm/s (a speed at which PID's erms is near the "
-        f"paper's Table 4 PID figure; {s.nurbs_duration_s:g} s also keeps the paper's RBF-ILC learning rate "
-        "1.1e-4 inside its stability bound). RBF-ILC: the paper's Eq. 21 (13 x 13 Gaussian centres over "
+        f"Desired trajectory: one random NURBS trajectory of {s.nurbs_duration_s:g} s in {lo:g}–{hi:g} µm "
+        f"whose 99th percentile of |v| is {s.nurbs_velocity_um_s * scale.factor:g} µm/s (a speed at which PID's "
+        f"erms is near the paper's Table 4 PID figure; {s.nurbs_duration_s:g} s also keeps the paper's RBF-ILC "
+        "learning rate 1.1e-4 inside its stability bound). RBF-ILC: the paper's Eq. 21 (13 x 13 Gaussian centres over "
         "position and velocity). ILC: a standard ILC with phase lead and a zero-phase low-pass, the strong "
         f"reference. Errors after the first {result.ilc.skip_s:g} s, before the {TAIL_S * 1e3:g} ms tail. The "
-        "paper's ILC row is its RBF-ILC.",
+        "paper's ILC row is its RBF-ILC."
+        + (f" Closed-LSTM: mean (min–max) over {len(seeds)} seeds ({seed_list})." if many else ""),
         "",
-        _table4(result.ilc),
+        _table4(result),
         "",
         *_table4_text(result),
         "",
@@ -492,6 +505,9 @@ def write_report(
         "started": result.started,
         "settings": _jsonable(result.settings),
         "seeds": result.settings.seeds(),
+        "learned_seeds": list(result.spread.seeds),
+        "stroke": _jsonable(result.scale),
+        "per_seed": result.spread.records(),
         "plant": _jsonable(result.plant_config.to_dict()),
         "machine": result.machine,
         "timings_s": result.timings_s,
@@ -514,7 +530,7 @@ def write_report(
 
 def table3_text(result: Reproduction) -> str:
     """Table 3 and the ordering verdict, for the terminal."""
-    return "\n".join([_table3(result), "", *_ordering_text(result)])
+    return "\n".join([_table3(result), "", *ordering_text(result)])
 
 
 def summary_text(result: Reproduction) -> str:
@@ -524,7 +540,7 @@ def summary_text(result: Reproduction) -> str:
             networks_markdown(result.table2, paper=paper.TABLE2, labels=FEATURE_LABELS, what="feature set"),
             networks_markdown(result.fig13),
             table3_text(result),
-            _table4(result.ilc),
+            _table4(result),
             _trials_table(result.ilc),
         ]
     )
