@@ -32,8 +32,9 @@ Run Closed-LSTM end to end on the digital twin:
 
 The full run takes a few minutes on a 2-core CPU; --quick is smaller and faster.
 
-example:
+examples:
   piezotrack demo --out demo-report
+  piezotrack demo --out demo-report --quick --seeds 3
 """
 
 
@@ -48,6 +49,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--seed", type=whole_number_at_least(0), default=None, help="seed of excitation, noise and training (default 0)"
     )
+    p.add_argument(
+        "--seeds", type=positive_int, default=1, metavar="N",
+        help="run the flow N times, from seeds SEED..SEED+N-1 (excitation, noise, training), and report "
+        "Closed-LSTM as mean (min-max) over them (default: 1)",
+    )
     p.add_argument("--epochs", type=positive_int, default=None, help="override the maximum training epochs")
     add_progress_option(p)
     p.set_defaults(func=run)
@@ -61,9 +67,12 @@ def run(args: argparse.Namespace) -> int:
         settings = dataclasses.replace(settings, seed=args.seed)
     if args.epochs is not None:
         settings = dataclasses.replace(settings, epochs=args.epochs)
+    if args.seeds != 1:
+        settings = dataclasses.replace(settings, n_seeds=args.seeds)
     start = time.perf_counter()
     result = run_demo(settings, load_plant_config(args), progress=not args.no_progress)
     command = "piezotrack demo --out " + args.out + (" --quick" if args.quick else "")
+    command += f" --seeds {args.seeds}" if args.seeds != 1 else ""
     report = write_demo_report(result, args.out, command=command)
     print(table3_markdown(result))
     print(f"\nreport: {report} ({time.perf_counter() - start:.0f} s in all)")

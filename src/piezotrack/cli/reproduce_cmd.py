@@ -39,13 +39,21 @@ timings) and cache/ with the trained networks, named by a hash of their
 settings and data; a rerun into the same DIR reuses them.
 
 The full run takes at most an hour on a 2-core CPU; --quick at most ten
-minutes, with smaller data and fewer epochs (the report says so).
+minutes, with smaller data and fewer epochs (the report says so). --seeds N
+trains the learned methods N times (about N times the training time).
+
+--plant takes a preset name (piezotrack plant list) or a TOML file; every
+test trajectory (the sines, the NURBS, the feasibility checks, the training
+excitation) is scaled to the plant's stroke, and on presets other than
+reference and paper the paper's figures are shown for orientation only.
 """
 
 EXAMPLES = """\
 examples:
   piezotrack reproduce --out repro --quick
   piezotrack reproduce --out repro --seed 1
+  piezotrack reproduce --out repro --quick --seeds 3
+  piezotrack reproduce --out repro-short --quick --plant short_stroke
 """
 
 
@@ -61,6 +69,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--quick", action="store_true", help="the quick variant: smaller data, fewer epochs (at most ten minutes)"
     )
     add_seed_option(parser, help="seed every other seed is derived from (default: 0)")
+    parser.add_argument(
+        "--seeds",
+        type=positive_int,
+        default=1,
+        metavar="N",
+        help="train every learned method N times, from seeds SEED..SEED+N-1 (training and data), and report "
+        "mean (min-max) over them; the deterministic baselines run once (default: 1)",
+    )
     add_plant_option(parser)
     parser.add_argument(
         "--threads",
@@ -78,6 +94,8 @@ def _command(args: argparse.Namespace) -> str:
     if args.quick:
         words.append("--quick")
     words += ["--seed", str(args.seed)]
+    if args.seeds != 1:
+        words += ["--seeds", str(args.seeds)]
     if args.plant is not None:
         words += ["--plant", str(args.plant)]
     if args.threads is not None:
@@ -88,7 +106,8 @@ def _command(args: argparse.Namespace) -> str:
 def run(args: argparse.Namespace) -> int:
     check_output_dir(args.out, "--out")
     check_inputs({"--plant": args.plant})
-    settings = dataclasses.replace(QUICK if args.quick else FULL, seed=args.seed, threads=args.threads)
+    settings = dataclasses.replace(QUICK if args.quick else FULL, seed=args.seed, threads=args.threads,
+                                   n_seeds=args.seeds)
     start = time.perf_counter()
     result, report = reproduce(
         args.out, settings, plant_config=load_plant_config(args), progress=not args.no_progress, command=_command(args)

@@ -22,6 +22,7 @@ from piezotrack import __version__, paper
 from piezotrack.deploy.bench import machine_info
 from piezotrack.experiments import stages
 from piezotrack.experiments.figures import label, new_figure, save_figure
+from piezotrack.experiments.seed_stats import SeedRow, SeedTable, error_rows, learned_seeds, sine_key, sine_rows
 from piezotrack.experiments.stages import TAIL_S, sine_desired
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.closed_lstm import ClosedLSTM
@@ -74,6 +75,11 @@ class DemoSettings:
     periods: int = 4
     quick: bool = False
     allow_extrapolation: bool = False
+    n_seeds: int = 1
+
+    def learned_seeds(self) -> tuple[int, ...]:
+        """The seeds Closed-LSTM is trained from, ``seed .. seed + n_seeds - 1`` (excitation and training)."""
+        return learned_seeds(self.seed, self.n_seeds)
 
 
 QUICK = DemoSettings(count=32, duration_s=3.0, epochs=40, quick=True)
@@ -110,6 +116,14 @@ class Comparison:
 
 @dataclasses.dataclass(frozen=True)
 class DemoResult:
+    """What :func:`run_demo` measured.
+
+    ``estimator``, ``sines``, ``families``, ``coverage`` and ``table3`` are the
+    first seed's; ``spread`` holds Closed-LSTM's figures for every seed of
+    :meth:`DemoSettings.learned_seeds` (the sines by :func:`~.seed_stats.sine_key`,
+    the families by name).
+    """
+
     settings: DemoSettings
     plant_config: PlantConfig
     estimator: ClosedLSTM
@@ -118,6 +132,7 @@ class DemoResult:
     timings_s: dict[str, float]
     coverage: dict[str, float]
     table3: dict[float, stages.SineTest]
+    spread: SeedTable
 
 
 def compare(
@@ -139,18 +154,17 @@ def _from_sine_test(test: stages.SineTest) -> Comparison:
     )
 
 
-def run_demo(
-    settings: DemoSettings = DemoSettings(), plant_config: PlantConfig | None = None, *, progress: bool = True
-) -> DemoResult:
-    """Excite and record the twin, train Closed-LSTM, compare it with PID."""
-    config = plant_config or PlantConfig()
+def _one_seed(
+    settings: DemoSettings, config: PlantConfig, seed: int, *, progress: bool
+) -> tuple[ClosedLSTM, dict[float, stages.SineTest], list[Comparison], dict[str, float], dict[str, float]]:
+    """One run of the CLI default flow from ``seed``: excite, record, train, test."""
     rate = config.sampling.rate_hz
     timings = {}
     start = time.perf_counter()
     plant = TwinPlant(config)
-    plant.reset(settings.seed)
+    plant.reset(seed)
     recordings = stages.record_excitation(
-        plant, settings.count, settings.duration_s, seed=settings.seed, velocity_um_s=settings.velocity_um_s
+        plant, settings.count, settings.duration_s, seed=seed, velocity_um_s=settings.velocity_um_s
     )
     timings["excite_s"] = time.perf_counter() - start
     cov = coverage([r["reference"] for r in recordings], 1 / rate)
@@ -160,7 +174,7 @@ def run_demo(
         features=settings.features,
         input_filter_hz=settings.input_filter_hz,
         skip=settings.skip,
-        train=TrainConfig(epochs=settings.epochs, seed=settings.seed),
+        train=TrainConfig(epochs=settings.epochs, seed=seed),
         stroke_um=plant.limits.stroke_um,
     )
     estimator.fit(recordings, progress=progress)
@@ -169,20 +183,45 @@ def run_demo(
     tests = stages.sine_tests(
         plant, {"Closed-LSTM": estimator}, periods=settings.periods, allow_extrapolation=settings.allow_extrapolation
     )
-    sines = {w: _from_sine_test(test) for w, test in tests.items()}
     fams = [
         compare(plant, estimator, d, 0.1, allow_extrapolation=settings.allow_extrapolation)
-        for d in family_desired(rate, settings.seed)
+        for d in family_desired(rate, seed)
     ]
     timings["tests_s"] = time.perf_counter() - start
-    return DemoResult(
-        settings, config, estimator, sines, fams, timings, {k: float(v) for k, v in cov.as_dict().items()}, tests
-    )
+    return estimator, tests, fams, timings, {k: float(v) for k, v in cov.as_dict().items()}
+
+
+def run_demo(
+    settings: DemoSettings = DemoSettings(), plant_config: PlantConfig | None = None, *, progress: bool = True
+) -> DemoResult:
+    """Excite and record the twin, train Closed-LSTM, compare it with PID.
+
+    With ``settings.n_seeds`` > 1 the whole flow runs once per seed of
+    :meth:`DemoSettings.learned_seeds` (each seed that run's excitation, noise
+    and training seed); the result keeps the first seed's run and every
+    seed's Closed-LSTM figures in ``spread``. PID's figures are the first seed's.
+    """
+    config = plant_config or PlantConfig()
+    seeds = settings.learned_seeds()
+    rows: list[SeedRow] = []
+    runs = {}
+    for k in seeds:
+        runs[k] = _one_seed(settings, config, k, progress=progress)
+        _, tests, fams, _, _ = runs[k]
+        rows += sine_rows(k, tests, ["Closed-LSTM"])
+        for c in fams:
+            rows += error_rows(k, c.name, "Closed-LSTM", c.lstm_errors, c.lstm_true)
+    estimator, tests, fams, timings, cov = runs[seeds[0]]
+    if len(seeds) > 1:
+        timings = {**timings, "train_s_all_seeds": sum(runs[k][3]["train_s"] for k in seeds),
+                   "all_seeds_s": sum(sum(runs[k][3].values()) for k in seeds)}
+    sines = {w: _from_sine_test(test) for w, test in tests.items()}
+    return DemoResult(settings, config, estimator, sines, fams, timings, cov, tests, SeedTable(seeds, tuple(rows)))
 
 
 def table3_markdown(result: DemoResult) -> str:
     """The paper's Table 3 rows for PID and Closed-LSTM beside the measured ones."""
-    return stages.table3_markdown(result.table3, (stages.PID, "Closed-LSTM"), unit="um")
+    return stages.table3_markdown(result.table3, (stages.PID, "Closed-LSTM"), unit="um", spread=result.spread)
 
 
 def families_markdown(result: DemoResult) -> str:
@@ -191,11 +230,10 @@ def families_markdown(result: DemoResult) -> str:
         "|---|---|---|---|---|",
     ]
     for c in result.families:
-        ratio = c.pid_errors.erms_um / c.lstm_errors.erms_um
-        lines.append(
-            f"| {c.name} | {c.pid_errors.erms_um:.4f} | {c.lstm_errors.erms_um:.4f} | "
-            f"{ratio:.1f}x | {c.lstm_true.erms_um:.4f} |"
-        )
+        erms = result.spread.spread(c.name, "Closed-LSTM", "erms_um")
+        true = result.spread.spread(c.name, "Closed-LSTM", "true_erms_um")
+        ratio = c.pid_errors.erms_um / erms.mean
+        lines.append(f"| {c.name} | {c.pid_errors.erms_um:.4f} | {erms.cell()} | {ratio:.1f}x | {true.cell()} |")
     return "\n".join(lines)
 
 
@@ -250,7 +288,13 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
     s = result.settings
     h = result.estimator.history_
     env = result.estimator.model_.envelope
-    ratio = result.sines[50].lstm_errors.erms_um / result.sines[5].lstm_errors.erms_um
+    seeds = result.spread.seeds
+    many = len(seeds) > 1
+
+    def mean_erms(w: float) -> float:
+        return result.spread.spread(sine_key(w), "Closed-LSTM", "erms_um").mean
+
+    ratio = mean_erms(50) / mean_erms(5)
     paper_ratio = PAPER_TABLE3[50]["Closed-LSTM"][1] / PAPER_TABLE3[5]["Closed-LSTM"][1]
     config = {
         "package_version": __version__,
@@ -258,6 +302,8 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         "plant": result.plant_config.to_dict(),
         "model": {k: v for k, v in result.estimator.model_.meta.items() if k != "history"},
         "timings_s": result.timings_s,
+        "seeds": list(seeds),
+        "per_seed": result.spread.records(),
         "machine": {"platform": platform.platform(), **machine_info()},
     }
     atomic_write_text(out / "config.json", json.dumps(config, indent=1, default=str))
@@ -285,7 +331,11 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         "",
         table3_markdown(result),
         "",
-        f"Closed-LSTM erms at 50 rad/s is {ratio:.2f}x its erms at 5 rad/s (the paper: {paper_ratio:.1f}x).",
+        *([f"Closed-LSTM: mean (min–max) over {len(seeds)} seeds ({', '.join(map(str, seeds))}), each its own "
+           "excitation, noise and training seed (the CLI default flow run once per seed); PID, the figures, "
+           f"`model.ptk` and the notes above are the first seed's ({seeds[0]}).", ""] if many else []),
+        f"Closed-LSTM erms at 50 rad/s is {ratio:.2f}x its erms at 5 rad/s"
+        + (" (of the means)" if many else "") + f" (the paper: {paper_ratio:.1f}x).",
         "",
         "## Other trajectory families (no retraining)",
         "",

@@ -60,7 +60,8 @@ from piezotrack.experiments.networks_compare import (
     network_estimators,
 )
 from piezotrack.experiments.plant_scale import StrokeScale, stroke_scale
-from piezotrack.experiments.reproduce_report import ordering, summary_text, table3_text, write_report
+from piezotrack.experiments.reproduce_ordering import ordering
+from piezotrack.experiments.reproduce_report import summary_text, table3_text, write_report
 from piezotrack.experiments.reproduce_setup import (
     FIG13_TEST,
     FULL,
