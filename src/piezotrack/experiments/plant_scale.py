@@ -132,15 +132,14 @@ class StrokeScale:
         lo, hi = self.working_range_um
         dlo, dhi = self.declared_stroke_um
         name = f"preset `{self.preset}`" if self.preset else f"custom {what}"
-        text = (
-            f"Plant: {name}, declared stroke {dlo:g}..{dhi:g} µm, working range {lo:g}–{hi:g} µm. "
-            f"The test sines are {self.sine_text()}"
-        )
+        text = f"Plant: {name}, declared stroke {dlo:g}..{dhi:g} µm, working range {lo:g}–{hi:g} µm. "
         if self.identity:
-            text += ", the paper's own 30 + 30 sin(w t) µm; the NURBS tests and the excitation are the paper's too."
+            text += ("The test sines are the paper's own 30 + 30 sin(w t) µm; the NURBS tests and the "
+                     "excitation are the paper's too.")
         else:
             text += (
-                f", the paper's 30 + 30 sin(w t) µm scaled to the plant's stroke (x{self.factor:g}); the "
+                f"The test sines are {self.sine_text()}, the paper's 30 + 30 sin(w t) µm scaled to the "
+                f"plant's stroke (x{self.factor:g}); the "
                 f"NURBS tests, the feasibility checks and the excitation (positions {self.training_range_um[0]:g}"
                 f"..{self.training_range_um[1]:g} µm, speeds x{self.speed_factor:g}) are scaled the same way."
             )
