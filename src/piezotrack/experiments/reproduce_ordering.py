@@ -91,9 +91,9 @@ def ordering_text(result: Reproduction) -> list[str]:
 def _why(result: Reproduction, many: bool) -> list[str]:
     """PI-PISMC against Open-LSTM per frequency, and a sentence from the plant's configuration."""
     sines, spread = result.sines, result.spread
-    cell = ", mean (min–max)" if many else ""
+    cell, of_mean = (", mean (min–max)", " (mean)") if many else ("", "")
     rows = [
-        f"| w (rad/s) | PI-PISMC erms (µm) | Open-LSTM erms (µm){cell} | PI-PISMC / Open-LSTM{' (mean)' if many else ''} |",
+        f"| w (rad/s) | PI-PISMC erms (µm) | Open-LSTM erms (µm){cell} | PI-PISMC / Open-LSTM{of_mean} |",
         "|---|---|---|---|",
     ]
     ratios = {}
