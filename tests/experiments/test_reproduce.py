@@ -11,32 +11,10 @@ from piezotrack.cli import main
 from piezotrack.errors import DataError
 from piezotrack.experiments.reproduce import (
     METHODS_TABLE3,
-    ReproduceSettings,
-    TrainingSize,
     ordering,
     reproduce,
 )
-from piezotrack.learn.features import FeatureSpec
 from piezotrack.report_html import markdown_to_html, write_html
-
-TINY = ReproduceSettings(
-    closed=TrainingSize(3, 0.6, 1),
-    open_loop=TrainingSize(3, 0.6, 1),
-    comparison=TrainingSize(3, 0.5, 1),
-    hidden=4,
-    features=FeatureSpec("pos+vel", 2, 2, 10),
-    seq_len=40,
-    modelling_tests=1,
-    periods=2,
-    ilc_trials=2,
-    rbf_trials=2,
-    nurbs_duration_s=0.4,
-    repeats=2,
-    repeat_duration_s=0.4,
-    pismc_cycles=2,
-    threads=1,
-    variant="tiny",
-)
 
 HEADINGS = [
     "## Closed-loop feasibility on the twin (paper Sec. 4.2)",
@@ -48,11 +26,11 @@ HEADINGS = [
 
 
 @pytest.fixture(scope="module")
-def two_runs(tmp_path_factory):
+def two_runs(tmp_path_factory, tiny_reproduce):
     out = tmp_path_factory.mktemp("repro")
-    first, path = reproduce(out, TINY, progress=False, command="tiny test")
+    first, path = reproduce(out, tiny_reproduce, progress=False, command="tiny test")
     first_report = path.read_text(encoding="utf-8")
-    second, path = reproduce(out, TINY, progress=False, command="tiny test")
+    second, path = reproduce(out, tiny_reproduce, progress=False, command="tiny test")
     return out, first, first_report, second, path.read_text(encoding="utf-8")
 
 
