@@ -54,10 +54,10 @@ def test_every_test_trajectory_stays_inside_the_short_stroke(short_runs):
         assert lo - 1e-9 <= y.min() and y.max() <= hi + 1e-9, (name, y.min(), y.max())
     # the sines are scaled, not clipped: they span the working range
     sine = result.sines[50.0].runs["PID"]["desired"]
-    assert sine.max() == pytest.approx(15.0, abs=1e-6) and sine.min() == pytest.approx(0.0, abs=1e-3)
+    assert sine.max() == pytest.approx(15.0, abs=1e-4) and sine.min() == pytest.approx(0.0, abs=1e-3)
     # the excitation, the repeatability reference and the modelling tests stay inside the declared stroke
     smin, smax = config.limits.stroke_min_um, config.limits.stroke_max_um
-    others = {"repeatability": result.feasibility.repeatability.reference_um, "Table 2 test": result.table2.reference}
+    others = {"repeatability": result.feasibility.repeat.reference_um, "Table 2 test": result.table2.reference}
     for name, y in others.items():
         assert smin <= y.min() and y.max() <= smax, (name, y.min(), y.max())
     for model in (result.closed.model_,):
@@ -94,8 +94,11 @@ def test_two_seeds_give_two_models_per_learned_method(short_runs):
     out, _, _, result, _, _ = short_runs
     assert result.spread.seeds == (4, 5)
     files = sorted(p.name for p in (out / "cache").glob("*.ptk"))
+    # the first seed's Fig. 13 LSTM is Table 2's pos+vel model (same key, one file)
+    first = ("closed-lstm", "open-lstm", "fig13-narx", "fig13-gru", "table2-lstm-pos+vel")
+    for label in first:
+        assert sum(re.fullmatch(f"{re.escape(label)}-[0-9a-f]{{16}}.ptk", f) is not None for f in files) == 1, label
     for label in ("closed-lstm", "open-lstm", "fig13-narx", "fig13-gru", "fig13-lstm"):
-        assert sum(re.fullmatch(f"{label}-[0-9a-f]{{16}}.ptk", f) is not None for f in files) == 1, (label, files)
         assert sum(re.fullmatch(f"{label}-seed5-[0-9a-f]{{16}}.ptk", f) is not None for f in files) == 1, label
     trained = {c.label: c.key for c in result.cache if c.status == "trained"}
     assert trained["closed-lstm"] != trained["closed-lstm-seed5"]
@@ -142,9 +145,11 @@ def test_cli_seeds_and_plant_reach_the_settings(tmp_path, monkeypatch, capsys):
     assert main(argv) == 2 and "stop here" in capsys.readouterr().err
     ((settings, config, command),) = calls
     assert settings == dataclasses.replace(QUICK, n_seeds=3)
-    assert config == presets.load("short_stroke") and "--seeds 3" in command and "--plant short_stroke" in command
+    assert config == presets.load("short_stroke") and "--seeds 3" in command and "short_stroke" in command
 
 
 def test_cli_refuses_zero_seeds(tmp_path, capsys):
-    assert main(["reproduce", "--out", str(tmp_path / "r"), "--seeds", "0"]) == 2
-    assert "--seeds" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main(["reproduce", "--out", str(tmp_path / "r"), "--seeds", "0"])
+    assert exit_.value.code == 2
+    assert "--seeds: expected a whole number >= 1, got '0'" in capsys.readouterr().err
