@@ -48,3 +48,42 @@ def test_quick_demo_meets_the_issue_targets(tmp_path, capsys):
     erms = {int(r[1]): float(r[4]) for r in rows}
     assert all(erms[w] <= 0.12 for w in (5, 15, 30)) and erms[50] <= 0.15
     assert (tmp_path / "report.md").exists()
+
+
+def test_tiny_demo_over_two_seeds(tmp_path):
+    """``demo --seeds 2``: Closed-LSTM as mean (min–max) over two runs of the flow, PID once."""
+    import json
+    import re
+
+    spread = re.compile(r"^\d+\.\d+ \(\d+\.\d+–\d+\.\d+\)$")
+    result = run_demo(dataclasses.replace(TINY, n_seeds=2, seed=3), progress=False)
+    assert result.spread.seeds == (3, 4)
+    erms = result.spread.spread("sine 50 rad/s", "Closed-LSTM", "erms_um").values
+    assert erms[0] != erms[1]  # two models
+    table = table3_markdown(result)
+    closed = [r.split("|") for r in table.splitlines() if "| Closed-LSTM |" in r]
+    assert len(closed) == 4 and all(spread.match(c.strip()) for r in closed for c in r[3:8]), closed
+    pid = [r.split("|") for r in table.splitlines() if "| PID |" in r]
+    assert len(pid) == 4 and not any(spread.match(r[4].strip()) for r in pid)
+    text = write_demo_report(result, tmp_path, command="test").read_text()
+    assert "mean (min–max) over 2 seeds (3, 4)" in text
+    families = [r.split("|") for r in text.splitlines() if r.startswith("| chirp") or r.startswith("| triangle")]
+    assert families and all(spread.match(r[3].strip()) and spread.match(r[5].strip()) for r in families)
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert config["seeds"] == [3, 4] and config["demo"]["n_seeds"] == 2
+    assert {r["seed"] for r in config["per_seed"]} == {3, 4}
+
+
+def test_demo_cli_seeds_reach_the_settings(tmp_path, monkeypatch):
+    from piezotrack.cli import demo_cmd
+
+    seen = []
+
+    def fake(settings, plant_config, *, progress):
+        seen.append(settings)
+        raise SystemExit(0)
+
+    monkeypatch.setattr(demo_cmd, "run_demo", fake)
+    with pytest.raises(SystemExit):
+        main(["demo", "--out", str(tmp_path / "d"), "--quick", "--seeds", "2", "--seed", "5"])
+    assert seen == [dataclasses.replace(demo_cmd.QUICK, n_seeds=2, seed=5)]

@@ -61,8 +61,8 @@ def test_every_test_trajectory_stays_inside_the_short_stroke(short_runs):
     for name, y in others.items():
         assert smin <= y.min() and y.max() <= smax, (name, y.min(), y.max())
     for model in (result.closed.model_,):
-        p_lo, p_hi = model.envelope.position_um
-        assert smin <= p_lo and p_hi <= smax and p_hi - p_lo > 10, model.envelope.position_um
+        p_lo, p_hi = model.envelope.stroke_um
+        assert smin <= p_lo and p_hi <= smax and p_hi - p_lo > 10, model.envelope.stroke_um
 
 
 def test_report_names_the_stroke_and_the_scaled_sine(short_runs):
