@@ -23,6 +23,20 @@ that determines it (the estimator's settings, the data's sizes and seed, the
 twin's configuration, the package version), so a rerun loads them instead
 of training; the report says which were reused.
 
+On a plant of another stroke (``--plant short_stroke``, ``long_stroke``, ...)
+every test trajectory (the sines, the NURBS, the feasibility checks, the
+modelling tests) and the training excitation are mapped to its stroke
+(:mod:`piezotrack.experiments.plant_scale`); the report says how, and that
+the paper's figures are then for orientation only.
+
+With ``settings.n_seeds`` = N > 1 (``--seeds N``) each learned method is
+trained N times, from seeds ``seed .. seed + N - 1`` (its training seed and
+the seed of its recordings), every one tested on the same tests with the
+same twin noise; the deterministic baselines run once. The per-seed figures
+are kept in :attr:`Reproduction.spread` (a
+:class:`~piezotrack.experiments.seed_stats.SeedTable`), and the report shows
+them as mean (min–max).
+
 Settings come as a :class:`ReproduceSettings`; :data:`FULL` (at most an hour
 on a 2-core CPU) and :data:`QUICK` (at most ten minutes, smaller data) are
 the command line's two variants. They, the paper's numbers and the result
