@@ -17,6 +17,7 @@ from piezotrack.cli import main
 from piezotrack.errors import DataError
 from piezotrack.experiments.reproduce import nurbs_desired, reproduce
 from piezotrack.experiments.reproduce_ordering import ordering_text
+from piezotrack.experiments.reproduce_report import report_markdown
 from piezotrack.experiments.seed_stats import sine_key
 from piezotrack.twin import presets
 
@@ -85,6 +86,9 @@ def test_ordering_gives_the_figures_and_the_rate_dependent_options(short_runs):
     on_paper = "\n".join(ordering_text(dataclasses.replace(result, plant_config=presets.load("paper"))))
     assert "hysteresis.alpha_rate_s_per_V = 7.062e-05 s/V" in on_paper and "sensor.delay_samples = 5" in on_paper
     assert "amplifier.current_max_mA =" not in on_paper and "None of the twin's rate-dependent" not in on_paper
+    assert "tuned gains" not in report  # short_stroke keeps the default sliding-mode gains
+    as_paper = report_markdown(dataclasses.replace(result, plant_config=presets.load("paper")))
+    assert "PI sliding-mode feedback with the plant's own tuned gains (controller.smc_lambda_per_s = " in as_paper
     on_reference = "\n".join(ordering_text(dataclasses.replace(result, plant_config=presets.load("reference"))))
     assert "None of the twin's rate-dependent options is on" in on_reference
     assert "alpha_rate_s_per_V =" not in on_reference and "delay_samples =" not in on_reference

@@ -38,12 +38,14 @@ from piezotrack.twin import PlantConfig, presets
 
 __all__ = [
     "COMPARABLE_PRESETS",
+    "PISMC_GAINS",
     "StrokeScale",
     "on_paper_range",
     "preset_name",
     "rate_dependent_options",
     "scale_position",
     "stroke_scale",
+    "tuned_pismc_gains",
 ]
 
 #: The presets on which the paper's numbers are a like-for-like target (its 60 µm rig).
@@ -174,6 +176,25 @@ def stroke_scale(config: PlantConfig) -> StrokeScale:
         preset=name,
         comparable=name in COMPARABLE_PRESETS,
     )
+
+
+#: PI-PISMC's sliding-mode gains, as a plant's ``[controller]`` table may store them tuned.
+PISMC_GAINS: tuple[str, ...] = ("smc_lambda_per_s", "smc_gain_V", "smc_boundary_um")
+
+
+def tuned_pismc_gains(config: PlantConfig) -> dict[str, float]:
+    """The sliding-mode gains ``config``'s controller table sets (e.g. the ``paper`` preset's tuned
+    ones), or ``{}`` where it keeps the twin's defaults (PI-PISMC then uses its own defaults).
+
+    >>> tuned_pismc_gains(presets.load("reference"))
+    {}
+    >>> sorted(tuned_pismc_gains(presets.load("paper")))
+    ['smc_boundary_um', 'smc_gain_V', 'smc_lambda_per_s']
+    """
+    default = PlantConfig().controller
+    if all(getattr(config.controller, g) == getattr(default, g) for g in PISMC_GAINS):
+        return {}
+    return {g: float(getattr(config.controller, g)) for g in PISMC_GAINS}
 
 
 def rate_dependent_options(config: PlantConfig) -> list[str]:

@@ -73,7 +73,7 @@ from piezotrack.experiments.networks_compare import (
     network_estimator,
     network_estimators,
 )
-from piezotrack.experiments.plant_scale import StrokeScale, stroke_scale
+from piezotrack.experiments.plant_scale import StrokeScale, stroke_scale, tuned_pismc_gains
 from piezotrack.experiments.reproduce_ordering import ordering
 from piezotrack.experiments.reproduce_report import summary_text, table3_text, write_report
 from piezotrack.experiments.reproduce_setup import (
@@ -388,9 +388,8 @@ def run_reproduction(
     stage(STAGES[4], t)
 
     t = time.perf_counter()
-    pismc = PIPISMC(identification_cycles=s.pismc_cycles, seed=seeds["PI-PISMC identification and PISMC twin"]).fit(
-        TwinPlant(config)
-    )
+    pismc = PIPISMC(identification_cycles=s.pismc_cycles, seed=seeds["PI-PISMC identification and PISMC twin"],
+                    **tuned_pismc_gains(config)).fit(TwinPlant(config))
     stage(STAGES[5], t)
 
     t = time.perf_counter()

@@ -27,6 +27,7 @@ from piezotrack.experiments.networks_compare import (
     modelling_figure,
     networks_markdown,
 )
+from piezotrack.experiments.plant_scale import tuned_pismc_gains
 from piezotrack.experiments.reproduce_ordering import ordering_text
 from piezotrack.experiments.reproduce_setup import (
     FEATURE_LABELS,
@@ -341,6 +342,10 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
     scale = result.scale
     sine = "30 + 30 sin(w t) µm" if scale.identity else f"{scale.sine_text()}, the paper's 30 + 30 sin(w t) µm scaled"
     lo, hi = scale.working_range_um
+    p = result.pismc
+    gains = (f" with the plant's own tuned gains (controller.smc_lambda_per_s = {p.smc_lambda_per_s:g} 1/s, "
+             f"smc_gain_V = {p.smc_gain_V:g} V, smc_boundary_um = {p.smc_boundary_um:g} µm)"
+             if tuned_pismc_gains(result.plant_config) else "")
     parts = [
         "# The seed paper's Section 4, reproduced on the piezotrack twin",
         "",
@@ -445,7 +450,7 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         "mean(|e| / |yd|), is the equation as printed, which the samples near 0 µm dominate.",
         "",
         f"PID: the twin's PI loop alone. PI-PISMC: inverse Prandtl-Ishlinskii feed-forward identified in "
-        f"open loop ({s.pismc_cycles} cycles of a 0–150 V sine), PI sliding-mode feedback. Open-LSTM: an LSTM "
+        f"open loop ({s.pismc_cycles} cycles of a 0–150 V sine), PI sliding-mode feedback{gains}. Open-LSTM: an LSTM "
         f"inverse of the open-loop twin trained on {s.open_loop.count} open-loop recordings of random NURBS "
         f"voltages ({s.open_loop.duration_s:g} s each, up to {s.open_slew_V_s:g} V/s, up to "
         f"{s.open_loop.epochs} epochs), its voltage added as feed-forward to the unchanged PI loop. "
