@@ -15,6 +15,7 @@ import pytest
 
 from piezotrack.cli import main
 from piezotrack.errors import DataError
+from piezotrack.experiments.plant_scale import stroke_scale
 from piezotrack.experiments.reproduce import nurbs_desired, reproduce
 from piezotrack.experiments.reproduce_ordering import ordering_text
 from piezotrack.experiments.reproduce_report import report_markdown
@@ -79,12 +80,17 @@ def test_ordering_gives_the_figures_and_the_rate_dependent_options(short_runs):
     _, _, _, result, report, _ = short_runs
     # short_stroke has an amplifier current limit on: the report says so, with its value
     assert "amplifier.current_max_mA = 100 mA into 1.5 µF" in report
+    # 7.5 um x 50 rad/s / 0.128 um/V = 2930 V/s, 23x below the 66,667 V/s slew limit
+    assert "needs about 2,930 V/s (its peak speed over hysteresis.d_p), 23x below it, so the limit is not" in report
     for w, test in result.sines.items():
         pismc = test.errors["PI-PISMC"].erms_um
         open_mean = result.spread.spread(sine_key(w), "Open-LSTM", "erms_um").mean
         assert f"| {w:g} | {pismc:.4f} | " in report and f"| {pismc / open_mean:.2f} |" in report
-    on_paper = "\n".join(ordering_text(dataclasses.replace(result, plant_config=presets.load("paper"))))
+    paper = presets.load("paper")
+    on_paper = "\n".join(ordering_text(dataclasses.replace(result, plant_config=paper, scale=stroke_scale(paper))))
     assert "hysteresis.alpha_rate_s_per_V = 7.062e-05 s/V" in on_paper and "sensor.delay_samples = 5" in on_paper
+    # on the 60 um sine: 30 x 50 / 0.511 = 2935 V/s; alpha x (1 + 7.062e-5 x 2935) = +21 %; 50 rad/s x 0.5 ms
+    assert "the loop's alpha grows by 21 %" in on_paper and "phase lag of 1.4 degrees at 50 rad/s" in on_paper
     assert "amplifier.current_max_mA =" not in on_paper and "None of the twin's rate-dependent" not in on_paper
     assert "tuned gains" not in report  # short_stroke keeps the default sliding-mode gains
     as_paper = report_markdown(dataclasses.replace(result, plant_config=presets.load("paper")))

@@ -197,25 +197,47 @@ def tuned_pismc_gains(config: PlantConfig) -> dict[str, float]:
     return {g: float(getattr(config.controller, g)) for g in PISMC_GAINS}
 
 
-def rate_dependent_options(config: PlantConfig) -> list[str]:
+def rate_dependent_options(config: PlantConfig, *, fastest_V_s: float | None = None,
+                           fastest_rad_s: float | None = None) -> list[str]:
     """The twin options that are on and make the plant depend on the input's rate, in words.
 
     Read from the configuration: rate-dependent hysteresis
     (``hysteresis.alpha_rate_s_per_V``), the amplifier's current limit into
     the stack's capacitance (``amplifier.current_max_mA``, a slew limit
     I/C) and the sensor's delay (``sensor.delay_samples``).
+
+    Parameters
+    ----------
+    config : PlantConfig
+    fastest_V_s : float, optional
+        The drive's voltage rate at the fastest test, V/s: each option then says what it does there
+        (how much the loop widens, whether the slew limit is reached).
+    fastest_rad_s : float, optional
+        The fastest test frequency, rad/s: the delay's phase lag there.
     """
     out = []
     h, a, s = config.hysteresis, config.amplifier, config.sensor
     if h.alpha_rate_s_per_V:
-        out.append(f"rate-dependent hysteresis (hysteresis.alpha_rate_s_per_V = {h.alpha_rate_s_per_V:g} s/V)")
+        text = f"rate-dependent hysteresis (hysteresis.alpha_rate_s_per_V = {h.alpha_rate_s_per_V:g} s/V"
+        if fastest_V_s:
+            text += (f"; at the fastest test's about {fastest_V_s:,.0f} V/s (its peak speed over hysteresis.d_p) "
+                     "the loop's alpha grows by "
+                     f"{100 * h.alpha_rate_s_per_V * fastest_V_s:.0f} %")
+        out.append(text + ")")
     if a.current_max_mA:
         slew = a.current_max_mA * 1e-3 / (a.capacitance_uF * 1e-6) if a.capacitance_uF else float("inf")
-        out.append(
-            f"an amplifier current limit (amplifier.current_max_mA = {a.current_max_mA:g} mA into "
-            f"{a.capacitance_uF:g} µF: at most {slew:,.0f} V/s)"
-        )
+        text = (f"an amplifier current limit (amplifier.current_max_mA = {a.current_max_mA:g} mA into "
+                f"{a.capacitance_uF:g} µF: at most {slew:,.0f} V/s")
+        if fastest_V_s:
+            reached = "above it, so the limit acts" if fastest_V_s >= slew else (
+                f"{slew / fastest_V_s:.0f}x below it, so the limit is not reached on these tests")
+            text += (f"; the fastest test needs about {fastest_V_s:,.0f} V/s (its peak speed over hysteresis.d_p), "
+                     f"{reached}")
+        out.append(text + ")")
     if s.delay_samples:
-        delay_ms = s.delay_samples / config.sampling.rate_hz * 1e3
-        out.append(f"a sensor delay (sensor.delay_samples = {s.delay_samples}, {delay_ms:g} ms)")
+        delay_s = s.delay_samples / config.sampling.rate_hz
+        text = f"a sensor delay (sensor.delay_samples = {s.delay_samples}, {delay_s * 1e3:g} ms"
+        if fastest_rad_s:
+            text += f"; a phase lag of {fastest_rad_s * delay_s * 180 / np.pi:.1f} degrees at {fastest_rad_s:g} rad/s"
+        out.append(text + ")")
     return out

@@ -81,10 +81,11 @@ def ordering_text(result: Reproduction) -> list[str]:
             "the measured order is in the table. Nothing was tuned to force it."
         )
     if many:
-        every = all(ok for k in seeds for _, ok in per_seed[k].values())
-        verdict += (f" For every seed ({', '.join(map(str, seeds))}) on its own, it "
-                    + ("holds at every frequency too." if every else "does not hold at every frequency (see the "
-                       "last column)."))
+        held_cases = sum(ok for k in seeds for _, ok in per_seed[k].values())
+        cases = len(seeds) * len(orders)
+        verdict += (f" Seed by seed ({', '.join(map(str, seeds))}), it holds in {held_cases} of {cases} "
+                    "(seed, frequency) cases" + (", at every frequency for every seed." if held_cases == cases
+                                                 else " (the last column)."))
     return [*rows, "", verdict, "", *_why(result, many), "", _growth(result)]
 
 
@@ -106,8 +107,10 @@ def _why(result: Reproduction, many: bool) -> list[str]:
     ahead = [w for w, r in ratios.items() if r < 1]
     behind = [w for w, r in ratios.items() if r >= 1]
     residual = result.pismc.model_.rms_residual_
-    options = rate_dependent_options(result.plant_config)
     ws = list(sines)
+    config = result.plant_config
+    fastest = result.scale.sine_amplitude_um * ws[-1] / config.hysteresis.d_p  # the drive's peak rate, V/s
+    options = rate_dependent_options(config, fastest_V_s=fastest, fastest_rad_s=ws[-1])
     growth_p = erms(sines[ws[-1]], "PI-PISMC") / erms(sines[ws[0]], "PI-PISMC")
     growth_o = erms(sines[ws[-1]], "Open-LSTM", spread) / erms(sines[ws[0]], "Open-LSTM", spread)
     facts = []
