@@ -87,3 +87,20 @@ def test_demo_cli_seeds_reach_the_settings(tmp_path, monkeypatch):
     with pytest.raises(SystemExit):
         main(["demo", "--out", str(tmp_path / "d"), "--quick", "--seeds", "2", "--seed", "5"])
     assert seen == [dataclasses.replace(demo_cmd.QUICK, n_seeds=2, seed=5)]
+
+
+def test_tiny_demo_on_the_short_stroke_preset(tmp_path):
+    """``demo --plant short_stroke``: every test on the preset's 0-15 um, the report says so."""
+    from piezotrack.twin import presets
+
+    config = presets.load("short_stroke")
+    result = run_demo(TINY, config, progress=False)
+    runs = [c.pid for c in result.sines.values()] + [c.pid for c in result.families]
+    for run in runs:
+        assert 0.0 - 1e-9 <= run["desired"].min() and run["desired"].max() <= 15.0 + 1e-9, run.name
+    assert max(c.pid["desired"].max() for c in result.sines.values()) == pytest.approx(15.0, abs=1e-4)
+    lo, hi = result.estimator.model_.envelope.stroke_um
+    assert config.limits.stroke_min_um <= lo and hi <= config.limits.stroke_max_um
+    text = write_demo_report(result, tmp_path, command="test").read_text()
+    assert "## Table 3: tracking of 7.5 + 7.5 sin(w t) µm, the paper's 30 + 30 scaled" in text
+    assert "for orientation only" in text and "paper's rig (60 µm), for orientation: erms" in text

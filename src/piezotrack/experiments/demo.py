@@ -22,6 +22,7 @@ from piezotrack import __version__, paper
 from piezotrack.deploy.bench import machine_info
 from piezotrack.experiments import stages
 from piezotrack.experiments.figures import label, new_figure, save_figure
+from piezotrack.experiments.plant_scale import excitation_options, scale_position, stroke_scale
 from piezotrack.experiments.seed_stats import SeedRow, SeedTable, error_rows, learned_seeds, sine_key, sine_rows
 from piezotrack.experiments.stages import TAIL_S, sine_desired
 from piezotrack.io.atomic import atomic_write_text
@@ -85,8 +86,9 @@ class DemoSettings:
 QUICK = DemoSettings(count=32, duration_s=3.0, epochs=40, quick=True)
 
 
-def family_desired(rate_hz: float, seed: int) -> list[Trajectory]:
-    """The other test families, at speeds like the 15–50 rad/s sines."""
+def family_desired(rate_hz: float, seed: int, config: PlantConfig | None = None) -> list[Trajectory]:
+    """The other test families, at speeds like the 15–50 rad/s sines (on 0–60 µm, or mapped to
+    ``config``'s stroke by :func:`~piezotrack.experiments.plant_scale.scale_position`)."""
     cases = {
         "triangle (raster, 0.2 s period)": families.triangle(
             2.0, rate_hz, amplitude_um=25, period_s=0.2, smoothing_s=0.005
@@ -97,6 +99,8 @@ def family_desired(rate_hz: float, seed: int) -> list[Trajectory]:
         "chirp 0.5-8 Hz": families.chirp(2.0, rate_hz, amplitude_um=25, f0_hz=0.5, f1_hz=8),
         "smoothed steps": families.steps(2.0, rate_hz, dwell_s=0.25, low_um=5, high_um=55, smoothing_s=0.01, seed=seed),
     }
+    if config is not None:
+        cases = {name: scale_position(y, config) for name, y in cases.items()}
     return [Trajectory(1 / rate_hz, {"desired": y}, name=name) for name, y in cases.items()]
 
 
@@ -163,8 +167,9 @@ def _one_seed(
     start = time.perf_counter()
     plant = TwinPlant(config)
     plant.reset(seed)
+    velocity = settings.velocity_um_s * stroke_scale(config).speed_factor
     recordings = stages.record_excitation(
-        plant, settings.count, settings.duration_s, seed=seed, velocity_um_s=settings.velocity_um_s
+        plant, settings.count, settings.duration_s, seed=seed, velocity_um_s=velocity, **excitation_options(config)
     )
     timings["excite_s"] = time.perf_counter() - start
     cov = coverage([r["reference"] for r in recordings], 1 / rate)
@@ -181,11 +186,12 @@ def _one_seed(
     timings["train_s"] = time.perf_counter() - start
     start = time.perf_counter()
     tests = stages.sine_tests(
-        plant, {"Closed-LSTM": estimator}, periods=settings.periods, allow_extrapolation=settings.allow_extrapolation
+        plant, {"Closed-LSTM": estimator}, periods=settings.periods, allow_extrapolation=settings.allow_extrapolation,
+        config=config,
     )
     fams = [
         compare(plant, estimator, d, 0.1, allow_extrapolation=settings.allow_extrapolation)
-        for d in family_desired(rate, seed)
+        for d in family_desired(rate, seed, config)
     ]
     timings["tests_s"] = time.perf_counter() - start
     return estimator, tests, fams, timings, {k: float(v) for k, v in cov.as_dict().items()}
@@ -221,7 +227,8 @@ def run_demo(
 
 def table3_markdown(result: DemoResult) -> str:
     """The paper's Table 3 rows for PID and Closed-LSTM beside the measured ones."""
-    return stages.table3_markdown(result.table3, (stages.PID, "Closed-LSTM"), unit="um", spread=result.spread)
+    return stages.table3_markdown(result.table3, (stages.PID, "Closed-LSTM"), unit="um", spread=result.spread,
+                                  paper_label=stroke_scale(result.plant_config).paper_label())
 
 
 def families_markdown(result: DemoResult) -> str:
@@ -290,6 +297,8 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
     env = result.estimator.model_.envelope
     seeds = result.spread.seeds
     many = len(seeds) > 1
+    scale = stroke_scale(result.plant_config)
+    sine = "30 + 30 sin(w t) um" if scale.identity else f"{scale.sine_text()}, the paper's 30 + 30 scaled"
 
     def mean_erms(w: float) -> float:
         return result.spread.spread(sine_key(w), "Closed-LSTM", "erms_um").mean
@@ -323,9 +332,12 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         f"{len(h['val_loss'])} epochs (best {h['best_epoch']}) in {result.timings_s['train_s']:.0f} s. "
         f"Envelope: |v| <= {env.velocity_um_s:.0f} um/s, |a| <= {env.acceleration_um_s2:.3g} um/s^2.",
         "",
-        "## Table 3: tracking of 30 + 30 sin(w t) um",
+        f"## Table 3: tracking of {sine}",
         "",
-        "Measured output (with the twin's 0.05 um rms sensor noise), after the first period, over "
+        scale.describe(),
+        "",
+        f"Measured output (with the twin's {result.plant_config.sensor.noise_rms_um:g} um rms sensor noise), "
+        "after the first period, over "
         f"{s.periods - 1} periods; the paper's numbers beside. The desired sine continues {TAIL_S * 1e3:g} ms "
         "past the evaluated interval (so the preview does not see it stop at full speed).",
         "",

@@ -30,6 +30,7 @@ True
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 
@@ -40,6 +41,7 @@ __all__ = [
     "COMPARABLE_PRESETS",
     "PISMC_GAINS",
     "StrokeScale",
+    "excitation_options",
     "on_paper_range",
     "preset_name",
     "rate_dependent_options",
@@ -176,6 +178,16 @@ def stroke_scale(config: PlantConfig) -> StrokeScale:
         preset=name,
         comparable=name in COMPARABLE_PRESETS,
     )
+
+
+def excitation_options(config: PlantConfig) -> dict[str, Any]:
+    """Keyword arguments of :func:`~piezotrack.experiments.stages.record_excitation` that put the
+    excitation on ``config``'s stroke (:func:`~piezotrack.excitation.training_range`, the plant's
+    acceleration limit); none on a working range of 0–60 µm, whose excitation is the default's."""
+    if on_paper_range(config):
+        return {}
+    stroke = (float(config.limits.stroke_min_um), float(config.limits.stroke_max_um))
+    return {"stroke_um": training_range(stroke), "max_acceleration_um_s2": config.limits.acceleration_um_s2}
 
 
 #: PI-PISMC's sliding-mode gains, as a plant's ``[controller]`` table may store them tuned.

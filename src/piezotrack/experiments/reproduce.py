@@ -73,7 +73,7 @@ from piezotrack.experiments.networks_compare import (
     network_estimator,
     network_estimators,
 )
-from piezotrack.experiments.plant_scale import StrokeScale, stroke_scale, tuned_pismc_gains
+from piezotrack.experiments.plant_scale import StrokeScale, excitation_options, stroke_scale, tuned_pismc_gains
 from piezotrack.experiments.reproduce_ordering import ordering
 from piezotrack.experiments.reproduce_report import summary_text, table3_text, write_report
 from piezotrack.experiments.reproduce_setup import (
@@ -151,7 +151,7 @@ def machine_info() -> dict[str, Any]:
 
 
 def _recorder(
-    config: PlantConfig, size: TrainingSize, seed: int, velocity_um_s: float, scale: StrokeScale
+    config: PlantConfig, size: TrainingSize, seed: int, velocity_um_s: float
 ) -> Callable[[], list[Trajectory]]:
     """A function recording the closed-loop excitation once, when first called."""
     memo: list[list[Trajectory]] = []
@@ -161,17 +161,10 @@ def _recorder(
             plant = TwinPlant(config)
             plant.reset(seed)
             memo.append(stages.record_excitation(plant, size.count, size.duration_s, seed=seed,
-                                                 velocity_um_s=velocity_um_s, **_excitation_range(config, scale)))
+                                                 velocity_um_s=velocity_um_s, **excitation_options(config)))
         return memo[0]
 
     return recordings
-
-
-def _excitation_range(config: PlantConfig, scale: StrokeScale) -> dict[str, Any]:
-    """The excitation's position range and acceleration limit on a plant off the paper's 0–60 µm (else none)."""
-    if scale.identity:
-        return {}
-    return {"stroke_um": scale.training_range_um, "max_acceleration_um_s2": config.limits.acceleration_um_s2}
 
 
 def _train_config(s: ReproduceSettings, epochs: int, seed: int) -> TrainConfig:
@@ -191,7 +184,7 @@ def _modelling_tests(config: PlantConfig, s: ReproduceSettings, scale: StrokeSca
     return stages.record_excitation(
         plant, s.modelling_tests, s.comparison.duration_s, seed=seed,
         velocity_um_s=s.velocity_um_s * scale.speed_factor, names="test", batch=None,
-        **_excitation_range(config, scale),
+        **excitation_options(config),
     )
 
 
@@ -329,7 +322,7 @@ def run_reproduction(
 
     def comparison(k: int) -> tuple[dict[str, Any], Callable[[], list[Trajectory]], TrainConfig]:
         return (_data("closed-loop NURBS excitation", s.comparison, k, velocity),
-                _recorder(config, s.comparison, k, velocity, scale), _train_config(s, s.comparison.epochs, k))
+                _recorder(config, s.comparison, k, velocity), _train_config(s, s.comparison.epochs, k))
 
     comparison_data, comparison_recordings, train = comparison(first)
     table2 = stages.modelling_stage(
@@ -364,7 +357,7 @@ def run_reproduction(
             network_estimator("lstm", features=pos_vel, hidden=s.hidden,
                               train=_train_config(s, s.closed.epochs, k), stroke_um=stroke),
             _data("closed-loop NURBS excitation", s.closed, k, velocity),
-            _recorder(config, s.closed, k, velocity, scale),
+            _recorder(config, s.closed, k, velocity),
             progress=progress,
         )
     stage(STAGES[3], t)
