@@ -22,6 +22,8 @@ from piezotrack import __version__, paper
 from piezotrack.deploy.bench import machine_info
 from piezotrack.experiments import stages
 from piezotrack.experiments.figures import label, new_figure, save_figure
+from piezotrack.experiments.plant_scale import excitation_options, scale_position, stroke_scale
+from piezotrack.experiments.seed_stats import SeedRow, SeedTable, error_rows, learned_seeds, sine_key, sine_rows
 from piezotrack.experiments.stages import TAIL_S, sine_desired
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.closed_lstm import ClosedLSTM
@@ -74,13 +76,19 @@ class DemoSettings:
     periods: int = 4
     quick: bool = False
     allow_extrapolation: bool = False
+    n_seeds: int = 1
+
+    def learned_seeds(self) -> tuple[int, ...]:
+        """The seeds Closed-LSTM is trained from, ``seed .. seed + n_seeds - 1`` (excitation and training)."""
+        return learned_seeds(self.seed, self.n_seeds)
 
 
 QUICK = DemoSettings(count=32, duration_s=3.0, epochs=40, quick=True)
 
 
-def family_desired(rate_hz: float, seed: int) -> list[Trajectory]:
-    """The other test families, at speeds like the 15–50 rad/s sines."""
+def family_desired(rate_hz: float, seed: int, config: PlantConfig | None = None) -> list[Trajectory]:
+    """The other test families, at speeds like the 15–50 rad/s sines (on 0–60 µm, or mapped to
+    ``config``'s stroke by :func:`~piezotrack.experiments.plant_scale.scale_position`)."""
     cases = {
         "triangle (raster, 0.2 s period)": families.triangle(
             2.0, rate_hz, amplitude_um=25, period_s=0.2, smoothing_s=0.005
@@ -91,6 +99,8 @@ def family_desired(rate_hz: float, seed: int) -> list[Trajectory]:
         "chirp 0.5-8 Hz": families.chirp(2.0, rate_hz, amplitude_um=25, f0_hz=0.5, f1_hz=8),
         "smoothed steps": families.steps(2.0, rate_hz, dwell_s=0.25, low_um=5, high_um=55, smoothing_s=0.01, seed=seed),
     }
+    if config is not None:
+        cases = {name: scale_position(y, config) for name, y in cases.items()}
     return [Trajectory(1 / rate_hz, {"desired": y}, name=name) for name, y in cases.items()]
 
 
@@ -110,6 +120,14 @@ class Comparison:
 
 @dataclasses.dataclass(frozen=True)
 class DemoResult:
+    """What :func:`run_demo` measured.
+
+    ``estimator``, ``sines``, ``families``, ``coverage`` and ``table3`` are the
+    first seed's; ``spread`` holds Closed-LSTM's figures for every seed of
+    :meth:`DemoSettings.learned_seeds` (the sines by :func:`~.seed_stats.sine_key`,
+    the families by name).
+    """
+
     settings: DemoSettings
     plant_config: PlantConfig
     estimator: ClosedLSTM
@@ -118,6 +136,7 @@ class DemoResult:
     timings_s: dict[str, float]
     coverage: dict[str, float]
     table3: dict[float, stages.SineTest]
+    spread: SeedTable
 
 
 def compare(
@@ -139,18 +158,18 @@ def _from_sine_test(test: stages.SineTest) -> Comparison:
     )
 
 
-def run_demo(
-    settings: DemoSettings = DemoSettings(), plant_config: PlantConfig | None = None, *, progress: bool = True
-) -> DemoResult:
-    """Excite and record the twin, train Closed-LSTM, compare it with PID."""
-    config = plant_config or PlantConfig()
+def _one_seed(
+    settings: DemoSettings, config: PlantConfig, seed: int, *, progress: bool
+) -> tuple[ClosedLSTM, dict[float, stages.SineTest], list[Comparison], dict[str, float], dict[str, float]]:
+    """One run of the CLI default flow from ``seed``: excite, record, train, test."""
     rate = config.sampling.rate_hz
     timings = {}
     start = time.perf_counter()
     plant = TwinPlant(config)
-    plant.reset(settings.seed)
+    plant.reset(seed)
+    velocity = settings.velocity_um_s * stroke_scale(config).speed_factor
     recordings = stages.record_excitation(
-        plant, settings.count, settings.duration_s, seed=settings.seed, velocity_um_s=settings.velocity_um_s
+        plant, settings.count, settings.duration_s, seed=seed, velocity_um_s=velocity, **excitation_options(config)
     )
     timings["excite_s"] = time.perf_counter() - start
     cov = coverage([r["reference"] for r in recordings], 1 / rate)
@@ -160,29 +179,56 @@ def run_demo(
         features=settings.features,
         input_filter_hz=settings.input_filter_hz,
         skip=settings.skip,
-        train=TrainConfig(epochs=settings.epochs, seed=settings.seed),
+        train=TrainConfig(epochs=settings.epochs, seed=seed),
         stroke_um=plant.limits.stroke_um,
     )
     estimator.fit(recordings, progress=progress)
     timings["train_s"] = time.perf_counter() - start
     start = time.perf_counter()
     tests = stages.sine_tests(
-        plant, {"Closed-LSTM": estimator}, periods=settings.periods, allow_extrapolation=settings.allow_extrapolation
+        plant, {"Closed-LSTM": estimator}, periods=settings.periods, allow_extrapolation=settings.allow_extrapolation,
+        config=config,
     )
-    sines = {w: _from_sine_test(test) for w, test in tests.items()}
     fams = [
         compare(plant, estimator, d, 0.1, allow_extrapolation=settings.allow_extrapolation)
-        for d in family_desired(rate, settings.seed)
+        for d in family_desired(rate, seed, config)
     ]
     timings["tests_s"] = time.perf_counter() - start
-    return DemoResult(
-        settings, config, estimator, sines, fams, timings, {k: float(v) for k, v in cov.as_dict().items()}, tests
-    )
+    return estimator, tests, fams, timings, {k: float(v) for k, v in cov.as_dict().items()}
+
+
+def run_demo(
+    settings: DemoSettings = DemoSettings(), plant_config: PlantConfig | None = None, *, progress: bool = True
+) -> DemoResult:
+    """Excite and record the twin, train Closed-LSTM, compare it with PID.
+
+    With ``settings.n_seeds`` > 1 the whole flow runs once per seed of
+    :meth:`DemoSettings.learned_seeds` (each seed that run's excitation, noise
+    and training seed); the result keeps the first seed's run and every
+    seed's Closed-LSTM figures in ``spread``. PID's figures are the first seed's.
+    """
+    config = plant_config or PlantConfig()
+    seeds = settings.learned_seeds()
+    rows: list[SeedRow] = []
+    runs = {}
+    for k in seeds:
+        runs[k] = _one_seed(settings, config, k, progress=progress)
+        _, tests, fams, _, _ = runs[k]
+        rows += sine_rows(k, tests, ["Closed-LSTM"])
+        for c in fams:
+            rows += error_rows(k, c.name, "Closed-LSTM", c.lstm_errors, c.lstm_true)
+    estimator, tests, fams, timings, cov = runs[seeds[0]]
+    if len(seeds) > 1:
+        timings = {**timings, "train_s_all_seeds": sum(runs[k][3]["train_s"] for k in seeds),
+                   "all_seeds_s": sum(sum(runs[k][3].values()) for k in seeds)}
+    sines = {w: _from_sine_test(test) for w, test in tests.items()}
+    return DemoResult(settings, config, estimator, sines, fams, timings, cov, tests, SeedTable(seeds, tuple(rows)))
 
 
 def table3_markdown(result: DemoResult) -> str:
     """The paper's Table 3 rows for PID and Closed-LSTM beside the measured ones."""
-    return stages.table3_markdown(result.table3, (stages.PID, "Closed-LSTM"), unit="um")
+    return stages.table3_markdown(result.table3, (stages.PID, "Closed-LSTM"), unit="um", spread=result.spread,
+                                  paper_label=stroke_scale(result.plant_config).paper_label())
 
 
 def families_markdown(result: DemoResult) -> str:
@@ -191,11 +237,10 @@ def families_markdown(result: DemoResult) -> str:
         "|---|---|---|---|---|",
     ]
     for c in result.families:
-        ratio = c.pid_errors.erms_um / c.lstm_errors.erms_um
-        lines.append(
-            f"| {c.name} | {c.pid_errors.erms_um:.4f} | {c.lstm_errors.erms_um:.4f} | "
-            f"{ratio:.1f}x | {c.lstm_true.erms_um:.4f} |"
-        )
+        erms = result.spread.spread(c.name, "Closed-LSTM", "erms_um")
+        true = result.spread.spread(c.name, "Closed-LSTM", "true_erms_um")
+        ratio = c.pid_errors.erms_um / erms.mean
+        lines.append(f"| {c.name} | {c.pid_errors.erms_um:.4f} | {erms.cell()} | {ratio:.1f}x | {true.cell()} |")
     return "\n".join(lines)
 
 
@@ -250,7 +295,15 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
     s = result.settings
     h = result.estimator.history_
     env = result.estimator.model_.envelope
-    ratio = result.sines[50].lstm_errors.erms_um / result.sines[5].lstm_errors.erms_um
+    seeds = result.spread.seeds
+    many = len(seeds) > 1
+    scale = stroke_scale(result.plant_config)
+    sine = "30 + 30 sin(w t) um" if scale.identity else f"{scale.sine_text()}, the paper's 30 + 30 scaled"
+
+    def mean_erms(w: float) -> float:
+        return result.spread.spread(sine_key(w), "Closed-LSTM", "erms_um").mean
+
+    ratio = mean_erms(50) / mean_erms(5)
     paper_ratio = PAPER_TABLE3[50]["Closed-LSTM"][1] / PAPER_TABLE3[5]["Closed-LSTM"][1]
     config = {
         "package_version": __version__,
@@ -258,6 +311,8 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         "plant": result.plant_config.to_dict(),
         "model": {k: v for k, v in result.estimator.model_.meta.items() if k != "history"},
         "timings_s": result.timings_s,
+        "seeds": list(seeds),
+        "per_seed": result.spread.records(),
         "machine": {"platform": platform.platform(), **machine_info()},
     }
     atomic_write_text(out / "config.json", json.dumps(config, indent=1, default=str))
@@ -277,15 +332,22 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         f"{len(h['val_loss'])} epochs (best {h['best_epoch']}) in {result.timings_s['train_s']:.0f} s. "
         f"Envelope: |v| <= {env.velocity_um_s:.0f} um/s, |a| <= {env.acceleration_um_s2:.3g} um/s^2.",
         "",
-        "## Table 3: tracking of 30 + 30 sin(w t) um",
+        f"## Table 3: tracking of {sine}",
         "",
-        "Measured output (with the twin's 0.05 um rms sensor noise), after the first period, over "
+        scale.describe(),
+        "",
+        f"Measured output (with the twin's {result.plant_config.sensor.noise_rms_um:g} um rms sensor noise), "
+        "after the first period, over "
         f"{s.periods - 1} periods; the paper's numbers beside. The desired sine continues {TAIL_S * 1e3:g} ms "
         "past the evaluated interval (so the preview does not see it stop at full speed).",
         "",
         table3_markdown(result),
         "",
-        f"Closed-LSTM erms at 50 rad/s is {ratio:.2f}x its erms at 5 rad/s (the paper: {paper_ratio:.1f}x).",
+        *([f"Closed-LSTM: mean (min–max) over {len(seeds)} seeds ({', '.join(map(str, seeds))}), each its own "
+           "excitation, noise and training seed (the CLI default flow run once per seed); PID, the figures, "
+           f"`model.ptk` and the notes above are the first seed's ({seeds[0]}).", ""] if many else []),
+        f"Closed-LSTM erms at 50 rad/s is {ratio:.2f}x its erms at 5 rad/s"
+        + (" (of the means)" if many else "") + f" (the paper: {paper_ratio:.1f}x).",
         "",
         "## Other trajectory families (no retraining)",
         "",
