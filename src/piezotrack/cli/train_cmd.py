@@ -9,7 +9,14 @@ from piezotrack.cli.checks import filter_fraction, ms_pair, stroke_pair, whole_n
 from piezotrack.cli.options import add_command, add_read_options, positive_float, positive_int, read_options
 from piezotrack.cli.paths import check_inputs, check_output
 from piezotrack.errors import DataError
-from piezotrack.learn.defaults import DEFAULT_LR, DEFAULT_SEQ_LEN, DEFAULT_THREADS
+from piezotrack.learn.defaults import (
+    DEFAULT_EPOCHS,
+    DEFAULT_INTERPOLATION,
+    DEFAULT_LR,
+    DEFAULT_MODEL_RATE_HZ,
+    DEFAULT_SEQ_LEN,
+    DEFAULT_THREADS,
+)
 from piezotrack.learn.features import FEATURE_SETS, INTERPOLATIONS, FeatureSpec, Timing
 from piezotrack.names import NETWORK_NAMES
 
@@ -30,7 +37,7 @@ normalisation, training envelope) is written atomically.
 
 example:
   piezotrack excite --out excite.csv
-  piezotrack train --data excite.csv --out model.ptk --epochs 40
+  piezotrack train --data excite.csv --out model.ptk
 """
 
 
@@ -55,23 +62,23 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=ms_pair,
         default=(8.0, 8.0),
         metavar="PAST_MS,FUTURE_MS",
-        help="past and future window y(t-PAST .. t+FUTURE), ms (default 8,8: 8 model steps each at 1 kHz)",
+        help="past and future window y(t-PAST .. t+FUTURE), ms (default 8,8: 4 model steps each at the default 500 Hz)",
     )
     p.add_argument(
         "--model-rate",
         type=positive_float,
         default=None,
         metavar="HZ",
-        help="rate of the inverse model, Hz; must divide the loop rate (default: 1000, with the nearest whole "
-        "number of loop samples per model step, or the loop rate if the loop is slower)",
+        help=f"rate of the inverse model, Hz; must divide the loop rate (default: {DEFAULT_MODEL_RATE_HZ:g}, with the "
+        "nearest whole number of loop samples per model step, or the loop rate if the loop is slower)",
     )
     p.add_argument(
         "--interpolation",
         choices=list(INTERPOLATIONS),
-        default="linear",
-        help="how the model-rate correction becomes loop-rate samples (default linear; linear loses about 7%% "
-        "of a 150 Hz sine's amplitude from a 1 kHz model, cubic 0.9%%, quintic 0.2%%; each order beyond "
-        "linear adds one model step to the preview)",
+        default=DEFAULT_INTERPOLATION,
+        help=f"how the model-rate correction becomes loop-rate samples (default {DEFAULT_INTERPOLATION}; linear "
+        "loses about 7%% of a 150 Hz sine's amplitude from a 1 kHz model, cubic 0.9%%, quintic 0.2%%; each order "
+        "beyond linear adds one model step to the preview)",
     )
     p.add_argument(
         "--target",
@@ -85,7 +92,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=0.25,
         metavar="FRACTION",
         help="zero-phase low-pass on the measured input before decimation, as a fraction of the model rate "
-        "(below 0.5, its Nyquist frequency); 0 = none (default 0.25: 250 Hz beside a 1 kHz model)",
+        "(below 0.5, its Nyquist frequency); 0 = none (default 0.25: 125 Hz beside the default 500 Hz model)",
     )
     p.add_argument(
         "--stroke",
@@ -95,7 +102,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="clamp the reference into LO..HI um (default: the data's reference range +-10%%)",
     )
     p.add_argument(
-        "--epochs", type=positive_int, default=60, help="maximum epochs (default 60; early stopping on validation)"
+        "--epochs",
+        type=positive_int,
+        default=DEFAULT_EPOCHS,
+        help=f"maximum epochs (default {DEFAULT_EPOCHS}; early stopping on validation)",
     )
     p.add_argument(
         "--seq-len", type=positive_int, default=DEFAULT_SEQ_LEN,

@@ -26,6 +26,7 @@ from piezotrack.experiments.plant_scale import excitation_options, scale_positio
 from piezotrack.experiments.seed_stats import SeedRow, SeedTable, error_rows, learned_seeds, sine_key, sine_rows
 from piezotrack.experiments.stages import TAIL_S, sine_desired
 from piezotrack.io.atomic import atomic_write_text
+from piezotrack.learn.defaults import DEFAULT_EPOCHS
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.model_file import save_model
@@ -67,7 +68,7 @@ class DemoSettings:
     count: int = 48
     duration_s: float = 4.0
     velocity_um_s: float = 1600.0
-    epochs: int = 60
+    epochs: int = DEFAULT_EPOCHS
     seed: int = 0
     network: str = "lstm"
     features: FeatureSpec = FeatureSpec()

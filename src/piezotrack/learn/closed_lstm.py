@@ -65,7 +65,11 @@ class ClosedLSTM(NetworkMethod):
     stroke_um : (float, float) or None
         Reference clamp; None takes the recordings' reference range.
     rate_limit_um_s : float or None
-        Reference slew limit; None takes 1.5 x the fastest training reference.
+        Reference slew limit; None takes the speed of the fastest training
+        reference: the plant ran those, so the compensated reference never
+        asks it for more than it was seen to take (a trajectory that starts
+        at full speed, e.g. a sine from its centre, makes the correction jump
+        at the first samples; the limit makes that jump a ramp).
     skip : bool
         Add a least-squares-initialised linear path beside the recurrent layers.
 
@@ -152,7 +156,7 @@ class ClosedLSTM(NetworkMethod):
             spec=spec,
             loop_dt=loop_dt,
             stroke_um=tuple(float(s) for s in stroke),
-            rate_limit_um_s=float(self.rate_limit_um_s or 1.5 * fastest),
+            rate_limit_um_s=float(self.rate_limit_um_s or fastest),
             envelope=envelope,
             meta=training_meta(self.name, train, filter_hz, recordings, history),
         ), history)

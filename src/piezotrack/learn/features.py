@@ -24,6 +24,7 @@ import dataclasses
 import numpy as np
 
 from piezotrack.errors import ConfigError, DataError
+from piezotrack.learn.defaults import DEFAULT_INTERPOLATION, DEFAULT_MODEL_RATE_HZ
 
 FEATURE_SETS = {"pos": 1, "pos+vel": 2, "pos+vel+acc": 3}
 TARGETS = ("correction", "reference")
@@ -107,8 +108,6 @@ class FeatureSpec:
         return self.past + 1
 
 
-#: The model rate when none is asked for (the paper's 1 kHz), Hz; a slower loop runs the model at its own rate.
-DEFAULT_MODEL_RATE_HZ = 1000.0
 #: Fewest model steps a non-empty past or future window may hold.
 MIN_WINDOW_STEPS = 2
 #: Highest input-filter corner as a fraction of the model rate (just below its Nyquist frequency).
@@ -127,7 +126,7 @@ class Timing:
     ----------
     model_rate_hz : float or None
         Rate of the inverse model, Hz; must divide the loop rate. None takes
-        :data:`DEFAULT_MODEL_RATE_HZ` (1 kHz) with the nearest whole decimation,
+        :data:`DEFAULT_MODEL_RATE_HZ` (500 Hz) with the nearest whole decimation,
         or the loop rate itself when the loop is slower.
     past_ms, future_ms : float
         Lengths of the past and future windows, ms (the paper's n and m in time).
@@ -136,15 +135,16 @@ class Timing:
         fraction of the model rate (0.25: 250 Hz beside a 1 kHz model); None
         or 0 for none.
     interpolation : {"linear", "cubic", "quintic"} or None
-        Interpolation of the correction to the loop rate; None keeps ``base``'s
-        (see :data:`INTERPOLATIONS`).
+        Interpolation of the correction to the loop rate; None keeps ``base``'s,
+        or without ``base`` takes :data:`DEFAULT_INTERPOLATION` (cubic; see
+        :data:`INTERPOLATIONS`).
 
     Examples
     --------
     >>> spec, filter_hz = Timing().resolve(5000.0)
-    >>> spec.decimation, spec.past, spec.future, filter_hz
-    (5, 8, 8, 250.0)
-    >>> Timing().resolve(750.0)[0].decimation
+    >>> spec.decimation, spec.past, spec.future, filter_hz, spec.interpolation
+    (10, 4, 4, 125.0, 'cubic')
+    >>> Timing().resolve(400.0)[0].decimation
     1
     """
 
@@ -192,7 +192,8 @@ class Timing:
                 )
             filter_hz = f * model_rate
         spec = dataclasses.replace(
-            base or FeatureSpec(), past=steps["past_ms"], future=steps["future_ms"], decimation=decimation
+            base or FeatureSpec(interpolation=DEFAULT_INTERPOLATION), past=steps["past_ms"], future=steps["future_ms"],
+            decimation=decimation
         )
         if self.interpolation is not None:
             spec = dataclasses.replace(spec, interpolation=self.interpolation)

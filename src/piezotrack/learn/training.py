@@ -23,7 +23,7 @@ from scipy import signal
 from tqdm.auto import tqdm
 
 from piezotrack.errors import ConfigError, DataError, TrainingError
-from piezotrack.learn.defaults import DEFAULT_LR, DEFAULT_SEQ_LEN, DEFAULT_THREADS
+from piezotrack.learn.defaults import DEFAULT_EPOCHS, DEFAULT_LR, DEFAULT_PATIENCE, DEFAULT_SEQ_LEN, DEFAULT_THREADS
 from piezotrack.learn.features import FeatureSpec, decimate, window_features
 from piezotrack.learn.measured import describe_glitches, repair_glitches
 from piezotrack.learn.networks import InverseNet
@@ -76,13 +76,13 @@ class TrainConfig:
     promised (cuDNN's recurrent kernels may be nondeterministic).
     """
 
-    epochs: int = 40
+    epochs: int = DEFAULT_EPOCHS
     batch_size: int = 32
     lr: float = DEFAULT_LR
     seq_len: int = DEFAULT_SEQ_LEN
     burn_in: int = 20
     val_fraction: float = 0.2
-    patience: int = 10
+    patience: int = DEFAULT_PATIENCE
     average: float = 0.99
     seed: int = 0
     device: str = "cpu"
