@@ -26,8 +26,8 @@ from piezotrack.experiments.plant_scale import excitation_options, scale_positio
 from piezotrack.experiments.seed_stats import SeedRow, SeedTable, error_rows, learned_seeds, sine_key, sine_rows
 from piezotrack.experiments.stages import TAIL_S, sine_desired
 from piezotrack.io.atomic import atomic_write_text
-from piezotrack.learn.defaults import DEFAULT_EPOCHS
 from piezotrack.learn.closed_lstm import ClosedLSTM
+from piezotrack.learn.defaults import DEFAULT_EPOCHS
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.model_file import save_model
 from piezotrack.learn.training import TrainConfig
