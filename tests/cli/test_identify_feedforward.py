@@ -125,7 +125,7 @@ def test_identify_open_lstm_then_feedforward(files, tmp_path):
     d, held_out_v = files
     model = tmp_path / "lstm.ptk"
     args = ["identify", "--data", str(d / "open.csv"), "--method", "open-lstm", "--out", str(model),
-            "--epochs", "1", "--hidden", "4", "--window", "2,2", "--seq-len", "50", "--threads", "1", "--no-progress"]
+            "--epochs", "1", "--hidden", "4", "--window", "4,4", "--seq-len", "50", "--threads", "1", "--no-progress"]
     assert main(args) == 0
     out = tmp_path / "v.csv"
     ff = ["feedforward", "--model", str(model), "--desired", str(d / "desired.csv"), "--out", str(out),

@@ -128,7 +128,7 @@ def test_train_reads_mapped_columns(trained, tmp_path):
                 "--epochs",
                 "1",
                 "--window",
-                "2,2",
+                "4,4",
                 "--threads",
                 "1",
                 "--no-progress",

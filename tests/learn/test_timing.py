@@ -15,11 +15,12 @@ from piezotrack.trajectory import Trajectory
 @pytest.mark.parametrize(
     ("loop_hz", "decimation", "steps", "filter_hz"),
     [
-        (10_000.0, 10, 8, 250.0),
-        (20_000.0, 20, 8, 250.0),
-        (5_000.0, 5, 8, 250.0),
-        (2_000.0, 2, 8, 250.0),
-        (750.0, 1, 6, 187.5),  # a slow loop runs the model at its own rate
+        (10_000.0, 20, 4, 125.0),
+        (20_000.0, 40, 4, 125.0),
+        (5_000.0, 10, 4, 125.0),
+        (2_000.0, 4, 4, 125.0),
+        (750.0, 2, 3, 93.75),  # the nearest whole decimation: a 375 Hz model
+        (400.0, 1, 3, 100.0),  # a slow loop runs the model at its own rate
     ],
 )
 def test_default_timing_follows_the_loop_rate(loop_hz, decimation, steps, filter_hz):
@@ -39,8 +40,10 @@ def test_explicit_model_rate_must_divide_the_loop_rate():
 
 
 def test_a_window_too_short_for_the_model_rate_names_a_value_that_works():
+    with pytest.raises(ConfigError, match=r"past_ms = 2 ms holds 1 model step.*at least 4 ms"):
+        Timing(past_ms=2.0).resolve(10_000.0)
     with pytest.raises(ConfigError, match=r"past_ms = 1 ms holds 1 model step.*at least 2 ms"):
-        Timing(past_ms=1.0).resolve(10_000.0)
+        Timing(past_ms=1.0, model_rate_hz=1000.0).resolve(10_000.0)
 
 
 @pytest.mark.parametrize("fraction", [0.5, 0.9, -0.1, float("nan")])
@@ -59,9 +62,9 @@ def test_explicit_filter_in_hz_is_checked_against_the_model_rate():
 
 
 def test_timing_keeps_the_feature_set_and_target_of_features():
-    est = ClosedLSTM(features=FeatureSpec("pos", target="reference"), timing=Timing(past_ms=4, future_ms=6))
+    est = ClosedLSTM(features=FeatureSpec("pos", target="reference"), timing=Timing(past_ms=8, future_ms=12))
     spec, _ = est.resolve_features(2000.0)
-    assert (spec.features, spec.target, spec.past, spec.future, spec.decimation) == ("pos", "reference", 4, 6, 2)
+    assert (spec.features, spec.target, spec.past, spec.future, spec.decimation) == ("pos", "reference", 4, 6, 4)
 
 
 def _pair(steps: int):
