@@ -45,6 +45,9 @@ DEFAULT_STROKE_UM = (-2.0, 62.0)
 #: (at 1600 µm/s the 50 rad/s sine was the worst tracked at 2, 5 and 20 kHz loops; see
 #: benchmarks/loop_rates.py).
 DEFAULT_VELOCITY_UM_S = 2000.0
+#: Speed of the slowest of the faster specs, as a fraction of the fastest's (the specs in
+#: between are geometric).
+SLOWEST_FAST_FRACTION = 1 / 8
 #: The reference twin's declared stroke, µm, on which the two defaults above are set.
 REFERENCE_STROKE_UM = (-5.0, 65.0)
 
@@ -127,7 +130,7 @@ def _specs(duration_s, rate_hz, velocity_um_s, stroke_um, levels, mean_um, std_u
         limits=limits,
         margin_um=0.5,
     )
-    targets = np.geomspace(velocity_um_s / 8, velocity_um_s, levels) if levels > 1 else [velocity_um_s]
+    targets = np.geomspace(velocity_um_s * SLOWEST_FAST_FRACTION, velocity_um_s, levels) if levels > 1 else [velocity_um_s]
     return [dataclasses.replace(base)] + [spec_for_velocity(float(v), base) for v in targets]
 
 

@@ -286,6 +286,9 @@ def _parse(path: Path, header_line: int, delimiter: str, decimal: str, names, fo
         for j in range(width):
             if j not in converters:
                 converters[j] = lambda s: strict_float(s, ",")
+    # a trajectory id column without decimal commas: numbers by the C parser, ids split off
+    # in Python (a per-row converter costs about 6 us a row, most of reading a large file)
+    fast_ids = id_index is not None and decimal != "," and delimiter != " "
     blocks: list[np.ndarray] = []
     starts: list[int] = []
     maps: list[int | np.ndarray] = []
@@ -311,15 +314,17 @@ def _parse(path: Path, header_line: int, delimiter: str, decimal: str, names, fo
                     continue
             texts = [t.replace(",", ".") for t in raw] if replace else raw
             try:
-                matrix = np.loadtxt(
-                    texts,
-                    delimiter=None if delimiter == " " else delimiter,
-                    comments=None,
-                    quotechar=None if delimiter == " " else '"',
-                    ndmin=2,
-                    dtype=np.float64,
-                    converters=converters or None,
-                )
+                matrix = _fast_ids(texts, delimiter, width, id_index, dummy, codes) if fast_ids else None
+                if matrix is None:
+                    matrix = np.loadtxt(
+                        texts,
+                        delimiter=None if delimiter == " " else delimiter,
+                        comments=None,
+                        quotechar=None if delimiter == " " else '"',
+                        ndmin=2,
+                        dtype=np.float64,
+                        converters=converters or None,
+                    )
                 if matrix.shape[1] != width:
                     raise ValueError("width")
             except ValueError:
@@ -333,6 +338,35 @@ def _parse(path: Path, header_line: int, delimiter: str, decimal: str, names, fo
             maps.append(line_map)
             rows += matrix.shape[0]
     return blocks, list(codes), _where(starts, maps)
+
+
+def _fast_ids(texts, delimiter, width, id_index, dummy, codes) -> np.ndarray | None:
+    """A block with a trajectory id column, parsed without per-row converters.
+
+    The numbers go through ``np.loadtxt``'s C parser; the ids are split off
+    and coded in order of first appearance (``codes``, shared across blocks).
+    Returns None (the caller then uses the converters) when an id is quoted;
+    raises ValueError, like ``np.loadtxt``, when the block does not hold
+    ``width`` fields a row or a field is not a number.
+    """
+    try:
+        ids = np.array([t.split(delimiter, id_index + 1)[id_index] for t in texts])
+    except IndexError:  # a row too short to reach the id column
+        raise ValueError("width") from None
+    if "".join(texts).count(delimiter) != len(texts) * (width - 1):
+        raise ValueError("width")
+    numeric = [j for j in range(width) if j != id_index and j not in dummy]
+    matrix = np.zeros((len(texts), width))
+    matrix[:, numeric] = np.loadtxt(texts, delimiter=delimiter, comments=None, quotechar='"', ndmin=2,
+                                    dtype=np.float64, usecols=numeric)
+    names, first, inverse = np.unique(ids, return_index=True, return_inverse=True)
+    if any('"' in str(n) for n in names):
+        return None
+    code = np.empty(len(names))
+    for k in np.argsort(first, kind="stable"):
+        code[k] = codes.setdefault(str(names[k]).strip(), len(codes))
+    matrix[:, id_index] = code[inverse.reshape(-1)]
+    return matrix
 
 
 def _careful(path, block, offset, delimiter, decimal, cols, found, codes) -> np.ndarray:
