@@ -26,7 +26,7 @@ DEFAULT_INTERPOLATION = "cubic"
 
 #: Upper bound on training epochs (:attr:`TrainConfig.epochs`); each epoch is one pass
 #: over non-overlapping chunks of the training recordings.
-DEFAULT_EPOCHS = 90
+DEFAULT_EPOCHS = 80
 
 #: Epochs without a better validation loss before training stops (:attr:`TrainConfig.patience`).
 DEFAULT_PATIENCE = 20
