@@ -59,13 +59,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--hidden", type=positive_int, default=64, help="recurrent units per layer (default 64)")
     g.add_argument("--features", choices=list(FEATURE_SETS), default="pos+vel", help="feature set (default pos+vel)")
     g.add_argument("--window", type=ms_pair, default=(8.0, 8.0), metavar="PAST_MS,FUTURE_MS",
-                   help="past and future window, ms (default 8,8: 8 model steps each at 1 kHz)")
+                   help="past and future window, ms (default 8,8: 4 model steps each at the default 500 Hz)")
     g.add_argument("--model-rate", type=positive_float, default=None, metavar="HZ",
                    help="rate of the network, Hz; must divide the loop rate (default 1000, or the loop rate if slower)")
     g.add_argument(
         "--input-filter", type=non_negative_float, default=0.25, metavar="FRACTION",
         help="zero-phase low-pass on the measured positions as a fraction of the model rate; 0 = none "
-        "(default 0.25: 250 Hz beside a 1 kHz model)",
+        "(default 0.25: 125 Hz beside the default 500 Hz model)",
     )
     g.add_argument("--epochs", type=positive_int, default=60, help="maximum epochs (default 60)")
     g.add_argument("--seq-len", type=positive_int, default=DEFAULT_SEQ_LEN,
