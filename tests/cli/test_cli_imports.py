@@ -18,10 +18,9 @@ HEAVY = ("torch", "numba", "scipy", "onnx", "onnxruntime", "h5py", "matplotlib")
 #: Modules that parsing and ``--help`` must not load (seconds of import, or numba compiling the twin).
 HELP_FORBIDDEN = {"torch", "onnx", "onnxruntime", "numba"}
 
-#: Commands whose modules (owned elsewhere) still import torch at parse time, and so does
-#: ``piezotrack --help``, which imports every command: the xfail test below checks them and
-#: starts passing (XPASS) once they are light; then empty this set.
-NOT_YET_LIGHT = {"demo", "reproduce"}
+#: Commands checked apart from the rest, with the top-level ``piezotrack --help`` (which
+#: imports every command's module): none left, all are light.
+NOT_YET_LIGHT: set[str] = set()
 
 #: Runs in a fresh interpreter. Runs ``piezotrack ARGV`` in a forked child per ARGV, so that
 #: each starts from the light state of a fresh process, and prints [[ARGV, result], ...] as
@@ -173,7 +172,6 @@ def test_help_of_every_command_loads_neither_torch_onnx_nor_numba(every_help):
     assert not heavy, f"{heavy}: import these inside the command's run(), not at the top of its module"
 
 
-@pytest.mark.xfail(reason="demo_cmd and reproduce_cmd import the experiments (torch) at parse time", strict=False)
-def test_help_of_demo_reproduce_and_the_top_level_is_light(every_help):
+def test_help_of_the_top_level_is_light(every_help):
     heavy = {c: r["loaded"] for c, r in every_help.items() if HELP_FORBIDDEN & set(r["loaded"]) and pending(c)}
     assert not heavy, heavy

@@ -75,7 +75,7 @@ def test_tiny_demo_over_two_seeds(tmp_path):
 
 
 def test_demo_cli_seeds_reach_the_settings(tmp_path, monkeypatch):
-    from piezotrack.cli import demo_cmd
+    from piezotrack.experiments import demo as demo_lib
 
     seen = []
 
@@ -83,10 +83,10 @@ def test_demo_cli_seeds_reach_the_settings(tmp_path, monkeypatch):
         seen.append(settings)
         raise SystemExit(0)
 
-    monkeypatch.setattr(demo_cmd, "run_demo", fake)
+    monkeypatch.setattr(demo_lib, "run_demo", fake)
     with pytest.raises(SystemExit):
         main(["demo", "--out", str(tmp_path / "d"), "--quick", "--seeds", "2", "--seed", "5"])
-    assert seen == [dataclasses.replace(demo_cmd.QUICK, n_seeds=2, seed=5)]
+    assert seen == [dataclasses.replace(demo_lib.QUICK, n_seeds=2, seed=5)]
 
 
 def test_tiny_demo_on_the_short_stroke_preset(tmp_path):

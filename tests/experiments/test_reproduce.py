@@ -101,7 +101,7 @@ def test_missing_image_is_an_error(tmp_path):
 
 def test_cli_flags_reach_the_settings(tmp_path, monkeypatch, capsys):
     """``reproduce --quick --seed 3 --threads 2`` runs QUICK with that seed and thread count."""
-    from piezotrack.cli import reproduce_cmd
+    from piezotrack.experiments import reproduce as reproduce_experiment
     from piezotrack.experiments.reproduce import QUICK
     from piezotrack.twin import PlantConfig
 
@@ -111,7 +111,7 @@ def test_cli_flags_reach_the_settings(tmp_path, monkeypatch, capsys):
         calls.append((out, settings, plant_config, progress, command))
         raise DataError("stop here")
 
-    monkeypatch.setattr(reproduce_cmd, "reproduce", fake)
+    monkeypatch.setattr(reproduce_experiment, "reproduce", fake)
     plant = tmp_path / "p.toml"
     plant.write_text("[controller]\nkp_V_per_um = 0.2\n")
     argv = ["reproduce", "--out", str(tmp_path / "r"), "--quick", "--seed", "3", "--threads", "2",

@@ -141,7 +141,7 @@ def test_rerun_reuses_every_seeds_models(short_runs):
 
 
 def test_cli_seeds_and_plant_reach_the_settings(tmp_path, monkeypatch, capsys):
-    from piezotrack.cli import reproduce_cmd
+    from piezotrack.experiments import reproduce as reproduce_experiment
     from piezotrack.experiments.reproduce import QUICK
 
     calls = []
@@ -150,7 +150,7 @@ def test_cli_seeds_and_plant_reach_the_settings(tmp_path, monkeypatch, capsys):
         calls.append((settings, plant_config, command))
         raise DataError("stop here")
 
-    monkeypatch.setattr(reproduce_cmd, "reproduce", fake)
+    monkeypatch.setattr(reproduce_experiment, "reproduce", fake)
     argv = ["reproduce", "--out", str(tmp_path / "r"), "--quick", "--seeds", "3", "--plant", "short_stroke"]
     assert main(argv) == 2 and "stop here" in capsys.readouterr().err
     ((settings, config, command),) = calls

@@ -217,12 +217,12 @@ def test_train_numbers_are_checked_at_parse_time(flag, value, capsys, tmp_path):
 
 @pytest.mark.parametrize(("flag", "value"), [("--epochs", "0"), ("--epochs", "-3"), ("--seed", "-2")])
 def test_demo_numbers_are_refused_before_any_excitation(flag, value, capsys, tmp_path, monkeypatch):
-    import piezotrack.cli.demo_cmd as demo_cmd
+    import piezotrack.experiments.demo as demo_lib
 
     def no_run(*a, **k):  # pragma: no cover - reached only if parsing let it through
         raise AssertionError("the demo ran")
 
-    monkeypatch.setattr(demo_cmd, "run_demo", no_run)
+    monkeypatch.setattr(demo_lib, "run_demo", no_run)
     _usage_error(["demo", "--out", str(tmp_path / "d"), f"{flag}={value}"], capsys, flag)
 
 

@@ -16,7 +16,6 @@ from piezotrack.cli.options import (
     positive_int,
 )
 from piezotrack.cli.paths import check_inputs, check_output_dir
-from piezotrack.experiments.demo import QUICK, DemoSettings, run_demo, table3_markdown, write_demo_report
 
 HELP = """\
 Run Closed-LSTM end to end on the digital twin:
@@ -62,7 +61,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     check_output_dir(args.out, "--out")
     check_inputs({"--plant": args.plant})
-    settings = QUICK if args.quick else DemoSettings()
+    from piezotrack.experiments import demo  # torch: only when the demo runs, not for --help
+
+    settings = demo.QUICK if args.quick else demo.DemoSettings()
     if args.seed is not None:
         settings = dataclasses.replace(settings, seed=args.seed)
     if args.epochs is not None:
@@ -70,10 +71,10 @@ def run(args: argparse.Namespace) -> int:
     if args.seeds != 1:
         settings = dataclasses.replace(settings, n_seeds=args.seeds)
     start = time.perf_counter()
-    result = run_demo(settings, load_plant_config(args), progress=not args.no_progress)
+    result = demo.run_demo(settings, load_plant_config(args), progress=not args.no_progress)
     command = "piezotrack demo --out " + args.out + (" --quick" if args.quick else "")
     command += f" --seeds {args.seeds}" if args.seeds != 1 else ""
-    report = write_demo_report(result, args.out, command=command)
-    print(table3_markdown(result))
+    report = demo.write_demo_report(result, args.out, command=command)
+    print(demo.table3_markdown(result))
     print(f"\nreport: {report} ({time.perf_counter() - start:.0f} s in all)")
     return 0

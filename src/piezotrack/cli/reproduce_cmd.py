@@ -16,7 +16,6 @@ from piezotrack.cli.options import (
     positive_int,
 )
 from piezotrack.cli.paths import check_inputs, check_output_dir
-from piezotrack.experiments.reproduce import FULL, QUICK, reproduce, summary_text
 
 DESCRIPTION = """\
 Run every experiment of the seed paper's Section 4 on the digital twin and
@@ -106,13 +105,15 @@ def _command(args: argparse.Namespace) -> str:
 def run(args: argparse.Namespace) -> int:
     check_output_dir(args.out, "--out")
     check_inputs({"--plant": args.plant})
-    settings = dataclasses.replace(QUICK if args.quick else FULL, seed=args.seed, threads=args.threads,
+    from piezotrack.experiments import reproduce as experiment  # torch: only when it runs, not for --help
+
+    settings = dataclasses.replace(experiment.QUICK if args.quick else experiment.FULL, seed=args.seed, threads=args.threads,
                                    n_seeds=args.seeds)
     start = time.perf_counter()
-    result, report = reproduce(
+    result, report = experiment.reproduce(
         args.out, settings, plant_config=load_plant_config(args), progress=not args.no_progress, command=_command(args)
     )
-    print(summary_text(result))
+    print(experiment.summary_text(result))
     reused = sum(c.status == "reused" for c in result.cache)
     print(
         f"\nreport: {report} and {report.with_suffix('.html')} ({time.perf_counter() - start:.0f} s; "
