@@ -107,8 +107,8 @@ def run(args: argparse.Namespace) -> int:
     check_inputs({"--plant": args.plant})
     from piezotrack.experiments import reproduce as experiment  # torch: only when it runs, not for --help
 
-    settings = dataclasses.replace(experiment.QUICK if args.quick else experiment.FULL, seed=args.seed, threads=args.threads,
-                                   n_seeds=args.seeds)
+    base = experiment.QUICK if args.quick else experiment.FULL
+    settings = dataclasses.replace(base, seed=args.seed, threads=args.threads, n_seeds=args.seeds)
     start = time.perf_counter()
     result, report = experiment.reproduce(
         args.out, settings, plant_config=load_plant_config(args), progress=not args.no_progress, command=_command(args)
