@@ -12,7 +12,7 @@ busy / idle (issue 10's target: at most 2.5).
 Sizes: the default is a representative run (12 recordings of 4 s, 3 epochs:
 the per-epoch cost of the default training, with a tenth of its data per
 epoch and a few epochs); ``--full`` is the default training itself (40
-recordings of 4 s, up to 60 epochs with early stopping; minutes per run);
+recordings of 4 s, up to the default 80 epochs with early stopping; minutes per run);
 ``--quick`` is a check that the script works (4 of 2 s, 1 epoch).
 "threads" is TrainConfig.threads; "default" is the library's choice
 (piezotrack.learn.training.DEFAULT_THREADS). Run it on an otherwise idle
@@ -31,9 +31,10 @@ import time
 import torch
 from default_flow import cli_estimator, recordings
 
+from piezotrack.learn.defaults import DEFAULT_EPOCHS
 from piezotrack.learn.training import DEFAULT_THREADS
 
-SIZES = {"quick": (4, 2.0, 1), "default": (12, 4.0, 3), "full": (40, 4.0, 60)}
+SIZES = {"quick": (4, 2.0, 1), "default": (12, 4.0, 3), "full": (40, 4.0, DEFAULT_EPOCHS)}
 
 
 def threads_list(text: str) -> list[int | None]:

@@ -18,6 +18,7 @@ import numpy as np
 from piezotrack.cli import main as cli_main
 from piezotrack.excitation import excitation_references, record
 from piezotrack.learn.closed_lstm import ClosedLSTM
+from piezotrack.learn.defaults import DEFAULT_EPOCHS, DEFAULT_INTERPOLATION, DEFAULT_LR, DEFAULT_SEQ_LEN
 from piezotrack.learn.features import FeatureSpec, Timing
 from piezotrack.learn.model_file import load_model
 from piezotrack.learn.training import TrainConfig
@@ -76,15 +77,15 @@ def recordings(count: int, duration_s: float, seed: int = 0) -> list[Trajectory]
     return out
 
 
-def cli_estimator(recs: list[Trajectory], *, seed: int = 0, epochs: int = 60,
+def cli_estimator(recs: list[Trajectory], *, seed: int = 0, epochs: int = DEFAULT_EPOCHS,
                   threads: int | None = None) -> ClosedLSTM:
     """The estimator ``piezotrack train`` builds with its defaults (and these three settings)."""
     lo = min(float(r["reference"].min()) for r in recs)
     hi = max(float(r["reference"].max()) for r in recs)
     return ClosedLSTM(
         network="lstm",
-        features=FeatureSpec("pos+vel", target="correction"),
+        features=FeatureSpec("pos+vel", target="correction", interpolation=DEFAULT_INTERPOLATION),
         timing=Timing(model_rate_hz=None, past_ms=8.0, future_ms=8.0, filter_fraction=0.25),
-        train=TrainConfig(epochs=epochs, seq_len=200, lr=3e-3, seed=seed, device="cpu", threads=threads),
+        train=TrainConfig(epochs=epochs, seq_len=DEFAULT_SEQ_LEN, lr=DEFAULT_LR, seed=seed, device="cpu", threads=threads),
         stroke_um=(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)),
     )
