@@ -86,6 +86,7 @@ def cli_estimator(recs: list[Trajectory], *, seed: int = 0, epochs: int = DEFAUL
         network="lstm",
         features=FeatureSpec("pos+vel", target="correction", interpolation=DEFAULT_INTERPOLATION),
         timing=Timing(model_rate_hz=None, past_ms=8.0, future_ms=8.0, filter_fraction=0.25),
-        train=TrainConfig(epochs=epochs, seq_len=DEFAULT_SEQ_LEN, lr=DEFAULT_LR, seed=seed, device="cpu", threads=threads),
+        train=TrainConfig(epochs=epochs, seq_len=DEFAULT_SEQ_LEN, lr=DEFAULT_LR, seed=seed, device="cpu",
+                          threads=threads),
         stroke_um=(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)),
     )
