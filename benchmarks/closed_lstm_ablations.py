@@ -1,16 +1,28 @@
-"""Which design choices of Closed-LSTM matter, measured on the twin.
+"""Which design choices of Closed-LSTM matter, and what keeps it above the ILC floor.
 
-Usage: python benchmarks/closed_lstm_ablations.py [--count N] [--epochs N] [--variants a,b,...]
+Usage: python benchmarks/closed_lstm_ablations.py [--count N] [--epochs N] [--variants a,b,...] [--seed N]
 
-Trains the demo's Closed-LSTM with one choice changed at a time, on the same
-excitation (seeded), and prints the sine-test erms (measured output, after
-the first period) for each variant:
+Trains the demo's Closed-LSTM (``piezotrack train``'s defaults) with one
+choice changed at a time, on the same excitation (seeded), and prints the
+sine tests' erms after the first period, of the measured output and of the
+true position (the sensor noise alone is 0.05 µm rms on the measured one):
 
-* base           correction target, 250 Hz zero-phase input filter, skip path, 1 kHz model
+* base           correction target, 500 Hz model, 8 ms windows, cubic interpolation,
+                 125 Hz zero-phase input filter, skip path, 2x64 LSTM
+* 1khz-linear    the paper's 1 kHz model with linear interpolation (250 Hz filter)
+* 1khz-cubic     1 kHz model, cubic interpolation
+* linear         500 Hz with linear interpolation
+* preview-4ms    4 ms windows (2 steps each way)
+* preview-16ms   16 ms windows (8 steps each way)
+* hidden-32      a 2x32 LSTM
+* hidden-96      a 2x96 LSTM
 * reference      predict yr itself instead of the correction yr - y
 * no-filter      decimate the noisy measured output without the zero-phase filter
 * no-skip        no least-squares linear path beside the LSTM
 * pos            positions only (no velocities)
+
+One seed at a reduced size: differences below about 0.003 µm (true) are
+within the spread between seeds (``benchmarks/seed_spread.py``).
 """
 
 from __future__ import annotations
@@ -20,14 +32,32 @@ import dataclasses
 import time
 
 from piezotrack.experiments.demo import OMEGAS, DemoSettings, run_demo
-from piezotrack.learn.features import FeatureSpec
+from piezotrack.learn.features import Timing
+
+LOOP_HZ = 10_000.0
+#: The spec ``piezotrack train`` resolves on the reference twin's 10 kHz loop.
+BASE_SPEC = Timing().resolve(LOOP_HZ)[0]
+
+
+def spec(**changes):
+    """The default spec with some fields changed (model rate by decimation, windows in steps)."""
+    return dataclasses.replace(BASE_SPEC, **changes)
+
 
 VARIANTS = {
     "base": {},
-    "reference": {"features": FeatureSpec(target="reference")},
+    "1khz-linear": {"features": spec(decimation=10, past=8, future=8, interpolation="linear"),
+                    "input_filter_hz": 250.0},
+    "1khz-cubic": {"features": spec(decimation=10, past=8, future=8), "input_filter_hz": 250.0},
+    "linear": {"features": spec(interpolation="linear")},
+    "preview-4ms": {"features": spec(past=2, future=2)},
+    "preview-16ms": {"features": spec(past=8, future=8)},
+    "hidden-32": {"hidden": 32},
+    "hidden-96": {"hidden": 96},
+    "reference": {"features": spec(target="reference")},
     "no-filter": {"input_filter_hz": None},
     "no-skip": {"skip": False},
-    "pos": {"features": FeatureSpec(features="pos")},
+    "pos": {"features": spec(features="pos")},
 }
 
 
@@ -37,16 +67,18 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=3.0, help="seconds each (default 3)")
     parser.add_argument("--epochs", type=int, default=20, help="epochs per variant (default 20)")
     parser.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated subset")
+    parser.add_argument("--seed", type=int, default=0, help="excitation and training seed (default 0)")
     args = parser.parse_args()
-    base = DemoSettings(count=args.count, duration_s=args.duration, epochs=args.epochs)
+    base = DemoSettings(count=args.count, duration_s=args.duration, epochs=args.epochs, seed=args.seed)
     print(f"settings: count {args.count}, duration {args.duration} s, epochs {args.epochs}, seed {base.seed}")
-    print("| variant | " + " | ".join(f"erms {w} rad/s (um)" for w in OMEGAS) + " | run s |")
+    print("| variant | " + " | ".join(f"{w:g} rad/s measured / true (um)" for w in OMEGAS) + " | run s |")
     print("|---|" + "---|" * (len(OMEGAS) + 1))
     for name in args.variants.split(","):
         settings = dataclasses.replace(base, **VARIANTS[name])
         start = time.perf_counter()
         result = run_demo(settings, progress=False)
-        cells = " | ".join(f"{result.sines[w].lstm_errors.erms_um:.4f}" for w in OMEGAS)
+        cells = " | ".join(f"{result.sines[w].lstm_errors.erms_um:.4f} / {result.sines[w].lstm_true.erms_um:.4f}"
+                           for w in OMEGAS)
         print(f"| {name} | {cells} | {time.perf_counter() - start:.0f} |", flush=True)
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from piezotrack import __version__, paper
 from piezotrack.deploy.bench import machine_info
+from piezotrack.excitation import DEFAULT_VELOCITY_UM_S
 from piezotrack.experiments import stages
 from piezotrack.experiments.figures import label, new_figure, save_figure
 from piezotrack.experiments.plant_scale import excitation_options, scale_position, stroke_scale
@@ -67,12 +68,13 @@ class DemoSettings:
 
     count: int = 48
     duration_s: float = 4.0
-    velocity_um_s: float = 1600.0
+    velocity_um_s: float = DEFAULT_VELOCITY_UM_S
     epochs: int = DEFAULT_EPOCHS
     seed: int = 0
     network: str = "lstm"
-    features: FeatureSpec = FeatureSpec()
-    input_filter_hz: float | None = 250.0
+    hidden: int = 64
+    features: FeatureSpec | None = None  # None: piezotrack train's defaults (500 Hz, 8 ms windows, cubic)
+    input_filter_hz: float | None | str = "auto"
     skip: bool = True
     periods: int = 4
     quick: bool = False
@@ -177,6 +179,7 @@ def _one_seed(
     start = time.perf_counter()
     estimator = ClosedLSTM(
         network=settings.network,
+        hidden=settings.hidden,
         features=settings.features,
         input_filter_hz=settings.input_filter_hz,
         skip=settings.skip,
@@ -318,6 +321,7 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
     }
     atomic_write_text(out / "config.json", json.dumps(config, indent=1, default=str))
     variant = "**quick variant** (smaller data set and fewer epochs)" if s.quick else "full variant"
+    spec = result.estimator.model_.spec
     parts = [
         "# piezotrack demo: Closed-LSTM on the digital twin",
         "",
@@ -328,8 +332,9 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         f"{s.velocity_um_s:g} um/s (99th percentile of the fastest), recorded on the twin in "
         f"{result.timings_s['excite_s']:.1f} s. Covered: position {result.coverage['position_min_um']:.1f}.."
         f"{result.coverage['position_max_um']:.1f} um, max |v| {result.coverage['velocity_max_um_s']:.0f} um/s.",
-        f"Training: {s.network}, features {s.features.features}, window ({s.features.past}, {s.features.future}) "
-        f"model steps at {1 / result.estimator.model_.model_dt:g} Hz, target {s.features.target}; "
+        f"Training: {s.network}, features {spec.features}, window ({spec.past}, {spec.future}) "
+        f"model steps at {1 / result.estimator.model_.model_dt:g} Hz, target {spec.target}, "
+        f"{spec.interpolation} interpolation; "
         f"{len(h['val_loss'])} epochs (best {h['best_epoch']}) in {result.timings_s['train_s']:.0f} s. "
         f"Envelope: |v| <= {env.velocity_um_s:.0f} um/s, |a| <= {env.acceleration_um_s2:.3g} um/s^2.",
         "",
