@@ -68,3 +68,12 @@ def test_epoch_chunks_are_shifted_but_always_as_many():
         torch.testing.assert_close(y, x[..., 0])  # targets stay aligned with features
         starts.add(int(first[0]))
     assert len(starts) > 5  # the cuts move from epoch to epoch
+
+
+def test_the_epoch_chunk_count_is_what_the_epochs_get():
+    from piezotrack.learn.training import _epoch_chunk_count
+
+    rng = np.random.default_rng(1)
+    for lengths in ([1000, 730], [150, 400], [199, 200, 201, 399, 400]):
+        pairs = [_pair(n) for n in lengths]
+        assert _epoch_chunk_count(pairs, 200) == _chunks(pairs, 200, rng)[0].shape[0]

@@ -353,7 +353,7 @@ def _fast_ids(texts, delimiter, width, id_index, dummy, codes) -> np.ndarray | N
         ids = np.array([t.split(delimiter, id_index + 1)[id_index] for t in texts])
     except IndexError:  # a row too short to reach the id column
         raise ValueError("width") from None
-    if "".join(texts).count(delimiter) != len(texts) * (width - 1):
+    if any(t.count(delimiter) != width - 1 for t in texts):  # every row, not a total that could cancel out
         raise ValueError("width")
     numeric = [j for j in range(width) if j != id_index and j not in dummy]
     matrix = np.zeros((len(texts), width))

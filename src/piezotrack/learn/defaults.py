@@ -38,7 +38,12 @@ DEFAULT_SEQ_LEN = 200
 DEFAULT_LR = 3e-3
 
 #: Torch intra-op threads when :attr:`TrainConfig.threads` is None: one, because
-#: a small recurrent network's gradient step is a long chain of small matrix
-#: products that stall when another process holds a core (the measurements are
-#: at ``piezotrack.learn.training.DEFAULT_THREADS``).
+#: every gradient step of a batch-32 LSTM of width 64 is a long chain of small
+#: matrix products, and when another process holds a core each product waits
+#: for the descheduled thread. ``benchmarks/busy_training.py --quick`` on the
+#: shared 2-core VM under load (load average 4.6, 2026-12-16): 1 thread 0.68 s
+#: per epoch, 1.08 beside a busy loop (1.7 x the wall time); 2 threads 2.96 and
+#: 22.4 s per epoch (5.2 x). ``--full --threads 1`` on the idle VM: 98.1 s, and
+#: 100.9 s beside a busy loop. On an idle machine a second thread may gain a
+#: little; ask for it with ``threads=2``.
 DEFAULT_THREADS = 1

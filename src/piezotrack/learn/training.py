@@ -124,18 +124,6 @@ class TrainConfig:
         return self
 
 
-# DEFAULT_THREADS (piezotrack.learn.defaults): torch intra-op threads when
-# TrainConfig.threads is None.
-#
-# One thread, because every gradient step of a batch-32 LSTM of width 64 is a
-# long chain of small matrix products: when another process holds a core,
-# each product waits for the descheduled thread. ``benchmarks/busy_training.py
-# --quick`` on the shared 2-core VM under load (load average 4.6, 2026-12-16):
-# 1 thread 0.68 s per epoch, 1.08 beside a busy loop (1.7 x the wall time);
-# 2 threads 2.96 and 22.4 s per epoch (5.2 x). On an idle machine a second
-# thread may gain a little; ask for it with ``threads=2``.
-
-
 @contextlib.contextmanager
 def scoped_torch(threads: int, seed: int, device: torch.device) -> Iterator[None]:
     """Torch's thread count and global random state set for a block, then restored.
@@ -309,6 +297,12 @@ def _chunks(pairs, seq_len: int, rng: np.random.Generator | None = None) -> tupl
     return (torch.from_numpy(np.stack([x[:length] for x in xs])), torch.from_numpy(np.stack([y[:length] for y in ys])))
 
 
+def _epoch_chunk_count(pairs, seq_len: int) -> int:
+    """How many chunks :func:`_chunks` gives with an ``rng`` (the same every epoch)."""
+    counts = (x.shape[0] // min(seq_len, x.shape[0]) for x, _ in pairs)
+    return sum(c - 1 if c >= 2 else c for c in counts)
+
+
 def split_by_trajectory(n: int, fraction: float, rng: np.random.Generator,
                         demand: Sequence[float] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Indices of training and validation trajectories (at least one each when n >= 2).
@@ -455,7 +449,7 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
     scale = net.out_std.detach()
     params = [p for p in net.parameters() if p.requires_grad]
     optimiser = torch.optim.Adam(params, lr=config.lr)
-    n_chunks = _chunks(train_pairs, config.seq_len, np.random.default_rng(0))[0].shape[0]
+    n_chunks = _epoch_chunk_count(train_pairs, config.seq_len)
     steps_per_epoch = max(1, int(np.ceil(n_chunks / config.batch_size)))
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
         optimiser, T_max=config.epochs * steps_per_epoch, eta_min=config.lr / 20
@@ -507,7 +501,8 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
         net.eval()
         with torch.no_grad(), average.applied():
             val = float(loss_of(xv, yv))
-            if val < best:
+            improved = val < best
+            if improved:  # the averaged weights, which are the ones validated
                 best_state = copy.deepcopy(net.state_dict())
         train_loss = total / xt.shape[0]
         for what, value in (("training", train_loss), ("validation", val)):
@@ -519,7 +514,7 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
         history["epoch_s"].append(time.perf_counter() - start)
         bar.set_postfix(train=f"{train_loss:.2e}", val=f"{val:.2e}")
         log.info("epoch %d: train %.3e val %.3e", epoch + 1, train_loss, val)
-        if val < best:
+        if improved:
             best, stale = val, 0
         else:
             stale += 1
