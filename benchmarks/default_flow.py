@@ -66,10 +66,11 @@ def recordings(count: int, duration_s: float, seed: int = 0) -> list[Trajectory]
     plant = TwinPlant()
     refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
     lo, hi = plant.limits.stroke_um
-    from piezotrack.excitation import default_velocity, training_range  # excite's defaults
+    from piezotrack.excitation import default_velocity, limit_options, training_range  # excite's
 
     refs = excitation_references(count, duration_s, 1 / plant.dt, seed=refs_seed,
-                                 velocity_um_s=default_velocity((lo, hi)), stroke_um=training_range((lo, hi)))
+                                 velocity_um_s=default_velocity((lo, hi)), stroke_um=training_range((lo, hi)),
+                                 **limit_options(plant.limits))
     plant.reset(seed=int(noise_seed.generate_state(1)[0]))
     out: list[Trajectory] = []
     for start in range(0, count, 8):

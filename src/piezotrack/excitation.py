@@ -16,6 +16,11 @@ the shape up beyond that lowers its velocity again: at 3000 µm/s the limit is
 default limit cannot reach the target, the plant's is used (1e6 µm/s² for the
 reference twin reaches about 3270 µm/s).
 
+What caps the fastest sample: 2.5 times ``velocity_um_s`` by default, and never
+more than ``max_velocity_um_s`` (the plant's declared limit): the trajectories
+that would pass it are scaled down, so every reference is one the plant takes
+(:func:`limit_options` gives both limits of a plant).
+
 :func:`bandwidth_references` specifies the excitation instead by the bandwidth
 and the amplitude range a user wants to track: half of it (``slow_fraction``)
 the NURBS excitation above, the rest band-limited random trajectories
@@ -31,6 +36,7 @@ from collections.abc import Callable
 import numpy as np
 
 from piezotrack.errors import ConfigError
+from piezotrack.motion import MotionRange
 from piezotrack.plant import Plant
 from piezotrack.trajectories.bandlimited import bandlimited, motion_bound
 from piezotrack.trajectories.nurbs import NurbsSpec, TrajectoryLimits, random_nurbs
@@ -96,6 +102,7 @@ def excitation_specs(
     mean_um: float | None = None,
     std_um: float | None = None,
     max_acceleration_um_s2: float | None = None,
+    max_velocity_um_s: float | None = None,
 ) -> list[NurbsSpec]:
     """NURBS specs: the paper's slow spacing, then ``levels`` speeds up to ``velocity_um_s`` (p99 of |v|).
 
@@ -109,24 +116,53 @@ def excitation_specs(
     Closed-LSTM erms by about a quarter).
 
     The fast specs accelerate at most max(4e5, 250 · ``velocity_um_s``)
-    µm/s²; when that cannot reach ``velocity_um_s`` and
+    µm/s², and never more than ``max_acceleration_um_s2``; when that cannot
+    reach ``velocity_um_s`` and
     ``max_acceleration_um_s2`` (the plant's limit) is higher, that is used
     instead (see the module notes).
+
+    No sample is faster than 2.5 · ``velocity_um_s`` nor than
+    ``max_velocity_um_s`` (the plant's limit), which must then exceed
+    ``velocity_um_s``: a 99th percentile at the limit leaves no room for the
+    turnarounds' spread.
     """
+    top = 2.5 * velocity_um_s
+    if max_velocity_um_s is not None:
+        if not velocity_um_s < max_velocity_um_s:
+            raise ConfigError(
+                f"the excitation's speed {velocity_um_s:g} um/s (99th percentile of |v|) is not below the "
+                f"plant's declared limit {max_velocity_um_s:g} um/s; ask for a lower speed (at most about "
+                f"{max_velocity_um_s / 1.5:.4g} um/s leaves the fastest samples room) or raise the limit")
+        top = min(top, float(max_velocity_um_s))
     default_acc = max(4e5, 250.0 * velocity_um_s)
+    if max_acceleration_um_s2 is not None:  # never past the plant's limit either
+        default_acc = min(default_acc, float(max_acceleration_um_s2))
     try:
-        return _specs(duration_s, rate_hz, velocity_um_s, stroke_um, levels, mean_um, std_um, default_acc)
+        return _specs(duration_s, rate_hz, velocity_um_s, stroke_um, levels, mean_um, std_um, default_acc, top)
     except ConfigError:
         if max_acceleration_um_s2 is None or not max_acceleration_um_s2 > default_acc:
             raise
     return _specs(duration_s, rate_hz, velocity_um_s, stroke_um, levels, mean_um, std_um,
-                  float(max_acceleration_um_s2))
+                  float(max_acceleration_um_s2), top)
 
 
-def _specs(duration_s, rate_hz, velocity_um_s, stroke_um, levels, mean_um, std_um, acceleration_um_s2):
+def limit_options(limits: MotionRange) -> dict[str, float]:
+    """The keyword arguments of :func:`excitation_specs` that keep an excitation inside a plant's
+    declared ``limits`` (its :attr:`~piezotrack.plant.Plant.limits`): its velocity and acceleration.
+
+    >>> from piezotrack.motion import MotionRange
+    >>> limit_options(MotionRange((-5.0, 65.0), 5000.0, 1e6))
+    {'max_velocity_um_s': 5000.0, 'max_acceleration_um_s2': 1000000.0}
+    """
+    return {"max_velocity_um_s": float(limits.velocity_um_s),
+            "max_acceleration_um_s2": float(limits.acceleration_um_s2)}
+
+
+def _specs(duration_s, rate_hz, velocity_um_s, stroke_um, levels, mean_um, std_um, acceleration_um_s2,
+           top_velocity_um_s):
     lo, hi = stroke_um
     limits = TrajectoryLimits(
-        stroke_um=(lo, hi), velocity_um_s=2.5 * velocity_um_s, acceleration_um_s2=acceleration_um_s2
+        stroke_um=(lo, hi), velocity_um_s=top_velocity_um_s, acceleration_um_s2=acceleration_um_s2
     )
     base = NurbsSpec(
         duration_s=duration_s,
@@ -201,6 +237,7 @@ def bandwidth_references(
     slow_fraction: float = 0.5,
     velocity_um_s: float = DEFAULT_VELOCITY_UM_S,
     max_acceleration_um_s2: float | None = None,
+    max_velocity_um_s: float | None = None,
     seed: int | np.random.SeedSequence = 0,
     loop_magnitude: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> list[np.ndarray]:
@@ -245,7 +282,8 @@ def bandwidth_references(
     refs = []
     if n_slow:
         refs += excitation_references(n_slow, duration_s, rate_hz, seed=slow_seed, velocity_um_s=velocity_um_s,
-                                      stroke_um=stroke_um, max_acceleration_um_s2=max_acceleration_um_s2)
+                                      stroke_um=stroke_um, max_acceleration_um_s2=max_acceleration_um_s2,
+                                      max_velocity_um_s=max_velocity_um_s)
     if n_fast:
         rng = np.random.default_rng(fast_seed)
         amps = np.geomspace(a_lo, a_hi, n_fast)

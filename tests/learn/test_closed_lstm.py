@@ -129,3 +129,21 @@ def test_same_seed_same_model_whatever_was_drawn_before(twin_recordings):
     torch.rand(1000)
     second = fit()
     assert all(torch.equal(a, b) for a, b in zip(first, second, strict=True))
+
+
+def test_track_keeps_the_reference_inside_a_plant_stroke_narrower_than_the_models(tiny_model, slow_sine, caplog):
+    import dataclasses
+
+    from piezotrack.twin.config import PlantConfig
+
+    config = PlantConfig()
+    config = dataclasses.replace(config, limits=dataclasses.replace(config.limits, stroke_max_um=40.0))
+    plant = TwinPlant(config)
+    desired = Trajectory(1e-4, {"desired": slow_sine}, name="sine to 45 um")
+    assert tiny_model.compensate(desired)["reference"].max() > 40.0  # the model's own stroke lets it pass 40
+    with pytest.raises(DataError, match="outside the stroke"):
+        plant.run(tiny_model.compensate(desired)["reference"])
+    with caplog.at_level("WARNING", logger="piezotrack.learn.closed_lstm"):
+        run = tiny_model.track(plant, desired)
+    assert run["reference"].max() <= 40.0
+    assert "sine to 45 um" in caplog.text and "[-5, 40] um" in caplog.text

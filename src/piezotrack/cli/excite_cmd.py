@@ -35,6 +35,7 @@ from piezotrack.excitation import (
     bandwidth_references,
     default_velocity,
     excitation_references,
+    limit_options,
     record,
     training_range,
 )
@@ -303,14 +304,14 @@ def run(args: argparse.Namespace) -> int:
             references = bandwidth_references(
                 args.count, args.duration, rate_hz, bandwidth_hz=args.bandwidth_hz, amplitude_um=amplitude,
                 stroke_um=positions, velocity_um_s=args.velocity,
-                max_acceleration_um_s2=plant.limits.acceleration_um_s2, seed=refs_seed,
+                **limit_options(plant.limits), seed=refs_seed,
                 loop_magnitude=magnitude,
             )
         else:
             references = excitation_references(
                 args.count, args.duration, rate_hz, seed=refs_seed,
                 velocity_um_s=args.velocity, stroke_um=positions,
-                max_acceleration_um_s2=plant.limits.acceleration_um_s2,
+                **limit_options(plant.limits),
             )
     except ConfigError as exc:
         if request is not None:
@@ -319,7 +320,8 @@ def run(args: argparse.Namespace) -> int:
                 f"{request.amplitude_um[0]:g}:{request.amplitude_um[1]:g}: {exc}") from None
         raise ConfigError(
             f"cannot make references reaching --velocity {args.velocity:g} um/s: {exc}. "
-            "From the command line: lower --velocity, or raise limits.acceleration_um_s2 in the --plant file"
+            "From the command line: lower --velocity, or raise limits.velocity_um_s or limits.acceleration_um_s2 "
+            "in the --plant file"
         ) from None
     cov = coverage(references, plant.dt)
     _check_plant_limits(cov, plant.limits)

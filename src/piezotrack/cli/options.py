@@ -140,7 +140,7 @@ def _mapping(text: str) -> dict[str, str]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _plant_argument(text: str) -> str:
+def plant_argument(text: str) -> str:
     """``--plant``'s value: an existing file as given, a preset name as its packaged file.
 
     A path wins when a file of that name exists. A bare word (no folder, no
@@ -167,7 +167,7 @@ def add_plant_option(parser: argparse.ArgumentParser) -> None:
         "--plant",
         metavar="FILE|NAME",
         default=None,
-        type=_plant_argument,
+        type=plant_argument,
         help="the digital twin: a preset name (reference, paper, short_stroke, long_stroke, slow_creep; "
         "'piezotrack plant list') or a TOML file overriding any subset of its parameters, e.g. a "
         "[sampling] table with rate_hz = 5000; unknown keys are errors (a file wins over a preset of "

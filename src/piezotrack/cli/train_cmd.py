@@ -6,9 +6,17 @@ import argparse
 import logging
 
 from piezotrack.cli.checks import filter_fraction, ms_pair, stroke_pair, whole_number_at_least
-from piezotrack.cli.options import add_command, add_read_options, positive_float, positive_int, read_options
+from piezotrack.cli.options import (
+    plant_argument,
+    add_command,
+    add_read_options,
+    load_plant_config,
+    positive_float,
+    positive_int,
+    read_options,
+)
 from piezotrack.cli.paths import check_inputs, check_output
-from piezotrack.errors import DataError
+from piezotrack.errors import ConfigError, DataError
 from piezotrack.learn.defaults import (
     DEFAULT_EPOCHS,
     DEFAULT_INTERPOLATION,
@@ -99,7 +107,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=stroke_pair,
         default=None,
         metavar="LO,HI",
-        help="clamp the reference into LO..HI um (default: the data's reference range +-10%%)",
+        help="clamp the reference into LO..HI um (default: the data's reference range +-10%%, inside the "
+        "--plant's declared stroke when given)",
+    )
+    p.add_argument(
+        "--plant",
+        metavar="FILE|NAME",
+        default=None,
+        type=plant_argument,
+        help="the plant the data were recorded on (a preset name or TOML file, as excite's --plant): the "
+        "model's references stay inside its declared stroke (default: the data alone set the stroke)",
     )
     p.add_argument(
         "--epochs",
@@ -141,11 +158,7 @@ def run(args: argparse.Namespace) -> int:
     rates = {round(r.rate_hz, 6) for r in recordings}
     if len(rates) > 1:
         raise DataError(f"the data files have different sample rates {sorted(rates)} Hz; train on one rate")
-    stroke = args.stroke
-    if stroke is None:
-        lo = min(float(r["reference"].min()) for r in recordings)
-        hi = max(float(r["reference"].max()) for r in recordings)
-        stroke = (lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo))
+    stroke = _stroke(args, recordings)
     estimator = ClosedLSTM(
         network=args.network,
         features=FeatureSpec(args.features, target=args.target, interpolation=args.interpolation),
@@ -184,3 +197,21 @@ def run(args: argparse.Namespace) -> int:
     )
     print(f"wrote {args.out}")
     return 0
+
+
+def _stroke(args: argparse.Namespace, recordings: list) -> tuple[float, float]:
+    """--stroke, or the data's reference range +-10 %; inside --plant's declared stroke when given."""
+    stroke = args.stroke
+    if stroke is None:
+        lo = min(float(r["reference"].min()) for r in recordings)
+        hi = max(float(r["reference"].max()) for r in recordings)
+        stroke = (lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo))
+    if args.plant is None:
+        return stroke
+    limits = load_plant_config(args).limits
+    p_lo, p_hi = limits.stroke_min_um, limits.stroke_max_um
+    if args.stroke is not None and (stroke[0] < p_lo or stroke[1] > p_hi):
+        raise ConfigError(
+            f"--stroke {stroke[0]:g},{stroke[1]:g} um reaches outside the --plant's declared stroke "
+            f"[{p_lo:g}, {p_hi:g}] um; give a --stroke inside it, or leave --stroke out")
+    return max(stroke[0], p_lo), min(stroke[1], p_hi)

@@ -101,12 +101,15 @@ def record_excitation(
         Position range of the references, µm (default: the excitation's own, for 0–60 µm).
     max_acceleration_um_s2 : float, optional
         The plant's acceleration limit, µm/s² (see :func:`~piezotrack.excitation.excitation_specs`).
+
+    No reference is faster than the plant's declared velocity limit.
     """
     options: dict[str, Any] = {} if velocity_um_s is None else {"velocity_um_s": velocity_um_s}
     if stroke_um is not None:
         options["stroke_um"] = tuple(stroke_um)
     if max_acceleration_um_s2 is not None:
         options["max_acceleration_um_s2"] = float(max_acceleration_um_s2)
+    options["max_velocity_um_s"] = float(plant.limits.velocity_um_s)  # every reference one the plant takes
     refs = excitation_references(count, duration_s, 1 / plant.dt, seed=seed, **options)
     out: list[Trajectory] = []
     step = batch or len(refs)

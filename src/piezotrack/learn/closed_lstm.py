@@ -8,6 +8,7 @@ An estimator in scikit-learn manners: the constructor stores settings,
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Sequence
 
@@ -21,6 +22,8 @@ from piezotrack.learn.training import TrainConfig, training_meta
 from piezotrack.methods import UnsupportedPlantError, check_supports, register
 from piezotrack.plant import REFERENCE, Plant
 from piezotrack.trajectory import Trajectory
+
+log = logging.getLogger(__name__)
 
 
 def check_stroke(stroke: object, name: str) -> tuple[float, float]:
@@ -193,5 +196,22 @@ class ClosedLSTM(NetworkMethod):
         self._model()
         check_supports(self, plant)
         compensated = self.compensate(desired, allow_extrapolation=allow_extrapolation)
-        run = plant.run(compensated["reference"])
+        run = plant.run(inside_stroke(compensated["reference"], plant, desired.name))
         return run.with_signals(desired=desired["desired"])
+
+
+def inside_stroke(reference: np.ndarray, plant: Plant, name: str | None = None) -> np.ndarray:
+    """``reference`` clamped into ``plant``'s declared stroke (µm), with a warning where it was not.
+
+    A model's stroke may be wider than the plant's (``stroke_um`` given, or
+    the recordings' range and a margin); the plant takes only its own.
+    Clamping keeps the model's slew limit (no step grows).
+    """
+    lo, hi = plant.limits.stroke_um
+    clamped = np.clip(reference, lo, hi)
+    outside = int(np.count_nonzero(clamped != reference))
+    if outside:
+        log.warning("the compensated reference of %s left the plant's stroke [%g, %g] um at %d samples "
+                    "(%.4g .. %.4g um); clamped into it", name or "the trajectory", lo, hi, outside,
+                    float(np.min(reference)), float(np.max(reference)))
+    return clamped

@@ -46,7 +46,7 @@ def _nan(x: float | None) -> float:
 
 
 def _training_data(plant: Any, excitation: Mapping[str, Any], seed: int) -> list:
-    from piezotrack.excitation import default_velocity, excitation_references, record
+    from piezotrack.excitation import default_velocity, excitation_references, limit_options, record
     from piezotrack.sweep.plants import excitation_range
 
     lo, hi = excitation_range(plant.config)
@@ -56,7 +56,7 @@ def _training_data(plant: Any, excitation: Mapping[str, Any], seed: int) -> list
     refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
     refs = excitation_references(int(excitation["count"]), float(excitation["duration_s"]), 1 / plant.dt,
                                  seed=refs_seed, velocity_um_s=float(velocity),
-                                 stroke_um=(lo, hi))
+                                 stroke_um=(lo, hi), **limit_options(plant.limits))  # as piezotrack excite
     plant.reset(seed=int(noise_seed.generate_state(1)[0]))
     out = []
     for i in range(0, len(refs), 8):
@@ -93,10 +93,11 @@ def _fit(method: Any, name: str, plant: Any, recordings: list | None) -> Any:
     progress = "progress" in inspect.signature(method.fit).parameters
     options = {"progress": False} if progress else {}
     if name in FIT_ON_RECORDINGS:
-        if getattr(method, "stroke_um", "absent") is None:
+        if getattr(method, "stroke_um", "absent") is None:  # as piezotrack train --plant
             lo = min(float(r["reference"].min()) for r in recordings)
             hi = max(float(r["reference"].max()) for r in recordings)
-            method.set_params(stroke_um=(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)))
+            p_lo, p_hi = plant.limits.stroke_um
+            method.set_params(stroke_um=(max(lo - 0.1 * (hi - lo), p_lo), min(hi + 0.1 * (hi - lo), p_hi)))
         return method.fit(recordings, **options)
     return method.fit(plant, **options)
 

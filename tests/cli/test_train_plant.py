@@ -1,0 +1,44 @@
+"""``piezotrack train --plant``: the model's stroke stays inside the plant's declared stroke (issue 13:
+on long_stroke the data's range +-10 % let a compensated sine pass the stage's 130 um)."""
+
+import argparse
+
+import numpy as np
+import pytest
+
+from piezotrack.cli.options import plant_argument
+from piezotrack.cli.train_cmd import _stroke
+from piezotrack.errors import ConfigError
+from piezotrack.trajectory import Trajectory
+
+
+def _recordings(lo, hi):
+    ref = np.linspace(lo, hi, 50)
+    return [Trajectory(1e-4, {"reference": ref, "actual": ref})]
+
+
+def _args(plant=None, stroke=None):
+    return argparse.Namespace(plant=None if plant is None else plant_argument(plant), stroke=stroke)
+
+
+def test_without_plant_the_data_set_the_stroke():
+    assert _stroke(_args(), _recordings(-4.0, 124.0)) == pytest.approx((-16.8, 136.8))
+
+
+def test_with_plant_the_stroke_is_cut_to_the_plants():
+    assert _stroke(_args("long_stroke"), _recordings(-4.0, 124.0)) == pytest.approx((-10.0, 130.0))
+    # inside the plant's stroke, the data's own margin is kept
+    assert _stroke(_args("long_stroke"), _recordings(20.0, 70.0)) == pytest.approx((15.0, 75.0))
+
+
+def test_a_stroke_given_outside_the_plants_is_refused_naming_both():
+    with pytest.raises(ConfigError, match=r"--stroke -20,60 um .*\[-10, 130\] um"):
+        _stroke(_args("long_stroke", (-20.0, 60.0)), _recordings(0.0, 50.0))
+
+
+def test_train_help_names_plant(capsys):
+    from piezotrack.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    assert "--plant" in capsys.readouterr().out
