@@ -77,7 +77,9 @@ def run_show(args: argparse.Namespace) -> int:
 def run_list(args: argparse.Namespace) -> int:
     from piezotrack.twin import presets
 
-    for name in presets.names():
+    names = presets.names()
+    width = max(len(n) for n in names) + 1
+    for name in names:
         entry = presets.info(name)
-        print(f"{name:<13} {entry.stage_class}; source: {entry.source}")
+        print(f"{name:<{width}}{entry.stage_class}; source: {entry.source}")
     return 0
