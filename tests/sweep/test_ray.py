@@ -183,7 +183,7 @@ def test_tiny_tune_keeps_a_model_at_least_as_good_as_the_defaults(local_ray, rec
     from piezotrack.learn.model_file import load_model
     from piezotrack.sweep.tune import TuneSpace, tune
 
-    space = TuneSpace(past_ms=(4.0, 8.0), future_ms=(4.0, 8.0), model_rate_hz=(1000.0, 3000.0), hidden=(4, 8),
+    space = TuneSpace(past_ms=(4.0, 8.0), future_ms=(4.0, 8.0), model_rate_hz=(500.0, 3000.0), hidden=(4, 8),
                       layers=(1,), epochs=(1, 2), lr_range=(1e-3, 1e-2))
     defaults = {"hidden": 4, "layers": 1, "epochs": 1, "past_ms": 8.0, "future_ms": 8.0}
     out = tmp_path / "tuned.ptk"
@@ -191,7 +191,7 @@ def test_tiny_tune_keeps_a_model_at_least_as_good_as_the_defaults(local_ray, rec
     assert len(result.rows) == 3
     first = result.rows[0]
     assert first["trial"] == 0 and {k: first[k] for k in defaults} == defaults and first["lr"] == 3e-3
-    assert all(r["model_rate_hz"] == 1000.0 for r in result.rows)  # 3 kHz does not divide 10 kHz: left out
+    assert all(r["model_rate_hz"] == 500.0 for r in result.rows)  # 3 kHz does not divide 10 kHz: left out
     assert result.best_erms_um <= result.default_erms_um
     assert result.best_erms_um == min(r["val_erms_um"] for r in result.rows if r["state"] == "ok")
     est = ClosedLSTM.from_model(load_model(out))  # a normal model file
@@ -211,7 +211,7 @@ def test_tune_command_writes_the_model_and_the_table(local_ray, recordings, tmp_
     monkeypatch.setattr(tune_module, "SPACE", tune_module.TuneSpace(
         past_ms=(4.0,), future_ms=(4.0,), model_rate_hz=(1000.0,), hidden=(4, 6), layers=(1,), epochs=(1,)))
     monkeypatch.setattr(tune_module, "DEFAULTS", {**tune_module.DEFAULTS, "past_ms": 4.0, "future_ms": 4.0,
-                                                  "hidden": 4, "layers": 1, "epochs": 1})
+                                                  "model_rate_hz": 1000.0, "hidden": 4, "layers": 1, "epochs": 1})
     data = tmp_path / "rec.csv"
     write_trajectories(data, recordings)
     out = tmp_path / "tuned.ptk"

@@ -158,3 +158,22 @@ def test_sweep_help_imports_neither_ray_nor_torch():
             "sys.stdout.write('\\n' + json.dumps([m for m in ('ray', 'optuna', 'torch') if m in sys.modules]))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert json.loads(out.splitlines()[-1]) == []
+
+
+def test_tunes_trial_0_is_piezotrack_trains_defaults():
+    """Trial 0 must be what `piezotrack train` does with no flags (it once said 1 kHz and 60 epochs
+    after train's defaults had moved to 500 Hz and 80)."""
+    from piezotrack.cli import build_parser
+    from piezotrack.sweep.tune import DEFAULTS
+
+    args = build_parser().parse_args(["train", "--data", "d.csv", "--out", "m.ptk"])
+    from piezotrack.learn.features import Timing  # train's --model-rate default None: what Timing makes of it
+
+    spec, _ = Timing(model_rate_hz=args.model_rate).resolve(1e4, None)
+    assert DEFAULTS["model_rate_hz"] == 1e4 / spec.decimation
+    assert DEFAULTS["epochs"] == args.epochs
+    assert DEFAULTS["lr"] == args.lr
+    assert (DEFAULTS["past_ms"], DEFAULTS["future_ms"]) == tuple(args.window)
+    from piezotrack.learn.closed_lstm import ClosedLSTM  # train has no network-size flags: the estimator's
+
+    assert (DEFAULTS["hidden"], DEFAULTS["layers"]) == (ClosedLSTM().hidden, ClosedLSTM().layers)

@@ -24,6 +24,7 @@ from piezotrack.learn.defaults import (
     DEFAULT_MODEL_RATE_HZ,
     DEFAULT_SEQ_LEN,
     DEFAULT_THREADS,
+    DEFAULT_WINDOW_MS,
 )
 from piezotrack.learn.features import FEATURE_SETS, INTERPOLATIONS, FeatureSpec, Timing
 from piezotrack.names import NETWORK_NAMES
@@ -68,9 +69,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--window",
         type=ms_pair,
-        default=(8.0, 8.0),
+        default=(DEFAULT_WINDOW_MS, DEFAULT_WINDOW_MS),
         metavar="PAST_MS,FUTURE_MS",
-        help="past and future window y(t-PAST .. t+FUTURE), ms (default 8,8: 4 model steps each at the default 500 Hz)",
+        help=f"past and future window y(t-PAST .. t+FUTURE), ms (default {DEFAULT_WINDOW_MS:g},{DEFAULT_WINDOW_MS:g}: "
+        f"{round(DEFAULT_WINDOW_MS * DEFAULT_MODEL_RATE_HZ / 1000)} model steps each at the default "
+        f"{DEFAULT_MODEL_RATE_HZ:g} Hz)",
     )
     p.add_argument(
         "--model-rate",

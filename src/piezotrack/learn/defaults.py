@@ -10,7 +10,7 @@ The command line shows these in ``--help`` before anything heavy is loaded;
 from __future__ import annotations
 
 __all__ = ["DEFAULT_EPOCHS", "DEFAULT_INTERPOLATION", "DEFAULT_LR", "DEFAULT_MODEL_RATE_HZ", "DEFAULT_PATIENCE",
-           "DEFAULT_SEQ_LEN", "DEFAULT_THREADS"]
+           "DEFAULT_SEQ_LEN", "DEFAULT_THREADS", "DEFAULT_WINDOW_MS"]
 
 #: The model rate when none is asked for, Hz (the paper's model ran at 1 kHz). At 500 Hz
 #: the same 8 ms windows are 4 steps, the input filter's corner is 125 Hz and a training
@@ -47,3 +47,6 @@ DEFAULT_LR = 3e-3
 #: 100.9 s beside a busy loop. On an idle machine a second thread may gain a
 #: little; ask for it with ``threads=2``.
 DEFAULT_THREADS = 1
+
+#: The past and the future window of the features, ms each (4 model steps at 500 Hz).
+DEFAULT_WINDOW_MS = 8.0

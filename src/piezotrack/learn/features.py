@@ -24,7 +24,7 @@ import dataclasses
 import numpy as np
 
 from piezotrack.errors import ConfigError, DataError
-from piezotrack.learn.defaults import DEFAULT_INTERPOLATION, DEFAULT_MODEL_RATE_HZ
+from piezotrack.learn.defaults import DEFAULT_INTERPOLATION, DEFAULT_MODEL_RATE_HZ, DEFAULT_WINDOW_MS
 
 FEATURE_SETS = {"pos": 1, "pos+vel": 2, "pos+vel+acc": 3}
 TARGETS = ("correction", "reference")
@@ -149,8 +149,8 @@ class Timing:
     """
 
     model_rate_hz: float | None = None
-    past_ms: float = 8.0
-    future_ms: float = 8.0
+    past_ms: float = DEFAULT_WINDOW_MS
+    future_ms: float = DEFAULT_WINDOW_MS
     filter_fraction: float | None = 0.25
     interpolation: str | None = None
 

@@ -24,15 +24,16 @@ from pathlib import Path
 from typing import Any
 
 from piezotrack.errors import ConfigError, DataError
+from piezotrack.learn.defaults import DEFAULT_EPOCHS, DEFAULT_LR, DEFAULT_MODEL_RATE_HZ, DEFAULT_WINDOW_MS
 
 __all__ = ["DEFAULTS", "SPACE", "TuneResult", "TuneSpace", "fit_and_score", "tune"]
 
 log = logging.getLogger(__name__)
 
-#: The settings of trial 0: ``piezotrack train``'s defaults.
+#: The settings of trial 0: ``piezotrack train``'s defaults (read from them, so the two cannot drift).
 DEFAULTS: Mapping[str, Any] = {
-    "past_ms": 8.0, "future_ms": 8.0, "model_rate_hz": 1000.0, "hidden": 64, "layers": 2, "epochs": 60,
-    "lr": 3e-3,
+    "past_ms": DEFAULT_WINDOW_MS, "future_ms": DEFAULT_WINDOW_MS, "model_rate_hz": DEFAULT_MODEL_RATE_HZ,
+    "hidden": 64, "layers": 2, "epochs": DEFAULT_EPOCHS, "lr": DEFAULT_LR,
 }
 
 
