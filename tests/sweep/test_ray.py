@@ -200,6 +200,9 @@ def test_tiny_tune_keeps_a_model_at_least_as_good_as_the_defaults(local_ray, rec
     table = _rows(result.table)
     assert len(table) == 3 and sum(r["best"] == "True" for r in table) == 1
     assert np.isfinite(float(table[0]["val_erms_um"]))
+    assert result.default_model == tmp_path / "tuned.defaults.ptk"  # trial 0's model, to test against
+    default_errors, _ = modelling_on(ClosedLSTM.from_model(load_model(result.default_model)), recordings[-1:])
+    assert default_errors.epsrms_um == pytest.approx(result.default_erms_um, rel=1e-6)
 
 
 def test_tune_command_writes_the_model_and_the_table(local_ray, recordings, tmp_path, monkeypatch, capsys):

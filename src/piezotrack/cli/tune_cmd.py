@@ -23,7 +23,9 @@ data; Optuna's TPE sampler proposes the others, --trials in all, one per Ray
 CPU at a time.
 
 Writes the best model to MODEL (atomically; 'piezotrack compensate --model
-MODEL' reads it) and every trial's settings and score to MODEL.trials.csv.
+MODEL' reads it), every trial's settings and score to MODEL.trials.csv, and
+trial 0's model (the defaults) to MODEL less its suffix + .defaults.ptk, to
+hold the tuned model against on a test trajectory of your own.
 Needs the optional extra: pip install 'piezotrack[ray]'.
 """
 
@@ -79,5 +81,6 @@ def run(args: argparse.Namespace) -> int:
     best = ", ".join(f"{k}={v:g}" for k, v in result.best_settings.items())
     print(f"{len(result.rows)} trials ({ok} ok): best validation erms {result.best_erms_um:.4f} um "
           f"(defaults, trial 0: {result.default_erms_um:.4f} um) with {best}")
-    print(f"wrote {result.model} and {result.table}")
+    also = f" and the defaults' model {result.default_model}" if result.default_model else ""
+    print(f"wrote {result.model} and {result.table}{also}")
     return 0

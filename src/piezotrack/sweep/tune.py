@@ -61,7 +61,11 @@ TABLE_COLUMNS = ("trial", "state", *DEFAULTS, "val_erms_um", "val_emax_um", "tra
 
 @dataclasses.dataclass(frozen=True)
 class TuneResult:
-    """The search's outcome: the best trial's settings and validation error, trial 0's, every trial's row."""
+    """The search's outcome: the best trial's settings and validation error, trial 0's, every trial's row.
+
+    ``default_model`` is trial 0's model file (``OUT.defaults.ptk``), to hold the tuned model
+    against on a test of one's own; None when trial 0 failed.
+    """
 
     best_settings: Mapping[str, Any]
     best_erms_um: float
@@ -69,6 +73,7 @@ class TuneResult:
     rows: tuple[Mapping[str, Any], ...]
     model: Path
     table: Path
+    default_model: Path | None = None
 
 
 def _estimator(settings: Mapping[str, Any], seed: int, recordings: Sequence[Any]) -> Any:
@@ -168,7 +173,8 @@ def tune(
         Closed-loop recordings (``reference``, ``actual``) to train on, and the held-out ones to score on.
     out : path-like
         The best model's file (written atomically; ``piezotrack compensate`` reads it); the table
-        goes to ``OUT.trials.csv``.
+        goes to ``OUT.trials.csv`` and trial 0's model (the defaults) to ``OUT.defaults.ptk``
+        (``OUT`` less its suffix).
     trials : int
         Trials in all, trial 0 (the defaults) included.
     space : TuneSpace, optional
@@ -209,6 +215,7 @@ def tune(
     pending: dict[Any, tuple[Any, dict]] = {}
     rows: list[dict[str, Any]] = []
     best: tuple[float, bytes, dict, int] | None = None
+    default_blob: bytes | None = None
     asked = 0
     while asked < trials or pending:
         while asked < trials and len(pending) < workers:
@@ -233,6 +240,8 @@ def tune(
             row.update(state="ok", val_erms_um=result["val_erms_um"], val_emax_um=result["val_emax_um"])
             if best is None or result["val_erms_um"] < best[0]:
                 best = (result["val_erms_um"], result["model"], settings, trial.number)
+            if trial.number == 0:
+                default_blob = result["model"]
         rows.append(row)
     rows.sort(key=lambda r: r["trial"])
     if best is None:
@@ -241,11 +250,16 @@ def tune(
 
     out = Path(out)
     atomic_write_bytes(out, best[1])
+    default_model = None
+    if default_blob is not None:
+        default_model = out.with_name(out.stem + ".defaults" + out.suffix)
+        atomic_write_bytes(default_model, default_blob)
     for row in rows:
         row["best"] = row["trial"] == best[3]
     table = _write_table(out.with_name(out.name + ".trials.csv"), rows)
     default_row = rows[0]
-    return TuneResult(dict(best[2]), float(best[0]), float(default_row["val_erms_um"]), tuple(rows), out, table)
+    return TuneResult(dict(best[2]), float(best[0]), float(default_row["val_erms_um"]), tuple(rows), out, table,
+                      default_model)
 
 
 def _write_table(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:
