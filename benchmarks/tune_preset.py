@@ -1,0 +1,138 @@
+"""``tune`` on a preset's recordings, against the defaults, on tracking tests the search never saw.
+
+Usage: python benchmarks/tune_preset.py [--plant NAME] [--trials N] [--count N] [--duration S]
+                                        [--seed N] [--num-cpus N] [--out DIR]
+
+1. Records ``--count`` closed-loop excitations of ``--duration`` s on the preset, as
+   ``piezotrack excite --plant NAME`` makes them (its position range, speed and the plant's
+   limits), and two more from another seed as the validation recordings the search scores on.
+2. Runs :func:`piezotrack.sweep.tune.tune` on Ray (``--num-cpus``, a local instance) for
+   ``--trials`` trials; trial 0 is ``piezotrack train``'s defaults. The search space
+   (:data:`BENCH_SPACE`) is the default one less its costliest corners (2 kHz models, three
+   layers), so that a trial takes minutes on a 2-core machine.
+3. Tracks, with the tuned model and with trial 0's (the defaults), tests none of the above
+   used: the paper's four sines scaled to the preset's stroke (four periods, the first not
+   scored) and a multisine 0.5-10 Hz over the working range; plain PI beside them.
+
+Prints the trials, then the erms (measured output and true position, um) of the three on
+each test; writes DIR/tune_preset.json. The models stay in DIR (tuned.ptk,
+tuned.defaults.ptk) with the trials table (tuned.ptk.trials.csv).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+
+from piezotrack.excitation import default_velocity, excitation_references, limit_options, record, training_range
+from piezotrack.experiments.stages import TAIL_S, score
+from piezotrack.learn.closed_lstm import ClosedLSTM
+from piezotrack.learn.model_file import load_model
+from piezotrack.sweep.tune import TuneSpace, tune
+from piezotrack.trajectories import families
+from piezotrack.trajectory import Trajectory
+from piezotrack.twin import TwinPlant, presets
+
+#: The default search space less 2 kHz models and three layers (a trial then fits in minutes on 2 cores).
+BENCH_SPACE = TuneSpace(past_ms=(4.0, 8.0, 12.0), future_ms=(4.0, 8.0, 12.0), model_rate_hz=(500.0, 1000.0),
+                        hidden=(32, 64, 96), layers=(1, 2), epochs=(40, 80), lr_range=(1e-3, 1e-2))
+OMEGAS = (5.0, 15.0, 30.0, 50.0)
+#: Seeds of the validation recordings and of the multisine's phases: apart from the training's.
+VALIDATION_SEED, TEST_SEED = 1_000, 2_000
+
+
+def recordings(plant: TwinPlant, count: int, duration_s: float, seed: int) -> list[Trajectory]:
+    """Closed-loop recordings of ``count`` excitation references, as ``piezotrack excite`` makes them."""
+    lo_hi = plant.limits.stroke_um
+    refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
+    refs = excitation_references(count, duration_s, 1 / plant.dt, seed=refs_seed,
+                                 velocity_um_s=default_velocity(lo_hi), stroke_um=training_range(lo_hi),
+                                 **limit_options(plant.limits))
+    plant.reset(seed=int(noise_seed.generate_state(1)[0]))
+    out: list[Trajectory] = []
+    for i in range(0, count, 8):
+        out += record(plant, refs[i:i + 8])
+    return out
+
+
+def tests(config) -> list[tuple[str, Trajectory, float]]:
+    """(name, desired, skip s) of the held-out tracking tests on ``config``'s stroke."""
+    out = []
+    for w in OMEGAS:
+        out.append((f"sine {w:g} rad/s", presets.scaled_sine(config, w, periods=4, tail_s=TAIL_S), 2 * np.pi / w))
+    lo, hi = presets.working_range(config)
+    rate = config.sampling.rate_hz
+    x = families.multisine(3.0 + TAIL_S, rate, frequencies_hz=(0.5, 1.0, 2.0, 5.0, 10.0),
+                           offset_um=(lo + hi) / 2, amplitude_um=(hi - lo) / 2 * 0.9, seed=TEST_SEED)
+    out.append(("multisine 0.5-10 Hz", Trajectory(1 / rate, {"desired": x}, name="multisine"), 0.5))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--plant", default="short_stroke", help="preset name or plant TOML (default short_stroke)")
+    parser.add_argument("--trials", type=int, default=8, help="trials in all, trial 0 the defaults (default 8)")
+    parser.add_argument("--count", type=int, default=24, help="training recordings (default 24)")
+    parser.add_argument("--duration", type=float, default=3.0, help="each, s (default 3)")
+    parser.add_argument("--seed", type=int, default=0, help="seeds the data, the sampler and every training")
+    parser.add_argument("--num-cpus", type=int, default=2, help="CPUs of the local Ray instance (default 2)")
+    parser.add_argument("--out", default="tune_preset_out", help="folder for the models and the JSON")
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    start = time.perf_counter()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    config = presets.load(args.plant)
+    plant = TwinPlant(config)
+    train = recordings(plant, args.count, args.duration, args.seed)
+    validation = recordings(plant, 2, args.duration, VALIDATION_SEED + args.seed)
+    result = tune(train, validation, out / "tuned.ptk", trials=args.trials, space=BENCH_SPACE, seed=args.seed,
+                  num_cpus=args.num_cpus)
+    print(f"{args.plant}: {len(train)} x {args.duration:g} s training, 2 validation recordings; "
+          f"{len(result.rows)} trials ({time.perf_counter() - start:.0f} s so far)")
+    for row in result.rows:
+        settings = ", ".join(f"{k}={row[k]:g}" for k in ("past_ms", "future_ms", "model_rate_hz", "hidden",
+                                                          "layers", "epochs", "lr"))
+        mark = "  <- best" if row["best"] else ""
+        print(f"  trial {row['trial']}: {row['state']}, validation erms {row['val_erms_um']:.5f} um, "
+              f"{row['train_s']:.0f} s; {settings}{mark}")
+    if result.default_model is None:
+        raise SystemExit("trial 0 (the defaults) failed: nothing to compare with")
+    models = {"defaults": ClosedLSTM.from_model(load_model(result.default_model)),
+              "tuned": ClosedLSTM.from_model(load_model(result.model))}
+    noise = config.sensor.noise_rms_um
+    print(f"\nheld-out tracking on {args.plant} (sensor noise {noise:g} um rms), erms um, measured / true:")
+    print(f"{'test':<22} | {'PID':>17} | {'defaults':>17} | {'tuned':>17}")
+    rows = []
+    for j, (name, desired, skip) in enumerate(tests(config)):
+        figures = {}
+        for label, method in (("PID", None), *models.items()):
+            plant.reset(seed=TEST_SEED + j)
+            notes: list[str] = []
+            s = score(method, plant, desired, skip_s=skip, notes=notes)
+            figures[label] = {"erms_um": s.errors.erms_um, "true_erms_um": s.true_errors.erms_um,
+                              "extrapolated": bool(notes)}
+        rows.append({"test": name, **figures})
+        print(f"{name:<22} | " + " | ".join(
+            f"{figures[k]['erms_um']:8.5f}/{figures[k]['true_erms_um']:8.5f}" + ("*" if figures[k]["extrapolated"]
+                                                                                 else "")
+            for k in ("PID", "defaults", "tuned")))
+    mean = {k: float(np.mean([r[k]["true_erms_um"] for r in rows])) for k in ("defaults", "tuned")}
+    verdict = "at least as good as" if mean["tuned"] <= mean["defaults"] else "worse than"
+    print(f"\nmean true-position erms over the tests: defaults {mean['defaults']:.5f} um, tuned "
+          f"{mean['tuned']:.5f} um: the tuned model is {verdict} the defaults on tests the search never saw")
+    report = {"plant": args.plant, "seed": args.seed, "trials": list(result.rows), "tests": rows,
+              "best_settings": dict(result.best_settings), "validation_erms_um": {
+                  "defaults": result.default_erms_um, "tuned": result.best_erms_um}, "mean_true_erms_um": mean,
+              "wall_s": time.perf_counter() - start}
+    (out / "tune_preset.json").write_text(json.dumps(report, indent=2, default=float) + "\n", encoding="utf-8")
+    print(f"wrote {out / 'tune_preset.json'} ({time.perf_counter() - start:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
