@@ -31,6 +31,14 @@ write one report, each table beside the paper's numbers:
   Table 4       RBF-ILC and a well-tuned ILC (five trials each), Closed-LSTM
                 (not retrained) and PID on a random NURBS trajectory (Fig. 17),
                 ILC erms per trial
+  beyond the paper
+                tracking against frequency: PID, PI-PISMC, Open-LSTM and a fast
+                Closed-LSTM (trained as excite --bandwidth-hz 150 --amplitude-um
+                2:10 --plant reference_fast and train --model-rate 2000 --window
+                6,6 --interpolation cubic do) on sines and band-limited random
+                trajectories from 8 to 150 Hz, erms in % of the desired rms
+                (--no-bandwidth skips it; it runs on the reference twin's physics,
+                so other --plant presets skip it with a note)
 
 Writes into DIR: report.md, report.html (self-contained, images embedded),
 the PNG figures, plant.toml, config.json (settings, seeds, version, machine,
@@ -53,6 +61,7 @@ examples:
   piezotrack reproduce --out repro --seed 1
   piezotrack reproduce --out repro --quick --seeds 3
   piezotrack reproduce --out repro-short --quick --plant short_stroke
+  piezotrack reproduce --out repro --quick --no-bandwidth
 """
 
 
@@ -84,6 +93,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="N",
         help="torch threads for training (default: 1, which degrades least beside other load)",
     )
+    parser.add_argument(
+        "--no-bandwidth",
+        action="store_true",
+        help="skip the section beyond the paper, tracking against frequency (its fast Closed-LSTM trains at a "
+        "2000 Hz model rate); the report says it was skipped",
+    )
     add_progress_option(parser)
     parser.set_defaults(func=run)
 
@@ -99,6 +114,8 @@ def _command(args: argparse.Namespace) -> str:
         words += ["--plant", str(args.plant)]
     if args.threads is not None:
         words += ["--threads", str(args.threads)]
+    if args.no_bandwidth:
+        words.append("--no-bandwidth")
     return shlex.join(words)
 
 
@@ -108,7 +125,8 @@ def run(args: argparse.Namespace) -> int:
     from piezotrack.experiments import reproduce as experiment  # torch: only when it runs, not for --help
 
     base = experiment.QUICK if args.quick else experiment.FULL
-    settings = dataclasses.replace(base, seed=args.seed, threads=args.threads, n_seeds=args.seeds)
+    settings = dataclasses.replace(base, seed=args.seed, threads=args.threads, n_seeds=args.seeds,
+                                   bandwidth=not args.no_bandwidth)
     start = time.perf_counter()
     result, report = experiment.reproduce(
         args.out, settings, plant_config=load_plant_config(args), progress=not args.no_progress, command=_command(args)

@@ -14,6 +14,11 @@
    (five trials each), Closed-LSTM and PID on one random NURBS desired
    trajectory, ILC erms per trial, and a second NURBS trajectory that
    Closed-LSTM tracks without retraining,
+6. beyond the paper, tracking against frequency: PID, PI-PISMC, Open-LSTM and a
+   fast Closed-LSTM (trained as the command line's fast-tracking flow, on the
+   ``reference_fast`` preset) on sines and band-limited trajectories up to
+   150 Hz (:mod:`piezotrack.experiments.reproduce_bandwidth`; skipped with
+   ``settings.bandwidth = False`` or on a plant other than the reference twin),
 
 and writes ``report.md``, a self-contained ``report.html``, the PNG figures,
 ``plant.toml`` and ``config.json`` (settings, seeds, package version,
@@ -74,6 +79,7 @@ from piezotrack.experiments.networks_compare import (
     network_estimators,
 )
 from piezotrack.experiments.plant_scale import StrokeScale, excitation_options, stroke_scale, tuned_pismc_gains
+from piezotrack.experiments.reproduce_bandwidth import bandwidth_stage
 from piezotrack.experiments.reproduce_ordering import ordering
 from piezotrack.experiments.reproduce_report import summary_text, table3_text, write_report
 from piezotrack.experiments.reproduce_setup import (
@@ -259,6 +265,7 @@ STAGES: tuple[str, ...] = (
     "PI-PISMC",
     "Table 3 sines",
     "Table 4 ILC",
+    "Tracking against frequency",
 )
 
 #: Table 3's learned methods, whose figures are kept per seed.
@@ -405,6 +412,13 @@ def run_reproduction(
         rows += error_rows(k, TABLE4_TEST, "Closed-LSTM", ilcs[k].errors["Closed-LSTM"])
         rows += error_rows(k, TABLE4_SECOND, "Closed-LSTM", ilcs[k].second_errors["Closed-LSTM"])
     stage(STAGES[7], t)
+
+    t = time.perf_counter()
+    bandwidth = bandwidth_stage(config, s, cache, learned=learned, label=lambda name, k: _label(name, k, first),
+                                pismc=pismc, open_models=open_models, progress=progress)
+    if bandwidth.skipped:
+        notes.append(bandwidth.skipped)
+    stage(STAGES[8], t)
     bar.close()
     notes += [f"seed {k}: {n}" for k in learned[1:] for n in extra_notes[k]]
     return Reproduction(
@@ -425,6 +439,7 @@ def run_reproduction(
         machine,
         SeedTable(learned, tuple(rows)),
         scale,
+        bandwidth,
     )
 
 

@@ -28,6 +28,8 @@ from piezotrack.experiments.networks_compare import (
     networks_markdown,
 )
 from piezotrack.experiments.plant_scale import tuned_pismc_gains
+from piezotrack.experiments.reproduce_bandwidth import FIGURE as BANDWIDTH_FIGURE
+from piezotrack.experiments.reproduce_bandwidth import bandwidth_markdown
 from piezotrack.experiments.reproduce_ordering import ordering_text
 from piezotrack.experiments.reproduce_setup import (
     FEATURE_LABELS,
@@ -45,6 +47,8 @@ from piezotrack.experiments.reproduce_setup import (
 )
 from piezotrack.experiments.seed_stats import METRICS, MODELLING_METRICS
 from piezotrack.experiments.stages import TAIL_S
+from piezotrack.experiments.tracking_bandwidth import figure as bandwidth_figure
+from piezotrack.experiments.tracking_bandwidth import table_markdown as bandwidth_table
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.report_html import write_html
@@ -316,6 +320,8 @@ def _figures(result: Reproduction, out: Path) -> None:
     save_figure(_fig_ilc(result.ilc), out / "fig17_ilc_comparison.png")
     save_figure(_fig_trials(result.ilc), out / "ilc_trials.png")
     save_figure(_fig_training(result), out / "training_curves.png")
+    if result.bandwidth.first is not None:
+        save_figure(bandwidth_figure(result.bandwidth.first), out / BANDWIDTH_FIGURE)
 
 
 def _img(name: str) -> list[str]:
@@ -489,6 +495,7 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         "",
         *_img("fig17_ilc_comparison.png"),
         *_img("ilc_trials.png"),
+        *bandwidth_markdown(result.bandwidth, s),
         "## Training",
         "",
         *_img("training_curves.png"),
@@ -525,6 +532,7 @@ def write_report(
         "ilc_erms_per_trial": {m: [float(x) for x in h] for m, h in result.ilc.history.items()},
         "table2": {k: e.as_dict(ratio_of_means=True) for k, e in result.table2.errors.items()},
         "fig13": {k: e.as_dict(ratio_of_means=True) for k, e in result.fig13.errors.items()},
+        "tracking_bandwidth": result.bandwidth.as_dict(),
         "notes": result.notes,
     }
     atomic_write_text(out / "config.json", json.dumps(config, indent=1, default=str))
@@ -539,7 +547,8 @@ def table3_text(result: Reproduction) -> str:
 
 
 def summary_text(result: Reproduction) -> str:
-    """Tables 2, Fig. 13, 3 and 4 as Markdown, for the terminal."""
+    """Tables 2, Fig. 13, 3 and 4 (and tracking against frequency, when run) as Markdown, for the terminal."""
+    first = result.bandwidth.first
     return "\n\n".join(
         [
             networks_markdown(result.table2, paper=paper.TABLE2, labels=FEATURE_LABELS, what="feature set"),
@@ -547,5 +556,6 @@ def summary_text(result: Reproduction) -> str:
             table3_text(result),
             _table4(result),
             _trials_table(result.ilc),
+            *([] if first is None else [bandwidth_table(first)]),
         ]
     )

@@ -21,6 +21,7 @@ from piezotrack.errors import ConfigError
 from piezotrack.experiments import feasibility
 from piezotrack.experiments.model_cache import CacheEntry
 from piezotrack.experiments.plant_scale import StrokeScale
+from piezotrack.experiments.reproduce_bandwidth import BandwidthSection
 from piezotrack.experiments.seed_stats import SeedTable, learned_seeds
 from piezotrack.experiments.stages import SineTest
 from piezotrack.learn.closed_lstm import ClosedLSTM
@@ -109,6 +110,10 @@ class ReproduceSettings:
         The learned methods are trained from ``seed, seed + 1, ..., seed + n_seeds - 1``
         (each its own training seed and the data seed of its recordings); the
         deterministic baselines run once (see :meth:`learned_seeds`).
+    bandwidth : bool
+        Run the section beyond the paper, tracking against frequency
+        (:mod:`.reproduce_bandwidth`; its fast Closed-LSTM sized by ``closed``);
+        False skips it (``--no-bandwidth``) and the report says so.
     """
 
     seed: int = 0
@@ -133,6 +138,7 @@ class ReproduceSettings:
     variant: str = "full"
     quick: bool = False
     n_seeds: int = 1
+    bandwidth: bool = True
 
     def validate(self) -> ReproduceSettings:
         for name in ("closed", "open_loop", "comparison"):
@@ -229,7 +235,8 @@ class Reproduction:
     ``fig13`` are those of the first seed; ``spread`` holds the learned
     methods' figures for every seed (Table 3's Open-LSTM and Closed-LSTM,
     Table 4's Closed-LSTM, Fig. 13's networks); ``scale`` how the tests were
-    mapped to the plant's stroke.
+    mapped to the plant's stroke; ``bandwidth`` the section beyond the paper
+    (tracking against frequency), or why it was skipped.
     """
 
     settings: ReproduceSettings
@@ -249,4 +256,5 @@ class Reproduction:
     machine: dict[str, Any]
     spread: SeedTable
     scale: StrokeScale
+    bandwidth: BandwidthSection = BandwidthSection({}, skipped="not run")
 
