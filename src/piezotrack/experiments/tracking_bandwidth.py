@@ -438,7 +438,7 @@ def table_markdown(result: TrackingBandwidth) -> str:
 
 def figure(result: TrackingBandwidth) -> Figure:
     """Erms (% of the desired rms) against frequency, one colour per method, one marker per test kind."""
-    fig, ax = new_figure(height_in=4.5)
+    fig, ax = new_figure(height_in=6.0)
     kinds = sorted({r.test for r in result.rows})
     for colour, method in zip(COLORS, result.methods, strict=False):
         for marker, kind in zip("osd^v<>", kinds, strict=False):
@@ -453,5 +453,5 @@ def figure(result: TrackingBandwidth) -> Figure:
     ax.text(bw, ax.get_ylim()[1], f" -3 dB {bw:.0f} Hz", va="top", fontsize=8)
     label(ax, "frequency (band edge), Hz", "true-position erms, % of desired rms",
           title="Tracking against frequency (twin)", legend=False)
-    ax.legend(fontsize=6, ncol=2)
+    ax.legend(ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=6)
     return fig
