@@ -6,7 +6,8 @@ the paper's sines ``30 + 30 sin(w t)`` µm at w = 5, 15, 30, 50 rad/s, and band-
 random trajectories (flat spectrum to 20, 50 and 100 Hz, 5 µm peak) from seeds that no
 training excitation draws. :func:`run_tests` plays each with every method on the plant
 and scores the true position: erms as a percentage of the desired motion's rms about its
-mean (:func:`erms_percent`), the first ``max(0.1 s, one period)`` not scored, each
+mean (:func:`erms_percent`), the first ``max(0.5 s, one period)`` not scored
+(:data:`SETTLE_S`; the paper's sines skip their first period), each
 frequency also in multiples of the loop's measured -3 dB bandwidth
 (:func:`piezotrack.frequency_response.measure`), and whether the test lies outside the
 Closed-LSTM's training envelope. :func:`figure` draws it, :func:`table_text` and
@@ -92,6 +93,15 @@ TEST_SEED = 9_000
 PAPER_OMEGAS: tuple[float, ...] = (5.0, 15.0, 30.0, 50.0)
 #: Centre of every test, µm.
 CENTRE_UM = 30.0
+#: Start of every fast test not scored, s. The twin's hysteresis starts virgin, and its first
+#: excursions from that state follow a curve no model trained on running data knows: on the fast
+#: model of seed 0 the 50 Hz band-limited test erred by 0.1 um rms in its first 0.4 s and by
+#: 0.01-0.015 um after it, with the sensor noise on or off. A stage in use is not virgin (on the
+#: twin, 2 s at rest with its sensor noise fed back removed the start error). It was 0.1 s before that was found.
+SETTLE_S = 0.5
+#: Scored length of a sine (at least three periods), and of a band-limited test, s.
+SCORED_S = 0.5
+BAND_SCORED_S = 1.5
 METHODS: tuple[str, ...] = ("PID", "PI-PISMC", "Open-LSTM", "Closed-LSTM")
 
 #: The fast-tracking flow's settings (excite --bandwidth-hz / --amplitude-um; train --model-rate,
@@ -132,8 +142,8 @@ class BandwidthTest:
 
 def _sine(name: str, f: float, amplitude: float, rate_hz: float) -> BandwidthTest:
     period = 1.0 / f
-    skip = max(0.1, period)
-    t = np.arange(int(round((skip + max(0.2, 3 * period)) * rate_hz))) / rate_hz
+    skip = max(SETTLE_S, period)
+    t = np.arange(int(round((skip + max(SCORED_S, 3 * period)) * rate_hz))) / rate_hz
     return BandwidthTest(name, f, CENTRE_UM + amplitude * np.sin(2 * np.pi * f * t), skip)
 
 
@@ -166,9 +176,9 @@ def bandwidth_tests(rate_hz: float, *, short: bool = False) -> list[BandwidthTes
                                  CENTRE_UM + 30.0 * np.sin(omega * t), period))
     for i, band in enumerate(BANDS_HZ[-1:] if short else BANDS_HZ):
         i = len(BANDS_HZ) - 1 if short else i  # the same seed for the same band
-        x = bandlimited(0.6, rate_hz, bandwidth_hz=band, offset_um=CENTRE_UM, amplitude_um=BAND_AMPLITUDE_UM,
-                        seed=TEST_SEED + i)
-        out.append(BandwidthTest(f"band-limited {BAND_AMPLITUDE_UM:g} um", band, x, 0.1))
+        x = bandlimited(SETTLE_S + BAND_SCORED_S, rate_hz, bandwidth_hz=band, offset_um=CENTRE_UM,
+                        amplitude_um=BAND_AMPLITUDE_UM, seed=TEST_SEED + i)
+        out.append(BandwidthTest(f"band-limited {BAND_AMPLITUDE_UM:g} um", band, x, SETTLE_S))
     return out
 
 
