@@ -1,7 +1,7 @@
 """Tracking at and above the closed loop's bandwidth: erms (% of the desired rms) against frequency.
 
 Usage: python benchmarks/tracking_bandwidth.py [--quick] [--out DIR] [--seed N] [--threads N]
-                                              [--count N] [--duration S] [--epochs N]
+                                              [--count N] [--duration S] [--epochs N] [--model FILE]
 
 For PID (the plain PI loop), PI-PISMC, Open-LSTM and Closed-LSTM on the ``reference_fast``
 preset (the reference twin's physics with the declared speed and acceleration that physics
@@ -47,6 +47,7 @@ from piezotrack.cli import main as cli
 from piezotrack.experiments import tracking_bandwidth as tb
 from piezotrack.experiments.figures import save_figure
 from piezotrack.learn.closed_lstm import ClosedLSTM
+from piezotrack.learn.defaults import DEFAULT_EPOCHS
 from piezotrack.learn.model_file import load_model
 from piezotrack.learn.training import TrainConfig
 from piezotrack.twin import TwinPlant
@@ -81,7 +82,10 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch threads for training")
     parser.add_argument("--count", type=int, default=40, help="excitation trajectories (default 40)")
     parser.add_argument("--duration", type=float, default=4.0, help="each, s (default 4)")
-    parser.add_argument("--epochs", type=int, default=60, help="most training epochs (default 60)")
+    parser.add_argument("--epochs", type=int, default=DEFAULT_EPOCHS,
+                        help=f"most training epochs (default {DEFAULT_EPOCHS}, piezotrack train's)")
+    parser.add_argument("--model", default=None, metavar="FILE",
+                        help="score this fast model (made by the commands above) instead of training one")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
     start = time.perf_counter()
@@ -97,7 +101,7 @@ def main() -> None:
     bw = tb.measure_loop(config, args.seed).bandwidth_hz
     print(f"closed loop (PI) -3 dB bandwidth: {bw:.1f} Hz")
 
-    model_path = train_closed_lstm(out, args)
+    model_path = Path(args.model) if args.model else train_closed_lstm(out, args)
     model = load_model(model_path)
     closed = ClosedLSTM.from_model(model)
     pismc = PIPISMC(seed=args.seed).fit(plant())
