@@ -84,6 +84,8 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=4.0, help="each, s (default 4)")
     parser.add_argument("--epochs", type=int, default=DEFAULT_EPOCHS,
                         help=f"most training epochs (default {DEFAULT_EPOCHS}, piezotrack train's)")
+    parser.add_argument("--no-baselines", action="store_true",
+                        help="PID and Closed-LSTM only (no PI-PISMC, no Open-LSTM training): for more seeds")
     parser.add_argument("--model", default=None, metavar="FILE",
                         help="score this fast model (made by the commands above) instead of training one")
     args = parser.parse_args()
@@ -104,17 +106,20 @@ def main() -> None:
     model_path = Path(args.model) if args.model else train_closed_lstm(out, args)
     model = load_model(model_path)
     closed = ClosedLSTM.from_model(model)
-    pismc = PIPISMC(seed=args.seed).fit(plant())
-    # Open-LSTM: its own open-loop excitation, with the Closed-LSTM's budget of data and epochs
-    open_train = TrainConfig(epochs=1, seq_len=100, batch_size=8, seed=args.seed, threads=args.threads) \
-        if args.quick else TrainConfig(epochs=args.epochs, seed=args.seed, threads=args.threads)
-    open_lstm = OpenLSTM(train=open_train, count=4 if args.quick else args.count,
-                         duration_s=0.5 if args.quick else args.duration, seed=args.seed).fit(plant(), progress=False)
+    baselines = {}
+    if not args.no_baselines:
+        baselines["PI-PISMC"] = PIPISMC(seed=args.seed).fit(plant())
+        # Open-LSTM: its own open-loop excitation, with the Closed-LSTM's budget of data and epochs
+        open_train = TrainConfig(epochs=1, seq_len=100, batch_size=8, seed=args.seed, threads=args.threads) \
+            if args.quick else TrainConfig(epochs=args.epochs, seed=args.seed, threads=args.threads)
+        baselines["Open-LSTM"] = OpenLSTM(train=open_train, count=4 if args.quick else args.count,
+                                          duration_s=0.5 if args.quick else args.duration,
+                                          seed=args.seed).fit(plant(), progress=False)
     print(f"Closed-LSTM: {model_path} (model rate {1 / model.model_dt:g} Hz, window {model.spec.past},"
           f"{model.spec.future} steps, {model.spec.interpolation} interpolation); envelope |v| <= "
           f"{model.envelope.velocity_um_s:.0f} um/s, |a| <= {model.envelope.acceleration_um_s2:.3g} um/s^2")
 
-    methods = {"PID": None, "PI-PISMC": pismc, "Open-LSTM": open_lstm, "Closed-LSTM": closed}
+    methods = {"PID": None, **baselines, "Closed-LSTM": closed}
     result = tb.run_tests(config, methods, closed=closed, seed=args.seed, bandwidth_hz=bw, short=args.quick)
     print()
     print(tb.table_text(result))
