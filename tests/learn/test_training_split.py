@@ -35,3 +35,22 @@ def test_the_stratified_split_depends_on_the_seed():
     assert len(splits) > 1
     for val in splits:  # one per group of five consecutive demands
         assert [v // 5 for v in val] == [0, 1, 2, 3]
+
+
+def test_a_recording_that_alone_reaches_an_extreme_is_never_held_out():
+    """The fast model of seed 1 held out the one 25,500 um/s recording (the corner of its bandwidth
+    request), which its envelope still claimed; it erred 0.40 um on it, ten times the others."""
+    scales = [0.1] * 5 + [5.0] * 4 + [9.0]  # recording 9 alone reaches the largest target
+    held_9 = [s for s in range(30) if 9 in split_by_trajectory(
+        10, 0.2, np.random.default_rng(s), [max(abs(v), 0) for v in scales])[1]]
+    assert held_9  # without keep, some seeds hold it out
+    for seed in range(30):
+        _, _, split = split_for_validation(_pairs(scales), 0.2, 100, np.random.default_rng(seed))
+        assert 9 not in split["val_trajectories"], seed
+        assert len(split["val_trajectories"]) == 2
+
+
+def test_keep_gives_way_when_a_group_has_nothing_else():
+    train, val = split_by_trajectory(4, 0.5, np.random.default_rng(0), [1.0, 2.0, 3.0, 4.0], keep=[2, 3])
+    assert len(val) == 2 and len({2, 3} & set(val.tolist())) == 1  # the top group {2, 3} still gives one
+    assert sorted([*train, *val]) == [0, 1, 2, 3]

@@ -304,7 +304,8 @@ def _epoch_chunk_count(pairs, seq_len: int) -> int:
 
 
 def split_by_trajectory(n: int, fraction: float, rng: np.random.Generator,
-                        demand: Sequence[float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+                        demand: Sequence[float] | None = None,
+                        keep: Sequence[int] = ()) -> tuple[np.ndarray, np.ndarray]:
     """Indices of training and validation trajectories (at least one each when n >= 2).
 
     With ``demand`` (one number per trajectory, e.g. how fast it moves) the
@@ -313,15 +314,42 @@ def split_by_trajectory(n: int, fraction: float, rng: np.random.Generator,
     of each group, chosen by ``rng``, is held out. Slow and fast motion are
     then both validated and both trained on, whatever the seed; a plain
     random split may hold out most of the few fastest trajectories.
+
+    ``keep`` (with ``demand``): trajectories never held out unless a group
+    has nothing else, e.g. those that alone reach an extreme of the data
+    (:func:`extreme_pairs`).
     """
     n_val = 0 if n < 2 else max(1, int(round(fraction * n)))
     if demand is None or n_val == 0:
         order = rng.permutation(n)
         return np.sort(order[n_val:]), np.sort(order[:n_val])
     ranked = np.argsort(np.asarray(demand, dtype=float), kind="stable")
-    groups = np.array_split(ranked, n_val)
-    val = np.sort([int(g[rng.integers(0, len(g))]) for g in groups])
+    kept = {int(i) for i in keep}
+    val = []
+    for group in np.array_split(ranked, n_val):
+        members = [int(i) for i in group if int(i) not in kept] or [int(i) for i in group]
+        val.append(members[rng.integers(0, len(members))])
+    val = np.sort(val)
     return np.setdiff1d(np.arange(n), val), val
+
+
+def extreme_pairs(pairs) -> list[int]:
+    """Indices of the (features, target) pairs that reach the data's extremes: for every feature
+    column and the target, the pair with the highest maximum and the one with the lowest minimum.
+
+    The model's envelope covers every recording, so these must be trained on: held out, the one
+    recording at the corner of what was asked (the largest amplitude at the highest frequency,
+    say) would be claimed as covered but never learned (a fast model held out such a
+    25,500 µm/s recording and erred 0.40 um on it, against 0.04 um when it trained on it).
+
+    >>> a = (np.array([[0.0], [1.0]]), np.array([0.0, 1.0]))
+    >>> b = (np.array([[-3.0], [0.5]]), np.array([0.2, 0.3]))
+    >>> extreme_pairs([a, b, a])
+    [0, 1]
+    """
+    highs = np.array([np.r_[np.max(x, axis=0), np.max(y)] for x, y in pairs], dtype=float)
+    lows = np.array([np.r_[np.min(x, axis=0), np.min(y)] for x, y in pairs], dtype=float)
+    return sorted({int(i) for i in np.argmax(highs, axis=0)} | {int(i) for i in np.argmin(lows, axis=0)})
 
 
 def demand_of(pair) -> float:
@@ -342,7 +370,8 @@ def split_for_validation(pairs, fraction: float, seq_len: int, rng: np.random.Ge
     """Training and validation pairs: by trajectory, or by time blocks of one long recording.
 
     With two or more recordings whole recordings are held out, stratified by
-    :func:`demand_of` (see :func:`split_by_trajectory`). A single recording is cut into contiguous
+    :func:`demand_of` (see :func:`split_by_trajectory`), never one that alone reaches an extreme of
+    the data (:func:`extreme_pairs`) unless its group has no other. A single recording is cut into contiguous
     time blocks of at least ``seq_len`` model steps (at most
     :data:`MAX_BLOCKS`) and a ``fraction`` of the blocks, chosen by ``rng``,
     is held out; never random samples, which would leak neighbours.
@@ -359,7 +388,8 @@ def split_for_validation(pairs, fraction: float, seq_len: int, rng: np.random.Ge
         A single recording too short for at least three blocks.
     """
     if len(pairs) >= 2:
-        train_idx, val_idx = split_by_trajectory(len(pairs), fraction, rng, [demand_of(p) for p in pairs])
+        train_idx, val_idx = split_by_trajectory(len(pairs), fraction, rng, [demand_of(p) for p in pairs],
+                                                 keep=extreme_pairs(pairs))
         return ([pairs[i] for i in train_idx], [pairs[i] for i in val_idx],
                 {"by": "trajectory", "train_trajectories": train_idx.tolist(), "val_trajectories": val_idx.tolist()})
     (x, y), = pairs
