@@ -177,3 +177,13 @@ def test_tunes_trial_0_is_piezotrack_trains_defaults():
     from piezotrack.learn.closed_lstm import ClosedLSTM  # train has no network-size flags: the estimator's
 
     assert (DEFAULTS["hidden"], DEFAULTS["layers"]) == (ClosedLSTM().hidden, ClosedLSTM().layers)
+
+
+def test_the_presets_sweep_covers_every_preset():
+    """Issue 13: one shipped SPEC produces the default-flow table on every preset."""
+    from pathlib import Path
+
+    from piezotrack.twin import presets
+
+    spec = load_spec(Path(__file__).resolve().parents[2] / "sweeps" / "presets_default_flow.toml")
+    assert {t.params["plant"] for t in spec.trials()} == set(presets.names())
