@@ -42,3 +42,14 @@ def test_a_file_named_like_a_preset_wins(capsys, tmp_path, monkeypatch):
     (tmp_path / "paper").write_text("[sensor]\nnoise_rms_um = 0.25\n")
     assert main(["plant", "show", "--plant", "paper"]) == 0
     assert "noise_rms_um = 0.25" in capsys.readouterr().out
+
+
+def test_the_plant_option_help_names_every_preset(capsys):
+    from piezotrack.cli import main
+    from piezotrack.twin import presets
+
+    with pytest.raises(SystemExit):
+        main(["simulate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for name in presets.names():
+        assert name in text, name

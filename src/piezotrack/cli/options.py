@@ -168,7 +168,8 @@ def add_plant_option(parser: argparse.ArgumentParser) -> None:
         metavar="FILE|NAME",
         default=None,
         type=plant_argument,
-        help="the digital twin: a preset name (reference, paper, short_stroke, long_stroke, slow_creep; "
+        help="the digital twin: a preset name (reference, paper, short_stroke, long_stroke, slow_creep, "
+        "reference_fast; "
         "'piezotrack plant list') or a TOML file overriding any subset of its parameters, e.g. a "
         "[sampling] table with rate_hz = 5000; unknown keys are errors (a file wins over a preset of "
         "the same name). Run 'piezotrack plant show' for every key with its unit and default. "
