@@ -1,0 +1,70 @@
+"""Where a model's error on a preset's scaled paper sines comes from: drift, fundamental, harmonics, rest.
+
+Usage: python benchmarks/preset_error_parts.py MODEL PLANT [--seed N]
+
+MODEL is a model file (``piezotrack train``), PLANT a preset name or plant TOML. For each of
+the paper's sines (5, 15, 30, 50 rad/s, scaled to the plant's stroke, four periods, the first
+not scored) it tracks the sine with the model and fits the measured error with a constant and a
+drift, the sine's fundamental, and its harmonics 2-5 (least squares); it prints the erms (and
+the true-position erms) and the rms of each part, and of what is left (mostly the sensor noise,
+whose rms the last column gives). A learned model at the noise floor leaves only "rest".
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+
+import numpy as np
+
+from piezotrack.experiments.stages import TAIL_S, score
+from piezotrack.learn.closed_lstm import ClosedLSTM
+from piezotrack.learn.model_file import load_model
+from piezotrack.twin import TwinPlant, presets
+
+OMEGAS = (5.0, 15.0, 30.0, 50.0)
+HARMONICS = 5
+
+
+def parts(error: np.ndarray, omega: float, rate_hz: float) -> dict[str, float]:
+    """Rms (µm) of the least-squares parts of ``error``: drift, fundamental, harmonics 2..5, rest."""
+    t = np.arange(error.size) / rate_hz
+    cols = [np.ones_like(t), t]
+    for h in range(1, HARMONICS + 1):
+        cols += [np.sin(h * omega * t), np.cos(h * omega * t)]
+    x = np.column_stack(cols)
+    c, *_ = np.linalg.lstsq(x, error, rcond=None)
+
+    def rms(v: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(v ** 2)))
+
+    return {"drift": rms(x[:, :2] @ c[:2]), "fundamental": rms(x[:, 2:4] @ c[2:4]),
+            "harmonics 2-5": rms(x[:, 4:] @ c[4:]), "rest": rms(error - x @ c)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("model", help="model file")
+    parser.add_argument("plant", help="preset name or plant TOML")
+    parser.add_argument("--seed", type=int, default=1, help="twin noise seed (default 1)")
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.ERROR)
+    model = ClosedLSTM.from_model(load_model(args.model))
+    config = presets.load(args.plant)
+    rate = config.sampling.rate_hz
+    print(f"{args.model} on {args.plant}: erms (true) and the rms of its parts, um; sensor noise "
+          f"{config.sensor.noise_rms_um:g} um rms")
+    for w in OMEGAS:
+        desired = presets.scaled_sine(config, w, periods=4, tail_s=TAIL_S)
+        plant = TwinPlant(config)
+        plant.reset(seed=args.seed)
+        s = score(model, plant, desired, skip_s=2 * np.pi / w, allow_extrapolation=True)
+        k = int(round(2 * np.pi / w * rate))
+        error = s.run["actual"][k:s.end] - desired["desired"][k:s.end]
+        found = parts(error, w, rate)
+        print(f"w = {w:4.0f} rad/s: erms {s.errors.erms_um:.4f} (true {s.true_errors.erms_um:.4f}); "
+              + ", ".join(f"{name} {v:.4f}" for name, v in found.items()))
+
+
+if __name__ == "__main__":
+    main()
