@@ -22,7 +22,7 @@ it as JSON and a figure (PNG) into --out.
 
 The Closed-LSTM is trained by the CLI flow with the fast-tracking settings:
 
-    piezotrack excite --out fast.npz --count 40 --duration 4 --bandwidth-hz 150 --amplitude-um 2:10 \\
+    piezotrack excite --out fast.npz --count 40 --duration 4 --bandwidth-hz 200 --amplitude-um 2:10 \\
         --plant reference_fast
     piezotrack train --data fast.npz --out fast.ptk --model-rate 2000 --window 6,6 \\
         --interpolation cubic

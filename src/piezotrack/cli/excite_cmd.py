@@ -91,7 +91,7 @@ examples:
   piezotrack excite --out excite.csv
   piezotrack excite --out fast.npz --count 80 --duration 2 --velocity 2000 --seed 7
   piezotrack excite --out rig_refs.csv --references-only   # to play on a real rig
-  piezotrack excite --out fast.npz --bandwidth-hz 150 --amplitude-um 2:10 --plant fast.toml
+  piezotrack excite --out fast.npz --bandwidth-hz 200 --amplitude-um 2:10 --plant reference_fast
 """
 
 

@@ -33,7 +33,7 @@ write one report, each table beside the paper's numbers:
                 ILC erms per trial
   beyond the paper
                 tracking against frequency: PID, PI-PISMC, Open-LSTM and a fast
-                Closed-LSTM (trained as excite --bandwidth-hz 150 --amplitude-um
+                Closed-LSTM (trained as excite --bandwidth-hz 200 --amplitude-um
                 2:10 --plant reference_fast and train --model-rate 2000 --window
                 6,6 --interpolation cubic do) on sines and band-limited random
                 trajectories from 8 to 150 Hz, erms in % of the desired rms

@@ -1,7 +1,7 @@
 """The reproduction's section beyond the paper: tracking against frequency.
 
 :func:`bandwidth_stage` trains the fast Closed-LSTM of the command line's fast-tracking
-flow in-process (a 150 Hz, 2–10 µm bandwidth excitation on the ``reference_fast``
+flow in-process (a 200 Hz, 2–10 µm bandwidth excitation on the ``reference_fast``
 preset; 2000 Hz model rate, a 6 ms + 6 ms window, cubic interpolation; see
 :mod:`piezotrack.experiments.tracking_bandwidth`), sized by the reproduction's
 ``closed`` training size and through its model cache, once per learned seed, and runs

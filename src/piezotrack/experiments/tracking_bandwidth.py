@@ -17,7 +17,7 @@ The plant is the ``reference_fast`` preset (:func:`fast_plant_config`): the refe
 twin's physics with the declared speed and acceleration its physics allows. The fast
 Closed-LSTM is trained as the command line's fast-tracking flow does::
 
-    piezotrack excite --out fast.npz --bandwidth-hz 150 --amplitude-um 2:10 --plant reference_fast
+    piezotrack excite --out fast.npz --bandwidth-hz 200 --amplitude-um 2:10 --plant reference_fast
     piezotrack train --data fast.npz --out fast.ptk --model-rate 2000 --window 6,6 --interpolation cubic
 
 :func:`fast_references`, :func:`fast_recordings` and :func:`fast_estimator` do the same
@@ -105,8 +105,11 @@ BAND_SCORED_S = 1.5
 METHODS: tuple[str, ...] = ("PID", "PI-PISMC", "Open-LSTM", "Closed-LSTM")
 
 #: The fast-tracking flow's settings (excite --bandwidth-hz / --amplitude-um; train --model-rate,
-#: --window in ms, --interpolation).
-FAST_BANDWIDTH_HZ = 150.0
+#: --window in ms, --interpolation). The bandwidth asked for is a third above the fastest test
+#: (150 Hz): asked for 150 Hz, the 5 um sine at 150 Hz was tracked to 1.82 / 2.99 / 2.24 % of
+#: its rms (seeds 0, 1, 2); asked for 200 Hz, to 1.31-1.33 %, every other test of the issue's
+#: list staying within 2 % (benchmarks/tracking_bandwidth_seeds.py, 2026-12-16).
+FAST_BANDWIDTH_HZ = 200.0
 FAST_AMPLITUDE_UM = (2.0, 10.0)
 FAST_MODEL_RATE_HZ = 2000.0
 FAST_WINDOW_MS = (6.0, 6.0)
@@ -287,7 +290,7 @@ def fast_references(
     config: PlantConfig, count: int, duration_s: float, *, seed: int, response: FrequencyResponse | None = None,
     bandwidth_hz: float = FAST_BANDWIDTH_HZ, amplitude_um: tuple[float, float] = FAST_AMPLITUDE_UM,
 ) -> list[np.ndarray]:
-    """The references ``piezotrack excite --bandwidth-hz 150 --amplitude-um 2:10 --seed SEED`` makes, µm.
+    """The references ``piezotrack excite --bandwidth-hz 200 --amplitude-um 2:10 --seed SEED`` makes, µm.
 
     ``response``: the loop measured with ``seed`` (:func:`measure_loop`), measured here when not given.
 
