@@ -147,3 +147,23 @@ def test_track_keeps_the_reference_inside_a_plant_stroke_narrower_than_the_model
         run = tiny_model.track(plant, desired)
     assert run["reference"].max() <= 40.0
     assert "sine to 45 um" in caplog.text and "[-5, 40] um" in caplog.text
+
+
+def test_track_keeps_the_reference_under_the_plants_declared_speed(tiny_model, slow_sine, caplog):
+    """The model's slew limit is its training references' fastest step, which may pass a plant's
+    declared speed by a fraction of a percent (slow_creep: 3005 against 3000 um/s at a sine's start)."""
+    import dataclasses
+
+    from piezotrack.motion import derivatives
+    from piezotrack.twin.config import PlantConfig
+
+    desired = Trajectory(1e-4, {"desired": slow_sine}, name="slow sine")
+    fastest = float(np.abs(derivatives(tiny_model.compensate(desired)["reference"], 1e-4)[0]).max())
+    limit = 0.9 * fastest
+    assert limit < tiny_model.model_.rate_limit_um_s  # the model's own slew limit lets it pass
+    config = PlantConfig()
+    plant = TwinPlant(dataclasses.replace(config, limits=dataclasses.replace(config.limits, velocity_um_s=limit)))
+    with caplog.at_level("WARNING", logger="piezotrack.learn.closed_lstm"):
+        run = tiny_model.track(plant, desired)
+    assert np.abs(derivatives(run["reference"], 1e-4)[0]).max() <= limit * (1 + 1e-9)
+    assert "slow sine" in caplog.text and "slew-limited" in caplog.text

@@ -16,7 +16,7 @@ import numpy as np
 
 from piezotrack.errors import ConfigError, DataError, NotFittedError
 from piezotrack.learn.features import FeatureSpec, Timing, check_filter
-from piezotrack.learn.model import Envelope, InverseModel
+from piezotrack.learn.model import Envelope, InverseModel, limit_reference
 from piezotrack.learn.network_method import NetworkMethod, network_shape
 from piezotrack.learn.training import TrainConfig, training_meta
 from piezotrack.methods import UnsupportedPlantError, check_supports, register
@@ -201,17 +201,27 @@ class ClosedLSTM(NetworkMethod):
 
 
 def inside_stroke(reference: np.ndarray, plant: Plant, name: str | None = None) -> np.ndarray:
-    """``reference`` clamped into ``plant``'s declared stroke (µm), with a warning where it was not.
+    """``reference`` kept inside ``plant``'s declared stroke and speed (µm), with a warning where it was not.
 
     A model's stroke may be wider than the plant's (``stroke_um`` given, or
-    the recordings' range and a margin); the plant takes only its own.
-    Clamping keeps the model's slew limit (no step grows).
+    the recordings' range and a margin), and its slew limit, the fastest
+    sample-to-sample step of its training references, may pass the plant's
+    declared speed (measured, as every range check, by central differences) by
+    a fraction of a percent; the plant takes only its own. The clamp keeps
+    the model's slew limit; the plant's speed is kept by limiting each step
+    to ``limits.velocity_um_s`` times the sample time.
     """
     lo, hi = plant.limits.stroke_um
+    reference = np.asarray(reference, dtype=float)
     clamped = np.clip(reference, lo, hi)
     outside = int(np.count_nonzero(clamped != reference))
     if outside:
         log.warning("the compensated reference of %s left the plant's stroke [%g, %g] um at %d samples "
                     "(%.4g .. %.4g um); clamped into it", name or "the trajectory", lo, hi, outside,
                     float(np.min(reference)), float(np.max(reference)))
-    return clamped
+    limited = limit_reference(clamped, (lo, hi), plant.limits.velocity_um_s * plant.dt)
+    slowed = int(np.count_nonzero(limited != clamped))
+    if slowed:
+        log.warning("the compensated reference of %s was faster than the plant's %g um/s at %d samples; "
+                    "slew-limited to it", name or "the trajectory", plant.limits.velocity_um_s, slowed)
+    return limited
