@@ -7,10 +7,10 @@ import logging
 
 from piezotrack.cli.checks import filter_fraction, ms_pair, stroke_pair, whole_number_at_least
 from piezotrack.cli.options import (
-    plant_argument,
     add_command,
     add_read_options,
     load_plant_config,
+    plant_argument,
     positive_float,
     positive_int,
     read_options,
@@ -25,6 +25,7 @@ from piezotrack.learn.defaults import (
     DEFAULT_SEQ_LEN,
     DEFAULT_THREADS,
     DEFAULT_WINDOW_MS,
+    default_stroke,
 )
 from piezotrack.learn.features import FEATURE_SETS, INTERPOLATIONS, FeatureSpec, Timing
 from piezotrack.names import NETWORK_NAMES
@@ -204,17 +205,14 @@ def run(args: argparse.Namespace) -> int:
 
 def _stroke(args: argparse.Namespace, recordings: list) -> tuple[float, float]:
     """--stroke, or the data's reference range +-10 %; inside --plant's declared stroke when given."""
-    stroke = args.stroke
-    if stroke is None:
-        lo = min(float(r["reference"].min()) for r in recordings)
-        hi = max(float(r["reference"].max()) for r in recordings)
-        stroke = (lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo))
     if args.plant is None:
-        return stroke
+        return args.stroke or default_stroke([r["reference"] for r in recordings])
     limits = load_plant_config(args).limits
     p_lo, p_hi = limits.stroke_min_um, limits.stroke_max_um
-    if args.stroke is not None and (stroke[0] < p_lo or stroke[1] > p_hi):
+    if args.stroke is None:
+        return default_stroke([r["reference"] for r in recordings], within=(p_lo, p_hi))
+    if args.stroke[0] < p_lo or args.stroke[1] > p_hi:
         raise ConfigError(
-            f"--stroke {stroke[0]:g},{stroke[1]:g} um reaches outside the --plant's declared stroke "
+            f"--stroke {args.stroke[0]:g},{args.stroke[1]:g} um reaches outside the --plant's declared stroke "
             f"[{p_lo:g}, {p_hi:g}] um; give a --stroke inside it, or leave --stroke out")
-    return max(stroke[0], p_lo), min(stroke[1], p_hi)
+    return args.stroke

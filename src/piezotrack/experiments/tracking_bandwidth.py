@@ -46,6 +46,7 @@ from piezotrack.excitation import (
 )
 from piezotrack.experiments.figures import COLORS, label, new_figure
 from piezotrack.frequency_response import FrequencyResponse, measure
+from piezotrack.learn.defaults import default_stroke
 from piezotrack.trajectories import bandlimited
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant
@@ -330,9 +331,7 @@ def fast_recordings(config: PlantConfig, references: Sequence[np.ndarray], *, se
 
 def data_stroke(references: Sequence[np.ndarray]) -> tuple[float, float]:
     """The references' range +-10 % (``piezotrack train`` without ``--stroke`` or ``--plant``), µm."""
-    lo = min(float(np.min(r)) for r in references)
-    hi = max(float(np.max(r)) for r in references)
-    return lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
+    return default_stroke(references)
 
 
 def fast_estimator(stroke_um: tuple[float, float], *, epochs: int, seed: int, threads: int | None = None,

@@ -196,11 +196,11 @@ class ClosedLSTM(NetworkMethod):
         self._model()
         check_supports(self, plant)
         compensated = self.compensate(desired, allow_extrapolation=allow_extrapolation)
-        run = plant.run(inside_stroke(compensated["reference"], plant, desired.name))
+        run = plant.run(inside_plant_limits(compensated["reference"], plant, desired.name))
         return run.with_signals(desired=desired["desired"])
 
 
-def inside_stroke(reference: np.ndarray, plant: Plant, name: str | None = None) -> np.ndarray:
+def inside_plant_limits(reference: np.ndarray, plant: Plant, name: str | None = None) -> np.ndarray:
     """``reference`` kept inside ``plant``'s declared stroke and speed (µm), with a warning where it was not.
 
     A model's stroke may be wider than the plant's (``stroke_um`` given, or

@@ -10,7 +10,7 @@ The command line shows these in ``--help`` before anything heavy is loaded;
 from __future__ import annotations
 
 __all__ = ["DEFAULT_EPOCHS", "DEFAULT_INTERPOLATION", "DEFAULT_LR", "DEFAULT_MODEL_RATE_HZ", "DEFAULT_PATIENCE",
-           "DEFAULT_SEQ_LEN", "DEFAULT_THREADS", "DEFAULT_WINDOW_MS"]
+           "DEFAULT_SEQ_LEN", "DEFAULT_THREADS", "DEFAULT_WINDOW_MS", "default_stroke"]
 
 #: The model rate when none is asked for, Hz (the paper's model ran at 1 kHz). At 500 Hz
 #: the same 8 ms windows are 4 steps, the input filter's corner is 125 Hz and a training
@@ -50,3 +50,22 @@ DEFAULT_THREADS = 1
 
 #: The past and the future window of the features, ms each (4 model steps at 500 Hz).
 DEFAULT_WINDOW_MS = 8.0
+
+
+def default_stroke(references, within: tuple[float, float] | None = None) -> tuple[float, float]:
+    """A model's stroke when none is given: the references' range widened by 10 % of its span on
+    each side, cut to ``within`` (a plant's declared stroke, µm) when given.
+
+    >>> default_stroke([[0.0, 50.0]])
+    (-5.0, 55.0)
+    >>> default_stroke([[0.0, 50.0]], within=(-2.0, 60.0))
+    (-2.0, 55.0)
+    """
+    import numpy as np
+
+    lo = min(float(np.min(r)) for r in references)
+    hi = max(float(np.max(r)) for r in references)
+    lo, hi = lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
+    if within is None:
+        return lo, hi
+    return max(lo, float(within[0])), min(hi, float(within[1]))

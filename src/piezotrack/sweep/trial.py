@@ -94,10 +94,10 @@ def _fit(method: Any, name: str, plant: Any, recordings: list | None) -> Any:
     options = {"progress": False} if progress else {}
     if name in FIT_ON_RECORDINGS:
         if getattr(method, "stroke_um", "absent") is None:  # as piezotrack train --plant
-            lo = min(float(r["reference"].min()) for r in recordings)
-            hi = max(float(r["reference"].max()) for r in recordings)
-            p_lo, p_hi = plant.limits.stroke_um
-            method.set_params(stroke_um=(max(lo - 0.1 * (hi - lo), p_lo), min(hi + 0.1 * (hi - lo), p_hi)))
+            from piezotrack.learn.defaults import default_stroke
+
+            method.set_params(stroke_um=default_stroke([r["reference"] for r in recordings],
+                                                       within=plant.limits.stroke_um))
         return method.fit(recordings, **options)
     return method.fit(plant, **options)
 

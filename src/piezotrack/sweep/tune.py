@@ -24,7 +24,13 @@ from pathlib import Path
 from typing import Any
 
 from piezotrack.errors import ConfigError, DataError
-from piezotrack.learn.defaults import DEFAULT_EPOCHS, DEFAULT_LR, DEFAULT_MODEL_RATE_HZ, DEFAULT_WINDOW_MS
+from piezotrack.learn.defaults import (
+    DEFAULT_EPOCHS,
+    DEFAULT_LR,
+    DEFAULT_MODEL_RATE_HZ,
+    DEFAULT_WINDOW_MS,
+    default_stroke,
+)
 
 __all__ = ["DEFAULTS", "SPACE", "TuneResult", "TuneSpace", "fit_and_score", "tune"]
 
@@ -81,14 +87,12 @@ def _estimator(settings: Mapping[str, Any], seed: int, recordings: Sequence[Any]
     from piezotrack.learn.features import Timing
     from piezotrack.learn.training import TrainConfig
 
-    lo = min(float(r["reference"].min()) for r in recordings)
-    hi = max(float(r["reference"].max()) for r in recordings)
     return ClosedLSTM(
         hidden=int(settings["hidden"]), layers=int(settings["layers"]),
         timing=Timing(model_rate_hz=float(settings["model_rate_hz"]), past_ms=float(settings["past_ms"]),
                       future_ms=float(settings["future_ms"])),
         train=TrainConfig(epochs=int(settings["epochs"]), lr=float(settings["lr"]), seed=seed),
-        stroke_um=(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)),
+        stroke_um=default_stroke([r["reference"] for r in recordings]),
     )
 
 
