@@ -1,7 +1,7 @@
 """``tune`` on a preset's recordings, against the defaults, on tracking tests the search never saw.
 
 Usage: python benchmarks/tune_preset.py [--plant NAME] [--trials N] [--count N] [--duration S]
-                                        [--seed N] [--num-cpus N] [--out DIR]
+                                        [--seed N] [--num-cpus N] [--score tracking|modelling] [--out DIR]
 
 1. Records ``--count`` closed-loop excitations of ``--duration`` s on the preset, as
    ``piezotrack excite --plant NAME`` makes them (its position range, speed and the plant's
@@ -9,7 +9,10 @@ Usage: python benchmarks/tune_preset.py [--plant NAME] [--trials N] [--count N] 
 2. Runs :func:`piezotrack.sweep.tune.tune` on Ray (``--num-cpus``, a local instance) for
    ``--trials`` trials; trial 0 is ``piezotrack train``'s defaults. The search space
    (:data:`BENCH_SPACE`) is the default one less its costliest corners (2 kHz models, three
-   layers), so that a trial takes minutes on a 2-core machine.
+   layers), with 40, 80 or 160 epochs, so that a trial takes minutes on a 2-core machine.
+   ``--score tracking`` (the default) scores each trial by tracking the validation
+   references on the preset (``tune --plant``); ``--score modelling`` by the validation
+   modelling error (``tune`` without a plant).
 3. Tracks, with the tuned model and with trial 0's (the defaults), tests none of the above
    used: the paper's four sines scaled to the preset's stroke (four periods, the first not
    scored) and a multisine 0.5-10 Hz over the working range; plain PI beside them.
@@ -38,9 +41,10 @@ from piezotrack.trajectories import families
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant, presets
 
-#: The default search space less 2 kHz models and three layers (a trial then fits in minutes on 2 cores).
+#: The default search space less 2 kHz models and three layers (a trial then fits in minutes on 2
+#: cores); its epochs 40, 80 and 160.
 BENCH_SPACE = TuneSpace(past_ms=(4.0, 8.0, 12.0), future_ms=(4.0, 8.0, 12.0), model_rate_hz=(500.0, 1000.0),
-                        hidden=(32, 64, 96), layers=(1, 2), epochs=(40, 80), lr_range=(1e-3, 1e-2))
+                        hidden=(32, 64, 96), layers=(1, 2), epochs=(40, 80, 160), lr_range=(1e-3, 1e-2))
 OMEGAS = (5.0, 15.0, 30.0, 50.0)
 #: Seeds of the validation recordings and of the multisine's phases: apart from the training's.
 VALIDATION_SEED, TEST_SEED = 1_000, 2_000
@@ -81,6 +85,8 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=3.0, help="each, s (default 3)")
     parser.add_argument("--seed", type=int, default=0, help="seeds the data, the sampler and every training")
     parser.add_argument("--num-cpus", type=int, default=2, help="CPUs of the local Ray instance (default 2)")
+    parser.add_argument("--score", choices=("tracking", "modelling"), default="tracking",
+                        help="what the search minimises on the validation recordings (default tracking)")
     parser.add_argument("--out", default="tune_preset_out", help="folder for the models and the JSON")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
@@ -92,15 +98,15 @@ def main() -> None:
     train = recordings(plant, args.count, args.duration, args.seed)
     validation = recordings(plant, 2, args.duration, VALIDATION_SEED + args.seed)
     result = tune(train, validation, out / "tuned.ptk", trials=args.trials, space=BENCH_SPACE, seed=args.seed,
-                  num_cpus=args.num_cpus)
-    print(f"{args.plant}: {len(train)} x {args.duration:g} s training, 2 validation recordings; "
-          f"{len(result.rows)} trials ({time.perf_counter() - start:.0f} s so far)")
+                  num_cpus=args.num_cpus, plant=config if args.score == "tracking" else None)
+    print(f"{args.plant}: {len(train)} x {args.duration:g} s training, 2 validation recordings, scored by "
+          f"{result.scored_by}; {len(result.rows)} trials ({time.perf_counter() - start:.0f} s so far)")
     for row in result.rows:
         settings = ", ".join(f"{k}={row[k]:g}" for k in ("past_ms", "future_ms", "model_rate_hz", "hidden",
                                                           "layers", "epochs", "lr"))
         mark = "  <- best" if row["best"] else ""
-        print(f"  trial {row['trial']}: {row['state']}, validation erms {row['val_erms_um']:.5f} um, "
-              f"{row['train_s']:.0f} s; {settings}{mark}")
+        print(f"  trial {row['trial']}: {row['state']}, validation modelling {row['val_erms_um']:.5f} um, "
+              f"tracking {row['track_erms_um']:.5f} um, {row['train_s']:.0f} s; {settings}{mark}")
     if result.default_model is None:
         raise SystemExit("trial 0 (the defaults) failed: nothing to compare with")
     models = {"defaults": ClosedLSTM.from_model(load_model(result.default_model)),
@@ -126,8 +132,8 @@ def main() -> None:
     verdict = "at least as good as" if mean["tuned"] <= mean["defaults"] else "worse than"
     print(f"\nmean true-position erms over the tests: defaults {mean['defaults']:.5f} um, tuned "
           f"{mean['tuned']:.5f} um: the tuned model is {verdict} the defaults on tests the search never saw")
-    report = {"plant": args.plant, "seed": args.seed, "trials": list(result.rows), "tests": rows,
-              "best_settings": dict(result.best_settings), "validation_erms_um": {
+    report = {"plant": args.plant, "seed": args.seed, "scored_by": result.scored_by, "trials": list(result.rows),
+              "tests": rows, "best_settings": dict(result.best_settings), "validation_score_um": {
                   "defaults": result.default_erms_um, "tuned": result.best_erms_um}, "mean_true_erms_um": mean,
               "wall_s": time.perf_counter() - start}
     (out / "tune_preset.json").write_text(json.dumps(report, indent=2, default=float) + "\n", encoding="utf-8")

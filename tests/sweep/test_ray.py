@@ -205,6 +205,43 @@ def test_tiny_tune_keeps_a_model_at_least_as_good_as_the_defaults(local_ray, rec
     assert default_errors.epsrms_um == pytest.approx(result.default_erms_um, rel=1e-6)
 
 
+def test_tune_on_a_plant_scores_by_tracking_the_validation_reference(local_ray, recordings, tmp_path):
+    from piezotrack.learn.closed_lstm import ClosedLSTM
+    from piezotrack.learn.model_file import load_model
+    from piezotrack.sweep.tune import TuneSpace, tracking_score, tune
+    from piezotrack.twin import presets
+
+    space = TuneSpace(past_ms=(4.0, 8.0), future_ms=(4.0, 8.0), model_rate_hz=(500.0,), hidden=(4, 8),
+                      layers=(1,), epochs=(1, 2), lr_range=(1e-3, 1e-2))
+    defaults = {"hidden": 4, "layers": 1, "epochs": 1, "past_ms": 8.0, "future_ms": 8.0}
+    config = presets.load("reference")
+    result = tune(recordings[:-1], recordings[-1:], tmp_path / "tuned.ptk", trials=3, space=space,
+                  defaults=defaults, seed=1, plant=config)
+    assert result.scored_by == "tracking"
+    ok = [r for r in result.rows if r["state"] == "ok"]
+    assert ok and all(np.isfinite(r["track_erms_um"]) and r["score_um"] == r["track_erms_um"] for r in ok)
+    assert result.best_erms_um == min(r["track_erms_um"] for r in ok) <= result.default_erms_um
+    # the kept file is the model that scored it: tracking it again gives the same figure
+    tuned = ClosedLSTM.from_model(load_model(result.model))
+    assert tracking_score(tuned, config, recordings[-1:]) == pytest.approx(result.best_erms_um, rel=1e-9)
+    default = ClosedLSTM.from_model(load_model(result.default_model))
+    assert tracking_score(default, config, recordings[-1:]) == pytest.approx(result.default_erms_um, rel=1e-9)
+    # a measured tracking error: it keeps the sensor's noise
+    assert result.best_erms_um > config.sensor.noise_rms_um
+    assert "track_erms_um" in _rows(result.table)[0]
+
+
+def test_tune_refuses_a_plant_at_another_sample_rate(local_ray, recordings, tmp_path):
+    from piezotrack.errors import DataError
+    from piezotrack.sweep.tune import tune
+    from piezotrack.twin import presets
+
+    slow = presets.load("slow_creep")  # a 2 kHz loop; the recordings are 10 kHz
+    with pytest.raises(DataError, match="10000 Hz and the plant's loop runs at 2000 Hz"):
+        tune(recordings[:-1], recordings[-1:], tmp_path / "t.ptk", trials=1, plant=slow)
+    assert not (tmp_path / "t.ptk").exists()
+
+
 def test_tune_command_writes_the_model_and_the_table(local_ray, recordings, tmp_path, monkeypatch, capsys):
     from piezotrack.cli import main
     from piezotrack.io import write_trajectories
@@ -223,3 +260,8 @@ def test_tune_command_writes_the_model_and_the_table(local_ray, recordings, tmp_
     assert "2 trials (2 ok)" in printed and "trial 0" in printed
     assert load_model(out).network is not None
     assert len(_rows(tmp_path / "tuned.ptk.trials.csv")) == 2
+    # --plant: scored by tracking on it, and refused at another loop rate, naming both
+    assert main(["tune", "--data", str(data), "--trials", "1", "--out", str(tmp_path / "p.ptk"),
+                 "--plant", "slow_creep"]) != 0
+    err = capsys.readouterr().err
+    assert "10000 Hz" in err and "2000 Hz" in err and not (tmp_path / "p.ptk").exists()

@@ -1,9 +1,20 @@
 """Searching Closed-LSTM settings on a user's recordings: Optuna, with the trials on Ray workers.
 
 :func:`tune` trains one Closed-LSTM per trial on the training recordings and
-scores it on a held-out validation recording by its modelling error (the
-rms of the estimated minus the recorded reference, µm, at the model rate,
-after the first 0.1 s), the figure a user's own data gives without a plant.
+scores it on held-out validation recordings, in one of two ways:
+
+* without a plant, by its modelling error (the rms of the estimated minus the
+  recorded reference, µm, at the model rate, after the first 0.1 s), the
+  figure a user's own data give alone;
+* with ``plant`` (a twin configuration: a preset or a plant TOML), by
+  tracking: each validation recording's reference becomes a desired
+  trajectory, the trial's model compensates it, the plant plays the result,
+  and the score is the rms over the recordings of the measured tracking error
+  (µm, after :data:`TRACK_SKIP_S`). This is what the model is for, and it
+  ranks settings where the modelling error does not (on the short-stroke
+  preset the settings with the lowest modelling error tracked worse than the
+  defaults; ``benchmarks/tune_preset.py``).
+
 Trial 0 is the default settings (:data:`DEFAULTS`, those of ``piezotrack
 train``), enqueued before the search, so the best trial is never worse than
 the defaults on the validation recording. Optuna (its TPE sampler, seeded)
@@ -32,7 +43,8 @@ from piezotrack.learn.defaults import (
     default_stroke,
 )
 
-__all__ = ["DEFAULTS", "SPACE", "TuneResult", "TuneSpace", "fit_and_score", "tune"]
+__all__ = ["DEFAULTS", "SPACE", "TRACK_SKIP_S", "TuneResult", "TuneSpace", "fit_and_score", "tracking_score",
+           "tune"]
 
 log = logging.getLogger(__name__)
 
@@ -55,14 +67,21 @@ class TuneSpace:
     model_rate_hz: tuple[float, ...] = (500.0, 1000.0, 2000.0)
     hidden: tuple[int, ...] = (16, 32, 64, 96)
     layers: tuple[int, ...] = (1, 2, 3)
-    epochs: tuple[int, ...] = (20, 40, 60, 80)
+    epochs: tuple[int, ...] = (20, 40, 60, 80, 120, 160)
     lr_range: tuple[float, float] = (1e-3, 1e-2)
 
 
 #: The default search space.
 SPACE = TuneSpace()
 
-TABLE_COLUMNS = ("trial", "state", *DEFAULTS, "val_erms_um", "val_emax_um", "train_s", "best", "error")
+#: Start of each tracked validation trajectory left out of the tracking score, s (the
+#: excitation starts at rest, so this is the model's own start-up).
+TRACK_SKIP_S = 0.1
+#: Seeds of the plant's sensor noise on the tracked validation trajectories (the same for every trial).
+TRACK_NOISE_SEED = 7_000
+
+TABLE_COLUMNS = ("trial", "state", *DEFAULTS, "val_erms_um", "val_emax_um", "track_erms_um", "score_um",
+                 "train_s", "best", "error")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,7 +89,9 @@ class TuneResult:
     """The search's outcome: the best trial's settings and validation error, trial 0's, every trial's row.
 
     ``default_model`` is trial 0's model file (``OUT.defaults.ptk``), to hold the tuned model
-    against on a test of one's own; None when trial 0 failed.
+    against on a test of one's own; None when trial 0 failed. ``best_erms_um`` and
+    ``default_erms_um`` are the score the search minimised, ``scored_by``: ``"modelling"``
+    (no plant) or ``"tracking"`` (on a plant).
     """
 
     best_settings: Mapping[str, Any]
@@ -80,9 +101,11 @@ class TuneResult:
     model: Path
     table: Path
     default_model: Path | None = None
+    scored_by: str = "modelling"
 
 
-def _estimator(settings: Mapping[str, Any], seed: int, recordings: Sequence[Any]) -> Any:
+def _estimator(settings: Mapping[str, Any], seed: int, recordings: Sequence[Any],
+               within: tuple[float, float] | None = None) -> Any:
     from piezotrack.learn.closed_lstm import ClosedLSTM
     from piezotrack.learn.features import Timing
     from piezotrack.learn.training import TrainConfig
@@ -92,31 +115,62 @@ def _estimator(settings: Mapping[str, Any], seed: int, recordings: Sequence[Any]
         timing=Timing(model_rate_hz=float(settings["model_rate_hz"]), past_ms=float(settings["past_ms"]),
                       future_ms=float(settings["future_ms"])),
         train=TrainConfig(epochs=int(settings["epochs"]), lr=float(settings["lr"]), seed=seed),
-        stroke_um=default_stroke([r["reference"] for r in recordings]),
+        stroke_um=default_stroke([r["reference"] for r in recordings], within=within),
     )
 
 
-def fit_and_score(settings: Mapping[str, Any], recordings: Sequence[Any], validation: Sequence[Any],
-                  seed: int = 0) -> dict[str, Any]:
-    """Train on ``recordings`` with ``settings``; the validation modelling error and the model file's bytes.
+def tracking_score(method: Any, plant_config: Any, validation: Sequence[Any]) -> float:
+    """Rms over ``validation`` of the measured error tracking each recording's reference on the plant, µm.
 
-    A setting that cannot be trained is returned as ``{"error": ...}`` (never raised).
+    Each recording's ``reference`` is the desired trajectory; ``method`` (a fitted
+    Closed-LSTM) compensates it and a fresh twin of ``plant_config`` plays it, its
+    sensor noise seeded per recording (the same for every trial). The first
+    :data:`TRACK_SKIP_S` are left out. A trajectory outside the model's training
+    envelope is tracked anyway (the score then says how well it extrapolates).
+    """
+    import numpy as np
+
+    from piezotrack.experiments.stages import score
+    from piezotrack.trajectory import Trajectory
+    from piezotrack.twin import TwinPlant
+
+    plant = TwinPlant(plant_config)
+    squares = []
+    for j, rec in enumerate(validation):
+        desired = Trajectory(rec.dt, {"desired": np.asarray(rec["reference"], dtype=float)},
+                             name=f"validation {j}")
+        plant.reset(seed=TRACK_NOISE_SEED + j)
+        s = score(method, plant, desired, skip_s=TRACK_SKIP_S, tail_s=0.0, notes=[])
+        squares.append(s.errors.erms_um ** 2)
+    return float(np.sqrt(np.mean(squares)))
+
+
+def fit_and_score(settings: Mapping[str, Any], recordings: Sequence[Any], validation: Sequence[Any],
+                  seed: int = 0, plant_config: Any = None) -> dict[str, Any]:
+    """Train on ``recordings`` with ``settings``; the validation scores and the model file's bytes.
+
+    ``score_um`` is the tracking score on ``plant_config`` (:func:`tracking_score`) when one
+    is given, else the validation modelling error. A setting that cannot be trained is
+    returned as ``{"error": ...}`` (never raised).
     """
     from piezotrack.learn.feature_evaluation import modelling_on
     from piezotrack.learn.model_file import save_model
 
     start = time.perf_counter()
+    within = None if plant_config is None else plant_config.limits.motion.stroke_um
     try:
-        est = _estimator(settings, seed, recordings).fit(list(recordings), progress=False)
+        est = _estimator(settings, seed, recordings, within).fit(list(recordings), progress=False)
         errors, _ = modelling_on(est, list(validation))
+        track = math.nan if plant_config is None else tracking_score(est, plant_config, validation)
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "model.ptk"
             save_model(path, est.model_)
             blob = path.read_bytes()
     except Exception as exc:  # a bad setting is a failed trial, not a failed search
         return {"error": f"{type(exc).__name__}: {exc}", "train_s": time.perf_counter() - start}
-    return {"val_erms_um": float(errors.epsrms_um), "val_emax_um": float(errors.epsmax_um), "model": blob,
-            "train_s": time.perf_counter() - start, "error": ""}
+    return {"val_erms_um": float(errors.epsrms_um), "val_emax_um": float(errors.epsmax_um),
+            "track_erms_um": track, "score_um": float(errors.epsrms_um) if plant_config is None else track,
+            "model": blob, "train_s": time.perf_counter() - start, "error": ""}
 
 
 def _suggest(trial: Any, space: TuneSpace, rates: Sequence[float]) -> dict[str, Any]:
@@ -168,6 +222,7 @@ def tune(
     seed: int = 0,
     num_cpus: int | None = None,
     address: str | None = None,
+    plant: Any = None,
 ) -> TuneResult:
     """Search Closed-LSTM settings; write the best model to ``out`` and the trials table beside it.
 
@@ -189,6 +244,11 @@ def tune(
         Seeds the sampler and every training.
     num_cpus, address
         As :func:`piezotrack.sweep.engine.ensure_ray`.
+    plant : PlantConfig, optional
+        The plant the recordings were made on (a twin configuration, at their sample rate):
+        trials are then scored by tracking the validation references on it
+        (:func:`tracking_score`) instead of by the modelling error, and each model's stroke
+        stays inside the plant's, as ``piezotrack train --plant``.
     """
     from piezotrack.sweep.engine import ensure_ray, require_ray
 
@@ -207,6 +267,9 @@ def tune(
     rates_hz = {round(r.rate_hz, 6) for r in recordings + validation}
     if len(rates_hz) > 1:
         raise DataError(f"the recordings have different sample rates {sorted(rates_hz)} Hz; tune on one rate")
+    if plant is not None and abs(plant.sampling.rate_hz - recordings[0].rate_hz) > 1e-6 * plant.sampling.rate_hz:
+        raise DataError(f"the recordings are sampled at {recordings[0].rate_hz:g} Hz and the plant's loop runs at "
+                        f"{plant.sampling.rate_hz:g} Hz; score on the plant they were recorded on")
     start = {**DEFAULTS, **(defaults or {})}
     rates = _check(trials, defaults or {}, space, recordings[0].rate_hz)
     ray = ensure_ray(num_cpus=num_cpus, address=address)
@@ -225,7 +288,7 @@ def tune(
         while asked < trials and len(pending) < workers:
             trial = study.ask()
             settings = _suggest(trial, space, rates)  # trial 0: the enqueued defaults
-            pending[remote.remote(settings, data, held, seed)] = (trial, settings)
+            pending[remote.remote(settings, data, held, seed, plant)] = (trial, settings)
             asked += 1
         ready, _ = ray.wait(list(pending), num_returns=1)
         trial, settings = pending.pop(ready[0])
@@ -237,13 +300,15 @@ def tune(
                "error": result.get("error", ""), "best": False}
         if result.get("error"):
             study.tell(trial, state=optuna.trial.TrialState.FAIL)
-            row.update(state="failed", val_erms_um=math.nan, val_emax_um=math.nan)
+            row.update(state="failed", val_erms_um=math.nan, val_emax_um=math.nan, track_erms_um=math.nan,
+                       score_um=math.nan)
             log.warning("tune trial %d failed: %s", trial.number, result["error"])
         else:
-            study.tell(trial, result["val_erms_um"])
-            row.update(state="ok", val_erms_um=result["val_erms_um"], val_emax_um=result["val_emax_um"])
-            if best is None or result["val_erms_um"] < best[0]:
-                best = (result["val_erms_um"], result["model"], settings, trial.number)
+            study.tell(trial, result["score_um"])
+            row.update(state="ok", **{k: result[k] for k in ("val_erms_um", "val_emax_um", "track_erms_um",
+                                                             "score_um")})
+            if best is None or result["score_um"] < best[0]:
+                best = (result["score_um"], result["model"], settings, trial.number)
             if trial.number == 0:
                 default_blob = result["model"]
         rows.append(row)
@@ -262,8 +327,8 @@ def tune(
         row["best"] = row["trial"] == best[3]
     table = _write_table(out.with_name(out.name + ".trials.csv"), rows)
     default_row = rows[0]
-    return TuneResult(dict(best[2]), float(best[0]), float(default_row["val_erms_um"]), tuple(rows), out, table,
-                      default_model)
+    return TuneResult(dict(best[2]), float(best[0]), float(default_row["score_um"]), tuple(rows), out, table,
+                      default_model, "modelling" if plant is None else "tracking")
 
 
 def _write_table(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:
