@@ -34,7 +34,7 @@ which is then not trained on):
     ranks settings by what the model is for; the modelling error can rank
     them otherwise.
 
-Trial 0 is 'piezotrack train''s default settings, so the kept model is at
+Trial 0 is the default settings of 'piezotrack train', so the kept model is at
 least as good as those on the validation score; Optuna's TPE sampler
 proposes the others, --trials in all, one per Ray CPU at a time.
 
