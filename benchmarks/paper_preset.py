@@ -1,6 +1,7 @@
 """The ``paper`` preset beside the paper: PID and PI-PISMC rows of Table 3, and PI-PISMC's tuned gains.
 
-Usage: python benchmarks/paper_preset.py [--tune] [--evals N] [--plant NAME|FILE]
+Usage: python benchmarks/paper_preset.py [--tune] [--evals N] [--starts] [--plant NAME|FILE]
+                                         [--set SECTION.KEY=VALUE ...]
 
 Prints, at each of the paper's sines (30 + 30 sin(w t) µm, four periods,
 the first skipped), the erms of the measured output of plain PI (the
@@ -11,6 +12,11 @@ ratio. PI-PISMC runs with the sliding-mode gains stored in the preset's
 ``--tune`` first tunes those three gains with Nelder-Mead (scipy) on a
 multisine that is NOT one of the test sines (0.5-10 Hz, 0-60 µm, 3 s,
 seed 11) and prints them as TOML for the preset file; then the rows.
+
+``--starts`` instead tunes from several starting gains (:data:`STARTS`) and
+prints the rows for each optimum: the tuning erms can be flat along a ridge
+of gains whose rows differ. ``--set`` overrides plant parameters (e.g.
+``--set sensor.filter_corner_hz=400``) to try a calibration.
 """
 
 from __future__ import annotations
@@ -30,6 +36,8 @@ from piezotrack.twin import PlantConfig, TwinPlant, presets
 
 PERIODS = 4
 GAINS = ("smc_lambda_per_s", "smc_gain_V", "smc_boundary_um")
+#: Starting gains of ``--starts`` (lambda 1/s, K V, phi um): PIPISMC's defaults first.
+STARTS = ((3000.0, 5.0, 20.0), (1000.0, 15.0, 6.0), (300.0, 5.0, 2.0), (10000.0, 50.0, 30.0))
 
 
 def preset_gains(config: PlantConfig) -> dict[str, float]:
@@ -47,13 +55,15 @@ def erms(desired: np.ndarray, run: Trajectory, dt: float, skip_s: float, end: in
     return tracking_errors(desired[:end], run["actual"][:end], dt=dt, skip_s=skip_s).erms_um
 
 
-def tune(config: PlantConfig, *, evals: int = 40, seed: int = 0) -> tuple[dict[str, float], float]:
+def tune(config: PlantConfig, *, evals: int = 300, seed: int = 0,
+         start: tuple[float, float, float] | None = None) -> tuple[dict[str, float], float]:
     """PI-PISMC gains minimising erms on :func:`tuning_trajectory` (Nelder-Mead in log space).
 
-    Starts from :class:`~piezotrack.baselines.pismc.PIPISMC`'s default gains.
+    Starts from ``start`` (lambda, K, phi), by default
+    :class:`~piezotrack.baselines.pismc.PIPISMC`'s default gains.
     """
     method = PIPISMC(seed=seed).fit(TwinPlant(config))
-    start = {g: getattr(method, g) for g in GAINS}  # PIPISMC's own defaults
+    start = dict(zip(GAINS, start, strict=True)) if start else {g: getattr(method, g) for g in GAINS}
     desired = tuning_trajectory(config.sampling.rate_hz)
 
     def loss(theta: np.ndarray) -> float:
@@ -86,13 +96,46 @@ def rows(config: PlantConfig, gains: dict[str, float], *, seed: int = 0) -> dict
     return out
 
 
+def with_overrides(config: PlantConfig, items: list[str]) -> PlantConfig:
+    """``config`` with ``SECTION.KEY=VALUE`` overrides (values as TOML would read them: int, float)."""
+    sections: dict[str, dict[str, float | int]] = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        section, _, name = key.partition(".")
+        if not (section and name and value):
+            raise SystemExit(f"--set {item!r}: give SECTION.KEY=VALUE, e.g. sensor.filter_corner_hz=400")
+        sections.setdefault(section, {})[name] = int(value) if value.lstrip("-").isdigit() else float(value)
+    return config.replace(**sections) if sections else config
+
+
+def print_starts(config: PlantConfig, evals: int) -> None:
+    """Tune from each of :data:`STARTS`; print each optimum's tuning erms and PI-PISMC's ratios to the paper."""
+    print("| start (lambda, K, phi) | tuned (lambda, K, phi) | tuning erms | " +
+          " | ".join(f"{w:g} rad/s" for w in paper.SINE_OMEGAS_RAD_S) + " |")
+    print("|---|---|---|" + "---|" * len(paper.SINE_OMEGAS_RAD_S))
+    for start in STARTS:
+        gains, best = tune(config, evals=evals, start=start)
+        table = rows(config, gains)
+        cells = " | ".join(f"{pis:.4f} ({pis / paper.TABLE3[w]['PI-PISMC'][1]:.2f}x)" for w, (_, pis) in table.items())
+        tuned = ", ".join(f"{v:.4g}" for v in gains.values())
+        print(f"| {', '.join(f'{v:g}' for v in start)} | {tuned} | {best:.4f} | {cells} |", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--plant", default="paper", help="preset name or TOML file (default: paper)")
     parser.add_argument("--tune", action="store_true", help="tune the PI-PISMC gains first")
-    parser.add_argument("--evals", type=int, default=40, help="tuning evaluations (default 40)")
+    parser.add_argument("--evals", type=int, default=300,
+                        help="most tuning evaluations (default 300; Nelder-Mead stops sooner once converged)")
+    parser.add_argument("--starts", action="store_true",
+                        help="tune from each of several starting gains and print each optimum's rows")
+    parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                        help="override a plant parameter (repeatable), e.g. sensor.filter_corner_hz=400")
     args = parser.parse_args()
-    config = presets.load(args.plant)
+    config = with_overrides(presets.load(args.plant), args.set)
+    if args.starts:
+        print_starts(config, args.evals)
+        return
     gains = preset_gains(config)
     if args.tune:
         gains, best = tune(config, evals=args.evals)
