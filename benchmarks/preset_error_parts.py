@@ -1,12 +1,13 @@
 """Where a model's error on a preset's scaled paper sines comes from: drift, fundamental, harmonics, rest.
 
-Usage: python benchmarks/preset_error_parts.py MODEL PLANT [--seed N]
+Usage: python benchmarks/preset_error_parts.py MODEL PLANT [--seed N] [--periods N]
 
 MODEL is a model file (``piezotrack train``), PLANT a preset name or plant TOML. For each of
 the paper's sines (5, 15, 30, 50 rad/s, scaled to the plant's stroke, four periods, the first
-not scored) it tracks the sine with the model and fits the measured error with a constant and a
-drift, the sine's fundamental, and its harmonics 2-5 (least squares); it prints the erms (and
-the true-position erms) and the rms of each part, and of what is left (mostly the sensor noise,
+not scored; ``--periods N``: N periods, only the last three scored, a longer lead-in) it
+tracks the sine with the model and fits the measured error with a constant and a drift, the
+sine's fundamental, and its harmonics 2-5 (least squares); it prints the erms (and the
+true-position erms) and the rms of each part, and of what is left (mostly the sensor noise,
 whose rms the last column gives). A learned model at the noise floor leaves only "rest".
 """
 
@@ -47,7 +48,11 @@ def main() -> None:
     parser.add_argument("model", help="model file")
     parser.add_argument("plant", help="preset name or plant TOML")
     parser.add_argument("--seed", type=int, default=1, help="twin noise seed (default 1)")
+    parser.add_argument("--periods", type=int, default=4,
+                        help="periods of each sine; all but the last three are lead-in, not scored (default 4)")
     args = parser.parse_args()
+    if args.periods < 4:
+        raise SystemExit(f"--periods {args.periods}: give 4 or more (the last three are scored)")
     logging.basicConfig(level=logging.ERROR)
     model = ClosedLSTM.from_model(load_model(args.model))
     config = presets.load(args.plant)
@@ -55,11 +60,12 @@ def main() -> None:
     print(f"{args.model} on {args.plant}: erms (true) and the rms of its parts, um; sensor noise "
           f"{config.sensor.noise_rms_um:g} um rms")
     for w in OMEGAS:
-        desired = presets.scaled_sine(config, w, periods=4, tail_s=TAIL_S)
+        desired = presets.scaled_sine(config, w, periods=args.periods, tail_s=TAIL_S)
         plant = TwinPlant(config)
         plant.reset(seed=args.seed)
-        s = score(model, plant, desired, skip_s=2 * np.pi / w, allow_extrapolation=True)
-        k = int(round(2 * np.pi / w * rate))
+        lead_s = (args.periods - 3) * 2 * np.pi / w
+        s = score(model, plant, desired, skip_s=lead_s, allow_extrapolation=True)
+        k = int(round(lead_s * rate))
         error = s.run["actual"][k:s.end] - desired["desired"][k:s.end]
         found = parts(error, w, rate)
         print(f"w = {w:4.0f} rad/s: erms {s.errors.erms_um:.4f} (true {s.true_errors.erms_um:.4f}); "
