@@ -1,7 +1,7 @@
 """The ``paper`` preset beside the paper: PID and PI-PISMC rows of Table 3, and PI-PISMC's tuned gains.
 
-Usage: python benchmarks/paper_preset.py [--tune] [--evals N] [--starts] [--plant NAME|FILE]
-                                         [--set SECTION.KEY=VALUE ...]
+Usage: python benchmarks/paper_preset.py [--tune] [--evals N] [--starts] [--tuning multisine|excitation]
+                                         [--plant NAME|FILE] [--set SECTION.KEY=VALUE ...]
 
 Prints, at each of the paper's sines (30 + 30 sin(w t) µm, four periods,
 the first skipped), the erms of the measured output of plain PI (the
@@ -13,6 +13,8 @@ ratio. PI-PISMC runs with the sliding-mode gains stored in the preset's
 multisine that is NOT one of the test sines (0.5-10 Hz, 0-60 µm, 3 s,
 seed 11) and prints them as TOML for the preset file; then the rows.
 
+``--tuning excitation`` tunes on six 3 s references of ``piezotrack excite``'s kind
+instead (seed 11), which reach the test sines' speeds without being sines.
 ``--starts`` instead tunes from several starting gains (:data:`STARTS`) and
 prints the rows for each optimum: the tuning erms can be flat along a ridge
 of gains whose rows differ. ``--set`` overrides plant parameters (e.g.
@@ -28,6 +30,7 @@ from scipy.optimize import minimize
 
 from piezotrack import paper
 from piezotrack.baselines.pismc import PIPISMC
+from piezotrack.excitation import default_velocity, excitation_references, limit_options, training_range
 from piezotrack.experiments.stages import TAIL_S, sine_desired
 from piezotrack.metrics import tracking_errors
 from piezotrack.trajectories import families
@@ -51,29 +54,46 @@ def tuning_trajectory(rate_hz: float) -> Trajectory:
     return Trajectory(1 / rate_hz, {"desired": x}, name="tuning multisine")
 
 
+def tuning_excitation(config: PlantConfig, count: int = 6) -> list[Trajectory]:
+    """``--tuning excitation``: ``count`` 3 s references of ``piezotrack excite --plant``'s kind (seed 11).
+
+    They span the plant's working range at the excitation's cycle of speeds (about 80 to
+    2,200 µm/s on ``paper``), the speeds of the test sines included; none is a sine.
+    """
+    limits = config.limits.motion
+    refs = excitation_references(count, 3.0, config.sampling.rate_hz, seed=11,
+                                 velocity_um_s=default_velocity(limits.stroke_um),
+                                 stroke_um=training_range(limits.stroke_um), **limit_options(limits))
+    return [Trajectory(config.dt, {"desired": r}, name=f"tuning excitation {i}") for i, r in enumerate(refs)]
+
+
 def erms(desired: np.ndarray, run: Trajectory, dt: float, skip_s: float, end: int) -> float:
     return tracking_errors(desired[:end], run["actual"][:end], dt=dt, skip_s=skip_s).erms_um
 
 
-def tune(config: PlantConfig, *, evals: int = 300, seed: int = 0,
-         start: tuple[float, float, float] | None = None) -> tuple[dict[str, float], float]:
-    """PI-PISMC gains minimising erms on :func:`tuning_trajectory` (Nelder-Mead in log space).
+def tune(config: PlantConfig, *, evals: int = 300, seed: int = 0, start: tuple[float, float, float] | None = None,
+         on: str = "multisine") -> tuple[dict[str, float], float]:
+    """PI-PISMC gains minimising erms (Nelder-Mead in log space) on ``on``'s trajectories.
 
-    Starts from ``start`` (lambda, K, phi), by default
-    :class:`~piezotrack.baselines.pismc.PIPISMC`'s default gains.
+    ``on`` is ``"multisine"`` (:func:`tuning_trajectory`, the default) or ``"excitation"``
+    (:func:`tuning_excitation`; the rms of their erms). Starts from ``start`` (lambda, K,
+    phi), by default :class:`~piezotrack.baselines.pismc.PIPISMC`'s default gains.
     """
     method = PIPISMC(seed=seed).fit(TwinPlant(config))
     start = dict(zip(GAINS, start, strict=True)) if start else {g: getattr(method, g) for g in GAINS}
-    desired = tuning_trajectory(config.sampling.rate_hz)
+    tracks = ([tuning_trajectory(config.sampling.rate_hz)] if on == "multisine" else tuning_excitation(config))
 
     def loss(theta: np.ndarray) -> float:
         for name, value in zip(GAINS, np.exp(theta), strict=True):
             setattr(method, name, float(value))  # the model is fitted once; only the feedback changes
-        try:
-            run = method.track(TwinPlant(config), desired)
-        except ValueError:  # an unstable gain set diverges (DataError) or is refused (ConfigError)
-            return 1e3
-        return erms(desired["desired"], run, desired.dt, 0.5, desired.n)
+        squares = []
+        for desired in tracks:
+            try:
+                run = method.track(TwinPlant(config), desired)
+            except ValueError:  # an unstable gain set diverges (DataError) or is refused (ConfigError)
+                return 1e3
+            squares.append(erms(desired["desired"], run, desired.dt, 0.5, desired.n) ** 2)
+        return float(np.sqrt(np.mean(squares)))
 
     x0 = np.log([start[g] for g in GAINS])
     result = minimize(loss, x0, method="Nelder-Mead", options={"maxfev": evals, "xatol": 1e-2, "fatol": 1e-4})
@@ -108,13 +128,13 @@ def with_overrides(config: PlantConfig, items: list[str]) -> PlantConfig:
     return config.replace(**sections) if sections else config
 
 
-def print_starts(config: PlantConfig, evals: int) -> None:
+def print_starts(config: PlantConfig, evals: int, on: str = "multisine") -> None:
     """Tune from each of :data:`STARTS`; print each optimum's tuning erms and PI-PISMC's ratios to the paper."""
     print("| start (lambda, K, phi) | tuned (lambda, K, phi) | tuning erms | " +
           " | ".join(f"{w:g} rad/s" for w in paper.SINE_OMEGAS_RAD_S) + " |")
     print("|---|---|---|" + "---|" * len(paper.SINE_OMEGAS_RAD_S))
     for start in STARTS:
-        gains, best = tune(config, evals=evals, start=start)
+        gains, best = tune(config, evals=evals, start=start, on=on)
         table = rows(config, gains)
         cells = " | ".join(f"{pis:.4f} ({pis / paper.TABLE3[w]['PI-PISMC'][1]:.2f}x)" for w, (_, pis) in table.items())
         tuned = ", ".join(f"{v:.4g}" for v in gains.values())
@@ -129,17 +149,20 @@ def main() -> None:
                         help="most tuning evaluations (default 300; Nelder-Mead stops sooner once converged)")
     parser.add_argument("--starts", action="store_true",
                         help="tune from each of several starting gains and print each optimum's rows")
+    parser.add_argument("--tuning", choices=("multisine", "excitation"), default="multisine",
+                        help="tune on the 0.5-10 Hz multisine (default) or on six excite-style references "
+                        "that reach the test sines' speeds")
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help="override a plant parameter (repeatable), e.g. sensor.filter_corner_hz=400")
     args = parser.parse_args()
     config = with_overrides(presets.load(args.plant), args.set)
     if args.starts:
-        print_starts(config, args.evals)
+        print_starts(config, args.evals, args.tuning)
         return
     gains = preset_gains(config)
     if args.tune:
-        gains, best = tune(config, evals=args.evals)
-        print(f"tuned on the multisine (erms {best:.4f} um); for the preset's [controller] table:")
+        gains, best = tune(config, evals=args.evals, on=args.tuning)
+        print(f"tuned on the {args.tuning} (erms {best:.4f} um); for the preset's [controller] table:")
         for name, value in gains.items():
             print(f"{name} = {value:.4g}")
     else:
