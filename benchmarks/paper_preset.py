@@ -9,16 +9,16 @@ paper's PID row) and of PI-PISMC, beside the paper's Table 3 and their
 ratio. PI-PISMC runs with the sliding-mode gains stored in the preset's
 ``[controller]`` table (smc_lambda_per_s, smc_gain_V, smc_boundary_um).
 
-``--tune`` first tunes those three gains with Nelder-Mead (scipy) on a
-multisine that is NOT one of the test sines (0.5-10 Hz, 0-60 µm, 3 s,
-seed 11) and prints them as TOML for the preset file; then the rows.
+``--tune`` first tunes those three gains with Nelder-Mead (scipy) from each of
+four starting gains (:data:`STARTS`), keeps the lowest tuning erms, and prints
+them as TOML for the preset file; then the rows. It tunes on trajectories that
+are NOT test sines: by default (``--tuning excitation``) six 3 s references of
+``piezotrack excite``'s kind (seed 11), which reach the test sines' speeds;
+``--tuning multisine`` a 0.5-10 Hz multisine on 5-55 µm (3 s, seed 11).
 
-``--tuning excitation`` tunes on six 3 s references of ``piezotrack excite``'s kind
-instead (seed 11), which reach the test sines' speeds without being sines.
-``--starts`` instead tunes from several starting gains (:data:`STARTS`) and
-prints the rows for each optimum: the tuning erms can be flat along a ridge
-of gains whose rows differ. ``--set`` overrides plant parameters (e.g.
-``--set sensor.filter_corner_hz=400``) to try a calibration.
+``--starts`` instead prints the rows of each start's optimum: the tuning erms
+can be flat along a ridge of gains whose rows differ. ``--set`` overrides plant
+parameters (e.g. ``--set sensor.filter_corner_hz=400``) to try a calibration.
 """
 
 from __future__ import annotations
@@ -72,11 +72,11 @@ def erms(desired: np.ndarray, run: Trajectory, dt: float, skip_s: float, end: in
 
 
 def tune(config: PlantConfig, *, evals: int = 300, seed: int = 0, start: tuple[float, float, float] | None = None,
-         on: str = "multisine") -> tuple[dict[str, float], float]:
+         on: str = "excitation") -> tuple[dict[str, float], float]:
     """PI-PISMC gains minimising erms (Nelder-Mead in log space) on ``on``'s trajectories.
 
-    ``on`` is ``"multisine"`` (:func:`tuning_trajectory`, the default) or ``"excitation"``
-    (:func:`tuning_excitation`; the rms of their erms). Starts from ``start`` (lambda, K,
+    ``on`` is ``"excitation"`` (:func:`tuning_excitation`, the rms of their erms; the
+    default) or ``"multisine"`` (:func:`tuning_trajectory`). Starts from ``start`` (lambda, K,
     phi), by default :class:`~piezotrack.baselines.pismc.PIPISMC`'s default gains.
     """
     method = PIPISMC(seed=seed).fit(TwinPlant(config))
@@ -116,6 +116,12 @@ def rows(config: PlantConfig, gains: dict[str, float], *, seed: int = 0) -> dict
     return out
 
 
+def tune_best(config: PlantConfig, *, evals: int = 300, on: str = "excitation") -> tuple[dict[str, float], float]:
+    """:func:`tune` from each of :data:`STARTS`; the gains of the lowest tuning erms (the first on a tie)."""
+    found = [tune(config, evals=evals, start=start, on=on) for start in STARTS]
+    return min(found, key=lambda pair: pair[1])
+
+
 def with_overrides(config: PlantConfig, items: list[str]) -> PlantConfig:
     """``config`` with ``SECTION.KEY=VALUE`` overrides (values as TOML would read them: int, float)."""
     sections: dict[str, dict[str, float | int]] = {}
@@ -128,7 +134,7 @@ def with_overrides(config: PlantConfig, items: list[str]) -> PlantConfig:
     return config.replace(**sections) if sections else config
 
 
-def print_starts(config: PlantConfig, evals: int, on: str = "multisine") -> None:
+def print_starts(config: PlantConfig, evals: int, on: str = "excitation") -> None:
     """Tune from each of :data:`STARTS`; print each optimum's tuning erms and PI-PISMC's ratios to the paper."""
     print("| start (lambda, K, phi) | tuned (lambda, K, phi) | tuning erms | " +
           " | ".join(f"{w:g} rad/s" for w in paper.SINE_OMEGAS_RAD_S) + " |")
@@ -149,9 +155,9 @@ def main() -> None:
                         help="most tuning evaluations (default 300; Nelder-Mead stops sooner once converged)")
     parser.add_argument("--starts", action="store_true",
                         help="tune from each of several starting gains and print each optimum's rows")
-    parser.add_argument("--tuning", choices=("multisine", "excitation"), default="multisine",
-                        help="tune on the 0.5-10 Hz multisine (default) or on six excite-style references "
-                        "that reach the test sines' speeds")
+    parser.add_argument("--tuning", choices=("multisine", "excitation"), default="excitation",
+                        help="tune on six excite-style references that reach the test sines' speeds (default) "
+                        "or on the 0.5-10 Hz multisine")
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help="override a plant parameter (repeatable), e.g. sensor.filter_corner_hz=400")
     args = parser.parse_args()
@@ -161,8 +167,9 @@ def main() -> None:
         return
     gains = preset_gains(config)
     if args.tune:
-        gains, best = tune(config, evals=args.evals, on=args.tuning)
-        print(f"tuned on the {args.tuning} (erms {best:.4f} um); for the preset's [controller] table:")
+        gains, best = tune_best(config, evals=args.evals, on=args.tuning)
+        print(f"tuned on the {args.tuning}, best of {len(STARTS)} starts (erms {best:.4f} um); for the "
+              "preset's [controller] table:")
         for name, value in gains.items():
             print(f"{name} = {value:.4g}")
     else:
