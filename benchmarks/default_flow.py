@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from piezotrack.cli import main as cli_main
-from piezotrack.excitation import excitation_references, record
+from piezotrack.excitation import plant_references, record
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.defaults import DEFAULT_EPOCHS, DEFAULT_INTERPOLATION, DEFAULT_LR, DEFAULT_SEQ_LEN
 from piezotrack.learn.features import FeatureSpec, Timing
@@ -65,12 +65,7 @@ def recordings(count: int, duration_s: float, seed: int = 0) -> list[Trajectory]
     """Closed-loop recordings of ``count`` references as ``piezotrack excite`` makes them (not via files)."""
     plant = TwinPlant()
     refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
-    lo, hi = plant.limits.stroke_um
-    from piezotrack.excitation import default_velocity, limit_options, training_range  # excite's
-
-    refs = excitation_references(count, duration_s, 1 / plant.dt, seed=refs_seed,
-                                 velocity_um_s=default_velocity((lo, hi)), stroke_um=training_range((lo, hi)),
-                                 **limit_options(plant.limits))
+    refs = plant_references(count, duration_s, 1 / plant.dt, plant.limits, seed=refs_seed)  # excite's
     plant.reset(seed=int(noise_seed.generate_state(1)[0]))
     out: list[Trajectory] = []
     for start in range(0, count, 8):

@@ -30,7 +30,7 @@ from scipy.optimize import minimize
 
 from piezotrack import paper
 from piezotrack.baselines.pismc import PIPISMC
-from piezotrack.excitation import default_velocity, excitation_references, limit_options, training_range
+from piezotrack.excitation import plant_references
 from piezotrack.experiments.stages import TAIL_S, sine_desired
 from piezotrack.metrics import tracking_errors
 from piezotrack.trajectories import families
@@ -60,10 +60,7 @@ def tuning_excitation(config: PlantConfig, count: int = 6) -> list[Trajectory]:
     They span the plant's working range at the excitation's cycle of speeds (about 80 to
     2,200 µm/s on ``paper``), the speeds of the test sines included; none is a sine.
     """
-    limits = config.limits.motion
-    refs = excitation_references(count, 3.0, config.sampling.rate_hz, seed=11,
-                                 velocity_um_s=default_velocity(limits.stroke_um),
-                                 stroke_um=training_range(limits.stroke_um), **limit_options(limits))
+    refs = plant_references(count, 3.0, config.sampling.rate_hz, config.limits.motion, seed=11)
     return [Trajectory(config.dt, {"desired": r}, name=f"tuning excitation {i}") for i, r in enumerate(refs)]
 
 

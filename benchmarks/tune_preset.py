@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from piezotrack.excitation import default_velocity, excitation_references, limit_options, record, training_range
+from piezotrack.excitation import plant_references, record
 from piezotrack.experiments.stages import TAIL_S, score
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import load_model
@@ -52,11 +52,8 @@ VALIDATION_SEED, TEST_SEED = 1_000, 2_000
 
 def recordings(plant: TwinPlant, count: int, duration_s: float, seed: int) -> list[Trajectory]:
     """Closed-loop recordings of ``count`` excitation references, as ``piezotrack excite`` makes them."""
-    lo_hi = plant.limits.stroke_um
     refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
-    refs = excitation_references(count, duration_s, 1 / plant.dt, seed=refs_seed,
-                                 velocity_um_s=default_velocity(lo_hi), stroke_um=training_range(lo_hi),
-                                 **limit_options(plant.limits))
+    refs = plant_references(count, duration_s, 1 / plant.dt, plant.limits, seed=refs_seed)
     plant.reset(seed=int(noise_seed.generate_state(1)[0]))
     out: list[Trajectory] = []
     for i in range(0, count, 8):

@@ -185,6 +185,21 @@ def excitation_references(
     return random_nurbs(specs, seed=seed, count=count)
 
 
+def plant_references(
+    count: int, duration_s: float, rate_hz: float, limits: MotionRange, *, seed: int | np.random.SeedSequence = 0,
+    velocity_um_s: float | None = None,
+) -> list[np.ndarray]:
+    """The references ``piezotrack excite --plant`` makes on a plant of declared ``limits``, µm.
+
+    Over :func:`training_range` of its stroke, at :func:`default_velocity` unless
+    ``velocity_um_s`` is given, inside its declared speed and acceleration
+    (:func:`limit_options`); ``seed`` as :func:`excitation_references`.
+    """
+    velocity = default_velocity(limits.stroke_um) if velocity_um_s is None else float(velocity_um_s)
+    return excitation_references(count, duration_s, rate_hz, seed=seed, velocity_um_s=velocity,
+                                 stroke_um=training_range(limits.stroke_um), **limit_options(limits))
+
+
 #: Largest emphasis (1 / |T(f)|) of a band-limited reference above the loop's bandwidth.
 MAX_EMPHASIS = 5.0
 #: Lowest band edge of the band-limited part, as a fraction of the bandwidth asked for.

@@ -12,11 +12,10 @@ import os
 from pathlib import Path
 
 from piezotrack.errors import ConfigError
-from piezotrack.excitation import training_range
 from piezotrack.twin import presets
 from piezotrack.twin.config import PlantConfig, load_config
 
-__all__ = ["PRESETS", "excitation_range", "plant_config", "working_range"]
+__all__ = ["PRESETS", "plant_config", "working_range"]
 
 #: The plant names a SPEC may use besides TOML paths (the twin's presets).
 PRESETS: tuple[str, ...] = presets.names()
@@ -63,15 +62,3 @@ def working_range(config: PlantConfig) -> tuple[float, float]:
     lo, hi = presets.working_range(config)
     return round((lo + hi) / 2, 9), round((hi - lo) / 2, 9)
 
-
-def excitation_range(config: PlantConfig) -> tuple[float, float]:
-    """The position range (µm) a trial's training references span on a plant.
-
-    The same rule as ``piezotrack excite``
-    (:func:`piezotrack.excitation.training_range`), so a trial trains on what
-    the CLI's default flow trains on.
-
-    >>> excitation_range(plant_config("reference"))
-    (-2.0, 62.0)
-    """
-    return training_range((config.limits.stroke_min_um, config.limits.stroke_max_um))

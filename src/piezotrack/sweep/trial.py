@@ -7,10 +7,11 @@ plant's sensor-noise floor. A trial that raises is returned as
 ``status = "failed"`` with the error, so one bad grid point never stops a sweep.
 
 The training data follow ``piezotrack excite``: references and sensor noise
-from two independent streams spawned from the trial's seed, spread over
-speeds up to ``velocity_um_s``, over
-:func:`~piezotrack.sweep.plants.excitation_range`; a method with a ``stroke_um`` parameter left unset gets the data's
-reference range ±10 %, as ``piezotrack train`` gives it.
+from two independent streams spawned from the trial's seed, the references
+:func:`~piezotrack.excitation.plant_references` makes (speeds up to
+``velocity_um_s``); a method with a ``stroke_um`` parameter left unset gets the
+data's reference range ±10 %, cut to the plant's stroke, as ``piezotrack train
+--plant`` gives it.
 """
 
 from __future__ import annotations
@@ -46,17 +47,11 @@ def _nan(x: float | None) -> float:
 
 
 def _training_data(plant: Any, excitation: Mapping[str, Any], seed: int) -> list:
-    from piezotrack.excitation import default_velocity, excitation_references, limit_options, record
-    from piezotrack.sweep.plants import excitation_range
+    from piezotrack.excitation import plant_references, record
 
-    lo, hi = excitation_range(plant.config)
-    velocity = excitation["velocity_um_s"]
-    if velocity is None:
-        velocity = default_velocity(plant.limits.stroke_um)
     refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
-    refs = excitation_references(int(excitation["count"]), float(excitation["duration_s"]), 1 / plant.dt,
-                                 seed=refs_seed, velocity_um_s=float(velocity),
-                                 stroke_um=(lo, hi), **limit_options(plant.limits))  # as piezotrack excite
+    refs = plant_references(int(excitation["count"]), float(excitation["duration_s"]), 1 / plant.dt,
+                            plant.limits, seed=refs_seed, velocity_um_s=excitation["velocity_um_s"])
     plant.reset(seed=int(noise_seed.generate_state(1)[0]))
     out = []
     for i in range(0, len(refs), 8):
