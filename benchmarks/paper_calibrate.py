@@ -1,14 +1,28 @@
 """Calibrate the ``paper`` preset: fit a few twin parameters to the paper's PID and PI-PISMC rows.
 
 Usage: python benchmarks/paper_calibrate.py [--evals N] [--delay SAMPLES]
+       python benchmarks/paper_calibrate.py --tuned [--evals N] [--delay SAMPLES] [--inner-evals N]
 
 Minimises, with Nelder-Mead (scipy), the squared log-ratios of the twin's
 PID and PI-PISMC erms (measured output) to the paper's Table 3 rows at the
-four sine frequencies, over the rate-dependent hysteresis gain, a fast
-creep branch (fraction, time constant) and the PI gains, with PI-PISMC at
-its default gains. Prints the best parameters as TOML for the preset file.
-The PI-PISMC gains are then tuned separately, on a trajectory that is not
-a test sine (benchmarks/paper_preset.py --tune).
+four sine frequencies (PID's weighted by ``--pid-weight``).
+
+Without ``--tuned`` (the first calibration): over the rate-dependent
+hysteresis gain, a fast creep branch (fraction, time constant) and the PI
+gains, starting from the reference twin, with PI-PISMC at its default gains.
+
+With ``--tuned`` (the second, which the ``paper`` preset holds now): starting
+from the ``paper`` preset with ``sensor.delay_samples`` set to ``--delay``,
+over the fast creep branch (a1, tau1_s) and the amplifier's corner
+(amplifier.bandwidth_hz), with PI-PISMC's gains *tuned* at every step (best
+of two starts of benchmarks/paper_preset.py's tuning on excite-style
+references, ``--inner-evals`` each), so the physics must hold a tuned
+PI-PISMC, not a default one, to the row. Then the PI integral time alone is
+refitted (Kp kept) so that the PID row's worst ratio is smallest.
+
+Prints the best parameters as TOML for the preset file. The PI-PISMC gains
+are then tuned in full, on trajectories that are not test sines
+(benchmarks/paper_preset.py --tune).
 """
 
 from __future__ import annotations
@@ -16,6 +30,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import minimize
@@ -27,6 +42,8 @@ from piezotrack.metrics import tracking_errors
 from piezotrack.twin import PlantConfig, TwinPlant
 
 PERIODS = 4
+#: The two starting gains (lambda 1/s, K V, phi um) of ``--tuned``'s inner tuning.
+INNER_STARTS = ((1000.0, 15.0, 6.0), (300.0, 20.0, 5.0))
 
 
 def table_rows(config: PlantConfig, gains: dict | None = None, *, seed: int = 0) -> dict[float, tuple[float, float]]:
@@ -62,11 +79,84 @@ def loss(theta: np.ndarray, delay: int, pid_weight: float = 4.0, gains: dict | N
         rows = table_rows(config_of(theta, delay), gains)
     except ValueError:  # unstable or diverged: ConfigError / DataError
         return 1e3
+    return row_loss(rows, pid_weight)
+
+
+#: The first calibration's result (without ``--tuned``, delay 5): where ``--tuned`` starts.
+FIRST = {"hysteresis": {"alpha_rate_s_per_V": 7.062e-5}, "creep": {"a1": 0.1785, "tau1_s": 1.481},
+         "controller": {"kp_V_per_um": 0.1669, "ti_s": 1.954e-4}, "sensor": {"delay_samples": 5}}
+
+
+def tuned_config(theta: np.ndarray, delay: int, ti_s: float | None = None) -> PlantConfig:
+    """The first calibration with creep (a1, tau1_s), amplifier corner and delay replaced (and Ti, if given)."""
+    a1, tau1, bandwidth = (math.exp(v) for v in theta)
+    controller = dict(FIRST["controller"], **({"ti_s": ti_s} if ti_s else {}))
+    return PlantConfig().replace(**dict(FIRST, creep={"a1": min(a1, 0.45), "tau1_s": tau1},
+                                        amplifier={"bandwidth_hz": bandwidth}, sensor={"delay_samples": delay},
+                                        controller=controller))
+
+
+def tuned_rows(config: PlantConfig, inner_evals: int) -> tuple[dict[float, tuple[float, float]], dict]:
+    """:func:`table_rows` with PI-PISMC's gains tuned first (best of :data:`INNER_STARTS`)."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from paper_preset import tune  # the benchmark next to this one
+
+    gains = min((tune(config, evals=inner_evals, start=s) for s in INNER_STARTS), key=lambda pair: pair[1])[0]
+    return table_rows(config, gains), gains
+
+
+def row_loss(rows: dict[float, tuple[float, float]], pid_weight: float) -> float:
     total = 0.0
     for w, (pid, pis) in rows.items():
         total += pid_weight * math.log(pid / paper.TABLE3[w]["PID"][1]) ** 2
         total += math.log(pis / paper.TABLE3[w]["PI-PISMC"][1]) ** 2
     return total
+
+
+def ratios(rows: dict[float, tuple[float, float]], column: int, method: str) -> str:
+    return " / ".join(f"{r[column] / paper.TABLE3[w][method][1]:.3f}" for w, r in rows.items())
+
+
+def fit_ti(theta: np.ndarray, delay: int) -> float:
+    """The PI integral time (Kp kept) that makes the PID row's worst |log ratio| smallest."""
+    def worst(log_ti: np.ndarray) -> float:
+        try:
+            rows = table_rows(tuned_config(theta, delay, math.exp(log_ti[0])))
+        except ValueError:
+            return 1e3
+        return max(abs(math.log(pid / paper.TABLE3[w]["PID"][1])) for w, (pid, _) in rows.items())
+
+    x0 = np.log([FIRST["controller"]["ti_s"]])
+    result = minimize(worst, x0, method="Nelder-Mead", options={"maxfev": 40, "xatol": 1e-4, "fatol": 1e-5})
+    return float(math.exp(result.x[0]))
+
+
+def main_tuned(args: argparse.Namespace) -> None:
+    x0 = np.log(args.tuned_start)
+    best = [math.inf, x0]
+
+    def f(theta):
+        try:
+            rows, gains = tuned_rows(tuned_config(theta, args.delay), args.inner_evals)
+        except ValueError:  # unstable or diverged: ConfigError / DataError
+            return 1e3
+        value = row_loss(rows, args.pid_weight)
+        if value < best[0]:
+            best[0], best[1] = value, theta.copy()
+        print(f"{'*' if best[0] == value else ' '} loss {value:.4f} at a1, tau1_s, bandwidth_hz = "
+              f"{np.round(np.exp(theta), 4).tolist()}: PID {ratios(rows, 0, 'PID')}, PI-PISMC "
+              f"{ratios(rows, 1, 'PI-PISMC')} of the paper (gains {[round(v, 3) for v in gains.values()]})",
+              flush=True)
+        return value
+
+    minimize(f, x0, method="Nelder-Mead", options={"maxfev": args.evals, "xatol": 1e-2, "fatol": 1e-3})
+    ti = fit_ti(best[1], args.delay)
+    config = tuned_config(best[1], args.delay, ti)
+    rows = table_rows(config)
+    print(f"PID with Ti refitted: {ratios(rows, 0, 'PID')} of the paper")
+    c, a = config.creep, config.amplifier
+    print(f"[creep]\na1 = {c.a1:.4g}\ntau1_s = {c.tau1_s:.4g}\n[amplifier]\nbandwidth_hz = {a.bandwidth_hz:.4g}\n"
+          f"[sensor]\ndelay_samples = {args.delay}\n[controller]\nti_s = {ti:.4g}")
 
 
 def main() -> None:
@@ -79,7 +169,16 @@ def main() -> None:
                         metavar=("ALPHA_RATE", "A1", "TAU1", "KP", "TI"))
     parser.add_argument("--gains", type=float, nargs=3, default=None, metavar=("LAMBDA", "K", "PHI"),
                         help="PI-PISMC's smc_lambda_per_s, smc_gain_V, smc_boundary_um (default: its own)")
+    parser.add_argument("--tuned", action="store_true",
+                        help="the second calibration: PI-PISMC tuned at every step (see above)")
+    parser.add_argument("--tuned-start", type=float, nargs=3, default=[0.1785, 1.481, 120.0],
+                        metavar=("A1", "TAU1", "BANDWIDTH_HZ"), help="--tuned's starting point")
+    parser.add_argument("--inner-evals", type=int, default=80,
+                        help="--tuned: most evaluations of each inner PI-PISMC tuning (default 80)")
     args = parser.parse_args()
+    if args.tuned:
+        main_tuned(args)
+        return
     gains = None if args.gains is None else dict(zip(("smc_lambda_per_s", "smc_gain_V", "smc_boundary_um"),
                                                       args.gains, strict=True))
     x0 = np.log(args.start)

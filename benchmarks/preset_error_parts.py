@@ -9,6 +9,8 @@ tracks the sine with the model and fits the measured error with a constant and a
 sine's fundamental, and its harmonics 2-5 (least squares); it prints the erms (and the
 true-position erms) and the rms of each part, and of what is left (mostly the sensor noise,
 whose rms the last column gives). A learned model at the noise floor leaves only "rest".
+Last, the share of the scored samples at which the commanded voltage sat at the
+controller's or amplifier's limit: there the error is the stage's reach, not the model's.
 """
 
 from __future__ import annotations
@@ -43,6 +45,13 @@ def parts(error: np.ndarray, omega: float, rate_hz: float) -> dict[str, float]:
             "harmonics 2-5": rms(x[:, 4:] @ c[4:]), "rest": rms(error - x @ c)}
 
 
+def saturated(voltage: np.ndarray, config) -> float:
+    """The share of samples at which ``voltage`` sits at the lowest or highest voltage the loop can command."""
+    c, a = config.controller, config.amplifier
+    low, high = max(c.u_min, a.v_min), min(c.u_max, a.v_max)
+    return float(np.mean((voltage <= low + 1e-6) | (voltage >= high - 1e-6)))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("model", help="model file")
@@ -69,7 +78,8 @@ def main() -> None:
         error = s.run["actual"][k:s.end] - desired["desired"][k:s.end]
         found = parts(error, w, rate)
         print(f"w = {w:4.0f} rad/s: erms {s.errors.erms_um:.4f} (true {s.true_errors.erms_um:.4f}); "
-              + ", ".join(f"{name} {v:.4f}" for name, v in found.items()))
+              + ", ".join(f"{name} {v:.4f}" for name, v in found.items())
+              + f"; voltage at a limit {saturated(s.run['voltage'][k:s.end], config):.1%} of the time")
 
 
 if __name__ == "__main__":
