@@ -23,6 +23,7 @@ import numpy as np
 from piezotrack.experiments.stages import TAIL_S, score
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import load_model
+from piezotrack.metrics import share_at_limits
 from piezotrack.twin import TwinPlant, presets
 
 OMEGAS = (5.0, 15.0, 30.0, 50.0)
@@ -43,13 +44,6 @@ def parts(error: np.ndarray, omega: float, rate_hz: float) -> dict[str, float]:
 
     return {"drift": rms(x[:, :2] @ c[:2]), "fundamental": rms(x[:, 2:4] @ c[2:4]),
             "harmonics 2-5": rms(x[:, 4:] @ c[4:]), "rest": rms(error - x @ c)}
-
-
-def saturated(voltage: np.ndarray, config) -> float:
-    """The share of samples at which ``voltage`` sits at the lowest or highest voltage the loop can command."""
-    c, a = config.controller, config.amplifier
-    low, high = max(c.u_min, a.v_min), min(c.u_max, a.v_max)
-    return float(np.mean((voltage <= low + 1e-6) | (voltage >= high - 1e-6)))
 
 
 def main() -> None:
@@ -77,9 +71,10 @@ def main() -> None:
         k = int(round(lead_s * rate))
         error = s.run["actual"][k:s.end] - desired["desired"][k:s.end]
         found = parts(error, w, rate)
+        at_limit = share_at_limits(s.run["voltage"][k:s.end], *config.voltage_range())
         print(f"w = {w:4.0f} rad/s: erms {s.errors.erms_um:.4f} (true {s.true_errors.erms_um:.4f}); "
               + ", ".join(f"{name} {v:.4f}" for name, v in found.items())
-              + f"; voltage at a limit {saturated(s.run['voltage'][k:s.end], config):.1%} of the time")
+              + f"; voltage at a limit {at_limit:.1%} of the time")
 
 
 if __name__ == "__main__":

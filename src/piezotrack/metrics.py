@@ -57,6 +57,7 @@ __all__ = [
     "TrackingErrors",
     "modelling_errors",
     "repeatability",
+    "share_at_limits",
     "tracking_errors",
 ]
 
@@ -407,3 +408,17 @@ def repeatability(
         n_repeats=int(arr.shape[0]),
         n=int(arr.shape[1]),
     )
+
+
+def share_at_limits(values: object, low: float, high: float) -> float:
+    """The share of samples of ``values`` at or beyond ``low`` or ``high`` (e.g. a voltage at its limits).
+
+    0 for no samples. With :meth:`PlantConfig.voltage_range
+    <piezotrack.twin.config.PlantConfig.voltage_range>` it says how long a twin
+    run's commanded voltage sat at a limit, where the stage could not follow.
+
+    >>> share_at_limits(np.array([-30.0, 0.0, 75.0, 150.0]), -30.0, 150.0)
+    0.5
+    """
+    v = np.asarray(values, dtype=float)
+    return float(np.mean((v <= low + 1e-6) | (v >= high - 1e-6))) if v.size else 0.0

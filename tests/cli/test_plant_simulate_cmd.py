@@ -118,6 +118,23 @@ def test_simulate_with_a_plant_file(tmp_path, ref_file, plant_file):
     assert np.sqrt(np.mean(noise**2)) == pytest.approx(0.02, rel=0.15)
 
 
+def test_simulate_warns_when_the_voltage_sits_at_a_limit(tmp_path, ref_file, caplog):
+    capped = tmp_path / "capped.toml"
+    capped.write_text("[amplifier]\nv_max = 80.0\n")  # the 42 um top of the sine needs more
+    out = tmp_path / "capped.csv"
+    with caplog.at_level("WARNING", logger="piezotrack"):
+        assert _run("simulate", "--reference", ref_file, "--out", out, "--plant", capped) == 0
+    got = read_trajectory(out)
+    share = np.mean(got["voltage"] >= 80.0 - 1e-6)
+    assert share > 0.05
+    expected = f"the commanded voltage sat at the loop's limit (-30 or 80 V) for {100 * share:.0f}% of the run"
+    assert expected in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="piezotrack"):
+        assert _run("simulate", "--reference", ref_file, "--out", tmp_path / "free.csv") == 0
+    assert "limit" not in caplog.text
+
+
 @pytest.mark.parametrize(
     ("text", "expected"),
     [

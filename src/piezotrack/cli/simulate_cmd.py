@@ -26,7 +26,9 @@ from piezotrack.cli.paths import available_memory_bytes, check_inputs, check_mem
 from piezotrack.errors import DataError
 from piezotrack.io import read_trajectories, write_trajectories
 from piezotrack.io.files import READ_SUFFIXES, WRITE_SUFFIXES
+from piezotrack.metrics import share_at_limits
 from piezotrack.trajectory import Trajectory
+from piezotrack.twin.config import PlantConfig
 
 log = logging.getLogger(__name__)
 
@@ -101,6 +103,20 @@ def _out_path(text: str, *inputs: str | None) -> Path:
     return check_output(text, "--out", inputs=inputs, suffixes=WRITE_SUFFIXES)
 
 
+#: A run whose commanded voltage sits at a limit for at least this share of its samples is warned about.
+LIMIT_WARN_SHARE = 0.01
+
+
+def _warn_voltage_limit(run_: Trajectory, config: PlantConfig) -> None:
+    """Warn when the twin's commanded voltage sat at a limit: there it could not follow the reference."""
+    low, high = config.voltage_range()
+    share = share_at_limits(run_["voltage"], low, high)
+    if share >= LIMIT_WARN_SHARE:
+        log.warning("%s: the commanded voltage sat at the loop's limit (%g or %g V) for %.0f%% of the run; there "
+                    "the twin could not follow the reference (a slower, smaller or more central trajectory stays "
+                    "inside)", run_.name or "the run", low, high, 100 * share)
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm  # here, not at the top: --help does not load it
 
@@ -135,6 +151,7 @@ def run(args: argparse.Namespace) -> int:
                 name = f"{ref.name}-r{i}" if args.repeat > 1 else ref.name
                 results.append(Trajectory(ref.dt, {s: run_[s] for s in SIGNALS}, t0=ref.t0,
                                           name=name if named else ref.name))
+                _warn_voltage_limit(results[-1], plant.config)
                 bar.update()
     write_trajectories(out, results, signals=SIGNALS)
     log.info("wrote %d run(s) to %s", len(results), out)

@@ -193,6 +193,15 @@ class PlantConfig:
         """Controller sample time, s."""
         return 1.0 / self.sampling.rate_hz
 
+    def voltage_range(self) -> tuple[float, float]:
+        """The lowest and highest voltage the loop can command: the controller's and the amplifier's limits.
+
+        >>> PlantConfig().voltage_range()
+        (-30.0, 150.0)
+        """
+        c, a = self.controller, self.amplifier
+        return max(c.u_min, a.v_min), min(c.u_max, a.v_max)
+
     def replace(self, **sections: Any) -> PlantConfig:
         """A copy with some sections' fields replaced, validated.
 
