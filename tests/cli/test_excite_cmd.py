@@ -7,6 +7,7 @@ import pytest
 
 from piezotrack.cli import main
 from piezotrack.io import read_trajectories
+from piezotrack.metrics import share_at_limits
 from piezotrack.trajectories.coverage import coverage
 
 DURATION = "0.05"  # s: 500 samples at the twin's 10 kHz
@@ -108,6 +109,23 @@ def test_runs_at_the_plant_files_rate(tmp_path):
     for tr in read_trajectories(out):
         assert tr.rate_hz == pytest.approx(5000.0)
         assert tr.n == 250
+
+
+def test_warns_when_recordings_sit_at_the_voltage_limit(tmp_path, caplog):
+    capped = tmp_path / "capped.toml"
+    capped.write_text("[amplifier]\nv_max = 40.0\n")  # reaches about 20 um of the 0-60 um references
+    with caplog.at_level("WARNING", logger="piezotrack"):
+        out = excite(tmp_path, "ex.npz", "--count", "2", "--duration", "0.5", "--plant", str(capped))
+    runs = read_trajectories(out)
+    shares = [share_at_limits(tr["voltage"], -30.0, 40.0) for tr in runs]
+    worst = int(np.argmax(shares))
+    assert min(shares) > 0.01
+    assert (f"2 of 2 recordings had the commanded voltage at the loop's limit (-30 or 40 V) for 1% of their time "
+            f"or more (worst: excite{worst}, {100 * shares[worst]:.0f}%)") in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="piezotrack"):
+        excite(tmp_path, "free.npz", "--count", "2", "--duration", "0.5")
+    assert "limit" not in caplog.text
 
 
 @pytest.mark.parametrize(

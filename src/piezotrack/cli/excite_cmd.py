@@ -41,9 +41,11 @@ from piezotrack.excitation import (
 )
 from piezotrack.io import atomic_write_text, write_trajectories
 from piezotrack.io.files import WRITE_SUFFIXES
+from piezotrack.metrics import share_at_limits
 from piezotrack.plant import PlantLimits
 from piezotrack.trajectories.coverage import Coverage, coverage
 from piezotrack.trajectory import Trajectory
+from piezotrack.twin.config import PlantConfig
 
 log = logging.getLogger(__name__)
 
@@ -270,6 +272,23 @@ def _describe(cov: Coverage) -> str:
     )
 
 
+#: A recording whose commanded voltage sits at a limit for at least this share of its samples is counted.
+LIMIT_WARN_SHARE = 0.01
+
+
+def _warn_voltage_limit(recordings: list[Trajectory], config: PlantConfig) -> None:
+    """Warn when recordings' voltage sat at a limit: there the loop did not follow its reference."""
+    low, high = config.voltage_range()
+    shares = {r.name: share_at_limits(r["voltage"], low, high) for r in recordings if "voltage" in r}
+    hit = {name: share for name, share in shares.items() if share >= LIMIT_WARN_SHARE}
+    if hit:
+        worst = max(hit, key=hit.__getitem__)
+        log.warning("%d of %d recordings had the commanded voltage at the loop's limit (%g or %g V) for 1%% of "
+                    "their time or more (worst: %s, %.0f%%); there the loop did not follow its reference, and a "
+                    "model learns nothing true of those samples: lower --velocity or narrow --stroke",
+                    len(hit), len(shares), low, high, worst, 100 * hit[worst])
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm  # here, not at the top: --help does not load it
 
@@ -342,6 +361,7 @@ def run(args: argparse.Namespace) -> int:
                     for tr, name in zip(runs, names[start : start + BATCH], strict=True)
                 ]
                 bar.update(len(runs))
+        _warn_voltage_limit(trajectories, plant.config)
     write_trajectories(out, trajectories)
     sidecar = sidecar_path(out)
     report = {
