@@ -94,7 +94,8 @@ def test_in_process_flow_matches_excite_and_train(fast, tmp_path):
     """The same references, recordings and (one epoch, same seed) model as the command line."""
     data, model = tmp_path / "fast.npz", tmp_path / "fast.ptk"
     assert main(["excite", "--out", str(data), "--count", "2", "--duration", "0.3", "--bandwidth-hz",
-                 f"{tb.FAST_BANDWIDTH_HZ:g}", "--amplitude-um", "2:10", "--plant", "reference_fast", "--seed", str(SEED)]) == 0
+                 f"{tb.FAST_BANDWIDTH_HZ:g}", "--amplitude-um", "2:10", "--plant", "reference_fast",
+                 "--seed", str(SEED)]) == 0
     assert main(["train", "--data", str(data), "--out", str(model), "--model-rate", "2000", "--window", "6,6",
                  "--interpolation", "cubic", "--epochs", "1", "--seed", str(SEED), "--threads", "1",
                  "--no-progress"]) == 0

@@ -164,7 +164,8 @@ def bandwidth_markdown(section: BandwidthSection, settings: Any) -> list[str]:
         "30 + 5 sin(2 pi f t) µm at 100 and 150 Hz, the same frequencies at 2 µm, the paper's sines, and "
         f"band-limited random trajectories ({tb.BAND_AMPLITUDE_UM:g} µm peak, flat to 20, 50 and 100 Hz) from "
         "seeds no training excitation used. Errors: true position, erms in % of the desired motion's rms about "
-        f"its mean, the first max(0.5 s, one period) left out (the twin starts with virgin hysteresis); f / bandwidth is the frequency over the PI loop's "
+        "its mean, the first max(0.5 s, one period) left out (the twin starts with virgin hysteresis); "
+        "f / bandwidth is the frequency over the PI loop's "
         f"measured -3 dB bandwidth, {result.bandwidth_hz:.1f} Hz.",
         "",
         f"The fast Closed-LSTM is trained as `piezotrack excite --bandwidth-hz {tb.FAST_BANDWIDTH_HZ:g} "
