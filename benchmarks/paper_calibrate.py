@@ -11,16 +11,17 @@ Without ``--tuned`` (the first calibration): over the rate-dependent
 hysteresis gain, a fast creep branch (fraction, time constant) and the PI
 gains, starting from the reference twin, with PI-PISMC at its default gains.
 
-With ``--tuned`` (the second, which the ``paper`` preset holds now): starting
-from the ``paper`` preset with ``sensor.delay_samples`` set to ``--delay``,
-over the fast creep branch (a1, tau1_s) and the amplifier's corner
+With ``--tuned`` (a second calibration, whose result the ``paper`` preset
+does not hold; see the README): starting from the first calibration's result
+(:data:`FIRST`) with ``sensor.delay_samples`` set to ``--delay``, over the
+fast creep branch (a1, tau1_s) and the amplifier's corner
 (amplifier.bandwidth_hz), with PI-PISMC's gains *tuned* at every step (best
 of two starts of benchmarks/paper_preset.py's tuning on excite-style
 references, ``--inner-evals`` each), so the physics must hold a tuned
 PI-PISMC, not a default one, to the row. Then the PI integral time alone is
 refitted (Kp kept) so that the PID row's worst ratio is smallest.
 
-Prints the best parameters as TOML for the preset file. The PI-PISMC gains
+Prints the best parameters as TOML for a preset file. The PI-PISMC gains
 are then tuned in full, on trajectories that are not test sines
 (benchmarks/paper_preset.py --tune).
 """
@@ -36,32 +37,21 @@ import numpy as np
 from scipy.optimize import minimize
 
 from piezotrack import paper
-from piezotrack.baselines.pismc import PIPISMC
-from piezotrack.experiments.stages import TAIL_S, sine_desired
-from piezotrack.metrics import tracking_errors
-from piezotrack.twin import PlantConfig, TwinPlant
+from piezotrack.twin import PlantConfig
 
-PERIODS = 4
+sys.path.insert(0, str(Path(__file__).parent))
+from paper_preset import rows, tune  # noqa: E402  (the benchmark next to this one)
+
 #: The two starting gains (lambda 1/s, K V, phi um) of ``--tuned``'s inner tuning.
 INNER_STARTS = ((1000.0, 15.0, 6.0), (300.0, 20.0, 5.0))
 
 
 def table_rows(config: PlantConfig, gains: dict | None = None, *, seed: int = 0) -> dict[float, tuple[float, float]]:
-    """PID and PI-PISMC erms (measured output, µm) at each of the paper's sines: {w: (pid, pismc)}."""
-    plant = TwinPlant(config)
-    plant.reset(seed=seed)
-    method = PIPISMC(seed=seed, **(gains or {})).fit(TwinPlant(config))
-    out = {}
-    for w in paper.SINE_OMEGAS_RAD_S:
-        desired = sine_desired(w, config.sampling.rate_hz, PERIODS)
-        end = desired.n - int(round(TAIL_S * config.sampling.rate_hz))
-        yd = desired["desired"]
-        pid = plant.run(yd)
-        pis = method.track(TwinPlant(config), desired)
-        skip = 2 * np.pi / w
-        out[w] = tuple(tracking_errors(yd[:end], r["actual"][:end], dt=desired.dt, skip_s=skip).erms_um
-                       for r in (pid, pis))
-    return out
+    """PID and PI-PISMC erms (measured output, µm) at each of the paper's sines: {w: (pid, pismc)}.
+
+    PI-PISMC at ``gains``, by default its own (paper_preset's :func:`rows`).
+    """
+    return rows(config, gains or {}, seed=seed)
 
 
 def config_of(theta: np.ndarray, delay: int) -> PlantConfig:
@@ -76,10 +66,10 @@ def config_of(theta: np.ndarray, delay: int) -> PlantConfig:
 
 def loss(theta: np.ndarray, delay: int, pid_weight: float = 4.0, gains: dict | None = None) -> float:
     try:
-        rows = table_rows(config_of(theta, delay), gains)
+        table = table_rows(config_of(theta, delay), gains)
     except ValueError:  # unstable or diverged: ConfigError / DataError
         return 1e3
-    return row_loss(rows, pid_weight)
+    return row_loss(table, pid_weight)
 
 
 #: The first calibration's result (without ``--tuned``, delay 5): where ``--tuned`` starts.
@@ -98,33 +88,30 @@ def tuned_config(theta: np.ndarray, delay: int, ti_s: float | None = None) -> Pl
 
 def tuned_rows(config: PlantConfig, inner_evals: int) -> tuple[dict[float, tuple[float, float]], dict]:
     """:func:`table_rows` with PI-PISMC's gains tuned first (best of :data:`INNER_STARTS`)."""
-    sys.path.insert(0, str(Path(__file__).parent))
-    from paper_preset import tune  # the benchmark next to this one
-
     gains = min((tune(config, evals=inner_evals, start=s) for s in INNER_STARTS), key=lambda pair: pair[1])[0]
     return table_rows(config, gains), gains
 
 
-def row_loss(rows: dict[float, tuple[float, float]], pid_weight: float) -> float:
+def row_loss(table: dict[float, tuple[float, float]], pid_weight: float) -> float:
     total = 0.0
-    for w, (pid, pis) in rows.items():
+    for w, (pid, pis) in table.items():
         total += pid_weight * math.log(pid / paper.TABLE3[w]["PID"][1]) ** 2
         total += math.log(pis / paper.TABLE3[w]["PI-PISMC"][1]) ** 2
     return total
 
 
-def ratios(rows: dict[float, tuple[float, float]], column: int, method: str) -> str:
-    return " / ".join(f"{r[column] / paper.TABLE3[w][method][1]:.3f}" for w, r in rows.items())
+def ratios(table: dict[float, tuple[float, float]], column: int, method: str) -> str:
+    return " / ".join(f"{r[column] / paper.TABLE3[w][method][1]:.3f}" for w, r in table.items())
 
 
 def fit_ti(theta: np.ndarray, delay: int) -> float:
     """The PI integral time (Kp kept) that makes the PID row's worst |log ratio| smallest."""
     def worst(log_ti: np.ndarray) -> float:
         try:
-            rows = table_rows(tuned_config(theta, delay, math.exp(log_ti[0])))
+            table = table_rows(tuned_config(theta, delay, math.exp(log_ti[0])))
         except ValueError:
             return 1e3
-        return max(abs(math.log(pid / paper.TABLE3[w]["PID"][1])) for w, (pid, _) in rows.items())
+        return max(abs(math.log(pid / paper.TABLE3[w]["PID"][1])) for w, (pid, _) in table.items())
 
     x0 = np.log([FIRST["controller"]["ti_s"]])
     result = minimize(worst, x0, method="Nelder-Mead", options={"maxfev": 40, "xatol": 1e-4, "fatol": 1e-5})
@@ -137,23 +124,23 @@ def main_tuned(args: argparse.Namespace) -> None:
 
     def f(theta):
         try:
-            rows, gains = tuned_rows(tuned_config(theta, args.delay), args.inner_evals)
+            table, gains = tuned_rows(tuned_config(theta, args.delay), args.inner_evals)
         except ValueError:  # unstable or diverged: ConfigError / DataError
             return 1e3
-        value = row_loss(rows, args.pid_weight)
+        value = row_loss(table, args.pid_weight)
         if value < best[0]:
             best[0], best[1] = value, theta.copy()
         print(f"{'*' if best[0] == value else ' '} loss {value:.4f} at a1, tau1_s, bandwidth_hz = "
-              f"{np.round(np.exp(theta), 4).tolist()}: PID {ratios(rows, 0, 'PID')}, PI-PISMC "
-              f"{ratios(rows, 1, 'PI-PISMC')} of the paper (gains {[round(v, 3) for v in gains.values()]})",
+              f"{np.round(np.exp(theta), 4).tolist()}: PID {ratios(table, 0, 'PID')}, PI-PISMC "
+              f"{ratios(table, 1, 'PI-PISMC')} of the paper (gains {[round(v, 3) for v in gains.values()]})",
               flush=True)
         return value
 
     minimize(f, x0, method="Nelder-Mead", options={"maxfev": args.evals, "xatol": 1e-2, "fatol": 1e-3})
     ti = fit_ti(best[1], args.delay)
     config = tuned_config(best[1], args.delay, ti)
-    rows = table_rows(config)
-    print(f"PID with Ti refitted: {ratios(rows, 0, 'PID')} of the paper")
+    table = table_rows(config)
+    print(f"PID with Ti refitted: {ratios(table, 0, 'PID')} of the paper")
     c, a = config.creep, config.amplifier
     print(f"[creep]\na1 = {c.a1:.4g}\ntau1_s = {c.tau1_s:.4g}\n[amplifier]\nbandwidth_hz = {a.bandwidth_hz:.4g}\n"
           f"[sensor]\ndelay_samples = {args.delay}\n[controller]\nti_s = {ti:.4g}")
@@ -171,7 +158,8 @@ def main() -> None:
                         help="PI-PISMC's smc_lambda_per_s, smc_gain_V, smc_boundary_um (default: its own)")
     parser.add_argument("--tuned", action="store_true",
                         help="the second calibration: PI-PISMC tuned at every step (see above)")
-    parser.add_argument("--tuned-start", type=float, nargs=3, default=[0.1785, 1.481, 120.0],
+    parser.add_argument("--tuned-start", type=float, nargs=3,
+                        default=[FIRST["creep"]["a1"], FIRST["creep"]["tau1_s"], 120.0],
                         metavar=("A1", "TAU1", "BANDWIDTH_HZ"), help="--tuned's starting point")
     parser.add_argument("--inner-evals", type=int, default=80,
                         help="--tuned: most evaluations of each inner PI-PISMC tuning (default 80)")

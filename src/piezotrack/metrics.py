@@ -57,6 +57,7 @@ __all__ = [
     "TrackingErrors",
     "modelling_errors",
     "repeatability",
+    "AT_LIMIT_WARN_SHARE",
     "share_at_limits",
     "tracking_errors",
 ]
@@ -408,6 +409,11 @@ def repeatability(
         n_repeats=int(arr.shape[0]),
         n=int(arr.shape[1]),
     )
+
+
+#: A twin run whose commanded voltage sits at a limit for at least this share of its time is warned
+#: about (``piezotrack excite`` and ``simulate``) or noted (``piezotrack reproduce``).
+AT_LIMIT_WARN_SHARE = 0.01
 
 
 def share_at_limits(values: object, low: float, high: float) -> float:

@@ -41,7 +41,7 @@ from piezotrack.excitation import (
 )
 from piezotrack.io import atomic_write_text, write_trajectories
 from piezotrack.io.files import WRITE_SUFFIXES
-from piezotrack.metrics import share_at_limits
+from piezotrack.metrics import AT_LIMIT_WARN_SHARE, share_at_limits
 from piezotrack.plant import PlantLimits
 from piezotrack.trajectories.coverage import Coverage, coverage
 from piezotrack.trajectory import Trajectory
@@ -272,21 +272,18 @@ def _describe(cov: Coverage) -> str:
     )
 
 
-#: A recording whose commanded voltage sits at a limit for at least this share of its samples is counted.
-LIMIT_WARN_SHARE = 0.01
-
-
 def _warn_voltage_limit(recordings: list[Trajectory], config: PlantConfig) -> None:
     """Warn when recordings' voltage sat at a limit: there the loop did not follow its reference."""
     low, high = config.voltage_range()
     shares = {r.name: share_at_limits(r["voltage"], low, high) for r in recordings if "voltage" in r}
-    hit = {name: share for name, share in shares.items() if share >= LIMIT_WARN_SHARE}
+    hit = {name: share for name, share in shares.items() if share >= AT_LIMIT_WARN_SHARE}
     if hit:
         worst = max(hit, key=hit.__getitem__)
-        log.warning("%d of %d recordings had the commanded voltage at the loop's limit (%g or %g V) for 1%% of "
+        log.warning("%d of %d recordings had the commanded voltage at the loop's limit (%g or %g V) for %.0f%% of "
                     "their time or more (worst: %s, %.0f%%); there the loop did not follow its reference, and a "
-                    "model learns nothing true of those samples: lower --velocity or narrow --stroke",
-                    len(hit), len(shares), low, high, worst, 100 * hit[worst])
+                    "model learns nothing true of those samples: lower --velocity, or narrow the plant's "
+                    "[limits] stroke_min_um..stroke_max_um",
+                    len(hit), len(shares), low, high, 100 * AT_LIMIT_WARN_SHARE, worst, 100 * hit[worst])
 
 
 def run(args: argparse.Namespace) -> int:

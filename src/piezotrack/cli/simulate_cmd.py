@@ -26,7 +26,7 @@ from piezotrack.cli.paths import available_memory_bytes, check_inputs, check_mem
 from piezotrack.errors import DataError
 from piezotrack.io import read_trajectories, write_trajectories
 from piezotrack.io.files import READ_SUFFIXES, WRITE_SUFFIXES
-from piezotrack.metrics import share_at_limits
+from piezotrack.metrics import AT_LIMIT_WARN_SHARE, share_at_limits
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin.config import PlantConfig
 
@@ -103,15 +103,11 @@ def _out_path(text: str, *inputs: str | None) -> Path:
     return check_output(text, "--out", inputs=inputs, suffixes=WRITE_SUFFIXES)
 
 
-#: A run whose commanded voltage sits at a limit for at least this share of its samples is warned about.
-LIMIT_WARN_SHARE = 0.01
-
-
 def _warn_voltage_limit(run_: Trajectory, config: PlantConfig) -> None:
     """Warn when the twin's commanded voltage sat at a limit: there it could not follow the reference."""
     low, high = config.voltage_range()
     share = share_at_limits(run_["voltage"], low, high)
-    if share >= LIMIT_WARN_SHARE:
+    if share >= AT_LIMIT_WARN_SHARE:
         log.warning("%s: the commanded voltage sat at the loop's limit (%g or %g V) for %.0f%% of the run; there "
                     "the twin could not follow the reference (a slower, smaller or more central trajectory stays "
                     "inside)", run_.name or "the run", low, high, 100 * share)

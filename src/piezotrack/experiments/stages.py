@@ -36,7 +36,7 @@ from piezotrack.experiments.plant_scale import on_paper_range
 from piezotrack.experiments.seed_stats import METRICS, SeedTable, sine_key
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.feature_evaluation import ModellingComparison, evaluate_modelling
-from piezotrack.metrics import TrackingErrors, share_at_limits, tracking_errors
+from piezotrack.metrics import AT_LIMIT_WARN_SHARE, TrackingErrors, share_at_limits, tracking_errors
 from piezotrack.trajectories import families
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant, presets
@@ -236,10 +236,6 @@ def score(
     return Score(run, errors("actual"), true, float(skip_s), end)
 
 
-#: A scored run whose commanded voltage sits at a limit for at least this share of its time gets a note.
-VOLTAGE_LIMIT_NOTE_SHARE = 0.01
-
-
 def _note_voltage_limit(plant: Any, run: Trajectory, skip_s: float, end: int, notes: list[str], what: str) -> None:
     """Note a twin run whose voltage sat at a limit: there the error is the stage's reach, not the method's."""
     config = getattr(plant, "config", None)
@@ -247,7 +243,7 @@ def _note_voltage_limit(plant: Any, run: Trajectory, skip_s: float, end: int, no
         return
     low, high = config.voltage_range()
     share = share_at_limits(run["voltage"][int(round(skip_s / run.dt)):end], low, high)
-    if share >= VOLTAGE_LIMIT_NOTE_SHARE:
+    if share >= AT_LIMIT_WARN_SHARE:
         notes.append(f"{what}: the commanded voltage sat at the loop's limit ({low:g} or {high:g} V) for "
                      f"{share:.0%} of the scored time; there the stage cannot follow the trajectory, so that part "
                      "of the error is the stage's reach, not the method's.")
