@@ -1,0 +1,95 @@
+"""Can the stage reach the paper's sines at all? Iterative learning on the plant's own loop.
+
+Usage: python benchmarks/stage_reach.py [PLANT ...] [--iterations N] [--lead-ms MS] [--corner-hz HZ]
+                                        [--set SECTION.KEY=VALUE ...]
+
+For each plant (preset names or plant TOMLs; default: every preset) and each of the
+paper's sines (5, 15, 30, 50 rad/s, scaled to the plant's stroke, four periods, the first
+not scored) it learns, by iterative learning control (ILC) on the plant's unchanged
+closed loop, the reference that makes the measured position follow the sine:
+
+    yr <- clip(yr + gain * lowpass(lead(yd - y)))     (repeated ``--iterations`` times)
+
+with a 2 ms lead, a zero-phase 200 Hz lowpass (``--lead-ms``, ``--corner-hz``) and gain 0.6; the reference is kept
+inside the plant's declared stroke and speed, as a learned method's ``track`` keeps it.
+Each trial replays the same sine on the same twin from rest (with fresh sensor noise),
+so the loop learns the whole trajectory, creep and hysteresis included, with no model.
+It prints the measured erms it reaches, the voltage range the loop used and the share
+of the scored time at which the voltage sat at a limit.
+
+This bounds what any reference-shaping method (Closed-LSTM included) can do on that
+stage: where the ILC itself sits at -30 V short of the sine's bottom, the error is the
+stage's reach, not a method's. The ``paper`` preset's creep was chosen with it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy.signal import butter, filtfilt
+
+from piezotrack.experiments.stages import TAIL_S
+from piezotrack.learn.closed_lstm import inside_plant_limits
+from piezotrack.metrics import share_at_limits, tracking_errors
+from piezotrack.twin import PlantConfig, TwinPlant, presets
+
+sys.path.insert(0, str(Path(__file__).parent))
+from paper_preset import with_overrides  # noqa: E402  (the benchmark next to this one)
+
+OMEGAS = (5.0, 15.0, 30.0, 50.0)
+PERIODS = 4
+LEAD_S = 2e-3
+CORNER_HZ = 200.0
+GAIN = 0.6
+
+
+def reach(config: PlantConfig, omega: float, *, iterations: int = 25, lead_s: float = LEAD_S,
+          corner_hz: float = CORNER_HZ, seed: int = 0) -> dict[str, float]:
+    """ILC on ``config``'s loop along the scaled sine at ``omega``; the last trial's figures."""
+    rate = config.sampling.rate_hz
+    desired = presets.scaled_sine(config, omega, periods=PERIODS, tail_s=TAIL_S)
+    yd = desired["desired"]
+    skip_s = 2 * np.pi / omega
+    k, end = int(round(skip_s * rate)), yd.size - int(round(TAIL_S * rate))
+    lead = max(1, int(round(lead_s * rate)))
+    b, a = butter(2, min(corner_hz / (rate / 2), 0.9))
+    plant = TwinPlant(config)
+    yr = yd.copy()
+    for trial in range(iterations):
+        plant.reset(seed=seed + trial)  # fresh noise each trial: the loop cannot learn the noise
+        run = plant.run(yr)
+        e = yd - run["actual"]
+        ahead = np.concatenate([e[lead:], np.repeat(e[-1], lead)])
+        yr = inside_plant_limits(yr + GAIN * filtfilt(b, a, ahead), plant)  # as a learned method's track
+    v = run["voltage"][k:end]
+    errors = tracking_errors(yd[:end], run["actual"][:end], dt=desired.dt, skip_s=skip_s)
+    return {"erms_um": errors.erms_um, "v_min": float(v.min()), "v_max": float(v.max()),
+            "at_limit": share_at_limits(v, *config.voltage_range())}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("plants", nargs="*", help="preset names or plant TOMLs (default: every preset)")
+    parser.add_argument("--iterations", type=int, default=25, help="ILC trials per sine (default 25)")
+    parser.add_argument("--lead-ms", type=float, default=LEAD_S * 1e3, help="the error's lead, ms (default 2)")
+    parser.add_argument("--corner-hz", type=float, default=CORNER_HZ, help="the lowpass corner, Hz (default 200)")
+    parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                        help="override a plant parameter (repeatable), e.g. creep.a1=0.13")
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.ERROR)  # the clamp's warnings, once per trial
+    print("| plant | w rad/s | ILC erms (µm) | erms / noise rms | voltage used (V) | at a limit |")
+    print("|---|---|---|---|---|---|")
+    for name in args.plants or presets.names():
+        config = with_overrides(presets.load(name), args.set)
+        for w in OMEGAS:
+            r = reach(config, w, iterations=args.iterations, lead_s=args.lead_ms * 1e-3, corner_hz=args.corner_hz)
+            print(f"| {name} | {w:g} | {r['erms_um']:.4f} | {r['erms_um'] / config.sensor.noise_rms_um:.2f} | "
+                  f"{r['v_min']:.1f} to {r['v_max']:.1f} | {r['at_limit']:.1%} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
