@@ -80,6 +80,9 @@ def test_ordering_gives_the_figures_and_the_rate_dependent_options(short_runs):
     _, _, _, result, report, _ = short_runs
     # short_stroke has an amplifier current limit on: the report says so, with its value
     assert "amplifier.current_max_mA = 100 mA into 1.5 µF" in report
+    # the feasibility section names the plant it ran on, not the reference twin
+    assert "Plant: the preset `short_stroke` (resolved configuration in `plant.toml`)" in report
+    assert "Plant: the reference twin" not in report
     # 7.5 um x 50 rad/s / 0.128 um/V = 2930 V/s, 23x below the 66,667 V/s slew limit
     assert "needs about 2,930 V/s (its peak speed over hysteresis.d_p), 23x below it, so the limit is not" in report
     for w, test in result.sines.items():

@@ -328,6 +328,13 @@ def _img(name: str) -> list[str]:
     return [f"![{name[:-4]}]({name})", "", FIGURES[name], ""]
 
 
+def _plant_source(scale) -> str:
+    """The plant in words for the feasibility section: the preset's name, or a custom plant."""
+    if scale.preset == "reference":
+        return "the reference twin"
+    return f"the preset `{scale.preset}`" if scale.preset else "a custom plant"
+
+
 def report_markdown(result: Reproduction, *, command: str = "", total_s: float | None = None) -> str:
     """The whole report as Markdown (figures referred to by file name)."""
     s = result.settings
@@ -406,7 +413,8 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         "",
         "The twin's configuration is in `plant.toml`; everything above, with the machine, in `config.json`.",
         "",
-        _demote(summary_markdown(result.feasibility, command=command or "piezotrack reproduce")),
+        _demote(summary_markdown(result.feasibility, command=command or "piezotrack reproduce",
+                                 plant_source=_plant_source(result.scale))),
         "",
         "![fig5](fig5_closed_loop_hysteresis.png)",
         "",
