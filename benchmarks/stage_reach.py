@@ -10,8 +10,9 @@ closed loop, the reference that makes the measured position follow the sine:
 
     yr <- clip(yr + gain * lowpass(lead(yd - y)))     (repeated ``--iterations`` times)
 
-with a 2 ms lead, a zero-phase 200 Hz lowpass (``--lead-ms``, ``--corner-hz``) and gain 0.6; the reference is kept
-inside the plant's declared stroke and speed, as a learned method's ``track`` keeps it.
+with a 2 ms lead (``--lead-ms``), a zero-phase 200 Hz lowpass (``--corner-hz``) and gain
+0.6; the reference is kept inside the plant's declared stroke and speed, as a learned
+method's ``track`` keeps it.
 Each trial replays the same sine on the same twin from rest (with fresh sensor noise),
 so the loop learns the whole trajectory, creep and hysteresis included, with no model.
 It prints the measured erms it reaches, the voltage range the loop used and the share

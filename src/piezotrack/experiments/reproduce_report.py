@@ -27,7 +27,7 @@ from piezotrack.experiments.networks_compare import (
     modelling_figure,
     networks_markdown,
 )
-from piezotrack.experiments.plant_scale import tuned_pismc_gains
+from piezotrack.experiments.plant_scale import StrokeScale, tuned_pismc_gains
 from piezotrack.experiments.reproduce_bandwidth import FIGURE as BANDWIDTH_FIGURE
 from piezotrack.experiments.reproduce_bandwidth import bandwidth_markdown
 from piezotrack.experiments.reproduce_ordering import ordering_text
@@ -328,7 +328,7 @@ def _img(name: str) -> list[str]:
     return [f"![{name[:-4]}]({name})", "", FIGURES[name], ""]
 
 
-def _plant_source(scale) -> str:
+def _plant_source(scale: StrokeScale) -> str:
     """The plant in words for the feasibility section: the preset's name, or a custom plant."""
     if scale.preset == "reference":
         return "the reference twin"
