@@ -1,7 +1,7 @@
 """The ``paper`` preset beside the paper: PID and PI-PISMC rows of Table 3, and PI-PISMC's tuned gains.
 
 Usage: python benchmarks/paper_preset.py [--tune] [--evals N] [--starts] [--tuning multisine|excitation]
-                                         [--plant NAME|FILE] [--set SECTION.KEY=VALUE ...]
+                                         [--feedback-only] [--plant NAME|FILE] [--set SECTION.KEY=VALUE ...]
 
 Prints, at each of the paper's sines (30 + 30 sin(w t) µm, four periods,
 the first skipped), the erms of the measured output of plain PI (the
@@ -17,7 +17,9 @@ are NOT test sines: by default (``--tuning excitation``) six 3 s references of
 ``--tuning multisine`` a 0.5-10 Hz multisine on 5-55 µm (3 s, seed 11).
 
 ``--starts`` instead prints the rows of each start's optimum: the tuning erms
-can be flat along a ridge of gains whose rows differ. ``--set`` overrides plant
+can be flat along a ridge of gains whose rows differ. ``--feedback-only`` adds
+the row of PI-PISMC's feedback alone at the same gains (its feed-forward set to
+zero): how much of PI-PISMC's lead over PID its inverse model makes. ``--set`` overrides plant
 parameters (e.g. ``--set sensor.filter_corner_hz=400``) to try a calibration.
 """
 
@@ -97,11 +99,19 @@ def tune(config: PlantConfig, *, evals: int = 300, seed: int = 0, start: tuple[f
     return dict(zip(GAINS, (float(v) for v in np.exp(result.x)), strict=True)), float(result.fun)
 
 
-def rows(config: PlantConfig, gains: dict[str, float], *, seed: int = 0) -> dict[float, tuple[float, float]]:
+class FeedbackOnly(PIPISMC):
+    """PI-PISMC with its feed-forward set to zero: the PI sliding-mode feedback alone (``--feedback-only``)."""
+
+    def feedforward(self, desired_um: np.ndarray) -> np.ndarray:
+        return np.zeros_like(np.asarray(desired_um, dtype=float))
+
+
+def rows(config: PlantConfig, gains: dict[str, float], *, seed: int = 0,
+         method_class: type[PIPISMC] = PIPISMC) -> dict[float, tuple[float, float]]:
     """{w: (PID erms, PI-PISMC erms)} at the paper's sines, µm (measured output)."""
     plant = TwinPlant(config)
     plant.reset(seed=seed)
-    method = PIPISMC(seed=seed, **gains).fit(TwinPlant(config))
+    method = method_class(seed=seed, **gains).fit(TwinPlant(config))
     out = {}
     for w in paper.SINE_OMEGAS_RAD_S:
         desired = sine_desired(w, config.sampling.rate_hz, PERIODS)
@@ -155,6 +165,8 @@ def main() -> None:
     parser.add_argument("--tuning", choices=("multisine", "excitation"), default="excitation",
                         help="tune on six excite-style references that reach the test sines' speeds (default) "
                         "or on the 0.5-10 Hz multisine")
+    parser.add_argument("--feedback-only", action="store_true",
+                        help="also print PI-PISMC's feedback alone (no feed-forward) at the same gains")
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help="override a plant parameter (repeatable), e.g. sensor.filter_corner_hz=400")
     args = parser.parse_args()
@@ -188,6 +200,14 @@ def main() -> None:
               f"| {pis / p_pis:.3f} | {raw / p_pis:.3f} |")
     print(f"\nworst deviation: PID {worst[0]:.1%} (target 5 %), PI-PISMC tuned {worst[1]:.1%}, untuned "
           f"{worst[2]:.1%} (target 25 %)")
+    if args.feedback_only:
+        alone = rows(config, gains, method_class=FeedbackOnly)
+        print("\nPI-PISMC's feedback alone (feed-forward zero), same gains; each beside PID and the paper's "
+              "PI-PISMC / PID:")
+        for w, (pid, pis) in alone.items():
+            p = paper.TABLE3[w]
+            print(f"w = {w:g} rad/s: {pis:.4f} um ({pis / pid:.2f}x PID); with its feed-forward "
+                  f"{table[w][1] / pid:.3f}x PID; the paper's PI-PISMC {p['PI-PISMC'][1] / p['PID'][1]:.3f}x its PID")
     lo, hi = min(table), max(table)
     paper_growth = paper.TABLE3[hi]["PI-PISMC"][1] / paper.TABLE3[lo]["PI-PISMC"][1]
     print(f"PI-PISMC growth from {lo:g} to {hi:g} rad/s: {table[hi][1] / table[lo][1]:.1f}x "
