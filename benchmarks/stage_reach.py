@@ -5,18 +5,13 @@ Usage: python benchmarks/stage_reach.py [PLANT ...] [--iterations N] [--lead-ms 
 
 For each plant (preset names or plant TOMLs; default: every preset) and each of the
 paper's sines (5, 15, 30, 50 rad/s, scaled to the plant's stroke, four periods, the first
-not scored) it learns, by iterative learning control (ILC) on the plant's unchanged
-closed loop, the reference that makes the measured position follow the sine:
-
-    yr <- clip(yr + gain * lowpass(lead(yd - y)))     (repeated ``--iterations`` times)
-
-with a 2 ms lead (``--lead-ms``), a zero-phase 200 Hz lowpass (``--corner-hz``) and gain
-0.6; the reference is kept inside the plant's declared stroke and speed, as a learned
-method's ``track`` keeps it.
-Each trial replays the same sine on the same twin from rest (with fresh sensor noise),
-so the loop learns the whole trajectory, creep and hysteresis included, with no model.
-It prints the measured erms it reaches, the voltage range the loop used and the share
-of the scored time at which the voltage sat at a limit.
+not scored) it runs the library's standard ILC (:class:`piezotrack.baselines.ilc.ILC`) on
+the plant's unchanged closed loop: 25 trials, gain 0.6, a 2 ms lead (``--lead-ms``) and a
+zero-phase 200 Hz Q filter (``--corner-hz``); the reference stays inside the plant's
+stroke. Each trial replays the same sine from rest, so the loop learns the whole
+trajectory, creep and hysteresis included, with no model. It prints the measured erms of
+the learned reference's replay, the voltage range the loop used and the share of the
+scored time at which the voltage sat at a limit.
 
 This bounds what any reference-shaping method (Closed-LSTM included) can do on that
 stage: where the ILC itself sits at -30 V short of the sine's bottom, the error is the
@@ -31,10 +26,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import butter, filtfilt
 
+from piezotrack.baselines.ilc import ILC
 from piezotrack.experiments.stages import TAIL_S
-from piezotrack.learn.closed_lstm import inside_plant_limits
+from piezotrack.methods import Trials
 from piezotrack.metrics import share_at_limits, tracking_errors
 from piezotrack.twin import PlantConfig, TwinPlant, presets
 
@@ -50,24 +45,17 @@ GAIN = 0.6
 
 def reach(config: PlantConfig, omega: float, *, iterations: int = 25, lead_s: float = LEAD_S,
           corner_hz: float = CORNER_HZ, seed: int = 0) -> dict[str, float]:
-    """ILC on ``config``'s loop along the scaled sine at ``omega``; the last trial's figures."""
+    """ILC on ``config``'s loop along the scaled sine at ``omega``; the learned reference's replay."""
     rate = config.sampling.rate_hz
     desired = presets.scaled_sine(config, omega, periods=PERIODS, tail_s=TAIL_S)
-    yd = desired["desired"]
     skip_s = 2 * np.pi / omega
-    k, end = int(round(skip_s * rate)), yd.size - int(round(TAIL_S * rate))
-    lead = max(1, int(round(lead_s * rate)))
-    b, a = butter(2, min(corner_hz / (rate / 2), 0.9))
+    k, end = int(round(skip_s * rate)), desired.n - int(round(TAIL_S * rate))
     plant = TwinPlant(config)
-    yr = yd.copy()
-    for trial in range(iterations):
-        plant.reset(seed=seed + trial)  # fresh noise each trial: the loop cannot learn the noise
-        run = plant.run(yr)
-        e = yd - run["actual"]
-        ahead = np.concatenate([e[lead:], np.repeat(e[-1], lead)])
-        yr = inside_plant_limits(yr + GAIN * filtfilt(b, a, ahead), plant)  # as a learned method's track
+    plant.reset(seed=seed)
+    ilc = ILC(trials=iterations, gain=GAIN, lead_samples=max(1, int(round(lead_s * rate))), q_cutoff_hz=corner_hz)
+    run = ilc.fit(Trials(plant, desired)).track(plant, desired)  # the replay sees fresh sensor noise
     v = run["voltage"][k:end]
-    errors = tracking_errors(yd[:end], run["actual"][:end], dt=desired.dt, skip_s=skip_s)
+    errors = tracking_errors(desired["desired"][:end], run["actual"][:end], dt=desired.dt, skip_s=skip_s)
     return {"erms_um": errors.erms_um, "v_min": float(v.min()), "v_max": float(v.max()),
             "at_limit": share_at_limits(v, *config.voltage_range())}
 
@@ -81,7 +69,7 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help="override a plant parameter (repeatable), e.g. creep.a1=0.13")
     args = parser.parse_args()
-    logging.basicConfig(level=logging.ERROR)  # the clamp's warnings, once per trial
+    logging.basicConfig(level=logging.ERROR)
     print("| plant | w rad/s | ILC erms (µm) | erms / noise rms | voltage used (V) | at a limit |")
     print("|---|---|---|---|---|---|")
     for name in args.plants or presets.names():

@@ -26,13 +26,16 @@ with another feedback law (the twin) also implements
 from __future__ import annotations
 
 import dataclasses
+import logging
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from piezotrack.errors import DataError
-from piezotrack.motion import MotionRange
+from piezotrack.motion import MotionRange, limit_reference
 from piezotrack.trajectory import Trajectory
+
+log = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,6 +109,36 @@ class ReconfigurablePlant(Plant, Protocol):
     """
 
     def with_feedback(self, law: str, **gains: Any) -> Plant: ...
+
+
+def inside_plant_limits(reference: np.ndarray, plant: Plant, name: str | None = None, *,
+                        what: str = "the compensated reference") -> np.ndarray:
+    """``reference`` kept inside ``plant``'s declared stroke and speed (µm), with a warning where it was not.
+
+    What a method computes may leave the plant's limits: a model's stroke may be
+    wider than the plant's (``stroke_um`` given, or the recordings' range and a
+    margin), its slew limit (the fastest sample-to-sample step of its training
+    references) may pass the plant's declared speed by a fraction of a percent,
+    and an ILC's learned reference may outrun both near the stage's reach. The
+    plant takes only its own: the reference is clamped into ``limits.stroke_um``
+    and each step limited to ``limits.velocity_um_s`` times the sample time
+    (:func:`~piezotrack.motion.limit_reference`). ``what`` and ``name`` name it
+    in the warnings.
+    """
+    lo, hi = plant.limits.stroke_um
+    reference = np.asarray(reference, dtype=float)
+    clamped = np.clip(reference, lo, hi)
+    outside = int(np.count_nonzero(clamped != reference))
+    if outside:
+        log.warning("%s of %s left the plant's stroke [%g, %g] um at %d samples (%.4g .. %.4g um); clamped "
+                    "into it", what, name or "the trajectory", lo, hi, outside,
+                    float(np.min(reference)), float(np.max(reference)))
+    limited = limit_reference(clamped, (lo, hi), plant.limits.velocity_um_s * plant.dt)
+    slowed = int(np.count_nonzero(limited != clamped))
+    if slowed:
+        log.warning("%s of %s was faster than the plant's %g um/s at %d samples; slew-limited to it",
+                    what, name or "the trajectory", plant.limits.velocity_um_s, slowed)
+    return limited
 
 
 def describe_plant(plant: object) -> str:

@@ -57,3 +57,30 @@ def test_bad_hyper_parameters_fail_at_fit(twin, short_desired):
         ILC(lead_samples=-1).fit(Trials(twin, short_desired))
     with pytest.raises(DataError, match="q_cutoff_hz"):
         ILC(q_cutoff_hz=9000.0).fit(Trials(twin, short_desired))
+
+
+def test_ilc_keeps_its_learned_reference_inside_the_plants_declared_speed(short_desired, caplog):
+    """Near a stage's reach the learned reference outruns the plant's declared speed: every trial and the
+    replay are slew-limited to it (with a warning) instead of the plant refusing the run mid-learning."""
+    import dataclasses
+
+    from piezotrack.motion import derivatives
+    from piezotrack.twin import PlantConfig, TwinPlant
+
+    desired_speed = float(np.abs(derivatives(short_desired["desired"], short_desired.dt)[0]).max())
+    free = TwinPlant()
+    free.reset(seed=7)
+    learned = ILC(trials=3).fit(Trials(free, short_desired)).reference_
+    learned_speed = float(np.abs(derivatives(learned, short_desired.dt)[0]).max())
+    limit = 0.5 * (desired_speed + learned_speed)
+    assert desired_speed < limit < learned_speed  # the desired trajectory fits; what the ILC learns does not
+    config = PlantConfig()
+    plant = TwinPlant(dataclasses.replace(config, limits=dataclasses.replace(config.limits, velocity_um_s=limit)))
+    plant.reset(seed=7)
+    with caplog.at_level("WARNING", logger="piezotrack.plant"):
+        ilc = ILC(trials=3).fit(Trials(plant, short_desired))
+        run = ilc.track(plant, short_desired)
+    assert np.abs(derivatives(ilc.reference_, short_desired.dt)[0]).max() <= limit * (1 + 1e-9)
+    assert np.abs(derivatives(run["reference"], short_desired.dt)[0]).max() <= limit * (1 + 1e-9)
+    assert "the ILC reference" in caplog.text and "slew-limited" in caplog.text
+    assert ilc.history_[-1] < 0.5 * ilc.history_[0]  # it still learns

@@ -143,7 +143,7 @@ def test_track_keeps_the_reference_inside_a_plant_stroke_narrower_than_the_model
     assert tiny_model.compensate(desired)["reference"].max() > 40.0  # the model's own stroke lets it pass 40
     with pytest.raises(DataError, match="outside the stroke"):
         plant.run(tiny_model.compensate(desired)["reference"])
-    with caplog.at_level("WARNING", logger="piezotrack.learn.closed_lstm"):
+    with caplog.at_level("WARNING", logger="piezotrack.plant"):
         run = tiny_model.track(plant, desired)
     assert run["reference"].max() <= 40.0
     assert "sine to 45 um" in caplog.text and "[-5, 40] um" in caplog.text
@@ -163,7 +163,7 @@ def test_track_keeps_the_reference_under_the_plants_declared_speed(tiny_model, s
     assert limit < tiny_model.model_.rate_limit_um_s  # the model's own slew limit lets it pass
     config = PlantConfig()
     plant = TwinPlant(dataclasses.replace(config, limits=dataclasses.replace(config.limits, velocity_um_s=limit)))
-    with caplog.at_level("WARNING", logger="piezotrack.learn.closed_lstm"):
+    with caplog.at_level("WARNING", logger="piezotrack.plant"):
         run = tiny_model.track(plant, desired)
     assert np.abs(derivatives(run["reference"], 1e-4)[0]).max() <= limit * (1 + 1e-9)
     assert "slow sine" in caplog.text and "slew-limited" in caplog.text

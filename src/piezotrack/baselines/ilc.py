@@ -17,6 +17,10 @@ given, trial after trial, on one desired trajectory ``yd``:
   basis values, i.e. the sample-by-sample update
   ``W <- W - alpha eps(k) S(Z(k))`` summed over the trial.
 
+Every trial's reference is kept inside the plant's declared stroke and speed
+(:func:`~piezotrack.plant.inside_plant_limits`, with a warning where it was not):
+near the stage's reach the learned reference would outrun them.
+
 ``fit(Trials(plant, desired))`` runs the trials; ``track(plant, desired)`` replays the
 learned reference and refuses any other desired trajectory: what an ILC
 learns belongs to one trajectory, and a new one needs new trials.
@@ -34,7 +38,7 @@ from piezotrack.errors import DataError
 from piezotrack.estimator import Estimator
 from piezotrack.methods import Trials, UnsupportedPlantError, check_fitted, check_supports, desired_signal, register
 from piezotrack.metrics import tracking_errors
-from piezotrack.plant import REFERENCE, Plant
+from piezotrack.plant import REFERENCE, Plant, inside_plant_limits
 from piezotrack.trajectory import Trajectory
 
 __all__ = ["ILC", "RBFILC"]
@@ -70,14 +74,18 @@ class _TrialLearner(Estimator):
                 f"got {self.lead_samples!r}"
             )
 
+    def _inside(self, plant: Plant, reference: np.ndarray) -> np.ndarray:
+        """The learned reference kept inside the plant's stroke and speed (near the stage's reach it outruns them)."""
+        return inside_plant_limits(reference, plant, what=f"the {type(self).__name__} reference")
+
     def _trial(self, plant: Plant, reference: np.ndarray) -> Trajectory:
-        lo, hi = plant.limits.stroke_um
-        return plant.run(np.clip(reference, lo, hi))
+        return plant.run(self._inside(plant, reference))
 
     def fit(self: _L, source: Trials) -> _L:
         """Run the learning trials of ``source.desired`` on ``source.plant``; returns ``self``.
 
-        Sets ``reference_`` (the reference of the last trial, µm),
+        Sets ``reference_`` (the reference of the last trial, µm, as every trial's kept inside
+        the plant's declared stroke and speed),
         ``history_`` (erms of the measured position per trial, µm, shape
         (trials,)) and ``desired_``.
         """
@@ -93,7 +101,7 @@ class _TrialLearner(Estimator):
         reference, history = self._learn(plant, yd)
         self.desired_ = yd
         self.dt_ = float(desired.dt)
-        self.reference_ = np.clip(reference, *plant.limits.stroke_um)
+        self.reference_ = self._inside(plant, reference)
         self.history_ = np.asarray(history)
         logger.info("%s erms per trial (um): %s", type(self).__name__, np.round(self.history_, 4))
         return self

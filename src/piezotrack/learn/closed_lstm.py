@@ -8,7 +8,6 @@ An estimator in scikit-learn manners: the constructor stores settings,
 
 from __future__ import annotations
 
-import logging
 import math
 from collections.abc import Sequence
 
@@ -16,14 +15,12 @@ import numpy as np
 
 from piezotrack.errors import ConfigError, DataError, NotFittedError
 from piezotrack.learn.features import FeatureSpec, Timing, check_filter
-from piezotrack.learn.model import Envelope, InverseModel, limit_reference
+from piezotrack.learn.model import Envelope, InverseModel
 from piezotrack.learn.network_method import NetworkMethod, network_shape
 from piezotrack.learn.training import TrainConfig, training_meta
 from piezotrack.methods import UnsupportedPlantError, check_supports, register
-from piezotrack.plant import REFERENCE, Plant
+from piezotrack.plant import REFERENCE, Plant, inside_plant_limits
 from piezotrack.trajectory import Trajectory
-
-log = logging.getLogger(__name__)
 
 
 def check_stroke(stroke: object, name: str) -> tuple[float, float]:
@@ -199,29 +196,3 @@ class ClosedLSTM(NetworkMethod):
         run = plant.run(inside_plant_limits(compensated["reference"], plant, desired.name))
         return run.with_signals(desired=desired["desired"])
 
-
-def inside_plant_limits(reference: np.ndarray, plant: Plant, name: str | None = None) -> np.ndarray:
-    """``reference`` kept inside ``plant``'s declared stroke and speed (µm), with a warning where it was not.
-
-    A model's stroke may be wider than the plant's (``stroke_um`` given, or
-    the recordings' range and a margin), and its slew limit, the fastest
-    sample-to-sample step of its training references, may pass the plant's
-    declared speed (measured, as every range check, by central differences) by
-    a fraction of a percent; the plant takes only its own. The clamp keeps
-    the model's slew limit; the plant's speed is kept by limiting each step
-    to ``limits.velocity_um_s`` times the sample time.
-    """
-    lo, hi = plant.limits.stroke_um
-    reference = np.asarray(reference, dtype=float)
-    clamped = np.clip(reference, lo, hi)
-    outside = int(np.count_nonzero(clamped != reference))
-    if outside:
-        log.warning("the compensated reference of %s left the plant's stroke [%g, %g] um at %d samples "
-                    "(%.4g .. %.4g um); clamped into it", name or "the trajectory", lo, hi, outside,
-                    float(np.min(reference)), float(np.max(reference)))
-    limited = limit_reference(clamped, (lo, hi), plant.limits.velocity_um_s * plant.dt)
-    slowed = int(np.count_nonzero(limited != clamped))
-    if slowed:
-        log.warning("the compensated reference of %s was faster than the plant's %g um/s at %d samples; "
-                    "slew-limited to it", name or "the trajectory", plant.limits.velocity_um_s, slowed)
-    return limited

@@ -28,7 +28,7 @@ from piezotrack.learn.features import (
     window_features,
 )
 from piezotrack.learn.networks import InverseNet
-from piezotrack.motion import MotionRange
+from piezotrack.motion import MotionRange, limit_reference
 
 log = logging.getLogger(__name__)
 
@@ -261,21 +261,3 @@ def single_thread():
     finally:
         torch.set_num_threads(threads)
 
-
-def limit_reference(reference: np.ndarray, stroke_um: tuple[float, float], max_step_um: float) -> np.ndarray:
-    """Clamp to the stroke, then limit each sample-to-sample change to ``max_step_um``.
-
-    The slew limit is causal (each sample follows the previous output), as it
-    would run inside a servo loop. The clamp sends a non-finite value to a
-    bound, so the result is always finite and inside the stroke.
-    """
-    r = np.asarray(reference, dtype=float)
-    lo, hi = stroke_um
-    r = np.where(r >= lo, np.where(r <= hi, r, hi), lo)  # NaN-proof: a NaN goes to the lower bound
-    step = np.diff(r)
-    if r.size < 2 or np.all(np.abs(step) <= max_step_um):
-        return r
-    out = r.copy()
-    for k in range(1, out.size):  # rare path: only when the limit binds
-        out[k] = min(max(r[k], out[k - 1] - max_step_um), out[k - 1] + max_step_um)
-    return out
