@@ -8,7 +8,7 @@ paper's sines (5, 15, 30, 50 rad/s, scaled to the plant's stroke, four periods, 
 not scored) it runs the library's standard ILC (:class:`piezotrack.baselines.ilc.ILC`) on
 the plant's unchanged closed loop: 25 trials, gain 0.6, a 2 ms lead (``--lead-ms``) and a
 zero-phase 200 Hz Q filter (``--corner-hz``); the reference stays inside the plant's
-stroke. Each trial replays the same sine from rest, so the loop learns the whole
+stroke and speed. Each trial replays the same sine from rest, so the loop learns the whole
 trajectory, creep and hysteresis included, with no model. It prints the measured erms of
 the learned reference's replay, the voltage range the loop used and the share of the
 scored time at which the voltage sat at a limit.
