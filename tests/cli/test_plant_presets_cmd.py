@@ -53,3 +53,22 @@ def test_the_plant_option_help_names_every_preset(capsys):
     text = " ".join(capsys.readouterr().out.split())
     for name in presets.names():
         assert name in text, name
+
+
+@pytest.mark.parametrize("command", ["reproduce", "feasibility"])
+def test_a_reports_produced_by_line_names_the_preset_not_its_packaged_path(tmp_path, command):
+    """--plant NAME is resolved to the packaged TOML; the command a report quotes gives the name back,
+    so it runs on any install. Any other plant file is quoted as given."""
+    import importlib
+
+    from piezotrack.cli import build_parser
+
+    module = importlib.import_module(f"piezotrack.cli.{command}_cmd")
+    args = build_parser().parse_args([command, "--out", str(tmp_path / "r"), "--plant", "paper"])
+    assert args.plant == str(presets.path("paper"))  # what the command reads
+    quoted = module._command(args)
+    assert "--plant paper" in quoted and ".toml" not in quoted
+    own = tmp_path / "my_stage.toml"
+    own.write_text("[controller]\nkp_V_per_um = 0.2\n", encoding="utf-8")
+    args = build_parser().parse_args([command, "--out", str(tmp_path / "r"), "--plant", str(own)])
+    assert f"--plant {own}" in module._command(args)

@@ -17,6 +17,7 @@ from piezotrack.cli.options import (
     add_report_dir_option,
     add_seed_option,
     load_plant,
+    plant_words,
 )
 from piezotrack.cli.paths import check_inputs, check_output_dir
 
@@ -81,8 +82,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _command(args: argparse.Namespace) -> str:
     words = ["piezotrack", "feasibility", "--out", str(args.out)]
-    if args.plant is not None:
-        words += ["--plant", str(args.plant)]
+    words += plant_words(args.plant)
     words += ["--seed", str(args.seed)]
     if args.repeats != 20:
         words += ["--repeats", str(args.repeats)]
@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     for name, fig in feasibility_figures(result).items():
         save_figure(fig, out / name)
-    source = args.plant if args.plant is not None else "the reference twin"
+    source = plant_words(args.plant)[1] if args.plant is not None else "the reference twin"
     atomic_write_text(out / CONFIG, show(result.config))
     atomic_write_text(out / SUMMARY, summary_markdown(
         result, command=_command(args), plant_source=str(source)))

@@ -140,6 +140,26 @@ def _mapping(text: str) -> dict[str, str]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def plant_words(plant: str | None) -> list[str]:
+    """``--plant`` as a command line repeats it: a packaged preset by its name, any other file as given.
+
+    :func:`plant_argument` turns a preset name into its packaged file; a report's
+    "produced by" line should name the preset, which works on any install.
+
+    >>> from piezotrack.twin import presets
+    >>> plant_words(str(presets.path("paper"))), plant_words("my_stage.toml"), plant_words(None)
+    (['--plant', 'paper'], ['--plant', 'my_stage.toml'], [])
+    """
+    if plant is None:
+        return []
+    from piezotrack.twin import presets
+
+    for name in presets.names():
+        if os.path.abspath(plant) == os.path.abspath(presets.path(name)):
+            return ["--plant", name]
+    return ["--plant", str(plant)]
+
+
 def plant_argument(text: str) -> str:
     """``--plant``'s value: an existing file as given, a preset name as its packaged file.
 

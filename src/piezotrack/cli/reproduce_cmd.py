@@ -13,6 +13,7 @@ from piezotrack.cli.options import (
     add_progress_option,
     add_seed_option,
     load_plant_config,
+    plant_words,
     positive_int,
 )
 from piezotrack.cli.paths import check_inputs, check_output_dir
@@ -110,8 +111,7 @@ def _command(args: argparse.Namespace) -> str:
     words += ["--seed", str(args.seed)]
     if args.seeds != 1:
         words += ["--seeds", str(args.seeds)]
-    if args.plant is not None:
-        words += ["--plant", str(args.plant)]
+    words += plant_words(args.plant)
     if args.threads is not None:
         words += ["--threads", str(args.threads)]
     if args.no_bandwidth:
