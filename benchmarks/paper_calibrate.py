@@ -46,14 +46,6 @@ from paper_preset import rows, tune  # noqa: E402  (the benchmark next to this o
 INNER_STARTS = ((1000.0, 15.0, 6.0), (300.0, 20.0, 5.0))
 
 
-def table_rows(config: PlantConfig, gains: dict | None = None, *, seed: int = 0) -> dict[float, tuple[float, float]]:
-    """PID and PI-PISMC erms (measured output, µm) at each of the paper's sines: {w: (pid, pismc)}.
-
-    PI-PISMC at ``gains``, by default its own (paper_preset's :func:`rows`).
-    """
-    return rows(config, gains or {}, seed=seed)
-
-
 def config_of(theta: np.ndarray, delay: int) -> PlantConfig:
     alpha_rate, a1, tau1, kp, ti = (math.exp(v) for v in theta)
     return PlantConfig().replace(
@@ -66,7 +58,7 @@ def config_of(theta: np.ndarray, delay: int) -> PlantConfig:
 
 def loss(theta: np.ndarray, delay: int, pid_weight: float = 4.0, gains: dict | None = None) -> float:
     try:
-        table = table_rows(config_of(theta, delay), gains)
+        table = rows(config_of(theta, delay), gains or {})
     except ValueError:  # unstable or diverged: ConfigError / DataError
         return 1e3
     return row_loss(table, pid_weight)
@@ -87,9 +79,9 @@ def tuned_config(theta: np.ndarray, delay: int, ti_s: float | None = None) -> Pl
 
 
 def tuned_rows(config: PlantConfig, inner_evals: int) -> tuple[dict[float, tuple[float, float]], dict]:
-    """:func:`table_rows` with PI-PISMC's gains tuned first (best of :data:`INNER_STARTS`)."""
+    """paper_preset's :func:`rows` with PI-PISMC's gains tuned first (best of :data:`INNER_STARTS`)."""
     gains = min((tune(config, evals=inner_evals, start=s) for s in INNER_STARTS), key=lambda pair: pair[1])[0]
-    return table_rows(config, gains), gains
+    return rows(config, gains), gains
 
 
 def row_loss(table: dict[float, tuple[float, float]], pid_weight: float) -> float:
@@ -108,7 +100,7 @@ def fit_ti(theta: np.ndarray, delay: int) -> float:
     """The PI integral time (Kp kept) that makes the PID row's worst |log ratio| smallest."""
     def worst(log_ti: np.ndarray) -> float:
         try:
-            table = table_rows(tuned_config(theta, delay, math.exp(log_ti[0])))
+            table = rows(tuned_config(theta, delay, math.exp(log_ti[0])), {})
         except ValueError:
             return 1e3
         return max(abs(math.log(pid / paper.TABLE3[w]["PID"][1])) for w, (pid, _) in table.items())
@@ -139,7 +131,7 @@ def main_tuned(args: argparse.Namespace) -> None:
     minimize(f, x0, method="Nelder-Mead", options={"maxfev": args.evals, "xatol": 1e-2, "fatol": 1e-3})
     ti = fit_ti(best[1], args.delay)
     config = tuned_config(best[1], args.delay, ti)
-    table = table_rows(config)
+    table = rows(config, {})
     print(f"PID with Ti refitted: {ratios(table, 0, 'PID')} of the paper")
     c, a = config.creep, config.amplifier
     print(f"[creep]\na1 = {c.a1:.4g}\ntau1_s = {c.tau1_s:.4g}\n[amplifier]\nbandwidth_hz = {a.bandwidth_hz:.4g}\n"
@@ -182,7 +174,7 @@ def main() -> None:
     minimize(f, x0, method="Nelder-Mead", options={"maxfev": args.evals, "xatol": 1e-3, "fatol": 1e-4,
                                                     "initial_simplex": None})
     config = config_of(best[1], args.delay)
-    for w, (pid, pis) in table_rows(config, gains).items():
+    for w, (pid, pis) in rows(config, gains or {}).items():
         t = paper.TABLE3[w]
         print(f"w={w:g}: PID {pid:.4f} (paper {t['PID'][1]:.4f}) PI-PISMC {pis:.4f} (paper {t['PI-PISMC'][1]:.4f})")
     h, c, k = config.hysteresis, config.creep, config.controller

@@ -74,12 +74,10 @@ class _TrialLearner(Estimator):
                 f"got {self.lead_samples!r}"
             )
 
-    def _inside(self, plant: Plant, reference: np.ndarray) -> np.ndarray:
-        """The learned reference kept inside the plant's stroke and speed (near the stage's reach it outruns them)."""
-        return inside_plant_limits(reference, plant, what=f"the {type(self).__name__} reference")
-
-    def _trial(self, plant: Plant, reference: np.ndarray) -> Trajectory:
-        return plant.run(self._inside(plant, reference))
+    def _trial(self, plant: Plant, reference: np.ndarray) -> tuple[np.ndarray, Trajectory]:
+        """One run of ``reference`` kept inside the plant's stroke and speed: (the reference played, the run)."""
+        played = inside_plant_limits(reference, plant, what=f"the {type(self).__name__} reference")
+        return played, plant.run(played)
 
     def fit(self: _L, source: Trials) -> _L:
         """Run the learning trials of ``source.desired`` on ``source.plant``; returns ``self``.
@@ -101,12 +99,13 @@ class _TrialLearner(Estimator):
         reference, history = self._learn(plant, yd)
         self.desired_ = yd
         self.dt_ = float(desired.dt)
-        self.reference_ = self._inside(plant, reference)
+        self.reference_ = reference
         self.history_ = np.asarray(history)
         logger.info("%s erms per trial (um): %s", type(self).__name__, np.round(self.history_, 4))
         return self
 
     def _learn(self, plant: Plant, yd: np.ndarray) -> tuple[np.ndarray, list[float]]:
+        """The reference played in the last trial, and the erms of every trial."""
         raise NotImplementedError
 
     def track(self, plant: Plant, desired: Trajectory) -> Trajectory:
@@ -188,13 +187,13 @@ class ILC(_TrialLearner):
         reference = yd.copy()
         history = []
         for j in range(self.trials):
-            run = self._trial(plant, reference)
+            played, run = self._trial(plant, reference)
             error = yd - run["actual"]
             history.append(tracking_errors(yd, run["actual"]).erms_um)
             if j < self.trials - 1:
                 step = self.gain * _advance(error, self.lead_samples)
                 reference = filtfilt(b, a, reference + step)
-        return reference, history
+        return played, history
 
 
 @register("rbf_ilc")
@@ -267,11 +266,11 @@ class RBFILC(_TrialLearner):
         history = []
         for j in range(self.trials):
             reference = yd + basis @ weights
-            run = self._trial(plant, reference)
+            played, run = self._trial(plant, reference)
             eps = run["actual"] - yd
             history.append(tracking_errors(yd, run["actual"]).erms_um)
             if j < self.trials - 1:
                 weights = weights - self.learning_rate * (_advance(eps, self.lead_samples) @ basis)
         self.weights_ = weights
         self.stability_ = stability
-        return reference, history
+        return played, history
