@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from piezotrack.baselines.ilc import ILC
+from piezotrack.cli.checks import positive_float, positive_int
 from piezotrack.experiments.stages import TAIL_S
 from piezotrack.methods import Trials
 from piezotrack.metrics import share_at_limits, tracking_errors
@@ -63,9 +64,10 @@ def reach(config: PlantConfig, omega: float, *, iterations: int = 25, lead_s: fl
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("plants", nargs="*", help="preset names or plant TOMLs (default: every preset)")
-    parser.add_argument("--iterations", type=int, default=25, help="ILC trials per sine (default 25)")
-    parser.add_argument("--lead-ms", type=float, default=LEAD_S * 1e3, help="the error's lead, ms (default 2)")
-    parser.add_argument("--corner-hz", type=float, default=CORNER_HZ, help="the lowpass corner, Hz (default 200)")
+    parser.add_argument("--iterations", type=positive_int, default=25, help="ILC trials per sine (default 25)")
+    parser.add_argument("--lead-ms", type=positive_float, default=LEAD_S * 1e3, help="the error's lead, ms (default 2)")
+    parser.add_argument("--corner-hz", type=positive_float, default=CORNER_HZ,
+                        help="the lowpass corner, Hz (default 200)")
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help="override a plant parameter (repeatable), e.g. creep.a1=0.13")
     args = parser.parse_args()
