@@ -23,9 +23,9 @@ Examples
 >>> fir = fit_fir_inverse([u], [y], past=2, future=2)
 >>> float(np.max(np.abs(fir.predict(u)[2:-2] - y[2:-2]))) < 1e-9
 True
->>> table = score_inverses({"FIR": [fir.predict(u)], "trivial": [u]}, [y], unit="um")
->>> table.best_simple().name
-'FIR'
+>>> table = score_inverses({"model": [y + 0.1], "FIR": [fir.predict(u)], "trivial": [u]}, [y], unit="um")
+>>> table.best_simple().name, table.learned_beats_simple()
+('FIR', False)
 """
 
 from __future__ import annotations
@@ -173,7 +173,7 @@ def fit_gain_offset(inputs: Sequence[np.ndarray] | np.ndarray, targets: Sequence
                     masks: Sequence[np.ndarray] | None = None) -> GainOffset:
     """Least-squares gain and offset from ``inputs`` to ``targets`` (an FIR inverse with one tap).
 
-    >>> fit_gain_offset([np.array([0.0, 1.0, 2.0])], [np.array([1.0, 3.0, 5.0])])
+    >>> fit_gain_offset([np.array([0.0, 1.0, 2.0, 3.0])], [np.array([1.0, 3.0, 5.0, 7.0])])
     GainOffset(gain=2.0, offset=1.0)
     """
     fir = fit_fir_inverse(inputs, targets, past=0, future=0, masks=masks)
