@@ -44,17 +44,11 @@ import hashlib
 import itertools
 import json
 import os
-import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from piezotrack.errors import ConfigError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = ["MethodEntry", "SweepSpec", "Trial", "build_method", "load_spec", "parse_spec", "trial_key"]
 
@@ -318,10 +312,8 @@ def parse_spec(data: Mapping[str, Any], *, base: str | os.PathLike = ".", source
 
 def load_spec(path: str | os.PathLike) -> SweepSpec:
     """Read and check a SPEC TOML file; relative plant paths are taken from its folder."""
+    from piezotrack.io.toml_read import read_toml
+
     path = Path(path)
-    try:
-        with open(path, "rb") as handle:
-            data = tomllib.load(handle)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path} is not valid TOML: {exc}") from None
+    data = read_toml(path, "sweep spec")
     return parse_spec(data, base=path.parent, source=str(path))

@@ -19,17 +19,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import sys
 from dataclasses import dataclass, field
 from typing import Any
 
 from piezotrack.errors import ConfigError
 from piezotrack.motion import MotionRange
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 
 def _p(default: Any, unit: str, doc: str, low: float, high: float, *, open_low: bool = False) -> Any:
@@ -274,11 +268,9 @@ PRESET_KEYS = ("stage_class", "source")
 
 
 def _read_toml(path: str | os.PathLike) -> dict[str, Any]:
-    try:
-        with open(path, "rb") as handle:
-            return tomllib.load(handle)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path} is not valid TOML: {exc}") from None
+    from piezotrack.io.toml_read import read_toml
+
+    return read_toml(path, "plant file")
 
 
 def _split_preset(data: dict[str, Any], path: str | os.PathLike) -> dict[str, str]:
@@ -417,7 +409,16 @@ def _check_stability(c: PlantConfig) -> None:
 
     radius = stability.spectral_radius(c)
     if radius < stability.STABLE_RADIUS:
-        return
+        chatter = stability.switching_chatter_um(c)
+        if chatter <= stability.chatter_limit_um(c):
+            return
+        raise ConfigError(
+            f"controller.smc_gain_V: the PI sliding-mode switching law (smc_gain_V = "
+            f"{c.controller.smc_gain_V:g} V over a {c.controller.smc_boundary_um:g} um boundary layer) "
+            f"makes the twin limit-cycle: holding mid-stroke its true position keeps swinging "
+            f"{chatter:.4g} um peak to peak, more than {stability.chatter_limit_um(c):.3g} um "
+            f"({stability.CHATTER_SHARE:.0%} of the stroke); {stability.diagnose_switching(c)}"
+        )
     key, advice = stability.diagnose(c, PlantConfig())
     raise ConfigError(
         f"{key or 'controller'}: the linearised closed loop ({c.controller.kind} at "
