@@ -182,3 +182,71 @@ def test_negative_skip_is_a_usage_error(tmp_path, capsys, signals):
         main(["evaluate", "--desired", path, "--actual", path, "--skip", "-0.1"])
     assert exit_.value.code == 2
     assert "--skip" in capsys.readouterr().err
+
+
+def _lab_file(path, desired_mm, dt=DT):
+    """A lab-style desired trajectory: headerless ';'-separated text, time in ms, position in mm."""
+    t_ms = np.arange(desired_mm.size) * dt * 1e3
+    path.write_text("\n".join(f"{t:.6f};{y:.9f}" for t, y in zip(t_ms, desired_mm, strict=True)) + "\n")
+    return str(path)
+
+
+def test_per_file_read_options_score_a_lab_file_against_our_output(tmp_path, capsys, signals):
+    """--desired-* options read the lab file only; the recording stays in piezotrack's own layout."""
+    lab = _lab_file(tmp_path / "lab.txt", signals["desired"] / 1e3)
+    ours = write(tmp_path / "run.csv", Trajectory(DT, {k: signals[k] for k in ("actual", "true")}))
+    rc, out, err = evaluate(
+        capsys, "--desired", lab, "--desired-columns", "time_ms,desired_mm", "--desired-delimiter", ";",
+        "--actual", ours, "--json",
+    )
+    assert rc == 0, err
+    expected = tracking_errors(signals["desired"], signals["actual"], dt=DT)
+    assert json.loads(out) == pytest.approx(expected.as_dict(), rel=1e-6)
+    # The same options given to both files (the old way) cannot read our own CSV as the lab's layout.
+    rc, out, err = evaluate(
+        capsys, "--desired", lab, "--columns", "time_ms,desired_mm", "--delimiter", ";", "--actual", ours,
+    )
+    assert rc == 2 and out == ""
+
+
+def test_a_per_file_option_replaces_the_shared_one_for_that_file(tmp_path, capsys, signals):
+    """A shared --map that names the desired file's columns fails on the recording; --actual-map replaces it there."""
+    desired = tmp_path / "d.csv"
+    desired.write_text("t,yd\n" + "\n".join(f"{k * DT:.6f},{d:.9f}" for k, d in enumerate(signals["desired"])) + "\n")
+    actual = write(tmp_path / "a.csv", Trajectory(DT, {"actual": signals["actual"]}))
+    shared = ("--desired", str(desired), "--actual", actual, "--json", "--map", "t=time_s,yd=desired_um")
+    rc, out, err = evaluate(capsys, *shared)
+    assert rc == 2 and "names 't'" in err and actual in err
+    rc, out, err = evaluate(capsys, *shared, "--actual-map", "time_s=time_s")
+    assert rc == 0, err
+    expected = tracking_errors(signals["desired"], signals["actual"], dt=DT)
+    assert json.loads(out) == pytest.approx(expected.as_dict(), rel=1e-6)
+
+
+def test_one_file_read_two_ways(tmp_path, capsys, signals):
+    """--desired and --actual may name one file read with different options (two column mappings)."""
+    path = tmp_path / "both.csv"
+    path.write_text("t,yd,y\n" + "\n".join(
+        f"{k * DT:.6f},{d:.9f},{a:.9f}" for k, (d, a) in enumerate(zip(signals["desired"], signals["actual"],
+                                                                        strict=True))) + "\n")
+    rc, out, err = evaluate(capsys, "--desired", str(path), "--actual", str(path), "--json",
+                            "--desired-map", "t=time_s,yd=desired_um", "--desired-ignore", "y",
+                            "--actual-map", "t=time_s,y=actual_um", "--actual-ignore", "yd")
+    assert rc == 0, err
+    expected = tracking_errors(signals["desired"], signals["actual"], dt=DT)
+    assert json.loads(out) == pytest.approx(expected.as_dict(), rel=1e-6)
+
+
+def test_every_read_option_has_a_per_file_form():
+    from piezotrack.cli import evaluate_cmd
+
+    flags = [a.option_strings[0] for a in evaluate_cmd._read_actions()]
+    assert "--map" in flags and "--units" in flags
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    evaluate_cmd.register(parser.add_subparsers())
+    text = parser._subparsers._group_actions[0].choices["evaluate"].format_help()
+    for role in evaluate_cmd.FILES:
+        for flag in flags:
+            assert f"--{role}-{flag[2:]}" in text

@@ -36,7 +36,12 @@ actual_um (the measured position) or, with --true, true_um (the twin's
 noise-free position).
 
 Files are CSV (header row: time_s, desired_um, actual_um, ..., trajectory),
-MATLAB .mat or .npz; --desired and --actual may name the same file. Both must
+MATLAB .mat or .npz, or any layout the read options describe; --desired and
+--actual may name the same file. The read options (--map, --units, ...) apply
+to both files; --desired-map, --desired-units, ... (every read option with
+desired- or actual- in front) apply to one file only and replace the shared
+option there, so a lab file can be scored against piezotrack's own output.
+Both must
 have the same sample rate and, trajectory by trajectory, the same number of
 samples. With several trajectories (a trajectory id column), each is
 evaluated on its own and paired by id; a desired file with a single
@@ -53,6 +58,7 @@ examples:
   piezotrack evaluate --desired sine.csv --actual sine_run.csv
   piezotrack evaluate --desired run.csv --actual run.csv --skip 0.1 --json
   piezotrack evaluate --desired tests.csv --actual tests_run.csv --true
+  piezotrack evaluate --desired lab.csv --desired-map t=time_s,yd=desired_um --actual run.csv
 """
 
 
@@ -84,7 +90,50 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="print JSON only (one object, or one per line with several trajectories)",
     )
     add_read_options(parser)
+    _add_per_file_read_options(parser)
     parser.set_defaults(func=run)
+
+
+#: The two files ``evaluate`` reads, by the flag that names each.
+FILES = ("desired", "actual")
+
+
+def _read_actions() -> list[argparse.Action]:
+    """The actions :func:`add_read_options` adds (``--map``, ``--units``, ...), from a scratch parser."""
+    scratch = argparse.ArgumentParser(add_help=False)
+    add_read_options(scratch)
+    return [a for a in scratch._actions if a.option_strings]
+
+
+def _add_per_file_read_options(parser: argparse.ArgumentParser) -> None:
+    """``--desired-map``, ``--actual-units``, ...: every read option for one file only."""
+    actions = _read_actions()
+    for role in FILES:
+        group = parser.add_argument_group(
+            f"reading the --{role} file only",
+            f"each replaces the shared option of the same name for the --{role} file",
+        )
+        for action in actions:
+            flag = action.option_strings[0]
+            group.add_argument(
+                f"--{role}-{flag[2:]}", dest=f"{role}_{action.dest}", type=action.type, choices=action.choices,
+                metavar=action.metavar, default=None, help=f"{flag}, for the --{role} file",
+            )
+
+
+def file_read_options(args: argparse.Namespace, role: str) -> ReadOptions:
+    """The read options of one file: its own ``--ROLE-...`` flags, else the shared ones.
+
+    Raises
+    ------
+    ConfigError
+        If the options contradict each other or name an unknown unit.
+    """
+    merged = argparse.Namespace()
+    for action in _read_actions():
+        own = getattr(args, f"{role}_{action.dest}", None)
+        setattr(merged, action.dest, own if own is not None else getattr(args, action.dest, None))
+    return read_options(merged)
 
 
 def _same_file(a: str, b: str) -> bool:
@@ -95,14 +144,18 @@ def _same_file(a: str, b: str) -> bool:
 
 
 def _pairs(
-    desired_path: str, actual_path: str, signal: str, options: ReadOptions | None = None
+    desired_path: str,
+    actual_path: str,
+    signal: str,
+    desired_options: ReadOptions | None = None,
+    actual_options: ReadOptions | None = None,
 ) -> list[tuple[Trajectory, Trajectory]]:
     """(desired, recording) trajectory pairs, read and matched by id."""
-    if _same_file(desired_path, actual_path):
-        found = read_trajectories(desired_path, required=("desired", signal), options=options)
+    if _same_file(desired_path, actual_path) and desired_options == actual_options:
+        found = read_trajectories(desired_path, required=("desired", signal), options=desired_options)
         return [(tr, tr) for tr in found]
-    desired = read_trajectories(desired_path, required=("desired",), options=options)
-    actual = read_trajectories(actual_path, required=(signal,), options=options)
+    desired = read_trajectories(desired_path, required=("desired",), options=desired_options)
+    actual = read_trajectories(actual_path, required=(signal,), options=actual_options)
     if len(desired) == 1:
         return [(desired[0], tr) for tr in actual]
     by_name = {tr.name: tr for tr in actual}
@@ -151,9 +204,19 @@ def evaluate_files(
     skip_s: float = 0.0,
     signal: str = "actual",
     options: ReadOptions | None = None,
+    desired_options: ReadOptions | None = None,
+    actual_options: ReadOptions | None = None,
 ) -> list[tuple[str, TrackingErrors]]:
-    """Tracking errors per trajectory id of ``signal`` in one file against ``desired``."""
-    pairs = _pairs(desired_path, actual_path, signal, options)
+    """Tracking errors per trajectory id of ``signal`` in one file against ``desired``.
+
+    ``options`` reads both files; ``desired_options`` or ``actual_options``, where
+    given, read that file instead.
+    """
+    pairs = _pairs(
+        desired_path, actual_path, signal,
+        desired_options if desired_options is not None else options,
+        actual_options if actual_options is not None else options,
+    )
     results = []
     for desired, actual in pairs:
         label = f"trajectory {actual.name!r}"
@@ -189,7 +252,8 @@ def run(args: argparse.Namespace) -> int:
     signal = "true" if args.true else "actual"
     check_inputs({"--desired": args.desired, "--actual": args.actual})
     results = evaluate_files(
-        args.desired, args.actual, skip_s=args.skip, signal=signal, options=read_options(args)
+        args.desired, args.actual, skip_s=args.skip, signal=signal,
+        desired_options=file_read_options(args, "desired"), actual_options=file_read_options(args, "actual"),
     )
     if args.json:
         if len(results) == 1:
