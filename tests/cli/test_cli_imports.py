@@ -175,3 +175,38 @@ def test_help_of_every_command_loads_neither_torch_onnx_nor_numba(every_help):
 def test_help_of_the_top_level_is_light(every_help):
     heavy = {c: r["loaded"] for c, r in every_help.items() if HELP_FORBIDDEN & set(r["loaded"]) and pending(c)}
     assert not heavy, heavy
+
+
+# --------------------------------------------------------------------------- the top level
+
+
+BUILD_PARSER = """\
+import sys
+import piezotrack.cli
+piezotrack.cli.build_parser()
+print(sorted(m for m in {heavy!r} if m in sys.modules))
+"""
+
+
+def test_building_the_whole_parser_imports_neither_scipy_nor_torch():
+    """``piezotrack --help`` builds every command's parser: none of them may load scipy
+    (about 1.5 s of import through piezotrack.excitation) or torch."""
+    code = BUILD_PARSER.format(heavy=HEAVY)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]", out
+
+
+def test_the_top_level_help_groups_the_commands_by_workflow():
+    from piezotrack.cli import COMMAND_GROUPS, available_commands, build_parser
+
+    text = build_parser().format_help()
+    assert "start here: piezotrack demo" in text
+    registered = {name.removeprefix("piezotrack.cli.").removesuffix("_cmd").replace("_", "-")
+                  for name in available_commands()}
+    for title, names in COMMAND_GROUPS.items():
+        assert f"\n{title}:\n" in text
+    listed = {line.split()[0] for line in text.splitlines() if line.startswith("  ") and not line.startswith("   ")}
+    assert registered <= listed, registered - listed
+    # each command is listed once, in the group of its workflow
+    assert text.index("\n  inspect ") < text.index("\non the twin:\n") < text.index("\n  simulate ")
+    assert text.index("\n  demo ") < text.index("\n  sweep ")

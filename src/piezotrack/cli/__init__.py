@@ -13,11 +13,12 @@ import importlib
 import importlib.util
 import logging
 import sys
+import textwrap
 
 from piezotrack import __version__
 from piezotrack.errors import PiezotrackError
 
-#: Subcommand modules, in the order ``--help`` lists them.
+#: Subcommand modules (a module absent from this checkout is left out, see :func:`available_commands`).
 COMMAND_MODULES = [
     "piezotrack.cli.plant_cmd",
     "piezotrack.cli.simulate_cmd",
@@ -26,6 +27,7 @@ COMMAND_MODULES = [
     "piezotrack.cli.inspect_cmd",
     "piezotrack.cli.feasibility_cmd",
     "piezotrack.cli.train_cmd",
+    "piezotrack.cli.validate_cmd",
     "piezotrack.cli.compensate_cmd",
     "piezotrack.cli.identify_cmd",
     "piezotrack.cli.feedforward_cmd",
@@ -37,6 +39,23 @@ COMMAND_MODULES = [
     "piezotrack.cli.sweep_cmd",
     "piezotrack.cli.tune_cmd",
 ]
+
+#: The commands by workflow, in the order ``piezotrack --help`` lists them; a registered
+#: command in no group is listed under "other".
+COMMAND_GROUPS: dict[str, tuple[str, ...]] = {
+    "on a real rig": ("inspect", "excite", "train", "validate", "compensate", "evaluate",
+                      "identify", "feedforward", "export", "bench"),
+    "on the twin": ("simulate", "plant", "feasibility"),
+    "the paper's experiments": ("demo", "reproduce", "features-compare"),
+    "at scale, on Ray": ("sweep", "tune"),
+}
+
+DESCRIPTION = """\
+Learned trajectory tracking control (Closed-LSTM) for closed-loop piezoelectric
+actuators, on a digital twin or on your rig's recordings."""
+
+#: The first command to run.
+START_HERE = "start here: piezotrack demo --out demo-report   (the whole method on the twin)"
 
 EPILOG = """\
 Units: positions in µm, voltages in V, time in s. Data files are CSV with a
@@ -64,17 +83,47 @@ def _only_module(argv: list[str] | None) -> list[str] | None:
 def build_parser(modules: list[str] | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="piezotrack",
-        description="Learned trajectory tracking control (Closed-LSTM) for closed-loop "
-        "piezoelectric actuators, on a digital twin or on your rig's recordings.",
+        description=DESCRIPTION,
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"piezotrack {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(
+        dest="command", metavar="COMMAND", help="run 'piezotrack COMMAND --help' for its options"
+    )
     for name in modules or available_commands():
         importlib.import_module(name).register(sub)
+    # The commands are listed by workflow in the description, not in argparse's one flat list.
+    one_lines = {action.dest: action.help for action in sub._choices_actions}
+    sub._choices_actions.clear()
+    parser.description = "\n\n".join([DESCRIPTION, START_HERE, grouped_commands(one_lines)])
     return parser
+
+
+def grouped_commands(one_lines: dict[str, str]) -> str:
+    """The commands of ``one_lines`` (name: one-line help) under the headings of
+    :data:`COMMAND_GROUPS`, one per line; groups with none of them are left out.
+
+    >>> print(grouped_commands({"demo": "the main job", "mine": "a new command"}))
+    the paper's experiments:
+      demo              the main job
+    <BLANKLINE>
+    other:
+      mine              a new command
+    """
+    grouped = [name for names in COMMAND_GROUPS.values() for name in names]
+    groups = {**COMMAND_GROUPS, "other": tuple(n for n in one_lines if n not in grouped)}
+    blocks = []
+    for title, names in groups.items():
+        lines = [
+            textwrap.fill(one_lines[name], 79, initial_indent=f"  {name:<17} ", subsequent_indent=" " * 20)
+            for name in names
+            if name in one_lines
+        ]
+        if lines:
+            blocks.append("\n".join([f"{title}:", *lines]))
+    return "\n\n".join(blocks)
 
 
 def available_commands() -> list[str]:

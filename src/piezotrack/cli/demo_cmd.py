@@ -16,13 +16,15 @@ from piezotrack.cli.options import (
     positive_int,
 )
 from piezotrack.cli.paths import check_inputs, check_output_dir
+from piezotrack.learn.defaults import DEFAULT_MODEL_RATE_HZ
 
-HELP = """\
+HELP = f"""\
 Run Closed-LSTM end to end on the digital twin:
 
   1. excite: random NURBS references over the stroke, slow to fast;
   2. record them through the closed loop (PI at 10 kHz);
-  3. train the inverse LSTM (2x64, position+velocity features, 1 kHz);
+  3. train the inverse LSTM (2x64, position+velocity features,
+     a {DEFAULT_MODEL_RATE_HZ:g} Hz model);
   4. compensate 30 + 30 sin(w t) um at w = 5, 15, 30, 50 rad/s and other
      trajectory families, and run them through the same closed loop;
   5. write OUT/report.md with the paper's Table 3 beside the measured one,

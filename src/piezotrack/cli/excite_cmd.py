@@ -15,6 +15,7 @@ import dataclasses
 import json
 import logging
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,23 +30,16 @@ from piezotrack.cli.options import (
 )
 from piezotrack.cli.paths import available_memory_bytes, check_inputs, check_memory, check_output
 from piezotrack.errors import ConfigError
-from piezotrack.excitation import (
-    DEFAULT_VELOCITY_UM_S,
-    BandwidthRequest,
-    bandwidth_references,
-    default_velocity,
-    excitation_references,
-    limit_options,
-    record,
-    training_range,
-)
 from piezotrack.io import atomic_write_text, write_trajectories
 from piezotrack.io.files import WRITE_SUFFIXES
 from piezotrack.metrics import AT_LIMIT_WARN_SHARE, share_at_limits
 from piezotrack.plant import PlantLimits
-from piezotrack.trajectories.coverage import Coverage, coverage
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin.config import PlantConfig
+
+if TYPE_CHECKING:  # piezotrack.excitation and the trajectories load scipy: run() imports them
+    from piezotrack.excitation import BandwidthRequest
+    from piezotrack.trajectories.coverage import Coverage
 
 log = logging.getLogger(__name__)
 
@@ -100,6 +94,16 @@ examples:
 ONE_LINE = "generate training excitation (random NURBS) and record it on the twin"
 
 
+class _DefaultVelocity:
+    """:data:`piezotrack.excitation.DEFAULT_VELOCITY_UM_S`, read when ``--help`` is printed:
+    importing piezotrack.excitation loads scipy, which building the parser does not need."""
+
+    def __str__(self) -> str:
+        from piezotrack.excitation import DEFAULT_VELOCITY_UM_S
+
+        return f"{DEFAULT_VELOCITY_UM_S:g}"
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = add_command(subparsers, "excite", ONE_LINE, DESCRIPTION, EXAMPLES)
     add_output_file_option(parser, WRITE_SUFFIXES)
@@ -111,15 +115,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--duration", type=positive_float, default=4.0, metavar="S",
         help="length of each trajectory, s (default: 4)",
     )
-    parser.add_argument(
+    velocity = parser.add_argument(
         "--velocity", type=positive_float, default=None, metavar="UM_S",
         help="speed of the fastest references: the 99th percentile of their |velocity|, "
-        f"um/s (default: {DEFAULT_VELOCITY_UM_S:g} on the reference twin's 70 um stroke, a third above "
+        "um/s (default: %(default_velocity)s on the reference twin's 70 um stroke, a third above "
         "the paper's fastest test, 30 + 30 sin(50 t) um, which peaks at 1500 um/s, so the "
         "turnarounds of that sine lie inside the data; scaled by the stroke on other plants; "
         "these NURBS settings reach up to about 2850 um/s at 250 x the speed in um/s^2, and "
         "up to about 3270 um/s at the reference twin's declared 1e6 um/s^2)",
     )
+    velocity.default_velocity = _DefaultVelocity()  # the %(default_velocity)s above
     parser.add_argument(
         "--bandwidth-hz", type=positive_float, default=None, metavar="F",
         help="specify the excitation by the bandwidth to track, Hz: half the references are "
@@ -288,6 +293,17 @@ def _warn_voltage_limit(recordings: list[Trajectory], config: PlantConfig) -> No
 
 def run(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm  # here, not at the top: --help does not load it
+
+    from piezotrack.excitation import (
+        BandwidthRequest,
+        bandwidth_references,
+        default_velocity,
+        excitation_references,
+        limit_options,
+        record,
+        training_range,
+    )
+    from piezotrack.trajectories.coverage import coverage
 
     out = _out_path(args.out, args.plant)
     check_output(sidecar_path(out), "--out (its coverage file)", inputs=[args.plant])

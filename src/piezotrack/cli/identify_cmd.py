@@ -15,7 +15,7 @@ from piezotrack.cli.options import (
     positive_int,
     read_options,
 )
-from piezotrack.learn.defaults import DEFAULT_SEQ_LEN, DEFAULT_THREADS
+from piezotrack.learn.defaults import DEFAULT_MODEL_RATE_HZ, DEFAULT_SEQ_LEN, DEFAULT_THREADS
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, Timing
 from piezotrack.names import IDENTIFY_METHODS, NETWORK_NAMES
 
@@ -61,7 +61,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--window", type=ms_pair, default=(8.0, 8.0), metavar="PAST_MS,FUTURE_MS",
                    help="past and future window, ms (default 8,8: 4 model steps each at the default 500 Hz)")
     g.add_argument("--model-rate", type=positive_float, default=None, metavar="HZ",
-                   help="rate of the network, Hz; must divide the loop rate (default 1000, or the loop rate if slower)")
+                   help="rate of the network, Hz; must divide the loop rate "
+                   f"(default {DEFAULT_MODEL_RATE_HZ:g}, or the loop rate if slower)")
     g.add_argument(
         "--input-filter", type=non_negative_float, default=0.25, metavar="FRACTION",
         help="zero-phase low-pass on the measured positions as a fraction of the model rate; 0 = none "
