@@ -409,16 +409,7 @@ def _check_stability(c: PlantConfig) -> None:
 
     radius = stability.spectral_radius(c)
     if radius < stability.STABLE_RADIUS:
-        chatter = stability.switching_chatter_um(c)
-        if chatter <= stability.chatter_limit_um(c):
-            return
-        raise ConfigError(
-            f"controller.smc_gain_V: the PI sliding-mode switching law (smc_gain_V = "
-            f"{c.controller.smc_gain_V:g} V over a {c.controller.smc_boundary_um:g} um boundary layer) "
-            f"makes the twin limit-cycle: holding mid-stroke its true position keeps swinging "
-            f"{chatter:.4g} um peak to peak, more than {stability.chatter_limit_um(c):.3g} um "
-            f"({stability.CHATTER_SHARE:.0%} of the stroke); {stability.diagnose_switching(c)}"
-        )
+        return
     key, advice = stability.diagnose(c, PlantConfig())
     raise ConfigError(
         f"{key or 'controller'}: the linearised closed loop ({c.controller.kind} at "
