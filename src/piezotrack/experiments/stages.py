@@ -102,6 +102,8 @@ def record_excitation(
     max_acceleration_um_s2 : float, optional
         The plant's acceleration limit, µm/s² (see :func:`~piezotrack.excitation.excitation_specs`).
 
+    Notes
+    -----
     No reference is faster than the plant's declared velocity limit.
     """
     options: dict[str, Any] = {} if velocity_um_s is None else {"velocity_um_s": velocity_um_s}
@@ -350,6 +352,8 @@ def table3_markdown(
     paper_label : str
         Prefix of the paper's columns (e.g. saying they are the paper's rig, for orientation).
 
+    Notes
+    -----
     Two average relative errors are shown: the ratio of means sum|e| / sum|yd|,
     which is the figure comparable with the paper's eaver column, and Eq. 20
     taken literally, mean(|e| / |yd|), which the samples near 0 µm dominate

@@ -39,12 +39,17 @@ import numpy as np
 
 from piezotrack.errors import DataError
 
-__all__ = ["FIRInverse", "GainOffset", "ValidationRow", "ValidationTable", "TRIVIAL", "FIR", "LEARNED_MARGIN",
+__all__ = ["FIRInverse", "GainOffset", "ValidationRow", "ValidationTable", "TRIVIAL", "FIR", "LINEAR", "SIMPLE",
+           "LEARNED_MARGIN",
            "fit_fir_inverse", "fit_gain_offset", "score_inverses"]
 
 #: Row names of the simple inverses (any other row is a learned or chosen model).
 TRIVIAL = "trivial"
 FIR = "FIR"
+#: The linear inverse as a model (``train --method linear``): simple, though it is a model.
+LINEAR = "linear"
+#: Rows whose name starts with one of these are simple inverses.
+SIMPLE = (TRIVIAL, FIR, LINEAR)
 
 #: A learned inverse "beats" a simple one when its rms error is lower by more than this share of the
 #: simple one's error (1 %), so a tie within rounding is not claimed as a win.
@@ -127,6 +132,8 @@ def fit_fir_inverse(inputs: Sequence[np.ndarray] | np.ndarray, targets: Sequence
     masks : list of bool ndarray, optional
         Samples to fit on (True); e.g. False where a loop was saturated.
 
+    Notes
+    -----
     The normal equations are summed in float64 over fixed blocks of rows in a
     fixed order, so the same data give the same coefficients on any machine.
     """
@@ -227,7 +234,7 @@ class ValidationTable:
         return self.rows[0]
 
     def simple_rows(self) -> list[ValidationRow]:
-        return [r for r in self.rows[1:] if r.name.startswith((TRIVIAL, FIR))]
+        return [r for r in self.rows[1:] if r.name.startswith(SIMPLE)]
 
     def best_simple(self) -> ValidationRow:
         """The simple inverse with the lowest rms error."""
