@@ -9,7 +9,7 @@ import pytest
 
 from piezotrack.errors import ConfigError, DataError, RangeError
 from piezotrack.learn.model import Envelope
-from piezotrack.motion import MotionRange, RangeFinding, derivatives
+from piezotrack.motion import MotionRange, RangeFinding, derivatives, step_rates
 from piezotrack.plant import PlantLimits
 from piezotrack.trajectories.coverage import coverage
 from piezotrack.trajectories.nurbs import NurbsSpec, TrajectoryLimits
@@ -51,20 +51,20 @@ def test_coverage_and_envelope_measure_alike():
     signals = [np.cumsum(rng.normal(size=300)) for _ in range(3)]
     assert coverage(signals, DT).motion == MotionRange.covering(signals, DT)
     one = MotionRange.of(signals[1], DT)
-    v, a = derivatives(signals[1], DT)
-    assert one == MotionRange((signals[1].min(), signals[1].max()), np.abs(v).max(), np.abs(a).max())
+    speed, acc = step_rates(signals[1], DT)
+    assert one == MotionRange((signals[1].min(), signals[1].max()), speed.max(), acc.max())
     assert MotionRange.covering(signals, DT).covers(one) and not one.covers(MotionRange.covering(signals, DT))
 
 
 def test_findings_name_quantity_worst_sample_value_bound_and_count():
     r = MotionRange((0.0, 10.0), 1000.0, 1e12)
     x = np.full(100, 5.0)
-    x[40] = 12.0  # 2 um above the stroke, and a 7 um spike: 3.5e4 um/s either side
+    x[40] = 12.0  # 2 um above the stroke, and a 7 um spike: 7e4 um/s sample to sample either side
     found = r.findings(x, DT)
     assert [f.quantity for f in found] == ["position", "velocity"]
     pos, vel = found
     assert (pos.sample, pos.value, pos.limit, pos.count, pos.unit) == (40, 12.0, 10.0, 1, "um")
-    assert vel.sample in (39, 41) and vel.value == pytest.approx(7.0 / (2 * DT)) and vel.count == 2
+    assert vel.sample in (39, 40, 41) and vel.value == pytest.approx(7.0 / DT) and vel.count == 3
     assert pos.time_s == pytest.approx(40 * DT) and pos.excess == pytest.approx(2.0)
     assert "position reaches 12 um at sample 40" in str(pos)
     assert r.findings(x, DT, quantities=("velocity",)) == (vel,)

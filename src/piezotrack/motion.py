@@ -10,10 +10,13 @@ what a NURBS generator keeps its trajectories inside, what a data set covers
 trained model holds a desired trajectory to
 (:class:`piezotrack.learn.model.Envelope`).
 
-Velocity and acceleration are always taken with :func:`derivatives` (central
-differences at the sample rate of the signal), so a range measured on
-training data and a range checked on a desired trajectory use the same
-measure, sample by sample.
+Speed and acceleration are always measured with :func:`step_rates`: the
+larger of the central difference (:func:`derivatives`) and the
+sample-to-sample step (``|Δx|/dt``, ``|Δ²x|/dt²``) at the sample rate of the
+signal. Central differences alone read a signal that alternates every sample
+(chatter at the Nyquist rate) as standing still; the step does not. A range
+measured on training data and a range checked on a desired trajectory or a
+plant's reference use the same measure, sample by sample.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import numpy as np
 
 from piezotrack.errors import ConfigError, RangeError
 
-__all__ = ["MotionRange", "RangeFinding", "derivatives", "limit_reference", "QUANTITIES"]
+__all__ = ["MotionRange", "RangeFinding", "derivatives", "limit_reference", "step_rates", "QUANTITIES"]
 
 #: The three quantities a range bounds, in the order they are checked.
 QUANTITIES = ("position", "velocity", "acceleration")
@@ -62,6 +65,57 @@ def derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros_like(x), np.zeros_like(x)
     v = np.gradient(x, dt, axis=-1)
     return v, np.gradient(v, dt, axis=-1)
+
+
+def step_rates(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """|Speed| and |acceleration| per sample, the measure every range of motion uses.
+
+    At each sample, the larger of the central difference (:func:`derivatives`)
+    and the sample-to-sample steps touching it: ``|x[k] - x[k-1]| / dt`` and
+    ``|x[k+1] - x[k]| / dt`` for the speed, the second difference
+    ``|x[k+1] - 2 x[k] + x[k-1]| / dt²`` (at ``k`` and its neighbours) for the
+    acceleration. A smooth signal measures the same either way (to the order
+    of ``dt``); a signal alternating every sample, which central differences
+    read as standing still, is measured by its steps.
+
+    Parameters
+    ----------
+    x : ndarray of shape (..., n), µm
+        Positions, time on the last axis.
+    dt : float
+        Sample time, s.
+
+    Returns
+    -------
+    speed : ndarray of shape (..., n), µm/s, >= 0
+    acceleration : ndarray of shape (..., n), µm/s², >= 0
+        Zeros where there are fewer than 2 samples.
+
+    Examples
+    --------
+    >>> speed, acc = step_rates(np.array([30.0, 35.0, 30.0, 35.0, 30.0]), 1e-4)
+    >>> speed.tolist()
+    [50000.0, 50000.0, 50000.0, 50000.0, 50000.0]
+    >>> float(acc.max())
+    1000000000.0
+    >>> derivatives(np.array([30.0, 35.0, 30.0, 35.0, 30.0]), 1e-4)[0][1:-1].tolist()  # chatter unseen
+    [0.0, 0.0, 0.0]
+    """
+    x = np.asarray(x, dtype=float)
+    v, a = derivatives(x, dt)
+    speed, acc = np.abs(v), np.abs(a)
+    if x.shape[-1] < 2:
+        return speed, acc
+    with np.errstate(over="ignore", invalid="ignore"):
+        step = np.abs(np.diff(x, axis=-1)) / dt
+        speed[..., 1:] = np.maximum(speed[..., 1:], step)
+        speed[..., :-1] = np.maximum(speed[..., :-1], step)
+        if x.shape[-1] >= 3:
+            second = np.abs(np.diff(x, 2, axis=-1)) / dt**2  # at samples 1 .. n-2
+            acc[..., 1:-1] = np.maximum(acc[..., 1:-1], second)
+            acc[..., :-2] = np.maximum(acc[..., :-2], second)  # the ends, and each sample's neighbours,
+            acc[..., 2:] = np.maximum(acc[..., 2:], second)  # as the central stencil reaches them
+    return speed, acc
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,16 +198,16 @@ class MotionRange:
         Examples
         --------
         >>> MotionRange.of(np.array([0.0, 1.0, 4.0, 9.0]), 1.0)
-        MotionRange(stroke_um=(0.0, 9.0), velocity_um_s=5.0, acceleration_um_s2=1.5)
+        MotionRange(stroke_um=(0.0, 9.0), velocity_um_s=5.0, acceleration_um_s2=2.0)
         """
         x = np.asarray(x, dtype=float)
         if x.size == 0:
             raise RangeError("a range of motion needs at least one sample, got an empty array")
-        v, a = derivatives(x, dt)
+        speed, acc = step_rates(x, dt)
         return cls(
             (float(np.min(x)), float(np.max(x))),
-            float(np.max(np.abs(v))),
-            float(np.max(np.abs(a))),
+            float(np.max(speed)),
+            float(np.max(acc)),
         )
 
     @classmethod
@@ -236,8 +290,10 @@ class MotionRange:
     ) -> tuple[RangeFinding, ...]:
         """Where positions ``x`` (sampled every ``dt`` s) leave this range.
 
-        Every sample is checked against :meth:`widened` ``(tolerance)``; one
-        finding per quantity outside, naming its worst sample.
+        Every sample is checked against :meth:`widened` ``(tolerance)``, speed
+        and acceleration as :func:`step_rates` measures them (so chatter at
+        the sample rate is seen); one finding per quantity outside, naming its
+        worst sample.
 
         Parameters
         ----------
@@ -261,12 +317,12 @@ class MotionRange:
             )
         x = np.asarray(x, dtype=float)
         bound = self.widened(tolerance) if tolerance else self
-        v, a = derivatives(x, dt)
+        speed, acc = step_rates(x, dt)
         lo, hi = bound.stroke_um
         checks = {
             "position": (x, lo, hi),
-            "velocity": (np.abs(v), -np.inf, bound.velocity_um_s),
-            "acceleration": (np.abs(a), -np.inf, bound.acceleration_um_s2),
+            "velocity": (speed, -np.inf, bound.velocity_um_s),
+            "acceleration": (acc, -np.inf, bound.acceleration_um_s2),
         }
         found = []
         for quantity in QUANTITIES:

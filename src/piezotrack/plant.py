@@ -49,7 +49,7 @@ class PlantLimits(MotionRange):
         Lowest and highest commandable position, µm.
     velocity_um_s : float
         Largest reference speed, µm/s, measured with
-        :func:`piezotrack.motion.derivatives`. The twin refuses a closed-loop
+        :func:`piezotrack.motion.step_rates`. The twin refuses a closed-loop
         reference faster than this (naming the sample), as a rig driver should.
     acceleration_um_s2 : float
         Largest reference acceleration, µm/s².

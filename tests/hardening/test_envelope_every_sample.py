@@ -65,12 +65,12 @@ def test_spike_is_located_at_its_sample(model):
     yd, _ = _bad_trajectories()["spike between model samples"]
     findings = ENVELOPE.findings(yd, DT, tolerance=ENVELOPE_TOLERANCE)
     speed = [f for f in findings if f.quantity == "velocity"]
-    assert len(speed) == 1 and speed[0].sample in (254, 256)
-    assert speed[0].value == pytest.approx(20.0 / (2 * DT))  # 20 um up and down, central differences
+    assert len(speed) == 1 and speed[0].sample in (254, 255, 256)
+    assert speed[0].value == pytest.approx(20.0 / DT)  # 20 um up and down: one sample's step
     assert speed[0].limit == pytest.approx(2400.0 * (1 + ENVELOPE_TOLERANCE))
     with pytest.raises(EnvelopeError) as info:
         model.compensate(yd, dt=DT)
-    assert info.value.sample in (254, 256) and info.value.quantity == "velocity"
+    assert info.value.sample in (254, 255, 256) and info.value.quantity == "velocity"
 
 
 def test_smooth_desired_inside_the_envelope_passes(model):

@@ -22,7 +22,7 @@ A training trajectory is made in five steps:
    corner ``filter_hz``, run forwards and backwards
    (:func:`scipy.signal.sosfiltfilt`).
 5. **Limits.** Velocity and acceleration are computed with
-   :func:`piezotrack.motion.derivatives` (central differences);
+   :func:`piezotrack.motion.step_rates` (central differences and sample steps);
    if they, or the filtered position, exceed ``limits``, the deviation about
    the trajectory's mean is scaled down by the single factor that makes all of
    them fit (velocity and acceleration scale with it exactly). A factor below
@@ -54,7 +54,7 @@ import numpy as np
 from scipy import interpolate, signal
 
 from piezotrack.errors import ConfigError
-from piezotrack.motion import MotionRange, derivatives
+from piezotrack.motion import MotionRange, step_rates
 from piezotrack.trajectories.families import sample_times
 
 __all__ = [
@@ -307,7 +307,7 @@ def _raw(spec: NurbsSpec, rng: np.random.Generator) -> np.ndarray:
 
 def _extremes(x: np.ndarray, spec: NurbsSpec) -> tuple[float, float, float]:
     """Max |v| (µm/s), max |a| (µm/s²) and the deviation scale the position band allows."""
-    v, a = derivatives(x, 1.0 / spec.rate_hz)
+    v, a = step_rates(x, 1.0 / spec.rate_hz)  # the measure MotionRange checks with
     lo, hi = spec.band_um
     mean = float(x.mean())
     room = 1.0

@@ -228,7 +228,7 @@ class TwinPlant:
 
     def _check_speed(self, row: np.ndarray, j: int) -> None:
         """Refuse reference ``j`` if it is faster than ``limits.velocity_um_s``
-        (speed by :func:`piezotrack.motion.derivatives`, as every range check);
+        (speed by :func:`piezotrack.motion.step_rates`, as every range check);
         the :class:`~piezotrack.errors.RangeError` names the worst sample."""
         self.limits.widened(1e-9).require(
             row, self.dt, quantities=("velocity",), what=f"reference {j}",
