@@ -508,7 +508,7 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
             "contain NaN or inf, or the targets do not vary; check the recordings",
             epoch=0, loss=initial,
         )
-    bar = tqdm(range(config.epochs), desc="training", unit="epoch", disable=not progress, leave=False)
+    bar = tqdm(range(config.epochs), desc="training", unit="epoch", disable=not progress, leave=True)
     for epoch in bar:
         start = time.perf_counter()
         net.train()
@@ -542,7 +542,9 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
         history["train_loss"].append(train_loss)
         history["val_loss"].append(val)
         history["epoch_s"].append(time.perf_counter() - start)
-        bar.set_postfix(train=f"{train_loss:.2e}", val=f"{val:.2e}")
+        # rms error of the output in µm: sqrt of the MSE of the normalised target times its std, exactly
+        bar.set_postfix_str(f"rms error train {np.sqrt(train_loss) * float(scale):.4f} µm, "
+                            f"val {np.sqrt(val) * float(scale):.4f} µm")
         log.info("epoch %d: train %.3e val %.3e", epoch + 1, train_loss, val)
         if improved:
             best, stale = val, 0
