@@ -144,8 +144,17 @@ def is_real(value: object) -> bool:
     return isinstance(value, int | float | np.integer | np.floating) and math.isfinite(value)
 
 
+def shorten(text: str, limit: int = 60) -> str:
+    """``text``, or its start and its length when longer than ``limit`` (for one-line messages).
+
+    >>> shorten("x" * 100, 10)
+    'xxxxxxxxxx... (100 characters)'
+    """
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
+
+
 def listing(names: Iterable[str]) -> str:
-    names = list(names)
+    names = [shorten(str(name)) for name in names]
     shown = ", ".join(names[:20]) + (f", ... ({len(names)} in all)" if len(names) > 20 else "")
     return shown or "none"
 

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from piezotrack.errors import DataError
-from piezotrack.io.columns import ID_COLUMN, Table, check_sources, column_label, listing
+from piezotrack.io.columns import ID_COLUMN, Table, check_sources, column_label, listing, shorten
 from piezotrack.io.layout import ReadOptions
 from piezotrack.io.names import resolve_names
 
@@ -35,6 +35,9 @@ _NUMBER = re.compile(
     r"\s*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)\s*", re.IGNORECASE | re.ASCII
 )
 _DECIMAL_COMMA = re.compile(r"\s*[+-]?\d+,\d+(?:[eE][+-]?\d+)?\s*", re.ASCII)
+# In a decimal-comma file a '.' is a thousands separator, and only as such: groups of three
+# digits after a first group of one to three (1.234,5; 30.001; -12.345.678), no exponent.
+_THOUSANDS = re.compile(r"\s*[+-]?[1-9]\d{0,2}(?:\.\d{3})+(?:,\d*)?\s*", re.ASCII)
 _DELIMITER_NAMES = {",": "','", ";": "';'", "\t": "tab", " ": "whitespace"}
 
 
@@ -47,7 +50,20 @@ def strict_float(text: str, decimal: str = ".") -> float:
     Traceback (most recent call last):
     ...
     ValueError: '3_0.5' is not a decimal number
+
+    With a decimal comma a '.' separates thousands (groups of three digits):
+
+    >>> strict_float("1.234,5", ","), strict_float("30.001", ","), strict_float("0,0001", ",")
+    (1234.5, 30001.0, 0.0001)
+    >>> strict_float("1.23,4", ",")
+    Traceback (most recent call last):
+    ...
+    ValueError: '1.23,4' has a '.' that is not a thousands separator
     """
+    if decimal == "," and "." in text:
+        if not _THOUSANDS.fullmatch(text):
+            raise ValueError(f"{text!r} has a '.' that is not a thousands separator")
+        text = text.replace(".", "")
     s = text.replace(",", ".") if decimal == "," else text
     if not _NUMBER.fullmatch(s):
         raise ValueError(f"{text!r} is not a decimal number")
@@ -76,7 +92,53 @@ def _lines(handle) -> Iterator[tuple[int, str]]:
 def _split(line: str, delimiter: str) -> list[str]:
     if delimiter == " ":
         return line.split()
-    return next(csv.reader([line], delimiter=delimiter))
+    if '"' not in line:
+        return line.split(delimiter)
+    try:
+        return next(csv.reader([line], delimiter=delimiter))
+    except csv.Error:  # a quoted field longer than csv's field size limit (131072 characters)
+        return _split_quoted(line, delimiter)
+
+
+def _split_quoted(line: str, delimiter: str) -> list[str]:
+    """The fields of ``line`` as ``csv.reader`` splits them, without its field size limit.
+
+    >>> _split_quoted('1,"a,b",2', ",")
+    ['1', 'a,b', '2']
+    """
+    fields: list[str] = []
+    field: list[str] = []
+    quoted = False
+    k = 0
+    while k < len(line):
+        c = line[k]
+        if quoted:
+            if c == '"' and line[k + 1:k + 2] == '"':
+                field.append('"')
+                k += 1
+            elif c == '"':
+                quoted = False
+            else:
+                field.append(c)
+        elif c == '"' and not field:
+            quoted = True
+        elif c == delimiter:
+            fields.append("".join(field))
+            field = []
+        else:
+            field.append(c)
+        k += 1
+    fields.append("".join(field))
+    return fields
+
+
+def _rows(lines: list[str], delimiter: str) -> Iterator[list[str]]:
+    """The fields of each line (``csv.reader`` when it can, :func:`_split_quoted` else)."""
+    if delimiter == " ":
+        yield from (line.split() for line in lines)
+        return
+    for line in lines:
+        yield _split(line, delimiter)
 
 
 def _detect_delimiter(lines: list[str]) -> str:
@@ -146,7 +208,9 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
             _DECIMAL_COMMA.fullmatch(f) for row in rows for f in row
         )
         decimal = "," if looks else "."
-    headerless = all(is_strict_number(f, decimal) for f in first_fields)
+    # A row of numbers is data; an empty field is a missing number, not a column name.
+    filled = [f for f in first_fields if f]
+    headerless = bool(filled) and all(is_strict_number(f, decimal) for f in filled)
     if headerless and options.columns is None:
         raise DataError(
             f"{path}: line {first_line} ({first[:60]!r}) is data, not a header row; the "
@@ -162,6 +226,8 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
             f"({','.join(options.columns)}); name every column, in order"
         )
     found = list(options.columns) if options.columns is not None else first_fields
+    if not headerless:
+        _check_header(path, first_line, first_fields, sample[1:], delimiter, decimal)
     if options.columns is not None and not headerless:
         logger.info("%s: header row %s replaced by the given columns %s", path,
                     first_fields, list(options.columns))
@@ -242,6 +308,35 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
     )
 
 
+#: Longest column name in a header row; a longer first field is metadata, not a name.
+_MAX_NAME = 1000
+#: A header with more columns than this whose rows start with a name is a transposed export.
+_MAX_COLUMNS = 1000
+
+
+def _check_header(path: Path, line: int, fields: list[str], rows: list[tuple[int, str]],
+                  delimiter: str, decimal: str) -> None:
+    """Refuse a header row that is metadata (a name longer than :data:`_MAX_NAME`) or a
+    transposed export (one row per signal: many columns, each row starting with a name)."""
+    long = [k for k, f in enumerate(fields, 1) if len(f) > _MAX_NAME]
+    if long:
+        k = long[0]
+        raise DataError(
+            f"{path}: line {line} is taken for the header row, but its column {k} is "
+            f"{len(fields[k - 1])} characters long ({shorten(fields[k - 1], 30)!r}), not a column "
+            "name; if it is metadata, remove it (and any other line above the header row)"
+        )
+    if len(fields) > _MAX_COLUMNS and rows:
+        names = [_split(text, delimiter)[0].strip() for _, text in rows]
+        if all(name and not is_strict_number(name, decimal) for name in names):
+            raise DataError(
+                f"{path}: line {line} has {len(fields)} fields and each following line starts "
+                f"with a name ({shorten(', '.join([fields[0], *names]), 60)}): the file looks "
+                "transposed, one row per signal; piezotrack reads one row per sample, one column "
+                "per signal: transpose it (e.g. numpy.loadtxt(..., dtype=str).T) and save it again"
+            )
+
+
 def _example_columns(width: int) -> list[str]:
     known = {1: ["actual_um"], 2: ["time_s", "actual_um"], 3: ["time_s", "reference_um", "actual_um"],
              4: ["time_s", "reference_um", "actual_um", "voltage_V"]}
@@ -289,6 +384,9 @@ def _parse(path: Path, header_line: int, delimiter: str, decimal: str, names, fo
     # a trajectory id column without decimal commas: numbers by the C parser, ids split off
     # in Python (a per-row converter costs about 6 us a row, most of reading a large file)
     fast_ids = id_index is not None and decimal != "," and delimiter != " "
+    # a whole field of digit groups (1.234 or -12.345,67): its dots dropped before ',' becomes '.'
+    edge = r"\s\"" + ("" if delimiter == " " else re.escape(delimiter))
+    thousands = re.compile(rf"(?<![^{edge}])([+-]?[1-9]\d{{0,2}}(?:\.\d{{3}})+)(?=(?:,\d*)?(?:[{edge}]|$))")
     blocks: list[np.ndarray] = []
     starts: list[int] = []
     maps: list[int | np.ndarray] = []
@@ -312,8 +410,14 @@ def _parse(path: Path, header_line: int, delimiter: str, decimal: str, names, fo
                 raw = [text for text, k in zip(raw, keep, strict=True) if k]
                 if not raw:
                     continue
-            texts = [t.replace(",", ".") for t in raw] if replace else raw
+            texts = raw
             try:
+                if replace:
+                    if any("." in t for t in raw):  # thousands separators (1.234,5), or a mistake
+                        texts = [thousands.sub(_drop_dots, t) for t in raw]
+                        if any("." in t for t in texts):
+                            raise ValueError("a '.' in a decimal-comma file")  # the careful path names it
+                    texts = [t.replace(",", ".") for t in texts]
                 matrix = _fast_ids(texts, delimiter, width, id_index, dummy, codes) if fast_ids else None
                 if matrix is None:
                     matrix = np.loadtxt(
@@ -338,6 +442,10 @@ def _parse(path: Path, header_line: int, delimiter: str, decimal: str, names, fo
             maps.append(line_map)
             rows += matrix.shape[0]
     return blocks, list(codes), _where(starts, maps)
+
+
+def _drop_dots(match: re.Match) -> str:
+    return match.group(1).replace(".", "")
 
 
 def _fast_ids(texts, delimiter, width, id_index, dummy, codes) -> np.ndarray | None:
@@ -373,11 +481,7 @@ def _careful(path, block, offset, delimiter, decimal, cols, found, codes) -> np.
     """Parse a block (data rows ``offset`` on) field by field; DataError at the first bad one."""
     width = len(found)
     matrix = np.zeros((len(block), width))
-    reader = (
-        (line.split() for _, line in block)
-        if delimiter == " "
-        else csv.reader((line for _, line in block), delimiter=delimiter)
-    )
+    reader = _rows([line for _, line in block], delimiter)
     numeric = [j for j, col in enumerate(cols) if col is not None and col != ID_COLUMN]
     id_index = cols.index(ID_COLUMN) if ID_COLUMN in cols else None
     for k, fields in enumerate(reader):
@@ -391,9 +495,25 @@ def _careful(path, block, offset, delimiter, decimal, cols, found, codes) -> np.
             try:
                 matrix[k, j] = strict_float(fields[j], decimal)
             except ValueError:
+                label = column_label(found[j], cols[j])
+                if decimal == "," and "." in fields[j]:
+                    raise DataError(
+                        f"{path}: column {label}, {where}: {shorten(fields[j])!r} has a '.', but the "
+                        "file is read with a decimal comma, where a '.' only separates thousands "
+                        "(groups of three digits after the first: 1.234,5 or 30.001); correct the "
+                        "number, or read the file with decimal='.' if its numbers use a point",
+                        suggest={"decimal": "."},
+                    ) from None
+                if not fields[j].strip():
+                    raise DataError(
+                        f"{path}: column {label}, {where}: the field is empty (''); every sample needs "
+                        "a number in this column (leave the column out with ignore=... if it is "
+                        "not needed)",
+                        suggest={"ignore": found[j]},
+                    ) from None
                 raise DataError(
-                    f"{path}: column {column_label(found[j], cols[j])}, {where}: "
-                    f"{fields[j]!r} is not a number; numeric "
+                    f"{path}: column {label}, {where}: "
+                    f"{shorten(fields[j])!r} is not a number; numeric "
                     "columns need decimal numbers such as "
                     + ("1,5 or -2e-3" if decimal == "," else "1.5 or -2e-3")
                 ) from None
