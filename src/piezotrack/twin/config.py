@@ -145,7 +145,7 @@ class Limits:
                               -1e4, 1e4)
     stroke_max_um: float = _p(65.0, "um", "highest commandable reference (nominal working range 0-60 um)",
                               -1e4, 1e4)
-    velocity_um_s: float = _p(5_000.0, "um/s", "largest reference speed accepted (central differences)",
+    velocity_um_s: float = _p(5_000.0, "um/s", "largest reference speed accepted (per sample step too)",
                               0.0, 1e7, open_low=True)
     acceleration_um_s2: float = _p(1e6, "um/s^2", "largest reference acceleration (declared; the twin checks "
                                    "speed only)", 0.0, 1e12, open_low=True)
@@ -409,7 +409,16 @@ def _check_stability(c: PlantConfig) -> None:
 
     radius = stability.spectral_radius(c)
     if radius < stability.STABLE_RADIUS:
-        return
+        chatter = stability.switching_chatter_um(c)
+        if chatter <= stability.chatter_limit_um(c):
+            return
+        raise ConfigError(
+            f"controller.smc_gain_V: the PI sliding-mode switching law (smc_gain_V = "
+            f"{c.controller.smc_gain_V:g} V over a {c.controller.smc_boundary_um:g} um boundary layer) "
+            f"makes the twin limit-cycle: in a short probe (a hold and a sine) its true position swings "
+            f"{chatter:.4g} um beyond what the PI part alone does, more than {stability.chatter_limit_um(c):.3g} um "
+            f"({stability.CHATTER_SHARE:.0%} of the stroke); {stability.diagnose_switching(c)}"
+        )
     key, advice = stability.diagnose(c, PlantConfig())
     raise ConfigError(
         f"{key or 'controller'}: the linearised closed loop ({c.controller.kind} at "

@@ -22,8 +22,13 @@ The nonlinear twin is linearised around an operating point (holding or tracking)
   out: the first only bounds the voltage's rate, the second only lowers the
   hysteresis slope (towards ``d_p*(1 - 0.95)``), neither adds loop gain;
 * controller: the discrete PI. For ``pismc`` the switching term
-  ``K*sat(s/phi)`` is bounded by ``smc_gain_V``: it can make the loop
-  chatter, not diverge, so only its PI part is checked.
+  ``K*sat(s/phi)`` is bounded by ``smc_gain_V``: it cannot make the loop
+  diverge, so the linearisation checks its PI part; but inside the boundary
+  layer it adds the gain ``K/phi`` (far beyond the PI's at a large
+  ``smc_gain_V``) and can make the loop chatter in a limit cycle as wide as
+  the stage's voltage reach. :func:`switching_chatter_um` measures that by
+  two short simulated probes (a small step held at mid-stroke, a sine), and
+  :func:`diagnose_switching` finds the gain below which it stays small.
 
 The continuous plant is discretised exactly under a zero-order hold at the
 controller period, the controller and filter are appended in the loop's own
@@ -165,6 +170,88 @@ def spectral_radius(c: Any) -> float:
 
 def is_stable(c: Any) -> bool:
     return spectral_radius(c) < STABLE_RADIUS
+
+
+#: Probe of the switching law: seconds held after a step of this fraction of the stroke's span, and
+#: a sine over this fraction of the span (each side of mid-stroke) at this frequency for this long.
+HOLD_S, HOLD_STEP = 0.3, 0.02
+SINE_S, SINE_AMPLITUDE, SINE_HZ = 0.2, 0.3, 5.0
+#: Largest chatter accepted from the switching law, as a fraction of the stroke's span.
+CHATTER_SHARE = 0.05
+
+
+def _probe_run(c: Any, ref: np.ndarray, mid: float) -> np.ndarray | None:
+    """The true position of one run of the loop (None if it diverged)."""
+    from piezotrack.twin import loop
+    from piezotrack.twin.plant import pack_params, rest_state
+
+    ref = ref[None, :]
+    zeros = np.zeros_like(ref)
+    state = rest_state(c, position_um=mid / c.sensor.filter_gain)[None, :].copy()
+    actual, true, voltage = np.empty_like(ref), np.empty_like(ref), np.empty_like(ref)
+    diverged = np.full(1, -1, dtype=np.int64)
+    loop.run_loop(state, ref, zeros, zeros, zeros, zeros, pack_params(c), actual, true, voltage, diverged)
+    if diverged[0] >= 0 or not np.isfinite(true).all():
+        return None
+    return true[0]
+
+
+def switching_chatter_um(c: Any) -> float:
+    """How far the PI-SMC switching law makes the twin swing (µm); 0.0 for other laws.
+
+    Two short probes of the loop: holding mid-stroke after a step of
+    :data:`HOLD_STEP` of the span (the peak-to-peak true position over the
+    hold's last third), and a :data:`SINE_HZ` Hz sine over
+    :data:`SINE_AMPLITUDE` of the span each side (how much the largest error
+    after its first quarter exceeds that of the PI part alone). A loop that
+    settles shows well under a micrometre; one that limit-cycles, tens
+    (``inf`` if it diverges).
+    """
+    if c.controller.kind != "pismc":
+        return 0.0
+    rate = c.sampling.rate_hz
+    lo, hi = c.limits.stroke_min_um, c.limits.stroke_max_um
+    mid, span = 0.5 * (lo + hi), hi - lo
+    n = max(int(round(HOLD_S * rate)), 30)
+    hold = np.full(n, mid + HOLD_STEP * span)
+    hold[: n // 30] = mid
+    true = _probe_run(c, hold, mid)
+    if true is None:
+        return math.inf
+    swing = float(np.ptp(true[-(n // 3):]))  # a transient has died out by then; a limit cycle has not
+    n = max(int(round(SINE_S * rate)), 20)
+    sine = mid + SINE_AMPLITUDE * span * np.sin(2 * np.pi * SINE_HZ * np.arange(n) / rate)
+    with_switch = _probe_run(c, sine, mid)
+    pi_only = _probe_run(_with(c, "controller", "smc_gain_V", 0.0), sine, mid)
+    if with_switch is None:
+        return math.inf
+    if pi_only is None:  # pragma: no cover - the PI part is checked stable first
+        return swing
+    k = n // 4
+    excess = float(np.abs(with_switch[k:] - sine[k:]).max() - np.abs(pi_only[k:] - sine[k:]).max())
+    return max(swing, excess)
+
+
+def chatter_limit_um(c: Any) -> float:
+    """The chatter :func:`switching_chatter_um` may show: :data:`CHATTER_SHARE` of the stroke's span, µm."""
+    return CHATTER_SHARE * (c.limits.stroke_max_um - c.limits.stroke_min_um)
+
+
+def diagnose_switching(c: Any) -> str:
+    """Below which ``controller.smc_gain_V`` the probe's chatter stays small (the other keys as given)."""
+    given = c.controller.smc_gain_V
+    limit = chatter_limit_um(c)
+    lo, hi = 0.0, given  # lo: the PI part alone (checked stable); hi: chatters
+    for _ in range(24):
+        mid = 0.5 * (lo + hi)
+        if switching_chatter_um(_with(c, "controller", "smc_gain_V", mid)) <= limit:
+            lo = mid
+        else:
+            hi = mid
+    phi = c.controller.smc_boundary_um
+    return (f"with the other values as given it stays within {limit:.3g} um for controller.smc_gain_V "
+            f"below about {lo:.3g} V (or widen controller.smc_boundary_um = {phi:g} um, which lowers "
+            f"the gain K/phi inside the boundary layer)")
 
 
 def _with(c: Any, section: str, key: str, value: float) -> Any:
