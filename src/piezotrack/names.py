@@ -11,7 +11,7 @@ nothing, and the heavy modules take their names from it:
 >>> NETWORK_NAMES
 ('lstm', 'gru', 'narx')
 >>> IDENTIFY_METHODS
-('pi', 'open-lstm')
+('pi', 'open-lstm', 'linear')
 """
 
 from __future__ import annotations
@@ -23,5 +23,5 @@ __all__ = ["IDENTIFY_METHODS", "NETWORK_NAMES"]
 NETWORK_NAMES: tuple[str, ...] = ("lstm", "gru", "narx")
 
 #: Ways ``piezotrack identify`` fits a feed-forward model on open-loop recordings:
-#: a Prandtl-Ishlinskii model (``pi``) or an LSTM (``open-lstm``).
-IDENTIFY_METHODS: tuple[str, ...] = ("pi", "open-lstm")
+#: a Prandtl-Ishlinskii model (``pi``), an LSTM (``open-lstm``) or the linear network (``linear``).
+IDENTIFY_METHODS: tuple[str, ...] = ("pi", "open-lstm", "linear")

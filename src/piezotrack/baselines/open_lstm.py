@@ -44,7 +44,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from piezotrack.errors import ConfigError, DataError
+from piezotrack.errors import ConfigError, DataError, EnvelopeRangeError
 from piezotrack.excitation import excitation_references
 from piezotrack.learn.features import FeatureSpec, correction_to_loop_rate
 from piezotrack.learn.model import Envelope, InverseModel
@@ -72,6 +72,25 @@ def open_loop_pairs(
     :func:`~piezotrack.learn.training.training_pairs` with the ``voltage`` (V) as the target.
     """
     return training_pairs(recordings, spec, filter_hz, target_signal="voltage")
+
+
+def _feedforward_envelope_error(exc: EnvelopeRangeError) -> EnvelopeRangeError:
+    """The envelope refusal in the words of a feed-forward, with the likely cause of a speed finding."""
+    findings = getattr(exc, "findings", ())
+    text = "; ".join(str(f) for f in findings) or str(exc)
+    fast = [f for f in findings if getattr(f, "quantity", None) in ("velocity", "acceleration")]
+    if fast:
+        hint = (
+            "A measured displacement used as the desired trajectory moves this fast through its sensor noise, "
+            "not its motion: smooth it (a low-pass below the motion's bandwidth) before the feed-forward, or "
+            "accept the speed with allow_extrapolation=True"
+        )
+    else:
+        hint = "Identify on data that covers it, or feed forward anyway with allow_extrapolation=True"
+    return EnvelopeRangeError(
+        f"the desired trajectory leaves the Open-LSTM's training envelope: {text}. {hint}",
+        findings=findings, suggest={"allow_extrapolation": ""},
+    )
 
 
 @register("open_lstm")
@@ -282,8 +301,20 @@ class OpenLSTM(NetworkMethod):
         training envelope raises EnvelopeError unless ``allow_extrapolation``.
         """
         check_fitted(self, "model_")
+        try:
+            yd = self.model_.check_desired(desired_um, allow_extrapolation=allow_extrapolation)
+        except EnvelopeRangeError as exc:
+            raise _feedforward_envelope_error(exc) from None
+        return self.voltage_of(yd)
+
+    def voltage_of(self, positions_um: np.ndarray) -> np.ndarray:
+        """The network's clamped voltage (V, shape (n,)) for positions (µm, loop rate), unchecked.
+
+        :meth:`feedforward` without the envelope checks (for scoring on measured positions).
+        """
+        check_fitted(self, "model_")
         model = self.model_
-        yd = model.check_desired(desired_um, allow_extrapolation=allow_extrapolation)
+        yd = np.asarray(positions_um, dtype=float)
         # The same prediction as Closed-LSTM's (InverseModel.predict_output), without the warm-up at rest
         # that Closed-LSTM uses, as Open-LSTM's published figures were measured.
         out = model.predict_output(yd, warmup_steps=0)

@@ -22,16 +22,26 @@ which is exact (``inverse(predict(u)) == u``) whenever ``w_0 > 0``.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 
 import numpy as np
 from numba import njit
 from scipy.optimize import nnls
 
-from piezotrack.errors import DataError, EnvelopeError
+from piezotrack.errors import ConfigError, DataError, EnvelopeError
 from piezotrack.methods import check_fitted
 
-__all__ = ["DEFAULT_THRESHOLDS_V", "PrandtlIshlinskii", "inverse_parameters", "play"]
+__all__ = ["DEFAULT_THRESHOLDS_V", "INITIAL_STATES", "PrandtlIshlinskii", "cycle_lead_in", "inverse_parameters",
+           "play", "starts_mid_cycle"]
+
+log = logging.getLogger(__name__)
+
+#: How :meth:`PrandtlIshlinskii.feedforward` sets the play operators' state before the first sample:
+#: ``"rest"`` from the demagnetised state (loaded monotonically to the first value), ``"cycle"`` as if
+#: the trajectory's own cycle had been run before it, ``"auto"`` the cycle when the trajectory starts
+#: moving (mid-cycle, with a warning) and rest otherwise.
+INITIAL_STATES = ("auto", "rest", "cycle")
 
 #: Thresholds for a 0-150 V input: 0, 15, ..., 135 V.
 DEFAULT_THRESHOLDS_V: tuple[float, ...] = tuple(15.0 * i for i in range(10))
@@ -116,6 +126,61 @@ def inverse_parameters(
     return w_inv, r_inv
 
 
+def starts_mid_cycle(x: np.ndarray, *, fraction: float = 0.01) -> bool:
+    """Whether a trajectory is already moving at its start (it starts mid-cycle, not from rest).
+
+    Moving: the median of its second few samples differs from that of its first few by more
+    than ``fraction`` of its span (a few = max(5, n // 200) samples, so sensor noise is not motion).
+
+    >>> t = np.linspace(0, 2, 2000)
+    >>> starts_mid_cycle(np.sin(2 * np.pi * t)), starts_mid_cycle(-np.cos(2 * np.pi * t))
+    (True, False)
+    """
+    x = np.asarray(x, dtype=float)
+    m = max(5, x.size // 200)
+    if x.size < 2 * m:
+        return False
+    span = float(np.ptp(x))
+    return bool(span > 0 and abs(np.median(x[m : 2 * m]) - np.median(x[:m])) > fraction * span)
+
+
+def cycle_lead_in(x: np.ndarray, *, fraction: float = 0.02) -> np.ndarray:
+    """Turning points to run before ``x`` so that play operators hold the state of its steady cycle.
+
+    The trajectory's first two turning points ``a`` (the one it moves towards) and ``b``
+    (the next): a steady cyclic motion came to ``x[0]`` from ``b`` after passing ``a``, so
+    the lead-in is ``[a, b]`` (``a`` at least and ``b`` at most ``x[0]`` when it rises, the
+    reverse when it falls). A turning point is where ``x`` comes back by ``fraction`` of its
+    span from its running extreme. Play operators are rate-independent, so the turning
+    points alone set their state.
+
+    >>> t = np.linspace(0, 1.5, 1500)
+    >>> np.round(cycle_lead_in(10 * np.sin(2 * np.pi * t)), 3).tolist()
+    [10.0, -10.0]
+    """
+    x = np.asarray(x, dtype=float)
+    if x.size < 2:
+        return x[:1].copy()
+    span = float(np.ptp(x))
+    m = max(5, x.size // 200)
+    rising = bool(np.median(x[m : 2 * m]) >= np.median(x[:m])) if x.size >= 2 * m else bool(x[-1] >= x[0])
+    band = fraction * span
+
+    def turning(k0: int, up: bool) -> tuple[int, float]:
+        seg = x[k0:]
+        run = np.maximum.accumulate(seg) if up else np.minimum.accumulate(seg)
+        back = np.flatnonzero((run - seg > band) if up else (seg - run > band))
+        end = int(back[0]) if back.size else seg.size
+        k = int(np.argmax(seg[:end]) if up else np.argmin(seg[:end]))
+        return k0 + k, float(seg[k])
+
+    ka, a = turning(0, rising)
+    _, b = turning(ka, not rising)
+    x0 = float(x[0])
+    a, b = (max(a, x0), min(b, x0)) if rising else (min(a, x0), max(b, x0))
+    return np.array([a, b])
+
+
 class PrandtlIshlinskii:
     """A PI hysteresis model, voltage (V) -> position (µm), with its analytic inverse.
 
@@ -185,12 +250,19 @@ class PrandtlIshlinskii:
         return self.fit_many([voltage], [position], skip=skip)
 
     def fit_many(
-        self, voltages: Sequence[np.ndarray], positions: Sequence[np.ndarray], *, skip: int = 0
+        self,
+        voltages: Sequence[np.ndarray],
+        positions: Sequence[np.ndarray],
+        *,
+        skip: int | Sequence[int] = 0,
+        masks: Sequence[np.ndarray] | None = None,
     ) -> PrandtlIshlinskii:
         """Identify the weights (and offset) from several recordings at once, by NNLS.
 
         Each recording's operators start from the state 0 (each starts at
-        rest); ``skip`` leading samples of each are left out of the least
+        rest) and run through the whole recording; ``skip`` leading samples of
+        each (one number for all, or one per recording) and the samples where
+        ``masks`` (bool, one per recording) is False are left out of the least
         squares. Otherwise as :meth:`fit`.
         """
         r = self._thresholds()
@@ -199,8 +271,14 @@ class PrandtlIshlinskii:
                 f"fit_many needs as many voltage as position recordings (at least one), got "
                 f"{len(voltages)} and {len(positions)}"
             )
+        skips = [int(skip)] * len(voltages) if np.ndim(skip) == 0 else [int(k) for k in skip]
+        if len(skips) != len(voltages):
+            raise DataError(f"fit_many needs one skip per recording, got {len(skips)} for {len(voltages)}")
+        if masks is not None and len(masks) != len(voltages):
+            raise DataError(f"fit_many needs one mask per recording, got {len(masks)} for {len(voltages)}")
         blocks, targets, all_u = [], [], []
         for i, (voltage, position) in enumerate(zip(voltages, positions, strict=True)):
+            skip = skips[i]
             u = np.asarray(voltage, dtype=float)
             y = np.asarray(position, dtype=float)
             label = "" if len(voltages) == 1 else f"recording {i}: "
@@ -215,14 +293,21 @@ class PrandtlIshlinskii:
                     f"{label}skip={skip} leaves {u.size - skip} samples; fitting {r.size} weights needs "
                     f"more than {2 * r.size} (0 <= skip < {u.size - 2 * r.size})"
                 )
-            blocks.append(play(u, r)[skip:])
-            targets.append(y[skip:])
+            keep = np.zeros(u.size, bool)
+            keep[skip:] = True
+            if masks is not None:
+                m = np.asarray(masks[i], bool)
+                if m.shape != u.shape:
+                    raise DataError(f"{label}the mask has {m.size} samples, the recording {u.size}")
+                keep &= m
+            blocks.append(play(u, r)[keep])
+            targets.append(y[keep])
             all_u.append(u)
         regressors = np.vstack(blocks)
         y = np.concatenate(targets)
         if y.size <= 2 * r.size:
             raise DataError(
-                f"{y.size} samples after skip={skip}; fitting {r.size} weights needs more than {2 * r.size}"
+                f"{y.size} samples left to fit; fitting {r.size} weights needs more than {2 * r.size}"
             )
         if self.fit_offset:
             ones = np.ones((y.size, 1))
@@ -235,6 +320,7 @@ class PrandtlIshlinskii:
         u = np.concatenate(all_u)
         self.voltage_range_ = (float(u.min()), float(u.max()))
         self.position_range_ = (float(y.min()), float(y.max()))
+        self.position_rms_ = float(np.std(y))
         if self.weights_[0] > 0:
             self.inverse_weights_, self.inverse_thresholds_ = inverse_parameters(self.weights_, r)
         return self
@@ -244,16 +330,28 @@ class PrandtlIshlinskii:
         check_fitted(self, "weights_")
         return play(voltage, self.thresholds_) @ self.weights_ + self.offset_
 
-    def inverse(self, position: np.ndarray) -> np.ndarray:
-        """Voltage (V, shape (n,)) that makes the model produce ``position`` (µm, shape (n,))."""
+    def inverse(self, position: np.ndarray, *, lead_in: np.ndarray | None = None) -> np.ndarray:
+        """Voltage (V, shape (n,)) that makes the model produce ``position`` (µm, shape (n,)).
+
+        The inverse's operators start from the demagnetised state (the position
+        ``offset_``); ``lead_in`` (µm) are positions run before ``position`` to set their
+        state (e.g. :func:`cycle_lead_in`), left out of the result.
+        """
         check_fitted(self, "weights_")
         if not hasattr(self, "inverse_weights_"):
             inverse_parameters(self.weights_, self.thresholds_)  # raises the explanation
         y = np.asarray(position, dtype=float) - self.offset_
-        return play(y, self.inverse_thresholds_) @ self.inverse_weights_
+        lead = np.zeros(0) if lead_in is None else np.asarray(lead_in, dtype=float).reshape(-1) - self.offset_
+        out = play(np.concatenate([lead, y]), self.inverse_thresholds_) @ self.inverse_weights_
+        return out[lead.size :]
 
     def feedforward(
-        self, desired_um: np.ndarray, *, allow_extrapolation: bool = False, tolerance: float = 0.05
+        self,
+        desired_um: np.ndarray,
+        *,
+        allow_extrapolation: bool = False,
+        tolerance: float = 0.05,
+        initial_state: str = "auto",
     ) -> np.ndarray:
         """The feed-forward voltage (V, shape (n,)) for desired positions (µm, shape (n,)).
 
@@ -261,8 +359,16 @@ class PrandtlIshlinskii:
         (``voltage_range_``). Desired positions beyond the fitted position
         range by more than ``tolerance`` of its span raise EnvelopeError
         unless ``allow_extrapolation``.
+
+        ``initial_state`` (see :data:`INITIAL_STATES`) sets the operators' state before
+        the first sample: a trajectory that starts moving (mid-cycle, with a history the
+        model cannot know) is by default (``"auto"``) taken to continue its own steady
+        cycle (:func:`cycle_lead_in`), with a warning; one that starts at rest is taken
+        from the demagnetised state.
         """
         check_fitted(self, "weights_")
+        if initial_state not in INITIAL_STATES:
+            raise ConfigError(f"initial_state must be one of {', '.join(INITIAL_STATES)}, got {initial_state!r}")
         yd = np.asarray(desired_um, dtype=float)
         if yd.ndim != 1 or yd.size < 1:
             raise DataError(f"desired positions must be a 1-D array of at least one sample, got shape {yd.shape}")
@@ -281,4 +387,14 @@ class PrandtlIshlinskii:
                 "that covers the range, or accept extrapolation with allow_extrapolation=True",
                 suggest={"allow_extrapolation": ""},
             )
-        return np.clip(self.inverse(yd), *self.voltage_range_)
+        lead = None
+        if initial_state == "cycle" or (initial_state == "auto" and starts_mid_cycle(yd)):
+            lead = cycle_lead_in(yd)
+            if initial_state == "auto":
+                log.warning(
+                    "the desired trajectory starts mid-cycle (moving at %.4g um), from a hysteresis state the PI "
+                    "model cannot know; assuming it continues its own steady cycle (turning points %.4g and %.4g "
+                    "um before it). Start it from rest, or set initial_state='rest' or 'cycle' to choose",
+                    yd[0], lead[0], lead[1],
+                )
+        return np.clip(self.inverse(yd, lead_in=lead), *self.voltage_range_)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 
 from piezotrack.cli.options import add_command, add_model_io_options, check_model_io, read_desired
 
@@ -18,12 +19,20 @@ envelope) are refused unless --allow-extrapolation (then a warning).
 A closed-loop inverse from 'piezotrack train' is refused: use it with
 'piezotrack compensate'.
 
+The PI inverse's operators need a starting state: a desired trajectory
+that starts at rest starts from the demagnetised state; one that starts
+moving (mid-cycle) is taken, with a warning, to continue its own steady
+cycle (--initial-state rest or cycle chooses). A warning also says when
+the model did not beat a simple inverse on its validation at 'identify'.
+
 example:
   piezotrack feedforward --model pi.ptk --desired path.csv --out path_volts.csv
 """
 
 
 ONE_LINE = "desired trajectory -> feed-forward voltage"
+
+log = logging.getLogger(__name__)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,6 +42,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         model_help="model file from 'piezotrack identify'",
         extrapolation_help="go outside the fitted range (with a warning)",
     )
+    p.add_argument("--initial-state", choices=("auto", "rest", "cycle"), default="auto",
+                   help="PI: the operators' state before the first sample: rest (demagnetised), cycle (the "
+                   "trajectory's own steady cycle) or auto (cycle when it starts moving, with a warning; default)")
     p.set_defaults(func=run)
 
 
@@ -43,10 +55,14 @@ def run(args: argparse.Namespace) -> int:
 
     check_model_io(args)
     model = load_feedforward(args.model)
+    note = model.validation_warning()
+    if note:
+        log.warning("%s: %s", args.model, note)
     desired = read_desired(args, None if model.kind == "pi" or model.loop_dt is None else 1.0 / model.loop_dt)
     out = [
         d.without(*(set(d.signals) - {"desired"})).with_signals(
-            voltage=model.feedforward(d["desired"], allow_extrapolation=args.allow_extrapolation)
+            voltage=model.feedforward(d["desired"], allow_extrapolation=args.allow_extrapolation,
+                                      initial_state=args.initial_state)
         )
         for d in desired
     ]

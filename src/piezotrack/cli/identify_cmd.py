@@ -31,8 +31,23 @@ sampled uniformly; CSV, MATLAB .mat or .npz. Use --map to rename columns.
   --method pi        a Prandtl-Ishlinskii hysteresis model (NNLS, seconds),
                      inverted analytically; rate-independent
   --method open-lstm an LSTM trained on position -> voltage (minutes)
+  --method linear    the linear network: a least-squares map of the same
+                     window of positions (seconds)
 
 The feed-forward is clamped to the voltage range of the recordings.
+
+Before fitting, each recording is checked: a leading rest and steps (with
+their ringing) before the steady excitation are left out of the fit and
+said so (--keep-transients fits them); a hysteresis loop that runs the
+wrong way (output leading input: swapped columns, an inverted sign) is
+refused (--accept-orientation fits it anyway); a fit that explains nothing
+(residual >= 0.9 of the signal's rms) is an error. A time block of each
+recording (--validation, default 0.2 of it, placed to cover its voltage
+range) is held out; the model is scored there in V against a least-squares
+gain and offset, a least-squares FIR inverse with preview and (beside an
+Open-LSTM) the PI inverse. The table is printed and stored in the model
+file; 'piezotrack feedforward' warns if the model did not beat a simple
+inverse.
 
 example:
   piezotrack identify --data open_loop.csv --method pi --out pi.ptk
@@ -46,15 +61,22 @@ ONE_LINE = "open-loop recordings -> feed-forward model"
 def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "identify", ONE_LINE, HELP)
     p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="open-loop recordings (CSV, .mat, .npz)")
-    p.add_argument("--method", required=True, choices=IDENTIFY_METHODS, help="pi or open-lstm")
+    p.add_argument("--method", required=True, choices=IDENTIFY_METHODS, help="pi, open-lstm or linear")
     p.add_argument("--out", required=True, metavar="MODEL", help="model file to write (e.g. pi.ptk)")
+    p.add_argument(
+        "--skip", type=non_negative_float, default=0.0, metavar="S",
+        help="leading seconds of each recording left out of the fit, at least (default 0; a leading rest "
+        "and steps are found and left out anyway)",
+    )
+    p.add_argument("--keep-transients", action="store_true",
+                   help="fit the leading rest and steps with ringing too (default: left out)")
+    p.add_argument("--accept-orientation", action="store_true",
+                   help="fit a hysteresis loop that runs the wrong way (default: refused)")
+    p.add_argument("--validation", type=fraction_below_half, default=0.2, metavar="FRACTION",
+                   help="share of each recording held out as a validation block (default 0.2; 0 = none)")
     g = p.add_argument_group("pi")
     g.add_argument("--operators", type=positive_int, default=10, help="play operators (default 10)")
-    g.add_argument(
-        "--skip", type=non_negative_float, default=0.0, metavar="S",
-        help="leading seconds of each recording left out of the fit (default 0)",
-    )
-    g = p.add_argument_group("open-lstm")
+    g = p.add_argument_group("open-lstm and linear")
     g.add_argument("--network", choices=sorted(NETWORK_NAMES), default="lstm", help="network (default lstm)")
     g.add_argument("--hidden", type=positive_int, default=64, help="recurrent units per layer (default 64)")
     g.add_argument("--features", choices=list(FEATURE_SETS), default="pos+vel", help="feature set (default pos+vel)")
@@ -78,9 +100,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def fraction_below_half(text: str) -> float:
+    value = non_negative_float(text)
+    if not value < 0.5:
+        raise argparse.ArgumentTypeError(f"must be a fraction in [0, 0.5), got {text!r}")
+    return value
+
+
 def run(args: argparse.Namespace) -> int:
     # Here, not at the top: parsing and --help load neither torch nor numba.
-    from piezotrack.baselines.identify import identify, save_feedforward
+    from piezotrack.baselines.identify import identify_open_loop, save_feedforward
     from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii
     from piezotrack.io import read_trajectories
     from piezotrack.learn.training import TrainConfig
@@ -88,30 +117,46 @@ def run(args: argparse.Namespace) -> int:
     recordings = []
     for path in args.data:
         recordings += read_trajectories(path, options=read_options(args), required=("voltage", "actual"))
-    past, future = args.window
-    spec, filter_hz = Timing(args.model_rate, past, future, args.input_filter or None).resolve(
-        recordings[0].rate_hz, FeatureSpec(args.features)
-    )
-    settings = dict(
-        network=args.network,
-        hidden=args.hidden,
-        features=spec,
-        input_filter_hz=filter_hz,
-        train=TrainConfig(epochs=args.epochs, seq_len=args.seq_len, seed=args.seed, threads=args.threads),
-    )
-    fitted = identify(
-        recordings, args.method, operators=args.operators, skip_s=args.skip, open_lstm=settings,
+    settings = None
+    if args.method != "pi":  # a PI model has no window, no model rate and no network
+        past, future = args.window
+        spec, filter_hz = Timing(args.model_rate, past, future, args.input_filter or None).resolve(
+            recordings[0].rate_hz, FeatureSpec(args.features)
+        )
+        settings = dict(
+            network=args.network,
+            hidden=args.hidden,
+            features=spec,
+            input_filter_hz=filter_hz,
+            train=TrainConfig(epochs=args.epochs, seq_len=args.seq_len, seed=args.seed, threads=args.threads),
+        )
+    result = identify_open_loop(
+        recordings, args.method, operators=args.operators, skip_s=args.skip, keep_transients=args.keep_transients,
+        accept_orientation=args.accept_orientation, validation_fraction=args.validation, open_lstm=settings,
         progress=not args.no_progress,
     )
-    save_feedforward(args.out, fitted, meta={"data": [str(p) for p in args.data]})
+    fitted = result.model
+    save_feedforward(args.out, fitted, meta={"data": [str(p) for p in args.data], **result.meta()})
+    for line in result.spans:
+        print(line)
+    for line in result.warnings:
+        print(f"warning: {line}")
     if isinstance(fitted, PrandtlIshlinskii):
         lo, hi = fitted.voltage_range_
         print(f"identified a PI model ({fitted.weights_.size} operators) on {len(recordings)} recordings: "
-              f"residual {fitted.rms_residual_:.3g} um rms; voltages {lo:.4g}..{hi:.4g} V")
+              f"residual {fitted.rms_residual_:.3g} um rms of {fitted.position_rms_:.3g} um; "
+              f"voltages {lo:.4g}..{hi:.4g} V")
     else:
         h = fitted.history_
         lo, hi = fitted.model_.meta["voltage_V"]
-        print(f"trained Open-LSTM on {len(recordings)} recordings: best validation loss "
-              f"{h['best_val_loss']:.3e} at epoch {h['best_epoch']}; voltages {lo:.4g}..{hi:.4g} V")
+        name = "the linear inverse" if args.method == "linear" else "Open-LSTM"
+        print(f"trained {name} on {len(recordings)} recordings: validation loss untrained "
+              f"{h.get('initial_val_loss', float('nan')):.3e}, best {h['best_val_loss']:.3e} at epoch "
+              f"{h['best_epoch']}; voltages {lo:.4g}..{hi:.4g} V")
+    if result.validation is not None:
+        print(result.validation.format())
+        print(result.validation.verdict())
+    else:
+        print("no validation: no recording long enough to hold a block out (or --validation 0)")
     print(f"wrote {args.out}")
     return 0
