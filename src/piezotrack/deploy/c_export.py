@@ -787,6 +787,7 @@ typedef {ctype} {p}_real;
 #define {P}_TAPS {taps}   /* model-rate corrections per loop sample ({spec.interpolation} interpolation) */
 #define {P}_STROKE_MIN {lit(lo)}   /* the reference stays in STROKE_MIN .. STROKE_MAX, um */
 #define {P}_STROKE_MAX {lit(hi)}
+#define {P}_MAX_STEP {lit(model.rate_limit_um_s * model.loop_dt)}   /* um per loop cycle: the slew limit */
 #define {P}_ACCEPT_MIN {lit(a_lo)}   /* desired samples outside ACCEPT_MIN .. ACCEPT_MAX */
 #define {P}_ACCEPT_MAX {lit(a_hi)}   /* (or not finite) are refused, um */
 {net_macros}
@@ -855,7 +856,6 @@ int {p}_reset({p}_state *s, {p}_real initial_desired);
 #endif
 #endif
 
-#define {P}_MAX_STEP {lit(model.rate_limit_um_s * model.loop_dt)}   /* um per loop cycle */
 #define {P}_TWO_DT_M {lit(2 * dt_m)}   /* s */
 #define {P}_DT_M_SQUARED {lit(dt_m**2)}   /* s^2 */
 #define {P}_OUT_MEAN {lit(float(net.out_mean))}
