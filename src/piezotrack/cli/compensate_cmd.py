@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from piezotrack.cli.options import add_command, add_model_io_options, check_model_io, read_desired
-from piezotrack.errors import EnvelopeError
+from piezotrack.errors import DataError, EnvelopeError
 
 HELP = """\
 Give the unchanged closed loop a modified reference so that it tracks the
@@ -45,11 +45,16 @@ def run(args: argparse.Namespace) -> int:
     model = load_model(args.model, expect=MAPS_REFERENCE)
     estimator = ClosedLSTM.from_model(model)
     desired = read_desired(args, 1.0 / model.loop_dt)
-    try:
-        out = [estimator.compensate(d.without(*(set(d.signals) - {"desired"})),
-                                    allow_extrapolation=args.allow_extrapolation) for d in desired]
-    except EnvelopeError as exc:
-        raise EnvelopeError(f"{args.desired}: {exc} (--allow-extrapolation)", problems=exc.problems) from None
+    out = []
+    for d in desired:
+        where = f"{args.desired}: trajectory {d.name!r}" if len(desired) > 1 else str(args.desired)
+        try:
+            out.append(estimator.compensate(d.without(*(set(d.signals) - {"desired"})),
+                                            allow_extrapolation=args.allow_extrapolation))
+        except EnvelopeError as exc:
+            raise EnvelopeError(f"{where}: {exc} (--allow-extrapolation)", problems=exc.problems) from None
+        except DataError as exc:
+            raise DataError(f"{where}: {exc}", suggest=exc.suggest) from None
     write_trajectories(args.out, out, signals=["desired", "reference"])
     print(f"wrote {len(out)} compensated trajectories to {args.out}")
     return 0

@@ -65,6 +65,11 @@ def default_stroke(references, within: tuple[float, float] | None = None) -> tup
 
     lo = min(float(np.min(r)) for r in references)
     hi = max(float(np.max(r)) for r in references)
+    if not hi > lo:
+        from piezotrack.errors import DataError
+
+        raise DataError(f"the training references do not move: every sample is {lo:.6g} um, so there is no "
+                        "stroke to learn; train on recordings whose reference sweeps the stage's range")
     lo, hi = lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
     if within is None:
         return lo, hi

@@ -26,7 +26,7 @@ from piezotrack.errors import ConfigError, DataError, TrainingError
 from piezotrack.learn.defaults import DEFAULT_EPOCHS, DEFAULT_LR, DEFAULT_PATIENCE, DEFAULT_SEQ_LEN, DEFAULT_THREADS
 from piezotrack.learn.features import FeatureSpec, decimate, window_features
 from piezotrack.learn.measured import describe_glitches, repair_glitches
-from piezotrack.learn.networks import InverseNet
+from piezotrack.learn.networks import InverseNet, fit_linear, is_linear
 from piezotrack.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
@@ -366,12 +366,72 @@ def demand_of(pair) -> float:
 MAX_BLOCKS = 10
 
 
-def split_for_validation(pairs, fraction: float, seq_len: int, rng: np.random.Generator):
-    """Training and validation pairs: by trajectory, or by time blocks of one long recording.
+#: A reference is step-like when its largest sample-to-sample change exceeds this many times the rms
+#: of its changes (a sine gives sqrt(2), a smooth random trajectory 2-4, a square wave of N steps in n
+#: samples sqrt(n / N): 10 for a step every 100 samples).
+STEP_LIKE_RATIO = 5.0
+
+
+def recording_kind(reference: np.ndarray) -> str:
+    """``"steps"`` for a reference that jumps (square waves, steps), else ``"smooth"``.
+
+    Validation must never hold out the only recording of its kind: a model
+    validated on a sweep it never trained on, having seen square waves alone,
+    says nothing of how it does on either.
+
+    >>> recording_kind(np.repeat([0.0, 1.0, 0.0, 1.0], 100))
+    'steps'
+    >>> recording_kind(np.sin(np.linspace(0, 20, 400)))
+    'smooth'
+    """
+    d = np.diff(np.asarray(reference, dtype=float))
+    rms = float(np.sqrt(np.mean(d ** 2))) if d.size else 0.0
+    return "steps" if rms > 0 and float(np.max(np.abs(d))) > STEP_LIKE_RATIO * rms else "smooth"
+
+
+def _alone_in_kind(kinds: Sequence[str]) -> list[str]:
+    """The kinds that only one recording has, when the recordings are of more than one kind."""
+    counts = {k: list(kinds).count(k) for k in kinds}
+    return sorted(k for k, c in counts.items() if c == 1) if len(counts) > 1 else []
+
+
+def _blocks_of(n_steps: int, seq_len: int) -> np.ndarray | None:
+    """Bounds of the contiguous validation blocks of one recording (None if it is too short for three)."""
+    n_blocks = min(MAX_BLOCKS, n_steps // seq_len)
+    return np.linspace(0, n_steps, n_blocks + 1).astype(int) if n_blocks >= 3 else None
+
+
+def _split_blocks_of_each(pairs, fraction: float, seq_len: int, rng: np.random.Generator, kinds: Sequence[str]):
+    """Hold out time blocks of every recording long enough, so every kind is both trained on and validated."""
+    train, val, segments, held = [], [], [], []
+    for i, (x, y) in enumerate(pairs):
+        bounds = _blocks_of(x.shape[0], seq_len)
+        if bounds is None:
+            train.append((x, y))
+            continue
+        n_blocks = bounds.size - 1
+        val_blocks = np.sort(rng.permutation(n_blocks)[:max(1, int(round(fraction * n_blocks)))])
+        for b in range(n_blocks):
+            part = (x[bounds[b]:bounds[b + 1]], y[bounds[b]:bounds[b + 1]])
+            if b in val_blocks:
+                val.append(part)
+                segments.append([i, int(bounds[b]), int(bounds[b + 1])])
+            else:
+                train.append(part)
+        held.append(i)
+    return train, val, segments, held
+
+
+def split_for_validation(pairs, fraction: float, seq_len: int, rng: np.random.Generator,
+                         kinds: Sequence[str] | None = None):
+    """Training and validation pairs: by trajectory, or by time blocks.
 
     With two or more recordings whole recordings are held out, stratified by
     :func:`demand_of` (see :func:`split_by_trajectory`), never one that alone reaches an extreme of
-    the data (:func:`extreme_pairs`) unless its group has no other. A single recording is cut into contiguous
+    the data (:func:`extreme_pairs`) unless its group has no other. When ``kinds`` (one per pair,
+    :func:`recording_kind`) shows a kind that only one recording has, no whole recording is held out:
+    a ``fraction`` of the time blocks of every recording is, so each kind is trained on and
+    validated. A single recording is cut into contiguous
     time blocks of at least ``seq_len`` model steps (at most
     :data:`MAX_BLOCKS`) and a ``fraction`` of the blocks, chosen by ``rng``,
     is held out; never random samples, which would leak neighbours.
@@ -380,7 +440,8 @@ def split_for_validation(pairs, fraction: float, seq_len: int, rng: np.random.Ge
     -------
     train, val : list of (features, target)
     split : dict
-        What was held out, for the training history.
+        What was held out, for the training history; ``val_segments`` lists
+        ``[pair, first model step, end model step]`` of every held-out part.
 
     Raises
     ------
@@ -388,10 +449,18 @@ def split_for_validation(pairs, fraction: float, seq_len: int, rng: np.random.Ge
         A single recording too short for at least three blocks.
     """
     if len(pairs) >= 2:
+        alone = _alone_in_kind(kinds) if kinds is not None else []
+        if alone:
+            train, val, segments, held = _split_blocks_of_each(pairs, fraction, seq_len, rng, kinds)
+            if val:
+                return train, val, {"by": "time blocks of each recording", "kinds": list(kinds),
+                                    "alone_in_kind": alone, "train_trajectories": list(range(len(pairs))),
+                                    "val_trajectories": held, "val_segments": segments}
         train_idx, val_idx = split_by_trajectory(len(pairs), fraction, rng, [demand_of(p) for p in pairs],
                                                  keep=extreme_pairs(pairs))
         return ([pairs[i] for i in train_idx], [pairs[i] for i in val_idx],
-                {"by": "trajectory", "train_trajectories": train_idx.tolist(), "val_trajectories": val_idx.tolist()})
+                {"by": "trajectory", "train_trajectories": train_idx.tolist(), "val_trajectories": val_idx.tolist(),
+                 "val_segments": [[int(i), 0, int(pairs[i][0].shape[0])] for i in val_idx]})
     (x, y), = pairs
     n_blocks = min(MAX_BLOCKS, x.shape[0] // seq_len)
     if n_blocks < 3:
@@ -409,7 +478,8 @@ def split_for_validation(pairs, fraction: float, seq_len: int, rng: np.random.Ge
         (val if b in val_blocks else train).append(part)
     return train, val, {"by": "time block", "blocks": n_blocks, "val_blocks": val_blocks.tolist(),
                         "block_bounds_model_steps": bounds.tolist(), "train_trajectories": [0],
-                        "val_trajectories": [0]}
+                        "val_trajectories": [0],
+                        "val_segments": [[0, int(bounds[b]), int(bounds[b + 1])] for b in val_blocks]}
 
 
 #: Training has diverged when a loss exceeds this many times the untrained
@@ -433,8 +503,14 @@ def _divergence_error(what: str, loss: float, epoch: int, reference: float, lr: 
     )
 
 
-def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool = True) -> dict:
+def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool = True,
+                  kinds: Sequence[str] | None = None) -> dict:
     """Fit ``net`` in place on (features, target) pairs; returns the history.
+
+    ``kinds`` (one per pair, :func:`recording_kind`) steers the validation
+    split (:func:`split_for_validation`). The linear inverse
+    (:func:`~piezotrack.learn.networks.is_linear`) is fitted by least squares
+    on the same training split, in one "epoch".
 
     The normalisation buffers are set from the training split. The weights
     of the epoch with the lowest validation loss are restored at the end.
@@ -459,15 +535,50 @@ def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool
     config.validate()
     device = resolve_device(config.device)
     with scoped_torch(config.threads or DEFAULT_THREADS, config.seed, device):
-        history = _train(net, pairs, config, device, progress=progress)
+        fit = _fit_linear if is_linear(net) else _train
+        history = fit(net, pairs, config, device, progress=progress, kinds=kinds)
     history["weights_sha256"] = weights_digest(net)
     return history
 
 
-def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *, progress: bool) -> dict:
+def _fit_linear(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *, progress: bool,
+                kinds: Sequence[str] | None) -> dict:
+    """:func:`train_network` for the linear inverse: least squares on the training split."""
+    rng = np.random.default_rng(config.seed)
+    train_pairs, val_pairs, split = split_for_validation(pairs, config.val_fraction, config.seq_len, rng, kinds)
+    xt, yt = _chunks(train_pairs, config.seq_len)
+    xv, yv = _chunks(val_pairs, config.seq_len)
+    burn = min(config.burn_in, xt.shape[1] // 2)
+    net.set_normalisation(xt, yt[:, burn:])
+    scale = net.out_std.detach()
+
+    def loss_of(x, y):
+        with torch.no_grad():
+            out, _ = net(x)
+            return float(torch.mean(((out[:, burn:] - y[:, burn:]) / scale) ** 2))
+
+    (lin,) = net.mlp
+    with torch.no_grad():  # untrained: the training targets' mean
+        lin.weight.zero_()
+        lin.bias.zero_()
+    initial = loss_of(xv, yv)
+    start = time.perf_counter()
+    fit_linear(net, xt[:, burn:], yt[:, burn:])
+    train_loss, val = loss_of(xt, yt), loss_of(xv, yv)
+    for what, value in (("training", train_loss), ("validation", val)):
+        if not np.isfinite(value):
+            raise _divergence_error(what, value, 1, initial, config.lr)
+    net.eval()
+    return {"train_loss": [train_loss], "val_loss": [val], "epoch_s": [time.perf_counter() - start], **split,
+            "chunks": int(_epoch_chunk_count(train_pairs, config.seq_len)), "fit": "least squares",
+            "initial_val_loss": initial, "best_epoch": 1, "best_val_loss": val, "output_std_um": float(scale)}
+
+
+def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *, progress: bool,
+           kinds: Sequence[str] | None = None) -> dict:
     """The body of :func:`train_network`, run inside :func:`scoped_torch`."""
     rng = np.random.default_rng(config.seed)
-    train_pairs, val_pairs, split = split_for_validation(pairs, config.val_fraction, config.seq_len, rng)
+    train_pairs, val_pairs, split = split_for_validation(pairs, config.val_fraction, config.seq_len, rng, kinds)
     xt, yt = _chunks(train_pairs, config.seq_len)
     xv, yv = _chunks(val_pairs, config.seq_len)
     burn = min(config.burn_in, xt.shape[1] // 2)
