@@ -9,7 +9,7 @@ nothing, and the heavy modules take their names from it:
 * :data:`IDENTIFY_METHODS` is :data:`piezotrack.baselines.identify.METHODS`.
 
 >>> NETWORK_NAMES
-('lstm', 'gru', 'narx')
+('lstm', 'gru', 'narx', 'linear')
 >>> IDENTIFY_METHODS
 ('pi', 'open-lstm', 'linear')
 """
@@ -20,7 +20,7 @@ __all__ = ["IDENTIFY_METHODS", "NETWORK_NAMES"]
 
 #: Networks an inverse model can use, by name (the keys of
 #: :data:`piezotrack.learn.networks.NETWORKS`, in its order).
-NETWORK_NAMES: tuple[str, ...] = ("lstm", "gru", "narx")
+NETWORK_NAMES: tuple[str, ...] = ("lstm", "gru", "narx", "linear")
 
 #: Ways ``piezotrack identify`` fits a feed-forward model on open-loop recordings:
 #: a Prandtl-Ishlinskii model (``pi``), an LSTM (``open-lstm``) or the linear network (``linear``).

@@ -59,7 +59,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="recordings (CSV, .mat, .npz)")
     p.add_argument("--out", required=True, metavar="MODEL", help="model file to write (e.g. model.ptk)")
     p.add_argument(
-        "--network", choices=sorted(NETWORK_NAMES), default="lstm", help="network (default lstm: 2x64, dropout 0.2)"
+        "--method", choices=["closed-lstm", "linear"], default="closed-lstm",
+        help="closed-lstm (default): the --network learned by gradient descent; linear: a least-squares FIR "
+        "inverse over the same window (seconds to fit, streams and exports like the network)",
+    )
+    p.add_argument(
+        "--network", choices=sorted(n for n in NETWORK_NAMES if n != "linear"), default="lstm",
+        help="network of closed-lstm (default lstm: 2x64, dropout 0.2)",
+    )
+    p.add_argument(
+        "--keep-learned", action="store_true",
+        help="keep the learned network even where it does not beat the simple inverses (reference = actual, "
+        "the linear inverse) on the held-out data; by default the better simple one is written instead",
     )
     p.add_argument(
         "--features",
@@ -164,7 +175,8 @@ def run(args: argparse.Namespace) -> int:
         raise DataError(f"the data files have different sample rates {sorted(rates)} Hz; train on one rate")
     stroke = _stroke(args, recordings)
     estimator = ClosedLSTM(
-        network=args.network,
+        network="linear" if args.method == "linear" else args.network,
+        prefer_simple=not args.keep_learned,
         features=FeatureSpec(args.features, target=args.target, interpolation=args.interpolation),
         timing=Timing(
             model_rate_hz=args.model_rate, past_ms=past, future_ms=future, filter_fraction=args.input_filter or None
@@ -190,11 +202,28 @@ def run(args: argparse.Namespace) -> int:
         f"model rate {rate:g} Hz ({spec.decimation} loop samples per step), window {spec.past},{spec.future} "
         f"steps, {filt}, {spec.interpolation} interpolation"
     )
-    print(
-        f"trained {args.network} on {len(recordings)} trajectories: best validation loss "
-        f"{h['best_val_loss']:.3e} at epoch {h['best_epoch']} of {len(h['val_loss'])} (validation by "
-        f"{h.get('by', 'trajectory')})"
-    )
+    learned = estimator.model_.meta.get("learned", args.network)
+    held = ", ".join(h.get("val_names", [])) or "none"
+    print(f"validation: by {h.get('by', 'trajectory')}, held out from {held}")
+    if h.get("fit") == "least squares":
+        print(f"fitted {learned} by least squares on {len(recordings)} trajectories: validation loss "
+              f"{h['best_val_loss']:.3e} (untrained {h['initial_val_loss']:.3e})")
+    else:
+        print(
+            f"trained {learned} on {len(recordings)} trajectories: best validation loss "
+            f"{h['best_val_loss']:.3e} at epoch {h['best_epoch']} of {len(h['val_loss'])} (untrained "
+            f"{h['initial_val_loss']:.3e}; losses are mean squares over the target's variance)"
+        )
+    if not h["best_val_loss"] < h["initial_val_loss"]:
+        log.warning("training never beat the untrained network on the held-out data (best %.3e, untrained "
+                    "%.3e): the model learned nothing that carries over; check the data, or give more varied "
+                    "recordings", h["best_val_loss"], h["initial_val_loss"])
+    if estimator.validation_ is not None:
+        print(estimator.validation_.format())
+        print(estimator.validation_.verdict())
+    if estimator.selected_ != learned:
+        print(f"kept the {estimator.selected_} inverse, not the {learned} network (train --keep-learned keeps "
+              "the network)")
     print(
         f"envelope: position {env.stroke_um[0]:.2f}..{env.stroke_um[1]:.2f} um, "
         f"|v| <= {env.velocity_um_s:.0f} um/s, |a| <= {env.acceleration_um_s2:.3g} um/s^2"

@@ -8,6 +8,8 @@ An estimator in scikit-learn manners: the constructor stores settings,
 
 from __future__ import annotations
 
+import logging
+import dataclasses
 import math
 from collections.abc import Sequence
 
@@ -17,11 +19,15 @@ from piezotrack.errors import ConfigError, DataError, NotFittedError
 from piezotrack.learn.features import FeatureSpec, Timing, check_filter
 from piezotrack.learn.model import Envelope, InverseModel
 from piezotrack.learn.network_method import NetworkMethod, network_shape
+from piezotrack.learn.prefilter import design
+from piezotrack.learn.networks import network_label, trivial_network
 from piezotrack.learn.training import TrainConfig, training_meta
+from piezotrack.learn.validation import describe_segments, held_out_segments, score_closed_loop
 from piezotrack.methods import UnsupportedPlantError, check_supports, register
 from piezotrack.plant import REFERENCE, Plant, inside_plant_limits
 from piezotrack.trajectory import Trajectory
 
+log = logging.getLogger(__name__)
 
 def check_stroke(stroke: object, name: str) -> tuple[float, float]:
     """``stroke`` as (lo, hi) floats if it is two finite numbers with lo < hi, µm.
@@ -58,7 +64,9 @@ class ClosedLSTM(NetworkMethod):
     hidden, layers, dropout : int, int, float
         Recurrent network shape (the paper: 64, 2, 0.2).
     input_filter_hz : float, None or "auto"
-        Zero-phase low-pass on the measured training input, Hz; "auto" takes
+        Corner of the input filter, Hz: a symmetric FIR low-pass
+        (:mod:`piezotrack.learn.prefilter`) on the measured training input and,
+        alike, on every desired trajectory compensated; "auto" takes
         ``timing.filter_fraction`` of the model rate (250 Hz beside a 1 kHz
         model), None none.
     train : TrainConfig
@@ -72,6 +80,16 @@ class ClosedLSTM(NetworkMethod):
         at the first samples; the limit makes that jump a ramp).
     skip : bool
         Add a least-squares-initialised linear path beside the recurrent layers.
+    prefer_simple : bool
+        After training, the model is scored on the held-out data against the
+        simple inverses (:mod:`piezotrack.learn.validation`): the trivial one
+        (reference = actual) and the linear inverse fitted on the same
+        training data (the table is ``validation_``, and goes into the model
+        file). With True, where the network beats neither, the better simple
+        one becomes ``model_`` instead (``selected_`` says which: what
+        ``piezotrack train`` does unless ``--keep-learned``); with False (the
+        default, so an experiment on Closed-LSTM measures Closed-LSTM) the
+        network is kept and a warning says that it lost.
 
     Attributes
     ----------
@@ -83,6 +101,10 @@ class ClosedLSTM(NetworkMethod):
         The resolved input-filter corner, Hz.
     history_ : dict
         The training history.
+    validation_ : ValidationTable or None
+        The held-out scores in µm (None when nothing could be held out).
+    selected_ : str
+        Which inverse ``model_`` is: the network's name, ``linear`` or ``trivial``.
     """
 
     commands = REFERENCE
@@ -101,6 +123,7 @@ class ClosedLSTM(NetworkMethod):
         rate_limit_um_s: float | None = None,
         skip: bool = True,
         timing: Timing | None = None,
+        prefer_simple: bool = False,
     ) -> None:
         self.store_params(locals())
 
@@ -114,6 +137,8 @@ class ClosedLSTM(NetworkMethod):
             spec, auto = (timing or Timing()).resolve(loop_rate_hz, self.features)
         filter_hz = auto if self.input_filter_hz == "auto" else self.input_filter_hz
         check_filter(filter_hz, spec, loop_rate_hz)
+        if filter_hz and not spec.input_filter:  # the FIR that training and compensation share
+            spec = dataclasses.replace(spec, input_filter=design(filter_hz, loop_rate_hz)).validate()
         return spec, filter_hz
 
     def _check_settings(self) -> None:
@@ -151,24 +176,61 @@ class ClosedLSTM(NetworkMethod):
                 "to learn; record references that sweep the range, or give stroke_um"
             )
         fastest = max(float(np.max(np.abs(np.diff(r["reference"])))) for r in recordings) / loop_dt
-        self._adopt(InverseModel(
-            network=net,
-            spec=spec,
-            loop_dt=loop_dt,
-            stroke_um=tuple(float(s) for s in stroke),
-            rate_limit_um_s=float(self.rate_limit_um_s or fastest),
-            envelope=envelope,
-            meta=training_meta(self.name, train, filter_hz, recordings, history),
-        ), history)
+
+        def model_of(network, hist: dict, **extra) -> InverseModel:
+            return InverseModel(
+                network=network,
+                spec=spec,
+                loop_dt=loop_dt,
+                stroke_um=tuple(float(s) for s in stroke),
+                rate_limit_um_s=float(self.rate_limit_um_s or fastest),
+                envelope=envelope,
+                meta=training_meta(self.name, train, filter_hz, recordings, hist, **extra),
+            )
+
+        model = model_of(net, history)
+        learned = network_label(net)
+        candidates = {learned: model}
+        if learned != "linear":
+            lin_net, lin_history = self._train(recordings, spec, filter_hz, train, target_signal="reference",
+                                               progress=False, network="linear")
+            candidates["linear"] = model_of(lin_net, lin_history)
+        segments = held_out_segments(history, recordings, spec.decimation)
+        table = None
+        selected = learned
+        if segments:
+            table = score_closed_loop(candidates, recordings, segments,
+                                      held_out=describe_segments(segments, recordings))
+            if self.prefer_simple and not table.learned_beats_simple():
+                selected = table.best_simple().name
+        extra = {"learned": learned, "selected": selected}
+        if table is not None:
+            extra["validation"] = table.to_dict()
+            extra["verdict"] = table.verdict()
+        if selected == learned:
+            chosen_net, chosen_history = net, history
+        elif selected == "linear":
+            chosen_net, chosen_history = candidates["linear"].network, candidates["linear"].meta["history"]
+        else:
+            chosen_net, chosen_history = trivial_network(candidates["linear"].network, spec), history
+        self._adopt(model_of(chosen_net, chosen_history, **extra), history)
+        if table is not None and selected == learned and not table.learned_beats_simple():
+            log.warning("%s; a simple inverse would do as well here (piezotrack train keeps the better one "
+                        "unless --keep-learned)", table.verdict())
+        if selected != learned:
+            log.warning("the %s inverse did not beat the %s inverse on the held-out data, so the %s inverse is "
+                        "kept (%s); keep the learned one with prefer_simple=False (train --keep-learned)",
+                        learned, selected, selected, table.verdict())
         self.features_, self.input_filter_hz_ = spec, filter_hz
         self.history_ = history  # with the per-epoch wall times, which the model file leaves out
+        self.validation_, self.selected_ = table, selected
         return self
 
     @classmethod
     def from_model(cls, model: InverseModel) -> ClosedLSTM:
         """Wrap a loaded model as a fitted estimator."""
         net = model.network
-        est = cls(network=net.kind, features=model.spec, input_filter_hz=model.meta.get("input_filter_hz"),
+        est = cls(network=network_label(net), features=model.spec, input_filter_hz=model.meta.get("input_filter_hz"),
                   **network_shape(net))
         est._adopt(model)
         est.features_, est.input_filter_hz_ = model.spec, model.meta.get("input_filter_hz")

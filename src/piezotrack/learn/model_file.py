@@ -478,12 +478,12 @@ def _check_network(desc, where, spec: FeatureSpec) -> tuple[str, int, dict]:
         allowed = {"hidden_sizes"}
         sizes = hyper.get("hidden_sizes")
         if (
-            not isinstance(sizes, list) or not 1 <= len(sizes) <= MAX_LAYERS
+            not isinstance(sizes, list) or not 0 <= len(sizes) <= MAX_LAYERS
             or not all(isinstance(s, int) and not isinstance(s, bool) and 1 <= s <= MAX_HIDDEN for s in sizes)
         ):
             raise ModelFileError(
                 f"{where}: model.json field network.hyper.hidden_sizes is {str(sizes)[:80]}; it must be a list "
-                f"of 1..{MAX_LAYERS} whole numbers in 1..{MAX_HIDDEN}"
+                f"of 0..{MAX_LAYERS} whole numbers in 1..{MAX_HIDDEN} (none: the linear inverse)"
             )
         checked = {"hidden_sizes": tuple(sizes)}
     else:

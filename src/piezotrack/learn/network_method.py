@@ -16,7 +16,7 @@ from piezotrack.estimator import Estimator
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.model import InverseModel
 from piezotrack.learn.networks import InverseNet, build_network, network_hyper
-from piezotrack.learn.training import TrainConfig, train_network, training_pairs
+from piezotrack.learn.training import TrainConfig, recording_kind, train_network, training_pairs
 from piezotrack.trajectory import Trajectory
 
 __all__ = ["NetworkMethod", "network_shape"]
@@ -25,7 +25,7 @@ __all__ = ["NetworkMethod", "network_shape"]
 def network_shape(net: InverseNet) -> dict[str, Any]:
     """The constructor arguments (hidden, layers, dropout, skip) a trained network was built with.
 
-    NARX keeps its defaults: an empty dict.
+    NARX (and the linear inverse, a NARX network without hidden layers) keeps its defaults: an empty dict.
     """
     if net.kind == "narx":
         return {}
@@ -47,11 +47,18 @@ class NetworkMethod(Estimator):
                              skip=self.skip)
 
     def _train(self, recordings: Sequence[Trajectory], spec: FeatureSpec, filter_hz: float | None,
-               train: TrainConfig, *, target_signal: str, progress: bool) -> tuple[InverseNet, dict]:
-        """Build the network and fit it to ``target_signal`` from the recordings' ``actual``."""
+               train: TrainConfig, *, target_signal: str, progress: bool,
+               network: str | None = None) -> tuple[InverseNet, dict]:
+        """Build the network (``network``, default this method's) and fit it to ``target_signal``
+        from the recordings' ``actual``."""
         pairs = training_pairs(recordings, spec, filter_hz, target_signal=target_signal)
-        net = build_network(self.network, spec.n_inputs, seed=train.seed, **self.network_hyper())
-        history = train_network(net, pairs, train, progress=progress)
+        kind = network or self.network
+        hyper = self.network_hyper() if network is None else network_hyper(
+            kind, hidden=self.hidden, layers=self.layers, dropout=self.dropout, skip=self.skip)
+        net = build_network(kind, spec.n_inputs, seed=train.seed, **hyper)
+        kinds = [recording_kind(r[target_signal]) for r in recordings]
+        history = train_network(net, pairs, train, progress=progress, kinds=kinds)
+        history["val_names"] = [recordings[i].name or f"#{i}" for i in history.get("val_trajectories", [])]
         return net.cpu().eval(), history
 
     def _adopt(self, model: InverseModel, history: dict | None = None) -> None:

@@ -216,23 +216,90 @@ class NARXInverse(InverseNet):
         return self.mlp(z), state
 
 
-NETWORKS: dict[str, type[InverseNet]] = {"lstm": LSTMInverse, "gru": GRUInverse, "narx": NARXInverse}
+#: The networks by name. ``linear`` is a NARX network without hidden layers: one linear map from
+#: the normalised window to the output, fitted by least squares (:func:`fit_linear`), not by
+#: gradient descent; it is saved, streamed and exported as a NARX network with no hidden sizes.
+NETWORKS: dict[str, type[InverseNet]] = {
+    "lstm": LSTMInverse, "gru": GRUInverse, "narx": NARXInverse, "linear": NARXInverse}
+
+
+def is_linear(net: InverseNet) -> bool:
+    """Whether ``net`` is the linear inverse (a NARX network with no hidden layer)."""
+    return net.kind == "narx" and not getattr(net, "hidden_sizes", (1,))
+
+
+def network_label(net: InverseNet) -> str:
+    """The name a user knows the network by: ``linear`` for the linear inverse, else its kind."""
+    return "linear" if is_linear(net) else net.kind
+
+
+@torch.no_grad()
+def trivial_network(linear: InverseNet, spec) -> InverseNet:
+    """The trivial inverse, reference = actual, as a linear network with ``linear``'s normalisation.
+
+    With ``spec.target == "correction"`` it outputs 0; with ``"reference"``
+    the window's present position y(j) (feature ``spec.past``).
+    """
+    import copy
+
+    net = copy.deepcopy(linear)
+    (lin,) = net.mlp
+    lin.weight.zero_()
+    out_mean, out_std = float(net.out_mean), float(net.out_std)
+    if spec.target == "correction":
+        lin.bias.fill_(-out_mean / out_std)
+    else:
+        c = spec.past
+        lin.weight[0, c] = float(net.in_std[c]) / out_std
+        lin.bias.fill_((float(net.in_mean[c]) - out_mean) / out_std)
+    return net.eval()
+
+
+@torch.no_grad()
+def fit_linear(net: InverseNet, x: torch.Tensor, y: torch.Tensor) -> None:
+    """Least-squares fit of a linear inverse (:func:`is_linear`) to raw inputs x (..., F) and targets y (...).
+
+    The normalisation buffers must be set first (:meth:`InverseNet.set_normalisation`); the
+    normal equations are summed as in :meth:`RecurrentInverse.fit_skip`, so the result is
+    bit-reproducible.
+    """
+    if not is_linear(net):
+        raise ConfigError(f"fit_linear fits the linear inverse, not a {network_label(net)} network")
+    mean, std = _float64(net.in_mean), _float64(net.in_std)
+    out_mean, out_std = float(net.out_mean), float(net.out_std)
+    flat_x = x.detach().cpu().reshape(-1, net.n_inputs).numpy()
+    flat_y = y.detach().cpu().reshape(-1).numpy()
+
+    def blocks():
+        for start in range(0, flat_x.shape[0], LSTSQ_BLOCK_ROWS):
+            z = (flat_x[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - mean) / std
+            t = (flat_y[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - out_mean) / out_std
+            yield np.concatenate([z, np.ones((z.shape[0], 1))], axis=1), t
+
+    coef = least_squares(blocks())
+    (lin,) = net.mlp
+    lin.weight.copy_(torch.from_numpy(coef[:-1].reshape(1, -1)).to(lin.weight.dtype))
+    lin.bias.copy_(torch.from_numpy(coef[-1:]).to(lin.bias.dtype))
 
 
 def network_hyper(kind: str, *, hidden: int, layers: int, dropout: float, skip: bool) -> dict:
     """The :func:`build_network` arguments for an estimator's settings (NARX keeps its defaults)."""
+    if kind == "linear":
+        return {"hidden_sizes": ()}
     if kind == "narx":
         return {}
     return {"hidden": hidden, "layers": layers, "dropout": dropout, "skip": skip}
 
 
 def build_network(kind: str, n_inputs: int, *, seed: int | None = None, **hyper) -> InverseNet:
-    """Make a network by name (``lstm``, ``gru``, ``narx``).
+    """Make a network by name (``lstm``, ``gru``, ``narx``, ``linear``).
 
     With ``seed`` the initial weights come from a generator seeded with it
     (the global torch generator is left as it was), so they do not depend on
     what else the process drew before; without it, from the global generator.
     """
+    if kind == "linear":
+        hyper = {"hidden_sizes": ()}
     try:
         cls = NETWORKS[kind]
     except KeyError:

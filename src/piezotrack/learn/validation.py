@@ -1,0 +1,138 @@
+"""How good a closed-loop inverse is, in µm, against the simple inverses, on data it did not train on.
+
+The score of an inverse on a recording of the closed loop: its recorded
+``actual`` position goes in as the desired trajectory, and a perfect inverse
+gives back the ``reference`` that was sent. The rms of the difference, in
+µm, over the held-out samples, is set beside the same figure for
+
+* the trivial inverse, reference = actual (:data:`~piezotrack.learn.simple_inverses.TRIVIAL`);
+* the linear inverse (an FIR with preview over the model's own features,
+  fitted by least squares on the same training data: ``train --method
+  linear``), or, for a model scored on new recordings
+  (:func:`score_model`), a least-squares FIR fitted on those recordings
+  themselves, the best any FIR could do there.
+
+:func:`held_out_segments` turns a training history into the loop-rate
+samples that were held out; :func:`score_closed_loop` scores models on them.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from piezotrack.errors import PiezotrackError
+from piezotrack.learn.model import InverseModel
+from piezotrack.learn.simple_inverses import FIR, TRIVIAL, ValidationTable, fit_fir_inverse, score_inverses
+from piezotrack.trajectory import Trajectory
+
+log = logging.getLogger(__name__)
+
+__all__ = ["FIR_TAPS_S", "held_out_segments", "inverse_of_actual", "score_closed_loop", "score_model"]
+
+#: Taps each way of the FIR fitted on the scored recordings themselves (:func:`score_model`), in s of
+#: loop time (at least 4 samples): 4 ms, 40 samples at 10 kHz, 4 at 1 kHz.
+FIR_TAPS_S = 4e-3
+
+
+def held_out_segments(history: Mapping, recordings: Sequence[Trajectory], decimation: int) -> list[tuple[int, slice]]:
+    """(recording index, loop-rate slice) of every part a training held out for validation.
+
+    ``history["val_segments"]`` gives them in model steps
+    (:func:`~piezotrack.learn.training.split_for_validation`).
+    """
+    segments = []
+    for index, start, stop in history.get("val_segments", []):
+        n = recordings[int(index)].n
+        segments.append((int(index), slice(min(n, int(start) * decimation), min(n, int(stop) * decimation))))
+    return [(i, s) for i, s in segments if s.stop > s.start]
+
+
+def describe_segments(segments: Sequence[tuple[int, slice]], recordings: Sequence[Trajectory]) -> str:
+    """``recordings sweep_2, sq_1 (whole)`` or ``time blocks of 3 recordings``: what was scored."""
+    whole = all(s.start == 0 and s.stop == recordings[i].n for i, s in segments)
+    names = []
+    for i, _ in segments:
+        name = recordings[i].name or f"#{i}"
+        if name not in names:
+            names.append(name)
+    shown = ", ".join(names) if len(names) <= 4 else f"{', '.join(names[:3])}, ... {names[-1]}"
+    if whole:
+        return f"{len(names)} held-out recording{'s' if len(names) > 1 else ''} ({shown})"
+    return f"{len(segments)} held-out time block{'s' if len(segments) > 1 else ''} of {len(names)} " \
+           f"recording{'s' if len(names) > 1 else ''} ({shown})"
+
+
+def inverse_of_actual(model: InverseModel, actual: np.ndarray, dt: float) -> np.ndarray:
+    """The model's reference for a recorded actual position taken as the desired trajectory, µm.
+
+    Extrapolation is allowed (a measured position is noisier than any
+    desired trajectory) and its warnings are not repeated here.
+    """
+    logger = logging.getLogger("piezotrack.learn.model")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        return model.compensate(actual, dt=dt, allow_extrapolation=True)
+    finally:
+        logger.setLevel(level)
+
+
+def _predict(model: InverseModel, rec: Trajectory, name: str, notes: dict[str, str]) -> np.ndarray:
+    try:
+        return inverse_of_actual(model, rec["actual"], rec.dt)
+    except PiezotrackError as exc:  # e.g. a chattering reference: this inverse cannot be used there
+        notes[name] = f"failed: {str(exc)[:120]}"
+        return np.full(rec.n, np.nan)
+
+
+def score_closed_loop(models: Mapping[str, InverseModel], recordings: Sequence[Trajectory],
+                      segments: Sequence[tuple[int, slice]], *, masks: Sequence[np.ndarray] | None = None,
+                      extra: Mapping[str, Sequence[np.ndarray]] | None = None,
+                      held_out: str = "") -> ValidationTable:
+    """Score closed-loop inverses on the given parts of the recordings, µm.
+
+    Parameters
+    ----------
+    models : mapping of name to InverseModel
+        The first is the model judged; each is applied to a whole recording's
+        actual position (so its window sees the samples around a block) and
+        scored inside the segments.
+    segments : list of (recording index, slice)
+    masks : list of bool ndarray (one per recording), optional
+        Samples that count (False where the loop was saturated).
+    extra : mapping of name to list of ndarray (one per recording), optional
+        Predictions of further inverses (e.g. an FIR fitted elsewhere).
+    """
+    used = sorted({i for i, _ in segments})
+    notes: dict[str, str] = {}
+    full: dict[str, dict[int, np.ndarray]] = {
+        name: {i: _predict(model, recordings[i], name, notes) for i in used} for name, model in models.items()}
+    full[TRIVIAL] = {i: np.asarray(recordings[i]["actual"], float) for i in used}
+    for name, preds in (extra or {}).items():
+        full[name] = {i: np.asarray(preds[i], float) for i in used}
+    predictions = {name: [by_rec[i][s] for i, s in segments] for name, by_rec in full.items()}
+    targets = [np.asarray(recordings[i]["reference"], float)[s] for i, s in segments]
+    seg_masks = None if masks is None else [np.asarray(masks[i], bool)[s] for i, s in segments]
+    notes.setdefault(TRIVIAL, "reference = actual")
+    return score_inverses(predictions, targets, "um", seg_masks, held_out=held_out, notes=notes)
+
+
+def score_model(model: InverseModel, recordings: Sequence[Trajectory], *, name: str = "model",
+                masks: Sequence[np.ndarray] | None = None) -> ValidationTable:
+    """Score a closed-loop model on whole recordings, beside the trivial inverse and an FIR fitted on them.
+
+    The FIR (:data:`FIR_TAPS_S` each way, at least 4 samples) is fitted on the
+    scored recordings themselves: the best a linear inverse could do there, a
+    harder bar than one fitted elsewhere.
+    """
+    taps = max(4, int(round(FIR_TAPS_S / recordings[0].dt)))
+    fir = fit_fir_inverse([r["actual"] for r in recordings], [r["reference"] for r in recordings],
+                          past=taps, future=taps, masks=masks)
+    fir_name = f"{FIR} {taps}+{taps} (fitted here)"
+    segments = [(i, slice(0, r.n)) for i, r in enumerate(recordings)]
+    return score_closed_loop({name: model}, recordings, segments, masks=masks,
+                             extra={fir_name: [fir.predict(r["actual"]) for r in recordings]},
+                             held_out=describe_segments(segments, recordings).replace("held-out ", ""))
