@@ -8,6 +8,38 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+#: Longest echo of a wrong value in an error message, characters.
+SHOWN_CHARS = 80
+
+
+def shown(value: object, limit: int = SHOWN_CHARS) -> str:
+    """``repr(value)`` for an error message, cut to ``limit`` characters (a huge value stays one line).
+
+    A long list or string keeps its start and says how long it was.
+
+    Examples
+    --------
+    >>> shown(3.5)
+    '3.5'
+    >>> shown(list(range(200000)))[-40:]
+    ', 19, 20, 21... (a list of 200000 items)'
+    """
+    if isinstance(value, (list, tuple, dict, set, frozenset)) and len(value) > 1000:
+        head = repr(type(value)(list(value)[:50]) if not isinstance(value, dict) else dict(list(value.items())[:50]))
+        text, size = head, f" (a {type(value).__name__} of {len(value)} items)"
+    elif isinstance(value, (str, bytes)) and len(value) > limit:
+        text, size = repr(value[:limit]), f" (a {type(value).__name__} of {len(value)} characters)"
+    else:
+        try:
+            text, size = repr(value), ""
+        except ValueError:  # an int of more digits than str() converts
+            return f"<a {type(value).__name__} too large to show>"
+        if len(text) > limit:
+            size = f" (a {type(value).__name__} of {len(value)} items)" if hasattr(value, "__len__") else ""
+    if len(text) > limit:
+        text = text[: limit - 3] + "..."
+    return text + size
+
 
 class PiezotrackError(Exception):
     """Base class of all piezotrack errors.

@@ -28,7 +28,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from piezotrack.errors import ConfigError, RangeError
+from piezotrack.errors import ConfigError, RangeError, shown
 
 __all__ = ["MotionRange", "RangeFinding", "derivatives", "limit_reference", "step_rates", "QUANTITIES"]
 
@@ -231,17 +231,17 @@ class MotionRange:
             lo, hi = (float(v) for v in self.stroke_um)
         except (TypeError, ValueError):
             raise ConfigError(
-                f"{where}.stroke_um must be a pair (lowest, highest) in um, got {self.stroke_um!r}"
+                f"{where}.stroke_um must be a pair (lowest, highest) in um, got {shown(self.stroke_um)}"
             ) from None
         if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
             raise ConfigError(
-                f"{where}.stroke_um must be finite with lowest < highest, got {self.stroke_um!r}"
+                f"{where}.stroke_um must be finite with lowest < highest, got {shown(self.stroke_um)}"
             )
         for name in ("velocity_um_s", "acceleration_um_s2"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Real) or not value > 0:
                 raise ConfigError(
-                    f"{where}.{name} must be a positive number (inf for no bound), got {value!r}"
+                    f"{where}.{name} must be a positive number (inf for no bound), got {shown(value)}"
                 )
         return self
 

@@ -22,7 +22,7 @@ import os
 from dataclasses import dataclass, field
 from typing import Any
 
-from piezotrack.errors import ConfigError
+from piezotrack.errors import ConfigError, shown
 from piezotrack.motion import MotionRange
 
 
@@ -232,7 +232,7 @@ def from_dict(data: dict[str, Any], base: PlantConfig | None = None, source: str
                 new = RENAMED_KEYS[sec_name, key]
                 raise ConfigError(
                     f"{sec_name}.{key}{where} was renamed {sec_name}.{new} (same meaning and "
-                    f"unit); write {new} = {value!r} in [{sec_name}] instead"
+                    f"unit); write {new} = {shown(value)} in [{sec_name}] instead"
                 )
             if key not in known:
                 raise ConfigError(
@@ -250,16 +250,20 @@ def from_dict(data: dict[str, Any], base: PlantConfig | None = None, source: str
 def _coerce(key: str, value: Any, default: Any, where: str) -> Any:
     if isinstance(default, str):
         if not isinstance(value, str):
-            raise ConfigError(f"{key}{where} must be a string, got {value!r}")
+            raise ConfigError(f"{key}{where} must be a string, got {shown(value)}")
         return value
     if isinstance(default, int) and not isinstance(default, bool):
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{key}{where} must be a whole number, got {value!r}")
+            raise ConfigError(f"{key}{where} must be a whole number, got {shown(value)}")
         return value
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{key}{where} must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise ConfigError(f"{key}{where} must be finite, got {value!r}")
+        raise ConfigError(f"{key}{where} must be a number, got {shown(value)}")
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:  # a whole number beyond any float
+        finite = False
+    if not finite:
+        raise ConfigError(f"{key}{where} must be finite, got {shown(value)}")
     return float(value)
 
 
@@ -283,7 +287,7 @@ def _split_preset(data: dict[str, Any], path: str | os.PathLike) -> dict[str, st
             raise ConfigError(f"unknown key preset.{key} in {path}; known keys of [preset]: "
                               f"{', '.join(PRESET_KEYS)}")
         if not isinstance(value, str):
-            raise ConfigError(f"preset.{key} in {path} must be a string, got {value!r}")
+            raise ConfigError(f"preset.{key} in {path} must be a string, got {shown(value)}")
     return table
 
 
