@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 import shlex
 
-from piezotrack.cli.options import add_command, positive_int
+from piezotrack.cli.options import add_command
 from piezotrack.cli.paths import check_inputs
-from piezotrack.errors import ConfigError
 
 HELP = """\
 Time one step of the streaming compensator: PyTorch (StreamingCompensator.step,
@@ -30,6 +29,22 @@ examples:
 
 ONE_LINE = "latency of one compensator step"
 
+#: Fewest and most network steps per implementation: fewer time nothing, more take hours (PyTorch runs
+#: about 1e4 steps/s) and their timing arrays gigabytes.
+MIN_STEPS, MAX_STEPS = 10, 10_000_000
+
+
+def steps_count(text: str) -> int:
+    """``--steps``: a whole number from :data:`MIN_STEPS` to :data:`MAX_STEPS`."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    if value is None or not MIN_STEPS <= value <= MAX_STEPS:
+        raise argparse.ArgumentTypeError(
+            f"expected a whole number of network steps from {MIN_STEPS} to {MAX_STEPS:,}, got {text!r}")
+    return value
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "bench", ONE_LINE, HELP)
@@ -38,8 +53,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     src.add_argument("--random-network", choices=("lstm", "gru", "narx"),
                      help="an untrained network of the default size and feature spec "
                      "(2 x 64 for lstm/gru) on the reference twin's limits: the timing is the same")
-    p.add_argument("--steps", type=positive_int, default=5000,
-                   help="network steps per implementation (default 5000; C runs at least 20000)")
+    p.add_argument("--steps", type=steps_count, default=5000,
+                   help=f"network steps per implementation, {MIN_STEPS} to {MAX_STEPS:,} (default 5000; C runs at "
+                   "least 20000)")
     p.add_argument("--no-torch", action="store_true", help="skip the PyTorch timing")
     p.add_argument("--no-onnx", action="store_true", help="skip the ONNX Runtime timing")
     p.add_argument("--no-c", action="store_true", help="skip the generated C timing")
@@ -53,8 +69,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from piezotrack.deploy.bench import bench, untrained_model
 
-    if args.steps < 10:
-        raise ConfigError(f"--steps must be at least 10, got {args.steps}")
     if args.model:
         from piezotrack.learn.model_file import load_model
 

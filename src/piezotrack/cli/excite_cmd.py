@@ -169,7 +169,7 @@ DEFAULT_AMPLITUDE_UM = (2.0, 10.0)
 
 
 def _out_path(text: str, plant: str | None = None) -> Path:
-    return check_output(text, "--out", suffixes=WRITE_SUFFIXES, inputs=[plant])
+    return check_output(text, "--out", suffixes=WRITE_SUFFIXES, inputs=[plant], sidecars=(SIDECAR,))
 
 
 #: Estimated peak memory per sample of one trajectory, bytes: the reference,
@@ -210,9 +210,13 @@ def _check_size(args: argparse.Namespace, rate_hz: float, substeps: int) -> None
                  f"({args.count * args.duration * rate_hz:.3g} samples)", advice, limit_bytes=limit)
 
 
+#: The ending of the coverage JSON written beside OUT.
+SIDECAR = ".coverage.json"
+
+
 def sidecar_path(out: Path) -> Path:
     """Where the coverage JSON of ``out`` goes: ``OUT.coverage.json``."""
-    return out.with_name(out.name + ".coverage.json")
+    return out.with_name(out.name + SIDECAR)
 
 
 def _check_plant_limits(cov: Coverage, limits: PlantLimits) -> None:
@@ -305,9 +309,8 @@ def run(args: argparse.Namespace) -> int:
     )
     from piezotrack.trajectories.coverage import coverage
 
-    out = _out_path(args.out, args.plant)
-    check_output(sidecar_path(out), "--out (its coverage file)", inputs=[args.plant])
     check_inputs({"--plant": args.plant})
+    out = _out_path(args.out, args.plant)
     plant = load_plant(args)
     if plant.config.controller.kind == "open":
         raise ConfigError(

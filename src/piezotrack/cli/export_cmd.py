@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from piezotrack.cli.options import add_command
-from piezotrack.cli.paths import check_inputs
+from piezotrack.cli.paths import check_inputs, check_output, check_output_dir
 from piezotrack.errors import ConfigError
 
 HELP = """\
@@ -50,12 +50,38 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+#: The modules ``--format onnx`` needs, all from the 'export' extra.
+ONNX_MODULES = ("onnx", "onnxscript")
+
+
+def _require_export_extra() -> None:
+    """Refuse ``--format onnx`` up front when the 'export' extra is not installed."""
+    import importlib
+
+    for name in ONNX_MODULES:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            raise ConfigError(
+                f"--format onnx needs the optional module {name!r}, which is not installed; "
+                'install the export extra: pip install "piezotrack[export]" (or use --format c)'
+            ) from None
+
+
 def run(args: argparse.Namespace) -> int:
     # Here, not at the top: parsing and --help load neither torch nor onnx.
+    check_inputs({"--model": args.model})
+    if args.format == "onnx":
+        if Path(args.out).suffix.lower() != ".onnx":
+            raise ConfigError(f"--out {args.out}: an ONNX export is one file; "
+                              "give a name ending in .onnx")
+        check_output(args.out, "--out", inputs=[args.model])
+        _require_export_extra()
+    else:
+        check_output_dir(args.out, "--out", inputs=[args.model], writes=(f"{args.prefix}.h", f"{args.prefix}.c"))
     from piezotrack.deploy.streaming import preview_samples
     from piezotrack.learn.model_file import MAPS_REFERENCE, load_model
 
-    check_inputs({"--model": args.model})
     model = load_model(args.model, expect=MAPS_REFERENCE)
     preview = preview_samples(model.spec)
     if args.format == "c":
@@ -65,9 +91,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {header} and {source} ({args.dtype}); preview {preview} loop samples "
               f"= {preview * model.loop_dt * 1e3:g} ms")
         return 0
-    if Path(args.out).suffix.lower() != ".onnx":
-        raise ConfigError(f"--out {args.out}: an ONNX export is one file; "
-                          "give a name ending in .onnx")
     from piezotrack.deploy.onnx_export import export_onnx
 
     export_onnx(model, args.out, dtype=args.dtype)

@@ -99,8 +99,8 @@ def run(args: argparse.Namespace) -> int:
     from piezotrack.io import atomic_write_text
     from piezotrack.twin.config import show
 
-    out = check_output_dir(args.out, "--out")
     check_inputs({"--plant": args.plant})
+    out = check_output_dir(args.out, "--out", inputs=[args.plant], writes=(SUMMARY, CONFIG))
     plant = load_plant(args)
     with tqdm(total=len(feasibility.STAGES), desc="feasibility", unit="check",
               disable=None) as bar:

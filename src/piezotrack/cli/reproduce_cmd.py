@@ -120,8 +120,9 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    check_output_dir(args.out, "--out")
     check_inputs({"--plant": args.plant})
+    check_output_dir(args.out, "--out", inputs=[args.plant],
+                     writes=("report.md", "report.html", "plant.toml", "config.json"))
     from piezotrack.experiments import reproduce as experiment  # torch: only when it runs, not for --help
 
     base = experiment.QUICK if args.quick else experiment.FULL

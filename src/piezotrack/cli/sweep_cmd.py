@@ -55,8 +55,8 @@ def run(args: argparse.Namespace) -> int:
     from piezotrack.sweep.spec import load_spec
 
     check_inputs({"SPEC": args.spec})
-    out = check_output_dir(args.out, "--out")
-    spec = load_spec(args.spec)
+    out = check_output_dir(args.out, "--out", inputs=[args.spec], writes=("results.csv", "summary.md"))
+    spec = load_spec(args.spec)  # quick: a grid past sweep.spec.MAX_TRIALS is refused before it is expanded
     require_ray("piezotrack sweep")
     trials = spec.trials()
 

@@ -84,7 +84,10 @@ def run(args: argparse.Namespace) -> int:
     from piezotrack.sweep.tune import tune
 
     check_inputs({"--data": args.data, "--validation": args.validation, "--plant": args.plant})
-    check_output(args.out, "--out", inputs=[*args.data, args.validation])
+    out = check_output(args.out, "--out", inputs=[*args.data, args.validation, args.plant],
+                       sidecars=(".trials.csv",))
+    defaults = out.with_name(out.stem + ".defaults" + out.suffix)  # what sweep.tune writes beside it
+    check_output(defaults, "--out (its defaults' model)", inputs=[*args.data, args.validation, args.plant])
     require_ray("piezotrack tune")
     options = read_options(args)
     recordings = []

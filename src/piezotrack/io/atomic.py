@@ -1,7 +1,10 @@
 """Atomic file writing: a temporary file in the target folder, then a rename.
 
 The temporary file of target ``NAME`` is ``.NAME.XXXXXXXX.tmp`` in the same
-folder (``XXXXXXXX``: :func:`tempfile.mkstemp`'s random part). It is removed
+folder (``XXXXXXXX``: :func:`tempfile.mkstemp`'s random part); for a name too
+long for that to fit in :data:`NAME_MAX` bytes, ``NAME`` is cut and followed by
+``~`` and 12 hex digits of its SHA-256, so every legal target name has a legal
+temporary name. It is removed
 when the body raises; a process killed mid-write (SIGKILL, power loss)
 leaves it behind, so each write also removes the stale temporary files of
 its own target: those matching that pattern and not modified for
@@ -11,6 +14,7 @@ its own target: those matching that pattern and not modified for
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import logging
 import os
 import re
@@ -26,8 +30,34 @@ log = logging.getLogger(__name__)
 STALE_AFTER_S = 60.0
 
 
+#: Longest file name the file system takes, bytes (the temporary names stay within it).
+NAME_MAX = 255
+#: What a temporary name adds to its stem: the leading dot and ``.XXXXXXXX.tmp``.
+_TEMP_EXTRA = 1 + 1 + 8 + 4
+
+
+def _temp_stem(name: str) -> str:
+    """``name``, or (when the temporary name would pass :data:`NAME_MAX`) its cut start, ``~`` and a hash.
+
+    Examples
+    --------
+    >>> _temp_stem("run.csv")
+    'run.csv'
+    >>> stem = _temp_stem("x" * 250 + ".csv")
+    >>> len(stem.encode()) + 14 <= 255, stem.endswith(".csv") is False, "~" in stem
+    (True, True, True)
+    """
+    raw = name.encode("utf-8", "surrogateescape")
+    if len(raw) + _TEMP_EXTRA <= NAME_MAX:
+        return name
+    digest = hashlib.sha256(raw).hexdigest()[:12]
+    keep = NAME_MAX - _TEMP_EXTRA - 1 - len(digest)
+    head = raw[:keep].decode("utf-8", "ignore")  # never half a character
+    return f"{head}~{digest}"
+
+
 def _temp_pattern(name: str) -> re.Pattern[str]:
-    return re.compile(r"\." + re.escape(name) + r"\.[A-Za-z0-9_]{8}\.tmp")
+    return re.compile(r"\." + re.escape(_temp_stem(name)) + r"\.[A-Za-z0-9_]{8}\.tmp")
 
 
 def remove_stale_temp_files(path: str | os.PathLike, *, older_than: float | None = None) -> list[Path]:
@@ -75,7 +105,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_temp_files(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{_temp_stem(path.name)}.", suffix=".tmp", dir=path.parent)
     try:
         handle = os.fdopen(fd, mode, **kwargs)
     except BaseException:

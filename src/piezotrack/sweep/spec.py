@@ -43,6 +43,7 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -193,6 +194,21 @@ def _list(data: Mapping, key: str, where: str, kind: type | tuple) -> list:
     return value
 
 
+#: Most trials one SPEC may describe (plants x seeds x every method's grid combinations). Each trial trains
+#: and scores a method (minutes); checking a grid alone takes about 0.1 ms per combination.
+MAX_TRIALS = 10_000
+
+
+def _grid_size(grid: Mapping[str, Any]) -> int:
+    """Combinations of a grid, counted from its axis lengths (never expanded)."""
+    return math.prod(len(v) for v in grid.values())
+
+
+def _too_many(at: str, size: int, what: str) -> ConfigError:
+    return ConfigError(f"{at}: {what} makes {size:,} trials, more than the {MAX_TRIALS:,} one sweep may run; "
+                       "shorten the grid's lists, or split it into several SPECs")
+
+
 def _method(entry: Any, i: int, where: str) -> MethodEntry:
     at = f"{where}: methods[{i}]"
     if not isinstance(entry, Mapping):
@@ -213,6 +229,10 @@ def _method(entry: Any, i: int, where: str) -> MethodEntry:
             raise ConfigError(f"{at}: grid {key!r} must be a non-empty list of values, got {values!r}")
         if key in params:
             raise ConfigError(f"{at}: {key!r} is both in params and in grid; keep it in one")
+    combinations = _grid_size(grid)
+    if combinations > MAX_TRIALS:
+        sizes = " x ".join(f"{len(v)} ({k})" for k, v in grid.items())
+        raise _too_many(at, combinations, f"the grid {sizes}")
     label = entry.get("label", name)
     method = MethodEntry(str(name), str(label), dict(params), {k: tuple(v) for k, v in grid.items()})
     for settings in method.settings():  # every combination must build (unknown parameters fail here)
@@ -297,6 +317,13 @@ def parse_spec(data: Mapping[str, Any], *, base: str | os.PathLike = ".", source
     raw_methods = data.get("methods")
     if not isinstance(raw_methods, list) or not raw_methods:
         raise ConfigError(f"{source}: no [[methods]] given (the grid would be empty); add at least one")
+    # the size first, from the lists' lengths: a huge grid is refused before any combination is built
+    grids = [m.get("grid", {}) if isinstance(m, Mapping) else {} for m in raw_methods]
+    if all(isinstance(g, Mapping) and all(isinstance(v, list) for v in g.values()) for g in grids):
+        total = len(plants) * len(seeds) * sum(_grid_size(g) for g in grids)
+        if total > MAX_TRIALS:
+            raise _too_many(source, total, f"{len(plants)} plant(s) x {len(seeds)} seed(s) x "
+                            f"{sum(_grid_size(g) for g in grids):,} method settings")
     methods = tuple(_method(m, i, source) for i, m in enumerate(raw_methods))
     labels = [(m.label) for m in methods]
     if len(set(labels)) != len(labels):
