@@ -120,6 +120,11 @@ class Table:
     ignored: list[tuple[str, str]] = dataclasses.field(default_factory=list)  # (name, why)
     layout: str = ""  # how the file was read, in words
     notes: list[str] = dataclasses.field(default_factory=list)  # conversions applied
+    # added to the time column (in its unit until converted, then s): integer time stamps
+    # are read relative to the first, so their steps stay exact in float64
+    time_offset: float = 0.0
+    time_unit: str = "s"  # the unit the time column was read in (before conversion to s)
+    warnings: list[tuple[str, dict[str, str]]] = dataclasses.field(default_factory=list)  # (text, suggest)
 
 
 def column_label(source: str, ours: str | None) -> str:

@@ -17,7 +17,7 @@ import numpy as np
 from piezotrack.errors import DataError
 from piezotrack.io.columns import SIGNAL_OF_COLUMN, TIME_COLUMN, Table
 from piezotrack.io.layout import ReadOptions
-from piezotrack.io.units import check_plausible, time_factor, unit_factor
+from piezotrack.io.units import check_plausible, kind_of, time_factor, unit_factor
 from piezotrack.trajectory import SIGNAL_UNITS, column_name
 
 logger = logging.getLogger(__name__)
@@ -36,9 +36,16 @@ def convert(path: Path, table: Table, options: ReadOptions) -> Table:
                 f"given is {explicit} (time_unit); drop one or make them agree"
             )
         unit = explicit or declared or "s"
+        table.time_unit = unit
         if unit != "s":
             columns[TIME_COLUMN] = columns[TIME_COLUMN] * time_factor(unit)
+            table.time_offset *= time_factor(unit)
             table.notes.append(f"time: column {source} in {unit}, converted to s")
+        if table.time_offset:
+            table.notes.append(
+                f"time: integer time stamps read relative to the first, {table.time_offset:.17g} s "
+                "(kept as the trajectories' t0)"
+            )
     else:
         rate = options.rate_hz
         if rate is None:  # resolve_names refuses this earlier; kept as a guard
@@ -86,10 +93,49 @@ def convert(path: Path, table: Table, options: ReadOptions) -> Table:
                 f"{signal}: column {source} in {unit}, converted to {native} (x{factor:g})"
             )
         check_plausible(path, col, source, signal, unit, columns[col], table.where)
+        _warn_stroke(path, table, col, source, signal, unit, columns[col])
     for signal in options.units:
         if column_name(signal) not in columns:
             note = f"units: {signal}={options.units[signal]} given, but the file has no {signal}"
             logger.info("%s: %s", path, note)
             table.notes.append(note)
     return table
+
+
+#: A position signal whose span (max - min) is below this, µm, but not zero, is warned:
+#: a few nm of stroke is more likely a record in mm read as µm.
+PLAUSIBLE_SPAN_MIN_UM = 0.02
+#: ... and above this, µm (100 mm): a record in nm read as µm?
+PLAUSIBLE_SPAN_MAX_UM = 1e5
+
+
+def _warn_stroke(path: Path, table: Table, col: str, source: str, signal: str, unit: str,
+                 values: np.ndarray) -> None:
+    """A warning when a position's stroke is implausibly small or large (see the limits)."""
+    if kind_of(signal) != "position" or values.size == 0:
+        return
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return
+    span = float(finite.max() - finite.min())
+    if span == 0.0 or PLAUSIBLE_SPAN_MIN_UM <= span <= PLAUSIBLE_SPAN_MAX_UM:
+        return
+    name = col if source == col else f"{source} (read as {col})"
+    factor = unit_factor(signal, unit)
+    ladder = ["m", "mm", "um", "nm"]
+    here = ladder.index("um" if unit in ("µm", "μm") else unit) if unit in (*ladder, "µm", "μm") else 2
+    step = -1 if span < PLAUSIBLE_SPAN_MIN_UM else 1
+    better = ladder[here + step] if 0 <= here + step < len(ladder) else None
+    what = "a stroke of a few nm" if step < 0 else "more than 100 mm of stroke"
+    if better is None:
+        hint, suggest = "check the file's unit", {}
+    else:
+        scaled = span / factor * unit_factor(signal, better)
+        hint = (f"if the file is in {better}, declare it with units={{{signal!r}: {better!r}}} "
+                f"(then a span of {scaled:.6g} um)")
+        suggest = {"units": f"{signal}={better}"}
+    text = (f"column {name}: the {signal} position spans {span:.6g} um ({what}, outside "
+            f"{PLAUSIBLE_SPAN_MIN_UM:g} to {PLAUSIBLE_SPAN_MAX_UM:g} um), read in {unit}; {hint}")
+    logger.warning("%s: %s", path, text)
+    table.warnings.append((text, suggest))
 

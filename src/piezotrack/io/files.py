@@ -62,7 +62,7 @@ from piezotrack.io.columns import (
 from piezotrack.io.convert import convert
 from piezotrack.io.csv_read import read_csv
 from piezotrack.io.hdf5_read import read_hdf5
-from piezotrack.io.layout import ReadOptions
+from piezotrack.io.layout import MAX_GAP_STEPS, ReadOptions
 from piezotrack.trajectory import Trajectory, column_name
 
 __all__ = [
@@ -167,7 +167,7 @@ def read_trajectories(
         raise ConfigError(f"options must be a ReadOptions, got {type(options).__name__}")
     options = (options or ReadOptions()).with_mapping(check_mapping(mapping))
     table = read_table(path, options, required)
-    return split_table(path, table, expected_rate_hz, rate_tol, options.rate_hz)
+    return split_table(path, table, expected_rate_hz, rate_tol, options.rate_hz, options.resample_hz)
 
 
 def read_table(path: Path, options: ReadOptions, required: tuple[str, ...]) -> Table:
@@ -200,8 +200,8 @@ def read_table(path: Path, options: ReadOptions, required: tuple[str, ...]) -> T
         elif suffix in HDF5_SUFFIXES:
             table = read_hdf5(path, options, required)
         else:
-            raw = read_mat(path) if suffix == ".mat" else read_npz(path)
-            table = table_from_arrays(path, raw, options, required)
+            members, load = read_mat(path) if suffix == ".mat" else read_npz(path)
+            table = table_from_arrays(path, members, options, required, load=load)
             table.layout = "MATLAB file" if suffix == ".mat" else "NumPy .npz archive"
     except PermissionError as exc:
         raise DataError(f"{path}: cannot be read ({exc.strerror or exc})") from None
@@ -209,10 +209,13 @@ def read_table(path: Path, options: ReadOptions, required: tuple[str, ...]) -> T
         unused = [key for key, value in (("columns", options.columns),
                                          ("delimiter", options.delimiter),
                                          ("decimal", options.decimal)) if value]
-        if unused:
-            note = f"{', '.join(unused)}: for delimited text files only; not used here"
-            logger.info("%s: %s", path, note)
-            table.notes.append(note)
+    else:
+        unused = ["axis"] if options.axis is not None else []
+    if unused:
+        where = "for .mat, .npz and HDF5 files only" if unused == ["axis"] else "for delimited text files only"
+        note = f"{', '.join(unused)}: {where}; not used here"
+        logger.info("%s: %s", path, note)
+        table.notes.append(note)
     return convert(path, table, options)
 
 
@@ -255,11 +258,13 @@ def split_table(
     expected_rate_hz: float | None,
     rate_tol: float,
     rate_hz: float | None = None,
+    resample_hz: float | None = None,
 ) -> list[Trajectory]:
     """Value checks, then one Trajectory per run of ids.
 
     ``rate_hz`` is the sample rate the reader was told (``--rate``); a time column
-    must agree with it.
+    must agree with it. ``resample_hz`` resamples each run onto a uniform grid
+    (linear interpolation), see :class:`~piezotrack.io.ReadOptions`.
     """
     columns, where = table.columns, table.where
     if len(columns) == 1:
@@ -314,20 +319,38 @@ def split_table(
             i = int(np.argmin(steps > 0))
             raise DataError(
                 f"{path}: column {TIME_COLUMN}, {where(a + i + 1)}{label}: time "
-                f"{float(t[i + 1])!r} s does not come after {float(t[i])!r} s; "
-                "time must be strictly increasing"
+                f"{float(t[i + 1]) + table.time_offset!r} s does not come after "
+                f"{float(t[i]) + table.time_offset!r} s; time must be strictly increasing"
             )
         median = float(np.median(steps))
-        off = np.abs(steps - median) > rate_tol * median
-        if off.any():
+        # Time stamps are no finer than their float64 rounding: absolute times (1.7e9 s
+        # since 1970) carry about 2e-7 s of it, which a 1e-4 s step must be allowed.
+        slack = 4.0 * float(np.spacing(max(abs(float(t[0])), abs(float(t[-1])))))
+        off = np.abs(steps - median) > rate_tol * median + slack
+        signals = {
+            SIGNAL_OF_COLUMN.get(col, col): values[a:b]
+            for col, values in columns.items()
+            if col != TIME_COLUMN
+        }
+        if resample_hz is not None:
+            t, signals = _resample(path, table, t, signals, median, resample_hz, label, a, where)
+        elif off.any():
             i = int(np.argmax(off))
+            nice = _nice_rate(1.0 / median)
             raise DataError(
                 f"{path}: column {TIME_COLUMN}, {where(a + i + 1)}{label}: the time step "
                 f"into this row is {steps[i]:.9g} s but the median step is {median:.9g} s "
-                f"(relative tolerance {rate_tol:g}); sampling must be uniform: resample the "
-                "data onto a uniform grid"
+                f"(relative tolerance {rate_tol:g}); sampling must be uniform: resample with "
+                f"resample_hz={nice:g} (linear interpolation onto a uniform grid), or resample "
+                "the data onto a uniform grid yourself",
+                suggest={"resample_hz": f"{nice:g}"},
             )
-        dt = float(t[-1] - t[0]) / (b - a - 1)
+        if t.shape[0] < 2:
+            raise DataError(
+                f"{path}: column {TIME_COLUMN}{label}: resampled at {resample_hz:g} Hz the "
+                "trajectory has one sample; give a higher resample_hz"
+            )
+        dt = float(t[-1] - t[0]) / (t.shape[0] - 1) if resample_hz is None else 1.0 / resample_hz
         if rate_hz is not None and abs(1 / dt - rate_hz) > rate_tol * rate_hz:
             ratio = rate_hz * dt
             hint, suggest = f", or give rate_hz={1 / dt:.9g}", {"rate_hz": f"{1 / dt:.9g}"}
@@ -349,15 +372,73 @@ def split_table(
                 f"{path}: column {TIME_COLUMN}{label}: the data are sampled at "
                 f"{1 / dt:.9g} Hz (dt = {dt:.6g} s) but {expected_rate_hz:.9g} Hz is expected "
                 f"(relative tolerance {rate_tol:g}); resample the data to "
-                f"{expected_rate_hz:.9g} Hz, or pass the plant/model made for {1 / dt:.9g} Hz"
+                f"{expected_rate_hz:.9g} Hz (resample_hz={expected_rate_hz:.9g}: linear "
+                f"interpolation, no anti-alias filter), or pass the plant/model made for {1 / dt:.9g} Hz",
+                suggest={"resample_hz": f"{expected_rate_hz:.9g}"},
             )
-        signals = {
-            SIGNAL_OF_COLUMN.get(col, col): values[a:b]
-            for col, values in columns.items()
-            if col != TIME_COLUMN
-        }
-        out.append(Trajectory(dt, signals, t0=float(t[0]), name=name))
+        _warn_rate(path, table, 1.0 / dt, label, rate_hz)
+        out.append(Trajectory(dt, signals, t0=float(t[0]) + table.time_offset, name=name))
     return out
+
+
+#: Below this loop rate, Hz, a recording is more likely time in ms read as s.
+PLAUSIBLE_RATE_HZ = 20.0
+
+
+def _warn(path: Path, table: Table, text: str, suggest: dict[str, str]) -> None:
+    if all(text != known for known, _ in table.warnings):
+        logger.warning("%s: %s", path, text)
+        table.warnings.append((text, dict(suggest)))
+
+
+def _warn_rate(path: Path, table: Table, rate: float, label: str, given: float | None) -> None:
+    """A warning when the loop rate is implausibly slow for a piezo stage's closed loop."""
+    if rate >= PLAUSIBLE_RATE_HZ:
+        return
+    if given is not None:
+        hint, suggest = "check the rate given (rate_hz)", {"rate_hz": f"{rate * 1000:g}"}
+    else:
+        unit = table.time_unit
+        nxt = {"s": "ms", "ms": "us"}.get(unit)
+        if nxt is None:
+            return
+        hint = (f"if the time column is in {nxt}, read it with time_unit={nxt!r} (then "
+                f"{rate * 1000:.6g} Hz)")
+        suggest = {"time_unit": nxt}
+    _warn(path, table, f"column {TIME_COLUMN}{label}: the sample rate is {rate:.6g} Hz, which is "
+          f"slow for a piezo stage's loop (below {PLAUSIBLE_RATE_HZ:g} Hz); {hint}", suggest)
+
+
+def _nice_rate(rate: float) -> float:
+    """``rate`` rounded to two significant digits (70.4 -> 70, 10416 -> 10000)."""
+    if not (math.isfinite(rate) and rate > 0):
+        return 1.0
+    digits = 1 - math.floor(math.log10(rate))
+    return float(round(rate, digits))
+
+
+def _resample(path, table, t, signals, median, rate, label, a, where):
+    """Linear interpolation of ``signals`` (on times ``t``) onto ``t[0] + k / rate``."""
+    steps = np.diff(t)
+    gaps = steps > MAX_GAP_STEPS * median
+    if gaps.any():
+        i = int(np.argmax(gaps))
+        raise DataError(
+            f"{path}: column {TIME_COLUMN}, {where(a + i + 1)}{label}: a gap of {steps[i]:.6g} s "
+            f"after time {float(t[i]) + table.time_offset:.9g} s, {steps[i] / median:.3g} times the "
+            f"median step ({median:.6g} s); resampling would interpolate over it and invent data "
+            f"(gaps over {MAX_GAP_STEPS:g} median steps are refused): split the recording at the "
+            "gap, or cut it out"
+        )
+    count = int(math.floor((float(t[-1]) - float(t[0])) * rate * (1 + 1e-12))) + 1
+    grid = float(t[0]) + np.arange(count) / rate
+    out = {name: np.interp(grid, t, values) for name, values in signals.items()}
+    text = (f"column {TIME_COLUMN}{label}: resampled by linear interpolation onto a uniform "
+            f"{rate:g} Hz grid (step {1 / rate:.6g} s) from steps of {float(steps.min()):.6g} s to "
+            f"{float(steps.max()):.6g} s (median {median:.6g} s); {t.shape[0]} samples -> {count}")
+    logger.warning("%s: %s", path, text)
+    table.notes.append(text)
+    return grid, out
 
 
 def _label(table: Table, col: str) -> str:

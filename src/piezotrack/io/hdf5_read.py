@@ -4,14 +4,19 @@ Three layouts:
 
 * datasets at the root, named like CSV columns (``time_s``, ``actual_um``, ...),
   read like an ``.npz`` file;
-* top-level groups that each hold one trajectory's datasets, with the same names
-  in every group: one trajectory per group, named by the group;
+* top-level groups that each hold one trajectory's datasets: one trajectory per
+  group, named by the group; the datasets that are read (time, the known and
+  mapped signals) must be in every group, others that only some groups hold are
+  left out;
 * datasets anywhere, addressed by their paths in the mapping
   (``{"/run1/t": "time_s", "/run1/y": "actual_um"}``): only those are read.
 
 Datasets are vectors: 1-D, or of shape (n, 1) or (1, n). A dataset's ``units``
 (or ``unit``) attribute declares its unit, as a name suffix would (``"mm"``,
 ``"mV"``, ``"ms"``); an attribute that contradicts the options is refused.
+
+Only the datasets that are read are loaded, after their declared shape and type
+are charged to the file's memory budget (:mod:`piezotrack.io.budget`).
 """
 
 from __future__ import annotations
@@ -21,9 +26,11 @@ from pathlib import Path
 import numpy as np
 
 from piezotrack.errors import DataError
-from piezotrack.io.arrays_read import table_from_arrays
+from piezotrack.io.arrays_read import Declared, table_from_arrays
+from piezotrack.io.budget import Budget
 from piezotrack.io.columns import ID_COLUMN, SIGNAL_OF_COLUMN, TIME_COLUMN, Table, listing
 from piezotrack.io.layout import ReadOptions
+from piezotrack.io.names import needed_source
 from piezotrack.io.units import POSITION_UNITS, TIME_UNITS, VOLTAGE_UNITS, kind_of
 
 
@@ -59,7 +66,8 @@ def read_hdf5(path: Path, options: ReadOptions, required: tuple[str, ...]) -> Ta
         groups = {k: v for k, v in items if isinstance(v, h5py.Group)}
         if datasets:
             table = table_from_arrays(
-                path, {k: v[()] for k, v in datasets.items()}, options, required
+                path, _declared(datasets), options, required,
+                load=_loader(path, datasets), kind="dataset",
             )
             _declare_units(path, table, datasets, options)
             table.ignored.extend(
@@ -73,6 +81,26 @@ def read_hdf5(path: Path, options: ReadOptions, required: tuple[str, ...]) -> Ta
                 "actual_um, ... at the root or in one group per trajectory"
             )
         return _by_groups(path, groups, options, required)
+
+
+def _declared(datasets: dict) -> dict[str, Declared]:
+    """Each dataset's shape and dtype, from its header (nothing read)."""
+    return {k: Declared(tuple(int(s) for s in v.shape), v.dtype) for k, v in datasets.items()}
+
+
+def _loader(path: Path, datasets: dict):
+    """Reads the named datasets (already charged to the budget)."""
+
+    def load(names):
+        out = {}
+        for key in names:
+            try:
+                out[key] = datasets[key][()]
+            except (OSError, ValueError, TypeError) as exc:
+                raise DataError(f"{path}: dataset {key} cannot be read ({exc}); corrupt file?") from None
+        return out
+
+    return load
 
 
 def _attr_unit(dataset) -> str | None:
@@ -138,7 +166,7 @@ def _by_paths(path: Path, handle, options: ReadOptions, required: tuple[str, ...
             f"({', '.join(plain)}); with paths, give every dataset by its path, e.g. "
             "/run1/t=time_s,/run1/y=actual_um"
         )
-    raw: dict[str, np.ndarray] = {}
+    raw: dict[str, object] = {}
     for key in options.mapping:
         obj = handle.get(key)
         if obj is None:
@@ -151,9 +179,10 @@ def _by_paths(path: Path, handle, options: ReadOptions, required: tuple[str, ...
                 f"{path}: {key} (named in the mapping) is a group, not a dataset; "
                 f"datasets found: {listing(_datasets(handle))}"
             )
-        raw[key] = obj[()]
-    table = table_from_arrays(path, raw, options, required)
-    _declare_units(path, table, {key: handle[key] for key in raw}, options)
+        raw[key] = obj
+    table = table_from_arrays(path, _declared(raw), options, required, load=_loader(path, raw),
+                              kind="dataset")
+    _declare_units(path, table, raw, options)
     table.layout = "HDF5: datasets by path (mapping)"
     return table
 
@@ -163,7 +192,7 @@ def _by_groups(path: Path, groups: dict, options: ReadOptions, required: tuple[s
 
     tables: list[Table] = []
     names: list[str] = []
-    first_names: list[str] | None = None
+    contents: dict[str, dict] = {}
     for name, group in groups.items():
         inner = {k: v for k, v in group.items() if isinstance(v, h5py.Dataset)}
         if not inner:
@@ -174,24 +203,37 @@ def _by_groups(path: Path, groups: dict, options: ReadOptions, required: tuple[s
                 "mapping={'/group/t': 'time_s', ...}",
                 suggest={"mapping": "/group/t=time_s,..."},
             )
-        keys = sorted(inner)
-        if first_names is None:
-            first_names, first_group = keys, name
-        elif keys != first_names:
-            only_here = sorted(set(keys) - set(first_names))
-            only_there = sorted(set(first_names) - set(keys))
+        contents[name] = inner
+    # The datasets read (time, known, mapped and required signals) must be in every group;
+    # others that only some groups hold are left out of all.
+    every = set.intersection(*(set(inner) for inner in contents.values()))
+    partial: dict[str, list[str]] = {}
+    for name, inner in contents.items():
+        for key in inner:
+            if key not in every:
+                partial.setdefault(key, []).append(name)
+    left_out = []
+    for key, holders in partial.items():
+        if needed_source(key, options, required):
+            lacking = next(g for g in contents if key not in contents[g])
+            only = sorted(set(contents[lacking]) - set(contents[holders[0]]))
             raise DataError(
-                f"{path}: group /{name} holds datasets {listing(keys)} but group "
-                f"/{first_group} holds {listing(first_names)} (only in /{name}: "
-                f"{listing(only_here)}; only in /{first_group}: {listing(only_there)}); "
-                "every trajectory group needs the same datasets"
+                f"{path}: group /{lacking} has no dataset {key}, which group /{holders[0]} has and "
+                f"which is read (as {options.mapping.get(key, key)}; only in /{lacking}: {listing(only)}); "
+                f"every trajectory group needs the same datasets for the columns read: add it to "
+                f"/{lacking}, or leave the group out"
             )
+        left_out.append((key, f"ignored (only in {len(holders)} of {len(contents)} groups)"))
+    budget = Budget(path)
+    for name, inner in contents.items():
+        inner = {k: v for k, v in inner.items() if k in every}
 
         def where(row: int, group_name: str = name) -> str:
             return f"group /{group_name}, data row {row + 1}"
 
         table = table_from_arrays(
-            path, {k: v[()] for k, v in inner.items()}, options, required, where=where
+            path, _declared(inner), options, required, where=where, load=_loader(path, inner),
+            budget=budget, kind="dataset",
         )
         _declare_units(path, table, inner, options, f" in group /{name}")
         if tables and table.declared != tables[0].declared:
@@ -211,8 +253,15 @@ def _by_groups(path: Path, groups: dict, options: ReadOptions, required: tuple[s
         names.append(name)
     lengths = [next(iter(t.columns.values())).shape[0] for t in tables]
     starts = np.cumsum([0, *lengths])
+    common = [col for col in tables[0].columns if all(col in t.columns for t in tables)]
+    for col in {c for t in tables for c in t.columns} - set(common):  # a vector of the run's length in some groups only
+        left_out.append((tables[0].sources.get(col, col), "ignored (a signal vector in some groups only)"))
+    offsets = {t.time_offset for t in tables}
     columns = {
-        col: np.concatenate([t.columns[col] for t in tables]) for col in tables[0].columns
+        col: np.concatenate([
+            t.columns[col] + (t.time_offset - min(offsets) if col == TIME_COLUMN else 0.0) for t in tables
+        ])
+        for col in common
     }
     codes = np.repeat(np.arange(len(tables)), lengths)
 
@@ -225,8 +274,10 @@ def _by_groups(path: Path, groups: dict, options: ReadOptions, required: tuple[s
         columns,
         (codes, names),
         where_all,
-        sources=first.sources,
+        sources={k: v for k, v in first.sources.items() if k in columns},
         declared=first.declared,
-        ignored=first.ignored,
+        ignored=[*first.ignored, *left_out],
         layout=f"HDF5: one trajectory per group ({len(tables)} groups)",
+        notes=first.notes,
+        time_offset=min(offsets),
     )

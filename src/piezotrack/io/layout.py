@@ -2,7 +2,7 @@
 
 One set of options, shared by every command that reads data files (the CLI's
 ``--map``, ``--columns``, ``--ignore``, ``--delimiter``, ``--decimal``,
-``--time-unit``, ``--rate`` and ``--units`` build one), and accepted by
+``--time-unit``, ``--rate``, ``--units``, ``--resample`` and ``--axis`` build one), and accepted by
 :func:`piezotrack.io.read_trajectories` as ``options=``.
 
 Examples
@@ -25,7 +25,11 @@ from piezotrack.errors import ConfigError
 from piezotrack.io.columns import SIGNAL_OF_COLUMN, check_mapping, is_real, parse_mapping
 from piezotrack.io.units import TIME_UNITS, time_factor, unit_factor
 
-__all__ = ["DELIMITERS", "ReadOptions", "parse_units"]
+__all__ = ["DELIMITERS", "MAX_GAP_STEPS", "ReadOptions", "parse_units"]
+
+#: With ``resample_hz``, a time step longer than this many median steps is a gap in the
+#: recording, refused rather than interpolated over.
+MAX_GAP_STEPS = 5.0
 
 #: Accepted delimiter spellings and the delimiter each means (" " = runs of whitespace).
 DELIMITERS: Mapping[str, str] = MappingProxyType(
@@ -134,6 +138,16 @@ class ReadOptions:
         Unit per signal, e.g. ``{"actual": "mm", "voltage": "mV"}``; positions in
         ``m``, ``mm``, ``um`` (``µm``), ``nm``, voltages in ``V``, ``mV``, ``kV``.
         Values are converted to µm and V on reading.
+    resample_hz : float, optional
+        Resample each trajectory onto a uniform grid at this rate, Hz, by linear
+        interpolation, from its first time to its last; for logs whose time steps
+        vary. Never done unless asked; a warning says from which steps to which. A
+        gap of more than :data:`MAX_GAP_STEPS` median steps is refused even so
+        (interpolating over it would invent data).
+    axis : int, optional
+        For ``.mat``, ``.npz`` and HDF5 files whose signals are arrays of several
+        axes (shape (n, k) or (k, n)): the axis to read, counted from 0. A model
+        serves one axis.
 
     Raises
     ------
@@ -149,6 +163,8 @@ class ReadOptions:
     time_unit: str | None = None
     rate_hz: float | None = None
     units: Mapping[str, str] = dataclasses.field(default_factory=dict)
+    resample_hz: float | None = None
+    axis: int | None = None
 
     def __post_init__(self) -> None:
         mapping = self.mapping
@@ -183,6 +199,21 @@ class ReadOptions:
             time_factor(self.time_unit)
         if self.rate_hz is not None and not (is_real(self.rate_hz) and self.rate_hz > 0):
             raise ConfigError(f"rate_hz must be a positive sample rate in Hz, got {self.rate_hz!r}")
+        if self.resample_hz is not None:
+            if not (is_real(self.resample_hz) and self.resample_hz > 0):
+                raise ConfigError(
+                    f"resample_hz must be a positive sample rate in Hz, got {self.resample_hz!r}"
+                )
+            if self.rate_hz is not None:
+                raise ConfigError(
+                    f"rate_hz ({self.rate_hz:g}) and resample_hz ({self.resample_hz:g}) are both "
+                    "given; rate_hz gives the time axis of a file without a time column, "
+                    "resample_hz resamples a time column: give one"
+                )
+        if self.axis is not None and (
+            isinstance(self.axis, bool) or not isinstance(self.axis, int) or self.axis < 0
+        ):
+            raise ConfigError(f"axis must be a whole number >= 0 (counted from 0), got {self.axis!r}")
         units = self.units
         if isinstance(units, str):
             units = parse_units(units)
