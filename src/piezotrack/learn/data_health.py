@@ -68,6 +68,10 @@ __all__ = [
 SATURATION_DILATE = 5
 #: A signal counts as quantised when it takes at most this share of its length as distinct levels.
 QUANTISED_LEVEL_FRACTION = 0.5
+#: ... or when at least this share of its samples repeat their predecessor exactly ...
+REPEAT_FRACTION = 0.05
+#: ... or when its step is at least this share of its median non-zero sample-to-sample change.
+COARSE_STEP_FRACTION = 0.1
 #: A speed counts as "at the limit" from this fraction of the largest observed speed.
 SPEED_LIMIT_FRACTION = 0.9
 #: A reference jump: a one-sample change this many times the largest one-sample change of the actual position.
@@ -110,8 +114,10 @@ class Quantisation:
     ----------
     signal : str
     found : bool
-        The values lie on a grid of ``step`` and take few distinct levels (at most
-        :data:`QUANTISED_LEVEL_FRACTION` of the samples).
+        The values lie on a grid of ``step`` that shows: they take few distinct levels (at
+        most :data:`QUANTISED_LEVEL_FRACTION` of the samples), or at least
+        :data:`REPEAT_FRACTION` of the samples repeat their predecessor, or the step is at
+        least :data:`COARSE_STEP_FRACTION` of the median sample-to-sample change.
     step : float
         The smallest common step of the distinct values (the grid), in the signal's unit;
         0.0 where there is no grid.
@@ -166,10 +172,15 @@ def detect_quantisation(x: np.ndarray, *, name: str = "signal") -> Quantisation:
     values = np.unique(finite)
     levels = int(values.size)
     step = _grid_step(values)
-    found = bool(step > 0 and levels <= QUANTISED_LEVEL_FRACTION * max(finite.size, 1))
-    mask = np.zeros(x.size, bool)
-    if found and x.size > 1:
-        mask[1:] = x[1:] == x[:-1]
+    repeats = np.zeros(x.size, bool)
+    if x.size > 1:
+        repeats[1:] = x[1:] == x[:-1]
+    moves = np.abs(np.diff(finite))
+    moves = moves[moves > 0]
+    coarse = bool(moves.size and step >= COARSE_STEP_FRACTION * float(np.median(moves)))
+    found = bool(step > 0 and (levels <= QUANTISED_LEVEL_FRACTION * max(finite.size, 1)
+                               or repeats.mean() >= REPEAT_FRACTION or coarse))
+    mask = repeats if found else np.zeros(x.size, bool)
     count = int(mask.sum())
     if found:
         description = (
@@ -228,7 +239,8 @@ def detect_saturation(
     of its largest observed speed, in one direction for at least ``min_plateau``
     samples (a plateau of the speed, not a peak), while the reference runs away: the
     tracking error exceeds the distance the actual position covers in ``min_plateau``
-    samples at that speed, and ten times the median error. It is saturated by the
+    samples at that speed and 5 % of its travel, and varies over the plateau (relatively)
+    more than twice as much as the speed does (a linear loop's speed follows its error). It is saturated by the
     voltage when ``voltage`` holds its extreme value (or a bound of ``rail_V``) exactly
     for at least ``min_plateau`` samples.
 
@@ -257,11 +269,16 @@ def detect_saturation(
     if vmax > 0 and n > min_plateau:
         fast = np.abs(speed) >= speed_fraction * vmax
         err = np.abs(r - y)
-        away = (err > vmax * rec.dt * min_plateau) & (err > 10.0 * float(np.median(err)))
+        away = err > max(vmax * rec.dt * min_plateau, 0.05 * float(np.ptp(y)))
         for sign in (1.0, -1.0):
             run_mask = fast & (np.sign(speed) == sign)
             for a, b in _runs(run_mask):
-                if b - a >= min_plateau and away[a:b].any():
+                if b - a < min_plateau or not away[a:b].any():
+                    continue
+                # a linear loop moves in proportion to its error: where the speed is flat and the
+                # error is not, the loop is at a limit
+                e, v = err[a:b], np.abs(speed[a:b])
+                if np.ptp(e) / max(float(np.mean(e)), 1e-300) > 2.0 * np.ptp(v) / float(np.mean(v)) + 0.1:
                     by_speed[a:b] = True
     by_rail = np.zeros(n, bool)
     if "voltage" in rec and n > min_plateau:
