@@ -141,6 +141,36 @@ def inside_plant_limits(reference: np.ndarray, plant: Plant, name: str | None = 
     return limited
 
 
+#: How far outside its stroke a run's true position may go, as a fraction of the stroke's span each side,
+#: before the run counts as out of control (an overshoot stays well inside; a limit cycle does not).
+STROKE_EXCURSION = 0.25
+
+
+def check_true_position(run: Trajectory, limits: PlantLimits, what: str = "the run") -> None:
+    """Refuse a run whose true position went far outside the declared stroke (:class:`DataError`).
+
+    Beyond :data:`STROKE_EXCURSION` of the stroke's span past either end the
+    loop did not follow its reference (a limit cycle, an unstable gain): such
+    a run is no measurement of the stage, and no training data. Runs without a
+    ``true`` signal (a rig's) are not checked.
+    """
+    if "true" not in run.signals:
+        return
+    x = np.asarray(run["true"], dtype=float)
+    lo, hi = limits.stroke_um
+    margin = STROKE_EXCURSION * (hi - lo)
+    out = ~((x >= lo - margin) & (x <= hi + margin))
+    if out.any():
+        k = int(np.argmax(np.where(out, np.abs(np.nan_to_num(x - np.clip(x, lo, hi), nan=np.inf)), -1.0)))
+        raise DataError(
+            f"{what}: the true position reached {x[k]:.4g} um at t = {k * run.dt:.4g} s (sample {k}), more than "
+            f"{STROKE_EXCURSION:.0%} of the span outside the plant's stroke [{lo:g}, {hi:g}] um "
+            f"({int(out.sum())} samples): the loop did not follow its reference (a limit cycle or an unstable "
+            "controller), so nothing is written; lower the controller's gains (e.g. controller.smc_gain_V) "
+            "or slow the reference down"
+        )
+
+
 def describe_plant(plant: object) -> str:
     """What a plant declares, in words: its type, inputs and feedback law (for error messages)."""
     inputs = getattr(plant, "inputs", None)

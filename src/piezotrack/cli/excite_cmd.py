@@ -33,7 +33,7 @@ from piezotrack.errors import ConfigError
 from piezotrack.io import atomic_write_text, write_trajectories
 from piezotrack.io.files import WRITE_SUFFIXES
 from piezotrack.metrics import AT_LIMIT_WARN_SHARE, share_at_limits
-from piezotrack.plant import PlantLimits
+from piezotrack.plant import PlantLimits, check_true_position
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin.config import PlantConfig
 
@@ -214,6 +214,22 @@ def _check_size(args: argparse.Namespace, rate_hz: float, substeps: int) -> None
 SIDECAR = ".coverage.json"
 
 
+def min_duration_s() -> float:
+    """The shortest ``--duration`` the excitation takes, s: its slow references' shortest control-point spacing."""
+    from piezotrack.trajectories.nurbs import NurbsSpec
+
+    return float(min(NurbsSpec(duration_s=1.0).spacing_s))
+
+
+def _check_duration(duration_s: float) -> None:
+    shortest = min_duration_s()
+    if duration_s < shortest:
+        raise ConfigError(
+            f"--duration {duration_s:g} s is shorter than the {shortest:g} s the excitation needs: its slow "
+            f"references place NURBS control points {shortest:g} s apart or more (the paper's spacing), so a "
+            f"shorter one holds no motion to learn from; give --duration {shortest:g} or more")
+
+
 def sidecar_path(out: Path) -> Path:
     """Where the coverage JSON of ``out`` goes: ``OUT.coverage.json``."""
     return out.with_name(out.name + SIDECAR)
@@ -311,6 +327,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_inputs({"--plant": args.plant})
     out = _out_path(args.out, args.plant)
+    _check_duration(args.duration)
     plant = load_plant(args)
     if plant.config.controller.kind == "open":
         raise ConfigError(
@@ -377,6 +394,8 @@ def run(args: argparse.Namespace) -> int:
                     for tr, name in zip(runs, names[start : start + BATCH], strict=True)
                 ]
                 bar.update(len(runs))
+        for tr in trajectories:  # a loop out of control records no training data
+            check_true_position(tr, plant.limits, f"recording {tr.name!r}")
         _warn_voltage_limit(trajectories, plant.config)
     write_trajectories(out, trajectories)
     sidecar = sidecar_path(out)

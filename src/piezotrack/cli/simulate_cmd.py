@@ -27,6 +27,7 @@ from piezotrack.errors import DataError
 from piezotrack.io import read_trajectories, write_trajectories
 from piezotrack.io.files import READ_SUFFIXES, WRITE_SUFFIXES
 from piezotrack.metrics import AT_LIMIT_WARN_SHARE, share_at_limits
+from piezotrack.plant import check_true_position
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin.config import PlantConfig
 
@@ -145,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
                     raise DataError(f"{args.reference}: trajectory {ref.name!r}: {exc}",
                                     suggest=exc.suggest) from None
                 name = f"{ref.name}-r{i}" if args.repeat > 1 else ref.name
+                check_true_position(run_, plant.limits, f"{args.reference}: trajectory {name!r}")
                 results.append(Trajectory(ref.dt, {s: run_[s] for s in SIGNALS}, t0=ref.t0,
                                           name=name if named else ref.name))
                 _warn_voltage_limit(results[-1], plant.config)
