@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from piezotrack.cli.options import add_command, add_read_options, read_options
+from piezotrack.cli.options import add_command, add_read_options, flag_hint, read_options
 from piezotrack.io.inspect import FileReport, inspect_file
 from piezotrack.trajectory import column_name
 
@@ -35,6 +35,9 @@ examples:
   piezotrack inspect scope.csv --time-unit ms --units actual=mm,reference=mm
   piezotrack inspect runs.h5
   piezotrack inspect log.csv --rate 5000
+  piezotrack inspect export.csv --map 'Position [mm]=actual_mm,Setpoint [mm]=reference_mm'
+  piezotrack inspect irregular_log.csv --resample 100
+  piezotrack inspect axes.npz --axis 1
 """
 
 
@@ -64,11 +67,12 @@ def render(report: FileReport) -> str:
     if report.conversions:
         lines += ["", "conversions:"] + [f"  {note}" for note in report.conversions]
     rate = _g(report.rate_hz, 9)
+    advances = math.isfinite(report.rate_hz) and report.rate_hz > 0
     lines += [
         "",
         f"samples: {report.n_samples} in {len(report.trajectories)} trajectory(ies), "
         f"{_g(report.duration_s)} s in all",
-        f"sample rate: {rate} Hz" + ("" if rate == "n/a" else f" (dt = {_g(1 / report.rate_hz)} s)")
+        f"sample rate: {rate} Hz" + (f" (dt = {_g(1 / report.rate_hz)} s)" if advances else "")
         + f", jitter {_g(report.jitter, 3)} (max relative deviation of a step)",
         "",
         "signals (after conversion):",
@@ -88,9 +92,17 @@ def render(report: FileReport) -> str:
         )
     if len(report.trajectories) > len(shown):
         lines.append(f"  ... ({len(report.trajectories)} in all)")
+    if report.warnings:
+        lines += ["", "warnings (readings that look implausible):"]
+        for text, suggest in report.warnings:
+            hint = flag_hint(suggest)
+            lines.append(f"  {text}" + (f"; {hint}" if hint else ""))
     if report.problems:
         lines += ["", "problems (the other commands refuse the file until they are fixed):"]
         lines += [f"  {p}" for p in report.problems]
+    hint = flag_hint(report.suggest)
+    if hint:
+        lines += ["", "suggested read options (check them with inspect first):", f"  {hint}"]
     lines += ["", "commands that could use it:"]
     for c in report.commands:
         why = "yes" if c.usable else (

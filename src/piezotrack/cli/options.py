@@ -214,14 +214,25 @@ def add_seed_option(
 
 #: Library setting keywords whose flag's ``dest`` has another name (every other
 #: keyword is its flag's ``dest``, e.g. ``time_unit`` -> ``--time-unit``).
-DEST_OF_SETTING = {"rate_hz": "rate", "mapping": "map"}
+DEST_OF_SETTING = {"rate_hz": "rate", "mapping": "map", "resample_hz": "resample"}
 
 #: The read options' flags (:func:`add_read_options`), for messages given before a
 #: parser exists (argparse ``type=`` checks).
 READ_FLAGS = {
     "mapping": "--map", "columns": "--columns", "ignore": "--ignore", "delimiter": "--delimiter",
     "decimal": "--decimal", "time_unit": "--time-unit", "rate_hz": "--rate", "units": "--units",
+    "resample_hz": "--resample", "axis": "--axis",
 }
+
+
+def _shell_word(value: str) -> str:
+    """``value`` as one shell word: quoted when it holds spaces, brackets or other shell
+    characters (``'Time [ms]=time_ms'``), as given otherwise (``actual=mm``, ``';'``)."""
+    import shlex
+
+    if not value or (len(value) > 1 and value.startswith("'") and value.endswith("'")):
+        return value
+    return shlex.quote(value)
 
 
 def _flags_of(parser: argparse.ArgumentParser) -> dict[str, str]:
@@ -269,7 +280,7 @@ def flag_hint(suggest: dict[str, str], parser: argparse.ArgumentParser | None = 
         known = _flags_of(parser)
         flags = {key: known[DEST_OF_SETTING.get(key, key)] for key in suggest
                  if DEST_OF_SETTING.get(key, key) in known}
-    parts = [f"{flag} {suggest[key]}".rstrip() for key, flag in flags.items()]
+    parts = [f"{flag} {_shell_word(suggest[key])}".rstrip() for key, flag in flags.items()]
     return f"on the command line: {', '.join(parts)}" if parts else None
 
 
@@ -294,6 +305,10 @@ reading files in other layouts (CSV/.txt/.tsv/.dat, .mat, .npz, .h5/.hdf5):
   --rate 5000              no time column: samples at 5 kHz from 0 s
   --units actual=mm,reference=mm,voltage=mV       converted to um and V
   --map /run1/t=time_s,/run1/y=actual_um          HDF5 datasets by path
+  --map 'Position [mm]=actual_mm'                 a name with its unit
+  --resample 10000         time steps vary: interpolate linearly onto 10 kHz
+  --axis 1                 signals of several axes (n x 3): read axis 1 (from 0)
+Units in the names are read: 'Time [ms]', 'actual (mm)', 'time/ms'.
 Check what piezotrack reads with 'piezotrack inspect FILE [these options]';
 every layout is described in docs/file_formats.md."""
 
@@ -367,6 +382,23 @@ def add_read_options(parser: argparse.ArgumentParser) -> None:
         "Values no piezo stage produces (a position below 1 nm or above 100 mm, a "
         "voltage above 10 kV) are refused with the unit they look like.",
     )
+    group.add_argument(
+        "--resample",
+        metavar="HZ",
+        type=positive_float,
+        default=None,
+        help="resample each trajectory onto a uniform grid at HZ by linear interpolation, "
+        "from its first time to its last, for logs whose time steps vary (e.g. 12-16 ms); "
+        "a warning says from which steps to which. Gaps over 5 median steps are refused.",
+    )
+    group.add_argument(
+        "--axis",
+        metavar="N",
+        type=whole_number_at_least(0),
+        default=None,
+        help="for .mat/.npz/HDF5 signals of several axes (an n x 3 array): read axis N, "
+        "counted from 0; a model serves one axis",
+    )
 
 
 def read_options(args: argparse.Namespace) -> ReadOptions:
@@ -389,6 +421,8 @@ def read_options(args: argparse.Namespace) -> ReadOptions:
         time_unit=getattr(args, "time_unit", None),
         rate_hz=getattr(args, "rate", None),
         units=getattr(args, "units", None) or {},
+        resample_hz=getattr(args, "resample", None),
+        axis=getattr(args, "axis", None),
     )
 
 

@@ -28,6 +28,7 @@ from piezotrack.errors import DataError
 from piezotrack.io.columns import ID_COLUMN, SIGNAL_OF_COLUMN, TIME_COLUMN, PathLike
 from piezotrack.io.files import read_table, split_table
 from piezotrack.io.layout import ReadOptions
+from piezotrack.io.names import suggest_mapping
 from piezotrack.trajectory import SIGNAL_UNITS
 
 __all__ = ["ColumnReport", "CommandUse", "FileReport", "SignalStats", "TrajectoryReport",
@@ -103,6 +104,12 @@ class FileReport:
     trajectories: tuple[TrajectoryReport, ...]
     problems: tuple[str, ...]
     commands: tuple[CommandUse, ...]
+    #: Read options that would fix a problem or place more columns, by keyword (as
+    #: :attr:`piezotrack.errors.PiezotrackError.suggest`): ``{"mapping": "Position [mm]=actual_mm"}``.
+    suggest: dict[str, str] = dataclasses.field(default_factory=dict)
+    #: Readings that look implausible (a slow loop, a stroke of a few nm), each with the
+    #: read options that would fix it (keyword -> value).
+    warnings: tuple[tuple[str, dict[str, str]], ...] = ()
 
 
 def _runs(table, n: int, default: str) -> list[tuple[int, int, str]]:
@@ -141,32 +148,43 @@ def inspect_file(path: PathLike, options: ReadOptions | None = None) -> FileRepo
     time = table.columns[TIME_COLUMN]
     n = int(time.shape[0])
     problems: list[str] = []
+    suggest: dict[str, str] = {}
     try:
-        trajs = split_table(path, table, None, 1e-3, options.rate_hz)
+        trajs = split_table(path, table, None, 1e-3, options.rate_hz, options.resample_hz)
     except DataError as exc:
         problems.append(str(exc))
+        suggest.update(exc.suggest)
         trajs = None
     runs = _runs(table, n, path.stem)
     reports = []
     for a, b, name in runs:
         t = time[a:b]
-        steps = np.diff(t)
-        finite = steps[np.isfinite(steps)]
-        if finite.size and np.median(finite) > 0:
-            median = float(np.median(finite))
-            jitter = float(np.max(np.abs(finite - median)) / median)
-            rate = 1.0 / (float(t[-1] - t[0]) / (b - a - 1)) if b - a > 1 else float("nan")
-        else:
-            jitter, rate = float("nan"), float("nan")
-        duration = float(t[-1] - t[0]) if b - a > 1 else 0.0
-        reports.append(TrajectoryReport(name, b - a, duration, rate, jitter))
+        with np.errstate(all="ignore"):  # inf - inf, inf / inf: described, not raised
+            steps = np.diff(t)
+            finite = steps[np.isfinite(steps)]
+            span = float(t[-1] - t[0]) if b - a > 1 else 0.0
+            if finite.size and np.median(finite) > 0:
+                median = float(np.median(finite))
+                jitter = float(np.max(np.abs(finite - median)) / median)
+            else:
+                jitter = float("nan")
+            rate = (b - a - 1) / span if np.isfinite(span) and span > 0 else float("nan")
+        if b - a > 1 and not (np.isfinite(span) and span > 0):
+            label = f" (trajectory {name!r})" if table.ids is not None else ""
+            problems.append(
+                f"{path}: column {TIME_COLUMN}{label}: the time column does not advance to a finite "
+                f"later time (first {float(t[0]) + table.time_offset!r} s, last "
+                f"{float(t[-1]) + table.time_offset!r} s), so it gives no sample rate; time must "
+                "increase from row to row"
+            )
+        reports.append(TrajectoryReport(name, b - a, span, rate, jitter))
     if trajs is not None:
         reports = [
             TrajectoryReport(tr.name, tr.n, tr.dt * (tr.n - 1), tr.rate_hz, r.jitter)
             for tr, r in zip(trajs, reports, strict=True)
         ]
     rates = [r.rate_hz for r in reports]
-    same = all(np.isfinite(rates)) and np.ptp(rates) <= 1e-6 * max(rates)
+    same = bool(all(np.isfinite(rates)) and np.ptp(rates) <= 1e-6 * max(rates))
     signals = []
     for col, values in table.columns.items():
         if col == TIME_COLUMN:
@@ -184,6 +202,10 @@ def inspect_file(path: PathLike, options: ReadOptions | None = None) -> FileRepo
             )
         )
     present = {s.signal for s in signals}
+    found = [*table.sources.values(), *(source for source, _ in table.ignored)]
+    mapping = suggest_mapping(found, options)
+    if mapping is not None and "mapping" not in suggest:
+        suggest["mapping"] = mapping
     commands = tuple(
         CommandUse(cmd, not problems and set(needs) <= present,
                    tuple(s for s in needs if s not in present))
@@ -202,6 +224,8 @@ def inspect_file(path: PathLike, options: ReadOptions | None = None) -> FileRepo
         trajectories=tuple(reports),
         problems=tuple(problems),
         commands=commands,
+        suggest=suggest,
+        warnings=tuple(table.warnings),
     )
 
 

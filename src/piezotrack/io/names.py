@@ -279,6 +279,6 @@ def resolve_names(
         mapping = suggest_mapping(found, options, required)
         if mapping is None or "appears twice" in str(exc) or "unit suffix" in str(exc):
             raise
-        raise DataError(f"{exc}. The names suggest mapping={mapping!r}",
+        raise DataError(f"{str(exc).rstrip('.')}. The names suggest mapping={mapping!r}",
                         suggest={"mapping": mapping}) from None
     return Names(tuple(columns), tuple(declared), tuple(ignored))
