@@ -203,7 +203,7 @@ def test_the_top_level_help_groups_the_commands_by_workflow():
     assert "start here: piezotrack demo" in text
     registered = {name.removeprefix("piezotrack.cli.").removesuffix("_cmd").replace("_", "-")
                   for name in available_commands()}
-    for title, names in COMMAND_GROUPS.items():
+    for title in COMMAND_GROUPS:
         assert f"\n{title}:\n" in text
     listed = {line.split()[0] for line in text.splitlines() if line.startswith("  ") and not line.startswith("   ")}
     assert registered <= listed, registered - listed
