@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import logging
 
 from piezotrack.cli.options import add_command, add_model_io_options, check_model_io, read_desired
 from piezotrack.errors import DataError, EnvelopeError
+
+log = logging.getLogger(__name__)
 
 HELP = """\
 Give the unchanged closed loop a modified reference so that it tracks the
@@ -40,9 +43,13 @@ def run(args: argparse.Namespace) -> int:
     from piezotrack.io import write_trajectories
     from piezotrack.learn.closed_lstm import ClosedLSTM
     from piezotrack.learn.model_file import MAPS_REFERENCE, load_model
+    from piezotrack.learn.validation import stored_warning
 
     check_model_io(args)
     model = load_model(args.model, expect=MAPS_REFERENCE)
+    warning = stored_warning(model.meta)
+    if warning:
+        log.warning("%s: %s", args.model, warning)
     estimator = ClosedLSTM.from_model(model)
     desired = read_desired(args, 1.0 / model.loop_dt)
     out = []
@@ -56,5 +63,5 @@ def run(args: argparse.Namespace) -> int:
         except DataError as exc:
             raise DataError(f"{where}: {exc}", suggest=exc.suggest) from None
     write_trajectories(args.out, out, signals=["desired", "reference"])
-    print(f"wrote {len(out)} compensated trajectories to {args.out}")
+    print(f"wrote {len(out)} compensated trajector{'y' if len(out) == 1 else 'ies'} to {args.out}")
     return 0

@@ -25,7 +25,6 @@ from piezotrack.learn.defaults import (
     DEFAULT_SEQ_LEN,
     DEFAULT_THREADS,
     DEFAULT_WINDOW_MS,
-    default_stroke,
 )
 from piezotrack.learn.features import FEATURE_SETS, INTERPOLATIONS, FeatureSpec, Timing
 from piezotrack.names import NETWORK_NAMES
@@ -122,8 +121,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=stroke_pair,
         default=None,
         metavar="LO,HI",
-        help="clamp the reference into LO..HI um (default: the data's reference range +-10%%, inside the "
-        "--plant's declared stroke when given)",
+        help="clamp the reference into LO..HI µm (default: the --plant's declared stroke when given, else the "
+        "recorded references' range, no margin)",
     )
     p.add_argument(
         "--plant",
@@ -228,18 +227,30 @@ def run(args: argparse.Namespace) -> int:
         f"envelope: position {env.stroke_um[0]:.2f}..{env.stroke_um[1]:.2f} um, "
         f"|v| <= {env.velocity_um_s:.0f} um/s, |a| <= {env.acceleration_um_s2:.3g} um/s^2"
     )
+    health = estimator.model_.meta.get("data_health", {})
+    for line in health.get("findings", []):
+        print(f"data: {line}")
+    if health.get("left_out_samples"):
+        print(f"data: left {health['left_out_samples']} saturated samples out of training (the inverse is not "
+              "unique where the loop runs at its limit)")
+    if health.get("envelope_from") == "actual":
+        print("data: the references jump, so the envelope and the slew limit come from the actual motion")
     print(f"wrote {args.out}")
     return 0
 
 
-def _stroke(args: argparse.Namespace, recordings: list) -> tuple[float, float]:
-    """--stroke, or the data's reference range +-10 %; inside --plant's declared stroke when given."""
+def _stroke(args: argparse.Namespace, recordings: list) -> tuple[float, float] | None:
+    """--stroke, else the --plant's declared stroke, else None: the recorded references' range, no margin.
+
+    A margin beyond what was recorded could reach past the stage; only the
+    plant's declaration says how far it really goes.
+    """
     if args.plant is None:
-        return args.stroke or default_stroke([r["reference"] for r in recordings])
+        return args.stroke
     limits = load_plant_config(args).limits
     p_lo, p_hi = limits.stroke_min_um, limits.stroke_max_um
     if args.stroke is None:
-        return default_stroke([r["reference"] for r in recordings], within=(p_lo, p_hi))
+        return p_lo, p_hi
     if args.stroke[0] < p_lo or args.stroke[1] > p_hi:
         raise ConfigError(
             f"--stroke {args.stroke[0]:g},{args.stroke[1]:g} um reaches outside the --plant's declared stroke "

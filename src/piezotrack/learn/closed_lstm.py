@@ -8,6 +8,7 @@ An estimator in scikit-learn manners: the constructor stores settings,
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Sequence
@@ -15,8 +16,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from piezotrack.errors import ConfigError, DataError, NotFittedError
+from piezotrack.learn.data_health import HealthReport, assess_recording, motion_envelope
 from piezotrack.learn.features import FeatureSpec, Timing, check_filter
-from piezotrack.learn.model import Envelope, InverseModel
+from piezotrack.learn.model import InverseModel
 from piezotrack.learn.network_method import NetworkMethod, network_shape
 from piezotrack.learn.networks import network_label, trivial_network
 from piezotrack.learn.training import TrainConfig, training_meta
@@ -44,6 +46,44 @@ def check_stroke(stroke: object, name: str) -> tuple[float, float]:
     if not lo < hi:
         raise ConfigError(f"{name} must be (lo, hi) in um with lo < hi, got {stroke!r}")
     return lo, hi
+
+
+def usable_parts(recordings: Sequence[Trajectory], health: Sequence[HealthReport],
+                 min_samples: int) -> tuple[list[Trajectory], int]:
+    """The recordings without the samples their health reports leave out (a saturated loop).
+
+    A recording with nothing to leave out is kept as it is; one with is cut
+    into its runs of usable samples, each kept when it holds at least
+    ``min_samples``. Returns the parts and the number of samples left out.
+
+    Raises
+    ------
+    DataError
+        If nothing usable is left.
+    """
+    parts, left_out = [], 0
+    for rec, h in zip(recordings, health, strict=True):
+        bad = h.exclude_mask
+        if not bad.any():
+            parts.append(rec)
+            continue
+        keep = np.r_[False, ~bad, False]
+        edges = np.flatnonzero(np.diff(keep.astype(np.int8)))
+        kept = 0
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            if b - a >= min_samples:
+                parts.append(dataclasses.replace(rec[a:b], name=f"{rec.name or 'recording'}[{a}:{b}]"))
+                kept += b - a
+        left_out += rec.n - kept
+    if left_out:
+        total = sum(r.n for r in recordings)
+        log.warning("left %d of %d samples (%.1f %%) out of training: a saturated loop, whose inverse is not "
+                    "unique, and the runs between such samples shorter than %d samples", left_out, total,
+                    100.0 * left_out / total, min_samples)
+    if not parts:
+        raise DataError("no usable samples are left once the saturated ones are left out; record with references "
+                        "the loop can follow (within its speed limit and voltage range)")
+    return parts, left_out
 
 
 @register("closed_lstm")
@@ -157,9 +197,15 @@ class ClosedLSTM(NetworkMethod):
         if not recordings:
             raise DataError("no recordings to train on")
         spec, filter_hz = self.resolve_features(recordings[0].rate_hz)
+        health = [assess_recording(r) for r in recordings]
+        for h in health:
+            for line in h.descriptions:
+                log.warning("recording %s: %s", h.name or "(unnamed)", line)
+        motion = motion_envelope(recordings, masks=[h.exclude_mask for h in health])
+        recordings, left_out = usable_parts(recordings, health, (spec.past + spec.future + 4) * spec.decimation)
         net, history = self._train(recordings, spec, filter_hz, train, target_signal="reference", progress=progress)
         loop_dt = recordings[0].dt
-        envelope = Envelope.covering([r["reference"] for r in recordings], loop_dt)
+        envelope = motion.envelope
         stroke = self.stroke_um or (
             float(min(r["reference"].min() for r in recordings)),
             float(max(r["reference"].max() for r in recordings)),
@@ -170,6 +216,8 @@ class ClosedLSTM(NetworkMethod):
                 "to learn; record references that sweep the range, or give stroke_um"
             )
         fastest = max(float(np.max(np.abs(np.diff(r["reference"])))) for r in recordings) / loop_dt
+        if motion.source != "reference":  # steps: the slew limit is the speed the loop was seen to move at
+            fastest = motion.rate_limit_um_s
 
         def model_of(network, hist: dict, **extra) -> InverseModel:
             return InverseModel(
@@ -197,7 +245,9 @@ class ClosedLSTM(NetworkMethod):
                                       held_out=describe_segments(segments, recordings))
             if self.prefer_simple and not table.learned_beats_simple():
                 selected = table.best_simple().name
-        extra = {"learned": learned, "selected": selected}
+        extra = {"learned": learned, "selected": selected,
+                 "data_health": {"findings": [f"{h.name}: {line}" for h in health for line in h.descriptions],
+                                 "left_out_samples": left_out, "envelope_from": motion.source}}
         if table is not None:
             extra["validation"] = table.to_dict()
             extra["verdict"] = table.verdict()

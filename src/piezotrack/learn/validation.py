@@ -30,7 +30,8 @@ from piezotrack.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
 
-__all__ = ["FIR_TAPS_S", "held_out_segments", "inverse_of_actual", "score_closed_loop", "score_model"]
+__all__ = ["FIR_TAPS_S", "held_out_segments", "inverse_of_actual", "score_closed_loop", "score_model",
+           "stored_warning"]
 
 #: Taps each way of the FIR fitted on the scored recordings themselves (:func:`score_model`), in s of
 #: loop time (at least 4 samples): 4 ms, 40 samples at 10 kHz, 4 at 1 kHz.
@@ -136,3 +137,25 @@ def score_model(model: InverseModel, recordings: Sequence[Trajectory], *, name: 
     return score_closed_loop({name: model}, recordings, segments, masks=masks,
                              extra={fir_name: [fir.predict(r["actual"]) for r in recordings]},
                              held_out=describe_segments(segments, recordings).replace("held-out ", ""))
+
+
+def stored_warning(meta: Mapping) -> str | None:
+    """What a model file's stored validation says against using the model, or None if nothing.
+
+    A model that did not beat a simple inverse on its held-out data, and was
+    kept anyway (``train --keep-learned``, or a library fit), earns a warning
+    each time it is used; one that ``train`` replaced by the better simple
+    inverse earns a note of what it is.
+    """
+    stored = meta.get("validation")
+    if not stored:
+        return None
+    table = ValidationTable.from_dict(stored)
+    selected, learned = meta.get("selected", table.learned.name), meta.get("learned", table.learned.name)
+    if selected != learned:
+        return (f"this model is the {selected} inverse: the {learned} network trained with it did not beat it on "
+                f"the held-out data ({table.verdict()})")
+    if not table.learned_beats_simple():
+        return (f"{table.verdict()}; a simple inverse would do as well: check the model with 'piezotrack "
+                "validate' before playing it")
+    return None
