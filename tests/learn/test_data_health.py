@@ -261,3 +261,9 @@ def test_assess_a_saturated_closed_loop():
     assert kinds == {"Saturation", "StepReference", "Quantisation"}
     assert report.leading is None and report.orientation is None
     assert report.exclude_mask.sum() == report.saturation.count
+
+
+def test_an_uncorrelated_output_has_no_loop_and_no_sign(rng):
+    u = 75 - 75 * np.cos(np.linspace(0, 6 * np.pi, 6000))
+    o = detect_orientation(u, rng.normal(0, 1, u.size))
+    assert o.orientation == "none" and not o.found and "barely correlate" in o.description

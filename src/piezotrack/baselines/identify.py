@@ -338,6 +338,10 @@ def _validate(model: Any, method: str, pi: PrandtlIshlinskii, recordings: Sequen
     else:
         name = "linear" if method == "linear" else "Open-LSTM"
         filt = model.input_filter_hz
+        # the window's preview needs samples that exist: the last ones of a recording are not scored
+        trim = model.model_.spec.future * model.model_.spec.decimation
+        val_masks = [np.concatenate([m[: max(m.size - trim, 0)], np.zeros(min(trim, m.size), bool)])
+                     for m in val_masks]
         lstm_v = [model.voltage_of(low_pass(y, r.dt, filt)) for y, r in zip(actual, recordings, strict=True)]
         preds = {name: lstm_v, "PI inverse": pi_v}
         h = model.history_
@@ -408,13 +412,26 @@ class FeedForwardModel:
     validation: ValidationTable | None = None
 
     def feedforward(
-        self, desired_um: np.ndarray, *, allow_extrapolation: bool = False, initial_state: str = "auto"
+        self,
+        desired_um: np.ndarray,
+        *,
+        allow_extrapolation: bool = False,
+        initial_state: str = "auto",
+        smooth_hz: float | None = None,
+        dt: float | None = None,
     ) -> np.ndarray:
         """Voltage (V, shape (n,)) for desired positions (µm, shape (n,)).
 
         ``initial_state`` (PI only, see :data:`~piezotrack.baselines.prandtl_ishlinskii.INITIAL_STATES`):
-        the operators' state before the first sample.
+        the operators' state before the first sample. ``smooth_hz``: a zero-phase low-pass of
+        the desired positions first (a measured displacement's sensor noise), at sample time
+        ``dt`` (s; default the model's loop rate).
         """
+        if smooth_hz:
+            step = dt if dt is not None else self.loop_dt
+            if step is None:
+                raise ConfigError("smooth_hz needs the desired trajectory's sample time dt (s)")
+            desired_um = low_pass(np.asarray(desired_um, dtype=float), step, smooth_hz)
         if self.kind == "pi":
             return self.method.feedforward(desired_um, allow_extrapolation=allow_extrapolation,
                                            initial_state=initial_state)

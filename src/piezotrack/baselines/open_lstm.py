@@ -44,6 +44,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from piezotrack.baselines.prandtl_ishlinskii import starts_mid_cycle
 from piezotrack.errors import ConfigError, DataError, EnvelopeRangeError
 from piezotrack.excitation import excitation_references
 from piezotrack.learn.features import FeatureSpec, correction_to_loop_rate
@@ -74,7 +75,7 @@ def open_loop_pairs(
     return training_pairs(recordings, spec, filter_hz, target_signal="voltage")
 
 
-def _feedforward_envelope_error(exc: EnvelopeRangeError) -> EnvelopeRangeError:
+def _feedforward_envelope_error(exc: EnvelopeRangeError, filter_hz: float | None) -> EnvelopeRangeError:
     """The envelope refusal in the words of a feed-forward, with the likely cause of a speed finding."""
     findings = getattr(exc, "findings", ())
     text = "; ".join(str(f) for f in findings) or str(exc)
@@ -82,14 +83,16 @@ def _feedforward_envelope_error(exc: EnvelopeRangeError) -> EnvelopeRangeError:
     if fast:
         hint = (
             "A measured displacement used as the desired trajectory moves this fast through its sensor noise, "
-            "not its motion: smooth it (a low-pass below the motion's bandwidth) before the feed-forward, or "
-            "accept the speed with allow_extrapolation=True"
+            f"not its motion: smooth it (smooth_hz={filter_hz or 100:g}, a zero-phase low-pass; the model's "
+            "training positions were low-passed so), or accept the speed with allow_extrapolation=True"
         )
+        suggest = {"smooth_hz": f"{filter_hz or 100:g}", "allow_extrapolation": ""}
     else:
         hint = "Identify on data that covers it, or feed forward anyway with allow_extrapolation=True"
+        suggest = {"allow_extrapolation": ""}
     return EnvelopeRangeError(
         f"the desired trajectory leaves the Open-LSTM's training envelope: {text}. {hint}",
-        findings=findings, suggest={"allow_extrapolation": ""},
+        findings=findings, suggest=suggest,
     )
 
 
@@ -292,19 +295,31 @@ class OpenLSTM(NetworkMethod):
         method._adopt(model)
         return method
 
-    def feedforward(self, desired_um: np.ndarray, *, allow_extrapolation: bool = False) -> np.ndarray:
+    def feedforward(
+        self, desired_um: np.ndarray, *, allow_extrapolation: bool = False, smooth_hz: float | None = None
+    ) -> np.ndarray:
         """The network's voltage (V, shape (n,)) for desired positions (µm, shape (n,), loop rate).
 
         Absolute, clamped to the model's ``meta["voltage_V"]`` (the training voltages' range
         unless ``voltage_V`` was given; within the amplifier's range); :meth:`track` takes it
         relative to its first sample beside a closed loop. Outside the
         training envelope raises EnvelopeError unless ``allow_extrapolation``.
+        ``smooth_hz``: a zero-phase low-pass (Hz) of the desired positions first (for a measured
+        displacement with sensor noise).
         """
         check_fitted(self, "model_")
+        desired_um = np.asarray(desired_um, dtype=float)
+        if smooth_hz:
+            desired_um = low_pass(desired_um, self.model_.loop_dt, smooth_hz)
         try:
             yd = self.model_.check_desired(desired_um, allow_extrapolation=allow_extrapolation)
         except EnvelopeRangeError as exc:
-            raise _feedforward_envelope_error(exc) from None
+            raise _feedforward_envelope_error(exc, self.input_filter_hz) from None
+        if starts_mid_cycle(yd):
+            logger.warning(
+                "the desired trajectory starts mid-cycle (moving at %.4g um); the network's state starts from "
+                "rest, so its first cycle's voltage may be off. Start the trajectory from rest", yd[0],
+            )
         return self.voltage_of(yd)
 
     def voltage_of(self, positions_um: np.ndarray) -> np.ndarray:

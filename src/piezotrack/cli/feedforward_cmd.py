@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
-from piezotrack.cli.options import add_command, add_model_io_options, check_model_io, read_desired
+from piezotrack.cli.options import add_command, add_model_io_options, check_model_io, positive_float, read_desired
 
 HELP = """\
 The voltage that drives the actuator along a desired trajectory, from a
@@ -45,6 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--initial-state", choices=("auto", "rest", "cycle"), default="auto",
                    help="PI: the operators' state before the first sample: rest (demagnetised), cycle (the "
                    "trajectory's own steady cycle) or auto (cycle when it starts moving, with a warning; default)")
+    p.add_argument("--smooth-hz", type=positive_float, default=None, metavar="HZ", dest="smooth_hz",
+                   help="zero-phase low-pass of the desired positions first, Hz (for a measured displacement "
+                   "with sensor noise; default none)")
     p.set_defaults(func=run)
 
 
@@ -62,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     out = [
         d.without(*(set(d.signals) - {"desired"})).with_signals(
             voltage=model.feedforward(d["desired"], allow_extrapolation=args.allow_extrapolation,
-                                      initial_state=args.initial_state)
+                                      initial_state=args.initial_state, smooth_hz=args.smooth_hz, dt=d.dt)
         )
         for d in desired
     ]

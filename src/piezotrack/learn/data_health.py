@@ -76,6 +76,8 @@ COARSE_STEP_FRACTION = 0.1
 SPEED_LIMIT_FRACTION = 0.9
 #: A reference jump: a one-sample change this many times the largest one-sample change of the actual position.
 STEP_FACTOR = 5.0
+#: Below this |correlation| of output and input there is no loop to judge (and no sign).
+MIN_CORRELATION = 0.3
 #: The relative enclosed area per cycle below which a (u, y) path is taken as no loop at all.
 LOOP_AREA_FLOOR = 2e-3
 
@@ -633,7 +635,11 @@ def detect_orientation(u: np.ndarray, y: np.ndarray, *, input_name: str = "volta
     else:
         orientation = "counter-clockwise" if rel > 0 else "clockwise"
     io = f"{output_name} against {input_name}"
-    if sign < 0:
+    if abs(c) < MIN_CORRELATION:
+        found = False
+        orientation = "none"
+        description = f"{io} barely correlate (correlation {c:.2f}): no loop to judge"
+    elif sign < 0:
         found = True
         description = (
             f"{io} falls as it rises (correlation {c:.2f}): an inverted sign or swapped columns; "
