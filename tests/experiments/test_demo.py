@@ -3,7 +3,15 @@ import dataclasses
 import pytest
 
 from piezotrack.cli import main
-from piezotrack.experiments.demo import DemoSettings, run_demo, table3_markdown, write_demo_report
+from piezotrack.experiments.demo import (
+    DemoSettings,
+    erms_ratios,
+    run_demo,
+    summary_line,
+    table3_markdown,
+    table_text,
+    write_demo_report,
+)
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.model_file import load_model
 
@@ -31,6 +39,16 @@ def test_tiny_demo_writes_the_report(tmp_path):
         assert (tmp_path / f"{name}.png").stat().st_size > 1000
     assert load_model(tmp_path / "model.ptk").spec == TINY.features
     assert "| 50 | Closed-LSTM |" in table3_markdown(result)
+    html = (tmp_path / "report.html").read_text()
+    assert "<table>" in html and html.count("data:image/png;base64,") == 4
+    # the terminal table fits 100 columns and names the baseline the PI loop
+    table = table_text(result)
+    assert max(len(line) for line in table.splitlines()) <= 100
+    assert "PI loop" in table and "7.96" in table
+    ratios = erms_ratios(result)
+    assert ratios[50] == pytest.approx(result.sines[50].pid_errors.erms_um / result.sines[50].lstm_errors.erms_um)
+    line = summary_line(result)
+    assert "lower erms than the plain PI loop" in line and line in text
 
 
 def test_settings_are_frozen():
@@ -43,11 +61,14 @@ def test_quick_demo_meets_the_issue_targets(tmp_path, capsys):
     """`piezotrack demo --quick` end to end; the accuracy targets of the full demo, relaxed for quick."""
     assert main(["demo", "--out", str(tmp_path), "--quick", "--no-progress"]) == 0
     out = capsys.readouterr().out
-    assert "| 50 | Closed-LSTM |" in out
-    rows = [line.split("|") for line in out.splitlines() if "| Closed-LSTM |" in line]
-    erms = {int(r[1]): float(r[4]) for r in rows}
+    assert out.startswith("piezotrack demo: record 32 excitation runs")
+    rows = [line.split() for line in out.splitlines() if line[:7].strip().replace(".", "").isdigit()]
+    erms = {int(r[1]): float(r[4]) for r in rows}  # f, w, |, PI loop, Closed-LSTM, ...
+    assert set(erms) == {5, 15, 30, 50}
     assert all(erms[w] <= 0.12 for w in (5, 15, 30)) and erms[50] <= 0.15
-    assert (tmp_path / "report.md").exists()
+    assert max(len(line) for line in out.splitlines()) <= 100
+    assert "lower erms than the plain PI loop" in out
+    assert (tmp_path / "report.md").exists() and (tmp_path / "report.html").exists()
 
 
 def test_tiny_demo_over_two_seeds(tmp_path):
@@ -104,3 +125,48 @@ def test_tiny_demo_on_the_short_stroke_preset(tmp_path):
     text = write_demo_report(result, tmp_path, command="test").read_text()
     assert "## Table 3: tracking of 7.5 + 7.5 sin(w t) µm, the paper's 30 + 30 scaled" in text
     assert "for orientation only" in text and "paper's rig (60 µm), for orientation: erms" in text
+
+
+def test_demo_cli_says_what_it_will_do_first(tmp_path, monkeypatch, capsys):
+    """The first line comes before the heavy imports and the run, and names the sizes and a rough time."""
+    from piezotrack.experiments import demo as demo_lib
+
+    def fake(settings, plant_config, *, progress):
+        print("RUN")
+        raise SystemExit(0)
+
+    monkeypatch.setattr(demo_lib, "run_demo", fake)
+    with pytest.raises(SystemExit):
+        main(["demo", "--out", str(tmp_path / "d"), "--quick"])
+    first, second = capsys.readouterr().out.splitlines()[:2]
+    assert first.startswith("piezotrack demo: record 32 excitation runs of 3 s") and "up to 40 epochs" in first
+    assert "roughly" in first and "2-core" in first
+    assert second == "RUN"
+
+
+def test_rough_duration_scales_with_the_training_size():
+    from piezotrack.experiments.demo_settings import FULL, MEASURED_RUN, QUICK, rough_duration_s
+
+    full = dataclasses.replace(FULL, epochs=int(MEASURED_RUN["epochs"]))
+    assert rough_duration_s(full) == pytest.approx(MEASURED_RUN["train_s"] + MEASURED_RUN["other_s"])
+    assert rough_duration_s(QUICK) < rough_duration_s(FULL) < rough_duration_s(dataclasses.replace(FULL, n_seeds=2))
+
+
+def _fake_result(pid, closed):
+    """What summary_line reads of a DemoResult: each sine's PI loop erms and Closed-LSTM's (mean over seeds)."""
+    from types import SimpleNamespace
+
+    sines = {w: SimpleNamespace(pid_errors=SimpleNamespace(erms_um=p)) for w, p in pid.items()}
+    spread = SimpleNamespace(spread=lambda key, method, figure: SimpleNamespace(mean=closed[float(key.split()[1])]))
+    return SimpleNamespace(sines=sines, spread=spread)
+
+
+def test_summary_line_is_computed_from_the_run():
+    result = _fake_result({5.0: 0.38, 15.0: 1.14, 30.0: 2.28, 50.0: 3.79},
+                          {5.0: 0.05, 15.0: 0.05, 30.0: 0.05, 50.0: 0.1})
+    assert erms_ratios(result)[5.0] == pytest.approx(7.6)
+    line = summary_line(result)
+    assert line.startswith("Closed-LSTM: 7.6-46x lower erms than the plain PI loop on the sines at 0.8-8.0 Hz"), line
+    worse = summary_line(_fake_result({5.0: 0.38, 50.0: 3.79}, {5.0: 0.05, 50.0: 7.58}))
+    assert "lower erms than the plain PI loop at 1 of 2 sines (up to 7.6x lower)" in worse
+    assert "higher at the others (up to 2x higher)" in worse

@@ -60,12 +60,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _first_line(settings, plant: str | None) -> str:
+    """What the demo will do and roughly how long, before anything heavy loads."""
+    from piezotrack.experiments.demo_settings import rough_duration_s
+
+    minutes = rough_duration_s(settings) / 60
+    when = f"roughly {minutes:.0f} min" if minutes >= 1.5 else f"roughly {minutes * 60:.0f} s"
+    seeds = f", {settings.n_seeds} times (seeds {settings.seed}..{settings.seed + settings.n_seeds - 1})" \
+        if settings.n_seeds > 1 else ""
+    return (f"piezotrack demo: record {settings.count} excitation runs of {settings.duration_s:g} s on the twin"
+            f"{f' ({plant})' if plant else ''}, train Closed-LSTM (up to {settings.epochs} epochs), then track 4 sines "
+            f"and 4 other trajectories with the PI loop and with Closed-LSTM{seeds}; {when} on an idle 2-core CPU "
+            "(longer under load).")
+
+
 def run(args: argparse.Namespace) -> int:
     check_output_dir(args.out, "--out")
     check_inputs({"--plant": args.plant})
-    from piezotrack.experiments import demo  # torch: only when the demo runs, not for --help
+    from piezotrack.experiments.demo_settings import FULL, QUICK  # light: the first line comes before torch
 
-    settings = demo.QUICK if args.quick else demo.DemoSettings()
+    settings = QUICK if args.quick else FULL
     if args.seed is not None:
         settings = dataclasses.replace(settings, seed=args.seed)
     if args.epochs is not None:
@@ -73,10 +87,19 @@ def run(args: argparse.Namespace) -> int:
     if args.seeds != 1:
         settings = dataclasses.replace(settings, n_seeds=args.seeds)
     start = time.perf_counter()
+    print(_first_line(settings, args.plant), flush=True)
+    from piezotrack.experiments import demo  # torch: only when the demo runs, not for --help
+
     result = demo.run_demo(settings, load_plant_config(args), progress=not args.no_progress)
     command = "piezotrack demo --out " + args.out + (" --quick" if args.quick else "")
+    command += f" --plant {args.plant}" if args.plant else ""
+    command += f" --seed {args.seed}" if args.seed is not None else ""
     command += f" --seeds {args.seeds}" if args.seeds != 1 else ""
+    command += f" --epochs {args.epochs}" if args.epochs is not None else ""
     report = demo.write_demo_report(result, args.out, command=command)
-    print(demo.table3_markdown(result))
-    print(f"\nreport: {report} ({time.perf_counter() - start:.0f} s in all)")
+    print()
+    print(demo.table_text(result))
+    print()
+    print(demo.summary_line(result))
+    print(f"report: {report} and {report.with_suffix('.html')} ({time.perf_counter() - start:.0f} s in all)")
     return 0

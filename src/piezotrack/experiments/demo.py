@@ -17,22 +17,28 @@ import time
 from pathlib import Path
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from piezotrack import __version__, paper
 from piezotrack.deploy.bench import machine_info
-from piezotrack.excitation import DEFAULT_VELOCITY_UM_S
 from piezotrack.experiments import stages
-from piezotrack.experiments.figures import label, new_figure, save_figure
+from piezotrack.experiments.demo_settings import FULL, QUICK, DemoSettings
+from piezotrack.experiments.figures import (
+    erms_figure,
+    error_loops_figure,
+    save_figure,
+    tracking_errors_figure,
+    training_figure,
+)
 from piezotrack.experiments.plant_scale import excitation_options, scale_position, stroke_scale
-from piezotrack.experiments.seed_stats import SeedRow, SeedTable, error_rows, learned_seeds, sine_key, sine_rows
+from piezotrack.experiments.seed_stats import SeedRow, SeedTable, error_rows, sine_key, sine_rows
 from piezotrack.experiments.stages import TAIL_S, sine_desired
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.closed_lstm import ClosedLSTM
-from piezotrack.learn.defaults import DEFAULT_EPOCHS
-from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.model_file import save_model
 from piezotrack.learn.training import TrainConfig
 from piezotrack.metrics import TrackingErrors
+from piezotrack.report_html import write_html
 from piezotrack.trajectories import families
 from piezotrack.trajectories.coverage import coverage
 from piezotrack.trajectory import Trajectory
@@ -49,8 +55,11 @@ __all__ = [
     "compare",
     "family_desired",
     "run_demo",
+    "erms_ratios",
     "sine_desired",
+    "summary_line",
     "table3_markdown",
+    "table_text",
     "write_demo_report",
 ]
 
@@ -62,31 +71,6 @@ OMEGAS = paper.SINE_OMEGAS_RAD_S
 PAPER_TABLE3 = paper.TABLE3
 
 
-@dataclasses.dataclass(frozen=True)
-class DemoSettings:
-    """Sizes of the demo: excitation, training and tests."""
-
-    count: int = 48
-    duration_s: float = 4.0
-    velocity_um_s: float = DEFAULT_VELOCITY_UM_S
-    epochs: int = DEFAULT_EPOCHS
-    seed: int = 0
-    network: str = "lstm"
-    hidden: int = 64
-    features: FeatureSpec | None = None  # None: piezotrack train's defaults (500 Hz, 8 ms windows, cubic)
-    input_filter_hz: float | None | str = "auto"
-    skip: bool = True
-    periods: int = 4
-    quick: bool = False
-    allow_extrapolation: bool = False
-    n_seeds: int = 1
-
-    def learned_seeds(self) -> tuple[int, ...]:
-        """The seeds Closed-LSTM is trained from, ``seed .. seed + n_seeds - 1`` (excitation and training)."""
-        return learned_seeds(self.seed, self.n_seeds)
-
-
-QUICK = DemoSettings(count=32, duration_s=3.0, epochs=40, quick=True)
 
 
 def family_desired(rate_hz: float, seed: int, config: PlantConfig | None = None) -> list[Trajectory]:
@@ -189,20 +173,26 @@ def _one_seed(
     estimator.fit(recordings, progress=progress)
     timings["train_s"] = time.perf_counter() - start
     start = time.perf_counter()
-    tests = stages.sine_tests(
-        plant, {"Closed-LSTM": estimator}, periods=settings.periods, allow_extrapolation=settings.allow_extrapolation,
-        config=config,
-    )
-    fams = [
-        compare(plant, estimator, d, 0.1, allow_extrapolation=settings.allow_extrapolation)
-        for d in family_desired(rate, seed, config)
-    ]
+    desired = family_desired(rate, seed, config)
+    bar = tqdm(total=len(OMEGAS) + len(desired), desc="tracking tests", unit="test", disable=not progress)
+    tests = {}
+    for w in OMEGAS:  # one at a time, for the bar; the plant's noise stream goes on as in one call
+        tests.update(stages.sine_tests(
+            plant, {"Closed-LSTM": estimator}, periods=settings.periods, omegas=(w,),
+            allow_extrapolation=settings.allow_extrapolation, config=config,
+        ))
+        bar.update()
+    fams = []
+    for d in desired:
+        fams.append(compare(plant, estimator, d, 0.1, allow_extrapolation=settings.allow_extrapolation))
+        bar.update()
+    bar.close()
     timings["tests_s"] = time.perf_counter() - start
     return estimator, tests, fams, timings, {k: float(v) for k, v in cov.as_dict().items()}
 
 
 def run_demo(
-    settings: DemoSettings = DemoSettings(), plant_config: PlantConfig | None = None, *, progress: bool = True
+    settings: DemoSettings = FULL, plant_config: PlantConfig | None = None, *, progress: bool = True
 ) -> DemoResult:
     """Excite and record the twin, train Closed-LSTM, compare it with PID.
 
@@ -237,7 +227,7 @@ def table3_markdown(result: DemoResult) -> str:
 
 def families_markdown(result: DemoResult) -> str:
     lines = [
-        "| desired trajectory | PID erms (um) | Closed-LSTM erms (um) | ratio | Closed-LSTM erms, true (um) |",
+        "| desired trajectory | PI loop erms (um) | Closed-LSTM erms (um) | ratio | Closed-LSTM erms, true (um) |",
         "|---|---|---|---|---|",
     ]
     for c in result.families:
@@ -249,49 +239,92 @@ def families_markdown(result: DemoResult) -> str:
 
 
 def _figures(result: DemoResult, out: Path) -> dict[str, str]:
-    names = {}
-    fig, axes = new_figure(2, 2, height_in=6.0)
-    for ax, (w, c) in zip(axes.ravel(), result.sines.items(), strict=True):
-        t = c.pid.time
-        ax.plot(t, c.pid["actual"] - c.pid["desired"], label="PID", alpha=0.8)
-        ax.plot(t, c.lstm["actual"] - c.lstm["desired"], label="Closed-LSTM", alpha=0.8)
-        ax.axvline(c.skip_s, color="k", lw=0.6, ls=":")
-        label(ax, "time (s)", "y - yd (um)", title=f"{w} rad/s")
-    save_figure(fig, out / "tracking_errors.png")
-    names["tracking_errors"] = (
-        "Tracking error over time (the paper's Fig. 15); the dotted line ends the skipped first period."
-    )
-    fig, axes = new_figure(2, 2, height_in=6.0)
-    for ax, (w, c) in zip(axes.ravel(), result.sines.items(), strict=True):
-        k = int(round(c.skip_s / c.pid.dt))
-        ax.plot(c.pid["desired"][k:], c.pid["actual"][k:], label="PID", lw=0.8)
-        ax.plot(c.lstm["desired"][k:], c.lstm["actual"][k:], label="Closed-LSTM", lw=0.8)
-        label(ax, "desired (um)", "actual (um)", title=f"{w} rad/s")
-    save_figure(fig, out / "hysteresis_loops.png")
-    names["hysteresis_loops"] = "Actual against desired position before and after compensation (the paper's Fig. 14)."
-    fig, ax = new_figure()
-    ws = list(result.sines)
-    ax.plot(ws, [c.pid_errors.erms_um for c in result.sines.values()], "o-", label="PID (measured)")
-    ax.plot(ws, [c.lstm_errors.erms_um for c in result.sines.values()], "s-", label="Closed-LSTM (measured)")
-    ax.plot(ws, [c.lstm_true.erms_um for c in result.sines.values()], "s--", label="Closed-LSTM (true position)")
-    ax.plot(ws, [PAPER_TABLE3[w]["Closed-LSTM"][1] for w in ws], "x:", label="paper Closed-LSTM")
-    ax.set_yscale("log")
-    label(ax, "w (rad/s)", "erms (um)")
-    save_figure(fig, out / "erms_vs_frequency.png")
-    names["erms_vs_frequency"] = "erms against frequency (the paper's Fig. 16)."
-    fig, ax = new_figure()
-    h = result.estimator.history_
-    ax.plot(np.arange(1, len(h["train_loss"]) + 1), h["train_loss"], label="training")
-    ax.plot(np.arange(1, len(h["val_loss"]) + 1), h["val_loss"], label="validation")
-    ax.set_yscale("log")
-    label(ax, "epoch", "loss (normalised squared error, Eq. 12)")
-    save_figure(fig, out / "training_curves.png")
-    names["training_curves"] = "Training and validation loss per epoch."
-    return names
+    """Write the demo's four figures into ``out``; their captions by name."""
+    noise = result.plant_config.sensor.noise_rms_um
+    paper_label = "paper" if stroke_scale(result.plant_config).identity else "paper's rig"
+    figures = {
+        "tracking_errors": (
+            tracking_errors_figure(result.table3),
+            "Tracking error over time (cf. the paper's Fig. 15). Left: the PI loop and Closed-LSTM as measured, "
+            "and Closed-LSTM's true position; the shaded first period is the settle window that scoring skips "
+            "(the twin starts from rest with virgin hysteresis). Right: Closed-LSTM over the scored window, "
+            f"measured (with the sensor's {noise:g} µm rms noise) and true.",
+        ),
+        "hysteresis_loops": (
+            error_loops_figure(result.table3),
+            "Hysteresis as the tracking error against the desired position, after the first period "
+            "(cf. the paper's Fig. 14 with y = yd subtracted); each method on its own scale.",
+        ),
+        "erms_vs_frequency": (
+            erms_figure(result.table3, PAPER_TABLE3, noise_rms_um=noise, methods=(stages.PID, "Closed-LSTM"),
+                        paper_label=paper_label),
+            f"erms against frequency, measured, beside the {paper_label}'s (cf. the paper's Fig. 16); the "
+            f"dash-dotted line is the twin's sensor noise ({noise:g} µm rms, from the plant configuration), "
+            "which the measured erms cannot go below.",
+        ),
+        "training_curves": (
+            training_figure({"Closed-LSTM": result.estimator.history_}),
+            "Training and validation rms error of the network's output per epoch, µm (the square root of the "
+            "loss on normalised targets times the target's standard deviation); the circle marks the epoch kept.",
+        ),
+    }
+    for name, (fig, _) in figures.items():
+        save_figure(fig, out / f"{name}.png")
+    return {name: caption for name, (_, caption) in figures.items()}
+
+
+def erms_ratios(result: DemoResult) -> dict[float, float]:
+    """The PI loop's measured erms over Closed-LSTM's (the mean over seeds), per sine w (rad/s)."""
+    return {
+        w: c.pid_errors.erms_um / result.spread.spread(sine_key(w), "Closed-LSTM", "erms_um").mean
+        for w, c in result.sines.items()
+    }
+
+
+def _times(x: float) -> str:
+    return f"{x:.2g}" if x < 10 else f"{x:.0f}"
+
+
+def summary_line(result: DemoResult) -> str:
+    """One line: how much lower Closed-LSTM's erms is than the plain PI loop's, over the sines (measured)."""
+    r = erms_ratios(result)
+    ws = sorted(r)
+    where = f"on the sines at {ws[0] / (2 * np.pi):.1f}-{ws[-1] / (2 * np.pi):.1f} Hz ({ws[0]:g}-{ws[-1]:g} rad/s)"
+    lo, hi = min(r.values()), max(r.values())
+    if lo >= 1:
+        span = _times(lo) if _times(lo) == _times(hi) else f"{_times(lo)}-{_times(hi)}"
+        return f"Closed-LSTM: {span}x lower erms than the plain PI loop {where}, measured output."
+    lower = [w for w in ws if r[w] >= 1]
+    return (f"Closed-LSTM: lower erms than the plain PI loop at {len(lower)} of {len(ws)} sines"
+            + (f" (up to {_times(hi)}x lower)" if lower else "")
+            + f", higher at the others (up to {_times(1 / lo)}x higher), {where}, measured output.")
+
+
+def table_text(result: DemoResult) -> str:
+    """The sine tests as a plain-text table under 100 columns: measured erms, ratio, the paper's beside."""
+    many = len(result.spread.seeds) > 1
+    paper_label = "paper" if stroke_scale(result.plant_config).identity else "rig"
+    head = (f"{'f (Hz)':>7} {'w (rad/s)':>9} | {'PI loop':>8} {'Closed-LSTM':>11} {'true pos.':>9} "
+            f"{'ratio':>6} | {paper_label + ' PI':>8} {paper_label + ' C-LSTM':>11}")
+    lines = [
+        "erms (um) of the sines, after the first period" + (f", Closed-LSTM mean of {len(result.spread.seeds)} seeds"
+                                                             if many else ""),
+        head,
+        "-" * len(head),
+    ]
+    ratios = erms_ratios(result)
+    for w, c in result.sines.items():
+        erms = result.spread.spread(sine_key(w), "Closed-LSTM", "erms_um").mean
+        true = result.spread.spread(sine_key(w), "Closed-LSTM", "true_erms_um").mean
+        p = PAPER_TABLE3[w]
+        lines.append(f"{w / (2 * np.pi):>7.2f} {w:>9g} | {c.pid_errors.erms_um:>8.4f} {erms:>11.4f} {true:>9.4f} "
+                     f"{ratios[w]:>5.1f}x | {p['PID'][1]:>8.4f} {p['Closed-LSTM'][1]:>11.4f}")
+    return "\n".join(lines)
 
 
 def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command: str = "") -> Path:
-    """Write report.md, the figures, model.ptk and config.json into ``out_dir``."""
+    """Write report.md, report.html (the same, images embedded), the figures, model.ptk and config.json
+    into ``out_dir``; returns the path of report.md."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     save_model(out / "model.ptk", result.estimator.model_)
@@ -328,6 +361,8 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         f"Produced by `{command or 'piezotrack demo'}` ({variant}), piezotrack {__version__}, "
         f"on {machine_info()['cpu']} with {os.cpu_count()} CPUs.",
         "",
+        f"**{summary_line(result)}**",
+        "",
         f"Excitation: {s.count} random NURBS references of {s.duration_s:g} s, speeds up to "
         f"{s.velocity_um_s:g} um/s (99th percentile of the fastest), recorded on the twin in "
         f"{result.timings_s['excite_s']:.1f} s. Covered: position {result.coverage['position_min_um']:.1f}.."
@@ -345,7 +380,8 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         f"Measured output (with the twin's {result.plant_config.sensor.noise_rms_um:g} um rms sensor noise), "
         "after the first period, over "
         f"{s.periods - 1} periods; the paper's numbers beside. The desired sine continues {TAIL_S * 1e3:g} ms "
-        "past the evaluated interval (so the preview does not see it stop at full speed).",
+        "past the evaluated interval (so the preview does not see it stop at full speed). The PID rows are "
+        "the plain PI loop (the twin's own feedback, the paper's name for it).",
         "",
         table3_markdown(result),
         "",
@@ -370,4 +406,5 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         "",
     ]
     atomic_write_text(out / "report.md", "\n".join(parts))
+    write_html(out / "report.md")
     return out / "report.md"

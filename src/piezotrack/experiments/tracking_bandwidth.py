@@ -44,7 +44,14 @@ from piezotrack.excitation import (
     record,
     training_range,
 )
-from piezotrack.experiments.figures import COLORS, label, new_figure
+from piezotrack.experiments.figures import (
+    display_name,
+    label,
+    legend_below,
+    method_color,
+    new_figure,
+    plain_log_ticks,
+)
 from piezotrack.frequency_response import FrequencyResponse, measure
 from piezotrack.learn.defaults import default_stroke
 from piezotrack.trajectories import bandlimited
@@ -61,6 +68,7 @@ __all__ = [
     "FAST_MODEL_RATE_HZ",
     "FAST_PRESET",
     "FAST_WINDOW_MS",
+    "FIGURE_PANELS",
     "METHODS",
     "BandwidthRow",
     "BandwidthTest",
@@ -448,22 +456,50 @@ def table_markdown(result: TrackingBandwidth) -> str:
     return "\n".join(lines)
 
 
+#: The figure's panels: a title and the test kinds (:attr:`BandwidthRow.test`) each draws.
+FIGURE_PANELS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("sines, 10 µm (5 µm above 75 Hz)", ("sine 10 um", "sine 5 um")),
+    ("sines, 2 µm", ("sine 2 um",)),
+    ("band-limited, 5 µm peak (f: band edge)", ("band-limited 5 um",)),
+    ("the paper's sines, 30 µm", ("paper sine 30 um",)),
+)
+
+
 def figure(result: TrackingBandwidth) -> Figure:
-    """Erms (% of the desired rms) against frequency, one colour per method, one marker per test kind."""
-    fig, ax = new_figure(height_in=6.0)
-    kinds = sorted({r.test for r in result.rows})
-    for colour, method in zip(COLORS, result.methods, strict=False):
-        for marker, kind in zip("osd^v<>", kinds, strict=False):
-            sel = [r for r in result.rows if r.test == kind]
-            ax.plot([r.frequency_hz for r in sel], [max(r.erms_percent[method], 1e-3) for r in sel],
-                    marker=marker, color=colour, ls="-" if "sine" in kind else ":", label=f"{method}, {kind}")
+    """Erms (% of the desired rms) against frequency: one panel per kind of test, one colour per method.
+
+    The panels (:data:`FIGURE_PANELS`) share their axes; each shows the loop's -3 dB
+    bandwidth and the 2 % line; a ring marks a Closed-LSTM point outside its training
+    envelope. One legend row under the panels names the methods.
+    """
+    panels = [(title, kinds) for title, kinds in FIGURE_PANELS if any(r.test in kinds for r in result.rows)]
+    known = {k for _, kinds in FIGURE_PANELS for k in kinds}
+    panels += [(k, (k,)) for k in sorted({r.test for r in result.rows} - known)]
+    ncols = 2 if len(panels) > 1 else 1
+    nrows = -(-len(panels) // ncols)
+    fig, axes = new_figure(nrows, ncols, width_in=7.4, height_in=2.7 * nrows + 0.8, squeeze=False,
+                           sharex=True, sharey=True)
     bw = result.bandwidth_hz
-    ax.axvline(bw, color="k", lw=0.8, ls="--")
-    ax.axhline(2.0, color="grey", lw=0.8)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.text(bw, ax.get_ylim()[1], f" -3 dB {bw:.0f} Hz", va="top", fontsize=8)
-    label(ax, "frequency (band edge), Hz", "true-position erms, % of desired rms",
-          title="Tracking against frequency (twin)", legend=False)
-    ax.legend(ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=6)
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
+    for ax, (title, kinds) in zip(axes.ravel(), panels, strict=False):
+        rows = sorted((r for r in result.rows if r.test in kinds), key=lambda r: r.frequency_hz)
+        f = [r.frequency_hz for r in rows]
+        for method in result.methods:
+            ax.plot(f, [max(r.erms_percent[method], 1e-3) for r in rows], "o-", ms=3.5, color=method_color(method),
+                    label=display_name(method))
+        out = [r for r in rows if r.outside_envelope and "Closed-LSTM" in r.erms_percent]
+        if out:
+            ax.plot([r.frequency_hz for r in out], [max(r.erms_percent["Closed-LSTM"], 1e-3) for r in out], "o",
+                    ms=8, mfc="none", color=method_color("Closed-LSTM"),
+                    label="Closed-LSTM outside its training envelope")
+        ax.axvline(bw, color="k", lw=0.8, ls="--", label=f"closed loop -3 dB bandwidth ({bw:.0f} Hz)")
+        ax.axhline(2.0, color="grey", lw=0.8, label="2 % of the desired rms")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        plain_log_ticks(ax.xaxis)
+        plain_log_ticks(ax.yaxis)
+        label(ax, "frequency (Hz)", "true-position erms (%)", title=title, legend=False)
+    legend_below(fig, axes, ncol=3)
+    fig.suptitle("Tracking against frequency on the twin: erms as % of the desired rms about its mean")
     return fig
