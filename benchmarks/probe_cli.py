@@ -53,6 +53,10 @@ PROBE_TIMEOUT_S = 120
 MEMORY_CAP = 16 * 2**30
 
 
+#: Verdicts that make the run fail.
+FAILING = ("traceback", "silent wrong", "hang", "file lost", "unclear")
+
+
 class ProbeTimeout(Exception):
     pass
 
@@ -61,14 +65,24 @@ def _alarm(signum, frame):
     raise ProbeTimeout(f"still running after {PROBE_TIMEOUT_S} s")
 
 
+#: A refusal longer than this is no one-line message, characters.
+MAX_MESSAGE = 1000
+
+
 @dataclasses.dataclass
 class Probe:
     cause: str
     name: str
     argv: list[str]
-    expect: str  # "refuse" or "accept"
-    check: Callable[[], str | None] | None = None  # for "accept": None if the output is right, else why not
+    expect: str  # "refuse", "accept" or "either" (a correct result or a clear refusal)
+    check: Callable[[], str | None] | None = None  # on exit 0: None if the output is right, else why not
     must_not_change: list[Path] = dataclasses.field(default_factory=list)
+    #: A refusal must say this (e.g. the trajectory or the key it is about); else it is "unclear".
+    message_has: str | None = None
+    #: Entered around the command (e.g. hiding an optional module).
+    context: Callable[[], contextlib.AbstractContextManager] | None = None
+    #: Files the command must not leave behind (e.g. nothing written on a refusal).
+    must_not_exist: list[Path] = dataclasses.field(default_factory=list)
 
 
 @dataclasses.dataclass
@@ -85,7 +99,8 @@ def run_probe(p: Probe) -> Outcome:
     out, err = io.StringIO(), io.StringIO()
     start = time.perf_counter()
     code: int | None
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), \
+            (p.context() if p.context else contextlib.nullcontext()):
         signal.alarm(PROBE_TIMEOUT_S)
         try:
             code = cli_main(p.argv)
@@ -105,12 +120,17 @@ def run_probe(p: Probe) -> Outcome:
     if "Traceback (most recent call last)" in err.getvalue():
         return Outcome(p, "traceback", code, err.getvalue()[-400:], seconds)
     if changed:
-        return Outcome(p, "silent wrong", code, f"changed an input: {changed}", seconds)
-    if p.expect == "refuse":
+        return Outcome(p, "file lost", code, f"changed an input: {changed}", seconds)
+    left = [str(f) for f in p.must_not_exist if f.exists()]
+    if left and code != 0:
+        return Outcome(p, "silent wrong", code, f"refused but left {left}", seconds)
+    if p.expect == "refuse" or (p.expect == "either" and code != 0):
         if code == 0:
             return Outcome(p, "silent wrong", code, "exit 0: " + out.getvalue().strip()[-200:], seconds)
         if not message:
             return Outcome(p, "silent wrong", code, "refused without a message", seconds)
+        if len(message) > MAX_MESSAGE or (p.message_has and p.message_has not in message):
+            return Outcome(p, "unclear", code, message[:MAX_MESSAGE], seconds)
         return Outcome(p, "ok", code, message, seconds)
     if code != 0:
         return Outcome(p, "refused good input", code, message, seconds)
@@ -499,15 +519,333 @@ def path_probes(lab: Lab) -> list[Probe]:
     return probes
 
 
+# --------------------------------------------------------------------------- issue 24, second round
+
+
+@contextlib.contextmanager
+def _without_module(*names: str):
+    """Hide modules, as on an install without their extra (import raises ImportError)."""
+    saved = {n: sys.modules.get(n, _MISSING) for n in names}
+    try:
+        for n in names:
+            sys.modules[n] = None  # type: ignore[assignment]
+        yield
+    finally:
+        for n, mod in saved.items():
+            if mod is _MISSING:
+                sys.modules.pop(n, None)
+            else:
+                sys.modules[n] = mod
+
+
+_MISSING = object()
+
+
+def _trajectories_file(lab: Lab, signal: str, arrays: dict[str, np.ndarray]) -> Path:
+    path = lab.path(".csv")
+    write_trajectories(path, [Trajectory(DT, {signal: x}, name=name) for name, x in arrays.items()],
+                       signals=[signal])
+    return path
+
+
+def _readable(path: Path, n: int | None = None, column: str | None = None,
+              values: np.ndarray | None = None) -> Callable[[], str | None]:
+    """The output exists, reads back, and (when given) has ``n`` samples / these values in ``column``."""
+    def check() -> str | None:
+        if not path.is_file():
+            return f"{path.name[:40]}... was not written"
+        runs = read_trajectories(path)
+        if n is not None and sum(r.n for r in runs) != n:
+            return f"{sum(r.n for r in runs)} samples written, {n} expected"
+        if column is not None and values is not None:
+            got = np.concatenate([r[column] for r in runs])
+            if got.shape != values.shape or not np.allclose(got, values, atol=1e-6):
+                return f"{column} differs from what the input holds (max |diff| {np.max(np.abs(got - values)):.3g})"
+        return None
+
+    return check
+
+
+def chatter_probes(lab: Lab) -> list[Probe]:
+    """24.1: chatter at the Nyquist rate, alone, on a ramp and under a slow sine."""
+    n = 2000
+    k = np.arange(n)
+    alt = (-1.0) ** k
+    t = k * DT
+    base = lab.desired_values[:n]
+    ramp = 20.0 + 10.0 * t / t[-1]
+    slow = 30.0 + 10.0 * np.sin(2 * np.pi * 5 * t)
+    desired = {
+        "30 +- 5 um every sample": 30.0 + 5.0 * alt,
+        "training slice + 2 um chatter": base + 2.0 * alt,
+        "ramp + 1 um chatter": ramp + 1.0 * alt,
+        "slow sine + 0.5 um chatter": slow + 0.5 * alt,
+    }
+    probes = []
+    for label, yd in desired.items():
+        path = _trajectories_file(lab, "desired", {"d": yd})
+        probes.append(Probe("24.1 chatter", f"compensate: {label}",
+                            ["compensate", "--model", str(lab.model), "--desired", str(path), "--out",
+                             str(lab.path(".csv"))], "refuse", message_has="|velocity|"))
+    played = {
+        "40 um swings every sample": (30.0 + 20.0 * alt, "refuse"),
+        "ramp + 0.5 um chatter (1e4 um/s steps)": (ramp + 0.5 * alt, "refuse"),
+        "slow sine + 0.3 um chatter (6000 um/s steps)": (slow + 0.3 * alt, "refuse"),
+        "slow sine + 0.1 um chatter (inside 5000 um/s)": (slow + 0.1 * alt, "accept"),
+    }
+    for label, (ref, expect) in played.items():
+        path = _trajectories_file(lab, "reference", {"r": ref})
+        out = lab.path(".csv")
+        probes.append(Probe("24.1 chatter", f"simulate: {label}", ["simulate", "--reference", str(path), "--out",
+                            str(out)], expect, check=_finite_in(out, "true", -5.0, 65.0),
+                            message_has="limits.velocity_um_s" if expect == "refuse" else None))
+    return probes
+
+
+def pismc_probes(lab: Lab) -> list[Probe]:
+    """24.2: a PI-SMC gain inside its documented range that makes the twin limit-cycle."""
+    wild = lab.text("[controller]\nkind = 'pismc'\nsmc_gain_V = 100\n", ".toml")
+    narrow = lab.text("[controller]\nkind = 'pismc'\nsmc_gain_V = 30\nsmc_boundary_um = 0.5\n", ".toml")
+    gentle = lab.text("[controller]\nkind = 'pismc'\n", ".toml")
+    t = np.arange(10000) * DT
+    sine = _trajectories_file(lab, "reference", {"s": 30 + 20 * np.sin(2 * np.pi * 2 * t)})
+    probes = []
+    for label, plant in (("smc_gain_V 100", wild), ("smc_gain_V 30", narrow)):
+        out_sim, out_exc = lab.path(".csv"), lab.path(".csv")
+        probes += [
+            Probe("24.2 PI-SMC", f"plant show: {label}", ["plant", "show", "--plant", str(plant)], "refuse",
+                  message_has="controller.smc_gain_V"),
+            Probe("24.2 PI-SMC", f"simulate: {label}", ["simulate", "--reference", str(sine), "--out", str(out_sim),
+                  "--plant", str(plant)], "refuse", message_has="controller.smc_gain_V", must_not_exist=[out_sim]),
+            Probe("24.2 PI-SMC", f"excite: {label}", ["excite", "--out", str(out_exc), "--count", "2", "--duration",
+                  "0.5", "--plant", str(plant)], "refuse", message_has="controller.smc_gain_V",
+                  must_not_exist=[out_exc]),
+        ]
+    out = lab.path(".csv")
+    probes.append(Probe("24.2 PI-SMC", "simulate: the default PI-SMC gains", ["simulate", "--reference", str(sine),
+                        "--out", str(out), "--plant", str(gentle)], "accept",
+                        check=_finite_in(out, "true", -5.0, 65.0)))
+    return probes
+
+
+def output_probes(lab: Lab) -> list[Probe]:
+    """24.3: outputs that are inputs (models, plant files), and long output names."""
+    probes = []
+    onnx_model = lab.root / "m.onnx"
+    onnx_model.write_bytes(lab.model.read_bytes())
+    probes.append(Probe("24.3 outputs", "export onnx --out is --model", ["export", "--format", "onnx", "--model",
+                        str(onnx_model), "--out", str(onnx_model)], "refuse", must_not_change=[onnx_model]))
+    cdir = lab.root / "c_out"
+    cdir.mkdir()
+    header_model = cdir / "pzcomp.h"
+    header_model.write_bytes(lab.model.read_bytes())
+    probes.append(Probe("24.3 outputs", "export c --out holds the model as PREFIX.h", ["export", "--format", "c",
+                        "--model", str(header_model), "--out", str(cdir)], "refuse", must_not_change=[header_model]))
+    for command in ("feasibility", "reproduce"):
+        folder = lab.root / f"{command}_dir"
+        folder.mkdir()
+        plant = folder / "plant.toml"
+        plant.write_text("# my stage, as measured\n[controller]\nkp_V_per_um = 0.2  # tuned by hand\n")
+        probes.append(Probe("24.3 outputs", f"{command} --out DIR --plant DIR/plant.toml",
+                            [command, "--out", str(folder), "--plant", str(plant), *(["--quick"] if command ==
+                             "reproduce" else [])], "refuse", must_not_change=[plant]))
+    long_sim = lab.root / ("s" * 246 + ".csv")  # 250 characters: legal, its temporary name was not
+    probes.append(Probe("24.3 outputs", "simulate --out of 250 characters", ["simulate", "--reference",
+                        str(lab.reference), "--out", str(long_sim)], "accept",
+                        check=_readable(long_sim, n=lab.desired_values.size)))
+    long_comp = lab.root / ("c" * 246 + ".csv")
+    probes.append(Probe("24.3 outputs", "compensate --out of 250 characters", ["compensate", "--model",
+                        str(lab.model), "--desired", str(lab.desired), "--out", str(long_comp)], "accept",
+                        check=_readable(long_comp, n=lab.desired_values.size)))
+    long_exc = lab.root / ("e" * 233 + ".csv")  # 237: OUT.coverage.json fits, its temporary name did not
+    side = long_exc.with_name(long_exc.name + ".coverage.json")
+    probes.append(Probe("24.3 outputs", "excite --out of 237 characters (and its .coverage.json)",
+                        ["excite", "--out", str(long_exc), "--count", "2", "--duration", "0.5"], "accept",
+                        check=lambda: None if side.is_file() and long_exc.is_file() else "a file is missing"))
+    too_long = lab.root / ("x" * 241 + ".csv")  # OUT.coverage.json would be 259 bytes
+    probes.append(Probe("24.3 outputs", "excite --out whose .coverage.json is past 255 bytes",
+                        ["excite", "--out", str(too_long), "--count", "2", "--duration", "0.5"], "refuse",
+                        message_has="side file", must_not_exist=[too_long]))
+    probes.append(Probe("24.3 outputs", "simulate --out of 256 bytes", ["simulate", "--reference",
+                        str(lab.reference), "--out", str(lab.root / ("y" * 252 + ".csv"))], "refuse",
+                        message_has="255"))
+    return probes
+
+
+def misc_probes(lab: Lab) -> list[Probe]:
+    """24.4-24.12: sweep grid, bench --steps, the export extra, messages, duplicates, the C header."""
+    probes = []
+    for size, axes in (("1e6", 6), ("1e7", 7)):
+        grid = ", ".join(f'"k{i}" = [{", ".join(str(v) for v in range(10))}]' for i in range(axes))
+        spec = lab.text(f"plants = ['reference']\nseeds = [0]\n[[methods]]\nname = 'pid'\ngrid = {{ {grid} }}\n"
+                        "[trajectories]\nsines = [5.0]\n", ".toml")
+        probes.append(Probe("24.4 sweep grid", f"sweep: a grid of {size} combinations", ["sweep", str(spec), "--out",
+                            str(lab.path(""))], "refuse", message_has="trials"))
+    for steps in ("99999999999", "1", "0"):
+        probes.append(Probe("24.5 bench", f"bench --steps {steps}", ["bench", "--random-network", "lstm", "--steps",
+                            steps, "--no-onnx", "--no-c"], "refuse", message_has="--steps"))
+    out = lab.path(".onnx")
+    probes.append(Probe("24.6 export extra", "export onnx without onnx installed", ["export", "--format", "onnx",
+                        "--model", str(lab.model), "--out", str(out)], "refuse", message_has="piezotrack[export]",
+                        context=lambda: _without_module("onnx", "onnxscript"), must_not_exist=[out]))
+    n = 2000
+    t = np.arange(n) * DT
+    multi = _trajectories_file(lab, "desired", {"calm": lab.desired_values[:n],
+                                                "wild": 30 + 25 * np.sin(2 * np.pi * 40 * t)})
+    probes.append(Probe("24.7 names", "compensate: the 2nd trajectory of a file leaves the envelope",
+                        ["compensate", "--model", str(lab.model), "--desired", str(multi), "--out",
+                         str(lab.path(".csv"))], "refuse", message_has="'wild'"))
+    flat = lab.path(".csv")
+    write_trajectories(flat, [Trajectory(DT, {"reference": np.full(4000, 30.0), "actual": np.full(4000, 30.0)},
+                                         name=f"c{i}") for i in range(3)])
+    probes.append(Probe("24.8 messages", "train on references that do not move", ["train", "--data", str(flat),
+                        "--out", str(lab.path(".ptk")), "--epochs", "1", "--no-progress"], "refuse",
+                        message_has="not move"))
+    huge = lab.text("[controller]\nkp_V_per_um = [" + ", ".join(["1.0"] * 200_000) + "]\n", ".toml")
+    probes.append(Probe("24.9 messages", "plant show: a key given a 200,000-element array",
+                        ["plant", "show", "--plant", str(huge)], "refuse", message_has="kp_V_per_um"))
+    probes.append(Probe("24.9 messages", "simulate: a key given a 200,000-element array",
+                        ["simulate", "--reference", str(lab.reference), "--out", str(lab.path(".csv")), "--plant",
+                         str(huge)], "refuse", message_has="kp_V_per_um"))
+    for duration in ("0.0001", "0.0002", "0.05"):
+        probes.append(Probe("24.10 excite duration", f"excite --duration {duration}", ["excite", "--out",
+                            str(lab.path(".csv")), "--count", "2", "--duration", duration], "refuse",
+                            message_has="--duration"))
+    copy = lab.root / "train_twin.csv"
+    copy.write_bytes(lab.train_csv.read_bytes())
+    for label, data in (("the same file twice", [lab.train_csv, lab.train_csv]),
+                        ("a file and its copy", [lab.train_csv, copy])):
+        probes.append(Probe("24.11 duplicates", f"train --data {label}", ["train", "--data", *map(str, data), "--out",
+                            str(lab.path(".ptk")), "--epochs", "1", "--no-progress"], "refuse",
+                            message_has=str(lab.train_csv)))
+    cout = lab.root / "c_header"
+
+    def header_defines_max_step() -> str | None:
+        header = cout / "pzcomp.h"
+        if not header.is_file():
+            return "pzcomp.h was not written"
+        return None if "#define PZCOMP_MAX_STEP" in header.read_text() else "the header does not define MAX_STEP"
+
+    probes.append(Probe("24.12 C header", "export c: the header defines PZCOMP_MAX_STEP", ["export", "--format", "c",
+                        "--model", str(lab.model), "--out", str(cout)], "accept", check=header_defines_max_step))
+    return probes
+
+
+def reader_probes(lab: Lab) -> list[Probe]:
+    """24.13-24.22, the readers' defects (fixed by the io engineer): a correct result or a clear refusal."""
+    probes = []
+    sim = ["simulate", "--out"]
+    n = 10001
+    values = 30.0 + 0.001 * np.arange(n)
+
+    def simulate(label: str, path: Path, *extra: str, check_values: bool = True, cause: str) -> None:
+        out = lab.path(".csv")
+        probes.append(Probe(cause, f"simulate: {label}", [*sim, str(out), "--reference", str(path), *extra], "either",
+                            check=_readable(out, n=n, column="reference", values=values) if check_values else None))
+
+    # 24.13 decimal comma with thousands separators (time in ms reaches 1.000,0)
+    rows = "".join(f"{k * 0.1:,.1f};{v:.3f}\n".replace(",", "_").replace(".", ",").replace("_", ".")
+                   for k, v in enumerate(values))
+    path = lab.text("time_ms;reference_um\n" + rows)
+    simulate("decimal comma, thousands separators in time_ms", path, "--delimiter", ";", "--decimal", ",",
+             cause="24.13 readers")
+    rows = "".join(f"{k * 0.1:,.1f};{v:.3f}\n".replace(",", "_").replace(".", ",").replace("_", " ")
+                   for k, v in enumerate(values))
+    path = lab.text("time_ms;reference_um\n" + rows)
+    simulate("decimal comma, space thousands separators", path, "--delimiter", ";", "--decimal", ",",
+             cause="24.13 readers")
+    # 24.14 headerless, first field empty
+    rows = "".join(f",{k * DT:.4f},{v:.3f}\n" for k, v in enumerate(values))
+    simulate("headerless, first field empty", lab.text(rows), "--columns", "note,time_s,reference_um",
+             cause="24.14 readers")
+    rows = "".join(f"{k * DT:.4f},{v:.3f},\n" for k, v in enumerate(values))
+    simulate("headerless, last field empty", lab.text(rows), "--columns", "time_s,reference_um,note",
+             cause="24.14 readers")
+    rows = "".join(f"{k * DT:.4f},,{v:.3f}\n" for k, v in enumerate(values))
+    simulate("headerless, middle field empty", lab.text(rows), "--columns", "time_s,note,reference_um",
+             cause="24.14 readers")
+    # 24.15 archives with huge members the command does not need
+    arch = lab.path(".npz")
+    np.savez_compressed(arch, time_s=np.arange(n) * DT, reference_um=values, junk=np.zeros(40_000_000))
+    simulate("npz with a 320 MB member it does not need", arch, cause="24.15 readers")
+    arch2 = lab.path(".npz")
+    with zipfile.ZipFile(arch2, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, arr in (("time_s", np.arange(n) * DT), ("reference_um", values)):
+            buf = io.BytesIO()
+            np.save(buf, arr)
+            z.writestr(f"{name}.npy", buf.getvalue())
+        z.writestr("notes.txt", b"x" * 200_000_000)
+    simulate("npz with a 200 MB text member", arch2, cause="24.15 readers")
+    # 24.16 CSV lines longer than 131072 characters
+    rows = "".join(f"{k * DT:.4f},{v:.3f}\n" for k, v in enumerate(values))
+    long_head = lab.text("time_s,reference_um," + "c" * 200_000 + "\n" + rows.replace("\n", ",0\n"))
+    simulate("a 200,000-character header field", long_head, cause="24.16 readers")
+    long_row = "time_s,reference_um,note\n" + rows.replace("\n", ",n\n")
+    long_row = long_row.replace(",n\n", "," + "z" * 150_000 + "\n", 1)
+    simulate("a 150,000-character field in a row", lab.text(long_row), cause="24.16 readers")
+    # 24.17 HDF5 groups with differing extra datasets
+    import h5py
+
+    h5 = lab.path(".h5")
+    with h5py.File(h5, "w") as f:
+        for i, extra in enumerate(("temperature", "humidity")):
+            g = f.create_group(f"run{i}")
+            g["time_s"] = np.arange(n) * DT
+            g["reference_um"] = values
+            g[extra] = np.zeros(n)
+    out = lab.path(".csv")
+    probes.append(Probe("24.17 readers", "simulate: HDF5 groups with differing extra datasets",
+                        [*sim, str(out), "--reference", str(h5)], "either",
+                        check=_readable(out, n=2 * n, column="reference", values=np.concatenate([values, values]))))
+    # 24.18 inspect on a zero and an infinite time span
+    for label, times in (("zero time span", ["0"] * 5), ("infinite time span", ["0", "1e308", "inf"]),
+                         ("huge time span", ["0", "1e308", "1.7e308"])):
+        path = lab.text("time_s,reference_um\n" + "".join(f"{t},30\n" for t in times))
+        probes.append(Probe("24.18 readers", f"inspect: {label}", ["inspect", str(path)], "either"))
+    # 24.19-24.21 TOML: nested 5000 deep, UTF-16, a byte-order mark
+    deep = lab.path(".toml")
+    deep.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+    probes.append(Probe("24.19 TOML", "plant show: arrays nested 5000 deep", ["plant", "show", "--plant", str(deep)],
+                        "refuse"))
+    deep_t = lab.path(".toml")
+    deep_t.write_text("x = " + "{a = " * 5000 + "1" + "}" * 5000 + "\n")
+    probes.append(Probe("24.19 TOML", "plant show: inline tables nested 5000 deep", ["plant", "show", "--plant",
+                        str(deep_t)], "refuse"))
+    body = "[controller]\nkp_V_per_um = 0.2\n"
+    for label, data in (("UTF-16", body.encode("utf-16")), ("UTF-8 with a BOM", b"\xef\xbb\xbf" + body.encode()),
+                        ("UTF-16 without a BOM", body.encode("utf-16-le"))):
+        path = lab.path(".toml")
+        path.write_bytes(data)
+        out = lab.path(".csv")
+        cause = "24.21 TOML" if "BOM" in label and "UTF-8" in label else "24.20 TOML"
+        probes.append(Probe(cause, f"simulate --plant: a plant file in {label}",
+                            [*sim, str(out), "--reference", str(lab.reference), "--plant", str(path)], "either",
+                            check=_readable(out, n=lab.desired_values.size)))
+    # 24.22 absolute time stamps (seconds since 1970)
+    stamps = 1.7e9 + np.arange(n) * DT
+    pairs = list(zip(stamps, values, strict=True))
+    path = lab.text("time_s,reference_um\n" + "".join(f"{t:.4f},{v:.3f}\n" for t, v in pairs))
+    simulate("absolute time stamps (1.7e9 s)", path, cause="24.22 readers")
+    path = lab.text("time_s,reference_um\n" + "".join(f"{t:.6f},{v:.3f}\n" for t, v in pairs))
+    simulate("absolute time stamps with 1 us digits", path, cause="24.22 readers")
+    return probes
+
+
+def round2_probes(lab: Lab) -> list[Probe]:
+    return chatter_probes(lab) + pismc_probes(lab) + output_probes(lab) + misc_probes(lab) + reader_probes(lab)
+
+
 def all_probes(lab: Lab) -> list[Probe]:
     return (csv_probes(lab) + model_probes(lab) + desired_probes(lab) + argument_probes(lab) + plant_probes(lab)
-            + path_probes(lab))
+            + path_probes(lab) + round2_probes(lab))
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--list", action="store_true", help="list the probes and stop")
     parser.add_argument("--verbose", action="store_true", help="print every probe's outcome")
+    parser.add_argument("--only", default=None, metavar="PREFIX",
+                        help="run only the probes whose cause starts with PREFIX (e.g. 24 for issue 24's)")
     args = parser.parse_args(argv)
     logging.disable(logging.WARNING)  # the CLI's warnings are not what is counted here
     signal.signal(signal.SIGALRM, _alarm)
@@ -518,14 +856,16 @@ def main(argv: list[str] | None = None) -> int:
         lab = Lab(Path(tmp))
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             lab.setup()
-        probes = all_probes(lab)
+        probes = all_probes(lab) if args.only is None else [
+            p for p in (round2_probes(lab) if args.only.startswith("24") else all_probes(lab))
+            if p.cause.startswith(args.only)]
         if args.list:
             for p in probes:
                 print(f"{p.cause:24s} {p.expect:7s} {p.name}")
             return 0
         outcomes = [run_probe(p) for p in probes]
     causes = sorted({o.probe.cause for o in outcomes})
-    verdicts = ("ok", "traceback", "silent wrong", "hang", "refused good input")
+    verdicts = ("ok", "traceback", "silent wrong", "hang", "file lost", "unclear", "refused good input")
     print(f"{'cause':24s} {'probes':>6s} " + " ".join(f"{v:>{max(len(v), 5)}s}" for v in verdicts))
     for cause in [*causes, "all"]:
         mine = [o for o in outcomes if cause in ("all", o.probe.cause)]
@@ -535,7 +875,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"({time.perf_counter() - start:.0f} s)")
     for o in outcomes if args.verbose else bad:
         print(f"\n[{o.verdict}] {o.probe.name} (exit {o.code}, {o.seconds:.1f} s)\n    {o.message.strip()[-600:]}")
-    return 1 if any(o.verdict in ("traceback", "silent wrong", "hang") for o in outcomes) else 0
+    return 1 if any(o.verdict in FAILING for o in outcomes) else 0
 
 
 if __name__ == "__main__":
