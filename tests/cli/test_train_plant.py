@@ -21,14 +21,15 @@ def _args(plant=None, stroke=None):
     return argparse.Namespace(plant=None if plant is None else plant_argument(plant), stroke=stroke)
 
 
-def test_without_plant_the_data_set_the_stroke():
-    assert _stroke(_args(), _recordings(-4.0, 124.0)) == pytest.approx((-16.8, 136.8))
+def test_without_plant_the_recorded_references_set_the_stroke_with_no_margin():
+    # None: ClosedLSTM takes the recorded references' range (issue 23: a margin could reach past the stage)
+    assert _stroke(_args(), _recordings(-4.0, 124.0)) is None
+    assert _stroke(_args(stroke=(0.0, 50.0)), _recordings(-4.0, 124.0)) == (0.0, 50.0)
 
 
-def test_with_plant_the_stroke_is_cut_to_the_plants():
+def test_with_plant_the_stroke_is_the_plants_declared_stroke():
     assert _stroke(_args("long_stroke"), _recordings(-4.0, 124.0)) == pytest.approx((-10.0, 130.0))
-    # inside the plant's stroke, the data's own margin is kept
-    assert _stroke(_args("long_stroke"), _recordings(20.0, 70.0)) == pytest.approx((15.0, 75.0))
+    assert _stroke(_args("long_stroke"), _recordings(20.0, 70.0)) == pytest.approx((-10.0, 130.0))
 
 
 def test_a_stroke_given_outside_the_plants_is_refused_naming_both():
