@@ -180,3 +180,19 @@ def test_identify_refuses_a_fit_that_explains_nothing(tmp_path, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err
     assert "explains nothing" in err and "rms" in err and "columns" in err
+
+
+def test_feedforward_warns_when_the_model_did_not_beat_a_simple_inverse(lab, tmp_path, capsys, caplog):
+    d, _ = lab
+    model = tmp_path / "lin.ptk"
+    args = ["identify", "--data", str(d / "stack.csv"), "--method", "linear", "--out", str(model),
+            "--columns", "time_s,voltage_V,actual_um", *READ, "--threads", "1", "--no-progress"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "consider --method pi" in out  # the twin is PI-like: its inverse wins
+    table = load_feedforward(model).validation
+    ff = ["feedforward", "--model", str(model), "--desired", str(d / "rest.csv"), "--out", str(tmp_path / "v.csv"),
+          "--columns", "time_s,desired_um", *READ, "--smooth-hz", "20"]
+    with caplog.at_level(logging.WARNING):
+        assert main(ff) == 0
+    assert ("does NOT beat" in caplog.text) == (not table.learned_beats_simple())

@@ -304,7 +304,7 @@ def blocks_of(mask: np.ndarray, rec: Trajectory) -> str:
     """The time spans where ``mask`` is True, e.g. '5.60-7.00 s'."""
     m = np.concatenate([[False], mask, [False]]).astype(np.int8)
     edges = np.flatnonzero(np.diff(m))
-    return ", ".join(f"{_time(rec, a):.2f}-{_time(rec, b):.2f} s" for a, b in zip(edges[::2], edges[1::2]))
+    return ", ".join(f"{_time(rec, a):.2f}-{_time(rec, b):.2f} s" for a, b in zip(edges[::2], edges[1::2], strict=True))
 
 
 def _pieces(recordings: Sequence[Trajectory], masks: Sequence[np.ndarray]) -> list[Trajectory]:
@@ -313,7 +313,7 @@ def _pieces(recordings: Sequence[Trajectory], masks: Sequence[np.ndarray]) -> li
     for rec, mask in zip(recordings, masks, strict=True):
         m = np.concatenate([[False], mask, [False]]).astype(np.int8)
         edges = np.flatnonzero(np.diff(m))
-        for j, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
+        for j, (a, b) in enumerate(zip(edges[::2], edges[1::2], strict=True)):
             if b - a >= max(200, 0.1 * rec.n):
                 out.append(dataclasses.replace(rec[int(a) : int(b)], name=f"{rec.name}[{j}]"))
     return out

@@ -156,6 +156,11 @@ def run(args: argparse.Namespace) -> int:
     if result.validation is not None:
         print(result.validation.format())
         print(result.validation.verdict())
+        table = result.validation
+        pi_rows = [r for r in table.rows[1:] if r.name == "PI inverse"]
+        if pi_rows and pi_rows[0].rms_error < table.learned.rms_error:
+            print(f"the PI inverse did better on validation ({pi_rows[0].rms_error:.4g} against "
+                  f"{table.learned.rms_error:.4g} V rms): consider --method pi")
     else:
         print("no validation: no recording long enough to hold a block out (or --validation 0)")
     print(f"wrote {args.out}")
