@@ -20,6 +20,7 @@ import argparse
 import time
 
 import numpy as np
+from _records import recorded, table
 
 from piezotrack import paper
 from piezotrack.baselines import ILC, PIPISMC, RBFILC
@@ -42,6 +43,7 @@ def plant(seed: int) -> TwinPlant:
     return twin
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -66,6 +68,7 @@ def main() -> None:
               f"{'ff+PI':>7} | {'SMC':>7} | paper PID / PI-PISMC erms")
     print(header)
     print("-" * len(header))
+    sine_rows = []
     for w in OMEGAS:
         period = 2 * np.pi / w
         desired = Trajectory(1e-4, {"desired": sine(4 * period, 1e4, omega_rad_s=w)})
@@ -80,6 +83,11 @@ def main() -> None:
         print(f"{w:>8} | {pid.erms_um:8.4f} {pid.emax_um:7.4f} | {ours.erms_um:8.4f} "
               f"{ours.emax_um:7.4f} | {ff_pi.erms_um:7.4f} | {smc.erms_um:7.4f} | "
               f"{PAPER_ERMS[w][0]:.4f} / {PAPER_ERMS[w][1]:.4f}")
+        sine_rows.append([w, pid.erms_um, pid.emax_um, ours.erms_um, ours.emax_um, ff_pi.erms_um, smc.erms_um,
+                          PAPER_ERMS[w][0], PAPER_ERMS[w][1]])
+    table("sines 30 + 30 sin(w t) um, measured output, first period skipped (um)",
+          ["w rad/s", "PID erms", "PID emax", "PI-PISMC erms", "PI-PISMC emax", "ff+PI erms", "SMC erms",
+           "paper PID erms", "paper PI-PISMC erms"], sine_rows)
 
     spec = spec_for_velocity(600.0, NurbsSpec(duration_s=2.0), count=2)
     yd = random_nurbs(spec, seed=args.seed)[0]
@@ -96,6 +104,9 @@ def main() -> None:
     print(f"{'trial':>5} | {'ILC erms':>8} | {'RBF-ILC erms':>12}")
     for j, (a, b) in enumerate(zip(ilc.history_, rbf.history_, strict=True)):
         print(f"{j:>5} | {a:8.4f} | {b:12.4f}")
+    table(f"ILC erms per trial on a random NURBS trajectory (um); PID {pid.erms_um:.4f}",
+          ["trial", "ILC erms", "RBF-ILC erms"],
+          [[j, a, b] for j, (a, b) in enumerate(zip(ilc.history_, rbf.history_, strict=True))])
     print(f"\n({time.perf_counter() - start:.1f} s)")
 
 

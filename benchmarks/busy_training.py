@@ -29,6 +29,7 @@ import sys
 import time
 
 import torch
+from _records import recorded
 from default_flow import cli_estimator, recordings
 
 from piezotrack.learn.defaults import DEFAULT_EPOCHS
@@ -60,6 +61,7 @@ def train_once(recs, epochs: int, threads: int | None, seed: int) -> tuple[float
     return wall, statistics.median(epochs_s), len(epochs_s)
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     size = parser.add_mutually_exclusive_group()

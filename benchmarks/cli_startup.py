@@ -19,6 +19,8 @@ import subprocess
 import sys
 import time
 
+from _records import recorded, table
+
 COMMANDS = {
     "piezotrack plant show": [sys.executable, "-m", "piezotrack", "plant", "show"],
     "piezotrack simulate --help": [sys.executable, "-m", "piezotrack", "simulate", "--help"],
@@ -36,6 +38,7 @@ def wall_times(argv: list[str], runs: int) -> list[float]:
     return times
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--runs", type=int, default=7, help="runs per command (default 7)")
@@ -45,9 +48,12 @@ def main() -> None:
     print(f"python {platform.python_version()} on {platform.machine()}, {os.cpu_count()} CPUs, "
           f"{args.runs} runs each")
     print(f"{'command':<30} {'median s':>9} {'fastest s':>10}")
+    rows = []
     for label, argv in COMMANDS.items():
         times = wall_times(argv, args.runs)
         print(f"{label:<30} {statistics.median(times):>9.3f} {min(times):>10.3f}")
+        rows.append([label, round(statistics.median(times), 3), round(min(times), 3)])
+    table(f"start-up wall time, {args.runs} runs each", ["command", "median s", "fastest s"], rows)
 
 
 if __name__ == "__main__":

@@ -31,6 +31,8 @@ import argparse
 import dataclasses
 import time
 
+from _records import recorded
+
 from piezotrack.experiments.demo import OMEGAS, DemoSettings, run_demo
 from piezotrack.learn.features import Timing
 
@@ -61,6 +63,7 @@ VARIANTS = {
 }
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--count", type=int, default=24, help="excitation trajectories (default 24)")

@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _records import recorded
 
 from piezotrack.cli import main as cli
 from piezotrack.experiments.demo import TAIL_S, sine_desired
@@ -86,6 +87,7 @@ def one_rate(rate: float, seed: int, folder: Path) -> dict:
     }
 
 
+@recorded
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--rates", type=float, nargs="+", default=[2000.0, 5000.0, 20000.0], help="loop rates, Hz")

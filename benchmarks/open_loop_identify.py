@@ -32,6 +32,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _records import recorded, table
 
 from piezotrack.baselines.identify import identify, load_feedforward, save_feedforward
 from piezotrack.baselines.open_lstm import OpenLSTM
@@ -53,6 +54,7 @@ def rms(a: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(a))))
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--count", type=int, default=8, help="NURBS voltage recordings (default 8)")
@@ -101,6 +103,9 @@ def main() -> None:
     for name, forward, pos, volt, (lo, hi), _ in rows:
         fwd = f"{forward:14.3f}" if np.isfinite(forward) else f"{'n/a':>14}"
         print(f"{name:>10} | {fwd} | {pos:24.3f} {volt:13.3f} | {lo:.1f}..{hi:.1f}")
+    table("held-out open-loop run: forward and inverse errors",
+          ["model", "forward um rms", "inverse: position um rms", "voltage V rms", "clamp V"],
+          [[n, f if np.isfinite(f) else "n/a", p, v, f"{lo:.1f}..{hi:.1f}"] for n, f, p, v, (lo, hi), _ in rows])
     print(f"\n(PI identified in seconds; Open-LSTM {args.hidden} hidden, {args.epochs} epochs; "
           f"total {time.perf_counter() - start:.0f} s)")
 

@@ -28,6 +28,7 @@ import argparse
 import time
 
 import numpy as np
+from _records import recorded, table
 
 from piezotrack.baselines import PIPISMC
 from piezotrack.baselines.open_lstm import OpenLSTM
@@ -52,6 +53,7 @@ def erms(desired: np.ndarray, run: Trajectory, period: float) -> float:
     return tracking_errors(desired, run["actual"], dt=DT, skip_s=period).erms_um
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--count", type=int, default=32, help="open-loop recordings of 4 s (default 32)")
@@ -75,6 +77,7 @@ def main() -> None:
               f"{'LSTM + PI':>9} | {'PI-PISMC':>8}")
     print(header)
     print("-" * len(header))
+    figures = []
     for w in OMEGAS:
         period = 2 * np.pi / w
         yd = sine(4 * period, 1 / DT, omega_rad_s=w)
@@ -89,6 +92,9 @@ def main() -> None:
         )
         row = [erms(yd, run, period) for run in runs]
         print(f"{w:>7} | {row[0]:12.4f} {row[1]:10.4f} | {row[2]:11.4f} {row[3]:9.4f} | {row[4]:8.4f}")
+        figures.append([w, *row])
+    table("erms of the measured output (um), 30 + 30 sin(w t), first period skipped",
+          ["w rad/s", "PI inv alone", "LSTM alone", "PI inv + PI", "LSTM + PI", "PI-PISMC"], figures)
     print(f"\n({time.perf_counter() - start:.1f} s)")
 
 

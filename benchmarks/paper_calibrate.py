@@ -40,6 +40,7 @@ from piezotrack import paper
 from piezotrack.twin import PlantConfig
 
 sys.path.insert(0, str(Path(__file__).parent))
+from _records import recorded, table
 from paper_preset import rows, tune  # noqa: E402  (the benchmark next to this one)
 
 #: The two starting gains (lambda 1/s, K V, phi um) of ``--tuned``'s inner tuning.
@@ -138,6 +139,7 @@ def main_tuned(args: argparse.Namespace) -> None:
           f"[sensor]\ndelay_samples = {args.delay}\n[controller]\nti_s = {ti:.4g}")
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--evals", type=int, default=120)
@@ -174,9 +176,13 @@ def main() -> None:
     minimize(f, x0, method="Nelder-Mead", options={"maxfev": args.evals, "xatol": 1e-3, "fatol": 1e-4,
                                                     "initial_simplex": None})
     config = config_of(best[1], args.delay)
+    figures = []
     for w, (pid, pis) in rows(config, gains or {}).items():
         t = paper.TABLE3[w]
         print(f"w={w:g}: PID {pid:.4f} (paper {t['PID'][1]:.4f}) PI-PISMC {pis:.4f} (paper {t['PI-PISMC'][1]:.4f})")
+        figures.append([w, pid, t["PID"][1], pis, t["PI-PISMC"][1]])
+    table("calibrated twin: erms (um) beside the paper's",
+          ["w rad/s", "PID", "paper PID", "PI-PISMC", "paper PI-PISMC"], figures)
     h, c, k = config.hysteresis, config.creep, config.controller
     print(f"[hysteresis]\nalpha_rate_s_per_V = {h.alpha_rate_s_per_V:.4g}\n[creep]\na1 = {c.a1:.4g}\n"
           f"tau1_s = {c.tau1_s:.4g}\n[controller]\nkp_V_per_um = {k.kp_V_per_um:.4g}\nti_s = {k.ti_s:.4g}\n"

@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+from _records import recorded
 from scipy.optimize import minimize
 
 from piezotrack import paper
@@ -154,6 +155,7 @@ def print_starts(config: PlantConfig, evals: int, on: str = "excitation") -> Non
         print(f"| {', '.join(f'{v:g}' for v in start)} | {tuned} | {best:.4f} | {cells} |", flush=True)
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--plant", default="paper", help="preset name or TOML file (default: paper)")

@@ -19,6 +19,7 @@ import argparse
 import logging
 
 import numpy as np
+from _records import recorded, table
 
 from piezotrack.experiments.stages import TAIL_S, score
 from piezotrack.learn.closed_lstm import ClosedLSTM
@@ -46,6 +47,7 @@ def parts(error: np.ndarray, omega: float, rate_hz: float) -> dict[str, float]:
             "harmonics 2-5": rms(x[:, 4:] @ c[4:]), "rest": rms(error - x @ c)}
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("model", help="model file")
@@ -62,6 +64,7 @@ def main() -> None:
     rate = config.sampling.rate_hz
     print(f"{args.model} on {args.plant}: erms (true) and the rms of its parts, um; sensor noise "
           f"{config.sensor.noise_rms_um:g} um rms")
+    figures = []
     for w in OMEGAS:
         desired = presets.scaled_sine(config, w, periods=args.periods, tail_s=TAIL_S)
         plant = TwinPlant(config)
@@ -75,6 +78,9 @@ def main() -> None:
         print(f"w = {w:4.0f} rad/s: erms {s.errors.erms_um:.4f} (true {s.true_errors.erms_um:.4f}); "
               + ", ".join(f"{name} {v:.4f}" for name, v in found.items())
               + f"; voltage at a limit {at_limit:.1%} of the time")
+        figures.append([w, s.errors.erms_um, s.true_errors.erms_um, *found.values(), at_limit])
+    table(f"{args.model} on {args.plant}: erms and the rms of its parts (um)",
+          ["w rad/s", "erms", "erms true", *found, "voltage at a limit (share)"], figures)
 
 
 if __name__ == "__main__":

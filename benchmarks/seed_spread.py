@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _records import recorded
 from default_flow import excite_and_train
 
 from piezotrack.learn.closed_lstm import ClosedLSTM
@@ -82,6 +83,7 @@ def score(model_path: Path, cases, allow_extrapolation: bool) -> dict[str, dict[
     return out
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", default="0,1,2,3,4", help="comma-separated seeds (default 0,1,2,3,4)")

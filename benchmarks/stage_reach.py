@@ -35,6 +35,7 @@ from piezotrack.metrics import share_at_limits, tracking_errors
 from piezotrack.twin import PlantConfig, TwinPlant, presets
 
 sys.path.insert(0, str(Path(__file__).parent))
+from _records import recorded
 from paper_preset import with_overrides  # noqa: E402  (the benchmark next to this one)
 
 OMEGAS = (5.0, 15.0, 30.0, 50.0)
@@ -61,6 +62,7 @@ def reach(config: PlantConfig, omega: float, *, iterations: int = 25, lead_s: fl
             "at_limit": share_at_limits(v, *config.voltage_range())}
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("plants", nargs="*", help="preset names or plant TOMLs (default: every preset)")

@@ -2,6 +2,7 @@
 
 Usage: python benchmarks/tracking_bandwidth.py [--quick] [--out DIR] [--seed N] [--threads N]
                                               [--count N] [--duration S] [--epochs N] [--model FILE]
+       python benchmarks/tracking_bandwidth.py --replot DIR/tracking_bandwidth.json [--out DIR]
 
 For PID (the plain PI loop), PI-PISMC, Open-LSTM and Closed-LSTM on the ``reference_fast``
 preset (the reference twin's physics with the declared speed and acceleration that physics
@@ -29,7 +30,8 @@ The Closed-LSTM is trained by the CLI flow with the fast-tracking settings:
 
 A "*" marks a test outside the model's training envelope (tracked anyway, extrapolating).
 --quick: tiny data, one epoch and a short test list, to check that it runs (its numbers mean
-nothing).
+nothing). --replot: draw the figure again from a run's JSON (no training, no tests), e.g. for
+docs/tracking_bandwidth.png after the figure changed.
 """
 
 from __future__ import annotations
@@ -40,6 +42,8 @@ import json
 import logging
 import time
 from pathlib import Path
+
+from _records import discard, parse_pipe_tables, recorded, table
 
 from piezotrack.baselines import PIPISMC
 from piezotrack.baselines.open_lstm import OpenLSTM
@@ -74,6 +78,17 @@ def train_closed_lstm(out: Path, args: argparse.Namespace) -> Path:
     return model
 
 
+def replot(report: Path, out: Path) -> None:
+    """The figure of a written run, drawn again from its JSON."""
+    data = json.loads(report.read_text(encoding="utf-8"))
+    rows = tuple(tb.BandwidthRow(**row) for row in data["rows"])
+    result = tb.TrackingBandwidth(data["bandwidth_hz"], rows, tuple(rows[0].erms_percent), {})
+    out.mkdir(parents=True, exist_ok=True)
+    path = save_figure(tb.figure(result), out / "tracking_bandwidth.png")
+    print(f"wrote {path} from {report}")
+
+
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="tiny data, one epoch: checks that it runs")
@@ -88,7 +103,13 @@ def main() -> None:
                         help="PID and Closed-LSTM only (no PI-PISMC, no Open-LSTM training): for more seeds")
     parser.add_argument("--model", default=None, metavar="FILE",
                         help="score this fast model (made by the commands above) instead of training one")
+    parser.add_argument("--replot", default=None, metavar="JSON",
+                        help="only draw the figure again from this tracking_bandwidth.json, into --out")
     args = parser.parse_args()
+    if args.replot:
+        discard()  # a redrawn figure is no new measurement
+        replot(Path(args.replot), Path(args.out))
+        return
     logging.basicConfig(level=logging.WARNING)
     start = time.perf_counter()
     out = Path(args.out)
@@ -127,6 +148,9 @@ def main() -> None:
               "model_spec": dataclasses.asdict(model.spec), "rows": result.as_dict()["rows"]}
     (out / "tracking_bandwidth.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     save_figure(tb.figure(result), out / "tracking_bandwidth.png")
+    for found in parse_pipe_tables(tb.table_markdown(result)):
+        table(f"true-position erms, % of the desired rms (* outside the envelope); -3 dB bandwidth {bw:.1f} Hz",
+              found["columns"], found["rows"])
     print(f"\nwrote {out / 'tracking_bandwidth.json'} and {out / 'tracking_bandwidth.png'} "
           f"({time.perf_counter() - start:.0f} s)")
 

@@ -15,6 +15,8 @@ import argparse
 import json
 from pathlib import Path
 
+from _records import recorded, table
+
 from piezotrack.experiments.seed_stats import Spread
 
 #: (test name, frequency Hz) of the issue's "at most 2 %" list.
@@ -24,6 +26,7 @@ TARGETS = {("sine 10 um", 20.0), ("sine 10 um", 50.0), ("sine 10 um", 75.0), ("s
 LIMIT_PERCENT = 2.0
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("files", nargs="+", type=Path, help="tracking_bandwidth.json of each seed")
@@ -41,6 +44,7 @@ def main() -> None:
           f"'ok' where Closed-LSTM is at most {LIMIT_PERCENT:g} % on every run")
     print(f"{'test':<20} {'f Hz':>6} | " + " | ".join(f"{m:>21}" for m in methods) + " | target")
     missed = 0
+    figures = []
     for j, (test, f) in enumerate(keys):
         cells = []
         for m in methods:
@@ -51,6 +55,9 @@ def main() -> None:
             mark = "ok" if worst <= LIMIT_PERCENT else f"MISS ({worst:.2f})"
             missed += worst > LIMIT_PERCENT
         print(f"{test:<20} {f:6.3g} | " + " | ".join(f"{c:>21}" for c in cells) + f" | {mark}")
+        figures.append([test, f, *cells, mark])
+    table("true-position erms, % of the desired rms, mean (min-max) over the runs",
+          ["test", "f Hz", *methods, "target"], figures)
     print(f"\n{len(TARGETS) - missed} of {len(TARGETS)} targets met on every run")
 
 

@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _records import recorded, table
 
 from piezotrack.excitation import plant_references, record
 from piezotrack.experiments.stages import TAIL_S, score
@@ -74,6 +75,7 @@ def tests(config) -> list[tuple[str, Trajectory, float]]:
     return out
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--plant", default="short_stroke", help="preset name or plant TOML (default short_stroke)")
@@ -125,6 +127,10 @@ def main() -> None:
             f"{figures[k]['erms_um']:8.5f}/{figures[k]['true_erms_um']:8.5f}" + ("*" if figures[k]["extrapolated"]
                                                                                  else "")
             for k in ("PID", "defaults", "tuned")))
+    table(f"held-out tracking on {args.plant}, erms um (measured / true; * extrapolated)",
+          ["test", "PID", "defaults", "tuned"],
+          [[r["test"], *(f"{r[k]['erms_um']:.5f} / {r[k]['true_erms_um']:.5f}" + ("*" if r[k]["extrapolated"] else "")
+                         for k in ("PID", "defaults", "tuned"))] for r in rows])
     mean = {k: float(np.mean([r[k]["true_erms_um"] for r in rows])) for k in ("defaults", "tuned")}
     verdict = "at least as good as" if mean["tuned"] <= mean["defaults"] else "worse than"
     print(f"\nmean true-position erms over the tests: defaults {mean['defaults']:.5f} um, tuned "

@@ -16,10 +16,12 @@ import time
 
 import numba
 import numpy as np
+from _records import recorded, value
 
 from piezotrack.twin import TwinPlant
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--threads", type=int, default=1, help="numba threads (default 1: one core)")
@@ -52,6 +54,9 @@ def main() -> None:
     print(f"{samples} controller samples ({plant.config.sampling.substeps} substeps each) "
           f"in {best:.3f} s (best of {args.repeat})")
     print(f"throughput: {samples / best / 1e6:.2f} M samples/s")
+    value("throughput", round(samples / best / 1e6, 3), "M controller samples/s")
+    value("best wall time", round(best, 4), f"s for {samples} samples (best of {args.repeat})")
+    value("numba threads", args.threads)
 
 
 if __name__ == "__main__":
