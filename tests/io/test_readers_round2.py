@@ -71,6 +71,22 @@ def test_detected_decimal_comma_with_thousands_is_not_a_decimal_point(tmp_path, 
     assert "decimal comma" in out and "30.001" in out
 
 
+@pytest.mark.parametrize(
+    ("field", "value"), [("1 000,5", 1000.5), ("12\u00a0345", 12345.0), ("-1\u202f234,25", -1234.25)]
+)
+def test_decimal_comma_reads_space_thousands_separators(tmp_path, field, value):
+    path = tmp_path / "spaced.csv"
+    path.write_text("time_s;actual_nm\n" + "".join(f"{k},{k:04d};{field}\n" for k in range(10)), encoding="utf-8")
+    tr = read_trajectory(path, options=ReadOptions(units={"actual": "nm"}, delimiter=";"))
+    assert tr["actual"] == pytest.approx(np.full(10, value * 1e-3))
+
+
+def test_a_long_column_name_beside_others_is_read(tmp_path):
+    path = tmp_path / "longname.csv"
+    path.write_text("time_s,actual_um," + "c" * 200000 + "\n" + "".join(f"{k * DT!r},1.5,0\n" for k in range(5)))
+    assert read_trajectory(path).n == 5
+
+
 @pytest.mark.parametrize("field", ["1.23,4", "0.5", "1.2345", "12.34.567", "1.234e3", ".5"])
 def test_a_point_that_is_no_thousands_separator_is_refused(tmp_path, field):
     path = tmp_path / "bad.csv"

@@ -37,7 +37,10 @@ _NUMBER = re.compile(
 _DECIMAL_COMMA = re.compile(r"\s*[+-]?\d+,\d+(?:[eE][+-]?\d+)?\s*", re.ASCII)
 # In a decimal-comma file a '.' is a thousands separator, and only as such: groups of three
 # digits after a first group of one to three (1.234,5; 30.001; -12.345.678), no exponent.
+# A space (or a no-break or thin space) between such groups is one too (1 234,5).
 _THOUSANDS = re.compile(r"\s*[+-]?[1-9]\d{0,2}(?:\.\d{3})+(?:,\d*)?\s*", re.ASCII)
+_SPACED = re.compile(r"\s*[+-]?[1-9]\d{0,2}(?:[ \u00a0\u202f]\d{3})+(?:,\d*)?\s*")
+_GROUP_SPACES = str.maketrans("", "", " \u00a0\u202f")
 _DELIMITER_NAMES = {",": "','", ";": "';'", "\t": "tab", " ": "whitespace"}
 
 
@@ -64,6 +67,8 @@ def strict_float(text: str, decimal: str = ".") -> float:
         if not _THOUSANDS.fullmatch(text):
             raise ValueError(f"{text!r} has a '.' that is not a thousands separator")
         text = text.replace(".", "")
+    elif decimal == "," and _SPACED.fullmatch(text):
+        text = text.strip().translate(_GROUP_SPACES)
     s = text.replace(",", ".") if decimal == "," else text
     if not _NUMBER.fullmatch(s):
         raise ValueError(f"{text!r} is not a decimal number")
@@ -319,7 +324,7 @@ def _check_header(path: Path, line: int, fields: list[str], rows: list[tuple[int
     """Refuse a header row that is metadata (a name longer than :data:`_MAX_NAME`) or a
     transposed export (one row per signal: many columns, each row starting with a name)."""
     long = [k for k, f in enumerate(fields, 1) if len(f) > _MAX_NAME]
-    if long:
+    if long and len(fields) == 1:  # a long name beside others is only long: read on
         k = long[0]
         raise DataError(
             f"{path}: line {line} is taken for the header row, but its column {k} is "
