@@ -74,8 +74,12 @@ REPEAT_FRACTION = 0.05
 COARSE_STEP_FRACTION = 0.1
 #: A speed counts as "at the limit" from this fraction of the largest observed speed.
 SPEED_LIMIT_FRACTION = 0.9
-#: A reference jump: a one-sample change this many times the largest one-sample change of the actual position.
-STEP_FACTOR = 5.0
+#: A reference jump: a one-sample change this many times the largest one-sample change of the actual position
+#: (a smooth reference and the loop that follows it change alike, within about 1.3x; a 100 Hz servo's square
+#: wave jumps about 4x further in one sample than its speed-limited position moves).
+STEP_FACTOR = 2.5
+#: ... or 1.5 times it and this many times the rms of the reference's own one-sample changes.
+STEP_RMS_RATIO = 5.0
 #: Below this |correlation| of output and input there is no loop to judge (and no sign).
 MIN_CORRELATION = 0.3
 #: The relative enclosed area per cycle below which a (u, y) path is taken as no loop at all.
@@ -240,8 +244,8 @@ def detect_saturation(
     A sample is saturated by speed when the actual position moves at ≥ ``speed_fraction``
     of its largest observed speed, in one direction for at least ``min_plateau``
     samples (a plateau of the speed, not a peak), while the reference runs away: the
-    tracking error exceeds the distance the actual position covers in ``min_plateau``
-    samples at that speed and 5 % of its travel, and varies over the plateau (relatively)
+    tracking error exceeds the distance the actual position covers in one sample at that
+    speed and 5 % of its travel, and varies over the plateau (relatively)
     more than twice as much as the speed does (a linear loop's speed follows its error). It is saturated by the
     voltage when ``voltage`` holds its extreme value (or a bound of ``rail_V``) exactly
     for at least ``min_plateau`` samples.
@@ -271,7 +275,8 @@ def detect_saturation(
     if vmax > 0 and n > min_plateau:
         fast = np.abs(speed) >= speed_fraction * vmax
         err = np.abs(r - y)
-        away = err > max(vmax * rec.dt * min_plateau, 0.05 * float(np.ptp(y)))
+        # farther than one sample's travel at full speed: at 100 Hz a whole step takes a few samples
+        away = err > max(vmax * rec.dt, 0.05 * float(np.ptp(y)))
         for sign in (1.0, -1.0):
             run_mask = fast & (np.sign(speed) == sign)
             for a, b in _runs(run_mask):
@@ -351,8 +356,11 @@ def detect_step_reference(rec: Trajectory, *, factor: float = STEP_FACTOR) -> St
         return StepReference(False, mask, 0, 0.0, 0.0, "too short to judge steps")
     dr = np.abs(np.diff(r))
     dy = float(np.max(np.abs(np.diff(y))))
-    limit = factor * max(dy, 1e-12 * max(float(np.ptp(r)), 1.0))
-    mask[1:] = dr > limit
+    floor = 1e-12 * max(float(np.ptp(r)), 1.0)
+    rms = float(np.sqrt(np.mean(dr ** 2)))
+    # a jump: far beyond any one-sample move of the actual position, or beyond it and far beyond the
+    # reference's own typical change (a square wave's few large changes among none)
+    mask[1:] = (dr > factor * max(dy, floor)) | ((dr > 1.5 * max(dy, floor)) & (dr > STEP_RMS_RATIO * rms))
     count = int(mask.sum())
     largest = float(dr.max())
     name = rec.name or "recording"
