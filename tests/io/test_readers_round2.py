@@ -544,3 +544,11 @@ def test_mat_v5_reads_only_the_named_variables(tmp_path):
     scipy.io.savemat(path, {"t": t, "y": y, "gains": np.eye(4), "label": "run 1"}, do_compression=True)
     tr = read_trajectory(path, mapping={"t": "time_s", "y": "actual_um"})
     assert tr["actual"] == pytest.approx(y)
+
+
+def test_integer_epoch_microseconds_in_csv_keep_their_steps(tmp_path):
+    path = tmp_path / "epoch.csv"
+    path.write_text("time_us,actual_um\n" + "".join(f"{1700000000123456 + 100 * k},1.5\n" for k in range(1000)))
+    tr = read_trajectory(path, expected_rate_hz=1e4, rate_tol=1e-9)
+    assert tr.rate_hz == pytest.approx(1e4, rel=1e-12)
+    assert tr.t0 == pytest.approx(1700000000.123456, abs=1e-6)

@@ -37,15 +37,17 @@ def convert(path: Path, table: Table, options: ReadOptions) -> Table:
             )
         unit = explicit or declared or "s"
         table.time_unit = unit
+        time = columns[TIME_COLUMN]
+        if time.size and np.isfinite(time[0]) and time[0] != 0:
+            # relative to the first time, exactly (absolute stamps such as 1.7e9 s lie within a
+            # factor 2 of each other), before scaling, so the steps keep their digits
+            table.time_offset += float(time[0])
+            columns[TIME_COLUMN] = time - time[0]
         if unit != "s":
             columns[TIME_COLUMN] = columns[TIME_COLUMN] * time_factor(unit)
             table.time_offset *= time_factor(unit)
             table.notes.append(f"time: column {source} in {unit}, converted to s")
-        if table.time_offset:
-            table.notes.append(
-                f"time: integer time stamps read relative to the first, {table.time_offset:.17g} s "
-                "(kept as the trajectories' t0)"
-            )
+
     else:
         rate = options.rate_hz
         if rate is None:  # resolve_names refuses this earlier; kept as a guard

@@ -325,7 +325,7 @@ def split_table(
         median = float(np.median(steps))
         # Time stamps are no finer than their float64 rounding: absolute times (1.7e9 s
         # since 1970) carry about 2e-7 s of it, which a 1e-4 s step must be allowed.
-        slack = 4.0 * float(np.spacing(max(abs(float(t[0])), abs(float(t[-1])))))
+        slack = 4.0 * float(np.spacing(abs(table.time_offset) + max(abs(float(t[0])), abs(float(t[-1])))))
         off = np.abs(steps - median) > rate_tol * median + slack
         signals = {
             SIGNAL_OF_COLUMN.get(col, col): values[a:b]
