@@ -48,42 +48,23 @@ def check_stroke(stroke: object, name: str) -> tuple[float, float]:
     return lo, hi
 
 
-def usable_parts(recordings: Sequence[Trajectory], health: Sequence[HealthReport],
-                 min_samples: int) -> tuple[list[Trajectory], int]:
-    """The recordings without the samples their health reports leave out (a saturated loop).
-
-    A recording with nothing to leave out is kept as it is; one with is cut
-    into its runs of usable samples, each kept when it holds at least
-    ``min_samples``. Returns the parts and the number of samples left out.
+def left_out_samples(recordings: Sequence[Trajectory], health: Sequence[HealthReport]) -> list[np.ndarray]:
+    """What training leaves out of each recording (its health report's saturated samples), logged.
 
     Raises
     ------
     DataError
-        If nothing usable is left.
+        If every sample would be left out.
     """
-    parts, left_out = [], 0
-    for rec, h in zip(recordings, health, strict=True):
-        bad = h.exclude_mask
-        if not bad.any():
-            parts.append(rec)
-            continue
-        keep = np.r_[False, ~bad, False]
-        edges = np.flatnonzero(np.diff(keep.astype(np.int8)))
-        kept = 0
-        for a, b in zip(edges[::2], edges[1::2], strict=True):
-            if b - a >= min_samples:
-                parts.append(dataclasses.replace(rec[a:b], name=f"{rec.name or 'recording'}[{a}:{b}]"))
-                kept += b - a
-        left_out += rec.n - kept
-    if left_out:
-        total = sum(r.n for r in recordings)
+    masks = [h.exclude_mask for h in health]
+    count, total = sum(int(m.sum()) for m in masks), sum(r.n for r in recordings)
+    if count == total:
+        raise DataError("every sample of the recordings is saturated (the loop at its speed or voltage limit); "
+                        "record with references the loop can follow")
+    if count:
         log.warning("left %d of %d samples (%.1f %%) out of training: a saturated loop, whose inverse is not "
-                    "unique, and the runs between such samples shorter than %d samples", left_out, total,
-                    100.0 * left_out / total, min_samples)
-    if not parts:
-        raise DataError("no usable samples are left once the saturated ones are left out; record with references "
-                        "the loop can follow (within its speed limit and voltage range)")
-    return parts, left_out
+                    "unique there", count, total, 100.0 * count / total)
+    return masks
 
 
 @register("closed_lstm")
@@ -201,9 +182,11 @@ class ClosedLSTM(NetworkMethod):
         for h in health:
             for line in h.descriptions:
                 log.warning("recording %s: %s", h.name or "(unnamed)", line)
-        motion = motion_envelope(recordings, masks=[h.exclude_mask for h in health])
-        recordings, left_out = usable_parts(recordings, health, (spec.past + spec.future + 4) * spec.decimation)
-        net, history = self._train(recordings, spec, filter_hz, train, target_signal="reference", progress=progress)
+        leave_out = left_out_samples(recordings, health)
+        motion = motion_envelope(recordings, masks=leave_out)
+        masks = leave_out if any(m.any() for m in leave_out) else None
+        net, history = self._train(recordings, spec, filter_hz, train, target_signal="reference", progress=progress,
+                                   leave_out=masks)
         loop_dt = recordings[0].dt
         envelope = motion.envelope
         stroke = self.stroke_um or (
@@ -235,19 +218,21 @@ class ClosedLSTM(NetworkMethod):
         candidates = {learned: model}
         if learned != "linear":
             lin_net, lin_history = self._train(recordings, spec, filter_hz, train, target_signal="reference",
-                                               progress=False, network="linear")
+                                               progress=False, network="linear", leave_out=masks)
             candidates["linear"] = model_of(lin_net, lin_history)
         segments = held_out_segments(history, recordings, spec.decimation)
         table = None
         selected = learned
         if segments:
             table = score_closed_loop(candidates, recordings, segments,
+                                      masks=None if masks is None else [~m for m in masks],
                                       held_out=describe_segments(segments, recordings))
             if self.prefer_simple and not table.learned_beats_simple():
                 selected = table.best_simple().name
         extra = {"learned": learned, "selected": selected,
                  "data_health": {"findings": [f"{h.name}: {line}" for h in health for line in h.descriptions],
-                                 "left_out_samples": left_out, "envelope_from": motion.source}}
+                                 "left_out_samples": int(sum(m.sum() for m in leave_out)),
+                                 "envelope_from": motion.source}}
         if table is not None:
             extra["validation"] = table.to_dict()
             extra["verdict"] = table.verdict()

@@ -48,10 +48,11 @@ class NetworkMethod(Estimator):
 
     def _train(self, recordings: Sequence[Trajectory], spec: FeatureSpec, filter_hz: float | None,
                train: TrainConfig, *, target_signal: str, progress: bool,
-               network: str | None = None) -> tuple[InverseNet, dict]:
+               network: str | None = None, leave_out: Sequence | None = None) -> tuple[InverseNet, dict]:
         """Build the network (``network``, default this method's) and fit it to ``target_signal``
-        from the recordings' ``actual``."""
-        pairs = training_pairs(recordings, spec, filter_hz, target_signal=target_signal)
+        from the recordings' ``actual``, leaving out the samples ``leave_out`` marks
+        (:func:`~piezotrack.learn.training.training_pairs`)."""
+        pairs = training_pairs(recordings, spec, filter_hz, target_signal=target_signal, leave_out=leave_out)
         kind = network or self.network
         hyper = self.network_hyper() if network is None else network_hyper(
             kind, hidden=self.hidden, layers=self.layers, dropout=self.dropout, skip=self.skip)

@@ -42,6 +42,8 @@ class InverseNet(nn.Module):
         """
         flat = _float64(x).reshape(-1, self.n_inputs)
         target = _float64(y).reshape(-1)
+        if np.isnan(target).any():  # targets left out (NaN): the statistics of the rest
+            target = target[~np.isnan(target)]
         in_std = flat.std(0, ddof=1)
         in_std = np.maximum(in_std, 1e-6 * max(float(in_std.max()), 1e-12))
         self.in_mean.copy_(torch.from_numpy(flat.mean(0)))
@@ -122,7 +124,9 @@ class RecurrentInverse(InverseNet):
             for start in range(0, flat_x.shape[0], LSTSQ_BLOCK_ROWS):
                 z = (flat_x[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - mean) / std
                 t = (flat_y[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - out_mean) / out_std
-                yield np.concatenate([z, np.ones((z.shape[0], 1))], axis=1), t
+                a = np.concatenate([z, np.ones((z.shape[0], 1))], axis=1)
+                keep = ~np.isnan(t)  # targets left out (NaN) are not fitted
+                yield (a, t) if keep.all() else (a[keep], t[keep])
 
         coef = least_squares(blocks())
         dtype = self.skip.weight.dtype
@@ -274,7 +278,9 @@ def fit_linear(net: InverseNet, x: torch.Tensor, y: torch.Tensor) -> None:
         for start in range(0, flat_x.shape[0], LSTSQ_BLOCK_ROWS):
             z = (flat_x[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - mean) / std
             t = (flat_y[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - out_mean) / out_std
-            yield np.concatenate([z, np.ones((z.shape[0], 1))], axis=1), t
+            a = np.concatenate([z, np.ones((z.shape[0], 1))], axis=1)
+            keep = ~np.isnan(t)  # targets left out (NaN) are not fitted
+            yield (a, t) if keep.all() else (a[keep], t[keep])
 
     coef = least_squares(blocks())
     (lin,) = net.mlp

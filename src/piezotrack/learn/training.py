@@ -198,12 +198,18 @@ def low_pass(y: np.ndarray, dt: float, filter_hz: float | None) -> np.ndarray:
 
 
 def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_hz: float | None,
-                   *, target_signal: str = "reference"):
+                   *, target_signal: str = "reference", leave_out: Sequence[np.ndarray] | None = None):
     """Feature sequences and targets, one pair per recording.
 
     ``target_signal`` is what the network learns from the measured ``actual``:
     the closed loop's ``reference`` (Closed-LSTM, in ``spec.target``'s form) or an
     open loop's ``voltage`` (Open-LSTM, predicted directly).
+
+    ``leave_out`` (one bool array of loop-rate samples per recording, True for
+    a sample the model must not learn from, e.g. a saturated loop's) makes
+    the target NaN at every model step whose decimation window holds such a
+    sample: the features stay (the network's window and state still see the
+    motion), the loss and the least-squares fits skip those steps.
 
     Returns
     -------
@@ -235,8 +241,29 @@ def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_h
         r_m = decimate(rec[target_signal], spec.decimation)
         x = window_features(y_m, spec, dt * spec.decimation)
         target = r_m - y_m if spec.target == "correction" and target_signal == "reference" else r_m
-        pairs.append((x.astype(np.float32), target.astype(np.float32)))
+        target = target.astype(np.float32)
+        if leave_out is not None and np.any(leave_out[len(pairs)]):
+            target[_model_steps_touched(np.asarray(leave_out[len(pairs)], bool), spec.decimation)] = np.nan
+        pairs.append((x.astype(np.float32), target))
     return pairs
+
+
+def _model_steps_touched(mask: np.ndarray, decimation: int) -> np.ndarray:
+    """Model steps j (sample j·D) whose window of loop samples jD − D + 1 … jD + D − 1 holds a True."""
+    n_steps = (mask.size + decimation - 1) // decimation
+    if decimation == 1:
+        return mask.copy()
+    near = np.convolve(mask.astype(float), np.ones(2 * decimation - 1), mode="same") > 0
+    return near[::decimation][:n_steps]
+
+
+def mean_square(d: torch.Tensor) -> torch.Tensor:
+    """The mean of ``d²`` over its finite entries (NaN marks a target left out; see :func:`training_pairs`)."""
+    bad = torch.isnan(d)
+    if not bool(bad.any()):
+        return torch.mean(d ** 2)
+    keep = ~bad
+    return torch.sum(torch.where(keep, d, torch.zeros_like(d)) ** 2) / keep.sum().clamp(min=1)
 
 
 #: Smallest reference span that is a motion, µm (below it the data are at rest or not in µm).
@@ -347,8 +374,8 @@ def extreme_pairs(pairs) -> list[int]:
     >>> extreme_pairs([a, b, a])
     [0, 1]
     """
-    highs = np.array([np.r_[np.max(x, axis=0), np.max(y)] for x, y in pairs], dtype=float)
-    lows = np.array([np.r_[np.min(x, axis=0), np.min(y)] for x, y in pairs], dtype=float)
+    highs = np.array([np.r_[np.max(x, axis=0), np.nanmax(y)] for x, y in pairs], dtype=float)
+    lows = np.array([np.r_[np.min(x, axis=0), np.nanmin(y)] for x, y in pairs], dtype=float)
     return sorted({int(i) for i in np.argmax(highs, axis=0)} | {int(i) for i in np.argmin(lows, axis=0)})
 
 
@@ -359,7 +386,7 @@ def demand_of(pair) -> float:
     motion, and a reference target with its amplitude, so this ranks
     recordings from slow or small to fast or large.
     """
-    return float(np.std(pair[1]))
+    return float(np.nanstd(pair[1]))
 
 
 #: Most time blocks one long recording is cut into for its validation split.
@@ -555,7 +582,7 @@ def _fit_linear(net: InverseNet, pairs, config: TrainConfig, device: torch.devic
     def loss_of(x, y):
         with torch.no_grad():
             out, _ = net(x)
-            return float(torch.mean(((out[:, burn:] - y[:, burn:]) / scale) ** 2))
+            return float(mean_square((out[:, burn:] - y[:, burn:]) / scale))
 
     (lin,) = net.mlp
     with torch.no_grad():  # untrained: the training targets' mean
@@ -599,7 +626,7 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
 
     def loss_of(x, y):
         out, _ = net(x)
-        return torch.mean(((out[:, burn:] - y[:, burn:]) / scale) ** 2)
+        return mean_square((out[:, burn:] - y[:, burn:]) / scale)
 
     history = {
         "train_loss": [],
