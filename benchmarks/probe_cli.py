@@ -707,10 +707,14 @@ def misc_probes(lab: Lab) -> list[Probe]:
     probes.append(Probe("24.9 messages", "simulate: a key given a 200,000-element array",
                         ["simulate", "--reference", str(lab.reference), "--out", str(lab.path(".csv")), "--plant",
                          str(huge)], "refuse", message_has="kp_V_per_um"))
-    for duration in ("0.0001", "0.0002", "0.05"):
-        probes.append(Probe("24.10 excite duration", f"excite --duration {duration}", ["excite", "--out",
-                            str(lab.path(".csv")), "--count", "2", "--duration", duration], "refuse",
-                            message_has="--duration"))
+    for duration, extra in (("0.0001", []), ("0.0002", []), ("0.0003", ["--bandwidth-hz", "20"]),
+                            ("0.01", ["--bandwidth-hz", "20"])):
+        probes.append(Probe("24.10 excite duration", f"excite --duration {duration} {' '.join(extra)}".strip(),
+                            ["excite", "--out", str(lab.path(".csv")), "--count", "2", "--duration", duration,
+                             *extra], "refuse", message_has="--duration"))
+    out = lab.path(".csv")
+    probes.append(Probe("24.10 excite duration", "excite --duration 0.05 (500 samples)", ["excite", "--out", str(out),
+                        "--count", "2", "--duration", "0.05"], "accept", check=_readable(out, n=2 * 500)))
     copy = lab.root / "train_twin.csv"
     copy.write_bytes(lab.train_csv.read_bytes())
     for label, data in (("the same file twice", [lab.train_csv, lab.train_csv]),

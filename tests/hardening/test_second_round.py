@@ -42,8 +42,14 @@ def _one_error_line(capsys) -> str:
 
 @pytest.fixture(scope="module")
 def tiny_model() -> InverseModel:
+    """An untrained network with its weights at zero: it passes the desired trajectory through, calmly."""
+    import torch
+
     spec = FeatureSpec().validate()
     net = build_network("lstm", spec.n_inputs, hidden=4, layers=1, dropout=0.0, skip=True, seed=0).eval()
+    with torch.no_grad():
+        for parameter in net.parameters():
+            parameter.zero_()
     return InverseModel(net, spec, DT, (-5.0, 65.0), 3000.0, Envelope((-2.0, 62.0), 2000.0, 3e5))
 
 
@@ -216,10 +222,14 @@ def test_a_huge_value_in_a_plant_file_gives_a_short_message():
 
 
 def test_excite_checks_the_duration_up_front(tmp_path, capsys):
-    for duration in ("0.0001", "0.0002"):
+    for duration, samples in (("0.0001", 1), ("0.0002", 2)):
         assert cli.main(["excite", "--out", str(tmp_path / "e.csv"), "--duration", duration]) == 2
         line = _one_error_line(capsys)
-        assert f"--duration {duration} s is shorter than the 0.2 s" in line and "--velocity" not in line
+        assert f"--duration {duration} s is {samples} sample(s)" in line and "0.0003 or more" in line
+        assert "--velocity" not in line
+    assert cli.main(["excite", "--out", str(tmp_path / "e.csv"), "--duration", "0.01", "--bandwidth-hz", "20"]) == 2
+    assert "shorter than the 0.1 s (2 periods of --bandwidth-hz 20)" in _one_error_line(capsys)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_duplicate_inputs_of_one_flag_are_refused(tmp_path, capsys):

@@ -214,20 +214,28 @@ def _check_size(args: argparse.Namespace, rate_hz: float, substeps: int) -> None
 SIDECAR = ".coverage.json"
 
 
-def min_duration_s() -> float:
-    """The shortest ``--duration`` the excitation takes, s: its slow references' shortest control-point spacing."""
-    from piezotrack.trajectories.nurbs import NurbsSpec
+#: Fewest samples a reference may have: its speed and acceleration (the coverage) need three, a band-limited
+#: one four.
+MIN_SAMPLES = {"nurbs": 3, "bandlimited": 4}
+#: Periods of --bandwidth-hz a band-limited reference lasts at least (its spectrum has bins 1/duration apart).
+MIN_BANDWIDTH_PERIODS = 2
 
-    return float(min(NurbsSpec(duration_s=1.0).spacing_s))
 
-
-def _check_duration(duration_s: float) -> None:
-    shortest = min_duration_s()
-    if duration_s < shortest:
+def _check_duration(duration_s: float, rate_hz: float, bandwidth_hz: float | None) -> None:
+    """Refuse a --duration shorter than the excitation needs, naming the minimum."""
+    samples = int(round(duration_s * rate_hz))
+    need = MIN_SAMPLES["nurbs" if bandwidth_hz is None else "bandlimited"]
+    if samples < need:
         raise ConfigError(
-            f"--duration {duration_s:g} s is shorter than the {shortest:g} s the excitation needs: its slow "
-            f"references place NURBS control points {shortest:g} s apart or more (the paper's spacing), so a "
-            f"shorter one holds no motion to learn from; give --duration {shortest:g} or more")
+            f"--duration {duration_s:g} s is {samples} sample(s) at the plant's {rate_hz:g} Hz; each reference needs "
+            f"at least {need} (its speed and acceleration are measured over them), so give --duration "
+            f"{need / rate_hz:g} or more (a trajectory to train on lasts seconds)")
+    if bandwidth_hz is not None and duration_s < MIN_BANDWIDTH_PERIODS / bandwidth_hz:
+        raise ConfigError(
+            f"--duration {duration_s:g} s is shorter than the {MIN_BANDWIDTH_PERIODS / bandwidth_hz:g} s "
+            f"({MIN_BANDWIDTH_PERIODS} periods of --bandwidth-hz {bandwidth_hz:g}) a band-limited reference needs "
+            f"(its frequencies lie 1/duration apart); give --duration {MIN_BANDWIDTH_PERIODS / bandwidth_hz:g} "
+            "or more")
 
 
 def sidecar_path(out: Path) -> Path:
@@ -327,7 +335,6 @@ def run(args: argparse.Namespace) -> int:
 
     check_inputs({"--plant": args.plant})
     out = _out_path(args.out, args.plant)
-    _check_duration(args.duration)
     plant = load_plant(args)
     if plant.config.controller.kind == "open":
         raise ConfigError(
@@ -335,6 +342,7 @@ def run(args: argparse.Namespace) -> int:
             "'open' (which ignores the reference); use 'pi' or 'pismc'"
         )
     rate_hz = 1.0 / plant.dt
+    _check_duration(args.duration, rate_hz, args.bandwidth_hz)
     if args.velocity is None:
         args.velocity = default_velocity(plant.limits.stroke_um)
     positions = training_range(plant.limits.stroke_um)
