@@ -52,7 +52,7 @@ def test_equals_offline_when_clamp_and_slew_limit_bind(make_model, desired):
     model = make_model("lstm", "pos+vel", "correction", stroke=(22.0, 38.0), rate_limit=800.0,
                        out_std=5.0, seed=1)
     yd = desired(3001)
-    offline = model.compensate(yd, allow_extrapolation=True)
+    offline = model.compensate(yd, allow_extrapolation=True, check_chatter=False)  # it sits at the limits
     streamed = StreamingCompensator(model).run(yd)
     assert np.abs(streamed - offline).max() <= tolerance(model)
     step = model.rate_limit_um_s * model.loop_dt

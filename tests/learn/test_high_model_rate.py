@@ -30,7 +30,7 @@ def test_train_compensate_stream_and_save_at_a_high_model_rate(twin_recordings, 
     model = est.model_
     spec = model.spec
     assert (spec.decimation, spec.past, spec.future, spec.interpolation) == (decimation, steps, steps, interpolation)
-    assert preview_samples(spec) == decimation * (steps + 1 + 1 + spec.lookahead_steps)
+    assert preview_samples(spec) == decimation * (steps + 1 + 1 + spec.lookahead_steps) + spec.filter_half
     yd = 30 + 5 * np.sin(2 * np.pi * 3.0 * np.arange(3001) * 1e-4)
     offline = model.compensate(yd, allow_extrapolation=True)
     streamed = StreamingCompensator(model).run(yd)

@@ -26,7 +26,7 @@ from piezotrack.learn.defaults import (
     DEFAULT_THREADS,
     DEFAULT_WINDOW_MS,
 )
-from piezotrack.learn.features import FEATURE_SETS, INTERPOLATIONS, FeatureSpec, Timing
+from piezotrack.learn.features import FEATURE_SETS, INTERPOLATIONS, FeatureSpec, Timing, describe_spec
 from piezotrack.names import NETWORK_NAMES
 
 log = logging.getLogger(__name__)
@@ -48,6 +48,9 @@ example:
   piezotrack excite --out excite.csv
   piezotrack train --data excite.csv --out model.ptk
 """
+
+#: --window's default, told apart by identity: not given, the window fits the loop rate (Timing).
+_DEFAULT_WINDOW = (DEFAULT_WINDOW_MS, DEFAULT_WINDOW_MS)
 
 
 ONE_LINE = "train Closed-LSTM on recordings"
@@ -80,11 +83,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--window",
         type=ms_pair,
-        default=(DEFAULT_WINDOW_MS, DEFAULT_WINDOW_MS),
+        default=_DEFAULT_WINDOW,
         metavar="PAST_MS,FUTURE_MS",
         help=f"past and future window y(t-PAST .. t+FUTURE), ms (default {DEFAULT_WINDOW_MS:g},{DEFAULT_WINDOW_MS:g}: "
         f"{round(DEFAULT_WINDOW_MS * DEFAULT_MODEL_RATE_HZ / 1000)} model steps each at the default "
-        f"{DEFAULT_MODEL_RATE_HZ:g} Hz)",
+        f"{DEFAULT_MODEL_RATE_HZ:g} Hz, widened to 2 model steps where that holds fewer, e.g. 20 ms at 100 Hz)",
     )
     p.add_argument(
         "--model-rate",
@@ -162,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
     from piezotrack.learn.model_file import save_model
     from piezotrack.learn.training import TrainConfig
 
-    past, future = args.window
+    past, future = (None, None) if args.window is _DEFAULT_WINDOW else args.window  # None: fit the loop rate
     options = read_options(args)
     check_inputs({"--data": args.data})
     check_output(args.out, "--out", inputs=args.data)
@@ -197,6 +200,7 @@ def run(args: argparse.Namespace) -> int:
     spec = estimator.features_
     rate = 1.0 / estimator.model_.model_dt
     filt = f"{estimator.input_filter_hz_:g} Hz input filter" if estimator.input_filter_hz_ else "no input filter"
+    print(describe_spec(spec, 1.0 / estimator.model_.loop_dt, estimator.input_filter_hz_))
     print(
         f"model rate {rate:g} Hz ({spec.decimation} loop samples per step), window {spec.past},{spec.future} "
         f"steps, {filt}, {spec.interpolation} interpolation"

@@ -13,7 +13,14 @@ slew limiting — so a target needs nothing else::
     every loop cycle:  reference_um = PREFIX_step(&s, newest_desired_um);
 
 The reference returned at cycle t belongs to desired sample t − PREFIX_PREVIEW
-(see :func:`~piezotrack.deploy.streaming.preview_samples`).
+(see :func:`~piezotrack.deploy.streaming.preview_samples`). Each accepted
+desired sample first goes through the model's input filter (the FIR of
+``PREFIX_FILTER_TAPS`` taps the network was trained behind, a ring of the
+last ``PREFIX_FILTER_TAPS`` samples stored twice so that the dot product runs
+over one contiguous stretch), as in the Python step; the preview includes
+its half-length ``PREFIX_FILTER_HALF``. A model file made before the FIR
+input filter cannot be exported
+(:func:`~piezotrack.deploy.streaming.check_streamable`).
 
 Faults, as in the Python step (:mod:`piezotrack.deploy.streaming`): a desired
 sample that is not finite or lies outside ``PREFIX_ACCEPT_MIN …
@@ -88,6 +95,7 @@ import numpy as np
 from piezotrack import __version__
 from piezotrack.deploy.streaming import (
     accepted_range,
+    check_streamable,
     difference_margin,
     position_buffer_length,
     preview_samples,
@@ -713,6 +721,8 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
     p = _check_prefix(prefix)
     P = p.upper()
     spec = model.spec.validate()
+    check_streamable(model)
+    n_taps, half = len(spec.input_filter), spec.filter_half
     net = model.network
     ctype = DTYPES[dtype]
     em = _Emitter(p, dtype)
@@ -721,6 +731,8 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
     weights = interpolation_weights(spec.interpolation, spec.decimation)  # (D, taps)
     taps = weights.shape[1]
     em.array("interp_w", weights)
+    if n_taps:
+        em.array("filter_taps", np.asarray(spec.input_filter))
     members, network_funcs, net_macros = _network_code(model, em)
     e, w = difference_margin(spec), spec.window
     dt_m = model.model_dt
@@ -757,6 +769,33 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
         "    s->internal_faults = 0;",
         "    s->last_internal_fault = 0;", ""])
     math = _MATH[dtype].replace("PFX_", f"{p}_").replace("PFXU_", f"{P}_")
+    raw_members = raw_reset = raw_step = raw_lead = ""
+    if n_taps:  # the input filter ahead of everything (streaming.StreamingCompensator.step)
+        raw_members = "\n".join([
+            f"    {p}_real raw[2 * {P}_FILTER_TAPS];  /* last accepted desired samples, twice, um */",
+            "    int raw_head;             /* ring position of the oldest raw sample */",
+            "    int lead;                 /* real outputs left that belong to samples before the first */", ""])
+        raw_reset = "\n".join([
+            f"    for (i = 0; i < 2 * {P}_FILTER_TAPS; i++) s->raw[i] = y0;",
+            f"    s->lead = {P}_FILTER_HALF;", ""])
+        raw_step = "\n".join([
+            "    {  /* the input filter: the filtered desired sample t - FILTER_HALF */",
+            "        int i, h = s->raw_head;",
+            f"        {p}_real u = 0;",
+            "        const " + f"{p}_real *x;",
+            "        s->raw[h] = newest_desired;",
+            f"        s->raw[h + {P}_FILTER_TAPS] = newest_desired;",
+            f"        h = h + 1 < {P}_FILTER_TAPS ? h + 1 : 0;",
+            "        s->raw_head = h;",
+            "        x = s->raw + h;",
+            f"        for (i = 0; i < {P}_FILTER_TAPS; i++) u += {p}_filter_taps[i] * x[i];",
+            "        newest_desired = u;",
+            "    }", ""])
+        raw_lead = "\n".join([
+            "    if (s->lead > 0) {  /* the filtered trajectory moving before the first sample */",
+            "        s->lead--;",
+            "        return s->hold;",
+            "    }", ""])
     kind_name = {"lstm": "LSTM", "gru": "GRU", "narx": "NARX"}[net.kind]
     shape = (f"{net.layers} x {net.hidden}" if net.kind != "narx"
              else " x ".join(str(h) for h in net.hidden_sizes))
@@ -778,6 +817,9 @@ typedef {ctype} {p}_real;
 #define {P}_LOOP_RATE_HZ {1 / model.loop_dt!r}
 #define {P}_DECIMATION {spec.decimation}   /* loop cycles per network step */
 #define {P}_PREVIEW {preview_samples(spec)}   /* P: output at cycle t is for desired sample t - P */
+#define {P}_FILTER_TAPS {n_taps}   /* input filter: FIR taps at the loop rate (0: none) */
+#define {P}_FILTER_HALF {half}   /* its half-length H, loop samples (part of the preview) */
+#define {P}_CORE_PREVIEW ({P}_PREVIEW - {P}_FILTER_HALF)
 #define {P}_PAST {spec.past}
 #define {P}_FUTURE {spec.future}
 #define {P}_CHANNELS {spec.channels}   /* 1 pos, 2 pos+vel, 3 pos+vel+acc */
@@ -794,8 +836,8 @@ typedef {ctype} {p}_real;
 
 /* All memory of the compensator. Caller-owned; no field needs touching. */
 typedef struct {{
-    {p}_real desired[{P}_PREVIEW];        /* ring of the last P desired samples, um */
-    {p}_real positions[{P}_N_POSITIONS];  /* model-rate positions, oldest first, um */
+    {p}_real desired[{P}_CORE_PREVIEW];   /* ring of the last P - H filtered desired samples, um */
+{raw_members}    {p}_real positions[{P}_N_POSITIONS];  /* model-rate positions, oldest first, um */
     {p}_real features[{P}_N_INPUTS];      /* raw feature vector (scratch) */
 {members}
     {p}_real corr[{P}_TAPS];  /* corrections the interpolation weighs, oldest first, um */
@@ -899,11 +941,11 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
     }}
     memset(s, 0, sizeof *s);
     {p}_clear(s);
-    for (i = 0; i < {P}_PREVIEW; i++) s->desired[i] = y0;
-    for (i = 0; i < {P}_N_POSITIONS; i++) s->positions[i] = y0;
+    for (i = 0; i < {P}_CORE_PREVIEW; i++) s->desired[i] = y0;
+{raw_reset}    for (i = 0; i < {P}_N_POSITIONS; i++) s->positions[i] = y0;
     s->hold = s->last = {p}_clamp(y0, {P}_STROKE_MIN, {P}_STROKE_MAX);
     s->newest = y0;
-    s->warm = {P}_PREVIEW;
+    s->warm = {P}_CORE_PREVIEW;
     s->model_warm = {P}_FUTURE + {e};
 {warmup}    s->fill = 1;
     return status;
@@ -922,7 +964,7 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
         s->last_fault = 1;
     }}
     s->newest = newest_desired;
-    if (s->phase == 0) {{  /* a new model-rate sample: shift it in, maybe run the network */
+{raw_step}    if (s->phase == 0) {{  /* a new model-rate sample: shift it in, maybe run the network */
         int i;
         for (i = 0; i < {P}_N_POSITIONS - 1; i++) s->positions[i] = s->positions[i + 1];
         s->positions[{P}_N_POSITIONS - 1] = newest_desired;
@@ -937,7 +979,7 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
 {continue_network}    s->phase = r + 1 < {P}_DECIMATION ? r + 1 : 0;
     yd_old = s->desired[s->head];
     s->desired[s->head] = newest_desired;
-    s->head = s->head + 1 < {P}_PREVIEW ? s->head + 1 : 0;
+    s->head = s->head + 1 < {P}_CORE_PREVIEW ? s->head + 1 : 0;
     if (s->warm > 0) {{
         s->warm--;
         return s->hold;
@@ -961,7 +1003,7 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
         value = {p}_clamp(value, s->last - {P}_MAX_STEP, s->last + {P}_MAX_STEP);
     }}
     s->last = value;
-    return value;
+{raw_lead}    return value;
 }}
 """
     return CSources(p, header, source)

@@ -11,7 +11,8 @@ correction form included:
 * outputs ``correction`` (1,) µm — c_m(j), already converted from a
   ``"reference"`` target — and the next state ``h0_next``, ``c0_next`` ….
 
-The feature computation, the interpolation to the loop rate, clamping and
+The input filter (the FIR taps in the metadata's ``features.input_filter``),
+the feature computation, the interpolation to the loop rate, clamping and
 slew limiting stay with the caller (:mod:`piezotrack.deploy.streaming` shows
 them; the generated C includes them). The spec needed for that is stored in
 the model's metadata (``metadata_props["piezotrack"]``, JSON).
@@ -37,7 +38,7 @@ import torch
 from torch import nn
 
 from piezotrack import __version__
-from piezotrack.deploy.streaming import accepted_range, preview_samples
+from piezotrack.deploy.streaming import accepted_range, check_streamable, preview_samples
 from piezotrack.errors import ConfigError
 from piezotrack.io.atomic import atomic_write_bytes
 from piezotrack.learn.model import InverseModel
@@ -112,6 +113,10 @@ def metadata(model: InverseModel) -> dict:
         "loop_rate_hz": 1.0 / model.loop_dt,
         "model_rate_hz": 1.0 / model.model_dt,
         "preview_samples": preview_samples(model.spec),
+        "input_filter": "features.input_filter: FIR taps at the loop rate applied to each accepted desired "
+                        "sample before anything else (u(t) = sum_i taps[i] * yd(t - 2H + i), yd before the "
+                        "first taken as the first); the positions, the features and the desired the "
+                        "correction is added to are u (as piezotrack.deploy.streaming)",
         "stroke_um": list(model.stroke_um),
         "accepted_desired_um": list(accepted_range(model.stroke_um)),
         "fault_rule": "refuse a desired sample that is not finite or outside "
@@ -135,6 +140,7 @@ def to_onnx_bytes(model: InverseModel, *, dtype: str = "float32") -> bytes:
         )
     import onnx  # the 'export' extra
 
+    check_streamable(model)
     graph = StepGraph(model).eval()
     args = example_inputs(model)
     names = state_names(model)

@@ -10,27 +10,38 @@ Timing
 ------
 With D = ``spec.decimation``, m = ``spec.future``, e = 1 when the
 features contain velocities or accelerations (central differences need one
-more sample on each side), else 0, and L = ``spec.lookahead_steps`` (the
+more sample on each side), else 0, L = ``spec.lookahead_steps`` (the
 model steps past c_m(j+1) the interpolation weighs: 0 linear, 1 cubic,
-2 quintic), the compensator has a fixed preview of
+2 quintic) and H = ``spec.filter_half`` (the half-length of the input
+filter's 2H + 1 taps, :mod:`piezotrack.learn.prefilter`; 0 without one), the
+compensator has a fixed preview of
 
-    P = D · (m + 1 + e + L) loop samples
+    P = D · (m + 1 + e + L) + H loop samples
 
-(:func:`preview_samples`; 100 samples = 10 ms for the default spec at 10 kHz).
-The reference returned at cycle t is yr(t − P): the desired trajectory must be
-fed P samples ahead of time, or the output lags by P. Every D-th cycle (when a
-new model-rate position arrives) the network runs once; in between the
-correction is interpolated.
+(:func:`preview_samples`; 100 samples = 10 ms for ``FeatureSpec()`` at 10 kHz
+without a filter; 264 samples = 26.4 ms for the twin's default model: D 20,
+m 4, cubic, H 124). The reference returned at cycle t is yr(t − P): the
+desired trajectory must be fed P samples ahead of time, or the output lags
+by P.
+
+Each accepted desired sample first enters the input filter: at cycle t it
+gives the filtered desired u(t) = F(yd)(t − H) = Σ_i taps[i] · yd(t − 2H + i)
+(yd before the reset value's cycle taken as the reset value). The rest
+runs on u, with P₀ = P − H: every D-th cycle (when a new model-rate position
+arrives) the network runs once; in between the correction is interpolated.
 
 * Cycles t < P (the preview filling) return the clamped ``initial_desired``.
-* At cycle t = D·i the newest model-rate position y_m(i) arrives and network
+* At cycle t = D·i the newest model-rate position u_m(i) arrives and network
   step j' = i − m − e runs, giving c_m(j').
-* Cycle t ≥ P returns yr(k), k = t − P = jD + r, from yd(k) and the
-  corrections the interpolation weighs (c_m(j), c_m(j+1) for linear;
-  c_m(j−1 … j+2) cubic; c_m(j−2 … j+3) quintic, the newest being c_m(j')),
-  clamped to the stroke and slew-limited against the previous output (the
-  first real output, k = 0, is not slew-limited, as offline). The first
-  network output fills every older slot, as offline takes c_m(j < 0) = c_m(0).
+* Cycle t ≥ P₀ computes yr(k), k = t − P = jD + r − H, from u(t − P₀) =
+  F(yd)(k) and the corrections the interpolation weighs (c_m(j), c_m(j+1)
+  for linear; c_m(j−1 … j+2) cubic; c_m(j−2 … j+3) quintic, the newest being
+  c_m(j')), clamped to the stroke and slew-limited against the previous
+  output (the first one, k = −H, is not slew-limited, as offline). Those of
+  k < 0 (the filtered trajectory moves H samples before the first desired
+  sample) set the slew limiter's memory but the cycle returns the clamped
+  ``initial_desired``; cycle t ≥ P returns yr(t − P). The first network
+  output fills every older slot, as offline takes c_m(j < 0) = c_m(0).
 
 The end of a trajectory
 -----------------------
@@ -49,6 +60,10 @@ Fed ``desired`` (n samples, ``reset(desired[0])``) and then :meth:`finish`
 (as :meth:`run` does), outputs P … P + n − 1 equal ``model.compensate(desired)``
 (within float32 rounding of the network, ~1e-7 µm), including the last
 samples.
+
+A model file made before the FIR input filter (trained with a zero-phase
+Butterworth, which cannot run sample by sample) is refused by
+:func:`check_streamable`, with a request to retrain.
 
 Faults: what the step refuses and what it guarantees
 ----------------------------------------------------
@@ -92,6 +107,23 @@ from piezotrack.learn.features import FeatureSpec, end_deceleration, end_tail, i
 from piezotrack.learn.model import WARMUP_STEPS, InverseModel, accepted_range
 
 
+def check_streamable(model: InverseModel) -> None:
+    """Refuse a model whose input filter cannot run sample by sample (an old file's zero-phase Butterworth).
+
+    Raises
+    ------
+    ConfigError
+        One line: the model was trained with a zero-phase IIR filter; retrain it.
+    """
+    corner = model.legacy_filter_hz
+    if corner:
+        raise ConfigError(
+            f"this model was trained with a zero-phase Butterworth input filter ({corner:g} Hz, model files "
+            "made before the FIR input filter), which cannot run sample by sample; retrain it with this "
+            "piezotrack (piezotrack train) to stream or export it (offline compensation still works)"
+        )
+
+
 def difference_margin(spec: FeatureSpec) -> int:
     """Extra model steps each side of the window the features need (0 or 1).
 
@@ -104,8 +136,9 @@ def difference_margin(spec: FeatureSpec) -> int:
 def preview_samples(spec: FeatureSpec) -> int:
     """The preview (latency) P of the streaming compensator, loop samples.
 
-    P = D · (m + 1 + e + L) with D = ``spec.decimation``, m = ``spec.future``,
-    e = :func:`difference_margin` and L = ``spec.lookahead_steps``.
+    P = D · (m + 1 + e + L) + H with D = ``spec.decimation``, m = ``spec.future``,
+    e = :func:`difference_margin`, L = ``spec.lookahead_steps`` and
+    H = ``spec.filter_half`` (the input filter's half-length).
 
     Examples
     --------
@@ -115,8 +148,11 @@ def preview_samples(spec: FeatureSpec) -> int:
     25
     >>> preview_samples(FeatureSpec(interpolation="quintic"))
     120
+    >>> preview_samples(FeatureSpec(input_filter=(0.25, 0.5, 0.25)))
+    101
     """
-    return spec.decimation * (spec.future + 1 + difference_margin(spec) + spec.lookahead_steps)
+    return (spec.decimation * (spec.future + 1 + difference_margin(spec) + spec.lookahead_steps)
+            + spec.filter_half)
 
 
 def clamp(x: float, lo: float, hi: float) -> float:
@@ -145,10 +181,21 @@ class StreamState:
 
     Attributes
     ----------
-    desired : ndarray of shape (P,), µm
-        Ring buffer of the last P desired samples; ``desired[head]`` is yd(t − P).
+    desired : ndarray of shape (P₀,), µm
+        Ring buffer of the last P₀ = P − H filtered desired samples;
+        ``desired[head]`` is F(yd)(t − P).
     head : int
-        Ring position of the oldest desired sample.
+        Ring position of the oldest filtered desired sample.
+    raw : ndarray of shape (2 (2H + 1),), µm
+        The last 2H + 1 accepted desired samples, each written twice (at
+        ``raw_head`` and ``raw_head + 2H + 1``) so that
+        ``raw[raw_head : raw_head + 2H + 1]`` is them oldest first (empty
+        without an input filter).
+    raw_head : int
+        Ring position of the oldest raw desired sample.
+    lead : int
+        Real outputs left that belong to samples before the first (k < 0),
+        H at reset.
     positions : ndarray of shape (L,), µm
         Model-rate positions y_m(i − L + 1 … i), oldest first
         (L = :func:`position_buffer_length`).
@@ -204,6 +251,9 @@ class StreamState:
     newest: float
     faults: int
     previous: float = 0.0
+    raw: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    raw_head: int = 0
+    lead: int = 0
     fill: bool = True
     last_fault: bool = False
     internal_faults: int = 0
@@ -274,11 +324,15 @@ class StreamingCompensator:
         if dtype != net.in_mean.dtype or net.in_mean.device.type != "cpu":
             net = copy.deepcopy(net).to(device="cpu", dtype=dtype)
         self.network = net.eval()
+        check_streamable(model)
         self.preview = preview_samples(self.spec)
+        self.taps = np.asarray(self.spec.input_filter, dtype=float)
+        self.n_taps = self.taps.size
+        self.core_preview = self.preview - self.spec.filter_half
         self.margin = difference_margin(self.spec)
         self.dt_m = model.model_dt
         self.weights = interpolation_weights(self.spec.interpolation, self.spec.decimation)
-        self.taps = self.weights.shape[1]
+        self.slots = self.weights.shape[1]
         self.max_step = model.rate_limit_um_s * model.loop_dt
         self.stroke = tuple(float(v) for v in model.stroke_um)
         self.accepted = accepted_range(self.stroke)
@@ -323,21 +377,24 @@ class StreamingCompensator:
         lo, hi = self.stroke
         hold = clamp(y0, lo, hi)
         self.state = StreamState(
-            desired=np.full(self.preview, y0),
+            desired=np.full(self.core_preview, y0),
             head=0,
             positions=np.full(position_buffer_length(spec), y0),
             features=np.zeros(spec.n_inputs),
             x=torch.zeros(1, spec.n_inputs, dtype=self.dtype),
             net_state=tuple(t.to(self.dtype) for t in self.network.initial_state(1)),
-            corrections=np.zeros(self.taps),
+            corrections=np.zeros(self.slots),
             phase=0,
-            warm=self.preview,
+            warm=self.core_preview,
             model_warm=spec.future + self.margin,
             last=hold,
             hold=hold,
             newest=y0,
             faults=0,
             previous=y0,
+            raw=np.full(2 * self.n_taps, y0),
+            raw_head=0,
+            lead=spec.filter_half,
         )
         if self.network.kind != "narx":  # warm the recurrent state up at rest, as the offline model does
             for _ in range(WARMUP_STEPS):
@@ -373,6 +430,14 @@ class StreamingCompensator:
         s.previous = s.newest
         s.newest = yd_new
         spec = self.spec
+        n_taps = self.n_taps
+        if n_taps:  # the input filter: u(t) = F(yd)(t - H) from the last 2H + 1 samples
+            h = s.raw_head
+            s.raw[h] = yd_new
+            s.raw[h + n_taps] = yd_new
+            h = h + 1 if h + 1 < n_taps else 0
+            s.raw_head = h
+            yd_new = float(np.dot(self.taps, s.raw[h:h + n_taps]))
         if s.phase == 0:  # a new model-rate sample: shift it in, maybe run the network
             s.positions[:-1] = s.positions[1:]
             s.positions[-1] = yd_new
@@ -389,15 +454,15 @@ class StreamingCompensator:
                     cs[-1] = c
         r = s.phase
         s.phase = r + 1 if r + 1 < spec.decimation else 0
-        yd_old = s.desired[s.head]  # yd(t − P)
+        yd_old = s.desired[s.head]  # F(yd)(t − P)
         s.desired[s.head] = yd_new
-        s.head = s.head + 1 if s.head + 1 < self.preview else 0
+        s.head = s.head + 1 if s.head + 1 < self.core_preview else 0
         if s.warm > 0:
             s.warm -= 1
             return s.hold
         w, cs = self.weights[r], s.corrections
         c = 0.0
-        for i in range(self.taps):
+        for i in range(self.slots):
             c += w[i] * cs[i]
         value = yd_old + c
         if not math.isfinite(value):  # last line: cannot happen with finite corrections
@@ -411,6 +476,9 @@ class StreamingCompensator:
         else:
             value = clamp(value, s.last - self.max_step, s.last + self.max_step)
         s.last = value
+        if s.lead > 0:  # yr(k < 0): the filtered trajectory moving before the first sample
+            s.lead -= 1
+            return s.hold
         return value
 
     def _network_step(self, s: StreamState) -> float:
@@ -432,7 +500,7 @@ class StreamingCompensator:
             s.internal_faults += 1
             s.last_internal_fault = True
             s.net_state = tuple(t.to(self.dtype) for t in self.network.initial_state(1))
-            return float(s.corrections[-2]) if self.taps >= 2 else 0.0  # the previous newest
+            return float(s.corrections[-2]) if self.slots >= 2 else 0.0  # the previous newest
         return c
 
     def end_tail(self) -> np.ndarray:

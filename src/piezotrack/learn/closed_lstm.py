@@ -20,6 +20,7 @@ from piezotrack.learn.data_health import HealthReport, assess_recording, motion_
 from piezotrack.learn.features import FeatureSpec, Timing, check_filter
 from piezotrack.learn.model import InverseModel
 from piezotrack.learn.network_method import NetworkMethod, network_shape
+from piezotrack.learn.prefilter import design
 from piezotrack.learn.networks import network_label, trivial_network
 from piezotrack.learn.training import TrainConfig, training_meta
 from piezotrack.learn.validation import describe_segments, held_out_segments, score_closed_loop
@@ -83,7 +84,9 @@ class ClosedLSTM(NetworkMethod):
     hidden, layers, dropout : int, int, float
         Recurrent network shape (the paper: 64, 2, 0.2).
     input_filter_hz : float, None or "auto"
-        Zero-phase low-pass on the measured training input, Hz; "auto" takes
+        Corner of the input filter, Hz: a symmetric FIR low-pass
+        (:mod:`piezotrack.learn.prefilter`) on the measured training input and,
+        alike, on every desired trajectory compensated; "auto" takes
         ``timing.filter_fraction`` of the model rate (250 Hz beside a 1 kHz
         model), None none.
     train : TrainConfig
@@ -154,6 +157,8 @@ class ClosedLSTM(NetworkMethod):
             spec, auto = (timing or Timing()).resolve(loop_rate_hz, self.features)
         filter_hz = auto if self.input_filter_hz == "auto" else self.input_filter_hz
         check_filter(filter_hz, spec, loop_rate_hz)
+        if filter_hz and not spec.input_filter:  # the FIR that training and compensation share
+            spec = dataclasses.replace(spec, input_filter=design(filter_hz, loop_rate_hz)).validate()
         return spec, filter_hz
 
     def _check_settings(self) -> None:

@@ -55,6 +55,12 @@ class FeatureSpec:
         How the model-rate correction becomes loop-rate samples
         (:data:`INTERPOLATIONS`, :func:`interpolation_weights`); "linear" is
         what model files without the field were made with.
+    input_filter : tuple of float
+        Taps (odd count 2H + 1, symmetric, sum 1) of the low-pass FIR applied
+        at the loop rate to the positions before decimation: to the measured
+        positions in training and to the desired trajectory at compensation,
+        offline, streaming and in the generated C
+        (:mod:`piezotrack.learn.prefilter`); () for none.
     """
 
     features: str = "pos+vel"
@@ -63,6 +69,7 @@ class FeatureSpec:
     decimation: int = 10
     target: str = "correction"
     interpolation: str = "linear"
+    input_filter: tuple[float, ...] = ()
 
     def validate(self) -> FeatureSpec:
         if self.features not in FEATURE_SETS:
@@ -77,7 +84,22 @@ class FeatureSpec:
         if self.interpolation not in INTERPOLATIONS:
             raise ConfigError(
                 f"interpolation must be one of {', '.join(INTERPOLATIONS)}, got {self.interpolation!r}")
+        taps = self.input_filter
+        if not isinstance(taps, tuple):
+            raise ConfigError(f"input_filter must be a tuple of taps, got {type(taps).__name__}")
+        if taps:
+            w = np.asarray(taps, dtype=float)
+            if (w.size % 2 == 0 or w.size > MAX_FILTER_TAPS or not np.isfinite(w).all()
+                    or not np.array_equal(w, w[::-1]) or abs(w.sum() - 1) > 1e-9):
+                raise ConfigError(
+                    f"input_filter must be an odd number (at most {MAX_FILTER_TAPS}) of finite, symmetric taps "
+                    f"summing to 1 (piezotrack.learn.prefilter.design), got {w.size} taps summing to {w.sum():.6g}")
         return self
+
+    @property
+    def filter_half(self) -> int:
+        """H of the input filter's 2H + 1 taps: loop samples it looks ahead (0 without one)."""
+        return (len(self.input_filter) - 1) // 2 if self.input_filter else 0
 
     @property
     def lookahead_steps(self) -> int:
@@ -108,6 +130,8 @@ class FeatureSpec:
         return self.past + 1
 
 
+#: Most taps an input filter may have (see :data:`piezotrack.learn.prefilter.MAX_TAPS`).
+MAX_FILTER_TAPS = 20_001
 #: Fewest model steps a non-empty past or future window may hold.
 MIN_WINDOW_STEPS = 2
 #: Highest input-filter corner as a fraction of the model rate (just below its Nyquist frequency).
@@ -119,8 +143,10 @@ class Timing:
     """The model rate, the windows and the input filter, defined in time.
 
     :meth:`resolve` turns them into a :class:`FeatureSpec` (model steps) and
-    a filter corner (Hz) for a given loop rate, so a 1 kHz, 5 kHz or 20 kHz
-    loop gets the same windows in milliseconds without any flag.
+    a filter corner (Hz) for a given loop rate, so a 100 Hz, 1 kHz, 5 kHz or
+    20 kHz loop gets windows of the same milliseconds (or the fewest model
+    steps that make a window) without any flag; :meth:`describe` says what
+    it chose in one line.
 
     Parameters
     ----------
@@ -128,10 +154,15 @@ class Timing:
         Rate of the inverse model, Hz; must divide the loop rate. None takes
         :data:`DEFAULT_MODEL_RATE_HZ` (500 Hz) with the nearest whole decimation,
         or the loop rate itself when the loop is slower.
-    past_ms, future_ms : float
-        Lengths of the past and future windows, ms (the paper's n and m in time).
+    past_ms, future_ms : float or None
+        Lengths of the past and future windows, ms (the paper's n and m in
+        time). None (the default): :data:`DEFAULT_WINDOW_MS` (8 ms), or
+        :data:`MIN_WINDOW_STEPS` model steps where 8 ms holds fewer (20 ms at
+        a 100 Hz model). A value given that holds fewer than
+        :data:`MIN_WINDOW_STEPS` steps is refused, naming one that works.
     filter_fraction : float or None
-        Corner of the zero-phase low-pass on the measured training input, as a
+        Corner of the input filter (:mod:`piezotrack.learn.prefilter`) on the
+        measured training input and the desired trajectory alike, as a
         fraction of the model rate (0.25: 250 Hz beside a 1 kHz model); None
         or 0 for none.
     interpolation : {"linear", "cubic", "quintic"} or None
@@ -146,11 +177,13 @@ class Timing:
     (10, 4, 4, 125.0, 'cubic')
     >>> Timing().resolve(400.0)[0].decimation
     1
+    >>> Timing().describe(100.0)
+    'at 100 Hz: model 100 Hz, window 20,20 ms = 2,2 steps, input filter 25 Hz'
     """
 
     model_rate_hz: float | None = None
-    past_ms: float = DEFAULT_WINDOW_MS
-    future_ms: float = DEFAULT_WINDOW_MS
+    past_ms: float | None = None
+    future_ms: float | None = None
     filter_fraction: float | None = 0.25
     interpolation: str | None = None
 
@@ -161,25 +194,26 @@ class Timing:
         ------
         ConfigError
             A setting that cannot work at this loop rate; the message names it
-            and a value that would work.
+            and a value that would work, and ``suggest`` holds that value
+            (``window``: ``"PAST_MS,FUTURE_MS"``, ``model_rate``: Hz).
         """
         if not (np.isfinite(loop_rate_hz) and loop_rate_hz > 0):
             raise ConfigError(f"the loop rate must be a positive number of Hz, got {loop_rate_hz!r}")
-        decimation = self._decimation(float(loop_rate_hz))
-        model_rate = loop_rate_hz / decimation
+        loop = float(loop_rate_hz)
+        decimation = self._decimation(loop)
+        model_rate = loop / decimation
+        need_ms = 1e3 * MIN_WINDOW_STEPS / model_rate
         steps = {}
         for name in ("past_ms", "future_ms"):
             ms = getattr(self, name)
+            if ms is None:  # the default: 8 ms, or the fewest steps that make a window
+                steps[name] = max(int(round(DEFAULT_WINDOW_MS * 1e-3 * model_rate)), MIN_WINDOW_STEPS)
+                continue
             if not (np.isfinite(ms) and ms >= 0):
                 raise ConfigError(f"window {name} must be a number of ms >= 0, got {ms!r}")
             k = int(round(ms * 1e-3 * model_rate))
             if ms > 0 and k < MIN_WINDOW_STEPS:
-                need_ms = 1e3 * MIN_WINDOW_STEPS / model_rate
-                raise ConfigError(
-                    f"window {name} = {ms:g} ms holds {k} model step(s) at the model rate of {model_rate:g} Hz; "
-                    f"give at least {need_ms:.3g} ms, or a model rate of at least "
-                    f"{1e3 * MIN_WINDOW_STEPS / ms:.3g} Hz"
-                )
+                raise self._window_error(name, ms, k, loop, model_rate, need_ms)
             steps[name] = k
         filter_hz = None
         if self.filter_fraction:
@@ -199,6 +233,36 @@ class Timing:
             spec = dataclasses.replace(spec, interpolation=self.interpolation)
         return spec.validate(), filter_hz
 
+    def describe(self, loop_rate_hz: float, base: FeatureSpec | None = None) -> str:
+        """What :meth:`resolve` chooses at a loop rate, in one line.
+
+        >>> Timing().describe(10_000.0)
+        'at 10000 Hz: model 500 Hz, window 8,8 ms = 4,4 steps, input filter 125 Hz'
+        """
+        spec, filter_hz = self.resolve(loop_rate_hz, base)
+        return describe_spec(spec, loop_rate_hz, filter_hz)
+
+    def _window_error(self, name: str, ms: float, k: int, loop: float, model_rate: float,
+                      need_ms: float) -> ConfigError:
+        """A window too short for the model rate: the window that works, and the model rate that would."""
+        given = {n: getattr(self, n) for n in ("past_ms", "future_ms")}
+        window = ",".join(f"{max(v if v is not None else DEFAULT_WINDOW_MS, need_ms):.3g}"
+                          for v in given.values())
+        suggest = {"window": window}
+        need_rate = 1e3 * MIN_WINDOW_STEPS / ms
+        if need_rate <= loop * (1 + 1e-9):  # a model rate dividing the loop rate that makes ms enough
+            rate = loop / max(1, int(np.floor(loop / need_rate + 1e-9)))
+            suggest["model_rate"] = f"{rate:g}"
+            other = f", or a model rate of at least {rate:g} Hz (model_rate_hz; it must divide the loop rate)"
+        else:
+            other = (f" (the model cannot run faster than the {loop:g} Hz loop, where {ms:g} ms still holds "
+                     f"fewer than {MIN_WINDOW_STEPS} steps)")
+        return ConfigError(
+            f"window {name} = {ms:g} ms holds {k} model step(s) at the model rate of {model_rate:g} Hz; "
+            f"give at least {need_ms:.3g} ms (window {window} ms){other}",
+            suggest=suggest,
+        )
+
     def _decimation(self, loop_rate_hz: float) -> int:
         if self.model_rate_hz is None:
             return max(1, int(round(loop_rate_hz / DEFAULT_MODEL_RATE_HZ)))
@@ -207,16 +271,31 @@ class Timing:
             raise ConfigError(f"the model rate must be a positive number of Hz, got {rate!r}")
         if rate > loop_rate_hz * (1 + 1e-9):
             raise ConfigError(
-                f"model rate {rate:g} Hz is above the loop rate {loop_rate_hz:g} Hz; give at most {loop_rate_hz:g} Hz"
+                f"model rate {rate:g} Hz is above the loop rate {loop_rate_hz:g} Hz; give at most {loop_rate_hz:g} Hz",
+                suggest={"model_rate": f"{loop_rate_hz:g}"},
             )
         d = loop_rate_hz / rate
         if abs(d - round(d)) > 1e-6 * d:
             options = sorted({loop_rate_hz / max(1, k) for k in (int(np.floor(d)), int(np.ceil(d)))}, reverse=True)
             raise ConfigError(
                 f"model rate {rate:g} Hz does not divide the loop rate {loop_rate_hz:g} Hz into whole model "
-                f"steps; use {' or '.join(f'{o:g}' for o in options)} Hz"
+                f"steps; use {' or '.join(f'{o:g}' for o in options)} Hz",
+                suggest={"model_rate": f"{options[0]:g}"},
             )
         return int(round(d))
+
+
+def describe_spec(spec: FeatureSpec, loop_rate_hz: float, filter_hz: float | None) -> str:
+    """One line: the model rate, the windows (ms and steps) and the input filter at a loop rate.
+
+    >>> describe_spec(FeatureSpec(past=4, future=4, decimation=20), 10_000.0, None)
+    'at 10000 Hz: model 500 Hz, window 8,8 ms = 4,4 steps, no input filter'
+    """
+    model_rate = loop_rate_hz / spec.decimation
+    ms = ",".join(f"{1e3 * k / model_rate:.3g}" for k in (spec.past, spec.future))
+    filt = f"input filter {filter_hz:g} Hz" if filter_hz else "no input filter"
+    return (f"at {loop_rate_hz:g} Hz: model {model_rate:g} Hz, window {ms} ms = {spec.past},{spec.future} steps, "
+            f"{filt}")
 
 
 def check_filter(filter_hz: float | None, spec: FeatureSpec, loop_rate_hz: float) -> None:
@@ -338,18 +417,21 @@ def correction_to_loop_rate(
 
 
 def end_samples(spec: FeatureSpec) -> int:
-    """Loop samples of desired trajectory the compensator needs past a sample: D · (m + 1 + e + L).
+    """Loop samples of desired trajectory the compensator needs past a sample: D · (m + 1 + e + L) + H.
 
     The preview of the streaming compensator (e = 1 when the features hold
     central differences, else 0; L = :attr:`FeatureSpec.lookahead_steps` of
-    the interpolation); :func:`extend_end` continues a trajectory by this many
-    samples so that its last sample has a full preview.
+    the interpolation; H = :attr:`FeatureSpec.filter_half`, the input
+    filter's half-length); :func:`extend_end` continues a trajectory by this
+    many samples so that its last sample has a full preview.
 
     >>> end_samples(FeatureSpec())  # pos+vel, future 8, D 10
     100
+    >>> end_samples(FeatureSpec(input_filter=(0.25, 0.5, 0.25)))
+    101
     """
     margin = 1 if spec.channels >= 2 else 0
-    return spec.decimation * (spec.future + 1 + margin + spec.lookahead_steps)
+    return spec.decimation * (spec.future + 1 + margin + spec.lookahead_steps) + spec.filter_half
 
 
 #: Deceleration of :func:`extend_end` as a fraction of the model's trained |acceleration|.

@@ -49,7 +49,7 @@ import torch
 from piezotrack import __version__
 from piezotrack.errors import ConfigError, ModelFileError
 from piezotrack.io.atomic import atomic_write_bytes
-from piezotrack.learn.features import FEATURE_SETS, INTERPOLATIONS, TARGETS, FeatureSpec
+from piezotrack.learn.features import FEATURE_SETS, INTERPOLATIONS, MAX_FILTER_TAPS, TARGETS, FeatureSpec
 from piezotrack.learn.model import Envelope, InverseModel
 from piezotrack.learn.networks import NETWORKS, build_network
 
@@ -433,7 +433,7 @@ def _check_spec(desc, where) -> FeatureSpec:
     f = _get(desc, "features", where, "")
     if not isinstance(f, dict):
         raise ModelFileError(f"{where}: model.json field features must be an object, got {type(f).__name__}")
-    allowed = {"features", "past", "future", "decimation", "target", "interpolation"}
+    allowed = {"features", "past", "future", "decimation", "target", "interpolation", "input_filter"}
     extra = sorted(set(f) - allowed)
     if extra:
         raise ModelFileError(f"{where}: model.json field features has unknown keys {extra}; allowed {sorted(allowed)}")
@@ -458,7 +458,30 @@ def _check_spec(desc, where) -> FeatureSpec:
         field_int(f, "decimation", where, 1, MAX_DECIMATION, "features."),
         f["target"],
         interpolation,
+        _check_input_filter(f, where),
     )
+
+
+def _check_input_filter(f: Mapping, where: str) -> tuple[float, ...]:
+    """The FIR input filter's taps (features.input_filter); files made before the field have none.
+
+    Such a file's closed-loop model was trained with the zero-phase Butterworth
+    named by ``meta.input_filter_hz`` (see :mod:`piezotrack.learn.prefilter`).
+    """
+    taps = f.get("input_filter", [])
+    good = (
+        isinstance(taps, list) and len(taps) <= MAX_FILTER_TAPS and (not taps or len(taps) % 2 == 1)
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in taps)
+    )
+    if good and taps:
+        w = np.asarray(taps, dtype=float)
+        good = bool(np.array_equal(w, w[::-1]) and abs(w.sum() - 1.0) <= 1e-9)
+    if not good:
+        raise ModelFileError(
+            f"{where}: model.json field features.input_filter must be a list of an odd number (at most "
+            f"{MAX_FILTER_TAPS}) of finite, symmetric taps summing to 1, or [] for none; got {str(taps)[:80]}"
+        )
+    return tuple(float(v) for v in taps)
 
 
 def _check_network(desc, where, spec: FeatureSpec) -> tuple[str, int, dict]:

@@ -19,7 +19,6 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 import torch
-from scipy import signal
 from tqdm.auto import tqdm
 
 from piezotrack.errors import ConfigError, DataError, TrainingError
@@ -27,6 +26,7 @@ from piezotrack.learn.defaults import DEFAULT_EPOCHS, DEFAULT_LR, DEFAULT_PATIEN
 from piezotrack.learn.features import FeatureSpec, decimate, window_features
 from piezotrack.learn.measured import describe_glitches, repair_glitches
 from piezotrack.learn.networks import InverseNet, fit_linear, is_linear
+from piezotrack.learn.prefilter import apply_fir, butterworth_zero_phase
 from piezotrack.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
@@ -179,22 +179,24 @@ def resolve_device(name: str) -> torch.device:
 def model_rate_input(y: np.ndarray, loop_dt: float, spec: FeatureSpec, filter_hz: float | None) -> np.ndarray:
     """Measured loop-rate positions → the model-rate positions the network sees.
 
-    The input is low-passed (:func:`low_pass`) so training inputs look like
-    the clean desired trajectories seen at run time, then decimated.
+    The input is low-passed, then decimated: by the spec's FIR input filter
+    when it has one (:func:`piezotrack.learn.prefilter.apply_fir`, the same
+    taps a compensator applies to the desired trajectory), else (Open-LSTM,
+    old model files) by :func:`low_pass` at ``filter_hz``.
     """
+    if spec.input_filter:
+        return decimate(apply_fir(y, spec.input_filter), spec.decimation)
     return decimate(low_pass(y, loop_dt, filter_hz), spec.decimation)
 
 
 def low_pass(y: np.ndarray, dt: float, filter_hz: float | None) -> np.ndarray:
-    """Zero-phase Butterworth low-pass (order 2, corner ``filter_hz``) of a measured signal; ``None``: unchanged."""
+    """Zero-phase Butterworth low-pass (order 2, corner ``filter_hz``) of a measured signal; ``None``: unchanged.
+
+    What Open-LSTM and model files made before the FIR input filter use
+    (:func:`piezotrack.learn.prefilter.butterworth_zero_phase`).
+    """
     y = np.asarray(y, dtype=float)
-    if filter_hz:
-        nyquist = 0.5 / dt
-        if not 0 < filter_hz < nyquist:
-            raise ConfigError(f"input filter corner must be in (0, {nyquist:g}) Hz, got {filter_hz}")
-        sos = signal.butter(2, filter_hz, fs=1.0 / dt, output="sos")
-        y = signal.sosfiltfilt(sos, y, axis=-1)
-    return y
+    return butterworth_zero_phase(y, dt, filter_hz) if filter_hz else y
 
 
 def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_hz: float | None,
