@@ -20,7 +20,19 @@ from matplotlib.figure import Figure
 from piezotrack import __version__, paper
 from piezotrack.experiments import stages
 from piezotrack.experiments.feasibility_report import feasibility_figures, summary_markdown
-from piezotrack.experiments.figures import COLORS, label, new_figure, save_figure
+from piezotrack.experiments.figures import (
+    display_name,
+    erms_figure,
+    error_loops_figure,
+    label,
+    legend_below,
+    legend_right,
+    method_color,
+    new_figure,
+    save_figure,
+    tracking_errors_figure,
+    training_figure,
+)
 from piezotrack.experiments.model_cache import _jsonable
 from piezotrack.experiments.networks_compare import (
     NETWORK_LABELS,
@@ -58,57 +70,21 @@ from piezotrack.twin.config import show
 
 
 def _method_color(name: str) -> str:
-    """One colour per method across every figure."""
-    if name in METHODS_TABLE3:
-        return COLORS[METHODS_TABLE3.index(name)]
-    if name.startswith("RBF-ILC"):
-        return COLORS[4]
-    if name.startswith("ILC"):
-        return COLORS[5]
-    return COLORS[6]
+    """One colour per method across every figure (the demo's too)."""
+    return method_color(name)
 
 
 def _fig_loops(sines: Mapping[float, SineTest]) -> Figure:
-    fig, axes = new_figure(2, 2, height_in=6.4)
-    for j, (ax, (w, test)) in enumerate(zip(axes.ravel(), sines.items(), strict=False)):
-        for name, run in reversed(list(test.runs.items())):  # PID first, behind the others
-            k = int(round(test.skip_s / run.dt))
-            yd = run["desired"][k : test.end]
-            ax.plot(yd, run["actual"][k : test.end] - yd, lw=0.6, label=name, color=_method_color(name))
-        label(ax, "desired yd (µm)", "y - yd (µm)", title=f"{w:g} rad/s", legend=j == 0)
-    fig.suptitle("Tracking error against desired position (cf. paper Fig. 14, y = yd subtracted)")
-    return fig
+    return error_loops_figure(sines, columns=((stages.PID,), ("PI-PISMC", "Open-LSTM"), ("Closed-LSTM",)))
 
 
 def _fig_errors(sines: Mapping[float, SineTest]) -> Figure:
-    fig, axes = new_figure(2, 2, height_in=6.4)
-    for j, (ax, (w, test)) in enumerate(zip(axes.ravel(), sines.items(), strict=False)):
-        for name, run in reversed(list(test.runs.items())):
-            ax.plot(
-                run.time[: test.end],
-                (run["actual"] - run["desired"])[: test.end],
-                lw=0.6,
-                label=name,
-                color=_method_color(name),
-            )
-        ax.axvline(test.skip_s, color="k", lw=0.6, ls=":")
-        label(ax, "time (s)", "y - yd (µm)", title=f"{w:g} rad/s", legend=j == 0)
-    fig.suptitle("Tracking error (cf. paper Fig. 15); the dotted line ends the skipped first period")
-    return fig
+    return tracking_errors_figure(sines, methods=[m for m in METHODS_TABLE3 if m in next(iter(sines.values())).runs])
 
 
-def _fig_frequency(sines: Mapping[float, SineTest], comparable: bool = True) -> Figure:
-    fig, ax = new_figure(height_in=4.2)
-    ws = list(sines)
-    for name in METHODS_TABLE3:
-        c = _method_color(name)
-        ax.plot(ws, [sines[w].errors[name].erms_um for w in ws], "o-", color=c, label=f"{name} (twin)")
-        who = "paper" if comparable else "paper's rig"
-        ax.plot(ws, [PAPER_TABLE3[w][name][1] for w in ws], "x:", color=c, label=f"{name} ({who})")
-    ax.set_yscale("log")
-    label(ax, "w (rad/s)", "erms (µm)", title="erms against frequency (cf. paper Fig. 16)", legend=False)
-    ax.legend(ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=7)
-    return fig
+def _fig_frequency(sines: Mapping[float, SineTest], comparable: bool = True, noise_rms_um: float = 0.05) -> Figure:
+    return erms_figure(sines, PAPER_TABLE3, noise_rms_um=noise_rms_um, methods=METHODS_TABLE3,
+                       paper_label="paper" if comparable else "paper's rig")
 
 
 def _fig_ilc(test: IlcTest) -> Figure:
@@ -116,21 +92,23 @@ def _fig_ilc(test: IlcTest) -> Figure:
     d = test.desired
     end = next(iter(test.runs.values())).n - int(round(TAIL_S / d.dt))
     top.plot(d.time[:end], d["desired"][:end], color="k", lw=0.9, label="desired (random NURBS)")
-    label(top, "", "position (µm)", title="(a) desired trajectory")
+    label(top, "", "position (µm)", title="(a) desired trajectory", legend=False)
     for name, run in reversed(list(test.runs.items())):  # PID first, behind
         bottom.plot(
-            run.time[:end], (run["actual"] - run["desired"])[:end], lw=0.6, label=name, color=_method_color(name)
+            run.time[:end], (run["actual"] - run["desired"])[:end], lw=0.6, label=display_name(name),
+            color=_method_color(name)
         )
-    bottom.axvline(test.skip_s, color="k", lw=0.6, ls=":")
-    label(bottom, "time (s)", "y - yd (µm)", title="(b) tracking error")
-    fig.suptitle("ILC, Closed-LSTM and PID on a random NURBS trajectory (cf. paper Fig. 17)")
+    bottom.axvline(test.skip_s, color="k", lw=0.6, ls=":", label="scoring starts (before: not scored)")
+    label(bottom, "time (s)", "y - yd (µm)", title="(b) tracking error", legend=False)
+    legend_below(fig, [top, bottom], ncol=3)
+    fig.suptitle("ILC, Closed-LSTM and the PI loop on random NURBS (cf. paper Fig. 17)")
     return fig
 
 
 def _fig_trials(test: IlcTest) -> Figure:
     fig, ax = new_figure()
     for name, history in test.history.items():
-        ax.plot(np.arange(1, len(history) + 1), history, "o-", color=_method_color(name), label=name)
+        ax.plot(np.arange(1, len(history) + 1), history, "o-", color=_method_color(name), label=display_name(name))
     closed = test.errors["Closed-LSTM"].erms_um
     ax.axhline(
         closed,
@@ -139,21 +117,15 @@ def _fig_trials(test: IlcTest) -> Figure:
         label=f"Closed-LSTM, one run, not retrained ({closed:.3f} µm)",
     )
     ax.set_yscale("log")
-    label(ax, "trial", "erms (µm, whole trajectory)", title="ILC erms per trial")
+    label(ax, "trial", "erms (µm, whole trajectory)", title="ILC erms per trial", legend=False)
+    legend_right(ax)
     return fig
 
 
 def _fig_training(result: Reproduction) -> Figure:
-    fig, ax = new_figure()
-    for i, (name, est) in enumerate((("Closed-LSTM", result.closed), ("Open-LSTM", result.open_lstm))):
-        h = est.history_ or {}
-        if h.get("val_loss"):
-            x = np.arange(1, len(h["val_loss"]) + 1)
-            ax.plot(x, h["train_loss"], color=COLORS[i], label=f"{name} training")
-            ax.plot(x, h["val_loss"], color=COLORS[i], ls="--", label=f"{name} validation")
-    ax.set_yscale("log")
-    label(ax, "epoch", "normalised squared error (Eq. 12)", title="Training curves")
-    return fig
+    histories = {name: est.history_ or {} for name, est in (("Closed-LSTM", result.closed),
+                                                             ("Open-LSTM", result.open_lstm))}
+    return training_figure({name: h for name, h in histories.items() if h.get("val_loss")})
 
 
 # --------------------------------------------------------------------------- report
@@ -295,12 +267,16 @@ FIGURES = {
     "fig11_feature_sets.png": "Modelling error of the feature sets on a fresh random NURBS test (cf. paper Fig. 11).",
     "fig13_networks.png": "NARX, GRU and LSTM: (a) the NURBS test trajectory, (b) modelling error (cf. paper Fig. 13).",
     "fig14_hysteresis_loops.png": "Hysteresis loops after the first period, as the tracking error y - yd against "
-    "the desired position yd, every method (cf. paper Fig. 14).",
-    "fig15_tracking_errors.png": "Tracking error over time, every method (cf. paper Fig. 15).",
-    "fig16_erms_vs_frequency.png": "erms against frequency, twin (solid) and paper (dotted) (cf. paper Fig. 16).",
-    "fig17_ilc_comparison.png": "ILC, Closed-LSTM and PID on the Table 4 trajectory (cf. paper Fig. 17).",
+    "the desired position yd (cf. paper Fig. 14); the PI loop (PID), the two other baselines and Closed-LSTM "
+    "(measured and true position) each on their own scale.",
+    "fig15_tracking_errors.png": "Tracking error over time, every method (cf. paper Fig. 15): the shaded first "
+    "period is the settle window that scoring skips; right, Closed-LSTM over the scored window, measured and true.",
+    "fig16_erms_vs_frequency.png": "erms against frequency in Hz (rad/s on top), twin (solid) beside the paper's "
+    "(x, dotted), with the sensor's noise floor (dash-dotted) (cf. paper Fig. 16).",
+    "fig17_ilc_comparison.png": "ILC, Closed-LSTM and the PI loop (PID) on the Table 4 trajectory (cf. paper Fig. 17).",
     "ilc_trials.png": "ILC erms per trial against Closed-LSTM's single run.",
-    "training_curves.png": "Training and validation loss of the Closed-LSTM and Open-LSTM.",
+    "training_curves.png": "Training and validation rms error per epoch of the Closed-LSTM and Open-LSTM, µm "
+    "(the square root of the loss on normalised targets times the target's standard deviation).",
 }
 
 
@@ -316,7 +292,8 @@ def _figures(result: Reproduction, out: Path) -> None:
     save_figure(modelling_figure(result.fig13), out / "fig13_networks.png")
     save_figure(_fig_loops(result.sines), out / "fig14_hysteresis_loops.png")
     save_figure(_fig_errors(result.sines), out / "fig15_tracking_errors.png")
-    save_figure(_fig_frequency(result.sines, result.scale.comparable), out / "fig16_erms_vs_frequency.png")
+    save_figure(_fig_frequency(result.sines, result.scale.comparable, result.plant_config.sensor.noise_rms_um),
+                out / "fig16_erms_vs_frequency.png")
     save_figure(_fig_ilc(result.ilc), out / "fig17_ilc_comparison.png")
     save_figure(_fig_trials(result.ilc), out / "ilc_trials.png")
     save_figure(_fig_training(result), out / "training_curves.png")
