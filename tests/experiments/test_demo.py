@@ -138,10 +138,11 @@ def test_demo_cli_says_what_it_will_do_first(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(demo_lib, "run_demo", fake)
     with pytest.raises(SystemExit):
         main(["demo", "--out", str(tmp_path / "d"), "--quick"])
-    first, second = capsys.readouterr().out.splitlines()[:2]
-    assert first.startswith("piezotrack demo: record 32 excitation runs of 3 s") and "up to 40 epochs" in first
-    assert "roughly" in first and "2-core" in first
-    assert second == "RUN"
+    lines = capsys.readouterr().out.splitlines()
+    first = " ".join(line.strip() for line in lines[: lines.index("RUN")])
+    assert lines[0].startswith("piezotrack demo: record 32 excitation runs of 3 s")
+    assert "up to 40 epochs" in first and "roughly" in first and "2-core" in first
+    assert max(len(line) for line in lines) <= 100
 
 
 def test_rough_duration_scales_with_the_training_size():

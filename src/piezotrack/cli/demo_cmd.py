@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import textwrap
 import time
 
 from piezotrack.cli.checks import whole_number_at_least
@@ -87,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     if args.seeds != 1:
         settings = dataclasses.replace(settings, n_seeds=args.seeds)
     start = time.perf_counter()
-    print(_first_line(settings, args.plant), flush=True)
+    print(textwrap.fill(_first_line(settings, args.plant), width=100, subsequent_indent="  "), flush=True)
     from piezotrack.experiments import demo  # torch: only when the demo runs, not for --help
 
     result = demo.run_demo(settings, load_plant_config(args), progress=not args.no_progress)
