@@ -260,7 +260,15 @@ def test_assess_a_saturated_closed_loop():
     kinds = {type(f).__name__ for f in report.findings}
     assert kinds == {"Saturation", "StepReference", "Quantisation"}
     assert report.leading is None and report.orientation is None
-    assert report.exclude_mask.sum() == report.saturation.count
+    # left out: the saturated samples and every step response until the loop has settled
+    assert np.array_equal(report.exclude_mask, report.saturation.mask | report.step_reference.transient)
+    assert report.exclude_mask.sum() >= report.saturation.count
+    # each 10-unit step takes 1 s at the speed limit and settles within 0.3 s more: the last 0.5 s of every
+    # 2 s half-period is settled motion, kept for training (but the 5 samples dilated before the next jump);
+    # the first 0.9 s after each jump is not
+    phase = (np.arange(r.size) * dt) % 2.0
+    assert not report.exclude_mask[(phase > 1.5) & (phase < 1.9)].any()
+    assert report.exclude_mask[(phase > 0.0) & (phase < 0.9) & (np.arange(r.size) > 200)].all()  # from the first jump
 
 
 def test_an_uncorrelated_output_has_no_loop_and_no_sign(rng):

@@ -235,8 +235,8 @@ def run(args: argparse.Namespace) -> int:
     for line in health.get("findings", []):
         print(f"data: {line}")
     if health.get("left_out_samples"):
-        print(f"data: left {health['left_out_samples']} saturated samples out of training (the inverse is not "
-              "unique where the loop runs at its limit)")
+        print(f"data: left {health['left_out_samples']} samples out of training: saturated (the inverse is not "
+              "unique where the loop runs at its limit) or in the step response of a reference that jumps")
     if health.get("envelope_from") == "actual":
         print("data: the references jump, so the envelope and the slew limit come from the actual motion")
     print(f"wrote {args.out}")

@@ -20,9 +20,9 @@ from piezotrack.learn.data_health import HealthReport, assess_recording, motion_
 from piezotrack.learn.features import FeatureSpec, Timing, check_filter
 from piezotrack.learn.model import InverseModel
 from piezotrack.learn.network_method import NetworkMethod, network_shape
-from piezotrack.learn.prefilter import design
 from piezotrack.learn.networks import network_label, trivial_network
-from piezotrack.learn.training import TrainConfig, training_meta
+from piezotrack.learn.prefilter import design
+from piezotrack.learn.training import TrainConfig, recording_kind, training_meta
 from piezotrack.learn.validation import describe_segments, held_out_segments, score_closed_loop
 from piezotrack.methods import UnsupportedPlantError, check_supports, register
 from piezotrack.plant import REFERENCE, Plant, inside_plant_limits
@@ -50,7 +50,8 @@ def check_stroke(stroke: object, name: str) -> tuple[float, float]:
 
 
 def left_out_samples(recordings: Sequence[Trajectory], health: Sequence[HealthReport]) -> list[np.ndarray]:
-    """What training leaves out of each recording (its health report's saturated samples), logged.
+    """What training leaves out of each recording (its health report's saturated samples and step
+    responses), logged.
 
     Raises
     ------
@@ -64,7 +65,8 @@ def left_out_samples(recordings: Sequence[Trajectory], health: Sequence[HealthRe
                         "record with references the loop can follow")
     if count:
         log.warning("left %d of %d samples (%.1f %%) out of training: a saturated loop, whose inverse is not "
-                    "unique there", count, total, 100.0 * count / total)
+                    "unique there, and the step responses of references that jump", count, total,
+                    100.0 * count / total)
     return masks
 
 
@@ -109,7 +111,12 @@ class ClosedLSTM(NetworkMethod):
         one becomes ``model_`` instead (``selected_`` says which: what
         ``piezotrack train`` does unless ``--keep-learned``); with False (the
         default, so an experiment on Closed-LSTM measures Closed-LSTM) the
-        network is kept and a warning says that it lost.
+        network is kept and a warning says that it lost. Where the recordings
+        hold both step references and smooth motion
+        (:func:`~piezotrack.learn.training.recording_kind`), the score is
+        taken on the smooth ones' held-out parts only: a compensator is asked
+        to follow smooth trajectories, and the errors around steps, which no
+        inverse with a short preview can undo, would otherwise decide it.
 
     Attributes
     ----------
@@ -125,6 +132,8 @@ class ClosedLSTM(NetworkMethod):
         The held-out scores in µm (None when nothing could be held out).
     selected_ : str
         Which inverse ``model_`` is: the network's name, ``linear`` or ``trivial``.
+    candidates_ : dict of str to InverseModel
+        The network and the linear inverse fitted beside it, by name.
     """
 
     commands = REFERENCE
@@ -188,7 +197,7 @@ class ClosedLSTM(NetworkMethod):
             for line in h.descriptions:
                 log.warning("recording %s: %s", h.name or "(unnamed)", line)
         leave_out = left_out_samples(recordings, health)
-        motion = motion_envelope(recordings, masks=leave_out)
+        motion = motion_envelope(recordings)  # the motion the loop made, its step responses included
         masks = leave_out if any(m.any() for m in leave_out) else None
         net, history = self._train(recordings, spec, filter_hz, train, target_signal="reference", progress=progress,
                                    leave_out=masks)
@@ -226,6 +235,9 @@ class ClosedLSTM(NetworkMethod):
                                                progress=False, network="linear", leave_out=masks)
             candidates["linear"] = model_of(lin_net, lin_history)
         segments = held_out_segments(history, recordings, spec.decimation)
+        kinds = [recording_kind(r["reference"]) for r in recordings]
+        if "smooth" in kinds and "steps" in kinds:  # judged where it will be used: on smooth motion
+            segments = [(i, s) for i, s in segments if kinds[i] == "smooth"] or segments
         table = None
         selected = learned
         if segments:
@@ -258,6 +270,7 @@ class ClosedLSTM(NetworkMethod):
         self.features_, self.input_filter_hz_ = spec, filter_hz
         self.history_ = history  # with the per-epoch wall times, which the model file leaves out
         self.validation_, self.selected_ = table, selected
+        self.candidates_ = candidates
         return self
 
     @classmethod

@@ -345,6 +345,26 @@ class StepReference:
     largest_jump: float
     actual_step: float
     description: str
+    transient: np.ndarray | None = None
+
+
+#: A step response lasts until the tracking error is back under this share of the jump.
+SETTLED_FRACTION = 0.05
+
+
+def _step_transients(r: np.ndarray, y: np.ndarray, jumps: np.ndarray, dilate: int) -> np.ndarray:
+    """Samples from each jump until the actual position has settled to within
+    :data:`SETTLED_FRACTION` of the jump (or the next jump), dilated by ``dilate``."""
+    out = np.zeros(r.size, bool)
+    starts = np.flatnonzero(jumps)
+    ends = np.r_[starts[1:], r.size]
+    err = np.abs(r - y)
+    for a, b in zip(starts, ends, strict=True):
+        size = abs(float(r[a] - r[a - 1])) if a > 0 else float(err[a])
+        settled = np.flatnonzero(err[a:b] <= SETTLED_FRACTION * size)
+        stop = a + int(settled[0]) if settled.size else b
+        out[a:stop] = True
+    return _dilate(out, dilate)
 
 
 def detect_step_reference(rec: Trajectory, *, factor: float = STEP_FACTOR) -> StepReference:
@@ -371,7 +391,8 @@ def detect_step_reference(rec: Trajectory, *, factor: float = STEP_FACTOR) -> St
         )
     else:
         description = f"{name}: the reference has no steps"
-    return StepReference(bool(count), mask, count, largest, dy, description)
+    transient = _step_transients(r, y, mask, SATURATION_DILATE) if count else np.zeros(r.size, bool)
+    return StepReference(bool(count), mask, count, largest, dy, description, transient)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -706,10 +727,13 @@ class HealthReport:
 
     @property
     def exclude_mask(self) -> np.ndarray:
-        """Samples to leave out of training: saturated samples and the leading rest/steps."""
+        """Samples to leave out of training: saturated samples, the step responses of a reference
+        that jumps (no inverse with a short preview undoes a step), and the leading rest/steps."""
         mask = np.zeros(self.n, bool)
         if self.saturation is not None:
             mask |= self.saturation.mask
+        if self.step_reference is not None and self.step_reference.transient is not None:
+            mask |= self.step_reference.transient
         if self.leading is not None:
             mask |= self.leading.mask
         return mask

@@ -70,13 +70,14 @@ def inverse_of_actual(model: InverseModel, actual: np.ndarray, dt: float) -> np.
     """The model's reference for a recorded actual position taken as the desired trajectory, µm.
 
     Extrapolation is allowed (a measured position is noisier than any
-    desired trajectory) and its warnings are not repeated here.
+    desired trajectory) and its warnings are not repeated here; a reference
+    that chatters is scored, not refused (the score shows it).
     """
     logger = logging.getLogger("piezotrack.learn.model")
     level = logger.level
     logger.setLevel(logging.ERROR)
     try:
-        return model.compensate(actual, dt=dt, allow_extrapolation=True)
+        return model.compensate(actual, dt=dt, allow_extrapolation=True, check_chatter=False)
     finally:
         logger.setLevel(level)
 
