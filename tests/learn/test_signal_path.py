@@ -136,7 +136,8 @@ def test_a_chattering_reference_is_an_error_naming_the_samples(tiny_model, slow_
         model.check_reference(chatter)
     err = caught.value
     assert isinstance(err, DataError) and err.kind == "flips"
-    assert err.first in (4999, 5000, 5001) and 990 <= err.count <= 1001 and err.share == pytest.approx(err.count / 12000)
+    assert err.first in (4999, 5000, 5001) and 990 <= err.count <= 1001
+    assert err.share == pytest.approx(err.count / 12000)
     assert "smooth the desired trajectory" in str(err) and "units" in str(err) and "stroke" in str(err)
 
 
