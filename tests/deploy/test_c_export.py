@@ -36,6 +36,8 @@ def streamed(model, yd, dtype):
     ("gru", "pos+vel", "correction"),
     ("narx", "pos+vel+acc", "correction"),
     ("narx", "pos", "reference"),
+    ("linear", "pos+vel", "correction"),
+    ("linear", "pos", "reference"),
 ])
 def test_float64_matches_streaming_within_1e_9_relative(cc, make_model, desired, tmp_path,
                                                          kind, features, target):
@@ -47,7 +49,7 @@ def test_float64_matches_streaming_within_1e_9_relative(cc, make_model, desired,
     assert rel <= 1e-9, f"max relative difference {rel:.3g}"
 
 
-@pytest.mark.parametrize("kind", ["lstm", "gru", "narx"])
+@pytest.mark.parametrize("kind", ["lstm", "gru", "narx", "linear"])
 @pytest.mark.parametrize("features", ["pos", "pos+vel+acc"])
 def test_float32_matches_streaming_within_1e_4_of_the_output_std(cc, make_model, desired,
                                                                   tmp_path, kind, features):
@@ -89,7 +91,7 @@ def test_clamp_slew_limit_and_non_finite_input_match(cc, make_model, desired, tm
     assert (ref == 22.0).any() or (ref == 38.0).any()
 
 
-@pytest.mark.parametrize("kind", ["lstm", "gru", "narx"])
+@pytest.mark.parametrize("kind", ["lstm", "gru", "narx", "linear"])
 def test_code_needs_only_math_and_string_and_never_allocates(make_model, kind):
     code = generate_c(make_model(kind), prefix="ctl", dtype="float32")
     includes = set(re.findall(r"#include\s+[<\"]([^>\"]+)", code.header + code.source))

@@ -23,7 +23,7 @@ pytestmark = pytest.mark.usefixtures("onnx")
 def exported(tmp_path_factory, make_model):
     """Export each case once; the tests share the files."""
     cases = {"lstm": ("pos+vel", "correction"), "gru": ("pos+vel+acc", "reference"),
-             "narx": ("pos", "reference")}
+             "narx": ("pos", "reference"), "linear": ("pos+vel", "correction")}
     out = {}
     folder = tmp_path_factory.mktemp("onnx")
     for kind, (features, target) in cases.items():
@@ -34,7 +34,7 @@ def exported(tmp_path_factory, make_model):
     return out
 
 
-@pytest.mark.parametrize("kind", ["lstm", "gru", "narx"])
+@pytest.mark.parametrize("kind", ["lstm", "gru", "narx", "linear"])
 def test_onnx_runtime_matches_pytorch_over_10000_steps(exported, kind):
     model, path = exported[kind]
     worst, state_worst = compare_onnx(model, path, steps=10_000, seed=11)
@@ -43,7 +43,7 @@ def test_onnx_runtime_matches_pytorch_over_10000_steps(exported, kind):
     assert state_worst <= 1e-5
 
 
-@pytest.mark.parametrize("kind", ["lstm", "gru", "narx"])
+@pytest.mark.parametrize("kind", ["lstm", "gru", "narx", "linear"])
 def test_one_self_contained_file_with_state_per_layer(exported, kind, onnx):
     model, path = exported[kind]
     assert sorted(p.name for p in path.parent.iterdir()) == ["model.onnx"]
@@ -52,7 +52,7 @@ def test_one_self_contained_file_with_state_per_layer(exported, kind, onnx):
     names = state_names(model)
     assert [i.name for i in proto.graph.input] == ["features", *names]
     assert [o.name for o in proto.graph.output] == ["correction", *[f"{n}_next" for n in names]]
-    expected = {"lstm": ["h0", "c0", "h1", "c1"], "gru": ["h0", "h1"], "narx": []}[kind]
+    expected = {"lstm": ["h0", "c0", "h1", "c1"], "gru": ["h0", "h1"], "narx": [], "linear": []}[kind]
     assert names == expected
 
 

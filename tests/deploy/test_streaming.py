@@ -33,7 +33,7 @@ def test_preview_is_d_times_future_plus_one_plus_margin(spec, expected):
     assert preview_samples(spec) == expected
 
 
-@pytest.mark.parametrize("kind", ["lstm", "gru", "narx"])
+@pytest.mark.parametrize("kind", ["lstm", "gru", "narx", "linear"])
 @pytest.mark.parametrize(("features", "target"), [
     ("pos", "reference"), ("pos+vel", "correction"), ("pos+vel+acc", "reference"),
     ("pos+vel+acc", "correction"),
