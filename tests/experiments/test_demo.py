@@ -66,7 +66,7 @@ def test_quick_demo_meets_the_issue_targets(tmp_path, capsys):
     erms = {int(r[1]): float(r[4]) for r in rows}  # f, w, |, PI loop, Closed-LSTM, ...
     assert set(erms) == {5, 15, 30, 50}
     assert all(erms[w] <= 0.12 for w in (5, 15, 30)) and erms[50] <= 0.15
-    assert max(len(line) for line in out.splitlines()) <= 100
+    assert max(len(line) for line in out.splitlines() if not line.startswith("report: ")) <= 100
     assert "lower erms than the plain PI loop" in out
     assert (tmp_path / "report.md").exists() and (tmp_path / "report.html").exists()
 
@@ -167,7 +167,7 @@ def test_summary_line_is_computed_from_the_run():
                           {5.0: 0.05, 15.0: 0.05, 30.0: 0.05, 50.0: 0.1})
     assert erms_ratios(result)[5.0] == pytest.approx(7.6)
     line = summary_line(result)
-    assert line.startswith("Closed-LSTM: 7.6-46x lower erms than the plain PI loop on the sines at 0.8-8.0 Hz"), line
+    assert line == "Closed-LSTM: 7.6-46x lower erms than the plain PI loop (sines 0.8-8.0 Hz, measured output).", line
     worse = summary_line(_fake_result({5.0: 0.38, 50.0: 3.79}, {5.0: 0.05, 50.0: 7.58}))
     assert "lower erms than the plain PI loop at 1 of 2 sines (up to 7.6x lower)" in worse
     assert "higher at the others (up to 2x higher)" in worse

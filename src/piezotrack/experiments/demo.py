@@ -289,15 +289,15 @@ def summary_line(result: DemoResult) -> str:
     """One line: how much lower Closed-LSTM's erms is than the plain PI loop's, over the sines (measured)."""
     r = erms_ratios(result)
     ws = sorted(r)
-    where = f"on the sines at {ws[0] / (2 * np.pi):.1f}-{ws[-1] / (2 * np.pi):.1f} Hz ({ws[0]:g}-{ws[-1]:g} rad/s)"
+    where = f"(sines {ws[0] / (2 * np.pi):.1f}-{ws[-1] / (2 * np.pi):.1f} Hz, measured output)"
     lo, hi = min(r.values()), max(r.values())
     if lo >= 1:
         span = _times(lo) if _times(lo) == _times(hi) else f"{_times(lo)}-{_times(hi)}"
-        return f"Closed-LSTM: {span}x lower erms than the plain PI loop {where}, measured output."
+        return f"Closed-LSTM: {span}x lower erms than the plain PI loop {where}."
     lower = [w for w in ws if r[w] >= 1]
     return (f"Closed-LSTM: lower erms than the plain PI loop at {len(lower)} of {len(ws)} sines"
             + (f" (up to {_times(hi)}x lower)" if lower else "")
-            + f", higher at the others (up to {_times(1 / lo)}x higher), {where}, measured output.")
+            + f", higher at the others (up to {_times(1 / lo)}x higher) {where}.")
 
 
 def table_text(result: DemoResult) -> str:
