@@ -344,7 +344,8 @@ def desired_probes(lab: Lab) -> list[Probe]:
         "jump 5 -> 60 um": np.where(t < 0.1, 5.0, 60.0),
         "one sample 1e300": np.where(np.arange(t.size) == 500, 1e300, base),
         "one sample 1e307": np.where(np.arange(t.size) == 500, 1e307, base),
-        "outside the stroke (100 um)": base + 70.0,
+        # past the stroke, inside the accepted range (the stroke widened by its span): an extrapolation
+        "outside the stroke (+40 um)": base + 40.0,
     }
     probes = []
     for label, yd in cases.items():

@@ -38,16 +38,18 @@ def test_excite_help_gives_the_default_velocity():
 def test_deployment_doc_gives_the_default_preview():
     """docs/deployment.md's preview for train's defaults on a 10 kHz loop is the one the code computes."""
     from piezotrack.deploy.streaming import preview_samples
+    from piezotrack.learn.closed_lstm import ClosedLSTM
     from piezotrack.learn.features import FeatureSpec, Timing
 
-    spec, _ = Timing(None, DEFAULT_WINDOW_MS, DEFAULT_WINDOW_MS).resolve(
-        1e4, FeatureSpec(interpolation=DEFAULT_INTERPOLATION)
-    )
+    # what train builds: its features and timing, the input filter designed at the loop rate
+    spec, _ = ClosedLSTM(features=FeatureSpec(interpolation=DEFAULT_INTERPOLATION),
+                         timing=Timing(None, DEFAULT_WINDOW_MS, DEFAULT_WINDOW_MS)).resolve_features(1e4)
     samples = preview_samples(spec)
     text = " ".join((DOCS / "deployment.md").read_text(encoding="utf-8").split())
-    found = re.search(r"\*\*P = (\d+) samples = (\d+) ms\*\*", text)
+    found = re.search(r"\*\*P = (\d+) samples = (\d+(?:\.\d+)?) ms\*\*", text)
     assert found, "the bold default preview is gone from docs/deployment.md"
-    assert (int(found[1]), int(found[2])) == (samples, round(samples / 1e4 * 1e3))
+    assert (int(found[1]), float(found[2])) == (samples, round(samples / 1e4 * 1e3, 1))
+    assert f"H = {spec.filter_half}" in text
     assert f"m = {spec.future} and D = {spec.decimation}" in text
 
 
