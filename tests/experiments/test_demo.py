@@ -37,7 +37,8 @@ def test_tiny_demo_writes_the_report(tmp_path):
         assert heading in text
     for name in ("tracking_errors", "hysteresis_loops", "erms_vs_frequency", "training_curves"):
         assert (tmp_path / f"{name}.png").stat().st_size > 1000
-    assert load_model(tmp_path / "model.ptk").spec == TINY.features
+    # the saved spec is the demo's, plus the input filter's taps that fitting designs
+    assert dataclasses.replace(load_model(tmp_path / "model.ptk").spec, input_filter=()) == TINY.features
     assert "| 50 | Closed-LSTM |" in table3_markdown(result)
     html = (tmp_path / "report.html").read_text()
     assert "<table>" in html and html.count("data:image/png;base64,") == 4
