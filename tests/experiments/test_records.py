@@ -73,7 +73,7 @@ def test_renderer_writes_a_page_per_record_and_an_index(tmp_path, render):
     kept = out / "hand_written.md"
     kept.write_text("# not ours\n")
     written = render.render(folder, out)
-    assert sorted(p.name for p in written) == ["fake_bench.md", "fake_bench.quick.md", "index.md"]
+    assert sorted(p.name for p in written) == ["benchmarks.md", "fake_bench.md", "fake_bench.quick.md"]
     assert not stale.exists() and kept.exists()
     page = (out / "fake_bench.md").read_text()
     assert page.startswith(render.MARK)
@@ -86,7 +86,7 @@ def test_renderer_writes_a_page_per_record_and_an_index(tmp_path, render):
     assert "Note: shared with other jobs" in page
     quick = (out / "fake_bench.quick.md").read_text()
     assert "its numbers mean nothing" in quick and "idle: 1-minute load average" in quick
-    index = (out / "index.md").read_text()
+    index = (out / render.INDEX).read_text()
     assert "[fake_bench](fake_bench.md)" in index and "[fake_bench (quick)](fake_bench.quick.md)" in index
     assert "under load" in index and "0123456789" in index
 
@@ -146,3 +146,11 @@ def test_every_benchmark_script_writes_a_record():
     assert len(scripts) >= 16
     unwired = [p.name for p in scripts if "\n@recorded\ndef main(" not in p.read_text(encoding="utf-8")]
     assert not unwired, f"benchmark scripts that write no record: {unwired}"
+
+
+def test_committed_renders_only_tracked_records(tmp_path, render):
+    """--committed: the repository's own records folder, less the records git does not track."""
+    out = tmp_path / "pages"
+    render.render(BENCHMARKS / "records", out, committed=True)
+    tracked = render._tracked(BENCHMARKS / "records")
+    assert {p.name for p in out.glob("*.md")} == {render.INDEX} | {p.stem + ".md" for p in tracked}
