@@ -183,7 +183,7 @@ CHATTER_SHARE = 0.05
 def _probe_run(c: Any, ref: np.ndarray, mid: float) -> np.ndarray | None:
     """The true position of one run of the loop (None if it diverged)."""
     from piezotrack.twin import loop
-    from piezotrack.twin.plant import pack_params, rest_state
+    from piezotrack.twin.state import pack_params, rest_state
 
     ref = ref[None, :]
     zeros = np.zeros_like(ref)
