@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from piezotrack.baselines.open_lstm import OpenLSTM
+from piezotrack.baselines.open_lstm import END_STATES, OpenLSTM
 from piezotrack.baselines.pi_model_file import KIND as PI_KIND
 from piezotrack.baselines.pi_model_file import load_pi_model, save_pi_model
 from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii, inverse_parameters
@@ -417,25 +417,33 @@ class FeedForwardModel:
         *,
         allow_extrapolation: bool = False,
         initial_state: str = "auto",
+        final_state: str = "auto",
         smooth_hz: float | None = None,
         dt: float | None = None,
     ) -> np.ndarray:
         """Voltage (V, shape (n,)) for desired positions (µm, shape (n,)).
 
-        ``initial_state`` (PI only, see :data:`~piezotrack.baselines.prandtl_ishlinskii.INITIAL_STATES`):
-        the operators' state before the first sample. ``smooth_hz``: a zero-phase low-pass of
-        the desired positions first (a measured displacement's sensor noise), at sample time
-        ``dt`` (s; default the model's loop rate).
+        ``initial_state`` (see :data:`~piezotrack.baselines.prandtl_ishlinskii.INITIAL_STATES`): the
+        state before the first sample, the PI operators' or the Open-LSTM network's (its lead-in);
+        ``final_state`` (Open-LSTM only, :data:`~piezotrack.baselines.open_lstm.END_STATES`; the PI
+        inverse needs nothing after the last sample): how the Open-LSTM's preview continues the
+        trajectory past its end. ``smooth_hz``: a zero-phase low-pass of the desired positions first
+        (a measured displacement's sensor noise), at sample time ``dt`` (s; default the model's loop
+        rate); an Open-LSTM's runs over the trajectory with its lead-in and continuation.
         """
+        if final_state not in END_STATES:
+            raise ConfigError(f"final_state must be one of {', '.join(END_STATES)}, got {final_state!r}")
+        if self.kind != "pi":
+            return self.method.feedforward(desired_um, allow_extrapolation=allow_extrapolation,
+                                           initial_state=initial_state, final_state=final_state,
+                                           smooth_hz=smooth_hz, dt=dt)
         if smooth_hz:
             step = dt if dt is not None else self.loop_dt
             if step is None:
                 raise ConfigError("smooth_hz needs the desired trajectory's sample time dt (s)")
             desired_um = low_pass(np.asarray(desired_um, dtype=float), step, smooth_hz)
-        if self.kind == "pi":
-            return self.method.feedforward(desired_um, allow_extrapolation=allow_extrapolation,
-                                           initial_state=initial_state)
-        return self.method.feedforward(desired_um, allow_extrapolation=allow_extrapolation)
+        return self.method.feedforward(desired_um, allow_extrapolation=allow_extrapolation,
+                                       initial_state=initial_state)
 
     def validation_warning(self) -> str | None:
         """A sentence when the model did not beat a simple inverse on its validation blocks (else None)."""

@@ -26,6 +26,13 @@ feedback.
   integrator holding the voltage of ``desired[0]``, so the integrator keeps
   the DC part and the feed-forward supplies the dynamic part. On an open-loop
   twin the absolute voltage drives the amplifier (no feedback at all).
+* **Ends** (:func:`lead_in`, :func:`continuation`): the network's state and
+  its preview window need motion before the first and after the last sample.
+  A trajectory that starts moving (mid-cycle) is preceded by its own first
+  cycle (``initial_state``, as the PI inverse's; the outputs of the lead-in
+  are discarded), one that ends moving is continued by its own last cycle
+  (``final_state``), each the trajectory's point mirror where it holds no
+  cycle; at rest, the window's padding (rest) is kept.
 
 The trained network is kept as an
 :class:`~piezotrack.learn.model.InverseModel` in ``model_`` (its spec's
@@ -44,7 +51,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from piezotrack.baselines.prandtl_ishlinskii import starts_mid_cycle
+from piezotrack.baselines.prandtl_ishlinskii import INITIAL_STATES, starts_mid_cycle
 from piezotrack.errors import ConfigError, DataError, EnvelopeRangeError
 from piezotrack.excitation import excitation_references
 from piezotrack.learn.features import FeatureSpec, correction_to_loop_rate
@@ -55,7 +62,7 @@ from piezotrack.methods import UnsupportedPlantError, check_fitted, check_suppor
 from piezotrack.plant import FEEDFORWARD, Plant, ReconfigurablePlant, describe_plant
 from piezotrack.trajectory import Trajectory
 
-__all__ = ["OpenLSTM", "open_loop_pairs"]
+__all__ = ["END_STATES", "OpenLSTM", "continuation", "lead_in", "open_loop_pairs", "own_cycle"]
 
 logger = logging.getLogger(__name__)
 
@@ -63,6 +70,16 @@ logger = logging.getLogger(__name__)
 METHOD = "open-lstm"
 #: The twin excitation's voltage range when ``voltage_V`` is None, V.
 DEFAULT_EXCITATION_V = (-20.0, 150.0)
+#: The motion assumed before the first sample (``initial_state``) and after the last one (``final_state``):
+#: ``"rest"`` at rest there (the window's own padding; the network starts from its zero state),
+#: ``"cycle"`` the trajectory's own first (last) cycle run before (after) it, its point mirror where it
+#: holds no cycle, ``"auto"`` the cycle when the trajectory starts (ends) moving and rest otherwise.
+#: The same names as :data:`~piezotrack.baselines.prandtl_ishlinskii.INITIAL_STATES`.
+END_STATES = INITIAL_STATES
+#: Shortest lead-in and continuation, model steps (the cycle is repeated to reach it).
+END_STEPS = 500
+#: ... and at least this many time constants of the ``smooth_hz`` low-pass, 1 / (2 pi f).
+END_SMOOTHING_TAUS = 30.0
 
 
 def open_loop_pairs(
@@ -94,6 +111,106 @@ def _feedforward_envelope_error(exc: EnvelopeRangeError, filter_hz: float | None
         f"the desired trajectory leaves the Open-LSTM's training envelope: {text}. {hint}",
         findings=findings, suggest=suggest,
     )
+
+
+def own_cycle(x: np.ndarray, *, fraction: float = 0.02) -> int | None:
+    """Length k (samples) of a trajectory's first cycle, or None when it holds none.
+
+    ``x[:k]`` runs from ``x[0]`` through the next two turning points (where ``x`` comes back by
+    ``fraction`` of its span from its running extreme, as in
+    :func:`~piezotrack.baselines.prandtl_ishlinskii.cycle_lead_in`) and back to ``x[0]``, passing it
+    the way it started (``x[k]`` the sample nearest to ``x[0]`` there), so ``x[:k]`` repeated joins
+    ``x`` continuously. Reversed (``own_cycle(x[::-1])``): the last cycle.
+
+    >>> t = np.arange(2500) / 1000
+    >>> own_cycle(np.sin(2 * np.pi * t)), own_cycle(t)
+    (1000, None)
+    """
+    x = np.asarray(x, dtype=float)
+    m = max(5, x.size // 200)
+    if x.size < 2 * m:
+        return None
+    band = fraction * float(np.ptp(x))
+    rising = bool(np.median(x[m : 2 * m]) >= np.median(x[:m]))
+
+    def turning(k0: int, up: bool) -> int | None:
+        seg = x[k0:]
+        run = np.maximum.accumulate(seg) if up else np.minimum.accumulate(seg)
+        back = np.flatnonzero((run - seg > band) if up else (seg - run > band))
+        if not back.size:
+            return None
+        head = seg[: int(back[0])]
+        return k0 + int(np.argmax(head) if up else np.argmin(head))
+
+    ka = turning(0, rising)
+    kb = None if ka is None else turning(ka, not rising)
+    if kb is None:
+        return None
+    x0 = float(x[0])
+    past = np.flatnonzero(x[kb:] >= x0 if rising else x[kb:] <= x0)
+    if not past.size:
+        return None
+    k = kb + int(past[0])
+    if k > kb and abs(x[k - 1] - x0) < abs(x[k] - x0):
+        k -= 1
+    return k if k >= 2 * m else None
+
+
+def _mirror(x: np.ndarray, samples: int, stroke_um: tuple[float, float] | None) -> np.ndarray:
+    """The point mirror of x's first ``samples`` + 1 samples about x[0], before it (clipped to the stroke)."""
+    out = 2 * x[0] - x[samples:0:-1]
+    return np.clip(out, *stroke_um) if stroke_um is not None else out
+
+
+def lead_in(
+    x: np.ndarray, samples: int, *, step: int = 1, detect: np.ndarray | None = None,
+    stroke_um: tuple[float, float] | None = None,
+) -> tuple[np.ndarray, str]:
+    """Positions to run before ``x`` (µm) so that a recurrent network holds the state of its own motion.
+
+    The trajectory's own first cycle (:func:`own_cycle`), repeated to at least ``samples`` samples
+    and cut to a whole number of ``step`` samples (the model's decimation, so the model steps of
+    ``x`` stay where they were); where ``x`` holds no cycle, its point mirror about ``x[0]``
+    (``2 x[0] - x[k]`` before it: position and velocity continue, clipped to ``stroke_um``), as long
+    as ``x`` allows. ``detect``: ``x`` smoothed, to find the cycle in (default ``x``).
+
+    Returns
+    -------
+    lead : ndarray, µm
+    kind : {"cycle", "mirror"}
+
+    >>> t = np.arange(2500) / 1000
+    >>> lead, kind = lead_in(np.sin(2 * np.pi * t), 1500, step=10)
+    >>> kind, lead.size, bool(np.allclose(lead[-1000:], np.sin(2 * np.pi * t[:1000])))
+    ('cycle', 1500, True)
+    """
+    x = np.asarray(x, dtype=float)
+    step = max(int(step), 1)
+    k = own_cycle(x if detect is None else detect)
+    if k is not None:
+        size = -(-max(int(samples), k) // step) * step
+        return np.tile(x[:k], -(-size // k))[-size:], "cycle"
+    size = min(int(samples), x.size - 1) // step * step
+    return _mirror(x, size, stroke_um), "mirror"
+
+
+def continuation(
+    x: np.ndarray, samples: int, *, detect: np.ndarray | None = None, stroke_um: tuple[float, float] | None = None
+) -> tuple[np.ndarray, str]:
+    """Positions (µm) continuing ``x`` past its end along its own motion: its last cycle, repeated.
+
+    :func:`lead_in` of the reversed trajectory, reversed: the last cycle (at least ``samples``
+    samples), or the point mirror about ``x[-1]`` where ``x`` holds no cycle.
+
+    >>> t = np.arange(2500) / 1000
+    >>> tail, kind = continuation(np.sin(2 * np.pi * t), 800)
+    >>> kind, tail.size, bool(np.allclose(tail, np.sin(2 * np.pi * (2.5 + np.arange(1000) / 1000))))
+    ('cycle', 1000, True)
+    """
+    x = np.asarray(x, dtype=float)
+    back, kind = lead_in(x[::-1], samples, detect=None if detect is None else np.asarray(detect)[::-1],
+                         stroke_um=stroke_um)
+    return back[::-1].copy(), kind
 
 
 @register("open_lstm")
@@ -296,7 +413,14 @@ class OpenLSTM(NetworkMethod):
         return method
 
     def feedforward(
-        self, desired_um: np.ndarray, *, allow_extrapolation: bool = False, smooth_hz: float | None = None
+        self,
+        desired_um: np.ndarray,
+        *,
+        allow_extrapolation: bool = False,
+        smooth_hz: float | None = None,
+        initial_state: str = "auto",
+        final_state: str = "auto",
+        dt: float | None = None,
     ) -> np.ndarray:
         """The network's voltage (V, shape (n,)) for desired positions (µm, shape (n,), loop rate).
 
@@ -304,23 +428,75 @@ class OpenLSTM(NetworkMethod):
         unless ``voltage_V`` was given; within the amplifier's range); :meth:`track` takes it
         relative to its first sample beside a closed loop. Outside the
         training envelope raises EnvelopeError unless ``allow_extrapolation``.
-        ``smooth_hz``: a zero-phase low-pass (Hz) of the desired positions first (for a measured
-        displacement with sensor noise).
+
+        Parameters
+        ----------
+        desired_um : ndarray of shape (n,), µm
+        allow_extrapolation : bool
+        smooth_hz : float, optional
+            A zero-phase low-pass (Hz) of the desired positions first (for a measured
+            displacement with sensor noise), over the trajectory with its lead-in and
+            continuation, so the filter's own ends fall outside it.
+        initial_state, final_state : {"auto", "rest", "cycle"}
+            The motion before the first and after the last sample (see :data:`END_STATES`): by
+            default a trajectory that starts moving (mid-cycle) is preceded by its own first cycle
+            (:func:`lead_in`; the network's outputs there are discarded), with a warning, and one
+            that ends moving is continued by its own last cycle (:func:`continuation`), instead of
+            starting the network from rest and stopping its preview dead. ``"rest"`` on both is the
+            old behaviour.
+        dt : float, optional
+            The desired trajectory's sample time, s; must equal the model's loop rate.
         """
         check_fitted(self, "model_")
-        desired_um = np.asarray(desired_um, dtype=float)
-        if smooth_hz:
-            desired_um = low_pass(desired_um, self.model_.loop_dt, smooth_hz)
+        for name, value in (("initial_state", initial_state), ("final_state", final_state)):
+            if value not in END_STATES:
+                raise ConfigError(f"{name} must be one of {', '.join(END_STATES)}, got {value!r}")
+        model = self.model_
+        raw = np.asarray(desired_um, dtype=float)
+        if raw.ndim != 1 or raw.size < 2:
+            raise DataError(f"a desired trajectory must be a 1-D array of at least 2 samples, got shape {raw.shape}")
+        if dt is not None and not np.isclose(dt, model.loop_dt, rtol=1e-6):
+            model.check_desired(raw, dt=dt, allow_extrapolation=True)  # raises the explanation
+        if not np.isfinite(raw).all():
+            model.check_desired(raw, allow_extrapolation=True)  # raises the explanation
+        smooth = (lambda y: low_pass(y, model.loop_dt, smooth_hz)) if smooth_hz else (lambda y: y)
+        # where the motion is judged and the cycles found: smoothed over the trajectory's point mirrors
+        # at both ends, so the low-pass's own ends do not bend it
+        pad = min(raw.size - 1, self._end_samples(smooth_hz))
+        detect = smooth(np.concatenate([_mirror(raw, pad, None), raw, _mirror(raw[::-1], pad, None)[::-1]]))
+        detect = detect[pad : pad + raw.size]
+        lead = tail = np.zeros(0)
+        samples = self._end_samples(smooth_hz)
+        stroke = model.envelope.stroke_um
+        if initial_state == "cycle" or (initial_state == "auto" and starts_mid_cycle(detect)):
+            lead, kind = lead_in(raw, samples, step=model.spec.decimation, detect=detect, stroke_um=stroke)
+            if initial_state == "auto":
+                logger.warning(
+                    "the desired trajectory starts mid-cycle (moving at %.4g um); the network's state cannot know "
+                    "the motion before it, so it is first run over %s (%.3g s, its voltage discarded). Start the "
+                    "trajectory from rest, or set initial_state='rest' or 'cycle' to choose", detect[0],
+                    "the trajectory's own first cycle" if kind == "cycle" else "the trajectory's point mirror",
+                    lead.size * model.loop_dt,
+                )
+        if final_state == "cycle" or (final_state == "auto" and starts_mid_cycle(detect[::-1])):
+            tail, kind = continuation(raw, samples, detect=detect, stroke_um=stroke)
+            logger.info("the desired trajectory ends moving; its preview continues it by %s (%.3g s)",
+                        "its own last cycle" if kind == "cycle" else "its point mirror", tail.size * model.loop_dt)
+        z = smooth(np.concatenate([lead, raw, tail]))
+        yd = z[lead.size : lead.size + raw.size]
         try:
-            yd = self.model_.check_desired(desired_um, allow_extrapolation=allow_extrapolation)
+            model.check_desired(yd, allow_extrapolation=allow_extrapolation)
         except EnvelopeRangeError as exc:
             raise _feedforward_envelope_error(exc, self.input_filter_hz) from None
-        if starts_mid_cycle(yd):
-            logger.warning(
-                "the desired trajectory starts mid-cycle (moving at %.4g um); the network's state starts from "
-                "rest, so its first cycle's voltage may be off. Start the trajectory from rest", yd[0],
-            )
-        return self.voltage_of(yd)
+        return self.voltage_of(z)[lead.size : lead.size + raw.size]
+
+    def _end_samples(self, smooth_hz: float | None) -> int:
+        """Loop samples of lead-in and continuation: :data:`END_STEPS` model steps, and the low-pass's settling."""
+        model = self.model_
+        samples = END_STEPS * model.spec.decimation
+        if smooth_hz:
+            samples = max(samples, int(np.ceil(END_SMOOTHING_TAUS / (2 * np.pi * smooth_hz * model.loop_dt))))
+        return samples
 
     def voltage_of(self, positions_um: np.ndarray) -> np.ndarray:
         """The network's clamped voltage (V, shape (n,)) for positions (µm, loop rate), unchecked.

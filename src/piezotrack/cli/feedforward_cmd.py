@@ -19,11 +19,17 @@ envelope) are refused unless --allow-extrapolation (then a warning).
 A closed-loop inverse from 'piezotrack train' is refused: use it with
 'piezotrack compensate'.
 
-The PI inverse's operators need a starting state: a desired trajectory
-that starts at rest starts from the demagnetised state; one that starts
-moving (mid-cycle) is taken, with a warning, to continue its own steady
-cycle (--initial-state rest or cycle chooses). A warning also says when
-the model did not beat a simple inverse on its validation at 'identify'.
+Both models need a starting state: a desired trajectory that starts at
+rest starts from rest (the PI operators demagnetised, the Open-LSTM's
+network from its rest state); one that starts moving (mid-cycle) is taken,
+with a warning, to continue its own steady cycle (the PI operators' state of
+its turning points; the Open-LSTM's network is first run over the
+trajectory's own first cycle, its voltage discarded); --initial-state rest
+or cycle chooses. An Open-LSTM also looks ahead: a trajectory that ends
+moving is continued past its end by its own last cycle (--final-state rest
+stops it dead instead). --smooth-hz filters the trajectory with those
+continuations. A warning also says when the model did not beat a simple
+inverse on its validation at 'identify'.
 
 example:
   piezotrack feedforward --model pi.ptk --desired path.csv --out path_volts.csv
@@ -43,8 +49,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         extrapolation_help="go outside the fitted range (with a warning)",
     )
     p.add_argument("--initial-state", choices=("auto", "rest", "cycle"), default="auto",
-                   help="PI: the operators' state before the first sample: rest (demagnetised), cycle (the "
-                   "trajectory's own steady cycle) or auto (cycle when it starts moving, with a warning; default)")
+                   help="the state before the first sample: rest (PI: demagnetised; Open-LSTM: its rest state), "
+                   "cycle (the trajectory's own steady cycle) or auto (cycle when it starts moving, with a "
+                   "warning; default)")
+    p.add_argument("--final-state", choices=("auto", "rest", "cycle"), default="auto",
+                   help="Open-LSTM: the motion its preview sees after the last sample: rest (stopped dead), "
+                   "cycle (the trajectory's own last cycle) or auto (cycle when it ends moving; default)")
     p.add_argument("--smooth-hz", type=positive_float, default=None, metavar="HZ", dest="smooth_hz",
                    help="zero-phase low-pass of the desired positions first, Hz (for a measured displacement "
                    "with sensor noise; default none)")
@@ -65,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
     out = [
         d.without(*(set(d.signals) - {"desired"})).with_signals(
             voltage=model.feedforward(d["desired"], allow_extrapolation=args.allow_extrapolation,
-                                      initial_state=args.initial_state, smooth_hz=args.smooth_hz, dt=d.dt)
+                                      initial_state=args.initial_state,
+                                      final_state=args.final_state, smooth_hz=args.smooth_hz, dt=d.dt)
         )
         for d in desired
     ]
