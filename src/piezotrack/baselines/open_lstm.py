@@ -62,7 +62,7 @@ from piezotrack.methods import UnsupportedPlantError, check_fitted, check_suppor
 from piezotrack.plant import FEEDFORWARD, Plant, ReconfigurablePlant, describe_plant
 from piezotrack.trajectory import Trajectory
 
-__all__ = ["END_STATES", "OpenLSTM", "continuation", "lead_in", "open_loop_pairs", "own_cycle"]
+__all__ = ["END_STATES", "OpenLSTM", "continuation", "ends_moving", "lead_in", "open_loop_pairs", "own_cycle"]
 
 logger = logging.getLogger(__name__)
 
@@ -73,7 +73,10 @@ DEFAULT_EXCITATION_V = (-20.0, 150.0)
 #: The motion assumed before the first sample (``initial_state``) and after the last one (``final_state``):
 #: ``"rest"`` at rest there (the window's own padding; the network starts from its zero state),
 #: ``"cycle"`` the trajectory's own first (last) cycle run before (after) it, its point mirror where it
-#: holds no cycle, ``"auto"`` the cycle when the trajectory starts (ends) moving and rest otherwise.
+#: holds no cycle, ``"auto"`` the cycle when the trajectory starts moving (as the PI inverse judges it,
+#: :func:`~piezotrack.baselines.prandtl_ishlinskii.starts_mid_cycle`) or still moves within the
+#: samples the network's preview and the smoothing reach past its end (:func:`ends_moving`: a turning
+#: point at the end counts), and rest otherwise.
 #: The same names as :data:`~piezotrack.baselines.prandtl_ishlinskii.INITIAL_STATES`.
 END_STATES = INITIAL_STATES
 #: Shortest lead-in and continuation, model steps (the cycle is repeated to reach it).
@@ -154,6 +157,28 @@ def own_cycle(x: np.ndarray, *, fraction: float = 0.02) -> int | None:
     if k > kb and abs(x[k - 1] - x0) < abs(x[k] - x0):
         k -= 1
     return k if k >= 2 * m else None
+
+
+def ends_moving(x: np.ndarray, horizon: int, *, fraction: float = 0.01) -> bool:
+    """Whether a trajectory still moves within its last ``horizon`` samples (it does not end at rest).
+
+    Moving: the medians of a few samples (max(5, n // 200)) at its end, ``horizon / 2`` and
+    ``horizon`` samples before it spread by more than ``fraction`` of its span. Over the horizon
+    a preview looks ahead, so a turning point at the end (momentarily still) counts as moving.
+
+    >>> t = np.arange(1250) / 1000
+    >>> ends_moving(np.sin(2 * np.pi * t), 50), ends_moving(np.minimum(t, 1.0), 50)
+    (True, False)
+    """
+    x = np.asarray(x, dtype=float)
+    m = max(5, x.size // 200)
+    horizon = min(max(int(horizon), 2 * m), x.size - m)
+    if horizon < m:
+        return False
+    span = float(np.ptp(x))
+    n = x.size
+    medians = [float(np.median(x[n - k - m : n - k])) for k in (0, horizon // 2, horizon)]
+    return bool(span > 0 and max(medians) - min(medians) > fraction * span)
 
 
 def _mirror(x: np.ndarray, samples: int, stroke_um: tuple[float, float] | None) -> np.ndarray:
@@ -478,7 +503,7 @@ class OpenLSTM(NetworkMethod):
                     "the trajectory's own first cycle" if kind == "cycle" else "the trajectory's point mirror",
                     lead.size * model.loop_dt,
                 )
-        if final_state == "cycle" or (final_state == "auto" and starts_mid_cycle(detect[::-1])):
+        if final_state == "cycle" or (final_state == "auto" and ends_moving(detect, self._horizon(smooth_hz))):
             tail, kind = continuation(raw, samples, detect=detect, stroke_um=stroke)
             logger.info("the desired trajectory ends moving; its preview continues it by %s (%.3g s)",
                         "its own last cycle" if kind == "cycle" else "its point mirror", tail.size * model.loop_dt)
@@ -489,6 +514,14 @@ class OpenLSTM(NetworkMethod):
         except EnvelopeRangeError as exc:
             raise _feedforward_envelope_error(exc, self.input_filter_hz) from None
         return self.voltage_of(z)[lead.size : lead.size + raw.size]
+
+    def _horizon(self, smooth_hz: float | None) -> int:
+        """Loop samples past its end that reach a trajectory's last sample: the preview, and the low-pass's."""
+        spec = self.model_.spec
+        reach = spec.decimation * (spec.future + 2) + spec.filter_half
+        if smooth_hz:
+            reach += int(np.ceil(5 / (2 * np.pi * smooth_hz * self.model_.loop_dt)))
+        return reach
 
     def _end_samples(self, smooth_hz: float | None) -> int:
         """Loop samples of lead-in and continuation: :data:`END_STEPS` model steps, and the low-pass's settling."""
