@@ -150,7 +150,10 @@ def test_simulate_bad_file_exits_2_with_the_message(tmp_path, capsys, text, expe
     out = tmp_path / "never.csv"
     assert _run("simulate", "--reference", src, "--out", out) == 2
     err = capsys.readouterr().err
-    assert err.startswith("piezotrack simulate: error:") and err.count("\n") == 1
+    lines = err.splitlines()
+    assert lines[0].startswith("piezotrack simulate: error:") and err.endswith("\n")
+    # one line, or one and the flags that would fix it (--resample for a file at another rate)
+    assert len(lines) == 1 or (len(lines) == 2 and lines[1].startswith("piezotrack simulate: on the command line:"))
     assert expected in err and "bad.csv" in err
     assert not out.exists()
 

@@ -98,7 +98,7 @@ def test_in_process_flow_matches_excite_and_train(fast, tmp_path):
                  "--seed", str(SEED)]) == 0
     assert main(["train", "--data", str(data), "--out", str(model), "--model-rate", "2000", "--window", "6,6",
                  "--interpolation", "cubic", "--epochs", "1", "--seed", str(SEED), "--threads", "1",
-                 "--no-progress"]) == 0
+                 "--no-progress", "--keep-learned"]) == 0  # one epoch does not beat reference = actual
     cli_runs = read_trajectories(data, required=("reference", "actual"))
     refs = tb.fast_references(fast, 2, 0.3, seed=SEED)
     runs = tb.fast_recordings(fast, refs, seed=SEED)

@@ -338,7 +338,7 @@ def fast_recordings(config: PlantConfig, references: Sequence[np.ndarray], *, se
 
 
 def data_stroke(references: Sequence[np.ndarray]) -> tuple[float, float]:
-    """The references' range +-10 % (``piezotrack train`` without ``--stroke`` or ``--plant``), µm."""
+    """The references' range (``piezotrack train`` without ``--stroke`` or ``--plant``), µm."""
     return default_stroke(references)
 
 

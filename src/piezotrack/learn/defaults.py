@@ -53,13 +53,16 @@ DEFAULT_WINDOW_MS = 8.0
 
 
 def default_stroke(references, within: tuple[float, float] | None = None) -> tuple[float, float]:
-    """A model's stroke when none is given: the references' range widened by 10 % of its span on
-    each side, cut to ``within`` (a plant's declared stroke, µm) when given.
+    """A model's stroke (its reference clamp) when none is given, µm: ``within`` (a plant's
+    declared stroke) when given, else the references' own range with no margin.
+
+    A margin beyond what was recorded could reach past the stage; only the plant's
+    declaration says how far it really goes (what ``piezotrack train`` does).
 
     >>> default_stroke([[0.0, 50.0]])
-    (-5.0, 55.0)
+    (0.0, 50.0)
     >>> default_stroke([[0.0, 50.0]], within=(-2.0, 60.0))
-    (-2.0, 55.0)
+    (-2.0, 60.0)
     """
     import numpy as np
 
@@ -70,7 +73,6 @@ def default_stroke(references, within: tuple[float, float] | None = None) -> tup
 
         raise DataError(f"the training references do not move: every sample is {lo:.6g} um, so there is no "
                         "stroke to learn; train on recordings whose reference sweeps the stage's range")
-    lo, hi = lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
     if within is None:
         return lo, hi
-    return max(lo, float(within[0])), min(hi, float(within[1]))
+    return float(within[0]), float(within[1])

@@ -10,8 +10,7 @@ The training data follow ``piezotrack excite``: references and sensor noise
 from two independent streams spawned from the trial's seed, the references
 :func:`~piezotrack.excitation.plant_references` makes (speeds up to
 ``velocity_um_s``); a method with a ``stroke_um`` parameter left unset gets the
-data's reference range ±10 %, cut to the plant's stroke, as ``piezotrack train
---plant`` gives it.
+plant's declared stroke, as ``piezotrack train --plant`` gives it.
 """
 
 from __future__ import annotations
