@@ -12,7 +12,8 @@ theme:
     - search.suggest
 
 validation:
-  omitted_files: warn
+  # the benchmark records' pages (docs/results/, generated) are reached from their list, not the nav
+  omitted_files: info
   absolute_links: warn
   unrecognized_links: warn
   anchors: warn
@@ -90,6 +91,7 @@ nav:
       - Other modules: reference/other.md
   - Results:
       - Summary: results.md
+      - Benchmark records: results/benchmarks.md
       - Notes:
           - notes/index.md
           - The demo: notes/demo.md
