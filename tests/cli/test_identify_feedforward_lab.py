@@ -115,7 +115,7 @@ def test_pi_feedforward_on_the_rest_starts_from_its_cycle_with_a_warning(lab, pi
     assert np.abs(run["voltage"] - applied)[:500].max() > 10.0
 
 
-def test_open_lstm_refuses_the_noisy_displacement_naming_noise_then_smoothed(lab, tmp_path, capsys):
+def test_open_lstm_refuses_the_noisy_displacement_naming_noise_then_smoothed(lab, tmp_path, capsys, caplog):
     d, applied = lab
     model = tmp_path / "lstm.ptk"
     args = ["identify", "--data", str(d / "stack.csv"), "--method", "open-lstm", "--out", str(model),
@@ -130,12 +130,21 @@ def test_open_lstm_refuses_the_noisy_displacement_naming_noise_then_smoothed(lab
     err = capsys.readouterr().err
     assert "sensor noise" in err and "--smooth-hz" in err and "--allow-extrapolation" in err
     assert "compensate" not in err
-    assert main([*ff, "--smooth-hz", "20"]) == 0
+    with caplog.at_level(logging.WARNING):
+        assert main([*ff, "--smooth-hz", "20"]) == 0
+    assert "starts mid-cycle" in caplog.text and "own first cycle" in caplog.text
     (run,) = read_trajectories(tmp_path / "v.csv")
     error = run["voltage"] - applied
-    # measured (seed 0, 40 epochs, 16 units): 6.5 V rms over the whole rest, 1.3-2.6 V between its first
-    # 0.2 s (mid-cycle start from a rest state) and its last 40 samples (the preview runs out)
-    assert np.isfinite(error).all() and rms(error[1000:-200]) < 4.0, rms(error[1000:-200])
+    # measured (seed 0, 40 epochs, 16 units): 1.87 V rms over the whole rest, 2.05 V in its first 0.2 s
+    # (the network first run over the trajectory's own first cycle), 1.89 between, 1.31 in the last 0.2 s
+    # (the preview continues the last cycle); benchmarks/open_lstm_ends.py over seeds 0-2: 1.51-1.87 V
+    assert np.isfinite(error).all() and rms(error) < 3.0, rms(error)
+    assert rms(error[:1000]) < 4.0 and rms(error[-1000:]) < 3.0, (rms(error[:1000]), rms(error[-1000:]))
+    # from its rest state and with the preview stopped dead (before): 13.7 V and 20.1 V rms at the ends
+    assert main([*ff, "--smooth-hz", "20", "--initial-state", "rest", "--final-state", "rest"]) == 0
+    (run,) = read_trajectories(tmp_path / "v.csv")
+    before = run["voltage"] - applied
+    assert rms(before[:1000]) > 8.0 and rms(before[-1000:]) > 8.0, (rms(before[:1000]), rms(before[-1000:]))
 
 
 def test_identify_pi_at_100_hz_needs_no_window(tmp_path, capsys):

@@ -73,10 +73,10 @@ DEFAULT_EXCITATION_V = (-20.0, 150.0)
 #: The motion assumed before the first sample (``initial_state``) and after the last one (``final_state``):
 #: ``"rest"`` at rest there (the window's own padding; the network starts from its zero state),
 #: ``"cycle"`` the trajectory's own first (last) cycle run before (after) it, its point mirror where it
-#: holds no cycle, ``"auto"`` the cycle when the trajectory starts moving (as the PI inverse judges it,
-#: :func:`~piezotrack.baselines.prandtl_ishlinskii.starts_mid_cycle`) or still moves within the
-#: samples the network's preview and the smoothing reach past its end (:func:`ends_moving`: a turning
-#: point at the end counts), and rest otherwise.
+#: holds no cycle, ``"auto"`` the cycle when the trajectory starts (ends) moving and rest otherwise:
+#: moving as the PI inverse judges it (:func:`~piezotrack.baselines.prandtl_ishlinskii.starts_mid_cycle`)
+#: or within the samples the network's window and the smoothing reach (:func:`ends_moving`), so a
+#: start or an end at a turning point (momentarily still) counts as moving.
 #: The same names as :data:`~piezotrack.baselines.prandtl_ishlinskii.INITIAL_STATES`.
 END_STATES = INITIAL_STATES
 #: Shortest lead-in and continuation, model steps (the cycle is repeated to reach it).
@@ -493,7 +493,9 @@ class OpenLSTM(NetworkMethod):
         lead = tail = np.zeros(0)
         samples = self._end_samples(smooth_hz)
         stroke = model.envelope.stroke_um
-        if initial_state == "cycle" or (initial_state == "auto" and starts_mid_cycle(detect)):
+        horizon = self._horizon(smooth_hz)
+        moving = starts_mid_cycle(detect) or ends_moving(detect[::-1], horizon)
+        if initial_state == "cycle" or (initial_state == "auto" and moving):
             lead, kind = lead_in(raw, samples, step=model.spec.decimation, detect=detect, stroke_um=stroke)
             if initial_state == "auto":
                 logger.warning(
@@ -503,7 +505,7 @@ class OpenLSTM(NetworkMethod):
                     "the trajectory's own first cycle" if kind == "cycle" else "the trajectory's point mirror",
                     lead.size * model.loop_dt,
                 )
-        if final_state == "cycle" or (final_state == "auto" and ends_moving(detect, self._horizon(smooth_hz))):
+        if final_state == "cycle" or (final_state == "auto" and ends_moving(detect, horizon)):
             tail, kind = continuation(raw, samples, detect=detect, stroke_um=stroke)
             logger.info("the desired trajectory ends moving; its preview continues it by %s (%.3g s)",
                         "its own last cycle" if kind == "cycle" else "its point mirror", tail.size * model.loop_dt)
