@@ -115,20 +115,7 @@ class RecurrentInverse(InverseNet):
         """
         if self.skip is None:
             return
-        mean, std = _float64(self.in_mean), _float64(self.in_std)
-        out_mean, out_std = float(self.out_mean), float(self.out_std)
-        flat_x = x.detach().cpu().reshape(-1, self.n_inputs).numpy()
-        flat_y = y.detach().cpu().reshape(-1).numpy()
-
-        def blocks():
-            for start in range(0, flat_x.shape[0], LSTSQ_BLOCK_ROWS):
-                z = (flat_x[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - mean) / std
-                t = (flat_y[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - out_mean) / out_std
-                a = np.concatenate([z, np.ones((z.shape[0], 1))], axis=1)
-                keep = ~np.isnan(t)  # targets left out (NaN) are not fitted
-                yield (a, t) if keep.all() else (a[keep], t[keep])
-
-        coef = least_squares(blocks())
+        coef = normalised_least_squares(self, x, y)
         dtype = self.skip.weight.dtype
         self.skip.weight.copy_(torch.from_numpy(coef[:-1].reshape(1, -1)).to(dtype))
         self.skip.bias.copy_(torch.from_numpy(coef[-1:]).to(dtype))
@@ -138,6 +125,30 @@ class RecurrentInverse(InverseNet):
 
 #: Rows per block of :func:`least_squares`' normal equations.
 LSTSQ_BLOCK_ROWS = 4096
+
+
+def normalised_least_squares(net: InverseNet, x: torch.Tensor, y: torch.Tensor) -> np.ndarray:
+    """Coefficients (F + 1,: weights, then bias) of the least-squares map from ``net``'s normalised
+    inputs to its normalised targets, for raw inputs x (..., F) and targets y (...).
+
+    The rows are fed to :func:`least_squares` in fixed blocks and order, so the
+    result does not depend on any thread count; rows whose target is NaN (left
+    out, see :func:`piezotrack.learn.training.training_pairs`) are skipped.
+    """
+    mean, std = _float64(net.in_mean), _float64(net.in_std)
+    out_mean, out_std = float(net.out_mean), float(net.out_std)
+    flat_x = x.detach().cpu().reshape(-1, net.n_inputs).numpy()
+    flat_y = y.detach().cpu().reshape(-1).numpy()
+
+    def blocks():
+        for start in range(0, flat_x.shape[0], LSTSQ_BLOCK_ROWS):
+            z = (flat_x[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - mean) / std
+            t = (flat_y[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - out_mean) / out_std
+            a = np.concatenate([z, np.ones((z.shape[0], 1))], axis=1)
+            keep = ~np.isnan(t)
+            yield (a, t) if keep.all() else (a[keep], t[keep])
+
+    return least_squares(blocks())
 
 
 def least_squares(blocks: Iterable[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
@@ -269,20 +280,7 @@ def fit_linear(net: InverseNet, x: torch.Tensor, y: torch.Tensor) -> None:
     """
     if not is_linear(net):
         raise ConfigError(f"fit_linear fits the linear inverse, not a {network_label(net)} network")
-    mean, std = _float64(net.in_mean), _float64(net.in_std)
-    out_mean, out_std = float(net.out_mean), float(net.out_std)
-    flat_x = x.detach().cpu().reshape(-1, net.n_inputs).numpy()
-    flat_y = y.detach().cpu().reshape(-1).numpy()
-
-    def blocks():
-        for start in range(0, flat_x.shape[0], LSTSQ_BLOCK_ROWS):
-            z = (flat_x[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - mean) / std
-            t = (flat_y[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - out_mean) / out_std
-            a = np.concatenate([z, np.ones((z.shape[0], 1))], axis=1)
-            keep = ~np.isnan(t)  # targets left out (NaN) are not fitted
-            yield (a, t) if keep.all() else (a[keep], t[keep])
-
-    coef = least_squares(blocks())
+    coef = normalised_least_squares(net, x, y)
     (lin,) = net.mlp
     lin.weight.copy_(torch.from_numpy(coef[:-1].reshape(1, -1)).to(lin.weight.dtype))
     lin.bias.copy_(torch.from_numpy(coef[-1:]).to(lin.bias.dtype))

@@ -570,15 +570,25 @@ def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool
     return history
 
 
-def _fit_linear(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *, progress: bool,
-                kinds: Sequence[str] | None) -> dict:
-    """:func:`train_network` for the linear inverse: least squares on the training split."""
+def _split_and_normalise(net: InverseNet, pairs, config: TrainConfig, kinds: Sequence[str] | None):
+    """The validation split, the stacked chunks of both parts and ``net``'s normalisation from the training part.
+
+    Returns the generator (seeded with ``config.seed``, its first draws spent on the split), the training
+    pairs, the split's description, (xt, yt), (xv, yv) and the burn-in steps left out of every loss.
+    """
     rng = np.random.default_rng(config.seed)
     train_pairs, val_pairs, split = split_for_validation(pairs, config.val_fraction, config.seq_len, rng, kinds)
     xt, yt = _chunks(train_pairs, config.seq_len)
     xv, yv = _chunks(val_pairs, config.seq_len)
     burn = min(config.burn_in, xt.shape[1] // 2)
     net.set_normalisation(xt, yt[:, burn:])
+    return rng, train_pairs, split, (xt, yt), (xv, yv), burn
+
+
+def _fit_linear(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *, progress: bool,
+                kinds: Sequence[str] | None) -> dict:
+    """:func:`train_network` for the linear inverse: least squares on the training split."""
+    _, train_pairs, split, (xt, yt), (xv, yv), burn = _split_and_normalise(net, pairs, config, kinds)
     scale = net.out_std.detach()
 
     def loss_of(x, y):
@@ -606,12 +616,7 @@ def _fit_linear(net: InverseNet, pairs, config: TrainConfig, device: torch.devic
 def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *, progress: bool,
            kinds: Sequence[str] | None = None) -> dict:
     """The body of :func:`train_network`, run inside :func:`scoped_torch`."""
-    rng = np.random.default_rng(config.seed)
-    train_pairs, val_pairs, split = split_for_validation(pairs, config.val_fraction, config.seq_len, rng, kinds)
-    xt, yt = _chunks(train_pairs, config.seq_len)
-    xv, yv = _chunks(val_pairs, config.seq_len)
-    burn = min(config.burn_in, xt.shape[1] // 2)
-    net.set_normalisation(xt, yt[:, burn:])
+    rng, train_pairs, split, (xt, yt), (xv, yv), burn = _split_and_normalise(net, pairs, config, kinds)
     if hasattr(net, "fit_skip"):
         net.fit_skip(xt[:, burn:], yt[:, burn:])
     net.to(device)
