@@ -1,17 +1,22 @@
-"""The commands of the twin and rig tutorials run, at reduced size.
+"""The commands of the tutorials run, at reduced size.
 
 Each tutorial's runnable parts are its fenced blocks marked ``console`` (lines
-``$ piezotrack ...``, a trailing backslash continuing a line) and ``python``
+``$ piezotrack ...``, a trailing backslash continuing a line, ``#`` starting a
+comment) and ``python``
 blocks with a ``title`` (``python title="make_path.py"``); other blocks are
 illustrations. They run in order, in one temporary directory, through
 :func:`piezotrack.cli.main`, with the sizes of :data:`SMALL` put in place of
-the page's (the page shows the defaults).
+the page's (the page shows the defaults). Files a page presumes from the
+repository (``sweeps/tiny.toml``) or from another tutorial (``path.csv``) are
+put in place first; the twin stands in for any rig.
 """
 
 from __future__ import annotations
 
+import os
 import re
 import shlex
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -19,17 +24,27 @@ import pytest
 
 from piezotrack.cli import available_commands, build_parser, main
 
-DOCS = Path(__file__).resolve().parents[2] / "docs"
+ROOT = Path(__file__).resolve().parents[2]
+DOCS = ROOT / "docs"
+TUTORIALS = DOCS / "tutorials"
 
 #: Options set for each command, replacing the page's value (or added): small data, few epochs.
 SMALL: dict[str, dict[str, str | None]] = {
     "excite": {"--count": "6", "--duration": "1.5"},
     "train": {"--epochs": "2", "--threads": "1", "--no-progress": None},
     "demo": {"--quick": None, "--epochs": "2", "--no-progress": None},
+    "identify": {"--epochs": "2", "--threads": "1", "--no-progress": None},
+    "features-compare": {"--count": "3", "--duration": "0.6", "--epochs": "1", "--no-progress": None},
+    "feasibility": {"--repeats": "2"},
+    # the size of --quick itself is shrunk further by the fast tests (tiny_quick_reproduce)
+    "reproduce": {"--quick": None, "--seeds": "2", "--threads": "1", "--no-progress": None},
+    "sweep": {"--num-cpus": "1", "--retries": "0"},
+    # each trial's size is shrunk by tiny_tune_space
+    "tune": {"--trials": "2", "--num-cpus": "1"},
 }
 
 #: A count the page gives that is already smaller than SMALL's is kept.
-KEEP_SMALLER = {"--count"}
+KEEP_SMALLER = {"--count", "--seeds"}
 
 #: Commands and options that other work is adding now. A line that uses one which this
 #: installation lacks is skipped (reported), never silently changed; once it exists, it runs.
@@ -74,8 +89,13 @@ def missing(argv: list[str]) -> str | None:
         assert argv[0] in PENDING_COMMANDS, f"'{argv[0]}' is no piezotrack command"
         return f"piezotrack {argv[0]} is not in this installation yet"
     flags = {f.split("=")[0] for f in argv[1:] if f.startswith("--")}
-    sub = next(a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
-    known = set(sub.choices[argv[0]]._option_string_actions)
+    parser, words = build_parser(), list(argv)
+    while words:  # down the subcommands: 'plant show --plant paper' takes show's options
+        sub = next((a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction"), None)
+        if sub is None or words[0] not in sub.choices:
+            break
+        parser = sub.choices[words.pop(0)]
+    known = set(parser._option_string_actions)
     unknown = flags - known
     if unknown:
         assert unknown <= PENDING_OPTIONS, f"piezotrack {argv[0]}: unknown options {sorted(unknown)}"
@@ -83,17 +103,18 @@ def missing(argv: list[str]) -> str | None:
     return None
 
 
-def run_page(page: Path, skip_commands: set[str] = frozenset()) -> list[str]:
-    """Run the page's parts in the current directory; the lines skipped, with why."""
+def run_page(page: Path, skip_commands: set[str] = frozenset(), only_commands: set[str] | None = None) -> list[str]:
+    """Run the page's parts in the current directory (the commands of ``only_commands``
+    alone, if given, less those of ``skip_commands``); the lines skipped, with why."""
     skipped = []
     for kind, text in runnable(page):
         if kind == "python":
             exec(compile(text, f"{page.name} (python block)", "exec"), {"__name__": "__tutorial__"})
             continue
-        argv = shlex.split(text)
+        argv = shlex.split(text, comments=True)
         assert argv[0] == "piezotrack", text
         argv = argv[1:]
-        if argv[0] in skip_commands:
+        if argv[0] in skip_commands or (only_commands is not None and argv[0] not in only_commands):
             continue
         why = missing(argv)
         if why:
@@ -107,6 +128,14 @@ def test_the_substitutions_shrink_the_run():
     assert small(["excite", "--out", "e.csv"]) == ["excite", "--out", "e.csv", "--count", "6", "--duration", "1.5"]
     assert small(["excite", "--count", "2", "--out", "e.csv"])[:3] == ["excite", "--count", "2"]
     assert small(["train", "--data", "d", "--epochs", "80"])[3:6] == ["--epochs", "2", "--threads"]
+    assert small(["reproduce", "--seeds", "3", "--out", "r"])[:3] == ["reproduce", "--seeds", "2"]
+    assert small(["reproduce", "--out", "r"])[3:] == ["--quick", "--seeds", "2", "--threads", "1", "--no-progress"]
+
+
+def test_comments_end_a_command_line():
+    parts = runnable(TUTORIALS / "paper.md")
+    argv = [shlex.split(t, comments=True) for k, t in parts if k == "console"]
+    assert ["piezotrack", "feasibility", "--out", "feas"] in argv
 
 
 def test_the_tutorials_have_runnable_parts():
@@ -115,6 +144,13 @@ def test_the_tutorials_have_runnable_parts():
     rig = [shlex.split(t)[1] for k, t in runnable(DOCS / "tutorials" / "closed_loop_rig.md") if k == "console"]
     for command in ("inspect", "excite", "train", "validate", "compensate", "export"):
         assert command in rig, command
+    commands = {page: [shlex.split(t, comments=True)[1] for k, t in runnable(TUTORIALS / f"{page}.md") if k == "console"]
+                for page in ("open_loop", "presets", "sweeps", "paper")}
+    assert commands["open_loop"] == ["inspect", "identify", "identify", "feedforward"]
+    assert commands["presets"] == ["plant", "plant"]
+    assert commands["sweeps"] == ["sweep", "excite", "tune", "compensate", "excite", "tune"]
+    assert commands["paper"] == ["reproduce", "reproduce", "features-compare", "feasibility"]
+    assert [k for k, _ in runnable(TUTORIALS / "open_loop.md")][0] == "python"  # it writes the recordings
 
 
 def test_twin_tutorial_commands_run(tmp_path, monkeypatch, capsys):
@@ -145,3 +181,113 @@ def test_rig_tutorial_commands_run(tmp_path, monkeypatch, capsys):
     skipped = run_page(DOCS / "tutorials" / "closed_loop_rig.md")
     assert all("validate" in s or "--resample" in s or "--method" in s for s in skipped), skipped
     assert (tmp_path / "build" / "comp").is_dir() and (tmp_path / "model.onnx").exists()
+
+
+def test_open_loop_tutorial_commands_run(tmp_path, monkeypatch, capsys):
+    """The open-loop tutorial: its Python block records the open-loop twin (the rig) first."""
+    monkeypatch.chdir(tmp_path)
+    skipped = run_page(TUTORIALS / "open_loop.md")
+    assert not skipped, skipped
+    from piezotrack.io import read_trajectories
+
+    (volts,) = read_trajectories(tmp_path / "path_volts.csv")
+    assert np.isfinite(volts["voltage"]).all() and 0.0 <= volts["voltage"].min() <= volts["voltage"].max() <= 140.0
+    assert (tmp_path / "ol.ptk").exists()
+
+
+def test_presets_tutorial_commands_run(tmp_path, monkeypatch, capsys):
+    from piezotrack.twin import presets
+
+    monkeypatch.chdir(tmp_path)
+    assert not run_page(TUTORIALS / "presets.md")
+    printed = capsys.readouterr().out
+    assert all(name in printed for name in presets.names())
+    table = re.findall(r"^\| `(\w+)` \|", (TUTORIALS / "presets.md").read_text(encoding="utf-8"), re.M)
+    assert sorted(table) == sorted(presets.names())  # the page's table lists every preset
+
+
+def twin_path(directory: Path) -> None:
+    """``path.csv`` as the twin tutorial writes it (its ``make_path.py`` block)."""
+    (code,) = [text for kind, text in runnable(TUTORIALS / "twin.md") if kind == "python"]
+    cwd = Path.cwd()
+    os.chdir(directory)
+    try:
+        exec(compile(code, "twin.md (python block)", "exec"), {"__name__": "__tutorial__"})
+    finally:
+        os.chdir(cwd)
+
+
+@pytest.fixture
+def tiny_tune_space(monkeypatch):
+    """``piezotrack tune``'s search space and trial 0 at a few seconds a trial."""
+    from piezotrack.sweep import tune as tune_module
+
+    monkeypatch.setattr(tune_module, "SPACE", tune_module.TuneSpace(
+        past_ms=(4.0,), future_ms=(4.0,), model_rate_hz=(500.0,), hidden=(4, 6), layers=(1,), epochs=(1,)))
+    monkeypatch.setattr(tune_module, "DEFAULTS", {**tune_module.DEFAULTS, "past_ms": 4.0, "future_ms": 4.0,
+                                                  "model_rate_hz": 500.0, "hidden": 4, "layers": 1, "epochs": 1})
+
+
+@pytest.fixture
+def ray_extra():
+    """Ray, or a skip without the extra (a failure with PIEZOTRACK_REQUIRE_EXTRAS=1, as in CI);
+    the local instance the commands start is shut down afterwards."""
+    if os.environ.get("PIEZOTRACK_REQUIRE_EXTRAS") == "1":
+        import optuna  # noqa: F401
+        import ray
+    else:
+        ray = pytest.importorskip("ray")
+        pytest.importorskip("optuna")
+    started = not ray.is_initialized()
+    yield ray
+    if started and ray.is_initialized():
+        ray.shutdown()
+
+
+def test_sweeps_tutorial_commands_run(tmp_path, monkeypatch, capsys, ray_extra, tiny_tune_space):
+    """The sweeps tutorial on one local Ray CPU: the repository's tiny sweep (three trials),
+    and tune at two trials of a tiny space."""
+    shutil.copytree(ROOT / "sweeps", tmp_path / "sweeps")
+    twin_path(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    assert not run_page(TUTORIALS / "sweeps.md")
+    results = (tmp_path / "tiny_sweep" / "results.csv").read_text(encoding="utf-8").splitlines()
+    assert len(results) == 1 + 3 * 2 and all(",failed," not in row for row in results)  # 3 trials x 2 sines
+    assert (tmp_path / "tuned.ptk").exists() and (tmp_path / "tuned.defaults.ptk").exists()
+    assert (tmp_path / "path_ref.csv").exists() and (tmp_path / "ss.npz").exists()
+
+
+@pytest.fixture
+def tiny_quick_reproduce(monkeypatch):
+    """``reproduce --quick`` at the size of the experiment tests' tiny reproduction (seconds a model)."""
+    from piezotrack.experiments import reproduce as experiment
+    from piezotrack.experiments.reproduce import ReproduceSettings, TrainingSize
+    from piezotrack.learn.features import FeatureSpec
+
+    tiny = ReproduceSettings(
+        closed=TrainingSize(3, 0.6, 1), open_loop=TrainingSize(3, 0.6, 1), comparison=TrainingSize(3, 0.5, 1),
+        hidden=4, features=FeatureSpec("pos+vel", 2, 2, 10), seq_len=40, modelling_tests=1, periods=2,
+        ilc_trials=2, rbf_trials=2, nurbs_duration_s=0.4, repeats=2, repeat_duration_s=0.4, pismc_cycles=2,
+        threads=1, variant="tiny",
+    )
+    monkeypatch.setattr(experiment, "QUICK", tiny)
+    return tiny
+
+
+def test_paper_tutorial_commands_run(tmp_path, monkeypatch, capsys, tiny_quick_reproduce):
+    """The paper tutorial; ``reproduce`` as ``--quick`` shrunk to the tiny reproduction."""
+    monkeypatch.chdir(tmp_path)
+    assert not run_page(TUTORIALS / "paper.md")
+    for report in ("repro/report.md", "repro/report.html", "repro_paper/report.md", "features/features.md",
+                   "feas/feasibility.md"):
+        assert (tmp_path / report).exists(), report
+    assert "mean (min" in (tmp_path / "repro_paper" / "report.md").read_text(encoding="utf-8")
+
+
+@pytest.mark.slow
+def test_the_reproduce_lines_of_the_paper_tutorial_run_at_quick_size(tmp_path, monkeypatch):
+    """``reproduce`` at its real ``--quick`` size (at most ten minutes a run, two seeds for the
+    page's three): too long for the fast tests, which run it at the tiny size."""
+    monkeypatch.chdir(tmp_path)
+    assert not run_page(TUTORIALS / "paper.md", only_commands={"reproduce"})
+    assert (tmp_path / "repro" / "report.md").exists() and (tmp_path / "repro_paper" / "report.md").exists()
