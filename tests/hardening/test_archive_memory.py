@@ -151,7 +151,13 @@ CHILD = textwrap.dedent(
     trajectories = read_trajectories(path, required=("reference", "actual"))
     rc = main(["inspect", path])
     elapsed = time.perf_counter() - start
-    rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    # the peak of this process image: VmHWM starts afresh at exec, while ru_maxrss keeps the peak of the
+    # process it was forked from (a pytest process grown to gigabytes by the tests before)
+    try:
+        with open("/proc/self/status") as status:
+            rss_mb = next(int(line.split()[1]) for line in status if line.startswith("VmHWM:")) / 1024
+    except (OSError, StopIteration):
+        rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(json.dumps({"n": [t.n for t in trajectories], "rc": rc, "seconds": elapsed, "rss_mb": rss_mb}))
     """
 )
