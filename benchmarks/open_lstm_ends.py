@@ -37,40 +37,22 @@ from _records import recorded
 from piezotrack.baselines.identify import load_feedforward
 from piezotrack.baselines.open_lstm import OpenLSTM, continuation, lead_in
 from piezotrack.cli import main as cli
+from piezotrack.experiments.lab_logs import (
+    OPEN_LOOP_LAB_READ,
+    OPEN_LOOP_RATE_HZ,
+    open_loop_lab_recording,
+    write_open_loop_lab_file,
+)
 from piezotrack.learn.training import low_pass
-from piezotrack.twin import TwinPlant
 
-RATE = 5000.0
+RATE = OPEN_LOOP_RATE_HZ
 SPLIT_S = 7.0
 EDGE_S = 0.2
-READ = ["--time-unit", "ms", "--delimiter", ";", "--decimal", ","]
+READ = list(OPEN_LOOP_LAB_READ)
 
 
-def lab_recording(seed: int = 1, duration_s: float = 10.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The lab test's recording (tests/cli/test_identify_feedforward_lab.py): time s, voltage V, displacement um."""
-    config = TwinPlant().config.replace(
-        controller={"kind": "open", "u_min": -150.0, "u_max": 150.0},
-        amplifier={"v_min": -150.0, "v_max": 150.0},
-        sampling={"rate_hz": RATE},
-        mechanics={"resonance_hz": 300.0, "damping_ratio": 0.03},
-        limits={"stroke_min_um": -80.0, "stroke_max_um": 80.0},
-    )
-    twin = TwinPlant(config)
-    twin.reset(seed=seed)
-    n = int(round(duration_s * RATE))
-    t = np.arange(n) / RATE
-    u = np.zeros(n)
-    i0, i1 = int(round(3.3 * RATE)), int(round(3.42 * RATE))
-    u[i0:i1] = -87.0
-    u[i1:] = 150.0 * np.sin(2 * np.pi * (t[i1:] - t[i1]) + np.arcsin(-87.0 / 150.0))
-    run = twin.run(np.zeros(n), feedforward_V=u)
-    return t, run["voltage"], run["actual"]
-
-
-def write_lab_file(path: Path, t: np.ndarray, *columns: np.ndarray) -> None:
-    with open(path, "w") as f:
-        for row in zip(t * 1e3, *columns, strict=True):
-            f.write(";".join(f"{x:.4f}".replace(".", ",") for x in row) + "\n")
+lab_recording = open_loop_lab_recording
+write_lab_file = write_open_loop_lab_file
 
 
 def rms(x: np.ndarray) -> float:

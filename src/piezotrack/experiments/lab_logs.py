@@ -9,6 +9,11 @@ logger would see; :func:`write_servo_log` writes it in such a layout, and
 limit on the amplifier (:func:`saturating_config`) makes the loop run at a
 speed limit after large steps, as the first real servo the project met did.
 
+:func:`open_loop_lab_recording` is an open-loop stack as a lab saves it: at
+rest for 3.3 s, a −87 V step that rings, then a 1 Hz ±150 V sine, written by
+:func:`write_open_loop_lab_file` headerless with ``;``, decimal commas and the
+time in ms (read back with :data:`OPEN_LOOP_LAB_READ`).
+
 Examples
 --------
 >>> square_wave(1.0, 0.0, 10.0, 2.0, 4).tolist()
@@ -28,7 +33,8 @@ from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant
 from piezotrack.twin.config import PlantConfig
 
-__all__ = ["SERVO_LOG_COLUMNS", "SERVO_LOG_READ", "logged_run", "saturating_config", "sine_sweep", "square_wave",
+__all__ = ["OPEN_LOOP_LAB_READ", "OPEN_LOOP_RATE_HZ", "SERVO_LOG_COLUMNS", "SERVO_LOG_READ", "logged_run",
+           "open_loop_lab_recording", "saturating_config", "sine_sweep", "square_wave", "write_open_loop_lab_file",
            "write_servo_log"]
 
 #: The columns of :func:`write_servo_log`'s files, as ``--columns`` names them.
@@ -93,3 +99,42 @@ def write_servo_log(path: str | os.PathLike, rec: Trajectory, target: np.ndarray
     rows = np.column_stack([rec.time * 1e3, target / 1e3, rec["reference"] / 1e3, rec["actual"] / 1e3,
                             speed / 1e3, np.zeros(rec.n)])
     np.savetxt(path, rows, delimiter="\t", fmt=["%.3f", "%.6f", "%.6f", "%.5f", "%.3f", "%.2f"])
+
+
+#: The open-loop lab recording's rate, Hz.
+OPEN_LOOP_RATE_HZ = 5000.0
+
+#: Read options of :func:`write_open_loop_lab_file`'s files, as command-line flags.
+OPEN_LOOP_LAB_READ = ("--time-unit", "ms", "--delimiter", ";", "--decimal", ",")
+
+
+def open_loop_lab_recording(seed: int = 1, duration_s: float = 10.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(time s, applied voltage V, measured displacement µm) of a bipolar open-loop twin at 5 kHz.
+
+    Rest until 3.3 s, a −87 V step held 0.12 s (the stack's 300 Hz mode rings
+    for tens of ms after it), then a 1 Hz ±150 V sine continuing from −87 V.
+    """
+    config = TwinPlant().config.replace(
+        controller={"kind": "open", "u_min": -150.0, "u_max": 150.0},
+        amplifier={"v_min": -150.0, "v_max": 150.0},
+        sampling={"rate_hz": OPEN_LOOP_RATE_HZ},
+        mechanics={"resonance_hz": 300.0, "damping_ratio": 0.03},
+        limits={"stroke_min_um": -80.0, "stroke_max_um": 80.0},
+    )
+    twin = TwinPlant(config)
+    twin.reset(seed=seed)
+    n = int(round(duration_s * OPEN_LOOP_RATE_HZ))
+    t = np.arange(n) / OPEN_LOOP_RATE_HZ
+    u = np.zeros(n)
+    i0, i1 = int(round(3.3 * OPEN_LOOP_RATE_HZ)), int(round(3.42 * OPEN_LOOP_RATE_HZ))
+    u[i0:i1] = -87.0
+    u[i1:] = 150.0 * np.sin(2 * np.pi * (t[i1:] - t[i1]) + np.arcsin(-87.0 / 150.0))
+    run = twin.run(np.zeros(n), feedforward_V=u)
+    return t, run["voltage"], run["actual"]
+
+
+def write_open_loop_lab_file(path: str | os.PathLike, t: np.ndarray, *columns: np.ndarray) -> None:
+    """Rows of time (ms) and ``columns``, headerless, ``;``-separated, with decimal commas and 4 decimals."""
+    with open(path, "w") as f:
+        for row in zip(np.asarray(t) * 1e3, *columns, strict=True):
+            f.write(";".join(f"{x:.4f}".replace(".", ",") for x in row) + "\n")
