@@ -38,7 +38,7 @@ SMALL: dict[str, dict[str, str | None]] = {
     "feasibility": {"--repeats": "2"},
     # the size of --quick itself is shrunk further by the fast tests (tiny_quick_reproduce)
     "reproduce": {"--quick": None, "--seeds": "2", "--threads": "1", "--no-progress": None},
-    "sweep": {"--num-cpus": "1", "--retries": "0"},
+    "sweep": {"--num-cpus": "1"},
     # each trial's size is shrunk by tiny_tune_space
     "tune": {"--trials": "2", "--num-cpus": "1"},
 }
@@ -144,8 +144,8 @@ def test_the_tutorials_have_runnable_parts():
     rig = [shlex.split(t)[1] for k, t in runnable(DOCS / "tutorials" / "closed_loop_rig.md") if k == "console"]
     for command in ("inspect", "excite", "train", "validate", "compensate", "export"):
         assert command in rig, command
-    commands = {page: [shlex.split(t, comments=True)[1] for k, t in runnable(TUTORIALS / f"{page}.md") if k == "console"]
-                for page in ("open_loop", "presets", "sweeps", "paper")}
+    commands = {page: [shlex.split(t, comments=True)[1] for k, t in runnable(TUTORIALS / f"{page}.md")
+                       if k == "console"] for page in ("open_loop", "presets", "sweeps", "paper")}
     assert commands["open_loop"] == ["inspect", "identify", "identify", "feedforward"]
     assert commands["presets"] == ["plant", "plant"]
     assert commands["sweeps"] == ["sweep", "excite", "tune", "compensate", "excite", "tune"]
@@ -206,15 +206,10 @@ def test_presets_tutorial_commands_run(tmp_path, monkeypatch, capsys):
     assert sorted(table) == sorted(presets.names())  # the page's table lists every preset
 
 
-def twin_path(directory: Path) -> None:
-    """``path.csv`` as the twin tutorial writes it (its ``make_path.py`` block)."""
+def write_twin_path() -> None:
+    """``path.csv`` in the current directory, as the twin tutorial writes it (its ``make_path.py``)."""
     (code,) = [text for kind, text in runnable(TUTORIALS / "twin.md") if kind == "python"]
-    cwd = Path.cwd()
-    os.chdir(directory)
-    try:
-        exec(compile(code, "twin.md (python block)", "exec"), {"__name__": "__tutorial__"})
-    finally:
-        os.chdir(cwd)
+    exec(compile(code, "twin.md (python block)", "exec"), {"__name__": "__tutorial__"})
 
 
 @pytest.fixture
@@ -247,12 +242,15 @@ def ray_extra():
 def test_sweeps_tutorial_commands_run(tmp_path, monkeypatch, capsys, ray_extra, tiny_tune_space):
     """The sweeps tutorial on one local Ray CPU: the repository's tiny sweep (three trials),
     and tune at two trials of a tiny space."""
-    shutil.copytree(ROOT / "sweeps", tmp_path / "sweeps")
-    twin_path(tmp_path)
+    import csv
+
+    shutil.copytree(ROOT / "sweeps", tmp_path / "sweeps")  # the page runs from the repository's root
     monkeypatch.chdir(tmp_path)
+    write_twin_path()
     assert not run_page(TUTORIALS / "sweeps.md")
-    results = (tmp_path / "tiny_sweep" / "results.csv").read_text(encoding="utf-8").splitlines()
-    assert len(results) == 1 + 3 * 2 and all(",failed," not in row for row in results)  # 3 trials x 2 sines
+    with open(tmp_path / "tiny_sweep" / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 3 * 2 and all(r["status"] == "ok" for r in rows)  # 3 trials x 2 sines
     assert (tmp_path / "tuned.ptk").exists() and (tmp_path / "tuned.defaults.ptk").exists()
     assert (tmp_path / "path_ref.csv").exists() and (tmp_path / "ss.npz").exists()
 
@@ -286,8 +284,9 @@ def test_paper_tutorial_commands_run(tmp_path, monkeypatch, capsys, tiny_quick_r
 
 @pytest.mark.slow
 def test_the_reproduce_lines_of_the_paper_tutorial_run_at_quick_size(tmp_path, monkeypatch):
-    """``reproduce`` at its real ``--quick`` size (at most ten minutes a run, two seeds for the
-    page's three): too long for the fast tests, which run it at the tiny size."""
+    """``reproduce`` at its real ``--quick`` size (two seeds for the page's three): about three
+    minutes for both lines on a loaded 2-core machine, the fast tests' whole budget, so they
+    run it at the tiny size instead."""
     monkeypatch.chdir(tmp_path)
     assert not run_page(TUTORIALS / "paper.md", only_commands={"reproduce"})
     assert (tmp_path / "repro" / "report.md").exists() and (tmp_path / "repro_paper" / "report.md").exists()
