@@ -123,3 +123,13 @@ def test_a_held_out_servo_log_through_the_cli(servo_logs, tmp_path, capsys, held
     # the compensated reference does not chatter
     assert _second_difference_rms(out_rec["reference"]) <= 3.0 * _second_difference_rms(ref)
     assert not desired.exists()
+    # written back in the lab's units and layout, it holds the same reference, and reads back unchanged
+    lab = tmp_path / "for_the_rig.csv"
+    assert main(["compensate", "--model", str(model), "--desired", held, "--out", str(lab), *desired_read,
+                 "--write-units", "reference=mm,desired=mm", "--write-time-unit", "ms", "--write-delimiter", ";",
+                 "--write-decimal", ","]) == 0
+    first = lab.read_text().splitlines()[:2]
+    assert first[0] == "time_ms;desired_mm;reference_mm" and "," in first[1] and "." not in first[1]
+    (back,) = read_trajectories(lab)
+    np.testing.assert_allclose(back["reference"], out_rec["reference"], rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(back.time, out_rec.time, atol=1e-9)

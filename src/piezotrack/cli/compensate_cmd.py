@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
-from piezotrack.cli.options import add_command, add_model_io_options, check_model_io, read_desired
+from piezotrack.cli.options import add_command, add_model_io_options, check_model_io, read_desired, write_output
 from piezotrack.errors import DataError, EnvelopeError
 
 log = logging.getLogger(__name__)
@@ -40,7 +40,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     # Here, not at the top: parsing and --help do not load torch.
-    from piezotrack.io import write_trajectories
     from piezotrack.learn.closed_lstm import ClosedLSTM
     from piezotrack.learn.model_file import MAPS_REFERENCE, load_model
     from piezotrack.learn.validation import stored_warning
@@ -62,6 +61,6 @@ def run(args: argparse.Namespace) -> int:
             raise EnvelopeError(f"{where}: {exc} (--allow-extrapolation)", problems=exc.problems) from None
         except DataError as exc:
             raise DataError(f"{where}: {exc}", suggest=exc.suggest) from None
-    write_trajectories(args.out, out, signals=["desired", "reference"])
+    write_output(args, out, ["desired", "reference"])
     print(f"wrote {len(out)} compensated trajector{'y' if len(out) == 1 else 'ies'} to {args.out}")
     return 0

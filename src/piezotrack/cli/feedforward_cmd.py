@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 import logging
 
-from piezotrack.cli.options import add_command, add_model_io_options, check_model_io, positive_float, read_desired
+from piezotrack.cli.options import (
+    add_command,
+    add_model_io_options,
+    check_model_io,
+    positive_float,
+    read_desired,
+    write_output,
+)
 
 HELP = """\
 The voltage that drives the actuator along a desired trajectory, from a
@@ -64,7 +71,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     # Here, not at the top: parsing and --help load neither torch nor numba.
     from piezotrack.baselines.identify import load_feedforward
-    from piezotrack.io import write_trajectories
 
     check_model_io(args)
     model = load_feedforward(args.model)
@@ -80,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
         )
         for d in desired
     ]
-    write_trajectories(args.out, out, signals=["desired", "voltage"])
+    write_output(args, out, ["desired", "voltage"])
     lo, hi = model.voltage_range_V
     print(f"wrote {len(out)} feed-forward voltage trajectories ({model.kind}, clamp {lo:.4g}..{hi:.4g} V) "
           f"to {args.out}")

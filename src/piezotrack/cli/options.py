@@ -99,6 +99,32 @@ def add_model_io_options(parser: argparse.ArgumentParser, *, model_help: str, ex
     parser.add_argument("--out", required=True, metavar="OUT", help="CSV/.npz to write")
     parser.add_argument("--allow-extrapolation", action="store_true", help=extrapolation_help)
     add_read_options(parser)
+    g = parser.add_argument_group(
+        "writing the output for the rig",
+        "the output CSV in the units and layout your lab's software reads (names carry the units, so "
+        "piezotrack reads it back as well), e.g. --write-units reference=mm --write-time-unit ms "
+        "--write-delimiter ';' --write-decimal ,")
+    g.add_argument("--write-units", type=_units, default=None, metavar="SIGNAL=UNIT,...",
+                   help="units of the written signals (positions m, mm, um, nm; voltages V, mV, kV)")
+    g.add_argument("--write-time-unit", choices=["s", "ms", "us"], default=None, help="unit of the time column")
+    g.add_argument("--write-delimiter", choices=[",", ";", "tab"], default=None, help="field delimiter")
+    g.add_argument("--write-decimal", choices=[".", ","], default=None, help="decimal separator")
+
+
+def write_output(args: argparse.Namespace, trajectories: list, signals: list[str]) -> None:
+    """Write a command's output trajectories to ``args.out``: in piezotrack's own layout, or in the
+    units and layout the ``--write-*`` options ask for."""
+    from piezotrack.io import write_trajectories
+
+    asked = (args.write_units, args.write_time_unit, args.write_delimiter, args.write_decimal)
+    if all(a is None for a in asked):
+        write_trajectories(args.out, trajectories, signals=signals)
+        return
+    from piezotrack.io.lab_write import write_lab_csv
+
+    write_lab_csv(args.out, trajectories, signals=signals, units=args.write_units or {},
+                  time_unit=args.write_time_unit or "s", delimiter=args.write_delimiter or ",",
+                  decimal=args.write_decimal or ".")
 
 
 def check_model_io(args: argparse.Namespace) -> None:
