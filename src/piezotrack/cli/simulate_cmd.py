@@ -152,5 +152,6 @@ def run(args: argparse.Namespace) -> int:
                 _warn_voltage_limit(results[-1], plant.config)
                 bar.update()
     write_trajectories(out, results, signals=SIGNALS)
-    log.info("wrote %d run(s) to %s", len(results), out)
+    print(f"wrote {len(results)} run{'s' if len(results) != 1 else ''} of the twin "
+          f"({sum(r.n for r in results)} samples at {results[0].rate_hz:g} Hz) to {out}")
     return 0
