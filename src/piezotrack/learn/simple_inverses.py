@@ -252,15 +252,16 @@ class ValidationTable:
         """One line: did the learned inverse beat the simple ones, by how much."""
         best, learned = self.best_simple(), self.learned
         ratio = learned.rms_error / best.rms_error if best.rms_error > 0 else math.inf
+        unit = _shown(self.unit)
         if self.learned_beats_simple():
             return (f"{learned.name} beats the best simple inverse ({best.name}) on validation: "
-                    f"{_num(learned.rms_error)} against {_num(best.rms_error)} {self.unit} rms ({ratio:.2f}x)")
+                    f"{_num(learned.rms_error)} against {_num(best.rms_error)} {unit} rms ({ratio:.2f}x)")
         return (f"{learned.name} does NOT beat the simple inverse {best.name} on validation: "
-                f"{_num(learned.rms_error)} against {_num(best.rms_error)} {self.unit} rms ({ratio:.2f}x)")
+                f"{_num(learned.rms_error)} against {_num(best.rms_error)} {unit} rms ({ratio:.2f}x)")
 
     def format(self) -> str:
         """A text table, one row per inverse."""
-        unit = "µm" if self.unit == "um" else self.unit
+        unit = _shown(self.unit)
         name_w = max(len("inverse"), *(len(r.name) for r in self.rows))
         lines = [f"validation on {self.held_out or 'held-out data'} ({self.samples} samples, target rms "
                  f"{_num(self.target_rms)} {unit}):",
@@ -287,6 +288,11 @@ class ValidationTable:
         except (KeyError, TypeError, ValueError) as exc:
             raise DataError(f"the stored validation table is malformed ({exc}); retrain or re-validate the model") \
                 from None
+
+
+def _shown(unit: str) -> str:
+    """The unit as printed: µm for "um"."""
+    return "µm" if unit == "um" else unit
 
 
 def _num(x: float) -> str:
