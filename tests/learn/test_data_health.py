@@ -275,3 +275,18 @@ def test_an_uncorrelated_output_has_no_loop_and_no_sign(rng):
     u = 75 - 75 * np.cos(np.linspace(0, 6 * np.pi, 6000))
     o = detect_orientation(u, rng.normal(0, 1, u.size))
     assert o.orientation == "none" and not o.found and "barely correlate" in o.description
+
+
+def test_a_fast_smooth_reference_that_outruns_its_loop_is_no_step():
+    """A 200 Hz band-limited reference changes more per sample than the lagging, attenuated position,
+    sample after sample; only isolated changes are jumps (the fast-tracking excitation was read as steps)."""
+    dt = 1e-4
+    t = np.arange(20000) * dt
+    r = 30 + 5 * np.sin(2 * np.pi * 150 * t) + 3 * np.sin(2 * np.pi * 190 * t + 1.0)
+    y = 30 + 0.3 * 5 * np.sin(2 * np.pi * 150 * t - 1.2) + 0.3 * 3 * np.sin(2 * np.pi * 190 * t - 0.4)
+    found = detect_step_reference(Trajectory(dt, {"reference": r, "actual": y}))
+    assert np.abs(np.diff(r)).max() > 2 * np.abs(np.diff(y)).max()  # it does outrun the loop
+    assert not found.found, found.description
+    r_step = r.copy()
+    r_step[10000:] += 20.0  # one real jump on top
+    assert detect_step_reference(Trajectory(dt, {"reference": r_step, "actual": y})).count == 1

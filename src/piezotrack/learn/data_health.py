@@ -75,11 +75,10 @@ COARSE_STEP_FRACTION = 0.1
 #: A speed counts as "at the limit" from this fraction of the largest observed speed.
 SPEED_LIMIT_FRACTION = 0.9
 #: A reference jump: a one-sample change this many times the largest one-sample change of the actual position
-#: (a smooth reference and the loop that follows it change alike, within about 1.3x; a 100 Hz servo's square
-#: wave jumps about 4x further in one sample than its speed-limited position moves).
-STEP_FACTOR = 2.5
-#: ... or 1.5 times it and this many times the rms of the reference's own one-sample changes.
-STEP_RMS_RATIO = 5.0
+#: (a 100 Hz servo's square waves jump 2-5x further in one sample than its speed-limited position moves) ...
+STEP_FACTOR = 1.5
+#: ... and this many times the larger of the reference's own changes one sample before and after.
+STEP_ISOLATION = 5.0
 #: Below this |correlation| of output and input there is no loop to judge (and no sign).
 MIN_CORRELATION = 0.3
 #: The relative enclosed area per cycle below which a (u, y) path is taken as no loop at all.
@@ -377,10 +376,11 @@ def detect_step_reference(rec: Trajectory, *, factor: float = STEP_FACTOR) -> St
     dr = np.abs(np.diff(r))
     dy = float(np.max(np.abs(np.diff(y))))
     floor = 1e-12 * max(float(np.ptp(r)), 1.0)
-    rms = float(np.sqrt(np.mean(dr ** 2)))
-    # a jump: far beyond any one-sample move of the actual position, or beyond it and far beyond the
-    # reference's own typical change (a square wave's few large changes among none)
-    mask[1:] = (dr > factor * max(dy, floor)) | ((dr > 1.5 * max(dy, floor)) & (dr > STEP_RMS_RATIO * rms))
+    # a jump: beyond any one-sample move of the actual position, and isolated: far beyond the reference's
+    # own changes just before and after it (a square wave's steps among none). A fast smooth reference
+    # outruns a loop that lags and attenuates it, sample after sample: that is no step.
+    neighbours = np.maximum(np.r_[0.0, dr[:-1]], np.r_[dr[1:], 0.0])
+    mask[1:] = (dr > factor * max(dy, floor)) & (dr > STEP_ISOLATION * neighbours)
     count = int(mask.sum())
     largest = float(dr.max())
     name = rec.name or "recording"
