@@ -45,14 +45,8 @@ from piezotrack.experiments.lab_logs import (
 )
 from piezotrack.learn.training import low_pass
 
-RATE = OPEN_LOOP_RATE_HZ
 SPLIT_S = 7.0
 EDGE_S = 0.2
-READ = list(OPEN_LOOP_LAB_READ)
-
-
-lab_recording = open_loop_lab_recording
-write_lab_file = write_open_loop_lab_file
 
 
 def rms(x: np.ndarray) -> float:
@@ -114,20 +108,20 @@ def main() -> None:
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     logging.getLogger("piezotrack").setLevel(logging.ERROR)  # the mid-cycle warning on every call
-    t, v, y = lab_recording()
-    k = int(round(SPLIT_S * RATE))
-    edge = int(round(EDGE_S * RATE))
+    t, v, y = open_loop_lab_recording()
+    k = int(round(SPLIT_S * OPEN_LOOP_RATE_HZ))
+    edge = int(round(EDGE_S * OPEN_LOOP_RATE_HZ))
     held_y, held_v = np.round(y[k:], 4), v[k:]  # the desired as the lab file holds it (4 decimals)
-    crops = [(int(round(s * RATE)), int(round(s * RATE))) for s in (0.0, 0.125, 0.25, 0.375)]
+    crops = [(int(round(s * OPEN_LOOP_RATE_HZ)), int(round(s * OPEN_LOOP_RATE_HZ))) for s in (0.0, 0.125, 0.25, 0.375)]
     rows: dict[str, dict[str, list[float]]] = {}
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
-        write_lab_file(d / "stack.csv", t[:k], v[:k], y[:k])
+        write_open_loop_lab_file(d / "stack.csv", t[:k], v[:k], y[:k])
         for seed in seeds:
             model = d / f"lstm{seed}.ptk"
             code = cli(["identify", "--data", str(d / "stack.csv"), "--method", "open-lstm", "--out", str(model),
-                        "--columns", "time_s,voltage_V,actual_um", *READ, "--epochs", str(args.epochs),
+                        "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ, "--epochs", str(args.epochs),
                         "--hidden", str(args.hidden), "--threads", "1", "--seed", str(seed), "--no-progress"])
             if code:
                 raise SystemExit(f"identify failed for seed {seed}")

@@ -25,13 +25,7 @@ from piezotrack.experiments.lab_logs import (
 )
 from piezotrack.io import read_trajectories
 
-RATE = OPEN_LOOP_RATE_HZ
 SPLIT_S = 7.0
-READ = list(OPEN_LOOP_LAB_READ)
-
-
-lab_recording = open_loop_lab_recording
-write_lab_file = write_open_loop_lab_file
 
 
 def rms(x: np.ndarray) -> float:
@@ -41,10 +35,10 @@ def rms(x: np.ndarray) -> float:
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
     d = tmp_path_factory.mktemp("lab")
-    t, v, y = lab_recording()
-    k = int(round(SPLIT_S * RATE))
-    write_lab_file(d / "stack.csv", t[:k], v[:k], y[:k])
-    write_lab_file(d / "rest.csv", t[k:], y[k:])
+    t, v, y = open_loop_lab_recording()
+    k = int(round(SPLIT_S * OPEN_LOOP_RATE_HZ))
+    write_open_loop_lab_file(d / "stack.csv", t[:k], v[:k], y[:k])
+    write_open_loop_lab_file(d / "rest.csv", t[k:], y[k:])
     return d, v[k:]
 
 
@@ -52,7 +46,7 @@ def lab(tmp_path_factory):
 def pi_file(lab):
     d, _ = lab
     args = ["identify", "--data", str(d / "stack.csv"), "--method", "pi", "--out", str(d / "pi.ptk"),
-            "--columns", "time_s,voltage_V,actual_um", *READ]
+            "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ]
     return args
 
 
@@ -72,7 +66,7 @@ def test_identify_pi_leaves_out_the_rest_and_the_step_and_prints_the_validation(
 def test_identify_keep_transients_fits_them(lab, tmp_path, capsys):
     d, _ = lab
     args = ["identify", "--data", str(d / "stack.csv"), "--method", "pi", "--out", str(tmp_path / "k.ptk"),
-            "--columns", "time_s,voltage_V,actual_um", *READ, "--keep-transients"]
+            "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ, "--keep-transients"]
     assert main(args) == 0
     assert "kept 0.00-3.42 s" in capsys.readouterr().out
 
@@ -82,7 +76,7 @@ def test_pi_feedforward_on_the_rest_starts_from_its_cycle_with_a_warning(lab, pi
     assert main(pi_file) == 0
     out = d / "volts.csv"
     ff = ["feedforward", "--model", str(d / "pi.ptk"), "--desired", str(d / "rest.csv"), "--out", str(out),
-          "--columns", "time_s,desired_um", *READ]
+          "--columns", "time_s,desired_um", *OPEN_LOOP_LAB_READ]
     with caplog.at_level(logging.WARNING):
         assert main(ff) == 0
     assert "starts mid-cycle" in caplog.text
@@ -101,13 +95,13 @@ def test_open_lstm_refuses_the_noisy_displacement_naming_noise_then_smoothed(lab
     d, applied = lab
     model = tmp_path / "lstm.ptk"
     args = ["identify", "--data", str(d / "stack.csv"), "--method", "open-lstm", "--out", str(model),
-            "--columns", "time_s,voltage_V,actual_um", *READ, "--epochs", "40", "--hidden", "16",
+            "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ, "--epochs", "40", "--hidden", "16",
             "--threads", "1", "--seed", "0", "--no-progress"]
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "Open-LSTM" in out and "PI inverse" in out and "untrained" in out
     ff = ["feedforward", "--model", str(model), "--desired", str(d / "rest.csv"), "--out", str(tmp_path / "v.csv"),
-          "--columns", "time_s,desired_um", *READ]
+          "--columns", "time_s,desired_um", *OPEN_LOOP_LAB_READ]
     assert main(ff) == 2
     err = capsys.readouterr().err
     assert "sensor noise" in err and "--smooth-hz" in err and "--allow-extrapolation" in err
@@ -135,9 +129,9 @@ def test_identify_pi_at_100_hz_needs_no_window(tmp_path, capsys):
     from piezotrack.baselines.prandtl_ishlinskii import play
 
     y = play(u, [0.0, 30.0, 60.0]) @ [0.3, 0.1, 0.05] + np.random.default_rng(0).normal(0, 0.02, t.size)
-    write_lab_file(tmp_path / "slow.csv", t, u, y)
+    write_open_loop_lab_file(tmp_path / "slow.csv", t, u, y)
     args = ["identify", "--data", str(tmp_path / "slow.csv"), "--method", "pi", "--out", str(tmp_path / "s.ptk"),
-            "--columns", "time_s,voltage_V,actual_um", *READ]
+            "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ]
     assert main(args) == 0, capsys.readouterr().err
     assert "window" not in capsys.readouterr().err
 
@@ -148,9 +142,9 @@ def sine_loop(tmp_path, name: str, y_of):
     from piezotrack.baselines.prandtl_ishlinskii import play
 
     y = y_of(u, play(u, [0.0, 30.0, 60.0]) @ [0.3, 0.1, 0.05])
-    write_lab_file(tmp_path / name, t, u, y)
+    write_open_loop_lab_file(tmp_path / name, t, u, y)
     return ["identify", "--data", str(tmp_path / name), "--method", "pi", "--out", str(tmp_path / "o.ptk"),
-            "--columns", "time_s,voltage_V,actual_um", *READ]
+            "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ]
 
 
 def test_identify_refuses_a_loop_of_the_wrong_orientation(tmp_path, capsys):
@@ -177,13 +171,28 @@ def test_feedforward_warns_when_the_model_did_not_beat_a_simple_inverse(lab, tmp
     d, _ = lab
     model = tmp_path / "lin.ptk"
     args = ["identify", "--data", str(d / "stack.csv"), "--method", "linear", "--out", str(model),
-            "--columns", "time_s,voltage_V,actual_um", *READ, "--threads", "1", "--no-progress"]
+            "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ, "--threads", "1", "--no-progress"]
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "consider --method pi" in out  # the twin is PI-like: its inverse wins
     table = load_feedforward(model).validation
     ff = ["feedforward", "--model", str(model), "--desired", str(d / "rest.csv"), "--out", str(tmp_path / "v.csv"),
-          "--columns", "time_s,desired_um", *READ, "--smooth-hz", "20"]
+          "--columns", "time_s,desired_um", *OPEN_LOOP_LAB_READ, "--smooth-hz", "20"]
     with caplog.at_level(logging.WARNING):
         assert main(ff) == 0
     assert ("does NOT beat" in caplog.text) == (not table.learned_beats_simple())
+
+
+def test_validate_refuses_a_recording_at_another_rate_than_the_network_was_identified_at(lab, tmp_path, capsys):
+    d, _ = lab
+    model = tmp_path / "lin.ptk"
+    assert main(["identify", "--data", str(d / "stack.csv"), "--method", "linear", "--out", str(model),
+                 "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ, "--no-progress"]) == 0
+    capsys.readouterr()
+    read = ["--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ]
+    assert main(["validate", "--model", str(model), "--data", str(d / "stack.csv"), *read]) == 0
+    assert "model (" in capsys.readouterr().out
+    # the same recording resampled to half the rate: the network would run at a rate it never saw
+    assert main(["validate", "--model", str(model), "--data", str(d / "stack.csv"), *read,
+                 "--resample", "2500"]) == 2
+    assert "Hz" in capsys.readouterr().err

@@ -134,3 +134,11 @@ def test_score_model_refuses_nothing_silently_on_a_new_recording(tiny_model, twi
     assert table.samples == rec.n
     shifted = Trajectory(rec.dt, {"reference": rec["reference"], "actual": rec["actual"]}, name="x")
     assert score_model(tiny_model.model_, [shifted]).samples == rec.n
+
+
+def test_the_linear_method_falls_back_to_the_trivial_inverse_without_a_crash(twin_recordings):
+    # an ideal loop: the reference is the actual position, so reference = actual is exact and nothing beats it
+    ideal = [Trajectory(r.dt, {"reference": r["actual"], "actual": r["actual"]}, name=r.name) for r in twin_recordings]
+    est = _estimator(network="linear", prefer_simple=True).fit(ideal, progress=False)
+    assert est.selected_ == "trivial"
+    assert is_linear(est.model_.network) and est.model_.meta["selected"] == "trivial"

@@ -54,7 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     # Here, not at the top: parsing and --help load neither torch nor scipy.
     from piezotrack.io import read_trajectories
-    from piezotrack.learn.model_file import MAPS_VOLTAGE, read_description
+    from piezotrack.learn.model_file import MAPS_REFERENCE, MAPS_VOLTAGE, load_model, read_description
     from piezotrack.learn.simple_inverses import ValidationTable
 
     check_inputs({"--model": args.model, "--data": args.data})
@@ -62,16 +62,23 @@ def run(args: argparse.Namespace) -> int:
     desc = read_description(args.model)
     open_loop = desc.get("maps") == MAPS_VOLTAGE
     target = "voltage" if open_loop else "reference"
+    if open_loop:
+        from piezotrack.baselines.identify import load_feedforward
+
+        model = load_feedforward(args.model)
+        # a PI model has no rate; a network runs at the rate it was trained at (as feedforward reads)
+        rate = None if model.kind == "pi" or model.loop_dt is None else 1.0 / model.loop_dt
+    else:
+        model = load_model(args.model, expect=MAPS_REFERENCE)
+        rate = 1.0 / model.loop_dt
     recordings = []
     for path in args.data:
-        recordings += read_trajectories(path, options=read_options(args), required=(target, "actual"))
+        recordings += read_trajectories(path, options=read_options(args), required=(target, "actual"),
+                                        expected_rate_hz=rate)
     stored = desc.get("meta", {}).get("validation")
     if stored:
         print("when trained: " + ValidationTable.from_dict(stored).format())
-    if open_loop:
-        table, predicted = _open_loop(args.model, recordings)
-    else:
-        table, predicted = _closed_loop(args.model, recordings)
+    table, predicted = (_open_loop if open_loop else _closed_loop)(model, recordings)
     print(table.format())
     print(table.verdict())
     if out is not None:
@@ -80,43 +87,26 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _closed_loop(path: str, recordings: list):
-    from piezotrack.learn.model_file import MAPS_REFERENCE, load_model
+def _closed_loop(model, recordings: list):
     from piezotrack.learn.networks import network_label
     from piezotrack.learn.validation import inverse_of_actual, score_model
 
-    model = load_model(path, expect=MAPS_REFERENCE)
-    rate = 1.0 / model.loop_dt
-    for rec in recordings:
-        if abs(rec.rate_hz - rate) > 1e-6 * rate:
-            from piezotrack.errors import DataError
-
-            raise DataError(f"recording {rec.name or '(unnamed)'} is sampled at {rec.rate_hz:g} Hz but the model "
-                            f"runs at {rate:g} Hz; give recordings of the loop it was trained on (or --resample "
-                            f"{rate:g})")
     name = model.meta.get("selected") or network_label(model.network)
-    table = score_model(model, recordings, name=f"model ({name})")
-    return table, [inverse_of_actual(model, r["actual"], r.dt) for r in recordings]
+    predicted = [inverse_of_actual(model, r["actual"], r.dt) for r in recordings]
+    return score_model(model, recordings, name=f"model ({name})", predicted=predicted), predicted
 
 
-def _open_loop(path: str, recordings: list):
+def _open_loop(model, recordings: list):
     import numpy as np
 
-    from piezotrack.baselines.identify import load_feedforward
     from piezotrack.learn.simple_inverses import FIR, TRIVIAL, fit_fir_inverse, fit_gain_offset, score_inverses
-    from piezotrack.learn.validation import describe_segments
+    from piezotrack.learn.validation import FIR_TAPS_S, describe_segments, warnings_quieted
 
-    model = load_feedforward(path)
-    logger = logging.getLogger("piezotrack")
-    level = logger.level
-    logger.setLevel(logging.ERROR)
-    try:
+    with warnings_quieted("piezotrack"):
         predicted = [np.asarray(model.feedforward(r["actual"], allow_extrapolation=True), float) for r in recordings]
-    finally:
-        logger.setLevel(level)
     actual = [r["actual"] for r in recordings]
     voltage = [r["voltage"] for r in recordings]
-    taps = max(4, int(round(4e-3 / recordings[0].dt)))
+    taps = max(4, int(round(FIR_TAPS_S / recordings[0].dt)))
     trivial = fit_gain_offset(actual, voltage)
     fir = fit_fir_inverse(actual, voltage, past=taps, future=taps)
     segments = [(i, slice(0, r.n)) for i, r in enumerate(recordings)]

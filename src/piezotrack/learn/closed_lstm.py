@@ -22,7 +22,7 @@ from piezotrack.learn.model import InverseModel
 from piezotrack.learn.network_method import NetworkMethod, network_shape
 from piezotrack.learn.networks import network_label, trivial_network
 from piezotrack.learn.prefilter import design
-from piezotrack.learn.training import TrainConfig, recording_kind, training_meta
+from piezotrack.learn.training import TrainConfig, recording_kind, training_meta, training_pairs
 from piezotrack.learn.validation import describe_segments, held_out_segments, score_closed_loop
 from piezotrack.methods import UnsupportedPlantError, check_supports, register
 from piezotrack.plant import REFERENCE, Plant, inside_plant_limits
@@ -197,10 +197,12 @@ class ClosedLSTM(NetworkMethod):
             for line in h.descriptions:
                 log.warning("recording %s: %s", h.name or "(unnamed)", line)
         leave_out = left_out_samples(recordings, health)
-        motion = motion_envelope(recordings)  # the motion the loop made, its step responses included
+        # the motion the loop made, its step responses included
+        motion = motion_envelope(recordings, steps=[h.step_reference for h in health])
         masks = leave_out if any(m.any() for m in leave_out) else None
-        net, history = self._train(recordings, spec, filter_hz, train, target_signal="reference", progress=progress,
-                                   leave_out=masks)
+        pairs = training_pairs(recordings, spec, filter_hz, target_signal="reference", leave_out=masks)
+        kinds = [recording_kind(r["reference"]) for r in recordings]
+        net, history = self._fit_pairs(pairs, kinds, recordings, spec, train, progress=progress)
         loop_dt = recordings[0].dt
         envelope = motion.envelope
         stroke = self.stroke_um or (
@@ -230,12 +232,12 @@ class ClosedLSTM(NetworkMethod):
         model = model_of(net, history)
         learned = network_label(net)
         candidates = {learned: model}
-        if learned != "linear":
-            lin_net, lin_history = self._train(recordings, spec, filter_hz, train, target_signal="reference",
-                                               progress=False, network="linear", leave_out=masks)
+        if learned != "linear":  # the same pairs and split, fitted by least squares
+            lin_net, lin_history = self._fit_pairs(pairs, kinds, recordings, spec, train, progress=False,
+                                                   network="linear")
             candidates["linear"] = model_of(lin_net, lin_history)
+        linear = candidates["linear"]
         segments = held_out_segments(history, recordings, spec.decimation)
-        kinds = [recording_kind(r["reference"]) for r in recordings]
         if "smooth" in kinds and "steps" in kinds:  # judged where it will be used: on smooth motion
             segments = [(i, s) for i, s in segments if kinds[i] == "smooth"] or segments
         table = None
@@ -256,9 +258,9 @@ class ClosedLSTM(NetworkMethod):
         if selected == learned:
             chosen_net, chosen_history = net, history
         elif selected == "linear":
-            chosen_net, chosen_history = candidates["linear"].network, candidates["linear"].meta["history"]
+            chosen_net, chosen_history = linear.network, linear.meta["history"]
         else:
-            chosen_net, chosen_history = trivial_network(candidates["linear"].network, spec), history
+            chosen_net, chosen_history = trivial_network(linear.network, spec), history
         self._adopt(model_of(chosen_net, chosen_history, **extra), history)
         if table is not None and selected == learned and not table.learned_beats_simple():
             log.warning("%s; a simple inverse would do as well here (piezotrack train keeps the better one "

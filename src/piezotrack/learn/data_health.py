@@ -418,19 +418,22 @@ class MotionEnvelope:
 
 
 def motion_envelope(
-    recordings: Sequence[Trajectory], *, masks: Sequence[np.ndarray] | None = None
+    recordings: Sequence[Trajectory], *, masks: Sequence[np.ndarray] | None = None,
+    steps: Sequence[StepReference | None] | None = None,
 ) -> MotionEnvelope:
     """The envelope a model trained on closed-loop ``recordings`` should have.
 
     Without steps in any reference: the references' range of motion (as
     ``MotionRange.covering``). With steps: the stroke of the references and actual
     positions together, the |velocity| and |acceleration| of the actual positions
-    (outside ``masks``, e.g. the saturated samples, when given).
+    (outside ``masks``, e.g. the saturated samples, when given). ``steps`` are the
+    recordings' :func:`detect_step_reference` findings when already made.
     """
     if not recordings:
         raise DataError("motion_envelope needs at least one recording, got none")
     dt = recordings[0].dt
-    steps = [detect_step_reference(r) for r in recordings]
+    if steps is None or any(s is None for s in steps):  # steps: each recording's, when already found
+        steps = [detect_step_reference(r) for r in recordings]
     if not any(s.found for s in steps):
         env = MotionRange.covering([r["reference"] for r in recordings], dt)
         return MotionEnvelope(env, env.velocity_um_s, "reference",

@@ -48,16 +48,22 @@ class NetworkMethod(Estimator):
 
     def _train(self, recordings: Sequence[Trajectory], spec: FeatureSpec, filter_hz: float | None,
                train: TrainConfig, *, target_signal: str, progress: bool,
-               network: str | None = None, leave_out: Sequence | None = None) -> tuple[InverseNet, dict]:
-        """Build the network (``network``, default this method's) and fit it to ``target_signal``
-        from the recordings' ``actual``, leaving out the samples ``leave_out`` marks
+               leave_out: Sequence | None = None) -> tuple[InverseNet, dict]:
+        """Build this method's network and fit it to ``target_signal`` from the recordings'
+        ``actual``, leaving out the samples ``leave_out`` marks
         (:func:`~piezotrack.learn.training.training_pairs`)."""
         pairs = training_pairs(recordings, spec, filter_hz, target_signal=target_signal, leave_out=leave_out)
+        kinds = [recording_kind(r[target_signal]) for r in recordings]
+        return self._fit_pairs(pairs, kinds, recordings, spec, train, progress=progress)
+
+    def _fit_pairs(self, pairs, kinds: Sequence[str], recordings: Sequence[Trajectory], spec: FeatureSpec,
+                   train: TrainConfig, *, progress: bool, network: str | None = None) -> tuple[InverseNet, dict]:
+        """Build the network (``network``, default this method's) and fit it on ready training pairs;
+        ``kinds`` (one per recording) steers the validation split."""
         kind = network or self.network
         hyper = self.network_hyper() if network is None else network_hyper(
             kind, hidden=self.hidden, layers=self.layers, dropout=self.dropout, skip=self.skip)
         net = build_network(kind, spec.n_inputs, seed=train.seed, **hyper)
-        kinds = [recording_kind(r[target_signal]) for r in recordings]
         history = train_network(net, pairs, train, progress=progress, kinds=kinds)
         history["val_names"] = [recordings[i].name or f"#{i}" for i in history.get("val_trajectories", [])]
         return net.cpu().eval(), history

@@ -18,8 +18,9 @@ samples that were held out; :func:`score_closed_loop` scores models on them.
 
 from __future__ import annotations
 
+import contextlib
 import logging
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -31,7 +32,7 @@ from piezotrack.trajectory import Trajectory
 log = logging.getLogger(__name__)
 
 __all__ = ["FIR_TAPS_S", "held_out_segments", "inverse_of_actual", "score_closed_loop", "score_model",
-           "stored_warning"]
+           "stored_warning", "warnings_quieted"]
 
 #: Taps each way of the FIR fitted on the scored recordings themselves (:func:`score_model`), in s of
 #: loop time (at least 4 samples): 4 ms, 40 samples at 10 kHz, 4 at 1 kHz.
@@ -73,11 +74,19 @@ def inverse_of_actual(model: InverseModel, actual: np.ndarray, dt: float) -> np.
     desired trajectory) and its warnings are not repeated here; a reference
     that chatters is scored, not refused (the score shows it).
     """
-    logger = logging.getLogger("piezotrack.learn.model")
+    with warnings_quieted("piezotrack.learn.model"):
+        return model.compensate(actual, dt=dt, allow_extrapolation=True, check_chatter=False)
+
+
+@contextlib.contextmanager
+def warnings_quieted(logger_name: str) -> Iterator[None]:
+    """Only errors from ``logger_name`` (and below it) for the block: a scored recording's extrapolation
+    warnings say nothing the score does not."""
+    logger = logging.getLogger(logger_name)
     level = logger.level
     logger.setLevel(logging.ERROR)
     try:
-        return model.compensate(actual, dt=dt, allow_extrapolation=True, check_chatter=False)
+        yield
     finally:
         logger.setLevel(level)
 
@@ -93,7 +102,8 @@ def _predict(model: InverseModel, rec: Trajectory, name: str, notes: dict[str, s
 def score_closed_loop(models: Mapping[str, InverseModel], recordings: Sequence[Trajectory],
                       segments: Sequence[tuple[int, slice]], *, masks: Sequence[np.ndarray] | None = None,
                       extra: Mapping[str, Sequence[np.ndarray]] | None = None,
-                      held_out: str = "") -> ValidationTable:
+                      held_out: str = "",
+                      predicted: Mapping[str, Sequence[np.ndarray]] | None = None) -> ValidationTable:
     """Score closed-loop inverses on the given parts of the recordings, µm.
 
     Parameters
@@ -106,12 +116,16 @@ def score_closed_loop(models: Mapping[str, InverseModel], recordings: Sequence[T
     masks : list of bool ndarray (one per recording), optional
         Samples that count (False where the loop was saturated).
     extra : mapping of name to list of ndarray (one per recording), optional
-        Predictions of further inverses (e.g. an FIR fitted elsewhere).
+        Predictions of further inverses (e.g. an FIR fitted elsewhere), scored after the trivial one.
+    predicted : mapping of name to list of ndarray (one per recording), optional
+        Models' references already computed (:func:`inverse_of_actual`), scored first, before ``models``.
     """
     used = sorted({i for i, _ in segments})
     notes: dict[str, str] = {}
     full: dict[str, dict[int, np.ndarray]] = {
-        name: {i: _predict(model, recordings[i], name, notes) for i in used} for name, model in models.items()}
+        name: {i: np.asarray(preds[i], float) for i in used} for name, preds in (predicted or {}).items()}
+    full.update({
+        name: {i: _predict(model, recordings[i], name, notes) for i in used} for name, model in models.items()})
     full[TRIVIAL] = {i: np.asarray(recordings[i]["actual"], float) for i in used}
     for name, preds in (extra or {}).items():
         full[name] = {i: np.asarray(preds[i], float) for i in used}
@@ -123,21 +137,33 @@ def score_closed_loop(models: Mapping[str, InverseModel], recordings: Sequence[T
 
 
 def score_model(model: InverseModel, recordings: Sequence[Trajectory], *, name: str = "model",
-                masks: Sequence[np.ndarray] | None = None) -> ValidationTable:
+                masks: Sequence[np.ndarray] | None = None,
+                predicted: Sequence[np.ndarray] | None = None) -> ValidationTable:
     """Score a closed-loop model on whole recordings, beside the trivial inverse and an FIR fitted on them.
 
     The FIR (:data:`FIR_TAPS_S` each way, at least 4 samples) is fitted on the
     scored recordings themselves: the best a linear inverse could do there, a
-    harder bar than one fitted elsewhere.
+    harder bar than one fitted elsewhere. ``masks`` (True: the sample counts)
+    default to the samples training would keep
+    (:attr:`~piezotrack.learn.data_health.HealthReport.exclude_mask`): where
+    the loop ran saturated, or in the step response of a reference that
+    jumps, no inverse is unique. ``predicted`` is the model's reference for
+    each recording when already computed (:func:`inverse_of_actual`).
     """
+    if masks is None:
+        from piezotrack.learn.data_health import assess_recording
+
+        masks = [~assess_recording(r).exclude_mask for r in recordings]
     taps = max(4, int(round(FIR_TAPS_S / recordings[0].dt)))
     fir = fit_fir_inverse([r["actual"] for r in recordings], [r["reference"] for r in recordings],
                           past=taps, future=taps, masks=masks)
     fir_name = f"{FIR} {taps}+{taps} (fitted here)"
     segments = [(i, slice(0, r.n)) for i, r in enumerate(recordings)]
-    return score_closed_loop({name: model}, recordings, segments, masks=masks,
+    models = {name: model} if predicted is None else {}
+    return score_closed_loop(models, recordings, segments, masks=masks,
                              extra={fir_name: [fir.predict(r["actual"]) for r in recordings]},
-                             held_out=describe_segments(segments, recordings).replace("held-out ", ""))
+                             held_out=describe_segments(segments, recordings).replace("held-out ", ""),
+                             predicted=None if predicted is None else {name: predicted})
 
 
 def stored_warning(meta: Mapping) -> str | None:
