@@ -67,15 +67,21 @@ def main() -> None:
     size = parser.add_mutually_exclusive_group()
     size.add_argument("--full", action="store_true", help="the default training itself (minutes per run)")
     size.add_argument("--quick", action="store_true", help="a tiny check that the script runs")
-    parser.add_argument("--threads", type=threads_list, default=[None],
-                        help="comma-separated thread counts to compare, e.g. 1,2 ('default': the library's)")
+    parser.add_argument(
+        "--threads",
+        type=threads_list,
+        default=[None],
+        help="comma-separated thread counts to compare, e.g. 1,2 ('default': the library's)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="data and training seed (default 0)")
     args = parser.parse_args()
     name = "full" if args.full else "quick" if args.quick else "default"
     count, duration, epochs = SIZES[name]
-    print(f"size {name}: {count} recordings of {duration:g} s, up to {epochs} epochs; "
-          f"{os.cpu_count()} CPUs, torch {torch.__version__}, load average "
-          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(
+        f"size {name}: {count} recordings of {duration:g} s, up to {epochs} epochs; "
+        f"{os.cpu_count()} CPUs, torch {torch.__version__}, load average "
+        f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}"
+    )
     start = time.perf_counter()
     recs = recordings(count, duration, seed=args.seed)
     print(f"recorded in {time.perf_counter() - start:.1f} s")
@@ -93,8 +99,7 @@ def main() -> None:
             hog.wait()
         label = f"default ({DEFAULT_THREADS})" if threads is None else str(threads)
         note = "" if n_idle == n_busy else f" (epochs {n_idle} / {n_busy})"
-        print(f"| {label} | {idle:.1f} | {idle_epoch:.2f} | {busy:.1f} | {busy_epoch:.2f} | "
-              f"{busy / idle:.2f}{note} |")
+        print(f"| {label} | {idle:.1f} | {idle_epoch:.2f} | {busy:.1f} | {busy_epoch:.2f} | {busy / idle:.2f}{note} |")
 
 
 if __name__ == "__main__":

@@ -45,8 +45,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.runs < 1:
         parser.error(f"--runs must be >= 1, got {args.runs}")
-    print(f"python {platform.python_version()} on {platform.machine()}, {os.cpu_count()} CPUs, "
-          f"{args.runs} runs each")
+    print(f"python {platform.python_version()} on {platform.machine()}, {os.cpu_count()} CPUs, {args.runs} runs each")
     print(f"{'command':<30} {'median s':>9} {'fastest s':>10}")
     rows = []
     for label, argv in COMMANDS.items():

@@ -48,8 +48,10 @@ def spec(**changes):
 
 VARIANTS = {
     "base": {},
-    "1khz-linear": {"features": spec(decimation=10, past=8, future=8, interpolation="linear"),
-                    "input_filter_hz": 250.0},
+    "1khz-linear": {
+        "features": spec(decimation=10, past=8, future=8, interpolation="linear"),
+        "input_filter_hz": 250.0,
+    },
     "1khz-cubic": {"features": spec(decimation=10, past=8, future=8), "input_filter_hz": 250.0},
     "linear": {"features": spec(interpolation="linear")},
     "preview-4ms": {"features": spec(past=2, future=2)},
@@ -80,8 +82,9 @@ def main() -> None:
         settings = dataclasses.replace(base, **VARIANTS[name])
         start = time.perf_counter()
         result = run_demo(settings, progress=False)
-        cells = " | ".join(f"{result.sines[w].lstm_errors.erms_um:.4f} / {result.sines[w].lstm_true.erms_um:.4f}"
-                           for w in OMEGAS)
+        cells = " | ".join(
+            f"{result.sines[w].lstm_errors.erms_um:.4f} / {result.sines[w].lstm_true.erms_um:.4f}" for w in OMEGAS
+        )
         print(f"| {name} | {cells} | {time.perf_counter() - start:.0f} |", flush=True)
 
 

@@ -36,8 +36,9 @@ def cli(*argv: str) -> str:
     return out.getvalue()
 
 
-def excite_and_train(workdir: Path, seed: int, *, excite: tuple[str, ...] = (),
-                     train: tuple[str, ...] = (), reuse: bool = False) -> tuple[Path, float]:
+def excite_and_train(
+    workdir: Path, seed: int, *, excite: tuple[str, ...] = (), train: tuple[str, ...] = (), reuse: bool = False
+) -> tuple[Path, float]:
     """``excite --out train.csv --seed S``, then ``train --data train.csv --out model.ptk --seed S``.
 
     Returns the model path and the training command's wall time, s (NaN when
@@ -69,12 +70,13 @@ def recordings(count: int, duration_s: float, seed: int = 0) -> list[Trajectory]
     plant.reset(seed=int(noise_seed.generate_state(1)[0]))
     out: list[Trajectory] = []
     for start in range(0, count, 8):
-        out += record(plant, refs[start:start + 8])
+        out += record(plant, refs[start : start + 8])
     return out
 
 
-def cli_estimator(recs: list[Trajectory], *, seed: int = 0, epochs: int = DEFAULT_EPOCHS,
-                  threads: int | None = None) -> ClosedLSTM:
+def cli_estimator(
+    recs: list[Trajectory], *, seed: int = 0, epochs: int = DEFAULT_EPOCHS, threads: int | None = None
+) -> ClosedLSTM:
     """The estimator ``piezotrack train`` builds with its defaults (and these three settings)."""
     lo = min(float(r["reference"].min()) for r in recs)
     hi = max(float(r["reference"].max()) for r in recs)
@@ -82,7 +84,8 @@ def cli_estimator(recs: list[Trajectory], *, seed: int = 0, epochs: int = DEFAUL
         network="lstm",
         features=FeatureSpec("pos+vel", target="correction", interpolation=DEFAULT_INTERPOLATION),
         timing=Timing(model_rate_hz=None, past_ms=8.0, future_ms=8.0, filter_fraction=0.25),
-        train=TrainConfig(epochs=epochs, seq_len=DEFAULT_SEQ_LEN, lr=DEFAULT_LR, seed=seed, device="cpu",
-                          threads=threads),
+        train=TrainConfig(
+            epochs=epochs, seq_len=DEFAULT_SEQ_LEN, lr=DEFAULT_LR, seed=seed, device="cpu", threads=threads
+        ),
         stroke_um=(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)),
     )

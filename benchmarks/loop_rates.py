@@ -76,14 +76,23 @@ def one_rate(rate: float, seed: int, folder: Path) -> dict:
     _cli("compensate", "--model", str(model), "--desired", str(sines), "--out", str(ref))
     _cli("simulate", "--reference", str(ref), "--out", str(run), "--plant", str(plant), "--seed", str(seed))
     pid_ref = folder / f"pidref_{rate:g}.csv"
-    write_trajectories(pid_ref, [d.with_signals(reference=d["desired"]).without("desired")
-                                 for d in read_trajectories(sines)], signals=["reference"])
+    write_trajectories(
+        pid_ref,
+        [d.with_signals(reference=d["desired"]).without("desired") for d in read_trajectories(sines)],
+        signals=["reference"],
+    )
     _cli("simulate", "--reference", str(pid_ref), "--out", str(pid), "--plant", str(plant), "--seed", str(seed))
     spec = load_model(model).spec
     return {
-        "rate": rate, "substeps": substeps, "decimation": spec.decimation, "window": (spec.past, spec.future),
+        "rate": rate,
+        "substeps": substeps,
+        "decimation": spec.decimation,
+        "window": (spec.past, spec.future),
         "filter_hz": load_model(model).meta.get("input_filter_hz"),
-        "lstm": _erms(sines, run, rate), "pid": _erms(sines, pid, rate), "excite_s": excite_s, "train_s": train_s,
+        "lstm": _erms(sines, run, rate),
+        "pid": _erms(sines, pid, rate),
+        "excite_s": excite_s,
+        "train_s": train_s,
     }
 
 
@@ -108,8 +117,10 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|" + "---|" * len(OMEGAS) + "---|")
     for r in rows:
         cells = " | ".join(f"{a:.4f} ({p:.3f})" for a, p in zip(r["lstm"], r["pid"], strict=True))
-        print(f"| {r['rate'] / 1e3:g} kHz | {r['rate'] / r['decimation']:g} Hz | {r['window'][0]},{r['window'][1]} "
-              f"steps | {r['filter_hz']:g} Hz | {cells} | {r['train_s']:.0f} |")
+        print(
+            f"| {r['rate'] / 1e3:g} kHz | {r['rate'] / r['decimation']:g} Hz | {r['window'][0]},{r['window'][1]} "
+            f"steps | {r['filter_hz']:g} Hz | {cells} | {r['train_s']:.0f} |"
+        )
     worst = max(max(r["lstm"]) for r in rows)
     print(f"\nworst Closed-LSTM erms over all rates and sines: {worst:.4f} um")
     return 0

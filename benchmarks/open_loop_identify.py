@@ -74,15 +74,21 @@ def main() -> None:
     held = OpenLSTM(count=1, duration_s=3.0, slew_V_s=1000.0, seed=901).excitation(TwinPlant())[0]
     v_held, y_held, y_meas = held["voltage"], held["true"], held["actual"]
     skip = int(round(SKIP_S / dt))
-    print(f"training: {len(training)} open-loop recordings, {sum(r.duration for r in training):.1f} s; "
-          f"held-out: {held.duration:.1f} s, {v_held.min():.1f}..{v_held.max():.1f} V")
+    print(
+        f"training: {len(training)} open-loop recordings, {sum(r.duration for r in training):.1f} s; "
+        f"held-out: {held.duration:.1f} s, {v_held.min():.1f}..{v_held.max():.1f} V"
+    )
 
     fitted = {
         "pi": identify(training, "pi", skip_s=0.0),
         "open-lstm": identify(
-            training, "open-lstm",
-            open_lstm=dict(hidden=args.hidden, features=FeatureSpec("pos+vel", 8, 8, 10),
-                           train=TrainConfig(epochs=args.epochs, seq_len=150, seed=0)),
+            training,
+            "open-lstm",
+            open_lstm=dict(
+                hidden=args.hidden,
+                features=FeatureSpec("pos+vel", 8, 8, 10),
+                train=TrainConfig(epochs=args.epochs, seq_len=150, seed=0),
+            ),
         ),
     }
     rows = []
@@ -95,19 +101,32 @@ def main() -> None:
             forward = rms(ff.method.predict(v_held)[skip:] - y_meas[skip:]) if name == "pi" else float("nan")
             volts = ff.feedforward(y_held, allow_extrapolation=True)
             run = open_twin(args.seed).run(np.zeros_like(volts), feedforward_V=volts)
-            rows.append((name, forward, rms(run["true"][skip:] - y_held[skip:]), rms(volts[skip:] - v_held[skip:]),
-                         ff.voltage_range_V, time.perf_counter() - t0))
-    print(f"\n{'model':>10} | {'forward um rms':>14} | {'inverse: position um rms':>24} "
-          f"{'voltage V rms':>13} | clamp V")
+            rows.append(
+                (
+                    name,
+                    forward,
+                    rms(run["true"][skip:] - y_held[skip:]),
+                    rms(volts[skip:] - v_held[skip:]),
+                    ff.voltage_range_V,
+                    time.perf_counter() - t0,
+                )
+            )
+    print(
+        f"\n{'model':>10} | {'forward um rms':>14} | {'inverse: position um rms':>24} {'voltage V rms':>13} | clamp V"
+    )
     print("-" * 86)
     for name, forward, pos, volt, (lo, hi), _ in rows:
         fwd = f"{forward:14.3f}" if np.isfinite(forward) else f"{'n/a':>14}"
         print(f"{name:>10} | {fwd} | {pos:24.3f} {volt:13.3f} | {lo:.1f}..{hi:.1f}")
-    table("held-out open-loop run: forward and inverse errors",
-          ["model", "forward um rms", "inverse: position um rms", "voltage V rms", "clamp V"],
-          [[n, f if np.isfinite(f) else "n/a", p, v, f"{lo:.1f}..{hi:.1f}"] for n, f, p, v, (lo, hi), _ in rows])
-    print(f"\n(PI identified in seconds; Open-LSTM {args.hidden} hidden, {args.epochs} epochs; "
-          f"total {time.perf_counter() - start:.0f} s)")
+    table(
+        "held-out open-loop run: forward and inverse errors",
+        ["model", "forward um rms", "inverse: position um rms", "voltage V rms", "clamp V"],
+        [[n, f if np.isfinite(f) else "n/a", p, v, f"{lo:.1f}..{hi:.1f}"] for n, f, p, v, (lo, hi), _ in rows],
+    )
+    print(
+        f"\n(PI identified in seconds; Open-LSTM {args.hidden} hidden, {args.epochs} epochs; "
+        f"total {time.perf_counter() - start:.0f} s)"
+    )
 
 
 if __name__ == "__main__":

@@ -66,15 +66,21 @@ def main() -> None:
 
     closed, open_loop = PlantConfig(), PlantConfig().replace(controller={"kind": "open"})
     lstm = OpenLSTM(
-        count=args.count, slew_V_s=args.slew, seed=500,
+        count=args.count,
+        slew_V_s=args.slew,
+        seed=500,
         train=TrainConfig(epochs=args.epochs, seq_len=args.seq_len, seed=0),
     ).fit(TwinPlant(), progress=True)
     pismc = PIPISMC(seed=3).fit(TwinPlant())
-    print(f"Open-LSTM: {args.count} recordings x 4 s, {args.epochs} epochs, slew {args.slew:g} V/s, "
-          f"seq_len {args.seq_len}; trained in {time.perf_counter() - start:.0f} s")
+    print(
+        f"Open-LSTM: {args.count} recordings x 4 s, {args.epochs} epochs, slew {args.slew:g} V/s, "
+        f"seq_len {args.seq_len}; trained in {time.perf_counter() - start:.0f} s"
+    )
     print("\nerms of the measured output (um), 30 + 30 sin(w t), first period skipped")
-    header = (f"{'w rad/s':>7} | {'PI inv alone':>12} {'LSTM alone':>10} | {'PI inv + PI':>11} "
-              f"{'LSTM + PI':>9} | {'PI-PISMC':>8}")
+    header = (
+        f"{'w rad/s':>7} | {'PI inv alone':>12} {'LSTM alone':>10} | {'PI inv + PI':>11} "
+        f"{'LSTM + PI':>9} | {'PI-PISMC':>8}"
+    )
     print(header)
     print("-" * len(header))
     figures = []
@@ -93,8 +99,11 @@ def main() -> None:
         row = [erms(yd, run, period) for run in runs]
         print(f"{w:>7} | {row[0]:12.4f} {row[1]:10.4f} | {row[2]:11.4f} {row[3]:9.4f} | {row[4]:8.4f}")
         figures.append([w, *row])
-    table("erms of the measured output (um), 30 + 30 sin(w t), first period skipped",
-          ["w rad/s", "PI inv alone", "LSTM alone", "PI inv + PI", "LSTM + PI", "PI-PISMC"], figures)
+    table(
+        "erms of the measured output (um), 30 + 30 sin(w t), first period skipped",
+        ["w rad/s", "PI inv alone", "LSTM alone", "PI inv + PI", "LSTM + PI", "PI-PISMC"],
+        figures,
+    )
     print(f"\n({time.perf_counter() - start:.1f} s)")
 
 

@@ -120,9 +120,29 @@ def main() -> None:
         write_open_loop_lab_file(d / "stack.csv", t[:k], v[:k], y[:k])
         for seed in seeds:
             model = d / f"lstm{seed}.ptk"
-            code = cli(["identify", "--data", str(d / "stack.csv"), "--method", "open-lstm", "--out", str(model),
-                        "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ, "--epochs", str(args.epochs),
-                        "--hidden", str(args.hidden), "--threads", "1", "--seed", str(seed), "--no-progress"])
+            code = cli(
+                [
+                    "identify",
+                    "--data",
+                    str(d / "stack.csv"),
+                    "--method",
+                    "open-lstm",
+                    "--out",
+                    str(model),
+                    "--columns",
+                    "time_s,voltage_V,actual_um",
+                    *OPEN_LOOP_LAB_READ,
+                    "--epochs",
+                    str(args.epochs),
+                    "--hidden",
+                    str(args.hidden),
+                    "--threads",
+                    "1",
+                    "--seed",
+                    str(seed),
+                    "--no-progress",
+                ]
+            )
             if code:
                 raise SystemExit(f"identify failed for seed {seed}")
             ol = load_feedforward(model).method
@@ -140,20 +160,22 @@ def main() -> None:
                     crop["last"].append(rms(ec[-edge:]))
                 for key, vals in crop.items():
                     row.setdefault(f"phases {key}", []).append(float(np.mean(vals)))
-    print(f"\nOpen-LSTM on the lab test's held-out 3 s ({args.epochs} epochs, {args.hidden} units, "
-          f"smooth {args.smooth_hz:g} Hz), V rms against the applied voltage; mean (min-max) over seeds "
-          f"{', '.join(map(str, seeds))}; initial / final state\n")
+    print(
+        f"\nOpen-LSTM on the lab test's held-out 3 s ({args.epochs} epochs, {args.hidden} units, "
+        f"smooth {args.smooth_hz:g} Hz), V rms against the applied voltage; mean (min-max) over seeds "
+        f"{', '.join(map(str, seeds))}; initial / final state\n"
+    )
     print("| start / end | all | first 0.2 s | middle | last 0.2 s |")
     print("|---|---|---|---|---|")
     for name, row in rows.items():
-        print(f"| {name} | {stats(row['all'])} | {stats(row['first'])} | {stats(row['middle'])} | "
-              f"{stats(row['last'])} |")
+        print(
+            f"| {name} | {stats(row['all'])} | {stats(row['first'])} | {stats(row['middle'])} | {stats(row['last'])} |"
+        )
     print("\nCropped to start and end at 4 phases 45 degrees apart (mean over the crops; mean (min-max) over seeds)\n")
     print("| start / end | all | first 0.2 s | last 0.2 s |")
     print("|---|---|---|---|")
     for name, row in rows.items():
-        print(f"| {name} | {stats(row['phases all'])} | {stats(row['phases first'])} | "
-              f"{stats(row['phases last'])} |")
+        print(f"| {name} | {stats(row['phases all'])} | {stats(row['phases first'])} | {stats(row['phases last'])} |")
     print(f"\n{time.perf_counter() - started:.0f} s")
 
 

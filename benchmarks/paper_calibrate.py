@@ -66,17 +66,27 @@ def loss(theta: np.ndarray, delay: int, pid_weight: float = 4.0, gains: dict | N
 
 
 #: The first calibration's result (without ``--tuned``, delay 5): where ``--tuned`` starts.
-FIRST = {"hysteresis": {"alpha_rate_s_per_V": 7.062e-5}, "creep": {"a1": 0.1785, "tau1_s": 1.481},
-         "controller": {"kp_V_per_um": 0.1669, "ti_s": 1.954e-4}, "sensor": {"delay_samples": 5}}
+FIRST = {
+    "hysteresis": {"alpha_rate_s_per_V": 7.062e-5},
+    "creep": {"a1": 0.1785, "tau1_s": 1.481},
+    "controller": {"kp_V_per_um": 0.1669, "ti_s": 1.954e-4},
+    "sensor": {"delay_samples": 5},
+}
 
 
 def tuned_config(theta: np.ndarray, delay: int, ti_s: float | None = None) -> PlantConfig:
     """The first calibration with creep (a1, tau1_s), amplifier corner and delay replaced (and Ti, if given)."""
     a1, tau1, bandwidth = (math.exp(v) for v in theta)
     controller = dict(FIRST["controller"], **({"ti_s": ti_s} if ti_s else {}))
-    return PlantConfig().replace(**dict(FIRST, creep={"a1": min(a1, 0.45), "tau1_s": tau1},
-                                        amplifier={"bandwidth_hz": bandwidth}, sensor={"delay_samples": delay},
-                                        controller=controller))
+    return PlantConfig().replace(
+        **dict(
+            FIRST,
+            creep={"a1": min(a1, 0.45), "tau1_s": tau1},
+            amplifier={"bandwidth_hz": bandwidth},
+            sensor={"delay_samples": delay},
+            controller=controller,
+        )
+    )
 
 
 def tuned_rows(config: PlantConfig, inner_evals: int) -> tuple[dict[float, tuple[float, float]], dict]:
@@ -99,6 +109,7 @@ def ratios(table: dict[float, tuple[float, float]], column: int, method: str) ->
 
 def fit_ti(theta: np.ndarray, delay: int) -> float:
     """The PI integral time (Kp kept) that makes the PID row's worst |log ratio| smallest."""
+
     def worst(log_ti: np.ndarray) -> float:
         try:
             table = rows(tuned_config(theta, delay, math.exp(log_ti[0])), {})
@@ -123,10 +134,12 @@ def main_tuned(args: argparse.Namespace) -> None:
         value = row_loss(table, args.pid_weight)
         if value < best[0]:
             best[0], best[1] = value, theta.copy()
-        print(f"{'*' if best[0] == value else ' '} loss {value:.4f} at a1, tau1_s, bandwidth_hz = "
-              f"{np.round(np.exp(theta), 4).tolist()}: PID {ratios(table, 0, 'PID')}, PI-PISMC "
-              f"{ratios(table, 1, 'PI-PISMC')} of the paper (gains {[round(v, 3) for v in gains.values()]})",
-              flush=True)
+        print(
+            f"{'*' if best[0] == value else ' '} loss {value:.4f} at a1, tau1_s, bandwidth_hz = "
+            f"{np.round(np.exp(theta), 4).tolist()}: PID {ratios(table, 0, 'PID')}, PI-PISMC "
+            f"{ratios(table, 1, 'PI-PISMC')} of the paper (gains {[round(v, 3) for v in gains.values()]})",
+            flush=True,
+        )
         return value
 
     minimize(f, x0, method="Nelder-Mead", options={"maxfev": args.evals, "xatol": 1e-2, "fatol": 1e-3})
@@ -135,8 +148,10 @@ def main_tuned(args: argparse.Namespace) -> None:
     table = rows(config, {})
     print(f"PID with Ti refitted: {ratios(table, 0, 'PID')} of the paper")
     c, a = config.creep, config.amplifier
-    print(f"[creep]\na1 = {c.a1:.4g}\ntau1_s = {c.tau1_s:.4g}\n[amplifier]\nbandwidth_hz = {a.bandwidth_hz:.4g}\n"
-          f"[sensor]\ndelay_samples = {args.delay}\n[controller]\nti_s = {ti:.4g}")
+    print(
+        f"[creep]\na1 = {c.a1:.4g}\ntau1_s = {c.tau1_s:.4g}\n[amplifier]\nbandwidth_hz = {a.bandwidth_hz:.4g}\n"
+        f"[sensor]\ndelay_samples = {args.delay}\n[controller]\nti_s = {ti:.4g}"
+    )
 
 
 @recorded
@@ -144,25 +159,53 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--evals", type=int, default=120)
     parser.add_argument("--delay", type=int, default=0, help="sensor.delay_samples (fixed)")
-    parser.add_argument("--pid-weight", type=float, default=20.0,
-                        help="weight of the PID row's squared log-ratios against PI-PISMC's (default 20)")
-    parser.add_argument("--start", type=float, nargs=5, default=[7.4e-5, 0.187, 0.29, 0.184, 0.217e-3],
-                        metavar=("ALPHA_RATE", "A1", "TAU1", "KP", "TI"))
-    parser.add_argument("--gains", type=float, nargs=3, default=None, metavar=("LAMBDA", "K", "PHI"),
-                        help="PI-PISMC's smc_lambda_per_s, smc_gain_V, smc_boundary_um (default: its own)")
-    parser.add_argument("--tuned", action="store_true",
-                        help="the second calibration: PI-PISMC tuned at every step (see above)")
-    parser.add_argument("--tuned-start", type=float, nargs=3,
-                        default=[FIRST["creep"]["a1"], FIRST["creep"]["tau1_s"], 120.0],
-                        metavar=("A1", "TAU1", "BANDWIDTH_HZ"), help="--tuned's starting point")
-    parser.add_argument("--inner-evals", type=int, default=80,
-                        help="--tuned: most evaluations of each inner PI-PISMC tuning (default 80)")
+    parser.add_argument(
+        "--pid-weight",
+        type=float,
+        default=20.0,
+        help="weight of the PID row's squared log-ratios against PI-PISMC's (default 20)",
+    )
+    parser.add_argument(
+        "--start",
+        type=float,
+        nargs=5,
+        default=[7.4e-5, 0.187, 0.29, 0.184, 0.217e-3],
+        metavar=("ALPHA_RATE", "A1", "TAU1", "KP", "TI"),
+    )
+    parser.add_argument(
+        "--gains",
+        type=float,
+        nargs=3,
+        default=None,
+        metavar=("LAMBDA", "K", "PHI"),
+        help="PI-PISMC's smc_lambda_per_s, smc_gain_V, smc_boundary_um (default: its own)",
+    )
+    parser.add_argument(
+        "--tuned", action="store_true", help="the second calibration: PI-PISMC tuned at every step (see above)"
+    )
+    parser.add_argument(
+        "--tuned-start",
+        type=float,
+        nargs=3,
+        default=[FIRST["creep"]["a1"], FIRST["creep"]["tau1_s"], 120.0],
+        metavar=("A1", "TAU1", "BANDWIDTH_HZ"),
+        help="--tuned's starting point",
+    )
+    parser.add_argument(
+        "--inner-evals",
+        type=int,
+        default=80,
+        help="--tuned: most evaluations of each inner PI-PISMC tuning (default 80)",
+    )
     args = parser.parse_args()
     if args.tuned:
         main_tuned(args)
         return
-    gains = None if args.gains is None else dict(zip(("smc_lambda_per_s", "smc_gain_V", "smc_boundary_um"),
-                                                      args.gains, strict=True))
+    gains = (
+        None
+        if args.gains is None
+        else dict(zip(("smc_lambda_per_s", "smc_gain_V", "smc_boundary_um"), args.gains, strict=True))
+    )
     x0 = np.log(args.start)
     best = [math.inf, x0]
 
@@ -173,20 +216,29 @@ def main() -> None:
             print(f"loss {value:.4f} at {np.round(np.exp(theta), 6).tolist()}", flush=True)
         return value
 
-    minimize(f, x0, method="Nelder-Mead", options={"maxfev": args.evals, "xatol": 1e-3, "fatol": 1e-4,
-                                                    "initial_simplex": None})
+    minimize(
+        f,
+        x0,
+        method="Nelder-Mead",
+        options={"maxfev": args.evals, "xatol": 1e-3, "fatol": 1e-4, "initial_simplex": None},
+    )
     config = config_of(best[1], args.delay)
     figures = []
     for w, (pid, pis) in rows(config, gains or {}).items():
         t = paper.TABLE3[w]
         print(f"w={w:g}: PID {pid:.4f} (paper {t['PID'][1]:.4f}) PI-PISMC {pis:.4f} (paper {t['PI-PISMC'][1]:.4f})")
         figures.append([w, pid, t["PID"][1], pis, t["PI-PISMC"][1]])
-    table("calibrated twin: erms (um) beside the paper's",
-          ["w rad/s", "PID", "paper PID", "PI-PISMC", "paper PI-PISMC"], figures)
+    table(
+        "calibrated twin: erms (um) beside the paper's",
+        ["w rad/s", "PID", "paper PID", "PI-PISMC", "paper PI-PISMC"],
+        figures,
+    )
     h, c, k = config.hysteresis, config.creep, config.controller
-    print(f"[hysteresis]\nalpha_rate_s_per_V = {h.alpha_rate_s_per_V:.4g}\n[creep]\na1 = {c.a1:.4g}\n"
-          f"tau1_s = {c.tau1_s:.4g}\n[controller]\nkp_V_per_um = {k.kp_V_per_um:.4g}\nti_s = {k.ti_s:.4g}\n"
-          f"[sensor]\ndelay_samples = {args.delay}")
+    print(
+        f"[hysteresis]\nalpha_rate_s_per_V = {h.alpha_rate_s_per_V:.4g}\n[creep]\na1 = {c.a1:.4g}\n"
+        f"tau1_s = {c.tau1_s:.4g}\n[controller]\nkp_V_per_um = {k.kp_V_per_um:.4g}\nti_s = {k.ti_s:.4g}\n"
+        f"[sensor]\ndelay_samples = {args.delay}"
+    )
     sys.stdout.flush()
 
 

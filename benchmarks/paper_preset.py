@@ -71,8 +71,14 @@ def erms(desired: np.ndarray, run: Trajectory, dt: float, skip_s: float, end: in
     return tracking_errors(desired[:end], run["actual"][:end], dt=dt, skip_s=skip_s).erms_um
 
 
-def tune(config: PlantConfig, *, evals: int = 300, seed: int = 0, start: tuple[float, float, float] | None = None,
-         on: str = "excitation") -> tuple[dict[str, float], float]:
+def tune(
+    config: PlantConfig,
+    *,
+    evals: int = 300,
+    seed: int = 0,
+    start: tuple[float, float, float] | None = None,
+    on: str = "excitation",
+) -> tuple[dict[str, float], float]:
     """PI-PISMC gains minimising erms (Nelder-Mead in log space) on ``on``'s trajectories.
 
     ``on`` is ``"excitation"`` (:func:`tuning_excitation`, the rms of their erms; the
@@ -81,7 +87,7 @@ def tune(config: PlantConfig, *, evals: int = 300, seed: int = 0, start: tuple[f
     """
     method = PIPISMC(seed=seed).fit(TwinPlant(config))
     start = dict(zip(GAINS, start, strict=True)) if start else {g: getattr(method, g) for g in GAINS}
-    tracks = ([tuning_trajectory(config.sampling.rate_hz)] if on == "multisine" else tuning_excitation(config))
+    tracks = [tuning_trajectory(config.sampling.rate_hz)] if on == "multisine" else tuning_excitation(config)
 
     def loss(theta: np.ndarray) -> float:
         for name, value in zip(GAINS, np.exp(theta), strict=True):
@@ -107,8 +113,9 @@ class FeedbackOnly(PIPISMC):
         return np.zeros_like(np.asarray(desired_um, dtype=float))
 
 
-def rows(config: PlantConfig, gains: dict[str, float], *, seed: int = 0,
-         method_class: type[PIPISMC] = PIPISMC) -> dict[float, tuple[float, float]]:
+def rows(
+    config: PlantConfig, gains: dict[str, float], *, seed: int = 0, method_class: type[PIPISMC] = PIPISMC
+) -> dict[float, tuple[float, float]]:
     """{w: (PID erms, PI-PISMC erms)} at the paper's sines, µm (measured output)."""
     plant = TwinPlant(config)
     plant.reset(seed=seed)
@@ -119,8 +126,10 @@ def rows(config: PlantConfig, gains: dict[str, float], *, seed: int = 0,
         end = desired.n - int(round(TAIL_S * config.sampling.rate_hz))
         yd = desired["desired"]
         skip = 2 * np.pi / w
-        out[w] = (erms(yd, plant.run(yd), desired.dt, skip, end),
-                  erms(yd, method.track(TwinPlant(config), desired), desired.dt, skip, end))
+        out[w] = (
+            erms(yd, plant.run(yd), desired.dt, skip, end),
+            erms(yd, method.track(TwinPlant(config), desired), desired.dt, skip, end),
+        )
     return out
 
 
@@ -144,8 +153,11 @@ def with_overrides(config: PlantConfig, items: list[str]) -> PlantConfig:
 
 def print_starts(config: PlantConfig, evals: int, on: str = "excitation") -> None:
     """Tune from each of :data:`STARTS`; print each optimum's tuning erms and PI-PISMC's ratios to the paper."""
-    print("| start (lambda, K, phi) | tuned (lambda, K, phi) | tuning erms | " +
-          " | ".join(f"{w:g} rad/s" for w in paper.SINE_OMEGAS_RAD_S) + " |")
+    print(
+        "| start (lambda, K, phi) | tuned (lambda, K, phi) | tuning erms | "
+        + " | ".join(f"{w:g} rad/s" for w in paper.SINE_OMEGAS_RAD_S)
+        + " |"
+    )
     print("|---|---|---|" + "---|" * len(paper.SINE_OMEGAS_RAD_S))
     for start in STARTS:
         gains, best = tune(config, evals=evals, start=start, on=on)
@@ -160,17 +172,34 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--plant", default="paper", help="preset name or TOML file (default: paper)")
     parser.add_argument("--tune", action="store_true", help="tune the PI-PISMC gains first")
-    parser.add_argument("--evals", type=int, default=300,
-                        help="most tuning evaluations (default 300; Nelder-Mead stops sooner once converged)")
-    parser.add_argument("--starts", action="store_true",
-                        help="tune from each of several starting gains and print each optimum's rows")
-    parser.add_argument("--tuning", choices=("multisine", "excitation"), default="excitation",
-                        help="tune on six excite-style references that reach the test sines' speeds (default) "
-                        "or on the 0.5-10 Hz multisine")
-    parser.add_argument("--feedback-only", action="store_true",
-                        help="also print PI-PISMC's feedback alone (no feed-forward) at the same gains")
-    parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                        help="override a plant parameter (repeatable), e.g. sensor.filter_corner_hz=400")
+    parser.add_argument(
+        "--evals",
+        type=int,
+        default=300,
+        help="most tuning evaluations (default 300; Nelder-Mead stops sooner once converged)",
+    )
+    parser.add_argument(
+        "--starts", action="store_true", help="tune from each of several starting gains and print each optimum's rows"
+    )
+    parser.add_argument(
+        "--tuning",
+        choices=("multisine", "excitation"),
+        default="excitation",
+        help="tune on six excite-style references that reach the test sines' speeds (default) "
+        "or on the 0.5-10 Hz multisine",
+    )
+    parser.add_argument(
+        "--feedback-only",
+        action="store_true",
+        help="also print PI-PISMC's feedback alone (no feed-forward) at the same gains",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override a plant parameter (repeatable), e.g. sensor.filter_corner_hz=400",
+    )
     args = parser.parse_args()
     config = with_overrides(presets.load(args.plant), args.set)
     if args.starts:
@@ -179,16 +208,20 @@ def main() -> None:
     gains = preset_gains(config)
     if args.tune:
         gains, best = tune_best(config, evals=args.evals, on=args.tuning)
-        print(f"tuned on the {args.tuning}, best of {len(STARTS)} starts (erms {best:.4f} um); for the "
-              "preset's [controller] table:")
+        print(
+            f"tuned on the {args.tuning}, best of {len(STARTS)} starts (erms {best:.4f} um); for the "
+            "preset's [controller] table:"
+        )
         for name, value in gains.items():
             print(f"{name} = {value:.4g}")
     else:
         print("PI-PISMC gains (the preset's): " + ", ".join(f"{k} = {v:g}" for k, v in gains.items()))
     defaults = {g: getattr(PIPISMC(), g) for g in GAINS}
     print("(PI-PISMC untuned: PIPISMC's defaults " + ", ".join(f"{k} = {v:g}" for k, v in defaults.items()) + ")")
-    print("\n| w rad/s | PID | paper PID | ratio | PI-PISMC tuned | PI-PISMC untuned | paper PI-PISMC "
-          "| ratio tuned | ratio untuned |")
+    print(
+        "\n| w rad/s | PID | paper PID | ratio | PI-PISMC tuned | PI-PISMC untuned | paper PI-PISMC "
+        "| ratio tuned | ratio untuned |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     worst = [0.0, 0.0, 0.0]
     table = rows(config, gains)
@@ -196,24 +229,36 @@ def main() -> None:
     for w, (pid, pis) in table.items():
         raw = untuned[w][1]
         p_pid, p_pis = paper.TABLE3[w]["PID"][1], paper.TABLE3[w]["PI-PISMC"][1]
-        worst = [max(worst[0], abs(pid / p_pid - 1)), max(worst[1], abs(pis / p_pis - 1)),
-                 max(worst[2], abs(raw / p_pis - 1))]
-        print(f"| {w:g} | {pid:.4f} | {p_pid:.4f} | {pid / p_pid:.3f} | {pis:.4f} | {raw:.4f} | {p_pis:.4f} "
-              f"| {pis / p_pis:.3f} | {raw / p_pis:.3f} |")
-    print(f"\nworst deviation: PID {worst[0]:.1%} (target 5 %), PI-PISMC tuned {worst[1]:.1%}, untuned "
-          f"{worst[2]:.1%} (target 25 %)")
+        worst = [
+            max(worst[0], abs(pid / p_pid - 1)),
+            max(worst[1], abs(pis / p_pis - 1)),
+            max(worst[2], abs(raw / p_pis - 1)),
+        ]
+        print(
+            f"| {w:g} | {pid:.4f} | {p_pid:.4f} | {pid / p_pid:.3f} | {pis:.4f} | {raw:.4f} | {p_pis:.4f} "
+            f"| {pis / p_pis:.3f} | {raw / p_pis:.3f} |"
+        )
+    print(
+        f"\nworst deviation: PID {worst[0]:.1%} (target 5 %), PI-PISMC tuned {worst[1]:.1%}, untuned "
+        f"{worst[2]:.1%} (target 25 %)"
+    )
     if args.feedback_only:
         alone = rows(config, gains, method_class=FeedbackOnly)
-        print("\nPI-PISMC's feedback alone (feed-forward zero), same gains; each beside PID and the paper's "
-              "PI-PISMC / PID:")
+        print(
+            "\nPI-PISMC's feedback alone (feed-forward zero), same gains; each beside PID and the paper's "
+            "PI-PISMC / PID:"
+        )
         for w, (pid, pis) in alone.items():
             p = paper.TABLE3[w]
-            print(f"w = {w:g} rad/s: {pis:.4f} um ({pis / pid:.2f}x PID); with its feed-forward "
-                  f"{table[w][1] / pid:.3f}x PID; the paper's PI-PISMC {p['PI-PISMC'][1] / p['PID'][1]:.3f}x its PID")
+            print(
+                f"w = {w:g} rad/s: {pis:.4f} um ({pis / pid:.2f}x PID); with its feed-forward "
+                f"{table[w][1] / pid:.3f}x PID; the paper's PI-PISMC {p['PI-PISMC'][1] / p['PID'][1]:.3f}x its PID"
+            )
     lo, hi = min(table), max(table)
     paper_growth = paper.TABLE3[hi]["PI-PISMC"][1] / paper.TABLE3[lo]["PI-PISMC"][1]
-    print(f"PI-PISMC growth from {lo:g} to {hi:g} rad/s: {table[hi][1] / table[lo][1]:.1f}x "
-          f"(paper {paper_growth:.1f}x)")
+    print(
+        f"PI-PISMC growth from {lo:g} to {hi:g} rad/s: {table[hi][1] / table[lo][1]:.1f}x (paper {paper_growth:.1f}x)"
+    )
 
 
 if __name__ == "__main__":

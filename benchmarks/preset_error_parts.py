@@ -41,10 +41,14 @@ def parts(error: np.ndarray, omega: float, rate_hz: float) -> dict[str, float]:
     c, *_ = np.linalg.lstsq(x, error, rcond=None)
 
     def rms(v: np.ndarray) -> float:
-        return float(np.sqrt(np.mean(v ** 2)))
+        return float(np.sqrt(np.mean(v**2)))
 
-    return {"drift": rms(x[:, :2] @ c[:2]), "fundamental": rms(x[:, 2:4] @ c[2:4]),
-            "harmonics 2-5": rms(x[:, 4:] @ c[4:]), "rest": rms(error - x @ c)}
+    return {
+        "drift": rms(x[:, :2] @ c[:2]),
+        "fundamental": rms(x[:, 2:4] @ c[2:4]),
+        "harmonics 2-5": rms(x[:, 4:] @ c[4:]),
+        "rest": rms(error - x @ c),
+    }
 
 
 @recorded
@@ -53,8 +57,12 @@ def main() -> None:
     parser.add_argument("model", help="model file")
     parser.add_argument("plant", help="preset name or plant TOML")
     parser.add_argument("--seed", type=int, default=1, help="twin noise seed (default 1)")
-    parser.add_argument("--periods", type=int, default=4,
-                        help="periods of each sine; all but the last three are lead-in, not scored (default 4)")
+    parser.add_argument(
+        "--periods",
+        type=int,
+        default=4,
+        help="periods of each sine; all but the last three are lead-in, not scored (default 4)",
+    )
     args = parser.parse_args()
     if args.periods < 4:
         raise SystemExit(f"--periods {args.periods}: give 4 or more (the last three are scored)")
@@ -62,8 +70,10 @@ def main() -> None:
     model = ClosedLSTM.from_model(load_model(args.model))
     config = presets.load(args.plant)
     rate = config.sampling.rate_hz
-    print(f"{args.model} on {args.plant}: erms (true) and the rms of its parts, um; sensor noise "
-          f"{config.sensor.noise_rms_um:g} um rms")
+    print(
+        f"{args.model} on {args.plant}: erms (true) and the rms of its parts, um; sensor noise "
+        f"{config.sensor.noise_rms_um:g} um rms"
+    )
     figures = []
     for w in OMEGAS:
         desired = presets.scaled_sine(config, w, periods=args.periods, tail_s=TAIL_S)
@@ -72,15 +82,20 @@ def main() -> None:
         lead_s = (args.periods - 3) * 2 * np.pi / w
         s = score(model, plant, desired, skip_s=lead_s, allow_extrapolation=True)
         k = int(round(lead_s * rate))
-        error = s.run["actual"][k:s.end] - desired["desired"][k:s.end]
+        error = s.run["actual"][k : s.end] - desired["desired"][k : s.end]
         found = parts(error, w, rate)
-        at_limit = share_at_limits(s.run["voltage"][k:s.end], *config.voltage_range())
-        print(f"w = {w:4.0f} rad/s: erms {s.errors.erms_um:.4f} (true {s.true_errors.erms_um:.4f}); "
-              + ", ".join(f"{name} {v:.4f}" for name, v in found.items())
-              + f"; voltage at a limit {at_limit:.1%} of the time")
+        at_limit = share_at_limits(s.run["voltage"][k : s.end], *config.voltage_range())
+        print(
+            f"w = {w:4.0f} rad/s: erms {s.errors.erms_um:.4f} (true {s.true_errors.erms_um:.4f}); "
+            + ", ".join(f"{name} {v:.4f}" for name, v in found.items())
+            + f"; voltage at a limit {at_limit:.1%} of the time"
+        )
         figures.append([w, s.errors.erms_um, s.true_errors.erms_um, *found.values(), at_limit])
-    table(f"{args.model} on {args.plant}: erms and the rms of its parts (um)",
-          ["w rad/s", "erms", "erms true", *found, "voltage at a limit (share)"], figures)
+    table(
+        f"{args.model} on {args.plant}: erms and the rms of its parts (um)",
+        ["w rad/s", "erms", "erms true", *found, "voltage at a limit (share)"],
+        figures,
+    )
 
 
 if __name__ == "__main__":

@@ -99,8 +99,11 @@ def run_probe(p: Probe) -> Outcome:
     out, err = io.StringIO(), io.StringIO()
     start = time.perf_counter()
     code: int | None
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), \
-            (p.context() if p.context else contextlib.nullcontext()):
+    with (
+        contextlib.redirect_stdout(out),
+        contextlib.redirect_stderr(err),
+        p.context() if p.context else contextlib.nullcontext(),
+    ):
         signal.alarm(PROBE_TIMEOUT_S)
         try:
             code = cli_main(p.argv)
@@ -160,11 +163,13 @@ class Lab:
     def setup(self) -> None:
         quiet = ["--no-progress"]
         self.train_csv = self.root / "train.csv"
-        assert cli_main(["excite", "--out", str(self.train_csv), "--count", "6", "--duration", "1.5",
-                         "--seed", "1"]) == 0
+        assert (
+            cli_main(["excite", "--out", str(self.train_csv), "--count", "6", "--duration", "1.5", "--seed", "1"]) == 0
+        )
         self.model = self.root / "model.ptk"
-        assert cli_main(["train", "--data", str(self.train_csv), "--out", str(self.model), "--epochs", "2",
-                         *quiet]) == 0
+        assert (
+            cli_main(["train", "--data", str(self.train_csv), "--out", str(self.model), "--epochs", "2", *quiet]) == 0
+        )
         first = read_trajectories(self.train_csv)[0]
         ref = first["reference"][2000:8000]  # inside the training envelope by construction
         self.desired = self.root / "desired.csv"
@@ -209,8 +214,8 @@ def csv_probes(lab: Lab) -> list[Probe]:
         "extra field": good + rows.replace("30.100000,", "30.1,1,", 1),
         "time not increasing": good + rows + "0.0001,30,30,30\n",
         "duplicate time": good + rows + f"{399 * DT:.6f},30,30,30\n",
-        "irregular time step": good + "".join(
-            f"{(k * DT + (5e-5 if k == 100 else 0.0)):.6f},30,30,30\n" for k in range(400)),
+        "irregular time step": good
+        + "".join(f"{(k * DT + (5e-5 if k == 100 else 0.0)):.6f},30,30,30\n" for k in range(400)),
         "wrong sample rate (1 kHz)": good + "".join(f"{k * 1e-3:.6f},30,30,30\n" for k in range(400)),
         "no time column": "desired_um,reference_um,actual_um\n" + "30,30,30\n" * 50,
         "duplicate column": "time_s,desired_um,desired_um\n0,1,1\n0.0001,1,1\n",
@@ -224,8 +229,10 @@ def csv_probes(lab: Lab) -> list[Probe]:
         path = lab.text(content)
         for cmd, argv in (
             ("train", ["train", "--data", str(path), "--out", str(lab.path(".ptk")), "--epochs", "1", "--no-progress"]),
-            ("compensate", ["compensate", "--model", str(lab.model), "--desired", str(path), "--out",
-                            str(lab.path(".csv"))]),
+            (
+                "compensate",
+                ["compensate", "--model", str(lab.model), "--desired", str(path), "--out", str(lab.path(".csv"))],
+            ),
             ("evaluate", ["evaluate", "--desired", str(path), "--actual", str(path)]),
             ("simulate", ["simulate", "--reference", str(path), "--out", str(lab.path(".csv"))]),
         ):
@@ -237,14 +244,24 @@ def csv_probes(lab: Lab) -> list[Probe]:
     folder.mkdir()
     for label, path in (("input is a folder", folder), ("input does not exist", lab.root / "nope.csv")):
         probes += [
-            Probe("10 paths", f"train: {label}", ["train", "--data", str(path), "--out", str(lab.path(".ptk"))],
-                  "refuse"),
-            Probe("10 paths", f"compensate: {label}", ["compensate", "--model", str(lab.model), "--desired",
-                                                       str(path), "--out", str(lab.path(".csv"))], "refuse"),
-            Probe("10 paths", f"simulate: {label}", ["simulate", "--reference", str(path), "--out",
-                                                     str(lab.path(".csv"))], "refuse"),
-            Probe("10 paths", f"evaluate: {label}", ["evaluate", "--desired", str(path), "--actual", str(path)],
-                  "refuse"),
+            Probe(
+                "10 paths", f"train: {label}", ["train", "--data", str(path), "--out", str(lab.path(".ptk"))], "refuse"
+            ),
+            Probe(
+                "10 paths",
+                f"compensate: {label}",
+                ["compensate", "--model", str(lab.model), "--desired", str(path), "--out", str(lab.path(".csv"))],
+                "refuse",
+            ),
+            Probe(
+                "10 paths",
+                f"simulate: {label}",
+                ["simulate", "--reference", str(path), "--out", str(lab.path(".csv"))],
+                "refuse",
+            ),
+            Probe(
+                "10 paths", f"evaluate: {label}", ["evaluate", "--desired", str(path), "--actual", str(path)], "refuse"
+            ),
         ]
     return probes
 
@@ -271,6 +288,7 @@ def _set(*keys, value):
         for k in keys[:-1]:
             d = d[k]
         d[keys[-1]] = value
+
     return edit
 
 
@@ -316,11 +334,18 @@ def model_probes(lab: Lab) -> list[Probe]:
     probes = []
     for label, path in files.items():
         probes += [
-            Probe("5/7/8 model files", f"compensate: model {label}",
-                  ["compensate", "--model", str(path), "--desired", str(lab.desired), "--out", str(lab.path(".csv"))],
-                  "refuse"),
-            Probe("5/7/8 model files", f"export c: model {label}",
-                  ["export", "--model", str(path), "--format", "c", "--out", str(lab.path(""))], "refuse"),
+            Probe(
+                "5/7/8 model files",
+                f"compensate: model {label}",
+                ["compensate", "--model", str(path), "--desired", str(lab.desired), "--out", str(lab.path(".csv"))],
+                "refuse",
+            ),
+            Probe(
+                "5/7/8 model files",
+                f"export c: model {label}",
+                ["export", "--model", str(path), "--format", "c", "--out", str(lab.path(""))],
+                "refuse",
+            ),
         ]
     return probes
 
@@ -351,48 +376,122 @@ def desired_probes(lab: Lab) -> list[Probe]:
     for label, yd in cases.items():
         path = lab.path(".csv")
         write_trajectories(path, [Trajectory(DT, {"desired": yd}, name="d")], signals=["desired"])
-        probes.append(Probe("1/2 desired", f"compensate: {label}",
-                            ["compensate", "--model", str(lab.model), "--desired", str(path), "--out",
-                             str(lab.path(".csv"))], "refuse"))
+        probes.append(
+            Probe(
+                "1/2 desired",
+                f"compensate: {label}",
+                ["compensate", "--model", str(lab.model), "--desired", str(path), "--out", str(lab.path(".csv"))],
+                "refuse",
+            )
+        )
         if label.startswith("one sample"):  # not an extrapolation: refused even when allowed
-            probes.append(Probe("1/2 desired", f"compensate --allow-extrapolation: {label}",
-                                ["compensate", "--model", str(lab.model), "--desired", str(path), "--out",
-                                 str(lab.path(".csv")), "--allow-extrapolation"], "refuse"))
+            probes.append(
+                Probe(
+                    "1/2 desired",
+                    f"compensate --allow-extrapolation: {label}",
+                    [
+                        "compensate",
+                        "--model",
+                        str(lab.model),
+                        "--desired",
+                        str(path),
+                        "--out",
+                        str(lab.path(".csv")),
+                        "--allow-extrapolation",
+                    ],
+                    "refuse",
+                )
+            )
         if label.startswith("outside"):  # extrapolation asked for: done, with the output inside the stroke
             out = lab.path(".csv")
-            probes.append(Probe("1/2 desired", f"compensate --allow-extrapolation: {label}",
-                                ["compensate", "--model", str(lab.model), "--desired", str(path), "--out",
-                                 str(out), "--allow-extrapolation"], "accept",
-                                check=_finite_in(out, "reference", *_stroke(lab))))
+            probes.append(
+                Probe(
+                    "1/2 desired",
+                    f"compensate --allow-extrapolation: {label}",
+                    [
+                        "compensate",
+                        "--model",
+                        str(lab.model),
+                        "--desired",
+                        str(path),
+                        "--out",
+                        str(out),
+                        "--allow-extrapolation",
+                    ],
+                    "accept",
+                    check=_finite_in(out, "reference", *_stroke(lab)),
+                )
+            )
     # extrapolating a little: accepted, and the output must be finite and inside the model's stroke
     out = lab.path(".csv")
     path = lab.path(".csv")
-    write_trajectories(path, [Trajectory(DT, {"desired": 30 + 25 * np.sin(2 * np.pi * 40 * t)}, name="d")],
-                       signals=["desired"])
+    write_trajectories(
+        path, [Trajectory(DT, {"desired": 30 + 25 * np.sin(2 * np.pi * 40 * t)}, name="d")], signals=["desired"]
+    )
     lo, hi = _stroke(lab)
-    probes.append(Probe("1/2 desired", "compensate --allow-extrapolation: 40 Hz sine (fast, inside stroke)",
-                        ["compensate", "--model", str(lab.model), "--desired", str(path), "--out", str(out),
-                         "--allow-extrapolation"], "accept", check=_finite_in(out, "reference", lo, hi)))
+    probes.append(
+        Probe(
+            "1/2 desired",
+            "compensate --allow-extrapolation: 40 Hz sine (fast, inside stroke)",
+            [
+                "compensate",
+                "--model",
+                str(lab.model),
+                "--desired",
+                str(path),
+                "--out",
+                str(out),
+                "--allow-extrapolation",
+            ],
+            "accept",
+            check=_finite_in(out, "reference", lo, hi),
+        )
+    )
     out2 = lab.path(".csv")
-    probes.append(Probe("1/2 desired", "compensate: a good desired trajectory",
-                        ["compensate", "--model", str(lab.model), "--desired", str(lab.desired), "--out", str(out2)],
-                        "accept", check=_finite_in(out2, "reference", lo, hi)))
+    probes.append(
+        Probe(
+            "1/2 desired",
+            "compensate: a good desired trajectory",
+            ["compensate", "--model", str(lab.model), "--desired", str(lab.desired), "--out", str(out2)],
+            "accept",
+            check=_finite_in(out2, "reference", lo, hi),
+        )
+    )
     # units: a desired trajectory in metres
     path = lab.path(".csv")
     write_trajectories(path, [Trajectory(DT, {"desired": base * 1e-6}, name="d")], signals=["desired"])
-    probes.append(Probe("3 units", "compensate: desired in metres", ["compensate", "--model", str(lab.model),
-                        "--desired", str(path), "--out", str(lab.path(".csv"))], "refuse"))
+    probes.append(
+        Probe(
+            "3 units",
+            "compensate: desired in metres",
+            ["compensate", "--model", str(lab.model), "--desired", str(path), "--out", str(lab.path(".csv"))],
+            "refuse",
+        )
+    )
     # units: training data with the measurement in nm, the reference in um
     rec = read_trajectories(lab.train_csv)
     nm = lab.path(".csv")
     write_trajectories(nm, [r.with_signals(actual=r["actual"] * 1000) for r in rec])
-    probes.append(Probe("3 units", "train: actual in nm, reference in um", ["train", "--data", str(nm), "--out",
-                        str(lab.path(".ptk")), "--epochs", "1", "--no-progress"], "refuse"))
+    probes.append(
+        Probe(
+            "3 units",
+            "train: actual in nm, reference in um",
+            ["train", "--data", str(nm), "--out", str(lab.path(".ptk")), "--epochs", "1", "--no-progress"],
+            "refuse",
+        )
+    )
     metres = lab.path(".csv")
-    write_trajectories(metres, [r.with_signals(actual=r["actual"] * 1e-6, reference=r["reference"] * 1e-6)
-                                for r in rec])
-    probes.append(Probe("3 units", "train: everything in metres", ["train", "--data", str(metres), "--out",
-                        str(lab.path(".ptk")), "--epochs", "1", "--no-progress"], "refuse"))
+    write_trajectories(
+        metres, [r.with_signals(actual=r["actual"] * 1e-6, reference=r["reference"] * 1e-6) for r in rec]
+    )
+    probes.append(
+        Probe(
+            "3 units",
+            "train: everything in metres",
+            ["train", "--data", str(metres), "--out", str(lab.path(".ptk")), "--epochs", "1", "--no-progress"],
+            "refuse",
+        )
+    )
     return probes
 
 
@@ -400,46 +499,85 @@ def argument_probes(lab: Lab) -> list[Probe]:
     """Causes 4, 9 and 10: numeric options out of range."""
     train = ["train", "--data", str(lab.train_csv), "--no-progress", "--epochs", "1"]
     bad_train = {
-        "--stroke 60,0": ["--stroke", "60,0"], "--stroke nan,nan": ["--stroke", "nan,nan"],
-        "--stroke 1,2,3": ["--stroke", "1,2,3"], "--stroke abc": ["--stroke", "abc"],
-        "--epochs 0": ["--epochs", "0"], "--epochs -3": ["--epochs", "-3"], "--epochs 1.5": ["--epochs", "1.5"],
-        "--seq-len 0": ["--seq-len", "0"], "--lr nan": ["--lr", "nan"], "--lr -1": ["--lr", "-1"],
-        "--lr 0": ["--lr", "0"], "--lr inf": ["--lr", "inf"], "--threads 0": ["--threads", "0"],
-        "--seed -1": ["--seed", "-1"], "--window 0.1,8 (0 model steps)": ["--window", "0.1,8"],
-        "--window a,b": ["--window", "a,b"], "--model-rate 3000 (does not divide 10 kHz)": ["--model-rate", "3000"],
+        "--stroke 60,0": ["--stroke", "60,0"],
+        "--stroke nan,nan": ["--stroke", "nan,nan"],
+        "--stroke 1,2,3": ["--stroke", "1,2,3"],
+        "--stroke abc": ["--stroke", "abc"],
+        "--epochs 0": ["--epochs", "0"],
+        "--epochs -3": ["--epochs", "-3"],
+        "--epochs 1.5": ["--epochs", "1.5"],
+        "--seq-len 0": ["--seq-len", "0"],
+        "--lr nan": ["--lr", "nan"],
+        "--lr -1": ["--lr", "-1"],
+        "--lr 0": ["--lr", "0"],
+        "--lr inf": ["--lr", "inf"],
+        "--threads 0": ["--threads", "0"],
+        "--seed -1": ["--seed", "-1"],
+        "--window 0.1,8 (0 model steps)": ["--window", "0.1,8"],
+        "--window a,b": ["--window", "a,b"],
+        "--model-rate 3000 (does not divide 10 kHz)": ["--model-rate", "3000"],
         "--model-rate 20000 (above the loop rate)": ["--model-rate", "20000"],
         "--input-filter 0.5 (Nyquist)": ["--input-filter", "0.5"],
-        "--window -8,8": ["--window", "-8,8"], "--input-filter -1": ["--input-filter", "-1"],
-        "--input-filter nan": ["--input-filter", "nan"], "--lr 1e6 (diverges)": ["--lr", "1e6", "--epochs", "3"],
+        "--window -8,8": ["--window", "-8,8"],
+        "--input-filter -1": ["--input-filter", "-1"],
+        "--input-filter nan": ["--input-filter", "nan"],
+        "--lr 1e6 (diverges)": ["--lr", "1e6", "--epochs", "3"],
     }
     probes = []
     for label, extra in bad_train.items():
         out = lab.path(".ptk")
-        probes.append(Probe("4/9 arguments", f"train {label}", [*train, "--out", str(out), *extra], "refuse",
-                            check=None))
+        probes.append(
+            Probe("4/9 arguments", f"train {label}", [*train, "--out", str(out), *extra], "refuse", check=None)
+        )
     excite = ["excite"]
     bad_excite = {
-        "--duration 1e6 (74 GiB)": ["--duration", "1e6"], "--count 1e8": ["--count", "100000000"],
-        "--count 0": ["--count", "0"], "--duration 0": ["--duration", "0"], "--duration nan": ["--duration", "nan"],
-        "--duration -1": ["--duration", "-1"], "--velocity 0": ["--velocity", "0"],
-        "--velocity 1e9": ["--velocity", "1e9"], "--seed -5": ["--seed", "-5"],
+        "--duration 1e6 (74 GiB)": ["--duration", "1e6"],
+        "--count 1e8": ["--count", "100000000"],
+        "--count 0": ["--count", "0"],
+        "--duration 0": ["--duration", "0"],
+        "--duration nan": ["--duration", "nan"],
+        "--duration -1": ["--duration", "-1"],
+        "--velocity 0": ["--velocity", "0"],
+        "--velocity 1e9": ["--velocity", "1e9"],
+        "--seed -5": ["--seed", "-5"],
     }
     for label, extra in bad_excite.items():
-        probes.append(Probe("9/10 arguments", f"excite {label}", [*excite, "--out", str(lab.path(".csv")), *extra],
-                            "refuse"))
+        probes.append(
+            Probe("9/10 arguments", f"excite {label}", [*excite, "--out", str(lab.path(".csv")), *extra], "refuse")
+        )
     bad_demo = {"--epochs 0": ["--epochs", "0"], "--epochs -1": ["--epochs", "-1"], "--seed -1": ["--seed", "-1"]}
     for label, extra in bad_demo.items():
-        probes.append(Probe("9 arguments", f"demo {label}", ["demo", "--out", str(lab.path("")), "--no-progress",
-                                                             *extra], "refuse"))
+        probes.append(
+            Probe(
+                "9 arguments", f"demo {label}", ["demo", "--out", str(lab.path("")), "--no-progress", *extra], "refuse"
+            )
+        )
     bad_sim = {"--repeat 0": ["--repeat", "0"], "--repeat -2": ["--repeat", "-2"], "--seed x": ["--seed", "x"]}
     for label, extra in bad_sim.items():
-        probes.append(Probe("9 arguments", f"simulate {label}", ["simulate", "--reference", str(lab.reference),
-                                                                 "--out", str(lab.path(".csv")), *extra], "refuse"))
-    probes.append(Probe("9 arguments", "evaluate --skip -1", ["evaluate", "--desired", str(lab.run_csv), "--actual",
-                                                              str(lab.run_csv), "--skip", "-1"], "refuse"))
-    probes.append(Probe("9 arguments", "evaluate --skip longer than the data",
-                        ["evaluate", "--desired", str(lab.run_csv), "--actual", str(lab.run_csv), "--skip", "100"],
-                        "refuse"))
+        probes.append(
+            Probe(
+                "9 arguments",
+                f"simulate {label}",
+                ["simulate", "--reference", str(lab.reference), "--out", str(lab.path(".csv")), *extra],
+                "refuse",
+            )
+        )
+    probes.append(
+        Probe(
+            "9 arguments",
+            "evaluate --skip -1",
+            ["evaluate", "--desired", str(lab.run_csv), "--actual", str(lab.run_csv), "--skip", "-1"],
+            "refuse",
+        )
+    )
+    probes.append(
+        Probe(
+            "9 arguments",
+            "evaluate --skip longer than the data",
+            ["evaluate", "--desired", str(lab.run_csv), "--actual", str(lab.run_csv), "--skip", "100"],
+            "refuse",
+        )
+    )
     return probes
 
 
@@ -455,7 +593,7 @@ def plant_probes(lab: Lab) -> list[Probe]:
         "unknown key": "[sensor]\nnoise_typo = 1\n",
         "unknown table": "[nonsense]\nx = 1\n",
         "not TOML": "this is = = not toml\n",
-        "string for a number": "[controller]\nkp_V_per_um = \"fast\"\n",
+        "string for a number": '[controller]\nkp_V_per_um = "fast"\n',
         "nan gain": "[controller]\nkp_V_per_um = nan\n",
         "inf gain": "[controller]\nkp_V_per_um = inf\n",
     }
@@ -464,16 +602,25 @@ def plant_probes(lab: Lab) -> list[Probe]:
         path = lab.text(content, ".toml")
         probes += [
             Probe("6 plants", f"plant show: {label}", ["plant", "show", "--plant", str(path)], "refuse"),
-            Probe("6 plants", f"simulate: {label}", ["simulate", "--reference", str(lab.reference), "--out",
-                                                     str(lab.path(".csv")), "--plant", str(path)], "refuse"),
-            Probe("6 plants", f"excite: {label}", ["excite", "--out", str(lab.path(".csv")), "--count", "2",
-                                                   "--duration", "0.5", "--plant", str(path)], "refuse"),
+            Probe(
+                "6 plants",
+                f"simulate: {label}",
+                ["simulate", "--reference", str(lab.reference), "--out", str(lab.path(".csv")), "--plant", str(path)],
+                "refuse",
+            ),
+            Probe(
+                "6 plants",
+                f"excite: {label}",
+                ["excite", "--out", str(lab.path(".csv")), "--count", "2", "--duration", "0.5", "--plant", str(path)],
+                "refuse",
+            ),
         ]
     folder = lab.root / "plant_dir.toml"
     folder.mkdir()
     probes.append(Probe("10 paths", "--plant is a folder", ["plant", "show", "--plant", str(folder)], "refuse"))
-    probes.append(Probe("10 paths", "--plant missing", ["plant", "show", "--plant", str(lab.root / "x.toml")],
-                        "refuse"))
+    probes.append(
+        Probe("10 paths", "--plant missing", ["plant", "show", "--plant", str(lab.root / "x.toml")], "refuse")
+    )
     return probes
 
 
@@ -482,41 +629,96 @@ def path_probes(lab: Lab) -> list[Probe]:
     a_file = lab.text("x")
     under_file = a_file / "out.csv"
     probes = [
-        Probe("10 paths", "compensate --out under a file", ["compensate", "--model", str(lab.model), "--desired",
-              str(lab.desired), "--out", str(under_file)], "refuse"),
-        Probe("10 paths", "simulate --out under a file", ["simulate", "--reference", str(lab.reference), "--out",
-              str(under_file)], "refuse"),
-        Probe("10 paths", "excite --out under a file", ["excite", "--out", str(under_file), "--count", "2",
-              "--duration", "0.5"], "refuse"),
-        Probe("10 paths", "train --out under a file", ["train", "--data", str(lab.train_csv), "--out",
-              str(a_file / "m.ptk"), "--epochs", "1", "--no-progress"], "refuse"),
-        Probe("10 paths", "demo --out is a file", ["demo", "--out", str(a_file), "--quick", "--no-progress"],
-              "refuse"),
-        Probe("10 paths", "compensate --out is a folder", ["compensate", "--model", str(lab.model), "--desired",
-              str(lab.desired), "--out", str(lab.root / "a_folder.csv")], "refuse"),
-        Probe("10 paths", "compensate --out unsupported suffix", ["compensate", "--model", str(lab.model),
-              "--desired", str(lab.desired), "--out", str(lab.path(".xlsx"))], "refuse"),
+        Probe(
+            "10 paths",
+            "compensate --out under a file",
+            ["compensate", "--model", str(lab.model), "--desired", str(lab.desired), "--out", str(under_file)],
+            "refuse",
+        ),
+        Probe(
+            "10 paths",
+            "simulate --out under a file",
+            ["simulate", "--reference", str(lab.reference), "--out", str(under_file)],
+            "refuse",
+        ),
+        Probe(
+            "10 paths",
+            "excite --out under a file",
+            ["excite", "--out", str(under_file), "--count", "2", "--duration", "0.5"],
+            "refuse",
+        ),
+        Probe(
+            "10 paths",
+            "train --out under a file",
+            ["train", "--data", str(lab.train_csv), "--out", str(a_file / "m.ptk"), "--epochs", "1", "--no-progress"],
+            "refuse",
+        ),
+        Probe("10 paths", "demo --out is a file", ["demo", "--out", str(a_file), "--quick", "--no-progress"], "refuse"),
+        Probe(
+            "10 paths",
+            "compensate --out is a folder",
+            [
+                "compensate",
+                "--model",
+                str(lab.model),
+                "--desired",
+                str(lab.desired),
+                "--out",
+                str(lab.root / "a_folder.csv"),
+            ],
+            "refuse",
+        ),
+        Probe(
+            "10 paths",
+            "compensate --out unsupported suffix",
+            ["compensate", "--model", str(lab.model), "--desired", str(lab.desired), "--out", str(lab.path(".xlsx"))],
+            "refuse",
+        ),
     ]
     same = lab.root / "same.csv"
     same.write_bytes(lab.desired.read_bytes())
-    probes.append(Probe("11 output is an input", "compensate --out is --desired",
-                        ["compensate", "--model", str(lab.model), "--desired", str(same), "--out", str(same)],
-                        "refuse", must_not_change=[same]))
+    probes.append(
+        Probe(
+            "11 output is an input",
+            "compensate --out is --desired",
+            ["compensate", "--model", str(lab.model), "--desired", str(same), "--out", str(same)],
+            "refuse",
+            must_not_change=[same],
+        )
+    )
     same_ref = lab.root / "same_ref.csv"
     same_ref.write_bytes(lab.reference.read_bytes())
-    probes.append(Probe("11 output is an input", "simulate --out is --reference",
-                        ["simulate", "--reference", str(same_ref), "--out", str(same_ref)], "refuse",
-                        must_not_change=[same_ref]))
+    probes.append(
+        Probe(
+            "11 output is an input",
+            "simulate --out is --reference",
+            ["simulate", "--reference", str(same_ref), "--out", str(same_ref)],
+            "refuse",
+            must_not_change=[same_ref],
+        )
+    )
     train_copy = lab.root / "train_copy.csv"
     train_copy.write_bytes(lab.train_csv.read_bytes())
-    probes.append(Probe("11 output is an input", "train --out is --data",
-                        ["train", "--data", str(train_copy), "--out", str(train_copy), "--epochs", "1",
-                         "--no-progress"], "refuse", must_not_change=[train_copy]))
+    probes.append(
+        Probe(
+            "11 output is an input",
+            "train --out is --data",
+            ["train", "--data", str(train_copy), "--out", str(train_copy), "--epochs", "1", "--no-progress"],
+            "refuse",
+            must_not_change=[train_copy],
+        )
+    )
     model_copy = lab.root / "model_copy.ptk"
     model_copy.write_bytes(lab.model.read_bytes())
-    probes.append(Probe("11 output is an input", "compensate --out is --model",
-                        ["compensate", "--model", str(model_copy), "--desired", str(lab.desired), "--out",
-                         str(model_copy)], "refuse", must_not_change=[model_copy]))
+    probes.append(
+        Probe(
+            "11 output is an input",
+            "compensate --out is --model",
+            ["compensate", "--model", str(model_copy), "--desired", str(lab.desired), "--out", str(model_copy)],
+            "refuse",
+            must_not_change=[model_copy],
+        )
+    )
     return probes
 
 
@@ -544,14 +746,15 @@ _MISSING = object()
 
 def _trajectories_file(lab: Lab, signal: str, arrays: dict[str, np.ndarray]) -> Path:
     path = lab.path(".csv")
-    write_trajectories(path, [Trajectory(DT, {signal: x}, name=name) for name, x in arrays.items()],
-                       signals=[signal])
+    write_trajectories(path, [Trajectory(DT, {signal: x}, name=name) for name, x in arrays.items()], signals=[signal])
     return path
 
 
-def _readable(path: Path, n: int | None = None, column: str | None = None,
-              values: np.ndarray | None = None) -> Callable[[], str | None]:
+def _readable(
+    path: Path, n: int | None = None, column: str | None = None, values: np.ndarray | None = None
+) -> Callable[[], str | None]:
     """The output exists, reads back, and (when given) has ``n`` samples / these values in ``column``."""
+
     def check() -> str | None:
         if not path.is_file():
             return f"{path.name[:40]}... was not written"
@@ -585,9 +788,15 @@ def chatter_probes(lab: Lab) -> list[Probe]:
     probes = []
     for label, yd in desired.items():
         path = _trajectories_file(lab, "desired", {"d": yd})
-        probes.append(Probe("24.1 chatter", f"compensate: {label}",
-                            ["compensate", "--model", str(lab.model), "--desired", str(path), "--out",
-                             str(lab.path(".csv"))], "refuse", message_has="|velocity|"))
+        probes.append(
+            Probe(
+                "24.1 chatter",
+                f"compensate: {label}",
+                ["compensate", "--model", str(lab.model), "--desired", str(path), "--out", str(lab.path(".csv"))],
+                "refuse",
+                message_has="|velocity|",
+            )
+        )
     played = {
         "40 um swings every sample": (30.0 + 20.0 * alt, "refuse"),
         "ramp + 0.5 um chatter (1e4 um/s steps)": (ramp + 0.5 * alt, "refuse"),
@@ -597,9 +806,16 @@ def chatter_probes(lab: Lab) -> list[Probe]:
     for label, (ref, expect) in played.items():
         path = _trajectories_file(lab, "reference", {"r": ref})
         out = lab.path(".csv")
-        probes.append(Probe("24.1 chatter", f"simulate: {label}", ["simulate", "--reference", str(path), "--out",
-                            str(out)], expect, check=_finite_in(out, "true", -5.0, 65.0),
-                            message_has="limits.velocity_um_s" if expect == "refuse" else None))
+        probes.append(
+            Probe(
+                "24.1 chatter",
+                f"simulate: {label}",
+                ["simulate", "--reference", str(path), "--out", str(out)],
+                expect,
+                check=_finite_in(out, "true", -5.0, 65.0),
+                message_has="limits.velocity_um_s" if expect == "refuse" else None,
+            )
+        )
     return probes
 
 
@@ -614,18 +830,40 @@ def pismc_probes(lab: Lab) -> list[Probe]:
     for label, plant in (("smc_gain_V 100", wild), ("smc_gain_V 30", narrow)):
         out_sim, out_exc = lab.path(".csv"), lab.path(".csv")
         probes += [
-            Probe("24.2 PI-SMC", f"plant show: {label}", ["plant", "show", "--plant", str(plant)], "refuse",
-                  message_has="controller.smc_gain_V"),
-            Probe("24.2 PI-SMC", f"simulate: {label}", ["simulate", "--reference", str(sine), "--out", str(out_sim),
-                  "--plant", str(plant)], "refuse", message_has="controller.smc_gain_V", must_not_exist=[out_sim]),
-            Probe("24.2 PI-SMC", f"excite: {label}", ["excite", "--out", str(out_exc), "--count", "2", "--duration",
-                  "0.5", "--plant", str(plant)], "refuse", message_has="controller.smc_gain_V",
-                  must_not_exist=[out_exc]),
+            Probe(
+                "24.2 PI-SMC",
+                f"plant show: {label}",
+                ["plant", "show", "--plant", str(plant)],
+                "refuse",
+                message_has="controller.smc_gain_V",
+            ),
+            Probe(
+                "24.2 PI-SMC",
+                f"simulate: {label}",
+                ["simulate", "--reference", str(sine), "--out", str(out_sim), "--plant", str(plant)],
+                "refuse",
+                message_has="controller.smc_gain_V",
+                must_not_exist=[out_sim],
+            ),
+            Probe(
+                "24.2 PI-SMC",
+                f"excite: {label}",
+                ["excite", "--out", str(out_exc), "--count", "2", "--duration", "0.5", "--plant", str(plant)],
+                "refuse",
+                message_has="controller.smc_gain_V",
+                must_not_exist=[out_exc],
+            ),
         ]
     out = lab.path(".csv")
-    probes.append(Probe("24.2 PI-SMC", "simulate: the default PI-SMC gains", ["simulate", "--reference", str(sine),
-                        "--out", str(out), "--plant", str(gentle)], "accept",
-                        check=_finite_in(out, "true", -5.0, 65.0)))
+    probes.append(
+        Probe(
+            "24.2 PI-SMC",
+            "simulate: the default PI-SMC gains",
+            ["simulate", "--reference", str(sine), "--out", str(out), "--plant", str(gentle)],
+            "accept",
+            check=_finite_in(out, "true", -5.0, 65.0),
+        )
+    )
     return probes
 
 
@@ -634,42 +872,100 @@ def output_probes(lab: Lab) -> list[Probe]:
     probes = []
     onnx_model = lab.root / "m.onnx"
     onnx_model.write_bytes(lab.model.read_bytes())
-    probes.append(Probe("24.3 outputs", "export onnx --out is --model", ["export", "--format", "onnx", "--model",
-                        str(onnx_model), "--out", str(onnx_model)], "refuse", must_not_change=[onnx_model]))
+    probes.append(
+        Probe(
+            "24.3 outputs",
+            "export onnx --out is --model",
+            ["export", "--format", "onnx", "--model", str(onnx_model), "--out", str(onnx_model)],
+            "refuse",
+            must_not_change=[onnx_model],
+        )
+    )
     cdir = lab.root / "c_out"
     cdir.mkdir()
     header_model = cdir / "pzcomp.h"
     header_model.write_bytes(lab.model.read_bytes())
-    probes.append(Probe("24.3 outputs", "export c --out holds the model as PREFIX.h", ["export", "--format", "c",
-                        "--model", str(header_model), "--out", str(cdir)], "refuse", must_not_change=[header_model]))
+    probes.append(
+        Probe(
+            "24.3 outputs",
+            "export c --out holds the model as PREFIX.h",
+            ["export", "--format", "c", "--model", str(header_model), "--out", str(cdir)],
+            "refuse",
+            must_not_change=[header_model],
+        )
+    )
     for command in ("feasibility", "reproduce"):
         folder = lab.root / f"{command}_dir"
         folder.mkdir()
         plant = folder / "plant.toml"
         plant.write_text("# my stage, as measured\n[controller]\nkp_V_per_um = 0.2  # tuned by hand\n")
-        probes.append(Probe("24.3 outputs", f"{command} --out DIR --plant DIR/plant.toml",
-                            [command, "--out", str(folder), "--plant", str(plant), *(["--quick"] if command ==
-                             "reproduce" else [])], "refuse", must_not_change=[plant]))
+        probes.append(
+            Probe(
+                "24.3 outputs",
+                f"{command} --out DIR --plant DIR/plant.toml",
+                [
+                    command,
+                    "--out",
+                    str(folder),
+                    "--plant",
+                    str(plant),
+                    *(["--quick"] if command == "reproduce" else []),
+                ],
+                "refuse",
+                must_not_change=[plant],
+            )
+        )
     long_sim = lab.root / ("s" * 246 + ".csv")  # 250 characters: legal, its temporary name was not
-    probes.append(Probe("24.3 outputs", "simulate --out of 250 characters", ["simulate", "--reference",
-                        str(lab.reference), "--out", str(long_sim)], "accept",
-                        check=_readable(long_sim, n=lab.desired_values.size)))
+    probes.append(
+        Probe(
+            "24.3 outputs",
+            "simulate --out of 250 characters",
+            ["simulate", "--reference", str(lab.reference), "--out", str(long_sim)],
+            "accept",
+            check=_readable(long_sim, n=lab.desired_values.size),
+        )
+    )
     long_comp = lab.root / ("c" * 246 + ".csv")
-    probes.append(Probe("24.3 outputs", "compensate --out of 250 characters", ["compensate", "--model",
-                        str(lab.model), "--desired", str(lab.desired), "--out", str(long_comp)], "accept",
-                        check=_readable(long_comp, n=lab.desired_values.size)))
+    probes.append(
+        Probe(
+            "24.3 outputs",
+            "compensate --out of 250 characters",
+            ["compensate", "--model", str(lab.model), "--desired", str(lab.desired), "--out", str(long_comp)],
+            "accept",
+            check=_readable(long_comp, n=lab.desired_values.size),
+        )
+    )
     long_exc = lab.root / ("e" * 233 + ".csv")  # 237: OUT.coverage.json fits, its temporary name did not
     side = long_exc.with_name(long_exc.name + ".coverage.json")
-    probes.append(Probe("24.3 outputs", "excite --out of 237 characters (and its .coverage.json)",
-                        ["excite", "--out", str(long_exc), "--count", "2", "--duration", "0.5"], "accept",
-                        check=lambda: None if side.is_file() and long_exc.is_file() else "a file is missing"))
+    probes.append(
+        Probe(
+            "24.3 outputs",
+            "excite --out of 237 characters (and its .coverage.json)",
+            ["excite", "--out", str(long_exc), "--count", "2", "--duration", "0.5"],
+            "accept",
+            check=lambda: None if side.is_file() and long_exc.is_file() else "a file is missing",
+        )
+    )
     too_long = lab.root / ("x" * 241 + ".csv")  # OUT.coverage.json would be 259 bytes
-    probes.append(Probe("24.3 outputs", "excite --out whose .coverage.json is past 255 bytes",
-                        ["excite", "--out", str(too_long), "--count", "2", "--duration", "0.5"], "refuse",
-                        message_has="side file", must_not_exist=[too_long]))
-    probes.append(Probe("24.3 outputs", "simulate --out of 256 bytes", ["simulate", "--reference",
-                        str(lab.reference), "--out", str(lab.root / ("y" * 252 + ".csv"))], "refuse",
-                        message_has="255"))
+    probes.append(
+        Probe(
+            "24.3 outputs",
+            "excite --out whose .coverage.json is past 255 bytes",
+            ["excite", "--out", str(too_long), "--count", "2", "--duration", "0.5"],
+            "refuse",
+            message_has="side file",
+            must_not_exist=[too_long],
+        )
+    )
+    probes.append(
+        Probe(
+            "24.3 outputs",
+            "simulate --out of 256 bytes",
+            ["simulate", "--reference", str(lab.reference), "--out", str(lab.root / ("y" * 252 + ".csv"))],
+            "refuse",
+            message_has="255",
+        )
+    )
     return probes
 
 
@@ -678,51 +974,132 @@ def misc_probes(lab: Lab) -> list[Probe]:
     probes = []
     for size, axes in (("1e6", 6), ("1e7", 7)):
         grid = ", ".join(f'"k{i}" = [{", ".join(str(v) for v in range(10))}]' for i in range(axes))
-        spec = lab.text(f"plants = ['reference']\nseeds = [0]\n[[methods]]\nname = 'pid'\ngrid = {{ {grid} }}\n"
-                        "[trajectories]\nsines = [5.0]\n", ".toml")
-        probes.append(Probe("24.4 sweep grid", f"sweep: a grid of {size} combinations", ["sweep", str(spec), "--out",
-                            str(lab.path(""))], "refuse", message_has="trials"))
+        spec = lab.text(
+            f"plants = ['reference']\nseeds = [0]\n[[methods]]\nname = 'pid'\ngrid = {{ {grid} }}\n"
+            "[trajectories]\nsines = [5.0]\n",
+            ".toml",
+        )
+        probes.append(
+            Probe(
+                "24.4 sweep grid",
+                f"sweep: a grid of {size} combinations",
+                ["sweep", str(spec), "--out", str(lab.path(""))],
+                "refuse",
+                message_has="trials",
+            )
+        )
     for steps in ("99999999999", "1", "0"):
-        probes.append(Probe("24.5 bench", f"bench --steps {steps}", ["bench", "--random-network", "lstm", "--steps",
-                            steps, "--no-onnx", "--no-c"], "refuse", message_has="--steps"))
+        probes.append(
+            Probe(
+                "24.5 bench",
+                f"bench --steps {steps}",
+                ["bench", "--random-network", "lstm", "--steps", steps, "--no-onnx", "--no-c"],
+                "refuse",
+                message_has="--steps",
+            )
+        )
     out = lab.path(".onnx")
-    probes.append(Probe("24.6 export extra", "export onnx without onnx installed", ["export", "--format", "onnx",
-                        "--model", str(lab.model), "--out", str(out)], "refuse", message_has="piezotrack[export]",
-                        context=lambda: _without_module("onnx", "onnxscript"), must_not_exist=[out]))
+    probes.append(
+        Probe(
+            "24.6 export extra",
+            "export onnx without onnx installed",
+            ["export", "--format", "onnx", "--model", str(lab.model), "--out", str(out)],
+            "refuse",
+            message_has="piezotrack[export]",
+            context=lambda: _without_module("onnx", "onnxscript"),
+            must_not_exist=[out],
+        )
+    )
     n = 2000
     t = np.arange(n) * DT
-    multi = _trajectories_file(lab, "desired", {"calm": lab.desired_values[:n],
-                                                "wild": 30 + 25 * np.sin(2 * np.pi * 40 * t)})
-    probes.append(Probe("24.7 names", "compensate: the 2nd trajectory of a file leaves the envelope",
-                        ["compensate", "--model", str(lab.model), "--desired", str(multi), "--out",
-                         str(lab.path(".csv"))], "refuse", message_has="'wild'"))
+    multi = _trajectories_file(
+        lab, "desired", {"calm": lab.desired_values[:n], "wild": 30 + 25 * np.sin(2 * np.pi * 40 * t)}
+    )
+    probes.append(
+        Probe(
+            "24.7 names",
+            "compensate: the 2nd trajectory of a file leaves the envelope",
+            ["compensate", "--model", str(lab.model), "--desired", str(multi), "--out", str(lab.path(".csv"))],
+            "refuse",
+            message_has="'wild'",
+        )
+    )
     flat = lab.path(".csv")
-    write_trajectories(flat, [Trajectory(DT, {"reference": np.full(4000, 30.0), "actual": np.full(4000, 30.0)},
-                                         name=f"c{i}") for i in range(3)])
-    probes.append(Probe("24.8 messages", "train on references that do not move", ["train", "--data", str(flat),
-                        "--out", str(lab.path(".ptk")), "--epochs", "1", "--no-progress"], "refuse",
-                        message_has="not move"))
+    write_trajectories(
+        flat,
+        [
+            Trajectory(DT, {"reference": np.full(4000, 30.0), "actual": np.full(4000, 30.0)}, name=f"c{i}")
+            for i in range(3)
+        ],
+    )
+    probes.append(
+        Probe(
+            "24.8 messages",
+            "train on references that do not move",
+            ["train", "--data", str(flat), "--out", str(lab.path(".ptk")), "--epochs", "1", "--no-progress"],
+            "refuse",
+            message_has="not move",
+        )
+    )
     huge = lab.text("[controller]\nkp_V_per_um = [" + ", ".join(["1.0"] * 200_000) + "]\n", ".toml")
-    probes.append(Probe("24.9 messages", "plant show: a key given a 200,000-element array",
-                        ["plant", "show", "--plant", str(huge)], "refuse", message_has="kp_V_per_um"))
-    probes.append(Probe("24.9 messages", "simulate: a key given a 200,000-element array",
-                        ["simulate", "--reference", str(lab.reference), "--out", str(lab.path(".csv")), "--plant",
-                         str(huge)], "refuse", message_has="kp_V_per_um"))
-    for duration, extra in (("0.0001", []), ("0.0002", []), ("0.0003", ["--bandwidth-hz", "20"]),
-                            ("0.01", ["--bandwidth-hz", "20"])):
-        probes.append(Probe("24.10 excite duration", f"excite --duration {duration} {' '.join(extra)}".strip(),
-                            ["excite", "--out", str(lab.path(".csv")), "--count", "2", "--duration", duration,
-                             *extra], "refuse", message_has="--duration"))
+    probes.append(
+        Probe(
+            "24.9 messages",
+            "plant show: a key given a 200,000-element array",
+            ["plant", "show", "--plant", str(huge)],
+            "refuse",
+            message_has="kp_V_per_um",
+        )
+    )
+    probes.append(
+        Probe(
+            "24.9 messages",
+            "simulate: a key given a 200,000-element array",
+            ["simulate", "--reference", str(lab.reference), "--out", str(lab.path(".csv")), "--plant", str(huge)],
+            "refuse",
+            message_has="kp_V_per_um",
+        )
+    )
+    for duration, extra in (
+        ("0.0001", []),
+        ("0.0002", []),
+        ("0.0003", ["--bandwidth-hz", "20"]),
+        ("0.01", ["--bandwidth-hz", "20"]),
+    ):
+        probes.append(
+            Probe(
+                "24.10 excite duration",
+                f"excite --duration {duration} {' '.join(extra)}".strip(),
+                ["excite", "--out", str(lab.path(".csv")), "--count", "2", "--duration", duration, *extra],
+                "refuse",
+                message_has="--duration",
+            )
+        )
     out = lab.path(".csv")
-    probes.append(Probe("24.10 excite duration", "excite --duration 0.05 (500 samples)", ["excite", "--out", str(out),
-                        "--count", "2", "--duration", "0.05"], "accept", check=_readable(out, n=2 * 500)))
+    probes.append(
+        Probe(
+            "24.10 excite duration",
+            "excite --duration 0.05 (500 samples)",
+            ["excite", "--out", str(out), "--count", "2", "--duration", "0.05"],
+            "accept",
+            check=_readable(out, n=2 * 500),
+        )
+    )
     copy = lab.root / "train_twin.csv"
     copy.write_bytes(lab.train_csv.read_bytes())
-    for label, data in (("the same file twice", [lab.train_csv, lab.train_csv]),
-                        ("a file and its copy", [lab.train_csv, copy])):
-        probes.append(Probe("24.11 duplicates", f"train --data {label}", ["train", "--data", *map(str, data), "--out",
-                            str(lab.path(".ptk")), "--epochs", "1", "--no-progress"], "refuse",
-                            message_has=str(lab.train_csv)))
+    for label, data in (
+        ("the same file twice", [lab.train_csv, lab.train_csv]),
+        ("a file and its copy", [lab.train_csv, copy]),
+    ):
+        probes.append(
+            Probe(
+                "24.11 duplicates",
+                f"train --data {label}",
+                ["train", "--data", *map(str, data), "--out", str(lab.path(".ptk")), "--epochs", "1", "--no-progress"],
+                "refuse",
+                message_has=str(lab.train_csv),
+            )
+        )
     cout = lab.root / "c_header"
 
     def header_defines_max_step() -> str | None:
@@ -731,8 +1108,15 @@ def misc_probes(lab: Lab) -> list[Probe]:
             return "pzcomp.h was not written"
         return None if "#define PZCOMP_MAX_STEP" in header.read_text() else "the header does not define MAX_STEP"
 
-    probes.append(Probe("24.12 C header", "export c: the header defines PZCOMP_MAX_STEP", ["export", "--format", "c",
-                        "--model", str(lab.model), "--out", str(cout)], "accept", check=header_defines_max_step))
+    probes.append(
+        Probe(
+            "24.12 C header",
+            "export c: the header defines PZCOMP_MAX_STEP",
+            ["export", "--format", "c", "--model", str(lab.model), "--out", str(cout)],
+            "accept",
+            check=header_defines_max_step,
+        )
+    )
     return probes
 
 
@@ -745,30 +1129,50 @@ def reader_probes(lab: Lab) -> list[Probe]:
 
     def simulate(label: str, path: Path, *extra: str, check_values: bool = True, cause: str) -> None:
         out = lab.path(".csv")
-        probes.append(Probe(cause, f"simulate: {label}", [*sim, str(out), "--reference", str(path), *extra], "either",
-                            check=_readable(out, n=n, column="reference", values=values) if check_values else None))
+        probes.append(
+            Probe(
+                cause,
+                f"simulate: {label}",
+                [*sim, str(out), "--reference", str(path), *extra],
+                "either",
+                check=_readable(out, n=n, column="reference", values=values) if check_values else None,
+            )
+        )
 
     # 24.13 decimal comma with thousands separators (time in ms reaches 1.000,0)
-    rows = "".join(f"{k * 0.1:,.1f};{v:.3f}\n".replace(",", "_").replace(".", ",").replace("_", ".")
-                   for k, v in enumerate(values))
+    rows = "".join(
+        f"{k * 0.1:,.1f};{v:.3f}\n".replace(",", "_").replace(".", ",").replace("_", ".") for k, v in enumerate(values)
+    )
     path = lab.text("time_ms;reference_um\n" + rows)
-    simulate("decimal comma, thousands separators in time_ms", path, "--delimiter", ";", "--decimal", ",",
-             cause="24.13 readers")
-    rows = "".join(f"{k * 0.1:,.1f};{v:.3f}\n".replace(",", "_").replace(".", ",").replace("_", " ")
-                   for k, v in enumerate(values))
+    simulate(
+        "decimal comma, thousands separators in time_ms",
+        path,
+        "--delimiter",
+        ";",
+        "--decimal",
+        ",",
+        cause="24.13 readers",
+    )
+    rows = "".join(
+        f"{k * 0.1:,.1f};{v:.3f}\n".replace(",", "_").replace(".", ",").replace("_", " ") for k, v in enumerate(values)
+    )
     path = lab.text("time_ms;reference_um\n" + rows)
-    simulate("decimal comma, space thousands separators", path, "--delimiter", ";", "--decimal", ",",
-             cause="24.13 readers")
+    simulate(
+        "decimal comma, space thousands separators", path, "--delimiter", ";", "--decimal", ",", cause="24.13 readers"
+    )
     # 24.14 headerless, first field empty
     rows = "".join(f",{k * DT:.4f},{v:.3f}\n" for k, v in enumerate(values))
-    simulate("headerless, first field empty", lab.text(rows), "--columns", "note,time_s,reference_um",
-             cause="24.14 readers")
+    simulate(
+        "headerless, first field empty", lab.text(rows), "--columns", "note,time_s,reference_um", cause="24.14 readers"
+    )
     rows = "".join(f"{k * DT:.4f},{v:.3f},\n" for k, v in enumerate(values))
-    simulate("headerless, last field empty", lab.text(rows), "--columns", "time_s,reference_um,note",
-             cause="24.14 readers")
+    simulate(
+        "headerless, last field empty", lab.text(rows), "--columns", "time_s,reference_um,note", cause="24.14 readers"
+    )
     rows = "".join(f"{k * DT:.4f},,{v:.3f}\n" for k, v in enumerate(values))
-    simulate("headerless, middle field empty", lab.text(rows), "--columns", "time_s,note,reference_um",
-             cause="24.14 readers")
+    simulate(
+        "headerless, middle field empty", lab.text(rows), "--columns", "time_s,note,reference_um", cause="24.14 readers"
+    )
     # 24.15 archives with huge members the command does not need
     arch = lab.path(".npz")
     np.savez_compressed(arch, time_s=np.arange(n) * DT, reference_um=values, junk=np.zeros(40_000_000))
@@ -799,33 +1203,58 @@ def reader_probes(lab: Lab) -> list[Probe]:
             g["reference_um"] = values
             g[extra] = np.zeros(n)
     out = lab.path(".csv")
-    probes.append(Probe("24.17 readers", "simulate: HDF5 groups with differing extra datasets",
-                        [*sim, str(out), "--reference", str(h5)], "either",
-                        check=_readable(out, n=2 * n, column="reference", values=np.concatenate([values, values]))))
+    probes.append(
+        Probe(
+            "24.17 readers",
+            "simulate: HDF5 groups with differing extra datasets",
+            [*sim, str(out), "--reference", str(h5)],
+            "either",
+            check=_readable(out, n=2 * n, column="reference", values=np.concatenate([values, values])),
+        )
+    )
     # 24.18 inspect on a zero and an infinite time span
-    for label, times in (("zero time span", ["0"] * 5), ("infinite time span", ["0", "1e308", "inf"]),
-                         ("huge time span", ["0", "1e308", "1.7e308"])):
+    for label, times in (
+        ("zero time span", ["0"] * 5),
+        ("infinite time span", ["0", "1e308", "inf"]),
+        ("huge time span", ["0", "1e308", "1.7e308"]),
+    ):
         path = lab.text("time_s,reference_um\n" + "".join(f"{t},30\n" for t in times))
         probes.append(Probe("24.18 readers", f"inspect: {label}", ["inspect", str(path)], "either"))
     # 24.19-24.21 TOML: nested 5000 deep, UTF-16, a byte-order mark
     deep = lab.path(".toml")
     deep.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
-    probes.append(Probe("24.19 TOML", "plant show: arrays nested 5000 deep", ["plant", "show", "--plant", str(deep)],
-                        "refuse"))
+    probes.append(
+        Probe("24.19 TOML", "plant show: arrays nested 5000 deep", ["plant", "show", "--plant", str(deep)], "refuse")
+    )
     deep_t = lab.path(".toml")
     deep_t.write_text("x = " + "{a = " * 5000 + "1" + "}" * 5000 + "\n")
-    probes.append(Probe("24.19 TOML", "plant show: inline tables nested 5000 deep", ["plant", "show", "--plant",
-                        str(deep_t)], "refuse"))
+    probes.append(
+        Probe(
+            "24.19 TOML",
+            "plant show: inline tables nested 5000 deep",
+            ["plant", "show", "--plant", str(deep_t)],
+            "refuse",
+        )
+    )
     body = "[controller]\nkp_V_per_um = 0.2\n"
-    for label, data in (("UTF-16", body.encode("utf-16")), ("UTF-8 with a BOM", b"\xef\xbb\xbf" + body.encode()),
-                        ("UTF-16 without a BOM", body.encode("utf-16-le"))):
+    for label, data in (
+        ("UTF-16", body.encode("utf-16")),
+        ("UTF-8 with a BOM", b"\xef\xbb\xbf" + body.encode()),
+        ("UTF-16 without a BOM", body.encode("utf-16-le")),
+    ):
         path = lab.path(".toml")
         path.write_bytes(data)
         out = lab.path(".csv")
         cause = "24.21 TOML" if "BOM" in label and "UTF-8" in label else "24.20 TOML"
-        probes.append(Probe(cause, f"simulate --plant: a plant file in {label}",
-                            [*sim, str(out), "--reference", str(lab.reference), "--plant", str(path)], "either",
-                            check=_readable(out, n=lab.desired_values.size)))
+        probes.append(
+            Probe(
+                cause,
+                f"simulate --plant: a plant file in {label}",
+                [*sim, str(out), "--reference", str(lab.reference), "--plant", str(path)],
+                "either",
+                check=_readable(out, n=lab.desired_values.size),
+            )
+        )
     # 24.22 absolute time stamps (seconds since 1970)
     stamps = 1.7e9 + np.arange(n) * DT
     pairs = list(zip(stamps, values, strict=True))
@@ -841,16 +1270,27 @@ def round2_probes(lab: Lab) -> list[Probe]:
 
 
 def all_probes(lab: Lab) -> list[Probe]:
-    return (csv_probes(lab) + model_probes(lab) + desired_probes(lab) + argument_probes(lab) + plant_probes(lab)
-            + path_probes(lab) + round2_probes(lab))
+    return (
+        csv_probes(lab)
+        + model_probes(lab)
+        + desired_probes(lab)
+        + argument_probes(lab)
+        + plant_probes(lab)
+        + path_probes(lab)
+        + round2_probes(lab)
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--list", action="store_true", help="list the probes and stop")
     parser.add_argument("--verbose", action="store_true", help="print every probe's outcome")
-    parser.add_argument("--only", default=None, metavar="PREFIX",
-                        help="run only the probes whose cause starts with PREFIX (e.g. 24 for issue 24's)")
+    parser.add_argument(
+        "--only",
+        default=None,
+        metavar="PREFIX",
+        help="run only the probes whose cause starts with PREFIX (e.g. 24 for issue 24's)",
+    )
     args = parser.parse_args(argv)
     logging.disable(logging.WARNING)  # the CLI's warnings are not what is counted here
     signal.signal(signal.SIGALRM, _alarm)
@@ -861,9 +1301,15 @@ def main(argv: list[str] | None = None) -> int:
         lab = Lab(Path(tmp))
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             lab.setup()
-        probes = all_probes(lab) if args.only is None else [
-            p for p in (round2_probes(lab) if args.only.startswith("24") else all_probes(lab))
-            if p.cause.startswith(args.only)]
+        probes = (
+            all_probes(lab)
+            if args.only is None
+            else [
+                p
+                for p in (round2_probes(lab) if args.only.startswith("24") else all_probes(lab))
+                if p.cause.startswith(args.only)
+            ]
+        )
         if args.list:
             for p in probes:
                 print(f"{p.cause:24s} {p.expect:7s} {p.name}")
@@ -874,8 +1320,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'cause':24s} {'probes':>6s} " + " ".join(f"{v:>{max(len(v), 5)}s}" for v in verdicts))
     for cause in [*causes, "all"]:
         mine = [o for o in outcomes if cause in ("all", o.probe.cause)]
-        print(f"{cause:24s} {len(mine):6d} "
-              + " ".join(f"{sum(o.verdict == v for o in mine):{max(len(v), 5)}d}" for v in verdicts))
+        print(
+            f"{cause:24s} {len(mine):6d} "
+            + " ".join(f"{sum(o.verdict == v for o in mine):{max(len(v), 5)}d}" for v in verdicts)
+        )
     bad = [o for o in outcomes if o.verdict != "ok"]
     print(f"({time.perf_counter() - start:.0f} s)")
     for o in outcomes if args.verbose else bad:

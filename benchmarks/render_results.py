@@ -57,8 +57,10 @@ def load_state(record: dict[str, Any]) -> str:
     if not start or not end:
         return "load average not known"
     state = {True: "idle", False: "**under load**", None: "load unknown"}[load.get("idle")]
-    return (f"{state}: 1-minute load average {start[0]:g} at the start and {end[0]:g} at the end "
-            f"on {cpus} CPUs ({load.get('rule', '')})")
+    return (
+        f"{state}: 1-minute load average {start[0]:g} at the start and {end[0]:g} at the end "
+        f"on {cpus} CPUs ({load.get('rule', '')})"
+    )
 
 
 def _source(record: dict[str, Any], record_path: str) -> str:
@@ -73,8 +75,9 @@ def page(record: dict[str, Any], record_path: str) -> str:
     commit = record.get("commit") or "unknown"
     changed = record.get("tracked_files_changed")
     dirty = "" if not changed else f" with {changed} tracked file(s) changed from it"
-    title = record["script"] + (" (--quick: a check that it runs; its numbers mean nothing)"
-                                if record.get("quick") else "")
+    title = record["script"] + (
+        " (--quick: a check that it runs; its numbers mean nothing)" if record.get("quick") else ""
+    )
     lines = [
         MARK,
         "",
@@ -99,8 +102,16 @@ def page(record: dict[str, Any], record_path: str) -> str:
         rows = [[name, v.get("value"), v.get("unit", "")] for name, v in record["values"].items()]
         lines += _table(["figure", "value", "unit"], rows) + [""]
     if record.get("output"):
-        lines += ["## Printed output", "", _source(record, record_path), "", "```text",
-                  record["output"].rstrip("\n"), "```", ""]
+        lines += [
+            "## Printed output",
+            "",
+            _source(record, record_path),
+            "",
+            "```text",
+            record["output"].rstrip("\n"),
+            "```",
+            "",
+        ]
     return "\n".join(lines)
 
 
@@ -121,15 +132,26 @@ def index(records: Sequence[tuple[str, dict[str, Any]]]) -> str:
         page_name = Path(path).name.removesuffix(".json") + ".md"
         load = r.get("load") or {}
         state = {True: "idle", False: "under load", None: "unknown"}[load.get("idle")]
-        rows.append([f"[{r['script']}{' (quick)' if r.get('quick') else ''}]({page_name})", f"`{r['command']}`",
-                     r.get("date", ""), (r.get("commit") or "")[:10], state])
+        rows.append(
+            [
+                f"[{r['script']}{' (quick)' if r.get('quick') else ''}]({page_name})",
+                f"`{r['command']}`",
+                r.get("date", ""),
+                (r.get("commit") or "")[:10],
+                state,
+            ]
+        )
     lines += _table(["script", "command", "date", "commit", "machine"], rows) + [""]
     return "\n".join(lines)
 
 
 def _tracked(folder: Path) -> set[Path]:
-    done = subprocess.run(["git", "-C", str(REPO), "ls-files", "--full-name", str(folder.resolve())],
-                          capture_output=True, text=True, check=True)
+    done = subprocess.run(
+        ["git", "-C", str(REPO), "ls-files", "--full-name", str(folder.resolve())],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return {(REPO / line).resolve() for line in done.stdout.splitlines()}
 
 

@@ -37,12 +37,16 @@ def logs(rate_hz: float, seed: int) -> tuple[list, object]:
     """The training logs (three squares, one sweep) and the held-out sweep at ``rate_hz``."""
     plant = TwinPlant(saturating_config())
     refs = {
-        "sq1": square_wave(2.0, 10, 50, 12, rate_hz), "sq2": square_wave(1.0, 20, 40, 12, rate_hz),
-        "sq3": square_wave(3.0, 5, 55, 12, rate_hz), "sweepA": sine_sweep(0.3, 3.0, 15, 45, 30, rate_hz),
+        "sq1": square_wave(2.0, 10, 50, 12, rate_hz),
+        "sq2": square_wave(1.0, 20, 40, 12, rate_hz),
+        "sq3": square_wave(3.0, 5, 55, 12, rate_hz),
+        "sweepA": sine_sweep(0.3, 3.0, 15, 45, 30, rate_hz),
         "sweepB": sine_sweep(0.2, 4.0, 10, 50, 30, rate_hz),
     }
-    recs = {name: logged_run(plant, ref, rate_hz, seed=100 * seed + i, quantum_um=0.1, name=name)
-            for i, (name, ref) in enumerate(refs.items())}
+    recs = {
+        name: logged_run(plant, ref, rate_hz, seed=100 * seed + i, quantum_um=0.1, name=name)
+        for i, (name, ref) in enumerate(refs.items())
+    }
     held = recs.pop("sweepB")
     return list(recs.values()), held
 
@@ -51,11 +55,16 @@ def logs(rate_hz: float, seed: int) -> tuple[list, object]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds (default 0 1 2)")
-    parser.add_argument("--rates", type=float, nargs="+", default=[100.0, 2000.0, 10000.0],
-                        help="log rates, Hz (default 100 2000 10000)")
+    parser.add_argument(
+        "--rates",
+        type=float,
+        nargs="+",
+        default=[100.0, 2000.0, 10000.0],
+        help="log rates, Hz (default 100 2000 10000)",
+    )
     parser.add_argument("--quick", action="store_true", help="100 Hz, seed 0, 3 epochs: a smoke run")
     args = parser.parse_args()
-    rates, seeds, epochs = (([100.0], [0], 3) if args.quick else (args.rates, args.seeds, None))
+    rates, seeds, epochs = ([100.0], [0], 3) if args.quick else (args.rates, args.seeds, None)
     spread: dict[tuple[float, str], list[float]] = {}
     for rate in rates:
         for seed in seeds:
@@ -66,8 +75,9 @@ def main() -> None:
             fit_s = time.perf_counter() - start
             models = dict(est.candidates_)
             keep = ~assess_recording(held).exclude_mask
-            out = score_closed_loop(models, [held], [(0, slice(0, held.n))], masks=[keep],
-                                    held_out="the held-out sweep")
+            out = score_closed_loop(
+                models, [held], [(0, slice(0, held.n))], masks=[keep], held_out="the held-out sweep"
+            )
             rows = [[r.name, f"{r.rms_error:.4f}", f"{r.percent_of_rms:.2f}"] for r in out.rows]
             inner = est.validation_
             print(f"\n{rate:g} Hz, seed {seed}: trained in {fit_s:.0f} s; held-out blocks of the training logs:")

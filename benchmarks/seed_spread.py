@@ -56,10 +56,12 @@ def tests(periods: int) -> list[tuple[str, np.ndarray, float, int]]:
         out.append((f"sine {w:g} rad/s", y, 2 * np.pi / w, int(round(duration * RATE_HZ))))
     n = int(2.0 * RATE_HZ)
     extra = {
-        "smoothed triangle 0.2 s": families.triangle(2.0 + TAIL_S, RATE_HZ, amplitude_um=25, period_s=0.2,
-                                                     smoothing_s=0.005),
-        "multi-sine 0.5-8 Hz": families.multisine(2.0 + TAIL_S, RATE_HZ, frequencies_hz=(0.5, 1, 2, 4, 8),
-                                                  amplitude_um=25, seed=0),
+        "smoothed triangle 0.2 s": families.triangle(
+            2.0 + TAIL_S, RATE_HZ, amplitude_um=25, period_s=0.2, smoothing_s=0.005
+        ),
+        "multi-sine 0.5-8 Hz": families.multisine(
+            2.0 + TAIL_S, RATE_HZ, frequencies_hz=(0.5, 1, 2, 4, 8), amplitude_um=25, seed=0
+        ),
         "chirp 0.5-8 Hz": families.chirp(2.0 + TAIL_S, RATE_HZ, amplitude_um=25, f0_hz=0.5, f1_hz=8),
     }
     out += [(name, y, 0.1, n) for name, y in extra.items()]
@@ -89,8 +91,11 @@ def main() -> None:
     parser.add_argument("--seeds", default="0,1,2,3,4", help="comma-separated seeds (default 0,1,2,3,4)")
     parser.add_argument("--quick", action="store_true", help="tiny sizes: checks the script, figures mean nothing")
     parser.add_argument("--workdir", type=Path, default=None, help="keep the data and models here")
-    parser.add_argument("--reuse", action="store_true",
-                        help="with --workdir: keep models an earlier run left there (their training time is not known)")
+    parser.add_argument(
+        "--reuse",
+        action="store_true",
+        help="with --workdir: keep models an earlier run left there (their training time is not known)",
+    )
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
     excite = ("--count", "4", "--duration", "2") if args.quick else ()
@@ -99,8 +104,10 @@ def main() -> None:
     scratch = None if args.workdir else tempfile.TemporaryDirectory(prefix="seed-spread-")
     workdir = args.workdir or Path(scratch.name)
     workdir.mkdir(parents=True, exist_ok=True)
-    print(f"CLI default flow over seeds {seeds}{' (--quick: tiny, figures mean nothing)' if args.quick else ''}; "
-          f"files in {workdir}")
+    print(
+        f"CLI default flow over seeds {seeds}{' (--quick: tiny, figures mean nothing)' if args.quick else ''}; "
+        f"files in {workdir}"
+    )
     results, train_s = {}, {}
     start = time.perf_counter()
     for seed in seeds:
@@ -109,9 +116,12 @@ def main() -> None:
         results[seed] = score(model, cases, allow_extrapolation=args.quick)
         e = results[seed]
         digest = read_description(model)["sha256"][:12]
-        print(f"seed {seed}: trained in {seconds:.1f} s (model sha256 {digest}...); erms measured / true (um): "
-              + ", ".join(f"{name}: {e[name]['measured']['erms_um']:.4f} / {e[name]['true']['erms_um']:.4f}"
-                          for name, *_ in cases))
+        print(
+            f"seed {seed}: trained in {seconds:.1f} s (model sha256 {digest}...); erms measured / true (um): "
+            + ", ".join(
+                f"{name}: {e[name]['measured']['erms_um']:.4f} / {e[name]['true']['erms_um']:.4f}" for name, *_ in cases
+            )
+        )
     print()
     print(f"| test | position | {' | '.join(f'{f} mean (min-max)' for f in FIGURES)} |")
     print("|---|---|" + "---|" * len(FIGURES))
@@ -123,8 +133,10 @@ def main() -> None:
                 cells.append(f"{np.mean(v):.4f} ({min(v):.4f}-{max(v):.4f})")
             print(f"| {name} | {which} | {' | '.join(cells)} |")
     t = [v for v in train_s.values() if np.isfinite(v)] or [float("nan")]
-    print(f"\ntraining time: mean {np.mean(t):.1f} s (min {min(t):.1f}, max {max(t):.1f}); "
-          f"whole run {time.perf_counter() - start:.0f} s")
+    print(
+        f"\ntraining time: mean {np.mean(t):.1f} s (min {min(t):.1f}, max {max(t):.1f}); "
+        f"whole run {time.perf_counter() - start:.0f} s"
+    )
     print("\nissue 10's checks over these seeds:")
     sines = [name for name, *_ in cases if name.startswith("sine")]
     others = [name for name, *_ in cases if not name.startswith("sine")]
@@ -135,8 +147,7 @@ def main() -> None:
     for name in sines:
         check(f"{name}, worst seed, measured erms", max(results[s][name]["measured"]["erms_um"] for s in seeds), 0.065)
         check(f"{name}, worst seed, true erms", max(results[s][name]["true"]["erms_um"] for s in seeds), 0.030)
-        check(f"{name}, median true erms",
-              statistics.median(results[s][name]["true"]["erms_um"] for s in seeds), 0.020)
+        check(f"{name}, median true erms", statistics.median(results[s][name]["true"]["erms_um"] for s in seeds), 0.020)
     for name in others:
         check(f"{name}, worst seed, true erms", max(results[s][name]["true"]["erms_um"] for s in seeds), 0.025)
     if scratch is not None:

@@ -45,8 +45,15 @@ CORNER_HZ = 200.0
 GAIN = 0.6
 
 
-def reach(config: PlantConfig, omega: float, *, iterations: int = 25, lead_s: float = LEAD_S,
-          corner_hz: float = CORNER_HZ, seed: int = 0) -> dict[str, float]:
+def reach(
+    config: PlantConfig,
+    omega: float,
+    *,
+    iterations: int = 25,
+    lead_s: float = LEAD_S,
+    corner_hz: float = CORNER_HZ,
+    seed: int = 0,
+) -> dict[str, float]:
     """ILC on ``config``'s loop along the scaled sine at ``omega``; the learned reference's replay."""
     rate = config.sampling.rate_hz
     desired = presets.scaled_sine(config, omega, periods=PERIODS, tail_s=TAIL_S)
@@ -58,8 +65,12 @@ def reach(config: PlantConfig, omega: float, *, iterations: int = 25, lead_s: fl
     run = ilc.fit(Trials(plant, desired)).track(plant, desired)  # the replay sees fresh sensor noise
     v = run["voltage"][k:end]
     errors = tracking_errors(desired["desired"][:end], run["actual"][:end], dt=desired.dt, skip_s=skip_s)
-    return {"erms_um": errors.erms_um, "v_min": float(v.min()), "v_max": float(v.max()),
-            "at_limit": share_at_limits(v, *config.voltage_range())}
+    return {
+        "erms_um": errors.erms_um,
+        "v_min": float(v.min()),
+        "v_max": float(v.max()),
+        "at_limit": share_at_limits(v, *config.voltage_range()),
+    }
 
 
 @recorded
@@ -68,10 +79,16 @@ def main() -> None:
     parser.add_argument("plants", nargs="*", help="preset names or plant TOMLs (default: every preset)")
     parser.add_argument("--iterations", type=positive_int, default=25, help="ILC trials per sine (default 25)")
     parser.add_argument("--lead-ms", type=positive_float, default=LEAD_S * 1e3, help="the error's lead, ms (default 2)")
-    parser.add_argument("--corner-hz", type=positive_float, default=CORNER_HZ,
-                        help="the lowpass corner, Hz (default 200)")
-    parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                        help="override a plant parameter (repeatable), e.g. creep.a1=0.13")
+    parser.add_argument(
+        "--corner-hz", type=positive_float, default=CORNER_HZ, help="the lowpass corner, Hz (default 200)"
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override a plant parameter (repeatable), e.g. creep.a1=0.13",
+    )
     args = parser.parse_args()
     logging.basicConfig(level=logging.ERROR)
     print("| plant | w rad/s | ILC erms (µm) | erms / noise rms | voltage used (V) | at a limit |")
@@ -80,8 +97,11 @@ def main() -> None:
         config = with_overrides(presets.load(name), args.set)
         for w in OMEGAS:
             r = reach(config, w, iterations=args.iterations, lead_s=args.lead_ms * 1e-3, corner_hz=args.corner_hz)
-            print(f"| {name} | {w:g} | {r['erms_um']:.4f} | {r['erms_um'] / config.sensor.noise_rms_um:.2f} | "
-                  f"{r['v_min']:.1f} to {r['v_max']:.1f} | {r['at_limit']:.1%} |", flush=True)
+            print(
+                f"| {name} | {w:g} | {r['erms_um']:.4f} | {r['erms_um'] / config.sensor.noise_rms_um:.2f} | "
+                f"{r['v_min']:.1f} to {r['v_max']:.1f} | {r['at_limit']:.1%} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -61,18 +61,50 @@ def train_closed_lstm(out: Path, args: argparse.Namespace) -> Path:
     """excite and train from the command line, as the README's fast-tracking flow."""
     data, model = out / "fast.npz", out / "fast.ptk"
     seed, threads = args.seed, args.threads
-    count, duration, epochs = ("4", "0.5", "1") if args.quick else (str(args.count), str(args.duration),
-                                                                     str(args.epochs))
+    count, duration, epochs = (
+        ("4", "0.5", "1") if args.quick else (str(args.count), str(args.duration), str(args.epochs))
+    )
     lo, hi = tb.FAST_AMPLITUDE_UM
-    argv = ["excite", "--out", str(data), "--count", count, "--duration", duration, "--bandwidth-hz",
-            f"{tb.FAST_BANDWIDTH_HZ:g}", "--amplitude-um", f"{lo:g}:{hi:g}", "--plant", tb.FAST_PRESET,
-            "--seed", str(seed)]
+    argv = [
+        "excite",
+        "--out",
+        str(data),
+        "--count",
+        count,
+        "--duration",
+        duration,
+        "--bandwidth-hz",
+        f"{tb.FAST_BANDWIDTH_HZ:g}",
+        "--amplitude-um",
+        f"{lo:g}:{hi:g}",
+        "--plant",
+        tb.FAST_PRESET,
+        "--seed",
+        str(seed),
+    ]
     if cli(argv) != 0:
         raise SystemExit("excite failed")
     past, future = tb.FAST_WINDOW_MS
-    argv = ["train", "--data", str(data), "--out", str(model), "--model-rate", f"{tb.FAST_MODEL_RATE_HZ:g}",
-            "--window", f"{past:g},{future:g}", "--interpolation", tb.FAST_INTERPOLATION, "--epochs", epochs,
-            "--seed", str(seed), "--threads", str(threads), "--no-progress"]
+    argv = [
+        "train",
+        "--data",
+        str(data),
+        "--out",
+        str(model),
+        "--model-rate",
+        f"{tb.FAST_MODEL_RATE_HZ:g}",
+        "--window",
+        f"{past:g},{future:g}",
+        "--interpolation",
+        tb.FAST_INTERPOLATION,
+        "--epochs",
+        epochs,
+        "--seed",
+        str(seed),
+        "--threads",
+        str(threads),
+        "--no-progress",
+    ]
     if cli(argv) != 0:
         raise SystemExit("train failed")
     return model
@@ -97,14 +129,29 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch threads for training")
     parser.add_argument("--count", type=int, default=40, help="excitation trajectories (default 40)")
     parser.add_argument("--duration", type=float, default=4.0, help="each, s (default 4)")
-    parser.add_argument("--epochs", type=int, default=DEFAULT_EPOCHS,
-                        help=f"most training epochs (default {DEFAULT_EPOCHS}, piezotrack train's)")
-    parser.add_argument("--no-baselines", action="store_true",
-                        help="PID and Closed-LSTM only (no PI-PISMC, no Open-LSTM training): for more seeds")
-    parser.add_argument("--model", default=None, metavar="FILE",
-                        help="score this fast model (made by the commands above) instead of training one")
-    parser.add_argument("--replot", default=None, metavar="JSON",
-                        help="only draw the figure again from this tracking_bandwidth.json, into --out")
+    parser.add_argument(
+        "--epochs",
+        type=int,
+        default=DEFAULT_EPOCHS,
+        help=f"most training epochs (default {DEFAULT_EPOCHS}, piezotrack train's)",
+    )
+    parser.add_argument(
+        "--no-baselines",
+        action="store_true",
+        help="PID and Closed-LSTM only (no PI-PISMC, no Open-LSTM training): for more seeds",
+    )
+    parser.add_argument(
+        "--model",
+        default=None,
+        metavar="FILE",
+        help="score this fast model (made by the commands above) instead of training one",
+    )
+    parser.add_argument(
+        "--replot",
+        default=None,
+        metavar="JSON",
+        help="only draw the figure again from this tracking_bandwidth.json, into --out",
+    )
     args = parser.parse_args()
     if args.replot:
         discard()  # a redrawn figure is no new measurement
@@ -131,28 +178,47 @@ def main() -> None:
     if not args.no_baselines:
         baselines["PI-PISMC"] = PIPISMC(seed=args.seed).fit(plant())
         # Open-LSTM: its own open-loop excitation, with the Closed-LSTM's budget of data and epochs
-        open_train = TrainConfig(epochs=1, seq_len=100, batch_size=8, seed=args.seed, threads=args.threads) \
-            if args.quick else TrainConfig(epochs=args.epochs, seed=args.seed, threads=args.threads)
-        baselines["Open-LSTM"] = OpenLSTM(train=open_train, count=4 if args.quick else args.count,
-                                          duration_s=0.5 if args.quick else args.duration,
-                                          seed=args.seed).fit(plant(), progress=False)
-    print(f"Closed-LSTM: {model_path} (model rate {1 / model.model_dt:g} Hz, window {model.spec.past},"
-          f"{model.spec.future} steps, {model.spec.interpolation} interpolation); envelope |v| <= "
-          f"{model.envelope.velocity_um_s:.0f} um/s, |a| <= {model.envelope.acceleration_um_s2:.3g} um/s^2")
+        open_train = (
+            TrainConfig(epochs=1, seq_len=100, batch_size=8, seed=args.seed, threads=args.threads)
+            if args.quick
+            else TrainConfig(epochs=args.epochs, seed=args.seed, threads=args.threads)
+        )
+        baselines["Open-LSTM"] = OpenLSTM(
+            train=open_train,
+            count=4 if args.quick else args.count,
+            duration_s=0.5 if args.quick else args.duration,
+            seed=args.seed,
+        ).fit(plant(), progress=False)
+    print(
+        f"Closed-LSTM: {model_path} (model rate {1 / model.model_dt:g} Hz, window {model.spec.past},"
+        f"{model.spec.future} steps, {model.spec.interpolation} interpolation); envelope |v| <= "
+        f"{model.envelope.velocity_um_s:.0f} um/s, |a| <= {model.envelope.acceleration_um_s2:.3g} um/s^2"
+    )
 
     methods = {"PID": None, **baselines, "Closed-LSTM": closed}
     result = tb.run_tests(config, methods, closed=closed, seed=args.seed, bandwidth_hz=bw, short=args.quick)
     print()
     print(tb.table_text(result))
-    report = {"bandwidth_hz": bw, "quick": args.quick, "model": str(model_path), "plant": tb.FAST_PRESET,
-              "model_spec": dataclasses.asdict(model.spec), "rows": result.as_dict()["rows"]}
+    report = {
+        "bandwidth_hz": bw,
+        "quick": args.quick,
+        "model": str(model_path),
+        "plant": tb.FAST_PRESET,
+        "model_spec": dataclasses.asdict(model.spec),
+        "rows": result.as_dict()["rows"],
+    }
     (out / "tracking_bandwidth.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     save_figure(tb.figure(result), out / "tracking_bandwidth.png")
     for found in parse_pipe_tables(tb.table_markdown(result)):
-        table(f"true-position erms, % of the desired rms (* outside the envelope); -3 dB bandwidth {bw:.1f} Hz",
-              found["columns"], found["rows"])
-    print(f"\nwrote {out / 'tracking_bandwidth.json'} and {out / 'tracking_bandwidth.png'} "
-          f"({time.perf_counter() - start:.0f} s)")
+        table(
+            f"true-position erms, % of the desired rms (* outside the envelope); -3 dB bandwidth {bw:.1f} Hz",
+            found["columns"],
+            found["rows"],
+        )
+    print(
+        f"\nwrote {out / 'tracking_bandwidth.json'} and {out / 'tracking_bandwidth.png'} "
+        f"({time.perf_counter() - start:.0f} s)"
+    )
 
 
 if __name__ == "__main__":

@@ -20,9 +20,16 @@ from _records import recorded, table
 from piezotrack.experiments.seed_stats import Spread
 
 #: (test name, frequency Hz) of the issue's "at most 2 %" list.
-TARGETS = {("sine 10 um", 20.0), ("sine 10 um", 50.0), ("sine 10 um", 75.0), ("sine 5 um", 100.0),
-           ("sine 5 um", 150.0), ("band-limited 5 um", 20.0), ("band-limited 5 um", 50.0),
-           ("band-limited 5 um", 100.0)}
+TARGETS = {
+    ("sine 10 um", 20.0),
+    ("sine 10 um", 50.0),
+    ("sine 10 um", 75.0),
+    ("sine 5 um", 100.0),
+    ("sine 5 um", 150.0),
+    ("band-limited 5 um", 20.0),
+    ("band-limited 5 um", 50.0),
+    ("band-limited 5 um", 100.0),
+}
 LIMIT_PERCENT = 2.0
 
 
@@ -32,16 +39,19 @@ def main() -> None:
     parser.add_argument("files", nargs="+", type=Path, help="tracking_bandwidth.json of each seed")
     args = parser.parse_args()
     reports = [json.loads(p.read_text(encoding="utf-8")) for p in args.files]
-    methods = [m for m in reports[0]["rows"][0]["erms_percent"]
-               if all(m in r["rows"][0]["erms_percent"] for r in reports)]
+    methods = [
+        m for m in reports[0]["rows"][0]["erms_percent"] if all(m in r["rows"][0]["erms_percent"] for r in reports)
+    ]
     keys = [(row["test"], row["frequency_hz"]) for row in reports[0]["rows"]]
     for report, path in zip(reports, args.files, strict=True):
         if [(row["test"], row["frequency_hz"]) for row in report["rows"]] != keys:
             raise SystemExit(f"{path} has other tests than {args.files[0]}; compare runs of the same code")
     seeds = tuple(range(len(reports)))
     print(f"{len(reports)} runs: " + ", ".join(str(p) for p in args.files))
-    print(f"true-position erms, % of the desired rms, mean (min-max) over the runs; "
-          f"'ok' where Closed-LSTM is at most {LIMIT_PERCENT:g} % on every run")
+    print(
+        f"true-position erms, % of the desired rms, mean (min-max) over the runs; "
+        f"'ok' where Closed-LSTM is at most {LIMIT_PERCENT:g} % on every run"
+    )
     print(f"{'test':<20} {'f Hz':>6} | " + " | ".join(f"{m:>21}" for m in methods) + " | target")
     missed = 0
     figures = []
@@ -56,8 +66,11 @@ def main() -> None:
             missed += worst > LIMIT_PERCENT
         print(f"{test:<20} {f:6.3g} | " + " | ".join(f"{c:>21}" for c in cells) + f" | {mark}")
         figures.append([test, f, *cells, mark])
-    table("true-position erms, % of the desired rms, mean (min-max) over the runs",
-          ["test", "f Hz", *methods, "target"], figures)
+    table(
+        "true-position erms, % of the desired rms, mean (min-max) over the runs",
+        ["test", "f Hz", *methods, "target"],
+        figures,
+    )
     print(f"\n{len(TARGETS) - missed} of {len(TARGETS)} targets met on every run")
 
 

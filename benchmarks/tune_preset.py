@@ -44,8 +44,15 @@ from piezotrack.twin import TwinPlant, presets
 
 #: The default search space less 2 kHz models and three layers (a trial then fits in minutes on 2
 #: cores); its epochs 40, 80 and 160.
-BENCH_SPACE = TuneSpace(past_ms=(4.0, 8.0, 12.0), future_ms=(4.0, 8.0, 12.0), model_rate_hz=(500.0, 1000.0),
-                        hidden=(32, 64, 96), layers=(1, 2), epochs=(40, 80, 160), lr_range=(1e-3, 1e-2))
+BENCH_SPACE = TuneSpace(
+    past_ms=(4.0, 8.0, 12.0),
+    future_ms=(4.0, 8.0, 12.0),
+    model_rate_hz=(500.0, 1000.0),
+    hidden=(32, 64, 96),
+    layers=(1, 2),
+    epochs=(40, 80, 160),
+    lr_range=(1e-3, 1e-2),
+)
 OMEGAS = (5.0, 15.0, 30.0, 50.0)
 #: Seeds of the validation recordings and of the multisine's phases: apart from the training's.
 VALIDATION_SEED, TEST_SEED = 1_000, 2_000
@@ -58,7 +65,7 @@ def recordings(plant: TwinPlant, count: int, duration_s: float, seed: int) -> li
     plant.reset(seed=int(noise_seed.generate_state(1)[0]))
     out: list[Trajectory] = []
     for i in range(0, count, 8):
-        out += record(plant, refs[i:i + 8])
+        out += record(plant, refs[i : i + 8])
     return out
 
 
@@ -69,8 +76,14 @@ def tests(config) -> list[tuple[str, Trajectory, float]]:
         out.append((f"sine {w:g} rad/s", presets.scaled_sine(config, w, periods=4, tail_s=TAIL_S), 2 * np.pi / w))
     lo, hi = presets.working_range(config)
     rate = config.sampling.rate_hz
-    x = families.multisine(3.0 + TAIL_S, rate, frequencies_hz=(0.5, 1.0, 2.0, 5.0, 10.0),
-                           offset_um=(lo + hi) / 2, amplitude_um=(hi - lo) / 2 * 0.9, seed=TEST_SEED)
+    x = families.multisine(
+        3.0 + TAIL_S,
+        rate,
+        frequencies_hz=(0.5, 1.0, 2.0, 5.0, 10.0),
+        offset_um=(lo + hi) / 2,
+        amplitude_um=(hi - lo) / 2 * 0.9,
+        seed=TEST_SEED,
+    )
     out.append(("multisine 0.5-10 Hz", Trajectory(1 / rate, {"desired": x}, name="multisine"), 0.5))
     return out
 
@@ -84,8 +97,12 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=3.0, help="each, s (default 3)")
     parser.add_argument("--seed", type=int, default=0, help="seeds the data, the sampler and every training")
     parser.add_argument("--num-cpus", type=int, default=2, help="CPUs of the local Ray instance (default 2)")
-    parser.add_argument("--score", choices=("tracking", "modelling"), default="tracking",
-                        help="what the search minimises on the validation recordings (default tracking)")
+    parser.add_argument(
+        "--score",
+        choices=("tracking", "modelling"),
+        default="tracking",
+        help="what the search minimises on the validation recordings (default tracking)",
+    )
     parser.add_argument("--out", default="tune_preset_out", help="folder for the models and the JSON")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
@@ -96,20 +113,35 @@ def main() -> None:
     plant = TwinPlant(config)
     train = recordings(plant, args.count, args.duration, args.seed)
     validation = recordings(plant, 2, args.duration, VALIDATION_SEED + args.seed)
-    result = tune(train, validation, out / "tuned.ptk", trials=args.trials, space=BENCH_SPACE, seed=args.seed,
-                  num_cpus=args.num_cpus, plant=config if args.score == "tracking" else None)
-    print(f"{args.plant}: {len(train)} x {args.duration:g} s training, 2 validation recordings, scored by "
-          f"{result.scored_by}; {len(result.rows)} trials ({time.perf_counter() - start:.0f} s so far)")
+    result = tune(
+        train,
+        validation,
+        out / "tuned.ptk",
+        trials=args.trials,
+        space=BENCH_SPACE,
+        seed=args.seed,
+        num_cpus=args.num_cpus,
+        plant=config if args.score == "tracking" else None,
+    )
+    print(
+        f"{args.plant}: {len(train)} x {args.duration:g} s training, 2 validation recordings, scored by "
+        f"{result.scored_by}; {len(result.rows)} trials ({time.perf_counter() - start:.0f} s so far)"
+    )
     for row in result.rows:
-        settings = ", ".join(f"{k}={row[k]:g}" for k in ("past_ms", "future_ms", "model_rate_hz", "hidden",
-                                                          "layers", "epochs", "lr"))
+        settings = ", ".join(
+            f"{k}={row[k]:g}" for k in ("past_ms", "future_ms", "model_rate_hz", "hidden", "layers", "epochs", "lr")
+        )
         mark = "  <- best" if row["best"] else ""
-        print(f"  trial {row['trial']}: {row['state']}, validation modelling {row['val_erms_um']:.5f} um, "
-              f"tracking {row['track_erms_um']:.5f} um, {row['train_s']:.0f} s; {settings}{mark}")
+        print(
+            f"  trial {row['trial']}: {row['state']}, validation modelling {row['val_erms_um']:.5f} um, "
+            f"tracking {row['track_erms_um']:.5f} um, {row['train_s']:.0f} s; {settings}{mark}"
+        )
     if result.default_model is None:
         raise SystemExit("trial 0 (the defaults) failed: nothing to compare with")
-    models = {"defaults": ClosedLSTM.from_model(load_model(result.default_model)),
-              "tuned": ClosedLSTM.from_model(load_model(result.model))}
+    models = {
+        "defaults": ClosedLSTM.from_model(load_model(result.default_model)),
+        "tuned": ClosedLSTM.from_model(load_model(result.model)),
+    }
     noise = config.sensor.noise_rms_um
     print(f"\nheld-out tracking on {args.plant} (sensor noise {noise:g} um rms), erms um, measured / true:")
     print(f"{'test':<22} | {'PID':>17} | {'defaults':>17} | {'tuned':>17}")
@@ -120,25 +152,51 @@ def main() -> None:
             plant.reset(seed=TEST_SEED + j)
             notes: list[str] = []
             s = score(method, plant, desired, skip_s=skip, notes=notes)
-            figures[label] = {"erms_um": s.errors.erms_um, "true_erms_um": s.true_errors.erms_um,
-                              "extrapolated": bool(notes)}
+            figures[label] = {
+                "erms_um": s.errors.erms_um,
+                "true_erms_um": s.true_errors.erms_um,
+                "extrapolated": bool(notes),
+            }
         rows.append({"test": name, **figures})
-        print(f"{name:<22} | " + " | ".join(
-            f"{figures[k]['erms_um']:8.5f}/{figures[k]['true_erms_um']:8.5f}" + ("*" if figures[k]["extrapolated"]
-                                                                                 else "")
-            for k in ("PID", "defaults", "tuned")))
-    table(f"held-out tracking on {args.plant}, erms um (measured / true; * extrapolated)",
-          ["test", "PID", "defaults", "tuned"],
-          [[r["test"], *(f"{r[k]['erms_um']:.5f} / {r[k]['true_erms_um']:.5f}" + ("*" if r[k]["extrapolated"] else "")
-                         for k in ("PID", "defaults", "tuned"))] for r in rows])
+        print(
+            f"{name:<22} | "
+            + " | ".join(
+                f"{figures[k]['erms_um']:8.5f}/{figures[k]['true_erms_um']:8.5f}"
+                + ("*" if figures[k]["extrapolated"] else "")
+                for k in ("PID", "defaults", "tuned")
+            )
+        )
+    table(
+        f"held-out tracking on {args.plant}, erms um (measured / true; * extrapolated)",
+        ["test", "PID", "defaults", "tuned"],
+        [
+            [
+                r["test"],
+                *(
+                    f"{r[k]['erms_um']:.5f} / {r[k]['true_erms_um']:.5f}" + ("*" if r[k]["extrapolated"] else "")
+                    for k in ("PID", "defaults", "tuned")
+                ),
+            ]
+            for r in rows
+        ],
+    )
     mean = {k: float(np.mean([r[k]["true_erms_um"] for r in rows])) for k in ("defaults", "tuned")}
     verdict = "at least as good as" if mean["tuned"] <= mean["defaults"] else "worse than"
-    print(f"\nmean true-position erms over the tests: defaults {mean['defaults']:.5f} um, tuned "
-          f"{mean['tuned']:.5f} um: the tuned model is {verdict} the defaults on tests the search never saw")
-    report = {"plant": args.plant, "seed": args.seed, "scored_by": result.scored_by, "trials": list(result.rows),
-              "tests": rows, "best_settings": dict(result.best_settings), "validation_score_um": {
-                  "defaults": result.default_erms_um, "tuned": result.best_erms_um}, "mean_true_erms_um": mean,
-              "wall_s": time.perf_counter() - start}
+    print(
+        f"\nmean true-position erms over the tests: defaults {mean['defaults']:.5f} um, tuned "
+        f"{mean['tuned']:.5f} um: the tuned model is {verdict} the defaults on tests the search never saw"
+    )
+    report = {
+        "plant": args.plant,
+        "seed": args.seed,
+        "scored_by": result.scored_by,
+        "trials": list(result.rows),
+        "tests": rows,
+        "best_settings": dict(result.best_settings),
+        "validation_score_um": {"defaults": result.default_erms_um, "tuned": result.best_erms_um},
+        "mean_true_erms_um": mean,
+        "wall_s": time.perf_counter() - start,
+    }
     (out / "tune_preset.json").write_text(json.dumps(report, indent=2, default=float) + "\n", encoding="utf-8")
     print(f"wrote {out / 'tune_preset.json'} ({time.perf_counter() - start:.0f} s)")
 

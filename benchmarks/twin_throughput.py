@@ -49,10 +49,14 @@ def main() -> None:
         plant.run_batch(refs)
         best = min(best, time.perf_counter() - start)
     samples = args.batch * n
-    print(f"machine: {platform.processor() or platform.machine()}, {platform.python_implementation()} "
-          f"{platform.python_version()}, numba {numba.__version__}, threads {args.threads}")
-    print(f"{samples} controller samples ({plant.config.sampling.substeps} substeps each) "
-          f"in {best:.3f} s (best of {args.repeat})")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {platform.python_implementation()} "
+        f"{platform.python_version()}, numba {numba.__version__}, threads {args.threads}"
+    )
+    print(
+        f"{samples} controller samples ({plant.config.sampling.substeps} substeps each) "
+        f"in {best:.3f} s (best of {args.repeat})"
+    )
     print(f"throughput: {samples / best / 1e6:.2f} M samples/s")
     value("throughput", round(samples / best / 1e6, 3), "M controller samples/s")
     value("best wall time", round(best, 4), f"s for {samples} samples (best of {args.repeat})")

@@ -34,8 +34,7 @@ def missing_tool(what: str, install: str) -> NoReturn:
     if os.environ.get(ALLOW_MISSING_TOOLS) == "1":
         pytest.skip(f"{message} (skipped because {ALLOW_MISSING_TOOLS}=1)")
     pytest.fail(
-        f"{message}. CI must run these tests; to skip them on a machine without it, set "
-        f"{ALLOW_MISSING_TOOLS}=1",
+        f"{message}. CI must run these tests; to skip them on a machine without it, set {ALLOW_MISSING_TOOLS}=1",
         pytrace=False,
     )
 
@@ -45,8 +44,7 @@ def cc() -> str:
     """Path of the system C compiler ($CC, cc, gcc or clang)."""
     compiler = find_c_compiler()
     if compiler is None:
-        missing_tool("a C compiler (CC, cc, gcc or clang on PATH)",
-                     "install one (e.g. apt-get install gcc) or set CC")
+        missing_tool("a C compiler (CC, cc, gcc or clang on PATH)", "install one (e.g. apt-get install gcc) or set CC")
     return compiler
 
 
@@ -54,8 +52,7 @@ def _module(name: str):
     try:
         return importlib.import_module(name)
     except ImportError as exc:
-        missing_tool(f"the Python package {name} ({exc})",
-                     'install the test extra: pip install -e ".[test]"')
+        missing_tool(f"the Python package {name} ({exc})", 'install the test extra: pip install -e ".[test]"')
 
 
 @pytest.fixture(scope="session")

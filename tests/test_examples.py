@@ -18,13 +18,21 @@ def _code_lines(node: ast.ClassDef, source: str) -> int:
     docstrings = set()
     for sub in ast.walk(node):
         body = getattr(sub, "body", None)
-        if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
-                and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
+        if (
+            isinstance(body, list)
+            and body
+            and isinstance(body[0], ast.Expr)
+            and isinstance(body[0].value, ast.Constant)
+            and isinstance(body[0].value.value, str)
+        ):
             docstrings.update(range(body[0].lineno, body[0].end_lineno + 1))
     first = min([node.lineno] + [d.lineno for d in node.decorator_list])
     lines = source.splitlines()[first - 1 : node.end_lineno]
-    return sum(1 for i, text in enumerate(lines, start=first)
-               if text.strip() and not text.strip().startswith("#") and i not in docstrings)
+    return sum(
+        1
+        for i, text in enumerate(lines, start=first)
+        if text.strip() and not text.strip().startswith("#") and i not in docstrings
+    )
 
 
 def test_the_toy_method_is_under_30_lines():
@@ -35,8 +43,14 @@ def test_the_toy_method_is_under_30_lines():
 
 def test_the_toy_feedforward_beats_pid_on_the_same_scoring():
     env = {**os.environ, "PYTHONPATH": str(EXAMPLES.parent / "src")}
-    out = subprocess.run([sys.executable, str(EXAMPLES / "toy_feedforward.py")], capture_output=True,
-                         text=True, env=env, timeout=600, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, str(EXAMPLES / "toy_feedforward.py")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+        check=True,
+    ).stdout
     erms = {m["name"]: float(m["erms"]) for m in re.finditer(r"(?P<name>\w+) erms (?P<erms>\S+) um", out)}
     assert set(erms) == {"pid", "constant_gain"}, out
     assert all(math.isfinite(v) and v > 0 for v in erms.values())

@@ -55,8 +55,22 @@ def test_3000_um_s_needs_the_plants_acceleration_limit():
 
 
 def test_cli_bandwidth_beyond_the_declared_limit_is_refused_naming_the_key(tmp_path, capsys):
-    rc = main(["excite", "--out", str(tmp_path / "x.npz"), "--references-only", "--count", "2",
-               "--duration", "0.2", "--bandwidth-hz", "150", "--amplitude-um", "2:5"])
+    rc = main(
+        [
+            "excite",
+            "--out",
+            str(tmp_path / "x.npz"),
+            "--references-only",
+            "--count",
+            "2",
+            "--duration",
+            "0.2",
+            "--bandwidth-hz",
+            "150",
+            "--amplitude-um",
+            "2:5",
+        ]
+    )
     assert rc != 0
     err = capsys.readouterr().err
     assert "limits.acceleration_um_s2" in err and "4.441e+06" in err and "--bandwidth-hz" in err
@@ -66,8 +80,23 @@ def test_cli_bandwidth_prints_what_it_needs_and_records(tmp_path, capsys):
     plant = tmp_path / "fast.toml"
     plant.write_text("[limits]\nvelocity_um_s = 50000.0\nacceleration_um_s2 = 1e8\n")
     out = tmp_path / "x.npz"
-    rc = main(["excite", "--out", str(out), "--count", "4", "--duration", "0.2", "--bandwidth-hz", "150",
-               "--amplitude-um", "2:5", "--plant", str(plant)])
+    rc = main(
+        [
+            "excite",
+            "--out",
+            str(out),
+            "--count",
+            "4",
+            "--duration",
+            "0.2",
+            "--bandwidth-hz",
+            "150",
+            "--amplitude-um",
+            "2:5",
+            "--plant",
+            str(plant),
+        ]
+    )
     assert rc == 0
     text = capsys.readouterr().out
     assert "needs |velocity| up to 4712 um/s and |acceleration| up to 4.44e+06 um/s^2" in text
@@ -101,8 +130,28 @@ def test_cli_bandwidth_same_seed_same_references(tmp_path):
     runs = []
     for name in ("a.npz", "b.npz"):
         out = tmp_path / name
-        assert main(["excite", "--out", str(out), "--count", "2", "--duration", "0.2", "--bandwidth-hz", "100",
-                     "--amplitude-um", "3", "--seed", "3", "--plant", str(plant)]) == 0
+        assert (
+            main(
+                [
+                    "excite",
+                    "--out",
+                    str(out),
+                    "--count",
+                    "2",
+                    "--duration",
+                    "0.2",
+                    "--bandwidth-hz",
+                    "100",
+                    "--amplitude-um",
+                    "3",
+                    "--seed",
+                    "3",
+                    "--plant",
+                    str(plant),
+                ]
+            )
+            == 0
+        )
         with np.load(out) as data:
             runs.append({k: data[k].copy() for k in data.files})
     assert runs[0].keys() == runs[1].keys()

@@ -36,7 +36,9 @@ def test_a_speed_at_or_above_the_limit_is_refused_naming_both():
 
 def test_limit_options_reads_a_plants_limits():
     assert limit_options(MotionRange((0.0, 10.0), 800.0, 2e5)) == {
-        "max_velocity_um_s": 800.0, "max_acceleration_um_s2": 2e5}
+        "max_velocity_um_s": 800.0,
+        "max_acceleration_um_s2": 2e5,
+    }
 
 
 def test_the_acceleration_stays_under_a_plant_limit_below_the_default():

@@ -87,8 +87,16 @@ def test_the_twins_pi_loop_has_a_bandwidth_of_about_40_hz():
 
 def test_multisine_stays_within_half_the_speed_and_acceleration_limits():
     f = np.arange(2.0, 102.0, 2.0)
-    r = multisine(f, dt=DT, period_s=0.5, periods=1, amplitude_um=10.0, offset_um=30.0,
-                  velocity_um_s=5000.0, acceleration_um_s2=1e6)
+    r = multisine(
+        f,
+        dt=DT,
+        period_s=0.5,
+        periods=1,
+        amplitude_um=10.0,
+        offset_um=30.0,
+        velocity_um_s=5000.0,
+        acceleration_um_s2=1e6,
+    )
     assert np.abs(np.diff(r)).max() / DT <= 2500.0 * (1 + 1e-9)
     assert np.abs(np.diff(r, 2)).max() / DT**2 <= 5e5 * (1 + 1e-9)
     assert r[0] == 30.0 and r.size == 2 * 5000  # fade-in period + one period, from rest

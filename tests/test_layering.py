@@ -49,16 +49,22 @@ def test_the_library_never_imports_the_cli_or_the_experiments():
         and dep.startswith(("piezotrack.cli", "piezotrack.experiments"))
     }
     assert not bad, sorted(bad)
-    experiments_to_cli = {(n, d) for n, deps in graph().items() if n.startswith("piezotrack.experiments")
-                          for d in deps if d.startswith("piezotrack.cli")}
+    experiments_to_cli = {
+        (n, d)
+        for n, deps in graph().items()
+        if n.startswith("piezotrack.experiments")
+        for d in deps
+        if d.startswith("piezotrack.cli")
+    }
     assert not experiments_to_cli, sorted(experiments_to_cli)
 
 
 def test_no_import_cycles():
     g = graph()
     # a package's __init__ importing its own submodules is not a cycle of concern
-    g = {n: {d for d in deps if not (n + ".").startswith(d + ".") and not d.startswith(n + ".")}
-         for n, deps in g.items()}
+    g = {
+        n: {d for d in deps if not (n + ".").startswith(d + ".") and not d.startswith(n + ".")} for n, deps in g.items()
+    }
     state, stack, cycles = {}, [], []
 
     def walk(node):
@@ -66,7 +72,7 @@ def test_no_import_cycles():
         stack.append(node)
         for dep in sorted(g.get(node, ())):
             if state.get(dep) == "open":
-                cycles.append(stack[stack.index(dep):] + [dep])
+                cycles.append(stack[stack.index(dep) :] + [dep])
             elif dep not in state:
                 walk(dep)
         stack.pop()

@@ -55,8 +55,12 @@ def _closed_loop_recordings() -> list[Trajectory]:
     return record(_twin(), excitation_references(4, 0.6, 1 / DT, seed=2, velocity_um_s=600.0))
 
 
-_TINY_NET = dict(hidden=8, layers=1, features=FeatureSpec("pos+vel", 2, 2, 10),
-                 train=TrainConfig(epochs=1, seq_len=40, burn_in=5, batch_size=8, seed=0, threads=1))
+_TINY_NET = dict(
+    hidden=8,
+    layers=1,
+    features=FeatureSpec("pos+vel", 2, 2, 10),
+    train=TrainConfig(epochs=1, seq_len=40, burn_in=5, batch_size=8, seed=0, threads=1),
+)
 
 
 @dataclass(frozen=True)
@@ -75,8 +79,12 @@ TINY: dict[str, Tiny] = {
     "rbf_ilc": Tiny({"trials": 2}, lambda: Trials(_twin(), _desired())),
     "pi_pismc": Tiny({"identification_hz": 2.0, "identification_cycles": 3, "skip_s": 0.5, "seed": 3}),
     "closed_lstm": Tiny(_TINY_NET, _closed_loop_recordings, {"progress": False}, {"allow_extrapolation": True}),
-    "open_lstm": Tiny({**_TINY_NET, "count": 2, "duration_s": 0.6, "slew_V_s": 800.0, "seed": 3}, _twin,
-                      {"progress": False}, {"allow_extrapolation": True}),
+    "open_lstm": Tiny(
+        {**_TINY_NET, "count": 2, "duration_s": 0.6, "slew_V_s": 800.0, "seed": 3},
+        _twin,
+        {"progress": False},
+        {"allow_extrapolation": True},
+    ),
 }
 
 NAMES = sorted(METHODS)

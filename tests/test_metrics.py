@@ -182,14 +182,22 @@ def test_repeatability_validation():
 
 #: The paper's Table 3 as (w rad/s, method, erms um, eaver %).
 PAPER_TABLE3_ERMS_EAVER = [
-    (5, "Closed-LSTM", 0.0389, 0.14), (5, "Open-LSTM", 0.0599, 0.18),
-    (5, "PI-PISMC", 0.0631, 0.19), (5, "PID", 0.3764, 1.22),
-    (15, "Closed-LSTM", 0.0458, 0.14), (15, "Open-LSTM", 0.1766, 0.58),
-    (15, "PI-PISMC", 0.2911, 0.94), (15, "PID", 1.1255, 3.62),
-    (30, "Closed-LSTM", 0.0795, 0.26), (30, "Open-LSTM", 0.3983, 1.39),
-    (30, "PI-PISMC", 0.7765, 2.49), (30, "PID", 2.2575, 7.34),
-    (50, "Closed-LSTM", 0.1255, 0.42), (50, "Open-LSTM", 0.7599, 2.69),
-    (50, "PI-PISMC", 1.3307, 4.04), (50, "PID", 3.7567, 12.17),
+    (5, "Closed-LSTM", 0.0389, 0.14),
+    (5, "Open-LSTM", 0.0599, 0.18),
+    (5, "PI-PISMC", 0.0631, 0.19),
+    (5, "PID", 0.3764, 1.22),
+    (15, "Closed-LSTM", 0.0458, 0.14),
+    (15, "Open-LSTM", 0.1766, 0.58),
+    (15, "PI-PISMC", 0.2911, 0.94),
+    (15, "PID", 1.1255, 3.62),
+    (30, "Closed-LSTM", 0.0795, 0.26),
+    (30, "Open-LSTM", 0.3983, 1.39),
+    (30, "PI-PISMC", 0.7765, 2.49),
+    (30, "PID", 2.2575, 7.34),
+    (50, "Closed-LSTM", 0.1255, 0.42),
+    (50, "Open-LSTM", 0.7599, 2.69),
+    (50, "PI-PISMC", 1.3307, 4.04),
+    (50, "PID", 3.7567, 12.17),
 ]
 
 
@@ -203,7 +211,8 @@ def test_ratio_of_means_is_sum_of_errors_over_sum_of_desired():
     assert m.epsaver_ratio_of_means_percent == pytest.approx(1.0 / 80.0 * 100)
     assert math.isnan(tracking_errors(np.zeros(3), np.ones(3)).eaver_ratio_of_means_percent)
     assert tracking_errors(desired, actual, skip_samples=1).eaver_ratio_of_means_percent == pytest.approx(
-        0.8 / 80.0 * 100)
+        0.8 / 80.0 * 100
+    )
 
 
 def test_as_dict_adds_the_ratio_of_means_only_when_asked():

@@ -84,8 +84,11 @@ def test_tolerance_widens_every_bound_by_its_fraction():
 def test_require_raises_a_range_error_carrying_the_findings():
     r = MotionRange((0.0, 60.0), 100.0, 1e9)
     x = np.linspace(0.0, 1.0, 20)  # 1 um in 1.9 ms: 526 um/s
-    with pytest.raises(RangeError, match=r"^ramp leaves the range of motion: \|velocity\| reaches 526.3 um/s"
-                       r".*; slow it down$") as caught:
+    with pytest.raises(
+        RangeError,
+        match=r"^ramp leaves the range of motion: \|velocity\| reaches 526.3 um/s"
+        r".*; slow it down$",
+    ) as caught:
         r.require(x, DT, what="ramp", advice="slow it down")
     err = caught.value
     assert isinstance(err, DataError) and isinstance(err, ValueError)
@@ -101,12 +104,15 @@ def test_unknown_quantity_is_refused_with_the_known_ones():
         MotionRange((0, 1), 1, 1).findings(np.zeros(3), DT, quantities=("speed",))
 
 
-@pytest.mark.parametrize("field, value, match", [
-    ("stroke_um", (5.0, 1.0), r"limits\.stroke_um must be finite with lowest < highest"),
-    ("stroke_um", 3.0, r"limits\.stroke_um must be a pair"),
-    ("velocity_um_s", 0.0, r"limits\.velocity_um_s must be a positive number"),
-    ("acceleration_um_s2", float("nan"), r"limits\.acceleration_um_s2 must be a positive number"),
-])
+@pytest.mark.parametrize(
+    "field, value, match",
+    [
+        ("stroke_um", (5.0, 1.0), r"limits\.stroke_um must be finite with lowest < highest"),
+        ("stroke_um", 3.0, r"limits\.stroke_um must be a pair"),
+        ("velocity_um_s", 0.0, r"limits\.velocity_um_s must be a positive number"),
+        ("acceleration_um_s2", float("nan"), r"limits\.acceleration_um_s2 must be a positive number"),
+    ],
+)
 def test_validate_names_the_field(field, value, match):
     bad = dataclasses.replace(MotionRange((0.0, 1.0), 1.0, 1.0), **{field: value})
     with pytest.raises(ConfigError, match=match):

@@ -33,8 +33,7 @@ def test_recovery_time_needs_to_stay_in_the_band():
     d[100] = 0.0  # one sample back in the band is not a recovery
     d[120:] = 0.0
     assert recovery_time(t, d, t_onset=0.05, band=0.1, hold_s=0.005) == pytest.approx(0.07)
-    assert recovery_time(t, np.where(t >= 0.05, 1.0, 0.0), t_onset=0.05, band=0.1,
-                         hold_s=0.005) == math.inf
+    assert recovery_time(t, np.where(t >= 0.05, 1.0, 0.0), t_onset=0.05, band=0.1, hold_s=0.005) == math.inf
 
 
 # --------------------------------------------------------------------------- report and figures

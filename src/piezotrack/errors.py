@@ -83,7 +83,10 @@ class EnvelopeError(PiezotrackError, ValueError):
     """
 
     def __init__(
-        self, message: str, *, problems: list[str] | tuple[str, ...] = (),
+        self,
+        message: str,
+        *,
+        problems: list[str] | tuple[str, ...] = (),
         suggest: Mapping[str, str] | tuple = (),
     ) -> None:
         super().__init__(message, suggest=suggest)
@@ -105,9 +108,7 @@ class TrainingError(PiezotrackError, RuntimeError):
         The offending loss value (may be NaN or inf).
     """
 
-    def __init__(
-        self, message: str, *, epoch: int, loss: float, suggest: Mapping[str, str] | tuple = ()
-    ) -> None:
+    def __init__(self, message: str, *, epoch: int, loss: float, suggest: Mapping[str, str] | tuple = ()) -> None:
         super().__init__(message, suggest=suggest)
         self.epoch = epoch
         self.loss = loss
@@ -139,9 +140,7 @@ class RangeError(DataError):
         passes, in ``unit``. None when the error has no findings.
     """
 
-    def __init__(
-        self, message: str, *, findings: list | tuple = (), suggest: Mapping[str, str] | tuple = ()
-    ) -> None:
+    def __init__(self, message: str, *, findings: list | tuple = (), suggest: Mapping[str, str] | tuple = ()) -> None:
         super().__init__(message, suggest=suggest)
         _carry_findings(self, findings)
 
@@ -154,8 +153,6 @@ class EnvelopeRangeError(EnvelopeError):
     are as in :class:`RangeError`, so callers never parse the message.
     """
 
-    def __init__(
-        self, message: str, *, findings: list | tuple = (), suggest: Mapping[str, str] | tuple = ()
-    ) -> None:
+    def __init__(self, message: str, *, findings: list | tuple = (), suggest: Mapping[str, str] | tuple = ()) -> None:
         super().__init__(message, problems=[str(f) for f in findings], suggest=suggest)
         _carry_findings(self, findings)

@@ -55,9 +55,7 @@ def param_names(cls: type) -> list[str]:
     if init is object.__init__:
         return []
     kinds = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
-    return [
-        name for name, p in inspect.signature(init).parameters.items() if name != "self" and p.kind not in kinds
-    ]
+    return [name for name, p in inspect.signature(init).parameters.items() if name != "self" and p.kind not in kinds]
 
 
 def jsonable(value: Any) -> Any:

@@ -132,7 +132,8 @@ def excitation_specs(
             raise ConfigError(
                 f"the excitation's speed {velocity_um_s:g} um/s (99th percentile of |v|) is not below the "
                 f"plant's declared limit {max_velocity_um_s:g} um/s; ask for a lower speed (at most about "
-                f"{max_velocity_um_s / 1.5:.4g} um/s leaves the fastest samples room) or raise the limit")
+                f"{max_velocity_um_s / 1.5:.4g} um/s leaves the fastest samples room) or raise the limit"
+            )
         top = min(top, float(max_velocity_um_s))
     default_acc = max(4e5, 250.0 * velocity_um_s)
     if max_acceleration_um_s2 is not None:  # never past the plant's limit either
@@ -142,8 +143,9 @@ def excitation_specs(
     except ConfigError:
         if max_acceleration_um_s2 is None or not max_acceleration_um_s2 > default_acc:
             raise
-    return _specs(duration_s, rate_hz, velocity_um_s, stroke_um, levels, mean_um, std_um,
-                  float(max_acceleration_um_s2), top)
+    return _specs(
+        duration_s, rate_hz, velocity_um_s, stroke_um, levels, mean_um, std_um, float(max_acceleration_um_s2), top
+    )
 
 
 def limit_options(limits: MotionRange) -> dict[str, float]:
@@ -154,12 +156,15 @@ def limit_options(limits: MotionRange) -> dict[str, float]:
     >>> limit_options(MotionRange((-5.0, 65.0), 5000.0, 1e6))
     {'max_velocity_um_s': 5000.0, 'max_acceleration_um_s2': 1000000.0}
     """
-    return {"max_velocity_um_s": float(limits.velocity_um_s),
-            "max_acceleration_um_s2": float(limits.acceleration_um_s2)}
+    return {
+        "max_velocity_um_s": float(limits.velocity_um_s),
+        "max_acceleration_um_s2": float(limits.acceleration_um_s2),
+    }
 
 
-def _specs(duration_s, rate_hz, velocity_um_s, stroke_um, levels, mean_um, std_um, acceleration_um_s2,
-           top_velocity_um_s):
+def _specs(
+    duration_s, rate_hz, velocity_um_s, stroke_um, levels, mean_um, std_um, acceleration_um_s2, top_velocity_um_s
+):
     lo, hi = stroke_um
     limits = TrajectoryLimits(
         stroke_um=(lo, hi), velocity_um_s=top_velocity_um_s, acceleration_um_s2=acceleration_um_s2
@@ -172,8 +177,9 @@ def _specs(duration_s, rate_hz, velocity_um_s, stroke_um, levels, mean_um, std_u
         limits=limits,
         margin_um=0.5,
     )
-    targets = (np.geomspace(velocity_um_s * SLOWEST_FAST_FRACTION, velocity_um_s, levels) if levels > 1
-               else [velocity_um_s])
+    targets = (
+        np.geomspace(velocity_um_s * SLOWEST_FAST_FRACTION, velocity_um_s, levels) if levels > 1 else [velocity_um_s]
+    )
     return [dataclasses.replace(base)] + [spec_for_velocity(float(v), base) for v in targets]
 
 
@@ -186,7 +192,12 @@ def excitation_references(
 
 
 def plant_references(
-    count: int, duration_s: float, rate_hz: float, limits: MotionRange, *, seed: int | np.random.SeedSequence = 0,
+    count: int,
+    duration_s: float,
+    rate_hz: float,
+    limits: MotionRange,
+    *,
+    seed: int | np.random.SeedSequence = 0,
     velocity_um_s: float | None = None,
 ) -> list[np.ndarray]:
     """The references ``piezotrack excite --plant`` makes on a plant of declared ``limits``, µm.
@@ -196,8 +207,15 @@ def plant_references(
     (:func:`limit_options`); ``seed`` as :func:`excitation_references`.
     """
     velocity = default_velocity(limits.stroke_um) if velocity_um_s is None else float(velocity_um_s)
-    return excitation_references(count, duration_s, rate_hz, seed=seed, velocity_um_s=velocity,
-                                 stroke_um=training_range(limits.stroke_um), **limit_options(limits))
+    return excitation_references(
+        count,
+        duration_s,
+        rate_hz,
+        seed=seed,
+        velocity_um_s=velocity,
+        stroke_um=training_range(limits.stroke_um),
+        **limit_options(limits),
+    )
 
 
 #: Largest emphasis (1 / |T(f)|) of a band-limited reference above the loop's bandwidth.
@@ -233,8 +251,9 @@ class BandwidthRequest:
     def of(cls, bandwidth_hz: float, amplitude_um: tuple[float, float]) -> BandwidthRequest:
         lo, hi = (float(a) for a in amplitude_um)
         if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi):
-            raise ConfigError(f"amplitude_um must be (smallest, largest) with 0 < smallest <= largest um, "
-                              f"got {amplitude_um!r}")
+            raise ConfigError(
+                f"amplitude_um must be (smallest, largest) with 0 < smallest <= largest um, got {amplitude_um!r}"
+            )
         if not (np.isfinite(bandwidth_hz) and bandwidth_hz > 0):
             raise ConfigError(f"bandwidth_hz must be a positive number of Hz, got {bandwidth_hz!r}")
         v, a = motion_bound(bandwidth_hz, hi)
@@ -288,7 +307,8 @@ def bandwidth_references(
     if 2 * a_hi > hi - lo:
         raise ConfigError(
             f"the largest amplitude {a_hi:g} um does not fit the position range {lo:g} .. {hi:g} um twice "
-            f"(centre +- amplitude); give at most {(hi - lo) / 2:g} um")
+            f"(centre +- amplitude); give at most {(hi - lo) / 2:g} um"
+        )
     if not 0 <= slow_fraction <= 1:
         raise ConfigError(f"slow_fraction must lie in [0, 1], got {slow_fraction!r}")
     slow_seed, fast_seed = np.random.SeedSequence(seed).spawn(2) if isinstance(seed, int) else seed.spawn(2)
@@ -296,22 +316,39 @@ def bandwidth_references(
     n_fast = count - n_slow
     refs = []
     if n_slow:
-        refs += excitation_references(n_slow, duration_s, rate_hz, seed=slow_seed, velocity_um_s=velocity_um_s,
-                                      stroke_um=stroke_um, max_acceleration_um_s2=max_acceleration_um_s2,
-                                      max_velocity_um_s=max_velocity_um_s)
+        refs += excitation_references(
+            n_slow,
+            duration_s,
+            rate_hz,
+            seed=slow_seed,
+            velocity_um_s=velocity_um_s,
+            stroke_um=stroke_um,
+            max_acceleration_um_s2=max_acceleration_um_s2,
+            max_velocity_um_s=max_velocity_um_s,
+        )
     if n_fast:
         rng = np.random.default_rng(fast_seed)
         amps = np.geomspace(a_lo, a_hi, n_fast)
         edges = rng.permutation(np.geomspace(LOWEST_BAND_FRACTION * req.bandwidth_hz, req.bandwidth_hz, n_fast))
         edges[np.argmax(edges)] = edges[-1]  # the largest amplitude gets the bandwidth itself, narrow:
-        edges[-1] = req.bandwidth_hz        # the corner of what was asked is in the data
-        emphasis = None if loop_magnitude is None else (
-            lambda f: np.minimum(MAX_EMPHASIS, 1.0 / np.maximum(np.asarray(loop_magnitude(f), float), 1e-12)))
+        edges[-1] = req.bandwidth_hz  # the corner of what was asked is in the data
+        emphasis = (
+            None
+            if loop_magnitude is None
+            else (lambda f: np.minimum(MAX_EMPHASIS, 1.0 / np.maximum(np.asarray(loop_magnitude(f), float), 1e-12)))
+        )
         for i, (amp, edge) in enumerate(zip(amps, edges, strict=True)):
             narrow = i % 2 == 1 or i == n_fast - 1
-            x = bandlimited(duration_s, rate_hz, bandwidth_hz=float(edge),
-                            low_hz=NARROW_BAND_FRACTION * float(edge) if narrow else min(1.0, float(edge)),
-                            offset_um=0.0, amplitude_um=float(amp), seed=rng, emphasis=emphasis)
+            x = bandlimited(
+                duration_s,
+                rate_hz,
+                bandwidth_hz=float(edge),
+                low_hz=NARROW_BAND_FRACTION * float(edge) if narrow else min(1.0, float(edge)),
+                offset_um=0.0,
+                amplitude_um=float(amp),
+                seed=rng,
+                emphasis=emphasis,
+            )
             peak = float(np.abs(x).max())
             if 2 * peak > hi - lo:  # the emphasised reference does not fit: scale it down
                 x *= 0.5 * (hi - lo) / peak

@@ -93,16 +93,16 @@ class FrequencyResponse:
     def table(self) -> str:
         """A Markdown table: frequency, magnitude, phase (and the bandwidth below)."""
         lines = ["| f (Hz) | magnitude (dB) | phase (deg) |", "|---:|---:|---:|"]
-        lines += [f"| {f:g} | {m:.2f} | {p:.1f} |"
-                  for f, m, p in zip(self.frequency_hz, self.magnitude_db, self.phase_deg,
-                                     strict=True)]
+        lines += [
+            f"| {f:g} | {m:.2f} | {p:.1f} |"
+            for f, m, p in zip(self.frequency_hz, self.magnitude_db, self.phase_deg, strict=True)
+        ]
         bw = "not reached" if math.isnan(self.bandwidth_hz) else f"{self.bandwidth_hz:.1f} Hz"
         lines += ["", f"-{BANDWIDTH_DROP_DB:g} dB bandwidth: {bw}"]
         return "\n".join(lines)
 
 
-def bandwidth_hz(frequency_hz: np.ndarray, magnitude_db: np.ndarray,
-                 drop_db: float = BANDWIDTH_DROP_DB) -> float:
+def bandwidth_hz(frequency_hz: np.ndarray, magnitude_db: np.ndarray, drop_db: float = BANDWIDTH_DROP_DB) -> float:
     """Where the magnitude first falls ``drop_db`` below its lowest-frequency value, Hz.
 
     Linear interpolation of dB against log frequency between the two
@@ -116,8 +116,9 @@ def bandwidth_hz(frequency_hz: np.ndarray, magnitude_db: np.ndarray,
     f = np.asarray(frequency_hz, dtype=float)
     m = np.asarray(magnitude_db, dtype=float)
     if f.ndim != 1 or f.shape != m.shape or f.size < 2:
-        raise DataError(f"frequency_hz and magnitude_db must be 1-D of one length >= 2, got "
-                        f"shapes {f.shape} and {m.shape}")
+        raise DataError(
+            f"frequency_hz and magnitude_db must be 1-D of one length >= 2, got shapes {f.shape} and {m.shape}"
+        )
     if np.any(np.diff(f) <= 0) or f[0] <= 0:
         raise DataError("frequency_hz must be positive and increasing")
     level = m[0] - drop_db
@@ -130,20 +131,17 @@ def bandwidth_hz(frequency_hz: np.ndarray, magnitude_db: np.ndarray,
     return float(np.exp(lf0 + frac * (lf1 - lf0)))
 
 
-def _result(freq: np.ndarray, h: np.ndarray, coherence: np.ndarray, method: str
-            ) -> FrequencyResponse:
+def _result(freq: np.ndarray, h: np.ndarray, coherence: np.ndarray, method: str) -> FrequencyResponse:
     mag = 20 * np.log10(np.abs(h))
     phase = np.degrees(np.unwrap(np.angle(h)))
     return FrequencyResponse(freq, mag, phase, bandwidth_hz(freq, mag), coherence, method)
 
 
-def _check_pair(reference: np.ndarray, actual: np.ndarray, dt: float) -> tuple[np.ndarray,
-                                                                                np.ndarray]:
+def _check_pair(reference: np.ndarray, actual: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     r = np.asarray(reference, dtype=float)
     y = np.asarray(actual, dtype=float)
     if r.ndim != 1 or r.shape != y.shape:
-        raise DataError(f"reference and actual must be 1-D arrays of one length, got shapes "
-                        f"{r.shape} and {y.shape}")
+        raise DataError(f"reference and actual must be 1-D arrays of one length, got shapes {r.shape} and {y.shape}")
     if not (math.isfinite(dt) and dt > 0):
         raise ConfigError(f"dt must be a positive number of seconds, got {dt!r}")
     for name, arr in (("reference", r), ("actual", y)):
@@ -154,10 +152,18 @@ def _check_pair(reference: np.ndarray, actual: np.ndarray, dt: float) -> tuple[n
     return r, y
 
 
-def multisine(frequencies_hz: np.ndarray, *, dt: float, period_s: float, periods: int = 3,
-              amplitude_um: float = 5.0, offset_um: float = 30.0,
-              velocity_um_s: float = math.inf, acceleration_um_s2: float = math.inf,
-              fade_in: bool = True) -> np.ndarray:
+def multisine(
+    frequencies_hz: np.ndarray,
+    *,
+    dt: float,
+    period_s: float,
+    periods: int = 3,
+    amplitude_um: float = 5.0,
+    offset_um: float = 30.0,
+    velocity_um_s: float = math.inf,
+    acceleration_um_s2: float = math.inf,
+    fade_in: bool = True,
+) -> np.ndarray:
     """A periodic sum of equal-amplitude sines with Schroeder phases, µm.
 
     Parameters
@@ -186,18 +192,18 @@ def multisine(frequencies_hz: np.ndarray, *, dt: float, period_s: float, periods
     """
     f = np.asarray(frequencies_hz, dtype=float).ravel()
     n_period = period_s / dt
-    if not (math.isfinite(n_period) and abs(n_period - round(n_period)) < 1e-9 * n_period
-            and round(n_period) >= 2):
-        raise ConfigError(f"period_s / dt must be a whole number of samples >= 2, got "
-                          f"{period_s!r} / {dt!r} = {n_period!r}")
+    if not (math.isfinite(n_period) and abs(n_period - round(n_period)) < 1e-9 * n_period and round(n_period) >= 2):
+        raise ConfigError(
+            f"period_s / dt must be a whole number of samples >= 2, got {period_s!r} / {dt!r} = {n_period!r}"
+        )
     n_period = int(round(n_period))
     if f.size == 0 or np.any(f <= 0) or np.any(f >= 0.5 / dt):
-        raise ConfigError(f"frequencies_hz must be in (0, {0.5 / dt:g}) Hz (below Nyquist), "
-                          f"got {f.tolist()}")
+        raise ConfigError(f"frequencies_hz must be in (0, {0.5 / dt:g}) Hz (below Nyquist), got {f.tolist()}")
     lines = f * period_s
     if np.any(np.abs(lines - np.round(lines)) > 1e-6):
-        raise ConfigError("each frequency must be a whole multiple of 1 / period_s = "
-                          f"{1 / period_s:g} Hz, got {f.tolist()}")
+        raise ConfigError(
+            f"each frequency must be a whole multiple of 1 / period_s = {1 / period_s:g} Hz, got {f.tolist()}"
+        )
     if int(periods) != periods or periods < 1:
         raise ConfigError(f"periods must be a whole number >= 1, got {periods!r}")
     if not (amplitude_um > 0 and math.isfinite(amplitude_um)):
@@ -215,13 +221,16 @@ def multisine(frequencies_hz: np.ndarray, *, dt: float, period_s: float, periods
     accel = np.abs(np.diff(shape, 2)).max() / dt**2 if shape.size > 2 else 0.0
     scale = min(scale, 0.5 * velocity_um_s / speed, 0.5 * acceleration_um_s2 / max(accel, 1e-300))
     if scale < amplitude_um / np.abs(shape).max():
-        log.info("multisine scaled to %.3g um peak to stay within half the speed and "
-                 "acceleration limits", scale * np.abs(shape).max())
+        log.info(
+            "multisine scaled to %.3g um peak to stay within half the speed and acceleration limits",
+            scale * np.abs(shape).max(),
+        )
     return offset_um + scale * shape
 
 
-def response_at(reference: np.ndarray, actual: np.ndarray, dt: float,
-                frequencies_hz: np.ndarray, *, skip_s: float = 0.0) -> FrequencyResponse:
+def response_at(
+    reference: np.ndarray, actual: np.ndarray, dt: float, frequencies_hz: np.ndarray, *, skip_s: float = 0.0
+) -> FrequencyResponse:
     """Response of ``actual`` to ``reference`` at ``frequencies_hz``, by single-bin DFTs.
 
     Both are analysed over the samples after ``skip_s``, cut to the longest
@@ -248,8 +257,9 @@ def response_at(reference: np.ndarray, actual: np.ndarray, dt: float,
     r, y = _check_pair(reference, actual, dt)
     f = np.asarray(frequencies_hz, dtype=float).ravel()
     if f.size < 2 or np.any(np.diff(f) <= 0) or f[0] <= 0 or f[-1] >= 0.5 / dt:
-        raise ConfigError("frequencies_hz must be at least two increasing frequencies in "
-                          f"(0, {0.5 / dt:g}) Hz, got {f.tolist()}")
+        raise ConfigError(
+            f"frequencies_hz must be at least two increasing frequencies in (0, {0.5 / dt:g}) Hz, got {f.tolist()}"
+        )
     start = int(round(skip_s / dt))
     n = r.size - start
     # the longest stretch holding whole periods of every line: whole periods of the
@@ -258,14 +268,18 @@ def response_at(reference: np.ndarray, actual: np.ndarray, dt: float,
     base = float(np.gcd.reduce(micro)) / 1e6
     per = 1 / (base * dt)
     if abs(per - round(per)) > 1e-6 * per:
-        raise DataError(f"the frequencies' common period 1/{base:g} Hz is not a whole number "
-                        f"of samples at dt = {dt:g} s; choose frequencies on a grid of "
-                        "1 / (whole number x dt)")
+        raise DataError(
+            f"the frequencies' common period 1/{base:g} Hz is not a whole number "
+            f"of samples at dt = {dt:g} s; choose frequencies on a grid of "
+            "1 / (whole number x dt)"
+        )
     per = int(round(per))
     whole = n // per * per
     if whole < per:
-        raise DataError(f"{n} samples after skip_s = {skip_s:g} s are fewer than one common "
-                        f"period ({per} samples, 1/{base:g} Hz); record longer")
+        raise DataError(
+            f"{n} samples after skip_s = {skip_s:g} s are fewer than one common "
+            f"period ({per} samples, 1/{base:g} Hz); record longer"
+        )
     seg = slice(start, start + whole)
     t = np.arange(whole) * dt
     basis = np.exp(-2j * np.pi * f[:, None] * t[None, :])
@@ -273,15 +287,23 @@ def response_at(reference: np.ndarray, actual: np.ndarray, dt: float,
     yf = basis @ (y[seg] - y[seg].mean())
     weak = np.abs(rf) < 1e-6 * np.abs(rf).max()
     if weak.any():
-        raise DataError(f"the reference does not excite {f[weak].tolist()} Hz; measure only "
-                        "at the frequencies it contains")
+        raise DataError(
+            f"the reference does not excite {f[weak].tolist()} Hz; measure only at the frequencies it contains"
+        )
     return _result(f, yf / rf, np.ones_like(f), "multisine")
 
 
-def estimate_h1(reference: np.ndarray, actual: np.ndarray, dt: float, *,
-                segment_s: float = 0.2, skip_s: float = 0.0, f_min_hz: float = 0.0,
-                f_max_hz: float | None = None, min_coherence: float = 0.9
-                ) -> FrequencyResponse:
+def estimate_h1(
+    reference: np.ndarray,
+    actual: np.ndarray,
+    dt: float,
+    *,
+    segment_s: float = 0.2,
+    skip_s: float = 0.0,
+    f_min_hz: float = 0.0,
+    f_max_hz: float | None = None,
+    min_coherence: float = 0.9,
+) -> FrequencyResponse:
     """H1 estimate G_yr / G_rr (Welch, Hann windows, half overlap) of any recording.
 
     For a swept sine or a random trajectory (a rig recording: reference,
@@ -311,9 +333,11 @@ def estimate_h1(reference: np.ndarray, actual: np.ndarray, dt: float, *,
     r, y = r[start:] - r[start:].mean(), y[start:] - y[start:].mean()
     nperseg = int(round(segment_s / dt))
     if nperseg < 8 or r.size < 2 * nperseg:
-        raise DataError(f"{r.size} samples after skip_s are fewer than two segments of "
-                        f"{nperseg} (segment_s = {segment_s:g} s); record longer or shorten "
-                        "segment_s")
+        raise DataError(
+            f"{r.size} samples after skip_s are fewer than two segments of "
+            f"{nperseg} (segment_s = {segment_s:g} s); record longer or shorten "
+            "segment_s"
+        )
     fs = 1 / dt
     f, g_rr = welch(r, fs=fs, nperseg=nperseg)
     _, g_yy = welch(y, fs=fs, nperseg=nperseg)
@@ -323,12 +347,13 @@ def estimate_h1(reference: np.ndarray, actual: np.ndarray, dt: float, *,
         h = g_ry / g_rr
     top = fs / 5 if f_max_hz is None else f_max_hz
     excited = g_rr > 1e-12 * g_rr.max()
-    keep = ((f > max(f_min_hz, 0)) & (f <= top) & excited & np.isfinite(coh)
-            & (coh >= min_coherence))
+    keep = (f > max(f_min_hz, 0)) & (f <= top) & excited & np.isfinite(coh) & (coh >= min_coherence)
     if keep.sum() < 2:
-        raise DataError(f"fewer than two frequencies in ({f_min_hz:g}, {top:g}] Hz have "
-                        f"coherence >= {min_coherence:g}; excite the band harder or lower "
-                        "min_coherence")
+        raise DataError(
+            f"fewer than two frequencies in ({f_min_hz:g}, {top:g}] Hz have "
+            f"coherence >= {min_coherence:g}; excite the band harder or lower "
+            "min_coherence"
+        )
     return _result(f[keep], h[keep], coh[keep], "h1")
 
 
@@ -338,9 +363,16 @@ def estimate_h1(reference: np.ndarray, actual: np.ndarray, dt: float, *,
 DEFAULT_FREQUENCIES_HZ = (2, 4, 6, 8, 10, 14, 20, 26, 30, 34, 38, 42, 46, 50, 60, 80, 100, 150)
 
 
-def measure(plant, *, frequencies_hz: np.ndarray | tuple[float, ...] = DEFAULT_FREQUENCIES_HZ,
-            period_s: float = 0.5, periods: int = 3, amplitude_um: float = 4.0,
-            offset_um: float | None = None, signal: str = "actual") -> FrequencyResponse:
+def measure(
+    plant,
+    *,
+    frequencies_hz: np.ndarray | tuple[float, ...] = DEFAULT_FREQUENCIES_HZ,
+    period_s: float = 0.5,
+    periods: int = 3,
+    amplitude_um: float = 4.0,
+    offset_um: float | None = None,
+    signal: str = "actual",
+) -> FrequencyResponse:
     """Play a multisine on ``plant`` and return the closed loop's frequency response.
 
     Parameters
@@ -364,16 +396,22 @@ def measure(plant, *, frequencies_hz: np.ndarray | tuple[float, ...] = DEFAULT_F
     lo, hi = limits.stroke_um
     offset = 0.5 * (lo + hi) if offset_um is None else float(offset_um)
     if amplitude_um >= min(offset - lo, hi - offset):
-        raise ConfigError(f"amplitude_um = {amplitude_um:g} around {offset:g} um leaves the "
-                          f"stroke [{lo:g}, {hi:g}] um; lower it or move offset_um")
-    ref = multisine(frequencies_hz, dt=plant.dt, period_s=period_s, periods=periods,
-                    amplitude_um=amplitude_um, offset_um=offset,
-                    velocity_um_s=limits.velocity_um_s,
-                    acceleration_um_s2=limits.acceleration_um_s2)
+        raise ConfigError(
+            f"amplitude_um = {amplitude_um:g} around {offset:g} um leaves the "
+            f"stroke [{lo:g}, {hi:g}] um; lower it or move offset_um"
+        )
+    ref = multisine(
+        frequencies_hz,
+        dt=plant.dt,
+        period_s=period_s,
+        periods=periods,
+        amplitude_um=amplitude_um,
+        offset_um=offset,
+        velocity_um_s=limits.velocity_um_s,
+        acceleration_um_s2=limits.acceleration_um_s2,
+    )
     run = plant.run(ref)
     if signal not in run.signals:
-        raise ConfigError(f"the plant's run has no signal {signal!r}; it has "
-                          f"{', '.join(sorted(run.signals))}")
-    log.info("multisine of %d lines, %.3g s, on %s", len(frequencies_hz), ref.size * plant.dt,
-             type(plant).__name__)
+        raise ConfigError(f"the plant's run has no signal {signal!r}; it has {', '.join(sorted(run.signals))}")
+    log.info("multisine of %d lines, %.3g s, on %s", len(frequencies_hz), ref.size * plant.dt, type(plant).__name__)
     return response_at(ref, np.asarray(run[signal]), plant.dt, frequencies_hz, skip_s=period_s)

@@ -129,9 +129,11 @@ def check_supports(method: object, plant: object) -> None:
         what = "rewrites the reference of a closed loop" if commands == REFERENCE else "adds a feed-forward voltage"
         raise UnsupportedPlantError(
             f"{type(method).__name__} {what} and needs {' and '.join(missing)}; {describe_plant(plant)}. "
-            + ("Use a plant that declares them"
-               + (" (a RigPlant subclass sets accepts_feedforward = True)" if commands == FEEDFORWARD else "")
-               + ", or a method of the other kind.")
+            + (
+                "Use a plant that declares them"
+                + (" (a RigPlant subclass sets accepts_feedforward = True)" if commands == FEEDFORWARD else "")
+                + ", or a method of the other kind."
+            )
         )
 
 
@@ -151,8 +153,7 @@ def register(name: str) -> Callable[[_T], _T]:
         known = METHODS.get(name)
         same = known is not None and (known.__module__, known.__qualname__) == (cls.__module__, cls.__qualname__)
         if known is not None and not same:  # re-imports of the same class (doctest collection) are fine
-            raise ValueError(f"a tracking method is already registered as {name!r}: "
-                             f"{METHODS[name]}")
+            raise ValueError(f"a tracking method is already registered as {name!r}: {METHODS[name]}")
         cls.name = name
         METHODS[name] = cls
         return cls
@@ -160,8 +161,15 @@ def register(name: str) -> Callable[[_T], _T]:
     return add
 
 
-def score(method: TrackingMethod, plant: Plant, desired: Trajectory, *, skip_s: float = 0.0,
-          signal: str = "actual", **track_options: Any) -> tuple[Trajectory, TrackingErrors]:
+def score(
+    method: TrackingMethod,
+    plant: Plant,
+    desired: Trajectory,
+    *,
+    skip_s: float = 0.0,
+    signal: str = "actual",
+    **track_options: Any,
+) -> tuple[Trajectory, TrackingErrors]:
     """Track ``desired`` on ``plant`` with a fitted ``method`` and measure the errors.
 
     Parameters
@@ -194,18 +202,13 @@ def check_fitted(method: object, *attributes: str) -> None:
     missing = [a for a in attributes if not hasattr(method, a)]
     if missing:
         cls = type(method).__name__
-        raise NotFittedError(
-            f"this {cls} is not fitted yet (no {', '.join(missing)}); "
-            "call fit(...) before track(...)"
-        )
+        raise NotFittedError(f"this {cls} is not fitted yet (no {', '.join(missing)}); call fit(...) before track(...)")
 
 
 def desired_signal(desired: Trajectory, plant: Plant) -> np.ndarray:
     """The ``desired`` signal of a trajectory, checked against the plant's rate; µm, (n,)."""
     if not isinstance(desired, Trajectory):
-        raise DataError(
-            f"desired must be a Trajectory with a 'desired' signal, got {type(desired).__name__}"
-        )
+        raise DataError(f"desired must be a Trajectory with a 'desired' signal, got {type(desired).__name__}")
     if not np.isclose(desired.dt, plant.dt, rtol=1e-6):
         raise DataError(
             f"the desired trajectory is sampled at {desired.rate_hz:g} Hz but the plant runs at "

@@ -204,8 +204,7 @@ def _figures(
     truth_arr, est_arr = _signal(names[0], truth), _signal(names[1], estimate)
     if truth_arr.shape != est_arr.shape:
         raise DataError(
-            f"{names[0]} and {names[1]} must have the same length, got "
-            f"{truth_arr.size} and {est_arr.size} samples"
+            f"{names[0]} and {names[1]} must have the same length, got {truth_arr.size} and {est_arr.size} samples"
         )
     if not (math.isfinite(zero_floor_um) and zero_floor_um >= 0):
         raise ConfigError(f"zero_floor_um must be a non-negative number, got {zero_floor_um!r}")

@@ -234,15 +234,11 @@ class MotionRange:
                 f"{where}.stroke_um must be a pair (lowest, highest) in um, got {shown(self.stroke_um)}"
             ) from None
         if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
-            raise ConfigError(
-                f"{where}.stroke_um must be finite with lowest < highest, got {shown(self.stroke_um)}"
-            )
+            raise ConfigError(f"{where}.stroke_um must be finite with lowest < highest, got {shown(self.stroke_um)}")
         for name in ("velocity_um_s", "acceleration_um_s2"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Real) or not value > 0:
-                raise ConfigError(
-                    f"{where}.{name} must be a positive number (inf for no bound), got {shown(value)}"
-                )
+                raise ConfigError(f"{where}.{name} must be a positive number (inf for no bound), got {shown(value)}")
         return self
 
     def widened(self, tolerance: float) -> MotionRange:
@@ -312,9 +308,7 @@ class MotionRange:
         """
         unknown = sorted(set(quantities) - set(QUANTITIES))
         if unknown:
-            raise ConfigError(
-                f"unknown quantity {', '.join(map(repr, unknown))}; choose from {', '.join(QUANTITIES)}"
-            )
+            raise ConfigError(f"unknown quantity {', '.join(map(repr, unknown))}; choose from {', '.join(QUANTITIES)}")
         x = np.asarray(x, dtype=float)
         bound = self.widened(tolerance) if tolerance else self
         speed, acc = step_rates(x, dt)
@@ -333,15 +327,17 @@ class MotionRange:
             if not out.any():
                 continue
             j = int(np.argmax(np.where(out, np.abs(values - np.clip(values, low, high)), -1.0)))
-            found.append(RangeFinding(
-                quantity=quantity,
-                sample=j,
-                time_s=j * dt,
-                value=float(values[j]),
-                limit=float(high if values[j] > high else low),
-                count=int(out.sum()),
-                unit=_UNITS[quantity],
-            ))
+            found.append(
+                RangeFinding(
+                    quantity=quantity,
+                    sample=j,
+                    time_s=j * dt,
+                    value=float(values[j]),
+                    limit=float(high if values[j] > high else low),
+                    count=int(out.sum()),
+                    unit=_UNITS[quantity],
+                )
+            )
         return tuple(found)
 
     def require(

@@ -111,8 +111,9 @@ class ReconfigurablePlant(Plant, Protocol):
     def with_feedback(self, law: str, **gains: Any) -> Plant: ...
 
 
-def inside_plant_limits(reference: np.ndarray, plant: Plant, name: str | None = None, *,
-                        what: str = "the compensated reference") -> np.ndarray:
+def inside_plant_limits(
+    reference: np.ndarray, plant: Plant, name: str | None = None, *, what: str = "the compensated reference"
+) -> np.ndarray:
     """``reference`` kept inside ``plant``'s declared stroke and speed (µm), with a warning where it was not.
 
     What a method computes may leave the plant's limits: a model's stroke may be
@@ -130,14 +131,26 @@ def inside_plant_limits(reference: np.ndarray, plant: Plant, name: str | None = 
     clamped = np.clip(reference, lo, hi)
     outside = int(np.count_nonzero(clamped != reference))
     if outside:
-        log.warning("%s of %s left the plant's stroke [%g, %g] um at %d samples (%.4g .. %.4g um); clamped "
-                    "into it", what, name or "the trajectory", lo, hi, outside,
-                    float(np.min(reference)), float(np.max(reference)))
+        log.warning(
+            "%s of %s left the plant's stroke [%g, %g] um at %d samples (%.4g .. %.4g um); clamped into it",
+            what,
+            name or "the trajectory",
+            lo,
+            hi,
+            outside,
+            float(np.min(reference)),
+            float(np.max(reference)),
+        )
     limited = limit_reference(clamped, (lo, hi), plant.limits.velocity_um_s * plant.dt)
     slowed = int(np.count_nonzero(limited != clamped))
     if slowed:
-        log.warning("%s of %s was faster than the plant's %g um/s at %d samples; slew-limited to it",
-                    what, name or "the trajectory", plant.limits.velocity_um_s, slowed)
+        log.warning(
+            "%s of %s was faster than the plant's %g um/s at %d samples; slew-limited to it",
+            what,
+            name or "the trajectory",
+            plant.limits.velocity_um_s,
+            slowed,
+        )
     return limited
 
 
@@ -180,8 +193,9 @@ def describe_plant(plant: object) -> str:
     return f"{type(plant).__name__} declares inputs {listed} and feedback {law}"
 
 
-def as_reference_array(reference: np.ndarray | Trajectory, limits: PlantLimits, dt: float,
-                       *, check_stroke: bool = True) -> np.ndarray:
+def as_reference_array(
+    reference: np.ndarray | Trajectory, limits: PlantLimits, dt: float, *, check_stroke: bool = True
+) -> np.ndarray:
     """Validate a reference (array or Trajectory) for a plant; returns (n,) floats.
 
     Raises :class:`DataError` for a wrong sample rate, NaN/inf, or positions

@@ -91,9 +91,7 @@ def markdown_to_html(text: str, *, base_dir: str | os.PathLike | None = None, ti
     folder = Path(base_dir) if base_dir is not None else Path.cwd()
     for image in _images(tokens):
         image.attrSet("src", _data_uri(str(image.attrGet("src") or ""), folder))
-    first_heading = next(
-        (tokens[i + 1].content for i, t in enumerate(tokens) if t.type == "heading_open"), None
-    )
+    first_heading = next((tokens[i + 1].content for i, t in enumerate(tokens) if t.type == "heading_open"), None)
     page_title = html.escape(title or first_heading or "report")
     return "\n".join(
         [

@@ -21,9 +21,7 @@ from piezotrack.errors import DataError
 __all__ = ["loop_width", "recovery_time", "settling_time"]
 
 
-
-def loop_width(u: np.ndarray, y: np.ndarray, *, grid: int = 400, trim: float = 0.02
-               ) -> tuple[float, float]:
+def loop_width(u: np.ndarray, y: np.ndarray, *, grid: int = 400, trim: float = 0.02) -> tuple[float, float]:
     """Largest vertical width of a hysteresis loop ``y(u)`` and where it is.
 
     The samples where ``u`` rises form one branch, those where it falls the
@@ -76,8 +74,7 @@ def loop_width(u: np.ndarray, y: np.ndarray, *, grid: int = 400, trim: float = 0
     return float(gap[k]), float(at[k])
 
 
-def settling_time(time_s: np.ndarray, y: np.ndarray, *, t_step: float, target: float,
-                  band: float) -> float:
+def settling_time(time_s: np.ndarray, y: np.ndarray, *, t_step: float, target: float, band: float) -> float:
     """Time from ``t_step`` after which ``y`` stays within ``target ± band``.
 
     Returns 0 if ``y`` never leaves the band after the step, and ``inf`` if it
@@ -101,8 +98,7 @@ def settling_time(time_s: np.ndarray, y: np.ndarray, *, t_step: float, target: f
     return float(time_s[last + 1] - t_step)
 
 
-def recovery_time(time_s: np.ndarray, deviation: np.ndarray, *, t_onset: float, band: float,
-                  hold_s: float) -> float:
+def recovery_time(time_s: np.ndarray, deviation: np.ndarray, *, t_onset: float, band: float, hold_s: float) -> float:
     """Time from ``t_onset`` until ``|deviation|`` is back within ``band`` to stay.
 
     After the largest ``|deviation|`` following the onset, the first sample

@@ -118,9 +118,7 @@ class Trajectory:
             return self.signals[key]
         except KeyError:
             have = ", ".join(self.signals) or "none"
-            raise DataError(
-                f"trajectory {self.name or '(unnamed)'} has no signal {key!r}; it has: {have}"
-            ) from None
+            raise DataError(f"trajectory {self.name or '(unnamed)'} has no signal {key!r}; it has: {have}") from None
 
     def __contains__(self, key: object) -> bool:
         return key in self.signals
@@ -133,9 +131,7 @@ class Trajectory:
 
     def without(self, *names: str) -> Trajectory:
         """A copy without the named signals."""
-        return dataclasses.replace(
-            self, signals={k: v for k, v in self.signals.items() if k not in names}
-        )
+        return dataclasses.replace(self, signals={k: v for k, v in self.signals.items() if k not in names})
 
     def skip(self, seconds: float) -> Trajectory:
         """Drop the first ``seconds`` (a settling interval)."""

@@ -33,8 +33,10 @@ def voltage(seed: int, n: int = 15000) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def recordings():
-    return [Trajectory(DT, {"voltage": u, "actual": actuator(u)}, name=f"r{i}") for i, u in
-            enumerate(voltage(s) for s in range(6))]
+    return [
+        Trajectory(DT, {"voltage": u, "actual": actuator(u)}, name=f"r{i}")
+        for i, u in enumerate(voltage(s) for s in range(6))
+    ]
 
 
 @pytest.fixture(scope="module")

@@ -54,9 +54,14 @@ def fitted(sine_run) -> OpenLSTM:
     v, y = sine_run
     k = int(TRAIN_S * RATE)
     rec = Trajectory(1 / RATE, {"voltage": v[:k], "actual": y[:k]}, name="sine")
-    method = OpenLSTM(hidden=8, layers=1, dropout=0.0, features=FeatureSpec("pos+vel", 4, 4, 10),
-                      input_filter_hz=125.0,
-                      train=TrainConfig(epochs=6, seq_len=100, burn_in=10, batch_size=8, seed=0, threads=1))
+    method = OpenLSTM(
+        hidden=8,
+        layers=1,
+        dropout=0.0,
+        features=FeatureSpec("pos+vel", 4, 4, 10),
+        input_filter_hz=125.0,
+        train=TrainConfig(epochs=6, seq_len=100, burn_in=10, batch_size=8, seed=0, threads=1),
+    )
     return method.fit([rec], progress=False)
 
 

@@ -15,9 +15,7 @@ from piezotrack.twin import PlantConfig, TwinPlant
 @pytest.fixture
 def fitted() -> PIPISMC:
     # a short identification (1.5 s of simulated time) keeps the test quick
-    return PIPISMC(identification_hz=2.0, identification_cycles=3, skip_s=0.5, seed=3).fit(
-        TwinPlant()
-    )
+    return PIPISMC(identification_hz=2.0, identification_cycles=3, skip_s=0.5, seed=3).fit(TwinPlant())
 
 
 @pytest.fixture
@@ -60,14 +58,16 @@ def test_a_twin_is_switched_to_the_pismc_law_with_the_methods_gains(fitted):
     loop = fitted.closed_loop(TwinPlant())
     c = loop.config.controller
     assert (c.kind, c.smc_lambda_per_s, c.smc_gain_V, c.smc_boundary_um) == (
-        "pismc", fitted.smc_lambda_per_s, fitted.smc_gain_V, fitted.smc_boundary_um
+        "pismc",
+        fitted.smc_lambda_per_s,
+        fitted.smc_gain_V,
+        fitted.smc_boundary_um,
     )
     assert c.kp_V_per_um == PlantConfig().controller.kp_V_per_um  # None keeps the plant's
 
 
 def test_a_pismc_twin_is_used_as_given(fitted, sine_30):
-    config = pismc_config(PlantConfig(), smc_lambda_per_s=0.0, smc_gain_V=0.0,
-                          smc_boundary_um=1.0)
+    config = pismc_config(PlantConfig(), smc_lambda_per_s=0.0, smc_gain_V=0.0, smc_boundary_um=1.0)
     a, b = TwinPlant(config), TwinPlant(config)
     a.reset(seed=5)
     b.reset(seed=5)
@@ -95,6 +95,7 @@ def test_fit_on_an_open_loop_recording_matches_fit_on_the_twin():
     drive = identification_voltage(1e-4, frequency_hz=2.0, cycles=3)
     record = open_loop.run(np.zeros_like(drive), feedforward_V=drive)
     from_record = method.fit(record).model_.weights_
-    from_twin = PIPISMC(identification_hz=2.0, identification_cycles=3, skip_s=0.5,
-                        seed=3).fit(TwinPlant()).model_.weights_
+    from_twin = (
+        PIPISMC(identification_hz=2.0, identification_cycles=3, skip_s=0.5, seed=3).fit(TwinPlant()).model_.weights_
+    )
     np.testing.assert_allclose(from_record, from_twin)

@@ -71,8 +71,7 @@ def test_inverse_undoes_forward_on_a_dense_sweep(known_model, sweep):
 def test_forward_undoes_inverse_on_a_dense_sweep(known_model):
     t = np.linspace(0.0, 1.0, 20001)
     position = 30.0 - (30.0 - 25 * t) * np.cos(2 * np.pi * 6 * t) + 0.5
-    np.testing.assert_allclose(known_model.predict(known_model.inverse(position)), position,
-                               atol=1e-9)
+    np.testing.assert_allclose(known_model.predict(known_model.inverse(position)), position, atol=1e-9)
 
 
 def test_weights_and_offset_are_recovered_from_a_known_model(known_model, sweep):
@@ -113,9 +112,7 @@ def test_no_inverse_without_the_zero_threshold_weight(sweep):
         model.inverse(np.array([1.0, 2.0]))
 
 
-@pytest.mark.parametrize(
-    "thresholds", [(5.0, 10.0), (0.0, 10.0, 10.0), (0.0, 20.0, 10.0), ()]
-)
+@pytest.mark.parametrize("thresholds", [(5.0, 10.0), (0.0, 10.0, 10.0), (0.0, 20.0, 10.0), ()])
 def test_bad_thresholds_are_rejected_at_fit_not_construction(thresholds, sweep):
     model = PrandtlIshlinskii(thresholds)  # stores only
     assert model.thresholds == thresholds

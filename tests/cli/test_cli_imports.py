@@ -201,8 +201,9 @@ def test_the_top_level_help_groups_the_commands_by_workflow():
 
     text = build_parser().format_help()
     assert "start here: piezotrack demo" in text
-    registered = {name.removeprefix("piezotrack.cli.").removesuffix("_cmd").replace("_", "-")
-                  for name in available_commands()}
+    registered = {
+        name.removeprefix("piezotrack.cli.").removesuffix("_cmd").replace("_", "-") for name in available_commands()
+    }
     for title in COMMAND_GROUPS:
         assert f"\n{title}:\n" in text
     listed = {line.split()[0] for line in text.splitlines() if line.startswith("  ") and not line.startswith("   ")}

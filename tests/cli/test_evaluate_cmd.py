@@ -54,9 +54,7 @@ def test_table_shows_the_same_numbers(tmp_path, capsys, signals):
     e = tracking_errors(signals["desired"], signals["actual"])
     row = out.splitlines()[1].split()
     assert row[0] == "run"  # a file without ids: its stem
-    assert [float(v) for v in row[1:4]] == pytest.approx(
-        [e.emax_um, e.erms_um, e.eaver_percent], rel=1e-3
-    )
+    assert [float(v) for v in row[1:4]] == pytest.approx([e.emax_um, e.erms_um, e.eaver_percent], rel=1e-3)
     assert int(row[4]) == e.n == 400
 
 
@@ -74,9 +72,7 @@ def test_separate_files_skip_and_true(tmp_path, capsys, signals):
         assert json.loads(out) == pytest.approx(expected.as_dict(), rel=1e-12)
     # The skip leaves out the settling transient, so it changes the figures.
     unskipped = tracking_errors(signals["desired"], signals["actual"])
-    assert unskipped.emax_um > 2 * tracking_errors(
-        signals["desired"], signals["actual"], dt=DT, skip_s=0.05
-    ).emax_um
+    assert unskipped.emax_um > 2 * tracking_errors(signals["desired"], signals["actual"], dt=DT, skip_s=0.05).emax_um
 
 
 def test_several_trajectories_one_object_per_id(tmp_path, capsys, signals):
@@ -116,8 +112,7 @@ def test_one_desired_against_repeated_runs(tmp_path, capsys, signals):
 
 
 def test_no_relative_samples_gives_json_null(tmp_path, capsys):
-    path = write(tmp_path / "zero.csv", Trajectory(DT, {"desired": np.zeros(5),
-                                                        "actual": np.full(5, 0.2)}))
+    path = write(tmp_path / "zero.csv", Trajectory(DT, {"desired": np.zeros(5), "actual": np.full(5, 0.2)}))
     rc, out, _ = evaluate(capsys, "--desired", path, "--actual", path, "--json")
     assert rc == 0
     got = json.loads(out)
@@ -149,9 +144,7 @@ def test_mismatched_rates_exit_2(tmp_path, capsys, signals):
         (("desired", "actual"), ["--true"], "true_um"),
     ],
 )
-def test_missing_column_exit_2_naming_it_and_the_file(
-    tmp_path, capsys, signals, columns, flags, missing
-):
+def test_missing_column_exit_2_naming_it_and_the_file(tmp_path, capsys, signals, columns, flags, missing):
     path = write(tmp_path / "run.csv", Trajectory(DT, {c: signals[c] for c in columns}))
     rc, out, err = evaluate(capsys, "--desired", path, "--actual", path, *flags)
     assert rc == 2 and out == ""
@@ -196,15 +189,31 @@ def test_per_file_read_options_score_a_lab_file_against_our_output(tmp_path, cap
     lab = _lab_file(tmp_path / "lab.txt", signals["desired"] / 1e3)
     ours = write(tmp_path / "run.csv", Trajectory(DT, {k: signals[k] for k in ("actual", "true")}))
     rc, out, err = evaluate(
-        capsys, "--desired", lab, "--desired-columns", "time_ms,desired_mm", "--desired-delimiter", ";",
-        "--actual", ours, "--json",
+        capsys,
+        "--desired",
+        lab,
+        "--desired-columns",
+        "time_ms,desired_mm",
+        "--desired-delimiter",
+        ";",
+        "--actual",
+        ours,
+        "--json",
     )
     assert rc == 0, err
     expected = tracking_errors(signals["desired"], signals["actual"], dt=DT)
     assert json.loads(out) == pytest.approx(expected.as_dict(), rel=1e-6)
     # The same options given to both files (the old way) cannot read our own CSV as the lab's layout.
     rc, out, err = evaluate(
-        capsys, "--desired", lab, "--columns", "time_ms,desired_mm", "--delimiter", ";", "--actual", ours,
+        capsys,
+        "--desired",
+        lab,
+        "--columns",
+        "time_ms,desired_mm",
+        "--delimiter",
+        ";",
+        "--actual",
+        ours,
     )
     assert rc == 2 and out == ""
 
@@ -226,12 +235,30 @@ def test_a_per_file_option_replaces_the_shared_one_for_that_file(tmp_path, capsy
 def test_one_file_read_two_ways(tmp_path, capsys, signals):
     """--desired and --actual may name one file read with different options (two column mappings)."""
     path = tmp_path / "both.csv"
-    path.write_text("t,yd,y\n" + "\n".join(
-        f"{k * DT:.6f},{d:.9f},{a:.9f}" for k, (d, a) in enumerate(zip(signals["desired"], signals["actual"],
-                                                                        strict=True))) + "\n")
-    rc, out, err = evaluate(capsys, "--desired", str(path), "--actual", str(path), "--json",
-                            "--desired-map", "t=time_s,yd=desired_um", "--desired-ignore", "y",
-                            "--actual-map", "t=time_s,y=actual_um", "--actual-ignore", "yd")
+    path.write_text(
+        "t,yd,y\n"
+        + "\n".join(
+            f"{k * DT:.6f},{d:.9f},{a:.9f}"
+            for k, (d, a) in enumerate(zip(signals["desired"], signals["actual"], strict=True))
+        )
+        + "\n"
+    )
+    rc, out, err = evaluate(
+        capsys,
+        "--desired",
+        str(path),
+        "--actual",
+        str(path),
+        "--json",
+        "--desired-map",
+        "t=time_s,yd=desired_um",
+        "--desired-ignore",
+        "y",
+        "--actual-map",
+        "t=time_s,y=actual_um",
+        "--actual-ignore",
+        "yd",
+    )
     assert rc == 0, err
     expected = tracking_errors(signals["desired"], signals["actual"], dt=DT)
     assert json.loads(out) == pytest.approx(expected.as_dict(), rel=1e-6)

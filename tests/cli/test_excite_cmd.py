@@ -95,10 +95,7 @@ def test_prints_and_saves_the_coverage_of_the_references(tmp_path, capsys):
 def test_faster_velocity_gives_faster_references(tmp_path):
     slow = excite(tmp_path, "slow.csv", "--count", "5", "--references-only", "--velocity", "400")
     fast = excite(tmp_path, "fast.csv", "--count", "5", "--references-only")
-    p99 = [
-        coverage([tr["reference"] for tr in read_trajectories(p)], 1e-4).velocity_p99_um_s
-        for p in (slow, fast)
-    ]
+    p99 = [coverage([tr["reference"] for tr in read_trajectories(p)], 1e-4).velocity_p99_um_s for p in (slow, fast)]
     assert p99[1] > 2 * p99[0]
 
 
@@ -120,8 +117,10 @@ def test_warns_when_recordings_sit_at_the_voltage_limit(tmp_path, caplog):
     shares = [share_at_limits(tr["voltage"], -30.0, 40.0) for tr in runs]
     worst = int(np.argmax(shares))
     assert min(shares) > 0.01
-    assert (f"2 of 2 recordings had the commanded voltage at the loop's limit (-30 or 40 V) for 1% of their time "
-            f"or more (worst: excite{worst}, {100 * shares[worst]:.0f}%)") in caplog.text
+    assert (
+        f"2 of 2 recordings had the commanded voltage at the loop's limit (-30 or 40 V) for 1% of their time "
+        f"or more (worst: excite{worst}, {100 * shares[worst]:.0f}%)"
+    ) in caplog.text
     caplog.clear()
     with caplog.at_level("WARNING", logger="piezotrack"):
         excite(tmp_path, "free.npz", "--count", "2", "--duration", "0.5")

@@ -40,8 +40,7 @@ def _csv(tmp_path, name, text):
 
 
 def _headerless(tmp_path):
-    return _csv(tmp_path, "raw.csv", "0,1,1\n0.001,2,2\n0.002,3,3\n"), [], {
-        "columns": "time_s,reference_um,actual_um"}
+    return _csv(tmp_path, "raw.csv", "0,1,1\n0.001,2,2\n0.002,3,3\n"), [], {"columns": "time_s,reference_um,actual_um"}
 
 
 def _ms_time(tmp_path):  # time in ms under a time_s header, with the rate of the recording
@@ -60,8 +59,11 @@ def _rate_disagrees(tmp_path):
 
 
 def _no_time(tmp_path):
-    return _csv(tmp_path, "notime.csv", "x,desired_um,actual_um\n0,1,1\n1,2,2\n"), [], {
-        "mapping": "NAME=time_s", "rate_hz": "HZ"}
+    return (
+        _csv(tmp_path, "notime.csv", "x,desired_um,actual_um\n0,1,1\n1,2,2\n"),
+        [],
+        {"mapping": "NAME=time_s", "rate_hz": "HZ"},
+    )
 
 
 def _hdf5_nested_group(tmp_path):  # one group per trajectory, but the data one level deeper
@@ -91,8 +93,13 @@ CASES = {
     "HDF5 group without a mapping": _hdf5_nested_group,
     "HDF5 unknown units attribute": _hdf5_unknown_unit,
 }
-FLAGS = {"columns": "--columns", "time_unit": "--time-unit", "units": "--units",
-         "rate_hz": "--rate", "mapping": "--map"}
+FLAGS = {
+    "columns": "--columns",
+    "time_unit": "--time-unit",
+    "units": "--units",
+    "rate_hz": "--rate",
+    "mapping": "--map",
+}
 
 
 def _library_options(argv):
@@ -116,10 +123,15 @@ def test_library_message_names_keywords_not_flags(case, tmp_path):
 RATE_CASES = {"ms time column without unit", "rate disagrees with the time column"}
 
 
-@pytest.mark.parametrize(("case", "command"), [
-    (case, command) for case in CASES for command in ("inspect", "evaluate")
-    if not (command == "inspect" and case in RATE_CASES)
-])
+@pytest.mark.parametrize(
+    ("case", "command"),
+    [
+        (case, command)
+        for case in CASES
+        for command in ("inspect", "evaluate")
+        if not (command == "inspect" and case in RATE_CASES)
+    ],
+)
 def test_cli_names_the_flags(case, command, tmp_path, capsys):
     path, argv, suggest = CASES[case](tmp_path)
     if command == "inspect":
@@ -152,7 +164,8 @@ def test_onnx_float64_suggests_c_export():
     parser = build_parser(["piezotrack.cli.export_cmd"])
     export = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     assert flag_hint(info.value.suggest, export.choices["export"]) == (
-        "on the command line: --format c, --dtype float64")
+        "on the command line: --format c, --dtype float64"
+    )
 
 
 def test_flag_hint_uses_the_running_commands_flags():
@@ -188,6 +201,7 @@ def _register_with(register, func):
         register(sub)
         for parser in sub.choices.values():
             _set_func(parser, func)
+
     return wrapped
 
 
@@ -200,14 +214,17 @@ def _set_func(parser, func):
                 _set_func(child, func)
 
 
-@pytest.mark.parametrize("make", [
-    lambda s: PiezotrackError("m", suggest=s),
-    lambda s: DataError("m", suggest=s),
-    lambda s: EnvelopeError("m", problems=["p"], suggest=s),
-    lambda s: TrainingError("m", epoch=3, loss=float("nan"), suggest=s),
-    lambda s: RangeError("m", findings=(), suggest=s),
-    lambda s: EnvelopeRangeError("m", findings=(), suggest=s),
-])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda s: PiezotrackError("m", suggest=s),
+        lambda s: DataError("m", suggest=s),
+        lambda s: EnvelopeError("m", problems=["p"], suggest=s),
+        lambda s: TrainingError("m", epoch=3, loss=float("nan"), suggest=s),
+        lambda s: RangeError("m", findings=(), suggest=s),
+        lambda s: EnvelopeRangeError("m", findings=(), suggest=s),
+    ],
+)
 def test_every_error_carries_suggest(make):
     error = make({"rate_hz": "5000"})
     assert error.suggest == {"rate_hz": "5000"} and str(error) == "m"

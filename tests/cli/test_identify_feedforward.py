@@ -124,12 +124,38 @@ def test_feedforward_refuses_desired_outside_the_fitted_range(files, pi_model, t
 def test_identify_open_lstm_then_feedforward(files, tmp_path):
     d, held_out_v = files
     model = tmp_path / "lstm.ptk"
-    args = ["identify", "--data", str(d / "open.csv"), "--method", "open-lstm", "--out", str(model),
-            "--epochs", "1", "--hidden", "4", "--window", "4,4", "--seq-len", "50", "--threads", "1", "--no-progress"]
+    args = [
+        "identify",
+        "--data",
+        str(d / "open.csv"),
+        "--method",
+        "open-lstm",
+        "--out",
+        str(model),
+        "--epochs",
+        "1",
+        "--hidden",
+        "4",
+        "--window",
+        "4,4",
+        "--seq-len",
+        "50",
+        "--threads",
+        "1",
+        "--no-progress",
+    ]
     assert main(args) == 0
     out = tmp_path / "v.csv"
-    ff = ["feedforward", "--model", str(model), "--desired", str(d / "desired.csv"), "--out", str(out),
-          "--allow-extrapolation"]
+    ff = [
+        "feedforward",
+        "--model",
+        str(model),
+        "--desired",
+        str(d / "desired.csv"),
+        "--out",
+        str(out),
+        "--allow-extrapolation",
+    ]
     assert main(ff) == 0
     (run,) = read_trajectories(out)
     assert np.isfinite(run["voltage"]).all() and run["voltage"].shape == held_out_v.shape

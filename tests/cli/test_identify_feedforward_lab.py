@@ -45,8 +45,18 @@ def lab(tmp_path_factory):
 @pytest.fixture(scope="module")
 def pi_file(lab):
     d, _ = lab
-    args = ["identify", "--data", str(d / "stack.csv"), "--method", "pi", "--out", str(d / "pi.ptk"),
-            "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ]
+    args = [
+        "identify",
+        "--data",
+        str(d / "stack.csv"),
+        "--method",
+        "pi",
+        "--out",
+        str(d / "pi.ptk"),
+        "--columns",
+        "time_s,voltage_V,actual_um",
+        *OPEN_LOOP_LAB_READ,
+    ]
     return args
 
 
@@ -65,8 +75,19 @@ def test_identify_pi_leaves_out_the_rest_and_the_step_and_prints_the_validation(
 
 def test_identify_keep_transients_fits_them(lab, tmp_path, capsys):
     d, _ = lab
-    args = ["identify", "--data", str(d / "stack.csv"), "--method", "pi", "--out", str(tmp_path / "k.ptk"),
-            "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ, "--keep-transients"]
+    args = [
+        "identify",
+        "--data",
+        str(d / "stack.csv"),
+        "--method",
+        "pi",
+        "--out",
+        str(tmp_path / "k.ptk"),
+        "--columns",
+        "time_s,voltage_V,actual_um",
+        *OPEN_LOOP_LAB_READ,
+        "--keep-transients",
+    ]
     assert main(args) == 0
     assert "kept 0.00-3.42 s" in capsys.readouterr().out
 
@@ -75,8 +96,18 @@ def test_pi_feedforward_on_the_rest_starts_from_its_cycle_with_a_warning(lab, pi
     d, applied = lab
     assert main(pi_file) == 0
     out = d / "volts.csv"
-    ff = ["feedforward", "--model", str(d / "pi.ptk"), "--desired", str(d / "rest.csv"), "--out", str(out),
-          "--columns", "time_s,desired_um", *OPEN_LOOP_LAB_READ]
+    ff = [
+        "feedforward",
+        "--model",
+        str(d / "pi.ptk"),
+        "--desired",
+        str(d / "rest.csv"),
+        "--out",
+        str(out),
+        "--columns",
+        "time_s,desired_um",
+        *OPEN_LOOP_LAB_READ,
+    ]
     with caplog.at_level(logging.WARNING):
         assert main(ff) == 0
     assert "starts mid-cycle" in caplog.text
@@ -94,14 +125,42 @@ def test_pi_feedforward_on_the_rest_starts_from_its_cycle_with_a_warning(lab, pi
 def test_open_lstm_refuses_the_noisy_displacement_naming_noise_then_smoothed(lab, tmp_path, capsys, caplog):
     d, applied = lab
     model = tmp_path / "lstm.ptk"
-    args = ["identify", "--data", str(d / "stack.csv"), "--method", "open-lstm", "--out", str(model),
-            "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ, "--epochs", "40", "--hidden", "16",
-            "--threads", "1", "--seed", "0", "--no-progress"]
+    args = [
+        "identify",
+        "--data",
+        str(d / "stack.csv"),
+        "--method",
+        "open-lstm",
+        "--out",
+        str(model),
+        "--columns",
+        "time_s,voltage_V,actual_um",
+        *OPEN_LOOP_LAB_READ,
+        "--epochs",
+        "40",
+        "--hidden",
+        "16",
+        "--threads",
+        "1",
+        "--seed",
+        "0",
+        "--no-progress",
+    ]
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "Open-LSTM" in out and "PI inverse" in out and "untrained" in out
-    ff = ["feedforward", "--model", str(model), "--desired", str(d / "rest.csv"), "--out", str(tmp_path / "v.csv"),
-          "--columns", "time_s,desired_um", *OPEN_LOOP_LAB_READ]
+    ff = [
+        "feedforward",
+        "--model",
+        str(model),
+        "--desired",
+        str(d / "rest.csv"),
+        "--out",
+        str(tmp_path / "v.csv"),
+        "--columns",
+        "time_s,desired_um",
+        *OPEN_LOOP_LAB_READ,
+    ]
     assert main(ff) == 2
     err = capsys.readouterr().err
     assert "sensor noise" in err and "--smooth-hz" in err and "--allow-extrapolation" in err
@@ -130,8 +189,18 @@ def test_identify_pi_at_100_hz_needs_no_window(tmp_path, capsys):
 
     y = play(u, [0.0, 30.0, 60.0]) @ [0.3, 0.1, 0.05] + np.random.default_rng(0).normal(0, 0.02, t.size)
     write_open_loop_lab_file(tmp_path / "slow.csv", t, u, y)
-    args = ["identify", "--data", str(tmp_path / "slow.csv"), "--method", "pi", "--out", str(tmp_path / "s.ptk"),
-            "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ]
+    args = [
+        "identify",
+        "--data",
+        str(tmp_path / "slow.csv"),
+        "--method",
+        "pi",
+        "--out",
+        str(tmp_path / "s.ptk"),
+        "--columns",
+        "time_s,voltage_V,actual_um",
+        *OPEN_LOOP_LAB_READ,
+    ]
     assert main(args) == 0, capsys.readouterr().err
     assert "window" not in capsys.readouterr().err
 
@@ -143,8 +212,18 @@ def sine_loop(tmp_path, name: str, y_of):
 
     y = y_of(u, play(u, [0.0, 30.0, 60.0]) @ [0.3, 0.1, 0.05])
     write_open_loop_lab_file(tmp_path / name, t, u, y)
-    return ["identify", "--data", str(tmp_path / name), "--method", "pi", "--out", str(tmp_path / "o.ptk"),
-            "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ]
+    return [
+        "identify",
+        "--data",
+        str(tmp_path / name),
+        "--method",
+        "pi",
+        "--out",
+        str(tmp_path / "o.ptk"),
+        "--columns",
+        "time_s,voltage_V,actual_um",
+        *OPEN_LOOP_LAB_READ,
+    ]
 
 
 def test_identify_refuses_a_loop_of_the_wrong_orientation(tmp_path, capsys):
@@ -170,14 +249,39 @@ def test_identify_refuses_a_fit_that_explains_nothing(tmp_path, capsys):
 def test_feedforward_warns_when_the_model_did_not_beat_a_simple_inverse(lab, tmp_path, capsys, caplog):
     d, _ = lab
     model = tmp_path / "lin.ptk"
-    args = ["identify", "--data", str(d / "stack.csv"), "--method", "linear", "--out", str(model),
-            "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ, "--threads", "1", "--no-progress"]
+    args = [
+        "identify",
+        "--data",
+        str(d / "stack.csv"),
+        "--method",
+        "linear",
+        "--out",
+        str(model),
+        "--columns",
+        "time_s,voltage_V,actual_um",
+        *OPEN_LOOP_LAB_READ,
+        "--threads",
+        "1",
+        "--no-progress",
+    ]
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "consider --method pi" in out  # the twin is PI-like: its inverse wins
     table = load_feedforward(model).validation
-    ff = ["feedforward", "--model", str(model), "--desired", str(d / "rest.csv"), "--out", str(tmp_path / "v.csv"),
-          "--columns", "time_s,desired_um", *OPEN_LOOP_LAB_READ, "--smooth-hz", "20"]
+    ff = [
+        "feedforward",
+        "--model",
+        str(model),
+        "--desired",
+        str(d / "rest.csv"),
+        "--out",
+        str(tmp_path / "v.csv"),
+        "--columns",
+        "time_s,desired_um",
+        *OPEN_LOOP_LAB_READ,
+        "--smooth-hz",
+        "20",
+    ]
     with caplog.at_level(logging.WARNING):
         assert main(ff) == 0
     assert ("does NOT beat" in caplog.text) == (not table.learned_beats_simple())
@@ -186,13 +290,28 @@ def test_feedforward_warns_when_the_model_did_not_beat_a_simple_inverse(lab, tmp
 def test_validate_refuses_a_recording_at_another_rate_than_the_network_was_identified_at(lab, tmp_path, capsys):
     d, _ = lab
     model = tmp_path / "lin.ptk"
-    assert main(["identify", "--data", str(d / "stack.csv"), "--method", "linear", "--out", str(model),
-                 "--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ, "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "identify",
+                "--data",
+                str(d / "stack.csv"),
+                "--method",
+                "linear",
+                "--out",
+                str(model),
+                "--columns",
+                "time_s,voltage_V,actual_um",
+                *OPEN_LOOP_LAB_READ,
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     read = ["--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ]
     assert main(["validate", "--model", str(model), "--data", str(d / "stack.csv"), *read]) == 0
     assert "model (" in capsys.readouterr().out
     # the same recording resampled to half the rate: the network would run at a rate it never saw
-    assert main(["validate", "--model", str(model), "--data", str(d / "stack.csv"), *read,
-                 "--resample", "2500"]) == 2
+    assert main(["validate", "--model", str(model), "--data", str(d / "stack.csv"), *read, "--resample", "2500"]) == 2
     assert "Hz" in capsys.readouterr().err

@@ -113,8 +113,7 @@ def test_inspect_does_not_import_torch(lab_file):
         f"rc = main(['inspect', {str(lab_file)!r}, *{LAB!r}]); "
         "print('TORCH' if 'torch' in sys.modules else 'NO-TORCH', rc)"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "NO-TORCH 0"
 
 
@@ -129,13 +128,34 @@ def test_inspect_does_not_import_torch(lab_file):
     ],
 )
 def test_every_reading_command_takes_the_read_options(argv):
-    extra = ["--columns", "i,time_s,actual_um", "--ignore", "i", "--delimiter", "tab",
-             "--decimal", ",", "--time-unit", "ms", "--rate", "5000", "--units", "actual=mm",
-             "--map", "a=desired_um"]
+    extra = [
+        "--columns",
+        "i,time_s,actual_um",
+        "--ignore",
+        "i",
+        "--delimiter",
+        "tab",
+        "--decimal",
+        ",",
+        "--time-unit",
+        "ms",
+        "--rate",
+        "5000",
+        "--units",
+        "actual=mm",
+        "--map",
+        "a=desired_um",
+    ]
     args = build_parser([f"piezotrack.cli.{argv[0]}_cmd"]).parse_args([*argv, *extra])
     assert read_options(args) == ReadOptions(
-        mapping={"a": "desired_um"}, columns="i,time_s,actual_um", ignore="i", delimiter="\t",
-        decimal=",", time_unit="ms", rate_hz=5000.0, units={"actual": "mm"},
+        mapping={"a": "desired_um"},
+        columns="i,time_s,actual_um",
+        ignore="i",
+        delimiter="\t",
+        decimal=",",
+        time_unit="ms",
+        rate_hz=5000.0,
+        units={"actual": "mm"},
     )
 
 
@@ -147,14 +167,34 @@ def test_evaluate_reads_a_lab_export(tmp_path, capsys):
     plain = tmp_path / "plain.csv"
     write_trajectories(plain, [Trajectory(1e-3, {"desired": desired, "actual": actual})])
     lab = tmp_path / "lab.txt"
-    rows = [f"{k}\t{d / 1e3!r}\t{a / 1e3!r}".replace(".", ",")
-            for k, (d, a) in enumerate(zip(desired.tolist(), actual.tolist(), strict=True))]
+    rows = [
+        f"{k}\t{d / 1e3!r}\t{a / 1e3!r}".replace(".", ",")
+        for k, (d, a) in enumerate(zip(desired.tolist(), actual.tolist(), strict=True))
+    ]
     lab.write_text("\n".join(rows) + "\n")
     assert main(["evaluate", "--desired", str(plain), "--actual", str(plain), "--json"]) == 0
     expect = json.loads(capsys.readouterr().out)
-    assert main(["evaluate", "--desired", str(lab), "--actual", str(lab), "--json",
-                 "--columns", "k,desired_um,actual_um", "--ignore", "k", "--rate", "1000",
-                 "--units", "desired=mm,actual=mm"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--desired",
+                str(lab),
+                "--actual",
+                str(lab),
+                "--json",
+                "--columns",
+                "k,desired_um,actual_um",
+                "--ignore",
+                "k",
+                "--rate",
+                "1000",
+                "--units",
+                "desired=mm,actual=mm",
+            ]
+        )
+        == 0
+    )
     got = json.loads(capsys.readouterr().out)
     assert got == pytest.approx(expect, rel=1e-9)
 

@@ -35,9 +35,11 @@ READ = ["--columns", COLUMNS, "--ignore", "target,speed,current", "--delimiter",
 OPTIONS = SERVO_LOG_READ
 
 LOGS = {
-    "sq1": square_wave(2.0, 10, 50, 12, LOG_HZ), "sq2": square_wave(1.0, 20, 40, 12, LOG_HZ),
+    "sq1": square_wave(2.0, 10, 50, 12, LOG_HZ),
+    "sq2": square_wave(1.0, 20, 40, 12, LOG_HZ),
     "sq3": square_wave(3.0, 5, 55, 12, LOG_HZ),
-    "sweepA": sine_sweep(0.2, 4.0, 10, 50, 30, LOG_HZ), "sweepB": sine_sweep(0.3, 3.0, 15, 45, 30, LOG_HZ),
+    "sweepA": sine_sweep(0.2, 4.0, 10, 50, 30, LOG_HZ),
+    "sweepB": sine_sweep(0.3, 3.0, 15, 45, 30, LOG_HZ),
 }
 
 
@@ -101,8 +103,12 @@ def test_a_held_out_servo_log_through_the_cli(servo_logs, tmp_path, capsys, held
     train_recs = [_read(f) for f in train_files]
     keep = _unsaturated(rec, speed_limit)
     masks = [_unsaturated(r, speed_limit) for r in train_recs]
-    firs = [fit_fir_inverse([r["actual"] for r in train_recs], [r["reference"] for r in train_recs],
-                            past=4, future=4, masks=m) for m in (None, masks)]
+    firs = [
+        fit_fir_inverse(
+            [r["actual"] for r in train_recs], [r["reference"] for r in train_recs], past=4, future=4, masks=m
+        )
+        for m in (None, masks)
+    ]
     ref = rec["reference"]
 
     def err(pred):
@@ -111,10 +117,15 @@ def test_a_held_out_servo_log_through_the_cli(servo_logs, tmp_path, capsys, held
     simple = min([err(rec["actual"])] + [err(f.predict(rec["actual"])) for f in firs])
     desired = tmp_path / "desired.csv"
     compensated = tmp_path / "compensated.csv"
-    desired_read = ["--columns", COLUMNS.replace("actual_mm", "desired_mm"), "--ignore",
-                    "target,speed,current,reference_mm", "--delimiter", "tab"]
-    assert main(["compensate", "--model", str(model), "--desired", held, "--out", str(compensated),
-                 *desired_read]) == 0
+    desired_read = [
+        "--columns",
+        COLUMNS.replace("actual_mm", "desired_mm"),
+        "--ignore",
+        "target,speed,current,reference_mm",
+        "--delimiter",
+        "tab",
+    ]
+    assert main(["compensate", "--model", str(model), "--desired", held, "--out", str(compensated), *desired_read]) == 0
     (out_rec,) = read_trajectories(compensated)
     model_err = err(out_rec["reference"])
     ref_rms = float(np.sqrt(np.mean((ref - ref.mean()) ** 2)))
@@ -125,9 +136,29 @@ def test_a_held_out_servo_log_through_the_cli(servo_logs, tmp_path, capsys, held
     assert not desired.exists()
     # written back in the lab's units and layout, it holds the same reference, and reads back unchanged
     lab = tmp_path / "for_the_rig.csv"
-    assert main(["compensate", "--model", str(model), "--desired", held, "--out", str(lab), *desired_read,
-                 "--write-units", "reference=mm,desired=mm", "--write-time-unit", "ms", "--write-delimiter", ";",
-                 "--write-decimal", ","]) == 0
+    assert (
+        main(
+            [
+                "compensate",
+                "--model",
+                str(model),
+                "--desired",
+                held,
+                "--out",
+                str(lab),
+                *desired_read,
+                "--write-units",
+                "reference=mm,desired=mm",
+                "--write-time-unit",
+                "ms",
+                "--write-delimiter",
+                ";",
+                "--write-decimal",
+                ",",
+            ]
+        )
+        == 0
+    )
     first = lab.read_text().splitlines()[:2]
     assert first[0] == "time_ms;desired_mm;reference_mm" and "," in first[1] and "." not in first[1]
     (back,) = read_trajectories(lab)

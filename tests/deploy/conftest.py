@@ -20,9 +20,18 @@ def one_torch_thread():
     torch.set_num_threads(threads)
 
 
-def random_model(kind: str, features: str = "pos+vel", target: str = "correction", *,
-                 seed: int = 0, stroke=(0.0, 60.0), rate_limit: float = 5000.0,
-                 out_std: float | None = None, skip: bool = True, **spec_kw) -> InverseModel:
+def random_model(
+    kind: str,
+    features: str = "pos+vel",
+    target: str = "correction",
+    *,
+    seed: int = 0,
+    stroke=(0.0, 60.0),
+    rate_limit: float = 5000.0,
+    out_std: float | None = None,
+    skip: bool = True,
+    **spec_kw,
+) -> InverseModel:
     """An untrained model with non-trivial normalisation buffers.
 
     Recurrent networks get the linear skip path by default, as ClosedLSTM trains them.
@@ -41,8 +50,7 @@ def random_model(kind: str, features: str = "pos+vel", target: str = "correction
         net.in_std.copy_(std * (1 + 0.2 * torch.rand(spec.n_inputs, generator=g)))
         net.out_mean.fill_(0.3 if target == "correction" else 30.0)
         net.out_std.fill_(out_std if out_std is not None else 2.0)
-    return InverseModel(net, spec, 1e-4, tuple(stroke), rate_limit,
-                        Envelope((0.0, 60.0), 5000.0, 1e6))
+    return InverseModel(net, spec, 1e-4, tuple(stroke), rate_limit, Envelope((0.0, 60.0), 5000.0, 1e6))
 
 
 def smooth_desired(n: int, *, dt: float = 1e-4, seed: int = 0) -> np.ndarray:
@@ -51,8 +59,7 @@ def smooth_desired(n: int, *, dt: float = 1e-4, seed: int = 0) -> np.ndarray:
     t = np.arange(n) * dt
     freqs, phases = (7.0, 23.0, 51.0), rng.uniform(0, 2 * np.pi, 3)
     amps = (9.0, 4.0, 1.5)
-    return 30.0 + sum(a * np.sin(2 * np.pi * f * t + p) for a, f, p in zip(amps, freqs, phases,
-                                                                          strict=True))
+    return 30.0 + sum(a * np.sin(2 * np.pi * f * t + p) for a, f, p in zip(amps, freqs, phases, strict=True))
 
 
 @pytest.fixture(scope="session")
@@ -63,5 +70,6 @@ def make_model():
 @pytest.fixture(scope="session")
 def desired():
     return smooth_desired
+
 
 # ``cc`` (the C compiler, failing when missing) comes from tests/conftest.py.

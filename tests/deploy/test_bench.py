@@ -45,8 +45,10 @@ def test_c_timing_runs_inside_c(cc, make_model, tmp_path):
 def test_table_lists_every_row_and_the_machine(make_model, onnxruntime):
     result = bench(make_model("narx"), steps=20, c=False)
     table = result.table()
-    assert [r.name for r in result.rows] == ["PyTorch StreamingCompensator.step",
-                                             "ONNX Runtime session.run (network only)"]
+    assert [r.name for r in result.rows] == [
+        "PyTorch StreamingCompensator.step",
+        "ONNX Runtime session.run (network only)",
+    ]
     assert table.count("\n|") == 3 and "Machine:" in table and "D = 10" in table
     assert all(np.isfinite(r.network_median_us) for r in result.rows)
 

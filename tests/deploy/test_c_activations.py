@@ -42,8 +42,7 @@ def grid() -> np.ndarray:
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-@pytest.mark.parametrize("flags", [STRICT_FLAGS, (*STRICT_FLAGS, "-march=native")],
-                         ids=["portable", "native"])
+@pytest.mark.parametrize("flags", [STRICT_FLAGS, (*STRICT_FLAGS, "-march=native")], ids=["portable", "native"])
 def test_activation_error_is_within_the_stated_bound(cc, tmp_path, dtype, flags):
     spec = FeatureSpec("pos", past=1, future=0, decimation=1)
     net = build_network("gru", spec.n_inputs, hidden=2, layers=1, seed=0).eval()
@@ -51,9 +50,13 @@ def test_activation_error_is_within_the_stated_bound(cc, tmp_path, dtype, flags)
     export_c(model, tmp_path, prefix="act", dtype=dtype)
     (tmp_path / "wrap.c").write_text(_WRAP)
     try:
-        lib = compile_c([tmp_path / "wrap.c"], tmp_path / f"libact_{dtype}_{len(flags)}.so",
-                        flags=(*flags, "-Wno-unused-function"), shared=True,
-                        extra=(f"-I{tmp_path}",))
+        lib = compile_c(
+            [tmp_path / "wrap.c"],
+            tmp_path / f"libact_{dtype}_{len(flags)}.so",
+            flags=(*flags, "-Wno-unused-function"),
+            shared=True,
+            extra=(f"-I{tmp_path}",),
+        )
     except ConfigError as exc:
         if "-march=native" not in flags:
             raise
@@ -66,8 +69,7 @@ def test_activation_error_is_within_the_stated_bound(cc, tmp_path, dtype, flags)
         x = x.astype(np.float32).astype(np.float64)  # the points the float32 code sees
     th, sg = np.empty_like(x), np.empty_like(x)
     fn(x.ctypes.data_as(dp), x.size, th.ctypes.data_as(dp), sg.ctypes.data_as(dp))
-    exact_sigmoid = np.where(x >= 0, 1 / (1 + np.exp(-np.abs(x))),
-                             np.exp(-np.abs(x)) / (1 + np.exp(-np.abs(x))))
+    exact_sigmoid = np.where(x >= 0, 1 / (1 + np.exp(-np.abs(x))), np.exp(-np.abs(x)) / (1 + np.exp(-np.abs(x))))
     tanh_err = np.abs(th - np.tanh(x)).max()
     sig_err = np.abs(sg - exact_sigmoid).max()
     assert tanh_err <= TANH_ERROR_BOUND[dtype], f"tanh |error| {tanh_err:.3g}"
@@ -89,18 +91,21 @@ def test_gcc_vectorises_every_product_and_gate_loop(cc, tmp_path, make_model, dt
         pytest.skip("the vectorisation report is GCC's")
     _, source = export_c(make_model("lstm"), tmp_path, prefix="vec", dtype=dtype)
     flags = ["-O2", "-std=c99", *(["-march=native"] if native else []), "-fopt-info-vec-all"]
-    done = subprocess.run([cc, *flags, "-c", str(source), "-o", str(tmp_path / "vec.o")],
-                          capture_output=True, text=True)
+    done = subprocess.run(
+        [cc, *flags, "-c", str(source), "-o", str(tmp_path / "vec.o")], capture_output=True, text=True
+    )
     if done.returncode != 0 and native:
         pytest.skip(f"compiler does not take -march=native: {done.stderr[-200:]}")
     assert done.returncode == 0, done.stderr
     lines = source.read_text().splitlines()
-    wanted = [i + 1 for i, line in enumerate(lines)
-              if "for (i = 0; i < VEC_HIDDEN; i++)" in line  # the gate loops
-              or re.match(r"\s+for \(i = \d+; i < \d+; i\+\+\)$", line)]  # the products
+    wanted = [
+        i + 1
+        for i, line in enumerate(lines)
+        if "for (i = 0; i < VEC_HIDDEN; i++)" in line  # the gate loops
+        or re.match(r"\s+for \(i = \d+; i < \d+; i\+\+\)$", line)
+    ]  # the products
     assert len(wanted) >= 8  # 2 gate loops, 6+ product loops
-    vectorised = {int(m.group(1)) for m in
-                  re.finditer(r"vec\.c:(\d+):\d+: optimized: loop vectorized", done.stderr)}
+    vectorised = {int(m.group(1)) for m in re.finditer(r"vec\.c:(\d+):\d+: optimized: loop vectorized", done.stderr)}
     missed = [n for n in wanted if n not in vectorised]
     assert not missed, f"not vectorised: {[lines[n - 1].strip() for n in missed]}"
 
@@ -126,9 +131,13 @@ def test_lstm_gate_sigmoid_through_halved_rows_is_within_the_stated_bound(cc, tm
     model = InverseModel(net, spec, 1e-4, (0.0, 1.0), 1.0, Envelope((0.0, 1.0), 1.0, 1.0))
     export_c(model, tmp_path, prefix="act", dtype=dtype)
     (tmp_path / "wrap.c").write_text(_WRAP_LSTM)
-    lib = compile_c([tmp_path / "wrap.c"], tmp_path / f"liblstm_{dtype}.so",
-                    flags=(*STRICT_FLAGS, "-Wno-unused-function"), shared=True,
-                    extra=(f"-I{tmp_path}",))
+    lib = compile_c(
+        [tmp_path / "wrap.c"],
+        tmp_path / f"liblstm_{dtype}.so",
+        flags=(*STRICT_FLAGS, "-Wno-unused-function"),
+        shared=True,
+        extra=(f"-I{tmp_path}",),
+    )
     fn = ctypes.CDLL(str(lib)).act_lstm_sigmoid
     dp = ctypes.POINTER(ctypes.c_double)
     fn.argtypes = [dp, ctypes.c_long, dp]

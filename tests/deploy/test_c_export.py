@@ -29,18 +29,20 @@ def streamed(model, yd, dtype):
     return StreamingCompensator(model, dtype=dtype).run(yd)
 
 
-@pytest.mark.parametrize(("kind", "features", "target"), [
-    ("lstm", "pos+vel", "correction"),
-    ("lstm", "pos", "reference"),
-    ("gru", "pos+vel+acc", "reference"),
-    ("gru", "pos+vel", "correction"),
-    ("narx", "pos+vel+acc", "correction"),
-    ("narx", "pos", "reference"),
-    ("linear", "pos+vel", "correction"),
-    ("linear", "pos", "reference"),
-])
-def test_float64_matches_streaming_within_1e_9_relative(cc, make_model, desired, tmp_path,
-                                                         kind, features, target):
+@pytest.mark.parametrize(
+    ("kind", "features", "target"),
+    [
+        ("lstm", "pos+vel", "correction"),
+        ("lstm", "pos", "reference"),
+        ("gru", "pos+vel+acc", "reference"),
+        ("gru", "pos+vel", "correction"),
+        ("narx", "pos+vel+acc", "correction"),
+        ("narx", "pos", "reference"),
+        ("linear", "pos+vel", "correction"),
+        ("linear", "pos", "reference"),
+    ],
+)
+def test_float64_matches_streaming_within_1e_9_relative(cc, make_model, desired, tmp_path, kind, features, target):
     model = make_model(kind, features, target, seed=7)
     yd = desired(N, seed=1)
     ref = streamed(model, yd, torch.float64)
@@ -51,8 +53,7 @@ def test_float64_matches_streaming_within_1e_9_relative(cc, make_model, desired,
 
 @pytest.mark.parametrize("kind", ["lstm", "gru", "narx", "linear"])
 @pytest.mark.parametrize("features", ["pos", "pos+vel+acc"])
-def test_float32_matches_streaming_within_1e_4_of_the_output_std(cc, make_model, desired,
-                                                                  tmp_path, kind, features):
+def test_float32_matches_streaming_within_1e_4_of_the_output_std(cc, make_model, desired, tmp_path, kind, features):
     model = make_model(kind, features, "correction", seed=8)
     yd = desired(N, seed=2)
     ref = streamed(model, yd, torch.float32)
@@ -77,8 +78,7 @@ def test_native_build_with_fma_still_matches(cc, make_model, desired, tmp_path, 
 
 
 def test_clamp_slew_limit_and_non_finite_input_match(cc, make_model, desired, tmp_path):
-    model = make_model("gru", "pos+vel", "correction", stroke=(22.0, 38.0), rate_limit=800.0,
-                       out_std=5.0, seed=1)
+    model = make_model("gru", "pos+vel", "correction", stroke=(22.0, 38.0), rate_limit=800.0, out_std=5.0, seed=1)
     yd = desired(N, seed=4)
     yd[5000] = math.nan  # replaced by the previous sample on both sides
     yd[7000] = math.inf
@@ -107,10 +107,13 @@ def test_export_writes_header_and_source_that_compile_cleanly(cc, make_model, tm
     assert header.name == "piezo.h" and source.name == "piezo.c"
     obj = compile_c([source], tmp_path / "piezo.o", extra=("-c",))
     assert obj.exists()
-    done = subprocess.run([cc, "-std=c99", "-Wall", "-Werror", "-fsyntax-only", "-x", "c", "-"],
-                          input=f'#include "{header}"\nint main(void) {{ piezo_state s; '
-                          "piezo_init(&s); return (int)piezo_step(&s, 1.0); }\n",
-                          capture_output=True, text=True)
+    done = subprocess.run(
+        [cc, "-std=c99", "-Wall", "-Werror", "-fsyntax-only", "-x", "c", "-"],
+        input=f'#include "{header}"\nint main(void) {{ piezo_state s; '
+        "piezo_init(&s); return (int)piezo_step(&s, 1.0); }\n",
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode == 0, done.stderr
 
 
@@ -130,8 +133,7 @@ def test_non_finite_weights_are_refused(make_model):
 
 @pytest.mark.parametrize("kind", ["lstm", "gru"])
 @pytest.mark.parametrize("decimation", [1, 2, 3, 4])
-def test_every_schedule_of_the_network_step_matches(cc, make_model, desired, tmp_path, kind,
-                                                    decimation):
+def test_every_schedule_of_the_network_step_matches(cc, make_model, desired, tmp_path, kind, decimation):
     """The step is spread over the first cycles of its period differently for each D."""
     model = make_model(kind, "pos+vel", "correction", seed=5, decimation=decimation, future=3)
     yd = desired(2001, seed=6)
@@ -163,30 +165,33 @@ def test_rnn_schedule_finishes_by_phase_1_and_covers_every_part():
                     act = order[("act", i, 0, rows)]
                     assert all(order[q] < act for q in flat if q[:2] == ("input", i))
                     assert all(order[q] > act for q in flat if q[:2] == ("recur", i))
-                    assert i == 0 or all(order[q] > order[("act", i - 1, 0, rows)]
-                                         for q in flat if q[:2] == ("input", i))
+                    assert i == 0 or all(
+                        order[q] > order[("act", i - 1, 0, rows)] for q in flat if q[:2] == ("input", i)
+                    )
                 assert order[("head", -1, 0, 0)] > order[("act", layers - 1, 0, rows)]
 
 
 def test_fast_math_builds_are_refused(cc, make_model, tmp_path):
     _, source = export_c(make_model("narx"), tmp_path, prefix="fm")
     with pytest.raises(ConfigError, match="ffast-math"):
-        compile_c([source], tmp_path / "fm.o", flags=("-O2", "-std=c99", "-ffast-math"),
-                  extra=("-c",))
+        compile_c([source], tmp_path / "fm.o", flags=("-O2", "-std=c99", "-ffast-math"), extra=("-c",))
 
 
-@pytest.mark.parametrize(("kind", "features", "decimation", "future"), [
-    ("lstm", "pos", 1, 0),          # the network runs at the very first step after reset
-    ("lstm", "pos", 3, 0),
-    ("gru", "pos", 10, 0),
-    ("lstm", "pos+vel+acc", 10, 2),  # two newest-sample features, early columns in two runs
-    ("lstm", "pos+vel", 2, 1),
-])
-def test_prepared_layer_0_matches_from_the_first_step(cc, make_model, desired, tmp_path, kind,
-                                                      features, decimation, future):
+@pytest.mark.parametrize(
+    ("kind", "features", "decimation", "future"),
+    [
+        ("lstm", "pos", 1, 0),  # the network runs at the very first step after reset
+        ("lstm", "pos", 3, 0),
+        ("gru", "pos", 10, 0),
+        ("lstm", "pos+vel+acc", 10, 2),  # two newest-sample features, early columns in two runs
+        ("lstm", "pos+vel", 2, 1),
+    ],
+)
+def test_prepared_layer_0_matches_from_the_first_step(
+    cc, make_model, desired, tmp_path, kind, features, decimation, future
+):
     """Layer 0's input product is prepared a period ahead: right from reset, every D."""
-    model = make_model(kind, features, "correction", seed=9, decimation=decimation,
-                       future=future)
+    model = make_model(kind, features, "correction", seed=9, decimation=decimation, future=future)
     yd = desired(3001, seed=3)
     ref = streamed(model, yd, torch.float64)
     got = CCompensator(model, dtype="float64", workdir=tmp_path).run(yd)

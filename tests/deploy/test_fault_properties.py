@@ -43,8 +43,10 @@ def tiny_model(kind: str = "lstm", *, out_std: float = 3.0, seed: int = 0) -> In
     w = spec.window
     with torch.no_grad():
         net.in_mean.copy_(torch.cat([torch.full((w,), 30.0), torch.zeros(w)]))
-        net.in_std.copy_(torch.cat([torch.full((w,), 10.0), torch.full((w,), 3000.0)])
-                         * (1 + 0.2 * torch.rand(spec.n_inputs, generator=g)))
+        net.in_std.copy_(
+            torch.cat([torch.full((w,), 10.0), torch.full((w,), 3000.0)])
+            * (1 + 0.2 * torch.rand(spec.n_inputs, generator=g))
+        )
         net.out_mean.fill_(0.3)
         net.out_std.fill_(out_std)
     return InverseModel(net, spec, 1e-4, STROKE, RATE, Envelope(STROKE, 5000.0, 1e6))
@@ -54,16 +56,34 @@ MODEL = tiny_model()
 PREVIEW = StreamingCompensator(MODEL).preview
 MAX_STEP = RATE * 1e-4
 
-special = st.sampled_from([math.nan, math.inf, -math.inf, 1e38, -1e38, 3e38, -3e38, 1e307,
-                           -1e307, 1e300, 5e-324, 0.0, LO, HI, np.nextafter(LO, -np.inf),
-                           np.nextafter(HI, np.inf), STROKE[0], STROKE[1]])
+special = st.sampled_from(
+    [
+        math.nan,
+        math.inf,
+        -math.inf,
+        1e38,
+        -1e38,
+        3e38,
+        -3e38,
+        1e307,
+        -1e307,
+        1e300,
+        5e-324,
+        0.0,
+        LO,
+        HI,
+        np.nextafter(LO, -np.inf),
+        np.nextafter(HI, np.inf),
+        STROKE[0],
+        STROKE[1],
+    ]
+)
 ordinary = st.floats(min_value=LO - 20.0, max_value=HI + 20.0)
 anything = st.floats(allow_nan=True, allow_infinity=True)
 samples = st.lists(st.one_of(special, ordinary, anything, ordinary), min_size=1, max_size=80)
 initial = st.floats(min_value=STROKE[0] - 5, max_value=STROKE[1] + 5)
 
-SETTINGS = settings(max_examples=40, deadline=None,
-                    suppress_health_check=[HealthCheck.function_scoped_fixture])
+SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
 def refused(values: np.ndarray, dtype: str) -> np.ndarray:
@@ -114,8 +134,10 @@ def test_python_stream_is_safe_and_flags_exactly_the_refused(dtype, y0, values):
 
 @pytest.fixture(scope="module")
 def c_builds(tmp_path_factory, cc):
-    return {dtype: CCompensator(MODEL, dtype=dtype, workdir=tmp_path_factory.mktemp(dtype))
-            for dtype in ("float32", "float64")}
+    return {
+        dtype: CCompensator(MODEL, dtype=dtype, workdir=tmp_path_factory.mktemp(dtype))
+        for dtype in ("float32", "float64")
+    }
 
 
 @pytest.mark.cc

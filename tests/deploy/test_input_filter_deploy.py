@@ -18,8 +18,9 @@ TAPS = design(250.0, 1e4)  # the 1 kHz-model default corner at 10 kHz: H = 62
 
 
 def filtered_model(make_model, kind="lstm", features="pos+vel", target="correction", **kw):
-    return make_model(kind, features, target, decimation=10, future=4, past=4, interpolation="cubic",
-                      input_filter=TAPS, **kw)
+    return make_model(
+        kind, features, target, decimation=10, future=4, past=4, interpolation="cubic", input_filter=TAPS, **kw
+    )
 
 
 def quantised(desired, n, step=0.2, seed=0):
@@ -33,8 +34,10 @@ def test_the_preview_grows_by_the_filters_half_length(make_model):
     assert StreamingCompensator(model).latency_s == pytest.approx(preview_samples(model.spec) * 1e-4)
 
 
-@pytest.mark.parametrize(("kind", "features", "target"), [
-    ("lstm", "pos+vel", "correction"), ("gru", "pos+vel+acc", "reference"), ("narx", "pos", "correction")])
+@pytest.mark.parametrize(
+    ("kind", "features", "target"),
+    [("lstm", "pos+vel", "correction"), ("gru", "pos+vel+acc", "reference"), ("narx", "pos", "correction")],
+)
 def test_streaming_equals_offline_with_the_filter(make_model, desired, kind, features, target):
     model = filtered_model(make_model, kind, features, target, seed=3)
     yd = quantised(desired, 3000, seed=1)

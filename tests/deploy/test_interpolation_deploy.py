@@ -15,14 +15,18 @@ EPS32 = 2.0**-23
 
 
 @pytest.mark.parametrize("interpolation", ["cubic", "quintic"])
-@pytest.mark.parametrize(("kind", "features", "target", "decimation"), [
-    ("lstm", "pos+vel", "correction", 10),
-    ("gru", "pos", "reference", 5),
-    ("narx", "pos+vel+acc", "correction", 2),
-])
+@pytest.mark.parametrize(
+    ("kind", "features", "target", "decimation"),
+    [
+        ("lstm", "pos+vel", "correction", 10),
+        ("gru", "pos", "reference", 5),
+        ("narx", "pos+vel+acc", "correction", 2),
+    ],
+)
 def test_streaming_equals_offline(make_model, desired, interpolation, kind, features, target, decimation):
-    model = make_model(kind, features, target, seed=3, decimation=decimation, future=4, past=4,
-                       interpolation=interpolation)
+    model = make_model(
+        kind, features, target, seed=3, decimation=decimation, future=4, past=4, interpolation=interpolation
+    )
     yd = desired(2001)
     offline = model.compensate(yd, allow_extrapolation=True)
     streamed = StreamingCompensator(model).run(yd)
@@ -45,10 +49,12 @@ def test_the_preview_holds_the_look_ahead(make_model):
 @pytest.mark.cc
 @pytest.mark.parametrize("interpolation", ["cubic", "quintic"])
 @pytest.mark.parametrize(("kind", "decimation"), [("lstm", 10), ("gru", 2), ("lstm", 1), ("narx", 5)])
-def test_c_float64_matches_streaming_within_1e_9_relative(cc, make_model, desired, tmp_path,
-                                                          interpolation, kind, decimation):
-    model = make_model(kind, "pos+vel", "correction", seed=7, decimation=decimation, future=4,
-                       interpolation=interpolation)
+def test_c_float64_matches_streaming_within_1e_9_relative(
+    cc, make_model, desired, tmp_path, interpolation, kind, decimation
+):
+    model = make_model(
+        kind, "pos+vel", "correction", seed=7, decimation=decimation, future=4, interpolation=interpolation
+    )
     yd = desired(4001, seed=1)
     ref = StreamingCompensator(model, dtype=torch.float64).run(yd)
     got = CCompensator(model, dtype="float64", workdir=tmp_path).run(yd)
@@ -68,8 +74,16 @@ def test_c_float32_quintic_within_1e_4_of_the_output_std(cc, make_model, desired
 
 @pytest.mark.cc
 def test_c_quintic_faults_clamp_and_slew_limit_match(cc, make_model, desired, tmp_path):
-    model = make_model("gru", "pos+vel", "correction", stroke=(22.0, 38.0), rate_limit=800.0,
-                       out_std=5.0, seed=1, interpolation="quintic")
+    model = make_model(
+        "gru",
+        "pos+vel",
+        "correction",
+        stroke=(22.0, 38.0),
+        rate_limit=800.0,
+        out_std=5.0,
+        seed=1,
+        interpolation="quintic",
+    )
     yd = desired(6001, seed=4)
     yd[2000] = math.nan
     yd[4000] = -math.inf

@@ -21,7 +21,11 @@ def _run(tmp_path: Path, **env: str) -> subprocess.CompletedProcess:
     clean.update(PATH=str(empty), PYTHONPATH=str(ROOT / "src"), **env)
     return subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rs", TARGET],
-        cwd=ROOT, env=clean, capture_output=True, text=True, timeout=300,
+        cwd=ROOT,
+        env=clean,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
 
 

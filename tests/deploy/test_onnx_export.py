@@ -22,8 +22,12 @@ pytestmark = pytest.mark.usefixtures("onnx")
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory, make_model):
     """Export each case once; the tests share the files."""
-    cases = {"lstm": ("pos+vel", "correction"), "gru": ("pos+vel+acc", "reference"),
-             "narx": ("pos", "reference"), "linear": ("pos+vel", "correction")}
+    cases = {
+        "lstm": ("pos+vel", "correction"),
+        "gru": ("pos+vel+acc", "reference"),
+        "narx": ("pos", "reference"),
+        "linear": ("pos+vel", "correction"),
+    }
     out = {}
     folder = tmp_path_factory.mktemp("onnx")
     for kind, (features, target) in cases.items():

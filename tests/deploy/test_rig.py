@@ -58,8 +58,7 @@ class LagPlant:
         if inputs and self.broken == "claims-feedforward":
             raise DataError("declared, but refused")
         if self.broken == "validation":
-            ref = np.asarray(reference["reference"] if isinstance(reference, Trajectory)
-                             else reference, float).ravel()
+            ref = np.asarray(reference["reference"] if isinstance(reference, Trajectory) else reference, float).ravel()
         elif self.broken == "error-type" and np.ndim(reference) == 2:
             raise TypeError("2-D")
         else:
@@ -89,19 +88,22 @@ def test_a_correct_simple_plant_passes():
     assert check_plant(LagPlant(), n=300).ok
 
 
-@pytest.mark.parametrize(("broken", "expected"), [
-    ("dt", "dt is a finite positive number"),
-    ("limits", "stroke_um is finite with min < max"),
-    ("reproducible", "reset(seed) makes run repeat exactly"),
-    ("batch", "run_batch equals run one by one"),
-    ("length", "one sample per reference sample"),
-    ("mutates", "run does not modify its input"),
-    ("validation", "run rejects a NaN sample"),
-    ("error-type", "run rejects a 2-D array: raised TypeError"),
-    ("feedback", "feedback is one of pi, pismc, open, other: got 'magic'"),
-    ("ignores-feedforward", "run rejects feedforward_V (not declared in inputs): it was accepted"),
-    ("claims-feedforward", "run(reference, feedforward_V=...) (declared in inputs): raised DataError"),
-])
+@pytest.mark.parametrize(
+    ("broken", "expected"),
+    [
+        ("dt", "dt is a finite positive number"),
+        ("limits", "stroke_um is finite with min < max"),
+        ("reproducible", "reset(seed) makes run repeat exactly"),
+        ("batch", "run_batch equals run one by one"),
+        ("length", "one sample per reference sample"),
+        ("mutates", "run does not modify its input"),
+        ("validation", "run rejects a NaN sample"),
+        ("error-type", "run rejects a 2-D array: raised TypeError"),
+        ("feedback", "feedback is one of pi, pismc, open, other: got 'magic'"),
+        ("ignores-feedforward", "run rejects feedforward_V (not declared in inputs): it was accepted"),
+        ("claims-feedforward", "run(reference, feedforward_V=...) (declared in inputs): raised DataError"),
+    ],
+)
 def test_a_broken_plant_is_reported(broken, expected):
     with pytest.raises(PlantConformanceError) as info:
         check_plant(LagPlant(broken), n=300)
@@ -114,8 +116,7 @@ def test_a_broken_plant_is_reported(broken, expected):
 
 def test_an_object_that_is_no_plant_is_reported():
     with pytest.raises(PlantConformanceError, match="missing inputs, feedback, run, run_batch"):
-        check_plant(type("NoPlant", (), {"dt": 1e-4, "limits": PlantLimits(),
-                                         "reset": lambda self, seed=None: None})())
+        check_plant(type("NoPlant", (), {"dt": 1e-4, "limits": PlantLimits(), "reset": lambda self, seed=None: None})())
 
 
 class MyRig(RigPlant):

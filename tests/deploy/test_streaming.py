@@ -23,21 +23,29 @@ def tolerance(model) -> float:
     return 1e-6 + 4 * EPS32 * 60.0
 
 
-@pytest.mark.parametrize(("spec", "expected"), [
-    (FeatureSpec(), 100),  # pos+vel, future 8, D 10
-    (FeatureSpec("pos", future=8), 90),
-    (FeatureSpec("pos+vel+acc", future=3, decimation=5), 25),
-    (FeatureSpec("pos", future=0, decimation=1), 1),
-])
+@pytest.mark.parametrize(
+    ("spec", "expected"),
+    [
+        (FeatureSpec(), 100),  # pos+vel, future 8, D 10
+        (FeatureSpec("pos", future=8), 90),
+        (FeatureSpec("pos+vel+acc", future=3, decimation=5), 25),
+        (FeatureSpec("pos", future=0, decimation=1), 1),
+    ],
+)
 def test_preview_is_d_times_future_plus_one_plus_margin(spec, expected):
     assert preview_samples(spec) == expected
 
 
 @pytest.mark.parametrize("kind", ["lstm", "gru", "narx", "linear"])
-@pytest.mark.parametrize(("features", "target"), [
-    ("pos", "reference"), ("pos+vel", "correction"), ("pos+vel+acc", "reference"),
-    ("pos+vel+acc", "correction"),
-])
+@pytest.mark.parametrize(
+    ("features", "target"),
+    [
+        ("pos", "reference"),
+        ("pos+vel", "correction"),
+        ("pos+vel+acc", "reference"),
+        ("pos+vel+acc", "correction"),
+    ],
+)
 def test_equals_offline_compensate(make_model, desired, kind, features, target):
     model = make_model(kind, features, target, seed=3)
     yd = desired(4001)  # n - 1 a multiple of D: the end is exact too
@@ -49,8 +57,7 @@ def test_equals_offline_compensate(make_model, desired, kind, features, target):
 
 
 def test_equals_offline_when_clamp_and_slew_limit_bind(make_model, desired):
-    model = make_model("lstm", "pos+vel", "correction", stroke=(22.0, 38.0), rate_limit=800.0,
-                       out_std=5.0, seed=1)
+    model = make_model("lstm", "pos+vel", "correction", stroke=(22.0, 38.0), rate_limit=800.0, out_std=5.0, seed=1)
     yd = desired(3001)
     offline = model.compensate(yd, allow_extrapolation=True, check_chatter=False)  # it sits at the limits
     streamed = StreamingCompensator(model).run(yd)
@@ -138,12 +145,12 @@ def test_finish_feeds_the_offline_continuation_and_a_dead_stop_differs(make_mode
     tail = comp.finish()
     assert tail.shape == (comp.preview,)
     offline = model.compensate(yd, allow_extrapolation=True)
-    got = np.r_[head, tail][comp.preview:]
+    got = np.r_[head, tail][comp.preview :]
     assert np.abs(got - offline).max() <= tolerance(model)
     comp.reset(yd[0])  # the old way: keep feeding the last sample
-    dead = np.array([comp.step(v) for v in np.r_[yd, np.full(comp.preview, yd[-1])]])[comp.preview:]
-    assert np.array_equal(dead[:-comp.preview - 20], got[:-comp.preview - 20])  # same until the end nears
-    assert np.abs(dead[-comp.preview:] - got[-comp.preview:]).max() > 1e-4
+    dead = np.array([comp.step(v) for v in np.r_[yd, np.full(comp.preview, yd[-1])]])[comp.preview :]
+    assert np.array_equal(dead[: -comp.preview - 20], got[: -comp.preview - 20])  # same until the end nears
+    assert np.abs(dead[-comp.preview :] - got[-comp.preview :]).max() > 1e-4
 
 
 def test_end_tail_before_reset_is_an_error(make_model):

@@ -42,8 +42,10 @@ def test_deployment_doc_gives_the_default_preview():
     from piezotrack.learn.features import FeatureSpec, Timing
 
     # what train builds: its features and timing, the input filter designed at the loop rate
-    spec, _ = ClosedLSTM(features=FeatureSpec(interpolation=DEFAULT_INTERPOLATION),
-                         timing=Timing(None, DEFAULT_WINDOW_MS, DEFAULT_WINDOW_MS)).resolve_features(1e4)
+    spec, _ = ClosedLSTM(
+        features=FeatureSpec(interpolation=DEFAULT_INTERPOLATION),
+        timing=Timing(None, DEFAULT_WINDOW_MS, DEFAULT_WINDOW_MS),
+    ).resolve_features(1e4)
     samples = preview_samples(spec)
     text = " ".join((DOCS / "deployment.md").read_text(encoding="utf-8").split())
     found = re.search(r"\*\*P = (\d+) samples = (\d+(?:\.\d+)?) ms\*\*", text)

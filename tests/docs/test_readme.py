@@ -7,7 +7,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 
-DEMO_COMMAND = 'pip install -e . && piezotrack demo --out demo-report'
+DEMO_COMMAND = "pip install -e . && piezotrack demo --out demo-report"
 TEST_COMMAND = 'pip install -e ".[test]" && python -m pytest'
 
 

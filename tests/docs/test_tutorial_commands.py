@@ -144,8 +144,10 @@ def test_the_tutorials_have_runnable_parts():
     rig = [shlex.split(t)[1] for k, t in runnable(DOCS / "tutorials" / "closed_loop_rig.md") if k == "console"]
     for command in ("inspect", "excite", "train", "validate", "compensate", "export"):
         assert command in rig, command
-    commands = {page: [shlex.split(t, comments=True)[1] for k, t in runnable(TUTORIALS / f"{page}.md")
-                       if k == "console"] for page in ("open_loop", "presets", "sweeps", "paper")}
+    commands = {
+        page: [shlex.split(t, comments=True)[1] for k, t in runnable(TUTORIALS / f"{page}.md") if k == "console"]
+        for page in ("open_loop", "presets", "sweeps", "paper")
+    }
     assert commands["open_loop"] == ["inspect", "identify", "identify", "feedforward"]
     assert commands["presets"] == ["plant", "plant"]
     assert commands["sweeps"] == ["sweep", "excite", "tune", "compensate", "excite", "tune"]
@@ -217,10 +219,26 @@ def tiny_tune_space(monkeypatch):
     """``piezotrack tune``'s search space and trial 0 at a few seconds a trial."""
     from piezotrack.sweep import tune as tune_module
 
-    monkeypatch.setattr(tune_module, "SPACE", tune_module.TuneSpace(
-        past_ms=(4.0,), future_ms=(4.0,), model_rate_hz=(500.0,), hidden=(4, 6), layers=(1,), epochs=(1,)))
-    monkeypatch.setattr(tune_module, "DEFAULTS", {**tune_module.DEFAULTS, "past_ms": 4.0, "future_ms": 4.0,
-                                                  "model_rate_hz": 500.0, "hidden": 4, "layers": 1, "epochs": 1})
+    monkeypatch.setattr(
+        tune_module,
+        "SPACE",
+        tune_module.TuneSpace(
+            past_ms=(4.0,), future_ms=(4.0,), model_rate_hz=(500.0,), hidden=(4, 6), layers=(1,), epochs=(1,)
+        ),
+    )
+    monkeypatch.setattr(
+        tune_module,
+        "DEFAULTS",
+        {
+            **tune_module.DEFAULTS,
+            "past_ms": 4.0,
+            "future_ms": 4.0,
+            "model_rate_hz": 500.0,
+            "hidden": 4,
+            "layers": 1,
+            "epochs": 1,
+        },
+    )
 
 
 @pytest.fixture
@@ -263,10 +281,22 @@ def tiny_quick_reproduce(monkeypatch):
     from piezotrack.learn.features import FeatureSpec
 
     tiny = ReproduceSettings(
-        closed=TrainingSize(3, 0.6, 1), open_loop=TrainingSize(3, 0.6, 1), comparison=TrainingSize(3, 0.5, 1),
-        hidden=4, features=FeatureSpec("pos+vel", 2, 2, 10), seq_len=40, modelling_tests=1, periods=2,
-        ilc_trials=2, rbf_trials=2, nurbs_duration_s=0.4, repeats=2, repeat_duration_s=0.4, pismc_cycles=2,
-        threads=1, variant="tiny",
+        closed=TrainingSize(3, 0.6, 1),
+        open_loop=TrainingSize(3, 0.6, 1),
+        comparison=TrainingSize(3, 0.5, 1),
+        hidden=4,
+        features=FeatureSpec("pos+vel", 2, 2, 10),
+        seq_len=40,
+        modelling_tests=1,
+        periods=2,
+        ilc_trials=2,
+        rbf_trials=2,
+        nurbs_duration_s=0.4,
+        repeats=2,
+        repeat_duration_s=0.4,
+        pismc_cycles=2,
+        threads=1,
+        variant="tiny",
     )
     monkeypatch.setattr(experiment, "QUICK", tiny)
     return tiny
@@ -276,8 +306,13 @@ def test_paper_tutorial_commands_run(tmp_path, monkeypatch, capsys, tiny_quick_r
     """The paper tutorial; ``reproduce`` as ``--quick`` shrunk to the tiny reproduction."""
     monkeypatch.chdir(tmp_path)
     assert not run_page(TUTORIALS / "paper.md")
-    for report in ("repro/report.md", "repro/report.html", "repro_paper/report.md", "features/features.md",
-                   "feas/feasibility.md"):
+    for report in (
+        "repro/report.md",
+        "repro/report.html",
+        "repro_paper/report.md",
+        "features/features.md",
+        "feas/feasibility.md",
+    ):
         assert (tmp_path / report).exists(), report
     assert "mean (min" in (tmp_path / "repro_paper" / "report.md").read_text(encoding="utf-8")
 

@@ -164,8 +164,9 @@ def _fake_result(pid, closed):
 
 
 def test_summary_line_is_computed_from_the_run():
-    result = _fake_result({5.0: 0.38, 15.0: 1.14, 30.0: 2.28, 50.0: 3.79},
-                          {5.0: 0.05, 15.0: 0.05, 30.0: 0.05, 50.0: 0.1})
+    result = _fake_result(
+        {5.0: 0.38, 15.0: 1.14, 30.0: 2.28, 50.0: 3.79}, {5.0: 0.05, 15.0: 0.05, 30.0: 0.05, 50.0: 0.1}
+    )
     assert erms_ratios(result)[5.0] == pytest.approx(7.6)
     line = summary_line(result)
     assert line == "Closed-LSTM: 7.6-46x lower erms than the plain PI loop (sines 0.8-8.0 Hz, measured output).", line

@@ -106,8 +106,7 @@ def test_open_loop_plant_is_refused():
 
 def test_stages_are_reported():
     seen = []
-    fz.run_feasibility(seed=1, n_repeats=2, omegas_rad_s=(50.0,), repeat_duration_s=0.5,
-                       on_stage=seen.append)
+    fz.run_feasibility(seed=1, n_repeats=2, omegas_rad_s=(50.0,), repeat_duration_s=0.5, on_stage=seen.append)
     assert tuple(seen) == fz.STAGES
 
 
@@ -125,8 +124,19 @@ def test_summary_states_figures_beside_the_paper(report):
     bw = float(text.split("dB bandwidth (multisine, reference to measured) | ")[1].split(" Hz")[0])
     assert 30.0 <= bw <= 50.0
     assert "x bandwidth)" in text and "## Frequency response" in text
-    for needle in ("hysteresis width", "settling", "disturbance", "variance", "repetition error",
-                   "0.3764", "3.7567", "15 ms", "30 ms", "3e-03", "| check |"):
+    for needle in (
+        "hysteresis width",
+        "settling",
+        "disturbance",
+        "variance",
+        "repetition error",
+        "0.3764",
+        "3.7567",
+        "15 ms",
+        "30 ms",
+        "3e-03",
+        "| check |",
+    ):
         assert needle in text, needle
 
 

@@ -24,7 +24,22 @@ def test_three_feature_sets_are_compared_and_reported(tmp_path):
 
 
 def test_cli_features_compare(tmp_path, capsys):
-    assert main(["features-compare", "--out", str(tmp_path), "--count", "3", "--duration", "1",
-                 "--epochs", "1", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "features-compare",
+                "--out",
+                str(tmp_path),
+                "--count",
+                "3",
+                "--duration",
+                "1",
+                "--epochs",
+                "1",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert "pos+vel+acc" in capsys.readouterr().out
     assert (tmp_path / "features.md").exists()

@@ -58,8 +58,13 @@ def history() -> dict:
 def bandwidth() -> tb.TrackingBandwidth:
     methods = ("PID", "PI-PISMC", "Open-LSTM", "Closed-LSTM")
     rows = []
-    for test, freqs in (("sine 10 um", (8, 20, 50, 75)), ("sine 5 um", (100, 150)), ("sine 2 um", (8, 20, 150)),
-                        ("paper sine 30 um", (0.8, 2.4, 4.8, 8.0)), ("band-limited 5 um", (20, 50, 100))):
+    for test, freqs in (
+        ("sine 10 um", (8, 20, 50, 75)),
+        ("sine 5 um", (100, 150)),
+        ("sine 2 um", (8, 20, 150)),
+        ("paper sine 30 um", (0.8, 2.4, 4.8, 8.0)),
+        ("band-limited 5 um", (20, 50, 100)),
+    ):
         for f in freqs:
             pct = {m: 0.5 * (k + 1) * f / 10 for k, m in enumerate(reversed(methods))}
             rows.append(tb.BandwidthRow(test, float(f), f / 90.0, f > 100, pct, {m: v / 10 for m, v in pct.items()}))
@@ -100,8 +105,10 @@ def test_axis_labels_carry_units(figures, name):
     for ax in _axes(figures[name]):
         for text in (ax.get_xlabel(), ax.get_ylabel()):
             if text:
-                assert "(" in text and any(u in text for u in ("µm", "(s)", "Hz", "(%)", "rad/s")) or text == "epoch", \
-                    (name, text)
+                assert "(" in text and any(u in text for u in ("µm", "(s)", "Hz", "(%)", "rad/s")) or text == "epoch", (
+                    name,
+                    text,
+                )
         assert ax.get_ylabel(), name
 
 

@@ -41,8 +41,13 @@ def fake_record(**changes) -> dict:
         "date": "2026-12-22T00:00:00+00:00",
         "wall_s": 12.5,
         "machine": {"platform": "Linux-test", "processor": "x86_64", "cpu_count": 2, "python": "3.12.0"},
-        "load": {"start": [3.5, 3.0, 2.0], "end": [4.1, 3.2, 2.1], "cpu_count": 2, "idle": False,
-                 "rule": "idle when ..."},
+        "load": {
+            "start": [3.5, 3.0, 2.0],
+            "end": [4.1, 3.2, 2.1],
+            "cpu_count": 2,
+            "idle": False,
+            "rule": "idle when ...",
+        },
         "note": "shared with other jobs",
         "tables": [{"title": "speed", "columns": ["size", "seconds"], "rows": [["3", "0.25"], ["4", "0.5"]]}],
         "values": {"throughput": {"value": 1.75, "unit": "M samples/s"}},
@@ -64,8 +69,9 @@ def test_renderer_writes_a_page_per_record_and_an_index(tmp_path, render):
     folder = tmp_path / "records"
     folder.mkdir()
     (folder / "fake_bench.json").write_text(json.dumps(fake_record()))
-    (folder / "fake_bench.quick.json").write_text(json.dumps(fake_record(quick=True, load={**fake_record()["load"],
-                                                                                           "idle": True})))
+    (folder / "fake_bench.quick.json").write_text(
+        json.dumps(fake_record(quick=True, load={**fake_record()["load"], "idle": True}))
+    )
     out = tmp_path / "results"
     out.mkdir()
     stale = out / "gone_bench.md"
@@ -105,8 +111,9 @@ def test_idle_rule(records):
 
 def _run(script: str, *argv: str, folder: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "PIEZOTRACK_RECORDS_DIR": str(folder), "PIEZOTRACK_RECORD_NOTE": "from the test"}
-    return subprocess.run([sys.executable, str(BENCHMARKS / script), *argv], capture_output=True, text=True,
-                          env=env, timeout=300)
+    return subprocess.run(
+        [sys.executable, str(BENCHMARKS / script), *argv], capture_output=True, text=True, env=env, timeout=300
+    )
 
 
 def test_a_cheap_benchmark_writes_its_record(tmp_path):
@@ -124,8 +131,11 @@ def test_a_cheap_benchmark_writes_its_record(tmp_path):
     assert record["note"] == "from the test"
     (startup,) = record["tables"]
     assert startup["columns"] == ["command", "median s", "fastest s"]
-    assert [row[0] for row in startup["rows"]] == ["piezotrack plant show", "piezotrack simulate --help",
-                                                   'python -c "import numpy"']
+    assert [row[0] for row in startup["rows"]] == [
+        "piezotrack plant show",
+        "piezotrack simulate --help",
+        'python -c "import numpy"',
+    ]
     assert all(isinstance(row[1], float) and row[1] > 0 for row in startup["rows"])
     assert "median s" in record["output"]  # the printed output, as printed
     assert "median s" in done.stdout  # still printed too

@@ -114,8 +114,19 @@ def test_cli_flags_reach_the_settings(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(reproduce_experiment, "reproduce", fake)
     plant = tmp_path / "p.toml"
     plant.write_text("[controller]\nkp_V_per_um = 0.2\n")
-    argv = ["reproduce", "--out", str(tmp_path / "r"), "--quick", "--seed", "3", "--threads", "2",
-            "--plant", str(plant), "--no-progress"]
+    argv = [
+        "reproduce",
+        "--out",
+        str(tmp_path / "r"),
+        "--quick",
+        "--seed",
+        "3",
+        "--threads",
+        "2",
+        "--plant",
+        str(plant),
+        "--no-progress",
+    ]
     assert main(argv) == 2 and "stop here" in capsys.readouterr().err
     ((out, settings, config, progress, command),) = calls
     assert settings == dataclasses.replace(QUICK, seed=3, threads=2)

@@ -37,8 +37,11 @@ def short_runs(tmp_path_factory, tiny_reproduce):
 
 
 def _cells(report: str, method: str) -> list[list[str]]:
-    return [[c.strip() for c in line.split("|")[1:-1]] for line in report.splitlines()
-            if line.startswith("| ") and f"| {method} |" in line]
+    return [
+        [c.strip() for c in line.split("|")[1:-1]]
+        for line in report.splitlines()
+        if line.startswith("| ") and f"| {method} |" in line
+    ]
 
 
 def test_every_test_trajectory_stays_inside_the_short_stroke(short_runs):
@@ -47,8 +50,9 @@ def test_every_test_trajectory_stays_inside_the_short_stroke(short_runs):
     assert (lo, hi) == (0.0, 15.0)
     tests = {f"{m} at {w:g} rad/s": run["desired"] for w, t in result.sines.items() for m, run in t.runs.items()}
     tests["Table 4 NURBS 1"] = result.ilc.desired["desired"]
-    tests["Table 4 NURBS 2"] = nurbs_desired(config, settings, settings.seeds()["second NURBS desired trajectory"],
-                                             "NURBS 2")["desired"]
+    tests["Table 4 NURBS 2"] = nurbs_desired(
+        config, settings, settings.seeds()["second NURBS desired trajectory"], "NURBS 2"
+    )["desired"]
     tests |= {f"feasibility sine {s.omega_rad_s:g}": s.desired_um for s in result.feasibility.sines}
     tests["feasibility step"] = result.feasibility.step.reference_um
     tests["feasibility hold"] = np.array([result.feasibility.disturbance.hold_um])

@@ -57,8 +57,9 @@ def test_score_notes_an_extrapolation_only_when_asked(plant):
     method = Offset(0.0, refuse=True)
     stages.score(method, plant, desired, skip_s=0.1, notes=notes, what="toy at 50 rad/s")
     assert method.calls == [False, True]
-    assert notes == ["toy at 50 rad/s: outside its training envelope, compensated anyway (extrapolating): "
-                     "|velocity| too high."]
+    assert notes == [
+        "toy at 50 rad/s: outside its training envelope, compensated anyway (extrapolating): |velocity| too high."
+    ]
 
 
 def test_score_notes_a_run_whose_voltage_sits_at_a_limit():
@@ -69,17 +70,20 @@ def test_score_notes_a_run_whose_voltage_sits_at_a_limit():
     notes = []
     s = stages.score(Offset(0.0), capped, desired, skip_s=2 * np.pi / 15.0, notes=notes, what="toy at 15 rad/s")
     k = int(round(s.skip_s / capped.dt))
-    share = share_at_limits(s.run["voltage"][k:s.end], *capped.config.voltage_range())
-    assert share > 0.05 and np.isclose(share, np.mean(s.run["voltage"][k:s.end] >= 100.0 - 1e-6))
-    assert notes == [f"toy at 15 rad/s: the commanded voltage sat at the loop's limit (-30 or 100 V) for {share:.0%} "
-                     "of the scored time; there the stage cannot follow the trajectory, so that part of the error "
-                     "is the stage's reach, not the method's."]
+    share = share_at_limits(s.run["voltage"][k : s.end], *capped.config.voltage_range())
+    assert share > 0.05 and np.isclose(share, np.mean(s.run["voltage"][k : s.end] >= 100.0 - 1e-6))
+    assert notes == [
+        f"toy at 15 rad/s: the commanded voltage sat at the loop's limit (-30 or 100 V) for {share:.0%} "
+        "of the scored time; there the stage cannot follow the trajectory, so that part of the error "
+        "is the stage's reach, not the method's."
+    ]
 
 
 def test_score_notes_nothing_where_the_voltage_stays_inside_its_limits(plant):
     notes = []
-    s = stages.score(Offset(0.0), plant, stages.sine_desired(15.0, 1 / plant.dt, 2), skip_s=2 * np.pi / 15.0,
-                     notes=notes)
+    s = stages.score(
+        Offset(0.0), plant, stages.sine_desired(15.0, 1 / plant.dt, 2), skip_s=2 * np.pi / 15.0, notes=notes
+    )
     assert notes == [] and s.run["voltage"].max() < 150.0
 
 

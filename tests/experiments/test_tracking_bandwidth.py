@@ -48,15 +48,25 @@ def test_the_plant_is_the_reference_fast_preset(fast):
 def test_every_method_and_test_gets_a_row_and_a_figure(fast, response, tiny_closed, tmp_path):
     plant = TwinPlant(fast)
     pismc = PIPISMC(identification_cycles=2, seed=SEED).fit(plant)
-    open_lstm = OpenLSTM(hidden=4, train=TrainConfig(epochs=1, seq_len=40, batch_size=8, seed=SEED, threads=1),
-                         count=3, duration_s=0.5, seed=SEED).fit(TwinPlant(fast), progress=False)
+    open_lstm = OpenLSTM(
+        hidden=4,
+        train=TrainConfig(epochs=1, seq_len=40, batch_size=8, seed=SEED, threads=1),
+        count=3,
+        duration_s=0.5,
+        seed=SEED,
+    ).fit(TwinPlant(fast), progress=False)
     methods = {"PID": None, "PI-PISMC": pismc, "Open-LSTM": open_lstm, "Closed-LSTM": tiny_closed}
     result = tb.run_tests(fast, methods, closed=tiny_closed, seed=SEED, bandwidth_hz=response.bandwidth_hz)
     tests = tb.bandwidth_tests(1.0 / plant.dt)
     assert [(r.test, r.frequency_hz) for r in result.rows] == [(t.name, t.frequency_hz) for t in tests]
     assert {r.frequency_hz for r in result.rows if r.test.startswith("sine")} == {8, 20, 50, 75, 100, 150}
-    assert {r.test for r in result.rows} == {"sine 10 um", "sine 5 um", "sine 2 um", "paper sine 30 um",
-                                            "band-limited 5 um"}
+    assert {r.test for r in result.rows} == {
+        "sine 10 um",
+        "sine 5 um",
+        "sine 2 um",
+        "paper sine 30 um",
+        "band-limited 5 um",
+    }
     for r in result.rows:
         assert set(r.erms_percent) == set(tb.METHODS) == set(r.erms_um)
         assert all(np.isfinite(v) and v > 0 for v in r.erms_percent.values()), r
@@ -93,12 +103,54 @@ def test_references_need_the_fast_limits():
 def test_in_process_flow_matches_excite_and_train(fast, tmp_path):
     """The same references, recordings and (one epoch, same seed) model as the command line."""
     data, model = tmp_path / "fast.npz", tmp_path / "fast.ptk"
-    assert main(["excite", "--out", str(data), "--count", "2", "--duration", "0.3", "--bandwidth-hz",
-                 f"{tb.FAST_BANDWIDTH_HZ:g}", "--amplitude-um", "2:10", "--plant", "reference_fast",
-                 "--seed", str(SEED)]) == 0
-    assert main(["train", "--data", str(data), "--out", str(model), "--model-rate", "2000", "--window", "6,6",
-                 "--interpolation", "cubic", "--epochs", "1", "--seed", str(SEED), "--threads", "1",
-                 "--no-progress", "--keep-learned"]) == 0  # one epoch does not beat reference = actual
+    assert (
+        main(
+            [
+                "excite",
+                "--out",
+                str(data),
+                "--count",
+                "2",
+                "--duration",
+                "0.3",
+                "--bandwidth-hz",
+                f"{tb.FAST_BANDWIDTH_HZ:g}",
+                "--amplitude-um",
+                "2:10",
+                "--plant",
+                "reference_fast",
+                "--seed",
+                str(SEED),
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "train",
+                "--data",
+                str(data),
+                "--out",
+                str(model),
+                "--model-rate",
+                "2000",
+                "--window",
+                "6,6",
+                "--interpolation",
+                "cubic",
+                "--epochs",
+                "1",
+                "--seed",
+                str(SEED),
+                "--threads",
+                "1",
+                "--no-progress",
+                "--keep-learned",
+            ]
+        )
+        == 0
+    )  # one epoch does not beat reference = actual
     cli_runs = read_trajectories(data, required=("reference", "actual"))
     refs = tb.fast_references(fast, 2, 0.3, seed=SEED)
     runs = tb.fast_recordings(fast, refs, seed=SEED)
@@ -109,6 +161,7 @@ def test_in_process_flow_matches_excite_and_train(fast, tmp_path):
     est = tb.fast_estimator(tb.data_stroke(refs), epochs=1, seed=SEED, threads=1).fit(runs, progress=False)
     assert est.model_.spec == cli_model.spec and est.model_.model_dt == cli_model.model_dt
     assert est.model_.stroke_um == pytest.approx(cli_model.stroke_um)
-    for (name, w), w_cli in zip(est.model_.network.state_dict().items(),
-                                cli_model.network.state_dict().values(), strict=True):
+    for (name, w), w_cli in zip(
+        est.model_.network.state_dict().items(), cli_model.network.state_dict().values(), strict=True
+    ):
         torch.testing.assert_close(w, w_cli, rtol=1e-5, atol=1e-6, msg=name)

@@ -86,7 +86,7 @@ def write_mat5(path, huge: str, dims, *, compress: bool):
     raw = buf.getvalue()
     parts = [raw[:128]]
     for offset, length in _mat_elements(raw):
-        element = raw[offset:offset + length]
+        element = raw[offset : offset + length]
         if struct.pack("<II", 1, len(huge)) + huge.encode() in element:  # its array-name subelement
             old = struct.pack("<IIii", 5, 8, *mark)
             assert old in element
@@ -111,8 +111,7 @@ def write_h5(path, huge: str, *, matlab: bool = False, groups: bool = False):
                         where[name].attrs["MATLAB_class"] = np.bytes_(b"double")
             if not groups or g == "run1":  # in one group only: not common, not needed
                 shape = (HUGE, 1) if matlab else (HUGE,)
-                where.create_dataset(huge, shape=shape, dtype="f8", chunks=(2**20,) + shape[1:],
-                                     compression="gzip")
+                where.create_dataset(huge, shape=shape, dtype="f8", chunks=(2**20,) + shape[1:], compression="gzip")
                 if matlab:
                     where[huge].attrs["MATLAB_class"] = np.bytes_(b"double")
 
@@ -195,8 +194,7 @@ def test_a_huge_member_needed_is_refused_in_one_line(tmp_path, name, build, memb
 def test_the_cli_refuses_a_needed_huge_member_with_exit_2(tmp_path):
     path = tmp_path / "need.h5"
     write_h5(path, "actual_um")
-    code = ("import sys; from piezotrack.cli import main; "
-            f"sys.exit(main(['inspect', {str(path)!r}]))")
+    code = f"import sys; from piezotrack.cli import main; sys.exit(main(['inspect', {str(path)!r}]))"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 2
     assert "MemoryError" not in done.stderr and "Traceback" not in done.stderr

@@ -38,8 +38,12 @@ def ref_csv(tmp_path):
 def test_out_whose_parent_is_a_file(tmp_path, capsys):
     blocker = tmp_path / "afile"
     blocker.write_text("x")
-    _fails(["excite", "--out", blocker / "x.csv", "--count", "1", "--duration", "1"], capsys,
-           "--out", "is a file, not a folder")
+    _fails(
+        ["excite", "--out", blocker / "x.csv", "--count", "1", "--duration", "1"],
+        capsys,
+        "--out",
+        "is a file, not a folder",
+    )
     _fails(["feasibility", "--out", blocker / "report"], capsys, "--out", "is a file, not a folder")
     _fails(["demo", "--out", blocker / "deep" / "report"], capsys, "--out", "is a file, not a folder")
 
@@ -67,8 +71,9 @@ def test_compensate_refuses_to_overwrite_its_input(tmp_path, capsys, ref_csv):
     model = tmp_path / "model.ptk"
     model.write_bytes(b"not even read")
     before = ref_csv.read_bytes()
-    _fails(["compensate", "--model", model, "--desired", ref_csv, "--out", ref_csv], capsys,
-           "--out", "is also an input")
+    _fails(
+        ["compensate", "--model", model, "--desired", ref_csv, "--out", ref_csv], capsys, "--out", "is also an input"
+    )
     assert ref_csv.read_bytes() == before  # the other columns are still there
 
 
@@ -82,8 +87,12 @@ def test_simulate_refuses_to_overwrite_its_input(tmp_path, capsys, ref_csv):
 
 
 def test_plant_that_is_a_folder_says_so(tmp_path, capsys):
-    for argv in (["plant", "show"], ["excite", "--out", tmp_path / "x.csv"],
-                 ["feasibility", "--out", tmp_path / "r"], ["demo", "--out", tmp_path / "d"]):
+    for argv in (
+        ["plant", "show"],
+        ["excite", "--out", tmp_path / "x.csv"],
+        ["feasibility", "--out", tmp_path / "r"],
+        ["demo", "--out", tmp_path / "d"],
+    ):
         err = _fails([*argv, "--plant", tmp_path], capsys, "--plant", "is a folder")
         assert "no such file" not in err
 
@@ -91,13 +100,16 @@ def test_plant_that_is_a_folder_says_so(tmp_path, capsys):
 def test_input_that_is_a_folder(tmp_path, capsys):
     _fails(["simulate", "--reference", tmp_path, "--out", tmp_path / "o.csv"], capsys, "--reference", "is a folder")
     _fails(["train", "--data", tmp_path, "--out", tmp_path / "m.ptk"], capsys, "--data", "is a folder")
-    _fails(["compensate", "--model", tmp_path, "--desired", tmp_path / "d.csv", "--out", tmp_path / "o.csv"],
-           capsys, "--model", "is a folder")
+    _fails(
+        ["compensate", "--model", tmp_path, "--desired", tmp_path / "d.csv", "--out", tmp_path / "o.csv"],
+        capsys,
+        "--model",
+        "is a folder",
+    )
 
 
 def test_missing_input_names_the_flag(tmp_path, capsys):
-    _fails(["train", "--data", tmp_path / "none.csv", "--out", tmp_path / "m.ptk"], capsys,
-           "--data", "no such file")
+    _fails(["train", "--data", tmp_path / "none.csv", "--out", tmp_path / "m.ptk"], capsys, "--data", "no such file")
 
 
 # --------------------------------------------------------------------------- memory
@@ -107,8 +119,9 @@ def test_missing_input_names_the_flag(tmp_path, capsys):
 def test_excite_estimates_memory_up_front(flag, value, tmp_path, capsys):
     # --references-only: no twin run, so only the memory estimate stands in the way
     start = time.perf_counter()
-    err = _fails(["excite", "--out", tmp_path / "x.csv", flag, value, "--references-only"], capsys,
-                 "GiB", "would fit", flag)
+    err = _fails(
+        ["excite", "--out", tmp_path / "x.csv", flag, value, "--references-only"], capsys, "GiB", "would fit", flag
+    )
     assert "half of this machine's RAM" in err
     assert time.perf_counter() - start < 20  # refused before generating anything
     assert not list(tmp_path.iterdir())

@@ -18,8 +18,9 @@ SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "probe_cli.py"
 
 @pytest.mark.skipif(not SCRIPT.is_file(), reason="benchmarks/probe_cli.py is not in this checkout")
 def test_issue_24_probes_all_behave(tmp_path):
-    done = subprocess.run([sys.executable, str(SCRIPT), "--only", "24"], capture_output=True, text=True,
-                          cwd=tmp_path, timeout=1200)
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), "--only", "24"], capture_output=True, text=True, cwd=tmp_path, timeout=1200
+    )
     report = done.stdout + done.stderr
     assert done.returncode == 0, report[-4000:]
     totals = next(line for line in done.stdout.splitlines() if line.startswith("all "))

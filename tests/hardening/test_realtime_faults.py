@@ -60,17 +60,16 @@ def python_run(model, dtype, y0, yd):
 @pytest.fixture(scope="module")
 def c_builds(tmp_path_factory, cc):
     model = small_model()
-    return model, {d: CCompensator(model, dtype=d, workdir=tmp_path_factory.mktemp(d))
-                   for d in ("float32", "float64")}
+    return model, {d: CCompensator(model, dtype=d, workdir=tmp_path_factory.mktemp(d)) for d in ("float32", "float64")}
 
 
 def poisoned(n=1500, at=600):
     """Normal samples with the whole BAD list injected from ``at``; and the clean twin."""
     clean = desired(n)
     bad = clean.copy()
-    bad[at:at + len(BAD)] = BAD
+    bad[at : at + len(BAD)] = BAD
     fixed = clean.copy()
-    fixed[at:at + len(BAD)] = clean[at - 1]  # what the refused samples are replaced by
+    fixed[at : at + len(BAD)] = clean[at - 1]  # what the refused samples are replaced by
     return bad, fixed
 
 
@@ -111,8 +110,7 @@ def test_generated_c_refuses_absurd_samples_and_recovers(c_builds, dtype):
     assert got.faults == len(BAD) and ref.faults == 0
     assert np.flatnonzero(got.last_fault).tolist() == list(range(600, 600 + len(BAD)))
     assert np.array_equal(got.output, ref.output)
-    py, _ = python_run(model, torch.float64 if dtype == "float64" else torch.float32,
-                       bad[0], bad)
+    py, _ = python_run(model, torch.float64 if dtype == "float64" else torch.float32, bad[0], bad)
     tol = 1e-9 * 60 if dtype == "float64" else 1e-3
     assert np.abs(got.output - py).max() <= tol
 
@@ -152,7 +150,7 @@ def test_python_non_finite_network_output_is_held_and_flagged(dtype):
     out, comp = python_run(model, dtype, yd[0], yd)
     assert comp.internal_faults > 0 and comp.faults == 0
     assert np.isfinite(out).all() and ((out >= 0.0) & (out <= 60.0)).all()
-    assert np.abs(np.diff(out[comp.preview:])).max() <= 0.5 + 1e-9
+    assert np.abs(np.diff(out[comp.preview :])).max() <= 0.5 + 1e-9
 
 
 @pytest.mark.cc
@@ -165,7 +163,7 @@ def test_c_non_finite_network_output_is_held_and_flagged(tmp_path, dtype, cc):
     assert got.last_internal_fault.sum() == got.internal_faults
     out = got.output
     assert np.isfinite(out).all() and ((out >= 0.0) & (out <= 60.0)).all()
-    step = np.abs(np.diff(out[StreamingCompensator(model).preview:])).max()
+    step = np.abs(np.diff(out[StreamingCompensator(model).preview :])).max()
     assert step <= 0.5 + 1e-5
 
 

@@ -93,8 +93,9 @@ def test_simulate_writes_nothing_when_the_loop_runs_away(tmp_path, monkeypatch, 
     plant.write_text("[controller]\nkind = 'pismc'\nsmc_gain_V = 100\n")
     t = np.arange(10000) * DT
     ref = tmp_path / "sine.csv"
-    write_trajectories(ref, [Trajectory(DT, {"reference": 30 + 20 * np.sin(2 * np.pi * 2 * t)}, name="s")],
-                       signals=["reference"])
+    write_trajectories(
+        ref, [Trajectory(DT, {"reference": 30 + 20 * np.sin(2 * np.pi * 2 * t)}, name="s")], signals=["reference"]
+    )
     out = tmp_path / "run.csv"
     assert cli.main(["simulate", "--reference", str(ref), "--out", str(out), "--plant", str(plant)]) == 2
     assert "outside the plant's stroke" in _one_error_line(capsys)
@@ -171,8 +172,12 @@ def test_a_name_past_name_max_is_refused_up_front(tmp_path):
 
 def test_a_huge_sweep_grid_is_refused_from_its_axis_lengths():
     grid = {f"k{i}": list(range(10)) for i in range(7)}  # 1e7 combinations, never expanded
-    data = {"plants": ["reference"], "seeds": [0], "methods": [{"name": "pid", "grid": grid}],
-            "trajectories": {"sines": [5.0]}}
+    data = {
+        "plants": ["reference"],
+        "seeds": [0],
+        "methods": [{"name": "pid", "grid": grid}],
+        "trajectories": {"sines": [5.0]},
+    }
     with pytest.raises(ConfigError, match=rf"10,000,000 trials, more than the {MAX_TRIALS:,}"):
         parse_spec(data)
 
@@ -199,11 +204,17 @@ def test_export_onnx_without_the_extra_names_it(model_file, monkeypatch, capsys)
 def test_compensate_names_the_trajectory_that_leaves_the_envelope(tmp_path, model_file, capsys):
     t = np.arange(2000) * DT
     desired = tmp_path / "d.csv"
-    write_trajectories(desired, [Trajectory(DT, {"desired": 30 + 5 * np.sin(2 * np.pi * 5 * t)}, name="calm"),
-                                 Trajectory(DT, {"desired": 30 + 25 * np.sin(2 * np.pi * 40 * t)}, name="wild")],
-                       signals=["desired"])
-    code = cli.main(["compensate", "--model", str(model_file), "--desired", str(desired), "--out",
-                     str(tmp_path / "o.csv")])
+    write_trajectories(
+        desired,
+        [
+            Trajectory(DT, {"desired": 30 + 5 * np.sin(2 * np.pi * 5 * t)}, name="calm"),
+            Trajectory(DT, {"desired": 30 + 25 * np.sin(2 * np.pi * 40 * t)}, name="wild"),
+        ],
+        signals=["desired"],
+    )
+    code = cli.main(
+        ["compensate", "--model", str(model_file), "--desired", str(desired), "--out", str(tmp_path / "o.csv")]
+    )
     assert code == 2 and "trajectory 'wild'" in _one_error_line(capsys)
 
 

@@ -99,7 +99,9 @@ def test_the_stable_range_is_stable_and_just_beyond_is_not():
 def _frictionless():
     return PlantConfig().replace(
         friction={"sigma0_N_per_um": 0.0, "sigma1_Ns_per_um": 0.0, "sigma2_Ns_per_um": 0.0},
-        hysteresis={"alpha": 0.0}, creep={"a1": 0.0, "a2": 0.0}, sensor={"noise_rms_um": 0.0},
+        hysteresis={"alpha": 0.0},
+        creep={"a1": 0.0, "a2": 0.0},
+        sensor={"noise_rms_um": 0.0},
     )
 
 
@@ -174,8 +176,7 @@ def test_a_run_that_would_take_too_long_is_refused_up_front(monkeypatch):
 @pytest.mark.parametrize("stroke", ["60,0", "nan,nan", "0,inf", "5,5", "1,2,3", "a,b"])
 def test_train_stroke_must_be_lo_below_hi_at_parse_time(stroke, capsys, tmp_path):
     with pytest.raises(SystemExit) as err:
-        cli.main(["train", "--data", str(tmp_path / "x.csv"), "--out", str(tmp_path / "m.ptk"),
-                  "--stroke", stroke])
+        cli.main(["train", "--data", str(tmp_path / "x.csv"), "--out", str(tmp_path / "m.ptk"), "--stroke", stroke])
     assert err.value.code == 2
     assert "--stroke" in capsys.readouterr().err
 
@@ -206,13 +207,26 @@ def _usage_error(argv, capsys, flag):
 
 @pytest.mark.parametrize(
     ("flag", "value"),
-    [("--epochs", "0"), ("--epochs", "-3"), ("--seq-len", "0"), ("--lr", "nan"), ("--lr", "-1"),
-     ("--lr", "0"), ("--threads", "0"), ("--decimation", "0"), ("--seed", "-1"),
-     ("--input-filter", "-5"), ("--input-filter", "inf"), ("--window", "8"), ("--window", "-1,4")],
+    [
+        ("--epochs", "0"),
+        ("--epochs", "-3"),
+        ("--seq-len", "0"),
+        ("--lr", "nan"),
+        ("--lr", "-1"),
+        ("--lr", "0"),
+        ("--threads", "0"),
+        ("--decimation", "0"),
+        ("--seed", "-1"),
+        ("--input-filter", "-5"),
+        ("--input-filter", "inf"),
+        ("--window", "8"),
+        ("--window", "-1,4"),
+    ],
 )
 def test_train_numbers_are_checked_at_parse_time(flag, value, capsys, tmp_path):
-    _usage_error(["train", "--data", str(tmp_path / "x.csv"), "--out", str(tmp_path / "m.ptk"),
-                  f"{flag}={value}"], capsys, flag)
+    _usage_error(
+        ["train", "--data", str(tmp_path / "x.csv"), "--out", str(tmp_path / "m.ptk"), f"{flag}={value}"], capsys, flag
+    )
 
 
 @pytest.mark.parametrize(("flag", "value"), [("--epochs", "0"), ("--epochs", "-3"), ("--seed", "-2")])
@@ -242,10 +256,17 @@ def test_other_commands_check_their_numbers_at_parse_time(argv, capsys):
 
 
 def test_train_config_validates_itself_naming_the_field():
-    for kwargs, field in [({"epochs": 0}, "epochs"), ({"seq_len": 0}, "seq_len"), ({"lr": float("nan")}, "lr"),
-                          ({"lr": -1.0}, "lr"), ({"threads": 0}, "threads"), ({"batch_size": 0}, "batch_size"),
-                          ({"val_fraction": 1.5}, "val_fraction"), ({"patience": 0}, "patience"),
-                          ({"device": "tpu"}, "device")]:
+    for kwargs, field in [
+        ({"epochs": 0}, "epochs"),
+        ({"seq_len": 0}, "seq_len"),
+        ({"lr": float("nan")}, "lr"),
+        ({"lr": -1.0}, "lr"),
+        ({"threads": 0}, "threads"),
+        ({"batch_size": 0}, "batch_size"),
+        ({"val_fraction": 1.5}, "val_fraction"),
+        ({"patience": 0}, "patience"),
+        ({"device": "tpu"}, "device"),
+    ]:
         with pytest.raises(ConfigError, match=rf"TrainConfig\.{field}\b"):
             TrainConfig(**kwargs).validate()
     assert TrainConfig().validate() == TrainConfig()
@@ -270,8 +291,24 @@ def recordings_csv(tmp_path_factory):
 
 def test_a_diverging_training_stops_with_advice_and_writes_no_model(recordings_csv, tmp_path, capsys):
     out = tmp_path / "model.ptk"
-    code = cli.main(["train", "--data", str(recordings_csv), "--out", str(out), "--epochs", "3",
-                     "--seq-len", "50", "--lr", "1e6", "--threads", "1", "--no-progress"])
+    code = cli.main(
+        [
+            "train",
+            "--data",
+            str(recordings_csv),
+            "--out",
+            str(out),
+            "--epochs",
+            "3",
+            "--seq-len",
+            "50",
+            "--lr",
+            "1e6",
+            "--threads",
+            "1",
+            "--no-progress",
+        ]
+    )
     message = capsys.readouterr().err
     assert code == 2
     assert "training diverged in epoch 1" in message
@@ -285,8 +322,10 @@ def test_train_network_raises_training_error_with_the_epoch():
     from piezotrack.learn.training import train_network
 
     rng = np.random.default_rng(0)
-    pairs = [(rng.standard_normal((120, 4)).astype(np.float32), rng.standard_normal(120).astype(np.float32))
-             for _ in range(3)]
+    pairs = [
+        (rng.standard_normal((120, 4)).astype(np.float32), rng.standard_normal(120).astype(np.float32))
+        for _ in range(3)
+    ]
     net = build_network("lstm", 4, seed=0, hidden=8, layers=1, dropout=0.0, skip=False)
     with pytest.raises(TrainingError) as err:
         train_network(net, pairs, TrainConfig(epochs=3, seq_len=40, burn_in=5, lr=1e6, threads=1), progress=False)
@@ -332,8 +371,11 @@ def test_a_command_module_absent_from_the_package_is_not_listed(monkeypatch, cap
 
 @pytest.mark.parametrize(
     "exc",
-    [PermissionError(13, "Permission denied", "/data/x.csv"), IsADirectoryError(21, "Is a directory", "/data"),
-     NotADirectoryError(20, "Not a directory", "/data/file/x.csv")],
+    [
+        PermissionError(13, "Permission denied", "/data/x.csv"),
+        IsADirectoryError(21, "Is a directory", "/data"),
+        NotADirectoryError(20, "Not a directory", "/data/file/x.csv"),
+    ],
 )
 def test_os_errors_are_one_line_and_exit_2(exc, monkeypatch, capsys):
     import piezotrack.cli.plant_cmd as plant_cmd

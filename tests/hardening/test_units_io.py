@@ -35,20 +35,21 @@ def csv(tmp_path, text, name="a.csv"):
 
 def test_headerless_without_columns(tmp_path):
     path = csv(tmp_path, "1;0,0;1,5\n2;0,1;2,5\n")
-    refused(path, ["line 1", "not a header row", "columns=(", "3 columns"],
-            suggest={"columns": "time_s,reference_um,actual_um"})
+    refused(
+        path,
+        ["line 1", "not a header row", "columns=(", "3 columns"],
+        suggest={"columns": "time_s,reference_um,actual_um"},
+    )
 
 
 def test_columns_of_the_wrong_count(tmp_path):
     path = csv(tmp_path, "1,0,1.5\n2,0.1,2.5\n")
-    refused(path, ["line 1 has 3 fields", "names 2"],
-            options=ReadOptions(columns="time_s,actual_um"))
+    refused(path, ["line 1 has 3 fields", "names 2"], options=ReadOptions(columns="time_s,actual_um"))
 
 
 def test_rate_disagrees_with_time_column(tmp_path):
     path = csv(tmp_path, "time_s,actual_um\n0,1\n0.2,2\n0.4,3\n")  # 5 Hz
-    refused(path, ["column time_s", "gives 5 Hz", "1000 Hz", "rate_hz", "agree"],
-            options=ReadOptions(rate_hz=1000))
+    refused(path, ["column time_s", "gives 5 Hz", "1000 Hz", "rate_hz", "agree"], options=ReadOptions(rate_hz=1000))
     # the time column is in ms: 0.2 ms steps are 5 kHz, and the message says so
     refused(path, ["time_unit='ms'"], suggest={"time_unit": "ms"}, options=ReadOptions(rate_hz=5000))
 
@@ -67,8 +68,14 @@ def test_metres_read_as_micrometres(tmp_path):
     path = csv(tmp_path, "time_s,y\n0,1e-6\n0.001,2.5e-5\n0.002,2e-5\n")
     message = refused(
         path,
-        ["column y (read as actual_um)", "1e-06 to 2.5e-05 um", "data row 2 (line 3)",
-         "looks like m", "units={'actual': 'm'}"], suggest={"units": "actual=m"},
+        [
+            "column y (read as actual_um)",
+            "1e-06 to 2.5e-05 um",
+            "data row 2 (line 3)",
+            "looks like m",
+            "units={'actual': 'm'}",
+        ],
+        suggest={"units": "actual=m"},
         options=ReadOptions(mapping={"y": "actual_um"}),
     )
     assert "plausible position" in message
@@ -76,25 +83,33 @@ def test_metres_read_as_micrometres(tmp_path):
 
 def test_micrometres_declared_as_mm(tmp_path):
     path = csv(tmp_path, "time_s,actual_um\n0,0\n0.001,150\n0.002,120\n")
-    refused(path, ["column actual_um", "0 to 150 mm", "data row 2", "units={'actual': 'um'}"],
-            suggest={"units": "actual=um"}, options=ReadOptions(units={"actual": "mm"}))
+    refused(
+        path,
+        ["column actual_um", "0 to 150 mm", "data row 2", "units={'actual': 'um'}"],
+        suggest={"units": "actual=um"},
+        options=ReadOptions(units={"actual": "mm"}),
+    )
 
 
 def test_nanometres_read_as_micrometres(tmp_path):
     path = csv(tmp_path, "time_s,desired_um\n0,150000\n0.001,-160000\n")
-    refused(path, ["column desired_um", "units={'desired': 'nm'}", "data row 2"],
-            suggest={"units": "desired=nm"})
+    refused(path, ["column desired_um", "units={'desired': 'nm'}", "data row 2"], suggest={"units": "desired=nm"})
 
 
 def test_millivolts_read_as_volts(tmp_path):
     path = csv(tmp_path, "time_s,voltage_V,actual_um\n0,100000,1\n0.001,120000,2\n")
-    refused(path, ["column voltage_V", "plausible voltage", "units={'voltage': 'mV'}", "data row 2"],
-            suggest={"units": "voltage=mV"})
+    refused(
+        path,
+        ["column voltage_V", "plausible voltage", "units={'voltage': 'mV'}", "data row 2"],
+        suggest={"units": "voltage=mV"},
+    )
 
 
 def test_zero_and_threshold_edges_pass(tmp_path):
-    path = csv(tmp_path, f"time_s,actual_um,voltage_V\n0,0,0\n0.001,{POSITION_MIN_UM},"
-                         f"{VOLTAGE_MAX_V}\n0.002,{-POSITION_MAX_UM},0\n")
+    path = csv(
+        tmp_path,
+        f"time_s,actual_um,voltage_V\n0,0,0\n0.001,{POSITION_MIN_UM},{VOLTAGE_MAX_V}\n0.002,{-POSITION_MAX_UM},0\n",
+    )
     assert read_trajectory(path).n == 3
     still = csv(tmp_path, "time_s,actual_um\n0,0\n0.001,0\n", "zero.csv")
     assert read_trajectory(still)["actual"].tolist() == [0.0, 0.0]
@@ -141,10 +156,14 @@ def test_hdf5_path_missing(tmp_path):
     with h5py.File(path, "w") as f:
         f["/run1/t"] = np.arange(3) * 1e-3
         f["/run1/y"] = np.ones(3)
-    refused(path, ["dataset /run1/x", "not in the file", "/run1/t, /run1/y"],
-            options=ReadOptions(mapping="/run1/t=time_s,/run1/x=actual_um"))
-    refused(path, ["/run1 (named in the mapping) is a group"],
-            options=ReadOptions(mapping="/run1=actual_um,/run1/t=time_s"))
+    refused(
+        path,
+        ["dataset /run1/x", "not in the file", "/run1/t, /run1/y"],
+        options=ReadOptions(mapping="/run1/t=time_s,/run1/x=actual_um"),
+    )
+    refused(
+        path, ["/run1 (named in the mapping) is a group"], options=ReadOptions(mapping="/run1=actual_um,/run1/t=time_s")
+    )
 
 
 def test_hdf5_groups_with_different_datasets(tmp_path):
@@ -182,8 +201,7 @@ def test_folder_as_input(tmp_path, capsys):
 
 def test_ignore_names_a_missing_column(tmp_path):
     path = csv(tmp_path, "time_s,actual_um\n0,1\n0.001,2\n")
-    refused(path, ["ignore names 'index'", "found columns: time_s, actual_um"],
-            options=ReadOptions(ignore="index"))
+    refused(path, ["ignore names 'index'", "found columns: time_s, actual_um"], options=ReadOptions(ignore="index"))
     refused(path, ["ignore names column 5", "2 columns"], options=ReadOptions(ignore=[5]))
     npz = tmp_path / "a.npz"
     np.savez(npz, time_s=np.arange(2) * 1e-3, actual_um=np.ones(2))
@@ -199,8 +217,7 @@ def test_a_numeric_column_with_one_text_field_is_refused(tmp_path):
 
 def test_mapped_text_column_is_refused(tmp_path):
     path = csv(tmp_path, "time_s,pos\n0,high\n0.001,low\n")
-    refused(path, ["column pos (read as actual_um)", "data row 1 (line 2)", "'high'"],
-            mapping={"pos": "actual_um"})
+    refused(path, ["column pos (read as actual_um)", "data row 1 (line 2)", "'high'"], mapping={"pos": "actual_um"})
 
 
 def test_bad_field_late_in_a_long_file_is_found_in_one_block(tmp_path):
@@ -241,11 +258,13 @@ def test_bad_last_row_costs_little_memory(tmp_path):
 
 def test_unnamed_column_and_ignored_mapped_column(tmp_path):
     path = csv(tmp_path, "time_s,actual_um,\n0,1,\n0.001,2,\n")
-    refused(path, ["header (line 1) column 3 has no name", "ignore=(3,)"],
-            suggest={"ignore": "3", "columns": "NAME,..."})
+    refused(
+        path, ["header (line 1) column 3 has no name", "ignore=(3,)"], suggest={"ignore": "3", "columns": "NAME,..."}
+    )
     path = csv(tmp_path, "t,y\n0,1\n0.001,2\n", "b.csv")
-    refused(path, ["column y is both ignored and mapped"],
-            options=ReadOptions(mapping="t=time_s,y=actual_um", ignore="y"))
+    refused(
+        path, ["column y is both ignored and mapped"], options=ReadOptions(mapping="t=time_s,y=actual_um", ignore="y")
+    )
 
 
 # --------------------------------------------------------------------------- property
@@ -255,13 +274,15 @@ def _layout_cases():
     from hypothesis import strategies as st
 
     values = st.floats(min_value=-500, max_value=500, allow_nan=False, allow_subnormal=False)
-    return st.fixed_dictionaries({
-        "actual": st.lists(values, min_size=2, max_size=30),
-        "delimiter": st.sampled_from([",", ";", "\t", " "]),
-        "comma": st.booleans(),
-        "unit": st.sampled_from(["um", "mm", "nm"]),
-        "header": st.booleans(),
-    })
+    return st.fixed_dictionaries(
+        {
+            "actual": st.lists(values, min_size=2, max_size=30),
+            "delimiter": st.sampled_from([",", ";", "\t", " "]),
+            "comma": st.booleans(),
+            "unit": st.sampled_from(["um", "mm", "nm"]),
+            "header": st.booleans(),
+        }
+    )
 
 
 def test_any_layout_reads_back_what_was_written(tmp_path_factory):
@@ -288,8 +309,7 @@ def test_any_layout_reads_back_what_was_written(tmp_path_factory):
         lines += [d.join([fmt(a), fmt(b * scale[case["unit"]])]) for a, b in zip(t, y, strict=True)]
         path = tmp_path_factory.mktemp("p") / "x.txt"
         path.write_text("\n".join(lines) + "\n")
-        opts = ReadOptions(columns=None if case["header"] else "time_s,actual_um",
-                           units={"actual": case["unit"]})
+        opts = ReadOptions(columns=None if case["header"] else "time_s,actual_um", units={"actual": case["unit"]})
         tr = read_trajectory(path, options=opts)
         np.testing.assert_allclose(tr["actual"], y, rtol=1e-12, atol=1e-12)
         assert tr.dt == pytest.approx(1e-3, rel=1e-9)
@@ -303,8 +323,7 @@ def test_hdf5_units_attributes_refused_when_unknown_or_contradicted(tmp_path):
         f["time_s"] = np.arange(3) * 1e-3
         f["actual_um"] = np.array([1.0, 2.0, 3.0])
         f["actual_um"].attrs["units"] = "micron"
-    refused(path, ["dataset actual_um", "'micron'", "units={'actual': UNIT}"],
-            suggest={"units": "actual=UNIT"})
+    refused(path, ["dataset actual_um", "'micron'", "units={'actual': UNIT}"], suggest={"units": "actual=UNIT"})
     assert read_trajectory(path, options=ReadOptions(units={"actual": "um"}))["actual"][2] == 3.0
     with h5py.File(path, "a") as f:
         f["actual_um"].attrs["units"] = "mm"

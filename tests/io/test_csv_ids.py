@@ -52,11 +52,14 @@ def test_ids_are_coded_across_blocks_in_order_of_first_appearance(tmp_path, monk
     assert [t.name for t in read_trajectories(path)] == ["runA", "runB", "runA2"]
 
 
-@pytest.mark.parametrize("bad, what", [
-    ("runB,0.0049,11.5,11.5,99", "5 fields"),   # one field too many: never silently dropped
-    ("runB,0.0049,11.5", "3 fields"),           # one too few
-    ("runB,0.0049,11.5,abc", "abc"),            # not a number
-])
+@pytest.mark.parametrize(
+    "bad, what",
+    [
+        ("runB,0.0049,11.5,11.5,99", "5 fields"),  # one field too many: never silently dropped
+        ("runB,0.0049,11.5", "3 fields"),  # one too few
+        ("runB,0.0049,11.5,abc", "abc"),  # not a number
+    ],
+)
 def test_a_malformed_row_is_refused_with_its_line(tmp_path, bad, what):
     rows = _rows(True)
     rows[50] = bad

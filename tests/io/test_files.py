@@ -98,9 +98,7 @@ def test_csv_round_trip_is_bit_exact(tmp_path, traj):
     assert_same(traj, back, name=False)
     assert back.name == "run"  # single trajectory: no id column, the stem names it
     header = path.read_text().splitlines()[0]
-    assert header == (
-        "time_s,desired_um,reference_um,actual_um,true_um,voltage_V,extra,feedforward_V"
-    )
+    assert header == ("time_s,desired_um,reference_um,actual_um,true_um,voltage_V,extra,feedforward_V")
 
 
 def test_csv_is_compact(tmp_path):
@@ -172,8 +170,7 @@ def test_signals_restricts_and_orders(tmp_path, traj):
 def test_read_csv_with_ids_and_blank_lines(tmp_path):
     path = write_text(
         tmp_path / "ids.csv",
-        "\ufefftrajectory, time_s ,actual_um\r\n"
-        "1,0.0,1\r\n1,0.5,2\r\n\r\n 2 ,0.0,3\r\n2,0.5,4\r\n2,1.0,5\r\n",
+        "\ufefftrajectory, time_s ,actual_um\r\n1,0.0,1\r\n1,0.5,2\r\n\r\n 2 ,0.0,3\r\n2,0.5,4\r\n2,1.0,5\r\n",
     )
     a, b = read_trajectories(path)
     assert (a.name, a.n, a.dt, a["actual"].tolist()) == ("1", 2, 0.5, [1.0, 2.0])
@@ -230,9 +227,7 @@ def test_mat_v5_with_mapping_and_cell_ids(tmp_path):
     time_two = np.concatenate([t[:3], t[:3]])
     path = tmp_path / "cells.mat"
     scipy.io.savemat(path, {"t": time_two, "y_meas": y, "run": ids})
-    up, down = read_trajectories(
-        path, mapping={"t": "time_s", "y_meas": "actual_um", "run": "trajectory"}
-    )
+    up, down = read_trajectories(path, mapping={"t": "time_s", "y_meas": "actual_um", "run": "trajectory"})
     assert (up.name, down.name) == ("up", "down")
     assert down["actual"].tolist() == y[3:].tolist()
 
@@ -427,9 +422,7 @@ def test_rate_mismatch(tmp_path, traj):
     path = tmp_path / "r.csv"
     write_trajectory(path, traj)
     assert read_trajectory(path, expected_rate_hz=10000.0).rate_hz == pytest.approx(1e4)
-    message = check_error(
-        path, ["time_s", "10000 Hz", "20000 Hz", "resample", "plant"], expected_rate_hz=20000.0
-    )
+    message = check_error(path, ["time_s", "10000 Hz", "20000 Hz", "resample", "plant"], expected_rate_hz=20000.0)
     assert "sampled at 10000 Hz" in message
 
 
@@ -459,9 +452,7 @@ def test_non_contiguous_ids(tmp_path):
 
 
 def test_time_checked_within_each_trajectory(tmp_path):
-    path = write_text(
-        tmp_path / "ids.csv", "trajectory,time_s,actual_um\na,0,1\na,1,1\nb,5,1\nb,5,1\n"
-    )
+    path = write_text(tmp_path / "ids.csv", "trajectory,time_s,actual_um\na,0,1\na,1,1\nb,5,1\nb,5,1\n")
     check_error(path, ["data row 4 (line 5)", "trajectory 'b'", "strictly increasing"])
 
 

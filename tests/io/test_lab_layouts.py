@@ -79,8 +79,7 @@ def test_header_row_with_unnamed_index_column(tmp_path, data, plain):
     # pandas' to_csv writes an empty first header field over its index
     t, r, y, u = data
     rows = [[str(k), *vals] for k, vals in enumerate(zip(t, r, y, u, strict=True))]
-    path = write_rows(tmp_path / "pandas.csv", rows,
-                      header=["", "time_s", "reference_um", "actual_um", "voltage_V"])
+    path = write_rows(tmp_path / "pandas.csv", rows, header=["", "time_s", "reference_um", "actual_um", "voltage_V"])
     assert_like(plain, read_trajectory(path, options=ReadOptions(ignore="1")), exact=True)
 
 
@@ -89,8 +88,7 @@ def test_time_in_ms(tmp_path, data, plain, how):
     t, r, y, u = data
     rows = list(zip(t * 1e3, r, y, u, strict=True))
     name = "t" if how == "option" else "time_ms"
-    path = write_rows(tmp_path / "ms.csv", rows,
-                      header=[name, "reference_um", "actual_um", "voltage_V"])
+    path = write_rows(tmp_path / "ms.csv", rows, header=[name, "reference_um", "actual_um", "voltage_V"])
     opts = ReadOptions(mapping={"t": "time_s"}, time_unit="ms") if how == "option" else None
     tr = read_trajectory(path, options=opts, expected_rate_hz=RATE)
     assert_like(plain, tr, exact=True)
@@ -98,8 +96,11 @@ def test_time_in_ms(tmp_path, data, plain, how):
 
 def test_time_in_us(tmp_path, data, plain):
     t, r, y, u = data
-    path = write_rows(tmp_path / "us.csv", list(zip(t * 1e6, r, y, u, strict=True)),
-                      header=["time_s", "reference_um", "actual_um", "voltage_V"])
+    path = write_rows(
+        tmp_path / "us.csv",
+        list(zip(t * 1e6, r, y, u, strict=True)),
+        header=["time_s", "reference_um", "actual_um", "voltage_V"],
+    )
     assert_like(plain, read_trajectory(path, options=ReadOptions(time_unit="us")), exact=True)
 
 
@@ -122,16 +123,22 @@ def test_positions_in_mm_voltage_in_mv(tmp_path, data, plain, how):
 
 def test_positions_in_m_and_nm(tmp_path, data, plain):
     t, r, y, u = data
-    path = write_rows(tmp_path / "m.csv", list(zip(t, r / 1e6, y * 1e3, u, strict=True)),
-                      header=["time_s", "reference_um", "actual_um", "voltage_V"])
+    path = write_rows(
+        tmp_path / "m.csv",
+        list(zip(t, r / 1e6, y * 1e3, u, strict=True)),
+        header=["time_s", "reference_um", "actual_um", "voltage_V"],
+    )
     opts = ReadOptions(units=parse_units("reference=m,actual_um=nm"))
     assert_like(plain, read_trajectory(path, options=opts))
 
 
 def test_micro_sign_is_um(tmp_path, data, plain):
     t, r, y, u = data
-    path = write_rows(tmp_path / "mu.csv", list(zip(t, r, y, u, strict=True)),
-                      header=["time_s", "reference_um", "actual_um", "voltage_V"])
+    path = write_rows(
+        tmp_path / "mu.csv",
+        list(zip(t, r, y, u, strict=True)),
+        header=["time_s", "reference_um", "actual_um", "voltage_V"],
+    )
     opts = ReadOptions(units={"actual": "µm", "reference": "μm"})
     assert_like(plain, read_trajectory(path, options=opts), exact=True)
 
@@ -139,8 +146,13 @@ def test_micro_sign_is_um(tmp_path, data, plain):
 @pytest.mark.parametrize("decimal", [None, ","])  # detected, or given
 def test_semicolon_and_decimal_comma(tmp_path, data, plain, decimal):
     t, r, y, u = data
-    path = write_rows(tmp_path / "de.csv", list(zip(t, r, y, u, strict=True)), delimiter=";",
-                      header=["time_s", "reference_um", "actual_um", "voltage_V"], decimal=",")
+    path = write_rows(
+        tmp_path / "de.csv",
+        list(zip(t, r, y, u, strict=True)),
+        delimiter=";",
+        header=["time_s", "reference_um", "actual_um", "voltage_V"],
+        decimal=",",
+    )
     assert ";" in path.read_text().splitlines()[1] and "," in path.read_text().splitlines()[1]
     tr = read_trajectory(path, options=ReadOptions(decimal=decimal))
     assert_like(plain, tr, exact=True)
@@ -150,28 +162,38 @@ def test_semicolon_decimal_comma_with_ids(tmp_path, data, plain):
     # ids go through their own converter, so a comma in an id survives the decimal comma
     t, r, y, u = data
     rows = [["a,1", *v] for v in zip(t, r, y, u, strict=True)]
-    path = write_rows(tmp_path / "ids.csv", rows, delimiter=";", decimal=",",
-                      header=["trajectory", "time_s", "reference_um", "actual_um", "voltage_V"])
+    path = write_rows(
+        tmp_path / "ids.csv",
+        rows,
+        delimiter=";",
+        decimal=",",
+        header=["trajectory", "time_s", "reference_um", "actual_um", "voltage_V"],
+    )
     (tr,) = read_trajectories(path)
     assert tr.name == "a,1"
     assert_like(plain, tr, exact=True)
 
 
-@pytest.mark.parametrize(("delimiter", "given"), [("\t", None), ("\t", "tab"), (" ", None),
-                                                  ("   ", "whitespace"), (";", ";")])
+@pytest.mark.parametrize(
+    ("delimiter", "given"), [("\t", None), ("\t", "tab"), (" ", None), ("   ", "whitespace"), (";", ";")]
+)
 def test_tab_and_whitespace(tmp_path, data, plain, delimiter, given):
     t, r, y, u = data
-    path = write_rows(tmp_path / "tab.txt", list(zip(t, r, y, u, strict=True)),
-                      delimiter=delimiter,
-                      header=["time_s", "reference_um", "actual_um", "voltage_V"])
+    path = write_rows(
+        tmp_path / "tab.txt",
+        list(zip(t, r, y, u, strict=True)),
+        delimiter=delimiter,
+        header=["time_s", "reference_um", "actual_um", "voltage_V"],
+    )
     tr = read_trajectory(path, options=ReadOptions(delimiter=given))
     assert_like(plain, tr, exact=True)
 
 
 def test_no_time_column_with_rate(tmp_path, data, plain):
     _, r, y, u = data
-    path = write_rows(tmp_path / "norate.csv", list(zip(r, y, u, strict=True)),
-                      header=["reference_um", "actual_um", "voltage_V"])
+    path = write_rows(
+        tmp_path / "norate.csv", list(zip(r, y, u, strict=True)), header=["reference_um", "actual_um", "voltage_V"]
+    )
     tr = read_trajectory(path, options=ReadOptions(rate_hz=RATE))
     assert_like(plain, tr, exact=True, t0=False)
     assert tr.t0 == 0.0 and tr.rate_hz == pytest.approx(RATE, rel=1e-12)
@@ -239,15 +261,19 @@ def test_hdf5_root_datasets_and_paths(tmp_path, data, plain):
 def test_text_column_is_left_out(tmp_path, data, plain):
     t, r, y, u = data
     rows = [[*v, "ok" if k % 2 else "saturated"] for k, v in enumerate(zip(t, r, y, u, strict=True))]
-    path = write_rows(tmp_path / "notes.csv", rows,
-                      header=["time_s", "reference_um", "actual_um", "voltage_V", "status"])
+    path = write_rows(
+        tmp_path / "notes.csv", rows, header=["time_s", "reference_um", "actual_um", "voltage_V", "status"]
+    )
     assert_like(plain, read_trajectory(path), exact=True)
 
 
 def test_header_replaced_by_columns(tmp_path, data, plain):
     t, r, y, u = data
-    path = write_rows(tmp_path / "odd.csv", list(zip(t, r, y, u, strict=True)),
-                      header=["Time [s]", "Ref. pos. [um]", "Pos. [um]", "U [V]"])
+    path = write_rows(
+        tmp_path / "odd.csv",
+        list(zip(t, r, y, u, strict=True)),
+        header=["Time [s]", "Ref. pos. [um]", "Pos. [um]", "U [V]"],
+    )
     opts = ReadOptions(columns=["time_s", "reference_um", "actual_um", "voltage_V"])
     assert_like(plain, read_trajectory(path, options=opts), exact=True)
 
@@ -317,8 +343,7 @@ def test_npz_and_mat_without_time_column(tmp_path, data, plain):
     _, r, y, u = data
     npz = tmp_path / "a.npz"
     np.savez(npz, Ts=np.float64(DT), reference_um=r, actual_um=y, voltage_V=u)
-    assert_like(plain, read_trajectory(npz, options=ReadOptions(rate_hz=RATE)), exact=True,
-                t0=False)
+    assert_like(plain, read_trajectory(npz, options=ReadOptions(rate_hz=RATE)), exact=True, t0=False)
     mat = tmp_path / "a.mat"
     scipy.io.savemat(mat, {"Ts": DT, "r": r / 1e3, "y": y / 1e3, "u": u})
     opts = ReadOptions(mapping="r=reference_mm,y=actual_mm,u=voltage_V", rate_hz=RATE)
@@ -329,8 +354,12 @@ def test_hdf5_units_attributes(tmp_path, data, plain):
     t, r, y, u = data
     h5 = tmp_path / "attrs.h5"
     with h5py.File(h5, "w") as f:
-        for name, values, unit in (("time_s", t * 1e3, "ms"), ("reference_um", r / 1e3, b"mm"),
-                                   ("actual_um", y / 1e3, "mm"), ("voltage_V", u * 1e3, "mV")):
+        for name, values, unit in (
+            ("time_s", t * 1e3, "ms"),
+            ("reference_um", r / 1e3, b"mm"),
+            ("actual_um", y / 1e3, "mm"),
+            ("voltage_V", u * 1e3, "mV"),
+        ):
             f[name] = values
             f[name].attrs["units"] = unit
     assert_like(plain, read_trajectory(h5))

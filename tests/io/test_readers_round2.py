@@ -49,8 +49,14 @@ def wave(n, rate=1e4):
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("30.001", 30001.0), ("1.234,5", 1234.5), ("-12.345.678,25", -12345678.25), ("12,5", 12.5),
-     ("999", 999.0), ("1.000", 1000.0)],
+    [
+        ("30.001", 30001.0),
+        ("1.234,5", 1234.5),
+        ("-12.345.678,25", -12345678.25),
+        ("12,5", 12.5),
+        ("999", 999.0),
+        ("1.000", 1000.0),
+    ],
 )
 def test_decimal_comma_reads_thousands_separators(tmp_path, field, value):
     path = tmp_path / "nm.csv"
@@ -160,8 +166,9 @@ def test_a_long_metadata_line_is_refused_naming_the_line(tmp_path):
 def test_a_transposed_export_is_refused(tmp_path):
     path = tmp_path / "wide.csv"
     n = 30000
-    path.write_text("time_s," + ",".join(repr(k * DT) for k in range(n)) + "\n"
-                    "actual_um," + ",".join("1.5" for _ in range(n)) + "\n")
+    path.write_text(
+        "time_s," + ",".join(repr(k * DT) for k in range(n)) + "\nactual_um," + ",".join("1.5" for _ in range(n)) + "\n"
+    )
     refused(path, ["line 1", f"{n + 1} fields", "transposed"])
 
 
@@ -264,14 +271,14 @@ def test_toml_nested_5000_deep_is_refused(tmp_path):
 
 def test_toml_in_latin1_is_refused(tmp_path):
     path = tmp_path / "plant.toml"
-    path.write_bytes(b'# Pi\xe9zo\n[sampling]\nrate_hz = 5000\n')
+    path.write_bytes(b"# Pi\xe9zo\n[sampling]\nrate_hz = 5000\n")
     with pytest.raises(ConfigError, match="not UTF-8.*line 1"):
         read_toml(path, "plant file")
 
 
 def test_a_bom_spec_reads(tmp_path):
     path = tmp_path / "spec.toml"
-    path.write_bytes(b"\xef\xbb\xbf" + b'[sweep]\n')
+    path.write_bytes(b"\xef\xbb\xbf" + b"[sweep]\n")
     with pytest.raises(ConfigError) as info:  # a real spec needs more; the BOM is not the complaint
         load_spec(path)
     assert "Invalid statement" not in str(info.value)
@@ -333,8 +340,16 @@ def bracket_file(tmp_path):
 
 @pytest.mark.parametrize(
     ("name", "parsed"),
-    [("Time [ms]", ("Time", "ms")), ("actual (mm)", ("actual", "mm")), ("time/ms", ("time", "ms")),
-     ("Uout [ V ]", ("Uout", "V")), ("a/b", None), ("/run1/t", None), ("x/y/mm", None), ("plain", None)],
+    [
+        ("Time [ms]", ("Time", "ms")),
+        ("actual (mm)", ("actual", "mm")),
+        ("time/ms", ("time", "ms")),
+        ("Uout [ V ]", ("Uout", "V")),
+        ("a/b", None),
+        ("/run1/t", None),
+        ("x/y/mm", None),
+        ("plain", None),
+    ],
 )
 def test_header_unit_forms(name, parsed):
     assert header_unit(name) == parsed
@@ -373,8 +388,10 @@ def test_mapping_against_the_unit_in_the_name_is_refused(tmp_path, capsys, brack
     assert error.suggest == {"mapping": "Time [ms]=time_ms"}
     rc, _, err = cli(capsys, "inspect", str(bracket_file), "--map", "Time [ms]=time_s")
     assert rc == 2 and "--map 'Time [ms]=time_ms'" in err
-    tr = read_trajectory(bracket_file, options=ReadOptions(
-        mapping="Time [ms]=time_ms,Position [mm]=actual_mm,Setpoint [mm]=reference_mm"))
+    tr = read_trajectory(
+        bracket_file,
+        options=ReadOptions(mapping="Time [ms]=time_ms,Position [mm]=actual_mm,Setpoint [mm]=reference_mm"),
+    )
     assert tr.rate_hz == pytest.approx(1e4) and 5 <= tr["actual"].min() < tr["actual"].max() <= 15
 
 

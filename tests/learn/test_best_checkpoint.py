@@ -40,8 +40,9 @@ def trained(twin_recordings):
         return None
 
     handle = net.register_forward_hook(at_validation)
-    config = TrainConfig(epochs=EPOCHS, seq_len=50, burn_in=5, batch_size=8, lr=1e-2,
-                         patience=EPOCHS, seed=0, threads=1)
+    config = TrainConfig(
+        epochs=EPOCHS, seq_len=50, burn_in=5, batch_size=8, lr=1e-2, patience=EPOCHS, seed=0, threads=1
+    )
     try:
         history = train_network(net, pairs, config, progress=False)
     finally:

@@ -120,7 +120,10 @@ def test_same_seed_same_model_whatever_was_drawn_before(twin_recordings):
 
     def fit() -> list[torch.Tensor]:
         est = ClosedLSTM(
-            network="lstm", hidden=8, skip=False, features=FeatureSpec("pos+vel", 2, 2, 10),
+            network="lstm",
+            hidden=8,
+            skip=False,
+            features=FeatureSpec("pos+vel", 2, 2, 10),
             train=TrainConfig(epochs=1, seq_len=60, burn_in=5, seed=3, threads=1),
         ).fit(twin_recordings[:3], progress=False)
         return [p.detach().clone() for p in est.model_.network.parameters()]

@@ -30,14 +30,22 @@ DT = 1e-4  # the twin's 10 kHz loop
 def excited(tmp_path_factory):
     """Four short excite recordings, the range the coverage file reports, and a tiny model."""
     out = tmp_path_factory.mktemp("excite") / "ex.npz"
-    assert main(["excite", "--out", str(out), "--count", "4", "--duration", "0.4",
-                 "--velocity", "800", "--seed", "3"]) == 0
+    assert (
+        main(["excite", "--out", str(out), "--count", "4", "--duration", "0.4", "--velocity", "800", "--seed", "3"])
+        == 0
+    )
     saved = json.loads(out.with_name(out.name + ".coverage.json").read_text())
-    reported = MotionRange((saved["position_min_um"], saved["position_max_um"]),
-                           saved["velocity_max_um_s"], saved["acceleration_max_um_s2"])
+    reported = MotionRange(
+        (saved["position_min_um"], saved["position_max_um"]),
+        saved["velocity_max_um_s"],
+        saved["acceleration_max_um_s2"],
+    )
     recordings = read_trajectories(out)
     est = ClosedLSTM(
-        network="lstm", hidden=4, layers=1, dropout=0.0,
+        network="lstm",
+        hidden=4,
+        layers=1,
+        dropout=0.0,
         features=FeatureSpec("pos+vel", 2, 2, 10),
         train=TrainConfig(epochs=1, seq_len=50, burn_in=5, batch_size=8, seed=0, threads=1),
         stroke_um=(-5.0, 65.0),
@@ -96,5 +104,4 @@ def test_just_inside_the_reported_range_is_accepted_and_just_outside_refused(exc
     assert err.quantity == quantity
     expected = bound.velocity_um_s if quantity == "velocity" else hi
     assert err.limit == pytest.approx(expected, rel=1e-12)
-    assert err.value == pytest.approx(1.01 * expected if quantity == "velocity" else hi + 0.01 * span,
-                                      rel=1e-3)
+    assert err.value == pytest.approx(1.01 * expected if quantity == "velocity" else hi + 0.01 * span, rel=1e-3)

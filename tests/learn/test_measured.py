@@ -45,7 +45,7 @@ def test_training_reports_a_glitch_by_sample(recordings, caplog):
     bad = rec.with_signals(actual=np.where(np.arange(rec.n) == 5555, rec["actual"] + 30.0, rec["actual"]))
     spec = FeatureSpec("pos+vel", 4, 4, 10)
     with caplog.at_level(logging.WARNING, logger="piezotrack.learn.training"):
-        (x_bad, _), = training_pairs([bad], spec, 250.0)
+        ((x_bad, _),) = training_pairs([bad], spec, 250.0)
     assert "sample 5555" in caplog.text and "glitch" in caplog.text
-    (x_clean, _), = training_pairs([rec], spec, 250.0)
+    ((x_clean, _),) = training_pairs([rec], spec, 250.0)
     assert np.max(np.abs(x_bad - x_clean)[:, :9]) < 0.5  # positions: the 30 um spike did not reach the features

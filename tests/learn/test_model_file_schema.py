@@ -90,6 +90,7 @@ def test_a_missing_field_is_named(saved, tmp_path, missing, model_files):
 
 def test_the_digest_covers_the_description(saved, tmp_path, model_files):
     bad = tmp_path / "bad.ptk"
+
     def other_rate(desc):  # consistent, valid values, edited by hand: only the digest can tell
         desc["loop_rate_hz"], desc["model_rate_hz"] = 5000.0, 500.0
 
@@ -123,8 +124,9 @@ def test_round_trip_of_each_network(tmp_path, kind):
     save_model(tmp_path / "m.ptk", model)
     loaded = load_model(tmp_path / "m.ptk")
     y = 30 + 10 * np.sin(np.linspace(0, 6, 4000))
-    np.testing.assert_array_equal(loaded.compensate(y, allow_extrapolation=True),
-                                  model.compensate(y, allow_extrapolation=True))
+    np.testing.assert_array_equal(
+        loaded.compensate(y, allow_extrapolation=True), model.compensate(y, allow_extrapolation=True)
+    )
     assert loaded.envelope == model.envelope and loaded.stroke_um == model.stroke_um
 
 

@@ -35,9 +35,14 @@ def servo_log_100hz():
     plant = TwinPlant()
     plant.reset(seed=3)
     runs = record(plant, excitation_references(8, 12.0, 1e4, seed=7, velocity_um_s=60.0))
-    return [Trajectory(1e-2, {"reference": r["reference"][::100],
-                              "actual": np.round(r["actual"][::100] / QUANTUM_UM) * QUANTUM_UM}, name=r.name)
-            for r in runs]
+    return [
+        Trajectory(
+            1e-2,
+            {"reference": r["reference"][::100], "actual": np.round(r["actual"][::100] / QUANTUM_UM) * QUANTUM_UM},
+            name=r.name,
+        )
+        for r in runs
+    ]
 
 
 @pytest.fixture(scope="module")

@@ -101,11 +101,14 @@ def _recording(ref_scale: float, act_scale: float) -> Trajectory:
     return Trajectory(1e-4, {"reference": y * ref_scale, "actual": y * act_scale}, name="run7")
 
 
-@pytest.mark.parametrize(("ref", "act", "text"), [
-    (1.0, 1000.0, "ratio 1e\\+03"),   # measurement in nm labelled um
-    (1.0, 1e-3, "ratio 0.001"),       # measurement in mm labelled um
-    (1e-6, 1e-6, "does not move"),   # everything in m
-])
+@pytest.mark.parametrize(
+    ("ref", "act", "text"),
+    [
+        (1.0, 1000.0, "ratio 1e\\+03"),  # measurement in nm labelled um
+        (1.0, 1e-3, "ratio 0.001"),  # measurement in mm labelled um
+        (1e-6, 1e-6, "does not move"),  # everything in m
+    ],
+)
 def test_reference_and_measurement_in_different_units_are_refused(ref, act, text):
     with pytest.raises(DataError, match=f"recording run7: .*{text}"):
         check_same_unit(_recording(ref, act))

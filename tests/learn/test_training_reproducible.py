@@ -130,9 +130,17 @@ def test_the_best_checkpoint_is_the_one_restored(few_recordings, monkeypatch):
     spec = FeatureSpec("pos+vel", 3, 3, 10)
     pairs = training_pairs(few_recordings, spec, None)
     config = TrainConfig(epochs=3, seq_len=60, burn_in=5, batch_size=8, seed=0, threads=1, patience=5)
-    steps_per_epoch = -(-len(training._chunks(
-        training.split_for_validation(pairs, config.val_fraction, config.seq_len,
-                                      np.random.default_rng(config.seed))[0], config.seq_len)[0]) // 8)
+    steps_per_epoch = -(
+        -len(
+            training._chunks(
+                training.split_for_validation(
+                    pairs, config.val_fraction, config.seq_len, np.random.default_rng(config.seed)
+                )[0],
+                config.seq_len,
+            )[0]
+        )
+        // 8
+    )
     real_step = torch.optim.Adam.step
     calls = []
     noise = torch.Generator().manual_seed(1)

@@ -24,8 +24,11 @@ def test_every_seed_validates_on_slow_and_on_fast_recordings():
 
 def test_a_plain_random_split_would_hold_out_both_fast_recordings_for_some_seed():
     """What the stratification prevents: without it some seeds validate on fast data only."""
-    both = [seed for seed in range(30)
-            if set(split_by_trajectory(10, 0.2, np.random.default_rng(seed))[1]) <= {5, 6, 7, 8, 9}]
+    both = [
+        seed
+        for seed in range(30)
+        if set(split_by_trajectory(10, 0.2, np.random.default_rng(seed))[1]) <= {5, 6, 7, 8, 9}
+    ]
     assert both
 
 
@@ -41,8 +44,11 @@ def test_a_recording_that_alone_reaches_an_extreme_is_never_held_out():
     """The fast model of seed 1 held out the one 25,500 um/s recording (the corner of its bandwidth
     request), which its envelope still claimed; it erred 0.40 um on it, ten times the others."""
     scales = [0.1] * 5 + [5.0] * 4 + [9.0]  # recording 9 alone reaches the largest target
-    held_9 = [s for s in range(30) if 9 in split_by_trajectory(
-        10, 0.2, np.random.default_rng(s), [max(abs(v), 0) for v in scales])[1]]
+    held_9 = [
+        s
+        for s in range(30)
+        if 9 in split_by_trajectory(10, 0.2, np.random.default_rng(s), [max(abs(v), 0) for v in scales])[1]
+    ]
     assert held_9  # without keep, some seeds hold it out
     for seed in range(30):
         _, _, split = split_for_validation(_pairs(scales), 0.2, 100, np.random.default_rng(seed))

@@ -11,8 +11,10 @@ from piezotrack.twin import TwinPlant
 DT = 1e-4
 
 
-@pytest.mark.parametrize("spec", [FeatureSpec(), FeatureSpec("pos", future=3, decimation=5),
-                                  FeatureSpec("pos+vel+acc", future=0, decimation=1)])
+@pytest.mark.parametrize(
+    "spec",
+    [FeatureSpec(), FeatureSpec("pos", future=3, decimation=5), FeatureSpec("pos+vel+acc", future=0, decimation=1)],
+)
 def test_end_samples_is_the_streaming_preview(spec):
     assert end_samples(spec) == preview_samples(spec)
 
@@ -93,17 +95,17 @@ def test_streaming_ends_the_same_way(tiny_model):
     streamed = comp.run(yd)
     assert np.abs(streamed - offline).max() <= 1e-5
     # the tail the stream fed is the offline continuation
-    np.testing.assert_allclose(stream_end_tail(model, yd), model.extend_end(yd)[yd.size:], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(stream_end_tail(model, yd), model.extend_end(yd)[yd.size :], rtol=0, atol=1e-12)
     comp.reset(yd[0])
     for value in yd:
         comp.step(value)
-    np.testing.assert_allclose(comp.end_tail(), model.extend_end(yd)[yd.size:], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(comp.end_tail(), model.extend_end(yd)[yd.size :], rtol=0, atol=1e-12)
 
 
 def test_the_continuation_decelerates_within_the_envelope(tiny_model):
     model = tiny_model.model_
     yd = ramp_that_ends_moving(400.0)
-    tail = model.extend_end(yd)[yd.size - 1:]
+    tail = model.extend_end(yd)[yd.size - 1 :]
     acc = np.diff(tail, 2) / DT**2
     assert np.abs(acc).max() <= END_DECELERATION_FRACTION * model.envelope.acceleration_um_s2 * (1 + 1e-6)
     assert not model.envelope.findings(model.extend_end(yd), DT)
@@ -115,5 +117,5 @@ def test_an_envelope_without_acceleration_stops_at_once(tiny_model):
     model = tiny_model.model_
     still = dataclasses.replace(model, envelope=dataclasses.replace(model.envelope, acceleration_um_s2=0.0))
     yd = ramp_that_ends_moving(400.0)
-    assert np.all(still.extend_end(yd)[yd.size:] == yd[-1])
+    assert np.all(still.extend_end(yd)[yd.size :] == yd[-1])
     assert np.all(stream_end_tail(still, yd) == yd[-1])

@@ -21,8 +21,9 @@ TINY = TrainConfig(epochs=3, seq_len=100, burn_in=10, batch_size=16, seed=0, thr
 
 
 def _estimator(network="lstm", **kw):
-    return ClosedLSTM(network=network, hidden=8, features=FeatureSpec("pos+vel", 4, 4, 10), train=TINY,
-                      stroke_um=(-5.0, 65.0), **kw)
+    return ClosedLSTM(
+        network=network, hidden=8, features=FeatureSpec("pos+vel", 4, 4, 10), train=TINY, stroke_um=(-5.0, 65.0), **kw
+    )
 
 
 def test_fir_inverse_recovers_a_known_filter_with_preview():
@@ -32,8 +33,9 @@ def test_fir_inverse_recovers_a_known_filter_with_preview():
     fir = fit_fir_inverse([u], [y], past=1, future=2)
     assert np.allclose(fir.coef, [-0.5, 0.0, 0.0, 2.0], atol=1e-9)
     assert fir.offset == pytest.approx(3.0, abs=1e-9)
-    masked = fit_fir_inverse([u], [np.where(np.arange(3000) < 100, 1e6, y)], past=1, future=2,
-                             masks=[np.arange(3000) >= 100])
+    masked = fit_fir_inverse(
+        [u], [np.where(np.arange(3000) < 100, 1e6, y)], past=1, future=2, masks=[np.arange(3000) >= 100]
+    )
     assert np.allclose(masked.coef, fir.coef, atol=1e-9)  # the masked samples do not count
 
 
@@ -41,8 +43,12 @@ def test_gain_offset_and_table_round_trip():
     go = fit_gain_offset([np.linspace(0, 10, 50)], [3 * np.linspace(0, 10, 50) - 1])
     assert (go.gain, go.offset) == pytest.approx((3.0, -1.0))
     target = np.sin(np.linspace(0, 10, 500))
-    table = score_inverses({"model": [target + 0.01], "trivial": [target * 0.5], "FIR 4+4": [target + 0.1]},
-                           [target], unit="V", held_out="block 2")
+    table = score_inverses(
+        {"model": [target + 0.01], "trivial": [target * 0.5], "FIR 4+4": [target + 0.1]},
+        [target],
+        unit="V",
+        held_out="block 2",
+    )
     assert table.learned.rms_error == pytest.approx(0.01)
     assert table.best_simple().name == "FIR 4+4"
     assert table.learned_beats_simple()
@@ -64,8 +70,9 @@ def test_recording_kind_tells_steps_from_smooth_motion():
 
 def test_validation_never_holds_out_the_only_recording_of_its_kind():
     rng = np.random.default_rng(0)
-    pairs = [(rng.normal(size=(1000, 3)).astype(np.float32), rng.normal(size=1000).astype(np.float32))
-             for _ in range(4)]
+    pairs = [
+        (rng.normal(size=(1000, 3)).astype(np.float32), rng.normal(size=1000).astype(np.float32)) for _ in range(4)
+    ]
     kinds = ["steps", "steps", "steps", "smooth"]
     train, val, split = split_for_validation(pairs, 0.2, 100, np.random.default_rng(0), kinds)
     assert split["by"] == "time blocks of each recording"
@@ -122,8 +129,9 @@ def test_linear_method_is_a_model_like_the_others(twin_recordings, tmp_path, slo
     # edge padding moves the first few ms)
     from piezotrack.learn.networks import trivial_network
 
-    trivial = est.model_.__class__(**{**est.model_.__dict__, "network": trivial_network(est.model_.network,
-                                                                                          est.model_.spec)})
+    trivial = est.model_.__class__(
+        **{**est.model_.__dict__, "network": trivial_network(est.model_.network, est.model_.spec)}
+    )
     assert np.allclose(trivial.compensate(slow_sine, dt=1e-4)[500:-500], slow_sine[500:-500], atol=1e-3)
 
 

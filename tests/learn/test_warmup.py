@@ -18,7 +18,7 @@ def test_offline_correction_runs_the_network_on_rest_features_first():
     x = window_features(y_m, spec, model.model_dt)
     rest = x[:1].copy()
     rest[0, : spec.window] = y_m[0]
-    rest[0, spec.window:] = 0.0  # at rest: every position y_m[0], every velocity 0
+    rest[0, spec.window :] = 0.0  # at rest: every position y_m[0], every velocity 0
     with torch.no_grad():
         state = net.initial_state(1)
         for _ in range(WARMUP_STEPS):

@@ -31,8 +31,9 @@ TINY_LSTM = {"hidden": 4, "layers": 1, "train.seq_len": 50}
 def local_ray():
     started = not ray.is_initialized()
     if started:
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": dict(engine.WORKER_ENV)})
+        ray.init(
+            num_cpus=2, include_dashboard=False, log_to_driver=False, runtime_env={"env_vars": dict(engine.WORKER_ENV)}
+        )
     yield ray
     if started:
         ray.shutdown()
@@ -44,12 +45,23 @@ def sweep_spec(**over):
         "seeds": [0, 1],
         "excitation": {"count": 6, "duration_s": 1.0, "velocity_um_s": 1500.0},
         # train.epochs = 0 is refused by fit, in the worker: those trials fail, the others finish
-        "methods": [{"name": "closed_lstm", "label": "Closed-LSTM", "params": TINY_LSTM,
-                     "grid": {"train.epochs": [0, 1]}},
-                    {"name": "pid", "label": "PID"}],
-        "trajectories": {"sines": [50.0], "periods": 2,
-                         "families": [{"family": "triangle", "name": "triangle 5 Hz", "duration_s": 0.4,
-                                       "skip_s": 0.2, "settings": {"period_s": 0.2}}]},
+        "methods": [
+            {"name": "closed_lstm", "label": "Closed-LSTM", "params": TINY_LSTM, "grid": {"train.epochs": [0, 1]}},
+            {"name": "pid", "label": "PID"},
+        ],
+        "trajectories": {
+            "sines": [50.0],
+            "periods": 2,
+            "families": [
+                {
+                    "family": "triangle",
+                    "name": "triangle 5 Hz",
+                    "duration_s": 0.4,
+                    "skip_s": 0.2,
+                    "settings": {"period_s": 0.2},
+                }
+            ],
+        },
     }
     data.update(over)
     return parse_spec(data, source="test.toml")
@@ -103,16 +115,18 @@ def test_a_trial_that_raises_is_recorded_failed_and_the_others_finish(swept):
 
 def test_resume_runs_only_the_missing_trials(swept):
     spec, out, first = swept
-    trials = {(t.params["method"], t.params["seed"], t.params["params"].get("train.epochs")): t
-              for t in spec.trials()}
+    trials = {(t.params["method"], t.params["seed"], t.params["params"].get("train.epochs")): t for t in spec.trials()}
     deleted = trials["pid", 0, None]
     corrupt = trials["closed_lstm", 1, 1]
     store.trial_path(out, deleted.key).unlink()
     path = store.trial_path(out, corrupt.key)
     path.write_text(path.read_text()[:100])  # a half-written file (as if not written atomically)
     (path.parent / f".{path.name}.abcdefgh.tmp").write_text("{")  # a killed atomic write's leftover
-    before = {t.key: store.trial_path(out, t.key).stat().st_mtime_ns for t in spec.trials()
-              if store.trial_path(out, t.key).exists()}
+    before = {
+        t.key: store.trial_path(out, t.key).stat().st_mtime_ns
+        for t in spec.trials()
+        if store.trial_path(out, t.key).exists()
+    }
     again = engine.run_sweep(spec, out, retries=0)
     expected = {deleted.key, corrupt.key, *first.failed}  # failed trials run again too
     assert sorted(again.ran) == sorted(expected)
@@ -129,8 +143,11 @@ class Interrupted(Exception):
 
 
 def test_an_interrupted_driver_keeps_what_finished_and_resume_runs_the_rest(local_ray, tmp_path):
-    spec = sweep_spec(seeds=[0, 1, 2], methods=[{"name": "closed_lstm", "params": {**TINY_LSTM, "train.epochs": 1}}],
-                      trajectories={"sines": [50.0], "periods": 2})
+    spec = sweep_spec(
+        seeds=[0, 1, 2],
+        methods=[{"name": "closed_lstm", "params": {**TINY_LSTM, "train.epochs": 1}}],
+        trajectories={"sines": [50.0], "periods": 2},
+    )
 
     def stop(result):
         raise Interrupted  # the driver dies after storing its first result
@@ -183,8 +200,15 @@ def test_tiny_tune_keeps_a_model_at_least_as_good_as_the_defaults(local_ray, rec
     from piezotrack.learn.model_file import load_model
     from piezotrack.sweep.tune import TuneSpace, tune
 
-    space = TuneSpace(past_ms=(4.0, 8.0), future_ms=(4.0, 8.0), model_rate_hz=(500.0, 3000.0), hidden=(4, 8),
-                      layers=(1,), epochs=(1, 2), lr_range=(1e-3, 1e-2))
+    space = TuneSpace(
+        past_ms=(4.0, 8.0),
+        future_ms=(4.0, 8.0),
+        model_rate_hz=(500.0, 3000.0),
+        hidden=(4, 8),
+        layers=(1,),
+        epochs=(1, 2),
+        lr_range=(1e-3, 1e-2),
+    )
     defaults = {"hidden": 4, "layers": 1, "epochs": 1, "past_ms": 8.0, "future_ms": 8.0}
     out = tmp_path / "tuned.ptk"
     result = tune(recordings[:-1], recordings[-1:], out, trials=3, space=space, defaults=defaults, seed=1)
@@ -211,12 +235,27 @@ def test_tune_on_a_plant_scores_by_tracking_the_validation_reference(local_ray, 
     from piezotrack.sweep.tune import TuneSpace, tracking_score, tune
     from piezotrack.twin import presets
 
-    space = TuneSpace(past_ms=(4.0, 8.0), future_ms=(4.0, 8.0), model_rate_hz=(500.0,), hidden=(4, 8),
-                      layers=(1,), epochs=(1, 2), lr_range=(1e-3, 1e-2))
+    space = TuneSpace(
+        past_ms=(4.0, 8.0),
+        future_ms=(4.0, 8.0),
+        model_rate_hz=(500.0,),
+        hidden=(4, 8),
+        layers=(1,),
+        epochs=(1, 2),
+        lr_range=(1e-3, 1e-2),
+    )
     defaults = {"hidden": 4, "layers": 1, "epochs": 1, "past_ms": 8.0, "future_ms": 8.0}
     config = presets.load("reference")
-    result = tune(recordings[:-1], recordings[-1:], tmp_path / "tuned.ptk", trials=3, space=space,
-                  defaults=defaults, seed=1, plant=config)
+    result = tune(
+        recordings[:-1],
+        recordings[-1:],
+        tmp_path / "tuned.ptk",
+        trials=3,
+        space=space,
+        defaults=defaults,
+        seed=1,
+        plant=config,
+    )
     assert result.scored_by == "tracking"
     ok = [r for r in result.rows if r["state"] == "ok"]
     assert ok and all(np.isfinite(r["track_erms_um"]) and r["score_um"] == r["track_erms_um"] for r in ok)
@@ -248,10 +287,26 @@ def test_tune_command_writes_the_model_and_the_table(local_ray, recordings, tmp_
     from piezotrack.learn.model_file import load_model
     from piezotrack.sweep import tune as tune_module
 
-    monkeypatch.setattr(tune_module, "SPACE", tune_module.TuneSpace(
-        past_ms=(4.0,), future_ms=(4.0,), model_rate_hz=(1000.0,), hidden=(4, 6), layers=(1,), epochs=(1,)))
-    monkeypatch.setattr(tune_module, "DEFAULTS", {**tune_module.DEFAULTS, "past_ms": 4.0, "future_ms": 4.0,
-                                                  "model_rate_hz": 1000.0, "hidden": 4, "layers": 1, "epochs": 1})
+    monkeypatch.setattr(
+        tune_module,
+        "SPACE",
+        tune_module.TuneSpace(
+            past_ms=(4.0,), future_ms=(4.0,), model_rate_hz=(1000.0,), hidden=(4, 6), layers=(1,), epochs=(1,)
+        ),
+    )
+    monkeypatch.setattr(
+        tune_module,
+        "DEFAULTS",
+        {
+            **tune_module.DEFAULTS,
+            "past_ms": 4.0,
+            "future_ms": 4.0,
+            "model_rate_hz": 1000.0,
+            "hidden": 4,
+            "layers": 1,
+            "epochs": 1,
+        },
+    )
     data = tmp_path / "rec.csv"
     write_trajectories(data, recordings)
     out = tmp_path / "tuned.ptk"
@@ -261,7 +316,9 @@ def test_tune_command_writes_the_model_and_the_table(local_ray, recordings, tmp_
     assert load_model(out).network is not None
     assert len(_rows(tmp_path / "tuned.ptk.trials.csv")) == 2
     # --plant: scored by tracking on it, and refused at another loop rate, naming both
-    assert main(["tune", "--data", str(data), "--trials", "1", "--out", str(tmp_path / "p.ptk"),
-                 "--plant", "slow_creep"]) != 0
+    assert (
+        main(["tune", "--data", str(data), "--trials", "1", "--out", str(tmp_path / "p.ptk"), "--plant", "slow_creep"])
+        != 0
+    )
     err = capsys.readouterr().err
     assert "10000 Hz" in err and "2000 Hz" in err and not (tmp_path / "p.ptk").exists()

@@ -17,8 +17,10 @@ def tiny(**over):
         "plants": ["reference"],
         "seeds": [0, 1],
         "excitation": {"count": 4, "duration_s": 0.5},
-        "methods": [{"name": "closed_lstm", "params": {"hidden": 4, "train.epochs": 1},
-                     "grid": {"timing.past_ms": [4.0, 8.0]}}, {"name": "pid", "label": "PID"}],
+        "methods": [
+            {"name": "closed_lstm", "params": {"hidden": 4, "train.epochs": 1}, "grid": {"timing.past_ms": [4.0, 8.0]}},
+            {"name": "pid", "label": "PID"},
+        ],
         "trajectories": {"sines": [15.0, 50.0], "periods": 2},
     }
     data.update(over)
@@ -70,10 +72,14 @@ def test_plant_config_in_the_key(tmp_path):
         ({"seeds": [-1]}, ["seeds", ">= 0"]),
         ({"trajectories": {}}, ["lists no trajectory", "sines"]),
         ({"trajectories": {"sines": [5.0], "period": 2}}, ["unknown key 'period'", "periods"]),
-        ({"trajectories": {"families": [{"family": "sqare", "duration_s": 1.0}]}}, ["unknown family 'sqare'",
-                                                                                    "triangle"]),
-        ({"trajectories": {"families": [{"family": "triangle", "duration_s": 1.0, "settings": {"freq": 2}}]}},
-         ["families[0]", "'freq'", "period_s"]),
+        (
+            {"trajectories": {"families": [{"family": "sqare", "duration_s": 1.0}]}},
+            ["unknown family 'sqare'", "triangle"],
+        ),
+        (
+            {"trajectories": {"families": [{"family": "triangle", "duration_s": 1.0, "settings": {"freq": 2}}]}},
+            ["families[0]", "'freq'", "period_s"],
+        ),
         ({"plants": ["nowhere.toml"]}, ["plant 'nowhere.toml'", "reference"]),
         ({"excitation": {"cont": 3}}, ["[excitation]", "unknown key 'cont'", "count"]),
         ({"methods": [{"name": "pid"}, {"name": "pid"}]}, ["labels repeat"]),
@@ -153,9 +159,11 @@ def test_sweep_help_imports_neither_ray_nor_torch():
     import json
     import subprocess
 
-    code = ("import json, sys\nfrom piezotrack.cli import main\ntry:\n    main(['sweep', '--help'])\n"
-            "except SystemExit:\n    pass\n"
-            "sys.stdout.write('\\n' + json.dumps([m for m in ('ray', 'optuna', 'torch') if m in sys.modules]))\n")
+    code = (
+        "import json, sys\nfrom piezotrack.cli import main\ntry:\n    main(['sweep', '--help'])\n"
+        "except SystemExit:\n    pass\n"
+        "sys.stdout.write('\\n' + json.dumps([m for m in ('ray', 'optuna', 'torch') if m in sys.modules]))\n"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert json.loads(out.splitlines()[-1]) == []
 

@@ -36,18 +36,22 @@ def test_velocity_and_acceleration_stay_within_the_bound_of_a_sine_at_the_band_e
 def test_starts_and_ends_at_rest_at_the_offset_and_is_reproducible():
     x = bandlimited(1.0, RATE, bandwidth_hz=50.0, offset_um=20.0, amplitude_um=3.0, seed=5)
     assert x[0] == pytest.approx(20.0) and x[-1] == pytest.approx(20.0, abs=1e-3)
-    np.testing.assert_array_equal(x, make("bandlimited", duration_s=1.0, rate_hz=RATE, bandwidth_hz=50.0,
-                                          offset_um=20.0, amplitude_um=3.0, seed=5))
-    assert not np.array_equal(x, bandlimited(1.0, RATE, bandwidth_hz=50.0, offset_um=20.0, amplitude_um=3.0,
-                                             seed=6))
+    np.testing.assert_array_equal(
+        x,
+        make("bandlimited", duration_s=1.0, rate_hz=RATE, bandwidth_hz=50.0, offset_um=20.0, amplitude_um=3.0, seed=5),
+    )
+    assert not np.array_equal(x, bandlimited(1.0, RATE, bandwidth_hz=50.0, offset_um=20.0, amplitude_um=3.0, seed=6))
 
 
-@pytest.mark.parametrize(("kwargs", "match"), [
-    ({"bandwidth_hz": 6000.0}, "bandwidth_hz must lie in \\(0, 5000\\) Hz"),
-    ({"bandwidth_hz": 50.0, "low_hz": 60.0}, "low_hz must lie in \\(0, bandwidth_hz = 50\\]"),
-    ({"amplitude_um": -1.0}, "amplitude_um must be a positive number"),
-    ({"ramp_s": 0.8}, "ramp_s must lie in \\[0, duration_s / 2 = 0.5\\]"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"bandwidth_hz": 6000.0}, "bandwidth_hz must lie in \\(0, 5000\\) Hz"),
+        ({"bandwidth_hz": 50.0, "low_hz": 60.0}, "low_hz must lie in \\(0, bandwidth_hz = 50\\]"),
+        ({"amplitude_um": -1.0}, "amplitude_um must be a positive number"),
+        ({"ramp_s": 0.8}, "ramp_s must lie in \\[0, duration_s / 2 = 0.5\\]"),
+    ],
+)
 def test_bad_settings_are_refused_naming_them(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         bandlimited(1.0, RATE, **kwargs)
@@ -55,11 +59,20 @@ def test_bad_settings_are_refused_naming_them(kwargs, match):
 
 def test_emphasis_scales_the_spectrum_after_the_amplitude_is_set():
     flat = bandlimited(1.0, RATE, bandwidth_hz=80.0, offset_um=0.0, amplitude_um=4.0, ramp_s=0.0, seed=2)
-    loud = bandlimited(1.0, RATE, bandwidth_hz=80.0, offset_um=0.0, amplitude_um=4.0, ramp_s=0.0, seed=2,
-                       emphasis=lambda f: np.full(f.shape, 3.0))
+    loud = bandlimited(
+        1.0,
+        RATE,
+        bandwidth_hz=80.0,
+        offset_um=0.0,
+        amplitude_um=4.0,
+        ramp_s=0.0,
+        seed=2,
+        emphasis=lambda f: np.full(f.shape, 3.0),
+    )
     np.testing.assert_allclose(loud, 3.0 * flat, atol=1e-12)
-    tilted = bandlimited(1.0, RATE, bandwidth_hz=80.0, offset_um=0.0, amplitude_um=4.0, ramp_s=0.0, seed=2,
-                         emphasis=lambda f: f / 80.0)
+    tilted = bandlimited(
+        1.0, RATE, bandwidth_hz=80.0, offset_um=0.0, amplitude_um=4.0, ramp_s=0.0, seed=2, emphasis=lambda f: f / 80.0
+    )
     f = np.fft.rfftfreq(flat.size, 1 / RATE)
     ratio = np.abs(np.fft.rfft(tilted)) / np.maximum(np.abs(np.fft.rfft(flat)), 1e-30)
     inside = (f >= 10.0) & (f <= 80.0)

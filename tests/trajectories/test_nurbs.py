@@ -74,9 +74,7 @@ def test_limit_step_scales_down_to_the_limits(spec):
 
 
 def test_acceleration_limit(spec):
-    tight = dataclasses.replace(
-        spec, limits=TrajectoryLimits(acceleration_um_s2=200.0), min_scale=0.01
-    )
+    tight = dataclasses.replace(spec, limits=TrajectoryLimits(acceleration_um_s2=200.0), min_scale=0.01)
     x = random_nurbs(tight, seed=1)[0]
     assert np.abs(np.gradient(np.gradient(x, DT), DT)).max() == pytest.approx(200.0, rel=1e-6)
 
@@ -267,19 +265,28 @@ def test_public_names_exist():
 def test_nurbs_limits_take_the_range_of_motion_names():
     from piezotrack.trajectories import make
 
-    x = make("nurbs", duration_s=1.0, rate_hz=RATE, seed=0,
-             limits={"stroke_um": [10.0, 30.0], "velocity_um_s": 50.0}, min_scale=0.01)
+    x = make(
+        "nurbs",
+        duration_s=1.0,
+        rate_hz=RATE,
+        seed=0,
+        limits={"stroke_um": [10.0, 30.0], "velocity_um_s": 50.0},
+        min_scale=0.01,
+    )
     assert 10.0 < x.min() and x.max() < 30.0  # inside the stroke less the 1 um margin
     assert np.abs(np.gradient(x, DT)).max() <= 50.0 * (1 + 1e-9)
     with pytest.raises(ConfigError, match=r"limits\.position_um was renamed limits\.stroke_um"):
         make("nurbs", duration_s=1.0, rate_hz=RATE, limits={"position_um": [0.0, 60.0]})
 
 
-@pytest.mark.parametrize("limits, match", [
-    (TrajectoryLimits(acceleration_um_s2=0.0), r"limits\.acceleration_um_s2 must be a positive number"),
-    (TrajectoryLimits(velocity_um_s=float("inf")), r"limits\.velocity_um_s must be a finite"),
-    (TrajectoryLimits(stroke_um=(0.0, 1.5)), r"less a margin of 1.0 µm at each end leaves no room"),
-])
+@pytest.mark.parametrize(
+    "limits, match",
+    [
+        (TrajectoryLimits(acceleration_um_s2=0.0), r"limits\.acceleration_um_s2 must be a positive number"),
+        (TrajectoryLimits(velocity_um_s=float("inf")), r"limits\.velocity_um_s must be a finite"),
+        (TrajectoryLimits(stroke_um=(0.0, 1.5)), r"less a margin of 1.0 µm at each end leaves no room"),
+    ],
+)
 def test_invalid_limits_name_the_field(spec, limits, match):
     with pytest.raises(ConfigError, match=match):
         dataclasses.replace(spec, limits=limits).validate()

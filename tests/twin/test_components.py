@@ -74,8 +74,7 @@ def test_bouc_wen_without_beta_gamma_is_linear(cfg):
     def u_rate(t):
         return 50 * np.cos(t) + 60 * np.cos(3 * t)
 
-    t, h = rk4(lambda h, t: np.array([bouc_wen_rate(h[0], u_rate(t), d_p, alpha, 0.0, 0.0)]),
-               [0.0], 1e-3, 6000)
+    t, h = rk4(lambda h, t: np.array([bouc_wen_rate(h[0], u_rate(t), d_p, alpha, 0.0, 0.0)]), [0.0], 1e-3, 6000)
     x_h = d_p * u(t) - h[:, 0]
     np.testing.assert_allclose(x_h, d_p * (1 - alpha) * u(t), rtol=0, atol=1e-9)
 
@@ -84,8 +83,9 @@ def test_bouc_wen_without_beta_gamma_is_linear(cfg):
 def test_bouc_wen_virgin_sweep_matches_closed_form(cfg, direction):
     hp = cfg.hysteresis
     # du/dt = direction V/s, so u = direction * t
-    t, h = rk4(lambda h, t: np.array([bouc_wen_rate(h[0], direction, hp.d_p, hp.alpha,
-                                                    hp.beta, hp.gamma)]), [0.0], 0.1, 1500)
+    t, h = rk4(
+        lambda h, t: np.array([bouc_wen_rate(h[0], direction, hp.d_p, hp.alpha, hp.beta, hp.gamma)]), [0.0], 0.1, 1500
+    )
     u = direction * t
     rate = hp.beta + hp.gamma
     closed = np.sign(u) * hp.alpha * hp.d_p / rate * (1 - np.exp(-rate * np.abs(u)))
@@ -99,10 +99,14 @@ def test_bouc_wen_loop_is_point_symmetric_for_a_symmetric_sine(cfg):
     hp = cfg.hysteresis
     amp, n = 75.0, 2000  # V, steps per period of sin(t)
     dt = 2 * math.pi / n
-    t, h = rk4(lambda h, t: np.array([bouc_wen_rate(h[0], amp * math.cos(t), hp.d_p, hp.alpha,
-                                                    hp.beta, hp.gamma)]), [0.0], dt, 6 * n)
+    t, h = rk4(
+        lambda h, t: np.array([bouc_wen_rate(h[0], amp * math.cos(t), hp.d_p, hp.alpha, hp.beta, hp.gamma)]),
+        [0.0],
+        dt,
+        6 * n,
+    )
     x_h = hp.d_p * amp * np.sin(t) - h[:, 0]
-    last = x_h[5 * n: 6 * n]
+    last = x_h[5 * n : 6 * n]
     half = n // 2
     # point symmetry about the origin: x_h(t + T/2) = -x_h(t)
     np.testing.assert_allclose(last[half:], -last[:half], rtol=0, atol=1e-4)
@@ -146,8 +150,9 @@ def test_mechanical_mode_step_is_a_damped_oscillator(cfg):
     ratio = zeta / math.sqrt(1 - zeta**2)
     expected = x_c * (1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + ratio * np.sin(wd * t)))
     np.testing.assert_allclose(s[:, 0], expected, rtol=0, atol=1e-8)
-    assert s[:, 0].max() == pytest.approx(1 + math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2)),
-                                          abs=1e-4)  # the overshoot of a 5 % damped mode
+    assert s[:, 0].max() == pytest.approx(
+        1 + math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2)), abs=1e-4
+    )  # the overshoot of a 5 % damped mode
 
 
 def test_mode_force_pushes_back(cfg):
@@ -163,8 +168,7 @@ def test_mode_force_pushes_back(cfg):
 def test_stribeck_curve(cfg):
     f = cfg.friction
     assert lugre_g(0.0, f.fc_N, f.fs_N, f.vs_um_per_s) == pytest.approx(f.fs_N)
-    assert lugre_g(f.vs_um_per_s, f.fc_N, f.fs_N, f.vs_um_per_s) == pytest.approx(
-        f.fc_N + (f.fs_N - f.fc_N) / math.e)
+    assert lugre_g(f.vs_um_per_s, f.fc_N, f.fs_N, f.vs_um_per_s) == pytest.approx(f.fc_N + (f.fs_N - f.fc_N) / math.e)
     assert lugre_g(-10 * f.vs_um_per_s, f.fc_N, f.fs_N, f.vs_um_per_s) == pytest.approx(f.fc_N)
 
 
@@ -196,8 +200,7 @@ def test_lugre_step_at_rest_and_without_bristles(cfg):
 
 
 def test_lugre_force_adds_its_terms():
-    assert lugre_force(0.1, 2.0, 300.0, 20.0, 2e-3, 2e-4) == pytest.approx(
-        20.0 * 0.1 + 2e-3 * 2.0 + 2e-4 * 300.0)
+    assert lugre_force(0.1, 2.0, 300.0, 20.0, 2e-3, 2e-4) == pytest.approx(20.0 * 0.1 + 2e-3 * 2.0 + 2e-4 * 300.0)
 
 
 # --------------------------------------------------------------------------- sensor filter

@@ -40,9 +40,7 @@ def test_show_is_valid_toml_that_round_trips_the_default():
     data = tomllib.loads(show(config))
     assert from_dict(data) == config
     # complete: every key of every section is there
-    assert {(s, f.name) for s, f in _all_keys(config)} == {
-        (s, k) for s, table in data.items() for k in table
-    }
+    assert {(s, f.name) for s, f in _all_keys(config)} == {(s, k) for s, table in data.items() for k in table}
 
 
 def test_show_round_trips_a_changed_config():
@@ -66,7 +64,7 @@ def test_show_names_every_unit():
 
 
 def test_load_config_overrides_a_subset(write_toml):
-    path = write_toml('[controller]\nkp_V_per_um = 0.2\n\n[sensor]\nnoise_rms_um = 0\n')
+    path = write_toml("[controller]\nkp_V_per_um = 0.2\n\n[sensor]\nnoise_rms_um = 0\n")
     config = load_config(path)
     assert config.controller.kp_V_per_um == 0.2
     assert config.sensor.noise_rms_um == 0.0 and isinstance(config.sensor.noise_rms_um, float)
@@ -174,12 +172,16 @@ def test_config_errors_are_value_errors():
         from_dict({"nope": {}})
 
 
-@pytest.mark.parametrize("old, new", [("velocity_max_um_per_s", "velocity_um_s"),
-                                      ("acceleration_max_um_per_s2", "acceleration_um_s2")])
+@pytest.mark.parametrize(
+    "old, new", [("velocity_max_um_per_s", "velocity_um_s"), ("acceleration_max_um_per_s2", "acceleration_um_s2")]
+)
 def test_a_renamed_limits_key_names_its_new_name_and_the_file(write_toml, old, new):
     path = write_toml(f"[limits]\n{old} = 800.0\n")
-    with pytest.raises(ConfigError, match=rf"limits\.{old} in .*\.toml was renamed limits\.{new}.*"
-                                          rf"write {new} = 800\.0 in \[limits\]"):
+    with pytest.raises(
+        ConfigError,
+        match=rf"limits\.{old} in .*\.toml was renamed limits\.{new}.*"
+        rf"write {new} = 800\.0 in \[limits\]",
+    ):
         load_config(path)
 
 

@@ -95,8 +95,9 @@ def test_each_presets_pi_loop_tracks_its_scaled_slow_sine(name):
 def test_scaled_sine_on_the_reference_is_the_papers_sine():
     ref = presets.load("reference")
     for w in (5.0, 50.0):
-        np.testing.assert_allclose(presets.scaled_sine(ref, w, periods=4)["desired"],
-                                   sine_desired(w, 10_000.0, 4)["desired"], atol=1e-12)
+        np.testing.assert_allclose(
+            presets.scaled_sine(ref, w, periods=4)["desired"], sine_desired(w, 10_000.0, 4)["desired"], atol=1e-12
+        )
 
 
 def test_scaled_sine_keeps_the_fractions_of_the_stroke():

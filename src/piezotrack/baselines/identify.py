@@ -46,8 +46,17 @@ from piezotrack.learn.training import low_pass
 from piezotrack.names import IDENTIFY_METHODS
 from piezotrack.trajectory import Trajectory
 
-__all__ = ["EXPLAINS_NOTHING", "METHODS", "FeedForwardModel", "Identification", "identify", "identify_open_loop",
-           "load_feedforward", "pi_thresholds", "save_feedforward"]
+__all__ = [
+    "EXPLAINS_NOTHING",
+    "METHODS",
+    "FeedForwardModel",
+    "Identification",
+    "identify",
+    "identify_open_loop",
+    "load_feedforward",
+    "pi_thresholds",
+    "save_feedforward",
+]
 
 log = logging.getLogger(__name__)
 
@@ -132,8 +141,9 @@ def _time(rec: Trajectory, k: int) -> float:
     return rec.t0 + k * rec.dt
 
 
-def _fit_starts(recordings: Sequence[Trajectory], skip_s: float, keep_transients: bool
-                ) -> tuple[list[int], list[str], list[HealthReport]]:
+def _fit_starts(
+    recordings: Sequence[Trajectory], skip_s: float, keep_transients: bool
+) -> tuple[list[int], list[str], list[HealthReport]]:
     """Where each recording's fitted part starts, a line saying so, and the health reports."""
     starts, lines, reports = [], [], []
     for rec in recordings:
@@ -295,8 +305,9 @@ def identify_open_loop(
     if any(m.any() for m in val_masks):
         validation = _validate(model, method, pi, recordings, fit_masks, val_masks, "; ".join(blocks))
         if validation.learned.percent_of_rms >= 100 * EXPLAINS_NOTHING:
-            _explains_nothing(validation.learned.rms_error, validation.target_rms,
-                              f"{validation.learned.name} (on validation)", "V")
+            _explains_nothing(
+                validation.learned.rms_error, validation.target_rms, f"{validation.learned.name} (on validation)", "V"
+            )
     return Identification(model, method, tuple(spans), validation, tuple(warnings), tuple(reports))
 
 
@@ -319,8 +330,15 @@ def _pieces(recordings: Sequence[Trajectory], masks: Sequence[np.ndarray]) -> li
     return out
 
 
-def _validate(model: Any, method: str, pi: PrandtlIshlinskii, recordings: Sequence[Trajectory],
-              fit_masks: list[np.ndarray], val_masks: list[np.ndarray], held_out: str) -> ValidationTable:
+def _validate(
+    model: Any,
+    method: str,
+    pi: PrandtlIshlinskii,
+    recordings: Sequence[Trajectory],
+    fit_masks: list[np.ndarray],
+    val_masks: list[np.ndarray],
+    held_out: str,
+) -> ValidationTable:
     """The learned inverse, the PI inverse, the trivial and the FIR inverse on the validation blocks, in V."""
     volts = [np.asarray(r["voltage"], float) for r in recordings]
     actual = [np.asarray(r["actual"], float) for r in recordings]
@@ -328,10 +346,13 @@ def _validate(model: Any, method: str, pi: PrandtlIshlinskii, recordings: Sequen
     gain = fit_gain_offset(actual, volts, masks=fit_masks)
     fir = fit_fir_inverse(actual, volts, past=taps, future=taps, masks=fit_masks)
     # the PI inverse over each whole recording: its operators start from rest with the recording
-    pi_v = [np.clip(pi.inverse(y), *pi.voltage_range_) if pi.weights_[0] > 0 else np.full(y.size, np.nan)
-            for y in actual]
-    notes = {TRIVIAL: "gain and offset, voltage from displacement",
-             FIR: f"least squares, {taps} past and {taps} future samples"}
+    pi_v = [
+        np.clip(pi.inverse(y), *pi.voltage_range_) if pi.weights_[0] > 0 else np.full(y.size, np.nan) for y in actual
+    ]
+    notes = {
+        TRIVIAL: "gain and offset, voltage from displacement",
+        FIR: f"least squares, {taps} past and {taps} future samples",
+    }
     if method == "pi":
         preds = {"PI inverse": pi_v}
         notes["PI inverse"] = f"PI model residual {pi.rms_residual_:.3g} um rms on the fitted samples"
@@ -340,8 +361,7 @@ def _validate(model: Any, method: str, pi: PrandtlIshlinskii, recordings: Sequen
         filt = model.input_filter_hz
         # the window's preview needs samples that exist: the last ones of a recording are not scored
         trim = model.model_.spec.future * model.model_.spec.decimation
-        val_masks = [np.concatenate([m[: max(m.size - trim, 0)], np.zeros(min(trim, m.size), bool)])
-                     for m in val_masks]
+        val_masks = [np.concatenate([m[: max(m.size - trim, 0)], np.zeros(min(trim, m.size), bool)]) for m in val_masks]
         lstm_v = [model.voltage_of(low_pass(y, r.dt, filt)) for y, r in zip(actual, recordings, strict=True)]
         preds = {name: lstm_v, "PI inverse": pi_v}
         h = model.history_
@@ -370,8 +390,9 @@ def identify(
     ``accept_orientation`` and ``validation_fraction``; without validation by default).
     """
     checks.setdefault("validation_fraction", 0.0)
-    return identify_open_loop(recordings, method, operators=operators, skip_s=skip_s, open_lstm=open_lstm,
-                              progress=progress, **checks).model
+    return identify_open_loop(
+        recordings, method, operators=operators, skip_s=skip_s, open_lstm=open_lstm, progress=progress, **checks
+    ).model
 
 
 def save_feedforward(
@@ -434,16 +455,20 @@ class FeedForwardModel:
         if final_state not in END_STATES:
             raise ConfigError(f"final_state must be one of {', '.join(END_STATES)}, got {final_state!r}")
         if self.kind != "pi":
-            return self.method.feedforward(desired_um, allow_extrapolation=allow_extrapolation,
-                                           initial_state=initial_state, final_state=final_state,
-                                           smooth_hz=smooth_hz, dt=dt)
+            return self.method.feedforward(
+                desired_um,
+                allow_extrapolation=allow_extrapolation,
+                initial_state=initial_state,
+                final_state=final_state,
+                smooth_hz=smooth_hz,
+                dt=dt,
+            )
         if smooth_hz:
             step = dt if dt is not None else self.loop_dt
             if step is None:
                 raise ConfigError("smooth_hz needs the desired trajectory's sample time dt (s)")
             desired_um = low_pass(np.asarray(desired_um, dtype=float), step, smooth_hz)
-        return self.method.feedforward(desired_um, allow_extrapolation=allow_extrapolation,
-                                       initial_state=initial_state)
+        return self.method.feedforward(desired_um, allow_extrapolation=allow_extrapolation, initial_state=initial_state)
 
     def validation_warning(self) -> str | None:
         """A sentence when the model did not beat a simple inverse on its validation blocks (else None)."""
@@ -459,12 +484,12 @@ def load_feedforward(path: str | os.PathLike) -> FeedForwardModel:
     check_maps(desc, MAPS_VOLTAGE, f"model file {os.fspath(path)}")
     if desc.get("kind") == PI_KIND:
         pi = load_pi_model(path)
-        return FeedForwardModel("pi", pi, pi.loop_dt_, tuple(pi.voltage_range_),
-                                _stored_validation(pi.meta_, path))
+        return FeedForwardModel("pi", pi, pi.loop_dt_, tuple(pi.voltage_range_), _stored_validation(pi.meta_, path))
     method = OpenLSTM.from_model(load_model(path, expect=MAPS_VOLTAGE))
     lo, hi = method.model_.meta["voltage_V"]
-    return FeedForwardModel("open-lstm", method, method.model_.loop_dt, (float(lo), float(hi)),
-                            _stored_validation(method.model_.meta, path))
+    return FeedForwardModel(
+        "open-lstm", method, method.model_.loop_dt, (float(lo), float(hi)), _stored_validation(method.model_.meta, path)
+    )
 
 
 def _stored_validation(meta: dict, path: str | os.PathLike) -> ValidationTable | None:

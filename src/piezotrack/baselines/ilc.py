@@ -169,8 +169,13 @@ class ILC(_TrialLearner):
     name = "ilc"
 
     def __init__(
-        self, trials: int = 10, *, gain: float = 1.0, lead_samples: int = 25,
-        q_cutoff_hz: float = 200.0, q_order: int = 2,
+        self,
+        trials: int = 10,
+        *,
+        gain: float = 1.0,
+        lead_samples: int = 25,
+        q_cutoff_hz: float = 200.0,
+        q_order: int = 2,
     ) -> None:
         self.store_params(locals())
 
@@ -178,8 +183,7 @@ class ILC(_TrialLearner):
         nyquist = 0.5 / plant.dt
         if not 0 < self.q_cutoff_hz < nyquist:
             raise DataError(
-                f"q_cutoff_hz must be in (0, {nyquist:g}) Hz at this plant's rate, "
-                f"got {self.q_cutoff_hz!r}"
+                f"q_cutoff_hz must be in (0, {nyquist:g}) Hz at this plant's rate, got {self.q_cutoff_hz!r}"
             )
         b, a = butter(self.q_order, self.q_cutoff_hz / nyquist)
         if yd.size <= 3 * max(len(a), len(b)):
@@ -228,8 +232,13 @@ class RBFILC(_TrialLearner):
     name = "rbf_ilc"
 
     def __init__(
-        self, trials: int = 5, *, learning_rate: float = 1.1e-4, centres: int = 13,
-        width: float = 1.0, lead_samples: int = 0,
+        self,
+        trials: int = 5,
+        *,
+        learning_rate: float = 1.1e-4,
+        centres: int = 13,
+        width: float = 1.0,
+        lead_samples: int = 0,
     ) -> None:
         self.store_params(locals())
 
@@ -250,9 +259,7 @@ class RBFILC(_TrialLearner):
         if int(self.centres) != self.centres or self.centres < 2:
             raise DataError(f"centres must be a whole number >= 2, got {self.centres!r}")
         if not self.width > 0 or not self.learning_rate > 0:
-            raise DataError(
-                f"width and learning_rate must be > 0, got {self.width!r}, {self.learning_rate!r}"
-            )
+            raise DataError(f"width and learning_rate must be > 0, got {self.width!r}, {self.learning_rate!r}")
         basis = self._basis(yd, plant.dt)
         stability = self.learning_rate * float(np.linalg.eigvalsh(basis.T @ basis)[-1])
         if stability >= 2.0:

@@ -112,7 +112,8 @@ def _feedforward_envelope_error(exc: EnvelopeRangeError, filter_hz: float | None
         suggest = {"allow_extrapolation": ""}
     return EnvelopeRangeError(
         f"the desired trajectory leaves the Open-LSTM's training envelope: {text}. {hint}",
-        findings=findings, suggest=suggest,
+        findings=findings,
+        suggest=suggest,
     )
 
 
@@ -188,7 +189,11 @@ def _mirror(x: np.ndarray, samples: int, stroke_um: tuple[float, float] | None) 
 
 
 def lead_in(
-    x: np.ndarray, samples: int, *, step: int = 1, detect: np.ndarray | None = None,
+    x: np.ndarray,
+    samples: int,
+    *,
+    step: int = 1,
+    detect: np.ndarray | None = None,
     stroke_um: tuple[float, float] | None = None,
 ) -> tuple[np.ndarray, str]:
     """Positions to run before ``x`` (µm) so that a recurrent network holds the state of its own motion.
@@ -233,8 +238,9 @@ def continuation(
     ('cycle', 1000, True)
     """
     x = np.asarray(x, dtype=float)
-    back, kind = lead_in(x[::-1], samples, detect=None if detect is None else np.asarray(detect)[::-1],
-                         stroke_um=stroke_um)
+    back, kind = lead_in(
+        x[::-1], samples, detect=None if detect is None else np.asarray(detect)[::-1], stroke_um=stroke_um
+    )
     return back[::-1].copy(), kind
 
 
@@ -385,8 +391,9 @@ class OpenLSTM(NetworkMethod):
             )
         if not recordings:
             raise DataError("no open-loop recordings to train on")
-        net, history = self._train(recordings, spec, self.input_filter_hz, train, target_signal="voltage",
-                                   progress=progress)
+        net, history = self._train(
+            recordings, spec, self.input_filter_hz, train, target_signal="voltage", progress=progress
+        )
         loop_dt = recordings[0].dt
         # the envelope of the measured positions, low-passed like the network's input, at the loop rate
         positions = [low_pass(r["actual"], loop_dt, self.input_filter_hz) for r in recordings]
@@ -401,20 +408,27 @@ class OpenLSTM(NetworkMethod):
         if from_plant:
             amp_lo, amp_hi = source.limits.voltage_V
             clamp = (max(clamp[0], amp_lo), min(clamp[1], amp_hi))
-        self._adopt(InverseModel(
-            network=net,
-            spec=spec,
-            loop_dt=loop_dt,
-            stroke_um=envelope.stroke_um,
-            rate_limit_um_s=envelope.velocity_um_s,
-            envelope=envelope,
-            meta=training_meta(
-                METHOD, train, self.input_filter_hz, recordings, history,
-                output="voltage_V",
-                voltage_V=[float(clamp[0]), float(clamp[1])],
-                trained_voltage_V=[trained[0], trained[1]],
+        self._adopt(
+            InverseModel(
+                network=net,
+                spec=spec,
+                loop_dt=loop_dt,
+                stroke_um=envelope.stroke_um,
+                rate_limit_um_s=envelope.velocity_um_s,
+                envelope=envelope,
+                meta=training_meta(
+                    METHOD,
+                    train,
+                    self.input_filter_hz,
+                    recordings,
+                    history,
+                    output="voltage_V",
+                    voltage_V=[float(clamp[0]), float(clamp[1])],
+                    trained_voltage_V=[trained[0], trained[1]],
+                ),
             ),
-        ), history)
+            history,
+        )
         return self
 
     @classmethod
@@ -501,14 +515,18 @@ class OpenLSTM(NetworkMethod):
                 logger.warning(
                     "the desired trajectory starts mid-cycle (moving at %.4g um); the network's state cannot know "
                     "the motion before it, so it is first run over %s (%.3g s, its voltage discarded). Start the "
-                    "trajectory from rest, or set initial_state='rest' or 'cycle' to choose", detect[0],
+                    "trajectory from rest, or set initial_state='rest' or 'cycle' to choose",
+                    detect[0],
                     "the trajectory's own first cycle" if kind == "cycle" else "the trajectory's point mirror",
                     lead.size * model.loop_dt,
                 )
         if final_state == "cycle" or (final_state == "auto" and ends_moving(detect, horizon)):
             tail, kind = continuation(raw, samples, detect=detect, stroke_um=stroke)
-            logger.info("the desired trajectory ends moving; its preview continues it by %s (%.3g s)",
-                        "its own last cycle" if kind == "cycle" else "its point mirror", tail.size * model.loop_dt)
+            logger.info(
+                "the desired trajectory ends moving; its preview continues it by %s (%.3g s)",
+                "its own last cycle" if kind == "cycle" else "its point mirror",
+                tail.size * model.loop_dt,
+            )
         z = smooth(np.concatenate([lead, raw, tail]))
         yd = z[lead.size : lead.size + raw.size]
         try:

@@ -44,7 +44,11 @@ logger = logging.getLogger(__name__)
 
 
 def identification_voltage(
-    dt: float, *, frequency_hz: float = 1.0, cycles: int = 6, low_V: float = 0.0,
+    dt: float,
+    *,
+    frequency_hz: float = 1.0,
+    cycles: int = 6,
+    low_V: float = 0.0,
     high_V: float = 150.0,
 ) -> np.ndarray:
     """A full-range sine from ``low_V`` to ``high_V`` and back, starting at ``low_V``.
@@ -65,16 +69,25 @@ def identification_voltage(
 
 
 def pismc_gains(
-    *, smc_lambda_per_s: float, smc_gain_V: float, smc_boundary_um: float,
-    kp_V_per_um: float | None = None, ti_s: float | None = None,
+    *,
+    smc_lambda_per_s: float,
+    smc_gain_V: float,
+    smc_boundary_um: float,
+    kp_V_per_um: float | None = None,
+    ti_s: float | None = None,
 ) -> dict[str, float]:
     """The controller fields of the PI sliding-mode law (``kind`` aside); None gains are left out.
 
     >>> pismc_gains(smc_lambda_per_s=3000.0, smc_gain_V=0.5, smc_boundary_um=2.0, ti_s=None)
     {'smc_lambda_per_s': 3000.0, 'smc_gain_V': 0.5, 'smc_boundary_um': 2.0}
     """
-    gains = {"smc_lambda_per_s": smc_lambda_per_s, "smc_gain_V": smc_gain_V, "smc_boundary_um": smc_boundary_um,
-             "kp_V_per_um": kp_V_per_um, "ti_s": ti_s}
+    gains = {
+        "smc_lambda_per_s": smc_lambda_per_s,
+        "smc_gain_V": smc_gain_V,
+        "smc_boundary_um": smc_boundary_um,
+        "kp_V_per_um": kp_V_per_um,
+        "ti_s": ti_s,
+    }
     return {k: v for k, v in gains.items() if v is not None}
 
 
@@ -204,20 +217,24 @@ class PIPISMC(Estimator):
                 f"skip_s={self.skip_s} s covers the whole {record.duration:g} s identification "
                 "record; lower skip_s or record longer"
             )
-        self.model_ = PrandtlIshlinskii(self.thresholds).fit(
-            record["voltage"], record["actual"], skip=skip
-        )
+        self.model_ = PrandtlIshlinskii(self.thresholds).fit(record["voltage"], record["actual"], skip=skip)
         self.identification_ = record
         logger.info(
             "PI model identified: weights %s um/V, residual %.3f um rms",
-            np.round(self.model_.weights_, 4), self.model_.rms_residual_,
+            np.round(self.model_.weights_, 4),
+            self.model_.rms_residual_,
         )
         return self
 
     def closed_loop(self, plant: ReconfigurablePlant) -> Plant:
         """``plant`` rebuilt with this method's PI sliding-mode feedback (seeded with ``seed``)."""
-        gains = pismc_gains(smc_lambda_per_s=self.smc_lambda_per_s, smc_gain_V=self.smc_gain_V,
-                            smc_boundary_um=self.smc_boundary_um, kp_V_per_um=self.kp_V_per_um, ti_s=self.ti_s)
+        gains = pismc_gains(
+            smc_lambda_per_s=self.smc_lambda_per_s,
+            smc_gain_V=self.smc_gain_V,
+            smc_boundary_um=self.smc_boundary_um,
+            kp_V_per_um=self.kp_V_per_um,
+            ti_s=self.ti_s,
+        )
         plant = plant.with_feedback("pismc", **gains)
         if self.seed is not None:
             plant.reset(seed=self.seed)

@@ -32,8 +32,15 @@ from scipy.optimize import nnls
 from piezotrack.errors import ConfigError, DataError, EnvelopeError
 from piezotrack.methods import check_fitted
 
-__all__ = ["DEFAULT_THRESHOLDS_V", "INITIAL_STATES", "PrandtlIshlinskii", "cycle_lead_in", "inverse_parameters",
-           "play", "starts_mid_cycle"]
+__all__ = [
+    "DEFAULT_THRESHOLDS_V",
+    "INITIAL_STATES",
+    "PrandtlIshlinskii",
+    "cycle_lead_in",
+    "inverse_parameters",
+    "play",
+    "starts_mid_cycle",
+]
 
 log = logging.getLogger(__name__)
 
@@ -90,9 +97,7 @@ def play(u: np.ndarray, thresholds: Sequence[float] | np.ndarray) -> np.ndarray:
     return out
 
 
-def inverse_parameters(
-    weights: np.ndarray, thresholds: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def inverse_parameters(weights: np.ndarray, thresholds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Kuhnen's inverse of a PI model: ``(inverse_weights, inverse_thresholds)``.
 
     Parameters
@@ -217,23 +222,17 @@ class PrandtlIshlinskii:
     True
     """
 
-    def __init__(
-        self, thresholds: Sequence[float] = DEFAULT_THRESHOLDS_V, *, fit_offset: bool = True
-    ) -> None:
+    def __init__(self, thresholds: Sequence[float] = DEFAULT_THRESHOLDS_V, *, fit_offset: bool = True) -> None:
         self.thresholds = thresholds
         self.fit_offset = fit_offset
 
     def _thresholds(self) -> np.ndarray:
         r = np.asarray(self.thresholds, dtype=float)
         if r.ndim != 1 or r.size == 0 or r[0] != 0 or (np.diff(r) <= 0).any():
-            raise DataError(
-                f"thresholds must be a strictly increasing 1-D sequence starting at 0 V, got {r}"
-            )
+            raise DataError(f"thresholds must be a strictly increasing 1-D sequence starting at 0 V, got {r}")
         return r
 
-    def fit(
-        self, voltage: np.ndarray, position: np.ndarray, *, skip: int = 0
-    ) -> PrandtlIshlinskii:
+    def fit(self, voltage: np.ndarray, position: np.ndarray, *, skip: int = 0) -> PrandtlIshlinskii:
         """Identify the weights (and offset) from a recording, by NNLS.
 
         Parameters
@@ -306,9 +305,7 @@ class PrandtlIshlinskii:
         regressors = np.vstack(blocks)
         y = np.concatenate(targets)
         if y.size <= 2 * r.size:
-            raise DataError(
-                f"{y.size} samples left to fit; fitting {r.size} weights needs more than {2 * r.size}"
-            )
+            raise DataError(f"{y.size} samples left to fit; fitting {r.size} weights needs more than {2 * r.size}")
         if self.fit_offset:
             ones = np.ones((y.size, 1))
             regressors = np.hstack([regressors, ones, -ones])
@@ -395,6 +392,8 @@ class PrandtlIshlinskii:
                     "the desired trajectory starts mid-cycle (moving at %.4g um), from a hysteresis state the PI "
                     "model cannot know; assuming it continues its own steady cycle (turning points %.4g and %.4g "
                     "um before it). Start it from rest, or set initial_state='rest' or 'cycle' to choose",
-                    yd[0], lead[0], lead[1],
+                    yd[0],
+                    lead[0],
+                    lead[1],
                 )
         return np.clip(self.inverse(yd, lead_in=lead), *self.voltage_range_)

@@ -43,8 +43,18 @@ COMMAND_MODULES = [
 #: The commands by workflow, in the order ``piezotrack --help`` lists them; a registered
 #: command in no group is listed under "other".
 COMMAND_GROUPS: dict[str, tuple[str, ...]] = {
-    "on a real rig": ("inspect", "excite", "train", "validate", "compensate", "evaluate",
-                      "identify", "feedforward", "export", "bench"),
+    "on a real rig": (
+        "inspect",
+        "excite",
+        "train",
+        "validate",
+        "compensate",
+        "evaluate",
+        "identify",
+        "feedforward",
+        "export",
+        "bench",
+    ),
     "on the twin": ("simulate", "plant", "feasibility"),
     "the paper's experiments": ("demo", "reproduce", "features-compare"),
     "at scale, on Ray": ("sweep", "tune"),

@@ -42,7 +42,8 @@ def steps_count(text: str) -> int:
         value = None
     if value is None or not MIN_STEPS <= value <= MAX_STEPS:
         raise argparse.ArgumentTypeError(
-            f"expected a whole number of network steps from {MIN_STEPS} to {MAX_STEPS:,}, got {text!r}")
+            f"expected a whole number of network steps from {MIN_STEPS} to {MAX_STEPS:,}, got {text!r}"
+        )
     return value
 
 
@@ -50,19 +51,28 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "bench", ONE_LINE, HELP)
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--model", help="model file from 'piezotrack train'")
-    src.add_argument("--random-network", choices=("lstm", "gru", "narx"),
-                     help="an untrained network of the default size and feature spec "
-                     "(2 x 64 for lstm/gru) on the reference twin's limits: the timing is the same")
-    p.add_argument("--steps", type=steps_count, default=5000,
-                   help=f"network steps per implementation, {MIN_STEPS} to {MAX_STEPS:,} (default 5000; C runs at "
-                   "least 20000)")
+    src.add_argument(
+        "--random-network",
+        choices=("lstm", "gru", "narx"),
+        help="an untrained network of the default size and feature spec "
+        "(2 x 64 for lstm/gru) on the reference twin's limits: the timing is the same",
+    )
+    p.add_argument(
+        "--steps",
+        type=steps_count,
+        default=5000,
+        help=f"network steps per implementation, {MIN_STEPS} to {MAX_STEPS:,} (default 5000; C runs at least 20000)",
+    )
     p.add_argument("--no-torch", action="store_true", help="skip the PyTorch timing")
     p.add_argument("--no-onnx", action="store_true", help="skip the ONNX Runtime timing")
     p.add_argument("--no-c", action="store_true", help="skip the generated C timing")
     p.add_argument("--no-native", action="store_true", help="skip the -march=native C builds")
-    p.add_argument("--cflags", default="", metavar="FLAGS",
-                   help="extra compiler flags for every C build, e.g. "
-                   "--cflags='-mprefer-vector-width=512'")
+    p.add_argument(
+        "--cflags",
+        default="",
+        metavar="FLAGS",
+        help="extra compiler flags for every C build, e.g. --cflags='-mprefer-vector-width=512'",
+    )
     p.set_defaults(func=run)
 
 
@@ -76,8 +86,14 @@ def run(args: argparse.Namespace) -> int:
         model = load_model(args.model)
     else:
         model = untrained_model(args.random_network)
-    result = bench(model, steps=args.steps, torch_=not args.no_torch, onnx=not args.no_onnx,
-                   c=not args.no_c, native=not args.no_native,
-                   cflags=tuple(shlex.split(args.cflags)))
+    result = bench(
+        model,
+        steps=args.steps,
+        torch_=not args.no_torch,
+        onnx=not args.no_onnx,
+        c=not args.no_c,
+        native=not args.no_native,
+        cflags=tuple(shlex.split(args.cflags)),
+    )
     print(result.table())
     return 0

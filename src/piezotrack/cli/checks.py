@@ -29,8 +29,15 @@ import math
 from collections.abc import Callable
 
 __all__ = [
-    "filter_fraction", "finite_number", "fraction", "ms_pair", "non_negative_float", "positive_float", "positive_int",
-    "stroke_pair", "whole_number_at_least",
+    "filter_fraction",
+    "finite_number",
+    "fraction",
+    "ms_pair",
+    "non_negative_float",
+    "positive_float",
+    "positive_int",
+    "stroke_pair",
+    "whole_number_at_least",
 ]
 
 

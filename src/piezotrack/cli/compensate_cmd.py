@@ -55,8 +55,11 @@ def run(args: argparse.Namespace) -> int:
     for d in desired:
         where = f"{args.desired}: trajectory {d.name!r}" if len(desired) > 1 else str(args.desired)
         try:
-            out.append(estimator.compensate(d.without(*(set(d.signals) - {"desired"})),
-                                            allow_extrapolation=args.allow_extrapolation))
+            out.append(
+                estimator.compensate(
+                    d.without(*(set(d.signals) - {"desired"})), allow_extrapolation=args.allow_extrapolation
+                )
+            )
         except EnvelopeError as exc:
             raise EnvelopeError(f"{where}: {exc} (--allow-extrapolation)", problems=exc.problems) from None
         except DataError as exc:

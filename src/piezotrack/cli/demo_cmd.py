@@ -52,7 +52,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--seed", type=whole_number_at_least(0), default=None, help="seed of excitation, noise and training (default 0)"
     )
     p.add_argument(
-        "--seeds", type=positive_int, default=1, metavar="N",
+        "--seeds",
+        type=positive_int,
+        default=1,
+        metavar="N",
         help="run the flow N times, from seeds SEED..SEED+N-1 (excitation, noise, training), and report "
         "Closed-LSTM as mean (min-max) over them (default: 1)",
     )
@@ -67,12 +70,17 @@ def _first_line(settings, plant: str | None) -> str:
 
     minutes = rough_duration_s(settings) / 60
     when = f"roughly {minutes:.0f} min" if minutes >= 1.5 else f"roughly {minutes * 60:.0f} s"
-    seeds = f", {settings.n_seeds} times (seeds {settings.seed}..{settings.seed + settings.n_seeds - 1})" \
-        if settings.n_seeds > 1 else ""
-    return (f"piezotrack demo: record {settings.count} excitation runs of {settings.duration_s:g} s on the twin"
-            f"{f' ({plant})' if plant else ''}, train Closed-LSTM (up to {settings.epochs} epochs), then track 4 sines "
-            f"and 4 other trajectories with the PI loop and with Closed-LSTM{seeds}; {when} on an idle 2-core CPU "
-            "(longer under load).")
+    seeds = (
+        f", {settings.n_seeds} times (seeds {settings.seed}..{settings.seed + settings.n_seeds - 1})"
+        if settings.n_seeds > 1
+        else ""
+    )
+    return (
+        f"piezotrack demo: record {settings.count} excitation runs of {settings.duration_s:g} s on the twin"
+        f"{f' ({plant})' if plant else ''}, train Closed-LSTM (up to {settings.epochs} epochs), then track 4 sines "
+        f"and 4 other trajectories with the PI loop and with Closed-LSTM{seeds}; {when} on an idle 2-core CPU "
+        "(longer under load)."
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -68,25 +68,32 @@ ONE_LINE = "tracking errors (emax, erms, eaver) of a recording against the desir
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = add_command(subparsers, "evaluate", ONE_LINE, DESCRIPTION, EXAMPLES)
     parser.add_argument(
-        "--desired", required=True, metavar="FILE",
+        "--desired",
+        required=True,
+        metavar="FILE",
         help="file with the desired trajectory: time_s, desired_um (.csv, .mat or .npz)",
     )
     parser.add_argument(
-        "--actual", required=True, metavar="FILE",
-        help="file with the recording: time_s, actual_um (or true_um with --true); "
-        "may be the --desired file",
+        "--actual",
+        required=True,
+        metavar="FILE",
+        help="file with the recording: time_s, actual_um (or true_um with --true); may be the --desired file",
     )
     parser.add_argument(
-        "--skip", type=non_negative_float, default=0.0, metavar="S",
-        help="leave out the first S seconds of every trajectory, a settling interval "
-        "(default: 0)",
+        "--skip",
+        type=non_negative_float,
+        default=0.0,
+        metavar="S",
+        help="leave out the first S seconds of every trajectory, a settling interval (default: 0)",
     )
     parser.add_argument(
-        "--true", action="store_true",
+        "--true",
+        action="store_true",
         help="evaluate true_um (the twin's noise-free position) instead of actual_um",
     )
     parser.add_argument(
-        "--json", action="store_true",
+        "--json",
+        action="store_true",
         help="print JSON only (one object, or one per line with several trajectories)",
     )
     add_read_options(parser)
@@ -116,8 +123,13 @@ def _add_per_file_read_options(parser: argparse.ArgumentParser) -> None:
         for action in actions:
             flag = action.option_strings[0]
             group.add_argument(
-                f"--{role}-{flag[2:]}", dest=f"{role}_{action.dest}", type=action.type, choices=action.choices,
-                metavar=action.metavar, default=None, help=f"{flag}, for the --{role} file",
+                f"--{role}-{flag[2:]}",
+                dest=f"{role}_{action.dest}",
+                type=action.type,
+                choices=action.choices,
+                metavar=action.metavar,
+                default=None,
+                help=f"{flag}, for the --{role} file",
             )
 
 
@@ -174,9 +186,7 @@ def _pairs(
     return [(tr, by_name[tr.name]) for tr in desired]
 
 
-def _check_pair(
-    desired: Trajectory, actual: Trajectory, paths: tuple[str, str], signal: str, label: str
-) -> None:
+def _check_pair(desired: Trajectory, actual: Trajectory, paths: tuple[str, str], signal: str, label: str) -> None:
     desired_path, actual_path = paths
     col = column_name(signal)
     if not math.isclose(desired.dt, actual.dt, rel_tol=RATE_RTOL):
@@ -193,7 +203,11 @@ def _check_pair(
     if abs(desired.t0 - actual.t0) > 0.5 * desired.dt:
         log.warning(
             "%s: time_s starts at %g s in %s but at %g s in %s; comparing sample by sample",
-            label, desired.t0, desired_path, actual.t0, actual_path,
+            label,
+            desired.t0,
+            desired_path,
+            actual.t0,
+            actual_path,
         )
 
 
@@ -213,7 +227,9 @@ def evaluate_files(
     given, read that file instead.
     """
     pairs = _pairs(
-        desired_path, actual_path, signal,
+        desired_path,
+        actual_path,
+        signal,
         desired_options if desired_options is not None else options,
         actual_options if actual_options is not None else options,
     )
@@ -222,9 +238,7 @@ def evaluate_files(
         label = f"trajectory {actual.name!r}"
         _check_pair(desired, actual, (desired_path, actual_path), signal, label)
         try:
-            errors = tracking_errors(
-                desired["desired"], actual[signal], dt=desired.dt, skip_s=skip_s
-            )
+            errors = tracking_errors(desired["desired"], actual[signal], dt=desired.dt, skip_s=skip_s)
         except DataError as exc:
             raise DataError(f"{label} of {actual_path}: {exc}", suggest=exc.suggest) from None
         results.append((actual.name, errors))
@@ -233,15 +247,10 @@ def evaluate_files(
 
 def _table(results: list[tuple[str, TrackingErrors]], signal: str, skip_s: float) -> str:
     width = max(10, *(len(name) for name, _ in results))
-    lines = [
-        f"{'trajectory':<{width}}  {'emax_um':>10}  {'erms_um':>10}  {'eaver_percent':>13}  "
-        f"{'samples':>9}"
-    ]
+    lines = [f"{'trajectory':<{width}}  {'emax_um':>10}  {'erms_um':>10}  {'eaver_percent':>13}  {'samples':>9}"]
     for name, e in results:
         aver = "n/a" if math.isnan(e.eaver_percent) else f"{e.eaver_percent:.4g}"
-        lines.append(
-            f"{name:<{width}}  {e.emax_um:>10.4g}  {e.erms_um:>10.4g}  {aver:>13}  {e.n:>9}"
-        )
+        lines.append(f"{name:<{width}}  {e.emax_um:>10.4g}  {e.erms_um:>10.4g}  {aver:>13}  {e.n:>9}")
     note = f"{column_name(signal)} against desired_um"
     if skip_s:
         note += f", first {skip_s:g} s skipped"
@@ -252,8 +261,12 @@ def run(args: argparse.Namespace) -> int:
     signal = "true" if args.true else "actual"
     check_inputs({"--desired": args.desired, "--actual": args.actual})
     results = evaluate_files(
-        args.desired, args.actual, skip_s=args.skip, signal=signal,
-        desired_options=file_read_options(args, "desired"), actual_options=file_read_options(args, "actual"),
+        args.desired,
+        args.actual,
+        skip_s=args.skip,
+        signal=signal,
+        desired_options=file_read_options(args, "desired"),
+        actual_options=file_read_options(args, "actual"),
     )
     if args.json:
         if len(results) == 1:

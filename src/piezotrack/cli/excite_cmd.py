@@ -108,15 +108,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = add_command(subparsers, "excite", ONE_LINE, DESCRIPTION, EXAMPLES)
     add_output_file_option(parser, WRITE_SUFFIXES)
     parser.add_argument(
-        "--count", type=positive_int, default=40, metavar="N",
+        "--count",
+        type=positive_int,
+        default=40,
+        metavar="N",
         help="number of trajectories (default: 40)",
     )
     parser.add_argument(
-        "--duration", type=positive_float, default=4.0, metavar="S",
+        "--duration",
+        type=positive_float,
+        default=4.0,
+        metavar="S",
         help="length of each trajectory, s (default: 4)",
     )
     velocity = parser.add_argument(
-        "--velocity", type=positive_float, default=None, metavar="UM_S",
+        "--velocity",
+        type=positive_float,
+        default=None,
+        metavar="UM_S",
         help="speed of the fastest references: the 99th percentile of their |velocity|, "
         "um/s (default: %(default_velocity)s on the reference twin's 70 um stroke, a third above "
         "the paper's fastest test, 30 + 30 sin(50 t) um, which peaks at 1500 um/s, so the "
@@ -126,12 +135,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     velocity.default_velocity = _DefaultVelocity()  # the %(default_velocity)s above
     parser.add_argument(
-        "--bandwidth-hz", type=positive_float, default=None, metavar="F",
+        "--bandwidth-hz",
+        type=positive_float,
+        default=None,
+        metavar="F",
         help="specify the excitation by the bandwidth to track, Hz: half the references are "
         "band-limited random trajectories up to F (see --amplitude-um), half the NURBS of --velocity",
     )
     parser.add_argument(
-        "--amplitude-um", type=_amplitude_range, default=None, metavar="A|LO:HI",
+        "--amplitude-um",
+        type=_amplitude_range,
+        default=None,
+        metavar="A|LO:HI",
         help="with --bandwidth-hz: the amplitude (largest |x - centre|, um) or range of amplitudes "
         "to track (default: 2:10)",
     )
@@ -142,7 +157,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_plant_option(parser)
     parser.add_argument(
-        "--references-only", action="store_true",
+        "--references-only",
+        action="store_true",
         help="write the references only (time_s, reference_um, trajectory), e.g. to play "
         "them on a real rig, without running the twin",
     )
@@ -160,7 +176,8 @@ def _amplitude_range(text: str) -> tuple[float, float]:
         values = values * 2
     if len(values) != 2 or not all(np.isfinite(v) and v > 0 for v in values) or values[0] > values[1]:
         raise argparse.ArgumentTypeError(
-            f"{text!r} is not an amplitude: give A or LO:HI in um, positive, LO <= HI (e.g. 5 or 2:10)")
+            f"{text!r} is not an amplitude: give A or LO:HI in um, positive, LO <= HI (e.g. 5 or 2:10)"
+        )
     return values[0], values[1]
 
 
@@ -199,15 +216,22 @@ def _check_size(args: argparse.Namespace, rate_hz: float, substeps: int) -> None
     per_traj = estimate_bytes(1, args.duration, rate_hz, references_only=args.references_only)
     limit = available_memory_bytes()
     fit_count = int(limit // per_traj)
-    fit_duration = limit / (args.count * rate_hz * BYTES_PER_SAMPLE[
-        "references" if args.references_only else "recorded"])
+    fit_duration = limit / (
+        args.count * rate_hz * BYTES_PER_SAMPLE["references" if args.references_only else "recorded"]
+    )
     advice = (
         f"at most --count {fit_count} of --duration {args.duration:g} s, or --duration "
         f"{fit_duration:.3g} s with --count {args.count}, would fit"
-        if fit_count >= 1 else f"--duration {fit_duration:.3g} s with --count {args.count} would fit"
+        if fit_count >= 1
+        else f"--duration {fit_duration:.3g} s with --count {args.count} would fit"
     )
-    check_memory(need, f"--count {args.count} x --duration {args.duration:g} s at {rate_hz:g} Hz "
-                 f"({args.count * args.duration * rate_hz:.3g} samples)", advice, limit_bytes=limit)
+    check_memory(
+        need,
+        f"--count {args.count} x --duration {args.duration:g} s at {rate_hz:g} Hz "
+        f"({args.count * args.duration * rate_hz:.3g} samples)",
+        advice,
+        limit_bytes=limit,
+    )
 
 
 #: The ending of the coverage JSON written beside OUT.
@@ -229,13 +253,15 @@ def _check_duration(duration_s: float, rate_hz: float, bandwidth_hz: float | Non
         raise ConfigError(
             f"--duration {duration_s:g} s is {samples} sample(s) at the plant's {rate_hz:g} Hz; each reference needs "
             f"at least {need} (its speed and acceleration are measured over them), so give --duration "
-            f"{need / rate_hz:g} or more (a trajectory to train on lasts seconds)")
+            f"{need / rate_hz:g} or more (a trajectory to train on lasts seconds)"
+        )
     if bandwidth_hz is not None and duration_s < MIN_BANDWIDTH_PERIODS / bandwidth_hz:
         raise ConfigError(
             f"--duration {duration_s:g} s is shorter than the {MIN_BANDWIDTH_PERIODS / bandwidth_hz:g} s "
             f"({MIN_BANDWIDTH_PERIODS} periods of --bandwidth-hz {bandwidth_hz:g}) a band-limited reference needs "
             f"(its frequencies lie 1/duration apart); give --duration {MIN_BANDWIDTH_PERIODS / bandwidth_hz:g} "
-            "or more")
+            "or more"
+        )
 
 
 def sidecar_path(out: Path) -> Path:
@@ -246,10 +272,14 @@ def sidecar_path(out: Path) -> Path:
 def _check_plant_limits(cov: Coverage, limits: PlantLimits) -> None:
     """Refuse references faster than the plant declares it accepts."""
     for what, reached, limit, key, unit in (
-        ("|velocity|", cov.velocity_max_um_s, limits.velocity_um_s,
-         "limits.velocity_um_s", "um/s"),
-        ("|acceleration|", cov.acceleration_max_um_s2, limits.acceleration_um_s2,
-         "limits.acceleration_um_s2", "um/s^2"),
+        ("|velocity|", cov.velocity_max_um_s, limits.velocity_um_s, "limits.velocity_um_s", "um/s"),
+        (
+            "|acceleration|",
+            cov.acceleration_max_um_s2,
+            limits.acceleration_um_s2,
+            "limits.acceleration_um_s2",
+            "um/s^2",
+        ),
     ):
         if reached > limit:
             raise ConfigError(
@@ -275,22 +305,30 @@ def _check_request(request: BandwidthRequest, limits: PlantLimits) -> None:
     """Refuse a bandwidth excitation that needs more than the plant declares."""
     for what, need, limit, key, unit in (
         ("|velocity|", request.velocity_um_s, limits.velocity_um_s, "limits.velocity_um_s", "um/s"),
-        ("|acceleration|", request.acceleration_um_s2, limits.acceleration_um_s2, "limits.acceleration_um_s2",
-         "um/s^2"),
+        (
+            "|acceleration|",
+            request.acceleration_um_s2,
+            limits.acceleration_um_s2,
+            "limits.acceleration_um_s2",
+            "um/s^2",
+        ),
     ):
         if need > limit:
             raise ConfigError(
                 f"tracking {request.amplitude_um[1]:g} um at --bandwidth-hz {request.bandwidth_hz:g} needs a "
                 f"{what} of {need:.4g} {unit}, above the plant's declared limit {limit:.4g} {unit} ({key}); "
                 f"lower --bandwidth-hz or the largest --amplitude-um, or raise {key} in the --plant file "
-                "where the plant's physics allow it")
+                "where the plant's physics allow it"
+            )
 
 
 def _describe_request(request: BandwidthRequest) -> str:
     lo, hi = request.amplitude_um
-    return (f"asked for: tracking up to {request.bandwidth_hz:g} Hz at amplitudes {lo:g} .. {hi:g} um, "
-            f"which needs |velocity| up to {request.velocity_um_s:.0f} um/s and |acceleration| up to "
-            f"{request.acceleration_um_s2:.3g} um/s^2 (a {hi:g} um sine at {request.bandwidth_hz:g} Hz)")
+    return (
+        f"asked for: tracking up to {request.bandwidth_hz:g} Hz at amplitudes {lo:g} .. {hi:g} um, "
+        f"which needs |velocity| up to {request.velocity_um_s:.0f} um/s and |acceleration| up to "
+        f"{request.acceleration_um_s2:.3g} um/s^2 (a {hi:g} um sine at {request.bandwidth_hz:g} Hz)"
+    )
 
 
 def _describe(cov: Coverage) -> str:
@@ -312,11 +350,19 @@ def _warn_voltage_limit(recordings: list[Trajectory], config: PlantConfig) -> No
     hit = {name: share for name, share in shares.items() if share >= AT_LIMIT_WARN_SHARE}
     if hit:
         worst = max(hit, key=hit.__getitem__)
-        log.warning("%d of %d recordings had the commanded voltage at the loop's limit (%g or %g V) for %.0f%% of "
-                    "their time or more (worst: %s, %.0f%%); there the loop did not follow its reference, and a "
-                    "model learns nothing true of those samples: lower --velocity, or narrow the plant's "
-                    "[limits] stroke_min_um..stroke_max_um",
-                    len(hit), len(shares), low, high, 100 * AT_LIMIT_WARN_SHARE, worst, 100 * hit[worst])
+        log.warning(
+            "%d of %d recordings had the commanded voltage at the loop's limit (%g or %g V) for %.0f%% of "
+            "their time or more (worst: %s, %.0f%%); there the loop did not follow its reference, and a "
+            "model learns nothing true of those samples: lower --velocity, or narrow the plant's "
+            "[limits] stroke_min_um..stroke_max_um",
+            len(hit),
+            len(shares),
+            low,
+            high,
+            100 * AT_LIMIT_WARN_SHARE,
+            worst,
+            100 * hit[worst],
+        )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -362,22 +408,33 @@ def run(args: argparse.Namespace) -> int:
             _check_request(request, plant.limits)
             magnitude = None if args.references_only else _loop_magnitude(plant, args.seed)
             references = bandwidth_references(
-                args.count, args.duration, rate_hz, bandwidth_hz=args.bandwidth_hz, amplitude_um=amplitude,
-                stroke_um=positions, velocity_um_s=args.velocity,
-                **limit_options(plant.limits), seed=refs_seed,
+                args.count,
+                args.duration,
+                rate_hz,
+                bandwidth_hz=args.bandwidth_hz,
+                amplitude_um=amplitude,
+                stroke_um=positions,
+                velocity_um_s=args.velocity,
+                **limit_options(plant.limits),
+                seed=refs_seed,
                 loop_magnitude=magnitude,
             )
         else:
             references = excitation_references(
-                args.count, args.duration, rate_hz, seed=refs_seed,
-                velocity_um_s=args.velocity, stroke_um=positions,
+                args.count,
+                args.duration,
+                rate_hz,
+                seed=refs_seed,
+                velocity_um_s=args.velocity,
+                stroke_um=positions,
                 **limit_options(plant.limits),
             )
     except ConfigError as exc:
         if request is not None:
             raise ConfigError(
                 f"cannot make references for --bandwidth-hz {args.bandwidth_hz:g} --amplitude-um "
-                f"{request.amplitude_um[0]:g}:{request.amplitude_um[1]:g}: {exc}") from None
+                f"{request.amplitude_um[0]:g}:{request.amplitude_um[1]:g}: {exc}"
+            ) from None
         raise ConfigError(
             f"cannot make references reaching --velocity {args.velocity:g} um/s: {exc}. "
             "From the command line: lower --velocity, or raise limits.velocity_um_s or limits.acceleration_um_s2 "
@@ -388,8 +445,7 @@ def run(args: argparse.Namespace) -> int:
     names = [NAME.format(i) for i in range(args.count)]
     if args.references_only:
         trajectories = [
-            Trajectory(plant.dt, {"reference": ref}, name=name)
-            for ref, name in zip(references, names, strict=True)
+            Trajectory(plant.dt, {"reference": ref}, name=name) for ref, name in zip(references, names, strict=True)
         ]
     else:
         plant.reset(seed=int(noise_seed.generate_state(1)[0]))
@@ -415,10 +471,16 @@ def run(args: argparse.Namespace) -> int:
         "rate_hz": rate_hz,
         "seed": args.seed,
         "velocity_um_s": args.velocity,
-        **({} if request is None else {"bandwidth_hz": request.bandwidth_hz,
-                                       "amplitude_um": list(request.amplitude_um),
-                                       "needed_velocity_um_s": request.velocity_um_s,
-                                       "needed_acceleration_um_s2": request.acceleration_um_s2}),
+        **(
+            {}
+            if request is None
+            else {
+                "bandwidth_hz": request.bandwidth_hz,
+                "amplitude_um": list(request.amplitude_um),
+                "needed_velocity_um_s": request.velocity_um_s,
+                "needed_acceleration_um_s2": request.acceleration_um_s2,
+            }
+        ),
         **cov.as_dict(),
     }
     atomic_write_text(sidecar, json.dumps(report, indent=2) + "\n")

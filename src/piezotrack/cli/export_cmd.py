@@ -40,13 +40,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "export", ONE_LINE, HELP)
     p.add_argument("--model", required=True, help="model file from 'piezotrack train'")
     p.add_argument("--format", required=True, choices=("c", "onnx"), help="what to write")
-    p.add_argument("--out", required=True, metavar="PATH",
-                   help="folder for --format c (created if needed), .onnx file for --format onnx")
-    p.add_argument("--dtype", choices=("float32", "float64"), default="float32",
-                   help="precision of the generated code (default: float32; ONNX: float32 only)")
-    p.add_argument("--prefix", default="pzcomp",
-                   help="C identifier prefixed to every name and used as the file stem "
-                   "(--format c; default: pzcomp)")
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="PATH",
+        help="folder for --format c (created if needed), .onnx file for --format onnx",
+    )
+    p.add_argument(
+        "--dtype",
+        choices=("float32", "float64"),
+        default="float32",
+        help="precision of the generated code (default: float32; ONNX: float32 only)",
+    )
+    p.add_argument(
+        "--prefix",
+        default="pzcomp",
+        help="C identifier prefixed to every name and used as the file stem (--format c; default: pzcomp)",
+    )
     p.set_defaults(func=run)
 
 
@@ -73,8 +83,7 @@ def run(args: argparse.Namespace) -> int:
     check_inputs({"--model": args.model})
     if args.format == "onnx":
         if Path(args.out).suffix.lower() != ".onnx":
-            raise ConfigError(f"--out {args.out}: an ONNX export is one file; "
-                              "give a name ending in .onnx")
+            raise ConfigError(f"--out {args.out}: an ONNX export is one file; give a name ending in .onnx")
         check_output(args.out, "--out", inputs=[args.model])
         _require_export_extra()
     else:
@@ -88,8 +97,10 @@ def run(args: argparse.Namespace) -> int:
         from piezotrack.deploy.c_export import export_c
 
         header, source = export_c(model, args.out, prefix=args.prefix, dtype=args.dtype)
-        print(f"wrote {header} and {source} ({args.dtype}); preview {preview} loop samples "
-              f"= {preview * model.loop_dt * 1e3:g} ms")
+        print(
+            f"wrote {header} and {source} ({args.dtype}); preview {preview} loop samples "
+            f"= {preview * model.loop_dt * 1e3:g} ms"
+        )
         return 0
     from piezotrack.deploy.onnx_export import export_onnx
 

@@ -74,7 +74,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ">= 0); the same seed gives the same figures (default: 0)",
     )
     parser.add_argument(
-        "--repeats", type=whole_number_at_least(2), default=20, metavar="N",
+        "--repeats",
+        type=whole_number_at_least(2),
+        default=20,
+        metavar="N",
         help="runs of the repeatability check, at least 2 (default: 20, as in the paper)",
     )
     parser.set_defaults(func=run)
@@ -102,22 +105,19 @@ def run(args: argparse.Namespace) -> int:
     check_inputs({"--plant": args.plant})
     out = check_output_dir(args.out, "--out", inputs=[args.plant], writes=(SUMMARY, CONFIG))
     plant = load_plant(args)
-    with tqdm(total=len(feasibility.STAGES), desc="feasibility", unit="check",
-              disable=None) as bar:
+    with tqdm(total=len(feasibility.STAGES), desc="feasibility", unit="check", disable=None) as bar:
 
         def done(stage: str) -> None:
             bar.set_postfix_str(stage)
             bar.update()
 
-        result = feasibility.run_feasibility(plant.config, seed=args.seed,
-                                             n_repeats=args.repeats, on_stage=done)
+        result = feasibility.run_feasibility(plant.config, seed=args.seed, n_repeats=args.repeats, on_stage=done)
     out.mkdir(parents=True, exist_ok=True)
     for name, fig in feasibility_figures(result).items():
         save_figure(fig, out / name)
     source = plant_words(args.plant)[1] if args.plant is not None else "the reference twin"
     atomic_write_text(out / CONFIG, show(result.config))
-    atomic_write_text(out / SUMMARY, summary_markdown(
-        result, command=_command(args), plant_source=str(source)))
+    atomic_write_text(out / SUMMARY, summary_markdown(result, command=_command(args), plant_source=str(source)))
     log.info("wrote the feasibility report to %s", out)
     print(f"wrote {out / SUMMARY} and {len(feasibility.STAGES)} figures")
     return 0

@@ -55,16 +55,30 @@ def register(sub: argparse._SubParsersAction) -> None:
         model_help="model file from 'piezotrack identify'",
         extrapolation_help="go outside the fitted range (with a warning)",
     )
-    p.add_argument("--initial-state", choices=("auto", "rest", "cycle"), default="auto",
-                   help="the state before the first sample: rest (PI: demagnetised; Open-LSTM: its rest state), "
-                   "cycle (the trajectory's own steady cycle) or auto (cycle when it starts moving, with a "
-                   "warning; default)")
-    p.add_argument("--final-state", choices=("auto", "rest", "cycle"), default="auto",
-                   help="Open-LSTM: the motion its preview sees after the last sample: rest (stopped dead), "
-                   "cycle (the trajectory's own last cycle) or auto (cycle when it ends moving; default)")
-    p.add_argument("--smooth-hz", type=positive_float, default=None, metavar="HZ", dest="smooth_hz",
-                   help="zero-phase low-pass of the desired positions first, Hz (for a measured displacement "
-                   "with sensor noise; default none)")
+    p.add_argument(
+        "--initial-state",
+        choices=("auto", "rest", "cycle"),
+        default="auto",
+        help="the state before the first sample: rest (PI: demagnetised; Open-LSTM: its rest state), "
+        "cycle (the trajectory's own steady cycle) or auto (cycle when it starts moving, with a "
+        "warning; default)",
+    )
+    p.add_argument(
+        "--final-state",
+        choices=("auto", "rest", "cycle"),
+        default="auto",
+        help="Open-LSTM: the motion its preview sees after the last sample: rest (stopped dead), "
+        "cycle (the trajectory's own last cycle) or auto (cycle when it ends moving; default)",
+    )
+    p.add_argument(
+        "--smooth-hz",
+        type=positive_float,
+        default=None,
+        metavar="HZ",
+        dest="smooth_hz",
+        help="zero-phase low-pass of the desired positions first, Hz (for a measured displacement "
+        "with sensor noise; default none)",
+    )
     p.set_defaults(func=run)
 
 
@@ -80,14 +94,20 @@ def run(args: argparse.Namespace) -> int:
     desired = read_desired(args, None if model.kind == "pi" or model.loop_dt is None else 1.0 / model.loop_dt)
     out = [
         d.without(*(set(d.signals) - {"desired"})).with_signals(
-            voltage=model.feedforward(d["desired"], allow_extrapolation=args.allow_extrapolation,
-                                      initial_state=args.initial_state,
-                                      final_state=args.final_state, smooth_hz=args.smooth_hz, dt=d.dt)
+            voltage=model.feedforward(
+                d["desired"],
+                allow_extrapolation=args.allow_extrapolation,
+                initial_state=args.initial_state,
+                final_state=args.final_state,
+                smooth_hz=args.smooth_hz,
+                dt=d.dt,
+            )
         )
         for d in desired
     ]
     write_output(args, out, ["desired", "voltage"])
     lo, hi = model.voltage_range_V
-    print(f"wrote {len(out)} feed-forward voltage trajectories ({model.kind}, clamp {lo:.4g}..{hi:.4g} V) "
-          f"to {args.out}")
+    print(
+        f"wrote {len(out)} feed-forward voltage trajectories ({model.kind}, clamp {lo:.4g}..{hi:.4g} V) to {args.out}"
+    )
     return 0

@@ -64,35 +64,66 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", required=True, choices=IDENTIFY_METHODS, help="pi, open-lstm or linear")
     p.add_argument("--out", required=True, metavar="MODEL", help="model file to write (e.g. pi.ptk)")
     p.add_argument(
-        "--skip", type=non_negative_float, default=0.0, metavar="S",
+        "--skip",
+        type=non_negative_float,
+        default=0.0,
+        metavar="S",
         help="leading seconds of each recording left out of the fit, at least (default 0; a leading rest "
         "and steps are found and left out anyway)",
     )
-    p.add_argument("--keep-transients", action="store_true",
-                   help="fit the leading rest and steps with ringing too (default: left out)")
-    p.add_argument("--accept-orientation", action="store_true",
-                   help="fit a hysteresis loop that runs the wrong way (default: refused)")
-    p.add_argument("--validation", type=fraction_below_half, default=0.2, metavar="FRACTION",
-                   help="share of each recording held out as a validation block (default 0.2; 0 = none)")
+    p.add_argument(
+        "--keep-transients",
+        action="store_true",
+        help="fit the leading rest and steps with ringing too (default: left out)",
+    )
+    p.add_argument(
+        "--accept-orientation",
+        action="store_true",
+        help="fit a hysteresis loop that runs the wrong way (default: refused)",
+    )
+    p.add_argument(
+        "--validation",
+        type=fraction_below_half,
+        default=0.2,
+        metavar="FRACTION",
+        help="share of each recording held out as a validation block (default 0.2; 0 = none)",
+    )
     g = p.add_argument_group("pi")
     g.add_argument("--operators", type=positive_int, default=10, help="play operators (default 10)")
     g = p.add_argument_group("open-lstm and linear")
     g.add_argument("--network", choices=sorted(NETWORK_NAMES), default="lstm", help="network (default lstm)")
     g.add_argument("--hidden", type=positive_int, default=64, help="recurrent units per layer (default 64)")
     g.add_argument("--features", choices=list(FEATURE_SETS), default="pos+vel", help="feature set (default pos+vel)")
-    g.add_argument("--window", type=ms_pair, default=(8.0, 8.0), metavar="PAST_MS,FUTURE_MS",
-                   help="past and future window, ms (default 8,8: 4 model steps each at the default 500 Hz)")
-    g.add_argument("--model-rate", type=positive_float, default=None, metavar="HZ",
-                   help="rate of the network, Hz; must divide the loop rate "
-                   f"(default {DEFAULT_MODEL_RATE_HZ:g}, or the loop rate if slower)")
     g.add_argument(
-        "--input-filter", type=non_negative_float, default=0.25, metavar="FRACTION",
+        "--window",
+        type=ms_pair,
+        default=(8.0, 8.0),
+        metavar="PAST_MS,FUTURE_MS",
+        help="past and future window, ms (default 8,8: 4 model steps each at the default 500 Hz)",
+    )
+    g.add_argument(
+        "--model-rate",
+        type=positive_float,
+        default=None,
+        metavar="HZ",
+        help="rate of the network, Hz; must divide the loop rate "
+        f"(default {DEFAULT_MODEL_RATE_HZ:g}, or the loop rate if slower)",
+    )
+    g.add_argument(
+        "--input-filter",
+        type=non_negative_float,
+        default=0.25,
+        metavar="FRACTION",
         help="zero-phase low-pass on the measured positions as a fraction of the model rate; 0 = none "
         "(default 0.25: 125 Hz beside the default 500 Hz model)",
     )
     g.add_argument("--epochs", type=positive_int, default=60, help="maximum epochs (default 60)")
-    g.add_argument("--seq-len", type=positive_int, default=DEFAULT_SEQ_LEN,
-                   help=f"training chunk, model steps (default {DEFAULT_SEQ_LEN})")
+    g.add_argument(
+        "--seq-len",
+        type=positive_int,
+        default=DEFAULT_SEQ_LEN,
+        help=f"training chunk, model steps (default {DEFAULT_SEQ_LEN})",
+    )
     add_seed_option(g, help="initialisation and shuffling seed (whole number >= 0; default 0)")
     g.add_argument("--threads", type=positive_int, default=None, help=f"CPU threads (default: {DEFAULT_THREADS})")
     add_progress_option(g, help="no progress bar")
@@ -131,8 +162,14 @@ def run(args: argparse.Namespace) -> int:
             train=TrainConfig(epochs=args.epochs, seq_len=args.seq_len, seed=args.seed, threads=args.threads),
         )
     result = identify_open_loop(
-        recordings, args.method, operators=args.operators, skip_s=args.skip, keep_transients=args.keep_transients,
-        accept_orientation=args.accept_orientation, validation_fraction=args.validation, open_lstm=settings,
+        recordings,
+        args.method,
+        operators=args.operators,
+        skip_s=args.skip,
+        keep_transients=args.keep_transients,
+        accept_orientation=args.accept_orientation,
+        validation_fraction=args.validation,
+        open_lstm=settings,
         progress=not args.no_progress,
     )
     fitted = result.model
@@ -143,24 +180,30 @@ def run(args: argparse.Namespace) -> int:
         print(f"warning: {line}")
     if isinstance(fitted, PrandtlIshlinskii):
         lo, hi = fitted.voltage_range_
-        print(f"identified a PI model ({fitted.weights_.size} operators) on {len(recordings)} recordings: "
-              f"residual {fitted.rms_residual_:.3g} um rms of {fitted.position_rms_:.3g} um; "
-              f"voltages {lo:.4g}..{hi:.4g} V")
+        print(
+            f"identified a PI model ({fitted.weights_.size} operators) on {len(recordings)} recordings: "
+            f"residual {fitted.rms_residual_:.3g} um rms of {fitted.position_rms_:.3g} um; "
+            f"voltages {lo:.4g}..{hi:.4g} V"
+        )
     else:
         h = fitted.history_
         lo, hi = fitted.model_.meta["voltage_V"]
         name = "the linear inverse" if args.method == "linear" else "Open-LSTM"
-        print(f"trained {name} on {len(recordings)} recordings: validation loss untrained "
-              f"{h.get('initial_val_loss', float('nan')):.3e}, best {h['best_val_loss']:.3e} at epoch "
-              f"{h['best_epoch']}; voltages {lo:.4g}..{hi:.4g} V")
+        print(
+            f"trained {name} on {len(recordings)} recordings: validation loss untrained "
+            f"{h.get('initial_val_loss', float('nan')):.3e}, best {h['best_val_loss']:.3e} at epoch "
+            f"{h['best_epoch']}; voltages {lo:.4g}..{hi:.4g} V"
+        )
     if result.validation is not None:
         print(result.validation.format())
         print(result.validation.verdict())
         table = result.validation
         pi_rows = [r for r in table.rows[1:] if r.name == "PI inverse"]
         if pi_rows and pi_rows[0].rms_error < table.learned.rms_error:
-            print(f"the PI inverse did better on validation ({pi_rows[0].rms_error:.4g} against "
-                  f"{table.learned.rms_error:.4g} V rms): consider --method pi")
+            print(
+                f"the PI inverse did better on validation ({pi_rows[0].rms_error:.4g} against "
+                f"{table.learned.rms_error:.4g} V rms): consider --method pi"
+            )
     else:
         print("no validation: no recording long enough to hold a block out (or --validation 0)")
     print(f"wrote {args.out}")

@@ -61,8 +61,7 @@ def render(report: FileReport) -> str:
     width = max(len(c.source) for c in report.columns)
     for c in report.columns:
         target = c.column or "-"
-        unit = f"  [{c.unit}{', converted ' + c.conversion if c.conversion else ''}]" if (
-            c.unit) else ""
+        unit = f"  [{c.unit}{', converted ' + c.conversion if c.conversion else ''}]" if (c.unit) else ""
         lines.append(f"  {c.source:<{width}}  -> {target:<14} {c.role}{unit}")
     if report.conversions:
         lines += ["", "conversions:"] + [f"  {note}" for note in report.conversions]
@@ -70,25 +69,21 @@ def render(report: FileReport) -> str:
     advances = math.isfinite(report.rate_hz) and report.rate_hz > 0
     lines += [
         "",
-        f"samples: {report.n_samples} in {len(report.trajectories)} trajectory(ies), "
-        f"{_g(report.duration_s)} s in all",
-        f"sample rate: {rate} Hz" + (f" (dt = {_g(1 / report.rate_hz)} s)" if advances else "")
+        f"samples: {report.n_samples} in {len(report.trajectories)} trajectory(ies), {_g(report.duration_s)} s in all",
+        f"sample rate: {rate} Hz"
+        + (f" (dt = {_g(1 / report.rate_hz)} s)" if advances else "")
         + f", jitter {_g(report.jitter, 3)} (max relative deviation of a step)",
         "",
         "signals (after conversion):",
     ]
     lines.append(f"  {'signal':<12} {'unit':<4} {'min':>12} {'max':>12} {'rms':>12} {'NaN/inf':>8}")
     for s in report.signals:
-        lines.append(
-            f"  {s.signal:<12} {s.unit:<4} {_g(s.min):>12} {_g(s.max):>12} {_g(s.rms):>12} "
-            f"{s.nans:>8}"
-        )
+        lines.append(f"  {s.signal:<12} {s.unit:<4} {_g(s.min):>12} {_g(s.max):>12} {_g(s.rms):>12} {s.nans:>8}")
     lines += ["", "trajectories:"]
     shown = report.trajectories[:20]
     for t in shown:
         lines.append(
-            f"  {t.name!r}: {t.n} samples, {_g(t.duration_s)} s, {_g(t.rate_hz, 9)} Hz, "
-            f"jitter {_g(t.jitter, 3)}"
+            f"  {t.name!r}: {t.n} samples, {_g(t.duration_s)} s, {_g(t.rate_hz, 9)} Hz, jitter {_g(t.jitter, 3)}"
         )
     if len(report.trajectories) > len(shown):
         lines.append(f"  ... ({len(report.trajectories)} in all)")
@@ -105,8 +100,11 @@ def render(report: FileReport) -> str:
         lines += ["", "suggested read options (check them with inspect first):", f"  {hint}"]
     lines += ["", "commands that could use it:"]
     for c in report.commands:
-        why = "yes" if c.usable else (
-            f"no (needs {', '.join(map(column_name, c.missing))})" if c.missing else "no (see problems)")
+        why = (
+            "yes"
+            if c.usable
+            else (f"no (needs {', '.join(map(column_name, c.missing))})" if c.missing else "no (see problems)")
+        )
         lines.append(f"  {c.command:<21} {why}")
     return "\n".join(lines)
 

@@ -81,9 +81,7 @@ def add_command(
 ) -> argparse.ArgumentParser:
     """Add subcommand ``name``: its one-line ``help``, and its description and examples
     (``epilog``) with their line breaks kept."""
-    return subparsers.add_parser(
-        name, help=help, description=description, epilog=epilog, formatter_class=HelpFormatter
-    )
+    return subparsers.add_parser(name, help=help, description=description, epilog=epilog, formatter_class=HelpFormatter)
 
 
 def add_progress_option(parser: argparse.ArgumentParser, *, help: str = "no progress bars") -> None:
@@ -103,9 +101,15 @@ def add_model_io_options(parser: argparse.ArgumentParser, *, model_help: str, ex
         "writing the output for the rig",
         "the output CSV in the units and layout your lab's software reads (names carry the units, so "
         "piezotrack reads it back as well), e.g. --write-units reference=mm --write-time-unit ms "
-        "--write-delimiter ';' --write-decimal ,")
-    g.add_argument("--write-units", type=_units, default=None, metavar="SIGNAL=UNIT,...",
-                   help="units of the written signals (positions m, mm, um, nm; voltages V, mV, kV)")
+        "--write-delimiter ';' --write-decimal ,",
+    )
+    g.add_argument(
+        "--write-units",
+        type=_units,
+        default=None,
+        metavar="SIGNAL=UNIT,...",
+        help="units of the written signals (positions m, mm, um, nm; voltages V, mV, kV)",
+    )
     g.add_argument("--write-time-unit", choices=["s", "ms", "us"], default=None, help="unit of the time column")
     g.add_argument("--write-delimiter", choices=[",", ";", "tab"], default=None, help="field delimiter")
     g.add_argument("--write-decimal", choices=[".", ","], default=None, help="decimal separator")
@@ -122,9 +126,15 @@ def write_output(args: argparse.Namespace, trajectories: list, signals: list[str
         return
     from piezotrack.io.lab_write import write_lab_csv
 
-    write_lab_csv(args.out, trajectories, signals=signals, units=args.write_units or {},
-                  time_unit=args.write_time_unit or "s", delimiter=args.write_delimiter or ",",
-                  decimal=args.write_decimal or ".")
+    write_lab_csv(
+        args.out,
+        trajectories,
+        signals=signals,
+        units=args.write_units or {},
+        time_unit=args.write_time_unit or "s",
+        delimiter=args.write_delimiter or ",",
+        decimal=args.write_decimal or ".",
+    )
 
 
 def check_model_io(args: argparse.Namespace) -> None:
@@ -147,7 +157,9 @@ def read_desired(args: argparse.Namespace, expected_rate_hz: float | None) -> li
 def add_output_file_option(parser: argparse.ArgumentParser, suffixes: Sequence[str]) -> None:
     """Add the required ``--out OUT`` of the commands that write one data file."""
     parser.add_argument(
-        "--out", required=True, metavar="OUT",
+        "--out",
+        required=True,
+        metavar="OUT",
         help=f"output file ({' or '.join(suffixes)}); overwritten if it exists",
     )
 
@@ -223,18 +235,14 @@ def add_plant_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_seed_option(
-    parser: argparse.ArgumentParser, *, default: int = 0, help: str | None = None
-) -> None:
+def add_seed_option(parser: argparse.ArgumentParser, *, default: int = 0, help: str | None = None) -> None:
     """Add ``--seed N`` (``args.seed``: an int >= 0)."""
     parser.add_argument(
         "--seed",
         metavar="N",
         type=whole_number_at_least(0),
         default=default,
-        help=help
-        or f"random seed (whole number >= 0); the same seed gives the same result "
-        f"(default: {default})",
+        help=help or f"random seed (whole number >= 0); the same seed gives the same result (default: {default})",
     )
 
 
@@ -245,9 +253,16 @@ DEST_OF_SETTING = {"rate_hz": "rate", "mapping": "map", "resample_hz": "resample
 #: The read options' flags (:func:`add_read_options`), for messages given before a
 #: parser exists (argparse ``type=`` checks).
 READ_FLAGS = {
-    "mapping": "--map", "columns": "--columns", "ignore": "--ignore", "delimiter": "--delimiter",
-    "decimal": "--decimal", "time_unit": "--time-unit", "rate_hz": "--rate", "units": "--units",
-    "resample_hz": "--resample", "axis": "--axis",
+    "mapping": "--map",
+    "columns": "--columns",
+    "ignore": "--ignore",
+    "delimiter": "--delimiter",
+    "decimal": "--decimal",
+    "time_unit": "--time-unit",
+    "rate_hz": "--rate",
+    "units": "--units",
+    "resample_hz": "--resample",
+    "axis": "--axis",
 }
 
 
@@ -304,8 +319,7 @@ def flag_hint(suggest: dict[str, str], parser: argparse.ArgumentParser | None = 
         flags = {key: READ_FLAGS[key] for key in suggest if key in READ_FLAGS}
     else:
         known = _flags_of(parser)
-        flags = {key: known[DEST_OF_SETTING.get(key, key)] for key in suggest
-                 if DEST_OF_SETTING.get(key, key) in known}
+        flags = {key: known[DEST_OF_SETTING.get(key, key)] for key in suggest if DEST_OF_SETTING.get(key, key) in known}
     parts = [f"{flag} {_shell_word(suggest[key])}".rstrip() for key, flag in flags.items()]
     return f"on the command line: {', '.join(parts)}" if parts else None
 
@@ -372,16 +386,14 @@ def add_read_options(parser: argparse.ArgumentParser) -> None:
         "--delimiter",
         metavar="D",
         default=None,
-        help="field delimiter of a text file: ',', ';', tab or whitespace (default: "
-        "detected from the first rows)",
+        help="field delimiter of a text file: ',', ';', tab or whitespace (default: detected from the first rows)",
     )
     group.add_argument(
         "--decimal",
         choices=[".", ","],
         metavar="SEP",
         default=None,
-        help="decimal separator: '.' or ',' (default: ',' where the delimiter is not a "
-        "comma and fields look like 1,5)",
+        help="decimal separator: '.' or ',' (default: ',' where the delimiter is not a comma and fields look like 1,5)",
     )
     group.add_argument(
         "--time-unit",

@@ -78,8 +78,10 @@ def _check_distinct(flag: str, paths: list[Path]) -> None:
         for p in group:
             digest = _digest(p)
             if digest in seen:
-                raise PathError(f"{flag} {seen[digest]} and {p}: the two files have the same content "
-                                "(a copy given twice); give each input once")
+                raise PathError(
+                    f"{flag} {seen[digest]} and {p}: the two files have the same content "
+                    "(a copy given twice); give each input once"
+                )
             seen[digest] = p
 
 
@@ -104,12 +106,16 @@ def check_name(path: str | os.PathLike, flag: str, what: str = "") -> Path:
     name = os.fsencode(p.name)
     label = f"{flag} {what}".rstrip() if what else flag
     if len(name) > NAME_MAX:
-        raise PathError(f"{label} {p}: the file name is {len(name)} bytes, longer than the {NAME_MAX} a file "
-                        f"name may have; give a name of at most {NAME_MAX} bytes")
+        raise PathError(
+            f"{label} {p}: the file name is {len(name)} bytes, longer than the {NAME_MAX} a file "
+            f"name may have; give a name of at most {NAME_MAX} bytes"
+        )
     full = os.fsencode(os.path.abspath(p))
     if len(full) >= PATH_MAX:
-        raise PathError(f"{label} {p}: the path is {len(full)} bytes, longer than the {PATH_MAX - 1} a path may "
-                        "have; write it in a folder nearer the root")
+        raise PathError(
+            f"{label} {p}: the path is {len(full)} bytes, longer than the {PATH_MAX - 1} a path may "
+            "have; write it in a folder nearer the root"
+        )
     return p
 
 
@@ -129,10 +135,14 @@ def _same(a: Path, b: Path) -> bool:
     return a.resolve() == b.resolve()
 
 
-def check_output(path: str | os.PathLike, flag: str = "--out", *,
-                 inputs: Iterable[str | os.PathLike | None] = (),
-                 suffixes: Iterable[str] | None = None,
-                 sidecars: Iterable[str] = ()) -> Path:
+def check_output(
+    path: str | os.PathLike,
+    flag: str = "--out",
+    *,
+    inputs: Iterable[str | os.PathLike | None] = (),
+    suffixes: Iterable[str] | None = None,
+    sidecars: Iterable[str] = (),
+) -> Path:
     """``path`` as a Path if a file can be written there, else :class:`PathError`.
 
     Refuses a folder, a parent that is a file (or cannot be made or written),
@@ -159,14 +169,17 @@ def check_output(path: str | os.PathLike, flag: str = "--out", *,
     if not os.access(parent, os.W_OK | os.X_OK):
         raise PathError(f"{flag} {p}: cannot write in {parent} (permission denied)")
     sources = [Path(s) for s in inputs if s is not None]
-    for target, what in [(p, ""), *((p.with_name(p.name + end), f"(its side file {p.name + end})")
-                                    for end in sidecars)]:
+    for target, what in [
+        (p, ""),
+        *((p.with_name(p.name + end), f"(its side file {p.name + end})") for end in sidecars),
+    ]:
         if what:
             if len(os.fsencode(target.name)) > NAME_MAX:
                 raise PathError(
                     f"{flag} {p}: its side file {target.name!r} would be {len(os.fsencode(target.name))} bytes "
                     f"long, more than the {NAME_MAX} a file name may have; give a name at most "
-                    f"{NAME_MAX - len(os.fsencode(target.name)) + len(os.fsencode(p.name))} bytes long")
+                    f"{NAME_MAX - len(os.fsencode(target.name)) + len(os.fsencode(p.name))} bytes long"
+                )
             if target.is_dir():
                 raise PathError(f"{flag} {p}: {target} {what} is a folder; give another output name")
         for source in sources:
@@ -178,9 +191,13 @@ def check_output(path: str | os.PathLike, flag: str = "--out", *,
     return p
 
 
-def check_output_dir(path: str | os.PathLike, flag: str = "--out", *,
-                     inputs: Iterable[str | os.PathLike | None] = (),
-                     writes: Iterable[str] = ()) -> Path:
+def check_output_dir(
+    path: str | os.PathLike,
+    flag: str = "--out",
+    *,
+    inputs: Iterable[str | os.PathLike | None] = (),
+    writes: Iterable[str] = (),
+) -> Path:
     """``path`` as a Path if it is a folder or one can be made there, else :class:`PathError`.
 
     ``writes`` are the names of the files the command writes in it; one that

@@ -121,13 +121,15 @@ def _command(args: argparse.Namespace) -> str:
 
 def run(args: argparse.Namespace) -> int:
     check_inputs({"--plant": args.plant})
-    check_output_dir(args.out, "--out", inputs=[args.plant],
-                     writes=("report.md", "report.html", "plant.toml", "config.json"))
+    check_output_dir(
+        args.out, "--out", inputs=[args.plant], writes=("report.md", "report.html", "plant.toml", "config.json")
+    )
     from piezotrack.experiments import reproduce as experiment  # torch: only when it runs, not for --help
 
     base = experiment.QUICK if args.quick else experiment.FULL
-    settings = dataclasses.replace(base, seed=args.seed, threads=args.threads, n_seeds=args.seeds,
-                                   bandwidth=not args.no_bandwidth)
+    settings = dataclasses.replace(
+        base, seed=args.seed, threads=args.threads, n_seeds=args.seeds, bandwidth=not args.no_bandwidth
+    )
     start = time.perf_counter()
     result, report = experiment.reproduce(
         args.out, settings, plant_config=load_plant_config(args), progress=not args.no_progress, command=_command(args)

@@ -78,18 +78,22 @@ ONE_LINE = "play reference trajectories (time_s, reference_um) on the digital tw
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = add_command(subparsers, "simulate", ONE_LINE, DESCRIPTION, EXAMPLES)
     parser.add_argument(
-        "--reference", required=True, metavar="IN",
+        "--reference",
+        required=True,
+        metavar="IN",
         help=f"reference file ({', '.join(READ_SUFFIXES)}) with time_s and reference_um columns",
     )
     add_output_file_option(parser, WRITE_SUFFIXES)
     add_plant_option(parser)
     add_seed_option(
         parser,
-        help="seed of the twin's sensor noise (whole number >= 0); the same seed gives "
-        "the same output (default: 0)",
+        help="seed of the twin's sensor noise (whole number >= 0); the same seed gives the same output (default: 0)",
     )
     parser.add_argument(
-        "--repeat", type=positive_int, default=1, metavar="N",
+        "--repeat",
+        type=positive_int,
+        default=1,
+        metavar="N",
         help="play each trajectory N times, each with its own sensor noise (default: 1)",
     )
     add_read_options(parser)
@@ -109,9 +113,15 @@ def _warn_voltage_limit(run_: Trajectory, config: PlantConfig) -> None:
     low, high = config.voltage_range()
     share = share_at_limits(run_["voltage"], low, high)
     if share >= AT_LIMIT_WARN_SHARE:
-        log.warning("%s: the commanded voltage sat at the loop's limit (%g or %g V) for %.0f%% of the run; there "
-                    "the twin could not follow the reference (a slower, smaller or more central trajectory stays "
-                    "inside)", run_.name or "the run", low, high, 100 * share)
+        log.warning(
+            "%s: the commanded voltage sat at the loop's limit (%g or %g V) for %.0f%% of the run; there "
+            "the twin could not follow the reference (a slower, smaller or more central trajectory stays "
+            "inside)",
+            run_.name or "the run",
+            low,
+            high,
+            100 * share,
+        )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -136,22 +146,23 @@ def run(args: argparse.Namespace) -> int:
     plant.reset(seed=args.seed)
     named = len(references) > 1 or args.repeat > 1
     results: list[Trajectory] = []
-    with tqdm(total=len(references) * args.repeat, desc="simulate", unit="run",
-              disable=None) as bar:
+    with tqdm(total=len(references) * args.repeat, desc="simulate", unit="run", disable=None) as bar:
         for ref in references:
             for i in range(args.repeat):
                 try:
                     run_ = plant.run(ref)
                 except DataError as exc:
-                    raise DataError(f"{args.reference}: trajectory {ref.name!r}: {exc}",
-                                    suggest=exc.suggest) from None
+                    raise DataError(f"{args.reference}: trajectory {ref.name!r}: {exc}", suggest=exc.suggest) from None
                 name = f"{ref.name}-r{i}" if args.repeat > 1 else ref.name
                 check_true_position(run_, plant.limits, f"{args.reference}: trajectory {name!r}")
-                results.append(Trajectory(ref.dt, {s: run_[s] for s in SIGNALS}, t0=ref.t0,
-                                          name=name if named else ref.name))
+                results.append(
+                    Trajectory(ref.dt, {s: run_[s] for s in SIGNALS}, t0=ref.t0, name=name if named else ref.name)
+                )
                 _warn_voltage_limit(results[-1], plant.config)
                 bar.update()
     write_trajectories(out, results, signals=SIGNALS)
-    print(f"wrote {len(results)} run{'s' if len(results) != 1 else ''} of the twin "
-          f"({sum(r.n for r in results)} samples at {results[0].rate_hz:g} Hz) to {out}")
+    print(
+        f"wrote {len(results)} run{'s' if len(results) != 1 else ''} of the twin "
+        f"({sum(r.n for r in results)} samples at {results[0].rate_hz:g} Hz) to {out}"
+    )
     return 0

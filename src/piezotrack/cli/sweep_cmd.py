@@ -41,12 +41,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = add_command(subparsers, "sweep", ONE_LINE, DESCRIPTION, EXAMPLES)
     p.add_argument("spec", metavar="SPEC", help="sweep SPEC (TOML)")
     p.add_argument("--out", required=True, metavar="DIR", help="results folder (made if missing; reused to resume)")
-    p.add_argument("--num-cpus", type=positive_int, default=None, metavar="N",
-                   help="CPUs of the local Ray instance, one trial each (default: all)")
-    p.add_argument("--address", default=None, metavar="ADDR",
-                   help="connect to an existing Ray cluster instead (e.g. auto, ray://host:10001)")
-    p.add_argument("--retries", type=whole_number_at_least(0), default=1, metavar="N",
-                   help="times a trial whose worker process died is rerun (default 1)")
+    p.add_argument(
+        "--num-cpus",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="CPUs of the local Ray instance, one trial each (default: all)",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help="connect to an existing Ray cluster instead (e.g. auto, ray://host:10001)",
+    )
+    p.add_argument(
+        "--retries",
+        type=whole_number_at_least(0),
+        default=1,
+        metavar="N",
+        help="times a trial whose worker process died is rerun (default 1)",
+    )
     p.set_defaults(func=run)
 
 
@@ -61,13 +75,19 @@ def run(args: argparse.Namespace) -> int:
     trials = spec.trials()
 
     def progress(result: dict) -> None:
-        log.info("trial %s (%s, %s, seed %s): %s", result["key"], result["params"]["label"],
-                 result["params"]["plant"], result["params"]["seed"], result["status"])
+        log.info(
+            "trial %s (%s, %s, seed %s): %s",
+            result["key"],
+            result["params"]["label"],
+            result["params"]["plant"],
+            result["params"]["seed"],
+            result["status"],
+        )
 
-    result = run_sweep(spec, out, num_cpus=args.num_cpus, address=args.address, retries=args.retries,
-                       on_result=progress)
-    print(f"{len(trials)} trials: {len(result.ran)} ran now, {len(result.cached)} cached, "
-          f"{len(result.failed)} failed")
+    result = run_sweep(
+        spec, out, num_cpus=args.num_cpus, address=args.address, retries=args.retries, on_result=progress
+    )
+    print(f"{len(trials)} trials: {len(result.ran)} ran now, {len(result.cached)} cached, {len(result.failed)} failed")
     for key in result.failed:
         print(f"  failed: {key} (see {out / 'trials' / (key + '.json')}; rerun to retry)")
     print(f"wrote {result.results_csv}, {result.summary}" + "".join(f", {f}" for f in result.figures))

@@ -61,16 +61,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="recordings (CSV, .mat, .npz)")
     p.add_argument("--out", required=True, metavar="MODEL", help="model file to write (e.g. model.ptk)")
     p.add_argument(
-        "--method", choices=["closed-lstm", "linear"], default="closed-lstm",
+        "--method",
+        choices=["closed-lstm", "linear"],
+        default="closed-lstm",
         help="closed-lstm (default): the --network learned by gradient descent; linear: a least-squares FIR "
         "inverse over the same window (seconds to fit, streams and exports like the network)",
     )
     p.add_argument(
-        "--network", choices=sorted(n for n in NETWORK_NAMES if n != "linear"), default="lstm",
+        "--network",
+        choices=sorted(n for n in NETWORK_NAMES if n != "linear"),
+        default="lstm",
         help="network of closed-lstm (default lstm: 2x64, dropout 0.2)",
     )
     p.add_argument(
-        "--keep-learned", action="store_true",
+        "--keep-learned",
+        action="store_true",
         help="keep the learned network even where it does not beat the simple inverses (reference = actual, "
         "the linear inverse) on the held-out data; by default the better simple one is written instead",
     )
@@ -142,7 +147,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"maximum epochs (default {DEFAULT_EPOCHS}; early stopping on validation)",
     )
     p.add_argument(
-        "--seq-len", type=positive_int, default=DEFAULT_SEQ_LEN,
+        "--seq-len",
+        type=positive_int,
+        default=DEFAULT_SEQ_LEN,
         help=f"training chunk length in model steps (default {DEFAULT_SEQ_LEN})",
     )
     p.add_argument("--lr", type=positive_float, default=DEFAULT_LR, help=f"Adam learning rate (default {DEFAULT_LR:g})")
@@ -150,9 +157,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--seed", type=whole_number_at_least(0), default=0, help="seed for initialisation and shuffling (default 0)"
     )
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu", help="training device (default cpu)")
-    p.add_argument(
-        "--threads", type=positive_int, default=None, help=f"CPU threads (default: {DEFAULT_THREADS})"
-    )
+    p.add_argument("--threads", type=positive_int, default=None, help=f"CPU threads (default: {DEFAULT_THREADS})")
     add_read_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -209,8 +214,10 @@ def run(args: argparse.Namespace) -> int:
     held = ", ".join(h.get("val_names", [])) or "none"
     print(f"validation: by {h.get('by', 'trajectory')}, held out from {held}")
     if h.get("fit") == "least squares":
-        print(f"fitted {learned} by least squares on {len(recordings)} trajectories: validation loss "
-              f"{h['best_val_loss']:.3e} (untrained {h['initial_val_loss']:.3e})")
+        print(
+            f"fitted {learned} by least squares on {len(recordings)} trajectories: validation loss "
+            f"{h['best_val_loss']:.3e} (untrained {h['initial_val_loss']:.3e})"
+        )
     else:
         print(
             f"trained {learned} on {len(recordings)} trajectories: best validation loss "
@@ -218,15 +225,21 @@ def run(args: argparse.Namespace) -> int:
             f"{h['initial_val_loss']:.3e}; losses are mean squares over the target's variance)"
         )
     if not h["best_val_loss"] < h["initial_val_loss"]:
-        log.warning("training never beat the untrained network on the held-out data (best %.3e, untrained "
-                    "%.3e): the model learned nothing that carries over; check the data, or give more varied "
-                    "recordings", h["best_val_loss"], h["initial_val_loss"])
+        log.warning(
+            "training never beat the untrained network on the held-out data (best %.3e, untrained "
+            "%.3e): the model learned nothing that carries over; check the data, or give more varied "
+            "recordings",
+            h["best_val_loss"],
+            h["initial_val_loss"],
+        )
     if estimator.validation_ is not None:
         print(estimator.validation_.format())
         print(estimator.validation_.verdict())
     if estimator.selected_ != learned:
-        print(f"kept the {estimator.selected_} inverse, not the {learned} network (train --keep-learned keeps "
-              "the network)")
+        print(
+            f"kept the {estimator.selected_} inverse, not the {learned} network (train --keep-learned keeps "
+            "the network)"
+        )
     print(
         f"envelope: position {env.stroke_um[0]:.2f}..{env.stroke_um[1]:.2f} um, "
         f"|v| <= {env.velocity_um_s:.0f} um/s, |a| <= {env.acceleration_um_s2:.3g} um/s^2"
@@ -235,8 +248,10 @@ def run(args: argparse.Namespace) -> int:
     for line in health.get("findings", []):
         print(f"data: {line}")
     if health.get("left_out_samples"):
-        print(f"data: left {health['left_out_samples']} samples out of training: saturated (the inverse is not "
-              "unique where the loop runs at its limit) or in the step response of a reference that jumps")
+        print(
+            f"data: left {health['left_out_samples']} samples out of training: saturated (the inverse is not "
+            "unique where the loop runs at its limit) or in the step response of a reference that jumps"
+        )
     if health.get("envelope_from") == "actual":
         print("data: the references jump, so the envelope and the slew limit come from the actual motion")
     print(f"wrote {args.out}")
@@ -258,5 +273,6 @@ def _stroke(args: argparse.Namespace, recordings: list) -> tuple[float, float] |
     if args.stroke[0] < p_lo or args.stroke[1] > p_hi:
         raise ConfigError(
             f"--stroke {args.stroke[0]:g},{args.stroke[1]:g} um reaches outside the --plant's declared stroke "
-            f"[{p_lo:g}, {p_hi:g}] um; give a --stroke inside it, or leave --stroke out")
+            f"[{p_lo:g}, {p_hi:g}] um; give a --stroke inside it, or leave --stroke out"
+        )
     return args.stroke

@@ -58,21 +58,42 @@ examples:
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = add_command(subparsers, "tune", ONE_LINE, DESCRIPTION, EXAMPLES)
     p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="recordings to train on")
-    p.add_argument("--validation", default=None, metavar="FILE",
-                   help="held-out recordings to score on (default: the last trajectory of --data)")
-    p.add_argument("--trials", type=positive_int, required=True, metavar="N",
-                   help="trials in all, trial 0 (the default settings) included")
+    p.add_argument(
+        "--validation",
+        default=None,
+        metavar="FILE",
+        help="held-out recordings to score on (default: the last trajectory of --data)",
+    )
+    p.add_argument(
+        "--trials",
+        type=positive_int,
+        required=True,
+        metavar="N",
+        help="trials in all, trial 0 (the default settings) included",
+    )
     p.add_argument("--out", required=True, metavar="MODEL", help="best model file to write (e.g. tuned.ptk)")
-    p.add_argument("--plant", metavar="FILE|NAME", default=None, type=plant_argument,
-                   help="the plant the data were recorded on (a preset name or TOML file, as excite's --plant): "
-                   "score each trial by tracking the validation reference on it, and keep each model's stroke "
-                   "inside the plant's (default: score by the modelling error)")
-    p.add_argument("--seed", type=whole_number_at_least(0), default=0,
-                   help="seed of the sampler and of every training (default 0)")
-    p.add_argument("--num-cpus", type=positive_int, default=None, metavar="N",
-                   help="CPUs of the local Ray instance, one trial each (default: all)")
-    p.add_argument("--address", default=None, metavar="ADDR",
-                   help="connect to an existing Ray cluster instead (e.g. auto)")
+    p.add_argument(
+        "--plant",
+        metavar="FILE|NAME",
+        default=None,
+        type=plant_argument,
+        help="the plant the data were recorded on (a preset name or TOML file, as excite's --plant): "
+        "score each trial by tracking the validation reference on it, and keep each model's stroke "
+        "inside the plant's (default: score by the modelling error)",
+    )
+    p.add_argument(
+        "--seed", type=whole_number_at_least(0), default=0, help="seed of the sampler and of every training (default 0)"
+    )
+    p.add_argument(
+        "--num-cpus",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="CPUs of the local Ray instance, one trial each (default: all)",
+    )
+    p.add_argument(
+        "--address", default=None, metavar="ADDR", help="connect to an existing Ray cluster instead (e.g. auto)"
+    )
     add_read_options(p)
     p.set_defaults(func=run)
 
@@ -84,8 +105,7 @@ def run(args: argparse.Namespace) -> int:
     from piezotrack.sweep.tune import tune
 
     check_inputs({"--data": args.data, "--validation": args.validation, "--plant": args.plant})
-    out = check_output(args.out, "--out", inputs=[*args.data, args.validation, args.plant],
-                       sidecars=(".trials.csv",))
+    out = check_output(args.out, "--out", inputs=[*args.data, args.validation, args.plant], sidecars=(".trials.csv",))
     defaults = out.with_name(out.stem + ".defaults" + out.suffix)  # what sweep.tune writes beside it
     check_output(defaults, "--out (its defaults' model)", inputs=[*args.data, args.validation, args.plant])
     require_ray("piezotrack tune")
@@ -97,17 +117,29 @@ def run(args: argparse.Namespace) -> int:
         validation = read_trajectories(args.validation, options=options, required=("reference", "actual"))
     else:
         if len(recordings) < 2:
-            raise DataError(f"--data {' '.join(args.data)} holds one trajectory; tune needs another to validate "
-                            "on: give more trajectories or --validation FILE")
+            raise DataError(
+                f"--data {' '.join(args.data)} holds one trajectory; tune needs another to validate "
+                "on: give more trajectories or --validation FILE"
+            )
         recordings, validation = recordings[:-1], recordings[-1:]
     plant = None if args.plant is None else load_plant_config(args)
-    result = tune(recordings, validation, args.out, trials=args.trials, seed=args.seed, num_cpus=args.num_cpus,
-                  address=args.address, plant=plant)
+    result = tune(
+        recordings,
+        validation,
+        args.out,
+        trials=args.trials,
+        seed=args.seed,
+        num_cpus=args.num_cpus,
+        address=args.address,
+        plant=plant,
+    )
     ok = sum(r["state"] == "ok" for r in result.rows)
     best = ", ".join(f"{k}={v:g}" for k, v in result.best_settings.items())
     what = "modelling error" if plant is None else "tracking erms"
-    print(f"{len(result.rows)} trials ({ok} ok): best validation {what} {result.best_erms_um:.4f} um "
-          f"(defaults, trial 0: {result.default_erms_um:.4f} um) with {best}")
+    print(
+        f"{len(result.rows)} trials ({ok} ok): best validation {what} {result.best_erms_um:.4f} um "
+        f"(defaults, trial 0: {result.default_erms_um:.4f} um) with {best}"
+    )
     also = f" and the defaults' model {result.default_model}" if result.default_model else ""
     print(f"wrote {result.model} and {result.table}{also}")
     return 0

@@ -44,8 +44,13 @@ ONE_LINE = "score a model on recordings against the simple inverses"
 def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "validate", ONE_LINE, HELP)
     p.add_argument("--model", required=True, metavar="MODEL", help="model file from 'train' or 'identify'")
-    p.add_argument("--data", nargs="+", required=True, metavar="FILE",
-                   help="recordings with reference_um (closed loop) or voltage_V (open loop) and actual_um")
+    p.add_argument(
+        "--data",
+        nargs="+",
+        required=True,
+        metavar="FILE",
+        help="recordings with reference_um (closed loop) or voltage_V (open loop) and actual_um",
+    )
     p.add_argument("--out", default=None, metavar="DIR", help="folder for validation.json, .md and .png")
     add_read_options(p)
     p.set_defaults(func=run)
@@ -73,8 +78,9 @@ def run(args: argparse.Namespace) -> int:
         rate = 1.0 / model.loop_dt
     recordings = []
     for path in args.data:
-        recordings += read_trajectories(path, options=read_options(args), required=(target, "actual"),
-                                        expected_rate_hz=rate)
+        recordings += read_trajectories(
+            path, options=read_options(args), required=(target, "actual"), expected_rate_hz=rate
+        )
     stored = desc.get("meta", {}).get("validation")
     if stored:
         print("when trained: " + ValidationTable.from_dict(stored).format())
@@ -111,10 +117,16 @@ def _open_loop(model, recordings: list):
     fir = fit_fir_inverse(actual, voltage, past=taps, future=taps)
     segments = [(i, slice(0, r.n)) for i, r in enumerate(recordings)]
     table = score_inverses(
-        {f"model ({model.kind})": predicted, TRIVIAL: [trivial.predict(a) for a in actual],
-         f"{FIR} {taps}+{taps} (fitted here)": [fir.predict(a) for a in actual]},
-        voltage, "V", held_out=describe_segments(segments, recordings).replace("held-out ", ""),
-        notes={TRIVIAL: "gain and offset fitted here"})
+        {
+            f"model ({model.kind})": predicted,
+            TRIVIAL: [trivial.predict(a) for a in actual],
+            f"{FIR} {taps}+{taps} (fitted here)": [fir.predict(a) for a in actual],
+        },
+        voltage,
+        "V",
+        held_out=describe_segments(segments, recordings).replace("held-out ", ""),
+        notes={TRIVIAL: "gain and offset fitted here"},
+    )
     return table, predicted
 
 
@@ -122,8 +134,9 @@ def _write(out: Path, table, recordings: list, predicted: list, target: str) -> 
     from piezotrack.io.atomic import atomic_write_text
 
     atomic_write_text(out / "validation.json", json.dumps(table.to_dict(), indent=2) + "\n")
-    atomic_write_text(out / "validation.md", "# Validation\n\n```\n" + table.format() + "\n" + table.verdict()
-                      + "\n```\n")
+    atomic_write_text(
+        out / "validation.md", "# Validation\n\n```\n" + table.format() + "\n" + table.verdict() + "\n```\n"
+    )
     _figure(out / "validation.png", recordings[0], predicted[0], target, table.unit)
 
 

@@ -91,23 +91,31 @@ class BenchResult:
 
     def table(self) -> str:
         """A Markdown table of the rows with the machine and model lines."""
-        head = ("| implementation | network step median (µs) | p99 (µs) | phases 0/1/2/3 median (µs) "
-                "| other cycles median (µs) | per loop cycle (µs) | note |\n"
-                "|---|---:|---:|---:|---:|---:|---|")
+        head = (
+            "| implementation | network step median (µs) | p99 (µs) | phases 0/1/2/3 median (µs) "
+            "| other cycles median (µs) | per loop cycle (µs) | note |\n"
+            "|---|---:|---:|---:|---:|---:|---|"
+        )
         lines = [head]
         for r in self.rows:
             other = "–" if np.isnan(r.other_median_us) else f"{r.other_median_us:.3f}"
             phases = " / ".join(f"{v:.2f}" for v in r.phase_median_us) or "–"
-            lines.append(f"| {r.name} | {r.network_median_us:.2f} | {r.network_p99_us:.2f} | "
-                         f"{phases} | {other} | {r.per_cycle_us:.3f} | {r.note} |")
+            lines.append(
+                f"| {r.name} | {r.network_median_us:.2f} | {r.network_p99_us:.2f} | "
+                f"{phases} | {other} | {r.per_cycle_us:.3f} | {r.note} |"
+            )
         m = self.machine
         lines.append("")
-        lines.append(f"Machine: {m['cpu']}, {m['cores']} cores ({m['arch']}, {m['simd']}); "
-                     f"{m['compiler']}; torch {m['torch']}, onnxruntime {m['onnxruntime']}.")
+        lines.append(
+            f"Machine: {m['cpu']}, {m['cores']} cores ({m['arch']}, {m['simd']}); "
+            f"{m['compiler']}; torch {m['torch']}, onnxruntime {m['onnxruntime']}."
+        )
         d = self.model
-        lines.append(f"Model: {d['network']}, features {d['features']!r} ({d['n_inputs']} inputs), "
-                     f"D = {d['decimation']}, {d['steps']} network steps "
-                     f"({d['steps'] * d['decimation']} loop cycles) per implementation.")
+        lines.append(
+            f"Model: {d['network']}, features {d['features']!r} ({d['n_inputs']} inputs), "
+            f"D = {d['decimation']}, {d['steps']} network steps "
+            f"({d['steps'] * d['decimation']} loop cycles) per implementation."
+        )
         return "\n".join(lines)
 
 
@@ -137,8 +145,15 @@ def machine_info() -> dict:
         ort_version = onnxruntime.__version__
     except ImportError:
         ort_version = "not installed"
-    return {"cpu": cpu, "cores": os.cpu_count(), "arch": platform.machine(), "simd": simd,
-            "compiler": compiler, "torch": torch.__version__, "onnxruntime": ort_version}
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "arch": platform.machine(),
+        "simd": simd,
+        "compiler": compiler,
+        "torch": torch.__version__,
+        "onnxruntime": ort_version,
+    }
 
 
 def untrained_model(kind: str = "lstm", *, seed: int = 0) -> InverseModel:
@@ -160,8 +175,15 @@ def untrained_model(kind: str = "lstm", *, seed: int = 0) -> InverseModel:
         net = build_network(kind, spec.n_inputs, **hyper).eval()
     finally:
         torch.random.set_rng_state(generator_state)
-    return InverseModel(net, spec, 1e-4, (0.0, 60.0), 5000.0, Envelope((0.0, 60.0), 5000.0, 1e6),
-                        meta={"note": "untrained, for timing only"})
+    return InverseModel(
+        net,
+        spec,
+        1e-4,
+        (0.0, 60.0),
+        5000.0,
+        Envelope((0.0, 60.0), 5000.0, 1e6),
+        meta={"note": "untrained, for timing only"},
+    )
 
 
 def bench_desired(n: int, dt: float, stroke_um: tuple[float, float]) -> np.ndarray:
@@ -180,8 +202,9 @@ def _network_cycles(model: InverseModel, n: int) -> np.ndarray:
     return (t % spec.decimation == 0) & (t // spec.decimation >= first)
 
 
-def _row(name: str, durations_ns: np.ndarray, is_net: np.ndarray, total_ns: float, note: str,
-         decimation: int) -> LatencyRow:
+def _row(
+    name: str, durations_ns: np.ndarray, is_net: np.ndarray, total_ns: float, note: str, decimation: int
+) -> LatencyRow:
     starts = np.flatnonzero(is_net)
     starts = starts[starts + decimation <= durations_ns.size]
     periods = durations_ns[starts[:, None] + np.arange(decimation)]  # (periods, D)
@@ -190,10 +213,15 @@ def _row(name: str, durations_ns: np.ndarray, is_net: np.ndarray, total_ns: floa
     # a cycle that only interpolates: the cheapest phase (the C works the network
     # step off over several phases, so "every cycle but the first" would mislead)
     other = float(medians[1:].min()) if decimation > 1 else float("nan")
-    return LatencyRow(name, float(np.median(slowest)) / 1e3,
-                      float(np.percentile(slowest, 99)) / 1e3, other,
-                      total_ns / durations_ns.size / 1e3, note,
-                      tuple(float(v) for v in medians[:4]))
+    return LatencyRow(
+        name,
+        float(np.median(slowest)) / 1e3,
+        float(np.percentile(slowest, 99)) / 1e3,
+        other,
+        total_ns / durations_ns.size / 1e3,
+        note,
+        tuple(float(v) for v in medians[:4]),
+    )
 
 
 def bench_torch(model: InverseModel, steps: int) -> LatencyRow:
@@ -218,8 +246,14 @@ def bench_torch(model: InverseModel, steps: int) -> LatencyRow:
         total = clock() - start
     finally:
         torch.set_num_threads(threads)
-    return _row("PyTorch StreamingCompensator.step", durations, _network_cycles(model, n), total,
-                "float32, 1 thread, Python", model.spec.decimation)
+    return _row(
+        "PyTorch StreamingCompensator.step",
+        durations,
+        _network_cycles(model, n),
+        total,
+        "float32, 1 thread, Python",
+        model.spec.decimation,
+    )
 
 
 def bench_onnx(model: InverseModel, steps: int) -> LatencyRow:
@@ -231,22 +265,28 @@ def bench_onnx(model: InverseModel, steps: int) -> LatencyRow:
     names = state_names(model)
     hidden = getattr(net, "hidden", 0)
     rng = np.random.default_rng(0)
-    x = (net.in_mean.detach().cpu().numpy() + net.in_std.detach().cpu().numpy()
-         * rng.standard_normal((steps, net.n_inputs))).astype(np.float32)
+    x = (
+        net.in_mean.detach().cpu().numpy()
+        + net.in_std.detach().cpu().numpy() * rng.standard_normal((steps, net.n_inputs))
+    ).astype(np.float32)
     state = [np.zeros((1, hidden), np.float32) for _ in names]
     durations = np.empty(steps)
     clock = time.perf_counter_ns
     for t in range(-50, steps):  # 50 warm-up runs
-        feeds = {"features": x[max(t, 0):max(t, 0) + 1], **dict(zip(names, state, strict=True))}
+        feeds = {"features": x[max(t, 0) : max(t, 0) + 1], **dict(zip(names, state, strict=True))}
         t0 = clock()
         out = session.run(None, feeds)
         if t >= 0:
             durations[t] = clock() - t0
         state = out[1:]
-    return LatencyRow("ONNX Runtime session.run (network only)", float(np.median(durations)) / 1e3,
-                      float(np.percentile(durations, 99)) / 1e3, float("nan"),
-                      float(np.mean(durations)) / model.spec.decimation / 1e3,
-                      "float32, 1 intra-op thread; features etc. not included")
+    return LatencyRow(
+        "ONNX Runtime session.run (network only)",
+        float(np.median(durations)) / 1e3,
+        float(np.percentile(durations, 99)) / 1e3,
+        float("nan"),
+        float(np.mean(durations)) / model.spec.decimation / 1e3,
+        "float32, 1 intra-op thread; features etc. not included",
+    )
 
 
 _HARNESS = r"""
@@ -318,14 +358,24 @@ int main(int argc, char **argv)
 """
 
 
-def bench_c(model: InverseModel, steps: int, *, dtype: str = "float32", native: bool = False,
-            cflags: tuple[str, ...] = (), workdir: str | os.PathLike | None = None) -> LatencyRow:
+def bench_c(
+    model: InverseModel,
+    steps: int,
+    *,
+    dtype: str = "float32",
+    native: bool = False,
+    cflags: tuple[str, ...] = (),
+    workdir: str | os.PathLike | None = None,
+) -> LatencyRow:
     """The generated C, compiled with -O2 (and -march=native if asked, then ``cflags``)."""
     if find_c_compiler() is None:
         raise ConfigError("no C compiler found (set CC or install cc/gcc/clang)")
     with contextlib.ExitStack() as stack:  # a temporary folder is removed afterwards
-        work = Path(workdir) if workdir else Path(
-            stack.enter_context(tempfile.TemporaryDirectory(prefix="piezotrack-bench-")))
+        work = (
+            Path(workdir)
+            if workdir
+            else Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="piezotrack-bench-")))
+        )
         _, source = export_c(model, work, prefix="pzbench", dtype=dtype)
         lo, hi = model.stroke_um
         harness = work / "harness.c"
@@ -338,17 +388,26 @@ def bench_c(model: InverseModel, steps: int, *, dtype: str = "float32", native: 
         done = subprocess.run([str(exe), str(n), str(out)], capture_output=True, text=True, check=True)
         total, overhead, _ = (float(v) for v in done.stdout.split())
         durations = np.fromfile(out, dtype=np.float64)
-    note = (f"{' '.join(flags)}; {steps} network steps; "
-            f"clock_gettime cost {overhead:.0f} ns subtracted")
-    label = (dtype + (", native" if native else "")
-             + (", 512-bit" if "-mprefer-vector-width=512" in cflags else "")
-             + (", 256-bit" if NO_WIDE_VECTORS in cflags else ""))
-    return _row(f"generated C ({label})", durations,
-                _network_cycles(model, n), total, note, model.spec.decimation)
+    note = f"{' '.join(flags)}; {steps} network steps; clock_gettime cost {overhead:.0f} ns subtracted"
+    label = (
+        dtype
+        + (", native" if native else "")
+        + (", 512-bit" if "-mprefer-vector-width=512" in cflags else "")
+        + (", 256-bit" if NO_WIDE_VECTORS in cflags else "")
+    )
+    return _row(f"generated C ({label})", durations, _network_cycles(model, n), total, note, model.spec.decimation)
 
 
-def bench(model: InverseModel, *, steps: int = 5000, torch_: bool = True, onnx: bool = True,
-          c: bool = True, native: bool = True, cflags: tuple[str, ...] = ()) -> BenchResult:
+def bench(
+    model: InverseModel,
+    *,
+    steps: int = 5000,
+    torch_: bool = True,
+    onnx: bool = True,
+    c: bool = True,
+    native: bool = True,
+    cflags: tuple[str, ...] = (),
+) -> BenchResult:
     """Time every available implementation of one compensator step.
 
     Parameters
@@ -389,12 +448,21 @@ def bench(model: InverseModel, *, steps: int = 5000, torch_: bool = True, onnx: 
                 if native:
                     rows.append(bench_c(model, c_steps, dtype=dtype, native=True, cflags=cflags))
                 if wide:
-                    rows.append(bench_c(model, c_steps, dtype=dtype, native=True,
-                                        cflags=(NO_WIDE_VECTORS,)))
+                    rows.append(bench_c(model, c_steps, dtype=dtype, native=True, cflags=(NO_WIDE_VECTORS,)))
     net = model.network
-    shape = (f"{net.kind.upper()} {net.layers}x{net.hidden}" if net.kind != "narx"
-             else f"NARX {'x'.join(map(str, net.hidden_sizes))}")
-    return BenchResult(tuple(rows), machine_info(),
-                       {"network": shape, "features": model.spec.features,
-                        "n_inputs": model.spec.n_inputs, "decimation": model.spec.decimation,
-                        "steps": steps})
+    shape = (
+        f"{net.kind.upper()} {net.layers}x{net.hidden}"
+        if net.kind != "narx"
+        else f"NARX {'x'.join(map(str, net.hidden_sizes))}"
+    )
+    return BenchResult(
+        tuple(rows),
+        machine_info(),
+        {
+            "network": shape,
+            "features": model.spec.features,
+            "n_inputs": model.spec.n_inputs,
+            "decimation": model.spec.decimation,
+            "steps": steps,
+        },
+    )

@@ -244,7 +244,7 @@ def _literals(values: np.ndarray, dtype: str) -> str:
         items = [str(v) + "f" for v in values.astype(np.float32)]
     else:
         items = [repr(float(v)) for v in values]
-    lines = [", ".join(items[i:i + 8]) for i in range(0, len(items), 8)]
+    lines = [", ".join(items[i : i + 8]) for i in range(0, len(items), 8)]
     return "    " + ",\n    ".join(lines)
 
 
@@ -284,16 +284,18 @@ class _Emitter:
     def array(self, name: str, values: np.ndarray) -> str:
         full = f"{self.p}_{name}"
         values = np.asarray(values, dtype=np.float64).ravel()
-        self.arrays.append(f"static const {self.p}_real {full}[{values.size}] = {{\n"
-                           f"{_literals(values, self.dtype)}\n}};\n")
+        self.arrays.append(
+            f"static const {self.p}_real {full}[{values.size}] = {{\n{_literals(values, self.dtype)}\n}};\n"
+        )
         return full
 
     def bias(self, y: str, b: str, rows: int, lo: int = 0, hi: int | None = None) -> list[str]:
         hi = rows if hi is None else hi
         return [f"    for (i = {lo}; i < {hi}; i++) {y}[i] = {b}[i];"]
 
-    def accumulate(self, y: str, w: str, offset: int, x: str, k_len: int, rows: int,
-                   lo: int = 0, hi: int | None = None) -> list[str]:
+    def accumulate(
+        self, y: str, w: str, offset: int, x: str, k_len: int, rows: int, lo: int = 0, hi: int | None = None
+    ) -> list[str]:
         """``y[lo..hi) += W[offset + k*rows + i] * x[k]`` over k, in order of k."""
         p, P = self.p, self.P
         hi = rows if hi is None else hi
@@ -304,20 +306,21 @@ class _Emitter:
             for u in range(UNROLL):
                 expr = f"{P}_MADD(w{u}[i], x{u}, {expr})"
             xs = ", ".join(f"x{u} = {x}[k + {u}]" for u in range(UNROLL))
-            lines += [f"    for (k = 0; k < {full}; k += {UNROLL}) {{",
-                      f"        const {p}_real {xs};",
-                      f"        const {p}_real *restrict w0 = {w} + {offset} + (long)k * {rows};"]
-            lines += [f"        const {p}_real *restrict w{u} = w{u - 1} + {rows};"
-                      for u in range(1, UNROLL)]
-            lines += [f"        for (i = {lo}; i < {hi}; i++)",
-                      f"            {y}[i] = {expr};",
-                      "    }"]
+            lines += [
+                f"    for (k = 0; k < {full}; k += {UNROLL}) {{",
+                f"        const {p}_real {xs};",
+                f"        const {p}_real *restrict w0 = {w} + {offset} + (long)k * {rows};",
+            ]
+            lines += [f"        const {p}_real *restrict w{u} = w{u - 1} + {rows};" for u in range(1, UNROLL)]
+            lines += [f"        for (i = {lo}; i < {hi}; i++)", f"            {y}[i] = {expr};", "    }"]
         if k_len > full:
-            lines += [f"    for (k = {full}; k < {k_len}; k++) {{",
-                      f"        const {p}_real xk = {x}[k];",
-                      f"        const {p}_real *restrict wk = {w} + {offset} + (long)k * {rows};",
-                      f"        for (i = {lo}; i < {hi}; i++) {y}[i] = {P}_MADD(wk[i], xk, {y}[i]);",
-                      "    }"]
+            lines += [
+                f"    for (k = {full}; k < {k_len}; k++) {{",
+                f"        const {p}_real xk = {x}[k];",
+                f"        const {p}_real *restrict wk = {w} + {offset} + (long)k * {rows};",
+                f"        for (i = {lo}; i < {hi}; i++) {y}[i] = {P}_MADD(wk[i], xk, {y}[i]);",
+                "    }",
+            ]
         return lines
 
     def dot(self, w: str, bias: float, x: str, n: int) -> list[str]:
@@ -326,20 +329,23 @@ class _Emitter:
         lines = ["    {", f"        {p}_real a0 = 0, a1 = 0, a2 = 0, a3 = 0;"]
         full = n - n % 4
         if full:
-            lines += [f"        for (i = 0; i < {full}; i += 4) {{",
-                      f"            a0 += {w}[i] * {x}[i];",
-                      f"            a1 += {w}[i + 1] * {x}[i + 1];",
-                      f"            a2 += {w}[i + 2] * {x}[i + 2];",
-                      f"            a3 += {w}[i + 3] * {x}[i + 3];",
-                      "        }"]
+            lines += [
+                f"        for (i = 0; i < {full}; i += 4) {{",
+                f"            a0 += {w}[i] * {x}[i];",
+                f"            a1 += {w}[i + 1] * {x}[i + 1];",
+                f"            a2 += {w}[i + 2] * {x}[i + 2];",
+                f"            a3 += {w}[i + 3] * {x}[i + 3];",
+                "        }",
+            ]
         for i in range(full, n):
             lines.append(f"        a{i - full} += {w}[{i}] * {x}[{i}];")
         lines += [f"        acc = {_scalar(bias, self.dtype)} + ((a0 + a1) + (a2 + a3));", "    }"]
         return lines
 
 
-def rnn_schedule(layers: int, decimation: int, *, n_inputs: int = 0, hidden: int = 0,
-                 rows: int = 0) -> list[list[tuple[str, int, int, int]]]:
+def rnn_schedule(
+    layers: int, decimation: int, *, n_inputs: int = 0, hidden: int = 0, rows: int = 0
+) -> list[list[tuple[str, int, int, int]]]:
     """Which parts of one recurrent network step run in which loop cycle of its period.
 
     The reference at the cycle a network step starts (phase 0) uses the new
@@ -386,9 +392,10 @@ def rnn_schedule(layers: int, decimation: int, *, n_inputs: int = 0, hidden: int
         return [[x for part in layer for x in part] + head + whole_recur + whole_pre]
     first = (layers + 1) // 2
     if decimation == 2:
-        return [[x for i in range(first) for x in layer[i] + [whole_recur[i]]],
-                [x for i in range(first, layers) for x in layer[i]] + head
-                + whole_recur[first:] + whole_pre]
+        return [
+            [x for i in range(first) for x in layer[i] + [whole_recur[i]]],
+            [x for i in range(first, layers) for x in layer[i]] + head + whole_recur[first:] + whole_pre,
+        ]
     if layers == 2 and hidden:  # balance layer 1's input product over phases 0 and 1
         # phase 0: layer 0's newest-sample columns (about 2 x rows); phase 1: the head
         # (about 4 x (hidden + n_inputs), its dots are not vectorised)
@@ -398,22 +405,20 @@ def rnn_schedule(layers: int, decimation: int, *, n_inputs: int = 0, hidden: int
     else:
         split = 0
     if split:
-        phases = [layer[0] + [("input", 1, 0, split)],
-                  [("input", 1, split, rows), ("act", 1, 0, rows)] + head]
+        phases = [layer[0] + [("input", 1, 0, split)], [("input", 1, split, rows), ("act", 1, 0, rows)] + head]
     else:
-        phases = [[x for i in range(first) for x in layer[i]],
-                  [x for i in range(first, layers) for x in layer[i]] + head]
+        phases = [
+            [x for i in range(first) for x in layer[i]],
+            [x for i in range(first, layers) for x in layer[i]] + head,
+        ]
     # the rest, in row blocks of about equal size, spread in order over phases 2 .. D-1
     spare = decimation - 2
     pieces = max(1, min(rows // ROW_ALIGN, -(-spare // (layers + 1))))
-    cuts = sorted({round(j * rows / pieces / ROW_ALIGN) * ROW_ALIGN for j in range(pieces)}
-                  | {rows})
+    cuts = sorted({round(j * rows / pieces / ROW_ALIGN) * ROW_ALIGN for j in range(pieces)} | {rows})
     blocks = list(zip(cuts[:-1], cuts[1:], strict=True))
     k_pre = n_inputs or hidden or 1
-    items = [(("pre", 0, lo, hi), (hi - lo) * k_pre + (FEATURE_COST * k_pre if lo == 0 else 0))
-             for lo, hi in blocks]
-    items += [(("recur", i, lo, hi), (hi - lo) * (hidden or k_pre))
-              for i in range(layers) for lo, hi in blocks]
+    items = [(("pre", 0, lo, hi), (hi - lo) * k_pre + (FEATURE_COST * k_pre if lo == 0 else 0)) for lo, hi in blocks]
+    items += [(("recur", i, lo, hi), (hi - lo) * (hidden or k_pre)) for i in range(layers) for lo, hi in blocks]
     rest: list[list[tuple[str, int, int, int]]] = [[] for _ in range(spare)]
     left, phase, load = sum(c for _, c in items), 0, 0
     for part, cost in items:  # a new phase once this one holds its share of what is left
@@ -434,8 +439,7 @@ def _late_features(spec) -> list[int]:
     """
     e, w = difference_margin(spec), spec.window
     newest = position_buffer_length(spec) - 1
-    return [c * w + j for c in range(spec.channels) for j in range(w)
-            if e + j + (1 if c else 0) == newest]
+    return [c * w + j for c in range(spec.channels) for j in range(w) if e + j + (1 if c else 0) == newest]
 
 
 def _runs(indices: list[int]) -> list[tuple[int, int]]:
@@ -456,13 +460,17 @@ def _loop(lo: int, hi: int, body: str) -> str:
     return f"    for (i = {lo}; i < {hi}; i++) {body}"
 
 
-def _feature_function(spec, p: str, P: str, name: str, offset: int, indices: list[int],
-                      note: str) -> str:
+def _feature_function(spec, p: str, P: str, name: str, offset: int, indices: list[int], note: str) -> str:
     """C function computing the raw features ``indices`` from ``s->positions + offset``
     and normalising them into ``s->z`` (same arithmetic as the whole feature vector)."""
     e, w = difference_margin(spec), spec.window
-    lines = [f"/* {note} */", f"static void {p}_{name}({p}_state *restrict s)", "{",
-             f"    const {p}_real *q = s->positions + {offset};", "    int i;"]
+    lines = [
+        f"/* {note} */",
+        f"static void {p}_{name}({p}_state *restrict s)",
+        "{",
+        f"    const {p}_real *q = s->positions + {offset};",
+        "    int i;",
+    ]
     for start, stop in _runs(indices):
         for c in range(spec.channels):  # a run may cross channels
             lo, hi = max(start, c * w), min(stop, (c + 1) * w)
@@ -476,8 +484,7 @@ def _feature_function(spec, p: str, P: str, name: str, offset: int, indices: lis
             else:
                 expr = f"(q[{e + 1} + i] - 2 * q[{e} + i] + q[{e - 1} + i]) / {P}_DT_M_SQUARED"
             lines.append(_loop(j, j + hi - lo, f"s->features[{c * w} + i] = {expr};"))
-        lines.append(_loop(start, stop, f"s->z[i] = (s->features[i] - {p}_in_mean[i]) "
-                           f"/ {p}_in_std[i];"))
+        lines.append(_loop(start, stop, f"s->z[i] = (s->features[i] - {p}_in_mean[i]) / {p}_in_std[i];"))
     if not any("for (i" in line for line in lines):
         lines.remove("    int i;")
     lines.append("}")
@@ -501,8 +508,11 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
     e, n = difference_margin(spec), spec.past
     macros = []
     members = [f"    {p}_real z[{P}_N_INPUTS];        /* normalised features */"]
-    correction = ("    return o;" if spec.target == "correction"
-                  else f"    return o - s->positions[{e + n}];  /* the network predicts the reference */")
+    correction = (
+        "    return o;"
+        if spec.target == "correction"
+        else f"    return o - s->positions[{e + n}];  /* the network predicts the reference */"
+    )
     funcs = []
     HALF = "0.5f" if em.dtype == "float32" else "0.5"
     if net.kind in ("lstm", "gru"):
@@ -514,25 +524,43 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
         if lstm:
             members.append(f"    {p}_real c[{P}_LAYERS][{P}_HIDDEN];  /* cell state */")
         what = "W_hh h" if lstm else "b_hh + W_hh h"
-        members += [f"    {p}_real rec[{P}_LAYERS][{rows}];  /* {what} of the last step, per layer */",
-                    f"    {p}_real gates[{P}_LAYERS][{rows}];  /* gate pre-activations; layer 0's "
-                    "holds the prepared part of the next step between steps */",
-                    "    int stage;                /* 1 while a network step is being worked off */"]
+        members += [
+            f"    {p}_real rec[{P}_LAYERS][{rows}];  /* {what} of the last step, per layer */",
+            f"    {p}_real gates[{P}_LAYERS][{rows}];  /* gate pre-activations; layer 0's "
+            "holds the prepared part of the next step between steps */",
+            "    int stage;                /* 1 while a network step is being worked off */",
+        ]
         sched = rnn_schedule(L, spec.decimation, n_inputs=n_in, hidden=H, rows=rows)
         late = _late_features(spec)
         early = [k for k in range(n_in) if k not in late]
-        funcs.append(_feature_function(
-            spec, p, P, "features_next", 1, early,
-            "Features of the next step that do not need its newest sample (all but "
-            f"{len(late)}), from the positions already in the buffer, normalised into s->z."))
-        funcs.append(_feature_function(
-            spec, p, P, "features_late", 0, late,
-            "The features of this step that need its newest sample, normalised into s->z."))
+        funcs.append(
+            _feature_function(
+                spec,
+                p,
+                P,
+                "features_next",
+                1,
+                early,
+                "Features of the next step that do not need its newest sample (all but "
+                f"{len(late)}), from the positions already in the buffer, normalised into s->z.",
+            )
+        )
+        funcs.append(
+            _feature_function(
+                spec,
+                p,
+                P,
+                "features_late",
+                0,
+                late,
+                "The features of this step that need its newest sample, normalised into s->z.",
+            )
+        )
         # LSTM: rows i, f, o (PyTorch order i, f, g, o) are stored halved (exact in binary),
         # so the gate loop takes tanh of every row once and sigmoid(x) = (1 + tanh(x/2)) / 2
         half = np.ones(rows)
         if lstm:
-            half[: 2 * H] = half[3 * H: 4 * H] = 0.5
+            half[: 2 * H] = half[3 * H : 4 * H] = 0.5
         names = {}
         for layer in range(L):
             w_ih, w_hh = sd[f"rnn.weight_ih_l{layer}"], sd[f"rnn.weight_hh_l{layer}"]
@@ -554,9 +582,9 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
                     f"        const {p}_real og = {HALF} + {HALF} * {g}[{3 * H} + i];",
                     f"        s->c[{layer}][i] = fg * s->c[{layer}][i] + ig * gg;",
                     f"        s->h[{layer}][i] = og * {p}_tanh(s->c[{layer}][i]);",
-                    "    }"]
-                title = (f"LSTM layer {layer}: gates = (b + W_ih x) + W_hh h, rows i, f, g, o "
-                         "(i, f, o halved)")
+                    "    }",
+                ]
+                title = f"LSTM layer {layer}: gates = (b + W_ih x) + W_hh h, rows i, f, g, o (i, f, o halved)"
             else:
                 bx = em.array(f"l{layer}_bi", _pad(b_ih, rows))
                 bh = em.array(f"l{layer}_bh", _pad(b_hh, rows))
@@ -564,55 +592,71 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
                     f"    for (i = 0; i < {P}_HIDDEN; i++) {{",
                     f"        const {p}_real rg = {p}_sigmoid({g}[i] + {rec}[i]);",
                     f"        const {p}_real zg = {p}_sigmoid({g}[{H} + i] + {rec}[{H} + i]);",
-                    f"        const {p}_real ng = "
-                    f"{p}_tanh({g}[{2 * H} + i] + rg * {rec}[{2 * H} + i]);",
+                    f"        const {p}_real ng = {p}_tanh({g}[{2 * H} + i] + rg * {rec}[{2 * H} + i]);",
                     f"        s->h[{layer}][i] = (1 - zg) * ng + zg * s->h[{layer}][i];",
-                    "    }"]
-                title = (f"GRU layer {layer}: gi = b_ih + W_ih x, gh = b_hh + W_hh h, "
-                         "rows r, z, n")
+                    "    }",
+                ]
+                title = f"GRU layer {layer}: gi = b_ih + W_ih x, gh = b_hh + W_hh h, rows r, z, n"
             name = f"{p}_act{layer}"
             names[("act", layer, 0, rows)] = name
-            funcs.append("\n".join([f"/* {title}: the gates and the new state */",
-                                    f"static void {name}({p}_state *restrict s)", "{",
-                                    "    int i;", *gate_body, "}"]))
-            for kind, lo, hi in sorted({(kind, lo, hi) for phase in sched
-                                        for kind, i, lo, hi in phase
-                                        if i == layer and kind in ("input", "recur", "pre")}):
+            funcs.append(
+                "\n".join(
+                    [
+                        f"/* {title}: the gates and the new state */",
+                        f"static void {name}({p}_state *restrict s)",
+                        "{",
+                        "    int i;",
+                        *gate_body,
+                        "}",
+                    ]
+                )
+            )
+            for kind, lo, hi in sorted(
+                {
+                    (kind, lo, hi)
+                    for phase in sched
+                    for kind, i, lo, hi in phase
+                    if i == layer and kind in ("input", "recur", "pre")
+                }
+            ):
                 name = f"{p}_{kind}{layer}_{lo}_{hi}"
                 names[(kind, layer, lo, hi)] = name
                 decl = "    int i, k;"
                 if kind == "input" and layer == 0:  # the prepared rows + the newest-sample columns
                     body = [f"    {p}_features_late(s);"]
                     for start, stop in _runs(late):
-                        body += em.accumulate(g, wx, start * rows, f"(s->z + {start})",
-                                              stop - start, rows, lo, hi)
-                    note = (f"gate rows {lo}..{hi - 1} of layer 0: the prepared b + W_ih x "
-                            "plus the columns of the newest sample's features")
+                        body += em.accumulate(g, wx, start * rows, f"(s->z + {start})", stop - start, rows, lo, hi)
+                    note = (
+                        f"gate rows {lo}..{hi - 1} of layer 0: the prepared b + W_ih x "
+                        "plus the columns of the newest sample's features"
+                    )
                 elif kind == "input":
-                    body = [*em.bias(g, bx, rows, lo, hi),
-                            *em.accumulate(g, wx, 0, src, k_in, rows, lo, hi)]
+                    body = [*em.bias(g, bx, rows, lo, hi), *em.accumulate(g, wx, 0, src, k_in, rows, lo, hi)]
                     note = f"gate rows {lo}..{hi - 1} of layer {layer}: b + W_ih x"
                 elif kind == "pre":
                     body = [f"    {p}_features_next(s);"] if lo == 0 else []
                     body += em.bias(g, bx, rows, lo, hi)
                     for start, stop in _runs(early):
-                        body += em.accumulate(g, wx, start * rows, f"(s->z + {start})",
-                                              stop - start, rows, lo, hi)
-                    note = (f"gate rows {lo}..{hi - 1} of layer 0 for the next step: b + W_ih x "
-                            "over the features that do not need its newest sample")
+                        body += em.accumulate(g, wx, start * rows, f"(s->z + {start})", stop - start, rows, lo, hi)
+                    note = (
+                        f"gate rows {lo}..{hi - 1} of layer 0 for the next step: b + W_ih x "
+                        "over the features that do not need its newest sample"
+                    )
                 else:
-                    init = (em.bias(rec, bh, rows, lo, hi) if bh is not None
-                            else [f"    for (i = {lo}; i < {hi}; i++) {rec}[i] = 0;"])
+                    init = (
+                        em.bias(rec, bh, rows, lo, hi)
+                        if bh is not None
+                        else [f"    for (i = {lo}; i < {hi}; i++) {rec}[i] = 0;"]
+                    )
                     body = [*init, *em.accumulate(rec, wh, 0, f"s->h[{layer}]", H, rows, lo, hi)]
                     note = f"rows {lo}..{hi - 1} of {what} for layer {layer}'s next step"
                 if not any("for (k" in line for line in body):
                     decl = "    int i;"
-                funcs.append("\n".join([f"/* {note} */",
-                                        f"static void {name}({p}_state *restrict s)", "{",
-                                        decl, *body, "}"]))
+                funcs.append(
+                    "\n".join([f"/* {note} */", f"static void {name}({p}_state *restrict s)", "{", decl, *body, "}"])
+                )
         head_w = em.array("head_w", sd["head.weight"])
-        head = [f"static {p}_real {p}_head({p}_state *restrict s)", "{",
-                f"    {p}_real acc, o;", "    int i;"]
+        head = [f"static {p}_real {p}_head({p}_state *restrict s)", "{", f"    {p}_real acc, o;", "    int i;"]
         if "skip.weight" in sd:  # linear path from the normalised input, added to the head
             skip_w = em.array("skip_w", sd["skip.weight"])
             head += em.dot(skip_w, float(sd["skip.bias"][0]), "s->z", n_in)
@@ -625,41 +669,47 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
         if not any("for (i" in line for line in head):  # tiny sizes: the dots are unrolled
             head.remove("    int i;")
         funcs.append("\n".join(head))
-        clear = [f"static void {p}_clear({p}_state *s)", "{",
-                 "    memset(s->h, 0, sizeof s->h);"]
+        clear = [f"static void {p}_clear({p}_state *s)", "{", "    memset(s->h, 0, sizeof s->h);"]
         if lstm:
             clear.append("    memset(s->c, 0, sizeof s->c);")
-        clear += [f"    {names[part]}(s);" for phase in sched for part in phase
-                  if part[0] == "recur"] + ["}"]
+        clear += [f"    {names[part]}(s);" for phase in sched for part in phase if part[0] == "recur"] + ["}"]
         funcs.append("\n".join(clear))
-        work = ["/* Phase r of a network step (see rnn_schedule); 1 when the newest correction is stored. */",
-                f"static int {p}_work({p}_state *s, int r)", "{",
-                "    switch (r) {"]
-        prepare = ["/* Phase r's share of preparing layer 0 of the next network step (see\n"
-                   " * rnn_schedule); runs in every period once the model is warm. */",
-                   f"static void {p}_prepare({p}_state *s, int r)", "{", "    switch (r) {"]
+        work = [
+            "/* Phase r of a network step (see rnn_schedule); 1 when the newest correction is stored. */",
+            f"static int {p}_work({p}_state *s, int r)",
+            "{",
+            "    switch (r) {",
+        ]
+        prepare = [
+            "/* Phase r's share of preparing layer 0 of the next network step (see\n"
+            " * rnn_schedule); runs in every period once the model is warm. */",
+            f"static void {p}_prepare({p}_state *s, int r)",
+            "{",
+            "    switch (r) {",
+        ]
         for r, parts in enumerate(sched):
             work.append(f"    case {r}:")
             pre = [part for part in parts if part[0] == "pre"]
             if pre:
-                prepare += [f"    case {r}:", *[f"        {names[part]}(s);" for part in pre],
-                            "        break;"]
+                prepare += [f"    case {r}:", *[f"        {names[part]}(s);" for part in pre], "        break;"]
             for part in parts:
                 if part[0] == "pre":
                     continue
                 if part[0] != "head":
                     work.append(f"        {names[part]}(s);")
                 else:
-                    work += ["        {",
-                             f"            {p}_real c = {p}_head(s);",
-                             "            if (!isfinite(c)) {  /* hold the correction, restart the state */",
-                             f"                {p}_clear(s);",
-                             "                s->internal_faults++;",
-                             "                s->last_internal_fault = 1;",
-                             f"                c = s->corr[{P}_TAPS - 2];",
-                             "            }",
-                             f"            {p}_store(s, c);",
-                             "        }"]
+                    work += [
+                        "        {",
+                        f"            {p}_real c = {p}_head(s);",
+                        "            if (!isfinite(c)) {  /* hold the correction, restart the state */",
+                        f"                {p}_clear(s);",
+                        "                s->internal_faults++;",
+                        "                s->last_internal_fault = 1;",
+                        f"                c = s->corr[{P}_TAPS - 2];",
+                        "            }",
+                        f"            {p}_store(s, c);",
+                        "        }",
+                    ]
             if r == len(sched) - 1:
                 work.append("        s->stage = 0;")
             work.append("        break;")
@@ -670,13 +720,21 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
         funcs.append("\n".join(prepare))
     else:
         sizes = net.hidden_sizes
-        funcs.append(_feature_function(spec, p, P, "features", 0, list(range(n_in)),
-                                       "Features of the newest window, normalised into s->z."))
+        funcs.append(
+            _feature_function(
+                spec, p, P, "features", 0, list(range(n_in)), "Features of the newest window, normalised into s->z."
+            )
+        )
         macros.append(f"#define {P}_MLP_LAYERS {len(sizes)}")
         width, src, max_rows = n_in, "s->z", 0
         linears = [m for m in net.mlp if hasattr(m, "weight")]
-        body = [f"static {p}_real {p}_network({p}_state *restrict s)", "{",
-                f"    {p}_real acc, o;", "    int i, k;" if sizes else "    int i;", f"    {p}_features(s);"]
+        body = [
+            f"static {p}_real {p}_network({p}_state *restrict s)",
+            "{",
+            f"    {p}_real acc, o;",
+            "    int i, k;" if sizes else "    int i;",
+            f"    {p}_features(s);",
+        ]
         for index, (size, lin) in enumerate(zip(sizes, linears, strict=False)):
             rows = _padded(size)
             weight = lin.weight.detach().cpu().double().numpy()
@@ -684,8 +742,7 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
             bn = em.array(f"mlp{index}_b", _pad(lin.bias.detach().cpu().double().numpy(), rows))
             dst = f"s->act{index % 2}"
             max_rows = max(max_rows, rows)
-            body.append(f"    /* NARX layer {index}: tanh(b + W x), {size} units "
-                        "(+ zero padding) */")
+            body.append(f"    /* NARX layer {index}: tanh(b + W x), {size} units (+ zero padding) */")
             body += em.bias(dst, bn, rows)
             body += em.accumulate(dst, wn, 0, src, width, rows)
             body.append(f"    for (i = 0; i < {rows}; i++) {dst}[i] = {p}_tanh({dst}[i]);")
@@ -693,8 +750,10 @@ def _network_code(model: InverseModel, em: _Emitter) -> tuple[str, str, str]:
         last = linears[-1]
         out_w = em.array("out_w", last.weight.detach().cpu().double().numpy())
         if max_rows:  # the linear inverse (no hidden layer) needs no scratch
-            members += [f"    {p}_real act0[{max_rows}];  /* activations (scratch) */",
-                        f"    {p}_real act1[{max_rows}];"]
+            members += [
+                f"    {p}_real act0[{max_rows}];  /* activations (scratch) */",
+                f"    {p}_real act1[{max_rows}];",
+            ]
         body += em.dot(out_w, float(last.bias.detach()[0]), src, width)
         body += [f"    o = acc * {P}_OUT_STD + {P}_OUT_MEAN;", correction, "}"]
         funcs.append("\n".join(body))
@@ -741,70 +800,99 @@ def generate_c(model: InverseModel, *, prefix: str = "pzcomp", dtype: str = "flo
     a_lo, a_hi = accepted_range((lo, hi))
     lit = lambda v: _scalar(v, dtype)  # noqa: E731
     if net.kind == "narx":  # the whole step in the cycle it starts
-        start_network = "\n".join([
-            "            {",
-            f"                {p}_real c = {p}_network(s);",
-            "                if (!isfinite(c)) {  /* hold the correction */",
-            "                    s->internal_faults++;",
-            "                    s->last_internal_fault = 1;",
-            f"                    c = s->corr[{P}_TAPS - 2];",
-            "                }",
-            f"                {p}_store(s, c);",
-            "            }"])
+        start_network = "\n".join(
+            [
+                "            {",
+                f"                {p}_real c = {p}_network(s);",
+                "                if (!isfinite(c)) {  /* hold the correction */",
+                "                    s->internal_faults++;",
+                "                    s->last_internal_fault = 1;",
+                f"                    c = s->corr[{P}_TAPS - 2];",
+                "                }",
+                f"                {p}_store(s, c);",
+                "            }",
+            ]
+        )
         continue_network = ""
     else:  # worked off over the first cycles of the period (rnn_schedule)
         start_network = "            s->stage = 1;"
-        continue_network = (f"    if (s->stage) {p}_work(s, r);\n"
-                            f"    if (s->model_warm == 0) {p}_prepare(s, r);  /* the next step */\n")
+        continue_network = (
+            f"    if (s->stage) {p}_work(s, r);\n    if (s->model_warm == 0) {p}_prepare(s, r);  /* the next step */\n"
+        )
     # the recurrent state warmed up at rest, as the offline model does (WARMUP_STEPS network steps)
-    warmup = "" if net.kind == "narx" else "\n".join([
-        f"    for (i = 0; i < {WARMUP_STEPS}; i++) {{",
-        "        int r;",
-        f"        for (r = 0; r < {P}_DECIMATION; r++) {p}_prepare(s, r);",
-        "        s->stage = 1;",
-        f"        for (r = 0; s->stage && r < {P}_DECIMATION; r++) {p}_work(s, r);",
-        "    }",
-        f"    for (i = 0; i < {P}_DECIMATION; i++) {p}_prepare(s, i);  /* the first real step */",
-        "    s->stage = 0;",
-        "    memset(s->corr, 0, sizeof s->corr);",
-        "    s->internal_faults = 0;",
-        "    s->last_internal_fault = 0;", ""])
+    warmup = (
+        ""
+        if net.kind == "narx"
+        else "\n".join(
+            [
+                f"    for (i = 0; i < {WARMUP_STEPS}; i++) {{",
+                "        int r;",
+                f"        for (r = 0; r < {P}_DECIMATION; r++) {p}_prepare(s, r);",
+                "        s->stage = 1;",
+                f"        for (r = 0; s->stage && r < {P}_DECIMATION; r++) {p}_work(s, r);",
+                "    }",
+                f"    for (i = 0; i < {P}_DECIMATION; i++) {p}_prepare(s, i);  /* the first real step */",
+                "    s->stage = 0;",
+                "    memset(s->corr, 0, sizeof s->corr);",
+                "    s->internal_faults = 0;",
+                "    s->last_internal_fault = 0;",
+                "",
+            ]
+        )
+    )
     math = _MATH[dtype].replace("PFX_", f"{p}_").replace("PFXU_", f"{P}_")
     raw_members = raw_reset = raw_step = raw_lead = ""
     if n_taps:  # the input filter ahead of everything (streaming.StreamingCompensator.step)
-        raw_members = "\n".join([
-            f"    {p}_real raw[2 * {P}_FILTER_TAPS];  /* last accepted desired samples, twice, um */",
-            "    int raw_head;             /* ring position of the oldest raw sample */",
-            "    int lead;                 /* real outputs left that belong to samples before the first */", ""])
-        raw_reset = "\n".join([
-            f"    for (i = 0; i < 2 * {P}_FILTER_TAPS; i++) s->raw[i] = y0;",
-            f"    s->lead = {P}_FILTER_HALF;", ""])
-        raw_step = "\n".join([
-            "    {  /* the input filter: the filtered desired sample t - FILTER_HALF */",
-            "        int i, h = s->raw_head;",
-            f"        {p}_real u = 0;",
-            "        const " + f"{p}_real *x;",
-            "        s->raw[h] = newest_desired;",
-            f"        s->raw[h + {P}_FILTER_TAPS] = newest_desired;",
-            f"        h = h + 1 < {P}_FILTER_TAPS ? h + 1 : 0;",
-            "        s->raw_head = h;",
-            "        x = s->raw + h;",
-            f"        for (i = 0; i < {P}_FILTER_TAPS; i++) u += {p}_filter_taps[i] * x[i];",
-            "        newest_desired = u;",
-            "    }", ""])
-        raw_lead = "\n".join([
-            "    if (s->lead > 0) {  /* the filtered trajectory moving before the first sample */",
-            "        s->lead--;",
-            "        return s->hold;",
-            "    }", ""])
+        raw_members = "\n".join(
+            [
+                f"    {p}_real raw[2 * {P}_FILTER_TAPS];  /* last accepted desired samples, twice, um */",
+                "    int raw_head;             /* ring position of the oldest raw sample */",
+                "    int lead;                 /* real outputs left that belong to samples before the first */",
+                "",
+            ]
+        )
+        raw_reset = "\n".join(
+            [f"    for (i = 0; i < 2 * {P}_FILTER_TAPS; i++) s->raw[i] = y0;", f"    s->lead = {P}_FILTER_HALF;", ""]
+        )
+        raw_step = "\n".join(
+            [
+                "    {  /* the input filter: the filtered desired sample t - FILTER_HALF */",
+                "        int i, h = s->raw_head;",
+                f"        {p}_real u = 0;",
+                "        const " + f"{p}_real *x;",
+                "        s->raw[h] = newest_desired;",
+                f"        s->raw[h + {P}_FILTER_TAPS] = newest_desired;",
+                f"        h = h + 1 < {P}_FILTER_TAPS ? h + 1 : 0;",
+                "        s->raw_head = h;",
+                "        x = s->raw + h;",
+                f"        for (i = 0; i < {P}_FILTER_TAPS; i++) u += {p}_filter_taps[i] * x[i];",
+                "        newest_desired = u;",
+                "    }",
+                "",
+            ]
+        )
+        raw_lead = "\n".join(
+            [
+                "    if (s->lead > 0) {  /* the filtered trajectory moving before the first sample */",
+                "        s->lead--;",
+                "        return s->hold;",
+                "    }",
+                "",
+            ]
+        )
     kind_name = {"lstm": "LSTM", "gru": "GRU", "narx": "NARX"}[net.kind]
-    shape = (f"{net.layers} x {net.hidden}" if net.kind != "narx"
-             else " x ".join(str(h) for h in net.hidden_sizes) or "without hidden layers (the linear inverse)")
-    banner = (f"/* Generated by piezotrack {__version__}: streaming Closed-LSTM compensator.\n"
-              f" * Network {kind_name} {shape}, features {spec.features!r} (past {spec.past}, "
-              f"future {spec.future}), target {spec.target!r},\n"
-              f" * loop {1 / model.loop_dt:g} Hz, model {1 / dt_m:g} Hz, {ctype} precision. "
-              f"Do not edit; re-export instead. */\n")
+    shape = (
+        f"{net.layers} x {net.hidden}"
+        if net.kind != "narx"
+        else " x ".join(str(h) for h in net.hidden_sizes) or "without hidden layers (the linear inverse)"
+    )
+    banner = (
+        f"/* Generated by piezotrack {__version__}: streaming Closed-LSTM compensator.\n"
+        f" * Network {kind_name} {shape}, features {spec.features!r} (past {spec.past}, "
+        f"future {spec.future}), target {spec.target!r},\n"
+        f" * loop {1 / model.loop_dt:g} Hz, model {1 / dt_m:g} Hz, {ctype} precision. "
+        f"Do not edit; re-export instead. */\n"
+    )
     header = f"""{banner}
 #ifndef {P}_H
 #define {P}_H
@@ -1010,8 +1098,9 @@ int {p}_reset({p}_state *s, {p}_real initial_desired)
     return CSources(p, header, source)
 
 
-def export_c(model: InverseModel, out_dir: str | os.PathLike, *, prefix: str = "pzcomp",
-             dtype: str = "float32") -> tuple[Path, Path]:
+def export_c(
+    model: InverseModel, out_dir: str | os.PathLike, *, prefix: str = "pzcomp", dtype: str = "float32"
+) -> tuple[Path, Path]:
     """Write ``<prefix>.h`` and ``<prefix>.c`` into ``out_dir`` (each atomically).
 
     Returns
@@ -1036,14 +1125,19 @@ def find_c_compiler() -> str | None:
     return None
 
 
-def compile_c(sources: list[Path], output: Path, *, flags: tuple[str, ...] = STRICT_FLAGS,
-              shared: bool = False, extra: tuple[str, ...] = ()) -> Path:
+def compile_c(
+    sources: list[Path],
+    output: Path,
+    *,
+    flags: tuple[str, ...] = STRICT_FLAGS,
+    shared: bool = False,
+    extra: tuple[str, ...] = (),
+) -> Path:
     """Compile C sources into an executable or shared library; raises on errors."""
     cc = find_c_compiler()
     if cc is None:
         raise ConfigError("no C compiler found (set CC or install cc/gcc/clang)")
-    cmd = [cc, *flags, *extra, *(["-shared", "-fPIC"] if shared else []),
-           *map(str, sources), "-o", str(output), "-lm"]
+    cmd = [cc, *flags, *extra, *(["-shared", "-fPIC"] if shared else []), *map(str, sources), "-o", str(output), "-lm"]
     done = subprocess.run(cmd, capture_output=True, text=True)
     if done.returncode != 0:
         raise ConfigError(f"C compilation failed ({' '.join(cmd)}):\n{done.stderr.strip()}")
@@ -1124,9 +1218,14 @@ class CCompensator:
         Compiler flags (default :data:`STRICT_FLAGS`).
     """
 
-    def __init__(self, model: InverseModel, *, dtype: str = "float32",
-                 workdir: str | os.PathLike | None = None,
-                 flags: tuple[str, ...] = STRICT_FLAGS) -> None:
+    def __init__(
+        self,
+        model: InverseModel,
+        *,
+        dtype: str = "float32",
+        workdir: str | os.PathLike | None = None,
+        flags: tuple[str, ...] = STRICT_FLAGS,
+    ) -> None:
         self.model, self.dtype = model, dtype
         self.preview = preview_samples(model.spec)
         self.workdir = Path(workdir or tempfile.mkdtemp(prefix="piezotrack-c-"))
@@ -1138,8 +1237,7 @@ class CCompensator:
         shim.write_text(_SHIM.format(p=prefix))
         # a unique name: dlopen returns an already loaded library for a reused path
         digest = hashlib.sha256((source.read_text() + " ".join(flags)).encode()).hexdigest()[:16]
-        lib = compile_c([source, shim], self.workdir / f"libpzcomp-{digest}.so", flags=flags,
-                        shared=True)
+        lib = compile_c([source, shim], self.workdir / f"libpzcomp-{digest}.so", flags=flags, shared=True)
         self._lib = ctypes.CDLL(str(lib))
         self._run = getattr(self._lib, f"{prefix}_shim_run")
         dp = ctypes.POINTER(ctypes.c_double)
@@ -1147,8 +1245,7 @@ class CCompensator:
         self._run.restype = None
         self._stream = getattr(self._lib, f"{prefix}_shim_stream")
         ip = ctypes.POINTER(ctypes.c_int)
-        self._stream.argtypes = [ctypes.c_double, dp, ctypes.c_long, dp, ip, ip,
-                                 ctypes.POINTER(ctypes.c_ulong)]
+        self._stream.argtypes = [ctypes.c_double, dp, ctypes.c_long, dp, ip, ip, ctypes.POINTER(ctypes.c_ulong)]
         self._stream.restype = ctypes.c_int
         size = getattr(self._lib, f"{prefix}_shim_state_size")
         size.restype = ctypes.c_long
@@ -1161,7 +1258,7 @@ class CCompensator:
         out = np.empty(yd.size)
         dp = ctypes.POINTER(ctypes.c_double)
         self._run(yd.ctypes.data_as(dp), yd.size, 0, out.ctypes.data_as(dp))
-        return out[self.preview:]
+        return out[self.preview :]
 
     def stream(self, initial: float, desired: np.ndarray) -> CStream:
         """``init``, ``reset(initial)``, then one ``step`` per sample of ``desired`` (µm).
@@ -1176,7 +1273,13 @@ class CCompensator:
         internal = np.zeros(n, dtype=np.intc)
         counts = (ctypes.c_ulong * 2)()
         dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
-        status = self._stream(float(initial), yd.ctypes.data_as(dp), n, out.ctypes.data_as(dp),
-                              fault.ctypes.data_as(ip), internal.ctypes.data_as(ip), counts)
-        return CStream(int(status), out, fault.astype(bool), internal.astype(bool),
-                       int(counts[0]), int(counts[1]))
+        status = self._stream(
+            float(initial),
+            yd.ctypes.data_as(dp),
+            n,
+            out.ctypes.data_as(dp),
+            fault.ctypes.data_as(ip),
+            internal.ctypes.data_as(ip),
+            counts,
+        )
+        return CStream(int(status), out, fault.astype(bool), internal.astype(bool), int(counts[0]), int(counts[1]))

@@ -109,20 +109,20 @@ def metadata(model: InverseModel) -> dict:
         "features": dataclasses.asdict(model.spec),
         "n_inputs": model.spec.n_inputs,
         "feature_order": "positions y(j-past..j+future) um, then velocities um/s, "
-                         "then accelerations um/s^2 (central differences)",
+        "then accelerations um/s^2 (central differences)",
         "loop_rate_hz": 1.0 / model.loop_dt,
         "model_rate_hz": 1.0 / model.model_dt,
         "preview_samples": preview_samples(model.spec),
         "input_filter": "features.input_filter: FIR taps at the loop rate applied to each accepted desired "
-                        "sample before anything else (u(t) = sum_i taps[i] * yd(t - 2H + i), yd before the "
-                        "first taken as the first); the positions, the features and the desired the "
-                        "correction is added to are u (as piezotrack.deploy.streaming)",
+        "sample before anything else (u(t) = sum_i taps[i] * yd(t - 2H + i), yd before the "
+        "first taken as the first); the positions, the features and the desired the "
+        "correction is added to are u (as piezotrack.deploy.streaming)",
         "stroke_um": list(model.stroke_um),
         "accepted_desired_um": list(accepted_range(model.stroke_um)),
         "fault_rule": "refuse a desired sample that is not finite or outside "
-                      "accepted_desired_um: use the last accepted one instead, count it; "
-                      "clamp NaN to a bound; hold the previous correction if the output "
-                      "is not finite (as piezotrack.deploy.streaming)",
+        "accepted_desired_um: use the last accepted one instead, count it; "
+        "clamp NaN to a bound; hold the previous correction if the output "
+        "is not finite (as piezotrack.deploy.streaming)",
         "rate_limit_um_s": model.rate_limit_um_s,
         "state_inputs": state_names(model),
         "output": "correction c_m(j), um",
@@ -150,15 +150,22 @@ def to_onnx_bytes(model: InverseModel, *, dtype: str = "float32") -> bytes:
         warnings.filterwarnings("ignore", category=DeprecationWarning)
         warnings.filterwarnings("ignore", category=FutureWarning)
         program = torch.onnx.export(
-            graph, args, None, dynamo=True, external_data=False, verbose=False,
+            graph,
+            args,
+            None,
+            dynamo=True,
+            external_data=False,
+            verbose=False,
             opset_version=OPSET,
             input_names=["features", *names],
             output_names=["correction", *[f"{n}_next" for n in names]],
         )
     proto = program.model_proto
     onnx.helper.set_model_props(proto, {"piezotrack": json.dumps(metadata(model))})
-    proto.doc_string = (f"piezotrack {model.network.kind} inverse model, one step at "
-                        f"{1 / model.model_dt:g} Hz; see metadata_props['piezotrack']")
+    proto.doc_string = (
+        f"piezotrack {model.network.kind} inverse model, one step at "
+        f"{1 / model.model_dt:g} Hz; see metadata_props['piezotrack']"
+    )
     onnx.checker.check_model(proto)
     return proto.SerializeToString()
 
@@ -190,8 +197,7 @@ def onnx_session(path_or_bytes: str | os.PathLike | bytes, *, threads: int = 1):
     return ort.InferenceSession(source, sess_options=opts, providers=["CPUExecutionProvider"])
 
 
-def compare_onnx(model: InverseModel, path_or_bytes, *, steps: int = 10_000,
-                 seed: int = 0) -> tuple[float, float]:
+def compare_onnx(model: InverseModel, path_or_bytes, *, steps: int = 10_000, seed: int = 0) -> tuple[float, float]:
     """Largest |ONNX − PyTorch| over ``steps`` model steps, each side feeding back its state.
 
     Both start from the same random state (a distinct tensor per layer and
@@ -207,8 +213,10 @@ def compare_onnx(model: InverseModel, path_or_bytes, *, steps: int = 10_000,
     session = onnx_session(path_or_bytes)
     rng = np.random.default_rng(seed)
     net = model.network
-    x = (net.in_mean.detach().cpu().numpy() + net.in_std.detach().cpu().numpy()
-         * rng.standard_normal((steps, net.n_inputs))).astype(np.float32)
+    x = (
+        net.in_mean.detach().cpu().numpy()
+        + net.in_std.detach().cpu().numpy() * rng.standard_normal((steps, net.n_inputs))
+    ).astype(np.float32)
     names = state_names(model)
     hidden = getattr(net, "hidden", 0)
     state = [rng.standard_normal((1, hidden)).astype(np.float32) for _ in names]
@@ -225,7 +233,7 @@ def compare_onnx(model: InverseModel, path_or_bytes, *, steps: int = 10_000,
         ref = ref - x[:, model.spec.past]
     worst = 0.0
     for t in range(steps):
-        out = session.run(None, {"features": x[t:t + 1], **dict(zip(names, state, strict=True))})
+        out = session.run(None, {"features": x[t : t + 1], **dict(zip(names, state, strict=True))})
         worst = max(worst, abs(float(out[0][0]) - float(ref[t])))
         state = out[1:]
     if net.kind == "lstm":
@@ -234,6 +242,5 @@ def compare_onnx(model: InverseModel, path_or_bytes, *, steps: int = 10_000,
         final_flat = [final[0][i].numpy() for i in range(net.layers)]
     else:
         final_flat = []
-    state_err = max((float(np.abs(a - b).max()) for a, b in zip(state, final_flat, strict=True)),
-                    default=0.0)
+    state_err = max((float(np.abs(a - b).max()) for a, b in zip(state, final_flat, strict=True)), default=0.0)
     return worst, state_err

@@ -123,21 +123,31 @@ class RigPlant:
         takes = sorted(self.inputs - {REFERENCE})
         unknown = sorted(set(inputs) - set(takes))
         if unknown:
-            hint = (" (a subclass whose play() takes feedforward_V sets accepts_feedforward = True)"
-                    if FEEDFORWARD in unknown else "")
-            raise DataError(f"{type(self).__name__} takes {', '.join(takes) or 'no inputs'} beside the "
-                            f"reference, got {', '.join(unknown)}{hint}")
+            hint = (
+                " (a subclass whose play() takes feedforward_V sets accepts_feedforward = True)"
+                if FEEDFORWARD in unknown
+                else ""
+            )
+            raise DataError(
+                f"{type(self).__name__} takes {', '.join(takes) or 'no inputs'} beside the "
+                f"reference, got {', '.join(unknown)}{hint}"
+            )
         ref = as_reference_array(reference, self.limits, self.dt)
         extra = {}
         for key, value in inputs.items():
             arr = np.asarray(value, dtype=float)
             if arr.shape != ref.shape or not np.isfinite(arr).all():
-                raise DataError(f"{key} must be {ref.shape[0]} finite samples, one per reference sample, "
-                                f"got shape {arr.shape}" + ("" if arr.shape != ref.shape else " with NaN or inf"))
+                raise DataError(
+                    f"{key} must be {ref.shape[0]} finite samples, one per reference sample, "
+                    f"got shape {arr.shape}" + ("" if arr.shape != ref.shape else " with NaN or inf")
+                )
             extra[key] = arr.copy()
         if self.check_velocity and ref.size > 1:
             self.limits.widened(1e-9).require(
-                ref, self.dt, quantities=("velocity",), what="the reference",
+                ref,
+                self.dt,
+                quantities=("velocity",),
+                what="the reference",
                 advice="slow the trajectory down, or raise limits.velocity_um_s if the rig can take it",
             )
         measured = self.play(ref.copy(), **extra)
@@ -145,16 +155,20 @@ class RigPlant:
         if isinstance(measured, Mapping):
             signals = dict(measured)
             if "actual" not in signals:
-                raise DataError(f"{type(self).__name__}.play returned {sorted(signals)}; "
-                                "it must include 'actual' (the measured position, um)")
+                raise DataError(
+                    f"{type(self).__name__}.play returned {sorted(signals)}; "
+                    "it must include 'actual' (the measured position, um)"
+                )
         else:
             signals = {"actual": measured}
         for key, value in signals.items():
             arr = np.asarray(value, dtype=float)
             if arr.shape != ref.shape:
-                raise DataError(f"{type(self).__name__}.play returned {key!r} of shape "
-                                f"{arr.shape}; expected {ref.shape}, one sample per reference "
-                                "sample")
+                raise DataError(
+                    f"{type(self).__name__}.play returned {key!r} of shape "
+                    f"{arr.shape}; expected {ref.shape}, one sample per reference "
+                    "sample"
+                )
             signals[key] = arr
         signals["reference"] = ref
         if FEEDFORWARD in extra:
@@ -202,8 +216,7 @@ class PlantReport:
         return not self.failures
 
     def __str__(self) -> str:
-        lines = [f"{self.plant}: {len(self.passed)} passed, {len(self.failures)} failed, "
-                 f"{len(self.skipped)} skipped"]
+        lines = [f"{self.plant}: {len(self.passed)} passed, {len(self.failures)} failed, {len(self.skipped)} skipped"]
         lines += [f"  FAIL {f}" for f in self.failures]
         lines += [f"  skip {s}" for s in self.skipped]
         return "\n".join(lines)
@@ -223,8 +236,9 @@ def _probe_reference(plant, n: int) -> np.ndarray:
     return mid + amp * np.sin(2 * np.pi * f * t)
 
 
-def check_plant(plant: Any, *, n: int = 2000, seed: int = 0, reproducible: bool | None = None,
-                raise_on_failure: bool = True) -> PlantReport:
+def check_plant(
+    plant: Any, *, n: int = 2000, seed: int = 0, reproducible: bool | None = None, raise_on_failure: bool = True
+) -> PlantReport:
     """Check that ``plant`` meets the plant contract of :mod:`piezotrack.plant`.
 
     Checks: the Plant protocol; ``dt`` finite and positive; limits declared
@@ -282,47 +296,65 @@ def check_plant(plant: Any, *, n: int = 2000, seed: int = 0, reproducible: bool 
         if failures and raise_on_failure:
             raise PlantConformanceError(
                 f"{name} does not meet the plant contract ({len(failures)} failure(s)):\n"
-                + "\n".join(f"- {f}" for f in failures))
+                + "\n".join(f"- {f}" for f in failures)
+            )
         return result
 
-    if not check("implements the Plant protocol (dt, limits, inputs, feedback, reset, run, run_batch)",
-                 isinstance(plant, Plant), "missing " + ", ".join(
-                     a for a in ("dt", "limits", "inputs", "feedback", "reset", "run", "run_batch")
-                     if not hasattr(plant, a))):
+    if not check(
+        "implements the Plant protocol (dt, limits, inputs, feedback, reset, run, run_batch)",
+        isinstance(plant, Plant),
+        "missing "
+        + ", ".join(
+            a for a in ("dt", "limits", "inputs", "feedback", "reset", "run", "run_batch") if not hasattr(plant, a)
+        ),
+    ):
         return report()
     ok, dt = attempt("dt", lambda: plant.dt)
-    if ok and not check("dt is a finite positive number of seconds",
-                        isinstance(dt, (int, float, np.floating)) and np.isfinite(dt) and dt > 0,
-                        f"got {dt!r}"):
+    if ok and not check(
+        "dt is a finite positive number of seconds",
+        isinstance(dt, (int, float, np.floating)) and np.isfinite(dt) and dt > 0,
+        f"got {dt!r}",
+    ):
         return report()
     if not ok:
         return report()
     ok, lim = attempt("limits", lambda: plant.limits)
-    if not ok or not check("limits is a PlantLimits", isinstance(lim, PlantLimits),
-                           f"got {type(lim).__name__}"):
+    if not ok or not check("limits is a PlantLimits", isinstance(lim, PlantLimits), f"got {type(lim).__name__}"):
         return report()
     lo, hi = lim.stroke_um
-    sane = [check("stroke_um is finite with min < max",
-                  bool(np.isfinite([lo, hi]).all() and lo < hi), f"got {lim.stroke_um}"),
-            check("voltage_V has min < max", bool(lim.voltage_V[0] < lim.voltage_V[1]),
-                  f"got {lim.voltage_V}"),
-            check("velocity_um_s and acceleration_um_s2 are positive",
-                  lim.velocity_um_s > 0 and lim.acceleration_um_s2 > 0,
-                  f"got {lim.velocity_um_s}, {lim.acceleration_um_s2}")]
+    sane = [
+        check(
+            "stroke_um is finite with min < max", bool(np.isfinite([lo, hi]).all() and lo < hi), f"got {lim.stroke_um}"
+        ),
+        check("voltage_V has min < max", bool(lim.voltage_V[0] < lim.voltage_V[1]), f"got {lim.voltage_V}"),
+        check(
+            "velocity_um_s and acceleration_um_s2 are positive",
+            lim.velocity_um_s > 0 and lim.acceleration_um_s2 > 0,
+            f"got {lim.velocity_um_s}, {lim.acceleration_um_s2}",
+        ),
+    ]
     if not all(sane):
         return report()
     ok, declared = attempt("inputs and feedback", lambda: (plant.inputs, plant.feedback))
     if not ok:
         return report()
     inputs, feedback = declared
-    if not all([
-        check("inputs is a set of input names", isinstance(inputs, (set, frozenset))
-              and all(isinstance(k, str) for k in inputs), f"got {inputs!r}"),
-        check(f"feedback is one of {', '.join(FEEDBACK_LAWS)}", feedback in FEEDBACK_LAWS, f"got {feedback!r}"),
-    ]):
+    if not all(
+        [
+            check(
+                "inputs is a set of input names",
+                isinstance(inputs, (set, frozenset)) and all(isinstance(k, str) for k in inputs),
+                f"got {inputs!r}",
+            ),
+            check(f"feedback is one of {', '.join(FEEDBACK_LAWS)}", feedback in FEEDBACK_LAWS, f"got {feedback!r}"),
+        ]
+    ):
         return report()
-    check("a closed-loop plant accepts the reference", REFERENCE in inputs or feedback == "open",
-          f"feedback {feedback!r} but inputs {sorted(inputs)} lack {REFERENCE!r}")
+    check(
+        "a closed-loop plant accepts the reference",
+        REFERENCE in inputs or feedback == "open",
+        f"feedback {feedback!r} but inputs {sorted(inputs)} lack {REFERENCE!r}",
+    )
 
     ref = _probe_reference(plant, n)
     ref2 = ref[::-1].copy()
@@ -336,33 +368,40 @@ def check_plant(plant: Any, *, n: int = 2000, seed: int = 0, reproducible: bool 
     if not ok:
         return report()
     check("run does not modify its input", np.array_equal(given, ref))
-    if not check("run returns a Trajectory", isinstance(run, Trajectory),
-                 f"got {type(run).__name__}"):
+    if not check("run returns a Trajectory", isinstance(run, Trajectory), f"got {type(run).__name__}"):
         return report()
-    check("the trajectory is sampled at plant.dt", np.isclose(run.dt, dt, rtol=1e-9),
-          f"dt {run.dt} vs plant.dt {dt}")
-    has = [check(f"the trajectory has {sig!r}", sig in run, f"it has {sorted(run.signals)}")
-           for sig in ("reference", "actual")]
+    check("the trajectory is sampled at plant.dt", np.isclose(run.dt, dt, rtol=1e-9), f"dt {run.dt} vs plant.dt {dt}")
+    has = [
+        check(f"the trajectory has {sig!r}", sig in run, f"it has {sorted(run.signals)}")
+        for sig in ("reference", "actual")
+    ]
     if all(has):
-        check("the trajectory has one sample per reference sample", run.n == n,
-              f"{run.n} samples for a reference of {n}")
+        check(
+            "the trajectory has one sample per reference sample", run.n == n, f"{run.n} samples for a reference of {n}"
+        )
         if run.n == n:
-            check("trajectory 'reference' equals the reference played",
-                  np.allclose(run["reference"], ref, rtol=0, atol=1e-9 * max(1.0, hi - lo)))
+            check(
+                "trajectory 'reference' equals the reference played",
+                np.allclose(run["reference"], ref, rtol=0, atol=1e-9 * max(1.0, hi - lo)),
+            )
         check("'actual' is finite", bool(np.isfinite(run["actual"]).all()))
 
     if claims:
+
         def twice():
             plant.reset(seed)
             a = plant.run(ref)
             plant.reset(seed)
             return a, plant.run(ref)
+
         ok, pair = attempt("reset(seed) reproducibility", twice)
         if ok:
             a, b = pair
-            check("reset(seed) makes run repeat exactly",
-                  all(k in b and np.array_equal(a[k], b[k]) for k in a.signals),
-                  "the same seed gave different results; seed all randomness in reset")
+            check(
+                "reset(seed) makes run repeat exactly",
+                all(k in b and np.array_equal(a[k], b[k]) for k in a.signals),
+                "the same seed gave different results; seed all randomness in reset",
+            )
     else:
         skipped.append("reset(seed) reproducibility: the plant declares reproducible = False")
 
@@ -372,39 +411,58 @@ def check_plant(plant: Any, *, n: int = 2000, seed: int = 0, reproducible: bool 
         plant.reset(seed)
         single = [plant.run(ref), plant.run(ref2)]
         return batch, single
+
     ok, pair = attempt("run_batch(references)", batch_vs_single)
     if ok:
         batch, single = pair
-        if check("run_batch returns one Trajectory per reference",
-                 isinstance(batch, list | tuple) and len(batch) == 2
-                 and all(isinstance(b, Trajectory) for b in batch), f"got {type(batch).__name__}"):
+        if check(
+            "run_batch returns one Trajectory per reference",
+            isinstance(batch, list | tuple) and len(batch) == 2 and all(isinstance(b, Trajectory) for b in batch),
+            f"got {type(batch).__name__}",
+        ):
             if claims:
-                check("run_batch equals run one by one",
-                      all(np.array_equal(b[k], s[k]) for b, s in zip(batch, single, strict=True)
-                          for k in ("reference", "actual") if k in b and k in s),
-                      "batched and one-by-one runs differ; seed run j of a sequence the same way")
+                check(
+                    "run_batch equals run one by one",
+                    all(
+                        np.array_equal(b[k], s[k])
+                        for b, s in zip(batch, single, strict=True)
+                        for k in ("reference", "actual")
+                        if k in b and k in s
+                    ),
+                    "batched and one-by-one runs differ; seed run j of a sequence the same way",
+                )
             else:
-                check("run_batch gives the shapes of run one by one",
-                      all(b.n == s.n for b, s in zip(batch, single, strict=True)))
+                check(
+                    "run_batch gives the shapes of run one by one",
+                    all(b.n == s.n for b, s in zip(batch, single, strict=True)),
+                )
 
     plant.reset(seed)
     if FEEDFORWARD in inputs:
-        ok, run_ff = attempt("run(reference, feedforward_V=...) (declared in inputs)",
-                             lambda: plant.run(ref, feedforward_V=np.zeros(n)))
+        ok, run_ff = attempt(
+            "run(reference, feedforward_V=...) (declared in inputs)", lambda: plant.run(ref, feedforward_V=np.zeros(n))
+        )
         if ok:
-            check("run with feedforward_V returns a Trajectory of the reference's length",
-                  isinstance(run_ff, Trajectory) and run_ff.n == n, f"got {type(run_ff).__name__}")
+            check(
+                "run with feedforward_V returns a Trajectory of the reference's length",
+                isinstance(run_ff, Trajectory) and run_ff.n == n,
+                f"got {type(run_ff).__name__}",
+            )
     else:
         try:
             plant.run(ref, feedforward_V=np.zeros(n))
         except ValueError:
             passed.append("run rejects feedforward_V (not declared in inputs)")
         except Exception as exc:  # noqa: BLE001
-            failures.append(f"run rejects feedforward_V (not declared in inputs): raised {type(exc).__name__} "
-                            f"({exc}), expected a ValueError")
+            failures.append(
+                f"run rejects feedforward_V (not declared in inputs): raised {type(exc).__name__} "
+                f"({exc}), expected a ValueError"
+            )
         else:
-            failures.append("run rejects feedforward_V (not declared in inputs): it was accepted; declare "
-                            f"{FEEDFORWARD!r} in inputs or refuse it")
+            failures.append(
+                "run rejects feedforward_V (not declared in inputs): it was accepted; declare "
+                f"{FEEDFORWARD!r} in inputs or refuse it"
+            )
 
     middle = np.arange(n) == n // 2
     bad_inputs = {
@@ -426,8 +484,10 @@ def check_plant(plant: Any, *, n: int = 2000, seed: int = 0, reproducible: bool 
         except ValueError:
             passed.append(f"run rejects {label}")
         except Exception as exc:  # noqa: BLE001
-            failures.append(f"run rejects {label}: raised {type(exc).__name__} ({exc}), "
-                            "expected a ValueError (e.g. piezotrack.errors.DataError)")
+            failures.append(
+                f"run rejects {label}: raised {type(exc).__name__} ({exc}), "
+                "expected a ValueError (e.g. piezotrack.errors.DataError)"
+            )
         else:
             failures.append(f"run rejects {label}: it was accepted")
     return report()

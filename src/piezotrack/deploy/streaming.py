@@ -151,8 +151,7 @@ def preview_samples(spec: FeatureSpec) -> int:
     >>> preview_samples(FeatureSpec(input_filter=(0.25, 0.5, 0.25)))
     101
     """
-    return (spec.decimation * (spec.future + 1 + difference_margin(spec) + spec.lookahead_steps)
-            + spec.filter_half)
+    return spec.decimation * (spec.future + 1 + difference_margin(spec) + spec.lookahead_steps) + spec.filter_half
 
 
 def clamp(x: float, lo: float, hi: float) -> float:
@@ -282,8 +281,12 @@ def stream_end_tail(model: InverseModel, desired: np.ndarray) -> np.ndarray:
     newest, previous = last_accepted(yd.size), last_accepted(yd.size - 1)
     env = model.envelope
     return end_tail(
-        newest, (newest - previous) / model.loop_dt, model.loop_dt, preview_samples(model.spec),
-        deceleration_um_s2=end_deceleration(env.acceleration_um_s2), stroke_um=env.stroke_um,
+        newest,
+        (newest - previous) / model.loop_dt,
+        model.loop_dt,
+        preview_samples(model.spec),
+        deceleration_um_s2=end_deceleration(env.acceleration_um_s2),
+        stroke_um=env.stroke_um,
     )
 
 
@@ -372,7 +375,8 @@ class StreamingCompensator:
             raise DataError(
                 f"initial_desired must be a finite position in um within {a_lo:g} .. {a_hi:g} "
                 f"(the stroke {self.stroke[0]:g} .. {self.stroke[1]:g} um widened by one span), "
-                f"got {initial_desired!r}")
+                f"got {initial_desired!r}"
+            )
         spec = self.spec
         lo, hi = self.stroke
         hold = clamp(y0, lo, hi)
@@ -437,7 +441,7 @@ class StreamingCompensator:
             s.raw[h + n_taps] = yd_new
             h = h + 1 if h + 1 < n_taps else 0
             s.raw_head = h
-            yd_new = float(np.dot(self.taps, s.raw[h:h + n_taps]))
+            yd_new = float(np.dot(self.taps, s.raw[h : h + n_taps]))
         if s.phase == 0:  # a new model-rate sample: shift it in, maybe run the network
             s.positions[:-1] = s.positions[1:]
             s.positions[-1] = yd_new
@@ -486,11 +490,11 @@ class StreamingCompensator:
         e, w, n = self.margin, spec.window, spec.past
         p = s.positions
         f = s.features
-        f[:w] = p[e:e + w]
+        f[:w] = p[e : e + w]
         if spec.channels >= 2:
-            f[w:2 * w] = (p[e + 1:e + 1 + w] - p[e - 1:e - 1 + w]) / (2 * self.dt_m)
+            f[w : 2 * w] = (p[e + 1 : e + 1 + w] - p[e - 1 : e - 1 + w]) / (2 * self.dt_m)
         if spec.channels >= 3:
-            f[2 * w:] = (p[e + 1:e + 1 + w] - 2 * p[e:e + w] + p[e - 1:e - 1 + w]) / self.dt_m**2
+            f[2 * w :] = (p[e + 1 : e + 1 + w] - 2 * p[e : e + w] + p[e - 1 : e - 1 + w]) / self.dt_m**2
         s.x[0].copy_(torch.from_numpy(f))
         with torch.inference_mode():
             out, s.net_state = self.network.step(s.x, s.net_state)
@@ -516,7 +520,10 @@ class StreamingCompensator:
             raise DataError("call reset(initial_desired) before end_tail()")
         env = self.model.envelope
         return end_tail(
-            s.newest, (s.newest - s.previous) / self.model.loop_dt, self.model.loop_dt, self.preview,
+            s.newest,
+            (s.newest - s.previous) / self.model.loop_dt,
+            self.model.loop_dt,
+            self.preview,
             deceleration_um_s2=end_deceleration(env.acceleration_um_s2),
             stroke_um=env.stroke_um,
         )
@@ -553,5 +560,5 @@ class StreamingCompensator:
         out = np.empty(yd.size + self.preview)
         for t, value in enumerate(yd):
             out[t] = self.step(value)
-        out[yd.size:] = self.finish()
-        return out[self.preview:]
+        out[yd.size :] = self.finish()
+        return out[self.preview :]

@@ -71,8 +71,6 @@ OMEGAS = paper.SINE_OMEGAS_RAD_S
 PAPER_TABLE3 = paper.TABLE3
 
 
-
-
 def family_desired(rate_hz: float, seed: int, config: PlantConfig | None = None) -> list[Trajectory]:
     """The other test families, at speeds like the 15–50 rad/s sines (on 0–60 µm, or mapped to
     ``config``'s stroke by :func:`~piezotrack.experiments.plant_scale.scale_position`)."""
@@ -140,8 +138,14 @@ def compare(
 def _from_sine_test(test: stages.SineTest) -> Comparison:
     pid, lstm = stages.PID, "Closed-LSTM"
     return Comparison(
-        test.runs[pid].name, test.runs[pid], test.runs[lstm], test.skip_s, test.errors[pid], test.errors[lstm],
-        test.true_errors[pid], test.true_errors[lstm],
+        test.runs[pid].name,
+        test.runs[pid],
+        test.runs[lstm],
+        test.skip_s,
+        test.errors[pid],
+        test.errors[lstm],
+        test.true_errors[pid],
+        test.true_errors[lstm],
     )
 
 
@@ -177,10 +181,16 @@ def _one_seed(
     bar = tqdm(total=len(OMEGAS) + len(desired), desc="tracking tests", unit="test", disable=not progress)
     tests = {}
     for w in OMEGAS:  # one at a time, for the bar; the plant's noise stream goes on as in one call
-        tests.update(stages.sine_tests(
-            plant, {"Closed-LSTM": estimator}, periods=settings.periods, omegas=(w,),
-            allow_extrapolation=settings.allow_extrapolation, config=config,
-        ))
+        tests.update(
+            stages.sine_tests(
+                plant,
+                {"Closed-LSTM": estimator},
+                periods=settings.periods,
+                omegas=(w,),
+                allow_extrapolation=settings.allow_extrapolation,
+                config=config,
+            )
+        )
         bar.update()
     fams = []
     for d in desired:
@@ -213,16 +223,24 @@ def run_demo(
             rows += error_rows(k, c.name, "Closed-LSTM", c.lstm_errors, c.lstm_true)
     estimator, tests, fams, timings, cov = runs[seeds[0]]
     if len(seeds) > 1:
-        timings = {**timings, "train_s_all_seeds": sum(runs[k][3]["train_s"] for k in seeds),
-                   "all_seeds_s": sum(sum(runs[k][3].values()) for k in seeds)}
+        timings = {
+            **timings,
+            "train_s_all_seeds": sum(runs[k][3]["train_s"] for k in seeds),
+            "all_seeds_s": sum(sum(runs[k][3].values()) for k in seeds),
+        }
     sines = {w: _from_sine_test(test) for w, test in tests.items()}
     return DemoResult(settings, config, estimator, sines, fams, timings, cov, tests, SeedTable(seeds, tuple(rows)))
 
 
 def table3_markdown(result: DemoResult) -> str:
     """The paper's Table 3 rows for PID and Closed-LSTM beside the measured ones."""
-    return stages.table3_markdown(result.table3, (stages.PID, "Closed-LSTM"), unit="um", spread=result.spread,
-                                  paper_label=stroke_scale(result.plant_config).paper_label())
+    return stages.table3_markdown(
+        result.table3,
+        (stages.PID, "Closed-LSTM"),
+        unit="um",
+        spread=result.spread,
+        paper_label=stroke_scale(result.plant_config).paper_label(),
+    )
 
 
 def families_markdown(result: DemoResult) -> str:
@@ -256,8 +274,13 @@ def _figures(result: DemoResult, out: Path) -> dict[str, str]:
             "(cf. the paper's Fig. 14 with y = yd subtracted); each method on its own scale.",
         ),
         "erms_vs_frequency": (
-            erms_figure(result.table3, PAPER_TABLE3, noise_rms_um=noise, methods=(stages.PID, "Closed-LSTM"),
-                        paper_label=paper_label),
+            erms_figure(
+                result.table3,
+                PAPER_TABLE3,
+                noise_rms_um=noise,
+                methods=(stages.PID, "Closed-LSTM"),
+                paper_label=paper_label,
+            ),
             f"erms against frequency, measured, beside the {paper_label}'s (cf. the paper's Fig. 16); the "
             f"dash-dotted line is the twin's sensor noise ({noise:g} µm rms, from the plant configuration), "
             "which the measured erms cannot go below.",
@@ -295,20 +318,24 @@ def summary_line(result: DemoResult) -> str:
         span = _times(lo) if _times(lo) == _times(hi) else f"{_times(lo)}-{_times(hi)}"
         return f"Closed-LSTM: {span}x lower erms than the plain PI loop {where}."
     lower = [w for w in ws if r[w] >= 1]
-    return (f"Closed-LSTM: lower erms than the plain PI loop at {len(lower)} of {len(ws)} sines"
-            + (f" (up to {_times(hi)}x lower)" if lower else "")
-            + f", higher at the others (up to {_times(1 / lo)}x higher) {where}.")
+    return (
+        f"Closed-LSTM: lower erms than the plain PI loop at {len(lower)} of {len(ws)} sines"
+        + (f" (up to {_times(hi)}x lower)" if lower else "")
+        + f", higher at the others (up to {_times(1 / lo)}x higher) {where}."
+    )
 
 
 def table_text(result: DemoResult) -> str:
     """The sine tests as a plain-text table under 100 columns: measured erms, ratio, the paper's beside."""
     many = len(result.spread.seeds) > 1
     paper_label = "paper" if stroke_scale(result.plant_config).identity else "rig"
-    head = (f"{'f (Hz)':>7} {'w (rad/s)':>9} | {'PI loop':>8} {'Closed-LSTM':>11} {'true pos.':>9} "
-            f"{'ratio':>6} | {paper_label + ' PI':>8} {paper_label + ' C-LSTM':>11}")
+    head = (
+        f"{'f (Hz)':>7} {'w (rad/s)':>9} | {'PI loop':>8} {'Closed-LSTM':>11} {'true pos.':>9} "
+        f"{'ratio':>6} | {paper_label + ' PI':>8} {paper_label + ' C-LSTM':>11}"
+    )
     lines = [
-        "erms (um) of the sines, after the first period" + (f", Closed-LSTM mean of {len(result.spread.seeds)} seeds"
-                                                             if many else ""),
+        "erms (um) of the sines, after the first period"
+        + (f", Closed-LSTM mean of {len(result.spread.seeds)} seeds" if many else ""),
         head,
         "-" * len(head),
     ]
@@ -317,8 +344,10 @@ def table_text(result: DemoResult) -> str:
         erms = result.spread.spread(sine_key(w), "Closed-LSTM", "erms_um").mean
         true = result.spread.spread(sine_key(w), "Closed-LSTM", "true_erms_um").mean
         p = PAPER_TABLE3[w]
-        lines.append(f"{w / (2 * np.pi):>7.2f} {w:>9g} | {c.pid_errors.erms_um:>8.4f} {erms:>11.4f} {true:>9.4f} "
-                     f"{ratios[w]:>5.1f}x | {p['PID'][1]:>8.4f} {p['Closed-LSTM'][1]:>11.4f}")
+        lines.append(
+            f"{w / (2 * np.pi):>7.2f} {w:>9g} | {c.pid_errors.erms_um:>8.4f} {erms:>11.4f} {true:>9.4f} "
+            f"{ratios[w]:>5.1f}x | {p['PID'][1]:>8.4f} {p['Closed-LSTM'][1]:>11.4f}"
+        )
     return "\n".join(lines)
 
 
@@ -385,11 +414,19 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         "",
         table3_markdown(result),
         "",
-        *([f"Closed-LSTM: mean (min–max) over {len(seeds)} seeds ({', '.join(map(str, seeds))}), each its own "
-           "excitation, noise and training seed (the CLI default flow run once per seed); PID, the figures, "
-           f"`model.ptk` and the notes above are the first seed's ({seeds[0]}).", ""] if many else []),
+        *(
+            [
+                f"Closed-LSTM: mean (min–max) over {len(seeds)} seeds ({', '.join(map(str, seeds))}), each its own "
+                "excitation, noise and training seed (the CLI default flow run once per seed); PID, the figures, "
+                f"`model.ptk` and the notes above are the first seed's ({seeds[0]}).",
+                "",
+            ]
+            if many
+            else []
+        ),
         f"Closed-LSTM erms at 50 rad/s is {ratio:.2f}x its erms at 5 rad/s"
-        + (" (of the means)" if many else "") + f" (the paper: {paper_ratio:.1f}x).",
+        + (" (of the means)" if many else "")
+        + f" (the paper: {paper_ratio:.1f}x).",
         "",
         "## Other trajectory families (no retraining)",
         "",

@@ -320,9 +320,9 @@ def _plant(config: PlantConfig, seed: int, **sections: object) -> TwinPlant:
     return plant
 
 
-def closed_loop_hysteresis(config: PlantConfig, *, seed: int = 0,
-                           omegas_rad_s: Sequence[float] = OMEGAS_RAD_S,
-                           periods: int = 3) -> tuple[SineTracking, ...]:
+def closed_loop_hysteresis(
+    config: PlantConfig, *, seed: int = 0, omegas_rad_s: Sequence[float] = OMEGAS_RAD_S, periods: int = 3
+) -> tuple[SineTracking, ...]:
     """Check (a): PI tracking of ``30 + 30 sin(w t)`` µm, one run per ``w``.
 
     Each run lasts ``periods + 1`` periods from rest at 30 µm; the first is
@@ -331,9 +331,7 @@ def closed_loop_hysteresis(config: PlantConfig, *, seed: int = 0,
     depend on which others are run.
     """
     if not omegas_rad_s or any(not (math.isfinite(w) and w > 0) for w in omegas_rad_s):
-        raise ConfigError(
-            f"omegas_rad_s must be positive angular frequencies, rad/s, got {omegas_rad_s!r}"
-        )
+        raise ConfigError(f"omegas_rad_s must be positive angular frequencies, rad/s, got {omegas_rad_s!r}")
     plant = _plant(config, seed)
     out = []
     for w in omegas_rad_s:
@@ -350,9 +348,15 @@ def closed_loop_hysteresis(config: PlantConfig, *, seed: int = 0,
     return tuple(out)
 
 
-def open_loop_hysteresis(config: PlantConfig, *, seed: int = 0, frequency_hz: float = 1.0,
-                         cycles: int = 3, v_low: float = 0.0, v_high: float = 150.0
-                         ) -> OpenLoopHysteresis:
+def open_loop_hysteresis(
+    config: PlantConfig,
+    *,
+    seed: int = 0,
+    frequency_hz: float = 1.0,
+    cycles: int = 3,
+    v_low: float = 0.0,
+    v_high: float = 150.0,
+) -> OpenLoopHysteresis:
     """Check (b): the open-loop loop of a ``v_low``–``v_high`` raised cosine voltage.
 
     The plant starts at rest at ``v_low`` (virgin); the last of ``cycles``
@@ -371,9 +375,16 @@ def open_loop_hysteresis(config: PlantConfig, *, seed: int = 0, frequency_hz: fl
     return OpenLoopHysteresis(float(frequency_hz), volt, pos, width, at, span, 100 * width / span)
 
 
-def step_response(config: PlantConfig, *, seed: int = 0, start_um: float = 20.0,
-                  end_um: float = 40.0, t_step_s: float = 0.05, duration_s: float = 0.25,
-                  band_fraction: float = 0.02) -> StepResponse:
+def step_response(
+    config: PlantConfig,
+    *,
+    seed: int = 0,
+    start_um: float = 20.0,
+    end_um: float = 40.0,
+    t_step_s: float = 0.05,
+    duration_s: float = 0.25,
+    band_fraction: float = 0.02,
+) -> StepResponse:
     """Check (c): a reference step and its settling time (see the module notes)."""
     plant = _plant(config, seed)
     t = np.arange(int(round(duration_s / plant.dt))) * plant.dt
@@ -385,15 +396,23 @@ def step_response(config: PlantConfig, *, seed: int = 0, start_um: float = 20.0,
     settle_meas = settling_time(t, actual, t_step=t_step_s, target=end_um, band=band)
     arrays = (t, ref, actual.copy(), true.copy())
     _frozen(*arrays)
-    return StepResponse(*arrays, float(start_um), float(end_um), float(t_step_s),
-                        float(band_fraction), settle, settle_meas)
+    return StepResponse(
+        *arrays, float(start_um), float(end_um), float(t_step_s), float(band_fraction), settle, settle_meas
+    )
 
 
-def disturbance_rejection(config: PlantConfig, *, seed: int = 0, hold_um: float = 30.0,
-                          disturbance_V: float = 1.5, t_onset_s: float = 2.0,
-                          duration_s: float = 2.5, filter_s: float = 1e-3,
-                          band_factor: float = 3.0, hold_s: float = 5e-3
-                          ) -> DisturbanceRejection:
+def disturbance_rejection(
+    config: PlantConfig,
+    *,
+    seed: int = 0,
+    hold_um: float = 30.0,
+    disturbance_V: float = 1.5,
+    t_onset_s: float = 2.0,
+    duration_s: float = 2.5,
+    filter_s: float = 1e-3,
+    band_factor: float = 3.0,
+    hold_s: float = 5e-3,
+) -> DisturbanceRejection:
     """Check (d): a voltage disturbance step while holding ``hold_um`` (module notes)."""
     if not 1.0 <= t_onset_s < duration_s:
         raise ConfigError(
@@ -415,18 +434,28 @@ def disturbance_rejection(config: PlantConfig, *, seed: int = 0, hold_um: float 
     arrays = (t, actual, true, deviation, filtered)
     _frozen(*arrays)
     return DisturbanceRejection(
-        time_s=t, actual_um=actual, true_um=true, hold_um=float(hold_um),
-        disturbance_V=float(disturbance_V), t_onset_s=float(t_onset_s),
-        deviation_um=deviation, filtered_um=filtered, filter_s=float(filter_s),
-        noise_rms_um=noise, band_um=band, band_factor=float(band_factor), hold_s=float(hold_s),
+        time_s=t,
+        actual_um=actual,
+        true_um=true,
+        hold_um=float(hold_um),
+        disturbance_V=float(disturbance_V),
+        t_onset_s=float(t_onset_s),
+        deviation_um=deviation,
+        filtered_um=filtered,
+        filter_s=float(filter_s),
+        noise_rms_um=noise,
+        band_um=band,
+        band_factor=float(band_factor),
+        hold_s=float(hold_s),
         peak_deviation_um=float(np.abs(filtered[after]).max()),
         peak_deviation_true_um=float(np.abs(true[after] - hold_um).max()),
         recovery_time_s=recovery,
     )
 
 
-def repeatability_test(config: PlantConfig, *, seed: int = 0, reference_seed: int = 0,
-                       n_repeats: int = 20, duration_s: float = 2.0) -> RepeatabilityTest:
+def repeatability_test(
+    config: PlantConfig, *, seed: int = 0, reference_seed: int = 0, n_repeats: int = 20, duration_s: float = 2.0
+) -> RepeatabilityTest:
     """Check (e): ``n_repeats`` runs of one random NURBS reference (paper Eq. 11).
 
     The reference stays in the nominal 0–60 µm range (or the plant's stroke,
@@ -436,8 +465,7 @@ def repeatability_test(config: PlantConfig, *, seed: int = 0, reference_seed: in
         raise ConfigError(f"n_repeats must be a whole number >= 2, got {n_repeats!r}")
     lim = config.limits
     stroke = (max(0.0, lim.stroke_min_um), min(DATASHEET["stroke_um"], lim.stroke_max_um))
-    spec = NurbsSpec(duration_s=duration_s, rate_hz=config.sampling.rate_hz,
-                     limits=TrajectoryLimits(stroke_um=stroke))
+    spec = NurbsSpec(duration_s=duration_s, rate_hz=config.sampling.rate_hz, limits=TrajectoryLimits(stroke_um=stroke))
     reference = random_nurbs(spec, seed=reference_seed)[0]
     plant = _plant(config, seed)
     runs = plant.run_batch(np.tile(reference, (int(n_repeats), 1)))
@@ -457,10 +485,15 @@ STAGES: tuple[str, ...] = (
 )
 
 
-def run_feasibility(config: PlantConfig | None = None, *, seed: int = 0, n_repeats: int = 20,
-                    omegas_rad_s: Sequence[float] = OMEGAS_RAD_S,
-                    repeat_duration_s: float = 2.0,
-                    on_stage: Callable[[str], None] | None = None) -> FeasibilityResult:
+def run_feasibility(
+    config: PlantConfig | None = None,
+    *,
+    seed: int = 0,
+    n_repeats: int = 20,
+    omegas_rad_s: Sequence[float] = OMEGAS_RAD_S,
+    repeat_duration_s: float = 2.0,
+    on_stage: Callable[[str], None] | None = None,
+) -> FeasibilityResult:
     """Run the six checks of the module notes on the twin of ``config``.
 
     Parameters
@@ -487,8 +520,7 @@ def run_feasibility(config: PlantConfig | None = None, *, seed: int = 0, n_repea
     config = config or PlantConfig()
     if config.controller.kind == "open":
         raise ConfigError(
-            "controller.kind: the feasibility checks are of the closed loop; set it to 'pi' "
-            "(or 'pismc'), not 'open'"
+            "controller.kind: the feasibility checks are of the closed loop; set it to 'pi' (or 'pismc'), not 'open'"
         )
     if int(seed) != seed or seed < 0:
         raise ConfigError(f"seed must be a whole number >= 0, got {seed!r}")
@@ -504,8 +536,9 @@ def run_feasibility(config: PlantConfig | None = None, *, seed: int = 0, n_repea
     done(STAGES[2])
     disturbance = disturbance_rejection(config, seed=seeds[3], hold_um=on_stroke[2])
     done(STAGES[3])
-    repeat = repeatability_test(config, seed=seeds[4], reference_seed=seeds[5],
-                                n_repeats=n_repeats, duration_s=repeat_duration_s)
+    repeat = repeatability_test(
+        config, seed=seeds[4], reference_seed=seeds[5], n_repeats=n_repeats, duration_s=repeat_duration_s
+    )
     done(STAGES[4])
     frequency = frequency_response.measure(_plant(config, seeds[0] + 1))
     done(STAGES[5])

@@ -47,8 +47,9 @@ def feasibility_figures(result: FeasibilityResult) -> dict[str, Figure]:
 def _fig_frequency(f: FrequencyResponse) -> Figure:
     fig, (mag, phase) = new_figure(2, 1, height_in=5.0, sharex=True)
     mag.semilogx(f.frequency_hz, f.magnitude_db, "o-", color=COLORS[0], ms=3, lw=0.8)
-    mag.axhline(f.magnitude_db[0] - BANDWIDTH_DROP_DB, color=COLORS[6], ls="--", lw=0.7,
-                label=f"-{BANDWIDTH_DROP_DB:g} dB")
+    mag.axhline(
+        f.magnitude_db[0] - BANDWIDTH_DROP_DB, color=COLORS[6], ls="--", lw=0.7, label=f"-{BANDWIDTH_DROP_DB:g} dB"
+    )
     if math.isfinite(f.bandwidth_hz):
         mag.axvline(f.bandwidth_hz, color=COLORS[3], ls=":", lw=0.8, label=f"bandwidth {f.bandwidth_hz:.1f} Hz")
     label(mag, "", "magnitude (dB)", title="Closed loop, reference to measured position (multisine)")
@@ -68,10 +69,14 @@ def _fig_sines(sines: Sequence[SineTracking]) -> Figure:
         ax.plot(s.desired_um, s.actual_um, color=COLORS[0], lw=0.7, label="measured")
         ref = paper.get(s.omega_rad_s)  # type: ignore[union-attr]
         extra = f"\npaper PID: {ref:.4f} µm" if ref is not None else ""
-        label(ax, "desired yd (µm)", "actual y (µm)",
-              title=f"{s.omega_rad_s:g} rad/s: erms {s.errors.erms_um:.4f} µm{extra}")
+        label(
+            ax,
+            "desired yd (µm)",
+            "actual y (µm)",
+            title=f"{s.omega_rad_s:g} rad/s: erms {s.errors.erms_um:.4f} µm{extra}",
+        )
         ax.set_aspect("equal", adjustable="datalim")
-    for ax in axes.ravel()[len(sines):]:
+    for ax in axes.ravel()[len(sines) :]:
         ax.set_visible(False)
     fig.suptitle("Closed-loop hysteresis, PI on the twin (cf. paper Fig. 5)")
     return fig
@@ -80,8 +85,13 @@ def _fig_sines(sines: Sequence[SineTracking]) -> Figure:
 def _fig_open_loop(o: OpenLoopHysteresis) -> Figure:
     fig, ax = new_figure()
     ax.plot(o.voltage_V, o.position_um, label=f"true position, {o.frequency_hz:g} Hz")
-    ax.axvline(o.width_at_V, color=COLORS[1], lw=0.8, ls="--",
-               label=f"widest: {o.width_um:.2f} µm = {o.width_percent:.1f} % of {o.span_um:.1f} µm")
+    ax.axvline(
+        o.width_at_V,
+        color=COLORS[1],
+        lw=0.8,
+        ls="--",
+        label=f"widest: {o.width_um:.2f} µm = {o.width_percent:.1f} % of {o.span_um:.1f} µm",
+    )
     label(ax, "voltage (V)", "position (µm)", title="Open-loop hysteresis (controller off)")
     return fig
 
@@ -93,34 +103,33 @@ def _fig_step(s: StepResponse) -> Figure:
     ax.plot(t_ms, s.reference_um, color=COLORS[6], lw=0.8, ls="--", label="reference")
     ax.plot(t_ms, s.actual_um, color=COLORS[5], lw=0.6, label="measured")
     ax.plot(t_ms, s.true_um, color=COLORS[0], label="true")
-    ax.axhspan(s.end_um - band, s.end_um + band, color=COLORS[2], alpha=0.15,
-               label=f"±{100 * s.band_fraction:g} % band")
+    ax.axhspan(
+        s.end_um - band, s.end_um + band, color=COLORS[2], alpha=0.15, label=f"±{100 * s.band_fraction:g} % band"
+    )
     if math.isfinite(s.settling_time_s):
-        ax.axvline(s.settling_time_s * 1e3, color=COLORS[1], lw=0.8,
-                   label=f"settled: {s.settling_time_s * 1e3:.1f} ms")
+        ax.axvline(s.settling_time_s * 1e3, color=COLORS[1], lw=0.8, label=f"settled: {s.settling_time_s * 1e3:.1f} ms")
     ax.set_xlim(-10, 60)
-    label(ax, "time from step (ms)", "position (µm)",
-          title=f"Reference step {s.start_um:g} → {s.end_um:g} µm")
+    label(ax, "time from step (ms)", "position (µm)", title=f"Reference step {s.start_um:g} → {s.end_um:g} µm")
     return fig
 
 
 def _fig_disturbance(d: DisturbanceRejection) -> Figure:
     fig, (top, bottom) = new_figure(2, 1)
     top.plot(d.time_s, d.actual_um, lw=0.5, label="measured")
-    top.axvline(d.t_onset_s, color=COLORS[1], lw=0.8, ls="--",
-                label=f"{d.disturbance_V:g} V disturbance")
+    top.axvline(d.t_onset_s, color=COLORS[1], lw=0.8, ls="--", label=f"{d.disturbance_V:g} V disturbance")
     label(top, "time (s)", "position (µm)", title="(a) response with disturbance (cf. Fig. 9)")
     t_ms = (d.time_s - d.t_onset_s) * 1e3
     near = (t_ms > -10) & (t_ms < 60)
     bottom.plot(t_ms[near], d.deviation_um[near], color=COLORS[5], lw=0.5, label="measured")
-    bottom.plot(t_ms[near], d.filtered_um[near], color=COLORS[0],
-                label=f"{d.filter_s * 1e3:g} ms moving average")
+    bottom.plot(t_ms[near], d.filtered_um[near], color=COLORS[0], label=f"{d.filter_s * 1e3:g} ms moving average")
     bottom.plot(t_ms[near], d.true_um[near] - d.hold_um, color=COLORS[3], lw=0.8, label="true")
-    bottom.axhspan(-d.band_um, d.band_um, color=COLORS[2], alpha=0.2,
-                   label=f"±{d.band_factor:g}× noise ({d.band_um:.3f} µm)")
+    bottom.axhspan(
+        -d.band_um, d.band_um, color=COLORS[2], alpha=0.2, label=f"±{d.band_factor:g}× noise ({d.band_um:.3f} µm)"
+    )
     if math.isfinite(d.recovery_time_s):
-        bottom.axvline(d.recovery_time_s * 1e3, color=COLORS[1], lw=0.8,
-                       label=f"recovered: {d.recovery_time_s * 1e3:.1f} ms")
+        bottom.axvline(
+            d.recovery_time_s * 1e3, color=COLORS[1], lw=0.8, label=f"recovered: {d.recovery_time_s * 1e3:.1f} ms"
+        )
     label(bottom, "time from disturbance (ms)", "deviation (µm)", title="(b) enlargement")
     return fig
 
@@ -131,12 +140,16 @@ def _fig_repeat(r: RepeatabilityTest) -> Figure:
     top.plot(r.time_s, r.actual_um[0], color=COLORS[0], lw=0.5, label="run 1 (measured)")
     label(top, "", "position (µm)", title=f"Random NURBS reference, {r.stats.n_repeats} runs")
     mid.plot(r.time_s, r.stats.variance_um2, lw=0.4)
-    mid.axhline(r.stats.mean_variance_um2, color=COLORS[1], lw=1.0,
-                label=f"mean {r.stats.mean_variance_um2:.2e} µm²")
+    mid.axhline(r.stats.mean_variance_um2, color=COLORS[1], lw=1.0, label=f"mean {r.stats.mean_variance_um2:.2e} µm²")
     label(mid, "", "variance (µm²)", title="(a) variance of the actual trajectory (Eq. 14)")
     bottom.plot(r.time_s, r.stats.repetition_error_um, lw=0.4)
-    bottom.axhline(PAPER["repetition_error_um"], color=COLORS[1], lw=1.0, ls="--",  # type: ignore[arg-type]
-                   label="paper: most below 0.3 µm")
+    bottom.axhline(
+        PAPER["repetition_error_um"],
+        color=COLORS[1],
+        lw=1.0,
+        ls="--",  # type: ignore[arg-type]
+        label="paper: most below 0.3 µm",
+    )
     label(bottom, "time (s)", "repetition error (µm)", title="(b) repetition error (Eq. 13)")
     return fig
 
@@ -148,8 +161,7 @@ def _ms(seconds: float) -> str:
     return f"{seconds * 1e3:.1f} ms" if math.isfinite(seconds) else "did not settle"
 
 
-def summary_markdown(result: FeasibilityResult, *, command: str = "",
-                     plant_source: str = "the reference twin") -> str:
+def summary_markdown(result: FeasibilityResult, *, command: str = "", plant_source: str = "the reference twin") -> str:
     """The figures measured, beside the paper's and the datasheet's, as Markdown.
 
     Parameters
@@ -196,7 +208,8 @@ def summary_markdown(result: FeasibilityResult, *, command: str = "",
     bw = result.frequency.bandwidth_hz
     lines.append(
         f"| closed-loop -{BANDWIDTH_DROP_DB:g} dB bandwidth (multisine, reference to measured) | "
-        + (f"{bw:.1f} Hz" if math.isfinite(bw) else "not reached") + " | — | — | `frequency_response.png` |"
+        + (f"{bw:.1f} Hz" if math.isfinite(bw) else "not reached")
+        + " | — | — | `frequency_response.png` |"
     )
     for sine in result.sines:
         w = sine.omega_rad_s
@@ -238,7 +251,7 @@ def summary_markdown(result: FeasibilityResult, *, command: str = "",
         "min) of the measured output at each sample. The largest repetition error over a "
         "trajectory is an extreme value of the sensor noise "
         f"({result.config.sensor.noise_rms_um:g} µm rms per sample) and grows with the number "
-        "of samples; the paper's \"most repetition errors below 0.3 µm\" is better compared "
+        'of samples; the paper\'s "most repetition errors below 0.3 µm" is better compared '
         "with the 99th percentile.",
         "- **Frequency response**: a multisine (Schroeder phases, "
         f"{result.frequency.frequency_hz.size} lines from {result.frequency.frequency_hz[0]:g} to "

@@ -63,8 +63,12 @@ def compare_features(
     estimators = feature_set_estimators(train=TrainConfig(epochs=epochs, seed=seed), stroke_um=plant.limits.stroke_um)
     settings = {"count": count, "duration_s": duration_s, "epochs": epochs, "tests": tests, "seed": seed}
     return stages.modelling_stage(
-        estimators, test, lambda _, est: est.fit(train, progress=progress), settings=settings,
-        progress=progress, desc="feature sets",
+        estimators,
+        test,
+        lambda _, est: est.fit(train, progress=progress),
+        settings=settings,
+        progress=progress,
+        desc="feature sets",
     )
 
 

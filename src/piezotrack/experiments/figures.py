@@ -143,8 +143,7 @@ def new_figure(
     return fig, axes
 
 
-def label(ax: Axes, xlabel: str, ylabel: str, *, title: str | None = None,
-          legend: bool | None = None) -> None:
+def label(ax: Axes, xlabel: str, ylabel: str, *, title: str | None = None, legend: bool | None = None) -> None:
     """Label an axes; ``legend=None`` adds a legend when any line has a label."""
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
@@ -249,7 +248,10 @@ class _SineTest(Protocol):  # what the figures read of piezotrack.experiments.st
 
 #: One colour per method in every sine-test figure (the reproduction's report uses the same).
 METHOD_COLORS: Mapping[str, str] = {
-    "Closed-LSTM": COLORS[0], "Open-LSTM": COLORS[1], "PI-PISMC": COLORS[2], "PID": COLORS[3],
+    "Closed-LSTM": COLORS[0],
+    "Open-LSTM": COLORS[1],
+    "PI-PISMC": COLORS[2],
+    "PID": COLORS[3],
 }
 
 
@@ -286,7 +288,10 @@ def _error(run: Any, signal: str, end: int) -> np.ndarray:
 
 
 def tracking_errors_figure(
-    sines: Mapping[float, _SineTest], *, compensated: str = "Closed-LSTM", methods: Sequence[str] | None = None,
+    sines: Mapping[float, _SineTest],
+    *,
+    compensated: str = "Closed-LSTM",
+    methods: Sequence[str] | None = None,
 ) -> Figure:
     """Tracking error over time at each frequency, and a zoom of the compensated method's.
 
@@ -314,25 +319,47 @@ def tracking_errors_figure(
         end = test.end
         for name in reversed(names):  # the baseline first, behind the others
             run = test.runs[name]
-            left.plot(run.time[:end], _error(run, "actual", end), lw=0.6, color=_color(name, names),
-                      label=f"{display_name(name)}, measured")
+            left.plot(
+                run.time[:end],
+                _error(run, "actual", end),
+                lw=0.6,
+                color=_color(name, names),
+                label=f"{display_name(name)}, measured",
+            )
         run = test.runs[compensated]
-        left.plot(run.time[:end], _error(run, "true", end), lw=0.6, color="k",
-                  label=f"{display_name(compensated)}, true position")
-        left.axvspan(0.0, test.skip_s, color="0.5", alpha=0.15, lw=0, gid=SETTLE_GID,
-                     label="settle window, not scored: the first period (the twin starts at rest, "
-                           "virgin hysteresis)")
-        left.axvline(test.skip_s, color="k", lw=0.7, ls=":", gid=SETTLE_GID,
-                     label="scoring starts (after the first period)")
+        left.plot(
+            run.time[:end],
+            _error(run, "true", end),
+            lw=0.6,
+            color="k",
+            label=f"{display_name(compensated)}, true position",
+        )
+        left.axvspan(
+            0.0,
+            test.skip_s,
+            color="0.5",
+            alpha=0.15,
+            lw=0,
+            gid=SETTLE_GID,
+            label="settle window, not scored: the first period (the twin starts at rest, virgin hysteresis)",
+        )
+        left.axvline(
+            test.skip_s, color="k", lw=0.7, ls=":", gid=SETTLE_GID, label="scoring starts (after the first period)"
+        )
         label(left, "time (s)", "y - yd (µm)", title=hz_title(w), legend=False)
         k = int(round(test.skip_s / run.dt))
         t = run.time[k:end]
         measured, true = _error(run, "actual", end)[k:], _error(run, "true", end)[k:]
-        right.plot(t, measured, lw=0.5, color=_color(compensated, names), alpha=0.55,
-                   label=f"{display_name(compensated)}, measured")
+        right.plot(
+            t,
+            measured,
+            lw=0.5,
+            color=_color(compensated, names),
+            alpha=0.55,
+            label=f"{display_name(compensated)}, measured",
+        )
         right.plot(t, true, lw=0.8, color="k", label=f"{display_name(compensated)}, true position")
-        label(right, "time (s)", "y - yd (µm)", title=f"{hz_title(w)}: {display_name(compensated)} zoom",
-              legend=False)
+        label(right, "time (s)", "y - yd (µm)", title=f"{hz_title(w)}: {display_name(compensated)} zoom", legend=False)
     legend_below(fig, axes, ncol=2)
     fig.suptitle("Tracking error of the sines 30 + 30 sin(w t) µm (cf. paper Fig. 15)")
     return fig
@@ -360,13 +387,24 @@ def error_loops_figure(
             for name in group:
                 run = test.runs[name]
                 k = int(round(test.skip_s / run.dt))
-                yd = np.asarray(run["desired"][k:test.end])
+                yd = np.asarray(run["desired"][k : test.end])
                 alpha = 0.45 if name == compensated else 1.0
-                ax.plot(yd, np.asarray(run["actual"][k:test.end]) - yd, lw=0.5, color=_color(name, order),
-                        alpha=alpha, label=f"{display_name(name)}, measured")
+                ax.plot(
+                    yd,
+                    np.asarray(run["actual"][k : test.end]) - yd,
+                    lw=0.5,
+                    color=_color(name, order),
+                    alpha=alpha,
+                    label=f"{display_name(name)}, measured",
+                )
                 if name == compensated and "true" in run:
-                    ax.plot(yd, np.asarray(run["true"][k:test.end]) - yd, lw=0.7, color="k",
-                            label=f"{display_name(name)}, true position")
+                    ax.plot(
+                        yd,
+                        np.asarray(run["true"][k : test.end]) - yd,
+                        lw=0.7,
+                        color="k",
+                        label=f"{display_name(name)}, true position",
+                    )
             names = " and ".join(display_name(m) for m in group)
             label(ax, "desired yd (µm)", "y - yd (µm)", title=f"{hz_title(w)}: {names}", legend=False)
     legend_below(fig, axes, ncol=3)
@@ -406,13 +444,31 @@ def erms_figure(
     for name in methods:
         c = _color(name, methods)
         ax.plot(f, [sines[w].errors[name].erms_um for w in ws], "o-", color=c, label=f"{display_name(name)}")
-        ax.plot(f * 1.06, [paper_rows[w][name][1] for w in ws], "x:", color=c, ms=6,
-                label=f"{display_name(name)}, {paper_label}")
+        ax.plot(
+            f * 1.06,
+            [paper_rows[w][name][1] for w in ws],
+            "x:",
+            color=c,
+            ms=6,
+            label=f"{display_name(name)}, {paper_label}",
+        )
         if name == compensated:
-            ax.plot(f, [sines[w].true_errors[name].erms_um for w in ws], "s--", color=c, mfc="none",
-                    label=f"{display_name(name)}, true position")
-    ax.axhline(noise_rms_um, color="0.4", lw=0.9, ls="-.", gid=NOISE_FLOOR_GID,
-               label=f"sensor noise floor ({noise_rms_um:g} µm rms)")
+            ax.plot(
+                f,
+                [sines[w].true_errors[name].erms_um for w in ws],
+                "s--",
+                color=c,
+                mfc="none",
+                label=f"{display_name(name)}, true position",
+            )
+    ax.axhline(
+        noise_rms_um,
+        color="0.4",
+        lw=0.9,
+        ls="-.",
+        gid=NOISE_FLOOR_GID,
+        label=f"sensor noise floor ({noise_rms_um:g} µm rms)",
+    )
     ax.set_xscale("log")
     ax.set_yscale("log")
     from matplotlib.ticker import FixedFormatter, FixedLocator, NullLocator
@@ -426,8 +482,13 @@ def erms_figure(
     top.xaxis.set_major_formatter(FixedFormatter([f"{w:g}" for w in ws]))
     top.xaxis.set_minor_locator(NullLocator())
     top.set_xlabel("w (rad/s)")
-    label(ax, "frequency (Hz)", "erms (µm)", legend=False,
-          title=f"erms against frequency, {f[0]:.2f}-{f[-1]:.2f} Hz (cf. paper Fig. 16)")
+    label(
+        ax,
+        "frequency (Hz)",
+        "erms (µm)",
+        legend=False,
+        title=f"erms against frequency, {f[0]:.2f}-{f[-1]:.2f} Hz (cf. paper Fig. 16)",
+    )
     legend_right(ax)
     return fig
 
@@ -456,8 +517,14 @@ def training_figure(histories: Mapping[str, Mapping[str, Any]]) -> Figure:
         ax.plot(x, to_um(h["train_loss"]), color=c, lw=0.9, label=f"{name}, training")
         ax.plot(x, to_um(h["val_loss"]), color=c, ls="--", label=f"{name}, validation")
         best = int(h.get("best_epoch", int(np.argmin(h["val_loss"])) + 1))
-        ax.plot([best], to_um([h["val_loss"][best - 1]]), "o", color=c, mfc="none",
-                label=f"{name}, best epoch ({best}), kept")
+        ax.plot(
+            [best],
+            to_um([h["val_loss"][best - 1]]),
+            "o",
+            color=c,
+            mfc="none",
+            label=f"{name}, best epoch ({best}), kept",
+        )
     ax.set_yscale("log")
     plain_log_ticks(ax.yaxis)
     ylabel = "rms error (µm) = √loss × output std" if scaled else "loss (normalised squared error, Eq. 12)"

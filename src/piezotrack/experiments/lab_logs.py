@@ -33,9 +33,19 @@ from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant
 from piezotrack.twin.config import PlantConfig
 
-__all__ = ["OPEN_LOOP_LAB_READ", "OPEN_LOOP_RATE_HZ", "SERVO_LOG_COLUMNS", "SERVO_LOG_READ", "logged_run",
-           "open_loop_lab_recording", "saturating_config", "sine_sweep", "square_wave", "write_open_loop_lab_file",
-           "write_servo_log"]
+__all__ = [
+    "OPEN_LOOP_LAB_READ",
+    "OPEN_LOOP_RATE_HZ",
+    "SERVO_LOG_COLUMNS",
+    "SERVO_LOG_READ",
+    "logged_run",
+    "open_loop_lab_recording",
+    "saturating_config",
+    "sine_sweep",
+    "square_wave",
+    "write_open_loop_lab_file",
+    "write_servo_log",
+]
 
 #: The columns of :func:`write_servo_log`'s files, as ``--columns`` names them.
 SERVO_LOG_COLUMNS = ("time_ms", "target", "reference_mm", "actual_mm", "speed", "current")
@@ -53,21 +63,31 @@ def square_wave(period_s: float, lo: float, hi: float, duration_s: float, rate_h
 def sine_sweep(f0_hz: float, f1_hz: float, lo: float, hi: float, duration_s: float, rate_hz: float) -> np.ndarray:
     """A linear chirp from ``f0_hz`` to ``f1_hz`` between ``lo`` and ``hi`` (µm), starting at rest at ``lo``."""
     t = np.arange(int(round(duration_s * rate_hz))) / rate_hz
-    phase = 2 * np.pi * (f0_hz * t + (f1_hz - f0_hz) * t ** 2 / (2 * duration_s))
+    phase = 2 * np.pi * (f0_hz * t + (f1_hz - f0_hz) * t**2 / (2 * duration_s))
     return (lo + hi) / 2 - (hi - lo) / 2 * np.cos(phase)
 
 
-def saturating_config(current_max_mA: float = 2.0, capacitance_uF: float = 1.0,
-                      base: PlantConfig | None = None) -> PlantConfig:
+def saturating_config(
+    current_max_mA: float = 2.0, capacitance_uF: float = 1.0, base: PlantConfig | None = None
+) -> PlantConfig:
     """``base`` (the reference twin) with an amplifier current limit: the stack's voltage slews at
     most I/C (2 mA into 1 µF: 2000 V/s, about 1000 µm/s of travel)."""
     config = base or PlantConfig()
-    return dataclasses.replace(config, amplifier=dataclasses.replace(
-        config.amplifier, current_max_mA=current_max_mA, capacitance_uF=capacitance_uF))
+    return dataclasses.replace(
+        config,
+        amplifier=dataclasses.replace(config.amplifier, current_max_mA=current_max_mA, capacitance_uF=capacitance_uF),
+    )
 
 
-def logged_run(plant: TwinPlant, reference_log: np.ndarray, log_hz: float, *, seed: int = 0,
-               quantum_um: float | None = None, name: str = "") -> Trajectory:
+def logged_run(
+    plant: TwinPlant,
+    reference_log: np.ndarray,
+    log_hz: float,
+    *,
+    seed: int = 0,
+    quantum_um: float | None = None,
+    name: str = "",
+) -> Trajectory:
     """The twin's closed loop given ``reference_log`` (µm, at ``log_hz``), as a logger at ``log_hz`` sees it.
 
     Each reference sample is held for the twin's loop samples of one log
@@ -76,13 +96,14 @@ def logged_run(plant: TwinPlant, reference_log: np.ndarray, log_hz: float, *, se
     """
     hold = plant.config.sampling.rate_hz / log_hz
     if abs(hold - round(hold)) > 1e-9 or hold < 1:
-        raise ConfigError(f"the log rate {log_hz:g} Hz must divide the twin's loop rate "
-                          f"{plant.config.sampling.rate_hz:g} Hz")
+        raise ConfigError(
+            f"the log rate {log_hz:g} Hz must divide the twin's loop rate {plant.config.sampling.rate_hz:g} Hz"
+        )
     hold = int(round(hold))
     reference_log = np.asarray(reference_log, float)
     plant.reset(seed=seed)
     run = plant.run(np.repeat(reference_log, hold), check_speed=False)
-    actual = run["actual"][hold - 1::hold]
+    actual = run["actual"][hold - 1 :: hold]
     if quantum_um:
         actual = np.round(actual / quantum_um) * quantum_um
     return Trajectory(1.0 / log_hz, {"reference": reference_log, "actual": actual}, name=name)
@@ -96,8 +117,9 @@ def write_servo_log(path: str | os.PathLike, rec: Trajectory, target: np.ndarray
     """
     target = rec["reference"] if target is None else np.asarray(target, float)
     speed = np.gradient(rec["actual"], rec.dt) if rec.n > 1 else np.zeros(rec.n)
-    rows = np.column_stack([rec.time * 1e3, target / 1e3, rec["reference"] / 1e3, rec["actual"] / 1e3,
-                            speed / 1e3, np.zeros(rec.n)])
+    rows = np.column_stack(
+        [rec.time * 1e3, target / 1e3, rec["reference"] / 1e3, rec["actual"] / 1e3, speed / 1e3, np.zeros(rec.n)]
+    )
     np.savetxt(path, rows, delimiter="\t", fmt=["%.3f", "%.6f", "%.6f", "%.5f", "%.3f", "%.2f"])
 
 

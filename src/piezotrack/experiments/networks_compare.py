@@ -90,8 +90,7 @@ def feature_set_estimators(features: FeatureSpec | None = None, **options: Any) 
     """One unfitted LSTM estimator per feature set of Table 2, otherwise as ``features`` and ``options``."""
     base = features or FeatureSpec()
     return {
-        fs: network_estimator("lstm", features=dataclasses.replace(base, features=fs), **options)
-        for fs in FEATURE_SETS
+        fs: network_estimator("lstm", features=dataclasses.replace(base, features=fs), **options) for fs in FEATURE_SETS
     }
 
 
@@ -144,7 +143,10 @@ def compare_networks(
     config = TrainConfig(epochs=epochs, seed=seed, seq_len=seq_len, burn_in=min(20, seq_len // 4), threads=threads)
     estimators = network_estimators(
         networks,
-        features=features, hidden=hidden, train=config, stroke_um=plant.limits.stroke_um,
+        features=features,
+        hidden=hidden,
+        train=config,
+        stroke_um=plant.limits.stroke_um,
     )
     settings = {
         "count": count,
@@ -156,8 +158,12 @@ def compare_networks(
         "hidden": hidden,
     }
     return stages.modelling_stage(
-        estimators, test, lambda _, est: est.fit(train, progress=progress), settings=settings,
-        progress=progress, desc="networks",
+        estimators,
+        test,
+        lambda _, est: est.fit(train, progress=progress),
+        settings=settings,
+        progress=progress,
+        desc="networks",
     )
 
 

@@ -138,8 +138,10 @@ class StrokeScale:
         name = f"preset `{self.preset}`" if self.preset else f"custom {what}"
         text = f"Plant: {name}, declared stroke {dlo:g}..{dhi:g} µm, working range {lo:g}–{hi:g} µm. "
         if self.identity:
-            text += ("The test sines are the paper's own 30 + 30 sin(w t) µm; the NURBS tests and the "
-                     "excitation are the paper's too.")
+            text += (
+                "The test sines are the paper's own 30 + 30 sin(w t) µm; the NURBS tests and the "
+                "excitation are the paper's too."
+            )
         else:
             text += (
                 f"The test sines are {self.sine_text()}, the paper's 30 + 30 sin(w t) µm scaled to the "
@@ -209,8 +211,9 @@ def tuned_pismc_gains(config: PlantConfig) -> dict[str, float]:
     return {g: float(getattr(config.controller, g)) for g in PISMC_GAINS}
 
 
-def rate_dependent_options(config: PlantConfig, *, fastest_V_s: float | None = None,
-                           fastest_rad_s: float | None = None) -> list[str]:
+def rate_dependent_options(
+    config: PlantConfig, *, fastest_V_s: float | None = None, fastest_rad_s: float | None = None
+) -> list[str]:
     """The twin options that are on and make the plant depend on the input's rate, in words.
 
     Read from the configuration: rate-dependent hysteresis
@@ -232,19 +235,27 @@ def rate_dependent_options(config: PlantConfig, *, fastest_V_s: float | None = N
     if h.alpha_rate_s_per_V:
         text = f"rate-dependent hysteresis (hysteresis.alpha_rate_s_per_V = {h.alpha_rate_s_per_V:g} s/V"
         if fastest_V_s:
-            text += (f"; at the fastest test's about {fastest_V_s:,.0f} V/s (its peak speed over hysteresis.d_p) "
-                     "the loop's alpha grows by "
-                     f"{100 * h.alpha_rate_s_per_V * fastest_V_s:.0f} %")
+            text += (
+                f"; at the fastest test's about {fastest_V_s:,.0f} V/s (its peak speed over hysteresis.d_p) "
+                "the loop's alpha grows by "
+                f"{100 * h.alpha_rate_s_per_V * fastest_V_s:.0f} %"
+            )
         out.append(text + ")")
     if a.current_max_mA:
         slew = a.current_max_mA * 1e-3 / (a.capacitance_uF * 1e-6) if a.capacitance_uF else float("inf")
-        text = (f"an amplifier current limit (amplifier.current_max_mA = {a.current_max_mA:g} mA into "
-                f"{a.capacitance_uF:g} µF: at most {slew:,.0f} V/s")
+        text = (
+            f"an amplifier current limit (amplifier.current_max_mA = {a.current_max_mA:g} mA into "
+            f"{a.capacitance_uF:g} µF: at most {slew:,.0f} V/s"
+        )
         if fastest_V_s:
-            reached = "above it, so the limit acts" if fastest_V_s >= slew else (
-                f"{slew / fastest_V_s:.0f}x below it, so the limit is not reached on these tests")
-            text += (f"; the fastest test needs about {fastest_V_s:,.0f} V/s (its peak speed over hysteresis.d_p), "
-                     f"{reached}")
+            reached = (
+                "above it, so the limit acts"
+                if fastest_V_s >= slew
+                else (f"{slew / fastest_V_s:.0f}x below it, so the limit is not reached on these tests")
+            )
+            text += (
+                f"; the fastest test needs about {fastest_V_s:,.0f} V/s (its peak speed over hysteresis.d_p), {reached}"
+            )
         out.append(text + ")")
     if s.delay_samples:
         delay_s = s.delay_samples / config.sampling.rate_hz

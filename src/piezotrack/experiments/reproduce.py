@@ -166,17 +166,23 @@ def _recorder(
         if not memo:
             plant = TwinPlant(config)
             plant.reset(seed)
-            memo.append(stages.record_excitation(plant, size.count, size.duration_s, seed=seed,
-                                                 velocity_um_s=velocity_um_s, **excitation_options(config)))
+            memo.append(
+                stages.record_excitation(
+                    plant,
+                    size.count,
+                    size.duration_s,
+                    seed=seed,
+                    velocity_um_s=velocity_um_s,
+                    **excitation_options(config),
+                )
+            )
         return memo[0]
 
     return recordings
 
 
 def _train_config(s: ReproduceSettings, epochs: int, seed: int) -> TrainConfig:
-    return TrainConfig(
-        epochs=epochs, seed=seed, seq_len=s.seq_len, burn_in=min(20, s.seq_len // 4), threads=s.threads
-    )
+    return TrainConfig(epochs=epochs, seed=seed, seq_len=s.seq_len, burn_in=min(20, s.seq_len // 4), threads=s.threads)
 
 
 def _data(kind: str, size: TrainingSize, seed: int, velocity: float) -> dict[str, Any]:
@@ -188,8 +194,13 @@ def _modelling_tests(config: PlantConfig, s: ReproduceSettings, scale: StrokeSca
     plant = TwinPlant(config)
     plant.reset(seed)
     return stages.record_excitation(
-        plant, s.modelling_tests, s.comparison.duration_s, seed=seed,
-        velocity_um_s=s.velocity_um_s * scale.speed_factor, names="test", batch=None,
+        plant,
+        s.modelling_tests,
+        s.comparison.duration_s,
+        seed=seed,
+        velocity_um_s=s.velocity_um_s * scale.speed_factor,
+        names="test",
+        batch=None,
         **excitation_options(config),
     )
 
@@ -328,8 +339,11 @@ def run_reproduction(
     pos_vel = dataclasses.replace(s.features, features="pos+vel")
 
     def comparison(k: int) -> tuple[dict[str, Any], Callable[[], list[Trajectory]], TrainConfig]:
-        return (_data("closed-loop NURBS excitation", s.comparison, k, velocity),
-                _recorder(config, s.comparison, k, velocity), _train_config(s, s.comparison.epochs, k))
+        return (
+            _data("closed-loop NURBS excitation", s.comparison, k, velocity),
+            _recorder(config, s.comparison, k, velocity),
+            _train_config(s, s.comparison.epochs, k),
+        )
 
     comparison_data, comparison_recordings, train = comparison(first)
     table2 = stages.modelling_stage(
@@ -361,8 +375,9 @@ def run_reproduction(
     for k in learned:
         closed_models[k] = cache.fit(
             _label("closed-lstm", k, first),
-            network_estimator("lstm", features=pos_vel, hidden=s.hidden,
-                              train=_train_config(s, s.closed.epochs, k), stroke_um=stroke),
+            network_estimator(
+                "lstm", features=pos_vel, hidden=s.hidden, train=_train_config(s, s.closed.epochs, k), stroke_um=stroke
+            ),
             _data("closed-loop NURBS excitation", s.closed, k, velocity),
             _recorder(config, s.closed, k, velocity),
             progress=progress,
@@ -382,14 +397,20 @@ def run_reproduction(
             seed=dataclasses.replace(s, seed=k).seeds()["open-loop excitation and its twin noise"],
         )
         open_models[k] = cache.fit(
-            _label("open-lstm", k, first), open_est, {"kind": "open-loop NURBS voltages"}, lambda: TwinPlant(config),
+            _label("open-lstm", k, first),
+            open_est,
+            {"kind": "open-loop NURBS voltages"},
+            lambda: TwinPlant(config),
             progress=progress,
         )
     stage(STAGES[4], t)
 
     t = time.perf_counter()
-    pismc = PIPISMC(identification_cycles=s.pismc_cycles, seed=seeds["PI-PISMC identification and PISMC twin"],
-                    **tuned_pismc_gains(config)).fit(TwinPlant(config))
+    pismc = PIPISMC(
+        identification_cycles=s.pismc_cycles,
+        seed=seeds["PI-PISMC identification and PISMC twin"],
+        **tuned_pismc_gains(config),
+    ).fit(TwinPlant(config))
     stage(STAGES[5], t)
 
     t = time.perf_counter()
@@ -399,8 +420,11 @@ def run_reproduction(
         plant = TwinPlant(config)
         plant.reset(seeds["tracking tests' twin noise"])  # the same noise for every seed
         sines_by_seed[k] = stages.sine_tests(
-            plant, {"PI-PISMC": pismc, "Open-LSTM": open_models[k], "Closed-LSTM": closed_models[k]},
-            periods=s.periods, notes=notes if k == first else extra_notes[k], config=config,
+            plant,
+            {"PI-PISMC": pismc, "Open-LSTM": open_models[k], "Closed-LSTM": closed_models[k]},
+            periods=s.periods,
+            notes=notes if k == first else extra_notes[k],
+            config=config,
         )
         rows += sine_rows(k, sines_by_seed[k], LEARNED_TABLE3)
     stage(STAGES[6], t)
@@ -414,8 +438,16 @@ def run_reproduction(
     stage(STAGES[7], t)
 
     t = time.perf_counter()
-    bandwidth = bandwidth_stage(config, s, cache, learned=learned, label=lambda name, k: _label(name, k, first),
-                                pismc=pismc, open_models=open_models, progress=progress)
+    bandwidth = bandwidth_stage(
+        config,
+        s,
+        cache,
+        learned=learned,
+        label=lambda name, k: _label(name, k, first),
+        pismc=pismc,
+        open_models=open_models,
+        progress=progress,
+    )
     if bandwidth.skipped:
         notes.append(bandwidth.skipped)
     stage(STAGES[8], t)

@@ -63,8 +63,12 @@ class BandwidthSection:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready."""
-        return {"skipped": self.skipped, "plant": self.plant, "size": self.size,
-                "by_seed": {str(k): r.as_dict() for k, r in self.by_seed.items()}}
+        return {
+            "skipped": self.skipped,
+            "plant": self.plant,
+            "size": self.size,
+            "by_seed": {str(k): r.as_dict() for k, r in self.by_seed.items()},
+        }
 
 
 def section_plant(config: PlantConfig) -> tuple[PlantConfig | None, str]:
@@ -74,10 +78,12 @@ def section_plant(config: PlantConfig) -> tuple[PlantConfig | None, str]:
     fast = tb.fast_plant_config()
     if config == presets.load("reference") or config == fast:
         return fast, ""
-    return None, (f"the tracking-against-frequency section was skipped: it runs on the {tb.FAST_PRESET!r} "
-                  "preset, the reference twin's physics, and this plant is neither the reference twin nor "
-                  f"{tb.FAST_PRESET!r} (run `piezotrack reproduce` without --plant, or with --plant "
-                  f"{tb.FAST_PRESET}, for it)")
+    return None, (
+        f"the tracking-against-frequency section was skipped: it runs on the {tb.FAST_PRESET!r} "
+        "preset, the reference twin's physics, and this plant is neither the reference twin nor "
+        f"{tb.FAST_PRESET!r} (run `piezotrack reproduce` without --plant, or with --plant "
+        f"{tb.FAST_PRESET}, for it)"
+    )
 
 
 def bandwidth_stage(
@@ -112,23 +118,42 @@ def bandwidth_stage(
     if fast is None:
         log.warning("%s", why)
         return BandwidthSection({}, skipped=why)
-    size = {"count": s.closed.count, "duration_s": s.closed.duration_s, "epochs": s.closed.epochs,
-            "bandwidth_hz": tb.FAST_BANDWIDTH_HZ, "amplitude_um": list(tb.FAST_AMPLITUDE_UM),
-            "model_rate_hz": tb.FAST_MODEL_RATE_HZ, "window_ms": list(tb.FAST_WINDOW_MS),
-            "interpolation": tb.FAST_INTERPOLATION, "hidden": s.hidden}
+    size = {
+        "count": s.closed.count,
+        "duration_s": s.closed.duration_s,
+        "epochs": s.closed.epochs,
+        "bandwidth_hz": tb.FAST_BANDWIDTH_HZ,
+        "amplitude_um": list(tb.FAST_AMPLITUDE_UM),
+        "model_rate_hz": tb.FAST_MODEL_RATE_HZ,
+        "window_ms": list(tb.FAST_WINDOW_MS),
+        "interpolation": tb.FAST_INTERPOLATION,
+        "hidden": s.hidden,
+    }
     noise = s.seeds()["tracking tests' twin noise"]
     bw = tb.measure_loop(fast, noise).bandwidth_hz
     by_seed = {}
     for k in learned:
         response = tb.measure_loop(fast, k)  # as excite --seed k measures it
         refs = tb.fast_references(fast, s.closed.count, s.closed.duration_s, seed=k, response=response)
-        estimator = tb.fast_estimator(tb.data_stroke(refs), epochs=s.closed.epochs, seed=k, threads=s.threads,
-                                      hidden=s.hidden)
-        data = {"kind": "bandwidth excitation (excite --bandwidth-hz)", "count": s.closed.count,
-                "duration_s": s.closed.duration_s, "seed": k, "bandwidth_hz": tb.FAST_BANDWIDTH_HZ,
-                "amplitude_um": list(tb.FAST_AMPLITUDE_UM), "plant": jsonable(fast.to_dict())}
-        closed = cache.fit(label("fast-closed-lstm", k), estimator, data,
-                           lambda refs=refs, k=k: tb.fast_recordings(fast, refs, seed=k), progress=progress)
+        estimator = tb.fast_estimator(
+            tb.data_stroke(refs), epochs=s.closed.epochs, seed=k, threads=s.threads, hidden=s.hidden
+        )
+        data = {
+            "kind": "bandwidth excitation (excite --bandwidth-hz)",
+            "count": s.closed.count,
+            "duration_s": s.closed.duration_s,
+            "seed": k,
+            "bandwidth_hz": tb.FAST_BANDWIDTH_HZ,
+            "amplitude_um": list(tb.FAST_AMPLITUDE_UM),
+            "plant": jsonable(fast.to_dict()),
+        }
+        closed = cache.fit(
+            label("fast-closed-lstm", k),
+            estimator,
+            data,
+            lambda refs=refs, k=k: tb.fast_recordings(fast, refs, seed=k),
+            progress=progress,
+        )
         methods = {"PID": None, "PI-PISMC": pismc, "Open-LSTM": open_models[k], "Closed-LSTM": closed}
         by_seed[k] = tb.run_tests(fast, methods, closed=closed, seed=noise, bandwidth_hz=bw)
     return BandwidthSection(by_seed, size=size)
@@ -141,8 +166,12 @@ def _spread_table(section: BandwidthSection) -> list[str]:
         return []
     first = section.first
     assert first is not None
-    rows = [f"Closed-LSTM over the {len(seeds)} seeds ({', '.join(map(str, seeds))}), mean (min–max):", "",
-            "| test | f (Hz) | Closed-LSTM erms (%) |", "|---|---|---|"]
+    rows = [
+        f"Closed-LSTM over the {len(seeds)} seeds ({', '.join(map(str, seeds))}), mean (min–max):",
+        "",
+        "| test | f (Hz) | Closed-LSTM erms (%) |",
+        "|---|---|---|",
+    ]
     for j, r in enumerate(first.rows):
         values = tuple(section.by_seed[k].rows[j].erms_percent["Closed-LSTM"] for k in seeds)
         rows.append(f"| {r.test} | {r.frequency_hz:.3g} | {Spread(seeds, values).cell(2)} |")

@@ -61,8 +61,10 @@ def ordering_text(result: Reproduction) -> list[str]:
     orders = ordering(sines, spread)
     per_seed = {k: ordering(sines, spread, k) for k in seeds}
     what = f"mean erms over the {len(seeds)} seeds" if many else "erms"
-    head = (f"| w (rad/s) | measured order, lowest {what} first | paper's order (Closed-LSTM < Open-LSTM < "
-            "PI-PISMC < PID) holds |")
+    head = (
+        f"| w (rad/s) | measured order, lowest {what} first | paper's order (Closed-LSTM < Open-LSTM < "
+        "PI-PISMC < PID) holds |"
+    )
     rows = [head + (" holds for each seed |" if many else ""), "|---|---|---|" + ("---|" if many else "")]
     for w, (order, holds) in orders.items():
         row = f"| {w:g} | {' < '.join(order)} | {'yes' if holds else '**no**'} |"
@@ -83,9 +85,11 @@ def ordering_text(result: Reproduction) -> list[str]:
     if many:
         held_cases = sum(ok for k in seeds for _, ok in per_seed[k].values())
         cases = len(seeds) * len(orders)
-        verdict += (f" Seed by seed ({', '.join(map(str, seeds))}), it holds in {held_cases} of {cases} "
-                    "(seed, frequency) cases" + (", at every frequency for every seed." if held_cases == cases
-                                                 else " (the last column)."))
+        verdict += (
+            f" Seed by seed ({', '.join(map(str, seeds))}), it holds in {held_cases} of {cases} "
+            "(seed, frequency) cases"
+            + (", at every frequency for every seed." if held_cases == cases else " (the last column).")
+        )
     return [*rows, "", verdict, "", *_why(result, many), "", _growth(result)]
 
 
@@ -101,8 +105,11 @@ def _why(result: Reproduction, many: bool) -> list[str]:
     for w, test in sines.items():
         pismc, open_ = erms(test, "PI-PISMC", spread), erms(test, "Open-LSTM", spread)
         ratios[w] = pismc / open_
-        open_cell = (spread.spread(sine_key(w), "Open-LSTM", "erms_um").cell() if spread.has(sine_key(w), "Open-LSTM")
-                     else f"{open_:.4f}")
+        open_cell = (
+            spread.spread(sine_key(w), "Open-LSTM", "erms_um").cell()
+            if spread.has(sine_key(w), "Open-LSTM")
+            else f"{open_:.4f}"
+        )
         rows.append(f"| {w:g} | {pismc:.4f} | {open_cell} | {ratios[w]:.2f} |")
     ahead = [w for w, r in ratios.items() if r < 1]
     behind = [w for w, r in ratios.items() if r >= 1]

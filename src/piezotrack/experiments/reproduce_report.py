@@ -83,8 +83,13 @@ def _fig_errors(sines: Mapping[float, SineTest]) -> Figure:
 
 
 def _fig_frequency(sines: Mapping[float, SineTest], comparable: bool = True, noise_rms_um: float = 0.05) -> Figure:
-    return erms_figure(sines, PAPER_TABLE3, noise_rms_um=noise_rms_um, methods=METHODS_TABLE3,
-                       paper_label="paper" if comparable else "paper's rig")
+    return erms_figure(
+        sines,
+        PAPER_TABLE3,
+        noise_rms_um=noise_rms_um,
+        methods=METHODS_TABLE3,
+        paper_label="paper" if comparable else "paper's rig",
+    )
 
 
 def _fig_ilc(test: IlcTest) -> Figure:
@@ -95,8 +100,11 @@ def _fig_ilc(test: IlcTest) -> Figure:
     label(top, "", "position (µm)", title="(a) desired trajectory", legend=False)
     for name, run in reversed(list(test.runs.items())):  # PID first, behind
         bottom.plot(
-            run.time[:end], (run["actual"] - run["desired"])[:end], lw=0.6, label=display_name(name),
-            color=_method_color(name)
+            run.time[:end],
+            (run["actual"] - run["desired"])[:end],
+            lw=0.6,
+            label=display_name(name),
+            color=_method_color(name),
         )
     bottom.axvline(test.skip_s, color="k", lw=0.6, ls=":", label="scoring starts (before: not scored)")
     label(bottom, "time (s)", "y - yd (µm)", title="(b) tracking error", legend=False)
@@ -123,8 +131,9 @@ def _fig_trials(test: IlcTest) -> Figure:
 
 
 def _fig_training(result: Reproduction) -> Figure:
-    histories = {name: est.history_ or {} for name, est in (("Closed-LSTM", result.closed),
-                                                             ("Open-LSTM", result.open_lstm))}
+    histories = {
+        name: est.history_ or {} for name, est in (("Closed-LSTM", result.closed), ("Open-LSTM", result.open_lstm))
+    }
     return training_figure({name: h for name, h in histories.items() if h.get("val_loss")})
 
 
@@ -152,15 +161,17 @@ def _fig13_spread(result: Reproduction) -> list[str]:
         "|---|---|---|---|",
     ]
     for name in result.fig13.errors:
-        cells = [result.spread.spread(FIG13_TEST, name, m).cell(d)
-                 for m, d in zip(MODELLING_METRICS, (4, 4, 3), strict=True)]
+        cells = [
+            result.spread.spread(FIG13_TEST, name, m).cell(d) for m, d in zip(MODELLING_METRICS, (4, 4, 3), strict=True)
+        ]
         rows.append(f"| {NETWORK_LABELS.get(name, name)} | " + " | ".join(cells) + " |")
     return [*rows, ""]
 
 
 def _table3(result: Reproduction) -> str:
-    return stages.table3_markdown(result.sines, METHODS_TABLE3, spread=result.spread,
-                                  paper_label=result.scale.paper_label())
+    return stages.table3_markdown(
+        result.sines, METHODS_TABLE3, spread=result.spread, paper_label=result.scale.paper_label()
+    )
 
 
 def _learned_cells(result: Reproduction, test: str, method: str, digits: tuple[int, ...]) -> list[str]:
@@ -292,8 +303,10 @@ def _figures(result: Reproduction, out: Path) -> None:
     save_figure(modelling_figure(result.fig13), out / "fig13_networks.png")
     save_figure(_fig_loops(result.sines), out / "fig14_hysteresis_loops.png")
     save_figure(_fig_errors(result.sines), out / "fig15_tracking_errors.png")
-    save_figure(_fig_frequency(result.sines, result.scale.comparable, result.plant_config.sensor.noise_rms_um),
-                out / "fig16_erms_vs_frequency.png")
+    save_figure(
+        _fig_frequency(result.sines, result.scale.comparable, result.plant_config.sensor.noise_rms_um),
+        out / "fig16_erms_vs_frequency.png",
+    )
     save_figure(_fig_ilc(result.ilc), out / "fig17_ilc_comparison.png")
     save_figure(_fig_trials(result.ilc), out / "ilc_trials.png")
     save_figure(_fig_training(result), out / "training_curves.png")
@@ -333,9 +346,12 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
     sine = "30 + 30 sin(w t) µm" if scale.identity else f"{scale.sine_text()}, the paper's 30 + 30 sin(w t) µm scaled"
     lo, hi = scale.working_range_um
     p = result.pismc
-    gains = (f" with the plant's own tuned gains (controller.smc_lambda_per_s = {p.smc_lambda_per_s:g} 1/s, "
-             f"smc_gain_V = {p.smc_gain_V:g} V, smc_boundary_um = {p.smc_boundary_um:g} µm)"
-             if tuned_pismc_gains(result.plant_config) else "")
+    gains = (
+        f" with the plant's own tuned gains (controller.smc_lambda_per_s = {p.smc_lambda_per_s:g} 1/s, "
+        f"smc_gain_V = {p.smc_gain_V:g} V, smc_boundary_um = {p.smc_boundary_um:g} µm)"
+        if tuned_pismc_gains(result.plant_config)
+        else ""
+    )
     parts = [
         "# The seed paper's Section 4, reproduced on the piezotrack twin",
         "",
@@ -374,9 +390,15 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         "",
         _settings_table(s),
         "",
-        "Seeds: " + "; ".join(f"{k} {v}" for k, v in s.seeds().items()) + "."
-        + (f" The learned methods are trained from seeds {seed_list} (data seeds the same, the open-loop "
-           "recordings' seed + 500)." if many else ""),
+        "Seeds: "
+        + "; ".join(f"{k} {v}" for k, v in s.seeds().items())
+        + "."
+        + (
+            f" The learned methods are trained from seeds {seed_list} (data seeds the same, the open-loop "
+            "recordings' seed + 500)."
+            if many
+            else ""
+        ),
         "",
         f"Trained networks are cached in `cache/`, named by a hash of their settings, their data's sizes "
         f"and seed, the twin configuration and the package version. This run trained "
@@ -390,8 +412,11 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         "",
         "The twin's configuration is in `plant.toml`; everything above, with the machine, in `config.json`.",
         "",
-        _demote(summary_markdown(result.feasibility, command=command or "piezotrack reproduce",
-                                 plant_source=_plant_source(result.scale))),
+        _demote(
+            summary_markdown(
+                result.feasibility, command=command or "piezotrack reproduce", plant_source=_plant_source(result.scale)
+            )
+        ),
         "",
         "![fig5](fig5_closed_loop_hysteresis.png)",
         "",
@@ -449,8 +474,12 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         f"{s.closed.duration_s:g} s (up to {s.closed.epochs} epochs; envelope |v| <= "
         f"{closed.envelope.velocity_um_s:.0f} µm/s), rewriting the reference. Errors over periods 2..{s.periods} "
         f"(the first is skipped), the desired sine running {TAIL_S * 1e3:g} ms past them."
-        + (f" Open-LSTM and Closed-LSTM: mean (min–max) over {len(seeds)} seeds ({seed_list}), all tested "
-           "with the same twin noise; the figures below show the first seed's runs." if many else ""),
+        + (
+            f" Open-LSTM and Closed-LSTM: mean (min–max) over {len(seeds)} seeds ({seed_list}), all tested "
+            "with the same twin noise; the figures below show the first seed's runs."
+            if many
+            else ""
+        ),
         "",
         _table3(result),
         "",

@@ -257,4 +257,3 @@ class Reproduction:
     spread: SeedTable
     scale: StrokeScale
     bandwidth: BandwidthSection = BandwidthSection({}, skipped="not run")
-

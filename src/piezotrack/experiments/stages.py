@@ -222,8 +222,9 @@ def score(
             if notes is None:
                 raise
             where = "; ".join(exc.problems)
-            notes.append(f"{what or desired.name}: outside its training envelope, compensated anyway "
-                         f"(extrapolating): {where}.")
+            notes.append(
+                f"{what or desired.name}: outside its training envelope, compensated anyway (extrapolating): {where}."
+            )
             log.info("%s", notes[-1])
             run = method.track(plant, desired, allow_extrapolation=True)
     yd = desired["desired"]
@@ -244,11 +245,13 @@ def _note_voltage_limit(plant: Any, run: Trajectory, skip_s: float, end: int, no
     if not isinstance(config, PlantConfig) or "voltage" not in run:
         return
     low, high = config.voltage_range()
-    share = share_at_limits(run["voltage"][int(round(skip_s / run.dt)):end], low, high)
+    share = share_at_limits(run["voltage"][int(round(skip_s / run.dt)) : end], low, high)
     if share >= AT_LIMIT_WARN_SHARE:
-        notes.append(f"{what}: the commanded voltage sat at the loop's limit ({low:g} or {high:g} V) for "
-                     f"{share:.0%} of the scored time; there the stage cannot follow the trajectory, so that part "
-                     "of the error is the stage's reach, not the method's.")
+        notes.append(
+            f"{what}: the commanded voltage sat at the loop's limit ({low:g} or {high:g} V) for "
+            f"{share:.0%} of the scored time; there the stage cannot follow the trajectory, so that part "
+            "of the error is the stage's reach, not the method's."
+        )
         log.info("%s", notes[-1])
 
 
@@ -308,8 +311,15 @@ def sine_tests(
         skip = 2 * np.pi / w
         scores = {PID: score(None, plant, desired, skip_s=skip)}
         for name, method in methods.items():
-            scores[name] = score(method, plant, desired, skip_s=skip, allow_extrapolation=allow_extrapolation,
-                                 notes=notes, what=f"{name} at {w:g} rad/s")
+            scores[name] = score(
+                method,
+                plant,
+                desired,
+                skip_s=skip,
+                allow_extrapolation=allow_extrapolation,
+                notes=notes,
+                what=f"{name} at {w:g} rad/s",
+            )
         scores = {m: scores[m] for m in ranked}
         end = scores[PID].end
         out[w] = SineTest(
@@ -374,7 +384,12 @@ def table3_markdown(
                 cells = [spread.spread(sine_key(w), m, k).cell(d) for k, d in zip(METRICS, digits, strict=True)]
             else:
                 e, true = test.errors[m], test.true_errors[m]
-                cells = [_number(e.emax_um), _number(e.erms_um), _number(e.eaver_ratio_of_means_percent, 2),
-                         _number(e.eaver_percent, 2), _number(true.erms_um if true else None)]
+                cells = [
+                    _number(e.emax_um),
+                    _number(e.erms_um),
+                    _number(e.eaver_ratio_of_means_percent, 2),
+                    _number(e.eaver_percent, 2),
+                    _number(true.erms_um if true else None),
+                ]
             rows.append(f"| {w:g} | {m} | " + " | ".join(cells) + f" | {p[0]:.4f} | {p[1]:.4f} | {p[2]:.2f} |")
     return "\n".join(rows)

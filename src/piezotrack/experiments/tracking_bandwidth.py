@@ -89,8 +89,14 @@ __all__ = [
 #: The preset the tests run on and the fast Closed-LSTM is trained on.
 FAST_PRESET = "reference_fast"
 #: (frequency Hz, amplitude µm) of the sines: the issue's five, the paper's 8 Hz.
-SINES: tuple[tuple[float, float], ...] = ((8.0, 10.0), (20.0, 10.0), (50.0, 10.0), (75.0, 10.0),
-                                         (100.0, 5.0), (150.0, 5.0))
+SINES: tuple[tuple[float, float], ...] = (
+    (8.0, 10.0),
+    (20.0, 10.0),
+    (50.0, 10.0),
+    (75.0, 10.0),
+    (100.0, 5.0),
+    (150.0, 5.0),
+)
 #: The second amplitude of every sine, µm.
 SMALL_UM = 2.0
 #: Band edges of the band-limited random tests, Hz, and their peak amplitude, µm.
@@ -177,19 +183,24 @@ def bandwidth_tests(rate_hz: float, *, short: bool = False) -> list[BandwidthTes
         raise ConfigError(f"rate_hz must be a positive number of Hz, got {rate_hz!r}")
     out = []
     sines = (SINES[1], SINES[-1]) if short else SINES
-    for small in ((False,) if short else (False, True)):
+    for small in (False,) if short else (False, True):
         for f, a in sines:
             a = SMALL_UM if small else a
             out.append(_sine(f"sine {a:g} um", f, a, rate_hz))
     for omega in () if short else PAPER_OMEGAS:
         period = 2 * np.pi / omega
         t = np.arange(int(round(4 * period * rate_hz))) / rate_hz
-        out.append(BandwidthTest("paper sine 30 um", omega / (2 * np.pi),
-                                 CENTRE_UM + 30.0 * np.sin(omega * t), period))
+        out.append(BandwidthTest("paper sine 30 um", omega / (2 * np.pi), CENTRE_UM + 30.0 * np.sin(omega * t), period))
     for i, band in enumerate(BANDS_HZ[-1:] if short else BANDS_HZ):
         i = len(BANDS_HZ) - 1 if short else i  # the same seed for the same band
-        x = bandlimited(SETTLE_S + BAND_SCORED_S, rate_hz, bandwidth_hz=band, offset_um=CENTRE_UM,
-                        amplitude_um=BAND_AMPLITUDE_UM, seed=TEST_SEED + i)
+        x = bandlimited(
+            SETTLE_S + BAND_SCORED_S,
+            rate_hz,
+            bandwidth_hz=band,
+            offset_um=CENTRE_UM,
+            amplitude_um=BAND_AMPLITUDE_UM,
+            seed=TEST_SEED + i,
+        )
         out.append(BandwidthTest(f"band-limited {BAND_AMPLITUDE_UM:g} um", band, x, SETTLE_S))
     return out
 
@@ -206,8 +217,10 @@ def erms_percent(desired: np.ndarray, true: np.ndarray, skip: int) -> float:
     d = np.asarray(desired, float)[skip:]
     spread = float(np.std(d))
     if not spread > 0:
-        raise ConfigError("erms_percent: the desired trajectory does not move after the skipped samples, so "
-                          "there is no rms to scale by; give a moving desired trajectory or a smaller skip")
+        raise ConfigError(
+            "erms_percent: the desired trajectory does not move after the skipped samples, so "
+            "there is no rms to scale by; give a moving desired trajectory or a smaller skip"
+        )
     return float(100 * np.sqrt(np.mean((np.asarray(true, float)[skip:] - d) ** 2)) / spread)
 
 
@@ -261,8 +274,12 @@ class TrackingBandwidth:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready."""
-        return {"bandwidth_hz": self.bandwidth_hz, "methods": list(self.methods), "model": self.model,
-                "rows": [dataclasses.asdict(r) for r in self.rows]}
+        return {
+            "bandwidth_hz": self.bandwidth_hz,
+            "methods": list(self.methods),
+            "model": self.model,
+            "rows": [dataclasses.asdict(r) for r in self.rows],
+        }
 
 
 # --------------------------------------------------------------------------- the fast model
@@ -296,8 +313,14 @@ def measure_loop(config: PlantConfig, seed: int) -> FrequencyResponse:
 
 
 def fast_references(
-    config: PlantConfig, count: int, duration_s: float, *, seed: int, response: FrequencyResponse | None = None,
-    bandwidth_hz: float = FAST_BANDWIDTH_HZ, amplitude_um: tuple[float, float] = FAST_AMPLITUDE_UM,
+    config: PlantConfig,
+    count: int,
+    duration_s: float,
+    *,
+    seed: int,
+    response: FrequencyResponse | None = None,
+    bandwidth_hz: float = FAST_BANDWIDTH_HZ,
+    amplitude_um: tuple[float, float] = FAST_AMPLITUDE_UM,
 ) -> list[np.ndarray]:
     """The references ``piezotrack excite --bandwidth-hz 200 --amplitude-um 2:10 --seed SEED`` makes, µm.
 
@@ -311,19 +334,29 @@ def fast_references(
     plant = TwinPlant(config)
     limits = plant.limits
     request = BandwidthRequest.of(bandwidth_hz, amplitude_um)
-    for what, need, limit, key in (("velocity", request.velocity_um_s, limits.velocity_um_s, "velocity_um_s"),
-                                   ("acceleration", request.acceleration_um_s2, limits.acceleration_um_s2,
-                                    "acceleration_um_s2")):
+    for what, need, limit, key in (
+        ("velocity", request.velocity_um_s, limits.velocity_um_s, "velocity_um_s"),
+        ("acceleration", request.acceleration_um_s2, limits.acceleration_um_s2, "acceleration_um_s2"),
+    ):
         if need > limit:
-            raise ConfigError(f"tracking {amplitude_um[1]:g} um at {bandwidth_hz:g} Hz needs a |{what}| of "
-                              f"{need:.4g}, above the plant's declared limits.{key} = {limit:.4g}; use the "
-                              f"{FAST_PRESET!r} preset or a plant that declares at least that")
+            raise ConfigError(
+                f"tracking {amplitude_um[1]:g} um at {bandwidth_hz:g} Hz needs a |{what}| of "
+                f"{need:.4g}, above the plant's declared limits.{key} = {limit:.4g}; use the "
+                f"{FAST_PRESET!r} preset or a plant that declares at least that"
+            )
     response = response or measure_loop(config, seed)
     refs_seed, _ = np.random.SeedSequence(seed).spawn(2)
     return bandwidth_references(
-        count, duration_s, 1.0 / plant.dt, bandwidth_hz=bandwidth_hz, amplitude_um=amplitude_um,
-        stroke_um=training_range(limits.stroke_um), velocity_um_s=default_velocity(limits.stroke_um),
-        **limit_options(limits), seed=refs_seed, loop_magnitude=loop_magnitude(response),
+        count,
+        duration_s,
+        1.0 / plant.dt,
+        bandwidth_hz=bandwidth_hz,
+        amplitude_um=amplitude_um,
+        stroke_um=training_range(limits.stroke_um),
+        velocity_um_s=default_velocity(limits.stroke_um),
+        **limit_options(limits),
+        seed=refs_seed,
+        loop_magnitude=loop_magnitude(response),
     )
 
 
@@ -342,8 +375,9 @@ def data_stroke(references: Sequence[np.ndarray]) -> tuple[float, float]:
     return default_stroke(references)
 
 
-def fast_estimator(stroke_um: tuple[float, float], *, epochs: int, seed: int, threads: int | None = None,
-                   hidden: int = 64) -> Any:
+def fast_estimator(
+    stroke_um: tuple[float, float], *, epochs: int, seed: int, threads: int | None = None, hidden: int = 64
+) -> Any:
     """The Closed-LSTM ``piezotrack train --model-rate 2000 --window 6,6 --interpolation cubic`` fits.
 
     Every other setting is the command's default; ``stroke_um`` is what it derives from
@@ -369,10 +403,14 @@ def fast_estimator(stroke_um: tuple[float, float], *, epochs: int, seed: int, th
 
 def model_description(model: Any) -> dict[str, Any]:
     """A model's rate (Hz), window (steps), interpolation and envelope, for the report."""
-    return {"model_rate_hz": 1.0 / model.model_dt, "past": model.spec.past, "future": model.spec.future,
-            "interpolation": model.spec.interpolation,
-            "envelope_velocity_um_s": model.envelope.velocity_um_s,
-            "envelope_acceleration_um_s2": model.envelope.acceleration_um_s2}
+    return {
+        "model_rate_hz": 1.0 / model.model_dt,
+        "past": model.spec.past,
+        "future": model.spec.future,
+        "interpolation": model.spec.interpolation,
+        "envelope_velocity_um_s": model.envelope.velocity_um_s,
+        "envelope_acceleration_um_s2": model.envelope.acceleration_um_s2,
+    }
 
 
 def run_tests(
@@ -440,18 +478,24 @@ def table_text(result: TrackingBandwidth) -> str:
     lines = ["true-position erms, % of the desired rms about its mean", header, "-" * len(header)]
     for r in result.rows:
         mark = "*" if r.outside_envelope else " "
-        lines.append(f"{r.test:<22} {r.frequency_hz:6.3g} {r.per_bandwidth:5.2f} | " + " | ".join(
-            f"{r.erms_percent[m]:10.2f}{mark if m == 'Closed-LSTM' else ' '}" for m in result.methods))
+        lines.append(
+            f"{r.test:<22} {r.frequency_hz:6.3g} {r.per_bandwidth:5.2f} | "
+            + " | ".join(f"{r.erms_percent[m]:10.2f}{mark if m == 'Closed-LSTM' else ' '}" for m in result.methods)
+        )
     return "\n".join(lines)
 
 
 def table_markdown(result: TrackingBandwidth) -> str:
     """The table as Markdown; ``*`` marks a test outside the Closed-LSTM's envelope."""
-    lines = ["| test | f (Hz) | f / bandwidth | " + " | ".join(f"{m} erms (%)" for m in result.methods) + " |",
-             "|---|---|---|" + "---|" * len(result.methods)]
+    lines = [
+        "| test | f (Hz) | f / bandwidth | " + " | ".join(f"{m} erms (%)" for m in result.methods) + " |",
+        "|---|---|---|" + "---|" * len(result.methods),
+    ]
     for r in result.rows:
-        cells = [f"{r.erms_percent[m]:.2f}" + ("*" if m == "Closed-LSTM" and r.outside_envelope else "")
-                 for m in result.methods]
+        cells = [
+            f"{r.erms_percent[m]:.2f}" + ("*" if m == "Closed-LSTM" and r.outside_envelope else "")
+            for m in result.methods
+        ]
         lines.append(f"| {r.test} | {r.frequency_hz:.3g} | {r.per_bandwidth:.2f} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -477,22 +521,35 @@ def figure(result: TrackingBandwidth) -> Figure:
     panels += [(k, (k,)) for k in sorted({r.test for r in result.rows} - known)]
     ncols = 2 if len(panels) > 1 else 1
     nrows = -(-len(panels) // ncols)
-    fig, axes = new_figure(nrows, ncols, width_in=7.4, height_in=2.7 * nrows + 0.8, squeeze=False,
-                           sharex=True, sharey=True)
+    fig, axes = new_figure(
+        nrows, ncols, width_in=7.4, height_in=2.7 * nrows + 0.8, squeeze=False, sharex=True, sharey=True
+    )
     bw = result.bandwidth_hz
-    for ax in axes.ravel()[len(panels):]:
+    for ax in axes.ravel()[len(panels) :]:
         ax.set_visible(False)
     for ax, (title, kinds) in zip(axes.ravel(), panels, strict=False):
         rows = sorted((r for r in result.rows if r.test in kinds), key=lambda r: r.frequency_hz)
         f = [r.frequency_hz for r in rows]
         for method in result.methods:
-            ax.plot(f, [max(r.erms_percent[method], 1e-3) for r in rows], "o-", ms=3.5, color=method_color(method),
-                    label=display_name(method))
+            ax.plot(
+                f,
+                [max(r.erms_percent[method], 1e-3) for r in rows],
+                "o-",
+                ms=3.5,
+                color=method_color(method),
+                label=display_name(method),
+            )
         out = [r for r in rows if r.outside_envelope and "Closed-LSTM" in r.erms_percent]
         if out:
-            ax.plot([r.frequency_hz for r in out], [max(r.erms_percent["Closed-LSTM"], 1e-3) for r in out], "o",
-                    ms=8, mfc="none", color=method_color("Closed-LSTM"),
-                    label="Closed-LSTM outside its training envelope")
+            ax.plot(
+                [r.frequency_hz for r in out],
+                [max(r.erms_percent["Closed-LSTM"], 1e-3) for r in out],
+                "o",
+                ms=8,
+                mfc="none",
+                color=method_color("Closed-LSTM"),
+                label="Closed-LSTM outside its training envelope",
+            )
         ax.axvline(bw, color="k", lw=0.8, ls="--", label=f"closed loop -3 dB bandwidth ({bw:.0f} Hz)")
         ax.axhline(2.0, color="grey", lw=0.8, label="2 % of the desired rms")
         ax.set_xscale("log")

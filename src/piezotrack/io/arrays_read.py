@@ -65,8 +65,18 @@ def _loaded(raw: Mapping[str, np.ndarray]) -> tuple[dict[str, Declared], Loader]
 
 
 _MAT_CLASSES = {
-    "double": "f8", "single": "f4", "int8": "i1", "uint8": "u1", "int16": "i2", "uint16": "u2",
-    "int32": "i4", "uint32": "u4", "int64": "i8", "uint64": "u8", "logical": "?", "char": "U1",
+    "double": "f8",
+    "single": "f4",
+    "int8": "i1",
+    "uint8": "u1",
+    "int16": "i2",
+    "uint16": "u2",
+    "int32": "i4",
+    "uint32": "u4",
+    "int64": "i8",
+    "uint64": "u8",
+    "logical": "?",
+    "char": "U1",
 }
 
 
@@ -97,8 +107,7 @@ def read_mat(path: Path) -> tuple[dict[str, Declared], Loader]:
         if not names:
             return {}
         try:
-            raw = scipy.io.loadmat(str(path), squeeze_me=False, chars_as_strings=True,
-                                   variable_names=list(names))
+            raw = scipy.io.loadmat(str(path), squeeze_me=False, chars_as_strings=True, variable_names=list(names))
         except Exception as exc:  # noqa: BLE001
             raise DataError(
                 f"{path}: cannot be read as a MATLAB file ({exc}); save it with MATLAB's "
@@ -222,8 +231,7 @@ def read_npz(path: Path) -> tuple[dict[str, Declared], Loader]:
                         members[name] = Declared(*_npy_header(handle))
                     except (ValueError, SyntaxError, EOFError) as exc:
                         raise DataError(
-                            f"{path}: member {info.filename} is not a readable .npy array ({exc}); "
-                            "corrupt archive?"
+                            f"{path}: member {info.filename} is not a readable .npy array ({exc}); corrupt archive?"
                         ) from None
                 infos[name] = info
     except DataError:
@@ -330,8 +338,7 @@ def table_from_arrays(
     found = list(members)
     if not found:
         raise DataError(
-            f"{path}: holds no variables; expected vectors named {TIME_COLUMN}, "
-            "reference_um, actual_um, ..."
+            f"{path}: holds no variables; expected vectors named {TIME_COLUMN}, reference_um, actual_um, ..."
         )
     check_sources(path, options.mapping, found)
     decls = list(members.values())
@@ -355,9 +362,7 @@ def table_from_arrays(
     # Known columns and required ones must be vectors; other variables (a scalar Ts, a
     # matrix of gains) are left out, as are vectors of another length than time_s.
     wanted = {*KNOWN_COLUMNS, *(column_name(s) for s in required), *dict(names.declared)}
-    chosen = {
-        col: src for col, src in zip(names.columns, found, strict=True) if col is not None
-    }
+    chosen = {col: src for col, src in zip(names.columns, found, strict=True) if col is not None}
     sources = dict(chosen)
     ignored = list(names.ignored)
     n = None
@@ -389,9 +394,7 @@ def table_from_arrays(
         if length is not None and name != ID_COLUMN and not _is_numeric(decl):
             if name in wanted:
                 what = "Python objects or a cell array" if decl.dtype.kind == "O" else f"dtype {decl.dtype}"
-                raise DataError(
-                    f"{path}: {kind} {label} is not numeric ({what}); store real numbers"
-                )
+                raise DataError(f"{path}: {kind} {label} is not numeric ({what}); store real numbers")
             length = None
         if length is None and name in wanted:
             many = len(shape) == 2 and min(shape) > 1
@@ -445,9 +448,7 @@ def table_from_arrays(
             vec = value[:, axis] if layout[0] == 0 else value[axis, :]
             notes.append(f"{name}: {kind} {sources[name]} has {layout[1]} axes; axis {axis} read (axis=)")
         if vec is None or vec.shape[0] != n:
-            raise DataError(
-                f"{path}: {kind} {sources[name]} has shape {value.shape}; expected a vector of {n} samples"
-            )
+            raise DataError(f"{path}: {kind} {sources[name]} has shape {value.shape}; expected a vector of {n} samples")
         vectors[name] = vec
     ids = _ids_of(path, vectors.pop(ID_COLUMN)) if ID_COLUMN in vectors else None
     offset = 0.0
@@ -492,8 +493,7 @@ def _ids_of(path: Path, vec: np.ndarray) -> tuple[np.ndarray, list[str]]:
     if vec.dtype.kind not in "biuf" or (vec.dtype.kind == "f" and not np.isfinite(vec).all()):
         row = 0 if vec.dtype.kind != "f" else int(np.argmax(~np.isfinite(vec)))
         raise DataError(
-            f"{path}: variable {ID_COLUMN}, data row {row + 1}: ids must be finite numbers "
-            f"or strings, got {vec[row]!r}"
+            f"{path}: variable {ID_COLUMN}, data row {row + 1}: ids must be finite numbers or strings, got {vec[row]!r}"
         )
     unique, codes = np.unique(vec, return_inverse=True)
     names = [str(int(u)) if float(u).is_integer() else repr(float(u)) for u in unique]

@@ -80,9 +80,7 @@ def check_mapping(mapping: Mapping[str, str] | None) -> dict[str, str]:
     if mapping is None:
         return {}
     if not isinstance(mapping, Mapping):
-        raise ConfigError(
-            f"mapping must be a dict from your column names to ours, got {type(mapping).__name__}"
-        )
+        raise ConfigError(f"mapping must be a dict from your column names to ours, got {type(mapping).__name__}")
     targets: dict[str, str] = {}
     for source, target in mapping.items():
         if not isinstance(source, str) or not isinstance(target, str):
@@ -134,13 +132,9 @@ def column_label(source: str, ours: str | None) -> str:
     return f"{source} (read as {ours})"
 
 
-
 def check_required(required: Sequence[str]) -> tuple[str, ...]:
     if isinstance(required, str) or not all(isinstance(r, str) for r in required):
-        raise ConfigError(
-            f"required must be a tuple of signal names such as ('reference', 'actual'), "
-            f"got {required!r}"
-        )
+        raise ConfigError(f"required must be a tuple of signal names such as ('reference', 'actual'), got {required!r}")
     # Column names are accepted too ("actual_um" means the signal "actual").
     return tuple(SIGNAL_OF_COLUMN.get(r, r) for r in required if r != TIME_COLUMN)
 
@@ -177,8 +171,7 @@ def check_columns(
     for name in columns:
         if name in seen:
             raise DataError(
-                f"{path}: column {name} appears twice (after mapping, if any); "
-                "each column must appear once"
+                f"{path}: column {name} appears twice (after mapping, if any); each column must appear once"
             )
         seen.add(name)
         check_bare(path, name)

@@ -52,8 +52,7 @@ def convert(path: Path, table: Table, options: ReadOptions) -> Table:
         rate = options.rate_hz
         if rate is None:  # resolve_names refuses this earlier; kept as a guard
             raise DataError(
-                f"{path}: no {TIME_COLUMN} column and no sample rate; give the rate in Hz "
-                "(rate_hz=...)",
+                f"{path}: no {TIME_COLUMN} column and no sample rate; give the rate in Hz (rate_hz=...)",
                 suggest={"rate_hz": "HZ"},
             )
         if options.time_unit is not None:
@@ -91,9 +90,7 @@ def convert(path: Path, table: Table, options: ReadOptions) -> Table:
         factor = unit_factor(signal, unit)
         if factor != 1.0:
             columns[col] = columns[col] * factor
-            table.notes.append(
-                f"{signal}: column {source} in {unit}, converted to {native} (x{factor:g})"
-            )
+            table.notes.append(f"{signal}: column {source} in {unit}, converted to {native} (x{factor:g})")
         check_plausible(path, col, source, signal, unit, columns[col], table.where)
         _warn_stroke(path, table, col, source, signal, unit, columns[col])
     for signal in options.units:
@@ -111,8 +108,7 @@ PLAUSIBLE_SPAN_MIN_UM = 0.02
 PLAUSIBLE_SPAN_MAX_UM = 1e5
 
 
-def _warn_stroke(path: Path, table: Table, col: str, source: str, signal: str, unit: str,
-                 values: np.ndarray) -> None:
+def _warn_stroke(path: Path, table: Table, col: str, source: str, signal: str, unit: str, values: np.ndarray) -> None:
     """A warning when a position's stroke is implausibly small or large (see the limits)."""
     if kind_of(signal) != "position" or values.size == 0:
         return
@@ -133,11 +129,14 @@ def _warn_stroke(path: Path, table: Table, col: str, source: str, signal: str, u
         hint, suggest = "check the file's unit", {}
     else:
         scaled = span / factor * unit_factor(signal, better)
-        hint = (f"if the file is in {better}, declare it with units={{{signal!r}: {better!r}}} "
-                f"(then a span of {scaled:.6g} um)")
+        hint = (
+            f"if the file is in {better}, declare it with units={{{signal!r}: {better!r}}} "
+            f"(then a span of {scaled:.6g} um)"
+        )
         suggest = {"units": f"{signal}={better}"}
-    text = (f"column {name}: the {signal} position spans {span:.6g} um ({what}, outside "
-            f"{PLAUSIBLE_SPAN_MIN_UM:g} to {PLAUSIBLE_SPAN_MAX_UM:g} um), read in {unit}; {hint}")
+    text = (
+        f"column {name}: the {signal} position spans {span:.6g} um ({what}, outside "
+        f"{PLAUSIBLE_SPAN_MIN_UM:g} to {PLAUSIBLE_SPAN_MAX_UM:g} um), read in {unit}; {hint}"
+    )
     logger.warning("%s: %s", path, text)
     table.warnings.append((text, suggest))
-

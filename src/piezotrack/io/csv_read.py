@@ -31,9 +31,7 @@ _BLOCK = 65536  # lines parsed per np.loadtxt call
 _SNIFF = 50  # non-blank lines looked at to detect the dialect
 # A decimal number as np.loadtxt reads it. Python's float() also takes '3_0.5' (30.5)
 # and non-ASCII digits, which no lab export means: the careful path refuses them too.
-_NUMBER = re.compile(
-    r"\s*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)\s*", re.IGNORECASE | re.ASCII
-)
+_NUMBER = re.compile(r"\s*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)\s*", re.IGNORECASE | re.ASCII)
 _DECIMAL_COMMA = re.compile(r"\s*[+-]?\d+,\d+(?:[eE][+-]?\d+)?\s*", re.ASCII)
 # In a decimal-comma file a '.' is a thousands separator, and only as such: groups of three
 # digits after a first group of one to three (1.234,5; 30.001; -12.345.678), no exponent.
@@ -118,7 +116,7 @@ def _split_quoted(line: str, delimiter: str) -> list[str]:
     while k < len(line):
         c = line[k]
         if quoted:
-            if c == '"' and line[k + 1:k + 2] == '"':
+            if c == '"' and line[k + 1 : k + 2] == '"':
                 field.append('"')
                 k += 1
             elif c == '"':
@@ -209,9 +207,7 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
     decimal = options.decimal
     if decimal is None:
         rows = data_sample + [first_fields]
-        looks = delimiter != "," and any(
-            _DECIMAL_COMMA.fullmatch(f) for row in rows for f in row
-        )
+        looks = delimiter != "," and any(_DECIMAL_COMMA.fullmatch(f) for row in rows for f in row)
         decimal = "," if looks else "."
     # A row of numbers is data; an empty field is a missing number, not a column name.
     filled = [f for f in first_fields if f]
@@ -234,15 +230,11 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
     if not headerless:
         _check_header(path, first_line, first_fields, sample[1:], delimiter, decimal)
     if options.columns is not None and not headerless:
-        logger.info("%s: header row %s replaced by the given columns %s", path,
-                    first_fields, list(options.columns))
+        logger.info("%s: header row %s replaced by the given columns %s", path, first_fields, list(options.columns))
     ignored_numbers = {k for k in options.ignore if isinstance(k, int)}
     for k in sorted(ignored_numbers):
         if k > len(found):
-            raise DataError(
-                f"{path}: ignore names column {k} but the file has {len(found)} columns "
-                f"({listing(found)})"
-            )
+            raise DataError(f"{path}: ignore names column {k} but the file has {len(found)} columns ({listing(found)})")
     for k, name in enumerate(found, 1):
         if not name:
             if k in ignored_numbers:
@@ -259,8 +251,7 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
     data_rows = sample[1:] if not headerless else sample
     if not data_rows:
         raise DataError(
-            f"{path}: has a header row but no data rows; expected one row per sample "
-            f"under the header {','.join(found)}"
+            f"{path}: has a header row but no data rows; expected one row per sample under the header {','.join(found)}"
         )
     first_data = _split(data_rows[0][1], delimiter)
     names = resolve_names(
@@ -319,8 +310,9 @@ _MAX_NAME = 1000
 _MAX_COLUMNS = 1000
 
 
-def _check_header(path: Path, line: int, fields: list[str], rows: list[tuple[int, str]],
-                  delimiter: str, decimal: str) -> None:
+def _check_header(
+    path: Path, line: int, fields: list[str], rows: list[tuple[int, str]], delimiter: str, decimal: str
+) -> None:
     """Refuse a header row that is metadata (a name longer than :data:`_MAX_NAME`) or a
     transposed export (one row per signal: many columns, each row starting with a name)."""
     long = [k for k, f in enumerate(fields, 1) if len(f) > _MAX_NAME]
@@ -343,8 +335,12 @@ def _check_header(path: Path, line: int, fields: list[str], rows: list[tuple[int
 
 
 def _example_columns(width: int) -> list[str]:
-    known = {1: ["actual_um"], 2: ["time_s", "actual_um"], 3: ["time_s", "reference_um", "actual_um"],
-             4: ["time_s", "reference_um", "actual_um", "voltage_V"]}
+    known = {
+        1: ["actual_um"],
+        2: ["time_s", "actual_um"],
+        3: ["time_s", "reference_um", "actual_um"],
+        4: ["time_s", "reference_um", "actual_um", "voltage_V"],
+    }
     if width in known:
         return known[width]
     return ["index", *known[4], *(f"col{k}" for k in range(6, width + 1))][:width]
@@ -437,9 +433,7 @@ def _parse(path: Path, header_line: int, delimiter: str, decimal: str, names, fo
                 if matrix.shape[1] != width:
                     raise ValueError("width")
             except ValueError:
-                numbers = (
-                    range(line_map, line_map + len(raw)) if isinstance(line_map, int) else line_map
-                )
+                numbers = range(line_map, line_map + len(raw)) if isinstance(line_map, int) else line_map
                 block = [(int(n), t.rstrip("\r\n")) for n, t in zip(numbers, raw, strict=True)]
                 matrix = _careful(path, block, rows, delimiter, decimal, cols, found, codes)
             blocks.append(matrix)
@@ -470,8 +464,9 @@ def _fast_ids(texts, delimiter, width, id_index, dummy, codes) -> np.ndarray | N
         raise ValueError("width")
     numeric = [j for j in range(width) if j != id_index and j not in dummy]
     matrix = np.zeros((len(texts), width))
-    matrix[:, numeric] = np.loadtxt(texts, delimiter=delimiter, comments=None, quotechar='"', ndmin=2,
-                                    dtype=np.float64, usecols=numeric)
+    matrix[:, numeric] = np.loadtxt(
+        texts, delimiter=delimiter, comments=None, quotechar='"', ndmin=2, dtype=np.float64, usecols=numeric
+    )
     names, first, inverse = np.unique(ids, return_index=True, return_inverse=True)
     if any('"' in str(n) for n in names):
         return None
@@ -519,8 +514,7 @@ def _careful(path, block, offset, delimiter, decimal, cols, found, codes) -> np.
                 raise DataError(
                     f"{path}: column {label}, {where}: "
                     f"{shorten(fields[j])!r} is not a number; numeric "
-                    "columns need decimal numbers such as "
-                    + ("1,5 or -2e-3" if decimal == "," else "1.5 or -2e-3")
+                    "columns need decimal numbers such as " + ("1,5 or -2e-3" if decimal == "," else "1.5 or -2e-3")
                 ) from None
         if id_index is not None:
             matrix[k, id_index] = codes.setdefault(fields[id_index].strip(), len(codes))

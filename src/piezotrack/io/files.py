@@ -160,9 +160,7 @@ def read_trajectories(
     if not (is_real(rate_tol) and 0 <= rate_tol < 1):
         raise ConfigError(f"rate_tol must be a relative tolerance in [0, 1), got {rate_tol!r}")
     if expected_rate_hz is not None and not (is_real(expected_rate_hz) and expected_rate_hz > 0):
-        raise ConfigError(
-            f"expected_rate_hz must be a positive sample rate in Hz, got {expected_rate_hz!r}"
-        )
+        raise ConfigError(f"expected_rate_hz must be a positive sample rate in Hz, got {expected_rate_hz!r}")
     if options is not None and not isinstance(options, ReadOptions):
         raise ConfigError(f"options must be a ReadOptions, got {type(options).__name__}")
     options = (options or ReadOptions()).with_mapping(check_mapping(mapping))
@@ -174,14 +172,10 @@ def read_table(path: Path, options: ReadOptions, required: tuple[str, ...]) -> T
     """The columns of a file, named, converted to s, µm and V, before the value checks."""
     suffix = path.suffix.lower()
     if path.is_dir():
-        raise DataError(
-            f"{path}: is a folder, not a data file; give a file "
-            f"({', '.join(READ_SUFFIXES)})"
-        )
+        raise DataError(f"{path}: is a folder, not a data file; give a file ({', '.join(READ_SUFFIXES)})")
     if suffix not in READ_SUFFIXES:
         raise DataError(
-            f"{path}: unsupported file type {path.suffix or '(no suffix)'!r}; "
-            f"accepted: {', '.join(READ_SUFFIXES)}"
+            f"{path}: unsupported file type {path.suffix or '(no suffix)'!r}; accepted: {', '.join(READ_SUFFIXES)}"
         )
     if not path.exists():
         raise DataError(f"{path}: no such file")
@@ -206,9 +200,15 @@ def read_table(path: Path, options: ReadOptions, required: tuple[str, ...]) -> T
     except PermissionError as exc:
         raise DataError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     if suffix not in TEXT_SUFFIXES:
-        unused = [key for key, value in (("columns", options.columns),
-                                         ("delimiter", options.delimiter),
-                                         ("decimal", options.decimal)) if value]
+        unused = [
+            key
+            for key, value in (
+                ("columns", options.columns),
+                ("delimiter", options.delimiter),
+                ("decimal", options.decimal),
+            )
+            if value
+        ]
     else:
         unused = ["axis"] if options.axis is not None else []
     if unused:
@@ -268,9 +268,7 @@ def split_table(
     """
     columns, where = table.columns, table.where
     if len(columns) == 1:
-        raise DataError(
-            f"{path}: has only the {TIME_COLUMN} column; expected signals such as actual_um"
-        )
+        raise DataError(f"{path}: has only the {TIME_COLUMN} column; expected signals such as actual_um")
     first_bad = None
     for name, col in columns.items():
         finite = np.isfinite(col)
@@ -327,11 +325,7 @@ def split_table(
         # since 1970) carry about 2e-7 s of it, which a 1e-4 s step must be allowed.
         slack = 4.0 * float(np.spacing(abs(table.time_offset) + max(abs(float(t[0])), abs(float(t[-1])))))
         off = np.abs(steps - median) > rate_tol * median + slack
-        signals = {
-            SIGNAL_OF_COLUMN.get(col, col): values[a:b]
-            for col, values in columns.items()
-            if col != TIME_COLUMN
-        }
+        signals = {SIGNAL_OF_COLUMN.get(col, col): values[a:b] for col, values in columns.items() if col != TIME_COLUMN}
         if resample_hz is not None:
             t, signals = _resample(path, table, t, signals, median, resample_hz, label, a, where)
         elif off.any():
@@ -365,9 +359,7 @@ def split_table(
                 f"rate_hz out to use the time column{hint}",
                 suggest=suggest,
             )
-        if expected_rate_hz is not None and abs(1 / dt - expected_rate_hz) > (
-            rate_tol * expected_rate_hz
-        ):
+        if expected_rate_hz is not None and abs(1 / dt - expected_rate_hz) > (rate_tol * expected_rate_hz):
             raise DataError(
                 f"{path}: column {TIME_COLUMN}{label}: the data are sampled at "
                 f"{1 / dt:.9g} Hz (dt = {dt:.6g} s) but {expected_rate_hz:.9g} Hz is expected "
@@ -402,11 +394,15 @@ def _warn_rate(path: Path, table: Table, rate: float, label: str, given: float |
         nxt = {"s": "ms", "ms": "us"}.get(unit)
         if nxt is None:
             return
-        hint = (f"if the time column is in {nxt}, read it with time_unit={nxt!r} (then "
-                f"{rate * 1000:.6g} Hz)")
+        hint = f"if the time column is in {nxt}, read it with time_unit={nxt!r} (then {rate * 1000:.6g} Hz)"
         suggest = {"time_unit": nxt}
-    _warn(path, table, f"column {TIME_COLUMN}{label}: the sample rate is {rate:.6g} Hz, which is "
-          f"slow for a piezo stage's loop (below {PLAUSIBLE_RATE_HZ:g} Hz); {hint}", suggest)
+    _warn(
+        path,
+        table,
+        f"column {TIME_COLUMN}{label}: the sample rate is {rate:.6g} Hz, which is "
+        f"slow for a piezo stage's loop (below {PLAUSIBLE_RATE_HZ:g} Hz); {hint}",
+        suggest,
+    )
 
 
 def _nice_rate(rate: float) -> float:
@@ -433,9 +429,11 @@ def _resample(path, table, t, signals, median, rate, label, a, where):
     count = int(math.floor((float(t[-1]) - float(t[0])) * rate * (1 + 1e-12))) + 1
     grid = float(t[0]) + np.arange(count) / rate
     out = {name: np.interp(grid, t, values) for name, values in signals.items()}
-    text = (f"column {TIME_COLUMN}{label}: resampled by linear interpolation onto a uniform "
-            f"{rate:g} Hz grid (step {1 / rate:.6g} s) from steps of {float(steps.min()):.6g} s to "
-            f"{float(steps.max()):.6g} s (median {median:.6g} s); {t.shape[0]} samples -> {count}")
+    text = (
+        f"column {TIME_COLUMN}{label}: resampled by linear interpolation onto a uniform "
+        f"{rate:g} Hz grid (step {1 / rate:.6g} s) from steps of {float(steps.min()):.6g} s to "
+        f"{float(steps.max()):.6g} s (median {median:.6g} s); {t.shape[0]} samples -> {count}"
+    )
     logger.warning("%s: %s", path, text)
     table.notes.append(text)
     return grid, out
@@ -532,9 +530,7 @@ def write_trajectories(
             np.savez(handle, **arrays)
 
 
-def write_trajectory(
-    path: PathLike, trajectory: Trajectory, *, signals: Sequence[str] | None = None
-) -> None:
+def write_trajectory(path: PathLike, trajectory: Trajectory, *, signals: Sequence[str] | None = None) -> None:
     """Write one trajectory (no ``trajectory`` column); see :func:`write_trajectories`."""
     if not isinstance(trajectory, Trajectory):
         raise TypeError(f"expected a Trajectory, got {type(trajectory).__name__}")

@@ -66,13 +66,15 @@ def read_hdf5(path: Path, options: ReadOptions, required: tuple[str, ...]) -> Ta
         groups = {k: v for k, v in items if isinstance(v, h5py.Group)}
         if datasets:
             table = table_from_arrays(
-                path, _declared(datasets), options, required,
-                load=_loader(path, datasets), kind="dataset",
+                path,
+                _declared(datasets),
+                options,
+                required,
+                load=_loader(path, datasets),
+                kind="dataset",
             )
             _declare_units(path, table, datasets, options)
-            table.ignored.extend(
-                (f"/{g}", "ignored (a group; the root datasets are read)") for g in groups
-            )
+            table.ignored.extend((f"/{g}", "ignored (a group; the root datasets are read)") for g in groups)
             table.layout = "HDF5: datasets at the root"
             return table
         if not groups:
@@ -115,8 +117,7 @@ def _attr_unit(dataset) -> str | None:
     return None
 
 
-def _declare_units(path: Path, table: Table, datasets: dict, options: ReadOptions,
-                   where: str = "") -> None:
+def _declare_units(path: Path, table: Table, datasets: dict, options: ReadOptions, where: str = "") -> None:
     """Units from the datasets' ``units`` (or ``unit``) attributes, as a name suffix would.
 
     An attribute piezotrack cannot read on a time or signal column is refused unless
@@ -180,8 +181,7 @@ def _by_paths(path: Path, handle, options: ReadOptions, required: tuple[str, ...
                 f"datasets found: {listing(_datasets(handle))}"
             )
         raw[key] = obj
-    table = table_from_arrays(path, _declared(raw), options, required, load=_loader(path, raw),
-                              kind="dataset")
+    table = table_from_arrays(path, _declared(raw), options, required, load=_loader(path, raw), kind="dataset")
     _declare_units(path, table, raw, options)
     table.layout = "HDF5: datasets by path (mapping)"
     return table
@@ -232,8 +232,14 @@ def _by_groups(path: Path, groups: dict, options: ReadOptions, required: tuple[s
             return f"group /{group_name}, data row {row + 1}"
 
         table = table_from_arrays(
-            path, _declared(inner), options, required, where=where, load=_loader(path, inner),
-            budget=budget, kind="dataset",
+            path,
+            _declared(inner),
+            options,
+            required,
+            where=where,
+            load=_loader(path, inner),
+            budget=budget,
+            kind="dataset",
         )
         _declare_units(path, table, inner, options, f" in group /{name}")
         if tables and table.declared != tables[0].declared:
@@ -258,9 +264,9 @@ def _by_groups(path: Path, groups: dict, options: ReadOptions, required: tuple[s
         left_out.append((tables[0].sources.get(col, col), "ignored (a signal vector in some groups only)"))
     offsets = {t.time_offset for t in tables}
     columns = {
-        col: np.concatenate([
-            t.columns[col] + (t.time_offset - min(offsets) if col == TIME_COLUMN else 0.0) for t in tables
-        ])
+        col: np.concatenate(
+            [t.columns[col] + (t.time_offset - min(offsets) if col == TIME_COLUMN else 0.0) for t in tables]
+        )
         for col in common
     }
     codes = np.repeat(np.arange(len(tables)), lengths)

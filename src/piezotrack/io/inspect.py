@@ -31,8 +31,7 @@ from piezotrack.io.layout import ReadOptions
 from piezotrack.io.names import suggest_mapping
 from piezotrack.trajectory import SIGNAL_UNITS
 
-__all__ = ["ColumnReport", "CommandUse", "FileReport", "SignalStats", "TrajectoryReport",
-           "inspect_file"]
+__all__ = ["ColumnReport", "CommandUse", "FileReport", "SignalStats", "TrajectoryReport", "inspect_file"]
 
 #: What each command needs, in signals; ``identify`` is an open-loop identification
 #: (voltage in, position out).
@@ -207,8 +206,7 @@ def inspect_file(path: PathLike, options: ReadOptions | None = None) -> FileRepo
     if mapping is not None and "mapping" not in suggest:
         suggest["mapping"] = mapping
     commands = tuple(
-        CommandUse(cmd, not problems and set(needs) <= present,
-                   tuple(s for s in needs if s not in present))
+        CommandUse(cmd, not problems and set(needs) <= present, tuple(s for s in needs if s not in present))
         for cmd, needs in COMMAND_NEEDS.items()
     )
     return FileReport(
@@ -248,8 +246,7 @@ def _columns(table, options: ReadOptions) -> tuple[ColumnReport, ...]:
     if table.ids is not None and ID_COLUMN not in table.sources:
         out.append(ColumnReport("(group names)", ID_COLUMN, "trajectory id", "", ""))
     if TIME_COLUMN not in table.sources and options.rate_hz is not None:
-        out.append(ColumnReport("(none)", TIME_COLUMN, f"time from rate_hz {options.rate_hz:g} Hz",
-                                "s", ""))
+        out.append(ColumnReport("(none)", TIME_COLUMN, f"time from rate_hz {options.rate_hz:g} Hz", "s", ""))
     for source, why in table.ignored:
         out.append(ColumnReport(source, None, why, "", ""))
     return tuple(out)

@@ -47,9 +47,16 @@ def _number(x: float, decimal: str) -> str:
     return text.replace(".", decimal) if decimal != "." else text
 
 
-def write_lab_csv(path: str | os.PathLike, trajectories: Sequence[Trajectory], *, signals: Sequence[str],
-                  units: Mapping[str, str] | None = None, time_unit: str = "s", delimiter: str = ",",
-                  decimal: str = ".") -> None:
+def write_lab_csv(
+    path: str | os.PathLike,
+    trajectories: Sequence[Trajectory],
+    *,
+    signals: Sequence[str],
+    units: Mapping[str, str] | None = None,
+    time_unit: str = "s",
+    delimiter: str = ",",
+    decimal: str = ".",
+) -> None:
     """Write ``trajectories`` to a CSV in the given units, delimiter and decimal separator, atomically.
 
     Parameters
@@ -74,8 +81,10 @@ def write_lab_csv(path: str | os.PathLike, trajectories: Sequence[Trajectory], *
     path = Path(path)
     units = dict(units or {})
     if path.suffix.lower() != ".csv":
-        raise DataError(f"cannot write {path} in a lab's units and layout: that takes a .csv file, "
-                        f"not {path.suffix or '(no suffix)'!r}")
+        raise DataError(
+            f"cannot write {path} in a lab's units and layout: that takes a .csv file, "
+            f"not {path.suffix or '(no suffix)'!r}"
+        )
     if delimiter not in DELIMITERS:
         raise ConfigError(f"delimiter {delimiter!r} is not one of ',', ';', tab")
     sep = DELIMITERS[delimiter]
@@ -85,8 +94,9 @@ def write_lab_csv(path: str | os.PathLike, trajectories: Sequence[Trajectory], *
         raise ConfigError("a decimal comma needs another delimiter than ','; give ';' or tab")
     unknown = sorted(set(units) - set(signals))
     if unknown:
-        raise ConfigError(f"units given for {', '.join(unknown)}, which this file does not hold "
-                          f"(it holds {', '.join(signals)})")
+        raise ConfigError(
+            f"units given for {', '.join(unknown)}, which this file does not hold (it holds {', '.join(signals)})"
+        )
     factors = {s: unit_factor(s, units[s]) if s in units else 1.0 for s in signals}
     t_factor = time_factor(time_unit)
     trajs = list(trajectories)
@@ -94,8 +104,11 @@ def write_lab_csv(path: str | os.PathLike, trajectories: Sequence[Trajectory], *
         raise DataError(f"cannot write {path}: no trajectories given")
     from piezotrack.trajectory import SIGNAL_UNITS
 
-    header = ([] if len(trajs) == 1 else ["trajectory"]) + [f"time_{time_unit}"] + [
-        f"{s}_{units.get(s, SIGNAL_UNITS.get(s, '')) or ''}".rstrip("_") for s in signals]
+    header = (
+        ([] if len(trajs) == 1 else ["trajectory"])
+        + [f"time_{time_unit}"]
+        + [f"{s}_{units.get(s, SIGNAL_UNITS.get(s, '')) or ''}".rstrip("_") for s in signals]
+    )
     with atomic_write(path, "w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle, delimiter=sep, lineterminator="\n")
         writer.writerow(header)
@@ -106,5 +119,4 @@ def write_lab_csv(path: str | os.PathLike, trajectories: Sequence[Trajectory], *
                     raise DataError(f"cannot write {path}: trajectory {k + 1}, signal {s} holds NaN or inf")
             ident = [tr.name or str(k)] if len(trajs) > 1 else []
             for row in zip(*columns, strict=True):
-                writer.writerow(ident + [_number(round(row[0], 9), decimal)]
-                                + [_number(v, decimal) for v in row[1:]])
+                writer.writerow(ident + [_number(round(row[0], 9), decimal)] + [_number(v, decimal) for v in row[1:]])

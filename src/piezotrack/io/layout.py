@@ -33,8 +33,18 @@ MAX_GAP_STEPS = 5.0
 
 #: Accepted delimiter spellings and the delimiter each means (" " = runs of whitespace).
 DELIMITERS: Mapping[str, str] = MappingProxyType(
-    {",": ",", "comma": ",", ";": ";", "semicolon": ";", "\t": "\t", "\\t": "\t",
-     "tab": "\t", " ": " ", "space": " ", "whitespace": " "}
+    {
+        ",": ",",
+        "comma": ",",
+        ";": ";",
+        "semicolon": ";",
+        "\t": "\t",
+        "\\t": "\t",
+        "tab": "\t",
+        " ": " ",
+        "space": " ",
+        "whitespace": " ",
+    }
 )
 
 
@@ -193,42 +203,33 @@ class ReadOptions:
             )
         if self.time_unit is not None:
             if self.time_unit not in TIME_UNITS:
-                raise ConfigError(
-                    f"time unit {self.time_unit!r} is not accepted; use s, ms or us"
-                )
+                raise ConfigError(f"time unit {self.time_unit!r} is not accepted; use s, ms or us")
             time_factor(self.time_unit)
         if self.rate_hz is not None and not (is_real(self.rate_hz) and self.rate_hz > 0):
             raise ConfigError(f"rate_hz must be a positive sample rate in Hz, got {self.rate_hz!r}")
         if self.resample_hz is not None:
             if not (is_real(self.resample_hz) and self.resample_hz > 0):
-                raise ConfigError(
-                    f"resample_hz must be a positive sample rate in Hz, got {self.resample_hz!r}"
-                )
+                raise ConfigError(f"resample_hz must be a positive sample rate in Hz, got {self.resample_hz!r}")
             if self.rate_hz is not None:
                 raise ConfigError(
                     f"rate_hz ({self.rate_hz:g}) and resample_hz ({self.resample_hz:g}) are both "
                     "given; rate_hz gives the time axis of a file without a time column, "
                     "resample_hz resamples a time column: give one"
                 )
-        if self.axis is not None and (
-            isinstance(self.axis, bool) or not isinstance(self.axis, int) or self.axis < 0
-        ):
+        if self.axis is not None and (isinstance(self.axis, bool) or not isinstance(self.axis, int) or self.axis < 0):
             raise ConfigError(f"axis must be a whole number >= 0 (counted from 0), got {self.axis!r}")
         units = self.units
         if isinstance(units, str):
             units = parse_units(units)
         if not isinstance(units, Mapping):
-            raise ConfigError(
-                f"units must map signals to units, e.g. {{'actual': 'mm'}}, got {units!r}"
-            )
+            raise ConfigError(f"units must map signals to units, e.g. {{'actual': 'mm'}}, got {units!r}")
         clean: dict[str, str] = {}
         for signal, unit in units.items():
             if not isinstance(signal, str) or not isinstance(unit, str):
                 raise ConfigError(f"units {signal!r}: {unit!r} must map a str to a str")
             if signal in ("time", "time_s"):
                 raise ConfigError(
-                    f"units {signal}={unit}: give the unit of time with "
-                    f"time_unit={unit!r}, not in units",
+                    f"units {signal}={unit}: give the unit of time with time_unit={unit!r}, not in units",
                     suggest={"time_unit": unit},
                 )
             signal = SIGNAL_OF_COLUMN.get(signal, signal)
@@ -249,7 +250,5 @@ class ReadOptions:
         if not mapping:
             return self
         if self.mapping:
-            raise ConfigError(
-                "a column mapping is given twice (mapping= and options.mapping); give one"
-            )
+            raise ConfigError("a column mapping is given twice (mapping= and options.mapping); give one")
         return dataclasses.replace(self, mapping=dict(mapping))

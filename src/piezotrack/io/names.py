@@ -38,8 +38,20 @@ _ROLE_WORDS = {
     "time": ("time", "t", "zeit", "timestamp", "times"),
     "desired": ("desired", "des", "demand", "trajectory"),
     "reference": ("reference", "ref", "setpoint", "sp", "target", "command", "cmd", "soll", "sollwert"),
-    "actual": ("actual", "position", "pos", "y", "measured", "meas", "sensor", "ist", "istwert",
-               "displacement", "disp", "output"),
+    "actual": (
+        "actual",
+        "position",
+        "pos",
+        "y",
+        "measured",
+        "meas",
+        "sensor",
+        "ist",
+        "istwert",
+        "displacement",
+        "disp",
+        "output",
+    ),
     "voltage": ("voltage", "u", "uout", "v", "vout", "volt", "drive", "amplifier", "piezovoltage"),
 }
 
@@ -279,6 +291,7 @@ def resolve_names(
         mapping = suggest_mapping(found, options, required)
         if mapping is None or "appears twice" in str(exc) or "unit suffix" in str(exc):
             raise
-        raise DataError(f"{str(exc).rstrip('.')}. The names suggest mapping={mapping!r}",
-                        suggest={"mapping": mapping}) from None
+        raise DataError(
+            f"{str(exc).rstrip('.')}. The names suggest mapping={mapping!r}", suggest={"mapping": mapping}
+        ) from None
     return Names(tuple(columns), tuple(declared), tuple(ignored))

@@ -101,7 +101,7 @@ def read_toml(path: str | os.PathLike, what: str = "TOML file") -> dict[str, Any
     if guess is not None:
         raise ConfigError(f"{what} {path} is not UTF-8 (looks like {guess}); save it as UTF-8")
     if raw.startswith(codecs.BOM_UTF8):
-        raw = raw[len(codecs.BOM_UTF8):]
+        raw = raw[len(codecs.BOM_UTF8) :]
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:

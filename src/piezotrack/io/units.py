@@ -30,8 +30,7 @@ from piezotrack.errors import ConfigError, DataError
 from piezotrack.trajectory import SIGNAL_UNITS, column_name
 
 #: Position units, in µm per unit.
-POSITION_UNITS: Mapping[str, float] = {"m": 1e6, "mm": 1e3, "um": 1.0, "µm": 1.0, "μm": 1.0,
-                                       "nm": 1e-3}
+POSITION_UNITS: Mapping[str, float] = {"m": 1e6, "mm": 1e3, "um": 1.0, "µm": 1.0, "μm": 1.0, "nm": 1e-3}
 #: Voltage units, in V per unit.
 VOLTAGE_UNITS: Mapping[str, float] = {"V": 1.0, "mV": 1e-3, "kV": 1e3}
 #: Time units, in s per unit.
@@ -81,9 +80,7 @@ def unit_factor(signal: str, unit: str) -> float:
         )
     table = _table(kind)
     if unit not in table:
-        raise ConfigError(
-            f"unknown unit {unit!r} for {signal} (a {kind}); use one of {', '.join(table)}"
-        )
+        raise ConfigError(f"unknown unit {unit!r} for {signal} (a {kind}); use one of {', '.join(table)}")
     return float(table[unit])
 
 
@@ -113,8 +110,7 @@ def split_unit_suffix(name: str) -> tuple[str, str] | None:
     return None
 
 
-def check_plausible(path: Path, column: str, source: str, signal: str, unit: str,
-                    values: np.ndarray, where) -> None:
+def check_plausible(path: Path, column: str, source: str, signal: str, unit: str, values: np.ndarray, where) -> None:
     """Refuse a converted signal whose magnitude no piezo stage produces.
 
     Parameters

@@ -30,6 +30,7 @@ from piezotrack.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
 
+
 def check_stroke(stroke: object, name: str) -> tuple[float, float]:
     """``stroke`` as (lo, hi) floats if it is two finite numbers with lo < hi, µm.
 
@@ -61,12 +62,18 @@ def left_out_samples(recordings: Sequence[Trajectory], health: Sequence[HealthRe
     masks = [h.exclude_mask for h in health]
     count, total = sum(int(m.sum()) for m in masks), sum(r.n for r in recordings)
     if count == total:
-        raise DataError("every sample of the recordings is saturated (the loop at its speed or voltage limit); "
-                        "record with references the loop can follow")
+        raise DataError(
+            "every sample of the recordings is saturated (the loop at its speed or voltage limit); "
+            "record with references the loop can follow"
+        )
     if count:
-        log.warning("left %d of %d samples (%.1f %%) out of training: a saturated loop, whose inverse is not "
-                    "unique there, and the step responses of references that jump", count, total,
-                    100.0 * count / total)
+        log.warning(
+            "left %d of %d samples (%.1f %%) out of training: a saturated loop, whose inverse is not "
+            "unique there, and the step responses of references that jump",
+            count,
+            total,
+            100.0 * count / total,
+        )
     return masks
 
 
@@ -175,8 +182,9 @@ class ClosedLSTM(NetworkMethod):
         if self.stroke_um is not None:
             check_stroke(self.stroke_um, "ClosedLSTM.stroke_um")
         r = self.rate_limit_um_s
-        if r is not None and (isinstance(r, bool) or not isinstance(r, (int, float, np.floating))
-                              or not (math.isfinite(r) and r > 0)):
+        if r is not None and (
+            isinstance(r, bool) or not isinstance(r, (int, float, np.floating)) or not (math.isfinite(r) and r > 0)
+        ):
             raise ConfigError(f"ClosedLSTM.rate_limit_um_s must be a finite number > 0 um/s or None, got {r!r}")
 
     def fit(self, recordings: Sequence[Trajectory], *, progress: bool = True) -> ClosedLSTM:
@@ -233,8 +241,9 @@ class ClosedLSTM(NetworkMethod):
         learned = network_label(net)
         candidates = {learned: model}
         if learned != "linear":  # the same pairs and split, fitted by least squares
-            lin_net, lin_history = self._fit_pairs(pairs, kinds, recordings, spec, train, progress=False,
-                                                   network="linear")
+            lin_net, lin_history = self._fit_pairs(
+                pairs, kinds, recordings, spec, train, progress=False, network="linear"
+            )
             candidates["linear"] = model_of(lin_net, lin_history)
         linear = candidates["linear"]
         segments = held_out_segments(history, recordings, spec.decimation)
@@ -243,15 +252,24 @@ class ClosedLSTM(NetworkMethod):
         table = None
         selected = learned
         if segments:
-            table = score_closed_loop(candidates, recordings, segments,
-                                      masks=None if masks is None else [~m for m in masks],
-                                      held_out=describe_segments(segments, recordings))
+            table = score_closed_loop(
+                candidates,
+                recordings,
+                segments,
+                masks=None if masks is None else [~m for m in masks],
+                held_out=describe_segments(segments, recordings),
+            )
             if self.prefer_simple and not table.learned_beats_simple():
                 selected = table.best_simple().name
-        extra = {"learned": learned, "selected": selected,
-                 "data_health": {"findings": [f"{h.name}: {line}" for h in health for line in h.descriptions],
-                                 "left_out_samples": int(sum(m.sum() for m in leave_out)),
-                                 "envelope_from": motion.source}}
+        extra = {
+            "learned": learned,
+            "selected": selected,
+            "data_health": {
+                "findings": [f"{h.name}: {line}" for h in health for line in h.descriptions],
+                "left_out_samples": int(sum(m.sum() for m in leave_out)),
+                "envelope_from": motion.source,
+            },
+        }
         if table is not None:
             extra["validation"] = table.to_dict()
             extra["verdict"] = table.verdict()
@@ -263,12 +281,20 @@ class ClosedLSTM(NetworkMethod):
             chosen_net, chosen_history = trivial_network(linear.network, spec), history
         self._adopt(model_of(chosen_net, chosen_history, **extra), history)
         if table is not None and selected == learned and not table.learned_beats_simple():
-            log.warning("%s; a simple inverse would do as well here (piezotrack train keeps the better one "
-                        "unless --keep-learned)", table.verdict())
+            log.warning(
+                "%s; a simple inverse would do as well here (piezotrack train keeps the better one "
+                "unless --keep-learned)",
+                table.verdict(),
+            )
         if selected != learned:
-            log.warning("the %s inverse did not beat the %s inverse on the held-out data, so the %s inverse is "
-                        "kept (%s); keep the learned one with prefer_simple=False (train --keep-learned)",
-                        learned, selected, selected, table.verdict())
+            log.warning(
+                "the %s inverse did not beat the %s inverse on the held-out data, so the %s inverse is "
+                "kept (%s); keep the learned one with prefer_simple=False (train --keep-learned)",
+                learned,
+                selected,
+                selected,
+                table.verdict(),
+            )
         self.features_, self.input_filter_hz_ = spec, filter_hz
         self.history_ = history  # with the per-epoch wall times, which the model file leaves out
         self.validation_, self.selected_ = table, selected
@@ -279,8 +305,12 @@ class ClosedLSTM(NetworkMethod):
     def from_model(cls, model: InverseModel) -> ClosedLSTM:
         """Wrap a loaded model as a fitted estimator."""
         net = model.network
-        est = cls(network=network_label(net), features=model.spec, input_filter_hz=model.meta.get("input_filter_hz"),
-                  **network_shape(net))
+        est = cls(
+            network=network_label(net),
+            features=model.spec,
+            input_filter_hz=model.meta.get("input_filter_hz"),
+            **network_shape(net),
+        )
         est._adopt(model)
         est.features_, est.input_filter_hz_ = model.spec, model.meta.get("input_filter_hz")
         return est
@@ -306,4 +336,3 @@ class ClosedLSTM(NetworkMethod):
         compensated = self.compensate(desired, allow_extrapolation=allow_extrapolation)
         run = plant.run(inside_plant_limits(compensated["reference"], plant, desired.name))
         return run.with_signals(desired=desired["desired"])
-

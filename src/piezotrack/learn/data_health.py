@@ -183,8 +183,10 @@ def detect_quantisation(x: np.ndarray, *, name: str = "signal") -> Quantisation:
     moves = np.abs(np.diff(finite))
     moves = moves[moves > 0]
     coarse = bool(moves.size and step >= COARSE_STEP_FRACTION * float(np.median(moves)))
-    found = bool(step > 0 and (levels <= QUANTISED_LEVEL_FRACTION * max(finite.size, 1)
-                               or repeats.mean() >= REPEAT_FRACTION or coarse))
+    found = bool(
+        step > 0
+        and (levels <= QUANTISED_LEVEL_FRACTION * max(finite.size, 1) or repeats.mean() >= REPEAT_FRACTION or coarse)
+    )
     mask = repeats if found else np.zeros(x.size, bool)
     count = int(mask.sum())
     if found:
@@ -292,8 +294,10 @@ def detect_saturation(
         lo, hi = (float(np.min(v)), float(np.max(v))) if rail_V is None else (float(rail_V[0]), float(rail_V[1]))
         span = max(float(np.ptp(v)), 1e-12)
         tol = 1e-6 * span
-        at = ((np.abs(v - lo) <= tol) | (np.abs(v - hi) <= tol)) if rail_V is None else (
-            (v <= lo + tol) | (v >= hi - tol)
+        at = (
+            ((np.abs(v - lo) <= tol) | (np.abs(v - hi) <= tol))
+            if rail_V is None
+            else ((v <= lo + tol) | (v >= hi - tol))
         )
         for a, b in _runs(at):
             if b - a >= min_plateau:
@@ -304,12 +308,14 @@ def detect_saturation(
     if found:
         parts = []
         if by_speed.any():
-            parts.append(f"{int(by_speed.sum())} samples at the speed limit ({vmax:.4g}/s) with the reference "
-                         "running away")
+            parts.append(
+                f"{int(by_speed.sum())} samples at the speed limit ({vmax:.4g}/s) with the reference running away"
+            )
         if by_rail.any():
             parts.append(f"{int(by_rail.sum())} samples with the voltage at a rail")
         description = (
-            f"{rec.name or 'recording'}: saturated closed loop, " + " and ".join(parts)
+            f"{rec.name or 'recording'}: saturated closed loop, "
+            + " and ".join(parts)
             + f"; {count} samples (with {dilate} each side) left out of training"
         )
     else:
@@ -418,7 +424,9 @@ class MotionEnvelope:
 
 
 def motion_envelope(
-    recordings: Sequence[Trajectory], *, masks: Sequence[np.ndarray] | None = None,
+    recordings: Sequence[Trajectory],
+    *,
+    masks: Sequence[np.ndarray] | None = None,
     steps: Sequence[StepReference | None] | None = None,
 ) -> MotionEnvelope:
     """The envelope a model trained on closed-loop ``recordings`` should have.
@@ -436,8 +444,9 @@ def motion_envelope(
         steps = [detect_step_reference(r) for r in recordings]
     if not any(s.found for s in steps):
         env = MotionRange.covering([r["reference"] for r in recordings], dt)
-        return MotionEnvelope(env, env.velocity_um_s, "reference",
-                              f"envelope of the references: |v| <= {env.velocity_um_s:.4g} um/s")
+        return MotionEnvelope(
+            env, env.velocity_um_s, "reference", f"envelope of the references: |v| <= {env.velocity_um_s:.4g} um/s"
+        )
     lo = min(min(float(np.min(r["reference"])), float(np.min(r["actual"]))) for r in recordings)
     hi = max(max(float(np.max(r["reference"])), float(np.max(r["actual"]))) for r in recordings)
     vel, acc = 0.0, 0.0
@@ -450,7 +459,9 @@ def motion_envelope(
     env = MotionRange((lo, hi), max(vel, 1e-9), max(acc, 1e-9))
     jumps = sum(s.count for s in steps)
     return MotionEnvelope(
-        env, env.velocity_um_s, "actual",
+        env,
+        env.velocity_um_s,
+        "actual",
         f"the references jump ({jumps} steps): envelope from the actual motion, |v| <= {vel:.4g} um/s, "
         f"|a| <= {acc:.4g} um/s^2",
     )
@@ -567,7 +578,7 @@ def detect_leading_transient(
         steps.append((k, new - level))
         if y is not None:
             yy = np.asarray(y, float)[k:end]
-            settled = float(np.median(yy[-max(hold // 2, 1):]))
+            settled = float(np.median(yy[-max(hold // 2, 1) :]))
             before = float(np.asarray(y, float)[max(k - 1, 0)])
             change = abs(settled - before)
             if change > 0:
@@ -637,8 +648,9 @@ def _lag(u: np.ndarray, y: np.ndarray, max_lag: int) -> int:
     return int(lags[int(np.argmax(np.abs(vals)))])
 
 
-def detect_orientation(u: np.ndarray, y: np.ndarray, *, input_name: str = "voltage",
-                       output_name: str = "actual") -> Orientation:
+def detect_orientation(
+    u: np.ndarray, y: np.ndarray, *, input_name: str = "voltage", output_name: str = "actual"
+) -> Orientation:
     """The loop orientation of hysteresis data; a wrong one (for a piezo) is ``found``.
 
     A piezo's loop is counter-clockwise with a positive gain: the output lags the input.

@@ -9,8 +9,17 @@ The command line shows these in ``--help`` before anything heavy is loaded;
 
 from __future__ import annotations
 
-__all__ = ["DEFAULT_EPOCHS", "DEFAULT_INTERPOLATION", "DEFAULT_LR", "DEFAULT_MODEL_RATE_HZ", "DEFAULT_PATIENCE",
-           "DEFAULT_SEQ_LEN", "DEFAULT_THREADS", "DEFAULT_WINDOW_MS", "default_stroke"]
+__all__ = [
+    "DEFAULT_EPOCHS",
+    "DEFAULT_INTERPOLATION",
+    "DEFAULT_LR",
+    "DEFAULT_MODEL_RATE_HZ",
+    "DEFAULT_PATIENCE",
+    "DEFAULT_SEQ_LEN",
+    "DEFAULT_THREADS",
+    "DEFAULT_WINDOW_MS",
+    "default_stroke",
+]
 
 #: The model rate when none is asked for, Hz (the paper's model ran at 1 kHz). At 500 Hz
 #: the same 8 ms windows are 4 steps, the input filter's corner is 125 Hz and a training
@@ -71,8 +80,10 @@ def default_stroke(references, within: tuple[float, float] | None = None) -> tup
     if not hi > lo:
         from piezotrack.errors import DataError
 
-        raise DataError(f"the training references do not move: every sample is {lo:.6g} um, so there is no "
-                        "stroke to learn; train on recordings whose reference sweeps the stage's range")
+        raise DataError(
+            f"the training references do not move: every sample is {lo:.6g} um, so there is no "
+            "stroke to learn; train on recordings whose reference sweeps the stage's range"
+        )
     if within is None:
         return lo, hi
     return float(within[0]), float(within[1])

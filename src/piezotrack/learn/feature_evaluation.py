@@ -67,8 +67,9 @@ def estimated_reference(estimator: ClosedLSTM, actual: np.ndarray) -> np.ndarray
     return y_m + model.correction_at_model_rate(y_m)
 
 
-def modelling_on(estimator: ClosedLSTM, tests: Sequence[Trajectory], *, skip_s: float = 0.1
-                 ) -> tuple[ModellingErrors, np.ndarray]:
+def modelling_on(
+    estimator: ClosedLSTM, tests: Sequence[Trajectory], *, skip_s: float = 0.1
+) -> tuple[ModellingErrors, np.ndarray]:
     """Modelling errors of a fitted estimator on closed-loop test recordings.
 
     The start of each test (``skip_s``, the state warming up) is left out.

@@ -82,18 +82,23 @@ class FeatureSpec:
         if self.decimation < 1:
             raise ConfigError(f"decimation must be >= 1, got {self.decimation}")
         if self.interpolation not in INTERPOLATIONS:
-            raise ConfigError(
-                f"interpolation must be one of {', '.join(INTERPOLATIONS)}, got {self.interpolation!r}")
+            raise ConfigError(f"interpolation must be one of {', '.join(INTERPOLATIONS)}, got {self.interpolation!r}")
         taps = self.input_filter
         if not isinstance(taps, tuple):
             raise ConfigError(f"input_filter must be a tuple of taps, got {type(taps).__name__}")
         if taps:
             w = np.asarray(taps, dtype=float)
-            if (w.size % 2 == 0 or w.size > MAX_FILTER_TAPS or not np.isfinite(w).all()
-                    or not np.array_equal(w, w[::-1]) or abs(w.sum() - 1) > 1e-9):
+            if (
+                w.size % 2 == 0
+                or w.size > MAX_FILTER_TAPS
+                or not np.isfinite(w).all()
+                or not np.array_equal(w, w[::-1])
+                or abs(w.sum() - 1) > 1e-9
+            ):
                 raise ConfigError(
                     f"input_filter must be an odd number (at most {MAX_FILTER_TAPS}) of finite, symmetric taps "
-                    f"summing to 1 (piezotrack.learn.prefilter.design), got {w.size} taps summing to {w.sum():.6g}")
+                    f"summing to 1 (piezotrack.learn.prefilter.design), got {w.size} taps summing to {w.sum():.6g}"
+                )
         return self
 
     @property
@@ -226,8 +231,10 @@ class Timing:
                 )
             filter_hz = f * model_rate
         spec = dataclasses.replace(
-            base or FeatureSpec(interpolation=DEFAULT_INTERPOLATION), past=steps["past_ms"], future=steps["future_ms"],
-            decimation=decimation
+            base or FeatureSpec(interpolation=DEFAULT_INTERPOLATION),
+            past=steps["past_ms"],
+            future=steps["future_ms"],
+            decimation=decimation,
         )
         if self.interpolation is not None:
             spec = dataclasses.replace(spec, interpolation=self.interpolation)
@@ -242,12 +249,12 @@ class Timing:
         spec, filter_hz = self.resolve(loop_rate_hz, base)
         return describe_spec(spec, loop_rate_hz, filter_hz)
 
-    def _window_error(self, name: str, ms: float, k: int, loop: float, model_rate: float,
-                      need_ms: float) -> ConfigError:
+    def _window_error(
+        self, name: str, ms: float, k: int, loop: float, model_rate: float, need_ms: float
+    ) -> ConfigError:
         """A window too short for the model rate: the window that works, and the model rate that would."""
         given = {n: getattr(self, n) for n in ("past_ms", "future_ms")}
-        window = ",".join(f"{max(v if v is not None else DEFAULT_WINDOW_MS, need_ms):.3g}"
-                          for v in given.values())
+        window = ",".join(f"{max(v if v is not None else DEFAULT_WINDOW_MS, need_ms):.3g}" for v in given.values())
         suggest = {"window": window}
         need_rate = 1e3 * MIN_WINDOW_STEPS / ms
         if need_rate <= loop * (1 + 1e-9):  # a model rate dividing the loop rate that makes ms enough
@@ -255,8 +262,10 @@ class Timing:
             suggest["model_rate"] = f"{rate:g}"
             other = f", or a model rate of at least {rate:g} Hz (model_rate_hz; it must divide the loop rate)"
         else:
-            other = (f" (the model cannot run faster than the {loop:g} Hz loop, where {ms:g} ms still holds "
-                     f"fewer than {MIN_WINDOW_STEPS} steps)")
+            other = (
+                f" (the model cannot run faster than the {loop:g} Hz loop, where {ms:g} ms still holds "
+                f"fewer than {MIN_WINDOW_STEPS} steps)"
+            )
         return ConfigError(
             f"window {name} = {ms:g} ms holds {k} model step(s) at the model rate of {model_rate:g} Hz; "
             f"give at least {need_ms:.3g} ms (window {window} ms){other}",
@@ -294,8 +303,7 @@ def describe_spec(spec: FeatureSpec, loop_rate_hz: float, filter_hz: float | Non
     model_rate = loop_rate_hz / spec.decimation
     ms = ",".join(f"{1e3 * k / model_rate:.3g}" for k in (spec.past, spec.future))
     filt = f"input filter {filter_hz:g} Hz" if filter_hz else "no input filter"
-    return (f"at {loop_rate_hz:g} Hz: model {model_rate:g} Hz, window {ms} ms = {spec.past},{spec.future} steps, "
-            f"{filt}")
+    return f"at {loop_rate_hz:g} Hz: model {model_rate:g} Hz, window {ms} ms = {spec.past},{spec.future} steps, {filt}"
 
 
 def check_filter(filter_hz: float | None, spec: FeatureSpec, loop_rate_hz: float) -> None:
@@ -383,8 +391,10 @@ def interpolation_weights(interpolation: str, decimation: int) -> np.ndarray:
     u = np.arange(int(decimation)) / int(decimation)
     if interpolation == "cubic":
         u2, u3 = u * u, u * u * u
-        return np.stack([0.5 * (-u + 2 * u2 - u3), 0.5 * (2 - 5 * u2 + 3 * u3),
-                         0.5 * (u + 4 * u2 - 3 * u3), 0.5 * (u3 - u2)], axis=1)
+        return np.stack(
+            [0.5 * (-u + 2 * u2 - u3), 0.5 * (2 - 5 * u2 + 3 * u3), 0.5 * (u + 4 * u2 - 3 * u3), 0.5 * (u3 - u2)],
+            axis=1,
+        )
     w = np.ones((u.size, len(offsets)))
     for i, a in enumerate(offsets):  # Lagrange basis polynomial of node a
         for b in offsets:
@@ -393,9 +403,7 @@ def interpolation_weights(interpolation: str, decimation: int) -> np.ndarray:
     return w
 
 
-def correction_to_loop_rate(
-    c_m: np.ndarray, n: int, decimation: int, interpolation: str = "linear"
-) -> np.ndarray:
+def correction_to_loop_rate(c_m: np.ndarray, n: int, decimation: int, interpolation: str = "linear") -> np.ndarray:
     """Interpolation of a model-rate correction to ``n`` loop samples.
 
     Loop sample k = j·D + r takes ``sum_i w[r, i] · c_m(j + o_i)``
@@ -557,7 +565,8 @@ def extend_end(
         raise DataError(f"desired must be a non-empty 1-D array, got shape {yd.shape}")
     if not deceleration_um_s2 > 0:
         raise ConfigError(
-            f"deceleration_um_s2 must be a number > 0 um/s^2 (inf: stop at once), got {deceleration_um_s2!r}")
+            f"deceleration_um_s2 must be a number > 0 um/s^2 (inf: stop at once), got {deceleration_um_s2!r}"
+        )
     v0 = (yd[-1] - yd[-2]) / dt if yd.size >= 2 else 0.0
     tail = end_tail(yd[-1], v0, dt, samples, deceleration_um_s2=deceleration_um_s2, stroke_um=stroke_um)
     return np.concatenate([yd, tail])

@@ -277,7 +277,11 @@ class InverseModel:
         return out[0, warmup_steps:].double().cpu().numpy()
 
     def compensate(
-        self, desired: np.ndarray, *, dt: float | None = None, allow_extrapolation: bool = False,
+        self,
+        desired: np.ndarray,
+        *,
+        dt: float | None = None,
+        allow_extrapolation: bool = False,
         check_chatter: bool = True,
     ) -> np.ndarray:
         """The modified reference for a desired trajectory.
@@ -319,7 +323,9 @@ class InverseModel:
         else:
             base = self.filtered(ext)
         c = correction_to_loop_rate(
-            self.correction_at_model_rate(self._at_model_rate(base)), base.shape[0], self.spec.decimation,
+            self.correction_at_model_rate(self._at_model_rate(base)),
+            base.shape[0],
+            self.spec.decimation,
             self.spec.interpolation,
         )[: n + lead]
         bad = ~np.isfinite(c)
@@ -356,16 +362,30 @@ class InverseModel:
                 "the compensated reference sits at the stroke clamp [%g, %g] um or moves at the slew limit "
                 "(%.3g um per sample) for %d or more samples in a row on %d of %d samples (%.1f%%), the first at "
                 "sample %d: the desired trajectory asks for more than the model's stroke and speed; retrain with "
-                "data covering it, or slow it down", lo, hi, max_step, LIMIT_RUN, count, mask.size, 100 * share, first)
+                "data covering it, or slow it down",
+                lo,
+                hi,
+                max_step,
+                LIMIT_RUN,
+                count,
+                mask.size,
+                100 * share,
+                first,
+            )
             return
-        what = (f"flips direction from sample to sample (steps of {CHATTER_STEP_SHARE:.0%} or more of the "
-                f"{max_step:.3g} um slew step, {CHATTER_RUN} or more in a row)")
+        what = (
+            f"flips direction from sample to sample (steps of {CHATTER_STEP_SHARE:.0%} or more of the "
+            f"{max_step:.3g} um slew step, {CHATTER_RUN} or more in a row)"
+        )
         raise ReferenceChatterError(
             f"the compensated reference chatters: it {what} on {count} of {mask.size} samples ({share:.1%}), "
             f"the first at sample {first} (t = {first * self.loop_dt:.4g} s). The network is driven where it was "
             "not trained: smooth the desired trajectory (a noisy or quantised one), check its units (um), or "
             "retrain with a stroke that covers the data's own (stroke_um)",
-            kind=kind, first=first, count=count, share=share,
+            kind=kind,
+            first=first,
+            count=count,
+            share=share,
         )
 
     def extend_end(self, yd: np.ndarray) -> np.ndarray:
@@ -378,7 +398,9 @@ class InverseModel:
         compensator's ``finish`` feeds the same samples.
         """
         return extend_end(
-            yd, self.loop_dt, end_samples(self.spec),
+            yd,
+            self.loop_dt,
+            end_samples(self.spec),
             deceleration_um_s2=end_deceleration(self.envelope.acceleration_um_s2),
             stroke_um=self.envelope.stroke_um,
         )
@@ -436,4 +458,3 @@ def single_thread():
         yield
     finally:
         torch.set_num_threads(threads)
-

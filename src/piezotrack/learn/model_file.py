@@ -186,8 +186,7 @@ def _read_json(zf, members, where) -> dict:
         raise ModelFileError(f"{where} has no {_JSON} description; it is not a piezotrack model")
     if info.file_size > MAX_DESCRIPTION_BYTES:
         raise ModelFileError(
-            f"{where}: its {_JSON} is {info.file_size} bytes; a description is at most "
-            f"{MAX_DESCRIPTION_BYTES} bytes"
+            f"{where}: its {_JSON} is {info.file_size} bytes; a description is at most {MAX_DESCRIPTION_BYTES} bytes"
         )
     raw = _read_array(zf, info, where)
     if raw.dtype != np.uint8 or raw.ndim != 1:
@@ -198,8 +197,7 @@ def _read_json(zf, members, where) -> dict:
         raise ModelFileError(f"{where}: its {_JSON} is corrupt ({exc})") from None
     if not isinstance(desc, dict):
         raise ModelFileError(
-            f"{where}: its {_JSON} is a JSON {type(desc).__name__}; it must be an object "
-            "({\"format\": ..., ...})"
+            f'{where}: its {_JSON} is a JSON {type(desc).__name__}; it must be an object ({{"format": ..., ...}})'
         )
     if desc.get("format") != FORMAT:
         raise ModelFileError(f"{where} has format {desc.get('format')!r}, expected {FORMAT!r}")
@@ -291,9 +289,7 @@ def check_maps(desc: Mapping, expect: str | None, where: str) -> None:
     """Refuse a model whose ``maps`` is not ``expect``, naming the command that uses it."""
     maps = desc.get("maps")
     if maps not in COMMAND_FOR:
-        raise ModelFileError(
-            f"{where}: model.json field maps is {maps!r}; it must be one of {sorted(COMMAND_FOR)}"
-        )
+        raise ModelFileError(f"{where}: model.json field maps is {maps!r}; it must be one of {sorted(COMMAND_FOR)}")
     if expect is not None and maps != expect:
         raise ModelFileError(
             f"{where} holds a model that maps {maps} ({desc.get('kind')}), but this needs one that maps "
@@ -326,8 +322,14 @@ def field_int(d: Mapping, key: str, where: str, lo: int, hi: int, field: str = "
 
 
 def field_float(
-    d: Mapping, key: str, where: str, lo: float = -math.inf, hi: float = math.inf, *,
-    lo_open: bool = False, field: str = "",
+    d: Mapping,
+    key: str,
+    where: str,
+    lo: float = -math.inf,
+    hi: float = math.inf,
+    *,
+    lo_open: bool = False,
+    field: str = "",
 ) -> float:
     """``d[key]`` as a finite number in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``)."""
     value = _get(d, key, where, field)
@@ -348,7 +350,8 @@ def field_pair(d: Mapping, key: str, where: str, *, strict: bool = True, field: 
     value = _get(d, key, where, field)
     name = f"{field}{key}"
     good = (
-        isinstance(value, list) and len(value) == 2
+        isinstance(value, list)
+        and len(value) == 2
         and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
         and (value[0] < value[1] if strict else value[0] <= value[1])
     )
@@ -369,7 +372,8 @@ def field_vector(d: Mapping, key: str, where: str, n: int, *, positive: bool = F
     value = _get(d, key, where, field)
     name = f"{field}{key}"
     good = (
-        isinstance(value, list) and len(value) == n
+        isinstance(value, list)
+        and len(value) == n
         and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
     )
     if good and positive:
@@ -470,7 +474,9 @@ def _check_input_filter(f: Mapping, where: str) -> tuple[float, ...]:
     """
     taps = f.get("input_filter", [])
     good = (
-        isinstance(taps, list) and len(taps) <= MAX_FILTER_TAPS and (not taps or len(taps) % 2 == 1)
+        isinstance(taps, list)
+        and len(taps) <= MAX_FILTER_TAPS
+        and (not taps or len(taps) % 2 == 1)
         and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in taps)
     )
     if good and taps:
@@ -501,7 +507,8 @@ def _check_network(desc, where, spec: FeatureSpec) -> tuple[str, int, dict]:
         allowed = {"hidden_sizes"}
         sizes = hyper.get("hidden_sizes")
         if (
-            not isinstance(sizes, list) or not 0 <= len(sizes) <= MAX_LAYERS
+            not isinstance(sizes, list)
+            or not 0 <= len(sizes) <= MAX_LAYERS
             or not all(isinstance(s, int) and not isinstance(s, bool) and 1 <= s <= MAX_HIDDEN for s in sizes)
         ):
             raise ModelFileError(

@@ -43,12 +43,19 @@ class NetworkMethod(Estimator):
 
     def network_hyper(self) -> dict[str, Any]:
         """The :func:`~piezotrack.learn.networks.build_network` arguments of these settings."""
-        return network_hyper(self.network, hidden=self.hidden, layers=self.layers, dropout=self.dropout,
-                             skip=self.skip)
+        return network_hyper(self.network, hidden=self.hidden, layers=self.layers, dropout=self.dropout, skip=self.skip)
 
-    def _train(self, recordings: Sequence[Trajectory], spec: FeatureSpec, filter_hz: float | None,
-               train: TrainConfig, *, target_signal: str, progress: bool,
-               leave_out: Sequence | None = None) -> tuple[InverseNet, dict]:
+    def _train(
+        self,
+        recordings: Sequence[Trajectory],
+        spec: FeatureSpec,
+        filter_hz: float | None,
+        train: TrainConfig,
+        *,
+        target_signal: str,
+        progress: bool,
+        leave_out: Sequence | None = None,
+    ) -> tuple[InverseNet, dict]:
         """Build this method's network and fit it to ``target_signal`` from the recordings'
         ``actual``, leaving out the samples ``leave_out`` marks
         (:func:`~piezotrack.learn.training.training_pairs`)."""
@@ -56,13 +63,25 @@ class NetworkMethod(Estimator):
         kinds = [recording_kind(r[target_signal]) for r in recordings]
         return self._fit_pairs(pairs, kinds, recordings, spec, train, progress=progress)
 
-    def _fit_pairs(self, pairs, kinds: Sequence[str], recordings: Sequence[Trajectory], spec: FeatureSpec,
-                   train: TrainConfig, *, progress: bool, network: str | None = None) -> tuple[InverseNet, dict]:
+    def _fit_pairs(
+        self,
+        pairs,
+        kinds: Sequence[str],
+        recordings: Sequence[Trajectory],
+        spec: FeatureSpec,
+        train: TrainConfig,
+        *,
+        progress: bool,
+        network: str | None = None,
+    ) -> tuple[InverseNet, dict]:
         """Build the network (``network``, default this method's) and fit it on ready training pairs;
         ``kinds`` (one per recording) steers the validation split."""
         kind = network or self.network
-        hyper = self.network_hyper() if network is None else network_hyper(
-            kind, hidden=self.hidden, layers=self.layers, dropout=self.dropout, skip=self.skip)
+        hyper = (
+            self.network_hyper()
+            if network is None
+            else network_hyper(kind, hidden=self.hidden, layers=self.layers, dropout=self.dropout, skip=self.skip)
+        )
         net = build_network(kind, spec.n_inputs, seed=train.seed, **hyper)
         history = train_network(net, pairs, train, progress=progress, kinds=kinds)
         history["val_names"] = [recordings[i].name or f"#{i}" for i in history.get("val_trajectories", [])]

@@ -142,8 +142,8 @@ def normalised_least_squares(net: InverseNet, x: torch.Tensor, y: torch.Tensor) 
 
     def blocks():
         for start in range(0, flat_x.shape[0], LSTSQ_BLOCK_ROWS):
-            z = (flat_x[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - mean) / std
-            t = (flat_y[start:start + LSTSQ_BLOCK_ROWS].astype(np.float64) - out_mean) / out_std
+            z = (flat_x[start : start + LSTSQ_BLOCK_ROWS].astype(np.float64) - mean) / std
+            t = (flat_y[start : start + LSTSQ_BLOCK_ROWS].astype(np.float64) - out_mean) / out_std
             a = np.concatenate([z, np.ones((z.shape[0], 1))], axis=1)
             keep = ~np.isnan(t)
             yield (a, t) if keep.all() else (a[keep], t[keep])
@@ -235,7 +235,11 @@ class NARXInverse(InverseNet):
 #: the normalised window to the output, fitted by least squares (:func:`fit_linear`), not by
 #: gradient descent; it is saved, streamed and exported as a NARX network with no hidden sizes.
 NETWORKS: dict[str, type[InverseNet]] = {
-    "lstm": LSTMInverse, "gru": GRUInverse, "narx": NARXInverse, "linear": NARXInverse}
+    "lstm": LSTMInverse,
+    "gru": GRUInverse,
+    "narx": NARXInverse,
+    "linear": NARXInverse,
+}
 
 
 def is_linear(net: InverseNet) -> bool:

@@ -78,7 +78,8 @@ def design(corner_hz: float, loop_rate_hz: float) -> tuple[float, ...]:
     if not (math.isfinite(fc) and 0 < fc < fs / 2):
         raise ConfigError(
             f"input filter corner must be in (0, {fs / 2:g}) Hz (below the loop rate's Nyquist frequency), "
-            f"got {corner_hz!r}")
+            f"got {corner_hz!r}"
+        )
     # the causal response decays with time constant 1 / (zeta * 2 pi fc), zeta = 1/sqrt(2);
     # 40 time constants leave it below 1e-17 of its peak
     tau = fs / (2 * math.pi * fc / math.sqrt(2))
@@ -86,17 +87,18 @@ def design(corner_hz: float, loop_rate_hz: float) -> tuple[float, ...]:
     if 2 * n + 1 > 50 * MAX_TAPS:
         raise ConfigError(
             f"an input filter corner of {fc:g} Hz at a loop rate of {fs:g} Hz needs too long a filter; "
-            f"give a corner of at least {fs / 2000:g} Hz")
+            f"give a corner of at least {fs / 2000:g} Hz"
+        )
     impulse = np.zeros(2 * n + 1)
     impulse[n] = 1.0
     sos = signal.butter(ORDER, fc, fs=fs, output="sos")
     h = signal.sosfiltfilt(sos, impulse, padtype=None)
     h = 0.5 * (h + h[::-1])  # exactly symmetric
-    side = np.abs(h[n + 1:])
+    side = np.abs(h[n + 1 :])
     total = abs(h[n]) + 2 * side.sum()
     beyond = 2 * (side.sum() - np.cumsum(side))  # left out when keeping lags 1 .. k + 1
     half = int(np.argmax(beyond <= TAIL_SHARE * total)) + 1
-    taps = h[n - half:n + half + 1]
+    taps = h[n - half : n + half + 1]
     # Truncation leaves a passband bump (1.4e-4 at 8 Hz beside a 125 Hz corner at 10 kHz, where the
     # Butterworth droops by 1.7e-5): a small, smooth correction (a + b k^2) * Hann(k) gives the taps
     # back the full response's sum (1) and second moment, so the response stays flat to O(f^4) as the
@@ -113,7 +115,8 @@ def design(corner_hz: float, loop_rate_hz: float) -> tuple[float, ...]:
     if taps.size > MAX_TAPS:
         raise ConfigError(
             f"an input filter corner of {fc:g} Hz at a loop rate of {fs:g} Hz needs {taps.size} taps, more than "
-            f"{MAX_TAPS}; give a corner of at least {fc * taps.size / MAX_TAPS:.3g} Hz (a higher model rate)")
+            f"{MAX_TAPS}; give a corner of at least {fc * taps.size / MAX_TAPS:.3g} Hz (a higher model rate)"
+        )
     return tuple(float(t) for t in taps)
 
 

@@ -39,9 +39,20 @@ import numpy as np
 
 from piezotrack.errors import DataError
 
-__all__ = ["FIRInverse", "GainOffset", "ValidationRow", "ValidationTable", "TRIVIAL", "FIR", "LINEAR", "SIMPLE",
-           "LEARNED_MARGIN",
-           "fit_fir_inverse", "fit_gain_offset", "score_inverses"]
+__all__ = [
+    "FIRInverse",
+    "GainOffset",
+    "ValidationRow",
+    "ValidationTable",
+    "TRIVIAL",
+    "FIR",
+    "LINEAR",
+    "SIMPLE",
+    "LEARNED_MARGIN",
+    "fit_fir_inverse",
+    "fit_gain_offset",
+    "score_inverses",
+]
 
 #: Row names of the simple inverses (any other row is a learned or chosen model).
 TRIVIAL = "trivial"
@@ -117,8 +128,14 @@ class FIRInverse:
         return _taps(x, self.past, self.future) @ self.coef + self.offset
 
 
-def fit_fir_inverse(inputs: Sequence[np.ndarray] | np.ndarray, targets: Sequence[np.ndarray] | np.ndarray, *,
-                    past: int, future: int, masks: Sequence[np.ndarray] | None = None) -> FIRInverse:
+def fit_fir_inverse(
+    inputs: Sequence[np.ndarray] | np.ndarray,
+    targets: Sequence[np.ndarray] | np.ndarray,
+    *,
+    past: int,
+    future: int,
+    masks: Sequence[np.ndarray] | None = None,
+) -> FIRInverse:
     """Least-squares FIR inverse with ``past`` samples of history and ``future`` samples of preview.
 
     Parameters
@@ -152,11 +169,11 @@ def fit_fir_inverse(inputs: Sequence[np.ndarray] | np.ndarray, targets: Sequence
     for x, t, m in zip(inputs, targets, masks, strict=True):
         a_all = _taps((x - centre) / scale, past, future)
         for start in range(0, x.shape[0], _BLOCK_ROWS):
-            keep = m[start:start + _BLOCK_ROWS]
-            a = a_all[start:start + _BLOCK_ROWS][keep]
+            keep = m[start : start + _BLOCK_ROWS]
+            a = a_all[start : start + _BLOCK_ROWS][keep]
             a = np.concatenate([a, np.ones((a.shape[0], 1))], axis=1)
             gram += np.einsum("ni,nj->ij", a, a, optimize=False)
-            rhs += np.einsum("ni,n->i", a, t[start:start + _BLOCK_ROWS][keep], optimize=False)
+            rhs += np.einsum("ni,n->i", a, t[start : start + _BLOCK_ROWS][keep], optimize=False)
             rows += a.shape[0]
     if rows < 2 * (width + 1):
         raise DataError(f"{rows} samples to fit a {width}-tap FIR inverse; give at least {2 * (width + 1)}")
@@ -176,8 +193,11 @@ class GainOffset:
         return self.gain * np.asarray(x, dtype=float) + self.offset
 
 
-def fit_gain_offset(inputs: Sequence[np.ndarray] | np.ndarray, targets: Sequence[np.ndarray] | np.ndarray,
-                    masks: Sequence[np.ndarray] | None = None) -> GainOffset:
+def fit_gain_offset(
+    inputs: Sequence[np.ndarray] | np.ndarray,
+    targets: Sequence[np.ndarray] | np.ndarray,
+    masks: Sequence[np.ndarray] | None = None,
+) -> GainOffset:
     """Least-squares gain and offset from ``inputs`` to ``targets`` (an FIR inverse with one tap).
 
     >>> fit_gain_offset([np.array([0.0, 1.0, 2.0, 3.0])], [np.array([1.0, 3.0, 5.0, 7.0])])
@@ -254,40 +274,62 @@ class ValidationTable:
         ratio = learned.rms_error / best.rms_error if best.rms_error > 0 else math.inf
         unit = _shown(self.unit)
         if self.learned_beats_simple():
-            return (f"{learned.name} beats the best simple inverse ({best.name}) on validation: "
-                    f"{_num(learned.rms_error)} against {_num(best.rms_error)} {unit} rms ({ratio:.2f}x)")
-        return (f"{learned.name} does NOT beat the simple inverse {best.name} on validation: "
-                f"{_num(learned.rms_error)} against {_num(best.rms_error)} {unit} rms ({ratio:.2f}x)")
+            return (
+                f"{learned.name} beats the best simple inverse ({best.name}) on validation: "
+                f"{_num(learned.rms_error)} against {_num(best.rms_error)} {unit} rms ({ratio:.2f}x)"
+            )
+        return (
+            f"{learned.name} does NOT beat the simple inverse {best.name} on validation: "
+            f"{_num(learned.rms_error)} against {_num(best.rms_error)} {unit} rms ({ratio:.2f}x)"
+        )
 
     def format(self) -> str:
         """A text table, one row per inverse."""
         unit = _shown(self.unit)
         name_w = max(len("inverse"), *(len(r.name) for r in self.rows))
-        lines = [f"validation on {self.held_out or 'held-out data'} ({self.samples} samples, target rms "
-                 f"{_num(self.target_rms)} {unit}):",
-                 f"  {'inverse':<{name_w}}  {'rms error':>12}  {'% of rms':>9}"]
+        lines = [
+            f"validation on {self.held_out or 'held-out data'} ({self.samples} samples, target rms "
+            f"{_num(self.target_rms)} {unit}):",
+            f"  {'inverse':<{name_w}}  {'rms error':>12}  {'% of rms':>9}",
+        ]
         for r in self.rows:
             note = f"  {r.note}" if r.note else ""
-            lines.append(f"  {r.name:<{name_w}}  {_num(r.rms_error) + ' ' + unit:>12}  {r.percent_of_rms:>8.2f}%"
-                         f"{note}")
+            lines.append(f"  {r.name:<{name_w}}  {_num(r.rms_error) + ' ' + unit:>12}  {r.percent_of_rms:>8.2f}%{note}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"unit": self.unit, "target_rms": self.target_rms, "held_out": self.held_out,
-                "samples": self.samples, "rows": [dataclasses.asdict(r) for r in self.rows]}
+        return {
+            "unit": self.unit,
+            "target_rms": self.target_rms,
+            "held_out": self.held_out,
+            "samples": self.samples,
+            "rows": [dataclasses.asdict(r) for r in self.rows],
+        }
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ValidationTable:
         """The table :meth:`to_dict` wrote (e.g. read back from a model file's description)."""
         try:
-            rows = tuple(ValidationRow(name=str(r["name"]), rms_error=float(r["rms_error"]),
-                                       percent_of_rms=float(r["percent_of_rms"]), note=str(r.get("note", "")))
-                         for r in data["rows"])
-            return cls(rows=rows, unit=str(data["unit"]), target_rms=float(data["target_rms"]),
-                       held_out=str(data.get("held_out", "")), samples=int(data.get("samples", 0)))
+            rows = tuple(
+                ValidationRow(
+                    name=str(r["name"]),
+                    rms_error=float(r["rms_error"]),
+                    percent_of_rms=float(r["percent_of_rms"]),
+                    note=str(r.get("note", "")),
+                )
+                for r in data["rows"]
+            )
+            return cls(
+                rows=rows,
+                unit=str(data["unit"]),
+                target_rms=float(data["target_rms"]),
+                held_out=str(data.get("held_out", "")),
+                samples=int(data.get("samples", 0)),
+            )
         except (KeyError, TypeError, ValueError) as exc:
-            raise DataError(f"the stored validation table is malformed ({exc}); retrain or re-validate the model") \
-                from None
+            raise DataError(
+                f"the stored validation table is malformed ({exc}); retrain or re-validate the model"
+            ) from None
 
 
 def _shown(unit: str) -> str:
@@ -299,9 +341,15 @@ def _num(x: float) -> str:
     return f"{x:.4g}"
 
 
-def score_inverses(predictions: Mapping[str, Sequence[np.ndarray]], targets: Sequence[np.ndarray] | np.ndarray,
-                   unit: str, masks: Sequence[np.ndarray] | None = None, *, held_out: str = "",
-                   notes: Mapping[str, str] | None = None) -> ValidationTable:
+def score_inverses(
+    predictions: Mapping[str, Sequence[np.ndarray]],
+    targets: Sequence[np.ndarray] | np.ndarray,
+    unit: str,
+    masks: Sequence[np.ndarray] | None = None,
+    *,
+    held_out: str = "",
+    notes: Mapping[str, str] | None = None,
+) -> ValidationTable:
     """Score each inverse's predictions against the recorded targets, in ``unit``.
 
     Parameters
@@ -328,8 +376,9 @@ def score_inverses(predictions: Mapping[str, Sequence[np.ndarray]], targets: Seq
         if len(preds) != len(targets) or any(p.shape != t.shape for p, t in zip(preds, targets, strict=True)):
             raise DataError(f"the predictions of {name} do not match the targets in number or length")
         err = np.concatenate([(p - t)[m] for p, t, m in zip(preds, targets, masks, strict=True)])
-        rms = float(np.sqrt(np.mean(err ** 2))) if np.isfinite(err).all() else math.inf
+        rms = float(np.sqrt(np.mean(err**2))) if np.isfinite(err).all() else math.inf
         pct = 100.0 * rms / target_rms if target_rms > 0 else math.inf
         rows.append(ValidationRow(name=name, rms_error=rms, percent_of_rms=pct, note=(notes or {}).get(name, "")))
-    return ValidationTable(rows=tuple(rows), unit=unit, target_rms=target_rms, held_out=held_out,
-                           samples=int(t_all.size))
+    return ValidationTable(
+        rows=tuple(rows), unit=unit, target_rms=target_rms, held_out=held_out, samples=int(t_all.size)
+    )

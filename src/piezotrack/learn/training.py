@@ -96,6 +96,7 @@ class TrainConfig:
         ...
         piezotrack.errors.ConfigError: TrainConfig.epochs must be a whole number >= 1, got 0
         """
+
         def whole(name: str, low: int, optional: bool = False) -> None:
             value = getattr(self, name)
             if optional and value is None:
@@ -170,8 +171,10 @@ def resolve_device(name: str) -> torch.device:
         return torch.device("cpu")
     if name == "cuda":
         if not torch.cuda.is_available():
-            raise ConfigError("device='cuda' was asked for but no CUDA device is available; use device='cpu'",
-                              suggest={"device": "cpu"})
+            raise ConfigError(
+                "device='cuda' was asked for but no CUDA device is available; use device='cpu'",
+                suggest={"device": "cpu"},
+            )
         return torch.device("cuda")
     raise ConfigError(f"device must be 'cpu' or 'cuda', got {name!r}")
 
@@ -199,8 +202,14 @@ def low_pass(y: np.ndarray, dt: float, filter_hz: float | None) -> np.ndarray:
     return butterworth_zero_phase(y, dt, filter_hz) if filter_hz else y
 
 
-def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_hz: float | None,
-                   *, target_signal: str = "reference", leave_out: Sequence[np.ndarray] | None = None):
+def training_pairs(
+    recordings: Sequence[Trajectory],
+    spec: FeatureSpec,
+    filter_hz: float | None,
+    *,
+    target_signal: str = "reference",
+    leave_out: Sequence[np.ndarray] | None = None,
+):
     """Feature sequences and targets, one pair per recording.
 
     ``target_signal`` is what the network learns from the measured ``actual``:
@@ -237,8 +246,11 @@ def training_pairs(recordings: Sequence[Trajectory], spec: FeatureSpec, filter_h
             raise DataError(f"recording {rec.name} has {rec.n} samples; at least {min_len} are needed")
         actual, glitches = repair_glitches(rec["actual"])
         if glitches.size:
-            log.warning("recording %s: measured position has %s; each replaced by its running median for training",
-                        rec.name or "(unnamed)", describe_glitches(rec["actual"], glitches, dt))
+            log.warning(
+                "recording %s: measured position has %s; each replaced by its running median for training",
+                rec.name or "(unnamed)",
+                describe_glitches(rec["actual"], glitches, dt),
+            )
         y_m = model_rate_input(actual, dt, spec, filter_hz)
         r_m = decimate(rec[target_signal], spec.decimation)
         x = window_features(y_m, spec, dt * spec.decimation)
@@ -263,7 +275,7 @@ def mean_square(d: torch.Tensor) -> torch.Tensor:
     """The mean of ``d²`` over its finite entries (NaN marks a target left out; see :func:`training_pairs`)."""
     bad = torch.isnan(d)
     if not bool(bad.any()):
-        return torch.mean(d ** 2)
+        return torch.mean(d**2)
     keep = ~bad
     return torch.sum(torch.where(keep, d, torch.zeros_like(d)) ** 2) / keep.sum().clamp(min=1)
 
@@ -332,9 +344,9 @@ def _epoch_chunk_count(pairs, seq_len: int) -> int:
     return sum(c - 1 if c >= 2 else c for c in counts)
 
 
-def split_by_trajectory(n: int, fraction: float, rng: np.random.Generator,
-                        demand: Sequence[float] | None = None,
-                        keep: Sequence[int] = ()) -> tuple[np.ndarray, np.ndarray]:
+def split_by_trajectory(
+    n: int, fraction: float, rng: np.random.Generator, demand: Sequence[float] | None = None, keep: Sequence[int] = ()
+) -> tuple[np.ndarray, np.ndarray]:
     """Indices of training and validation trajectories (at least one each when n >= 2).
 
     With ``demand`` (one number per trajectory, e.g. how fast it moves) the
@@ -414,7 +426,7 @@ def recording_kind(reference: np.ndarray) -> str:
     'smooth'
     """
     d = np.diff(np.asarray(reference, dtype=float))
-    rms = float(np.sqrt(np.mean(d ** 2))) if d.size else 0.0
+    rms = float(np.sqrt(np.mean(d**2))) if d.size else 0.0
     return "steps" if rms > 0 and float(np.max(np.abs(d))) > STEP_LIKE_RATIO * rms else "smooth"
 
 
@@ -439,9 +451,9 @@ def _split_blocks_of_each(pairs, fraction: float, seq_len: int, rng: np.random.G
             train.append((x, y))
             continue
         n_blocks = bounds.size - 1
-        val_blocks = np.sort(rng.permutation(n_blocks)[:max(1, int(round(fraction * n_blocks)))])
+        val_blocks = np.sort(rng.permutation(n_blocks)[: max(1, int(round(fraction * n_blocks)))])
         for b in range(n_blocks):
-            part = (x[bounds[b]:bounds[b + 1]], y[bounds[b]:bounds[b + 1]])
+            part = (x[bounds[b] : bounds[b + 1]], y[bounds[b] : bounds[b + 1]])
             if b in val_blocks:
                 val.append(part)
                 segments.append([i, int(bounds[b]), int(bounds[b + 1])])
@@ -451,8 +463,9 @@ def _split_blocks_of_each(pairs, fraction: float, seq_len: int, rng: np.random.G
     return train, val, segments, held
 
 
-def split_for_validation(pairs, fraction: float, seq_len: int, rng: np.random.Generator,
-                         kinds: Sequence[str] | None = None):
+def split_for_validation(
+    pairs, fraction: float, seq_len: int, rng: np.random.Generator, kinds: Sequence[str] | None = None
+):
     """Training and validation pairs: by trajectory, or by time blocks.
 
     With two or more recordings whole recordings are held out, stratified by
@@ -482,15 +495,32 @@ def split_for_validation(pairs, fraction: float, seq_len: int, rng: np.random.Ge
         if alone:
             train, val, segments, held = _split_blocks_of_each(pairs, fraction, seq_len, rng, kinds)
             if val:
-                return train, val, {"by": "time blocks of each recording", "kinds": list(kinds),
-                                    "alone_in_kind": alone, "train_trajectories": list(range(len(pairs))),
-                                    "val_trajectories": held, "val_segments": segments}
-        train_idx, val_idx = split_by_trajectory(len(pairs), fraction, rng, [demand_of(p) for p in pairs],
-                                                 keep=extreme_pairs(pairs))
-        return ([pairs[i] for i in train_idx], [pairs[i] for i in val_idx],
-                {"by": "trajectory", "train_trajectories": train_idx.tolist(), "val_trajectories": val_idx.tolist(),
-                 "val_segments": [[int(i), 0, int(pairs[i][0].shape[0])] for i in val_idx]})
-    (x, y), = pairs
+                return (
+                    train,
+                    val,
+                    {
+                        "by": "time blocks of each recording",
+                        "kinds": list(kinds),
+                        "alone_in_kind": alone,
+                        "train_trajectories": list(range(len(pairs))),
+                        "val_trajectories": held,
+                        "val_segments": segments,
+                    },
+                )
+        train_idx, val_idx = split_by_trajectory(
+            len(pairs), fraction, rng, [demand_of(p) for p in pairs], keep=extreme_pairs(pairs)
+        )
+        return (
+            [pairs[i] for i in train_idx],
+            [pairs[i] for i in val_idx],
+            {
+                "by": "trajectory",
+                "train_trajectories": train_idx.tolist(),
+                "val_trajectories": val_idx.tolist(),
+                "val_segments": [[int(i), 0, int(pairs[i][0].shape[0])] for i in val_idx],
+            },
+        )
+    ((x, y),) = pairs
     n_blocks = min(MAX_BLOCKS, x.shape[0] // seq_len)
     if n_blocks < 3:
         raise DataError(
@@ -503,12 +533,21 @@ def split_for_validation(pairs, fraction: float, seq_len: int, rng: np.random.Ge
     val_blocks = np.sort(rng.permutation(n_blocks)[:n_val])
     train, val = [], []
     for b in range(n_blocks):
-        part = (x[bounds[b]:bounds[b + 1]], y[bounds[b]:bounds[b + 1]])
+        part = (x[bounds[b] : bounds[b + 1]], y[bounds[b] : bounds[b + 1]])
         (val if b in val_blocks else train).append(part)
-    return train, val, {"by": "time block", "blocks": n_blocks, "val_blocks": val_blocks.tolist(),
-                        "block_bounds_model_steps": bounds.tolist(), "train_trajectories": [0],
-                        "val_trajectories": [0],
-                        "val_segments": [[0, int(bounds[b]), int(bounds[b + 1])] for b in val_blocks]}
+    return (
+        train,
+        val,
+        {
+            "by": "time block",
+            "blocks": n_blocks,
+            "val_blocks": val_blocks.tolist(),
+            "block_bounds_model_steps": bounds.tolist(),
+            "train_trajectories": [0],
+            "val_trajectories": [0],
+            "val_segments": [[0, int(bounds[b]), int(bounds[b + 1])] for b in val_blocks],
+        },
+    )
 
 
 #: Training has diverged when a loss exceeds this many times the untrained
@@ -522,18 +561,25 @@ def _diverged(loss: float, reference: float) -> bool:
 
 
 def _divergence_error(what: str, loss: float, epoch: int, reference: float, lr: float) -> TrainingError:
-    cause = "became NaN or inf" if not np.isfinite(loss) else (
-        f"reached {loss:.3g}, more than {DIVERGENCE_FACTOR:g} x the untrained network's "
-        f"{max(reference, 1.0):.3g}")
+    cause = (
+        "became NaN or inf"
+        if not np.isfinite(loss)
+        else (
+            f"reached {loss:.3g}, more than {DIVERGENCE_FACTOR:g} x the untrained network's {max(reference, 1.0):.3g}"
+        )
+    )
     return TrainingError(
         f"training diverged in epoch {epoch}: the {what} loss {cause}; no model is kept. "
         f"Lower the learning rate (TrainConfig lr = {lr:g} now), e.g. to lr={min(lr / 10, TrainConfig.lr):g}",
-        epoch=epoch, loss=float(loss), suggest={"lr": f"{min(lr / 10, TrainConfig.lr):g}"},
+        epoch=epoch,
+        loss=float(loss),
+        suggest={"lr": f"{min(lr / 10, TrainConfig.lr):g}"},
     )
 
 
-def train_network(net: InverseNet, pairs, config: TrainConfig, *, progress: bool = True,
-                  kinds: Sequence[str] | None = None) -> dict:
+def train_network(
+    net: InverseNet, pairs, config: TrainConfig, *, progress: bool = True, kinds: Sequence[str] | None = None
+) -> dict:
     """Fit ``net`` in place on (features, target) pairs; returns the history.
 
     ``kinds`` (one per pair, :func:`recording_kind`) steers the validation
@@ -585,8 +631,9 @@ def _split_and_normalise(net: InverseNet, pairs, config: TrainConfig, kinds: Seq
     return rng, train_pairs, split, (xt, yt), (xv, yv), burn
 
 
-def _fit_linear(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *, progress: bool,
-                kinds: Sequence[str] | None) -> dict:
+def _fit_linear(
+    net: InverseNet, pairs, config: TrainConfig, device: torch.device, *, progress: bool, kinds: Sequence[str] | None
+) -> dict:
     """:func:`train_network` for the linear inverse: least squares on the training split."""
     _, train_pairs, split, (xt, yt), (xv, yv), burn = _split_and_normalise(net, pairs, config, kinds)
     scale = net.out_std.detach()
@@ -608,13 +655,29 @@ def _fit_linear(net: InverseNet, pairs, config: TrainConfig, device: torch.devic
         if not np.isfinite(value):
             raise _divergence_error(what, value, 1, initial, config.lr)
     net.eval()
-    return {"train_loss": [train_loss], "val_loss": [val], "epoch_s": [time.perf_counter() - start], **split,
-            "chunks": int(_epoch_chunk_count(train_pairs, config.seq_len)), "fit": "least squares",
-            "initial_val_loss": initial, "best_epoch": 1, "best_val_loss": val, "output_std_um": float(scale)}
+    return {
+        "train_loss": [train_loss],
+        "val_loss": [val],
+        "epoch_s": [time.perf_counter() - start],
+        **split,
+        "chunks": int(_epoch_chunk_count(train_pairs, config.seq_len)),
+        "fit": "least squares",
+        "initial_val_loss": initial,
+        "best_epoch": 1,
+        "best_val_loss": val,
+        "output_std_um": float(scale),
+    }
 
 
-def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *, progress: bool,
-           kinds: Sequence[str] | None = None) -> dict:
+def _train(
+    net: InverseNet,
+    pairs,
+    config: TrainConfig,
+    device: torch.device,
+    *,
+    progress: bool,
+    kinds: Sequence[str] | None = None,
+) -> dict:
     """The body of :func:`train_network`, run inside :func:`scoped_torch`."""
     rng, train_pairs, split, (xt, yt), (xv, yv), burn = _split_and_normalise(net, pairs, config, kinds)
     if hasattr(net, "fit_skip"):
@@ -651,7 +714,8 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
         raise TrainingError(
             f"the untrained network's validation loss is {initial}: the data or the normalisation "
             "contain NaN or inf, or the targets do not vary; check the recordings",
-            epoch=0, loss=initial,
+            epoch=0,
+            loss=initial,
         )
     bar = tqdm(range(config.epochs), desc="training", unit="epoch", disable=not progress, leave=True)
     for epoch in bar:
@@ -688,8 +752,9 @@ def _train(net: InverseNet, pairs, config: TrainConfig, device: torch.device, *,
         history["val_loss"].append(val)
         history["epoch_s"].append(time.perf_counter() - start)
         # rms error of the output in µm: sqrt of the MSE of the normalised target times its std, exactly
-        bar.set_postfix_str(f"rms error train {np.sqrt(train_loss) * float(scale):.4f} µm, "
-                            f"val {np.sqrt(val) * float(scale):.4f} µm")
+        bar.set_postfix_str(
+            f"rms error train {np.sqrt(train_loss) * float(scale):.4f} µm, val {np.sqrt(val) * float(scale):.4f} µm"
+        )
         log.info("epoch %d: train %.3e val %.3e", epoch + 1, train_loss, val)
         if improved:
             best, stale = val, 0
@@ -754,8 +819,14 @@ class WeightAverage:
 RUN_DEPENDENT_HISTORY = ("epoch_s",)
 
 
-def training_meta(method: str, train: TrainConfig, input_filter_hz: float | None,
-                  recordings: Sequence[Trajectory], history: dict, **extra) -> dict:
+def training_meta(
+    method: str,
+    train: TrainConfig,
+    input_filter_hz: float | None,
+    recordings: Sequence[Trajectory],
+    history: dict,
+    **extra,
+) -> dict:
     """The ``meta`` a trained model carries: method, settings, data size, history.
 
     The history's per-epoch wall times (``epoch_s``) are left out: they vary

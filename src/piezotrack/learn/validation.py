@@ -31,8 +31,15 @@ from piezotrack.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
 
-__all__ = ["FIR_TAPS_S", "held_out_segments", "inverse_of_actual", "score_closed_loop", "score_model",
-           "stored_warning", "warnings_quieted"]
+__all__ = [
+    "FIR_TAPS_S",
+    "held_out_segments",
+    "inverse_of_actual",
+    "score_closed_loop",
+    "score_model",
+    "stored_warning",
+    "warnings_quieted",
+]
 
 #: Taps each way of the FIR fitted on the scored recordings themselves (:func:`score_model`), in s of
 #: loop time (at least 4 samples): 4 ms, 40 samples at 10 kHz, 4 at 1 kHz.
@@ -63,8 +70,10 @@ def describe_segments(segments: Sequence[tuple[int, slice]], recordings: Sequenc
     shown = ", ".join(names) if len(names) <= 4 else f"{', '.join(names[:3])}, ... {names[-1]}"
     if whole:
         return f"{len(names)} held-out recording{'s' if len(names) > 1 else ''} ({shown})"
-    return f"{len(segments)} held-out time block{'s' if len(segments) > 1 else ''} of {len(names)} " \
-           f"recording{'s' if len(names) > 1 else ''} ({shown})"
+    return (
+        f"{len(segments)} held-out time block{'s' if len(segments) > 1 else ''} of {len(names)} "
+        f"recording{'s' if len(names) > 1 else ''} ({shown})"
+    )
 
 
 def inverse_of_actual(model: InverseModel, actual: np.ndarray, dt: float) -> np.ndarray:
@@ -99,11 +108,16 @@ def _predict(model: InverseModel, rec: Trajectory, name: str, notes: dict[str, s
         return np.full(rec.n, np.nan)
 
 
-def score_closed_loop(models: Mapping[str, InverseModel], recordings: Sequence[Trajectory],
-                      segments: Sequence[tuple[int, slice]], *, masks: Sequence[np.ndarray] | None = None,
-                      extra: Mapping[str, Sequence[np.ndarray]] | None = None,
-                      held_out: str = "",
-                      predicted: Mapping[str, Sequence[np.ndarray]] | None = None) -> ValidationTable:
+def score_closed_loop(
+    models: Mapping[str, InverseModel],
+    recordings: Sequence[Trajectory],
+    segments: Sequence[tuple[int, slice]],
+    *,
+    masks: Sequence[np.ndarray] | None = None,
+    extra: Mapping[str, Sequence[np.ndarray]] | None = None,
+    held_out: str = "",
+    predicted: Mapping[str, Sequence[np.ndarray]] | None = None,
+) -> ValidationTable:
     """Score closed-loop inverses on the given parts of the recordings, µm.
 
     Parameters
@@ -123,9 +137,11 @@ def score_closed_loop(models: Mapping[str, InverseModel], recordings: Sequence[T
     used = sorted({i for i, _ in segments})
     notes: dict[str, str] = {}
     full: dict[str, dict[int, np.ndarray]] = {
-        name: {i: np.asarray(preds[i], float) for i in used} for name, preds in (predicted or {}).items()}
-    full.update({
-        name: {i: _predict(model, recordings[i], name, notes) for i in used} for name, model in models.items()})
+        name: {i: np.asarray(preds[i], float) for i in used} for name, preds in (predicted or {}).items()
+    }
+    full.update(
+        {name: {i: _predict(model, recordings[i], name, notes) for i in used} for name, model in models.items()}
+    )
     full[TRIVIAL] = {i: np.asarray(recordings[i]["actual"], float) for i in used}
     for name, preds in (extra or {}).items():
         full[name] = {i: np.asarray(preds[i], float) for i in used}
@@ -136,9 +152,14 @@ def score_closed_loop(models: Mapping[str, InverseModel], recordings: Sequence[T
     return score_inverses(predictions, targets, "um", seg_masks, held_out=held_out, notes=notes)
 
 
-def score_model(model: InverseModel, recordings: Sequence[Trajectory], *, name: str = "model",
-                masks: Sequence[np.ndarray] | None = None,
-                predicted: Sequence[np.ndarray] | None = None) -> ValidationTable:
+def score_model(
+    model: InverseModel,
+    recordings: Sequence[Trajectory],
+    *,
+    name: str = "model",
+    masks: Sequence[np.ndarray] | None = None,
+    predicted: Sequence[np.ndarray] | None = None,
+) -> ValidationTable:
     """Score a closed-loop model on whole recordings, beside the trivial inverse and an FIR fitted on them.
 
     The FIR (:data:`FIR_TAPS_S` each way, at least 4 samples) is fitted on the
@@ -155,15 +176,21 @@ def score_model(model: InverseModel, recordings: Sequence[Trajectory], *, name: 
 
         masks = [~assess_recording(r).exclude_mask for r in recordings]
     taps = max(4, int(round(FIR_TAPS_S / recordings[0].dt)))
-    fir = fit_fir_inverse([r["actual"] for r in recordings], [r["reference"] for r in recordings],
-                          past=taps, future=taps, masks=masks)
+    fir = fit_fir_inverse(
+        [r["actual"] for r in recordings], [r["reference"] for r in recordings], past=taps, future=taps, masks=masks
+    )
     fir_name = f"{FIR} {taps}+{taps} (fitted here)"
     segments = [(i, slice(0, r.n)) for i, r in enumerate(recordings)]
     models = {name: model} if predicted is None else {}
-    return score_closed_loop(models, recordings, segments, masks=masks,
-                             extra={fir_name: [fir.predict(r["actual"]) for r in recordings]},
-                             held_out=describe_segments(segments, recordings).replace("held-out ", ""),
-                             predicted=None if predicted is None else {name: predicted})
+    return score_closed_loop(
+        models,
+        recordings,
+        segments,
+        masks=masks,
+        extra={fir_name: [fir.predict(r["actual"]) for r in recordings]},
+        held_out=describe_segments(segments, recordings).replace("held-out ", ""),
+        predicted=None if predicted is None else {name: predicted},
+    )
 
 
 def stored_warning(meta: Mapping) -> str | None:
@@ -180,9 +207,13 @@ def stored_warning(meta: Mapping) -> str | None:
     table = ValidationTable.from_dict(stored)
     selected, learned = meta.get("selected", table.learned.name), meta.get("learned", table.learned.name)
     if selected != learned:
-        return (f"this model is the {selected} inverse: the {learned} network trained with it did not beat it on "
-                f"the held-out data ({table.verdict()})")
+        return (
+            f"this model is the {selected} inverse: the {learned} network trained with it did not beat it on "
+            f"the held-out data ({table.verdict()})"
+        )
     if not table.learned_beats_simple():
-        return (f"{table.verdict()}; a simple inverse would do as well: check the model with 'piezotrack "
-                "validate' before playing it")
+        return (
+            f"{table.verdict()}; a simple inverse would do as well: check the model with 'piezotrack "
+            "validate' before playing it"
+        )
     return None

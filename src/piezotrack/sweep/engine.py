@@ -58,8 +58,9 @@ def ensure_ray(*, num_cpus: int | None = None, address: str | None = None) -> An
     if address:
         ray.init(address=address, log_to_driver=False)
     else:
-        ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": dict(WORKER_ENV)})
+        ray.init(
+            num_cpus=num_cpus, include_dashboard=False, log_to_driver=False, runtime_env={"env_vars": dict(WORKER_ENV)}
+        )
     return ray
 
 
@@ -82,8 +83,9 @@ def _task(params: dict, key: str) -> dict:
     return run_trial(params, key)
 
 
-def _collect(ray: Any, pending: dict, out: Path, ran: list, failed: list, done: dict,
-             on_result: Callable[[dict], None] | None) -> None:
+def _collect(
+    ray: Any, pending: dict, out: Path, ran: list, failed: list, done: dict, on_result: Callable[[dict], None] | None
+) -> None:
     """Store each result as its task finishes (in the order they finish)."""
     from piezotrack.sweep import store
     from piezotrack.sweep.trial import failed_result
@@ -157,5 +159,6 @@ def run_sweep(
     csv_path = store.write_results(out, results)
     summary = store.write_summary(out, results)
     figures = tuple(plot_erms(out, results))
-    return SweepResult(tuple(ran), tuple(t.key for t in trials if t.key not in ran), tuple(failed),
-                       csv_path, summary, figures)
+    return SweepResult(
+        tuple(ran), tuple(t.key for t in trials if t.key not in ran), tuple(failed), csv_path, summary, figures
+    )

@@ -20,6 +20,7 @@ __all__ = ["PRESETS", "plant_config", "working_range"]
 #: The plant names a SPEC may use besides TOML paths (the twin's presets).
 PRESETS: tuple[str, ...] = presets.names()
 
+
 def plant_config(entry: str, *, base: str | os.PathLike | None = None) -> PlantConfig:
     """The twin configuration a SPEC's plant entry names.
 
@@ -37,8 +38,7 @@ def plant_config(entry: str, *, base: str | os.PathLike | None = None) -> PlantC
     0.05
     """
     if not isinstance(entry, str) or not entry:
-        raise ConfigError(f"a plant entry must be a preset name ({', '.join(PRESETS)}) or a TOML path, "
-                          f"got {entry!r}")
+        raise ConfigError(f"a plant entry must be a preset name ({', '.join(PRESETS)}) or a TOML path, got {entry!r}")
     path = Path(entry)
     if not path.is_absolute() and base is not None:
         path = Path(base) / path
@@ -46,8 +46,10 @@ def plant_config(entry: str, *, base: str | os.PathLike | None = None) -> PlantC
         return load_config(path)
     if entry in PRESETS:
         return presets.load(entry)
-    raise ConfigError(f"plant {entry!r} is neither a preset ({', '.join(PRESETS)}) nor an existing "
-                      f"plant TOML file (looked for {path})")
+    raise ConfigError(
+        f"plant {entry!r} is neither a preset ({', '.join(PRESETS)}) nor an existing "
+        f"plant TOML file (looked for {path})"
+    )
 
 
 def working_range(config: PlantConfig) -> tuple[float, float]:
@@ -61,4 +63,3 @@ def working_range(config: PlantConfig) -> tuple[float, float]:
     """
     lo, hi = presets.working_range(config)
     return round((lo + hi) / 2, 9), round((hi - lo) / 2, 9)
-

@@ -45,8 +45,14 @@ def plot_erms(out: str | os.PathLike, results: Sequence[Mapping[str, Any]]) -> l
             mean = np.array([np.mean(values[t]) if values[t] else np.nan for t in trajs])
             lo = np.array([np.min(values[t]) if values[t] else np.nan for t in trajs])
             hi = np.array([np.max(values[t]) if values[t] else np.nan for t in trajs])
-            ax.bar(x + (i - (len(methods) - 1) / 2) * width, mean, width, label=name,
-                   yerr=np.vstack([mean - lo, hi - mean]), capsize=2)
+            ax.bar(
+                x + (i - (len(methods) - 1) / 2) * width,
+                mean,
+                width,
+                label=name,
+                yerr=np.vstack([mean - lo, hi - mean]),
+                capsize=2,
+            )
         if noise.get(plant) and math.isfinite(noise[plant]):
             ax.axhline(noise[plant], color="k", ls="--", lw=0.8, label="sensor noise rms")
         ax.set_xticks(x, trajs, rotation=20)

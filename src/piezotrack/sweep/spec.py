@@ -101,13 +101,15 @@ def build_method(name: str, params: Mapping[str, Any]) -> Any:
             plain[key] = value
             continue
         if prefix not in NESTED:
-            raise ConfigError(f"{name}: parameter {key!r}: a dotted parameter must start with one of "
-                              f"{', '.join(NESTED)}")
+            raise ConfigError(
+                f"{name}: parameter {key!r}: a dotted parameter must start with one of {', '.join(NESTED)}"
+            )
         cls = _nested_class(prefix)
         fields = [f.name for f in dataclasses.fields(cls)]
         if field not in fields:
-            raise ConfigError(f"{name}: parameter {key!r}: {cls.__name__} has no field {field!r}; "
-                              f"its fields are {', '.join(fields)}")
+            raise ConfigError(
+                f"{name}: parameter {key!r}: {cls.__name__} has no field {field!r}; its fields are {', '.join(fields)}"
+            )
         nested.setdefault(prefix, {})[field] = value
     for prefix, fields in nested.items():
         if prefix in plain:
@@ -205,8 +207,10 @@ def _grid_size(grid: Mapping[str, Any]) -> int:
 
 
 def _too_many(at: str, size: int, what: str) -> ConfigError:
-    return ConfigError(f"{at}: {what} makes {size:,} trials, more than the {MAX_TRIALS:,} one sweep may run; "
-                       "shorten the grid's lists, or split it into several SPECs")
+    return ConfigError(
+        f"{at}: {what} makes {size:,} trials, more than the {MAX_TRIALS:,} one sweep may run; "
+        "shorten the grid's lists, or split it into several SPECs"
+    )
 
 
 def _method(entry: Any, i: int, where: str) -> MethodEntry:
@@ -256,8 +260,9 @@ def _trajectories(data: Any, where: str) -> tuple[dict[str, Any], ...]:
         for w in _list(data, "sines", at, (int, float)):
             if not w > 0:
                 raise ConfigError(f"{at}: sines must be angular frequencies > 0 rad/s, got {w!r}")
-            out.append({"kind": "sine", "name": f"sine {float(w):g} rad/s", "omega_rad_s": float(w),
-                        "periods": periods})
+            out.append(
+                {"kind": "sine", "name": f"sine {float(w):g} rad/s", "omega_rad_s": float(w), "periods": periods}
+            )
     from piezotrack.trajectories import FAMILIES
 
     for i, fam in enumerate(data.get("families", [])):
@@ -281,9 +286,17 @@ def _trajectories(data: Any, where: str) -> tuple[dict[str, Any], ...]:
         except TypeError as exc:
             takes = [p for p in inspect.signature(FAMILIES[family]).parameters if p not in ("duration_s", "rate_hz")]
             raise ConfigError(f"{here}: settings of {family!r}: {exc}; it takes {', '.join(takes)}") from None
-        out.append({"kind": "family", "name": str(fam.get("name", family)), "family": family,
-                    "duration_s": float(duration), "skip_s": float(fam.get("skip_s", 0.0)),
-                    "scale": bool(fam.get("scale", True)), "settings": dict(settings)})
+        out.append(
+            {
+                "kind": "family",
+                "name": str(fam.get("name", family)),
+                "family": family,
+                "duration_s": float(duration),
+                "skip_s": float(fam.get("skip_s", 0.0)),
+                "scale": bool(fam.get("scale", True)),
+                "settings": dict(settings),
+            }
+        )
     if not out:
         raise ConfigError(f"{at} lists no trajectory: give sines = [...] and/or [[trajectories.families]]")
     names = [t["name"] for t in out]
@@ -322,14 +335,25 @@ def parse_spec(data: Mapping[str, Any], *, base: str | os.PathLike = ".", source
     if all(isinstance(g, Mapping) and all(isinstance(v, list) for v in g.values()) for g in grids):
         total = len(plants) * len(seeds) * sum(_grid_size(g) for g in grids)
         if total > MAX_TRIALS:
-            raise _too_many(source, total, f"{len(plants)} plant(s) x {len(seeds)} seed(s) x "
-                            f"{sum(_grid_size(g) for g in grids):,} method settings")
+            raise _too_many(
+                source,
+                total,
+                f"{len(plants)} plant(s) x {len(seeds)} seed(s) x "
+                f"{sum(_grid_size(g) for g in grids):,} method settings",
+            )
     methods = tuple(_method(m, i, source) for i, m in enumerate(raw_methods))
     labels = [(m.label) for m in methods]
     if len(set(labels)) != len(labels):
         raise ConfigError(f"{source}: method labels repeat ({labels}); give each [[methods]] its own label")
-    spec = SweepSpec(tuple(plants), tuple(seeds), excitation, methods,
-                     _trajectories(data.get("trajectories"), source), str(base), source)
+    spec = SweepSpec(
+        tuple(plants),
+        tuple(seeds),
+        excitation,
+        methods,
+        _trajectories(data.get("trajectories"), source),
+        str(base),
+        source,
+    )
     from piezotrack.sweep.plants import plant_config
 
     for p in spec.plants:  # every plant must resolve now, not in a worker

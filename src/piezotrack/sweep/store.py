@@ -59,8 +59,11 @@ def read_trial(out: str | os.PathLike, key: str, params: Mapping[str, Any]) -> d
     except (OSError, ValueError) as exc:
         log.warning("%s is unreadable (%s); its trial runs again", path, exc)
         return None
-    if not isinstance(result, dict) or result.get("key") != key or result.get("params") != json.loads(
-            json.dumps(params)):
+    if (
+        not isinstance(result, dict)
+        or result.get("key") != key
+        or result.get("params") != json.loads(json.dumps(params))
+    ):
         log.warning("%s is not the result of this trial's parameters; it runs again", path)
         return None
     if result.get("status") != "ok":
@@ -114,8 +117,11 @@ def write_summary(out: str | os.PathLike, results: Sequence[Mapping[str, Any]]) 
             else:
                 failed[group] = failed.get(group, 0) + 1
                 groups.setdefault(group, [])
-    lines = ["| plant | method | settings | trajectory | seeds ok | erms (µm) | PID erms (µm) | x below PID | "
-             "erms / noise rms |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| plant | method | settings | trajectory | seeds ok | erms (µm) | PID erms (µm) | x below PID | "
+        "erms / noise rms |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
 
     def mean(rows: list, key: str) -> float:
         values = [float(r[key]) for r in rows if r.get(key) is not None and math.isfinite(float(r[key]))]
@@ -127,8 +133,10 @@ def write_summary(out: str | os.PathLike, results: Sequence[Mapping[str, Any]]) 
         below = pid / erms if erms > 0 else math.nan
         settings = "" if group[2] == "{}" else group[2].replace("|", "/")
         ok = f"{len(rows)}" + (f" ({failed[group]} failed)" if group in failed else "")
-        lines.append(f"| {group[0]} | {group[1]} | {settings} | {group[3]} | {ok} | {_cell(erms)} | {_cell(pid)} | "
-                     f"{_cell(below)} | {_cell(erms / noise if noise > 0 else math.nan)} |")
+        lines.append(
+            f"| {group[0]} | {group[1]} | {settings} | {group[3]} | {ok} | {_cell(erms)} | {_cell(pid)} | "
+            f"{_cell(below)} | {_cell(erms / noise if noise > 0 else math.nan)} |"
+        )
     path = Path(out) / "summary.md"
     atomic_write_text(path, "\n".join(lines) + "\n")
     return path

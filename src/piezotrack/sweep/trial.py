@@ -30,10 +30,29 @@ log = logging.getLogger(__name__)
 
 #: The columns of a result row, in the order of the results table.
 COLUMNS: tuple[str, ...] = (
-    "key", "status", "plant", "seed", "method", "label", "settings", "trajectory", "omega_rad_s",
-    "erms_um", "emax_um", "eaver_percent", "true_erms_um", "true_emax_um", "true_eaver_percent",
-    "pid_erms_um", "pid_true_erms_um", "ratio_to_pid", "noise_rms_um", "erms_over_noise",
-    "extrapolated", "fit_s", "error",
+    "key",
+    "status",
+    "plant",
+    "seed",
+    "method",
+    "label",
+    "settings",
+    "trajectory",
+    "omega_rad_s",
+    "erms_um",
+    "emax_um",
+    "eaver_percent",
+    "true_erms_um",
+    "true_emax_um",
+    "true_eaver_percent",
+    "pid_erms_um",
+    "pid_true_erms_um",
+    "ratio_to_pid",
+    "noise_rms_um",
+    "erms_over_noise",
+    "extrapolated",
+    "fit_s",
+    "error",
 )
 
 #: Methods that fit on closed-loop recordings; ILC-type ones fit per trajectory; the rest on the plant.
@@ -49,8 +68,14 @@ def _training_data(plant: Any, excitation: Mapping[str, Any], seed: int) -> list
     from piezotrack.excitation import plant_references, record
 
     refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
-    refs = plant_references(int(excitation["count"]), float(excitation["duration_s"]), 1 / plant.dt,
-                            plant.limits, seed=refs_seed, velocity_um_s=excitation["velocity_um_s"])
+    refs = plant_references(
+        int(excitation["count"]),
+        float(excitation["duration_s"]),
+        1 / plant.dt,
+        plant.limits,
+        seed=refs_seed,
+        velocity_um_s=excitation["velocity_um_s"],
+    )
     plant.reset(seed=int(noise_seed.generate_state(1)[0]))
     out = []
     for i in range(0, len(refs), 8):
@@ -69,12 +94,14 @@ def _desired(entry: Mapping[str, Any], config: Any, rate_hz: float) -> tuple[Any
     if entry["kind"] == "sine":
         w = entry["omega_rad_s"]
         duration = entry["periods"] * 2 * np.pi / w + TAIL_S
-        x = trajectories.make("sine", duration_s=duration, rate_hz=rate_hz, offset_um=centre, amplitude_um=half,
-                              omega_rad_s=w)
+        x = trajectories.make(
+            "sine", duration_s=duration, rate_hz=rate_hz, offset_um=centre, amplitude_um=half, omega_rad_s=w
+        )
         skip = 2 * np.pi / w
     else:
-        x = trajectories.make(entry["family"], duration_s=entry["duration_s"] + TAIL_S, rate_hz=rate_hz,
-                              **entry["settings"])
+        x = trajectories.make(
+            entry["family"], duration_s=entry["duration_s"] + TAIL_S, rate_hz=rate_hz, **entry["settings"]
+        )
         if entry["scale"]:
             x = centre + (x - 30.0) * (half / 30.0)
         skip = entry["skip_s"]
@@ -90,16 +117,18 @@ def _fit(method: Any, name: str, plant: Any, recordings: list | None) -> Any:
         if getattr(method, "stroke_um", "absent") is None:  # as piezotrack train --plant
             from piezotrack.learn.defaults import default_stroke
 
-            method.set_params(stroke_um=default_stroke([r["reference"] for r in recordings],
-                                                       within=plant.limits.stroke_um))
+            method.set_params(
+                stroke_um=default_stroke([r["reference"] for r in recordings], within=plant.limits.stroke_um)
+            )
         return method.fit(recordings, **options)
     return method.fit(plant, **options)
 
 
 def failed_result(params: Mapping[str, Any], key: str, error: str) -> dict[str, Any]:
     """A trial's result when it raised (or its worker died): one failed row per trajectory."""
-    rows = [_row(params, key, t["name"], t.get("omega_rad_s"), status="failed", error=error)
-            for t in params["trajectories"]]
+    rows = [
+        _row(params, key, t["name"], t.get("omega_rad_s"), status="failed", error=error) for t in params["trajectories"]
+    ]
     return {"key": key, "status": "failed", "error": error, "params": dict(params), "rows": rows}
 
 
@@ -107,9 +136,19 @@ def _row(params: Mapping[str, Any], key: str, trajectory: str, omega: float | No
     import json
 
     row = {c: float("nan") for c in COLUMNS}
-    row.update(key=key, plant=params["plant"], seed=params["seed"], method=params["method"], label=params["label"],
-               settings=json.dumps(params["settings"], sort_keys=True), trajectory=trajectory,
-               omega_rad_s=_nan(omega), extrapolated=False, error="", status="ok")
+    row.update(
+        key=key,
+        plant=params["plant"],
+        seed=params["seed"],
+        method=params["method"],
+        label=params["label"],
+        settings=json.dumps(params["settings"], sort_keys=True),
+        trajectory=trajectory,
+        omega_rad_s=_nan(omega),
+        extrapolated=False,
+        error="",
+        status="ok",
+    )
     row.update(values)
     return row
 
@@ -132,8 +171,14 @@ def run_trial(params: Mapping[str, Any], key: str) -> dict[str, Any]:
     try:
         return _run(params, key)
     except Exception as exc:  # a trial's failure is data: recorded, the sweep goes on
-        log.warning("trial %s (%s on %s, seed %s) failed: %s", key, params.get("label"), params.get("plant"),
-                    params.get("seed"), exc)
+        log.warning(
+            "trial %s (%s on %s, seed %s) failed: %s",
+            key,
+            params.get("label"),
+            params.get("plant"),
+            params.get("seed"),
+            exc,
+        )
         error = f"{type(exc).__name__}: {exc}"
         result = failed_result(params, key, error)
         result["traceback"] = traceback.format_exc(limit=8)
@@ -177,16 +222,26 @@ def _run(params: Mapping[str, Any], key: str) -> dict[str, Any]:
         s = score(fitted, plant, desired, skip_s=skip, notes=notes)
         true = s.true_errors
         erms = s.errors.erms_um
-        rows.append(_row(
-            params, key, entry["name"], entry.get("omega_rad_s"),
-            erms_um=erms, emax_um=s.errors.emax_um, eaver_percent=s.errors.eaver_ratio_of_means_percent,
-            true_erms_um=_nan(true and true.erms_um), true_emax_um=_nan(true and true.emax_um),
-            true_eaver_percent=_nan(true and true.eaver_ratio_of_means_percent),
-            pid_erms_um=pid.errors.erms_um, pid_true_erms_um=_nan(pid.true_errors and pid.true_errors.erms_um),
-            ratio_to_pid=erms / pid.errors.erms_um if pid.errors.erms_um > 0 else math.nan,
-            noise_rms_um=noise, erms_over_noise=erms / noise if noise > 0 else math.nan,
-            extrapolated=bool(notes),
-        ))
+        rows.append(
+            _row(
+                params,
+                key,
+                entry["name"],
+                entry.get("omega_rad_s"),
+                erms_um=erms,
+                emax_um=s.errors.emax_um,
+                eaver_percent=s.errors.eaver_ratio_of_means_percent,
+                true_erms_um=_nan(true and true.erms_um),
+                true_emax_um=_nan(true and true.emax_um),
+                true_eaver_percent=_nan(true and true.eaver_ratio_of_means_percent),
+                pid_erms_um=pid.errors.erms_um,
+                pid_true_erms_um=_nan(pid.true_errors and pid.true_errors.erms_um),
+                ratio_to_pid=erms / pid.errors.erms_um if pid.errors.erms_um > 0 else math.nan,
+                noise_rms_um=noise,
+                erms_over_noise=erms / noise if noise > 0 else math.nan,
+                extrapolated=bool(notes),
+            )
+        )
     for row in rows:
         row["fit_s"] = fit_s
     return {"key": key, "status": "ok", "error": "", "params": dict(params), "rows": rows, "fit_s": fit_s}

@@ -43,15 +43,19 @@ from piezotrack.learn.defaults import (
     default_stroke,
 )
 
-__all__ = ["DEFAULTS", "SPACE", "TRACK_SKIP_S", "TuneResult", "TuneSpace", "fit_and_score", "tracking_score",
-           "tune"]
+__all__ = ["DEFAULTS", "SPACE", "TRACK_SKIP_S", "TuneResult", "TuneSpace", "fit_and_score", "tracking_score", "tune"]
 
 log = logging.getLogger(__name__)
 
 #: The settings of trial 0: ``piezotrack train``'s defaults (read from them, so the two cannot drift).
 DEFAULTS: Mapping[str, Any] = {
-    "past_ms": DEFAULT_WINDOW_MS, "future_ms": DEFAULT_WINDOW_MS, "model_rate_hz": DEFAULT_MODEL_RATE_HZ,
-    "hidden": 64, "layers": 2, "epochs": DEFAULT_EPOCHS, "lr": DEFAULT_LR,
+    "past_ms": DEFAULT_WINDOW_MS,
+    "future_ms": DEFAULT_WINDOW_MS,
+    "model_rate_hz": DEFAULT_MODEL_RATE_HZ,
+    "hidden": 64,
+    "layers": 2,
+    "epochs": DEFAULT_EPOCHS,
+    "lr": DEFAULT_LR,
 }
 
 
@@ -80,8 +84,18 @@ TRACK_SKIP_S = 0.1
 #: Seeds of the plant's sensor noise on the tracked validation trajectories (the same for every trial).
 TRACK_NOISE_SEED = 7_000
 
-TABLE_COLUMNS = ("trial", "state", *DEFAULTS, "val_erms_um", "val_emax_um", "track_erms_um", "score_um",
-                 "train_s", "best", "error")
+TABLE_COLUMNS = (
+    "trial",
+    "state",
+    *DEFAULTS,
+    "val_erms_um",
+    "val_emax_um",
+    "track_erms_um",
+    "score_um",
+    "train_s",
+    "best",
+    "error",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,16 +118,21 @@ class TuneResult:
     scored_by: str = "modelling"
 
 
-def _estimator(settings: Mapping[str, Any], seed: int, recordings: Sequence[Any],
-               within: tuple[float, float] | None = None) -> Any:
+def _estimator(
+    settings: Mapping[str, Any], seed: int, recordings: Sequence[Any], within: tuple[float, float] | None = None
+) -> Any:
     from piezotrack.learn.closed_lstm import ClosedLSTM
     from piezotrack.learn.features import Timing
     from piezotrack.learn.training import TrainConfig
 
     return ClosedLSTM(
-        hidden=int(settings["hidden"]), layers=int(settings["layers"]),
-        timing=Timing(model_rate_hz=float(settings["model_rate_hz"]), past_ms=float(settings["past_ms"]),
-                      future_ms=float(settings["future_ms"])),
+        hidden=int(settings["hidden"]),
+        layers=int(settings["layers"]),
+        timing=Timing(
+            model_rate_hz=float(settings["model_rate_hz"]),
+            past_ms=float(settings["past_ms"]),
+            future_ms=float(settings["future_ms"]),
+        ),
         train=TrainConfig(epochs=int(settings["epochs"]), lr=float(settings["lr"]), seed=seed),
         stroke_um=default_stroke([r["reference"] for r in recordings], within=within),
     )
@@ -137,16 +156,20 @@ def tracking_score(method: Any, plant_config: Any, validation: Sequence[Any]) ->
     plant = TwinPlant(plant_config)
     squares = []
     for j, rec in enumerate(validation):
-        desired = Trajectory(rec.dt, {"desired": np.asarray(rec["reference"], dtype=float)},
-                             name=f"validation {j}")
+        desired = Trajectory(rec.dt, {"desired": np.asarray(rec["reference"], dtype=float)}, name=f"validation {j}")
         plant.reset(seed=TRACK_NOISE_SEED + j)
         s = score(method, plant, desired, skip_s=TRACK_SKIP_S, tail_s=0.0, notes=[])
-        squares.append(s.errors.erms_um ** 2)
+        squares.append(s.errors.erms_um**2)
     return float(np.sqrt(np.mean(squares)))
 
 
-def fit_and_score(settings: Mapping[str, Any], recordings: Sequence[Any], validation: Sequence[Any],
-                  seed: int = 0, plant_config: Any = None) -> dict[str, Any]:
+def fit_and_score(
+    settings: Mapping[str, Any],
+    recordings: Sequence[Any],
+    validation: Sequence[Any],
+    seed: int = 0,
+    plant_config: Any = None,
+) -> dict[str, Any]:
     """Train on ``recordings`` with ``settings``; the validation scores and the model file's bytes.
 
     ``score_um`` is the tracking score on ``plant_config`` (:func:`tracking_score`) when one
@@ -168,9 +191,15 @@ def fit_and_score(settings: Mapping[str, Any], recordings: Sequence[Any], valida
             blob = path.read_bytes()
     except Exception as exc:  # a bad setting is a failed trial, not a failed search
         return {"error": f"{type(exc).__name__}: {exc}", "train_s": time.perf_counter() - start}
-    return {"val_erms_um": float(errors.epsrms_um), "val_emax_um": float(errors.epsmax_um),
-            "track_erms_um": track, "score_um": float(errors.epsrms_um) if plant_config is None else track,
-            "model": blob, "train_s": time.perf_counter() - start, "error": ""}
+    return {
+        "val_erms_um": float(errors.epsrms_um),
+        "val_emax_um": float(errors.epsmax_um),
+        "track_erms_um": track,
+        "score_um": float(errors.epsrms_um) if plant_config is None else track,
+        "model": blob,
+        "train_s": time.perf_counter() - start,
+        "error": "",
+    }
 
 
 def _suggest(trial: Any, space: TuneSpace, rates: Sequence[float]) -> dict[str, Any]:
@@ -191,11 +220,16 @@ def _check(trials: int, defaults: Mapping[str, Any], space: TuneSpace, loop_rate
     unknown = sorted(set(defaults) - set(DEFAULTS))
     if unknown:
         raise ConfigError(f"unknown default setting {', '.join(unknown)}; the settings are {', '.join(DEFAULTS)}")
-    rates = [float(r) for r in space.model_rate_hz
-             if r <= loop_rate_hz and abs(loop_rate_hz / r - round(loop_rate_hz / r)) < 1e-6]
+    rates = [
+        float(r)
+        for r in space.model_rate_hz
+        if r <= loop_rate_hz and abs(loop_rate_hz / r - round(loop_rate_hz / r)) < 1e-6
+    ]
     if not rates:
-        raise ConfigError(f"no model rate of the search space {space.model_rate_hz} Hz divides the recordings' "
-                          f"loop rate {loop_rate_hz:g} Hz")
+        raise ConfigError(
+            f"no model rate of the search space {space.model_rate_hz} Hz divides the recordings' "
+            f"loop rate {loop_rate_hz:g} Hz"
+        )
     start = {**DEFAULTS, **defaults}
     choices = {**{f.name: getattr(space, f.name) for f in dataclasses.fields(space)}, "model_rate_hz": rates}
     for key, value in start.items():
@@ -205,9 +239,11 @@ def _check(trials: int, defaults: Mapping[str, Any], space: TuneSpace, loop_rate
         else:
             inside = value in choices[key]
         if not inside:
-            raise ConfigError(f"trial 0's {key} = {value!r} (the defaults) is outside the search space "
-                              f"({choices[key] if key != 'lr' else space.lr_range}); widen the space or change "
-                              "the default, so that the search can start from it")
+            raise ConfigError(
+                f"trial 0's {key} = {value!r} (the defaults) is outside the search space "
+                f"({choices[key] if key != 'lr' else space.lr_range}); widen the space or change "
+                "the default, so that the search can start from it"
+            )
     return rates
 
 
@@ -258,8 +294,9 @@ def tune(
     except ImportError:
         from piezotrack.sweep.engine import INSTALL_HINT, RayMissingError
 
-        raise RayMissingError(f"tune searches with Optuna, which is not installed; install the extra: "
-                              f"{INSTALL_HINT}") from None
+        raise RayMissingError(
+            f"tune searches with Optuna, which is not installed; install the extra: {INSTALL_HINT}"
+        ) from None
     space = SPACE if space is None else space
     recordings, validation = list(recordings), list(validation)
     if not recordings or not validation:
@@ -268,8 +305,10 @@ def tune(
     if len(rates_hz) > 1:
         raise DataError(f"the recordings have different sample rates {sorted(rates_hz)} Hz; tune on one rate")
     if plant is not None and abs(plant.sampling.rate_hz - recordings[0].rate_hz) > 1e-6 * plant.sampling.rate_hz:
-        raise DataError(f"the recordings are sampled at {recordings[0].rate_hz:g} Hz and the plant's loop runs at "
-                        f"{plant.sampling.rate_hz:g} Hz; score on the plant they were recorded on")
+        raise DataError(
+            f"the recordings are sampled at {recordings[0].rate_hz:g} Hz and the plant's loop runs at "
+            f"{plant.sampling.rate_hz:g} Hz; score on the plant they were recorded on"
+        )
     start = {**DEFAULTS, **(defaults or {})}
     rates = _check(trials, defaults or {}, space, recordings[0].rate_hz)
     ray = ensure_ray(num_cpus=num_cpus, address=address)
@@ -296,17 +335,24 @@ def tune(
             result = ray.get(ready[0])
         except Exception as exc:  # the worker died past its retry
             result = {"error": f"{type(exc).__name__}: {str(exc).splitlines()[0]}", "train_s": math.nan}
-        row = {"trial": trial.number, **settings, "train_s": result.get("train_s", math.nan),
-               "error": result.get("error", ""), "best": False}
+        row = {
+            "trial": trial.number,
+            **settings,
+            "train_s": result.get("train_s", math.nan),
+            "error": result.get("error", ""),
+            "best": False,
+        }
         if result.get("error"):
             study.tell(trial, state=optuna.trial.TrialState.FAIL)
-            row.update(state="failed", val_erms_um=math.nan, val_emax_um=math.nan, track_erms_um=math.nan,
-                       score_um=math.nan)
+            row.update(
+                state="failed", val_erms_um=math.nan, val_emax_um=math.nan, track_erms_um=math.nan, score_um=math.nan
+            )
             log.warning("tune trial %d failed: %s", trial.number, result["error"])
         else:
             study.tell(trial, result["score_um"])
-            row.update(state="ok", **{k: result[k] for k in ("val_erms_um", "val_emax_um", "track_erms_um",
-                                                             "score_um")})
+            row.update(
+                state="ok", **{k: result[k] for k in ("val_erms_um", "val_emax_um", "track_erms_um", "score_um")}
+            )
             if best is None or result["score_um"] < best[0]:
                 best = (result["score_um"], result["model"], settings, trial.number)
             if trial.number == 0:
@@ -327,8 +373,16 @@ def tune(
         row["best"] = row["trial"] == best[3]
     table = _write_table(out.with_name(out.name + ".trials.csv"), rows)
     default_row = rows[0]
-    return TuneResult(dict(best[2]), float(best[0]), float(default_row["score_um"]), tuple(rows), out, table,
-                      default_model, "modelling" if plant is None else "tracking")
+    return TuneResult(
+        dict(best[2]),
+        float(best[0]),
+        float(default_row["score_um"]),
+        tuple(rows),
+        out,
+        table,
+        default_model,
+        "modelling" if plant is None else "tracking",
+    )
 
 
 def _write_table(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:
@@ -341,7 +395,13 @@ def _write_table(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(TABLE_COLUMNS)
     for row in rows:
-        writer.writerow(["" if isinstance(row.get(c), float) and not math.isfinite(row[c]) else
-                         (f"{row[c]:.6g}" if isinstance(row.get(c), float) else row.get(c, "")) for c in TABLE_COLUMNS])
+        writer.writerow(
+            [
+                ""
+                if isinstance(row.get(c), float) and not math.isfinite(row[c])
+                else (f"{row[c]:.6g}" if isinstance(row.get(c), float) else row.get(c, ""))
+                for c in TABLE_COLUMNS
+            ]
+        )
     atomic_write_text(path, buffer.getvalue())
     return path

@@ -108,8 +108,6 @@ def make(name: str, /, **kwargs: object) -> np.ndarray:
     try:
         signature.bind(**kwargs)
     except TypeError as exc:
-        params = ", ".join(
-            p for p, v in signature.parameters.items() if v.kind is not v.VAR_KEYWORD
-        )
+        params = ", ".join(p for p, v in signature.parameters.items() if v.kind is not v.VAR_KEYWORD)
         raise ConfigError(f"trajectory family {name!r}: {exc}; it takes: {params}") from None
     return family(**kwargs)

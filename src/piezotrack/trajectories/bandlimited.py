@@ -100,7 +100,8 @@ def bandlimited(
     if not (math.isfinite(band) and 0 < band < rate_hz / 2):
         raise ConfigError(
             f"bandwidth_hz must lie in (0, {rate_hz / 2:g}) Hz, below the Nyquist frequency of rate_hz "
-            f"{rate_hz:g}; got {bandwidth_hz!r}")
+            f"{rate_hz:g}; got {bandwidth_hz!r}"
+        )
     low = 1.0 / duration_s if low_hz is None else float(low_hz)
     if not (math.isfinite(low) and 0 < low <= band):
         raise ConfigError(f"low_hz must lie in (0, bandwidth_hz = {band:g}] Hz, got {low_hz!r}")
@@ -128,7 +129,7 @@ def bandlimited(
         x = np.fft.irfft(spec, n)
         if k > 0:
             x[:k] *= fade
-            x[n - k:] *= fade[::-1]
+            x[n - k :] *= fade[::-1]
         return x
 
     s = faded(spectrum)
@@ -138,8 +139,10 @@ def bandlimited(
     if emphasis is not None:
         gain = np.asarray(emphasis(freqs[bins]), dtype=float)
         if gain.shape != bins.shape or not np.all(np.isfinite(gain) & (gain >= 0)):
-            raise ConfigError(f"emphasis must map frequencies (Hz) to as many finite gains >= 0; got shape "
-                              f"{gain.shape} for {bins.size} frequencies")
+            raise ConfigError(
+                f"emphasis must map frequencies (Hz) to as many finite gains >= 0; got shape "
+                f"{gain.shape} for {bins.size} frequencies"
+            )
         spectrum[bins] *= gain
         s = faded(spectrum)
     return offset + amplitude * s / peak

@@ -117,9 +117,7 @@ def coverage(x: np.ndarray | Sequence[np.ndarray], dt: float) -> Coverage:
         raise DataError("coverage needs at least one trajectory, got none")
     for i, arr in enumerate(arrays):
         if arr.ndim != 1 or arr.size < 3:
-            raise DataError(
-                f"trajectory {i} must be 1-D with at least 3 samples, got shape {arr.shape}"
-            )
+            raise DataError(f"trajectory {i} must be 1-D with at least 3 samples, got shape {arr.shape}")
         if not np.all(np.isfinite(arr)):
             raise DataError(f"trajectory {i} contains NaN or infinite positions")
     speed = np.abs(np.concatenate([derivatives(a, dt)[0] for a in arrays]))

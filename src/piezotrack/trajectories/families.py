@@ -76,9 +76,7 @@ def sample_times(duration_s: float, rate_hz: float) -> np.ndarray:
     rate_hz = _positive("rate_hz", rate_hz)
     n = int(round(duration_s * rate_hz))
     if n < 2:
-        raise ConfigError(
-            f"duration_s={duration_s} at rate_hz={rate_hz} gives {n} samples; need at least 2"
-        )
+        raise ConfigError(f"duration_s={duration_s} at rate_hz={rate_hz} gives {n} samples; need at least 2")
     return np.arange(n) / rate_hz
 
 
@@ -191,9 +189,7 @@ def triangle(
     period_s = _positive("period_s", period_s)
     sigma = float(smoothing_s)
     if not (math.isfinite(sigma) and 0 <= sigma <= period_s / 10):
-        raise ConfigError(
-            f"smoothing_s must lie in [0, period_s/10] = [0, {period_s / 10:g}] s, got {sigma!r}"
-        )
+        raise ConfigError(f"smoothing_s must lie in [0, period_s/10] = [0, {period_s / 10:g}] s, got {sigma!r}")
     half = period_s / 2
     slope = 2 * amplitude_um / half
     low = offset_um - amplitude_um
@@ -262,8 +258,7 @@ def multisine(
         raise ConfigError(f"frequencies_hz must be positive finite numbers, got {frequencies_hz!r}")
     if np.any(freqs >= rate_hz / 2):
         raise ConfigError(
-            f"frequencies_hz must stay below the Nyquist frequency {rate_hz / 2:g} Hz, "
-            f"got max {freqs.max():g}"
+            f"frequencies_hz must stay below the Nyquist frequency {rate_hz / 2:g} Hz, got max {freqs.max():g}"
         )
     if amplitudes is None:
         amps = np.ones_like(freqs)
@@ -271,8 +266,7 @@ def multisine(
         amps = np.asarray(amplitudes, dtype=float).reshape(-1)
         if amps.shape != freqs.shape or not np.all(np.isfinite(amps)) or np.any(amps < 0):
             raise ConfigError(
-                f"amplitudes must be {freqs.size} non-negative numbers (one per frequency), "
-                f"got {amplitudes!r}"
+                f"amplitudes must be {freqs.size} non-negative numbers (one per frequency), got {amplitudes!r}"
             )
     offset_um = _finite("offset_um", offset_um)
     amplitude_um = _positive("amplitude_um", amplitude_um)
@@ -390,9 +384,7 @@ def steps(
     dwell_s = _positive("dwell_s", dwell_s)
     sigma = float(smoothing_s)
     if not (math.isfinite(sigma) and 0 <= sigma <= dwell_s / 10):
-        raise ConfigError(
-            f"smoothing_s must lie in [0, dwell_s/10] = [0, {dwell_s / 10:g}] s, got {sigma!r}"
-        )
+        raise ConfigError(f"smoothing_s must lie in [0, dwell_s/10] = [0, {dwell_s / 10:g}] s, got {sigma!r}")
     n_levels = int(math.floor(t[-1] / dwell_s)) + 2  # one spare for the look-ahead
     if levels_um is None:
         low_um, high_um = _finite("low_um", low_um), _finite("high_um", high_um)
@@ -454,9 +446,7 @@ def from_file(
     """
     from piezotrack.io import read_trajectory  # lazy: io sits above this module
 
-    tr = read_trajectory(
-        path, mapping=mapping, expected_rate_hz=rate_hz, rate_tol=rate_tol, required=("desired",)
-    )
+    tr = read_trajectory(path, mapping=mapping, expected_rate_hz=rate_hz, rate_tol=rate_tol, required=("desired",))
     x = np.array(tr["desired"], dtype=float)
     if duration_s is not None:
         n = int(round(_positive("duration_s", duration_s) * tr.rate_hz))

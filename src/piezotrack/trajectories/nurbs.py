@@ -162,17 +162,14 @@ class NurbsSpec:
         for name in ("mean_um", "std_um", "margin_um"):
             value = getattr(self, name)
             if not math.isfinite(value) or (name != "mean_um" and value < 0):
-                raise ConfigError(
-                    f"{name} must be a finite number (>= 0 for a spread), got {value!r}"
-                )
+                raise ConfigError(f"{name} must be a finite number (>= 0 for a spread), got {value!r}")
         _check_range("spacing_s", self.spacing_s, "s")
         _check_range("weight_range", self.weight_range, "")
         if int(self.degree) != self.degree or self.degree < 1:
             raise ConfigError(f"degree must be a positive integer, got {self.degree!r}")
         if self.filter_hz is not None and not (0 < self.filter_hz < self.rate_hz / 2):
             raise ConfigError(
-                f"filter_hz must be None or in (0, rate_hz/2) = (0, {self.rate_hz / 2:g}) Hz, "
-                f"got {self.filter_hz!r}"
+                f"filter_hz must be None or in (0, rate_hz/2) = (0, {self.rate_hz / 2:g}) Hz, got {self.filter_hz!r}"
             )
         if int(self.filter_order) != self.filter_order or self.filter_order < 1:
             raise ConfigError(f"filter_order must be a positive integer, got {self.filter_order!r}")
@@ -251,9 +248,7 @@ def rational_bspline(
     """
     m = times.size
     if not (values.shape == weights.shape == (m,) and np.all(weights > 0)):
-        raise ConfigError(
-            "times, values and weights must be 1-D of one length, with positive weights"
-        )
+        raise ConfigError("times, values and weights must be 1-D of one length, with positive weights")
     if m < degree + 1:
         raise ConfigError(f"a degree-{degree} spline needs at least {degree + 1} control points")
     interior = np.convolve(times[1:-1], np.ones(degree) / degree, mode="valid")
@@ -270,9 +265,7 @@ def _padding_s(spec: NurbsSpec) -> tuple[float, float]:
     return filter_pad, (spec.degree + 1) * spec.spacing_s[1]
 
 
-def _control_points(
-    spec: NurbsSpec, rng: np.random.Generator
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _control_points(spec: NurbsSpec, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Times, clipped values and weights; always the same number of draws per spec.
 
     The control points start ``sum(_padding_s)`` before ``t = 0`` and end at
@@ -299,9 +292,7 @@ def _raw(spec: NurbsSpec, rng: np.random.Generator) -> np.ndarray:
     extra = int(math.ceil(_padding_s(spec)[0] * spec.rate_hz))
     k = np.arange(-extra, t.size + extra)
     x = rational_bspline(times, values, weights, int(spec.degree), k / spec.rate_hz)
-    sos = signal.butter(
-        int(spec.filter_order), spec.filter_hz, btype="low", fs=spec.rate_hz, output="sos"
-    )
+    sos = signal.butter(int(spec.filter_order), spec.filter_hz, btype="low", fs=spec.rate_hz, output="sos")
     return signal.sosfiltfilt(sos, x)[extra : extra + t.size]
 
 
@@ -366,9 +357,7 @@ def _seed_sequences(seed: SeedLike, count: int) -> list[np.random.SeedSequence]:
     return seed.spawn(count)
 
 
-def random_nurbs(
-    spec: NurbsSpec | Sequence[NurbsSpec], seed: SeedLike = None, count: int = 1
-) -> list[np.ndarray]:
+def random_nurbs(spec: NurbsSpec | Sequence[NurbsSpec], seed: SeedLike = None, count: int = 1) -> list[np.ndarray]:
     """Random NURBS training trajectories within the spec's limits.
 
     Parameters
@@ -459,26 +448,21 @@ def nurbs_trajectory(
     known = [f.name for f in dataclasses.fields(NurbsSpec) if f.name not in fixed]
     unknown = sorted(set(settings) - set(known))
     if unknown:
-        raise ConfigError(
-            f"unknown NURBS setting(s) {', '.join(unknown)}; known: {', '.join(known)}"
-        )
+        raise ConfigError(f"unknown NURBS setting(s) {', '.join(unknown)}; known: {', '.join(known)}")
     clean: dict[str, object] = {}
     for key, value in settings.items():
         if key == "limits" and isinstance(value, dict):
             lim_known = {f.name for f in dataclasses.fields(MotionRange)}
             if "position_um" in value:
                 raise ConfigError(
-                    "limits.position_um was renamed limits.stroke_um (same meaning, µm); "
-                    "write stroke_um instead"
+                    "limits.position_um was renamed limits.stroke_um (same meaning, µm); write stroke_um instead"
                 )
             if set(value) - lim_known:
                 raise ConfigError(
                     f"unknown limits key(s) {', '.join(sorted(set(value) - lim_known))}; "
                     f"known: {', '.join(sorted(lim_known))}"
                 )
-            value = TrajectoryLimits(
-                **{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()}
-            )
+            value = TrajectoryLimits(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()})
         clean[key] = tuple(value) if isinstance(value, list) else value
     spec = NurbsSpec(duration_s=duration_s, rate_hz=rate_hz, **clean)
     return random_nurbs(spec, seed=seed)[0]

@@ -38,9 +38,7 @@ class _Calibration:
         rate = _CAL_SAMPLES_PER_SPACING / mean_spacing
         if spec.filter_hz is not None:
             rate = max(rate, 20.0 * spec.filter_hz)
-        cal = dataclasses.replace(
-            spec, duration_s=_CAL_SPACINGS * mean_spacing, rate_hz=rate
-        ).validate()
+        cal = dataclasses.replace(spec, duration_s=_CAL_SPACINGS * mean_spacing, rate_hz=rate).validate()
         speeds, extremes = [], []
         for child in _seed_sequences(seed, count):
             x = _raw(cal, np.random.default_rng(child))
@@ -69,9 +67,7 @@ def _check_quantile(quantile: float) -> None:
         raise ConfigError(f"quantile must be in (0, 1], got {quantile!r}")
 
 
-def velocity_reached(
-    spec: NurbsSpec, *, quantile: float = 0.99, count: int = 8, seed: int = 0
-) -> float:
+def velocity_reached(spec: NurbsSpec, *, quantile: float = 0.99, count: int = 8, seed: int = 0) -> float:
     """The ``quantile`` of ``|v|`` that a spec's trajectories reach, µm/s.
 
     Measured on ``count`` trajectories of 64 mean spacings each, from a fixed

@@ -101,9 +101,7 @@ def lugre_force(z: float, z_rate: float, v: float, sigma0: float, sigma1: float,
 
 
 @njit(cache=True, inline="always")
-def mode_acceleration(
-    x: float, v: float, x_c: float, force: float, k: float, c: float, m: float
-) -> float:
+def mode_acceleration(x: float, v: float, x_c: float, force: float, k: float, c: float, m: float) -> float:
     """First mechanical mode m*a + c*v + k*x = k*x_c - force, in µm/s^2.
 
     k in N/µm, c in N·s/m, m in kg, v in µm/s, force in N.
@@ -118,9 +116,7 @@ def lowpass_step(y_f: float, y: float, decay: float, gain: float) -> float:
 
 
 @njit(cache=True, inline="always")
-def pi_step(
-    error: float, integral: float, kp: float, ki_ts: float, u_min: float, u_max: float
-) -> tuple[float, float]:
+def pi_step(error: float, integral: float, kp: float, ki_ts: float, u_min: float, u_max: float) -> tuple[float, float]:
     """Discrete PI with output limits and conditional-integration anti-windup.
 
     Returns (u, new_integral). The integral is held whenever integrating would

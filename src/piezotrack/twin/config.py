@@ -58,11 +58,13 @@ class Amplifier:
     v_min: float = _p(-30.0, "V", "lowest output voltage", -1000.0, 1000.0)
     v_max: float = _p(150.0, "V", "highest output voltage", -1000.0, 1000.0)
     # Off (0) in the reference twin. Piezo amplifiers deliver about 1 mA .. 10 A.
-    current_max_mA: float = _p(0.0, "mA", "output current limit into the stack (0: unlimited); the "
-                               "output slews at most I_max/C", 0.0, 1e4)
+    current_max_mA: float = _p(
+        0.0, "mA", "output current limit into the stack (0: unlimited); the output slews at most I_max/C", 0.0, 1e4
+    )
     # Stacks and stages: about 0.01 .. 100 uF (multilayer stacks, ~1.5 uF per 10 um of stroke).
-    capacitance_uF: float = _p(0.0, "uF", "the stack's capacitance the current limit charges (needed "
-                               "with current_max_mA)", 0.0, 1e3)
+    capacitance_uF: float = _p(
+        0.0, "uF", "the stack's capacitance the current limit charges (needed with current_max_mA)", 0.0, 1e3
+    )
 
 
 @dataclass(frozen=True)
@@ -73,8 +75,9 @@ class Hysteresis:
     beta: float = _p(0.0125, "1/V", "Bouc-Wen beta (must exceed |gamma|)", 0.0, 1.0)
     gamma: float = _p(0.0030, "1/V", "Bouc-Wen gamma", -1.0, 1.0)
     # Off (0) in the reference twin: rate-independent hysteresis. See components.rate_alpha.
-    alpha_rate_s_per_V: float = _p(0.0, "s/V", "rate dependence: alpha*(1 + alpha_rate*|du/dt|), "
-                                   "capped at 0.95 (0: rate-independent)", 0.0, 1.0)
+    alpha_rate_s_per_V: float = _p(
+        0.0, "s/V", "rate dependence: alpha*(1 + alpha_rate*|du/dt|), capped at 0.95 (0: rate-independent)", 0.0, 1.0
+    )
 
 
 @dataclass(frozen=True)
@@ -117,14 +120,16 @@ class Sensor:
     filter_corner_hz: float = _p(1_000.0, "Hz", "feedback low-pass corner", 0.0, 1e6, open_low=True)
     filter_gain: float = _p(1.0, "", "feedback low-pass DC gain G0", 0.1, 10.0)
     # Off (0) in the reference twin; sensor conversion plus ADC and DSP latency, whole samples.
-    delay_samples: int = _p(0, "samples", "sensor and ADC delay: the loop reads the position this many "
-                            "samples late", 0, 64)
+    delay_samples: int = _p(
+        0, "samples", "sensor and ADC delay: the loop reads the position this many samples late", 0, 64
+    )
 
 
 @dataclass(frozen=True)
 class Controller:
-    kind: str = field(default="pi", metadata={
-        "unit": "", "doc": "feedback law: 'pi', 'pismc' (PI sliding mode) or 'open' (none)"})
+    kind: str = field(
+        default="pi", metadata={"unit": "", "doc": "feedback law: 'pi', 'pismc' (PI sliding mode) or 'open' (none)"}
+    )
     # The loop must also be stable: validate() checks the linearised loop (see
     # piezotrack.twin.stability); these ranges only refuse absurd numbers.
     kp_V_per_um: float = _p(0.25, "V/um", "proportional gain", 0.0, 100.0)
@@ -141,14 +146,14 @@ class Limits:
     """The range of motion the twin accepts (:attr:`motion` gives it as one
     :class:`~piezotrack.motion.MotionRange`; the key names follow it)."""
 
-    stroke_min_um: float = _p(-5.0, "um", "lowest commandable reference (nominal working range 0-60 um)",
-                              -1e4, 1e4)
-    stroke_max_um: float = _p(65.0, "um", "highest commandable reference (nominal working range 0-60 um)",
-                              -1e4, 1e4)
-    velocity_um_s: float = _p(5_000.0, "um/s", "largest reference speed accepted (per sample step too)",
-                              0.0, 1e7, open_low=True)
-    acceleration_um_s2: float = _p(1e6, "um/s^2", "largest reference acceleration (declared; the twin checks "
-                                   "speed only)", 0.0, 1e12, open_low=True)
+    stroke_min_um: float = _p(-5.0, "um", "lowest commandable reference (nominal working range 0-60 um)", -1e4, 1e4)
+    stroke_max_um: float = _p(65.0, "um", "highest commandable reference (nominal working range 0-60 um)", -1e4, 1e4)
+    velocity_um_s: float = _p(
+        5_000.0, "um/s", "largest reference speed accepted (per sample step too)", 0.0, 1e7, open_low=True
+    )
+    acceleration_um_s2: float = _p(
+        1e6, "um/s^2", "largest reference acceleration (declared; the twin checks speed only)", 0.0, 1e12, open_low=True
+    )
 
     @property
     def motion(self) -> MotionRange:
@@ -157,8 +162,7 @@ class Limits:
         >>> Limits().motion
         MotionRange(stroke_um=(-5.0, 65.0), velocity_um_s=5000.0, acceleration_um_s2=1000000.0)
         """
-        return MotionRange((self.stroke_min_um, self.stroke_max_um), self.velocity_um_s,
-                           self.acceleration_um_s2)
+        return MotionRange((self.stroke_min_um, self.stroke_max_um), self.velocity_um_s, self.acceleration_um_s2)
 
 
 #: Keys renamed when the range-of-motion names were unified: old (section, key) -> new key.
@@ -219,9 +223,7 @@ def from_dict(data: dict[str, Any], base: PlantConfig | None = None, source: str
     updated = {}
     for sec_name, values in data.items():
         if sec_name not in sections:
-            raise ConfigError(
-                f"unknown section [{sec_name}]{where}; known sections: {', '.join(sections)}"
-            )
+            raise ConfigError(f"unknown section [{sec_name}]{where}; known sections: {', '.join(sections)}")
         if not isinstance(values, dict):
             raise ConfigError(f"[{sec_name}]{where} must be a table of key = value pairs")
         current = getattr(base, sec_name)
@@ -236,8 +238,7 @@ def from_dict(data: dict[str, Any], base: PlantConfig | None = None, source: str
                 )
             if key not in known:
                 raise ConfigError(
-                    f"unknown key {sec_name}.{key}{where}; known keys of [{sec_name}]: "
-                    f"{', '.join(known)}"
+                    f"unknown key {sec_name}.{key}{where}; known keys of [{sec_name}]: {', '.join(known)}"
                 )
             default = getattr(current, key)
             changes[key] = _coerce(f"{sec_name}.{key}", value, default, where)
@@ -284,8 +285,7 @@ def _split_preset(data: dict[str, Any], path: str | os.PathLike) -> dict[str, st
         raise ConfigError(f"[preset] in {path} must be a table of key = value pairs")
     for key, value in table.items():
         if key not in PRESET_KEYS:
-            raise ConfigError(f"unknown key preset.{key} in {path}; known keys of [preset]: "
-                              f"{', '.join(PRESET_KEYS)}")
+            raise ConfigError(f"unknown key preset.{key} in {path}; known keys of [preset]: {', '.join(PRESET_KEYS)}")
         if not isinstance(value, str):
             raise ConfigError(f"preset.{key} in {path} must be a string, got {shown(value)}")
     return table
@@ -401,8 +401,7 @@ def validate(c: PlantConfig) -> None:
     need(
         c.sampling.rate_hz >= 2 * c.sensor.filter_corner_hz,
         "sampling.rate_hz",
-        f"the loop rate must be at least twice the feedback filter corner "
-        f"({2 * c.sensor.filter_corner_hz:g} Hz)",
+        f"the loop rate must be at least twice the feedback filter corner ({2 * c.sensor.filter_corner_hz:g} Hz)",
     )
     _check_stability(c)
 

@@ -31,11 +31,44 @@ from piezotrack.twin.components import (
 
 # Indices into the parameter vector built by piezotrack.twin.plant.pack_params.
 (
-    P_TS, P_SUB, P_WA, P_VMIN, P_VMAX, P_DP, P_ALPHA, P_BETA, P_GAMMA,
-    P_A1, P_TAU1, P_A2, P_TAU2, P_K, P_C, P_M,
-    P_S0, P_S1, P_S2, P_FC, P_FS, P_VS,
-    P_DECAY, P_G0, P_CTRL, P_KP, P_KITS, P_UMIN, P_UMAX, P_LAM, P_KSW, P_PHI,
-    P_XLO, P_XHI, P_SLEW, P_ARATE, P_ACAP, P_DELAY,
+    P_TS,
+    P_SUB,
+    P_WA,
+    P_VMIN,
+    P_VMAX,
+    P_DP,
+    P_ALPHA,
+    P_BETA,
+    P_GAMMA,
+    P_A1,
+    P_TAU1,
+    P_A2,
+    P_TAU2,
+    P_K,
+    P_C,
+    P_M,
+    P_S0,
+    P_S1,
+    P_S2,
+    P_FC,
+    P_FS,
+    P_VS,
+    P_DECAY,
+    P_G0,
+    P_CTRL,
+    P_KP,
+    P_KITS,
+    P_UMIN,
+    P_UMAX,
+    P_LAM,
+    P_KSW,
+    P_PHI,
+    P_XLO,
+    P_XHI,
+    P_SLEW,
+    P_ARATE,
+    P_ACAP,
+    P_DELAY,
 ) = range(38)
 N_PARAMS = 38
 
@@ -73,12 +106,45 @@ def _advance(s, u_cmd, f_dist, p):
         g = lugre_g(v, p[P_FC], p[P_FS], p[P_VS])
         k1 = _rates(ua, h, q1, q2, x, v, u_cmd, z, g, f_dist, p)
         d = 0.5 * dt
-        k2 = _rates(ua + d * k1[0], h + d * k1[1], q1 + d * k1[2], q2 + d * k1[3],
-                    x + d * k1[4], v + d * k1[5], u_cmd, z, g, f_dist, p)
-        k3 = _rates(ua + d * k2[0], h + d * k2[1], q1 + d * k2[2], q2 + d * k2[3],
-                    x + d * k2[4], v + d * k2[5], u_cmd, z, g, f_dist, p)
-        k4 = _rates(ua + dt * k3[0], h + dt * k3[1], q1 + dt * k3[2], q2 + dt * k3[3],
-                    x + dt * k3[4], v + dt * k3[5], u_cmd, z, g, f_dist, p)
+        k2 = _rates(
+            ua + d * k1[0],
+            h + d * k1[1],
+            q1 + d * k1[2],
+            q2 + d * k1[3],
+            x + d * k1[4],
+            v + d * k1[5],
+            u_cmd,
+            z,
+            g,
+            f_dist,
+            p,
+        )
+        k3 = _rates(
+            ua + d * k2[0],
+            h + d * k2[1],
+            q1 + d * k2[2],
+            q2 + d * k2[3],
+            x + d * k2[4],
+            v + d * k2[5],
+            u_cmd,
+            z,
+            g,
+            f_dist,
+            p,
+        )
+        k4 = _rates(
+            ua + dt * k3[0],
+            h + dt * k3[1],
+            q1 + dt * k3[2],
+            q2 + dt * k3[3],
+            x + dt * k3[4],
+            v + dt * k3[5],
+            u_cmd,
+            z,
+            g,
+            f_dist,
+            p,
+        )
         w = dt / 6.0
         z = lugre_z_step(z, v, dt, p[P_S0], g)
         ua += w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])

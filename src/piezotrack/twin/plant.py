@@ -108,8 +108,7 @@ class TwinPlant:
         self._seed = int(np.random.SeedSequence().entropy) if seed is None else int(seed)
         self._runs = 0
 
-    def run(self, reference: np.ndarray | Trajectory, *, check_speed: bool = True,
-            **inputs: np.ndarray) -> Trajectory:
+    def run(self, reference: np.ndarray | Trajectory, *, check_speed: bool = True, **inputs: np.ndarray) -> Trajectory:
         """Play one reference (µm, at the plant rate); see :meth:`run_batch`."""
         ref = as_reference_array(reference, self.limits, self.dt, check_stroke=self._closed)
         batch_inputs = {k: np.asarray(v, float)[None, :] for k, v in inputs.items()}
@@ -120,7 +119,10 @@ class TwinPlant:
         (speed by :func:`piezotrack.motion.step_rates`, as every range check);
         the :class:`~piezotrack.errors.RangeError` names the worst sample."""
         self.limits.widened(1e-9).require(
-            row, self.dt, quantities=("velocity",), what=f"reference {j}",
+            row,
+            self.dt,
+            quantities=("velocity",),
+            what=f"reference {j}",
             advice="slow the trajectory down or raise limits.velocity_um_s in the plant configuration",
         )
 
@@ -185,8 +187,11 @@ class TwinPlant:
                 "sampling.substeps"
             )
         extra = {}
-        for name, arr in (("feedforward_V", feedforward_V), ("disturbance_V", disturbance_V),
-                          ("disturbance_N", disturbance_N)):
+        for name, arr in (
+            ("feedforward_V", feedforward_V),
+            ("disturbance_V", disturbance_V),
+            ("disturbance_N", disturbance_N),
+        ):
             if arr is None:
                 extra[name] = np.zeros((b, n))
                 continue
@@ -208,8 +213,19 @@ class TwinPlant:
         self._runs += b
         actual, true, voltage = np.empty((b, n)), np.empty((b, n)), np.empty((b, n))
         diverged = np.full(b, -1, dtype=np.int64)
-        loop.run_loop(state, np.ascontiguousarray(refs), extra["feedforward_V"], extra["disturbance_V"],
-                      extra["disturbance_N"], noise, self._params, actual, true, voltage, diverged)
+        loop.run_loop(
+            state,
+            np.ascontiguousarray(refs),
+            extra["feedforward_V"],
+            extra["disturbance_V"],
+            extra["disturbance_N"],
+            noise,
+            self._params,
+            actual,
+            true,
+            voltage,
+            diverged,
+        )
         if (diverged >= 0).any():
             i = int(np.argmax(diverged >= 0))
             k = int(diverged[i])

@@ -218,7 +218,7 @@ def switching_chatter_um(c: Any) -> float:
     true = _probe_run(c, hold, mid)
     if true is None:
         return math.inf
-    swing = float(np.ptp(true[-(n // 3):]))  # a transient has died out by then; a limit cycle has not
+    swing = float(np.ptp(true[-(n // 3) :]))  # a transient has died out by then; a limit cycle has not
     n = max(int(round(SINE_S * rate)), 20)
     sine = mid + SINE_AMPLITUDE * span * np.sin(2 * np.pi * SINE_HZ * np.arange(n) / rate)
     with_switch = _probe_run(c, sine, mid)
@@ -249,9 +249,11 @@ def diagnose_switching(c: Any) -> str:
         else:
             hi = mid
     phi = c.controller.smc_boundary_um
-    return (f"with the other values as given it stays within {limit:.3g} um for controller.smc_gain_V "
-            f"below about {lo:.3g} V (or widen controller.smc_boundary_um = {phi:g} um, which lowers "
-            f"the gain K/phi inside the boundary layer)")
+    return (
+        f"with the other values as given it stays within {limit:.3g} um for controller.smc_gain_V "
+        f"below about {lo:.3g} V (or widen controller.smc_boundary_um = {phi:g} um, which lowers "
+        f"the gain K/phi inside the boundary layer)"
+    )
 
 
 def _with(c: Any, section: str, key: str, value: float) -> Any:

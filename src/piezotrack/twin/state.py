@@ -18,8 +18,16 @@ from piezotrack.twin import loop
 if TYPE_CHECKING:
     from piezotrack.twin.config import PlantConfig
 
-__all__ = ["ALPHA_CAP", "DIVERGENCE_FACTOR", "divergence_bounds", "equilibrium_voltage", "pack_params",
-           "rest_state", "slew_limit_V_per_s", "virgin_hysteresis"]
+__all__ = [
+    "ALPHA_CAP",
+    "DIVERGENCE_FACTOR",
+    "divergence_bounds",
+    "equilibrium_voltage",
+    "pack_params",
+    "rest_state",
+    "slew_limit_V_per_s",
+    "virgin_hysteresis",
+]
 
 _CONTROLLER_CODES = {"pi": loop.CTRL_PI, "open": loop.CTRL_OPEN, "pismc": loop.CTRL_PISMC}
 
@@ -79,6 +87,7 @@ def slew_limit_V_per_s(c: PlantConfig) -> float:
 
 #: A run whose true position leaves this many times the plant's reach has diverged.
 DIVERGENCE_FACTOR = 10.0
+
 
 def divergence_bounds(c: PlantConfig) -> tuple[float, float]:
     """The true positions beyond which a run counts as diverged, µm.

@@ -96,8 +96,7 @@ def info(name: str) -> PresetInfo:
 
     file = path(name)
     table = read_preset_table(file)
-    return PresetInfo(name=name, stage_class=table.get("stage_class", ""), source=table.get("source", ""),
-                      path=file)
+    return PresetInfo(name=name, stage_class=table.get("stage_class", ""), source=table.get("source", ""), path=file)
 
 
 def load(name_or_path: str | os.PathLike | None) -> PlantConfig:
@@ -139,8 +138,9 @@ def scale_to_stroke(position_um: np.ndarray | float, config: PlantConfig) -> np.
     return lo + (np.asarray(position_um, dtype=float) - p_lo) * (hi - lo) / (p_hi - p_lo)
 
 
-def scaled_sine(config: PlantConfig, omega: float, *, periods: int = 3, tail_s: float = 0.05,
-                rate_hz: float | None = None) -> Trajectory:
+def scaled_sine(
+    config: PlantConfig, omega: float, *, periods: int = 3, tail_s: float = 0.05, rate_hz: float | None = None
+) -> Trajectory:
     """The paper's sine 30 + 30 sin(w t) µm mapped to ``config``'s stroke (:func:`scale_to_stroke`).
 
     Parameters
@@ -166,8 +166,7 @@ def scaled_sine(config: PlantConfig, omega: float, *, periods: int = 3, tail_s: 
 
     rate = config.sampling.rate_hz if rate_hz is None else float(rate_hz)
     if omega <= 0 or periods < 1:
-        raise ConfigError(f"scaled_sine needs omega > 0 rad/s and periods >= 1, got omega={omega}, "
-                          f"periods={periods}")
+        raise ConfigError(f"scaled_sine needs omega > 0 rad/s and periods >= 1, got omega={omega}, periods={periods}")
     duration = periods * 2 * np.pi / omega + tail_s
     x = families.sine(duration, rate, omega_rad_s=omega)
     return Trajectory(1 / rate, {"desired": scale_to_stroke(x, config)}, name=f"sine {omega:g} rad/s")
