@@ -76,8 +76,8 @@ nav:
       - piezotrack.trajectory: reference/trajectory.md
       - piezotrack.plant: reference/plant.md
       - piezotrack.motion: reference/motion.md
-      - piezotrack.metrics: reference/metrics.md
-      - piezotrack.excitation: reference/excitation.md
+      - piezotrack.analysis.metrics: reference/metrics.md
+      - piezotrack.trajectories.excitation: reference/excitation.md
       - piezotrack.trajectories: reference/trajectories.md
       - piezotrack.twin: reference/twin.md
       - piezotrack.learn: reference/learn.md

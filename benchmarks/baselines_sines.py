@@ -22,10 +22,10 @@ import time
 import numpy as np
 from _records import recorded, table
 
-from piezotrack import paper
+from piezotrack.analysis.metrics import tracking_errors
 from piezotrack.baselines import ILC, PIPISMC, RBFILC
+from piezotrack.experiments import paper
 from piezotrack.methods import Trials
-from piezotrack.metrics import tracking_errors
 from piezotrack.trajectories import NurbsSpec, random_nurbs, sine, spec_for_velocity
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant

@@ -16,12 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from piezotrack.cli import main as cli_main
-from piezotrack.excitation import plant_references, record
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.defaults import DEFAULT_EPOCHS, DEFAULT_INTERPOLATION, DEFAULT_LR, DEFAULT_SEQ_LEN
 from piezotrack.learn.features import FeatureSpec, Timing
 from piezotrack.learn.model_file import load_model
 from piezotrack.learn.training import TrainConfig
+from piezotrack.trajectories.excitation import plant_references, record
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant
 

@@ -30,11 +30,11 @@ from pathlib import Path
 import numpy as np
 from _records import recorded
 
+from piezotrack.analysis.metrics import tracking_errors
 from piezotrack.cli import main as cli
 from piezotrack.experiments.demo import TAIL_S, sine_desired
 from piezotrack.io import read_trajectories, write_trajectories
 from piezotrack.learn.model_file import load_model
-from piezotrack.metrics import tracking_errors
 
 OMEGAS = (5.0, 15.0, 30.0, 50.0)
 PERIODS = 4

@@ -30,10 +30,10 @@ import time
 import numpy as np
 from _records import recorded, table
 
+from piezotrack.analysis.metrics import tracking_errors
 from piezotrack.baselines import PIPISMC
 from piezotrack.baselines.open_lstm import OpenLSTM
 from piezotrack.learn.training import TrainConfig
-from piezotrack.metrics import tracking_errors
 from piezotrack.trajectories import sine
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
-from piezotrack import paper
+from piezotrack.experiments import paper
 from piezotrack.twin import PlantConfig
 
 sys.path.insert(0, str(Path(__file__).parent))

@@ -31,12 +31,12 @@ import numpy as np
 from _records import recorded
 from scipy.optimize import minimize
 
-from piezotrack import paper
+from piezotrack.analysis.metrics import tracking_errors
 from piezotrack.baselines.pismc import PIPISMC
-from piezotrack.excitation import plant_references
+from piezotrack.experiments import paper
 from piezotrack.experiments.stages import TAIL_S, sine_desired
-from piezotrack.metrics import tracking_errors
 from piezotrack.trajectories import families
+from piezotrack.trajectories.excitation import plant_references
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant, presets
 

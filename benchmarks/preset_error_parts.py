@@ -21,10 +21,10 @@ import logging
 import numpy as np
 from _records import recorded, table
 
+from piezotrack.analysis.metrics import share_at_limits
 from piezotrack.experiments.stages import TAIL_S, score
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import load_model
-from piezotrack.metrics import share_at_limits
 from piezotrack.twin import TwinPlant, presets
 
 OMEGAS = (5.0, 15.0, 30.0, 50.0)

@@ -34,9 +34,9 @@ import numpy as np
 from _records import recorded
 from default_flow import excite_and_train
 
+from piezotrack.analysis.metrics import tracking_errors
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import load_model, read_description
-from piezotrack.metrics import tracking_errors
 from piezotrack.trajectories import families
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant

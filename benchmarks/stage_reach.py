@@ -27,11 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
+from piezotrack.analysis.metrics import share_at_limits, tracking_errors
 from piezotrack.baselines.ilc import ILC
 from piezotrack.cli.checks import positive_float, positive_int
 from piezotrack.experiments.stages import TAIL_S
 from piezotrack.methods import Trials
-from piezotrack.metrics import share_at_limits, tracking_errors
 from piezotrack.twin import PlantConfig, TwinPlant, presets
 
 sys.path.insert(0, str(Path(__file__).parent))

@@ -18,7 +18,7 @@ allows), the tests of :mod:`piezotrack.experiments.tracking_bandwidth`:
 the true-position erms as a percentage of the desired motion's rms about its mean (first
 max(0.5 s, one period) not scored: the twin starts with virgin hysteresis, see SETTLE_S in
 piezotrack.experiments.tracking_bandwidth), with each frequency also in multiples of the loop's
-measured -3 dB bandwidth (piezotrack.frequency_response.measure). Prints the table, writes
+measured -3 dB bandwidth (piezotrack.analysis.frequency_response.measure). Prints the table, writes
 it as JSON and a figure (PNG) into --out.
 
 The Closed-LSTM is trained by the CLI flow with the fast-tracking settings:

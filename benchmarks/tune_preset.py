@@ -33,12 +33,12 @@ from pathlib import Path
 import numpy as np
 from _records import recorded, table
 
-from piezotrack.excitation import plant_references, record
 from piezotrack.experiments.stages import TAIL_S, score
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import load_model
 from piezotrack.sweep.tune import TuneSpace, tune
 from piezotrack.trajectories import families
+from piezotrack.trajectories.excitation import plant_references, record
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant, presets
 

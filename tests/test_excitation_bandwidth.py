@@ -9,8 +9,8 @@ import pytest
 
 from piezotrack.cli import main
 from piezotrack.errors import ConfigError
-from piezotrack.excitation import BandwidthRequest, bandwidth_references, excitation_specs
 from piezotrack.motion import derivatives
+from piezotrack.trajectories.excitation import BandwidthRequest, bandwidth_references, excitation_specs
 
 RATE = 10_000.0
 

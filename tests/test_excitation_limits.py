@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from piezotrack.errors import ConfigError
-from piezotrack.excitation import excitation_references, limit_options
 from piezotrack.motion import MotionRange, derivatives
+from piezotrack.trajectories.excitation import excitation_references, limit_options
 from piezotrack.twin import TwinPlant
 
 

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from scipy.signal import freqz, lfilter
 
-from piezotrack.errors import ConfigError, DataError
-from piezotrack.frequency_response import (
+from piezotrack.analysis.frequency_response import (
     bandwidth_hz,
     estimate_h1,
     measure,
     multisine,
     response_at,
 )
+from piezotrack.errors import ConfigError, DataError
 
 DT = 1e-4
 FC = 40.0  # Hz, corner of the test filter

@@ -17,11 +17,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from piezotrack.catalog import load_methods, make
 from piezotrack.deploy.rig import RigPlant
 from piezotrack.errors import ConfigError, NotFittedError
 from piezotrack.estimator import Estimator
-from piezotrack.excitation import excitation_references, record
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.training import TrainConfig
 from piezotrack.methods import (
@@ -30,9 +28,12 @@ from piezotrack.methods import (
     TrackingMethod,
     Trials,
     UnsupportedPlantError,
+    load_methods,
+    make,
     score,
 )
 from piezotrack.plant import FEEDFORWARD, REFERENCE, PlantLimits
+from piezotrack.trajectories.excitation import excitation_references, record
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant
 

@@ -1,4 +1,4 @@
-"""Tests of piezotrack.metrics against hand-made arrays with known figures."""
+"""Tests of piezotrack.analysis.metrics against hand-made arrays with known figures."""
 
 import json
 import math
@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from piezotrack.errors import ConfigError, DataError
-from piezotrack.metrics import (
+from piezotrack.analysis.metrics import (
     ZERO_FLOOR_UM,
     modelling_errors,
     repeatability,
     tracking_errors,
 )
+from piezotrack.errors import ConfigError, DataError
 
 
 @pytest.fixture

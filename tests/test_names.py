@@ -2,7 +2,7 @@
 
 from piezotrack.baselines.identify import METHODS
 from piezotrack.learn.networks import NETWORKS
-from piezotrack.names import IDENTIFY_METHODS, NETWORK_NAMES
+from piezotrack.registry_names import IDENTIFY_METHODS, NETWORK_NAMES
 
 
 def test_network_names_are_the_network_registry_in_its_order():

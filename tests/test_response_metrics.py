@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from piezotrack.analysis.response_metrics import loop_width, recovery_time, settling_time
 from piezotrack.errors import DataError
-from piezotrack.response_metrics import loop_width, recovery_time, settling_time
 
 
 def test_loop_width_of_a_parallelogram():

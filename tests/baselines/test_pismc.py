@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from piezotrack.analysis.metrics import tracking_errors
 from piezotrack.baselines import PIPISMC, UnsupportedPlantError
 from piezotrack.baselines.pismc import identification_voltage, pismc_config
-from piezotrack.metrics import tracking_errors
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant
 

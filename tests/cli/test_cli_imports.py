@@ -190,7 +190,7 @@ print(sorted(m for m in {heavy!r} if m in sys.modules))
 
 def test_building_the_whole_parser_imports_neither_scipy_nor_torch():
     """``piezotrack --help`` builds every command's parser: none of them may load scipy
-    (about 1.5 s of import through piezotrack.excitation) or torch."""
+    (about 1.5 s of import through piezotrack.trajectories.excitation) or torch."""
     code = BUILD_PARSER.format(heavy=HEAVY)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]", out

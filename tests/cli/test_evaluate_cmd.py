@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
+from piezotrack.analysis.metrics import tracking_errors
 from piezotrack.cli import main
 from piezotrack.io import write_trajectories
-from piezotrack.metrics import tracking_errors
 from piezotrack.trajectory import Trajectory
 
 DT = 1e-3

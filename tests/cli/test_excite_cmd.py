@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
+from piezotrack.analysis.metrics import share_at_limits
 from piezotrack.cli import main
 from piezotrack.io import read_trajectories
-from piezotrack.metrics import share_at_limits
 from piezotrack.trajectories.coverage import coverage
 
 DURATION = "0.05"  # s: 500 samples at the twin's 10 kHz

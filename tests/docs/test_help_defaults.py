@@ -30,7 +30,7 @@ def test_identify_help_gives_the_default_model_rate():
 
 
 def test_excite_help_gives_the_default_velocity():
-    from piezotrack.excitation import DEFAULT_VELOCITY_UM_S
+    from piezotrack.trajectories.excitation import DEFAULT_VELOCITY_UM_S
 
     assert f"(default: {DEFAULT_VELOCITY_UM_S:g} on the reference twin's" in command_help("excite")
 

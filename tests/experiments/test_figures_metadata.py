@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from piezotrack import paper
+from piezotrack.analysis.metrics import tracking_errors
+from piezotrack.experiments import paper
 from piezotrack.experiments import tracking_bandwidth as tb
 from piezotrack.experiments.figures import (
     NOISE_FLOOR_GID,
@@ -21,7 +22,6 @@ from piezotrack.experiments.figures import (
     training_figure,
 )
 from piezotrack.experiments.stages import SineTest
-from piezotrack.metrics import tracking_errors
 from piezotrack.trajectory import Trajectory
 
 RATE_HZ = 2000.0

@@ -3,10 +3,9 @@
 import numpy as np
 import pytest
 
-from piezotrack import paper
+from piezotrack.analysis.metrics import share_at_limits, tracking_errors
 from piezotrack.errors import EnvelopeError
-from piezotrack.experiments import stages
-from piezotrack.metrics import share_at_limits, tracking_errors
+from piezotrack.experiments import paper, stages
 from piezotrack.twin import TwinPlant
 
 

@@ -277,8 +277,8 @@ def test_train_config_validates_itself_naming_the_field():
 
 @pytest.fixture(scope="module")
 def recordings_csv(tmp_path_factory):
-    from piezotrack.excitation import excitation_references, record
     from piezotrack.io import write_trajectories
+    from piezotrack.trajectories.excitation import excitation_references, record
 
     plant = TwinPlant()
     plant.reset(seed=1)

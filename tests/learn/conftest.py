@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
-from piezotrack.excitation import excitation_references, record
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.training import TrainConfig
+from piezotrack.trajectories.excitation import excitation_references, record
 from piezotrack.twin import TwinPlant
 
 

@@ -7,10 +7,10 @@ import logging
 import numpy as np
 import pytest
 
-from piezotrack.excitation import excitation_references, record
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.measured import find_glitches, repair_glitches
 from piezotrack.learn.training import training_pairs
+from piezotrack.trajectories.excitation import excitation_references, record
 from piezotrack.twin import TwinPlant
 
 

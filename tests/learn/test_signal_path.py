@@ -10,13 +10,13 @@ import pytest
 
 from piezotrack.deploy.streaming import StreamingCompensator
 from piezotrack.errors import ConfigError, DataError
-from piezotrack.excitation import excitation_references, record
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.features import FeatureSpec, Timing
 from piezotrack.learn.model import ReferenceChatterError, find_chatter
 from piezotrack.learn.model_file import describe, load_model, save_model, write_model_file
 from piezotrack.learn.prefilter import apply_fir, design
 from piezotrack.learn.training import TrainConfig, low_pass
+from piezotrack.trajectories.excitation import excitation_references, record
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant
 from piezotrack.twin.config import PlantConfig

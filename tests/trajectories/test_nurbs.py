@@ -247,7 +247,7 @@ def test_nurbs_family_takes_config_style_settings():
 
 
 def test_public_names_exist():
-    import piezotrack.metrics
+    import piezotrack.analysis.metrics
     import piezotrack.trajectories
     import piezotrack.trajectories.families
     import piezotrack.trajectories.nurbs
@@ -256,7 +256,7 @@ def test_public_names_exist():
         piezotrack.trajectories,
         piezotrack.trajectories.families,
         piezotrack.trajectories.nurbs,
-        piezotrack.metrics,
+        piezotrack.analysis.metrics,
     ):
         missing = [name for name in module.__all__ if not hasattr(module, name)]
         assert not missing, f"{module.__name__}.__all__ names missing objects: {missing}"

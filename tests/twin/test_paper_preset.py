@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from piezotrack import paper
+from piezotrack.analysis.metrics import tracking_errors
+from piezotrack.experiments import paper
 from piezotrack.experiments.stages import TAIL_S, sine_desired
-from piezotrack.metrics import tracking_errors
 from piezotrack.twin import TwinPlant, presets
 
 

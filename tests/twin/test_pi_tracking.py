@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from piezotrack import paper
-from piezotrack.metrics import tracking_errors
+from piezotrack.analysis.metrics import tracking_errors
+from piezotrack.experiments import paper
 from piezotrack.twin import TwinPlant
 
 #: The paper's PID row of Table 3: erms (µm) of 30 + 30 sin(w t) µm, by w (rad/s).

@@ -43,7 +43,7 @@ from piezotrack.learn.simple_inverses import (
     score_inverses,
 )
 from piezotrack.learn.training import low_pass
-from piezotrack.names import IDENTIFY_METHODS
+from piezotrack.registry_names import IDENTIFY_METHODS
 from piezotrack.trajectory import Trajectory
 
 __all__ = [
@@ -60,7 +60,7 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: The identification methods (named in :mod:`piezotrack.names`, which ``--help`` reads without this module).
+#: The identification methods (named in :mod:`piezotrack.registry_names`, which ``--help`` reads without this module).
 METHODS = IDENTIFY_METHODS
 #: A fit whose residual rms is at least this share of the signal's own rms (about its mean) explains nothing.
 EXPLAINS_NOTHING = 0.9

@@ -34,10 +34,17 @@ from typing import TypeVar
 import numpy as np
 from scipy.signal import butter, filtfilt
 
+from piezotrack.analysis.metrics import tracking_errors
 from piezotrack.errors import DataError
 from piezotrack.estimator import Estimator
-from piezotrack.methods import Trials, UnsupportedPlantError, check_fitted, check_supports, desired_signal, register
-from piezotrack.metrics import tracking_errors
+from piezotrack.methods.contract import (
+    Trials,
+    UnsupportedPlantError,
+    check_fitted,
+    check_supports,
+    desired_signal,
+    register,
+)
 from piezotrack.plant import REFERENCE, Plant, inside_plant_limits
 from piezotrack.trajectory import Trajectory
 

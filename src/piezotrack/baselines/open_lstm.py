@@ -53,13 +53,13 @@ import numpy as np
 
 from piezotrack.baselines.prandtl_ishlinskii import INITIAL_STATES, starts_mid_cycle
 from piezotrack.errors import ConfigError, DataError, EnvelopeRangeError
-from piezotrack.excitation import excitation_references
 from piezotrack.learn.features import FeatureSpec, correction_to_loop_rate
 from piezotrack.learn.model import Envelope, InverseModel
 from piezotrack.learn.network_method import NetworkMethod, network_shape
 from piezotrack.learn.training import TrainConfig, low_pass, training_meta, training_pairs
-from piezotrack.methods import UnsupportedPlantError, check_fitted, check_supports, desired_signal, register
+from piezotrack.methods.contract import UnsupportedPlantError, check_fitted, check_supports, desired_signal, register
 from piezotrack.plant import FEEDFORWARD, Plant, ReconfigurablePlant, describe_plant
+from piezotrack.trajectories.excitation import excitation_references
 from piezotrack.trajectory import Trajectory
 
 __all__ = ["END_STATES", "OpenLSTM", "continuation", "ends_moving", "lead_in", "open_loop_pairs", "own_cycle"]
@@ -338,7 +338,7 @@ class OpenLSTM(NetworkMethod):
 
         The plant rebuilt with its feedback off (``plant.with_feedback("open")``),
         seeded with ``seed``; the voltages come from
-        :func:`~piezotrack.excitation.excitation_references` in V, within the
+        :func:`~piezotrack.trajectories.excitation.excitation_references` in V, within the
         plant's declared ``limits.voltage_V``.
         """
         if int(self.count) != self.count or self.count < 1:

@@ -30,7 +30,7 @@ from piezotrack.learn.model_file import (
     read_model_file,
     write_model_file,
 )
-from piezotrack.methods import check_fitted
+from piezotrack.methods.contract import check_fitted
 
 __all__ = ["KIND", "MAX_OPERATORS", "load_pi_model", "save_pi_model"]
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 from typing import Any
 
 from piezotrack.estimator import Estimator
-from piezotrack.methods import check_fitted, check_supports, desired_signal, register
+from piezotrack.methods.contract import check_fitted, check_supports, desired_signal, register
 from piezotrack.plant import REFERENCE, Plant
 from piezotrack.trajectory import Trajectory
 

@@ -27,7 +27,7 @@ import numpy as np
 from piezotrack.baselines.prandtl_ishlinskii import DEFAULT_THRESHOLDS_V, PrandtlIshlinskii
 from piezotrack.errors import DataError
 from piezotrack.estimator import Estimator
-from piezotrack.methods import (
+from piezotrack.methods.contract import (
     UnsupportedPlantError,
     check_fitted,
     check_supports,

@@ -30,7 +30,7 @@ from numba import njit
 from scipy.optimize import nnls
 
 from piezotrack.errors import ConfigError, DataError, EnvelopeError
-from piezotrack.methods import check_fitted
+from piezotrack.methods.contract import check_fitted
 
 __all__ = [
     "DEFAULT_THRESHOLDS_V",

@@ -1,6 +1,6 @@
 """``piezotrack evaluate``: tracking error figures of a recording against its desired trajectory.
 
-The figures are :func:`piezotrack.metrics.tracking_errors` (the paper's
+The figures are :func:`piezotrack.analysis.metrics.tracking_errors` (the paper's
 Eqs. 18–20) of the recording's ``actual_um`` (or ``true_um``) against the
 desired file's ``desired_um``, trajectory by trajectory.
 """
@@ -13,11 +13,11 @@ import logging
 import math
 import os
 
+from piezotrack.analysis.metrics import TrackingErrors, tracking_errors
 from piezotrack.cli.options import add_command, add_read_options, non_negative_float, read_options
 from piezotrack.cli.paths import check_inputs
 from piezotrack.errors import DataError
 from piezotrack.io import ReadOptions, read_trajectories
-from piezotrack.metrics import TrackingErrors, tracking_errors
 from piezotrack.trajectory import Trajectory, column_name
 
 log = logging.getLogger(__name__)

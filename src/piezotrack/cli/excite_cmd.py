@@ -1,9 +1,9 @@
 """``piezotrack excite``: random NURBS training excitation, recorded on the twin.
 
-The references come from :func:`piezotrack.excitation.excitation_references`
+The references come from :func:`piezotrack.trajectories.excitation.excitation_references`
 (specs from slow up to ``--velocity``, see
-:func:`piezotrack.excitation.excitation_specs`) and are played on the twin in
-batches through :func:`piezotrack.excitation.record`. What the data set covers
+:func:`piezotrack.trajectories.excitation.excitation_specs`) and are played on the twin in
+batches through :func:`piezotrack.trajectories.excitation.record`. What the data set covers
 is :func:`piezotrack.trajectories.nurbs.coverage` of the references, the signal
 a trained model's envelope is taken from.
 """
@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from piezotrack.analysis.metrics import AT_LIMIT_WARN_SHARE, share_at_limits
 from piezotrack.cli.options import (
     add_command,
     add_output_file_option,
@@ -32,14 +33,13 @@ from piezotrack.cli.paths import available_memory_bytes, check_inputs, check_mem
 from piezotrack.errors import ConfigError
 from piezotrack.io import atomic_write_text, write_trajectories
 from piezotrack.io.files import WRITE_SUFFIXES
-from piezotrack.metrics import AT_LIMIT_WARN_SHARE, share_at_limits
 from piezotrack.plant import PlantLimits, check_true_position
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin.config import PlantConfig
 
-if TYPE_CHECKING:  # piezotrack.excitation and the trajectories load scipy: run() imports them
-    from piezotrack.excitation import BandwidthRequest
+if TYPE_CHECKING:  # piezotrack.trajectories.excitation and the trajectories load scipy: run() imports them
     from piezotrack.trajectories.coverage import Coverage
+    from piezotrack.trajectories.excitation import BandwidthRequest
 
 log = logging.getLogger(__name__)
 
@@ -95,11 +95,11 @@ ONE_LINE = "generate training excitation (random NURBS) and record it on the twi
 
 
 class _DefaultVelocity:
-    """:data:`piezotrack.excitation.DEFAULT_VELOCITY_UM_S`, read when ``--help`` is printed:
-    importing piezotrack.excitation loads scipy, which building the parser does not need."""
+    """:data:`piezotrack.trajectories.excitation.DEFAULT_VELOCITY_UM_S`, read when ``--help`` is printed:
+    importing piezotrack.trajectories.excitation loads scipy, which building the parser does not need."""
 
     def __str__(self) -> str:
-        from piezotrack.excitation import DEFAULT_VELOCITY_UM_S
+        from piezotrack.trajectories.excitation import DEFAULT_VELOCITY_UM_S
 
         return f"{DEFAULT_VELOCITY_UM_S:g}"
 
@@ -291,7 +291,7 @@ def _check_plant_limits(cov: Coverage, limits: PlantLimits) -> None:
 
 def _loop_magnitude(plant, seed: int):
     """|T(f)| of the plant's closed loop, measured (multisine, noise seeded), interpolated in log frequency."""
-    from piezotrack.frequency_response import measure
+    from piezotrack.analysis.frequency_response import measure
 
     plant.reset(seed=seed)  # the same seed, the same measurement and so the same references
     response = measure(plant)
@@ -368,7 +368,8 @@ def _warn_voltage_limit(recordings: list[Trajectory], config: PlantConfig) -> No
 def run(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm  # here, not at the top: --help does not load it
 
-    from piezotrack.excitation import (
+    from piezotrack.trajectories.coverage import coverage
+    from piezotrack.trajectories.excitation import (
         BandwidthRequest,
         bandwidth_references,
         default_velocity,
@@ -377,7 +378,6 @@ def run(args: argparse.Namespace) -> int:
         record,
         training_range,
     )
-    from piezotrack.trajectories.coverage import coverage
 
     check_inputs({"--plant": args.plant})
     out = _out_path(args.out, args.plant)

@@ -17,7 +17,7 @@ from piezotrack.cli.options import (
 )
 from piezotrack.learn.defaults import DEFAULT_MODEL_RATE_HZ, DEFAULT_SEQ_LEN, DEFAULT_THREADS
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, Timing
-from piezotrack.names import IDENTIFY_METHODS, NETWORK_NAMES
+from piezotrack.registry_names import IDENTIFY_METHODS, NETWORK_NAMES
 
 HELP = """\
 Identify the open-loop actuator, voltage -> position, from recordings of

@@ -12,6 +12,7 @@ import argparse
 import logging
 from pathlib import Path
 
+from piezotrack.analysis.metrics import AT_LIMIT_WARN_SHARE, share_at_limits
 from piezotrack.cli.options import (
     add_command,
     add_output_file_option,
@@ -26,7 +27,6 @@ from piezotrack.cli.paths import available_memory_bytes, check_inputs, check_mem
 from piezotrack.errors import DataError
 from piezotrack.io import read_trajectories, write_trajectories
 from piezotrack.io.files import READ_SUFFIXES, WRITE_SUFFIXES
-from piezotrack.metrics import AT_LIMIT_WARN_SHARE, share_at_limits
 from piezotrack.plant import check_true_position
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin.config import PlantConfig

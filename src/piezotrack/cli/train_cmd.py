@@ -27,7 +27,7 @@ from piezotrack.learn.defaults import (
     DEFAULT_WINDOW_MS,
 )
 from piezotrack.learn.features import FEATURE_SETS, INTERPOLATIONS, FeatureSpec, Timing, describe_spec
-from piezotrack.names import NETWORK_NAMES
+from piezotrack.registry_names import NETWORK_NAMES
 
 log = logging.getLogger(__name__)
 

@@ -19,9 +19,10 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from piezotrack import __version__, paper
+from piezotrack import __version__
+from piezotrack.analysis.metrics import TrackingErrors
 from piezotrack.deploy.bench import machine_info
-from piezotrack.experiments import stages
+from piezotrack.experiments import paper, stages
 from piezotrack.experiments.demo_settings import FULL, QUICK, DemoSettings
 from piezotrack.experiments.figures import (
     erms_figure,
@@ -31,14 +32,13 @@ from piezotrack.experiments.figures import (
     training_figure,
 )
 from piezotrack.experiments.plant_scale import excitation_options, scale_position, stroke_scale
+from piezotrack.experiments.report_html import write_html
 from piezotrack.experiments.seed_stats import SeedRow, SeedTable, error_rows, sine_key, sine_rows
 from piezotrack.experiments.stages import TAIL_S, sine_desired
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import save_model
 from piezotrack.learn.training import TrainConfig
-from piezotrack.metrics import TrackingErrors
-from piezotrack.report_html import write_html
 from piezotrack.trajectories import families
 from piezotrack.trajectories.coverage import coverage
 from piezotrack.trajectory import Trajectory

@@ -18,10 +18,10 @@ import dataclasses
 from collections.abc import Mapping
 from types import MappingProxyType
 
-from piezotrack.excitation import DEFAULT_VELOCITY_UM_S
 from piezotrack.experiments.seed_stats import learned_seeds
 from piezotrack.learn.defaults import DEFAULT_EPOCHS
 from piezotrack.learn.features import FeatureSpec
+from piezotrack.trajectories.excitation import DEFAULT_VELOCITY_UM_S
 
 __all__ = ["FULL", "MEASURED_RUN", "QUICK", "DemoSettings", "rough_duration_s"]
 

@@ -21,10 +21,10 @@ The checks
     cosine voltage at 1 Hz (three cycles from rest, the last one evaluated).
     The width is the largest vertical distance between the descending and the
     ascending branch of the true (noise-free) position against the voltage,
-    as a percentage of the position span over that cycle (:func:`~piezotrack.response_metrics.loop_width`).
+    as a percentage of the position span over that cycle (:func:`~piezotrack.analysis.response_metrics.loop_width`).
 (c) **Step settling**: a reference step 20 -> 40 µm; the 2 % settling time is
     the time from the step after which the true position stays within 2 % of
-    the step height of the target (:func:`~piezotrack.response_metrics.settling_time`). The datasheet
+    the step height of the target (:func:`~piezotrack.analysis.response_metrics.settling_time`). The datasheet
     quotes a 15 ms step response time.
 (d) **Disturbance rejection** (Fig. 9): holding 30 µm, a 1.5 V voltage step
     is added to the controller output at t = 2 s. The measured deviation from
@@ -32,15 +32,15 @@ The checks
     RMS of that filtered deviation over the second before the step, and the
     recovery time is the time from the step until the filtered deviation
     re-enters a band of 3 times that noise level after its peak and then
-    stays inside for 5 ms (:func:`~piezotrack.response_metrics.recovery_time`). The paper reports about
+    stays inside for 5 ms (:func:`~piezotrack.analysis.response_metrics.recovery_time`). The paper reports about
     30 ms.
 (e) **Repeatability** (Fig. 10): one random NURBS reference (paper Eq. 11)
     played 20 times with different sensor noise; the variance (Eq. 14) and
     repetition error (Eq. 13) of the measured output over time
-    (:func:`piezotrack.metrics.repeatability`). The paper reports a variance
+    (:func:`piezotrack.analysis.metrics.repeatability`). The paper reports a variance
     around 3e-3 µm² and repetition errors mostly below 0.3 µm.
 (f) **Frequency response** (beyond the paper): a multisine around mid-stroke
-    (:func:`piezotrack.frequency_response.measure`) gives the closed loop's
+    (:func:`piezotrack.analysis.frequency_response.measure`) gives the closed loop's
     magnitude and phase from reference to measured position and its -3 dB
     bandwidth; the report states each test frequency as a multiple of it.
 
@@ -58,13 +58,14 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from piezotrack import frequency_response, paper
+from piezotrack.analysis import frequency_response
+from piezotrack.analysis.frequency_response import FrequencyResponse
+from piezotrack.analysis.metrics import Repeatability, TrackingErrors, repeatability, tracking_errors
+from piezotrack.analysis.response_metrics import loop_width, recovery_time, settling_time
 from piezotrack.baselines.pid import PID
 from piezotrack.errors import ConfigError
+from piezotrack.experiments import paper
 from piezotrack.experiments.plant_scale import scale_position
-from piezotrack.frequency_response import FrequencyResponse
-from piezotrack.metrics import Repeatability, TrackingErrors, repeatability, tracking_errors
-from piezotrack.response_metrics import loop_width, recovery_time, settling_time
 from piezotrack.trajectories import NurbsSpec, TrajectoryLimits, random_nurbs
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant

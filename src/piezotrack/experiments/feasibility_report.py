@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 from matplotlib.figure import Figure
 
+from piezotrack.analysis.frequency_response import BANDWIDTH_DROP_DB, FrequencyResponse
 from piezotrack.experiments.feasibility import (
     DATASHEET,
     PAPER,
@@ -25,7 +26,6 @@ from piezotrack.experiments.feasibility import (
     StepResponse,
 )
 from piezotrack.experiments.figures import COLORS, label, new_figure
-from piezotrack.frequency_response import BANDWIDTH_DROP_DB, FrequencyResponse
 
 __all__ = ["feasibility_figures", "summary_markdown"]
 

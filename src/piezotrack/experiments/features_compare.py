@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from piezotrack import __version__, paper
-from piezotrack.experiments import stages
+from piezotrack import __version__
+from piezotrack.experiments import paper, stages
 from piezotrack.experiments.figures import label, new_figure, save_figure
 from piezotrack.experiments.networks_compare import feature_set_estimators, networks_markdown
 from piezotrack.io.atomic import atomic_write_text

@@ -427,7 +427,7 @@ def erms_figure(
     ----------
     sines : mapping of float to SineTest
     paper_rows : mapping
-        :data:`piezotrack.paper.TABLE3`: by w, per method, ``(emax, erms, eaver)``.
+        :data:`piezotrack.experiments.paper.TABLE3`: by w, per method, ``(emax, erms, eaver)``.
     noise_rms_um : float
         The twin's sensor noise, µm rms (the plant configuration's
         ``sensor.noise_rms_um``): the measured erms cannot go below it.

@@ -34,8 +34,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from piezotrack import paper
-from piezotrack.experiments import stages
+from piezotrack.experiments import paper, stages
 from piezotrack.experiments.figures import label, new_figure
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.feature_evaluation import ModellingComparison, evaluate_modelling
@@ -116,7 +115,7 @@ def compare_networks(
     ----------
     networks : sequence of {"narx", "gru", "lstm"}
     count, duration_s : int, float
-        Training recordings: random NURBS excitation (:mod:`piezotrack.excitation`).
+        Training recordings: random NURBS excitation (:mod:`piezotrack.trajectories.excitation`).
     epochs : int
         Maximum epochs of each network (the same for all).
     tests : int

@@ -4,8 +4,8 @@ The seed paper's tests (``30 + 30 sin(w t)`` µm, random NURBS in 0–60 µm, th
 excitation up to 1600 µm/s) are set for its 60 µm rig. :func:`stroke_scale`
 maps them onto any twin through the presets' own helpers
 (:func:`piezotrack.twin.presets.scale_to_stroke` for positions,
-:func:`piezotrack.excitation.training_range` and
-:func:`~piezotrack.excitation.default_velocity` for the excitation), and
+:func:`piezotrack.trajectories.excitation.training_range` and
+:func:`~piezotrack.trajectories.excitation.default_velocity` for the excitation), and
 says whether the paper's figures are a like-for-like target
 (:attr:`StrokeScale.comparable`: only on the ``reference`` and ``paper``
 presets). :func:`rate_dependent_options` lists the twin options that make
@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from piezotrack.excitation import DEFAULT_VELOCITY_UM_S, default_velocity, training_range
+from piezotrack.trajectories.excitation import DEFAULT_VELOCITY_UM_S, default_velocity, training_range
 from piezotrack.twin import PlantConfig, presets
 
 __all__ = [
@@ -84,13 +84,13 @@ class StrokeScale:
     working_range_um : (float, float)
         The span the scaled tests cover, µm (:func:`~piezotrack.twin.presets.working_range`).
     training_range_um : (float, float)
-        The span of the training excitation, µm (:func:`~piezotrack.excitation.training_range`).
+        The span of the training excitation, µm (:func:`~piezotrack.trajectories.excitation.training_range`).
     declared_stroke_um : (float, float)
         The plant's declared stroke limits, µm.
     factor : float
         Working span over the paper's 60 µm; speeds scale by it.
     speed_factor : float
-        The excitation's speed scale, :func:`~piezotrack.excitation.default_velocity` over its
+        The excitation's speed scale, :func:`~piezotrack.trajectories.excitation.default_velocity` over its
         reference value (equal to ``factor`` for the shipped presets).
     preset : str or None
         The preset the plant equals, None for a custom plant.
@@ -184,7 +184,7 @@ def stroke_scale(config: PlantConfig) -> StrokeScale:
 
 def excitation_options(config: PlantConfig) -> dict[str, Any]:
     """Keyword arguments of :func:`~piezotrack.experiments.stages.record_excitation` that put the
-    excitation on ``config``'s stroke (:func:`~piezotrack.excitation.training_range`, the plant's
+    excitation on ``config``'s stroke (:func:`~piezotrack.trajectories.excitation.training_range`, the plant's
     acceleration limit); none on a working range of 0–60 µm, whose excitation is the default's."""
     if on_paper_range(config):
         return {}

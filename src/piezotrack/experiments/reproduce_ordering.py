@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from piezotrack import paper
+from piezotrack.experiments import paper
 from piezotrack.experiments.plant_scale import rate_dependent_options
 from piezotrack.experiments.reproduce_setup import Reproduction
 from piezotrack.experiments.seed_stats import SeedTable, sine_key

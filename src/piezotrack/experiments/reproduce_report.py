@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from piezotrack import __version__, paper
-from piezotrack.experiments import stages
+from piezotrack import __version__
+from piezotrack.experiments import paper, stages
 from piezotrack.experiments.feasibility_report import feasibility_figures, summary_markdown
 from piezotrack.experiments.figures import (
     display_name,
@@ -40,6 +40,7 @@ from piezotrack.experiments.networks_compare import (
     networks_markdown,
 )
 from piezotrack.experiments.plant_scale import StrokeScale, tuned_pismc_gains
+from piezotrack.experiments.report_html import write_html
 from piezotrack.experiments.reproduce_bandwidth import FIGURE as BANDWIDTH_FIGURE
 from piezotrack.experiments.reproduce_bandwidth import bandwidth_markdown
 from piezotrack.experiments.reproduce_ordering import ordering_text
@@ -63,7 +64,6 @@ from piezotrack.experiments.tracking_bandwidth import figure as bandwidth_figure
 from piezotrack.experiments.tracking_bandwidth import table_markdown as bandwidth_table
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.features import FeatureSpec
-from piezotrack.report_html import write_html
 from piezotrack.twin.config import show
 
 # --------------------------------------------------------------------------- figures

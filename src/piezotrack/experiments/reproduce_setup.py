@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from piezotrack import paper
+from piezotrack.analysis.metrics import TrackingErrors
 from piezotrack.baselines.open_lstm import OpenLSTM
 from piezotrack.baselines.pismc import PIPISMC
 from piezotrack.errors import ConfigError
-from piezotrack.experiments import feasibility
+from piezotrack.experiments import feasibility, paper
 from piezotrack.experiments.model_cache import CacheEntry
 from piezotrack.experiments.plant_scale import StrokeScale
 from piezotrack.experiments.reproduce_bandwidth import BandwidthSection
@@ -27,7 +27,6 @@ from piezotrack.experiments.stages import SineTest
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.feature_evaluation import ModellingComparison
 from piezotrack.learn.features import FeatureSpec
-from piezotrack.metrics import TrackingErrors
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig
 

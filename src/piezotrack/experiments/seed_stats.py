@@ -19,8 +19,8 @@ import dataclasses
 import math
 from collections.abc import Iterable, Mapping
 
+from piezotrack.analysis.metrics import TrackingErrors
 from piezotrack.errors import ConfigError
-from piezotrack.metrics import TrackingErrors
 
 __all__ = [
     "METRICS",

@@ -13,7 +13,7 @@ is a preset: it chooses sizes and seeds and calls these stages in order.
   :func:`table3_markdown` its table beside the paper's.
 
 Reports are written with :func:`piezotrack.io.atomic.atomic_write_text` and
-:func:`piezotrack.report_html.write_html`.
+:func:`piezotrack.experiments.report_html.write_html`.
 """
 
 from __future__ import annotations
@@ -28,16 +28,16 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
-from piezotrack import paper
+from piezotrack.analysis.metrics import AT_LIMIT_WARN_SHARE, TrackingErrors, share_at_limits, tracking_errors
 from piezotrack.baselines import pid
 from piezotrack.errors import EnvelopeError
-from piezotrack.excitation import excitation_references, record
+from piezotrack.experiments import paper
 from piezotrack.experiments.plant_scale import on_paper_range
 from piezotrack.experiments.seed_stats import METRICS, SeedTable, sine_key
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.feature_evaluation import ModellingComparison, evaluate_modelling
-from piezotrack.metrics import AT_LIMIT_WARN_SHARE, TrackingErrors, share_at_limits, tracking_errors
 from piezotrack.trajectories import families
+from piezotrack.trajectories.excitation import excitation_references, record
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant, presets
 
@@ -100,7 +100,7 @@ def record_excitation(
     stroke_um : (float, float), optional
         Position range of the references, µm (default: the excitation's own, for 0–60 µm).
     max_acceleration_um_s2 : float, optional
-        The plant's acceleration limit, µm/s² (see :func:`~piezotrack.excitation.excitation_specs`).
+        The plant's acceleration limit, µm/s² (see :func:`~piezotrack.trajectories.excitation.excitation_specs`).
 
     Notes
     -----
@@ -367,7 +367,7 @@ def table3_markdown(
     Two average relative errors are shown: the ratio of means sum|e| / sum|yd|,
     which is the figure comparable with the paper's eaver column, and Eq. 20
     taken literally, mean(|e| / |yd|), which the samples near 0 µm dominate
-    (see :mod:`piezotrack.metrics`).
+    (see :mod:`piezotrack.analysis.metrics`).
     """
     p_ = paper_label
     rows = [

@@ -9,7 +9,7 @@ and scores the true position: erms as a percentage of the desired motion's rms a
 mean (:func:`erms_percent`), the first ``max(0.5 s, one period)`` not scored
 (:data:`SETTLE_S`; the paper's sines skip their first period), each
 frequency also in multiples of the loop's measured -3 dB bandwidth
-(:func:`piezotrack.frequency_response.measure`), and whether the test lies outside the
+(:func:`piezotrack.analysis.frequency_response.measure`), and whether the test lies outside the
 Closed-LSTM's training envelope. :func:`figure` draws it, :func:`table_text` and
 :func:`table_markdown` tabulate it.
 
@@ -35,15 +35,8 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from piezotrack.analysis.frequency_response import FrequencyResponse, measure
 from piezotrack.errors import ConfigError
-from piezotrack.excitation import (
-    BandwidthRequest,
-    bandwidth_references,
-    default_velocity,
-    limit_options,
-    record,
-    training_range,
-)
 from piezotrack.experiments.figures import (
     display_name,
     label,
@@ -52,9 +45,16 @@ from piezotrack.experiments.figures import (
     new_figure,
     plain_log_ticks,
 )
-from piezotrack.frequency_response import FrequencyResponse, measure
 from piezotrack.learn.defaults import default_stroke
 from piezotrack.trajectories import bandlimited
+from piezotrack.trajectories.excitation import (
+    BandwidthRequest,
+    bandwidth_references,
+    default_velocity,
+    limit_options,
+    record,
+    training_range,
+)
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant
 

@@ -24,7 +24,7 @@ from piezotrack.learn.networks import network_label, trivial_network
 from piezotrack.learn.prefilter import design
 from piezotrack.learn.training import TrainConfig, recording_kind, training_meta, training_pairs
 from piezotrack.learn.validation import describe_segments, held_out_segments, score_closed_loop
-from piezotrack.methods import UnsupportedPlantError, check_supports, register
+from piezotrack.methods.contract import UnsupportedPlantError, check_supports, register
 from piezotrack.plant import REFERENCE, Plant, inside_plant_limits
 from piezotrack.trajectory import Trajectory
 
@@ -194,7 +194,7 @@ class ClosedLSTM(NetworkMethod):
         if isinstance(recordings, Trajectory) or not all(isinstance(r, Trajectory) for r in recordings):
             raise UnsupportedPlantError(
                 "ClosedLSTM.fit takes a list of closed-loop recordings (Trajectories with 'reference' and "
-                f"'actual', e.g. from piezotrack.excitation.record), got {type(recordings).__name__}"
+                f"'actual', e.g. from piezotrack.trajectories.excitation.record), got {type(recordings).__name__}"
             )
         recordings = list(recordings)
         if not recordings:

@@ -4,7 +4,7 @@ A Closed-LSTM model maps the closed loop's measured output back to the
 reference that produced it. On closed-loop test recordings (``reference``
 played, ``actual`` measured), :func:`estimated_reference` gives the model's
 estimate, :func:`modelling_on` its modelling errors (εmax, εrms, εaver;
-:func:`piezotrack.metrics.modelling_errors`) after the first ``skip_s`` of
+:func:`piezotrack.analysis.metrics.modelling_errors`) after the first ``skip_s`` of
 each test, and :func:`evaluate_modelling` does so for several models on the
 same tests, returning one frozen :class:`ModellingComparison`.
 """
@@ -16,11 +16,11 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from piezotrack.analysis.metrics import ModellingErrors, modelling_errors
 from piezotrack.errors import DataError
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.features import decimate
 from piezotrack.learn.training import model_rate_input
-from piezotrack.metrics import ModellingErrors, modelling_errors
 from piezotrack.trajectory import Trajectory
 
 __all__ = ["ModellingComparison", "estimated_reference", "evaluate_modelling", "modelling_on"]

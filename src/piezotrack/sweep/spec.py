@@ -91,7 +91,7 @@ def build_method(name: str, params: Mapping[str, Any]) -> Any:
     ...
     piezotrack.errors.ConfigError: closed_lstm: parameter 'train.epoch': TrainConfig has no field 'epoch'; ...
     """
-    from piezotrack import catalog
+    from piezotrack import methods as catalog
 
     plain: dict[str, Any] = {}
     nested: dict[str, dict[str, Any]] = {}
@@ -218,7 +218,7 @@ def _method(entry: Any, i: int, where: str) -> MethodEntry:
     if not isinstance(entry, Mapping):
         raise ConfigError(f"{at} must be a table with name, label, params, grid")
     _unknown(entry, METHOD_KEYS, at)
-    from piezotrack.catalog import load_methods
+    from piezotrack.methods import load_methods
 
     name = entry.get("name")
     known = load_methods()

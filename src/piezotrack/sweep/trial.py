@@ -8,7 +8,7 @@ plant's sensor-noise floor. A trial that raises is returned as
 
 The training data follow ``piezotrack excite``: references and sensor noise
 from two independent streams spawned from the trial's seed, the references
-:func:`~piezotrack.excitation.plant_references` makes (speeds up to
+:func:`~piezotrack.trajectories.excitation.plant_references` makes (speeds up to
 ``velocity_um_s``); a method with a ``stroke_um`` parameter left unset gets the
 plant's declared stroke, as ``piezotrack train --plant`` gives it.
 """
@@ -65,7 +65,7 @@ def _nan(x: float | None) -> float:
 
 
 def _training_data(plant: Any, excitation: Mapping[str, Any], seed: int) -> list:
-    from piezotrack.excitation import plant_references, record
+    from piezotrack.trajectories.excitation import plant_references, record
 
     refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
     refs = plant_references(
@@ -248,7 +248,7 @@ def _run(params: Mapping[str, Any], key: str) -> dict[str, Any]:
 
 
 def _param_names(name: str) -> list[str]:
-    from piezotrack.catalog import load_methods
     from piezotrack.estimator import param_names
+    from piezotrack.methods import load_methods
 
     return param_names(load_methods()[name])

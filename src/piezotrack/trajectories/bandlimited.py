@@ -1,7 +1,7 @@
 """Band-limited random trajectories: a flat spectrum up to a bandwidth, random phases.
 
 :func:`bandlimited` is a test family (unseen trajectories up to a bandwidth)
-and a training excitation (:func:`piezotrack.excitation.bandwidth_references`).
+and a training excitation (:func:`piezotrack.trajectories.excitation.bandwidth_references`).
 A trajectory whose |x − offset| never exceeds A and whose spectrum ends at B
 moves at most 2π·B·A µm/s and accelerates at most (2π·B)²·A µm/s²
 (Bernstein's inequality; :func:`motion_bound`), what a sine of amplitude A

@@ -289,7 +289,7 @@ def bandwidth_references(
     centred at random so that the reference stays inside ``stroke_um``.
 
     ``loop_magnitude`` (the closed loop's |T(f)|, e.g. from
-    :func:`piezotrack.frequency_response.measure`) makes the amplitudes those
+    :func:`piezotrack.analysis.frequency_response.measure`) makes the amplitudes those
     the loop *outputs*: each band-limited reference is emphasised by
     1 / |T(f)| (at most :data:`MAX_EMPHASIS`), so above the bandwidth the
     measured positions, which the inverse model learns from, still cover

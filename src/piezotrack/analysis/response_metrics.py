@@ -7,7 +7,7 @@ Plain functions of sampled signals (numpy arrays), for any plant's runs:
 * :func:`recovery_time` — when a disturbance's deviation is back within a band to stay.
 
 The tracking errors of Eq. 19 and the repeatability figures are in
-:mod:`piezotrack.metrics`.
+:mod:`piezotrack.analysis.metrics`.
 """
 
 from __future__ import annotations

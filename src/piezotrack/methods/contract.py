@@ -23,7 +23,7 @@ A method states what it needs of a plant (``commands`` and
 plant declares (``plant.inputs``, ``plant.feedback``) and raises
 :class:`UnsupportedPlantError` before anything runs. Calling ``track`` before
 ``fit`` raises :class:`NotFittedError`. Methods are registered by name in
-:data:`METHODS` with :func:`register` (:func:`piezotrack.catalog.make` builds
+:data:`METHODS` with :func:`register` (:func:`piezotrack.methods.make` builds
 the built-in ones by name); :func:`score` runs one and measures its tracking
 errors.
 """
@@ -36,8 +36,8 @@ from typing import Any, ClassVar, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
+from piezotrack.analysis.metrics import TrackingErrors, tracking_errors
 from piezotrack.errors import DataError, NotFittedError, PiezotrackError
-from piezotrack.metrics import TrackingErrors, tracking_errors
 from piezotrack.plant import FEEDFORWARD, REFERENCE, Plant, describe_plant
 from piezotrack.trajectory import Trajectory
 
@@ -189,7 +189,7 @@ def score(
     Returns
     -------
     (Trajectory, TrackingErrors)
-        The run (with ``desired``) and its figures (:func:`piezotrack.metrics.tracking_errors`).
+        The run (with ``desired``) and its figures (:func:`piezotrack.analysis.metrics.tracking_errors`).
     """
     run = method.track(plant, desired, **track_options)
     if signal not in run:

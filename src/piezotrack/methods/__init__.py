@@ -1,9 +1,11 @@
-"""Every built-in tracking method, by name: the registry filled, and a front function.
+"""Tracking methods: the contract every method keeps, and every built-in method by name.
 
-:mod:`piezotrack.methods` holds the registry (:data:`~piezotrack.methods.METHODS`)
-but imports no method; this module sits above the methods and loads them all,
-so that :func:`make` knows every name. Open-LSTM (torch) is imported on the
-first call.
+* :mod:`piezotrack.methods.contract` — what a method is (:class:`TrackingMethod`,
+  :class:`Trials`, the registry :data:`METHODS` and :func:`register`); it imports
+  no method, so the methods themselves import it;
+* this package adds :func:`make` (a registered method by name) and
+  :func:`load_methods`, which import the built-in methods (Open-LSTM, which
+  needs torch, on the first call).
 """
 
 from __future__ import annotations
@@ -12,9 +14,37 @@ import inspect
 from typing import Any
 
 from piezotrack.errors import ConfigError
-from piezotrack.methods import METHODS, TrackingMethod
+from piezotrack.methods.contract import (
+    METHODS,
+    FeedforwardMethod,
+    NotFittedError,
+    ReferenceMethod,
+    TrackingMethod,
+    Trials,
+    UnsupportedPlantError,
+    check_fitted,
+    check_supports,
+    desired_signal,
+    register,
+    score,
+)
 
-__all__ = ["METHODS", "load_methods", "make"]
+__all__ = [
+    "METHODS",
+    "FeedforwardMethod",
+    "NotFittedError",
+    "ReferenceMethod",
+    "TrackingMethod",
+    "Trials",
+    "UnsupportedPlantError",
+    "check_fitted",
+    "check_supports",
+    "desired_signal",
+    "load_methods",
+    "make",
+    "register",
+    "score",
+]
 
 
 def load_methods() -> dict[str, type]:
