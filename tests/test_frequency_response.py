@@ -8,13 +8,7 @@ import numpy as np
 import pytest
 from scipy.signal import freqz, lfilter
 
-from piezotrack.analysis.frequency_response import (
-    bandwidth_hz,
-    estimate_h1,
-    measure,
-    multisine,
-    response_at,
-)
+from piezotrack.analysis.frequency_response import bandwidth_hz, estimate_h1, measure, multisine, response_at
 from piezotrack.errors import ConfigError, DataError
 
 DT = 1e-4

@@ -6,12 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from piezotrack.analysis.metrics import (
-    ZERO_FLOOR_UM,
-    modelling_errors,
-    repeatability,
-    tracking_errors,
-)
+from piezotrack.analysis.metrics import ZERO_FLOOR_UM, modelling_errors, repeatability, tracking_errors
 from piezotrack.errors import ConfigError, DataError
 
 
@@ -66,25 +61,13 @@ def test_all_samples_below_floor_gives_nan_and_json_null():
     r = tracking_errors(yd, yd + 0.2)
     assert math.isnan(r.eaver_percent) and r.n_relative == 0
     d = r.as_dict()
-    assert d == {
-        "emax_um": pytest.approx(0.2),
-        "erms_um": pytest.approx(0.2),
-        "eaver_percent": None,
-    }
+    assert d == {"emax_um": pytest.approx(0.2), "erms_um": pytest.approx(0.2), "eaver_percent": None}
     json.dumps(d, allow_nan=False)  # must not raise
 
 
 def test_as_dict_keys_are_exact(desired):
-    assert list(tracking_errors(desired, desired).as_dict()) == [
-        "emax_um",
-        "erms_um",
-        "eaver_percent",
-    ]
-    assert list(modelling_errors(desired, desired).as_dict()) == [
-        "epsmax_um",
-        "epsrms_um",
-        "epsaver_percent",
-    ]
+    assert list(tracking_errors(desired, desired).as_dict()) == ["emax_um", "erms_um", "eaver_percent"]
+    assert list(modelling_errors(desired, desired).as_dict()) == ["epsmax_um", "epsrms_um", "epsaver_percent"]
 
 
 def test_skip_samples_and_seconds(desired):

@@ -83,11 +83,7 @@ class EnvelopeError(PiezotrackError, ValueError):
     """
 
     def __init__(
-        self,
-        message: str,
-        *,
-        problems: list[str] | tuple[str, ...] = (),
-        suggest: Mapping[str, str] | tuple = (),
+        self, message: str, *, problems: list[str] | tuple[str, ...] = (), suggest: Mapping[str, str] | tuple = ()
     ) -> None:
         super().__init__(message, suggest=suggest)
         self.problems = tuple(problems)

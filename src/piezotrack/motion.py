@@ -204,11 +204,7 @@ class MotionRange:
         if x.size == 0:
             raise RangeError("a range of motion needs at least one sample, got an empty array")
         speed, acc = step_rates(x, dt)
-        return cls(
-            (float(np.min(x)), float(np.max(x))),
-            float(np.max(speed)),
-            float(np.max(acc)),
-        )
+        return cls((float(np.min(x)), float(np.max(x))), float(np.max(speed)), float(np.max(acc)))
 
     @classmethod
     def covering(cls, signals: Sequence[np.ndarray], dt: float) -> MotionRange:
@@ -277,12 +273,7 @@ class MotionRange:
         )
 
     def findings(
-        self,
-        x: np.ndarray,
-        dt: float,
-        *,
-        tolerance: float = 0.0,
-        quantities: Sequence[str] = QUANTITIES,
+        self, x: np.ndarray, dt: float, *, tolerance: float = 0.0, quantities: Sequence[str] = QUANTITIES
     ) -> tuple[RangeFinding, ...]:
         """Where positions ``x`` (sampled every ``dt`` s) leave this range.
 

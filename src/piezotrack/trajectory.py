@@ -18,14 +18,7 @@ from piezotrack.errors import DataError
 
 #: Known signals and their units. Unknown signal names are allowed (unit ``""``).
 SIGNAL_UNITS: Mapping[str, str] = MappingProxyType(
-    {
-        "desired": "um",
-        "reference": "um",
-        "actual": "um",
-        "true": "um",
-        "voltage": "V",
-        "feedforward": "V",
-    }
+    {"desired": "um", "reference": "um", "actual": "um", "true": "um", "voltage": "V", "feedforward": "V"}
 )
 
 

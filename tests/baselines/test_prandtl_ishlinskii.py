@@ -5,12 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from piezotrack.baselines.prandtl_ishlinskii import (
-    DEFAULT_THRESHOLDS_V,
-    PrandtlIshlinskii,
-    inverse_parameters,
-    play,
-)
+from piezotrack.baselines.prandtl_ishlinskii import DEFAULT_THRESHOLDS_V, PrandtlIshlinskii, inverse_parameters, play
 from piezotrack.errors import DataError
 
 KNOWN_WEIGHTS = np.array([0.32, 0.06, 0.04, 0.03, 0.03, 0.025, 0.0, 0.01, 0.0, 0.0])

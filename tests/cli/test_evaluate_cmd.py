@@ -62,10 +62,7 @@ def test_separate_files_skip_and_true(tmp_path, capsys, signals):
     desired = write(tmp_path / "desired.npz", Trajectory(DT, {"desired": signals["desired"]}))
     recorded = {k: signals[k] for k in ("actual", "true")}
     actual = write(tmp_path / "actual.csv", Trajectory(DT, recorded))
-    for extra, signal, skip in (
-        (["--skip", "0.05"], "actual", 0.05),
-        (["--true"], "true", 0.0),
-    ):
+    for extra, signal, skip in ((["--skip", "0.05"], "actual", 0.05), (["--true"], "true", 0.0)):
         rc, out, _ = evaluate(capsys, "--desired", desired, "--actual", actual, "--json", *extra)
         assert rc == 0
         expected = tracking_errors(signals["desired"], signals[signal], dt=DT, skip_s=skip)
@@ -100,10 +97,7 @@ def test_several_trajectories_one_object_per_id(tmp_path, capsys, signals):
 def test_one_desired_against_repeated_runs(tmp_path, capsys, signals):
     d, a = signals["desired"], signals["actual"]
     desired = write(tmp_path / "desired.csv", Trajectory(DT, {"desired": d}))
-    actual = write(
-        tmp_path / "runs.csv",
-        *(Trajectory(DT, {"actual": a + k}, name=f"rep{k}") for k in range(3)),
-    )
+    actual = write(tmp_path / "runs.csv", *(Trajectory(DT, {"actual": a + k}, name=f"rep{k}") for k in range(3)))
     rc, out, _ = evaluate(capsys, "--desired", desired, "--actual", actual, "--json")
     assert rc == 0
     rows = [json.loads(line) for line in out.splitlines()]
@@ -138,11 +132,7 @@ def test_mismatched_rates_exit_2(tmp_path, capsys, signals):
 
 @pytest.mark.parametrize(
     ("columns", "flags", "missing"),
-    [
-        (("desired",), [], "actual_um"),
-        (("actual",), [], "desired_um"),
-        (("desired", "actual"), ["--true"], "true_um"),
-    ],
+    [(("desired",), [], "actual_um"), (("actual",), [], "desired_um"), (("desired", "actual"), ["--true"], "true_um")],
 )
 def test_missing_column_exit_2_naming_it_and_the_file(tmp_path, capsys, signals, columns, flags, missing):
     path = write(tmp_path / "run.csv", Trajectory(DT, {c: signals[c] for c in columns}))
@@ -205,15 +195,7 @@ def test_per_file_read_options_score_a_lab_file_against_our_output(tmp_path, cap
     assert json.loads(out) == pytest.approx(expected.as_dict(), rel=1e-6)
     # The same options given to both files (the old way) cannot read our own CSV as the lab's layout.
     rc, out, err = evaluate(
-        capsys,
-        "--desired",
-        lab,
-        "--columns",
-        "time_ms,desired_mm",
-        "--delimiter",
-        ";",
-        "--actual",
-        ours,
+        capsys, "--desired", lab, "--columns", "time_ms,desired_mm", "--delimiter", ";", "--actual", ours
     )
     assert rc == 2 and out == ""
 

@@ -133,11 +133,7 @@ def test_warns_when_recordings_sit_at_the_voltage_limit(tmp_path, caplog):
         (None, ["--out", "{tmp}/ex.txt"], "unsupported file type '.txt'"),
         ("[sampling]\nrat = 1.0\n", ["--out", "{tmp}/ex.csv"], "sampling.rat"),
         ('[controller]\nkind = "open"\n', ["--out", "{tmp}/ex.csv"], "controller.kind"),
-        (
-            "[limits]\nvelocity_um_s = 500.0\n",
-            ["--out", "{tmp}/ex.csv"],
-            "limits.velocity_um_s",
-        ),
+        ("[limits]\nvelocity_um_s = 500.0\n", ["--out", "{tmp}/ex.csv"], "limits.velocity_um_s"),
         (None, ["--out", "{tmp}/ex.csv", "--velocity", "9000"], "--velocity 9000"),
     ],
 )

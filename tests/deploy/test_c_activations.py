@@ -7,13 +7,7 @@ import ctypes
 import numpy as np
 import pytest
 
-from piezotrack.deploy.c_export import (
-    SIGMOID_ERROR_BOUND,
-    STRICT_FLAGS,
-    TANH_ERROR_BOUND,
-    compile_c,
-    export_c,
-)
+from piezotrack.deploy.c_export import SIGMOID_ERROR_BOUND, STRICT_FLAGS, TANH_ERROR_BOUND, compile_c, export_c
 from piezotrack.errors import ConfigError
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.model import Envelope, InverseModel

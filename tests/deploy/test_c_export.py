@@ -10,13 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from piezotrack.deploy.c_export import (
-    STRICT_FLAGS,
-    CCompensator,
-    compile_c,
-    export_c,
-    generate_c,
-)
+from piezotrack.deploy.c_export import STRICT_FLAGS, CCompensator, compile_c, export_c, generate_c
 from piezotrack.deploy.streaming import StreamingCompensator
 from piezotrack.errors import ConfigError
 

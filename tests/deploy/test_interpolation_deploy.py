@@ -17,11 +17,7 @@ EPS32 = 2.0**-23
 @pytest.mark.parametrize("interpolation", ["cubic", "quintic"])
 @pytest.mark.parametrize(
     ("kind", "features", "target", "decimation"),
-    [
-        ("lstm", "pos+vel", "correction", 10),
-        ("gru", "pos", "reference", 5),
-        ("narx", "pos+vel+acc", "correction", 2),
-    ],
+    [("lstm", "pos+vel", "correction", 10), ("gru", "pos", "reference", 5), ("narx", "pos+vel+acc", "correction", 2)],
 )
 def test_streaming_equals_offline(make_model, desired, interpolation, kind, features, target, decimation):
     model = make_model(

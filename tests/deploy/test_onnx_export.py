@@ -7,12 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from piezotrack.deploy.onnx_export import (
-    compare_onnx,
-    export_onnx,
-    onnx_session,
-    state_names,
-)
+from piezotrack.deploy.onnx_export import compare_onnx, export_onnx, onnx_session, state_names
 from piezotrack.errors import ConfigError
 
 #: ONNX and ONNX Runtime must be there (tests/conftest.py fails the tests, not skips them).

@@ -39,12 +39,7 @@ def test_preview_is_d_times_future_plus_one_plus_margin(spec, expected):
 @pytest.mark.parametrize("kind", ["lstm", "gru", "narx", "linear"])
 @pytest.mark.parametrize(
     ("features", "target"),
-    [
-        ("pos", "reference"),
-        ("pos+vel", "correction"),
-        ("pos+vel+acc", "reference"),
-        ("pos+vel+acc", "correction"),
-    ],
+    [("pos", "reference"), ("pos+vel", "correction"), ("pos+vel+acc", "reference"), ("pos+vel+acc", "correction")],
 )
 def test_equals_offline_compensate(make_model, desired, kind, features, target):
     model = make_model(kind, features, target, seed=3)

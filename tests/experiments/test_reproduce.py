@@ -10,11 +10,7 @@ import pytest
 from piezotrack.cli import main
 from piezotrack.errors import DataError
 from piezotrack.experiments.report_html import markdown_to_html, write_html
-from piezotrack.experiments.reproduce import (
-    METHODS_TABLE3,
-    ordering,
-    reproduce,
-)
+from piezotrack.experiments.reproduce import METHODS_TABLE3, ordering, reproduce
 
 HEADINGS = [
     "## Closed-loop feasibility on the twin (paper Sec. 4.2)",

@@ -11,13 +11,7 @@ import scipy.io
 
 import piezotrack.io as pio
 from piezotrack.errors import ConfigError, DataError
-from piezotrack.io import (
-    parse_mapping,
-    read_trajectories,
-    read_trajectory,
-    write_trajectories,
-    write_trajectory,
-)
+from piezotrack.io import parse_mapping, read_trajectories, read_trajectory, write_trajectories, write_trajectory
 from piezotrack.trajectory import Trajectory
 
 DT = 1e-4  # s, 10 kHz
@@ -63,10 +57,7 @@ def trajs(rng):
     for k, (name, n) in enumerate([("step", 50), ("sine, 10 Hz", 80), ("7", 30)]):
         out.append(
             Trajectory(
-                DT,
-                {"reference": rng.standard_normal(n), "actual": rng.standard_normal(n)},
-                t0=0.1 * k,
-                name=name,
+                DT, {"reference": rng.standard_normal(n), "actual": rng.standard_normal(n)}, t0=0.1 * k, name=name
             )
         )
     return out
@@ -259,11 +250,7 @@ def write_mat73(path, variables, *, userblock=True, cell=None):
 def test_mat_v73(tmp_path, userblock):
     t, y, r = mat_arrays()
     path = tmp_path / "v73.mat"
-    write_mat73(
-        path,
-        {"time_s": t[None, :], "actual_um": y[:, None], "reference_um": r[None]},
-        userblock=userblock,
-    )
+    write_mat73(path, {"time_s": t[None, :], "actual_um": y[:, None], "reference_um": r[None]}, userblock=userblock)
     if userblock:
         with pytest.raises(NotImplementedError):
             scipy.io.loadmat(path)  # the case the reader must hand on to h5py
@@ -277,17 +264,10 @@ def test_mat_v73_string_ids_and_numeric_ids(tmp_path):
     t, y, _ = mat_arrays(4)
     tt = np.concatenate([t[:2], t[:2]])
     path = tmp_path / "ids.mat"
-    write_mat73(
-        path,
-        {"time_s": tt[None], "actual_um": y[None]},
-        cell=("trajectory", ["ab", "ab", "cd", "cd"]),
-    )
+    write_mat73(path, {"time_s": tt[None], "actual_um": y[None]}, cell=("trajectory", ["ab", "ab", "cd", "cd"]))
     assert [tr.name for tr in read_trajectories(path)] == ["ab", "cd"]
     path2 = tmp_path / "num.mat"
-    write_mat73(
-        path2,
-        {"time_s": tt[None], "actual_um": y[None], "trajectory": np.array([[3.0, 3.0, 1.0, 1.0]])},
-    )
+    write_mat73(path2, {"time_s": tt[None], "actual_um": y[None], "trajectory": np.array([[3.0, 3.0, 1.0, 1.0]])})
     assert [tr.name for tr in read_trajectories(path2)] == ["3", "1"]
 
 
@@ -296,11 +276,7 @@ def test_mat_v73_string_ids_and_numeric_ids(tmp_path):
 
 def test_csv_mapping_of_other_names(tmp_path):
     path = write_text(tmp_path / "rig.csv", "t,r,y_meas,temp\n0,1,1.5,20\n0.001,2,2.5,20\n")
-    tr = read_trajectory(
-        path,
-        mapping=parse_mapping("t=time_s,y_meas=actual_um,r=reference_um"),
-        expected_rate_hz=1000,
-    )
+    tr = read_trajectory(path, mapping=parse_mapping("t=time_s,y_meas=actual_um,r=reference_um"), expected_rate_hz=1000)
     assert tr["actual"].tolist() == [1.5, 2.5]
     assert tr["reference"].tolist() == [1.0, 2.0]
     assert tr["temp"].tolist() == [20.0, 20.0]  # an unknown column keeps its name
@@ -379,15 +355,9 @@ def test_required_column_missing(tmp_path):
 @pytest.mark.parametrize(
     ("body", "words"),
     [
-        (
-            "0,1\n0.1,2\n0.2,abc\n",
-            ["column actual_um", "data row 3 (line 4)", "'abc'", "not a number"],
-        ),
+        ("0,1\n0.1,2\n0.2,abc\n", ["column actual_um", "data row 3 (line 4)", "'abc'", "not a number"]),
         ("0,1\n0.1,\n", ["column actual_um", "data row 2 (line 3)", "''"]),
-        (
-            "0,1\n\n0.1,nan\n0.2,inf\n",
-            ["column actual_um", "data row 2 (line 4)", "nan", "not finite"],
-        ),
+        ("0,1\n\n0.1,nan\n0.2,inf\n", ["column actual_um", "data row 2 (line 4)", "nan", "not finite"]),
         ("0,1\n0.1,2\n0.2,-inf\n", ["column actual_um", "data row 3 (line 4)", "-inf"]),
         ("0,1\n0.1,2\nnan,3\n", ["column time_s", "data row 3 (line 4)", "nan"]),
         ("0,1\n0.1,2\n0.1,3\n", ["column time_s", "data row 3 (line 4)", "strictly increasing"]),
@@ -444,10 +414,7 @@ def test_single_sample(tmp_path):
 
 
 def test_non_contiguous_ids(tmp_path):
-    path = write_text(
-        tmp_path / "ids.csv",
-        "trajectory,time_s,actual_um\na,0,1\na,1,1\nb,0,1\nb,1,1\na,2,1\na,3,1\n",
-    )
+    path = write_text(tmp_path / "ids.csv", "trajectory,time_s,actual_um\na,0,1\na,1,1\nb,0,1\nb,1,1\na,2,1\na,3,1\n")
     check_error(path, ["column trajectory", "data row 5 (line 6)", "'a'", "contiguous"])
 
 
@@ -608,13 +575,9 @@ def test_write_is_atomic(tmp_path, trajs):
 def test_public_names():
     for name in pio.__all__:
         assert hasattr(pio, name), name
-    assert {
-        "read_trajectories",
-        "read_trajectory",
-        "write_trajectories",
-        "write_trajectory",
-        "parse_mapping",
-    } <= set(pio.__all__)
+    assert {"read_trajectories", "read_trajectory", "write_trajectories", "write_trajectory", "parse_mapping"} <= set(
+        pio.__all__
+    )
 
 
 @pytest.mark.slow

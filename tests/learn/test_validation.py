@@ -7,12 +7,7 @@ from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.model_file import load_model, save_model
 from piezotrack.learn.networks import is_linear, network_label
-from piezotrack.learn.simple_inverses import (
-    ValidationTable,
-    fit_fir_inverse,
-    fit_gain_offset,
-    score_inverses,
-)
+from piezotrack.learn.simple_inverses import ValidationTable, fit_fir_inverse, fit_gain_offset, score_inverses
 from piezotrack.learn.training import TrainConfig, recording_kind, split_for_validation
 from piezotrack.learn.validation import score_model
 from piezotrack.trajectory import Trajectory

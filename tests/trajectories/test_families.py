@@ -9,15 +9,7 @@ from scipy import signal
 import piezotrack.io
 from piezotrack.errors import ConfigError
 from piezotrack.trajectories import FAMILIES, make
-from piezotrack.trajectories.families import (
-    chirp,
-    from_file,
-    multisine,
-    sample_times,
-    sine,
-    steps,
-    triangle,
-)
+from piezotrack.trajectories.families import chirp, from_file, multisine, sample_times, sine, steps, triangle
 from piezotrack.trajectory import Trajectory
 
 RATE = 10000.0
@@ -139,8 +131,7 @@ def test_steps_random_levels_are_seeded_and_in_range():
 def test_registry_names_and_make():
     assert set(FAMILIES) == {"sine", "triangle", "multisine", "chirp", "steps", "nurbs", "bandlimited"}
     np.testing.assert_array_equal(
-        make("sine", duration_s=1.0, rate_hz=RATE, omega_rad_s=15.0),
-        sine(1.0, RATE, omega_rad_s=15.0),
+        make("sine", duration_s=1.0, rate_hz=RATE, omega_rad_s=15.0), sine(1.0, RATE, omega_rad_s=15.0)
     )
     assert make("nurbs", duration_s=1.0, rate_hz=1000.0, seed=0).shape == (1000,)
 

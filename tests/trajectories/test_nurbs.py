@@ -42,13 +42,7 @@ def _within(x, spec):
 
 def test_default_spec_is_the_papers():
     s = NurbsSpec(duration_s=1.0)
-    assert (s.rate_hz, s.mean_um, s.std_um, s.spacing_s, s.degree) == (
-        10000.0,
-        25.0,
-        10.0,
-        (0.2, 0.4),
-        3,
-    )
+    assert (s.rate_hz, s.mean_um, s.std_um, s.spacing_s, s.degree) == (10000.0, 25.0, 10.0, (0.2, 0.4), 3)
     assert s.limits == TrajectoryLimits((0.0, 60.0), 3000.0, 3e5)
 
 

@@ -308,13 +308,7 @@ def modelling_errors(
     (1.0, 1.0, 7.5)
     """
     emax, erms, eaver, n, n_rel, of_means = _figures(
-        reference,
-        reference_hat,
-        ("reference", "reference_hat"),
-        dt,
-        skip_s,
-        skip_samples,
-        zero_floor_um,
+        reference, reference_hat, ("reference", "reference_hat"), dt, skip_s, skip_samples, zero_floor_um
     )
     return ModellingErrors(emax, erms, eaver, n, n_rel, of_means)
 
@@ -361,11 +355,7 @@ class Repeatability:
 
 
 def repeatability(
-    runs: np.ndarray,
-    *,
-    dt: float | None = None,
-    skip_s: float = 0.0,
-    skip_samples: int = 0,
+    runs: np.ndarray, *, dt: float | None = None, skip_s: float = 0.0, skip_samples: int = 0
 ) -> Repeatability:
     """Repetition error and variance of repeated runs (Eqs. 13–14).
 

@@ -25,13 +25,7 @@ from piezotrack.baselines.ilc import ILC, RBFILC
 from piezotrack.baselines.pid import PID
 from piezotrack.baselines.pismc import PIPISMC, identification_voltage, pismc_config
 from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii, inverse_parameters, play
-from piezotrack.methods.contract import (
-    METHODS,
-    NotFittedError,
-    TrackingMethod,
-    UnsupportedPlantError,
-    register,
-)
+from piezotrack.methods.contract import METHODS, NotFittedError, TrackingMethod, UnsupportedPlantError, register
 
 __all__ = [
     "ILC",

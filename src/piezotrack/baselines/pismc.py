@@ -27,13 +27,7 @@ import numpy as np
 from piezotrack.baselines.prandtl_ishlinskii import DEFAULT_THRESHOLDS_V, PrandtlIshlinskii
 from piezotrack.errors import DataError
 from piezotrack.estimator import Estimator
-from piezotrack.methods.contract import (
-    UnsupportedPlantError,
-    check_fitted,
-    check_supports,
-    desired_signal,
-    register,
-)
+from piezotrack.methods.contract import UnsupportedPlantError, check_fitted, check_supports, desired_signal, register
 from piezotrack.plant import FEEDFORWARD, Plant, ReconfigurablePlant, describe_plant
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig
@@ -44,12 +38,7 @@ logger = logging.getLogger(__name__)
 
 
 def identification_voltage(
-    dt: float,
-    *,
-    frequency_hz: float = 1.0,
-    cycles: int = 6,
-    low_V: float = 0.0,
-    high_V: float = 150.0,
+    dt: float, *, frequency_hz: float = 1.0, cycles: int = 6, low_V: float = 0.0, high_V: float = 150.0
 ) -> np.ndarray:
     """A full-range sine from ``low_V`` to ``high_V`` and back, starting at ``low_V``.
 

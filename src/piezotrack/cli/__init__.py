@@ -92,10 +92,7 @@ def _only_module(argv: list[str] | None) -> list[str] | None:
 
 def build_parser(modules: list[str] | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="piezotrack",
-        description=DESCRIPTION,
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        prog="piezotrack", description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--version", action="version", version=f"piezotrack {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
@@ -149,10 +146,7 @@ def available_commands() -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser(_only_module(argv))
     args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.INFO if args.verbose else logging.WARNING,
-        format="%(levelname)s: %(message)s",
-    )
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s: %(message)s")
     if not getattr(args, "func", None):
         parser.print_help()
         return 1

@@ -87,14 +87,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="leave out the first S seconds of every trajectory, a settling interval (default: 0)",
     )
     parser.add_argument(
-        "--true",
-        action="store_true",
-        help="evaluate true_um (the twin's noise-free position) instead of actual_um",
+        "--true", action="store_true", help="evaluate true_um (the twin's noise-free position) instead of actual_um"
     )
     parser.add_argument(
-        "--json",
-        action="store_true",
-        help="print JSON only (one object, or one per line with several trajectories)",
+        "--json", action="store_true", help="print JSON only (one object, or one per line with several trajectories)"
     )
     add_read_options(parser)
     _add_per_file_read_options(parser)
@@ -117,8 +113,7 @@ def _add_per_file_read_options(parser: argparse.ArgumentParser) -> None:
     actions = _read_actions()
     for role in FILES:
         group = parser.add_argument_group(
-            f"reading the --{role} file only",
-            f"each replaces the shared option of the same name for the --{role} file",
+            f"reading the --{role} file only", f"each replaces the shared option of the same name for the --{role} file"
         )
         for action in actions:
             flag = action.option_strings[0]

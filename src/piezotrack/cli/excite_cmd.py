@@ -108,18 +108,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = add_command(subparsers, "excite", ONE_LINE, DESCRIPTION, EXAMPLES)
     add_output_file_option(parser, WRITE_SUFFIXES)
     parser.add_argument(
-        "--count",
-        type=positive_int,
-        default=40,
-        metavar="N",
-        help="number of trajectories (default: 40)",
+        "--count", type=positive_int, default=40, metavar="N", help="number of trajectories (default: 40)"
     )
     parser.add_argument(
-        "--duration",
-        type=positive_float,
-        default=4.0,
-        metavar="S",
-        help="length of each trajectory, s (default: 4)",
+        "--duration", type=positive_float, default=4.0, metavar="S", help="length of each trajectory, s (default: 4)"
     )
     velocity = parser.add_argument(
         "--velocity",

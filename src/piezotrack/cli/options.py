@@ -73,11 +73,7 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
 
 
 def add_command(
-    subparsers: argparse._SubParsersAction,
-    name: str,
-    help: str,
-    description: str,
-    epilog: str | None = None,
+    subparsers: argparse._SubParsersAction, name: str, help: str, description: str, epilog: str | None = None
 ) -> argparse.ArgumentParser:
     """Add subcommand ``name``: its one-line ``help``, and its description and examples
     (``epilog``) with their line breaks kept."""
@@ -157,10 +153,7 @@ def read_desired(args: argparse.Namespace, expected_rate_hz: float | None) -> li
 def add_output_file_option(parser: argparse.ArgumentParser, suffixes: Sequence[str]) -> None:
     """Add the required ``--out OUT`` of the commands that write one data file."""
     parser.add_argument(
-        "--out",
-        required=True,
-        metavar="OUT",
-        help=f"output file ({' or '.join(suffixes)}); overwritten if it exists",
+        "--out", required=True, metavar="OUT", help=f"output file ({' or '.join(suffixes)}); overwritten if it exists"
     )
 
 

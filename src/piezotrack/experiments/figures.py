@@ -105,12 +105,7 @@ WIDTH_IN = 6.4
 
 
 def new_figure(
-    nrows: int = 1,
-    ncols: int = 1,
-    *,
-    width_in: float = WIDTH_IN,
-    height_in: float | None = None,
-    **subplot_kw: Any,
+    nrows: int = 1, ncols: int = 1, *, width_in: float = WIDTH_IN, height_in: float | None = None, **subplot_kw: Any
 ) -> tuple[Figure, Any]:
     """A figure in the report style with a grid of axes, on the Agg canvas.
 
@@ -288,10 +283,7 @@ def _error(run: Any, signal: str, end: int) -> np.ndarray:
 
 
 def tracking_errors_figure(
-    sines: Mapping[float, _SineTest],
-    *,
-    compensated: str = "Closed-LSTM",
-    methods: Sequence[str] | None = None,
+    sines: Mapping[float, _SineTest], *, compensated: str = "Closed-LSTM", methods: Sequence[str] | None = None
 ) -> Figure:
     """Tracking error over time at each frequency, and a zoom of the compensated method's.
 

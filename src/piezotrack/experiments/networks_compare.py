@@ -141,11 +141,7 @@ def compare_networks(
     )
     config = TrainConfig(epochs=epochs, seed=seed, seq_len=seq_len, burn_in=min(20, seq_len // 4), threads=threads)
     estimators = network_estimators(
-        networks,
-        features=features,
-        hidden=hidden,
-        train=config,
-        stroke_um=plant.limits.stroke_um,
+        networks, features=features, hidden=hidden, train=config, stroke_um=plant.limits.stroke_um
     )
     settings = {
         "count": count,

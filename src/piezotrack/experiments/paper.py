@@ -61,11 +61,7 @@ TABLE3: Mapping[float, Mapping[str, Row]] = MappingProxyType(
 
 #: Table 4: one random NURBS trajectory (emax µm, erms µm, eaver %); its ILC is the RBF-ILC.
 TABLE4: Mapping[str, Row] = MappingProxyType(
-    {
-        "Closed-LSTM": (0.1582, 0.0539, 0.0220),
-        "RBF-ILC": (0.0947, 0.0303, 0.0110),
-        "PID": (2.8396, 0.8045, 2.7900),
-    }
+    {"Closed-LSTM": (0.1582, 0.0539, 0.0220), "RBF-ILC": (0.0947, 0.0303, 0.0110), "PID": (2.8396, 0.8045, 2.7900)}
 )
 
 #: Sec. 4.4 / Fig. 13: modelling error of the three networks (εmax µm, εrms µm).

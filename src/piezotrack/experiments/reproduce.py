@@ -97,13 +97,7 @@ from piezotrack.experiments.reproduce_setup import (
     Reproduction,
     TrainingSize,
 )
-from piezotrack.experiments.seed_stats import (
-    SeedRow,
-    SeedTable,
-    error_rows,
-    modelling_rows,
-    sine_rows,
-)
+from piezotrack.experiments.seed_stats import SeedRow, SeedTable, error_rows, modelling_rows, sine_rows
 from piezotrack.experiments.stages import TAIL_S
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.training import TrainConfig

@@ -34,11 +34,7 @@ from piezotrack.experiments.figures import (
     training_figure,
 )
 from piezotrack.experiments.model_cache import _jsonable
-from piezotrack.experiments.networks_compare import (
-    NETWORK_LABELS,
-    modelling_figure,
-    networks_markdown,
-)
+from piezotrack.experiments.networks_compare import NETWORK_LABELS, modelling_figure, networks_markdown
 from piezotrack.experiments.plant_scale import StrokeScale, tuned_pismc_gains
 from piezotrack.experiments.report_html import write_html
 from piezotrack.experiments.reproduce_bandwidth import FIGURE as BANDWIDTH_FIGURE

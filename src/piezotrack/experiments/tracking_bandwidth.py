@@ -37,14 +37,7 @@ from matplotlib.figure import Figure
 
 from piezotrack.analysis.frequency_response import FrequencyResponse, measure
 from piezotrack.errors import ConfigError
-from piezotrack.experiments.figures import (
-    display_name,
-    label,
-    legend_below,
-    method_color,
-    new_figure,
-    plain_log_ticks,
-)
+from piezotrack.experiments.figures import display_name, label, legend_below, method_color, new_figure, plain_log_ticks
 from piezotrack.learn.defaults import default_stroke
 from piezotrack.trajectories import bandlimited
 from piezotrack.trajectories.excitation import (

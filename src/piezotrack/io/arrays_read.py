@@ -22,15 +22,7 @@ import numpy as np
 
 from piezotrack.errors import DataError
 from piezotrack.io.budget import Budget
-from piezotrack.io.columns import (
-    ID_COLUMN,
-    KNOWN_COLUMNS,
-    TIME_COLUMN,
-    Table,
-    check_bare,
-    check_sources,
-    column_label,
-)
+from piezotrack.io.columns import ID_COLUMN, KNOWN_COLUMNS, TIME_COLUMN, Table, check_bare, check_sources, column_label
 from piezotrack.io.layout import ReadOptions
 from piezotrack.io.names import resolve_names
 from piezotrack.trajectory import column_name
@@ -350,15 +342,7 @@ def table_from_arrays(
             return True
         return _vector_length(decl.shape) is None and (axis is None or _axes_layout(decl.shape, None) is None)
 
-    names = resolve_names(
-        path,
-        found,
-        options,
-        required,
-        numbers=False,
-        is_text=is_text,
-        check_all=False,
-    )
+    names = resolve_names(path, found, options, required, numbers=False, is_text=is_text, check_all=False)
     # Known columns and required ones must be vectors; other variables (a scalar Ts, a
     # matrix of gains) are left out, as are vectors of another length than time_s.
     wanted = {*KNOWN_COLUMNS, *(column_name(s) for s in required), *dict(names.declared)}

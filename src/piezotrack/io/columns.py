@@ -159,12 +159,7 @@ def listing(names: Iterable[str]) -> str:
 
 
 def check_columns(
-    path: Path,
-    columns: Sequence[str],
-    found: Sequence[str],
-    required: tuple[str, ...],
-    *,
-    need_time: bool = True,
+    path: Path, columns: Sequence[str], found: Sequence[str], required: tuple[str, ...], *, need_time: bool = True
 ) -> None:
     """Checks on column names: duplicates, bare signal names, time and required columns."""
     seen: set[str] = set()

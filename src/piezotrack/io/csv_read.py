@@ -294,13 +294,7 @@ def _read_csv_text(path: Path, options: ReadOptions, required: tuple[str, ...]) 
                     "give every row the id of its trajectory"
                 )
     return Table(
-        columns,
-        ids,
-        where,
-        sources=sources,
-        declared=dict(names.declared),
-        ignored=list(names.ignored),
-        layout=layout,
+        columns, ids, where, sources=sources, declared=dict(names.declared), ignored=list(names.ignored), layout=layout
     )
 
 

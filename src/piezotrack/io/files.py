@@ -236,12 +236,7 @@ def read_trajectory(
         As :func:`read_trajectories`, or when the file holds several trajectories.
     """
     found = read_trajectories(
-        path,
-        mapping=mapping,
-        expected_rate_hz=expected_rate_hz,
-        rate_tol=rate_tol,
-        required=required,
-        options=options,
+        path, mapping=mapping, expected_rate_hz=expected_rate_hz, rate_tol=rate_tol, required=required, options=options
     )
     if len(found) != 1:
         names = ", ".join(repr(tr.name) for tr in found[:5]) + (", ..." if len(found) > 5 else "")
@@ -602,13 +597,7 @@ def _time_format(tr: Trajectory) -> str:
     return f"%.{min(17, max(10, digits))}g"
 
 
-def _write_csv(
-    path: Path,
-    trajs: list[Trajectory],
-    order: list[str],
-    header: list[str],
-    ids: list[str] | None,
-) -> None:
+def _write_csv(path: Path, trajs: list[Trajectory], order: list[str], header: list[str], ids: list[str] | None) -> None:
     with atomic_write(path, "w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(header)

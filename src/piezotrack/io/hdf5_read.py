@@ -66,12 +66,7 @@ def read_hdf5(path: Path, options: ReadOptions, required: tuple[str, ...]) -> Ta
         groups = {k: v for k, v in items if isinstance(v, h5py.Group)}
         if datasets:
             table = table_from_arrays(
-                path,
-                _declared(datasets),
-                options,
-                required,
-                load=_loader(path, datasets),
-                kind="dataset",
+                path, _declared(datasets), options, required, load=_loader(path, datasets), kind="dataset"
             )
             _declare_units(path, table, datasets, options)
             table.ignored.extend((f"/{g}", "ignored (a group; the root datasets are read)") for g in groups)

@@ -150,10 +150,7 @@ def check_plausible(path: Path, column: str, source: str, signal: str, unit: str
     factor = table[unit]
     raw = peak / factor  # in the unit the file was read in
     # The unit that brings the peak closest (in decades) to a typical value, 10 um or 10 V.
-    best = min(
-        (u for u in table if u not in ("µm", "μm")),
-        key=lambda u: abs(math.log10(raw * table[u] / target)),
-    )
+    best = min((u for u in table if u not in ("µm", "μm")), key=lambda u: abs(math.log10(raw * table[u] / target)))
     lo = float(np.nanmin(values)) / factor
     hi = float(np.nanmax(values)) / factor
     name = column if source == column else f"{source} (read as {column})"

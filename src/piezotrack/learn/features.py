@@ -519,12 +519,7 @@ def end_tail(
 
 
 def extend_end(
-    desired: np.ndarray,
-    dt: float,
-    samples: int,
-    *,
-    deceleration_um_s2: float,
-    stroke_um: tuple[float, float],
+    desired: np.ndarray, dt: float, samples: int, *, deceleration_um_s2: float, stroke_um: tuple[float, float]
 ) -> np.ndarray:
     """The desired trajectory continued past its end by ``samples`` samples (see :func:`end_tail`).
 

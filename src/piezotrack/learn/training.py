@@ -698,13 +698,7 @@ def _train(
         out, _ = net(x)
         return mean_square((out[:, burn:] - y[:, burn:]) / scale)
 
-    history = {
-        "train_loss": [],
-        "val_loss": [],
-        "epoch_s": [],
-        **split,
-        "chunks": int(n_chunks),
-    }
+    history = {"train_loss": [], "val_loss": [], "epoch_s": [], **split, "chunks": int(n_chunks)}
     best, best_state, stale = np.inf, None, 0
     net.eval()
     with torch.no_grad():

@@ -26,22 +26,8 @@ import numpy as np
 from piezotrack.errors import ConfigError
 from piezotrack.trajectories.bandlimited import bandlimited, motion_bound
 from piezotrack.trajectories.coverage import Coverage, coverage
-from piezotrack.trajectories.families import (
-    chirp,
-    from_file,
-    multisine,
-    sample_times,
-    sine,
-    steps,
-    triangle,
-)
-from piezotrack.trajectories.nurbs import (
-    NurbsSpec,
-    TrajectoryLimits,
-    nurbs_trajectory,
-    random_nurbs,
-    rational_bspline,
-)
+from piezotrack.trajectories.families import chirp, from_file, multisine, sample_times, sine, steps, triangle
+from piezotrack.trajectories.nurbs import NurbsSpec, TrajectoryLimits, nurbs_trajectory, random_nurbs, rational_bspline
 from piezotrack.trajectories.speed import spec_for_velocity, velocity_reached
 
 __all__ = [

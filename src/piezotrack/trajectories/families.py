@@ -25,15 +25,7 @@ from scipy import special
 
 from piezotrack.errors import ConfigError
 
-__all__ = [
-    "chirp",
-    "from_file",
-    "multisine",
-    "sample_times",
-    "sine",
-    "steps",
-    "triangle",
-]
+__all__ = ["chirp", "from_file", "multisine", "sample_times", "sine", "steps", "triangle"]
 
 _SQRT2 = math.sqrt(2.0)
 

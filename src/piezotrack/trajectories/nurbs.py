@@ -57,13 +57,7 @@ from piezotrack.errors import ConfigError
 from piezotrack.motion import MotionRange, step_rates
 from piezotrack.trajectories.families import sample_times
 
-__all__ = [
-    "NurbsSpec",
-    "TrajectoryLimits",
-    "nurbs_trajectory",
-    "random_nurbs",
-    "rational_bspline",
-]
+__all__ = ["NurbsSpec", "TrajectoryLimits", "nurbs_trajectory", "random_nurbs", "rational_bspline"]
 
 SeedLike = int | np.random.Generator | np.random.SeedSequence | None
 
@@ -72,9 +66,7 @@ _RTOL = 1e-9
 
 
 def TrajectoryLimits(  # noqa: N802 - kept as the name its users know; it builds the one type
-    stroke_um: tuple[float, float] = (0.0, 60.0),
-    velocity_um_s: float = 3000.0,
-    acceleration_um_s2: float = 3e5,
+    stroke_um: tuple[float, float] = (0.0, 60.0), velocity_um_s: float = 3000.0, acceleration_um_s2: float = 3e5
 ) -> MotionRange:
     """What the actuator can be asked to do: a :class:`~piezotrack.motion.MotionRange`
     with the generator's defaults (the paper's 0–60 µm stage, 3000 µm/s, 3e5 µm/s²).
@@ -411,11 +403,7 @@ def random_nurbs(spec: NurbsSpec | Sequence[NurbsSpec], seed: SeedLike = None, c
 
 
 def nurbs_trajectory(
-    duration_s: float,
-    rate_hz: float = 10000.0,
-    *,
-    seed: SeedLike = None,
-    **settings: object,
+    duration_s: float, rate_hz: float = 10000.0, *, seed: SeedLike = None, **settings: object
 ) -> np.ndarray:
     """One random NURBS trajectory: the ``"nurbs"`` family of the registry.
 

@@ -102,12 +102,7 @@ def velocity_reached(spec: NurbsSpec, *, quantile: float = 0.99, count: int = 8,
 
 
 def spec_for_velocity(
-    target_um_s: float,
-    base: NurbsSpec | None = None,
-    *,
-    quantile: float = 0.99,
-    count: int = 8,
-    seed: int = 0,
+    target_um_s: float, base: NurbsSpec | None = None, *, quantile: float = 0.99, count: int = 8, seed: int = 0
 ) -> NurbsSpec:
     """A spec whose trajectories reach ``target_um_s`` at the given ``|v|`` quantile.
 

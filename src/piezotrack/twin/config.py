@@ -32,10 +32,7 @@ def _p(default: Any, unit: str, doc: str, low: float, high: float, *, open_low: 
     The range is [low, high], or (low, high] with ``open_low``; values outside
     it are refused by :func:`validate` naming the key and the range.
     """
-    return field(
-        default=default,
-        metadata={"unit": unit, "doc": doc, "range": (low, high), "open_low": open_low},
-    )
+    return field(default=default, metadata={"unit": unit, "doc": doc, "range": (low, high), "open_low": open_low})
 
 
 # The ranges below are generous bounds on what a piezo stage, its amplifier,
