@@ -38,7 +38,7 @@ import copy
 import dataclasses
 import inspect
 from collections.abc import Mapping
-from typing import Any, TypeVar
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 
@@ -93,8 +93,18 @@ class Estimator:
         """The constructor arguments, by name, as stored (not copied)."""
         return {name: getattr(self, name) for name in param_names(type(self))}
 
+    #: Parameters that hold a settings dataclass, by name, with its class: a dotted key
+    #: (``set_params(**{"train.epochs": 2})``) sets one field of it (see :meth:`set_params`).
+    nested: ClassVar[Mapping[str, type]] = {}
+
     def set_params(self: _E, **params: Any) -> _E:
-        """Set some constructor arguments; returns ``self``. Unknown names are a :class:`ConfigError`."""
+        """Set some constructor arguments; returns ``self``. Unknown names are a :class:`ConfigError`.
+
+        A dotted key ``"train.epochs"`` sets one field of a nested settings parameter
+        (one named in :attr:`nested`): the current settings with that field replaced, or the
+        settings class's defaults with it where the parameter is None.
+        """
+        params = self._resolve_nested(params)
         names = param_names(type(self))
         unknown = [k for k in params if k not in names]
         if unknown:
@@ -105,6 +115,38 @@ class Estimator:
         for key, value in params.items():
             setattr(self, key, value)
         return self
+
+    def _resolve_nested(self, params: Mapping[str, Any]) -> dict[str, Any]:
+        """``params`` with dotted keys folded into their settings objects."""
+        plain: dict[str, Any] = {}
+        fields: dict[str, dict[str, Any]] = {}
+        for key, value in params.items():
+            prefix, dot, field = key.partition(".")
+            if not dot:
+                plain[key] = value
+                continue
+            cls = self.nested.get(prefix)
+            if cls is None:
+                nested = ", ".join(self.nested) or "(none)"
+                raise ConfigError(
+                    f"{type(self).__name__}: parameter {key!r}: a dotted parameter must start with one of {nested}"
+                )
+            known = [f.name for f in dataclasses.fields(cls)]
+            if field not in known:
+                raise ConfigError(
+                    f"{type(self).__name__}: parameter {key!r}: {cls.__name__} has no field {field!r}; "
+                    f"its fields are {', '.join(known)}"
+                )
+            fields.setdefault(prefix, {})[field] = value
+        for prefix, values in fields.items():
+            if prefix in plain:
+                raise ConfigError(
+                    f"{type(self).__name__}: both {prefix!r} and {prefix}.* parameters are given; use one"
+                )
+            current = getattr(self, prefix, None)
+            cls = self.nested[prefix]
+            plain[prefix] = dataclasses.replace(current, **values) if current is not None else cls(**values)
+        return plain
 
     def clone(self: _E) -> _E:
         """A new, unfitted estimator of the same class with deep copies of the parameters."""

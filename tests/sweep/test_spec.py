@@ -8,8 +8,9 @@ import pytest
 
 from piezotrack.cli import main
 from piezotrack.errors import ConfigError
+from piezotrack.methods import make
 from piezotrack.sweep.plants import plant_config, working_range
-from piezotrack.sweep.spec import build_method, load_spec, parse_spec, trial_key
+from piezotrack.sweep.spec import load_spec, parse_spec, trial_key
 
 
 def tiny(**over):
@@ -112,13 +113,13 @@ def test_shipped_specs_parse():
         assert load_spec(path).trials()
 
 
-def test_build_method_nested_settings():
-    m = build_method("closed_lstm", {"train.epochs": 3, "train.lr": 1e-3, "timing.future_ms": 2.0})
+def test_make_resolves_nested_settings():
+    m = make("closed_lstm", **{"train.epochs": 3, "train.lr": 1e-3, "timing.future_ms": 2.0})
     assert (m.train.epochs, m.train.lr, m.timing.future_ms) == (3, 1e-3, 2.0)
     with pytest.raises(ConfigError, match="both 'train' and train"):
-        build_method("closed_lstm", {"train": None, "train.epochs": 3})
+        make("closed_lstm", **{"train": None, "train.epochs": 3})
     with pytest.raises(ConfigError, match="must start with one of timing, train, features"):
-        build_method("closed_lstm", {"net.hidden": 3})
+        make("closed_lstm", **{"net.hidden": 3})
 
 
 def test_working_range_scales_with_the_stroke(tmp_path):

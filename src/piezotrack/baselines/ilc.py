@@ -38,6 +38,7 @@ from piezotrack.analysis.metrics import tracking_errors
 from piezotrack.errors import DataError
 from piezotrack.estimator import Estimator
 from piezotrack.methods.contract import (
+    TRIALS,
     Trials,
     UnsupportedPlantError,
     check_fitted,
@@ -69,6 +70,8 @@ class _TrialLearner(Estimator):
 
     commands = REFERENCE
     needs_feedback = None
+    fits_on = (TRIALS,)
+    tiny_params: dict = {"trials": 2}
     trials: int
     lead_samples: int
 
@@ -86,7 +89,7 @@ class _TrialLearner(Estimator):
         played = inside_plant_limits(reference, plant, what=f"the {type(self).__name__} reference")
         return played, plant.run(played)
 
-    def fit(self: _L, source: Trials) -> _L:
+    def fit(self: _L, source: Trials, *, progress: bool = False) -> _L:
         """Run the learning trials of ``source.desired`` on ``source.plant``; returns ``self``.
 
         Sets ``reference_`` (the reference of the last trial, µm, as every trial's kept inside
@@ -115,8 +118,8 @@ class _TrialLearner(Estimator):
         """The reference played in the last trial, and the erms of every trial."""
         raise NotImplementedError
 
-    def track(self, plant: Plant, desired: Trajectory) -> Trajectory:
-        """Replay the learned reference; ``desired`` must be the trajectory fitted on."""
+    def track(self, plant: Plant, desired: Trajectory, *, allow_extrapolation: bool = False) -> Trajectory:
+        """Replay the learned reference; ``desired`` must be the trajectory fitted on (no envelope to leave)."""
         check_fitted(self, "reference_")
         check_supports(self, plant)
         yd = desired_signal(desired, plant)
@@ -172,6 +175,8 @@ class ILC(_TrialLearner):
     >>> bool(ilc.history_[-1] < 0.2 * ilc.history_[0])
     True
     """
+
+    display_name = "ILC"
 
     name = "ilc"
 
@@ -235,6 +240,8 @@ class RBFILC(_TrialLearner):
     reference_, history_, desired_
         As in :class:`ILC`.
     """
+
+    display_name = "RBF-ILC"
 
     name = "rbf_ilc"
 

@@ -57,7 +57,15 @@ from piezotrack.learn.features import FeatureSpec, correction_to_loop_rate
 from piezotrack.learn.model import Envelope, InverseModel
 from piezotrack.learn.network_method import NetworkMethod, network_shape
 from piezotrack.learn.training import TrainConfig, low_pass, training_meta, training_pairs
-from piezotrack.methods.contract import UnsupportedPlantError, check_fitted, check_supports, desired_signal, register
+from piezotrack.methods.contract import (
+    PLANT,
+    RECORDINGS,
+    UnsupportedPlantError,
+    check_fitted,
+    check_supports,
+    desired_signal,
+    register,
+)
 from piezotrack.plant import FEEDFORWARD, Plant, ReconfigurablePlant, describe_plant
 from piezotrack.trajectories.excitation import excitation_references
 from piezotrack.trajectory import Trajectory
@@ -300,8 +308,27 @@ class OpenLSTM(NetworkMethod):
     """
 
     name = "open_lstm"
+    display_name = "Open-LSTM"
     commands = FEEDFORWARD
     needs_feedback = None
+    fits_on = (PLANT, RECORDINGS)
+    tiny_params: dict = {
+        "hidden": 8,
+        "layers": 1,
+        "features.past": 2,
+        "features.future": 2,
+        "train.epochs": 1,
+        "train.seq_len": 40,
+        "train.burn_in": 5,
+        "train.batch_size": 8,
+        "train.seed": 0,
+        "train.threads": 1,
+        "count": 2,
+        "duration_s": 0.6,
+        "slew_V_s": 800.0,
+        "seed": 3,
+    }
+    nested = {"features": FeatureSpec, "train": TrainConfig}
 
     def __init__(
         self,

@@ -22,7 +22,7 @@ from __future__ import annotations
 from typing import Any
 
 from piezotrack.estimator import Estimator
-from piezotrack.methods.contract import check_fitted, check_supports, desired_signal, register
+from piezotrack.methods.contract import NOTHING, check_fitted, check_supports, desired_signal, register
 from piezotrack.plant import REFERENCE, Plant
 from piezotrack.trajectory import Trajectory
 
@@ -40,19 +40,22 @@ class PID(Estimator):
     """
 
     name = "pid"
+    display_name = "PID"
     commands = REFERENCE
     needs_feedback = None
+    fits_on = (NOTHING,)
+    tiny_params: dict = {}
 
     def __init__(self) -> None:
         pass
 
-    def fit(self, source: Any = None) -> PID:
+    def fit(self, source: Any = None, *, progress: bool = False) -> PID:
         """Nothing to learn: any source (a plant, recordings, or None) is accepted; returns ``self``."""
         self.fitted_ = True
         return self
 
-    def track(self, plant: Plant, desired: Trajectory) -> Trajectory:
-        """Play ``desired`` as the reference; the recording with ``desired`` added."""
+    def track(self, plant: Plant, desired: Trajectory, *, allow_extrapolation: bool = False) -> Trajectory:
+        """Play ``desired`` as the reference; the recording with ``desired`` added (no envelope to leave)."""
         check_fitted(self, "fitted_")
         check_supports(self, plant)
         yd = desired_signal(desired, plant)

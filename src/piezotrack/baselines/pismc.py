@@ -27,7 +27,15 @@ import numpy as np
 from piezotrack.baselines.prandtl_ishlinskii import DEFAULT_THRESHOLDS_V, PrandtlIshlinskii
 from piezotrack.errors import DataError
 from piezotrack.estimator import Estimator
-from piezotrack.methods.contract import UnsupportedPlantError, check_fitted, check_supports, desired_signal, register
+from piezotrack.methods.contract import (
+    PLANT,
+    RECORDINGS,
+    UnsupportedPlantError,
+    check_fitted,
+    check_supports,
+    desired_signal,
+    register,
+)
 from piezotrack.plant import FEEDFORWARD, Plant, ReconfigurablePlant, describe_plant
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig
@@ -154,8 +162,11 @@ class PIPISMC(Estimator):
     """
 
     name = "pi_pismc"
+    display_name = "PI-PISMC"
     commands = FEEDFORWARD
     needs_feedback = ("pismc",)
+    fits_on = (PLANT, RECORDINGS)
+    tiny_params: dict = {"identification_hz": 2.0, "identification_cycles": 3, "skip_s": 0.5, "seed": 3}
 
     def __init__(
         self,
@@ -178,8 +189,14 @@ class PIPISMC(Estimator):
             plant.reset(seed=self.seed)
         return plant
 
-    def fit(self, source: Plant | Trajectory) -> PIPISMC:
-        """Identify the PI model on a plant in open loop, or on an open-loop recording."""
+    def fit(self, source: Plant | Trajectory | Sequence[Trajectory], *, progress: bool = False) -> PIPISMC:
+        """Identify the PI model on a plant in open loop, or on an open-loop recording (or a list of one)."""
+        if isinstance(source, (list, tuple)) and len(source) == 1:
+            source = source[0]
+        if isinstance(source, (list, tuple)):
+            raise DataError(
+                f"PIPISMC identifies its model on one open-loop recording, got {len(source)}; join them or pick one"
+            )
         if isinstance(source, Trajectory):
             record = source
         elif isinstance(source, Plant) and (source.feedback == "open" or isinstance(source, ReconfigurablePlant)):
@@ -239,8 +256,8 @@ class PIPISMC(Estimator):
         voltage = self.model_.inverse(desired_um)
         return voltage - voltage[0]
 
-    def track(self, plant: Plant, desired: Trajectory) -> Trajectory:
-        """Play ``desired`` with the feed-forward on the plant's PISMC loop."""
+    def track(self, plant: Plant, desired: Trajectory, *, allow_extrapolation: bool = False) -> Trajectory:
+        """Play ``desired`` with the feed-forward on the plant's PISMC loop (the PI inverse has no envelope)."""
         check_fitted(self, "model_")
         if getattr(plant, "feedback", None) != "pismc" and isinstance(plant, ReconfigurablePlant):
             plant = self.closed_loop(plant)

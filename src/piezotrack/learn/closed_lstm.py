@@ -24,7 +24,7 @@ from piezotrack.learn.networks import network_label, trivial_network
 from piezotrack.learn.prefilter import design
 from piezotrack.learn.training import TrainConfig, recording_kind, training_meta, training_pairs
 from piezotrack.learn.validation import describe_segments, held_out_segments, score_closed_loop
-from piezotrack.methods.contract import UnsupportedPlantError, check_supports, register
+from piezotrack.methods.contract import RECORDINGS, UnsupportedPlantError, check_supports, register
 from piezotrack.plant import REFERENCE, Plant, inside_plant_limits
 from piezotrack.trajectory import Trajectory
 
@@ -143,8 +143,23 @@ class ClosedLSTM(NetworkMethod):
         The network and the linear inverse fitted beside it, by name.
     """
 
+    display_name = "Closed-LSTM"
     commands = REFERENCE
     needs_feedback = None
+    fits_on = (RECORDINGS,)
+    tiny_params: dict = {
+        "hidden": 8,
+        "layers": 1,
+        "features.past": 2,
+        "features.future": 2,
+        "train.epochs": 1,
+        "train.seq_len": 40,
+        "train.burn_in": 5,
+        "train.batch_size": 8,
+        "train.seed": 0,
+        "train.threads": 1,
+    }
+    nested = {"timing": Timing, "train": TrainConfig, "features": FeatureSpec}
 
     def __init__(
         self,

@@ -15,8 +15,14 @@ from typing import Any
 
 from piezotrack.errors import ConfigError
 from piezotrack.methods.contract import (
+    FIT_SOURCES,
     METHODS,
+    NOTHING,
+    PLANT,
+    RECORDINGS,
+    TRIALS,
     FeedforwardMethod,
+    MethodTags,
     NotFittedError,
     ReferenceMethod,
     TrackingMethod,
@@ -25,12 +31,21 @@ from piezotrack.methods.contract import (
     check_fitted,
     check_supports,
     desired_signal,
+    display_name,
+    fit_method,
     register,
     score,
+    tags,
 )
 
 __all__ = [
+    "FIT_SOURCES",
     "METHODS",
+    "NOTHING",
+    "PLANT",
+    "RECORDINGS",
+    "TRIALS",
+    "MethodTags",
     "FeedforwardMethod",
     "NotFittedError",
     "ReferenceMethod",
@@ -40,10 +55,13 @@ __all__ = [
     "check_fitted",
     "check_supports",
     "desired_signal",
+    "display_name",
+    "fit_method",
     "load_methods",
     "make",
     "register",
     "score",
+    "tags",
 ]
 
 
@@ -59,8 +77,13 @@ def load_methods() -> dict[str, type]:
 def make(name: str, **params: Any) -> TrackingMethod:
     """A registered method by name, built with ``params`` (its constructor arguments).
 
+    Dotted keys set one field of a nested settings parameter (``"train.epochs"``,
+    see :meth:`piezotrack.estimator.Estimator.set_params`).
+
     >>> make("pid")
     PID()
+    >>> make("closed_lstm", **{"hidden": 8, "train.epochs": 2}).train.epochs
+    2
     >>> make("ilc", trails=3)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
@@ -72,10 +95,13 @@ def make(name: str, **params: Any) -> TrackingMethod:
     except KeyError:
         raise ConfigError(f"unknown tracking method {name!r}; choose one of {', '.join(sorted(METHODS))}") from None
     names = [p for p in inspect.signature(cls).parameters]
-    unknown = [k for k in params if k not in names]
+    unknown = [k for k in params if "." not in k and k not in names]
     if unknown:
         raise ConfigError(
             f"{name} ({cls.__name__}) takes no parameter {', '.join(map(repr, unknown))}; "
             f"its parameters are {', '.join(names) or '(none)'}"
         )
-    return cls(**params)
+    plain = {k: v for k, v in params.items() if "." not in k}
+    dotted = {k: v for k, v in params.items() if "." in k}
+    method = cls(**plain)
+    return method.set_params(**plain, **dotted) if dotted else method

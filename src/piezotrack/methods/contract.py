@@ -31,7 +31,7 @@ errors.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, ClassVar, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
@@ -42,8 +42,14 @@ from piezotrack.plant import FEEDFORWARD, REFERENCE, Plant, describe_plant
 from piezotrack.trajectory import Trajectory
 
 __all__ = [
+    "FIT_SOURCES",
     "METHODS",
+    "NOTHING",
+    "PLANT",
+    "RECORDINGS",
+    "TRIALS",
     "FeedforwardMethod",
+    "MethodTags",
     "NotFittedError",
     "ReferenceMethod",
     "TrackingMethod",
@@ -52,8 +58,11 @@ __all__ = [
     "check_fitted",
     "check_supports",
     "desired_signal",
+    "display_name",
+    "fit_method",
     "register",
     "score",
+    "tags",
 ]
 
 
@@ -61,24 +70,46 @@ class UnsupportedPlantError(PiezotrackError, TypeError):
     """A method cannot run on the plant (or source) it was given; the message says what each declares."""
 
 
+#: What a method fits on (its ``fits_on`` tag, in order of preference; :func:`fit_method` reads it):
+#: nothing at all (PID), closed- or open-loop recordings, a plant it records on itself, or
+#: :class:`Trials` of a plant on one desired trajectory (ILC).
+NOTHING, RECORDINGS, PLANT, TRIALS = "nothing", "recordings", "plant", "trials"
+FIT_SOURCES: tuple[str, ...] = (NOTHING, RECORDINGS, PLANT, TRIALS)
+
+
 @runtime_checkable
 class TrackingMethod(Protocol):
-    """A learned or model-based way of making a plant follow a desired trajectory."""
+    """A learned or model-based way of making a plant follow a desired trajectory.
+
+    Besides ``fit`` and ``track``, a method declares its tags as class attributes
+    (read together by :func:`tags`): what it commands, the feedback it needs, what
+    it fits on, the name tables show, and a tiny configuration the conformance
+    suite (:func:`piezotrack.checks.check_method`) runs it with.
+    """
 
     name: str
+    #: The name tables and figures show ("Closed-LSTM"); ``name`` is the registry's ("closed_lstm").
+    display_name: ClassVar[str]
     #: What the method commands: :data:`~piezotrack.plant.REFERENCE` or :data:`~piezotrack.plant.FEEDFORWARD`.
     commands: ClassVar[str]
     #: The feedback laws it can run beside (None: any closed loop for a reference method, any at all otherwise).
     needs_feedback: ClassVar[tuple[str, ...] | None]
+    #: What ``fit`` takes, in order of preference: members of :data:`FIT_SOURCES`.
+    fits_on: ClassVar[tuple[str, ...]]
+    #: Constructor parameters (dotted keys for nested settings) of a configuration that fits in seconds.
+    tiny_params: ClassVar[Mapping[str, Any]]
 
-    def fit(self, source: Any) -> TrackingMethod: ...
+    def fit(self, source: Any, *, progress: bool = False) -> TrackingMethod: ...
 
-    def track(self, plant: Plant, desired: Trajectory) -> Trajectory: ...
+    def track(self, plant: Plant, desired: Trajectory, *, allow_extrapolation: bool = False) -> Trajectory: ...
 
 
-@runtime_checkable
 class ReferenceMethod(TrackingMethod, Protocol):
-    """A method that rewrites the reference of the plant's own closed loop (``commands == "reference"``)."""
+    """A method that rewrites the reference of the plant's own closed loop (``commands == "reference"``).
+
+    Not checkable with ``isinstance`` (it adds no member to tell it by): read
+    ``tags(method).commands`` instead.
+    """
 
 
 @runtime_checkable
@@ -89,6 +120,56 @@ class FeedforwardMethod(TrackingMethod, Protocol):
     """
 
     def feedforward(self, desired_um: np.ndarray) -> np.ndarray: ...
+
+
+@dataclasses.dataclass(frozen=True)
+class MethodTags:
+    """A method's declarations in one place (as scikit-learn's estimator tags).
+
+    Attributes
+    ----------
+    name, display_name : str
+        The registry's name and the one tables show.
+    commands : str
+        :data:`~piezotrack.plant.REFERENCE` or :data:`~piezotrack.plant.FEEDFORWARD`.
+    needs_feedback : tuple of str or None
+    fits_on : tuple of str
+        Members of :data:`FIT_SOURCES`, in order of preference.
+    tiny_params : mapping
+        A configuration that fits in seconds.
+    """
+
+    name: str
+    display_name: str
+    commands: str
+    needs_feedback: tuple[str, ...] | None
+    fits_on: tuple[str, ...]
+    tiny_params: Mapping[str, Any]
+
+    @property
+    def fits_per_trajectory(self) -> bool:
+        """Whether ``fit`` learns one desired trajectory on the plant (:data:`TRIALS`): fitted per test."""
+        return self.fits_on[0] == TRIALS
+
+
+def tags(method: object) -> MethodTags:
+    """The tags a method (or method class) declares; a missing or unknown one is a :class:`TypeError`."""
+    cls = method if isinstance(method, type) else type(method)
+    missing = [a for a in ("commands", "fits_on", "display_name") if not hasattr(cls, a)]
+    if missing:
+        raise TypeError(f"{cls.__name__} declares no {', '.join(missing)}: a tracking method must (see TrackingMethod)")
+    fits_on = tuple(cls.fits_on)
+    unknown = [f for f in fits_on if f not in FIT_SOURCES]
+    if not fits_on or unknown:
+        raise TypeError(f"{cls.__name__}.fits_on must name some of {', '.join(FIT_SOURCES)}, got {fits_on!r}")
+    return MethodTags(
+        name=getattr(cls, "name", cls.__name__),
+        display_name=cls.display_name,
+        commands=cls.commands,
+        needs_feedback=getattr(cls, "needs_feedback", None),
+        fits_on=fits_on,
+        tiny_params=dict(getattr(cls, "tiny_params", {})),
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -218,3 +299,54 @@ def desired_signal(desired: Trajectory, plant: Plant) -> np.ndarray:
     if yd.size < 2 or not np.isfinite(yd).all():
         raise DataError("the desired signal must have at least 2 finite samples")
     return yd
+
+
+def display_name(name: str) -> str:
+    """The name tables show for a registered method's name (``"open_lstm"`` -> ``"Open-LSTM"``); else ``name``."""
+    cls = METHODS.get(name)
+    return cls.display_name if cls is not None else name
+
+
+def fit_method(
+    method: Any,
+    *,
+    plant: Plant | None = None,
+    recordings: Sequence[Trajectory] | None = None,
+    desired: Trajectory | None = None,
+    progress: bool = False,
+) -> Any:
+    """Fit ``method`` on what it declares it fits on (``fits_on``), from what is given; returns the method.
+
+    The first of the method's declared sources that is given is used:
+    ``nothing`` (PID), ``recordings``, ``plant`` (it records what it needs itself)
+    or ``trials`` (``plant`` and ``desired`` together, :class:`Trials`). A method with
+    a ``stroke_um`` parameter left unset and fitted on recordings gets the plant's
+    declared stroke when a plant is given (as ``piezotrack train --plant`` does).
+
+    Raises
+    ------
+    UnsupportedPlantError
+        When none of its sources is given; the message says what it fits on.
+    """
+    declared = tags(method)
+    for source in declared.fits_on:
+        if source == NOTHING:
+            return method.fit(None, progress=progress)
+        if source == RECORDINGS and recordings is not None:
+            recordings = list(recordings)
+            if plant is not None and "stroke_um" in method.get_params() and method.stroke_um is None:
+                from piezotrack.learn.defaults import default_stroke
+
+                method.set_params(
+                    stroke_um=default_stroke([r["reference"] for r in recordings], within=plant.limits.stroke_um)
+                )
+            return method.fit(recordings, progress=progress)
+        if source == PLANT and plant is not None:
+            return method.fit(plant, progress=progress)
+        if source == TRIALS and plant is not None and desired is not None:
+            return method.fit(Trials(plant, desired), progress=progress)
+    wants = {NOTHING: "nothing", RECORDINGS: "recordings=", PLANT: "plant=", TRIALS: "plant= and desired="}
+    raise UnsupportedPlantError(
+        f"{declared.name} ({type(method).__name__}) fits on {' or '.join(declared.fits_on)}: give "
+        + " or ".join(wants[s] for s in declared.fits_on)
+    )

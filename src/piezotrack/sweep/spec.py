@@ -51,14 +51,7 @@ from typing import Any
 
 from piezotrack.errors import ConfigError
 
-__all__ = ["MethodEntry", "SweepSpec", "Trial", "build_method", "load_spec", "parse_spec", "trial_key"]
-
-#: Nested settings objects a dotted method parameter ("train.epochs") sets a field of.
-NESTED = {
-    "timing": ("piezotrack.learn.features", "Timing"),
-    "train": ("piezotrack.learn.training", "TrainConfig"),
-    "features": ("piezotrack.learn.features", "FeatureSpec"),
-}
+__all__ = ["MethodEntry", "SweepSpec", "Trial", "load_spec", "parse_spec", "trial_key"]
 
 TOP_KEYS = {"plants", "seeds", "excitation", "methods", "trajectories"}
 EXCITATION_KEYS = {"count": 40, "duration_s": 4.0, "velocity_um_s": None}  # None: excite's default for the stroke
@@ -71,51 +64,6 @@ def _unknown(data: Mapping, known: set, where: str) -> None:
     extra = sorted(set(data) - set(known))
     if extra:
         raise ConfigError(f"{where}: unknown key {', '.join(map(repr, extra))}; known keys: {', '.join(sorted(known))}")
-
-
-def _nested_class(prefix: str) -> type:
-    import importlib
-
-    module, name = NESTED[prefix]
-    return getattr(importlib.import_module(module), name)
-
-
-def build_method(name: str, params: Mapping[str, Any]) -> Any:
-    """A method by name with flat ``params``; dotted keys set fields of nested settings.
-
-    >>> m = build_method("closed_lstm", {"hidden": 8, "train.epochs": 2, "timing.past_ms": 4.0})
-    >>> m.hidden, m.train.epochs, m.timing.past_ms
-    (8, 2, 4.0)
-    >>> build_method("closed_lstm", {"train.epoch": 2})  # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-    ...
-    piezotrack.errors.ConfigError: closed_lstm: parameter 'train.epoch': TrainConfig has no field 'epoch'; ...
-    """
-    from piezotrack import methods as catalog
-
-    plain: dict[str, Any] = {}
-    nested: dict[str, dict[str, Any]] = {}
-    for key, value in params.items():
-        prefix, dot, field = key.partition(".")
-        if not dot:
-            plain[key] = value
-            continue
-        if prefix not in NESTED:
-            raise ConfigError(
-                f"{name}: parameter {key!r}: a dotted parameter must start with one of {', '.join(NESTED)}"
-            )
-        cls = _nested_class(prefix)
-        fields = [f.name for f in dataclasses.fields(cls)]
-        if field not in fields:
-            raise ConfigError(
-                f"{name}: parameter {key!r}: {cls.__name__} has no field {field!r}; its fields are {', '.join(fields)}"
-            )
-        nested.setdefault(prefix, {})[field] = value
-    for prefix, fields in nested.items():
-        if prefix in plain:
-            raise ConfigError(f"{name}: both {prefix!r} and {prefix}.* parameters are given; use one")
-        plain[prefix] = _nested_class(prefix)(**fields)
-    return catalog.make(name, **plain)
 
 
 def trial_key(params: Mapping[str, Any]) -> str:
@@ -218,7 +166,7 @@ def _method(entry: Any, i: int, where: str) -> MethodEntry:
     if not isinstance(entry, Mapping):
         raise ConfigError(f"{at} must be a table with name, label, params, grid")
     _unknown(entry, METHOD_KEYS, at)
-    from piezotrack.methods import load_methods
+    from piezotrack.methods import load_methods, make
 
     name = entry.get("name")
     known = load_methods()
@@ -241,7 +189,7 @@ def _method(entry: Any, i: int, where: str) -> MethodEntry:
     method = MethodEntry(str(name), str(label), dict(params), {k: tuple(v) for k, v in grid.items()})
     for settings in method.settings():  # every combination must build (unknown parameters fail here)
         try:
-            build_method(method.name, {**method.params, **settings})
+            make(method.name, **method.params, **settings)
         except ConfigError as exc:
             raise ConfigError(f"{at}: {exc}") from None
     return method

@@ -55,10 +55,6 @@ COLUMNS: tuple[str, ...] = (
     "error",
 )
 
-#: Methods that fit on closed-loop recordings; ILC-type ones fit per trajectory; the rest on the plant.
-FIT_ON_RECORDINGS = ("closed_lstm",)
-FIT_PER_TRAJECTORY = ("ilc", "rbf_ilc")
-
 
 def _nan(x: float | None) -> float:
     return float("nan") if x is None else float(x)
@@ -106,22 +102,6 @@ def _desired(entry: Mapping[str, Any], config: Any, rate_hz: float) -> tuple[Any
             x = centre + (x - 30.0) * (half / 30.0)
         skip = entry["skip_s"]
     return Trajectory(1 / rate_hz, {"desired": x}, name=entry["name"]), skip
-
-
-def _fit(method: Any, name: str, plant: Any, recordings: list | None) -> Any:
-    import inspect
-
-    progress = "progress" in inspect.signature(method.fit).parameters
-    options = {"progress": False} if progress else {}
-    if name in FIT_ON_RECORDINGS:
-        if getattr(method, "stroke_um", "absent") is None:  # as piezotrack train --plant
-            from piezotrack.learn.defaults import default_stroke
-
-            method.set_params(
-                stroke_um=default_stroke([r["reference"] for r in recordings], within=plant.limits.stroke_um)
-            )
-        return method.fit(recordings, **options)
-    return method.fit(plant, **options)
 
 
 def failed_result(params: Mapping[str, Any], key: str, error: str) -> dict[str, Any]:
@@ -187,8 +167,7 @@ def run_trial(params: Mapping[str, Any], key: str) -> dict[str, Any]:
 
 def _run(params: Mapping[str, Any], key: str) -> dict[str, Any]:
     from piezotrack.experiments.stages import score
-    from piezotrack.methods import Trials
-    from piezotrack.sweep.spec import build_method
+    from piezotrack.methods import RECORDINGS, fit_method, make, tags
     from piezotrack.twin import TwinPlant
     from piezotrack.twin.config import from_dict
 
@@ -199,11 +178,13 @@ def _run(params: Mapping[str, Any], key: str) -> dict[str, Any]:
     method_params = dict(params["params"])
     if "train" in _param_names(name) and "train" not in method_params:
         method_params.setdefault("train.seed", seed)
-    method = build_method(name, method_params)
+    method = make(name, **method_params)
+    declared = tags(method)
     start = time.perf_counter()
-    recordings = _training_data(plant, params["excitation"], seed) if name in FIT_ON_RECORDINGS else None
-    if name not in FIT_PER_TRAJECTORY:
-        method = _fit(method, name, plant, recordings)
+    # what it fits on comes first: recordings are made only for a method that learns from them
+    recordings = _training_data(plant, params["excitation"], seed) if declared.fits_on[0] == RECORDINGS else None
+    if not declared.fits_per_trajectory:
+        method = fit_method(method, plant=plant, recordings=recordings)
     fit_s = time.perf_counter() - start
     noise = float(config.sensor.noise_rms_um)
     rows = []
@@ -213,9 +194,9 @@ def _run(params: Mapping[str, Any], key: str) -> dict[str, Any]:
         plant.reset(seed=test_seed)
         pid = score(None, plant, desired, skip_s=skip)
         fitted = method
-        if name in FIT_PER_TRAJECTORY:
+        if declared.fits_per_trajectory:
             t0 = time.perf_counter()
-            fitted = method.clone().fit(Trials(plant, desired))
+            fitted = fit_method(method.clone(), plant=plant, desired=desired)
             fit_s += time.perf_counter() - t0
         plant.reset(seed=test_seed)
         notes: list[str] = []
