@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import shlex
 import textwrap
 import time
 
@@ -102,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
     result = demo.run_demo(settings, load_plant_config(args), progress=not args.no_progress)
     command = "piezotrack demo --out " + args.out + (" --quick" if args.quick else "")
     command += f" --plant {args.plant}" if args.plant else ""
+    command += "".join(f" --set {shlex.quote(s.text)}" for s in args.plant_settings)
     command += f" --seed {args.seed}" if args.seed is not None else ""
     command += f" --seeds {args.seeds}" if args.seeds != 1 else ""
     command += f" --epochs {args.epochs}" if args.epochs is not None else ""

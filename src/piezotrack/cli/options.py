@@ -1,7 +1,8 @@
 """Argparse helpers shared by the subcommands, so the same flag reads the same everywhere.
 
-* :func:`add_plant_option` — ``--plant FILE``, TOML overrides of the digital twin;
-  :func:`load_plant` turns it into a :class:`~piezotrack.twin.TwinPlant`.
+* :func:`add_plant_option` — ``--plant FILE``, TOML overrides of the digital twin, and
+  ``--set SECTION.KEY=VALUE`` (:func:`add_plant_settings_option`), one parameter over it;
+  :func:`load_plant` turns them into a :class:`~piezotrack.twin.TwinPlant`.
 * :func:`add_seed_option` — ``--seed N``.
 * :func:`add_read_options` — ``--map THEIRS=OURS,...`` (a column mapping,
   :func:`piezotrack.io.parse_mapping`; ``args.map`` is a dict or None) and the other read options (``--columns``,
@@ -23,6 +24,14 @@ Examples
 (3, {'t': 'time_s', 'y': 'actual_um'}, None)
 >>> load_plant(args).dt
 0.0001
+>>> args = parser.parse_args(["--set", "sensor.noise_rms_um=0.01", "--set", "sampling.rate_hz=5000"])
+>>> config = load_plant_config(args)
+>>> config.sensor.noise_rms_um, config.sampling.rate_hz
+(0.01, 5000.0)
+>>> load_plant_config(parser.parse_args(["--set", "sensor.noise=0.01"]))
+Traceback (most recent call last):
+...
+piezotrack.errors.ConfigError: --set sensor.noise=0.01: unknown key sensor.noise; known keys of [sensor]: ...
 >>> parser = argparse.ArgumentParser()
 >>> add_read_options(parser)
 >>> opts = read_options(parser.parse_args(["--columns", "i,time_s,actual_um", "--ignore", "i",
@@ -35,8 +44,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from piezotrack.cli.checks import non_negative_float, positive_float, positive_int, whole_number_at_least
 from piezotrack.errors import ConfigError
@@ -52,15 +62,19 @@ __all__ = [
     "add_model_io_options",
     "add_output_file_option",
     "add_plant_option",
+    "add_plant_settings_option",
     "add_progress_option",
     "add_read_options",
     "add_report_dir_option",
     "add_seed_option",
+    "apply_plant_settings",
     "check_model_io",
     "flag_hint",
     "load_plant",
     "load_plant_config",
     "non_negative_float",
+    "plant_setting",
+    "plant_settings_words",
     "positive_float",
     "positive_int",
     "read_desired",
@@ -213,7 +227,8 @@ def plant_argument(text: str) -> str:
 
 
 def add_plant_option(parser: argparse.ArgumentParser) -> None:
-    """Add ``--plant FILE|NAME`` (``args.plant``: a path or None); see :func:`load_plant`."""
+    """Add ``--plant FILE|NAME`` (``args.plant``: a path or None) and ``--set SECTION.KEY=VALUE``
+    (:func:`add_plant_settings_option`); see :func:`load_plant`."""
     parser.add_argument(
         "--plant",
         metavar="FILE|NAME",
@@ -226,6 +241,109 @@ def add_plant_option(parser: argparse.ArgumentParser) -> None:
         "the same name). Run 'piezotrack plant show' for every key with its unit and default. "
         "Default: the reference twin.",
     )
+    add_plant_settings_option(parser)
+
+
+class PlantSetting(NamedTuple):
+    """One ``--set SECTION.KEY=VALUE``: the key, its value as TOML reads it, and the text as given."""
+
+    section: str
+    key: str
+    value: Any
+    text: str
+
+
+def _toml_value(text: str) -> Any:
+    """``text`` as the value of a TOML ``key = text`` line (a number, a boolean, a quoted string);
+    anything TOML does not read as a value (a bare word such as ``pismc``) is that text."""
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
+    try:
+        return tomllib.loads(f"value = {text}")["value"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def plant_setting(text: str) -> PlantSetting:
+    """``--set``'s value: ``SECTION.KEY=VALUE``, the value read as a plant TOML file reads it.
+
+    Only the form is checked here; whether the section and key exist and the value
+    lies in its range is checked with the twin configuration's own validation
+    when the plant is loaded (:func:`load_plant_config`).
+
+    >>> plant_setting("sensor.noise_rms_um=0.01")[:3]
+    ('sensor', 'noise_rms_um', 0.01)
+    >>> plant_setting("controller.kind=pismc").value, plant_setting("sensor.delay_samples=5").value
+    ('pismc', 5)
+    >>> plant_setting("noise_rms_um=0.01")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: 'noise_rms_um=0.01': give SECTION.KEY=VALUE, e.g. sensor.noise_rms_um=0.01 ...
+    """
+    key, equals, raw = text.partition("=")
+    section, dot, name = key.strip().partition(".")
+    if not (equals and dot and section and name and raw.strip()) or "." in name:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: give SECTION.KEY=VALUE, e.g. sensor.noise_rms_um=0.01 (a key of a plant TOML file; "
+            "'piezotrack plant show' lists every section and key)"
+        )
+    return PlantSetting(section, name, _toml_value(raw.strip()), text)
+
+
+def add_plant_settings_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--set SECTION.KEY=VALUE`` (repeatable; ``args.plant_settings``: a list of
+    :class:`PlantSetting`), applied over ``--plant`` by :func:`load_plant_config`.
+
+    For a command with a ``--plant`` of its own; :func:`add_plant_option` adds both.
+    """
+    parser.add_argument(
+        "--set",
+        dest="plant_settings",
+        metavar="SECTION.KEY=VALUE",
+        action="append",
+        type=plant_setting,
+        default=[],
+        help="set one parameter of the twin over --plant (or over the reference twin), as in a plant "
+        "TOML file; repeatable, e.g. --set sensor.noise_rms_um=0.01 --set controller.kind=pismc. "
+        "Unknown keys and values outside a key's range are errors, as in the file "
+        "('piezotrack plant show' lists every key with its unit and default)",
+    )
+
+
+def plant_settings_words(args: argparse.Namespace) -> list[str]:
+    """The ``--set`` options of ``args`` as a command line repeats them.
+
+    >>> plant_settings_words(argparse.Namespace(plant_settings=[plant_setting("creep.a1=0.1")]))
+    ['--set', 'creep.a1=0.1']
+    """
+    return [word for s in getattr(args, "plant_settings", None) or () for word in ("--set", s.text)]
+
+
+def apply_plant_settings(config: PlantConfig, settings: Sequence[PlantSetting]) -> PlantConfig:
+    """``config`` with the ``--set`` settings (a later one of the same key wins), validated as a
+    plant file's keys are (:func:`piezotrack.twin.config.from_dict`).
+
+    Raises
+    ------
+    ConfigError
+        Naming the ``--set`` options, if a section or key is unknown (the message lists the
+        known ones), a value has the wrong type or lies outside its range, or the loop they
+        make is unstable.
+    """
+    if not settings:
+        return config
+    from piezotrack.twin.config import from_dict
+
+    tables: dict[str, dict[str, Any]] = {}
+    for s in settings:
+        tables.setdefault(s.section, {})[s.key] = s.value
+    try:
+        return from_dict(tables, base=config)
+    except ConfigError as exc:
+        given = " ".join(f"--set {s.text}" for s in settings)
+        raise ConfigError(f"{given}: {exc}", suggest=exc.suggest) from None
 
 
 def add_seed_option(parser: argparse.ArgumentParser, *, default: int = 0, help: str | None = None) -> None:
@@ -458,7 +576,8 @@ def read_options(args: argparse.Namespace) -> ReadOptions:
 
 
 def load_plant_config(args: argparse.Namespace) -> PlantConfig:
-    """The twin configuration of ``args.plant``: a TOML file or a preset name (the reference twin when None).
+    """The twin configuration of ``args.plant`` (a TOML file or a preset name; the reference twin when None)
+    with the ``--set`` settings of ``args.plant_settings`` over it (:func:`apply_plant_settings`).
 
     A path wins when a file of that name exists (see
     :func:`piezotrack.twin.presets.load`). Only the configuration is read (no
@@ -469,8 +588,13 @@ def load_plant_config(args: argparse.Namespace) -> PlantConfig:
     ConfigError
         If the file cannot be read, is not valid TOML, or has an unknown key
         or impossible value, or the name is neither a file nor a preset (the
-        message lists the presets).
+        message lists the presets), or a ``--set`` is refused.
     """
+    return apply_plant_settings(_plant_file_config(args), getattr(args, "plant_settings", None) or ())
+
+
+def _plant_file_config(args: argparse.Namespace) -> PlantConfig:
+    """The twin configuration of ``args.plant`` alone (see :func:`load_plant_config`)."""
     from piezotrack.twin import presets
     from piezotrack.twin.config import load_config
 

@@ -13,6 +13,7 @@ from piezotrack.cli.options import (
     add_progress_option,
     add_seed_option,
     load_plant_config,
+    plant_settings_words,
     plant_words,
     positive_int,
 )
@@ -111,7 +112,7 @@ def _command(args: argparse.Namespace) -> str:
     words += ["--seed", str(args.seed)]
     if args.seeds != 1:
         words += ["--seeds", str(args.seeds)]
-    words += plant_words(args.plant)
+    words += plant_words(args.plant) + plant_settings_words(args)
     if args.threads is not None:
         words += ["--threads", str(args.threads)]
     if args.no_bandwidth:

@@ -7,6 +7,7 @@ import argparse
 from piezotrack.cli.checks import whole_number_at_least
 from piezotrack.cli.options import (
     add_command,
+    add_plant_settings_option,
     add_read_options,
     load_plant_config,
     plant_argument,
@@ -81,6 +82,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "score each trial by tracking the validation reference on it, and keep each model's stroke "
         "inside the plant's (default: score by the modelling error)",
     )
+    add_plant_settings_option(p)
     p.add_argument(
         "--seed", type=whole_number_at_least(0), default=0, help="seed of the sampler and of every training (default 0)"
     )
@@ -122,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
                 "on: give more trajectories or --validation FILE"
             )
         recordings, validation = recordings[:-1], recordings[-1:]
-    plant = None if args.plant is None else load_plant_config(args)
+    plant = None if args.plant is None and not args.plant_settings else load_plant_config(args)
     result = tune(
         recordings,
         validation,
