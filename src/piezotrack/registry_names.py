@@ -11,17 +11,25 @@ nothing, and the heavy modules take their names from it:
 >>> NETWORK_NAMES
 ('lstm', 'gru', 'narx', 'linear')
 >>> IDENTIFY_METHODS
-('pi', 'open-lstm', 'linear')
+('pi', 'open_lstm', 'linear')
+>>> identify_method_name('open-lstm')
+'open_lstm'
 """
 
 from __future__ import annotations
 
-__all__ = ["IDENTIFY_METHODS", "NETWORK_NAMES"]
+__all__ = ["IDENTIFY_METHODS", "NETWORK_NAMES", "identify_method_name"]
 
 #: Networks an inverse model can use, by name (the keys of
 #: :data:`piezotrack.learn.networks.NETWORKS`, in its order).
 NETWORK_NAMES: tuple[str, ...] = ("lstm", "gru", "narx", "linear")
 
 #: Ways ``piezotrack identify`` fits a feed-forward model on open-loop recordings:
-#: a Prandtl-Ishlinskii model (``pi``), an LSTM (``open-lstm``) or the linear network (``linear``).
-IDENTIFY_METHODS: tuple[str, ...] = ("pi", "open-lstm", "linear")
+#: a Prandtl-Ishlinskii model (``pi``), an LSTM (``open_lstm``, the tracking method's registry name)
+#: or the linear network (``linear``).
+IDENTIFY_METHODS: tuple[str, ...] = ("pi", "open_lstm", "linear")
+
+
+def identify_method_name(name: str) -> str:
+    """``name`` in its one spelling: the older ``open-lstm`` (hyphen) reads as ``open_lstm``."""
+    return name.replace("-", "_") if isinstance(name, str) else name

@@ -76,7 +76,7 @@ def test_open_lstm_default_clamp_is_the_trained_range(recordings, held_out, tmp_
     assert (lo, hi) == (trained.min(), trained.max())
     save_feedforward(tmp_path / "lstm.ptk", lstm)
     model = load_feedforward(tmp_path / "lstm.ptk")
-    assert model.kind == "open-lstm" and model.voltage_range_V == (lo, hi)
+    assert model.kind == "open_lstm" and model.voltage_range_V == (lo, hi)
     v = model.feedforward(y, allow_extrapolation=True)
     assert v.min() < -60.0  # the old default would have clipped every sample at -20 V
     rms = float(np.sqrt(np.mean((v - u) ** 2)))

@@ -52,7 +52,7 @@ def test_constructor_only_stores_and_fit_returns_self():
 
 
 def test_fit_sets_learned_state(fitted):
-    assert fitted.model_.meta["method"] == "open-lstm" and fitted.model_.meta["output"] == "voltage_V"
+    assert fitted.model_.meta["method"] == "open_lstm" and fitted.model_.meta["output"] == "voltage_V"
     assert fitted.model_.meta["voltage_V"] == [-20.0, 150.0]  # the clamp of the feed-forward
     lo, hi = fitted.model_.meta["trained_voltage_V"]
     assert -20.0 <= lo < 30.0 and 100.0 < hi <= 150.0

@@ -32,7 +32,7 @@ def test_tiny_run_has_the_section(with_section):
     first = result.bandwidth.first
     assert first is not None and not result.bandwidth.skipped
     assert len(first.rows) == len(tb.bandwidth_tests(result.plant_config.sampling.rate_hz))
-    for method in tb.METHODS:
+    for method in tb.COMPARED:
         assert f"{method} erms (%)" in section
     assert "| sine 5 um | 150 |" in section and "| band-limited 5 um | 100 |" in section
     assert f"--plant {tb.FAST_PRESET}" in section and "--model-rate 2000" in section
@@ -40,7 +40,7 @@ def test_tiny_run_has_the_section(with_section):
     assert first.model["model_rate_hz"] == pytest.approx(2000.0) and first.model["interpolation"] == "cubic"
     config = json.loads((out / "config.json").read_text(encoding="utf-8"))
     rows = config["tracking_bandwidth"]["by_seed"]["0"]["rows"]
-    assert len(rows) == len(first.rows) and set(rows[0]["erms_percent"]) == set(tb.METHODS)
+    assert len(rows) == len(first.rows) and set(rows[0]["erms_percent"]) == set(tb.COMPARED)
     assert "Tracking against frequency" in result.timings_s and STAGES[-1] == "Tracking against frequency"
     labels = [c.label for c in result.cache]
     assert "fast-closed-lstm" in labels

@@ -68,7 +68,7 @@ def test_every_method_and_test_gets_a_row_and_a_figure(fast, response, tiny_clos
         "band-limited 5 um",
     }
     for r in result.rows:
-        assert set(r.erms_percent) == set(tb.METHODS) == set(r.erms_um)
+        assert set(r.erms_percent) == set(tb.COMPARED) == set(r.erms_um)
         assert all(np.isfinite(v) and v > 0 for v in r.erms_percent.values()), r
         assert r.per_bandwidth == pytest.approx(r.frequency_hz / response.bandwidth_hz)
     # the PI loop alone lags far behind at three times its bandwidth

@@ -6,7 +6,7 @@ desired position trajectory to the amplifier voltage that produces it:
 
 * ``"pi"`` — a Prandtl-Ishlinskii model (:class:`PrandtlIshlinskii`) fitted
   on all recordings at once, used through its analytic inverse;
-* ``"open-lstm"`` — an :class:`~piezotrack.baselines.open_lstm.OpenLSTM`
+* ``"open_lstm"`` — an :class:`~piezotrack.baselines.open_lstm.OpenLSTM`
   network trained on the recordings.
 
 :func:`identify` fits either, :func:`save_feedforward` writes it as a model
@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from piezotrack.baselines.open_lstm import END_STATES, OpenLSTM
+from piezotrack.baselines.open_lstm import METHOD as OPEN_LSTM
 from piezotrack.baselines.pi_model_file import KIND as PI_KIND
 from piezotrack.baselines.pi_model_file import load_pi_model, save_pi_model
 from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii, inverse_parameters
@@ -43,7 +44,8 @@ from piezotrack.learn.simple_inverses import (
     score_inverses,
 )
 from piezotrack.learn.training import low_pass
-from piezotrack.registry_names import IDENTIFY_METHODS
+from piezotrack.methods.contract import fit_method
+from piezotrack.registry_names import IDENTIFY_METHODS, identify_method_name
 from piezotrack.trajectory import Trajectory
 
 __all__ = [
@@ -108,7 +110,7 @@ class Identification:
     model : PrandtlIshlinskii or OpenLSTM
         The fitted feed-forward model.
     method : str
-        ``"pi"``, ``"open-lstm"`` or ``"linear"``.
+        ``"pi"``, ``"open_lstm"`` or ``"linear"``.
     spans : tuple of str
         One line per recording: what was left out (a leading rest, steps with ringing)
         and which seconds were fitted, e.g. "left out 0.00-3.42 s: rest, then a -87 V
@@ -128,6 +130,25 @@ class Identification:
     validation: ValidationTable | None
     warnings: tuple[str, ...]
     health: tuple[HealthReport, ...]
+
+    def summary(self, recordings: int) -> str:
+        """One line on what was fitted on ``recordings`` recordings and how well it fits them."""
+        fitted = self.model
+        if self.method == "pi":
+            lo, hi = fitted.voltage_range_
+            return (
+                f"identified a PI model ({fitted.weights_.size} operators) on {recordings} recordings: "
+                f"residual {fitted.rms_residual_:.3g} um rms of {fitted.position_rms_:.3g} um; "
+                f"voltages {lo:.4g}..{hi:.4g} V"
+            )
+        h = fitted.history_
+        lo, hi = fitted.model_.meta["voltage_V"]
+        name = "the linear inverse" if self.method == "linear" else "Open-LSTM"
+        return (
+            f"trained {name} on {recordings} recordings: validation loss untrained "
+            f"{h.get('initial_val_loss', float('nan')):.3e}, best {h['best_val_loss']:.3e} at epoch "
+            f"{h['best_epoch']}; voltages {lo:.4g}..{hi:.4g} V"
+        )
 
     def meta(self) -> dict[str, Any]:
         """JSON-able description of the fit for the model file's ``meta``."""
@@ -230,7 +251,8 @@ def identify_open_loop(
     ----------
     recordings : sequence of Trajectory
         With ``voltage`` (V) and ``actual`` (µm), all at one rate.
-    method : {"pi", "open-lstm", "linear"}
+    method : {"pi", "open_lstm", "linear"}
+        (``"open-lstm"``, the older spelling, is read as ``"open_lstm"``)
         ``"linear"`` is an Open-LSTM of the linear network (a least-squares map of the window).
     operators : int
         PI: number of play operators (thresholds from :func:`pi_thresholds`).
@@ -246,6 +268,7 @@ def identify_open_loop(
         Open-LSTM: show the training progress bar.
     """
     _check_recordings(recordings)
+    method = identify_method_name(method)
     if method not in METHODS:
         raise ConfigError(f"unknown identification method {method!r}; choose one of {', '.join(METHODS)}")
     if not (np.isfinite(skip_s) and skip_s >= 0):
@@ -300,7 +323,7 @@ def identify_open_loop(
         pieces = _pieces(recordings, fit_masks)
         if not pieces:
             raise DataError("no fitted stretch of the recordings is long enough to train on; record longer")
-        model = OpenLSTM(**settings).fit(pieces, progress=progress)
+        model = fit_method(OpenLSTM(**settings), recordings=pieces, progress=progress)
     validation = None
     if any(m.any() for m in val_masks):
         validation = _validate(model, method, pi, recordings, fit_masks, val_masks, "; ".join(blocks))
@@ -398,10 +421,14 @@ def identify(
 def save_feedforward(
     path: str | os.PathLike, fitted: PrandtlIshlinskii | OpenLSTM, *, meta: dict | None = None
 ) -> None:
-    """Write an identified PI model or a fitted Open-LSTM as a model file (atomically)."""
-    if isinstance(fitted, PrandtlIshlinskii):
+    """Write an identified PI model or a fitted Open-LSTM as a model file (atomically).
+
+    The model says what it is by its ``feedforward_kind`` (``"pi"`` or ``"open_lstm"``).
+    """
+    kind = getattr(fitted, "feedforward_kind", None)
+    if kind == "pi":
         save_pi_model(path, fitted, loop_dt=getattr(fitted, "loop_dt_", None), meta=meta)
-    elif isinstance(fitted, OpenLSTM):
+    elif kind == OPEN_LSTM:
         model = fitted.model_
         if meta:
             model = dataclasses.replace(model, meta={**model.meta, **meta})
@@ -416,7 +443,7 @@ class FeedForwardModel:
 
     Attributes
     ----------
-    kind : {"pi", "open-lstm"}
+    kind : {"pi", "open_lstm"}
     method : PrandtlIshlinskii or OpenLSTM
         The fitted model.
     loop_dt : float or None
@@ -488,7 +515,7 @@ def load_feedforward(path: str | os.PathLike) -> FeedForwardModel:
     method = OpenLSTM.from_model(load_model(path, expect=MAPS_VOLTAGE))
     lo, hi = method.model_.meta["voltage_V"]
     return FeedForwardModel(
-        "open-lstm", method, method.model_.loop_dt, (float(lo), float(hi)), _stored_validation(method.model_.meta, path)
+        "open_lstm", method, method.model_.loop_dt, (float(lo), float(hi)), _stored_validation(method.model_.meta, path)
     )
 
 

@@ -75,7 +75,9 @@ __all__ = ["END_STATES", "OpenLSTM", "continuation", "ends_moving", "lead_in", "
 logger = logging.getLogger(__name__)
 
 #: What ``model_.meta["method"]`` says for an Open-LSTM model.
-METHOD = "open-lstm"
+METHOD = "open_lstm"
+#: What older model files say (read as :data:`METHOD`).
+OLDER_METHODS = ("open-lstm",)
 #: The twin excitation's voltage range when ``voltage_V`` is None, V.
 DEFAULT_EXCITATION_V = (-20.0, 150.0)
 #: The motion assumed before the first sample (``initial_state``) and after the last one (``final_state``):
@@ -309,6 +311,8 @@ class OpenLSTM(NetworkMethod):
 
     name = "open_lstm"
     display_name = "Open-LSTM"
+    #: What :func:`~piezotrack.baselines.identify.save_feedforward` writes it as.
+    feedforward_kind = METHOD
     commands = FEEDFORWARD
     needs_feedback = None
     fits_on = (PLANT, RECORDINGS)
@@ -460,8 +464,8 @@ class OpenLSTM(NetworkMethod):
 
     @classmethod
     def from_model(cls, model: InverseModel) -> OpenLSTM:
-        """Wrap a loaded Open-LSTM model (``meta["method"] == "open-lstm"``) as a fitted method."""
-        if model.meta.get("method") != METHOD:
+        """Wrap a loaded Open-LSTM model (``meta["method"] == "open_lstm"``) as a fitted method."""
+        if model.meta.get("method") not in (METHOD, *OLDER_METHODS):
             raise DataError(
                 f"this model was trained as {model.meta.get('method')!r}, not as an "
                 f"Open-LSTM ({METHOD!r}); it does not predict voltages"

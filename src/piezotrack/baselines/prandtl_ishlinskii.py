@@ -222,6 +222,9 @@ class PrandtlIshlinskii:
     True
     """
 
+    #: What :func:`~piezotrack.baselines.identify.save_feedforward` writes it as.
+    feedforward_kind = "pi"
+
     def __init__(self, thresholds: Sequence[float] = DEFAULT_THRESHOLDS_V, *, fit_offset: bool = True) -> None:
         self.thresholds = thresholds
         self.fit_offset = fit_offset

@@ -17,7 +17,7 @@ from piezotrack.cli.options import (
 )
 from piezotrack.learn.defaults import DEFAULT_MODEL_RATE_HZ, DEFAULT_SEQ_LEN, DEFAULT_THREADS
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, Timing
-from piezotrack.registry_names import IDENTIFY_METHODS, NETWORK_NAMES
+from piezotrack.registry_names import IDENTIFY_METHODS, NETWORK_NAMES, identify_method_name
 
 HELP = """\
 Identify the open-loop actuator, voltage -> position, from recordings of
@@ -30,7 +30,7 @@ sampled uniformly; CSV, MATLAB .mat or .npz. Use --map to rename columns.
 
   --method pi        a Prandtl-Ishlinskii hysteresis model (NNLS, seconds),
                      inverted analytically; rate-independent
-  --method open-lstm an LSTM trained on position -> voltage (minutes)
+  --method open_lstm an LSTM trained on position -> voltage (minutes)
   --method linear    the linear network: a least-squares map of the same
                      window of positions (seconds)
 
@@ -61,7 +61,13 @@ ONE_LINE = "open-loop recordings -> feed-forward model"
 def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "identify", ONE_LINE, HELP)
     p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="open-loop recordings (CSV, .mat, .npz)")
-    p.add_argument("--method", required=True, choices=IDENTIFY_METHODS, help="pi, open-lstm or linear")
+    p.add_argument(
+        "--method",
+        required=True,
+        type=identify_method_name,
+        choices=IDENTIFY_METHODS,
+        help="pi, open_lstm or linear (open-lstm, the older spelling, also reads)",
+    )
     p.add_argument("--out", required=True, metavar="MODEL", help="model file to write (e.g. pi.ptk)")
     p.add_argument(
         "--skip",
@@ -90,7 +96,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     g = p.add_argument_group("pi")
     g.add_argument("--operators", type=positive_int, default=10, help="play operators (default 10)")
-    g = p.add_argument_group("open-lstm and linear")
+    g = p.add_argument_group("open_lstm and linear")
     g.add_argument("--network", choices=sorted(NETWORK_NAMES), default="lstm", help="network (default lstm)")
     g.add_argument("--hidden", type=positive_int, default=64, help="recurrent units per layer (default 64)")
     g.add_argument("--features", choices=list(FEATURE_SETS), default="pos+vel", help="feature set (default pos+vel)")
@@ -141,7 +147,6 @@ def fraction_below_half(text: str) -> float:
 def run(args: argparse.Namespace) -> int:
     # Here, not at the top: parsing and --help load neither torch nor numba.
     from piezotrack.baselines.identify import identify_open_loop, save_feedforward
-    from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii
     from piezotrack.io import read_trajectories
     from piezotrack.learn.training import TrainConfig
 
@@ -178,22 +183,7 @@ def run(args: argparse.Namespace) -> int:
         print(line)
     for line in result.warnings:
         print(f"warning: {line}")
-    if isinstance(fitted, PrandtlIshlinskii):
-        lo, hi = fitted.voltage_range_
-        print(
-            f"identified a PI model ({fitted.weights_.size} operators) on {len(recordings)} recordings: "
-            f"residual {fitted.rms_residual_:.3g} um rms of {fitted.position_rms_:.3g} um; "
-            f"voltages {lo:.4g}..{hi:.4g} V"
-        )
-    else:
-        h = fitted.history_
-        lo, hi = fitted.model_.meta["voltage_V"]
-        name = "the linear inverse" if args.method == "linear" else "Open-LSTM"
-        print(
-            f"trained {name} on {len(recordings)} recordings: validation loss untrained "
-            f"{h.get('initial_val_loss', float('nan')):.3e}, best {h['best_val_loss']:.3e} at epoch "
-            f"{h['best_epoch']}; voltages {lo:.4g}..{hi:.4g} V"
-        )
+    print(result.summary(len(recordings)))
     if result.validation is not None:
         print(result.validation.format())
         print(result.validation.verdict())

@@ -169,6 +169,7 @@ def run(args: argparse.Namespace) -> int:
     from piezotrack.learn.closed_lstm import ClosedLSTM
     from piezotrack.learn.model_file import save_model
     from piezotrack.learn.training import TrainConfig
+    from piezotrack.methods.contract import fit_method
 
     past, future = (None, None) if args.window is _DEFAULT_WINDOW else args.window  # None: fit the loop rate
     options = read_options(args)
@@ -198,7 +199,7 @@ def run(args: argparse.Namespace) -> int:
         ),
         stroke_um=stroke,
     )
-    estimator.fit(recordings, progress=not args.no_progress)
+    fit_method(estimator, recordings=recordings, progress=not args.no_progress)
     save_model(args.out, estimator.model_)
     h = estimator.history_
     env = estimator.model_.envelope

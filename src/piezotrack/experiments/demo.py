@@ -39,6 +39,7 @@ from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import save_model
 from piezotrack.learn.training import TrainConfig
+from piezotrack.methods import fit_method
 from piezotrack.trajectories import families
 from piezotrack.trajectories.coverage import coverage
 from piezotrack.trajectory import Trajectory
@@ -174,7 +175,7 @@ def _one_seed(
         train=TrainConfig(epochs=settings.epochs, seed=seed),
         stroke_um=plant.limits.stroke_um,
     )
-    estimator.fit(recordings, progress=progress)
+    fit_method(estimator, recordings=recordings, progress=progress)
     timings["train_s"] = time.perf_counter() - start
     start = time.perf_counter()
     desired = family_desired(rate, seed, config)

@@ -22,6 +22,7 @@ from piezotrack.experiments.networks_compare import feature_set_estimators, netw
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.feature_evaluation import ModellingComparison, estimated_reference, modelling_on
 from piezotrack.learn.training import TrainConfig
+from piezotrack.methods import fit_method
 from piezotrack.twin import PlantConfig, TwinPlant
 
 __all__ = [
@@ -65,7 +66,7 @@ def compare_features(
     return stages.modelling_stage(
         estimators,
         test,
-        lambda _, est: est.fit(train, progress=progress),
+        lambda _, est: fit_method(est, recordings=train, progress=progress),
         settings=settings,
         progress=progress,
         desc="feature sets",

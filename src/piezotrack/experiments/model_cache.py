@@ -23,6 +23,7 @@ from piezotrack import __version__
 from piezotrack.estimator import json_params, jsonable
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.model_file import FORMAT_VERSION, load_model, save_model
+from piezotrack.methods import fit_method
 from piezotrack.twin import PlantConfig
 
 log = logging.getLogger(__name__)
@@ -79,12 +80,19 @@ class ModelCache:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def fit(
-        self, label: str, estimator: Any, data: Mapping[str, Any], source: Callable[[], Any], *, progress: bool = True
+        self,
+        label: str,
+        estimator: Any,
+        data: Mapping[str, Any],
+        sources: Callable[[], Mapping[str, Any]],
+        *,
+        progress: bool = True,
     ) -> Any:
         """``estimator`` fitted: shared from earlier in the run, loaded from the cache, or trained.
 
-        ``source()`` gives what ``estimator.fit`` takes; it is only called
-        when the model has to be trained.
+        ``sources()`` gives what :func:`~piezotrack.methods.fit_method` takes
+        (``{"recordings": ...}`` or ``{"plant": ...}``); it is only called when the
+        model has to be trained.
         """
         key = self.key(estimator, data)
         if key in self._memo:
@@ -101,7 +109,7 @@ class ModelCache:
             self._record(label, key, "reused", estimator, float(model.meta.get("train_s", 0.0)), shared_with=path.name)
         else:
             start = time.perf_counter()
-            estimator.fit(source(), progress=progress)
+            fit_method(estimator, **sources(), progress=progress)
             seconds = time.perf_counter() - start
             model = dataclasses.replace(estimator.model_, meta={**estimator.model_.meta, "train_s": seconds})
             estimator.model_ = model

@@ -40,6 +40,7 @@ from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.feature_evaluation import ModellingComparison, evaluate_modelling
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec
 from piezotrack.learn.training import TrainConfig
+from piezotrack.methods import fit_method
 from piezotrack.twin import PlantConfig, TwinPlant
 
 __all__ = [
@@ -155,7 +156,7 @@ def compare_networks(
     return stages.modelling_stage(
         estimators,
         test,
-        lambda _, est: est.fit(train, progress=progress),
+        lambda _, est: fit_method(est, recordings=train, progress=progress),
         settings=settings,
         progress=progress,
         desc="networks",

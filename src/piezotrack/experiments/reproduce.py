@@ -101,7 +101,7 @@ from piezotrack.experiments.seed_stats import SeedRow, SeedTable, error_rows, mo
 from piezotrack.experiments.stages import TAIL_S
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.training import TrainConfig
-from piezotrack.methods import Trials
+from piezotrack.methods import fit_method
 from piezotrack.trajectories import NurbsSpec, TrajectoryLimits, random_nurbs
 from piezotrack.trajectories.speed import spec_for_velocity
 from piezotrack.trajectory import Trajectory
@@ -152,11 +152,11 @@ def machine_info() -> dict[str, Any]:
 
 def _recorder(
     config: PlantConfig, size: TrainingSize, seed: int, velocity_um_s: float
-) -> Callable[[], list[Trajectory]]:
-    """A function recording the closed-loop excitation once, when first called."""
+) -> Callable[[], dict[str, list[Trajectory]]]:
+    """A function recording the closed-loop excitation once, when first called: ``{"recordings": ...}``."""
     memo: list[list[Trajectory]] = []
 
-    def recordings() -> list[Trajectory]:
+    def recordings() -> dict[str, list[Trajectory]]:
         if not memo:
             plant = TwinPlant(config)
             plant.reset(seed)
@@ -170,7 +170,7 @@ def _recorder(
                     **excitation_options(config),
                 )
             )
-        return memo[0]
+        return {"recordings": memo[0]}
 
     return recordings
 
@@ -224,8 +224,8 @@ def _ilc_test(config: PlantConfig, s: ReproduceSettings, closed: ClosedLSTM, not
     plant = TwinPlant(config)
     plant.reset(seeds["tracking tests' twin noise"] + 10)
     skip_s = 0.1
-    rbf = RBFILC(trials=s.rbf_trials).fit(Trials(plant, desired))
-    ilc = ILC(trials=s.ilc_trials).fit(Trials(plant, desired))
+    rbf = fit_method(RBFILC(trials=s.rbf_trials), plant=plant, desired=desired)
+    ilc = fit_method(ILC(trials=s.ilc_trials), plant=plant, desired=desired)
     scores = {
         f"RBF-ILC ({s.rbf_trials} trials)": stages.score(rbf, plant, desired, skip_s=skip_s),
         f"ILC ({s.ilc_trials} trials)": stages.score(ilc, plant, desired, skip_s=skip_s),
@@ -332,7 +332,7 @@ def run_reproduction(
     stroke = TwinPlant(config).limits.stroke_um
     pos_vel = dataclasses.replace(s.features, features="pos+vel")
 
-    def comparison(k: int) -> tuple[dict[str, Any], Callable[[], list[Trajectory]], TrainConfig]:
+    def comparison(k: int) -> tuple[dict[str, Any], Callable[[], dict[str, list[Trajectory]]], TrainConfig]:
         return (
             _data("closed-loop NURBS excitation", s.comparison, k, velocity),
             _recorder(config, s.comparison, k, velocity),
@@ -394,7 +394,7 @@ def run_reproduction(
             _label("open-lstm", k, first),
             open_est,
             {"kind": "open-loop NURBS voltages"},
-            lambda: TwinPlant(config),
+            lambda: {"plant": TwinPlant(config)},
             progress=progress,
         )
     stage(STAGES[4], t)
@@ -404,7 +404,8 @@ def run_reproduction(
         identification_cycles=s.pismc_cycles,
         seed=seeds["PI-PISMC identification and PISMC twin"],
         **tuned_pismc_gains(config),
-    ).fit(TwinPlant(config))
+    )
+    pismc = fit_method(pismc, plant=TwinPlant(config))
     stage(STAGES[5], t)
 
     t = time.perf_counter()

@@ -151,7 +151,7 @@ def bandwidth_stage(
             label("fast-closed-lstm", k),
             estimator,
             data,
-            lambda refs=refs, k=k: tb.fast_recordings(fast, refs, seed=k),
+            lambda refs=refs, k=k: {"recordings": tb.fast_recordings(fast, refs, seed=k)},
             progress=progress,
         )
         methods = {"PID": None, "PI-PISMC": pismc, "Open-LSTM": open_models[k], "Closed-LSTM": closed}

@@ -36,6 +36,7 @@ from piezotrack.experiments.plant_scale import on_paper_range
 from piezotrack.experiments.seed_stats import METRICS, SeedTable, sine_key
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.feature_evaluation import ModellingComparison, evaluate_modelling
+from piezotrack.methods import fit_method
 from piezotrack.trajectories import families
 from piezotrack.trajectories.excitation import excitation_references, record
 from piezotrack.trajectory import Trajectory
@@ -160,7 +161,7 @@ def sine_desired(omega: float, rate_hz: float, periods: int, config: PlantConfig
 
 def run_reference(plant: Any, desired: Trajectory) -> Trajectory:
     """Plain PID: the identity method (:class:`~piezotrack.baselines.pid.PID`) on ``plant``."""
-    return pid.PID().fit(plant).track(plant, desired)
+    return fit_method(pid.PID()).track(plant, desired)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -62,7 +62,7 @@ __all__ = [
     "FAST_PRESET",
     "FAST_WINDOW_MS",
     "FIGURE_PANELS",
-    "METHODS",
+    "COMPARED",
     "BandwidthRow",
     "BandwidthTest",
     "TrackingBandwidth",
@@ -110,7 +110,8 @@ SETTLE_S = 0.5
 #: Scored length of a sine (at least three periods), and of a band-limited test, s.
 SCORED_S = 0.5
 BAND_SCORED_S = 1.5
-METHODS: tuple[str, ...] = ("PID", "PI-PISMC", "Open-LSTM", "Closed-LSTM")
+#: The methods compared, by the names tables show (registered as pid, pi_pismc, open_lstm, closed_lstm).
+COMPARED: tuple[str, ...] = ("PID", "PI-PISMC", "Open-LSTM", "Closed-LSTM")
 
 #: The fast-tracking flow's settings (excite --bandwidth-hz / --amplitude-um; train --model-rate,
 #: --window in ms, --interpolation). The bandwidth asked for is a third above the fastest test

@@ -178,11 +178,12 @@ def fit_and_score(
     """
     from piezotrack.learn.feature_evaluation import modelling_on
     from piezotrack.learn.model_file import save_model
+    from piezotrack.methods.contract import fit_method
 
     start = time.perf_counter()
     within = None if plant_config is None else plant_config.limits.motion.stroke_um
     try:
-        est = _estimator(settings, seed, recordings, within).fit(list(recordings), progress=False)
+        est = fit_method(_estimator(settings, seed, recordings, within), recordings=recordings)
         errors, _ = modelling_on(est, list(validation))
         track = math.nan if plant_config is None else tracking_score(est, plant_config, validation)
         with tempfile.TemporaryDirectory() as tmp:
