@@ -1,5 +1,8 @@
-"""benchmarks/probe_cli.py's issue-24 probes, run as CI would: 0 tracebacks, silent wrong results, hangs,
+"""probe_cli.py's issue-24 probes, run as CI would: 0 tracebacks, silent wrong results, hangs,
 lost files or unclear refusals.
+
+``probe_cli.py`` is the script beside this test (its name keeps pytest from collecting it as
+tests; ``python tests/hardening/probe_cli.py --help`` runs it by hand).
 
 The probes run in a subprocess (the script caps its address space and silences logging, which must not
 leak into the test session); together they take about a minute.
@@ -11,12 +14,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "probe_cli.py"
+SCRIPT = Path(__file__).resolve().with_name("probe_cli.py")
 
 
-@pytest.mark.skipif(not SCRIPT.is_file(), reason="benchmarks/probe_cli.py is not in this checkout")
 def test_issue_24_probes_all_behave(tmp_path):
     done = subprocess.run(
         [sys.executable, str(SCRIPT), "--only", "24"], capture_output=True, text=True, cwd=tmp_path, timeout=1200

@@ -14,9 +14,10 @@ many gave a **silent wrong result** (exit 0 where a refusal was due, or an
 output that fails its check). The commands run in this process
 (``piezotrack.cli.main``), so a few hundred probes take about a minute.
 
-    python benchmarks/probe_cli.py            # all probes
-    python benchmarks/probe_cli.py --list     # names only
-    python benchmarks/probe_cli.py --verbose  # every probe's outcome and message
+    python tests/hardening/probe_cli.py            # all probes
+    python tests/hardening/probe_cli.py --list     # names only
+    python tests/hardening/probe_cli.py --verbose  # every probe's outcome and message
+    python tests/hardening/probe_cli.py --only 24  # the probes of one cause (tests/hardening/test_probe_cli.py)
 
 Exit status 1 if any probe gave a traceback or a silent wrong result.
 """
