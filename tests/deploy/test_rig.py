@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from piezotrack.deploy.rig import PlantConformanceError, RigPlant, check_plant
+from piezotrack.checks import PlantConformanceError, check_plant
+from piezotrack.deploy.rig import RigPlant
 from piezotrack.errors import DataError
 from piezotrack.plant import PlantLimits, as_reference_array
 from piezotrack.trajectory import Trajectory
