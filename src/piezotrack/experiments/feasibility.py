@@ -10,6 +10,10 @@ them and :func:`~piezotrack.experiments.feasibility_report.summary_markdown`
 writes them beside the paper's and the datasheet's figures. Nothing here
 writes files; ``piezotrack feasibility`` does.
 
+This is a preset over :mod:`piezotrack.characterize`, which runs the same
+characterisations on any plant or recording: checks (b) to (f) are its
+functions, played on the twin with the paper's settings and seeds.
+
 The checks
 ----------
 (a) **Closed-loop hysteresis** (paper Fig. 5): plain PI tracking of
@@ -40,7 +44,7 @@ The checks
     (:func:`piezotrack.analysis.metrics.repeatability`). The paper reports a variance
     around 3e-3 µm² and repetition errors mostly below 0.3 µm.
 (f) **Frequency response** (beyond the paper): a multisine around mid-stroke
-    (:func:`piezotrack.analysis.frequency_response.measure`) gives the closed loop's
+    (:func:`piezotrack.characterize.frequency_response`) gives the closed loop's
     magnitude and phase from reference to measured position and its -3 dB
     bandwidth; the report states each test frequency as a multiple of it.
 
@@ -58,11 +62,17 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from piezotrack.analysis import frequency_response
-from piezotrack.analysis.frequency_response import FrequencyResponse
-from piezotrack.analysis.metrics import Repeatability, TrackingErrors, repeatability, tracking_errors
+from piezotrack import characterize
+from piezotrack.analysis.metrics import TrackingErrors, tracking_errors
 from piezotrack.analysis.response_metrics import loop_width, recovery_time, settling_time
 from piezotrack.baselines.pid import PID
+from piezotrack.characterize import (
+    DisturbanceRejection,
+    FrequencyResponseData,
+    HysteresisLoop,
+    RepeatabilityTest,
+    StepResponse,
+)
 from piezotrack.errors import ConfigError
 from piezotrack.experiments import paper
 from piezotrack.experiments.plant_scale import scale_position
@@ -116,14 +126,6 @@ def _frozen(*arrays: np.ndarray) -> None:
         arr.setflags(write=False)
 
 
-def _moving_average(x: np.ndarray, n: int) -> np.ndarray:
-    """Centred moving average over ``n`` samples (shorter windows at the ends)."""
-    kernel = np.ones(n)
-    total = np.convolve(x, kernel, mode="same")
-    count = np.convolve(np.ones_like(x), kernel, mode="same")
-    return total / count
-
-
 # --------------------------------------------------------------------------- results
 
 
@@ -149,129 +151,29 @@ class SineTracking:
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class OpenLoopHysteresis:
-    """The open-loop voltage-to-position loop (check b).
+class OpenLoopHysteresis(HysteresisLoop):
+    """The open-loop voltage-to-position loop (check b): a :class:`~piezotrack.characterize.HysteresisLoop`
+    of the voltage and the true position, under the names of a voltage loop.
 
     Attributes
     ----------
-    frequency_hz : float
     voltage_V, position_um : ndarray of shape (n,)
-        The evaluated (last) cycle; the true position.
-    width_um : float
-        Largest vertical width of the loop, µm.
+        The evaluated (last) cycle (``input``, ``output_um``).
     width_at_V : float
-        Voltage where it is largest, V.
-    span_um : float
-        Position span over the cycle, µm.
-    width_percent : float
-        ``100 * width_um / span_um``.
+        Voltage where the loop is widest, V (``width_at``).
     """
-
-    frequency_hz: float
-    voltage_V: np.ndarray
-    position_um: np.ndarray
-    width_um: float
-    width_at_V: float
-    span_um: float
-    width_percent: float
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class StepResponse:
-    """A closed-loop reference step (check c).
-
-    Attributes
-    ----------
-    time_s, reference_um, actual_um, true_um : ndarray of shape (n,)
-    start_um, end_um, t_step_s : float
-        The step.
-    band_fraction : float
-        Settling band as a fraction of the step height (0.02).
-    settling_time_s : float
-        On the true position, s (inf if it never settles).
-    settling_time_measured_s : float
-        The same on the measured (noisy) output, s.
-    """
-
-    time_s: np.ndarray
-    reference_um: np.ndarray
-    actual_um: np.ndarray
-    true_um: np.ndarray
-    start_um: float
-    end_um: float
-    t_step_s: float
-    band_fraction: float
-    settling_time_s: float
-    settling_time_measured_s: float
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class DisturbanceRejection:
-    """A voltage disturbance step while holding a position (check d).
-
-    Attributes
-    ----------
-    time_s, actual_um, true_um : ndarray of shape (n,)
-    hold_um, disturbance_V, t_onset_s : float
-        The set point, the disturbance step and when it starts.
-    deviation_um, filtered_um : ndarray of shape (n,)
-        Measured deviation from the set point and its centred moving average.
-    filter_s : float
-        Length of that moving average, s.
-    noise_rms_um : float
-        RMS of the filtered deviation over the second before the onset, µm.
-    band_um : float
-        ``band_factor * noise_rms_um``.
-    band_factor, hold_s : float
-        The recovery criterion (see :func:`recovery_time`).
-    peak_deviation_um : float
-        Largest ``|filtered deviation|`` after the onset, µm.
-    peak_deviation_true_um : float
-        Largest ``|true position - set point|`` after the onset, µm.
-    recovery_time_s : float
-        s (inf if it does not recover).
-    """
-
-    time_s: np.ndarray
-    actual_um: np.ndarray
-    true_um: np.ndarray
-    hold_um: float
-    disturbance_V: float
-    t_onset_s: float
-    deviation_um: np.ndarray
-    filtered_um: np.ndarray
-    filter_s: float
-    noise_rms_um: float
-    band_um: float
-    band_factor: float
-    hold_s: float
-    peak_deviation_um: float
-    peak_deviation_true_um: float
-    recovery_time_s: float
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class RepeatabilityTest:
-    """Repeated runs of one random NURBS reference (check e).
-
-    Attributes
-    ----------
-    time_s, reference_um : ndarray of shape (n,)
-    actual_um : ndarray of shape (n_repeats, n)
-        The measured output of each run.
-    stats : Repeatability
-        Eqs. 13–14 over time and their summaries.
-    """
-
-    time_s: np.ndarray
-    reference_um: np.ndarray
-    actual_um: np.ndarray
-    stats: Repeatability
 
     @property
-    def p99_repetition_error_um(self) -> float:
-        """99th percentile over time of the repetition error, µm."""
-        return float(np.percentile(self.stats.repetition_error_um, 99))
+    def voltage_V(self) -> np.ndarray:
+        return self.input
+
+    @property
+    def position_um(self) -> np.ndarray:
+        return self.output_um
+
+    @property
+    def width_at_V(self) -> float:
+        return self.width_at
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -293,7 +195,7 @@ class FeasibilityResult:
         Check (d).
     repeat : RepeatabilityTest
         Check (e).
-    frequency : FrequencyResponse
+    frequency : FrequencyResponseData
         Check (f): the closed loop's frequency response (reference to
         measured position, a multisine) and its -3 dB bandwidth.
     """
@@ -305,7 +207,7 @@ class FeasibilityResult:
     step: StepResponse
     disturbance: DisturbanceRejection
     repeat: RepeatabilityTest
-    frequency: FrequencyResponse
+    frequency: FrequencyResponseData
 
     def in_bandwidths(self, frequency_hz: float) -> float:
         """``frequency_hz`` as a multiple of the measured closed-loop bandwidth (NaN if not reached)."""
@@ -315,10 +217,17 @@ class FeasibilityResult:
 # --------------------------------------------------------------------------- checks
 
 
-def _plant(config: PlantConfig, seed: int, **sections: object) -> TwinPlant:
-    plant = TwinPlant(config.replace(**sections) if sections else config)
-    plant.reset(seed=seed)
-    return plant
+class _SteppingTwin(TwinPlant):
+    """The twin with its speed check off: the step test plays a jump, faster than any declared speed."""
+
+    def run(self, reference: np.ndarray | Trajectory, **inputs: np.ndarray) -> Trajectory:
+        return super().run(reference, check_speed=False, **inputs)
+
+
+def _plant(config: PlantConfig, seed: int, plant: type[TwinPlant] = TwinPlant, **sections: object) -> TwinPlant:
+    twin = plant(config.replace(**sections) if sections else config)
+    twin.reset(seed=seed)
+    return twin
 
 
 def closed_loop_hysteresis(
@@ -361,19 +270,14 @@ def open_loop_hysteresis(
     """Check (b): the open-loop loop of a ``v_low``–``v_high`` raised cosine voltage.
 
     The plant starts at rest at ``v_low`` (virgin); the last of ``cycles``
-    cycles is evaluated on the true position.
+    cycles is evaluated on the true position
+    (:func:`piezotrack.characterize.hysteresis_loops` on the twin with its controller off).
     """
     plant = _plant(config, seed, controller={"kind": "open"})
-    per = int(round(1.0 / frequency_hz / plant.dt))
-    t = np.arange(cycles * per) * plant.dt
-    u = v_low + (v_high - v_low) * 0.5 * (1 - np.cos(2 * math.pi * frequency_hz * t))
-    run = plant.run(np.zeros(t.size), feedforward_V=u)
-    sl = slice((cycles - 1) * per, None)
-    volt, pos = u[sl].copy(), run["true"][sl].copy()
-    width, at = loop_width(volt, pos)
-    span = float(pos.max() - pos.min())
-    _frozen(volt, pos)
-    return OpenLoopHysteresis(float(frequency_hz), volt, pos, width, at, span, 100 * width / span)
+    (loop,) = characterize.hysteresis_loops(
+        plant, amplitudes=(v_high - v_low,), frequencies_hz=(frequency_hz,), start=v_low, cycles=cycles, output="true"
+    ).loops
+    return OpenLoopHysteresis(**{f.name: getattr(loop, f.name) for f in dataclasses.fields(loop)})
 
 
 def step_response(
@@ -386,19 +290,16 @@ def step_response(
     duration_s: float = 0.25,
     band_fraction: float = 0.02,
 ) -> StepResponse:
-    """Check (c): a reference step and its settling time (see the module notes)."""
-    plant = _plant(config, seed)
-    t = np.arange(int(round(duration_s / plant.dt))) * plant.dt
-    ref = np.where(t < t_step_s, start_um, end_um)
-    run = plant.run(ref, check_speed=False)  # a deliberate step, faster than the speed limit
-    band = band_fraction * abs(end_um - start_um)
-    true, actual = run["true"], run["actual"]
-    settle = settling_time(t, true, t_step=t_step_s, target=end_um, band=band)
-    settle_meas = settling_time(t, actual, t_step=t_step_s, target=end_um, band=band)
-    arrays = (t, ref, actual.copy(), true.copy())
-    _frozen(*arrays)
-    return StepResponse(
-        *arrays, float(start_um), float(end_um), float(t_step_s), float(band_fraction), settle, settle_meas
+    """Check (c): a reference step (a jump in one sample) and its settling time
+    (:func:`piezotrack.characterize.step_response`; see the module notes)."""
+    return characterize.step_response(
+        _plant(config, seed, _SteppingTwin),
+        start_um=start_um,
+        end_um=end_um,
+        t_step_s=t_step_s,
+        duration_s=duration_s,
+        band_fraction=band_fraction,
+        slew_limited=False,
     )
 
 
@@ -414,66 +315,35 @@ def disturbance_rejection(
     band_factor: float = 3.0,
     hold_s: float = 5e-3,
 ) -> DisturbanceRejection:
-    """Check (d): a voltage disturbance step while holding ``hold_um`` (module notes)."""
-    if not 1.0 <= t_onset_s < duration_s:
-        raise ConfigError(
-            f"t_onset_s must leave at least 1 s before it (noise level) and some time after it "
-            f"within duration_s={duration_s}, got {t_onset_s}"
-        )
-    plant = _plant(config, seed)
-    t = np.arange(int(round(duration_s / plant.dt))) * plant.dt
-    dist = np.where(t >= t_onset_s, disturbance_V, 0.0)
-    run = plant.run(np.full(t.size, hold_um), disturbance_V=dist)
-    actual, true = run["actual"].copy(), run["true"].copy()
-    deviation = actual - hold_um
-    filtered = _moving_average(deviation, max(1, int(round(filter_s / plant.dt))))
-    before = (t >= t_onset_s - 1.0) & (t < t_onset_s - filter_s)
-    noise = float(np.sqrt(np.mean(filtered[before] ** 2)))
-    band = band_factor * noise
-    after = t >= t_onset_s
-    recovery = recovery_time(t, filtered, t_onset=t_onset_s, band=band, hold_s=hold_s)
-    arrays = (t, actual, true, deviation, filtered)
-    _frozen(*arrays)
-    return DisturbanceRejection(
-        time_s=t,
-        actual_um=actual,
-        true_um=true,
-        hold_um=float(hold_um),
-        disturbance_V=float(disturbance_V),
-        t_onset_s=float(t_onset_s),
-        deviation_um=deviation,
-        filtered_um=filtered,
-        filter_s=float(filter_s),
-        noise_rms_um=noise,
-        band_um=band,
-        band_factor=float(band_factor),
-        hold_s=float(hold_s),
-        peak_deviation_um=float(np.abs(filtered[after]).max()),
-        peak_deviation_true_um=float(np.abs(true[after] - hold_um).max()),
-        recovery_time_s=recovery,
+    """Check (d): a voltage disturbance step while holding ``hold_um``
+    (:func:`piezotrack.characterize.disturbance_rejection` on ``disturbance_V``; module notes)."""
+    return characterize.disturbance_rejection(
+        _plant(config, seed),
+        hold_um=hold_um,
+        size=disturbance_V,
+        input="disturbance_V",
+        t_onset_s=t_onset_s,
+        duration_s=duration_s,
+        filter_s=filter_s,
+        band_factor=band_factor,
+        hold_s=hold_s,
     )
 
 
 def repeatability_test(
     config: PlantConfig, *, seed: int = 0, reference_seed: int = 0, n_repeats: int = 20, duration_s: float = 2.0
 ) -> RepeatabilityTest:
-    """Check (e): ``n_repeats`` runs of one random NURBS reference (paper Eq. 11).
+    """Check (e): ``n_repeats`` runs of one random NURBS reference (paper Eq. 11;
+    :func:`piezotrack.characterize.repeatability_test`).
 
     The reference stays in the nominal 0–60 µm range (or the plant's stroke,
     if narrower); the runs differ only in their sensor noise.
     """
-    if int(n_repeats) != n_repeats or n_repeats < 2:
-        raise ConfigError(f"n_repeats must be a whole number >= 2, got {n_repeats!r}")
     lim = config.limits
     stroke = (max(0.0, lim.stroke_min_um), min(DATASHEET["stroke_um"], lim.stroke_max_um))
     spec = NurbsSpec(duration_s=duration_s, rate_hz=config.sampling.rate_hz, limits=TrajectoryLimits(stroke_um=stroke))
     reference = random_nurbs(spec, seed=reference_seed)[0]
-    plant = _plant(config, seed)
-    runs = plant.run_batch(np.tile(reference, (int(n_repeats), 1)))
-    actual = np.stack([r["actual"] for r in runs])
-    t = np.arange(reference.size) * plant.dt
-    _frozen(t, reference, actual)
-    return RepeatabilityTest(t, reference, actual, repeatability(actual))
+    return characterize.repeatability_test(_plant(config, seed), reference, n_repeats=n_repeats)
 
 
 STAGES: tuple[str, ...] = (
@@ -541,7 +411,7 @@ def run_feasibility(
         config, seed=seeds[4], reference_seed=seeds[5], n_repeats=n_repeats, duration_s=repeat_duration_s
     )
     done(STAGES[4])
-    frequency = frequency_response.measure(_plant(config, seeds[0] + 1))
+    frequency = characterize.frequency_response(_plant(config, seeds[0] + 1))
     done(STAGES[5])
     log.info("feasibility checks done (seed %d)", seed)
     return FeasibilityResult(config, int(seed), sines, open_loop, step, disturbance, repeat, frequency)

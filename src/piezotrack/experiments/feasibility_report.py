@@ -13,7 +13,8 @@ from collections.abc import Sequence
 
 from matplotlib.figure import Figure
 
-from piezotrack.analysis.frequency_response import BANDWIDTH_DROP_DB, FrequencyResponse
+from piezotrack.analysis.frequency_response import BANDWIDTH_DROP_DB
+from piezotrack.characterize import FrequencyResponseData
 from piezotrack.experiments.feasibility import (
     DATASHEET,
     PAPER,
@@ -44,17 +45,11 @@ def feasibility_figures(result: FeasibilityResult) -> dict[str, Figure]:
     }
 
 
-def _fig_frequency(f: FrequencyResponse) -> Figure:
+def _fig_frequency(f: FrequencyResponseData) -> Figure:
     fig, (mag, phase) = new_figure(2, 1, height_in=5.0, sharex=True)
-    mag.semilogx(f.frequency_hz, f.magnitude_db, "o-", color=COLORS[0], ms=3, lw=0.8)
-    mag.axhline(
-        f.magnitude_db[0] - BANDWIDTH_DROP_DB, color=COLORS[6], ls="--", lw=0.7, label=f"-{BANDWIDTH_DROP_DB:g} dB"
-    )
-    if math.isfinite(f.bandwidth_hz):
-        mag.axvline(f.bandwidth_hz, color=COLORS[3], ls=":", lw=0.8, label=f"bandwidth {f.bandwidth_hz:.1f} Hz")
+    f.plot((mag, phase), colors=COLORS)
     label(mag, "", "magnitude (dB)", title="Closed loop, reference to measured position (multisine)")
     mag.legend(fontsize=8)
-    phase.semilogx(f.frequency_hz, f.phase_deg, "o-", color=COLORS[1], ms=3, lw=0.8)
     label(phase, "frequency (Hz)", "phase (deg)")
     return fig
 
@@ -84,30 +79,14 @@ def _fig_sines(sines: Sequence[SineTracking]) -> Figure:
 
 def _fig_open_loop(o: OpenLoopHysteresis) -> Figure:
     fig, ax = new_figure()
-    ax.plot(o.voltage_V, o.position_um, label=f"true position, {o.frequency_hz:g} Hz")
-    ax.axvline(
-        o.width_at_V,
-        color=COLORS[1],
-        lw=0.8,
-        ls="--",
-        label=f"widest: {o.width_um:.2f} µm = {o.width_percent:.1f} % of {o.span_um:.1f} µm",
-    )
+    o.plot(ax, colors=COLORS)
     label(ax, "voltage (V)", "position (µm)", title="Open-loop hysteresis (controller off)")
     return fig
 
 
 def _fig_step(s: StepResponse) -> Figure:
     fig, ax = new_figure()
-    t_ms = (s.time_s - s.t_step_s) * 1e3
-    band = s.band_fraction * abs(s.end_um - s.start_um)
-    ax.plot(t_ms, s.reference_um, color=COLORS[6], lw=0.8, ls="--", label="reference")
-    ax.plot(t_ms, s.actual_um, color=COLORS[5], lw=0.6, label="measured")
-    ax.plot(t_ms, s.true_um, color=COLORS[0], label="true")
-    ax.axhspan(
-        s.end_um - band, s.end_um + band, color=COLORS[2], alpha=0.15, label=f"±{100 * s.band_fraction:g} % band"
-    )
-    if math.isfinite(s.settling_time_s):
-        ax.axvline(s.settling_time_s * 1e3, color=COLORS[1], lw=0.8, label=f"settled: {s.settling_time_s * 1e3:.1f} ms")
+    s.plot(ax, colors=COLORS)
     ax.set_xlim(-10, 60)
     label(ax, "time from step (ms)", "position (µm)", title=f"Reference step {s.start_um:g} → {s.end_um:g} µm")
     return fig
@@ -115,34 +94,17 @@ def _fig_step(s: StepResponse) -> Figure:
 
 def _fig_disturbance(d: DisturbanceRejection) -> Figure:
     fig, (top, bottom) = new_figure(2, 1)
-    top.plot(d.time_s, d.actual_um, lw=0.5, label="measured")
-    top.axvline(d.t_onset_s, color=COLORS[1], lw=0.8, ls="--", label=f"{d.disturbance_V:g} V disturbance")
+    d.plot((top, bottom), colors=COLORS)
     label(top, "time (s)", "position (µm)", title="(a) response with disturbance (cf. Fig. 9)")
-    t_ms = (d.time_s - d.t_onset_s) * 1e3
-    near = (t_ms > -10) & (t_ms < 60)
-    bottom.plot(t_ms[near], d.deviation_um[near], color=COLORS[5], lw=0.5, label="measured")
-    bottom.plot(t_ms[near], d.filtered_um[near], color=COLORS[0], label=f"{d.filter_s * 1e3:g} ms moving average")
-    bottom.plot(t_ms[near], d.true_um[near] - d.hold_um, color=COLORS[3], lw=0.8, label="true")
-    bottom.axhspan(
-        -d.band_um, d.band_um, color=COLORS[2], alpha=0.2, label=f"±{d.band_factor:g}× noise ({d.band_um:.3f} µm)"
-    )
-    if math.isfinite(d.recovery_time_s):
-        bottom.axvline(
-            d.recovery_time_s * 1e3, color=COLORS[1], lw=0.8, label=f"recovered: {d.recovery_time_s * 1e3:.1f} ms"
-        )
     label(bottom, "time from disturbance (ms)", "deviation (µm)", title="(b) enlargement")
     return fig
 
 
 def _fig_repeat(r: RepeatabilityTest) -> Figure:
     fig, (top, mid, bottom) = new_figure(3, 1, sharex=True, height_in=6.6)
-    top.plot(r.time_s, r.reference_um, color=COLORS[6], lw=0.8, label="reference")
-    top.plot(r.time_s, r.actual_um[0], color=COLORS[0], lw=0.5, label="run 1 (measured)")
+    r.plot((top, mid, bottom), colors=COLORS)
     label(top, "", "position (µm)", title=f"Random NURBS reference, {r.stats.n_repeats} runs")
-    mid.plot(r.time_s, r.stats.variance_um2, lw=0.4)
-    mid.axhline(r.stats.mean_variance_um2, color=COLORS[1], lw=1.0, label=f"mean {r.stats.mean_variance_um2:.2e} µm²")
     label(mid, "", "variance (µm²)", title="(a) variance of the actual trajectory (Eq. 14)")
-    bottom.plot(r.time_s, r.stats.repetition_error_um, lw=0.4)
     bottom.axhline(
         PAPER["repetition_error_um"],
         color=COLORS[1],
@@ -194,7 +156,7 @@ def summary_markdown(result: FeasibilityResult, *, command: str = "", plant_sour
         f"(measured output: {_ms(s.settling_time_measured_s)}) | "
         f"{DATASHEET['step_response_s'] * 1e3:g} ms (datasheet step response) | "
         f"~{twin['settling_s'] * 1e3:g} ms | `step_response.png` |",
-        f"| recovery after a {d.disturbance_V:g} V disturbance | {_ms(d.recovery_time_s)} "
+        f"| recovery after a {d.disturbance:g} {d.unit} disturbance | {_ms(d.recovery_time_s)} "
         f"(peak {d.peak_deviation_um:.2f} µm) | ~{PAPER['recovery_s'] * 1e3:g} ms (Fig. 9) | "
         f"~{twin['recovery_s'] * 1e3:g} ms | `fig9_disturbance_rejection.png` |",
         f"| mean variance, {r.stats.n_repeats} repeats (Eq. 14) | "
@@ -237,7 +199,7 @@ def summary_markdown(result: FeasibilityResult, *, command: str = "", plant_sour
         f"- **Settling**: the time after the step from which the true position stays within "
         f"±{100 * s.band_fraction:g} % of the step height "
         f"(±{s.band_fraction * abs(s.end_um - s.start_um):.2f} µm) of the target.",
-        f"- **Disturbance recovery**: a {d.disturbance_V:g} V step added to the controller output "
+        f"- **Disturbance recovery**: a {d.disturbance:g} {d.unit} step added to the controller output "
         f"at t = {d.t_onset_s:g} s while holding {d.hold_um:g} µm. The measured deviation is "
         f"smoothed by a centred {d.filter_s * 1e3:g} ms moving average; its noise level "
         f"({d.noise_rms_um:.4f} µm rms) is taken over the second before the step. Recovery is "
