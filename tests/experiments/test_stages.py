@@ -6,6 +6,7 @@ import pytest
 from piezotrack.analysis.metrics import share_at_limits, tracking_errors
 from piezotrack.errors import EnvelopeError
 from piezotrack.experiments import paper, stages
+from piezotrack.trajectories.excitation import record_excitation
 from piezotrack.twin import TwinPlant
 
 
@@ -31,7 +32,7 @@ def plant():
 
 
 def test_record_excitation_names_every_recording_once(plant):
-    recs = stages.record_excitation(plant, 3, 0.2, seed=1, batch=2)
+    recs = record_excitation(plant, 3, 0.2, seed=1, batch=2)
     assert [r.name for r in recs] == ["excite0", "excite1", "excite2"]
     assert all({"reference", "actual", "true"} <= set(r.signals) for r in recs)
     assert not np.array_equal(recs[0]["reference"], recs[1]["reference"])

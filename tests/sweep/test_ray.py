@@ -186,7 +186,7 @@ def test_a_worker_that_dies_loses_only_its_trial(local_ray, tmp_path, monkeypatc
 
 @pytest.fixture(scope="module")
 def recordings():
-    from piezotrack.experiments.stages import record_excitation
+    from piezotrack.trajectories.excitation import record_excitation
     from piezotrack.twin import TwinPlant
 
     plant = TwinPlant()

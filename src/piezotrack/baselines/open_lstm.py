@@ -67,7 +67,7 @@ from piezotrack.methods.contract import (
     register,
 )
 from piezotrack.plant import FEEDFORWARD, Plant, ReconfigurablePlant, describe_plant
-from piezotrack.trajectories.excitation import excitation_references
+from piezotrack.trajectories.excitation import excitation_references, record_batches
 from piezotrack.trajectory import Trajectory
 
 __all__ = ["END_STATES", "OpenLSTM", "continuation", "ends_moving", "lead_in", "open_loop_pairs", "own_cycle"]
@@ -388,12 +388,8 @@ class OpenLSTM(NetworkMethod):
             stroke_um=(lo, hi),
             levels=self.levels,
         )
-        recordings = []
-        for start in range(0, len(drives), 8):
-            batch = np.clip(np.stack(drives[start : start + 8]), lo, hi)
-            runs = twin.run_batch(np.zeros_like(batch), feedforward_V=batch)
-            recordings += [dataclasses.replace(r, name=f"open{start + i}") for i, r in enumerate(runs)]
-        return recordings
+        drives = [np.clip(d, lo, hi) for d in drives]
+        return record_batches(twin, [np.zeros_like(d) for d in drives], names="open", feedforward_V=drives)
 
     def fit(self, source: ReconfigurablePlant | Sequence[Trajectory], *, progress: bool = True) -> OpenLSTM:
         """Learn the open-loop inverse.

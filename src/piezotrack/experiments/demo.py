@@ -42,6 +42,7 @@ from piezotrack.learn.training import TrainConfig
 from piezotrack.methods import fit_method
 from piezotrack.trajectories import families
 from piezotrack.trajectories.coverage import coverage
+from piezotrack.trajectories.excitation import record_excitation
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant
 
@@ -160,7 +161,7 @@ def _one_seed(
     plant = TwinPlant(config)
     plant.reset(seed)
     velocity = settings.velocity_um_s * stroke_scale(config).speed_factor
-    recordings = stages.record_excitation(
+    recordings = record_excitation(
         plant, settings.count, settings.duration_s, seed=seed, velocity_um_s=velocity, **excitation_options(config)
     )
     timings["excite_s"] = time.perf_counter() - start

@@ -23,6 +23,7 @@ from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.feature_evaluation import ModellingComparison, estimated_reference, modelling_on
 from piezotrack.learn.training import TrainConfig
 from piezotrack.methods import fit_method
+from piezotrack.trajectories.excitation import record_excitation
 from piezotrack.twin import PlantConfig, TwinPlant
 
 __all__ = [
@@ -59,8 +60,8 @@ def compare_features(
     """
     plant = TwinPlant(plant_config)
     plant.reset(seed)
-    train = stages.record_excitation(plant, count, duration_s, seed=seed, batch=None)
-    test = stages.record_excitation(plant, tests, duration_s, seed=seed + 1000, names="test", batch=None)
+    train = record_excitation(plant, count, duration_s, seed=seed, batch=None)
+    test = record_excitation(plant, tests, duration_s, seed=seed + 1000, names="test", batch=None)
     estimators = feature_set_estimators(train=TrainConfig(epochs=epochs, seed=seed), stroke_um=plant.limits.stroke_um)
     settings = {"count": count, "duration_s": duration_s, "epochs": epochs, "tests": tests, "seed": seed}
     return stages.modelling_stage(

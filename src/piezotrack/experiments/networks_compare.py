@@ -41,6 +41,7 @@ from piezotrack.learn.feature_evaluation import ModellingComparison, evaluate_mo
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec
 from piezotrack.learn.training import TrainConfig
 from piezotrack.methods import fit_method
+from piezotrack.trajectories.excitation import record_excitation
 from piezotrack.twin import PlantConfig, TwinPlant
 
 __all__ = [
@@ -136,8 +137,8 @@ def compare_networks(
     """
     plant = TwinPlant(plant_config)
     plant.reset(seed)
-    train = stages.record_excitation(plant, count, duration_s, seed=seed, velocity_um_s=velocity_um_s, batch=None)
-    test = stages.record_excitation(
+    train = record_excitation(plant, count, duration_s, seed=seed, velocity_um_s=velocity_um_s, batch=None)
+    test = record_excitation(
         plant, tests, duration_s, seed=seed + 1000, velocity_um_s=velocity_um_s, names="test", batch=None
     )
     config = TrainConfig(epochs=epochs, seed=seed, seq_len=seq_len, burn_in=min(20, seq_len // 4), threads=threads)

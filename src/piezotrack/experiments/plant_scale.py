@@ -183,7 +183,7 @@ def stroke_scale(config: PlantConfig) -> StrokeScale:
 
 
 def excitation_options(config: PlantConfig) -> dict[str, Any]:
-    """Keyword arguments of :func:`~piezotrack.experiments.stages.record_excitation` that put the
+    """Keyword arguments of :func:`~piezotrack.trajectories.excitation.record_excitation` that put the
     excitation on ``config``'s stroke (:func:`~piezotrack.trajectories.excitation.training_range`, the plant's
     acceleration limit); none on a working range of 0–60 µm, whose excitation is the default's."""
     if on_paper_range(config):

@@ -103,6 +103,7 @@ from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.training import TrainConfig
 from piezotrack.methods import fit_method
 from piezotrack.trajectories import NurbsSpec, TrajectoryLimits, random_nurbs
+from piezotrack.trajectories.excitation import record_excitation
 from piezotrack.trajectories.speed import spec_for_velocity
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant
@@ -161,7 +162,7 @@ def _recorder(
             plant = TwinPlant(config)
             plant.reset(seed)
             memo.append(
-                stages.record_excitation(
+                record_excitation(
                     plant,
                     size.count,
                     size.duration_s,
@@ -187,7 +188,7 @@ def _modelling_tests(config: PlantConfig, s: ReproduceSettings, scale: StrokeSca
     seed = s.seeds()["modelling test references"]
     plant = TwinPlant(config)
     plant.reset(seed)
-    return stages.record_excitation(
+    return record_excitation(
         plant,
         s.modelling_tests,
         s.comparison.duration_s,

@@ -3,7 +3,6 @@
 An experiment (``demo``, ``features-compare``, ``networks``, ``reproduce``)
 is a preset: it chooses sizes and seeds and calls these stages in order.
 
-* :func:`record_excitation` — random NURBS excitation played on a twin;
 * :func:`modelling_stage` — fit several inverse models (directly or through
   a :class:`~piezotrack.experiments.model_cache.ModelCache`) and compare their
   modelling errors on the same tests (Table 2, Fig. 13);
@@ -30,17 +29,15 @@ from tqdm.auto import tqdm
 
 from piezotrack.analysis.metrics import AT_LIMIT_WARN_SHARE, TrackingErrors, share_at_limits, tracking_errors
 from piezotrack.baselines import pid
+from piezotrack.envelope import TAIL_S, Envelope, Scenario
 from piezotrack.errors import EnvelopeError
 from piezotrack.experiments import paper
-from piezotrack.experiments.plant_scale import on_paper_range
 from piezotrack.experiments.seed_stats import METRICS, SeedTable, sine_key
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.feature_evaluation import ModellingComparison, evaluate_modelling
 from piezotrack.methods import fit_method
-from piezotrack.trajectories import families
-from piezotrack.trajectories.excitation import excitation_references, record
 from piezotrack.trajectory import Trajectory
-from piezotrack.twin import PlantConfig, TwinPlant, presets
+from piezotrack.twin import PlantConfig, presets
 
 __all__ = [
     "PID",
@@ -48,7 +45,6 @@ __all__ = [
     "Score",
     "SineTest",
     "modelling_stage",
-    "record_excitation",
     "run_reference",
     "score",
     "sine_desired",
@@ -58,67 +54,12 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: The desired trajectories run this long past the evaluated interval, so a
-#: compensator's preview never sees a sine stop dead at full speed, s.
-TAIL_S = 0.05
+#: The envelope of the sines when no plant config is given: the reference twin's, on which the
+#: paper's 0..60 µm tests run unchanged. (TAIL_S, the tail past a test's scored part, is the envelope's.)
+PAPER_ENVELOPE = Envelope.from_stroke((-5.0, 65.0))
 
 #: The name under which :func:`score` and :func:`sine_tests` run the reference unchanged.
 PID = "PID"
-
-#: Plays references in batches of this many on the twin.
-BATCH = 8
-
-
-def record_excitation(
-    plant: TwinPlant,
-    count: int,
-    duration_s: float,
-    *,
-    seed: int,
-    velocity_um_s: float | None = None,
-    names: str = "excite",
-    batch: int | None = BATCH,
-    stroke_um: tuple[float, float] | None = None,
-    max_acceleration_um_s2: float | None = None,
-) -> list[Trajectory]:
-    """Closed-loop recordings of ``count`` random NURBS references on ``plant``.
-
-    Parameters
-    ----------
-    plant : TwinPlant
-        Used as the caller left it (reset it first for a reproducible noise stream);
-        its noise stream goes on from there.
-    count, duration_s : int, float
-        Recordings and their length, s.
-    seed : int
-        Seeds the references.
-    velocity_um_s : float, optional
-        Fastest speed (99th percentile of |v|), µm/s; default: the excitation's own.
-    names : str
-        Recording ``i`` is named ``f"{names}{i}"``.
-    batch : int or None
-        References played at once (None: all), which fixes how the noise is drawn.
-    stroke_um : (float, float), optional
-        Position range of the references, µm (default: the excitation's own, for 0–60 µm).
-    max_acceleration_um_s2 : float, optional
-        The plant's acceleration limit, µm/s² (see :func:`~piezotrack.trajectories.excitation.excitation_specs`).
-
-    Notes
-    -----
-    No reference is faster than the plant's declared velocity limit.
-    """
-    options: dict[str, Any] = {} if velocity_um_s is None else {"velocity_um_s": velocity_um_s}
-    if stroke_um is not None:
-        options["stroke_um"] = tuple(stroke_um)
-    if max_acceleration_um_s2 is not None:
-        options["max_acceleration_um_s2"] = float(max_acceleration_um_s2)
-    options["max_velocity_um_s"] = float(plant.limits.velocity_um_s)  # every reference one the plant takes
-    refs = excitation_references(count, duration_s, 1 / plant.dt, seed=seed, **options)
-    out: list[Trajectory] = []
-    step = batch or len(refs)
-    for i in range(0, len(refs), step):
-        out += record(plant, refs[i : i + step])
-    return [dataclasses.replace(r, name=f"{names}{i}") for i, r in enumerate(out)]
 
 
 def modelling_stage(
@@ -151,12 +92,8 @@ def sine_desired(omega: float, rate_hz: float, periods: int, config: PlantConfig
     (:func:`piezotrack.twin.presets.scaled_sine`); on a working range of
     0–60 µm it is the paper's own, bit for bit.
     """
-    if config is not None and not on_paper_range(config):
-        return presets.scaled_sine(config, omega, periods=periods, tail_s=TAIL_S, rate_hz=rate_hz)
-    duration = periods * 2 * np.pi / omega + TAIL_S
-    return Trajectory(
-        1 / rate_hz, {"desired": families.sine(duration, rate_hz, omega_rad_s=omega)}, name=f"sine {omega:g} rad/s"
-    )
+    envelope = presets.envelope_of(config) if config is not None else PAPER_ENVELOPE
+    return Scenario.paper_sine(envelope, omega, rate_hz=rate_hz, periods=periods, tail_s=TAIL_S).desired
 
 
 def run_reference(plant: Any, desired: Trajectory) -> Trajectory:

@@ -61,5 +61,5 @@ def working_range(config: PlantConfig) -> tuple[float, float]:
     >>> working_range(plant_config("reference"))
     (30.0, 30.0)
     """
-    lo, hi = presets.working_range(config)
-    return round((lo + hi) / 2, 9), round((hi - lo) / 2, 9)
+    envelope = presets.envelope_of(config)
+    return envelope.centre_um, envelope.half_span_um

@@ -15,6 +15,7 @@ plant's declared stroke, as ``piezotrack train --plant`` gives it.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -61,7 +62,7 @@ def _nan(x: float | None) -> float:
 
 
 def _training_data(plant: Any, excitation: Mapping[str, Any], seed: int) -> list:
-    from piezotrack.trajectories.excitation import plant_references, record
+    from piezotrack.trajectories.excitation import plant_references, record_batches
 
     refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
     refs = plant_references(
@@ -73,35 +74,24 @@ def _training_data(plant: Any, excitation: Mapping[str, Any], seed: int) -> list
         velocity_um_s=excitation["velocity_um_s"],
     )
     plant.reset(seed=int(noise_seed.generate_state(1)[0]))
-    out = []
-    for i in range(0, len(refs), 8):
-        out += record(plant, refs[i : i + 8])
-    return out
+    return record_batches(plant, refs)
 
 
-def _desired(entry: Mapping[str, Any], config: Any, rate_hz: float) -> tuple[Any, float]:
-    """A trajectory entry as a desired Trajectory on this plant, and its skip, s."""
+def _scenario(entry: Mapping[str, Any], envelope: Any, rate_hz: float) -> Any:
+    """A trajectory entry as a :class:`~piezotrack.envelope.Scenario` on this plant's envelope."""
     from piezotrack import trajectories
-    from piezotrack.experiments.stages import TAIL_S
-    from piezotrack.sweep.plants import working_range
+    from piezotrack.envelope import TAIL_S, Scenario
     from piezotrack.trajectory import Trajectory
 
-    centre, half = working_range(config)
     if entry["kind"] == "sine":
-        w = entry["omega_rad_s"]
-        duration = entry["periods"] * 2 * np.pi / w + TAIL_S
-        x = trajectories.make(
-            "sine", duration_s=duration, rate_hz=rate_hz, offset_um=centre, amplitude_um=half, omega_rad_s=w
-        )
-        skip = 2 * np.pi / w
-    else:
-        x = trajectories.make(
-            entry["family"], duration_s=entry["duration_s"] + TAIL_S, rate_hz=rate_hz, **entry["settings"]
-        )
-        if entry["scale"]:
-            x = centre + (x - 30.0) * (half / 30.0)
-        skip = entry["skip_s"]
-    return Trajectory(1 / rate_hz, {"desired": x}, name=entry["name"]), skip
+        sine = Scenario.paper_sine(envelope, entry["omega_rad_s"], rate_hz=rate_hz, periods=entry["periods"])
+        return dataclasses.replace(sine, desired=dataclasses.replace(sine.desired, name=entry["name"]))
+    x = trajectories.make(
+        entry["family"], duration_s=entry["duration_s"] + TAIL_S, rate_hz=rate_hz, **entry["settings"]
+    )
+    if entry["scale"]:
+        x = envelope.scale_paper(x)
+    return Scenario(Trajectory(1 / rate_hz, {"desired": x}, name=entry["name"]), skip_s=entry["skip_s"])
 
 
 def failed_result(params: Mapping[str, Any], key: str, error: str) -> dict[str, Any]:
@@ -133,7 +123,7 @@ def _row(params: Mapping[str, Any], key: str, trajectory: str, omega: float | No
     return row
 
 
-def run_trial(params: Mapping[str, Any], key: str) -> dict[str, Any]:
+def run_trial(params: Mapping[str, Any], key: str, *, plant: Any = None) -> dict[str, Any]:
     """Run one trial and return its result (never raises for a trial's own failure).
 
     Parameters
@@ -142,6 +132,8 @@ def run_trial(params: Mapping[str, Any], key: str) -> dict[str, Any]:
         A :class:`~piezotrack.sweep.spec.Trial`'s parameters.
     key : str
         Its cache key (carried into every row).
+    plant : Plant, optional
+        The plant to run on (a rig, say); default: the twin of ``params["plant_config"]``.
 
     Returns
     -------
@@ -149,7 +141,7 @@ def run_trial(params: Mapping[str, Any], key: str) -> dict[str, Any]:
         ``{"key", "status" ("ok" or "failed"), "error", "params", "rows", "fit_s"}``.
     """
     try:
-        return _run(params, key)
+        return _run(params, key, plant)
     except Exception as exc:  # a trial's failure is data: recorded, the sweep goes on
         log.warning(
             "trial %s (%s on %s, seed %s) failed: %s",
@@ -165,14 +157,17 @@ def run_trial(params: Mapping[str, Any], key: str) -> dict[str, Any]:
         return result
 
 
-def _run(params: Mapping[str, Any], key: str) -> dict[str, Any]:
+def _run(params: Mapping[str, Any], key: str, plant: Any = None) -> dict[str, Any]:
+    from piezotrack.envelope import Envelope
     from piezotrack.experiments.stages import score
     from piezotrack.methods import RECORDINGS, fit_method, make, tags
-    from piezotrack.twin import TwinPlant
-    from piezotrack.twin.config import from_dict
 
-    config = from_dict(params["plant_config"], source=f"plant {params['plant']!r}")
-    plant = TwinPlant(config)
+    if plant is None:
+        from piezotrack.twin import TwinPlant
+        from piezotrack.twin.config import from_dict
+
+        plant = TwinPlant(from_dict(params["plant_config"], source=f"plant {params['plant']!r}"))
+    envelope = Envelope.from_plant(plant)
     seed = int(params["seed"])
     name = params["method"]
     method_params = dict(params["params"])
@@ -186,10 +181,11 @@ def _run(params: Mapping[str, Any], key: str) -> dict[str, Any]:
     if not declared.fits_per_trajectory:
         method = fit_method(method, plant=plant, recordings=recordings)
     fit_s = time.perf_counter() - start
-    noise = float(config.sensor.noise_rms_um)
+    noise = float(getattr(plant, "noise_rms_um", math.nan))  # a plant may declare its sensor noise
     rows = []
     for j, entry in enumerate(params["trajectories"]):
-        desired, skip = _desired(entry, config, 1 / plant.dt)
+        scenario = _scenario(entry, envelope, 1 / plant.dt)
+        desired, skip = scenario.desired, scenario.skip_s
         test_seed = int(np.random.SeedSequence([seed, 1, j]).generate_state(1)[0])
         plant.reset(seed=test_seed)
         pid = score(None, plant, desired, skip_s=skip)

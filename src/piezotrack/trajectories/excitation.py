@@ -31,7 +31,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -361,3 +362,83 @@ def record(plant: Plant, references: list[np.ndarray], *, names: str = "excite")
     """Play references on a plant (all at once); recordings named ``excite<i>``."""
     runs = plant.run_batch(np.stack(references))
     return [dataclasses.replace(run, name=f"{names}{i}") for i, run in enumerate(runs)]
+
+
+#: References played at once when an excitation is recorded. It fixes how a plant's noise is drawn
+#: (the twin draws a batch's noise together), so every recorder of the project plays batches of 8.
+RECORD_BATCH = 8
+
+
+def record_batches(
+    plant: Plant,
+    references: Sequence[np.ndarray],
+    *,
+    names: str | Sequence[str] = "excite",
+    batch: int | None = RECORD_BATCH,
+    on_batch: Callable[[int], None] | None = None,
+    **inputs: Sequence[np.ndarray],
+) -> list[Trajectory]:
+    """Play ``references`` on ``plant`` ``batch`` at a time (None: all at once), in order.
+
+    ``inputs`` are further inputs, one array per reference (e.g. ``feedforward_V``);
+    recording ``i`` is named ``f"{names}{i}"``, or ``names[i]`` when ``names`` is a
+    list. ``on_batch(n)`` is called after each batch with its size (a progress bar).
+    """
+    step = batch or len(references)
+    labels = [f"{names}{i}" for i in range(len(references))] if isinstance(names, str) else list(names)
+    out: list[Trajectory] = []
+    for i in range(0, len(references), step):
+        extra = {key: np.stack(values[i : i + step]) for key, values in inputs.items()}
+        runs = plant.run_batch(np.stack(references[i : i + step]), **extra)
+        out += [dataclasses.replace(r, name=labels[i + j]) for j, r in enumerate(runs)]
+        if on_batch is not None:
+            on_batch(len(runs))
+    return out
+
+
+def record_excitation(
+    plant: Plant,
+    count: int,
+    duration_s: float,
+    *,
+    seed: int | np.random.SeedSequence,
+    velocity_um_s: float | None = None,
+    names: str = "excite",
+    batch: int | None = RECORD_BATCH,
+    stroke_um: tuple[float, float] | None = None,
+    max_acceleration_um_s2: float | None = None,
+) -> list[Trajectory]:
+    """Closed-loop recordings of ``count`` random NURBS references on ``plant``.
+
+    Parameters
+    ----------
+    plant : Plant
+        Used as the caller left it (reset it first for a reproducible noise stream);
+        its noise stream goes on from there.
+    count, duration_s : int, float
+        Recordings and their length, s.
+    seed : int
+        Seeds the references.
+    velocity_um_s : float, optional
+        Fastest speed (99th percentile of |v|), µm/s; default: the excitation's own.
+    names : str
+        Recording ``i`` is named ``f"{names}{i}"``.
+    batch : int or None
+        References played at once (None: all), which fixes how the noise is drawn.
+    stroke_um : (float, float), optional
+        Position range of the references, µm (default: the excitation's own, for 0–60 µm).
+    max_acceleration_um_s2 : float, optional
+        The plant's acceleration limit, µm/s² (see :func:`excitation_specs`).
+
+    Notes
+    -----
+    No reference is faster than the plant's declared velocity limit.
+    """
+    options: dict[str, Any] = {} if velocity_um_s is None else {"velocity_um_s": velocity_um_s}
+    if stroke_um is not None:
+        options["stroke_um"] = tuple(stroke_um)
+    if max_acceleration_um_s2 is not None:
+        options["max_acceleration_um_s2"] = float(max_acceleration_um_s2)
+    options["max_velocity_um_s"] = float(plant.limits.velocity_um_s)  # every reference one the plant takes
+    refs = excitation_references(count, duration_s, 1 / plant.dt, seed=seed, **options)
+    return record_batches(plant, refs, names=names, batch=batch)

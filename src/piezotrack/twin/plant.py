@@ -85,6 +85,11 @@ class TwinPlant:
         )
 
     @property
+    def noise_rms_um(self) -> float:
+        """The sensor's noise, µm rms (an optional declaration of the plant contract: the floor of a measurement)."""
+        return float(self.config.sensor.noise_rms_um)
+
+    @property
     def inputs(self) -> frozenset[str]:
         """The reference (closed loop only), the feed-forward voltage and the two disturbances."""
         others = {FEEDFORWARD, "disturbance_V", "disturbance_N"}

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from piezotrack.envelope import PAPER_RANGE_UM, WORKING_MARGIN, Envelope
 from piezotrack.errors import ConfigError
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin.config import PlantConfig, load_config
@@ -38,6 +39,7 @@ from piezotrack.twin.config import PlantConfig, load_config
 __all__ = [
     "PAPER_RANGE_UM",
     "PresetInfo",
+    "envelope_of",
     "info",
     "load",
     "names",
@@ -47,13 +49,8 @@ __all__ = [
     "working_range",
 ]
 
-#: The working range the paper's test trajectories span, µm (30 + 30 sin(w t)).
-PAPER_RANGE_UM = (0.0, 60.0)
-
-#: Margin kept between a preset's working range and its declared stroke limits,
-#: as a fraction of the limits' span, each side: the reference twin declares
-#: -5..65 µm around its 0-60 µm working range (5/70 = 1/14).
-MARGIN_FRACTION = 1.0 / 14.0
+#: The margin of a preset's working range inside its stroke, each side (the envelope's, 1/14 of the span).
+MARGIN_FRACTION = WORKING_MARGIN
 
 
 @dataclasses.dataclass(frozen=True)
@@ -122,9 +119,13 @@ def looks_like_name(text: str) -> bool:
 
 def working_range(config: PlantConfig) -> tuple[float, float]:
     """The stroke a preset's test trajectories span: its limits less :data:`MARGIN_FRACTION` each side, µm."""
-    lo, hi = config.limits.stroke_min_um, config.limits.stroke_max_um
-    margin = (hi - lo) * MARGIN_FRACTION
-    return lo + margin, hi - margin
+    return envelope_of(config).working_um
+
+
+def envelope_of(config: PlantConfig) -> Envelope:
+    """The :class:`~piezotrack.envelope.Envelope` a twin of ``config`` declares (its stroke, speed, acceleration)."""
+    motion = config.limits.motion
+    return Envelope(tuple(motion.stroke_um), float(motion.velocity_um_s), float(motion.acceleration_um_s2))
 
 
 def scale_to_stroke(position_um: np.ndarray | float, config: PlantConfig) -> np.ndarray:
