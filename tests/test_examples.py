@@ -56,3 +56,17 @@ def test_the_toy_feedforward_beats_pid_on_the_same_scoring():
     assert all(math.isfinite(v) and v > 0 for v in erms.values())
     # the feed-forward supplies the motion the PI loop alone follows with its lag
     assert erms["constant_gain"] < 0.5 * erms["pid"], out
+
+
+def test_the_toy_method_passes_the_conformance_checks():
+    """What adding_a_method.md promises: the toy declares its tags and passes check_method."""
+    env = {**os.environ, "PYTHONPATH": str(EXAMPLES.parent / "src")}
+    code = (
+        "import runpy; from piezotrack.checks import check_method; "
+        f"ns = runpy.run_path({str(EXAMPLES / 'toy_feedforward.py')!r}); "
+        "print(check_method(ns['ConstantGain']))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600, check=True
+    ).stdout
+    assert " 0 failed" in out, out

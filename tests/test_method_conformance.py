@@ -9,7 +9,6 @@ every built-in and that it reports a method that breaks the contract.
 
 from __future__ import annotations
 
-import sys
 from typing import Any
 
 import pytest
@@ -45,12 +44,6 @@ def test_each_registered_method_meets_the_contract(name):
     assert "score gives finite errors within twice the desired amplitude" in report.passed
 
 
-@pytest.mark.xfail(
-    sys.version_info < (3, 12),
-    strict=True,
-    reason="before Python 3.12 a Protocol subclass inherits @runtime_checkable; "
-    "piezotrack.methods.contract.ReferenceMethod needs `_is_runtime_protocol = False` to refuse isinstance",
-)
 def test_isinstance_of_reference_method_is_refused():
     with pytest.raises(TypeError, match="runtime_checkable"):
         isinstance(PIPISMC(), ReferenceMethod)

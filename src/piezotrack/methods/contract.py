@@ -111,6 +111,8 @@ class ReferenceMethod(TrackingMethod, Protocol):
     ``tags(method).commands`` instead.
     """
 
+    _is_runtime_protocol = False  # before Python 3.12 a Protocol subclass inherits @runtime_checkable
+
 
 @runtime_checkable
 class FeedforwardMethod(TrackingMethod, Protocol):
