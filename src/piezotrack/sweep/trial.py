@@ -20,12 +20,12 @@ import logging
 import math
 import time
 import traceback
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
 
-__all__ = ["COLUMNS", "failed_result", "run_trial"]
+__all__ = ["COLUMNS", "failed_result", "run_trial", "run_trials"]
 
 log = logging.getLogger(__name__)
 
@@ -155,6 +155,16 @@ def run_trial(params: Mapping[str, Any], key: str, *, plant: Any = None) -> dict
         result = failed_result(params, key, error)
         result["traceback"] = traceback.format_exc(limit=8)
         return result
+
+
+def run_trials(trials: Iterable[Any], plant: Any) -> list[dict[str, Any]]:
+    """Every trial (:meth:`~piezotrack.sweep.spec.SweepSpec.trials`) on one ``plant``, in order, without Ray.
+
+    For a plant that cannot travel to Ray workers (a rig behind its driver): the spec's
+    ``plants`` entry then only names the rows; methods, seeds and trajectories are the spec's,
+    scaled to the plant's declared envelope. Returns the results :func:`run_trial` gives.
+    """
+    return [run_trial(t.params, t.key, plant=plant) for t in trials]
 
 
 def _run(params: Mapping[str, Any], key: str, plant: Any = None) -> dict[str, Any]:
