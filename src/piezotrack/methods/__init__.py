@@ -14,55 +14,10 @@ import inspect
 from typing import Any
 
 from piezotrack.errors import ConfigError
-from piezotrack.methods.contract import (
-    FIT_SOURCES,
-    METHODS,
-    NOTHING,
-    PLANT,
-    RECORDINGS,
-    TRIALS,
-    FeedforwardMethod,
-    MethodTags,
-    NotFittedError,
-    ReferenceMethod,
-    TrackingMethod,
-    Trials,
-    UnsupportedPlantError,
-    check_fitted,
-    check_supports,
-    desired_signal,
-    display_name,
-    fit_method,
-    register,
-    score,
-    tags,
-)
+from piezotrack.methods import contract as _contract
+from piezotrack.methods.contract import *  # noqa: F403 - the contract is this package's API
 
-__all__ = [
-    "FIT_SOURCES",
-    "METHODS",
-    "NOTHING",
-    "PLANT",
-    "RECORDINGS",
-    "TRIALS",
-    "MethodTags",
-    "FeedforwardMethod",
-    "NotFittedError",
-    "ReferenceMethod",
-    "TrackingMethod",
-    "Trials",
-    "UnsupportedPlantError",
-    "check_fitted",
-    "check_supports",
-    "desired_signal",
-    "display_name",
-    "fit_method",
-    "load_methods",
-    "make",
-    "register",
-    "score",
-    "tags",
-]
+__all__ = [*_contract.__all__, "load_methods", "make"]
 
 
 def load_methods() -> dict[str, type]:
