@@ -179,3 +179,37 @@ def test_corrupt_model_file_is_a_clear_error(tmp_path, capsys):
     write_trajectory(desired, Trajectory(1e-4, {"desired": np.full(100, 30.0)}))
     assert main(["compensate", "--model", str(bad), "--desired", str(desired), "--out", str(tmp_path / "o.csv")]) == 2
     assert "not a piezotrack model" in capsys.readouterr().err
+
+
+def test_a_declared_sensor_delay_serves_the_stage_and_bad_delays_are_refused(trained, tmp_path, capsys):
+    from piezotrack.learn.closed_lstm import ClosedLSTM
+    from piezotrack.learn.model_file import load_model
+    from piezotrack.trajectories.delay import desired_for_delay
+
+    d, model = trained
+    t = np.arange(8000) * 1e-4
+    desired = Trajectory(1e-4, {"desired": 30 - 15 * np.cos(2 * np.pi * 2.0 * t)})  # from rest
+    write_trajectory(tmp_path / "desired.csv", desired)
+    args = ["compensate", "--model", str(model), "--desired", str(tmp_path / "desired.csv")]
+    assert main([*args, "--out", str(tmp_path / "late.csv"), "--sensor-delay-ms", "0.5"]) == 0
+    assert main([*args, "--out", str(tmp_path / "plain.csv")]) == 0
+    late, plain = read_trajectory(tmp_path / "late.csv"), read_trajectory(tmp_path / "plain.csv")
+    np.testing.assert_allclose(late["desired"], desired["desired"])  # the desired is written as given
+    # the reference is the one for the desired delayed by 5 samples: it lags the plain one by them
+    expected = ClosedLSTM.from_model(load_model(model)).compensate(desired_for_delay(desired, 5e-4))["reference"]
+    np.testing.assert_allclose(late["reference"], expected, atol=1e-9)
+    mid = slice(1000, 7000)
+    np.testing.assert_allclose(late["reference"][mid], plain["reference"][995:6995], atol=0.05)
+    assert not np.allclose(late["reference"], plain["reference"], atol=0.05)
+    capsys.readouterr()
+    for bad in ("-1", "500", "nan"):
+        assert main([*args, "--out", str(tmp_path / "bad.csv"), "--sensor-delay-ms", bad]) == 2
+        assert "sensor delay" in capsys.readouterr().err
+        assert not (tmp_path / "bad.csv").exists()
+
+
+def test_the_twin_declares_its_sensor_delay():
+    from piezotrack.twin import TwinPlant, presets
+
+    assert TwinPlant(presets.load("paper")).sensor_delay_s == pytest.approx(5e-4)
+    assert TwinPlant().sensor_delay_s == 0.0

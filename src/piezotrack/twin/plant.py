@@ -85,6 +85,11 @@ class TwinPlant:
         )
 
     @property
+    def sensor_delay_s(self) -> float:
+        """How late the sensor reads the position, s (an optional declaration of the plant contract)."""
+        return float(self.config.sensor.delay_samples) / float(self.config.sampling.rate_hz)
+
+    @property
     def noise_rms_um(self) -> float:
         """The sensor's noise, µm rms (an optional declaration of the plant contract: the floor of a measurement)."""
         return float(self.config.sensor.noise_rms_um)
