@@ -51,6 +51,7 @@ types live in :mod:`.reproduce_setup`; the figures and the report in
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime
 import logging
@@ -58,7 +59,7 @@ import os
 import platform
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -98,8 +99,10 @@ from piezotrack.experiments.reproduce_setup import (
     TrainingSize,
 )
 from piezotrack.experiments.seed_stats import SeedRow, SeedTable, error_rows, modelling_rows, sine_rows
-from piezotrack.experiments.stages import TAIL_S
+from piezotrack.experiments.stages import TAIL_S, SineTest
 from piezotrack.learn.closed_lstm import ClosedLSTM
+from piezotrack.learn.feature_evaluation import ModellingComparison
+from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.training import TrainConfig
 from piezotrack.methods import fit_method
 from piezotrack.trajectories import NurbsSpec, TrajectoryLimits, random_nurbs
@@ -283,6 +286,180 @@ def _label(name: str, seed: int, first: int) -> str:
     return name if seed == first else f"{name}-seed{seed}"
 
 
+@dataclasses.dataclass
+class _Run:
+    """What the stages of :func:`run_reproduction` share, and the notes and per-seed rows they add to."""
+
+    s: ReproduceSettings
+    config: PlantConfig
+    cache: ModelCache
+    progress: bool
+    learned: tuple[int, ...]
+    scale: StrokeScale
+    notes: list[str] = dataclasses.field(default_factory=list)
+    rows: list[SeedRow] = dataclasses.field(default_factory=list)
+    extra_notes: dict[int, list[str]] = dataclasses.field(init=False)
+
+    def __post_init__(self) -> None:
+        self.extra_notes = {k: [] for k in self.learned}
+
+    @property
+    def first(self) -> int:
+        return self.learned[0]
+
+    @property
+    def velocity(self) -> float:
+        return self.s.velocity_um_s * self.scale.speed_factor
+
+    def label(self, name: str, seed: int) -> str:
+        return _label(name, seed, self.first)
+
+    def notes_for(self, seed: int) -> list[str]:
+        """The run's notes for the first seed; the seed's own list for the others (added at the end)."""
+        return self.notes if seed == self.first else self.extra_notes[seed]
+
+    def fit(self, label: str, estimator: Any, data: dict[str, Any], recordings: Callable[[], dict[str, Any]]) -> Any:
+        return self.cache.fit(label, estimator, data, recordings, progress=self.progress)
+
+    def comparison(self, k: int) -> tuple[dict[str, Any], Callable[[], dict[str, list[Trajectory]]], TrainConfig]:
+        """Table 2's and Fig. 13's training data of seed ``k``: its description, its recorder, its training."""
+        s = self.s
+        return (
+            _data("closed-loop NURBS excitation", s.comparison, k, self.velocity),
+            _recorder(self.config, s.comparison, k, self.velocity),
+            _train_config(s, s.comparison.epochs, k),
+        )
+
+
+class _Stages:
+    """A progress bar over :data:`STAGES` and the seconds each took."""
+
+    def __init__(self, progress: bool) -> None:
+        self.timings: dict[str, float] = {}
+        self.bar = tqdm(total=len(STAGES), desc="reproduce", unit="stage", disable=not progress)
+
+    @contextlib.contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        """Time the block as stage ``name`` and move the bar on when it ends."""
+        started_at = time.perf_counter()
+        yield
+        self.timings[name] = time.perf_counter() - started_at
+        self.bar.update()
+        self.bar.set_postfix_str(name)
+
+
+def _check_controller(config: PlantConfig) -> None:
+    if config.controller.kind != "pi":
+        raise ConfigError(
+            "controller.kind: the reproduction runs the paper's PI closed loop; set it to "
+            f"'pi', got {config.controller.kind!r}"
+        )
+
+
+def _table2(run: _Run, tests: list[Trajectory], stroke: float) -> ModellingComparison:
+    """Table 2: the three feature sets, trained on the first seed's recordings."""
+    comparison_data, comparison_recordings, train = run.comparison(run.first)
+    return stages.modelling_stage(
+        feature_set_estimators(run.s.features, hidden=run.s.hidden, train=train, stroke_um=stroke),
+        tests,
+        lambda fs, est: run.fit(f"table2-lstm-{fs}", est, comparison_data, comparison_recordings),
+        settings=comparison_data,
+    )
+
+
+def _fig13(run: _Run, tests: list[Trajectory], stroke: float, pos_vel: FeatureSpec) -> dict[int, ModellingComparison]:
+    """Fig. 13: NARX, GRU and LSTM, once per learned seed; their errors go into the run's rows."""
+    fig13s = {}
+    for k in run.learned:
+        data_k, recordings_k, train_k = run.comparison(k)
+        fig13s[k] = stages.modelling_stage(
+            network_estimators(NETWORK_LABELS, features=pos_vel, hidden=run.s.hidden, train=train_k, stroke_um=stroke),
+            tests,
+            lambda name, est, d=data_k, r=recordings_k, k=k: run.fit(run.label(f"fig13-{name}", k), est, d, r),
+            settings=data_k,
+        )
+        run.rows += modelling_rows(k, FIG13_TEST, fig13s[k].errors)
+    return fig13s
+
+
+def _closed_models(run: _Run, stroke: float, pos_vel: FeatureSpec) -> dict[int, ClosedLSTM]:
+    """Closed-LSTM, once per learned seed."""
+    s = run.s
+    closed_models = {}
+    for k in run.learned:
+        closed_models[k] = run.fit(
+            run.label("closed-lstm", k),
+            network_estimator(
+                "lstm", features=pos_vel, hidden=s.hidden, train=_train_config(s, s.closed.epochs, k), stroke_um=stroke
+            ),
+            _data("closed-loop NURBS excitation", s.closed, k, run.velocity),
+            _recorder(run.config, s.closed, k, run.velocity),
+        )
+    return closed_models
+
+
+def _open_models(run: _Run, pos_vel: FeatureSpec) -> dict[int, OpenLSTM]:
+    """Open-LSTM, once per learned seed, on open-loop recordings of that seed."""
+    s = run.s
+    open_models = {}
+    for k in run.learned:
+        open_est = OpenLSTM(
+            features=pos_vel,
+            hidden=s.hidden,
+            train=_train_config(s, s.open_loop.epochs, k),
+            count=s.open_loop.count,
+            duration_s=s.open_loop.duration_s,
+            slew_V_s=s.open_slew_V_s,
+            seed=dataclasses.replace(s, seed=k).seeds()["open-loop excitation and its twin noise"],
+        )
+        open_models[k] = run.fit(
+            run.label("open-lstm", k),
+            open_est,
+            {"kind": "open-loop NURBS voltages"},
+            lambda: {"plant": TwinPlant(run.config)},
+        )
+    return open_models
+
+
+def _pismc(run: _Run) -> PIPISMC:
+    """PI-PISMC, identified on the twin with the gains tuned for its stroke."""
+    pismc = PIPISMC(
+        identification_cycles=run.s.pismc_cycles,
+        seed=run.s.seeds()["PI-PISMC identification and PISMC twin"],
+        **tuned_pismc_gains(run.config),
+    )
+    return fit_method(pismc, plant=TwinPlant(run.config))
+
+
+def _sines(
+    run: _Run, pismc: PIPISMC, open_models: dict[int, OpenLSTM], closed_models: dict[int, ClosedLSTM]
+) -> dict[int, dict[float, SineTest]]:
+    """Table 3's sines, once per learned seed, with the same twin noise for every seed."""
+    sines_by_seed = {}
+    for k in run.learned:
+        plant = TwinPlant(run.config)
+        plant.reset(run.s.seeds()["tracking tests' twin noise"])  # the same noise for every seed
+        sines_by_seed[k] = stages.sine_tests(
+            plant,
+            {"PI-PISMC": pismc, "Open-LSTM": open_models[k], "Closed-LSTM": closed_models[k]},
+            periods=run.s.periods,
+            notes=run.notes_for(k),
+            config=run.config,
+        )
+        run.rows += sine_rows(k, sines_by_seed[k], LEARNED_TABLE3)
+    return sines_by_seed
+
+
+def _ilcs(run: _Run, closed_models: dict[int, ClosedLSTM]) -> dict[int, IlcTest]:
+    """Table 4, once per learned seed; Closed-LSTM's errors on both NURBS go into the run's rows."""
+    ilcs = {}
+    for k in run.learned:
+        ilcs[k] = _ilc_test(run.config, run.s, closed_models[k], run.notes_for(k))
+        run.rows += error_rows(k, TABLE4_TEST, "Closed-LSTM", ilcs[k].errors["Closed-LSTM"])
+        run.rows += error_rows(k, TABLE4_SECOND, "Closed-LSTM", ilcs[k].second_errors["Closed-LSTM"])
+    return ilcs
+
+
 def run_reproduction(
     settings: ReproduceSettings = FULL,
     cache_dir: str | os.PathLike = "cache",
@@ -299,156 +476,50 @@ def run_reproduction(
     """
     s = settings.validate()
     config = plant_config or PlantConfig()
-    if config.controller.kind != "pi":
-        raise ConfigError(
-            "controller.kind: the reproduction runs the paper's PI closed loop; set it to "
-            f"'pi', got {config.controller.kind!r}"
-        )
+    _check_controller(config)
     started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     machine = machine_info()
     cache = ModelCache(cache_dir, config)
-    seeds = s.seeds()
-    learned = s.learned_seeds()
-    first = learned[0]
     scale = stroke_scale(config)
-    velocity = s.velocity_um_s * scale.speed_factor
-    timings: dict[str, float] = {}
-    notes: list[str] = []
-    rows: list[SeedRow] = []
-    bar = tqdm(total=len(STAGES), desc="reproduce", unit="stage", disable=not progress)
-
-    def stage(name: str, started_at: float) -> None:
-        timings[name] = time.perf_counter() - started_at
-        bar.update()
-        bar.set_postfix_str(name)
-
-    t = time.perf_counter()
-    feas = feasibility.run_feasibility(
-        config, seed=seeds["feasibility"], n_repeats=s.repeats, repeat_duration_s=s.repeat_duration_s
-    )
-    stage(STAGES[0], t)
-
-    t = time.perf_counter()
-    tests = _modelling_tests(config, s, scale)
-    stroke = TwinPlant(config).limits.stroke_um
-    pos_vel = dataclasses.replace(s.features, features="pos+vel")
-
-    def comparison(k: int) -> tuple[dict[str, Any], Callable[[], dict[str, list[Trajectory]]], TrainConfig]:
-        return (
-            _data("closed-loop NURBS excitation", s.comparison, k, velocity),
-            _recorder(config, s.comparison, k, velocity),
-            _train_config(s, s.comparison.epochs, k),
+    run = _Run(s, config, cache, progress, s.learned_seeds(), scale)
+    first = run.first
+    bar = _Stages(progress)
+    with bar.stage(STAGES[0]):
+        feas = feasibility.run_feasibility(
+            config, seed=s.seeds()["feasibility"], n_repeats=s.repeats, repeat_duration_s=s.repeat_duration_s
         )
-
-    comparison_data, comparison_recordings, train = comparison(first)
-    table2 = stages.modelling_stage(
-        feature_set_estimators(s.features, hidden=s.hidden, train=train, stroke_um=stroke),
-        tests,
-        lambda fs, est: cache.fit(f"table2-lstm-{fs}", est, comparison_data, comparison_recordings, progress=progress),
-        settings=comparison_data,
-    )
-    stage(STAGES[1], t)
-
-    t = time.perf_counter()
-    fig13s = {}
-    for k in learned:
-        data_k, recordings_k, train_k = comparison(k)
-        fig13s[k] = stages.modelling_stage(
-            network_estimators(NETWORK_LABELS, features=pos_vel, hidden=s.hidden, train=train_k, stroke_um=stroke),
-            tests,
-            lambda name, est, d=data_k, r=recordings_k, k=k: cache.fit(
-                _label(f"fig13-{name}", k, first), est, d, r, progress=progress
-            ),
-            settings=data_k,
-        )
-        rows += modelling_rows(k, FIG13_TEST, fig13s[k].errors)
-    fig13 = fig13s[first]
-    stage(STAGES[2], t)
-
-    t = time.perf_counter()
-    closed_models = {}
-    for k in learned:
-        closed_models[k] = cache.fit(
-            _label("closed-lstm", k, first),
-            network_estimator(
-                "lstm", features=pos_vel, hidden=s.hidden, train=_train_config(s, s.closed.epochs, k), stroke_um=stroke
-            ),
-            _data("closed-loop NURBS excitation", s.closed, k, velocity),
-            _recorder(config, s.closed, k, velocity),
+    with bar.stage(STAGES[1]):
+        tests = _modelling_tests(config, s, scale)
+        stroke = TwinPlant(config).limits.stroke_um
+        pos_vel = dataclasses.replace(s.features, features="pos+vel")
+        table2 = _table2(run, tests, stroke)
+    with bar.stage(STAGES[2]):
+        fig13 = _fig13(run, tests, stroke, pos_vel)[first]
+    with bar.stage(STAGES[3]):
+        closed_models = _closed_models(run, stroke, pos_vel)
+    with bar.stage(STAGES[4]):
+        open_models = _open_models(run, pos_vel)
+    with bar.stage(STAGES[5]):
+        pismc = _pismc(run)
+    with bar.stage(STAGES[6]):
+        sines_by_seed = _sines(run, pismc, open_models, closed_models)
+    with bar.stage(STAGES[7]):
+        ilcs = _ilcs(run, closed_models)
+    with bar.stage(STAGES[8]):
+        bandwidth = bandwidth_stage(
+            config,
+            s,
+            cache,
+            learned=run.learned,
+            label=run.label,
+            pismc=pismc,
+            open_models=open_models,
             progress=progress,
         )
-    stage(STAGES[3], t)
-
-    t = time.perf_counter()
-    open_models = {}
-    for k in learned:
-        open_est = OpenLSTM(
-            features=pos_vel,
-            hidden=s.hidden,
-            train=_train_config(s, s.open_loop.epochs, k),
-            count=s.open_loop.count,
-            duration_s=s.open_loop.duration_s,
-            slew_V_s=s.open_slew_V_s,
-            seed=dataclasses.replace(s, seed=k).seeds()["open-loop excitation and its twin noise"],
-        )
-        open_models[k] = cache.fit(
-            _label("open-lstm", k, first),
-            open_est,
-            {"kind": "open-loop NURBS voltages"},
-            lambda: {"plant": TwinPlant(config)},
-            progress=progress,
-        )
-    stage(STAGES[4], t)
-
-    t = time.perf_counter()
-    pismc = PIPISMC(
-        identification_cycles=s.pismc_cycles,
-        seed=seeds["PI-PISMC identification and PISMC twin"],
-        **tuned_pismc_gains(config),
-    )
-    pismc = fit_method(pismc, plant=TwinPlant(config))
-    stage(STAGES[5], t)
-
-    t = time.perf_counter()
-    sines_by_seed = {}
-    extra_notes: dict[int, list[str]] = {k: [] for k in learned}
-    for k in learned:
-        plant = TwinPlant(config)
-        plant.reset(seeds["tracking tests' twin noise"])  # the same noise for every seed
-        sines_by_seed[k] = stages.sine_tests(
-            plant,
-            {"PI-PISMC": pismc, "Open-LSTM": open_models[k], "Closed-LSTM": closed_models[k]},
-            periods=s.periods,
-            notes=notes if k == first else extra_notes[k],
-            config=config,
-        )
-        rows += sine_rows(k, sines_by_seed[k], LEARNED_TABLE3)
-    stage(STAGES[6], t)
-
-    t = time.perf_counter()
-    ilcs = {}
-    for k in learned:
-        ilcs[k] = _ilc_test(config, s, closed_models[k], notes if k == first else extra_notes[k])
-        rows += error_rows(k, TABLE4_TEST, "Closed-LSTM", ilcs[k].errors["Closed-LSTM"])
-        rows += error_rows(k, TABLE4_SECOND, "Closed-LSTM", ilcs[k].second_errors["Closed-LSTM"])
-    stage(STAGES[7], t)
-
-    t = time.perf_counter()
-    bandwidth = bandwidth_stage(
-        config,
-        s,
-        cache,
-        learned=learned,
-        label=lambda name, k: _label(name, k, first),
-        pismc=pismc,
-        open_models=open_models,
-        progress=progress,
-    )
-    if bandwidth.skipped:
-        notes.append(bandwidth.skipped)
-    stage(STAGES[8], t)
-    bar.close()
-    notes += [f"seed {k}: {n}" for k in learned[1:] for n in extra_notes[k]]
+        if bandwidth.skipped:
+            run.notes.append(bandwidth.skipped)
+    bar.bar.close()
+    notes = run.notes + [f"seed {k}: {n}" for k in run.learned[1:] for n in run.extra_notes[k]]
     return Reproduction(
         s,
         config,
@@ -461,11 +532,11 @@ def run_reproduction(
         sines_by_seed[first],
         ilcs[first],
         list(cache.entries),
-        timings,
+        bar.timings,
         notes,
         started,
         machine,
-        SeedTable(learned, tuple(rows)),
+        SeedTable(run.learned, tuple(run.rows)),
         scale,
         bandwidth,
     )
