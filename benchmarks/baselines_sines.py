@@ -31,10 +31,7 @@ from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant
 
 TWIN_MD_WEIGHTS = (0.3284, 0.0564, 0.0355, 0.0336, 0.0309, 0.0252, 0, 0, 0, 0)
-PAPER_ERMS = {  # Table 3: w -> (PID, PI-PISMC) erms, µm
-    int(w): (row["PID"][1], row["PI-PISMC"][1]) for w, row in paper.TABLE3.items()
-}
-OMEGAS = (5, 15, 30, 50)
+PAPER_ERMS = {w: (row["PID"][1], row["PI-PISMC"][1]) for w, row in paper.TABLE3.items()}  # Table 3, µm
 
 
 def plant(seed: int) -> TwinPlant:
@@ -68,7 +65,7 @@ def main() -> None:
     print(header)
     print("-" * len(header))
     sine_rows = []
-    for w in OMEGAS:
+    for w in paper.SINE_OMEGAS_RAD_S:
         period = 2 * np.pi / w
         desired = Trajectory(1e-4, {"desired": sine(4 * period, 1e4, omega_rad_s=w)})
         yd = desired["desired"]
@@ -77,7 +74,7 @@ def main() -> None:
         ff_pi = tracking_errors(yd, ff_only.track(plant(args.seed), desired)["actual"], dt=1e-4, skip_s=period)
         smc = tracking_errors(yd, pismc.closed_loop(plant(args.seed)).run(yd)["actual"], dt=1e-4, skip_s=period)
         print(
-            f"{w:>8} | {pid.erms_um:8.4f} {pid.emax_um:7.4f} | {ours.erms_um:8.4f} "
+            f"{w:>8g} | {pid.erms_um:8.4f} {pid.emax_um:7.4f} | {ours.erms_um:8.4f} "
             f"{ours.emax_um:7.4f} | {ff_pi.erms_um:7.4f} | {smc.erms_um:7.4f} | "
             f"{PAPER_ERMS[w][0]:.4f} / {PAPER_ERMS[w][1]:.4f}"
         )

@@ -1,6 +1,6 @@
 """Which design choices of Closed-LSTM matter, and what keeps it above the ILC floor.
 
-Usage: python benchmarks/closed_lstm_ablations.py [--count N] [--epochs N] [--variants a,b,...] [--seed N]
+Usage: python benchmarks/closed_lstm_ablations.py [--count N] [--epochs N] [--variants a,b,...] [--seed N] [--quick]
 
 Trains the demo's Closed-LSTM (``piezotrack train``'s defaults) with one
 choice changed at a time, on the same excitation (seeded), and prints the
@@ -23,6 +23,10 @@ true position (the sensor noise alone is 0.05 µm rms on the measured one):
 
 One seed at a reduced size: differences below about 0.003 µm (true) are
 within the spread between seeds (``benchmarks/seed_spread.py``).
+
+``--quick``: 4 recordings of 1 s, one epoch, two sine periods (extrapolation allowed) and,
+unless ``--variants`` says otherwise, the base alone: a check that the script runs (its
+numbers mean nothing).
 """
 
 from __future__ import annotations
@@ -33,7 +37,8 @@ import time
 
 from _records import recorded
 
-from piezotrack.experiments.demo import OMEGAS, DemoSettings, run_demo
+from piezotrack.experiments.demo import DemoSettings, run_demo
+from piezotrack.experiments.paper import SINE_OMEGAS_RAD_S
 from piezotrack.learn.features import Timing
 
 LOOP_HZ = 10_000.0
@@ -71,19 +76,30 @@ def main() -> None:
     parser.add_argument("--count", type=int, default=24, help="excitation trajectories (default 24)")
     parser.add_argument("--duration", type=float, default=3.0, help="seconds each (default 3)")
     parser.add_argument("--epochs", type=int, default=20, help="epochs per variant (default 20)")
-    parser.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated subset")
+    parser.add_argument("--variants", default=None, help="comma-separated subset (default: all)")
     parser.add_argument("--seed", type=int, default=0, help="excitation and training seed (default 0)")
+    parser.add_argument("--quick", action="store_true", help="tiny sizes, the base alone: checks that it runs")
     args = parser.parse_args()
-    base = DemoSettings(count=args.count, duration_s=args.duration, epochs=args.epochs, seed=args.seed)
+    if args.quick:
+        args.count, args.duration, args.epochs = 4, 1.0, 1
+        args.variants = args.variants or "base"
+    base = DemoSettings(
+        count=args.count,
+        duration_s=args.duration,
+        epochs=args.epochs,
+        seed=args.seed,
+        **({"periods": 2, "allow_extrapolation": True, "quick": True} if args.quick else {}),
+    )
     print(f"settings: count {args.count}, duration {args.duration} s, epochs {args.epochs}, seed {base.seed}")
-    print("| variant | " + " | ".join(f"{w:g} rad/s measured / true (um)" for w in OMEGAS) + " | run s |")
-    print("|---|" + "---|" * (len(OMEGAS) + 1))
-    for name in args.variants.split(","):
+    print("| variant | " + " | ".join(f"{w:g} rad/s measured / true (um)" for w in SINE_OMEGAS_RAD_S) + " | run s |")
+    print("|---|" + "---|" * (len(SINE_OMEGAS_RAD_S) + 1))
+    for name in (args.variants or ",".join(VARIANTS)).split(","):
         settings = dataclasses.replace(base, **VARIANTS[name])
         start = time.perf_counter()
         result = run_demo(settings, progress=False)
         cells = " | ".join(
-            f"{result.sines[w].lstm_errors.erms_um:.4f} / {result.sines[w].lstm_true.erms_um:.4f}" for w in OMEGAS
+            f"{result.sines[w].lstm_errors.erms_um:.4f} / {result.sines[w].lstm_true.erms_um:.4f}"
+            for w in SINE_OMEGAS_RAD_S
         )
         print(f"| {name} | {cells} | {time.perf_counter() - start:.0f} |", flush=True)
 

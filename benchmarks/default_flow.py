@@ -62,9 +62,10 @@ def track(model_path: Path, desired: np.ndarray, dt: float, *, noise_seed: int =
     return plant.run(reference).with_signals(desired=desired)
 
 
-def recordings(count: int, duration_s: float, seed: int = 0) -> list[Trajectory]:
-    """Closed-loop recordings of ``count`` references as ``piezotrack excite`` makes them (not via files)."""
-    plant = TwinPlant()
+def recordings(count: int, duration_s: float, seed: int = 0, plant: TwinPlant | None = None) -> list[Trajectory]:
+    """Closed-loop recordings of ``count`` references as ``piezotrack excite`` makes them (not via files),
+    on ``plant`` (default: the reference twin; its noise is reseeded from ``seed``)."""
+    plant = TwinPlant() if plant is None else plant
     refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
     refs = plant_references(count, duration_s, 1 / plant.dt, plant.limits, seed=refs_seed)  # excite's
     plant.reset(seed=int(noise_seed.generate_state(1)[0]))

@@ -16,38 +16,32 @@ printed beside plain PI (the same sines given straight to the loop).
 
     python benchmarks/loop_rates.py                   # 2, 5 and 20 kHz, seed 0
     python benchmarks/loop_rates.py --rates 1000 5000 --seed 3
+    python benchmarks/loop_rates.py --rates 2000 --quick  # a check that it runs
+
+``--quick``: ``excite --count 2 --duration 1``, ``train --epochs 1``, two sine periods and
+``compensate --allow-extrapolation``; its numbers mean nothing.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 from _records import recorded
+from default_flow import cli
 
 from piezotrack.analysis.metrics import tracking_errors
-from piezotrack.cli import main as cli
 from piezotrack.experiments.demo import TAIL_S, sine_desired
+from piezotrack.experiments.paper import SINE_OMEGAS_RAD_S
 from piezotrack.io import read_trajectories, write_trajectories
 from piezotrack.learn.model_file import load_model
 
-OMEGAS = (5.0, 15.0, 30.0, 50.0)
 PERIODS = 4
 #: Twin integration step kept at the reference twin's 10 µs, s.
 INTEGRATION_STEP_S = 1e-5
-
-
-def _cli(*argv: str) -> None:
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out):
-        code = cli(list(argv))
-    if code != 0:
-        raise SystemExit(f"piezotrack {' '.join(argv)} failed with exit {code}")
 
 
 def _erms(desired_file: Path, run_file: Path, rate: float) -> list[float]:
@@ -60,28 +54,48 @@ def _erms(desired_file: Path, run_file: Path, rate: float) -> list[float]:
     return figures
 
 
-def one_rate(rate: float, seed: int, folder: Path) -> dict:
+#: ``--quick``'s additions to excite, train and compensate.
+QUICK = {
+    "excite": ("--count", "2", "--duration", "1"),
+    "train": ("--epochs", "1"),
+    "compensate": ("--allow-extrapolation",),
+}
+
+
+def one_rate(rate: float, seed: int, folder: Path, quick: bool = False) -> dict:
     plant = folder / f"plant_{rate:g}.toml"
     substeps = max(1, int(round(1 / (rate * INTEGRATION_STEP_S))))
     plant.write_text(f"[sampling]\nrate_hz = {rate:.1f}\nsubsteps = {substeps}\n")
     train, model = folder / f"train_{rate:g}.csv", folder / f"model_{rate:g}.ptk"
     sines, ref, run, pid = (folder / f"{n}_{rate:g}.csv" for n in ("sines", "ref", "run", "pid"))
-    write_trajectories(sines, [sine_desired(w, rate, PERIODS) for w in OMEGAS], signals=["desired"])
+    extra = QUICK if quick else {}
+    periods = 2 if quick else PERIODS
+    write_trajectories(sines, [sine_desired(w, rate, periods) for w in SINE_OMEGAS_RAD_S], signals=["desired"])
     start = time.perf_counter()
-    _cli("excite", "--out", str(train), "--plant", str(plant), "--seed", str(seed))
+    cli("excite", "--out", str(train), "--plant", str(plant), "--seed", str(seed), *extra.get("excite", ()))
     excite_s = time.perf_counter() - start
     start = time.perf_counter()
-    _cli("train", "--data", str(train), "--out", str(model), "--seed", str(seed), "--no-progress")
+    cli(
+        "train",
+        "--data",
+        str(train),
+        "--out",
+        str(model),
+        "--seed",
+        str(seed),
+        "--no-progress",
+        *extra.get("train", ()),
+    )
     train_s = time.perf_counter() - start
-    _cli("compensate", "--model", str(model), "--desired", str(sines), "--out", str(ref))
-    _cli("simulate", "--reference", str(ref), "--out", str(run), "--plant", str(plant), "--seed", str(seed))
+    cli("compensate", "--model", str(model), "--desired", str(sines), "--out", str(ref), *extra.get("compensate", ()))
+    cli("simulate", "--reference", str(ref), "--out", str(run), "--plant", str(plant), "--seed", str(seed))
     pid_ref = folder / f"pidref_{rate:g}.csv"
     write_trajectories(
         pid_ref,
         [d.with_signals(reference=d["desired"]).without("desired") for d in read_trajectories(sines)],
         signals=["reference"],
     )
-    _cli("simulate", "--reference", str(pid_ref), "--out", str(pid), "--plant", str(plant), "--seed", str(seed))
+    cli("simulate", "--reference", str(pid_ref), "--out", str(pid), "--plant", str(plant), "--seed", str(seed))
     spec = load_model(model).spec
     return {
         "rate": rate,
@@ -102,19 +116,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rates", type=float, nargs="+", default=[2000.0, 5000.0, 20000.0], help="loop rates, Hz")
     parser.add_argument("--seed", type=int, default=0, help="seed of excite, train and simulate (default 0)")
     parser.add_argument("--keep", metavar="DIR", help="keep the files in DIR instead of a temporary folder")
+    parser.add_argument("--quick", action="store_true", help="tiny data, one epoch: checks that it runs")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="pzrates-") as tmp:
         folder = Path(args.keep or tmp)
         folder.mkdir(parents=True, exist_ok=True)
         rows = []
         for rate in args.rates:
-            rows.append(one_rate(rate, args.seed, folder))
+            rows.append(one_rate(rate, args.seed, folder, args.quick))
             r = rows[-1]
             print(f"{rate:g} Hz done: train {r['train_s']:.0f} s", flush=True)
-    head = " | ".join(f"w={w:g}" for w in OMEGAS)
-    print(f"\nmeasured erms (um) over periods 2-{PERIODS}, seed {args.seed}; Closed-LSTM (PID)")
+    head = " | ".join(f"w={w:g}" for w in SINE_OMEGAS_RAD_S)
+    print(f"\nmeasured erms (um) over periods 2-{2 if args.quick else PERIODS}, seed {args.seed}; Closed-LSTM (PID)")
     print(f"| loop rate | model rate | window | input filter | {head} | train s |")
-    print("|---|---|---|---|" + "---|" * len(OMEGAS) + "---|")
+    print("|---|---|---|---|" + "---|" * len(SINE_OMEGAS_RAD_S) + "---|")
     for r in rows:
         cells = " | ".join(f"{a:.4f} ({p:.3f})" for a, p in zip(r["lstm"], r["pid"], strict=True))
         print(

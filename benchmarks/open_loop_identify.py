@@ -1,7 +1,7 @@
 """Open-loop identification on the twin: PI and Open-LSTM through the library the CLI uses.
 
 Usage: python benchmarks/open_loop_identify.py [--count N] [--duration S] [--epochs N]
-       [--hidden N] [--seed N]
+       [--hidden N] [--seed N] [--quick]
 
 What ``piezotrack identify`` / ``piezotrack feedforward`` do, end to end on
 the digital twin with its controller off (``controller kind "open"``):
@@ -22,6 +22,9 @@ the digital twin with its controller off (``controller kind "open"``):
      positions, V rms.
 
 The first 0.2 s of the held-out run (leaving rest) are not scored.
+
+``--quick``: one 0.5 s recording, a 4-unit network, one epoch, a 1 s held-out run: a check
+that the script runs (its numbers mean nothing).
 """
 
 from __future__ import annotations
@@ -62,7 +65,10 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=8, help="Open-LSTM epochs (default 8)")
     parser.add_argument("--hidden", type=int, default=32, help="Open-LSTM units per layer (default 32)")
     parser.add_argument("--seed", type=int, default=1, help="noise seed of the held-out runs (default 1)")
+    parser.add_argument("--quick", action="store_true", help="tiny sizes: checks that the script runs")
     args = parser.parse_args()
+    if args.quick:
+        args.count, args.duration, args.epochs, args.hidden = 1, 0.5, 1, 4
     start = time.perf_counter()
 
     excitation = OpenLSTM(count=args.count, duration_s=args.duration, slew_V_s=1500.0, seed=500)
@@ -71,7 +77,9 @@ def main() -> None:
     drive = identification_voltage(twin.dt, frequency_hz=1.0, cycles=3, low_V=0.0, high_V=140.0)
     training.append(twin.run(np.zeros_like(drive), feedforward_V=drive))
     dt = twin.dt
-    held = OpenLSTM(count=1, duration_s=3.0, slew_V_s=1000.0, seed=901).excitation(TwinPlant())[0]
+    held = OpenLSTM(count=1, duration_s=1.0 if args.quick else 3.0, slew_V_s=1000.0, seed=901).excitation(TwinPlant())[
+        0
+    ]
     v_held, y_held, y_meas = held["voltage"], held["true"], held["actual"]
     skip = int(round(SKIP_S / dt))
     print(

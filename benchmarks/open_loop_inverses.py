@@ -33,12 +33,12 @@ from _records import recorded, table
 from piezotrack.analysis.metrics import tracking_errors
 from piezotrack.baselines import PIPISMC
 from piezotrack.baselines.open_lstm import OpenLSTM
+from piezotrack.experiments.paper import SINE_OMEGAS_RAD_S
 from piezotrack.learn.training import TrainConfig
 from piezotrack.trajectories import sine
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import PlantConfig, TwinPlant
 
-OMEGAS = (5, 15, 30, 50)
 DT = 1e-4
 
 
@@ -84,7 +84,7 @@ def main() -> None:
     print(header)
     print("-" * len(header))
     figures = []
-    for w in OMEGAS:
+    for w in SINE_OMEGAS_RAD_S:
         period = 2 * np.pi / w
         yd = sine(4 * period, 1 / DT, omega_rad_s=w)
         desired = Trajectory(DT, {"desired": yd})
@@ -97,7 +97,7 @@ def main() -> None:
             pismc.track(twin(closed, args.seed), desired),
         )
         row = [erms(yd, run, period) for run in runs]
-        print(f"{w:>7} | {row[0]:12.4f} {row[1]:10.4f} | {row[2]:11.4f} {row[3]:9.4f} | {row[4]:8.4f}")
+        print(f"{w:>7g} | {row[0]:12.4f} {row[1]:10.4f} | {row[2]:11.4f} {row[3]:9.4f} | {row[4]:8.4f}")
         figures.append([w, *row])
     table(
         "erms of the measured output (um), 30 + 30 sin(w t), first period skipped",

@@ -1,7 +1,8 @@
 """Calibrate the ``paper`` preset: fit a few twin parameters to the paper's PID and PI-PISMC rows.
 
-Usage: python benchmarks/paper_calibrate.py [--evals N] [--delay SAMPLES]
+Usage: python benchmarks/paper_calibrate.py [--evals N] [--delay SAMPLES] [--quick]
        python benchmarks/paper_calibrate.py --tuned [--evals N] [--delay SAMPLES] [--inner-evals N]
+                                            [--ti-evals N] [--quick]
 
 Minimises, with Nelder-Mead (scipy), the squared log-ratios of the twin's
 PID and PI-PISMC erms (measured output) to the paper's Table 3 rows at the
@@ -16,14 +17,17 @@ does not hold; see the README): starting from the first calibration's result
 (:data:`FIRST`) with ``sensor.delay_samples`` set to ``--delay``, over the
 fast creep branch (a1, tau1_s) and the amplifier's corner
 (amplifier.bandwidth_hz), with PI-PISMC's gains *tuned* at every step (best
-of two starts of benchmarks/paper_preset.py's tuning on excite-style
-references, ``--inner-evals`` each), so the physics must hold a tuned
+of two starts of :func:`piezotrack.baselines.pismc_tuning.tune_pismc_gains` on
+excite-style references, ``--inner-evals`` each), so the physics must hold a tuned
 PI-PISMC, not a default one, to the row. Then the PI integral time alone is
-refitted (Kp kept) so that the PID row's worst ratio is smallest.
+refitted (Kp kept, ``--ti-evals`` evaluations) so that the PID row's worst ratio is smallest.
 
 Prints the best parameters as TOML for a preset file. The PI-PISMC gains
 are then tuned in full, on trajectories that are not test sines
 (benchmarks/paper_preset.py --tune).
+
+``--quick``: two sine periods and one 1 s tuning reference, a check that the script
+runs (give small ``--evals``, ``--inner-evals`` and ``--ti-evals`` too; its numbers mean nothing).
 """
 
 from __future__ import annotations
@@ -31,17 +35,19 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
+from _records import recorded, table
 from scipy.optimize import minimize
 
+from piezotrack.baselines.pismc import PIPISMC
+from piezotrack.baselines.pismc_tuning import best_tuning, tune_pismc_gains_from, tuning_references
 from piezotrack.experiments import paper
-from piezotrack.twin import PlantConfig
+from piezotrack.experiments.stages import sine_tests
+from piezotrack.twin import PlantConfig, TwinPlant
 
-sys.path.insert(0, str(Path(__file__).parent))
-from _records import recorded, table
-from paper_preset import rows, tune  # noqa: E402  (the benchmark next to this one)
+#: Periods of each test sine (the first skipped); 2 with ``--quick``.
+PERIODS = {False: 4, True: 2}
 
 #: The two starting gains (lambda 1/s, K V, phi um) of ``--tuned``'s inner tuning.
 INNER_STARTS = ((1000.0, 15.0, 6.0), (300.0, 20.0, 5.0))
@@ -57,9 +63,20 @@ def config_of(theta: np.ndarray, delay: int) -> PlantConfig:
     )
 
 
-def loss(theta: np.ndarray, delay: int, pid_weight: float = 4.0, gains: dict | None = None) -> float:
+def rows(config: PlantConfig, gains: dict[str, float], quick: bool = False) -> dict[float, tuple[float, float]]:
+    """{w: (PID erms, PI-PISMC erms)} at the paper's sines, µm (measured output, the first period skipped)."""
+    plant = TwinPlant(config)
+    plant.reset(seed=0)
+    method = PIPISMC(seed=0, **gains).fit(TwinPlant(config))
+    tests = sine_tests(plant, {"PI-PISMC": method}, periods=PERIODS[quick])
+    return {w: (t.errors["PID"].erms_um, t.errors["PI-PISMC"].erms_um) for w, t in tests.items()}
+
+
+def loss(
+    theta: np.ndarray, delay: int, pid_weight: float = 4.0, gains: dict | None = None, quick: bool = False
+) -> float:
     try:
-        table = rows(config_of(theta, delay), gains or {})
+        table = rows(config_of(theta, delay), gains or {}, quick)
     except ValueError:  # unstable or diverged: ConfigError / DataError
         return 1e3
     return row_loss(table, pid_weight)
@@ -89,10 +106,14 @@ def tuned_config(theta: np.ndarray, delay: int, ti_s: float | None = None) -> Pl
     )
 
 
-def tuned_rows(config: PlantConfig, inner_evals: int) -> tuple[dict[float, tuple[float, float]], dict]:
-    """paper_preset's :func:`rows` with PI-PISMC's gains tuned first (best of :data:`INNER_STARTS`)."""
-    gains = min((tune(config, evals=inner_evals, start=s) for s in INNER_STARTS), key=lambda pair: pair[1])[0]
-    return rows(config, gains), gains
+def tuned_rows(
+    config: PlantConfig, inner_evals: int, quick: bool = False
+) -> tuple[dict[float, tuple[float, float]], dict]:
+    """:func:`rows` with PI-PISMC's gains tuned first (best of :data:`INNER_STARTS`, on excite-style references)."""
+    plant = TwinPlant(config)
+    references = tuning_references(plant, count=1, duration_s=1.0) if quick else tuning_references(plant)
+    gains = best_tuning(tune_pismc_gains_from(plant, references, INNER_STARTS, evals=inner_evals)).gains
+    return rows(config, gains, quick), gains
 
 
 def row_loss(table: dict[float, tuple[float, float]], pid_weight: float) -> float:
@@ -107,18 +128,18 @@ def ratios(table: dict[float, tuple[float, float]], column: int, method: str) ->
     return " / ".join(f"{r[column] / paper.TABLE3[w][method][1]:.3f}" for w, r in table.items())
 
 
-def fit_ti(theta: np.ndarray, delay: int) -> float:
+def fit_ti(theta: np.ndarray, delay: int, evals: int = 40, quick: bool = False) -> float:
     """The PI integral time (Kp kept) that makes the PID row's worst |log ratio| smallest."""
 
     def worst(log_ti: np.ndarray) -> float:
         try:
-            table = rows(tuned_config(theta, delay, math.exp(log_ti[0])), {})
+            table = rows(tuned_config(theta, delay, math.exp(log_ti[0])), {}, quick)
         except ValueError:
             return 1e3
         return max(abs(math.log(pid / paper.TABLE3[w]["PID"][1])) for w, (pid, _) in table.items())
 
     x0 = np.log([FIRST["controller"]["ti_s"]])
-    result = minimize(worst, x0, method="Nelder-Mead", options={"maxfev": 40, "xatol": 1e-4, "fatol": 1e-5})
+    result = minimize(worst, x0, method="Nelder-Mead", options={"maxfev": evals, "xatol": 1e-4, "fatol": 1e-5})
     return float(math.exp(result.x[0]))
 
 
@@ -128,7 +149,7 @@ def main_tuned(args: argparse.Namespace) -> None:
 
     def f(theta):
         try:
-            table, gains = tuned_rows(tuned_config(theta, args.delay), args.inner_evals)
+            table, gains = tuned_rows(tuned_config(theta, args.delay), args.inner_evals, args.quick)
         except ValueError:  # unstable or diverged: ConfigError / DataError
             return 1e3
         value = row_loss(table, args.pid_weight)
@@ -143,10 +164,15 @@ def main_tuned(args: argparse.Namespace) -> None:
         return value
 
     minimize(f, x0, method="Nelder-Mead", options={"maxfev": args.evals, "xatol": 1e-2, "fatol": 1e-3})
-    ti = fit_ti(best[1], args.delay)
+    ti = fit_ti(best[1], args.delay, args.ti_evals, args.quick)
     config = tuned_config(best[1], args.delay, ti)
-    table = rows(config, {})
-    print(f"PID with Ti refitted: {ratios(table, 0, 'PID')} of the paper")
+    refitted = rows(config, {}, args.quick)
+    print(f"PID with Ti refitted: {ratios(refitted, 0, 'PID')} of the paper")
+    table(
+        "second calibration, Ti refitted: PID erms (um) beside the paper's",
+        ["w rad/s", "PID", "paper PID", "ratio"],
+        [[w, pid, paper.TABLE3[w]["PID"][1], pid / paper.TABLE3[w]["PID"][1]] for w, (pid, _) in refitted.items()],
+    )
     c, a = config.creep, config.amplifier
     print(
         f"[creep]\na1 = {c.a1:.4g}\ntau1_s = {c.tau1_s:.4g}\n[amplifier]\nbandwidth_hz = {a.bandwidth_hz:.4g}\n"
@@ -197,6 +223,10 @@ def main() -> None:
         default=80,
         help="--tuned: most evaluations of each inner PI-PISMC tuning (default 80)",
     )
+    parser.add_argument(
+        "--ti-evals", type=int, default=40, help="--tuned: most evaluations of the integral time's refit (default 40)"
+    )
+    parser.add_argument("--quick", action="store_true", help="two sine periods: checks that the script runs")
     args = parser.parse_args()
     if args.tuned:
         main_tuned(args)
@@ -210,7 +240,7 @@ def main() -> None:
     best = [math.inf, x0]
 
     def f(theta):
-        value = loss(theta, args.delay, args.pid_weight, gains)
+        value = loss(theta, args.delay, args.pid_weight, gains, args.quick)
         if value < best[0]:
             best[0], best[1] = value, theta.copy()
             print(f"loss {value:.4f} at {np.round(np.exp(theta), 6).tolist()}", flush=True)
@@ -224,7 +254,7 @@ def main() -> None:
     )
     config = config_of(best[1], args.delay)
     figures = []
-    for w, (pid, pis) in rows(config, gains or {}).items():
+    for w, (pid, pis) in rows(config, gains or {}, args.quick).items():
         t = paper.TABLE3[w]
         print(f"w={w:g}: PID {pid:.4f} (paper {t['PID'][1]:.4f}) PI-PISMC {pis:.4f} (paper {t['PI-PISMC'][1]:.4f})")
         figures.append([w, pid, t["PID"][1], pis, t["PI-PISMC"][1]])

@@ -22,12 +22,12 @@ import numpy as np
 from _records import recorded, table
 
 from piezotrack.analysis.metrics import share_at_limits
+from piezotrack.experiments.paper import SINE_OMEGAS_RAD_S
 from piezotrack.experiments.stages import TAIL_S, score
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import load_model
 from piezotrack.twin import TwinPlant, presets
 
-OMEGAS = (5.0, 15.0, 30.0, 50.0)
 HARMONICS = 5
 
 
@@ -75,7 +75,7 @@ def main() -> None:
         f"{config.sensor.noise_rms_um:g} um rms"
     )
     figures = []
-    for w in OMEGAS:
+    for w in SINE_OMEGAS_RAD_S:
         desired = presets.scaled_sine(config, w, periods=args.periods, tail_s=TAIL_S)
         plant = TwinPlant(config)
         plant.reset(seed=args.seed)

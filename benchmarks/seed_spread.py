@@ -35,13 +35,13 @@ from _records import recorded
 from default_flow import excite_and_train
 
 from piezotrack.analysis.metrics import tracking_errors
+from piezotrack.experiments.paper import SINE_OMEGAS_RAD_S
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import load_model, read_description
 from piezotrack.trajectories import families
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant
 
-OMEGAS = (5.0, 15.0, 30.0, 50.0)
 TAIL_S = 0.05
 RATE_HZ = 10_000.0
 FIGURES = ("emax_um", "erms_um", "eaver_percent", "eaver_ratio_of_means_percent")
@@ -50,7 +50,7 @@ FIGURES = ("emax_um", "erms_um", "eaver_percent", "eaver_ratio_of_means_percent"
 def tests(periods: int) -> list[tuple[str, np.ndarray, float, int]]:
     """(name, desired µm, skip s, evaluated samples) of every test trajectory."""
     out = []
-    for w in OMEGAS:
+    for w in SINE_OMEGAS_RAD_S:
         duration = periods * 2 * np.pi / w
         y = families.sine(duration + TAIL_S, RATE_HZ, omega_rad_s=w)
         out.append((f"sine {w:g} rad/s", y, 2 * np.pi / w, int(round(duration * RATE_HZ))))

@@ -22,23 +22,19 @@ from __future__ import annotations
 
 import argparse
 import logging
-import sys
-from pathlib import Path
 
 import numpy as np
+from _records import recorded
 
 from piezotrack.analysis.metrics import share_at_limits, tracking_errors
 from piezotrack.baselines.ilc import ILC
 from piezotrack.cli.checks import positive_float, positive_int
+from piezotrack.cli.options import add_plant_settings_option, apply_plant_settings
+from piezotrack.experiments.paper import SINE_OMEGAS_RAD_S
 from piezotrack.experiments.stages import TAIL_S
 from piezotrack.methods import Trials
 from piezotrack.twin import PlantConfig, TwinPlant, presets
 
-sys.path.insert(0, str(Path(__file__).parent))
-from _records import recorded
-from paper_preset import with_overrides  # noqa: E402  (the benchmark next to this one)
-
-OMEGAS = (5.0, 15.0, 30.0, 50.0)
 PERIODS = 4
 LEAD_S = 2e-3
 CORNER_HZ = 200.0
@@ -82,20 +78,14 @@ def main() -> None:
     parser.add_argument(
         "--corner-hz", type=positive_float, default=CORNER_HZ, help="the lowpass corner, Hz (default 200)"
     )
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="SECTION.KEY=VALUE",
-        help="override a plant parameter (repeatable), e.g. creep.a1=0.13",
-    )
+    add_plant_settings_option(parser)  # --set SECTION.KEY=VALUE, as the CLI's, e.g. --set creep.a1=0.13
     args = parser.parse_args()
     logging.basicConfig(level=logging.ERROR)
     print("| plant | w rad/s | ILC erms (µm) | erms / noise rms | voltage used (V) | at a limit |")
     print("|---|---|---|---|---|---|")
     for name in args.plants or presets.names():
-        config = with_overrides(presets.load(name), args.set)
-        for w in OMEGAS:
+        config = apply_plant_settings(presets.load(name), args.plant_settings)
+        for w in SINE_OMEGAS_RAD_S:
             r = reach(config, w, iterations=args.iterations, lead_s=args.lead_ms * 1e-3, corner_hz=args.corner_hz)
             print(
                 f"| {name} | {w:g} | {r['erms_um']:.4f} | {r['erms_um'] / config.sensor.noise_rms_um:.2f} | "

@@ -2,6 +2,7 @@
 
 Usage: python benchmarks/tune_preset.py [--plant NAME] [--trials N] [--count N] [--duration S]
                                         [--seed N] [--num-cpus N] [--score tracking|modelling] [--out DIR]
+                                        [--quick]
 
 1. Records ``--count`` closed-loop excitations of ``--duration`` s on the preset, as
    ``piezotrack excite --plant NAME`` makes them (its position range, speed and the plant's
@@ -20,11 +21,16 @@ Usage: python benchmarks/tune_preset.py [--plant NAME] [--trials N] [--count N] 
 Prints the trials, then the erms (measured output and true position, um) of the three on
 each test; writes DIR/tune_preset.json. The models stay in DIR (tuned.ptk,
 tuned.defaults.ptk) with the trials table (tuned.ptk.trials.csv).
+
+``--quick``: one trial (the defaults) of an 8-unit, one-layer network trained one epoch on two
+1 s recordings, and two periods of each sine: a check that the script runs (its numbers mean
+nothing).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import time
@@ -32,13 +38,14 @@ from pathlib import Path
 
 import numpy as np
 from _records import recorded, table
+from default_flow import recordings
 
+from piezotrack.experiments.paper import SINE_OMEGAS_RAD_S
 from piezotrack.experiments.stages import TAIL_S, score
 from piezotrack.learn.closed_lstm import ClosedLSTM
 from piezotrack.learn.model_file import load_model
 from piezotrack.sweep.tune import TuneSpace, tune
 from piezotrack.trajectories import families
-from piezotrack.trajectories.excitation import plant_references, record
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant, presets
 
@@ -53,31 +60,24 @@ BENCH_SPACE = TuneSpace(
     epochs=(40, 80, 160),
     lr_range=(1e-3, 1e-2),
 )
-OMEGAS = (5.0, 15.0, 30.0, 50.0)
+#: ``--quick``'s search space and trial 0 (the defaults but a tiny network, one epoch).
+QUICK_DEFAULTS = {"hidden": 8, "layers": 1, "epochs": 1}
+QUICK_SPACE = dataclasses.replace(BENCH_SPACE, **{k: (v,) for k, v in QUICK_DEFAULTS.items()})
 #: Seeds of the validation recordings and of the multisine's phases: apart from the training's.
 VALIDATION_SEED, TEST_SEED = 1_000, 2_000
 
 
-def recordings(plant: TwinPlant, count: int, duration_s: float, seed: int) -> list[Trajectory]:
-    """Closed-loop recordings of ``count`` excitation references, as ``piezotrack excite`` makes them."""
-    refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
-    refs = plant_references(count, duration_s, 1 / plant.dt, plant.limits, seed=refs_seed)
-    plant.reset(seed=int(noise_seed.generate_state(1)[0]))
-    out: list[Trajectory] = []
-    for i in range(0, count, 8):
-        out += record(plant, refs[i : i + 8])
-    return out
-
-
-def tests(config) -> list[tuple[str, Trajectory, float]]:
-    """(name, desired, skip s) of the held-out tracking tests on ``config``'s stroke."""
+def tests(config, periods: int = 4, multisine_s: float = 3.0) -> list[tuple[str, Trajectory, float]]:
+    """(name, desired, skip s) of the held-out tracking tests on ``config``'s stroke (sines of ``periods``
+    periods, a ``multisine_s`` multisine)."""
     out = []
-    for w in OMEGAS:
-        out.append((f"sine {w:g} rad/s", presets.scaled_sine(config, w, periods=4, tail_s=TAIL_S), 2 * np.pi / w))
+    for w in SINE_OMEGAS_RAD_S:
+        desired = presets.scaled_sine(config, w, periods=periods, tail_s=TAIL_S)
+        out.append((f"sine {w:g} rad/s", desired, 2 * np.pi / w))
     lo, hi = presets.working_range(config)
     rate = config.sampling.rate_hz
     x = families.multisine(
-        3.0 + TAIL_S,
+        multisine_s + TAIL_S,
         rate,
         frequencies_hz=(0.5, 1.0, 2.0, 5.0, 10.0),
         offset_um=(lo + hi) / 2,
@@ -104,21 +104,25 @@ def main() -> None:
         help="what the search minimises on the validation recordings (default tracking)",
     )
     parser.add_argument("--out", default="tune_preset_out", help="folder for the models and the JSON")
+    parser.add_argument("--quick", action="store_true", help="one tiny trial: checks that the script runs")
     args = parser.parse_args()
+    if args.quick:
+        args.trials, args.count, args.duration = 1, 2, 1.0
     logging.basicConfig(level=logging.WARNING)
     start = time.perf_counter()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     config = presets.load(args.plant)
     plant = TwinPlant(config)
-    train = recordings(plant, args.count, args.duration, args.seed)
-    validation = recordings(plant, 2, args.duration, VALIDATION_SEED + args.seed)
+    train = recordings(args.count, args.duration, args.seed, plant)
+    validation = recordings(2, args.duration, VALIDATION_SEED + args.seed, plant)
     result = tune(
         train,
         validation,
         out / "tuned.ptk",
         trials=args.trials,
-        space=BENCH_SPACE,
+        space=QUICK_SPACE if args.quick else BENCH_SPACE,
+        defaults=QUICK_DEFAULTS if args.quick else None,
         seed=args.seed,
         num_cpus=args.num_cpus,
         plant=config if args.score == "tracking" else None,
@@ -146,7 +150,7 @@ def main() -> None:
     print(f"\nheld-out tracking on {args.plant} (sensor noise {noise:g} um rms), erms um, measured / true:")
     print(f"{'test':<22} | {'PID':>17} | {'defaults':>17} | {'tuned':>17}")
     rows = []
-    for j, (name, desired, skip) in enumerate(tests(config)):
+    for j, (name, desired, skip) in enumerate(tests(config, *((2, 1.0) if args.quick else (4, 3.0)))):
         figures = {}
         for label, method in (("PID", None), *models.items()):
             plant.reset(seed=TEST_SEED + j)

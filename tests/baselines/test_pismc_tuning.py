@@ -117,4 +117,4 @@ def test_tuning_trajectories_are_on_the_plants_range_and_no_sine():
         assert np.max(np.abs(np.diff(y))) / plant.dt <= plant.limits.velocity_um_s * (1 + 1e-9)
     assert not np.allclose(refs[0]["desired"], refs[1]["desired"])
     multisine = tuning_multisine(plant, duration_s=0.5)
-    assert multisine.n == 5000 and 0 <= multisine["desired"].min() and multisine["desired"].max() <= 60
+    assert multisine.n == 5000 and 5 <= multisine["desired"].min() and multisine["desired"].max() <= 55

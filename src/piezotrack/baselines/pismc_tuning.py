@@ -107,7 +107,7 @@ def tuning_references(plant: Plant, *, count: int = 6, duration_s: float = 3.0, 
 
 
 def tuning_multisine(plant: Plant, *, duration_s: float = 3.0, seed: int = 11) -> Trajectory:
-    """A multisine at 0.5, 1.5, 3, 6 and 10 Hz on 0-60 µm (``duration_s``), none of the test sines."""
+    """A multisine at 0.5, 1.5, 3, 6 and 10 Hz on 5-55 µm (``duration_s``, random phases), none of the test sines."""
     rate_hz = 1 / plant.dt
     x = families.multisine(duration_s, rate_hz, frequencies_hz=(0.5, 1.5, 3.0, 6.0, 10.0), seed=seed)
     return Trajectory(plant.dt, {"desired": x}, name="tuning multisine")
