@@ -84,3 +84,14 @@ def test_ilc_keeps_its_learned_reference_inside_the_plants_declared_speed(short_
     assert np.abs(derivatives(run["reference"], short_desired.dt)[0]).max() <= limit * (1 + 1e-9)
     assert "the ILC reference" in caplog.text and "slew-limited" in caplog.text
     assert ilc.history_[-1] < 0.5 * ilc.history_[0]  # it still learns
+
+
+def test_ilc_started_from_a_good_reference_needs_fewer_trials(twin, short_desired):
+    plain = ILC(trials=4).fit(Trials(twin, short_desired))
+    # a reference near the converged one (as a learned inverse gives): the second trial's
+    warm = ILC(trials=2).fit(Trials(twin, short_desired))
+    started = ILC(trials=2).fit(Trials(twin, short_desired, start=warm.reference_))
+    assert started.history_[0] < 0.5 * plain.history_[0]  # its first trial already plays the good reference
+    assert started.history_[-1] <= 1.2 * plain.history_[-1]  # two trials reach what plain ILC needs four for
+    with pytest.raises(DataError, match="Trials.start"):
+        ILC(trials=2).fit(Trials(twin, short_desired, start=warm.reference_[:-1]))

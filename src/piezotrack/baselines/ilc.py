@@ -106,7 +106,8 @@ class _TrialLearner(Estimator):
         check_supports(self, plant)
         yd = desired_signal(desired, plant)
         self._check_common(yd.size)
-        reference, history = self._learn(plant, yd)
+        start = yd if source.start is None else self._start(source.start, yd)
+        reference, history = self._learn(plant, yd, start)
         self.desired_ = yd
         self.dt_ = float(desired.dt)
         self.reference_ = reference
@@ -114,8 +115,18 @@ class _TrialLearner(Estimator):
         logger.info("%s erms per trial (um): %s", type(self).__name__, np.round(self.history_, 4))
         return self
 
-    def _learn(self, plant: Plant, yd: np.ndarray) -> tuple[np.ndarray, list[float]]:
-        """The reference played in the last trial, and the erms of every trial."""
+    @staticmethod
+    def _start(start: np.ndarray, yd: np.ndarray) -> np.ndarray:
+        start = np.asarray(start, dtype=float)
+        if start.shape != yd.shape or not np.isfinite(start).all():
+            raise DataError(
+                f"Trials.start must be a finite reference of the desired trajectory's {yd.size} samples, "
+                f"got shape {start.shape}" + ("" if start.shape != yd.shape else " with NaN or inf")
+            )
+        return start
+
+    def _learn(self, plant: Plant, yd: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, list[float]]:
+        """The reference played in the last trial, and the erms of every trial (the first plays ``start``)."""
         raise NotImplementedError
 
     def track(self, plant: Plant, desired: Trajectory, *, allow_extrapolation: bool = False) -> Trajectory:
@@ -191,7 +202,7 @@ class ILC(_TrialLearner):
     ) -> None:
         self.store_params(locals())
 
-    def _learn(self, plant: Plant, yd: np.ndarray) -> tuple[np.ndarray, list[float]]:
+    def _learn(self, plant: Plant, yd: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, list[float]]:
         nyquist = 0.5 / plant.dt
         if not 0 < self.q_cutoff_hz < nyquist:
             raise DataError(
@@ -200,7 +211,7 @@ class ILC(_TrialLearner):
         b, a = butter(self.q_order, self.q_cutoff_hz / nyquist)
         if yd.size <= 3 * max(len(a), len(b)):
             raise DataError(f"the desired trajectory is too short ({yd.size} samples) for Q")
-        reference = yd.copy()
+        reference = start.copy()
         history = []
         for j in range(self.trials):
             played, run = self._trial(plant, reference)
@@ -269,7 +280,7 @@ class RBFILC(_TrialLearner):
         g1 = np.exp(-((z[:, 1:] - grid) ** 2) / (2 * sigma**2))
         return (g0[:, :, None] * g1[:, None, :]).reshape(z.shape[0], -1)
 
-    def _learn(self, plant: Plant, yd: np.ndarray) -> tuple[np.ndarray, list[float]]:
+    def _learn(self, plant: Plant, yd: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, list[float]]:
         if int(self.centres) != self.centres or self.centres < 2:
             raise DataError(f"centres must be a whole number >= 2, got {self.centres!r}")
         if not self.width > 0 or not self.learning_rate > 0:
@@ -286,7 +297,7 @@ class RBFILC(_TrialLearner):
         weights = np.zeros(basis.shape[1])
         history = []
         for j in range(self.trials):
-            reference = yd + basis @ weights
+            reference = start + basis @ weights
             played, run = self._trial(plant, reference)
             eps = run["actual"] - yd
             history.append(tracking_errors(yd, run["actual"]).erms_um)

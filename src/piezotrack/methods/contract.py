@@ -183,10 +183,15 @@ class Trials:
     plant : Plant
     desired : Trajectory
         With a ``desired`` signal, µm, at the plant's rate.
+    start : ndarray of shape (n,), optional
+        The reference of the first trial, µm (default: the desired trajectory itself). A learned
+        inverse's reference for ``desired`` (``ClosedLSTM.compensate``) starts the trials near
+        where they converge.
     """
 
     plant: Plant
     desired: Trajectory
+    start: np.ndarray | None = None
 
 
 def check_supports(method: object, plant: object) -> None:
@@ -315,13 +320,15 @@ def fit_method(
     plant: Plant | None = None,
     recordings: Sequence[Trajectory] | None = None,
     desired: Trajectory | None = None,
+    start: np.ndarray | None = None,
     progress: bool = False,
 ) -> Any:
     """Fit ``method`` on what it declares it fits on (``fits_on``), from what is given; returns the method.
 
     The first of the method's declared sources that is given is used:
     ``nothing`` (PID), ``recordings``, ``plant`` (it records what it needs itself)
-    or ``trials`` (``plant`` and ``desired`` together, :class:`Trials`). A method with
+    or ``trials`` (``plant`` and ``desired`` together, :class:`Trials`, with ``start``, the
+    first trial's reference, when given). A method with
     a ``stroke_um`` parameter left unset and fitted on recordings gets the plant's
     declared stroke when a plant is given (as ``piezotrack train --plant`` does).
 
@@ -346,7 +353,7 @@ def fit_method(
         if source == PLANT and plant is not None:
             return method.fit(plant, progress=progress)
         if source == TRIALS and plant is not None and desired is not None:
-            return method.fit(Trials(plant, desired), progress=progress)
+            return method.fit(Trials(plant, desired, start), progress=progress)
     wants = {NOTHING: "nothing", RECORDINGS: "recordings=", PLANT: "plant=", TRIALS: "plant= and desired="}
     raise UnsupportedPlantError(
         f"{declared.name} ({type(method).__name__}) fits on {' or '.join(declared.fits_on)}: give "
