@@ -321,37 +321,45 @@ def _plant_source(scale: StrokeScale) -> str:
     return f"the preset `{scale.preset}`" if scale.preset else "a custom plant"
 
 
-def report_markdown(result: Reproduction, *, command: str = "", total_s: float | None = None) -> str:
-    """The whole report as Markdown (figures referred to by file name)."""
-    s = result.settings
-    m = result.machine
-    reused = [c.label for c in result.cache if c.status == "reused"]
-    trained = [c.label for c in result.cache if c.status == "trained"]
-    variant = (
-        f"the **quick variant** (`{s.variant}`: smaller data sets and fewer epochs than the full "
-        "reproduction, so its learned models are weaker; run without `--quick` for the full one)"
-        if s.quick
-        else f"the `{s.variant}` variant"
-    )
-    closed = result.closed.model_
-    seeds = result.spread.seeds
-    many = len(seeds) > 1
-    seed_list = ", ".join(map(str, seeds))
-    rate_khz = result.plant_config.sampling.rate_hz / 1e3
-    scale = result.scale
-    sine = "30 + 30 sin(w t) µm" if scale.identity else f"{scale.sine_text()}, the paper's 30 + 30 sin(w t) µm scaled"
-    lo, hi = scale.working_range_um
+def _seed_list(result: Reproduction) -> str:
+    return ", ".join(map(str, result.spread.seeds))
+
+
+def _over_seeds(result: Reproduction, text: str) -> str:
+    """``text`` when the learned methods were trained from several seeds, else nothing."""
+    return text if len(result.spread.seeds) > 1 else ""
+
+
+def _variant(s: ReproduceSettings) -> str:
+    if s.quick:
+        return (
+            f"the **quick variant** (`{s.variant}`: smaller data sets and fewer epochs than the full "
+            "reproduction, so its learned models are weaker; run without `--quick` for the full one)"
+        )
+    return f"the `{s.variant}` variant"
+
+
+def _pismc_gains(result: Reproduction) -> str:
+    """The PI-PISMC gains in words when the plant has its own tuned ones, else nothing."""
+    if not tuned_pismc_gains(result.plant_config):
+        return ""
     p = result.pismc
-    gains = (
+    return (
         f" with the plant's own tuned gains (controller.smc_lambda_per_s = {p.smc_lambda_per_s:g} 1/s, "
         f"smc_gain_V = {p.smc_gain_V:g} V, smc_boundary_um = {p.smc_boundary_um:g} µm)"
-        if tuned_pismc_gains(result.plant_config)
-        else ""
     )
+
+
+def _intro_markdown(result: Reproduction, command: str, total_s: float | None) -> list[str]:
+    """The title, the run in one paragraph, the plant's scaling and the seeds', quick variant's and run's notes."""
+    s = result.settings
+    m = result.machine
+    seeds = result.spread.seeds
+    rate_khz = result.plant_config.sampling.rate_hz / 1e3
     parts = [
         "# The seed paper's Section 4, reproduced on the piezotrack twin",
         "",
-        f"Produced by `{command or 'piezotrack reproduce'}`: {variant}. piezotrack {__version__}, "
+        f"Produced by `{command or 'piezotrack reproduce'}`: {_variant(s)}. piezotrack {__version__}, "
         f"started {result.started}, on {m['processor']} ({m['cpus']} CPUs, load average at the start "
         f"{m['load_average_1_5_15min']}), {m['platform']}, Python {m['python']}, torch {m['torch']}."
         + (f" Wall time: {total_s:.0f} s." if total_s is not None else ""),
@@ -364,11 +372,11 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         result.scale.describe(),
         "",
     ]
-    if many:
+    if len(seeds) > 1:
         parts += [
             f"> **{len(seeds)} seeds.** Every learned method (Fig. 13's networks, Open-LSTM, Closed-LSTM) was "
-            f"trained {len(seeds)} times, from seeds {seed_list} (each seed the training seed and the seed of "
-            "its own recordings); the tables show its figures as **mean (min–max) over the seeds**. The "
+            f"trained {len(seeds)} times, from seeds {_seed_list(result)} (each seed the training seed and the seed "
+            "of its own recordings); the tables show its figures as **mean (min–max) over the seeds**. The "
             "deterministic baselines (PID, PI-PISMC, ILC) ran once. Table 2 and the figures show the first "
             f"seed's ({seeds[0]}) models and runs.",
             "",
@@ -381,7 +389,15 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         ]
     if result.notes:
         parts += ["**Notes from the run:**", ""] + [f"- {n}" for n in result.notes] + [""]
-    parts += [
+    return parts
+
+
+def _run_markdown(result: Reproduction) -> list[str]:
+    """The section on the run: its settings, seeds, cached models and time per stage."""
+    s = result.settings
+    reused = [c.label for c in result.cache if c.status == "reused"]
+    trained = [c.label for c in result.cache if c.status == "trained"]
+    return [
         "## Run: configuration, seeds, models",
         "",
         _settings_table(s),
@@ -389,11 +405,10 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         "Seeds: "
         + "; ".join(f"{k} {v}" for k, v in s.seeds().items())
         + "."
-        + (
-            f" The learned methods are trained from seeds {seed_list} (data seeds the same, the open-loop "
-            "recordings' seed + 500)."
-            if many
-            else ""
+        + _over_seeds(
+            result,
+            f" The learned methods are trained from seeds {_seed_list(result)} (data seeds the same, the open-loop "
+            "recordings' seed + 500).",
         ),
         "",
         f"Trained networks are cached in `cache/`, named by a hash of their settings, their data's sizes "
@@ -408,32 +423,34 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         "",
         "The twin's configuration is in `plant.toml`; everything above, with the machine, in `config.json`.",
         "",
-        _demote(
-            summary_markdown(
-                result.feasibility, command=command or "piezotrack reproduce", plant_source=_plant_source(result.scale)
-            )
-        ),
-        "",
-        "![fig5](fig5_closed_loop_hysteresis.png)",
-        "",
-        "Closed-loop hysteresis under PI (cf. paper Fig. 5).",
-        "",
-        "![fig9](fig9_disturbance_rejection.png)",
-        "",
-        "Disturbance rejection (cf. paper Fig. 9).",
-        "",
-        "![fig10](fig10_repeatability.png)",
-        "",
-        "Repeatability (cf. paper Fig. 10).",
-        "",
-        "![open loop](open_loop_hysteresis.png)",
-        "",
-        "Open-loop hysteresis (controller off).",
-        "",
-        "![step](step_response.png)",
-        "",
-        "Closed-loop step response.",
-        "",
+    ]
+
+
+#: The feasibility section's figures: (alt text, file, caption).
+_FEASIBILITY_FIGURES: tuple[tuple[str, str, str], ...] = (
+    ("fig5", "fig5_closed_loop_hysteresis.png", "Closed-loop hysteresis under PI (cf. paper Fig. 5)."),
+    ("fig9", "fig9_disturbance_rejection.png", "Disturbance rejection (cf. paper Fig. 9)."),
+    ("fig10", "fig10_repeatability.png", "Repeatability (cf. paper Fig. 10)."),
+    ("open loop", "open_loop_hysteresis.png", "Open-loop hysteresis (controller off)."),
+    ("step", "step_response.png", "Closed-loop step response."),
+)
+
+
+def _feasibility_markdown(result: Reproduction, command: str) -> list[str]:
+    """The feasibility checks' section, one heading level down, with its figures."""
+    summary = summary_markdown(
+        result.feasibility, command=command or "piezotrack reproduce", plant_source=_plant_source(result.scale)
+    )
+    parts = [_demote(summary), ""]
+    for alt, name, caption in _FEASIBILITY_FIGURES:
+        parts += [f"![{alt}]({name})", "", caption, ""]
+    return parts
+
+
+def _modelling_markdown(result: Reproduction) -> list[str]:
+    """Table 2 (the feature sets) and Fig. 13 (NARX, GRU, LSTM)."""
+    s = result.settings
+    return [
         "## Table 2: modelling error of the feature sets (Sec. 4.3)",
         "",
         f"Three LSTMs (positions; + velocities; + velocities and accelerations) trained on the same "
@@ -455,6 +472,16 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         "",
         *_fig13_spread(result),
         *_img("fig13_networks.png"),
+    ]
+
+
+def _table3_markdown(result: Reproduction) -> list[str]:
+    """Table 3: the four methods on the sines, the ordering verdict and Figs. 14–16."""
+    s = result.settings
+    scale = result.scale
+    closed = result.closed.model_
+    sine = "30 + 30 sin(w t) µm" if scale.identity else f"{scale.sine_text()}, the paper's 30 + 30 sin(w t) µm scaled"
+    return [
         f"## Table 3: tracking of {sine} (Sec. 4.6.1)",
         "",
         "Two average relative errors: *ratio of means*, sum|e| / sum|yd|, is the one that agrees with the "
@@ -462,19 +489,19 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         "mean(|e| / |yd|), is the equation as printed, which the samples near 0 µm dominate.",
         "",
         f"PID: the twin's PI loop alone. PI-PISMC: inverse Prandtl-Ishlinskii feed-forward identified in "
-        f"open loop ({s.pismc_cycles} cycles of a 0–150 V sine), PI sliding-mode feedback{gains}. Open-LSTM: an LSTM "
-        f"inverse of the open-loop twin trained on {s.open_loop.count} open-loop recordings of random NURBS "
-        f"voltages ({s.open_loop.duration_s:g} s each, up to {s.open_slew_V_s:g} V/s, up to "
+        f"open loop ({s.pismc_cycles} cycles of a 0–150 V sine), PI sliding-mode feedback{_pismc_gains(result)}. "
+        f"Open-LSTM: an LSTM inverse of the open-loop twin trained on {s.open_loop.count} open-loop recordings of "
+        f"random NURBS voltages ({s.open_loop.duration_s:g} s each, up to {s.open_slew_V_s:g} V/s, up to "
         f"{s.open_loop.epochs} epochs), its voltage added as feed-forward to the unchanged PI loop. "
         f"Closed-LSTM: the inverse of the closed loop trained on {s.closed.count} closed-loop recordings of "
         f"{s.closed.duration_s:g} s (up to {s.closed.epochs} epochs; envelope |v| <= "
         f"{closed.envelope.velocity_um_s:.0f} µm/s), rewriting the reference. Errors over periods 2..{s.periods} "
         f"(the first is skipped), the desired sine running {TAIL_S * 1e3:g} ms past them."
-        + (
-            f" Open-LSTM and Closed-LSTM: mean (min–max) over {len(seeds)} seeds ({seed_list}), all tested "
-            "with the same twin noise; the figures below show the first seed's runs."
-            if many
-            else ""
+        + _over_seeds(
+            result,
+            f" Open-LSTM and Closed-LSTM: mean (min–max) over {len(result.spread.seeds)} seeds "
+            f"({_seed_list(result)}), all tested with the same twin noise; the figures below show the first "
+            "seed's runs.",
         ),
         "",
         _table3(result),
@@ -484,16 +511,26 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         *_img("fig14_hysteresis_loops.png"),
         *_img("fig15_tracking_errors.png"),
         *_img("fig16_erms_vs_frequency.png"),
+    ]
+
+
+def _table4_markdown(result: Reproduction) -> list[str]:
+    """Table 4: the ILCs, Closed-LSTM and PID on a NURBS trajectory, the ILC trials and Fig. 17."""
+    s = result.settings
+    lo, hi = result.scale.working_range_um
+    return [
         "## Table 4: ILC, Closed-LSTM and PID on a random NURBS trajectory (Sec. 4.6.2)",
         "",
         f"Desired trajectory: one random NURBS trajectory of {s.nurbs_duration_s:g} s in {lo:g}–{hi:g} µm "
-        f"whose 99th percentile of |v| is {s.nurbs_velocity_um_s * scale.factor:g} µm/s (a speed at which PID's "
-        f"erms is near the paper's Table 4 PID figure; {s.nurbs_duration_s:g} s also keeps the paper's RBF-ILC "
-        "learning rate 1.1e-4 inside its stability bound). RBF-ILC: the paper's Eq. 21 (13 x 13 Gaussian centres over "
-        "position and velocity). ILC: a standard ILC with phase lead and a zero-phase low-pass, the strong "
-        f"reference. Errors after the first {result.ilc.skip_s:g} s, before the {TAIL_S * 1e3:g} ms tail. The "
-        "paper's ILC row is its RBF-ILC."
-        + (f" Closed-LSTM: mean (min–max) over {len(seeds)} seeds ({seed_list})." if many else ""),
+        f"whose 99th percentile of |v| is {s.nurbs_velocity_um_s * result.scale.factor:g} µm/s (a speed at which "
+        f"PID's erms is near the paper's Table 4 PID figure; {s.nurbs_duration_s:g} s also keeps the paper's "
+        "RBF-ILC learning rate 1.1e-4 inside its stability bound). RBF-ILC: the paper's Eq. 21 (13 x 13 Gaussian "
+        "centres over position and velocity). ILC: a standard ILC with phase lead and a zero-phase low-pass, the "
+        f"strong reference. Errors after the first {result.ilc.skip_s:g} s, before the {TAIL_S * 1e3:g} ms tail. "
+        "The paper's ILC row is its RBF-ILC."
+        + _over_seeds(
+            result, f" Closed-LSTM: mean (min–max) over {len(result.spread.seeds)} seeds ({_seed_list(result)})."
+        ),
         "",
         _table4(result),
         "",
@@ -505,7 +542,19 @@ def report_markdown(result: Reproduction, *, command: str = "", total_s: float |
         "",
         *_img("fig17_ilc_comparison.png"),
         *_img("ilc_trials.png"),
-        *bandwidth_markdown(result.bandwidth, s),
+    ]
+
+
+def report_markdown(result: Reproduction, *, command: str = "", total_s: float | None = None) -> str:
+    """The whole report as Markdown (figures referred to by file name)."""
+    parts = [
+        *_intro_markdown(result, command, total_s),
+        *_run_markdown(result),
+        *_feasibility_markdown(result, command),
+        *_modelling_markdown(result),
+        *_table3_markdown(result),
+        *_table4_markdown(result),
+        *bandwidth_markdown(result.bandwidth, result.settings),
         "## Training",
         "",
         *_img("training_curves.png"),
