@@ -305,6 +305,144 @@ def _as_vector(value: object) -> np.ndarray | None:
     return None
 
 
+def _not_a_vector(path: Path, kind: str, label: str, shape: tuple[int, ...], n: int | None) -> DataError:
+    """The error for a wanted variable of ``shape`` that is no vector (with a hint when it holds several axes)."""
+    if len(shape) == 2 and min(shape) > 1:
+        dim = _axes_layout(shape, n)
+        axes = dim[1] if dim else min(shape)
+        return DataError(
+            f"{path}: {kind} {label} has shape {shape}; expected a vector (1-D, or a row "
+            f"or column) with one value per sample. If it holds {axes} axes of one signal: "
+            f"a model serves one axis, pick one with axis=N (0 to {axes - 1}, counted from 0)",
+            suggest={"axis": "0"},
+        )
+    return DataError(
+        f"{path}: {kind} {label} has shape {shape}; expected a vector "
+        "(1-D, or a row or column) with one value per sample"
+    )
+
+
+def _measure(
+    path: Path, kind: str, name: str, label: str, decl: Declared, axis: int | None, n: int | None, wanted: bool
+) -> tuple[int | None, tuple[int, int] | None, str]:
+    """A variable's samples (None: not a numeric vector) and, for one axis of several, its layout
+    (see :func:`_axes_layout`); the third item, when not empty, is why it is ignored.
+
+    A wanted variable that cannot be read as a signal is an error instead.
+    """
+    shape = decl.shape
+    length = _vector_length(shape)
+    layout = None
+    if length is None and axis is not None:
+        layout = _axes_layout(shape, n)
+        if layout is not None:
+            length = shape[layout[0]]
+            if axis >= layout[1]:
+                if wanted:
+                    raise DataError(
+                        f"{path}: {kind} {label} has shape {shape}: {layout[1]} axes of "
+                        f"{length} samples, but axis={axis} is asked; axes count from 0, so "
+                        f"give axis=0 to {layout[1] - 1}",
+                        suggest={"axis": "0"},
+                    )
+                return None, None, f"ignored (shape {shape}, no axis {axis})"
+    if length is not None and name != ID_COLUMN and not _is_numeric(decl):
+        if wanted:
+            what = "Python objects or a cell array" if decl.dtype.kind == "O" else f"dtype {decl.dtype}"
+            raise DataError(f"{path}: {kind} {label} is not numeric ({what}); store real numbers")
+        length = None
+    if length is None and wanted:
+        raise _not_a_vector(path, kind, label, shape, n)
+    return length, layout, ""
+
+
+@dataclasses.dataclass
+class _Selection:
+    """The variables that become columns: ours -> the file's (``chosen``), those kept (ours -> their
+    layout, None for a vector), those ignored and why, the samples ``n`` and the column that set it."""
+
+    chosen: dict[str, str]
+    ignored: list[tuple[str, str]]
+    keep: dict[str, tuple[int, int] | None] = dataclasses.field(default_factory=dict)
+    n: int | None = None
+    first: str = ""
+
+
+def _select(
+    path: Path, members: Mapping[str, Declared], wanted: set[str], selection: _Selection, axis: int | None, kind: str
+) -> None:
+    """Measure every chosen variable, the time column first (it sets the length; without one, the first
+    known signal), and keep in ``selection`` the signal vectors of that length."""
+    chosen = selection.chosen
+    order = [TIME_COLUMN] if TIME_COLUMN in chosen else []
+    order += [name for name in chosen if name in wanted and name != TIME_COLUMN]
+    for name in [*order, *(name for name in chosen if name not in order)]:
+        decl = members[chosen[name]]
+        label = column_label(chosen[name], name)
+        n = selection.n
+        length, layout, why = _measure(path, kind, name, label, decl, axis, n, name in wanted)
+        if why:
+            selection.ignored.append((chosen[name], why))
+            continue
+        if n is None and length is not None:
+            n = selection.n = length
+            selection.first = name
+        if length is None or length != n:
+            if name in wanted:
+                raise DataError(
+                    f"{path}: variables have inconsistent lengths: {selection.first} has {n} "
+                    f"samples but {label} has shape {decl.shape}; every variable needs one value "
+                    "per sample time"
+                )
+            logger.debug("%s: ignoring %s %s, shape %s", path, kind, name, decl.shape)
+            selection.ignored.append((chosen[name], f"ignored (shape {decl.shape}, not a signal vector)"))
+            continue
+        check_bare(path, name)
+        selection.keep[name] = layout
+
+
+def _read_vectors(
+    path: Path, members: Mapping[str, Declared], selection: _Selection, load: Loader, axis: int | None, kind: str
+) -> tuple[dict[str, np.ndarray], list[str]]:
+    """Load the kept variables and take the vector (or the axis) of each: ours -> vector, and the notes."""
+    chosen, n = selection.chosen, selection.n
+    arrays = load([chosen[name] for name in selection.keep])
+    vectors: dict[str, np.ndarray] = {}
+    notes = []
+    for name, layout in selection.keep.items():
+        value = np.asarray(arrays[chosen[name]])
+        if value.shape != members[chosen[name]].shape and value.dtype.kind not in "OUS":
+            raise DataError(
+                f"{path}: {kind} {chosen[name]} declares shape {members[chosen[name]].shape} but "
+                f"reads as {value.shape}; corrupt file?"
+            )
+        if layout is None:
+            vec = _as_vector(value)
+        else:
+            vec = value[:, axis] if layout[0] == 0 else value[axis, :]
+            notes.append(f"{name}: {kind} {chosen[name]} has {layout[1]} axes; axis {axis} read (axis=)")
+        if vec is None or vec.shape[0] != n:
+            raise DataError(f"{path}: {kind} {chosen[name]} has shape {value.shape}; expected a vector of {n} samples")
+        vectors[name] = vec
+    return vectors, notes
+
+
+def _float_columns(vectors: Mapping[str, np.ndarray]) -> tuple[dict[str, np.ndarray], float]:
+    """The vectors as float64 columns, and the time offset taken off integer time stamps."""
+    offset = 0.0
+    columns = {}
+    for name, vec in vectors.items():
+        if name == TIME_COLUMN and vec.dtype.kind in "iu" and vec.size and int(vec.max()) < 2**63:
+            # integer time stamps (epoch microseconds): subtract the first in integers, so
+            # the steps stay exact in float64; the offset becomes the trajectories' t0
+            ints = vec.astype(np.int64)
+            offset = float(ints[0])
+            columns[name] = (ints - ints[0]).astype(np.float64)
+        else:
+            columns[name] = vec.astype(np.float64)
+    return columns, offset
+
+
 def table_from_arrays(
     path: Path,
     raw: Mapping[str, np.ndarray | Declared],
@@ -347,116 +485,28 @@ def table_from_arrays(
     # matrix of gains) are left out, as are vectors of another length than time_s.
     wanted = {*KNOWN_COLUMNS, *(column_name(s) for s in required), *dict(names.declared)}
     chosen = {col: src for col, src in zip(names.columns, found, strict=True) if col is not None}
-    sources = dict(chosen)
-    ignored = list(names.ignored)
-    n = None
-    first = ""
-    keep: dict[str, tuple[int, int] | None] = {}  # ours -> (sample dimension, axes) or None: a vector
-    order = [TIME_COLUMN] if TIME_COLUMN in chosen else []
-    # the time column sets the length; without one (rate_hz), the first known signal
-    order += [name for name in chosen if name in wanted and name != TIME_COLUMN]
-    for name in [*order, *(name for name in chosen if name not in order)]:
-        decl = members[chosen[name]]
-        shape = decl.shape
-        label = column_label(sources[name], name)
-        length = _vector_length(shape)
-        layout = None
-        if length is None and axis is not None:
-            layout = _axes_layout(shape, n)
-            if layout is not None:
-                length = shape[layout[0]]
-                if axis >= layout[1]:
-                    if name in wanted:
-                        raise DataError(
-                            f"{path}: {kind} {label} has shape {shape}: {layout[1]} axes of "
-                            f"{length} samples, but axis={axis} is asked; axes count from 0, so "
-                            f"give axis=0 to {layout[1] - 1}",
-                            suggest={"axis": "0"},
-                        )
-                    ignored.append((sources[name], f"ignored (shape {shape}, no axis {axis})"))
-                    continue
-        if length is not None and name != ID_COLUMN and not _is_numeric(decl):
-            if name in wanted:
-                what = "Python objects or a cell array" if decl.dtype.kind == "O" else f"dtype {decl.dtype}"
-                raise DataError(f"{path}: {kind} {label} is not numeric ({what}); store real numbers")
-            length = None
-        if length is None and name in wanted:
-            many = len(shape) == 2 and min(shape) > 1
-            if many:
-                dim = _axes_layout(shape, n)
-                axes = dim[1] if dim else min(shape)
-                raise DataError(
-                    f"{path}: {kind} {label} has shape {shape}; expected a vector (1-D, or a row "
-                    f"or column) with one value per sample. If it holds {axes} axes of one signal: "
-                    f"a model serves one axis, pick one with axis=N (0 to {axes - 1}, counted from 0)",
-                    suggest={"axis": "0"},
-                )
-            raise DataError(
-                f"{path}: {kind} {label} has shape {shape}; expected a vector "
-                "(1-D, or a row or column) with one value per sample"
-            )
-        if n is None and length is not None:
-            n = length
-            first = name
-        if length is None or length != n:
-            if name in wanted:
-                raise DataError(
-                    f"{path}: variables have inconsistent lengths: {first} has {n} "
-                    f"samples but {label} has shape {shape}; every variable needs one value "
-                    "per sample time"
-                )
-            logger.debug("%s: ignoring %s %s, shape %s", path, kind, name, shape)
-            ignored.append((sources[name], f"ignored (shape {shape}, not a signal vector)"))
-            continue
-        check_bare(path, name)
-        keep[name] = layout
+    selection = _Selection(chosen, list(names.ignored))
+    _select(path, members, wanted, selection, axis, kind)
+    n = selection.n
     if n == 0 or n is None:
-        empty = first if n == 0 else "every signal"
+        empty = selection.first if n == 0 else "every signal"
         raise DataError(f"{path}: {empty} is empty; the file holds no samples")
-    for name in keep:
+    for name in selection.keep:
         decl = members[chosen[name]]
-        budget.charge(f"{kind} {column_label(sources[name], name)}", decl.shape, decl.dtype)
-    arrays = load([chosen[name] for name in keep])
-    vectors: dict[str, np.ndarray] = {}
-    notes = []
-    for name, layout in keep.items():
-        value = np.asarray(arrays[chosen[name]])
-        if value.shape != members[chosen[name]].shape and value.dtype.kind not in "OUS":
-            raise DataError(
-                f"{path}: {kind} {sources[name]} declares shape {members[chosen[name]].shape} but "
-                f"reads as {value.shape}; corrupt file?"
-            )
-        if layout is None:
-            vec = _as_vector(value)
-        else:
-            vec = value[:, axis] if layout[0] == 0 else value[axis, :]
-            notes.append(f"{name}: {kind} {sources[name]} has {layout[1]} axes; axis {axis} read (axis=)")
-        if vec is None or vec.shape[0] != n:
-            raise DataError(f"{path}: {kind} {sources[name]} has shape {value.shape}; expected a vector of {n} samples")
-        vectors[name] = vec
+        budget.charge(f"{kind} {column_label(chosen[name], name)}", decl.shape, decl.dtype)
+    vectors, notes = _read_vectors(path, members, selection, load, axis, kind)
     ids = _ids_of(path, vectors.pop(ID_COLUMN)) if ID_COLUMN in vectors else None
-    offset = 0.0
-    columns = {}
-    for name, vec in vectors.items():
-        if name == TIME_COLUMN and vec.dtype.kind in "iu" and vec.size and int(vec.max()) < 2**63:
-            # integer time stamps (epoch microseconds): subtract the first in integers, so
-            # the steps stay exact in float64; the offset becomes the trajectories' t0
-            ints = vec.astype(np.int64)
-            offset = float(ints[0])
-            columns[name] = (ints - ints[0]).astype(np.float64)
-        else:
-            columns[name] = vec.astype(np.float64)
-    table = Table(
+    columns, offset = _float_columns(vectors)
+    return Table(
         columns,
         ids,
         where or (lambda row: f"data row {row + 1}"),
-        sources={k: v for k, v in sources.items() if k in columns or k == ID_COLUMN},
+        sources={k: v for k, v in chosen.items() if k in columns or k == ID_COLUMN},
         declared=dict(names.declared),
-        ignored=ignored,
+        ignored=selection.ignored,
         notes=notes,
         time_offset=offset,
     )
-    return table
 
 
 def _ids_of(path: Path, vec: np.ndarray) -> tuple[np.ndarray, list[str]]:
