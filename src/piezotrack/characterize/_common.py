@@ -42,13 +42,18 @@ def require_plant(source: object, what: str) -> Plant:
     return source
 
 
+def label_of(recording: Trajectory) -> str:
+    """How messages name a recording: by its name (a file's stem, a trajectory id), else "the recording"."""
+    return f"recording {recording.name!r}" if recording.name else "the recording"
+
+
 def recorded(recording: Trajectory, name: str, what: str) -> np.ndarray:
     """Signal ``name`` of ``recording``, refused (:class:`DataError`) if absent or not finite.
 
     The messages name the column a file would hold (``actual_um``) and the sample and time of the first
     bad value, so a user can find it in the file.
     """
-    label = recording.name or "the recording"
+    label = label_of(recording)
     if name not in recording:
         have = ", ".join(column_name(s) for s in recording.signals) or "none"
         raise DataError(f"{label} has no {column_name(name)} column, which {what} needs; it has: {have}")

@@ -12,9 +12,10 @@ Two sources, one result (:class:`FrequencyResponseData`):
 * from a **recording** (a :class:`~piezotrack.trajectory.Trajectory`), the H1 estimate
   ``G_io / G_ii`` of Welch cross spectra (:func:`scipy.signal.csd`, :func:`~scipy.signal.welch`,
   :func:`~scipy.signal.coherence`; Hann windows, half overlap) of its ``reference`` (or ``desired``) and
-  ``actual`` signals, on every frequency of the Welch grid, with the coherence at each. Frequencies the
-  recording does not excite have a low coherence: they are kept, flagged (``coherent`` False), drawn
-  grey and left out of the bandwidth.
+  ``actual`` signals, on every frequency of the Welch grid, with the coherence at each. A frequency
+  counts where the input excites it (its power within :data:`EXCITED_FRACTION` of its largest within
+  an octave) and the coherence reaches ``min_coherence``; the others (too little excitation, too much
+  noise) are kept, flagged (``coherent`` False), drawn grey and left out of the bandwidth.
 
 The bandwidth is where the magnitude first falls
 :data:`~piezotrack.analysis.frequency_response.BANDWIDTH_DROP_DB` below its value at the lowest coherent
@@ -45,7 +46,16 @@ from piezotrack.analysis.frequency_response import (
     bandwidth_hz,
     measure,
 )
-from piezotrack.characterize._common import axes_for, is_recording, jsonable, palette, recorded, require_plant, reset_if
+from piezotrack.characterize._common import (
+    axes_for,
+    is_recording,
+    jsonable,
+    label_of,
+    palette,
+    recorded,
+    require_plant,
+    reset_if,
+)
 from piezotrack.errors import ConfigError, DataError
 from piezotrack.plant import REFERENCE, Plant, PlantLimits, inside_plant_limits
 from piezotrack.trajectory import Trajectory
@@ -53,6 +63,8 @@ from piezotrack.trajectory import Trajectory
 __all__ = [
     "DEFAULT_MIN_COHERENCE",
     "DEFAULT_SEGMENT_S",
+    "EXCITED_FLOOR",
+    "EXCITED_FRACTION",
     "GAP_RATIO",
     "LOW_FREQUENCY_RATIO",
     "FrequencyResponseData",
@@ -65,10 +77,24 @@ log = logging.getLogger(__name__)
 
 #: Coherence below which a frequency is not trusted (left out of the bandwidth, drawn grey).
 DEFAULT_MIN_COHERENCE = 0.9
-#: Welch segment of the H1 estimate, s: a 2 Hz grid, one period of the default multisine.
-DEFAULT_SEGMENT_S = 0.5
+#: Longest Welch segment of the H1 estimate by default, s: a 0.5 Hz grid, four periods of the default
+#: multisine, whose lines (2 Hz apart) then fall on the grid with three frequencies between them.
+DEFAULT_SEGMENT_S = 2.0
+#: Autocorrelation at which an input counts as periodic (its segments are then whole periods).
+PERIODIC_CORRELATION = 0.9
+#: ... and is periodic where each sample equals the one a period later to this fraction of its span.
+PERIODIC_TOLERANCE = 1e-4
+#: Shortest Welch segment a recording is cut into by default, s (a 4 Hz grid).
+MIN_SEGMENT_S = 0.25
 #: Fewest Welch segments (half overlapping) a recording must hold: fewer make the coherence meaningless.
 MIN_SEGMENTS = 4
+#: A frequency counts as excited where the input's power is at least this fraction (-20 dB) of its largest
+#: within an octave around it...
+EXCITED_FRACTION = 0.01
+#: ... and of its largest within this many frequencies each side, where an octave holds fewer...
+EXCITED_BINS = 4
+#: ... and above this fraction (-100 dB) of its largest anywhere (not rounding noise).
+EXCITED_FLOOR = 1e-10
 #: From a recording, a -3 dB crossing between coherent frequencies further apart than this ratio lies in a
 #: gap of the excitation: the bandwidth is not determined.
 GAP_RATIO = 1.6
@@ -214,8 +240,9 @@ class FrequencyResponseData(FrequencyResponse):
         faint = f"coherence < {self.min_coherence:g}"
         for k, (values, name) in enumerate(((self.magnitude_db, "magnitude (dB)"), (self.phase_deg, "phase (deg)"))):
             axes[k].semilogx(f[ok], values[ok], style, color=c[k], ms=3, lw=0.8, label=label if k == 0 else None)
-            if (~ok).any():
-                axes[k].semilogx(f[~ok], values[~ok], label=faint if k == 0 else None, **grey)
+            shown = ~ok & np.isfinite(values)  # excited but not coherent (nothing to show where not excited)
+            if shown.any():
+                axes[k].semilogx(f[shown], values[shown], label=faint if k == 0 else None, **grey)
             axes[k].set_ylabel(name)
         mag = axes[0]
         if ok.any():
@@ -350,10 +377,13 @@ def _on_plant(
         period_s=multisine["period_s"],
     )
     coherent = coherence >= min_coherence
-    bandwidth, note = response.bandwidth_hz, "multisine lines, interpolated in log frequency"
+    bandwidth, note = response.bandwidth_hz, "between multisine lines, interpolated in log frequency"
     if not coherent.all():
         bandwidth = _bandwidth(response.frequency_hz[coherent], response.magnitude_db[coherent])
         note = f"{int((~coherent).sum())} lines with coherence below {min_coherence:g} left out"
+    if math.isnan(bandwidth):
+        top = response.frequency_hz[coherent][-1] if coherent.any() else math.nan
+        note = f"not reached up to {top:g} Hz, the highest coherent line"
     return FrequencyResponseData(
         response.frequency_hz,
         response.magnitude_db,
@@ -376,14 +406,14 @@ def _bandwidth(f: np.ndarray, mag: np.ndarray) -> float:
 # --------------------------------------------------------------------------- from a recording
 
 
-def _welch_h1(r: np.ndarray, y: np.ndarray, dt: float, nperseg: int) -> tuple[np.ndarray, ...]:
-    """Frequencies, H1 = G_ry / G_rr, coherence and the reference's power spectrum (Welch, Hann, half overlap)."""
+def _welch_h1(r: np.ndarray, y: np.ndarray, dt: float, nperseg: int, window: str) -> tuple[np.ndarray, ...]:
+    """Frequencies, H1 = G_ry / G_rr, coherence and the reference's power spectrum (Welch, half overlap)."""
     from scipy.signal import coherence, csd, welch
 
     fs = 1.0 / dt
-    f, g_rr = welch(r, fs=fs, nperseg=nperseg)
-    _, g_ry = csd(r, y, fs=fs, nperseg=nperseg)
-    _, coh = coherence(r, y, fs=fs, nperseg=nperseg)
+    f, g_rr = welch(r, fs=fs, window=window, nperseg=nperseg)
+    _, g_ry = csd(r, y, fs=fs, window=window, nperseg=nperseg)
+    _, coh = coherence(r, y, fs=fs, window=window, nperseg=nperseg)
     with np.errstate(divide="ignore", invalid="ignore"):
         h = np.where(g_rr > 0, g_ry / np.where(g_rr > 0, g_rr, 1.0), np.nan)
     return f, h, np.nan_to_num(coh, nan=0.0), g_rr
@@ -429,47 +459,120 @@ def _recorded_bandwidth(f: np.ndarray, mag: np.ndarray, coherent: np.ndarray) ->
     return bandwidth, f"from the H1 estimate, below the gain at {fc[0]:g} Hz"
 
 
+def _periodic(x: np.ndarray, longest: float) -> tuple[int, int, int] | None:
+    """The period of a periodic input (a multisine) and the samples it is periodic over; None if it is not.
+
+    The period is the first lag, after the autocorrelation (normalised by the overlap) has fallen below a
+    half, at which it comes back above :data:`PERIODIC_CORRELATION`, up to ``longest``; the input is
+    periodic over the longest stretch in which every sample equals the one a period later (to
+    :data:`PERIODIC_TOLERANCE` of its span: not a faded-in start, nor the end a compensator's preview
+    could not see past), if that holds at least :data:`MIN_SEGMENTS` periods. Returns (period, first, stop).
+    """
+    n = x.size
+    spectrum = np.fft.rfft(x - x.mean(), 2 * n)
+    ac = np.fft.irfft(np.abs(spectrum) ** 2)[:n]
+    if not ac[0] > 0:
+        return None
+    lags = np.arange(n)
+    ac = ac / ac[0] * n / np.maximum(n - lags, 1)
+    dropped = np.flatnonzero(ac < 0.5)
+    back = (
+        np.flatnonzero((lags > dropped[0]) & (lags <= longest) & (ac >= PERIODIC_CORRELATION)) if dropped.size else []
+    )
+    if len(back) == 0:
+        return None
+    period = int(back[0])
+    while period + 1 < n and ac[period + 1] > ac[period]:  # the peak, not its rising edge
+        period += 1
+    same = np.abs(x[period:] - x[:-period]) <= PERIODIC_TOLERANCE * np.ptp(x)
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], same.astype(np.int8), [0]))))
+    starts, stops = edges[::2], edges[1::2]  # the runs of samples equal to the one a period later
+    k = int(np.argmax(stops - starts))
+    first, stop = int(starts[k]), int(stops[k]) + period
+    return (period, first, stop) if stop - first >= MIN_SEGMENTS * period else None
+
+
+def _segmentation(
+    r: np.ndarray, dt: float, segment_s: float | None, label: str, skip_s: float
+) -> tuple[slice, int, str]:
+    """The samples analysed, the Welch segment (samples) and its window.
+
+    ``segment_s`` given: all, Hann windows. None: a periodic input (:func:`_periodic`) where it is
+    periodic, in segments of one period with a rectangular window (its lines fall on the grid and leak
+    nowhere, and as many segments as it has periods are averaged); any other in the longest segments up to
+    :data:`DEFAULT_SEGMENT_S` that leave :data:`MIN_SEGMENTS` half-overlapping ones, Hann windows. A
+    recording too short for that is refused.
+    """
+    n = r.size
+    longest = 2 * n / (MIN_SEGMENTS + 1)
+    shortest = max(16, int(round(MIN_SEGMENT_S / dt)))
+    if segment_s is None:
+        periodic = _periodic(r, longest) if longest >= shortest else None
+        if periodic is not None:
+            period, first, stop = periodic
+            return slice(first, stop), period, "boxcar"
+        nperseg = int(min(round(DEFAULT_SEGMENT_S / dt), longest))
+        if nperseg >= shortest:
+            return slice(0, n), nperseg, "hann"
+        asked = f"segments of at least {shortest * dt:g} s"
+    else:
+        nperseg = int(round(segment_s / dt))
+        if nperseg < 16:
+            raise ConfigError(
+                f"segment_s = {segment_s:g} s is {nperseg} samples at {1 / dt:g} Hz; give at least 16",
+                suggest={"segment_s": f"{16 * dt:g}"},
+            )
+        if nperseg <= longest:
+            return slice(0, n), nperseg, "hann"
+        asked = f"segment_s = {segment_s:g} s (a {1 / segment_s:g} Hz grid)"
+    need = (MIN_SEGMENTS + 1) * max(nperseg, shortest) / 2
+    raise DataError(
+        f"{label} is too short: {n * dt:.4g} s after skip_s = {skip_s:g} s, and a frequency response with {asked} "
+        f"needs at least {need * dt:.4g} s ({MIN_SEGMENTS} half-overlapping segments to average); record longer"
+        + (", or shorten segment_s (a coarser grid)" if segment_s is not None else ""),
+        suggest={"segment_s": f"{max(16, int(longest)) * dt:.3g}"} if segment_s is not None else {},
+    )
+
+
+def _excited(f: np.ndarray, power: np.ndarray) -> np.ndarray:
+    """The frequencies the input excites: its power there at least :data:`EXCITED_FRACTION` of its largest
+    within an octave around, and at least :data:`EXCITED_BINS` bins each side (a line's neighbours, or a smooth
+    spectrum; not what a transient leaks between lines), and above :data:`EXCITED_FLOOR` of its largest."""
+    k = np.arange(f.size)
+    lo = np.minimum(np.searchsorted(f, f / math.sqrt(2.0), side="left"), np.maximum(k - EXCITED_BINS, 0))
+    hi = np.maximum(np.searchsorted(f, f * math.sqrt(2.0), side="right"), k + EXCITED_BINS + 1)
+    local = np.array([power[a:b].max() for a, b in zip(lo, hi, strict=True)])
+    return (power > EXCITED_FLOOR * power.max()) & (power >= EXCITED_FRACTION * local)
+
+
 def _from_recording(
     recording: Trajectory,
     *,
     input: str,
     output: str,
-    segment_s: float,
+    segment_s: float | None,
     skip_s: float,
     f_max_hz: float | None,
     min_coherence: float,
 ) -> FrequencyResponseData:
     what = f"a frequency response ({input} to {output})"
-    label = recording.name or "the recording"
+    label = label_of(recording)
     r, y = recorded(recording, input, what), recorded(recording, output, what)
     start = int(round(skip_s / recording.dt))
     r, y = r[start:], y[start:]
-    nperseg = int(round(segment_s / recording.dt))
-    if nperseg < 16:
-        raise ConfigError(
-            f"segment_s = {segment_s:g} s is {nperseg} samples at {recording.rate_hz:g} Hz; give at least 16",
-            suggest={"segment_s": f"{16 * recording.dt:g}"},
-        )
-    need = (MIN_SEGMENTS + 1) * nperseg // 2
-    if r.size < need:
-        raise DataError(
-            f"{label} is too short: {r.size * recording.dt:.4g} s after skip_s = {skip_s:g} s, and a frequency "
-            f"response with segment_s = {segment_s:g} s (a {1 / segment_s:g} Hz grid) needs at least "
-            f"{need * recording.dt:.4g} s ({MIN_SEGMENTS} half-overlapping segments); record longer, or shorten "
-            "segment_s (a coarser grid)",
-            suggest={"segment_s": f"{max(16 * recording.dt, r.size * recording.dt / (MIN_SEGMENTS + 1) * 2):.3g}"},
-        )
+    kept, nperseg, window = _segmentation(r, recording.dt, segment_s, label, skip_s)
+    r, y = r[kept], y[kept]
     spread = float(np.ptp(r))
     if not spread > 1e-9 * max(1.0, float(np.abs(r).max())):
         raise DataError(
             f"{label}: its {input} signal does not move (it stays at {r[0]:.6g} um): there is no excitation to "
             "estimate a frequency response from; record a multisine, a chirp or a random trajectory"
         )
-    f, h, coh, power = _welch_h1(r, y, recording.dt, nperseg)
+    f, h, coh, power = _welch_h1(r, y, recording.dt, nperseg, window)
     top = 0.2 / recording.dt if f_max_hz is None else float(f_max_hz)
     keep = (f > 0) & (f <= top)
     f, h, coh, power = f[keep], h[keep], coh[keep], power[keep]
-    excited = np.isfinite(h) & (power > 1e-12 * power.max())
+    excited = np.isfinite(h) & _excited(f, power)
     coherent = excited & (coh >= min_coherence)
     if coherent.sum() < 2:
         raise DataError(
@@ -508,7 +611,7 @@ def frequency_response(
     periods: int = 3,
     amplitude_um: float = 4.0,
     offset_um: float | None = None,
-    segment_s: float = DEFAULT_SEGMENT_S,
+    segment_s: float | None = None,
     skip_s: float = 0.0,
     f_max_hz: float | None = None,
     min_coherence: float = DEFAULT_MIN_COHERENCE,
@@ -532,8 +635,10 @@ def frequency_response(
     frequencies_hz, period_s, periods, amplitude_um, offset_um :
         On a plant: the multisine (:func:`piezotrack.analysis.frequency_response.measure`).
     segment_s, skip_s, f_max_hz :
-        From a recording: the Welch segment (the frequency grid is ``1 / segment_s``), the start left out,
-        the highest frequency kept (default a fifth of the sample rate).
+        From a recording: the Welch segment (the frequency grid is ``1 / segment_s``; default the longest
+        up to :data:`DEFAULT_SEGMENT_S` that gives :data:`MIN_SEGMENTS` segments), the start left out, the
+        highest frequency kept (default a fifth of the sample rate). A multisine is best analysed with
+        segments of whole periods.
     min_coherence : float
         Below it a frequency is flagged and left out of the bandwidth.
     seed : int, optional

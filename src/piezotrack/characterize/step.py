@@ -14,6 +14,7 @@ from piezotrack.characterize._common import (
     frozen,
     is_recording,
     jsonable,
+    label_of,
     optional,
     palette,
     recorded,
@@ -277,12 +278,12 @@ def _from_recording(recording: Trajectory, band_fraction: float) -> StepResponse
     r = recorded(recording, "reference", what)
     y = recorded(recording, "actual", what)
     if r.size < 3:
-        raise DataError(f"{recording.name or 'the recording'} holds {r.size} samples; a step response needs more")
+        raise DataError(f"{label_of(recording)} holds {r.size} samples; a step response needs more")
     k = int(np.argmax(np.abs(np.diff(r))))
     height = r[k + 1] - r[k]
     if height == 0 or abs(height) < 0.5 * (r.max() - r.min()):
         raise DataError(
-            f"{recording.name or 'the recording'}: its reference holds no step (its largest one-sample change, "
+            f"{label_of(recording)}: its reference holds no step (its largest one-sample change, "
             f"{abs(height):.4g} um, is not half its range); record a reference step, or play step_response on a plant"
         )
     tol = STEP_TOLERANCE * abs(height)
@@ -292,7 +293,7 @@ def _from_recording(recording: Trajectory, band_fraction: float) -> StepResponse
     last = k + 1 + int(after[0]) if after.size else r.size
     if last - (k + 1) < 10:
         raise DataError(
-            f"{recording.name or 'the recording'}: the reference moves again {last - k - 1} samples after its step "
+            f"{label_of(recording)}: the reference moves again {last - k - 1} samples after its step "
             f"at t = {recording.t0 + (k + 1) * recording.dt:.6g} s; a step response needs it held for a while"
         )
     window = slice(first, last)
