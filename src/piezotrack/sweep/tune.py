@@ -290,86 +290,23 @@ def tune(
     from piezotrack.sweep.engine import ensure_ray, require_ray
 
     require_ray("tune")
-    try:
-        import optuna
-    except ImportError:
-        from piezotrack.sweep.engine import INSTALL_HINT, RayMissingError
-
-        raise RayMissingError(
-            f"tune searches with Optuna, which is not installed; install the extra: {INSTALL_HINT}"
-        ) from None
+    optuna = _optuna()
     space = SPACE if space is None else space
     recordings, validation = list(recordings), list(validation)
-    if not recordings or not validation:
-        raise DataError("tune needs at least one training and one validation recording")
-    rates_hz = {round(r.rate_hz, 6) for r in recordings + validation}
-    if len(rates_hz) > 1:
-        raise DataError(f"the recordings have different sample rates {sorted(rates_hz)} Hz; tune on one rate")
-    if plant is not None and abs(plant.sampling.rate_hz - recordings[0].rate_hz) > 1e-6 * plant.sampling.rate_hz:
-        raise DataError(
-            f"the recordings are sampled at {recordings[0].rate_hz:g} Hz and the plant's loop runs at "
-            f"{plant.sampling.rate_hz:g} Hz; score on the plant they were recorded on"
-        )
+    _check_recordings(recordings, validation, plant)
     start = {**DEFAULTS, **(defaults or {})}
     rates = _check(trials, defaults or {}, space, recordings[0].rate_hz)
     ray = ensure_ray(num_cpus=num_cpus, address=address)
-    workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
-    remote = ray.remote(num_cpus=1, max_retries=1)(fit_and_score)
-    data, held = ray.put(recordings), ray.put(validation)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=seed))
     study.enqueue_trial(dict(start), skip_if_exists=False)
-    pending: dict[Any, tuple[Any, dict]] = {}
-    rows: list[dict[str, Any]] = []
-    best: tuple[float, bytes, dict, int] | None = None
-    default_blob: bytes | None = None
-    asked = 0
-    while asked < trials or pending:
-        while asked < trials and len(pending) < workers:
-            trial = study.ask()
-            settings = _suggest(trial, space, rates)  # trial 0: the enqueued defaults
-            pending[remote.remote(settings, data, held, seed, plant)] = (trial, settings)
-            asked += 1
-        ready, _ = ray.wait(list(pending), num_returns=1)
-        trial, settings = pending.pop(ready[0])
-        try:
-            result = ray.get(ready[0])
-        except Exception as exc:  # the worker died past its retry
-            result = {"error": f"{type(exc).__name__}: {str(exc).splitlines()[0]}", "train_s": math.nan}
-        row = {
-            "trial": trial.number,
-            **settings,
-            "train_s": result.get("train_s", math.nan),
-            "error": result.get("error", ""),
-            "best": False,
-        }
-        if result.get("error"):
-            study.tell(trial, state=optuna.trial.TrialState.FAIL)
-            row.update(
-                state="failed", val_erms_um=math.nan, val_emax_um=math.nan, track_erms_um=math.nan, score_um=math.nan
-            )
-            log.warning("tune trial %d failed: %s", trial.number, result["error"])
-        else:
-            study.tell(trial, result["score_um"])
-            row.update(
-                state="ok", **{k: result[k] for k in ("val_erms_um", "val_emax_um", "track_erms_um", "score_um")}
-            )
-            if best is None or result["score_um"] < best[0]:
-                best = (result["score_um"], result["model"], settings, trial.number)
-            if trial.number == 0:
-                default_blob = result["model"]
-        rows.append(row)
-    rows.sort(key=lambda r: r["trial"])
+    search = _Search(study, optuna.trial.TrialState.FAIL)
+    search.run(ray, trials, space, rates, recordings, validation, seed, plant)
+    rows, best = search.rows, search.best
     if best is None:
         raise DataError(f"every one of the {trials} tune trials failed; the first: {rows[0]['error']}")
-    from piezotrack.io.atomic import atomic_write_bytes
-
     out = Path(out)
-    atomic_write_bytes(out, best[1])
-    default_model = None
-    if default_blob is not None:
-        default_model = out.with_name(out.stem + ".defaults" + out.suffix)
-        atomic_write_bytes(default_model, default_blob)
+    default_model = _write_models(out, best[1], search.default_blob)
     for row in rows:
         row["best"] = row["trial"] == best[3]
     table = _write_table(out.with_name(out.name + ".trials.csv"), rows)
@@ -384,6 +321,115 @@ def tune(
         default_model,
         "modelling" if plant is None else "tracking",
     )
+
+
+def _optuna() -> Any:
+    """The ``optuna`` module, or the error that says how to install it."""
+    try:
+        import optuna
+    except ImportError:
+        from piezotrack.sweep.engine import INSTALL_HINT, RayMissingError
+
+        raise RayMissingError(
+            f"tune searches with Optuna, which is not installed; install the extra: {INSTALL_HINT}"
+        ) from None
+    return optuna
+
+
+def _check_recordings(recordings: Sequence[Any], validation: Sequence[Any], plant: Any) -> None:
+    """Refuse no recordings, recordings at several rates, and a plant at another rate than theirs."""
+    if not recordings or not validation:
+        raise DataError("tune needs at least one training and one validation recording")
+    rates_hz = {round(r.rate_hz, 6) for r in [*recordings, *validation]}
+    if len(rates_hz) > 1:
+        raise DataError(f"the recordings have different sample rates {sorted(rates_hz)} Hz; tune on one rate")
+    if plant is not None and abs(plant.sampling.rate_hz - recordings[0].rate_hz) > 1e-6 * plant.sampling.rate_hz:
+        raise DataError(
+            f"the recordings are sampled at {recordings[0].rate_hz:g} Hz and the plant's loop runs at "
+            f"{plant.sampling.rate_hz:g} Hz; score on the plant they were recorded on"
+        )
+
+
+#: The scores of a trial's row, NaN where it failed.
+_SCORES = ("val_erms_um", "val_emax_um", "track_erms_um", "score_um")
+
+
+class _Search:
+    """The ask-and-tell loop: up to one trial per Ray CPU at once; the rows, the best trial
+    (score, model, settings, number) and trial 0's model."""
+
+    def __init__(self, study: Any, failed: Any) -> None:
+        self.study = study
+        self.failed = failed  # optuna's TrialState.FAIL
+        self.rows: list[dict[str, Any]] = []
+        self.best: tuple[float, bytes, dict, int] | None = None
+        self.default_blob: bytes | None = None
+
+    def run(
+        self,
+        ray: Any,
+        trials: int,
+        space: TuneSpace,
+        rates: Sequence[float],
+        recordings: Sequence[Any],
+        validation: Sequence[Any],
+        seed: int,
+        plant: Any,
+    ) -> None:
+        """Run ``trials`` trials on the Ray workers; the rows end sorted by trial number."""
+        workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
+        remote = ray.remote(num_cpus=1, max_retries=1)(fit_and_score)
+        data, held = ray.put(recordings), ray.put(validation)
+        pending: dict[Any, tuple[Any, dict]] = {}
+        asked = 0
+        while asked < trials or pending:
+            while asked < trials and len(pending) < workers:
+                trial = self.study.ask()
+                settings = _suggest(trial, space, rates)  # trial 0: the enqueued defaults
+                pending[remote.remote(settings, data, held, seed, plant)] = (trial, settings)
+                asked += 1
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            trial, settings = pending.pop(ready[0])
+            try:
+                result = ray.get(ready[0])
+            except Exception as exc:  # the worker died past its retry
+                result = {"error": f"{type(exc).__name__}: {str(exc).splitlines()[0]}", "train_s": math.nan}
+            self.rows.append(self._tell(trial, settings, result))
+        self.rows.sort(key=lambda r: r["trial"])
+
+    def _tell(self, trial: Any, settings: dict[str, Any], result: Mapping[str, Any]) -> dict[str, Any]:
+        """Give the study a trial's score (or its failure), keep the best, and return its row."""
+        row = {
+            "trial": trial.number,
+            **settings,
+            "train_s": result.get("train_s", math.nan),
+            "error": result.get("error", ""),
+            "best": False,
+        }
+        if result.get("error"):
+            self.study.tell(trial, state=self.failed)
+            row.update(state="failed", **dict.fromkeys(_SCORES, math.nan))
+            log.warning("tune trial %d failed: %s", trial.number, result["error"])
+            return row
+        self.study.tell(trial, result["score_um"])
+        row.update(state="ok", **{k: result[k] for k in _SCORES})
+        if self.best is None or result["score_um"] < self.best[0]:
+            self.best = (result["score_um"], result["model"], settings, trial.number)
+        if trial.number == 0:
+            self.default_blob = result["model"]
+        return row
+
+
+def _write_models(out: Path, best: bytes, default_blob: bytes | None) -> Path | None:
+    """Write the best model to ``out`` and trial 0's beside it (``OUT.defaults.ptk``); returns the latter's path."""
+    from piezotrack.io.atomic import atomic_write_bytes
+
+    atomic_write_bytes(out, best)
+    if default_blob is None:
+        return None
+    default_model = out.with_name(out.stem + ".defaults" + out.suffix)
+    atomic_write_bytes(default_model, default_blob)
+    return default_model
 
 
 def _write_table(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:
