@@ -93,6 +93,14 @@ def _rates(ua, h, q1, q2, x, v, u_cmd, z, g, f_dist, p):
     return ua_r, h_r, q1_r, q2_r, v, a
 
 
+@njit(cache=True, inline="always")
+def _rates_at(ua, h, q1, q2, x, v, k, d, u_cmd, z, g, f_dist, p):
+    """:func:`_rates` at the state moved ``d`` along the slopes ``k`` (an RK4 stage)."""
+    return _rates(
+        ua + d * k[0], h + d * k[1], q1 + d * k[2], q2 + d * k[3], x + d * k[4], v + d * k[5], u_cmd, z, g, f_dist, p
+    )
+
+
 # "arcp" lets LLVM turn the divisions by constant parameters (time constants,
 # mass) into multiplications by reciprocals hoisted out of the substep loop;
 # "contract" allows fused multiply-adds. Both change results only in the last bits.
@@ -106,45 +114,9 @@ def _advance(s, u_cmd, f_dist, p):
         g = lugre_g(v, p[P_FC], p[P_FS], p[P_VS])
         k1 = _rates(ua, h, q1, q2, x, v, u_cmd, z, g, f_dist, p)
         d = 0.5 * dt
-        k2 = _rates(
-            ua + d * k1[0],
-            h + d * k1[1],
-            q1 + d * k1[2],
-            q2 + d * k1[3],
-            x + d * k1[4],
-            v + d * k1[5],
-            u_cmd,
-            z,
-            g,
-            f_dist,
-            p,
-        )
-        k3 = _rates(
-            ua + d * k2[0],
-            h + d * k2[1],
-            q1 + d * k2[2],
-            q2 + d * k2[3],
-            x + d * k2[4],
-            v + d * k2[5],
-            u_cmd,
-            z,
-            g,
-            f_dist,
-            p,
-        )
-        k4 = _rates(
-            ua + dt * k3[0],
-            h + dt * k3[1],
-            q1 + dt * k3[2],
-            q2 + dt * k3[3],
-            x + dt * k3[4],
-            v + dt * k3[5],
-            u_cmd,
-            z,
-            g,
-            f_dist,
-            p,
-        )
+        k2 = _rates_at(ua, h, q1, q2, x, v, k1, d, u_cmd, z, g, f_dist, p)
+        k3 = _rates_at(ua, h, q1, q2, x, v, k2, d, u_cmd, z, g, f_dist, p)
+        k4 = _rates_at(ua, h, q1, q2, x, v, k3, dt, u_cmd, z, g, f_dist, p)
         w = dt / 6.0
         z = lugre_z_step(z, v, dt, p[P_S0], g)
         ua += w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
