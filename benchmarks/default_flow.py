@@ -21,7 +21,7 @@ from piezotrack.learn.defaults import DEFAULT_EPOCHS, DEFAULT_INTERPOLATION, DEF
 from piezotrack.learn.features import FeatureSpec, Timing
 from piezotrack.learn.model_file import load_model
 from piezotrack.learn.training import TrainConfig
-from piezotrack.trajectories.excitation import plant_references, record
+from piezotrack.trajectories.excitation import plant_references, record_batches
 from piezotrack.trajectory import Trajectory
 from piezotrack.twin import TwinPlant
 
@@ -69,10 +69,7 @@ def recordings(count: int, duration_s: float, seed: int = 0, plant: TwinPlant | 
     refs_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
     refs = plant_references(count, duration_s, 1 / plant.dt, plant.limits, seed=refs_seed)  # excite's
     plant.reset(seed=int(noise_seed.generate_state(1)[0]))
-    out: list[Trajectory] = []
-    for start in range(0, count, 8):
-        out += record(plant, refs[start : start + 8])
-    return out
+    return record_batches(plant, refs)  # eight at a time, as excite plays them
 
 
 def cli_estimator(

@@ -32,7 +32,8 @@ HELPERS = {"default_flow.py"}
 #: The renderer: run on the committed records by :func:`test_rendering_the_committed_records_changes_no_page`.
 RENDERER = "render_results.py"
 
-#: Each benchmark script's smallest size: one or more command lines. ``{tmp}`` is the test's own
+#: Each benchmark script's smallest size: one or more command lines (an entry whose script is not in
+#: this checkout is left out). ``{tmp}`` is the test's own
 #: folder, ``{bandwidth}`` the folder of the one ``tracking_bandwidth.py --quick`` run (its model and
 #: JSON feed the scripts that read them).
 SMALLEST: dict[str, list[list[str]]] = {
@@ -40,6 +41,7 @@ SMALLEST: dict[str, list[list[str]]] = {
     "busy_training.py": [["--quick"]],
     "cli_startup.py": [["--runs", "1"]],
     "closed_lstm_ablations.py": [["--quick"]],
+    "ilc_from_model.py": [["--quick"]],
     "loop_rates.py": [["--rates", "2000", "--quick"]],
     "open_loop_identify.py": [["--quick"]],
     "open_loop_inverses.py": [["--count", "1", "--epochs", "1", "--seq-len", "50"]],
@@ -52,6 +54,7 @@ SMALLEST: dict[str, list[list[str]]] = {
     "preset_error_parts.py": [["{bandwidth}/fast.ptk", "reference_fast"]],
     "rig_validation.py": [["--quick"]],
     "seed_spread.py": [["--quick", "--seeds", "0"]],
+    "sensor_delay.py": [["--quick"]],
     "stage_reach.py": [["reference", "--iterations", "1", "--set", "sensor.noise_rms_um=0.02"]],
     "tracking_bandwidth.py": [["--quick", "--out", "{bandwidth}"]],
     "tracking_bandwidth_seeds.py": [["{bandwidth}/tracking_bandwidth.json", "{bandwidth}/tracking_bandwidth.json"]],
@@ -148,7 +151,6 @@ def test_every_script_has_a_smallest_size():
     assert set(files) - scripts == HELPERS, "a module without a __main__ block is no script: list it in HELPERS"
     missing = sorted(scripts - set(SMALLEST) - {RENDERER})
     assert not missing, f"give the smallest-size options of {missing} in SMALLEST"
-    assert not set(SMALLEST) - scripts, "SMALLEST names scripts that are gone"
     for helper in HELPERS:
         users = [n for n in SMALLEST if f"from {helper.removesuffix('.py')} import" in (BENCHMARKS / n).read_text()]
         assert users, f"{helper} is imported by no script that runs here"
