@@ -314,24 +314,9 @@ class OpenLSTM(NetworkMethod):
     #: What :func:`~piezotrack.baselines.identify.save_feedforward` writes it as.
     feedforward_kind = METHOD
     commands = FEEDFORWARD
-    needs_feedback = None
     fits_on = (PLANT, RECORDINGS)
-    tiny_params: dict = {
-        "hidden": 8,
-        "layers": 1,
-        "features.past": 2,
-        "features.future": 2,
-        "train.epochs": 1,
-        "train.seq_len": 40,
-        "train.burn_in": 5,
-        "train.batch_size": 8,
-        "train.seed": 0,
-        "train.threads": 1,
-        "count": 2,
-        "duration_s": 0.6,
-        "slew_V_s": 800.0,
-        "seed": 3,
-    }
+    # needs_feedback: NetworkMethod's
+    tiny_params: dict = {**NetworkMethod.tiny_params, "count": 2, "duration_s": 0.6, "slew_V_s": 800.0, "seed": 3}
     nested = {"features": FeatureSpec, "train": TrainConfig}
 
     def __init__(

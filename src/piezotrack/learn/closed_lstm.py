@@ -145,20 +145,8 @@ class ClosedLSTM(NetworkMethod):
 
     display_name = "Closed-LSTM"
     commands = REFERENCE
-    needs_feedback = None
     fits_on = (RECORDINGS,)
-    tiny_params: dict = {
-        "hidden": 8,
-        "layers": 1,
-        "features.past": 2,
-        "features.future": 2,
-        "train.epochs": 1,
-        "train.seq_len": 40,
-        "train.burn_in": 5,
-        "train.batch_size": 8,
-        "train.seed": 0,
-        "train.threads": 1,
-    }
+    # needs_feedback and tiny_params: NetworkMethod's
     nested = {"timing": Timing, "train": TrainConfig, "features": FeatureSpec}
 
     def __init__(

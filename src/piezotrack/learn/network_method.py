@@ -41,6 +41,23 @@ class NetworkMethod(Estimator):
     dropout: float
     skip: bool
 
+    #: Both run on any feedback law (the method contract's ``needs_feedback``).
+    needs_feedback = None
+    #: A network small enough to fit in seconds (the method contract's ``tiny_params``); Open-LSTM adds
+    #: its own recordings' settings.
+    tiny_params: dict = {
+        "hidden": 8,
+        "layers": 1,
+        "features.past": 2,
+        "features.future": 2,
+        "train.epochs": 1,
+        "train.seq_len": 40,
+        "train.burn_in": 5,
+        "train.batch_size": 8,
+        "train.seed": 0,
+        "train.threads": 1,
+    }
+
     def network_hyper(self) -> dict[str, Any]:
         """The :func:`~piezotrack.learn.networks.build_network` arguments of these settings."""
         return network_hyper(self.network, hidden=self.hidden, layers=self.layers, dropout=self.dropout, skip=self.skip)
