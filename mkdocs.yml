@@ -77,6 +77,7 @@ nav:
       - piezotrack.plant: reference/plant.md
       - piezotrack.motion: reference/motion.md
       - piezotrack.analysis.metrics: reference/metrics.md
+      - piezotrack.characterize: reference/characterize.md
       - piezotrack.trajectories.excitation: reference/excitation.md
       - piezotrack.trajectories: reference/trajectories.md
       - piezotrack.twin: reference/twin.md

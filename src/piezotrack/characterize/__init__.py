@@ -10,20 +10,15 @@ HDF5 file). Each returns a frozen result in the manner of python-control's ``Tim
 ``summary()`` (one line) and ``plot(ax=None)``, which draws it with matplotlib (a new Agg figure when no
 axes are given).
 
-======================================  ==========================  =====================================
-function                                result                      from
-======================================  ==========================  =====================================
-:func:`step_response`                   :class:`StepResponse`       a plant, or a recording with a step
-:func:`frequency_response`              :class:`FrequencyResponseData`  a plant (multisine, optionally
-                                                                    through a compensator), or a
-                                                                    recording (H1, Welch)
-:func:`hysteresis_loops`                :class:`HysteresisLoops`    a plant (open loop: its voltage;
-                                                                    closed: its reference), or a
-                                                                    recording (voltage or reference)
-:func:`repeatability_test`              :class:`RepeatabilityTest`  a plant and a reference, or
-                                                                    recordings of one reference
-:func:`disturbance_rejection`           :class:`DisturbanceRejection`  a plant with a disturbance input
-======================================  ==========================  =====================================
+* :func:`step_response` -> :class:`StepResponse`: on a plant, or from a recording with a step;
+* :func:`frequency_response` -> :class:`FrequencyResponseData`: on a plant (a multisine, optionally
+  through a compensator), or from a recording (the H1 estimate, Welch);
+* :func:`hysteresis_loops` -> :class:`HysteresisLoops` (of :class:`HysteresisLoop`): on a plant (open
+  loop: its voltage; closed: its reference), or from a recording (its voltage or reference);
+* :func:`repeatability_test` -> :class:`RepeatabilityTest`: a plant and a reference, or recordings of
+  one reference;
+* :func:`disturbance_rejection` -> :class:`DisturbanceRejection`: a plant that declares a disturbance
+  input.
 
 :func:`multisine_excitation` gives the multisine to play on a rig and record for
 :func:`frequency_response`. ``piezotrack characterize`` is the command line of the frequency response;

@@ -238,16 +238,21 @@ class FrequencyResponseData(FrequencyResponse):
         style = "o-" if ok.sum() <= MARKED_POINTS else "-"
         grey = {"color": "0.65", "ls": "none", "marker": ".", "ms": 2.5}
         faint = f"coherence < {self.min_coherence:g}"
+        mag = axes[0]
+        labelled = {line.get_label() for line in mag.get_lines()}  # an overlay names each kind of line once
+
+        def once(text: str) -> str:
+            return "_nolegend_" if text in labelled else text
+
         for k, (values, name) in enumerate(((self.magnitude_db, "magnitude (dB)"), (self.phase_deg, "phase (deg)"))):
             axes[k].semilogx(f[ok], values[ok], style, color=c[k], ms=3, lw=0.8, label=label if k == 0 else None)
             shown = ~ok & np.isfinite(values)  # excited but not coherent (nothing to show where not excited)
             if shown.any():
-                axes[k].semilogx(f[shown], values[shown], label=faint if k == 0 else None, **grey)
+                axes[k].semilogx(f[shown], values[shown], label=once(faint) if k == 0 else None, **grey)
             axes[k].set_ylabel(name)
-        mag = axes[0]
         if ok.any():
             level = self.magnitude_db[ok][0] - BANDWIDTH_DROP_DB
-            mag.axhline(level, color=c[6], ls="--", lw=0.7, label=f"-{BANDWIDTH_DROP_DB:g} dB")
+            mag.axhline(level, color=c[6], ls="--", lw=0.7, label=once(f"-{BANDWIDTH_DROP_DB:g} dB"))
         if math.isfinite(self.bandwidth_hz):
             mag.axvline(self.bandwidth_hz, color=c[3], ls=":", lw=0.8, label=f"bandwidth {self.bandwidth_hz:.1f} Hz")
         mag.set_title(f"Frequency response, {self.input} to {self.output} ({self.method})")

@@ -86,6 +86,10 @@ def overshoot_percent(time_s: np.ndarray, y: np.ndarray, *, t_step: float, start
 class StepResponse:
     """A reference step and the loop's response to it.
 
+    The figures are properties of the data: :attr:`settling_time_s`, :attr:`rise_time_s` and
+    :attr:`overshoot_percent` of :attr:`output_um` (the true position where known, else the measured
+    one), :attr:`settling_time_measured_s` of the measured position.
+
     Attributes
     ----------
     time_s, reference_um, actual_um : ndarray of shape (n,)
@@ -96,10 +100,6 @@ class StepResponse:
         The step: from, to, and when.
     band_fraction : float
         Settling band as a fraction of the step height.
-
-    The figures are properties of the data: :attr:`settling_time_s`, :attr:`rise_time_s` and
-    :attr:`overshoot_percent` of :attr:`output_um` (the true position where known, else the measured
-    one), :attr:`settling_time_measured_s` of the measured position.
     """
 
     time_s: np.ndarray

@@ -77,11 +77,13 @@ Writes into DIR (made if missing; these files replaced):
 
 EXAMPLES = """\
 examples:
-  piezotrack characterize --write-multisine ms.csv               # the excitation for a rig
-  piezotrack simulate --reference ms.csv --out rec.csv           # (or play ms.csv on the rig)
+  piezotrack characterize --write-multisine ms.csv    # the excitation to record
+  piezotrack simulate --reference ms.csv --out rec.csv    # on a rig: play it
   piezotrack characterize --data rec.csv --out bode/
-  piezotrack characterize --plant reference --out bode/ --model model.ptk
-  piezotrack characterize --data lab.csv --map t=time_s,r=reference_um,y=actual_um --units actual=mm --out bode/
+  piezotrack characterize --plant reference --model model.ptk --max-frequency 20 \\
+      --out bode/
+  piezotrack characterize --data lab.csv --map t=time_s,r=reference_um,y=actual_um \\
+      --units actual=mm --out bode/
 """
 
 
@@ -353,7 +355,7 @@ def _figure(loops: dict, path: Path) -> None:
     }
     for k, (name, response) in enumerate(loops.items()):
         response.plot(axes, colors=COLORS, color=COLORS[k], label=names[name])
-    axes[0].set_title(" and ".join(names[n] for n in loops))
+    axes[0].set_title("Frequency response: " + " and ".join(loops))
     save_figure(fig, path)
 
 

@@ -40,12 +40,18 @@ paper does in its Sec. 4.2, on the digital twin:
       recovery time, ms (paper Fig. 9: about 30 ms)
   (e) repeatability: one random NURBS reference run 20 times; variance (Eq. 14,
       um^2) and repetition error (Eq. 13, um) over time (paper Fig. 10)
+  (f) frequency response: a multisine, magnitude and phase, -3 dB bandwidth
+
+Checks (b)-(f) are piezotrack.characterize run on the twin with the paper's
+settings; 'piezotrack characterize' gives the frequency response of a
+recording of your own loop.
 
 Writes into DIR (made if missing; files of the same name are replaced):
   feasibility.md                        every figure measured beside the paper's
                                         and the datasheet's, with definitions
   fig5_closed_loop_hysteresis.png, open_loop_hysteresis.png, step_response.png,
-  fig9_disturbance_rejection.png, fig10_repeatability.png
+  fig9_disturbance_rejection.png, fig10_repeatability.png,
+  frequency_response.png
   plant.toml                            the plant configuration used
 
 Takes about 10 s on one core.
