@@ -16,15 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from piezotrack import __version__
-from piezotrack.experiments import paper, stages
+from piezotrack.experiments import paper
 from piezotrack.experiments.figures import label, new_figure, save_figure
-from piezotrack.experiments.networks_compare import feature_set_estimators, networks_markdown
+from piezotrack.experiments.networks_compare import feature_set_estimators, networks_markdown, twin_modelling_stage
 from piezotrack.io.atomic import atomic_write_text
 from piezotrack.learn.feature_evaluation import ModellingComparison, estimated_reference, modelling_on
 from piezotrack.learn.training import TrainConfig
-from piezotrack.methods import fit_method
-from piezotrack.trajectories.excitation import record_excitation
-from piezotrack.twin import PlantConfig, TwinPlant
+from piezotrack.twin import PlantConfig
 
 __all__ = [
     "PAPER_TABLE2",
@@ -58,17 +56,15 @@ def compare_features(
 
     A preset of the shared stages (:mod:`.stages`), as the reproduction's Table 2.
     """
-    plant = TwinPlant(plant_config)
-    plant.reset(seed)
-    train = record_excitation(plant, count, duration_s, seed=seed, batch=None)
-    test = record_excitation(plant, tests, duration_s, seed=seed + 1000, names="test", batch=None)
-    estimators = feature_set_estimators(train=TrainConfig(epochs=epochs, seed=seed), stroke_um=plant.limits.stroke_um)
     settings = {"count": count, "duration_s": duration_s, "epochs": epochs, "tests": tests, "seed": seed}
-    return stages.modelling_stage(
-        estimators,
-        test,
-        lambda _, est: fit_method(est, recordings=train, progress=progress),
-        settings=settings,
+    return twin_modelling_stage(
+        lambda stroke: feature_set_estimators(train=TrainConfig(epochs=epochs, seed=seed), stroke_um=stroke),
+        settings,
+        count=count,
+        duration_s=duration_s,
+        tests=tests,
+        seed=seed,
+        plant_config=plant_config,
         progress=progress,
         desc="feature sets",
     )

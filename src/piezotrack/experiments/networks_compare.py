@@ -28,7 +28,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -55,6 +55,7 @@ __all__ = [
     "network_estimator",
     "network_estimators",
     "networks_markdown",
+    "twin_modelling_stage",
 ]
 
 #: The networks in the order of the paper's Fig. 13 and their names there.
@@ -135,16 +136,7 @@ def compare_networks(
     plant_config : PlantConfig, optional
     progress : bool
     """
-    plant = TwinPlant(plant_config)
-    plant.reset(seed)
-    train = record_excitation(plant, count, duration_s, seed=seed, velocity_um_s=velocity_um_s, batch=None)
-    test = record_excitation(
-        plant, tests, duration_s, seed=seed + 1000, velocity_um_s=velocity_um_s, names="test", batch=None
-    )
     config = TrainConfig(epochs=epochs, seed=seed, seq_len=seq_len, burn_in=min(20, seq_len // 4), threads=threads)
-    estimators = network_estimators(
-        networks, features=features, hidden=hidden, train=config, stroke_um=plant.limits.stroke_um
-    )
     settings = {
         "count": count,
         "duration_s": duration_s,
@@ -154,13 +146,52 @@ def compare_networks(
         "velocity_um_s": velocity_um_s,
         "hidden": hidden,
     }
+    return twin_modelling_stage(
+        lambda stroke: network_estimators(networks, features=features, hidden=hidden, train=config, stroke_um=stroke),
+        settings,
+        count=count,
+        duration_s=duration_s,
+        tests=tests,
+        seed=seed,
+        velocity_um_s=velocity_um_s,
+        plant_config=plant_config,
+        progress=progress,
+        desc="networks",
+    )
+
+
+def twin_modelling_stage(
+    estimators: Callable[[tuple[float, float]], Mapping[str, ClosedLSTM]],
+    settings: Mapping[str, Any],
+    *,
+    count: int,
+    duration_s: float,
+    tests: int,
+    seed: int,
+    velocity_um_s: float | None = None,
+    plant_config: PlantConfig | None = None,
+    progress: bool = True,
+    desc: str = "models",
+) -> ModellingComparison:
+    """Record the twin, fit every estimator on the same recordings, compare modelling errors.
+
+    ``count`` training and ``tests`` test recordings (seeds ``seed`` and ``seed + 1000``) of random
+    NURBS excitation (up to ``velocity_um_s``, or the excitation's default) on a twin reset to ``seed``;
+    ``estimators(stroke_um)`` makes the unfitted estimators for the twin's stroke.
+    """
+    plant = TwinPlant(plant_config)
+    plant.reset(seed)
+    train = record_excitation(plant, count, duration_s, seed=seed, velocity_um_s=velocity_um_s, batch=None)
+    test = record_excitation(
+        plant, tests, duration_s, seed=seed + 1000, velocity_um_s=velocity_um_s, names="test", batch=None
+    )
     return stages.modelling_stage(
-        estimators,
+        estimators(plant.limits.stroke_um),
         test,
         lambda _, est: fit_method(est, recordings=train, progress=progress),
         settings=settings,
         progress=progress,
-        desc="networks",
+        desc=desc,
     )
 
 
