@@ -80,10 +80,8 @@ def step_rates(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
 
     Parameters
     ----------
-    x : ndarray of shape (..., n), µm
-        Positions, time on the last axis.
-    dt : float
-        Sample time, s.
+    x, dt : ndarray of shape (..., n), float
+        As :func:`derivatives`: positions (µm, time on the last axis) and the sample time (s).
 
     Returns
     -------
