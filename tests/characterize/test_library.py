@@ -104,6 +104,10 @@ def test_step_repeatability_and_loops_on_the_rig():
     assert step.overshoot_percent < 1.0
     assert json.dumps(step.to_dict(), allow_nan=False)
     step.plot()
+    rig.reset(0)  # the same run as a recording, ramp and all: the same step and figures
+    recorded = ch.step_response(rig.run(step.reference_um))
+    assert (recorded.start_um, recorded.end_um, recorded.t_step_s) == (20.0, 40.0, step.t_step_s)
+    assert recorded.settling_time_s == step.settling_time_s and recorded.rise_time_s == step.rise_time_s
     repeat = ch.repeatability_test(rig, np.full(2000, 30.0), n_repeats=5)
     assert repeat.stats.n_repeats == 5 and repeat.stats.mean_variance_um2 == pytest.approx(
         NOISE_UM**2 * 4 / 5, rel=0.1

@@ -77,8 +77,8 @@ log = logging.getLogger(__name__)
 
 #: Coherence below which a frequency is not trusted (left out of the bandwidth, drawn grey).
 DEFAULT_MIN_COHERENCE = 0.9
-#: Longest Welch segment of the H1 estimate by default, s: a 0.5 Hz grid, four periods of the default
-#: multisine, whose lines (2 Hz apart) then fall on the grid with three frequencies between them.
+#: Longest Welch segment (Hann windows) of the H1 estimate of a recording whose input is not periodic, s: a
+#: 0.5 Hz grid. A periodic input (a multisine) is cut into single periods instead.
 DEFAULT_SEGMENT_S = 2.0
 #: Autocorrelation at which an input counts as periodic (its segments are then whole periods).
 PERIODIC_CORRELATION = 0.9
@@ -104,8 +104,9 @@ LOW_FREQUENCY_RATIO = 0.25
 #: Most points a figure marks one by one (more are drawn as a line).
 MARKED_POINTS = 80
 
-#: What turns a desired trajectory (µm, at the plant's rate) into the reference for the loop.
-Compensator = Callable[[np.ndarray], np.ndarray]
+#: What turns a desired trajectory (µm, at the plant's rate) into the reference for the loop: a callable, or
+#: an object with ``compensate(Trajectory) -> Trajectory`` (a fitted ClosedLSTM).
+Compensator = Callable[[np.ndarray], np.ndarray] | Any
 
 
 @dataclasses.dataclass(frozen=True)
@@ -207,7 +208,11 @@ class FrequencyResponseData(FrequencyResponse):
         lines += [f"| {f:g} | {m:.2f} | {p:.1f} | {c:.3f} |" for f, m, p, c, ok in rows if ok]
         left_out = int((~self.coherent).sum())
         if left_out:
-            lines += ["", f"{left_out} frequencies with coherence below {self.min_coherence:g} are left out."]
+            lines += [
+                "",
+                f"{left_out} frequencies the input does not excite, or with coherence below "
+                f"{self.min_coherence:g}, are left out.",
+            ]
         lines += ["", f"-{BANDWIDTH_DROP_DB:g} dB bandwidth: {self.bandwidth_text}"]
         return "\n".join(lines)
 

@@ -30,6 +30,8 @@ __all__ = ["StepResponse", "overshoot_percent", "rise_time", "step_response"]
 
 #: A change of the reference smaller than this fraction of the step is not another step (a recording).
 STEP_TOLERANCE = 0.01
+#: Samples a recorded reference must hold its level before and after a step.
+HELD_SAMPLES = 10
 
 
 def _progress(time_s: np.ndarray, y: np.ndarray, t_step: float, start: float, target: float) -> np.ndarray:
@@ -228,8 +230,8 @@ def step_response(
     ----------
     source : Plant or Trajectory
         A plant (:class:`piezotrack.plant.Plant`): the step is played on it. A recording with
-        ``reference`` and ``actual`` (and optionally ``true``): its largest one-sample jump of the
-        reference is the step, analysed until the reference moves again.
+        ``reference`` and ``actual`` (and optionally ``true``): the largest move of its reference (a
+        jump, or a ramp at a slew limit) is the step, analysed until the reference moves again.
     start_um, end_um : float, optional
         The step on a plant; default a third and two thirds of its stroke.
     t_step_s, duration_s : float, s
@@ -272,29 +274,45 @@ def step_response(
     return StepResponse(*arrays, optional(run, "true"), start, end, float(t_step_s), float(band_fraction))
 
 
+def _edge(r: np.ndarray) -> tuple[int, int]:
+    """The samples a recorded step starts and ends at: the run of moves one way around the largest move
+    (a jump in one sample, or a ramp at a slew limit)."""
+    d = np.diff(r)
+    k = int(np.argmax(np.abs(d)))
+    moving = (np.sign(d) == np.sign(d[k])) & (np.abs(d) > 1e-9 * max(1.0, float(np.abs(r).max())))
+    still = np.flatnonzero(~moving)
+    start = int(still[still < k][-1]) + 1 if (still < k).any() else 0
+    stop = int(still[still > k][0]) if (still > k).any() else d.size
+    return start, stop  # r[start] before the step, r[stop] after it
+
+
 def _from_recording(recording: Trajectory, band_fraction: float) -> StepResponse:
-    """The step of a recording: its largest one-sample jump of the reference, until the reference moves again."""
+    """The step of a recording: its largest move of the reference (a jump, or a ramp), until it moves again."""
     what = "a step response"
     r = recorded(recording, "reference", what)
     y = recorded(recording, "actual", what)
     if r.size < 3:
         raise DataError(f"{label_of(recording)} holds {r.size} samples; a step response needs more")
-    k = int(np.argmax(np.abs(np.diff(r))))
-    height = r[k + 1] - r[k]
+    begin, end = _edge(r)
+    height = r[end] - r[begin]
     if height == 0 or abs(height) < 0.5 * (r.max() - r.min()):
         raise DataError(
-            f"{label_of(recording)}: its reference holds no step (its largest one-sample change, "
-            f"{abs(height):.4g} um, is not half its range); record a reference step, or play step_response on a plant"
+            f"{label_of(recording)}: its reference holds no step (its largest move, {abs(height):.4g} um, is not "
+            "half its range); record a reference step, or play step_response on a plant"
         )
     tol = STEP_TOLERANCE * abs(height)
-    before = np.flatnonzero(np.abs(r[: k + 1] - r[k]) > tol)
-    after = np.flatnonzero(np.abs(r[k + 1 :] - r[k + 1]) > tol)
+    before = np.flatnonzero(np.abs(r[: begin + 1] - r[begin]) > tol)
+    after = np.flatnonzero(np.abs(r[end:] - r[end]) > tol)
     first = int(before[-1]) + 1 if before.size else 0
-    last = k + 1 + int(after[0]) if after.size else r.size
-    if last - (k + 1) < 10:
+    last = end + int(after[0]) if after.size else r.size
+    level = 1e-9 * max(1.0, abs(height))  # a step's levels are held, not passed through (a sine's turn)
+    held_before = int(np.argmax(np.abs(r[begin::-1] - r[begin]) > level)) or begin + 1
+    held_after = int(np.argmax(np.abs(r[end:] - r[end]) > level)) or r.size - end
+    if min(held_before, held_after) < HELD_SAMPLES:
         raise DataError(
-            f"{label_of(recording)}: the reference moves again {last - k - 1} samples after its step "
-            f"at t = {recording.t0 + (k + 1) * recording.dt:.6g} s; a step response needs it held for a while"
+            f"{label_of(recording)}: its reference holds no step: around its largest move (at t = "
+            f"{recording.t0 + (begin + 1) * recording.dt:.6g} s) it holds its level for {held_before} samples "
+            f"before and {held_after} after; a step response needs at least {HELD_SAMPLES} on each side"
         )
     window = slice(first, last)
     t = np.arange(last - first) * recording.dt
@@ -303,8 +321,8 @@ def _from_recording(recording: Trajectory, band_fraction: float) -> StepResponse
     return StepResponse(
         *arrays,
         None if true is None else frozen(true),
-        float(r[k]),
-        float(r[k + 1]),
-        float((k + 1 - first) * recording.dt),
+        float(r[begin]),
+        float(r[end]),
+        float((begin + 1 - first) * recording.dt),
         float(band_fraction),
     )
