@@ -153,3 +153,27 @@ def test_bad_recordings_are_refused_clearly():
         ch.frequency_response(object())
     with pytest.raises(DataError, match="no step"):
         ch.step_response(Trajectory(DT, good))
+
+
+def test_open_loop_loops_of_the_twin_and_of_its_recording_agree():
+    from piezotrack.twin import TwinPlant
+
+    open_twin = TwinPlant().with_feedback("open")
+    (played,) = ch.hysteresis_loops(open_twin, output="true", seed=0).loops  # 0-150 V at 1 Hz, as feasibility
+    assert (played.input_name, played.amplitude) == ("voltage", 150.0) and 10 < played.width_percent < 15
+    t = np.arange(30000) * open_twin.dt
+    volts = 75 - 75 * np.cos(2 * np.pi * t)
+    open_twin.reset(0)
+    recording = open_twin.run(np.zeros(t.size), feedforward_V=volts).with_signals(voltage=volts)
+    (loop,) = ch.hysteresis_loops(recording, output="true", skip_s=2.0).loops
+    assert loop.input_name == "voltage" and math.isnan(loop.frequency_hz)
+    assert loop.width_percent == pytest.approx(played.width_percent, rel=1e-6)
+
+
+def test_repeatability_of_recordings():
+    rig = LagLoop()
+    runs = [rig.run(np.full(3000, 30.0)) for _ in range(4)]
+    test = ch.repeatability_test(runs)
+    assert test.stats.n_repeats == 4 and test.stats.mean_variance_um2 == pytest.approx(NOISE_UM**2 * 3 / 4, rel=0.1)
+    with pytest.raises(DataError, match="another reference"):
+        ch.repeatability_test([runs[0], rig.run(np.full(3000, 31.0))])
