@@ -11,8 +11,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -61,19 +62,44 @@ def parse_mapping(text: str) -> dict[str, str]:
     {'t': 'time_s', 'y_meas': 'actual_um'}
     """
     mapping: dict[str, str] = {}
-    if not text.strip():
-        return mapping
-    for item in text.split(","):
-        source, sep, target = (part.strip() for part in item.partition("="))
-        if not (sep and source and target) or "=" in target:
-            raise ConfigError(
-                f"bad column mapping item {item.strip()!r} in {text!r}: write NAME=COLUMN "
-                "pairs separated by commas, e.g. 't=time_s,y_meas=actual_um'"
-            )
+    for source, target in split_pairs(
+        text, "column mapping", "NAME=COLUMN", "t=time_s,y_meas=actual_um", one_equals_sign=True
+    ):
         if source in mapping:
             raise ConfigError(f"column mapping {text!r} maps {source!r} twice; give it once")
         mapping[source] = target
     return check_mapping(mapping)
+
+
+def split_pairs(
+    text: str, what: str, form: str, example: str, *, one_equals_sign: bool = False
+) -> Iterator[tuple[str, str]]:
+    """The ``KEY=VALUE`` items of comma-separated ``text``, stripped, in order (none for blank text).
+
+    An item without a key, an ``=`` or a value, or (with ``one_equals_sign``) with a second ``=``, is a
+    :class:`ConfigError` saying that ``what`` is written as ``form`` pairs, e.g. ``example``.
+
+    >>> list(split_pairs("a=1, b = 2", "settings", "NAME=VALUE", "a=1,b=2"))
+    [('a', '1'), ('b', '2')]
+    """
+    if not text.strip():
+        return
+    for item in text.split(","):
+        key, sep, value = (part.strip() for part in item.partition("="))
+        if not (sep and key and value) or (one_equals_sign and "=" in value):
+            raise ConfigError(
+                f"bad {what} item {item.strip()!r} in {text!r}: write {form} pairs "
+                f"separated by commas, e.g. {example!r}"
+            )
+        yield key, value
+
+
+def str_items(mapping: Mapping[Any, Any], what: str) -> Iterator[tuple[str, str]]:
+    """The items of ``mapping``; a key or value that is no str is a :class:`ConfigError` naming ``what``."""
+    for key, value in mapping.items():
+        if not isinstance(key, str) or not isinstance(value, str):
+            raise ConfigError(f"{what} {key!r}: {value!r} must map a str to a str")
+        yield key, value
 
 
 def check_mapping(mapping: Mapping[str, str] | None) -> dict[str, str]:
@@ -82,9 +108,7 @@ def check_mapping(mapping: Mapping[str, str] | None) -> dict[str, str]:
     if not isinstance(mapping, Mapping):
         raise ConfigError(f"mapping must be a dict from your column names to ours, got {type(mapping).__name__}")
     targets: dict[str, str] = {}
-    for source, target in mapping.items():
-        if not isinstance(source, str) or not isinstance(target, str):
-            raise ConfigError(f"column mapping {source!r}: {target!r} must map a str to a str")
+    for source, target in str_items(mapping, "column mapping"):
         if target not in KNOWN_COLUMNS and split_unit_suffix(target) is None:
             hint = ""
             if target in SIGNAL_UNITS:

@@ -22,7 +22,7 @@ from collections.abc import Mapping, Sequence
 from types import MappingProxyType
 
 from piezotrack.errors import ConfigError
-from piezotrack.io.columns import SIGNAL_OF_COLUMN, check_mapping, is_real, parse_mapping
+from piezotrack.io.columns import SIGNAL_OF_COLUMN, check_mapping, is_real, parse_mapping, split_pairs, str_items
 from piezotrack.io.units import TIME_UNITS, time_factor, unit_factor
 
 __all__ = ["DELIMITERS", "MAX_GAP_STEPS", "ReadOptions", "parse_units"]
@@ -57,15 +57,7 @@ def parse_units(text: str) -> dict[str, str]:
     {'actual': 'mm', 'voltage': 'mV'}
     """
     units: dict[str, str] = {}
-    if not text.strip():
-        return units
-    for item in text.split(","):
-        signal, sep, unit = (part.strip() for part in item.partition("="))
-        if not (sep and signal and unit):
-            raise ConfigError(
-                f"bad units item {item.strip()!r} in {text!r}: write SIGNAL=UNIT pairs "
-                "separated by commas, e.g. 'actual=mm,reference=mm,voltage=mV'"
-            )
+    for signal, unit in split_pairs(text, "units", "SIGNAL=UNIT", "actual=mm,reference=mm,voltage=mV"):
         signal = SIGNAL_OF_COLUMN.get(signal, signal)
         if signal in units:
             raise ConfigError(f"units {text!r} gives {signal} twice; give it once")
@@ -224,9 +216,7 @@ class ReadOptions:
         if not isinstance(units, Mapping):
             raise ConfigError(f"units must map signals to units, e.g. {{'actual': 'mm'}}, got {units!r}")
         clean: dict[str, str] = {}
-        for signal, unit in units.items():
-            if not isinstance(signal, str) or not isinstance(unit, str):
-                raise ConfigError(f"units {signal!r}: {unit!r} must map a str to a str")
+        for signal, unit in str_items(units, "units"):
             if signal in ("time", "time_s"):
                 raise ConfigError(
                     f"units {signal}={unit}: give the unit of time with time_unit={unit!r}, not in units",
