@@ -344,14 +344,15 @@ class Repeatability:
 
     def as_dict(self) -> dict[str, float | int]:
         """The summary figures (not the per-sample arrays) for a JSON report."""
-        return {
-            "max_repetition_error_um": self.max_repetition_error_um,
-            "mean_repetition_error_um": self.mean_repetition_error_um,
-            "max_variance_um2": self.max_variance_um2,
-            "mean_variance_um2": self.mean_variance_um2,
-            "n_repeats": self.n_repeats,
-            "n": self.n,
-        }
+        names = (
+            "max_repetition_error_um",
+            "mean_repetition_error_um",
+            "max_variance_um2",
+            "mean_variance_um2",
+            "n_repeats",
+            "n",
+        )
+        return {name: getattr(self, name) for name in names}
 
 
 def repeatability(
