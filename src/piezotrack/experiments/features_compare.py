@@ -60,10 +60,6 @@ def compare_features(
     return twin_modelling_stage(
         lambda stroke: feature_set_estimators(train=TrainConfig(epochs=epochs, seed=seed), stroke_um=stroke),
         settings,
-        count=count,
-        duration_s=duration_s,
-        tests=tests,
-        seed=seed,
         plant_config=plant_config,
         progress=progress,
         desc="feature sets",

@@ -149,11 +149,6 @@ def compare_networks(
     return twin_modelling_stage(
         lambda stroke: network_estimators(networks, features=features, hidden=hidden, train=config, stroke_um=stroke),
         settings,
-        count=count,
-        duration_s=duration_s,
-        tests=tests,
-        seed=seed,
-        velocity_um_s=velocity_um_s,
         plant_config=plant_config,
         progress=progress,
         desc="networks",
@@ -164,21 +159,19 @@ def twin_modelling_stage(
     estimators: Callable[[tuple[float, float]], Mapping[str, ClosedLSTM]],
     settings: Mapping[str, Any],
     *,
-    count: int,
-    duration_s: float,
-    tests: int,
-    seed: int,
-    velocity_um_s: float | None = None,
     plant_config: PlantConfig | None = None,
     progress: bool = True,
     desc: str = "models",
 ) -> ModellingComparison:
     """Record the twin, fit every estimator on the same recordings, compare modelling errors.
 
-    ``count`` training and ``tests`` test recordings (seeds ``seed`` and ``seed + 1000``) of random
-    NURBS excitation (up to ``velocity_um_s``, or the excitation's default) on a twin reset to ``seed``;
-    ``estimators(stroke_um)`` makes the unfitted estimators for the twin's stroke.
+    ``settings`` (kept in the result) gives the recordings: ``count`` training and ``tests`` test
+    recordings of ``duration_s`` (seeds ``seed`` and ``seed + 1000``) of random NURBS excitation, up
+    to ``velocity_um_s`` where given, on a twin reset to ``seed``; ``estimators(stroke_um)`` makes the
+    unfitted estimators for the twin's stroke.
     """
+    count, duration_s, tests, seed = (settings[k] for k in ("count", "duration_s", "tests", "seed"))
+    velocity_um_s = settings.get("velocity_um_s")
     plant = TwinPlant(plant_config)
     plant.reset(seed)
     train = record_excitation(plant, count, duration_s, seed=seed, velocity_um_s=velocity_um_s, batch=None)
