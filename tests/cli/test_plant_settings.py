@@ -22,7 +22,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 #: Commands with a --plant of their own that do not take --set yet (wired by whoever edits them).
-WITHOUT_SET = {"train"}
+WITHOUT_SET: set[str] = set()
 
 
 def _run(*argv) -> int:

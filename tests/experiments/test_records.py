@@ -147,8 +147,8 @@ def test_help_and_failures_write_no_record(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-#: Files in benchmarks/ that are no benchmark script: helpers, the renderer, and probe_cli.py (its own owner's).
-NOT_RECORDED = {"_records.py", "render_results.py", "default_flow.py", "probe_cli.py"}
+#: Files in benchmarks/ that are no benchmark script: the helpers and the renderer.
+NOT_RECORDED = {"_records.py", "render_results.py", "default_flow.py"}
 
 
 def test_every_benchmark_script_writes_a_record():

@@ -11,11 +11,10 @@ a trained model's envelope is taken from.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import logging
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,7 +24,7 @@ from piezotrack.cli.options import (
     add_output_file_option,
     add_plant_option,
     add_seed_option,
-    load_plant,
+    load_plant_config,
     positive_float,
     positive_int,
 )
@@ -43,8 +42,6 @@ if TYPE_CHECKING:  # piezotrack.trajectories.excitation and the trajectories loa
 
 log = logging.getLogger(__name__)
 
-#: Trajectories played on the twin at a time.
-BATCH = 8
 #: Name of trajectory ``i`` in the file.
 NAME = "excite{}"
 
@@ -357,70 +354,51 @@ def _warn_voltage_limit(recordings: list[Trajectory], config: PlantConfig) -> No
         )
 
 
-def run(args: argparse.Namespace) -> int:
-    from tqdm.auto import tqdm  # here, not at the top: --help does not load it
-
-    from piezotrack.trajectories.coverage import coverage
+def _references(args: argparse.Namespace, plant: Any, seed: np.random.SeedSequence) -> tuple[list, Any]:
+    """The excitation references ``args`` asks for on ``plant``, and the bandwidth request (or None)."""
     from piezotrack.trajectories.excitation import (
         BandwidthRequest,
         bandwidth_references,
-        default_velocity,
         excitation_references,
         limit_options,
-        record,
         training_range,
     )
 
-    check_inputs({"--plant": args.plant})
-    out = _out_path(args.out, args.plant)
-    plant = load_plant(args)
-    if plant.config.controller.kind == "open":
-        raise ConfigError(
-            "excite records the closed loop, but the --plant file sets controller.kind = "
-            "'open' (which ignores the reference); use 'pi' or 'pismc'"
-        )
     rate_hz = 1.0 / plant.dt
-    _check_duration(args.duration, rate_hz, args.bandwidth_hz)
-    if args.velocity is None:
-        args.velocity = default_velocity(plant.limits.stroke_um)
     positions = training_range(plant.limits.stroke_um)
-    _check_size(args, rate_hz, plant.config.sampling.substeps)
-    # Independent streams for the references and the sensor noise: the twin's
-    # run j and random_nurbs' trajectory j would otherwise both draw from
-    # SeedSequence(seed, spawn_key=(j,)).
-    refs_seed, noise_seed = np.random.SeedSequence(args.seed).spawn(2)
     log.info("generating %d references of %g s at %g Hz", args.count, args.duration, rate_hz)
     request = None
     if args.amplitude_um is not None and args.bandwidth_hz is None:
         raise ConfigError("--amplitude-um needs --bandwidth-hz (the bandwidth to track at those amplitudes)")
     try:
-        if args.bandwidth_hz is not None:
-            amplitude = args.amplitude_um or DEFAULT_AMPLITUDE_UM
-            request = BandwidthRequest.of(args.bandwidth_hz, amplitude)
-            _check_request(request, plant.limits)
-            magnitude = None if args.references_only else _loop_magnitude(plant, args.seed)
-            references = bandwidth_references(
-                args.count,
-                args.duration,
-                rate_hz,
-                bandwidth_hz=args.bandwidth_hz,
-                amplitude_um=amplitude,
-                stroke_um=positions,
-                velocity_um_s=args.velocity,
-                **limit_options(plant.limits),
-                seed=refs_seed,
-                loop_magnitude=magnitude,
-            )
-        else:
+        if args.bandwidth_hz is None:
             references = excitation_references(
                 args.count,
                 args.duration,
                 rate_hz,
-                seed=refs_seed,
+                seed=seed,
                 velocity_um_s=args.velocity,
                 stroke_um=positions,
                 **limit_options(plant.limits),
             )
+            return references, None
+        amplitude = args.amplitude_um or DEFAULT_AMPLITUDE_UM
+        request = BandwidthRequest.of(args.bandwidth_hz, amplitude)
+        _check_request(request, plant.limits)
+        magnitude = None if args.references_only else _loop_magnitude(plant, args.seed)
+        references = bandwidth_references(
+            args.count,
+            args.duration,
+            rate_hz,
+            bandwidth_hz=args.bandwidth_hz,
+            amplitude_um=amplitude,
+            stroke_um=positions,
+            velocity_um_s=args.velocity,
+            **limit_options(plant.limits),
+            seed=seed,
+            loop_magnitude=magnitude,
+        )
+        return references, request
     except ConfigError as exc:
         if request is not None:
             raise ConfigError(
@@ -432,29 +410,26 @@ def run(args: argparse.Namespace) -> int:
             "From the command line: lower --velocity, or raise limits.velocity_um_s or limits.acceleration_um_s2 "
             "in the --plant file"
         ) from None
-    cov = coverage(references, plant.dt)
-    _check_plant_limits(cov, plant.limits)
+
+
+def _recordings(args: argparse.Namespace, plant: Any, config: PlantConfig, references: list, seed: int) -> list:
+    """The references played on the twin (noise seeded with ``seed``), checked, with a progress bar."""
+    from tqdm.auto import tqdm  # here, not at the top: --help does not load it
+
+    from piezotrack.trajectories.excitation import record_batches
+
     names = [NAME.format(i) for i in range(args.count)]
-    if args.references_only:
-        trajectories = [
-            Trajectory(plant.dt, {"reference": ref}, name=name) for ref, name in zip(references, names, strict=True)
-        ]
-    else:
-        plant.reset(seed=int(noise_seed.generate_state(1)[0]))
-        trajectories = []
-        with tqdm(total=args.count, desc="recording", unit="traj", disable=None) as bar:
-            for start in range(0, args.count, BATCH):
-                runs = record(plant, references[start : start + BATCH])
-                trajectories += [
-                    dataclasses.replace(tr, name=name)
-                    for tr, name in zip(runs, names[start : start + BATCH], strict=True)
-                ]
-                bar.update(len(runs))
-        for tr in trajectories:  # a loop out of control records no training data
-            check_true_position(tr, plant.limits, f"recording {tr.name!r}")
-        _warn_voltage_limit(trajectories, plant.config)
-    write_trajectories(out, trajectories)
-    sidecar = sidecar_path(out)
+    plant.reset(seed=seed)
+    with tqdm(total=args.count, desc="recording", unit="traj", disable=None) as bar:
+        trajectories = record_batches(plant, references, names=names, on_batch=bar.update)
+    for tr in trajectories:  # a loop out of control records no training data
+        check_true_position(tr, plant.limits, f"recording {tr.name!r}")
+    _warn_voltage_limit(trajectories, config)
+    return trajectories
+
+
+def _report(args: argparse.Namespace, out: Path, rate_hz: float, request: Any, cov: Any) -> str:
+    """Write the coverage side file next to ``out``; returns its path."""
     report = {
         "data": out.name,
         "signal": "reference_um",
@@ -475,7 +450,46 @@ def run(args: argparse.Namespace) -> int:
         ),
         **cov.as_dict(),
     }
+    sidecar = sidecar_path(out)
     atomic_write_text(sidecar, json.dumps(report, indent=2) + "\n")
+    return sidecar
+
+
+def run(args: argparse.Namespace) -> int:
+    from piezotrack.trajectories.coverage import coverage
+    from piezotrack.trajectories.excitation import default_velocity
+    from piezotrack.twin.plant import TwinPlant
+
+    check_inputs({"--plant": args.plant})
+    out = _out_path(args.out, args.plant)
+    config = load_plant_config(args)
+    plant = TwinPlant(config)
+    if plant.feedback == "open":
+        raise ConfigError(
+            "excite records the closed loop, but the --plant file sets controller.kind = "
+            "'open' (which ignores the reference); use 'pi' or 'pismc'"
+        )
+    rate_hz = 1.0 / plant.dt
+    _check_duration(args.duration, rate_hz, args.bandwidth_hz)
+    if args.velocity is None:
+        args.velocity = default_velocity(plant.limits.stroke_um)
+    _check_size(args, rate_hz, config.sampling.substeps)
+    # Independent streams for the references and the sensor noise: the twin's
+    # run j and random_nurbs' trajectory j would otherwise both draw from
+    # SeedSequence(seed, spawn_key=(j,)).
+    refs_seed, noise_seed = np.random.SeedSequence(args.seed).spawn(2)
+    references, request = _references(args, plant, refs_seed)
+    cov = coverage(references, plant.dt)
+    _check_plant_limits(cov, plant.limits)
+    if args.references_only:
+        names = [NAME.format(i) for i in range(args.count)]
+        trajectories = [
+            Trajectory(plant.dt, {"reference": ref}, name=name) for ref, name in zip(references, names, strict=True)
+        ]
+    else:
+        trajectories = _recordings(args, plant, config, references, int(noise_seed.generate_state(1)[0]))
+    write_trajectories(out, trajectories)
+    sidecar = _report(args, out, rate_hz, request, cov)
     what = "references" if args.references_only else "recordings"
     print(
         f"wrote {args.count} {what} of {args.duration:g} s at {rate_hz:g} Hz to {out}\n"

@@ -19,7 +19,7 @@ from piezotrack.cli.options import (
     add_plant_option,
     add_read_options,
     add_seed_option,
-    load_plant,
+    load_plant_config,
     positive_int,
     read_options,
 )
@@ -129,12 +129,12 @@ def run(args: argparse.Namespace) -> int:
 
     check_inputs({"--reference": args.reference, "--plant": args.plant})
     out = _out_path(args.out, args.reference, args.plant)
-    plant = load_plant(args)
+    from piezotrack.twin.plant import TwinPlant
+
+    config = load_plant_config(args)
+    plant = TwinPlant(config)
     references = read_trajectories(
-        args.reference,
-        options=read_options(args),
-        required=("reference",),
-        expected_rate_hz=plant.config.sampling.rate_hz,
+        args.reference, options=read_options(args), required=("reference",), expected_rate_hz=config.sampling.rate_hz
     )
     samples = sum(r.n for r in references)
     check_memory(
@@ -158,7 +158,7 @@ def run(args: argparse.Namespace) -> int:
                 results.append(
                     Trajectory(ref.dt, {s: run_[s] for s in SIGNALS}, t0=ref.t0, name=name if named else ref.name)
                 )
-                _warn_voltage_limit(results[-1], plant.config)
+                _warn_voltage_limit(results[-1], config)
                 bar.update()
     write_trajectories(out, results, signals=SIGNALS)
     print(

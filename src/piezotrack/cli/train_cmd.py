@@ -8,6 +8,7 @@ import logging
 from piezotrack.cli.checks import filter_fraction, ms_pair, stroke_pair, whole_number_at_least
 from piezotrack.cli.options import (
     add_command,
+    add_plant_settings_option,
     add_read_options,
     load_plant_config,
     plant_argument,
@@ -140,6 +141,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the plant the data were recorded on (a preset name or TOML file, as excite's --plant): the "
         "model's references stay inside its declared stroke (default: the data alone set the stroke)",
     )
+    add_plant_settings_option(p)
     p.add_argument(
         "--epochs",
         type=positive_int,

@@ -94,11 +94,10 @@ def logged_run(
     step; the actual position is taken at the end of each hold, rounded to
     ``quantum_um`` when given. The plant is reset with ``seed`` first.
     """
-    hold = plant.config.sampling.rate_hz / log_hz
-    if abs(hold - round(hold)) > 1e-9 or hold < 1:
-        raise ConfigError(
-            f"the log rate {log_hz:g} Hz must divide the twin's loop rate {plant.config.sampling.rate_hz:g} Hz"
-        )
+    loop_hz = 1.0 / plant.dt
+    hold = loop_hz / log_hz
+    if abs(hold - round(hold)) > 1e-6 or hold < 1:
+        raise ConfigError(f"the log rate {log_hz:g} Hz must divide the twin's loop rate {loop_hz:g} Hz")
     hold = int(round(hold))
     reference_log = np.asarray(reference_log, float)
     plant.reset(seed=seed)
