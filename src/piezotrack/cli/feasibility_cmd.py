@@ -16,7 +16,8 @@ from piezotrack.cli.options import (
     add_plant_option,
     add_report_dir_option,
     add_seed_option,
-    load_plant,
+    load_plant_config,
+    plant_settings_words,
     plant_words,
 )
 from piezotrack.cli.paths import check_inputs, check_output_dir
@@ -91,7 +92,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _command(args: argparse.Namespace) -> str:
     words = ["piezotrack", "feasibility", "--out", str(args.out)]
-    words += plant_words(args.plant)
+    words += plant_words(args.plant) + plant_settings_words(args)
     words += ["--seed", str(args.seed)]
     if args.repeats != 20:
         words += ["--repeats", str(args.repeats)]
@@ -110,14 +111,14 @@ def run(args: argparse.Namespace) -> int:
 
     check_inputs({"--plant": args.plant})
     out = check_output_dir(args.out, "--out", inputs=[args.plant], writes=(SUMMARY, CONFIG))
-    plant = load_plant(args)
+    config = load_plant_config(args)
     with tqdm(total=len(feasibility.STAGES), desc="feasibility", unit="check", disable=None) as bar:
 
         def done(stage: str) -> None:
             bar.set_postfix_str(stage)
             bar.update()
 
-        result = feasibility.run_feasibility(plant.config, seed=args.seed, n_repeats=args.repeats, on_stage=done)
+        result = feasibility.run_feasibility(config, seed=args.seed, n_repeats=args.repeats, on_stage=done)
     out.mkdir(parents=True, exist_ok=True)
     for name, fig in feasibility_figures(result).items():
         save_figure(fig, out / name)
