@@ -50,7 +50,6 @@ from piezotrack.trajectory import Trajectory
 
 __all__ = [
     "EXPLAINS_NOTHING",
-    "METHODS",
     "FeedForwardModel",
     "Identification",
     "identify",
@@ -62,8 +61,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: The identification methods (named in :mod:`piezotrack.registry_names`, which ``--help`` reads without this module).
-METHODS = IDENTIFY_METHODS
 #: A fit whose residual rms is at least this share of the signal's own rms (about its mean) explains nothing.
 EXPLAINS_NOTHING = 0.9
 #: Preview and history of the FIR inverse of the validation table, s (each side; 1..40 samples).
@@ -269,8 +266,8 @@ def identify_open_loop(
     """
     _check_recordings(recordings)
     method = identify_method_name(method)
-    if method not in METHODS:
-        raise ConfigError(f"unknown identification method {method!r}; choose one of {', '.join(METHODS)}")
+    if method not in IDENTIFY_METHODS:
+        raise ConfigError(f"unknown identification method {method!r}; choose one of {', '.join(IDENTIFY_METHODS)}")
     if not (np.isfinite(skip_s) and skip_s >= 0):
         raise ConfigError(f"skip_s must be a number of seconds >= 0, got {skip_s!r}")
     if not 0 <= validation_fraction < 0.5:
