@@ -78,17 +78,8 @@ def run(args: argparse.Namespace) -> int:
     train = dataclasses.replace(TrainConfig(**stored), seed=args.seed) if stored else TrainConfig(seed=args.seed)
     if args.epochs is not None:
         train = dataclasses.replace(train, epochs=args.epochs)
-    refined, rounds = refine(
-        model,
-        plant,
-        recordings,
-        rounds=args.rounds,
-        count=args.count,
-        duration_s=args.duration,
-        seed=args.seed,
-        train=train,
-        progress=not args.no_progress,
-    )
+    sizes = {"rounds": args.rounds, "count": args.count, "duration_s": args.duration, "seed": args.seed}
+    refined, rounds = refine(model, plant, recordings, train=train, progress=not args.no_progress, **sizes)
     save_model(args.out, refined.model_)
     print(refine_table(rounds, getattr(plant, "noise_rms_um", None)))
     first, last = rounds[0].measured_um, rounds[-1].measured_um

@@ -93,18 +93,8 @@ def _new_runs(model: ClosedLSTM, plant: Plant, count: int, duration_s: float, se
 def _retrained(model: ClosedLSTM, train: TrainConfig) -> ClosedLSTM:
     """A new estimator with ``model``'s network, features, filter and stroke, to train on more data."""
     fitted = model.model_
-    return ClosedLSTM(
-        network=model.network,
-        features=fitted.spec,
-        hidden=model.hidden,
-        layers=model.layers,
-        dropout=model.dropout,
-        input_filter_hz=model.input_filter_hz,
-        train=train,
-        stroke_um=tuple(fitted.stroke_um),
-        skip=model.skip,
-        prefer_simple=model.prefer_simple,
-    )
+    params = {**model.get_params(), "features": fitted.spec, "train": train, "stroke_um": tuple(fitted.stroke_um)}
+    return ClosedLSTM(**params)
 
 
 def refine(
