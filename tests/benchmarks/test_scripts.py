@@ -52,6 +52,7 @@ SMALLEST: dict[str, list[list[str]]] = {
     ],
     "paper_preset.py": [["--quick", "--tune", "--evals", "2", "--feedback-only", "--set", "sensor.delay_samples=4"]],
     "preset_error_parts.py": [["{bandwidth}/fast.ptk", "reference_fast"]],
+    "refine_rounds.py": [["--quick"]],
     "rig_validation.py": [["--quick"]],
     "seed_spread.py": [["--quick", "--seeds", "0"]],
     "sensor_delay.py": [["--quick"]],
