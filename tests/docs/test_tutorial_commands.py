@@ -36,6 +36,7 @@ SMALL: dict[str, dict[str, str | None]] = {
     "identify": {"--epochs": "2", "--threads": "1", "--no-progress": None},
     "features-compare": {"--count": "3", "--duration": "0.6", "--epochs": "1", "--no-progress": None},
     "feasibility": {"--repeats": "2"},
+    "refine": {"--rounds": "1", "--count": "2", "--duration": "1", "--epochs": "1", "--no-progress": None},
     # the size of --quick itself is shrunk further by the fast tests (tiny_quick_reproduce)
     "reproduce": {"--quick": None, "--seeds": "2", "--threads": "1", "--no-progress": None},
     "sweep": {"--num-cpus": "1"},
