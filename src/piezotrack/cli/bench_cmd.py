@@ -63,10 +63,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=5000,
         help=f"network steps per implementation, {MIN_STEPS} to {MAX_STEPS:,} (default 5000; C runs at least 20000)",
     )
-    p.add_argument("--no-torch", action="store_true", help="skip the PyTorch timing")
-    p.add_argument("--no-onnx", action="store_true", help="skip the ONNX Runtime timing")
-    p.add_argument("--no-c", action="store_true", help="skip the generated C timing")
-    p.add_argument("--no-native", action="store_true", help="skip the -march=native C builds")
+    for flag, skipped in (
+        ("--no-torch", "the PyTorch timing"),
+        ("--no-onnx", "the ONNX Runtime timing"),
+        ("--no-c", "the generated C timing"),
+        ("--no-native", "the -march=native C builds"),
+    ):
+        p.add_argument(flag, action="store_true", help=f"skip {skipped}")
     p.add_argument(
         "--cflags",
         default="",

@@ -258,24 +258,30 @@ def sidecar_path(out: Path) -> Path:
     return out.with_name(out.name + SIDECAR)
 
 
+def _over_limit(
+    velocity_um_s: float, acceleration_um_s2: float, limits: PlantLimits
+) -> tuple[str, float, float, str, str] | None:
+    """The first of |velocity| and |acceleration| above the plant's declared limit, as
+    (what, value, limit, key, unit), or None if neither is."""
+    for what, value, limit, key, unit in (
+        ("|velocity|", velocity_um_s, limits.velocity_um_s, "limits.velocity_um_s", "um/s"),
+        ("|acceleration|", acceleration_um_s2, limits.acceleration_um_s2, "limits.acceleration_um_s2", "um/s^2"),
+    ):
+        if value > limit:
+            return what, value, limit, key, unit
+    return None
+
+
 def _check_plant_limits(cov: Coverage, limits: PlantLimits) -> None:
     """Refuse references faster than the plant declares it accepts."""
-    for what, reached, limit, key, unit in (
-        ("|velocity|", cov.velocity_max_um_s, limits.velocity_um_s, "limits.velocity_um_s", "um/s"),
-        (
-            "|acceleration|",
-            cov.acceleration_max_um_s2,
-            limits.acceleration_um_s2,
-            "limits.acceleration_um_s2",
-            "um/s^2",
-        ),
-    ):
-        if reached > limit:
-            raise ConfigError(
-                f"the references reach a {what} of {reached:.4g} {unit}, above the plant's "
-                f"limit {limit:.4g} {unit} ({key}); lower --velocity or raise {key} in the "
-                "--plant file"
-            )
+    over = _over_limit(cov.velocity_max_um_s, cov.acceleration_max_um_s2, limits)
+    if over is not None:
+        what, reached, limit, key, unit = over
+        raise ConfigError(
+            f"the references reach a {what} of {reached:.4g} {unit}, above the plant's "
+            f"limit {limit:.4g} {unit} ({key}); lower --velocity or raise {key} in the "
+            "--plant file"
+        )
 
 
 def _loop_magnitude(plant, seed: int):
@@ -292,23 +298,15 @@ def _loop_magnitude(plant, seed: int):
 
 def _check_request(request: BandwidthRequest, limits: PlantLimits) -> None:
     """Refuse a bandwidth excitation that needs more than the plant declares."""
-    for what, need, limit, key, unit in (
-        ("|velocity|", request.velocity_um_s, limits.velocity_um_s, "limits.velocity_um_s", "um/s"),
-        (
-            "|acceleration|",
-            request.acceleration_um_s2,
-            limits.acceleration_um_s2,
-            "limits.acceleration_um_s2",
-            "um/s^2",
-        ),
-    ):
-        if need > limit:
-            raise ConfigError(
-                f"tracking {request.amplitude_um[1]:g} um at --bandwidth-hz {request.bandwidth_hz:g} needs a "
-                f"{what} of {need:.4g} {unit}, above the plant's declared limit {limit:.4g} {unit} ({key}); "
-                f"lower --bandwidth-hz or the largest --amplitude-um, or raise {key} in the --plant file "
-                "where the plant's physics allow it"
-            )
+    over = _over_limit(request.velocity_um_s, request.acceleration_um_s2, limits)
+    if over is not None:
+        what, need, limit, key, unit = over
+        raise ConfigError(
+            f"tracking {request.amplitude_um[1]:g} um at --bandwidth-hz {request.bandwidth_hz:g} needs a "
+            f"{what} of {need:.4g} {unit}, above the plant's declared limit {limit:.4g} {unit} ({key}); "
+            f"lower --bandwidth-hz or the largest --amplitude-um, or raise {key} in the --plant file "
+            "where the plant's physics allow it"
+        )
 
 
 def _describe_request(request: BandwidthRequest) -> str:

@@ -14,6 +14,7 @@ from piezotrack.cli.options import (
     positive_float,
     positive_int,
     read_options,
+    train_config,
 )
 from piezotrack.learn.defaults import DEFAULT_MODEL_RATE_HZ, DEFAULT_SEQ_LEN, DEFAULT_THREADS
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, Timing
@@ -148,7 +149,6 @@ def run(args: argparse.Namespace) -> int:
     # Here, not at the top: parsing and --help load neither torch nor numba.
     from piezotrack.baselines.identify import identify_open_loop, save_feedforward
     from piezotrack.io import read_trajectories
-    from piezotrack.learn.training import TrainConfig
 
     recordings = []
     for path in args.data:
@@ -160,11 +160,7 @@ def run(args: argparse.Namespace) -> int:
             recordings[0].rate_hz, FeatureSpec(args.features)
         )
         settings = dict(
-            network=args.network,
-            hidden=args.hidden,
-            features=spec,
-            input_filter_hz=filter_hz,
-            train=TrainConfig(epochs=args.epochs, seq_len=args.seq_len, seed=args.seed, threads=args.threads),
+            network=args.network, hidden=args.hidden, features=spec, input_filter_hz=filter_hz, train=train_config(args)
         )
     result = identify_open_loop(
         recordings,

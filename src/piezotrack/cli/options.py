@@ -53,6 +53,7 @@ from piezotrack.errors import ConfigError
 
 if TYPE_CHECKING:  # imported where used, so ``--help`` and ``plant show`` load neither numpy nor numba
     from piezotrack.io import ReadOptions
+    from piezotrack.learn.training import TrainConfig
     from piezotrack.twin.config import PlantConfig
     from piezotrack.twin.plant import TwinPlant
 
@@ -64,6 +65,7 @@ __all__ = [
     "add_plant_option",
     "add_plant_settings_option",
     "add_progress_option",
+    "add_ray_options",
     "add_read_options",
     "add_report_dir_option",
     "add_seed_option",
@@ -77,8 +79,10 @@ __all__ = [
     "plant_settings_words",
     "positive_float",
     "positive_int",
+    "ray_settings",
     "read_desired",
     "read_options",
+    "train_config",
 ]
 
 
@@ -97,6 +101,42 @@ def add_command(
 def add_progress_option(parser: argparse.ArgumentParser, *, help: str = "no progress bars") -> None:
     """Add ``--no-progress`` (``args.no_progress``: bool)."""
     parser.add_argument("--no-progress", action="store_true", help=help)
+
+
+def add_ray_options(parser: argparse.ArgumentParser, *, address_example: str) -> None:
+    """Add ``--num-cpus N`` and ``--address ADDR`` (where the trials run on Ray) of ``sweep`` and ``tune``."""
+    parser.add_argument(
+        "--num-cpus",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="CPUs of the local Ray instance, one trial each (default: all)",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help=f"connect to an existing Ray cluster instead (e.g. {address_example})",
+    )
+
+
+def ray_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``num_cpus`` and ``address`` keywords of the :func:`add_ray_options` flags."""
+    return {"num_cpus": args.num_cpus, "address": args.address}
+
+
+#: The training flags' ``dest``: each is the :class:`~piezotrack.learn.training.TrainConfig` field of that name.
+TRAIN_FLAGS = ("epochs", "seq_len", "lr", "seed", "device", "threads")
+
+
+def train_config(args: argparse.Namespace) -> TrainConfig:
+    """The :class:`~piezotrack.learn.training.TrainConfig` of a training command's flags.
+
+    A field whose flag the command lacks (``identify`` has no ``--lr``) keeps its default.
+    """
+    from piezotrack.learn.training import TrainConfig  # here, not at the top: parsing and --help load no torch
+
+    return TrainConfig(**{name: getattr(args, name) for name in TRAIN_FLAGS if hasattr(args, name)})
 
 
 def add_model_io_options(parser: argparse.ArgumentParser, *, model_help: str, extrapolation_help: str) -> None:

@@ -6,7 +6,7 @@ import argparse
 import logging
 
 from piezotrack.cli.checks import whole_number_at_least
-from piezotrack.cli.options import add_command, positive_int
+from piezotrack.cli.options import add_command, add_ray_options, ray_settings
 from piezotrack.cli.paths import check_inputs, check_output_dir
 
 log = logging.getLogger(__name__)
@@ -41,19 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = add_command(subparsers, "sweep", ONE_LINE, DESCRIPTION, EXAMPLES)
     p.add_argument("spec", metavar="SPEC", help="sweep SPEC (TOML)")
     p.add_argument("--out", required=True, metavar="DIR", help="results folder (made if missing; reused to resume)")
-    p.add_argument(
-        "--num-cpus",
-        type=positive_int,
-        default=None,
-        metavar="N",
-        help="CPUs of the local Ray instance, one trial each (default: all)",
-    )
-    p.add_argument(
-        "--address",
-        default=None,
-        metavar="ADDR",
-        help="connect to an existing Ray cluster instead (e.g. auto, ray://host:10001)",
-    )
+    add_ray_options(p, address_example="auto, ray://host:10001")
     p.add_argument(
         "--retries",
         type=whole_number_at_least(0),
@@ -84,9 +72,7 @@ def run(args: argparse.Namespace) -> int:
             result["status"],
         )
 
-    result = run_sweep(
-        spec, out, num_cpus=args.num_cpus, address=args.address, retries=args.retries, on_result=progress
-    )
+    result = run_sweep(spec, out, retries=args.retries, on_result=progress, **ray_settings(args))
     print(f"{len(trials)} trials: {len(result.ran)} ran now, {len(result.cached)} cached, {len(result.failed)} failed")
     for key in result.failed:
         print(f"  failed: {key} (see {out / 'trials' / (key + '.json')}; rerun to retry)")

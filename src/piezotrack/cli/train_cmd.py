@@ -15,6 +15,7 @@ from piezotrack.cli.options import (
     positive_float,
     positive_int,
     read_options,
+    train_config,
 )
 from piezotrack.cli.paths import check_inputs, check_output
 from piezotrack.errors import ConfigError, DataError
@@ -170,7 +171,6 @@ def run(args: argparse.Namespace) -> int:
     from piezotrack.io import read_trajectories
     from piezotrack.learn.closed_lstm import ClosedLSTM
     from piezotrack.learn.model_file import save_model
-    from piezotrack.learn.training import TrainConfig
     from piezotrack.methods.contract import fit_method
 
     past, future = (None, None) if args.window is _DEFAULT_WINDOW else args.window  # None: fit the loop rate
@@ -191,14 +191,7 @@ def run(args: argparse.Namespace) -> int:
         timing=Timing(
             model_rate_hz=args.model_rate, past_ms=past, future_ms=future, filter_fraction=args.input_filter or None
         ),
-        train=TrainConfig(
-            epochs=args.epochs,
-            seq_len=args.seq_len,
-            lr=args.lr,
-            seed=args.seed,
-            device=args.device,
-            threads=args.threads,
-        ),
+        train=train_config(args),
         stroke_um=stroke,
     )
     fit_method(estimator, recordings=recordings, progress=not args.no_progress)

@@ -8,10 +8,12 @@ from piezotrack.cli.checks import whole_number_at_least
 from piezotrack.cli.options import (
     add_command,
     add_plant_settings_option,
+    add_ray_options,
     add_read_options,
     load_plant_config,
     plant_argument,
     positive_int,
+    ray_settings,
     read_options,
 )
 from piezotrack.cli.paths import check_inputs, check_output
@@ -86,16 +88,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--seed", type=whole_number_at_least(0), default=0, help="seed of the sampler and of every training (default 0)"
     )
-    p.add_argument(
-        "--num-cpus",
-        type=positive_int,
-        default=None,
-        metavar="N",
-        help="CPUs of the local Ray instance, one trial each (default: all)",
-    )
-    p.add_argument(
-        "--address", default=None, metavar="ADDR", help="connect to an existing Ray cluster instead (e.g. auto)"
-    )
+    add_ray_options(p, address_example="auto")
     add_read_options(p)
     p.set_defaults(func=run)
 
@@ -126,14 +119,7 @@ def run(args: argparse.Namespace) -> int:
         recordings, validation = recordings[:-1], recordings[-1:]
     plant = None if args.plant is None and not args.plant_settings else load_plant_config(args)
     result = tune(
-        recordings,
-        validation,
-        args.out,
-        trials=args.trials,
-        seed=args.seed,
-        num_cpus=args.num_cpus,
-        address=args.address,
-        plant=plant,
+        recordings, validation, args.out, trials=args.trials, seed=args.seed, **ray_settings(args), plant=plant
     )
     ok = sum(r["state"] == "ok" for r in result.rows)
     best = ", ".join(f"{k}={v:g}" for k, v in result.best_settings.items())
