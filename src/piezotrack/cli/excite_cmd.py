@@ -258,29 +258,28 @@ def sidecar_path(out: Path) -> Path:
     return out.with_name(out.name + SIDECAR)
 
 
-def _over_limit(
-    velocity_um_s: float, acceleration_um_s2: float, limits: PlantLimits
-) -> tuple[str, float, float, str, str] | None:
-    """The first of |velocity| and |acceleration| above the plant's declared limit, as
-    (what, value, limit, key, unit), or None if neither is."""
+def _check_speeds(
+    velocity_um_s: float, acceleration_um_s2: float, limits: PlantLimits, request: BandwidthRequest | None = None
+) -> None:
+    """Refuse references faster than the plant declares it accepts, or, given the bandwidth ``request``
+    whose speeds these are, a bandwidth excitation that needs more than the plant declares."""
     for what, value, limit, key, unit in (
         ("|velocity|", velocity_um_s, limits.velocity_um_s, "limits.velocity_um_s", "um/s"),
         ("|acceleration|", acceleration_um_s2, limits.acceleration_um_s2, "limits.acceleration_um_s2", "um/s^2"),
     ):
-        if value > limit:
-            return what, value, limit, key, unit
-    return None
-
-
-def _check_plant_limits(cov: Coverage, limits: PlantLimits) -> None:
-    """Refuse references faster than the plant declares it accepts."""
-    over = _over_limit(cov.velocity_max_um_s, cov.acceleration_max_um_s2, limits)
-    if over is not None:
-        what, reached, limit, key, unit = over
+        if not value > limit:  # a NaN speed is not refused here
+            continue
+        if request is None:
+            raise ConfigError(
+                f"the references reach a {what} of {value:.4g} {unit}, above the plant's "
+                f"limit {limit:.4g} {unit} ({key}); lower --velocity or raise {key} in the "
+                "--plant file"
+            )
         raise ConfigError(
-            f"the references reach a {what} of {reached:.4g} {unit}, above the plant's "
-            f"limit {limit:.4g} {unit} ({key}); lower --velocity or raise {key} in the "
-            "--plant file"
+            f"tracking {request.amplitude_um[1]:g} um at --bandwidth-hz {request.bandwidth_hz:g} needs a "
+            f"{what} of {value:.4g} {unit}, above the plant's declared limit {limit:.4g} {unit} ({key}); "
+            f"lower --bandwidth-hz or the largest --amplitude-um, or raise {key} in the --plant file "
+            "where the plant's physics allow it"
         )
 
 
@@ -294,19 +293,6 @@ def _loop_magnitude(plant, seed: int):
     mag = 10 ** (np.asarray(response.magnitude_db, float) / 20)
     log.info("closed loop measured: -3 dB at %.1f Hz", response.bandwidth_hz)
     return lambda x: np.interp(np.log(np.maximum(x, 1e-9)), np.log(f), mag)
-
-
-def _check_request(request: BandwidthRequest, limits: PlantLimits) -> None:
-    """Refuse a bandwidth excitation that needs more than the plant declares."""
-    over = _over_limit(request.velocity_um_s, request.acceleration_um_s2, limits)
-    if over is not None:
-        what, need, limit, key, unit = over
-        raise ConfigError(
-            f"tracking {request.amplitude_um[1]:g} um at --bandwidth-hz {request.bandwidth_hz:g} needs a "
-            f"{what} of {need:.4g} {unit}, above the plant's declared limit {limit:.4g} {unit} ({key}); "
-            f"lower --bandwidth-hz or the largest --amplitude-um, or raise {key} in the --plant file "
-            "where the plant's physics allow it"
-        )
 
 
 def _describe_request(request: BandwidthRequest) -> str:
@@ -382,7 +368,7 @@ def _references(args: argparse.Namespace, plant: Any, seed: np.random.SeedSequen
             return references, None
         amplitude = args.amplitude_um or DEFAULT_AMPLITUDE_UM
         request = BandwidthRequest.of(args.bandwidth_hz, amplitude)
-        _check_request(request, plant.limits)
+        _check_speeds(request.velocity_um_s, request.acceleration_um_s2, plant.limits, request)
         magnitude = None if args.references_only else _loop_magnitude(plant, args.seed)
         references = bandwidth_references(
             args.count,
@@ -478,7 +464,7 @@ def run(args: argparse.Namespace) -> int:
     refs_seed, noise_seed = np.random.SeedSequence(args.seed).spawn(2)
     references, request = _references(args, plant, refs_seed)
     cov = coverage(references, plant.dt)
-    _check_plant_limits(cov, plant.limits)
+    _check_speeds(cov.velocity_max_um_s, cov.acceleration_max_um_s2, plant.limits)
     if args.references_only:
         names = [NAME.format(i) for i in range(args.count)]
         trajectories = [
