@@ -127,14 +127,14 @@ def inside_plant_limits(
     in the warnings.
     """
     lo, hi = plant.limits.stroke_um
+    named = (what, name or "the trajectory")  # the "%s of %s" that each warning opens with
     reference = np.asarray(reference, dtype=float)
     clamped = np.clip(reference, lo, hi)
     outside = int(np.count_nonzero(clamped != reference))
     if outside:
         log.warning(
             "%s of %s left the plant's stroke [%g, %g] um at %d samples (%.4g .. %.4g um); clamped into it",
-            what,
-            name or "the trajectory",
+            *named,
             lo,
             hi,
             outside,
@@ -146,8 +146,7 @@ def inside_plant_limits(
     if slowed:
         log.warning(
             "%s of %s was faster than the plant's %g um/s at %d samples; slew-limited to it",
-            what,
-            name or "the trajectory",
+            *named,
             plant.limits.velocity_um_s,
             slowed,
         )

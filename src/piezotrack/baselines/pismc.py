@@ -65,6 +65,10 @@ def identification_voltage(
     return low_V + 0.5 * (high_V - low_V) * (1.0 - np.cos(phase))
 
 
+#: The keywords of :func:`pismc_gains`: the PI sliding-mode law's gains (each also a :class:`PIPISMC` parameter).
+_GAIN_NAMES = ("smc_lambda_per_s", "smc_gain_V", "smc_boundary_um", "kp_V_per_um", "ti_s")
+
+
 def pismc_gains(
     *,
     smc_lambda_per_s: float,
@@ -234,13 +238,7 @@ class PIPISMC(Estimator):
 
     def closed_loop(self, plant: ReconfigurablePlant) -> Plant:
         """``plant`` rebuilt with this method's PI sliding-mode feedback (seeded with ``seed``)."""
-        gains = pismc_gains(
-            smc_lambda_per_s=self.smc_lambda_per_s,
-            smc_gain_V=self.smc_gain_V,
-            smc_boundary_um=self.smc_boundary_um,
-            kp_V_per_um=self.kp_V_per_um,
-            ti_s=self.ti_s,
-        )
+        gains = pismc_gains(**{name: getattr(self, name) for name in _GAIN_NAMES})
         plant = plant.with_feedback("pismc", **gains)
         if self.seed is not None:
             plant.reset(seed=self.seed)

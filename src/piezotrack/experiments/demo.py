@@ -151,6 +151,10 @@ def _from_sine_test(test: stages.SineTest) -> Comparison:
     )
 
 
+#: The :class:`DemoSettings` fields that are :class:`ClosedLSTM` arguments of the same name.
+_NETWORK_SETTINGS = ("network", "hidden", "features", "input_filter_hz", "skip")
+
+
 def _one_seed(
     settings: DemoSettings, config: PlantConfig, seed: int, *, progress: bool
 ) -> tuple[ClosedLSTM, dict[float, stages.SineTest], list[Comparison], dict[str, float], dict[str, float]]:
@@ -167,14 +171,9 @@ def _one_seed(
     timings["excite_s"] = time.perf_counter() - start
     cov = coverage([r["reference"] for r in recordings], 1 / rate)
     start = time.perf_counter()
+    network = {name: getattr(settings, name) for name in _NETWORK_SETTINGS}
     estimator = ClosedLSTM(
-        network=settings.network,
-        hidden=settings.hidden,
-        features=settings.features,
-        input_filter_hz=settings.input_filter_hz,
-        skip=settings.skip,
-        train=TrainConfig(epochs=settings.epochs, seed=seed),
-        stroke_um=plant.limits.stroke_um,
+        **network, train=TrainConfig(epochs=settings.epochs, seed=seed), stroke_um=plant.limits.stroke_um
     )
     fit_method(estimator, recordings=recordings, progress=progress)
     timings["train_s"] = time.perf_counter() - start

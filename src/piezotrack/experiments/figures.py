@@ -57,6 +57,7 @@ __all__ = [
     "display_name",
     "error_loops_figure",
     "erms_figure",
+    "finish_figure",
     "hz_title",
     "label",
     "legend_below",
@@ -223,6 +224,13 @@ def legend_below(fig: Figure, axes: Any, *, ncol: int | None = None) -> Any:
         return fig.legend(handles, labels, loc="outside lower center", ncol=ncol)
 
 
+def finish_figure(fig: Figure, axes: Any, title: str, *, ncol: int | None = None) -> Figure:
+    """``fig`` with one legend under ``axes`` (:func:`legend_below`) and ``title`` over it all; returns ``fig``."""
+    legend_below(fig, axes, ncol=ncol)
+    fig.suptitle(title)
+    return fig
+
+
 def legend_right(ax: Axes) -> Any:
     """The axes' legend to the right of it, outside the data area."""
     with matplotlib.rc_context(dict(STYLE)):
@@ -352,9 +360,7 @@ def tracking_errors_figure(
         )
         right.plot(t, true, lw=0.8, color="k", label=f"{display_name(compensated)}, true position")
         label(right, "time (s)", "y - yd (µm)", title=f"{hz_title(w)}: {display_name(compensated)} zoom", legend=False)
-    legend_below(fig, axes, ncol=2)
-    fig.suptitle("Tracking error of the sines 30 + 30 sin(w t) µm (cf. paper Fig. 15)")
-    return fig
+    return finish_figure(fig, axes, "Tracking error of the sines 30 + 30 sin(w t) µm (cf. paper Fig. 15)", ncol=2)
 
 
 def error_loops_figure(
@@ -399,9 +405,12 @@ def error_loops_figure(
                     )
             names = " and ".join(display_name(m) for m in group)
             label(ax, "desired yd (µm)", "y - yd (µm)", title=f"{hz_title(w)}: {names}", legend=False)
-    legend_below(fig, axes, ncol=3)
-    fig.suptitle("Hysteresis as tracking error against desired position (cf. paper Fig. 14, y = yd subtracted)")
-    return fig
+    return finish_figure(
+        fig,
+        axes,
+        "Hysteresis as tracking error against desired position (cf. paper Fig. 14, y = yd subtracted)",
+        ncol=3,
+    )
 
 
 def erms_figure(

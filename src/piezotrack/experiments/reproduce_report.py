@@ -24,8 +24,8 @@ from piezotrack.experiments.figures import (
     display_name,
     erms_figure,
     error_loops_figure,
+    finish_figure,
     label,
-    legend_below,
     legend_right,
     method_color,
     new_figure,
@@ -104,9 +104,9 @@ def _fig_ilc(test: IlcTest) -> Figure:
         )
     bottom.axvline(test.skip_s, color="k", lw=0.6, ls=":", label="scoring starts (before: not scored)")
     label(bottom, "time (s)", "y - yd (µm)", title="(b) tracking error", legend=False)
-    legend_below(fig, [top, bottom], ncol=3)
-    fig.suptitle("ILC, Closed-LSTM and the PI loop on random NURBS (cf. paper Fig. 17)")
-    return fig
+    return finish_figure(
+        fig, [top, bottom], "ILC, Closed-LSTM and the PI loop on random NURBS (cf. paper Fig. 17)", ncol=3
+    )
 
 
 def _fig_trials(test: IlcTest) -> Figure:

@@ -37,7 +37,7 @@ from matplotlib.figure import Figure
 
 from piezotrack.analysis.frequency_response import FrequencyResponse, measure
 from piezotrack.errors import ConfigError
-from piezotrack.experiments.figures import display_name, label, legend_below, method_color, new_figure, plain_log_ticks
+from piezotrack.experiments.figures import display_name, finish_figure, label, method_color, new_figure, plain_log_ticks
 from piezotrack.learn.defaults import default_stroke
 from piezotrack.trajectories import bandlimited
 from piezotrack.trajectories.excitation import (
@@ -551,6 +551,6 @@ def figure(result: TrackingBandwidth) -> Figure:
         plain_log_ticks(ax.xaxis)
         plain_log_ticks(ax.yaxis)
         label(ax, "frequency (Hz)", "true-position erms (%)", title=title, legend=False)
-    legend_below(fig, axes, ncol=3)
-    fig.suptitle("Tracking against frequency on the twin: erms as % of the desired rms about its mean")
-    return fig
+    return finish_figure(
+        fig, axes, "Tracking against frequency on the twin: erms as % of the desired rms about its mean", ncol=3
+    )
