@@ -84,6 +84,20 @@ def overshoot_percent(time_s: np.ndarray, y: np.ndarray, *, t_step: float, start
     return float(max(0.0, 100.0 * (done.max() - 1.0))) if done.size else math.nan
 
 
+#: What :meth:`StepResponse.to_dict` holds, in order: each key is the attribute (or property) of that name.
+_DICT_KEYS = (
+    "start_um",
+    "end_um",
+    "t_step_s",
+    "band_fraction",
+    "output",
+    "rise_time_s",
+    "settling_time_s",
+    "settling_time_measured_s",
+    "overshoot_percent",
+)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class StepResponse:
     """A reference step and the loop's response to it.
@@ -155,19 +169,7 @@ class StepResponse:
 
     def to_dict(self) -> dict[str, Any]:
         """The step and its figures, JSON-ready (NaN and inf as None)."""
-        return jsonable(
-            {
-                "start_um": self.start_um,
-                "end_um": self.end_um,
-                "t_step_s": self.t_step_s,
-                "band_fraction": self.band_fraction,
-                "output": self.output,
-                "rise_time_s": self.rise_time_s,
-                "settling_time_s": self.settling_time_s,
-                "settling_time_measured_s": self.settling_time_measured_s,
-                "overshoot_percent": self.overshoot_percent,
-            }
-        )
+        return jsonable({name: getattr(self, name) for name in _DICT_KEYS})
 
     def summary(self) -> str:
         """One line: rise, settling and overshoot."""

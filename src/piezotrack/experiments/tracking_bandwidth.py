@@ -228,7 +228,9 @@ class BandwidthRow:
     Attributes
     ----------
     test : str
+        The test's :attr:`BandwidthTest.name`.
     frequency_hz : float
+        Its :attr:`BandwidthTest.frequency_hz`, Hz.
     per_bandwidth : float
         ``frequency_hz`` over the loop's measured -3 dB bandwidth.
     outside_envelope : bool

@@ -118,6 +118,7 @@ class Quantisation:
     Attributes
     ----------
     signal : str
+        The signal's name (:func:`detect_quantisation`'s ``name``).
     found : bool
         The values lie on a grid of ``step`` that shows: they take few distinct levels (at
         most :data:`QUANTISED_LEVEL_FRACTION` of the samples), or at least

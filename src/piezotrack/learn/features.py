@@ -536,6 +536,7 @@ def extend_end(
     Parameters
     ----------
     desired : ndarray of shape (n,), µm
+        The desired trajectory to continue.
     dt : float
         Sample time, s.
     samples : int

@@ -181,6 +181,7 @@ class Trials:
     Attributes
     ----------
     plant : Plant
+        The plant every trial runs on.
     desired : Trajectory
         With a ``desired`` signal, µm, at the plant's rate.
     start : ndarray of shape (n,), optional
