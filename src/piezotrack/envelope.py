@@ -140,14 +140,6 @@ class Envelope:
         """Whether the working range is the paper's 0..60 µm (its tests are then left unchanged)."""
         return self.working_um == tuple(PAPER_RANGE_UM)
 
-    @property
-    def paper_factor(self) -> float:
-        """Working span over the paper's 60 µm (test speeds scale by it)."""
-        lo, hi = self.working_um
-        if not self.on_paper_range:
-            lo, hi = round(lo, 9), round(hi, 9)
-        return round((hi - lo) / (PAPER_RANGE_UM[1] - PAPER_RANGE_UM[0]), 12)
-
     def scale_paper(self, position_um: np.ndarray | float) -> np.ndarray:
         """Positions on the paper's 0..60 µm mapped to the same fractions of the working range, µm
         (unchanged, bit for bit, on a working range of 0..60 µm)."""
@@ -157,10 +149,6 @@ class Envelope:
         lo, hi = self.working_um
         p_lo, p_hi = PAPER_RANGE_UM
         return lo + (x - p_lo) * (hi - lo) / (p_hi - p_lo)
-
-    def model_stroke(self) -> tuple[float, float]:
-        """The reference clamp a model trained on this stage gets by default: the declared stroke, µm."""
-        return self.stroke_um
 
 
 @dataclasses.dataclass(frozen=True)

@@ -59,8 +59,7 @@ def run(args: argparse.Namespace) -> int:
     from piezotrack.io import read_trajectories
     from piezotrack.learn.closed_lstm import ClosedLSTM
     from piezotrack.learn.model_file import MAPS_REFERENCE, load_model, save_model
-    from piezotrack.learn.refine import refine, refine_table
-    from piezotrack.learn.training import TrainConfig
+    from piezotrack.learn.refine import default_tests, model_train_config, pi_loop_erms, refine, refine_table
 
     check_inputs({"--model": args.model, "--data": args.data, "--plant": args.plant})
     check_output(args.out, "--out", inputs=[args.model, *args.data, *([args.plant] if args.plant else [])])
@@ -74,8 +73,7 @@ def run(args: argparse.Namespace) -> int:
     recordings = []
     for path in args.data:
         recordings += read_trajectories(path, options=read_options(args), required=("reference", "actual"))
-    stored = dict(model.model_.meta.get("train") or {})
-    train = dataclasses.replace(TrainConfig(**stored), seed=args.seed) if stored else TrainConfig(seed=args.seed)
+    train = model_train_config(model, args.seed)
     if args.epochs is not None:
         train = dataclasses.replace(train, epochs=args.epochs)
     sizes = {"rounds": args.rounds, "count": args.count, "duration_s": args.duration, "seed": args.seed}
@@ -85,5 +83,8 @@ def run(args: argparse.Namespace) -> int:
     first, last = rounds[0].measured_um, rounds[-1].measured_um
     ratios = ", ".join(f"{name} {last[name] / first[name]:.3g}" for name in first)
     print(f"the last round's measured erms over the given model's: {ratios} (below 1: it tracks better)")
+    alone = pi_loop_erms(plant, default_tests(plant), args.seed)
+    beside = ", ".join(f"{name} {alone[name]:.4f} um" for name in alone)
+    print(f"the loop alone on the same tests (the simple answer, no model): {beside}")
     print(f"wrote {args.out}")
     return 0

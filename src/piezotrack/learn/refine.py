@@ -30,7 +30,7 @@ from piezotrack.plant import Plant, inside_plant_limits
 from piezotrack.trajectories.excitation import plant_references, record_batches
 from piezotrack.trajectory import Trajectory
 
-__all__ = ["RefineRound", "default_tests", "refine", "refine_table"]
+__all__ = ["RefineRound", "default_tests", "model_train_config", "pi_loop_erms", "refine", "refine_table"]
 
 #: The paper's sine frequencies, rad/s, the default test of every round.
 TEST_OMEGAS = (5.0, 15.0, 30.0, 50.0)
@@ -76,6 +76,24 @@ def _score(model: ClosedLSTM, plant: Plant, tests: Sequence[Scenario], seed: int
         if "true" in run:
             true[test.name] = tracking_errors(yd, run["true"][:end], dt=run.dt, skip_s=test.skip_s).erms_um
     return measured, true
+
+
+def model_train_config(model: ClosedLSTM, seed: int) -> TrainConfig:
+    """The training settings stored in ``model``'s file (the defaults where it has none), with ``seed``."""
+    stored = dict(model.model_.meta.get("train") or {})
+    return dataclasses.replace(TrainConfig(**stored), seed=seed)
+
+
+def pi_loop_erms(plant: Plant, tests: Sequence[Scenario], seed: int) -> dict[str, float]:
+    """The loop alone on ``tests`` (the desired trajectory as its reference): measured erms per test, µm."""
+    out = {}
+    for test in tests:
+        plant.reset(seed=seed)
+        run = plant.run(test.desired["desired"])
+        end = test.desired.n - int(round(test.tail_s / test.desired.dt))
+        yd = test.desired["desired"][:end]
+        out[test.name] = tracking_errors(yd, run["actual"][:end], dt=run.dt, skip_s=test.skip_s).erms_um
+    return out
 
 
 def _new_runs(model: ClosedLSTM, plant: Plant, count: int, duration_s: float, seed: int, r: int) -> list[Trajectory]:
@@ -138,8 +156,7 @@ def refine(
     if int(rounds) != rounds or rounds < 1 or int(count) != count or count < 1:
         raise ConfigError(f"rounds and count must be whole numbers >= 1, got {rounds!r} and {count!r}")
     if train is None:
-        stored = dict(model.model_.meta.get("train") or {})
-        train = dataclasses.replace(TrainConfig(**stored), seed=seed) if stored else TrainConfig(seed=seed)
+        train = model_train_config(model, seed)
     tests = list(default_tests(plant) if tests is None else tests)
     data = list(recordings)
     measured, true = _score(model, plant, tests, seed)
