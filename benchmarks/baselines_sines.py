@@ -52,10 +52,10 @@ def main() -> None:
     ff_only = PIPISMC(smc_gain_V=0.0, seed=args.seed)
     ff_only.model_ = pismc.model_  # the same identified model, no sliding-mode term
     model = pismc.model_
-    print("Prandtl-Ishlinskii weights (um/V), thresholds 0, 15, ..., 135 V")
+    print("Prandtl-Ishlinskii weights (µm/V), thresholds 0, 15, ..., 135 V")
     print(f"  identified : {' '.join(f'{w:.4f}' for w in model.weights_)}")
     print(f"  TWIN.md    : {' '.join(f'{w:.4f}' for w in TWIN_MD_WEIGHTS)}")
-    print(f"  offset {model.offset_:.3f} um, residual {model.rms_residual_:.3f} um rms (TWIN.md: 0.23 um rms)")
+    print(f"  offset {model.offset_:.3f} µm, residual {model.rms_residual_:.3f} µm rms (TWIN.md: 0.23 µm rms)")
 
     print("\nSine 30 + 30 sin(w t), measured output, first period skipped, 3 periods scored")
     header = (
@@ -92,7 +92,7 @@ def main() -> None:
             ]
         )
     table(
-        "sines 30 + 30 sin(w t) um, measured output, first period skipped (um)",
+        "sines 30 + 30 sin(w t) µm, measured output, first period skipped (µm)",
         [
             "w rad/s",
             "PID erms",
@@ -113,20 +113,20 @@ def main() -> None:
     v = np.gradient(yd, 1e-4)
     pid = tracking_errors(yd, plant(args.seed).run(yd)["actual"])
     print(
-        f"\nRandom NURBS, {yd.size / 1e4:g} s, {yd.min():.1f}..{yd.max():.1f} um, "
-        f"|v| rms {np.sqrt(np.mean(v**2)):.0f} max {np.abs(v).max():.0f} um/s; "
-        f"PID erms {pid.erms_um:.4f} emax {pid.emax_um:.4f} um (paper Table 4: 0.8045)"
+        f"\nRandom NURBS, {yd.size / 1e4:g} s, {yd.min():.1f}..{yd.max():.1f} µm, "
+        f"|v| rms {np.sqrt(np.mean(v**2)):.0f} max {np.abs(v).max():.0f} µm/s; "
+        f"PID erms {pid.erms_um:.4f} emax {pid.emax_um:.4f} µm (paper Table 4: 0.8045)"
     )
     ilc = ILC(trials=args.trials).fit(Trials(plant(args.seed), desired))
     rbf = RBFILC(trials=args.trials).fit(Trials(plant(args.seed), desired))
     print(
-        f"(RBF-ILC: alpha * lambda_max(S^T S) = {rbf.stability_:.2f}; paper Table 4 ILC erms after 5 trials: 0.0303 um)"
+        f"(RBF-ILC: alpha * lambda_max(S^T S) = {rbf.stability_:.2f}; paper Table 4 ILC erms after 5 trials: 0.0303 µm)"
     )
     print(f"{'trial':>5} | {'ILC erms':>8} | {'RBF-ILC erms':>12}")
     for j, (a, b) in enumerate(zip(ilc.history_, rbf.history_, strict=True)):
         print(f"{j:>5} | {a:8.4f} | {b:12.4f}")
     table(
-        f"ILC erms per trial on a random NURBS trajectory (um); PID {pid.erms_um:.4f}",
+        f"ILC erms per trial on a random NURBS trajectory (µm); PID {pid.erms_um:.4f}",
         ["trial", "ILC erms", "RBF-ILC erms"],
         [[j, a, b] for j, (a, b) in enumerate(zip(ilc.history_, rbf.history_, strict=True))],
     )

@@ -91,7 +91,7 @@ def main() -> None:
         **({"periods": 2, "allow_extrapolation": True, "quick": True} if args.quick else {}),
     )
     print(f"settings: count {args.count}, duration {args.duration} s, epochs {args.epochs}, seed {base.seed}")
-    print("| variant | " + " | ".join(f"{w:g} rad/s measured / true (um)" for w in SINE_OMEGAS_RAD_S) + " | run s |")
+    print("| variant | " + " | ".join(f"{w:g} rad/s measured / true (µm)" for w in SINE_OMEGAS_RAD_S) + " | run s |")
     print("|---|" + "---|" * (len(SINE_OMEGAS_RAD_S) + 1))
     for name in (args.variants or ",".join(VARIANTS)).split(","):
         settings = dataclasses.replace(base, **VARIANTS[name])

@@ -87,7 +87,7 @@ def main() -> None:
                 reuse=args.workdir is not None,
             )
             runs.append(histories(model, trials))
-    print(f"reference twin, ILC {trials} trials, seeds {','.join(map(str, seeds))}; measured erms in um and")
+    print(f"reference twin, ILC {trials} trials, seeds {','.join(map(str, seeds))}; measured erms in µm and")
     print(f"trials to within {WITHIN:g}x of the run's own last trial, mean (min-max) over the seeds")
     print()
     print("| sine | start | trials to converge | first trial erms | last trial erms |")

@@ -127,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
             r = rows[-1]
             print(f"{rate:g} Hz done: train {r['train_s']:.0f} s", flush=True)
     head = " | ".join(f"w={w:g}" for w in SINE_OMEGAS_RAD_S)
-    print(f"\nmeasured erms (um) over periods 2-{2 if args.quick else PERIODS}, seed {args.seed}; Closed-LSTM (PID)")
+    print(f"\nmeasured erms (µm) over periods 2-{2 if args.quick else PERIODS}, seed {args.seed}; Closed-LSTM (PID)")
     print(f"| loop rate | model rate | window | input filter | {head} | train s |")
     print("|---|---|---|---|" + "---|" * len(SINE_OMEGAS_RAD_S) + "---|")
     for r in rows:
@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
             f"steps | {r['filter_hz']:g} Hz | {cells} | {r['train_s']:.0f} |"
         )
     worst = max(max(r["lstm"]) for r in rows)
-    print(f"\nworst Closed-LSTM erms over all rates and sines: {worst:.4f} um")
+    print(f"\nworst Closed-LSTM erms over all rates and sines: {worst:.4f} µm")
     return 0
 
 

@@ -120,7 +120,7 @@ def main() -> None:
                 )
             )
     print(
-        f"\n{'model':>10} | {'forward um rms':>14} | {'inverse: position um rms':>24} {'voltage V rms':>13} | clamp V"
+        f"\n{'model':>10} | {'forward µm rms':>14} | {'inverse: position µm rms':>24} {'voltage V rms':>13} | clamp V"
     )
     print("-" * 86)
     for name, forward, pos, volt, (lo, hi), _ in rows:
@@ -128,7 +128,7 @@ def main() -> None:
         print(f"{name:>10} | {fwd} | {pos:24.3f} {volt:13.3f} | {lo:.1f}..{hi:.1f}")
     table(
         "held-out open-loop run: forward and inverse errors",
-        ["model", "forward um rms", "inverse: position um rms", "voltage V rms", "clamp V"],
+        ["model", "forward µm rms", "inverse: position µm rms", "voltage V rms", "clamp V"],
         [[n, f if np.isfinite(f) else "n/a", p, v, f"{lo:.1f}..{hi:.1f}"] for n, f, p, v, (lo, hi), _ in rows],
     )
     print(

@@ -76,7 +76,7 @@ def main() -> None:
         f"Open-LSTM: {args.count} recordings x 4 s, {args.epochs} epochs, slew {args.slew:g} V/s, "
         f"seq_len {args.seq_len}; trained in {time.perf_counter() - start:.0f} s"
     )
-    print("\nerms of the measured output (um), 30 + 30 sin(w t), first period skipped")
+    print("\nerms of the measured output (µm), 30 + 30 sin(w t), first period skipped")
     header = (
         f"{'w rad/s':>7} | {'PI inv alone':>12} {'LSTM alone':>10} | {'PI inv + PI':>11} "
         f"{'LSTM + PI':>9} | {'PI-PISMC':>8}"
@@ -100,7 +100,7 @@ def main() -> None:
         print(f"{w:>7g} | {row[0]:12.4f} {row[1]:10.4f} | {row[2]:11.4f} {row[3]:9.4f} | {row[4]:8.4f}")
         figures.append([w, *row])
     table(
-        "erms of the measured output (um), 30 + 30 sin(w t), first period skipped",
+        "erms of the measured output (µm), 30 + 30 sin(w t), first period skipped",
         ["w rad/s", "PI inv alone", "LSTM alone", "PI inv + PI", "LSTM + PI", "PI-PISMC"],
         figures,
     )

@@ -169,7 +169,7 @@ def main_tuned(args: argparse.Namespace) -> None:
     refitted = rows(config, {}, args.quick)
     print(f"PID with Ti refitted: {ratios(refitted, 0, 'PID')} of the paper")
     table(
-        "second calibration, Ti refitted: PID erms (um) beside the paper's",
+        "second calibration, Ti refitted: PID erms (µm) beside the paper's",
         ["w rad/s", "PID", "paper PID", "ratio"],
         [[w, pid, paper.TABLE3[w]["PID"][1], pid / paper.TABLE3[w]["PID"][1]] for w, (pid, _) in refitted.items()],
     )
@@ -259,7 +259,7 @@ def main() -> None:
         print(f"w={w:g}: PID {pid:.4f} (paper {t['PID'][1]:.4f}) PI-PISMC {pis:.4f} (paper {t['PI-PISMC'][1]:.4f})")
         figures.append([w, pid, t["PID"][1], pis, t["PI-PISMC"][1]])
     table(
-        "calibrated twin: erms (um) beside the paper's",
+        "calibrated twin: erms (µm) beside the paper's",
         ["w rad/s", "PID", "paper PID", "PI-PISMC", "paper PI-PISMC"],
         figures,
     )

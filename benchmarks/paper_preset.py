@@ -135,7 +135,7 @@ def print_rows(config: PlantConfig, gains: dict[str, float], periods: int, feedb
         for w, (pid, pis) in alone.items():
             p = paper.TABLE3[w]
             print(
-                f"w = {w:g} rad/s: {pis:.4f} um ({pis / pid:.2f}x PID); with its feed-forward "
+                f"w = {w:g} rad/s: {pis:.4f} µm ({pis / pid:.2f}x PID); with its feed-forward "
                 f"{table[w][1] / pid:.3f}x PID; the paper's PI-PISMC {p['PI-PISMC'][1] / p['PID'][1]:.3f}x its PID"
             )
     lo, hi = min(table), max(table)
@@ -188,7 +188,7 @@ def main() -> None:
         best = best_tuning(tunings)
         gains = best.gains
         print(
-            f"tuned on the {args.tuning}, best of {len(STARTS)} starts (erms {best.erms_um:.4f} um); for the "
+            f"tuned on the {args.tuning}, best of {len(STARTS)} starts (erms {best.erms_um:.4f} µm); for the "
             "preset's [controller] table:"
         )
         for name, value in gains.items():

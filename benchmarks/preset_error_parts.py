@@ -71,8 +71,8 @@ def main() -> None:
     config = presets.load(args.plant)
     rate = config.sampling.rate_hz
     print(
-        f"{args.model} on {args.plant}: erms (true) and the rms of its parts, um; sensor noise "
-        f"{config.sensor.noise_rms_um:g} um rms"
+        f"{args.model} on {args.plant}: erms (true) and the rms of its parts, µm; sensor noise "
+        f"{config.sensor.noise_rms_um:g} µm rms"
     )
     figures = []
     for w in SINE_OMEGAS_RAD_S:
@@ -92,7 +92,7 @@ def main() -> None:
         )
         figures.append([w, s.errors.erms_um, s.true_errors.erms_um, *found.values(), at_limit])
     table(
-        f"{args.model} on {args.plant}: erms and the rms of its parts (um)",
+        f"{args.model} on {args.plant}: erms and the rms of its parts (µm)",
         ["w rad/s", "erms", "erms true", *found, "voltage at a limit (share)"],
         figures,
     )

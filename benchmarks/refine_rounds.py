@@ -58,7 +58,7 @@ def main() -> None:
             refine += ["--duration", "1.0", "--epochs", "1"] if args.quick else []
             printed = cli(*refine)
             print(f"## {args.preset}, seed {seed}: {rounds} rounds of {count} new trajectories")
-            print(f"(sensor noise {noise:g} um rms; erms in um)")
+            print(f"(sensor noise {noise:g} µm rms; erms in µm)")
             print()
             print("\n".join(line for line in printed.splitlines() if not line.startswith("wrote ")))
             print()

@@ -117,7 +117,7 @@ def main() -> None:
         e = results[seed]
         digest = read_description(model)["sha256"][:12]
         print(
-            f"seed {seed}: trained in {seconds:.1f} s (model sha256 {digest}...); erms measured / true (um): "
+            f"seed {seed}: trained in {seconds:.1f} s (model sha256 {digest}...); erms measured / true (µm): "
             + ", ".join(
                 f"{name}: {e[name]['measured']['erms_um']:.4f} / {e[name]['true']['erms_um']:.4f}" for name, *_ in cases
             )
@@ -142,7 +142,7 @@ def main() -> None:
     others = [name for name, *_ in cases if not name.startswith("sine")]
 
     def check(label: str, value: float, bound: float) -> None:
-        print(f"  {'ok  ' if value <= bound else 'FAIL'} {label}: {value:.4f} um (at most {bound})")
+        print(f"  {'ok  ' if value <= bound else 'FAIL'} {label}: {value:.4f} µm (at most {bound})")
 
     for name in sines:
         check(f"{name}, worst seed, measured erms", max(results[s][name]["measured"]["erms_um"] for s in seeds), 0.065)

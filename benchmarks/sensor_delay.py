@@ -85,7 +85,7 @@ def main() -> None:
             results["declared"].append(scores(model, delay_s))
     print(
         f"{PRESET} preset, sensor delay {delay_s * 1e3:g} ms; seeds {','.join(map(str, seeds))}; "
-        "erms in um, mean (min-max) over the seeds"
+        "erms in µm, mean (min-max) over the seeds"
     )
     print()
     print("| sine | true, delay not declared | true, delay declared | measured, not declared | measured, declared |")
@@ -96,7 +96,7 @@ def main() -> None:
         print(f"| {w:g} rad/s | " + " | ".join(cells) + " |")
     worst = max(r[w][0] for r in results["declared"] for w in SINE_OMEGAS_RAD_S)
     print()
-    print(f"worst true erms with the delay declared: {worst:.4f} um (issue 26's bound: 0.10 um)")
+    print(f"worst true erms with the delay declared: {worst:.4f} µm (issue 26's bound: 0.10 µm)")
 
 
 if __name__ == "__main__":

@@ -8,11 +8,11 @@ For PID (the plain PI loop), PI-PISMC, Open-LSTM and Closed-LSTM on the ``refere
 preset (the reference twin's physics with the declared speed and acceleration that physics
 allows), the tests of :mod:`piezotrack.experiments.tracking_bandwidth`:
 
-* sines 30 + 10 sin(2 pi f t) um at f = 8, 20, 50, 75 Hz and 30 + 5 sin(2 pi f t) um at
-  f = 100, 150 Hz, and the same frequencies at 2 um (a second amplitude);
-* band-limited random trajectories (flat spectrum to 20, 50, 100 Hz, 5 um peak; seeds the
+* sines 30 + 10 sin(2 pi f t) µm at f = 8, 20, 50, 75 Hz and 30 + 5 sin(2 pi f t) µm at
+  f = 100, 150 Hz, and the same frequencies at 2 µm (a second amplitude);
+* band-limited random trajectories (flat spectrum to 20, 50, 100 Hz, 5 µm peak; seeds the
   training never used);
-* the paper's sines 30 + 30 sin(w t) um, w = 5, 15, 30, 50 rad/s (erms also in um in the JSON,
+* the paper's sines 30 + 30 sin(w t) µm, w = 5, 15, 30, 50 rad/s (erms also in µm in the JSON,
   to hold beside the default model's figures in the README);
 
 the true-position erms as a percentage of the desired motion's rms about its mean (first
@@ -192,7 +192,7 @@ def main() -> None:
     print(
         f"Closed-LSTM: {model_path} (model rate {1 / model.model_dt:g} Hz, window {model.spec.past},"
         f"{model.spec.future} steps, {model.spec.interpolation} interpolation); envelope |v| <= "
-        f"{model.envelope.velocity_um_s:.0f} um/s, |a| <= {model.envelope.acceleration_um_s2:.3g} um/s^2"
+        f"{model.envelope.velocity_um_s:.0f} µm/s, |a| <= {model.envelope.acceleration_um_s2:.3g} µm/s^2"
     )
 
     methods = {"PID": None, **baselines, "Closed-LSTM": closed}

@@ -5,8 +5,8 @@ Usage: python benchmarks/tracking_bandwidth_seeds.py OUT_SEED0/tracking_bandwidt
 Each file comes from ``python benchmarks/tracking_bandwidth.py --seed S --out OUT_SEEDS`` (with
 ``--no-baselines`` for PID and Closed-LSTM alone). Prints, for every test, the true-position erms
 in % of the desired rms of each method the files share, as mean (min-max) over the files, and
-for Closed-LSTM whether the issue's target (at most 2 % on the 10 um sines at 20, 50, 75 Hz, the
-5 um sines at 100 and 150 Hz and the band-limited trajectories) holds on every seed.
+for Closed-LSTM whether the issue's target (at most 2 % on the 10 µm sines at 20, 50, 75 Hz, the
+5 µm sines at 100 and 150 Hz and the band-limited trajectories) holds on every seed.
 """
 
 from __future__ import annotations
@@ -21,14 +21,14 @@ from piezotrack.experiments.seed_stats import Spread
 
 #: (test name, frequency Hz) of the issue's "at most 2 %" list.
 TARGETS = {
-    ("sine 10 um", 20.0),
-    ("sine 10 um", 50.0),
-    ("sine 10 um", 75.0),
-    ("sine 5 um", 100.0),
-    ("sine 5 um", 150.0),
-    ("band-limited 5 um", 20.0),
-    ("band-limited 5 um", 50.0),
-    ("band-limited 5 um", 100.0),
+    ("sine 10 µm", 20.0),
+    ("sine 10 µm", 50.0),
+    ("sine 10 µm", 75.0),
+    ("sine 5 µm", 100.0),
+    ("sine 5 µm", 150.0),
+    ("band-limited 5 µm", 20.0),
+    ("band-limited 5 µm", 50.0),
+    ("band-limited 5 µm", 100.0),
 }
 LIMIT_PERCENT = 2.0
 

@@ -18,7 +18,7 @@ Usage: python benchmarks/tune_preset.py [--plant NAME] [--trials N] [--count N] 
    used: the paper's four sines scaled to the preset's stroke (four periods, the first not
    scored) and a multisine 0.5-10 Hz over the working range; plain PI beside them.
 
-Prints the trials, then the erms (measured output and true position, um) of the three on
+Prints the trials, then the erms (measured output and true position, µm) of the three on
 each test; writes DIR/tune_preset.json. The models stay in DIR (tuned.ptk,
 tuned.defaults.ptk) with the trials table (tuned.ptk.trials.csv).
 
@@ -137,8 +137,8 @@ def main() -> None:
         )
         mark = "  <- best" if row["best"] else ""
         print(
-            f"  trial {row['trial']}: {row['state']}, validation modelling {row['val_erms_um']:.5f} um, "
-            f"tracking {row['track_erms_um']:.5f} um, {row['train_s']:.0f} s; {settings}{mark}"
+            f"  trial {row['trial']}: {row['state']}, validation modelling {row['val_erms_um']:.5f} µm, "
+            f"tracking {row['track_erms_um']:.5f} µm, {row['train_s']:.0f} s; {settings}{mark}"
         )
     if result.default_model is None:
         raise SystemExit("trial 0 (the defaults) failed: nothing to compare with")
@@ -147,7 +147,7 @@ def main() -> None:
         "tuned": ClosedLSTM.from_model(load_model(result.model)),
     }
     noise = config.sensor.noise_rms_um
-    print(f"\nheld-out tracking on {args.plant} (sensor noise {noise:g} um rms), erms um, measured / true:")
+    print(f"\nheld-out tracking on {args.plant} (sensor noise {noise:g} µm rms), erms µm, measured / true:")
     print(f"{'test':<22} | {'PID':>17} | {'defaults':>17} | {'tuned':>17}")
     rows = []
     for j, (name, desired, skip) in enumerate(tests(config, *((2, 1.0) if args.quick else (4, 3.0)))):
@@ -171,7 +171,7 @@ def main() -> None:
             )
         )
     table(
-        f"held-out tracking on {args.plant}, erms um (measured / true; * extrapolated)",
+        f"held-out tracking on {args.plant}, erms µm (measured / true; * extrapolated)",
         ["test", "PID", "defaults", "tuned"],
         [
             [
@@ -187,8 +187,8 @@ def main() -> None:
     mean = {k: float(np.mean([r[k]["true_erms_um"] for r in rows])) for k in ("defaults", "tuned")}
     verdict = "at least as good as" if mean["tuned"] <= mean["defaults"] else "worse than"
     print(
-        f"\nmean true-position erms over the tests: defaults {mean['defaults']:.5f} um, tuned "
-        f"{mean['tuned']:.5f} um: the tuned model is {verdict} the defaults on tests the search never saw"
+        f"\nmean true-position erms over the tests: defaults {mean['defaults']:.5f} µm, tuned "
+        f"{mean['tuned']:.5f} µm: the tuned model is {verdict} the defaults on tests the search never saw"
     )
     report = {
         "plant": args.plant,

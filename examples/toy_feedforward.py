@@ -56,4 +56,4 @@ if __name__ == "__main__":
         plant.reset(seed=0)
         method = fit_method(make(name), plant=plant)
         _, errors = score(method, plant, desired, skip_s=2 * np.pi / 30)
-        print(f"{name:>14s} erms {errors.erms_um:.4f} um")
+        print(f"{name:>14s} erms {errors.erms_um:.4f} µm")

@@ -51,7 +51,7 @@ def test_the_toy_feedforward_beats_pid_on_the_same_scoring():
         timeout=600,
         check=True,
     ).stdout
-    erms = {m["name"]: float(m["erms"]) for m in re.finditer(r"(?P<name>\w+) erms (?P<erms>\S+) um", out)}
+    erms = {m["name"]: float(m["erms"]) for m in re.finditer(r"(?P<name>\w+) erms (?P<erms>\S+) µm", out)}
     assert set(erms) == {"pid", "constant_gain"}, out
     assert all(math.isfinite(v) and v > 0 for v in erms.values())
     # the feed-forward supplies the motion the PI loop alone follows with its lag

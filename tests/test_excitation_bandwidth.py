@@ -41,7 +41,7 @@ def test_references_mix_slow_nurbs_and_band_limited_within_the_amplitudes():
 
 
 def test_an_amplitude_that_does_not_fit_the_stroke_is_refused():
-    with pytest.raises(ConfigError, match="largest amplitude 40 um does not fit"):
+    with pytest.raises(ConfigError, match="largest amplitude 40 µm does not fit"):
         bandwidth_references(2, 1.0, RATE, bandwidth_hz=50.0, amplitude_um=(1.0, 40.0))
 
 
@@ -99,7 +99,7 @@ def test_cli_bandwidth_prints_what_it_needs_and_records(tmp_path, capsys):
     )
     assert rc == 0
     text = capsys.readouterr().out
-    assert "needs |velocity| up to 4712 um/s and |acceleration| up to 4.44e+06 um/s^2" in text
+    assert "needs |velocity| up to 4712 µm/s and |acceleration| up to 4.44e+06 µm/s^2" in text
     side = json.loads((tmp_path / "x.npz.coverage.json").read_text())
     assert side["bandwidth_hz"] == 150.0 and side["amplitude_um"] == [2.0, 5.0]
 

@@ -1,5 +1,5 @@
 """The excitation stays inside the plant's declared velocity limit (issue 13: slow_creep's seed 2
-reached 3233 um/s against its declared 3000 and the twin refused the recording)."""
+reached 3233 µm/s against its declared 3000 and the twin refused the recording)."""
 
 import numpy as np
 import pytest
@@ -30,7 +30,7 @@ def test_the_reference_twins_limit_leaves_its_excitation_bit_identical():
 
 
 def test_a_speed_at_or_above_the_limit_is_refused_naming_both():
-    with pytest.raises(ConfigError, match=r"3000 um/s .*declared limit 3000 um/s"):
+    with pytest.raises(ConfigError, match=r"3000 µm/s .*declared limit 3000 µm/s"):
         excitation_references(2, 1.0, 1e4, velocity_um_s=3000.0, max_velocity_um_s=3000.0)
 
 

@@ -63,10 +63,10 @@ def test_findings_name_quantity_worst_sample_value_bound_and_count():
     found = r.findings(x, DT)
     assert [f.quantity for f in found] == ["position", "velocity"]
     pos, vel = found
-    assert (pos.sample, pos.value, pos.limit, pos.count, pos.unit) == (40, 12.0, 10.0, 1, "um")
+    assert (pos.sample, pos.value, pos.limit, pos.count, pos.unit) == (40, 12.0, 10.0, 1, "µm")
     assert vel.sample in (39, 40, 41) and vel.value == pytest.approx(7.0 / DT) and vel.count == 3
     assert pos.time_s == pytest.approx(40 * DT) and pos.excess == pytest.approx(2.0)
-    assert "position reaches 12 um at sample 40" in str(pos)
+    assert "position reaches 12 µm at sample 40" in str(pos)
     assert r.findings(x, DT, quantities=("velocity",)) == (vel,)
     assert r.findings(np.full(10, 5.0), DT) == ()
 
@@ -86,13 +86,13 @@ def test_require_raises_a_range_error_carrying_the_findings():
     x = np.linspace(0.0, 1.0, 20)  # 1 um in 1.9 ms: 526 um/s
     with pytest.raises(
         RangeError,
-        match=r"^ramp leaves the range of motion: \|velocity\| reaches 526.3 um/s"
+        match=r"^ramp leaves the range of motion: \|velocity\| reaches 526.3 µm/s"
         r".*; slow it down$",
     ) as caught:
         r.require(x, DT, what="ramp", advice="slow it down")
     err = caught.value
     assert isinstance(err, DataError) and isinstance(err, ValueError)
-    assert (err.quantity, err.unit) == ("velocity", "um/s")
+    assert (err.quantity, err.unit) == ("velocity", "µm/s")
     assert err.value == pytest.approx(1.0 / 19 / DT) and err.limit == 100.0
     assert len(err.findings) == 1 and isinstance(err.findings[0], RangeFinding)
     assert err.findings[0].count == 20 and 0 <= err.sample < 20  # a constant speed: every sample

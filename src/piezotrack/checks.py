@@ -779,7 +779,7 @@ def _check_tracks(found: _Findings, method: Any, sources: _Sources) -> None:
     found.check(
         "score gives finite errors within twice the desired amplitude",
         bool(np.isfinite(errors.erms_um) and errors.erms_um < 2 * sources.amplitude_um),
-        f"erms {errors.erms_um:.4g} um for a sine of {sources.amplitude_um:.4g} um",
+        f"erms {errors.erms_um:.4g} µm for a sine of {sources.amplitude_um:.4g} µm",
     )
 
 

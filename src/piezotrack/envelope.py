@@ -103,7 +103,7 @@ class Envelope:
         values = [np.asarray(r[signal], dtype=float) for r in recordings]
         lo, hi = (min(float(np.nanmin(v)) for v in values), max(float(np.nanmax(v)) for v in values))
         if within is None and not hi > lo:
-            raise DataError(f"the recordings' {signal} does not move (every sample is {lo:.6g} um): no envelope")
+            raise DataError(f"the recordings' {signal} does not move (every sample is {lo:.6g} µm): no envelope")
         rates = [step_rates(v, r.dt) for v, r in zip(values, recordings, strict=True)]
         speed = max(float(np.nanmax(v)) for v, _ in rates)
         accel = max(float(np.nanmax(a)) for _, a in rates)

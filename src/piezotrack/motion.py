@@ -34,7 +34,7 @@ __all__ = ["MotionRange", "RangeFinding", "derivatives", "limit_reference", "ste
 
 #: The three quantities a range bounds, in the order they are checked.
 QUANTITIES = ("position", "velocity", "acceleration")
-_UNITS = {"position": "um", "velocity": "um/s", "acceleration": "um/s^2"}
+_UNITS = {"position": "µm", "velocity": "µm/s", "acceleration": "µm/s^2"}
 
 
 def derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -135,7 +135,7 @@ class RangeFinding:
     count : int
         How many samples are outside for this quantity.
     unit : str
-        ``"um"``, ``"um/s"`` or ``"um/s^2"``.
+        ``"µm"``, ``"µm/s"`` or ``"µm/s^2"``.
     """
 
     quantity: str
@@ -225,7 +225,7 @@ class MotionRange:
             lo, hi = (float(v) for v in self.stroke_um)
         except (TypeError, ValueError):
             raise ConfigError(
-                f"{where}.stroke_um must be a pair (lowest, highest) in um, got {shown(self.stroke_um)}"
+                f"{where}.stroke_um must be a pair (lowest, highest) in µm, got {shown(self.stroke_um)}"
             ) from None
         if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
             raise ConfigError(f"{where}.stroke_um must be finite with lowest < highest, got {shown(self.stroke_um)}")

@@ -133,7 +133,7 @@ def inside_plant_limits(
     outside = int(np.count_nonzero(clamped != reference))
     if outside:
         log.warning(
-            "%s of %s left the plant's stroke [%g, %g] um at %d samples (%.4g .. %.4g um); clamped into it",
+            "%s of %s left the plant's stroke [%g, %g] µm at %d samples (%.4g .. %.4g µm); clamped into it",
             *named,
             lo,
             hi,
@@ -145,7 +145,7 @@ def inside_plant_limits(
     slowed = int(np.count_nonzero(limited != clamped))
     if slowed:
         log.warning(
-            "%s of %s was faster than the plant's %g um/s at %d samples; slew-limited to it",
+            "%s of %s was faster than the plant's %g µm/s at %d samples; slew-limited to it",
             *named,
             plant.limits.velocity_um_s,
             slowed,
@@ -175,8 +175,8 @@ def check_true_position(run: Trajectory, limits: PlantLimits, what: str = "the r
     if out.any():
         k = int(np.argmax(np.where(out, np.abs(np.nan_to_num(x - np.clip(x, lo, hi), nan=np.inf)), -1.0)))
         raise DataError(
-            f"{what}: the true position reached {x[k]:.4g} um at t = {k * run.dt:.4g} s (sample {k}), more than "
-            f"{STROKE_EXCURSION:.0%} of the span outside the plant's stroke [{lo:g}, {hi:g}] um "
+            f"{what}: the true position reached {x[k]:.4g} µm at t = {k * run.dt:.4g} s (sample {k}), more than "
+            f"{STROKE_EXCURSION:.0%} of the span outside the plant's stroke [{lo:g}, {hi:g}] µm "
             f"({int(out.sum())} samples): the loop did not follow its reference (a limit cycle or an unstable "
             "controller), so nothing is written; lower the controller's gains (e.g. controller.smc_gain_V) "
             "or slow the reference down"
@@ -221,7 +221,7 @@ def as_reference_array(
         if out.any():
             i = int(np.argmax(out))
             raise DataError(
-                f"reference sample {i} is {arr[i]:.6g} um, outside the stroke "
-                f"[{lo:g}, {hi:g}] um; scale or clip the trajectory into the stroke"
+                f"reference sample {i} is {arr[i]:.6g} µm, outside the stroke "
+                f"[{lo:g}, {hi:g}] µm; scale or clip the trajectory into the stroke"
             )
     return arr

@@ -22,6 +22,11 @@ SIGNAL_UNITS: Mapping[str, str] = MappingProxyType(
 )
 
 
+def unit_shown(unit: str) -> str:
+    """A unit as printed for people: ``unit_shown("um") == "µm"``; others as they are."""
+    return "µm" if unit == "um" else unit
+
+
 def column_name(signal: str) -> str:
     """CSV column of a signal: ``column_name("actual") == "actual_um"``."""
     unit = SIGNAL_UNITS.get(signal, "")

@@ -87,9 +87,9 @@ def test_prints_and_saves_the_coverage_of_the_references(tmp_path, capsys):
     for key, value in cov.as_dict().items():
         assert saved[key] == pytest.approx(value, rel=1e-12), key
     assert saved["trajectories"] == 4 and saved["signal"] == "reference_um"
-    assert f"{cov.position_min_um:.2f} .. {cov.position_max_um:.2f} um" in printed
-    assert f"max {cov.velocity_max_um_s:.0f} um/s" in printed
-    assert f"99th percentile {cov.velocity_p99_um_s:.0f} um/s" in printed
+    assert f"{cov.position_min_um:.2f} .. {cov.position_max_um:.2f} µm" in printed
+    assert f"max {cov.velocity_max_um_s:.0f} µm/s" in printed
+    assert f"99th percentile {cov.velocity_p99_um_s:.0f} µm/s" in printed
 
 
 def test_faster_velocity_gives_faster_references(tmp_path):

@@ -73,7 +73,7 @@ def test_settings_go_over_the_plant_file_or_preset(capsys):
     [
         ("sensor.noise=0.01", "unknown key sensor.noise; known keys of [sensor]: noise_rms_um, filter_corner_hz"),
         ("sensors.noise_rms_um=0.01", "unknown section [sensors]; known sections: sampling, amplifier"),
-        ("sensor.noise_rms_um=20", "sensor.noise_rms_um: 20 um is outside the physically meaningful range [0, 10]"),
+        ("sensor.noise_rms_um=20", "sensor.noise_rms_um: 20 µm is outside the physically meaningful range [0, 10]"),
         ("sensor.delay_samples=2.5", "sensor.delay_samples must be a whole number, got 2.5"),
         ("controller.kind=pid", "controller.kind: must be one of pi, pismc, open, got 'pid'"),
         ("controller.kp_V_per_um=50", "unstable"),

@@ -49,7 +49,7 @@ def test_plant_show_prints_the_default_as_toml(capsys):
     assert _run("plant", "show") == 0
     out = capsys.readouterr().out
     assert from_dict(tomllib.loads(out)) == PlantConfig()
-    assert "[um/V]" in out and "[Hz]" in out
+    assert "[µm/V]" in out and "[Hz]" in out
 
 
 def test_plant_show_with_an_override_file(capsys, plant_file):

@@ -1,5 +1,5 @@
 """``piezotrack train --plant``: the model's stroke stays inside the plant's declared stroke (issue 13:
-on long_stroke the data's range +-10 % let a compensated sine pass the stage's 130 um)."""
+on long_stroke the data's range +-10 % let a compensated sine pass the stage's 130 µm)."""
 
 import argparse
 
@@ -33,7 +33,7 @@ def test_with_plant_the_stroke_is_the_plants_declared_stroke():
 
 
 def test_a_stroke_given_outside_the_plants_is_refused_naming_both():
-    with pytest.raises(ConfigError, match=r"--stroke -20,60 um .*\[-10, 130\] um"):
+    with pytest.raises(ConfigError, match=r"--stroke -20,60 µm .*\[-10, 130\] µm"):
         _stroke(_args("long_stroke", (-20.0, 60.0)), _recordings(0.0, 50.0))
 
 

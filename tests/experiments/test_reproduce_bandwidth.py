@@ -34,7 +34,7 @@ def test_tiny_run_has_the_section(with_section):
     assert len(first.rows) == len(tb.bandwidth_tests(result.plant_config.sampling.rate_hz))
     for method in tb.COMPARED:
         assert f"{method} erms (%)" in section
-    assert "| sine 5 um | 150 |" in section and "| band-limited 5 um | 100 |" in section
+    assert "| sine 5 µm | 150 |" in section and "| band-limited 5 µm | 100 |" in section
     assert f"--plant {tb.FAST_PRESET}" in section and "--model-rate 2000" in section
     assert f"({FIGURE})" in section and (out / FIGURE).read_bytes()[:4] == b"\x89PNG"
     assert first.model["model_rate_hz"] == pytest.approx(2000.0) and first.model["interpolation"] == "cubic"

@@ -61,18 +61,18 @@ def test_every_method_and_test_gets_a_row_and_a_figure(fast, response, tiny_clos
     assert [(r.test, r.frequency_hz) for r in result.rows] == [(t.name, t.frequency_hz) for t in tests]
     assert {r.frequency_hz for r in result.rows if r.test.startswith("sine")} == {8, 20, 50, 75, 100, 150}
     assert {r.test for r in result.rows} == {
-        "sine 10 um",
-        "sine 5 um",
-        "sine 2 um",
-        "paper sine 30 um",
-        "band-limited 5 um",
+        "sine 10 µm",
+        "sine 5 µm",
+        "sine 2 µm",
+        "paper sine 30 µm",
+        "band-limited 5 µm",
     }
     for r in result.rows:
         assert set(r.erms_percent) == set(tb.COMPARED) == set(r.erms_um)
         assert all(np.isfinite(v) and v > 0 for v in r.erms_percent.values()), r
         assert r.per_bandwidth == pytest.approx(r.frequency_hz / response.bandwidth_hz)
     # the PI loop alone lags far behind at three times its bandwidth
-    top = next(r for r in result.rows if r.test == "sine 5 um" and r.frequency_hz == 150)
+    top = next(r for r in result.rows if r.test == "sine 5 µm" and r.frequency_hz == 150)
     assert top.erms_percent["PID"] > 50
     assert any(r.outside_envelope for r in result.rows)  # the paper's 30 um sines leave a 2-10 um envelope
     text, md = tb.table_text(result), tb.table_markdown(result)

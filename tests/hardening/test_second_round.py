@@ -83,7 +83,7 @@ def test_a_run_far_outside_the_stroke_is_refused():
     good = Trajectory(DT, {"reference": np.full(50, 30.0), "true": np.linspace(-5.0, 70.0, 50)})
     check_true_position(good, limits)  # an overshoot of a few um is a measurement
     bad = Trajectory(DT, {"reference": np.full(50, 30.0), "true": np.linspace(-186.0, 247.0, 50)})
-    with pytest.raises(DataError, match=r"true position reached 247 um at t = 0.0049 s .*nothing is written"):
+    with pytest.raises(DataError, match=r"true position reached 247 µm at t = 0.0049 s .*nothing is written"):
         check_true_position(bad, limits, "run 0")
 
 
@@ -219,7 +219,7 @@ def test_compensate_names_the_trajectory_that_leaves_the_envelope(tmp_path, mode
 
 
 def test_references_that_do_not_move_say_so():
-    with pytest.raises(DataError, match=r"do not move: every sample is 30 um"):
+    with pytest.raises(DataError, match=r"do not move: every sample is 30 µm"):
         default_stroke([np.full(100, 30.0), np.full(50, 30.0)])
 
 

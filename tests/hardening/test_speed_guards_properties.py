@@ -32,7 +32,7 @@ WIDE = (-1000.0, 1000.0)  # a stroke no reference here leaves
 
 @st.composite
 def chattering(draw) -> np.ndarray:
-    """30 um + a ramp + a slow sine + a component alternating every sample, inside 5..55 um."""
+    """30 µm + a ramp + a slow sine + a component alternating every sample, inside 5..55 µm."""
     n = draw(st.integers(50, 400))
     t = np.arange(n) * DT
     slope = draw(st.floats(-500.0, 500.0))  # um/s: at most 20 um over 0.04 s
@@ -76,7 +76,7 @@ def test_central_differences_alone_miss_nyquist_chatter():
     assert np.abs(v[1:-1]).max() == 0.0  # what the old guards saw
     speed, acc = step_rates(x, DT)
     assert speed.min() == pytest.approx(1e5) and acc.max() == pytest.approx(2e9)
-    with pytest.raises(RangeError, match=r"\|velocity\| reaches 1e\+05 um/s"):
+    with pytest.raises(RangeError, match=r"\|velocity\| reaches 1e\+05 µm/s"):
         MotionRange(WIDE, 1941.0, math.inf).require(x, DT)
 
 
@@ -152,7 +152,7 @@ def test_the_issue_cases_are_refused(model):
     with pytest.raises(EnvelopeError, match=r"\|velocity\|"):
         trained.check_desired(desired, dt=DT)
     swings = 30.0 + 20.0 * (-1.0) ** np.arange(n)  # 40 um per sample against 5000 um/s
-    with pytest.raises(RangeError, match=r"4e\+05 um/s"):
+    with pytest.raises(RangeError, match=r"4e\+05 µm/s"):
         TwinPlant().run(swings)
     with pytest.raises(RangeError):
         EchoRig(DT, PlantLimits(velocity_um_s=5000.0)).run(desired)

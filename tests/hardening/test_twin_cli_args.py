@@ -140,11 +140,11 @@ def test_a_reference_faster_than_the_declared_limit_is_refused_with_its_sample()
     plant = TwinPlant()
     ref = np.full(1000, 30.0)
     ref[400:] = 32.0  # 2 um in one 0.1 ms sample: 2e4 um/s sample to sample > 5000 um/s
-    with pytest.raises(RangeError, match=r"2e\+04 um/s at sample 399 .*limits\.velocity_um_s") as caught:
+    with pytest.raises(RangeError, match=r"2e\+04 µm/s at sample 399 .*limits\.velocity_um_s") as caught:
         plant.run(ref)
     err = caught.value
     assert isinstance(err, DataError)
-    assert (err.quantity, err.sample, err.unit) == ("velocity", 399, "um/s")
+    assert (err.quantity, err.sample, err.unit) == ("velocity", 399, "µm/s")
     assert err.value == pytest.approx(2e4) and err.limit == pytest.approx(5000.0)
     assert err.findings[0].count == 2  # samples 399 and 400 both touch the jump
     with pytest.raises(RangeError, match=r"reference 1 leaves the range of motion: \|velocity\|"):
@@ -153,7 +153,7 @@ def test_a_reference_faster_than_the_declared_limit_is_refused_with_its_sample()
 
 
 def test_the_speed_limit_is_measured_as_every_range_check_measures_it():
-    """0.5 um in one sample is 5e3 um/s sample to sample (2.5e3 by central
+    """0.5 µm in one sample is 5e3 µm/s sample to sample (2.5e3 by central
     differences): exactly at the limit, so accepted, as the envelope would see it."""
     plant = TwinPlant()
     ref = np.full(1000, 30.0)

@@ -142,19 +142,19 @@ def test_track_keeps_the_reference_inside_a_plant_stroke_narrower_than_the_model
     config = PlantConfig()
     config = dataclasses.replace(config, limits=dataclasses.replace(config.limits, stroke_max_um=40.0))
     plant = TwinPlant(config)
-    desired = Trajectory(1e-4, {"desired": slow_sine}, name="sine to 45 um")
+    desired = Trajectory(1e-4, {"desired": slow_sine}, name="sine to 45 µm")
     assert tiny_model.compensate(desired)["reference"].max() > 40.0  # the model's own stroke lets it pass 40
     with pytest.raises(DataError, match="outside the stroke"):
         plant.run(tiny_model.compensate(desired)["reference"])
     with caplog.at_level("WARNING", logger="piezotrack.plant"):
         run = tiny_model.track(plant, desired)
     assert run["reference"].max() <= 40.0
-    assert "sine to 45 um" in caplog.text and "[-5, 40] um" in caplog.text
+    assert "sine to 45 µm" in caplog.text and "[-5, 40] µm" in caplog.text
 
 
 def test_track_keeps_the_reference_under_the_plants_declared_speed(tiny_model, slow_sine, caplog):
     """The model's slew limit is its training references' fastest step, which may pass a plant's
-    declared speed by a fraction of a percent (slow_creep: 3005 against 3000 um/s at a sine's start)."""
+    declared speed by a fraction of a percent (slow_creep: 3005 against 3000 µm/s at a sine's start)."""
     import dataclasses
 
     from piezotrack.motion import derivatives

@@ -93,7 +93,7 @@ def test_nan_reference_is_a_data_error(plant):
 def test_out_of_stroke_reference_is_a_data_error(plant):
     ref = np.full(100, 30.0)
     ref[50] = 80.0
-    with pytest.raises(DataError, match=r"outside the stroke \[-5, 65\] um"):
+    with pytest.raises(DataError, match=r"outside the stroke \[-5, 65\] µm"):
         plant.run(ref)
 
 

@@ -222,7 +222,7 @@ def multisine(
     scale = min(scale, 0.5 * velocity_um_s / speed, 0.5 * acceleration_um_s2 / max(accel, 1e-300))
     if scale < amplitude_um / np.abs(shape).max():
         log.info(
-            "multisine scaled to %.3g um peak to stay within half the speed and acceleration limits",
+            "multisine scaled to %.3g µm peak to stay within half the speed and acceleration limits",
             scale * np.abs(shape).max(),
         )
     return offset_um + scale * shape
@@ -397,8 +397,8 @@ def measure(
     offset = 0.5 * (lo + hi) if offset_um is None else float(offset_um)
     if amplitude_um >= min(offset - lo, hi - offset):
         raise ConfigError(
-            f"amplitude_um = {amplitude_um:g} around {offset:g} um leaves the "
-            f"stroke [{lo:g}, {hi:g}] um; lower it or move offset_um"
+            f"amplitude_um = {amplitude_um:g} around {offset:g} µm leaves the "
+            f"stroke [{lo:g}, {hi:g}] µm; lower it or move offset_um"
         )
     ref = multisine(
         frequencies_hz,

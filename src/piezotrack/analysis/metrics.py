@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import ClassVar
 
 import numpy as np
 
@@ -78,8 +79,35 @@ def _json_ready(fields: dict[str, float | int]) -> dict[str, float | int | None]
 
 
 @dataclasses.dataclass(frozen=True)
-class TrackingErrors:
-    """Tracking error figures, Eqs. 18–20.
+class _ErrorFigures:
+    """What the tracking and the modelling error tables share: the sample counts and the JSON form.
+
+    Attributes
+    ----------
+    n : int
+        Samples compared (after the skipped start).
+    n_relative : int
+        Samples in the relative (percent) figure.
+    """
+
+    #: The names of the three figures of a JSON report, then of the ratio-of-means form.
+    REPORTED: ClassVar[tuple[str, str, str, str]]
+
+    n: int
+    n_relative: int
+
+    def as_dict(self, *, ratio_of_means: bool = False) -> dict[str, float | None]:
+        """The three figures of :attr:`REPORTED` for a JSON report (NaN as None).
+
+        With ``ratio_of_means`` also the ratio-of-means form (the fourth).
+        """
+        names = self.REPORTED if ratio_of_means else self.REPORTED[:3]
+        return _json_ready({name: getattr(self, name) for name in names})
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackingErrors(_ErrorFigures):
+    """Tracking error figures, Eqs. 18–20 (and the counts ``n``, ``n_relative``).
 
     Attributes
     ----------
@@ -90,37 +118,23 @@ class TrackingErrors:
     eaver_percent : float
         ``mean(|y - yd| / |yd|) * 100`` over samples with ``|yd| > zero_floor_um``, %;
         NaN if there are none.
-    n : int
-        Samples compared (after the skipped start).
-    n_relative : int
-        Samples in ``eaver_percent``.
     eaver_ratio_of_means_percent : float
         ``sum|y - yd| / sum|yd| * 100`` over all compared samples, %; the
         figure that matches the paper's Table 3 (see the module notes); NaN
         if every ``yd`` is 0.
     """
 
+    REPORTED = ("emax_um", "erms_um", "eaver_percent", "eaver_ratio_of_means_percent")
+
     emax_um: float
     erms_um: float
     eaver_percent: float
-    n: int
-    n_relative: int
     eaver_ratio_of_means_percent: float = math.nan
-
-    def as_dict(self, *, ratio_of_means: bool = False) -> dict[str, float | None]:
-        """``{"emax_um", "erms_um", "eaver_percent"}`` for a JSON report (NaN as None).
-
-        With ``ratio_of_means`` also ``"eaver_ratio_of_means_percent"``.
-        """
-        fields = {"emax_um": self.emax_um, "erms_um": self.erms_um, "eaver_percent": self.eaver_percent}
-        if ratio_of_means:
-            fields["eaver_ratio_of_means_percent"] = self.eaver_ratio_of_means_percent
-        return _json_ready(fields)
 
 
 @dataclasses.dataclass(frozen=True)
-class ModellingErrors:
-    """Modelling error figures, Eqs. 15–17.
+class ModellingErrors(_ErrorFigures):
+    """Modelling error figures, Eqs. 15–17 (and the counts ``n``, ``n_relative``).
 
     Attributes
     ----------
@@ -131,32 +145,18 @@ class ModellingErrors:
     epsaver_percent : float
         ``mean(|yr_hat - yr| / |yr|) * 100`` over samples with ``|yr| > zero_floor_um``, %;
         NaN if there are none.
-    n : int
-        Samples compared.
-    n_relative : int
-        Samples in ``epsaver_percent``.
     epsaver_ratio_of_means_percent : float
         ``sum|yr_hat - yr| / sum|yr| * 100`` over all compared samples, %
         (the form that matches the paper's tables, see the module notes); NaN
         if every ``yr`` is 0.
     """
 
+    REPORTED = ("epsmax_um", "epsrms_um", "epsaver_percent", "epsaver_ratio_of_means_percent")
+
     epsmax_um: float
     epsrms_um: float
     epsaver_percent: float
-    n: int
-    n_relative: int
     epsaver_ratio_of_means_percent: float = math.nan
-
-    def as_dict(self, *, ratio_of_means: bool = False) -> dict[str, float | None]:
-        """``{"epsmax_um", "epsrms_um", "epsaver_percent"}`` for a JSON report (NaN as None).
-
-        With ``ratio_of_means`` also ``"epsaver_ratio_of_means_percent"``.
-        """
-        fields = {"epsmax_um": self.epsmax_um, "epsrms_um": self.epsrms_um, "epsaver_percent": self.epsaver_percent}
-        if ratio_of_means:
-            fields["epsaver_ratio_of_means_percent"] = self.epsaver_ratio_of_means_percent
-        return _json_ready(fields)
 
 
 def _signal(name: str, x: object, ndim: int = 1) -> np.ndarray:
@@ -271,7 +271,7 @@ def tracking_errors(
     emax, erms, eaver, n, n_rel, of_means = _figures(
         desired, actual, ("desired", "actual"), dt, skip_s, skip_samples, zero_floor_um
     )
-    return TrackingErrors(emax, erms, eaver, n, n_rel, of_means)
+    return TrackingErrors(n, n_rel, emax, erms, eaver, of_means)  # the counts first (_ErrorFigures)
 
 
 def modelling_errors(
@@ -310,7 +310,7 @@ def modelling_errors(
     emax, erms, eaver, n, n_rel, of_means = _figures(
         reference, reference_hat, ("reference", "reference_hat"), dt, skip_s, skip_samples, zero_floor_um
     )
-    return ModellingErrors(emax, erms, eaver, n, n_rel, of_means)
+    return ModellingErrors(n, n_rel, emax, erms, eaver, of_means)  # the counts first (_ErrorFigures)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -135,7 +135,7 @@ class Identification:
             lo, hi = fitted.voltage_range_
             return (
                 f"identified a PI model ({fitted.weights_.size} operators) on {recordings} recordings: "
-                f"residual {fitted.rms_residual_:.3g} um rms of {fitted.position_rms_:.3g} um; "
+                f"residual {fitted.rms_residual_:.3g} µm rms of {fitted.position_rms_:.3g} µm; "
                 f"voltages {lo:.4g}..{hi:.4g} V"
             )
         h = fitted.history_
@@ -308,8 +308,8 @@ def identify_open_loop(
     pi.fit_many(volts, actual, masks=fit_masks)
     pi.loop_dt_ = recordings[0].dt
     if method == "pi":
-        log.info("PI model: weights %s um/V, residual %.3f um rms", np.round(pi.weights_, 4), pi.rms_residual_)
-        _explains_nothing(pi.rms_residual_, pi.position_rms_, "PI model", "um")
+        log.info("PI model: weights %s µm/V, residual %.3f µm rms", np.round(pi.weights_, 4), pi.rms_residual_)
+        _explains_nothing(pi.rms_residual_, pi.position_rms_, "PI model", "µm")
         if not pi.weights_[0] > 0:
             inverse_parameters(pi.weights_, pi.thresholds_)  # raises the explanation
         model: Any = pi
@@ -375,7 +375,7 @@ def _validate(
     }
     if method == "pi":
         preds = {"PI inverse": pi_v}
-        notes["PI inverse"] = f"PI model residual {pi.rms_residual_:.3g} um rms on the fitted samples"
+        notes["PI inverse"] = f"PI model residual {pi.rms_residual_:.3g} µm rms on the fitted samples"
     else:
         name = "linear" if method == "linear" else "Open-LSTM"
         filt = model.input_filter_hz

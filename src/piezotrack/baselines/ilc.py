@@ -112,7 +112,7 @@ class _TrialLearner(Estimator):
         self.dt_ = float(desired.dt)
         self.reference_ = reference
         self.history_ = np.asarray(history)
-        logger.info("%s erms per trial (um): %s", type(self).__name__, np.round(self.history_, 4))
+        logger.info("%s erms per trial (µm): %s", type(self).__name__, np.round(self.history_, 4))
         return self
 
     @staticmethod

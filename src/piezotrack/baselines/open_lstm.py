@@ -525,7 +525,7 @@ class OpenLSTM(NetworkMethod):
             lead, kind = lead_in(raw, samples, step=model.spec.decimation, detect=detect, stroke_um=stroke)
             if initial_state == "auto":
                 logger.warning(
-                    "the desired trajectory starts mid-cycle (moving at %.4g um); the network's state cannot know "
+                    "the desired trajectory starts mid-cycle (moving at %.4g µm); the network's state cannot know "
                     "the motion before it, so it is first run over %s (%.3g s, its voltage discarded). Start the "
                     "trajectory from rest, or set initial_state='rest' or 'cycle' to choose",
                     detect[0],

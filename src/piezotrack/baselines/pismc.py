@@ -230,7 +230,7 @@ class PIPISMC(Estimator):
         self.model_ = PrandtlIshlinskii(self.thresholds).fit(record["voltage"], record["actual"], skip=skip)
         self.identification_ = record
         logger.info(
-            "PI model identified: weights %s um/V, residual %.3f um rms",
+            "PI model identified: weights %s µm/V, residual %.3f µm rms",
             np.round(self.model_.weights_, 4),
             self.model_.rms_residual_,
         )

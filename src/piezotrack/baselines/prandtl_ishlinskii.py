@@ -375,15 +375,15 @@ class PrandtlIshlinskii:
         bad = ~np.isfinite(yd)
         if bad.any():
             i = int(np.argmax(bad))
-            raise DataError(f"desired sample {i} is {yd[i]}; every sample must be a finite number in um")
+            raise DataError(f"desired sample {i} is {yd[i]}; every sample must be a finite number in µm")
         lo, hi = self.position_range_
         margin = tolerance * max(hi - lo, 1e-9)
         outside = (yd < lo - margin) | (yd > hi + margin)
         if outside.any() and not allow_extrapolation:
             i = int(np.argmax(outside))
             raise EnvelopeError(
-                f"desired sample {i} is {yd[i]:.4g} um, outside the positions the PI model was fitted on "
-                f"({lo:.4g}..{hi:.4g} um, {int(outside.sum())} samples outside); identify it on data "
+                f"desired sample {i} is {yd[i]:.4g} µm, outside the positions the PI model was fitted on "
+                f"({lo:.4g}..{hi:.4g} µm, {int(outside.sum())} samples outside); identify it on data "
                 "that covers the range, or accept extrapolation with allow_extrapolation=True",
                 suggest={"allow_extrapolation": ""},
             )
@@ -392,9 +392,9 @@ class PrandtlIshlinskii:
             lead = cycle_lead_in(yd)
             if initial_state == "auto":
                 log.warning(
-                    "the desired trajectory starts mid-cycle (moving at %.4g um), from a hysteresis state the PI "
+                    "the desired trajectory starts mid-cycle (moving at %.4g µm), from a hysteresis state the PI "
                     "model cannot know; assuming it continues its own steady cycle (turning points %.4g and %.4g "
-                    "um before it). Start it from rest, or set initial_state='rest' or 'cycle' to choose",
+                    "µm before it). Start it from rest, or set initial_state='rest' or 'cycle' to choose",
                     yd[0],
                     lead[0],
                     lead[1],

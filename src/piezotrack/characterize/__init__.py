@@ -40,7 +40,7 @@ A first-order loop with a 40 Hz corner, written as a rig in a few lines:
 >>> rig = Lag(dt=1e-4, limits=PlantLimits(stroke_um=(0.0, 60.0)))
 >>> round(frequency_response(rig).bandwidth_hz)
 40
->>> step = step_response(rig)  # rising at the declared 5000 um/s: a 4 ms ramp, then the lag
+>>> step = step_response(rig)  # rising at the declared 5000 µm/s: a 4 ms ramp, then the lag
 >>> round(step.settling_time_s, 3), round(step.overshoot_percent, 1)
 (0.018, 0.0)
 """

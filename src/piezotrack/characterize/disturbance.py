@@ -111,8 +111,8 @@ class DisturbanceRejection:
     def summary(self) -> str:
         recovered = f"{self.recovery_time_s * 1e3:.1f} ms" if math.isfinite(self.recovery_time_s) else "no recovery"
         return (
-            f"{self.disturbance:g} {self.unit} step on {self.input} holding {self.hold_um:g} um: peak deviation "
-            f"{self.peak_deviation_um:.3g} um (filtered), recovered within ±{self.band_um:.3g} um after {recovered}"
+            f"{self.disturbance:g} {self.unit} step on {self.input} holding {self.hold_um:g} µm: peak deviation "
+            f"{self.peak_deviation_um:.3g} µm (filtered), recovered within ±{self.band_um:.3g} µm after {recovered}"
         )
 
     def plot(self, ax: Any = None, *, colors: Sequence[str] | None = None) -> Any:

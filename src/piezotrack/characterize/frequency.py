@@ -575,7 +575,7 @@ def _from_recording(
     spread = float(np.ptp(r))
     if not spread > 1e-9 * max(1.0, float(np.abs(r).max())):
         raise DataError(
-            f"{label}: its {input} signal does not move (it stays at {r[0]:.6g} um): there is no excitation to "
+            f"{label}: its {input} signal does not move (it stays at {r[0]:.6g} µm): there is no excitation to "
             "estimate a frequency response from; record a multisine, a chirp or a random trajectory"
         )
     f, h, coh, power = _welch_h1(r, y, recording.dt, nperseg, window)

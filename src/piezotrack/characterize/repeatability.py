@@ -47,9 +47,9 @@ class RepeatabilityTest:
     def summary(self) -> str:
         s = self.stats
         return (
-            f"{s.n_repeats} runs: mean variance {s.mean_variance_um2:.3g} um^2, repetition error max "
+            f"{s.n_repeats} runs: mean variance {s.mean_variance_um2:.3g} µm^2, repetition error max "
             f"{s.max_repetition_error_um:.3g} / 99th pct {self.p99_repetition_error_um:.3g} / mean "
-            f"{s.mean_repetition_error_um:.3g} um"
+            f"{s.mean_repetition_error_um:.3g} µm"
         )
 
     def plot(self, ax: Any = None, *, colors: Sequence[str] | None = None) -> Any:

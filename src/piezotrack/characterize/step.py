@@ -174,7 +174,7 @@ class StepResponse:
     def summary(self) -> str:
         """One line: rise, settling and overshoot."""
         return (
-            f"step {self.start_um:g} -> {self.end_um:g} um ({self.output} position): rise "
+            f"step {self.start_um:g} -> {self.end_um:g} µm ({self.output} position): rise "
             f"{seconds_text(self.rise_time_s) if math.isfinite(self.rise_time_s) else 'not reached'}, "
             f"{100 * self.band_fraction:g} % settling {seconds_text(self.settling_time_s)}, "
             f"overshoot {self.overshoot_percent:.1f} %"
@@ -299,7 +299,7 @@ def _from_recording(recording: Trajectory, band_fraction: float) -> StepResponse
     height = r[end] - r[begin]
     if height == 0 or abs(height) < 0.5 * (r.max() - r.min()):
         raise DataError(
-            f"{label_of(recording)}: its reference holds no step (its largest move, {abs(height):.4g} um, is not "
+            f"{label_of(recording)}: its reference holds no step (its largest move, {abs(height):.4g} µm, is not "
             "half its range); record a reference step, or play step_response on a plant"
         )
     tol = STEP_TOLERANCE * abs(height)

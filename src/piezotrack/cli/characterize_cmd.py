@@ -59,7 +59,7 @@ excitation cannot tell it (not reached within the coherent band, a gap, no
 low frequencies). Get a good recording by playing the multisine this command
 writes (--write-multisine FILE) and recording the measured position.
 
-On the twin (--plant NAME|FILE): a multisine (18 lines, 2-150 Hz, 4 um around
+On the twin (--plant NAME|FILE): a multisine (18 lines, 2-150 Hz, 4 µm around
 mid-stroke, within half the declared speed) is played and read line by line.
 
 With --model M (from 'piezotrack train'): the compensated loop too, desired
@@ -114,7 +114,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="whole 0.5 s periods after the faded-in one (default: 3 on --plant, 8 written)",
     )
     multisine.add_argument(
-        "--amplitude", type=positive_float, default=4.0, metavar="UM", help="peak excursion, um (default: 4)"
+        "--amplitude", type=positive_float, default=4.0, metavar="UM", help="peak excursion, µm (default: 4)"
     )
     multisine.add_argument(
         "--max-frequency",
@@ -270,7 +270,7 @@ def _check_recorded_compensation(args: argparse.Namespace, recording) -> None:
     differs = float(np.sqrt(np.mean((made - recording["reference"]) ** 2)))
     if differs > 0.02 * max(float(np.ptp(recording["desired"])), 1e-9):
         log.warning(
-            "%s: its reference_um differs from what %s makes of its desired_um by %.3g um rms: was the recording "
+            "%s: its reference_um differs from what %s makes of its desired_um by %.3g µm rms: was the recording "
             "made with this model in the loop?",
             args.data,
             args.model,

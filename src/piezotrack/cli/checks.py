@@ -17,7 +17,7 @@ Examples
 >>> stroke_pair("60,0")
 Traceback (most recent call last):
 ...
-argparse.ArgumentTypeError: expected LO,HI with LO < HI (um), got '60,0'
+argparse.ArgumentTypeError: expected LO,HI with LO < HI (µm), got '60,0'
 >>> whole_number_at_least(0)("0")
 0
 """
@@ -128,17 +128,17 @@ def stroke_pair(text: str) -> tuple[float, float]:
     """``type=`` for ``LO,HI`` in µm: two finite numbers with LO < HI."""
     parts = text.split(",")
     if len(parts) != 2:
-        raise argparse.ArgumentTypeError(f"expected two comma-separated numbers LO,HI (um), e.g. 0,60; got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected two comma-separated numbers LO,HI (µm), e.g. 0,60; got {text!r}")
     try:
         lo, hi = (float(p) for p in parts)
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"expected two comma-separated numbers LO,HI (um), e.g. 0,60; got {text!r}"
+            f"expected two comma-separated numbers LO,HI (µm), e.g. 0,60; got {text!r}"
         ) from None
     if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise argparse.ArgumentTypeError(f"expected finite LO,HI (um), got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected finite LO,HI (µm), got {text!r}")
     if not lo < hi:
-        raise argparse.ArgumentTypeError(f"expected LO,HI with LO < HI (um), got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected LO,HI with LO < HI (µm), got {text!r}")
     return lo, hi
 
 

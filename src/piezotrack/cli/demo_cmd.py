@@ -27,7 +27,7 @@ Run Closed-LSTM end to end on the digital twin:
   2. record them through the closed loop (PI at 10 kHz);
   3. train the inverse LSTM (2x64, position+velocity features,
      a {DEFAULT_MODEL_RATE_HZ:g} Hz model);
-  4. compensate 30 + 30 sin(w t) um at w = 5, 15, 30, 50 rad/s and other
+  4. compensate 30 + 30 sin(w t) µm at w = 5, 15, 30, 50 rad/s and other
      trajectory families, and run them through the same closed loop;
   5. write OUT/report.md with the paper's Table 3 beside the measured one,
      PNG figures (tracking errors, hysteresis loops, erms vs frequency,

@@ -27,9 +27,9 @@ RATE_RTOL = 1e-6
 
 DESCRIPTION = """\
 Print the tracking errors of a recording against the desired trajectory:
-  emax_um        max |y - yd|, um
-  erms_um        root mean square of y - yd, um
-  eaver_percent  mean of |y - yd| / |yd| in %, over samples with |yd| > 0.1 um
+  emax_um        max |y - yd|, µm
+  erms_um        root mean square of y - yd, µm
+  eaver_percent  mean of |y - yd| / |yd| in %, over samples with |yd| > 0.1 µm
                  (null in JSON when there are none)
 where yd is the desired file's desired_um column and y the recording's
 actual_um (the measured position) or, with --true, true_um (the twin's

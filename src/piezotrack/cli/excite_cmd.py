@@ -51,8 +51,8 @@ Generate random NURBS reference trajectories for training and, unless
 
 The references are spread over several speeds, from the paper's slow
 control-point spacing (0.2-0.4 s) up to --velocity, the 99th percentile of
-|velocity| of the fastest ones; they span -2..62 um (2 um past the nominal
-0-60 um working range, so that desired trajectories touching 0 or 60 um turn
+|velocity| of the fastest ones; they span -2..62 µm (2 µm past the nominal
+0-60 µm working range, so that desired trajectories touching 0 or 60 µm turn
 around inside the training data; narrowed to the plant's declared stroke) and
 are sampled at the plant's rate (10 kHz for the reference twin).
 
@@ -116,11 +116,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         metavar="UM_S",
         help="speed of the fastest references: the 99th percentile of their |velocity|, "
-        "um/s (default: %(default_velocity)s on the reference twin's 70 um stroke, a third above "
-        "the paper's fastest test, 30 + 30 sin(50 t) um, which peaks at 1500 um/s, so the "
+        "µm/s (default: %(default_velocity)s on the reference twin's 70 µm stroke, a third above "
+        "the paper's fastest test, 30 + 30 sin(50 t) µm, which peaks at 1500 µm/s, so the "
         "turnarounds of that sine lie inside the data; scaled by the stroke on other plants; "
-        "these NURBS settings reach up to about 2850 um/s at 250 x the speed in um/s^2, and "
-        "up to about 3270 um/s at the reference twin's declared 1e6 um/s^2)",
+        "these NURBS settings reach up to about 2850 µm/s at 250 x the speed in µm/s^2, and "
+        "up to about 3270 µm/s at the reference twin's declared 1e6 µm/s^2)",
     )
     velocity.default_velocity = _DefaultVelocity()  # the %(default_velocity)s above
     parser.add_argument(
@@ -136,7 +136,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=_amplitude_range,
         default=None,
         metavar="A|LO:HI",
-        help="with --bandwidth-hz: the amplitude (largest |x - centre|, um) or range of amplitudes "
+        help="with --bandwidth-hz: the amplitude (largest |x - centre|, µm) or range of amplitudes "
         "to track (default: 2:10)",
     )
     add_seed_option(
@@ -155,7 +155,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _amplitude_range(text: str) -> tuple[float, float]:
-    """``A`` or ``LO:HI`` (um) as (LO, HI)."""
+    """``A`` or ``LO:HI`` (µm) as (LO, HI)."""
     parts = text.split(":")
     try:
         values = [float(v) for v in parts]
@@ -165,7 +165,7 @@ def _amplitude_range(text: str) -> tuple[float, float]:
         values = values * 2
     if len(values) != 2 or not all(np.isfinite(v) and v > 0 for v in values) or values[0] > values[1]:
         raise argparse.ArgumentTypeError(
-            f"{text!r} is not an amplitude: give A or LO:HI in um, positive, LO <= HI (e.g. 5 or 2:10)"
+            f"{text!r} is not an amplitude: give A or LO:HI in µm, positive, LO <= HI (e.g. 5 or 2:10)"
         )
     return values[0], values[1]
 
@@ -264,8 +264,8 @@ def _check_speeds(
     """Refuse references faster than the plant declares it accepts, or, given the bandwidth ``request``
     whose speeds these are, a bandwidth excitation that needs more than the plant declares."""
     for what, value, limit, key, unit in (
-        ("|velocity|", velocity_um_s, limits.velocity_um_s, "limits.velocity_um_s", "um/s"),
-        ("|acceleration|", acceleration_um_s2, limits.acceleration_um_s2, "limits.acceleration_um_s2", "um/s^2"),
+        ("|velocity|", velocity_um_s, limits.velocity_um_s, "limits.velocity_um_s", "µm/s"),
+        ("|acceleration|", acceleration_um_s2, limits.acceleration_um_s2, "limits.acceleration_um_s2", "µm/s^2"),
     ):
         if not value > limit:  # a NaN speed is not refused here
             continue
@@ -276,7 +276,7 @@ def _check_speeds(
                 "--plant file"
             )
         raise ConfigError(
-            f"tracking {request.amplitude_um[1]:g} um at --bandwidth-hz {request.bandwidth_hz:g} needs a "
+            f"tracking {request.amplitude_um[1]:g} µm at --bandwidth-hz {request.bandwidth_hz:g} needs a "
             f"{what} of {value:.4g} {unit}, above the plant's declared limit {limit:.4g} {unit} ({key}); "
             f"lower --bandwidth-hz or the largest --amplitude-um, or raise {key} in the --plant file "
             "where the plant's physics allow it"
@@ -298,9 +298,9 @@ def _loop_magnitude(plant, seed: int):
 def _describe_request(request: BandwidthRequest) -> str:
     lo, hi = request.amplitude_um
     return (
-        f"asked for: tracking up to {request.bandwidth_hz:g} Hz at amplitudes {lo:g} .. {hi:g} um, "
-        f"which needs |velocity| up to {request.velocity_um_s:.0f} um/s and |acceleration| up to "
-        f"{request.acceleration_um_s2:.3g} um/s^2 (a {hi:g} um sine at {request.bandwidth_hz:g} Hz)"
+        f"asked for: tracking up to {request.bandwidth_hz:g} Hz at amplitudes {lo:g} .. {hi:g} µm, "
+        f"which needs |velocity| up to {request.velocity_um_s:.0f} µm/s and |acceleration| up to "
+        f"{request.acceleration_um_s2:.3g} µm/s^2 (a {hi:g} µm sine at {request.bandwidth_hz:g} Hz)"
     )
 
 
@@ -308,10 +308,10 @@ def _describe(cov: Coverage) -> str:
     return "\n".join(
         [
             "coverage of the references (what a model trained on this data can be asked for):",
-            f"  position        {cov.position_min_um:.2f} .. {cov.position_max_um:.2f} um",
-            f"  |velocity|      max {cov.velocity_max_um_s:.0f} um/s, "
-            f"99th percentile {cov.velocity_p99_um_s:.0f} um/s (over all samples)",
-            f"  |acceleration|  max {cov.acceleration_max_um_s2:.3g} um/s^2",
+            f"  position        {cov.position_min_um:.2f} .. {cov.position_max_um:.2f} µm",
+            f"  |velocity|      max {cov.velocity_max_um_s:.0f} µm/s, "
+            f"99th percentile {cov.velocity_p99_um_s:.0f} µm/s (over all samples)",
+            f"  |acceleration|  max {cov.acceleration_max_um_s2:.3g} µm/s^2",
         ]
     )
 
@@ -390,7 +390,7 @@ def _references(args: argparse.Namespace, plant: Any, seed: np.random.SeedSequen
                 f"{request.amplitude_um[0]:g}:{request.amplitude_um[1]:g}: {exc}"
             ) from None
         raise ConfigError(
-            f"cannot make references reaching --velocity {args.velocity:g} um/s: {exc}. "
+            f"cannot make references reaching --velocity {args.velocity:g} µm/s: {exc}. "
             "From the command line: lower --velocity, or raise limits.velocity_um_s or limits.acceleration_um_s2 "
             "in the --plant file"
         ) from None

@@ -31,16 +31,16 @@ DESCRIPTION = """\
 Check that the closed loop is fit for learned reference modification, as the
 paper does in its Sec. 4.2, on the digital twin:
 
-  (a) closed-loop hysteresis: PI tracking of 30 + 30 sin(w t) um at w = 5, 15,
+  (a) closed-loop hysteresis: PI tracking of 30 + 30 sin(w t) µm at w = 5, 15,
       30, 50 rad/s, actual against desired, RMS error (paper Fig. 5, Table 3)
   (b) open-loop hysteresis width: controller off, 0-150 V sine voltage, the
       widest vertical gap of the position-voltage loop in % of its span
-  (c) step settling: reference step 20 -> 40 um, 2 % settling time, ms
+  (c) step settling: reference step 20 -> 40 µm, 2 % settling time, ms
       (datasheet: 15 ms step response)
-  (d) disturbance rejection: hold 30 um, a 1.5 V voltage step at t = 2 s,
+  (d) disturbance rejection: hold 30 µm, a 1.5 V voltage step at t = 2 s,
       recovery time, ms (paper Fig. 9: about 30 ms)
   (e) repeatability: one random NURBS reference run 20 times; variance (Eq. 14,
-      um^2) and repetition error (Eq. 13, um) over time (paper Fig. 10)
+      µm^2) and repetition error (Eq. 13, µm) over time (paper Fig. 10)
   (f) frequency response: a multisine, magnitude and phase, -3 dB bandwidth
 
 Checks (b)-(f) are piezotrack.characterize run on the twin with the paper's

@@ -20,7 +20,7 @@ from piezotrack.cli.paths import check_inputs, check_output_dir
 HELP = """\
 Train one Closed-LSTM per feature set (positions; + velocities; + velocities
 and accelerations) on the same twin recordings and compare their modelling
-error (epsmax, epsrms in um, epsaver in %) on fresh random NURBS
+error (epsmax, epsrms in µm, epsaver in %) on fresh random NURBS
 trajectories, beside the paper's Table 2. Writes DIR/features.md and
 DIR/modelling_error.png (the paper's Fig. 11).
 

@@ -11,7 +11,7 @@ import math
 
 from piezotrack.cli.options import add_command, add_read_options, flag_hint, read_options
 from piezotrack.io.inspect import FileReport, inspect_file
-from piezotrack.trajectory import column_name
+from piezotrack.trajectory import column_name, unit_shown
 
 DESCRIPTION = """\
 Show what piezotrack reads from a data file, with the read options you would
@@ -78,7 +78,9 @@ def render(report: FileReport) -> str:
     ]
     lines.append(f"  {'signal':<12} {'unit':<4} {'min':>12} {'max':>12} {'rms':>12} {'NaN/inf':>8}")
     for s in report.signals:
-        lines.append(f"  {s.signal:<12} {s.unit:<4} {_g(s.min):>12} {_g(s.max):>12} {_g(s.rms):>12} {s.nans:>8}")
+        lines.append(
+            f"  {s.signal:<12} {unit_shown(s.unit):<4} {_g(s.min):>12} {_g(s.max):>12} {_g(s.rms):>12} {s.nans:>8}"
+        )
     lines += ["", "trajectories:"]
     shown = report.trajectories[:20]
     for t in shown:

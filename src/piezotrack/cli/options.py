@@ -494,7 +494,7 @@ reading files in other layouts (CSV/.txt/.tsv/.dat, .mat, .npz, .h5/.hdf5):
   --decimal ,              decimal comma (detected with ';' or tab delimiters)
   --time-unit ms           the time column is in ms (or us)
   --rate 5000              no time column: samples at 5 kHz from 0 s
-  --units actual=mm,reference=mm,voltage=mV       converted to um and V
+  --units actual=mm,reference=mm,voltage=mV       converted to µm and V
   --map /run1/t=time_s,/run1/y=actual_um          HDF5 datasets by path
   --map 'Position [mm]=actual_mm'                 a name with its unit
   --resample 10000         time steps vary: interpolate linearly onto 10 kHz
@@ -566,7 +566,7 @@ def add_read_options(parser: argparse.ArgumentParser) -> None:
         metavar="SIGNAL=UNIT,...",
         type=_units,
         default=None,
-        help="units in the file, converted to um and V on reading, e.g. --units "
+        help="units in the file, converted to µm and V on reading, e.g. --units "
         "actual=mm,reference=mm,voltage=mV; positions m, mm, um, nm; voltages V, mV, kV. "
         "Values no piezo stage produces (a position below 1 nm or above 100 mm, a "
         "voltage above 10 kV) are refused with the unit they look like.",

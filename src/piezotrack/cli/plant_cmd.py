@@ -16,7 +16,7 @@ DESCRIPTION = """\
 Inspect the digital twin's configuration.
 
   show   print every parameter of the twin as TOML, one key per line with its
-         unit and meaning in a comment ([V], [um], [N], [s], [Hz]); with --plant,
+         unit and meaning in a comment ([V], [µm], [N], [s], [Hz]); with --plant,
          the defaults overridden by that file (which is validated first), or
          the preset of that name.
   list   the named presets, one line each: name, stage class and the source

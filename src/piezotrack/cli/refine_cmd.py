@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     ratios = ", ".join(f"{name} {last[name] / first[name]:.3g}" for name in first)
     print(f"the last round's measured erms over the given model's: {ratios} (below 1: it tracks better)")
     alone = pi_loop_erms(plant, default_tests(plant), args.seed)
-    beside = ", ".join(f"{name} {alone[name]:.4f} um" for name in alone)
+    beside = ", ".join(f"{name} {alone[name]:.4f} µm" for name in alone)
     print(f"the loop alone on the same tests (the simple answer, no model): {beside}")
     print(f"wrote {args.out}")
     return 0

@@ -27,7 +27,7 @@ write one report, each table beside the paper's numbers:
                 repeatability (Figs. 5, 9, 10)
   Table 2       modelling error of the three feature sets (Fig. 11)
   Fig. 13       NARX, GRU and LSTM on the same recordings
-  Table 3       PID, PI-PISMC, Open-LSTM and Closed-LSTM on 30 + 30 sin(w t) um
+  Table 3       PID, PI-PISMC, Open-LSTM and Closed-LSTM on 30 + 30 sin(w t) µm
                 at 5, 15, 30, 50 rad/s (Figs. 14-16), and whether the paper's
                 ordering holds
   Table 4       RBF-ILC and a well-tuned ILC (five trials each), Closed-LSTM

@@ -43,7 +43,7 @@ amplifier, hysteresis, creep, mechanics with friction, noisy sensor).
 Input (CSV, .mat or .npz, by the suffix of IN): columns
   time_s        sample times, s, uniformly spaced at the plant's rate
                 (10 kHz = 0.0001 s for the reference twin; see --plant)
-  reference_um  the reference position yr, um, inside the plant's stroke
+  reference_um  the reference position yr, µm, inside the plant's stroke
   trajectory    optional id column when the file holds several trajectories
                 (rows of one trajectory contiguous)
 Other columns are read but not played; text columns are left out. Files in
@@ -54,9 +54,9 @@ Output (CSV or .npz, by the suffix of OUT), one row per sample:
   trajectory    id, present when there are several trajectories or --repeat > 1;
                 with --repeat N the runs of trajectory NAME are NAME-r0 ... NAME-r<N-1>
   time_s        as in the input, s
-  reference_um  the reference played, um
-  actual_um     the measured position (with sensor noise), um
-  true_um       the true (noise-free) position, um
+  reference_um  the reference played, µm
+  actual_um     the measured position (with sensor noise), µm
+  true_um       the true (noise-free) position, µm
   voltage_V     the voltage commanded to the amplifier, V
 
 Each run starts at rest at its first reference sample. Run k (counting every

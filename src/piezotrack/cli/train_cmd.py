@@ -237,8 +237,8 @@ def run(args: argparse.Namespace) -> int:
             "the network)"
         )
     print(
-        f"envelope: position {env.stroke_um[0]:.2f}..{env.stroke_um[1]:.2f} um, "
-        f"|v| <= {env.velocity_um_s:.0f} um/s, |a| <= {env.acceleration_um_s2:.3g} um/s^2"
+        f"envelope: position {env.stroke_um[0]:.2f}..{env.stroke_um[1]:.2f} µm, "
+        f"|v| <= {env.velocity_um_s:.0f} µm/s, |a| <= {env.acceleration_um_s2:.3g} µm/s^2"
     )
     health = estimator.model_.meta.get("data_health", {})
     for line in health.get("findings", []):
@@ -268,7 +268,7 @@ def _stroke(args: argparse.Namespace, recordings: list) -> tuple[float, float] |
         return p_lo, p_hi
     if args.stroke[0] < p_lo or args.stroke[1] > p_hi:
         raise ConfigError(
-            f"--stroke {args.stroke[0]:g},{args.stroke[1]:g} um reaches outside the --plant's declared stroke "
-            f"[{p_lo:g}, {p_hi:g}] um; give a --stroke inside it, or leave --stroke out"
+            f"--stroke {args.stroke[0]:g},{args.stroke[1]:g} µm reaches outside the --plant's declared stroke "
+            f"[{p_lo:g}, {p_hi:g}] µm; give a --stroke inside it, or leave --stroke out"
         )
     return args.stroke

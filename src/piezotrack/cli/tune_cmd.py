@@ -29,11 +29,11 @@ recording (--validation, or else the last trajectory of the --data files,
 which is then not trained on):
 
   without --plant, by its modelling error (rms of the estimated minus the
-    recorded reference, um): all your recordings alone can tell;
+    recorded reference, µm): all your recordings alone can tell;
   with --plant NAME|FILE (the twin or plant TOML the data were recorded
     on), by tracking: the validation reference becomes the desired
     trajectory, the trial's model compensates it, the plant plays it, and
-    the score is the measured tracking error (rms, um, after 0.1 s). This
+    the score is the measured tracking error (rms, µm, after 0.1 s). This
     ranks settings by what the model is for; the modelling error can rank
     them otherwise.
 
@@ -125,8 +125,8 @@ def run(args: argparse.Namespace) -> int:
     best = ", ".join(f"{k}={v:g}" for k, v in result.best_settings.items())
     what = "modelling error" if plant is None else "tracking erms"
     print(
-        f"{len(result.rows)} trials ({ok} ok): best validation {what} {result.best_erms_um:.4f} um "
-        f"(defaults, trial 0: {result.default_erms_um:.4f} um) with {best}"
+        f"{len(result.rows)} trials ({ok} ok): best validation {what} {result.best_erms_um:.4f} µm "
+        f"(defaults, trial 0: {result.default_erms_um:.4f} µm) with {best}"
     )
     also = f" and the defaults' model {result.default_model}" if result.default_model else ""
     print(f"wrote {result.model} and {result.table}{also}")

@@ -147,8 +147,9 @@ def _figure(path: Path, rec, predicted, target: str, unit: str) -> None:
     import matplotlib.pyplot as plt
 
     from piezotrack.io.atomic import atomic_write
+    from piezotrack.trajectory import unit_shown
 
-    shown = "µm" if unit == "um" else unit
+    shown = unit_shown(unit)
     t = rec.time
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(9, 5.5), constrained_layout=True)
     top.plot(t, rec[target], lw=1.0, label=f"recorded {target}")

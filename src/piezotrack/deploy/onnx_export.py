@@ -108,8 +108,8 @@ def metadata(model: InverseModel) -> dict:
         "network": model.network.kind,
         "features": dataclasses.asdict(model.spec),
         "n_inputs": model.spec.n_inputs,
-        "feature_order": "positions y(j-past..j+future) um, then velocities um/s, "
-        "then accelerations um/s^2 (central differences)",
+        "feature_order": "positions y(j-past..j+future) µm, then velocities µm/s, "
+        "then accelerations µm/s^2 (central differences)",
         "loop_rate_hz": 1.0 / model.loop_dt,
         "model_rate_hz": 1.0 / model.model_dt,
         "preview_samples": preview_samples(model.spec),
@@ -125,7 +125,7 @@ def metadata(model: InverseModel) -> dict:
         "is not finite (as piezotrack.deploy.streaming)",
         "rate_limit_um_s": model.rate_limit_um_s,
         "state_inputs": state_names(model),
-        "output": "correction c_m(j), um",
+        "output": "correction c_m(j), µm",
     }
 
 

@@ -152,7 +152,7 @@ class RigPlant:
             if "actual" not in signals:
                 raise DataError(
                     f"{type(self).__name__}.play returned {sorted(signals)}; "
-                    "it must include 'actual' (the measured position, um)"
+                    "it must include 'actual' (the measured position, µm)"
                 )
         else:
             signals = {"actual": measured}

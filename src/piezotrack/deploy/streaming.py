@@ -373,8 +373,8 @@ class StreamingCompensator:
         a_lo, a_hi = self.accepted
         if not a_lo <= y0 <= a_hi:
             raise DataError(
-                f"initial_desired must be a finite position in um within {a_lo:g} .. {a_hi:g} "
-                f"(the stroke {self.stroke[0]:g} .. {self.stroke[1]:g} um widened by one span), "
+                f"initial_desired must be a finite position in µm within {a_lo:g} .. {a_hi:g} "
+                f"(the stroke {self.stroke[0]:g} .. {self.stroke[1]:g} µm widened by one span), "
                 f"got {initial_desired!r}"
             )
         spec = self.spec

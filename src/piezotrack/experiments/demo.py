@@ -238,7 +238,7 @@ def table3_markdown(result: DemoResult) -> str:
     return stages.table3_markdown(
         result.table3,
         (stages.PID, "Closed-LSTM"),
-        unit="um",
+        unit="µm",
         spread=result.spread,
         paper_label=stroke_scale(result.plant_config).paper_label(),
     )
@@ -246,7 +246,7 @@ def table3_markdown(result: DemoResult) -> str:
 
 def families_markdown(result: DemoResult) -> str:
     lines = [
-        "| desired trajectory | PI loop erms (um) | Closed-LSTM erms (um) | ratio | Closed-LSTM erms, true (um) |",
+        "| desired trajectory | PI loop erms (µm) | Closed-LSTM erms (µm) | ratio | Closed-LSTM erms, true (µm) |",
         "|---|---|---|---|---|",
     ]
     for c in result.families:
@@ -335,7 +335,7 @@ def table_text(result: DemoResult) -> str:
         f"{'ratio':>6} | {paper_label + ' PI':>8} {paper_label + ' C-LSTM':>11}"
     )
     lines = [
-        "erms (um) of the sines, after the first period"
+        "erms (µm) of the sines, after the first period"
         + (f", Closed-LSTM mean of {len(result.spread.seeds)} seeds" if many else ""),
         head,
         "-" * len(head),
@@ -365,7 +365,7 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
     seeds = result.spread.seeds
     many = len(seeds) > 1
     scale = stroke_scale(result.plant_config)
-    sine = "30 + 30 sin(w t) um" if scale.identity else f"{scale.sine_text()}, the paper's 30 + 30 scaled"
+    sine = "30 + 30 sin(w t) µm" if scale.identity else f"{scale.sine_text()}, the paper's 30 + 30 scaled"
 
     def mean_erms(w: float) -> float:
         return result.spread.spread(sine_key(w), "Closed-LSTM", "erms_um").mean
@@ -394,20 +394,20 @@ def write_demo_report(result: DemoResult, out_dir: str | os.PathLike, *, command
         f"**{summary_line(result)}**",
         "",
         f"Excitation: {s.count} random NURBS references of {s.duration_s:g} s, speeds up to "
-        f"{s.velocity_um_s:g} um/s (99th percentile of the fastest), recorded on the twin in "
+        f"{s.velocity_um_s:g} µm/s (99th percentile of the fastest), recorded on the twin in "
         f"{result.timings_s['excite_s']:.1f} s. Covered: position {result.coverage['position_min_um']:.1f}.."
-        f"{result.coverage['position_max_um']:.1f} um, max |v| {result.coverage['velocity_max_um_s']:.0f} um/s.",
+        f"{result.coverage['position_max_um']:.1f} µm, max |v| {result.coverage['velocity_max_um_s']:.0f} µm/s.",
         f"Training: {s.network}, features {spec.features}, window ({spec.past}, {spec.future}) "
         f"model steps at {1 / result.estimator.model_.model_dt:g} Hz, target {spec.target}, "
         f"{spec.interpolation} interpolation; "
         f"{len(h['val_loss'])} epochs (best {h['best_epoch']}) in {result.timings_s['train_s']:.0f} s. "
-        f"Envelope: |v| <= {env.velocity_um_s:.0f} um/s, |a| <= {env.acceleration_um_s2:.3g} um/s^2.",
+        f"Envelope: |v| <= {env.velocity_um_s:.0f} µm/s, |a| <= {env.acceleration_um_s2:.3g} µm/s^2.",
         "",
         f"## Table 3: tracking of {sine}",
         "",
         scale.describe(),
         "",
-        f"Measured output (with the twin's {result.plant_config.sensor.noise_rms_um:g} um rms sensor noise), "
+        f"Measured output (with the twin's {result.plant_config.sensor.noise_rms_um:g} µm rms sensor noise), "
         "after the first period, over "
         f"{s.periods - 1} periods; the paper's numbers beside. The desired sine continues {TAIL_S * 1e3:g} ms "
         "past the evaluated interval (so the preview does not see it stop at full speed). The PID rows are "

@@ -258,76 +258,32 @@ def closed_loop_hysteresis(
     return tuple(out)
 
 
-def open_loop_hysteresis(
-    config: PlantConfig,
-    *,
-    seed: int = 0,
-    frequency_hz: float = 1.0,
-    cycles: int = 3,
-    v_low: float = 0.0,
-    v_high: float = 150.0,
-) -> OpenLoopHysteresis:
-    """Check (b): the open-loop loop of a ``v_low``–``v_high`` raised cosine voltage.
+def open_loop_hysteresis(config: PlantConfig, *, seed: int = 0) -> OpenLoopHysteresis:
+    """Check (b): the open-loop loop of a 0–150 V raised cosine voltage at 1 Hz.
 
-    The plant starts at rest at ``v_low`` (virgin); the last of ``cycles``
-    cycles is evaluated on the true position
-    (:func:`piezotrack.characterize.hysteresis_loops` on the twin with its controller off).
+    The plant starts at rest at 0 V (virgin); the last of three cycles is evaluated on
+    the true position (:func:`piezotrack.characterize.hysteresis_loops` on the twin with
+    its controller off).
     """
     plant = _plant(config, seed, controller={"kind": "open"})
     (loop,) = characterize.hysteresis_loops(
-        plant, amplitudes=(v_high - v_low,), frequencies_hz=(frequency_hz,), start=v_low, cycles=cycles, output="true"
+        plant, amplitudes=(150.0,), frequencies_hz=(1.0,), start=0.0, cycles=3, output="true"
     ).loops
     return OpenLoopHysteresis(**{f.name: getattr(loop, f.name) for f in dataclasses.fields(loop)})
 
 
-def step_response(
-    config: PlantConfig,
-    *,
-    seed: int = 0,
-    start_um: float = 20.0,
-    end_um: float = 40.0,
-    t_step_s: float = 0.05,
-    duration_s: float = 0.25,
-    band_fraction: float = 0.02,
-) -> StepResponse:
-    """Check (c): a reference step (a jump in one sample) and its settling time
-    (:func:`piezotrack.characterize.step_response`; see the module notes)."""
+def step_response(config: PlantConfig, *, seed: int = 0, start_um: float = 20.0, end_um: float = 40.0) -> StepResponse:
+    """Check (c): a reference step (a jump in one sample) and its 2 % settling time
+    (:func:`piezotrack.characterize.step_response` with its other defaults; see the module notes)."""
     return characterize.step_response(
-        _plant(config, seed, _SteppingTwin),
-        start_um=start_um,
-        end_um=end_um,
-        t_step_s=t_step_s,
-        duration_s=duration_s,
-        band_fraction=band_fraction,
-        slew_limited=False,
+        _plant(config, seed, _SteppingTwin), start_um=start_um, end_um=end_um, slew_limited=False
     )
 
 
-def disturbance_rejection(
-    config: PlantConfig,
-    *,
-    seed: int = 0,
-    hold_um: float = 30.0,
-    disturbance_V: float = 1.5,
-    t_onset_s: float = 2.0,
-    duration_s: float = 2.5,
-    filter_s: float = 1e-3,
-    band_factor: float = 3.0,
-    hold_s: float = 5e-3,
-) -> DisturbanceRejection:
-    """Check (d): a voltage disturbance step while holding ``hold_um``
-    (:func:`piezotrack.characterize.disturbance_rejection` on ``disturbance_V``; module notes)."""
-    return characterize.disturbance_rejection(
-        _plant(config, seed),
-        hold_um=hold_um,
-        size=disturbance_V,
-        input="disturbance_V",
-        t_onset_s=t_onset_s,
-        duration_s=duration_s,
-        filter_s=filter_s,
-        band_factor=band_factor,
-        hold_s=hold_s,
-    )
+def disturbance_rejection(config: PlantConfig, *, seed: int = 0, hold_um: float = 30.0) -> DisturbanceRejection:
+    """Check (d): a 1.5 V disturbance step on ``disturbance_V`` while holding ``hold_um``
+    (:func:`piezotrack.characterize.disturbance_rejection` with its other defaults; module notes)."""
+    return characterize.disturbance_rejection(_plant(config, seed), hold_um=hold_um, input="disturbance_V")
 
 
 def repeatability_test(

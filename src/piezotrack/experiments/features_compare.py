@@ -74,7 +74,7 @@ def write_features_report(result: FeatureComparison, out_dir: str | os.PathLike,
     t = np.arange(result.reference.shape[0]) * result.dt
     for name, trace in result.traces.items():
         ax.plot(t, trace - result.reference, label=name, lw=0.8)
-    label(ax, "time (s)", "estimated - actual reference (um)")
+    label(ax, "time (s)", "estimated - actual reference (µm)")
     save_figure(fig, out / "modelling_error.png")
     text = "\n".join(
         [
@@ -97,6 +97,6 @@ def write_features_report(result: FeatureComparison, out_dir: str | os.PathLike,
 
 def table2_markdown(result: FeatureComparison) -> str:
     return "\n".join(
-        f"{k:12s} epsmax {e.epsmax_um:.4f} um  epsrms {e.epsrms_um:.4f} um  epsaver {e.epsaver_percent:.3f} %"
+        f"{k:12s} epsmax {e.epsmax_um:.4f} µm  epsrms {e.epsrms_um:.4f} µm  epsaver {e.epsaver_percent:.3f} %"
         for k, e in result.errors.items()
     )

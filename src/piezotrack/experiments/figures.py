@@ -36,7 +36,7 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 import numpy as np
@@ -46,6 +46,9 @@ from matplotlib.figure import Figure
 
 from piezotrack.errors import DataError
 from piezotrack.io.atomic import atomic_write
+
+if TYPE_CHECKING:  # the figures read what the sine stage measured; no import at run time
+    from piezotrack.experiments.stages import SineTest
 
 __all__ = [
     "COLORS",
@@ -240,15 +243,6 @@ def legend_right(ax: Axes) -> Any:
 # --------------------------------------------------------------------------- sine-test figures
 
 
-class _SineTest(Protocol):  # what the figures read of piezotrack.experiments.stages.SineTest
-    omega_rad_s: float
-    runs: Mapping[str, Any]
-    errors: Mapping[str, Any]
-    true_errors: Mapping[str, Any]
-    skip_s: float
-    end: int
-
-
 #: One colour per method in every sine-test figure (the reproduction's report uses the same).
 METHOD_COLORS: Mapping[str, str] = {
     "Closed-LSTM": COLORS[0],
@@ -291,7 +285,7 @@ def _error(run: Any, signal: str, end: int) -> np.ndarray:
 
 
 def tracking_errors_figure(
-    sines: Mapping[float, _SineTest], *, compensated: str = "Closed-LSTM", methods: Sequence[str] | None = None
+    sines: Mapping[float, SineTest], *, compensated: str = "Closed-LSTM", methods: Sequence[str] | None = None
 ) -> Figure:
     """Tracking error over time at each frequency, and a zoom of the compensated method's.
 
@@ -364,7 +358,7 @@ def tracking_errors_figure(
 
 
 def error_loops_figure(
-    sines: Mapping[float, _SineTest],
+    sines: Mapping[float, SineTest],
     *,
     columns: Sequence[Sequence[str]] = (("PID",), ("Closed-LSTM",)),
     compensated: str = "Closed-LSTM",
@@ -414,7 +408,7 @@ def error_loops_figure(
 
 
 def erms_figure(
-    sines: Mapping[float, _SineTest],
+    sines: Mapping[float, SineTest],
     paper_rows: Mapping[float, Mapping[str, Sequence[float]]],
     *,
     noise_rms_um: float,

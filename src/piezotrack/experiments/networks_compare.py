@@ -202,7 +202,7 @@ def networks_markdown(
     first column is headed ``what`` and names each model by ``labels``.
     """
     with_eaver = bool(paper) and all(len(p) > 2 for p in paper.values())
-    head = f"| {what} | epsmax (um) | epsrms (um) | epsaver (%) | paper epsmax (um) | paper epsrms (um) |"
+    head = f"| {what} | epsmax (µm) | epsrms (µm) | epsaver (%) | paper epsmax (µm) | paper epsrms (µm) |"
     rows = [head + (" paper epsaver (%) |" if with_eaver else ""), "|---" * (7 if with_eaver else 6) + "|"]
     for name, e in result.errors.items():
         p = paper.get(name, (float("nan"),) * 3)

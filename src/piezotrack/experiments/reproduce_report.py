@@ -153,7 +153,7 @@ def _fig13_spread(result: Reproduction) -> list[str]:
     rows = [
         f"Over the {len(seeds)} seeds ({', '.join(map(str, seeds))}), mean (min–max):",
         "",
-        "| network | epsmax (um) | epsrms (um) | epsaver (%) |",
+        "| network | epsmax (µm) | epsrms (µm) | epsaver (%) |",
         "|---|---|---|---|",
     ]
     for name in result.fig13.errors:

@@ -292,7 +292,7 @@ def table3_markdown(
     methods : iterable of str
         The rows at each frequency, in order (each must be in the tests and in the paper's table).
     unit : str
-        How the column heads write µm ("um" for plain-ASCII output).
+        How the column heads write µm ("µm" for plain-ASCII output).
     spread : SeedTable, optional
         Figures over several seeds: a method with rows in it is shown as
         ``mean (min–max)`` over its seeds (:meth:`~.seed_stats.Spread.cell`)

@@ -137,7 +137,7 @@ class BandwidthTest:
     Attributes
     ----------
     name : str
-        Its kind, e.g. ``"sine 10 um"`` (one line of the figure per kind).
+        Its kind, e.g. ``"sine 10 µm"`` (one line of the figure per kind).
     frequency_hz : float
         Its frequency (the band edge of a band-limited one), Hz.
     desired : ndarray of shape (n,), µm
@@ -169,9 +169,9 @@ def bandwidth_tests(rate_hz: float, *, short: bool = False) -> list[BandwidthTes
     --------
     >>> tests = bandwidth_tests(10_000.0)
     >>> len(tests), tests[0].name, tests[0].frequency_hz
-    (19, 'sine 10 um', 8.0)
+    (19, 'sine 10 µm', 8.0)
     >>> [t.name for t in bandwidth_tests(10_000.0, short=True)]
-    ['sine 10 um', 'sine 5 um', 'band-limited 5 um']
+    ['sine 10 µm', 'sine 5 µm', 'band-limited 5 µm']
     """
     if not (np.isfinite(rate_hz) and rate_hz > 0):
         raise ConfigError(f"rate_hz must be a positive number of Hz, got {rate_hz!r}")
@@ -180,11 +180,11 @@ def bandwidth_tests(rate_hz: float, *, short: bool = False) -> list[BandwidthTes
     for small in (False,) if short else (False, True):
         for f, a in sines:
             a = SMALL_UM if small else a
-            out.append(_sine(f"sine {a:g} um", f, a, rate_hz))
+            out.append(_sine(f"sine {a:g} µm", f, a, rate_hz))
     for omega in () if short else PAPER_OMEGAS:
         period = 2 * np.pi / omega
         t = np.arange(int(round(4 * period * rate_hz))) / rate_hz
-        out.append(BandwidthTest("paper sine 30 um", omega / (2 * np.pi), CENTRE_UM + 30.0 * np.sin(omega * t), period))
+        out.append(BandwidthTest("paper sine 30 µm", omega / (2 * np.pi), CENTRE_UM + 30.0 * np.sin(omega * t), period))
     for i, band in enumerate(BANDS_HZ[-1:] if short else BANDS_HZ):
         i = len(BANDS_HZ) - 1 if short else i  # the same seed for the same band
         x = bandlimited(
@@ -195,7 +195,7 @@ def bandwidth_tests(rate_hz: float, *, short: bool = False) -> list[BandwidthTes
             amplitude_um=BAND_AMPLITUDE_UM,
             seed=TEST_SEED + i,
         )
-        out.append(BandwidthTest(f"band-limited {BAND_AMPLITUDE_UM:g} um", band, x, SETTLE_S))
+        out.append(BandwidthTest(f"band-limited {BAND_AMPLITUDE_UM:g} µm", band, x, SETTLE_S))
     return out
 
 
@@ -336,7 +336,7 @@ def fast_references(
     ):
         if need > limit:
             raise ConfigError(
-                f"tracking {amplitude_um[1]:g} um at {bandwidth_hz:g} Hz needs a |{what}| of "
+                f"tracking {amplitude_um[1]:g} µm at {bandwidth_hz:g} Hz needs a |{what}| of "
                 f"{need:.4g}, above the plant's declared limits.{key} = {limit:.4g}; use the "
                 f"{FAST_PRESET!r} preset or a plant that declares at least that"
             )
@@ -498,10 +498,10 @@ def table_markdown(result: TrackingBandwidth) -> str:
 
 #: The figure's panels: a title and the test kinds (:attr:`BandwidthRow.test`) each draws.
 FIGURE_PANELS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("sines, 10 µm (5 µm above 75 Hz)", ("sine 10 um", "sine 5 um")),
-    ("sines, 2 µm", ("sine 2 um",)),
-    ("band-limited, 5 µm peak (f: band edge)", ("band-limited 5 um",)),
-    ("the paper's sines, 30 µm", ("paper sine 30 um",)),
+    ("sines, 10 µm (5 µm above 75 Hz)", ("sine 10 µm", "sine 5 µm")),
+    ("sines, 2 µm", ("sine 2 µm",)),
+    ("band-limited, 5 µm peak (f: band edge)", ("band-limited 5 µm",)),
+    ("the paper's sines, 30 µm", ("paper sine 30 µm",)),
 )
 
 

@@ -131,12 +131,12 @@ def _warn_stroke(path: Path, table: Table, col: str, source: str, signal: str, u
         scaled = span / factor * unit_factor(signal, better)
         hint = (
             f"if the file is in {better}, declare it with units={{{signal!r}: {better!r}}} "
-            f"(then a span of {scaled:.6g} um)"
+            f"(then a span of {scaled:.6g} µm)"
         )
         suggest = {"units": f"{signal}={better}"}
     text = (
-        f"column {name}: the {signal} position spans {span:.6g} um ({what}, outside "
-        f"{PLAUSIBLE_SPAN_MIN_UM:g} to {PLAUSIBLE_SPAN_MAX_UM:g} um), read in {unit}; {hint}"
+        f"column {name}: the {signal} position spans {span:.6g} µm ({what}, outside "
+        f"{PLAUSIBLE_SPAN_MIN_UM:g} to {PLAUSIBLE_SPAN_MAX_UM:g} µm), read in {unit}; {hint}"
     )
     logger.warning("%s: %s", path, text)
     table.warnings.append((text, suggest))

@@ -35,6 +35,7 @@ import logging
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -219,25 +220,18 @@ def read_table(path: Path, options: ReadOptions, required: tuple[str, ...]) -> T
     return convert(path, table, options)
 
 
-def read_trajectory(
-    path: PathLike,
-    *,
-    mapping: Mapping[str, str] | None = None,
-    expected_rate_hz: float | None = None,
-    rate_tol: float = 1e-3,
-    required: Sequence[str] = (),
-    options: ReadOptions | None = None,
-) -> Trajectory:
-    """Read a file that holds exactly one trajectory; see :func:`read_trajectories`.
+def read_trajectory(path: PathLike, **read: Any) -> Trajectory:
+    """Read a file that holds exactly one trajectory.
+
+    ``read`` takes the keywords of :func:`read_trajectories` (``mapping``,
+    ``expected_rate_hz``, ``rate_tol``, ``required``, ``options``).
 
     Raises
     ------
     DataError
         As :func:`read_trajectories`, or when the file holds several trajectories.
     """
-    found = read_trajectories(
-        path, mapping=mapping, expected_rate_hz=expected_rate_hz, rate_tol=rate_tol, required=required, options=options
-    )
+    found = read_trajectories(path, **read)
     if len(found) != 1:
         names = ", ".join(repr(tr.name) for tr in found[:5]) + (", ..." if len(found) > 5 else "")
         raise DataError(

@@ -138,7 +138,7 @@ class ReadOptions:
         (from 0 s); with a time column the two must agree.
     units : mapping of str to str
         Unit per signal, e.g. ``{"actual": "mm", "voltage": "mV"}``; positions in
-        ``m``, ``mm``, ``um`` (``µm``), ``nm``, voltages in ``V``, ``mV``, ``kV``.
+        ``m``, ``mm``, ``µm`` (``µm``), ``nm``, voltages in ``V``, ``mV``, ``kV``.
         Values are converted to µm and V on reading.
     resample_hz : float, optional
         Resample each trajectory onto a uniform grid at this rate, Hz, by linear

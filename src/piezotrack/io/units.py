@@ -140,7 +140,7 @@ def check_plausible(path: Path, column: str, source: str, signal: str, unit: str
         return  # a constant zero is a plausible record (a stage at rest)
     if kind == "position":
         bad = peak < POSITION_MIN_UM or peak > POSITION_MAX_UM
-        target, limits = 10.0, f"{POSITION_MIN_UM:g} um to {POSITION_MAX_UM:g} um"
+        target, limits = 10.0, f"{POSITION_MIN_UM:g} µm to {POSITION_MAX_UM:g} µm"
     else:
         bad = peak > VOLTAGE_MAX_V
         target, limits = 10.0, f"up to {VOLTAGE_MAX_V:g} V"

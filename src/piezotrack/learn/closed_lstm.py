@@ -37,16 +37,16 @@ def check_stroke(stroke: object, name: str) -> tuple[float, float]:
     >>> check_stroke((60, 0), "stroke_um")
     Traceback (most recent call last):
     ...
-    piezotrack.errors.ConfigError: stroke_um must be (lo, hi) in um with lo < hi, got (60, 0)
+    piezotrack.errors.ConfigError: stroke_um must be (lo, hi) in µm with lo < hi, got (60, 0)
     """
     try:
         lo, hi = (float(v) for v in stroke)  # type: ignore[union-attr]
     except (TypeError, ValueError):
-        raise ConfigError(f"{name} must be two numbers (lo, hi) in um, got {stroke!r}") from None
+        raise ConfigError(f"{name} must be two numbers (lo, hi) in µm, got {stroke!r}") from None
     if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise ConfigError(f"{name} must be finite (lo, hi) in um, got {stroke!r}")
+        raise ConfigError(f"{name} must be finite (lo, hi) in µm, got {stroke!r}")
     if not lo < hi:
-        raise ConfigError(f"{name} must be (lo, hi) in um with lo < hi, got {stroke!r}")
+        raise ConfigError(f"{name} must be (lo, hi) in µm with lo < hi, got {stroke!r}")
     return lo, hi
 
 
@@ -188,7 +188,7 @@ class ClosedLSTM(NetworkMethod):
         if r is not None and (
             isinstance(r, bool) or not isinstance(r, (int, float, np.floating)) or not (math.isfinite(r) and r > 0)
         ):
-            raise ConfigError(f"ClosedLSTM.rate_limit_um_s must be a finite number > 0 um/s or None, got {r!r}")
+            raise ConfigError(f"ClosedLSTM.rate_limit_um_s must be a finite number > 0 µm/s or None, got {r!r}")
 
     def fit(self, recordings: Sequence[Trajectory], *, progress: bool = True) -> ClosedLSTM:
         """Learn the inverse from closed-loop recordings with ``reference`` and ``actual``."""
@@ -222,7 +222,7 @@ class ClosedLSTM(NetworkMethod):
         )
         if self.stroke_um is None and not stroke[1] > stroke[0]:
             raise DataError(
-                f"the recordings' references never move (all {stroke[0]:g} um), so there is no stroke "
+                f"the recordings' references never move (all {stroke[0]:g} µm), so there is no stroke "
                 "to learn; record references that sweep the range, or give stroke_um"
             )
         fastest = max(float(np.max(np.abs(np.diff(r["reference"])))) for r in recordings) / loop_dt

@@ -48,6 +48,7 @@ from piezotrack.trajectory import Trajectory
 
 __all__ = [
     "SATURATION_DILATE",
+    "Finding",
     "HealthReport",
     "LeadingTransient",
     "MotionEnvelope",
@@ -108,11 +109,33 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
+@dataclasses.dataclass(frozen=True)
+class Finding:
+    """What every detector returns (its result adds what it measured).
+
+    Attributes
+    ----------
+    found : bool
+        The detector found its pathology.
+    mask : ndarray of bool, shape (n,)
+        The affected samples.
+    count : int
+        How many (the detector says what it counts).
+    description : str
+        One line, for the report.
+    """
+
+    found: bool
+    mask: np.ndarray
+    count: int
+    description: str
+
+
 # --- quantisation -------------------------------------------------------------------------------
 
 
 @dataclasses.dataclass(frozen=True)
-class Quantisation:
+class Quantisation(Finding):
     """Whether a signal sits on a grid of levels, and the grid's step.
 
     Attributes
@@ -137,12 +160,8 @@ class Quantisation:
     """
 
     signal: str
-    found: bool
     step: float
     levels: int
-    mask: np.ndarray
-    count: int
-    description: str
 
 
 def _grid_step(values: np.ndarray) -> float:
@@ -197,14 +216,14 @@ def detect_quantisation(x: np.ndarray, *, name: str = "signal") -> Quantisation:
         )
     else:
         description = f"{name} is not quantised ({levels} distinct levels in {x.size} samples)"
-    return Quantisation(name, found, step if found else 0.0, levels, mask, count, description)
+    return Quantisation(found, mask, count, description, signal=name, step=step if found else 0.0, levels=levels)
 
 
 # --- a saturated closed loop --------------------------------------------------------------------
 
 
 @dataclasses.dataclass(frozen=True)
-class Saturation:
+class Saturation(Finding):
     """Samples where a closed loop ran saturated.
 
     Attributes
@@ -224,13 +243,9 @@ class Saturation:
     description : str
     """
 
-    found: bool
-    mask: np.ndarray
-    count: int
     speed_limit: float
     speed_samples: int
     rail_samples: int
-    description: str
 
 
 def detect_saturation(
@@ -321,14 +336,22 @@ def detect_saturation(
         )
     else:
         description = f"{rec.name or 'recording'}: no saturation found"
-    return Saturation(found, mask, count, vmax, int(by_speed.sum()), int(by_rail.sum()), description)
+    return Saturation(
+        found,
+        mask,
+        count,
+        description,
+        speed_limit=vmax,
+        speed_samples=int(by_speed.sum()),
+        rail_samples=int(by_rail.sum()),
+    )
 
 
 # --- step references and the motion envelope ----------------------------------------------------
 
 
 @dataclasses.dataclass(frozen=True)
-class StepReference:
+class StepReference(Finding):
     """Jumps of a reference: one-sample changes far above any the actual position makes.
 
     Attributes
@@ -345,12 +368,8 @@ class StepReference:
     description : str
     """
 
-    found: bool
-    mask: np.ndarray
-    count: int
     largest_jump: float
     actual_step: float
-    description: str
     transient: np.ndarray | None = None
 
 
@@ -379,7 +398,7 @@ def detect_step_reference(rec: Trajectory, *, factor: float = STEP_FACTOR) -> St
     y = np.asarray(rec["actual"], float)
     mask = np.zeros(r.size, bool)
     if r.size < 2:
-        return StepReference(False, mask, 0, 0.0, 0.0, "too short to judge steps")
+        return StepReference(False, mask, 0, "too short to judge steps", largest_jump=0.0, actual_step=0.0)
     dr = np.abs(np.diff(r))
     dy = float(np.max(np.abs(np.diff(y))))
     floor = 1e-12 * max(float(np.ptp(r)), 1.0)
@@ -399,7 +418,9 @@ def detect_step_reference(rec: Trajectory, *, factor: float = STEP_FACTOR) -> St
     else:
         description = f"{name}: the reference has no steps"
     transient = _step_transients(r, y, mask, SATURATION_DILATE) if count else np.zeros(r.size, bool)
-    return StepReference(bool(count), mask, count, largest, dy, description, transient)
+    return StepReference(
+        bool(count), mask, count, description, largest_jump=largest, actual_step=dy, transient=transient
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -446,7 +467,7 @@ def motion_envelope(
     if not any(s.found for s in steps):
         env = MotionRange.covering([r["reference"] for r in recordings], dt)
         return MotionEnvelope(
-            env, env.velocity_um_s, "reference", f"envelope of the references: |v| <= {env.velocity_um_s:.4g} um/s"
+            env, env.velocity_um_s, "reference", f"envelope of the references: |v| <= {env.velocity_um_s:.4g} µm/s"
         )
     lo = min(min(float(np.min(r["reference"])), float(np.min(r["actual"]))) for r in recordings)
     hi = max(max(float(np.max(r["reference"])), float(np.max(r["actual"]))) for r in recordings)
@@ -463,8 +484,8 @@ def motion_envelope(
         env,
         env.velocity_um_s,
         "actual",
-        f"the references jump ({jumps} steps): envelope from the actual motion, |v| <= {vel:.4g} um/s, "
-        f"|a| <= {acc:.4g} um/s^2",
+        f"the references jump ({jumps} steps): envelope from the actual motion, |v| <= {vel:.4g} µm/s, "
+        f"|a| <= {acc:.4g} µm/s^2",
     )
 
 
@@ -472,7 +493,7 @@ def motion_envelope(
 
 
 @dataclasses.dataclass(frozen=True)
-class LeadingTransient:
+class LeadingTransient(Finding):
     """A rest and steps at the start of an open-loop recording, before the steady excitation.
 
     Attributes
@@ -494,14 +515,10 @@ class LeadingTransient:
         E.g. "0.00-3.42 s: rest, then a -87 V step with ringing".
     """
 
-    found: bool
     start: int
     rest_end: int
     steps: tuple[tuple[int, float], ...]
     ringing: bool
-    mask: np.ndarray
-    count: int
-    description: str
 
 
 def _noise_level(u: np.ndarray) -> float:
@@ -547,7 +564,9 @@ def detect_leading_transient(
     """
     u = _as_1d(u, "input")
     n = u.size
-    empty = LeadingTransient(False, 0, 0, (), False, np.zeros(n, bool), 0, "no leading rest or step")
+    empty = LeadingTransient(
+        False, np.zeros(n, bool), 0, "no leading rest or step", start=0, rest_end=0, steps=(), ringing=False
+    )
     if n < 10:
         return empty
     span = float(np.ptp(u))
@@ -600,14 +619,16 @@ def detect_leading_transient(
     description = f"0.00-{start * dt:.2f} s: {what}"
     mask = np.zeros(n, bool)
     mask[:start] = True
-    return LeadingTransient(True, start, rest_end, tuple(steps), ringing, mask, start, description)
+    return LeadingTransient(
+        True, mask, start, description, start=start, rest_end=rest_end, steps=tuple(steps), ringing=ringing
+    )
 
 
 # --- the orientation of a hysteresis loop --------------------------------------------------------
 
 
 @dataclasses.dataclass(frozen=True)
-class Orientation:
+class Orientation(Finding):
     """The orientation of an input-output loop.
 
     Attributes
@@ -632,10 +653,6 @@ class Orientation:
     gain_sign: float
     relative_area: float
     lag_samples: int
-    found: bool
-    mask: np.ndarray
-    count: int
-    description: str
 
 
 def _lag(u: np.ndarray, y: np.ndarray, max_lag: int) -> int:
@@ -668,7 +685,16 @@ def detect_orientation(
     u, y = u[ok], y[ok]
     su, sy = float(np.ptp(u)) if u.size else 0.0, float(np.ptp(y)) if y.size else 0.0
     if u.size < 10 or not (su > 0 and sy > 0):
-        return Orientation("none", 1.0, 0.0, 0, False, np.zeros(n, bool), 0, "too little motion to judge a loop")
+        return Orientation(
+            False,
+            np.zeros(n, bool),
+            0,
+            "too little motion to judge a loop",
+            orientation="none",
+            gain_sign=1.0,
+            relative_area=0.0,
+            lag_samples=0,
+        )
     c = float(np.corrcoef(u, y)[0, 1])
     sign = 1.0 if c >= 0 else -1.0
     area = 0.5 * float(np.sum(u[:-1] * y[1:] - u[1:] * y[:-1]))
@@ -701,7 +727,16 @@ def detect_orientation(
         found = False
         description = f"the {io} loop is {orientation} (area {rel:.3g} of its box per cycle)"
     mask = np.full(n, found)
-    return Orientation(orientation, sign, rel, lag, found, mask, int(mask.sum()), description)
+    return Orientation(
+        found,
+        mask,
+        int(mask.sum()),
+        description,
+        orientation=orientation,
+        gain_sign=sign,
+        relative_area=rel,
+        lag_samples=lag,
+    )
 
 
 # --- the whole recording ------------------------------------------------------------------------

@@ -81,7 +81,7 @@ def default_stroke(references, within: tuple[float, float] | None = None) -> tup
         from piezotrack.errors import DataError
 
         raise DataError(
-            f"the training references do not move: every sample is {lo:.6g} um, so there is no "
+            f"the training references do not move: every sample is {lo:.6g} µm, so there is no "
             "stroke to learn; train on recordings whose reference sweeps the stage's range"
         )
     if within is None:

@@ -561,7 +561,7 @@ def extend_end(
         raise DataError(f"desired must be a non-empty 1-D array, got shape {yd.shape}")
     if not deceleration_um_s2 > 0:
         raise ConfigError(
-            f"deceleration_um_s2 must be a number > 0 um/s^2 (inf: stop at once), got {deceleration_um_s2!r}"
+            f"deceleration_um_s2 must be a number > 0 µm/s^2 (inf: stop at once), got {deceleration_um_s2!r}"
         )
     v0 = (yd[-1] - yd[-2]) / dt if yd.size >= 2 else 0.0
     tail = end_tail(yd[-1], v0, dt, samples, deceleration_um_s2=deceleration_um_s2, stroke_um=stroke_um)

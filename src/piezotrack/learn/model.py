@@ -359,8 +359,8 @@ class InverseModel:
         lo, hi = self.stroke_um
         if kind == "limits":  # saturation, not chatter: the loop is asked for what it cannot give
             log.warning(
-                "the compensated reference sits at the stroke clamp [%g, %g] um or moves at the slew limit "
-                "(%.3g um per sample) for %d or more samples in a row on %d of %d samples (%.1f%%), the first at "
+                "the compensated reference sits at the stroke clamp [%g, %g] µm or moves at the slew limit "
+                "(%.3g µm per sample) for %d or more samples in a row on %d of %d samples (%.1f%%), the first at "
                 "sample %d: the desired trajectory asks for more than the model's stroke and speed; retrain with "
                 "data covering it, or slow it down",
                 lo,
@@ -375,12 +375,12 @@ class InverseModel:
             return
         what = (
             f"flips direction from sample to sample (steps of {CHATTER_STEP_SHARE:.0%} or more of the "
-            f"{max_step:.3g} um slew step, {CHATTER_RUN} or more in a row)"
+            f"{max_step:.3g} µm slew step, {CHATTER_RUN} or more in a row)"
         )
         raise ReferenceChatterError(
             f"the compensated reference chatters: it {what} on {count} of {mask.size} samples ({share:.1%}), "
             f"the first at sample {first} (t = {first * self.loop_dt:.4g} s). The network is driven where it was "
-            "not trained: smooth the desired trajectory (a noisy or quantised one), check its units (um), or "
+            "not trained: smooth the desired trajectory (a noisy or quantised one), check its units (µm), or "
             "retrain with a stroke that covers the data's own (stroke_um)",
             kind=kind,
             first=first,
@@ -420,15 +420,15 @@ class InverseModel:
         bad = ~np.isfinite(yd)
         if bad.any():
             i = int(np.argmax(bad))
-            raise DataError(f"desired sample {i} is {yd[i]}; every sample must be a finite number in um")
+            raise DataError(f"desired sample {i} is {yd[i]}; every sample must be a finite number in µm")
         a_lo, a_hi = accepted_range(self.stroke_um)
         far = (yd < a_lo) | (yd > a_hi)
         if far.any():  # not an extrapolation any more: a wrong unit, a glitch or garbage
             i = int(np.argmax(far))
             lo, hi = self.stroke_um
             raise DataError(
-                f"desired sample {i} (t = {i * self.loop_dt:.4g} s) is {yd[i]:.6g} um, more than the stroke's "
-                f"span away from the model's stroke [{lo:g}, {hi:g}] um; check the units (positions in um) "
+                f"desired sample {i} (t = {i * self.loop_dt:.4g} s) is {yd[i]:.6g} µm, more than the stroke's "
+                f"span away from the model's stroke [{lo:g}, {hi:g}] µm; check the units (positions in µm) "
                 "and the data"
             )
         findings = self.envelope.findings(yd, self.loop_dt, tolerance=ENVELOPE_TOLERANCE)

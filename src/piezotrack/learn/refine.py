@@ -187,5 +187,5 @@ def refine_table(history: Sequence[RefineRound], noise_rms_um: float | None = No
         lines.append("| " + " | ".join(cells) + " |")
     if noise_rms_um:
         lines.append("")
-        lines.append(f"sensor noise {noise_rms_um:g} um rms: the floor of a measured erms")
+        lines.append(f"sensor noise {noise_rms_um:g} µm rms: the floor of a measured erms")
     return "\n".join(lines)

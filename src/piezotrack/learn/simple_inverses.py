@@ -23,7 +23,7 @@ Examples
 >>> fir = fit_fir_inverse([u], [y], past=2, future=2)
 >>> float(np.max(np.abs(fir.predict(u)[2:-2] - y[2:-2]))) < 1e-9
 True
->>> table = score_inverses({"model": [y + 0.1], "FIR": [fir.predict(u)], "trivial": [u]}, [y], unit="um")
+>>> table = score_inverses({"model": [y + 0.1], "FIR": [fir.predict(u)], "trivial": [u]}, [y], unit="µm")
 >>> table.best_simple().name, table.learned_beats_simple()
 ('FIR', False)
 """
@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from piezotrack.errors import DataError
+from piezotrack.trajectory import unit_shown
 
 __all__ = [
     "FIRInverse",
@@ -228,7 +229,7 @@ class ValidationTable:
         rows named :data:`TRIVIAL` and :data:`FIR` (or starting with them) are
         the simple inverses.
     unit : str
-        The target's unit ("um" or "V").
+        The target's unit ("µm" or "V").
     target_rms : float
         The rms of the target about its mean, in ``unit`` (the percentages' base).
     held_out : str
@@ -272,7 +273,7 @@ class ValidationTable:
         """One line: did the learned inverse beat the simple ones, by how much."""
         best, learned = self.best_simple(), self.learned
         ratio = learned.rms_error / best.rms_error if best.rms_error > 0 else math.inf
-        unit = _shown(self.unit)
+        unit = unit_shown(self.unit)
         if self.learned_beats_simple():
             return (
                 f"{learned.name} beats the best simple inverse ({best.name}) on validation: "
@@ -285,7 +286,7 @@ class ValidationTable:
 
     def format(self) -> str:
         """A text table, one row per inverse."""
-        unit = _shown(self.unit)
+        unit = unit_shown(self.unit)
         name_w = max(len("inverse"), *(len(r.name) for r in self.rows))
         lines = [
             f"validation on {self.held_out or 'held-out data'} ({self.samples} samples, target rms "
@@ -330,11 +331,6 @@ class ValidationTable:
             raise DataError(
                 f"the stored validation table is malformed ({exc}); retrain or re-validate the model"
             ) from None
-
-
-def _shown(unit: str) -> str:
-    """The unit as printed: µm for "um"."""
-    return "µm" if unit == "um" else unit
 
 
 def _num(x: float) -> str:

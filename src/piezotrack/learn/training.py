@@ -299,15 +299,15 @@ def check_same_unit(rec: Trajectory) -> None:
     name = rec.name or "(unnamed)"
     if ref_span < MIN_SPAN_UM:
         raise DataError(
-            f"recording {name}: the reference spans {ref_span:.3g} um, so it does not move; training needs a "
-            f"reference that moves over the stroke (positions in um; declare the file's units if they are m or mm)"
+            f"recording {name}: the reference spans {ref_span:.3g} µm, so it does not move; training needs a "
+            f"reference that moves over the stroke (positions in µm; declare the file's units if they are m or mm)"
         )
     ratio = act_span / ref_span
     if not 1 / MAX_SPAN_RATIO <= ratio <= MAX_SPAN_RATIO:
         raise DataError(
-            f"recording {name}: the measured position spans {act_span:.4g} um but the reference {ref_span:.4g} um "
+            f"recording {name}: the measured position spans {act_span:.4g} µm but the reference {ref_span:.4g} µm "
             f"(ratio {ratio:.3g}); in a closed loop the measurement follows the reference, so both must be in the "
-            "same unit (um): declare each column's unit when reading the file"
+            "same unit (µm): declare each column's unit when reading the file"
         )
 
 
@@ -381,7 +381,7 @@ def extreme_pairs(pairs) -> list[int]:
     The model's envelope covers every recording, so these must be trained on: held out, the one
     recording at the corner of what was asked (the largest amplitude at the highest frequency,
     say) would be claimed as covered but never learned (a fast model held out such a
-    25,500 µm/s recording and erred 0.40 um on it, against 0.04 um when it trained on it).
+    25,500 µm/s recording and erred 0.40 µm on it, against 0.04 µm when it trained on it).
 
     >>> a = (np.array([[0.0], [1.0]]), np.array([0.0, 1.0]))
     >>> b = (np.array([[-3.0], [0.5]]), np.array([0.2, 0.3]))

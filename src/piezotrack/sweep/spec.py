@@ -23,7 +23,7 @@ A SPEC file looks like this (every key is checked; unknown ones are errors)::
     family = "triangle"
     duration_s = 1.0
     skip_s = 0.1                     # start left out of the errors, s
-    scale = true                     # map 0..60 um onto the plant's working range
+    scale = true                     # map 0..60 µm onto the plant's working range
     settings = { period_s = 0.5 }
 
 Method parameters with a dot set a field of a nested settings object:

@@ -107,10 +107,10 @@ def bandlimited(
         raise ConfigError(f"low_hz must lie in (0, bandwidth_hz = {band:g}] Hz, got {low_hz!r}")
     amplitude = float(amplitude_um)
     if not (math.isfinite(amplitude) and amplitude > 0):
-        raise ConfigError(f"amplitude_um must be a positive number of um, got {amplitude_um!r}")
+        raise ConfigError(f"amplitude_um must be a positive number of µm, got {amplitude_um!r}")
     offset = float(offset_um)
     if not math.isfinite(offset):
-        raise ConfigError(f"offset_um must be a finite number of um, got {offset_um!r}")
+        raise ConfigError(f"offset_um must be a finite number of µm, got {offset_um!r}")
     ramp = min(0.1, duration_s / 4) if ramp_s is None else float(ramp_s)
     if not (math.isfinite(ramp) and 0 <= ramp <= duration_s / 2):
         raise ConfigError(f"ramp_s must lie in [0, duration_s / 2 = {duration_s / 2:g}] s, got {ramp_s!r}")

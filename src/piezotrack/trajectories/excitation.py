@@ -131,9 +131,9 @@ def excitation_specs(
     if max_velocity_um_s is not None:
         if not velocity_um_s < max_velocity_um_s:
             raise ConfigError(
-                f"the excitation's speed {velocity_um_s:g} um/s (99th percentile of |v|) is not below the "
-                f"plant's declared limit {max_velocity_um_s:g} um/s; ask for a lower speed (at most about "
-                f"{max_velocity_um_s / 1.5:.4g} um/s leaves the fastest samples room) or raise the limit"
+                f"the excitation's speed {velocity_um_s:g} µm/s (99th percentile of |v|) is not below the "
+                f"plant's declared limit {max_velocity_um_s:g} µm/s; ask for a lower speed (at most about "
+                f"{max_velocity_um_s / 1.5:.4g} µm/s leaves the fastest samples room) or raise the limit"
             )
         top = min(top, float(max_velocity_um_s))
     default_acc = max(4e5, 250.0 * velocity_um_s)
@@ -253,7 +253,7 @@ class BandwidthRequest:
         lo, hi = (float(a) for a in amplitude_um)
         if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi):
             raise ConfigError(
-                f"amplitude_um must be (smallest, largest) with 0 < smallest <= largest um, got {amplitude_um!r}"
+                f"amplitude_um must be (smallest, largest) with 0 < smallest <= largest µm, got {amplitude_um!r}"
             )
         if not (np.isfinite(bandwidth_hz) and bandwidth_hz > 0):
             raise ConfigError(f"bandwidth_hz must be a positive number of Hz, got {bandwidth_hz!r}")
@@ -307,8 +307,8 @@ def bandwidth_references(
     a_lo, a_hi = req.amplitude_um
     if 2 * a_hi > hi - lo:
         raise ConfigError(
-            f"the largest amplitude {a_hi:g} um does not fit the position range {lo:g} .. {hi:g} um twice "
-            f"(centre +- amplitude); give at most {(hi - lo) / 2:g} um"
+            f"the largest amplitude {a_hi:g} µm does not fit the position range {lo:g} .. {hi:g} µm twice "
+            f"(centre +- amplitude); give at most {(hi - lo) / 2:g} µm"
         )
     if not 0 <= slow_fraction <= 1:
         raise ConfigError(f"slow_fraction must lie in [0, 1], got {slow_fraction!r}")

@@ -67,7 +67,7 @@ class Amplifier:
 @dataclass(frozen=True)
 class Hysteresis:
     # Piezo stacks and flexure stages: about 0.01 .. 2 um/V; 10 um/V is a generous cap.
-    d_p: float = _p(0.511, "um/V", "piezo gain: x_h = d_p*u - h", 0.0, 10.0, open_low=True)
+    d_p: float = _p(0.511, "µm/V", "piezo gain: x_h = d_p*u - h", 0.0, 10.0, open_low=True)
     alpha: float = _p(0.28, "", "Bouc-Wen alpha (< 1)", 0.0, 1.0)
     beta: float = _p(0.0125, "1/V", "Bouc-Wen beta (must exceed |gamma|)", 0.0, 1.0)
     gamma: float = _p(0.0030, "1/V", "Bouc-Wen gamma", -1.0, 1.0)
@@ -87,7 +87,7 @@ class Creep:
 
 @dataclass(frozen=True)
 class Mechanics:
-    stiffness_N_per_um: float = _p(35.0, "N/um", "actuator stiffness k", 1e-3, 1e4)
+    stiffness_N_per_um: float = _p(35.0, "N/µm", "actuator stiffness k", 1e-3, 1e4)
     resonance_hz: float = _p(2_000.0, "Hz", "first mechanical resonance", 1.0, 1e5)
     damping_ratio: float = _p(0.05, "", "damping ratio of the first mode", 0.0, 10.0)
 
@@ -103,17 +103,17 @@ class Mechanics:
 
 @dataclass(frozen=True)
 class Friction:
-    sigma0_N_per_um: float = _p(20.0, "N/um", "LuGre bristle stiffness", 0.0, 1e4)
-    sigma1_Ns_per_um: float = _p(2e-3, "N*s/um", "LuGre bristle damping", 0.0, 1.0)
-    sigma2_Ns_per_um: float = _p(2e-4, "N*s/um", "viscous friction", 0.0, 1.0)
+    sigma0_N_per_um: float = _p(20.0, "N/µm", "LuGre bristle stiffness", 0.0, 1e4)
+    sigma1_Ns_per_um: float = _p(2e-3, "N*s/µm", "LuGre bristle damping", 0.0, 1.0)
+    sigma2_Ns_per_um: float = _p(2e-4, "N*s/µm", "viscous friction", 0.0, 1.0)
     fc_N: float = _p(3.0, "N", "Coulomb friction force", 0.0, 1e4, open_low=True)
     fs_N: float = _p(4.0, "N", "static (stiction) force", 0.0, 1e4, open_low=True)
-    vs_um_per_s: float = _p(200.0, "um/s", "Stribeck velocity", 1e-3, 1e6)
+    vs_um_per_s: float = _p(200.0, "µm/s", "Stribeck velocity", 1e-3, 1e6)
 
 
 @dataclass(frozen=True)
 class Sensor:
-    noise_rms_um: float = _p(0.05, "um", "white measurement noise, rms per sample", 0.0, 10.0)
+    noise_rms_um: float = _p(0.05, "µm", "white measurement noise, rms per sample", 0.0, 10.0)
     filter_corner_hz: float = _p(1_000.0, "Hz", "feedback low-pass corner", 0.0, 1e6, open_low=True)
     filter_gain: float = _p(1.0, "", "feedback low-pass DC gain G0", 0.1, 10.0)
     # Off (0) in the reference twin; sensor conversion plus ADC and DSP latency, whole samples.
@@ -129,13 +129,13 @@ class Controller:
     )
     # The loop must also be stable: validate() checks the linearised loop (see
     # piezotrack.twin.stability); these ranges only refuse absurd numbers.
-    kp_V_per_um: float = _p(0.25, "V/um", "proportional gain", 0.0, 100.0)
+    kp_V_per_um: float = _p(0.25, "V/µm", "proportional gain", 0.0, 100.0)
     ti_s: float = _p(0.37e-3, "s", "integral time (Ki = Kp/Ti)", 1e-6, 1e3)
     u_min: float = _p(-30.0, "V", "lowest controller output (anti-windup)", -1000.0, 1000.0)
     u_max: float = _p(150.0, "V", "highest controller output (anti-windup)", -1000.0, 1000.0)
     smc_lambda_per_s: float = _p(2_000.0, "1/s", "PISMC sliding surface s = e + lambda*int(e)", 0.0, 1e6)
     smc_gain_V: float = _p(1.0, "V", "PISMC switching gain", 0.0, 1000.0)
-    smc_boundary_um: float = _p(0.5, "um", "PISMC boundary layer width (sat(s/phi))", 1e-6, 1e3)
+    smc_boundary_um: float = _p(0.5, "µm", "PISMC boundary layer width (sat(s/phi))", 1e-6, 1e3)
 
 
 @dataclass(frozen=True)
@@ -143,13 +143,13 @@ class Limits:
     """The range of motion the twin accepts (:attr:`motion` gives it as one
     :class:`~piezotrack.motion.MotionRange`; the key names follow it)."""
 
-    stroke_min_um: float = _p(-5.0, "um", "lowest commandable reference (nominal working range 0-60 um)", -1e4, 1e4)
-    stroke_max_um: float = _p(65.0, "um", "highest commandable reference (nominal working range 0-60 um)", -1e4, 1e4)
+    stroke_min_um: float = _p(-5.0, "µm", "lowest commandable reference (nominal working range 0-60 µm)", -1e4, 1e4)
+    stroke_max_um: float = _p(65.0, "µm", "highest commandable reference (nominal working range 0-60 µm)", -1e4, 1e4)
     velocity_um_s: float = _p(
-        5_000.0, "um/s", "largest reference speed accepted (per sample step too)", 0.0, 1e7, open_low=True
+        5_000.0, "µm/s", "largest reference speed accepted (per sample step too)", 0.0, 1e7, open_low=True
     )
     acceleration_um_s2: float = _p(
-        1e6, "um/s^2", "largest reference acceleration (declared; the twin checks speed only)", 0.0, 1e12, open_low=True
+        1e6, "µm/s^2", "largest reference acceleration (declared; the twin checks speed only)", 0.0, 1e12, open_low=True
     )
 
     @property
@@ -414,9 +414,9 @@ def _check_stability(c: PlantConfig) -> None:
             return
         raise ConfigError(
             f"controller.smc_gain_V: the PI sliding-mode switching law (smc_gain_V = "
-            f"{c.controller.smc_gain_V:g} V over a {c.controller.smc_boundary_um:g} um boundary layer) "
+            f"{c.controller.smc_gain_V:g} V over a {c.controller.smc_boundary_um:g} µm boundary layer) "
             f"makes the twin limit-cycle: in a short probe (a hold and a sine) its true position swings "
-            f"{chatter:.4g} um beyond what the PI part alone does, more than {stability.chatter_limit_um(c):.3g} um "
+            f"{chatter:.4g} µm beyond what the PI part alone does, more than {stability.chatter_limit_um(c):.3g} µm "
             f"({stability.CHATTER_SHARE:.0%} of the stroke); {stability.diagnose_switching(c)}"
         )
     key, advice = stability.diagnose(c, PlantConfig())
@@ -447,6 +447,6 @@ def show(config: PlantConfig) -> str:
     m = config.mechanics
     lines.append(
         f"\n# derived: mass {m.mass_kg:.4g} kg, damping {m.damping_Ns_per_m:.4g} N*s/m, "
-        f"Ki = Kp/Ti = {config.controller.kp_V_per_um / config.controller.ti_s:.4g} V/(um*s)"
+        f"Ki = Kp/Ti = {config.controller.kp_V_per_um / config.controller.ti_s:.4g} V/(µm*s)"
     )
     return "\n".join(lines) + "\n"

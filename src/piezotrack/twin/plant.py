@@ -242,7 +242,7 @@ class TwinPlant:
             lo, hi = divergence_bounds(self.config)
             raise DataError(
                 f"the twin diverged in run {self._runs - b + i} at t = {k * self.dt:.6g} s (sample {k}): "
-                f"its true position became {true[i, k]:.4g} um, outside {lo:g}..{hi:g} um "
+                f"its true position became {true[i, k]:.4g} µm, outside {lo:g}..{hi:g} µm "
                 f"({DIVERGENCE_FACTOR:g} x the plant's reach); the configuration or the inputs make "
                 "the loop unstable: lower the controller gains or the feed-forward/disturbance inputs"
             )

@@ -250,8 +250,8 @@ def diagnose_switching(c: Any) -> str:
             hi = mid
     phi = c.controller.smc_boundary_um
     return (
-        f"with the other values as given it stays within {limit:.3g} um for controller.smc_gain_V "
-        f"below about {lo:.3g} V (or widen controller.smc_boundary_um = {phi:g} um, which lowers "
+        f"with the other values as given it stays within {limit:.3g} µm for controller.smc_gain_V "
+        f"below about {lo:.3g} V (or widen controller.smc_boundary_um = {phi:g} µm, which lowers "
         f"the gain K/phi inside the boundary layer)"
     )
 
