@@ -33,9 +33,9 @@ markdown_extensions:
       base_path: ["."]
       check_paths: true
 
-extra_javascript:
-  - javascripts/mathjax.js
-  - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js
+# the math (pymdownx.arithmatex) becomes MathML when the site is built: no script, no CDN
+hooks:
+  - docs_hooks/mathml.py
 
 plugins:
   - search
