@@ -18,7 +18,7 @@ from piezotrack.errors import DataError
 from piezotrack.io.columns import SIGNAL_OF_COLUMN, TIME_COLUMN, Table
 from piezotrack.io.layout import ReadOptions
 from piezotrack.io.units import check_plausible, kind_of, time_factor, unit_factor
-from piezotrack.trajectory import SIGNAL_UNITS, column_name
+from piezotrack.trajectory import SIGNAL_UNITS, column_name, unit_shown
 
 logger = logging.getLogger(__name__)
 
@@ -90,7 +90,7 @@ def convert(path: Path, table: Table, options: ReadOptions) -> Table:
         factor = unit_factor(signal, unit)
         if factor != 1.0:
             columns[col] = columns[col] * factor
-            table.notes.append(f"{signal}: column {source} in {unit}, converted to {native} (x{factor:g})")
+            table.notes.append(f"{signal}: column {source} in {unit}, converted to {unit_shown(native)} (x{factor:g})")
         check_plausible(path, col, source, signal, unit, columns[col], table.where)
         _warn_stroke(path, table, col, source, signal, unit, columns[col])
     for signal in options.units:

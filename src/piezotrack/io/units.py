@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from piezotrack.errors import ConfigError, DataError
-from piezotrack.trajectory import SIGNAL_UNITS, column_name
+from piezotrack.trajectory import SIGNAL_UNITS, column_name, unit_shown
 
 #: Position units, in µm per unit.
 POSITION_UNITS: Mapping[str, float] = {"m": 1e6, "mm": 1e3, "um": 1.0, "µm": 1.0, "μm": 1.0, "nm": 1e-3}
@@ -155,7 +155,7 @@ def check_plausible(path: Path, column: str, source: str, signal: str, unit: str
     hi = float(np.nanmax(values)) / factor
     name = column if source == column else f"{source} (read as {column})"
     raise DataError(
-        f"{path}: column {name}: values range from {lo:.6g} to {hi:.6g} {unit} (largest "
+        f"{path}: column {name}: values range from {lo:.6g} to {hi:.6g} {unit_shown(unit)} (largest "
         f"|value| at {where(row)}), which is not a plausible {kind} for a piezo stage "
         f"({limits}); it looks like {best}: declare the unit, "
         f"units={{{signal!r}: {best!r}}}, if the file is in {best}",
