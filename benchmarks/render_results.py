@@ -9,8 +9,11 @@ record and the list of them, ``benchmarks.md`` (:data:`INDEX`), into --out (defa
 that folder's page already. Every table on a
 page says which record and which command it came from; the machine, the commit
 and the load during the run stand at the top. Nothing on the pages is typed:
-rerun a script, then this, to change them. Pages of records that no longer exist
-are removed (only pages this renderer made, marked by their first line).
+rerun a script, then this, to change them. Each table, the named figures and the
+printed output stand in a pymdownx.snippets section (``table-1``, ``table-2``, ...,
+``figures``, ``output``), so that another page (docs/notes/) includes one by the
+page's path and the section's name instead of copying its numbers. Pages of records
+that no longer exist are removed (only pages this renderer made, marked by their first line).
 --committed renders only the records git tracks, so the pages committed beside them
 never point at a record that is not in the repository.
 """
@@ -94,25 +97,23 @@ def page(record: dict[str, Any], record_path: str) -> str:
     if record.get("note"):
         lines.append(f"- Note: {record['note']}")
     lines.append("")
-    for t in record.get("tables", []):
-        lines += [f"## {t['title']}" if t.get("title") else "## Table", "", _source(record, record_path), ""]
-        lines += _table(t["columns"], t["rows"]) + [""]
+    for i, t in enumerate(record.get("tables", []), 1):
+        lines += [f"## {t['title']}" if t.get("title") else "## Table", ""]
+        lines += _section(f"table-{i}", [_source(record, record_path), "", *_table(t["columns"], t["rows"])])
     if record.get("values"):
-        lines += ["## Figures", "", _source(record, record_path), ""]
         rows = [[name, v.get("value"), v.get("unit", "")] for name, v in record["values"].items()]
-        lines += _table(["figure", "value", "unit"], rows) + [""]
+        lines += ["## Figures", ""]
+        lines += _section("figures", [_source(record, record_path), "", *_table(["figure", "value", "unit"], rows)])
     if record.get("output"):
-        lines += [
-            "## Printed output",
-            "",
-            _source(record, record_path),
-            "",
-            "```text",
-            record["output"].rstrip("\n"),
-            "```",
-            "",
-        ]
+        lines += ["## Printed output", ""]
+        lines += _section("output", [_source(record, record_path), "", "```text", record["output"].rstrip("\n"), "```"])
     return "\n".join(lines)
+
+
+def _section(name: str, body: Sequence[str]) -> list[str]:
+    """``body`` between the markers of a pymdownx.snippets section: another page includes it with
+    ``--8<-- "docs/results/<script>.md:<name>"`` (``table-1``, ``table-2``, ..., ``figures``, ``output``)."""
+    return [f"<!-- --8<-- [start:{name}] -->", *body, "", f"<!-- --8<-- [end:{name}] -->", ""]
 
 
 def index(records: Sequence[tuple[str, dict[str, Any]]]) -> str:
