@@ -37,6 +37,7 @@ RENDERER = "render_results.py"
 #: folder, ``{bandwidth}`` the folder of the one ``tracking_bandwidth.py --quick`` run (its model and
 #: JSON feed the scripts that read them).
 SMALLEST: dict[str, list[list[str]]] = {
+    "bad_input_probes.py": [["--only", "24.7"]],
     "baselines_sines.py": [["--trials", "1"]],
     "busy_training.py": [["--quick"]],
     "cli_startup.py": [["--runs", "1"]],
