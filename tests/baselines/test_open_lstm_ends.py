@@ -123,7 +123,8 @@ def test_a_start_and_an_end_at_turning_points_are_continued(fitted, sine_run, co
 
 def test_the_old_behaviour_is_rest_rest(fitted, held_out):
     _, measured, _ = held_out
-    smoothed = low_pass(measured, 1 / RATE, SMOOTH_HZ)
+    # the training input filter first (one signal path), then the smoothing asked for
+    smoothed = low_pass(low_pass(measured, 1 / RATE, fitted.input_filter_hz), 1 / RATE, SMOOTH_HZ)
     np.testing.assert_array_equal(
         fitted.feedforward(measured, smooth_hz=SMOOTH_HZ, initial_state="rest", final_state="rest"),
         fitted.voltage_of(smoothed),

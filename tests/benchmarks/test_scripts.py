@@ -49,6 +49,7 @@ SMALLEST: dict[str, list[list[str]]] = {
     "loop_rates.py": [["--rates", "2000", "--quick"]],
     "open_loop_identify.py": [["--quick"]],
     "open_loop_inverses.py": [["--count", "1", "--epochs", "1", "--seq-len", "50"]],
+    "open_loop_lab.py": [["--seeds", "0", "--epochs", "1", "--hidden", "4"]],
     "open_lstm_ends.py": [["--seeds", "0", "--epochs", "1", "--hidden", "4"]],
     "paper_calibrate.py": [
         ["--quick", "--evals", "1"],

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 
 import numpy as np
 import pytest
@@ -122,7 +123,10 @@ def test_pi_feedforward_on_the_rest_starts_from_its_cycle_with_a_warning(lab, pi
     assert np.abs(run["voltage"] - applied)[:500].max() > 10.0
 
 
-def test_open_lstm_refuses_the_noisy_displacement_naming_noise_then_smoothed(lab, tmp_path, capsys, caplog):
+def test_open_lstm_feeds_forward_the_noisy_displacement_with_read_options_only(lab, tmp_path, capsys, caplog):
+    """The training low-pass goes over the desired displacement too (one signal path), so its
+    sensor noise is neither refused for its speed nor fed to the network; the window is chosen
+    on validation among the default ones, and the choice is printed."""
     d, applied = lab
     model = tmp_path / "lstm.ptk"
     args = [
@@ -149,6 +153,11 @@ def test_open_lstm_refuses_the_noisy_displacement_naming_noise_then_smoothed(lab
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "Open-LSTM" in out and "PI inverse" in out and "untrained" in out
+    tried = re.search(r"window: (\S+) ms, the lowest validation error of those tried \((.*) rms\)", out)
+    assert tried is not None, out
+    scores = dict(re.findall(r"(\d+,\d+) ms ([\d.]+) V", tried.group(2)))
+    assert set(scores) == {"8,8", "20,20", "40,40"}
+    assert float(scores[tried.group(1)]) == min(float(v) for v in scores.values())
     ff = [
         "feedforward",
         "--model",
@@ -161,21 +170,20 @@ def test_open_lstm_refuses_the_noisy_displacement_naming_noise_then_smoothed(lab
         "time_s,desired_um",
         *OPEN_LOOP_LAB_READ,
     ]
-    assert main(ff) == 2
-    err = capsys.readouterr().err
-    assert "sensor noise" in err and "--smooth-hz" in err and "--allow-extrapolation" in err
-    assert "compensate" not in err
     with caplog.at_level(logging.WARNING):
-        assert main([*ff, "--smooth-hz", "20"]) == 0
+        assert main(ff) == 0
     assert "starts mid-cycle" in caplog.text and "own first cycle" in caplog.text
     (run,) = read_trajectories(tmp_path / "v.csv")
     error = run["voltage"] - applied
-    # measured (seed 0, 40 epochs, 16 units): 1.87 V rms over the whole rest, 2.05 V in its first 0.2 s
-    # (the network first run over the trajectory's own first cycle), 1.89 between, 1.31 in the last 0.2 s
-    # (the preview continues the last cycle); benchmarks/open_lstm_ends.py over seeds 0-2: 1.51-1.87 V
-    assert np.isfinite(error).all() and rms(error) < 3.0, rms(error)
-    assert rms(error[:1000]) < 4.0 and rms(error[-1000:]) < 3.0, (rms(error[:1000]), rms(error[-1000:]))
-    # from its rest state and with the preview stopped dead (before): 13.7 V and 20.1 V rms at the ends
+    # measured (seed 0, 40 epochs, 16 units, the 40 ms window chosen): 1.22 V rms over the whole rest
+    # (1.92-2.08 V over seeds 0-1 with the old 8 ms window and 64 units)
+    assert np.isfinite(error).all() and rms(error) < 1.5, rms(error)
+    assert rms(error[:1000]) < 3.0 and rms(error[-1000:]) < 3.0, (rms(error[:1000]), rms(error[-1000:]))
+    # smoothing further still works, and from its rest state with the preview stopped dead (before)
+    # the ends are far worse
+    assert main([*ff, "--smooth-hz", "20"]) == 0
+    (run,) = read_trajectories(tmp_path / "v.csv")
+    assert rms(run["voltage"] - applied) < 1.5
     assert main([*ff, "--smooth-hz", "20", "--initial-state", "rest", "--final-state", "rest"]) == 0
     (run,) = read_trajectories(tmp_path / "v.csv")
     before = run["voltage"] - applied

@@ -34,6 +34,7 @@ from piezotrack.baselines.pi_model_file import load_pi_model, save_pi_model
 from piezotrack.baselines.prandtl_ishlinskii import PrandtlIshlinskii, inverse_parameters
 from piezotrack.errors import ConfigError, DataError
 from piezotrack.learn.data_health import HealthReport, assess_recording
+from piezotrack.learn.features import FeatureSpec
 from piezotrack.learn.model_file import MAPS_VOLTAGE, check_maps, load_model, read_description, save_model
 from piezotrack.learn.simple_inverses import (
     FIR,
@@ -119,6 +120,9 @@ class Identification:
         Findings that did not stop the fit (a loop of the wrong orientation accepted, ...).
     health : tuple of HealthReport
         The data-health findings, one per recording.
+    choice : str
+        Where several feature windows were tried (``feature_choices``): which one was kept
+        and each one's validation error; "" otherwise.
     """
 
     model: Any
@@ -127,6 +131,7 @@ class Identification:
     validation: ValidationTable | None
     warnings: tuple[str, ...]
     health: tuple[HealthReport, ...]
+    choice: str = ""
 
     def summary(self, recordings: int) -> str:
         """One line on what was fitted on ``recordings`` recordings and how well it fits them."""
@@ -229,6 +234,7 @@ def identify_open_loop(
     accept_orientation: bool = False,
     validation_fraction: float = 0.2,
     open_lstm: dict[str, Any] | None = None,
+    feature_choices: Sequence[FeatureSpec] = (),
     progress: bool = False,
 ) -> Identification:
     """Fit a feed-forward model on open-loop recordings, checking the data and scoring the fit.
@@ -261,6 +267,10 @@ def identify_open_loop(
         Share of each recording's fitted part held out, in [0, 0.5); 0: none.
     open_lstm : dict, optional
         Open-LSTM: keyword arguments of :class:`OpenLSTM` (network size, features, train, ...).
+    feature_choices : sequence of FeatureSpec
+        Open-LSTM and linear: feature windows to try in place of ``open_lstm["features"]``.
+        Each is trained, and the one with the lowest validation error is kept (reported in
+        :attr:`Identification.choice`); without validation blocks, the first is kept.
     progress : bool
         Open-LSTM: show the training progress bar.
     """
@@ -307,12 +317,16 @@ def identify_open_loop(
     pi = PrandtlIshlinskii(pi_thresholds(volts, operators))
     pi.fit_many(volts, actual, masks=fit_masks)
     pi.loop_dt_ = recordings[0].dt
+    choice, validation = "", None
+    validate, held_out = any(m.any() for m in val_masks), "; ".join(blocks)
     if method == "pi":
         log.info("PI model: weights %s µm/V, residual %.3f µm rms", np.round(pi.weights_, 4), pi.rms_residual_)
         _explains_nothing(pi.rms_residual_, pi.position_rms_, "PI model", "µm")
         if not pi.weights_[0] > 0:
             inverse_parameters(pi.weights_, pi.thresholds_)  # raises the explanation
         model: Any = pi
+        if validate:
+            validation = _validate(pi, method, pi, recordings, fit_masks, val_masks, held_out)
     else:
         settings = dict(open_lstm or {})
         if method == "linear":
@@ -320,15 +334,36 @@ def identify_open_loop(
         pieces = _pieces(recordings, fit_masks)
         if not pieces:
             raise DataError("no fitted stretch of the recordings is long enough to train on; record longer")
-        model = fit_method(OpenLSTM(**settings), recordings=pieces, progress=progress)
-    validation = None
-    if any(m.any() for m in val_masks):
-        validation = _validate(model, method, pi, recordings, fit_masks, val_masks, "; ".join(blocks))
+        tried = []
+        for spec in feature_choices or [settings.get("features")]:
+            candidate = fit_method(OpenLSTM(**{**settings, "features": spec}), recordings=pieces, progress=progress)
+            table = _validate(candidate, method, pi, recordings, fit_masks, val_masks, held_out) if validate else None
+            tried.append((candidate, table))
+            if table is None:
+                break  # no validation block to choose on: the first window
+        model, validation = min(tried, key=lambda c: c[1].learned.rms_error if c[1] is not None else 0.0)
+        choice = _window_choice(model, tried, len(feature_choices)) if len(feature_choices) > 1 else ""
+    if validation is not None:
         if validation.learned.percent_of_rms >= 100 * EXPLAINS_NOTHING:
             _explains_nothing(
                 validation.learned.rms_error, validation.target_rms, f"{validation.learned.name} (on validation)", "V"
             )
-    return Identification(model, method, tuple(spans), validation, tuple(warnings), tuple(reports))
+    return Identification(model, method, tuple(spans), validation, tuple(warnings), tuple(reports), choice)
+
+
+def _window_ms(model: OpenLSTM) -> str:
+    """The model's past and future window, ms, e.g. '40,40 ms'."""
+    spec = model.model_.spec
+    step_ms = 1e3 * model.model_.loop_dt * spec.decimation
+    return f"{spec.past * step_ms:g},{spec.future * step_ms:g} ms"
+
+
+def _window_choice(kept: OpenLSTM, tried: list[tuple[OpenLSTM, ValidationTable | None]], offered: int) -> str:
+    """One line: the window kept and what each one tried scored on validation."""
+    if tried[0][1] is None:
+        return f"window: {_window_ms(kept)} (no validation block to choose among {offered} windows on)"
+    scores = ", ".join(f"{_window_ms(m)} {t.learned.rms_error:.4g} {t.unit}" for m, t in tried if t is not None)
+    return f"window: {_window_ms(kept)}, the lowest validation error of those tried ({scores} rms)"
 
 
 def blocks_of(mask: np.ndarray, rec: Trajectory) -> str:

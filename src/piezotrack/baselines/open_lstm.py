@@ -111,12 +111,14 @@ def _feedforward_envelope_error(exc: EnvelopeRangeError, filter_hz: float | None
     text = "; ".join(str(f) for f in findings) or str(exc)
     fast = [f for f in findings if getattr(f, "quantity", None) in ("velocity", "acceleration")]
     if fast:
+        further = round((filter_hz or 100.0) / 5, 1)
         hint = (
             "A measured displacement used as the desired trajectory moves this fast through its sensor noise, "
-            f"not its motion: smooth it (smooth_hz={filter_hz or 100:g}, a zero-phase low-pass; the model's "
-            "training positions were low-passed so), or accept the speed with allow_extrapolation=True"
+            f"not its motion: smooth it further (smooth_hz={further:g}, a zero-phase low-pass below the "
+            f"{filter_hz or 0:g} Hz one the training positions went through), or accept the speed with "
+            "allow_extrapolation=True"
         )
-        suggest = {"smooth_hz": f"{filter_hz or 100:g}", "allow_extrapolation": ""}
+        suggest = {"smooth_hz": f"{further:g}", "allow_extrapolation": ""}
     else:
         hint = "Identify on data that covers it, or feed forward anyway with allow_extrapolation=True"
         suggest = {"allow_extrapolation": ""}
@@ -485,9 +487,12 @@ class OpenLSTM(NetworkMethod):
         desired_um : ndarray of shape (n,), µm
         allow_extrapolation : bool
         smooth_hz : float, optional
-            A zero-phase low-pass (Hz) of the desired positions first (for a measured
+            A further zero-phase low-pass (Hz) of the desired positions (for a measured
             displacement with sensor noise), over the trajectory with its lead-in and
-            continuation, so the filter's own ends fall outside it.
+            continuation, so the filter's own ends fall outside it. The training input
+            filter (``input_filter_hz``, the low-pass the training positions went through)
+            is always applied first, so the network and the envelope check see the desired
+            positions as training saw the measured ones.
         initial_state, final_state : {"auto", "rest", "cycle"}
             The motion before the first and after the last sample (see :data:`END_STATES`): by
             default a trajectory that starts moving (mid-cycle) is preceded by its own first cycle
@@ -510,16 +515,24 @@ class OpenLSTM(NetworkMethod):
             model.check_desired(raw, dt=dt, allow_extrapolation=True)  # raises the explanation
         if not np.isfinite(raw).all():
             model.check_desired(raw, allow_extrapolation=True)  # raises the explanation
-        smooth = (lambda y: low_pass(y, model.loop_dt, smooth_hz)) if smooth_hz else (lambda y: y)
+
+        # One signal path: the network learnt from positions low-passed at input_filter_hz, so the
+        # desired positions go through that same low-pass (then through smooth_hz's, if asked for)
+        def smooth(y: np.ndarray) -> np.ndarray:
+            y = low_pass(y, model.loop_dt, self.input_filter_hz)
+            return low_pass(y, model.loop_dt, smooth_hz) if smooth_hz else y
+
+        corners = [c for c in (smooth_hz, self.input_filter_hz) if c]
+        slowest = min(corners) if corners else None  # the filter that settles slowest sets the ends' length
         # where the motion is judged and the cycles found: smoothed over the trajectory's point mirrors
         # at both ends, so the low-pass's own ends do not bend it
-        pad = min(raw.size - 1, self._end_samples(smooth_hz))
+        pad = min(raw.size - 1, self._end_samples(slowest))
         detect = smooth(np.concatenate([_mirror(raw, pad, None), raw, _mirror(raw[::-1], pad, None)[::-1]]))
         detect = detect[pad : pad + raw.size]
         lead = tail = np.zeros(0)
-        samples = self._end_samples(smooth_hz)
+        samples = self._end_samples(slowest)
         stroke = model.envelope.stroke_um
-        horizon = self._horizon(smooth_hz)
+        horizon = self._horizon(slowest)
         moving = starts_mid_cycle(detect) or ends_moving(detect[::-1], horizon)
         if initial_state == "cycle" or (initial_state == "auto" and moving):
             lead, kind = lead_in(raw, samples, step=model.spec.decimation, detect=detect, stroke_um=stroke)

@@ -16,7 +16,8 @@ from piezotrack.cli.options import (
     read_options,
     train_config,
 )
-from piezotrack.learn.defaults import DEFAULT_MODEL_RATE_HZ, DEFAULT_SEQ_LEN, DEFAULT_THREADS
+from piezotrack.errors import ConfigError
+from piezotrack.learn.defaults import DEFAULT_MODEL_RATE_HZ, DEFAULT_SEQ_LEN, DEFAULT_THREADS, OPEN_LOOP_WINDOWS_MS
 from piezotrack.learn.features import FEATURE_SETS, FeatureSpec, Timing
 from piezotrack.registry_names import IDENTIFY_METHODS, NETWORK_NAMES, identify_method_name
 
@@ -104,9 +105,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument(
         "--window",
         type=ms_pair,
-        default=(8.0, 8.0),
+        default=None,
         metavar="PAST_MS,FUTURE_MS",
-        help="past and future window, ms (default 8,8: 4 model steps each at the default 500 Hz)",
+        help="past and future window, ms (default: each of "
+        + ", ".join(f"{w:g},{w:g}" for w in OPEN_LOOP_WINDOWS_MS)
+        + " is trained and the one with the lowest validation error kept; the choice is printed)",
     )
     g.add_argument(
         "--model-rate",
@@ -154,13 +157,29 @@ def run(args: argparse.Namespace) -> int:
     for path in args.data:
         recordings += read_trajectories(path, options=read_options(args), required=("voltage", "actual"))
     settings = None
+    choices: list = []
     if args.method != "pi":  # a PI model has no window, no model rate and no network
-        past, future = args.window
-        spec, filter_hz = Timing(args.model_rate, past, future, args.input_filter or None).resolve(
-            recordings[0].rate_hz, FeatureSpec(args.features)
-        )
+        windows = [args.window] if args.window else [(w, w) for w in OPEN_LOOP_WINDOWS_MS]
+        for past, future in windows:
+            timing = Timing(args.model_rate, past, future, args.input_filter or None)
+            try:
+                spec, filter_hz = timing.resolve(recordings[0].rate_hz, FeatureSpec(args.features))
+            except ConfigError:
+                if args.window:
+                    raise  # the window asked for does not fit this rate: say so
+                continue  # a default window of too few model steps at this rate
+            if (spec.past, spec.future) not in [(c.past, c.future) for c in choices]:
+                choices.append(spec)
+        if not choices:  # no default window fits: the fewest steps that make one
+            timing = Timing(args.model_rate, None, None, args.input_filter or None)
+            spec, filter_hz = timing.resolve(recordings[0].rate_hz, FeatureSpec(args.features))
+            choices.append(spec)
         settings = dict(
-            network=args.network, hidden=args.hidden, features=spec, input_filter_hz=filter_hz, train=train_config(args)
+            network=args.network,
+            hidden=args.hidden,
+            features=choices[0],
+            input_filter_hz=filter_hz,
+            train=train_config(args),
         )
     result = identify_open_loop(
         recordings,
@@ -171,6 +190,7 @@ def run(args: argparse.Namespace) -> int:
         accept_orientation=args.accept_orientation,
         validation_fraction=args.validation,
         open_lstm=settings,
+        feature_choices=choices if len(choices) > 1 else (),
         progress=not args.no_progress,
     )
     fitted = result.model
@@ -179,6 +199,8 @@ def run(args: argparse.Namespace) -> int:
         print(line)
     for line in result.warnings:
         print(f"warning: {line}")
+    if result.choice:
+        print(result.choice)
     print(result.summary(len(recordings)))
     if result.validation is not None:
         print(result.validation.format())

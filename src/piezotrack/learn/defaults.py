@@ -59,6 +59,11 @@ DEFAULT_THREADS = 1
 
 #: The past and the future window of the features, ms each (4 model steps at 500 Hz).
 DEFAULT_WINDOW_MS = 8.0
+#: The windows (ms, past and future alike) ``piezotrack identify`` trains an open-loop inverse
+#: with when none is asked for, keeping the one with the lowest validation error. An open
+#: loop has no servo lag to undo: its inverse reads the direction of the motion and the last
+#: turning points, which a noisy slow displacement shows over tens of ms, a fast one over a few.
+OPEN_LOOP_WINDOWS_MS = (DEFAULT_WINDOW_MS, 20.0, 40.0)
 
 
 def default_stroke(references, within: tuple[float, float] | None = None) -> tuple[float, float]:
