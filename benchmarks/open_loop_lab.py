@@ -18,8 +18,6 @@ deterministic (one row); Open-LSTM over the training seeds (mean, min, max).
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import re
 import tempfile
 import time
@@ -27,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 from _records import recorded
+from default_flow import cli as run
 
-from piezotrack.cli import main as cli
 from piezotrack.experiments.lab_logs import (
     OPEN_LOOP_LAB_READ,
     OPEN_LOOP_RATE_HZ,
@@ -38,16 +36,6 @@ from piezotrack.experiments.lab_logs import (
 from piezotrack.io import read_trajectories
 
 SPLIT_S = 7.0
-
-
-def run(*argv: str) -> str:
-    """``piezotrack ARGV`` in this process: its standard output (SystemExit on failure)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = cli(list(argv))
-    if code:
-        raise SystemExit(f"piezotrack {' '.join(argv[:1])} failed ({code}): {err.getvalue().strip()}")
-    return out.getvalue()
 
 
 def rms(x: np.ndarray) -> float:
