@@ -27,19 +27,10 @@ import numpy as np
 from _records import recorded
 from default_flow import cli as run
 
-from piezotrack.experiments.lab_logs import (
-    OPEN_LOOP_LAB_READ,
-    OPEN_LOOP_RATE_HZ,
-    open_loop_lab_recording,
-    write_open_loop_lab_file,
-)
+from piezotrack.experiments import lab_logs
 from piezotrack.io import read_trajectories
 
 SPLIT_S = 7.0
-
-
-def rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.square(x))))
 
 
 @recorded
@@ -54,23 +45,23 @@ def main() -> None:
         *(["--epochs", str(args.epochs)] if args.epochs else []),
         *(["--hidden", str(args.hidden)] if args.hidden else []),
     ]
-    t, v, y = open_loop_lab_recording()
-    k = int(round(SPLIT_S * OPEN_LOOP_RATE_HZ))
+    t, v, y = lab_logs.open_loop_lab_recording()
+    k = int(round(SPLIT_S * lab_logs.OPEN_LOOP_RATE_HZ))
     applied = v[k:]
-    read = ("--columns", "time_s,voltage_V,actual_um", *OPEN_LOOP_LAB_READ)
+    read = ("--columns", "time_s,voltage_V,actual_um", *lab_logs.OPEN_LOOP_LAB_READ)
     rows: list[tuple[str, str, float, float]] = []
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
-        write_open_loop_lab_file(d / "stack.csv", t[:k], v[:k], y[:k])
-        write_open_loop_lab_file(d / "rest.csv", t[k:], y[k:])
+        lab_logs.write_open_loop_lab_file(d / "stack.csv", t[:k], v[:k], y[:k])
+        lab_logs.write_open_loop_lab_file(d / "rest.csv", t[k:], y[k:])
 
         def feed(model: Path) -> float:
             out = d / "volts.csv"
             run("feedforward", "--model", str(model), "--desired", str(d / "rest.csv"), "--out", str(out),
-                "--columns", "time_s,desired_um", *OPEN_LOOP_LAB_READ)  # fmt: skip
+                "--columns", "time_s,desired_um", *lab_logs.OPEN_LOOP_LAB_READ)  # fmt: skip
             (ran,) = read_trajectories(out)
-            return rms(ran["voltage"] - applied)
+            return float(np.sqrt(np.mean(np.square(ran["voltage"] - applied))))
 
         t0 = time.perf_counter()
         run("identify", "--data", str(d / "stack.csv"), "--method", "pi", "--out", str(d / "pi.ptk"), *read)
@@ -86,7 +77,8 @@ def main() -> None:
     given = f" (sizes: {' '.join(sizes)})" if sizes else ""
     print(
         f"Lab-like open-loop file, identify on 0-{SPLIT_S:g} s then feedforward of the held-out "
-        f"{(v.size - k) / OPEN_LOOP_RATE_HZ:g} s, read options only{given}; V rms against the applied voltage\n"
+        f"{(v.size - k) / lab_logs.OPEN_LOOP_RATE_HZ:g} s, read options only{given}; "
+        "V rms against the applied voltage\n"
     )
     print("| model | window chosen | V rms | s |")
     print("|---|---|---|---|")
