@@ -34,8 +34,11 @@ DEFAULT_MODEL_RATE_HZ = 500.0
 DEFAULT_INTERPOLATION = "cubic"
 
 #: Upper bound on training epochs (:attr:`TrainConfig.epochs`); each epoch is one pass
-#: over non-overlapping chunks of the training recordings.
-DEFAULT_EPOCHS = 80
+#: over non-overlapping chunks of the training recordings. The learning rate anneals over
+#: them and early stopping (:data:`DEFAULT_PATIENCE`) ends a training that has converged,
+#: so a higher bound costs time only where the network is still learning: at 80, one of
+#: three seeds of the default flow stopped under-trained (``benchmarks/seed_spread.py``).
+DEFAULT_EPOCHS = 120
 
 #: Epochs without a better validation loss before training stops (:attr:`TrainConfig.patience`).
 DEFAULT_PATIENCE = 20
