@@ -56,7 +56,7 @@ FULL = DemoSettings()
 #: ``piezotrack demo --quick``: a smaller data set and fewer epochs.
 QUICK = DemoSettings(count=32, duration_s=3.0, epochs=40, quick=True)
 
-#: The full demo as the README records it (2026-12-16, idle 2-core Xeon VM, one thread): 48 references
+#: The full demo as measured on 2026-12-16 (idle 2-core Xeon VM, one thread, code of that day): 48 references
 #: of 4 s, 80 epochs; training took 140 s of the 152 s in all. Only used to scale a rough estimate.
 MEASURED_RUN: Mapping[str, float] = MappingProxyType(
     {"count": 48, "duration_s": 4.0, "epochs": 80, "train_s": 140.0, "other_s": 12.0}
