@@ -44,7 +44,7 @@ ALLOWED: dict[str, str] = {
     "1 kHz": "the paper's model rate (a --model-rate setting, --variants 1khz-*)",
     "2 kHz": "a --model-rate setting (the fast model, tune's search space)",
     "8 ms": "DEFAULT_WINDOW_MS",
-    "40 recordings of 4 s": "the default training size (busy_training --full, the demo)",
+    "40 recordings of 4 s": "piezotrack excite's default --count 40 --duration 4 (busy_training --full)",
     "24 recordings of 3 s": "closed_lstm_ablations.py's default size (--count 24 --duration 3)",
     "500 to 2000 µm/s": "the excitation specs' speeds (trajectories/excitation.py)",
     "500 and 2000 µm/s": "the excitation specs' speeds, as set",
