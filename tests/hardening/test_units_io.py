@@ -70,7 +70,7 @@ def test_metres_read_as_micrometres(tmp_path):
         path,
         [
             "column y (read as actual_um)",
-            "1e-06 to 2.5e-05 um",
+            "1e-06 to 2.5e-05 µm",
             "data row 2 (line 3)",
             "looks like m",
             "units={'actual': 'm'}",
