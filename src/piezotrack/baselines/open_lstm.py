@@ -112,10 +112,12 @@ def _feedforward_envelope_error(exc: EnvelopeRangeError, filter_hz: float | None
     fast = [f for f in findings if getattr(f, "quantity", None) in ("velocity", "acceleration")]
     if fast:
         further = round((filter_hz or 100.0) / 5, 1)
+        what = "a zero-phase low-pass" + (
+            f" below the {filter_hz:g} Hz one the training positions went through" if filter_hz else ""
+        )
         hint = (
             "A measured displacement used as the desired trajectory moves this fast through its sensor noise, "
-            f"not its motion: smooth it further (smooth_hz={further:g}, a zero-phase low-pass below the "
-            f"{filter_hz or 0:g} Hz one the training positions went through), or accept the speed with "
+            f"not its motion: smooth it (smooth_hz={further:g}, {what}), or accept the speed with "
             "allow_extrapolation=True"
         )
         suggest = {"smooth_hz": f"{further:g}", "allow_extrapolation": ""}
