@@ -62,11 +62,11 @@ from piezotrack.methods.contract import (
     RECORDINGS,
     UnsupportedPlantError,
     check_fitted,
-    check_supports,
-    desired_signal,
+    open_loop_plant,
+    play_feedforward,
     register,
 )
-from piezotrack.plant import FEEDFORWARD, Plant, ReconfigurablePlant, describe_plant
+from piezotrack.plant import FEEDFORWARD, Plant, describe_plant
 from piezotrack.trajectories.excitation import excitation_references, record_batches
 from piezotrack.trajectory import Trajectory
 
@@ -353,10 +353,11 @@ class OpenLSTM(NetworkMethod):
             raise ConfigError(f"voltage_V must be (low, high) with high > low, got {self.voltage_V!r}")
         return lo, hi
 
-    def excitation(self, plant: ReconfigurablePlant) -> list[Trajectory]:
+    def excitation(self, plant: Plant) -> list[Trajectory]:
         """Open-loop recordings (``voltage``, ``actual``) of random NURBS voltages on ``plant`` in open loop.
 
-        The plant rebuilt with its feedback off (``plant.with_feedback("open")``),
+        The plant in open loop (:func:`~piezotrack.methods.contract.open_loop_plant`: kept if its
+        feedback is open, else rebuilt with ``with_feedback("open")``),
         seeded with ``seed``; the voltages come from
         :func:`~piezotrack.trajectories.excitation.excitation_references` in V, within the
         plant's declared ``limits.voltage_V``.
@@ -364,7 +365,9 @@ class OpenLSTM(NetworkMethod):
         if int(self.count) != self.count or self.count < 1:
             raise ConfigError(f"count must be a whole number >= 1, got {self.count!r}")
         lo, hi = self._voltage_range()
-        twin = plant.with_feedback("open")
+        twin = open_loop_plant(plant)
+        if twin is None:
+            raise UnsupportedPlantError(f"OpenLSTM.excitation plays voltages on a plant, got {type(plant).__name__}")
         twin.reset(seed=self.seed)
         amp_lo, amp_hi = twin.limits.voltage_V
         lo, hi = max(lo, amp_lo), min(hi, amp_hi)
@@ -380,13 +383,13 @@ class OpenLSTM(NetworkMethod):
         drives = [np.clip(d, lo, hi) for d in drives]
         return record_batches(twin, [np.zeros_like(d) for d in drives], names="open", feedforward_V=drives)
 
-    def fit(self, source: ReconfigurablePlant | Sequence[Trajectory], *, progress: bool = True) -> OpenLSTM:
+    def fit(self, source: Plant | Sequence[Trajectory], *, progress: bool = True) -> OpenLSTM:
         """Learn the open-loop inverse.
 
         Parameters
         ----------
-        source : ReconfigurablePlant or sequence of Trajectory
-            A plant that can be switched to open loop, such as the twin (its
+        source : Plant or sequence of Trajectory
+            A plant in open loop, or one that can be switched to open loop such as the twin (its
             open-loop excitation is recorded here, see :meth:`excitation`), or
             open-loop recordings with ``voltage`` and ``actual`` from any plant.
         progress : bool
@@ -394,9 +397,10 @@ class OpenLSTM(NetworkMethod):
         """
         spec = self._spec()
         train = self.train or TrainConfig()
-        from_plant = isinstance(source, ReconfigurablePlant)
+        plant = open_loop_plant(source)
+        from_plant = plant is not None
         if from_plant:
-            recordings = self.excitation(source)
+            recordings = self.excitation(plant)
         elif isinstance(source, (list, tuple)) and all(isinstance(r, Trajectory) for r in source):
             recordings = list(source)
         else:
@@ -422,7 +426,7 @@ class OpenLSTM(NetworkMethod):
         # a plant: the excitation's designed range (voltage_V or -20..150 V) within the amplifier's.
         clamp = trained if self.voltage_V is None and not from_plant else self._voltage_range()
         if from_plant:
-            amp_lo, amp_hi = source.limits.voltage_V
+            amp_lo, amp_hi = plant.limits.voltage_V
             clamp = (max(clamp[0], amp_lo), min(clamp[1], amp_hi))
         self._adopt(
             InverseModel(
@@ -601,9 +605,9 @@ class OpenLSTM(NetworkMethod):
         Returns the recording with ``desired`` and ``feedforward`` added.
         """
         check_fitted(self, "model_")
-        check_supports(self, plant)
-        yd = desired_signal(desired, plant)
-        voltage = self.feedforward(yd, allow_extrapolation=allow_extrapolation)
-        ff = voltage if plant.feedback == "open" else voltage - voltage[0]
-        run = plant.run(yd, feedforward_V=ff)
-        return run.with_signals(desired=yd)
+
+        def voltage(yd: np.ndarray) -> np.ndarray:
+            v = self.feedforward(yd, allow_extrapolation=allow_extrapolation)
+            return v if plant.feedback == "open" else v - v[0]
+
+        return play_feedforward(self, plant, desired, voltage)

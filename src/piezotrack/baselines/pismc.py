@@ -32,8 +32,8 @@ from piezotrack.methods.contract import (
     RECORDINGS,
     UnsupportedPlantError,
     check_fitted,
-    check_supports,
-    desired_signal,
+    open_loop_plant,
+    play_feedforward,
     register,
 )
 from piezotrack.plant import FEEDFORWARD, Plant, ReconfigurablePlant, describe_plant
@@ -201,15 +201,10 @@ class PIPISMC(Estimator):
             raise DataError(
                 f"PIPISMC identifies its model on one open-loop recording, got {len(source)}; join them or pick one"
             )
+        plant = open_loop_plant(source)
         if isinstance(source, Trajectory):
             record = source
-        elif isinstance(source, Plant) and (source.feedback == "open" or isinstance(source, ReconfigurablePlant)):
-            plant = source if source.feedback == "open" else source.with_feedback("open")
-            if FEEDFORWARD not in plant.inputs:
-                raise UnsupportedPlantError(
-                    f"PIPISMC identifies its model with a voltage drive ({FEEDFORWARD!r}) in open loop; "
-                    f"{describe_plant(plant)}"
-                )
+        elif plant is not None:
             plant = self._seeded(plant)
             drive = identification_voltage(
                 plant.dt, frequency_hz=self.identification_hz, cycles=self.identification_cycles
@@ -259,7 +254,4 @@ class PIPISMC(Estimator):
         check_fitted(self, "model_")
         if getattr(plant, "feedback", None) != "pismc" and isinstance(plant, ReconfigurablePlant):
             plant = self.closed_loop(plant)
-        check_supports(self, plant)
-        yd = desired_signal(desired, plant)
-        run = plant.run(yd, feedforward_V=self.feedforward(yd))
-        return run.with_signals(desired=yd)
+        return play_feedforward(self, plant, desired, self.feedforward)

@@ -37,11 +37,7 @@ ONE_LINE = "desired trajectory -> modified reference"
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "compensate", ONE_LINE, HELP)
-    add_model_io_options(
-        p,
-        model_help="model file from 'piezotrack train'",
-        extrapolation_help="compensate outside the training envelope (with a warning)",
-    )
+    add_model_io_options(p, made_by="train")
     p.add_argument(
         "--sensor-delay-ms",
         type=float,

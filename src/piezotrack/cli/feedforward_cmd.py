@@ -50,11 +50,7 @@ log = logging.getLogger(__name__)
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "feedforward", ONE_LINE, HELP)
-    add_model_io_options(
-        p,
-        model_help="model file from 'piezotrack identify'",
-        extrapolation_help="go outside the fitted range (with a warning)",
-    )
+    add_model_io_options(p, made_by="identify")
     p.add_argument(
         "--initial-state",
         choices=("auto", "rest", "cycle"),

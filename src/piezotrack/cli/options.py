@@ -139,13 +139,18 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
     return TrainConfig(**{name: getattr(args, name) for name in TRAIN_FLAGS if hasattr(args, name)})
 
 
-def add_model_io_options(parser: argparse.ArgumentParser, *, model_help: str, extrapolation_help: str) -> None:
+def add_model_io_options(parser: argparse.ArgumentParser, *, made_by: str) -> None:
     """Add ``--model``, ``--desired IN``, ``--out OUT``, ``--allow-extrapolation`` and the read options
-    of the commands that turn a desired trajectory into a model's output (``compensate``, ``feedforward``)."""
-    parser.add_argument("--model", required=True, help=model_help)
+    of the commands that turn a desired trajectory into a model's output (``compensate``, ``feedforward``);
+    ``made_by`` names the command that writes the model file (``train``, ``identify``)."""
+    parser.add_argument("--model", required=True, help=f"model file from 'piezotrack {made_by}'")
     parser.add_argument("--desired", required=True, metavar="IN", help="CSV/.mat/.npz with time_s, desired_um")
     parser.add_argument("--out", required=True, metavar="OUT", help="CSV/.npz to write")
-    parser.add_argument("--allow-extrapolation", action="store_true", help=extrapolation_help)
+    parser.add_argument(
+        "--allow-extrapolation",
+        action="store_true",
+        help="go outside what the model was fitted on: its training envelope or fitted range (with a warning)",
+    )
     add_read_options(parser)
     g = parser.add_argument_group(
         "writing the output for the rig",

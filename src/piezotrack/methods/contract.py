@@ -60,6 +60,8 @@ __all__ = [
     "desired_signal",
     "display_name",
     "fit_method",
+    "open_loop_plant",
+    "play_feedforward",
     "register",
     "score",
     "tags",
@@ -307,6 +309,44 @@ def desired_signal(desired: Trajectory, plant: Plant) -> np.ndarray:
     if yd.size < 2 or not np.isfinite(yd).all():
         raise DataError("the desired signal must have at least 2 finite samples")
     return yd
+
+
+def open_loop_plant(source: object) -> Plant | None:
+    """``source`` in open loop with a voltage drive, for the methods that identify there; ``None`` if not a plant.
+
+    A plant whose feedback is ``"open"`` is kept; one that can switch its feedback (a
+    :class:`~piezotrack.plant.ReconfigurablePlant`, as the twin) is rebuilt with ``with_feedback("open")``.
+    Raises :class:`UnsupportedPlantError` for a closed loop that cannot open, or an open loop without the
+    ``"feedforward_V"`` input; a source that is no plant (recordings) gives ``None``.
+    """
+    if not isinstance(source, Plant):
+        return None
+    if source.feedback != "open":
+        if not callable(getattr(source, "with_feedback", None)):
+            raise UnsupportedPlantError(
+                "identifying in open loop needs a plant whose feedback is 'open', or one that can switch its "
+                f"feedback (with_feedback, as the twin); {describe_plant(source)}"
+            )
+        source = source.with_feedback("open")
+    if FEEDFORWARD not in source.inputs:
+        raise UnsupportedPlantError(
+            f"identifying in open loop needs a voltage drive ({FEEDFORWARD!r}); {describe_plant(source)}"
+        )
+    return source
+
+
+def play_feedforward(
+    method: object, plant: Plant, desired: Trajectory, voltage: Callable[[np.ndarray], np.ndarray]
+) -> Trajectory:
+    """Play ``desired`` as the reference of ``plant`` with ``voltage(yd)`` (V, (n,)) beside it.
+
+    The feed-forward methods' ``track``: :func:`check_supports`, the desired signal checked
+    (:func:`desired_signal`), the run, and the recording with ``desired`` added.
+    """
+    check_supports(method, plant)
+    yd = desired_signal(desired, plant)
+    run = plant.run(yd, feedforward_V=voltage(yd))
+    return run.with_signals(desired=yd)
 
 
 def display_name(name: str) -> str:
