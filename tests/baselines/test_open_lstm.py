@@ -71,6 +71,13 @@ def test_fit_refuses_a_wrong_source():
         _tiny().fit(np.zeros(10))
 
 
+def test_fit_excites_any_plant_in_open_loop_with_its_drive_as_the_voltage(open_rig):
+    method = _tiny(count=2, duration_s=0.5).fit(open_rig(), progress=False)
+    (record,) = method.excitation(open_rig())[:1]
+    np.testing.assert_array_equal(record["voltage"], record["feedforward"])
+    assert method.model_.meta["method"] == "open_lstm"
+
+
 def test_excitation_is_open_loop_and_in_range():
     method = _tiny(count=2, duration_s=0.5)
     recordings = method.excitation(TwinPlant())

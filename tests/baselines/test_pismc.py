@@ -99,3 +99,11 @@ def test_fit_on_an_open_loop_recording_matches_fit_on_the_twin():
         PIPISMC(identification_hz=2.0, identification_cycles=3, skip_s=0.5, seed=3).fit(TwinPlant()).model_.weights_
     )
     np.testing.assert_allclose(from_record, from_twin)
+
+
+def test_fit_identifies_on_any_plant_in_open_loop_and_refuses_a_loop_that_cannot_open(open_rig):
+    method = PIPISMC(identification_hz=2.0, identification_cycles=3, skip_s=0.5)
+    weights = method.fit(open_rig()).model_.weights_
+    assert 0.3 < weights.sum() < 0.5  # the rig's 0.4 µm/V gain, spread over the play operators
+    with pytest.raises(UnsupportedPlantError, match="feedback is 'open', or one that can switch"):
+        PIPISMC().fit(open_rig(feedback="pi"))

@@ -65,6 +65,7 @@ from piezotrack.methods.contract import (
     open_loop_plant,
     play_feedforward,
     register,
+    with_drive_voltage,
 )
 from piezotrack.plant import FEEDFORWARD, Plant, describe_plant
 from piezotrack.trajectories.excitation import excitation_references, record_batches
@@ -381,7 +382,8 @@ class OpenLSTM(NetworkMethod):
             levels=self.levels,
         )
         drives = [np.clip(d, lo, hi) for d in drives]
-        return record_batches(twin, [np.zeros_like(d) for d in drives], names="open", feedforward_V=drives)
+        runs = record_batches(twin, [np.zeros_like(d) for d in drives], names="open", feedforward_V=drives)
+        return [with_drive_voltage(run) for run in runs]
 
     def fit(self, source: Plant | Sequence[Trajectory], *, progress: bool = True) -> OpenLSTM:
         """Learn the open-loop inverse.

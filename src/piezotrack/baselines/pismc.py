@@ -35,6 +35,7 @@ from piezotrack.methods.contract import (
     open_loop_plant,
     play_feedforward,
     register,
+    with_drive_voltage,
 )
 from piezotrack.plant import FEEDFORWARD, Plant, ReconfigurablePlant, describe_plant
 from piezotrack.trajectory import Trajectory
@@ -222,6 +223,7 @@ class PIPISMC(Estimator):
                 f"skip_s={self.skip_s} s covers the whole {record.duration:g} s identification "
                 "record; lower skip_s or record longer"
             )
+        record = with_drive_voltage(record)
         self.model_ = PrandtlIshlinskii(self.thresholds).fit(record["voltage"], record["actual"], skip=skip)
         self.identification_ = record
         logger.info(

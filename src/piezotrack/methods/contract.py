@@ -63,6 +63,7 @@ __all__ = [
     "open_loop_plant",
     "play_feedforward",
     "register",
+    "with_drive_voltage",
     "score",
     "tags",
 ]
@@ -333,6 +334,14 @@ def open_loop_plant(source: object) -> Plant | None:
             f"identifying in open loop needs a voltage drive ({FEEDFORWARD!r}); {describe_plant(source)}"
         )
     return source
+
+
+def with_drive_voltage(run: Trajectory) -> Trajectory:
+    """An open-loop run with its ``voltage`` signal: the twin records its amplifier's output; a rig run in
+    open loop has only the drive it was given (``feedforward``), which is then its voltage."""
+    if "voltage" in run or "feedforward" not in run:
+        return run
+    return run.with_signals(voltage=run["feedforward"])
 
 
 def play_feedforward(
