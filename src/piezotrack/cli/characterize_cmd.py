@@ -14,9 +14,9 @@ import math
 import shlex
 from pathlib import Path
 
-from piezotrack.cli.checks import whole_number_at_least
 from piezotrack.cli.options import (
     add_command,
+    add_count_option,
     add_plant_option,
     add_progress_option,
     add_read_options,
@@ -106,11 +106,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="with --model on --plant: compensate the multisine even outside the model's training envelope",
     )
     multisine = parser.add_argument_group("the multisine (on --plant and for --write-multisine)")
-    multisine.add_argument(
+    add_count_option(
+        multisine,
         "--periods",
-        type=whole_number_at_least(1),
+        at_least=1,
         default=None,
-        metavar="N",
         help="whole 0.5 s periods after the faded-in one (default: 3 on --plant, 8 written)",
     )
     multisine.add_argument(

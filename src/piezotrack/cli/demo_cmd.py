@@ -11,6 +11,7 @@ import time
 from piezotrack.cli.checks import whole_number_at_least
 from piezotrack.cli.options import (
     add_command,
+    add_count_option,
     add_plant_option,
     add_progress_option,
     add_report_dir_option,
@@ -52,11 +53,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--seed", type=whole_number_at_least(0), default=None, help="seed of excitation, noise and training (default 0)"
     )
-    p.add_argument(
+    add_count_option(
+        p,
         "--seeds",
-        type=positive_int,
+        at_least=1,
         default=1,
-        metavar="N",
         help="run the flow N times, from seeds SEED..SEED+N-1 (excitation, noise, training), and report "
         "Closed-LSTM as mean (min-max) over them (default: 1)",
     )

@@ -14,7 +14,13 @@ import math
 import os
 
 from piezotrack.analysis.metrics import TrackingErrors, tracking_errors
-from piezotrack.cli.options import add_command, add_read_options, non_negative_float, read_options
+from piezotrack.cli.options import (
+    add_command,
+    add_input_files_option,
+    add_read_options,
+    non_negative_float,
+    read_options,
+)
 from piezotrack.cli.paths import check_inputs
 from piezotrack.errors import DataError
 from piezotrack.io import ReadOptions, read_trajectories
@@ -67,16 +73,12 @@ ONE_LINE = "tracking errors (emax, erms, eaver) of a recording against the desir
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = add_command(subparsers, "evaluate", ONE_LINE, DESCRIPTION, EXAMPLES)
-    parser.add_argument(
-        "--desired",
-        required=True,
-        metavar="FILE",
-        help="file with the desired trajectory: time_s, desired_um (.csv, .mat or .npz)",
+    add_input_files_option(
+        parser, "--desired", help="file with the desired trajectory: time_s, desired_um (.csv, .mat or .npz)"
     )
-    parser.add_argument(
+    add_input_files_option(
+        parser,
         "--actual",
-        required=True,
-        metavar="FILE",
         help="file with the recording: time_s, actual_um (or true_um with --true); may be the --desired file",
     )
     parser.add_argument(

@@ -21,12 +21,12 @@ import numpy as np
 from piezotrack.analysis.metrics import AT_LIMIT_WARN_SHARE, share_at_limits
 from piezotrack.cli.options import (
     add_command,
+    add_count_option,
     add_output_file_option,
     add_plant_option,
     add_seed_option,
     load_plant_config,
     positive_float,
-    positive_int,
 )
 from piezotrack.cli.paths import available_memory_bytes, check_inputs, check_memory, check_output
 from piezotrack.errors import ConfigError
@@ -104,9 +104,7 @@ class _DefaultVelocity:
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = add_command(subparsers, "excite", ONE_LINE, DESCRIPTION, EXAMPLES)
     add_output_file_option(parser, WRITE_SUFFIXES)
-    parser.add_argument(
-        "--count", type=positive_int, default=40, metavar="N", help="number of trajectories (default: 40)"
-    )
+    add_count_option(parser, "--count", at_least=1, default=40, help="number of trajectories (default: 40)")
     parser.add_argument(
         "--duration", type=positive_float, default=4.0, metavar="S", help="length of each trajectory, s (default: 4)"
     )

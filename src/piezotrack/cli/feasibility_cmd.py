@@ -10,9 +10,9 @@ import argparse
 import logging
 import shlex
 
-from piezotrack.cli.checks import whole_number_at_least
 from piezotrack.cli.options import (
     add_command,
+    add_count_option,
     add_plant_option,
     add_report_dir_option,
     add_seed_option,
@@ -80,11 +80,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="seed of the sensor noise and of the random NURBS reference (whole number "
         ">= 0); the same seed gives the same figures (default: 0)",
     )
-    parser.add_argument(
+    add_count_option(
+        parser,
         "--repeats",
-        type=whole_number_at_least(2),
+        at_least=2,
         default=20,
-        metavar="N",
         help="runs of the repeatability check, at least 2 (default: 20, as in the paper)",
     )
     parser.set_defaults(func=run)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from piezotrack.cli.checks import whole_number_at_least
 from piezotrack.cli.options import (
     add_command,
+    add_count_option,
     add_plant_option,
     add_progress_option,
     add_report_dir_option,
@@ -35,7 +35,7 @@ ONE_LINE = "modelling error of the three feature sets (Table 2)"
 def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "features-compare", ONE_LINE, HELP)
     add_report_dir_option(p)
-    p.add_argument("--count", type=whole_number_at_least(2), default=24, help="training trajectories (default 24)")
+    add_count_option(p, "--count", at_least=2, default=24, help="training trajectories (default 24)")
     p.add_argument("--duration", type=positive_float, default=3.0, help="seconds per trajectory (default 3)")
     p.add_argument("--epochs", type=positive_int, default=20, help="epochs per model (default 20)")
     add_seed_option(p)

@@ -7,6 +7,7 @@ import argparse
 from piezotrack.cli.checks import ms_pair
 from piezotrack.cli.options import (
     add_command,
+    add_input_files_option,
     add_progress_option,
     add_read_options,
     add_seed_option,
@@ -62,7 +63,7 @@ ONE_LINE = "open-loop recordings -> feed-forward model"
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "identify", ONE_LINE, HELP)
-    p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="open-loop recordings (CSV, .mat, .npz)")
+    add_input_files_option(p, "--data", many=True, help="open-loop recordings (CSV, .mat, .npz)")
     p.add_argument(
         "--method",
         required=True,

@@ -60,6 +60,7 @@ if TYPE_CHECKING:  # imported where used, so ``--help`` and ``plant show`` load 
 __all__ = [
     "HelpFormatter",
     "add_command",
+    "add_input_files_option",
     "add_model_io_options",
     "add_output_file_option",
     "add_plant_option",
@@ -68,6 +69,7 @@ __all__ = [
     "add_ray_options",
     "add_read_options",
     "add_report_dir_option",
+    "add_count_option",
     "add_seed_option",
     "apply_plant_settings",
     "check_model_io",
@@ -207,6 +209,11 @@ def read_desired(args: argparse.Namespace, expected_rate_hz: float | None) -> li
     return read_trajectories(
         args.desired, options=read_options(args), required=("desired",), expected_rate_hz=expected_rate_hz
     )
+
+
+def add_input_files_option(parser: argparse.ArgumentParser, flag: str, *, help: str, many: bool = False) -> None:
+    """Add the required input ``flag FILE`` (``many``: ``FILE [FILE ...]``, a list) of a command that reads data."""
+    parser.add_argument(flag, required=True, nargs="+" if many else None, metavar="FILE", help=help)
 
 
 def add_output_file_option(parser: argparse.ArgumentParser, suffixes: Sequence[str]) -> None:
@@ -389,6 +396,18 @@ def apply_plant_settings(config: PlantConfig, settings: Sequence[PlantSetting]) 
     except ConfigError as exc:
         given = " ".join(f"--set {s.text}" for s in settings)
         raise ConfigError(f"{given}: {exc}", suggest=exc.suggest) from None
+
+
+def add_count_option(
+    parser: argparse.ArgumentParser | argparse._ArgumentGroup,
+    flag: str,
+    *,
+    at_least: int,
+    default: int | None,
+    help: str,
+) -> None:
+    """Add ``flag N``: a whole number of at least ``at_least`` (runs, periods, retries, trajectories)."""
+    parser.add_argument(flag, type=whole_number_at_least(at_least), default=default, metavar="N", help=help)
 
 
 def add_seed_option(parser: argparse.ArgumentParser, *, default: int = 0, help: str | None = None) -> None:

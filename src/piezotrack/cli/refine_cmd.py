@@ -6,7 +6,14 @@ import argparse
 import logging
 
 from piezotrack.cli.checks import positive_float, positive_int, whole_number_at_least
-from piezotrack.cli.options import add_command, add_plant_option, add_read_options, load_plant, read_options
+from piezotrack.cli.options import (
+    add_command,
+    add_input_files_option,
+    add_plant_option,
+    add_read_options,
+    load_plant,
+    read_options,
+)
 from piezotrack.cli.paths import check_inputs, check_output
 
 log = logging.getLogger(__name__)
@@ -36,7 +43,7 @@ ONE_LINE = "retrain a model on the loop's runs with the model in it"
 def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "refine", ONE_LINE, HELP)
     p.add_argument("--model", required=True, metavar="MODEL", help="model file from 'piezotrack train'")
-    p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="the recordings the model was trained on")
+    add_input_files_option(p, "--data", many=True, help="the recordings the model was trained on")
     p.add_argument("--out", required=True, metavar="MODEL", help="the refined model file (written atomically)")
     add_plant_option(p)
     p.add_argument("--rounds", type=positive_int, default=2, help="rounds of new runs and retraining (default 2)")

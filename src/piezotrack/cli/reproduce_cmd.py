@@ -9,6 +9,7 @@ import time
 
 from piezotrack.cli.options import (
     add_command,
+    add_count_option,
     add_plant_option,
     add_progress_option,
     add_seed_option,
@@ -79,11 +80,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--quick", action="store_true", help="the quick variant: smaller data, fewer epochs (at most ten minutes)"
     )
     add_seed_option(parser, help="seed every other seed is derived from (default: 0)")
-    parser.add_argument(
+    add_count_option(
+        parser,
         "--seeds",
-        type=positive_int,
+        at_least=1,
         default=1,
-        metavar="N",
         help="train every learned method N times, from seeds SEED..SEED+N-1 (training and data), and report "
         "mean (min-max) over them; the deterministic baselines run once (default: 1)",
     )

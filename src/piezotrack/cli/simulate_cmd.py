@@ -15,6 +15,7 @@ from pathlib import Path
 from piezotrack.analysis.metrics import AT_LIMIT_WARN_SHARE, share_at_limits
 from piezotrack.cli.options import (
     add_command,
+    add_input_files_option,
     add_output_file_option,
     add_plant_option,
     add_read_options,
@@ -77,11 +78,8 @@ ONE_LINE = "play reference trajectories (time_s, reference_um) on the digital tw
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = add_command(subparsers, "simulate", ONE_LINE, DESCRIPTION, EXAMPLES)
-    parser.add_argument(
-        "--reference",
-        required=True,
-        metavar="IN",
-        help=f"reference file ({', '.join(READ_SUFFIXES)}) with time_s and reference_um columns",
+    add_input_files_option(
+        parser, "--reference", help=f"reference file ({', '.join(READ_SUFFIXES)}) with time_s and reference_um columns"
     )
     add_output_file_option(parser, WRITE_SUFFIXES)
     add_plant_option(parser)

@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
-from piezotrack.cli.checks import whole_number_at_least
-from piezotrack.cli.options import add_command, add_ray_options, ray_settings
+from piezotrack.cli.options import add_command, add_count_option, add_ray_options, ray_settings
 from piezotrack.cli.paths import check_inputs, check_output_dir
 
 log = logging.getLogger(__name__)
@@ -42,12 +41,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("spec", metavar="SPEC", help="sweep SPEC (TOML)")
     p.add_argument("--out", required=True, metavar="DIR", help="results folder (made if missing; reused to resume)")
     add_ray_options(p, address_example="auto, ray://host:10001")
-    p.add_argument(
-        "--retries",
-        type=whole_number_at_least(0),
-        default=1,
-        metavar="N",
-        help="times a trial whose worker process died is rerun (default 1)",
+    add_count_option(
+        p, "--retries", at_least=0, default=1, help="times a trial whose worker process died is rerun (default 1)"
     )
     p.set_defaults(func=run)
 

@@ -8,6 +8,7 @@ import logging
 from piezotrack.cli.checks import filter_fraction, ms_pair, stroke_pair, whole_number_at_least
 from piezotrack.cli.options import (
     add_command,
+    add_input_files_option,
     add_plant_settings_option,
     add_read_options,
     load_plant_config,
@@ -60,7 +61,7 @@ ONE_LINE = "train Closed-LSTM on recordings"
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "train", ONE_LINE, HELP)
-    p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="recordings (CSV, .mat, .npz)")
+    add_input_files_option(p, "--data", many=True, help="recordings (CSV, .mat, .npz)")
     p.add_argument("--out", required=True, metavar="MODEL", help="model file to write (e.g. model.ptk)")
     p.add_argument(
         "--method",

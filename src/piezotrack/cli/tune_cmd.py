@@ -7,6 +7,7 @@ import argparse
 from piezotrack.cli.checks import whole_number_at_least
 from piezotrack.cli.options import (
     add_command,
+    add_input_files_option,
     add_plant_settings_option,
     add_ray_options,
     add_read_options,
@@ -60,7 +61,7 @@ examples:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = add_command(subparsers, "tune", ONE_LINE, DESCRIPTION, EXAMPLES)
-    p.add_argument("--data", nargs="+", required=True, metavar="FILE", help="recordings to train on")
+    add_input_files_option(p, "--data", many=True, help="recordings to train on")
     p.add_argument(
         "--validation",
         default=None,

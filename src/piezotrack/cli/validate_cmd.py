@@ -7,7 +7,7 @@ import json
 import logging
 from pathlib import Path
 
-from piezotrack.cli.options import add_command, add_read_options, read_options
+from piezotrack.cli.options import add_command, add_input_files_option, add_read_options, read_options
 from piezotrack.cli.paths import check_inputs, check_output_dir
 
 log = logging.getLogger(__name__)
@@ -44,12 +44,8 @@ ONE_LINE = "score a model on recordings against the simple inverses"
 def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(sub, "validate", ONE_LINE, HELP)
     p.add_argument("--model", required=True, metavar="MODEL", help="model file from 'train' or 'identify'")
-    p.add_argument(
-        "--data",
-        nargs="+",
-        required=True,
-        metavar="FILE",
-        help="recordings with reference_um (closed loop) or voltage_V (open loop) and actual_um",
+    add_input_files_option(
+        p, "--data", many=True, help="recordings with reference_um (closed loop) or voltage_V (open loop) and actual_um"
     )
     p.add_argument("--out", default=None, metavar="DIR", help="folder for validation.json, .md and .png")
     add_read_options(p)
