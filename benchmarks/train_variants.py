@@ -1,10 +1,12 @@
-"""The CLI default flow with one `train` setting changed at a time: which change buys what.
+"""The CLI default flow with one `train` (or `excite`) setting changed at a time: which change buys what.
 
-Usage: python benchmarks/train_variants.py [--seeds 0,1,2] [--variants NAME=FLAGS;...] [--workdir DIR]
+Usage: python benchmarks/train_variants.py [--seeds 0,1,2] [--variants NAME=FLAGS[|EXCITE FLAGS];...] [--workdir DIR]
 
 For each seed s, ``piezotrack excite --out train.csv --seed s`` once, then for each variant
 ``piezotrack train --data train.csv --seed s FLAGS`` (the default flow of
-``benchmarks/seed_spread.py`` with the variant's flags added), then the paper's sines
+``benchmarks/seed_spread.py`` with the variant's flags added); a variant whose flags hold a
+``|`` gives what follows it to ``excite`` instead (``count-80=|--count 80``: twice the
+recordings; that seed's data are recorded once per distinct excite flags), then the paper's sines
 30 + 30 sin(w t) µm compensated and run on the default twin (noise seed 0; four periods,
 the first skipped). Printed: the true-position erms (µm) of each sine per variant and
 seed, then each variant's mean and worst over the seeds, and its training time.
@@ -29,12 +31,13 @@ from seed_spread import score, tests
 DEFAULT_VARIANTS = "default=;epochs-80=--epochs 80;window-6=--window 6,6"
 
 
-def parse_variants(text: str) -> dict[str, list[str]]:
-    """``"a=--x 1;b="`` -> {"a": ["--x", "1"], "b": []}."""
+def parse_variants(text: str) -> dict[str, tuple[list[str], list[str]]]:
+    """``"a=--x 1;b=|--count 8"`` -> {"a": (["--x", "1"], []), "b": ([], ["--count", "8"])}: (train, excite) flags."""
     out = {}
     for part in filter(None, (p.strip() for p in text.split(";"))):
         name, _, flags = part.partition("=")
-        out[name.strip()] = flags.split()
+        train, _, excite = flags.partition("|")
+        out[name.strip()] = (train.split(), excite.split())
     return out
 
 
@@ -57,9 +60,13 @@ def main() -> None:
     true: dict[str, dict[int, list[float]]] = {name: {} for name in variants}
     seconds: dict[str, list[float]] = {name: [] for name in variants}
     for seed in seeds:
-        data = workdir / f"train-{seed}.csv"
-        cli("excite", "--out", str(data), "--seed", str(seed), *excite)
-        for name, flags in variants.items():
+        data_of: dict[tuple[str, ...], Path] = {}
+        for name, (flags, excite_flags) in variants.items():
+            key = tuple(excite_flags)
+            if key not in data_of:
+                data_of[key] = workdir / f"train-{seed}-{len(data_of)}.csv"
+                cli("excite", "--out", str(data_of[key]), "--seed", str(seed), *excite, *excite_flags)
+            data = data_of[key]
             model = workdir / f"{name}-{seed}.ptk"
             start = time.perf_counter()
             cli("train", "--data", str(data), "--out", str(model), "--seed", str(seed), "--no-progress", *flags, *quick)
@@ -73,8 +80,9 @@ def main() -> None:
     )
     print(f"| variant | train flags | seed | {' | '.join(names)} | train s |")
     print("|---|---|---|" + "---|" * len(names) + "---|")
-    for name, flags in variants.items():
-        shown = " ".join(flags) or "(defaults)"
+    for name, (flags, excite_flags) in variants.items():
+        shown = " ".join(flags + (["(excite", *excite_flags] if excite_flags else [])) + (")" if excite_flags else "")
+        shown = shown or "(defaults)"
         for i, seed in enumerate(seeds):
             cells = " | ".join(f"{v:.4f}" for v in true[name][seed])
             print(f"| {name} | {shown} | {seed} | {cells} | {seconds[name][i]:.0f} |")
