@@ -1,0 +1,154 @@
+"""Slow-state inputs for Closed-LSTM, measured before any is built into the feature set.
+
+Usage: python benchmarks/slow_state_inputs.py [--seeds 0,1,2] [--variants default,play,low-pass] [--workdir DIR]
+
+Creep (the reference twin's time constants are 0.1 s and 3 s) and hysteresis remember more
+than the network's 8 ms window and 0.4 s training chunks show. This script appends slow-state
+channels to every feature vector, in this process only (it patches
+``piezotrack.learn.features.window_features`` where training and compensation call it, and
+the input count), then runs the CLI default flow of ``benchmarks/seed_spread.py`` (``excite``,
+``train``, the paper's sines compensated on the default twin, noise seed 0; four periods, the
+first skipped) for each variant and seed:
+
+* ``default``: no patch, the shipped features;
+* ``play``: the states of five play operators run over the model-rate positions, thresholds
+  1, 3, 6, 12 and 24 µm, each as ``p - y`` (the hysteresis memory of the last turning points);
+* ``low-pass``: the positions low-passed at the creep's time constants, 0.1 s and 3 s, each as
+  ``lp - y`` (the creep's slow states).
+
+Each operator or filter starts at the trajectory's first position, as the twin starts at rest.
+Printed: the true-position erms (µm) of each sine per variant and seed, then each variant's mean
+and worst over the seeds, and the training time. ``--quick``: two tiny recordings, one epoch: a
+check that the script runs (its figures mean nothing). The models are not usable outside this
+script (their input count is the patched one).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+from _records import recorded
+from default_flow import cli
+from seed_spread import score, tests
+
+import piezotrack.learn.features as features
+import piezotrack.learn.model as model
+import piezotrack.learn.training as training
+
+#: Play-operator thresholds, µm.
+PLAY_THRESHOLDS_UM = (1.0, 3.0, 6.0, 12.0, 24.0)
+#: Low-pass time constants, s: the reference twin's creep.
+LOW_PASS_TAUS_S = (0.1, 3.0)
+VARIANTS = ("default", "play", "low-pass")
+
+
+def play_states(y: np.ndarray, thresholds: tuple[float, ...]) -> np.ndarray:
+    """``p_i - y`` of play operators of the given thresholds run over ``y`` (B, T): (B, T, len)."""
+    r = np.asarray(thresholds)
+    p = np.repeat(y[:, :1], r.size, axis=1)
+    out = np.empty(y.shape + (r.size,))
+    for k in range(y.shape[1]):
+        p = np.clip(p, y[:, k : k + 1] - r, y[:, k : k + 1] + r)
+        out[:, k] = p
+    return out - y[..., None]
+
+
+def low_pass_states(y: np.ndarray, taus_s: tuple[float, ...], dt: float) -> np.ndarray:
+    """``lp_i - y`` of first-order low-passes of the given time constants run over ``y`` (B, T)."""
+    out = np.empty(y.shape + (len(taus_s),))
+    for i, tau in enumerate(taus_s):
+        a = np.exp(-dt / tau)
+        s = y[:, 0].copy()
+        for k in range(y.shape[1]):
+            s = a * s + (1 - a) * y[:, k]
+            out[:, k, i] = s
+    return out - y[..., None]
+
+
+@contextlib.contextmanager
+def slow_inputs(variant: str) -> Iterator[None]:
+    """Append the variant's slow-state channels to every feature vector while inside."""
+    if variant == "default":
+        yield
+        return
+    width = len(PLAY_THRESHOLDS_UM) if variant == "play" else len(LOW_PASS_TAUS_S)
+    shipped, n_inputs = features.window_features, features.FeatureSpec.n_inputs
+
+    def with_slow(y_m, spec, dt_m):
+        y = np.asarray(y_m, dtype=float)
+        flat = y.reshape(-1, y.shape[-1])
+        if variant == "play":
+            extra = play_states(flat, PLAY_THRESHOLDS_UM)
+        else:
+            extra = low_pass_states(flat, LOW_PASS_TAUS_S, dt_m)
+        return np.concatenate([shipped(y_m, spec, dt_m), extra.reshape(y.shape + (width,))], axis=-1)
+
+    modules = (features, model, training)
+    for m in modules:
+        m.window_features = with_slow
+    features.FeatureSpec.n_inputs = property(lambda spec: spec.window * spec.channels + width)
+    try:
+        yield
+    finally:
+        for m in modules:
+            m.window_features = shipped
+        features.FeatureSpec.n_inputs = n_inputs
+
+
+@recorded
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seeds", default="0,1,2", help="comma-separated seeds (default 0,1,2)")
+    parser.add_argument("--variants", default=",".join(VARIANTS), help=f"comma-separated, of {', '.join(VARIANTS)}")
+    parser.add_argument("--workdir", type=Path, default=None, help="keep the data and models here")
+    parser.add_argument("--quick", action="store_true", help="tiny sizes: checks the script, figures mean nothing")
+    args = parser.parse_args()
+    seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
+    variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+    unknown = sorted(set(variants) - set(VARIANTS))
+    if unknown:
+        parser.error(f"unknown variants {', '.join(unknown)}; choose from {', '.join(VARIANTS)}")
+    excite = ("--count", "2", "--duration", "2") if args.quick else ()
+    quick = ["--epochs", "1"] if args.quick else []
+    cases = [c for c in tests(2 if args.quick else 4) if c[0].startswith("sine")]
+    scratch = None if args.workdir else tempfile.TemporaryDirectory(prefix="slow-state-")
+    workdir = args.workdir or Path(scratch.name)
+    workdir.mkdir(parents=True, exist_ok=True)
+    true: dict[str, dict[int, list[float]]] = {v: {} for v in variants}
+    seconds: dict[str, list[float]] = {v: [] for v in variants}
+    for seed in seeds:
+        data = workdir / f"train-{seed}.csv"
+        cli("excite", "--out", str(data), "--seed", str(seed), *excite)
+        for variant in variants:
+            path = workdir / f"{variant}-{seed}.ptk"
+            with slow_inputs(variant):
+                start = time.perf_counter()
+                # --keep-learned: the network is what is measured, not the simple inverse that may replace it
+                cli("train", "--data", str(data), "--out", str(path), "--seed", str(seed), "--no-progress",
+                    "--keep-learned", *quick)  # fmt: skip
+                seconds[variant].append(time.perf_counter() - start)
+                result = score(path, cases, allow_extrapolation=args.quick)
+            true[variant][seed] = [result[c[0]]["true"]["erms_um"] for c in cases]
+            print(f"seed {seed}, {variant}: " + ", ".join(f"{v:.4f}" for v in true[variant][seed]), flush=True)
+    names = [c[0] for c in cases]
+    print(f"\ntrue-position erms (µm) of the paper's sines, default flow with slow-state inputs; seeds {seeds}\n")
+    print(f"| inputs | seed | {' | '.join(names)} | train s |")
+    print("|---|---|" + "---|" * len(names) + "---|")
+    for variant in variants:
+        for i, seed in enumerate(seeds):
+            cells = " | ".join(f"{v:.4f}" for v in true[variant][seed])
+            print(f"| {variant} | {seed} | {cells} | {seconds[variant][i]:.0f} |")
+        table = np.array([true[variant][s] for s in seeds])
+        mean, worst = (" | ".join(f"{v:.4f}" for v in row) for row in (table.mean(0), table.max(0)))
+        print(f"| {variant} | mean | {mean} | {np.mean(seconds[variant]):.0f} |")
+        print(f"| {variant} | worst | {worst} | {max(seconds[variant]):.0f} |")
+
+
+if __name__ == "__main__":
+    main()
