@@ -12,7 +12,9 @@ the first skipped). Printed: the true-position erms (µm) of each sine per varia
 seed, then each variant's mean and worst over the seeds, and its training time.
 
 The default variants: ``default`` (no flag), ``epochs-80`` (the bound before 120),
-``window-6`` (6 ms windows instead of 8). ``--quick``: two tiny
+``window-6`` (6 ms windows instead of 8). ``--reuse --workdir DIR`` scores the models an earlier
+run left in DIR and trains only the missing ones (each training's time is written beside its
+model, ``NAME-SEED.ptk.seconds``), so variants can be added to a run. ``--quick``: two tiny
 recordings, one epoch: a check that the script runs (its figures mean nothing).
 """
 
@@ -48,7 +50,15 @@ def main() -> None:
     parser.add_argument("--variants", default=DEFAULT_VARIANTS, help=f"NAME=FLAGS;... (default {DEFAULT_VARIANTS!r})")
     parser.add_argument("--workdir", type=Path, default=None, help="keep the data and models here")
     parser.add_argument("--quick", action="store_true", help="tiny sizes: checks the script, figures mean nothing")
+    parser.add_argument(
+        "--reuse",
+        action="store_true",
+        help="with --workdir: score the models an earlier run left there (NAME-SEED.ptk) instead of training them "
+        "again; their training time is the one that run wrote beside them (NAME-SEED.ptk.seconds), else unknown",
+    )
     args = parser.parse_args()
+    if args.reuse and args.workdir is None:
+        parser.error("--reuse needs --workdir (the folder of the earlier run)")
     seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
     variants = parse_variants(args.variants)
     excite = ("--count", "2", "--duration", "2") if args.quick else ()
@@ -62,15 +72,20 @@ def main() -> None:
     for seed in seeds:
         data_of: dict[tuple[str, ...], Path] = {}
         for name, (flags, excite_flags) in variants.items():
-            key = tuple(excite_flags)
-            if key not in data_of:
-                data_of[key] = workdir / f"train-{seed}-{len(data_of)}.csv"
-                cli("excite", "--out", str(data_of[key]), "--seed", str(seed), *excite, *excite_flags)
-            data = data_of[key]
             model = workdir / f"{name}-{seed}.ptk"
-            start = time.perf_counter()
-            cli("train", "--data", str(data), "--out", str(model), "--seed", str(seed), "--no-progress", *flags, *quick)
-            seconds[name].append(time.perf_counter() - start)
+            timing = model.with_name(model.name + ".seconds")
+            if args.reuse and model.exists():
+                seconds[name].append(float(timing.read_text()) if timing.exists() else float("nan"))
+            else:
+                key = tuple(excite_flags)
+                if key not in data_of:
+                    data_of[key] = workdir / f"train-{seed}-{len(data_of)}.csv"
+                    cli("excite", "--out", str(data_of[key]), "--seed", str(seed), *excite, *excite_flags)
+                start = time.perf_counter()
+                cli("train", "--data", str(data_of[key]), "--out", str(model), "--seed", str(seed), "--no-progress",
+                    *flags, *quick)  # fmt: skip
+                seconds[name].append(time.perf_counter() - start)
+                timing.write_text(f"{seconds[name][-1]:.1f}\n")
             result = score(model, cases, allow_extrapolation=args.quick)
             true[name][seed] = [result[c[0]]["true"]["erms_um"] for c in cases]
             print(f"seed {seed}, {name}: " + ", ".join(f"{v:.4f}" for v in true[name][seed]), flush=True)
