@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import io
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +52,23 @@ def excite_and_train(
     start = time.perf_counter()
     cli("train", "--data", str(data), "--out", str(model), "--seed", str(seed), "--no-progress", *train)
     return model, time.perf_counter() - start
+
+
+def train_once(model: Path, train: Callable[[], object], *, reuse: bool = False) -> float:
+    """Call ``train`` (which writes ``model``) unless ``reuse`` finds ``model`` already there; its wall time, s.
+
+    Each training's time is written beside its model (``MODEL.seconds``), and a reused
+    model's is read from there (NaN where an earlier run wrote none), so that a later
+    run can add variants to a workdir and still report every training's time.
+    """
+    timing = model.with_name(model.name + ".seconds")
+    if reuse and model.is_file():
+        return float(timing.read_text()) if timing.is_file() else float("nan")
+    start = time.perf_counter()
+    train()
+    seconds = time.perf_counter() - start
+    timing.write_text(f"{seconds:.1f}\n")
+    return seconds
 
 
 def track(model_path: Path, desired: np.ndarray, dt: float, *, noise_seed: int = 0) -> Trajectory:

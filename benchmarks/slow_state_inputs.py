@@ -1,6 +1,7 @@
 """Slow-state inputs for Closed-LSTM, measured before any is built into the feature set.
 
-Usage: python benchmarks/slow_state_inputs.py [--seeds 0,1,2] [--variants default,play,low-pass] [--workdir DIR]
+Usage: python benchmarks/slow_state_inputs.py [--seeds 0,1,2] [--variants default,play,low-pass]
+       [--plants reference,short_stroke] [--workdir DIR [--reuse]]
 
 Creep (the reference twin's time constants are 0.1 s and 3 s) and hysteresis remember more
 than the network's 8 ms window and 0.4 s training chunks show. This script appends slow-state
@@ -8,7 +9,9 @@ channels to every feature vector, in this process only (it patches
 ``piezotrack.learn.features.window_features`` where training and compensation call it, and
 the input count), then runs the CLI default flow of ``benchmarks/seed_spread.py`` (``excite``,
 ``train``, the paper's sines compensated on the default twin, noise seed 0; four periods, the
-first skipped) for each variant and seed:
+first skipped) for each variant and seed; with ``--plants``, on each preset named (``excite`` and
+``train`` with ``--plant NAME``, the sines scaled to its stroke, ``benchmarks/stage_reach.py``'s
+tests), where a fine-sensor stage's figure is its measured erms as a multiple of its sensor noise:
 
 * ``default``: no patch, the shipped features;
 * ``play``: the states of five play operators run over the model-rate positions, thresholds
@@ -17,10 +20,12 @@ first skipped) for each variant and seed:
   ``lp - y`` (the creep's slow states).
 
 Each operator or filter starts at the trajectory's first position, as the twin starts at rest.
-Printed: the true-position erms (µm) of each sine per variant and seed, then each variant's mean
-and worst over the seeds, and the training time. ``--quick``: two tiny recordings, one epoch: a
-check that the script runs (its figures mean nothing). The models are not usable outside this
-script (their input count is the patched one).
+Printed, per plant: the true-position erms (µm) of each sine per variant and seed on the reference
+twin, the measured erms over the sensor noise on the others, then each variant's mean and worst
+over the seeds, and the training time. ``--reuse --workdir DIR`` scores the models an earlier run
+left in DIR and trains only the missing ones (``default_flow.train_once``). ``--quick``: two
+tiny recordings, one epoch: a check that the script runs (its figures mean nothing). The models
+are not usable outside this script (their input count is the patched one).
 """
 
 from __future__ import annotations
@@ -28,18 +33,23 @@ from __future__ import annotations
 import argparse
 import contextlib
 import tempfile
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 from _records import recorded
-from default_flow import cli
+from default_flow import cli, train_once
 from seed_spread import score, tests
 
 import piezotrack.learn.features as features
 import piezotrack.learn.model as model
 import piezotrack.learn.training as training
+from piezotrack.experiments.paper import SINE_OMEGAS_RAD_S
+from piezotrack.experiments.stages import TAIL_S
+from piezotrack.experiments.stages import score as score_on
+from piezotrack.learn.closed_lstm import ClosedLSTM
+from piezotrack.learn.model_file import load_model
+from piezotrack.twin import TwinPlant, presets
 
 #: Play-operator thresholds, µm.
 PLAY_THRESHOLDS_UM = (1.0, 3.0, 6.0, 12.0, 24.0)
@@ -101,53 +111,85 @@ def slow_inputs(variant: str) -> Iterator[None]:
         features.FeatureSpec.n_inputs = n_inputs
 
 
+def noise_multiples(path: Path, plant_name: str, *, allow_extrapolation: bool = False) -> list[float]:
+    """Measured erms over the sensor noise of the paper's sines scaled to a preset, tracked with a model."""
+    config = presets.load(plant_name)
+    model = ClosedLSTM.from_model(load_model(path))
+    out = []
+    for w in SINE_OMEGAS_RAD_S:
+        desired = presets.scaled_sine(config, w, periods=4, tail_s=TAIL_S)
+        plant = TwinPlant(config)
+        plant.reset(seed=0)
+        found = score_on(model, plant, desired, skip_s=2 * np.pi / w, allow_extrapolation=allow_extrapolation)
+        out.append(found.errors.erms_um / config.sensor.noise_rms_um)
+    return out
+
+
 @recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", default="0,1,2", help="comma-separated seeds (default 0,1,2)")
     parser.add_argument("--variants", default=",".join(VARIANTS), help=f"comma-separated, of {', '.join(VARIANTS)}")
+    parser.add_argument("--plants", default="reference", help="comma-separated presets (default reference)")
     parser.add_argument("--workdir", type=Path, default=None, help="keep the data and models here")
+    parser.add_argument("--reuse", action="store_true", help="with --workdir: keep the models an earlier run left")
     parser.add_argument("--quick", action="store_true", help="tiny sizes: checks the script, figures mean nothing")
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
     variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+    plants = [p.strip() for p in args.plants.split(",") if p.strip()]
     unknown = sorted(set(variants) - set(VARIANTS))
     if unknown:
         parser.error(f"unknown variants {', '.join(unknown)}; choose from {', '.join(VARIANTS)}")
+    if args.reuse and args.workdir is None:
+        parser.error("--reuse needs --workdir (the folder of the earlier run)")
     excite = ("--count", "2", "--duration", "2") if args.quick else ()
     quick = ["--epochs", "1"] if args.quick else []
     cases = [c for c in tests(2 if args.quick else 4) if c[0].startswith("sine")]
     scratch = None if args.workdir else tempfile.TemporaryDirectory(prefix="slow-state-")
     workdir = args.workdir or Path(scratch.name)
     workdir.mkdir(parents=True, exist_ok=True)
-    true: dict[str, dict[int, list[float]]] = {v: {} for v in variants}
-    seconds: dict[str, list[float]] = {v: [] for v in variants}
-    for seed in seeds:
-        data = workdir / f"train-{seed}.csv"
-        cli("excite", "--out", str(data), "--seed", str(seed), *excite)
+    made: set[Path] = set()  # the data files this run recorded
+    for plant in plants:
+        # the reference twin's files keep the names of the runs before --plants
+        prefix, on = ("", ()) if plant == "reference" else (f"{plant}-", ("--plant", plant))
+        figures: dict[str, dict[int, list[float]]] = {v: {} for v in variants}
+        seconds: dict[str, list[float]] = {v: [] for v in variants}
+        for seed in seeds:
+            data = workdir / f"{prefix}train-{seed}.csv"
+            for variant in variants:
+                path = workdir / f"{prefix}{variant}-{seed}.ptk"
+
+                def train(data=data, path=path, seed=seed, on=on) -> None:
+                    if data not in made and not (args.reuse and data.is_file()):
+                        cli("excite", "--out", str(data), "--seed", str(seed), *on, *excite)
+                    made.add(data)
+                    # --keep-learned: the network is measured, not a simple inverse that may replace it
+                    cli("train", "--data", str(data), "--out", str(path), "--seed", str(seed), "--no-progress",
+                        "--keep-learned", *on, *quick)  # fmt: skip
+
+                with slow_inputs(variant):
+                    seconds[variant].append(train_once(path, train, reuse=args.reuse))
+                    if plant == "reference":
+                        result = score(path, cases, allow_extrapolation=args.quick)
+                        figures[variant][seed] = [result[c[0]]["true"]["erms_um"] for c in cases]
+                    else:
+                        figures[variant][seed] = noise_multiples(path, plant, allow_extrapolation=args.quick)
+                shown = ", ".join(f"{v:.4f}" for v in figures[variant][seed])
+                print(f"{plant}, seed {seed}, {variant}: {shown}", flush=True)
+        what = "true-position erms (µm)" if plant == "reference" else "measured erms over the sensor noise"
+        names = [f"sine {w:g} rad/s" for w in SINE_OMEGAS_RAD_S]
+        print(f"\n{plant}: {what} of the paper's sines, default flow with slow-state inputs; seeds {seeds}\n")
+        print(f"| inputs | seed | {' | '.join(names)} | train s |")
+        print("|---|---|" + "---|" * len(names) + "---|")
         for variant in variants:
-            path = workdir / f"{variant}-{seed}.ptk"
-            with slow_inputs(variant):
-                start = time.perf_counter()
-                # --keep-learned: the network is what is measured, not the simple inverse that may replace it
-                cli("train", "--data", str(data), "--out", str(path), "--seed", str(seed), "--no-progress",
-                    "--keep-learned", *quick)  # fmt: skip
-                seconds[variant].append(time.perf_counter() - start)
-                result = score(path, cases, allow_extrapolation=args.quick)
-            true[variant][seed] = [result[c[0]]["true"]["erms_um"] for c in cases]
-            print(f"seed {seed}, {variant}: " + ", ".join(f"{v:.4f}" for v in true[variant][seed]), flush=True)
-    names = [c[0] for c in cases]
-    print(f"\ntrue-position erms (µm) of the paper's sines, default flow with slow-state inputs; seeds {seeds}\n")
-    print(f"| inputs | seed | {' | '.join(names)} | train s |")
-    print("|---|---|" + "---|" * len(names) + "---|")
-    for variant in variants:
-        for i, seed in enumerate(seeds):
-            cells = " | ".join(f"{v:.4f}" for v in true[variant][seed])
-            print(f"| {variant} | {seed} | {cells} | {seconds[variant][i]:.0f} |")
-        table = np.array([true[variant][s] for s in seeds])
-        mean, worst = (" | ".join(f"{v:.4f}" for v in row) for row in (table.mean(0), table.max(0)))
-        print(f"| {variant} | mean | {mean} | {np.mean(seconds[variant]):.0f} |")
-        print(f"| {variant} | worst | {worst} | {max(seconds[variant]):.0f} |")
+            for i, seed in enumerate(seeds):
+                cells = " | ".join(f"{v:.4f}" for v in figures[variant][seed])
+                print(f"| {variant} | {seed} | {cells} | {seconds[variant][i]:.0f} |")
+            table = np.array([figures[variant][s] for s in seeds])
+            mean, worst = (" | ".join(f"{v:.4f}" for v in row) for row in (table.mean(0), table.max(0)))
+            print(f"| {variant} | mean | {mean} | {np.mean(seconds[variant]):.0f} |")
+            print(f"| {variant} | worst | {worst} | {max(seconds[variant]):.0f} |")
 
 
 if __name__ == "__main__":

@@ -22,12 +22,11 @@ from __future__ import annotations
 
 import argparse
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 from _records import recorded
-from default_flow import cli
+from default_flow import cli, train_once
 from seed_spread import score, tests
 
 DEFAULT_VARIANTS = "default=;epochs-80=--epochs 80;window-6=--window 6,6"
@@ -73,19 +72,15 @@ def main() -> None:
         data_of: dict[tuple[str, ...], Path] = {}
         for name, (flags, excite_flags) in variants.items():
             model = workdir / f"{name}-{seed}.ptk"
-            timing = model.with_name(model.name + ".seconds")
-            if args.reuse and model.exists():
-                seconds[name].append(float(timing.read_text()) if timing.exists() else float("nan"))
-            else:
-                key = tuple(excite_flags)
+
+            def train(flags=flags, key=tuple(excite_flags), model=model, seed=seed, data_of=data_of) -> None:
                 if key not in data_of:
                     data_of[key] = workdir / f"train-{seed}-{len(data_of)}.csv"
-                    cli("excite", "--out", str(data_of[key]), "--seed", str(seed), *excite, *excite_flags)
-                start = time.perf_counter()
+                    cli("excite", "--out", str(data_of[key]), "--seed", str(seed), *excite, *key)
                 cli("train", "--data", str(data_of[key]), "--out", str(model), "--seed", str(seed), "--no-progress",
                     *flags, *quick)  # fmt: skip
-                seconds[name].append(time.perf_counter() - start)
-                timing.write_text(f"{seconds[name][-1]:.1f}\n")
+
+            seconds[name].append(train_once(model, train, reuse=args.reuse))
             result = score(model, cases, allow_extrapolation=args.quick)
             true[name][seed] = [result[c[0]]["true"]["erms_um"] for c in cases]
             print(f"seed {seed}, {name}: " + ", ".join(f"{v:.4f}" for v in true[name][seed]), flush=True)

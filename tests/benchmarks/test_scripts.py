@@ -61,7 +61,7 @@ SMALLEST: dict[str, list[list[str]]] = {
     "rig_validation.py": [["--quick"]],
     "seed_spread.py": [["--quick", "--seeds", "0"]],
     "sensor_delay.py": [["--quick"]],
-    "slow_state_inputs.py": [["--quick", "--seeds", "0"]],
+    "slow_state_inputs.py": [["--quick", "--seeds", "0", "--plants", "reference,short_stroke"]],
     "stage_reach.py": [["reference", "--iterations", "1", "--set", "sensor.noise_rms_um=0.02"]],
     "tracking_bandwidth.py": [["--quick", "--out", "{bandwidth}"]],
     "tracking_bandwidth_seeds.py": [["{bandwidth}/tracking_bandwidth.json", "{bandwidth}/tracking_bandwidth.json"]],
