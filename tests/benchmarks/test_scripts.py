@@ -65,7 +65,9 @@ SMALLEST: dict[str, list[list[str]]] = {
     "stage_reach.py": [["reference", "--iterations", "1", "--set", "sensor.noise_rms_um=0.02"]],
     "tracking_bandwidth.py": [["--quick", "--out", "{bandwidth}"]],
     "tracking_bandwidth_seeds.py": [["{bandwidth}/tracking_bandwidth.json", "{bandwidth}/tracking_bandwidth.json"]],
-    "train_variants.py": [["--quick", "--seeds", "0", "--variants", "default=;epochs-80=--epochs 80;count-3=|--count 3"]],
+    "train_variants.py": [
+        ["--quick", "--seeds", "0", "--variants", "default=;epochs-80=--epochs 80;count-3=|--count 3"]
+    ],
     "tune_preset.py": [["--quick", "--out", "{tmp}/tune"]],
     "twin_throughput.py": [["--seconds", "0.1", "--batch", "1", "--repeat", "1"]],
 }
