@@ -99,6 +99,7 @@ nav:
           - The twin's checks: notes/twin_checks.md
           - Over seeds: notes/seed_spread.md
           - Ablations: notes/ablations.md
+          - The accuracy frontier: notes/accuracy_frontier.md
           - Section 4 on the twin: notes/reproduction.md
           - The paper preset: notes/paper_preset.md
           - The presets sweep: notes/presets_sweep.md

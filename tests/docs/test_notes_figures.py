@@ -73,6 +73,7 @@ ALLOWED: dict[str, str] = {
     "3 s": "the held-out trajectory's length in open_loop_identify.py (a setting)",
     # targets and bounds (issues, tests), not measurements
     "10x": "the issue's target: at least 10x below PID",
+    "0.015 µm": "issue 26's target for the reference twin's true-position erms",
     "1.5x": "the issue's target: within 1.5x of the noise floor",
     "within 5 %": "tests/twin/test_pi_tracking.py's and test_paper_preset.py's bound",
     "within 25 %": "the issue's target for PI-PISMC",
