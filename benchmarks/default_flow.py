@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -52,6 +53,19 @@ def excite_and_train(
     start = time.perf_counter()
     cli("train", "--data", str(data), "--out", str(model), "--seed", str(seed), "--no-progress", *train)
     return model, time.perf_counter() - start
+
+
+#: ``--quick``'s excite and train flags: two tiny recordings, one epoch (a check that a script runs).
+QUICK_EXCITE = ("--count", "2", "--duration", "2")
+QUICK_TRAIN = ("--epochs", "1")
+
+
+def workdir_or_scratch(workdir: Path | None, prefix: str) -> tuple[Path, tempfile.TemporaryDirectory | None]:
+    """``workdir`` (made if missing), or a temporary folder; the second item keeps the latter alive."""
+    scratch = None if workdir else tempfile.TemporaryDirectory(prefix=prefix)
+    folder = workdir or Path(scratch.name)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder, scratch
 
 
 def train_once(model: Path, train: Callable[[], object], *, reuse: bool = False) -> float:

@@ -32,13 +32,12 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 from _records import recorded
-from default_flow import cli, train_once
+from default_flow import QUICK_EXCITE, QUICK_TRAIN, cli, train_once, workdir_or_scratch
 from seed_spread import score, tests
 
 import piezotrack.learn.features as features
@@ -143,12 +142,9 @@ def main() -> None:
         parser.error(f"unknown variants {', '.join(unknown)}; choose from {', '.join(VARIANTS)}")
     if args.reuse and args.workdir is None:
         parser.error("--reuse needs --workdir (the folder of the earlier run)")
-    excite = ("--count", "2", "--duration", "2") if args.quick else ()
-    quick = ["--epochs", "1"] if args.quick else []
+    excite, quick = (QUICK_EXCITE, QUICK_TRAIN) if args.quick else ((), ())
     cases = [c for c in tests(2 if args.quick else 4) if c[0].startswith("sine")]
-    scratch = None if args.workdir else tempfile.TemporaryDirectory(prefix="slow-state-")
-    workdir = args.workdir or Path(scratch.name)
-    workdir.mkdir(parents=True, exist_ok=True)
+    workdir, _scratch = workdir_or_scratch(args.workdir, "slow-state-")
     made: set[Path] = set()  # the data files this run recorded
     for plant in plants:
         # the reference twin's files keep the names of the runs before --plants

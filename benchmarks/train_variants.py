@@ -21,12 +21,11 @@ recordings, one epoch: a check that the script runs (its figures mean nothing).
 from __future__ import annotations
 
 import argparse
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from _records import recorded
-from default_flow import cli, train_once
+from default_flow import QUICK_EXCITE, QUICK_TRAIN, cli, train_once, workdir_or_scratch
 from seed_spread import score, tests
 
 DEFAULT_VARIANTS = "default=;epochs-80=--epochs 80;window-6=--window 6,6"
@@ -60,12 +59,9 @@ def main() -> None:
         parser.error("--reuse needs --workdir (the folder of the earlier run)")
     seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
     variants = parse_variants(args.variants)
-    excite = ("--count", "2", "--duration", "2") if args.quick else ()
-    quick = ["--epochs", "1"] if args.quick else []
+    excite, quick = (QUICK_EXCITE, QUICK_TRAIN) if args.quick else ((), ())
     cases = [c for c in tests(2 if args.quick else 4) if c[0].startswith("sine")]
-    scratch = None if args.workdir else tempfile.TemporaryDirectory(prefix="train-variants-")
-    workdir = args.workdir or Path(scratch.name)
-    workdir.mkdir(parents=True, exist_ok=True)
+    workdir, _scratch = workdir_or_scratch(args.workdir, "train-variants-")
     true: dict[str, dict[int, list[float]]] = {name: {} for name in variants}
     seconds: dict[str, list[float]] = {name: [] for name in variants}
     for seed in seeds:
