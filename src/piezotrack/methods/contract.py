@@ -63,9 +63,9 @@ __all__ = [
     "open_loop_plant",
     "play_feedforward",
     "register",
-    "with_drive_voltage",
     "score",
     "tags",
+    "with_drive_voltage",
 ]
 
 
