@@ -12,7 +12,7 @@ busy / idle (issue 10's target: at most 2.5).
 Sizes: the default is a representative run (12 recordings of 4 s, 3 epochs:
 the per-epoch cost of the default training, with a tenth of its data per
 epoch and a few epochs); ``--full`` is the default training itself (40
-recordings of 4 s, up to the default 80 epochs with early stopping; minutes per run);
+recordings of 4 s, up to the default bound on epochs (DEFAULT_EPOCHS) with early stopping; minutes per run);
 ``--quick`` is a check that the script works (4 of 2 s, 1 epoch).
 "threads" is TrainConfig.threads; "default" is the library's choice
 (piezotrack.learn.training.DEFAULT_THREADS). Run it on an otherwise idle
