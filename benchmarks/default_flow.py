@@ -43,16 +43,18 @@ def excite_and_train(
 ) -> tuple[Path, float]:
     """``excite --out train.csv --seed S``, then ``train --data train.csv --out model.ptk --seed S``.
 
-    Returns the model path and the training command's wall time, s (NaN when
-    ``reuse`` found the model of an earlier run in ``workdir`` and kept it).
+    Returns the model path and the training command's wall time, s (with ``reuse``, a model
+    an earlier run left in ``workdir`` is kept, with the time :func:`train_once` wrote beside
+    it, or NaN).
     """
     data, model = workdir / f"train-{seed}.csv", workdir / f"model-{seed}.ptk"
-    if reuse and model.is_file():
-        return model, float("nan")
-    cli("excite", "--out", str(data), "--seed", str(seed), *excite)
-    start = time.perf_counter()
-    cli("train", "--data", str(data), "--out", str(model), "--seed", str(seed), "--no-progress", *train)
-    return model, time.perf_counter() - start
+    if not (reuse and model.is_file()):
+        cli("excite", "--out", str(data), "--seed", str(seed), *excite)
+
+    def run() -> None:
+        cli("train", "--data", str(data), "--out", str(model), "--seed", str(seed), "--no-progress", *train)
+
+    return model, train_once(model, run, reuse=reuse)
 
 
 #: ``--quick``'s excite and train flags: two tiny recordings, one epoch (a check that a script runs).

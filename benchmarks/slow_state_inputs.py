@@ -38,11 +38,13 @@ from pathlib import Path
 import numpy as np
 from _records import recorded
 from default_flow import QUICK_EXCITE, QUICK_TRAIN, cli, train_once, workdir_or_scratch
+from scipy import signal
 from seed_spread import score, tests
 
 import piezotrack.learn.features as features
 import piezotrack.learn.model as model
 import piezotrack.learn.training as training
+from piezotrack.baselines.prandtl_ishlinskii import play
 from piezotrack.experiments.paper import SINE_OMEGAS_RAD_S
 from piezotrack.experiments.stages import TAIL_S
 from piezotrack.experiments.stages import score as score_on
@@ -58,26 +60,21 @@ VARIANTS = ("default", "play", "low-pass")
 
 
 def play_states(y: np.ndarray, thresholds: tuple[float, ...]) -> np.ndarray:
-    """``p_i - y`` of play operators of the given thresholds run over ``y`` (B, T): (B, T, len)."""
-    r = np.asarray(thresholds)
-    p = np.repeat(y[:, :1], r.size, axis=1)
-    out = np.empty(y.shape + (r.size,))
-    for k in range(y.shape[1]):
-        p = np.clip(p, y[:, k : k + 1] - r, y[:, k : k + 1] + r)
-        out[:, k] = p
-    return out - y[..., None]
+    """``p_i - y`` of play operators of the given thresholds run over ``y`` (B, T) from ``y[:, 0]``: (B, T, len).
+
+    The Prandtl-Ishlinskii baseline's :func:`~piezotrack.baselines.prandtl_ishlinskii.play` (which
+    starts from 0), shifted by the first position: a play operator moves with its input.
+    """
+    return np.stack([play(row - row[0], thresholds) + row[0] for row in y]) - y[..., None]
 
 
 def low_pass_states(y: np.ndarray, taus_s: tuple[float, ...], dt: float) -> np.ndarray:
-    """``lp_i - y`` of first-order low-passes of the given time constants run over ``y`` (B, T)."""
-    out = np.empty(y.shape + (len(taus_s),))
-    for i, tau in enumerate(taus_s):
+    """``lp_i - y`` of first-order low-passes ``s_k = a s_(k-1) + (1 - a) y_k`` from ``y[:, 0]`` (B, T): (B, T, len)."""
+    out = []
+    for tau in taus_s:
         a = np.exp(-dt / tau)
-        s = y[:, 0].copy()
-        for k in range(y.shape[1]):
-            s = a * s + (1 - a) * y[:, k]
-            out[:, k, i] = s
-    return out - y[..., None]
+        out.append(signal.lfilter([1 - a], [1, -a], y, axis=-1, zi=a * y[:, :1])[0])
+    return np.stack(out, axis=-1) - y[..., None]
 
 
 @contextlib.contextmanager
@@ -113,13 +110,13 @@ def slow_inputs(variant: str) -> Iterator[None]:
 def noise_multiples(path: Path, plant_name: str, *, allow_extrapolation: bool = False) -> list[float]:
     """Measured erms over the sensor noise of the paper's sines scaled to a preset, tracked with a model."""
     config = presets.load(plant_name)
-    model = ClosedLSTM.from_model(load_model(path))
+    estimator = ClosedLSTM.from_model(load_model(path))
     out = []
     for w in SINE_OMEGAS_RAD_S:
         desired = presets.scaled_sine(config, w, periods=4, tail_s=TAIL_S)
         plant = TwinPlant(config)
         plant.reset(seed=0)
-        found = score_on(model, plant, desired, skip_s=2 * np.pi / w, allow_extrapolation=allow_extrapolation)
+        found = score_on(estimator, plant, desired, skip_s=2 * np.pi / w, allow_extrapolation=allow_extrapolation)
         out.append(found.errors.erms_um / config.sensor.noise_rms_um)
     return out
 

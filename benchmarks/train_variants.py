@@ -87,8 +87,7 @@ def main() -> None:
     print(f"| variant | train flags | seed | {' | '.join(names)} | train s |")
     print("|---|---|---|" + "---|" * len(names) + "---|")
     for name, (flags, excite_flags) in variants.items():
-        shown = " ".join(flags + (["(excite", *excite_flags] if excite_flags else [])) + (")" if excite_flags else "")
-        shown = shown or "(defaults)"
+        shown = " ".join(flags + ([f"(excite {' '.join(excite_flags)})"] if excite_flags else [])) or "(defaults)"
         for i, seed in enumerate(seeds):
             cells = " | ".join(f"{v:.4f}" for v in true[name][seed])
             print(f"| {name} | {shown} | {seed} | {cells} | {seconds[name][i]:.0f} |")

@@ -202,15 +202,15 @@ class PIPISMC(Estimator):
             raise DataError(
                 f"PIPISMC identifies its model on one open-loop recording, got {len(source)}; join them or pick one"
             )
-        plant = open_loop_plant(source)
         if isinstance(source, Trajectory):
             record = source
-        elif plant is not None:
+        elif (plant := open_loop_plant(source)) is not None:
             plant = self._seeded(plant)
             drive = identification_voltage(
                 plant.dt, frequency_hz=self.identification_hz, cycles=self.identification_cycles
             )
-            record = plant.run(np.zeros_like(drive), feedforward_V=drive)
+            # this run's drive is its voltage where the plant (a rig) records no amplifier voltage
+            record = with_drive_voltage(plant.run(np.zeros_like(drive), feedforward_V=drive))
         else:
             raise UnsupportedPlantError(
                 "PIPISMC.fit takes a plant it can run in open loop (feedback 'open', or one that can "
@@ -223,7 +223,6 @@ class PIPISMC(Estimator):
                 f"skip_s={self.skip_s} s covers the whole {record.duration:g} s identification "
                 "record; lower skip_s or record longer"
             )
-        record = with_drive_voltage(record)
         self.model_ = PrandtlIshlinskii(self.thresholds).fit(record["voltage"], record["actual"], skip=skip)
         self.identification_ = record
         logger.info(

@@ -60,6 +60,7 @@ if TYPE_CHECKING:  # imported where used, so ``--help`` and ``plant show`` load 
 __all__ = [
     "HelpFormatter",
     "add_command",
+    "add_count_option",
     "add_input_files_option",
     "add_model_io_options",
     "add_output_file_option",
@@ -69,7 +70,6 @@ __all__ = [
     "add_ray_options",
     "add_read_options",
     "add_report_dir_option",
-    "add_count_option",
     "add_seed_option",
     "apply_plant_settings",
     "check_model_io",

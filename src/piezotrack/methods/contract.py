@@ -38,7 +38,7 @@ import numpy as np
 
 from piezotrack.analysis.metrics import TrackingErrors, tracking_errors
 from piezotrack.errors import DataError, NotFittedError, PiezotrackError
-from piezotrack.plant import FEEDFORWARD, REFERENCE, Plant, describe_plant
+from piezotrack.plant import FEEDFORWARD, REFERENCE, Plant, ReconfigurablePlant, describe_plant
 from piezotrack.trajectory import Trajectory
 
 __all__ = [
@@ -323,7 +323,7 @@ def open_loop_plant(source: object) -> Plant | None:
     if not isinstance(source, Plant):
         return None
     if source.feedback != "open":
-        if not callable(getattr(source, "with_feedback", None)):
+        if not isinstance(source, ReconfigurablePlant):
             raise UnsupportedPlantError(
                 "identifying in open loop needs a plant whose feedback is 'open', or one that can switch its "
                 f"feedback (with_feedback, as the twin); {describe_plant(source)}"
@@ -337,8 +337,9 @@ def open_loop_plant(source: object) -> Plant | None:
 
 
 def with_drive_voltage(run: Trajectory) -> Trajectory:
-    """An open-loop run with its ``voltage`` signal: the twin records its amplifier's output; a rig run in
-    open loop has only the drive it was given (``feedforward``), which is then its voltage."""
+    """An open-loop run a method made itself, with its ``voltage`` signal: the twin records its amplifier's
+    output; a rig run in open loop has only the drive it was given (``feedforward``), which is then its
+    voltage. Not for a user's recording, whose ``feedforward`` may sit beside a closed loop."""
     if "voltage" in run or "feedforward" not in run:
         return run
     return run.with_signals(voltage=run["feedforward"])
